@@ -1,0 +1,189 @@
+"""The ``laneless`` command: the only module that prints, reads argv or exits.
+
+Exit codes: 0 done, 1 the run stopped on a numerical fault, 2 bad input
+(a clear message, no traceback), 130 interrupted (Ctrl-C or SIGTERM; the
+recording and summary still hold everything up to then).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+import time
+import uuid
+from pathlib import Path
+
+from . import __version__
+from .scenario import Scenario, ScenarioError, load_scenario
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _InputError(Exception):
+    pass
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="laneless", description="Laneless traffic sandbox (Chavan et al.).")
+    p.add_argument("--version", action="version", version=f"laneless {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    r = sub.add_parser("run", help="run a scenario to a rerun recording")
+    r.add_argument("scenario", help="scenario YAML file")
+    r.add_argument("--out", help="recording path (default recordings/<name>.rrd)")
+    r.add_argument("--summary", help="write the run summary as JSON to this path")
+    r.add_argument("--duration", type=float, help="override time.duration_s [s]")
+    r.add_argument("--seed", type=int, help="override the scenario's seed")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one scenario key by its dotted path (repeatable)")
+    r.add_argument("--no-record", action="store_true", help="run without writing a recording")
+    return p
+
+
+def _load(args) -> Scenario:
+    overrides = list(args.set)
+    if args.duration is not None:
+        overrides.append(f"time.duration_s={args.duration!r}")
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    return load_scenario(args.scenario, overrides)
+
+
+def _writable(path: Path, what: str) -> None:
+    """Fail before the run when an output cannot be written."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        existed = path.exists()
+        with open(path, "ab"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as exc:
+        raise _InputError(f"{what} {path}: cannot be written ({exc.strerror or exc})") from None
+
+
+class _Progress:
+    """A one-line progress display on a terminal, for runs longer than a few seconds."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, tick: int, ticks: int) -> None:
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        if elapsed < 2.0 or ticks <= 0:
+            return
+        frac = tick / ticks
+        eta = elapsed / frac - elapsed if frac > 0 else math.inf
+        sys.stderr.write(f"\r  tick {tick}/{ticks} ({100 * frac:5.1f}%), {eta:6.1f} s left ")
+        sys.stderr.flush()
+        self.shown = True
+
+    def done(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r" + " " * 60 + "\r")
+            sys.stderr.flush()
+
+
+def _json_safe(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_json_safe(v) for v in obj]
+    return obj
+
+
+def cmd_run(args) -> int:
+    from .recording import RerunRecorder
+    from .sim import NullRecorder, simulate
+
+    scn = _load(args)
+    out = Path(args.out) if args.out else Path("recordings") / f"{scn.name}.rrd"
+    summary_path = Path(args.summary) if args.summary else None
+    if not args.no_record:
+        _writable(out, "--out")
+    if summary_path is not None:
+        _writable(summary_path, "--summary")
+    gap = scn.laws.y.g_m / scn.laws.W
+    if args.no_record:
+        recorder = NullRecorder()
+    else:
+        recorder = RerunRecorder(
+            out, app_id="laneless", recording_id=str(uuid.uuid4()), road_width_m=scn.road.width_m,
+            y_range_m=(-gap, (scn.formation.levels if scn.formation else 1) * gap
+                       + scn.leader.speed_mps * scn.time.duration_s + 2 * gap),
+            car_size_m=(scn.car.width_m, scn.car.length_m), description=scn.description,
+            scenario_text=scn.text,
+            properties={"scenario": scn.name, "source": scn.source, "seed": scn.seed,
+                        "laneless_version": __version__, "command": " ".join(sys.argv),
+                        "overrides": json.dumps(dict(scn.overrides))},
+        )
+    progress = _Progress(sys.stderr.isatty())
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def _on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _on_term)
+    try:
+        outcome = simulate(scn, recorder, progress=progress)
+    finally:
+        try:
+            recorder.close()
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            progress.done()
+    summary = outcome.summary()
+    if summary_path is not None:
+        summary_path.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    th = summary["theory"]
+    col = summary["collisions"]
+    print(f"{scn.name}: {outcome.status} after {outcome.sim_time_s:g} s ({outcome.ticks} ticks, "
+          f"{len(outcome.ids)} cars) in {outcome.wall_s:.2f} s wall, {outcome.car_steps_per_s:,.0f} car-steps/s")
+    print(f"  level gap g_y/W = {th['level_gap_m']:.4g} m; errors: level gap {th['max_level_gap_error_m']:.3g} m, "
+          f"lateral {th['max_lateral_error_m']:.3g} m, speed {th['max_speed_error_mps']:.3g} m/s, "
+          f"same-level spread {th['max_same_level_spread_m']:.3g} m")
+    print(f"  contacts: car-car {col['car_car']}, car-wall {col['car_wall']}, car-obstacle {col['car_obstacle']}")
+    if not args.no_record:
+        print(f"  recording: {out}  (open with: rerun {out})")
+    if summary_path is not None:
+        print(f"  summary: {summary_path}")
+    if outcome.status == "fault":
+        print(f"laneless: error: {outcome.message}", file=sys.stderr)
+        return EXIT_FAULT
+    if outcome.status == "interrupted":
+        print(f"laneless: {outcome.message}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+COMMANDS = {"run": cmd_run}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ScenarioError as exc:
+        for line in exc.problems:
+            print(line, file=sys.stderr)
+        return EXIT_INPUT
+    except _InputError as exc:
+        print(f"laneless: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("laneless: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK

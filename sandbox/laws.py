@@ -1,0 +1,55 @@
+"""The paper's distributed control laws, for the whole formation at once.
+
+Pure numpy. The matrix forms are the reference: where the scalar equation (1)
+and the matrix form (2) disagree (eq. (1) weights the neighbour's *position*
+by ``w_ii`` and subtracts ``g_y`` once per neighbour), eq. (2) is what is
+implemented, and it is what the theorems are proved for.
+
+All products with the Laplacian are sparse matrix-vector products over the
+graph's edge arrays (:func:`sandbox.graphs.laplacian_apply`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .graphs import Graph, laplacian_apply
+
+__all__ = ["formation_offsets", "x_acceleration", "y_acceleration"]
+
+
+def y_acceleration(g: Graph, y_nodes: np.ndarray, vy_nodes: np.ndarray, n_cars: int,
+                   k: float, b: float, g_y) -> np.ndarray:
+    """Longitudinal law, eq. (2): ``dv_y/dt = -k L^y y - b L^y v_y - k g_y 1``.
+
+    Stages: (1) ``L^y y`` and (2) ``L^y v_y`` over the Y graph's edges, whose
+    sources include the leader (node 0) with its position and speed;
+    (3) the spacing term ``-k g_y`` per car (``g_y`` scalar or one per car).
+    At equilibrium ``sum_j w_ij (y_j - y_i) = g_y``, so with in-weight W the
+    gap to the level ahead is ``g_y / W`` (Theorem 3.1, claim 3).
+    """
+    Ly = laplacian_apply(g, y_nodes, n_cars)
+    Lv = laplacian_apply(g, vy_nodes, n_cars)
+    return -k * Ly - b * Lv - k * np.asarray(g_y)
+
+
+def formation_offsets(g: Graph, xf_nodes: np.ndarray, n_cars: int) -> np.ndarray:
+    """``C = L^x x_f`` (Remark on x_f): the z_i each car computes locally."""
+    return laplacian_apply(g, xf_nodes, n_cars)
+
+
+def x_acceleration(g: Graph, x_nodes: np.ndarray, vx_nodes: np.ndarray, n_cars: int,
+                   k: float, b: float, g_x, C: np.ndarray) -> np.ndarray:
+    """Lateral law, eq. (4): ``dv_x/dt = -k_x L^x x - b_x L^x v_x + k_x g_x C``.
+
+    Stages: (1) ``L^x x`` and (2) ``L^x v_x`` over the X graph, whose sources
+    include the boundary cars of B2 (fixed x on the wall line, zero lateral
+    speed); (3) the formation term ``k_x g_x C``. With ``C = L^x x_f`` the
+    equilibrium is ``L^x (x - g_x x_f) = 0``: every car sits at
+    ``x_boundary + g_x x_f,i`` on any graph with a spanning tree rooted at a
+    boundary car (Theorem 4.1). Note eq. (4) prints ``k g_x``; the proof and
+    eq. (13) use ``k_x g_x``, which is what is implemented.
+    """
+    Lx = laplacian_apply(g, x_nodes, n_cars)
+    Lv = laplacian_apply(g, vx_nodes, n_cars)
+    return -k * Lx - b * Lv + k * np.asarray(g_x) * C

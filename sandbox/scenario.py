@@ -1,0 +1,644 @@
+"""Scenario files: strict YAML loading and validation into frozen objects.
+
+This is the only module that imports :mod:`yaml`. Every problem in a file is
+collected and reported together, one line each, in the form::
+
+    scenarios/x.yaml:12: laws.y.k: must be > 0 (got -1)
+
+Nothing runs until a scenario has validated completely.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "AxisLaw",
+    "CarInit",
+    "CarSpec",
+    "ConeSpec",
+    "FormationSpec",
+    "LawSpec",
+    "LeaderSpec",
+    "MAX_CARS",
+    "RoadSpec",
+    "Scenario",
+    "ScenarioError",
+    "SensingSpec",
+    "TimeSpec",
+    "load_scenario",
+    "parse_scenario",
+]
+
+#: Largest number of cars a scenario may declare (validation enforces it).
+MAX_CARS = 20_000
+BOUNDARY_MODES = ("left", "both", "none")
+SPLIT_MODES = ("equal", "inverse_distance")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; ``problems`` holds one message per fault."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+# --------------------------------------------------------------------------
+# Typed, frozen scenario objects
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    dt_s: float
+    """Control period [s]."""
+    substeps: int
+    """Physics steps per control period."""
+    duration_s: float
+    """Simulated time [s]."""
+    record_every: int
+    """Ticks between recorded frames (the final tick is always recorded)."""
+
+    @property
+    def ticks(self) -> int:
+        return int(round(self.duration_s / self.dt_s))
+
+
+@dataclass(frozen=True)
+class RoadSpec:
+    width_m: float
+    """Walls at x = 0 and x = width_m; the road runs along +y."""
+    boundary: str
+    """Where the fictitious boundary cars of B2 are: left, both or none."""
+
+
+@dataclass(frozen=True)
+class CarSpec:
+    length_m: float
+    width_m: float
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class LeaderSpec:
+    speed_mps: float
+    """v0, the fictitious leader's speed [m/s] (A2)."""
+    y_m: float | None
+    """Initial leader position [m]; None puts it g_y/W ahead of level 1."""
+
+
+@dataclass(frozen=True)
+class ConeSpec:
+    cone_deg: float
+    """Full opening angle of the viewing cone, centred on +y [deg]."""
+    range_m: float
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    y: ConeSpec
+    x: ConeSpec
+    level_tol_m: float
+    """|dy| under which two cars count as level with each other [m]."""
+
+
+@dataclass(frozen=True)
+class AxisLaw:
+    b: float
+    k: float
+    g_m: float
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    W: float
+    """Total in-weight of every car (Theorems 3.1 and 5.1)."""
+    y: AxisLaw
+    x: AxisLaw
+    split: str
+    """How a car spreads W over its in-neighbours (A7)."""
+
+
+@dataclass(frozen=True)
+class FormationSpec:
+    levels: int
+    per_level: int
+    x_f: tuple[tuple[float, ...], ...]
+    """Lateral formation vector per level (Remark on x_f)."""
+    jitter_m: float
+    jitter_mps: float
+
+
+@dataclass(frozen=True)
+class CarInit:
+    id: int
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    x_f: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    seed: int
+    time: TimeSpec
+    road: RoadSpec
+    car: CarSpec
+    leader: LeaderSpec
+    sensing: SensingSpec
+    laws: LawSpec
+    formation: FormationSpec | None
+    cars: tuple[CarInit, ...]
+    source: str = ""
+    """The file the scenario came from ('' when built in code)."""
+    text: str = ""
+    """The file's text, kept so recordings can describe themselves."""
+    overrides: tuple[tuple[str, str], ...] = field(default=())
+    """``--set`` overrides applied, as (key path, raw value)."""
+
+    def with_seed(self, seed: int) -> "Scenario":
+        return replace(self, seed=seed)
+
+
+# --------------------------------------------------------------------------
+# YAML: safe, no duplicate keys, YAML 1.2 floats, line numbers
+# --------------------------------------------------------------------------
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """Safe loader that refuses duplicate keys and reads 1e3 as a float."""
+
+
+_FLOAT_12 = re.compile(
+    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+][0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""",
+    re.X,
+)
+_StrictLoader.yaml_implicit_resolvers = {
+    k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:float"]
+    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
+# YAML 1.2 booleans only: "no", "yes", "on", "off" stay strings.
+_BOOL_12 = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+for _k in list(_StrictLoader.yaml_implicit_resolvers):
+    _StrictLoader.yaml_implicit_resolvers[_k] = [
+        (t, rx) for t, rx in _StrictLoader.yaml_implicit_resolvers[_k] if t != "tag:yaml.org,2002:bool"
+    ]
+_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:bool", _BOOL_12, list("tTfF"))
+
+
+class _Marks:
+    """Line numbers of every key path in a composed YAML document."""
+
+    def __init__(self) -> None:
+        self.lines: dict[str, int] = {}
+
+    def walk(self, node: yaml.Node, path: str, problems: list[str], where: str) -> None:
+        self.lines.setdefault(path, node.start_mark.line + 1)
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for knode, vnode in node.value:
+                key = knode.value
+                line = knode.start_mark.line + 1
+                sub = f"{path}.{key}" if path else str(key)
+                if key in seen:
+                    problems.append(
+                        f"{where}:{line}: {sub}: duplicate key (first given on line {seen[key]})"
+                    )
+                seen[key] = line
+                self.lines[sub] = line
+                self.walk(vnode, sub, problems, where)
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                self.walk(item, f"{path}[{i}]", problems, where)
+
+    def line(self, path: str) -> int | None:
+        while path:
+            if path in self.lines:
+                return self.lines[path]
+            path = re.sub(r"(\[\d+\]|\.[^.\[\]]+)$", "", path) if re.search(r"[.\[]", path) else ""
+        return None
+
+
+def _load_yaml(text: str, where: str) -> tuple[Any, _Marks]:
+    marks = _Marks()
+    try:
+        loader = _StrictLoader(text)
+        try:
+            node = loader.get_single_node()
+            if node is None:
+                raise ScenarioError([f"{where}: the file is empty (expected a mapping of scenario keys)"])
+            problems: list[str] = []
+            marks.walk(node, "", problems, where)
+            if problems:
+                raise ScenarioError(problems)
+            data = loader.construct_document(node)
+        finally:
+            loader.dispose()
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ScenarioError([f"{where}{line}: not valid YAML: {problem}"]) from None
+    return data, marks
+
+
+def parse_value(raw: str) -> Any:
+    """Read one ``--set`` value with the same YAML rules as a file."""
+    data, _ = _load_yaml(raw, "--set")
+    return data
+
+
+# --------------------------------------------------------------------------
+# Validation
+# --------------------------------------------------------------------------
+
+
+class _Checker:
+    """Collects problems while reading typed values out of plain data."""
+
+    def __init__(self, where: str, marks: _Marks, set_keys: dict[str, str]):
+        self.where = where
+        self.marks = marks
+        self.set_keys = set_keys
+        self.problems: list[str] = []
+
+    def fail(self, path: str, msg: str) -> None:
+        if path in self.set_keys:
+            self.problems.append(f"--set {path}={self.set_keys[path]}: {path}: {msg}")
+            return
+        line = self.marks.line(path)
+        loc = f"{self.where}:{line}" if line is not None else self.where
+        self.problems.append(f"{loc}: {path}: {msg}")
+
+    def mapping(self, data: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
+        if data is None and not required:
+            return {}
+        if not isinstance(data, dict):
+            self.fail(path or "(top level)", f"must be a mapping (got {_show(data)})")
+            return {}
+        for key in data:
+            if key not in allowed:
+                sub = f"{path}.{key}" if path else str(key)
+                self.fail(sub, f"unknown key (allowed: {', '.join(allowed)})")
+        for key in required:
+            if key not in data:
+                sub = f"{path}.{key}" if path else key
+                self.fail(sub, "missing (required)")
+        return data
+
+    def number(
+        self,
+        data: dict,
+        key: str,
+        path: str,
+        *,
+        default: Any = ...,
+        gt: float | None = None,
+        ge: float | None = None,
+        le: float | None = None,
+        lt: float | None = None,
+        integer: bool = False,
+    ) -> Any:
+        sub = f"{path}.{key}" if path else key
+        if key not in data:
+            if default is ...:
+                self.fail(sub, "missing (required)")
+                return None
+            return default
+        value = data[key]
+        kind = "a whole number" if integer else "a number"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(sub, f"must be {kind} (got {_show(value)})")
+            return None
+        if integer and not float(value).is_integer():
+            self.fail(sub, f"must be {kind} (got {_show(value)})")
+            return None
+        if not math.isfinite(value):
+            self.fail(sub, f"must be finite (got {_show(value)})")
+            return None
+        for bound, op, ok in (
+            (gt, ">", lambda v, b: v > b),
+            (ge, ">=", lambda v, b: v >= b),
+            (lt, "<", lambda v, b: v < b),
+            (le, "<=", lambda v, b: v <= b),
+        ):
+            if bound is not None and not ok(value, bound):
+                self.fail(sub, f"must be {op} {_fmt(bound)} (got {_show(value)})")
+                return None
+        return int(value) if integer else float(value)
+
+    def choice(self, data: dict, key: str, path: str, options: tuple[str, ...], default: str) -> str | None:
+        sub = f"{path}.{key}" if path else key
+        value = data.get(key, default)
+        if value not in options:
+            self.fail(sub, f"must be one of {', '.join(options)} (got {_show(value)})")
+            return None
+        return value
+
+    def text(self, data: dict, key: str, path: str, default: Any = ...) -> str | None:
+        sub = f"{path}.{key}" if path else key
+        if key not in data:
+            if default is ...:
+                self.fail(sub, "missing (required)")
+                return None
+            return default
+        value = data[key]
+        if not isinstance(value, str) or not value.strip():
+            self.fail(sub, f"must be a non-empty string (got {_show(value)})")
+            return None
+        return value
+
+
+def _fmt(v: float) -> str:
+    return str(int(v)) if float(v).is_integer() else repr(float(v))
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, str):
+        return repr(value)
+    if value is None:
+        return "nothing"
+    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+_TOP_KEYS = (
+    "name", "description", "seed", "time", "road", "car", "leader", "sensing", "laws", "formation", "cars",
+)
+
+
+def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple) -> Scenario | None:
+    top = chk.mapping(data, "", _TOP_KEYS, required=("name", "time", "road", "laws"))
+    if not isinstance(data, dict):
+        return None
+    name = chk.text(top, "name", "")
+    if name is not None and not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        chk.fail("name", f"must use only letters, digits, '_', '-' and '.' (got {_show(name)})")
+    description = top.get("description", "")
+    if not isinstance(description, str):
+        chk.fail("description", f"must be a string (got {_show(description)})")
+        description = ""
+    seed = chk.number(top, "seed", "", default=0, ge=0, lt=2**63, integer=True)
+
+    t = chk.mapping(top.get("time"), "time", ("dt_s", "substeps", "duration_s", "record_every"),
+                    required=("dt_s", "duration_s"))
+    dt_s = chk.number(t, "dt_s", "time", gt=0, le=10)
+    substeps = chk.number(t, "substeps", "time", default=1, ge=1, le=1000, integer=True)
+    duration_s = chk.number(t, "duration_s", "time", gt=0, le=1e7)
+    record_every = chk.number(t, "record_every", "time", default=1, ge=1, integer=True)
+    if dt_s and duration_s and duration_s / dt_s > 1e8:
+        chk.fail("time.duration_s", f"gives {duration_s / dt_s:.3g} ticks at dt_s={dt_s}; at most 1e8 allowed")
+    if dt_s and duration_s and duration_s < dt_s:
+        chk.fail("time.duration_s", f"must be at least one control period dt_s={_fmt(dt_s)} (got {_show(duration_s)})")
+
+    r = chk.mapping(top.get("road"), "road", ("width_m", "boundary"), required=("width_m",))
+    width_m = chk.number(r, "width_m", "road", gt=0, le=1e5)
+    boundary = chk.choice(r, "boundary", "road", BOUNDARY_MODES, "left")
+
+    c = chk.mapping(top.get("car"), "car", ("length_m", "width_m", "mass_kg"))
+    car_len = chk.number(c, "length_m", "car", default=4.5, gt=0, le=100)
+    car_w = chk.number(c, "width_m", "car", default=1.8, gt=0, le=100)
+    mass = chk.number(c, "mass_kg", "car", default=1200.0, gt=0, le=1e7)
+
+    ld = chk.mapping(top.get("leader"), "leader", ("speed_mps", "y_m"))
+    v0 = chk.number(ld, "speed_mps", "leader", default=1.0, ge=0, le=100)
+    leader_y = chk.number(ld, "y_m", "leader", default=None)
+
+    s = chk.mapping(top.get("sensing"), "sensing", ("y", "x", "level_tol_m"))
+    cones = {}
+    for axis, deg, rng in (("y", 120.0, 90.0), ("x", 180.0, 45.0)):
+        sub = chk.mapping(s.get(axis), f"sensing.{axis}", ("cone_deg", "range_m"))
+        cones[axis] = (
+            chk.number(sub, "cone_deg", f"sensing.{axis}", default=deg, gt=0, le=180),
+            chk.number(sub, "range_m", f"sensing.{axis}", default=rng, gt=0, le=1e4),
+        )
+    level_tol = chk.number(s, "level_tol_m", "sensing", default=1.0, ge=0, le=100)
+
+    lw = chk.mapping(top.get("laws"), "laws", ("W", "y", "x", "split"), required=("y", "x"))
+    W = chk.number(lw, "W", "laws", default=1.0, gt=0, le=1e3)
+    axes = {}
+    for axis in ("y", "x"):
+        sub = chk.mapping(lw.get(axis), f"laws.{axis}", ("b", "k", "g_m"), required=("b", "k", "g_m"))
+        axes[axis] = (
+            chk.number(sub, "b", f"laws.{axis}", gt=0, le=1e4),
+            chk.number(sub, "k", f"laws.{axis}", gt=0, le=1e4),
+            chk.number(sub, "g_m", f"laws.{axis}", ge=0, le=1e5),
+        )
+    split = chk.choice(lw, "split", "laws", SPLIT_MODES, "equal")
+
+    formation = None
+    cars: list[CarInit] = []
+    if ("formation" in top) == ("cars" in top):
+        chk.fail("formation", "give exactly one of 'formation' or 'cars'")
+    elif "formation" in top:
+        f = chk.mapping(top["formation"], "formation", ("levels", "per_level", "x_f", "jitter_m", "jitter_mps"),
+                        required=("levels", "per_level"))
+        levels = chk.number(f, "levels", "formation", ge=1, integer=True)
+        per_level = chk.number(f, "per_level", "formation", ge=1, integer=True)
+        jitter_m = chk.number(f, "jitter_m", "formation", default=0.0, ge=0, le=1e3)
+        jitter_mps = chk.number(f, "jitter_mps", "formation", default=0.0, ge=0, le=1e3)
+        x_f = None
+        if levels and per_level:
+            if levels * per_level > MAX_CARS:
+                chk.fail("formation", f"declares {levels * per_level} cars; at most {MAX_CARS} are allowed")
+            else:
+                x_f = _formation_x_f(f.get("x_f"), levels, per_level, chk)
+        if None not in (levels, per_level, jitter_m, jitter_mps) and x_f is not None:
+            formation = FormationSpec(levels, per_level, x_f, jitter_m, jitter_mps)
+    else:
+        cars = _explicit_cars(top["cars"], chk)
+
+    if chk.problems:
+        return None
+    scn = Scenario(
+        name=name,
+        description=description,
+        seed=seed,
+        time=TimeSpec(dt_s, substeps, duration_s, record_every),
+        road=RoadSpec(width_m, boundary),
+        car=CarSpec(car_len, car_w, mass),
+        leader=LeaderSpec(v0, leader_y),
+        sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol),
+        laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split),
+        formation=formation,
+        cars=tuple(cars),
+        source=source,
+        text=text,
+        overrides=overrides,
+    )
+    _check_geometry(scn, chk)
+    return None if chk.problems else scn
+
+
+def _formation_x_f(raw: Any, levels: int, per_level: int, chk: _Checker) -> tuple | None:
+    if raw is None:
+        return tuple(tuple(float(j) for j in range(1, per_level + 1)) for _ in range(levels))
+    if not isinstance(raw, list) or not raw:
+        chk.fail("formation.x_f", f"must be a list of {per_level} numbers or {levels} such lists (got {_show(raw)})")
+        return None
+    rows = raw if isinstance(raw[0], list) else [raw] * levels
+    if len(rows) != levels:
+        chk.fail("formation.x_f", f"must give one row per level ({levels}) (got {len(rows)} rows)")
+        return None
+    out = []
+    for i, row in enumerate(rows):
+        path = f"formation.x_f[{i}]" if isinstance(raw[0], list) else "formation.x_f"
+        if (not isinstance(row, list) or len(row) != per_level
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in row)):
+            chk.fail(path, f"must be a list of {per_level} finite numbers (got {_show(row)})")
+            return None
+        out.append(tuple(float(v) for v in row))
+    return tuple(out)
+
+
+def _explicit_cars(raw: Any, chk: _Checker) -> list[CarInit]:
+    if not isinstance(raw, list) or not raw:
+        chk.fail("cars", f"must be a non-empty list of cars (got {_show(raw)})")
+        return []
+    if len(raw) > MAX_CARS:
+        chk.fail("cars", f"lists {len(raw)} cars; at most {MAX_CARS} are allowed")
+        return []
+    cars = []
+    seen: set[int] = set()
+    for i, item in enumerate(raw):
+        path = f"cars[{i}]"
+        d = chk.mapping(item, path, ("id", "x_m", "y_m", "vx_mps", "vy_mps", "x_f"), required=("id", "x_m", "y_m"))
+        cid = chk.number(d, "id", path, ge=1, lt=10**9, integer=True)
+        vals = [chk.number(d, "x_m", path), chk.number(d, "y_m", path, ge=-1e7, le=1e7),
+                chk.number(d, "vx_mps", path, default=0.0, ge=-1e3, le=1e3),
+                chk.number(d, "vy_mps", path, default=0.0, ge=-1e3, le=1e3),
+                chk.number(d, "x_f", path, default=0.0, ge=-1e5, le=1e5)]
+        if cid is not None and cid in seen:
+            chk.fail(f"{path}.id", f"duplicate car id (got {cid})")
+        if cid is not None:
+            seen.add(cid)
+        if cid is not None and None not in vals:
+            cars.append(CarInit(cid, *vals))
+    return cars
+
+
+def _check_geometry(scn: Scenario, chk: _Checker) -> None:
+    """Cross-field checks: cars on the road, no overlaps, stable integration."""
+    half_w = scn.car.width_m / 2
+    if scn.car.width_m >= scn.road.width_m:
+        chk.fail("car.width_m", f"must be narrower than road.width_m={_fmt(scn.road.width_m)} (got {_show(scn.car.width_m)})")
+    for i, car in enumerate(scn.cars):
+        if not (half_w <= car.x_m <= scn.road.width_m - half_w):
+            chk.fail(f"cars[{i}].x_m", f"car {car.id} is off the road: must be in "
+                     f"[{_fmt(half_w)}, {_fmt(scn.road.width_m - half_w)}] (got {_show(car.x_m)})")
+    if scn.cars:
+        import numpy as np
+
+        xy = np.array([(c.x_m, c.y_m) for c in scn.cars])
+        order = np.lexsort((xy[:, 0], xy[:, 1]))
+        # Overlap check on sorted y: only neighbours within one car length can touch.
+        ys = xy[order, 1]
+        for a in range(len(order)):
+            b = a + 1
+            while b < len(order) and ys[b] - ys[a] < scn.car.length_m:
+                i, j = order[a], order[b]
+                if abs(xy[i, 0] - xy[j, 0]) < scn.car.width_m:
+                    chk.fail(f"cars[{j}]", f"car {scn.cars[j].id} overlaps car {scn.cars[i].id} at the start")
+                b += 1
+            if len(chk.problems) > 20:
+                break
+    if scn.formation is not None:
+        f = scn.formation
+        gap = scn.laws.y.g_m / scn.laws.W
+        if scn.formation.levels > 1 and gap - 2 * f.jitter_m < scn.car.length_m:
+            chk.fail("laws.y.g_m", f"level gap g_y/W = {gap:.3g} m leaves no room for cars of length "
+                     f"{_fmt(scn.car.length_m)} m with jitter {_fmt(f.jitter_m)} m")
+        for lvl, row in enumerate(f.x_f):
+            xs = sorted(scn.laws.x.g_m * v for v in row)
+            if xs[0] - f.jitter_m < half_w or xs[-1] + f.jitter_m > scn.road.width_m - half_w:
+                chk.fail(f"formation.x_f", f"level {lvl + 1} puts cars at x = {xs[0]:.3g}..{xs[-1]:.3g} m "
+                         f"(±{_fmt(f.jitter_m)} jitter), off a road of width {_fmt(scn.road.width_m)} m")
+                break
+            if any(b - a - 2 * f.jitter_m < scn.car.width_m for a, b in zip(xs, xs[1:])):
+                chk.fail("formation.x_f", f"level {lvl + 1}: cars closer than a car width ({_fmt(scn.car.width_m)} m) "
+                         "once jitter is applied")
+                break
+    # Explicit Euler-like stability of the discrete law: each car's pole pair
+    # must stay well inside the unit circle (limits documented in README).
+    dt = scn.time.dt_s
+    for axis in ("y", "x"):
+        law = getattr(scn.laws, axis)
+        if law.b * scn.laws.W * dt > 1.0:
+            chk.fail(f"laws.{axis}.b", f"b*W*dt = {law.b * scn.laws.W * dt:.3g} must be <= 1 for a stable "
+                     f"integration at dt_s={_fmt(dt)} (got b={_show(law.b)})")
+        if law.k * scn.laws.W * dt * dt > 0.5:
+            chk.fail(f"laws.{axis}.k", f"k*W*dt^2 = {law.k * scn.laws.W * dt * dt:.3g} must be <= 0.5 for a "
+                     f"stable integration at dt_s={_fmt(dt)} (got k={_show(law.k)})")
+
+
+# --------------------------------------------------------------------------
+# Entry points
+# --------------------------------------------------------------------------
+
+
+def _apply_override(data: dict, path: str, raw: str, chk_where: str) -> None:
+    value = parse_value(raw)
+    keys = path.split(".")
+    if not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", k) for k in keys):
+        raise ScenarioError([f"--set {path}={raw}: expected KEY.PATH=VALUE with a dotted key path"])
+    node = data
+    for key in keys[:-1]:
+        nxt = node.get(key) if isinstance(node, dict) else None
+        if nxt is None:
+            nxt = {}
+            node[key] = nxt
+        if not isinstance(nxt, dict):
+            raise ScenarioError([f"--set {path}={raw}: {key} in {chk_where} is not a mapping"])
+        node = nxt
+    node[keys[-1]] = value
+
+
+def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | tuple = ()) -> Scenario:
+    """Parse and validate scenario text; raise :class:`ScenarioError` listing every problem."""
+    data, marks = _load_yaml(text, source)
+    set_keys: dict[str, str] = {}
+    pairs = []
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError([f"--set {item}: expected KEY=VALUE (for example laws.y.b=0.8)"])
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        if isinstance(data, dict):
+            _apply_override(data, key, raw, source)
+        set_keys[key] = raw
+        pairs.append((key, raw))
+    chk = _Checker(source, marks, set_keys)
+    scn = _validate(data, chk, source, text, tuple(pairs))
+    if scn is None:
+        raise ScenarioError(chk.problems)
+    return scn
+
+
+def load_scenario(path: str | Path, overrides: list[str] | tuple = ()) -> Scenario:
+    """Read a scenario file; errors name the file, the line, the key and the value."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError([f"{path}: no such file"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([f"{path}: cannot read the file ({exc})"]) from None
+    return parse_scenario(text, str(path), overrides)
+
