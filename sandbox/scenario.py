@@ -268,6 +268,10 @@ def parse_value(raw: str) -> Any:
 # --------------------------------------------------------------------------
 
 
+class _Absent(dict):
+    """A mapping that is missing: reads of its keys report nothing more."""
+
+
 class _Checker:
     """Collects problems while reading typed values out of plain data."""
 
@@ -286,8 +290,8 @@ class _Checker:
         self.problems.append(f"{loc}: {path}: {msg}")
 
     def mapping(self, data: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
-        if data is None and not required:
-            return {}
+        if data is None:
+            return _Absent()
         if not isinstance(data, dict):
             self.fail(path or "(top level)", f"must be a mapping (got {_show(data)})")
             return {}
@@ -316,10 +320,10 @@ class _Checker:
     ) -> Any:
         sub = f"{path}.{key}" if path else key
         if key not in data:
-            if default is ...:
+            if default is ... and not isinstance(data, _Absent):
                 self.fail(sub, "missing (required)")
                 return None
-            return default
+            return None if default is ... else default
         value = data[key]
         kind = "a whole number" if integer else "a number"
         if isinstance(value, bool) or not isinstance(value, (int, float)):

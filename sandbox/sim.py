@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Protocol
+from typing import Callable, NamedTuple, Protocol, Sequence
 
 import numpy as np
 
@@ -31,8 +31,10 @@ __all__ = [
     "InitialState",
     "NullRecorder",
     "Recorder",
+    "Observer",
     "RunOutcome",
     "SimulationFault",
+    "TickView",
     "initial_state",
     "simulate",
 ]
@@ -117,6 +119,37 @@ class Frame(NamedTuple):
     n_levels: int
 
 
+class TickView(NamedTuple):
+    """What observers see every tick, after sensing and before the laws act."""
+
+    tick: int
+    t_s: float
+    ids: np.ndarray
+    state: WorldState
+    sensed: Sensed
+    node_x: np.ndarray
+    node_y: np.ndarray
+    node_vx: np.ndarray
+    node_vy: np.ndarray
+    node_xf: np.ndarray
+    leader_y: float
+    leader_vy: float
+    layout: NodeLayout
+    y_changed: bool
+    x_changed: bool
+
+
+class Observer(Protocol):
+    """Watches a run tick by tick (theory monitors, reliability guards, ...).
+
+    ``on_tick`` may log to the recorder it was built with, but must not change
+    the simulation; ``summary()`` returns a dict merged into the run summary.
+    """
+
+    def on_tick(self, view: TickView) -> None: ...
+    def summary(self) -> dict: ...
+
+
 class Recorder(Protocol):
     def frame(self, frame: Frame) -> None: ...
     def event(self, tick: int, t_s: float, text: str, level: str = "INFO") -> None: ...
@@ -160,6 +193,8 @@ class RunOutcome:
     switches: dict
     wall_s: float
     stage_s: dict = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)
+    """Sections that observers add to the summary."""
 
     @property
     def car_steps_per_s(self) -> float:
@@ -190,6 +225,7 @@ class RunOutcome:
             "collisions": dict(self.collisions),
             "switches": dict(self.switches),
             "theory": self.errors.as_dict(),
+            **self.extras,
             "performance": {
                 "wall_s": self.wall_s,
                 "car_steps_per_s": self.car_steps_per_s,
@@ -250,6 +286,7 @@ def simulate(
     *,
     progress: Callable[[int, int], None] | None = None,
     max_ticks: int | None = None,
+    observers: Sequence[Observer] = (),
 ) -> RunOutcome:
     """Run a scenario to its end (or ``max_ticks``); never raises for faults or
     interrupts: the outcome's ``status`` says how it ended, and the recorder
@@ -303,6 +340,14 @@ def simulate(
             nodes.fill(st, sensed, leader_y, v0)
             t2 = time.perf_counter()
             stage["sense"] += t2 - t0
+            if observers:
+                view = TickView(tick, tick * dt, init.ids, st, sensed, nodes.x, nodes.y, nodes.vx, nodes.vy,
+                                nodes.xf, leader_y, v0, layout, changed_y, changed_x)
+                for ob in observers:
+                    ob.on_tick(view)
+                t2b = time.perf_counter()
+                stage["observers"] = stage.get("observers", 0.0) + t2b - t2
+                t2 = t2b
             last = tick == ticks
             if tick % scn.time.record_every == 0 or last:
                 errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, leader_y, v0, init.x_f,
@@ -346,7 +391,11 @@ def simulate(
         recorder.event(tick, tick * dt, f"run interrupted at tick {tick}", "WARN")
     wall = time.perf_counter() - start
     levels = sensed.levels if sensed is not None else np.ones(n, dtype=np.int64)
+    extras: dict = {}
+    for ob in observers:
+        extras.update(ob.summary())
     return RunOutcome(
+        extras=extras,
         scenario=scn, seed=scn.seed, status=status, message=message, ticks=tick, sim_time_s=tick * dt,
         ids=init.ids, state=st, x_f=init.x_f, levels=levels, leader_y=float(leader_y), leader_vy=v0,
         y_graph=prev_y, x_graph=prev_x, layout=layout, errors=errors, collisions=collisions,

@@ -1,38 +1,23 @@
-"""The ``laneless`` command: the only module that prints, reads argv or exits.
-
-Exit codes: 0 done, 1 the run stopped on a numerical fault, 2 bad input
-(a clear message, no traceback), 130 interrupted (Ctrl-C or SIGTERM; the
-recording and summary still hold everything up to then).
-"""
+"""``laneless run SCENARIO``: run a scenario to a rerun recording and a summary."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import os
 import signal
 import sys
 import time
 import uuid
 from pathlib import Path
 
-from . import __version__
-from .scenario import Scenario, ScenarioError, load_scenario
+from .. import __version__
+from ..scenario import Scenario, load_scenario
+from .common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
 
-__all__ = ["main"]
-
-EXIT_OK, EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-class _InputError(Exception):
-    pass
+__all__ = ["add_parser", "load_from_args", "run"]
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="laneless", description="Laneless traffic sandbox (Chavan et al.).")
-    p.add_argument("--version", action="version", version=f"laneless {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+def add_parser(sub) -> None:
     r = sub.add_parser("run", help="run a scenario to a rerun recording")
     r.add_argument("scenario", help="scenario YAML file")
     r.add_argument("--out", help="recording path (default recordings/<name>.rrd)")
@@ -42,29 +27,15 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one scenario key by its dotted path (repeatable)")
     r.add_argument("--no-record", action="store_true", help="run without writing a recording")
-    return p
 
 
-def _load(args) -> Scenario:
+def load_from_args(args) -> Scenario:
     overrides = list(args.set)
     if args.duration is not None:
         overrides.append(f"time.duration_s={args.duration!r}")
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
     return load_scenario(args.scenario, overrides)
-
-
-def _writable(path: Path, what: str) -> None:
-    """Fail before the run when an output cannot be written."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        existed = path.exists()
-        with open(path, "ab"):
-            pass
-        if not existed:
-            path.unlink()
-    except OSError as exc:
-        raise _InputError(f"{what} {path}: cannot be written ({exc.strerror or exc})") from None
 
 
 class _Progress:
@@ -93,27 +64,17 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _json_safe(obj):
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_json_safe(v) for v in obj]
-    return obj
+def run(args) -> int:
+    from ..recording import RerunRecorder
+    from ..sim import NullRecorder, simulate
 
-
-def cmd_run(args) -> int:
-    from .recording import RerunRecorder
-    from .sim import NullRecorder, simulate
-
-    scn = _load(args)
+    scn = load_from_args(args)
     out = Path(args.out) if args.out else Path("recordings") / f"{scn.name}.rrd"
     summary_path = Path(args.summary) if args.summary else None
     if not args.no_record:
-        _writable(out, "--out")
+        writable(out, "--out")
     if summary_path is not None:
-        _writable(summary_path, "--summary")
+        writable(summary_path, "--summary")
     gap = scn.laws.y.g_m / scn.laws.W
     if args.no_record:
         recorder = NullRecorder()
@@ -145,7 +106,7 @@ def cmd_run(args) -> int:
             progress.done()
     summary = outcome.summary()
     if summary_path is not None:
-        summary_path.write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+        summary_path.write_text(json.dumps(json_safe(summary), indent=2) + "\n")
     th = summary["theory"]
     col = summary["collisions"]
     print(f"{scn.name}: {outcome.status} after {outcome.sim_time_s:g} s ({outcome.ticks} ticks, "
@@ -165,25 +126,3 @@ def cmd_run(args) -> int:
         print(f"laneless: {outcome.message}", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK
-
-
-COMMANDS = {"run": cmd_run}
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        return COMMANDS[args.command](args)
-    except ScenarioError as exc:
-        for line in exc.problems:
-            print(line, file=sys.stderr)
-        return EXIT_INPUT
-    except _InputError as exc:
-        print(f"laneless: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("laneless: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except BrokenPipeError:
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
