@@ -137,6 +137,14 @@ class TickView(NamedTuple):
     layout: NodeLayout
     y_changed: bool
     x_changed: bool
+    g_y: np.ndarray
+    """Per-car longitudinal spacing constant in force this tick [m]."""
+    g_x: np.ndarray
+    """Per-car lateral spacing constant in force this tick [m]."""
+    C: np.ndarray
+    """The formation term of eq. (4) in force this tick (C = L x_f under 'recompute')."""
+    external: np.ndarray
+    """Cars driven as external inputs this tick (lane changes), as a bool mask."""
 
 
 class Observer(Protocol):
@@ -310,6 +318,9 @@ def simulate(
     right_x = np.full(n, scn.road.width_m)
     ly, lx = scn.laws.y, scn.laws.x
     max_speed = max(50.0, 20.0 * (v0 + 1.0))
+    g_y = np.full(n, ly.g_m)
+    g_x = np.full(n, lx.g_m)
+    external = np.zeros(n, dtype=bool)
     stage = dict.fromkeys(STAGES, 0.0)
     collisions = {"car_car": 0, "car_wall": 0, "car_obstacle": 0}
     contacts: list[dict] = []
@@ -340,9 +351,10 @@ def simulate(
             nodes.fill(st, sensed, leader_y, v0)
             t2 = time.perf_counter()
             stage["sense"] += t2 - t0
+            C = formation_offsets(sensed.x, nodes.xf, n)
             if observers:
                 view = TickView(tick, tick * dt, init.ids, st, sensed, nodes.x, nodes.y, nodes.vx, nodes.vy,
-                                nodes.xf, leader_y, v0, layout, changed_y, changed_x)
+                                nodes.xf, leader_y, v0, layout, changed_y, changed_x, g_y, g_x, C, external)
                 for ob in observers:
                     ob.on_tick(view)
                 t2b = time.perf_counter()
@@ -364,9 +376,8 @@ def simulate(
             if last:
                 break
             # Decide: both laws for the whole formation from this one snapshot.
-            C = formation_offsets(sensed.x, nodes.xf, n)
-            ay = y_acceleration(sensed.y, nodes.y, nodes.vy, n, ly.k, ly.b, ly.g_m)
-            ax = x_acceleration(sensed.x, nodes.x, nodes.vx, n, lx.k, lx.b, lx.g_m, C)
+            ay = y_acceleration(sensed.y, nodes.y, nodes.vy, n, ly.k, ly.b, g_y)
+            ax = x_acceleration(sensed.x, nodes.x, nodes.vx, n, lx.k, lx.b, g_x, C)
             t3 = time.perf_counter()
             stage["law"] += t3 - t2
             world.step(ax, ay, dt, scn.time.substeps)
