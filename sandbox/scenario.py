@@ -283,11 +283,14 @@ class _Checker:
 
     def fail(self, path: str, msg: str) -> None:
         if path in self.set_keys:
-            self.problems.append(f"--set {path}={self.set_keys[path]}: {path}: {msg}")
-            return
-        line = self.marks.line(path)
-        loc = f"{self.where}:{line}" if line is not None else self.where
-        self.problems.append(f"{loc}: {path}: {msg}")
+            problem = f"--set {path}={self.set_keys[path]}: {path}: {msg}"
+        else:
+            line = self.marks.line(path)
+            loc = f"{self.where}:{line}" if line is not None else self.where
+            problem = f"{loc}: {path}: {msg}"
+        # A required key is reported by mapping() and again by number()/text(): once is enough.
+        if problem not in self.problems:
+            self.problems.append(problem)
 
     def mapping(self, data: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
         if data is None:

@@ -1,0 +1,67 @@
+"""Shared fixtures: CLI runs that several test modules reuse.
+
+The paper's steady scenario takes ~15 s, so it is run once per session through
+the real command line (``python -m sandbox run ...``) and its summary and
+recording are shared by the convergence and recording tests.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import NamedTuple
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+
+
+class CliRun(NamedTuple):
+    """One finished ``laneless run``: its exit code, outputs and parsed summary."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+    summary: dict
+    summary_path: Path
+    rrd_path: Path
+
+
+def run_cli(*args: str, cwd: Path = ROOT, timeout_s: float = 300.0) -> subprocess.CompletedProcess:
+    """Run ``python -m sandbox ARGS`` with this interpreter; never raises on a bad exit code."""
+    return subprocess.run([sys.executable, "-m", "sandbox", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout_s)
+
+
+def run_scenario(scenario: Path, out_dir: Path, *extra: str) -> CliRun:
+    """Run a scenario to a recording and a summary in ``out_dir``; fail the test if the CLI fails."""
+    summary_path = out_dir / f"{scenario.stem}.json"
+    rrd_path = out_dir / f"{scenario.stem}.rrd"
+    proc = run_cli("run", str(scenario), "--summary", str(summary_path), "--out", str(rrd_path), *extra)
+    if proc.returncode != 0:
+        pytest.fail(f"laneless run {scenario.name} exited {proc.returncode}\n"
+                    f"stdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
+    summary = json.loads(summary_path.read_text())
+    return CliRun(proc.returncode, proc.stdout, proc.stderr, summary, summary_path, rrd_path)
+
+
+@pytest.fixture(scope="session")
+def paper_steady_run(tmp_path_factory) -> CliRun:
+    """``scenarios/paper_steady.yaml`` run once to its end (5000 s of sim time, ~15 s wall)."""
+    return run_scenario(SCENARIOS / "paper_steady.yaml", tmp_path_factory.mktemp("paper_steady"))
+
+
+@pytest.fixture(scope="session")
+def quick_convoy_run(tmp_path_factory) -> CliRun:
+    """``scenarios/quick_convoy.yaml`` run once to its end (a few seconds of wall time)."""
+    return run_scenario(SCENARIOS / "quick_convoy.yaml", tmp_path_factory.mktemp("quick_convoy"))
+
+
+@pytest.fixture(scope="session")
+def paper_steady_scenario():
+    from sandbox.scenario import load_scenario
+
+    return load_scenario(SCENARIOS / "paper_steady.yaml")
