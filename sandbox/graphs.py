@@ -20,11 +20,13 @@ import numpy as np
 __all__ = [
     "Graph",
     "NodeLayout",
+    "edge_fingerprint",
     "empty_graph",
     "in_weight",
     "laplacian_apply",
     "laplacian_dense",
     "levels_from_edges",
+    "make_graph",
     "split_weights",
 ]
 
@@ -72,42 +74,84 @@ class NodeLayout(NamedTuple):
         return f"O{node - 3 * n - 1}"
 
 
+_MIX1 = np.uint64(0x9E3779B97F4A7C15)
+_MIX2 = np.uint64(0xBF58476D1CE4E5B9)
+
+
+def edge_fingerprint(src: np.ndarray, tgt: np.ndarray, n_nodes: int) -> tuple[int, int, int]:
+    """An order-independent fingerprint of an edge set: (count, sum, xor) of
+    mixed 64-bit edge keys. Equal sets give equal fingerprints; different
+    sets collide with probability about 2^-64 (used only to detect switches)."""
+    key = tgt.astype(np.uint64) * np.uint64(n_nodes) + src.astype(np.uint64)
+    h = key * _MIX1
+    h ^= h >> np.uint64(31)
+    h *= _MIX2
+    h ^= h >> np.uint64(29)
+    return (int(key.shape[0]), int(h.sum(dtype=np.uint64)), int(np.bitwise_xor.reduce(h)) if h.size else 0)
+
+
 class Graph(NamedTuple):
-    """Directed weighted edges ``src -> tgt`` sorted by (tgt, src)."""
+    """Directed weighted edges ``src -> tgt``.
+
+    Edges are in no particular order unless the graph is canonical (sorted
+    by target, then source: :meth:`canonical`); ``fp`` is the edge set's
+    fingerprint (:func:`edge_fingerprint`), so comparing two ticks' graphs
+    costs no sort.
+    """
 
     src: np.ndarray
     tgt: np.ndarray
     w: np.ndarray
+    fp: tuple | None = None
 
     @property
     def n_edges(self) -> int:
         return int(self.src.shape[0])
 
+    def canonical(self) -> "Graph":
+        """The same graph with edges sorted by (target, source)."""
+        order = np.lexsort((self.src, self.tgt))
+        return Graph(self.src[order], self.tgt[order], self.w[order], self.fp)
+
     def same_edges(self, other: "Graph") -> bool:
         """True when both graphs have the same edge set (weights ignored)."""
-        return (
-            self.src.shape == other.src.shape
-            and np.array_equal(self.src, other.src)
-            and np.array_equal(self.tgt, other.tgt)
-        )
+        if self.src.shape != other.src.shape:
+            return False
+        if self.fp is not None and other.fp is not None:
+            return self.fp == other.fp
+        a, b = self.canonical(), other.canonical()
+        return bool(np.array_equal(a.src, b.src) and np.array_equal(a.tgt, b.tgt))
 
     def triples(self, layout: NodeLayout, car_ids) -> list[list]:
-        """Edges as ``[source, target, weight]`` with summary ids."""
+        """Edges as ``[source, target, weight]`` with summary ids, sorted by (target, source)."""
+        g = self.canonical()
         return [
             [layout.label(int(s), car_ids), int(car_ids[t]), float(w)]
-            for s, t, w in zip(self.src, self.tgt, self.w)
+            for s, t, w in zip(g.src, g.tgt, g.w)
         ]
 
 
 def empty_graph() -> Graph:
     z = np.zeros(0, dtype=np.int64)
-    return Graph(z, z.copy(), np.zeros(0))
+    return Graph(z, z.copy(), np.zeros(0), (0, 0, 0))
 
 
-def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray) -> Graph:
-    """Build a canonical graph (sorted by target, then source)."""
-    order = np.lexsort((src, tgt))
-    return Graph(src[order].astype(np.int64), tgt[order].astype(np.int64), w[order].astype(np.float64))
+def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, n_nodes: int | None = None,
+               canonical: bool = True) -> Graph:
+    """Build a graph with its fingerprint; sorted by (target, source) when ``canonical``.
+
+    ``n_nodes`` bounds the node indices (the layout's size).
+    """
+    src = np.asarray(src, dtype=np.int64)
+    tgt = np.asarray(tgt, dtype=np.int64)
+    w = np.asarray(w, dtype=np.float64)
+    if n_nodes is None:
+        n_nodes = int(max(src.max(initial=0), tgt.max(initial=0))) + 1
+    fp = edge_fingerprint(src, tgt, n_nodes)
+    if canonical:
+        order = np.argsort(tgt * n_nodes + src)
+        src, tgt, w = src[order], tgt[order], w[order]
+    return Graph(src, tgt, w, fp)
 
 
 def laplacian_apply(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:

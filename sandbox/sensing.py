@@ -32,7 +32,7 @@ from scipy.spatial import cKDTree
 
 from .graphs import Graph, NodeLayout, levels_from_edges, make_graph, split_weights
 
-__all__ = ["SensingParams", "Sensed", "sense"]
+__all__ = ["SensingCache", "SensingParams", "Sensed", "candidate_pairs", "sense"]
 
 
 class SensingParams(NamedTuple):
@@ -61,12 +61,11 @@ class Sensed(NamedTuple):
 
 
 def candidate_pairs(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Ordered (viewer, target) pairs of cars closer than ``radius``, both ways.
+    """Unordered pairs (a, b), a < b, of cars closer than ``radius``.
 
     One k-d tree over all cars, one pair query: O(N log N + pairs).
     """
-    n = x.shape[0]
-    if n < 2:
+    if x.shape[0] < 2:
         z = np.zeros(0, dtype=np.int64)
         return z, z
     tree = cKDTree(np.column_stack((x, y)), balanced_tree=False, compact_nodes=False)
@@ -74,23 +73,88 @@ def candidate_pairs(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.nda
     if pairs.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z
-    a = pairs[:, 0].astype(np.int64)
-    b = pairs[:, 1].astype(np.int64)
-    return np.concatenate((a, b)), np.concatenate((b, a))
+    return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
 
 
-def _lateral_order_ok(dx: np.ndarray, viewer_x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray,
-                      boundary: str) -> np.ndarray:
-    """Same-level rule: may a level-with neighbour at offset ``dx`` influence the viewer?
+class SensingCache:
+    """What one tick's sensing may reuse from earlier ticks.
 
-    Influence runs from the boundary side outwards: from the left wall to the
-    right for ``left`` and ``none``; with walls on both sides, outwards from
-    whichever wall is nearer the viewer.
+    * A Verlet neighbour list: the k-d tree is queried with the range plus a
+      ``skin``, and that candidate list is reused for as long as no car has
+      moved more than ``skin / 2`` relative to the formation's common motion.
+      Then every pair now within range was within range + skin at the query,
+      so the list still holds every candidate, and the exact cone tests on it
+      give exactly the graphs a fresh query would. Cars moving in lockstep
+      (what the paper's laws produce) rarely force a new query.
+    * The last levels, as a warm start for the next tick's (see :func:`_levels`).
     """
-    if boundary != "both":
-        return dx < 0
-    nearer_left = (viewer_x - left_x) <= (right_x - viewer_x)
-    return np.where(nearer_left, dx < 0, dx > 0)
+
+    __slots__ = ("levels", "skin_m", "_a", "_b", "_x0", "_y0", "_radius", "queries")
+
+    def __init__(self, skin_m: float | None = None) -> None:
+        self.levels: np.ndarray | None = None
+        self.skin_m = skin_m
+        self._a = self._b = self._x0 = self._y0 = None
+        self._radius = -1.0
+        self.queries = 0
+        """How many k-d tree queries were made (for benchmarks)."""
+
+    def pairs(self, x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        skin = self.skin_m if self.skin_m is not None else max(0.5, 0.1 * radius)
+        if self._a is not None and self._radius == radius and self._x0.shape == x.shape:
+            ddx = x - self._x0
+            ddy = y - self._y0
+            ddx -= ddx.mean()
+            ddy -= ddy.mean()
+            if float(np.max(ddx * ddx + ddy * ddy, initial=0.0)) <= (0.5 * skin) ** 2:
+                return self._a, self._b
+        self._a, self._b = candidate_pairs(x, y, radius + skin)
+        self._x0, self._y0 = x.copy(), y.copy()
+        self._radius = radius
+        self.queries += 1
+        return self._a, self._b
+
+
+def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cache: SensingCache | None) -> np.ndarray:
+    """Hops from the leader (A4) over the raw Y edges ``ys -> yt``.
+
+    The fixed point of ``level_i = 1`` (roots) / ``1 + min_{j -> i} level_j``
+    is unique on the Y graph, which is acyclic (edges point strictly
+    backwards in y). Last tick's levels are tried first: one vectorised
+    relaxation confirms them when nothing changed; a few more repair small
+    changes; otherwise a breadth-first pass recomputes them.
+    """
+    prev = cache.levels if cache is not None else None
+    if prev is not None and prev.shape[0] == n and ys.size:
+        level = prev
+        for _ in range(3):
+            cand = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+            np.minimum.at(cand, yt, level[ys] + 1)
+            cand[roots_mask] = 1
+            if np.array_equal(cand, level):
+                break
+            level = cand
+        else:
+            level = levels_from_edges(ys, yt, np.flatnonzero(roots_mask), n)
+    else:
+        level = levels_from_edges(ys, yt, np.flatnonzero(roots_mask), n)
+    if cache is not None:
+        cache.levels = level
+    return level
+
+
+def _extreme_per_level(x: np.ndarray, levels: np.ndarray, n_levels: int, ufunc) -> np.ndarray:
+    """Index of the car with the smallest (np.minimum) or largest x of each level 1..n_levels.
+
+    Ties go to the highest car index, deterministically.
+    """
+    fill = np.inf if ufunc is np.minimum else -np.inf
+    best = np.full(n_levels + 1, fill)
+    ufunc.at(best, levels, x)
+    hit = np.flatnonzero(x == best[levels])
+    out = np.zeros(n_levels + 1, dtype=np.int64)
+    out[levels[hit]] = hit
+    return out[1:]
 
 
 def sense(
@@ -100,74 +164,99 @@ def sense(
     right_x: np.ndarray,
     layout: NodeLayout,
     p: SensingParams,
+    cache: SensingCache | None = None,
 ) -> Sensed:
     """Influence graphs of all cars at one instant.
 
     ``x``, ``y`` are car centres [m]; ``left_x``/``right_x`` are the wall lines
     at each car's y [m]. Returns both graphs over ``layout``'s node space.
+    Each unordered candidate pair gives at most one Y edge and one X edge,
+    from the car ahead to the car behind (or, for cars level with each other,
+    from the boundary side outwards).
     """
     n = x.shape[0]
     radius = max(p.y_range_m, p.x_range_m)
-    vi, tj = candidate_pairs(x, y, radius)
-    dx = x[tj] - x[vi]
-    dy = y[tj] - y[vi]
-    d = np.hypot(dx, dy)
+    a, b = cache.pairs(x, y, radius) if cache is not None else candidate_pairs(x, y, radius)
+    dy = y[b] - y[a]
+    flip = dy < 0
+    hi = np.where(flip, a, b)  # the car ahead
+    lo = np.where(flip, b, a)  # the car behind
+    ady = np.abs(dy)
+    dx = x[b] - x[a]
+    d2 = dx * dx + dy * dy
 
-    # 1. Y cone (A1): strictly ahead, inside the half-angle, within range.
+    # 1. Y cone (A1): the car ahead is inside the behind car's cone and range.
     cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
-    in_y = (d <= p.y_range_m) & (dy > 0) & (dy >= d * cos_y - 1e-12)
-    ys, yt, yd = tj[in_y], vi[in_y], d[in_y]
+    in_y = (d2 <= p.y_range_m ** 2) & (ady > 0) & (ady * ady >= d2 * (cos_y * cos_y) * (1 - 1e-12))
+    ys, yt = hi[in_y], lo[in_y]
 
     # 2. Levels (A4): cars that see no car follow the leader and form level 1.
-    sees_car = np.zeros(n, dtype=bool)
-    sees_car[yt] = True
-    roots = np.flatnonzero(~sees_car)
-    levels = levels_from_edges(ys, yt, roots, n)
+    roots_mask = np.bincount(yt, minlength=n) == 0
+    levels = _levels(ys, yt, roots_mask, n, cache)
 
     # 3. A5: keep only Y edges from the level directly above.
     keep = levels[ys] == levels[yt] - 1
-    ys, yt, yd = ys[keep], yt[keep], yd[keep]
-    y_src = np.concatenate((ys, np.full(roots.shape[0], layout.leader, dtype=np.int64)))
-    y_tgt = np.concatenate((yt, roots))
-    leader_gap = np.ones(roots.shape[0])
-    y_w = split_weights(y_tgt, p.W, n, np.concatenate((yd, leader_gap)), p.split)
-    y_graph = make_graph(y_src, y_tgt, y_w)
+    roots = np.flatnonzero(roots_mask)
+    y_src = np.concatenate((ys[keep], np.full(roots.shape[0], layout.leader, dtype=np.int64)))
+    y_tgt = np.concatenate((yt[keep], roots))
+    y_dist = None
+    if p.split != "equal":
+        y_dist = np.concatenate((np.sqrt(d2[in_y][keep]), np.ones(roots.shape[0])))
+    y_graph = make_graph(y_src, y_tgt, split_weights(y_tgt, p.W, n, y_dist, p.split), layout.size,
+                         canonical=False)
 
     # 4. Boundary cars (B2): one per level on each walled side, at the y of
     #    the level's left-most (right-most) car.
     n_levels = int(levels.max()) if n else 0
-    order = np.lexsort((x, levels))
-    lv_sorted = levels[order]
-    first = np.searchsorted(lv_sorted, np.arange(1, n_levels + 1), side="left")
-    last = np.searchsorted(lv_sorted, np.arange(1, n_levels + 1), side="right") - 1
-    leftmost = order[first]
-    rightmost = order[last]
+    leftmost = _extreme_per_level(x, levels, n_levels, np.minimum)
+    rightmost = _extreme_per_level(x, levels, n_levels, np.maximum)
 
-    # 5. X view (B1): forward half-plane within range, own level or the one above.
+    # 5. X view (B1): the car ahead is in the behind car's forward half-plane
+    #    (cone); cars level with each other influence one way, from the
+    #    boundary side outwards; own level or the one above only (A5).
+    #    Only the pairs within the (shorter) X range are looked at.
     cos_x = math.cos(math.radians(p.x_cone_deg) / 2)
-    level_with = np.abs(dy) <= p.level_tol_m
-    ahead = (dy > p.level_tol_m) & (dy >= d * cos_x - 1e-12)
-    beside = level_with & (p.x_cone_deg >= 180.0) & _lateral_order_ok(
-        dx, x[vi], left_x[vi], right_x[vi], p.boundary)
-    lv_gap = levels[vi] - levels[tj]
-    in_x = (d <= p.x_range_m) & (ahead | beside) & ((lv_gap == 0) | (lv_gap == 1))
-    xs, xt, xd = tj[in_x], vi[in_x], d[in_x]
-    src_parts, tgt_parts, dist_parts = [xs], [xt], [xd]
+    near = np.flatnonzero(d2 <= p.x_range_m ** 2)
+    n_hi, n_lo, n_ady, n_d2 = hi[near], lo[near], ady[near], d2[near]
+    ahead = (n_ady > p.level_tol_m) & (n_ady * n_ady >= n_d2 * (cos_x * cos_x) * (1 - 1e-12))
+    src, tgt = n_hi[ahead], n_lo[ahead]
+    dist = n_d2[ahead]
+    if p.x_cone_deg >= 180.0:
+        beside = near[(n_ady <= p.level_tol_m)]
+        pa, pb, pdx = a[beside], b[beside], dx[beside]
+        beside_d2 = d2[beside]
+        nz = pdx != 0
+        pa, pb, pdx, beside_d2 = pa[nz], pb[nz], pdx[nz], beside_d2[nz]
+        left_car = np.where(pdx > 0, pa, pb)  # the car with the smaller x
+        right_car = np.where(pdx > 0, pb, pa)
+        if p.boundary == "both":
+            mid = 0.5 * (left_x + right_x)
+            to_right = x[right_car] <= mid[right_car]
+            to_left = x[left_car] > mid[left_car]
+            src = np.concatenate((src, left_car[to_right], right_car[to_left]))
+            tgt = np.concatenate((tgt, right_car[to_right], left_car[to_left]))
+            dist = np.concatenate((dist, beside_d2[to_right], beside_d2[to_left]))
+        else:
+            src = np.concatenate((src, left_car))
+            tgt = np.concatenate((tgt, right_car))
+            dist = np.concatenate((dist, beside_d2))
+    lv_gap = levels[tgt] - levels[src]
+    ok = (lv_gap == 0) | (lv_gap == 1)
+    xs, xt = src[ok], tgt[ok]
+    src_parts, tgt_parts = [xs], [xt]
+    dist_parts = [np.sqrt(dist[ok])] if p.split != "equal" else []
     cars = np.arange(n)
-    if p.boundary in ("left", "both"):
-        gap = x - left_x
-        sees = gap <= p.x_range_m
-        src_parts.append(layout.boundary_left(levels[sees]))
-        tgt_parts.append(cars[sees])
-        dist_parts.append(np.maximum(gap[sees], 1e-9))
-    if p.boundary == "both":
-        gap = right_x - x
-        sees = gap <= p.x_range_m
-        src_parts.append(layout.boundary_right(levels[sees]))
-        tgt_parts.append(cars[sees])
-        dist_parts.append(np.maximum(gap[sees], 1e-9))
+    for side, gap in (("left", x - left_x), ("right", right_x - x)):
+        if p.boundary == "both" or (p.boundary == "left" and side == "left"):
+            sees = gap <= p.x_range_m
+            node = layout.boundary_left if side == "left" else layout.boundary_right
+            src_parts.append(node(levels[sees]))
+            tgt_parts.append(cars[sees])
+            if dist_parts:
+                dist_parts.append(np.maximum(gap[sees], 1e-9))
     x_src = np.concatenate(src_parts).astype(np.int64)
     x_tgt = np.concatenate(tgt_parts).astype(np.int64)
-    x_w = split_weights(x_tgt, p.W, n, np.concatenate(dist_parts), p.split)
-    x_graph = make_graph(x_src, x_tgt, x_w)
+    x_dist = np.concatenate(dist_parts) if dist_parts else None
+    x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
+                         canonical=False)
     return Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
