@@ -59,7 +59,9 @@ __all__ = [
     "ImpulseCheck",
     "RenAtkins",
     "SETTLING_FRACTION",
+    "PairAnalysis",
     "analyse_axis",
+    "analyse_pair",
     "car_depths",
     "common_lyapunov",
     "complex_quadratic_stable",
@@ -810,3 +812,51 @@ def rotation_targets(gy: Graph, n_cars: int, leader: int, y_nodes: np.ndarray, g
     target = y_nodes.copy()
     target[:n] = y_nodes[:n] - re
     return -laplacian_apply(gy, target, n)
+
+
+# --------------------------------------------------------------------------
+# Both axes of one instant
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PairAnalysis:
+    """Both axes of one pair of graphs, and the equilibrium they have."""
+
+    y: AxisAnalysis
+    x: AxisAnalysis
+    eq: Equilibrium
+
+    @property
+    def settling_time_s(self) -> float:
+        return max(self.y.settling_time_s, self.x.settling_time_s)
+
+    def failing(self) -> dict[str, Check]:
+        out = {f"y.{k}": v for k, v in self.y.failing().items()}
+        out.update({f"x.{k}": v for k, v in self.x.failing().items()})
+        if not self.y.ren_atkins.holds:
+            out["y.ren_atkins"] = Check(False, self.y.ren_atkins.detail)
+        if not self.x.ren_atkins.holds:
+            out["x.ren_atkins"] = Check(False, self.x.ren_atkins.detail)
+        return out
+
+    def as_dict(self, ids) -> dict:
+        y, x = self.y.as_dict(), self.x.as_dict()
+        for d, a in ((y, self.y), (x, self.x)):
+            d["assumptions"]["ren_atkins"] = {"holds": a.ren_atkins.holds, "detail": a.ren_atkins.detail}
+        return {"y": y, "x": x, "equilibrium": self.eq.as_dict(ids), "settling_time_s": self.settling_time_s}
+
+
+def analyse_pair(gy: Graph, gx: Graph, layout: NodeLayout, ids, *, ky: float, by: float, kx: float, bx: float,
+                 W: float, g_y, g_x, C: np.ndarray, node_x: np.ndarray, v0: float, x_f: np.ndarray,
+                 levels: np.ndarray | None = None, x_boundary: np.ndarray | None = None,
+                 cross_check: bool | None = None) -> PairAnalysis:
+    """Analyse the Y and X graphs of one instant (levels from the Y graph when not given)."""
+    n = layout.n_cars
+    if levels is None:
+        levels = np.maximum(graph_levels(gy, n, layout.leader), 1)
+    ay = analyse_axis("y", gy, layout, ids, k=ky, b=by, W=W, levels=levels, cross_check=cross_check)
+    ax = analyse_axis("x", gx, layout, ids, k=kx, b=bx, W=W, levels=levels, cross_check=cross_check)
+    eq = equilibrium(gy, gx, layout, g_y=g_y, g_x=g_x, W=W, C=C, node_x=node_x, v0=v0, levels=levels,
+                     x_boundary=x_boundary, x_f=x_f)
+    return PairAnalysis(ay, ax, eq)
