@@ -124,6 +124,16 @@ class RerunRecorder:
         self._time(tick, t_s)
         self.rec.log("events", rr.TextLog(text, level=level))
 
+    def scalars(self, tick: int, t_s: float, values: dict[str, float]) -> None:
+        """Log named values as time series ``metrics/<name>`` (a series is declared on first use)."""
+        self._time(tick, t_s)
+        declared = self.__dict__.setdefault("_declared_series", set(METRICS))
+        for name, value in values.items():
+            if name not in declared:
+                self.rec.log(f"metrics/{name}", rr.SeriesLines(names=name), static=True)
+                declared.add(name)
+            self.rec.log(f"metrics/{name}", rr.Scalars(float(value)))
+
     def close(self) -> None:
         """Flush everything and write the file's footer (safe to call twice)."""
         if self._closed:

@@ -20,9 +20,12 @@ import yaml
 
 __all__ = [
     "AxisLaw",
+    "Bound",
     "CarInit",
     "CarSpec",
     "ConeSpec",
+    "EXPECT_BOUNDS",
+    "ExpectSpec",
     "FormationSpec",
     "LawSpec",
     "LeaderSpec",
@@ -144,6 +147,9 @@ class CarInit:
     vx_mps: float
     vy_mps: float
     x_f: float
+    ignores_law: bool = False
+    """The car applies no control force: it keeps its initial velocity until
+    something hits it (a driver who ignores the law; must-collide scenarios)."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +171,8 @@ class Scenario:
     """The file's text, kept so recordings can describe themselves."""
     overrides: tuple[tuple[str, str], ...] = field(default=())
     """``--set`` overrides applied, as (key path, raw value)."""
+    expect: "ExpectSpec | None" = None
+    """What ``laneless check`` asserts about a run of this scenario (``expect:``)."""
 
     def with_seed(self, seed: int) -> "Scenario":
         return replace(self, seed=seed)
@@ -388,6 +396,7 @@ def _show(value: Any) -> str:
 
 _TOP_KEYS = (
     "name", "description", "seed", "time", "road", "car", "leader", "sensing", "laws", "formation", "cars",
+    "expect",
 )
 
 
@@ -471,6 +480,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
             formation = FormationSpec(levels, per_level, x_f, jitter_m, jitter_mps)
     else:
         cars = _explicit_cars(top["cars"], chk)
+    expect = _expect(top.get("expect"), chk, duration_s) if "expect" in top else None
 
     if chk.problems:
         return None
@@ -489,6 +499,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
         source=source,
         text=text,
         overrides=overrides,
+        expect=expect,
     )
     _check_geometry(scn, chk)
     return None if chk.problems else scn
@@ -526,7 +537,8 @@ def _explicit_cars(raw: Any, chk: _Checker) -> list[CarInit]:
     seen: set[int] = set()
     for i, item in enumerate(raw):
         path = f"cars[{i}]"
-        d = chk.mapping(item, path, ("id", "x_m", "y_m", "vx_mps", "vy_mps", "x_f"), required=("id", "x_m", "y_m"))
+        d = chk.mapping(item, path, ("id", "x_m", "y_m", "vx_mps", "vy_mps", "x_f", "ignores_law"),
+                        required=("id", "x_m", "y_m"))
         cid = chk.number(d, "id", path, ge=1, lt=10**9, integer=True)
         vals = [chk.number(d, "x_m", path), chk.number(d, "y_m", path, ge=-1e7, le=1e7),
                 chk.number(d, "vx_mps", path, default=0.0, ge=-1e3, le=1e3),
@@ -536,9 +548,125 @@ def _explicit_cars(raw: Any, chk: _Checker) -> list[CarInit]:
             chk.fail(f"{path}.id", f"duplicate car id (got {cid})")
         if cid is not None:
             seen.add(cid)
+        ignores = d.get("ignores_law", False)
+        if not isinstance(ignores, bool):
+            chk.fail(f"{path}.ignores_law", f"must be true or false (got {_show(ignores)})")
+            ignores = False
         if cid is not None and None not in vals:
-            cars.append(CarInit(cid, *vals))
+            cars.append(CarInit(cid, *vals, ignores_law=ignores))
     return cars
+
+
+# --------------------------------------------------------------------------
+# expect: what `laneless check` asserts about a run
+# --------------------------------------------------------------------------
+
+#: Kinds of contact a ``collisions`` count may name ("total" is their sum).
+CONTACT_KINDS = ("total", "car_car", "car_wall", "car_obstacle")
+
+#: Numeric expectations: key -> ("lower" or "upper", what the bound applies to).
+#: A lower bound holds when measured >= value, an upper one when measured <= value.
+EXPECT_BOUNDS = {
+    "min_gap_m": ("lower", "smallest gap between two car bodies over the run [m]; < 0 means they overlapped"),
+    "min_wall_gap_m": ("lower", "smallest gap between a car body and a wall face over the run [m]"),
+    "max_penetration_m": ("upper", "deepest contact penetration reported by pymunk over the run [m]"),
+    "max_impulse_Ns": ("upper", "largest contact impulse over the run [N s]"),
+    "max_level_gap_error_m": ("upper", "level gap error against g_y/W at the last tick [m]"),
+    "max_lateral_error_m": ("upper", "lateral error against g_x x_f at the last tick [m]"),
+    "max_speed_error_mps": ("upper", "speed error against the leader at the last tick [m/s]"),
+    "max_same_level_spread_m": ("upper", "largest y spread inside one level at the last tick [m]"),
+}
+_COUNT_KEYS = ("collisions", "cars_off_road")
+EXPECT_STATUSES = ("completed", "fault")
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One expectation on one measured value: ``lo <= measured <= hi`` (either side open)."""
+
+    key: str
+    """What is measured: an ``expect`` key, or ``collisions.<kind>`` for a contact count."""
+    lo: float | None
+    hi: float | None
+    integer: bool = False
+    """A count (compared as a whole number)."""
+
+
+@dataclass(frozen=True)
+class ExpectSpec:
+    """The ``expect:`` key: the run's end status and bounds on what it measured."""
+
+    status: str = "completed"
+    """How the run must end: completed, or fault (a guard stopped it)."""
+    bounds: tuple[Bound, ...] = ()
+    duration_s: float | None = None
+    """Only in ``quick``: the shortened run's duration [s]."""
+    quick: "ExpectSpec | None" = None
+    """What ``laneless check --quick`` asserts instead, on a run of ``quick.duration_s``."""
+
+
+def _count_bound(value: Any, key: str, path: str, chk: _Checker) -> Bound | None:
+    """A count: a whole number (exactly that many) or ``{min: a, max: b}`` (inclusive, either optional)."""
+    if isinstance(value, dict) and value and set(value) <= {"min", "max"}:
+        lo = chk.number(value, "min", path, default=None, ge=0, lt=2**63, integer=True)
+        hi = chk.number(value, "max", path, default=None, ge=0, lt=2**63, integer=True)
+        if lo is not None and hi is not None and lo > hi:
+            chk.fail(f"{path}.min", f"must be <= {path}.max={hi} (got {lo})")
+            return None
+        if ("min" in value and lo is None) or ("max" in value and hi is None):
+            return None
+        return Bound(key, lo, hi, integer=True)
+    if isinstance(value, dict):
+        chk.fail(path, f"must be a whole number or a mapping with min and/or max (got {_show(value)})")
+        return None
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            or not float(value).is_integer() or not 0 <= value < 2**63):
+        chk.fail(path, f"must be a whole number >= 0 or a mapping with min and/or max (got {_show(value)})")
+        return None
+    return Bound(key, int(value), int(value), integer=True)
+
+
+def _expect(raw: Any, chk: _Checker, duration_s: float | None, path: str = "expect") -> ExpectSpec | None:
+    quick = path == "expect.quick"
+    allowed = ("status", *_COUNT_KEYS, *EXPECT_BOUNDS) + (("duration_s",) if quick else ("quick",))
+    if not isinstance(raw, dict):
+        chk.fail(path, f"must be a mapping of expectations (got {_show(raw)})")
+        return None
+    e = chk.mapping(raw, path, allowed)
+    status = chk.choice(e, "status", path, EXPECT_STATUSES, "completed")
+    bounds: list[Bound] = []
+    if "collisions" in e:
+        value, sub = e["collisions"], f"{path}.collisions"
+        if isinstance(value, dict) and value and not set(value) <= {"min", "max"}:
+            for kind in value:
+                if kind not in CONTACT_KINDS:
+                    chk.fail(f"{sub}.{kind}", f"unknown contact kind (allowed: {', '.join(CONTACT_KINDS)}, "
+                             "or min/max for the total)")
+                else:
+                    b = _count_bound(value[kind], f"collisions.{kind}", f"{sub}.{kind}", chk)
+                    bounds.append(b) if b else None
+        else:
+            b = _count_bound(value, "collisions.total", sub, chk)
+            bounds.append(b) if b else None
+    if "cars_off_road" in e:
+        b = _count_bound(e["cars_off_road"], "cars_off_road", f"{path}.cars_off_road", chk)
+        bounds.append(b) if b else None
+    for key, (side, _what) in EXPECT_BOUNDS.items():
+        if key not in e:
+            continue
+        limit = 1e9
+        v = chk.number(e, key, path, ge=-limit if side == "lower" else 0, le=limit)
+        if v is not None:
+            bounds.append(Bound(key, v, None) if side == "lower" else Bound(key, None, v))
+    dur = None
+    if quick:
+        dur = chk.number(e, "duration_s", path, gt=0, le=1e7)
+        if dur is not None and duration_s is not None and dur > duration_s:
+            chk.fail(f"{path}.duration_s", f"must be <= time.duration_s={_fmt(duration_s)} (got {_show(dur)})")
+    sub_quick = None
+    if not quick and "quick" in e:
+        sub_quick = _expect(e["quick"], chk, duration_s, "expect.quick")
+    return ExpectSpec(status or "completed", tuple(bounds), dur, sub_quick)
 
 
 def _check_geometry(scn: Scenario, chk: _Checker) -> None:

@@ -145,6 +145,10 @@ class TickView(NamedTuple):
     """The formation term of eq. (4) in force this tick (C = L x_f under 'recompute')."""
     external: np.ndarray
     """Cars driven as external inputs this tick (lane changes), as a bool mask."""
+    world: World | None = None
+    """The pymunk world, for read-only engine queries by guards (never write to it)."""
+    new_contacts: tuple = ()
+    """Contacts (world.Contact) that began in the physics step that led to this tick."""
 
 
 class Observer(Protocol):
@@ -326,6 +330,10 @@ def simulate(
     contacts: list[dict] = []
     switches = {"y": 0, "x": 0}
     prev_y, prev_x = empty_graph(), empty_graph()
+    new_contacts: tuple = ()
+    # Cars that ignore the law (scenario cars[].ignores_law) get no control force.
+    ignores_law = np.array([c.ignores_law for c in sorted(scn.cars, key=lambda c: c.id)], dtype=bool) \
+        if scn.cars else np.zeros(n, dtype=bool)
     leader_y = init.leader_y
     status, message = "completed", ""
     tick = 0
@@ -354,7 +362,8 @@ def simulate(
             C = formation_offsets(sensed.x, nodes.xf, n)
             if observers:
                 view = TickView(tick, tick * dt, init.ids, st, sensed, nodes.x, nodes.y, nodes.vx, nodes.vy,
-                                nodes.xf, leader_y, v0, layout, changed_y, changed_x, g_y, g_x, C, external)
+                                nodes.xf, leader_y, v0, layout, changed_y, changed_x, g_y, g_x, C, external,
+                                world, new_contacts)
                 for ob in observers:
                     ob.on_tick(view)
                 t2b = time.perf_counter()
@@ -378,13 +387,16 @@ def simulate(
             # Decide: both laws for the whole formation from this one snapshot.
             ay = y_acceleration(sensed.y, nodes.y, nodes.vy, n, ly.k, ly.b, g_y)
             ax = x_acceleration(sensed.x, nodes.x, nodes.vx, n, lx.k, lx.b, g_x, C)
+            if ignores_law.any():
+                ay, ax = np.where(ignores_law, 0.0, ay), np.where(ignores_law, 0.0, ax)
             t3 = time.perf_counter()
             stage["law"] += t3 - t2
             world.step(ax, ay, dt, scn.time.substeps)
             leader_y += v0 * dt
             t4 = time.perf_counter()
             stage["physics"] += t4 - t3
-            for c in world.drain_contacts():
+            new_contacts = tuple(world.drain_contacts())
+            for c in new_contacts:
                 collisions[c.kind] += 1
                 other = "wall" if c.kind == "car_wall" else (
                     f"O{c.b}" if c.kind == "car_obstacle" else int(init.ids[c.b]))
