@@ -36,3 +36,19 @@ formation:
   x_f: [1, 2, 3]
   jitter_m: 5.0
   jitter_mps: 0.2
+expect:
+  # Theorems 3.1 and 4.1 at t = 5000 s (measured ~1e-5), with room to spare.
+  collisions: 0
+  cars_off_road: 0
+  min_gap_m: 20
+  min_wall_gap_m: 20
+  max_level_gap_error_m: 0.01
+  max_lateral_error_m: 0.01
+  max_speed_error_mps: 0.001
+  quick:
+    # The first 300 s: the transient, where cars come closest.
+    duration_s: 300
+    collisions: 0
+    cars_off_road: 0
+    min_gap_m: 20
+    min_wall_gap_m: 20

@@ -14,7 +14,7 @@ from .. import __version__
 from ..scenario import Scenario, load_scenario
 from .common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
 
-__all__ = ["add_parser", "load_from_args", "run"]
+__all__ = ["StopOnSignal", "add_parser", "load_from_args", "open_recorder", "run"]
 
 
 def add_parser(sub) -> None:
@@ -64,8 +64,53 @@ class _Progress:
             sys.stderr.flush()
 
 
-def run(args) -> int:
+def open_recorder(scn: Scenario, out: Path):
+    """The run's rerun recorder writing to ``out`` (the path was checked writable)."""
     from ..recording import RerunRecorder
+
+    gap = scn.laws.y.g_m / scn.laws.W
+    return RerunRecorder(
+        out, app_id="laneless", recording_id=str(uuid.uuid4()), road_width_m=scn.road.width_m,
+        y_range_m=(-gap, (scn.formation.levels if scn.formation else 1) * gap
+                   + scn.leader.speed_mps * scn.time.duration_s + 2 * gap),
+        car_size_m=(scn.car.width_m, scn.car.length_m), description=scn.description,
+        scenario_text=scn.text,
+        properties={"scenario": scn.name, "source": scn.source, "seed": scn.seed,
+                    "laneless_version": __version__, "command": " ".join(sys.argv),
+                    "overrides": json.dumps(dict(scn.overrides))},
+    )
+
+
+class StopOnSignal:
+    """SIGINT and SIGTERM ask the run to stop at the next tick (a second one stops at once).
+
+    Use as a context manager around ``simulate``; the previous handlers come back on exit.
+    """
+
+    def __init__(self):
+        from ..guards import InterruptGuard
+
+        self.guard = InterruptGuard()
+        self._previous: dict = {}
+
+    def _handler(self, signum, frame):
+        if self.guard.requested is not None:
+            raise KeyboardInterrupt
+        self.guard.request(signal.Signals(signum).name)
+
+    def __enter__(self) -> "StopOnSignal":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.getsignal(sig)
+            signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
+def run(args) -> int:
+    from ..guards import ContactGuard
     from ..sim import NullRecorder, simulate
 
     scn = load_from_args(args)
@@ -75,34 +120,17 @@ def run(args) -> int:
         writable(out, "--out")
     if summary_path is not None:
         writable(summary_path, "--summary")
-    gap = scn.laws.y.g_m / scn.laws.W
-    if args.no_record:
-        recorder = NullRecorder()
-    else:
-        recorder = RerunRecorder(
-            out, app_id="laneless", recording_id=str(uuid.uuid4()), road_width_m=scn.road.width_m,
-            y_range_m=(-gap, (scn.formation.levels if scn.formation else 1) * gap
-                       + scn.leader.speed_mps * scn.time.duration_s + 2 * gap),
-            car_size_m=(scn.car.width_m, scn.car.length_m), description=scn.description,
-            scenario_text=scn.text,
-            properties={"scenario": scn.name, "source": scn.source, "seed": scn.seed,
-                        "laneless_version": __version__, "command": " ".join(sys.argv),
-                        "overrides": json.dumps(dict(scn.overrides))},
-        )
+    recorder = NullRecorder() if args.no_record else open_recorder(scn, out)
     progress = _Progress(sys.stderr.isatty())
-    previous = signal.getsignal(signal.SIGTERM)
-
-    def _on_term(signum, frame):
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, _on_term)
+    stop = StopOnSignal()
     try:
-        outcome = simulate(scn, recorder, progress=progress)
+        with stop:
+            outcome = simulate(scn, recorder, progress=progress,
+                               observers=[stop.guard, ContactGuard(scn, recorder)])
     finally:
         try:
             recorder.close()
         finally:
-            signal.signal(signal.SIGTERM, previous)
             progress.done()
     summary = outcome.summary()
     if summary_path is not None:
@@ -115,6 +143,11 @@ def run(args) -> int:
           f"lateral {th['max_lateral_error_m']:.3g} m, speed {th['max_speed_error_mps']:.3g} m/s, "
           f"same-level spread {th['max_same_level_spread_m']:.3g} m")
     print(f"  contacts: car-car {col['car_car']}, car-wall {col['car_wall']}, car-obstacle {col['car_obstacle']}")
+    cs = summary.get("contacts")
+    if cs is not None:
+        print(f"  closest: car-car gap {cs['min_gap_m']:.3g} m, wall gap {cs['min_wall_gap_m']:.3g} m; deepest "
+              f"penetration {cs['max_penetration_m']:.3g} m, largest impulse {cs['max_impulse_Ns']:.3g} N s, "
+              f"cars off road {len(cs['cars_off_road'])}")
     if not args.no_record:
         print(f"  recording: {out}  (open with: rerun {out})")
     if summary_path is not None:

@@ -1,0 +1,115 @@
+"""``laneless check SCENARIO...``: run scenarios and check their ``expect:`` keys.
+
+Each scenario runs in this process (no recording unless ``--record DIR``) with
+the reliability guards, and every expectation is reported with the value the
+run measured. A scenario without ``expect:`` is held to one implicit
+expectation: the run completes. With ``--quick`` a scenario whose ``expect:``
+has a ``quick:`` part runs only ``quick.duration_s`` and is checked against
+that part instead (the test suite uses this; scenarios without ``quick:`` run
+in full).
+
+Exit codes: 0 every expectation held, 1 at least one failed, 2 a scenario
+could not be loaded (the others are still checked and reported).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ..scenario import ScenarioError, load_scenario
+from .common import EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
+
+__all__ = ["add_parser", "check_one", "run"]
+
+
+def add_parser(sub) -> None:
+    c = sub.add_parser("check", help="run scenarios and check their expect: keys (exit 1 on a failure)")
+    c.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario YAML files")
+    c.add_argument("--quick", action="store_true",
+                   help="check expect.quick on a run of expect.quick.duration_s where a scenario gives one")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one key of every scenario by its dotted path (repeatable)")
+    c.add_argument("--seed", type=int, help="override every scenario's seed")
+    c.add_argument("--record", metavar="DIR", help="also write each run's recording to DIR/<name>.rrd")
+    c.add_argument("--json", metavar="PATH", help="write every result as JSON to this path")
+
+
+def check_one(scn, *, quick: bool = False, recorder=None, stop=None) -> tuple[dict, list, str]:
+    """Run ``scn`` with the guards and check it: (summary, results, mode description)."""
+    from ..expect import evaluate, implicit
+    from ..guards import ContactGuard
+    from ..sim import NullRecorder, simulate
+
+    spec = scn.expect or implicit()
+    max_ticks = None
+    mode = f"full run, {scn.time.duration_s:g} s"
+    if quick and spec.quick is not None:
+        spec = spec.quick
+        max_ticks = int(round(spec.duration_s / scn.time.dt_s))
+        mode = f"quick run, {spec.duration_s:g} s"
+    recorder = recorder or NullRecorder()
+    observers = ([stop.guard] if stop is not None else []) + [ContactGuard(scn, recorder)]
+    try:
+        outcome = simulate(scn, recorder, max_ticks=max_ticks, observers=observers)
+    finally:
+        recorder.close()
+    summary = outcome.summary()
+    if scn.expect is None:
+        mode += ", no expect: key (only checks that the run completes)"
+    return summary, evaluate(spec, summary), mode
+
+
+def run(args) -> int:
+    from .run import StopOnSignal, open_recorder
+
+    overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
+    record_dir = Path(args.record) if args.record else None
+    json_path = Path(args.json) if args.json else None
+    if json_path is not None:
+        writable(json_path, "--json")
+    bad_input = failed = 0
+    report = []
+    stop = StopOnSignal()
+    with stop:
+        for path in args.scenarios:
+            try:
+                scn = load_scenario(path, overrides)
+            except ScenarioError as exc:
+                bad_input += 1
+                print(f"{path}: BAD INPUT")
+                for line in exc.problems:
+                    print(f"  {line}", file=sys.stderr)
+                report.append({"scenario": path, "verdict": "bad input", "problems": exc.problems})
+                continue
+            recorder = None
+            if record_dir is not None:
+                out = record_dir / f"{scn.name}.rrd"
+                writable(out, "--record")
+                recorder = open_recorder(scn, out)
+            summary, results, mode = check_one(scn, quick=args.quick, recorder=recorder, stop=stop)
+            ok = all(r.passed for r in results)
+            failed += not ok
+            print(f"{path} ({scn.name}; {mode}; {summary['performance']['wall_s']:.1f} s wall): "
+                  f"{'PASS' if ok else 'FAIL'}")
+            width = max(len(r.bound) for r in results)
+            for r in results:
+                shown = f"{r.measured:.4g}" if isinstance(r.measured, float) else str(r.measured)
+                print(f"  {'ok  ' if r.passed else 'FAIL'} {r.bound:<{width}}  measured {shown}")
+            report.append({"scenario": path, "name": scn.name, "mode": mode, "verdict": "pass" if ok else "fail",
+                           "results": [r._asdict() for r in results], "contacts": summary.get("contacts"),
+                           "status": summary["status"], "message": summary["message"]})
+            if stop.guard.requested is not None:
+                break
+    if json_path is not None:
+        json_path.write_text(json.dumps(json_safe(report), indent=2) + "\n")
+    checked = len(report)
+    print(f"checked {checked} scenario(s): {checked - failed - bad_input} passed, {failed} failed, "
+          f"{bad_input} bad input")
+    if stop.guard.requested is not None:
+        print("laneless: check interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if bad_input:
+        return EXIT_INPUT
+    return EXIT_FAULT if failed else EXIT_OK

@@ -1,0 +1,97 @@
+"""Expectations of a scenario (its ``expect:`` key) checked against a run summary.
+
+Pure: it reads the plain summary dict of :meth:`sandbox.sim.RunOutcome.summary`
+(with the ``contacts`` section of :class:`sandbox.guards.ContactGuard`) and the
+scenario's :class:`sandbox.scenario.ExpectSpec`; it runs nothing and prints
+nothing (``laneless check`` does both).
+
+What each key measures (the bound's side is in ``scenario.EXPECT_BOUNDS``):
+
+=========================  ====================================================
+``status``                 how the run ended: completed, or fault
+``collisions``             contacts that began (all kinds, or per kind)
+``cars_off_road``          distinct cars that left the road
+``min_gap_m``              smallest car-to-car body gap over the run (lower bound)
+``min_wall_gap_m``         smallest car-to-wall-face gap over the run (lower bound)
+``max_penetration_m``      deepest contact penetration over the run (upper bound)
+``max_impulse_Ns``         largest contact impulse over the run (upper bound)
+``max_*_error_m``, ...     theory errors at the last tick (upper bounds)
+=========================  ====================================================
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .scenario import Bound, ExpectSpec
+
+__all__ = ["Result", "describe", "evaluate", "implicit", "measure"]
+
+
+class Result(NamedTuple):
+    """One expectation checked: what, the bound as text, the measured value, and whether it held."""
+
+    key: str
+    bound: str
+    measured: Any
+    passed: bool
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float) and math.isfinite(v) and not float(v).is_integer():
+        return f"{v:.4g}"
+    if isinstance(v, float) and float(v).is_integer():
+        return str(int(v))
+    return str(v)
+
+
+def describe(b: "Bound") -> str:
+    """The bound as text: ``collisions.total == 0``, ``min_gap_m >= 0.5``, ``cars_off_road in [1, 3]``."""
+    if b.lo is not None and b.hi is not None:
+        return f"{b.key} == {_fmt(b.lo)}" if b.lo == b.hi else f"{b.key} in [{_fmt(b.lo)}, {_fmt(b.hi)}]"
+    if b.lo is not None:
+        return f"{b.key} >= {_fmt(b.lo)}"
+    return f"{b.key} <= {_fmt(b.hi)}"
+
+
+def measure(key: str, summary: dict) -> Any:
+    """The value a bound's key names, read from a run summary (None when not measured)."""
+    contacts = summary.get("contacts") or {}
+    if key.startswith("collisions."):
+        begun = contacts.get("begun")
+        if begun is None:  # no guard: fall back on the loop's own counts
+            col = summary.get("collisions") or {}
+            begun = {**col, "total": sum(col.values())} if col else {}
+        return begun.get(key.split(".", 1)[1])
+    if key == "cars_off_road":
+        off = contacts.get("cars_off_road")
+        return None if off is None else len(off)
+    if key in ("min_gap_m", "min_wall_gap_m", "max_penetration_m", "max_impulse_Ns"):
+        return contacts.get(key)
+    return (summary.get("theory") or {}).get(key)
+
+
+def implicit() -> "ExpectSpec":
+    """What a scenario without ``expect:`` is held to: the run completes."""
+    from .scenario import ExpectSpec
+
+    return ExpectSpec()
+
+
+def evaluate(spec: "ExpectSpec", summary: dict) -> list[Result]:
+    """Check every expectation of ``spec`` on ``summary``; the status comes first."""
+    status = summary.get("status")
+    out = [Result("status", f"status == {spec.status}", f"{status}" + (f" ({summary.get('message')})"
+                                                                       if status != "completed" else ""),
+                  status == spec.status)]
+    for b in spec.bounds:
+        v = measure(b.key, summary)
+        if v is None:
+            out.append(Result(b.key, describe(b), "not measured", False))
+            continue
+        v = float(v)
+        ok = not math.isnan(v) and (b.lo is None or v >= b.lo) and (b.hi is None or v <= b.hi)
+        out.append(Result(b.key, describe(b), int(v) if b.integer and math.isfinite(v) else v, ok))
+    return out

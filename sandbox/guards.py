@@ -1,0 +1,263 @@
+"""Reliability guards: contacts measured every tick, tunnelling stopped, interrupts honoured.
+
+Engine glue (it reads pymunk's arbiters), written as observers of the tick
+loop (:class:`sandbox.sim.Observer`): nothing here changes the simulation,
+a guard only measures it or stops it.
+
+:class:`ContactGuard` measures, every tick and vectorised over all cars:
+
+* contacts that begin, per kind, and the largest contact impulse (from the
+  world's collision handlers, ``TickView.new_contacts``);
+* the smallest gap between two car bodies and between a car body and a wall
+  face. Cars are axis-aligned boxes (infinite moment), so the gap of a pair
+  is the distance from their centre offset to the box of half-sizes
+  (car width, car length); negative when they overlap. Candidate pairs come
+  from one k-d tree over the car centres (as in sensing), never all pairs:
+  the nearest centre of every car gives an upper bound ``u`` on the smallest
+  gap, and any pair with gap <= u has centres closer than u + the car's
+  diagonal, so one radius query over that bound finds the exact minimum;
+* the deepest penetration, from the contact distances of every arbiter in the
+  space (``pymunk.batch.get_space_arbiters``, one call);
+* the cars that left the road: more than ``off_road_tol_m`` of the body past
+  a wall face, or the centre outside the walled stretch of road;
+* tunnelling: a car whose centre is past a wall face went through (or was
+  driven into) the wall; the run stops with a :class:`SimulationFault`
+  naming the tick and the cars.
+
+The figures go to the summary's ``contacts`` section and, at recorded ticks
+and at every tick where a contact begins, to the recording as
+``metrics/min_gap_m``, ``metrics/min_wall_gap_m``, ``metrics/max_penetration_m``
+and ``metrics/contacts`` (contacts begun so far).
+
+:class:`InterruptGuard` turns a stop request (set from a signal handler by
+the CLI) into a clean end of the run at the next tick boundary.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pymunk.batch as pb
+from scipy.spatial import cKDTree
+
+from .scenario import Scenario
+from .sim import SimulationFault, TickView
+
+__all__ = ["ContactGuard", "InterruptGuard", "OFF_ROAD_TOL_M", "box_gaps", "min_box_gap"]
+
+#: How far a car body may be past a wall face before it counts as off the road [m].
+#: pymunk's contact solver keeps a pressed car within its collision slop (0.1 m).
+OFF_ROAD_TOL_M = 0.3
+_KINDS = ("car_car", "car_wall", "car_obstacle")
+_ARB_FIELDS = (pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID | pb.ArbiterFields.CONTACT_COUNT
+               | pb.ArbiterFields.DISTANCE_1 | pb.ArbiterFields.DISTANCE_2)
+
+
+def box_gaps(dx: np.ndarray, dy: np.ndarray, width_m: float, length_m: float) -> np.ndarray:
+    """Gap between two equal axis-aligned boxes whose centres differ by (dx, dy) [m].
+
+    Euclidean distance between the bodies when apart; when they overlap, minus
+    the smallest depth that separates them.
+    """
+    ox = np.abs(dx) - width_m
+    oy = np.abs(dy) - length_m
+    apart = np.hypot(np.maximum(ox, 0.0), np.maximum(oy, 0.0))
+    return np.where((ox > 0) | (oy > 0), apart, np.maximum(ox, oy))
+
+
+def min_box_gap(x: np.ndarray, y: np.ndarray, width_m: float, length_m: float) -> tuple[float, int, int]:
+    """Smallest gap between any two cars and the car indices of that pair (inf, -1, -1 for < 2 cars).
+
+    One k-d tree, one nearest-neighbour query and one radius query: O(N log N + close pairs).
+    """
+    n = x.shape[0]
+    if n < 2:
+        return math.inf, -1, -1
+    pts = np.column_stack((x, y))
+    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    _, nn = tree.query(pts, k=2)
+    j = nn[:, 1]
+    j = np.where(j == np.arange(n), nn[:, 0], j)
+    upper = float(box_gaps(x - x[j], y - y[j], width_m, length_m).min())
+    radius = max(upper, 0.0) + math.hypot(width_m, length_m) + 1e-9
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    if pairs.size == 0:  # only possible through rounding: fall back on the bound's pair
+        i = int(np.argmin(box_gaps(x - x[j], y - y[j], width_m, length_m)))
+        return upper, i, int(j[i])
+    g = box_gaps(x[pairs[:, 0]] - x[pairs[:, 1]], y[pairs[:, 0]] - y[pairs[:, 1]], width_m, length_m)
+    k = int(np.argmin(g))
+    return float(g[k]), int(pairs[k, 0]), int(pairs[k, 1])
+
+
+class ContactGuard:
+    """Observer measuring contacts, gaps, penetration and road departures; stops on tunnelling.
+
+    ``recorder`` may be any recorder; when it has a ``scalars(tick, t_s, values)``
+    method (``RerunRecorder``) the per-tick figures are recorded as time series.
+    """
+
+    def __init__(self, scn: Scenario, recorder: Any = None, *, off_road_tol_m: float = OFF_ROAD_TOL_M):
+        self.width_m = scn.car.width_m
+        self.length_m = scn.car.length_m
+        self.road_width_m = scn.road.width_m
+        self.record_every = scn.time.record_every
+        self.off_road_tol_m = off_road_tol_m
+        self._scalars = getattr(recorder, "scalars", None)
+        self._ids: np.ndarray | None = None
+        self._body_row: dict[int, int] = {}
+        self._arb_buf = pb.Buffer()
+        self._y_range: tuple[float, float] | None = None
+        self.begun = dict.fromkeys(_KINDS, 0)
+        self.max_impulse = (0.0, -1, "", "")
+        self.min_gap = (math.inf, -1, -1, -1)
+        self.min_wall_gap = (math.inf, -1, -1)
+        self.max_penetration = (0.0, -1, "", "")
+        self.off_road: dict[int, int] = {}
+        """Car id -> first tick it was off the road."""
+        self.ticks = 0
+
+    # -- per tick -------------------------------------------------------
+
+    def _attach(self, view: TickView) -> None:
+        self._ids = np.asarray(view.ids)
+        world = view.world
+        if world is not None:
+            self._body_row = {b.id: i for i, b in enumerate(world.bodies)}
+            ys = [v for seg in getattr(world, "walls", ()) for v in (seg.a.y, seg.b.y)]
+            self._y_range = (min(ys), max(ys)) if ys else None
+
+    def _name(self, row: int) -> int | str:
+        return "wall" if row < 0 else int(self._ids[row])
+
+    def on_tick(self, view: TickView) -> None:
+        if self._ids is None:
+            self._attach(view)
+        tick, ids = view.tick, self._ids
+        self.ticks = tick
+        x, y = view.state.x, view.state.y
+        hw = self.width_m / 2
+
+        # Tunnelling: a centre past a wall face.
+        left = x < 0.0
+        right = x > self.road_width_m
+        if left.any() or right.any():
+            parts = []
+            if left.any():
+                parts.append(f"cars {ids[left][:10].tolist()} at x = {np.round(x[left][:10], 3).tolist()} m "
+                             "are past the left wall (x < 0 m)")
+            if right.any():
+                parts.append(f"cars {ids[right][:10].tolist()} at x = {np.round(x[right][:10], 3).tolist()} m "
+                             f"are past the right wall (x > {self.road_width_m:g} m)")
+            for i in np.flatnonzero(left | right):
+                self.off_road.setdefault(int(ids[i]), tick)
+            raise SimulationFault(tick, "tunnelling: " + "; ".join(parts) + " (went through the wall or were "
+                                  "driven into it)")
+
+        # Contacts that began during the last step.
+        new = view.new_contacts
+        for c in new:
+            self.begun[c.kind] += 1
+            if c.impulse > self.max_impulse[0]:
+                other = "wall" if c.kind == "car_wall" else (f"O{c.b}" if c.kind == "car_obstacle" else self._name(c.b))
+                self.max_impulse = (float(c.impulse), tick, self._name(c.a), other)
+
+        # Gaps between cars and to the walls.
+        gap, a, b = min_box_gap(x, y, self.width_m, self.length_m)
+        if gap < self.min_gap[0]:
+            self.min_gap = (gap, tick, a, b)
+        wall = np.minimum(x - hw, self.road_width_m - x - hw)
+        w = int(np.argmin(wall)) if wall.size else -1
+        wall_gap = float(wall[w]) if wall.size else math.inf
+        if wall_gap < self.min_wall_gap[0]:
+            self.min_wall_gap = (wall_gap, tick, w)
+
+        # Cars off the road: body past a wall face, or outside the walled stretch.
+        off = wall < -self.off_road_tol_m
+        if self._y_range is not None:
+            off |= (y < self._y_range[0]) | (y > self._y_range[1])
+        if off.any():
+            for i in np.flatnonzero(off):
+                self.off_road.setdefault(int(ids[i]), tick)
+
+        # Penetration depth from every arbiter's contact distances.
+        depth = self._penetration(view, tick)
+
+        if self._scalars is not None and (tick % self.record_every == 0 or new):
+            values = {"max_penetration_m": depth, "contacts": float(sum(self.begun.values()))}
+            if math.isfinite(gap):
+                values["min_gap_m"] = gap
+            if math.isfinite(wall_gap):
+                values["min_wall_gap_m"] = wall_gap
+            self._scalars(tick, view.t_s, values)
+
+    def _penetration(self, view: TickView, tick: int) -> float:
+        world = view.world
+        if world is None:
+            return 0.0
+        buf = self._arb_buf
+        buf.clear()
+        pb.get_space_arbiters(world.space, _ARB_FIELDS, buf)
+        ints = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        if ints.size == 0:
+            return 0.0
+        ints = ints.reshape(-1, 3)
+        dist = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        count = ints[:, 2].astype(np.int64)
+        d = np.where(np.arange(2)[None, :] < count[:, None], dist, np.inf).min(axis=1)
+        k = int(np.argmin(d))
+        depth = max(0.0, -float(d[k]))
+        if depth > self.max_penetration[0]:
+            ra = self._body_row.get(int(ints[k, 0]), -1)
+            rb = self._body_row.get(int(ints[k, 1]), -1)
+            self.max_penetration = (depth, tick, self._name(ra), self._name(rb))
+        return depth
+
+    # -- results --------------------------------------------------------
+
+    def summary(self) -> dict:
+        gap, gt, ga, gb = self.min_gap
+        wg, wt, wc = self.min_wall_gap
+        imp, it, ia, ib = self.max_impulse
+        pen, pt, pa, pb_ = self.max_penetration
+        begun = dict(self.begun)
+        begun["total"] = sum(self.begun.values())
+        name = self._name if self._ids is not None else str
+        return {"contacts": {
+            "begun": begun,
+            "max_impulse_Ns": imp,
+            "max_impulse_at": {"tick": it, "cars": [ia, ib]} if it >= 0 else None,
+            "min_gap_m": gap,
+            "min_gap_at": {"tick": gt, "cars": [name(ga), name(gb)]} if gt >= 0 and ga >= 0 else None,
+            "min_wall_gap_m": wg,
+            "min_wall_gap_at": {"tick": wt, "car": name(wc)} if wt >= 0 and wc >= 0 else None,
+            "max_penetration_m": pen,
+            "max_penetration_at": {"tick": pt, "between": [pa, pb_]} if pt >= 0 else None,
+            "cars_off_road": sorted(self.off_road),
+            "off_road_since_tick": {str(k): v for k, v in sorted(self.off_road.items())},
+            "off_road_tol_m": self.off_road_tol_m,
+        }}
+
+
+class InterruptGuard:
+    """Ends the run cleanly at the next tick once :meth:`request` was called.
+
+    A signal handler only sets a flag (a Python exception raised inside a
+    pymunk callback would be swallowed); the tick loop turns it into its
+    normal interrupted ending, so the recorder and summary get everything up
+    to that tick.
+    """
+
+    def __init__(self) -> None:
+        self.requested: str | None = None
+
+    def request(self, why: str = "interrupted") -> None:
+        self.requested = why
+
+    def on_tick(self, view: TickView) -> None:
+        if self.requested is not None:
+            raise KeyboardInterrupt(self.requested)
+
+    def summary(self) -> dict:
+        return {}

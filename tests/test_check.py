@@ -1,0 +1,123 @@
+"""`laneless check` and the `expect:` key: every shipped scenario, and the detector itself.
+
+Every file in scenarios/ is checked (the directory is globbed at collection
+time, so scenarios added later are guarded too) with ``--quick``: a scenario
+whose ``expect:`` has a ``quick:`` part runs only ``quick.duration_s``, the
+others run in full. The full-length expectations are run by hand (see the
+issue 6 note) since paper_steady alone takes ~15 s.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sandbox.cli import main
+from sandbox.expect import describe, evaluate, measure
+from sandbox.scenario import Bound, ExpectSpec, ScenarioError, load_scenario, parse_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Every scenario file (sweep specifications, ``*.sweep.yaml``, are not scenarios).
+SCENARIOS = sorted(p for p in (ROOT / "scenarios").glob("*.yaml") if not p.name.endswith(".sweep.yaml"))
+COLLIDE = ROOT / "scenarios" / "must_collide_ignores_law.yaml"
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_every_scenario_passes_check(path, capsys, tmp_path):
+    rc = main(["check", "--quick", str(path), "--json", str(tmp_path / "r.json")])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert [r["verdict"] for r in report] == ["pass"]
+    assert "FAIL" not in out
+
+
+def test_must_collide_scenario_counts_its_contacts(capsys):
+    assert main(["check", str(COLLIDE)]) == 0
+    out = capsys.readouterr().out
+    lines = [" ".join(o.split()) for o in out.splitlines()]
+    assert "ok collisions.car_car == 1 measured 1" in lines
+    assert "ok collisions.car_wall == 1 measured 1" in lines
+
+
+@pytest.mark.parametrize("override, line", [
+    ("expect.collisions.car_car=0", "FAIL collisions.car_car == 0       measured 1"),
+    ("expect.collisions.car_wall=2", "FAIL collisions.car_wall == 2      measured 1"),
+    ("expect.max_penetration_m=0.01", "FAIL max_penetration_m <= 0.01     measured 0.1"),
+    ("expect.min_gap_m=0", "FAIL min_gap_m >= 0                 measured -0.1"),
+    ("expect.status=fault", "FAIL status == fault measured completed"),
+])
+def test_changed_expectation_fails_with_the_measured_value(override, line, capsys):
+    rc = main(["check", str(COLLIDE), "--set", override])
+    out = capsys.readouterr().out
+    assert rc == 1
+    assert " ".join(line.split()) in [" ".join(o.split()) for o in out.splitlines()], out
+    assert "checked 1 scenario(s): 0 passed, 1 failed, 0 bad input" in out
+
+
+def test_bad_input_exits_2_and_still_checks_the_others(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(COLLIDE.read_text().replace("cars_off_road: 0", "cars_off_road: -1"))
+    rc = main(["check", str(bad), str(COLLIDE)])
+    cap = capsys.readouterr()
+    assert rc == 2
+    assert f"{bad}: BAD INPUT" in cap.out
+    assert "expect.cars_off_road: must be a whole number >= 0 or a mapping with min and/or max (got -1)" in cap.err
+    assert "checked 2 scenario(s): 1 passed, 0 failed, 1 bad input" in cap.out
+
+
+def test_missing_file_is_bad_input(tmp_path, capsys):
+    assert main(["check", str(tmp_path / "nope.yaml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+BASE = COLLIDE.read_text().split("expect:")[0]
+
+
+@pytest.mark.parametrize("expect, problem", [
+    ("{collisions: {min: 3, max: 1}}", "expect.collisions.min: must be <= expect.collisions.max=1 (got 3)"),
+    ("{collisions: {bus: 1}}", "expect.collisions.bus: unknown contact kind"),
+    ("{collisions: 1.5}", "expect.collisions: must be a whole number >= 0"),
+    ("{collisions: true}", "expect.collisions: must be a whole number >= 0"),
+    ("{min_gap_m: .inf}", "expect.min_gap_m: must be finite (got inf)"),
+    ("{max_penetration_m: -1}", "expect.max_penetration_m: must be >= 0 (got -1)"),
+    ("{status: crashed}", "expect.status: must be one of completed, fault (got 'crashed')"),
+    ("{quick: {collisions: 0}}", "expect.quick.duration_s: missing (required)"),
+    ("{quick: {duration_s: 41}}", "expect.quick.duration_s: must be <= time.duration_s=40 (got 41)"),
+    ("{quick: {duration_s: 1, quick: {}}}", "expect.quick.quick: unknown key"),
+    ("{min_gap: 1}", "expect.min_gap: unknown key (allowed: status, collisions, cars_off_road, min_gap_m,"),
+    ("[1, 2]", "expect: must be a mapping of expectations (got [1, 2])"),
+])
+def test_expect_key_is_strict(expect, problem):
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(BASE + f"expect: {expect}\n", "x.yaml")
+    assert any(problem in p for p in err.value.problems), err.value.problems
+    assert all(p.startswith("x.yaml:") for p in err.value.problems)
+
+
+def test_expect_parses_to_bounds():
+    scn = parse_scenario(BASE + "expect: {collisions: {car_car: {min: 1}}, cars_off_road: {max: 2}, "
+                         "min_gap_m: -0.5, max_lateral_error_m: 0.1, quick: {duration_s: 10, collisions: 0}}\n")
+    e = scn.expect
+    assert e.status == "completed"
+    assert e.bounds == (Bound("collisions.car_car", 1, None, True), Bound("cars_off_road", None, 2, True),
+                        Bound("min_gap_m", -0.5, None), Bound("max_lateral_error_m", None, 0.1))
+    assert [describe(b) for b in e.bounds] == ["collisions.car_car >= 1", "cars_off_road <= 2",
+                                               "min_gap_m >= -0.5", "max_lateral_error_m <= 0.1"]
+    assert e.quick == ExpectSpec("completed", (Bound("collisions.total", 0, 0, True),), 10.0)
+    assert load_scenario(ROOT / "scenarios" / "paper_steady.yaml").expect.quick.duration_s == 300
+
+
+def test_evaluate_reads_the_summary():
+    summary = {"status": "completed", "message": "", "theory": {"max_lateral_error_m": 0.2},
+               "contacts": {"begun": {"car_car": 2, "total": 2}, "cars_off_road": [5], "min_gap_m": 0.3}}
+    spec = ExpectSpec("completed", (Bound("collisions.total", 2, 2, True), Bound("cars_off_road", 0, 0, True),
+                                    Bound("min_gap_m", 0.5, None), Bound("max_lateral_error_m", None, 0.25),
+                                    Bound("max_impulse_Ns", None, 10.0)))
+    res = evaluate(spec, summary)
+    assert [(r.key, r.measured, r.passed) for r in res] == [
+        ("status", "completed", True), ("collisions.total", 2, True), ("cars_off_road", 1, False),
+        ("min_gap_m", 0.3, False), ("max_lateral_error_m", 0.2, True), ("max_impulse_Ns", "not measured", False)]
+    assert measure("collisions.car_wall", {"collisions": {"car_car": 1, "car_wall": 3}}) == 3
