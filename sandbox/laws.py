@@ -28,9 +28,8 @@ def y_acceleration(g: Graph, y_nodes: np.ndarray, vy_nodes: np.ndarray, n_cars: 
     At equilibrium ``sum_j w_ij (y_j - y_i) = g_y``, so with in-weight W the
     gap to the level ahead is ``g_y / W`` (Theorem 3.1, claim 3).
     """
-    Ly = laplacian_apply(g, y_nodes, n_cars)
-    Lv = laplacian_apply(g, vy_nodes, n_cars)
-    return -k * Ly - b * Lv - k * np.asarray(g_y)
+    # (1) + (2) as one product: k L y + b L v = L (k y + b v).
+    return -laplacian_apply(g, k * y_nodes + b * vy_nodes, n_cars) - k * np.asarray(g_y)
 
 
 def formation_offsets(g: Graph, xf_nodes: np.ndarray, n_cars: int) -> np.ndarray:
@@ -50,6 +49,5 @@ def x_acceleration(g: Graph, x_nodes: np.ndarray, vx_nodes: np.ndarray, n_cars: 
     boundary car (Theorem 4.1). Note eq. (4) prints ``k g_x``; the proof and
     eq. (13) use ``k_x g_x``, which is what is implemented.
     """
-    Lx = laplacian_apply(g, x_nodes, n_cars)
-    Lv = laplacian_apply(g, vx_nodes, n_cars)
-    return -k * Lx - b * Lv + k * np.asarray(g_x) * C
+    # (1) + (2) as one product: k L x + b L v = L (k x + b v).
+    return -laplacian_apply(g, k * x_nodes + b * vx_nodes, n_cars) + k * np.asarray(g_x) * C

@@ -76,6 +76,16 @@ def candidate_pairs(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.nda
     return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
 
 
+def _deviation2(ddx: np.ndarray, ddy: np.ndarray) -> np.ndarray:
+    """Squared displacements less the common mean motion (translation-free)."""
+    n = ddx.shape[0]
+    cx = ddx.sum() / n if n else 0.0
+    cy = ddy.sum() / n if n else 0.0
+    ex = ddx - cx
+    ey = ddy - cy
+    return ex * ex + ey * ey
+
+
 class SensingCache:
     """What one tick's sensing may reuse from earlier ticks.
 
@@ -89,7 +99,8 @@ class SensingCache:
     * The last levels, as a warm start for the next tick's (see :func:`_levels`).
     """
 
-    __slots__ = ("levels", "skin_m", "_a", "_b", "_x0", "_y0", "_radius", "queries")
+    __slots__ = ("levels", "skin_m", "_a", "_b", "_x0", "_y0", "_radius", "queries", "reuses",
+                 "_sensed", "_mx0", "_my0", "_margin", "_walls", "_backoff", "_skip")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -98,15 +109,65 @@ class SensingCache:
         self._radius = -1.0
         self.queries = 0
         """How many k-d tree queries were made (for benchmarks)."""
+        self.reuses = 0
+        """How many ticks reused the previous graphs unchanged (for benchmarks)."""
+        self._sensed: Sensed | None = None
+        self._mx0 = self._my0 = self._margin = self._walls = None
+        self._backoff = 0
+        self._skip = 0
+
+    def _pairs_valid(self, x: np.ndarray, y: np.ndarray, skin: float) -> bool:
+        dev2 = _deviation2(x - self._x0, y - self._y0)
+        return float(np.max(dev2, initial=0.0)) <= (0.5 * skin) ** 2
+
+    def reuse(self, x: np.ndarray, y: np.ndarray, left_x: np.ndarray, right_x: np.ndarray) -> "Sensed | None":
+        """Last tick's sensing, when no cone decision can have changed since.
+
+        Each pair's every decision (in range, ahead, inside the cone, level
+        with, left of) flips only when the pair's relative position crosses a
+        line or circle; per car, ``_margin`` holds half the smallest distance
+        of its pairs to any of those boundaries, capped so the Verlet list
+        stays valid. If every car moved less than that relative to the
+        common motion, and less than its wall margin in absolute x (walls,
+        the left-most car of each level), every decision is unchanged, hence
+        the graphs, levels, weights and boundary cars are exactly the previous ones.
+        """
+        prev = self._sensed
+        if prev is None or self._margin is None or self._mx0.shape != x.shape:
+            return None
+        ddx = x - self._mx0
+        ok = bool(np.all(np.abs(ddx) < self._walls[0]))
+        ok = ok and bool(np.all(_deviation2(ddx, y - self._my0) < self._margin))
+        ok = ok and np.array_equal(left_x, self._walls[1]) and np.array_equal(right_x, self._walls[2])
+        if not ok:
+            self._margin = None
+            self._backoff = min(64, 2 * self._backoff + 1)
+            self._skip = self._backoff
+            return None
+        self._backoff = 0
+        self.reuses += 1
+        return prev
+
+    def remember(self, sensed: "Sensed", x: np.ndarray, y: np.ndarray, left_x: np.ndarray,
+                 right_x: np.ndarray, margin_fn, wall_fn) -> None:
+        """Store a full computation; margins are computed unless backing off."""
+        self._sensed = sensed
+        if self._skip > 0:
+            self._skip -= 1
+            self._margin = None
+            return
+        skin = self.skin_m if self.skin_m is not None else max(0.5, 0.1 * self._radius)
+        verlet_left = 0.5 * skin - np.sqrt(_deviation2(x - self._x0, y - self._y0))
+        self._margin = np.minimum(0.5 * margin_fn(), verlet_left) - 1e-9
+        np.maximum(self._margin, 0.0, out=self._margin)
+        self._margin *= self._margin  # compared with squared deviations
+        self._mx0, self._my0 = x.copy(), y.copy()
+        self._walls = (wall_fn() - 1e-9, left_x.copy(), right_x.copy())
 
     def pairs(self, x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         skin = self.skin_m if self.skin_m is not None else max(0.5, 0.1 * radius)
         if self._a is not None and self._radius == radius and self._x0.shape == x.shape:
-            ddx = x - self._x0
-            ddy = y - self._y0
-            ddx -= ddx.mean()
-            ddy -= ddy.mean()
-            if float(np.max(ddx * ddx + ddy * ddy, initial=0.0)) <= (0.5 * skin) ** 2:
+            if self._pairs_valid(x, y, skin):
                 return self._a, self._b
         self._a, self._b = candidate_pairs(x, y, radius + skin)
         self._x0, self._y0 = x.copy(), y.copy()
@@ -175,6 +236,11 @@ def sense(
     from the boundary side outwards).
     """
     n = x.shape[0]
+    reusable = cache is not None and p.split == "equal"
+    if reusable:
+        hit = cache.reuse(x, y, left_x, right_x)
+        if hit is not None:
+            return hit
     radius = max(p.y_range_m, p.x_range_m)
     a, b = cache.pairs(x, y, radius) if cache is not None else candidate_pairs(x, y, radius)
     dy = y[b] - y[a]
@@ -259,4 +325,58 @@ def sense(
     x_dist = np.concatenate(dist_parts) if dist_parts else None
     x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
                          canonical=False)
-    return Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
+    sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
+    if reusable:
+        cache.remember(sensed, x, y, left_x, right_x, lambda: _pair_margins(a, b, dx, dy, d2, n, p),
+                       lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))
+    return sensed
+
+
+def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels: np.ndarray, n_levels: int,
+                  p: SensingParams) -> np.ndarray:
+    """Per car, the absolute lateral motion that could change a decision made
+    against the walls (wall within X range, which half of the road) or which
+    car is the left-most / right-most of its level (the boundary cars' y)."""
+    m = np.minimum(np.abs(x - left_x - p.x_range_m), np.abs(right_x - x - p.x_range_m))
+    np.minimum(m, np.abs(x - 0.5 * (left_x + right_x)), out=m)
+    order = np.lexsort((x, levels))
+    xs, lv = x[order], levels[order]
+    # Each car moving less than half the gap to its x-neighbours in its level
+    # keeps the order of x within the level, hence its left-most car.
+    gap = np.where(lv[1:] == lv[:-1], 0.5 * np.diff(xs), np.inf)
+    bound = np.empty(x.shape[0])
+    bound[order] = np.minimum(np.concatenate(([np.inf], gap)), np.concatenate((gap, [np.inf])))
+    return np.minimum(m, bound)
+
+
+def _pair_margins(a, b, dx, dy, d2, n: int, p: SensingParams) -> np.ndarray:
+    """Per car, the smallest distance of any of its pairs' relative positions to a
+    boundary where a sensing decision flips (see :meth:`SensingCache.reuse`).
+
+    Boundaries: the range circles (``|d - r|``), the lines |dy| = level_tol
+    (``||dy| - tol|``; with tol = 0 also dy = 0), the line dx = 0 for pairs
+    level with each other (``|dx|``: left or right decides the direction),
+    and the lines bounding each cone narrower than 180 degrees
+    (``||dx| cos h - |dy| sin h|``, the distance to the two lines through the
+    cone's edges, a lower bound of the distance to the edges themselves). A
+    180-degree cone's edge is dy = 0, which decides nothing once |dy| is
+    known to stay on one side of level_tol.
+    """
+    d = np.sqrt(d2)
+    adx, ady = np.abs(dx), np.abs(dy)
+    m = np.minimum(np.abs(d - p.y_range_m), np.abs(d - p.x_range_m))
+    # Whether a pair is level with each other, and (for the Y cone) ahead at all.
+    np.minimum(m, np.abs(ady - p.level_tol_m), out=m)
+    if p.level_tol_m <= 0 or p.y_cone_deg >= 180.0:
+        np.minimum(m, ady, out=m)  # ahead or behind: the edge of a 180-degree cone
+    # Left or right matters only between cars level with each other.
+    np.minimum(m, np.where(ady <= p.level_tol_m, adx, np.inf), out=m)
+    for cone in {p.y_cone_deg, p.x_cone_deg}:
+        if cone >= 180.0:
+            continue  # the half-plane's edge is dy = 0: covered above
+        h = math.radians(cone) / 2
+        np.minimum(m, np.abs(adx * math.cos(h) - ady * math.sin(h)), out=m)
+    per_car = np.full(n, np.inf)
+    np.minimum.at(per_car, a, m)
+    np.minimum.at(per_car, b, m)
+    return per_car

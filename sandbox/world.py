@@ -153,8 +153,8 @@ class World:
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         vals = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
         rows = self._row_map(ids)
-        v = vals[rows]
-        return WorldState(v[:, 0].copy(), v[:, 1].copy(), v[:, 2].copy(), v[:, 3].copy())
+        v = vals[rows].T.copy()  # one gather and one copy; rows x, y, vx, vy are contiguous
+        return WorldState(v[0], v[1], v[2], v[3])
 
     def _row_map(self, ids: np.ndarray) -> np.ndarray:
         """Rows of the batch output holding cars 0..n-1 (recomputed only when the order changes)."""
