@@ -14,7 +14,7 @@ import math
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import yaml
 
@@ -36,6 +36,7 @@ __all__ = [
     "SensingSpec",
     "TimeSpec",
     "load_scenario",
+    "load_sweep",
     "parse_scenario",
 ]
 
@@ -769,6 +770,8 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | t
 def load_scenario(path: str | Path, overrides: list[str] | tuple = ()) -> Scenario:
     """Read a scenario file; errors name the file, the line, the key and the value."""
     p = Path(path)
+    if str(path).endswith(".sweep.yaml"):  # sandbox.sweep.is_sweep_file
+        raise ScenarioError([f"{path}: this is a sweep file, not a scenario: run it with `laneless sweep {path}`"])
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -776,4 +779,26 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple = ()) -> Scenar
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError([f"{path}: cannot read the file ({exc})"]) from None
     return parse_scenario(text, str(path), overrides)
+
+
+def load_sweep(path: str | Path, validate: Callable[[Any, "_Checker", str, str], Any]) -> Any:
+    """Read a sweep file (issue 8) with the scenario files' YAML rules.
+
+    ``validate(data, checker, source, text)`` (``sandbox.sweep`` owns the
+    sweep schema) reads the plain data through the checker and returns the
+    frozen sweep; every problem is raised together, as for scenarios.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError([f"{path}: no such file"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([f"{path}: cannot read the file ({exc})"]) from None
+    data, marks = _load_yaml(text, str(path))
+    chk = _Checker(str(path), marks, {})
+    result = validate(data, chk, str(path), text)
+    if chk.problems or result is None:
+        raise ScenarioError(chk.problems or [f"{path}: not a valid sweep file"])
+    return result
 

@@ -1,0 +1,122 @@
+"""``laneless sweep SWEEP.yaml``: run every variant of a sweep, locally or on a Dask cluster."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from .common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, writable
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="run a parameter sweep (SWEEP.sweep.yaml) to a results table")
+    p.add_argument("sweep", help="sweep file (*.sweep.yaml)")
+    p.add_argument("--workers", type=int, help="variants run at once on this machine (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a Dask distributed cluster (for example tcp://10.0.0.5:8786)")
+    p.add_argument("--out", metavar="DIR", help="results folder (default: the sweep's results.dir)")
+    rec = p.add_mutually_exclusive_group()
+    rec.add_argument("--record", dest="record", action="store_true", default=None,
+                     help="write one recording per variant (DIR/recordings/)")
+    rec.add_argument("--no-record", dest="record", action="store_false", help="write no recordings")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the variants whose rows say invalid or error")
+    p.add_argument("--dry-run", action="store_true", help="list the variants and exit")
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+class _Bar:
+    """A progress bar on a terminal (stderr); silent otherwise."""
+
+    def __init__(self, enabled: bool, total: int):
+        self.enabled = enabled and total > 0
+        self.total = total
+        self.start = time.perf_counter()
+        self.failed = 0
+        self.shown = False
+
+    def __call__(self, row: dict, done: int, total: int) -> None:
+        if row.get("status") not in ("completed", "fault"):
+            self.failed += 1
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        frac = done / total
+        eta = elapsed / frac - elapsed if frac > 0 else 0.0
+        width = 30
+        fill = int(round(width * frac))
+        bad = f", {self.failed} failed" if self.failed else ""
+        sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {done}/{total}{bad}, {eta:5.0f} s left ")
+        sys.stderr.flush()
+        self.shown = True
+
+    def done(self) -> None:
+        if self.shown:
+            sys.stderr.write("\r" + " " * 72 + "\r")
+            sys.stderr.flush()
+
+
+def run(args) -> int:
+    from ..sweep import DaskExecutor, LocalExecutor, check_measure, plan, probe_figures, run_sweep
+    from ..sweep import load_sweep_file
+
+    sweep = load_sweep_file(args.sweep)
+    out = Path(args.out) if args.out else Path(sweep.results_dir)
+    writable(out / "results.csv", "--out")
+    variants = plan(sweep)
+    if args.dry_run:
+        print(f"{sweep.name}: {len(variants)} variants of {sweep.scenario}")
+        for v in variants:
+            print(f"  {v.index:4d}  " + "  ".join(f"{k}={c}" for (k, _), c in zip(v.values, v.cells)))
+        return EXIT_OK
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1 (got {args.workers})")
+    if args.scheduler and args.workers is not None:
+        raise InputError("--workers is for local runs; a Dask cluster runs as many variants as it has threads")
+    check_measure(sweep, probe_figures(sweep))
+    executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers or _cores())
+    record = sweep.record if args.record is None else args.record
+    print(f"{sweep.name}: {len(variants)} variants of {sweep.scenario} on {executor.describe()}"
+          f"{', recording each' if record else ''}")
+    bar = _Bar(sys.stderr.isatty(), len(variants))
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def _on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _on_term)
+    try:
+        result = run_sweep(sweep, executor, out, record=record, retry_failed=args.retry_failed, on_row=bar)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        bar.done()
+    counts = ", ".join(f"{n} {s}" for s, n in sorted(result.counts.items())) or "no rows"
+    print(f"  ran {result.ran} of {result.total} variants ({result.skipped} already in the table) "
+          f"in {result.wall_s:.1f} s wall; table: {counts}")
+    if result.broken_rows:
+        print(f"  {result.broken_rows} row(s) cut short by an earlier kill were dropped and run again")
+    if result.foreign_rows:
+        print(f"  {result.foreign_rows} row(s) of the table are not in this sweep's plan (kept)")
+    print(f"  results: {result.table}")
+    if result.interrupted:
+        print(f"laneless: sweep interrupted; run the same command again to resume "
+              f"({result.total - sum(result.counts.values())} variants left)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    bad = {s: n for s, n in result.counts.items() if s in ("invalid", "error")}
+    if bad:
+        print(f"laneless: {sum(bad.values())} variant(s) did not run "
+              f"({', '.join(f'{n} {s}' for s, n in bad.items())}); see the message column of {result.table}",
+              file=sys.stderr)
+        return EXIT_FAULT
+    return EXIT_OK
