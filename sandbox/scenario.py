@@ -670,6 +670,117 @@ def _expect(raw: Any, chk: _Checker, duration_s: float | None, path: str = "expe
     return ExpectSpec(status or "completed", tuple(bounds), dur, sub_quick)
 
 
+# --------------------------------------------------------------------------
+# expect: what `laneless check` asserts about a run
+# --------------------------------------------------------------------------
+
+#: Kinds of contact a ``collisions`` count may name ("total" is their sum).
+CONTACT_KINDS = ("total", "car_car", "car_wall", "car_obstacle")
+
+#: Numeric expectations: key -> ("lower" or "upper", what the bound applies to).
+#: A lower bound holds when measured >= value, an upper one when measured <= value.
+EXPECT_BOUNDS = {
+    "min_gap_m": ("lower", "smallest gap between two car bodies over the run [m]; < 0 means they overlapped"),
+    "min_wall_gap_m": ("lower", "smallest gap between a car body and a wall face over the run [m]"),
+    "max_penetration_m": ("upper", "deepest contact penetration reported by pymunk over the run [m]"),
+    "max_impulse_Ns": ("upper", "largest contact impulse over the run [N s]"),
+    "max_level_gap_error_m": ("upper", "level gap error against g_y/W at the last tick [m]"),
+    "max_lateral_error_m": ("upper", "lateral error against g_x x_f at the last tick [m]"),
+    "max_speed_error_mps": ("upper", "speed error against the leader at the last tick [m/s]"),
+    "max_same_level_spread_m": ("upper", "largest y spread inside one level at the last tick [m]"),
+}
+_COUNT_KEYS = ("collisions", "cars_off_road")
+EXPECT_STATUSES = ("completed", "fault")
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One expectation on one measured value: ``lo <= measured <= hi`` (either side open)."""
+
+    key: str
+    """What is measured: an ``expect`` key, or ``collisions.<kind>`` for a contact count."""
+    lo: float | None
+    hi: float | None
+    integer: bool = False
+    """A count (compared as a whole number)."""
+
+
+@dataclass(frozen=True)
+class ExpectSpec:
+    """The ``expect:`` key: the run's end status and bounds on what it measured."""
+
+    status: str = "completed"
+    """How the run must end: completed, or fault (a guard stopped it)."""
+    bounds: tuple[Bound, ...] = ()
+    duration_s: float | None = None
+    """Only in ``quick``: the shortened run's duration [s]."""
+    quick: "ExpectSpec | None" = None
+    """What ``laneless check --quick`` asserts instead, on a run of ``quick.duration_s``."""
+
+
+def _count_bound(value: Any, key: str, path: str, chk: _Checker) -> Bound | None:
+    """A count: a whole number (exactly that many) or ``{min: a, max: b}`` (inclusive, either optional)."""
+    if isinstance(value, dict) and value and set(value) <= {"min", "max"}:
+        lo = chk.number(value, "min", path, default=None, ge=0, lt=2**63, integer=True)
+        hi = chk.number(value, "max", path, default=None, ge=0, lt=2**63, integer=True)
+        if lo is not None and hi is not None and lo > hi:
+            chk.fail(f"{path}.min", f"must be <= {path}.max={hi} (got {lo})")
+            return None
+        if ("min" in value and lo is None) or ("max" in value and hi is None):
+            return None
+        return Bound(key, lo, hi, integer=True)
+    if isinstance(value, dict):
+        chk.fail(path, f"must be a whole number or a mapping with min and/or max (got {_show(value)})")
+        return None
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+            or not float(value).is_integer() or not 0 <= value < 2**63):
+        chk.fail(path, f"must be a whole number >= 0 or a mapping with min and/or max (got {_show(value)})")
+        return None
+    return Bound(key, int(value), int(value), integer=True)
+
+
+def _expect(raw: Any, chk: _Checker, duration_s: float | None, path: str = "expect") -> ExpectSpec | None:
+    quick = path == "expect.quick"
+    allowed = ("status", *_COUNT_KEYS, *EXPECT_BOUNDS) + (("duration_s",) if quick else ("quick",))
+    if not isinstance(raw, dict):
+        chk.fail(path, f"must be a mapping of expectations (got {_show(raw)})")
+        return None
+    e = chk.mapping(raw, path, allowed)
+    status = chk.choice(e, "status", path, EXPECT_STATUSES, "completed")
+    bounds: list[Bound] = []
+    if "collisions" in e:
+        value, sub = e["collisions"], f"{path}.collisions"
+        if isinstance(value, dict) and value and not set(value) <= {"min", "max"}:
+            for kind in value:
+                if kind not in CONTACT_KINDS:
+                    chk.fail(f"{sub}.{kind}", f"unknown contact kind (allowed: {', '.join(CONTACT_KINDS)}, "
+                             "or min/max for the total)")
+                else:
+                    b = _count_bound(value[kind], f"collisions.{kind}", f"{sub}.{kind}", chk)
+                    bounds.append(b) if b else None
+        else:
+            b = _count_bound(value, "collisions.total", sub, chk)
+            bounds.append(b) if b else None
+    if "cars_off_road" in e:
+        b = _count_bound(e["cars_off_road"], "cars_off_road", f"{path}.cars_off_road", chk)
+        bounds.append(b) if b else None
+    for key, (side, _what) in EXPECT_BOUNDS.items():
+        if key not in e:
+            continue
+        limit = 1e9
+        v = chk.number(e, key, path, ge=-limit if side == "lower" else 0, le=limit)
+        if v is not None:
+            bounds.append(Bound(key, v, None) if side == "lower" else Bound(key, None, v))
+    dur = None
+    if quick:
+        # Longer than time.duration_s (say after --duration) just runs the whole scenario.
+        dur = chk.number(e, "duration_s", path, gt=0, le=1e7)
+    sub_quick = None
+    if not quick and "quick" in e:
+        sub_quick = _expect(e["quick"], chk, duration_s, "expect.quick")
+    return ExpectSpec(status or "completed", tuple(bounds), dur, sub_quick)
+
+
 def _check_geometry(scn: Scenario, chk: _Checker) -> None:
     """Cross-field checks: cars on the road, no overlaps, stable integration."""
     half_w = scn.car.width_m / 2
@@ -716,12 +827,15 @@ def _check_geometry(scn: Scenario, chk: _Checker) -> None:
     dt = scn.time.dt_s
     for axis in ("y", "x"):
         law = getattr(scn.laws, axis)
-        if law.b * scn.laws.W * dt > 1.0:
-            chk.fail(f"laws.{axis}.b", f"b*W*dt = {law.b * scn.laws.W * dt:.3g} must be <= 1 for a stable "
-                     f"integration at dt_s={_fmt(dt)} (got b={_show(law.b)})")
-        if law.k * scn.laws.W * dt * dt > 0.5:
-            chk.fail(f"laws.{axis}.k", f"k*W*dt^2 = {law.k * scn.laws.W * dt * dt:.3g} must be <= 0.5 for a "
-                     f"stable integration at dt_s={_fmt(dt)} (got k={_show(law.k)})")
+        W = scn.laws.W
+        if law.b * W * dt > 1.0:
+            chk.fail(f"laws.{axis}.b", f"b*W*dt = {law.b * W * dt:.3g} must be <= 1 for a stable "
+                     f"integration at dt_s={_fmt(dt)}: use b <= {1.0 / (W * dt):.4g} or time.dt_s <= "
+                     f"{1.0 / (law.b * W):.4g} (got b={_show(law.b)})")
+        if law.k * W * dt * dt > 0.5:
+            chk.fail(f"laws.{axis}.k", f"k*W*dt^2 = {law.k * W * dt * dt:.3g} must be <= 0.5 for a "
+                     f"stable integration at dt_s={_fmt(dt)}: use k <= {0.5 / (W * dt * dt):.4g} or time.dt_s <= "
+                     f"{math.sqrt(0.5 / (law.k * W)):.4g} (got k={_show(law.k)})")
 
 
 # --------------------------------------------------------------------------

@@ -85,7 +85,7 @@ BASE = COLLIDE.read_text().split("expect:")[0]
     ("{max_penetration_m: -1}", "expect.max_penetration_m: must be >= 0 (got -1)"),
     ("{status: crashed}", "expect.status: must be one of completed, fault (got 'crashed')"),
     ("{quick: {collisions: 0}}", "expect.quick.duration_s: missing (required)"),
-    ("{quick: {duration_s: 41}}", "expect.quick.duration_s: must be <= time.duration_s=40 (got 41)"),
+    ("{quick: {duration_s: 0}}", "expect.quick.duration_s: must be > 0 (got 0)"),
     ("{quick: {duration_s: 1, quick: {}}}", "expect.quick.quick: unknown key"),
     ("{min_gap: 1}", "expect.min_gap: unknown key (allowed: status, collisions, cars_off_road, min_gap_m,"),
     ("[1, 2]", "expect: must be a mapping of expectations (got [1, 2])"),

@@ -47,7 +47,7 @@ def check_one(scn, *, quick: bool = False, recorder=None, stop=None) -> tuple[di
     mode = f"full run, {scn.time.duration_s:g} s"
     if quick and spec.quick is not None:
         spec = spec.quick
-        max_ticks = int(round(spec.duration_s / scn.time.dt_s))
+        max_ticks = min(int(round(spec.duration_s / scn.time.dt_s)), scn.time.ticks)
         mode = f"quick run, {spec.duration_s:g} s"
     recorder = recorder or NullRecorder()
     observers = ([stop.guard] if stop is not None else []) + [ContactGuard(scn, recorder)]

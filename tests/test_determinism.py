@@ -1,0 +1,95 @@
+"""Same scenario + seed = the same trajectory, in one process and across processes; other seeds differ."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sandbox.guards import ContactGuard
+from sandbox.scenario import load_scenario
+from sandbox.sim import NullRecorder, initial_state, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+STEADY = ROOT / "scenarios" / "paper_steady.yaml"
+COLLIDE = ROOT / "scenarios" / "must_collide_ignores_law.yaml"
+
+
+class Trajectory(NullRecorder):
+    """Keeps an exact copy of every recorded frame's positions and velocities."""
+
+    def __init__(self):
+        self.rows = []
+
+    def frame(self, f):
+        st = f.state
+        self.rows.append((f.tick, np.stack((st.x, st.y, st.vx, st.vy)).copy()))
+
+
+def _trajectory(path, *overrides):
+    scn = load_scenario(path, list(overrides))
+    rec = Trajectory()
+    out = simulate(scn, rec, observers=[ContactGuard(scn)])
+    return rec.rows, out
+
+
+@pytest.mark.parametrize("path, overrides", [(STEADY, ("time.duration_s=300", "time.record_every=1")),
+                                             (COLLIDE, ("time.record_every=1",))])
+def test_same_seed_same_trajectory_in_process(path, overrides):
+    a, out_a = _trajectory(path, *overrides)
+    b, out_b = _trajectory(path, *overrides)
+    assert len(a) == len(b) > 100
+    for (ta, sa), (tb, sb) in zip(a, b):
+        assert ta == tb and np.array_equal(sa, sb), f"diverged at tick {ta}"
+    assert out_a.contacts == out_b.contacts
+
+
+def test_different_seeds_differ():
+    scn = load_scenario(STEADY)
+    s7 = initial_state(scn, np.random.default_rng(7))
+    s8 = initial_state(scn, np.random.default_rng(8))
+    assert not np.allclose(s7.x, s8.x) and not np.allclose(s7.vy, s8.vy)
+    assert np.array_equal(s7.ids, s8.ids)
+    a, _ = _trajectory(STEADY, "time.duration_s=50", "seed=7")
+    b, _ = _trajectory(STEADY, "time.duration_s=50", "seed=8")
+    assert not np.array_equal(a[-1][1], b[-1][1])
+
+
+def _cli_run(path, out_dir: Path, tag: str, *extra):
+    rrd, summ = out_dir / f"{tag}.rrd", out_dir / f"{tag}.json"
+    proc = subprocess.run([sys.executable, "-m", "sandbox", "run", str(path), "--out", str(rrd), "--summary",
+                           str(summ), *extra], capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return rrd, json.loads(summ.read_text())
+
+
+def _recorded_centres(rrd: Path) -> dict[int, np.ndarray]:
+    from rerun.chunk import RrdReader
+
+    df = RrdReader(str(rrd)).stream().collect().reader(index="tick", contents="/world/cars").to_pandas()
+    col = "/world/cars:Boxes2D:centers"
+    return {int(t): np.asarray(np.stack(c), dtype=np.float64) for t, c in zip(df["tick"], df[col])
+            if c is not None}
+
+
+@pytest.mark.parametrize("path, extra", [(STEADY, ("--duration", "200")), (COLLIDE, ())])
+def test_same_seed_same_trajectory_across_processes(tmp_path, path, extra):
+    rrd_a, sa = _cli_run(path, tmp_path, "a", *extra)
+    rrd_b, sb = _cli_run(path, tmp_path, "b", *extra)
+    # The summary's final state is exact (JSON floats round-trip).
+    assert sa["final"] == sb["final"]
+    assert sa["contacts"] == sb["contacts"]
+    ca, cb = _recorded_centres(rrd_a), _recorded_centres(rrd_b)
+    assert ca.keys() == cb.keys() and len(ca) > 10
+    for t in ca:
+        assert np.array_equal(ca[t], cb[t]), f"recorded positions differ at tick {t}"
+    # ... and match the in-process run.
+    scn_overrides = ("time.duration_s=200",) if extra else ()
+    rows, _ = _trajectory(path, *scn_overrides)
+    x, y = rows[-1][1][0], rows[-1][1][1]
+    assert [c["x_m"] for c in sa["final"]["cars"]] == x.tolist()
+    assert [c["y_m"] for c in sa["final"]["cars"]] == y.tolist()

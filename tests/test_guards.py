@@ -1,0 +1,177 @@
+"""Reliability guards: measured contacts and gaps, numerical faults, load-time refusal of unstable gains."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sandbox.guards import ContactGuard, box_gaps, min_box_gap
+from sandbox.scenario import ScenarioError, load_scenario, parse_scenario
+from sandbox.sim import simulate
+from sandbox.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+COLLIDE = ROOT / "scenarios" / "must_collide_ignores_law.yaml"
+TUNNEL = ROOT / "scenarios" / "fault_tunnelling.yaml"
+
+
+def _brute_min_gap(x, y, w, length):
+    """All pairs, scalar geometry: the distance between two axis-aligned boxes, or minus the overlap depth."""
+    best = (math.inf, -1, -1)
+    for i, j in itertools.combinations(range(len(x)), 2):
+        gx = abs(x[i] - x[j]) - w
+        gy = abs(y[i] - y[j]) - length
+        g = math.hypot(max(gx, 0), max(gy, 0)) if (gx > 0 or gy > 0) else max(gx, gy)
+        if g < best[0]:
+            best = (g, i, j)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_min_box_gap_matches_all_pairs(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 60))
+    spread = float(rng.choice([3.0, 10.0, 100.0]))
+    x = rng.uniform(0, spread, n)
+    y = rng.uniform(0, spread * rng.choice([0.3, 1.0, 5.0]), n)
+    gap, a, b = min_box_gap(x, y, 1.8, 4.5)
+    ref, _, _ = _brute_min_gap(x, y, 1.8, 4.5)
+    assert gap == pytest.approx(ref, abs=1e-12)
+    assert box_gaps(np.array([x[a] - x[b]]), np.array([y[a] - y[b]]), 1.8, 4.5)[0] == pytest.approx(ref, abs=1e-12)
+
+
+def test_min_box_gap_edge_cases():
+    assert min_box_gap(np.array([1.0]), np.array([2.0]), 1.8, 4.5) == (math.inf, -1, -1)
+    g, a, b = min_box_gap(np.array([1.0, 1.0, 9.0]), np.array([2.0, 2.0, 2.0]), 1.8, 4.5)
+    assert (g, {a, b}) == (-1.8, {0, 1})  # identical centres overlap by the full width
+    # Side by side, 3 m apart centre to centre: gap 1.2 m; nose to tail 10 m apart: gap 5.5 m.
+    assert box_gaps(np.array([3.0, 0.0]), np.array([0.0, 10.0]), 1.8, 4.5).tolist() == pytest.approx([1.2, 5.5])
+
+
+def test_collide_scenario_contacts_measured_two_ways():
+    """The geometric gap (from the k-d tree) and pymunk's contact distance agree on the overlap."""
+    scn = load_scenario(COLLIDE)
+    guard = ContactGuard(scn)
+    out = simulate(scn, observers=[guard])
+    c = out.summary()["contacts"]
+    assert out.status == "completed"
+    assert c["begun"] == {"car_car": 1, "car_wall": 1, "car_obstacle": 0, "total": 2}
+    assert c["begun"]["car_car"] == out.collisions["car_car"]
+    assert 0.0 < c["max_penetration_m"] <= 0.15
+    assert c["min_gap_m"] == pytest.approx(-c["max_penetration_m"], abs=1e-6)
+    assert sorted(c["min_gap_at"]["cars"]) == [1, 3]
+    assert c["min_wall_gap_at"]["car"] == 4 and -0.15 < c["min_wall_gap_m"] < 0
+    # Momentum: car 3 (3 m/s) meets car 1 (1 m/s), equal masses, no restitution -> 2 m/s each, impulse m * 1 m/s.
+    assert c["max_impulse_Ns"] == pytest.approx(scn.car.mass_kg * 1.0, rel=0.02)
+    assert c["cars_off_road"] == []
+
+
+def test_no_contacts_in_a_spread_formation(paper_steady_scenario):
+    guard = ContactGuard(paper_steady_scenario)
+    simulate(paper_steady_scenario, max_ticks=200, observers=[guard])
+    c = guard.summary()["contacts"]
+    assert c["begun"]["total"] == 0 and c["max_penetration_m"] == 0.0 and c["max_impulse_Ns"] == 0.0
+    assert c["min_gap_m"] > 20 and c["min_wall_gap_m"] > 20
+
+
+# -- numerical faults -------------------------------------------------------------------------
+
+
+def test_tunnelling_stops_the_run_naming_tick_and_car():
+    scn = load_scenario(TUNNEL)
+    guard = ContactGuard(scn)
+    out = simulate(scn, observers=[guard])
+    assert out.status == "fault"
+    # Car 2 starts at x = 4955 m and moves 10 m per tick: x = 5 m at tick 495, -5 m at 496.
+    assert out.ticks == 496
+    assert out.message.startswith("tick 496: tunnelling: cars [2] at x = [-5.0] m are past the left wall")
+    assert guard.summary()["contacts"]["cars_off_road"] == [2]
+
+
+def test_tunnelling_cli_exit_1_and_recording_up_to_the_fault(tmp_path):
+    from rerun.chunk import RrdReader
+
+    rrd, summ = tmp_path / "t.rrd", tmp_path / "t.json"
+    proc = subprocess.run([sys.executable, "-m", "sandbox", "run", str(TUNNEL), "--out", str(rrd),
+                           "--summary", str(summ)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 1, proc.stderr
+    assert "laneless: error: tick 496: tunnelling: cars [2]" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    store = RrdReader(str(rrd)).stream().collect()
+    cars = store.reader(index="tick", contents="/world/cars").to_pandas()
+    ticks = sorted(int(t) for t in cars["tick"])
+    assert ticks == list(range(0, 496, 5))  # every recorded frame up to the fault (record_every = 5)
+    events = store.reader(index="tick", contents="/events").to_pandas()
+    last = events.sort_values("tick").iloc[-1]
+    assert int(last["tick"]) == 496 and "run stopped: tick 496: tunnelling" in last["/events:TextLog:text"][0]
+    verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(rrd)],
+                            capture_output=True, text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr
+
+
+def _inject(monkeypatch, at_call: int, car: int, value: float):
+    """Make World.step write ``value`` into one car's velocity on its ``at_call``-th call."""
+    real = World.step
+    calls = {"n": 0}
+
+    def step(self, ax, ay, dt_s, substeps):
+        real(self, ax, ay, dt_s, substeps)
+        calls["n"] += 1
+        if calls["n"] == at_call:
+            self.bodies[car].velocity = (value, 0.0)
+
+    monkeypatch.setattr(World, "step", step)
+
+
+@pytest.mark.parametrize("value, text", [(math.nan, "non-finite state of cars [3]"),
+                                         (math.inf, "non-finite state of cars [3]"),
+                                         (-1e4, "cars [3] exceed 50 m/s")])
+def test_injected_faults_stop_the_run(monkeypatch, paper_steady_scenario, value, text):
+    _inject(monkeypatch, at_call=20, car=1, value=value)  # car index 1 is id 3
+    out = simulate(paper_steady_scenario, max_ticks=100, observers=[ContactGuard(paper_steady_scenario)])
+    assert out.status == "fault"
+    assert out.message == f"tick 20: {text}"
+    assert out.ticks == 20
+    assert np.isfinite(out.state.x).all()  # the summary keeps the last good state
+
+
+# -- unstable gains refused at load time -------------------------------------------------------
+
+
+BASE = TUNNEL.read_text().split("expect:")[0]
+
+
+@pytest.mark.parametrize("override, message", [
+    ("laws.y.b=20", "x.yaml:16: laws.y.b: b*W*dt = 2 must be <= 1 for a stable integration at dt_s=0.1: "
+                    "use b <= 10 or time.dt_s <= 0.05 (got b=20)"),
+    ("laws.x.k=60", "x.yaml:17: laws.x.k: k*W*dt^2 = 0.6 must be <= 0.5 for a stable integration at dt_s=0.1: "
+                    "use k <= 50 or time.dt_s <= 0.09129 (got k=60)"),
+])
+def test_unstable_gains_refused_with_the_limit(override, message):
+    key, value = override.split("=")
+    axis, gain = key.split(".")[1:]
+    text = BASE.replace(f"  {axis}: {{b: 0.8, k: 0.05, g_m:", f"  {axis}: {{b: {value if gain == 'b' else 0.8}, "
+                        f"k: {value if gain == 'k' else 0.05}, g_m:")
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(text, "x.yaml")
+    assert err.value.problems == [message]
+
+
+def test_stability_limit_is_the_real_one():
+    """Just inside the b*W*dt limit the run is stable; well past it the guard stops a diverging run."""
+    ok = parse_scenario(BASE.replace("b: 0.8, k: 0.05, g_m: 15", "b: 9.9, k: 0.05, g_m: 15"), "x.yaml")
+    assert ok.laws.y.b == 9.9
+    from dataclasses import replace
+
+    from sandbox.scenario import AxisLaw
+
+    # Bypass validation to show what the refusal prevents: b*W*dt = 2.5 diverges.
+    bad = replace(ok, laws=replace(ok.laws, y=AxisLaw(25.0, 0.05, 15.0)), cars=ok.cars[:1])
+    out = simulate(bad, observers=[ContactGuard(bad)])
+    assert out.status == "fault" and ("exceed" in out.message or "non-finite" in out.message)

@@ -1,0 +1,97 @@
+"""Ctrl-C, SIGTERM and kill -9 during `laneless run`: nothing recorded is lost.
+
+Each test starts the real CLI on paper_steady (a ~15 s run), waits until the
+recording has grown (so the run is well under way), signals it, and checks
+what is left. Every wait is bounded.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+STEADY = ROOT / "scenarios" / "paper_steady.yaml"
+RERUN = Path(sys.executable).parent / "rerun"
+
+
+def _start(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen, Path, Path]:
+    rrd, summ = tmp_path / "run.rrd", tmp_path / "run.json"
+    proc = subprocess.Popen([sys.executable, "-m", "sandbox", "run", str(STEADY), "--out", str(rrd),
+                             "--summary", str(summ), "--set", "time.record_every=10", *extra],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if rrd.exists() and rrd.stat().st_size > 200_000:  # a few hundred frames flushed
+            return proc, rrd, summ
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended before it could be interrupted: {proc.communicate()}")
+        time.sleep(0.05)
+    proc.kill()
+    pytest.fail("the recording did not grow within 60 s")
+
+
+def _recorded_ticks(rrd: Path) -> list[int]:
+    from rerun.chunk import RrdReader
+
+    df = RrdReader(str(rrd)).stream().collect().reader(index="tick", contents="/world/cars").to_pandas()
+    return sorted(int(t) for t in df["tick"])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_ends_the_run_cleanly(tmp_path, sig):
+    proc, rrd, summ = _start(tmp_path)
+    proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("the run did not stop within 60 s of the signal")
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    summary = json.loads(summ.read_text())
+    assert summary["status"] == "interrupted"
+    tick = summary["ticks"]
+    assert 0 < tick < 50_000 and summary["message"] == f"interrupted at tick {tick}"
+    assert f"laneless: interrupted at tick {tick}" in err
+    assert "contacts" in summary and summary["contacts"]["begun"]["total"] == 0
+    # A complete file: the footer is there, and every frame up to the interrupt is in it.
+    verify = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=60)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
+    ticks = _recorded_ticks(rrd)
+    assert ticks == list(range(0, tick + 1, 10)), (ticks[-3:], tick)
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
+def test_kill_9_leaves_a_readable_recording(tmp_path):
+    proc, rrd, summ = _start(tmp_path)
+    time.sleep(0.5)  # at least two of rerun's 200 ms flushes after the size threshold
+    proc.kill()
+    proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    assert not summ.exists()
+    ticks = _recorded_ticks(rrd)  # readable without the footer
+    assert len(ticks) > 50 and ticks == list(range(0, ticks[-1] + 1, 10))
+    # No footer (the process had no chance to write it), but every chunk in the file is valid.
+    strict = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=60)
+    lenient = subprocess.run([str(RERUN), "rrd", "verify", "--check-footers", "false", str(rrd)],
+                             capture_output=True, text=True, timeout=60)
+    assert strict.returncode != 0
+    assert lenient.returncode == 0, lenient.stdout + lenient.stderr
+
+
+def test_unwritable_out_fails_before_the_run(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    for bad in (blocker / "x.rrd", Path("/proc/laneless.rrd")):
+        proc = subprocess.run([sys.executable, "-m", "sandbox", "run", str(STEADY), "--out", str(bad)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2
+        assert proc.stderr.startswith(f"laneless: --out {bad}: cannot be written"), proc.stderr
+        assert proc.stdout == ""  # nothing ran
