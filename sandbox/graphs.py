@@ -190,32 +190,40 @@ def split_weights(tgt: np.ndarray, total_w: float, n_cars: int, dist: np.ndarray
 
 
 def levels_from_edges(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_cars: int) -> np.ndarray:
-    """Hops from the leader (A4) over car-to-car edges; ``roots`` are level 1.
+    """Levels (A4): hops from the leader counted along the longest chain of cars ahead.
 
-    ``src`` and ``tgt`` are car indices. A car no path reaches gets level 0.
-    Vectorised breadth-first pass: each round relaxes every edge at once, and
-    there are as many rounds as levels.
+    ``src -> tgt`` are car-to-car Y edges (car indices); ``roots`` are the cars
+    that see no car and follow the leader (level 1). A car's level is one more
+    than the highest level among the cars it sees, so that A5 ("influence
+    reaches one level at most") can prune an edge from two levels ahead:
+    counting the shortest chain instead would put a car that sees two rows
+    ahead into the row in front of it and drive both rows to the same y.
+    The Y graph is acyclic (edges point strictly backwards in y), so this is
+    well defined; cars on a cycle (fixed graphs only) get level 0.
+
+    Vectorised Kahn's algorithm: each round releases every car whose
+    in-neighbours all have a level; there are as many rounds as levels.
     """
     level = np.zeros(n_cars, dtype=np.int64)
-    level[roots] = 1
+    indeg = np.bincount(tgt, minlength=n_cars) if tgt.size else np.zeros(n_cars, dtype=np.int64)
+    frontier = np.flatnonzero(indeg == 0)
     if src.size == 0:
+        level[frontier] = 1
         return level
-    # Sort edges by source so each frontier's out-edges are found by searchsorted.
     order = np.argsort(src, kind="stable")
-    s_sorted, t_sorted = src[order], tgt[order]
-    starts = np.searchsorted(s_sorted, np.arange(n_cars), side="left")
-    ends = np.searchsorted(s_sorted, np.arange(n_cars), side="right")
-    frontier = np.flatnonzero(level == 1)
+    t_sorted = tgt[order]
+    bounds = np.searchsorted(src[order], np.arange(n_cars + 1), side="left")
+    starts, ends = bounds[:-1], bounds[1:]
     depth = 1
     while frontier.size:
+        level[frontier] = depth
         counts = ends[frontier] - starts[frontier]
-        if counts.sum() == 0:
+        total = int(counts.sum())
+        if total == 0:
             break
-        # Gather all out-edges of the frontier.
-        idx = np.repeat(starts[frontier] - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(counts.sum())
-        nxt = np.unique(t_sorted[idx])
-        nxt = nxt[level[nxt] == 0]
+        idx = np.repeat(starts[frontier] - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(total)
+        dec = np.bincount(t_sorted[idx], minlength=n_cars)
+        indeg -= dec
+        frontier = np.flatnonzero((dec > 0) & (indeg == 0))
         depth += 1
-        level[nxt] = depth
-        frontier = nxt
     return level

@@ -7,8 +7,9 @@ over all pairs. The exact cone tests then run on the candidate pairs in numpy:
 * Y (A1): node j influences car i when j lies inside i's forward cone
   (half-angle ``cone_deg / 2`` about +y) within ``range_m``. A car with no
   car in its Y cone follows the leader (node 0). Levels are hops from the
-  leader (A4), recomputed from these raw edges every tick, and only edges
-  from the level directly above are kept (A5: influence reaches one level).
+  leader along the longest chain of cars ahead (A4), recomputed from these
+  raw edges every tick, and only edges from the level directly above are
+  kept (A5: influence reaches one level).
 * X (B1, B2): node j influences car i when j lies in i's forward half-plane
   (``cone_deg`` = 180) within ``range_m`` and in i's level or the one above.
   Cars level with each other (``|dy| <= level_tol_m``) influence each other
@@ -177,20 +178,21 @@ class SensingCache:
 
 
 def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cache: SensingCache | None) -> np.ndarray:
-    """Hops from the leader (A4) over the raw Y edges ``ys -> yt``.
+    """Levels (A4) over the raw Y edges ``ys -> yt``: longest chain from the leader.
 
-    The fixed point of ``level_i = 1`` (roots) / ``1 + min_{j -> i} level_j``
+    The fixed point of ``level_i = 1`` (roots) / ``1 + max_{j -> i} level_j``
     is unique on the Y graph, which is acyclic (edges point strictly
     backwards in y). Last tick's levels are tried first: one vectorised
     relaxation confirms them when nothing changed; a few more repair small
-    changes; otherwise a breadth-first pass recomputes them.
+    changes; otherwise Kahn's algorithm recomputes them
+    (:func:`sandbox.graphs.levels_from_edges`).
     """
     prev = cache.levels if cache is not None else None
     if prev is not None and prev.shape[0] == n and ys.size:
         level = prev
         for _ in range(3):
-            cand = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
-            np.minimum.at(cand, yt, level[ys] + 1)
+            cand = np.zeros(n, dtype=np.int64)
+            np.maximum.at(cand, yt, level[ys] + 1)
             cand[roots_mask] = 1
             if np.array_equal(cand, level):
                 break
