@@ -1,27 +1,78 @@
-"""Recording to rerun ``.rrd`` files: the only module that imports rerun.
+"""Recording to rerun ``.rrd`` files: the recording side of the sandbox (with
+:mod:`sandbox.readback` and :mod:`sandbox.viewer`, the only modules that import rerun).
 
 One explicit :class:`rerun.RecordingStream` per run, saved to a file as the
-run goes (no viewer is spawned). The entity layout is a contract that tests,
-``laneless inspect`` and users rely on:
+run goes (no viewer is spawned), with a default blueprint built in code
+(:func:`blueprint`). The entity layout is a contract that tests,
+``laneless inspect`` / ``figures`` / ``snapshot`` and users rely on:
 
-* timelines ``tick`` (sequence) and ``sim_time`` (duration, seconds);
-* ``world``: a static transform that flips y, so travel reads up the screen
-  in rerun's 2D view (whose y points down); logged values stay in road
-  coordinates (x lateral from the left wall, y along the road);
+* timelines ``tick`` (sequence) and ``sim_time`` (duration, seconds); no wall-clock timeline;
+* ``world``: a transform that flips y, so travel reads up the screen in
+  rerun's 2D view (whose y points down), and translates along the road with
+  the leader, so the formation stays in view. It is logged every frame as a
+  whole (scale [1, -1, 1] and translation [0, leader_y, 0]): rerun resolves a
+  Transform3D as one unit, so a static flip beside a temporal translation would
+  be dropped. Logged values stay in road coordinates (x lateral from the left
+  wall, y along the road);
+* ``world`` also holds the annotation context: class id = level (hops from the
+  leader), one colour per level, class 0 = no path to the leader;
 * ``world/road``: the walls, static;
-* ``world/cars``: ``Boxes2D``, one instance per car in ascending id order,
-  labels the car ids, class ids the levels (colours per level);
-* ``world/leader``: the fictitious leader; ``world/boundary``: the boundary cars;
+* ``world/cars``: ``Boxes2D``, one instance per car in ascending id order:
+  labels the car ids and half sizes (static), centres every frame, class ids
+  the levels (logged when they change). The same entity carries the exact
+  float64 state for read-back: ``x_m``, ``y_m``, ``vx_mps``, ``vy_mps`` every
+  frame, ``id`` (static) and the theory targets ``x_f``, ``g_y_m``, ``g_x_m``,
+  ``left_x_m`` (logged when they change). ``world/cars/ids`` draws the id
+  labels as points (up to 64 cars): rerun 0.41 misplaces Boxes2D labels under
+  a flipped transform, so the boxes' own labels are hidden;
+* ``world/leader``: the fictitious leader (drawn above the formation's mean x),
+  with ``y_m`` and ``vy_mps``; ``world/boundary``: the boundary cars that
+  influence someone (labels ``B<l>`` / ``BR<l>``);
 * ``world/graph/y`` and ``world/graph/x``: influence edges as arrows from
-  influencer to influenced;
-* ``metrics/<name>``: spacing errors as time series;
+  influencer to influenced, one layer each (hide them separately in the
+  blueprint panel). The edge list (``edge_src_node``, ``edge_tgt_id``,
+  ``edge_w``) is logged only when the edge set changes. The arrows live in the
+  leader's frame (``world/graph`` is translated with the leader every frame),
+  so they move with the formation for free and are redrawn only when the edge
+  set changes or some arrow end has moved more than ``arrow_tolerance_m``
+  relative to the leader;
+* ``world/cones/y`` and ``world/cones/x``: the viewing cones of one selected car
+  (``world/cones`` holds its ``car_id``), outlines in road coordinates every
+  frame (a translated frame for them made rerun 0.41 draw every car label a
+  second time, mirrored about that car);
+* ``world/obstacles``: obstacle nodes (when the layout has any), logged when
+  they move; ``world/ghosts``: predicted equilibrium positions, logged by
+  :meth:`RerunRecorder.ghosts`; ``world/ideal/...``: the ideal linear twin, if
+  someone logs it (shown in the road view too);
+* ``metrics/<name>``: spacing errors as time series (:data:`METRICS`), and
+  ``metrics/log10/<name>`` their base-10 logarithms; ``metrics/stability/...``
+  stability metrics (logged by the theory monitors); any other
+  ``metrics/...`` series shows in the "All metrics" view;
+* ``speeds/leader_mps``, ``speeds/vy_mps`` (one series per car up to
+  ``per_car_series_max`` cars, else min / mean / max), ``speeds/max_abs_vx_mps``;
 * ``events``: contacts and other events as a text log;
-* ``scenario``: the scenario's description and file text, static.
+* ``scenario/description`` (markdown: description and provenance),
+  ``scenario/file`` (the file's text), ``scenario/properties`` (``AnyValues``
+  of strings: scenario, source, seed, overrides, versions, command line,
+  recording id, W, ...), all static; the same properties as the recording
+  property ``laneless``; ``run/summary`` (the run summary as JSON, static, when
+  the CLI gives it) and ``run/closed`` (static, written by :meth:`close`:
+  its absence means the run was cut short).
+
+Cost: per-frame values are buffered and sent with ``send_columns``, one chunk
+per entity for up to ``buffer_frames`` frames or ``flush_s`` seconds of wall
+time (a ``kill -9`` loses at most that much on top of rerun's own 200 ms).
 """
 
 from __future__ import annotations
 
+import json
+import math
+import platform
+import sys
+import time
 from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import rerun as rr
@@ -29,7 +80,13 @@ import rerun.blueprint as rrb
 
 from .sim import Frame
 
-__all__ = ["METRICS", "RerunRecorder"]
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
+__all__ = ["LAYOUT_VERSION", "METRICS", "ConeShape", "RerunRecorder", "blueprint", "level_colour"]
+
+#: Version of the entity layout above (stored in ``scenario/properties``).
+LAYOUT_VERSION = "1"
 
 #: Metric entity name -> TheoryErrors field.
 METRICS = {
@@ -43,82 +100,421 @@ _LEVEL_COLOURS = [
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
 ]
+_NO_LEVEL_COLOUR = (110, 110, 110)
+_Y_GRAPH_COLOUR = (90, 140, 255)
+_X_GRAPH_COLOUR = (255, 110, 70)
+_LEADER_COLOUR = (240, 240, 240)
+_WALL_COLOUR = (170, 170, 170)
+_OBSTACLE_COLOUR = (230, 60, 60)
+_GHOST_COLOUR = (200, 200, 200, 140)
 
 
-def blueprint() -> rrb.Blueprint:
-    """The default layout sent with every recording."""
+def level_colour(level: int) -> tuple[int, int, int]:
+    """The colour of a level (1-based) in the viewer and in ``laneless figures``."""
+    return _NO_LEVEL_COLOUR if level < 1 else _LEVEL_COLOURS[(level - 1) % len(_LEVEL_COLOURS)]
+
+
+class ConeShape(NamedTuple):
+    """The sensing cones drawn for the selected car (sensing.y / sensing.x of a scenario)."""
+
+    y_cone_deg: float
+    y_range_m: float
+    x_cone_deg: float
+    x_range_m: float
+
+
+def blueprint(*, road_width_m: float | None = None, view_y_range_m: tuple[float, float] | None = None,
+              name: str = "") -> rrb.Blueprint:
+    """The default layout sent with every recording.
+
+    ``view_y_range_m`` is the road view's vertical extent in the leader's frame
+    as drawn (0 = leader, positive = behind it, i.e. lower on the screen).
+    """
+    bounds = None
+    if road_width_m is not None and view_y_range_m is not None:
+        margin = 0.06 * road_width_m
+        bounds = rrb.VisualBounds2D(x_range=[-margin, road_width_m + margin], y_range=list(view_y_range_m))
+    whole = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(),
+                                                  end=rrb.TimeRangeBoundary.infinite()))
+    road = rrb.Spatial2DView(name=f"Road {name}(travel ↑)" if name else "Road (travel ↑)", origin="/",
+                             contents=["+ /world/**"], visual_bounds=bounds)
+    errors = rrb.TimeSeriesView(name="Spacing errors", origin="/metrics",
+                                contents=[f"+ /metrics/{m}" for m in METRICS], axis_x=whole)
+    log_errors = rrb.TimeSeriesView(name="Spacing errors (log10)", origin="/metrics/log10", axis_x=whole)
+    speeds = rrb.TimeSeriesView(name="Speeds", origin="/speeds", axis_x=whole)
+    stability = rrb.TimeSeriesView(name="Stability", origin="/metrics/stability", axis_x=whole)
+    every = rrb.TimeSeriesView(name="All metrics", origin="/metrics", axis_x=whole)
+    events = rrb.TextLogView(name="Events", origin="/events")
+    description = rrb.TextDocumentView(name="Scenario", origin="/scenario/description")
+    scenario_file = rrb.TextDocumentView(name="Scenario file", origin="/scenario/file")
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(name="Road", origin="/", contents=["/world/**"]),
+            road,
             rrb.Vertical(
-                rrb.TimeSeriesView(name="Spacing errors", origin="/metrics"),
-                rrb.TextLogView(name="Events", origin="/events"),
-                rrb.TextDocumentView(name="Scenario", origin="/scenario"),
+                rrb.Tabs(errors, log_errors, every, active_tab=0),
+                rrb.Tabs(speeds, stability, active_tab=0),
+                rrb.Tabs(events, description, scenario_file, active_tab=0),
+                row_shares=[3, 3, 2],
             ),
             column_shares=[3, 2],
         ),
-        collapse_panels=True,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
     )
 
 
+class _Rows:
+    """Buffered rows of one entity with a fixed set of fields, sent as one chunk.
+
+    ``fields`` maps a field name to ``(archetype, component)``; archetype
+    ``None`` means an ``AnyValues`` component of that name. Each row gives one
+    array per field (its instances)."""
+
+    def __init__(self, entity: str, fields: dict[str, tuple]):
+        self.entity = entity
+        self.fields = fields
+        self.ticks: list[int] = []
+        self.times: list[float] = []
+        self.values: dict[str, list[np.ndarray]] = {k: [] for k in fields}
+
+    def add(self, tick: int, t_s: float, **values) -> None:
+        self.ticks.append(tick)
+        self.times.append(t_s)
+        for k in self.fields:
+            self.values[k].append(np.array(values[k], copy=True))
+
+    def __len__(self) -> int:
+        return len(self.ticks)
+
+    def send(self, rec: rr.RecordingStream) -> None:
+        if not self.ticks:
+            return
+        columns = []
+        for k, (arch, comp) in self.fields.items():
+            parts = self.values[k]
+            data = np.concatenate(parts, axis=0)
+            lengths = [p.shape[0] for p in parts]
+            if arch is None:
+                col = rr.AnyValues.columns(**{comp: data})
+            else:
+                col = arch.columns(**{comp: data})
+            columns.extend(col.partition(lengths))
+        rec.send_columns(
+            self.entity,
+            indexes=[rr.TimeColumn("tick", sequence=self.ticks), rr.TimeColumn("sim_time", duration=self.times)],
+            columns=columns,
+        )
+        self.ticks, self.times = [], []
+        self.values = {k: [] for k in self.fields}
+
+
+_DENSE = {
+    "world": {"translation": (rr.Transform3D, "translation"), "scale": (rr.Transform3D, "scale")},
+    "world/cars/ids": {"positions": (rr.Points2D, "positions")},
+    "world/graph": {"translation": (rr.Transform3D, "translation")},
+    "world/cones/y": {"strips": (rr.LineStrips2D, "strips")},
+    "world/cones/x": {"strips": (rr.LineStrips2D, "strips")},
+    "world/cars": {"centers": (rr.Boxes2D, "centers"), "x_m": (None, "x_m"), "y_m": (None, "y_m"),
+                   "vx_mps": (None, "vx_mps"), "vy_mps": (None, "vy_mps")},
+    "world/leader": {"positions": (rr.Points2D, "positions"), "y_m": (None, "y_m"), "vy_mps": (None, "vy_mps")},
+    "world/boundary": {"positions": (rr.Points2D, "positions"), "class_ids": (rr.Points2D, "class_ids"),
+                       "labels": (rr.Points2D, "labels")},
+    "speeds/leader_mps": {"scalars": (rr.Scalars, "scalars")},
+    "speeds/vy_mps": {"scalars": (rr.Scalars, "scalars")},
+    "speeds/max_abs_vx_mps": {"scalars": (rr.Scalars, "scalars")},
+    **{f"metrics/{m}": {"scalars": (rr.Scalars, "scalars")} for m in METRICS},
+    **{f"metrics/log10/{m}": {"scalars": (rr.Scalars, "scalars")} for m in METRICS},
+}
+
+
 class RerunRecorder:
-    """Writes frames of a run to an ``.rrd`` file."""
+    """Writes frames of a run to an ``.rrd`` file (see the module docstring for the layout)."""
 
     def __init__(self, path: str | Path, *, app_id: str, recording_id: str, road_width_m: float,
                  y_range_m: tuple[float, float], car_size_m: tuple[float, float], description: str = "",
-                 scenario_text: str = "", properties: dict | None = None, n_levels_hint: int = 10):
+                 scenario_text: str = "", properties: dict | None = None, n_levels_hint: int = 10,
+                 name: str = "", view_y_range_m: tuple[float, float] | None = None,
+                 cones: ConeShape | None = None, cone_car_id: int | None = None,
+                 buffer_frames: int = 64, flush_s: float = 1.0, arrow_tolerance_m: float = 0.25,
+                 per_car_series_max: int = 32):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        props = {k: str(v) for k, v in (properties or {}).items()}
+        props.setdefault("recording_id", recording_id)
+        props.setdefault("rerun_sdk_version", rr.__version__)
+        props.setdefault("layout_version", LAYOUT_VERSION)
+        self.properties = props
         rec = rr.RecordingStream(app_id, recording_id=recording_id, send_properties=False)
-        rec.save(str(self.path), default_blueprint=blueprint())
+        rec.set_log_time_enabled(False)
+        rec.save(str(self.path), default_blueprint=blueprint(
+            road_width_m=road_width_m, view_y_range_m=view_y_range_m, name=""))
         self.rec = rec
+        self.recording_id = recording_id
         self._half = np.array([car_size_m[0] / 2, car_size_m[1] / 2], dtype=np.float32)
+        self._car_length_m = float(car_size_m[1])
         self._closed = False
-        rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-        ctx = [rr.ClassDescription(info=rr.AnnotationInfo(id=i, label=f"level {i}",
-                                                          color=_LEVEL_COLOURS[(i - 1) % len(_LEVEL_COLOURS)]))
-               for i in range(1, max(n_levels_hint, 10) + 1)]
+        self._cones = cones
+        self._cone_car_id = cone_car_id
+        self._cone_index: int | None = None
+        self._buffer_frames = max(1, int(buffer_frames))
+        self._flush_s = float(flush_s)
+        self._arrow_tol = float(arrow_tolerance_m)
+        self._per_car_max = int(per_car_series_max)
+        self._rows = {entity: _Rows(entity, fields) for entity, fields in _DENSE.items()}
+        self._last_flush = time.perf_counter()
+        self._n_frames = 0
+        self._last_tick = -1
+        self._last_t_s = 0.0
+        self._started = False
+        self._last: dict[str, object] = {}
+        self._arrows: dict[str, tuple] = {}
+
+        # No class labels: they would be drawn on every box (and rerun 0.41 misplaces box labels when flipped).
+        ctx = [rr.ClassDescription(info=rr.AnnotationInfo(id=i, color=level_colour(i)))
+               for i in range(0, max(n_levels_hint, 10) + 1)]
         rec.log("world", rr.AnnotationContext(ctx), static=True)
         y0, y1 = y_range_m
         rec.log("world/road", rr.LineStrips2D([[(0.0, y0), (0.0, y1)], [(road_width_m, y0), (road_width_m, y1)]],
-                                              colors=[(90, 90, 90)], radii=0.5), static=True)
-        rec.log("scenario/description", rr.TextDocument(description or "(no description)"), static=True)
+                                              colors=[_WALL_COLOUR], radii=0.5, labels=["left wall", "right wall"],
+                                              show_labels=False), static=True)
+        rec.log("world/leader", rr.Points2D.from_fields(radii=[1.5], colors=[_LEADER_COLOUR], labels=["leader"]),
+                static=True)
+        rec.log("world/boundary", rr.Points2D.from_fields(radii=[1.0]), static=True)
+        rec.log("world/graph/y", rr.Arrows2D.from_fields(radii=[0.3], colors=[_Y_GRAPH_COLOUR]), static=True)
+        rec.log("world/graph/x", rr.Arrows2D.from_fields(radii=[0.25], colors=[_X_GRAPH_COLOUR]), static=True)
+        if cones is not None:
+            self._cone_y = _cone_outline(cones.y_cone_deg, cones.y_range_m)
+            self._cone_x = _cone_outline(cones.x_cone_deg, cones.x_range_m)
+            rec.log("world/cones/y", rr.LineStrips2D.from_fields(colors=[_Y_GRAPH_COLOUR], radii=[0.15]), static=True)
+            rec.log("world/cones/x", rr.LineStrips2D.from_fields(colors=[_X_GRAPH_COLOUR], radii=[0.1]), static=True)
+        doc = _description_markdown(name, description, props)
+        rec.log("scenario/description", rr.TextDocument(doc, media_type="text/markdown"), static=True)
         rec.log("scenario/file", rr.TextDocument(f"```yaml\n{scenario_text}\n```", media_type="text/markdown"),
                 static=True)
-        for name in METRICS:
-            rec.log(f"metrics/{name}", rr.SeriesLines(names=name), static=True)
-        if properties:
-            rec.log("scenario/properties", rr.AnyValues(**{k: str(v) for k, v in properties.items()}), static=True)
+        rec.log("scenario/properties", rr.AnyValues(**props), static=True)
+        rec.send_property("laneless", rr.AnyValues(**props))
+        if name:
+            rec.send_recording_name(f"{name} (seed {props.get('seed', '?')})")
+        for m in METRICS:
+            rec.log(f"metrics/{m}", rr.SeriesLines(names=m), static=True)
+            rec.log(f"metrics/log10/{m}", rr.SeriesLines(names=f"log10 {m}"), static=True)
+        rec.log("speeds/leader_mps", rr.SeriesLines(names="leader v0", colors=[_LEADER_COLOUR]), static=True)
+        rec.log("speeds/max_abs_vx_mps", rr.SeriesLines(names="max |vx|"), static=True)
+
+    @classmethod
+    def for_scenario(cls, path: str | Path, scn: "Scenario", *, recording_id: str, command: list[str] | None = None,
+                     cone_car_id: int | None = None, properties: dict | None = None, **kwargs) -> "RerunRecorder":
+        """A recorder for a run of ``scn``: road, view bounds, cones and a self-description
+        (scenario text, name, seed, overrides, versions, command line) come from the scenario."""
+        from . import __version__
+
+        gap = scn.laws.y.g_m / scn.laws.W
+        travel = scn.leader.speed_mps * scn.time.duration_s
+        if scn.formation is not None:
+            levels = scn.formation.levels
+            depth = levels * gap
+            y_lo = -gap
+            y_hi = (levels - 1) * gap + scn.car.length_m + gap
+        else:
+            ys = [c.y_m for c in scn.cars]
+            lead = scn.leader.y_m if scn.leader.y_m is not None else max(ys) + gap
+            depth = max(lead - min(ys), gap)
+            y_lo, y_hi = min(ys) - gap, max(max(ys), lead)
+            levels = max(1, int(round(depth / gap)) if gap > 0 else 1)
+        props = {
+            "scenario": scn.name,
+            "source": scn.source,
+            "seed": scn.seed,
+            "overrides": json.dumps(dict(scn.overrides)),
+            "laneless_version": __version__,
+            "rerun_sdk_version": rr.__version__,
+            "python_version": platform.python_version(),
+            "command": " ".join(command if command is not None else sys.argv),
+            "W": repr(scn.laws.W),
+            "v0_mps": repr(scn.leader.speed_mps),
+            "dt_s": repr(scn.time.dt_s),
+            "record_every": str(scn.time.record_every),
+            "duration_s": repr(scn.time.duration_s),
+            "road_width_m": repr(scn.road.width_m),
+            "car_length_m": repr(scn.car.length_m),
+            "car_width_m": repr(scn.car.width_m),
+            "level_gap_m": repr(gap),
+            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        props.update(properties or {})
+        s = scn.sensing
+        args = dict(
+            app_id="laneless", recording_id=recording_id, road_width_m=scn.road.width_m,
+            y_range_m=(y_lo - 2 * gap, y_hi + travel + 2 * gap),
+            car_size_m=(scn.car.width_m, scn.car.length_m), description=scn.description,
+            scenario_text=scn.text, properties=props, n_levels_hint=max(10, levels + 2), name=scn.name,
+            view_y_range_m=(-0.6 * gap, depth + 0.4 * gap),
+            cones=ConeShape(s.y.cone_deg, s.y.range_m, s.x.cone_deg, s.x.range_m),
+            cone_car_id=cone_car_id,
+        )
+        args.update(kwargs)
+        return cls(path, **args)
+
+    # ------------------------------------------------------------------ frames
 
     def _time(self, tick: int, t_s: float) -> None:
         self.rec.set_time("tick", sequence=tick)
         self.rec.set_time("sim_time", duration=t_s)
 
-    def frame(self, f: Frame) -> None:
+    def _start(self, f: Frame) -> None:
+        """Static per-car things, known at the first frame."""
         rec = self.rec
-        self._time(f.tick, f.t_s)
+        ids = np.asarray(f.ids)
+        n = ids.shape[0]
+        self._ids = ids
+        # Ids are drawn by world/cars/ids (rerun 0.41 misplaces Boxes2D labels under the flip).
+        rec.log("world/cars", rr.Boxes2D.from_fields(half_sizes=np.broadcast_to(self._half, (n, 2))), static=True)
+        self._id_labels = n <= 64
+        if self._id_labels:
+            rec.log("world/cars/ids", rr.Points2D.from_fields(radii=[0.05], labels=[str(int(i)) for i in ids],
+                                                               show_labels=True), static=True)
+        rec.log("world/cars", rr.AnyValues(id=ids.astype(np.int64)), static=True)
+        if self._cone_car_id is not None and int(self._cone_car_id) in set(ids.tolist()):
+            self._cone_index = int(np.flatnonzero(ids == int(self._cone_car_id))[0])
+        elif n:
+            x, y = np.asarray(f.state.x), np.asarray(f.state.y)
+            self._cone_index = int(np.argmin(np.hypot(x - x.mean(), y - y.mean())))
+        if self._cone_index is not None and self._cones is not None:
+            cid = int(ids[self._cone_index])
+            rec.log("world/cones", rr.AnyValues(car_id=[cid]), static=True)
+            self.event(f.tick, f.t_s, f"viewing cones drawn for car {cid} (world/cones)", "DEBUG")
+        self._per_car = n <= self._per_car_max
+        if self._per_car:
+            lv = np.asarray(f.levels)
+            rec.log("speeds/vy_mps", rr.SeriesLines(names=[f"car {int(i)}" for i in ids],
+                                                    colors=[level_colour(int(v)) for v in lv]), static=True)
+        else:
+            rec.log("speeds/vy_mps", rr.SeriesLines(names=["min vy", "mean vy", "max vy"]), static=True)
+        self._started = True
+
+    def frame(self, f: Frame) -> None:
+        if self._closed:
+            return
+        if not self._started:
+            self._start(f)
+        rows = self._rows
+        tick, t_s = int(f.tick), float(f.t_s)
         st = f.state
-        centers = np.column_stack((st.x, st.y))
-        rec.log("world/cars", rr.Boxes2D(centers=centers, half_sizes=np.broadcast_to(self._half, centers.shape),
-                                         labels=[str(i) for i in f.ids], class_ids=f.levels))
-        rec.log("world/leader", rr.Points2D([(float(np.mean(st.x)), f.leader_y)], radii=1.5,
-                                            colors=[(0, 0, 0)], labels=["0"]))
-        n = f.ids.shape[0]
-        lv = np.arange(1, f.n_levels + 1)
-        bl = n + lv
-        rec.log("world/boundary", rr.Points2D(np.column_stack((f.node_x[bl], f.node_y[bl])), radii=1.0,
-                                              class_ids=lv, labels=[f"B{i}" for i in lv]))
+        x = np.asarray(st.x, dtype=np.float64)
+        y = np.asarray(st.y, dtype=np.float64)
+        vx = np.asarray(st.vx, dtype=np.float64)
+        vy = np.asarray(st.vy, dtype=np.float64)
+        n = x.shape[0]
+        ly = float(f.leader_y)
+        mean_x = float(x.mean()) if n else 0.0
+        follow = np.array([[0.0, ly, 0.0]])
+        rows["world"].add(tick, t_s, translation=follow, scale=[[1.0, -1.0, 1.0]])
+        rows["world/graph"].add(tick, t_s, translation=follow)
+        if self._cone_index is not None and self._cones is not None:
+            c = self._cone_index
+            at = np.array([x[c], y[c]])
+            rows["world/cones/y"].add(tick, t_s, strips=[self._cone_y + at])
+            rows["world/cones/x"].add(tick, t_s, strips=[self._cone_x + at])
+        centres = np.column_stack((x, y))
+        rows["world/cars"].add(tick, t_s, centers=centres, x_m=x, y_m=y, vx_mps=vx, vy_mps=vy)
+        if self._id_labels:
+            rows["world/cars/ids"].add(tick, t_s, positions=centres)
+        rows["world/leader"].add(tick, t_s, positions=[[mean_x, ly]], y_m=[ly], vy_mps=[float(f.leader_vy)])
+        levels = np.asarray(f.levels, dtype=np.uint16)
+        self._on_change("world/cars", "levels", tick, t_s, levels, lambda v: rr.Boxes2D.from_fields(class_ids=v))
+        if self._id_labels:
+            self._on_change("world/cars/ids", "id_levels", tick, t_s, levels,
+                            lambda v: rr.Points2D.from_fields(class_ids=v))
+        if f.x_f is not None:
+            targets = np.column_stack([np.broadcast_to(np.asarray(a, dtype=np.float64), (n,))
+                                       for a in (f.x_f, f.g_y, f.g_x, f.left_x)])
+            self._on_change("world/cars", "targets", tick, t_s, targets,
+                            lambda v: rr.AnyValues(x_f=v[:, 0], g_y_m=v[:, 1], g_x_m=v[:, 2], left_x_m=v[:, 3]))
+        self._boundary(f, n, tick, t_s)
+        self._obstacles(f, n, tick, t_s)
         for axis, g in (("y", f.y_graph), ("x", f.x_graph)):
-            origins = np.column_stack((f.node_x[g.src], f.node_y[g.src]))
-            # The leader is drawn above the formation's mean x.
-            lead = g.src == n
-            origins[lead, 0] = float(np.mean(st.x))
-            tips = np.column_stack((st.x[g.tgt], st.y[g.tgt]))
-            rec.log(f"world/graph/{axis}", rr.Arrows2D(origins=origins, vectors=tips - origins,
-                                                       radii=0.15 if axis == "y" else 0.1,
-                                                       colors=[(60, 60, 200) if axis == "y" else (200, 60, 60)]))
-        for name, attr in METRICS.items():
-            rec.log(f"metrics/{name}", rr.Scalars(getattr(f.errors, attr)))
+            self._graph(axis, g, f, x, y, n, mean_x, ly, tick, t_s)
+        for m, attr in METRICS.items():
+            v = float(getattr(f.errors, attr))
+            rows[f"metrics/{m}"].add(tick, t_s, scalars=[v])
+            rows[f"metrics/log10/{m}"].add(tick, t_s, scalars=[math.log10(v) if v > 1e-15 else -15.0])
+        rows["speeds/leader_mps"].add(tick, t_s, scalars=[float(f.leader_vy)])
+        if self._per_car:
+            rows["speeds/vy_mps"].add(tick, t_s, scalars=vy)
+        else:
+            rows["speeds/vy_mps"].add(tick, t_s, scalars=[vy.min(), vy.mean(), vy.max()] if n else [0.0] * 3)
+        rows["speeds/max_abs_vx_mps"].add(tick, t_s, scalars=[float(np.abs(vx).max()) if n else 0.0])
+        self._n_frames += 1
+        self._last_tick, self._last_t_s = tick, t_s
+        if (len(rows["world"]) >= self._buffer_frames
+                or time.perf_counter() - self._last_flush >= self._flush_s):
+            self._send()
+
+    def _on_change(self, entity: str, key: str, tick: int, t_s: float, value: np.ndarray, make) -> None:
+        """Log ``make(value)`` on ``entity`` when ``value`` differs from the last one logged."""
+        last = self._last.get(key)
+        if last is not None and last.shape == value.shape and np.array_equal(last, value):
+            return
+        self._last[key] = value.copy()
+        self._time(tick, t_s)
+        self.rec.log(entity, make(value))
+
+    def _boundary(self, f: Frame, n: int, tick: int, t_s: float) -> None:
+        nodes = np.unique(np.concatenate((f.x_graph.src, f.y_graph.src)))
+        nodes = nodes[(nodes > n) & (nodes <= 3 * n)]
+        left = nodes <= 2 * n
+        level = np.where(left, nodes - n, nodes - 2 * n)
+        labels = [f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())]
+        pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
+        self._rows["world/boundary"].add(tick, t_s, positions=pos, class_ids=level.astype(np.uint16),
+                                         labels=np.array(labels, dtype=str))
+
+    def _obstacles(self, f: Frame, n: int, tick: int, t_s: float) -> None:
+        first = 3 * n + 1
+        if f.node_x.shape[0] <= first:
+            return
+        pos = np.column_stack((f.node_x[first:], f.node_y[first:]))
+        k = pos.shape[0]
+        self._on_change("world/obstacles", "obstacles", tick, t_s, pos,
+                        lambda v: rr.Points2D(v, radii=2.0, colors=[_OBSTACLE_COLOUR],
+                                              labels=[f"O{i}" for i in range(k)]))
+
+    def _graph(self, axis: str, g, f: Frame, x, y, n: int, mean_x: float, ly: float, tick: int, t_s: float) -> None:
+        src = np.asarray(g.src)
+        tgt = np.asarray(g.tgt)
+        ox = f.node_x[src].astype(np.float64)
+        oy = f.node_y[src].astype(np.float64)
+        lead = src == n
+        ox[lead] = mean_x
+        oy[lead] = ly
+        ends = np.column_stack((ox, oy - ly, x[tgt], y[tgt] - ly))
+        last = self._arrows.get(axis)
+        same_edges = last is not None and last[0].shape == src.shape and np.array_equal(last[0], src) \
+            and np.array_equal(last[1], tgt)
+        if not same_edges:
+            self._time(tick, t_s)
+            self.rec.log(f"world/graph/{axis}", rr.AnyValues(
+                edge_src_node=src.astype(np.int64), edge_tgt_id=np.asarray(f.ids)[tgt].astype(np.int64),
+                edge_w=np.asarray(g.w, dtype=np.float64)))
+        elif float(np.abs(ends - last[2]).max(initial=0.0)) <= self._arrow_tol:
+            return
+        self._arrows[axis] = (src.copy(), tgt.copy(), ends)
+        origins = ends[:, 0:2]
+        vec = ends[:, 2:4] - origins
+        length = np.hypot(vec[:, 0], vec[:, 1])
+        # Stop the arrow head at the target car's edge, not at its centre.
+        shrink = np.minimum(0.5 * self._car_length_m, 0.3 * length)
+        scale = np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)
+        self._time(tick, t_s)
+        self.rec.log(f"world/graph/{axis}", rr.Arrows2D.from_fields(origins=origins, vectors=vec * scale[:, None]))
+
+    def _send(self) -> None:
+        for r in self._rows.values():
+            r.send(self.rec)
+        self._last_flush = time.perf_counter()
+
+    # ------------------------------------------------------------------ other entities
 
     def event(self, tick: int, t_s: float, text: str, level: str = "INFO") -> None:
         self._time(tick, t_s)
@@ -134,12 +530,63 @@ class RerunRecorder:
                 declared.add(name)
             self.rec.log(f"metrics/{name}", rr.Scalars(float(value)))
 
+    def ghosts(self, tick: int, t_s: float, x_m, y_m, levels=None) -> None:
+        """Draw predicted equilibrium positions as ghost boxes (``world/ghosts``), in road coordinates."""
+        xy = np.column_stack((np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)))
+        self._time(tick, t_s)
+        self.rec.log("world/ghosts", rr.Boxes2D(
+            centers=xy, half_sizes=np.broadcast_to(self._half, xy.shape), radii=0.08,
+            colors=None if levels is not None else [_GHOST_COLOUR],
+            class_ids=None if levels is None else np.asarray(levels, dtype=np.uint16)))
+
+    def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
+        """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``)."""
+        self._time(tick, t_s)
+        self.rec.log(path, rr.Boxes2D(centers=np.asarray(centers, dtype=np.float64),
+                                      half_sizes=np.asarray(half_sizes, dtype=np.float64), radii=0.08,
+                                      labels=labels, colors=None if color is None else [color]))
+
+    def run_summary(self, summary: dict) -> None:
+        """Store the run summary (``--summary`` JSON) in the recording, static (``run/summary``)."""
+        text = json.dumps(summary, indent=2, default=_json_default, allow_nan=True)
+        self.rec.log("run/summary", rr.TextDocument(f"```json\n{text}\n```", media_type="text/markdown"),
+                     static=True)
+        self.rec.log("run/summary", rr.AnyValues(json=text), static=True)
+
     def close(self) -> None:
-        """Flush everything and write the file's footer (safe to call twice)."""
+        """Send buffered frames, mark the recording closed and write the file's footer (safe to call twice)."""
         if self._closed:
             return
         self._closed = True
         try:
-            self.rec.flush(timeout_sec=30.0)
+            self._send()
+            self.rec.log("run/closed", rr.AnyValues(frames=[self._n_frames], last_tick=[self._last_tick],
+                                                    last_t_s=[self._last_t_s]), static=True)
+            self.rec.flush(timeout_sec=60.0)
         finally:
             self.rec.disconnect()
+
+
+def _cone_outline(cone_deg: float, range_m: float, steps: int = 24) -> np.ndarray:
+    """A cone about +y with full opening ``cone_deg`` as a closed outline from the apex."""
+    half = math.radians(min(cone_deg, 180.0)) / 2
+    a = np.linspace(math.pi / 2 - half, math.pi / 2 + half, steps)
+    arc = np.column_stack((range_m * np.cos(a), range_m * np.sin(a)))
+    return np.vstack(([0.0, 0.0], arc, [0.0, 0.0]))
+
+
+def _description_markdown(name: str, description: str, props: dict[str, str]) -> str:
+    lines = [f"# {name or props.get('scenario', 'laneless run')}", "", description.strip() or "(no description)", "",
+             "## Provenance", "", "| key | value |", "| --- | --- |"]
+    for k, v in props.items():
+        v = v.replace("|", "\\|").replace("\n", " ")
+        lines.append(f"| {k} | `{v}` |")
+    return "\n".join(lines) + "\n"
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)

@@ -117,6 +117,14 @@ class Frame(NamedTuple):
     graphs_changed: bool
     errors: TheoryErrors
     n_levels: int
+    x_f: np.ndarray | None = None
+    """Per-car lateral formation vector the errors were computed with (Remark on x_f)."""
+    g_y: np.ndarray | float | None = None
+    """Longitudinal spacing constant(s) the errors were computed with [m]."""
+    g_x: np.ndarray | float | None = None
+    """Lateral spacing constant(s) the errors were computed with [m]."""
+    left_x: np.ndarray | None = None
+    """Left wall x at each car (the boundary car's x) the errors were computed with [m]."""
 
 
 class TickView(NamedTuple):
@@ -377,7 +385,9 @@ def simulate(
                 stage["metrics"] += t3 - t2
                 recorder.frame(Frame(tick, tick * dt, init.ids, st, sensed.levels, leader_y, v0,
                                      nodes.x, nodes.y, sensed.y, sensed.x, changed_y or changed_x or tick == 0,
-                                     errors, sensed.n_levels))
+                                     errors, sensed.n_levels,
+                                     # The same inputs as theory_errors above (laneless inspect recomputes).
+                                     x_f=init.x_f, g_y=ly.g_m, g_x=lx.g_m, left_x=left_x))
                 t2 = time.perf_counter()
                 stage["record"] += t2 - t3
             if progress is not None and tick % 500 == 0:

@@ -27,6 +27,8 @@ def add_parser(sub) -> None:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one scenario key by its dotted path (repeatable)")
     r.add_argument("--no-record", action="store_true", help="run without writing a recording")
+    r.add_argument("--cone-car", type=int, metavar="ID",
+                   help="car whose viewing cones the recording draws (default: the one nearest the centre)")
 
 
 def load_from_args(args) -> Scenario:
@@ -64,21 +66,13 @@ class _Progress:
             sys.stderr.flush()
 
 
-def open_recorder(scn: Scenario, out: Path):
+def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None):
     """The run's rerun recorder writing to ``out`` (the path was checked writable)."""
     from ..recording import RerunRecorder
 
-    gap = scn.laws.y.g_m / scn.laws.W
-    return RerunRecorder(
-        out, app_id="laneless", recording_id=str(uuid.uuid4()), road_width_m=scn.road.width_m,
-        y_range_m=(-gap, (scn.formation.levels if scn.formation else 1) * gap
-                   + scn.leader.speed_mps * scn.time.duration_s + 2 * gap),
-        car_size_m=(scn.car.width_m, scn.car.length_m), description=scn.description,
-        scenario_text=scn.text,
-        properties={"scenario": scn.name, "source": scn.source, "seed": scn.seed,
-                    "laneless_version": __version__, "command": " ".join(sys.argv),
-                    "overrides": json.dumps(dict(scn.overrides))},
-    )
+    # A fresh recording id per run: runs with other --seed/--set values never merge in rerun.
+    return RerunRecorder.for_scenario(out, scn, recording_id=str(uuid.uuid4()), command=sys.argv,
+                                      cone_car_id=cone_car_id)
 
 
 class StopOnSignal:
@@ -120,13 +114,15 @@ def run(args) -> int:
         writable(out, "--out")
     if summary_path is not None:
         writable(summary_path, "--summary")
-    recorder = NullRecorder() if args.no_record else open_recorder(scn, out)
+    recorder = NullRecorder() if args.no_record else open_recorder(scn, out, args.cone_car)
     progress = _Progress(sys.stderr.isatty())
     stop = StopOnSignal()
     try:
         with stop:
             outcome = simulate(scn, recorder, progress=progress,
                                observers=[stop.guard, ContactGuard(scn, recorder)])
+        if not args.no_record:
+            recorder.run_summary(json_safe(outcome.summary()))
     finally:
         try:
             recorder.close()
