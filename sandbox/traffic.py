@@ -1,0 +1,257 @@
+"""Traffic events in the tick loop: the glue between :mod:`sandbox.sim` and the
+event, road, obstacle and switch modules (Sections V-VII).
+
+:class:`Traffic` owns what issue 3 adds to a run and is called by the tick
+loop at fixed points; each call is skipped (or returns at once) on ticks
+where it has nothing to do, so a scenario without events, obstacles or a
+curved road runs as before:
+
+1. before sensing -- fire due events, run ramps and lane changes, follow the
+   road's wall lines (``left_x``/``right_x`` at every car's y);
+2. after sensing -- add the obstacle nodes to both graphs (Section V) and
+   log cars that sense nothing but an obstacle (the Corollary's premise);
+3. every switch of a graph -- the switch log (:mod:`sandbox.switches`);
+4. after the node values are filled -- boundary cars on the wall line at
+   their level's y (B2 on a road that narrows or widens);
+5. the formation term ``C`` of eq. (4) under the run's C policy:
+   ``recompute`` (``C = L x_f`` on the graph in force: ``x = g_x x_f`` on any
+   graph with a spanning tree, Theorem 4.1 and the Remark on x_f) or
+   ``hold`` (each car keeps the ``z_i`` it computed, and recomputes it only
+   when its own x_f changes by an event or a lane change ends; at a graph
+   switch the held ``z_i`` no longer match ``L x_f`` and the formation
+   drifts, as the paper's Lane change narrative implies);
+6. after the laws -- lane-changing cars follow their trajectories;
+7. at recorded ticks -- errors against the targets in force, per event.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .events import EventRunner, target_errors
+from .graphs import Graph, NodeLayout
+from .laws import formation_offsets
+from .obstacle_sense import ObstacleNodes, add_obstacle_edges, obstacle_offsets
+from .obstacles import ObstacleBodies, replace_walls
+from .road import road_geometry
+from .switches import SwitchLog
+
+__all__ = ["Traffic"]
+
+
+class Traffic:
+    """Events, obstacles, road geometry, C policy and the switch log of one run."""
+
+    def __init__(self, scn, ids: np.ndarray):
+        self.scn = scn
+        self.ids = ids
+        self.n = ids.shape[0]
+        self.road = road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
+        self.curved = not self.road.straight
+        self.n_obstacles = len(scn.obstacles) + sum(e.action == "add_obstacle" for e in scn.events)
+        self.hold = scn.laws.c_policy == "hold"
+        self.left_x = np.zeros(self.n) + float(self.road.left_x_m[0]) if not self.curved else np.zeros(self.n)
+        self.right_x = np.full(self.n, float(self.road.right_x_m[0]))
+        self.runner: EventRunner | None = None
+        self.switch_log: SwitchLog | None = None
+        self._c_hold = np.zeros(self.n)
+        self._only = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        self.only_obstacle_events = 0
+        self.recorder = None
+
+    def max_speed_mps(self) -> float:
+        v = [self.scn.leader.speed_mps] + [e.speed_mps for e in self.scn.events if e.action == "set_leader_speed"]
+        return max(v)
+
+    def attach(self, layout: NodeLayout, world, nodes, recorder, y_min_m: float, y_max_m: float) -> None:
+        """Build the event runner, the obstacle bodies and the wall lines for a run."""
+        assert layout.n_obstacles == self.n_obstacles
+        self.layout = layout
+        self.nodes = nodes
+        self.world = world
+        self.recorder = recorder
+        self.runner = EventRunner(self.scn, self.ids, nodes.xf, self.scn.time.dt_s)
+        self.switch_log = SwitchLog(layout, self.ids)
+        self.bodies = ObstacleBodies(world, self.runner.obstacle_specs)
+        if self.n_obstacles:
+            k = layout.obstacle(np.arange(self.n_obstacles))
+            nodes.x[k] = self.runner.obstacle_x
+            nodes.y[k] = self.runner.obstacle_y
+            nodes.vx[k] = 0.0
+            nodes.vy[k] = 0.0
+        self._sync_obstacles()
+        self.y_lo, self.y_hi = y_min_m, y_max_m
+        if self.curved:
+            replace_walls(world, *self.road.wall_lines(y_min_m, y_max_m))
+        elif self.road.left_x_m[0] != 0.0 or self.road.right_x_m[0] != self.scn.road.width_m:
+            replace_walls(world, *self.road.wall_lines(y_min_m, y_max_m))
+            n = self.n
+            nodes.x[n + 1: 2 * n + 1] = self.road.left_x_m[0]
+            nodes.x[2 * n + 1: 3 * n + 1] = self.road.right_x_m[0]
+        self._boundary_xf()
+
+    @property
+    def g_y(self) -> np.ndarray:
+        return self.runner.g_y
+
+    @property
+    def g_x(self) -> np.ndarray:
+        return self.runner.g_x
+
+    @property
+    def external(self) -> np.ndarray:
+        return self.runner.external
+
+    @property
+    def v0(self) -> float:
+        return self.runner.v0
+
+    @property
+    def x_f(self) -> np.ndarray:
+        """Current x_f of every car (a view)."""
+        return self.nodes.xf[: self.n]
+
+    @property
+    def obstacles_on(self) -> bool:
+        return bool(self.n_obstacles) and bool(self.runner.obstacle_active.any())
+
+    def obstacle_nodes(self) -> ObstacleNodes:
+        r = self.runner
+        return ObstacleNodes(r.obstacle_x, r.obstacle_y, r.obstacle_active)
+
+    def active_obstacles(self) -> tuple:
+        """(name, x, y, width, length, shape) of the obstacles on the road, for recorders."""
+        r = self.runner
+        return tuple((o.name, o.x_m, o.y_m, o.width_m, o.length_m, o.shape)
+                     for o, on in zip(r.obstacle_specs, r.obstacle_active) if on)
+
+    # -- 1. before sensing -----------------------------------------------------
+
+    def due(self, tick: int) -> bool:
+        r = self.runner
+        return self.curved or tick >= r.next_tick or r.busy
+
+    def before_sense(self, tick: int, t_s: float, st, leader_y: float, prev_y: Graph) -> None:
+        if self.curved:
+            self.left_x[:] = self.road.left_x(st.y)
+            self.right_x[:] = self.road.right_x(st.y)
+        r = self.runner
+        if not (tick >= r.next_tick or r.busy):
+            return
+        for text, level in r.advance(tick, t_s, st.x, st.y, st.vx, st.vy, leader_y, self.left_x,
+                                     prev_y if prev_y.n_edges else None, self.nodes.y):
+            self.recorder.event(tick, t_s, text, level)
+        if r.obstacles_changed:
+            self._sync_obstacles()
+        if r.targets_changed:
+            r.targets_changed = False
+            self._boundary_xf()
+
+    def _sync_obstacles(self) -> None:
+        r = self.runner
+        r.obstacles_changed = False
+        for i, on in enumerate(r.obstacle_active):
+            (self.bodies.add if on else self.bodies.remove)(i)
+
+    def _boundary_xf(self) -> None:
+        """Right boundary cars sit at x_f = (right - left wall) / g_x, so L(x - g_x x_f) = 0 at both walls."""
+        n = self.n
+        g = float(np.mean(self.g_x))
+        lo, hi = self.layout.boundary_left(1), self.layout.boundary_right(1)
+        width = self.nodes.x[hi: hi + n] - self.nodes.x[lo: lo + n]
+        self.nodes.xf[hi: hi + n] = width / g if g > 0 else 0.0
+
+    # -- 2./3. after sensing ---------------------------------------------------
+
+    def with_obstacles(self, tick: int, t_s: float, sensed, st):
+        """``sensed`` with the obstacle nodes in both graphs; logs who senses only an obstacle."""
+        p = self.scn.sensing
+        gy, gx, only_y, only_x = add_obstacle_edges(
+            sensed.y, sensed.x, st.x, st.y, self.obstacle_nodes(), self.layout,
+            y_cone_deg=p.y.cone_deg, y_range_m=p.y.range_m, x_cone_deg=p.x.cone_deg, x_range_m=p.x.range_m,
+            level_tol_m=p.level_tol_m, W=self.scn.laws.W, share=p.obstacle_weight)
+        for axis, now, before in (("Y", only_y, self._only[0]), ("X", only_x, self._only[1])):
+            if now.size or before.size:
+                start = np.setdiff1d(now, before)
+                stop = np.setdiff1d(before, now)
+                if start.size:
+                    self.only_obstacle_events += int(start.size)
+                    self.recorder.event(tick, t_s, f"cars {self.ids[start].tolist()} sense only an obstacle in "
+                                        f"{axis}: the Corollary of Section V does not cover them", "WARN")
+                if stop.size:
+                    self.recorder.event(tick, t_s, f"cars {self.ids[stop].tolist()} sense a car again in {axis}",
+                                        "INFO")
+        self._only = (only_y, only_x)
+        return sensed._replace(y=gy, x=gx)
+
+    def switched(self, tick: int, t_s: float, axis: str, before: Graph, after: Graph) -> None:
+        sw = self.switch_log.record(tick, t_s, axis, before, after)
+        self.recorder.event(tick, t_s, sw.text(self.layout, self.ids), "INFO")
+
+    # -- 4. node values --------------------------------------------------------
+
+    def fill_boundary(self, sensed) -> None:
+        """Boundary cars on the wall line at the y of their level (B2 on a curved road)."""
+        if not self.curved:
+            return
+        lv = np.arange(1, sensed.n_levels + 1)
+        nodes, lay = self.nodes, self.layout
+        bl, br = lay.boundary_left(lv), lay.boundary_right(lv)
+        nodes.x[bl] = self.road.left_x(nodes.y[bl])
+        nodes.x[br] = self.road.right_x(nodes.y[br])
+        g = float(np.mean(self.g_x))
+        if g > 0:
+            nodes.xf[br] = (nodes.x[br] - nodes.x[bl]) / g
+
+    # -- 5. C ------------------------------------------------------------------
+
+    def formation_term(self, tick: int, x_graph: Graph) -> np.ndarray:
+        """``C`` of eq. (4) under the run's C policy, with the obstacle edges' term."""
+        nodes, n = self.nodes, self.n
+        C = formation_offsets(x_graph, nodes.xf, n)
+        side = None
+        if self.n_obstacles and x_graph.n_edges and x_graph.src.max() >= self.layout.obstacle(0):
+            slot = self.left_x + self.g_x * nodes.xf[:n]
+            side = obstacle_offsets(x_graph, nodes.x, nodes.xf, slot, self.layout)
+        if not self.hold:
+            return C if side is None else C + side
+        side_only = None
+        if side is not None:
+            # Held z_i are the car-to-car part; the obstacle edges' own term is always current.
+            rm = obstacle_offsets(x_graph, nodes.x, nodes.xf, slot, self.layout, sides=False)
+            base, side_only = C + rm, side - rm
+        else:
+            base = C
+        dirty = self.runner.c_dirty
+        if tick == 0:
+            self._c_hold[:] = base
+        elif dirty.any():
+            self._c_hold[dirty] = base[dirty]
+        return self._c_hold if side_only is None else self._c_hold + side_only
+
+    # -- 6. after the laws -----------------------------------------------------
+
+    def drive(self, t_s: float, st, leader_y: float, ax: np.ndarray, ay: np.ndarray) -> None:
+        if self.runner._lanes:
+            self.runner.drive(t_s, st.x, st.y, st.vx, st.vy, leader_y, ax, ay)
+
+    # -- 7. measurement --------------------------------------------------------
+
+    def track(self, t_s: float, sensed, st) -> None:
+        r = self.runner
+        if not r.fired:
+            return
+        err, _, _ = target_errors(sensed.y, self.nodes.y, st.x, st.vx, st.vy, self.x_f, r.g_y, r.g_x, self.left_x,
+                                  r.v0, self.scn.laws.W, ~r.external)
+        r.track(t_s, err)
+
+    def summary(self) -> dict:
+        """``events`` (one record per fired event) and ``obstacles`` sections of the run summary."""
+        out = {"events": self.runner.summary() if self.runner else []}
+        if self.n_obstacles:
+            r = self.runner
+            out["obstacles"] = [{"name": o.name, "node": f"O{i}", "x_m": o.x_m, "y_m": o.y_m, "shape": o.shape,
+                                 "on_road_at_end": bool(r.obstacle_active[i])}
+                                for i, o in enumerate(r.obstacle_specs)]
+            out["obstacles_only_sensed"] = self.only_obstacle_events
+        return out
