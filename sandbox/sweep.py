@@ -33,6 +33,7 @@ This module never prints; the CLI (``sandbox/cli/sweep.py``) reports.
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import json
 import math
@@ -645,17 +646,21 @@ def _fmt_cell(value: Any) -> str:
 
 def read_table(path: Path) -> tuple[list[str], list[dict[str, str]], int]:
     """Header, complete rows, and how many broken rows (cut by a kill) were dropped."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        if header is None:
-            return [], [], 0
-        rows, broken = [], 0
-        for rec in reader:
-            if len(rec) != len(header):
-                broken += 1
-                continue
-            rows.append(dict(zip(header, rec)))
+    text = path.read_text(encoding="utf-8")
+    broken = 0
+    if text and not text.endswith("\n"):  # every row is written with its newline: the last one was cut
+        text = text[: text.rfind("\n") + 1]
+        broken = 1
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, None)
+    if header is None:
+        return [], [], broken
+    rows = []
+    for rec in reader:
+        if len(rec) != len(header):
+            broken += 1
+            continue
+        rows.append(dict(zip(header, rec)))
     return header, rows, broken
 
 
@@ -761,13 +766,13 @@ class DaskExecutor:
                                   key=f"laneless-sweep-{task.sweep}-{task.index}-{self._token}")
 
     def wait_any(self, futures: set, timeout: float):
-        from dask.distributed import wait as dwait
-
-        try:
-            done, _ = dwait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED")
-        except TimeoutError:
-            return set()
-        return set(done)
+        # Poll: dask's wait() needs a default client, and this one is not made the default.
+        end = time.monotonic() + timeout
+        while True:
+            done = {f for f in futures if f.done()}
+            if done or time.monotonic() >= end:
+                return done
+            time.sleep(0.02)
 
     def result(self, fut, task: VariantTask) -> dict:
         try:

@@ -109,6 +109,8 @@ def cell_edges(centres: np.ndarray, log: bool) -> np.ndarray:
     else:
         mid = (c[1:] + c[:-1]) / 2
         edges = np.concatenate(([c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]))
+    if not log and c[0] > 0 and edges[0] <= 0:
+        edges[0] = c[0] / 2  # positive keys (gains, weights) keep a positive axis
     return np.exp(edges) if log else edges
 
 

@@ -1,0 +1,301 @@
+"""Parameter sweeps (issue 8): sweep files, local runs, failures, resume, the map.
+
+The base scenario is the paper's formation cut to 20 s of simulated time, so
+one variant costs about a second, most of it starting the variant's process.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sandbox.scenario import ScenarioError, load_scenario
+from sandbox.sweep import (LocalExecutor, VariantTask, columns, is_sweep_file, load_sweep_file, plan, read_table,
+                           run_isolated, run_sweep, tasks_for)
+
+from conftest import ROOT, SCENARIOS, run_cli
+
+BASE = SCENARIOS / "paper_steady.yaml"
+
+
+def write_sweep(folder: Path, body: str, name: str = "small.sweep.yaml") -> Path:
+    path = folder / name
+    path.write_text(f"scenario: {BASE}\nset: {{time.duration_s: 20, time.record_every: 100}}\n" + body)
+    return path
+
+
+def rows_of(table: Path) -> list[dict]:
+    with open(table, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def without_wall(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+# --------------------------------------------------------------------------
+# The sweep file
+# --------------------------------------------------------------------------
+
+
+def test_sweep_file_grid_random_and_order(tmp_path):
+    path = write_sweep(tmp_path, """
+grid:
+  laws.y.b: [0.2, 0.4]
+  laws.y.k: {log: [0.001, 0.004], num: 3}
+random:
+  samples: 2
+  seed: 5
+  params:
+    seed: {integers: [0, 1000]}
+    laws.W: {uniform: [0.9, 1.1]}
+""")
+    sw = load_sweep_file(path)
+    assert sw.name == "small" and sw.params == ("laws.y.b", "laws.y.k", "seed", "laws.W")
+    assert sw.grid[1].values == (0.001, 0.002, 0.004)
+    variants = plan(sw)
+    assert len(variants) == 2 * 3 * 2
+    # Grid first key slowest, each grid point crossed with the same two samples.
+    assert [v.values[0][1] for v in variants[:6]] == [0.2] * 6
+    assert [v.values[1][1] for v in variants[:6]] == [0.001, 0.001, 0.002, 0.002, 0.004, 0.004]
+    samples = {v.values[2:] for v in variants}
+    assert len(samples) == 2
+    for _, w in (s[1] for s in samples):
+        assert 0.9 <= w <= 1.1
+    # Seeded: the same file plans the same variants.
+    assert plan(load_sweep_file(path)) == variants
+    # The overrides are exactly what --set would be given.
+    task = tasks_for(sw, variants[:1], tmp_path, record=False)[0]
+    assert task.overrides[:2] == ("time.duration_s=20", "time.record_every=100")
+    assert task.overrides[2:4] == ("laws.y.b=0.2", "laws.y.k=0.001")
+    assert columns(sw)[:5] == ["variant", "laws.y.b", "laws.y.k", "seed", "laws.W"]
+
+
+@pytest.mark.parametrize("body, expected", [
+    ("grid: {laws.y.b: [0.2, 0.2]}\n", "grid.laws.y.b: lists a value twice"),
+    ("grid: {laws.y.b: {log: [0, 1], num: 3}}\n", "must be > 0 on a log scale"),
+    ("grid: {'laws..b': [1]}\n", "must be a scenario key by dotted path"),
+    ("grid: {time.duration_s: [1, 2]}\n", "grid.time.duration_s: is also given in set"),
+    ("random: {samples: 2, params: {laws.W: {normal: [1, 2]}}}\n", "random.params.laws.W: must be one of"),
+    ("grid: {laws.y.b: [1]}\nmeasure: [status]\n", "clashes with a column"),
+    ("grid: {laws.y.b: [1]}\nresults: {format: xlsx}\n", "results.format: must be one of csv, parquet"),
+    ("grid: {laws.y.b: [1]}\nbogus: 1\n", "bogus: unknown key"),
+    ("measure: [max_level_gap_error_m]\n", "grid: missing: give a grid, random samples or both"),
+])
+def test_sweep_file_errors_name_the_key_and_line(tmp_path, body, expected):
+    path = write_sweep(tmp_path, body)
+    with pytest.raises(ScenarioError) as err:
+        load_sweep_file(path)
+    text = str(err.value)
+    assert expected in text
+    assert f"{path}:" in text
+
+
+def test_sweep_files_are_told_apart_from_scenarios(tmp_path):
+    path = write_sweep(tmp_path, "grid: {laws.y.b: [0.2]}\n")
+    assert is_sweep_file(path) and not is_sweep_file(BASE)
+    assert is_sweep_file(SCENARIOS / "paper_gains.sweep.yaml")
+    with pytest.raises(ScenarioError, match="laneless sweep"):
+        load_scenario(path)
+    proc = run_cli("run", str(path))
+    assert proc.returncode == 2
+    assert "this is a sweep file, not a scenario: run it with `laneless sweep" in proc.stderr
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(path.read_text())
+    with pytest.raises(ScenarioError, match=r"must end in \.sweep\.yaml"):
+        load_sweep_file(plain)
+
+
+def test_the_example_sweep_validates():
+    sw = load_sweep_file(SCENARIOS / "paper_gains.sweep.yaml")
+    variants = plan(sw)
+    assert len(variants) == 49
+    bs = sorted({v.values[0][1] for v in variants})
+    ks = sorted({v.values[1][1] for v in variants})
+    assert 0.4 in bs and 0.001 in ks  # the paper's gains are on the grid
+    for v in variants:  # every variant is a valid scenario
+        load_scenario(BASE, list(tasks_for(sw, [v], Path("."), False)[0].overrides))
+
+
+# --------------------------------------------------------------------------
+# Running
+# --------------------------------------------------------------------------
+
+
+GAINS = """
+grid:
+  laws.y.b: [0.2, 0.8]
+  laws.y.k: [0.001, 0.004]
+measure: [max_level_gap_error_m, collisions.car_car, min_gap_m]
+"""
+
+
+@pytest.fixture(scope="module")
+def gains_sweep(tmp_path_factory):
+    """A 2 x 2 sweep over b and k, run once on two local workers: (sweep, SweepRun)."""
+    folder = tmp_path_factory.mktemp("gains")
+    sw = load_sweep_file(write_sweep(folder, GAINS))
+    return sw, run_sweep(sw, LocalExecutor(2), folder / "local")
+
+
+def test_local_sweep_rows_match_a_direct_run(gains_sweep):
+    """A row's figures equal those of the same scenario run here with the same --set overrides."""
+    sw, res = gains_sweep
+    rows = rows_of(res.table)
+    assert [int(r["variant"]) for r in rows] == [0, 1, 2, 3]
+    assert [(r["laws.y.b"], r["laws.y.k"]) for r in rows] == [
+        ("0.2", "0.001"), ("0.2", "0.004"), ("0.8", "0.001"), ("0.8", "0.004")]
+    assert res.counts == {"completed": 4} and not res.interrupted and res.ran == 4
+    assert list(rows[0]) == columns(sw)
+
+    from sandbox.guards import ContactGuard
+    from sandbox.sim import NullRecorder, simulate
+
+    scn = load_scenario(BASE, ["time.duration_s=20", "time.record_every=100", "laws.y.b=0.8", "laws.y.k=0.004"])
+    direct = simulate(scn, observers=[ContactGuard(scn, NullRecorder())]).summary()
+    assert float(rows[3]["max_level_gap_error_m"]) == direct["theory"]["max_level_gap_error_m"]
+    assert float(rows[3]["min_gap_m"]) == direct["contacts"]["min_gap_m"]
+    # Different gains, different figures: the overrides reached the runs.
+    assert len({r["max_level_gap_error_m"] for r in rows}) == 4
+
+
+def test_dask_cluster_gives_the_same_table(gains_sweep, tmp_path):
+    """The same sweep on a dask.distributed LocalCluster (2 worker processes): identical table."""
+    distributed = pytest.importorskip("dask.distributed")
+    from sandbox.sweep import DaskExecutor
+
+    sw, local = gains_sweep
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        ex = DaskExecutor(cluster.scheduler_address)
+        assert "2 worker threads" in ex.describe()
+        res = run_sweep(sw, ex, tmp_path / "dask")
+    assert res.counts == {"completed": 4}
+    assert without_wall(rows_of(res.table)) == without_wall(rows_of(local.table))
+
+
+def test_a_variant_past_its_time_limit_is_an_error_row(gains_sweep, tmp_path):
+    sw, _ = gains_sweep
+    task = tasks_for(sw, plan(sw)[:1], tmp_path, False)[0]
+    row = run_isolated(VariantTask(**{**task.__dict__, "timeout_s": 0.05}))
+    assert row["status"] == "error" and "timed out after 0.05 s" in row["message"]
+    assert row["variant"] == 0 and row["laws.y.b"] == "0.2"
+
+
+def test_cli_sweep_exit_code_and_failed_variant(tmp_path):
+    path = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0]}\nmeasure: [max_level_gap_error_m]\n")
+    proc = run_cli("sweep", str(path), "--workers", "2", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 1, proc.stderr
+    assert "2 variants" in proc.stdout and "1 completed, 1 invalid" in proc.stdout
+    assert "1 variant(s) did not run (1 invalid)" in proc.stderr
+    ok, bad = rows_of(tmp_path / "o" / "results.csv")
+    assert ok["status"] == "completed" and float(ok["max_level_gap_error_m"]) >= 0
+    assert bad["status"] == "invalid" and bad["max_level_gap_error_m"] == ""
+    assert "laws.y.b" in bad["message"] and "b*W*dt" in bad["message"]
+    # An unknown figure is refused before anything runs, with what is available.
+    bad = write_sweep(tmp_path, "grid: {laws.y.b: [0.4]}\nmeasure: [max_levle_gap]\n", "bad.sweep.yaml")
+    proc = run_cli("sweep", str(bad), "--out", str(tmp_path / "b"))
+    assert proc.returncode == 2
+    assert "figure 'max_levle_gap' is not in the run summary" in proc.stderr
+    assert "theory.max_level_gap_error_m" in proc.stderr
+    assert not (tmp_path / "b" / "results.csv").exists()
+
+
+def test_interrupted_sweep_resumes_without_rerunning_done_variants(tmp_path):
+    path = write_sweep(tmp_path, "grid: {laws.y.k: [0.001, 0.002, 0.003, 0.004]}\n"
+                                 "measure: [max_level_gap_error_m]\n")
+    out = tmp_path / "out"
+    table = out / "results.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "sandbox", "sweep", str(path), "--workers", "1",
+                             "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if table.exists() and len(table.read_text().splitlines()) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "run the same command again to resume" in stderr
+    first = rows_of(table)
+    assert 1 <= len(first) < 4
+    assert all(r["status"] == "completed" for r in first)  # the stopped variant is not in the table
+
+    # A row cut short by a kill -9 is dropped and run again.
+    with open(table, "a") as fh:
+        fh.write("3,0.004,compl")
+    proc = run_cli("sweep", str(path), "--workers", "2", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert f"ran {4 - len(first)} of 4 variants ({len(first)} already in the table)" in proc.stdout
+    assert "1 row(s) cut short by an earlier kill were dropped" in proc.stdout
+    second = rows_of(table)
+    assert [int(r["variant"]) for r in second] == list(range(4))
+    assert second[: len(first)] == first  # done rows kept as they were (wall times too)
+    proc = run_cli("sweep", str(path), "--out", str(out))
+    assert "ran 0 of 4 variants (4 already in the table)" in proc.stdout
+    assert rows_of(table) == second
+
+
+def test_per_variant_recordings_have_unique_ids(tmp_path):
+    path = write_sweep(tmp_path, "grid: {seed: [1, 2]}\nmeasure: [max_level_gap_error_m]\n"
+                                 "results: {record: true}\n")
+    sw = load_sweep_file(path)
+    res = run_sweep(sw, LocalExecutor(2), tmp_path / "out")
+    rows = rows_of(res.table)
+    paths = [Path(r["recording"]) for r in rows]
+    assert len(set(paths)) == 2 and all(p.exists() and p.stat().st_size > 0 for p in paths)
+    ids = {t.recording_id for t in tasks_for(sw, plan(sw), tmp_path, True)}
+    assert len(ids) == 2
+    other = load_sweep_file(write_sweep(tmp_path, "name: other\ngrid: {seed: [1, 2]}\n", "o.sweep.yaml"))
+    assert not ids & {t.recording_id for t in tasks_for(other, plan(other), tmp_path, True)}
+
+
+# --------------------------------------------------------------------------
+# The map
+# --------------------------------------------------------------------------
+
+
+def _slowest_root(b: float, k: float, W: float) -> float:
+    """Largest real part of the roots of lambda^2 + b W lambda + k W (every mu = W here)."""
+    return max(r.real for r in np.roots([1.0, b * W, k * W]))
+
+
+def test_sweep_plot_draws_the_map_and_the_theory(gains_sweep, tmp_path):
+    pytest.importorskip("matplotlib")
+    import json
+
+    from sandbox.cli.sweep_plot import predicted
+
+    _, res = gains_sweep
+    out = res.table.parent
+    png = tmp_path / "map.png"
+    proc = run_cli("sweep-plot", str(out), "--x", "laws.y.b", "--y", "laws.y.k", "--metric",
+                   "max_level_gap_error_m", "--png", str(png), "--threshold", "1.0")
+    assert proc.returncode == 0, proc.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert "stable everywhere on the map" in proc.stdout
+    # The predicted margin per cell, against the paper's quadratic solved here independently.
+    meta = json.loads((out / "sweep.json").read_text())
+    for r in rows_of(res.table):
+        margin, settle, duration, mus = predicted(meta, r, "y")
+        b, k = float(r["laws.y.b"]), float(r["laws.y.k"])
+        assert margin == pytest.approx(_slowest_root(b, k, 1.0), rel=1e-9)
+        assert settle == pytest.approx(math.log(50.0) / -margin, rel=1e-9)
+        assert duration == 20.0
+    proc = run_cli("sweep-plot", str(out), "--x", "laws.y.b", "--y", "nope", "--metric", "max_level_gap_error_m")
+    assert proc.returncode == 2 and "--y nope: not a column" in proc.stderr
+
+
+def test_read_table_drops_cut_rows(tmp_path):
+    t = tmp_path / "r.csv"
+    t.write_text("variant,a,status\n0,1,completed\n1,2,comp")
+    header, rows, broken = read_table(t)
+    assert header == ["variant", "a", "status"] and len(rows) == 1 and broken == 1
