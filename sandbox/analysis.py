@@ -239,25 +239,49 @@ def _reach(g: Graph, n_nodes: int, roots: np.ndarray) -> np.ndarray:
 
 
 def graph_levels(g: Graph, n_cars: int, leader: int) -> np.ndarray:
-    """Hops from the leader over the Y graph (A4), 1-based; 0 for a car no path reaches."""
+    """Levels of the cars over a Y graph (A4), 1-based; 0 for a car no path from the leader reaches.
+
+    On a one-level graph this is the number of hops from the leader. With
+    influence over several levels, hops would merge levels (a car two levels
+    back is two hops away along its direct edge and three along the chain), so
+    on an acyclic car graph a level is the longest path from the leader, which
+    equals the hop count whenever A5 holds. A cyclic Y graph falls back to hops.
+    """
     n = n_cars
+    seen = _reach(g, max(n, leader + 1, int(g.src.max(initial=0)) + 1), np.array([leader]))[:n]
+    car = _car_edges(g, n) & seen[np.minimum(g.src, n - 1)] if n else _car_edges(g, n)
+    sub = Graph(g.src[car], g.tgt[car], g.w[car])
+    depth, cycle = car_depths([sub], n)
+    level = np.zeros(n, dtype=np.int64)
+    if depth is not None:
+        from_leader = np.zeros(n, dtype=bool)
+        from_leader[g.tgt[g.src == leader]] = True
+        # Longest path: relax in topological order (depth order is one).
+        order = np.argsort(depth, kind="stable")
+        A = sp.csr_matrix((np.ones(sub.n_edges), (sub.tgt, sub.src)), shape=(n, n))
+        for i in order:
+            if not seen[i]:
+                continue
+            preds = A.indices[A.indptr[i]:A.indptr[i + 1]]
+            best = int(level[preds].max()) + 1 if preds.size and level[preds].max() > 0 else 0
+            level[i] = max(best, 1 if from_leader[i] else 0)
+        return level
     size = max(int(max(g.src.max(initial=0), g.tgt.max(initial=0))) + 1, leader + 1)
-    level = np.zeros(size, dtype=np.int64)
     if g.n_edges == 0:
-        return level[:n]
+        return level
     A = sp.csr_matrix((np.ones(g.n_edges), (g.src, g.tgt)), shape=(size, size))
     frontier = np.array([leader])
-    depth = 0
-    seen = np.zeros(size, dtype=bool)
-    seen[leader] = True
+    hops = 0
+    mark = np.zeros(size, dtype=bool)
+    mark[leader] = True
     while frontier.size:
-        depth += 1
+        hops += 1
         nxt = np.unique(A[frontier].indices)
-        nxt = nxt[(~seen[nxt]) & (nxt < n)]
-        seen[nxt] = True
-        level[nxt] = depth
+        nxt = nxt[(~mark[nxt]) & (nxt < n)]
+        mark[nxt] = True
+        level[nxt] = hops
         frontier = nxt
-    return level[:n]
+    return level
 
 
 def car_depths(graphs: list[Graph], n_cars: int) -> tuple[np.ndarray | None, list]:

@@ -9,16 +9,12 @@ follow them.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .analysis import graph_levels, rotation_targets
 from .graphs import Graph, NodeLayout, make_graph, split_weights
 from .sensing import Sensed
-
-if TYPE_CHECKING:  # the scenario module imports yaml; this one stays pure
-    from .scenario import FixedGraphSpec, ImpulseSpec, Scenario
 
 __all__ = ["FixedGraphs", "RotatingImpulse", "node_index", "resolve"]
 

@@ -19,7 +19,8 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "sandbox"
 
 #: Pure math: numpy/scipy and the standard library only (plus other pure modules).
-PURE_MODULES = ["graphs", "laws", "metrics", "sensing", "analysis", "events", "road", "switches", "obstacle_sense"]
+PURE_MODULES = ["graphs", "laws", "metrics", "sensing", "analysis", "events", "road", "switches", "obstacle_sense",
+                "fixed_graphs", "ideal", "monitor"]
 #: Third-party packages a pure module may import.
 PURE_ALLOWED_THIRD_PARTY = ["numpy", "scipy"]
 #: The only modules that may import yaml.

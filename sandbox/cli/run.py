@@ -27,6 +27,8 @@ def add_parser(sub) -> None:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one scenario key by its dotted path (repeatable)")
     r.add_argument("--no-record", action="store_true", help="run without writing a recording")
+    r.add_argument("--no-theory", action="store_true",
+                   help="run without the live theory monitors and the ideal twin (issue 4)")
     r.add_argument("--cone-car", type=int, metavar="ID",
                    help="car whose viewing cones the recording draws (default: the one nearest the centre)")
 
@@ -105,6 +107,7 @@ class StopOnSignal:
 
 def run(args) -> int:
     from ..guards import ContactGuard
+    from ..monitor import monitors
     from ..sim import NullRecorder, simulate
 
     scn = load_from_args(args)
@@ -120,7 +123,8 @@ def run(args) -> int:
     try:
         with stop:
             outcome = simulate(scn, recorder, progress=progress,
-                               observers=[stop.guard, ContactGuard(scn, recorder)])
+                               observers=[stop.guard, ContactGuard(scn, recorder),
+                                          *([] if args.no_theory else monitors(scn, recorder))])
         if not args.no_record:
             recorder.run_summary(json_safe(outcome.summary()))
     finally:
@@ -138,6 +142,14 @@ def run(args) -> int:
     print(f"  level gap g_y/W = {th['level_gap_m']:.4g} m; errors: level gap {th['max_level_gap_error_m']:.3g} m, "
           f"lateral {th['max_lateral_error_m']:.3g} m, speed {th['max_speed_error_mps']:.3g} m/s, "
           f"same-level spread {th['max_same_level_spread_m']:.3g} m")
+    an = summary.get("analysis")
+    if an and "margins" in an:
+        st_ = an["settling_time_s"]
+        print(f"  theory: margins Y {an['margins']['y']['final']:.4g}, X {an['margins']['x']['final']:.4g} 1/s "
+              f"({an['graphs_seen']['y']} Y / {an['graphs_seen']['x']} X graphs seen); settling predicted "
+              f"{st_['y']['predicted_s']:.4g} s, measured {st_['y']['measured_s']} s (Y); ideal twin gap "
+              f"{summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate Y "
+              f"{'found' if an['lyapunov']['y']['found'] else 'none'}, X {'found' if an['lyapunov']['x']['found'] else 'none'}")
     print(f"  contacts: car-car {col['car_car']}, car-wall {col['car_wall']}, car-obstacle {col['car_obstacle']}")
     cs = summary.get("contacts")
     if cs is not None:

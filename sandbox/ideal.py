@@ -1,0 +1,117 @@
+"""The ideal twin: the paper's linear system, integrated beside the physical run.
+
+Pure numpy/scipy. The twin has point-mass cars (no contacts, no walls, no
+size) that obey eq. (2) and eq. (4) exactly, on the graphs, targets (g_y, g_x,
+C) and exogenous nodes (leader, boundary cars, obstacles) the physical run
+has at each tick. Between two ticks the graphs and targets are constant and
+every source moves at constant speed, so one tick of
+
+    q' = p,   p' = -k (L~ q - S q_src(s)) - b (L~ p - S p_src) + k h,   q_src(s) = q_src + p_src s
+
+(``S`` the weights of the edges from non-car sources, ``h = -g_y`` for Y and
+``g_x C`` for X) is solved exactly: with ``f0 = k S q_src + b S p_src + k h``
+and ``f1 = k S p_src``, ``z(dt) = Phi z + Psi1 f0 + Psi2 f1`` where Phi, Psi1,
+Psi2 are blocks of ``expm([[Gamma, E, 0], [0, 0, I], [0, 0, 0]] dt)`` (Van
+Loan), recomputed only when the graph (edges or weights) changes and folded
+with the source weights into one matrix, so a tick is one matrix-vector product. Above
+``exact_limit`` cars the twin steps the same ODE with the integrator pymunk
+uses (position with the old velocity, then velocity; same substeps), which
+is cheap and sparse.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from .analysis import gamma_matrix, reduced_laplacian
+from .graphs import Graph, laplacian_apply
+
+__all__ = ["AxisTwin", "IdealTwin"]
+
+
+class AxisTwin:
+    """One axis of the twin: positions ``q`` and velocities ``p`` of the cars."""
+
+    def __init__(self, q: np.ndarray, p: np.ndarray, k: float, b: float, dt_s: float, substeps: int,
+                 exact_limit: int):
+        self.n = int(np.asarray(q).shape[0])
+        self.z = np.concatenate((np.asarray(q, dtype=float), np.asarray(p, dtype=float)))
+        self.k, self.b, self.dt, self.substeps = k, b, dt_s, substeps
+        self.exact = self.n <= exact_limit
+        self._key: tuple | None = None
+        self._T: np.ndarray | None = None
+        self._ext: np.ndarray | None = None
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.z[:self.n]
+
+    @property
+    def p(self) -> np.ndarray:
+        return self.z[self.n:]
+
+    def _transition(self, g: Graph) -> None:
+        """One matrix T with ``z(dt) = T [z, q_ext, p_ext, h]`` for this graph (ext: the non-car sources)."""
+        n, k, b = self.n, self.k, self.b
+        G = gamma_matrix(reduced_laplacian(g, n).toarray(), k, b)
+        M = np.zeros((4 * n, 4 * n))
+        M[:2 * n, :2 * n] = G
+        M[n:2 * n, 2 * n:3 * n] = np.eye(n)
+        M[2 * n:3 * n, 3 * n:] = np.eye(n)
+        E = sla.expm(M * self.dt)
+        Phi, Psi1, Psi2 = E[:2 * n, :2 * n], E[:2 * n, 2 * n:3 * n], E[:2 * n, 3 * n:]
+        ext_edges = g.src >= n
+        ext = np.unique(g.src[ext_edges])
+        m = ext.shape[0]
+        S = np.zeros((n, m))
+        np.add.at(S, (g.tgt[ext_edges], np.searchsorted(ext, g.src[ext_edges])), g.w[ext_edges])
+        # f0 = k S q_ext + b S p_ext + k h,  f1 = k S p_ext.
+        self._T = np.hstack((Phi, k * Psi1 @ S, (b * Psi1 + k * Psi2) @ S, k * Psi1))
+        self._ext = ext
+
+    def step(self, g: Graph, q_nodes: np.ndarray, p_nodes: np.ndarray, h: np.ndarray) -> None:
+        """Advance one tick on graph ``g``; ``q_nodes``/``p_nodes`` hold the non-car sources' values."""
+        n, k, b = self.n, self.k, self.b
+        if self.exact:
+            key = (g.src.tobytes(), g.tgt.tobytes(), g.w.tobytes())
+            if key != self._key:
+                self._transition(g)
+                self._key = key
+            ext = self._ext
+            self.z = self._T @ np.concatenate((self.z, q_nodes[ext], p_nodes[ext], h))
+            return
+        qn = np.array(q_nodes, dtype=float)
+        pn = np.array(p_nodes, dtype=float)
+        h_s = self.dt / self.substeps
+        q, p = self.z[:n].copy(), self.z[n:].copy()
+        for _ in range(self.substeps):
+            qn[:n], pn[:n] = q, p
+            a = -k * laplacian_apply(g, qn, n) - b * laplacian_apply(g, pn, n) + k * h
+            q = q + p * h_s
+            p = p + a * h_s
+            qn[n:] += pn[n:] * h_s
+        self.z = np.concatenate((q, p))
+
+
+class IdealTwin:
+    """Both axes of the twin, started from the physical cars' initial state."""
+
+    def __init__(self, x, y, vx, vy, *, ky: float, by: float, kx: float, bx: float, dt_s: float,
+                 substeps: int = 1, exact_limit: int = 100):
+        self.y = AxisTwin(y, vy, ky, by, dt_s, substeps, exact_limit)
+        self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit)
+
+    @property
+    def method(self) -> str:
+        return "exact (expm per graph)" if self.y.exact else "explicit per tick, as the physics steps"
+
+    def step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> None:
+        """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""
+        n = self.y.n
+        self.y.step(gy, node_y, node_vy, np.broadcast_to(-np.asarray(g_y, dtype=float), (n,)))
+        self.x.step(gx, node_x, node_vx, np.broadcast_to(np.asarray(g_x, dtype=float) * C, (n,)))
+
+    def gap_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Distance of every physical car from its twin [m]."""
+        return np.hypot(x - self.x.q, y - self.y.q)
