@@ -531,13 +531,24 @@ class RerunRecorder:
             self.rec.log(f"metrics/{name}", rr.Scalars(float(value)))
 
     def ghosts(self, tick: int, t_s: float, x_m, y_m, levels=None) -> None:
-        """Draw predicted equilibrium positions as ghost boxes (``world/ghosts``), in road coordinates."""
+        """Draw predicted equilibrium positions as ghost boxes (``world/ghosts``), in road coordinates.
+
+        ``levels`` are kept as class ids (for hover and read-back); the boxes are drawn in one light
+        colour so they do not read as cars."""
         xy = np.column_stack((np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)))
         self._time(tick, t_s)
         self.rec.log("world/ghosts", rr.Boxes2D(
-            centers=xy, half_sizes=np.broadcast_to(self._half, xy.shape), radii=0.08,
-            colors=None if levels is not None else [_GHOST_COLOUR],
+            centers=xy, half_sizes=np.broadcast_to(self._half, xy.shape), radii=0.1, colors=[_GHOST_COLOUR],
             class_ids=None if levels is None else np.asarray(levels, dtype=np.uint16)))
+
+    def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
+        """Log boxes on ``path`` (for example ``world/ideal/cars``) in road coordinates.
+
+        Labels are stored but not drawn: rerun 0.41 misplaces Boxes2D labels under the y-flip."""
+        self._time(tick, t_s)
+        self.rec.log(path, rr.Boxes2D(centers=np.asarray(centers), half_sizes=np.asarray(half_sizes),
+                                      labels=labels, show_labels=False,
+                                      colors=None if color is None else [tuple(color)], radii=0.1))
 
     def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
         """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``)."""

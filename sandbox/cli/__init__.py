@@ -23,7 +23,7 @@ from .common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError
 __all__ = ["COMMANDS", "main"]
 
 #: Command modules of this package, in the order ``--help`` lists them.
-COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze"]
+COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze", "inspect", "validate", "list", "figures", "snapshot"]
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict]:

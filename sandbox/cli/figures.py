@@ -1,0 +1,54 @@
+"""``laneless figures RECORDING --out DIR``: the paper's kinds of figure as PNGs (needs the ``figures`` extra)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import EXIT_OK, InputError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("figures", help="write formation snapshots, x/v_y/error plots of a recording as PNGs")
+    p.add_argument("recording", help=".rrd file")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--at-s", type=float, action="append", metavar="T",
+                   help="time of a formation snapshot [s] (repeatable; default: start, 40%%, end)")
+    p.add_argument("--cars", help="comma-separated car ids for the x and v_y plots (default: all, thinned to 24)")
+    p.add_argument("--reference", metavar="RECORDING",
+                   help="a second recording (e.g. without the obstacle) drawn dashed in the v_y plot")
+    p.add_argument("--prefix", default="", help="prefix of the file names")
+
+
+def run(args) -> int:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise InputError("figures needs matplotlib: pip install 'laneless-sandbox[figures]'") from None
+    from ..figures import write_all
+    from ..readback import RecordingError, read_recording
+
+    try:
+        rec = read_recording(args.recording)
+        ref = read_recording(args.reference) if args.reference else None
+    except RecordingError as exc:
+        raise InputError(str(exc)) from None
+    cars = None
+    if args.cars:
+        try:
+            cars = [int(c) for c in args.cars.split(",") if c.strip()]
+        except ValueError:
+            raise InputError(f"--cars {args.cars}: expected comma-separated car ids") from None
+    out = Path(args.out)
+    try:
+        paths = write_all(rec, out, times_s=args.at_s, cars=cars, reference=ref, prefix=args.prefix)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
+    if not rec.complete:
+        print(f"note: {rec.path} is incomplete ({'; '.join(rec.problems)}); the figures show what it holds")
+    for p in paths:
+        print(p)
+    return EXIT_OK

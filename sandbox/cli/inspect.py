@@ -1,0 +1,131 @@
+"""``laneless inspect RECORDING [--json]``: what a recording holds, read back with rerun's reader."""
+
+from __future__ import annotations
+
+import json
+import re
+from collections import Counter
+
+from .common import EXIT_OK, InputError, json_safe
+
+__all__ = ["add_parser", "report", "run"]
+
+_CONTACT = re.compile(r"^contact (car_car|car_wall|car_obstacle):")
+_SWITCH = re.compile(r"^switch ([XY]) graph:")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("inspect", help="describe a recording: scenario, frames, collisions, switches, final errors")
+    p.add_argument("recording", help=".rrd file written by laneless run")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--events", type=int, default=10, metavar="N", help="list at most N contact events (default 10)")
+
+
+def report(rec, max_events: int = 10) -> dict:
+    """The inspect report of a :class:`sandbox.readback.Recording` as plain data."""
+    from ..readback import final_errors
+
+    props = rec.properties
+    contacts = [e for e in rec.events if _CONTACT.match(e.text)]
+    kinds = Counter(_CONTACT.match(e.text).group(1) for e in contacts)
+    switch_events = Counter(_SWITCH.match(e.text).group(1).lower() for e in rec.events if _SWITCH.match(e.text))
+    levels = Counter(e.level for e in rec.events)
+    summary = rec.summary or {}
+    out = {
+        "recording": str(rec.path),
+        "bytes": rec.bytes_total,
+        "complete": rec.complete,
+        "problems": list(rec.problems),
+        "recording_id": rec.recording_id,
+        "scenario": props.get("scenario"),
+        "source": props.get("source"),
+        "seed": int(props["seed"]) if props.get("seed", "").lstrip("-").isdigit() else props.get("seed"),
+        "overrides": json.loads(props.get("overrides") or "{}"),
+        "laneless_version": props.get("laneless_version"),
+        "rerun_sdk_version": props.get("rerun_sdk_version"),
+        "command": props.get("command"),
+        "created_utc": props.get("created_utc"),
+        "status": summary.get("status", "unknown (no run summary in the recording)"),
+        "duration_s": rec.duration_s,
+        "frames": rec.n_frames,
+        "first_tick": int(rec.tick[0]) if rec.n_frames else None,
+        "last_tick": int(rec.tick[-1]) if rec.n_frames else None,
+        "cars": rec.n_cars,
+        "levels_final": int(rec.levels[-1].max()) if rec.n_frames and rec.n_cars else 0,
+        "collisions": {
+            "count": len(contacts),
+            "by_kind": {k: kinds.get(k, 0) for k in ("car_car", "car_wall", "car_obstacle")},
+            "events": [{"tick": e.tick, "t_s": e.t_s, "text": e.text} for e in contacts[:max_events]],
+        },
+        "events": {"count": len(rec.events), "by_level": dict(levels)},
+        "graph_switches": {
+            "recorded_changes": {a: len(v) for a, v in rec.graph_changes.items()},
+            "recorded_change_ticks": {a: v[:20] for a, v in rec.graph_changes.items()},
+            "switch_events": {a: switch_events.get(a, 0) for a in ("y", "x")},
+            "per_tick_from_summary": summary.get("switches"),
+        },
+    }
+    if rec.n_frames:
+        th = final_errors(rec)
+        out["theory_final"] = {"t_s": rec.duration_s, **th.as_dict()}
+        if summary.get("theory"):
+            out["theory_summary"] = summary["theory"]
+    return out
+
+
+def _fmt_errors(d: dict) -> str:
+    return (f"level gap {d['max_level_gap_error_m']:.3g} m, lateral {d['max_lateral_error_m']:.3g} m, "
+            f"speed {d['max_speed_error_mps']:.3g} m/s, same-level spread {d['max_same_level_spread_m']:.3g} m")
+
+
+def run(args) -> int:
+    from ..readback import RecordingError, read_recording
+
+    try:
+        rec = read_recording(args.recording)
+    except RecordingError as exc:
+        raise InputError(str(exc)) from None
+    r = report(rec, args.events)
+    if args.json:
+        print(json.dumps(json_safe(r), indent=2))
+        return EXIT_OK
+    state = "complete" if r["complete"] else "INCOMPLETE"
+    print(f"{r['recording']}: {r['bytes'] / 1e6:.2f} MB, {state}")
+    for p in r["problems"]:
+        print(f"  incomplete: {p}")
+    print(f"scenario: {r['scenario']} ({r['source'] or 'built in code'}), seed {r['seed']}, "
+          f"overrides {r['overrides'] or 'none'}")
+    print(f"  written by laneless {r['laneless_version']} with rerun-sdk {r['rerun_sdk_version']} "
+          f"at {r['created_utc']}; recording id {r['recording_id']}")
+    print(f"  command: {r['command']}")
+    print(f"run: {r['status']}")
+    if r["frames"]:
+        print(f"recorded: {r['duration_s']:g} s simulated, {r['frames']} frames (ticks {r['first_tick']}.."
+              f"{r['last_tick']}), {r['cars']} cars, {r['levels_final']} levels at the end")
+    else:
+        print(f"recorded: no frames, {r['cars']} cars")
+    c = r["collisions"]
+    print(f"collisions: {c['count']} (car-car {c['by_kind']['car_car']}, car-wall {c['by_kind']['car_wall']}, "
+          f"car-obstacle {c['by_kind']['car_obstacle']})")
+    for e in c["events"]:
+        print(f"  t = {e['t_s']:g} s (tick {e['tick']}): {e['text']}")
+    if c["count"] > len(c["events"]):
+        print(f"  ... {c['count'] - len(c['events'])} more")
+    ev = r["events"]
+    print(f"events: {ev['count']} logged" + (f" ({', '.join(f'{k} {v}' for k, v in sorted(ev['by_level'].items()))})"
+                                            if ev["by_level"] else ""))
+    g = r["graph_switches"]
+    line = (f"graph switches: edge-set changes between recorded frames Y {g['recorded_changes'].get('y', 0)}, "
+            f"X {g['recorded_changes'].get('x', 0)}; switch events Y {g['switch_events']['y']}, "
+            f"X {g['switch_events']['x']}")
+    if g["per_tick_from_summary"]:
+        line += f"; per tick (run summary) Y {g['per_tick_from_summary'].get('y')}, X {g['per_tick_from_summary'].get('x')}"
+    print(line)
+    if "theory_final" in r:
+        th = r["theory_final"]
+        print(f"final theory errors at t = {th['t_s']:g} s, recomputed from the recorded state "
+              f"(level gap g_y/W = {th['level_gap_m']:.4g} m):")
+        print(f"  {_fmt_errors(th)}")
+        if "theory_summary" in r:
+            print(f"  run summary: {_fmt_errors(r['theory_summary'])}")
+    return EXIT_OK

@@ -1,0 +1,39 @@
+"""``laneless snapshot RECORDING --at-s T --png FILE``: a picture of the recording in the real rerun viewer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .common import EXIT_FAULT, EXIT_OK, InputError, writable
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("snapshot", help="screenshot a recording in a headless rerun viewer (needs Vulkan)")
+    p.add_argument("recording", help=".rrd file")
+    p.add_argument("--at-s", type=float, help="simulated time to show [s] (default: the end)")
+    p.add_argument("--png", required=True, help="output PNG file")
+    p.add_argument("--view", help="capture only this view, e.g. 'Road' (default: the whole viewer)")
+    p.add_argument("--max-size", type=int, help="scale the image so its longest side is at most this [px]")
+
+
+def run(args) -> int:
+    import sys
+
+    from ..viewer import SnapshotError, snapshot
+
+    rec = Path(args.recording)
+    if not rec.is_file():
+        raise InputError(f"{rec}: no such recording")
+    out = Path(args.png)
+    writable(out, "--png")
+    try:
+        png = snapshot(rec, args.at_s, view=args.view, max_size=args.max_size)
+    except SnapshotError as exc:
+        print(f"laneless: snapshot failed: {exc}", file=sys.stderr)
+        return EXIT_FAULT
+    out.write_bytes(png)
+    at = "the end" if args.at_s is None else f"t = {args.at_s:g} s"
+    print(f"{out}: {len(png):,} bytes, {rec} at {at}")
+    return EXIT_OK

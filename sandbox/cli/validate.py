@@ -1,0 +1,38 @@
+"""``laneless validate SCENARIO...``: check scenario files without running them."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import EXIT_INPUT, EXIT_OK
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("validate", help="check scenario files: every problem of every file (exit 2 if any)")
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario YAML files")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="validate with this override applied to every file (repeatable)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only the problems")
+
+
+def run(args) -> int:
+    from ..scenario import ScenarioError, load_scenario
+
+    bad = 0
+    for path in args.scenarios:
+        try:
+            scn = load_scenario(path, args.set)
+        except ScenarioError as exc:
+            bad += 1
+            for line in exc.problems:
+                print(line, file=sys.stderr)
+            continue
+        if not args.quiet:
+            n = scn.formation.levels * scn.formation.per_level if scn.formation else len(scn.cars)
+            print(f"{path}: ok ({scn.name}: {n} cars, {scn.time.duration_s:g} s, seed {scn.seed})")
+    if bad:
+        print(f"laneless: {bad} of {len(args.scenarios)} scenario files have problems", file=sys.stderr)
+        return EXIT_INPUT
+    return EXIT_OK

@@ -1,0 +1,183 @@
+"""The paper's kinds of figure as PNGs, from a recording read back (matplotlib, optional extra ``figures``).
+
+* :func:`formation_snapshots`: X-Y snapshots of the formation at given times
+  (the paper's Changing formations figures), cars drawn to scale, coloured by level;
+* :func:`x_against_time`: x-coordinates against time (the Obstacle figure);
+* :func:`vy_against_time`: y-velocities against time, with the same cars of a
+  reference run (for example the same scenario without the obstacle) dashed;
+* :func:`errors_against_time`: the theory's spacing errors against time (log scale),
+  recomputed from the recorded state.
+
+Each function takes a :class:`sandbox.readback.Recording` and writes one PNG.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .readback import Recording, errors_over_time
+
+__all__ = ["FIGURES", "errors_against_time", "formation_snapshots", "pick_cars", "vy_against_time",
+           "write_all", "x_against_time"]
+
+FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colour(level: int):
+    from .recording import level_colour
+
+    r, g, b = level_colour(int(level))
+    return (r / 255, g / 255, b / 255)
+
+
+def pick_cars(rec: Recording, cars=None, limit: int = 24) -> np.ndarray:
+    """Column indices of the cars to plot: the given ids, or all (evenly thinned past ``limit``)."""
+    if cars:
+        want = [int(c) for c in cars]
+        missing = sorted(set(want) - set(rec.ids.tolist()))
+        if missing:
+            raise ValueError(f"cars {missing} are not in the recording (ids {rec.ids.min()}..{rec.ids.max()})")
+        return np.array([int(np.flatnonzero(rec.ids == c)[0]) for c in want])
+    n = rec.n_cars
+    return np.arange(n) if n <= limit else np.unique(np.linspace(0, n - 1, limit).round().astype(int))
+
+
+def _title(rec: Recording) -> str:
+    p = rec.properties
+    inc = "" if rec.complete else " [incomplete recording]"
+    return f"{p.get('scenario', '?')} (seed {p.get('seed', '?')}){inc}"
+
+
+def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: int = 64) -> Path:
+    """One panel per time: walls, cars to scale coloured by level, ids, the leader; travel up."""
+    plt = _plt()
+    from matplotlib.patches import Rectangle
+
+    if times_s is None or len(times_s) == 0:
+        times_s = [rec.t_s[0], rec.t_s[int(0.4 * (rec.n_frames - 1))], rec.t_s[-1]]
+    frames = [rec.frame_at(t) for t in times_s]
+    props = rec.properties
+    width = float(props.get("road_width_m", "nan"))
+    car_w = float(props.get("car_width_m", "1.8"))
+    car_l = float(props.get("car_length_m", "4.5"))
+    gap = float(props.get("level_gap_m", "50"))
+    fig, axes = plt.subplots(1, len(frames), figsize=(4.2 * len(frames), 6.0), squeeze=False)
+    for ax, k in zip(axes[0], frames):
+        x, y, lv = rec.x_m[k], rec.y_m[k], rec.levels[k]
+        ly = float(rec.leader_y_m[k])
+        for xi, yi, li in zip(x, y, lv):
+            ax.add_patch(Rectangle((xi - car_w / 2, yi - car_l / 2), car_w, car_l, color=_colour(li), lw=0))
+        if rec.n_cars <= label_limit:
+            for xi, yi, cid in zip(x, y, rec.ids):
+                ax.annotate(str(int(cid)), (xi, yi), xytext=(4, -3), textcoords="offset points", fontsize=7)
+        ax.plot([float(np.mean(x))], [ly], marker="v", color="k", ms=7, ls="none", label="leader")
+        lo, hi = float(min(y.min(), ly)) - 0.4 * gap, float(max(y.max(), ly)) + 0.3 * gap
+        if np.isfinite(width):
+            ax.plot([0, 0], [lo, hi], color="0.4", lw=2)
+            ax.plot([width, width], [lo, hi], color="0.4", lw=2)
+            ax.set_xlim(-0.05 * width, 1.05 * width)
+        ax.set_ylim(lo, hi)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_title(f"t = {rec.t_s[k]:g} s")
+        ax.set_xlabel("x (lateral) [m]")
+        ax.set_ylabel("y (along the road) [m]")
+        ax.grid(alpha=0.3)
+    levels = sorted(set(int(v) for v in rec.levels[frames[-1]]))
+    handles = [Rectangle((0, 0), 1, 1, color=_colour(v)) for v in levels]
+    fig.legend(handles, [f"level {v}" for v in levels], loc="lower center", ncol=min(len(levels), 8), fontsize=8)
+    fig.suptitle(f"{_title(rec)}: formation")
+    fig.tight_layout(rect=(0, 0.05, 1, 0.96))
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _lines(ax, rec: Recording, values: np.ndarray, cols: np.ndarray, style: str = "-", label: bool = True):
+    for c in cols:
+        lv = int(rec.levels[-1][c]) if rec.n_frames else 1
+        ax.plot(rec.t_s, values[:, c], style, color=_colour(lv), lw=1.2,
+                label=f"car {int(rec.ids[c])}" if label else None)
+
+
+def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
+    plt = _plt()
+    cols = pick_cars(rec, cars)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    _lines(ax, rec, rec.x_m, cols)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("x (lateral) [m]")
+    ax.set_title(f"{_title(rec)}: x-coordinates")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2 if len(cols) > 8 else 1, loc="best")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording | None = None) -> Path:
+    plt = _plt()
+    cols = pick_cars(rec, cars)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    _lines(ax, rec, rec.vy_mps, cols)
+    ax.plot(rec.t_s, rec.leader_vy_mps, color="k", lw=0.8, ls=":", label="leader v0")
+    if reference is not None:
+        for c in cols:
+            hit = np.flatnonzero(reference.ids == rec.ids[c])
+            if hit.size:
+                ax.plot(reference.t_s, reference.vy_mps[:, hit[0]], "--", color="0.55", lw=0.9)
+        ax.plot([], [], "--", color="0.55", label=f"reference: {reference.properties.get('scenario', '?')}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("v_y [m/s]")
+    ax.set_title(f"{_title(rec)}: y-velocities")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2 if len(cols) > 8 else 1, loc="best")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def errors_against_time(rec: Recording, out: Path) -> Path:
+    plt = _plt()
+    err = errors_over_time(rec)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for field, label in (("max_level_gap_error_m", "level gap |gap - g_y/W| [m]"),
+                         ("max_lateral_error_m", "lateral |x - g_x x_f| [m]"),
+                         ("max_speed_error_mps", "speed |v - v0| [m/s]"),
+                         ("max_same_level_spread_m", "same-level spread [m]")):
+        ax.semilogy(rec.t_s, np.maximum(err[field], 1e-12), label=label, lw=1.3)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("largest error")
+    ax.set_title(f"{_title(rec)}: spacing errors (Theorems 3.1, 4.1)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def write_all(rec: Recording, out_dir: Path, *, times_s=None, cars=None, reference: Recording | None = None,
+              prefix: str = "") -> list[Path]:
+    """Every figure into ``out_dir`` as ``<prefix><figure>.png``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if rec.n_frames == 0:
+        raise ValueError(f"{rec.path}: the recording holds no frames")
+    return [
+        formation_snapshots(rec, out_dir / f"{prefix}formation.png", times_s),
+        x_against_time(rec, out_dir / f"{prefix}x_vs_time.png", cars),
+        vy_against_time(rec, out_dir / f"{prefix}vy_vs_time.png", cars, reference),
+        errors_against_time(rec, out_dir / f"{prefix}spacing_errors.png"),
+    ]

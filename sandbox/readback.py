@@ -1,0 +1,379 @@
+"""Reading a run's ``.rrd`` back with rerun's own reader (recording side: imports rerun).
+
+:func:`read_recording` turns a recording written by :class:`sandbox.recording.RerunRecorder`
+into plain arrays (one row per recorded frame, one column per car), its
+self-description (``scenario/properties``, the scenario text), its event log
+and its graph changes. It works on recordings cut short: a file that ends in
+the middle of a message (a truncated copy, a full disk) is read up to its last
+whole message, and a file without its end-of-stream footer (``kill -9``) or
+without the recorder's closing record is read as it is; either way
+:attr:`Recording.complete` is False and :attr:`Recording.problems` says why.
+
+:func:`final_errors` recomputes the theory errors of the last frame from the
+recorded positions and velocities with :func:`sandbox.metrics.theory_errors`
+(the same function and inputs the run used for its summary).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import struct
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .metrics import TheoryErrors, theory_errors
+
+__all__ = ["Event", "Recording", "RecordingError", "blueprint_views", "errors_over_time", "final_errors",
+           "read_recording", "salvage_length"]
+
+_MAGIC = b"RRF2"
+_FILE_HEADER = 12
+_MSG_HEADER = 16
+_KIND_END = 0
+
+
+class RecordingError(ValueError):
+    """The file is not a readable rerun recording of a laneless run."""
+
+
+@dataclass(frozen=True)
+class Event:
+    tick: int
+    t_s: float
+    level: str
+    text: str
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A laneless recording read back: per-frame arrays are (frames, cars)."""
+
+    path: Path
+    complete: bool
+    problems: tuple[str, ...]
+    properties: dict
+    scenario_text: str
+    description: str
+    recording_id: str
+    app_id: str
+    ids: np.ndarray
+    tick: np.ndarray
+    t_s: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    vx_mps: np.ndarray
+    vy_mps: np.ndarray
+    levels: np.ndarray
+    leader_y_m: np.ndarray
+    leader_vy_mps: np.ndarray
+    x_f: np.ndarray | None
+    g_y_m: np.ndarray | None
+    g_x_m: np.ndarray | None
+    left_x_m: np.ndarray | None
+    logged_errors: dict
+    """Metric name (``sandbox.recording.METRICS``) -> values logged per frame."""
+    events: tuple[Event, ...]
+    graph_changes: dict
+    """Axis -> ticks at which the recorded edge set changed (the first logging excluded)."""
+    edges: dict = field(default_factory=dict)
+    """Axis -> (src_node, tgt_id, w) of the last recorded edge set."""
+    summary: dict | None = None
+    """The run summary stored by the CLI (``run/summary``), if the run got that far."""
+    closed: dict | None = None
+    """The recorder's closing record (``run/closed``), absent when the run was cut short."""
+    bytes_total: int = 0
+    bytes_read: int = 0
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.tick.shape[0])
+
+    @property
+    def n_cars(self) -> int:
+        return int(self.ids.shape[0])
+
+    @property
+    def name(self) -> str:
+        return self.properties.get("scenario", "")
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1]) if self.t_s.size else 0.0
+
+    def frame_at(self, t_s: float) -> int:
+        """Index of the recorded frame nearest to ``t_s``."""
+        if not self.t_s.size:
+            raise RecordingError(f"{self.path}: the recording holds no frames")
+        return int(np.argmin(np.abs(self.t_s - t_s)))
+
+
+def salvage_length(data: bytes) -> tuple[int, bool]:
+    """Length of the longest prefix made of whole messages, and whether the
+    end-of-stream message was reached (the writer finished)."""
+    if len(data) < _FILE_HEADER or data[:4] != _MAGIC:
+        raise RecordingError("not a rerun recording (no RRF2 header)")
+    pos = _FILE_HEADER
+    while pos + _MSG_HEADER <= len(data):
+        kind, length = struct.unpack_from("<QQ", data, pos)
+        end = pos + _MSG_HEADER + length
+        if end > len(data):
+            return pos, False
+        if kind == _KIND_END:
+            return len(data), True
+        pos = end
+    return pos, False
+
+
+def _col(table, name: str):
+    return table.column(name) if name in table.column_names else None
+
+
+def _matrix(column, rows: np.ndarray, width: int, dtype=np.float64) -> np.ndarray:
+    """A list column (one list of ``width`` values per row) as a (rows, width) array."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    out = np.full((rows.shape[0], width), np.nan if np.issubdtype(dtype, np.floating) else 0, dtype=dtype)
+    arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+    arr = arr.take(pa.array(rows, type=pa.int64()))
+    if arr.null_count == 0 and len(arr):
+        lengths = pc.list_value_length(arr).to_numpy(zero_copy_only=False)
+        if np.all(lengths == width):
+            return np.asarray(pc.list_flatten(arr).to_numpy(zero_copy_only=False), dtype=dtype).reshape(-1, width)
+    for i in range(len(arr)):
+        v = arr[i]
+        if not v.is_valid:
+            continue
+        vals = np.asarray(v.values.to_numpy(zero_copy_only=False), dtype=dtype)
+        if vals.shape[0] == width:
+            out[i] = vals
+        elif vals.shape[0] == 1:
+            out[i] = vals[0]
+    return out
+
+
+def _vector(column, rows: np.ndarray) -> np.ndarray:
+    return _matrix(column, rows, 1)[:, 0]
+
+
+def _first(table, name: str):
+    c = _col(table, name)
+    if c is None or len(c) == 0:
+        return None
+    for v in c.to_pylist():
+        if v is not None:
+            return v[0] if isinstance(v, list) and len(v) == 1 else v
+    return None
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read a laneless ``.rrd`` file back (complete or cut short)."""
+    from rerun.chunk import RrdReader
+
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise RecordingError(f"{p}: no such file") from None
+    except OSError as exc:
+        raise RecordingError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    try:
+        usable, ended = salvage_length(data)
+    except RecordingError as exc:
+        raise RecordingError(f"{p}: {exc}") from None
+    problems: list[str] = []
+    source = p
+    tmp = None
+    if usable < len(data) and not ended:
+        problems.append(f"the file ends inside a message: read {usable:,} of {len(data):,} bytes "
+                        "(the file was cut short)")
+        tmp = tempfile.NamedTemporaryFile(suffix=".rrd", delete=False)
+        tmp.write(data[:usable])
+        tmp.close()
+        source = Path(tmp.name)
+    elif not ended:
+        problems.append("no end-of-stream footer (the writer was stopped before it closed the file)")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            reader = RrdReader(source)
+            recs = reader.recordings()
+            if not recs:
+                cut = f" (read {usable:,} of {len(data):,} bytes: it was cut short before any run data)" \
+                    if problems else ""
+                raise RecordingError(f"{p}: the file holds no recording{cut}")
+            entry = recs[0]
+            store = reader.stream(store=entry).collect()
+    except RuntimeError as exc:
+        raise RecordingError(f"{p}: rerun cannot read it ({exc})") from None
+    finally:
+        if tmp is not None:
+            Path(tmp.name).unlink(missing_ok=True)
+
+    def table(index, contents, fill=False):
+        return store.reader(index=index, contents=contents, fill_latest_at=fill).to_arrow_table()
+
+    static = table(None, ["/scenario/**", "/run/**", "/world/cars", "/world/cones"])
+    props = {}
+    for name in static.column_names:
+        if name.startswith("/scenario/properties:"):
+            v = _first(static, name)
+            props[name.split(":", 1)[1]] = "" if v is None else str(v)
+    if not props:
+        raise RecordingError(f"{p}: not a laneless recording (no scenario/properties)")
+    text = _first(static, "/scenario/file:TextDocument:text") or ""
+    m = re.fullmatch(r"```yaml\n(.*)\n```", text, re.S)
+    scenario_text = m.group(1) if m else text
+    description = _first(static, "/scenario/description:TextDocument:text") or ""
+    summary_json = _first(static, "/run/summary:json")
+    summary = json.loads(summary_json) if summary_json else None
+    closed = None
+    if _col(static, "/run/closed:frames") is not None and _first(static, "/run/closed:frames") is not None:
+        closed = {k: _first(static, f"/run/closed:{k}") for k in ("frames", "last_tick", "last_t_s")}
+    else:
+        problems.append("no closing record (run/closed): the run stopped before the recorder closed")
+    ids_v = _first(static, "/world/cars:id")
+    ids = np.asarray(static.column("/world/cars:id")[0].as_py() if ids_v is not None else [], dtype=np.int64)
+    n = ids.shape[0]
+
+    cars = table("tick", "/world/cars", fill=True)
+    xm = _col(cars, "/world/cars:x_m")
+    if xm is None or n == 0:
+        rows = np.zeros(0, dtype=np.int64)
+    else:
+        rows = np.flatnonzero(np.asarray(xm.is_valid().to_numpy(zero_copy_only=False)))
+    # fill_latest_at fills x_m on rows where only class ids were logged: keep one row per tick.
+    tick_all = np.asarray(cars.column("tick").to_numpy(), dtype=np.int64) if cars.num_rows else np.zeros(0, int)
+    tick = tick_all[rows] if rows.size else np.zeros(0, dtype=np.int64)
+    t_s = (np.asarray(cars.column("sim_time").cast("int64").to_numpy(), dtype=np.float64)[rows] / 1e9
+           if rows.size else np.zeros(0))
+
+    def mat(name, dtype=np.float64):
+        c = _col(cars, f"/world/cars:{name}")
+        return None if c is None else _matrix(c, rows, n, dtype)
+
+    x, y, vx, vy = (mat(k) for k in ("x_m", "y_m", "vx_mps", "vy_mps"))
+    lv = mat("Boxes2D:class_ids", np.int64)
+    levels = lv if lv is not None else np.ones((rows.size, n), dtype=np.int64)
+
+    leader = table("tick", "/world/leader", fill=True)
+    if leader.num_rows:
+        lt = np.asarray(leader.column("tick").to_numpy(), dtype=np.int64)
+        li = np.searchsorted(lt, tick)
+        li = np.clip(li, 0, lt.shape[0] - 1)
+        leader_y = _vector(leader.column("/world/leader:y_m"), li)
+        leader_vy = _vector(leader.column("/world/leader:vy_mps"), li)
+    else:
+        leader_y = leader_vy = np.full(rows.size, np.nan)
+
+    from .recording import METRICS
+
+    logged = {}
+    for name in METRICS:
+        tb = table("tick", f"/metrics/{name}")
+        if tb.num_rows and _col(tb, f"/metrics/{name}:Scalars:scalars") is not None:
+            mt = np.asarray(tb.column("tick").to_numpy(), dtype=np.int64)
+            vals = _vector(tb.column(f"/metrics/{name}:Scalars:scalars"), np.arange(tb.num_rows))
+            idx = np.clip(np.searchsorted(mt, tick), 0, max(mt.shape[0] - 1, 0))
+            logged[name] = np.where(mt[idx] == tick, vals[idx], np.nan) if mt.size else np.full(tick.shape, np.nan)
+
+    ev = table("tick", "/events")
+    events = []
+    if ev.num_rows and _col(ev, "/events:TextLog:text") is not None:
+        texts = ev.column("/events:TextLog:text").to_pylist()
+        lvls = ev.column("/events:TextLog:level").to_pylist() if _col(ev, "/events:TextLog:level") else None
+        et = ev.column("tick").to_pylist()
+        es = ev.column("sim_time").cast("int64").to_pylist()
+        for i, tx in enumerate(texts):
+            if tx is None:
+                continue
+            for j, t in enumerate(tx):
+                lev = lvls[i][j] if lvls and lvls[i] and j < len(lvls[i]) else "INFO"
+                events.append(Event(int(et[i]), es[i] / 1e9, str(lev), str(t)))
+    events.sort(key=lambda e: (e.tick, e.t_s))
+
+    changes, edges = {}, {}
+    for axis in ("y", "x"):
+        tb = table("tick", f"/world/graph/{axis}")
+        c = _col(tb, f"/world/graph/{axis}:edge_src_node")
+        if c is None:
+            changes[axis] = []
+            continue
+        valid = np.flatnonzero(np.asarray(c.is_valid().to_numpy(zero_copy_only=False)))
+        gt = np.asarray(tb.column("tick").to_numpy(), dtype=np.int64)[valid]
+        changes[axis] = [int(t) for t in gt[1:]]
+        if valid.size:
+            last = int(valid[-1])
+            edges[axis] = tuple(np.asarray(tb.column(f"/world/graph/{axis}:{k}")[last].as_py())
+                                for k in ("edge_src_node", "edge_tgt_id", "edge_w"))
+
+    app_id, rec_id = entry.application_id, entry.recording_id
+    if rows.size == 0:
+        problems.append("the recording holds no frames")
+    return Recording(
+        path=p, complete=not problems, problems=tuple(problems), properties=props, scenario_text=scenario_text,
+        description=description, recording_id=rec_id, app_id=app_id, ids=ids, tick=tick, t_s=t_s,
+        x_m=x if x is not None else np.zeros((0, n)), y_m=y if y is not None else np.zeros((0, n)),
+        vx_mps=vx if vx is not None else np.zeros((0, n)), vy_mps=vy if vy is not None else np.zeros((0, n)),
+        levels=levels, leader_y_m=leader_y, leader_vy_mps=leader_vy,
+        x_f=mat("x_f"), g_y_m=mat("g_y_m"), g_x_m=mat("g_x_m"), left_x_m=mat("left_x_m"),
+        logged_errors=logged, events=tuple(events), graph_changes=changes, edges=edges,
+        summary=summary, closed=closed, bytes_total=len(data), bytes_read=usable,
+    )
+
+
+def _errors_at(rec: Recording, k: int) -> TheoryErrors:
+    n = rec.n_cars
+    W = float(rec.properties.get("W", "1.0"))
+    x_f = rec.x_f[k] if rec.x_f is not None else np.zeros(n)
+    g_y = rec.g_y_m[k] if rec.g_y_m is not None else float(rec.properties.get("level_gap_m", "nan")) * W
+    g_x = float(rec.g_x_m[k][0]) if rec.g_x_m is not None and n else 0.0
+    left = rec.left_x_m[k] if rec.left_x_m is not None else np.zeros(n)
+    return theory_errors(rec.x_m[k], rec.y_m[k], rec.vx_mps[k], rec.vy_mps[k], rec.levels[k],
+                         float(rec.leader_y_m[k]), float(rec.leader_vy_mps[k]), x_f, left, g_y, g_x, W)
+
+
+def final_errors(rec: Recording) -> TheoryErrors:
+    """Theory errors of the last recorded frame, recomputed from the recorded state (Theorems 3.1, 4.1)."""
+    if rec.n_frames == 0:
+        raise RecordingError(f"{rec.path}: the recording holds no frames")
+    return _errors_at(rec, rec.n_frames - 1)
+
+
+def errors_over_time(rec: Recording) -> dict[str, np.ndarray]:
+    """Recomputed theory errors of every frame, as TheoryErrors field -> (frames,) array."""
+    rows = [_errors_at(rec, k) for k in range(rec.n_frames)]
+    return {f: np.array([getattr(r, f) for r in rows]) for f in TheoryErrors._fields}
+
+
+def blueprint_views(path: str | Path) -> list[dict]:
+    """The views of the default blueprint stored in a recording: name, class and origin."""
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(Path(path))
+        bps = reader.blueprints()
+        if not bps:
+            return []
+        store = reader.stream(store=bps[0]).collect()
+    tb = store.reader(index="blueprint", contents="/view/**").to_arrow_table()
+    out = []
+    names = {k: _col(tb, k) for k in tb.column_names}
+    for name in tb.column_names:
+        if name.endswith(":ViewBlueprint:display_name"):
+            ent = name.split(":", 1)[0]
+            cls = names.get(f"{ent}:ViewBlueprint:class_identifier")
+            org = names.get(f"{ent}:ViewBlueprint:space_origin")
+            disp = [v for v in names[name].to_pylist() if v is not None]
+            out.append({
+                "name": disp[-1][0] if disp else "",
+                "class": next((v[0] for v in (cls.to_pylist() if cls else []) if v), ""),
+                "origin": next((v[0] for v in (org.to_pylist() if org else []) if v), ""),
+            })
+    return out
