@@ -75,6 +75,8 @@ __all__ = [
     "run_sweep",
     "run_variant",
     "tasks_for",
+    "validate_sweep",
+    "variant_problems",
 ]
 
 SWEEP_SUFFIX = ".sweep.yaml"
@@ -474,16 +476,52 @@ def columns(sweep: Sweep) -> list[str]:
     return ["variant", *sweep.params, "status", "message", *sweep.measure, "check", "recording", "wall_s"]
 
 
+def variant_problems(sweep: Sweep, variants: Iterable[Variant] | None = None) -> dict[int, list[str]]:
+    """Validate each variant's scenario (nothing runs): variant index -> its problems."""
+    fixed = [_override(k, v) for k, v in sweep.fixed]
+    out = {}
+    for v in plan(sweep) if variants is None else variants:
+        try:
+            parse_scenario(sweep.scenario_text, sweep.scenario, fixed + [_override(k, x) for k, x in v.values])
+        except ScenarioError as exc:
+            out[v.index] = list(exc.problems)
+    return out
+
+
+def validate_sweep(path: str | Path) -> tuple[Sweep, list[str]]:
+    """Check a sweep file as ``laneless validate`` would: the file itself (raises
+    :class:`ScenarioError`), then every variant's scenario. Returns the sweep and
+    one line per distinct variant problem, with how many variants have it."""
+    sweep = load_sweep_file(path)
+    seen: dict[str, list[int]] = {}
+    for index, problems in variant_problems(sweep).items():
+        for line in problems:
+            # "--set laws.y.b=20: laws.y.b: ..." -> "laws.y.b: ...": one line for all values.
+            seen.setdefault(re.sub(r"^--set [^:]*: ", "", line), []).append(index)
+    lines = []
+    for line, idx in seen.items():
+        which = ", ".join(str(i) for i in idx[:5]) + (", ..." if len(idx) > 5 else "")
+        lines.append(f"{sweep.source}: variant{'s' if len(idx) > 1 else ''} {which} "
+                     f"({len(idx)} of {len(plan(sweep))}): {line}")
+    return sweep, lines
+
+
 # --------------------------------------------------------------------------
 # One variant
 # --------------------------------------------------------------------------
 
 
+#: Summary sections that are inputs, not figures.
+_NOT_FIGURES = ("overrides",)
+
+
 def flatten_summary(summary: dict, prefix: str = "") -> dict[str, Any]:
-    """Every scalar of a run summary by dotted path (lists are left out)."""
+    """Every scalar of a run summary by dotted path (lists and the ``overrides`` inputs are left out)."""
     out: dict[str, Any] = {}
     for key, value in summary.items():
         path = f"{prefix}.{key}" if prefix else str(key)
+        if not prefix and key in _NOT_FIGURES:
+            continue
         if isinstance(value, dict):
             out.update(flatten_summary(value, path))
         elif isinstance(value, (bool, int, float, str)) or value is None:

@@ -190,16 +190,36 @@ def test_a_variant_past_its_time_limit_is_an_error_row(gains_sweep, tmp_path):
     assert row["variant"] == 0 and row["laws.y.b"] == "0.2"
 
 
-def test_cli_sweep_exit_code_and_failed_variant(tmp_path):
-    path = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0]}\nmeasure: [max_level_gap_error_m]\n")
+def test_cli_sweep_exit_code_failed_variant_and_checks(tmp_path):
+    """An invalid variant is recorded and makes the exit code 1; ``check: true`` judges every run
+    against its (overridden) ``expect:`` bounds as ``laneless check`` does."""
+    path = write_sweep(tmp_path, """
+grid:
+  laws.y.b: [0.4, 20.0]
+  expect.max_level_gap_error_m: [0.01, 1000]
+measure: [max_level_gap_error_m]
+check: true
+""")
+    path.write_text(path.read_text().replace(
+        "set: {", "set: {expect.max_lateral_error_m: 1000, expect.max_speed_error_mps: 1000, "))
     proc = run_cli("sweep", str(path), "--workers", "2", "--out", str(tmp_path / "o"))
     assert proc.returncode == 1, proc.stderr
-    assert "2 variants" in proc.stdout and "1 completed, 1 invalid" in proc.stdout
-    assert "1 variant(s) did not run (1 invalid)" in proc.stderr
-    ok, bad = rows_of(tmp_path / "o" / "results.csv")
-    assert ok["status"] == "completed" and float(ok["max_level_gap_error_m"]) >= 0
-    assert bad["status"] == "invalid" and bad["max_level_gap_error_m"] == ""
+    assert "4 variants" in proc.stdout and "2 completed, 2 invalid" in proc.stdout
+    assert "2 variant(s) did not run (2 invalid)" in proc.stderr
+    tight, loose, bad, _ = rows_of(tmp_path / "o" / "results.csv")
+    assert tight["status"] == loose["status"] == "completed"
+    measured = float(tight["max_level_gap_error_m"])
+    assert 0.01 < measured < 1000
+    assert tight["check"] == f"fail: max_level_gap_error_m <= 0.01 (measured {measured})"
+    assert loose["check"] == "pass"
+    assert bad["status"] == "invalid" and bad["max_level_gap_error_m"] == "" and bad["check"] == ""
     assert "laws.y.b" in bad["message"] and "b*W*dt" in bad["message"]
+    # A sweep none of whose variants is a valid scenario is refused before anything runs.
+    nothing = write_sweep(tmp_path, "grid: {laws.y.bogus: [1, 2]}\n", "nothing.sweep.yaml")
+    proc = run_cli("sweep", str(nothing), "--out", str(tmp_path / "n"))
+    assert proc.returncode == 2
+    assert "no variant of this sweep is a valid scenario" in proc.stderr
+    assert "variants 0, 1 (2 of 2): laws.y.bogus: unknown key" in proc.stderr
     # An unknown figure is refused before anything runs, with what is available.
     bad = write_sweep(tmp_path, "grid: {laws.y.b: [0.4]}\nmeasure: [max_levle_gap]\n", "bad.sweep.yaml")
     proc = run_cli("sweep", str(bad), "--out", str(tmp_path / "b"))
@@ -292,6 +312,33 @@ def test_sweep_plot_draws_the_map_and_the_theory(gains_sweep, tmp_path):
         assert duration == 20.0
     proc = run_cli("sweep-plot", str(out), "--x", "laws.y.b", "--y", "nope", "--metric", "max_level_gap_error_m")
     assert proc.returncode == 2 and "--y nope: not a column" in proc.stderr
+
+
+def test_validate_sweep_reports_variant_problems_once(tmp_path):
+    from sandbox.sweep import validate_sweep
+
+    path = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0, 30.0]}\n")
+    sweep, lines = validate_sweep(path)
+    assert len(plan(sweep)) == 3 and len(lines) == 2
+    assert lines[0].startswith(f"{path}: variant 1 (1 of 3): laws.y.b: b*W*dt = 2")
+    assert validate_sweep(SCENARIOS / "paper_gains.sweep.yaml")[1] == []
+
+
+def test_parquet_copy_of_the_table(gains_sweep, tmp_path):
+    """format: parquet also writes results.parquet (here on a resumed sweep with nothing left to run)."""
+    pq = pytest.importorskip("pyarrow.parquet")
+    import dataclasses
+    import shutil
+
+    sw, res = gains_sweep
+    out = tmp_path / "copy"
+    shutil.copytree(res.table.parent, out)
+    again = run_sweep(dataclasses.replace(sw, format="parquet"), LocalExecutor(1), out)
+    assert again.ran == 0 and again.skipped == 4
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["laws.y.b"] for r in table] == [0.2, 0.2, 0.8, 0.8]
+    assert [r["max_level_gap_error_m"] for r in table] == [float(r["max_level_gap_error_m"])
+                                                          for r in rows_of(res.table)]
 
 
 def test_read_table_drops_cut_rows(tmp_path):

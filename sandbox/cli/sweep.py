@@ -69,21 +69,31 @@ class _Bar:
 
 def run(args) -> int:
     from ..sweep import DaskExecutor, LocalExecutor, check_measure, plan, probe_figures, run_sweep
-    from ..sweep import load_sweep_file
+    from ..scenario import ScenarioError
+    from ..sweep import load_sweep_file, validate_sweep, variant_problems
 
     sweep = load_sweep_file(args.sweep)
     out = Path(args.out) if args.out else Path(sweep.results_dir)
     writable(out / "results.csv", "--out")
     variants = plan(sweep)
     if args.dry_run:
-        print(f"{sweep.name}: {len(variants)} variants of {sweep.scenario}")
+        bad = variant_problems(sweep, variants)
+        print(f"{sweep.name}: {len(variants)} variants of {sweep.scenario}"
+              f"{f', {len(bad)} of them invalid' if bad else ''}")
         for v in variants:
-            print(f"  {v.index:4d}  " + "  ".join(f"{k}={c}" for (k, _), c in zip(v.values, v.cells)))
+            print(f"  {v.index:4d}  " + "  ".join(f"{k}={c}" for (k, _), c in zip(v.values, v.cells))
+                  + (f"  INVALID: {' | '.join(bad[v.index])}" if v.index in bad else ""))
         return EXIT_OK
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1 (got {args.workers})")
     if args.scheduler and args.workers is not None:
         raise InputError("--workers is for local runs; a Dask cluster runs as many variants as it has threads")
+    for v in variants:  # stop at the first variant that validates
+        if not variant_problems(sweep, [v]):
+            break
+    else:
+        raise ScenarioError([f"{sweep.source}: no variant of this sweep is a valid scenario:"]
+                            + validate_sweep(sweep.source)[1])
     check_measure(sweep, probe_figures(sweep))
     executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers or _cores())
     record = sweep.record if args.record is None else args.record
