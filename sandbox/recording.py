@@ -69,7 +69,6 @@ from __future__ import annotations
 import json
 import math
 import platform
-import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -330,7 +329,7 @@ class RerunRecorder:
             "laneless_version": __version__,
             "rerun_sdk_version": rr.__version__,
             "python_version": platform.python_version(),
-            "command": " ".join(command if command is not None else sys.argv),
+            "command": " ".join(command or ()),
             "W": repr(scn.laws.W),
             "v0_mps": repr(scn.leader.speed_mps),
             "dt_s": repr(scn.time.dt_s),
@@ -368,8 +367,11 @@ class RerunRecorder:
         ids = np.asarray(f.ids)
         n = ids.shape[0]
         self._ids = ids
-        # Ids are drawn by world/cars/ids (rerun 0.41 misplaces Boxes2D labels under the flip).
-        rec.log("world/cars", rr.Boxes2D.from_fields(half_sizes=np.broadcast_to(self._half, (n, 2))), static=True)
+        # The boxes keep their id labels (hover, read-back) but do not draw them: rerun 0.41 misplaces
+        # Boxes2D labels under the flip, so world/cars/ids draws them.
+        rec.log("world/cars", rr.Boxes2D.from_fields(half_sizes=np.broadcast_to(self._half, (n, 2)),
+                                                     labels=[str(int(i)) for i in ids], show_labels=False),
+                static=True)
         self._id_labels = n <= 64
         if self._id_labels:
             rec.log("world/cars/ids", rr.Points2D.from_fields(radii=[0.05], labels=[str(int(i)) for i in ids],

@@ -26,7 +26,7 @@ PURE_ALLOWED_THIRD_PARTY = ["numpy", "scipy"]
 #: The only modules that may import yaml.
 YAML_MODULES = ["scenario"]
 #: Modules that may import rerun, besides any whose name starts with one of RERUN_PREFIXES.
-RERUN_MODULES: list[str] = []
+RERUN_MODULES: list[str] = ["viewer"]  # headless viewer screenshots (laneless snapshot)
 RERUN_PREFIXES = ["recording", "readback"]
 #: Engine glue: the only modules that may import pymunk (besides world*).
 PYMUNK_MODULES = ["world", "obstacles", "guards"]

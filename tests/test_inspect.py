@@ -1,0 +1,145 @@
+"""``laneless inspect``, ``validate`` and ``list`` (issue 5): the recording read back with rerun's reader,
+the final errors recomputed from recorded positions, recordings cut short or killed."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, SCENARIOS, run_cli, run_scenario
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    return run_scenario(SCENARIOS / "paper_steady.yaml", tmp_path_factory.mktemp("inspect"),
+                        "--duration", "300", "--no-theory")
+
+
+def _inspect_json(path) -> dict:
+    proc = run_cli("inspect", str(path), "--json")
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
+
+
+def test_inspect_recomputes_the_summary_errors_of_the_paper_run(paper_steady_run):
+    r = _inspect_json(paper_steady_run.rrd_path)
+    s = paper_steady_run.summary
+    assert r["complete"] and r["problems"] == []
+    for k, v in s["theory"].items():
+        assert r["theory_final"][k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+    assert r["frames"] == s["ticks"] // 50 + 1 and r["cars"] == 12 and r["duration_s"] == s["sim_time_s"]
+    assert r["scenario"] == "paper_steady" and r["seed"] == 7 and r["status"] == "completed"
+    assert r["collisions"]["count"] == sum(s["collisions"].values())
+    assert r["graph_switches"]["per_tick_from_summary"] == s["switches"]
+
+
+def test_recomputation_is_independent_of_the_logged_metrics(short_run):
+    """The errors come from the recorded state: moving one recorded car moves the recomputed error."""
+    from sandbox.readback import final_errors, read_recording
+    from sandbox.metrics import theory_errors
+
+    rec = read_recording(short_run.rrd_path)
+    th = final_errors(rec)
+    assert th.max_level_gap_error_m == pytest.approx(short_run.summary["theory"]["max_level_gap_error_m"], rel=1e-9)
+    y = rec.y_m[-1].copy()
+    y[rec.levels[-1] == 4] -= 7.0  # push level 4 back by 7 m
+    moved = theory_errors(rec.x_m[-1], y, rec.vx_mps[-1], rec.vy_mps[-1], rec.levels[-1], rec.leader_y_m[-1],
+                          rec.leader_vy_mps[-1], rec.x_f[-1], rec.left_x_m[-1], rec.g_y_m[-1], rec.g_x_m[-1][0], 1.0)
+    assert moved.max_level_gap_error_m > th.max_level_gap_error_m + 5.0
+
+
+def test_inspect_text_report(short_run):
+    proc = run_cli("inspect", str(short_run.rrd_path))
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "complete" in out and "INCOMPLETE" not in out
+    assert "paper_steady" in out and "seed 7" in out and "rerun-sdk 0.41" in out
+    assert "61 frames" in out and "12 cars" in out and "collisions: 0" in out
+    assert "final theory errors at t = 300 s" in out
+
+
+@pytest.mark.parametrize("fraction", [0.35, 0.7, 0.95])
+def test_inspect_on_a_truncated_file_says_incomplete(short_run, tmp_path, fraction):
+    data = short_run.rrd_path.read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    proc = run_cli("inspect", str(cut), "--json")
+    assert "Traceback" not in proc.stderr
+    if proc.returncode == 2:  # so little is left that no run data precede the cut: a clean message
+        assert "cut short" in proc.stderr
+        return
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    assert not r["complete"]
+    assert any("cut short" in p for p in r["problems"])
+    assert r["frames"] <= 61
+    text = run_cli("inspect", str(cut))
+    assert text.returncode == 0 and "INCOMPLETE" in text.stdout
+
+
+def test_inspect_on_a_killed_run_says_incomplete(tmp_path):
+    out = tmp_path / "killed.rrd"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "sandbox", "run", str(SCENARIOS / "paper_steady.yaml"),
+                             "--out", str(out), "--no-theory"], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 300_000):
+            time.sleep(0.1)
+        time.sleep(0.3)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    r = _inspect_json(out)
+    assert not r["complete"]
+    assert r["frames"] > 0 and r["last_tick"] < 50_000
+    assert any("closing record" in p or "footer" in p or "cut short" in p for p in r["problems"])
+    assert r["status"].startswith("unknown")
+    assert np.isfinite(r["theory_final"]["max_level_gap_error_m"])
+
+
+def test_inspect_rejects_what_is_not_a_recording(tmp_path):
+    bad = tmp_path / "x.rrd"
+    bad.write_text("hello")
+    proc = run_cli("inspect", str(bad))
+    assert proc.returncode == 2 and "not a rerun recording" in proc.stderr and "Traceback" not in proc.stderr
+    proc = run_cli("inspect", str(tmp_path / "missing.rrd"))
+    assert proc.returncode == 2 and "no such file" in proc.stderr
+
+
+def test_validate_reports_every_problem_of_every_file(tmp_path):
+    a = tmp_path / "a.yaml"
+    a.write_text("name: a\ntime: {dt_s: -1, duration_s: 10}\nroad: {width_m: 10}\n"
+                 "laws: {y: {b: 1}, x: {b: 1, k: 1, g_m: 1}}\nformation: {levels: 1, per_level: 1}\nfoo: 1\n")
+    b = tmp_path / "b.yaml"
+    b.write_text("name: b\n")
+    proc = run_cli("validate", str(a), str(SCENARIOS / "paper_steady.yaml"), str(b))
+    assert proc.returncode == 2
+    err = proc.stderr
+    assert f"{a}:6: foo: unknown key" in err and f"{a}:2: time.dt_s: must be > 0" in err
+    assert f"{a}:4: laws.y.k: missing" in err
+    assert f"{b}" in err and "time: missing" in err
+    assert "2 of 3 scenario files have problems" in err
+    assert "paper_steady.yaml: ok" in proc.stdout
+    ok = run_cli("validate", str(SCENARIOS / "paper_steady.yaml"), str(SCENARIOS / "quick_convoy.yaml"))
+    assert ok.returncode == 0, ok.stderr
+
+
+def test_list_shows_the_shipped_scenarios():
+    proc = run_cli("list", "--json")
+    assert proc.returncode == 0, proc.stderr
+    rows = {r["name"]: r for r in json.loads(proc.stdout)}
+    assert "paper_steady" in rows and rows["paper_steady"]["valid"]
+    assert rows["paper_steady"]["description"].startswith("The paper's Section VII example")
+    names = {p.stem for p in SCENARIOS.glob("*.yaml") if not p.name.endswith(".sweep.yaml")}
+    assert set(rows) == names
+    text = run_cli("list")
+    assert text.returncode == 0 and "paper_steady" in text.stdout
