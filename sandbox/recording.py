@@ -74,6 +74,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -195,7 +196,8 @@ class _Rows:
             data = np.concatenate(parts, axis=0)
             lengths = [p.shape[0] for p in parts]
             if arch is None:
-                col = rr.AnyValues.columns(**{comp: data})
+                # A pyarrow array skips rerun's per-element Python conversion of plain sequences.
+                col = rr.AnyValues.columns(**{comp: pa.array(data)})
             else:
                 col = arch.columns(**{comp: data})
             columns.extend(col.partition(lengths))
@@ -432,7 +434,8 @@ class RerunRecorder:
             targets = np.column_stack([np.broadcast_to(np.asarray(a, dtype=np.float64), (n,))
                                        for a in (f.x_f, f.g_y, f.g_x, f.left_x)])
             self._on_change("world/cars", "targets", tick, t_s, targets,
-                            lambda v: rr.AnyValues(x_f=v[:, 0], g_y_m=v[:, 1], g_x_m=v[:, 2], left_x_m=v[:, 3]))
+                            lambda v: rr.AnyValues(**{k: pa.array(np.ascontiguousarray(v[:, i])) for i, k in
+                                                      enumerate(("x_f", "g_y_m", "g_x_m", "left_x_m"))}))
         self._boundary(f, n, tick, t_s)
         self._obstacles(f, n, tick, t_s)
         for axis, g in (("y", f.y_graph), ("x", f.x_graph)):
@@ -497,8 +500,9 @@ class RerunRecorder:
         if not same_edges:
             self._time(tick, t_s)
             self.rec.log(f"world/graph/{axis}", rr.AnyValues(
-                edge_src_node=src.astype(np.int64), edge_tgt_id=np.asarray(f.ids)[tgt].astype(np.int64),
-                edge_w=np.asarray(g.w, dtype=np.float64)))
+                edge_src_node=pa.array(src.astype(np.int64)),
+                edge_tgt_id=pa.array(np.asarray(f.ids)[tgt].astype(np.int64)),
+                edge_w=pa.array(np.asarray(g.w, dtype=np.float64))))
         elif float(np.abs(ends - last[2]).max(initial=0.0)) <= self._arrow_tol:
             return
         self._arrows[axis] = (src.copy(), tgt.copy(), ends)
