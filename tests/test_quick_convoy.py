@@ -62,3 +62,25 @@ def test_same_scenario_and_seed_give_the_same_run(quick_convoy_run, tmp_path):
     assert second["final"] == first["final"]
     assert second["graphs"] == first["graphs"]
     assert np.isfinite(second["theory"]["max_lateral_error_m"])
+
+
+def test_seeing_two_levels_ahead_keeps_the_levels(tmp_path, scn):
+    """A Y range of 45 m sees two levels ahead (40 m). A5 prunes those edges; the levels stay
+    the rows of the formation (hops along the chain of cars ahead), so the convoy still settles
+    into 3 levels g_y/W apart instead of pulling the last row up into the one ahead of it."""
+    out = tmp_path / "two_ahead.json"
+    proc = run_cli("run", str(SCENARIOS / "quick_convoy.yaml"), "--no-record", "--summary", str(out),
+                   "--set", "sensing.y.range_m=45")
+    assert proc.returncode == 0, proc.stderr
+    sm = json.loads(out.read_text())
+    assert sm["collisions"] == {"car_car": 0, "car_wall": 0, "car_obstacle": 0}
+    gap = scn.laws.y.g_m / scn.laws.W
+    leader_y = sm["final"]["leader"]["y_m"]
+    for c in sm["final"]["cars"]:
+        level = (c["id"] - 1) // (scn.formation.per_level + 1) + 1
+        assert c["level"] == level, c
+        assert abs(c["y_m"] - (leader_y - level * gap)) < TOL * gap, c
+    # The last level sees both levels ahead, but follows only the one directly above.
+    y_sources = {(s, t) for s, t, _ in sm["graphs"]["y"]}
+    assert {(s, 10) for s in (6, 7, 8)} <= y_sources
+    assert not any(t == 10 and s in (2, 3, 4) for s, t in y_sources)
