@@ -254,3 +254,49 @@ def test_reference_covers_grids_with_level_rows():
     assert sorted(ref.levels.values()) == [1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4]
     assert_same_graph(triples_to_dict(s.y.triples(layout, ids)), ref.y, "Y graph")
     assert_same_graph(triples_to_dict(s.x.triples(layout, ids)), ref.x, "X graph")
+
+
+# ---------------------------------------------------------------- every tick of a switching run
+
+
+class _ReferenceObserver:
+    """Compares the graphs the tick loop uses with the brute-force reference, every tick."""
+
+    def __init__(self, p: RefParams):
+        self.p = p
+        self.ticks = 0
+        self.switches = 0
+        self.mismatches: list[str] = []
+
+    def on_tick(self, view) -> None:
+        st, ids, layout = view.state, view.ids, view.layout
+        ref = reference_graphs(ids, np.asarray(st.x).tolist(), np.asarray(st.y).tolist(), self.p)
+        for name, g, expected in (("Y", view.sensed.y, ref.y), ("X", view.sensed.x, ref.x)):
+            try:
+                assert_same_graph(triples_to_dict(g.triples(layout, ids)), expected, f"tick {view.tick}: {name}")
+            except AssertionError as exc:
+                self.mismatches.append(str(exc))
+        self.ticks += 1
+        self.switches += bool(view.tick and (view.y_changed or view.x_changed))
+
+    def summary(self) -> dict:
+        return {}
+
+
+def test_tick_loop_graphs_match_the_reference_on_every_tick():
+    """A jittered quick_convoy whose graphs switch: the tick loop's graphs (with its sensing
+    cache) equal the all-pairs cone rule at every tick's positions."""
+    from conftest import SCENARIOS
+    from sandbox.scenario import load_scenario
+    from sandbox.sim import simulate
+
+    scn = load_scenario(SCENARIOS / "quick_convoy.yaml",
+                        ["formation.jitter_m=1.0", "formation.jitter_mps=2", "time.duration_s=30"])
+    s = scn.sensing
+    obs = _ReferenceObserver(RefParams(s.y.cone_deg, s.y.range_m, s.x.cone_deg, s.x.range_m, s.level_tol_m,
+                                       scn.laws.W, scn.road.boundary, scn.road.width_m))
+    out = simulate(scn, observers=[obs])
+    assert out.status == "completed"
+    assert obs.ticks == out.ticks + 1
+    assert obs.switches >= 3, "the run should exercise graph switches"
+    assert obs.mismatches == []
