@@ -551,19 +551,26 @@ class Equilibrium:
 
 
 def _solve(L: sp.spmatrix, rhs: np.ndarray) -> np.ndarray | None:
+    """Solve ``L x = rhs``; None when L is singular (checked by the residual, no dense rank test)."""
     if L.shape[0] == 0:
         return np.zeros(0)
-    try:
-        with np.errstate(all="ignore"):
-            if L.shape[0] <= DENSE_LIMIT:
-                A = L.toarray()
-                if np.linalg.matrix_rank(A) < A.shape[0]:
-                    return None
-                return np.linalg.solve(A, rhs)
-            sol = spla.spsolve(sp.csc_matrix(L), rhs)
-        return sol if np.all(np.isfinite(sol)) else None
-    except (np.linalg.LinAlgError, RuntimeError):
+    import warnings
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        try:
+            if L.shape[0] <= 64:
+                sol = np.linalg.solve(L.toarray(), rhs)
+            else:
+                sol = spla.spsolve(sp.csc_matrix(L), rhs)
+        except (np.linalg.LinAlgError, RuntimeError):
+            return None
+    if not np.all(np.isfinite(sol)):
         return None
+    scale = max(float(np.abs(rhs).max(initial=0.0)), 1.0)
+    if float(np.abs(L @ sol - rhs).max(initial=0.0)) > 1e-8 * scale * max(1.0, float(np.abs(sol).max())):
+        return None
+    return sol
 
 
 def equilibrium(gy: Graph, gx: Graph, layout: NodeLayout, *, g_y, g_x, W: float, C: np.ndarray,
@@ -704,7 +711,7 @@ def _local_P0(kw: np.ndarray, bw: np.ndarray) -> np.ndarray:
 
 def common_lyapunov(graphs: list[Graph], n_cars: int, *, k: float, b: float,
                     eps_grid=(0.5, 0.1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12),
-                    dense_limit: int = 1500) -> Certificate:
+                    dense_limit: int = 200) -> Certificate:
     """Search a block-diagonal common Lyapunov function for ``Gamma_sigma`` over ``graphs`` (Theorem 5.1).
 
     ``P = blockdiag_i(eps^depth_i P0_i)``, per car in its (position, velocity)
@@ -737,40 +744,64 @@ def common_lyapunov(graphs: list[Graph], n_cars: int, *, k: float, b: float,
         return Certificate(False, None, len(graphs), None,
                            f"the union of the graphs has a directed cycle through car indices {_fmt_list(cycle)}: "
                            "no shared topological order")
-    if n > dense_limit:
-        return Certificate(False, None, len(graphs), None, f"{n} cars: above the dense check limit ({dense_limit})")
     P0 = _local_P0(k * W[0], b * W[0])
-    Gs = [gamma_matrix(reduced_laplacian(g, n).toarray(), k, b) for g in graphs]
-    i = np.arange(n)
-    Ph = np.zeros((2 * n, 2 * n))
-    Ph[i, i] = P0[:, 0, 0]
-    Ph[i, n + i] = Ph[n + i, i] = P0[:, 0, 1]
-    Ph[n + i, n + i] = P0[:, 1, 1]
-    d2 = np.concatenate((depth, depth)).astype(float)
-    gap = d2[:, None] - d2[None, :]
+    dense = n <= dense_limit
+    if dense:
+        Gs = [gamma_matrix(reduced_laplacian(g, n).toarray(), k, b) for g in graphs]
+        i = np.arange(n)
+        Ph = np.zeros((2 * n, 2 * n))
+        Ph[i, i] = P0[:, 0, 0]
+        Ph[i, n + i] = Ph[n + i, i] = P0[:, 0, 1]
+        Ph[n + i, n + i] = P0[:, 1, 1]
+        d2 = np.concatenate((depth, depth)).astype(float)
+        gap = d2[:, None] - d2[None, :]
     worst = None
     for eps in eps_grid:
         worst = -math.inf
-        for G in Gs:
-            # Scaled by D^-1/2 on both sides (D = eps^depth): entry (i, j) of
-            # P Gamma carries eps^((depth_i - depth_j)/2); computed on the
-            # non-zero pattern only, so deep graphs neither under- nor overflow.
-            PG = Ph @ G
-            nz = PG != 0
-            F = np.zeros_like(PG)
-            F[nz] = PG[nz] * np.power(eps, gap[nz] / 2.0)
-            M = F + F.T
-            worst = max(worst, float(np.linalg.eigvalsh(M).max()))
+        for gi, g in enumerate(graphs):
+            if dense:
+                # Scaled by D^-1/2 on both sides (D = eps^depth): entry (i, j) of
+                # P Gamma carries eps^((depth_i - depth_j)/2); computed on the
+                # non-zero pattern only, so deep graphs neither under- nor overflow.
+                PG = Ph @ Gs[gi]
+                nz = PG != 0
+                F = np.zeros_like(PG)
+                F[nz] = PG[nz] * np.power(eps, gap[nz] / 2.0)
+                worst = max(worst, float(np.linalg.eigvalsh(F + F.T).max()))
+            else:
+                worst = max(worst, _gershgorin_bound(g, n, P0, depth, eps, k, b))
             if worst >= 0:
                 break
         if worst < 0:
+            how = "largest scaled eigenvalue" if dense else "Gershgorin bound on the scaled matrix"
             return Certificate(True, float(eps), len(graphs), worst,
                                f"P = blockdiag(eps^depth P0), eps = {eps:g}, max depth {int(depth.max())}: "
-                               f"Gamma^T P + P Gamma < 0 on all {len(graphs)} graph(s) "
-                               f"(largest scaled eigenvalue {worst:.3g})", depth, P0)
+                               f"Gamma^T P + P Gamma < 0 on all {len(graphs)} graph(s) ({how} {worst:.3g})",
+                               depth, P0)
     return Certificate(False, None, len(graphs), worst,
                        f"no eps in {list(eps_grid)} gives Gamma^T P + P Gamma < 0 on every graph "
                        f"(largest eigenvalue {worst:.3g} at eps = {eps_grid[-1]:g})")
+
+
+def _gershgorin_bound(g: Graph, n: int, P0: np.ndarray, depth: np.ndarray, eps: float, k: float,
+                      b: float) -> float:
+    """Upper bound on the largest eigenvalue of the scaled Gamma^T P + P Gamma, in O(edges).
+
+    With P0 solving each car's Lyapunov equation exactly, the scaled matrix is
+    ``-I + E`` where E holds only the car-to-car couplings: the block
+    ``eps^((d_i - d_j)/2) P0_i [[0, 0], [k w, b w]]`` at (i, j) and its
+    transpose at (j, i). Gershgorin: lambda_max <= -1 + max row sum of |E|.
+    """
+    car = (g.src < n) & (g.tgt < n)
+    s_, t_, w = g.src[car], g.tgt[car], g.w[car]
+    sc = np.power(eps, (depth[t_] - depth[s_]) / 2.0)
+    p01, p11 = P0[t_, 0, 1], P0[t_, 1, 1]
+    # Block rows (q, p) of car t, columns (q, p) of car s.
+    bqq, bqp = sc * p01 * k * w, sc * p01 * b * w
+    bpq, bpp = sc * p11 * k * w, sc * p11 * b * w
+    rq = np.bincount(t_, np.abs(bqq) + np.abs(bqp), n) + np.bincount(s_, np.abs(bqq) + np.abs(bpq), n)
+    rp = np.bincount(t_, np.abs(bpq) + np.abs(bpp), n) + np.bincount(s_, np.abs(bqp) + np.abs(bpp), n)
+    return -1.0 + float(max(rq.max(initial=0.0), rp.max(initial=0.0)))
 
 
 # --------------------------------------------------------------------------

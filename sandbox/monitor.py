@@ -42,6 +42,8 @@ __all__ = ["IdealTwinObserver", "NullSink", "Sink", "TheoryMonitor", "monitors"]
 
 #: Most distinct graphs per axis kept for the switching certificate.
 MAX_GRAPHS = 64
+#: Above this many cars, switches are analysed at most once per recorded frame.
+THROTTLE_CARS = 1000
 #: Cars up to which each switch's analysis also runs the dense eigenvalue cross-check.
 CROSS_CHECK_CARS = 64
 
@@ -118,6 +120,7 @@ class TheoryMonitor:
         self._certs: dict[tuple, Certificate] = {}
         self._impulses: list[dict] = []
         self._n_impulses = 0
+        self._pending = False
         self._imp_count: dict[str, dict] = {}
         self._analyses = 0
         self._final = None
@@ -198,7 +201,12 @@ class TheoryMonitor:
             gy0, gx0, C0 = self._g
             impulse = bool((gy0 != view.g_y).any() or (gx0 != view.g_x).any()
                            or (not view.x_changed and (C0 != view.C).any()))
-        switched = self.pair is None or view.y_changed or view.x_changed
+        self._pending |= self.pair is None or view.y_changed or view.x_changed
+        # Large formations switch often: analyse them at most once per recorded frame.
+        frame = view.tick % self.every == 0 or view.tick >= self.last_tick
+        switched = self._pending and (n <= THROTTLE_CARS or frame or self.pair is None)
+        if switched:
+            self._pending = False
         if switched or impulse:
             before = self.pair
             # Stability depends on the graphs only: an impulse alone re-solves the equilibrium.
@@ -212,7 +220,7 @@ class TheoryMonitor:
             self._remember(view)
             self._stream(view, pair)
             self._g = tuple(np.array(a, dtype=float, copy=True) for a in g_now)
-        if view.tick % self.every == 0 or view.tick >= self.last_tick:
+        if frame:
             self._frame(view)
 
     def _impulse(self, view, before: PairAnalysis, after: PairAnalysis) -> None:
