@@ -270,6 +270,7 @@ class RerunRecorder:
         self._started = False
         self._last: dict[str, object] = {}
         self._arrows: dict[str, tuple] = {}
+        self._box_labels: set[str] = set()
 
         # No class labels: they would be drawn on every box (and rerun 0.41 misplaces box labels when flipped).
         ctx = [rr.ClassDescription(info=rr.AnnotationInfo(id=i, color=level_colour(i)))
@@ -548,20 +549,17 @@ class RerunRecorder:
             class_ids=None if levels is None else np.asarray(levels, dtype=np.uint16)))
 
     def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
-        """Log boxes on ``path`` (for example ``world/ideal/cars``) in road coordinates.
+        """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``).
 
-        Labels are stored but not drawn: rerun 0.41 misplaces Boxes2D labels under the y-flip."""
-        self._time(tick, t_s)
-        self.rec.log(path, rr.Boxes2D(centers=np.asarray(centers), half_sizes=np.asarray(half_sizes),
-                                      labels=labels, show_labels=False,
-                                      colors=None if color is None else [tuple(color)], radii=0.1))
-
-    def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
-        """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``)."""
+        Labels are stored as an ``AnyValues`` component ``labels``, not on the boxes: rerun 0.41 draws
+        Boxes2D labels mirrored under the y-flip (even with show_labels off when logged over time)."""
         self._time(tick, t_s)
         self.rec.log(path, rr.Boxes2D(centers=np.asarray(centers, dtype=np.float64),
                                       half_sizes=np.asarray(half_sizes, dtype=np.float64), radii=0.08,
-                                      labels=labels, colors=None if color is None else [color]))
+                                      colors=None if color is None else [tuple(color)]))
+        if labels is not None and path not in self._box_labels:
+            self._box_labels.add(path)
+            self.rec.log(path, rr.AnyValues(labels=pa.array([str(v) for v in labels])), static=True)
 
     def run_summary(self, summary: dict) -> None:
         """Store the run summary (``--summary`` JSON) in the recording, static (``run/summary``)."""
