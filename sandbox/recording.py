@@ -158,7 +158,7 @@ def blueprint(*, road_width_m: float | None = None, view_y_range_m: tuple[float,
             ),
             column_shares=[3, 2],
         ),
-        rrb.BlueprintPanel(state="collapsed"),
+        rrb.BlueprintPanel(state="expanded"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed"),
     )
@@ -238,7 +238,7 @@ class RerunRecorder:
                  name: str = "", view_y_range_m: tuple[float, float] | None = None,
                  cones: ConeShape | None = None, cone_car_id: int | None = None,
                  buffer_frames: int = 64, flush_s: float = 1.0, arrow_tolerance_m: float = 0.25,
-                 per_car_series_max: int = 32):
+                 per_car_series_max: int = 32, walls: tuple | None = None):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         props = {k: str(v) for k, v in (properties or {}).items()}
@@ -277,7 +277,10 @@ class RerunRecorder:
                for i in range(0, max(n_levels_hint, 10) + 1)]
         rec.log("world", rr.AnnotationContext(ctx), static=True)
         y0, y1 = y_range_m
-        rec.log("world/road", rr.LineStrips2D([[(0.0, y0), (0.0, y1)], [(road_width_m, y0), (road_width_m, y1)]],
+        # ``walls``: the two wall lines as (k, 2) arrays of (x, y) (roads that narrow or widen).
+        strips = ([np.asarray(w, dtype=float) for w in walls] if walls is not None
+                  else [[(0.0, y0), (0.0, y1)], [(road_width_m, y0), (road_width_m, y1)]])
+        rec.log("world/road", rr.LineStrips2D(strips,
                                               colors=[_WALL_COLOUR], radii=0.5, labels=["left wall", "right wall"],
                                               show_labels=False), static=True)
         rec.log("world/leader", rr.Points2D.from_fields(radii=[1.5], colors=[_LEADER_COLOUR], labels=["leader"]),
@@ -355,6 +358,11 @@ class RerunRecorder:
             cones=ConeShape(s.y.cone_deg, s.y.range_m, s.x.cone_deg, s.x.range_m),
             cone_car_id=cone_car_id,
         )
+        if scn.road.left or scn.road.right:
+            from .road import road_geometry
+
+            y_lo_m, y_hi_m = args["y_range_m"]
+            args["walls"] = road_geometry(scn.road.width_m, scn.road.left, scn.road.right).wall_lines(y_lo_m, y_hi_m)
         args.update(kwargs)
         return cls(path, **args)
 
@@ -480,6 +488,15 @@ class RerunRecorder:
         first = 3 * n + 1
         if f.node_x.shape[0] <= first:
             return
+        on = getattr(f, "obstacles", None)
+        if on is not None:
+            # The obstacles on the road now (name, x, y, width, length, shape), drawn at their size.
+            pos = np.array([(o[1], o[2], max(o[3], o[4]) / 2) for o in on], dtype=float).reshape(-1, 3)
+            names = [str(o[0]) for o in on]
+            self._on_change("world/obstacles", "obstacles", tick, t_s, pos,
+                            lambda v: rr.Points2D(v[:, :2], radii=v[:, 2], colors=[_OBSTACLE_COLOUR],
+                                                  labels=names))
+            return
         pos = np.column_stack((f.node_x[first:], f.node_y[first:]))
         k = pos.shape[0]
         self._on_change("world/obstacles", "obstacles", tick, t_s, pos,
@@ -487,6 +504,8 @@ class RerunRecorder:
                                               labels=[f"O{i}" for i in range(k)]))
 
     def _graph(self, axis: str, g, f: Frame, x, y, n: int, mean_x: float, ly: float, tick: int, t_s: float) -> None:
+        if hasattr(g, "canonical"):  # edges sorted by (target, source), so equal sets compare equal
+            g = g.canonical()
         src = np.asarray(g.src)
         tgt = np.asarray(g.tgt)
         ox = f.node_x[src].astype(np.float64)
@@ -497,7 +516,7 @@ class RerunRecorder:
         ends = np.column_stack((ox, oy - ly, x[tgt], y[tgt] - ly))
         last = self._arrows.get(axis)
         same_edges = last is not None and last[0].shape == src.shape and np.array_equal(last[0], src) \
-            and np.array_equal(last[1], tgt)
+            and np.array_equal(last[1], tgt)  # canonical order: the same test as Graph.same_edges
         if not same_edges:
             self._time(tick, t_s)
             self.rec.log(f"world/graph/{axis}", rr.AnyValues(

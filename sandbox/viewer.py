@@ -51,6 +51,10 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+#: The viewer's start-up notifications fade after a few seconds: no picture is taken earlier.
+NOTIFICATIONS_S = 6.0
+
+
 def snapshot(path: str | Path, at_s: float | None = None, *, view: str | None = None, settle_s: float = 1.5,
              max_size: int | None = None, timeout_s: float = 60.0) -> bytes:
     """PNG bytes of the whole viewer (or of the view named ``view``) showing ``path`` at ``at_s`` seconds
@@ -64,6 +68,7 @@ def snapshot(path: str | Path, at_s: float | None = None, *, view: str | None = 
     if not ok:
         raise SnapshotError(why)
     p = Path(path).resolve()
+    started = time.monotonic()
     try:
         client = ViewerClient.spawn(headless=True, port=_free_port(), hide_welcome_screen=True,
                                     executable_path=exe, memory_limit="4GiB")
@@ -94,8 +99,8 @@ def snapshot(path: str | Path, at_s: float | None = None, *, view: str | None = 
             if not match:
                 raise SnapshotError(f"no view named {view!r} (views: {', '.join(sorted(names))})")
             view_id = match[0]
-        # Let the notifications fade and the frame settle, then take two shots and keep the later one.
-        time.sleep(settle_s)
+        # Let the frame settle and the start-up notifications fade, then take two shots and keep the later.
+        time.sleep(max(settle_s, NOTIFICATIONS_S - (time.monotonic() - started)))
         client.take_screenshot(view_id, max_size=max_size)
         time.sleep(0.3)
         png = client.take_screenshot(view_id, max_size=max_size)
