@@ -358,11 +358,12 @@ class RerunRecorder:
             cones=ConeShape(s.y.cone_deg, s.y.range_m, s.x.cone_deg, s.x.range_m),
             cone_car_id=cone_car_id,
         )
-        if scn.road.left or scn.road.right:
+        left, right = getattr(scn.road, "left", ()), getattr(scn.road, "right", ())
+        if left or right:
             from .road import road_geometry
 
             y_lo_m, y_hi_m = args["y_range_m"]
-            args["walls"] = road_geometry(scn.road.width_m, scn.road.left, scn.road.right).wall_lines(y_lo_m, y_hi_m)
+            args["walls"] = road_geometry(scn.road.width_m, left, right).wall_lines(y_lo_m, y_hi_m)
         args.update(kwargs)
         return cls(path, **args)
 
