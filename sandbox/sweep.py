@@ -473,6 +473,8 @@ def tasks_for(sweep: Sweep, variants: Iterable[Variant], out_dir: Path, record: 
 
 def columns(sweep: Sweep) -> list[str]:
     """The result table's columns."""
+    # recording: the variant's .rrd relative to the table's folder ('' when not recorded);
+    # wall_s: the variant's wall time, the only column that differs between two runs of a sweep.
     return ["variant", *sweep.params, "status", "message", *sweep.measure, "check", "recording", "wall_s"]
 
 
@@ -905,6 +907,8 @@ def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = No
                 row.pop("_figures", None)
                 if row.get("status") == "interrupted":
                     continue  # not done: a resumed sweep runs it again
+                if row.get("recording"):  # relative to the table, so the folder can move
+                    row["recording"] = os.path.relpath(row["recording"], out_dir.resolve())
                 rows[task.index] = row
                 writer.writerow([_fmt_cell(row.get(c)) for c in header])
                 fh.flush()

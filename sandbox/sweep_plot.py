@@ -38,6 +38,8 @@ class MapData(NamedTuple):
     """Rows per cell."""
     cell_rows: dict
     """(iy, ix) -> the table rows of that cell."""
+    unmeasured: np.ndarray
+    """Cells where some variant did not run at all (invalid or error): no physical outcome."""
 
 
 class TheoryOverlay(NamedTuple):
@@ -81,17 +83,19 @@ def build_map(rows: list[dict], x_key: str, y_key: str, metric: str, agg: str = 
     failed = np.zeros(shape, dtype=bool)
     contacts = np.zeros(shape, dtype=bool) if contact_col else None
     runs = np.zeros(shape, dtype=int)
+    unmeasured = np.zeros(shape, dtype=bool)
     fn = {"max": np.max, "mean": np.mean, "median": np.median, "min": np.min}[agg]
     for (iy, ix), rs in cells.items():
         runs[iy, ix] = len(rs)
         failed[iy, ix] = any(r["status"] not in _OK for r in rs)
+        unmeasured[iy, ix] = any(r["status"] in ("invalid", "error") for r in rs)
         vals = [_num(r[metric]) for r in rs if r["status"] in _OK]
         vals = [v for v in vals if not math.isnan(v)]
         if vals:
             values[iy, ix] = float(fn(vals))
         if contacts is not None:
             contacts[iy, ix] = any(_num(r.get(contact_col, "")) > 0 for r in rs)
-    return MapData(x_key, y_key, metric, xs, ys, values, failed, contacts, runs, cells)
+    return MapData(x_key, y_key, metric, xs, ys, values, failed, contacts, runs, cells, unmeasured)
 
 
 def use_log(values: np.ndarray, ratio: float = 10.0) -> bool:

@@ -108,10 +108,23 @@ def test_sweep_files_are_told_apart_from_scenarios(tmp_path):
     proc = run_cli("run", str(path))
     assert proc.returncode == 2
     assert "this is a sweep file, not a scenario: run it with `laneless sweep" in proc.stderr
+    # `laneless check scenarios/*.yaml` matches sweep files too: they are skipped, not failed.
+    proc = run_cli("check", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "skipped (a sweep file, not a scenario: run it with `laneless sweep" in proc.stdout
     plain = tmp_path / "plain.yaml"
     plain.write_text(path.read_text())
     with pytest.raises(ScenarioError, match=r"must end in \.sweep\.yaml"):
         load_sweep_file(plain)
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.sweep.yaml")), ids=lambda p: p.name)
+def test_every_shipped_sweep_validates_with_every_variant(path):
+    from sandbox.sweep import validate_sweep
+
+    sweep, problems = validate_sweep(path)
+    assert problems == []
+    assert len(plan(sweep)) >= 4
 
 
 def test_the_example_sweep_validates():
@@ -270,10 +283,17 @@ def test_per_variant_recordings_have_unique_ids(tmp_path):
     sw = load_sweep_file(path)
     res = run_sweep(sw, LocalExecutor(2), tmp_path / "out")
     rows = rows_of(res.table)
-    paths = [Path(r["recording"]) for r in rows]
+    assert [r["recording"] for r in rows] == ["recordings/small-0000.rrd", "recordings/small-0001.rrd"]
+    paths = [res.table.parent / r["recording"] for r in rows]
     assert len(set(paths)) == 2 and all(p.exists() and p.stat().st_size > 0 for p in paths)
     ids = {t.recording_id for t in tasks_for(sw, plan(sw), tmp_path, True)}
     assert len(ids) == 2
+    # Each file carries its own id (read back with rerun's reader), and its variant's seed.
+    from sandbox.readback import read_recording
+
+    recs = [read_recording(p) for p in paths]
+    assert {r.recording_id for r in recs} == ids
+    assert [r.properties.get("seed") for r in recs] in (["1", "2"], [1, 2])
     other = load_sweep_file(write_sweep(tmp_path, "name: other\ngrid: {seed: [1, 2]}\n", "o.sweep.yaml"))
     assert not ids & {t.recording_id for t in tasks_for(other, plan(other), tmp_path, True)}
 
@@ -339,6 +359,40 @@ def test_parquet_copy_of_the_table(gains_sweep, tmp_path):
     assert [r["laws.y.b"] for r in table] == [0.2, 0.2, 0.8, 0.8]
     assert [r["max_level_gap_error_m"] for r in table] == [float(r["max_level_gap_error_m"])
                                                           for r in rows_of(res.table)]
+
+
+def test_measured_and_predicted_stability_agree_on_a_cyclic_graph(tmp_path):
+    """The hand-drawn cyclic X graph (complex Laplacian eigenvalues 1 +- 0.974i): gains either side
+    of the Ren-Atkins bound b^2/k > Im(mu)^2 / (Re(mu) |mu|^2). The margin drawn on the map is
+    checked against the quadratic solved here; the runs diverge exactly on the predicted side."""
+    base = SCENARIOS / "cyclic_lateral_graph.yaml"
+    if not base.exists():
+        pytest.skip("needs scenarios/cyclic_lateral_graph.yaml (issue 4)")
+    pytest.importorskip("matplotlib")
+    import json
+
+    from sandbox.cli.sweep_plot import predicted
+
+    path = tmp_path / "cyc.sweep.yaml"
+    path.write_text(f"scenario: {base}\nset: {{time.duration_s: 200}}\n"
+                    "grid: {laws.x.b: [0.1, 0.4], laws.x.k: [0.05]}\nmeasure: [max_lateral_error_m]\n")
+    res = run_sweep(load_sweep_file(path), LocalExecutor(2), tmp_path / "out")
+    meta = json.loads((tmp_path / "out" / "sweep.json").read_text())
+    unstable, stable = rows_of(res.table)
+    # Theory, independently: mu = 1 +- 0.974i from the graph's reduced Laplacian, roots of the quadratic.
+    L = np.array([[1.0, 0, 0, -0.9], [-1, 1, 0, 0], [0, -1, 1, 0], [0, 0, -1, 1]])
+    mus = np.linalg.eigvals(L)
+    for row in (unstable, stable):
+        b, k = float(row["laws.x.b"]), float(row["laws.x.k"])
+        expected = max(r.real for mu in mus for r in np.roots([1.0, b * mu, k * mu]))
+        assert predicted(meta, row, "x")[0] == pytest.approx(expected, rel=1e-6, abs=1e-9)
+    assert predicted(meta, unstable, "x")[0] > 0 > predicted(meta, stable, "x")[0]
+    # Physics: the predicted-unstable gains diverge (a guard stops the run, or the error is huge).
+    assert unstable["status"] == "fault" or float(unstable["max_lateral_error_m"]) > 10
+    assert stable["status"] == "completed" and float(stable["max_lateral_error_m"]) < 1
+    proc = run_cli("sweep-plot", str(tmp_path / "out"), "--x", "laws.x.b", "--y", "laws.x.k",
+                   "--metric", "max_lateral_error_m", "--png", str(tmp_path / "m.png"))
+    assert proc.returncode == 0 and "stability boundary drawn" in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_read_table_drops_cut_rows(tmp_path):

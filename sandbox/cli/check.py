@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from ..scenario import ScenarioError, load_scenario
+from ..sweep import is_sweep_file
 from .common import EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
 
 __all__ = ["add_parser", "check_one", "run"]
@@ -74,6 +75,9 @@ def run(args) -> int:
     stop = StopOnSignal()
     with stop:
         for path in args.scenarios:
+            if is_sweep_file(path):  # `laneless check scenarios/*.yaml` also matches the sweeps
+                print(f"{path}: skipped (a sweep file, not a scenario: run it with `laneless sweep {path}`)")
+                continue
             try:
                 scn = load_scenario(path, overrides)
             except ScenarioError as exc:

@@ -173,8 +173,11 @@ def run(args) -> int:
 
 
 def _agreement(m, theory, threshold: float) -> None:
-    """Cells where the theory's 'settled within the run' and the measured 'metric <= threshold' agree."""
-    from ..sweep_plot import cell_edges, use_log
+    """How often theory and measurement agree, cell by cell: stability (margin < 0 vs the run
+    completed with metric <= threshold) and settling (predicted settling time <= the run's
+    duration vs the same). Cells whose variants did not run (invalid, error) are left out;
+    a fault (the run diverged until a guard stopped it) counts as not settled."""
+    from ..sweep_plot import use_log
 
     if theory.margin.shape != m.values.shape:  # fine grid: sample it at the cell centres
         lx, ly = use_log(m.xs), use_log(m.ys)
@@ -182,13 +185,15 @@ def _agreement(m, theory, threshold: float) -> None:
         gy = np.log(theory.gy) if ly else theory.gy
         ix = np.abs(gx[None, :] - (np.log(m.xs) if lx else m.xs)[:, None]).argmin(axis=1)
         iy = np.abs(gy[None, :] - (np.log(m.ys) if ly else m.ys)[:, None]).argmin(axis=1)
+        margin = theory.margin[np.ix_(iy, ix)]
         settle = theory.settling_s[np.ix_(iy, ix)]
     else:
-        settle = theory.settling_s
-    ok = np.isfinite(m.values)
-    pred = settle <= theory.duration_s
-    meas = m.values <= threshold
-    agree = int((pred == meas)[ok].sum())
-    print(f"  agreement: {agree} of {int(ok.sum())} cells (predicted settled within {theory.duration_s:g} s "
-          f"<=> measured {m.metric} <= {threshold:g}); predicted settled {int(pred[ok].sum())}, "
-          f"measured settled {int(meas[ok].sum())}")
+        margin, settle = theory.margin, theory.settling_s
+    cells = (m.runs > 0) & ~m.unmeasured
+    measured = np.isfinite(m.values) & (m.values <= threshold) & ~m.failed
+    n = int(cells.sum())
+    for what, pred in (("predicted stable (margin < 0)", margin < 0),
+                       (f"predicted settled within {theory.duration_s:g} s", settle <= theory.duration_s)):
+        agree = int((pred == measured)[cells].sum())
+        print(f"  agreement: {agree} of {n} cells ({what} <=> measured {m.metric} <= {threshold:g}, run "
+              f"completed); predicted {int(pred[cells].sum())}, measured {int(measured[cells].sum())}")
