@@ -42,6 +42,9 @@ __all__ = [
 
 #: Largest number of cars a scenario may declare (validation enforces it).
 MAX_CARS = 20_000
+#: Longest road a run may need [m]: the walls are built along the leader's whole
+#: travel (v0 x duration), about 5 s of set-up per 10^6 m.
+MAX_ROAD_M = 1e6
 BOUNDARY_MODES = ("left", "both", "none")
 SPLIT_MODES = ("equal", "inverse_distance")
 
@@ -215,13 +218,28 @@ class _Marks:
 
     def __init__(self) -> None:
         self.lines: dict[str, int] = {}
+        self._walked: set[int] = set()
+        self._active: set[int] = set()
 
     def walk(self, node: yaml.Node, path: str, problems: list[str], where: str) -> None:
         self.lines.setdefault(path, node.start_mark.line + 1)
+        if id(node) in self._active:
+            raise ScenarioError([f"{where}:{node.start_mark.line + 1}: {path or '(top level)'}: "
+                                 "a YAML alias inside its own anchor (the value would contain itself)"])
+        if id(node) in self._walked:  # an alias of a node seen before: walk it once, not once per use
+            return
+        self._walked.add(id(node))
+        self._active.add(id(node))
+        try:
+            self._walk_children(node, path, problems, where)
+        finally:
+            self._active.discard(id(node))
+
+    def _walk_children(self, node: yaml.Node, path: str, problems: list[str], where: str) -> None:
         if isinstance(node, yaml.MappingNode):
             seen: dict[Any, int] = {}
             for knode, vnode in node.value:
-                key = knode.value
+                key = knode.value if isinstance(knode, yaml.ScalarNode) else f"<{knode.id} key>"
                 line = knode.start_mark.line + 1
                 sub = f"{path}.{key}" if path else str(key)
                 if key in seen:
@@ -258,6 +276,8 @@ def _load_yaml(text: str, where: str) -> tuple[Any, _Marks]:
             data = loader.construct_document(node)
         finally:
             loader.dispose()
+    except RecursionError:
+        raise ScenarioError([f"{where}: nested too deeply to be a scenario"]) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""
@@ -356,7 +376,7 @@ class _Checker:
             if bound is not None and not ok(value, bound):
                 self.fail(sub, f"must be {op} {_fmt(bound)} (got {_show(value)})")
                 return None
-        return int(value) if integer else float(value)
+        return int(value) if integer else float(value) + 0.0  # + 0.0: no -0.0
 
     def choice(self, data: dict, key: str, path: str, options: tuple[str, ...], default: str) -> str | None:
         sub = f"{path}.{key}" if path else key
@@ -402,6 +422,9 @@ _TOP_KEYS = (
 
 
 def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple) -> Scenario | None:
+    if data is None:
+        chk.fail("(top level)", "the file holds no scenario (expected a mapping of scenario keys)")
+        return None
     top = chk.mapping(data, "", _TOP_KEYS, required=("name", "time", "road", "laws"))
     if not isinstance(data, dict):
         return None
@@ -437,6 +460,9 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
     ld = chk.mapping(top.get("leader"), "leader", ("speed_mps", "y_m"))
     v0 = chk.number(ld, "speed_mps", "leader", default=1.0, ge=0, le=100)
     leader_y = chk.number(ld, "y_m", "leader", default=None)
+    if v0 and duration_s and v0 * duration_s > MAX_ROAD_M:
+        chk.fail("time.duration_s", f"the leader would travel {v0 * duration_s:.3g} m (leader.speed_mps x "
+                 f"time.duration_s); at most {MAX_ROAD_M:.0e} m of road is supported (got {_show(duration_s)})")
 
     s = chk.mapping(top.get("sensing"), "sensing", ("y", "x", "level_tol_m"))
     cones = {}
