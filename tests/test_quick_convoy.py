@@ -20,7 +20,7 @@ def scn():
 
 
 def test_scenario_is_small_and_fast(scn):
-    assert scn.formation.levels * scn.formation.per_level == 9
+    assert len(scn.cars) == 9
     assert scn.time.duration_s <= 60 and scn.time.dt_s == 0.05
     assert scn.description.strip()
 
@@ -35,7 +35,7 @@ def test_settles_with_zero_contacts(quick_convoy_run, scn):
     ids = [c["id"] for c in cars]
     assert ids == [2, 3, 4, 6, 7, 8, 10, 11, 12]
     for c in cars:
-        level = (c["id"] - 1) // (scn.formation.per_level + 1) + 1
+        level = (c["id"] - 1) // 4 + 1  # paper numbering: boundary nodes 1, 5, 9
         assert c["level"] == level
         assert abs(c["y_m"] - (leader_y - level * gap)) < TOL * gap, c
         assert abs(c["x_m"] - g_x * c["x_f"]) < TOL * g_x, c
@@ -77,7 +77,7 @@ def test_seeing_two_levels_ahead_keeps_the_levels(tmp_path, scn):
     gap = scn.laws.y.g_m / scn.laws.W
     leader_y = sm["final"]["leader"]["y_m"]
     for c in sm["final"]["cars"]:
-        level = (c["id"] - 1) // (scn.formation.per_level + 1) + 1
+        level = (c["id"] - 1) // 4 + 1
         assert c["level"] == level, c
         assert abs(c["y_m"] - (leader_y - level * gap)) < TOL * gap, c
     # The last level sees both levels ahead, but follows only the one directly above.

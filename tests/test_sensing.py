@@ -283,15 +283,30 @@ class _ReferenceObserver:
         return {}
 
 
+SWITCHING = """\
+name: switching
+seed: 3
+time: {dt_s: 0.05, duration_s: 30}
+road: {width_m: 16, boundary: left}
+leader: {speed_mps: 10.0}
+sensing:
+  y: {cone_deg: 120, range_m: 30}
+  x: {cone_deg: 180, range_m: 6}
+  level_tol_m: 3.0
+laws:
+  y: {b: 1.2, k: 0.36, g_m: 20}
+  x: {b: 1.2, k: 0.36, g_m: 4}
+formation: {levels: 3, per_level: 3, x_f: [1, 2, 3], jitter_m: 1.0, jitter_mps: 2.0}
+"""
+
+
 def test_tick_loop_graphs_match_the_reference_on_every_tick():
-    """A jittered quick_convoy whose graphs switch: the tick loop's graphs (with its sensing
+    """A jittered 3x3 convoy whose graphs switch: the tick loop's graphs (with its sensing
     cache) equal the all-pairs cone rule at every tick's positions."""
-    from conftest import SCENARIOS
-    from sandbox.scenario import load_scenario
+    from sandbox.scenario import parse_scenario
     from sandbox.sim import simulate
 
-    scn = load_scenario(SCENARIOS / "quick_convoy.yaml",
-                        ["formation.jitter_m=1.0", "formation.jitter_mps=2", "time.duration_s=30"])
+    scn = parse_scenario(SWITCHING, "switching.yaml")
     s = scn.sensing
     obs = _ReferenceObserver(RefParams(s.y.cone_deg, s.y.range_m, s.x.cone_deg, s.x.range_m, s.level_tol_m,
                                        scn.laws.W, scn.road.boundary, scn.road.width_m))
