@@ -83,11 +83,16 @@ def _graph_key(g: Graph) -> tuple:
     return (g.src.tobytes(), g.tgt.tobytes(), np.round(g.w, 12).tobytes())
 
 
+def _peak(errs: list) -> float | None:
+    e = np.asarray(errs, dtype=float)
+    return float(np.nanmax(e)) if e.size and np.isfinite(e).any() else None
+
+
 def _settle_time(ts: list, errs: list) -> float | None:
     """First time after which the error stays within 2 % of its peak (None: never settles in the run)."""
-    if not errs:
+    e = np.asarray(errs, dtype=float)
+    if not e.size or not np.isfinite(e).all():
         return None
-    e = np.asarray(errs)
     peak = float(e.max())
     if peak <= 0:
         return float(ts[0])
@@ -313,7 +318,7 @@ class TheoryMonitor:
             a_fin = getattr(pair, axis)
             settle[axis] = {"predicted_s": a_init.settling_time_s, "predicted_final_graph_s": a_fin.settling_time_s,
                             "measured_s": _settle_time(self._hist["t"], self._hist[axis]),
-                            "peak_error_m": float(np.nanmax(self._hist[axis])) if self._hist[axis] else None}
+                            "peak_error_m": _peak(self._hist[axis])}
         lyap = {}
         n = self._n
         for axis in ("y", "x"):

@@ -24,6 +24,7 @@ from .laws import formation_offsets, x_acceleration, y_acceleration
 from .metrics import TheoryErrors, theory_errors
 from .scenario import Scenario
 from .sensing import SensingParams, Sensed, sense
+from .fixed_graphs import FixedGraphs, RotatingImpulse
 from .world import Contact, World, WorldState
 
 __all__ = [
@@ -325,6 +326,8 @@ def simulate(
                   road_width_m=scn.road.width_m, y_min_m=float(init.y.min()) - 200.0,
                   y_max_m=max(float(init.y.max()), init.leader_y) + travel + 200.0)
     params = sensing_params(scn)
+    fixed = FixedGraphs(scn, init.ids, layout) if FixedGraphs.needed(scn) else None
+    impulse = RotatingImpulse(scn.impulses, dt, layout) if scn.impulses is not None else None
     nodes = _Nodes(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
     left_x = np.zeros(n)
     right_x = np.full(n, scn.road.width_m)
@@ -358,6 +361,8 @@ def simulate(
             st = cur
             t1 = time.perf_counter()
             sensed = sense(st.x, st.y, left_x, right_x, layout, params)
+            if fixed is not None:  # scenario graphs: replace the cone rule on that axis
+                sensed = fixed.apply(sensed, st.x)
             changed_y = not sensed.y.same_edges(prev_y)
             changed_x = not sensed.x.same_edges(prev_x)
             if tick > 0:
@@ -365,6 +370,8 @@ def simulate(
                 switches["x"] += changed_x
             prev_y, prev_x = sensed.y, sensed.x
             nodes.fill(st, sensed, leader_y, v0)
+            if impulse is not None:  # scenario impulses: g_y jumps computed from this state
+                impulse.apply(tick, sensed.y, nodes.y, g_y)
             t2 = time.perf_counter()
             stage["sense"] += t2 - t0
             C = formation_offsets(sensed.x, nodes.xf, n)
