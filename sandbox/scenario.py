@@ -35,6 +35,9 @@ __all__ = [
     "ScenarioError",
     "SensingSpec",
     "TimeSpec",
+    "FixedGraphSpec",
+    "GraphsSpec",
+    "ImpulseSpec",
     "load_scenario",
     "load_sweep",
     "parse_scenario",
@@ -177,6 +180,10 @@ class Scenario:
     """``--set`` overrides applied, as (key path, raw value)."""
     expect: "ExpectSpec | None" = None
     """What ``laneless check`` asserts about a run of this scenario (``expect:``)."""
+    graphs: "GraphsSpec | None" = None
+    """Fixed influence graphs replacing the cone rule on an axis (``graphs:``)."""
+    impulses: "ImpulseSpec | None" = None
+    """Periodic state-dependent spacing jumps (``impulses:``)."""
 
     def with_seed(self, seed: int) -> "Scenario":
         return replace(self, seed=seed)
@@ -417,7 +424,7 @@ def _show(value: Any) -> str:
 
 _TOP_KEYS = (
     "name", "description", "seed", "time", "road", "car", "leader", "sensing", "laws", "formation", "cars",
-    "expect",
+    "expect", "graphs", "impulses",
 )
 
 
@@ -508,6 +515,13 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
     else:
         cars = _explicit_cars(top["cars"], chk)
     expect = _expect(top.get("expect"), chk, duration_s) if "expect" in top else None
+    if formation is not None:
+        ids = {(lvl - 1) * (formation.per_level + 1) + 2 + r for lvl in range(1, formation.levels + 1)
+               for r in range(formation.per_level)}
+    else:
+        ids = {c.id for c in cars}
+    graphs = _graphs(top["graphs"], chk, ids, boundary, 0) if "graphs" in top else None
+    impulses = _impulses(top["impulses"], chk, duration_s) if "impulses" in top else None
 
     if chk.problems:
         return None
@@ -527,6 +541,8 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
         text=text,
         overrides=overrides,
         expect=expect,
+        graphs=graphs,
+        impulses=impulses,
     )
     _check_geometry(scn, chk)
     return None if chk.problems else scn
@@ -750,6 +766,128 @@ def _check_geometry(scn: Scenario, chk: _Checker) -> None:
             chk.fail(f"laws.{axis}.k", f"k*W*dt^2 = {law.k * W * dt * dt:.3g} must be <= 0.5 for a "
                      f"stable integration at dt_s={_fmt(dt)}: use k <= {0.5 / (W * dt * dt):.4g} or time.dt_s <= "
                      f"{math.sqrt(0.5 / (law.k * W)):.4g} (got k={_show(law.k)})")
+
+
+# --------------------------------------------------------------------------
+# graphs: fixed influence graphs; impulses: periodic state-dependent jumps
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FixedGraphSpec:
+    """A hand-drawn influence graph for one axis (``graphs.y`` / ``graphs.x``), replacing the cone rule.
+
+    Node ids are those of the summary: car ids, 0 for the leader, ``B<l>`` /
+    ``BR<l>`` for the left/right boundary car of level l, ``O<i>`` for obstacle i.
+    """
+
+    edges: tuple[tuple[int | str, int, float], ...]
+    """``(source, target car, weight)``, as written."""
+    normalize: bool
+    """Rescale each car's in-weights to sum to laws.W (A7); otherwise the weights are used as given."""
+
+
+@dataclass(frozen=True)
+class GraphsSpec:
+    y: FixedGraphSpec | None = None
+    x: FixedGraphSpec | None = None
+
+
+@dataclass(frozen=True)
+class ImpulseSpec:
+    """``impulses:``: every ``every_s`` from ``from_s`` to ``until_s``, each car's g_y is reset so that
+    the Y position error (against the equilibrium, cars paired in ascending id order) is rotated by
+    ``angle_deg`` (Theorem 6.1's counterexample: ||y~|| is unchanged at every jump)."""
+
+    angle_deg: float
+    every_s: float
+    from_s: float
+    until_s: float
+
+
+_NODE_ID = re.compile(r"^(B|BR|O)([0-9]+)$")
+
+
+def _graphs(raw: Any, chk: _Checker, ids: set[int], boundary: str | None, n_obstacles: int) -> GraphsSpec | None:
+    g = chk.mapping(raw, "graphs", ("y", "x"))
+    if not isinstance(raw, dict):
+        return None
+    out = {}
+    n_cars = len(ids)
+    for axis in ("y", "x"):
+        if axis not in g:
+            continue
+        path = f"graphs.{axis}"
+        a = chk.mapping(g[axis], path, ("edges", "normalize"), required=("edges",))
+        normalize = a.get("normalize", False)
+        if not isinstance(normalize, bool):
+            chk.fail(f"{path}.normalize", f"must be true or false (got {_show(normalize)})")
+        edges_raw = a.get("edges")
+        if not isinstance(edges_raw, list) or not edges_raw:
+            chk.fail(f"{path}.edges", f"must be a non-empty list of [source, target, weight] (got {_show(edges_raw)})")
+            continue
+        edges, seen, ok = [], set(), True
+        for i, e in enumerate(edges_raw):
+            ep = f"{path}.edges[{i}]"
+            if not isinstance(e, list) or len(e) not in (2, 3):
+                chk.fail(ep, f"must be [source, target] or [source, target, weight] (got {_show(e)})")
+                ok = False
+                continue
+            src, tgt = e[0], e[1]
+            w = e[2] if len(e) == 3 else 1.0
+            allowed = ("car ids, 0 (the leader) or O<i>" if axis == "y" else
+                       "car ids, B<l>" + (", BR<l>" if boundary == "both" else "") + " or O<i>")
+            good_src = False
+            if isinstance(src, int) and not isinstance(src, bool):
+                good_src = src in ids or (src == 0 and axis == "y")
+            elif isinstance(src, str) and (m := _NODE_ID.match(src)):
+                kind, num = m.group(1), int(m.group(2))
+                good_src = ((kind == "O" and num < n_obstacles)
+                            or (axis == "x" and kind == "B" and boundary in ("left", "both") and 1 <= num <= n_cars)
+                            or (axis == "x" and kind == "BR" and boundary == "both" and 1 <= num <= n_cars))
+            if not good_src:
+                chk.fail(ep, f"source {_show(src)} is not a node of the {axis.upper()} graph (allowed: {allowed})")
+                ok = False
+            if isinstance(tgt, bool) or not isinstance(tgt, int) or tgt not in ids:
+                chk.fail(ep, f"target {_show(tgt)} is not a car id (targets are cars)")
+                ok = False
+                continue
+            if src == tgt:
+                chk.fail(ep, f"self-loop on car {tgt} (a car cannot influence itself)")
+                ok = False
+            if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
+                chk.fail(ep, f"weight must be a number > 0 (got {_show(w)})")
+                ok = False
+            if (src, tgt) in seen:
+                chk.fail(ep, f"duplicate edge {src} -> {tgt}")
+                ok = False
+            seen.add((src, tgt))
+            edges.append((src, tgt, float(w) if isinstance(w, (int, float)) else 1.0))
+        if ok:
+            has_in = {t for _, t, _ in edges}
+            missing = sorted(ids - has_in)
+            if missing:
+                chk.fail(f"{path}.edges", f"cars {', '.join(map(str, missing[:10]))} have no in-neighbour: the law "
+                         "needs every car's in-weight > 0 (eq. (2)/(4) would leave them without a reference)")
+                ok = False
+        if ok and isinstance(normalize, bool):
+            out[axis] = FixedGraphSpec(tuple(edges), normalize)
+    return GraphsSpec(**out)
+
+
+def _impulses(raw: Any, chk: _Checker, duration_s: float | None) -> ImpulseSpec | None:
+    d = chk.mapping(raw, "impulses", ("rotate_y",), required=("rotate_y",))
+    if not isinstance(raw, dict) or "rotate_y" not in d:
+        return None
+    p = "impulses.rotate_y"
+    r = chk.mapping(d["rotate_y"], p, ("angle_deg", "every_s", "from_s", "until_s"), required=("angle_deg", "every_s"))
+    angle = chk.number(r, "angle_deg", p, ge=-360, le=360)
+    every = chk.number(r, "every_s", p, gt=0, le=1e7)
+    start = chk.number(r, "from_s", p, default=0.0, ge=0, le=1e7)
+    until = chk.number(r, "until_s", p, default=duration_s if duration_s is not None else 1e7, ge=0, le=1e7)
+    if None in (angle, every, start, until):
+        return None
+    return ImpulseSpec(angle, every, start, until)
 
 
 # --------------------------------------------------------------------------
