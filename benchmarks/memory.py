@@ -63,8 +63,8 @@ def rss_mb() -> float:
 
 
 def peak_mb() -> float:
-    """Peak resident set size of this process so far [MB] (ru_maxrss is in kB on Linux)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+    """Peak resident set size of this process so far [MB] (ru_maxrss counts KiB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6
 
 
 class Sampler:

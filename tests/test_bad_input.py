@@ -239,7 +239,8 @@ def _check_inner(text: str, key: str | None, must_fail: bool) -> None:
         assert out.status in ("completed", "fault"), out.message
 
 
-@settings(max_examples=EXAMPLES, deadline=5000, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+@settings(max_examples=EXAMPLES, deadline=5000, suppress_health_check=[HealthCheck.too_slow],
+          derandomize=not os.environ.get("LANELESS_HYPOTHESIS_RANDOM"))
 @given(mutated())
 def test_generated_bad_scenarios_fail_cleanly(case):
     _check(*case)
