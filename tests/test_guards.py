@@ -175,3 +175,33 @@ def test_stability_limit_is_the_real_one():
     bad = replace(ok, laws=replace(ok.laws, y=AxisLaw(25.0, 0.05, 15.0)), cars=ok.cars[:1])
     out = simulate(bad, observers=[ContactGuard(bad)])
     assert out.status == "fault" and ("exceed" in out.message or "non-finite" in out.message)
+
+
+def test_contact_figures_are_in_the_recording(tmp_path):
+    from rerun.chunk import RrdReader
+
+    rrd = tmp_path / "c.rrd"
+    proc = subprocess.run([sys.executable, "-m", "sandbox", "run", str(COLLIDE), "--out", str(rrd)],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    store = RrdReader(str(rrd)).stream().collect()
+
+    def series(name):
+        df = store.reader(index="tick", contents=f"/metrics/{name}").to_pandas()
+        col = f"/metrics/{name}:Scalars:scalars"
+        rows = sorted((int(t), float(v[0])) for t, v in zip(df["tick"], df[col]) if v is not None and len(v))
+        return rows
+
+    contacts = series("contacts")
+    assert contacts[0] == (0, 0.0) and contacts[-1][1] == 2.0
+    # The count steps up exactly at the ticks of the contact events (recorded even between frames).
+    ev = store.reader(index="tick", contents="/events").to_pandas()
+    began = sorted(int(t) for t, text in zip(ev["tick"], ev["/events:TextLog:text"])
+                   if text is not None and str(text[0]).startswith("contact "))
+    assert len(began) == 2
+    steps = [t for (t, v), (_, u) in zip(contacts[1:], contacts[:-1]) if v > u]
+    assert steps == began, (steps, began)
+    gaps = series("min_gap_m")
+    assert min(v for _, v in gaps) == pytest.approx(-0.1, abs=0.02)
+    assert max(v for _, v in series("max_penetration_m")) == pytest.approx(0.1, abs=0.02)
+    assert min(v for _, v in series("min_wall_gap_m")) < 0
