@@ -38,3 +38,15 @@ graphs:
       - [2, 3, 1.0]
       - [3, 4, 1.0]
       - [4, 5, 1.0]
+expect:
+  # A must-collide scenario (issue 6): the lateral divergence is only seen
+  # through its contacts. The full run's counts (43 car-car, 14 car-wall,
+  # cars 2 and 5 pushed 0.4-0.7 m into the walls) depend on every detail of a
+  # divergent motion, so they are bounded below; the first 150 s are counted
+  # exactly.
+  collisions: {car_car: {min: 20}, car_wall: {min: 5}, car_obstacle: 0}
+  cars_off_road: {min: 1}
+  quick:
+    duration_s: 150
+    collisions: {car_car: 6, car_wall: 1, car_obstacle: 0}
+    cars_off_road: 0

@@ -121,3 +121,14 @@ def test_evaluate_reads_the_summary():
         ("status", "completed", True), ("collisions.total", 2, True), ("cars_off_road", 1, False),
         ("min_gap_m", 0.3, False), ("max_lateral_error_m", 0.2, True), ("max_impulse_Ns", "not measured", False)]
     assert measure("collisions.car_wall", {"collisions": {"car_car": 1, "car_wall": 3}}) == 3
+
+
+def test_cyclic_graph_divergence_is_seen_through_its_contacts(capsys):
+    """The explicit X graph that breaks the Ren-Atkins bound must collide: zero contacts fails."""
+    path = ROOT / "scenarios" / "cyclic_lateral_graph.yaml"
+    if not path.exists():
+        pytest.skip("cyclic_lateral_graph.yaml not shipped")
+    rc = main(["check", "--quick", str(path), "--set", "expect.quick.collisions=0"])
+    out = capsys.readouterr().out
+    assert rc == 1
+    assert "FAIL collisions.total == 0 measured 7" in [" ".join(o.split()) for o in out.splitlines()], out
