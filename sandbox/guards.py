@@ -12,10 +12,12 @@ a guard only measures it or stops it.
   face. Cars are axis-aligned boxes (infinite moment), so the gap of a pair
   is the distance from their centre offset to the box of half-sizes
   (car width, car length); negative when they overlap. Candidate pairs come
-  from one k-d tree over the car centres (as in sensing), never all pairs:
-  the nearest centre of every car gives an upper bound ``u`` on the smallest
-  gap, and any pair with gap <= u has centres closer than u + the car's
-  diagonal, so one radius query over that bound finds the exact minimum;
+  from a k-d tree over the car centres (as in sensing), never all pairs,
+  kept as a Verlet list between rebuilds (:class:`GapTracker`); when no
+  listed pair is close enough to be sure, the nearest centre of every car
+  gives an upper bound ``u`` on the smallest gap, and any pair with gap <= u
+  has centres closer than u + the car's diagonal, so one radius query over
+  that bound finds the exact minimum (:func:`min_box_gap`);
 * the deepest penetration, from the contact distances of every arbiter in the
   space (``pymunk.batch.get_space_arbiters``, one call);
 * the cars that left the road: more than ``off_road_tol_m`` of the body past
@@ -43,9 +45,10 @@ import pymunk.batch as pb
 from scipy.spatial import cKDTree
 
 from .scenario import Scenario
+from .road import road_geometry
 from .sim import SimulationFault, TickView
 
-__all__ = ["ContactGuard", "InterruptGuard", "OFF_ROAD_TOL_M", "box_gaps", "min_box_gap"]
+__all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "box_gaps", "min_box_gap"]
 
 #: How far a car body may be past a wall face before it counts as off the road [m].
 #: pymunk's contact solver keeps a pressed car within its collision slop (0.1 m).
@@ -91,6 +94,60 @@ def min_box_gap(x: np.ndarray, y: np.ndarray, width_m: float, length_m: float) -
     return float(g[k]), int(pairs[k, 0]), int(pairs[k, 1])
 
 
+class GapTracker:
+    """The smallest car-to-car gap every tick, exact, from a Verlet list of close pairs.
+
+    The pairs whose centres are within ``R = diagonal + skin_m`` are listed
+    from one k-d tree; the list is reused while the cars' displacements since
+    it was built, net of their common translation (which changes no distance),
+    stay small. With ``u`` the largest such displacement, every pair whose gap
+    is at most ``skin_m - 2u`` is in the list, so when the list's smallest gap
+    is within that bound it is the exact minimum; otherwise (cars far apart,
+    or moved too much) the tracker falls back on :func:`min_box_gap` and
+    rebuilds the list. Cost per tick: O(N + listed pairs), no tree.
+    """
+
+    def __init__(self, width_m: float, length_m: float, skin_m: float = 3.0):
+        self.width_m = width_m
+        self.length_m = length_m
+        self.skin_m = skin_m
+        self.radius_m = math.hypot(width_m, length_m) + skin_m
+        self._x0: np.ndarray | None = None
+        self._y0: np.ndarray | None = None
+        self._a = self._b = np.zeros(0, dtype=np.int64)
+        self.rebuilds = 0
+
+    def _rebuild(self, x: np.ndarray, y: np.ndarray) -> None:
+        self.rebuilds += 1
+        self._x0, self._y0 = x.copy(), y.copy()
+        if x.shape[0] < 2:
+            self._a = self._b = np.zeros(0, dtype=np.int64)
+            return
+        tree = cKDTree(np.column_stack((x, y)), balanced_tree=False, compact_nodes=False)
+        pairs = tree.query_pairs(self.radius_m, output_type="ndarray")
+        self._a = pairs[:, 0].astype(np.int64)
+        self._b = pairs[:, 1].astype(np.int64)
+
+    def _moved(self, x: np.ndarray, y: np.ndarray) -> float:
+        dx, dy = x - self._x0, y - self._y0
+        return float(np.sqrt(np.max((dx - dx.mean()) ** 2 + (dy - dy.mean()) ** 2)))
+
+    def __call__(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
+        """(smallest gap [m], car index a, car index b); (inf, -1, -1) for fewer than two cars."""
+        if x.shape[0] < 2:
+            return math.inf, -1, -1
+        if self._x0 is None or self._x0.shape != x.shape or 2 * self._moved(x, y) > self.skin_m / 2:
+            self._rebuild(x, y)
+        bound = self.skin_m - 2 * self._moved(x, y)
+        if self._a.size:
+            g = box_gaps(x[self._a] - x[self._b], y[self._a] - y[self._b], self.width_m, self.length_m)
+            k = int(np.argmin(g))
+            if g[k] <= bound:
+                return float(g[k]), int(self._a[k]), int(self._b[k])
+        self._rebuild(x, y)
+        return min_box_gap(x, y, self.width_m, self.length_m)
+
+
 class ContactGuard:
     """Observer measuring contacts, gaps, penetration and road departures; stops on tunnelling.
 
@@ -102,8 +159,12 @@ class ContactGuard:
         self.width_m = scn.car.width_m
         self.length_m = scn.car.length_m
         self.road_width_m = scn.road.width_m
+        # Wall lines that narrow or widen (road.left / road.right); None: x = 0 and x = width_m.
+        self._road = (road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
+                      if getattr(scn.road, "left", ()) or getattr(scn.road, "right", ()) else None)
         self.record_every = scn.time.record_every
         self.off_road_tol_m = off_road_tol_m
+        self._gaps = GapTracker(scn.car.width_m, scn.car.length_m)
         self._scalars = getattr(recorder, "scalars", None)
         self._ids: np.ndarray | None = None
         self._body_row: dict[int, int] = {}
@@ -140,8 +201,10 @@ class ContactGuard:
         hw = self.width_m / 2
 
         # Tunnelling: a centre past a wall face.
-        left = x < 0.0
-        right = x > self.road_width_m
+        lo = self._road.left_x(y) if self._road is not None else 0.0
+        hi = self._road.right_x(y) if self._road is not None else self.road_width_m
+        left = x < lo
+        right = x > hi
         if left.any() or right.any():
             parts = []
             if left.any():
@@ -164,10 +227,10 @@ class ContactGuard:
                 self.max_impulse = (float(c.impulse), tick, self._name(c.a), other)
 
         # Gaps between cars and to the walls.
-        gap, a, b = min_box_gap(x, y, self.width_m, self.length_m)
+        gap, a, b = self._gaps(x, y)
         if gap < self.min_gap[0]:
             self.min_gap = (gap, tick, a, b)
-        wall = np.minimum(x - hw, self.road_width_m - x - hw)
+        wall = np.minimum(x - hw - lo, hi - x - hw)
         w = int(np.argmin(wall)) if wall.size else -1
         wall_gap = float(wall[w]) if wall.size else math.inf
         if wall_gap < self.min_wall_gap[0]:

@@ -205,3 +205,23 @@ def test_contact_figures_are_in_the_recording(tmp_path):
     assert min(v for _, v in gaps) == pytest.approx(-0.1, abs=0.02)
     assert max(v for _, v in series("max_penetration_m")) == pytest.approx(0.1, abs=0.02)
     assert min(v for _, v in series("min_wall_gap_m")) < 0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_gap_tracker_is_exact_while_cars_move(seed):
+    """The Verlet-list tracker gives the all-pairs minimum on every tick of a random motion."""
+    from sandbox.guards import GapTracker
+
+    rng = np.random.default_rng(seed)
+    n = 40
+    x = rng.uniform(0, 30, n)
+    y = rng.uniform(0, 60, n)
+    vx = rng.normal(0, 0.3, n)
+    vy = 10.0 + rng.normal(0, 0.3, n)  # a common drift changes no distance: the list survives it
+    track = GapTracker(1.8, 4.5)
+    for _ in range(200):
+        x, y = x + 0.1 * vx, y + 0.1 * vy
+        gap, a, b = track(x, y)
+        ref, _, _ = _brute_min_gap(x, y, 1.8, 4.5)
+        assert gap == pytest.approx(ref, abs=1e-12)
+    assert track.rebuilds < 200

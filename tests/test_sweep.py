@@ -395,6 +395,31 @@ def test_measured_and_predicted_stability_agree_on_a_cyclic_graph(tmp_path):
     assert proc.returncode == 0 and "stability boundary drawn" in proc.stdout, proc.stdout + proc.stderr
 
 
+def test_retry_failed_reruns_only_failed_rows_and_foreign_rows_are_kept(gains_sweep, tmp_path):
+    import shutil
+
+    sw, res = gains_sweep
+    out = tmp_path / "copy"
+    shutil.copytree(res.table.parent, out)
+    rows = rows_of(out / "results.csv")
+    header = list(rows[0])
+    broken = dict(rows[2], status="error", message="worker process died (killed by signal 9)",
+                  max_level_gap_error_m="")
+    foreign = dict(rows[0], variant="9", **{"laws.y.b": "0.3"})
+    with open(out / "results.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, header, lineterminator="\n")
+        w.writeheader()
+        w.writerows([rows[0], rows[1], broken, rows[3], foreign])
+    plain = run_sweep(sw, LocalExecutor(1), out)
+    assert plain.ran == 0 and plain.foreign_rows == 1  # an error row counts as done without the flag
+    again = run_sweep(sw, LocalExecutor(1), out, retry_failed=True)
+    assert again.ran == 1 and again.skipped == 3 and again.foreign_rows == 1
+    after = rows_of(out / "results.csv")
+    assert without_wall(after[:4]) == without_wall(rows)
+    assert after[:2] == rows[:2] and after[3] == rows[3]  # untouched rows kept as they were
+    assert after[4]["laws.y.b"] == "0.3"
+
+
 def test_read_table_drops_cut_rows(tmp_path):
     t = tmp_path / "r.csv"
     t.write_text("variant,a,status\n0,1,completed\n1,2,comp")
