@@ -112,6 +112,16 @@ def test_sweep_files_are_told_apart_from_scenarios(tmp_path):
     proc = run_cli("check", str(path))
     assert proc.returncode == 0, proc.stderr
     assert "skipped (a sweep file, not a scenario: run it with `laneless sweep" in proc.stdout
+    # validate checks a sweep as a sweep (the file, then every variant); analyze refuses it.
+    proc = run_cli("validate", str(path), str(SCENARIOS / "paper_gains.sweep.yaml"))
+    assert proc.returncode == 0, proc.stderr
+    assert f"{path}: ok (sweep small: 1 variants of {BASE})" in proc.stdout
+    assert "paper_gains.sweep.yaml: ok (sweep paper_gains: 49 variants" in proc.stdout
+    bad = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0]}\n", "bad.sweep.yaml")
+    proc = run_cli("validate", str(bad))
+    assert proc.returncode == 2 and "variant 1 (1 of 2): laws.y.b: b*W*dt = 2" in proc.stderr
+    proc = run_cli("analyze", str(path))
+    assert proc.returncode == 2 and "run it with `laneless sweep" in proc.stderr
     plain = tmp_path / "plain.yaml"
     plain.write_text(path.read_text())
     with pytest.raises(ScenarioError, match=r"must end in \.sweep\.yaml"):

@@ -19,9 +19,22 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from ..scenario import ScenarioError, load_scenario
+    from ..sweep import is_sweep_file, plan, validate_sweep
 
     bad = 0
     for path in args.scenarios:
+        if is_sweep_file(path):  # checked as a sweep: the file, then every variant's scenario
+            try:
+                sweep, problems = validate_sweep(path)
+            except ScenarioError as exc:
+                problems = exc.problems
+            if problems:
+                bad += 1
+                for line in problems:
+                    print(line, file=sys.stderr)
+            elif not args.quiet:
+                print(f"{path}: ok (sweep {sweep.name}: {len(plan(sweep))} variants of {sweep.scenario})")
+            continue
         try:
             scn = load_scenario(path, args.set)
         except ScenarioError as exc:
