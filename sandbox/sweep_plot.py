@@ -125,6 +125,7 @@ def render(m: MapData, png: str, *, theory: TheoryOverlay | None = None, thresho
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import patheffects
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -190,9 +191,11 @@ def render(m: MapData, png: str, *, theory: TheoryOverlay | None = None, thresho
                                         f"margin in [{np.nanmin(marg):.2g}, {np.nanmax(marg):.2g}] 1/s"))
         ratio = np.log(np.where(np.isfinite(theory.settling_s), theory.settling_s, 1e300) / theory.duration_s)
         if np.nanmin(ratio) < 0 < np.nanmax(ratio):
-            ax.contour(TX, TY, ratio, levels=[0.0], colors="white", linewidths=2.0, linestyles="--", zorder=6)
+            halo = [patheffects.withStroke(linewidth=3.6, foreground="black")]
+            cs = ax.contour(TX, TY, ratio, levels=[0.0], colors="white", linewidths=2.0, linestyles="--", zorder=6)
+            cs.set(path_effects=halo)
             drawn["settled_curve"] = True
-            handles.append(Line2D([], [], color="white", lw=2.0, ls="--",
+            handles.append(Line2D([], [], color="white", lw=2.0, ls="--", path_effects=halo,
                                   label=f"predicted settling time of the slowest mode (to 2 %) = "
                                         f"the run's {theory.duration_s:g} s"))
     if threshold is not None and np.isfinite(m.values).sum() >= 4 and m.xs.size > 1 and m.ys.size > 1:
