@@ -83,6 +83,10 @@ def _graph_key(g: Graph) -> tuple:
     return (g.src.tobytes(), g.tgt.tobytes(), np.round(g.w, 12).tobytes())
 
 
+def same_w_now(a: np.ndarray | None, b: np.ndarray) -> bool:
+    return a is not None and a.shape == b.shape and bool((a == b).all())
+
+
 def _peak(errs: list) -> float | None:
     e = np.asarray(errs, dtype=float)
     return float(np.nanmax(e)) if e.size and np.isfinite(e).any() else None
@@ -126,6 +130,7 @@ class TheoryMonitor:
         self._impulses: list[dict] = []
         self._n_impulses = 0
         self._pending = False
+        self._xw: np.ndarray | None = None
         self._imp_count: dict[str, dict] = {}
         self._analyses = 0
         self._final = None
@@ -204,8 +209,11 @@ class TheoryMonitor:
         impulse = False
         if self._g is not None:
             gy0, gx0, C0 = self._g
+            # C also moves when the X weights are re-split on unchanged edges
+            # (inverse_distance): only a change of x_f (C on unchanged weights) is an impulse.
+            same_w = same_w_now(self._xw, view.sensed.x.w)
             impulse = bool((gy0 != view.g_y).any() or (gx0 != view.g_x).any()
-                           or (not view.x_changed and (C0 != view.C).any()))
+                           or (not view.x_changed and same_w and (C0 != view.C).any()))
         self._pending |= self.pair is None or view.y_changed or view.x_changed
         # Large formations switch often: analyse them at most once per recorded frame.
         frame = view.tick % self.every == 0 or view.tick >= self.last_tick
@@ -225,6 +233,9 @@ class TheoryMonitor:
             self._remember(view)
             self._stream(view, pair)
             self._g = tuple(np.array(a, dtype=float, copy=True) for a in g_now)
+        if self._g is not None and (view.x_changed or not same_w_now(self._xw, view.sensed.x.w)):
+            self._g = (self._g[0], self._g[1], np.array(view.C, dtype=float, copy=True))
+        self._xw = view.sensed.x.w
         if frame:
             self._frame(view)
 

@@ -1,0 +1,94 @@
+"""Cost of the live theory (TheoryMonitor + the ideal twin) per tick, on a real scenario.
+
+Usage::
+
+    python benchmarks/theory_overhead.py                                  # paper_steady, 50,000 ticks
+    python benchmarks/theory_overhead.py scenarios/dense_road_1000.yaml
+    python benchmarks/theory_overhead.py --duration 1000 --repeat 3 --json
+
+Each observer is wrapped in a timer that reads the thread's CPU clock
+(``time.thread_time``) around ``on_tick``, so the figures do not inflate when
+other jobs share the machine; ``summary()`` (the end-of-run certificate over
+every graph seen) is timed the same way. The whole run's CPU time with and
+without the observers is printed beside them (its difference is noisier: the
+machine's speed drifts by up to 2x between runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sandbox.monitor import IdealTwinObserver, TheoryMonitor  # noqa: E402
+from sandbox.scenario import load_scenario  # noqa: E402
+from sandbox.sim import simulate  # noqa: E402
+
+
+class Timed:
+    def __init__(self, inner):
+        self.inner = inner
+        self.cpu_s = 0.0
+        self.summary_s = 0.0
+        self.calls = 0
+
+    def on_tick(self, view) -> None:
+        t = time.thread_time()
+        self.inner.on_tick(view)
+        self.cpu_s += time.thread_time() - t
+        self.calls += 1
+
+    def summary(self) -> dict:
+        t = time.thread_time()
+        out = self.inner.summary()
+        self.summary_s += time.thread_time() - t
+        return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios" / "paper_steady.yaml"))
+    p.add_argument("--duration", type=float, help="override time.duration_s")
+    p.add_argument("--repeat", type=int, default=1)
+    p.add_argument("--json", action="store_true")
+    a = p.parse_args(argv)
+    over = [f"time.duration_s={a.duration!r}"] if a.duration else []
+    scn = load_scenario(a.scenario, over)
+    rows = []
+    for _ in range(a.repeat):
+        t0 = time.process_time()
+        base = simulate(scn)
+        cpu_base = time.process_time() - t0
+        mon, twin = Timed(TheoryMonitor(scn)), Timed(IdealTwinObserver(scn))
+        t0 = time.process_time()
+        out = simulate(scn, observers=[mon, twin])
+        cpu_with = time.process_time() - t0
+        ticks = out.ticks + 1
+        rows.append({
+            "scenario": scn.name, "cars": int(out.ids.shape[0]), "ticks": ticks,
+            "run_cpu_s_without": cpu_base, "run_cpu_s_with": cpu_with,
+            "monitor_cpu_s": mon.cpu_s, "twin_cpu_s": twin.cpu_s,
+            "monitor_us_per_tick": 1e6 * mon.cpu_s / ticks, "twin_us_per_tick": 1e6 * twin.cpu_s / ticks,
+            "summary_cpu_s": mon.summary_s + twin.summary_s,
+            "analyses": out.extras["analysis"].get("analyses"),
+            "overhead_fraction": (mon.cpu_s + twin.cpu_s) / max(cpu_base, 1e-9),
+        })
+    for r in rows:
+        if a.json:
+            print(json.dumps(r))
+        else:
+            print(f"{r['scenario']}: {r['cars']} cars, {r['ticks']} ticks; run CPU {r['run_cpu_s_without']:.2f} s "
+                  f"without / {r['run_cpu_s_with']:.2f} s with the theory; monitor {r['monitor_cpu_s']:.2f} s "
+                  f"({r['monitor_us_per_tick']:.1f} us/tick, {r['analyses']} analyses), twin {r['twin_cpu_s']:.2f} s "
+                  f"({r['twin_us_per_tick']:.1f} us/tick), end-of-run summary {r['summary_cpu_s']:.2f} s; "
+                  f"observers = {100 * r['overhead_fraction']:.1f} % of the bare run")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
