@@ -873,6 +873,7 @@ def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = No
     foreign: list[dict] = []
     broken = 0
     if table.exists():
+        _check_same_runs(sweep, out_dir)
         old_header, old_rows, broken = read_table(table)
         if old_header and old_header != header:
             raise ScenarioError([f"{table}: this table has columns {', '.join(old_header)}, but the sweep "
@@ -933,16 +934,44 @@ def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = No
                     time.perf_counter() - start, broken, len(foreign))
 
 
-def _write_meta(sweep: Sweep, out_dir: Path, n: int) -> None:
-    """``sweep.json`` beside the table: what ``sweep-plot`` needs to draw the theory."""
+#: What makes two rows with the same varied values the same run (kept in sweep.json).
+_SAME_RUN = ("scenario_text", "set", "measure", "check")
+
+
+def _check_same_runs(sweep: Sweep, out_dir: Path) -> None:
+    """Refuse to resume into a table made from another base scenario, other fixed
+    overrides, other figures or another check setting: its rows would be skipped as done."""
+    meta_path = out_dir / "sweep.json"
+    if not meta_path.exists():
+        return
+    try:
+        old = json.loads(meta_path.read_text(encoding="utf-8"))
+    except ValueError:
+        return
+    new = _meta(sweep, 0)
+    changed = [k for k in _SAME_RUN if k in old and old[k] != new[k]]
+    if changed:
+        what = {"scenario_text": "the base scenario's text", "set": "the set: overrides",
+                "measure": "the measured figures", "check": "check:"}
+        raise ScenarioError([f"{out_dir / 'results.csv'}: was made with other runs than {sweep.source} gives "
+                             f"({', '.join(what[k] for k in changed)} changed), so its rows cannot be reused: "
+                             "give another --out or delete the folder"])
+
+
+def _meta(sweep: Sweep, n: int) -> dict:
     from . import __version__
 
-    meta = {
+    return {
         "sweep": sweep.name, "source": sweep.source, "description": sweep.description,
         "scenario": sweep.scenario, "scenario_text": sweep.scenario_text,
         "set": [_override(k, v) for k, v in sweep.fixed], "params": list(sweep.params),
-        "measure": list(sweep.measure), "variants": n, "laneless_version": __version__,
+        "measure": list(sweep.measure), "check": sweep.check, "variants": n, "laneless_version": __version__,
     }
+
+
+def _write_meta(sweep: Sweep, out_dir: Path, n: int) -> None:
+    """``sweep.json`` beside the table: what ``sweep-plot`` needs to draw the theory."""
+    meta = _meta(sweep, n)
     tmp = out_dir / "sweep.json.tmp"
     tmp.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, out_dir / "sweep.json")

@@ -285,6 +285,12 @@ def test_interrupted_sweep_resumes_without_rerunning_done_variants(tmp_path):
     proc = run_cli("sweep", str(path), "--out", str(out))
     assert "ran 0 of 4 variants (4 already in the table)" in proc.stdout
     assert rows_of(table) == second
+    # Changing what every variant runs (here the fixed duration) makes the rows stale: refused.
+    path.write_text(path.read_text().replace("time.duration_s: 20", "time.duration_s: 30"))
+    proc = run_cli("sweep", str(path), "--out", str(out))
+    assert proc.returncode == 2
+    assert "was made with other runs than" in proc.stderr and "(the set: overrides changed)" in proc.stderr
+    assert rows_of(table) == second
 
 
 def test_per_variant_recordings_have_unique_ids(tmp_path):
