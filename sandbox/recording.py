@@ -561,22 +561,35 @@ class RerunRecorder:
         """Draw predicted equilibrium positions as ghost boxes (``world/ghosts``), in road coordinates.
 
         ``levels`` are kept as class ids (for hover and read-back); the boxes are drawn in one light
-        colour so they do not read as cars."""
+        colour so they do not read as cars. Size, colour and line width are logged once."""
         xy = np.column_stack((np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)))
+        if "world/ghosts" not in self._box_labels:
+            self._box_labels.add("world/ghosts")
+            self.rec.log("world/ghosts", rr.Boxes2D.from_fields(radii=[0.1], colors=[_GHOST_COLOUR]), static=True)
+        self._on_change("world/ghosts", "world/ghosts#half_sizes", tick, t_s,
+                        np.ascontiguousarray(np.broadcast_to(self._half, xy.shape)),
+                        lambda v: rr.Boxes2D.from_fields(half_sizes=v))
         self._time(tick, t_s)
-        self.rec.log("world/ghosts", rr.Boxes2D(
-            centers=xy, half_sizes=np.broadcast_to(self._half, xy.shape), radii=0.1, colors=[_GHOST_COLOUR],
-            class_ids=None if levels is None else np.asarray(levels, dtype=np.uint16)))
+        self.rec.log("world/ghosts", rr.Boxes2D.from_fields(centers=xy))
+        if levels is not None:
+            self._on_change("world/ghosts", "world/ghosts#levels", tick, t_s, np.asarray(levels, dtype=np.uint16),
+                            lambda v: rr.Boxes2D.from_fields(class_ids=v))
 
     def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
         """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``).
 
-        Labels are stored as an ``AnyValues`` component ``labels``, not on the boxes: rerun 0.41 draws
-        Boxes2D labels mirrored under the y-flip (even with show_labels off when logged over time)."""
+        Sizes and colour are logged when they change, centres every call. Labels are stored once as an
+        ``AnyValues`` component ``labels``, not on the boxes: rerun 0.41 draws Boxes2D labels mirrored
+        under the y-flip (even with show_labels off when logged over time)."""
+        c = np.asarray(centers, dtype=np.float64)
+        self._on_change(path, f"{path}#half_sizes", tick, t_s,
+                        np.ascontiguousarray(np.broadcast_to(np.asarray(half_sizes, dtype=np.float64), c.shape)),
+                        lambda v: rr.Boxes2D.from_fields(half_sizes=v, radii=[0.08]))
+        if color is not None:
+            self._on_change(path, f"{path}#colour", tick, t_s, np.asarray(color, dtype=np.uint8),
+                            lambda v: rr.Boxes2D.from_fields(colors=[tuple(int(k) for k in v)]))
         self._time(tick, t_s)
-        self.rec.log(path, rr.Boxes2D(centers=np.asarray(centers, dtype=np.float64),
-                                      half_sizes=np.asarray(half_sizes, dtype=np.float64), radii=0.08,
-                                      colors=None if color is None else [tuple(color)]))
+        self.rec.log(path, rr.Boxes2D.from_fields(centers=c))
         if labels is not None and path not in self._box_labels:
             self._box_labels.add(path)
             self.rec.log(path, rr.AnyValues(labels=pa.array([str(v) for v in labels])), static=True)
