@@ -853,13 +853,15 @@ class SweepRun:
 
 
 def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = None, retry_failed: bool = False,
-              on_row: Callable[[dict, int, int], None] | None = None) -> SweepRun:
+              on_row: Callable[[dict, int, int], None] | None = None,
+              on_wait: Callable[[int, int], None] | None = None) -> SweepRun:
     """Run every variant not yet in ``out_dir/results.csv`` and return what happened.
 
     Rows are appended (and flushed) as variants finish, then the table is
     rewritten in plan order. Ctrl-C (KeyboardInterrupt) stops the variants
     that are running, keeps every finished row and returns with
-    ``interrupted`` set. ``on_row(row, done, to_run)`` is called per row.
+    ``interrupted`` set. ``on_row(row, done, to_run)`` is called per row,
+    ``on_wait(done, to_run)`` about twice a second while variants run.
     """
     start = time.perf_counter()
     record = sweep.record if record is None else record
@@ -901,6 +903,8 @@ def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = No
         pending = set(futures)
         while pending:
             finished = executor.wait_any(pending, timeout=0.5)
+            if on_wait is not None:
+                on_wait(done_n, len(tasks))
             for fut in finished:
                 pending.discard(fut)
                 task = futures[fut]

@@ -49,21 +49,25 @@ class _Bar:
     def __call__(self, row: dict, done: int, total: int) -> None:
         if row.get("status") not in ("completed", "fault"):
             self.failed += 1
-        if not self.enabled:
+        self.tick(done, total)
+
+    def tick(self, done: int, total: int) -> None:
+        if not self.enabled or total <= 0:
             return
         elapsed = time.perf_counter() - self.start
         frac = done / total
-        eta = elapsed / frac - elapsed if frac > 0 else 0.0
+        left = f"{elapsed / frac - elapsed:5.0f} s left" if frac > 0 else "first results pending"
         width = 30
         fill = int(round(width * frac))
         bad = f", {self.failed} failed" if self.failed else ""
-        sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {done}/{total}{bad}, {eta:5.0f} s left ")
+        sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {done}/{total}{bad}, "
+                         f"{elapsed:4.0f} s, {left} ")
         sys.stderr.flush()
         self.shown = True
 
     def done(self) -> None:
         if self.shown:
-            sys.stderr.write("\r" + " " * 72 + "\r")
+            sys.stderr.write("\r" + " " * 90 + "\r")
             sys.stderr.flush()
 
 
@@ -107,7 +111,8 @@ def run(args) -> int:
 
     signal.signal(signal.SIGTERM, _on_term)
     try:
-        result = run_sweep(sweep, executor, out, record=record, retry_failed=args.retry_failed, on_row=bar)
+        result = run_sweep(sweep, executor, out, record=record, retry_failed=args.retry_failed, on_row=bar,
+                           on_wait=bar.tick)
     finally:
         signal.signal(signal.SIGTERM, previous)
         bar.done()
