@@ -103,11 +103,18 @@ def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: in
     return out
 
 
-def _lines(ax, rec: Recording, values: np.ndarray, cols: np.ndarray, style: str = "-", label: bool = True):
+_STYLES = ("-", "--", ":", "-.")
+
+
+def _lines(ax, rec: Recording, values: np.ndarray, cols: np.ndarray, label: bool = True):
+    """One line per car: colour = its level at the end, line style = its rank within that level."""
+    seen: dict[int, int] = {}
     for c in cols:
         lv = int(rec.levels[-1][c]) if rec.n_frames else 1
-        ax.plot(rec.t_s, values[:, c], style, color=_colour(lv), lw=1.2,
-                label=f"car {int(rec.ids[c])}" if label else None)
+        rank = seen.get(lv, 0)
+        seen[lv] = rank + 1
+        ax.plot(rec.t_s, values[:, c], _STYLES[rank % len(_STYLES)], color=_colour(lv), lw=1.3,
+                label=f"car {int(rec.ids[c])} (level {lv})" if label else None)
 
 
 def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
