@@ -40,6 +40,7 @@ class AxisTwin:
         self.k, self.b, self.dt, self.substeps = k, b, dt_s, substeps
         self.exact = self.n <= exact_limit
         self._key: tuple | None = None
+        self._graph: Graph | None = None
         self._T: np.ndarray | None = None
         self._ext: np.ndarray | None = None
 
@@ -70,16 +71,28 @@ class AxisTwin:
         self._T = np.hstack((Phi, k * Psi1 @ S, (b * Psi1 + k * Psi2) @ S, k * Psi1))
         self._ext = ext
 
+    def prepare(self, g: Graph) -> bool:
+        """Make the transition matrix current for ``g``; True when it had to be rebuilt."""
+        if g is self._graph:
+            return False
+        key = (g.src.tobytes(), g.tgt.tobytes(), g.w.tobytes())
+        self._graph = g
+        if key == self._key:
+            return False
+        self._transition(g)
+        self._key = key
+        return True
+
+    def inputs(self, q_nodes: np.ndarray, p_nodes: np.ndarray, h: np.ndarray) -> tuple:
+        ext = self._ext
+        return self.z, q_nodes[ext], p_nodes[ext], h
+
     def step(self, g: Graph, q_nodes: np.ndarray, p_nodes: np.ndarray, h: np.ndarray) -> None:
         """Advance one tick on graph ``g``; ``q_nodes``/``p_nodes`` hold the non-car sources' values."""
         n, k, b = self.n, self.k, self.b
         if self.exact:
-            key = (g.src.tobytes(), g.tgt.tobytes(), g.w.tobytes())
-            if key != self._key:
-                self._transition(g)
-                self._key = key
-            ext = self._ext
-            self.z = self._T @ np.concatenate((self.z, q_nodes[ext], p_nodes[ext], h))
+            self.prepare(g)
+            self.z = self._T @ np.concatenate(self.inputs(q_nodes, p_nodes, h))
             return
         qn = np.array(q_nodes, dtype=float)
         pn = np.array(p_nodes, dtype=float)
@@ -101,6 +114,7 @@ class IdealTwin:
                  substeps: int = 1, exact_limit: int = 100):
         self.y = AxisTwin(y, vy, ky, by, dt_s, substeps, exact_limit)
         self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit)
+        self._T: np.ndarray | None = None
 
     @property
     def method(self) -> str:
@@ -109,9 +123,33 @@ class IdealTwin:
     def step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> None:
         """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""
         n = self.y.n
-        self.y.step(gy, node_y, node_vy, np.broadcast_to(-np.asarray(g_y, dtype=float), (n,)))
-        self.x.step(gx, node_x, node_vx, np.broadcast_to(np.asarray(g_x, dtype=float) * C, (n,)))
+        # (np.broadcast_to costs ~4 us: only used when a target is given as a scalar.)
+        hy = -g_y if isinstance(g_y, np.ndarray) and g_y.shape == (n,) else np.full(n, -float(np.mean(g_y)))
+        hx = g_x * C
+        if hx.shape != (n,):
+            hx = np.broadcast_to(hx, (n,))
+        if not self.y.exact:
+            self.y.step(gy, node_y, node_vy, hy)
+            self.x.step(gx, node_x, node_vx, hx)
+            return
+        # Both axes in one matrix-vector product with the block-diagonal transition.
+        if self.y.prepare(gy) | self.x.prepare(gx) or self._T is None:
+            Ty, Tx = self.y._T, self.x._T
+            self._T = sla.block_diag(Ty, Tx)
+        u = np.concatenate((*self.y.inputs(node_y, node_vy, hy), *self.x.inputs(node_x, node_vx, hx)))
+        z = self._T @ u
+        self.y.z, self.x.z = z[:2 * n], z[2 * n:]
 
     def gap_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Distance of every physical car from its twin [m]."""
         return np.hypot(x - self.x.q, y - self.y.q)
+
+    def max_gap_m(self, x: np.ndarray, y: np.ndarray) -> float:
+        """Largest distance of a physical car from its twin [m]."""
+        n = self.y.n
+        if n == 0:
+            return 0.0
+        zx, zy = self.x.z, self.y.z
+        dx = x - zx[:n]
+        dy = y - zy[:n]
+        return float(np.sqrt((dx * dx + dy * dy).max()))

@@ -83,10 +83,6 @@ def _graph_key(g: Graph) -> tuple:
     return (g.src.tobytes(), g.tgt.tobytes(), np.round(g.w, 12).tobytes())
 
 
-def same_w_now(a: np.ndarray | None, b: np.ndarray) -> bool:
-    return a is not None and a.shape == b.shape and bool((a == b).all())
-
-
 def _peak(errs: list) -> float | None:
     e = np.asarray(errs, dtype=float)
     return float(np.nanmax(e)) if e.size and np.isfinite(e).any() else None
@@ -130,7 +126,7 @@ class TheoryMonitor:
         self._impulses: list[dict] = []
         self._n_impulses = 0
         self._pending = False
-        self._xw: np.ndarray | None = None
+        self._xw: bytes | None = None
         self._imp_count: dict[str, dict] = {}
         self._analyses = 0
         self._final = None
@@ -205,15 +201,16 @@ class TheoryMonitor:
         n = view.layout.n_cars
         if self._ids is None:
             self._ids, self._layout, self._n = view.ids, view.layout, n
-        g_now = (view.g_y, view.g_x, view.C)
+        # Byte images of the targets: comparing them costs ~0.1 us (an array compare ~1 us).
+        g_now = (view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
+        xw = view.sensed.x.w.tobytes()
         impulse = False
         if self._g is not None:
             gy0, gx0, C0 = self._g
             # C also moves when the X weights are re-split on unchanged edges
             # (inverse_distance): only a change of x_f (C on unchanged weights) is an impulse.
-            same_w = same_w_now(self._xw, view.sensed.x.w)
-            impulse = bool((gy0 != view.g_y).any() or (gx0 != view.g_x).any()
-                           or (not view.x_changed and same_w and (C0 != view.C).any()))
+            impulse = (gy0 != g_now[0] or gx0 != g_now[1]
+                       or (not view.x_changed and xw == self._xw and C0 != g_now[2]))
         self._pending |= self.pair is None or view.y_changed or view.x_changed
         # Large formations switch often: analyse them at most once per recorded frame.
         frame = view.tick % self.every == 0 or view.tick >= self.last_tick
@@ -232,10 +229,10 @@ class TheoryMonitor:
                 self.initial = pair
             self._remember(view)
             self._stream(view, pair)
-            self._g = tuple(np.array(a, dtype=float, copy=True) for a in g_now)
-        if self._g is not None and (view.x_changed or not same_w_now(self._xw, view.sensed.x.w)):
-            self._g = (self._g[0], self._g[1], np.array(view.C, dtype=float, copy=True))
-        self._xw = view.sensed.x.w
+            self._g = g_now
+        if self._g is not None and (view.x_changed or xw != self._xw):
+            self._g = (self._g[0], self._g[1], g_now[2])
+        self._xw = xw
         if frame:
             self._frame(view)
 
@@ -380,8 +377,7 @@ class IdealTwinObserver:
                                   dt_s=self.scn.time.dt_s, substeps=self.scn.time.substeps,
                                   exact_limit=self.exact_limit)
             self._labels = [str(int(i)) for i in view.ids]
-        gap = self.twin.gap_m(st.x, st.y)
-        g = float(gap.max()) if gap.size else 0.0
+        g = self.twin.max_gap_m(st.x, st.y)
         self.final_gap = g
         if g > self.max_gap:
             self.max_gap, self.max_gap_t = g, view.t_s
