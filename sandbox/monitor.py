@@ -89,12 +89,17 @@ def _peak(errs: list) -> float | None:
 
 
 def _settle_time(ts: list, errs: list) -> float | None:
-    """First time after which the error stays within 2 % of its peak (None: never settles in the run)."""
+    """First time after which the error stays within 2 % of its peak (None: never settles in the run).
+
+    A peak under 1 um counts as settled from the start."""
     e = np.asarray(errs, dtype=float)
-    if not e.size or not np.isfinite(e).all():
+    ok = np.isfinite(e)  # NaN: no equilibrium then (e.g. an obstacle in the Y graph)
+    if not ok.any():
         return None
+    ts = np.asarray(ts, dtype=float)[ok]
+    e = e[ok]
     peak = float(e.max())
-    if peak <= 0:
+    if peak <= 1e-6:  # at equilibrium all along (rounding noise only)
         return float(ts[0])
     above = np.flatnonzero(e > SETTLING_FRACTION * peak)
     if above.size == 0:
@@ -127,7 +132,9 @@ class TheoryMonitor:
         self._n_impulses = 0
         self._pending = False
         self._xw: bytes | None = None
+        self._ext_prev = False
         self._imp_count: dict[str, dict] = {}
+        self._impulse_t: list[float] = []
         self._analyses = 0
         self._final = None
         self._ids = None
@@ -204,13 +211,17 @@ class TheoryMonitor:
         # Byte images of the targets: comparing them costs ~0.1 us (an array compare ~1 us).
         g_now = (view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
         xw = view.sensed.x.w.tobytes()
+        ext = bool(view.external.any()) or self._ext_prev
+        self._ext_prev = bool(view.external.any())
         impulse = False
         if self._g is not None:
             gy0, gx0, C0 = self._g
             # C also moves when the X weights are re-split on unchanged edges
             # (inverse_distance): only a change of x_f (C on unchanged weights) is an impulse.
+            # While a car is an external input (a lane change), its x_f follows it and
+            # C moves every tick: that is the input moving, not a jump of the targets.
             impulse = (gy0 != g_now[0] or gx0 != g_now[1]
-                       or (not view.x_changed and xw == self._xw and C0 != g_now[2]))
+                       or (not view.x_changed and not ext and xw == self._xw and C0 != g_now[2]))
         self._pending |= self.pair is None or view.y_changed or view.x_changed
         # Large formations switch often: analyse them at most once per recorded frame.
         frame = view.tick % self.every == 0 or view.tick >= self.last_tick
@@ -230,7 +241,7 @@ class TheoryMonitor:
             self._remember(view)
             self._stream(view, pair)
             self._g = g_now
-        if self._g is not None and (view.x_changed or xw != self._xw):
+        if self._g is not None and (view.x_changed or ext or xw != self._xw):
             self._g = (self._g[0], self._g[1], g_now[2])
         self._xw = xw
         if frame:
@@ -238,6 +249,8 @@ class TheoryMonitor:
 
     def _impulse(self, view, before: PairAnalysis, after: PairAnalysis) -> None:
         self._n_impulses += 1
+        if len(self._impulse_t) < 10_000:
+            self._impulse_t.append(view.t_s)
         st = view.state
         rec = {"t_s": view.t_s}
         for axis, p in (("y", st.vy - view.leader_vy), ("x", st.vx)):
@@ -327,6 +340,14 @@ class TheoryMonitor:
             settle[axis] = {"predicted_s": a_init.settling_time_s, "predicted_final_graph_s": a_fin.settling_time_s,
                             "measured_s": _settle_time(self._hist["t"], self._hist[axis]),
                             "peak_error_m": _peak(self._hist[axis])}
+            if self._impulse_t:
+                # After the last impulse: the time to settle within 2 % of that segment's peak.
+                t_last = self._impulse_t[-1]
+                ts = np.asarray(self._hist["t"])
+                seg = ts >= t_last
+                m = _settle_time(ts[seg].tolist(), np.asarray(self._hist[axis])[seg].tolist())
+                settle[axis]["last_impulse_t_s"] = t_last
+                settle[axis]["measured_after_last_impulse_s"] = None if m is None else m - t_last
         lyap = {}
         n = self._n
         for axis in ("y", "x"):
@@ -377,6 +398,12 @@ class IdealTwinObserver:
                                   dt_s=self.scn.time.dt_s, substeps=self.scn.time.substeps,
                                   exact_limit=self.exact_limit)
             self._labels = [str(int(i)) for i in view.ids]
+        if view.external.any():
+            # A car driven as an external input (lane change) is an input of the linear system too.
+            e = np.flatnonzero(view.external)
+            n = self.twin.y.n
+            for ax, q, p in ((self.twin.y, st.y, st.vy), (self.twin.x, st.x, st.vx)):
+                ax.z[e], ax.z[n + e] = q[e], p[e]
         g = self.twin.max_gap_m(st.x, st.y)
         self.final_gap = g
         if g > self.max_gap:
