@@ -211,8 +211,11 @@ class TheoryMonitor:
         # Byte images of the targets: comparing them costs ~0.1 us (an array compare ~1 us).
         g_now = (view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
         xw = view.sensed.x.w.tobytes()
-        ext = bool(view.external.any()) or self._ext_prev
-        self._ext_prev = bool(view.external.any())
+        ext_now = bool(view.external.any())
+        ext = ext_now or self._ext_prev
+        if self._ext_prev and not ext_now:
+            self._pending = True  # the lane changer rejoined with its new x_f: analyse afresh
+        self._ext_prev = ext_now
         impulse = False
         if self._g is not None:
             gy0, gx0, C0 = self._g
@@ -244,6 +247,9 @@ class TheoryMonitor:
         if self._g is not None and (view.x_changed or ext or xw != self._xw):
             self._g = (self._g[0], self._g[1], g_now[2])
         self._xw = xw
+        if frame and ext_now and not (switched or impulse) and self.pair is not None:
+            # The external car moves the equilibrium of the others: keep the ghosts current.
+            self.pair = self._re_equilibrate(view, self.pair)
         if frame:
             self._frame(view)
 
