@@ -204,11 +204,27 @@ class EventRunner:
             if ext.size:
                 # An external car's formation coordinate is where it is (module docstring).
                 self.xf[ext] = (x[ext] - left_x[ext]) / np.where(self.g_x[ext] > 0, self.g_x[ext], 1.0)
+        group = []
+        before = None
         while tick >= self.next_tick:
             ev = self.events[self._next]
             self._next += 1
             self.next_tick = self._ticks[self._next] if self._next < len(self._ticks) else NEVER
+            if ev.action in ("set_x_f", "set_g_y", "set_g_x"):
+                if before is None:
+                    before = self._norms(y_graph, node_y, x, vx, vy, left_x)
+                group.append(len(self.fired))
             msgs.append(self._fire(ev, tick, t_s, x, y, vx, vy, leader_y, left_x, y_graph, node_y))
+        if group:
+            # Theorem 6.1: ||e(t+)|| <= ||e(t-)|| over all the impulses of this instant together.
+            after = self._norms(y_graph, node_y, x, vx, vy, left_x)
+            nb, na = math.hypot(*before), math.hypot(*after)
+            holds = bool(na <= nb + 1e-9)
+            for k in group:
+                self.fired[k]["theorem_6_1"] = {"norm_before_m": nb, "norm_after_m": na, "holds": holds}
+            msgs.append((f"impulse at t = {t_s:g} s: Theorem 6.1 condition ||e(t+)|| <= ||e(t-)|| "
+                         f"{'holds' if holds else 'does not hold'} ({na:.3g} m after vs {nb:.3g} m before; e is "
+                         "the distance to the equilibrium of the targets in force)", "INFO"))
         return msgs
 
     def _norms(self, y_graph, node_y, x, vx, vy, left_x) -> tuple[float, float]:
@@ -222,9 +238,6 @@ class EventRunner:
 
     def _fire(self, ev, tick, t_s, x, y, vx, vy, leader_y, left_x, y_graph, node_y) -> tuple[str, str]:
         rec = {"at_s": ev.at_s, "tick": tick, "action": ev.action}
-        impulse = ev.action in ("set_x_f", "set_g_y", "set_g_x")
-        if impulse:
-            before = self._norms(y_graph, node_y, x, vx, vy, left_x)
         a = ev.action
         if a == "set_x_f":
             idx = self._cars(ev)
@@ -273,12 +286,6 @@ class EventRunner:
             self.obstacles_changed = True
             rec.update(name=ev.name, node=f"O{k}")
             text = f"remove_obstacle {ev.name} (node O{k})"
-        if impulse:
-            after = self._norms(y_graph, node_y, x, vx, vy, left_x)
-            nb, na = math.hypot(*before), math.hypot(*after)
-            rec["theorem_6_1"] = {"norm_before_m": nb, "norm_after_m": na, "holds": bool(na <= nb + 1e-9)}
-            text += (f" (Theorem 6.1 condition ||e(t+)|| <= ||e(t-)||: {na:.3g} m vs {nb:.3g} m, "
-                     f"{'holds' if na <= nb + 1e-9 else 'does not hold'})")
         self.fired.append(rec)
         return text, "INFO"
 

@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .graphs import Graph, NodeLayout, make_graph
+from .graphs import Graph, NodeLayout
 
 __all__ = ["ObstacleNodes", "add_obstacle_edges", "obstacle_offsets"]
 
@@ -79,11 +79,16 @@ def _merge(g: Graph, car: np.ndarray, node: np.ndarray, n: int, W: float, share:
     else:
         keep = np.where(m > 0, np.where(d > 0, 1.0 - share, 0.0), 1.0)
         w_obs = np.where(d > 0, share * W, W) / np.maximum(m, 1.0)
-    src = np.concatenate((g.src, node))
-    tgt = np.concatenate((g.tgt, car))
-    w = np.concatenate((g.w * keep[g.tgt], w_obs[car]))
+    # Obstacle nodes have the highest indices, so each new edge goes at the end of its
+    # target's block of the (tgt, src)-sorted edge list: an O(edges) insert, no re-sort.
+    order = np.lexsort((node, car))
+    car, node = car[order], node[order]
+    pos = np.searchsorted(g.tgt, car, side="right")
+    src = np.insert(g.src, pos, node)
+    tgt = np.insert(g.tgt, pos, car)
+    w = np.insert(g.w * keep[g.tgt], pos, w_obs[car])
     only = np.flatnonzero((m > 0) & (d == 0))
-    return make_graph(src, tgt, w), only
+    return Graph(src.astype(np.int64), tgt.astype(np.int64), w.astype(np.float64)), only
 
 
 def add_obstacle_edges(y_graph: Graph, x_graph: Graph, x: np.ndarray, y: np.ndarray, obs: ObstacleNodes,

@@ -24,17 +24,21 @@ __all__ = [
     "CarInit",
     "CarSpec",
     "ConeSpec",
+    "EVENT_ACTIONS",
     "EXPECT_BOUNDS",
+    "EventSpec",
     "ExpectSpec",
     "FormationSpec",
     "LawSpec",
     "LeaderSpec",
     "MAX_CARS",
+    "ObstacleSpec",
     "RoadSpec",
     "Scenario",
     "ScenarioError",
     "SensingSpec",
     "TimeSpec",
+    "formation_car_ids",
     "FixedGraphSpec",
     "GraphsSpec",
     "ImpulseSpec",
@@ -87,6 +91,10 @@ class RoadSpec:
     """Walls at x = 0 and x = width_m; the road runs along +y."""
     boundary: str
     """Where the fictitious boundary cars of B2 are: left, both or none."""
+    left: tuple[tuple[float, float], ...] = ()
+    """Left wall line as (y_m, x_m) points, constant beyond its ends (empty: x = 0)."""
+    right: tuple[tuple[float, float], ...] = ()
+    """Right wall line as (y_m, x_m) points (empty: x = width_m)."""
 
 
 @dataclass(frozen=True)
@@ -117,6 +125,8 @@ class SensingSpec:
     x: ConeSpec
     level_tol_m: float
     """|dy| under which two cars count as level with each other [m]."""
+    obstacle_weight: float | None = None
+    """Share of W a car puts on the obstacles it senses (None: 'equal', one neighbour each)."""
 
 
 @dataclass(frozen=True)
@@ -134,6 +144,8 @@ class LawSpec:
     x: AxisLaw
     split: str
     """How a car spreads W over its in-neighbours (A7)."""
+    c_policy: str = "recompute"
+    """What C of eq. (4) does at a graph switch: recompute (C = L x_f) or hold (keep z_i)."""
 
 
 @dataclass(frozen=True)
@@ -180,6 +192,10 @@ class Scenario:
     """``--set`` overrides applied, as (key path, raw value)."""
     expect: "ExpectSpec | None" = None
     """What ``laneless check`` asserts about a run of this scenario (``expect:``)."""
+    events: tuple["EventSpec", ...] = ()
+    """Scripted events (``events:``), in time order."""
+    obstacles: tuple["ObstacleSpec", ...] = ()
+    """Obstacles on the road from the start (``obstacles:``)."""
     graphs: "GraphsSpec | None" = None
     """Fixed influence graphs replacing the cone rule on an axis (``graphs:``)."""
     impulses: "ImpulseSpec | None" = None
@@ -424,7 +440,7 @@ def _show(value: Any) -> str:
 
 _TOP_KEYS = (
     "name", "description", "seed", "time", "road", "car", "leader", "sensing", "laws", "formation", "cars",
-    "expect", "graphs", "impulses",
+    "expect", "events", "obstacles", "graphs", "impulses",
 )
 
 
@@ -455,7 +471,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
     if dt_s and duration_s and duration_s < dt_s:
         chk.fail("time.duration_s", f"must be at least one control period dt_s={_fmt(dt_s)} (got {_show(duration_s)})")
 
-    r = chk.mapping(top.get("road"), "road", ("width_m", "boundary"), required=("width_m",))
+    r = chk.mapping(top.get("road"), "road", ("width_m", "boundary", "left", "right"), required=("width_m",))
     width_m = chk.number(r, "width_m", "road", gt=0, le=1e5)
     boundary = chk.choice(r, "boundary", "road", BOUNDARY_MODES, "left")
 
@@ -471,7 +487,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
         chk.fail("time.duration_s", f"the leader would travel {v0 * duration_s:.3g} m (leader.speed_mps x "
                  f"time.duration_s); at most {MAX_ROAD_M:.0e} m of road is supported (got {_show(duration_s)})")
 
-    s = chk.mapping(top.get("sensing"), "sensing", ("y", "x", "level_tol_m"))
+    s = chk.mapping(top.get("sensing"), "sensing", ("y", "x", "level_tol_m", "obstacle_weight"))
     cones = {}
     for axis, deg, rng in (("y", 120.0, 90.0), ("x", 180.0, 45.0)):
         sub = chk.mapping(s.get(axis), f"sensing.{axis}", ("cone_deg", "range_m"))
@@ -480,8 +496,11 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
             chk.number(sub, "range_m", f"sensing.{axis}", default=rng, gt=0, le=1e4),
         )
     level_tol = chk.number(s, "level_tol_m", "sensing", default=1.0, ge=0, le=100)
+    obstacle_weight = None
+    if s.get("obstacle_weight", "equal") != "equal":
+        obstacle_weight = chk.number(s, "obstacle_weight", "sensing", gt=0, le=1)
 
-    lw = chk.mapping(top.get("laws"), "laws", ("W", "y", "x", "split"), required=("y", "x"))
+    lw = chk.mapping(top.get("laws"), "laws", ("W", "y", "x", "split", "c_policy"), required=("y", "x"))
     W = chk.number(lw, "W", "laws", default=1.0, gt=0, le=1e3)
     axes = {}
     for axis in ("y", "x"):
@@ -492,6 +511,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
             chk.number(sub, "g_m", f"laws.{axis}", ge=0, le=1e5),
         )
     split = chk.choice(lw, "split", "laws", SPLIT_MODES, "equal")
+    c_policy = chk.choice(lw, "c_policy", "laws", C_POLICIES, "recompute")
 
     formation = None
     cars: list[CarInit] = []
@@ -515,12 +535,14 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
     else:
         cars = _explicit_cars(top["cars"], chk)
     expect = _expect(top.get("expect"), chk, duration_s) if "expect" in top else None
-    if formation is not None:
-        ids = {(lvl - 1) * (formation.per_level + 1) + 2 + r for lvl in range(1, formation.levels + 1)
-               for r in range(formation.per_level)}
-    else:
-        ids = {c.id for c in cars}
-    graphs = _graphs(top["graphs"], chk, ids, boundary, 0) if "graphs" in top else None
+    walls = _road_walls(r, width_m, car_w, chk)
+    obstacles = _obstacles(top["obstacles"], chk) if "obstacles" in top else []
+    level_ids = formation_car_ids(formation.levels, formation.per_level) if formation is not None else None
+    ids = {i for row in level_ids for i in row} if level_ids is not None else {c.id for c in cars}
+    events = _events(top["events"], chk, duration_s, ids, level_ids, obstacles) if "events" in top else []
+    n_obst = len(obstacles) + sum(1 for e in (top.get("events") or []) if isinstance(e, dict)
+                                  and e.get("action") == "add_obstacle")
+    graphs = _graphs(top["graphs"], chk, ids, boundary, n_obst) if "graphs" in top else None
     impulses = _impulses(top["impulses"], chk, duration_s) if "impulses" in top else None
 
     if chk.problems:
@@ -530,17 +552,19 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
         description=description,
         seed=seed,
         time=TimeSpec(dt_s, substeps, duration_s, record_every),
-        road=RoadSpec(width_m, boundary),
+        road=RoadSpec(width_m, boundary, *walls),
         car=CarSpec(car_len, car_w, mass),
         leader=LeaderSpec(v0, leader_y),
-        sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol),
-        laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split),
+        sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol, obstacle_weight),
+        laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split, c_policy or "recompute"),
         formation=formation,
         cars=tuple(cars),
         source=source,
         text=text,
         overrides=overrides,
         expect=expect,
+        events=tuple(events),
+        obstacles=tuple(obstacles),
         graphs=graphs,
         impulses=impulses,
     )
@@ -709,6 +733,339 @@ def _expect(raw: Any, chk: _Checker, duration_s: float | None, path: str = "expe
     if not quick and "quick" in e:
         sub_quick = _expect(e["quick"], chk, duration_s, "expect.quick")
     return ExpectSpec(status or "completed", tuple(bounds), dur, sub_quick)
+
+
+# --------------------------------------------------------------------------
+# Traffic events, obstacles and road geometry (Sections V-VII)
+# --------------------------------------------------------------------------
+
+EVENT_ACTIONS = ("set_x_f", "set_g_y", "set_g_x", "set_leader_speed", "lane_change", "add_obstacle",
+                 "remove_obstacle")
+C_POLICIES = ("recompute", "hold")
+OBSTACLE_SHAPES = ("circle", "box")
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A stationary obstacle (Section V, Obstacles): a static body and a node of both graphs."""
+
+    name: str
+    x_m: float
+    y_m: float
+    shape: str
+    """circle or box."""
+    radius_m: float
+    """Circle radius [m] (boxes: half their diagonal, for drawing)."""
+    width_m: float
+    """Box size across the road [m] (circles: the diameter)."""
+    length_m: float
+    """Box size along the road [m] (circles: the diameter)."""
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """One scripted event, applied between ticks at ``at_s`` (file order breaks ties).
+
+    Only the fields of its ``action`` are set; ``cars`` is resolved to car ids
+    at load time (``level:`` selects a formation level's cars in ascending id order).
+    """
+
+    at_s: float
+    action: str
+    line: int = 0
+    """Line of the event in its file (0 when unknown)."""
+    cars: tuple[int, ...] = ()
+    """set_x_f, set_g_y, set_g_x: the cars it applies to (empty: the whole formation)."""
+    values: tuple[float, ...] = ()
+    """set_x_f: one new x_f per car of ``cars``."""
+    g_m: float | None = None
+    """set_g_y / set_g_x: the new spacing constant [m]."""
+    speed_mps: float | None = None
+    """set_leader_speed: the new v0 [m/s]."""
+    ramp_s: float = 0.0
+    """set_leader_speed: time over which v0 changes linearly (0: a step) [s]."""
+    car: int | None = None
+    """lane_change: the car that changes lanes."""
+    to_x_m: float | None = None
+    """lane_change: target x [m]."""
+    to_level: int | None = None
+    """lane_change: the level whose y it ends at (None: it keeps its y offset from the leader)."""
+    to_x_f: float | None = None
+    """lane_change: its x_f once it rejoins the law (None: (x - left wall) / g_x at the end)."""
+    duration_s: float = 0.0
+    """lane_change: how long the manoeuvre takes [s]."""
+    obstacle: ObstacleSpec | None = None
+    """add_obstacle: the obstacle that appears."""
+    name: str | None = None
+    """remove_obstacle: the name of the obstacle that goes away."""
+
+    @property
+    def end_s(self) -> float:
+        """When the event's effect is fully applied [s]."""
+        return self.at_s + (self.duration_s if self.action == "lane_change" else self.ramp_s)
+
+
+def formation_car_ids(levels: int, per_level: int) -> list[list[int]]:
+    """Car ids of a formation, per level: the paper's node numbers (Section VII).
+
+    Level l's boundary node is (l-1)(per_level+1)+1 and its cars the next per_level numbers.
+    """
+    return [[(lvl - 1) * (per_level + 1) + 2 + r for r in range(per_level)] for lvl in range(1, levels + 1)]
+
+
+def _polyline(raw: Any, path: str, chk: _Checker, lo: float, hi: float) -> tuple[tuple[float, float], ...] | None:
+    """A wall line as ``[[y_m, x_m], ...]`` with strictly increasing y, x inside [lo, hi]."""
+    if not isinstance(raw, list) or not raw:
+        chk.fail(path, f"must be a list of [y_m, x_m] points (got {_show(raw)})")
+        return None
+    pts = []
+    for i, p in enumerate(raw):
+        if (not isinstance(p, list) or len(p) != 2
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in p)):
+            chk.fail(f"{path}[{i}]", f"must be a point [y_m, x_m] of two finite numbers (got {_show(p)})")
+            return None
+        y, x = float(p[0]), float(p[1])
+        if pts and y <= pts[-1][0]:
+            chk.fail(f"{path}[{i}]", f"y must increase along the wall (got {_fmt(y)} after {_fmt(pts[-1][0])})")
+            return None
+        if not lo <= x <= hi:
+            chk.fail(f"{path}[{i}]", f"x must be in [{_fmt(lo)}, {_fmt(hi)}] (0 and road.width_m) (got {_fmt(x)})")
+            return None
+        pts.append((y, x))
+    return tuple(pts)
+
+
+def _wall_x(pts: tuple, y: float, default: float) -> float:
+    if not pts:
+        return default
+    ys = [p[0] for p in pts]
+    xs = [p[1] for p in pts]
+    if y <= ys[0]:
+        return xs[0]
+    if y >= ys[-1]:
+        return xs[-1]
+    for (y0, x0), (y1, x1) in zip(pts, pts[1:]):
+        if y0 <= y <= y1:
+            return x0 + (x1 - x0) * (y - y0) / (y1 - y0)
+    return xs[-1]
+
+
+def _road_walls(r: dict, width_m: float | None, car_w: float | None, chk: _Checker) -> tuple[tuple, tuple]:
+    if width_m is None:
+        return (), ()
+    left = _polyline(r["left"], "road.left", chk, 0.0, width_m) if "left" in r else ()
+    right = _polyline(r["right"], "road.right", chk, 0.0, width_m) if "right" in r else ()
+    if left is None or right is None:
+        return (), ()
+    if car_w is not None and (left or right):
+        for y in sorted({p[0] for p in left} | {p[0] for p in right}):
+            lx, rx = _wall_x(left, y, 0.0), _wall_x(right, y, width_m)
+            if rx - lx <= car_w:
+                chk.fail("road.right" if right else "road.left",
+                         f"at y = {_fmt(y)} m the road is {rx - lx:.3g} m wide, narrower than a car "
+                         f"({_fmt(car_w)} m)")
+                break
+    return left, right
+
+
+def _obstacle(d: dict, path: str, chk: _Checker, default_name: str) -> ObstacleSpec | None:
+    name = d.get("name", default_name)
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        chk.fail(f"{path}.name", f"must be a name of letters, digits, '_', '-' or '.' (got {_show(name)})")
+        return None
+    x = chk.number(d, "x_m", path, ge=-1e5, le=1e5)
+    y = chk.number(d, "y_m", path, ge=-1e7, le=1e7)
+    shape = chk.choice(d, "shape", path, OBSTACLE_SHAPES, "circle")
+    if shape == "circle":
+        for key in ("width_m", "length_m"):
+            if key in d:
+                chk.fail(f"{path}.{key}", "applies to shape: box only (a circle takes radius_m)")
+        r = chk.number(d, "radius_m", path, default=1.0, gt=0, le=1e3)
+        if None in (x, y, r):
+            return None
+        return ObstacleSpec(name, x, y, "circle", r, 2 * r, 2 * r)
+    if shape == "box":
+        if "radius_m" in d:
+            chk.fail(f"{path}.radius_m", "applies to shape: circle only (a box takes width_m and length_m)")
+        w = chk.number(d, "width_m", path, default=2.0, gt=0, le=1e3)
+        ln = chk.number(d, "length_m", path, default=2.0, gt=0, le=1e4)
+        if None in (x, y, w, ln):
+            return None
+        return ObstacleSpec(name, x, y, "box", math.hypot(w, ln) / 2, w, ln)
+    return None
+
+
+_OBSTACLE_KEYS = ("name", "x_m", "y_m", "shape", "radius_m", "width_m", "length_m")
+_EVENT_KEYS = {
+    "set_x_f": ("cars", "level", "x_f"),
+    "set_g_y": ("cars", "level", "g_m"),
+    "set_g_x": ("cars", "level", "g_m"),
+    "set_leader_speed": ("speed_mps", "ramp_s"),
+    "lane_change": ("car", "to", "duration_s"),
+    "add_obstacle": _OBSTACLE_KEYS,
+    "remove_obstacle": ("name",),
+}
+
+
+def _obstacles(raw: Any, chk: _Checker) -> list[ObstacleSpec]:
+    if not isinstance(raw, list):
+        chk.fail("obstacles", f"must be a list of obstacles (got {_show(raw)})")
+        return []
+    out = []
+    for i, item in enumerate(raw):
+        path = f"obstacles[{i}]"
+        d = chk.mapping(item, path, _OBSTACLE_KEYS, required=("x_m", "y_m"))
+        if isinstance(item, dict):
+            ob = _obstacle(d, path, chk, f"O{i}")
+            if ob is not None:
+                out.append(ob)
+    return out
+
+
+def _event_cars(d: dict, path: str, chk: _Checker, ids: set[int], level_ids: list[list[int]] | None):
+    """The cars an event names: ``cars: [ids]``, ``level: l`` or neither (all cars: ())."""
+    if "cars" in d and "level" in d:
+        chk.fail(f"{path}.level", "give either cars or level, not both")
+        return None
+    if "cars" in d:
+        raw = d["cars"]
+        if (not isinstance(raw, list) or not raw
+                or any(isinstance(c, bool) or not isinstance(c, int) for c in raw)):
+            chk.fail(f"{path}.cars", f"must be a non-empty list of car ids (got {_show(raw)})")
+            return None
+        unknown = [c for c in raw if c not in ids]
+        if unknown:
+            chk.fail(f"{path}.cars", f"no car with id {', '.join(map(str, unknown))} in this scenario "
+                     f"(car ids: {_id_ranges(ids)})")
+            return None
+        if len(set(raw)) != len(raw):
+            chk.fail(f"{path}.cars", f"names a car twice (got {_show(raw)})")
+            return None
+        return tuple(raw)
+    if "level" in d:
+        if level_ids is None:
+            chk.fail(f"{path}.level", "selects a formation level: this scenario lists explicit cars; use cars: [ids]")
+            return None
+        lvl = chk.number(d, "level", path, ge=1, le=len(level_ids), integer=True)
+        return None if lvl is None else tuple(level_ids[lvl - 1])
+    return ()
+
+
+def _id_ranges(ids: set[int]) -> str:
+    s = sorted(ids)
+    text = ", ".join(map(str, s[:12]))
+    return text + (f", ... ({len(s)} cars)" if len(s) > 12 else "")
+
+
+def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
+            level_ids: list[list[int]] | None, obstacles: list[ObstacleSpec]) -> list[EventSpec]:
+    if not isinstance(raw, list):
+        chk.fail("events", f"must be a list of events (got {_show(raw)})")
+        return []
+    out: list[tuple[float, int, EventSpec]] = []
+    for i, item in enumerate(raw):
+        path = f"events[{i}]"
+        if not isinstance(item, dict):
+            chk.fail(path, f"must be a mapping with at_s, action and the action's keys (got {_show(item)})")
+            continue
+        action = item.get("action")
+        if action not in EVENT_ACTIONS:
+            chk.fail(f"{path}.action", ("missing (required)" if action is None else f"unknown action {_show(action)}")
+                     + f" (allowed: {', '.join(EVENT_ACTIONS)})")
+            continue
+        d = chk.mapping(item, path, ("at_s", "action", *_EVENT_KEYS[action]), required=("at_s",))
+        at_s = chk.number(d, "at_s", path, ge=0, le=1e7)
+        if at_s is not None and duration_s is not None and at_s > duration_s:
+            chk.fail(f"{path}.at_s", f"is after the end of the run (time.duration_s = {_fmt(duration_s)}) "
+                     f"(got {_show(at_s)})")
+            at_s = None
+        line = chk.marks.line(path) or 0
+        ev = None
+        if action == "set_x_f":
+            cars = _event_cars(d, path, chk, ids, level_ids)
+            if cars == ():
+                chk.fail(f"{path}.cars", "missing: give the cars (cars: [ids]) or a formation level (level: l)")
+                cars = None
+            vals = d.get("x_f")
+            if cars is not None:
+                if (not isinstance(vals, list) or len(vals) != len(cars)
+                        or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                               for v in vals)):
+                    chk.fail(f"{path}.x_f", f"must be a list of {len(cars)} finite numbers, one per car in "
+                             f"ascending id order of {list(cars)} (got {_show(vals)})")
+                elif at_s is not None:
+                    ev = EventSpec(at_s, action, line, cars=cars, values=tuple(float(v) for v in vals))
+        elif action in ("set_g_y", "set_g_x"):
+            cars = _event_cars(d, path, chk, ids, level_ids)
+            g = chk.number(d, "g_m", path, ge=0, le=1e5)
+            if None not in (cars, g, at_s):
+                ev = EventSpec(at_s, action, line, cars=cars, g_m=g)
+        elif action == "set_leader_speed":
+            v = chk.number(d, "speed_mps", path, ge=0, le=100)
+            ramp = chk.number(d, "ramp_s", path, default=0.0, ge=0, le=1e7)
+            if None not in (v, ramp, at_s):
+                ev = EventSpec(at_s, action, line, speed_mps=v, ramp_s=ramp)
+        elif action == "lane_change":
+            car = chk.number(d, "car", path, ge=1, lt=10**9, integer=True)
+            if car is not None and car not in ids:
+                chk.fail(f"{path}.car", f"no car with id {car} in this scenario (car ids: {_id_ranges(ids)})")
+                car = None
+            dur = chk.number(d, "duration_s", path, gt=0, le=1e7)
+            to = chk.mapping(d.get("to"), f"{path}.to", ("x_m", "level", "x_f"), required=("x_m",))
+            if "to" not in d:
+                chk.fail(f"{path}.to", "missing (required): the target {x_m, level (optional), x_f (optional)}")
+            x_m = chk.number(to, "x_m", f"{path}.to", default=None, ge=0, le=1e5)
+            lvl = chk.number(to, "level", f"{path}.to", default=None, ge=1, le=MAX_CARS, integer=True)
+            xf = chk.number(to, "x_f", f"{path}.to", default=None, ge=-1e5, le=1e5)
+            if at_s is not None and dur is not None and duration_s is not None and at_s + dur > duration_s:
+                chk.fail(f"{path}.duration_s", f"the lane change ends at {_fmt(at_s + dur)} s, after the end of the "
+                         f"run (time.duration_s = {_fmt(duration_s)}) (got {_show(dur)})")
+                dur = None
+            if None not in (car, dur, x_m, at_s):
+                ev = EventSpec(at_s, action, line, car=car, to_x_m=x_m, to_level=lvl, to_x_f=xf, duration_s=dur)
+        elif action == "add_obstacle":
+            ob = _obstacle(d, path, chk, f"event{i}")
+            if ob is not None and at_s is not None:
+                ev = EventSpec(at_s, action, line, obstacle=ob)
+        elif action == "remove_obstacle":
+            name = chk.text(d, "name", path)
+            if name is not None and at_s is not None:
+                ev = EventSpec(at_s, action, line, name=name)
+        if ev is not None:
+            out.append((ev.at_s, i, ev))
+    out.sort(key=lambda t: (t[0], t[1]))
+    events = [e for _, _, e in out]
+    # Cross-event checks, in time order: obstacle names, overlapping lane changes.
+    present = {o.name: "obstacles" for o in obstacles}
+    if len(present) != len(obstacles):
+        seen: set[str] = set()
+        for i, o in enumerate(obstacles):
+            if o.name in seen:
+                chk.fail(f"obstacles[{i}].name", f"duplicate obstacle name {_show(o.name)}")
+            seen.add(o.name)
+    index = {id(e): i for _, i, e in out}
+    busy: dict[int, float] = {}
+    ever = set(present)
+    for ev in events:
+        path = f"events[{index[id(ev)]}]"
+        if ev.action == "add_obstacle":
+            if ev.obstacle.name in ever:
+                chk.fail(f"{path}.name", f"obstacle name {_show(ev.obstacle.name)} is already used "
+                         "(each obstacle needs its own name)")
+            ever.add(ev.obstacle.name)
+            present[ev.obstacle.name] = path
+        elif ev.action == "remove_obstacle":
+            if ev.name not in present:
+                chk.fail(f"{path}.name", f"no obstacle named {_show(ev.name)} is on the road at "
+                         f"t = {_fmt(ev.at_s)} s (present: {', '.join(sorted(present)) or 'none'})")
+            else:
+                del present[ev.name]
+        elif ev.action == "lane_change":
+            if ev.car in busy and ev.at_s < busy[ev.car]:
+                chk.fail(f"{path}.at_s", f"car {ev.car} is still changing lanes until {_fmt(busy[ev.car])} s "
+                         f"(got {_show(ev.at_s)})")
+            busy[ev.car] = ev.end_s
+    return events
 
 
 def _check_geometry(scn: Scenario, chk: _Checker) -> None:

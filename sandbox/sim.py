@@ -13,6 +13,7 @@ this module never imports rerun.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Protocol, Sequence
@@ -23,9 +24,10 @@ from .graphs import Graph, NodeLayout, empty_graph
 from .laws import formation_offsets, x_acceleration, y_acceleration
 from .metrics import TheoryErrors, theory_errors
 from .scenario import Scenario
-from .sensing import SensingParams, Sensed, sense
+from .sensing import SensingCache, SensingParams, Sensed, sense
 from .fixed_graphs import FixedGraphs, RotatingImpulse
 from .world import Contact, World, WorldState
+from .traffic import Traffic
 
 __all__ = [
     "Frame",
@@ -126,6 +128,8 @@ class Frame(NamedTuple):
     """Lateral spacing constant(s) the errors were computed with [m]."""
     left_x: np.ndarray | None = None
     """Left wall x at each car (the boundary car's x) the errors were computed with [m]."""
+    obstacles: tuple = ()
+    """Obstacles on the road: (name, x_m, y_m, width_m, length_m, shape) each."""
 
 
 class TickView(NamedTuple):
@@ -216,6 +220,8 @@ class RunOutcome:
     stage_s: dict = field(default_factory=dict)
     extras: dict = field(default_factory=dict)
     """Sections that observers add to the summary."""
+    switch_log: object = None
+    """Every graph switch of the run (:class:`sandbox.switches.SwitchLog`)."""
 
     @property
     def car_steps_per_s(self) -> float:
@@ -262,6 +268,10 @@ def sensing_params(scn: Scenario) -> SensingParams:
 
 
 def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) -> None:
+    speed2 = st.vx * st.vx + st.vy * st.vy
+    total = float(st.x.sum() + st.y.sum() + speed2.sum())
+    if math.isfinite(total) and float(speed2.max(initial=0.0)) <= max_speed * max_speed:
+        return  # the common case costs four reductions
     bad = ~(np.isfinite(st.x) & np.isfinite(st.y) & np.isfinite(st.vx) & np.isfinite(st.vy))
     if bad.any():
         raise SimulationFault(tick, f"non-finite state of cars {ids[bad][:10].tolist()}")
@@ -316,26 +326,27 @@ def simulate(
     rng = np.random.default_rng(scn.seed)
     init = initial_state(scn, rng)
     n = init.ids.shape[0]
-    layout = NodeLayout(n)
+    traffic = Traffic(scn, init.ids)  # events, obstacles, road geometry, C policy, switch log
+    layout = NodeLayout(n, traffic.n_obstacles)
     dt = scn.time.dt_s
     ticks = scn.time.ticks if max_ticks is None else min(max_ticks, scn.time.ticks)
     v0 = scn.leader.speed_mps
-    travel = v0 * scn.time.duration_s
+    travel = traffic.max_speed_mps() * scn.time.duration_s
     world = World(init.x, init.y, init.vx, init.vy,
                   car_length_m=scn.car.length_m, car_width_m=scn.car.width_m, mass_kg=scn.car.mass_kg,
                   road_width_m=scn.road.width_m, y_min_m=float(init.y.min()) - 200.0,
                   y_max_m=max(float(init.y.max()), init.leader_y) + travel + 200.0)
     params = sensing_params(scn)
+    cache = SensingCache()
     fixed = FixedGraphs(scn, init.ids, layout) if FixedGraphs.needed(scn) else None
     impulse = RotatingImpulse(scn.impulses, dt, layout) if scn.impulses is not None else None
     nodes = _Nodes(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
-    left_x = np.zeros(n)
-    right_x = np.full(n, scn.road.width_m)
+    y_lo, y_hi = float(init.y.min()) - 200.0, max(float(init.y.max()), init.leader_y) + travel + 200.0
+    traffic.attach(layout, world, nodes, recorder, y_lo, y_hi)
+    left_x, right_x = traffic.left_x, traffic.right_x
     ly, lx = scn.laws.y, scn.laws.x
-    max_speed = max(50.0, 20.0 * (v0 + 1.0))
-    g_y = np.full(n, ly.g_m)
-    g_x = np.full(n, lx.g_m)
-    external = np.zeros(n, dtype=bool)
+    max_speed = max(50.0, 20.0 * (traffic.max_speed_mps() + 1.0))
+    g_y, g_x, external = traffic.g_y, traffic.g_x, traffic.external
     stage = dict.fromkeys(STAGES, 0.0)
     collisions = {"car_car": 0, "car_wall": 0, "car_obstacle": 0}
     contacts: list[dict] = []
@@ -360,21 +371,28 @@ def simulate(
             _check_finite(tick, init.ids, cur, max_speed)
             st = cur
             t1 = time.perf_counter()
-            sensed = sense(st.x, st.y, left_x, right_x, layout, params)
+            if traffic.due(tick):
+                traffic.before_sense(tick, tick * dt, st, leader_y, prev_y)
+                v0 = traffic.v0
+            sensed = sense(st.x, st.y, left_x, right_x, layout, params, cache)
             if fixed is not None:  # scenario graphs: replace the cone rule on that axis
                 sensed = fixed.apply(sensed, st.x)
+            if traffic.obstacles_on:
+                sensed = traffic.with_obstacles(tick, tick * dt, sensed, st)
             changed_y = not sensed.y.same_edges(prev_y)
             changed_x = not sensed.x.same_edges(prev_x)
-            if tick > 0:
-                switches["y"] += changed_y
-                switches["x"] += changed_x
+            if tick > 0 and changed_y:
+                traffic.switched(tick, tick * dt, "y", prev_y, sensed.y)
+            if tick > 0 and changed_x:
+                traffic.switched(tick, tick * dt, "x", prev_x, sensed.x)
             prev_y, prev_x = sensed.y, sensed.x
             nodes.fill(st, sensed, leader_y, v0)
             if impulse is not None:  # scenario impulses: g_y jumps computed from this state
                 impulse.apply(tick, sensed.y, nodes.y, g_y)
             t2 = time.perf_counter()
             stage["sense"] += t2 - t0
-            C = formation_offsets(sensed.x, nodes.xf, n)
+            traffic.fill_boundary(sensed)
+            C = traffic.formation_term(tick, sensed.x)
             if observers:
                 view = TickView(tick, tick * dt, init.ids, st, sensed, nodes.x, nodes.y, nodes.vx, nodes.vy,
                                 nodes.xf, leader_y, v0, layout, changed_y, changed_x, g_y, g_x, C, external,
@@ -386,15 +404,17 @@ def simulate(
                 t2 = t2b
             last = tick == ticks
             if tick % scn.time.record_every == 0 or last:
-                errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, leader_y, v0, init.x_f,
-                                       left_x, ly.g_m, lx.g_m, scn.laws.W)
+                errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, leader_y, v0, traffic.x_f,
+                                       left_x, g_y, g_x, scn.laws.W)
+                traffic.track(tick * dt, sensed, st)
                 t3 = time.perf_counter()
                 stage["metrics"] += t3 - t2
                 recorder.frame(Frame(tick, tick * dt, init.ids, st, sensed.levels, leader_y, v0,
                                      nodes.x, nodes.y, sensed.y, sensed.x, changed_y or changed_x or tick == 0,
                                      errors, sensed.n_levels,
                                      # The same inputs as theory_errors above (laneless inspect recomputes).
-                                     x_f=init.x_f, g_y=ly.g_m, g_x=lx.g_m, left_x=left_x))
+                                     x_f=traffic.x_f.copy(), g_y=g_y.copy(), g_x=g_x.copy(), left_x=left_x.copy(),
+                                     obstacles=traffic.active_obstacles()))
                 t2 = time.perf_counter()
                 stage["record"] += t2 - t3
             if progress is not None and tick % 500 == 0:
@@ -406,6 +426,7 @@ def simulate(
             ax = x_acceleration(sensed.x, nodes.x, nodes.vx, n, lx.k, lx.b, g_x, C)
             if ignores_law.any():
                 ay, ax = np.where(ignores_law, 0.0, ay), np.where(ignores_law, 0.0, ax)
+            traffic.drive(tick * dt, st, leader_y, ax, ay)
             t3 = time.perf_counter()
             stage["law"] += t3 - t2
             world.step(ax, ay, dt, scn.time.substeps)
@@ -431,14 +452,15 @@ def simulate(
         recorder.event(tick, tick * dt, f"run interrupted at tick {tick}", "WARN")
     wall = time.perf_counter() - start
     levels = sensed.levels if sensed is not None else np.ones(n, dtype=np.int64)
-    extras: dict = {}
+    extras: dict = traffic.summary()
     for ob in observers:
         extras.update(ob.summary())
     return RunOutcome(
         extras=extras,
         scenario=scn, seed=scn.seed, status=status, message=message, ticks=tick, sim_time_s=tick * dt,
-        ids=init.ids, state=st, x_f=init.x_f, levels=levels, leader_y=float(leader_y), leader_vy=v0,
+        ids=init.ids, state=st, x_f=traffic.x_f.copy(), levels=levels, leader_y=float(leader_y), leader_vy=v0,
         y_graph=prev_y, x_graph=prev_x, layout=layout, errors=errors, collisions=collisions,
-        contacts=contacts, switches=switches, wall_s=wall, stage_s=stage,
+        contacts=contacts, switches=traffic.switch_log.summary(), wall_s=wall, stage_s=stage,
+        switch_log=traffic.switch_log,
     )
 

@@ -227,6 +227,7 @@ class Traffic:
             self._c_hold[:] = base
         elif dirty.any():
             self._c_hold[dirty] = base[dirty]
+            dirty[:] = False  # once: a car recomputes its z_i when its x_f changes, not after
         return self._c_hold if side_only is None else self._c_hold + side_only
 
     # -- 6. after the laws -----------------------------------------------------

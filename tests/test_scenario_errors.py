@@ -68,7 +68,7 @@ def test_duplicate_keys():
 
 def test_unknown_keys():
     out = problems(BASE.replace("road: {width_m: 20}", "road: {width_m: 20, lanes: 3}"))
-    assert out == ["bad.yaml:4: road.lanes: unknown key (allowed: width_m, boundary)"]
+    assert out == ["bad.yaml:4: road.lanes: unknown key (allowed: width_m, boundary, left, right)"]
     out = problems(BASE.replace("y: {b: 0.4, k: 0.001, g_m: 50}", "y: {b: 0.4, k: 0.001, g: 50}"))
     assert out == ["bad.yaml:7: laws.y.g: unknown key (allowed: b, k, g_m)",
                    "bad.yaml:7: laws.y.g_m: missing (required)"]

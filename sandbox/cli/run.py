@@ -151,6 +151,12 @@ def run(args) -> int:
               f"{summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate Y "
               f"{'found' if an['lyapunov']['y']['found'] else 'none'}, X {'found' if an['lyapunov']['x']['found'] else 'none'}")
     print(f"  contacts: car-car {col['car_car']}, car-wall {col['car_wall']}, car-obstacle {col['car_obstacle']}")
+    sw, fired = summary.get("switches", {}), summary.get("events", [])
+    if sw or fired:
+        settled = [e for e in fired if e.get("settle_s") is not None]
+        print(f"  graph switches: Y {sw.get('y', 0)}, X {sw.get('x', 0)}; events fired {len(fired)}"
+              + (f"; longest settling {max(e['settle_s'] for e in settled):.0f} s (per event: summary 'events')"
+                 if settled else ""))
     cs = summary.get("contacts")
     if cs is not None:
         print(f"  closest: car-car gap {cs['min_gap_m']:.3g} m, wall gap {cs['min_wall_gap_m']:.3g} m; deepest "
