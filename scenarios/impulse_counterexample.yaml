@@ -29,3 +29,10 @@ cars:
   - {id: 2, x_m: 20, y_m: 49.8, vy_mps: 1.0, x_f: 1}
 impulses:
   rotate_y: {angle_deg: 94.5, every_s: 1.0}
+expect:
+  # Guarded by issue 6: the growth is in the spacing errors, never a contact.
+  collisions: 0
+  cars_off_road: 0
+  min_gap_m: 20
+  min_wall_gap_m: 10
+  quick: {duration_s: 400, collisions: 0, cars_off_road: 0, min_gap_m: 20, min_wall_gap_m: 10}

@@ -61,3 +61,9 @@ graphs:
       - [9, 12]
       - [5, 12]
       - [6, 12]
+expect:
+  # Guarded by issue 6: unequal spacing, but no car comes near another or a wall.
+  collisions: 0
+  cars_off_road: 0
+  min_gap_m: 10
+  min_wall_gap_m: 10

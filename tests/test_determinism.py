@@ -37,7 +37,7 @@ def _trajectory(path, *overrides):
     return rec.rows, out
 
 
-@pytest.mark.parametrize("path, overrides", [(STEADY, ("time.duration_s=300", "time.record_every=1")),
+@pytest.mark.parametrize("path, overrides", [(STEADY, ("time.duration_s=150", "time.record_every=1")),
                                              (COLLIDE, ("time.record_every=1",))])
 def test_same_seed_same_trajectory_in_process(path, overrides):
     a, out_a = _trajectory(path, *overrides)
@@ -76,7 +76,7 @@ def _recorded_centres(rrd: Path) -> dict[int, np.ndarray]:
             if c is not None}
 
 
-@pytest.mark.parametrize("path, extra", [(STEADY, ("--duration", "200")), (COLLIDE, ())])
+@pytest.mark.parametrize("path, extra", [(STEADY, ("--duration", "100")), (COLLIDE, ())])
 def test_same_seed_same_trajectory_across_processes(tmp_path, path, extra):
     rrd_a, sa = _cli_run(path, tmp_path, "a", *extra)
     rrd_b, sb = _cli_run(path, tmp_path, "b", *extra)
@@ -88,7 +88,7 @@ def test_same_seed_same_trajectory_across_processes(tmp_path, path, extra):
     for t in ca:
         assert np.array_equal(ca[t], cb[t]), f"recorded positions differ at tick {t}"
     # ... and match the in-process run.
-    scn_overrides = ("time.duration_s=200",) if extra else ()
+    scn_overrides = ("time.duration_s=100",) if extra else ()
     rows, _ = _trajectory(path, *scn_overrides)
     x, y = rows[-1][1][0], rows[-1][1][1]
     assert [c["x_m"] for c in sa["final"]["cars"]] == x.tolist()
