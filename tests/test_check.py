@@ -132,3 +132,24 @@ def test_cyclic_graph_divergence_is_seen_through_its_contacts(capsys):
     out = capsys.readouterr().out
     assert rc == 1
     assert "FAIL collisions.total == 0 measured 7" in [" ".join(o.split()) for o in out.splitlines()], out
+
+
+def test_a_crashing_run_is_a_failed_check_and_the_others_still_run(monkeypatch, capsys):
+    import sandbox.sim as sim
+
+    real = sim.simulate
+    calls = {"n": 0}
+
+    def flaky(scn, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("boom")
+        return real(scn, *a, **k)
+
+    monkeypatch.setattr(sim, "simulate", flaky)
+    rc = main(["check", str(COLLIDE), str(COLLIDE)])
+    cap = capsys.readouterr()
+    assert rc == 1
+    assert f"{COLLIDE} (must_collide_ignores_law): CRASH: RuntimeError: boom" in cap.out
+    assert "checked 2 scenario(s): 1 passed, 1 failed, 0 bad input" in cap.out
+    assert "Traceback" in cap.err

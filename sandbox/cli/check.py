@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import sys
+import traceback
 from pathlib import Path
 
 from ..scenario import ScenarioError, load_scenario
@@ -92,7 +93,15 @@ def run(args) -> int:
                 out = record_dir / f"{scn.name}.rrd"
                 writable(out, "--record")
                 recorder = open_recorder(scn, out)
-            summary, results, mode = check_one(scn, quick=args.quick, recorder=recorder, stop=stop)
+            try:
+                summary, results, mode = check_one(scn, quick=args.quick, recorder=recorder, stop=stop)
+            except Exception as exc:  # a crash is a failed check, reported, and the others still run
+                failed += 1
+                print(f"{path} ({scn.name}): CRASH: {type(exc).__name__}: {exc}")
+                traceback.print_exc(file=sys.stderr)
+                report.append({"scenario": path, "name": scn.name, "verdict": "crash",
+                               "error": f"{type(exc).__name__}: {exc}"})
+                continue
             ok = all(r.passed for r in results)
             failed += not ok
             print(f"{path} ({scn.name}; {mode}; {summary['performance']['wall_s']:.1f} s wall): "
