@@ -225,3 +225,19 @@ def test_gap_tracker_is_exact_while_cars_move(seed):
         ref, _, _ = _brute_min_gap(x, y, 1.8, 4.5)
         assert gap == pytest.approx(ref, abs=1e-12)
     assert track.rebuilds < 200
+
+
+def test_rogue_driver_hits_its_neighbour_after_the_event():
+    path = ROOT / "scenarios" / "must_collide_rogue_driver.yaml"
+    scn = load_scenario(path)
+    guard = ContactGuard(scn)
+    out = simulate(scn, observers=[guard])
+    c = guard.summary()["contacts"]
+    assert out.status == "completed"
+    assert c["begun"] == {"car_car": 1, "car_wall": 0, "car_obstacle": 0, "total": 1}
+    [contact] = out.contacts
+    assert {contact["a"], contact["b"]} == {1, 2}  # car 3, one level behind, is never touched
+    assert contact["t_s"] > 5.0  # only after car 2 takes car 1's x_f at t = 5 s
+    # Before the event the pair is 10 m apart laterally: the run up to 5 s has no contact.
+    early = simulate(scn, max_ticks=50, observers=[ContactGuard(scn)])
+    assert early.collisions["car_car"] == 0
