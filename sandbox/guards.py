@@ -190,6 +190,7 @@ class ContactGuard:
             self._y_range = (min(ys), max(ys)) if ys else None
 
     def _name(self, row: int) -> int | str:
+        """Car id of a car index; -1 (a static body: a wall, or an obstacle for penetrations) is "wall"."""
         return "wall" if row < 0 else int(self._ids[row])
 
     def on_tick(self, view: TickView) -> None:
@@ -208,11 +209,13 @@ class ContactGuard:
         if left.any() or right.any():
             parts = []
             if left.any():
+                where = "x < 0 m" if self._road is None else "x < the wall line at their y"
                 parts.append(f"cars {ids[left][:10].tolist()} at x = {np.round(x[left][:10], 3).tolist()} m "
-                             "are past the left wall (x < 0 m)")
+                             f"are past the left wall ({where})")
             if right.any():
+                where = f"x > {self.road_width_m:g} m" if self._road is None else "x > the wall line at their y"
                 parts.append(f"cars {ids[right][:10].tolist()} at x = {np.round(x[right][:10], 3).tolist()} m "
-                             f"are past the right wall (x > {self.road_width_m:g} m)")
+                             f"are past the right wall ({where})")
             for i in np.flatnonzero(left | right):
                 self.off_road.setdefault(int(ids[i]), tick)
             raise SimulationFault(tick, "tunnelling: " + "; ".join(parts) + " (went through the wall or were "
