@@ -24,7 +24,7 @@ description: |
   spanning tree), so level 2 keeps its spacing, as the paper says, but the
   paper's "cars 7, 8 are moving closer to car 5" does not hold under
   recompute (nor under hold, see paper_lane_change_hold.yaml, where they
-  drift away from it). Settled (1 % of g_x and g_y/W) ~2100 s after the
+  drift away from it). Settled (1 % of g_x and g_y/W) ~2350 s after the
   lane change starts; no contact (car 8 passes 16 m from the right wall).
   In the viewer: the event log shows lane_change at t = 100 s, the graph
   switches (with their edges) while car 6 crosses and "lane_change done" at

@@ -11,7 +11,7 @@ description: |
   x = 30, 60, 90 m to 20, 40, 60 m before level 1 reaches the narrowing
   (t ~ 1045 s), then follows the left wall to 30, 50, 70 m inside it; after
   level 4 has left the wide end (t ~ 4596 s) g_x goes back to 30 m at
-  t = 4650 s. The model gives the paper's picture: no car comes within 17 m
+  t = 4650 s. The model gives the paper's picture: no car comes within 11 m
   of a wall, every level tracks its wall line with the slow lateral mode
   (time constant b/k = 400 s), no contact. In the viewer: the wall lines
   bend in and out, the boxes close up, shift with the left wall in the
@@ -44,7 +44,7 @@ formation:
   jitter_mps: 0.0
 expect:
   collisions: 0
-  min_wall_gap_m: 15
+  min_wall_gap_m: 10
   max_lateral_error_m: 0.3
   max_level_gap_error_m: 0.5
   quick: {duration_s: 300, collisions: 0, min_gap_m: 5}

@@ -284,3 +284,32 @@ def test_obstacle_edges_keep_the_canonical_edge_order():
         assert (g.src >= lay.obstacle(0)).any() and not (g.src == lay.obstacle(1)).any()
         w_in = in_weight(g, n)
         np.testing.assert_allclose(w_in[w_in > 0], 1.0)
+
+
+def test_a_car_that_senses_only_an_obstacle_is_logged():
+    """Corollary of Section V: a car influenced by the obstacle and by no other car is reported."""
+    from sandbox.sim import simulate
+
+    class Events:
+        def __init__(self):
+            self.texts = []
+
+        def frame(self, f):
+            pass
+
+        def event(self, tick, t_s, text, level="INFO"):
+            self.texts.append((tick, level, text))
+
+        def close(self):
+            pass
+
+    # One car at x = 60 m: the wall (60 m) is out of its 45 m X range, so in X it sees nothing
+    # until the rock 20 m ahead and 10 m to its right enters its half-plane.
+    text = ONE_CAR.replace("vy_mps: 5, ignores_law: true", "vy_mps: 1") % (
+        "", 60, "events:\n  - {at_s: 1, action: add_obstacle, name: rock, x_m: 70, y_m: 20, radius_m: 1}\n")
+    rec = Events()
+    out = simulate(parse_scenario(text, "only.yaml"), rec)
+    warn = [t for t in rec.texts if t[1] == "WARN" and "sense only an obstacle in X" in t[2]]
+    assert warn and warn[0][0] == 10 and "cars [1]" in warn[0][2]
+    assert out.summary()["obstacles_only_sensed"] >= 1
+    assert any("switch X graph: +1 edges [O0->1]" in t[2] for t in rec.texts)
