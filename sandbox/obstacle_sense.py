@@ -66,29 +66,58 @@ def _pairs(x: np.ndarray, y: np.ndarray, obs: ObstacleNodes, radius: float):
     return m["i"].astype(np.int64), idx[m["j"].astype(np.int64)]
 
 
+def _insert(old: np.ndarray, end: np.ndarray, groups: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """``old`` with ``new[groups[i]:groups[i+1]]`` inserted before index ``end[i]`` (``end`` ascending)."""
+    if end.shape[0] <= 512:  # few cars see an obstacle: copy slices
+        parts, prev = [], 0
+        for i, e in enumerate(end.tolist()):
+            parts.append(old[prev:e])
+            parts.append(new[groups[i]:groups[i + 1]])
+            prev = e
+        parts.append(old[prev:])
+        return np.concatenate(parts)
+    counts = np.diff(groups)
+    at = np.repeat(end, counts) + np.arange(new.shape[0])
+    out = np.empty(old.shape[0] + new.shape[0], dtype=old.dtype)
+    mask = np.ones(out.shape[0], dtype=bool)
+    mask[at] = False
+    out[mask] = old
+    out[at] = new
+    return out
+
+
 def _merge(g: Graph, car: np.ndarray, node: np.ndarray, n: int, W: float, share: float | None) -> tuple[Graph, np.ndarray]:
     """Add edges ``node -> car`` to ``g`` keeping every car's in-weight at W; returns the
-    graph and the cars whose only in-neighbours are obstacles."""
+    graph and the cars whose only in-neighbours are obstacles.
+
+    Cost O(edges of the cars that sense an obstacle), plus one copy of the edge arrays.
+    """
     if car.size == 0:
         return g, np.zeros(0, dtype=np.int64)
-    m = np.bincount(car, minlength=n).astype(float)
-    d = np.bincount(g.tgt, minlength=n).astype(float)
-    if share is None:
-        keep = np.where(m > 0, d / np.maximum(d + m, 1.0), 1.0)
-        w_obs = W / np.maximum(d + m, 1.0)
-    else:
-        keep = np.where(m > 0, np.where(d > 0, 1.0 - share, 0.0), 1.0)
-        w_obs = np.where(d > 0, share * W, W) / np.maximum(m, 1.0)
-    # Obstacle nodes have the highest indices, so each new edge goes at the end of its
-    # target's block of the (tgt, src)-sorted edge list: an O(edges) insert, no re-sort.
     order = np.lexsort((node, car))
     car, node = car[order], node[order]
-    pos = np.searchsorted(g.tgt, car, side="right")
-    src = np.insert(g.src, pos, node)
-    tgt = np.insert(g.tgt, pos, car)
-    w = np.insert(g.w * keep[g.tgt], pos, w_obs[car])
-    only = np.flatnonzero((m > 0) & (d == 0))
-    return Graph(src.astype(np.int64), tgt.astype(np.int64), w.astype(np.float64)), only
+    ucar, first, m = np.unique(car, return_index=True, return_counts=True)
+    start = np.searchsorted(g.tgt, ucar, side="left")
+    end = np.searchsorted(g.tgt, ucar, side="right")
+    cnt = end - start
+    d = cnt.astype(float)
+    if share is None:
+        keep = d / (d + m)
+        w_obs = W / (d + m)
+    else:
+        keep = np.where(d > 0, 1.0 - share, 0.0)
+        w_obs = np.where(d > 0, share * W, W) / m
+    w = g.w.copy()
+    if cnt.sum():
+        idx = np.repeat(start - np.cumsum(np.r_[0, cnt[:-1]]), cnt) + np.arange(int(cnt.sum()))
+        w[idx] *= np.repeat(keep, cnt)
+    # Obstacle nodes have the highest indices, so each new edge goes at the end of its
+    # target's block of the (tgt, src)-sorted edge list: no re-sort.
+    groups = np.r_[first, car.shape[0]]
+    src = _insert(g.src, end, groups, node.astype(np.int64))
+    tgt = _insert(g.tgt, end, groups, car.astype(np.int64))
+    w = _insert(w, end, groups, np.repeat(w_obs, m))
+    return Graph(src, tgt, w), ucar[cnt == 0]
 
 
 def add_obstacle_edges(y_graph: Graph, x_graph: Graph, x: np.ndarray, y: np.ndarray, obs: ObstacleNodes,
