@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .graphs import Graph, NodeLayout
+from .graphs import Graph, NodeLayout, edge_fingerprint
 
 __all__ = ["ObstacleNodes", "add_obstacle_edges", "obstacle_offsets"]
 
@@ -66,58 +66,35 @@ def _pairs(x: np.ndarray, y: np.ndarray, obs: ObstacleNodes, radius: float):
     return m["i"].astype(np.int64), idx[m["j"].astype(np.int64)]
 
 
-def _insert(old: np.ndarray, end: np.ndarray, groups: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """``old`` with ``new[groups[i]:groups[i+1]]`` inserted before index ``end[i]`` (``end`` ascending)."""
-    if end.shape[0] <= 512:  # few cars see an obstacle: copy slices
-        parts, prev = [], 0
-        for i, e in enumerate(end.tolist()):
-            parts.append(old[prev:e])
-            parts.append(new[groups[i]:groups[i + 1]])
-            prev = e
-        parts.append(old[prev:])
-        return np.concatenate(parts)
-    counts = np.diff(groups)
-    at = np.repeat(end, counts) + np.arange(new.shape[0])
-    out = np.empty(old.shape[0] + new.shape[0], dtype=old.dtype)
-    mask = np.ones(out.shape[0], dtype=bool)
-    mask[at] = False
-    out[mask] = old
-    out[at] = new
-    return out
-
-
-def _merge(g: Graph, car: np.ndarray, node: np.ndarray, n: int, W: float, share: float | None) -> tuple[Graph, np.ndarray]:
+def _merge(g: Graph, car: np.ndarray, node: np.ndarray, n: int, W: float, share: float | None,
+           n_nodes: int) -> tuple[Graph, np.ndarray]:
     """Add edges ``node -> car`` to ``g`` keeping every car's in-weight at W; returns the
     graph and the cars whose only in-neighbours are obstacles.
 
-    Cost O(edges of the cars that sense an obstacle), plus one copy of the edge arrays.
+    Graphs are unordered edge sets with an additive fingerprint
+    (:func:`sandbox.graphs.edge_fingerprint`): the new edges are appended and
+    the fingerprint is extended with theirs, so nothing is sorted.
     """
     if car.size == 0:
         return g, np.zeros(0, dtype=np.int64)
-    order = np.lexsort((node, car))
-    car, node = car[order], node[order]
-    ucar, first, m = np.unique(car, return_index=True, return_counts=True)
-    start = np.searchsorted(g.tgt, ucar, side="left")
-    end = np.searchsorted(g.tgt, ucar, side="right")
-    cnt = end - start
-    d = cnt.astype(float)
+    m = np.bincount(car, minlength=n).astype(float)
+    d = np.bincount(g.tgt, minlength=n).astype(float)
     if share is None:
-        keep = d / (d + m)
-        w_obs = W / (d + m)
+        keep = np.where(m > 0, d / np.maximum(d + m, 1.0), 1.0)
+        w_obs = W / np.maximum(d + m, 1.0)
     else:
-        keep = np.where(d > 0, 1.0 - share, 0.0)
-        w_obs = np.where(d > 0, share * W, W) / m
-    w = g.w.copy()
-    if cnt.sum():
-        idx = np.repeat(start - np.cumsum(np.r_[0, cnt[:-1]]), cnt) + np.arange(int(cnt.sum()))
-        w[idx] *= np.repeat(keep, cnt)
-    # Obstacle nodes have the highest indices, so each new edge goes at the end of its
-    # target's block of the (tgt, src)-sorted edge list: no re-sort.
-    groups = np.r_[first, car.shape[0]]
-    src = _insert(g.src, end, groups, node.astype(np.int64))
-    tgt = _insert(g.tgt, end, groups, car.astype(np.int64))
-    w = _insert(w, end, groups, np.repeat(w_obs, m))
-    return Graph(src, tgt, w), ucar[cnt == 0]
+        keep = np.where(m > 0, np.where(d > 0, 1.0 - share, 0.0), 1.0)
+        w_obs = np.where(d > 0, share * W, W) / np.maximum(m, 1.0)
+    node = node.astype(np.int64)
+    car = car.astype(np.int64)
+    fp = None
+    if g.fp is not None:
+        c, s, x = edge_fingerprint(node, car, n_nodes)
+        fp = (g.fp[0] + c, (g.fp[1] + s) % (1 << 64), g.fp[2] ^ x)
+    src = np.concatenate((g.src, node))
+    tgt = np.concatenate((g.tgt, car))
+    w = np.concatenate((g.w * keep[g.tgt], w_obs[car]))
+    return Graph(src, tgt, w, fp), np.flatnonzero((m > 0) & (d == 0))
 
 
 def add_obstacle_edges(y_graph: Graph, x_graph: Graph, x: np.ndarray, y: np.ndarray, obs: ObstacleNodes,
@@ -141,8 +118,8 @@ def add_obstacle_edges(y_graph: Graph, x_graph: Graph, x: np.ndarray, y: np.ndar
     cos_x = math.cos(math.radians(x_cone_deg) / 2)
     in_x = (d <= x_range_m) & (((dy > level_tol_m) & (dy >= d * cos_x - 1e-12)) | (np.abs(dy) <= level_tol_m))
     node = layout.obstacle(ob)
-    gy, only_y = _merge(y_graph, car[in_y], node[in_y], n, W, share)
-    gx, only_x = _merge(x_graph, car[in_x], node[in_x], n, W, share)
+    gy, only_y = _merge(y_graph, car[in_y], node[in_y], n, W, share, layout.size)
+    gx, only_x = _merge(x_graph, car[in_x], node[in_x], n, W, share, layout.size)
     return gy, gx, only_y, only_x
 
 

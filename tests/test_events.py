@@ -264,8 +264,8 @@ def test_obstacle_is_a_real_body_until_removed():
     assert contacts and contacts[0] == ("car_obstacle", "O0")
 
 
-def test_obstacle_edges_keep_the_canonical_edge_order():
-    """Inserting obstacle edges gives exactly the graph a full (tgt, src) sort would."""
+def test_obstacle_edges_keep_the_fingerprint_and_in_weights():
+    """The merged graph has the fingerprint a fresh build of its edge set would have."""
     rng = np.random.default_rng(4)
     n = 60
     lay = NodeLayout(n, n_obstacles=3)
@@ -274,13 +274,13 @@ def test_obstacle_edges_keep_the_canonical_edge_order():
     tgt = rng.integers(0, n, 300)
     keep = src != tgt
     key = np.unique(src[keep] * n + tgt[keep])
-    gy = make_graph(key // n, key % n, split_weights(key % n, 1.0, n))
+    gy = make_graph(key // n, key % n, split_weights(key % n, 1.0, n), lay.size, canonical=False)
     obs = ObstacleNodes(np.array([30.0, 60.0, 90.0]), np.array([100.0, 200.0, 300.0]), np.array([True, False, True]))
     gy2, gx2, _, _ = add_obstacle_edges(gy, gy, x, y, obs, lay, y_cone_deg=120, y_range_m=90, x_cone_deg=180,
                                         x_range_m=45, level_tol_m=5, W=1.0, share=None)
     for g in (gy2, gx2):
-        ref = make_graph(g.src, g.tgt, g.w)
-        assert np.array_equal(ref.src, g.src) and np.array_equal(ref.tgt, g.tgt) and np.array_equal(ref.w, g.w)
+        ref = make_graph(g.src, g.tgt, g.w, lay.size)
+        assert ref.fp == g.fp and g.same_edges(ref)
         assert (g.src >= lay.obstacle(0)).any() and not (g.src == lay.obstacle(1)).any()
         w_in = in_weight(g, n)
         np.testing.assert_allclose(w_in[w_in > 0], 1.0)
