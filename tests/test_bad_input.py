@@ -258,3 +258,46 @@ def test_max_cars_is_enforced_both_ways():
     with pytest.raises(ScenarioError) as err:
         parse_scenario(_text(over), "gen.yaml")
     assert f"at most {MAX_CARS} are allowed" in str(err.value)
+
+
+def test_alias_bomb_is_refused_quickly():
+    """A 'billion laughs' document (10^9 elements once aliases are expanded) must not be walked element by element."""
+    import time
+
+    lines = ["a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
+    t0 = time.perf_counter()
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario("\n".join(lines) + "\n", "lol.yaml")
+    assert time.perf_counter() - t0 < 2.0
+    assert err.value.problems[0].startswith("lol.yaml:1: a0: unknown key")
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("&a [*a]", "gen.yaml:1: [0]: a YAML alias inside its own anchor"),
+    ("cars: &c [*c]\n", "gen.yaml:1: cars[0]: a YAML alias inside its own anchor"),
+    ("---\n", "gen.yaml: (top level): the file holds no scenario"),
+    ("[" * 5000 + "]" * 5000, "gen.yaml: nested too deeply to be a scenario"),
+])
+def test_found_by_hypothesis(text, problem):
+    """Inputs the generated tests found crashing the loader (RecursionError, an empty error, ...)."""
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(text, "gen.yaml")
+    assert err.value.problems[0].startswith(problem), err.value.problems
+
+
+def test_negative_zero_jitter_is_zero():
+    data = copy.deepcopy(BASE_FORMATION)
+    data["formation"]["jitter_m"] = -0.0
+    scn = parse_scenario(_text(data), "gen.yaml")
+    assert math.copysign(1.0, scn.formation.jitter_m) == 1.0
+    assert simulate(scn, max_ticks=2).status == "completed"
+
+
+def test_a_run_needing_too_much_road_is_refused():
+    data = copy.deepcopy(BASE_CARS)
+    data.pop("events", None)
+    data["time"] = {**data["time"], "duration_s": 2e6}
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(_text(data), "gen.yaml")
+    assert "time.duration_s: the leader would travel 2e+06 m" in str(err.value)
