@@ -936,7 +936,7 @@ def _event_cars(d: dict, path: str, chk: _Checker, ids: set[int], level_ids: lis
         unknown = [c for c in raw if c not in ids]
         if unknown:
             chk.fail(f"{path}.cars", f"no car with id {', '.join(map(str, unknown))} in this scenario "
-                     f"(car ids: {_id_ranges(ids)})")
+                     f"(car ids: {_id_ranges(ids)}){_boundary_hint(unknown, level_ids)}")
             return None
         if len(set(raw)) != len(raw):
             chk.fail(f"{path}.cars", f"names a car twice (got {_show(raw)})")
@@ -949,6 +949,16 @@ def _event_cars(d: dict, path: str, chk: _Checker, ids: set[int], level_ids: lis
         lvl = chk.number(d, "level", path, ge=1, le=len(level_ids), integer=True)
         return None if lvl is None else tuple(level_ids[lvl - 1])
     return ()
+
+
+def _boundary_hint(unknown: list[int], level_ids: list[list[int]] | None) -> str:
+    """'; 5 is level 2's boundary node' when an unknown id is a boundary node's number."""
+    if not level_ids:
+        return ""
+    per = len(level_ids[0]) + 1
+    notes = [f"{c} is level {(c - 1) // per + 1}'s boundary node, not a car" for c in unknown
+             if c >= 1 and (c - 1) % per == 0 and (c - 1) // per < len(level_ids)]
+    return ("; " + "; ".join(notes)) if notes else ""
 
 
 def _id_ranges(ids: set[int]) -> str:
@@ -1008,7 +1018,8 @@ def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
         elif action == "lane_change":
             car = chk.number(d, "car", path, ge=1, lt=10**9, integer=True)
             if car is not None and car not in ids:
-                chk.fail(f"{path}.car", f"no car with id {car} in this scenario (car ids: {_id_ranges(ids)})")
+                chk.fail(f"{path}.car", f"no car with id {car} in this scenario (car ids: {_id_ranges(ids)})"
+                         f"{_boundary_hint([car], level_ids)}")
                 car = None
             dur = chk.number(d, "duration_s", path, gt=0, le=1e7)
             to = chk.mapping(d.get("to"), f"{path}.to", ("x_m", "level", "x_f"), required=("x_m",))

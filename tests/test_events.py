@@ -62,7 +62,8 @@ events:
     ("{at_s: 150, action: set_g_y, g_m: 40}",
      "ev.yaml:9: events[0].at_s: is after the end of the run (time.duration_s = 100) (got 150)"),
     ("{at_s: 10, action: set_g_x, cars: [2, 5], g_m: 20}",
-     "ev.yaml:9: events[0].cars: no car with id 5 in this scenario (car ids: 2, 3, 4, 6, 7, 8)"),
+     "ev.yaml:9: events[0].cars: no car with id 5 in this scenario (car ids: 2, 3, 4, 6, 7, 8); "
+     "5 is level 2's boundary node, not a car"),
     ("{at_s: 10, action: lane_change, car: 9, to: {x_m: 50}, duration_s: 5}",
      "ev.yaml:9: events[0].car: no car with id 9 in this scenario (car ids: 2, 3, 4, 6, 7, 8)"),
     ("{at_s: 90, action: lane_change, car: 2, to: {x_m: 50}, duration_s: 20}",
