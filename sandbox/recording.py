@@ -476,8 +476,12 @@ class RerunRecorder:
         self.rec.log(entity, make(value))
 
     def _boundary(self, f: Frame, n: int, tick: int, t_s: float) -> None:
-        nodes = np.unique(np.concatenate((f.x_graph.src, f.y_graph.src)))
-        nodes = nodes[(nodes > n) & (nodes <= 3 * n)]
+        # Boundary nodes that influence some car: one boolean pass, no sort.
+        present = np.zeros(3 * n + 1, dtype=bool)
+        for g in (f.x_graph, f.y_graph):
+            src = np.asarray(g.src)
+            present[src[(src > n) & (src <= 3 * n)]] = True
+        nodes = np.flatnonzero(present)
         left = nodes <= 2 * n
         level = np.where(left, nodes - n, nodes - 2 * n)
         labels = [f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())]
@@ -505,17 +509,20 @@ class RerunRecorder:
                                               labels=[f"O{i}" for i in range(k)]))
 
     def _graph(self, axis: str, g, f: Frame, x, y, n: int, mean_x: float, ly: float, tick: int, t_s: float) -> None:
-        if hasattr(g, "canonical"):  # edges sorted by (target, source), so equal sets compare equal
-            g = g.canonical()
-        src = np.asarray(g.src)
-        tgt = np.asarray(g.tgt)
+        last = self._arrows.get(axis)
+        if last is not None and g is last[3]:
+            src, tgt, w = last[0], last[1], last[4]  # the very graph logged last: already sorted
+        else:
+            # Edges sorted by (target, source), so equal sets compare equal: one integer-key sort.
+            raw_src, raw_tgt = np.asarray(g.src, dtype=np.int64), np.asarray(g.tgt, dtype=np.int64)
+            order = np.argsort(raw_tgt * (int(f.node_x.shape[0]) + 1) + raw_src)
+            src, tgt, w = raw_src[order], raw_tgt[order], np.asarray(g.w, dtype=np.float64)[order]
         ox = f.node_x[src].astype(np.float64)
         oy = f.node_y[src].astype(np.float64)
         lead = src == n
         ox[lead] = mean_x
         oy[lead] = ly
         ends = np.column_stack((ox, oy - ly, x[tgt], y[tgt] - ly))
-        last = self._arrows.get(axis)
         same_edges = last is not None and last[0].shape == src.shape and np.array_equal(last[0], src) \
             and np.array_equal(last[1], tgt)  # canonical order: the same test as Graph.same_edges
         if not same_edges:
@@ -523,10 +530,11 @@ class RerunRecorder:
             self.rec.log(f"world/graph/{axis}", rr.AnyValues(
                 edge_src_node=pa.array(src.astype(np.int64)),
                 edge_tgt_id=pa.array(np.asarray(f.ids)[tgt].astype(np.int64)),
-                edge_w=pa.array(np.asarray(g.w, dtype=np.float64))))
+                edge_w=pa.array(w)))
         elif float(np.abs(ends - last[2]).max(initial=0.0)) <= self._arrow_tol:
+            self._arrows[axis] = (last[0], last[1], last[2], g, last[4])
             return
-        self._arrows[axis] = (src.copy(), tgt.copy(), ends)
+        self._arrows[axis] = (src, tgt, ends, g, w)
         origins = ends[:, 0:2]
         vec = ends[:, 2:4] - origins
         length = np.hypot(vec[:, 0], vec[:, 1])

@@ -51,10 +51,31 @@ class Switch(NamedTuple):
                 f"-{self.disappeared.shape[0]} edges [{fmt(self.disappeared)}]")
 
 
+def _target_hash_sums(g: Graph, size: int) -> np.ndarray:
+    """Per target node, the sum of 40-bit hashes of its incoming edges.
+
+    The sums are exact in float64 for up to 8,192 in-edges per target, so two
+    targets with the same in-edges always give the same sum; a target whose
+    in-edges changed gives a different sum except by a 2^-40 coincidence.
+    """
+    key = g.src.astype(np.uint64) * np.uint64(size) + g.tgt.astype(np.uint64)
+    h = key * np.uint64(0x9E3779B97F4A7C15)
+    h ^= h >> np.uint64(29)
+    return np.bincount(g.tgt, weights=(h >> np.uint64(24)).astype(np.float64), minlength=size)
+
+
 def edge_diff(before: Graph, after: Graph, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """Edges of ``after`` not in ``before`` and of ``before`` not in ``after``, as ``(k, 2)`` arrays."""
-    kb = before.src.astype(np.int64) * size + before.tgt
-    ka = after.src.astype(np.int64) * size + after.tgt
+    """Edges of ``after`` not in ``before`` and of ``before`` not in ``after``, as ``(k, 2)`` arrays.
+
+    Only the targets whose in-edges changed are diffed (found by per-target
+    hash sums in one pass), so a switch that moves a few edges of a large
+    graph costs O(edges), not a sort of every edge.
+    """
+    changed = (_target_hash_sums(before, size) != _target_hash_sums(after, size))
+    changed |= np.bincount(before.tgt, minlength=size) != np.bincount(after.tgt, minlength=size)
+    mb, ma = changed[before.tgt], changed[after.tgt]
+    kb = before.src[mb].astype(np.int64) * size + before.tgt[mb]
+    ka = after.src[ma].astype(np.int64) * size + after.tgt[ma]
     new = np.setdiff1d(ka, kb, assume_unique=True)
     gone = np.setdiff1d(kb, ka, assume_unique=True)
     return np.column_stack((new // size, new % size)), np.column_stack((gone // size, gone % size))
