@@ -482,7 +482,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
 
     ld = chk.mapping(top.get("leader"), "leader", ("speed_mps", "y_m"))
     v0 = chk.number(ld, "speed_mps", "leader", default=1.0, ge=0, le=100)
-    leader_y = chk.number(ld, "y_m", "leader", default=None)
+    leader_y = chk.number(ld, "y_m", "leader", default=None, ge=-1e7, le=1e7)
     if v0 and duration_s and v0 * duration_s > MAX_ROAD_M:
         chk.fail("time.duration_s", f"the leader would travel {v0 * duration_s:.3g} m (leader.speed_mps x "
                  f"time.duration_s); at most {MAX_ROAD_M:.0e} m of road is supported (got {_show(duration_s)})")
@@ -1082,6 +1082,21 @@ def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
 def _check_geometry(scn: Scenario, chk: _Checker) -> None:
     """Cross-field checks: cars on the road, no overlaps, stable integration."""
     half_w = scn.car.width_m / 2
+    # The walls are built along the whole stretch of road the run covers (MAX_ROAD_M).
+    gap_m = scn.laws.y.g_m / scn.laws.W
+    if scn.formation is not None:
+        ys, key = [0.0, scn.formation.levels * gap_m], "laws.W" if gap_m > MAX_ROAD_M else "formation.levels"
+    else:
+        ys, key = [c.y_m for c in scn.cars] or [0.0], "cars"
+    if scn.leader.y_m is not None:
+        ys.append(scn.leader.y_m)
+        key = "leader.y_m" if key == "cars" and scn.leader.y_m in (min(ys), max(ys)) else key
+    key = "laws.W" if not gap_m <= MAX_ROAD_M else key
+    span_m = max(ys) - min(ys) + gap_m
+    if not span_m <= MAX_ROAD_M:
+        chk.fail(key, f"the formation and its leader span {span_m:.3g} m of road (level gap g_y/W = "
+                 f"{gap_m:.3g} m); at most {MAX_ROAD_M:.0e} m is supported")
+        return
     if scn.car.width_m >= scn.road.width_m:
         chk.fail("car.width_m", f"must be narrower than road.width_m={_fmt(scn.road.width_m)} (got {_show(scn.car.width_m)})")
     for i, car in enumerate(scn.cars):

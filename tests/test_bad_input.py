@@ -301,3 +301,18 @@ def test_a_run_needing_too_much_road_is_refused():
     with pytest.raises(ScenarioError) as err:
         parse_scenario(_text(data), "gen.yaml")
     assert "time.duration_s: the leader would travel 2e+06 m" in str(err.value)
+
+
+@pytest.mark.parametrize("change, problem", [
+    (("laws", "W", 1e-320), "gen.yaml:9: laws.W: the formation and its leader span inf m of road"),
+    (("leader", "y_m", 1e300), "gen.yaml:7: leader.y_m: must be <= 10000000 (got 1e+300)"),
+    (("leader", "y_m", 9e6), "gen.yaml:7: leader.y_m: the formation and its leader span 9e+06 m of road"),
+])
+def test_more_road_than_supported_is_refused(change, problem):
+    """Found by the generated tests: a denormal W made the level gap infinite and the walls impossible to build."""
+    data = copy.deepcopy(BASE_CARS)
+    section, key, value = change
+    data[section] = {**data[section], key: value}
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(_text(data), "gen.yaml")
+    assert err.value.problems[0].startswith(problem), err.value.problems
