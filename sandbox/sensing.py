@@ -206,6 +206,12 @@ def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cach
     return level
 
 
+def _ahead_behind(a: np.ndarray, b: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(car ahead, car behind) of each pair, ``dy = y_b - y_a``."""
+    flip = dy < 0
+    return np.where(flip, a, b), np.where(flip, b, a)
+
+
 def _extreme_per_level(x: np.ndarray, levels: np.ndarray, n_levels: int, ufunc) -> np.ndarray:
     """Index of the car with the smallest (np.minimum) or largest x of each level 1..n_levels.
 
@@ -246,17 +252,18 @@ def sense(
     radius = max(p.y_range_m, p.x_range_m)
     a, b = cache.pairs(x, y, radius) if cache is not None else candidate_pairs(x, y, radius)
     dy = y[b] - y[a]
-    flip = dy < 0
-    hi = np.where(flip, a, b)  # the car ahead
-    lo = np.where(flip, b, a)  # the car behind
-    ady = np.abs(dy)
     dx = x[b] - x[a]
-    d2 = dx * dx + dy * dy
+    ady = np.abs(dy)
+    d2 = dx * dx
+    d2 += dy * dy
 
     # 1. Y cone (A1): the car ahead is inside the behind car's cone and range.
     cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
-    in_y = (d2 <= p.y_range_m ** 2) & (ady > 0) & (ady * ady >= d2 * (cos_y * cos_y) * (1 - 1e-12))
-    ys, yt = hi[in_y], lo[in_y]
+    in_y = ady * ady >= d2 * ((cos_y * cos_y) * (1 - 1e-12))
+    in_y &= d2 <= p.y_range_m ** 2
+    in_y &= ady > 0
+    iy = np.flatnonzero(in_y)
+    ys, yt = _ahead_behind(a[iy], b[iy], dy[iy])
 
     # 2. Levels (A4): cars that see no car follow the leader and form level 1.
     roots_mask = np.bincount(yt, minlength=n) == 0
@@ -269,7 +276,7 @@ def sense(
     y_tgt = np.concatenate((yt[keep], roots))
     y_dist = None
     if p.split != "equal":
-        y_dist = np.concatenate((np.sqrt(d2[in_y][keep]), np.ones(roots.shape[0])))
+        y_dist = np.concatenate((np.sqrt(d2[iy][keep]), np.ones(roots.shape[0])))
     y_graph = make_graph(y_src, y_tgt, split_weights(y_tgt, p.W, n, y_dist, p.split), layout.size,
                          canonical=False)
 
@@ -285,7 +292,8 @@ def sense(
     #    Only the pairs within the (shorter) X range are looked at.
     cos_x = math.cos(math.radians(p.x_cone_deg) / 2)
     near = np.flatnonzero(d2 <= p.x_range_m ** 2)
-    n_hi, n_lo, n_ady, n_d2 = hi[near], lo[near], ady[near], d2[near]
+    n_hi, n_lo = _ahead_behind(a[near], b[near], dy[near])
+    n_ady, n_d2 = ady[near], d2[near]
     ahead = (n_ady > p.level_tol_m) & (n_ady * n_ady >= n_d2 * (cos_x * cos_x) * (1 - 1e-12))
     src, tgt = n_hi[ahead], n_lo[ahead]
     dist = n_d2[ahead]
