@@ -116,6 +116,22 @@ class GapTracker:
         self._y0: np.ndarray | None = None
         self._a = self._b = np.zeros(0, dtype=np.int64)
         self.rebuilds = 0
+        self._exact: tuple[float, np.ndarray, np.ndarray] | None = None
+
+    def lower_bound(self, x: np.ndarray, y: np.ndarray) -> float:
+        """A lower bound on the smallest gap now, from the last exact value.
+
+        No distance between two cars changes by more than twice the largest
+        displacement net of the common motion, so the gap is at least the
+        last exact minimum less that. Costs O(N), no pairs at all.
+        """
+        if self._exact is None or self._exact[1].shape != x.shape:
+            return -math.inf
+        m0, x0, y0 = self._exact
+        dx, dy = x - x0, y - y0
+        dx -= dx.sum() / dx.shape[0]
+        dy -= dy.sum() / dy.shape[0]
+        return m0 - 2.0 * math.sqrt(float(np.max(dx * dx + dy * dy)))
 
     def _rebuild(self, x: np.ndarray, y: np.ndarray) -> None:
         self.rebuilds += 1
@@ -136,6 +152,11 @@ class GapTracker:
         """(smallest gap [m], car index a, car index b); (inf, -1, -1) for fewer than two cars."""
         if x.shape[0] < 2:
             return math.inf, -1, -1
+        out = self._exact_min(x, y)
+        self._exact = (out[0], x.copy(), y.copy())
+        return out
+
+    def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
         if self._x0 is None or self._x0.shape != x.shape or 2 * self._moved(x, y) > self.skin_m / 2:
             self._rebuild(x, y)
         bound = self.skin_m - 2 * self._moved(x, y)
@@ -229,10 +250,16 @@ class ContactGuard:
                 other = "wall" if c.kind == "car_wall" else (f"O{c.b}" if c.kind == "car_obstacle" else self._name(c.b))
                 self.max_impulse = (float(c.impulse), tick, self._name(c.a), other)
 
-        # Gaps between cars and to the walls.
-        gap, a, b = self._gaps(x, y)
-        if gap < self.min_gap[0]:
-            self.min_gap = (gap, tick, a, b)
+        # Gaps between cars and to the walls. The run's smallest car gap stays
+        # exact: the pairs are measured whenever the gap is recorded or a
+        # cheap lower bound says this tick could beat the smallest so far.
+        record_now = self._scalars is not None and (tick % self.record_every == 0 or bool(new))
+        if record_now or self._gaps.lower_bound(x, y) <= self.min_gap[0]:
+            gap, a, b = self._gaps(x, y)
+            if gap < self.min_gap[0]:
+                self.min_gap = (gap, tick, a, b)
+        else:
+            gap = math.nan
         wall = np.minimum(x - hw - lo, hi - x - hw)
         w = int(np.argmin(wall)) if wall.size else -1
         wall_gap = float(wall[w]) if wall.size else math.inf
@@ -250,7 +277,7 @@ class ContactGuard:
         # Penetration depth from every arbiter's contact distances.
         depth = self._penetration(view, tick)
 
-        if self._scalars is not None and (tick % self.record_every == 0 or new):
+        if record_now:
             values = {"max_penetration_m": depth, "contacts": float(sum(self.begun.values()))}
             if math.isfinite(gap):
                 values["min_gap_m"] = gap
