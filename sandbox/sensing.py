@@ -26,6 +26,7 @@ This module is pure computation on arrays (numpy and scipy only).
 from __future__ import annotations
 
 import math
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -100,7 +101,7 @@ class SensingCache:
     * The last levels, as a warm start for the next tick's (see :func:`_levels`).
     """
 
-    __slots__ = ("levels", "skin_m", "_a", "_b", "_x0", "_y0", "_radius", "queries", "reuses",
+    __slots__ = ("levels", "skin_m", "_a", "_b", "_x0", "_y0", "_radius", "queries", "reuses", "graph_s",
                  "_sensed", "_mx0", "_my0", "_margin", "_walls", "_backoff", "_skip")
 
     def __init__(self, skin_m: float | None = None) -> None:
@@ -112,6 +113,8 @@ class SensingCache:
         """How many k-d tree queries were made (for benchmarks)."""
         self.reuses = 0
         """How many ticks reused the previous graphs unchanged (for benchmarks)."""
+        self.graph_s = 0.0
+        """Seconds spent building graphs from the cone tests (levels, pruning, weights), for benchmarks."""
         self._sensed: Sensed | None = None
         self._mx0 = self._my0 = self._margin = self._walls = None
         self._backoff = 0
@@ -264,6 +267,7 @@ def sense(
     in_y &= ady > 0
     iy = np.flatnonzero(in_y)
     ys, yt = _ahead_behind(a[iy], b[iy], dy[iy])
+    t_graph = time.perf_counter()
 
     # 2. Levels (A4): cars that see no car follow the leader and form level 1.
     roots_mask = np.bincount(yt, minlength=n) == 0
@@ -336,6 +340,8 @@ def sense(
     x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
                          canonical=False)
     sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
+    if cache is not None:
+        cache.graph_s += time.perf_counter() - t_graph
     if reusable:
         cache.remember(sensed, x, y, left_x, right_x, lambda: _pair_margins(a, b, dx, dy, d2, n, p),
                        lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))

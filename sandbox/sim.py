@@ -451,6 +451,9 @@ def simulate(
         status, message = "interrupted", f"interrupted at tick {tick}"
         recorder.event(tick, tick * dt, f"run interrupted at tick {tick}", "WARN")
     wall = time.perf_counter() - start
+    # Graph building happens inside sense(): report it as its own stage.
+    stage["graph"] = cache.graph_s
+    stage["sense"] -= cache.graph_s
     levels = sensed.levels if sensed is not None else np.ones(n, dtype=np.int64)
     extras: dict = traffic.summary()
     for ob in observers:
