@@ -117,6 +117,16 @@ def _lines(ax, rec: Recording, values: np.ndarray, cols: np.ndarray, label: bool
                 label=f"car {int(rec.ids[c])} (level {lv})" if label else None)
 
 
+def _finish(plt, fig, ax, out: Path, n_lines: int) -> Path:
+    """Grid, legend, layout, save and close: the end of every per-car plot."""
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2 if n_lines > 8 else 1, loc="best")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
     plt = _plt()
     cols = pick_cars(rec, cars)
@@ -125,12 +135,7 @@ def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
     ax.set_xlabel("t [s]")
     ax.set_ylabel("x (lateral) [m]")
     ax.set_title(f"{_title(rec)}: x-coordinates")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2 if len(cols) > 8 else 1, loc="best")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _finish(plt, fig, ax, out, len(cols))
 
 
 def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording | None = None) -> Path:
@@ -148,12 +153,7 @@ def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording |
     ax.set_xlabel("t [s]")
     ax.set_ylabel("v_y [m/s]")
     ax.set_title(f"{_title(rec)}: y-velocities")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2 if len(cols) > 8 else 1, loc="best")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _finish(plt, fig, ax, out, len(cols))
 
 
 def errors_against_time(rec: Recording, out: Path) -> Path:
