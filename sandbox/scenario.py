@@ -1316,17 +1316,22 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | t
     return scn
 
 
+def _read_text(path: Path) -> str:
+    """A scenario or sweep file's text; a missing or unreadable file is a ScenarioError."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError([f"{path}: no such file"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError([f"{path}: cannot read the file ({exc})"]) from None
+
+
 def load_scenario(path: str | Path, overrides: list[str] | tuple = ()) -> Scenario:
     """Read a scenario file; errors name the file, the line, the key and the value."""
     p = Path(path)
     if str(path).endswith(".sweep.yaml"):  # sandbox.sweep.is_sweep_file
         raise ScenarioError([f"{path}: this is a sweep file, not a scenario: run it with `laneless sweep {path}`"])
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError([f"{path}: no such file"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([f"{path}: cannot read the file ({exc})"]) from None
+    text = _read_text(p)
     return parse_scenario(text, str(path), overrides)
 
 
@@ -1338,12 +1343,7 @@ def load_sweep(path: str | Path, validate: Callable[[Any, "_Checker", str, str],
     frozen sweep; every problem is raised together, as for scenarios.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError([f"{path}: no such file"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([f"{path}: cannot read the file ({exc})"]) from None
+    text = _read_text(p)
     data, marks = _load_yaml(text, str(path))
     chk = _Checker(str(path), marks, {})
     result = validate(data, chk, str(path), text)
