@@ -225,6 +225,9 @@ def read_recording(path: str | Path) -> Recording:
             v = _first(static, name)
             props[name.split(":", 1)[1]] = "" if v is None else str(v)
     if not props:
+        if problems:  # the properties had not reached the file yet
+            raise RecordingError(f"{p}: no scenario/properties before the end of the file "
+                                 f"(read {usable:,} of {len(data):,} bytes: it was cut short before any run data)")
         raise RecordingError(f"{p}: not a laneless recording (no scenario/properties)")
     text = _first(static, "/scenario/file:TextDocument:text") or ""
     m = re.fullmatch(r"```yaml\n(.*)\n```", text, re.S)
