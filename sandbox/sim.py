@@ -363,13 +363,14 @@ def simulate(
     sensed = None
     errors = theory_errors(st.x, st.y, st.vx, st.vy, np.ones(n, dtype=np.int64), leader_y, v0, init.x_f,
                            left_x, ly.g_m, lx.g_m, scn.laws.W)
+    st_tick, recorded_tick = 0, -1
     start = time.perf_counter()
     try:
         for tick in range(ticks + 1):
             t0 = time.perf_counter()
             cur = world.read()
             _check_finite(tick, init.ids, cur, max_speed)
-            st = cur
+            st, st_tick = cur, tick
             t1 = time.perf_counter()
             if traffic.due(tick):
                 traffic.before_sense(tick, tick * dt, st, leader_y, prev_y)
@@ -415,6 +416,7 @@ def simulate(
                                      # The same inputs as theory_errors above (laneless inspect recomputes).
                                      x_f=traffic.x_f.copy(), g_y=g_y.copy(), g_x=g_x.copy(), left_x=left_x.copy(),
                                      obstacles=traffic.active_obstacles()))
+                recorded_tick = tick
                 t2 = time.perf_counter()
                 stage["record"] += t2 - t3
             if progress is not None and tick % 500 == 0:
@@ -450,6 +452,17 @@ def simulate(
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted at tick {tick}"
         recorder.event(tick, tick * dt, f"run interrupted at tick {tick}", "WARN")
+    if status != "completed" and sensed is not None and st_tick > recorded_tick:
+        # The recording ends on the last good state, not on the last recorded frame before it.
+        try:
+            errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, leader_y, v0, traffic.x_f,
+                                   left_x, g_y, g_x, scn.laws.W)
+            recorder.frame(Frame(st_tick, st_tick * dt, init.ids, st, sensed.levels, leader_y, v0,
+                                 nodes.x, nodes.y, sensed.y, sensed.x, True, errors, sensed.n_levels,
+                                 x_f=traffic.x_f.copy(), g_y=g_y.copy(), g_x=g_x.copy(), left_x=left_x.copy(),
+                                 obstacles=traffic.active_obstacles()))
+        except Exception as exc:  # noqa: BLE001 - never mask how the run ended
+            recorder.event(st_tick, st_tick * dt, f"could not record the final state: {exc}", "ERROR")
     wall = time.perf_counter() - start
     # Graph building happens inside sense(): report it as its own stage.
     stage["graph"] = cache.graph_s

@@ -106,7 +106,10 @@ def test_tunnelling_cli_exit_1_and_recording_up_to_the_fault(tmp_path):
     store = RrdReader(str(rrd)).stream().collect()
     cars = store.reader(index="tick", contents="/world/cars").to_pandas()
     ticks = sorted(int(t) for t in cars["tick"])
-    assert ticks == list(range(0, 496, 5))  # every recorded frame up to the fault (record_every = 5)
+    # Every recorded frame up to the fault (record_every = 5), then the state of the fault tick itself.
+    assert ticks == list(range(0, 496, 5)) + [496]
+    final = cars[cars["tick"] == 496]["/world/cars:Boxes2D:centers"].iloc[0]
+    assert min(float(c[0]) for c in final) < 0.0  # the tunnelled car is shown past the left wall
     events = store.reader(index="tick", contents="/events").to_pandas()
     last = events.sort_values("tick").iloc[-1]
     assert int(last["tick"]) == 496 and "run stopped: tick 496: tunnelling" in last["/events:TextLog:text"][0]

@@ -65,8 +65,10 @@ def test_signal_ends_the_run_cleanly(tmp_path, sig):
     verify = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=60)
     assert verify.returncode == 0, verify.stdout + verify.stderr
     ticks = _recorded_ticks(rrd)
-    # Every frame before the interrupt; the stop comes at the start of tick `tick`, before its own frame.
-    assert ticks == list(range(0, ticks[-1] + 1, 10)) and tick - 10 <= ticks[-1] <= tick, (ticks[-3:], tick)
+    # Every frame before the interrupt (record_every = 10), then the state the run stopped on.
+    regular = [t for t in ticks if t % 10 == 0]
+    assert regular == list(range(0, regular[-1] + 1, 10)) and tick - 10 <= regular[-1] <= tick, (ticks[-3:], tick)
+    assert ticks[-1] == tick and set(ticks) - set(regular) <= {tick}, (ticks[-3:], tick)
 
 
 @pytest.mark.filterwarnings("ignore:RRD file has no footer")
