@@ -28,6 +28,7 @@ __all__ = [
     "levels_from_edges",
     "make_graph",
     "split_weights",
+    "target_hash_sums",
 ]
 
 
@@ -78,16 +79,37 @@ _MIX1 = np.uint64(0x9E3779B97F4A7C15)
 _MIX2 = np.uint64(0xBF58476D1CE4E5B9)
 
 
-def edge_fingerprint(src: np.ndarray, tgt: np.ndarray, n_nodes: int) -> tuple[int, int, int]:
-    """An order-independent fingerprint of an edge set: (count, sum, xor) of
-    mixed 64-bit edge keys. Equal sets give equal fingerprints; different
-    sets collide with probability about 2^-64 (used only to detect switches)."""
+def _edge_hashes(src: np.ndarray, tgt: np.ndarray, n_nodes: int) -> np.ndarray:
     key = tgt.astype(np.uint64) * np.uint64(n_nodes) + src.astype(np.uint64)
     h = key * _MIX1
     h ^= h >> np.uint64(31)
     h *= _MIX2
     h ^= h >> np.uint64(29)
-    return (int(key.shape[0]), int(h.sum(dtype=np.uint64)), int(np.bitwise_xor.reduce(h)) if h.size else 0)
+    return h
+
+
+def _fingerprint(h: np.ndarray) -> tuple[int, int, int]:
+    return (int(h.shape[0]), int(h.sum(dtype=np.uint64)), int(np.bitwise_xor.reduce(h)) if h.size else 0)
+
+
+def edge_fingerprint(src: np.ndarray, tgt: np.ndarray, n_nodes: int) -> tuple[int, int, int]:
+    """An order-independent fingerprint of an edge set: (count, sum, xor) of
+    mixed 64-bit edge keys. Equal sets give equal fingerprints; different
+    sets collide with probability about 2^-64 (used only to detect switches)."""
+    return _fingerprint(_edge_hashes(src, tgt, n_nodes))
+
+
+def target_hash_sums(src: np.ndarray, tgt: np.ndarray, n_nodes: int, h: np.ndarray | None = None) -> np.ndarray:
+    """Per target node, the sum of 40-bit hashes of its incoming edges.
+
+    Exact in float64 for up to 8,192 in-edges per target, so a target with the
+    same in-edges always gives the same sum, and one whose in-edges changed a
+    different sum but by a 2^-40 coincidence: the switch log diffs only the
+    targets whose sums differ.
+    """
+    if h is None:
+        h = _edge_hashes(src, tgt, n_nodes)
+    return np.bincount(tgt, weights=(h >> np.uint64(24)).astype(np.float64), minlength=n_nodes)
 
 
 class Graph(NamedTuple):
@@ -103,6 +125,8 @@ class Graph(NamedTuple):
     tgt: np.ndarray
     w: np.ndarray
     fp: tuple | None = None
+    tsum: np.ndarray | None = None
+    """Per-target hash sums of the in-edges (:func:`target_hash_sums`), when known."""
 
     @property
     def n_edges(self) -> int:
@@ -111,7 +135,7 @@ class Graph(NamedTuple):
     def canonical(self) -> "Graph":
         """The same graph with edges sorted by (target, source)."""
         order = np.lexsort((self.src, self.tgt))
-        return Graph(self.src[order], self.tgt[order], self.w[order], self.fp)
+        return Graph(self.src[order], self.tgt[order], self.w[order], self.fp, self.tsum)
 
     def same_edges(self, other: "Graph") -> bool:
         """True when both graphs have the same edge set (weights ignored)."""
@@ -147,11 +171,13 @@ def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, n_nodes: int | N
     w = np.asarray(w, dtype=np.float64)
     if n_nodes is None:
         n_nodes = int(max(src.max(initial=0), tgt.max(initial=0))) + 1
-    fp = edge_fingerprint(src, tgt, n_nodes)
+    h = _edge_hashes(src, tgt, n_nodes)
+    fp = _fingerprint(h)
+    tsum = target_hash_sums(src, tgt, n_nodes, h)
     if canonical:
         order = np.argsort(tgt * n_nodes + src)
         src, tgt, w = src[order], tgt[order], w[order]
-    return Graph(src, tgt, w, fp)
+    return Graph(src, tgt, w, fp, tsum)
 
 
 def laplacian_apply(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .graphs import Graph, NodeLayout
+from .graphs import Graph, NodeLayout, target_hash_sums
 
 __all__ = ["Switch", "SwitchLog", "edge_diff"]
 
@@ -51,17 +51,10 @@ class Switch(NamedTuple):
                 f"-{self.disappeared.shape[0]} edges [{fmt(self.disappeared)}]")
 
 
-def _target_hash_sums(g: Graph, size: int) -> np.ndarray:
-    """Per target node, the sum of 40-bit hashes of its incoming edges.
-
-    The sums are exact in float64 for up to 8,192 in-edges per target, so two
-    targets with the same in-edges always give the same sum; a target whose
-    in-edges changed gives a different sum except by a 2^-40 coincidence.
-    """
-    key = g.src.astype(np.uint64) * np.uint64(size) + g.tgt.astype(np.uint64)
-    h = key * np.uint64(0x9E3779B97F4A7C15)
-    h ^= h >> np.uint64(29)
-    return np.bincount(g.tgt, weights=(h >> np.uint64(24)).astype(np.float64), minlength=size)
+def _sums(g: Graph, size: int) -> np.ndarray:
+    if g.tsum is not None and g.tsum.shape[0] == size:
+        return g.tsum
+    return target_hash_sums(g.src, g.tgt, size)
 
 
 def edge_diff(before: Graph, after: Graph, size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -71,7 +64,7 @@ def edge_diff(before: Graph, after: Graph, size: int) -> tuple[np.ndarray, np.nd
     hash sums in one pass), so a switch that moves a few edges of a large
     graph costs O(edges), not a sort of every edge.
     """
-    changed = (_target_hash_sums(before, size) != _target_hash_sums(after, size))
+    changed = _sums(before, size) != _sums(after, size)
     changed |= np.bincount(before.tgt, minlength=size) != np.bincount(after.tgt, minlength=size)
     mb, ma = changed[before.tgt], changed[after.tgt]
     kb = before.src[mb].astype(np.int64) * size + before.tgt[mb]
