@@ -285,7 +285,10 @@ def read_recording(path: str | Path) -> Recording:
             idx = np.clip(np.searchsorted(mt, tick), 0, max(mt.shape[0] - 1, 0))
             logged[name] = np.where(mt[idx] == tick, vals[idx], np.nan) if mt.size else np.full(tick.shape, np.nan)
 
-    ev = table("tick", "/events")
+    try:  # one row per event on the `event` timeline (rows on `tick` keep only a tick's last event)
+        ev = table("event", "/events")
+    except Exception:  # noqa: BLE001 - recordings written before the event timeline existed
+        ev = table("tick", "/events")
     events = []
     if ev.num_rows and _col(ev, "/events:TextLog:text") is not None:
         texts = ev.column("/events:TextLog:text").to_pylist()

@@ -265,6 +265,7 @@ class RerunRecorder:
         self._rows = {entity: _Rows(entity, fields) for entity, fields in _DENSE.items()}
         self._last_flush = time.perf_counter()
         self._n_frames = 0
+        self._n_events = 0
         self._last_tick = -1
         self._last_t_s = 0.0
         self._started = False
@@ -552,8 +553,13 @@ class RerunRecorder:
     # ------------------------------------------------------------------ other entities
 
     def event(self, tick: int, t_s: float, text: str, level: str = "INFO") -> None:
+        """One line of the event log. Each event also gets its own index on the
+        ``event`` timeline, so that several events of one tick all read back."""
         self._time(tick, t_s)
+        self.rec.set_time("event", sequence=self._n_events)
+        self._n_events += 1
         self.rec.log("events", rr.TextLog(text, level=level))
+        self.rec.disable_timeline("event")
 
     def scalars(self, tick: int, t_s: float, values: dict[str, float]) -> None:
         """Log named values as time series ``metrics/<name>`` (a series is declared on first use)."""
