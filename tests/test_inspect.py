@@ -143,3 +143,17 @@ def test_list_shows_the_shipped_scenarios():
     assert set(rows) == names
     text = run_cli("list")
     assert text.returncode == 0 and "paper_steady" in text.stdout
+
+
+def test_every_event_of_a_tick_reads_back(tmp_path):
+    """The obstacle switches both graphs on one tick: each switch event is read back,
+    so inspect's count equals the run summary's (rows on `tick` alone kept one per tick)."""
+    from sandbox.readback import read_recording
+
+    run = run_scenario(SCENARIOS / "paper_obstacle.yaml", tmp_path, "--no-theory")
+    rec = read_recording(run.rrd_path)
+    switch_events = [e for e in rec.events if e.text.startswith("switch ")]
+    sw = run.summary["switches"]
+    assert len(switch_events) == sw["y"] + sw["x"] > 2
+    ticks = [e.tick for e in switch_events]
+    assert len(set(ticks)) < len(ticks)  # some tick carries more than one event
