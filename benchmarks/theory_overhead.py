@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     rows = []
     for _ in range(a.repeat):
         t0 = time.process_time()
-        base = simulate(scn)
+        simulate(scn)
         cpu_base = time.process_time() - t0
         mon, twin = Timed(TheoryMonitor(scn)), Timed(IdealTwinObserver(scn))
         t0 = time.process_time()

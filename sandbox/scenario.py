@@ -1128,7 +1128,7 @@ def _check_geometry(scn: Scenario, chk: _Checker) -> None:
         for lvl, row in enumerate(f.x_f):
             xs = sorted(scn.laws.x.g_m * v for v in row)
             if xs[0] - f.jitter_m < half_w or xs[-1] + f.jitter_m > scn.road.width_m - half_w:
-                chk.fail(f"formation.x_f", f"level {lvl + 1} puts cars at x = {xs[0]:.3g}..{xs[-1]:.3g} m "
+                chk.fail("formation.x_f", f"level {lvl + 1} puts cars at x = {xs[0]:.3g}..{xs[-1]:.3g} m "
                          f"(±{_fmt(f.jitter_m)} jitter), off a road of width {_fmt(scn.road.width_m)} m")
                 break
             if any(b - a - 2 * f.jitter_m < scn.car.width_m for a, b in zip(xs, xs[1:])):

@@ -21,12 +21,12 @@ from typing import Callable, NamedTuple, Protocol, Sequence
 import numpy as np
 
 from .graphs import Graph, NodeLayout, empty_graph
-from .laws import formation_offsets, x_acceleration, y_acceleration
+from .laws import x_acceleration, y_acceleration
 from .metrics import TheoryErrors, theory_errors
 from .scenario import Scenario
 from .sensing import SensingCache, SensingParams, Sensed, sense
 from .fixed_graphs import FixedGraphs, RotatingImpulse
-from .world import Contact, World, WorldState
+from .world import World, WorldState
 from .traffic import Traffic
 
 __all__ = [
@@ -350,7 +350,6 @@ def simulate(
     stage = dict.fromkeys(STAGES, 0.0)
     collisions = {"car_car": 0, "car_wall": 0, "car_obstacle": 0}
     contacts: list[dict] = []
-    switches = {"y": 0, "x": 0}
     prev_y, prev_x = empty_graph(), empty_graph()
     new_contacts: tuple = ()
     # Cars that ignore the law (scenario cars[].ignores_law) get no control force.
@@ -371,7 +370,6 @@ def simulate(
             cur = world.read()
             _check_finite(tick, init.ids, cur, max_speed)
             st, st_tick = cur, tick
-            t1 = time.perf_counter()
             if traffic.due(tick):
                 traffic.before_sense(tick, tick * dt, st, leader_y, prev_y)
                 v0 = traffic.v0

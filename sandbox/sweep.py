@@ -870,7 +870,6 @@ def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = No
     header = columns(sweep)
     variants = plan(sweep)
     by_key = {v.cells: v for v in variants}
-    nparam = len(sweep.params)
     rows: dict[int, dict] = {}
     foreign: list[dict] = []
     broken = 0

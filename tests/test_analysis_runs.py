@@ -16,7 +16,7 @@ from sandbox.scenario import ScenarioError, load_scenario, parse_scenario
 from sandbox.sim import simulate
 from sandbox.monitor import IdealTwinObserver, TheoryMonitor
 
-from conftest import ROOT, SCENARIOS, run_cli
+from conftest import SCENARIOS, run_cli
 
 
 class Capture:

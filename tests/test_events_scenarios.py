@@ -17,7 +17,6 @@ point survives, to stay fast; the full runs are in the issue's note) and checks:
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest

@@ -46,10 +46,10 @@ def test_formation_snapshots_change_with_the_formation(runs, tmp_path):
     early = formation_snapshots(rec, tmp_path / "early.png", [0.0])
     late = formation_snapshots(rec, tmp_path / "late.png", [300.0])
     again = formation_snapshots(rec, tmp_path / "again.png", [0.0])
-    e, l, g = _pixels(early), _pixels(late), _pixels(again)
-    assert e.shape == l.shape
+    e, late_px, g = _pixels(early), _pixels(late), _pixels(again)
+    assert e.shape == late_px.shape
     assert np.array_equal(e, g)
-    changed = np.mean(np.any(np.abs(e - l) > 0.1, axis=-1))
+    changed = np.mean(np.any(np.abs(e - late_px) > 0.1, axis=-1))
     assert changed > 0.005, changed
 
 

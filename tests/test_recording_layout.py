@@ -8,7 +8,7 @@ import uuid
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENARIOS, run_scenario
+from conftest import SCENARIOS, run_scenario
 
 rerun_chunk = pytest.importorskip("rerun.chunk")
 

@@ -10,7 +10,6 @@ import time
 import uuid
 from pathlib import Path
 
-from .. import __version__
 from ..scenario import Scenario, load_scenario
 from .common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
 
