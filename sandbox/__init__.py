@@ -1,28 +1,52 @@
 """laneless-sandbox: a pymunk-backed sandbox for laneless traffic with local control laws.
 
 Implements Chavan, Chakraborty and Manjunath, "Stability and Equilibrium
-Analysis of Laneless Traffic with Local Control Laws". Layers:
+Analysis of Laneless Traffic with Local Control Laws". The package is layered
+(see the README's "How it is built"):
 
-* pure math: :mod:`sandbox.graphs`, :mod:`sandbox.laws`, :mod:`sandbox.metrics`,
-  :mod:`sandbox.sensing` (numpy/scipy only);
-* engine glue: :mod:`sandbox.world` (pymunk);
-* orchestration: :mod:`sandbox.sim`;
-* I/O at the edge: :mod:`sandbox.scenario` (YAML), :mod:`sandbox.recording`
-  (rerun), :mod:`sandbox.cli`.
+* :mod:`sandbox.spec`: the frozen scenario records (no yaml);
+* :mod:`sandbox.model`: pure maths (numpy/scipy): graphs, laws, sensing, analysis;
+* :mod:`sandbox.engine`: the pymunk world (the only pymunk importer);
+* :mod:`sandbox.io`: the strict YAML loader and validation, rerun recording and readback;
+* :mod:`sandbox.run`: the tick, events, observers and the one assembly of a run;
+* :mod:`sandbox.sweep`: parameter sweeps;
+* :mod:`sandbox.cli`: the ``laneless`` command.
+
+This module is a lazy public API: ``import sandbox`` loads nothing but the
+version; each name below is imported on first use.
 """
 
-__version__ = "0.1.0"
+from __future__ import annotations
 
-from .scenario import Scenario, ScenarioError, load_scenario, parse_scenario  # noqa: E402
-from .sim import RunOutcome, SimulationFault, simulate  # noqa: E402
+import importlib
+from typing import Any
 
-__all__ = [
-    "RunOutcome",
-    "Scenario",
-    "ScenarioError",
-    "SimulationFault",
-    "__version__",
-    "load_scenario",
-    "parse_scenario",
-    "simulate",
-]
+from sandbox._version import __version__
+
+#: Public name -> module that defines it.
+_EXPORTS = {
+    "Scenario": "sandbox.spec.scenario",
+    "ScenarioError": "sandbox.spec.scenario",
+    "load_scenario": "sandbox.io.scenario",
+    "parse_scenario": "sandbox.io.scenario",
+    "RunOutcome": "sandbox.run.tick",
+    "SimulationFault": "sandbox.run.tick",
+    "simulate": "sandbox.run.tick",
+    "observers_for": "sandbox.run.assembly",
+    "recorder_for": "sandbox.run.assembly",
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sandbox' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

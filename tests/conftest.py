@@ -62,6 +62,6 @@ def quick_convoy_run(tmp_path_factory) -> CliRun:
 
 @pytest.fixture(scope="session")
 def paper_steady_scenario():
-    from sandbox.scenario import load_scenario
+    from sandbox.io.scenario import load_scenario
 
     return load_scenario(SCENARIOS / "paper_steady.yaml")

@@ -33,8 +33,8 @@ from typing import NamedTuple
 import numpy as np
 import yaml
 
-from sandbox.graphs import laplacian_dense
-from sandbox.scenario import parse_scenario
+from sandbox.io.scenario import parse_scenario
+from sandbox.model.graphs import laplacian_dense
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

@@ -1,6 +1,6 @@
 """A brute-force reference for the cone sensing, written from the paper's text.
 
-Deliberately independent of ``sandbox.sensing``: a loop over every ordered
+Deliberately independent of ``sandbox.model.sensing``: a loop over every ordered
 pair of cars, angles measured with ``atan2`` in degrees (not cosines), levels
 by a layer-by-layer sweep from the leader over plain lists. Slow (O(N^2)) and only meant
 for tests on small formations.

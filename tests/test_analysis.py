@@ -1,4 +1,4 @@
-"""sandbox.analysis against hand-worked cases; every expected value is computed here, independently.
+"""sandbox.model.analysis against hand-worked cases; every expected value is computed here, independently.
 
 Independent means: from the scalar quadratic formula, hand-built matrices, np.roots,
 scipy's expm and Lyapunov solver, never from the simulator or from analysis' own helpers.
@@ -12,10 +12,21 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from sandbox.analysis import (analyse_axis, car_depths, common_lyapunov, complex_quadratic_stable, equilibrium,
-                              graph_levels, impulse_check, paper_form_check, reduced_laplacian, ren_atkins,
-                              rotation_targets, settling_time_s)
-from sandbox.graphs import Graph, NodeLayout, make_graph
+from sandbox.model.analysis import (
+    analyse_axis,
+    car_depths,
+    common_lyapunov,
+    complex_quadratic_stable,
+    equilibrium,
+    graph_levels,
+    impulse_check,
+    paper_form_check,
+    reduced_laplacian,
+    ren_atkins,
+    rotation_targets,
+    settling_time_s,
+)
+from sandbox.model.graphs import Graph, NodeLayout, make_graph
 
 
 def graph(edges) -> Graph:

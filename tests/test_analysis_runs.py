@@ -11,12 +11,12 @@ import math
 
 import numpy as np
 import pytest
-
-from sandbox.scenario import ScenarioError, load_scenario, parse_scenario
-from sandbox.sim import simulate
-from sandbox.monitor import IdealTwinObserver, TheoryMonitor
-
 from conftest import SCENARIOS, run_cli
+
+from sandbox.io.scenario import load_scenario, parse_scenario
+from sandbox.run.monitor import IdealTwinObserver, TheoryMonitor
+from sandbox.run.tick import simulate
+from sandbox.spec.scenario import ScenarioError
 
 
 class Capture:

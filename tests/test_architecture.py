@@ -1,38 +1,49 @@
-"""The layer rules of the house style, enforced by an ast walk over sandbox/.
+"""The layer rules, enforced by an ast walk over sandbox/ that denies by default.
 
-* pure modules import only the standard library, numpy and scipy (and each other);
-* only scenario.py imports yaml;
-* only recording-side modules (name starts with ``recording`` or ``readback``) import rerun;
-* only engine-glue modules import pymunk;
-* ``print(`` and ``sys.exit`` appear only under sandbox/cli/.
+A module's layer is the sub-package it lives in (``sandbox/<layer>/...``);
+a module outside every layer fails, and so does an import of a layer above
+its own. Third-party packages are allowed per layer, and a few only in one
+module each (yaml, rerun, matplotlib). ``print``/``sys.exit``/``sys.argv``
+appear only under ``sandbox/cli/``. A runtime check confirms that importing
+the pure maths loads no pymunk, rerun or yaml.
 
-Extend the lists below when you add a module of that kind (module names are
-dotted paths relative to the ``sandbox`` package, e.g. ``"world"``, ``"cli.run"``).
+Layers, lowest first (a layer imports only layers of a lower rank; ``engine``
+and ``io`` share a rank and do not import each other: they are the two edges,
+physics and files, that ``run`` joins):
+
+  spec (0) -> model (1) -> engine, io (2) -> run (3) -> sweep (4) -> cli (5)
 """
 
 from __future__ import annotations
 
 import ast
+import subprocess
 import sys
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sandbox"
 
-#: Pure math: numpy/scipy and the standard library only (plus other pure modules).
-PURE_MODULES = ["graphs", "laws", "metrics", "sensing", "analysis", "events", "road", "switches", "obstacle_sense",
-                "fixed_graphs", "ideal", "monitor"]
-#: Third-party packages a pure module may import.
-PURE_ALLOWED_THIRD_PARTY = ["numpy", "scipy"]
-#: The only modules that may import yaml.
-YAML_MODULES = ["scenario"]
-#: Modules that may import rerun, besides any whose name starts with one of RERUN_PREFIXES.
-RERUN_MODULES: list[str] = ["viewer"]  # headless viewer screenshots (laneless snapshot)
-RERUN_PREFIXES = ["recording", "readback"]
-#: Engine glue: the only modules that may import pymunk (besides world*).
-PYMUNK_MODULES = ["world", "obstacles", "guards"]
-PYMUNK_PREFIXES = ["world"]
-#: The only package whose modules may call print() or sys.exit().
-IO_PACKAGES = ["cli"]
+RANK = {"spec": 0, "model": 1, "engine": 2, "io": 2, "run": 3, "sweep": 4, "cli": 5}
+#: Modules at the package's top: the lazy public API and the entry point (they may import any layer).
+TOP = {"__init__", "__main__", "_version"}
+#: Third-party packages each layer may import (standard library always allowed).
+THIRD_PARTY = {
+    "spec": set(),
+    "model": {"numpy", "scipy"},
+    "engine": {"numpy", "scipy", "pymunk"},
+    "io": {"numpy", "yaml", "rerun", "pyarrow", "matplotlib"},
+    "run": {"numpy", "scipy"},
+    "sweep": {"numpy", "dask", "distributed", "pyarrow"},
+    "cli": {"numpy"},
+}
+#: Packages that only these modules may import, whatever their layer allows.
+ONLY_IN = {
+    "yaml": {"io.yaml_strict"},
+    "rerun": {"io.recording", "io.readback", "io.viewer", "io.layout", "io.blueprint"},
+    "pyarrow": {"io.recording", "io.readback", "sweep.table"},
+    "matplotlib": {"io.figures"},
+    "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters"},
+}
 
 
 def modules(root: Path = PACKAGE) -> list[tuple[str, Path]]:
@@ -40,8 +51,8 @@ def modules(root: Path = PACKAGE) -> list[tuple[str, Path]]:
     out = []
     for path in sorted(root.rglob("*.py")):
         parts = list(path.relative_to(root).with_suffix("").parts)
-        if parts[-1] == "__init__":
-            parts = parts[:-1] or ["__init__"]
+        if parts[-1] == "__init__" and len(parts) > 1:
+            parts = parts[:-1]
         out.append((".".join(parts), path))
     return out
 
@@ -54,10 +65,15 @@ def imported_roots(tree: ast.AST, package: list[str]) -> set[str]:
     roots = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            roots.update(alias.name.split(".")[0] for alias in node.names)
+            for alias in node.names:
+                roots.add(alias.name if alias.name.startswith("sandbox.") else alias.name.split(".")[0])
         elif isinstance(node, ast.ImportFrom):
             if node.level == 0:
-                roots.add(node.module.split(".")[0])
+                mod = node.module or ""
+                if mod == "sandbox":
+                    roots.update(f"sandbox.{a.name}" for a in node.names)
+                else:
+                    roots.add(mod if mod.startswith("sandbox.") else mod.split(".")[0])
                 continue
             base = package[: len(package) - (node.level - 1)]
             if node.module:
@@ -71,13 +87,13 @@ def imported_roots(tree: ast.AST, package: list[str]) -> set[str]:
               and node.func.attr == "import_module" and node.args and isinstance(node.args[0], ast.Constant)):
             name = str(node.args[0].value)
             if not name.startswith("."):
-                roots.add(name.split(".")[0])
+                roots.add(name if name.startswith("sandbox.") else name.split(".")[0])
     return roots
 
 
-def _is(module: str, names: list[str], prefixes: list[str] = ()) -> bool:
-    leaf = module.split(".")[-1]
-    return module in names or any(leaf.startswith(p) for p in prefixes)
+def layer_of(module: str) -> str | None:
+    head = module.split(".")[0]
+    return head if head in RANK else None
 
 
 def _is_stdlib(name: str) -> bool:
@@ -85,27 +101,33 @@ def _is_stdlib(name: str) -> bool:
 
 
 def import_violations(module: str, tree: ast.AST, package: list[str]) -> list[str]:
-    roots = imported_roots(tree, package)
-    third = {r for r in roots if not r.startswith("sandbox")}
+    if module in TOP:
+        return []
+    layer = layer_of(module)
+    if layer is None:
+        return [f"sandbox/{module} is in no layer (put it under one of {sorted(RANK)})"]
     out = []
-    if "yaml" in third and module not in YAML_MODULES:
-        out.append(f"sandbox/{module} imports yaml; only {YAML_MODULES} may")
-    if "rerun" in third and not _is(module, RERUN_MODULES, RERUN_PREFIXES):
-        out.append(f"sandbox/{module} imports rerun; only {RERUN_PREFIXES}* modules (or {RERUN_MODULES}) may")
-    if "pymunk" in third and not _is(module, PYMUNK_MODULES, PYMUNK_PREFIXES):
-        out.append(f"sandbox/{module} imports pymunk; only engine glue {PYMUNK_MODULES} (and world*) may")
-    if module in PURE_MODULES:
-        bad = {r for r in third if not _is_stdlib(r)} - set(PURE_ALLOWED_THIRD_PARTY)
-        if bad:
-            out.append(f"pure module sandbox/{module} imports {sorted(bad)}; allowed: {PURE_ALLOWED_THIRD_PARTY}")
-        inner = {r[len("sandbox."):].split(".")[0] for r in roots if r.startswith("sandbox.")}
-        if inner - set(PURE_MODULES):
-            out.append(f"pure module sandbox/{module} imports non-pure sandbox modules {sorted(inner - set(PURE_MODULES))}")
+    for root in sorted(imported_roots(tree, package)):
+        if root == "sandbox._version":
+            continue  # the version string: importable from every layer
+        if root.startswith("sandbox."):
+            other = layer_of(root[len("sandbox."):])
+            if other is None:
+                out.append(f"sandbox/{module} imports {root}, which is in no layer")
+            elif other != layer and RANK[other] >= RANK[layer]:
+                out.append(f"sandbox/{module} ({layer}) imports {root} ({other}): upward or sideways")
+        elif root == "sandbox":
+            out.append(f"sandbox/{module} imports the sandbox package itself")
+        elif not _is_stdlib(root):
+            if root not in THIRD_PARTY[layer]:
+                out.append(f"sandbox/{module} ({layer}) imports {root}; {layer} may import {sorted(THIRD_PARTY[layer])}")
+            elif root in ONLY_IN and module not in ONLY_IN[root]:
+                out.append(f"sandbox/{module} imports {root}; only {sorted(ONLY_IN[root])} may")
     return out
 
 
 def io_violations(module: str, tree: ast.AST) -> list[str]:
-    if module.split(".")[0] in IO_PACKAGES:
+    if layer_of(module) == "cli" or module == "__main__":
         return []
     out = []
     for node in ast.walk(tree):
@@ -127,14 +149,16 @@ def layer_violations(root: Path = PACKAGE) -> list[str]:
     out = []
     for module, path in modules(root):
         tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
-        out += import_violations(module, tree, list(path.relative_to(root).parts[:-1]))
+        rel = list(path.relative_to(root).parts[:-1])
+        out += import_violations(module, tree, rel)
         out += io_violations(module, tree)
     return out
 
 
-def test_the_walk_sees_the_package():
+def test_the_walk_sees_every_layer():
     names = {m for m, _ in modules()}
-    for expected in ("graphs", "laws", "sensing", "scenario", "sim", "world", "recording", "cli", "cli.run"):
+    for expected in ("spec.scenario", "model.graphs", "model.laws", "engine.world", "run.tick", "io.scenario",
+                     "io.recording", "sweep", "cli", "cli.run"):
         assert expected in names, f"sandbox/{expected} not found by the walk"
 
 
@@ -145,22 +169,36 @@ def test_sandbox_follows_the_layer_rules():
 def test_the_checker_catches_violations(tmp_path):
     """A fake package with one violation of each rule: every one is reported."""
     pkg = tmp_path / "sandbox"
-    (pkg / "cli").mkdir(parents=True)
-    (pkg / "graphs.py").write_text("import numpy as np\nfrom .sim import simulate\n")
-    (pkg / "laws.py").write_text("from __future__ import annotations\nimport math\nimport pymunk.batch\n")
-    (pkg / "sim.py").write_text("import yaml\nimport rerun as rr\nimport sys\nprint('x')\nsys.exit(1)\n")
-    (pkg / "world.py").write_text("import pymunk\nfrom sys import argv\n")
-    (pkg / "recording_extra.py").write_text("import rerun\n")
-    (pkg / "cli" / "__init__.py").write_text("import sys\nfrom ..scenario import load_scenario\nprint(sys.argv)\nsys.exit(2)\n")
+    for d in ("model", "run", "io", "engine", "cli"):
+        (pkg / d).mkdir(parents=True)
+    (pkg / "model" / "graphs.py").write_text("import numpy as np\nfrom sandbox.run.tick import simulate\n")
+    (pkg / "model" / "laws.py").write_text("from __future__ import annotations\nimport math\nimport pymunk.batch\n")
+    (pkg / "run" / "tick.py").write_text("import yaml\nimport sys\nprint('x')\nsys.exit(1)\n")
+    (pkg / "engine" / "world.py").write_text("import pymunk\nfrom sys import argv\nfrom ..io.recording import RerunRecorder\n")
+    (pkg / "io" / "extra.py").write_text("import rerun\n")
+    (pkg / "stray.py").write_text("import numpy\n")
+    (pkg / "cli" / "__init__.py").write_text("import sys\nfrom ..io.scenario import load_scenario\nprint(sys.argv)\n")
     assert sorted(layer_violations(pkg)) == sorted([
-        "pure module sandbox/graphs imports non-pure sandbox modules ['sim']",
-        "sandbox/laws imports pymunk; only engine glue " + str(PYMUNK_MODULES) + " (and world*) may",
-        "pure module sandbox/laws imports ['pymunk']; allowed: " + str(PURE_ALLOWED_THIRD_PARTY),
-        "sandbox/sim imports yaml; only " + str(YAML_MODULES) + " may",
-        "sandbox/sim imports rerun; only " + str(RERUN_PREFIXES) + "* modules (or " + str(RERUN_MODULES) + ") may",
-        "sandbox/sim:4: print() outside sandbox/cli/",
-        "sandbox/sim:5: sys.exit outside sandbox/cli/",
-        "sandbox/world:2: imports exit/argv from sys outside sandbox/cli/",
+        "sandbox/model.graphs (model) imports sandbox.run.tick (run): upward or sideways",
+        "sandbox/model.laws (model) imports pymunk; model may import ['numpy', 'scipy']",
+        "sandbox/run.tick (run) imports yaml; run may import ['numpy', 'scipy']",
+        "sandbox/run.tick:3: print() outside sandbox/cli/",
+        "sandbox/run.tick:4: sys.exit outside sandbox/cli/",
+        "sandbox/engine.world:2: imports exit/argv from sys outside sandbox/cli/",
+        "sandbox/engine.world (engine) imports sandbox.io.recording (io): upward or sideways",
+        "sandbox/io.extra imports rerun; only " + str(sorted(ONLY_IN["rerun"])) + " may",
+        "sandbox/stray is in no layer (put it under one of " + str(sorted(RANK)) + ")",
     ])
     tree = ast.parse("from .world import World\nfrom .. import scenario\n")
     assert imported_roots(tree, ["cli"]) == {"sandbox.cli.world", "sandbox.scenario"}
+
+
+def test_importing_the_pure_maths_loads_no_engine_or_io_package():
+    """``python -X importtime -c "import sandbox.model.analysis"``: no pymunk, rerun or yaml among the imports."""
+    for module in ("sandbox.model.analysis", "sandbox.spec.scenario", "sandbox.model.sensing"):
+        proc = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"], capture_output=True,
+                              text=True, timeout=60, cwd=PACKAGE.parent)
+        assert proc.returncode == 0, proc.stderr
+        loaded = {line.split("|")[-1].strip().split(".")[0] for line in proc.stderr.splitlines() if "|" in line}
+        assert not loaded & {"pymunk", "rerun", "yaml", "matplotlib"}, (module, sorted(loaded & {"pymunk", "rerun", "yaml"}))
+        assert module.split(".")[-1] in {line.split("|")[-1].strip().split(".")[-1] for line in proc.stderr.splitlines()}

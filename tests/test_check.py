@@ -15,8 +15,9 @@ from pathlib import Path
 import pytest
 
 from sandbox.cli import main
-from sandbox.expect import describe, evaluate, measure
-from sandbox.scenario import Bound, ExpectSpec, ScenarioError, load_scenario, parse_scenario
+from sandbox.io.scenario import load_scenario, parse_scenario
+from sandbox.run.expect import describe, evaluate, measure
+from sandbox.spec.scenario import Bound, ExpectSpec, ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Every scenario file (sweep specifications, ``*.sweep.yaml``, are not scenarios).
@@ -135,7 +136,7 @@ def test_cyclic_graph_divergence_is_seen_through_its_contacts(capsys):
 
 
 def test_a_crashing_run_is_a_failed_check_and_the_others_still_run(monkeypatch, capsys):
-    import sandbox.sim as sim
+    import sandbox.run.tick as sim
 
     real = sim.simulate
     calls = {"n": 0}

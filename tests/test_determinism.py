@@ -10,11 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sandbox.guards import ContactGuard
-from sandbox.scenario import load_scenario
-from sandbox.sim import NullRecorder, initial_state, simulate
+from sandbox.io.scenario import load_scenario
+from sandbox.run.guards import ContactGuard
+from sandbox.run.tick import NullRecorder, initial_state, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
+DIGEST = Path(__file__).resolve().parent / "trajectory_digest.py"
 STEADY = ROOT / "scenarios" / "paper_steady.yaml"
 COLLIDE = ROOT / "scenarios" / "must_collide_ignores_law.yaml"
 
@@ -93,3 +94,22 @@ def test_same_seed_same_trajectory_across_processes(tmp_path, path, extra):
     x, y = rows[-1][1][0], rows[-1][1][1]
     assert [c["x_m"] for c in sa["final"]["cars"]] == x.tolist()
     assert [c["y_m"] for c in sa["final"]["cars"]] == y.tolist()
+
+
+def test_every_shipped_scenario_matches_the_trajectories_from_before_the_redesign(tmp_path):
+    """dm_control's suite test: every scenario, two processes at once, byte-identical to each other
+    and to the digests the code gave before the layer redesign (tests/data/)."""
+    from trajectory_digest import REFERENCE, shipped
+
+    outs = [tmp_path / f"{tag}.json" for tag in ("a", "b")]
+    procs = [subprocess.Popen([sys.executable, str(DIGEST), str(o)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+             for o in outs]
+    for p in procs:
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+    a, b = (json.loads(o.read_text()) for o in outs)
+    assert a == b
+    ref = json.loads(REFERENCE.read_text())
+    assert sorted(a) == sorted(p.stem for p in shipped())
+    changed = [name for name in ref if a.get(name) != ref[name]]
+    assert not changed, f"trajectories changed since the redesign began: {changed}"

@@ -7,12 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sandbox.events import NEVER, EventRunner, min_jerk
-from sandbox.graphs import NodeLayout, in_weight, laplacian_dense, make_graph, split_weights
-from sandbox.obstacle_sense import ObstacleNodes, add_obstacle_edges, obstacle_offsets
-from sandbox.road import road_geometry
-from sandbox.scenario import ScenarioError, parse_scenario
-from sandbox.switches import SwitchLog, edge_diff
+from sandbox.io.scenario import parse_scenario
+from sandbox.model.graphs import NodeLayout, in_weight, laplacian_dense, make_graph, split_weights
+from sandbox.model.obstacle_sense import ObstacleNodes, add_obstacle_edges, obstacle_offsets
+from sandbox.model.road import road_geometry
+from sandbox.model.switches import SwitchLog, edge_diff
+from sandbox.run.events import NEVER, EventRunner, min_jerk
+from sandbox.spec.scenario import ScenarioError
 
 BASE = """\
 name: ev
@@ -236,7 +237,7 @@ cars:
 
 
 def _contacts(text):
-    from sandbox.sim import simulate
+    from sandbox.run.tick import simulate
 
     out = simulate(parse_scenario(text, "body.yaml"))
     return [(c["kind"], c["b"]) for c in out.contacts], out
@@ -289,7 +290,7 @@ def test_obstacle_edges_keep_the_fingerprint_and_in_weights():
 
 def test_a_car_that_senses_only_an_obstacle_is_logged():
     """Corollary of Section V: a car influenced by the obstacle and by no other car is reported."""
-    from sandbox.sim import simulate
+    from sandbox.run.tick import simulate
 
     class Events:
         def __init__(self):

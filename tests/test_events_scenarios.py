@@ -17,13 +17,12 @@ point survives, to stay fast; the full runs are in the issue's note) and checks:
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
-
 from events_model import Trace, integrate, variant, y_equilibrium
-from sandbox.sim import simulate
-from sandbox.switches import edge_diff
+
+from sandbox.model.switches import edge_diff
+from sandbox.run.tick import simulate
 
 STIFF = {"laws.x.k": 0.01, "laws.y.k": 0.01}
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS, run_cli, run_scenario
 
 pytest.importorskip("matplotlib")
@@ -39,8 +38,8 @@ def test_figures_writes_every_png(runs, tmp_path):
 
 def test_formation_snapshots_change_with_the_formation(runs, tmp_path):
     """Two snapshots of the moving formation differ, and the same one drawn twice does not."""
-    from sandbox.figures import formation_snapshots
-    from sandbox.readback import read_recording
+    from sandbox.io.figures import formation_snapshots
+    from sandbox.io.readback import read_recording
 
     rec = read_recording(runs[0].rrd_path)
     early = formation_snapshots(rec, tmp_path / "early.png", [0.0])
@@ -54,8 +53,8 @@ def test_formation_snapshots_change_with_the_formation(runs, tmp_path):
 
 
 def test_time_plots_follow_the_data(runs, tmp_path):
-    from sandbox.figures import errors_against_time, x_against_time
-    from sandbox.readback import read_recording
+    from sandbox.io.figures import errors_against_time, x_against_time
+    from sandbox.io.readback import read_recording
 
     ra, rb = (read_recording(r.rrd_path) for r in runs)
     xa = _pixels(x_against_time(ra, tmp_path / "xa.png"))

@@ -11,10 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sandbox.guards import ContactGuard, box_gaps, min_box_gap
-from sandbox.scenario import ScenarioError, load_scenario, parse_scenario
-from sandbox.sim import simulate
-from sandbox.world import World
+from sandbox.engine.world import World
+from sandbox.io.scenario import load_scenario, parse_scenario
+from sandbox.run.guards import ContactGuard, box_gaps, min_box_gap
+from sandbox.run.tick import simulate
+from sandbox.spec.scenario import ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
 COLLIDE = ROOT / "scenarios" / "must_collide_ignores_law.yaml"
@@ -172,7 +173,7 @@ def test_stability_limit_is_the_real_one():
     assert ok.laws.y.b == 9.9
     from dataclasses import replace
 
-    from sandbox.scenario import AxisLaw
+    from sandbox.spec.scenario import AxisLaw
 
     # Bypass validation to show what the refusal prevents: b*W*dt = 2.5 diverges.
     bad = replace(ok, laws=replace(ok.laws, y=AxisLaw(25.0, 0.05, 15.0)), cars=ok.cars[:1])
@@ -213,7 +214,7 @@ def test_contact_figures_are_in_the_recording(tmp_path):
 @pytest.mark.parametrize("seed", range(5))
 def test_gap_tracker_is_exact_while_cars_move(seed):
     """The Verlet-list tracker gives the all-pairs minimum on every tick of a random motion."""
-    from sandbox.guards import GapTracker
+    from sandbox.run.guards import GapTracker
 
     rng = np.random.default_rng(seed)
     n = 40

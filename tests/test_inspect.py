@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, SCENARIOS, run_cli, run_scenario
 
 
@@ -42,8 +41,8 @@ def test_inspect_recomputes_the_summary_errors_of_the_paper_run(paper_steady_run
 
 def test_recomputation_is_independent_of_the_logged_metrics(short_run):
     """The errors come from the recorded state: moving one recorded car moves the recomputed error."""
-    from sandbox.readback import final_errors, read_recording
-    from sandbox.metrics import theory_errors
+    from sandbox.io.readback import final_errors, read_recording
+    from sandbox.model.metrics import theory_errors
 
     rec = read_recording(short_run.rrd_path)
     th = final_errors(rec)
@@ -148,7 +147,7 @@ def test_list_shows_the_shipped_scenarios():
 def test_every_event_of_a_tick_reads_back(tmp_path):
     """The obstacle switches both graphs on one tick: each switch event is read back,
     so inspect's count equals the run summary's (rows on `tick` alone kept one per tick)."""
-    from sandbox.readback import read_recording
+    from sandbox.io.readback import read_recording
 
     run = run_scenario(SCENARIOS / "paper_obstacle.yaml", tmp_path, "--no-theory")
     rec = read_recording(run.rrd_path)

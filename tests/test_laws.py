@@ -1,4 +1,4 @@
-"""Eq. (2) and eq. (4) of sandbox.laws against a Laplacian built by hand.
+"""Eq. (2) and eq. (4) of sandbox.model.laws against a Laplacian built by hand.
 
 The reference Laplacian is a dense numpy matrix filled from the paper's
 definition (Section II-A): for an edge j -> i of weight w_ij, l_ij = -w_ij and
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sandbox.graphs import NodeLayout, make_graph
-from sandbox.laws import formation_offsets, x_acceleration, y_acceleration
+from sandbox.model.graphs import NodeLayout, make_graph
+from sandbox.model.laws import formation_offsets, x_acceleration, y_acceleration
 
 # Hand-made formation: 5 cars in 3 levels. Car indices 0..4; the layout puts
 # the leader at 5, the left boundary car of level l at 5 + l (6, 7, 8).

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from sensing_reference import RefParams, assert_same_graph, reference_graphs, triples_to_dict
 
 TOL = 0.01

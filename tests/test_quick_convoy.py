@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS, run_cli
-from sandbox.scenario import load_scenario
 from sensing_reference import RefParams, assert_same_graph, reference_graphs, triples_to_dict
+
+from sandbox.io.scenario import load_scenario
 
 TOL = 0.01
 

@@ -7,7 +7,6 @@ import uuid
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS, run_scenario
 
 rerun_chunk = pytest.importorskip("rerun.chunk")
@@ -30,7 +29,7 @@ def _table(store, entity, index="tick"):
 
 
 def test_blueprint_views_exist_in_the_recording(short_run):
-    from sandbox.readback import blueprint_views
+    from sandbox.io.readback import blueprint_views
 
     views = {v["name"]: v for v in blueprint_views(short_run.rrd_path)}
     expected = {
@@ -63,7 +62,7 @@ def test_recording_describes_itself(short_run):
     import rerun as rr
 
     from sandbox import __version__
-    from sandbox.readback import read_recording
+    from sandbox.io.readback import read_recording
 
     rec = read_recording(short_run.rrd_path)
     p = rec.properties
@@ -77,7 +76,7 @@ def test_recording_describes_itself(short_run):
 
 
 def test_every_run_gets_its_own_recording_id(tmp_path):
-    from sandbox.readback import read_recording
+    from sandbox.io.readback import read_recording
 
     a = run_scenario(SCENARIOS / "quick_convoy.yaml", tmp_path / "a", "--duration", "5", "--no-theory")
     b = run_scenario(SCENARIOS / "quick_convoy.yaml", tmp_path / "b", "--duration", "5", "--no-theory", "--seed", "9")
@@ -87,7 +86,7 @@ def test_every_run_gets_its_own_recording_id(tmp_path):
 
 
 def test_world_flips_y_and_follows_the_leader(store, short_run):
-    from sandbox.readback import read_recording
+    from sandbox.io.readback import read_recording
 
     tb = _table(store, "/world")
     scale = np.array([v[0] for v in tb.column("/world:Transform3D:scale").to_pylist()])
@@ -103,7 +102,7 @@ def test_world_flips_y_and_follows_the_leader(store, short_run):
 
 
 def test_graphs_are_logged_on_change_and_arrows_follow_the_cars(store, short_run):
-    from sandbox.readback import read_recording
+    from sandbox.io.readback import read_recording
 
     rec = read_recording(short_run.rrd_path)
     n = rec.n_cars
@@ -143,7 +142,7 @@ def test_levels_are_logged_when_they_change(store, short_run):
 
 
 def test_stored_summary_matches_the_summary_file(short_run):
-    from sandbox.readback import read_recording
+    from sandbox.io.readback import read_recording
 
     rec = read_recording(short_run.rrd_path)
     assert rec.summary["theory"] == short_run.summary["theory"]

@@ -6,9 +6,10 @@ from __future__ import annotations
 import textwrap
 
 import pytest
-
 from conftest import run_cli
-from sandbox.scenario import ScenarioError, load_scenario, parse_scenario
+
+from sandbox.io.scenario import load_scenario, parse_scenario
+from sandbox.spec.scenario import ScenarioError
 
 BASE = textwrap.dedent("""\
     name: tiny

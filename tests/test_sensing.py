@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-
-from sandbox.graphs import NodeLayout, in_weight
-from sandbox.sensing import SensingParams, sense
 from sensing_reference import RefParams, assert_same_graph, reference_graphs, triples_to_dict
+
+from sandbox.model.graphs import NodeLayout, in_weight
+from sandbox.model.sensing import SensingParams, sense
 
 ROAD_M = 120.0
 
@@ -303,8 +303,8 @@ formation: {levels: 3, per_level: 3, x_f: [1, 2, 3], jitter_m: 1.0, jitter_mps: 
 def test_tick_loop_graphs_match_the_reference_on_every_tick():
     """A jittered 3x3 convoy whose graphs switch: the tick loop's graphs (with its sensing
     cache) equal the all-pairs cone rule at every tick's positions."""
-    from sandbox.scenario import parse_scenario
-    from sandbox.sim import simulate
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.run.tick import simulate
 
     scn = parse_scenario(SWITCHING, "switching.yaml")
     s = scn.sensing

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sandbox.graphs import NodeLayout
-from sandbox.sensing import SensingCache, SensingParams, sense
+from sandbox.model.graphs import NodeLayout
+from sandbox.model.sensing import SensingCache, SensingParams, sense
 
 
 def _formation(levels: int, per_level: int, rng: np.random.Generator, gap=10.0, lateral=4.0, jitter=0.3):

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS, run_cli, run_scenario
 
-from sandbox.viewer import rerun_executable, vulkan_available
+from sandbox.io.viewer import rerun_executable, vulkan_available
 
 _ok, _why = vulkan_available()
 pytestmark = [

@@ -16,12 +16,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from sandbox.scenario import ScenarioError, load_scenario
-from sandbox.sweep import (LocalExecutor, VariantTask, columns, is_sweep_file, load_sweep_file, plan, read_table,
-                           run_isolated, run_sweep, tasks_for)
-
 from conftest import ROOT, SCENARIOS, run_cli
+
+from sandbox.io.scenario import load_scenario
+from sandbox.spec.scenario import ScenarioError
+from sandbox.sweep.runner import (
+    LocalExecutor,
+    VariantTask,
+    columns,
+    is_sweep_file,
+    load_sweep_file,
+    plan,
+    read_table,
+    run_isolated,
+    run_sweep,
+    tasks_for,
+)
 
 BASE = SCENARIOS / "paper_steady.yaml"
 
@@ -130,7 +140,7 @@ def test_sweep_files_are_told_apart_from_scenarios(tmp_path):
 
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.sweep.yaml")), ids=lambda p: p.name)
 def test_every_shipped_sweep_validates_with_every_variant(path):
-    from sandbox.sweep import validate_sweep
+    from sandbox.sweep.runner import validate_sweep
 
     sweep, problems = validate_sweep(path)
     assert problems == []
@@ -179,8 +189,8 @@ def test_local_sweep_rows_match_a_direct_run(gains_sweep):
     assert res.counts == {"completed": 4} and not res.interrupted and res.ran == 4
     assert list(rows[0]) == columns(sw)
 
-    from sandbox.guards import ContactGuard
-    from sandbox.sim import NullRecorder, simulate
+    from sandbox.run.guards import ContactGuard
+    from sandbox.run.tick import NullRecorder, simulate
 
     scn = load_scenario(BASE, ["time.duration_s=20", "time.record_every=100", "laws.y.b=0.8", "laws.y.k=0.004"])
     direct = simulate(scn, observers=[ContactGuard(scn, NullRecorder())]).summary()
@@ -193,7 +203,7 @@ def test_local_sweep_rows_match_a_direct_run(gains_sweep):
 def test_dask_cluster_gives_the_same_table(gains_sweep, tmp_path):
     """The same sweep on a dask.distributed LocalCluster (2 worker processes): identical table."""
     distributed = pytest.importorskip("dask.distributed")
-    from sandbox.sweep import DaskExecutor
+    from sandbox.sweep.runner import DaskExecutor
 
     sw, local = gains_sweep
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -305,7 +315,7 @@ def test_per_variant_recordings_have_unique_ids(tmp_path):
     ids = {t.recording_id for t in tasks_for(sw, plan(sw), tmp_path, True)}
     assert len(ids) == 2
     # Each file carries its own id (read back with rerun's reader), and its variant's seed.
-    from sandbox.readback import read_recording
+    from sandbox.io.readback import read_recording
 
     recs = [read_recording(p) for p in paths]
     assert {r.recording_id for r in recs} == ids
@@ -351,7 +361,7 @@ def test_sweep_plot_draws_the_map_and_the_theory(gains_sweep, tmp_path):
 
 
 def test_validate_sweep_reports_variant_problems_once(tmp_path):
-    from sandbox.sweep import validate_sweep
+    from sandbox.sweep.runner import validate_sweep
 
     path = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0, 30.0]}\n")
     sweep, lines = validate_sweep(path)

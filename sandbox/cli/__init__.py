@@ -16,9 +16,9 @@ import importlib
 import os
 import sys
 
-from .. import __version__
-from ..scenario import ScenarioError
-from .common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError
+from sandbox._version import __version__
+from sandbox.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError
+from sandbox.spec.scenario import ScenarioError
 
 __all__ = ["COMMANDS", "main"]
 

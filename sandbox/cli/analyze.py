@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 
-from .common import json_safe
+from sandbox.cli.common import json_safe
 
 __all__ = ["add_parser", "analyze_scenario", "run"]
 
@@ -29,8 +29,8 @@ def add_parser(sub) -> None:
 
 
 def _graphs_at(scn, x, y, layout, fixed):
-    from ..sensing import sense
-    from ..sim import sensing_params
+    from sandbox.model.sensing import sense
+    from sandbox.run.tick import sensing_params
 
     n = layout.n_cars
     sensed = sense(x, y, np.zeros(n), np.full(n, scn.road.width_m), layout, sensing_params(scn))
@@ -39,11 +39,11 @@ def _graphs_at(scn, x, y, layout, fixed):
 
 def analyze_scenario(scn) -> dict:
     """The whole analysis of a scenario as a plain dict (what ``--json`` prints)."""
-    from ..analysis import analyse_pair, common_lyapunov, node_xf, paper_form_check, reduced_laplacian
-    from ..fixed_graphs import FixedGraphs
-    from ..graphs import NodeLayout
-    from ..laws import formation_offsets
-    from ..sim import initial_state
+    from sandbox.model.analysis import analyse_pair, common_lyapunov, node_xf, paper_form_check, reduced_laplacian
+    from sandbox.model.fixed_graphs import FixedGraphs
+    from sandbox.model.graphs import NodeLayout
+    from sandbox.model.laws import formation_offsets
+    from sandbox.run.tick import initial_state
 
     init = initial_state(scn, np.random.default_rng(scn.seed))
     n = init.ids.shape[0]
@@ -116,7 +116,7 @@ def _axis_lines(name: str, d: dict) -> list[str]:
 
 
 def run(args) -> int:
-    from ..scenario import load_scenario
+    from sandbox.io.scenario import load_scenario
 
     overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
     scn = load_scenario(args.scenario, overrides)

@@ -19,9 +19,10 @@ import sys
 import traceback
 from pathlib import Path
 
-from ..scenario import ScenarioError, load_scenario
-from ..sweep import is_sweep_file
-from .common import EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
+from sandbox.io.scenario import load_scenario
+from sandbox.spec.scenario import ScenarioError
+from sandbox.sweep.runner import is_sweep_file
 
 __all__ = ["add_parser", "check_one", "run"]
 
@@ -40,9 +41,9 @@ def add_parser(sub) -> None:
 
 def check_one(scn, *, quick: bool = False, recorder=None, stop=None) -> tuple[dict, list, str]:
     """Run ``scn`` with the guards and check it: (summary, results, mode description)."""
-    from ..expect import evaluate, implicit
-    from ..guards import ContactGuard
-    from ..sim import NullRecorder, simulate
+    from sandbox.run.assembly import observers_for
+    from sandbox.run.expect import evaluate, implicit
+    from sandbox.run.tick import NullRecorder, simulate
 
     spec = scn.expect or implicit()
     max_ticks = None
@@ -52,7 +53,7 @@ def check_one(scn, *, quick: bool = False, recorder=None, stop=None) -> tuple[di
         max_ticks = min(int(round(spec.duration_s / scn.time.dt_s)), scn.time.ticks)
         mode = f"quick run, {spec.duration_s:g} s"
     recorder = recorder or NullRecorder()
-    observers = ([stop.guard] if stop is not None else []) + [ContactGuard(scn, recorder)]
+    observers = observers_for(scn, recorder, stop=stop.guard if stop is not None else None)
     try:
         outcome = simulate(scn, recorder, max_ticks=max_ticks, observers=observers)
     finally:
@@ -64,7 +65,7 @@ def check_one(scn, *, quick: bool = False, recorder=None, stop=None) -> tuple[di
 
 
 def run(args) -> int:
-    from .run import StopOnSignal, open_recorder
+    from sandbox.cli.run import StopOnSignal, open_recorder
 
     overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
     record_dir = Path(args.record) if args.record else None

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
-from .common import EXIT_OK, InputError
+from sandbox.cli.common import EXIT_OK, InputError
 
 __all__ = ["add_parser", "run"]
 
@@ -22,12 +23,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise InputError("figures needs matplotlib: pip install 'laneless-sandbox[figures]'") from None
-    from ..figures import write_all
-    from ..readback import RecordingError, read_recording
+    if importlib.util.find_spec("matplotlib") is None:
+        raise InputError("figures needs matplotlib: pip install 'laneless-sandbox[figures]'")
+    from sandbox.io.figures import write_all
+    from sandbox.io.readback import RecordingError, read_recording
 
     try:
         rec = read_recording(args.recording)

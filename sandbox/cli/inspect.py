@@ -6,7 +6,7 @@ import json
 import re
 from collections import Counter
 
-from .common import EXIT_OK, InputError, json_safe
+from sandbox.cli.common import EXIT_OK, InputError, json_safe
 
 __all__ = ["add_parser", "report", "run"]
 
@@ -22,8 +22,8 @@ def add_parser(sub) -> None:
 
 
 def report(rec, max_events: int = 10) -> dict:
-    """The inspect report of a :class:`sandbox.readback.Recording` as plain data."""
-    from ..readback import final_errors
+    """The inspect report of a :class:`sandbox.io.readback.Recording` as plain data."""
+    from sandbox.io.readback import final_errors
 
     props = rec.properties
     contacts = [e for e in rec.events if _CONTACT.match(e.text)]
@@ -79,7 +79,7 @@ def _fmt_errors(d: dict) -> str:
 
 
 def run(args) -> int:
-    from ..readback import RecordingError, read_recording
+    from sandbox.io.readback import RecordingError, read_recording
 
     try:
         rec = read_recording(args.recording)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .common import EXIT_OK, InputError
+from sandbox.cli.common import EXIT_OK, InputError
 
 __all__ = ["add_parser", "run", "shipped_dir"]
 
@@ -22,7 +22,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..scenario import ScenarioError, load_scenario
+    from sandbox.io.scenario import load_scenario
+    from sandbox.spec.scenario import ScenarioError
 
     folder = Path(args.dir) if args.dir else shipped_dir()
     if not folder.is_dir():

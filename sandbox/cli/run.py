@@ -7,11 +7,11 @@ import math
 import signal
 import sys
 import time
-import uuid
 from pathlib import Path
 
-from ..scenario import Scenario, load_scenario
-from .common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
+from sandbox.io.scenario import load_scenario
+from sandbox.spec.scenario import Scenario
 
 __all__ = ["StopOnSignal", "add_parser", "load_from_args", "open_recorder", "run"]
 
@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
                    help="override one scenario key by its dotted path (repeatable)")
     r.add_argument("--no-record", action="store_true", help="run without writing a recording")
     r.add_argument("--no-theory", action="store_true",
-                   help="run without the live theory monitors and the ideal twin (issue 4)")
+                   help="run without the live theory monitors and the ideal twin")
     r.add_argument("--cone-car", type=int, metavar="ID",
                    help="car whose viewing cones the recording draws (default: the one nearest the centre)")
 
@@ -69,11 +69,9 @@ class _Progress:
 
 def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None):
     """The run's rerun recorder writing to ``out`` (the path was checked writable)."""
-    from ..recording import RerunRecorder
+    from sandbox.run.assembly import recorder_for
 
-    # A fresh recording id per run: runs with other --seed/--set values never merge in rerun.
-    return RerunRecorder.for_scenario(out, scn, recording_id=str(uuid.uuid4()), command=sys.argv,
-                                      cone_car_id=cone_car_id)
+    return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id)
 
 
 class StopOnSignal:
@@ -83,7 +81,7 @@ class StopOnSignal:
     """
 
     def __init__(self):
-        from ..guards import InterruptGuard
+        from sandbox.run.guards import InterruptGuard
 
         self.guard = InterruptGuard()
         self._previous: dict = {}
@@ -93,7 +91,7 @@ class StopOnSignal:
             raise KeyboardInterrupt
         self.guard.request(signal.Signals(signum).name)
 
-    def __enter__(self) -> "StopOnSignal":
+    def __enter__(self) -> StopOnSignal:
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._previous[sig] = signal.getsignal(sig)
             signal.signal(sig, self._handler)
@@ -105,9 +103,8 @@ class StopOnSignal:
 
 
 def run(args) -> int:
-    from ..guards import ContactGuard
-    from ..monitor import monitors
-    from ..sim import NullRecorder, simulate
+    from sandbox.run.assembly import observers_for
+    from sandbox.run.tick import NullRecorder, simulate
 
     scn = load_from_args(args)
     out = Path(args.out) if args.out else Path("recordings") / f"{scn.name}.rrd"
@@ -122,8 +119,7 @@ def run(args) -> int:
     try:
         with stop:
             outcome = simulate(scn, recorder, progress=progress,
-                               observers=[stop.guard, ContactGuard(scn, recorder),
-                                          *([] if args.no_theory else monitors(scn, recorder))])
+                               observers=observers_for(scn, recorder, theory=not args.no_theory, stop=stop.guard))
         if not args.no_record:
             recorder.run_summary(json_safe(outcome.summary()))
     finally:

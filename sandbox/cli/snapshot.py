@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import EXIT_FAULT, EXIT_OK, InputError, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_OK, InputError, writable
 
 __all__ = ["add_parser", "run"]
 
@@ -21,7 +21,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     import sys
 
-    from ..viewer import SnapshotError, snapshot
+    from sandbox.io.viewer import SnapshotError, snapshot
 
     rec = Path(args.recording)
     if not rec.is_file():

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from .common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, writable
 
 __all__ = ["add_parser", "run"]
 
@@ -72,9 +72,18 @@ class _Bar:
 
 
 def run(args) -> int:
-    from ..sweep import DaskExecutor, LocalExecutor, check_measure, plan, probe_figures, run_sweep
-    from ..scenario import ScenarioError
-    from ..sweep import load_sweep_file, validate_sweep, variant_problems
+    from sandbox.spec.scenario import ScenarioError
+    from sandbox.sweep.runner import (
+        DaskExecutor,
+        LocalExecutor,
+        check_measure,
+        load_sweep_file,
+        plan,
+        probe_figures,
+        run_sweep,
+        validate_sweep,
+        variant_problems,
+    )
 
     sweep = load_sweep_file(args.sweep)
     out = Path(args.out) if args.out else Path(sweep.results_dir)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import EXIT_OK, InputError, writable
+from sandbox.cli.common import EXIT_OK, InputError, writable
 
 __all__ = ["add_parser", "predicted", "run"]
 
@@ -56,8 +56,8 @@ def _margin(eqg: dict, axis: str) -> tuple[float, float]:
 
 def predicted(meta: dict, rows: list[dict], axis: str):
     """(margin, settling time, duration, mu) for one row's variant, from its equilibrium graphs."""
-    from ..scenario import parse_scenario
-    from .analyze import analyze_scenario
+    from sandbox.cli.analyze import analyze_scenario
+    from sandbox.io.scenario import parse_scenario
 
     overrides = list(meta["set"]) + [f"{p}={rows[p]}" for p in meta["params"]]
     scn = parse_scenario(meta["scenario_text"], meta["scenario"], overrides)
@@ -72,8 +72,8 @@ def predicted(meta: dict, rows: list[dict], axis: str):
 def _theory(meta: dict, m, axis: str):
     """A TheoryOverlay: on a fine grid when the map's keys are one axis's b and k
     (the spectrum does not depend on them), else one value per cell."""
-    from ..analysis import gamma_roots, settling_time_s
-    from ..sweep_plot import TheoryOverlay, use_log
+    from sandbox.model.analysis import gamma_roots, settling_time_s
+    from sandbox.sweep.plot import TheoryOverlay, use_log
 
     shape = m.values.shape
     margin = np.full(shape, np.nan)
@@ -102,7 +102,7 @@ def _theory(meta: dict, m, axis: str):
         fs = np.vectorize(settling_time_s)(fm)
         return TheoryOverlay(gx, gy, fm, fs, duration, f"{axis} axis, {source}")
     # One value per cell: draw on the cell centres.
-    from ..sweep_plot import cell_edges
+    from sandbox.sweep.plot import cell_edges
 
     ex, ey = cell_edges(m.xs, use_log(m.xs)), cell_edges(m.ys, use_log(m.ys))
     cx = np.sqrt(ex[:-1] * ex[1:]) if use_log(m.xs) else (ex[:-1] + ex[1:]) / 2
@@ -111,15 +111,15 @@ def _theory(meta: dict, m, axis: str):
 
 
 def _fine(centres: np.ndarray, log: bool, n: int = 160) -> np.ndarray:
-    from ..sweep_plot import cell_edges
+    from sandbox.sweep.plot import cell_edges
 
     e = cell_edges(centres, log)
     return np.geomspace(e[0], e[-1], n) if log else np.linspace(e[0], e[-1], n)
 
 
 def run(args) -> int:
-    from ..sweep import read_table
-    from ..sweep_plot import build_map, render
+    from sandbox.sweep.plot import build_map, render
+    from sandbox.sweep.runner import read_table
 
     path = Path(args.results)
     table = path / "results.csv" if path.is_dir() else path
@@ -177,7 +177,7 @@ def _agreement(m, theory, threshold: float) -> None:
     completed with metric <= threshold) and settling (predicted settling time <= the run's
     duration vs the same). Cells whose variants did not run (invalid, error) are left out;
     a fault (the run diverged until a guard stopped it) counts as not settled."""
-    from ..sweep_plot import use_log
+    from sandbox.sweep.plot import use_log
 
     if theory.margin.shape != m.values.shape:  # fine grid: sample it at the cell centres
         lx, ly = use_log(m.xs), use_log(m.ys)

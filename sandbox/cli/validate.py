@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .common import EXIT_INPUT, EXIT_OK
+from sandbox.cli.common import EXIT_INPUT, EXIT_OK
 
 __all__ = ["add_parser", "run"]
 
@@ -18,8 +18,9 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..scenario import ScenarioError, load_scenario
-    from ..sweep import is_sweep_file, plan, validate_sweep
+    from sandbox.io.scenario import load_scenario
+    from sandbox.spec.scenario import ScenarioError
+    from sandbox.sweep.runner import is_sweep_file, plan, validate_sweep
 
     bad = 0
     for path in args.scenarios:

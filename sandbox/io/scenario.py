@@ -1,7 +1,8 @@
-"""Scenario files: strict YAML loading and validation into frozen objects.
+"""Scenario files: validation of the loaded YAML into the frozen records of :mod:`sandbox.spec.scenario`.
 
-This is the only module that imports :mod:`yaml`. Every problem in a file is
-collected and reported together, one line each, in the form::
+The strict YAML itself is read by :mod:`sandbox.io.yaml_strict` (the only
+module that imports yaml). Every problem in a file is collected and reported
+together, one line each, in the form::
 
     scenarios/x.yaml:12: laws.y.k: must be > 0 (got -1)
 
@@ -12,430 +13,50 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-import yaml
-
-__all__ = [
-    "AxisLaw",
-    "Bound",
-    "CarInit",
-    "CarSpec",
-    "ConeSpec",
-    "EVENT_ACTIONS",
-    "EXPECT_BOUNDS",
-    "EventSpec",
-    "ExpectSpec",
-    "FormationSpec",
-    "LawSpec",
-    "LeaderSpec",
-    "MAX_CARS",
-    "ObstacleSpec",
-    "RoadSpec",
-    "Scenario",
-    "ScenarioError",
-    "SensingSpec",
-    "TimeSpec",
-    "formation_car_ids",
-    "FixedGraphSpec",
-    "GraphsSpec",
-    "ImpulseSpec",
-    "load_scenario",
-    "load_sweep",
-    "parse_scenario",
-]
-
-#: Largest number of cars a scenario may declare (validation enforces it).
-MAX_CARS = 20_000
-#: Longest road a run may need [m]: the walls are built along the leader's whole
-#: travel (v0 x duration), about 5 s of set-up per 10^6 m.
-MAX_ROAD_M = 1e6
-BOUNDARY_MODES = ("left", "both", "none")
-SPLIT_MODES = ("equal", "inverse_distance")
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be run; ``problems`` holds one message per fault."""
-
-    def __init__(self, problems: list[str]):
-        self.problems = list(problems)
-        super().__init__("\n".join(self.problems))
-
-
-# --------------------------------------------------------------------------
-# Typed, frozen scenario objects
-# --------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class TimeSpec:
-    dt_s: float
-    """Control period [s]."""
-    substeps: int
-    """Physics steps per control period."""
-    duration_s: float
-    """Simulated time [s]."""
-    record_every: int
-    """Ticks between recorded frames (the final tick is always recorded)."""
-
-    @property
-    def ticks(self) -> int:
-        return int(round(self.duration_s / self.dt_s))
-
-
-@dataclass(frozen=True)
-class RoadSpec:
-    width_m: float
-    """Walls at x = 0 and x = width_m; the road runs along +y."""
-    boundary: str
-    """Where the fictitious boundary cars of B2 are: left, both or none."""
-    left: tuple[tuple[float, float], ...] = ()
-    """Left wall line as (y_m, x_m) points, constant beyond its ends (empty: x = 0)."""
-    right: tuple[tuple[float, float], ...] = ()
-    """Right wall line as (y_m, x_m) points (empty: x = width_m)."""
-
-
-@dataclass(frozen=True)
-class CarSpec:
-    length_m: float
-    width_m: float
-    mass_kg: float
-
-
-@dataclass(frozen=True)
-class LeaderSpec:
-    speed_mps: float
-    """v0, the fictitious leader's speed [m/s] (A2)."""
-    y_m: float | None
-    """Initial leader position [m]; None puts it g_y/W ahead of level 1."""
-
-
-@dataclass(frozen=True)
-class ConeSpec:
-    cone_deg: float
-    """Full opening angle of the viewing cone, centred on +y [deg]."""
-    range_m: float
-
-
-@dataclass(frozen=True)
-class SensingSpec:
-    y: ConeSpec
-    x: ConeSpec
-    level_tol_m: float
-    """|dy| under which two cars count as level with each other [m]."""
-    obstacle_weight: float | None = None
-    """Share of W a car puts on the obstacles it senses (None: 'equal', one neighbour each)."""
-
-
-@dataclass(frozen=True)
-class AxisLaw:
-    b: float
-    k: float
-    g_m: float
-
-
-@dataclass(frozen=True)
-class LawSpec:
-    W: float
-    """Total in-weight of every car (Theorems 3.1 and 5.1)."""
-    y: AxisLaw
-    x: AxisLaw
-    split: str
-    """How a car spreads W over its in-neighbours (A7)."""
-    c_policy: str = "recompute"
-    """What C of eq. (4) does at a graph switch: recompute (C = L x_f) or hold (keep z_i)."""
-
-
-@dataclass(frozen=True)
-class FormationSpec:
-    levels: int
-    per_level: int
-    x_f: tuple[tuple[float, ...], ...]
-    """Lateral formation vector per level (Remark on x_f)."""
-    jitter_m: float
-    jitter_mps: float
-
-
-@dataclass(frozen=True)
-class CarInit:
-    id: int
-    x_m: float
-    y_m: float
-    vx_mps: float
-    vy_mps: float
-    x_f: float
-    ignores_law: bool = False
-    """The car applies no control force: it keeps its initial velocity until
-    something hits it (a driver who ignores the law; must-collide scenarios)."""
-
-
-@dataclass(frozen=True)
-class Scenario:
-    name: str
-    description: str
-    seed: int
-    time: TimeSpec
-    road: RoadSpec
-    car: CarSpec
-    leader: LeaderSpec
-    sensing: SensingSpec
-    laws: LawSpec
-    formation: FormationSpec | None
-    cars: tuple[CarInit, ...]
-    source: str = ""
-    """The file the scenario came from ('' when built in code)."""
-    text: str = ""
-    """The file's text, kept so recordings can describe themselves."""
-    overrides: tuple[tuple[str, str], ...] = field(default=())
-    """``--set`` overrides applied, as (key path, raw value)."""
-    expect: "ExpectSpec | None" = None
-    """What ``laneless check`` asserts about a run of this scenario (``expect:``)."""
-    events: tuple["EventSpec", ...] = ()
-    """Scripted events (``events:``), in time order."""
-    obstacles: tuple["ObstacleSpec", ...] = ()
-    """Obstacles on the road from the start (``obstacles:``)."""
-    graphs: "GraphsSpec | None" = None
-    """Fixed influence graphs replacing the cone rule on an axis (``graphs:``)."""
-    impulses: "ImpulseSpec | None" = None
-    """Periodic state-dependent spacing jumps (``impulses:``)."""
-
-    def with_seed(self, seed: int) -> "Scenario":
-        return replace(self, seed=seed)
-
-
-# --------------------------------------------------------------------------
-# YAML: safe, no duplicate keys, YAML 1.2 floats, line numbers
-# --------------------------------------------------------------------------
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """Safe loader that refuses duplicate keys and reads 1e3 as a float."""
-
-
-_FLOAT_12 = re.compile(
-    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-    |\.[0-9_]+(?:[eE][-+][0-9]+)?
-    |[-+]?\.(?:inf|Inf|INF)
-    |\.(?:nan|NaN|NAN))$""",
-    re.X,
+from sandbox.io.checker import Checker, fmt_number, show_value
+from sandbox.io.yaml_strict import load_yaml, parse_value, read_text
+from sandbox.spec.scenario import (
+    BOUNDARY_MODES,
+    C_POLICIES,
+    CONTACT_KINDS,
+    EVENT_ACTIONS,
+    EXPECT_BOUNDS,
+    EXPECT_STATUSES,
+    MAX_CARS,
+    MAX_ROAD_M,
+    OBSTACLE_SHAPES,
+    SPLIT_MODES,
+    AxisLaw,
+    Bound,
+    CarInit,
+    CarSpec,
+    ConeSpec,
+    EventSpec,
+    ExpectSpec,
+    FixedGraphSpec,
+    FormationSpec,
+    GraphsSpec,
+    ImpulseSpec,
+    LawSpec,
+    LeaderSpec,
+    ObstacleSpec,
+    RoadSpec,
+    Scenario,
+    ScenarioError,
+    SensingSpec,
+    TimeSpec,
+    formation_car_ids,
 )
-_StrictLoader.yaml_implicit_resolvers = {
-    k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:float"]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
-# YAML 1.2 booleans only: "no", "yes", "on", "off" stay strings.
-_BOOL_12 = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
-for _k in list(_StrictLoader.yaml_implicit_resolvers):
-    _StrictLoader.yaml_implicit_resolvers[_k] = [
-        (t, rx) for t, rx in _StrictLoader.yaml_implicit_resolvers[_k] if t != "tag:yaml.org,2002:bool"
-    ]
-_StrictLoader.add_implicit_resolver("tag:yaml.org,2002:bool", _BOOL_12, list("tTfF"))
 
-
-class _Marks:
-    """Line numbers of every key path in a composed YAML document."""
-
-    def __init__(self) -> None:
-        self.lines: dict[str, int] = {}
-        self._walked: set[int] = set()
-        self._active: set[int] = set()
-
-    def walk(self, node: yaml.Node, path: str, problems: list[str], where: str) -> None:
-        self.lines.setdefault(path, node.start_mark.line + 1)
-        if id(node) in self._active:
-            raise ScenarioError([f"{where}:{node.start_mark.line + 1}: {path or '(top level)'}: "
-                                 "a YAML alias inside its own anchor (the value would contain itself)"])
-        if id(node) in self._walked:  # an alias of a node seen before: walk it once, not once per use
-            return
-        self._walked.add(id(node))
-        self._active.add(id(node))
-        try:
-            self._walk_children(node, path, problems, where)
-        finally:
-            self._active.discard(id(node))
-
-    def _walk_children(self, node: yaml.Node, path: str, problems: list[str], where: str) -> None:
-        if isinstance(node, yaml.MappingNode):
-            seen: dict[Any, int] = {}
-            for knode, vnode in node.value:
-                key = knode.value if isinstance(knode, yaml.ScalarNode) else f"<{knode.id} key>"
-                line = knode.start_mark.line + 1
-                sub = f"{path}.{key}" if path else str(key)
-                if key in seen:
-                    problems.append(
-                        f"{where}:{line}: {sub}: duplicate key (first given on line {seen[key]})"
-                    )
-                seen[key] = line
-                self.lines[sub] = line
-                self.walk(vnode, sub, problems, where)
-        elif isinstance(node, yaml.SequenceNode):
-            for i, item in enumerate(node.value):
-                self.walk(item, f"{path}[{i}]", problems, where)
-
-    def line(self, path: str) -> int | None:
-        while path:
-            if path in self.lines:
-                return self.lines[path]
-            path = re.sub(r"(\[\d+\]|\.[^.\[\]]+)$", "", path) if re.search(r"[.\[]", path) else ""
-        return None
-
-
-def _load_yaml(text: str, where: str) -> tuple[Any, _Marks]:
-    marks = _Marks()
-    try:
-        loader = _StrictLoader(text)
-        try:
-            node = loader.get_single_node()
-            if node is None:
-                raise ScenarioError([f"{where}: the file is empty (expected a mapping of scenario keys)"])
-            problems: list[str] = []
-            marks.walk(node, "", problems, where)
-            if problems:
-                raise ScenarioError(problems)
-            data = loader.construct_document(node)
-        finally:
-            loader.dispose()
-    except RecursionError:
-        raise ScenarioError([f"{where}: nested too deeply to be a scenario"]) from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ScenarioError([f"{where}{line}: not valid YAML: {problem}"]) from None
-    return data, marks
-
-
-def parse_value(raw: str) -> Any:
-    """Read one ``--set`` value with the same YAML rules as a file."""
-    data, _ = _load_yaml(raw, "--set")
-    return data
-
+__all__ = ["load_scenario", "load_sweep", "parse_scenario"]
 
 # --------------------------------------------------------------------------
 # Validation
 # --------------------------------------------------------------------------
-
-
-class _Absent(dict):
-    """A mapping that is missing: reads of its keys report nothing more."""
-
-
-class _Checker:
-    """Collects problems while reading typed values out of plain data."""
-
-    def __init__(self, where: str, marks: _Marks, set_keys: dict[str, str]):
-        self.where = where
-        self.marks = marks
-        self.set_keys = set_keys
-        self.problems: list[str] = []
-
-    def fail(self, path: str, msg: str) -> None:
-        if path in self.set_keys:
-            problem = f"--set {path}={self.set_keys[path]}: {path}: {msg}"
-        else:
-            line = self.marks.line(path)
-            loc = f"{self.where}:{line}" if line is not None else self.where
-            problem = f"{loc}: {path}: {msg}"
-        # A required key is reported by mapping() and again by number()/text(): once is enough.
-        if problem not in self.problems:
-            self.problems.append(problem)
-
-    def mapping(self, data: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
-        if data is None:
-            return _Absent()
-        if not isinstance(data, dict):
-            self.fail(path or "(top level)", f"must be a mapping (got {_show(data)})")
-            return {}
-        for key in data:
-            if key not in allowed:
-                sub = f"{path}.{key}" if path else str(key)
-                self.fail(sub, f"unknown key (allowed: {', '.join(allowed)})")
-        for key in required:
-            if key not in data:
-                sub = f"{path}.{key}" if path else key
-                self.fail(sub, "missing (required)")
-        return data
-
-    def number(
-        self,
-        data: dict,
-        key: str,
-        path: str,
-        *,
-        default: Any = ...,
-        gt: float | None = None,
-        ge: float | None = None,
-        le: float | None = None,
-        lt: float | None = None,
-        integer: bool = False,
-    ) -> Any:
-        sub = f"{path}.{key}" if path else key
-        if key not in data:
-            if default is ... and not isinstance(data, _Absent):
-                self.fail(sub, "missing (required)")
-                return None
-            return None if default is ... else default
-        value = data[key]
-        kind = "a whole number" if integer else "a number"
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(sub, f"must be {kind} (got {_show(value)})")
-            return None
-        if integer and not float(value).is_integer():
-            self.fail(sub, f"must be {kind} (got {_show(value)})")
-            return None
-        if not math.isfinite(value):
-            self.fail(sub, f"must be finite (got {_show(value)})")
-            return None
-        for bound, op, ok in (
-            (gt, ">", lambda v, b: v > b),
-            (ge, ">=", lambda v, b: v >= b),
-            (lt, "<", lambda v, b: v < b),
-            (le, "<=", lambda v, b: v <= b),
-        ):
-            if bound is not None and not ok(value, bound):
-                self.fail(sub, f"must be {op} {_fmt(bound)} (got {_show(value)})")
-                return None
-        return int(value) if integer else float(value) + 0.0  # + 0.0: no -0.0
-
-    def choice(self, data: dict, key: str, path: str, options: tuple[str, ...], default: str) -> str | None:
-        sub = f"{path}.{key}" if path else key
-        value = data.get(key, default)
-        if value not in options:
-            self.fail(sub, f"must be one of {', '.join(options)} (got {_show(value)})")
-            return None
-        return value
-
-    def text(self, data: dict, key: str, path: str, default: Any = ...) -> str | None:
-        sub = f"{path}.{key}" if path else key
-        if key not in data:
-            if default is ...:
-                self.fail(sub, "missing (required)")
-                return None
-            return default
-        value = data[key]
-        if not isinstance(value, str) or not value.strip():
-            self.fail(sub, f"must be a non-empty string (got {_show(value)})")
-            return None
-        return value
-
-
-def _fmt(v: float) -> str:
-    return str(int(v)) if float(v).is_integer() else repr(float(v))
-
-
-def _show(value: Any) -> str:
-    if isinstance(value, str):
-        return repr(value)
-    if value is None:
-        return "nothing"
-    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
-        return str(int(value))
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 _TOP_KEYS = (
@@ -444,7 +65,7 @@ _TOP_KEYS = (
 )
 
 
-def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple) -> Scenario | None:
+def _validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) -> Scenario | None:
     if data is None:
         chk.fail("(top level)", "the file holds no scenario (expected a mapping of scenario keys)")
         return None
@@ -453,10 +74,10 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
         return None
     name = chk.text(top, "name", "")
     if name is not None and not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-        chk.fail("name", f"must use only letters, digits, '_', '-' and '.' (got {_show(name)})")
+        chk.fail("name", f"must use only letters, digits, '_', '-' and '.' (got {show_value(name)})")
     description = top.get("description", "")
     if not isinstance(description, str):
-        chk.fail("description", f"must be a string (got {_show(description)})")
+        chk.fail("description", f"must be a string (got {show_value(description)})")
         description = ""
     seed = chk.number(top, "seed", "", default=0, ge=0, lt=2**63, integer=True)
 
@@ -469,7 +90,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
     if dt_s and duration_s and duration_s / dt_s > 1e8:
         chk.fail("time.duration_s", f"gives {duration_s / dt_s:.3g} ticks at dt_s={dt_s}; at most 1e8 allowed")
     if dt_s and duration_s and duration_s < dt_s:
-        chk.fail("time.duration_s", f"must be at least one control period dt_s={_fmt(dt_s)} (got {_show(duration_s)})")
+        chk.fail("time.duration_s", f"must be at least one control period dt_s={fmt_number(dt_s)} (got {show_value(duration_s)})")
 
     r = chk.mapping(top.get("road"), "road", ("width_m", "boundary", "left", "right"), required=("width_m",))
     width_m = chk.number(r, "width_m", "road", gt=0, le=1e5)
@@ -485,7 +106,7 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
     leader_y = chk.number(ld, "y_m", "leader", default=None, ge=-1e7, le=1e7)
     if v0 and duration_s and v0 * duration_s > MAX_ROAD_M:
         chk.fail("time.duration_s", f"the leader would travel {v0 * duration_s:.3g} m (leader.speed_mps x "
-                 f"time.duration_s); at most {MAX_ROAD_M:.0e} m of road is supported (got {_show(duration_s)})")
+                 f"time.duration_s); at most {MAX_ROAD_M:.0e} m of road is supported (got {show_value(duration_s)})")
 
     s = chk.mapping(top.get("sensing"), "sensing", ("y", "x", "level_tol_m", "obstacle_weight"))
     cones = {}
@@ -572,11 +193,11 @@ def _validate(data: Any, chk: _Checker, source: str, text: str, overrides: tuple
     return None if chk.problems else scn
 
 
-def _formation_x_f(raw: Any, levels: int, per_level: int, chk: _Checker) -> tuple | None:
+def _formation_x_f(raw: Any, levels: int, per_level: int, chk: Checker) -> tuple | None:
     if raw is None:
         return tuple(tuple(float(j) for j in range(1, per_level + 1)) for _ in range(levels))
     if not isinstance(raw, list) or not raw:
-        chk.fail("formation.x_f", f"must be a list of {per_level} numbers or {levels} such lists (got {_show(raw)})")
+        chk.fail("formation.x_f", f"must be a list of {per_level} numbers or {levels} such lists (got {show_value(raw)})")
         return None
     rows = raw if isinstance(raw[0], list) else [raw] * levels
     if len(rows) != levels:
@@ -587,15 +208,15 @@ def _formation_x_f(raw: Any, levels: int, per_level: int, chk: _Checker) -> tupl
         path = f"formation.x_f[{i}]" if isinstance(raw[0], list) else "formation.x_f"
         if (not isinstance(row, list) or len(row) != per_level
                 or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in row)):
-            chk.fail(path, f"must be a list of {per_level} finite numbers (got {_show(row)})")
+            chk.fail(path, f"must be a list of {per_level} finite numbers (got {show_value(row)})")
             return None
         out.append(tuple(float(v) for v in row))
     return tuple(out)
 
 
-def _explicit_cars(raw: Any, chk: _Checker) -> list[CarInit]:
+def _explicit_cars(raw: Any, chk: Checker) -> list[CarInit]:
     if not isinstance(raw, list) or not raw:
-        chk.fail("cars", f"must be a non-empty list of cars (got {_show(raw)})")
+        chk.fail("cars", f"must be a non-empty list of cars (got {show_value(raw)})")
         return []
     if len(raw) > MAX_CARS:
         chk.fail("cars", f"lists {len(raw)} cars; at most {MAX_CARS} are allowed")
@@ -617,7 +238,7 @@ def _explicit_cars(raw: Any, chk: _Checker) -> list[CarInit]:
             seen.add(cid)
         ignores = d.get("ignores_law", False)
         if not isinstance(ignores, bool):
-            chk.fail(f"{path}.ignores_law", f"must be true or false (got {_show(ignores)})")
+            chk.fail(f"{path}.ignores_law", f"must be true or false (got {show_value(ignores)})")
             ignores = False
         if cid is not None and None not in vals:
             cars.append(CarInit(cid, *vals, ignores_law=ignores))
@@ -629,50 +250,10 @@ def _explicit_cars(raw: Any, chk: _Checker) -> list[CarInit]:
 # --------------------------------------------------------------------------
 
 #: Kinds of contact a ``collisions`` count may name ("total" is their sum).
-CONTACT_KINDS = ("total", "car_car", "car_wall", "car_obstacle")
-
-#: Numeric expectations: key -> ("lower" or "upper", what the bound applies to).
-#: A lower bound holds when measured >= value, an upper one when measured <= value.
-EXPECT_BOUNDS = {
-    "min_gap_m": ("lower", "smallest gap between two car bodies over the run [m]; < 0 means they overlapped"),
-    "min_wall_gap_m": ("lower", "smallest gap between a car body and a wall face over the run [m]"),
-    "max_penetration_m": ("upper", "deepest contact penetration reported by pymunk over the run [m]"),
-    "max_impulse_Ns": ("upper", "largest contact impulse over the run [N s]"),
-    "max_level_gap_error_m": ("upper", "level gap error against g_y/W at the last tick [m]"),
-    "max_lateral_error_m": ("upper", "lateral error against g_x x_f at the last tick [m]"),
-    "max_speed_error_mps": ("upper", "speed error against the leader at the last tick [m/s]"),
-    "max_same_level_spread_m": ("upper", "largest y spread inside one level at the last tick [m]"),
-}
 _COUNT_KEYS = ("collisions", "cars_off_road")
-EXPECT_STATUSES = ("completed", "fault")
 
 
-@dataclass(frozen=True)
-class Bound:
-    """One expectation on one measured value: ``lo <= measured <= hi`` (either side open)."""
-
-    key: str
-    """What is measured: an ``expect`` key, or ``collisions.<kind>`` for a contact count."""
-    lo: float | None
-    hi: float | None
-    integer: bool = False
-    """A count (compared as a whole number)."""
-
-
-@dataclass(frozen=True)
-class ExpectSpec:
-    """The ``expect:`` key: the run's end status and bounds on what it measured."""
-
-    status: str = "completed"
-    """How the run must end: completed, or fault (a guard stopped it)."""
-    bounds: tuple[Bound, ...] = ()
-    duration_s: float | None = None
-    """Only in ``quick``: the shortened run's duration [s]."""
-    quick: "ExpectSpec | None" = None
-    """What ``laneless check --quick`` asserts instead, on a run of ``quick.duration_s``."""
-
-
-def _count_bound(value: Any, key: str, path: str, chk: _Checker) -> Bound | None:
+def _count_bound(value: Any, key: str, path: str, chk: Checker) -> Bound | None:
     """A count: a whole number (exactly that many) or ``{min: a, max: b}`` (inclusive, either optional)."""
     if isinstance(value, dict) and value and set(value) <= {"min", "max"}:
         lo = chk.number(value, "min", path, default=None, ge=0, lt=2**63, integer=True)
@@ -684,20 +265,20 @@ def _count_bound(value: Any, key: str, path: str, chk: _Checker) -> Bound | None
             return None
         return Bound(key, lo, hi, integer=True)
     if isinstance(value, dict):
-        chk.fail(path, f"must be a whole number or a mapping with min and/or max (got {_show(value)})")
+        chk.fail(path, f"must be a whole number or a mapping with min and/or max (got {show_value(value)})")
         return None
     if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
             or not float(value).is_integer() or not 0 <= value < 2**63):
-        chk.fail(path, f"must be a whole number >= 0 or a mapping with min and/or max (got {_show(value)})")
+        chk.fail(path, f"must be a whole number >= 0 or a mapping with min and/or max (got {show_value(value)})")
         return None
     return Bound(key, int(value), int(value), integer=True)
 
 
-def _expect(raw: Any, chk: _Checker, duration_s: float | None, path: str = "expect") -> ExpectSpec | None:
+def _expect(raw: Any, chk: Checker, duration_s: float | None, path: str = "expect") -> ExpectSpec | None:
     quick = path == "expect.quick"
     allowed = ("status", *_COUNT_KEYS, *EXPECT_BOUNDS) + (("duration_s",) if quick else ("quick",))
     if not isinstance(raw, dict):
-        chk.fail(path, f"must be a mapping of expectations (got {_show(raw)})")
+        chk.fail(path, f"must be a mapping of expectations (got {show_value(raw)})")
         return None
     e = chk.mapping(raw, path, allowed)
     status = chk.choice(e, "status", path, EXPECT_STATUSES, "completed")
@@ -739,97 +320,24 @@ def _expect(raw: Any, chk: _Checker, duration_s: float | None, path: str = "expe
 # Traffic events, obstacles and road geometry (Sections V-VII)
 # --------------------------------------------------------------------------
 
-EVENT_ACTIONS = ("set_x_f", "set_g_y", "set_g_x", "set_leader_speed", "lane_change", "add_obstacle",
-                 "remove_obstacle")
-C_POLICIES = ("recompute", "hold")
-OBSTACLE_SHAPES = ("circle", "box")
 
-
-@dataclass(frozen=True)
-class ObstacleSpec:
-    """A stationary obstacle (Section V, Obstacles): a static body and a node of both graphs."""
-
-    name: str
-    x_m: float
-    y_m: float
-    shape: str
-    """circle or box."""
-    radius_m: float
-    """Circle radius [m] (boxes: half their diagonal, for drawing)."""
-    width_m: float
-    """Box size across the road [m] (circles: the diameter)."""
-    length_m: float
-    """Box size along the road [m] (circles: the diameter)."""
-
-
-@dataclass(frozen=True)
-class EventSpec:
-    """One scripted event, applied between ticks at ``at_s`` (file order breaks ties).
-
-    Only the fields of its ``action`` are set; ``cars`` is resolved to car ids
-    at load time (``level:`` selects a formation level's cars in ascending id order).
-    """
-
-    at_s: float
-    action: str
-    line: int = 0
-    """Line of the event in its file (0 when unknown)."""
-    cars: tuple[int, ...] = ()
-    """set_x_f, set_g_y, set_g_x: the cars it applies to (empty: the whole formation)."""
-    values: tuple[float, ...] = ()
-    """set_x_f: one new x_f per car of ``cars``."""
-    g_m: float | None = None
-    """set_g_y / set_g_x: the new spacing constant [m]."""
-    speed_mps: float | None = None
-    """set_leader_speed: the new v0 [m/s]."""
-    ramp_s: float = 0.0
-    """set_leader_speed: time over which v0 changes linearly (0: a step) [s]."""
-    car: int | None = None
-    """lane_change: the car that changes lanes."""
-    to_x_m: float | None = None
-    """lane_change: target x [m]."""
-    to_level: int | None = None
-    """lane_change: the level whose y it ends at (None: it keeps its y offset from the leader)."""
-    to_x_f: float | None = None
-    """lane_change: its x_f once it rejoins the law (None: (x - left wall) / g_x at the end)."""
-    duration_s: float = 0.0
-    """lane_change: how long the manoeuvre takes [s]."""
-    obstacle: ObstacleSpec | None = None
-    """add_obstacle: the obstacle that appears."""
-    name: str | None = None
-    """remove_obstacle: the name of the obstacle that goes away."""
-
-    @property
-    def end_s(self) -> float:
-        """When the event's effect is fully applied [s]."""
-        return self.at_s + (self.duration_s if self.action == "lane_change" else self.ramp_s)
-
-
-def formation_car_ids(levels: int, per_level: int) -> list[list[int]]:
-    """Car ids of a formation, per level: the paper's node numbers (Section VII).
-
-    Level l's boundary node is (l-1)(per_level+1)+1 and its cars the next per_level numbers.
-    """
-    return [[(lvl - 1) * (per_level + 1) + 2 + r for r in range(per_level)] for lvl in range(1, levels + 1)]
-
-
-def _polyline(raw: Any, path: str, chk: _Checker, lo: float, hi: float) -> tuple[tuple[float, float], ...] | None:
+def _polyline(raw: Any, path: str, chk: Checker, lo: float, hi: float) -> tuple[tuple[float, float], ...] | None:
     """A wall line as ``[[y_m, x_m], ...]`` with strictly increasing y, x inside [lo, hi]."""
     if not isinstance(raw, list) or not raw:
-        chk.fail(path, f"must be a list of [y_m, x_m] points (got {_show(raw)})")
+        chk.fail(path, f"must be a list of [y_m, x_m] points (got {show_value(raw)})")
         return None
     pts = []
     for i, p in enumerate(raw):
         if (not isinstance(p, list) or len(p) != 2
                 or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in p)):
-            chk.fail(f"{path}[{i}]", f"must be a point [y_m, x_m] of two finite numbers (got {_show(p)})")
+            chk.fail(f"{path}[{i}]", f"must be a point [y_m, x_m] of two finite numbers (got {show_value(p)})")
             return None
         y, x = float(p[0]), float(p[1])
         if pts and y <= pts[-1][0]:
-            chk.fail(f"{path}[{i}]", f"y must increase along the wall (got {_fmt(y)} after {_fmt(pts[-1][0])})")
+            chk.fail(f"{path}[{i}]", f"y must increase along the wall (got {fmt_number(y)} after {fmt_number(pts[-1][0])})")
             return None
         if not lo <= x <= hi:
-            chk.fail(f"{path}[{i}]", f"x must be in [{_fmt(lo)}, {_fmt(hi)}] (0 and road.width_m) (got {_fmt(x)})")
+            chk.fail(f"{path}[{i}]", f"x must be in [{fmt_number(lo)}, {fmt_number(hi)}] (0 and road.width_m) (got {fmt_number(x)})")
             return None
         pts.append((y, x))
     return tuple(pts)
@@ -850,7 +358,7 @@ def _wall_x(pts: tuple, y: float, default: float) -> float:
     return xs[-1]
 
 
-def _road_walls(r: dict, width_m: float | None, car_w: float | None, chk: _Checker) -> tuple[tuple, tuple]:
+def _road_walls(r: dict, width_m: float | None, car_w: float | None, chk: Checker) -> tuple[tuple, tuple]:
     if width_m is None:
         return (), ()
     left = _polyline(r["left"], "road.left", chk, 0.0, width_m) if "left" in r else ()
@@ -862,16 +370,16 @@ def _road_walls(r: dict, width_m: float | None, car_w: float | None, chk: _Check
             lx, rx = _wall_x(left, y, 0.0), _wall_x(right, y, width_m)
             if rx - lx <= car_w:
                 chk.fail("road.right" if right else "road.left",
-                         f"at y = {_fmt(y)} m the road is {rx - lx:.3g} m wide, narrower than a car "
-                         f"({_fmt(car_w)} m)")
+                         f"at y = {fmt_number(y)} m the road is {rx - lx:.3g} m wide, narrower than a car "
+                         f"({fmt_number(car_w)} m)")
                 break
     return left, right
 
 
-def _obstacle(d: dict, path: str, chk: _Checker, default_name: str) -> ObstacleSpec | None:
+def _obstacle(d: dict, path: str, chk: Checker, default_name: str) -> ObstacleSpec | None:
     name = d.get("name", default_name)
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-        chk.fail(f"{path}.name", f"must be a name of letters, digits, '_', '-' or '.' (got {_show(name)})")
+        chk.fail(f"{path}.name", f"must be a name of letters, digits, '_', '-' or '.' (got {show_value(name)})")
         return None
     x = chk.number(d, "x_m", path, ge=-1e5, le=1e5)
     y = chk.number(d, "y_m", path, ge=-1e7, le=1e7)
@@ -907,9 +415,9 @@ _EVENT_KEYS = {
 }
 
 
-def _obstacles(raw: Any, chk: _Checker) -> list[ObstacleSpec]:
+def _obstacles(raw: Any, chk: Checker) -> list[ObstacleSpec]:
     if not isinstance(raw, list):
-        chk.fail("obstacles", f"must be a list of obstacles (got {_show(raw)})")
+        chk.fail("obstacles", f"must be a list of obstacles (got {show_value(raw)})")
         return []
     out = []
     for i, item in enumerate(raw):
@@ -922,7 +430,7 @@ def _obstacles(raw: Any, chk: _Checker) -> list[ObstacleSpec]:
     return out
 
 
-def _event_cars(d: dict, path: str, chk: _Checker, ids: set[int], level_ids: list[list[int]] | None):
+def _event_cars(d: dict, path: str, chk: Checker, ids: set[int], level_ids: list[list[int]] | None):
     """The cars an event names: ``cars: [ids]``, ``level: l`` or neither (all cars: ())."""
     if "cars" in d and "level" in d:
         chk.fail(f"{path}.level", "give either cars or level, not both")
@@ -931,7 +439,7 @@ def _event_cars(d: dict, path: str, chk: _Checker, ids: set[int], level_ids: lis
         raw = d["cars"]
         if (not isinstance(raw, list) or not raw
                 or any(isinstance(c, bool) or not isinstance(c, int) for c in raw)):
-            chk.fail(f"{path}.cars", f"must be a non-empty list of car ids (got {_show(raw)})")
+            chk.fail(f"{path}.cars", f"must be a non-empty list of car ids (got {show_value(raw)})")
             return None
         unknown = [c for c in raw if c not in ids]
         if unknown:
@@ -939,7 +447,7 @@ def _event_cars(d: dict, path: str, chk: _Checker, ids: set[int], level_ids: lis
                      f"(car ids: {_id_ranges(ids)}){_boundary_hint(unknown, level_ids)}")
             return None
         if len(set(raw)) != len(raw):
-            chk.fail(f"{path}.cars", f"names a car twice (got {_show(raw)})")
+            chk.fail(f"{path}.cars", f"names a car twice (got {show_value(raw)})")
             return None
         return tuple(raw)
     if "level" in d:
@@ -967,27 +475,27 @@ def _id_ranges(ids: set[int]) -> str:
     return text + (f", ... ({len(s)} cars)" if len(s) > 12 else "")
 
 
-def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
+def _events(raw: Any, chk: Checker, duration_s: float | None, ids: set[int],
             level_ids: list[list[int]] | None, obstacles: list[ObstacleSpec]) -> list[EventSpec]:
     if not isinstance(raw, list):
-        chk.fail("events", f"must be a list of events (got {_show(raw)})")
+        chk.fail("events", f"must be a list of events (got {show_value(raw)})")
         return []
     out: list[tuple[float, int, EventSpec]] = []
     for i, item in enumerate(raw):
         path = f"events[{i}]"
         if not isinstance(item, dict):
-            chk.fail(path, f"must be a mapping with at_s, action and the action's keys (got {_show(item)})")
+            chk.fail(path, f"must be a mapping with at_s, action and the action's keys (got {show_value(item)})")
             continue
         action = item.get("action")
         if action not in EVENT_ACTIONS:
-            chk.fail(f"{path}.action", ("missing (required)" if action is None else f"unknown action {_show(action)}")
+            chk.fail(f"{path}.action", ("missing (required)" if action is None else f"unknown action {show_value(action)}")
                      + f" (allowed: {', '.join(EVENT_ACTIONS)})")
             continue
         d = chk.mapping(item, path, ("at_s", "action", *_EVENT_KEYS[action]), required=("at_s",))
         at_s = chk.number(d, "at_s", path, ge=0, le=1e7)
         if at_s is not None and duration_s is not None and at_s > duration_s:
-            chk.fail(f"{path}.at_s", f"is after the end of the run (time.duration_s = {_fmt(duration_s)}) "
-                     f"(got {_show(at_s)})")
+            chk.fail(f"{path}.at_s", f"is after the end of the run (time.duration_s = {fmt_number(duration_s)}) "
+                     f"(got {show_value(at_s)})")
             at_s = None
         line = chk.marks.line(path) or 0
         ev = None
@@ -1002,7 +510,7 @@ def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
                         or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
                                for v in vals)):
                     chk.fail(f"{path}.x_f", f"must be a list of {len(cars)} finite numbers, one per car in "
-                             f"ascending id order of {list(cars)} (got {_show(vals)})")
+                             f"ascending id order of {list(cars)} (got {show_value(vals)})")
                 elif at_s is not None:
                     ev = EventSpec(at_s, action, line, cars=cars, values=tuple(float(v) for v in vals))
         elif action in ("set_g_y", "set_g_x"):
@@ -1029,8 +537,8 @@ def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
             lvl = chk.number(to, "level", f"{path}.to", default=None, ge=1, le=MAX_CARS, integer=True)
             xf = chk.number(to, "x_f", f"{path}.to", default=None, ge=-1e5, le=1e5)
             if at_s is not None and dur is not None and duration_s is not None and at_s + dur > duration_s:
-                chk.fail(f"{path}.duration_s", f"the lane change ends at {_fmt(at_s + dur)} s, after the end of the "
-                         f"run (time.duration_s = {_fmt(duration_s)}) (got {_show(dur)})")
+                chk.fail(f"{path}.duration_s", f"the lane change ends at {fmt_number(at_s + dur)} s, after the end of the "
+                         f"run (time.duration_s = {fmt_number(duration_s)}) (got {show_value(dur)})")
                 dur = None
             if None not in (car, dur, x_m, at_s):
                 ev = EventSpec(at_s, action, line, car=car, to_x_m=x_m, to_level=lvl, to_x_f=xf, duration_s=dur)
@@ -1052,7 +560,7 @@ def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
         seen: set[str] = set()
         for i, o in enumerate(obstacles):
             if o.name in seen:
-                chk.fail(f"obstacles[{i}].name", f"duplicate obstacle name {_show(o.name)}")
+                chk.fail(f"obstacles[{i}].name", f"duplicate obstacle name {show_value(o.name)}")
             seen.add(o.name)
     index = {id(e): i for _, i, e in out}
     busy: dict[int, float] = {}
@@ -1061,25 +569,25 @@ def _events(raw: Any, chk: _Checker, duration_s: float | None, ids: set[int],
         path = f"events[{index[id(ev)]}]"
         if ev.action == "add_obstacle":
             if ev.obstacle.name in ever:
-                chk.fail(f"{path}.name", f"obstacle name {_show(ev.obstacle.name)} is already used "
+                chk.fail(f"{path}.name", f"obstacle name {show_value(ev.obstacle.name)} is already used "
                          "(each obstacle needs its own name)")
             ever.add(ev.obstacle.name)
             present[ev.obstacle.name] = path
         elif ev.action == "remove_obstacle":
             if ev.name not in present:
-                chk.fail(f"{path}.name", f"no obstacle named {_show(ev.name)} is on the road at "
-                         f"t = {_fmt(ev.at_s)} s (present: {', '.join(sorted(present)) or 'none'})")
+                chk.fail(f"{path}.name", f"no obstacle named {show_value(ev.name)} is on the road at "
+                         f"t = {fmt_number(ev.at_s)} s (present: {', '.join(sorted(present)) or 'none'})")
             else:
                 del present[ev.name]
         elif ev.action == "lane_change":
             if ev.car in busy and ev.at_s < busy[ev.car]:
-                chk.fail(f"{path}.at_s", f"car {ev.car} is still changing lanes until {_fmt(busy[ev.car])} s "
-                         f"(got {_show(ev.at_s)})")
+                chk.fail(f"{path}.at_s", f"car {ev.car} is still changing lanes until {fmt_number(busy[ev.car])} s "
+                         f"(got {show_value(ev.at_s)})")
             busy[ev.car] = ev.end_s
     return events
 
 
-def _check_geometry(scn: Scenario, chk: _Checker) -> None:
+def _check_geometry(scn: Scenario, chk: Checker) -> None:
     """Cross-field checks: cars on the road, no overlaps, stable integration."""
     half_w = scn.car.width_m / 2
     # The walls are built along the whole stretch of road the run covers (MAX_ROAD_M).
@@ -1098,11 +606,11 @@ def _check_geometry(scn: Scenario, chk: _Checker) -> None:
                  f"{gap_m:.3g} m); at most {MAX_ROAD_M:.0e} m is supported")
         return
     if scn.car.width_m >= scn.road.width_m:
-        chk.fail("car.width_m", f"must be narrower than road.width_m={_fmt(scn.road.width_m)} (got {_show(scn.car.width_m)})")
+        chk.fail("car.width_m", f"must be narrower than road.width_m={fmt_number(scn.road.width_m)} (got {show_value(scn.car.width_m)})")
     for i, car in enumerate(scn.cars):
         if not (half_w <= car.x_m <= scn.road.width_m - half_w):
             chk.fail(f"cars[{i}].x_m", f"car {car.id} is off the road: must be in "
-                     f"[{_fmt(half_w)}, {_fmt(scn.road.width_m - half_w)}] (got {_show(car.x_m)})")
+                     f"[{fmt_number(half_w)}, {fmt_number(scn.road.width_m - half_w)}] (got {show_value(car.x_m)})")
     if scn.cars:
         import numpy as np
 
@@ -1124,15 +632,15 @@ def _check_geometry(scn: Scenario, chk: _Checker) -> None:
         gap = scn.laws.y.g_m / scn.laws.W
         if scn.formation.levels > 1 and gap - 2 * f.jitter_m < scn.car.length_m:
             chk.fail("laws.y.g_m", f"level gap g_y/W = {gap:.3g} m leaves no room for cars of length "
-                     f"{_fmt(scn.car.length_m)} m with jitter {_fmt(f.jitter_m)} m")
+                     f"{fmt_number(scn.car.length_m)} m with jitter {fmt_number(f.jitter_m)} m")
         for lvl, row in enumerate(f.x_f):
             xs = sorted(scn.laws.x.g_m * v for v in row)
             if xs[0] - f.jitter_m < half_w or xs[-1] + f.jitter_m > scn.road.width_m - half_w:
                 chk.fail("formation.x_f", f"level {lvl + 1} puts cars at x = {xs[0]:.3g}..{xs[-1]:.3g} m "
-                         f"(±{_fmt(f.jitter_m)} jitter), off a road of width {_fmt(scn.road.width_m)} m")
+                         f"(±{fmt_number(f.jitter_m)} jitter), off a road of width {fmt_number(scn.road.width_m)} m")
                 break
             if any(b - a - 2 * f.jitter_m < scn.car.width_m for a, b in zip(xs, xs[1:])):
-                chk.fail("formation.x_f", f"level {lvl + 1}: cars closer than a car width ({_fmt(scn.car.width_m)} m) "
+                chk.fail("formation.x_f", f"level {lvl + 1}: cars closer than a car width ({fmt_number(scn.car.width_m)} m) "
                          "once jitter is applied")
                 break
     # Explicit Euler-like stability of the discrete law: each car's pole pair
@@ -1143,12 +651,12 @@ def _check_geometry(scn: Scenario, chk: _Checker) -> None:
         W = scn.laws.W
         if law.b * W * dt > 1.0:
             chk.fail(f"laws.{axis}.b", f"b*W*dt = {law.b * W * dt:.3g} must be <= 1 for a stable "
-                     f"integration at dt_s={_fmt(dt)}: use b <= {1.0 / (W * dt):.4g} or time.dt_s <= "
-                     f"{1.0 / (law.b * W):.4g} (got b={_show(law.b)})")
+                     f"integration at dt_s={fmt_number(dt)}: use b <= {1.0 / (W * dt):.4g} or time.dt_s <= "
+                     f"{1.0 / (law.b * W):.4g} (got b={show_value(law.b)})")
         if law.k * W * dt * dt > 0.5:
             chk.fail(f"laws.{axis}.k", f"k*W*dt^2 = {law.k * W * dt * dt:.3g} must be <= 0.5 for a "
-                     f"stable integration at dt_s={_fmt(dt)}: use k <= {0.5 / (W * dt * dt):.4g} or time.dt_s <= "
-                     f"{math.sqrt(0.5 / (law.k * W)):.4g} (got k={_show(law.k)})")
+                     f"stable integration at dt_s={fmt_number(dt)}: use k <= {0.5 / (W * dt * dt):.4g} or time.dt_s <= "
+                     f"{math.sqrt(0.5 / (law.k * W)):.4g} (got k={show_value(law.k)})")
 
 
 # --------------------------------------------------------------------------
@@ -1156,42 +664,10 @@ def _check_geometry(scn: Scenario, chk: _Checker) -> None:
 # --------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class FixedGraphSpec:
-    """A hand-drawn influence graph for one axis (``graphs.y`` / ``graphs.x``), replacing the cone rule.
-
-    Node ids are those of the summary: car ids, 0 for the leader, ``B<l>`` /
-    ``BR<l>`` for the left/right boundary car of level l, ``O<i>`` for obstacle i.
-    """
-
-    edges: tuple[tuple[int | str, int, float], ...]
-    """``(source, target car, weight)``, as written."""
-    normalize: bool
-    """Rescale each car's in-weights to sum to laws.W (A7); otherwise the weights are used as given."""
-
-
-@dataclass(frozen=True)
-class GraphsSpec:
-    y: FixedGraphSpec | None = None
-    x: FixedGraphSpec | None = None
-
-
-@dataclass(frozen=True)
-class ImpulseSpec:
-    """``impulses:``: every ``every_s`` from ``from_s`` to ``until_s``, each car's g_y is reset so that
-    the Y position error (against the equilibrium, cars paired in ascending id order) is rotated by
-    ``angle_deg`` (Theorem 6.1's counterexample: ||y~|| is unchanged at every jump)."""
-
-    angle_deg: float
-    every_s: float
-    from_s: float
-    until_s: float
-
-
 _NODE_ID = re.compile(r"^(B|BR|O)([0-9]+)$")
 
 
-def _graphs(raw: Any, chk: _Checker, ids: set[int], boundary: str | None, n_obstacles: int) -> GraphsSpec | None:
+def _graphs(raw: Any, chk: Checker, ids: set[int], boundary: str | None, n_obstacles: int) -> GraphsSpec | None:
     g = chk.mapping(raw, "graphs", ("y", "x"))
     if not isinstance(raw, dict):
         return None
@@ -1204,16 +680,16 @@ def _graphs(raw: Any, chk: _Checker, ids: set[int], boundary: str | None, n_obst
         a = chk.mapping(g[axis], path, ("edges", "normalize"), required=("edges",))
         normalize = a.get("normalize", False)
         if not isinstance(normalize, bool):
-            chk.fail(f"{path}.normalize", f"must be true or false (got {_show(normalize)})")
+            chk.fail(f"{path}.normalize", f"must be true or false (got {show_value(normalize)})")
         edges_raw = a.get("edges")
         if not isinstance(edges_raw, list) or not edges_raw:
-            chk.fail(f"{path}.edges", f"must be a non-empty list of [source, target, weight] (got {_show(edges_raw)})")
+            chk.fail(f"{path}.edges", f"must be a non-empty list of [source, target, weight] (got {show_value(edges_raw)})")
             continue
         edges, seen, ok = [], set(), True
         for i, e in enumerate(edges_raw):
             ep = f"{path}.edges[{i}]"
             if not isinstance(e, list) or len(e) not in (2, 3):
-                chk.fail(ep, f"must be [source, target] or [source, target, weight] (got {_show(e)})")
+                chk.fail(ep, f"must be [source, target] or [source, target, weight] (got {show_value(e)})")
                 ok = False
                 continue
             src, tgt = e[0], e[1]
@@ -1229,17 +705,17 @@ def _graphs(raw: Any, chk: _Checker, ids: set[int], boundary: str | None, n_obst
                             or (axis == "x" and kind == "B" and boundary in ("left", "both") and 1 <= num <= n_cars)
                             or (axis == "x" and kind == "BR" and boundary == "both" and 1 <= num <= n_cars))
             if not good_src:
-                chk.fail(ep, f"source {_show(src)} is not a node of the {axis.upper()} graph (allowed: {allowed})")
+                chk.fail(ep, f"source {show_value(src)} is not a node of the {axis.upper()} graph (allowed: {allowed})")
                 ok = False
             if isinstance(tgt, bool) or not isinstance(tgt, int) or tgt not in ids:
-                chk.fail(ep, f"target {_show(tgt)} is not a car id (targets are cars)")
+                chk.fail(ep, f"target {show_value(tgt)} is not a car id (targets are cars)")
                 ok = False
                 continue
             if src == tgt:
                 chk.fail(ep, f"self-loop on car {tgt} (a car cannot influence itself)")
                 ok = False
             if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
-                chk.fail(ep, f"weight must be a number > 0 (got {_show(w)})")
+                chk.fail(ep, f"weight must be a number > 0 (got {show_value(w)})")
                 ok = False
             if (src, tgt) in seen:
                 chk.fail(ep, f"duplicate edge {src} -> {tgt}")
@@ -1258,7 +734,7 @@ def _graphs(raw: Any, chk: _Checker, ids: set[int], boundary: str | None, n_obst
     return GraphsSpec(**out)
 
 
-def _impulses(raw: Any, chk: _Checker, duration_s: float | None) -> ImpulseSpec | None:
+def _impulses(raw: Any, chk: Checker, duration_s: float | None) -> ImpulseSpec | None:
     d = chk.mapping(raw, "impulses", ("rotate_y",), required=("rotate_y",))
     if not isinstance(raw, dict) or "rotate_y" not in d:
         return None
@@ -1297,7 +773,7 @@ def _apply_override(data: dict, path: str, raw: str, chk_where: str) -> None:
 
 def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | tuple = ()) -> Scenario:
     """Parse and validate scenario text; raise :class:`ScenarioError` listing every problem."""
-    data, marks = _load_yaml(text, source)
+    data, marks = load_yaml(text, source)
     set_keys: dict[str, str] = {}
     pairs = []
     for item in overrides:
@@ -1309,43 +785,33 @@ def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | t
             _apply_override(data, key, raw, source)
         set_keys[key] = raw
         pairs.append((key, raw))
-    chk = _Checker(source, marks, set_keys)
+    chk = Checker(source, marks, set_keys)
     scn = _validate(data, chk, source, text, tuple(pairs))
     if scn is None:
         raise ScenarioError(chk.problems)
     return scn
 
 
-def _read_text(path: Path) -> str:
-    """A scenario or sweep file's text; a missing or unreadable file is a ScenarioError."""
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError([f"{path}: no such file"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError([f"{path}: cannot read the file ({exc})"]) from None
-
-
 def load_scenario(path: str | Path, overrides: list[str] | tuple = ()) -> Scenario:
     """Read a scenario file; errors name the file, the line, the key and the value."""
     p = Path(path)
-    if str(path).endswith(".sweep.yaml"):  # sandbox.sweep.is_sweep_file
+    if str(path).endswith(".sweep.yaml"):  # sandbox.sweep.runner.is_sweep_file
         raise ScenarioError([f"{path}: this is a sweep file, not a scenario: run it with `laneless sweep {path}`"])
-    text = _read_text(p)
+    text = read_text(p)
     return parse_scenario(text, str(path), overrides)
 
 
-def load_sweep(path: str | Path, validate: Callable[[Any, "_Checker", str, str], Any]) -> Any:
+def load_sweep(path: str | Path, validate: Callable[[Any, Checker, str, str], Any]) -> Any:
     """Read a sweep file (issue 8) with the scenario files' YAML rules.
 
-    ``validate(data, checker, source, text)`` (``sandbox.sweep`` owns the
+    ``validate(data, checker, source, text)`` (``sandbox.sweep.runner`` owns the
     sweep schema) reads the plain data through the checker and returns the
     frozen sweep; every problem is raised together, as for scenarios.
     """
     p = Path(path)
-    text = _read_text(p)
-    data, marks = _load_yaml(text, str(path))
-    chk = _Checker(str(path), marks, {})
+    text = read_text(p)
+    data, marks = load_yaml(text, str(path))
+    chk = Checker(str(path), marks, {})
     result = validate(data, chk, str(path), text)
     if chk.problems or result is None:
         raise ScenarioError(chk.problems or [f"{path}: not a valid sweep file"])

@@ -1,6 +1,6 @@
 """Reading a run's ``.rrd`` back with rerun's own reader (recording side: imports rerun).
 
-:func:`read_recording` turns a recording written by :class:`sandbox.recording.RerunRecorder`
+:func:`read_recording` turns a recording written by :class:`sandbox.io.recording.RerunRecorder`
 into plain arrays (one row per recorded frame, one column per car), its
 self-description (``scenario/properties``, the scenario text), its event log
 and its graph changes. It works on recordings cut short: a file that ends in
@@ -10,7 +10,7 @@ without the recorder's closing record is read as it is; either way
 :attr:`Recording.complete` is False and :attr:`Recording.problems` says why.
 
 :func:`final_errors` recomputes the theory errors of the last frame from the
-recorded positions and velocities with :func:`sandbox.metrics.theory_errors`
+recorded positions and velocities with :func:`sandbox.model.metrics.theory_errors`
 (the same function and inputs the run used for its summary).
 """
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import TheoryErrors, theory_errors
+from sandbox.model.metrics import TheoryErrors, theory_errors
 
 __all__ = ["Event", "Recording", "RecordingError", "blueprint_views", "errors_over_time", "final_errors",
            "read_recording", "salvage_length"]
@@ -76,7 +76,7 @@ class Recording:
     g_x_m: np.ndarray | None
     left_x_m: np.ndarray | None
     logged_errors: dict
-    """Metric name (``sandbox.recording.METRICS``) -> values logged per frame."""
+    """Metric name (``sandbox.io.recording.METRICS``) -> values logged per frame."""
     events: tuple[Event, ...]
     graph_changes: dict
     """Axis -> ticks at which the recorded edge set changed (the first logging excluded)."""
@@ -274,7 +274,7 @@ def read_recording(path: str | Path) -> Recording:
     else:
         leader_y = leader_vy = np.full(rows.size, np.nan)
 
-    from .recording import METRICS
+    from sandbox.io.recording import METRICS
 
     logged = {}
     for name in METRICS:

@@ -22,6 +22,8 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
+from sandbox.model.state import WorldState
+
 __all__ = ["CAR", "Contact", "OBSTACLE", "WALL", "World", "WorldState"]
 
 CAR, WALL, OBSTACLE = 1, 2, 3
@@ -40,13 +42,6 @@ class Contact(NamedTuple):
     """Car index of the second car, or -1 for a wall, obstacle index for an obstacle."""
     impulse: float
     """Contact impulse of the first step of contact [N s] (0 when separated at once)."""
-
-
-class WorldState(NamedTuple):
-    x: np.ndarray
-    y: np.ndarray
-    vx: np.ndarray
-    vy: np.ndarray
 
 
 class World:

@@ -1,6 +1,6 @@
 """Scripted traffic events (Sections V and VI): the schedule and the run parameters it changes. Pure numpy.
 
-A scenario's ``events:`` list (parsed by :mod:`sandbox.scenario` into
+A scenario's ``events:`` list (parsed by :mod:`sandbox.io.scenario` into
 ``EventSpec`` objects) is turned here into a schedule by tick. Events fire
 *between* ticks: at the start of the first tick at or after ``at_s``, before
 sensing, in time order (file order breaks ties), so every law of that tick
@@ -42,7 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .graphs import Graph, laplacian_apply
+from sandbox.model.graphs import Graph, laplacian_apply
 
 __all__ = ["EventRunner", "TargetErrors", "min_jerk", "target_errors"]
 

@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .graphs import Graph, NodeLayout, edge_fingerprint
+from sandbox.model.graphs import Graph, NodeLayout, edge_fingerprint
 
 __all__ = ["ObstacleNodes", "add_obstacle_edges", "obstacle_offsets"]
 
@@ -72,7 +72,7 @@ def _merge(g: Graph, car: np.ndarray, node: np.ndarray, n: int, W: float, share:
     graph and the cars whose only in-neighbours are obstacles.
 
     Graphs are unordered edge sets with an additive fingerprint
-    (:func:`sandbox.graphs.edge_fingerprint`): the new edges are appended and
+    (:func:`sandbox.model.graphs.edge_fingerprint`): the new edges are appended and
     the fingerprint is extended with theirs, so nothing is sorted.
     """
     if car.size == 0:

@@ -1,8 +1,8 @@
 """Reliability guards: contacts measured every tick, tunnelling stopped, interrupts honoured.
 
-Engine glue (it reads pymunk's arbiters), written as observers of the tick
-loop (:class:`sandbox.sim.Observer`): nothing here changes the simulation,
-a guard only measures it or stops it.
+Observers of the tick loop (:class:`sandbox.run.tick.Observer`; pymunk's
+arbiters are read by :mod:`sandbox.engine.arbiters`): nothing here changes
+the simulation, a guard only measures it or stops it.
 
 :class:`ContactGuard` measures, every tick and vectorised over all cars:
 
@@ -41,12 +41,12 @@ import math
 from typing import Any
 
 import numpy as np
-import pymunk.batch as pb
 from scipy.spatial import cKDTree
 
-from .scenario import Scenario
-from .road import road_geometry
-from .sim import SimulationFault, TickView
+from sandbox.engine.arbiters import ArbiterReader
+from sandbox.model.road import road_geometry
+from sandbox.run.tick import SimulationFault, TickView
+from sandbox.spec.scenario import Scenario
 
 __all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "box_gaps", "min_box_gap"]
 
@@ -54,8 +54,6 @@ __all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "bo
 #: pymunk's contact solver keeps a pressed car within its collision slop (0.1 m).
 OFF_ROAD_TOL_M = 0.3
 _KINDS = ("car_car", "car_wall", "car_obstacle")
-_ARB_FIELDS = (pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID | pb.ArbiterFields.CONTACT_COUNT
-               | pb.ArbiterFields.DISTANCE_1 | pb.ArbiterFields.DISTANCE_2)
 
 
 def box_gaps(dx: np.ndarray, dy: np.ndarray, width_m: float, length_m: float) -> np.ndarray:
@@ -188,8 +186,7 @@ class ContactGuard:
         self._gaps = GapTracker(scn.car.width_m, scn.car.length_m)
         self._scalars = getattr(recorder, "scalars", None)
         self._ids: np.ndarray | None = None
-        self._body_row: dict[int, int] = {}
-        self._arb_buf = pb.Buffer()
+        self._arbiters: ArbiterReader | None = None
         self._y_range: tuple[float, float] | None = None
         self.begun = dict.fromkeys(_KINDS, 0)
         self.max_impulse = (0.0, -1, "", "")
@@ -206,7 +203,7 @@ class ContactGuard:
         self._ids = np.asarray(view.ids)
         world = view.world
         if world is not None:
-            self._body_row = {b.id: i for i, b in enumerate(world.bodies)}
+            self._arbiters = ArbiterReader(world)
             ys = [v for seg in getattr(world, "walls", ()) for v in (seg.a.y, seg.b.y)]
             self._y_range = (min(ys), max(ys)) if ys else None
 
@@ -286,26 +283,12 @@ class ContactGuard:
             self._scalars(tick, view.t_s, values)
 
     def _penetration(self, view: TickView, tick: int) -> float:
-        world = view.world
-        if world is None:
+        if self._arbiters is None:
             return 0.0
-        buf = self._arb_buf
-        buf.clear()
-        pb.get_space_arbiters(world.space, _ARB_FIELDS, buf)
-        ints = np.frombuffer(buf.int_buf(), dtype=np.uintp)
-        if ints.size == 0:
-            return 0.0
-        ints = ints.reshape(-1, 3)
-        dist = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
-        count = ints[:, 2].astype(np.int64)
-        d = np.where(np.arange(2)[None, :] < count[:, None], dist, np.inf).min(axis=1)
-        k = int(np.argmin(d))
-        depth = max(0.0, -float(d[k]))
-        if depth > self.max_penetration[0]:
-            ra = self._body_row.get(int(ints[k, 0]), -1)
-            rb = self._body_row.get(int(ints[k, 1]), -1)
-            self.max_penetration = (depth, tick, self._name(ra), self._name(rb))
-        return depth
+        deepest = self._arbiters.deepest()
+        if deepest.depth_m > self.max_penetration[0]:
+            self.max_penetration = (deepest.depth_m, tick, self._name(deepest.row_a), self._name(deepest.row_b))
+        return deepest.depth_m
 
     # -- results --------------------------------------------------------
 

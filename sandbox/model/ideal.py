@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from .analysis import gamma_matrix, reduced_laplacian
-from .graphs import Graph, laplacian_apply
+from sandbox.model.analysis import gamma_matrix, reduced_laplacian
+from sandbox.model.graphs import Graph, laplacian_apply
 
 __all__ = ["AxisTwin", "IdealTwin"]
 

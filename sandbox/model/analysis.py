@@ -49,7 +49,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
-from .graphs import Graph, NodeLayout, in_weight, laplacian_apply
+from sandbox.model.graphs import Graph, NodeLayout, in_weight, laplacian_apply
 
 __all__ = [
     "AxisAnalysis",
@@ -352,8 +352,7 @@ def _assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, levels:
     out["equal_in_weight"] = Check(
         off.size == 0,
         f"every car's in-weight is W = {W:g}" if off.size == 0 else
-        "in-weight differs from W = %g at cars %s" % (
-            W, _fmt_list(f"{int(ids[i])} ({wi[i]:.4g})" for i in off)))
+        f"in-weight differs from W = {W:g} at cars {_fmt_list(f'{int(ids[i])} ({wi[i]:.4g})' for i in off)}")
     # A5: influence within one level.
     car = _car_edges(g, n)
     s, t = g.src[car], g.tgt[car]

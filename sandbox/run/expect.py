@@ -1,8 +1,8 @@
 """Expectations of a scenario (its ``expect:`` key) checked against a run summary.
 
-Pure: it reads the plain summary dict of :meth:`sandbox.sim.RunOutcome.summary`
-(with the ``contacts`` section of :class:`sandbox.guards.ContactGuard`) and the
-scenario's :class:`sandbox.scenario.ExpectSpec`; it runs nothing and prints
+Pure: it reads the plain summary dict of :meth:`sandbox.run.tick.RunOutcome.summary`
+(with the ``contacts`` section of :class:`sandbox.run.guards.ContactGuard`) and the
+scenario's :class:`sandbox.io.scenario.ExpectSpec`; it runs nothing and prints
 nothing (``laneless check`` does both).
 
 What each key measures (the bound's side is in ``scenario.EXPECT_BOUNDS``):
@@ -25,7 +25,7 @@ import math
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .scenario import Bound, ExpectSpec
+    from sandbox.spec.scenario import Bound, ExpectSpec
 
 __all__ = ["Result", "describe", "evaluate", "implicit", "measure"]
 
@@ -47,7 +47,7 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def describe(b: "Bound") -> str:
+def describe(b: Bound) -> str:
     """The bound as text: ``collisions.total == 0``, ``min_gap_m >= 0.5``, ``cars_off_road in [1, 3]``."""
     if b.lo is not None and b.hi is not None:
         return f"{b.key} == {_fmt(b.lo)}" if b.lo == b.hi else f"{b.key} in [{_fmt(b.lo)}, {_fmt(b.hi)}]"
@@ -73,14 +73,14 @@ def measure(key: str, summary: dict) -> Any:
     return (summary.get("theory") or {}).get(key)
 
 
-def implicit() -> "ExpectSpec":
+def implicit() -> ExpectSpec:
     """What a scenario without ``expect:`` is held to: the run completes."""
-    from .scenario import ExpectSpec
+    from sandbox.spec.scenario import ExpectSpec
 
     return ExpectSpec()
 
 
-def evaluate(spec: "ExpectSpec", summary: dict) -> list[Result]:
+def evaluate(spec: ExpectSpec, summary: dict) -> list[Result]:
     """Check every expectation of ``spec`` on ``summary``; the status comes first."""
     status = summary.get("status")
     out = [Result("status", f"status == {spec.status}", f"{status}" + (f" ({summary.get('message')})"

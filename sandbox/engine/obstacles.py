@@ -1,11 +1,11 @@
 """Static bodies that scenarios add to the pymunk world: obstacles and wall lines. Engine glue.
 
 * An obstacle (Section V) is a static circle or box on the space's static
-  body, collision type :data:`sandbox.world.OBSTACLE`, so the world's contact
+  body, collision type :data:`sandbox.engine.world.OBSTACLE`, so the world's contact
   handlers count ``car_obstacle`` contacts with its index. It is added when it
   appears (declared at the start, or an ``add_obstacle`` event) and removed
   by ``remove_obstacle``.
-* Wall lines that narrow or widen (:mod:`sandbox.road`) replace the world's
+* Wall lines that narrow or widen (:mod:`sandbox.model.road`) replace the world's
   straight walls: thick static segments whose inner faces follow each
   polyline (each segment is offset outwards along its normal by its radius).
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 
-from .world import OBSTACLE, WALL, World
+from sandbox.engine.world import OBSTACLE, WALL, World
 
 __all__ = ["ObstacleBodies", "replace_walls"]
 
@@ -71,7 +71,7 @@ def replace_walls(world: World, left_line: np.ndarray, right_line: np.ndarray, t
     """Replace the world's walls by segments whose inner faces follow two polylines.
 
     ``left_line``/``right_line`` are ``(k, 2)`` arrays of ``(x, y)`` points with
-    increasing y (:meth:`sandbox.road.RoadGeometry.wall_lines`).
+    increasing y (:meth:`sandbox.model.road.RoadGeometry.wall_lines`).
     """
     space = world.space
     old = getattr(world, "walls", [])

@@ -132,12 +132,12 @@ class Graph(NamedTuple):
     def n_edges(self) -> int:
         return int(self.src.shape[0])
 
-    def canonical(self) -> "Graph":
+    def canonical(self) -> Graph:
         """The same graph with edges sorted by (target, source)."""
         order = np.lexsort((self.src, self.tgt))
         return Graph(self.src[order], self.tgt[order], self.w[order], self.fp, self.tsum)
 
-    def same_edges(self, other: "Graph") -> bool:
+    def same_edges(self, other: Graph) -> bool:
         """True when both graphs have the same edge set (weights ignored)."""
         if self.src.shape != other.src.shape:
             return False

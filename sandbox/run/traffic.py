@@ -1,4 +1,4 @@
-"""Traffic events in the tick loop: the glue between :mod:`sandbox.sim` and the
+"""Traffic events in the tick loop: the glue between :mod:`sandbox.run.tick` and the
 event, road, obstacle and switch modules (Sections V-VII).
 
 :class:`Traffic` owns what issue 3 adds to a run and is called by the tick
@@ -10,7 +10,7 @@ curved road runs as before:
    road's wall lines (``left_x``/``right_x`` at every car's y);
 2. after sensing -- add the obstacle nodes to both graphs (Section V) and
    log cars that sense nothing but an obstacle (the Corollary's premise);
-3. every switch of a graph -- the switch log (:mod:`sandbox.switches`);
+3. every switch of a graph -- the switch log (:mod:`sandbox.model.switches`);
 4. after the node values are filled -- boundary cars on the wall line at
    their level's y (B2 on a road that narrows or widens);
 5. the formation term ``C`` of eq. (4) under the run's C policy:
@@ -28,13 +28,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .events import EventRunner, target_errors
-from .graphs import Graph, NodeLayout
-from .laws import formation_offsets
-from .obstacle_sense import ObstacleNodes, add_obstacle_edges, obstacle_offsets
-from .obstacles import ObstacleBodies, replace_walls
-from .road import road_geometry
-from .switches import SwitchLog
+from sandbox.engine.obstacles import ObstacleBodies, replace_walls
+from sandbox.model.graphs import Graph, NodeLayout
+from sandbox.model.laws import formation_offsets
+from sandbox.model.obstacle_sense import ObstacleNodes, add_obstacle_edges, obstacle_offsets
+from sandbox.model.road import road_geometry
+from sandbox.model.switches import SwitchLog
+from sandbox.run.events import EventRunner, target_errors
 
 __all__ = ["Traffic"]
 

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .graphs import Graph, NodeLayout, target_hash_sums
+from sandbox.model.graphs import Graph, NodeLayout, target_hash_sums
 
 __all__ = ["Switch", "SwitchLog", "edge_diff"]
 

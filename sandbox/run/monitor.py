@@ -2,14 +2,14 @@
 
 Pure numpy (no rerun, no pymunk): both observers write through a small sink
 (:class:`Sink`) that the run's recorder implements; :class:`NullSink` drops
-everything. They follow the ``Observer`` protocol of :mod:`sandbox.sim`
+everything. They follow the ``Observer`` protocol of :mod:`sandbox.run.tick`
 (``on_tick(view)``, ``summary()``) and never change the simulation.
 
 :class:`TheoryMonitor`, at tick 0, at every graph switch (``view.y_changed`` /
 ``view.x_changed``) and at every impulse (a change of ``view.g_y``,
 ``view.g_x`` or, without a switch, ``view.C``):
 
-* analyses the new graphs (:func:`sandbox.analysis.analyse_pair`) and streams
+* analyses the new graphs (:func:`sandbox.model.analysis.analyse_pair`) and streams
   ``metrics/stability/{y,x}_margin`` and ``.../{y,x}_in_weight_spread``;
 * logs an event when an assumption starts or stops failing;
 * at an impulse, checks Theorem 6.1's condition ``||y~(t+)|| <= ||y~(t)||``
@@ -21,7 +21,7 @@ everything. They follow the ``Observer`` protocol of :mod:`sandbox.sim`
 * in ``summary()``: margins, assumptions, predicted vs measured equilibrium
   and settling time, and the common Lyapunov certificate over every graph seen.
 
-:class:`IdealTwinObserver` integrates :class:`sandbox.ideal.IdealTwin` on the
+:class:`IdealTwinObserver` integrates :class:`sandbox.model.ideal.IdealTwin` on the
 same graphs and targets and records it under ``world/ideal`` with the gap
 ``metrics/ideal/gap_m``.
 """
@@ -33,10 +33,19 @@ from typing import Protocol
 
 import numpy as np
 
-from .analysis import (SETTLING_FRACTION, Certificate, PairAnalysis, analyse_pair, common_lyapunov,
-                       equilibrium, impulse_check, paper_form_check, reduced_laplacian)
-from .graphs import Graph
-from .ideal import IdealTwin
+from sandbox.model.analysis import (
+    SETTLING_FRACTION,
+    Certificate,
+    PairAnalysis,
+    analyse_pair,
+    common_lyapunov,
+    equilibrium,
+    impulse_check,
+    paper_form_check,
+    reduced_laplacian,
+)
+from sandbox.model.graphs import Graph
+from sandbox.model.ideal import IdealTwin
 
 __all__ = ["IdealTwinObserver", "NullSink", "Sink", "TheoryMonitor", "monitors"]
 
@@ -381,7 +390,7 @@ class TheoryMonitor:
 
 
 class IdealTwinObserver:
-    """Integrates the paper's linear system on the run's graphs and targets (:class:`sandbox.ideal.IdealTwin`)."""
+    """Integrates the paper's linear system on the run's graphs and targets (:class:`sandbox.model.ideal.IdealTwin`)."""
 
     def __init__(self, scn, sink: Sink | None = None, exact_limit: int = 100):
         self.scn = scn

@@ -15,19 +15,21 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Protocol, Sequence
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from .graphs import Graph, NodeLayout, empty_graph
-from .laws import x_acceleration, y_acceleration
-from .metrics import TheoryErrors, theory_errors
-from .scenario import Scenario
-from .sensing import SensingCache, SensingParams, Sensed, sense
-from .fixed_graphs import FixedGraphs, RotatingImpulse
-from .world import World, WorldState
-from .traffic import Traffic
+from sandbox.engine.world import World
+from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
+from sandbox.model.graphs import Graph, NodeLayout, empty_graph
+from sandbox.model.laws import x_acceleration, y_acceleration
+from sandbox.model.metrics import TheoryErrors, theory_errors
+from sandbox.model.sensing import Sensed, SensingCache, SensingParams, sense
+from sandbox.model.state import Frame, WorldState
+from sandbox.run.traffic import Traffic
+from sandbox.spec.scenario import Scenario
 
 __all__ = [
     "Frame",
@@ -100,36 +102,6 @@ def initial_state(scn: Scenario, rng: np.random.Generator) -> InitialState:
     leader_y = scn.leader.y_m if scn.leader.y_m is not None else float(y.max()) + gap
     return InitialState(np.array([c.id for c in cars]), arr("x_m"), y, arr("vx_mps"), arr("vy_mps"),
                         arr("x_f"), leader_y)
-
-
-class Frame(NamedTuple):
-    """Plain values of one recorded instant, read by recorders."""
-
-    tick: int
-    t_s: float
-    ids: np.ndarray
-    state: WorldState
-    levels: np.ndarray
-    leader_y: float
-    leader_vy: float
-    node_x: np.ndarray
-    node_y: np.ndarray
-    """Positions of every node of the layout (cars, leader, boundary cars, ...)."""
-    y_graph: Graph
-    x_graph: Graph
-    graphs_changed: bool
-    errors: TheoryErrors
-    n_levels: int
-    x_f: np.ndarray | None = None
-    """Per-car lateral formation vector the errors were computed with (Remark on x_f)."""
-    g_y: np.ndarray | float | None = None
-    """Longitudinal spacing constant(s) the errors were computed with [m]."""
-    g_x: np.ndarray | float | None = None
-    """Lateral spacing constant(s) the errors were computed with [m]."""
-    left_x: np.ndarray | None = None
-    """Left wall x at each car (the boundary car's x) the errors were computed with [m]."""
-    obstacles: tuple = ()
-    """Obstacles on the road: (name, x_m, y_m, width_m, length_m, shape) each."""
 
 
 class TickView(NamedTuple):
@@ -221,7 +193,7 @@ class RunOutcome:
     extras: dict = field(default_factory=dict)
     """Sections that observers add to the summary."""
     switch_log: object = None
-    """Every graph switch of the run (:class:`sandbox.switches.SwitchLog`)."""
+    """Every graph switch of the run (:class:`sandbox.model.switches.SwitchLog`)."""
 
     @property
     def car_steps_per_s(self) -> float:

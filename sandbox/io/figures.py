@@ -8,7 +8,7 @@
 * :func:`errors_against_time`: the theory's spacing errors against time (log scale),
   recomputed from the recorded state.
 
-Each function takes a :class:`sandbox.readback.Recording` and writes one PNG.
+Each function takes a :class:`sandbox.io.readback.Recording` and writes one PNG.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .readback import Recording, errors_over_time
+from sandbox.io.readback import Recording, errors_over_time
 
 __all__ = ["FIGURES", "errors_against_time", "formation_snapshots", "pick_cars", "vy_against_time",
            "write_all", "x_against_time"]
@@ -35,7 +35,7 @@ def _plt():
 
 
 def _colour(level: int):
-    from .recording import level_colour
+    from sandbox.io.recording import level_colour
 
     r, g, b = level_colour(int(level))
     return (r / 255, g / 255, b / 255)

@@ -6,14 +6,14 @@ by ``w_ii`` and subtracts ``g_y`` once per neighbour), eq. (2) is what is
 implemented, and it is what the theorems are proved for.
 
 All products with the Laplacian are sparse matrix-vector products over the
-graph's edge arrays (:func:`sandbox.graphs.laplacian_apply`).
+graph's edge arrays (:func:`sandbox.model.graphs.laplacian_apply`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .graphs import Graph, laplacian_apply
+from sandbox.model.graphs import Graph, laplacian_apply
 
 __all__ = ["formation_offsets", "x_acceleration", "y_acceleration"]
 

@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .graphs import Graph, NodeLayout, levels_from_edges, make_graph, split_weights
+from sandbox.model.graphs import Graph, NodeLayout, levels_from_edges, make_graph, split_weights
 
 __all__ = ["SensingCache", "SensingParams", "Sensed", "candidate_pairs", "sense"]
 
@@ -124,7 +124,7 @@ class SensingCache:
         dev2 = _deviation2(x - self._x0, y - self._y0)
         return float(np.max(dev2, initial=0.0)) <= (0.5 * skin) ** 2
 
-    def reuse(self, x: np.ndarray, y: np.ndarray, left_x: np.ndarray, right_x: np.ndarray) -> "Sensed | None":
+    def reuse(self, x: np.ndarray, y: np.ndarray, left_x: np.ndarray, right_x: np.ndarray) -> Sensed | None:
         """Last tick's sensing, when no cone decision can have changed since.
 
         Each pair's every decision (in range, ahead, inside the cone, level
@@ -152,7 +152,7 @@ class SensingCache:
         self.reuses += 1
         return prev
 
-    def remember(self, sensed: "Sensed", x: np.ndarray, y: np.ndarray, left_x: np.ndarray,
+    def remember(self, sensed: Sensed, x: np.ndarray, y: np.ndarray, left_x: np.ndarray,
                  right_x: np.ndarray, margin_fn, wall_fn) -> None:
         """Store a full computation; margins are computed unless backing off."""
         self._sensed = sensed
@@ -188,7 +188,7 @@ def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cach
     backwards in y). Last tick's levels are tried first: one vectorised
     relaxation confirms them when nothing changed; a few more repair small
     changes; otherwise Kahn's algorithm recomputes them
-    (:func:`sandbox.graphs.levels_from_edges`).
+    (:func:`sandbox.model.graphs.levels_from_edges`).
     """
     prev = cache.levels if cache is not None else None
     if prev is not None and prev.shape[0] == n and ys.size:

@@ -1,5 +1,5 @@
 """Recording to rerun ``.rrd`` files: the recording side of the sandbox (with
-:mod:`sandbox.readback` and :mod:`sandbox.viewer`, the only modules that import rerun).
+:mod:`sandbox.io.readback` and :mod:`sandbox.io.viewer`, the only modules that import rerun).
 
 One explicit :class:`rerun.RecordingStream` per run, saved to a file as the
 run goes (no viewer is spawned), with a default blueprint built in code
@@ -78,10 +78,10 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .sim import Frame
+from sandbox.model.state import Frame
 
 if TYPE_CHECKING:
-    from .scenario import Scenario
+    from sandbox.spec.scenario import Scenario
 
 __all__ = ["LAYOUT_VERSION", "METRICS", "ConeShape", "RerunRecorder", "blueprint", "level_colour"]
 
@@ -309,11 +309,11 @@ class RerunRecorder:
         rec.log("speeds/max_abs_vx_mps", rr.SeriesLines(names="max |vx|"), static=True)
 
     @classmethod
-    def for_scenario(cls, path: str | Path, scn: "Scenario", *, recording_id: str, command: list[str] | None = None,
-                     cone_car_id: int | None = None, properties: dict | None = None, **kwargs) -> "RerunRecorder":
+    def for_scenario(cls, path: str | Path, scn: Scenario, *, recording_id: str, command: list[str] | None = None,
+                     cone_car_id: int | None = None, properties: dict | None = None, **kwargs) -> RerunRecorder:
         """A recorder for a run of ``scn``: road, view bounds, cones and a self-description
         (scenario text, name, seed, overrides, versions, command line) come from the scenario."""
-        from . import __version__
+        from sandbox._version import __version__
 
         gap = scn.laws.y.g_m / scn.laws.W
         travel = scn.leader.speed_mps * scn.time.duration_s
@@ -361,7 +361,7 @@ class RerunRecorder:
         )
         left, right = getattr(scn.road, "left", ()), getattr(scn.road, "right", ())
         if left or right:
-            from .road import road_geometry
+            from sandbox.model.road import road_geometry
 
             y_lo_m, y_hi_m = args["y_range_m"]
             args["walls"] = road_geometry(scn.road.width_m, left, right).wall_lines(y_lo_m, y_hi_m)

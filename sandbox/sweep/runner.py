@@ -46,14 +46,16 @@ import sys
 import threading
 import time
 import uuid
+from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
-from .scenario import ScenarioError, load_sweep, parse_scenario
+from sandbox.io.scenario import load_sweep, parse_scenario
+from sandbox.spec.scenario import ScenarioError
 
 __all__ = [
     "DEFAULT_MEASURE",
@@ -547,8 +549,8 @@ def resolve_figure(figures: dict[str, Any], name: str) -> str:
 
 def _make_recorder(scn, task: VariantTask):
     # The same recorder ``laneless run`` writes (cli/run.py), with the sweep's recording id.
-    from . import __version__
-    from .recording import RerunRecorder
+    from sandbox._version import __version__
+    from sandbox.io.recording import RerunRecorder
 
     gap = scn.laws.y.g_m / scn.laws.W
     return RerunRecorder(
@@ -566,7 +568,7 @@ def _expectations(scn, summary: dict) -> str:
     """'pass', or 'fail: ...' naming each failed expectation of the scenario's
     ``expect:`` key (issue 6; a scenario without one must complete), as
     ``laneless check`` judges them."""
-    from .expect import evaluate, implicit
+    from sandbox.run.expect import evaluate, implicit
 
     results = evaluate(getattr(scn, "expect", None) or implicit(), summary)
     failed = [r for r in results if not r.passed]
@@ -578,7 +580,7 @@ def _expectations(scn, summary: dict) -> str:
 def _observers(scn, recorder) -> list:
     """The observers ``laneless run`` uses, so the same figures are measured."""
     try:
-        from .guards import ContactGuard
+        from sandbox.run.guards import ContactGuard
     except ImportError:  # the contact guard (issue 6) is not in this tree
         return []
     return [ContactGuard(scn, recorder)]
@@ -602,7 +604,7 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
         return row
     recorder = None
     try:
-        from .sim import NullRecorder, simulate
+        from sandbox.run.tick import NullRecorder, simulate
 
         recorder = _make_recorder(scn, task) if task.recording else NullRecorder()
         try:
@@ -962,7 +964,7 @@ def _check_same_runs(sweep: Sweep, out_dir: Path) -> None:
 
 
 def _meta(sweep: Sweep, n: int) -> dict:
-    from . import __version__
+    from sandbox._version import __version__
 
     return {
         "sweep": sweep.name, "source": sweep.source, "description": sweep.description,

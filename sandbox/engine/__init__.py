@@ -1,0 +1,1 @@
+"""Engine glue: the only pymunk importers (world, obstacles, arbiters)."""

@@ -1,0 +1,56 @@
+"""Every contact pair of the space in one batched call (``pymunk.batch.get_space_arbiters``).
+
+The contact guard asks for the deepest penetration of a tick; this module
+reads the arbiters and maps their bodies to car rows, so no other layer
+needs pymunk.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pymunk.batch as pb
+
+__all__ = ["ArbiterReader", "Penetration"]
+
+_FIELDS = (pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID | pb.ArbiterFields.CONTACT_COUNT
+           | pb.ArbiterFields.DISTANCE_1 | pb.ArbiterFields.DISTANCE_2)
+
+
+class Penetration(NamedTuple):
+    """The deepest contact of a tick."""
+
+    depth_m: float
+    """How far the two shapes overlap [m] (0 when nothing touches)."""
+    row_a: int
+    """Car row of the first body, or -1 for a wall or an obstacle."""
+    row_b: int
+    """Car row of the second body, or -1 for a wall or an obstacle."""
+
+
+NO_PENETRATION = Penetration(0.0, -1, -1)
+
+
+class ArbiterReader:
+    """Reads the contact distances of every arbiter of a world's space."""
+
+    def __init__(self, world) -> None:
+        self.space = world.space
+        self._row = {b.id: i for i, b in enumerate(world.bodies)}
+        self._buf = pb.Buffer()
+
+    def deepest(self) -> Penetration:
+        buf = self._buf
+        buf.clear()
+        pb.get_space_arbiters(self.space, _FIELDS, buf)
+        ints = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        if ints.size == 0:
+            return NO_PENETRATION
+        ints = ints.reshape(-1, 3)
+        dist = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        count = ints[:, 2].astype(np.int64)
+        d = np.where(np.arange(2)[None, :] < count[:, None], dist, np.inf).min(axis=1)
+        k = int(np.argmin(d))
+        return Penetration(max(0.0, -float(d[k])), self._row.get(int(ints[k, 0]), -1),
+                           self._row.get(int(ints[k, 1]), -1))

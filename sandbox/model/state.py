@@ -1,0 +1,56 @@
+"""Plain records of the formation's state: what the engine reads and what a recorder is given.
+
+Pure data (numpy arrays and other records), so every layer above the model
+can pass them on: the engine fills :class:`WorldState`, the tick builds
+:class:`Frame`, and a recorder reads it without knowing the tick.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from sandbox.model.graphs import Graph
+from sandbox.model.metrics import TheoryErrors
+
+__all__ = ["Frame", "WorldState"]
+
+
+class WorldState(NamedTuple):
+    """Every car's position and velocity, in car-row order [m, m/s]."""
+
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+
+
+class Frame(NamedTuple):
+    """Plain values of one recorded instant, read by recorders."""
+
+    tick: int
+    t_s: float
+    ids: np.ndarray
+    state: WorldState
+    levels: np.ndarray
+    leader_y: float
+    leader_vy: float
+    node_x: np.ndarray
+    node_y: np.ndarray
+    """Positions of every node of the layout (cars, leader, boundary cars, ...)."""
+    y_graph: Graph
+    x_graph: Graph
+    graphs_changed: bool
+    errors: TheoryErrors
+    n_levels: int
+    x_f: np.ndarray | None = None
+    """Per-car lateral formation vector the errors were computed with (Remark on x_f)."""
+    g_y: np.ndarray | float | None = None
+    """Longitudinal spacing constant(s) the errors were computed with [m]."""
+    g_x: np.ndarray | float | None = None
+    """Lateral spacing constant(s) the errors were computed with [m]."""
+    left_x: np.ndarray | None = None
+    """Left wall x at each car (the boundary car's x) the errors were computed with [m]."""
+    obstacles: tuple = ()
+    """Obstacles on the road: (name, x_m, y_m, width_m, length_m, shape) each."""

@@ -1,0 +1,53 @@
+"""The one assembly of a run: its recorder and its observers, built the same way for every entry point.
+
+``laneless run``, ``laneless check``, a sweep variant and the benchmarks all
+call :func:`recorder_for` and :func:`observers_for`, so a swept recording
+draws the same walls, cones and name as a run's, and every entry point
+measures the same figures (contacts once, by the contact guard; the theory
+monitor and the ideal twin unless ``theory=False``).
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Sequence
+from pathlib import Path
+
+from sandbox.run.guards import ContactGuard, InterruptGuard
+from sandbox.run.monitor import monitors
+from sandbox.run.tick import NullRecorder, Observer, Recorder
+from sandbox.spec.scenario import Scenario
+
+__all__ = ["observers_for", "recorder_for"]
+
+
+def recorder_for(scn: Scenario, out: str | Path | None, *, recording_id: str | None = None,
+                 command: Sequence[str] | None = None, cone_car_id: int | None = None,
+                 properties: dict | None = None) -> Recorder:
+    """The recorder of a run of ``scn`` writing to ``out`` (``None``: a recorder that keeps nothing).
+
+    A fresh recording id is drawn unless one is given: runs with other seeds
+    or overrides never merge in the viewer.
+    """
+    if out is None:
+        return NullRecorder()
+    from sandbox.io.recording import RerunRecorder
+
+    return RerunRecorder.for_scenario(out, scn, recording_id=recording_id or str(uuid.uuid4()),
+                                      command=list(command or ()),
+                                      cone_car_id=cone_car_id, properties=properties)
+
+
+def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bool = True,
+                  stop: InterruptGuard | None = None) -> list[Observer]:
+    """The observers of a run: the stop request (if any), the contact guard, and the live theory.
+
+    The order is fixed: the interrupt guard first (a stop ends the tick before
+    anything is measured), the contact guard next (it may stop a run that
+    tunnels), the theory monitor and the ideal twin last.
+    """
+    out: list[Observer] = [stop] if stop is not None else []
+    out.append(ContactGuard(scn, recorder))
+    if theory:
+        out.extend(monitors(scn, recorder))
+    return out

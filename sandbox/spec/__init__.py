@@ -1,0 +1,1 @@
+"""Typed, frozen scenario records (no yaml): importable from every layer."""

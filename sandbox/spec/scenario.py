@@ -1,0 +1,318 @@
+"""The scenario as typed, frozen records: what a run is made of, with no YAML in sight.
+
+Every layer may import this module; :mod:`sandbox.io.scenario` builds these
+records from a file, and each component receives only its own part.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+#: Largest number of cars a scenario may declare (validation enforces it).
+MAX_CARS = 20_000
+#: Longest road a run may need [m]: the walls are built along the leader's whole
+#: travel (v0 x duration), about 5 s of set-up per 10^6 m.
+MAX_ROAD_M = 1e6
+BOUNDARY_MODES = ("left", "both", "none")
+SPLIT_MODES = ("equal", "inverse_distance")
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; ``problems`` holds one message per fault."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+# --------------------------------------------------------------------------
+# Typed, frozen scenario objects
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TimeSpec:
+    dt_s: float
+    """Control period [s]."""
+    substeps: int
+    """Physics steps per control period."""
+    duration_s: float
+    """Simulated time [s]."""
+    record_every: int
+    """Ticks between recorded frames (the final tick is always recorded)."""
+
+    @property
+    def ticks(self) -> int:
+        return int(round(self.duration_s / self.dt_s))
+
+
+@dataclass(frozen=True)
+class RoadSpec:
+    width_m: float
+    """Walls at x = 0 and x = width_m; the road runs along +y."""
+    boundary: str
+    """Where the fictitious boundary cars of B2 are: left, both or none."""
+    left: tuple[tuple[float, float], ...] = ()
+    """Left wall line as (y_m, x_m) points, constant beyond its ends (empty: x = 0)."""
+    right: tuple[tuple[float, float], ...] = ()
+    """Right wall line as (y_m, x_m) points (empty: x = width_m)."""
+
+
+@dataclass(frozen=True)
+class CarSpec:
+    length_m: float
+    width_m: float
+    mass_kg: float
+
+
+@dataclass(frozen=True)
+class LeaderSpec:
+    speed_mps: float
+    """v0, the fictitious leader's speed [m/s] (A2)."""
+    y_m: float | None
+    """Initial leader position [m]; None puts it g_y/W ahead of level 1."""
+
+
+@dataclass(frozen=True)
+class ConeSpec:
+    cone_deg: float
+    """Full opening angle of the viewing cone, centred on +y [deg]."""
+    range_m: float
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    y: ConeSpec
+    x: ConeSpec
+    level_tol_m: float
+    """|dy| under which two cars count as level with each other [m]."""
+    obstacle_weight: float | None = None
+    """Share of W a car puts on the obstacles it senses (None: 'equal', one neighbour each)."""
+
+
+@dataclass(frozen=True)
+class AxisLaw:
+    b: float
+    k: float
+    g_m: float
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    W: float
+    """Total in-weight of every car (Theorems 3.1 and 5.1)."""
+    y: AxisLaw
+    x: AxisLaw
+    split: str
+    """How a car spreads W over its in-neighbours (A7)."""
+    c_policy: str = "recompute"
+    """What C of eq. (4) does at a graph switch: recompute (C = L x_f) or hold (keep z_i)."""
+
+
+@dataclass(frozen=True)
+class FormationSpec:
+    levels: int
+    per_level: int
+    x_f: tuple[tuple[float, ...], ...]
+    """Lateral formation vector per level (Remark on x_f)."""
+    jitter_m: float
+    jitter_mps: float
+
+
+@dataclass(frozen=True)
+class CarInit:
+    id: int
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    x_f: float
+    ignores_law: bool = False
+    """The car applies no control force: it keeps its initial velocity until
+    something hits it (a driver who ignores the law; must-collide scenarios)."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    seed: int
+    time: TimeSpec
+    road: RoadSpec
+    car: CarSpec
+    leader: LeaderSpec
+    sensing: SensingSpec
+    laws: LawSpec
+    formation: FormationSpec | None
+    cars: tuple[CarInit, ...]
+    source: str = ""
+    """The file the scenario came from ('' when built in code)."""
+    text: str = ""
+    """The file's text, kept so recordings can describe themselves."""
+    overrides: tuple[tuple[str, str], ...] = field(default=())
+    """``--set`` overrides applied, as (key path, raw value)."""
+    expect: ExpectSpec | None = None
+    """What ``laneless check`` asserts about a run of this scenario (``expect:``)."""
+    events: tuple[EventSpec, ...] = ()
+    """Scripted events (``events:``), in time order."""
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    """Obstacles on the road from the start (``obstacles:``)."""
+    graphs: GraphsSpec | None = None
+    """Fixed influence graphs replacing the cone rule on an axis (``graphs:``)."""
+    impulses: ImpulseSpec | None = None
+    """Periodic state-dependent spacing jumps (``impulses:``)."""
+
+    def with_seed(self, seed: int) -> Scenario:
+        return replace(self, seed=seed)
+
+
+CONTACT_KINDS = ("total", "car_car", "car_wall", "car_obstacle")
+
+#: Numeric expectations: key -> ("lower" or "upper", what the bound applies to).
+#: A lower bound holds when measured >= value, an upper one when measured <= value.
+EXPECT_BOUNDS = {
+    "min_gap_m": ("lower", "smallest gap between two car bodies over the run [m]; < 0 means they overlapped"),
+    "min_wall_gap_m": ("lower", "smallest gap between a car body and a wall face over the run [m]"),
+    "max_penetration_m": ("upper", "deepest contact penetration reported by pymunk over the run [m]"),
+    "max_impulse_Ns": ("upper", "largest contact impulse over the run [N s]"),
+    "max_level_gap_error_m": ("upper", "level gap error against g_y/W at the last tick [m]"),
+    "max_lateral_error_m": ("upper", "lateral error against g_x x_f at the last tick [m]"),
+    "max_speed_error_mps": ("upper", "speed error against the leader at the last tick [m/s]"),
+    "max_same_level_spread_m": ("upper", "largest y spread inside one level at the last tick [m]"),
+}
+
+
+EXPECT_STATUSES = ("completed", "fault")
+
+
+@dataclass(frozen=True)
+class Bound:
+    """One expectation on one measured value: ``lo <= measured <= hi`` (either side open)."""
+
+    key: str
+    """What is measured: an ``expect`` key, or ``collisions.<kind>`` for a contact count."""
+    lo: float | None
+    hi: float | None
+    integer: bool = False
+    """A count (compared as a whole number)."""
+
+
+@dataclass(frozen=True)
+class ExpectSpec:
+    """The ``expect:`` key: the run's end status and bounds on what it measured."""
+
+    status: str = "completed"
+    """How the run must end: completed, or fault (a guard stopped it)."""
+    bounds: tuple[Bound, ...] = ()
+    duration_s: float | None = None
+    """Only in ``quick``: the shortened run's duration [s]."""
+    quick: ExpectSpec | None = None
+    """What ``laneless check --quick`` asserts instead, on a run of ``quick.duration_s``."""
+
+
+EVENT_ACTIONS = ("set_x_f", "set_g_y", "set_g_x", "set_leader_speed", "lane_change", "add_obstacle",
+                 "remove_obstacle")
+C_POLICIES = ("recompute", "hold")
+OBSTACLE_SHAPES = ("circle", "box")
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """A stationary obstacle (Section V, Obstacles): a static body and a node of both graphs."""
+
+    name: str
+    x_m: float
+    y_m: float
+    shape: str
+    """circle or box."""
+    radius_m: float
+    """Circle radius [m] (boxes: half their diagonal, for drawing)."""
+    width_m: float
+    """Box size across the road [m] (circles: the diameter)."""
+    length_m: float
+    """Box size along the road [m] (circles: the diameter)."""
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """One scripted event, applied between ticks at ``at_s`` (file order breaks ties).
+
+    Only the fields of its ``action`` are set; ``cars`` is resolved to car ids
+    at load time (``level:`` selects a formation level's cars in ascending id order).
+    """
+
+    at_s: float
+    action: str
+    line: int = 0
+    """Line of the event in its file (0 when unknown)."""
+    cars: tuple[int, ...] = ()
+    """set_x_f, set_g_y, set_g_x: the cars it applies to (empty: the whole formation)."""
+    values: tuple[float, ...] = ()
+    """set_x_f: one new x_f per car of ``cars``."""
+    g_m: float | None = None
+    """set_g_y / set_g_x: the new spacing constant [m]."""
+    speed_mps: float | None = None
+    """set_leader_speed: the new v0 [m/s]."""
+    ramp_s: float = 0.0
+    """set_leader_speed: time over which v0 changes linearly (0: a step) [s]."""
+    car: int | None = None
+    """lane_change: the car that changes lanes."""
+    to_x_m: float | None = None
+    """lane_change: target x [m]."""
+    to_level: int | None = None
+    """lane_change: the level whose y it ends at (None: it keeps its y offset from the leader)."""
+    to_x_f: float | None = None
+    """lane_change: its x_f once it rejoins the law (None: (x - left wall) / g_x at the end)."""
+    duration_s: float = 0.0
+    """lane_change: how long the manoeuvre takes [s]."""
+    obstacle: ObstacleSpec | None = None
+    """add_obstacle: the obstacle that appears."""
+    name: str | None = None
+    """remove_obstacle: the name of the obstacle that goes away."""
+
+    @property
+    def end_s(self) -> float:
+        """When the event's effect is fully applied [s]."""
+        return self.at_s + (self.duration_s if self.action == "lane_change" else self.ramp_s)
+
+
+def formation_car_ids(levels: int, per_level: int) -> list[list[int]]:
+    """Car ids of a formation, per level: the paper's node numbers (Section VII).
+
+    Level l's boundary node is (l-1)(per_level+1)+1 and its cars the next per_level numbers.
+    """
+    return [[(lvl - 1) * (per_level + 1) + 2 + r for r in range(per_level)] for lvl in range(1, levels + 1)]
+
+
+@dataclass(frozen=True)
+class FixedGraphSpec:
+    """A hand-drawn influence graph for one axis (``graphs.y`` / ``graphs.x``), replacing the cone rule.
+
+    Node ids are those of the summary: car ids, 0 for the leader, ``B<l>`` /
+    ``BR<l>`` for the left/right boundary car of level l, ``O<i>`` for obstacle i.
+    """
+
+    edges: tuple[tuple[int | str, int, float], ...]
+    """``(source, target car, weight)``, as written."""
+    normalize: bool
+    """Rescale each car's in-weights to sum to laws.W (A7); otherwise the weights are used as given."""
+
+
+@dataclass(frozen=True)
+class GraphsSpec:
+    y: FixedGraphSpec | None = None
+    x: FixedGraphSpec | None = None
+
+
+@dataclass(frozen=True)
+class ImpulseSpec:
+    """``impulses:``: every ``every_s`` from ``from_s`` to ``until_s``, each car's g_y is reset so that
+    the Y position error (against the equilibrium, cars paired in ascending id order) is rotated by
+    ``angle_deg`` (Theorem 6.1's counterexample: ||y~|| is unchanged at every jump)."""
+
+    angle_deg: float
+    every_s: float
+    from_s: float
+    until_s: float
+
+

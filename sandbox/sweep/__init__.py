@@ -1,0 +1,1 @@
+"""Parameter sweeps: spec, plan, variant process, table, executors, runner."""
