@@ -31,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sandbox.recording import RerunRecorder
-from sandbox.scenario import parse_scenario
-from sandbox.sim import STAGES, initial_state, simulate
-from sandbox.world import World
+from sandbox.engine.world import World
+from sandbox.io.recording import RerunRecorder
+from sandbox.io.scenario import parse_scenario
+from sandbox.run.tick import STAGES, initial_state, simulate
 
 LATERAL_M = 4.0  # g_x: lateral spacing inside a level
 GAP_M = 10.0  # g_y / W: level gap

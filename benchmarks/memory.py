@@ -84,16 +84,16 @@ class Sampler:
 
 def _recorder(scn, record: bool, tmp: Path):
     from sandbox.cli.run import open_recorder
-    from sandbox.sim import NullRecorder
+    from sandbox.run.tick import NullRecorder
 
     return open_recorder(scn, tmp / f"{scn.name}.rrd") if record else NullRecorder()
 
 
 def case_cars(n_cars: int, ticks: int, record: bool) -> dict:
     base = rss_mb()
-    from sandbox.guards import ContactGuard
-    from sandbox.scenario import parse_scenario
-    from sandbox.sim import simulate
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.run.guards import ContactGuard
+    from sandbox.run.tick import simulate
 
     levels = n_cars // 25
     scn = parse_scenario(DENSE.format(n=n_cars, levels=levels, duration=ticks * 0.05 + 0.05), "memory.yaml")
@@ -116,11 +116,11 @@ def case_cars(n_cars: int, ticks: int, record: bool) -> dict:
 
 
 def case_long(ticks: int, record: bool, every: int) -> dict:
-    from sandbox.guards import ContactGuard
-    from sandbox.scenario import load_scenario
-    from sandbox.sim import simulate
-
     import numpy as np
+
+    from sandbox.io.scenario import load_scenario
+    from sandbox.run.guards import ContactGuard
+    from sandbox.run.tick import simulate
 
     scn = load_scenario(ROOT / "scenarios" / "paper_steady.yaml",
                         [f"time.duration_s={ticks * 0.1!r}", "expect={collisions: 0}"])

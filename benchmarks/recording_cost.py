@@ -21,9 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def measure(scenario: Path, overrides: list[str], buffer_frames: int, out_dir: Path) -> dict:
-    from sandbox.recording import RerunRecorder
-    from sandbox.scenario import load_scenario
-    from sandbox.sim import simulate
+    from sandbox.io.recording import RerunRecorder
+    from sandbox.io.scenario import load_scenario
+    from sandbox.run.tick import simulate
 
     scn = load_scenario(scenario, overrides)
     path = out_dir / f"{scn.name}_b{buffer_frames}.rrd"

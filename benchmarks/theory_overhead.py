@@ -25,9 +25,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sandbox.monitor import IdealTwinObserver, TheoryMonitor  # noqa: E402
-from sandbox.scenario import load_scenario  # noqa: E402
-from sandbox.sim import simulate  # noqa: E402
+from sandbox.io.scenario import load_scenario  # noqa: E402
+from sandbox.run.monitor import IdealTwinObserver, TheoryMonitor  # noqa: E402
+from sandbox.run.tick import simulate  # noqa: E402
 
 
 class Timed:
