@@ -14,8 +14,9 @@ import pytest
 from conftest import SCENARIOS, run_cli
 
 from sandbox.io.scenario import load_scenario, parse_scenario
+from sandbox.model.analysis import analyze_scenario
 from sandbox.run.monitor import IdealTwinObserver, TheoryMonitor
-from sandbox.run.tick import simulate
+from sandbox.run.tick import initial_state, simulate
 from sandbox.spec.scenario import ScenarioError
 
 
@@ -95,11 +96,13 @@ def test_paper_steady_recording_has_margins_ghosts_and_twin(paper_steady_run):
 # --------------------------------------------------------------------------- the Ren-Atkins counterexample
 
 
-def test_analyze_flags_the_cyclic_lateral_graph_and_the_run_confirms():
-    from sandbox.cli.analyze import analyze_scenario
+def analyze(scn):
+    return analyze_scenario(scn, initial_state(scn, np.random.default_rng(scn.seed)))
 
+
+def test_analyze_flags_the_cyclic_lateral_graph_and_the_run_confirms():
     scn = load_scenario(SCENARIOS / "cyclic_lateral_graph.yaml", ["time.duration_s=200"])
-    rep = analyze_scenario(scn)
+    rep = analyze(scn)
     assert rep["x"]["stable"] is False and rep["x"]["margin"] > 0
     assert rep["x"]["assumptions"]["ren_atkins"]["holds"] is False
     # the bound, by hand: mu = 1 - 0.9^(1/4) i, b^2/k must exceed Im^2 / (Re |mu|^2)
@@ -113,7 +116,7 @@ def test_analyze_flags_the_cyclic_lateral_graph_and_the_run_confirms():
     assert summ["collisions"]["car_car"] + summ["collisions"]["car_wall"] > 0 or err.max() > 30
     # the same graph with b_x = 0.4 (b^2/k = 3.2 > 0.487): stable, and the run settles
     scn2 = load_scenario(SCENARIOS / "cyclic_lateral_graph.yaml", ["time.duration_s=200", "laws.x.b=0.4"])
-    assert analyze_scenario(scn2)["x"]["stable"] is True
+    assert analyze(scn2)["x"]["stable"] is True
     _, summ2, _, mon2 = run_with_monitors(scn2)
     assert mon2._hist["x"][-1] < 0.2 * mon2._hist["x"][0]
     assert "x.ren_atkins" not in summ2["analysis"]["assumptions_failed"]

@@ -54,72 +54,26 @@ def _margin(eqg: dict, axis: str) -> tuple[float, float]:
     return margin, settle
 
 
-def predicted(meta: dict, rows: list[dict], axis: str):
-    """(margin, settling time, duration, mu) for one row's variant, from its equilibrium graphs."""
+def predicted(meta: dict, row: dict, axis: str):
+    """The theory for one row's variant (a :class:`sandbox.sweep.plot.Prediction`: margin,
+    settling time, duration, mu), from its equilibrium graphs as ``laneless analyze`` finds them."""
     from sandbox.cli.analyze import analyze_scenario
     from sandbox.io.scenario import parse_scenario
+    from sandbox.sweep.plot import Prediction
 
-    overrides = list(meta["set"]) + [f"{p}={rows[p]}" for p in meta["params"]]
+    overrides = list(meta["set"]) + [f"{p}={row[p]}" for p in meta["params"]]
     scn = parse_scenario(meta["scenario_text"], meta["scenario"], overrides)
-    out = analyze_scenario(scn)
-    eqg = out["equilibrium_graphs"]
+    eqg = analyze_scenario(scn)["equilibrium_graphs"]
     margin, settle = _margin(eqg, axis)
     mus = None if axis == "both" else tuple(
         complex(*v) if isinstance(v, list) else complex(v) for v in eqg[axis]["laplacian_eigenvalues"])
-    return margin, settle, scn.time.duration_s, mus
-
-
-def _theory(meta: dict, m, axis: str):
-    """A TheoryOverlay: on a fine grid when the map's keys are one axis's b and k
-    (the spectrum does not depend on them), else one value per cell."""
-    from sandbox.model.analysis import gamma_roots, settling_time_s
-    from sandbox.sweep.plot import TheoryOverlay, use_log
-
-    shape = m.values.shape
-    margin = np.full(shape, np.nan)
-    settle = np.full(shape, np.nan)
-    durations, spectra = set(), set()
-    for (iy, ix), rs in m.cell_rows.items():
-        for r in rs:
-            mg, st, dur, mus = predicted(meta, r, axis)
-            margin[iy, ix] = mg if np.isnan(margin[iy, ix]) else max(margin[iy, ix], mg)
-            settle[iy, ix] = st if np.isnan(settle[iy, ix]) else max(settle[iy, ix], st)
-            durations.add(dur)
-            spectra.add(None if mus is None else tuple(np.round(np.array(mus), 12)))
-    duration = max(durations)
-    keys = {m.x_key, m.y_key}
-    source = "equilibrium graphs as in laneless analyze"
-    if axis != "both" and keys == {f"laws.{axis}.b", f"laws.{axis}.k"} and len(spectra) == 1 and None not in spectra:
-        mu = np.array(next(iter(spectra)), dtype=complex)
-        gx = _fine(m.xs, use_log(m.xs))
-        gy = _fine(m.ys, use_log(m.ys))
-        fm = np.empty((gy.size, gx.size))
-        for j, yv in enumerate(gy):
-            for i, xv in enumerate(gx):
-                b, k = (xv, yv) if m.x_key.endswith(".b") else (yv, xv)
-                lam = gamma_roots(mu, k, b)
-                fm[j, i] = max(float(lam.real.max()), 0.0 if np.any(np.abs(mu) < 1e-12) else -math.inf)
-        fs = np.vectorize(settling_time_s)(fm)
-        return TheoryOverlay(gx, gy, fm, fs, duration, f"{axis} axis, {source}")
-    # One value per cell: draw on the cell centres.
-    from sandbox.sweep.plot import cell_edges
-
-    ex, ey = cell_edges(m.xs, use_log(m.xs)), cell_edges(m.ys, use_log(m.ys))
-    cx = np.sqrt(ex[:-1] * ex[1:]) if use_log(m.xs) else (ex[:-1] + ex[1:]) / 2
-    cy = np.sqrt(ey[:-1] * ey[1:]) if use_log(m.ys) else (ey[:-1] + ey[1:]) / 2
-    return TheoryOverlay(cx, cy, margin, settle, duration, f"{axis} axis, {source}")
-
-
-def _fine(centres: np.ndarray, log: bool, n: int = 160) -> np.ndarray:
-    from sandbox.sweep.plot import cell_edges
-
-    e = cell_edges(centres, log)
-    return np.geomspace(e[0], e[-1], n) if log else np.linspace(e[0], e[-1], n)
+    return Prediction(margin, settle, scn.time.duration_s, mus)
 
 
 def run(args) -> int:
-    from sandbox.sweep.plot import build_map, render
-    from sandbox.sweep.runner import read_table
+    from sandbox.io.figures import stability_map
+    from sandbox.sweep.plot import build_map, theory_overlay
+    from sandbox.sweep.table import read_table
 
     path = Path(args.results)
     table = path / "results.csv" if path.is_dir() else path
@@ -145,12 +99,13 @@ def run(args) -> int:
         if meta is None:
             note = f"no theory drawn: {meta_path} is missing"
         else:
-            theory = _theory(meta, m, axis)
+            theory = theory_overlay(m, lambda row: predicted(meta, row, axis), axis,
+                                    "equilibrium graphs as in laneless analyze")
     name = meta["sweep"] if meta else table.parent.name
     title = (f"{name}: {args.metric} ({args.agg} per cell, {int(m.runs.sum())} runs)\n"
              f"measured map; theory = Gamma's eigenvalues on each cell's equilibrium graphs")
     try:
-        drawn = render(m, str(png), theory=theory, threshold=args.threshold, log_color=args.log, title=title)
+        drawn = stability_map(m, png, theory=theory, threshold=args.threshold, log_color=args.log, title=title)
     except ImportError:
         raise InputError("sweep-plot needs matplotlib: pip install 'laneless-sandbox[figures]'") from None
     failed = int(m.failed.sum())
@@ -173,27 +128,8 @@ def run(args) -> int:
 
 
 def _agreement(m, theory, threshold: float) -> None:
-    """How often theory and measurement agree, cell by cell: stability (margin < 0 vs the run
-    completed with metric <= threshold) and settling (predicted settling time <= the run's
-    duration vs the same). Cells whose variants did not run (invalid, error) are left out;
-    a fault (the run diverged until a guard stopped it) counts as not settled."""
-    from sandbox.sweep.plot import use_log
+    from sandbox.sweep.plot import agreement
 
-    if theory.margin.shape != m.values.shape:  # fine grid: sample it at the cell centres
-        lx, ly = use_log(m.xs), use_log(m.ys)
-        gx = np.log(theory.gx) if lx else theory.gx
-        gy = np.log(theory.gy) if ly else theory.gy
-        ix = np.abs(gx[None, :] - (np.log(m.xs) if lx else m.xs)[:, None]).argmin(axis=1)
-        iy = np.abs(gy[None, :] - (np.log(m.ys) if ly else m.ys)[:, None]).argmin(axis=1)
-        margin = theory.margin[np.ix_(iy, ix)]
-        settle = theory.settling_s[np.ix_(iy, ix)]
-    else:
-        margin, settle = theory.margin, theory.settling_s
-    cells = (m.runs > 0) & ~m.unmeasured
-    measured = np.isfinite(m.values) & (m.values <= threshold) & ~m.failed
-    n = int(cells.sum())
-    for what, pred in (("predicted stable (margin < 0)", margin < 0),
-                       (f"predicted settled within {theory.duration_s:g} s", settle <= theory.duration_s)):
-        agree = int((pred == measured)[cells].sum())
-        print(f"  agreement: {agree} of {n} cells ({what} <=> measured {m.metric} <= {threshold:g}, run "
-              f"completed); predicted {int(pred[cells].sum())}, measured {int(measured[cells].sum())}")
+    for a in agreement(m, theory, threshold):
+        print(f"  agreement: {a.agree} of {a.cells} cells ({a.what} <=> measured {m.metric} <= {threshold:g}, run "
+              f"completed); predicted {a.predicted}, measured {a.measured}")

@@ -1,0 +1,168 @@
+"""One axis on one graph (:func:`analyse_axis`), and both axes of one instant (:func:`analyse_pair`).
+
+Pure numpy/scipy: the spectrum, the Ren-Atkins condition and the assumptions
+of each axis, and the equilibrium both axes have together.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from sandbox.model.analysis.assumptions import Check, check_assumptions, graph_levels
+from sandbox.model.analysis.equilibrium import Equilibrium, equilibrium
+from sandbox.model.analysis.spectrum import (
+    DENSE_LIMIT,
+    RenAtkins,
+    gamma_matrix,
+    gamma_roots,
+    laplacian_spectrum,
+    reduced_laplacian,
+    ren_atkins,
+    settling_time_s,
+)
+from sandbox.model.graphs import Graph, NodeLayout, in_weight
+
+__all__ = ["AxisAnalysis", "PairAnalysis", "analyse_axis", "analyse_pair"]
+
+@dataclass(frozen=True)
+class AxisAnalysis:
+    """Stability of one axis on one graph."""
+
+    axis: str
+    k: float
+    b: float
+    W: float
+    laplacian_eigenvalues: np.ndarray
+    """Eigenvalues mu of L~ (one per car), from the structure."""
+    gamma_eigenvalues: np.ndarray
+    """Roots of lambda^2 + b mu lambda + k mu (two per car)."""
+    margin: float
+    """Largest real part of Gamma's eigenvalues [1/s]; < 0 means asymptotically stable."""
+    margin_direct: float | None
+    """The same from a dense eigvals(Gamma) (None above the dense limit)."""
+    residual: float | None
+    """max over the structural eigenvalues lambda of sigma_min(Gamma - lambda I) / ||Gamma||."""
+    acyclic: bool
+    ren_atkins: RenAtkins
+    in_weight: np.ndarray
+    in_weight_spread: float
+    """max - min of the cars' in-weights."""
+    assumptions: dict
+    levels: np.ndarray = field(repr=False)
+
+    @property
+    def stable(self) -> bool:
+        return bool(self.margin < 0)
+
+    @property
+    def settling_time_s(self) -> float:
+        return settling_time_s(self.margin)
+
+    def failing(self) -> dict[str, Check]:
+        return {k: v for k, v in self.assumptions.items() if not v.holds}
+
+    def as_dict(self) -> dict:
+        mu = self.laplacian_eigenvalues
+        return {
+            "stable": self.stable,
+            "margin": float(self.margin),
+            "margin_direct": None if self.margin_direct is None else float(self.margin_direct),
+            "eigen_residual": None if self.residual is None else float(self.residual),
+            "laplacian_eigenvalues": _complex_list(mu),
+            "gamma_eigenvalues_slowest": _complex_list(
+                self.gamma_eigenvalues[np.argsort(-self.gamma_eigenvalues.real)][:4]),
+            "acyclic": self.acyclic,
+            "ren_atkins": {"holds": self.ren_atkins.holds, "gain_ratio": self.ren_atkins.gain_ratio,
+                           "bound": self.ren_atkins.bound, "detail": self.ren_atkins.detail},
+            "in_weight_spread": float(self.in_weight_spread),
+            "settling_time_s": self.settling_time_s,
+            "assumptions": {k: v.as_dict() for k, v in self.assumptions.items()},
+        }
+
+
+def _complex_list(z) -> list:
+    out = []
+    for v in np.asarray(z, dtype=complex):
+        out.append(float(v.real) if abs(v.imag) < 1e-12 * max(1.0, abs(v)) else [float(v.real), float(v.imag)])
+    return out
+
+
+def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: float, W: float,
+                 levels: np.ndarray | None = None, cross_check: bool | None = None) -> AxisAnalysis:
+    """Analyse one axis ('y' or 'x') of one graph.
+
+    ``levels`` are the cars' levels (hops from the leader over the Y graph);
+    for 'y' they are computed from ``g`` when not given. ``cross_check`` runs
+    the dense eigenvalue computation of Gamma (default: when n <= 400).
+    """
+    n = layout.n_cars
+    if levels is None:
+        levels = graph_levels(g, n, layout.leader) if axis == "y" else np.ones(n, dtype=np.int64)
+    levels = np.asarray(levels, dtype=np.int64)
+    L = reduced_laplacian(g, n)
+    mu, acyclic = laplacian_spectrum(L)
+    lam = gamma_roots(mu, k, b)
+    margin = float(lam.real.max()) if lam.size else -math.inf
+    if np.any(np.abs(mu) < 1e-12):
+        margin = max(margin, 0.0)
+    wi = in_weight(g, n)
+    margin_direct = residual = None
+    if cross_check is None:
+        cross_check = n <= DENSE_LIMIT
+    if cross_check and n:
+        G = gamma_matrix(L.toarray(), k, b)
+        direct = np.linalg.eigvals(G)
+        margin_direct = float(direct.real.max())
+        norm = max(np.linalg.norm(G, 2), 1e-300)
+        uniq = np.unique(np.round(lam, 12))
+        residual = max(float(sla.svdvals(G - z * np.eye(2 * n))[-1]) for z in uniq[:64]) / norm
+    return AxisAnalysis(axis, k, b, W, mu, lam, margin, margin_direct, residual, acyclic,
+                        ren_atkins(mu, k, b), wi, float(wi.max() - wi.min()) if n else 0.0,
+                        check_assumptions(axis, g, layout, ids, W, levels, wi), levels)
+
+
+@dataclass(frozen=True)
+class PairAnalysis:
+    """Both axes of one pair of graphs, and the equilibrium they have."""
+
+    y: AxisAnalysis
+    x: AxisAnalysis
+    eq: Equilibrium
+
+    @property
+    def settling_time_s(self) -> float:
+        return max(self.y.settling_time_s, self.x.settling_time_s)
+
+    def failing(self) -> dict[str, Check]:
+        out = {f"y.{k}": v for k, v in self.y.failing().items()}
+        out.update({f"x.{k}": v for k, v in self.x.failing().items()})
+        if not self.y.ren_atkins.holds:
+            out["y.ren_atkins"] = Check(False, self.y.ren_atkins.detail)
+        if not self.x.ren_atkins.holds:
+            out["x.ren_atkins"] = Check(False, self.x.ren_atkins.detail)
+        return out
+
+    def as_dict(self, ids) -> dict:
+        y, x = self.y.as_dict(), self.x.as_dict()
+        for d, a in ((y, self.y), (x, self.x)):
+            d["assumptions"]["ren_atkins"] = {"holds": a.ren_atkins.holds, "detail": a.ren_atkins.detail}
+        return {"y": y, "x": x, "equilibrium": self.eq.as_dict(ids), "settling_time_s": self.settling_time_s}
+
+
+def analyse_pair(gy: Graph, gx: Graph, layout: NodeLayout, ids, *, ky: float, by: float, kx: float, bx: float,
+                 W: float, g_y, g_x, C: np.ndarray, node_x: np.ndarray, v0: float, x_f: np.ndarray,
+                 levels: np.ndarray | None = None, x_boundary: np.ndarray | None = None,
+                 cross_check: bool | None = None) -> PairAnalysis:
+    """Analyse the Y and X graphs of one instant (levels from the Y graph when not given)."""
+    n = layout.n_cars
+    if levels is None:
+        levels = np.maximum(graph_levels(gy, n, layout.leader), 1)
+    ay = analyse_axis("y", gy, layout, ids, k=ky, b=by, W=W, levels=levels, cross_check=cross_check)
+    ax = analyse_axis("x", gx, layout, ids, k=kx, b=bx, W=W, levels=levels, cross_check=cross_check)
+    eq = equilibrium(gy, gx, layout, g_y=g_y, g_x=g_x, W=W, C=C, node_x=node_x, v0=v0, levels=levels,
+                     x_boundary=x_boundary, x_f=x_f)
+    return PairAnalysis(ay, ax, eq)
