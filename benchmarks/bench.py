@@ -34,7 +34,8 @@ import numpy as np
 from sandbox.engine.world import World
 from sandbox.io.recording import RerunRecorder
 from sandbox.io.scenario import parse_scenario
-from sandbox.run.tick import STAGES, initial_state, simulate
+from sandbox.run.initial import initial_state
+from sandbox.run.tick import STAGES, simulate
 
 LATERAL_M = 4.0  # g_x: lateral spacing inside a level
 GAP_M = 10.0  # g_y / W: level gap

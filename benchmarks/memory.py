@@ -84,7 +84,7 @@ class Sampler:
 
 def _recorder(scn, record: bool, tmp: Path):
     from sandbox.cli.run import open_recorder
-    from sandbox.run.tick import NullRecorder
+    from sandbox.run.records import NullRecorder
 
     return open_recorder(scn, tmp / f"{scn.name}.rrd") if record else NullRecorder()
 
@@ -103,7 +103,7 @@ def case_cars(n_cars: int, ticks: int, record: bool) -> dict:
         rec = _recorder(scn, record, Path(tmp))
         t0 = time.perf_counter()
         try:
-            out = simulate(scn, rec, max_ticks=ticks, observers=[sampler, ContactGuard(scn, rec)])
+            out = simulate(scn, rec, max_ticks=ticks, observers=[sampler, ContactGuard.for_scenario(scn, rec)])
         finally:
             rec.close()
         wall = time.perf_counter() - t0
@@ -129,7 +129,7 @@ def case_long(ticks: int, record: bool, every: int) -> dict:
         rec = _recorder(scn, record, Path(tmp))
         t0 = time.perf_counter()
         try:
-            out = simulate(scn, rec, observers=[sampler, ContactGuard(scn, rec)])
+            out = simulate(scn, rec, observers=[sampler, ContactGuard.for_scenario(scn, rec)])
         finally:
             rec.close()
         wall = time.perf_counter() - t0

@@ -12,7 +12,9 @@ import pytest
 
 from sandbox.io.scenario import load_scenario
 from sandbox.run.guards import ContactGuard
-from sandbox.run.tick import NullRecorder, initial_state, simulate
+from sandbox.run.initial import initial_state
+from sandbox.run.records import NullRecorder
+from sandbox.run.tick import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 DIGEST = Path(__file__).resolve().parent / "trajectory_digest.py"
@@ -34,7 +36,7 @@ class Trajectory(NullRecorder):
 def _trajectory(path, *overrides):
     scn = load_scenario(path, list(overrides))
     rec = Trajectory()
-    out = simulate(scn, rec, observers=[ContactGuard(scn)])
+    out = simulate(scn, rec, observers=[ContactGuard.for_scenario(scn)])
     return rec.rows, out
 
 

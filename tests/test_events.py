@@ -117,7 +117,9 @@ def _runner(extra: str):
     ids = np.array([2, 3, 4, 6, 7, 8])
     xf = np.zeros(3 * 6 + 1 + 1)
     xf[:6] = [1, 2, 3, 1, 2, 3]
-    return scn, EventRunner(scn, ids, xf, scn.time.dt_s), xf
+    runner = EventRunner(scn.events, scn.obstacles, ids, xf, W=scn.laws.W, g_y_m=scn.laws.y.g_m,
+                         g_x_m=scn.laws.x.g_m, v0_mps=scn.leader.speed_mps, dt_s=scn.time.dt_s)
+    return scn, runner, xf
 
 
 def test_runner_fires_between_ticks_and_ramps_the_leader():

@@ -45,7 +45,8 @@ class Hasher:
 def digest(path: Path) -> dict:
     from sandbox.io.scenario import load_scenario
     from sandbox.run.assembly import observers_for
-    from sandbox.run.tick import NullRecorder, simulate
+    from sandbox.run.records import NullRecorder
+    from sandbox.run.tick import simulate
 
     scn = load_scenario(path)
     max_ticks = max_ticks_for(path.stem)

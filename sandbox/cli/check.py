@@ -43,7 +43,8 @@ def check_one(scn, *, quick: bool = False, recorder=None, stop=None) -> tuple[di
     """Run ``scn`` with the guards and check it: (summary, results, mode description)."""
     from sandbox.run.assembly import observers_for
     from sandbox.run.expect import evaluate, implicit
-    from sandbox.run.tick import NullRecorder, simulate
+    from sandbox.run.records import NullRecorder
+    from sandbox.run.tick import simulate
 
     spec = scn.expect or implicit()
     max_ticks = None

@@ -104,7 +104,8 @@ class StopOnSignal:
 
 def run(args) -> int:
     from sandbox.run.assembly import observers_for
-    from sandbox.run.tick import NullRecorder, simulate
+    from sandbox.run.records import NullRecorder
+    from sandbox.run.tick import simulate
 
     scn = load_from_args(args)
     out = Path(args.out) if args.out else Path("recordings") / f"{scn.name}.rrd"

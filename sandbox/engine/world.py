@@ -182,6 +182,3 @@ class World:
         buf = pb.Buffer()
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, buf)
         return np.frombuffer(buf.int_buf(), dtype=np.uintp).copy()
-
-    def set_car_velocity(self, i: int, vx: float, vy: float) -> None:
-        self.bodies[i].velocity = (float(vx), float(vy))

@@ -61,6 +61,33 @@ class NodeLayout(NamedTuple):
     def size(self) -> int:
         return 3 * self.n_cars + 1 + self.n_obstacles
 
+    # Slices of the node arrays (every caller uses these, never the index arithmetic).
+
+    @property
+    def cars(self) -> slice:
+        """The cars, in ascending id order."""
+        return slice(0, self.n_cars)
+
+    @property
+    def lefts(self) -> slice:
+        """The left boundary cars of levels 1..n_cars."""
+        return slice(self.n_cars + 1, 2 * self.n_cars + 1)
+
+    @property
+    def rights(self) -> slice:
+        """The right boundary cars of levels 1..n_cars."""
+        return slice(2 * self.n_cars + 1, 3 * self.n_cars + 1)
+
+    @property
+    def boundaries(self) -> slice:
+        """Both boundary sets, left then right."""
+        return slice(self.n_cars + 1, 3 * self.n_cars + 1)
+
+    @property
+    def obstacles(self) -> slice:
+        """The obstacle nodes."""
+        return slice(3 * self.n_cars + 1, self.size)
+
     def label(self, node: int, car_ids) -> int | str:
         """The id a node has in summaries: car id, 0 for the leader, B<l>, BR<l>, O<i>."""
         n = self.n_cars

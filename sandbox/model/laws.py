@@ -15,7 +15,7 @@ import numpy as np
 
 from sandbox.model.graphs import Graph, laplacian_apply
 
-__all__ = ["formation_offsets", "x_acceleration", "y_acceleration"]
+__all__ = ["formation_offsets", "right_boundary_xf", "x_acceleration", "y_acceleration"]
 
 
 def y_acceleration(g: Graph, y_nodes: np.ndarray, vy_nodes: np.ndarray, n_cars: int,
@@ -51,3 +51,10 @@ def x_acceleration(g: Graph, x_nodes: np.ndarray, vx_nodes: np.ndarray, n_cars: 
     """
     # (1) + (2) as one product: k L x + b L v = L (k x + b v).
     return -laplacian_apply(g, k * x_nodes + b * vx_nodes, n_cars) + k * np.asarray(g_x) * C
+
+
+def right_boundary_xf(width_m, g_x_m: float):
+    """x_f of a right boundary car: the road width in units of g_x, so that ``L^x (x - g_x x_f) = 0``
+    holds at both walls (the left wall is x_f = 0; B2 with eq. (4)). ``width_m`` is the distance between
+    the wall lines at the car's y (scalar or array); a zero g_x gives 0."""
+    return width_m / g_x_m if g_x_m > 0 else 0.0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from sandbox.run.guards import ContactGuard, InterruptGuard
 from sandbox.run.monitor import monitors
-from sandbox.run.tick import NullRecorder, Observer, Recorder
+from sandbox.run.records import NullRecorder, Observer, Recorder
 from sandbox.spec.scenario import Scenario
 
 __all__ = ["observers_for", "recorder_for"]
@@ -47,7 +47,7 @@ def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bo
     tunnels), the theory monitor and the ideal twin last.
     """
     out: list[Observer] = [stop] if stop is not None else []
-    out.append(ContactGuard(scn, recorder))
+    out.append(ContactGuard.for_scenario(scn, recorder))
     if theory:
         out.extend(monitors(scn, recorder))
     return out

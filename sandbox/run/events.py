@@ -38,11 +38,13 @@ the settling time until the next event (:meth:`EventRunner.track`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
 from sandbox.model.graphs import Graph, laplacian_apply
+from sandbox.spec.scenario import EventSpec, ObstacleSpec
 
 __all__ = ["EventRunner", "TargetErrors", "min_jerk", "target_errors"]
 
@@ -112,30 +114,30 @@ class EventRunner:
     obstacle set ``obstacle_active``.
     """
 
-    def __init__(self, scn, ids: np.ndarray, xf_nodes: np.ndarray, dt_s: float):
+    def __init__(self, events: Sequence[EventSpec], obstacles: Sequence[ObstacleSpec], ids: np.ndarray,
+                 xf_nodes: np.ndarray, *, W: float, g_y_m: float, g_x_m: float, v0_mps: float, dt_s: float):
         n = ids.shape[0]
         self.ids = ids
         self.n = n
         self.dt = dt_s
-        self.W = scn.laws.W
-        self.g_y = np.full(n, scn.laws.y.g_m)
-        self.g_x = np.full(n, scn.laws.x.g_m)
+        self.W = W
+        self.g_y = np.full(n, g_y_m)
+        self.g_x = np.full(n, g_x_m)
         self.external = np.zeros(n, dtype=bool)
         self.xf = xf_nodes
-        self.v0 = float(scn.leader.speed_mps)
-        self.hold = scn.laws.c_policy == "hold"
+        self.v0 = float(v0_mps)
         self.c_dirty = np.ones(n, dtype=bool)
         """Cars that must (re)compute their z_i this tick under the ``hold`` policy."""
-        self.events = list(scn.events)
-        specs = list(scn.obstacles) + [e.obstacle for e in self.events if e.action == "add_obstacle"]
+        self.events = list(events)
+        specs = list(obstacles) + [e.obstacle for e in self.events if e.action == "add_obstacle"]
         self.obstacle_specs = specs
         self.obstacle_index = {o.name: i for i, o in enumerate(specs)}
         self.obstacle_x = np.array([o.x_m for o in specs], dtype=float)
         self.obstacle_y = np.array([o.y_m for o in specs], dtype=float)
         self.obstacle_active = np.zeros(len(specs), dtype=bool)
-        self.obstacle_active[: len(scn.obstacles)] = True
-        self.obstacles_changed = bool(len(scn.obstacles))
-        self.targets_changed = False
+        self.obstacle_active[: len(obstacles)] = True
+        self._obstacles_changed = bool(len(obstacles))
+        self._targets_changed = False
         """Set when g_x changed (the right boundary car's x_f depends on it)."""
         self._ticks = [self.tick_of(e.at_s) for e in self.events]
         self._next = 0
@@ -160,9 +162,19 @@ class EventRunner:
         return self._ramp is not None or bool(self._lanes)
 
     @property
-    def max_speed_mps(self) -> float:
-        """The fastest leader speed the schedule asks for [m/s]."""
-        return max([self.v0] + [e.speed_mps for e in self.events if e.action == "set_leader_speed"])
+    def lane_changing(self) -> bool:
+        """A lane change is in progress (its car is driven by :meth:`drive`)."""
+        return bool(self._lanes)
+
+    def take_obstacle_change(self) -> bool:
+        """Whether the obstacle set changed since the last call (the bodies must follow)."""
+        changed, self._obstacles_changed = self._obstacles_changed, False
+        return changed
+
+    def take_target_change(self) -> bool:
+        """Whether g_x changed since the last call (the right boundary cars' x_f must follow)."""
+        changed, self._targets_changed = self._targets_changed, False
+        return changed
 
     def car_index(self, car_id: int) -> int:
         i = int(np.searchsorted(self.ids, car_id))
@@ -248,7 +260,7 @@ class EventRunner:
         elif a in ("set_g_y", "set_g_x"):
             idx = self._cars(ev)
             (self.g_y if a == "set_g_y" else self.g_x)[idx] = ev.g_m
-            self.targets_changed = self.targets_changed or a == "set_g_x"
+            self._targets_changed = self._targets_changed or a == "set_g_x"
             who = "all cars" if not ev.cars else f"cars {list(ev.cars)}"
             rec.update(cars=list(ev.cars) or "all", g_m=ev.g_m)
             text = f"{a}: {who} -> {ev.g_m:g} m"
@@ -276,14 +288,14 @@ class EventRunner:
         elif a == "add_obstacle":
             k = self.obstacle_index[ev.obstacle.name]
             self.obstacle_active[k] = True
-            self.obstacles_changed = True
+            self._obstacles_changed = True
             o = ev.obstacle
             rec.update(name=o.name, x_m=o.x_m, y_m=o.y_m, node=f"O{k}")
             text = f"add_obstacle {o.name} (node O{k}) at x = {o.x_m:g} m, y = {o.y_m:g} m"
         else:  # remove_obstacle
             k = self.obstacle_index[ev.name]
             self.obstacle_active[k] = False
-            self.obstacles_changed = True
+            self._obstacles_changed = True
             rec.update(name=ev.name, node=f"O{k}")
             text = f"remove_obstacle {ev.name} (node O{k})"
         self.fired.append(rec)

@@ -38,15 +38,16 @@ the CLI) into a clean end of the run at the next tick boundary.
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from sandbox.engine.arbiters import ArbiterReader
 from sandbox.model.road import road_geometry
-from sandbox.run.tick import SimulationFault, TickView
-from sandbox.spec.scenario import Scenario
+from sandbox.run.records import SimulationFault, TickView
+from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
 
 __all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "box_gaps", "min_box_gap"]
 
@@ -167,6 +168,17 @@ class GapTracker:
         return min_box_gap(x, y, self.width_m, self.length_m)
 
 
+class Extreme(NamedTuple):
+    """The most extreme value of one figure in a run, when and between whom."""
+
+    value: float
+    tick: int
+    a: int | str
+    """Car index (gaps) or name (impulses, penetrations) of the first party; -1 or "" when none."""
+    b: int | str = -1
+    """The second party (a car, "wall" or an obstacle node), when there is one."""
+
+
 class ContactGuard:
     """Observer measuring contacts, gaps, penetration and road departures; stops on tunnelling.
 
@@ -174,30 +186,36 @@ class ContactGuard:
     method (``RerunRecorder``) the per-tick figures are recorded as time series.
     """
 
-    def __init__(self, scn: Scenario, recorder: Any = None, *, off_road_tol_m: float = OFF_ROAD_TOL_M):
-        self.width_m = scn.car.width_m
-        self.length_m = scn.car.length_m
-        self.road_width_m = scn.road.width_m
+    def __init__(self, car: CarSpec, road: RoadSpec, time: TimeSpec, recorder: Any = None, *,
+                 off_road_tol_m: float = OFF_ROAD_TOL_M):
+        self.width_m = car.width_m
+        self.length_m = car.length_m
+        self.road_width_m = road.width_m
         # Wall lines that narrow or widen (road.left / road.right); None: x = 0 and x = width_m.
-        self._road = (road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
-                      if getattr(scn.road, "left", ()) or getattr(scn.road, "right", ()) else None)
-        self.record_every = scn.time.record_every
+        self._road = road_geometry(road.width_m, road.left, road.right) if road.left or road.right else None
+        self.record_every = time.record_every
         self.off_road_tol_m = off_road_tol_m
-        self._gaps = GapTracker(scn.car.width_m, scn.car.length_m)
+        self._gaps = GapTracker(car.width_m, car.length_m)
         self._scalars = getattr(recorder, "scalars", None)
         self._ids: np.ndarray | None = None
         self._arbiters: ArbiterReader | None = None
         self._y_range: tuple[float, float] | None = None
-        self.begun = dict.fromkeys(_KINDS, 0)
-        self.max_impulse = (0.0, -1, "", "")
-        self.min_gap = (math.inf, -1, -1, -1)
-        self.min_wall_gap = (math.inf, -1, -1)
-        self.max_penetration = (0.0, -1, "", "")
+        self.begun: Mapping[str, int] = dict.fromkeys(_KINDS, 0)
+        """Contacts begun so far, per kind: the run's count (``TickView.contacts_begun``), reported here."""
+        self.max_impulse = Extreme(0.0, -1, "", "")
+        self.min_gap = Extreme(math.inf, -1, -1, -1)
+        self.min_wall_gap = Extreme(math.inf, -1, -1)
+        self.max_penetration = Extreme(0.0, -1, "", "")
         self.off_road: dict[int, int] = {}
         """Car id -> first tick it was off the road."""
         self.ticks = 0
 
     # -- per tick -------------------------------------------------------
+
+    @classmethod
+    def for_scenario(cls, scn: Scenario, recorder: Any = None, **kwargs) -> ContactGuard:
+        """The guard of a run of ``scn`` (its car, road and time parts)."""
+        return cls(scn.car, scn.road, scn.time, recorder, **kwargs)
 
     def _attach(self, view: TickView) -> None:
         self._ids = np.asarray(view.ids)
@@ -241,27 +259,28 @@ class ContactGuard:
 
         # Contacts that began during the last step.
         new = view.new_contacts
+        if new:
+            self.begun = view.contacts_begun
         for c in new:
-            self.begun[c.kind] += 1
-            if c.impulse > self.max_impulse[0]:
+            if c.impulse > self.max_impulse.value:
                 other = "wall" if c.kind == "car_wall" else (f"O{c.b}" if c.kind == "car_obstacle" else self._name(c.b))
-                self.max_impulse = (float(c.impulse), tick, self._name(c.a), other)
+                self.max_impulse = Extreme(float(c.impulse), tick, self._name(c.a), other)
 
         # Gaps between cars and to the walls. The run's smallest car gap stays
         # exact: the pairs are measured whenever the gap is recorded or a
         # cheap lower bound says this tick could beat the smallest so far.
         record_now = self._scalars is not None and (tick % self.record_every == 0 or bool(new))
-        if record_now or self._gaps.lower_bound(x, y) <= self.min_gap[0]:
+        if record_now or self._gaps.lower_bound(x, y) <= self.min_gap.value:
             gap, a, b = self._gaps(x, y)
-            if gap < self.min_gap[0]:
-                self.min_gap = (gap, tick, a, b)
+            if gap < self.min_gap.value:
+                self.min_gap = Extreme(gap, tick, a, b)
         else:
             gap = math.nan
         wall = np.minimum(x - hw - lo, hi - x - hw)
         w = int(np.argmin(wall)) if wall.size else -1
         wall_gap = float(wall[w]) if wall.size else math.inf
-        if wall_gap < self.min_wall_gap[0]:
-            self.min_wall_gap = (wall_gap, tick, w)
+        if wall_gap < self.min_wall_gap.value:
+            self.min_wall_gap = Extreme(wall_gap, tick, w)
 
         # Cars off the road: body past a wall face, or outside the walled stretch.
         off = wall < -self.off_road_tol_m
@@ -286,30 +305,29 @@ class ContactGuard:
         if self._arbiters is None:
             return 0.0
         deepest = self._arbiters.deepest()
-        if deepest.depth_m > self.max_penetration[0]:
-            self.max_penetration = (deepest.depth_m, tick, self._name(deepest.row_a), self._name(deepest.row_b))
+        if deepest.depth_m > self.max_penetration.value:
+            self.max_penetration = Extreme(deepest.depth_m, tick, self._name(deepest.row_a),
+                                           self._name(deepest.row_b))
         return deepest.depth_m
 
     # -- results --------------------------------------------------------
 
     def summary(self) -> dict:
-        gap, gt, ga, gb = self.min_gap
-        wg, wt, wc = self.min_wall_gap
-        imp, it, ia, ib = self.max_impulse
-        pen, pt, pa, pb_ = self.max_penetration
+        gap, wall, imp, pen = self.min_gap, self.min_wall_gap, self.max_impulse, self.max_penetration
         begun = dict(self.begun)
         begun["total"] = sum(self.begun.values())
         name = self._name if self._ids is not None else str
         return {"contacts": {
             "begun": begun,
-            "max_impulse_Ns": imp,
-            "max_impulse_at": {"tick": it, "cars": [ia, ib]} if it >= 0 else None,
-            "min_gap_m": gap,
-            "min_gap_at": {"tick": gt, "cars": [name(ga), name(gb)]} if gt >= 0 and ga >= 0 else None,
-            "min_wall_gap_m": wg,
-            "min_wall_gap_at": {"tick": wt, "car": name(wc)} if wt >= 0 and wc >= 0 else None,
-            "max_penetration_m": pen,
-            "max_penetration_at": {"tick": pt, "between": [pa, pb_]} if pt >= 0 else None,
+            "max_impulse_Ns": imp.value,
+            "max_impulse_at": {"tick": imp.tick, "cars": [imp.a, imp.b]} if imp.tick >= 0 else None,
+            "min_gap_m": gap.value,
+            "min_gap_at": ({"tick": gap.tick, "cars": [name(gap.a), name(gap.b)]}
+                           if gap.tick >= 0 and gap.a >= 0 else None),
+            "min_wall_gap_m": wall.value,
+            "min_wall_gap_at": {"tick": wall.tick, "car": name(wall.a)} if wall.tick >= 0 and wall.a >= 0 else None,
+            "max_penetration_m": pen.value,
+            "max_penetration_at": {"tick": pen.tick, "between": [pen.a, pen.b]} if pen.tick >= 0 else None,
             "cars_off_road": sorted(self.off_road),
             "off_road_since_tick": {str(k): v for k, v in sorted(self.off_road.items())},
             "off_road_tol_m": self.off_road_tol_m,

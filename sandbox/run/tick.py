@@ -1,13 +1,15 @@
-"""Orchestration: the tick loop that joins sensing, the laws, pymunk and a recorder.
+"""Orchestration: one run as a :class:`Run` whose tick is a sequence of named stages.
 
-One tick is one consistent instant (see the house style):
+One tick is one consistent instant (see the house style)::
 
-  snapshot every car -> sense (read-only) -> build both influence graphs ->
-  decide (pure laws, whole formation at once) -> apply forces and step the
-  physics -> drain contact events -> record plain values.
+  snapshot every car -> sense (events due, cone queries) -> graphs (fixed
+  graphs, obstacles, switches, node values, C) -> observe -> record ->
+  decide (pure laws, whole formation at once) -> act (forces, physics step,
+  contacts)
 
-A law never sees another car's command from the same tick. The recorder is
-any object with ``frame``, ``event`` and ``close`` (see :class:`NullRecorder`);
+A law never sees another car's command from the same tick. Each stage is a
+method, timed by the same wrapper into ``stage_s``. The recorder is any
+object with ``frame``, ``event`` and ``close`` (:class:`NullRecorder`);
 this module never imports rerun.
 """
 
@@ -16,221 +18,29 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from sandbox.engine.world import World
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
-from sandbox.model.graphs import Graph, NodeLayout, empty_graph
-from sandbox.model.laws import x_acceleration, y_acceleration
-from sandbox.model.metrics import TheoryErrors, theory_errors
+from sandbox.model.graphs import NodeLayout, empty_graph
+from sandbox.model.laws import right_boundary_xf, x_acceleration, y_acceleration
+from sandbox.model.metrics import theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, SensingParams, sense
 from sandbox.model.state import Frame, WorldState
+from sandbox.run.initial import initial_state
+from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.traffic import Traffic
 from sandbox.spec.scenario import Scenario
 
-__all__ = [
-    "Frame",
-    "InitialState",
-    "NullRecorder",
-    "Recorder",
-    "Observer",
-    "RunOutcome",
-    "SimulationFault",
-    "TickView",
-    "initial_state",
-    "simulate",
-]
+__all__ = ["STAGES", "Run", "sensing_params", "simulate"]
 
-STAGES = ("sense", "graph", "law", "physics", "contacts", "metrics", "record")
+#: The stages of a tick, in order; ``RunOutcome.stage_s`` has one entry each (graph building inside
+#: the cone queries is reported under ``graphs``).
+STAGES = ("snapshot", "sense", "graphs", "observe", "record", "decide", "act")
 
-
-class SimulationFault(RuntimeError):
-    """The state became non-finite or physically impossible; names tick and cars."""
-
-    def __init__(self, tick: int, message: str):
-        self.tick = tick
-        super().__init__(f"tick {tick}: {message}")
-
-
-class InitialState(NamedTuple):
-    ids: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    vx: np.ndarray
-    vy: np.ndarray
-    x_f: np.ndarray
-    leader_y: float
-
-
-def initial_state(scn: Scenario, rng: np.random.Generator) -> InitialState:
-    """Cars in ascending id order; a formation is placed at its equilibrium slots
-    (level gap g_y/W, lateral x = g_x x_f) and then perturbed with ``rng``.
-
-    Formation ids are the paper's node numbers (Section VII): level l's
-    boundary node is (l-1)(per_level+1)+1 and its cars the next per_level
-    numbers, counting away from the left wall.
-    """
-    gap = scn.laws.y.g_m / scn.laws.W
-    v0 = scn.leader.speed_mps
-    if scn.formation is not None:
-        f = scn.formation
-        ids, xs, ys, xfs = [], [], [], []
-        for lvl in range(1, f.levels + 1):
-            row = f.x_f[lvl - 1]
-            order = np.argsort(row, kind="stable")
-            for rank, j in enumerate(order):
-                ids.append((lvl - 1) * (f.per_level + 1) + 2 + rank)
-                xfs.append(row[j])
-                xs.append(scn.laws.x.g_m * row[j])
-                ys.append((f.levels - lvl) * gap + scn.car.length_m)
-        n = len(ids)
-        x = np.array(xs) + rng.uniform(-f.jitter_m, f.jitter_m, n)
-        y = np.array(ys) + rng.uniform(-f.jitter_m, f.jitter_m, n)
-        vx = rng.uniform(-f.jitter_mps, f.jitter_mps, n)
-        vy = v0 + rng.uniform(-f.jitter_mps, f.jitter_mps, n)
-        order = np.argsort(ids)
-        ids_a = np.array(ids)[order]
-        front = (f.levels - 1) * gap + scn.car.length_m
-        leader_y = scn.leader.y_m if scn.leader.y_m is not None else front + gap
-        return InitialState(ids_a, x[order], y[order], vx[order], vy[order], np.array(xfs)[order], leader_y)
-    cars = sorted(scn.cars, key=lambda c: c.id)
-    arr = lambda attr: np.array([getattr(c, attr) for c in cars], dtype=float)  # noqa: E731
-    y = arr("y_m")
-    leader_y = scn.leader.y_m if scn.leader.y_m is not None else float(y.max()) + gap
-    return InitialState(np.array([c.id for c in cars]), arr("x_m"), y, arr("vx_mps"), arr("vy_mps"),
-                        arr("x_f"), leader_y)
-
-
-class TickView(NamedTuple):
-    """What observers see every tick, after sensing and before the laws act."""
-
-    tick: int
-    t_s: float
-    ids: np.ndarray
-    state: WorldState
-    sensed: Sensed
-    node_x: np.ndarray
-    node_y: np.ndarray
-    node_vx: np.ndarray
-    node_vy: np.ndarray
-    node_xf: np.ndarray
-    leader_y: float
-    leader_vy: float
-    layout: NodeLayout
-    y_changed: bool
-    x_changed: bool
-    g_y: np.ndarray
-    """Per-car longitudinal spacing constant in force this tick [m]."""
-    g_x: np.ndarray
-    """Per-car lateral spacing constant in force this tick [m]."""
-    C: np.ndarray
-    """The formation term of eq. (4) in force this tick (C = L x_f under 'recompute')."""
-    external: np.ndarray
-    """Cars driven as external inputs this tick (lane changes), as a bool mask."""
-    world: World | None = None
-    """The pymunk world, for read-only engine queries by guards (never write to it)."""
-    new_contacts: tuple = ()
-    """Contacts (world.Contact) that began in the physics step that led to this tick."""
-
-
-class Observer(Protocol):
-    """Watches a run tick by tick (theory monitors, reliability guards, ...).
-
-    ``on_tick`` may log to the recorder it was built with, but must not change
-    the simulation; ``summary()`` returns a dict merged into the run summary.
-    """
-
-    def on_tick(self, view: TickView) -> None: ...
-    def summary(self) -> dict: ...
-
-
-class Recorder(Protocol):
-    def frame(self, frame: Frame) -> None: ...
-    def event(self, tick: int, t_s: float, text: str, level: str = "INFO") -> None: ...
-    def close(self) -> None: ...
-
-
-class NullRecorder:
-    """Records nothing (tests, benchmarks)."""
-
-    def frame(self, frame: Frame) -> None:
-        pass
-
-    def event(self, tick: int, t_s: float, text: str, level: str = "INFO") -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-@dataclass
-class RunOutcome:
-    scenario: Scenario
-    seed: int
-    status: str
-    """completed, interrupted or fault."""
-    message: str
-    ticks: int
-    sim_time_s: float
-    ids: np.ndarray
-    state: WorldState
-    x_f: np.ndarray
-    levels: np.ndarray
-    leader_y: float
-    leader_vy: float
-    y_graph: Graph
-    x_graph: Graph
-    layout: NodeLayout
-    errors: TheoryErrors
-    collisions: dict
-    contacts: list
-    switches: dict
-    wall_s: float
-    stage_s: dict = field(default_factory=dict)
-    extras: dict = field(default_factory=dict)
-    """Sections that observers add to the summary."""
-    switch_log: object = None
-    """Every graph switch of the run (:class:`sandbox.model.switches.SwitchLog`)."""
-
-    @property
-    def car_steps_per_s(self) -> float:
-        return self.ids.shape[0] * self.ticks / self.wall_s if self.wall_s > 0 else 0.0
-
-    def summary(self) -> dict:
-        """The run summary (``--summary`` JSON)."""
-        st = self.state
-        cars = [
-            {"id": int(i), "x_m": float(x), "y_m": float(y), "vx_mps": float(vx), "vy_mps": float(vy),
-             "level": int(lv), "x_f": float(xf)}
-            for i, x, y, vx, vy, lv, xf in zip(self.ids, st.x, st.y, st.vx, st.vy, self.levels, self.x_f)
-        ]
-        return {
-            "scenario": self.scenario.name,
-            "source": self.scenario.source,
-            "overrides": {k: v for k, v in self.scenario.overrides},
-            "seed": self.seed,
-            "status": self.status,
-            "message": self.message,
-            "sim_time_s": self.sim_time_s,
-            "ticks": self.ticks,
-            "final": {"cars": cars, "leader": {"y_m": self.leader_y, "vy_mps": self.leader_vy}},
-            "graphs": {
-                "y": self.y_graph.triples(self.layout, self.ids),
-                "x": self.x_graph.triples(self.layout, self.ids),
-            },
-            "collisions": dict(self.collisions),
-            "switches": dict(self.switches),
-            "theory": self.errors.as_dict(),
-            **self.extras,
-            "performance": {
-                "wall_s": self.wall_s,
-                "car_steps_per_s": self.car_steps_per_s,
-                "stage_s": dict(self.stage_s),
-            },
-        }
+#: Margin of road built behind the last car and ahead of the leader's whole travel [m].
+ROAD_MARGIN_M = 200.0
 
 
 def sensing_params(scn: Scenario) -> SensingParams:
@@ -252,10 +62,10 @@ def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) 
         raise SimulationFault(tick, f"cars {ids[fast][:10].tolist()} exceed {max_speed:g} m/s")
 
 
-class _Nodes:
-    """Values of every node in the layout, refilled in place each tick."""
+class NodeValues:
+    """Values of every node in the layout (cars, leader, boundary cars, obstacles), refilled in place each tick."""
 
-    def __init__(self, layout: NodeLayout, x_f: np.ndarray, road_width: float, g_x: float):
+    def __init__(self, layout: NodeLayout, x_f: np.ndarray, road_width_m: float, g_x_m: float):
         size = layout.size
         self.layout = layout
         self.x = np.zeros(size)
@@ -263,17 +73,15 @@ class _Nodes:
         self.vx = np.zeros(size)
         self.vy = np.zeros(size)
         self.xf = np.zeros(size)
-        n = layout.n_cars
-        self.xf[:n] = x_f
-        # Boundary cars: the left wall is x_f = 0; the right one sits at
-        # x_f = width / g_x, so that L(x - g_x x_f) = 0 holds at both walls.
-        self.xf[2 * n + 1: 3 * n + 1] = road_width / g_x if g_x > 0 else 0.0
-        self.x[2 * n + 1: 3 * n + 1] = road_width
+        self.xf[layout.cars] = x_f
+        # Boundary cars: the left wall is x_f = 0, the right one the road width in units of g_x.
+        self.xf[layout.rights] = right_boundary_xf(road_width_m, g_x_m)
+        self.x[layout.rights] = road_width_m
 
     def fill(self, st: WorldState, sensed: Sensed, leader_y: float, v0: float) -> None:
         lay = self.layout
-        n = lay.n_cars
-        self.x[:n], self.y[:n], self.vx[:n], self.vy[:n] = st.x, st.y, st.vx, st.vy
+        cars = lay.cars
+        self.x[cars], self.y[cars], self.vx[cars], self.vy[cars] = st.x, st.y, st.vx, st.vy
         self.y[lay.leader], self.vy[lay.leader] = leader_y, v0
         lv = np.arange(1, sensed.n_levels + 1)
         # B2 (ii): a boundary car has the y and y-speed of its level's left-most car.
@@ -283,170 +91,234 @@ class _Nodes:
         self.vy[lay.boundary_right(lv)] = st.vy[sensed.rightmost]
 
 
-def simulate(
-    scn: Scenario,
-    recorder: Recorder | None = None,
-    *,
-    progress: Callable[[int, int], None] | None = None,
-    max_ticks: int | None = None,
-    observers: Sequence[Observer] = (),
-) -> RunOutcome:
-    """Run a scenario to its end (or ``max_ticks``); never raises for faults or
-    interrupts: the outcome's ``status`` says how it ended, and the recorder
-    has everything up to then."""
-    recorder = recorder or NullRecorder()
-    rng = np.random.default_rng(scn.seed)
-    init = initial_state(scn, rng)
-    n = init.ids.shape[0]
-    traffic = Traffic(scn, init.ids)  # events, obstacles, road geometry, C policy, switch log
-    layout = NodeLayout(n, traffic.n_obstacles)
-    dt = scn.time.dt_s
-    ticks = scn.time.ticks if max_ticks is None else min(max_ticks, scn.time.ticks)
-    v0 = scn.leader.speed_mps
-    travel = traffic.max_speed_mps() * scn.time.duration_s
-    world = World(init.x, init.y, init.vx, init.vy,
-                  car_length_m=scn.car.length_m, car_width_m=scn.car.width_m, mass_kg=scn.car.mass_kg,
-                  road_width_m=scn.road.width_m, y_min_m=float(init.y.min()) - 200.0,
-                  y_max_m=max(float(init.y.max()), init.leader_y) + travel + 200.0)
-    params = sensing_params(scn)
-    cache = SensingCache()
-    fixed = FixedGraphs(scn, init.ids, layout) if FixedGraphs.needed(scn) else None
-    impulse = RotatingImpulse(scn.impulses, dt, layout) if scn.impulses is not None else None
-    nodes = _Nodes(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
-    y_lo, y_hi = float(init.y.min()) - 200.0, max(float(init.y.max()), init.leader_y) + travel + 200.0
-    traffic.attach(layout, world, nodes, recorder, y_lo, y_hi)
-    left_x, right_x = traffic.left_x, traffic.right_x
-    ly, lx = scn.laws.y, scn.laws.x
-    max_speed = max(50.0, 20.0 * (traffic.max_speed_mps() + 1.0))
-    g_y, g_x, external = traffic.g_y, traffic.g_x, traffic.external
-    stage = dict.fromkeys(STAGES, 0.0)
-    collisions = {"car_car": 0, "car_wall": 0, "car_obstacle": 0}
-    contacts: list[dict] = []
-    prev_y, prev_x = empty_graph(), empty_graph()
-    new_contacts: tuple = ()
-    # Cars that ignore the law (scenario cars[].ignores_law) get no control force.
-    ignores_law = np.array([c.ignores_law for c in sorted(scn.cars, key=lambda c: c.id)], dtype=bool) \
-        if scn.cars else np.zeros(n, dtype=bool)
-    leader_y = init.leader_y
-    status, message = "completed", ""
-    tick = 0
-    st = world.read()
-    sensed = None
-    errors = theory_errors(st.x, st.y, st.vx, st.vy, np.ones(n, dtype=np.int64), leader_y, v0, init.x_f,
-                           left_x, ly.g_m, lx.g_m, scn.laws.W)
-    st_tick, recorded_tick = 0, -1
-    start = time.perf_counter()
-    try:
-        for tick in range(ticks + 1):
-            t0 = time.perf_counter()
-            cur = world.read()
-            _check_finite(tick, init.ids, cur, max_speed)
-            st, st_tick = cur, tick
-            if traffic.due(tick):
-                traffic.before_sense(tick, tick * dt, st, leader_y, prev_y)
-                v0 = traffic.v0
-            sensed = sense(st.x, st.y, left_x, right_x, layout, params, cache)
-            if fixed is not None:  # scenario graphs: replace the cone rule on that axis
-                sensed = fixed.apply(sensed, st.x)
-            if traffic.obstacles_on:
-                sensed = traffic.with_obstacles(tick, tick * dt, sensed, st)
-            changed_y = not sensed.y.same_edges(prev_y)
-            changed_x = not sensed.x.same_edges(prev_x)
-            if tick > 0 and changed_y:
-                traffic.switched(tick, tick * dt, "y", prev_y, sensed.y)
-            if tick > 0 and changed_x:
-                traffic.switched(tick, tick * dt, "x", prev_x, sensed.x)
-            prev_y, prev_x = sensed.y, sensed.x
-            nodes.fill(st, sensed, leader_y, v0)
-            if impulse is not None:  # scenario impulses: g_y jumps computed from this state
-                impulse.apply(tick, sensed.y, nodes.y, g_y)
-            t2 = time.perf_counter()
-            stage["sense"] += t2 - t0
-            traffic.fill_boundary(sensed)
-            C = traffic.formation_term(tick, sensed.x)
-            if observers:
-                view = TickView(tick, tick * dt, init.ids, st, sensed, nodes.x, nodes.y, nodes.vx, nodes.vy,
-                                nodes.xf, leader_y, v0, layout, changed_y, changed_x, g_y, g_x, C, external,
-                                world, new_contacts)
-                for ob in observers:
-                    ob.on_tick(view)
-                t2b = time.perf_counter()
-                stage["observers"] = stage.get("observers", 0.0) + t2b - t2
-                t2 = t2b
-            last = tick == ticks
-            if tick % scn.time.record_every == 0 or last:
-                errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, leader_y, v0, traffic.x_f,
-                                       left_x, g_y, g_x, scn.laws.W)
-                traffic.track(tick * dt, sensed, st)
-                t3 = time.perf_counter()
-                stage["metrics"] += t3 - t2
-                recorder.frame(Frame(tick, tick * dt, init.ids, st, sensed.levels, leader_y, v0,
-                                     nodes.x, nodes.y, sensed.y, sensed.x, changed_y or changed_x or tick == 0,
-                                     errors, sensed.n_levels,
-                                     # The same inputs as theory_errors above (laneless inspect recomputes).
-                                     x_f=traffic.x_f.copy(), g_y=g_y.copy(), g_x=g_x.copy(), left_x=left_x.copy(),
-                                     obstacles=traffic.active_obstacles()))
-                recorded_tick = tick
-                t2 = time.perf_counter()
-                stage["record"] += t2 - t3
-            if progress is not None and tick % 500 == 0:
-                progress(tick, ticks)
-            if last:
-                break
-            # Decide: both laws for the whole formation from this one snapshot.
-            ay = y_acceleration(sensed.y, nodes.y, nodes.vy, n, ly.k, ly.b, g_y)
-            ax = x_acceleration(sensed.x, nodes.x, nodes.vx, n, lx.k, lx.b, g_x, C)
-            if ignores_law.any():
-                ay, ax = np.where(ignores_law, 0.0, ay), np.where(ignores_law, 0.0, ax)
-            traffic.drive(tick * dt, st, leader_y, ax, ay)
-            t3 = time.perf_counter()
-            stage["law"] += t3 - t2
-            world.step(ax, ay, dt, scn.time.substeps)
-            leader_y += v0 * dt
-            t4 = time.perf_counter()
-            stage["physics"] += t4 - t3
-            new_contacts = tuple(world.drain_contacts())
-            for c in new_contacts:
-                collisions[c.kind] += 1
-                other = "wall" if c.kind == "car_wall" else (
-                    f"O{c.b}" if c.kind == "car_obstacle" else int(init.ids[c.b]))
-                contacts.append({"tick": tick + 1, "t_s": (tick + 1) * dt, "kind": c.kind,
-                                 "a": int(init.ids[c.a]), "b": other, "impulse_Ns": c.impulse})
-                recorder.event(tick + 1, (tick + 1) * dt,
-                               f"contact {c.kind}: car {int(init.ids[c.a])} and {other} "
-                               f"(impulse {c.impulse:.3g} N s)", "WARN")
-            stage["contacts"] += time.perf_counter() - t4
-    except SimulationFault as exc:
-        status, message = "fault", str(exc)
-        recorder.event(tick, tick * dt, f"run stopped: {exc}", "ERROR")
-    except KeyboardInterrupt:
-        status, message = "interrupted", f"interrupted at tick {tick}"
-        recorder.event(tick, tick * dt, f"run interrupted at tick {tick}", "WARN")
-    if status != "completed" and sensed is not None and st_tick > recorded_tick:
-        # The recording ends on the last good state, not on the last recorded frame before it.
-        try:
-            errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, leader_y, v0, traffic.x_f,
-                                   left_x, g_y, g_x, scn.laws.W)
-            recorder.frame(Frame(st_tick, st_tick * dt, init.ids, st, sensed.levels, leader_y, v0,
-                                 nodes.x, nodes.y, sensed.y, sensed.x, True, errors, sensed.n_levels,
-                                 x_f=traffic.x_f.copy(), g_y=g_y.copy(), g_x=g_x.copy(), left_x=left_x.copy(),
-                                 obstacles=traffic.active_obstacles()))
-        except Exception as exc:  # noqa: BLE001 - never mask how the run ended
-            recorder.event(st_tick, st_tick * dt, f"could not record the final state: {exc}", "ERROR")
-    wall = time.perf_counter() - start
-    # Graph building happens inside sense(): report it as its own stage.
-    stage["graph"] = cache.graph_s
-    stage["sense"] -= cache.graph_s
-    levels = sensed.levels if sensed is not None else np.ones(n, dtype=np.int64)
-    extras: dict = traffic.summary()
-    for ob in observers:
-        extras.update(ob.summary())
-    return RunOutcome(
-        extras=extras,
-        scenario=scn, seed=scn.seed, status=status, message=message, ticks=tick, sim_time_s=tick * dt,
-        ids=init.ids, state=st, x_f=traffic.x_f.copy(), levels=levels, leader_y=float(leader_y), leader_vy=v0,
-        y_graph=prev_y, x_graph=prev_x, layout=layout, errors=errors, collisions=collisions,
-        contacts=contacts, switches=traffic.switch_log.summary(), wall_s=wall, stage_s=stage,
-        switch_log=traffic.switch_log,
-    )
+class Run:
+    """One run of a scenario, assembled once and stepped tick by tick.
 
+    ``Run(scn, recorder, observers=...)`` builds the world, the traffic
+    (events, obstacles, road, switch log) and the node arrays; :meth:`tick`
+    runs one tick as its stages and says whether the run goes on;
+    :meth:`run` runs to the end and returns the :class:`RunOutcome`, never
+    raising for faults or interrupts (the outcome's ``status`` says how it
+    ended, and the recorder has everything up to then).
+    """
+
+    def __init__(self, scn: Scenario, recorder: Recorder | None = None, *, observers: Sequence[Observer] = (),
+                 max_ticks: int | None = None, progress: Callable[[int, int], None] | None = None):
+        self.scn = scn
+        self.recorder = recorder or NullRecorder()
+        self.observers = list(observers)
+        self.progress = progress
+        self.init = init = initial_state(scn, np.random.default_rng(scn.seed))
+        self.ids = init.ids
+        n = self.n = init.ids.shape[0]
+        self.dt = scn.time.dt_s
+        self.ticks = scn.time.ticks if max_ticks is None else min(max_ticks, scn.time.ticks)
+        top_speed = Traffic.top_speed_mps(scn.leader, scn.events)
+        self.max_speed = max(50.0, 20.0 * (top_speed + 1.0))
+        y_lo = float(init.y.min()) - ROAD_MARGIN_M
+        y_hi = max(float(init.y.max()), init.leader_y) + top_speed * scn.time.duration_s + ROAD_MARGIN_M
+        self.world = World(init.x, init.y, init.vx, init.vy, car_length_m=scn.car.length_m,
+                           car_width_m=scn.car.width_m, mass_kg=scn.car.mass_kg, road_width_m=scn.road.width_m,
+                           y_min_m=y_lo, y_max_m=y_hi)
+        self.layout = layout = NodeLayout(n, Traffic.obstacle_count(scn.obstacles, scn.events))
+        self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
+        self.traffic = Traffic(scn, init.ids, layout, self.world, self.nodes, self.recorder, y_lo, y_hi)
+        self.params = sensing_params(scn)
+        self.cache = SensingCache()
+        self.fixed = FixedGraphs(scn, init.ids, layout) if FixedGraphs.needed(scn) else None
+        self.impulse = RotatingImpulse(scn.impulses, self.dt, layout) if scn.impulses is not None else None
+        # Cars that ignore the law (scenario cars[].ignores_law) get no control force.
+        self.ignores_law = (np.array([c.ignores_law for c in sorted(scn.cars, key=lambda c: c.id)], dtype=bool)
+                            if scn.cars else np.zeros(n, dtype=bool))
+        self.v0 = scn.leader.speed_mps
+        self.leader_y = init.leader_y
+        self.tick_index = 0
+        self.state = self.world.read()
+        self.state_tick = 0
+        self.sensed: Sensed | None = None
+        self.prev_y, self.prev_x = empty_graph(), empty_graph()
+        self.changed_y = self.changed_x = False
+        self.C = np.zeros(n)
+        self.ay = self.ax = np.zeros(n)
+        self.new_contacts: tuple = ()
+        self.contacts: list[dict] = []
+        self.contacts_begun = {"car_car": 0, "car_wall": 0, "car_obstacle": 0}
+        self.errors = theory_errors(init.x, init.y, init.vx, init.vy, np.ones(n, dtype=np.int64), self.leader_y,
+                                    self.v0, init.x_f, self.traffic.left_x, scn.laws.y.g_m, scn.laws.x.g_m,
+                                    scn.laws.W)
+        self.recorded_tick = -1
+        self.stage_s = dict.fromkeys(STAGES, 0.0)
+
+    # -- the tick -----------------------------------------------------------
+
+    def _timed(self, name: str, stage: Callable[[], None]) -> None:
+        t0 = time.perf_counter()
+        stage()
+        self.stage_s[name] += time.perf_counter() - t0
+
+    def tick(self) -> bool:
+        """One tick as its stages; False once the last tick was recorded (the run is over)."""
+        timed = self._timed
+        timed("snapshot", self.snapshot)
+        timed("sense", self.sense)
+        timed("graphs", self.graphs)
+        if self.observers:
+            timed("observe", self.observe)
+        last = self.tick_index >= self.ticks
+        if self.tick_index % self.scn.time.record_every == 0 or last:
+            timed("record", self.record)
+        if self.progress is not None and self.tick_index % 500 == 0:
+            self.progress(self.tick_index, self.ticks)
+        if last:
+            return False
+        timed("decide", self.decide)
+        timed("act", self.act)
+        self.tick_index += 1
+        return True
+
+    def snapshot(self) -> None:
+        """Read every body in one batched call; a non-finite or impossible state is a fault."""
+        cur = self.world.read()
+        _check_finite(self.tick_index, self.ids, cur, self.max_speed)
+        self.state, self.state_tick = cur, self.tick_index
+
+    def sense(self) -> None:
+        """Fire the events due (before anyone senses), then the cone queries of every car."""
+        tick, st, traffic = self.tick_index, self.state, self.traffic
+        if traffic.due(tick):
+            traffic.before_sense(tick, tick * self.dt, st, self.leader_y, self.prev_y)
+            self.v0 = traffic.v0
+        self.sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache)
+
+    def graphs(self) -> None:
+        """Fixed graphs and obstacles replace or join the cone rule; switches are logged; node values and C."""
+        tick, t_s, st, traffic = self.tick_index, self.tick_index * self.dt, self.state, self.traffic
+        sensed = self.sensed
+        if self.fixed is not None:  # scenario graphs: replace the cone rule on that axis
+            sensed = self.fixed.apply(sensed, st.x)
+        if traffic.obstacles_on:
+            sensed = traffic.with_obstacles(tick, t_s, sensed, st)
+        self.changed_y = not sensed.y.same_edges(self.prev_y)
+        self.changed_x = not sensed.x.same_edges(self.prev_x)
+        if tick > 0 and self.changed_y:
+            traffic.switched(tick, t_s, "y", self.prev_y, sensed.y)
+        if tick > 0 and self.changed_x:
+            traffic.switched(tick, t_s, "x", self.prev_x, sensed.x)
+        self.prev_y, self.prev_x = sensed.y, sensed.x
+        self.sensed = sensed
+        self.nodes.fill(st, sensed, self.leader_y, self.v0)
+        if self.impulse is not None:  # scenario impulses: g_y jumps computed from this state
+            self.impulse.apply(tick, sensed.y, self.nodes.y, traffic.g_y)
+        traffic.fill_boundary(sensed)
+        self.C = traffic.formation_term(tick, sensed.x)
+
+    def view(self) -> TickView:
+        nodes, traffic = self.nodes, self.traffic
+        return TickView(self.tick_index, self.tick_index * self.dt, self.ids, self.state, self.sensed, nodes.x,
+                        nodes.y, nodes.vx, nodes.vy, nodes.xf, self.leader_y, self.v0, self.layout, self.changed_y,
+                        self.changed_x, traffic.g_y, traffic.g_x, self.C, traffic.external, self.world,
+                        self.new_contacts, self.contacts_begun)
+
+    def observe(self) -> None:
+        """Observers (guards, theory) see the tick; they never change it."""
+        view = self.view()
+        for ob in self.observers:
+            ob.on_tick(view)
+
+    def _frame(self, changed: bool) -> Frame:
+        st, sensed, traffic = self.state, self.sensed, self.traffic
+        laws = self.scn.laws
+        self.errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, self.leader_y, self.v0, traffic.x_f,
+                                    traffic.left_x, traffic.g_y, traffic.g_x, laws.W)
+        return Frame(self.state_tick, self.state_tick * self.dt, self.ids, st, sensed.levels, self.leader_y,
+                     self.v0, self.nodes.x, self.nodes.y, sensed.y, sensed.x, changed, self.errors, sensed.n_levels,
+                     # The same inputs as theory_errors above (laneless inspect recomputes).
+                     x_f=traffic.x_f.copy(), g_y=traffic.g_y.copy(), g_x=traffic.g_x.copy(),
+                     left_x=traffic.left_x.copy(), obstacles=traffic.active_obstacles())
+
+    def record(self) -> None:
+        """Errors against the targets in force, per-event tracking, and the recorder's frame."""
+        tick = self.tick_index
+        frame = self._frame(self.changed_y or self.changed_x or tick == 0)
+        self.traffic.track(tick * self.dt, self.sensed, self.state)
+        self.recorder.frame(frame)
+        self.recorded_tick = tick
+
+    def decide(self) -> None:
+        """Both laws for the whole formation from this one snapshot (eq. (2) and eq. (4))."""
+        ly, lx, nodes, traffic, n = self.scn.laws.y, self.scn.laws.x, self.nodes, self.traffic, self.n
+        ay = y_acceleration(self.sensed.y, nodes.y, nodes.vy, n, ly.k, ly.b, traffic.g_y)
+        ax = x_acceleration(self.sensed.x, nodes.x, nodes.vx, n, lx.k, lx.b, traffic.g_x, self.C)
+        if self.ignores_law.any():
+            ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
+        traffic.drive(self.tick_index * self.dt, self.state, self.leader_y, ax, ay)
+        self.ay, self.ax = ay, ax
+
+    def act(self) -> None:
+        """The only writer: forces over the substeps of the physics step, the leader moves, contacts drain."""
+        self.world.step(self.ax, self.ay, self.dt, self.scn.time.substeps)
+        self.leader_y += self.v0 * self.dt
+        self.new_contacts = tuple(self.world.drain_contacts())
+        nxt = self.tick_index + 1
+        for c in self.new_contacts:
+            self.contacts_begun[c.kind] += 1
+            other = "wall" if c.kind == "car_wall" else (f"O{c.b}" if c.kind == "car_obstacle" else int(self.ids[c.b]))
+            self.contacts.append({"tick": nxt, "t_s": nxt * self.dt, "kind": c.kind, "a": int(self.ids[c.a]),
+                                  "b": other, "impulse_Ns": c.impulse})
+            self.recorder.event(nxt, nxt * self.dt, f"contact {c.kind}: car {int(self.ids[c.a])} and {other} "
+                                f"(impulse {c.impulse:.3g} N s)", "WARN")
+
+    # -- the whole run --------------------------------------------------------
+
+    def run(self) -> RunOutcome:
+        """Tick to the end; a fault or an interrupt ends the run with that status, never an exception."""
+        status, message = "completed", ""
+        start = time.perf_counter()
+        try:
+            while self.tick():
+                pass
+        except SimulationFault as exc:
+            status, message = "fault", str(exc)
+            self.recorder.event(self.tick_index, self.tick_index * self.dt, f"run stopped: {exc}", "ERROR")
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted at tick {self.tick_index}"
+            self.recorder.event(self.tick_index, self.tick_index * self.dt,
+                                f"run interrupted at tick {self.tick_index}", "WARN")
+        if status != "completed":
+            self._record_last_good_state()
+        return self.outcome(status, message, time.perf_counter() - start)
+
+    def _record_last_good_state(self) -> None:
+        """The recording ends on the last good state, not on the last recorded frame before it."""
+        if self.sensed is None or self.state_tick <= self.recorded_tick:
+            return
+        try:
+            self.recorder.frame(self._frame(True))
+        except Exception as exc:  # noqa: BLE001 - never mask how the run ended
+            self.recorder.event(self.state_tick, self.state_tick * self.dt,
+                                f"could not record the final state: {exc}", "ERROR")
+
+    def outcome(self, status: str, message: str, wall_s: float) -> RunOutcome:
+        stage = dict(self.stage_s)
+        # Graph building happens inside the cone queries: report it with the other graph work.
+        stage["graphs"] += self.cache.graph_s
+        stage["sense"] -= self.cache.graph_s
+        tick = self.tick_index
+        levels = self.sensed.levels if self.sensed is not None else np.ones(self.n, dtype=np.int64)
+        extras: dict = self.traffic.summary()
+        for ob in self.observers:
+            extras.update(ob.summary())
+        return RunOutcome(
+            extras=extras, scenario=self.scn, seed=self.scn.seed, status=status, message=message, ticks=tick,
+            sim_time_s=tick * self.dt, ids=self.ids, state=self.state, x_f=self.traffic.x_f.copy(), levels=levels,
+            leader_y=float(self.leader_y), leader_vy=self.v0, y_graph=self.prev_y, x_graph=self.prev_x,
+            layout=self.layout, errors=self.errors, collisions=dict(self.contacts_begun), contacts=self.contacts,
+            switches=self.traffic.switch_log.summary(), wall_s=wall_s, stage_s=stage,
+            switch_log=self.traffic.switch_log,
+        )
+
+
+def simulate(scn: Scenario, recorder: Recorder | None = None, *, progress: Callable[[int, int], None] | None = None,
+             max_ticks: int | None = None, observers: Sequence[Observer] = ()) -> RunOutcome:
+    """Run a scenario to its end (or ``max_ticks``): ``Run(...).run()``."""
+    return Run(scn, recorder, observers=observers, max_ticks=max_ticks, progress=progress).run()

@@ -1,8 +1,8 @@
 """Traffic events in the tick loop: the glue between :mod:`sandbox.run.tick` and the
 event, road, obstacle and switch modules (Sections V-VII).
 
-:class:`Traffic` owns what issue 3 adds to a run and is called by the tick
-loop at fixed points; each call is skipped (or returns at once) on ticks
+:class:`Traffic` owns the traffic events of a run and is called by the tick
+stages at fixed points; each call is skipped (or returns at once) on ticks
 where it has nothing to do, so a scenario without events, obstacles or a
 curved road runs as before:
 
@@ -29,66 +29,73 @@ from __future__ import annotations
 import numpy as np
 
 from sandbox.engine.obstacles import ObstacleBodies, replace_walls
+from sandbox.engine.world import World
 from sandbox.model.graphs import Graph, NodeLayout
-from sandbox.model.laws import formation_offsets
+from sandbox.model.laws import formation_offsets, right_boundary_xf
 from sandbox.model.obstacle_sense import ObstacleNodes, add_obstacle_edges, obstacle_offsets
 from sandbox.model.road import road_geometry
 from sandbox.model.switches import SwitchLog
 from sandbox.run.events import EventRunner, target_errors
+from sandbox.spec.scenario import LeaderSpec, Scenario
 
 __all__ = ["Traffic"]
 
 
 class Traffic:
-    """Events, obstacles, road geometry, C policy and the switch log of one run."""
+    """Events, obstacles, road geometry, C policy and the switch log of one run.
 
-    def __init__(self, scn, ids: np.ndarray):
-        self.scn = scn
+    Built once, with the run's world, node layout and node arrays: it owns
+    the event runner (the parameter arrays ``g_y``, ``g_x``, ``external``,
+    ``v0``), the obstacle bodies and the wall lines.
+    """
+
+    def __init__(self, scn: Scenario, ids: np.ndarray, layout: NodeLayout, world: World, nodes, recorder,
+                 y_min_m: float, y_max_m: float):
+        self.laws, self.sensing = scn.laws, scn.sensing
         self.ids = ids
-        self.n = ids.shape[0]
+        self.n = n = ids.shape[0]
         self.road = road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
         self.curved = not self.road.straight
-        self.n_obstacles = len(scn.obstacles) + sum(e.action == "add_obstacle" for e in scn.events)
+        self.n_obstacles = layout.n_obstacles
         self.hold = scn.laws.c_policy == "hold"
-        self.left_x = np.zeros(self.n) + float(self.road.left_x_m[0]) if not self.curved else np.zeros(self.n)
-        self.right_x = np.full(self.n, float(self.road.right_x_m[0]))
-        self.runner: EventRunner | None = None
-        self.switch_log: SwitchLog | None = None
-        self._c_hold = np.zeros(self.n)
+        self.left_x = np.zeros(n) + float(self.road.left_x_m[0]) if not self.curved else np.zeros(n)
+        self.right_x = np.full(n, float(self.road.right_x_m[0]))
+        self._c_hold = np.zeros(n)
         self._only = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         self.only_obstacle_events = 0
-        self.recorder = None
-
-    def max_speed_mps(self) -> float:
-        v = [self.scn.leader.speed_mps] + [e.speed_mps for e in self.scn.events if e.action == "set_leader_speed"]
-        return max(v)
-
-    def attach(self, layout: NodeLayout, world, nodes, recorder, y_min_m: float, y_max_m: float) -> None:
-        """Build the event runner, the obstacle bodies and the wall lines for a run."""
-        assert layout.n_obstacles == self.n_obstacles
         self.layout = layout
         self.nodes = nodes
-        self.world = world
         self.recorder = recorder
-        self.runner = EventRunner(self.scn, self.ids, nodes.xf, self.scn.time.dt_s)
-        self.switch_log = SwitchLog(layout, self.ids)
+        self.runner = EventRunner(scn.events, scn.obstacles, ids, nodes.xf, W=scn.laws.W, g_y_m=scn.laws.y.g_m,
+                                  g_x_m=scn.laws.x.g_m, v0_mps=scn.leader.speed_mps, dt_s=scn.time.dt_s)
+        assert len(self.runner.obstacle_specs) == self.n_obstacles
+        self.switch_log = SwitchLog(layout, ids)
         self.bodies = ObstacleBodies(world, self.runner.obstacle_specs)
         if self.n_obstacles:
-            k = layout.obstacle(np.arange(self.n_obstacles))
+            k = layout.obstacles
             nodes.x[k] = self.runner.obstacle_x
             nodes.y[k] = self.runner.obstacle_y
             nodes.vx[k] = 0.0
             nodes.vy[k] = 0.0
+        self.runner.take_obstacle_change()
         self._sync_obstacles()
-        self.y_lo, self.y_hi = y_min_m, y_max_m
         if self.curved:
             replace_walls(world, *self.road.wall_lines(y_min_m, y_max_m))
-        elif self.road.left_x_m[0] != 0.0 or self.road.right_x_m[0] != self.scn.road.width_m:
+        elif self.road.left_x_m[0] != 0.0 or self.road.right_x_m[0] != scn.road.width_m:
             replace_walls(world, *self.road.wall_lines(y_min_m, y_max_m))
-            n = self.n
-            nodes.x[n + 1: 2 * n + 1] = self.road.left_x_m[0]
-            nodes.x[2 * n + 1: 3 * n + 1] = self.road.right_x_m[0]
+            nodes.x[layout.lefts] = self.road.left_x_m[0]
+            nodes.x[layout.rights] = self.road.right_x_m[0]
         self._boundary_xf()
+
+    @staticmethod
+    def top_speed_mps(leader: LeaderSpec, events) -> float:
+        """The fastest leader speed a run asks for (its v0 and every set_leader_speed) [m/s]."""
+        return max([leader.speed_mps] + [e.speed_mps for e in events if e.action == "set_leader_speed"])
+
+    @staticmethod
+    def obstacle_count(obstacles, events) -> int:
+        """Obstacle nodes of a run: those on the road at the start and every add_obstacle."""
+        return len(obstacles) + sum(e.action == "add_obstacle" for e in events)
 
     @property
     def g_y(self) -> np.ndarray:
@@ -141,35 +148,31 @@ class Traffic:
         for text, level in r.advance(tick, t_s, st.x, st.y, st.vx, st.vy, leader_y, self.left_x,
                                      prev_y if prev_y.n_edges else None, self.nodes.y):
             self.recorder.event(tick, t_s, text, level)
-        if r.obstacles_changed:
+        if r.take_obstacle_change():
             self._sync_obstacles()
-        if r.targets_changed:
-            r.targets_changed = False
+        if r.take_target_change():
             self._boundary_xf()
 
     def _sync_obstacles(self) -> None:
         r = self.runner
-        r.obstacles_changed = False
         for i, on in enumerate(r.obstacle_active):
             (self.bodies.add if on else self.bodies.remove)(i)
 
     def _boundary_xf(self) -> None:
         """Right boundary cars sit at x_f = (right - left wall) / g_x, so L(x - g_x x_f) = 0 at both walls."""
-        n = self.n
-        g = float(np.mean(self.g_x))
-        lo, hi = self.layout.boundary_left(1), self.layout.boundary_right(1)
-        width = self.nodes.x[hi: hi + n] - self.nodes.x[lo: lo + n]
-        self.nodes.xf[hi: hi + n] = width / g if g > 0 else 0.0
+        lay = self.layout
+        width = self.nodes.x[lay.rights] - self.nodes.x[lay.lefts]
+        self.nodes.xf[lay.rights] = right_boundary_xf(width, float(np.mean(self.g_x)))
 
     # -- 2./3. after sensing ---------------------------------------------------
 
     def with_obstacles(self, tick: int, t_s: float, sensed, st):
         """``sensed`` with the obstacle nodes in both graphs; logs who senses only an obstacle."""
-        p = self.scn.sensing
+        p = self.sensing
         gy, gx, only_y, only_x = add_obstacle_edges(
             sensed.y, sensed.x, st.x, st.y, self.obstacle_nodes(), self.layout,
             y_cone_deg=p.y.cone_deg, y_range_m=p.y.range_m, x_cone_deg=p.x.cone_deg, x_range_m=p.x.range_m,
-            level_tol_m=p.level_tol_m, W=self.scn.laws.W, share=p.obstacle_weight)
+            level_tol_m=p.level_tol_m, W=self.laws.W, share=p.obstacle_weight)
         for axis, now, before in (("Y", only_y, self._only[0]), ("X", only_x, self._only[1])):
             if now.size or before.size:
                 start = np.setdiff1d(now, before)
@@ -200,8 +203,8 @@ class Traffic:
         nodes.x[bl] = self.road.left_x(nodes.y[bl])
         nodes.x[br] = self.road.right_x(nodes.y[br])
         g = float(np.mean(self.g_x))
-        if g > 0:
-            nodes.xf[br] = (nodes.x[br] - nodes.x[bl]) / g
+        if g > 0:  # (g = 0 keeps the last x_f: no formation to scale)
+            nodes.xf[br] = right_boundary_xf(nodes.x[br] - nodes.x[bl], g)
 
     # -- 5. C ------------------------------------------------------------------
 
@@ -233,7 +236,7 @@ class Traffic:
     # -- 6. after the laws -----------------------------------------------------
 
     def drive(self, t_s: float, st, leader_y: float, ax: np.ndarray, ay: np.ndarray) -> None:
-        if self.runner._lanes:
+        if self.runner.lane_changing:
             self.runner.drive(t_s, st.x, st.y, st.vx, st.vy, leader_y, ax, ay)
 
     # -- 7. measurement --------------------------------------------------------
@@ -243,7 +246,7 @@ class Traffic:
         if not r.fired:
             return
         err, _, _ = target_errors(sensed.y, self.nodes.y, st.x, st.vx, st.vy, self.x_f, r.g_y, r.g_x, self.left_x,
-                                  r.v0, self.scn.laws.W, ~r.external)
+                                  r.v0, self.laws.W, ~r.external)
         r.track(t_s, err)
 
     def summary(self) -> dict:
