@@ -57,13 +57,14 @@ def _margin(eqg: dict, axis: str) -> tuple[float, float]:
 def predicted(meta: dict, row: dict, axis: str):
     """The theory for one row's variant (a :class:`sandbox.sweep.plot.Prediction`: margin,
     settling time, duration, mu), from its equilibrium graphs as ``laneless analyze`` finds them."""
-    from sandbox.cli.analyze import analyze_scenario
     from sandbox.io.scenario import parse_scenario
+    from sandbox.model.analysis import analyze_scenario
+    from sandbox.run.tick import initial_state
     from sandbox.sweep.plot import Prediction
 
     overrides = list(meta["set"]) + [f"{p}={row[p]}" for p in meta["params"]]
     scn = parse_scenario(meta["scenario_text"], meta["scenario"], overrides)
-    eqg = analyze_scenario(scn)["equilibrium_graphs"]
+    eqg = analyze_scenario(scn, initial_state(scn, np.random.default_rng(scn.seed)))["equilibrium_graphs"]
     margin, settle = _margin(eqg, axis)
     mus = None if axis == "both" else tuple(
         complex(*v) if isinstance(v, list) else complex(v) for v in eqg[axis]["laplacian_eigenvalues"])
