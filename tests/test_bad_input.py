@@ -30,13 +30,13 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from sandbox.io import scenario as scenario_mod  # noqa: E402
 from sandbox.io.scenario import parse_scenario  # noqa: E402
+from sandbox.io.validation import TOP_KEYS  # noqa: E402
 from sandbox.run.tick import simulate  # noqa: E402
 from sandbox.spec.scenario import MAX_CARS, Scenario, ScenarioError  # noqa: E402
 
 EXAMPLES = int(os.environ.get("LANELESS_HYPOTHESIS_EXAMPLES", "150"))
-HAS_EVENTS = "events" in scenario_mod._TOP_KEYS
+HAS_EVENTS = "events" in TOP_KEYS
 
 BASE_CARS = {
     "name": "gen", "description": "generated", "seed": 3,

@@ -1,11 +1,227 @@
-"""A small validation library: collects located problems, one line each (``file:line: key: message``)."""
+"""A small validation library: a vocabulary to describe a file's keys, and a checker that reads plain
+data through such a description and collects located problems, one line each (``file:line: key: message``).
+
+The same description gives the JSON Schema of the file (:meth:`Keys.json`), so the validator and
+the schema cannot drift apart: key names, types, bounds, enums and defaults are written once.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 from sandbox.io.yaml_strict import Marks
+
+__all__ = [
+    "Absent", "AnyOf", "Checker", "Choice", "Const", "Flag", "Keys", "ListOf", "Num", "Tagged", "Text",
+    "Tuple", "fmt_number", "is_finite_number", "show_value",
+]
+
+
+def is_finite_number(value: Any) -> bool:
+    """True for an int or float that is finite; False for bools, strings, None, inf and NaN."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+
+
+# --------------------------------------------------------------------------
+# The description vocabulary (each node knows its JSON Schema)
+# --------------------------------------------------------------------------
+
+#: ``default=REQUIRED``: the key must be given.
+REQUIRED: Any = ...
+
+
+def _doc(schema: dict, doc: str) -> dict:
+    return {"description": doc, **schema} if doc else schema
+
+
+@dataclass(frozen=True)
+class Num:
+    """A finite number (``integer``: a whole number), with optional bounds."""
+
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    integer: bool = False
+    default: Any = REQUIRED
+    doc: str = ""
+
+    @property
+    def bounds(self) -> dict:
+        return {"gt": self.gt, "ge": self.ge, "lt": self.lt, "le": self.le, "integer": self.integer}
+
+    def json(self) -> dict:
+        s: dict = {"type": "integer" if self.integer else "number"}
+        for name, key in (("gt", "exclusiveMinimum"), ("ge", "minimum"), ("lt", "exclusiveMaximum"),
+                          ("le", "maximum")):
+            if getattr(self, name) is not None:
+                s[key] = _json_number(getattr(self, name))
+        if self.default not in (REQUIRED, None):
+            s["default"] = self.default
+        return _doc(s, self.doc)
+
+
+def _json_number(v: float) -> int | float:
+    return int(v) if float(v).is_integer() else float(v)
+
+
+@dataclass(frozen=True)
+class Choice:
+    """One of a few strings."""
+
+    options: tuple[str, ...]
+    default: Any = REQUIRED
+    doc: str = ""
+
+    def json(self) -> dict:
+        s: dict = {"enum": list(self.options)}
+        if self.default is not REQUIRED:
+            s["default"] = self.default
+        return _doc(s, self.doc)
+
+
+@dataclass(frozen=True)
+class Const:
+    """Exactly this string (the tag of a tagged union)."""
+
+    value: str
+    doc: str = ""
+
+    def json(self) -> dict:
+        return _doc({"const": self.value}, self.doc)
+
+
+@dataclass(frozen=True)
+class Text:
+    """A string (``nonempty``: with something other than blanks; ``pattern``: a full match)."""
+
+    default: Any = REQUIRED
+    pattern: str | None = None
+    nonempty: bool = True
+    doc: str = ""
+
+    def json(self) -> dict:
+        s: dict = {"type": "string"}
+        if self.pattern is not None:
+            s["pattern"] = self.pattern
+        elif self.nonempty:
+            s["pattern"] = r"\S"
+        if self.default not in (REQUIRED, None):
+            s["default"] = self.default
+        return _doc(s, self.doc)
+
+
+@dataclass(frozen=True)
+class Flag:
+    """true or false."""
+
+    default: bool = False
+    doc: str = ""
+
+    def json(self) -> dict:
+        return _doc({"type": "boolean", "default": self.default}, self.doc)
+
+
+@dataclass(frozen=True)
+class ListOf:
+    item: Node
+    min_items: int = 0
+    max_items: int | None = None
+    unique: bool = False
+    doc: str = ""
+
+    def json(self) -> dict:
+        s: dict = {"type": "array", "items": self.item.json()}
+        if self.min_items:
+            s["minItems"] = self.min_items
+        if self.max_items is not None:
+            s["maxItems"] = self.max_items
+        if self.unique:
+            s["uniqueItems"] = True
+        return _doc(s, self.doc)
+
+
+@dataclass(frozen=True)
+class Tuple:
+    """A short list whose items each have their own type; the last ``len(items) - min_items`` are optional."""
+
+    items: tuple[Node, ...]
+    min_items: int
+    doc: str = ""
+
+    def json(self) -> dict:
+        return _doc({"type": "array", "prefixItems": [i.json() for i in self.items], "items": False,
+                     "minItems": self.min_items, "maxItems": len(self.items)}, self.doc)
+
+
+@dataclass(frozen=True)
+class AnyOf:
+    options: tuple[Node, ...]
+    doc: str = ""
+
+    def json(self) -> dict:
+        return _doc({"anyOf": [o.json() for o in self.options]}, self.doc)
+
+
+@dataclass(frozen=True)
+class Keys:
+    """A mapping of known keys (any other key is an error), in the order messages list them.
+
+    ``required`` are the keys :meth:`Checker.mapping` reports as missing; the JSON Schema also
+    requires every scalar without a default and the keys in ``also_required`` (whose absence the
+    validator reports in words of its own). ``extra`` adds JSON Schema keywords (cross-key rules).
+    """
+
+    fields: dict[str, Node]
+    required: tuple[str, ...] = ()
+    also_required: tuple[str, ...] = ()
+    min_keys: int = 0
+    extra: dict = field(default_factory=dict)
+    doc: str = ""
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.fields)
+
+    def __getitem__(self, key: str) -> Node:
+        return self.fields[key]
+
+    def json(self) -> dict:
+        need = list(self.required)
+        for key, node in self.fields.items():
+            if ((isinstance(node, (Num, Text, Choice)) and node.default is REQUIRED) or isinstance(node, Const)
+                    or key in self.also_required) and key not in need:
+                need.append(key)
+        s: dict = {"type": "object", "properties": {k: v.json() for k, v in self.fields.items()},
+                   "additionalProperties": False}
+        if need:
+            s["required"] = need
+        if self.min_keys:
+            s["minProperties"] = self.min_keys
+        return _doc({**s, **self.extra}, self.doc)
+
+
+@dataclass(frozen=True)
+class Tagged:
+    """A tagged union: a mapping whose ``tag`` key picks one of ``variants`` (each a :class:`Keys`)."""
+
+    tag: str
+    variants: dict[str, Keys]
+    doc: str = ""
+
+    def json(self) -> dict:
+        return _doc({"type": "object", "required": [self.tag],
+                     "oneOf": [v.json() for v in self.variants.values()]}, self.doc)
+
+
+Node = Num | Choice | Const | Text | Flag | ListOf | Tuple | AnyOf | Keys | Tagged
+
+
+# --------------------------------------------------------------------------
+# The checker
+# --------------------------------------------------------------------------
 
 
 class Absent(dict):
@@ -48,6 +264,21 @@ class Checker:
                 self.fail(sub, "missing (required)")
         return data
 
+    def keys(self, data: Any, path: str, spec: Keys) -> dict:
+        """:meth:`mapping` with the allowed and required keys of ``spec``."""
+        return self.mapping(data, path, spec.names, spec.required)
+
+    def value(self, data: dict, spec: Keys, key: str, path: str, **override: Any) -> Any:
+        """Read ``key`` as ``spec`` describes it (``override``: a default known only at load time)."""
+        node = spec[key]
+        if isinstance(node, Num):
+            return self.number(data, key, path, **{"default": node.default, **node.bounds, **override})
+        if isinstance(node, Choice):
+            return self.choice(data, key, path, node.options, override.get("default", node.default))
+        if isinstance(node, Text):
+            return self.text(data, key, path, override.get("default", node.default))
+        raise TypeError(f"{path}.{key}: {type(node).__name__} is read by its own function")
+
     def number(
         self,
         data: dict,
@@ -75,7 +306,7 @@ class Checker:
         if integer and not float(value).is_integer():
             self.fail(sub, f"must be {kind} (got {show_value(value)})")
             return None
-        if not math.isfinite(value):
+        if not is_finite_number(value):
             self.fail(sub, f"must be finite (got {show_value(value)})")
             return None
         for bound, op, ok in (

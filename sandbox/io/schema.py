@@ -1,0 +1,258 @@
+"""What a scenario file may say, written once: the validator reads it and ``laneless schema`` prints it.
+
+Each part is a :class:`~sandbox.io.checker.Keys` description (key names in the order error
+messages list them, types, bounds, enums, defaults). :mod:`sandbox.io.validation` reads a file
+through these descriptions and adds what a JSON Schema cannot say (cross-field checks);
+:func:`scenario_json_schema` turns them into a JSON Schema (draft 2020-12), kept in the repository
+as ``scenarios/scenario.schema.json`` for editors (``# yaml-language-server: $schema=...``).
+"""
+
+from __future__ import annotations
+
+import json
+
+from sandbox.io.checker import AnyOf, Choice, Const, Flag, Keys, ListOf, Num, Tagged, Text, Tuple
+from sandbox.spec.scenario import (
+    BOUNDARY_MODES,
+    C_POLICIES,
+    CONTACT_KINDS,
+    EVENT_ACTIONS,
+    EXPECT_BOUNDS,
+    EXPECT_STATUSES,
+    MAX_CARS,
+    OBSTACLE_SHAPES,
+    SPLIT_MODES,
+)
+
+__all__ = ["SCENARIO", "scenario_json_schema", "schema_text"]
+
+#: A name: letters, digits, '_', '-' and '.'.
+NAME_PATTERN = r"^[A-Za-z0-9_.-]+$"
+#: A fixed graph's non-car node: B<l>, BR<l> (boundary cars of level l), O<i> (obstacle i).
+NODE_PATTERN = r"^(B|BR|O)([0-9]+)$"
+
+_ANY_NUMBER = Num()
+
+TIME = Keys({
+    "dt_s": Num(gt=0, le=10, doc="Control period [s]."),
+    "substeps": Num(default=1, ge=1, le=1000, integer=True, doc="Physics steps per control period."),
+    "duration_s": Num(gt=0, le=1e7, doc="Simulated time [s]."),
+    "record_every": Num(default=1, ge=1, integer=True, doc="Ticks between recorded frames."),
+}, required=("dt_s", "duration_s"))
+
+#: A wall line: [[y_m, x_m], ...], y strictly increasing.
+WALL = ListOf(Tuple((_ANY_NUMBER, _ANY_NUMBER), 2), min_items=1,
+              doc="Wall line as [y_m, x_m] points, y increasing, x in [0, road.width_m].")
+
+ROAD = Keys({
+    "width_m": Num(gt=0, le=1e5, doc="Walls at x = 0 and x = width_m; the road runs along +y [m]."),
+    "boundary": Choice(BOUNDARY_MODES, "left", doc="Where the fictitious boundary cars are."),
+    "left": WALL,
+    "right": WALL,
+}, required=("width_m",))
+
+CAR = Keys({
+    "length_m": Num(default=4.5, gt=0, le=100),
+    "width_m": Num(default=1.8, gt=0, le=100),
+    "mass_kg": Num(default=1200.0, gt=0, le=1e7),
+})
+
+LEADER = Keys({
+    "speed_mps": Num(default=1.0, ge=0, le=100, doc="v0, the fictitious leader's speed [m/s]."),
+    "y_m": Num(default=None, ge=-1e7, le=1e7, doc="Initial leader position [m] (default: g_y/W ahead of level 1)."),
+})
+
+
+def _cone(deg: float, range_m: float) -> Keys:
+    return Keys({
+        "cone_deg": Num(default=deg, gt=0, le=180, doc="Full opening angle, centred on +y [deg]."),
+        "range_m": Num(default=range_m, gt=0, le=1e4),
+    })
+
+
+#: ``sensing.obstacle_weight`` when it is a number.
+OBSTACLE_WEIGHT = Num(gt=0, le=1, doc="Share of W a car puts on the obstacles it senses.")
+SENSING = Keys({
+    "y": _cone(120.0, 90.0),
+    "x": _cone(180.0, 45.0),
+    "level_tol_m": Num(default=1.0, ge=0, le=100, doc="|dy| under which two cars are level [m]."),
+    "obstacle_weight": AnyOf((Choice(("equal",), "equal"), OBSTACLE_WEIGHT)),
+})
+
+AXIS_LAW = Keys({
+    "b": Num(gt=0, le=1e4),
+    "k": Num(gt=0, le=1e4),
+    "g_m": Num(ge=0, le=1e5),
+}, required=("b", "k", "g_m"))
+
+LAWS = Keys({
+    "W": Num(default=1.0, gt=0, le=1e3, doc="Total in-weight of every car."),
+    "y": AXIS_LAW,
+    "x": AXIS_LAW,
+    "split": Choice(SPLIT_MODES, "equal", doc="How a car spreads W over its in-neighbours."),
+    "c_policy": Choice(C_POLICIES, "recompute", doc="What C does at a graph switch."),
+}, required=("y", "x"))
+
+_ROW = ListOf(_ANY_NUMBER, min_items=1)
+FORMATION = Keys({
+    "levels": Num(ge=1, integer=True),
+    "per_level": Num(ge=1, integer=True),
+    "x_f": AnyOf((_ROW, ListOf(_ROW, min_items=1)),
+                 doc="Lateral formation vector: per_level numbers, or one such row per level."),
+    "jitter_m": Num(default=0.0, ge=0, le=1e3),
+    "jitter_mps": Num(default=0.0, ge=0, le=1e3),
+}, required=("levels", "per_level"))
+
+CAR_INIT = Keys({
+    "id": Num(ge=1, lt=10**9, integer=True),
+    "x_m": Num(),
+    "y_m": Num(ge=-1e7, le=1e7),
+    "vx_mps": Num(default=0.0, ge=-1e3, le=1e3),
+    "vy_mps": Num(default=0.0, ge=-1e3, le=1e3),
+    "x_f": Num(default=0.0, ge=-1e5, le=1e5),
+    "ignores_law": Flag(False, doc="The car applies no control force."),
+}, required=("id", "x_m", "y_m"))
+CARS = ListOf(CAR_INIT, min_items=1, max_items=MAX_CARS)
+
+# expect ------------------------------------------------------------------
+
+#: A count's bounds in ``{min: a, max: b}``.
+COUNT_RANGE = Keys({
+    "min": Num(default=None, ge=0, lt=2**63, integer=True),
+    "max": Num(default=None, ge=0, lt=2**63, integer=True),
+}, min_keys=1)
+COUNT = AnyOf((Num(ge=0, lt=2**63, integer=True), COUNT_RANGE),
+              doc="A whole number (exactly that many) or {min, max} (inclusive, either optional).")
+COLLISIONS = AnyOf((COUNT, Keys({kind: COUNT for kind in CONTACT_KINDS}, min_keys=1)),
+                   doc="Contacts begun: a count of all of them, or one per kind.")
+#: Numeric expectations, by key.
+EXPECT_NUMBERS = {key: Num(ge=-1e9 if side == "lower" else 0, le=1e9, doc=what)
+                  for key, (side, what) in EXPECT_BOUNDS.items()}
+
+
+def _expect(quick: bool) -> Keys:
+    last = ({"duration_s": Num(gt=0, le=1e7, doc="The quick run's duration [s].")} if quick
+            else {"quick": EXPECT_QUICK})
+    return Keys({
+        "status": Choice(EXPECT_STATUSES, "completed"),
+        "collisions": COLLISIONS,
+        "cars_off_road": COUNT,
+        **EXPECT_NUMBERS,
+        **last,
+    })
+
+
+EXPECT_QUICK = _expect(quick=True)
+EXPECT = _expect(quick=False)
+
+# obstacles and events ------------------------------------------------------
+
+_OBSTACLE_FIELDS = {
+    "name": Text(pattern=NAME_PATTERN, default=None),
+    "x_m": Num(ge=-1e5, le=1e5),
+    "y_m": Num(ge=-1e7, le=1e7),
+    "shape": Choice(OBSTACLE_SHAPES, "circle"),
+    "radius_m": Num(default=1.0, gt=0, le=1e3, doc="Circle radius [m] (shape: circle)."),
+    "width_m": Num(default=2.0, gt=0, le=1e3, doc="Box size across the road [m] (shape: box)."),
+    "length_m": Num(default=2.0, gt=0, le=1e4, doc="Box size along the road [m] (shape: box)."),
+}
+#: A circle takes radius_m, a box width_m and length_m.
+_SHAPE_KEYS = {"if": {"properties": {"shape": {"const": "box"}}, "required": ["shape"]},
+               "then": {"properties": {"radius_m": False}},
+               "else": {"properties": {"width_m": False, "length_m": False}}}
+OBSTACLE = Keys(_OBSTACLE_FIELDS, required=("x_m", "y_m"), extra=_SHAPE_KEYS)
+OBSTACLES = ListOf(OBSTACLE)
+
+EVENT_AT_S = Num(ge=0, le=1e7, doc="When the event applies [s].")
+_CAR_IDS = ListOf(Num(integer=True), min_items=1, unique=True, doc="Car ids (default: the whole formation).")
+_LEVEL = Num(ge=1, integer=True, doc="A formation level: its cars, in ascending id order.")
+_NOT_BOTH = {"not": {"required": ["cars", "level"]}}
+LANE_TARGET = Keys({
+    "x_m": Num(default=None, ge=0, le=1e5),
+    "level": Num(default=None, ge=1, le=MAX_CARS, integer=True),
+    "x_f": Num(default=None, ge=-1e5, le=1e5),
+}, required=("x_m",))
+
+
+def _event(action: str, fields: dict, also_required: tuple[str, ...] = (), extra: dict | None = None) -> Keys:
+    return Keys({"at_s": EVENT_AT_S, "action": Const(action), **fields}, required=("at_s",),
+                also_required=also_required, extra=extra or {})
+
+
+_SET_G = {"cars": _CAR_IDS, "level": _LEVEL, "g_m": Num(ge=0, le=1e5, doc="The new spacing constant [m].")}
+EVENT = Tagged("action", {
+    "set_x_f": _event("set_x_f", {"cars": _CAR_IDS, "level": _LEVEL, "x_f": ListOf(_ANY_NUMBER, min_items=1)},
+                      also_required=("x_f",),
+                      extra={**_NOT_BOTH, "anyOf": [{"required": ["cars"]}, {"required": ["level"]}]}),
+    "set_g_y": _event("set_g_y", _SET_G, extra=_NOT_BOTH),
+    "set_g_x": _event("set_g_x", _SET_G, extra=_NOT_BOTH),
+    "set_leader_speed": _event("set_leader_speed", {
+        "speed_mps": Num(ge=0, le=100, doc="The new v0 [m/s]."),
+        "ramp_s": Num(default=0.0, ge=0, le=1e7, doc="Time over which v0 changes linearly [s]."),
+    }),
+    "lane_change": _event("lane_change", {
+        "car": Num(ge=1, lt=10**9, integer=True),
+        "to": LANE_TARGET,
+        "duration_s": Num(gt=0, le=1e7, doc="How long the manoeuvre takes [s]."),
+    }, also_required=("to",)),
+    "add_obstacle": _event("add_obstacle", _OBSTACLE_FIELDS, extra=_SHAPE_KEYS),
+    "remove_obstacle": _event("remove_obstacle", {"name": Text()}),
+})
+assert tuple(EVENT.variants) == EVENT_ACTIONS
+EVENTS = ListOf(EVENT)
+
+# graphs and impulses --------------------------------------------------------
+
+EDGE = Tuple((AnyOf((Num(ge=0, integer=True), Text(pattern=NODE_PATTERN))), Num(ge=1, integer=True),
+              Num(gt=0)), 2, doc="[source, target car, weight (default 1)].")
+FIXED_GRAPH = Keys({
+    "edges": ListOf(EDGE, min_items=1),
+    "normalize": Flag(False, doc="Rescale each car's in-weights to sum to laws.W."),
+}, required=("edges",))
+GRAPHS = Keys({"y": FIXED_GRAPH, "x": FIXED_GRAPH})
+
+ROTATE_Y = Keys({
+    "angle_deg": Num(ge=-360, le=360),
+    "every_s": Num(gt=0, le=1e7),
+    "from_s": Num(default=0.0, ge=0, le=1e7),
+    "until_s": Num(default=None, ge=0, le=1e7, doc="Default: time.duration_s."),
+}, required=("angle_deg", "every_s"))
+IMPULSES = Keys({"rotate_y": ROTATE_Y}, required=("rotate_y",))
+
+# the file --------------------------------------------------------------------
+
+SCENARIO = Keys({
+    "name": Text(pattern=NAME_PATTERN),
+    "description": Text(default="", nonempty=False),
+    "seed": Num(default=0, ge=0, lt=2**63, integer=True),
+    "time": TIME,
+    "road": ROAD,
+    "car": CAR,
+    "leader": LEADER,
+    "sensing": SENSING,
+    "laws": LAWS,
+    "formation": FORMATION,
+    "cars": CARS,
+    "expect": EXPECT,
+    "events": EVENTS,
+    "obstacles": OBSTACLES,
+    "graphs": GRAPHS,
+    "impulses": IMPULSES,
+}, required=("name", "time", "road", "laws"),
+    extra={"oneOf": [{"required": ["formation"]}, {"required": ["cars"]}]})
+
+
+def scenario_json_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of a scenario file."""
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "laneless scenario",
+        "description": "A scenario file of the laneless traffic sandbox (laneless validate checks "
+                       "what a schema cannot: cross-field rules such as cars on the road).",
+        **SCENARIO.json(),
+    }
+
+
+def schema_text() -> str:
+    """The schema as the repository keeps it (``scenarios/scenario.schema.json``)."""
+    return json.dumps(scenario_json_schema(), indent=2) + "\n"

@@ -1,0 +1,140 @@
+"""Road geometry: the wall lines of ``road.left`` / ``road.right``, and the cross-field checks of a
+whole scenario (cars on the road, no overlaps at the start, room between levels, a stable integration)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from sandbox.io.checker import Checker, fmt_number, is_finite_number, show_value
+from sandbox.spec.scenario import MAX_ROAD_M, Scenario
+
+__all__ = ["check_geometry", "road_walls"]
+
+
+def _polyline(raw: Any, path: str, chk: Checker, lo: float, hi: float) -> tuple[tuple[float, float], ...] | None:
+    """A wall line as ``[[y_m, x_m], ...]`` with strictly increasing y, x inside [lo, hi]."""
+    if not isinstance(raw, list) or not raw:
+        chk.fail(path, f"must be a list of [y_m, x_m] points (got {show_value(raw)})")
+        return None
+    pts = []
+    for i, p in enumerate(raw):
+        if not isinstance(p, list) or len(p) != 2 or not all(is_finite_number(v) for v in p):
+            chk.fail(f"{path}[{i}]", f"must be a point [y_m, x_m] of two finite numbers (got {show_value(p)})")
+            return None
+        y, x = float(p[0]), float(p[1])
+        if pts and y <= pts[-1][0]:
+            chk.fail(f"{path}[{i}]", f"y must increase along the wall (got {fmt_number(y)} after {fmt_number(pts[-1][0])})")
+            return None
+        if not lo <= x <= hi:
+            chk.fail(f"{path}[{i}]", f"x must be in [{fmt_number(lo)}, {fmt_number(hi)}] (0 and road.width_m) (got {fmt_number(x)})")
+            return None
+        pts.append((y, x))
+    return tuple(pts)
+
+
+def _wall_x(pts: tuple, y: float, default: float) -> float:
+    if not pts:
+        return default
+    ys = [p[0] for p in pts]
+    xs = [p[1] for p in pts]
+    if y <= ys[0]:
+        return xs[0]
+    if y >= ys[-1]:
+        return xs[-1]
+    for (y0, x0), (y1, x1) in zip(pts, pts[1:]):
+        if y0 <= y <= y1:
+            return x0 + (x1 - x0) * (y - y0) / (y1 - y0)
+    return xs[-1]
+
+
+def road_walls(r: dict, width_m: float | None, car_w: float | None, chk: Checker) -> tuple[tuple, tuple]:
+    if width_m is None:
+        return (), ()
+    left = _polyline(r["left"], "road.left", chk, 0.0, width_m) if "left" in r else ()
+    right = _polyline(r["right"], "road.right", chk, 0.0, width_m) if "right" in r else ()
+    if left is None or right is None:
+        return (), ()
+    if car_w is not None and (left or right):
+        for y in sorted({p[0] for p in left} | {p[0] for p in right}):
+            lx, rx = _wall_x(left, y, 0.0), _wall_x(right, y, width_m)
+            if rx - lx <= car_w:
+                chk.fail("road.right" if right else "road.left",
+                         f"at y = {fmt_number(y)} m the road is {rx - lx:.3g} m wide, narrower than a car "
+                         f"({fmt_number(car_w)} m)")
+                break
+    return left, right
+
+
+def check_geometry(scn: Scenario, chk: Checker) -> None:
+    """Cross-field checks: cars on the road, no overlaps, stable integration."""
+    half_w = scn.car.width_m / 2
+    # The walls are built along the whole stretch of road the run covers (MAX_ROAD_M).
+    gap_m = scn.laws.y.g_m / scn.laws.W
+    if scn.formation is not None:
+        ys, key = [0.0, scn.formation.levels * gap_m], "laws.W" if gap_m > MAX_ROAD_M else "formation.levels"
+    else:
+        ys, key = [c.y_m for c in scn.cars] or [0.0], "cars"
+    if scn.leader.y_m is not None:
+        ys.append(scn.leader.y_m)
+        key = "leader.y_m" if key == "cars" and scn.leader.y_m in (min(ys), max(ys)) else key
+    key = "laws.W" if not gap_m <= MAX_ROAD_M else key
+    span_m = max(ys) - min(ys) + gap_m
+    if not span_m <= MAX_ROAD_M:
+        chk.fail(key, f"the formation and its leader span {span_m:.3g} m of road (level gap g_y/W = "
+                 f"{gap_m:.3g} m); at most {MAX_ROAD_M:.0e} m is supported")
+        return
+    if scn.car.width_m >= scn.road.width_m:
+        chk.fail("car.width_m", f"must be narrower than road.width_m={fmt_number(scn.road.width_m)} (got {show_value(scn.car.width_m)})")
+    for i, car in enumerate(scn.cars):
+        if not (half_w <= car.x_m <= scn.road.width_m - half_w):
+            chk.fail(f"cars[{i}].x_m", f"car {car.id} is off the road: must be in "
+                     f"[{fmt_number(half_w)}, {fmt_number(scn.road.width_m - half_w)}] (got {show_value(car.x_m)})")
+    if scn.cars:
+        import numpy as np
+
+        xy = np.array([(c.x_m, c.y_m) for c in scn.cars])
+        order = np.lexsort((xy[:, 0], xy[:, 1]))
+        # Overlap check on sorted y: only neighbours within one car length can touch.
+        ys = xy[order, 1]
+        for a in range(len(order)):
+            b = a + 1
+            while b < len(order) and ys[b] - ys[a] < scn.car.length_m:
+                i, j = order[a], order[b]
+                if abs(xy[i, 0] - xy[j, 0]) < scn.car.width_m:
+                    chk.fail(f"cars[{j}]", f"car {scn.cars[j].id} overlaps car {scn.cars[i].id} at the start")
+                b += 1
+            if len(chk.problems) > 20:
+                break
+    if scn.formation is not None:
+        f = scn.formation
+        gap = scn.laws.y.g_m / scn.laws.W
+        if scn.formation.levels > 1 and gap - 2 * f.jitter_m < scn.car.length_m:
+            chk.fail("laws.y.g_m", f"level gap g_y/W = {gap:.3g} m leaves no room for cars of length "
+                     f"{fmt_number(scn.car.length_m)} m with jitter {fmt_number(f.jitter_m)} m")
+        for lvl, row in enumerate(f.x_f):
+            xs = sorted(scn.laws.x.g_m * v for v in row)
+            if xs[0] - f.jitter_m < half_w or xs[-1] + f.jitter_m > scn.road.width_m - half_w:
+                chk.fail("formation.x_f", f"level {lvl + 1} puts cars at x = {xs[0]:.3g}..{xs[-1]:.3g} m "
+                         f"(±{fmt_number(f.jitter_m)} jitter), off a road of width {fmt_number(scn.road.width_m)} m")
+                break
+            if any(b - a - 2 * f.jitter_m < scn.car.width_m for a, b in zip(xs, xs[1:])):
+                chk.fail("formation.x_f", f"level {lvl + 1}: cars closer than a car width ({fmt_number(scn.car.width_m)} m) "
+                         "once jitter is applied")
+                break
+    # Explicit Euler-like stability of the discrete law: each car's pole pair
+    # must stay well inside the unit circle (limits documented in README).
+    dt = scn.time.dt_s
+    for axis in ("y", "x"):
+        law = getattr(scn.laws, axis)
+        W = scn.laws.W
+        if law.b * W * dt > 1.0:
+            chk.fail(f"laws.{axis}.b", f"b*W*dt = {law.b * W * dt:.3g} must be <= 1 for a stable "
+                     f"integration at dt_s={fmt_number(dt)}: use b <= {1.0 / (W * dt):.4g} or time.dt_s <= "
+                     f"{1.0 / (law.b * W):.4g} (got b={show_value(law.b)})")
+        if law.k * W * dt * dt > 0.5:
+            chk.fail(f"laws.{axis}.k", f"k*W*dt^2 = {law.k * W * dt * dt:.3g} must be <= 0.5 for a "
+                     f"stable integration at dt_s={fmt_number(dt)}: use k <= {0.5 / (W * dt * dt):.4g} or time.dt_s <= "
+                     f"{math.sqrt(0.5 / (law.k * W)):.4g} (got k={show_value(law.k)})")
+
+

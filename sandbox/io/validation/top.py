@@ -1,0 +1,139 @@
+"""The scenario file as a whole: its top-level keys, the small sections (time, road, car, leader,
+sensing, laws), and the assembly of the frozen :class:`~sandbox.spec.scenario.Scenario`."""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from sandbox.io.checker import Checker, fmt_number, show_value
+from sandbox.io.schema import CAR, LAWS, LEADER, OBSTACLE_WEIGHT, ROAD, SCENARIO, SENSING, TIME
+from sandbox.io.validation.cars import explicit_cars, formation
+from sandbox.io.validation.events import events, obstacles
+from sandbox.io.validation.expect import expect
+from sandbox.io.validation.geometry import check_geometry, road_walls
+from sandbox.io.validation.graphs import graphs, impulses
+from sandbox.spec.scenario import (
+    MAX_ROAD_M,
+    AxisLaw,
+    CarInit,
+    CarSpec,
+    ConeSpec,
+    LawSpec,
+    LeaderSpec,
+    RoadSpec,
+    Scenario,
+    SensingSpec,
+    TimeSpec,
+    formation_car_ids,
+)
+
+__all__ = ["TOP_KEYS", "validate"]
+
+#: Every key a scenario file may have at its top level.
+TOP_KEYS = SCENARIO.names
+
+
+def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) -> Scenario | None:
+    """The Scenario the plain data describe, or None with every problem in ``chk.problems``."""
+    if data is None:
+        chk.fail("(top level)", "the file holds no scenario (expected a mapping of scenario keys)")
+        return None
+    top = chk.keys(data, "", SCENARIO)
+    if not isinstance(data, dict):
+        return None
+    name = chk.value(top, SCENARIO, "name", "")
+    if name is not None and not re.fullmatch(SCENARIO["name"].pattern, name):
+        chk.fail("name", f"must use only letters, digits, '_', '-' and '.' (got {show_value(name)})")
+    description = top.get("description", "")
+    if not isinstance(description, str):
+        chk.fail("description", f"must be a string (got {show_value(description)})")
+        description = ""
+    seed = chk.value(top, SCENARIO, "seed", "")
+
+    t = chk.keys(top.get("time"), "time", TIME)
+    dt_s, substeps, duration_s, record_every = (chk.value(t, TIME, key, "time") for key in TIME.names)
+    if dt_s and duration_s and duration_s / dt_s > 1e8:
+        chk.fail("time.duration_s", f"gives {duration_s / dt_s:.3g} ticks at dt_s={dt_s}; at most 1e8 allowed")
+    if dt_s and duration_s and duration_s < dt_s:
+        chk.fail("time.duration_s", f"must be at least one control period dt_s={fmt_number(dt_s)} (got {show_value(duration_s)})")
+
+    r = chk.keys(top.get("road"), "road", ROAD)
+    width_m = chk.value(r, ROAD, "width_m", "road")
+    boundary = chk.value(r, ROAD, "boundary", "road")
+
+    c = chk.keys(top.get("car"), "car", CAR)
+    car_len, car_w, mass = (chk.value(c, CAR, key, "car") for key in CAR.names)
+
+    ld = chk.keys(top.get("leader"), "leader", LEADER)
+    v0 = chk.value(ld, LEADER, "speed_mps", "leader")
+    leader_y = chk.value(ld, LEADER, "y_m", "leader")
+    if v0 and duration_s and v0 * duration_s > MAX_ROAD_M:
+        chk.fail("time.duration_s", f"the leader would travel {v0 * duration_s:.3g} m (leader.speed_mps x "
+                 f"time.duration_s); at most {MAX_ROAD_M:.0e} m of road is supported (got {show_value(duration_s)})")
+
+    s = chk.keys(top.get("sensing"), "sensing", SENSING)
+    cones = {}
+    for axis in ("y", "x"):
+        cone = SENSING[axis]
+        sub = chk.keys(s.get(axis), f"sensing.{axis}", cone)
+        cones[axis] = tuple(chk.value(sub, cone, key, f"sensing.{axis}") for key in ("cone_deg", "range_m"))
+    level_tol = chk.value(s, SENSING, "level_tol_m", "sensing")
+    obstacle_weight = None
+    if s.get("obstacle_weight", "equal") != "equal":
+        obstacle_weight = chk.number(s, "obstacle_weight", "sensing", **OBSTACLE_WEIGHT.bounds)
+
+    lw = chk.keys(top.get("laws"), "laws", LAWS)
+    W = chk.value(lw, LAWS, "W", "laws")
+    axes = {}
+    for axis in ("y", "x"):
+        law = LAWS[axis]
+        sub = chk.keys(lw.get(axis), f"laws.{axis}", law)
+        axes[axis] = tuple(chk.value(sub, law, key, f"laws.{axis}") for key in ("b", "k", "g_m"))
+    split = chk.value(lw, LAWS, "split", "laws")
+    c_policy = chk.value(lw, LAWS, "c_policy", "laws")
+
+    form = None
+    cars: list[CarInit] = []
+    if ("formation" in top) == ("cars" in top):
+        chk.fail("formation", "give exactly one of 'formation' or 'cars'")
+    elif "formation" in top:
+        form = formation(top["formation"], chk)
+    else:
+        cars = explicit_cars(top["cars"], chk)
+    exp = expect(top.get("expect"), chk, duration_s) if "expect" in top else None
+    walls = road_walls(r, width_m, car_w, chk)
+    obst = obstacles(top["obstacles"], chk) if "obstacles" in top else []
+    level_ids = formation_car_ids(form.levels, form.per_level) if form is not None else None
+    ids = {i for row in level_ids for i in row} if level_ids is not None else {c.id for c in cars}
+    evs = events(top["events"], chk, duration_s, ids, level_ids, obst) if "events" in top else []
+    n_obst = len(obst) + sum(1 for e in (top.get("events") or []) if isinstance(e, dict)
+                             and e.get("action") == "add_obstacle")
+    fixed = graphs(top["graphs"], chk, ids, boundary, n_obst) if "graphs" in top else None
+    imp = impulses(top["impulses"], chk, duration_s) if "impulses" in top else None
+
+    if chk.problems:
+        return None
+    scn = Scenario(
+        name=name,
+        description=description,
+        seed=seed,
+        time=TimeSpec(dt_s, substeps, duration_s, record_every),
+        road=RoadSpec(width_m, boundary, *walls),
+        car=CarSpec(car_len, car_w, mass),
+        leader=LeaderSpec(v0, leader_y),
+        sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol, obstacle_weight),
+        laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split, c_policy or "recompute"),
+        formation=form,
+        cars=tuple(cars),
+        source=source,
+        text=text,
+        overrides=overrides,
+        expect=exp,
+        events=tuple(evs),
+        obstacles=tuple(obst),
+        graphs=fixed,
+        impulses=imp,
+    )
+    check_geometry(scn, chk)
+    return None if chk.problems else scn
