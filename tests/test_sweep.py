@@ -1,4 +1,4 @@
-"""Parameter sweeps (issue 8): sweep files, local runs, failures, resume, the map.
+"""Parameter sweeps: sweep files, local runs, failures, resume, the map.
 
 The base scenario is the paper's formation cut to 20 s of simulated time, so
 one variant costs about a second, most of it starting the variant's process.
@@ -20,18 +20,12 @@ from conftest import ROOT, SCENARIOS, run_cli
 
 from sandbox.io.scenario import load_scenario
 from sandbox.spec.scenario import ScenarioError
-from sandbox.sweep.runner import (
-    LocalExecutor,
-    VariantTask,
-    columns,
-    is_sweep_file,
-    load_sweep_file,
-    plan,
-    read_table,
-    run_isolated,
-    run_sweep,
-    tasks_for,
-)
+from sandbox.sweep.executors import LocalExecutor
+from sandbox.sweep.plan import plan, validate_sweep
+from sandbox.sweep.runner import run_sweep
+from sandbox.sweep.spec import is_sweep_file, load_sweep_file
+from sandbox.sweep.table import columns, read_table
+from sandbox.sweep.variant import VariantTask, run_isolated, tasks_for
 
 BASE = SCENARIOS / "paper_steady.yaml"
 
@@ -83,7 +77,7 @@ random:
     # Seeded: the same file plans the same variants.
     assert plan(load_sweep_file(path)) == variants
     # The overrides are exactly what --set would be given.
-    task = tasks_for(sw, variants[:1], tmp_path, record=False)[0]
+    task = next(tasks_for(sw, variants[:1], tmp_path, record=False))
     assert task.overrides[:2] == ("time.duration_s=20", "time.record_every=100")
     assert task.overrides[2:4] == ("laws.y.b=0.2", "laws.y.k=0.001")
     assert columns(sw)[:5] == ["variant", "laws.y.b", "laws.y.k", "seed", "laws.W"]
@@ -140,8 +134,6 @@ def test_sweep_files_are_told_apart_from_scenarios(tmp_path):
 
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.sweep.yaml")), ids=lambda p: p.name)
 def test_every_shipped_sweep_validates_with_every_variant(path):
-    from sandbox.sweep.runner import validate_sweep
-
     sweep, problems = validate_sweep(path)
     assert problems == []
     assert len(plan(sweep)) >= 4
@@ -155,7 +147,7 @@ def test_the_example_sweep_validates():
     ks = sorted({v.values[1][1] for v in variants})
     assert 0.4 in bs and 0.001 in ks  # the paper's gains are on the grid
     for v in variants:  # every variant is a valid scenario
-        load_scenario(BASE, list(tasks_for(sw, [v], Path("."), False)[0].overrides))
+        load_scenario(BASE, list(next(tasks_for(sw, [v], Path("."), False)).overrides))
 
 
 # --------------------------------------------------------------------------
@@ -190,10 +182,11 @@ def test_local_sweep_rows_match_a_direct_run(gains_sweep):
     assert list(rows[0]) == columns(sw)
 
     from sandbox.run.guards import ContactGuard
-    from sandbox.run.tick import NullRecorder, simulate
+    from sandbox.run.records import NullRecorder
+    from sandbox.run.tick import simulate
 
     scn = load_scenario(BASE, ["time.duration_s=20", "time.record_every=100", "laws.y.b=0.8", "laws.y.k=0.004"])
-    direct = simulate(scn, observers=[ContactGuard(scn, NullRecorder())]).summary()
+    direct = simulate(scn, observers=[ContactGuard.for_scenario(scn, NullRecorder())]).summary()
     assert float(rows[3]["max_level_gap_error_m"]) == direct["theory"]["max_level_gap_error_m"]
     assert float(rows[3]["min_gap_m"]) == direct["contacts"]["min_gap_m"]
     # Different gains, different figures: the overrides reached the runs.
@@ -203,7 +196,7 @@ def test_local_sweep_rows_match_a_direct_run(gains_sweep):
 def test_dask_cluster_gives_the_same_table(gains_sweep, tmp_path):
     """The same sweep on a dask.distributed LocalCluster (2 worker processes): identical table."""
     distributed = pytest.importorskip("dask.distributed")
-    from sandbox.sweep.runner import DaskExecutor
+    from sandbox.sweep.executors import DaskExecutor
 
     sw, local = gains_sweep
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -217,7 +210,7 @@ def test_dask_cluster_gives_the_same_table(gains_sweep, tmp_path):
 
 def test_a_variant_past_its_time_limit_is_an_error_row(gains_sweep, tmp_path):
     sw, _ = gains_sweep
-    task = tasks_for(sw, plan(sw)[:1], tmp_path, False)[0]
+    task = next(tasks_for(sw, plan(sw)[:1], tmp_path, False))
     row = run_isolated(VariantTask(**{**task.__dict__, "timeout_s": 0.05}))
     assert row["status"] == "error" and "timed out after 0.05 s" in row["message"]
     assert row["variant"] == 0 and row["laws.y.b"] == "0.2"
@@ -338,7 +331,7 @@ def test_sweep_plot_draws_the_map_and_the_theory(gains_sweep, tmp_path):
     pytest.importorskip("matplotlib")
     import json
 
-    from sandbox.cli.sweep_plot import predicted
+    from sandbox.sweep.plot import predicted
 
     _, res = gains_sweep
     out = res.table.parent
@@ -361,8 +354,6 @@ def test_sweep_plot_draws_the_map_and_the_theory(gains_sweep, tmp_path):
 
 
 def test_validate_sweep_reports_variant_problems_once(tmp_path):
-    from sandbox.sweep.runner import validate_sweep
-
     path = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0, 30.0]}\n")
     sweep, lines = validate_sweep(path)
     assert len(plan(sweep)) == 3 and len(lines) == 2
@@ -393,11 +384,11 @@ def test_measured_and_predicted_stability_agree_on_a_cyclic_graph(tmp_path):
     checked against the quadratic solved here; the runs diverge exactly on the predicted side."""
     base = SCENARIOS / "cyclic_lateral_graph.yaml"
     if not base.exists():
-        pytest.skip("needs scenarios/cyclic_lateral_graph.yaml (issue 4)")
+        pytest.skip("needs scenarios/cyclic_lateral_graph.yaml")
     pytest.importorskip("matplotlib")
     import json
 
-    from sandbox.cli.sweep_plot import predicted
+    from sandbox.sweep.plot import predicted
 
     path = tmp_path / "cyc.sweep.yaml"
     path.write_text(f"scenario: {base}\nset: {{time.duration_s: 200}}\n"

@@ -73,17 +73,10 @@ class _Bar:
 
 def run(args) -> int:
     from sandbox.spec.scenario import ScenarioError
-    from sandbox.sweep.runner import (
-        DaskExecutor,
-        LocalExecutor,
-        check_measure,
-        load_sweep_file,
-        plan,
-        probe_figures,
-        run_sweep,
-        validate_sweep,
-        variant_problems,
-    )
+    from sandbox.sweep.executors import DaskExecutor, LocalExecutor
+    from sandbox.sweep.plan import plan, validate_sweep, variant_problems
+    from sandbox.sweep.runner import check_measure, probe_figures, run_sweep
+    from sandbox.sweep.spec import load_sweep_file
 
     sweep = load_sweep_file(args.sweep)
     out = Path(args.out) if args.out else Path(sweep.results_dir)

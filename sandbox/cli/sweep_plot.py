@@ -11,14 +11,13 @@ curve where the predicted settling time equals the run's duration.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from sandbox.cli.common import EXIT_OK, InputError, writable
 
-__all__ = ["add_parser", "predicted", "run"]
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
@@ -46,34 +45,9 @@ def _axis_for(x_key: str, y_key: str) -> str:
     return "both"
 
 
-def _margin(eqg: dict, axis: str) -> tuple[float, float]:
-    axes = ("y", "x") if axis == "both" else (axis,)
-    margin = max(float(eqg[a]["margin"]) for a in axes)
-    settle = max(float(eqg[a]["settling_time_s"]) if eqg[a]["settling_time_s"] is not None else math.inf
-                 for a in axes)
-    return margin, settle
-
-
-def predicted(meta: dict, row: dict, axis: str):
-    """The theory for one row's variant (a :class:`sandbox.sweep.plot.Prediction`: margin,
-    settling time, duration, mu), from its equilibrium graphs as ``laneless analyze`` finds them."""
-    from sandbox.io.scenario import parse_scenario
-    from sandbox.model.analysis import analyze_scenario
-    from sandbox.run.tick import initial_state
-    from sandbox.sweep.plot import Prediction
-
-    overrides = list(meta["set"]) + [f"{p}={row[p]}" for p in meta["params"]]
-    scn = parse_scenario(meta["scenario_text"], meta["scenario"], overrides)
-    eqg = analyze_scenario(scn, initial_state(scn, np.random.default_rng(scn.seed)))["equilibrium_graphs"]
-    margin, settle = _margin(eqg, axis)
-    mus = None if axis == "both" else tuple(
-        complex(*v) if isinstance(v, list) else complex(v) for v in eqg[axis]["laplacian_eigenvalues"])
-    return Prediction(margin, settle, scn.time.duration_s, mus)
-
-
 def run(args) -> int:
     from sandbox.io.figures import stability_map
-    from sandbox.sweep.plot import build_map, theory_overlay
+    from sandbox.sweep.plot import build_map, predicted, theory_overlay
     from sandbox.sweep.table import read_table
 
     path = Path(args.results)

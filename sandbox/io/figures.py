@@ -9,18 +9,20 @@
   recomputed from the recorded state.
 
 Each function takes a :class:`sandbox.io.readback.Recording` and writes one PNG.
+:func:`stability_map` draws a sweep's stability map (``laneless sweep-plot``).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from sandbox.io.readback import Recording, errors_over_time
 
-__all__ = ["FIGURES", "errors_against_time", "formation_snapshots", "pick_cars", "vy_against_time",
-           "write_all", "x_against_time"]
+__all__ = ["FIGURES", "HeatMap", "HeatMapTheory", "errors_against_time", "formation_snapshots", "pick_cars",
+           "stability_map", "vy_against_time", "write_all", "x_against_time"]
 
 FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
 
@@ -188,3 +190,137 @@ def write_all(rec: Recording, out_dir: Path, *, times_s=None, cars=None, referen
         vy_against_time(rec, out_dir / f"{prefix}vy_vs_time.png", cars, reference),
         errors_against_time(rec, out_dir / f"{prefix}spacing_errors.png"),
     ]
+
+
+# --------------------------------------------------------------------------
+# Stability maps (``laneless sweep-plot``): a sweep's measured map with the theory over it
+# --------------------------------------------------------------------------
+
+
+class HeatMap(Protocol):
+    """A measured map to draw (``sandbox.sweep.plot.MapData`` is one): values per cell over two keys."""
+
+    x_key: str
+    y_key: str
+    metric: str
+    xs: np.ndarray
+    ys: np.ndarray
+    values: np.ndarray
+    """Shape (len(ys), len(xs)); NaN where nothing was measured."""
+    failed: np.ndarray
+    contacts: np.ndarray | None
+    log_x: bool
+    log_y: bool
+    x_edges: np.ndarray
+    y_edges: np.ndarray
+    x_centres: np.ndarray
+    y_centres: np.ndarray
+
+
+class HeatMapTheory(Protocol):
+    """The predicted margin and settling time on a grid (``sandbox.sweep.plot.TheoryOverlay`` is one)."""
+
+    gx: np.ndarray
+    gy: np.ndarray
+    margin: np.ndarray
+    settling_s: np.ndarray
+    duration_s: float
+    label: str
+
+
+def stability_map(m: HeatMap, png: str | Path, *, theory: HeatMapTheory | None = None,
+                  threshold: float | None = None, log_color: bool | None = None, title: str = "") -> dict:
+    """Draw the map to ``png``: cells coloured by the metric, failed cells hatched, cells with
+    car-car contacts ringed, the predicted stability boundary (margin = 0), the curve where the
+    predicted settling time equals the run's length and, with ``threshold``, the measured contour.
+    Returns what was drawn (for the CLI's report)."""
+    import matplotlib
+
+    plt = _plt()
+    from matplotlib import patheffects
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch, Rectangle
+
+    finite = m.values[np.isfinite(m.values)]
+    if log_color is None:
+        log_color = bool(finite.size and (finite > 0).all() and finite.max() / finite.min() >= 100)
+    if log_color and finite.size and not (finite > 0).all():
+        log_color = False
+    if finite.size:
+        norm = LogNorm(finite.min(), finite.max()) if log_color else Normalize(finite.min(), finite.max())
+    else:
+        norm = Normalize(0, 1)
+    fig, ax = plt.subplots(figsize=(8.2, 6.4), dpi=110)
+    ex, ey = m.x_edges, m.y_edges
+    cmap = matplotlib.colormaps["viridis"].copy()
+    cmap.set_bad("#bbbbbb")
+    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(m.values), cmap=cmap, norm=norm, shading="flat")
+    cb = fig.colorbar(mesh, ax=ax)
+    cb.set_label(m.metric + (" (log scale)" if log_color else ""))
+    if m.log_x:
+        ax.set_xscale("log")
+    if m.log_y:
+        ax.set_yscale("log")
+    ax.set_xlim(ex[0], ex[-1])
+    ax.set_ylim(ey[0], ey[-1])
+    handles = []
+    # Failed cells: hatched; cells with contacts: a ring.
+    for iy, ix in zip(*np.nonzero(m.failed)):
+        ax.add_patch(Rectangle((ex[ix], ey[iy]), ex[ix + 1] - ex[ix], ey[iy + 1] - ey[iy],
+                               fill=False, hatch="xx", edgecolor="#d62728", lw=0))
+    if m.failed.any():
+        handles.append(Patch(facecolor="none", edgecolor="#d62728", hatch="xx", label="run did not complete"))
+    cx, cy = m.x_centres, m.y_centres
+    if m.contacts is not None and m.contacts.any():
+        iy, ix = np.nonzero(m.contacts)
+        ax.scatter(cx[ix], cy[iy], s=140, facecolors="none", edgecolors="#ff7f0e", linewidths=2.0, zorder=4)
+        handles.append(Line2D([], [], marker="o", ls="", markerfacecolor="none", markeredgecolor="#ff7f0e",
+                              markeredgewidth=2, markersize=10, label="car-car contacts"))
+    if m.values.size <= 150:
+        for iy in range(m.ys.size):
+            for ix in range(m.xs.size):
+                v = m.values[iy, ix]
+                if np.isfinite(v):
+                    ax.text(cx[ix], cy[iy], f"{v:.2g}", ha="center", va="center", fontsize=7,
+                            color="white" if norm(v) < 0.6 else "black", zorder=5)
+    drawn = {"boundary": False, "settled_curve": False, "threshold_curve": False}
+    if theory is not None:
+        TX, TY = np.meshgrid(theory.gx, theory.gy)
+        marg = np.asarray(theory.margin, dtype=float)
+        if np.nanmin(marg) < 0 < np.nanmax(marg):
+            ax.contour(TX, TY, marg, levels=[0.0], colors="#d62728", linewidths=2.5, zorder=6)
+            drawn["boundary"] = True
+            handles.append(Line2D([], [], color="#d62728", lw=2.5,
+                                  label=f"predicted stability boundary (margin = 0), {theory.label}"))
+        else:
+            state = "stable" if np.nanmax(marg) < 0 else "not stable"
+            handles.append(Line2D([], [], color="none",
+                                  label=f"theory ({theory.label}): {state} everywhere on this map, "
+                                        f"margin in [{np.nanmin(marg):.2g}, {np.nanmax(marg):.2g}] 1/s"))
+        ratio = np.log(np.where(np.isfinite(theory.settling_s), theory.settling_s, 1e300) / theory.duration_s)
+        if np.nanmin(ratio) < 0 < np.nanmax(ratio):
+            halo = [patheffects.withStroke(linewidth=3.6, foreground="black")]
+            cs = ax.contour(TX, TY, ratio, levels=[0.0], colors="white", linewidths=2.0, linestyles="--", zorder=6)
+            cs.set(path_effects=halo)
+            drawn["settled_curve"] = True
+            handles.append(Line2D([], [], color="white", lw=2.0, ls="--", path_effects=halo,
+                                  label=f"predicted settling time of the slowest mode (to 2 %) = "
+                                        f"the run's {theory.duration_s:g} s"))
+    if threshold is not None and np.isfinite(m.values).sum() >= 4 and m.xs.size > 1 and m.ys.size > 1:
+        vals = np.where(np.isfinite(m.values), m.values, np.nanmax(m.values))
+        CX, CY = np.meshgrid(cx, cy)
+        if vals.min() < threshold < vals.max():
+            ax.contour(CX, CY, vals, levels=[threshold], colors="#ff7f0e", linewidths=1.8, linestyles=":", zorder=6)
+            drawn["threshold_curve"] = True
+            handles.append(Line2D([], [], color="#ff7f0e", lw=1.8, ls=":",
+                                  label=f"measured: {m.metric} = {threshold:g}"))
+    ax.set_xlabel(m.x_key)
+    ax.set_ylabel(m.y_key)
+    ax.set_title(title or f"{m.metric} over {m.x_key} x {m.y_key}", fontsize=10)
+    if handles:
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.11), fontsize=7.5, frameon=False)
+    fig.tight_layout()
+    fig.savefig(png)
+    plt.close(fig)
+    return drawn

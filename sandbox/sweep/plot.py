@@ -1,24 +1,53 @@
-"""Stability maps: a sweep's results table as a PNG heat map, with theory drawn over it.
+"""Stability maps: a sweep's results table as a grid of measured values, and the theory over it.
 
-Two steps, kept apart: :func:`build_map` turns table rows into a grid of
-measured values over two varied keys (aggregating rows that share a cell),
-and :func:`render` draws it with matplotlib (the ``figures`` extra), with the
-predicted curves that the caller computed from the theory (the CLI uses
-``laneless analyze``'s analysis of each cell's equilibrium graph). This module
-runs nothing and prints nothing.
+The maths only, kept apart from the drawing (:func:`sandbox.io.figures.stability_map`):
+:func:`build_map` turns table rows into a grid of measured values over two
+varied keys (aggregating rows that share a cell); :func:`theory_overlay` puts
+the predicted margin and settling time on the map, from one prediction per
+row (:func:`predicted`: ``laneless analyze``'s analysis of the row's equilibrium
+graphs); :func:`agreement` counts the cells where prediction and measurement
+agree. This module runs nothing and prints nothing.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["AGGREGATES", "MapData", "TheoryOverlay", "build_map", "cell_edges", "render", "use_log"]
+from sandbox.model.analysis import gamma_roots, settling_time_s
+
+__all__ = ["AGGREGATES", "Agreement", "MapData", "Prediction", "TheoryOverlay", "agreement", "build_map",
+           "cell_edges", "predicted", "theory_overlay", "use_log"]
 
 AGGREGATES = ("max", "mean", "median", "min")
 _OK = ("completed",)
+
+
+def use_log(values: np.ndarray, ratio: float = 10.0) -> bool:
+    """A log axis for positive values spanning at least ``ratio``."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return bool(v.size >= 2 and (v > 0).all() and v.max() / v.min() >= ratio)
+
+
+def cell_edges(centres: np.ndarray, log: bool) -> np.ndarray:
+    """Cell boundaries around sorted centres (midpoints; geometric on a log axis)."""
+    c = np.log(centres) if log else np.asarray(centres, dtype=float)
+    if c.size == 1:
+        edges = np.array([c[0] - 0.5, c[0] + 0.5]) if not log else np.array([c[0] - 0.35, c[0] + 0.35])
+    else:
+        mid = (c[1:] + c[:-1]) / 2
+        edges = np.concatenate(([c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]))
+    if not log and c[0] > 0 and edges[0] <= 0:
+        edges[0] = c[0] / 2  # positive keys (gains, weights) keep a positive axis
+    return np.exp(edges) if log else edges
+
+
+def _centres(edges: np.ndarray, log: bool) -> np.ndarray:
+    return np.sqrt(edges[:-1] * edges[1:]) if log else (edges[:-1] + edges[1:]) / 2
 
 
 class MapData(NamedTuple):
@@ -41,6 +70,31 @@ class MapData(NamedTuple):
     unmeasured: np.ndarray
     """Cells where some variant did not run at all (invalid or error): no physical outcome."""
 
+    @property
+    def log_x(self) -> bool:
+        return use_log(self.xs)
+
+    @property
+    def log_y(self) -> bool:
+        return use_log(self.ys)
+
+    @property
+    def x_edges(self) -> np.ndarray:
+        return cell_edges(self.xs, self.log_x)
+
+    @property
+    def y_edges(self) -> np.ndarray:
+        return cell_edges(self.ys, self.log_y)
+
+    @property
+    def x_centres(self) -> np.ndarray:
+        """Where each column is drawn (the middle of its cell, geometric on a log axis)."""
+        return _centres(self.x_edges, self.log_x)
+
+    @property
+    def y_centres(self) -> np.ndarray:
+        return _centres(self.y_edges, self.log_y)
+
 
 class TheoryOverlay(NamedTuple):
     """The predicted quantities on a grid of (x, y) points (shape (len(gy), len(gx)))."""
@@ -55,6 +109,29 @@ class TheoryOverlay(NamedTuple):
     """The runs' simulated time: the settled curve is settling_s = duration_s."""
     label: str
     """Which axis, and where it came from, for the legend."""
+
+
+class Prediction(NamedTuple):
+    """The theory for one row's variant."""
+
+    margin: float
+    """Largest real part of Gamma's eigenvalues [1/s]."""
+    settling_s: float
+    """Predicted settling time of the slowest mode [s]."""
+    duration_s: float
+    """The run's simulated time [s]."""
+    mus: tuple[complex, ...] | None
+    """The axis's reduced-Laplacian eigenvalues (None when both axes are drawn)."""
+
+
+class Agreement(NamedTuple):
+    what: str
+    """The predicted property, for example ``predicted stable (margin < 0)``."""
+    agree: int
+    """Cells where prediction and measurement agree."""
+    cells: int
+    predicted: int
+    measured: int
 
 
 def _num(text: str) -> float:
@@ -98,120 +175,87 @@ def build_map(rows: list[dict], x_key: str, y_key: str, metric: str, agg: str = 
     return MapData(x_key, y_key, metric, xs, ys, values, failed, contacts, runs, cells, unmeasured)
 
 
-def use_log(values: np.ndarray, ratio: float = 10.0) -> bool:
-    """A log axis for positive values spanning at least ``ratio``."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    return bool(v.size >= 2 and (v > 0).all() and v.max() / v.min() >= ratio)
+def _margin(eqg: dict, axis: str) -> tuple[float, float]:
+    axes = ("y", "x") if axis == "both" else (axis,)
+    margin = max(float(eqg[a]["margin"]) for a in axes)
+    settle = max(float(eqg[a]["settling_time_s"]) if eqg[a]["settling_time_s"] is not None else math.inf
+                 for a in axes)
+    return margin, settle
 
 
-def cell_edges(centres: np.ndarray, log: bool) -> np.ndarray:
-    """Cell boundaries around sorted centres (midpoints; geometric on a log axis)."""
-    c = np.log(centres) if log else np.asarray(centres, dtype=float)
-    if c.size == 1:
-        edges = np.array([c[0] - 0.5, c[0] + 0.5]) if not log else np.array([c[0] - 0.35, c[0] + 0.35])
+def predicted(meta: dict, row: dict, axis: str) -> Prediction:
+    """The theory for one row's variant, from its equilibrium graphs as ``laneless analyze``
+    finds them (``meta``: the sweep's ``sweep.json``; ``axis``: y, x or both, the worse of the two)."""
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.model.analysis import analyze_scenario
+    from sandbox.run.tick import initial_state
+
+    overrides = list(meta["set"]) + [f"{p}={row[p]}" for p in meta["params"]]
+    scn = parse_scenario(meta["scenario_text"], meta["scenario"], overrides)
+    eqg = analyze_scenario(scn, initial_state(scn, np.random.default_rng(scn.seed)))["equilibrium_graphs"]
+    margin, settle = _margin(eqg, axis)
+    mus = None if axis == "both" else tuple(
+        complex(*v) if isinstance(v, list) else complex(v) for v in eqg[axis]["laplacian_eigenvalues"])
+    return Prediction(margin, settle, scn.time.duration_s, mus)
+
+
+def _fine(centres: np.ndarray, log: bool, n: int = 160) -> np.ndarray:
+    e = cell_edges(centres, log)
+    return np.geomspace(e[0], e[-1], n) if log else np.linspace(e[0], e[-1], n)
+
+
+def theory_overlay(m: MapData, predict: Callable[[dict], Prediction], axis: str, source: str) -> TheoryOverlay:
+    """The theory over the map: on a fine grid when the map's keys are one axis's b and k
+    (the spectrum does not depend on them, eq. (6): the roots of lambda^2 + b mu lambda + k mu),
+    else one value per cell (the worst of its rows). ``predict(row)`` gives a row's theory."""
+    shape = m.values.shape
+    margin = np.full(shape, np.nan)
+    settle = np.full(shape, np.nan)
+    durations, spectra = set(), set()
+    for (iy, ix), rs in m.cell_rows.items():
+        for r in rs:
+            p = predict(r)
+            margin[iy, ix] = p.margin if np.isnan(margin[iy, ix]) else max(margin[iy, ix], p.margin)
+            settle[iy, ix] = p.settling_s if np.isnan(settle[iy, ix]) else max(settle[iy, ix], p.settling_s)
+            durations.add(p.duration_s)
+            spectra.add(None if p.mus is None else tuple(np.round(np.array(p.mus), 12)))
+    duration = max(durations)
+    label = f"{axis} axis, {source}"
+    if (axis != "both" and {m.x_key, m.y_key} == {f"laws.{axis}.b", f"laws.{axis}.k"} and len(spectra) == 1
+            and None not in spectra):
+        mu = np.array(next(iter(spectra)), dtype=complex)
+        gx, gy = _fine(m.xs, m.log_x), _fine(m.ys, m.log_y)
+        fm = np.empty((gy.size, gx.size))
+        for j, yv in enumerate(gy):
+            for i, xv in enumerate(gx):
+                b, k = (xv, yv) if m.x_key.endswith(".b") else (yv, xv)
+                lam = gamma_roots(mu, k, b)
+                fm[j, i] = max(float(lam.real.max()), 0.0 if np.any(np.abs(mu) < 1e-12) else -math.inf)
+        fs = np.vectorize(settling_time_s)(fm)
+        return TheoryOverlay(gx, gy, fm, fs, duration, label)
+    return TheoryOverlay(m.x_centres, m.y_centres, margin, settle, duration, label)
+
+
+def agreement(m: MapData, theory: TheoryOverlay, threshold: float) -> list[Agreement]:
+    """How often theory and measurement agree, cell by cell: stability (margin < 0 vs the run
+    completed with metric <= threshold) and settling (predicted settling time <= the run's
+    duration vs the same). Cells whose variants did not run (invalid, error) are left out;
+    a fault (the run diverged until a guard stopped it) counts as not settled."""
+    if theory.margin.shape != m.values.shape:  # fine grid: sample it at the cell centres
+        lx, ly = m.log_x, m.log_y
+        gx = np.log(theory.gx) if lx else theory.gx
+        gy = np.log(theory.gy) if ly else theory.gy
+        ix = np.abs(gx[None, :] - (np.log(m.xs) if lx else m.xs)[:, None]).argmin(axis=1)
+        iy = np.abs(gy[None, :] - (np.log(m.ys) if ly else m.ys)[:, None]).argmin(axis=1)
+        margin = theory.margin[np.ix_(iy, ix)]
+        settle = theory.settling_s[np.ix_(iy, ix)]
     else:
-        mid = (c[1:] + c[:-1]) / 2
-        edges = np.concatenate(([c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]))
-    if not log and c[0] > 0 and edges[0] <= 0:
-        edges[0] = c[0] / 2  # positive keys (gains, weights) keep a positive axis
-    return np.exp(edges) if log else edges
-
-
-def render(m: MapData, png: str, *, theory: TheoryOverlay | None = None, threshold: float | None = None,
-           log_color: bool | None = None, title: str = "") -> dict:
-    """Draw the map to ``png``; returns what was drawn (for the CLI's report)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib import patheffects
-    from matplotlib.colors import LogNorm, Normalize
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    logx, logy = use_log(m.xs), use_log(m.ys)
-    finite = m.values[np.isfinite(m.values)]
-    if log_color is None:
-        log_color = bool(finite.size and (finite > 0).all() and finite.max() / finite.min() >= 100)
-    if log_color and finite.size and not (finite > 0).all():
-        log_color = False
-    if finite.size:
-        norm = LogNorm(finite.min(), finite.max()) if log_color else Normalize(finite.min(), finite.max())
-    else:
-        norm = Normalize(0, 1)
-    fig, ax = plt.subplots(figsize=(8.2, 6.4), dpi=110)
-    ex, ey = cell_edges(m.xs, logx), cell_edges(m.ys, logy)
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("#bbbbbb")
-    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(m.values), cmap=cmap, norm=norm, shading="flat")
-    cb = fig.colorbar(mesh, ax=ax)
-    cb.set_label(m.metric + (" (log scale)" if log_color else ""))
-    if logx:
-        ax.set_xscale("log")
-    if logy:
-        ax.set_yscale("log")
-    ax.set_xlim(ex[0], ex[-1])
-    ax.set_ylim(ey[0], ey[-1])
-    handles = []
-    # Failed cells: hatched; cells with contacts: a ring.
-    for iy, ix in zip(*np.nonzero(m.failed)):
-        ax.add_patch(matplotlib.patches.Rectangle((ex[ix], ey[iy]), ex[ix + 1] - ex[ix], ey[iy + 1] - ey[iy],
-                                                  fill=False, hatch="xx", edgecolor="#d62728", lw=0))
-    if m.failed.any():
-        handles.append(Patch(facecolor="none", edgecolor="#d62728", hatch="xx", label="run did not complete"))
-    cx = np.sqrt(ex[:-1] * ex[1:]) if logx else (ex[:-1] + ex[1:]) / 2
-    cy = np.sqrt(ey[:-1] * ey[1:]) if logy else (ey[:-1] + ey[1:]) / 2
-    if m.contacts is not None and m.contacts.any():
-        iy, ix = np.nonzero(m.contacts)
-        ax.scatter(cx[ix], cy[iy], s=140, facecolors="none", edgecolors="#ff7f0e", linewidths=2.0, zorder=4)
-        handles.append(Line2D([], [], marker="o", ls="", markerfacecolor="none", markeredgecolor="#ff7f0e",
-                              markeredgewidth=2, markersize=10, label="car-car contacts"))
-    if m.values.size <= 150:
-        for iy in range(m.ys.size):
-            for ix in range(m.xs.size):
-                v = m.values[iy, ix]
-                if np.isfinite(v):
-                    shade = norm(v)
-                    ax.text(cx[ix], cy[iy], f"{v:.2g}", ha="center", va="center", fontsize=7,
-                            color="white" if shade < 0.6 else "black", zorder=5)
-    drawn = {"boundary": False, "settled_curve": False, "threshold_curve": False}
-    if theory is not None:
-        TX, TY = np.meshgrid(theory.gx, theory.gy)
-        marg = np.asarray(theory.margin, dtype=float)
-        if np.nanmin(marg) < 0 < np.nanmax(marg):
-            ax.contour(TX, TY, marg, levels=[0.0], colors="#d62728", linewidths=2.5, zorder=6)
-            drawn["boundary"] = True
-            handles.append(Line2D([], [], color="#d62728", lw=2.5,
-                                  label=f"predicted stability boundary (margin = 0), {theory.label}"))
-        else:
-            state = "stable" if np.nanmax(marg) < 0 else "not stable"
-            handles.append(Line2D([], [], color="none",
-                                  label=f"theory ({theory.label}): {state} everywhere on this map, "
-                                        f"margin in [{np.nanmin(marg):.2g}, {np.nanmax(marg):.2g}] 1/s"))
-        ratio = np.log(np.where(np.isfinite(theory.settling_s), theory.settling_s, 1e300) / theory.duration_s)
-        if np.nanmin(ratio) < 0 < np.nanmax(ratio):
-            halo = [patheffects.withStroke(linewidth=3.6, foreground="black")]
-            cs = ax.contour(TX, TY, ratio, levels=[0.0], colors="white", linewidths=2.0, linestyles="--", zorder=6)
-            cs.set(path_effects=halo)
-            drawn["settled_curve"] = True
-            handles.append(Line2D([], [], color="white", lw=2.0, ls="--", path_effects=halo,
-                                  label=f"predicted settling time of the slowest mode (to 2 %) = "
-                                        f"the run's {theory.duration_s:g} s"))
-    if threshold is not None and np.isfinite(m.values).sum() >= 4 and m.xs.size > 1 and m.ys.size > 1:
-        vals = np.where(np.isfinite(m.values), m.values, np.nanmax(m.values))
-        CX, CY = np.meshgrid(cx, cy)
-        if vals.min() < threshold < vals.max():
-            ax.contour(CX, CY, vals, levels=[threshold], colors="#ff7f0e", linewidths=1.8, linestyles=":", zorder=6)
-            drawn["threshold_curve"] = True
-            handles.append(Line2D([], [], color="#ff7f0e", lw=1.8, ls=":",
-                                  label=f"measured: {m.metric} = {threshold:g}"))
-    ax.set_xlabel(m.x_key)
-    ax.set_ylabel(m.y_key)
-    ax.set_title(title or f"{m.metric} over {m.x_key} x {m.y_key}", fontsize=10)
-    if handles:
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.11), fontsize=7.5, frameon=False)
-    fig.tight_layout()
-    fig.savefig(png)
-    plt.close(fig)
-    return drawn
+        margin, settle = theory.margin, theory.settling_s
+    cells = (m.runs > 0) & ~m.unmeasured
+    measured = np.isfinite(m.values) & (m.values <= threshold) & ~m.failed
+    out = []
+    for what, pred in (("predicted stable (margin < 0)", margin < 0),
+                       (f"predicted settled within {theory.duration_s:g} s", settle <= theory.duration_s)):
+        out.append(Agreement(what, int((pred == measured)[cells].sum()), int(cells.sum()),
+                             int(pred[cells].sum()), int(measured[cells].sum())))
+    return out

@@ -1,837 +1,49 @@
-"""Parameter sweeps: many variants of one scenario, each run in its own process.
+"""Running a sweep: every variant not yet in the results table, on an executor, resumable.
 
-A sweep file (``*.sweep.yaml``) names a base scenario, the keys to vary (a
-grid and/or seeded random samples over any scenario key by dotted path,
-applied exactly as ``laneless run --set KEY=VALUE``), what to measure per run
-and where the results go::
-
-    name: paper_gains
-    scenario: paper_steady.yaml        # relative to the sweep file
-    set: {time.duration_s: 1000}       # fixed overrides for every variant
-    grid:                              # the cartesian product, first key slowest
-      laws.y.b: [0.1, 0.2, 0.4]
-      laws.y.k: {log: [0.00025, 0.004], num: 5}
-    random:                            # crossed with every grid point
-      samples: 4
-      seed: 1
-      params:
-        seed: {integers: [0, 1000]}
-    measure: [max_level_gap_error_m, collisions.car_car]
-    results: {dir: recordings/sweeps/paper_gains, format: csv, record: false}
-
-Every variant runs through one function, :func:`run_variant`, in a fresh
-interpreter started by :func:`run_isolated` (a spawned ``python -m
-sandbox.cli._sweep_worker``; pymunk and rerun are not safe to share across
-threads or forks, and a crash of one variant cannot take others with it).
-Locally a thread pool waits on those processes; on a Dask cluster each Dask
-task calls the same :func:`run_isolated` on its worker. Rows go to one CSV
-table as they finish, so a sweep that is stopped resumes where it left off.
-
-This module never prints; the CLI (``sandbox/cli/sweep.py``) reports.
+Rows go to one CSV table as variants finish, so a sweep that is stopped
+(Ctrl-C, SIGTERM, a kill) resumes where it left off: a row whose varied
+values are those of a planned variant is done and is not run again, unless
+the base scenario, the fixed overrides, the figures or ``check:`` changed
+(kept in ``sweep.json`` beside the table), which is refused. This module never
+prints; the CLI (``sandbox/cli/sweep.py``) reports.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import itertools
 import json
-import math
 import os
-import pickle
-import re
-import signal
-import subprocess
-import sys
-import threading
 import time
-import uuid
-from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-
-from sandbox.io.scenario import load_sweep, parse_scenario
 from sandbox.spec.scenario import ScenarioError
+from sandbox.sweep.executors import Executor
+from sandbox.sweep.plan import Plan, Variant, plan
 
-__all__ = [
-    "DEFAULT_MEASURE",
-    "Distribution",
-    "GridAxis",
-    "SWEEP_SUFFIX",
-    "STATUSES",
-    "Sweep",
-    "SweepRun",
-    "Variant",
-    "VariantTask",
-    "columns",
-    "flatten_summary",
-    "is_sweep_file",
-    "load_sweep_file",
-    "plan",
-    "read_table",
-    "run_isolated",
-    "run_sweep",
-    "run_variant",
-    "tasks_for",
-    "validate_sweep",
-    "variant_problems",
-]
-
-SWEEP_SUFFIX = ".sweep.yaml"
-#: Figures measured when a sweep does not say (names resolve against the run summary).
-DEFAULT_MEASURE = (
-    "max_level_gap_error_m",
-    "max_lateral_error_m",
-    "max_speed_error_mps",
-    "max_same_level_spread_m",
-    "collisions.car_car",
-    "collisions.car_wall",
-    "sim_time_s",
+# ``is_sweep_file`` and ``validate_sweep``: re-exported for sandbox/cli/check.py and validate.py, which
+# import them from here (their home is the package: ``from sandbox.sweep import ...``).
+from sandbox.sweep.plan import validate_sweep as validate_sweep
+from sandbox.sweep.spec import Sweep
+from sandbox.sweep.spec import is_sweep_file as is_sweep_file
+from sandbox.sweep.table import TableWriter, columns, read_table, write_parquet, write_table
+from sandbox.sweep.variant import (
+    VariantTask,
+    error_row,
+    flatten_summary,
+    probe_task,
+    resolve_figure,
+    run_isolated,
+    tasks_for,
 )
-#: Exit states of a variant: the run's own (completed, fault) or the sweep's.
-STATUSES = ("completed", "fault", "invalid", "error")
-FORMATS = ("csv", "parquet")
-_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*")
-_DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
 
+__all__ = ["SweepRun", "check_measure", "probe_figures", "run_sweep"]
 
-def is_sweep_file(path: str | Path) -> bool:
-    """True for a sweep file (its name ends in ``.sweep.yaml``), not a scenario."""
-    return str(path).endswith(SWEEP_SUFFIX)
-
-
-# --------------------------------------------------------------------------
-# The sweep file, as frozen objects
-# --------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class GridAxis:
-    key: str
-    """Scenario key by dotted path, as for ``--set``."""
-    values: tuple
-    """The values, in the order given (or generated by linear/log spacing)."""
-
-
-@dataclass(frozen=True)
-class Distribution:
-    key: str
-    kind: str
-    """uniform, loguniform (low, high), integers (low..high inclusive) or choice."""
-    args: tuple
-
-
-@dataclass(frozen=True)
-class Sweep:
-    name: str
-    description: str
-    source: str
-    """The sweep file's path."""
-    scenario: str
-    """The base scenario's path (resolved against the sweep file's folder)."""
-    scenario_text: str
-    fixed: tuple[tuple[str, Any], ...]
-    """``set:`` overrides applied to every variant, as (key, value)."""
-    grid: tuple[GridAxis, ...]
-    samples: int
-    """Random samples per grid point (0: no random part)."""
-    sample_seed: int
-    random: tuple[Distribution, ...]
-    measure: tuple[str, ...]
-    check: bool
-    """Also evaluate the scenario's ``expect:`` block per variant."""
-    results_dir: str
-    format: str
-    record: bool
-    """Write one recording per variant."""
-    timeout_s: float | None
-    """Wall-clock limit per variant (None: no limit)."""
-
-    @property
-    def params(self) -> tuple[str, ...]:
-        """The varied keys, in column order."""
-        return tuple(a.key for a in self.grid) + tuple(d.key for d in self.random)
-
-
-@dataclass(frozen=True)
-class Variant:
-    index: int
-    values: tuple[tuple[str, Any], ...]
-    """(key, value) of every varied key."""
-
-    @property
-    def cells(self) -> tuple[str, ...]:
-        """The values as written in the table (the resume key)."""
-        return tuple(cell(v) for _, v in self.values)
-
-
-@dataclass(frozen=True)
-class VariantTask:
-    """Everything a worker needs to run one variant; plain and picklable."""
-
-    sweep: str
-    index: int
-    params: tuple[tuple[str, str], ...]
-    """(key, table cell) of every varied key."""
-    scenario_text: str
-    scenario_source: str
-    overrides: tuple[str, ...]
-    """``KEY=VALUE`` strings: the fixed ones, then the varied ones."""
-    measure: tuple[str, ...]
-    check: bool
-    recording: str
-    """Absolute path of the variant's recording, or '' for none."""
-    recording_id: str
-    timeout_s: float | None = None
-    max_ticks: int | None = None
-    """Stop after this many ticks (the CLI's quick probe of the figures)."""
-
-
-def cell(value: Any) -> str:
-    """A value as one table cell: numbers in full precision, strings as they are."""
-    if isinstance(value, str):
-        return value
-    if value is None:
-        return ""
-    if isinstance(value, float) and not math.isfinite(value):
-        return repr(value)
-    return json.dumps(value)
-
-
-def _override(key: str, value: Any) -> str:
-    # JSON is valid YAML flow; floats keep full precision (repr).
-    return f"{key}={json.dumps(value)}"
-
-
-def _round(v: float) -> float:
-    """12 significant digits: the value applied is the value written."""
-    return float(f"{v:.12g}")
-
-
-def load_sweep_file(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; raise :class:`ScenarioError` listing every problem."""
-    if not is_sweep_file(path):
-        raise ScenarioError([f"{path}: a sweep file's name must end in {SWEEP_SUFFIX}"])
-    return load_sweep(path, _validate)
-
-
-_TOP = ("name", "description", "scenario", "set", "grid", "random", "measure", "check", "results")
-
-
-def _validate(data: Any, chk, source: str, text: str) -> Sweep | None:
-    top = chk.mapping(data, "", _TOP, required=("scenario",))
-    if not isinstance(data, dict):
-        return None
-    default_name = Path(source).name[: -len(SWEEP_SUFFIX)] if is_sweep_file(source) else Path(source).stem
-    name = chk.text(top, "name", "", default=default_name)
-    if name is not None and not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-        chk.fail("name", f"must use only letters, digits, '_', '-' and '.' (got {name!r})")
-    description = top.get("description", "")
-    if not isinstance(description, str):
-        chk.fail("description", "must be a string")
-        description = ""
-
-    scenario, scenario_text = None, ""
-    rel = chk.text(top, "scenario", "")
-    if rel is not None:
-        p = Path(rel)
-        if not p.is_absolute():
-            p = Path(source).parent / p
-        if is_sweep_file(p):
-            chk.fail("scenario", f"must be a scenario, not a sweep file (got {rel!r})")
-        else:
-            try:
-                scenario_text = p.read_text(encoding="utf-8")
-                scenario = str(p)
-            except FileNotFoundError:
-                chk.fail("scenario", f"no such file: {p}")
-            except (OSError, UnicodeDecodeError) as exc:
-                chk.fail("scenario", f"cannot read {p} ({exc})")
-
-    fixed = []
-    s = chk.mapping(top.get("set"), "set", tuple(top.get("set") or ()) if isinstance(top.get("set"), dict) else ())
-    for key, value in s.items():
-        if _check_key(chk, f"set.{key}", key):
-            fixed.append((key, value))
-
-    grid = []
-    g = top.get("grid")
-    gm = chk.mapping(g, "grid", tuple(g) if isinstance(g, dict) else ())
-    for key, spec in gm.items():
-        path = f"grid.{key}"
-        if not _check_key(chk, path, key):
-            continue
-        values = _grid_values(spec, path, chk)
-        if values is not None:
-            grid.append(GridAxis(key, values))
-
-    samples, sample_seed, random = 0, 0, []
-    if "random" in top:
-        r = chk.mapping(top["random"], "random", ("samples", "seed", "params"), required=("samples", "params"))
-        samples = chk.number(r, "samples", "random", ge=1, le=1_000_000, integer=True) or 0
-        sample_seed = chk.number(r, "seed", "random", default=0, ge=0, lt=2**63, integer=True) or 0
-        rp = r.get("params")
-        pm = chk.mapping(rp, "random.params", tuple(rp) if isinstance(rp, dict) else ())
-        if isinstance(rp, dict) and not rp:
-            chk.fail("random.params", "must name at least one key to sample")
-        for key, spec in pm.items():
-            path = f"random.params.{key}"
-            if _check_key(chk, path, key):
-                d = _distribution(key, spec, path, chk)
-                if d is not None:
-                    random.append(d)
-    if not grid and not random and "grid" in top and not gm:
-        chk.fail("grid", "must name at least one key to vary")
-    if "grid" not in top and "random" not in top:
-        chk.fail("grid", "missing: give a grid, random samples or both")
-    seen: dict[str, str] = {}
-    for where, keys in (("set", [k for k, _ in fixed]), ("grid", [a.key for a in grid]),
-                        ("random.params", [d.key for d in random])):
-        for key in keys:
-            if key in seen:
-                chk.fail(f"{where}.{key}", f"is also given in {seen[key]}: vary or fix a key in one place only")
-            seen.setdefault(key, where)
-
-    measure = DEFAULT_MEASURE
-    if "measure" in top:
-        m = top["measure"]
-        if not isinstance(m, list) or not m:
-            chk.fail("measure", f"must be a non-empty list of summary figures (got {m!r})")
-        else:
-            out = []
-            for i, item in enumerate(m):
-                if not isinstance(item, str) or not _KEY.fullmatch(item):
-                    chk.fail(f"measure[{i}]", f"must be a figure name like max_level_gap_error_m or "
-                             f"collisions.car_car (got {item!r})")
-                elif item in out:
-                    chk.fail(f"measure[{i}]", f"is listed twice ({item!r})")
-                else:
-                    out.append(item)
-            measure = tuple(out)
-    check = top.get("check", False)
-    if not isinstance(check, bool):
-        chk.fail("check", f"must be true or false (got {check!r})")
-        check = False
-
-    res = chk.mapping(top.get("results"), "results", ("dir", "format", "record", "timeout_s"))
-    results_dir = chk.text(res, "dir", "results", default=f"recordings/sweeps/{name}")
-    fmt = chk.choice(res, "format", "results", FORMATS, "csv")
-    record = res.get("record", False)
-    if not isinstance(record, bool):
-        chk.fail("results.record", f"must be true or false (got {record!r})")
-    timeout_s = chk.number(res, "timeout_s", "results", default=None, gt=0, le=1e7)
-    clash = set(measure) & ({"variant", "status", "message", "check", "recording", "wall_s"} | set(seen))
-    for c in sorted(clash):
-        chk.fail("measure", f"figure {c!r} clashes with a column of the table; measure it by its full path")
-    if chk.problems:
-        return None
-    return Sweep(name, description, source, scenario, scenario_text, tuple(fixed), tuple(grid), samples,
-                 sample_seed, tuple(random), measure, check, results_dir, fmt, record, timeout_s)
-
-
-def _check_key(chk, path: str, key: Any) -> bool:
-    if not isinstance(key, str) or not _KEY.fullmatch(key):
-        chk.fail(path, f"must be a scenario key by dotted path, like laws.y.b (got {key!r})")
-        return False
-    return True
-
-
-def _is_value(v: Any) -> bool:
-    if isinstance(v, float):
-        return math.isfinite(v)
-    if isinstance(v, (bool, int, str)):
-        return True
-    if isinstance(v, list):
-        return all(_is_value(x) for x in v)
-    return False
-
-
-def _grid_values(spec: Any, path: str, chk) -> tuple | None:
-    if isinstance(spec, list):
-        if not spec:
-            chk.fail(path, "must list at least one value")
-            return None
-        if not all(_is_value(v) for v in spec):
-            chk.fail(path, f"values must be numbers, strings, booleans or lists of them (got {spec!r})")
-            return None
-        if len({cell(v) for v in spec}) != len(spec):
-            chk.fail(path, f"lists a value twice (got {spec!r})")
-            return None
-        return tuple(spec)
-    if isinstance(spec, dict):
-        m = chk.mapping(spec, path, ("linear", "log", "num"), required=("num",))
-        kinds = [k for k in ("linear", "log") if k in m]
-        if len(kinds) != 1:
-            chk.fail(path, "give exactly one of linear: [start, stop] or log: [start, stop], with num")
-            return None
-        kind = kinds[0]
-        num = chk.number(m, "num", path, ge=1, le=100_000, integer=True)
-        ends = _pair(m[kind], f"{path}.{kind}", chk, positive=kind == "log")
-        if num is None or ends is None:
-            return None
-        vals = np.geomspace(*ends, num) if kind == "log" else np.linspace(*ends, num)
-        out = tuple(_round(float(v)) for v in vals)
-        if len(set(out)) != len(out):
-            chk.fail(path, f"gives repeated values (got {list(out)})")
-            return None
-        return out
-    chk.fail(path, f"must be a list of values or {{linear|log: [start, stop], num: N}} (got {spec!r})")
-    return None
-
-
-def _pair(raw: Any, path: str, chk, positive: bool = False, integer: bool = False) -> tuple | None:
-    kind = "whole numbers" if integer else "numbers"
-    if (not isinstance(raw, list) or len(raw) != 2
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in raw)
-            or (integer and any(not float(v).is_integer() for v in raw))):
-        chk.fail(path, f"must be [low, high], two finite {kind} (got {raw!r})")
-        return None
-    lo, hi = raw
-    if positive and (lo <= 0 or hi <= 0):
-        chk.fail(path, f"must be > 0 on a log scale (got {raw!r})")
-        return None
-    if hi < lo:
-        chk.fail(path, f"must have low <= high (got {raw!r})")
-        return None
-    return (int(lo), int(hi)) if integer else (float(lo), float(hi))
-
-
-def _distribution(key: str, spec: Any, path: str, chk) -> Distribution | None:
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in _DISTRIBUTIONS:
-        chk.fail(path, f"must be one of {{uniform|loguniform|integers: [low, high]}} or {{choice: [values]}} "
-                 f"(got {spec!r})")
-        return None
-    kind, raw = next(iter(spec.items()))
-    sub = f"{path}.{kind}"
-    if kind == "choice":
-        if not isinstance(raw, list) or not raw or not all(_is_value(v) for v in raw):
-            chk.fail(sub, f"must be a non-empty list of values (got {raw!r})")
-            return None
-        return Distribution(key, kind, tuple(raw))
-    ends = _pair(raw, sub, chk, positive=kind == "loguniform", integer=kind == "integers")
-    return None if ends is None else Distribution(key, kind, ends)
-
-
-# --------------------------------------------------------------------------
-# Planning: the variants, in a fixed order
-# --------------------------------------------------------------------------
-
-
-def _draw(d: Distribution, rng: np.random.Generator) -> Any:
-    if d.kind == "uniform":
-        return _round(float(rng.uniform(*d.args)))
-    if d.kind == "loguniform":
-        lo, hi = np.log(d.args[0]), np.log(d.args[1])
-        return _round(float(np.exp(rng.uniform(lo, hi))))
-    if d.kind == "integers":
-        return int(rng.integers(d.args[0], d.args[1], endpoint=True))
-    return d.args[int(rng.integers(len(d.args)))]
-
-
-def plan(sweep: Sweep) -> list[Variant]:
-    """Every variant: the grid's cartesian product (first key slowest), each
-    crossed with the random samples (drawn once, from ``random.seed``, key by
-    key in the order given). Variants with identical values appear once."""
-    rng = np.random.default_rng(sweep.sample_seed)
-    samples = [tuple((d.key, _draw(d, rng)) for d in sweep.random) for _ in range(sweep.samples)] or [()]
-    points = itertools.product(*[[(a.key, v) for v in a.values] for a in sweep.grid])
-    out, seen = [], set()
-    for point in points:
-        for sample in samples:
-            values = tuple(point) + sample
-            key = tuple(cell(v) for _, v in values)
-            if key in seen:
-                continue
-            seen.add(key)
-            out.append(Variant(len(out), values))
-    return out
-
-
-def recording_id(sweep: Sweep, variant: Variant) -> str:
-    """A recording id unique to this sweep and these values (stable across reruns)."""
-    token = json.dumps([sweep.name, sweep.scenario, [list(p) for p in sweep.fixed], list(variant.cells),
-                        list(sweep.params)], default=str)
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, "laneless-sweep:" + token))
-
-
-def tasks_for(sweep: Sweep, variants: Iterable[Variant], out_dir: Path, record: bool) -> list[VariantTask]:
-    fixed = tuple(_override(k, v) for k, v in sweep.fixed)
-    tasks = []
-    for v in variants:
-        rec = str((out_dir / "recordings" / f"{sweep.name}-{v.index:04d}.rrd").resolve()) if record else ""
-        tasks.append(VariantTask(
-            sweep=sweep.name, index=v.index, params=tuple(zip(sweep.params, v.cells)),
-            scenario_text=sweep.scenario_text, scenario_source=sweep.scenario,
-            overrides=fixed + tuple(_override(k, val) for k, val in v.values), measure=sweep.measure,
-            check=sweep.check, recording=rec, recording_id=recording_id(sweep, v) if record else "",
-            timeout_s=sweep.timeout_s,
-        ))
-    return tasks
-
-
-def columns(sweep: Sweep) -> list[str]:
-    """The result table's columns."""
-    # recording: the variant's .rrd relative to the table's folder ('' when not recorded);
-    # wall_s: the variant's wall time, the only column that differs between two runs of a sweep.
-    return ["variant", *sweep.params, "status", "message", *sweep.measure, "check", "recording", "wall_s"]
-
-
-def variant_problems(sweep: Sweep, variants: Iterable[Variant] | None = None) -> dict[int, list[str]]:
-    """Validate each variant's scenario (nothing runs): variant index -> its problems."""
-    fixed = [_override(k, v) for k, v in sweep.fixed]
-    out = {}
-    for v in plan(sweep) if variants is None else variants:
-        try:
-            parse_scenario(sweep.scenario_text, sweep.scenario, fixed + [_override(k, x) for k, x in v.values])
-        except ScenarioError as exc:
-            out[v.index] = list(exc.problems)
-    return out
-
-
-def validate_sweep(path: str | Path) -> tuple[Sweep, list[str]]:
-    """Check a sweep file as ``laneless validate`` would: the file itself (raises
-    :class:`ScenarioError`), then every variant's scenario. Returns the sweep and
-    one line per distinct variant problem, with how many variants have it."""
-    sweep = load_sweep_file(path)
-    seen: dict[str, list[int]] = {}
-    for index, problems in variant_problems(sweep).items():
-        for line in problems:
-            # "--set laws.y.b=20: laws.y.b: ..." -> "laws.y.b: ...": one line for all values.
-            seen.setdefault(re.sub(r"^--set [^:]*: ", "", line), []).append(index)
-    lines = []
-    for line, idx in seen.items():
-        which = ", ".join(str(i) for i in idx[:5]) + (", ..." if len(idx) > 5 else "")
-        lines.append(f"{sweep.source}: variant{'s' if len(idx) > 1 else ''} {which} "
-                     f"({len(idx)} of {len(plan(sweep))}): {line}")
-    return sweep, lines
-
-
-# --------------------------------------------------------------------------
-# One variant
-# --------------------------------------------------------------------------
-
-
-#: Summary sections that are inputs, not figures.
-_NOT_FIGURES = ("overrides",)
-
-
-def flatten_summary(summary: dict, prefix: str = "") -> dict[str, Any]:
-    """Every scalar of a run summary by dotted path (lists and the ``overrides`` inputs are left out)."""
-    out: dict[str, Any] = {}
-    for key, value in summary.items():
-        path = f"{prefix}.{key}" if prefix else str(key)
-        if not prefix and key in _NOT_FIGURES:
-            continue
-        if isinstance(value, dict):
-            out.update(flatten_summary(value, path))
-        elif isinstance(value, (bool, int, float, str)) or value is None:
-            out[path] = value
-    return out
-
-
-def resolve_figure(figures: dict[str, Any], name: str) -> str:
-    """The summary path a measure name means: the exact path, or the one path
-    ending in ``.name``. Raises ``KeyError`` with what is available."""
-    if name in figures:
-        return name
-    hits = [p for p in figures if p.endswith("." + name)]
-    if len(hits) == 1:
-        return hits[0]
-    if hits:
-        raise KeyError(f"figure {name!r} is ambiguous: {', '.join(sorted(hits))}")
-    numeric = sorted(p for p, v in figures.items() if isinstance(v, (int, float)) and not isinstance(v, bool))
-    raise KeyError(f"figure {name!r} is not in the run summary (available: {', '.join(numeric)})")
-
-
-def _make_recorder(scn, task: VariantTask):
-    # The same recorder ``laneless run`` writes (cli/run.py), with the sweep's recording id.
-    from sandbox._version import __version__
-    from sandbox.io.recording import RerunRecorder
-
-    gap = scn.laws.y.g_m / scn.laws.W
-    return RerunRecorder(
-        task.recording, app_id="laneless", recording_id=task.recording_id, road_width_m=scn.road.width_m,
-        y_range_m=(-gap, (scn.formation.levels if scn.formation else 1) * gap
-                   + scn.leader.speed_mps * scn.time.duration_s + 2 * gap),
-        car_size_m=(scn.car.width_m, scn.car.length_m), description=scn.description, scenario_text=scn.text,
-        properties={"scenario": scn.name, "source": scn.source, "seed": scn.seed,
-                    "laneless_version": __version__, "sweep": task.sweep, "variant": task.index,
-                    "overrides": json.dumps(dict(scn.overrides))},
-    )
-
-
-def _expectations(scn, summary: dict) -> str:
-    """'pass', or 'fail: ...' naming each failed expectation of the scenario's
-    ``expect:`` key (issue 6; a scenario without one must complete), as
-    ``laneless check`` judges them."""
-    from sandbox.run.expect import evaluate, implicit
-
-    results = evaluate(getattr(scn, "expect", None) or implicit(), summary)
-    failed = [r for r in results if not r.passed]
-    if not failed:
-        return "pass"
-    return "fail: " + "; ".join(f"{r.bound} (measured {r.measured})" for r in failed)
-
-
-def _observers(scn, recorder) -> list:
-    """The observers ``laneless run`` uses, so the same figures are measured."""
-    try:
-        from sandbox.run.guards import ContactGuard
-    except ImportError:  # the contact guard (issue 6) is not in this tree
-        return []
-    return [ContactGuard(scn, recorder)]
-
-
-def run_variant(task: VariantTask) -> dict[str, Any]:
-    """Run one variant in this process and return its table row.
-
-    Never raises for a bad variant: a scenario that does not validate is
-    ``invalid``, a numerical fault is ``fault`` (the run's own status), any
-    other exception is ``error``; the message says why.
-    """
-    start = time.perf_counter()
-    row: dict[str, Any] = {"variant": task.index, **dict(task.params), "status": "error", "message": "",
-                           **dict.fromkeys(task.measure, None), "check": "", "recording": "", "wall_s": None}
-    try:
-        scn = parse_scenario(task.scenario_text, task.scenario_source, list(task.overrides))
-    except ScenarioError as exc:
-        row.update(status="invalid", message=" | ".join(exc.problems))
-        row["wall_s"] = round(time.perf_counter() - start, 3)
-        return row
-    recorder = None
-    try:
-        from sandbox.run.tick import NullRecorder, simulate
-
-        recorder = _make_recorder(scn, task) if task.recording else NullRecorder()
-        try:
-            outcome = simulate(scn, recorder, max_ticks=task.max_ticks, observers=_observers(scn, recorder))
-        finally:
-            recorder.close()
-        if task.recording:
-            row["recording"] = task.recording
-        summary = outcome.summary()
-        figures = flatten_summary(summary)
-        for name in task.measure:
-            row[name] = figures[resolve_figure(figures, name)]
-        if task.max_ticks is not None:
-            row["_figures"] = sorted(figures)
-        row["status"], row["message"] = outcome.status, outcome.message
-        if task.check:
-            row["check"] = _expectations(scn, summary)
-    except KeyboardInterrupt:
-        row.update(status="interrupted", message="interrupted")
-    except Exception as exc:  # a bad variant must not stop the others
-        row.update(status="error", message=f"{type(exc).__name__}: {exc}")
-    row["wall_s"] = round(time.perf_counter() - start, 3)
-    return row
-
-
-#: The worker entry point that :func:`run_isolated` starts.
-WORKER_MODULE = "sandbox.cli._sweep_worker"
-
-
-def run_isolated(task: VariantTask, started: Callable[[subprocess.Popen], None] | None = None) -> dict[str, Any]:
-    """Run one variant in a fresh interpreter (spawned, never forked) and return its row.
-
-    The same call is used on local cores and on Dask workers. A worker that
-    dies, hangs past ``timeout_s`` or prints no row gives an ``error`` row.
-    ``started`` receives the process (so a caller can stop it).
-    """
-    start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", WORKER_MODULE], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)
-    if started is not None:
-        started(proc)
-    try:
-        out, err = proc.communicate(pickle.dumps(task), timeout=task.timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, err = proc.communicate()
-        return _error_row(task, f"timed out after {task.timeout_s:g} s", start)
-    if proc.returncode == 0:
-        try:
-            return json.loads(out.decode("utf-8"))
-        except ValueError:
-            pass
-    tail = err.decode("utf-8", "replace").strip().splitlines()[-3:]
-    rc = proc.returncode
-    how = f"killed by signal {-rc}" if rc is not None and rc < 0 else f"exit code {rc}"
-    if rc is not None and rc < 0 and -rc in (signal.SIGTERM, signal.SIGINT):
-        return {**_error_row(task, "interrupted", start), "status": "interrupted"}
-    return _error_row(task, f"worker process died ({how})" + (f": {' / '.join(tail)}" if tail else ""), start)
-
-
-def _error_row(task: VariantTask, message: str, start: float) -> dict[str, Any]:
-    return {"variant": task.index, **dict(task.params), "status": "error", "message": message,
-            **dict.fromkeys(task.measure, None), "check": "", "recording": "",
-            "wall_s": round(time.perf_counter() - start, 3)}
-
-
-# --------------------------------------------------------------------------
-# The results table
-# --------------------------------------------------------------------------
-
-
-def _fmt_cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def read_table(path: Path) -> tuple[list[str], list[dict[str, str]], int]:
-    """Header, complete rows, and how many broken rows (cut by a kill) were dropped."""
-    text = path.read_text(encoding="utf-8")
-    broken = 0
-    if text and not text.endswith("\n"):  # every row is written with its newline: the last one was cut
-        text = text[: text.rfind("\n") + 1]
-        broken = 1
-    reader = csv.reader(io.StringIO(text, newline=""))
-    header = next(reader, None)
-    if header is None:
-        return [], [], broken
-    rows = []
-    for rec in reader:
-        if len(rec) != len(header):
-            broken += 1
-            continue
-        rows.append(dict(zip(header, rec)))
-    return header, rows, broken
-
-
-def _write_table(path: Path, header: list[str], rows: list[dict]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        for r in rows:
-            w.writerow([_fmt_cell(r.get(c)) for c in header])
-    os.replace(tmp, path)
-
-
-def _write_parquet(csv_path: Path, out: Path) -> None:
-    try:
-        import pyarrow.csv as pacsv
-        import pyarrow.parquet as pq
-    except ImportError:
-        raise ScenarioError([f"results.format: parquet needs pyarrow (pip install pyarrow); {csv_path} was "
-                             "written as CSV"]) from None
-    pq.write_table(pacsv.read_csv(csv_path), out)
-
-
-# --------------------------------------------------------------------------
-# Executors: local cores or a Dask cluster, both calling run_isolated
-# --------------------------------------------------------------------------
-
-
-class LocalExecutor:
-    """``workers`` variants at a time on this machine, each in its own process."""
-
-    def __init__(self, workers: int):
-        self.workers = workers
-        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep")
-        self._procs: set[subprocess.Popen] = set()
-        self._lock = threading.Lock()
-        self._stopping = False
-
-    def describe(self) -> str:
-        return f"{self.workers} local worker{'s' if self.workers != 1 else ''}"
-
-    def _run(self, task: VariantTask) -> dict:
-        if self._stopping:
-            return {**_error_row(task, "interrupted", time.perf_counter()), "status": "interrupted"}
-        holder: list[subprocess.Popen] = []
-
-        def started(proc):
-            holder.append(proc)
-            with self._lock:
-                self._procs.add(proc)
-                if self._stopping:
-                    proc.terminate()
-
-        try:
-            return run_isolated(task, started)
-        finally:
-            with self._lock:
-                for p in holder:
-                    self._procs.discard(p)
-
-    def submit(self, task: VariantTask):
-        return self._pool.submit(self._run, task)
-
-    def wait_any(self, futures: set, timeout: float):
-        done, _ = wait(futures, timeout=timeout, return_when=FIRST_COMPLETED)
-        return done
-
-    def stop(self) -> None:
-        """Stop launching, and end running variants (SIGTERM: they close their recordings)."""
-        with self._lock:
-            self._stopping = True
-            for p in self._procs:
-                if p.poll() is None:
-                    p.terminate()
-        self._pool.shutdown(wait=True, cancel_futures=True)
-
-    def close(self) -> None:
-        self._pool.shutdown(wait=True)
-
-
-class DaskExecutor:
-    """Variants as tasks on a Dask distributed cluster; each task runs
-    :func:`run_isolated` on its worker, so each variant still gets its own process."""
-
-    def __init__(self, address: str):
-        try:
-            from dask.distributed import Client
-        except ImportError:
-            raise ScenarioError(["--scheduler needs dask.distributed: pip install 'laneless-sandbox[dask]'"]) from None
-        try:
-            self.client = Client(address, timeout="10s", set_as_default=False)
-        except (OSError, TimeoutError) as exc:
-            raise ScenarioError([f"--scheduler {address}: cannot connect ({exc})"]) from None
-        self.address = address
-        self._token = uuid.uuid4().hex[:8]
-
-    def describe(self) -> str:
-        n = sum(self.client.nthreads().values())
-        return f"Dask cluster {self.address} ({n} worker thread{'s' if n != 1 else ''})"
-
-    def submit(self, task: VariantTask):
-        return self.client.submit(run_isolated, task, pure=False,
-                                  key=f"laneless-sweep-{task.sweep}-{task.index}-{self._token}")
-
-    def wait_any(self, futures: set, timeout: float):
-        # Poll: dask's wait() needs a default client, and this one is not made the default.
-        end = time.monotonic() + timeout
-        while True:
-            done = {f for f in futures if f.done()}
-            if done or time.monotonic() >= end:
-                return done
-            time.sleep(0.02)
-
-    def result(self, fut, task: VariantTask) -> dict:
-        try:
-            return fut.result()
-        except Exception as exc:  # the worker was lost, or the task could not run
-            return _error_row(task, f"dask task failed: {type(exc).__name__}: {exc}", time.perf_counter())
-
-    def stop(self) -> None:
-        self.client.close()
-
-    def close(self) -> None:
-        self.client.close()
-
-
-# --------------------------------------------------------------------------
-# The sweep
-# --------------------------------------------------------------------------
+#: How often the wait loop wakes to report progress [s].
+_POLL_S = 0.5
+#: What makes two rows with the same varied values the same run (kept in sweep.json).
+_SAME_RUN = ("scenario_text", "set", "measure", "check")
 
 
 @dataclass(frozen=True)
@@ -854,8 +66,8 @@ class SweepRun:
     """Rows of the table that are not in this sweep's plan (kept)."""
 
 
-def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = None, retry_failed: bool = False,
-              on_row: Callable[[dict, int, int], None] | None = None,
+def run_sweep(sweep: Sweep, executor: Executor, out_dir: Path, *, record: bool | None = None,
+              retry_failed: bool = False, on_row: Callable[[dict, int, int], None] | None = None,
               on_wait: Callable[[int, int], None] | None = None) -> SweepRun:
     """Run every variant not yet in ``out_dir/results.csv`` and return what happened.
 
@@ -871,76 +83,96 @@ def run_sweep(sweep: Sweep, executor, out_dir: Path, *, record: bool | None = No
     table = out_dir / "results.csv"
     header = columns(sweep)
     variants = plan(sweep)
-    by_key = {v.cells: v for v in variants}
-    rows: dict[int, dict] = {}
-    foreign: list[dict] = []
-    broken = 0
-    if table.exists():
-        _check_same_runs(sweep, out_dir)
-        old_header, old_rows, broken = read_table(table)
-        if old_header and old_header != header:
-            raise ScenarioError([f"{table}: this table has columns {', '.join(old_header)}, but the sweep "
-                                 f"{sweep.source} writes {', '.join(header)}: give another --out or delete it"])
-        for r in old_rows:
-            v = by_key.get(tuple(r[p] for p in sweep.params))
-            if v is None:
-                foreign.append(r)
-            elif retry_failed and r["status"] not in ("completed", "fault"):
-                continue
-            else:
-                rows[v.index] = {**r, "variant": v.index}
-    todo = [v for v in variants if v.index not in rows]
+    rows, foreign, broken = _resume(sweep, variants, table, header, retry_failed)
     _write_meta(sweep, out_dir, len(variants))
-    _write_table(table, header, [rows[i] for i in sorted(rows)] + foreign)
-    tasks = {t.index: t for t in tasks_for(sweep, todo, out_dir, record)}
+    write_table(table, header, [rows[i] for i in sorted(rows)] + foreign)
+    to_run = len(variants) - len(rows)
+    tasks = tasks_for(sweep, (v for v in variants if v.index not in rows), out_dir, record)
     interrupted = False
     done_n = 0
-    fh = open(table, "a", newline="", encoding="utf-8")
-    writer = csv.writer(fh, lineterminator="\n")
-    futures: dict = {}
-    try:
-        for t in tasks.values():
-            futures[executor.submit(t)] = t
-        pending = set(futures)
-        while pending:
-            finished = executor.wait_any(pending, timeout=0.5)
-            if on_wait is not None:
-                on_wait(done_n, len(tasks))
-            for fut in finished:
-                pending.discard(fut)
-                task = futures[fut]
-                row = executor.result(fut, task) if hasattr(executor, "result") else fut.result()
-                row.pop("_figures", None)
+    with TableWriter(table, header) as writer:
+        try:
+            for task, row in _finished(executor, iter(tasks), lambda: on_wait and on_wait(done_n, to_run)):
+                row.pop("_summary", None)
                 if row.get("status") == "interrupted":
                     continue  # not done: a resumed sweep runs it again
                 if row.get("recording"):  # relative to the table, so the folder can move
                     row["recording"] = os.path.relpath(row["recording"], out_dir.resolve())
                 rows[task.index] = row
-                writer.writerow([_fmt_cell(row.get(c)) for c in header])
-                fh.flush()
+                writer.append(row)
                 done_n += 1
                 if on_row is not None:
-                    on_row(row, done_n, len(tasks))
-    except KeyboardInterrupt:
-        interrupted = True
-        executor.stop()
-    finally:
-        fh.close()
+                    on_row(row, done_n, to_run)
+        except KeyboardInterrupt:
+            interrupted = True
+            executor.stop()
     if not interrupted:
         executor.close()
     ordered = [rows[i] for i in sorted(rows)] + foreign
-    _write_table(table, header, ordered)
+    write_table(table, header, ordered)
     if sweep.format == "parquet" and not interrupted:
-        _write_parquet(table, out_dir / "results.parquet")
+        write_parquet(table, out_dir / "results.parquet")
     counts: dict[str, int] = {}
     for r in ordered:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
-    return SweepRun(table, len(variants), len(variants) - len(todo), done_n, counts, interrupted,
+    return SweepRun(table, len(variants), len(variants) - to_run, done_n, counts, interrupted,
                     time.perf_counter() - start, broken, len(foreign))
 
 
-#: What makes two rows with the same varied values the same run (kept in sweep.json).
-_SAME_RUN = ("scenario_text", "set", "measure", "check")
+def _finished(executor: Executor, tasks: Iterator[VariantTask],
+              tick: Callable[[], object]) -> Iterator[tuple[VariantTask, dict]]:
+    """The one wait loop: keep ``executor.slots`` tasks submitted, yield (task, row) as each finishes,
+    and call ``tick`` every time the wait wakes (a result, or ``_POLL_S`` passed)."""
+    pending: dict[Future, VariantTask] = {}
+
+    def fill() -> None:
+        slots = executor.slots
+        while len(pending) < slots:
+            task = next(tasks, None)
+            if task is None:
+                return
+            pending[executor.submit(task)] = task
+
+    fill()
+    while pending:
+        done, _ = wait(pending, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+        tick()
+        for fut in done:
+            task = pending.pop(fut)
+            try:
+                row = fut.result()
+            except Exception as exc:  # the worker was lost, or the task could not run
+                row = error_row(task, f"{executor.failure}: {type(exc).__name__}: {exc}", time.perf_counter())
+            yield task, row
+        fill()
+
+
+# --------------------------------------------------------------------------
+# Resuming
+# --------------------------------------------------------------------------
+
+
+def _resume(sweep: Sweep, variants: Plan, table: Path, header: list[str],
+            retry_failed: bool) -> tuple[dict[int, dict], list[dict], int]:
+    """The rows of an earlier run of the sweep: (done rows by variant, rows not in the plan, broken rows)."""
+    rows: dict[int, dict] = {}
+    foreign: list[dict] = []
+    if not table.exists():
+        return rows, foreign, 0
+    _check_same_runs(sweep, table.parent)
+    old_header, old_rows, broken = read_table(table)
+    if old_header and old_header != header:
+        raise ScenarioError([f"{table}: this table has columns {', '.join(old_header)}, but the sweep "
+                             f"{sweep.source} writes {', '.join(header)}: give another --out or delete it"])
+    for r in old_rows:
+        v = variants.find(tuple(r[p] for p in sweep.params))
+        if v is None:
+            foreign.append(r)
+        elif retry_failed and r["status"] not in ("completed", "fault"):
+            continue
+        else:
+            rows[v.index] = {**r, "variant": v.index}
+    return rows, foreign, broken
 
 
 def _check_same_runs(sweep: Sweep, out_dir: Path) -> None:
@@ -969,27 +201,30 @@ def _meta(sweep: Sweep, n: int) -> dict:
     return {
         "sweep": sweep.name, "source": sweep.source, "description": sweep.description,
         "scenario": sweep.scenario, "scenario_text": sweep.scenario_text,
-        "set": [_override(k, v) for k, v in sweep.fixed], "params": list(sweep.params),
+        "set": list(sweep.fixed_overrides), "params": list(sweep.params),
         "measure": list(sweep.measure), "check": sweep.check, "variants": n, "laneless_version": __version__,
     }
 
 
 def _write_meta(sweep: Sweep, out_dir: Path, n: int) -> None:
     """``sweep.json`` beside the table: what ``sweep-plot`` needs to draw the theory."""
-    meta = _meta(sweep, n)
     tmp = out_dir / "sweep.json.tmp"
-    tmp.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    tmp.write_text(json.dumps(_meta(sweep, n), indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, out_dir / "sweep.json")
+
+
+# --------------------------------------------------------------------------
+# Before a sweep: do the figures exist?
+# --------------------------------------------------------------------------
 
 
 def probe_figures(sweep: Sweep) -> list[str]:
     """The summary figures a run of the base scenario has (one tick, in a worker process)."""
-    task = tasks_for(sweep, [Variant(0, ())], Path("."), False)[0]
-    task = VariantTask(**{**task.__dict__, "measure": (), "max_ticks": 1, "timeout_s": 120.0})
+    task = probe_task(next(iter(tasks_for(sweep, [Variant(0, ())], Path("."), False))))
     row = run_isolated(task)
     if row.get("status") not in ("completed", "fault"):
         raise ScenarioError([f"{sweep.source}: the base scenario does not run: {row.get('message')}"])
-    return row["_figures"]
+    return sorted(flatten_summary(row["_summary"]))
 
 
 def check_measure(sweep: Sweep, figures: list[str]) -> None:

@@ -1,8 +1,8 @@
 """Worker process of ``laneless sweep`` (not a user command).
 
-``python -m sandbox.cli._sweep_worker`` reads one pickled
-:class:`sandbox.sweep.runner.VariantTask` on stdin, runs it with
-:func:`sandbox.sweep.runner.run_variant` and writes the row as JSON on stdout.
+``python -m sandbox.sweep.worker`` reads one pickled
+:class:`sandbox.sweep.variant.VariantTask` on stdin, runs it with
+:func:`sandbox.sweep.variant.run_variant` and writes the row as JSON on stdout.
 Anything else the run prints goes to stderr, so it cannot corrupt the row.
 SIGTERM ends the run cleanly (the recording is closed) as an interrupted row.
 """
@@ -24,7 +24,7 @@ def main() -> int:
     signal.signal(signal.SIGTERM, _on_term)
     out = os.fdopen(os.dup(sys.stdout.fileno()), "w", encoding="utf-8")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
-    from sandbox.sweep.runner import run_variant
+    from sandbox.sweep.variant import run_variant
 
     task = pickle.load(sys.stdin.buffer)
     row = run_variant(task)
