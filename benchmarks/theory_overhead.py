@@ -1,4 +1,4 @@
-"""Cost of the live theory (TheoryMonitor + the ideal twin) per tick, on a real scenario.
+"""Cost of the live theory (the theory monitor and the ideal twin) per tick, on a real scenario.
 
 Usage::
 
@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from sandbox.io.scenario import load_scenario
+from sandbox.run.monitor import monitors
+from sandbox.run.tick import simulate
 
-from sandbox.io.scenario import load_scenario  # noqa: E402
-from sandbox.run.monitor import IdealTwinObserver, TheoryMonitor  # noqa: E402
-from sandbox.run.tick import simulate  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class Timed:
@@ -64,7 +62,7 @@ def main(argv=None) -> int:
         t0 = time.process_time()
         simulate(scn)
         cpu_base = time.process_time() - t0
-        mon, twin = Timed(TheoryMonitor(scn)), Timed(IdealTwinObserver(scn))
+        mon, twin = (Timed(o) for o in monitors(scn))  # the theory observers every run attaches
         t0 = time.process_time()
         out = simulate(scn, observers=[mon, twin])
         cpu_with = time.process_time() - t0

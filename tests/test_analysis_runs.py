@@ -15,8 +15,10 @@ from conftest import SCENARIOS, run_cli
 
 from sandbox.io.scenario import load_scenario, parse_scenario
 from sandbox.model.analysis import analyze_scenario
-from sandbox.run.monitor import IdealTwinObserver, TheoryMonitor
-from sandbox.run.tick import initial_state, simulate
+from sandbox.run.ideal_twin import IdealTwinObserver
+from sandbox.run.initial import initial_state
+from sandbox.run.theory import TheoryMonitor
+from sandbox.run.tick import simulate
 from sandbox.spec.scenario import ScenarioError
 
 
@@ -45,7 +47,7 @@ class Capture:
 def run_with_monitors(path_or_scn, *overrides):
     scn = load_scenario(path_or_scn, list(overrides)) if not hasattr(path_or_scn, "laws") else path_or_scn
     sink = Capture()
-    mon, twin = TheoryMonitor(scn, sink), IdealTwinObserver(scn, sink)
+    mon, twin = TheoryMonitor(scn.laws, scn.time, sink), IdealTwinObserver(scn.laws, scn.time, scn.car, sink)
     out = simulate(scn, None, observers=[mon, twin])
     summ = out.summary()
     return out, summ, sink, mon
@@ -111,14 +113,14 @@ def test_analyze_flags_the_cyclic_lateral_graph_and_the_run_confirms():
     assert rep["y"]["stable"] is True
     _, summ, sink, mon = run_with_monitors(scn)
     assert "x.ren_atkins" in summ["analysis"]["assumptions_failed"]
-    err = np.array(mon._hist["x"])
+    err = np.array(mon.errors.x_m)
     assert err[-1] > 20 * err[0]  # the lateral error grows
     assert summ["collisions"]["car_car"] + summ["collisions"]["car_wall"] > 0 or err.max() > 30
     # the same graph with b_x = 0.4 (b^2/k = 3.2 > 0.487): stable, and the run settles
     scn2 = load_scenario(SCENARIOS / "cyclic_lateral_graph.yaml", ["time.duration_s=200", "laws.x.b=0.4"])
     assert analyze(scn2)["x"]["stable"] is True
     _, summ2, _, mon2 = run_with_monitors(scn2)
-    assert mon2._hist["x"][-1] < 0.2 * mon2._hist["x"][0]
+    assert mon2.errors.x_m[-1] < 0.2 * mon2.errors.x_m[0]
     assert "x.ren_atkins" not in summ2["analysis"]["assumptions_failed"]
 
 

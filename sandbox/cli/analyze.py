@@ -45,7 +45,7 @@ def _axis_lines(name: str, d: dict) -> list[str]:
 def run(args) -> int:
     from sandbox.io.scenario import load_scenario
     from sandbox.model.analysis import analyze_scenario
-    from sandbox.run.tick import initial_state
+    from sandbox.run.initial import initial_state
 
     overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
     scn = load_scenario(args.scenario, overrides)

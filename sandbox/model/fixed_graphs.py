@@ -12,12 +12,11 @@ import math
 
 import numpy as np
 
-from sandbox.model.analysis import graph_levels, rotation_targets
+from sandbox.model.analysis.assumptions import graph_levels
+from sandbox.model.analysis.impulses import rotation_targets
 from sandbox.model.graphs import Graph, NodeLayout, make_graph
 from sandbox.model.sensing import Sensed
-
-# Annotations name sandbox.io.scenario's types (FixedGraphSpec, ImpulseSpec, Scenario)
-# without importing that module: this one stays pure (never evaluated, PEP 563).
+from sandbox.spec.scenario import FixedGraphSpec, ImpulseSpec, Scenario
 
 __all__ = ["FixedGraphs", "RotatingImpulse", "node_index", "resolve"]
 
@@ -39,7 +38,7 @@ def node_index(label, ids: np.ndarray, layout: NodeLayout) -> int:
     return pos
 
 
-def resolve(spec: FixedGraphSpec, ids: np.ndarray, layout: NodeLayout, W: float) -> Graph:  # noqa: F821
+def resolve(spec: FixedGraphSpec, ids: np.ndarray, layout: NodeLayout, W: float) -> Graph:
     """The spec's edges over the run's node space (weights normalised to W per car if asked)."""
     src = np.array([node_index(s, ids, layout) for s, _, _ in spec.edges], dtype=np.int64)
     tgt = np.array([node_index(t, ids, layout) for _, t, _ in spec.edges], dtype=np.int64)
@@ -53,7 +52,7 @@ def resolve(spec: FixedGraphSpec, ids: np.ndarray, layout: NodeLayout, W: float)
 class FixedGraphs:
     """Applies ``graphs:`` to what the cones sensed, every tick (no allocation beyond the level pass)."""
 
-    def __init__(self, scn: Scenario, ids: np.ndarray, layout: NodeLayout):  # noqa: F821
+    def __init__(self, scn: Scenario, ids: np.ndarray, layout: NodeLayout):
         gs = scn.graphs
         self.layout = layout
         self.y = resolve(gs.y, ids, layout, scn.laws.W) if gs is not None and gs.y is not None else None
@@ -64,7 +63,7 @@ class FixedGraphs:
             self._levels = np.maximum(lv, 1)
 
     @staticmethod
-    def needed(scn: Scenario) -> bool:  # noqa: F821
+    def needed(scn: Scenario) -> bool:
         return scn.graphs is not None and (scn.graphs.y is not None or scn.graphs.x is not None)
 
     def apply(self, sensed: Sensed, x: np.ndarray) -> Sensed:
@@ -88,7 +87,7 @@ class RotatingImpulse:
     """``impulses.rotate_y``: every ``every_s``, reset each car's g_y so the Y position error rotates
     by ``angle_deg`` in pairs of cars (see :func:`sandbox.model.analysis.rotation_targets`)."""
 
-    def __init__(self, spec: ImpulseSpec, dt_s: float, layout: NodeLayout):  # noqa: F821
+    def __init__(self, spec: ImpulseSpec, dt_s: float, layout: NodeLayout):
         self.every = max(1, int(round(spec.every_s / dt_s)))
         self.first = int(math.ceil(spec.from_s / dt_s - 1e-9))
         self.last = int(math.floor(spec.until_s / dt_s + 1e-9))

@@ -149,9 +149,9 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
         roots = np.array([layout.leader])
         root_name = "the leader (node 0)"
     else:
-        roots = np.arange(layout.boundary_left(1), layout.obstacle(0))
+        roots = np.arange(layout.boundaries.start, layout.boundaries.stop)
         root_name = "a boundary node"
-    obstacle = g.src >= layout.obstacle(0)
+    obstacle = g.src >= layout.obstacles.start
     tree_g = Graph(g.src[~obstacle], g.tgt[~obstacle], g.w[~obstacle])
     seen = _reach(tree_g, layout.size, roots)[:n]
     missing = np.flatnonzero(~seen)
@@ -177,8 +177,8 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
     else:
         gap = levels[t] - levels[s]
         bad = (gap != 0) & (gap != 1)
-        bnd = (g.src >= layout.boundary_left(1)) & (g.src < layout.obstacle(0))
-        blv = np.where(g.src < layout.boundary_right(1), g.src - layout.boundary_left(0),
+        bnd = (g.src >= layout.boundaries.start) & (g.src < layout.boundaries.stop)
+        blv = np.where(g.src < layout.rights.start, g.src - layout.boundary_left(0),
                        g.src - layout.boundary_right(0))
         bgap = levels[np.minimum(g.tgt, n - 1)] - blv
         bad_lead = np.flatnonzero(bnd & (bgap != 0) & (bgap != 1))

@@ -18,6 +18,7 @@ import scipy.sparse.linalg as spla
 from sandbox.model.analysis.assumptions import graph_levels
 from sandbox.model.analysis.spectrum import reduced_laplacian
 from sandbox.model.graphs import Graph, NodeLayout
+from sandbox.model.laws import right_boundary_xf
 
 __all__ = ["Equilibrium", "equilibrium", "level_gaps", "node_xf", "solve_reduced"]
 
@@ -41,11 +42,11 @@ def level_gaps(offset_m: np.ndarray, levels: np.ndarray) -> list[float]:
     return gaps
 
 def node_xf(layout: NodeLayout, x_f: np.ndarray, road_width_m: float, g_x: float) -> np.ndarray:
-    """x_f of every node: cars' own, 0 at the left boundary, width/g_x at the right one (as the run uses)."""
-    n = layout.n_cars
+    """x_f of every node on a straight road: the cars' own, 0 at the left boundary, the right boundary's
+    from :func:`sandbox.model.laws.right_boundary_xf` (as the run fills them)."""
     xf = np.zeros(layout.size)
-    xf[:n] = x_f
-    xf[layout.boundary_right(1):layout.obstacle(0)] = road_width_m / g_x if g_x > 0 else 0.0
+    xf[layout.cars] = x_f
+    xf[layout.rights] = right_boundary_xf(road_width_m, g_x)
     return xf
 
 

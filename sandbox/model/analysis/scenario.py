@@ -58,7 +58,7 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
     lw = scn.laws
     xf_nodes = node_xf(layout, init.x_f, scn.road.width_m, lw.x.g_m)
     node_x = np.zeros(layout.size)
-    node_x[layout.boundary_right(1):layout.obstacle(0)] = scn.road.width_m
+    node_x[layout.rights] = scn.road.width_m
     for i, ob in enumerate(scn.obstacles):
         if layout.obstacle(i) < layout.size:
             node_x[layout.obstacle(i)] = ob.x_m

@@ -1,0 +1,72 @@
+"""The ideal twin as an observer: the paper's linear system integrated beside the run, and its gap.
+
+:class:`IdealTwinObserver` steps :class:`sandbox.model.ideal.IdealTwin` on the
+run's graphs and targets every tick, and records it under ``world/ideal`` with
+the largest car-to-twin distance ``metrics/ideal/gap_m``. It never changes the
+simulation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sandbox.model.ideal import IdealTwin
+from sandbox.run.records import TickView
+from sandbox.run.sink import NullSink, Sink
+from sandbox.spec.scenario import CarSpec, LawSpec, TimeSpec
+
+__all__ = ["IdealTwinObserver"]
+
+#: Colour of the twin's boxes (RGBA).
+TWIN_RGBA = (40, 160, 40, 110)
+
+
+class IdealTwinObserver:
+    """Integrates the paper's linear system on the run's graphs and targets (:class:`sandbox.model.ideal.IdealTwin`)."""
+
+    def __init__(self, laws: LawSpec, time: TimeSpec, car: CarSpec, sink: Sink | None = None,
+                 exact_limit: int = 100):
+        self.laws = laws
+        self.dt_s, self.substeps = time.dt_s, time.substeps
+        self.every = time.record_every
+        self.last_tick = time.ticks
+        self.half = np.array([car.width_m / 2, car.length_m / 2])
+        self.sink = sink or NullSink()
+        self.exact_limit = exact_limit
+        self.twin: IdealTwin | None = None
+        self.max_gap = 0.0
+        self.max_gap_t = 0.0
+        self.final_gap = 0.0
+        self._labels = None
+
+    def on_tick(self, view: TickView) -> None:
+        st = view.state
+        if self.twin is None:
+            lw = self.laws
+            self.twin = IdealTwin(st.x, st.y, st.vx, st.vy, ky=lw.y.k, by=lw.y.b, kx=lw.x.k, bx=lw.x.b,
+                                  dt_s=self.dt_s, substeps=self.substeps, exact_limit=self.exact_limit)
+            self._labels = [str(int(i)) for i in view.ids]
+        if view.external.any():
+            # A car driven as an external input (lane change) is an input of the linear system too.
+            e = np.flatnonzero(view.external)
+            n = self.twin.y.n
+            for ax, q, p in ((self.twin.y, st.y, st.vy), (self.twin.x, st.x, st.vx)):
+                ax.z[e], ax.z[n + e] = q[e], p[e]
+        g = self.twin.max_gap_m(st.x, st.y)
+        self.final_gap = g
+        if g > self.max_gap:
+            self.max_gap, self.max_gap_t = g, view.t_s
+        if view.tick % self.every == 0 or view.tick >= self.last_tick:
+            tw = self.twin
+            centers = np.column_stack((tw.x.q, tw.y.q))
+            self.sink.boxes(view.tick, view.t_s, "world/ideal/cars", centers,
+                            np.broadcast_to(self.half, centers.shape), self._labels, TWIN_RGBA)
+            self.sink.scalars(view.tick, view.t_s, {"ideal/gap_m": g})
+        if view.tick < self.last_tick:
+            self.twin.step(view.sensed.y, view.sensed.x, view.node_y, view.node_vy, view.node_x, view.node_vx,
+                           view.g_y, view.g_x, view.C)
+
+    def summary(self) -> dict:
+        return {"ideal_gap_m": self.max_gap,
+                "ideal": {"max_gap_m": self.max_gap, "max_gap_t_s": self.max_gap_t, "final_gap_m": self.final_gap,
+                          "method": self.twin.method if self.twin else None}}

@@ -1,0 +1,402 @@
+"""Live theory: an observer that analyses every graph a run visits and every jump of its targets.
+
+Pure numpy (no rerun, no pymunk): it writes through a :class:`~sandbox.run.sink.Sink`
+that the run's recorder implements, follows the ``Observer`` protocol
+(``on_tick(view)``, ``summary()``) and never changes the simulation.
+
+:class:`TheoryMonitor`, at tick 0, at every graph switch (``view.y_changed`` /
+``view.x_changed``) and at every impulse (a change of ``view.g_y``,
+``view.g_x`` or, without a switch, ``view.C``):
+
+* analyses the new graphs (:func:`sandbox.model.analysis.analyse_pair`) and streams
+  ``metrics/stability/{y,x}_margin`` and ``.../{y,x}_in_weight_spread``;
+* logs an event when an assumption starts or stops failing;
+* at an impulse, checks Theorem 6.1 (:func:`sandbox.model.analysis.check_impulse`):
+  ``||y~(t+)|| <= ||y~(t)||`` and the corrected ``V_P(z(t+)) <= V_P(z(t))``
+  (P: the certificate of the graph in force);
+* every recorded frame, draws the predicted equilibrium as ghost boxes
+  (``world/ghosts``, via the sink's ``ghosts``) and tracks the error against it, for the measured
+  settling time;
+* in ``summary()``: margins, assumptions, predicted vs measured equilibrium
+  and settling time, and the common Lyapunov certificate over every graph seen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from sandbox.model.analysis import (
+    SETTLING_FRACTION,
+    Certificate,
+    ImpulseCheck,
+    PairAnalysis,
+    analyse_pair,
+    check_impulse,
+    common_lyapunov,
+    equilibrium,
+    level_gaps,
+    paper_form_check,
+    position_errors,
+    reduced_laplacian,
+)
+from sandbox.model.graphs import Graph
+from sandbox.run.records import TickView
+from sandbox.run.sink import NullSink, Sink
+from sandbox.spec.scenario import LawSpec, TimeSpec
+
+__all__ = ["ErrorTrace", "FinalFrame", "TheoryMonitor"]
+
+#: Most distinct graphs per axis kept for the switching certificate.
+MAX_GRAPHS = 64
+#: Above this many cars, switches are analysed at most once per recorded frame.
+THROTTLE_CARS = 1000
+#: Cars up to which each switch's analysis also runs the dense eigenvalue cross-check.
+CROSS_CHECK_CARS = 64
+#: Impulse records kept in full for the summary, and impulse times kept for the settling time.
+IMPULSES_KEPT, IMPULSE_TIMES_KEPT = 20, 10_000
+
+
+class ErrorTrace(NamedTuple):
+    """Largest position error against the predicted equilibrium, one entry per recorded frame."""
+
+    t_s: list[float]
+    y_m: list[float]
+    """max_i |y~_i| [m] (NaN: no Y equilibrium then, e.g. an obstacle in the Y graph)."""
+    x_m: list[float]
+    """max_i |x~_i| [m] (NaN: no X equilibrium then)."""
+
+
+class FinalFrame(NamedTuple):
+    """The last recorded frame's state, for the measured equilibrium."""
+
+    t_s: float
+    x: np.ndarray
+    y: np.ndarray
+    leader_y: float
+    levels: np.ndarray
+
+
+class _Targets(NamedTuple):
+    """Byte images of the targets in force: comparing them costs ~0.1 us (an array compare ~1 us)."""
+
+    g_y: bytes
+    g_x: bytes
+    C: bytes
+
+
+@dataclass
+class _Failure:
+    """One assumption's failures over the run."""
+
+    first_t_s: float
+    detail: str
+    episodes: int = 0
+
+    def as_dict(self) -> dict:
+        return {"first_t_s": self.first_t_s, "episodes": self.episodes, "detail": self.detail}
+
+
+@dataclass
+class _ImpulseTally:
+    """Counts over the jumps of one axis."""
+
+    norm_first: float
+    jumps: int = 0
+    paper_condition_held: int = 0
+    lyapunov_condition_held: int = 0
+    lyapunov_condition_failed: int = 0
+    paper_held_but_lyapunov_failed: int = 0
+    norm_last: float = field(default=math.nan)
+
+    def add(self, c: ImpulseCheck) -> None:
+        lyap = c.lyapunov_holds
+        self.jumps += 1
+        self.paper_condition_held += bool(c.paper_holds)
+        self.lyapunov_condition_held += lyap is True
+        self.lyapunov_condition_failed += lyap is False
+        self.paper_held_but_lyapunov_failed += bool(c.paper_holds) and lyap is False
+        self.norm_last = c.norm_after
+
+    def as_dict(self) -> dict:
+        return {"jumps": self.jumps, "paper_condition_held": self.paper_condition_held,
+                "lyapunov_condition_held": self.lyapunov_condition_held,
+                "lyapunov_condition_failed": self.lyapunov_condition_failed,
+                "paper_held_but_lyapunov_failed": self.paper_held_but_lyapunov_failed,
+                "norm_first": self.norm_first, "norm_last": self.norm_last}
+
+
+def _graph_key(g: Graph) -> tuple:
+    return (g.src.tobytes(), g.tgt.tobytes(), np.round(g.w, 12).tobytes())
+
+
+def _peak(errs: list) -> float | None:
+    e = np.asarray(errs, dtype=float)
+    return float(np.nanmax(e)) if e.size and np.isfinite(e).any() else None
+
+
+def _max_abs(e: np.ndarray | None) -> float:
+    return float(np.abs(e).max()) if e is not None and e.size else math.nan
+
+
+def _settle_time(ts: list, errs: list) -> float | None:
+    """First time after which the error stays within 2 % of its peak (None: never settles in the run).
+
+    A peak under 1 um counts as settled from the start."""
+    e = np.asarray(errs, dtype=float)
+    ok = np.isfinite(e)  # NaN: no equilibrium then (e.g. an obstacle in the Y graph)
+    if not ok.any():
+        return None
+    ts = np.asarray(ts, dtype=float)[ok]
+    e = e[ok]
+    peak = float(e.max())
+    if peak <= 1e-6:  # at equilibrium all along (rounding noise only)
+        return float(ts[0])
+    above = np.flatnonzero(e > SETTLING_FRACTION * peak)
+    if above.size == 0:
+        return float(ts[0])
+    last = int(above[-1])
+    return None if last == e.size - 1 else float(ts[last + 1])
+
+
+class TheoryMonitor:
+    """Analyses every graph switch and impulse of a run (see the module docstring).
+
+    ``laws`` gives the gains and W, ``time`` the recording period and the last tick.
+    """
+
+    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None):
+        self.sink = sink or NullSink()
+        self.ky, self.by, self.kx, self.bx, self.W = laws.y.k, laws.y.b, laws.x.k, laws.x.b, laws.W
+        self.every = time.record_every
+        self.last_tick = time.ticks
+        self.pair: PairAnalysis | None = None
+        self.initial: PairAnalysis | None = None
+        self.errors = ErrorTrace([], [], [])
+        self._targets: _Targets | None = None  # the targets the analysis in force was made for
+        self._graphs: dict[str, dict[tuple, Graph]] = {"y": {}, "x": {}}
+        self._failing: dict[str, str] = {}
+        self._failures: dict[str, _Failure] = {}
+        self._margins: dict[str, list[float]] = {"y": [], "x": []}
+        self._certs: dict[tuple, Certificate] = {}
+        self._impulses: list[dict] = []
+        self._n_impulses = 0
+        self._pending = False
+        self._xw: bytes | None = None
+        self._ext_prev = False
+        self._tallies: dict[str, _ImpulseTally] = {}
+        self._impulse_t: list[float] = []
+        self._analyses = 0
+        self._final: FinalFrame | None = None
+        self._ids = None
+        self._gy: Graph | None = None
+        self._n = 0
+
+    # -- analysis at switches and impulses ---------------------------------------------------
+
+    def _analyse(self, view: TickView) -> PairAnalysis:
+        n = view.layout.n_cars
+        self._analyses += 1
+        return analyse_pair(view.sensed.y, view.sensed.x, view.layout, view.ids, ky=self.ky, by=self.by,
+                            kx=self.kx, bx=self.bx, W=self.W, g_y=view.g_y, g_x=view.g_x, C=view.C,
+                            node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[view.layout.cars],
+                            levels=view.sensed.levels, cross_check=n <= CROSS_CHECK_CARS)
+
+    def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
+        eq = equilibrium(view.sensed.y, view.sensed.x, view.layout, g_y=view.g_y, g_x=view.g_x, W=self.W,
+                         C=view.C, node_x=view.node_x, v0=view.leader_vy, levels=pair.eq.levels,
+                         x_f=view.node_xf[view.layout.cars])
+        return PairAnalysis(pair.y, pair.x, eq)
+
+    def _cert(self, axis: str, g: Graph) -> Certificate | None:
+        key = (axis, _graph_key(g))
+        if key not in self._certs:
+            if len(self._certs) > 4 * MAX_GRAPHS:
+                return None
+            k, b = (self.ky, self.by) if axis == "y" else (self.kx, self.bx)
+            self._certs[key] = common_lyapunov([g], self._n, k=k, b=b)
+        return self._certs[key]
+
+    def _remember(self, view: TickView) -> None:
+        for axis, g in (("y", view.sensed.y), ("x", view.sensed.x)):
+            seen = self._graphs[axis]
+            if len(seen) < MAX_GRAPHS:
+                seen.setdefault(_graph_key(g), g)
+
+    def _stream(self, view: TickView, pair: PairAnalysis) -> None:
+        self._margins["y"].append(pair.y.margin)
+        self._margins["x"].append(pair.x.margin)
+        self.sink.scalars(view.tick, view.t_s, {
+            "stability/y_margin": pair.y.margin, "stability/x_margin": pair.x.margin,
+            "stability/y_in_weight_spread": pair.y.in_weight_spread,
+            "stability/x_in_weight_spread": pair.x.in_weight_spread})
+        now = {k: v.detail for k, v in pair.failing().items()}
+        for name, detail in now.items():
+            if name not in self._failing:
+                self.sink.event(view.tick, view.t_s, f"theory: {name} starts failing: {detail}", "WARN")
+                log = self._failures.setdefault(name, _Failure(view.t_s, detail))
+                log.episodes += 1
+                log.detail = detail
+        for name in self._failing:
+            if name not in now:
+                self.sink.event(view.tick, view.t_s, f"theory: {name} holds again", "INFO")
+        self._failing = now
+        for axis, a in (("y", pair.y), ("x", pair.x)):
+            if not a.stable:
+                self.sink.event(view.tick, view.t_s, f"theory: {axis.upper()} graph not stable "
+                                f"(margin {a.margin:.4g}; {a.ren_atkins.detail})", "WARN")
+
+    def on_tick(self, view: TickView) -> None:
+        n = view.layout.n_cars
+        if self._ids is None:
+            self._ids, self._n = view.ids, n
+        now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
+        xw = view.sensed.x.w.tobytes()
+        ext_now = bool(view.external.any())
+        ext = ext_now or self._ext_prev
+        if self._ext_prev and not ext_now:
+            self._pending = True  # the lane changer rejoined with its new x_f: analyse afresh
+        self._ext_prev = ext_now
+        impulse = False
+        if self._targets is not None:
+            was = self._targets
+            # C also moves when the X weights are re-split on unchanged edges
+            # (inverse_distance): only a change of x_f (C on unchanged weights) is an impulse.
+            # While a car is an external input (a lane change), its x_f follows it and
+            # C moves every tick: that is the input moving, not a jump of the targets.
+            impulse = (was.g_y != now.g_y or was.g_x != now.g_x
+                       or (not view.x_changed and not ext and xw == self._xw and was.C != now.C))
+        self._pending |= self.pair is None or view.y_changed or view.x_changed
+        # Large formations switch often: analyse them at most once per recorded frame.
+        frame = view.tick % self.every == 0 or view.tick >= self.last_tick
+        switched = self._pending and (n <= THROTTLE_CARS or frame or self.pair is None)
+        if switched:
+            self._pending = False
+        if switched or impulse:
+            before = self.pair
+            # Stability depends on the graphs only: an impulse alone re-solves the equilibrium.
+            pair = self._analyse(view) if switched else self._re_equilibrate(view, before)
+            if impulse and before is not None:
+                self._impulse(view, before, pair)
+            self.pair = pair
+            self._gy = view.sensed.y
+            if self.initial is None:
+                self.initial = pair
+            self._remember(view)
+            self._stream(view, pair)
+            self._targets = now
+        if self._targets is not None and (view.x_changed or ext or xw != self._xw):
+            self._targets = self._targets._replace(C=now.C)
+        self._xw = xw
+        if frame and ext_now and not (switched or impulse) and self.pair is not None:
+            # The external car moves the equilibrium of the others: keep the ghosts current.
+            self.pair = self._re_equilibrate(view, self.pair)
+        if frame:
+            self._frame(view)
+
+    def _impulse(self, view: TickView, before: PairAnalysis, after: PairAnalysis) -> None:
+        self._n_impulses += 1
+        if len(self._impulse_t) < IMPULSE_TIMES_KEPT:
+            self._impulse_t.append(view.t_s)
+        graphs = {"y": view.sensed.y, "x": view.sensed.x}
+        report = check_impulse(before.eq, after.eq, view.state, view.leader_y, view.leader_vy,
+                               lambda axis: self._cert(axis, graphs[axis]))
+        rec = {"t_s": view.t_s}
+        for axis, chk in report.axes().items():
+            rec[axis] = chk.as_dict()
+            lyap = chk.lyapunov_holds
+            if chk.paper_holds and lyap is False:
+                self.sink.event(view.tick, view.t_s,
+                                f"theory: impulse on {axis.upper()}: ||e|| {chk.norm_before:.4g} -> {chk.norm_after:.4g} "
+                                f"(Theorem 6.1's condition holds) but V_P {chk.V_before:.4g} -> {chk.V_after:.4g} "
+                                "rises (the corrected condition fails)", "WARN")
+            elif not chk.paper_holds:
+                self.sink.event(view.tick, view.t_s,
+                                f"theory: impulse on {axis.upper()}: ||e|| {chk.norm_before:.4g} -> "
+                                f"{chk.norm_after:.4g} (Theorem 6.1's condition fails); V_P "
+                                + ("n/a" if lyap is None else f"{chk.V_before:.4g} -> {chk.V_after:.4g}"), "INFO")
+            self._tallies.setdefault(axis, _ImpulseTally(chk.norm_before)).add(chk)
+        if len(self._impulses) < IMPULSES_KEPT:
+            self._impulses.append(rec)
+
+    def _frame(self, view: TickView) -> None:
+        pair = self.pair
+        err = position_errors(pair.eq, view.state, view.leader_y)
+        self.errors.t_s.append(view.t_s)
+        self.errors.y_m.append(_max_abs(err.y))
+        self.errors.x_m.append(_max_abs(err.x))
+        eq = pair.eq
+        if eq.y_offset_m is not None and eq.x_m is not None:
+            self.sink.ghosts(view.tick, view.t_s, eq.x_m, view.leader_y - eq.y_offset_m, view.sensed.levels)
+        self._final = FinalFrame(view.t_s, np.array(view.state.x), np.array(view.state.y), view.leader_y,
+                                 np.array(view.sensed.levels))
+
+    # -- summary -----------------------------------------------------------------------------
+
+    def _measured(self) -> dict:
+        if self._final is None or self.pair is None:
+            return {}
+        f = self._final
+        gaps = level_gaps(f.leader_y - f.y, f.levels)
+        eq = self.pair.eq
+        out = {"t_s": f.t_s, "level_gaps_m": gaps,
+               "x_m": {str(int(i)): float(v) for i, v in zip(self._ids, f.x)}}
+        if eq.level_gaps_m and len(eq.level_gaps_m) == len(gaps):
+            out["max_level_gap_error_m"] = float(np.max(np.abs(np.array(gaps) - np.array(eq.level_gaps_m))))
+        if eq.x_m is not None:
+            out["max_x_error_m"] = float(np.max(np.abs(f.x - eq.x_m))) if f.x.size else 0.0
+        return out
+
+    def _settling(self, axis: str) -> dict:
+        trace = self.errors.y_m if axis == "y" else self.errors.x_m
+        out = {"predicted_s": getattr(self.initial, axis).settling_time_s,
+               "predicted_final_graph_s": getattr(self.pair, axis).settling_time_s,
+               "measured_s": _settle_time(self.errors.t_s, trace),
+               "peak_error_m": _peak(trace)}
+        if self._impulse_t:
+            # After the last impulse: the time to settle within 2 % of that segment's peak.
+            t_last = self._impulse_t[-1]
+            ts = np.asarray(self.errors.t_s)
+            seg = ts >= t_last
+            m = _settle_time(ts[seg].tolist(), np.asarray(trace)[seg].tolist())
+            out["last_impulse_t_s"] = t_last
+            out["measured_after_last_impulse_s"] = None if m is None else m - t_last
+        return out
+
+    def summary(self) -> dict:
+        if self.pair is None:
+            return {"analysis": {"detail": "no tick observed"}}
+        pair, init = self.pair, self.initial
+        margins = {}
+        for axis in ("y", "x"):
+            ms = self._margins[axis]
+            margins[axis] = {"initial": ms[0], "final": ms[-1], "worst": max(ms), "best": min(ms),
+                             "analyses": len(ms)}
+        lyap = {}
+        n = self._n
+        for axis in ("y", "x"):
+            graphs = list(self._graphs[axis].values())
+            k, b = (self.ky, self.by) if axis == "y" else (self.kx, self.bx)
+            lyap[axis] = common_lyapunov(graphs, n, k=k, b=b).as_dict()
+            lyap[axis]["graphs_capped"] = len(graphs) >= MAX_GRAPHS
+        if n <= 400:
+            lyap["paper_form"] = paper_form_check(reduced_laplacian(self._gy, n).toarray(), self.ky,
+                                                  self.by).as_dict()
+        imp = {"count": self._n_impulses, **{a: t.as_dict() for a, t in self._tallies.items()},
+               "first": self._impulses}
+        return {"analysis": {
+            "analyses": self._analyses,
+            "graphs_seen": {a: len(self._graphs[a]) for a in ("y", "x")},
+            "stable_throughout": all(m["worst"] < 0 for m in margins.values()),
+            "margins": margins,
+            "initial": init.as_dict(self._ids),
+            "final": pair.as_dict(self._ids),
+            "assumptions_failed": {name: f.as_dict() for name, f in self._failures.items()},
+            "equilibrium": {"predicted": pair.eq.as_dict(self._ids), "measured": self._measured()},
+            "settling_time_s": {axis: self._settling(axis) for axis in ("y", "x")},
+            "lyapunov": lyap,
+            "impulses": imp,
+        }}
