@@ -5,7 +5,7 @@ description: |
   over a 6 x 6 grid of the lateral gains b_x and k_x. Its reduced Laplacian
   has complex eigenvalues 1 +- 0.974i, so, unlike the paper's acyclic graphs,
   some gains b, k > 0 are unstable: Ren and Atkins' condition (derived
-  exactly in sandbox/analysis.py) needs b_x^2 / k_x > 0.487. The map of
+  exactly in sandbox/model/analysis/spectrum.py) needs b_x^2 / k_x > 0.487. The map of
   max_lateral_error_m shows the measured side of that boundary: runs above
   it settle, runs below it swing ever wider until the speed guard stops them
   (status fault) or the cars touch. The runs are cut to 200 s.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: cyclic_lateral_graph
 description: |
   One level of four cars with a hand-drawn X graph the cone rule cannot make:

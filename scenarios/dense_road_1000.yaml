@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: dense_road_1000
 description: |
   1,000 cars (40 levels of 25) on a 104 m wide road, the paper's laws with

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: fault_tunnelling
 description: |
   Guard test: car 2 ignores the law and drives left at 100 m/s (10 m per

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: impulse_counterexample
 description: |
   Theorem 6.1 says an impulse is harmless when ||y~(t+)|| <= ||y~(t)||. This

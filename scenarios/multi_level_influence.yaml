@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: multi_level_influence
 description: |
   Influence over two levels (the paper's closing remark of Section IV says the

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: must_collide_ignores_law
 description: |
   Detector test: two cars that ignore the law. Car 3 drives straight at 3 m/s

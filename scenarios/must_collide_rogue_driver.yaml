@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: must_collide_rogue_driver
 description: |
   Detector test: a rogue driver steers into its neighbour. Cars 1 and 2 drive

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: paper_formation_change
 description: |
   Section VII, Changing formations. The paper's 16-node example (boundary

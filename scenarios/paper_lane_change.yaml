@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: paper_lane_change
 description: |
   Section V, Lane Change, and Section VII, Lane change. The paper's 16-node

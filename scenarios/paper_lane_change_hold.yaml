@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: paper_lane_change_hold
 description: |
   paper_lane_change.yaml with the hold C policy on a 240 m road: each car

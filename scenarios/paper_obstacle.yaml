@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: paper_obstacle
 description: |
   Section V, Obstacles, and Section VII, Obstacle avoidance. The paper's

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: paper_steady
 description: |
   The paper's Section VII example: 4 levels of 3 cars beside the left road

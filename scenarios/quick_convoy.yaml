@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: quick_convoy
 description: |
   A small, fast convoy for watching the laws act in real time: 3 levels of 3

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: road_narrowing
 description: |
   Sections V and VI: the road narrows and widens again. The walls are

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: rogue_driver
 description: |
   Section VI, Stability under impulse effects: a "rogue driver". The

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: traffic_signal
 description: |
   Section V: traffic slowing for a signal. The paper's 16-node example at

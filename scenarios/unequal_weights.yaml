@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: unequal_weights
 description: |
   An unweighted Y graph (every edge weight 1, not normalised) drawn by hand:

@@ -212,8 +212,8 @@ class Tagged:
     doc: str = ""
 
     def json(self) -> dict:
-        return _doc({"type": "object", "required": [self.tag],
-                     "oneOf": [v.json() for v in self.variants.values()]}, self.doc)
+        # No "type"/"additionalProperties" here: each variant closes its own keys (and requires the tag).
+        return _doc({"oneOf": [v.json() for v in self.variants.values()]}, self.doc)
 
 
 Node = Num | Choice | Const | Text | Flag | ListOf | Tuple | AnyOf | Keys | Tagged

@@ -126,7 +126,7 @@ COUNT = AnyOf((Num(ge=0, lt=2**63, integer=True), COUNT_RANGE),
 COLLISIONS = AnyOf((COUNT, Keys({kind: COUNT for kind in CONTACT_KINDS}, min_keys=1)),
                    doc="Contacts begun: a count of all of them, or one per kind.")
 #: Numeric expectations, by key.
-EXPECT_NUMBERS = {key: Num(ge=-1e9 if side == "lower" else 0, le=1e9, doc=what)
+EXPECT_NUMBERS = {key: Num(ge=-1e9 if side == "lower" else 0, le=1e9, default=None, doc=what)
                   for key, (side, what) in EXPECT_BOUNDS.items()}
 
 
@@ -165,7 +165,7 @@ OBSTACLES = ListOf(OBSTACLE)
 
 EVENT_AT_S = Num(ge=0, le=1e7, doc="When the event applies [s].")
 _CAR_IDS = ListOf(Num(integer=True), min_items=1, unique=True, doc="Car ids (default: the whole formation).")
-_LEVEL = Num(ge=1, integer=True, doc="A formation level: its cars, in ascending id order.")
+_LEVEL = Num(ge=1, integer=True, default=None, doc="A formation level: its cars, in ascending id order.")
 _NOT_BOTH = {"not": {"required": ["cars", "level"]}}
 LANE_TARGET = Keys({
     "x_m": Num(default=None, ge=0, le=1e5),
