@@ -1,20 +1,28 @@
-"""Benchmark the whole tick at N = 16, 100, 1,000, 10,000 cars beside the pymunk floor.
+"""Benchmark the default ``laneless run`` at N = 16 ... 10,000 cars beside ``--no-theory`` and the pymunk floor.
 
 Usage::
 
-    python benchmarks/bench.py                 # table
-    python benchmarks/bench.py --json          # one JSON object per N
-    python benchmarks/bench.py --sizes 1000 --ticks 300
+    python benchmarks/bench.py                          # both workloads, table
+    python benchmarks/bench.py --json                   # one JSON object per row
+    python benchmarks/bench.py --workload switching --sizes 1000 10000 --ticks 300
+    python benchmarks/bench.py --sizes 100000 --ticks 50 --workload steady
 
-Per N it builds a formation on a wide road with the paper's laws (b = 0.4,
-k = 0.001) at a density where each car sees a handful of others, runs a fixed
-number of ticks of the whole pipeline (sensing, both graphs with levels and
-weights, both laws, forces, physics, contacts, metrics, and a real rerun
-recording every 10th tick), and in the same process steps the same bodies
-with pymunk alone (the floor). Figures: car-steps/s (cars x ticks / wall s of
-the stepping loop), ms per tick by stage, the ratio to the floor, peak RSS.
-This machine's speed drifts by up to 2x between runs: the ratios measured in
-one run are what counts.
+Each row runs the pipeline users run: the one assembly of ``laneless run``
+(:mod:`sandbox.run.assembly`: contact guard, theory monitor, ideal twin, a
+real rerun recording every 10th tick), then the same run with ``--no-theory``,
+then the pymunk step alone on the same bodies (the floor), all in one process.
+Two workloads:
+
+* ``steady``: the paper's laws (b = 0.4, k = 0.001, W = 1) on a formation
+  10 m x 4 m apart, each car seeing a handful of others;
+* ``switching``: 40 cars a level, 20 m x 4 m apart, dt 0.05 s, W 2, b 1.2,
+  k 0.4, Y range 14 m, X range 10 m, jitter 0.2 m / 0.1 m/s: the X graph
+  switches on most ticks (the case issue 11 measured).
+
+Figures: car-steps/s, ms per tick by stage (the observers are the ``observe``
+stage), the default run's cost over ``--no-theory`` and over the floor, the
+share of ticks on which a graph switched, peak RSS. This machine's speed
+drifts by up to 2x between runs: the ratios measured in one run are what count.
 """
 
 from __future__ import annotations
@@ -32,20 +40,46 @@ from pathlib import Path
 import numpy as np
 
 from sandbox.engine.world import World
-from sandbox.io.recording import RerunRecorder
 from sandbox.io.scenario import parse_scenario
+from sandbox.run.assembly import observers_for, recorder_for
 from sandbox.run.initial import initial_state
 from sandbox.run.tick import STAGES, simulate
 
 LATERAL_M = 4.0  # g_x: lateral spacing inside a level
 GAP_M = 10.0  # g_y / W: level gap
+WORKLOADS = ("steady", "switching")
 
 
-def scenario_text(n: int, ticks: int, record_every: int) -> str:
-    per_level = {16: 4, 100: 10, 1000: 25, 10000: 100}.get(n) or max(1, int(round(math.sqrt(n))))
+def _per_level(n: int, workload: str) -> int:
+    if workload == "switching":
+        return 40 if n >= 1000 else max(1, int(round(math.sqrt(n))))
+    return {16: 4, 100: 10, 1000: 25, 10000: 100}.get(n) or max(1, int(round(math.sqrt(n))))
+
+
+def scenario_text(n: int, ticks: int, record_every: int, workload: str = "steady") -> str:
+    per_level = _per_level(n, workload)
     levels = n // per_level
     assert levels * per_level == n, (n, levels, per_level)
     width = LATERAL_M * (per_level + 1)
+    if workload == "switching":
+        dt = 0.05
+        return f"""
+name: bench_switching_{n}
+seed: 1
+time: {{dt_s: {dt}, substeps: 1, duration_s: {ticks * dt:.6f}, record_every: {record_every}}}
+road: {{width_m: {width}, boundary: left}}
+car: {{length_m: 3.0, width_m: 1.5, mass_kg: 1000}}
+leader: {{speed_mps: 1.0}}
+sensing:
+  y: {{cone_deg: 120, range_m: 14}}
+  x: {{cone_deg: 180, range_m: 10}}
+  level_tol_m: 1.0
+laws:
+  W: 2.0
+  y: {{b: 1.2, k: 0.4, g_m: 20}}
+  x: {{b: 1.2, k: 0.4, g_m: {LATERAL_M}}}
+formation: {{levels: {levels}, per_level: {per_level}, jitter_m: 0.2, jitter_mps: 0.1}}
+"""
     return f"""
 name: bench_{n}
 seed: 1
@@ -83,63 +117,90 @@ def floor(scn, ticks: int) -> float:
     return time.perf_counter() - t0
 
 
-def bench(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
-    scn = parse_scenario(scenario_text(n, ticks, record_every), f"<bench {n}>")
-    rec = RerunRecorder(tmp / f"bench_{n}.rrd", app_id="laneless-bench", recording_id=str(uuid.uuid4()),
-                        road_width_m=scn.road.width_m, y_range_m=(-10.0, 2000.0),
-                        car_size_m=(scn.car.width_m, scn.car.length_m))
+def _run(scn, path: Path | None, theory: bool):
+    recorder = recorder_for(scn, path, recording_id=str(uuid.uuid4()), command=["bench"])
     try:
-        out = simulate(scn, rec)
+        return simulate(scn, recorder, observers=observers_for(scn, recorder, theory=theory))
     finally:
-        rec.close()
+        recorder.close()
+
+
+def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "steady") -> dict:
+    scn = parse_scenario(scenario_text(n, ticks, record_every, workload), f"<bench {workload} {n}>")
+    path = tmp / f"bench_{workload}_{n}.rrd"
+    out = _run(scn, path, theory=True)
+    bare = _run(scn, tmp / f"bench_{workload}_{n}_bare.rrd", theory=False)
     floor_s = floor(scn, out.ticks)
     stage = {k: 1000.0 * out.stage_s.get(k, 0.0) / out.ticks for k in STAGES}
     tick_ms = 1000.0 * out.wall_s / out.ticks
+    bare_ms = 1000.0 * bare.wall_s / bare.ticks
     floor_ms = 1000.0 * floor_s / out.ticks
+    sw = out.switches
+    analysis = out.extras.get("analysis", {})
     return {
+        "workload": workload,
         "n": n,
         "ticks": out.ticks,
         "car_steps_per_s": out.car_steps_per_s,
         "tick_ms": tick_ms,
+        "no_theory_ms": bare_ms,
         "floor_ms": floor_ms,
         "floor_car_steps_per_s": n * out.ticks / floor_s,
+        "ratio_to_no_theory": tick_ms / bare_ms,
         "ratio_to_floor": tick_ms / floor_ms,
+        "no_theory_ratio_to_floor": bare_ms / floor_ms,
         "stage_ms": stage,
+        "switched_ticks": {"y": sw.get("y", 0), "x": sw.get("x", 0)},
+        "graphs_analysed": analysis.get("graphs_seen"),
         "peak_rss_mib": peak_rss_mib(),
         "collisions": out.collisions,
         "edges": {"y": out.y_graph.n_edges, "x": out.x_graph.n_edges},
-        "recording_bytes": (tmp / f"bench_{n}.rrd").stat().st_size,
+        "recording_bytes": path.stat().st_size,
     }
+
+
+def default_ticks(n: int, workload: str) -> int:
+    if workload == "switching":
+        return 500 if n <= 1000 else 100 if n <= 10000 else 20
+    return 5000 if n <= 16 else 2000 if n <= 100 else 500 if n <= 1000 else 100 if n <= 10000 else 20
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[16, 100, 1000, 10000])
+    ap.add_argument("--sizes", type=int, nargs="+", default=None,
+                    help="car counts (default: 16 100 1000 10000 steady, 1000 10000 switching)")
+    ap.add_argument("--workload", choices=(*WORKLOADS, "both"), default="both")
     ap.add_argument("--ticks", type=int, default=0, help="ticks per size (default: scaled to N)")
     ap.add_argument("--record-every", type=int, default=10)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    plan = []
+    for wl in (WORKLOADS if args.workload == "both" else (args.workload,)):
+        sizes = args.sizes or ([16, 100, 1000, 10000] if wl == "steady" else [1000, 10000])
+        plan += [(wl, n) for n in sizes]
     rows = []
     with tempfile.TemporaryDirectory() as d:
-        for n in args.sizes:
-            ticks = args.ticks or (5000 if n <= 16 else 2000 if n <= 100 else 500 if n <= 1000 else 100)
-            row = bench(n, ticks, args.record_every, Path(d))
+        for wl, n in plan:
+            row = bench(n, args.ticks or default_ticks(n, wl), args.record_every, Path(d), wl)
             rows.append(row)
             if args.json:
                 print(json.dumps(row))
             sys.stdout.flush()
     if not args.json:
-        head = f"{'N':>6} {'car-steps/s':>12} {'ms/tick':>8} {'floor ms':>8} {'ratio':>6} " + " ".join(
-            f"{s:>8}" for s in STAGES) + f" {'peak MiB':>8}"
+        head = (f"{'workload':>9} {'N':>6} {'car-steps/s':>12} {'ms/tick':>8} {'bare ms':>8} {'floor ms':>8} "
+                f"{'/bare':>6} {'/floor':>6} " + " ".join(f"{s:>8}" for s in STAGES) + f" {'X sw':>5} {'peak MiB':>8}")
         print(head)
         for r in rows:
-            print(f"{r['n']:>6} {r['car_steps_per_s']:>12,.0f} {r['tick_ms']:>8.3f} {r['floor_ms']:>8.3f} "
-                  f"{r['ratio_to_floor']:>6.2f} " + " ".join(f"{r['stage_ms'][s]:>8.3f}" for s in STAGES)
-                  + f" {r['peak_rss_mib']:>8.0f}")
-        if len(rows) >= 2:
-            per = {r["n"]: r["tick_ms"] / r["n"] for r in rows}
+            print(f"{r['workload']:>9} {r['n']:>6} {r['car_steps_per_s']:>12,.0f} {r['tick_ms']:>8.3f} "
+                  f"{r['no_theory_ms']:>8.3f} {r['floor_ms']:>8.3f} {r['ratio_to_no_theory']:>6.2f} "
+                  f"{r['ratio_to_floor']:>6.1f} " + " ".join(f"{r['stage_ms'][s]:>8.3f}" for s in STAGES)
+                  + f" {r['switched_ticks']['x']:>5} {r['peak_rss_mib']:>8.0f}")
+        for wl in WORKLOADS:
+            per = {r["n"]: r["tick_ms"] / r["n"] for r in rows if r["workload"] == wl}
             if 1000 in per and 10000 in per:
-                print(f"cost per car-step grows x{per[10000] / per[1000]:.2f} from 1,000 to 10,000 cars")
+                print(f"{wl}: cost per car-step grows x{per[10000] / per[1000]:.2f} from 1,000 to 10,000 cars")
+            if 10000 in per and 100000 in per:
+                print(f"{wl}: cost per car-step grows x{per[100000] / per[10000]:.2f} from 10,000 to 100,000 cars")
     return 0
 
 

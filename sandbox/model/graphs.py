@@ -242,6 +242,42 @@ def split_weights(tgt: np.ndarray, total_w: float, n_cars: int, dist: np.ndarray
     return total_w * raw / norm[tgt]
 
 
+def levels_by_hops(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_cars: int) -> np.ndarray:
+    """Levels (A4) as the paper counts them: hops from the leader along the shortest chain of cars ahead.
+
+    ``roots`` (cars that see no car) are level 1; every other car is one more
+    than the lowest level among the cars it sees (breadth-first search from
+    the roots). With a finite cone range a car that falls behind a level-mate
+    keeps its level (it still sees the row ahead), so a formation recovers its
+    rows after a disturbance; a car that sees two rows ahead joins the nearer
+    row's successors. Cars not reachable from a root get level 0.
+
+    Vectorised: each round assigns every unlevelled target of the frontier.
+    """
+    level = np.zeros(n_cars, dtype=np.int64)
+    level[roots] = 1
+    if src.size == 0:
+        return level
+    order = np.argsort(src, kind="stable")
+    t_sorted = tgt[order]
+    bounds = np.searchsorted(src[order], np.arange(n_cars + 1), side="left")
+    starts, ends = bounds[:-1], bounds[1:]
+    frontier = np.asarray(roots, dtype=np.int64)
+    depth = 1
+    while frontier.size:
+        counts = ends[frontier] - starts[frontier]
+        total = int(counts.sum())
+        if total == 0:
+            break
+        idx = np.repeat(starts[frontier] - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(total)
+        nxt = np.unique(t_sorted[idx])
+        nxt = nxt[level[nxt] == 0]
+        depth += 1
+        level[nxt] = depth
+        frontier = nxt
+    return level
+
+
 def levels_from_edges(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_cars: int) -> np.ndarray:
     """Levels (A4): hops from the leader counted along the longest chain of cars ahead.
 

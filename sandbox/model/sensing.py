@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from sandbox.model.graphs import Graph, NodeLayout, levels_from_edges, make_graph, split_weights
+from sandbox.model.graphs import Graph, NodeLayout, levels_by_hops, levels_from_edges, make_graph, split_weights
 
 __all__ = ["SensingCache", "SensingParams", "Sensed", "candidate_pairs", "sense"]
 
@@ -47,6 +47,8 @@ class SensingParams(NamedTuple):
     split: str = "equal"
     boundary: str = "left"
     """'left', 'both' or 'none': where the fictitious boundary cars are."""
+    level_rule: str = "longest"
+    """How levels (A4) are counted: 'longest' chain of cars ahead, or 'hops' (the shortest, as the paper)."""
 
 
 class Sensed(NamedTuple):
@@ -180,30 +182,40 @@ class SensingCache:
         return self._a, self._b
 
 
-def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cache: SensingCache | None) -> np.ndarray:
-    """Levels (A4) over the raw Y edges ``ys -> yt``: longest chain from the leader.
+def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cache: SensingCache | None,
+            rule: str = "longest") -> np.ndarray:
+    """Levels (A4) over the raw Y edges ``ys -> yt``: the longest chain from the leader, or (``rule = 'hops'``)
+    the shortest.
 
     The fixed point of ``level_i = 1`` (roots) / ``1 + max_{j -> i} level_j``
-    is unique on the Y graph, which is acyclic (edges point strictly
-    backwards in y). Last tick's levels are tried first: one vectorised
-    relaxation confirms them when nothing changed; a few more repair small
-    changes; otherwise Kahn's algorithm recomputes them
-    (:func:`sandbox.model.graphs.levels_from_edges`).
+    (``min`` for hops) is unique on the Y graph, which is acyclic (edges point
+    strictly backwards in y). Last tick's levels are tried first: one
+    vectorised relaxation confirms them when nothing changed; a few more
+    repair small changes; otherwise Kahn's algorithm (longest,
+    :func:`sandbox.model.graphs.levels_from_edges`) or a breadth-first search
+    (hops, :func:`sandbox.model.graphs.levels_by_hops`) recomputes them.
     """
+    hops = rule == "hops"
+    full = levels_by_hops if hops else levels_from_edges
     prev = cache.levels if cache is not None else None
     if prev is not None and prev.shape[0] == n and ys.size:
         level = prev
         for _ in range(3):
-            cand = np.zeros(n, dtype=np.int64)
-            np.maximum.at(cand, yt, level[ys] + 1)
+            if hops:
+                cand = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+                np.minimum.at(cand, yt, level[ys] + 1)
+                cand[cand == np.iinfo(np.int64).max] = 0
+            else:
+                cand = np.zeros(n, dtype=np.int64)
+                np.maximum.at(cand, yt, level[ys] + 1)
             cand[roots_mask] = 1
             if np.array_equal(cand, level):
                 break
             level = cand
         else:
-            level = levels_from_edges(ys, yt, np.flatnonzero(roots_mask), n)
+            level = full(ys, yt, np.flatnonzero(roots_mask), n)
     else:
-        level = levels_from_edges(ys, yt, np.flatnonzero(roots_mask), n)
+        level = full(ys, yt, np.flatnonzero(roots_mask), n)
     if cache is not None:
         cache.levels = level
     return level
@@ -271,7 +283,7 @@ def sense(
 
     # 2. Levels (A4): cars that see no car follow the leader and form level 1.
     roots_mask = np.bincount(yt, minlength=n) == 0
-    levels = _levels(ys, yt, roots_mask, n, cache)
+    levels = _levels(ys, yt, roots_mask, n, cache, p.level_rule)
 
     # 3. A5: keep only Y edges from the level directly above.
     keep = levels[ys] == levels[yt] - 1
