@@ -442,3 +442,28 @@ def test_read_table_drops_cut_rows(tmp_path):
     t.write_text("variant,a,status\n0,1,completed\n1,2,comp")
     header, rows, broken = read_table(t)
     assert header == ["variant", "a", "status"] and len(rows) == 1 and broken == 1
+
+
+def test_a_short_figure_name_means_the_shallowest_summary_path():
+    from sandbox.sweep.variant import resolve_figure
+
+    figures = {"theory.max_level_gap_error_m": 1.0, "analysis.equilibrium.measured.max_level_gap_error_m": 2.0,
+               "contacts.min_gap_m": 3.0, "ideal.min_gap_m": 4.0, "sim_time_s": 5.0}
+    assert resolve_figure(figures, "max_level_gap_error_m") == "theory.max_level_gap_error_m"
+    assert resolve_figure(figures, "measured.max_level_gap_error_m").startswith("analysis.")
+    assert resolve_figure(figures, "sim_time_s") == "sim_time_s"
+    with pytest.raises(KeyError, match="ambiguous: contacts.min_gap_m, ideal.min_gap_m"):
+        resolve_figure(figures, "min_gap_m")
+    with pytest.raises(KeyError, match="did you mean theory.max_level_gap_error_m"):
+        resolve_figure(figures, "max_levle_gap")
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.sweep.yaml")), ids=lambda p: p.name)
+def test_every_shipped_sweep_measures_figures_the_run_summary_has(path):
+    """With the default run's observers (theory monitor, ideal twin) every measure: name resolves."""
+    from sandbox.sweep.runner import check_measure, probe_figures
+
+    sweep = load_sweep_file(path)
+    figures = probe_figures(sweep)
+    assert any(f.startswith("analysis.") for f in figures) and "theory.max_level_gap_error_m" in figures
+    check_measure(sweep, figures)

@@ -11,6 +11,7 @@ same observers (the contact guard, the theory monitor and the ideal twin).
 
 from __future__ import annotations
 
+import difflib
 import json
 import pickle
 import signal
@@ -128,7 +129,10 @@ def resolve_figure(figures: dict[str, Any], name: str) -> str:
             return shallowest[0]
         raise KeyError(f"figure {name!r} is ambiguous: {', '.join(shallowest)}")
     numeric = sorted(p for p, v in figures.items() if isinstance(v, (int, float)) and not isinstance(v, bool))
-    raise KeyError(f"figure {name!r} is not in the run summary (available: {', '.join(numeric)})")
+    leaf = {p.rsplit(".", 1)[-1]: p for p in sorted(numeric, key=lambda p: -p.count("."))}  # shallowest wins
+    close = [leaf[c] for c in difflib.get_close_matches(name.rsplit(".", 1)[-1], leaf, n=3)]
+    hint = f"did you mean {', '.join(close)}? " if close else ""
+    raise KeyError(f"figure {name!r} is not in the run summary ({hint}available: {', '.join(numeric)})")
 
 
 # --------------------------------------------------------------------------
