@@ -13,13 +13,16 @@ import pytest
 import scipy.linalg as sla
 
 from sandbox.model.analysis import (
+    Equilibrium,
     analyse_axis,
     car_depths,
+    check_impulse,
     common_lyapunov,
     complex_quadratic_stable,
     equilibrium,
     graph_levels,
     impulse_check,
+    level_gaps,
     paper_form_check,
     reduced_laplacian,
     ren_atkins,
@@ -27,6 +30,7 @@ from sandbox.model.analysis import (
     settling_time_s,
 )
 from sandbox.model.graphs import Graph, NodeLayout, make_graph
+from sandbox.model.state import WorldState
 
 
 def graph(edges) -> Graph:
@@ -334,6 +338,50 @@ def test_rotating_impulse_keeps_the_norm_yet_the_error_grows():
     assert rho > 1.0005  # the monodromy is expanding
     assert norms[-1] > 5 * norms[0]  # ... so the error grows, although each jump keeps its norm
     assert v_rises > 100  # the corrected condition V_P(t+) <= V_P(t) flags the jumps
+
+
+def _eq(offsets, xs) -> Equilibrium:
+    n = len(xs)
+    return Equilibrium(None if offsets is None else np.array(offsets, dtype=float), np.zeros(n), [], 0.0,
+                       None if xs is None else np.array(xs, dtype=float), np.zeros(n), 1.0, np.ones(n, np.int64))
+
+
+def test_check_impulse_errors_norms_and_V_by_hand():
+    """Theorem 6.1 at a jump of car 0's g_y: errors, norms and V_P worked out here, P0 from scipy's Lyapunov solver."""
+    k, b, y0, v0 = 0.3, 0.8, 200.0, 1.0
+    st = WorldState(x=np.array([1.5, 2.5]), y=np.array([y0 - 11.0, y0 - 19.0]),
+                    vx=np.array([0.2, -0.1]), vy=np.array([v0 + 0.1, v0 - 0.2]))
+    before, after = _eq([10.0, 20.0], [1.0, 2.0]), _eq([13.0, 20.0], [1.0, 2.0])
+    lay = NodeLayout(2)
+    cert = common_lyapunov([graph([(lay.leader, 0, 1.0), (lay.leader, 1, 1.0)])], 2, k=k, b=b)
+    asked = []
+
+    def certificate(axis):
+        asked.append(axis)
+        return cert
+
+    rep = check_impulse(before, after, st, y0, v0, certificate)
+    # y - y* with y* = y0 - d: before (-1, 1), after (2, 1); x does not move (x - x* = (0.5, 0.5) on both sides).
+    q0, q1, p = np.array([-1.0, 1.0]), np.array([2.0, 1.0]), np.array([0.1, -0.2])
+    assert rep.x is None and asked == ["y"] and set(rep.axes()) == {"y"}
+    assert rep.y.norm_before == pytest.approx(math.sqrt(2)) and rep.y.norm_after == pytest.approx(math.sqrt(5))
+    assert rep.norm_before == pytest.approx(math.sqrt(2 + 0.5)) and rep.norm_after == pytest.approx(math.sqrt(5 + 0.5))
+    assert not rep.holds and not rep.y.paper_holds
+    # Both cars see only the leader (depth 0): V_P = sum_i [q_i p_i] P0 [q_i p_i]^T, A0^T P0 + P0 A0 = -I.
+    P0 = sla.solve_continuous_lyapunov(np.array([[0.0, 1.0], [-k, -b]]).T, -np.eye(2))
+    V = lambda q: sum(np.array([qi, pi]) @ P0 @ np.array([qi, pi]) for qi, pi in zip(q, p))  # noqa: E731
+    assert rep.y.V_before == pytest.approx(V(q0), rel=1e-12) and rep.y.V_after == pytest.approx(V(q1), rel=1e-12)
+    assert V(q1) > V(q0) and rep.y.lyapunov_holds is False
+    # No Y equilibrium after the jump (an obstacle in the Y graph): only X is judged, and it did not move.
+    rep2 = check_impulse(before, _eq(None, [1.0, 2.0]), st, y0, v0)
+    assert rep2.y is None and rep2.x is None and rep2.holds
+    assert rep2.norm_before == pytest.approx(math.sqrt(0.5)) == rep2.norm_after
+
+
+def test_level_gaps_skip_empty_levels():
+    # levels 1, 1, 3 (no car in level 2): mean offsets 15 and 40 -> gaps 15, 25
+    assert level_gaps(np.array([10.0, 20.0, 40.0]), np.array([1, 1, 3])) == pytest.approx([15.0, 25.0])
+    assert level_gaps(np.zeros(0), np.zeros(0, np.int64)) == []
 
 
 def test_rotation_targets_rotate_the_error_exactly():
