@@ -76,11 +76,29 @@ random:
         assert 0.9 <= w <= 1.1
     # Seeded: the same file plans the same variants.
     assert plan(load_sweep_file(path)) == variants
+    # Computed from the index, found from the table's cells (the resume key).
+    assert list(variants) == [variants[i] for i in range(len(variants))] == variants[:]
+    assert variants[-1] == variants[len(variants) - 1]
+    assert all(variants.find(v.cells) == v for v in variants)
+    assert variants.find(("0.3", "0.001", "1", "1.0")) is None
     # The overrides are exactly what --set would be given.
     task = next(tasks_for(sw, variants[:1], tmp_path, record=False))
     assert task.overrides[:2] == ("time.duration_s=20", "time.record_every=100")
     assert task.overrides[2:4] == ("laws.y.b=0.2", "laws.y.k=0.001")
     assert columns(sw)[:5] == ["variant", "laws.y.b", "laws.y.k", "seed", "laws.W"]
+
+
+def test_a_huge_plan_is_not_built_to_be_used(tmp_path):
+    """A 1,000 x 1,000 x 1,000 grid: its last variant and its size come without the product being made."""
+    sw = load_sweep_file(write_sweep(tmp_path, "grid:\n  laws.y.b: {linear: [0.1, 1], num: 1000}\n"
+                                               "  laws.y.k: {log: [0.0001, 0.01], num: 1000}\n"
+                                               "  laws.W: {linear: [0.5, 1.5], num: 1000}\n"))
+    variants = plan(sw)
+    assert len(variants) == 10**9
+    last = variants[-1]
+    assert last.index == 10**9 - 1 and last.values == (("laws.y.b", 1.0), ("laws.y.k", 0.01), ("laws.W", 1.5))
+    assert variants.find(last.cells) == last
+    assert variants[1234].values[2][1] == sw.grid[2].values[234] and variants[1234].values[1][1] == sw.grid[1].values[1]
 
 
 @pytest.mark.parametrize("body, expected", [
