@@ -170,3 +170,33 @@ def test_cli_relative_path_is_named_as_given(tmp_path):
     proc = run_cli("run", "scen/x.yaml", "--no-record", cwd=tmp_path)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.splitlines() == ["scen/x.yaml:4: road.width_m: must be > 0 (got 0)"]
+
+
+def test_events_and_obstacles_load_as_one_class_per_action_and_shape():
+    from sandbox.spec.scenario import (
+        EVENT_ACTIONS,
+        EVENT_CLASSES,
+        AddObstacle,
+        BoxObstacle,
+        CircleObstacle,
+        LaneChange,
+        SetLeaderSpeed,
+    )
+
+    text = BASE.replace("time: {dt_s: 0.1, duration_s: 10}", "time: {dt_s: 0.1, duration_s: 100}") + textwrap.dedent("""\
+        obstacles: [{name: rock, x_m: 10, y_m: 300, radius_m: 1.5}]
+        events:
+          - {at_s: 20, action: lane_change, car: 2, to: {x_m: 12}, duration_s: 10}
+          - {at_s: 5, action: set_leader_speed, speed_mps: 2, ramp_s: 4}
+          - {at_s: 30, action: add_obstacle, name: cone, shape: box, x_m: 4, y_m: 400, width_m: 3, length_m: 4}
+        """)
+    scn = parse_scenario(text, "bad.yaml")
+    speed, lane, add = scn.events  # in time order
+    assert isinstance(speed, SetLeaderSpeed) and speed.action == "set_leader_speed" and speed.end_s == 9
+    assert isinstance(lane, LaneChange) and lane.end_s == 30 and lane.to_level is None
+    assert not hasattr(lane, "speed_mps") and not hasattr(speed, "car")  # only the action's own fields
+    assert isinstance(add, AddObstacle) and isinstance(add.obstacle, BoxObstacle)
+    assert (add.obstacle.shape, add.obstacle.radius_m) == ("box", 2.5)  # half the 3 x 4 diagonal
+    (rock,) = scn.obstacles
+    assert isinstance(rock, CircleObstacle) and (rock.shape, rock.width_m, rock.length_m) == ("circle", 3, 3)
+    assert tuple(EVENT_CLASSES) == EVENT_ACTIONS

@@ -6,7 +6,9 @@ records from a file, and each component receives only its own part.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 #: Largest number of cars a scenario may declare (validation enforces it).
 MAX_CARS = 20_000
@@ -216,64 +218,163 @@ C_POLICIES = ("recompute", "hold")
 OBSTACLE_SHAPES = ("circle", "box")
 
 
-@dataclass(frozen=True)
-class ObstacleSpec:
-    """A stationary obstacle (Section V, Obstacles): a static body and a node of both graphs."""
+# Obstacles: one class per shape, told apart by ``shape`` ------------------------
 
+
+@dataclass(frozen=True)
+class CircleObstacle:
+    """A stationary round obstacle (Section V, Obstacles): a static body and a node of both graphs."""
+
+    shape: ClassVar[str] = "circle"
     name: str
     x_m: float
     y_m: float
-    shape: str
-    """circle or box."""
     radius_m: float
-    """Circle radius [m] (boxes: half their diagonal, for drawing)."""
-    width_m: float
-    """Box size across the road [m] (circles: the diameter)."""
-    length_m: float
-    """Box size along the road [m] (circles: the diameter)."""
+    """Radius [m]."""
+
+    @property
+    def width_m(self) -> float:
+        """Size across the road [m]: the diameter."""
+        return 2 * self.radius_m
+
+    @property
+    def length_m(self) -> float:
+        """Size along the road [m]: the diameter."""
+        return 2 * self.radius_m
 
 
 @dataclass(frozen=True)
-class EventSpec:
-    """One scripted event, applied between ticks at ``at_s`` (file order breaks ties).
+class BoxObstacle:
+    """A stationary axis-aligned box obstacle (Section V, Obstacles)."""
 
-    Only the fields of its ``action`` are set; ``cars`` is resolved to car ids
-    at load time (``level:`` selects a formation level's cars in ascending id order).
-    """
+    shape: ClassVar[str] = "box"
+    name: str
+    x_m: float
+    y_m: float
+    width_m: float
+    """Size across the road [m]."""
+    length_m: float
+    """Size along the road [m]."""
 
+    @property
+    def radius_m(self) -> float:
+        """Half the diagonal [m] (for drawing and sensing ranges)."""
+        return math.hypot(self.width_m, self.length_m) / 2
+
+
+#: An obstacle of either shape.
+ObstacleSpec = CircleObstacle | BoxObstacle
+
+
+# Events: one class per action, told apart by ``action`` -----------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class Event:
+    """What every scripted event has: applied between ticks at ``at_s`` (file order breaks ties)."""
+
+    action: ClassVar[str]
     at_s: float
-    action: str
     line: int = 0
     """Line of the event in its file (0 when unknown)."""
-    cars: tuple[int, ...] = ()
-    """set_x_f, set_g_y, set_g_x: the cars it applies to (empty: the whole formation)."""
-    values: tuple[float, ...] = ()
-    """set_x_f: one new x_f per car of ``cars``."""
-    g_m: float | None = None
-    """set_g_y / set_g_x: the new spacing constant [m]."""
-    speed_mps: float | None = None
-    """set_leader_speed: the new v0 [m/s]."""
-    ramp_s: float = 0.0
-    """set_leader_speed: time over which v0 changes linearly (0: a step) [s]."""
-    car: int | None = None
-    """lane_change: the car that changes lanes."""
-    to_x_m: float | None = None
-    """lane_change: target x [m]."""
-    to_level: int | None = None
-    """lane_change: the level whose y it ends at (None: it keeps its y offset from the leader)."""
-    to_x_f: float | None = None
-    """lane_change: its x_f once it rejoins the law (None: (x - left wall) / g_x at the end)."""
-    duration_s: float = 0.0
-    """lane_change: how long the manoeuvre takes [s]."""
-    obstacle: ObstacleSpec | None = None
-    """add_obstacle: the obstacle that appears."""
-    name: str | None = None
-    """remove_obstacle: the name of the obstacle that goes away."""
 
     @property
     def end_s(self) -> float:
         """When the event's effect is fully applied [s]."""
-        return self.at_s + (self.duration_s if self.action == "lane_change" else self.ramp_s)
+        return self.at_s
+
+
+@dataclass(frozen=True, kw_only=True)
+class SetXF(Event):
+    """New lateral formation values for some cars (Section VII, Changing formations)."""
+
+    action: ClassVar[str] = "set_x_f"
+    cars: tuple[int, ...]
+    """The cars it applies to (``level:`` in the file: that level's cars in ascending id order)."""
+    values: tuple[float, ...]
+    """One new x_f per car of ``cars``."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class SetGY(Event):
+    """A new longitudinal spacing constant g_y."""
+
+    action: ClassVar[str] = "set_g_y"
+    cars: tuple[int, ...] = ()
+    """The cars it applies to (empty: the whole formation)."""
+    g_m: float
+    """The new spacing constant [m]."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class SetGX(Event):
+    """A new lateral spacing constant g_x."""
+
+    action: ClassVar[str] = "set_g_x"
+    cars: tuple[int, ...] = ()
+    """The cars it applies to (empty: the whole formation)."""
+    g_m: float
+    """The new spacing constant [m]."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class SetLeaderSpeed(Event):
+    """A new speed v0 of the fictitious leader."""
+
+    action: ClassVar[str] = "set_leader_speed"
+    speed_mps: float
+    """The new v0 [m/s]."""
+    ramp_s: float = 0.0
+    """Time over which v0 changes linearly (0: a step) [s]."""
+
+    @property
+    def end_s(self) -> float:
+        return self.at_s + self.ramp_s
+
+
+@dataclass(frozen=True, kw_only=True)
+class LaneChange(Event):
+    """One car leaves the law, moves to a new x, and rejoins (Section V, Lane Change)."""
+
+    action: ClassVar[str] = "lane_change"
+    car: int
+    """The car that changes lanes."""
+    to_x_m: float
+    """Target x [m]."""
+    to_level: int | None = None
+    """The level whose y it ends at (None: it keeps its y offset from the leader)."""
+    to_x_f: float | None = None
+    """Its x_f once it rejoins the law (None: (x - left wall) / g_x at the end)."""
+    duration_s: float
+    """How long the manoeuvre takes [s]."""
+
+    @property
+    def end_s(self) -> float:
+        return self.at_s + self.duration_s
+
+
+@dataclass(frozen=True, kw_only=True)
+class AddObstacle(Event):
+    """An obstacle appears."""
+
+    action: ClassVar[str] = "add_obstacle"
+    obstacle: ObstacleSpec
+
+
+@dataclass(frozen=True, kw_only=True)
+class RemoveObstacle(Event):
+    """The obstacle of this name goes away."""
+
+    action: ClassVar[str] = "remove_obstacle"
+    name: str
+
+
+#: A scripted event of any action (``events:``), its class named by ``action``.
+EventSpec = SetXF | SetGY | SetGX | SetLeaderSpeed | LaneChange | AddObstacle | RemoveObstacle
+#: Each action's class.
+EVENT_CLASSES: dict[str, type[Event]] = {
+    cls.action: cls for cls in (SetXF, SetGY, SetGX, SetLeaderSpeed, LaneChange, AddObstacle, RemoveObstacle)
+}
 
 
 def formation_car_ids(levels: int, per_level: int) -> list[list[int]]:
@@ -316,3 +417,7 @@ class ImpulseSpec:
     until_s: float
 
 
+
+
+assert tuple(EVENT_CLASSES) == EVENT_ACTIONS
+assert tuple(cls.shape for cls in (CircleObstacle, BoxObstacle)) == OBSTACLE_SHAPES

@@ -3,13 +3,25 @@ cross-event checks: obstacle names, the cars an event names, overlapping lane ch
 
 from __future__ import annotations
 
-import math
 import re
 from typing import Any
 
 from sandbox.io.checker import Checker, fmt_number, is_finite_number, show_value
 from sandbox.io.schema import EVENT, NAME_PATTERN, OBSTACLE
-from sandbox.spec.scenario import EVENT_ACTIONS, EventSpec, ObstacleSpec
+from sandbox.spec.scenario import (
+    EVENT_ACTIONS,
+    AddObstacle,
+    BoxObstacle,
+    CircleObstacle,
+    EventSpec,
+    LaneChange,
+    ObstacleSpec,
+    RemoveObstacle,
+    SetGX,
+    SetGY,
+    SetLeaderSpeed,
+    SetXF,
+)
 
 __all__ = ["events", "obstacles"]
 
@@ -29,7 +41,7 @@ def _obstacle(d: dict, path: str, chk: Checker, default_name: str, spec=OBSTACLE
         r = chk.value(d, spec, "radius_m", path)
         if None in (x, y, r):
             return None
-        return ObstacleSpec(name, x, y, "circle", r, 2 * r, 2 * r)
+        return CircleObstacle(name, x, y, r)
     if shape == "box":
         if "radius_m" in d:
             chk.fail(f"{path}.radius_m", "applies to shape: circle only (a box takes width_m and length_m)")
@@ -37,7 +49,7 @@ def _obstacle(d: dict, path: str, chk: Checker, default_name: str, spec=OBSTACLE
         ln = chk.value(d, spec, "length_m", path)
         if None in (x, y, w, ln):
             return None
-        return ObstacleSpec(name, x, y, "box", math.hypot(w, ln) / 2, w, ln)
+        return BoxObstacle(name, x, y, w, ln)
     return None
 
 
@@ -130,17 +142,17 @@ def _event(i: int, item: dict, chk: Checker, duration_s: float | None, ids: set[
                 chk.fail(f"{path}.x_f", f"must be a list of {len(cars)} finite numbers, one per car in "
                          f"ascending id order of {list(cars)} (got {show_value(vals)})")
             elif at_s is not None:
-                return EventSpec(at_s, action, line, cars=cars, values=tuple(float(v) for v in vals))
+                return SetXF(at_s=at_s, line=line, cars=cars, values=tuple(float(v) for v in vals))
     elif action in ("set_g_y", "set_g_x"):
         cars = _event_cars(d, path, chk, ids, level_ids, spec)
         g = chk.value(d, spec, "g_m", path)
         if None not in (cars, g, at_s):
-            return EventSpec(at_s, action, line, cars=cars, g_m=g)
+            return (SetGY if action == "set_g_y" else SetGX)(at_s=at_s, line=line, cars=cars, g_m=g)
     elif action == "set_leader_speed":
         v = chk.value(d, spec, "speed_mps", path)
         ramp = chk.value(d, spec, "ramp_s", path)
         if None not in (v, ramp, at_s):
-            return EventSpec(at_s, action, line, speed_mps=v, ramp_s=ramp)
+            return SetLeaderSpeed(at_s=at_s, line=line, speed_mps=v, ramp_s=ramp)
     elif action == "lane_change":
         car = chk.value(d, spec, "car", path)
         if car is not None and car not in ids:
@@ -158,15 +170,16 @@ def _event(i: int, item: dict, chk: Checker, duration_s: float | None, ids: set[
                      f"run (time.duration_s = {fmt_number(duration_s)}) (got {show_value(dur)})")
             dur = None
         if None not in (car, dur, x_m, at_s):
-            return EventSpec(at_s, action, line, car=car, to_x_m=x_m, to_level=lvl, to_x_f=xf, duration_s=dur)
+            return LaneChange(at_s=at_s, line=line, car=car, to_x_m=x_m, to_level=lvl, to_x_f=xf,
+                              duration_s=dur)
     elif action == "add_obstacle":
         ob = _obstacle(d, path, chk, f"event{i}", spec)
         if ob is not None and at_s is not None:
-            return EventSpec(at_s, action, line, obstacle=ob)
+            return AddObstacle(at_s=at_s, line=line, obstacle=ob)
     elif action == "remove_obstacle":
         name = chk.value(d, spec, "name", path)
         if name is not None and at_s is not None:
-            return EventSpec(at_s, action, line, name=name)
+            return RemoveObstacle(at_s=at_s, line=line, name=name)
     return None
 
 
