@@ -1,4 +1,4 @@
-"""``laneless inspect``, ``validate`` and ``list`` (issue 5): the recording read back with rerun's reader,
+"""``laneless inspect``, ``validate`` and ``list``: the recording read back with rerun's reader,
 the final errors recomputed from recorded positions, recordings cut short or killed."""
 
 from __future__ import annotations

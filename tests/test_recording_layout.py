@@ -1,4 +1,4 @@
-"""The recording's layout (issue 5): blueprint views, self-description, the y-flip that follows the
+"""The recording's layout: blueprint views, self-description, the y-flip that follows the
 leader, graphs logged only on change yet drawn where the cars are, levels logged on change."""
 
 from __future__ import annotations

@@ -12,6 +12,8 @@ without the recorder's closing record is read as it is; either way
 :func:`final_errors` recomputes the theory errors of the last frame from the
 recorded positions and velocities with :func:`sandbox.model.metrics.theory_errors`
 (the same function and inputs the run used for its summary).
+
+Entities and columns are named through :mod:`sandbox.io.layout`, as the recorder names them.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sandbox.io import layout as L
 from sandbox.model.metrics import TheoryErrors, theory_errors
 
 __all__ = ["Event", "Recording", "RecordingError", "blueprint_views", "errors_over_time", "final_errors",
@@ -76,7 +79,7 @@ class Recording:
     g_x_m: np.ndarray | None
     left_x_m: np.ndarray | None
     logged_errors: dict
-    """Metric name (``sandbox.io.recording.METRICS``) -> values logged per frame."""
+    """Metric name (``sandbox.io.layout.METRICS``) -> values logged per frame."""
     events: tuple[Event, ...]
     graph_changes: dict
     """Axis -> ticks at which the recorded edge set changed (the first logging excluded)."""
@@ -218,10 +221,11 @@ def read_recording(path: str | Path) -> Recording:
     def table(index, contents, fill=False):
         return store.reader(index=index, contents=contents, fill_latest_at=fill).to_arrow_table()
 
-    static = table(None, ["/scenario/**", "/run/**", "/world/cars", "/world/cones"])
+    static = table(None, [L.SCENARIO.subtree, L.RUN.subtree, L.CARS.query, L.CONES.query])
     props = {}
+    prefix = L.PROPERTIES.column("")
     for name in static.column_names:
-        if name.startswith("/scenario/properties:"):
+        if name.startswith(prefix):
             v = _first(static, name)
             props[name.split(":", 1)[1]] = "" if v is None else str(v)
     if not props:
@@ -229,72 +233,73 @@ def read_recording(path: str | Path) -> Recording:
             raise RecordingError(f"{p}: no scenario/properties before the end of the file "
                                  f"(read {usable:,} of {len(data):,} bytes: it was cut short before any run data)")
         raise RecordingError(f"{p}: not a laneless recording (no scenario/properties)")
-    text = _first(static, "/scenario/file:TextDocument:text") or ""
+    text = _first(static, L.SCENARIO_FILE.column("text", "TextDocument")) or ""
     m = re.fullmatch(r"```yaml\n(.*)\n```", text, re.S)
     scenario_text = m.group(1) if m else text
-    description = _first(static, "/scenario/description:TextDocument:text") or ""
-    summary_json = _first(static, "/run/summary:json")
+    description = _first(static, L.DESCRIPTION.column("text", "TextDocument")) or ""
+    summary_json = _first(static, L.SUMMARY.column(L.SUMMARY_JSON))
     summary = json.loads(summary_json) if summary_json else None
     closed = None
-    if _col(static, "/run/closed:frames") is not None and _first(static, "/run/closed:frames") is not None:
-        closed = {k: _first(static, f"/run/closed:{k}") for k in ("frames", "last_tick", "last_t_s")}
+    frames_col = L.CLOSED.column(L.CLOSED_FIELDS[0])
+    if _col(static, frames_col) is not None and _first(static, frames_col) is not None:
+        closed = {k: _first(static, L.CLOSED.column(k)) for k in L.CLOSED_FIELDS}
     else:
         problems.append("no closing record (run/closed): the run stopped before the recorder closed")
-    ids_v = _first(static, "/world/cars:id")
-    ids = np.asarray(static.column("/world/cars:id")[0].as_py() if ids_v is not None else [], dtype=np.int64)
+    id_col = L.CARS.column(L.CAR_ID)
+    ids_v = _first(static, id_col)
+    ids = np.asarray(static.column(id_col)[0].as_py() if ids_v is not None else [], dtype=np.int64)
     n = ids.shape[0]
 
-    cars = table("tick", "/world/cars", fill=True)
-    xm = _col(cars, "/world/cars:x_m")
+    cars = table(L.TICK, L.CARS.query, fill=True)
+    xm = _col(cars, L.CARS.column(L.CAR_STATE[0]))
     if xm is None or n == 0:
         rows = np.zeros(0, dtype=np.int64)
     else:
         rows = np.flatnonzero(np.asarray(xm.is_valid().to_numpy(zero_copy_only=False)))
     # fill_latest_at fills x_m on rows where only class ids were logged: keep one row per tick.
-    tick_all = np.asarray(cars.column("tick").to_numpy(), dtype=np.int64) if cars.num_rows else np.zeros(0, int)
+    tick_all = np.asarray(cars.column(L.TICK).to_numpy(), dtype=np.int64) if cars.num_rows else np.zeros(0, int)
     tick = tick_all[rows] if rows.size else np.zeros(0, dtype=np.int64)
-    t_s = (np.asarray(cars.column("sim_time").cast("int64").to_numpy(), dtype=np.float64)[rows] / 1e9
+    t_s = (np.asarray(cars.column(L.SIM_TIME).cast("int64").to_numpy(), dtype=np.float64)[rows] / 1e9
            if rows.size else np.zeros(0))
 
-    def mat(name, dtype=np.float64):
-        c = _col(cars, f"/world/cars:{name}")
+    def mat(column, dtype=np.float64):
+        c = _col(cars, column)
         return None if c is None else _matrix(c, rows, n, dtype)
 
-    x, y, vx, vy = (mat(k) for k in ("x_m", "y_m", "vx_mps", "vy_mps"))
-    lv = mat("Boxes2D:class_ids", np.int64)
+    x, y, vx, vy = (mat(L.CARS.column(k)) for k in L.CAR_STATE)
+    lv = mat(L.CARS.column("class_ids", "Boxes2D"), np.int64)
     levels = lv if lv is not None else np.ones((rows.size, n), dtype=np.int64)
 
-    leader = table("tick", "/world/leader", fill=True)
+    leader = table(L.TICK, L.LEADER.query, fill=True)
     if leader.num_rows:
-        lt = np.asarray(leader.column("tick").to_numpy(), dtype=np.int64)
+        lt = np.asarray(leader.column(L.TICK).to_numpy(), dtype=np.int64)
         li = np.searchsorted(lt, tick)
         li = np.clip(li, 0, lt.shape[0] - 1)
-        leader_y = _vector(leader.column("/world/leader:y_m"), li)
-        leader_vy = _vector(leader.column("/world/leader:vy_mps"), li)
+        leader_y, leader_vy = (_vector(leader.column(L.LEADER.column(k)), li) for k in L.LEADER_STATE)
     else:
         leader_y = leader_vy = np.full(rows.size, np.nan)
 
-    from sandbox.io.recording import METRICS
-
     logged = {}
-    for name in METRICS:
-        tb = table("tick", f"/metrics/{name}")
-        if tb.num_rows and _col(tb, f"/metrics/{name}:Scalars:scalars") is not None:
-            mt = np.asarray(tb.column("tick").to_numpy(), dtype=np.int64)
-            vals = _vector(tb.column(f"/metrics/{name}:Scalars:scalars"), np.arange(tb.num_rows))
+    for name in L.METRICS:
+        entity = L.metric(name)
+        tb = table(L.TICK, entity.query)
+        if tb.num_rows and _col(tb, entity.column("scalars", "Scalars")) is not None:
+            mt = np.asarray(tb.column(L.TICK).to_numpy(), dtype=np.int64)
+            vals = _vector(tb.column(entity.column("scalars", "Scalars")), np.arange(tb.num_rows))
             idx = np.clip(np.searchsorted(mt, tick), 0, max(mt.shape[0] - 1, 0))
             logged[name] = np.where(mt[idx] == tick, vals[idx], np.nan) if mt.size else np.full(tick.shape, np.nan)
 
     try:  # one row per event on the `event` timeline (rows on `tick` keep only a tick's last event)
-        ev = table("event", "/events")
+        ev = table(L.EVENT, L.EVENTS.query)
     except Exception:  # noqa: BLE001 - recordings written before the event timeline existed
-        ev = table("tick", "/events")
+        ev = table(L.TICK, L.EVENTS.query)
     events = []
-    if ev.num_rows and _col(ev, "/events:TextLog:text") is not None:
-        texts = ev.column("/events:TextLog:text").to_pylist()
-        lvls = ev.column("/events:TextLog:level").to_pylist() if _col(ev, "/events:TextLog:level") else None
-        et = ev.column("tick").to_pylist()
-        es = ev.column("sim_time").cast("int64").to_pylist()
+    text_col, level_col = L.EVENTS.column("text", "TextLog"), L.EVENTS.column("level", "TextLog")
+    if ev.num_rows and _col(ev, text_col) is not None:
+        texts = ev.column(text_col).to_pylist()
+        lvls = ev.column(level_col).to_pylist() if _col(ev, level_col) else None
+        et = ev.column(L.TICK).to_pylist()
+        es = ev.column(L.SIM_TIME).cast("int64").to_pylist()
         for i, tx in enumerate(texts):
             if tx is None:
                 continue
@@ -305,18 +310,18 @@ def read_recording(path: str | Path) -> Recording:
 
     changes, edges = {}, {}
     for axis in ("y", "x"):
-        tb = table("tick", f"/world/graph/{axis}")
-        c = _col(tb, f"/world/graph/{axis}:edge_src_node")
+        entity = L.graph(axis)
+        tb = table(L.TICK, entity.query)
+        c = _col(tb, entity.column(L.EDGE_FIELDS[0]))
         if c is None:
             changes[axis] = []
             continue
         valid = np.flatnonzero(np.asarray(c.is_valid().to_numpy(zero_copy_only=False)))
-        gt = np.asarray(tb.column("tick").to_numpy(), dtype=np.int64)[valid]
+        gt = np.asarray(tb.column(L.TICK).to_numpy(), dtype=np.int64)[valid]
         changes[axis] = [int(t) for t in gt[1:]]
         if valid.size:
             last = int(valid[-1])
-            edges[axis] = tuple(np.asarray(tb.column(f"/world/graph/{axis}:{k}")[last].as_py())
-                                for k in ("edge_src_node", "edge_tgt_id", "edge_w"))
+            edges[axis] = tuple(np.asarray(tb.column(entity.column(k))[last].as_py()) for k in L.EDGE_FIELDS)
 
     app_id, rec_id = entry.application_id, entry.recording_id
     if rows.size == 0:
@@ -327,7 +332,7 @@ def read_recording(path: str | Path) -> Recording:
         x_m=x if x is not None else np.zeros((0, n)), y_m=y if y is not None else np.zeros((0, n)),
         vx_mps=vx if vx is not None else np.zeros((0, n)), vy_mps=vy if vy is not None else np.zeros((0, n)),
         levels=levels, leader_y_m=leader_y, leader_vy_mps=leader_vy,
-        x_f=mat("x_f"), g_y_m=mat("g_y_m"), g_x_m=mat("g_x_m"), left_x_m=mat("left_x_m"),
+        **{k: mat(L.CARS.column(k)) for k in L.CAR_TARGETS},
         logged_errors=logged, events=tuple(events), graph_changes=changes, edges=edges,
         summary=summary, closed=closed, bytes_total=len(data), bytes_read=usable,
     )

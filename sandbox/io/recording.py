@@ -1,63 +1,12 @@
 """Recording to rerun ``.rrd`` files: the recording side of the sandbox (with
-:mod:`sandbox.io.readback` and :mod:`sandbox.io.viewer`, the only modules that import rerun).
+:mod:`sandbox.io.readback`, :mod:`sandbox.io.blueprint` and :mod:`sandbox.io.viewer`, the only
+modules that import rerun).
 
 One explicit :class:`rerun.RecordingStream` per run, saved to a file as the
-run goes (no viewer is spawned), with a default blueprint built in code
-(:func:`blueprint`). The entity layout is a contract that tests,
-``laneless inspect`` / ``figures`` / ``snapshot`` and users rely on:
-
-* timelines ``tick`` (sequence) and ``sim_time`` (duration, seconds); no wall-clock timeline;
-* ``world``: a transform that flips y, so travel reads up the screen in
-  rerun's 2D view (whose y points down), and translates along the road with
-  the leader, so the formation stays in view. It is logged every frame as a
-  whole (scale [1, -1, 1] and translation [0, leader_y, 0]): rerun resolves a
-  Transform3D as one unit, so a static flip beside a temporal translation would
-  be dropped. Logged values stay in road coordinates (x lateral from the left
-  wall, y along the road);
-* ``world`` also holds the annotation context: class id = level (hops from the
-  leader), one colour per level, class 0 = no path to the leader;
-* ``world/road``: the walls, static;
-* ``world/cars``: ``Boxes2D``, one instance per car in ascending id order:
-  labels the car ids and half sizes (static), centres every frame, class ids
-  the levels (logged when they change). The same entity carries the exact
-  float64 state for read-back: ``x_m``, ``y_m``, ``vx_mps``, ``vy_mps`` every
-  frame, ``id`` (static) and the theory targets ``x_f``, ``g_y_m``, ``g_x_m``,
-  ``left_x_m`` (logged when they change). ``world/cars/ids`` draws the id
-  labels as points (up to 64 cars): rerun 0.41 misplaces Boxes2D labels under
-  a flipped transform, so the boxes' own labels are hidden;
-* ``world/leader``: the fictitious leader (drawn above the formation's mean x),
-  with ``y_m`` and ``vy_mps``; ``world/boundary``: the boundary cars that
-  influence someone (labels ``B<l>`` / ``BR<l>``);
-* ``world/graph/y`` and ``world/graph/x``: influence edges as arrows from
-  influencer to influenced, one layer each (hide them separately in the
-  blueprint panel). The edge list (``edge_src_node``, ``edge_tgt_id``,
-  ``edge_w``) is logged only when the edge set changes. The arrows live in the
-  leader's frame (``world/graph`` is translated with the leader every frame),
-  so they move with the formation for free and are redrawn only when the edge
-  set changes or some arrow end has moved more than ``arrow_tolerance_m``
-  relative to the leader;
-* ``world/cones/y`` and ``world/cones/x``: the viewing cones of one selected car
-  (``world/cones`` holds its ``car_id``), outlines in road coordinates every
-  frame (a translated frame for them made rerun 0.41 draw every car label a
-  second time, mirrored about that car);
-* ``world/obstacles``: obstacle nodes (when the layout has any), logged when
-  they move; ``world/ghosts``: predicted equilibrium positions, logged by
-  :meth:`RerunRecorder.ghosts`; ``world/ideal/...``: the ideal linear twin, if
-  someone logs it (shown in the road view too);
-* ``metrics/<name>``: spacing errors as time series (:data:`METRICS`), and
-  ``metrics/log10/<name>`` their base-10 logarithms; ``metrics/stability/...``
-  stability metrics (logged by the theory monitors); any other
-  ``metrics/...`` series shows in the "All metrics" view;
-* ``speeds/leader_mps``, ``speeds/vy_mps`` (one series per car up to
-  ``per_car_series_max`` cars, else min / mean / max), ``speeds/max_abs_vx_mps``;
-* ``events``: contacts and other events as a text log;
-* ``scenario/description`` (markdown: description and provenance),
-  ``scenario/file`` (the file's text), ``scenario/properties`` (``AnyValues``
-  of strings: scenario, source, seed, overrides, versions, command line,
-  recording id, W, ...), all static; the same properties as the recording
-  property ``laneless``; ``run/summary`` (the run summary as JSON, static, when
-  the CLI gives it) and ``run/closed`` (static, written by :meth:`close`:
-  its absence means the run was cut short).
+run goes (no viewer is spawned), with the default blueprint of
+:mod:`sandbox.io.blueprint`. Every entity path and component name comes from
+:mod:`sandbox.io.layout`, whose docstring documents the layout (a contract that
+tests, ``laneless inspect`` / ``figures`` / ``snapshot`` and users rely on).
 
 Cost: per-frame values are buffered and sent with ``send_columns``, one chunk
 per entity for up to ``buffer_frames`` frames or ``flush_s`` seconds of wall
@@ -76,25 +25,16 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import pyarrow as pa
 import rerun as rr
-import rerun.blueprint as rrb
 
+from sandbox.io import layout as L
+from sandbox.io.blueprint import blueprint
+from sandbox.io.layout import LAYOUT_VERSION, METRICS
 from sandbox.model.state import Frame
 
 if TYPE_CHECKING:
     from sandbox.spec.scenario import Scenario
 
 __all__ = ["LAYOUT_VERSION", "METRICS", "ConeShape", "RerunRecorder", "blueprint", "level_colour"]
-
-#: Version of the entity layout above (stored in ``scenario/properties``).
-LAYOUT_VERSION = "1"
-
-#: Metric entity name -> TheoryErrors field.
-METRICS = {
-    "level_gap_error_m": "max_level_gap_error_m",
-    "lateral_error_m": "max_lateral_error_m",
-    "speed_error_mps": "max_speed_error_mps",
-    "same_level_spread_m": "max_same_level_spread_m",
-}
 
 _LEVEL_COLOURS = [
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
@@ -123,47 +63,6 @@ class ConeShape(NamedTuple):
     x_range_m: float
 
 
-def blueprint(*, road_width_m: float | None = None, view_y_range_m: tuple[float, float] | None = None,
-              name: str = "") -> rrb.Blueprint:
-    """The default layout sent with every recording.
-
-    ``view_y_range_m`` is the road view's vertical extent in the leader's frame
-    as drawn (0 = leader, positive = behind it, i.e. lower on the screen).
-    """
-    bounds = None
-    if road_width_m is not None and view_y_range_m is not None:
-        margin = 0.06 * road_width_m
-        bounds = rrb.VisualBounds2D(x_range=[-margin, road_width_m + margin], y_range=list(view_y_range_m))
-    whole = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(),
-                                                  end=rrb.TimeRangeBoundary.infinite()))
-    road = rrb.Spatial2DView(name=f"Road {name}(travel ↑)" if name else "Road (travel ↑)", origin="/",
-                             contents=["+ /world/**"], visual_bounds=bounds)
-    errors = rrb.TimeSeriesView(name="Spacing errors", origin="/metrics",
-                                contents=[f"+ /metrics/{m}" for m in METRICS], axis_x=whole)
-    log_errors = rrb.TimeSeriesView(name="Spacing errors (log10)", origin="/metrics/log10", axis_x=whole)
-    speeds = rrb.TimeSeriesView(name="Speeds", origin="/speeds", axis_x=whole)
-    stability = rrb.TimeSeriesView(name="Stability", origin="/metrics/stability", axis_x=whole)
-    every = rrb.TimeSeriesView(name="All metrics", origin="/metrics", axis_x=whole)
-    events = rrb.TextLogView(name="Events", origin="/events")
-    description = rrb.TextDocumentView(name="Scenario", origin="/scenario/description")
-    scenario_file = rrb.TextDocumentView(name="Scenario file", origin="/scenario/file")
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            road,
-            rrb.Vertical(
-                rrb.Tabs(errors, log_errors, every, active_tab=0),
-                rrb.Tabs(speeds, stability, active_tab=0),
-                rrb.Tabs(events, description, scenario_file, active_tab=0),
-                row_shares=[3, 3, 2],
-            ),
-            column_shares=[3, 2],
-        ),
-        rrb.BlueprintPanel(state="expanded"),
-        rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed"),
-    )
-
-
 class _Rows:
     """Buffered rows of one entity with a fixed set of fields, sent as one chunk.
 
@@ -171,7 +70,7 @@ class _Rows:
     ``None`` means an ``AnyValues`` component of that name. Each row gives one
     array per field (its instances)."""
 
-    def __init__(self, entity: str, fields: dict[str, tuple]):
+    def __init__(self, entity: L.Entity, fields: dict[str, tuple]):
         self.entity = entity
         self.fields = fields
         self.ticks: list[int] = []
@@ -202,31 +101,60 @@ class _Rows:
                 col = arch.columns(**{comp: data})
             columns.extend(col.partition(lengths))
         rec.send_columns(
-            self.entity,
-            indexes=[rr.TimeColumn("tick", sequence=self.ticks), rr.TimeColumn("sim_time", duration=self.times)],
+            self.entity.path,
+            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks), rr.TimeColumn(L.SIM_TIME, duration=self.times)],
             columns=columns,
         )
         self.ticks, self.times = [], []
         self.values = {k: [] for k in self.fields}
 
 
-_DENSE = {
-    "world": {"translation": (rr.Transform3D, "translation"), "scale": (rr.Transform3D, "scale")},
-    "world/cars/ids": {"positions": (rr.Points2D, "positions")},
-    "world/graph": {"translation": (rr.Transform3D, "translation")},
-    "world/cones/y": {"strips": (rr.LineStrips2D, "strips")},
-    "world/cones/x": {"strips": (rr.LineStrips2D, "strips")},
-    "world/cars": {"centers": (rr.Boxes2D, "centers"), "x_m": (None, "x_m"), "y_m": (None, "y_m"),
-                   "vx_mps": (None, "vx_mps"), "vy_mps": (None, "vy_mps")},
-    "world/leader": {"positions": (rr.Points2D, "positions"), "y_m": (None, "y_m"), "vy_mps": (None, "vy_mps")},
-    "world/boundary": {"positions": (rr.Points2D, "positions"), "class_ids": (rr.Points2D, "class_ids"),
-                       "labels": (rr.Points2D, "labels")},
-    "speeds/leader_mps": {"scalars": (rr.Scalars, "scalars")},
-    "speeds/vy_mps": {"scalars": (rr.Scalars, "scalars")},
-    "speeds/max_abs_vx_mps": {"scalars": (rr.Scalars, "scalars")},
-    **{f"metrics/{m}": {"scalars": (rr.Scalars, "scalars")} for m in METRICS},
-    **{f"metrics/log10/{m}": {"scalars": (rr.Scalars, "scalars")} for m in METRICS},
+_SCALARS = {"scalars": (rr.Scalars, "scalars")}
+#: Entities logged every frame (buffered, sent as columns): field -> (archetype or None for AnyValues, component).
+_DENSE: dict[L.Entity, dict[str, tuple]] = {
+    L.WORLD: {"translation": (rr.Transform3D, "translation"), "scale": (rr.Transform3D, "scale")},
+    L.CAR_IDS: {"positions": (rr.Points2D, "positions")},
+    L.GRAPH: {"translation": (rr.Transform3D, "translation")},
+    L.cone("y"): {"strips": (rr.LineStrips2D, "strips")},
+    L.cone("x"): {"strips": (rr.LineStrips2D, "strips")},
+    L.CARS: {"centers": (rr.Boxes2D, "centers"), **{k: (None, k) for k in L.CAR_STATE}},
+    L.LEADER: {"positions": (rr.Points2D, "positions"), **{k: (None, k) for k in L.LEADER_STATE}},
+    L.BOUNDARY: {"positions": (rr.Points2D, "positions"), "class_ids": (rr.Points2D, "class_ids"),
+                 "labels": (rr.Points2D, "labels")},
+    L.SPEED_LEADER: _SCALARS,
+    L.SPEED_VY: _SCALARS,
+    L.SPEED_MAX_ABS_VX: _SCALARS,
+    **{L.metric(m): _SCALARS for m in METRICS},
+    **{L.log10_metric(m): _SCALARS for m in METRICS},
 }
+
+
+_OBSTACLE_FIELDS = ("name", "x_m", "y_m", "width_m", "length_m", "shape")
+
+
+def _field(obstacle, name: str):
+    """A field of one of ``Frame.obstacles``: by attribute (a spec obstacle or a record with these names),
+    else by position in the (name, x_m, y_m, width_m, length_m, shape) tuple that run.traffic gives today."""
+    return getattr(obstacle, name) if hasattr(obstacle, name) else obstacle[_OBSTACLE_FIELDS.index(name)]
+
+
+_GHOST_HALF_SIZES = "ghosts#half_sizes"
+_GHOST_LEVELS = "ghosts#levels"
+
+
+class _Arrows(NamedTuple):
+    """The edges last drawn on ``world/graph/<axis>`` and where their arrows were drawn."""
+
+    src: np.ndarray
+    """Source node per edge, edges sorted by (target, source)."""
+    tgt: np.ndarray
+    """Target car index per edge."""
+    ends: np.ndarray
+    """(edges, 4) arrow ends (x0, y0, x1, y1) in the leader's frame [m]."""
+    graph: object
+    """The graph object they were drawn from (the same object next tick means the same sorted edges)."""
+    w: np.ndarray
+    """Weight per edge."""
 
 
 class RerunRecorder:
@@ -270,43 +198,45 @@ class RerunRecorder:
         self._last_t_s = 0.0
         self._started = False
         self._last: dict[str, object] = {}
-        self._arrows: dict[str, tuple] = {}
+        self._arrows: dict[str, _Arrows] = {}
+        self._ghost_style = False
+        self._ghosts_shown = False
+        self._ghosts_why = False
         self._box_labels: set[str] = set()
 
         # No class labels: they would be drawn on every box (and rerun 0.41 misplaces box labels when flipped).
         ctx = [rr.ClassDescription(info=rr.AnnotationInfo(id=i, color=level_colour(i)))
                for i in range(0, max(n_levels_hint, 10) + 1)]
-        rec.log("world", rr.AnnotationContext(ctx), static=True)
+        rec.log(L.WORLD.path, rr.AnnotationContext(ctx), static=True)
         y0, y1 = y_range_m
         # ``walls``: the two wall lines as (k, 2) arrays of (x, y) (roads that narrow or widen).
         strips = ([np.asarray(w, dtype=float) for w in walls] if walls is not None
                   else [[(0.0, y0), (0.0, y1)], [(road_width_m, y0), (road_width_m, y1)]])
-        rec.log("world/road", rr.LineStrips2D(strips,
-                                              colors=[_WALL_COLOUR], radii=0.5, labels=["left wall", "right wall"],
-                                              show_labels=False), static=True)
-        rec.log("world/leader", rr.Points2D.from_fields(radii=[1.5], colors=[_LEADER_COLOUR], labels=["leader"]),
+        rec.log(L.ROAD.path, rr.LineStrips2D(strips, colors=[_WALL_COLOUR], radii=0.5,
+                                             labels=["left wall", "right wall"], show_labels=False), static=True)
+        rec.log(L.LEADER.path, rr.Points2D.from_fields(radii=[1.5], colors=[_LEADER_COLOUR], labels=["leader"]),
                 static=True)
-        rec.log("world/boundary", rr.Points2D.from_fields(radii=[1.0]), static=True)
-        rec.log("world/graph/y", rr.Arrows2D.from_fields(radii=[0.3], colors=[_Y_GRAPH_COLOUR]), static=True)
-        rec.log("world/graph/x", rr.Arrows2D.from_fields(radii=[0.25], colors=[_X_GRAPH_COLOUR]), static=True)
+        rec.log(L.BOUNDARY.path, rr.Points2D.from_fields(radii=[1.0]), static=True)
+        rec.log(L.graph("y").path, rr.Arrows2D.from_fields(radii=[0.3], colors=[_Y_GRAPH_COLOUR]), static=True)
+        rec.log(L.graph("x").path, rr.Arrows2D.from_fields(radii=[0.25], colors=[_X_GRAPH_COLOUR]), static=True)
         if cones is not None:
             self._cone_y = _cone_outline(cones.y_cone_deg, cones.y_range_m)
             self._cone_x = _cone_outline(cones.x_cone_deg, cones.x_range_m)
-            rec.log("world/cones/y", rr.LineStrips2D.from_fields(colors=[_Y_GRAPH_COLOUR], radii=[0.15]), static=True)
-            rec.log("world/cones/x", rr.LineStrips2D.from_fields(colors=[_X_GRAPH_COLOUR], radii=[0.1]), static=True)
+            rec.log(L.cone("y").path, rr.LineStrips2D.from_fields(colors=[_Y_GRAPH_COLOUR], radii=[0.15]), static=True)
+            rec.log(L.cone("x").path, rr.LineStrips2D.from_fields(colors=[_X_GRAPH_COLOUR], radii=[0.1]), static=True)
         doc = _description_markdown(name, description, props)
-        rec.log("scenario/description", rr.TextDocument(doc, media_type="text/markdown"), static=True)
-        rec.log("scenario/file", rr.TextDocument(f"```yaml\n{scenario_text}\n```", media_type="text/markdown"),
+        rec.log(L.DESCRIPTION.path, rr.TextDocument(doc, media_type="text/markdown"), static=True)
+        rec.log(L.SCENARIO_FILE.path, rr.TextDocument(f"```yaml\n{scenario_text}\n```", media_type="text/markdown"),
                 static=True)
-        rec.log("scenario/properties", rr.AnyValues(**props), static=True)
-        rec.send_property("laneless", rr.AnyValues(**props))
+        rec.log(L.PROPERTIES.path, rr.AnyValues(**props), static=True)
+        rec.send_property(L.PROPERTY_NAME, rr.AnyValues(**props))
         if name:
             rec.send_recording_name(f"{name} (seed {props.get('seed', '?')})")
         for m in METRICS:
-            rec.log(f"metrics/{m}", rr.SeriesLines(names=m), static=True)
-            rec.log(f"metrics/log10/{m}", rr.SeriesLines(names=f"log10 {m}"), static=True)
-        rec.log("speeds/leader_mps", rr.SeriesLines(names="leader v0", colors=[_LEADER_COLOUR]), static=True)
-        rec.log("speeds/max_abs_vx_mps", rr.SeriesLines(names="max |vx|"), static=True)
+            rec.log(L.metric(m).path, rr.SeriesLines(names=m), static=True)
+            rec.log(L.log10_metric(m).path, rr.SeriesLines(names=f"log10 {m}"), static=True)
+        rec.log(L.SPEED_LEADER.path, rr.SeriesLines(names="leader v0", colors=[_LEADER_COLOUR]), static=True)
+        rec.log(L.SPEED_MAX_ABS_VX.path, rr.SeriesLines(names="max |vx|"), static=True)
 
     @classmethod
     def for_scenario(cls, path: str | Path, scn: Scenario, *, recording_id: str, command: list[str] | None = None,
@@ -371,8 +301,8 @@ class RerunRecorder:
     # ------------------------------------------------------------------ frames
 
     def _time(self, tick: int, t_s: float) -> None:
-        self.rec.set_time("tick", sequence=tick)
-        self.rec.set_time("sim_time", duration=t_s)
+        self.rec.set_time(L.TICK, sequence=tick)
+        self.rec.set_time(L.SIM_TIME, duration=t_s)
 
     def _start(self, f: Frame) -> None:
         """Static per-car things, known at the first frame."""
@@ -382,14 +312,14 @@ class RerunRecorder:
         self._ids = ids
         # The boxes keep their id labels (hover, read-back) but do not draw them: rerun 0.41 misplaces
         # Boxes2D labels under the flip, so world/cars/ids draws them.
-        rec.log("world/cars", rr.Boxes2D.from_fields(half_sizes=np.broadcast_to(self._half, (n, 2)),
+        rec.log(L.CARS.path, rr.Boxes2D.from_fields(half_sizes=np.broadcast_to(self._half, (n, 2)),
                                                      labels=[str(int(i)) for i in ids], show_labels=False),
                 static=True)
         self._id_labels = n <= 64
         if self._id_labels:
-            rec.log("world/cars/ids", rr.Points2D.from_fields(radii=[0.05], labels=[str(int(i)) for i in ids],
+            rec.log(L.CAR_IDS.path, rr.Points2D.from_fields(radii=[0.05], labels=[str(int(i)) for i in ids],
                                                                show_labels=True), static=True)
-        rec.log("world/cars", rr.AnyValues(id=ids.astype(np.int64)), static=True)
+        rec.log(L.CARS.path, rr.AnyValues(**{L.CAR_ID: ids.astype(np.int64)}), static=True)
         if self._cone_car_id is not None and int(self._cone_car_id) in set(ids.tolist()):
             self._cone_index = int(np.flatnonzero(ids == int(self._cone_car_id))[0])
         elif n:
@@ -397,15 +327,15 @@ class RerunRecorder:
             self._cone_index = int(np.argmin(np.hypot(x - x.mean(), y - y.mean())))
         if self._cone_index is not None and self._cones is not None:
             cid = int(ids[self._cone_index])
-            rec.log("world/cones", rr.AnyValues(car_id=[cid]), static=True)
-            self.event(f.tick, f.t_s, f"viewing cones drawn for car {cid} (world/cones)", "DEBUG")
+            rec.log(L.CONES.path, rr.AnyValues(**{L.CONE_CAR_ID: [cid]}), static=True)
+            self.event(f.tick, f.t_s, f"viewing cones drawn for car {cid} ({L.CONES})", "DEBUG")
         self._per_car = n <= self._per_car_max
         if self._per_car:
             lv = np.asarray(f.levels)
-            rec.log("speeds/vy_mps", rr.SeriesLines(names=[f"car {int(i)}" for i in ids],
+            rec.log(L.SPEED_VY.path, rr.SeriesLines(names=[f"car {int(i)}" for i in ids],
                                                     colors=[level_colour(int(v)) for v in lv]), static=True)
         else:
-            rec.log("speeds/vy_mps", rr.SeriesLines(names=["min vy", "mean vy", "max vy"]), static=True)
+            rec.log(L.SPEED_VY.path, rr.SeriesLines(names=["min vy", "mean vy", "max vy"]), static=True)
         self._started = True
 
     def frame(self, f: Frame) -> None:
@@ -424,57 +354,58 @@ class RerunRecorder:
         ly = float(f.leader_y)
         mean_x = float(x.mean()) if n else 0.0
         follow = np.array([[0.0, ly, 0.0]])
-        rows["world"].add(tick, t_s, translation=follow, scale=[[1.0, -1.0, 1.0]])
-        rows["world/graph"].add(tick, t_s, translation=follow)
+        rows[L.WORLD].add(tick, t_s, translation=follow, scale=[[1.0, -1.0, 1.0]])
+        rows[L.GRAPH].add(tick, t_s, translation=follow)
         if self._cone_index is not None and self._cones is not None:
             c = self._cone_index
             at = np.array([x[c], y[c]])
-            rows["world/cones/y"].add(tick, t_s, strips=[self._cone_y + at])
-            rows["world/cones/x"].add(tick, t_s, strips=[self._cone_x + at])
+            rows[L.cone("y")].add(tick, t_s, strips=[self._cone_y + at])
+            rows[L.cone("x")].add(tick, t_s, strips=[self._cone_x + at])
         centres = np.column_stack((x, y))
-        rows["world/cars"].add(tick, t_s, centers=centres, x_m=x, y_m=y, vx_mps=vx, vy_mps=vy)
+        rows[L.CARS].add(tick, t_s, centers=centres, **dict(zip(L.CAR_STATE, (x, y, vx, vy))))
         if self._id_labels:
-            rows["world/cars/ids"].add(tick, t_s, positions=centres)
-        rows["world/leader"].add(tick, t_s, positions=[[mean_x, ly]], y_m=[ly], vy_mps=[float(f.leader_vy)])
+            rows[L.CAR_IDS].add(tick, t_s, positions=centres)
+        rows[L.LEADER].add(tick, t_s, positions=[[mean_x, ly]],
+                           **dict(zip(L.LEADER_STATE, ([ly], [float(f.leader_vy)]))))
         levels = np.asarray(f.levels, dtype=np.uint16)
-        self._on_change("world/cars", "levels", tick, t_s, levels, lambda v: rr.Boxes2D.from_fields(class_ids=v))
+        self._on_change(L.CARS, "levels", tick, t_s, levels, lambda v: rr.Boxes2D.from_fields(class_ids=v))
         if self._id_labels:
-            self._on_change("world/cars/ids", "id_levels", tick, t_s, levels,
+            self._on_change(L.CAR_IDS, "id_levels", tick, t_s, levels,
                             lambda v: rr.Points2D.from_fields(class_ids=v))
         if f.x_f is not None:
             targets = np.column_stack([np.broadcast_to(np.asarray(a, dtype=np.float64), (n,))
                                        for a in (f.x_f, f.g_y, f.g_x, f.left_x)])
-            self._on_change("world/cars", "targets", tick, t_s, targets,
-                            lambda v: rr.AnyValues(**{k: pa.array(np.ascontiguousarray(v[:, i])) for i, k in
-                                                      enumerate(("x_f", "g_y_m", "g_x_m", "left_x_m"))}))
+            self._on_change(L.CARS, "targets", tick, t_s, targets,
+                            lambda v: rr.AnyValues(**{k: pa.array(np.ascontiguousarray(v[:, i]))
+                                                      for i, k in enumerate(L.CAR_TARGETS)}))
         self._boundary(f, n, tick, t_s)
         self._obstacles(f, n, tick, t_s)
         for axis, g in (("y", f.y_graph), ("x", f.x_graph)):
             self._graph(axis, g, f, x, y, n, mean_x, ly, tick, t_s)
         for m, attr in METRICS.items():
             v = float(getattr(f.errors, attr))
-            rows[f"metrics/{m}"].add(tick, t_s, scalars=[v])
-            rows[f"metrics/log10/{m}"].add(tick, t_s, scalars=[math.log10(v) if v > 1e-15 else -15.0])
-        rows["speeds/leader_mps"].add(tick, t_s, scalars=[float(f.leader_vy)])
+            rows[L.metric(m)].add(tick, t_s, scalars=[v])
+            rows[L.log10_metric(m)].add(tick, t_s, scalars=[math.log10(v) if v > 1e-15 else -15.0])
+        rows[L.SPEED_LEADER].add(tick, t_s, scalars=[float(f.leader_vy)])
         if self._per_car:
-            rows["speeds/vy_mps"].add(tick, t_s, scalars=vy)
+            rows[L.SPEED_VY].add(tick, t_s, scalars=vy)
         else:
-            rows["speeds/vy_mps"].add(tick, t_s, scalars=[vy.min(), vy.mean(), vy.max()] if n else [0.0] * 3)
-        rows["speeds/max_abs_vx_mps"].add(tick, t_s, scalars=[float(np.abs(vx).max()) if n else 0.0])
+            rows[L.SPEED_VY].add(tick, t_s, scalars=[vy.min(), vy.mean(), vy.max()] if n else [0.0] * 3)
+        rows[L.SPEED_MAX_ABS_VX].add(tick, t_s, scalars=[float(np.abs(vx).max()) if n else 0.0])
         self._n_frames += 1
         self._last_tick, self._last_t_s = tick, t_s
-        if (len(rows["world"]) >= self._buffer_frames
+        if (len(rows[L.WORLD]) >= self._buffer_frames
                 or time.perf_counter() - self._last_flush >= self._flush_s):
             self._send()
 
-    def _on_change(self, entity: str, key: str, tick: int, t_s: float, value: np.ndarray, make) -> None:
+    def _on_change(self, entity: L.Entity | str, key: str, tick: int, t_s: float, value: np.ndarray, make) -> None:
         """Log ``make(value)`` on ``entity`` when ``value`` differs from the last one logged."""
         last = self._last.get(key)
         if last is not None and last.shape == value.shape and np.array_equal(last, value):
             return
         self._last[key] = value.copy()
         self._time(tick, t_s)
-        self.rec.log(entity, make(value))
+        self.rec.log(str(entity), make(value))
 
     def _boundary(self, f: Frame, n: int, tick: int, t_s: float) -> None:
         # Boundary nodes that influence some car: one boolean pass, no sort.
@@ -487,32 +418,23 @@ class RerunRecorder:
         level = np.where(left, nodes - n, nodes - 2 * n)
         labels = [f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())]
         pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
-        self._rows["world/boundary"].add(tick, t_s, positions=pos, class_ids=level.astype(np.uint16),
-                                         labels=np.array(labels, dtype=str))
+        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=level.astype(np.uint16),
+                                   labels=np.array(labels, dtype=str))
 
     def _obstacles(self, f: Frame, n: int, tick: int, t_s: float) -> None:
-        first = 3 * n + 1
-        if f.node_x.shape[0] <= first:
-            return
-        on = getattr(f, "obstacles", None)
-        if on is not None:
-            # The obstacles on the road now (name, x, y, width, length, shape), drawn at their size.
-            pos = np.array([(o[1], o[2], max(o[3], o[4]) / 2) for o in on], dtype=float).reshape(-1, 3)
-            names = [str(o[0]) for o in on]
-            self._on_change("world/obstacles", "obstacles", tick, t_s, pos,
-                            lambda v: rr.Points2D(v[:, :2], radii=v[:, 2], colors=[_OBSTACLE_COLOUR],
-                                                  labels=names))
-            return
-        pos = np.column_stack((f.node_x[first:], f.node_y[first:]))
-        k = pos.shape[0]
-        self._on_change("world/obstacles", "obstacles", tick, t_s, pos,
-                        lambda v: rr.Points2D(v, radii=2.0, colors=[_OBSTACLE_COLOUR],
-                                              labels=[f"O{i}" for i in range(k)]))
+        """The obstacles on the road (``Frame.obstacles``), drawn at their size, logged when they change."""
+        if f.node_x.shape[0] <= 3 * n + 1:
+            return  # no obstacle nodes in the layout: no entity
+        pos = np.array([(_field(o, "x_m"), _field(o, "y_m"), max(_field(o, "width_m"), _field(o, "length_m")) / 2)
+                        for o in f.obstacles], dtype=float).reshape(-1, 3)
+        names = [str(_field(o, "name")) for o in f.obstacles]
+        self._on_change(L.OBSTACLES, "obstacles", tick, t_s, pos,
+                        lambda v: rr.Points2D(v[:, :2], radii=v[:, 2], colors=[_OBSTACLE_COLOUR], labels=names))
 
     def _graph(self, axis: str, g, f: Frame, x, y, n: int, mean_x: float, ly: float, tick: int, t_s: float) -> None:
         last = self._arrows.get(axis)
-        if last is not None and g is last[3]:
-            src, tgt, w = last[0], last[1], last[4]  # the very graph logged last: already sorted
+        if last is not None and g is last.graph:
+            src, tgt, w = last.src, last.tgt, last.w  # the very graph logged last: already sorted
         else:
             # Edges sorted by (target, source), so equal sets compare equal: one integer-key sort.
             raw_src, raw_tgt = np.asarray(g.src, dtype=np.int64), np.asarray(g.tgt, dtype=np.int64)
@@ -524,18 +446,16 @@ class RerunRecorder:
         ox[lead] = mean_x
         oy[lead] = ly
         ends = np.column_stack((ox, oy - ly, x[tgt], y[tgt] - ly))
-        same_edges = last is not None and last[0].shape == src.shape and np.array_equal(last[0], src) \
-            and np.array_equal(last[1], tgt)  # canonical order: the same test as Graph.same_edges
+        same_edges = last is not None and last.src.shape == src.shape and np.array_equal(last.src, src) \
+            and np.array_equal(last.tgt, tgt)  # canonical order: the same test as Graph.same_edges
         if not same_edges:
             self._time(tick, t_s)
-            self.rec.log(f"world/graph/{axis}", rr.AnyValues(
-                edge_src_node=pa.array(src.astype(np.int64)),
-                edge_tgt_id=pa.array(np.asarray(f.ids)[tgt].astype(np.int64)),
-                edge_w=pa.array(w)))
-        elif float(np.abs(ends - last[2]).max(initial=0.0)) <= self._arrow_tol:
-            self._arrows[axis] = (last[0], last[1], last[2], g, last[4])
+            self.rec.log(L.graph(axis).path, rr.AnyValues(**dict(zip(L.EDGE_FIELDS, (
+                pa.array(src.astype(np.int64)), pa.array(np.asarray(f.ids)[tgt].astype(np.int64)), pa.array(w))))))
+        elif float(np.abs(ends - last.ends).max(initial=0.0)) <= self._arrow_tol:
+            self._arrows[axis] = last._replace(graph=g)
             return
-        self._arrows[axis] = (src, tgt, ends, g, w)
+        self._arrows[axis] = _Arrows(src, tgt, ends, g, w)
         origins = ends[:, 0:2]
         vec = ends[:, 2:4] - origins
         length = np.hypot(vec[:, 0], vec[:, 1])
@@ -543,7 +463,7 @@ class RerunRecorder:
         shrink = np.minimum(0.5 * self._car_length_m, 0.3 * length)
         scale = np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)
         self._time(tick, t_s)
-        self.rec.log(f"world/graph/{axis}", rr.Arrows2D.from_fields(origins=origins, vectors=vec * scale[:, None]))
+        self.rec.log(L.graph(axis).path, rr.Arrows2D.from_fields(origins=origins, vectors=vec * scale[:, None]))
 
     def _send(self) -> None:
         for r in self._rows.values():
@@ -556,10 +476,10 @@ class RerunRecorder:
         """One line of the event log. Each event also gets its own index on the
         ``event`` timeline, so that several events of one tick all read back."""
         self._time(tick, t_s)
-        self.rec.set_time("event", sequence=self._n_events)
+        self.rec.set_time(L.EVENT, sequence=self._n_events)
         self._n_events += 1
-        self.rec.log("events", rr.TextLog(text, level=level))
-        self.rec.disable_timeline("event")
+        self.rec.log(L.EVENTS.path, rr.TextLog(text, level=level))
+        self.rec.disable_timeline(L.EVENT)
 
     def scalars(self, tick: int, t_s: float, values: dict[str, float]) -> None:
         """Log named values as time series ``metrics/<name>`` (a series is declared on first use)."""
@@ -567,27 +487,51 @@ class RerunRecorder:
         declared = self.__dict__.setdefault("_declared_series", set(METRICS))
         for name, value in values.items():
             if name not in declared:
-                self.rec.log(f"metrics/{name}", rr.SeriesLines(names=name), static=True)
+                self.rec.log(L.metric(name).path, rr.SeriesLines(names=name), static=True)
                 declared.add(name)
-            self.rec.log(f"metrics/{name}", rr.Scalars(float(value)))
+            self.rec.log(L.metric(name).path, rr.Scalars(float(value)))
 
-    def ghosts(self, tick: int, t_s: float, x_m, y_m, levels=None) -> None:
+    def ghosts(self, tick: int, t_s: float, x_m, y_m, levels=None, why: str | None = None) -> None:
         """Draw predicted equilibrium positions as ghost boxes (``world/ghosts``), in road coordinates.
 
         ``levels`` are kept as class ids (for hover and read-back); the boxes are drawn in one light
-        colour so they do not read as cars. Size, colour and line width are logged once."""
+        colour so they do not read as cars. Size, colour and line width are logged once.
+        ``x_m = None`` (no current prediction) clears them instead: :meth:`clear_ghosts` with ``why``."""
+        if x_m is None or y_m is None:
+            self.clear_ghosts(tick, t_s, why or "no current prediction")
+            return
         xy = np.column_stack((np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)))
-        if "world/ghosts" not in self._box_labels:
-            self._box_labels.add("world/ghosts")
-            self.rec.log("world/ghosts", rr.Boxes2D.from_fields(radii=[0.1], colors=[_GHOST_COLOUR]), static=True)
-        self._on_change("world/ghosts", "world/ghosts#half_sizes", tick, t_s,
+        if not self._ghost_style:
+            self._ghost_style = True
+            self.rec.log(L.GHOSTS.path, rr.Boxes2D.from_fields(radii=[0.1], colors=[_GHOST_COLOUR]), static=True)
+        self._on_change(L.GHOSTS, _GHOST_HALF_SIZES, tick, t_s,
                         np.ascontiguousarray(np.broadcast_to(self._half, xy.shape)),
                         lambda v: rr.Boxes2D.from_fields(half_sizes=v))
         self._time(tick, t_s)
-        self.rec.log("world/ghosts", rr.Boxes2D.from_fields(centers=xy))
+        if self._ghosts_why:  # drawn again: the reason they were gone no longer holds
+            self._ghosts_why = False
+            self.rec.log(L.GHOSTS_WHY.path, rr.Clear(recursive=False))
+        self.rec.log(L.GHOSTS.path, rr.Boxes2D.from_fields(centers=xy))
+        self._ghosts_shown = True
         if levels is not None:
-            self._on_change("world/ghosts", "world/ghosts#levels", tick, t_s, np.asarray(levels, dtype=np.uint16),
+            self._on_change(L.GHOSTS, _GHOST_LEVELS, tick, t_s, np.asarray(levels, dtype=np.uint16),
                             lambda v: rr.Boxes2D.from_fields(class_ids=v))
+
+    def clear_ghosts(self, tick: int, t_s: float, why: str) -> None:
+        """Remove the ghost boxes from this tick on (a non-recursive ``Clear`` on ``world/ghosts``) and say
+        why: ``why`` at ``world/ghosts/why`` and as an event. Does nothing while no ghosts are shown, so it
+        may be called every frame without a prediction."""
+        if not self._ghosts_shown:
+            return
+        self._ghosts_shown = False
+        self._time(tick, t_s)
+        self.rec.log(L.GHOSTS.path, rr.Clear(recursive=False))
+        self.rec.log(L.GHOSTS_WHY.path, rr.TextDocument(why))
+        self._ghosts_why = True
+        # The Clear removed the temporal sizes and class ids too: log them again with the next ghosts.
+        self._last.pop(_GHOST_HALF_SIZES, None)
+        self._last.pop(_GHOST_LEVELS, None)
+        self.event(tick, t_s, f"ghosts cleared ({L.GHOSTS}): {why}")
 
     def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
         """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``).
@@ -611,9 +555,9 @@ class RerunRecorder:
     def run_summary(self, summary: dict) -> None:
         """Store the run summary (``--summary`` JSON) in the recording, static (``run/summary``)."""
         text = json.dumps(summary, indent=2, default=_json_default, allow_nan=True)
-        self.rec.log("run/summary", rr.TextDocument(f"```json\n{text}\n```", media_type="text/markdown"),
+        self.rec.log(L.SUMMARY.path, rr.TextDocument(f"```json\n{text}\n```", media_type="text/markdown"),
                      static=True)
-        self.rec.log("run/summary", rr.AnyValues(json=text), static=True)
+        self.rec.log(L.SUMMARY.path, rr.AnyValues(**{L.SUMMARY_JSON: text}), static=True)
 
     def close(self) -> None:
         """Send buffered frames, mark the recording closed and write the file's footer (safe to call twice)."""
@@ -622,8 +566,8 @@ class RerunRecorder:
         self._closed = True
         try:
             self._send()
-            self.rec.log("run/closed", rr.AnyValues(frames=[self._n_frames], last_tick=[self._last_tick],
-                                                    last_t_s=[self._last_t_s]), static=True)
+            self.rec.log(L.CLOSED.path, rr.AnyValues(**dict(zip(L.CLOSED_FIELDS, (
+                [self._n_frames], [self._last_tick], [self._last_t_s])))), static=True)
             self.rec.flush(timeout_sec=60.0)
         finally:
             self.rec.disconnect()
