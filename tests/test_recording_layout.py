@@ -147,3 +147,65 @@ def test_stored_summary_matches_the_summary_file(short_run):
     rec = read_recording(short_run.rrd_path)
     assert rec.summary["theory"] == short_run.summary["theory"]
     assert rec.closed["frames"] == rec.n_frames and rec.closed["last_tick"] == short_run.summary["ticks"]
+
+
+def _ghost_recording(path):
+    """Ghosts drawn at ticks 0 and 10, cleared at 20 (again at 25: nothing to clear), drawn at 30, cleared
+    through ``ghosts(..., None, None)`` at 40."""
+    from sandbox.io.recording import RerunRecorder
+
+    rec = RerunRecorder(path, app_id="laneless", recording_id=str(uuid.uuid4()), road_width_m=20.0,
+                        y_range_m=(-50.0, 50.0), car_size_m=(2.0, 4.0))
+    x, y = np.array([5.0, 10.0, 15.0]), np.array([-8.0, -8.0, -16.0])
+    rec.ghosts(0, 0.0, x, y, [1, 1, 2])
+    rec.ghosts(10, 1.0, x + 1, y, [1, 1, 2])
+    rec.clear_ghosts(20, 2.0, "the X graph has no spanning tree")
+    rec.clear_ghosts(25, 2.5, "still none")
+    rec.ghosts(30, 3.0, x + 2, y, [1, 2, 2])
+    rec.ghosts(40, 4.0, None, None)
+    rec.close()
+    return rerun_chunk.RrdReader(str(path)).stream().collect()
+
+
+def test_ghosts_are_cleared_with_a_reason(tmp_path):
+    from sandbox.io import layout as L
+    from sandbox.io.readback import read_recording
+
+    store = _ghost_recording(tmp_path / "ghosts.rrd")
+    tb = store.reader(index=L.TICK, contents=L.GHOSTS.subtree, fill_latest_at=True).to_pandas()
+    by_tick = {int(r[L.TICK]): r for _, r in tb.iterrows()}
+    centers, halves = L.GHOSTS.column("centers", "Boxes2D"), L.GHOSTS.column("half_sizes", "Boxes2D")
+    classes, why = L.GHOSTS.column("class_ids", "Boxes2D"), L.GHOSTS_WHY.column("text", "TextDocument")
+    assert sorted(by_tick) == [0, 10, 20, 30, 40]  # the second clear (tick 25) logged nothing
+    assert len(by_tick[10][centers]) == 3 and by_tick[10][why] is None
+    # A Clear reads back as empty lists of the entity's temporal components at that tick.
+    assert len(by_tick[20][centers]) == 0 and len(by_tick[20][halves]) == 0 and len(by_tick[20][classes]) == 0
+    assert list(by_tick[20][why]) == ["the X graph has no spanning tree"]
+    # Drawn again: sizes and levels are logged again at that tick (the dataframe's latest-at fill looks
+    # past a Clear, the viewer does not: read the rows as logged), and the reason is cleared.
+    logged = store.reader(index=L.TICK, contents=L.GHOSTS.query).to_pandas().set_index(L.TICK)
+    assert len(logged.loc[30, centers]) == 3 and len(logged.loc[30, halves]) == 3
+    assert list(logged.loc[30, classes]) == [1, 2, 2]
+    assert len(by_tick[30][why]) == 0
+    assert len(by_tick[40][centers]) == 0 and list(by_tick[40][why]) == ["no current prediction"]
+    events = [(e.tick, e.text) for e in read_recording(tmp_path / "ghosts.rrd").events]
+    assert (20, "ghosts cleared (world/ghosts): the X graph has no spanning tree") in events
+    assert (40, "ghosts cleared (world/ghosts): no current prediction") in events
+    assert not any(t == 25 for t, _ in events)
+
+
+def test_entity_paths_are_spelled_only_in_the_layout():
+    """The recorder, the blueprint and the reader name entities through sandbox.io.layout."""
+    import ast
+    import re
+    from pathlib import Path
+
+    io = Path(__file__).resolve().parents[1] / "sandbox" / "io"
+    roots = "world|metrics|speeds|scenario|run|events"
+    path = re.compile(rf"/({roots})([/:][\w/:#*]*)?|({roots})[/:][\w/:#*]*")  # "scenario" alone is a property
+    found = []
+    for name in ("recording.py", "blueprint.py", "readback.py"):
+        for node in ast.walk(ast.parse((io / name).read_text())):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and path.fullmatch(node.value):
+                found.append(f"{name}:{node.lineno}: {node.value!r}")
+    assert not found, found
