@@ -17,7 +17,7 @@ Two workloads:
   10 m x 4 m apart, each car seeing a handful of others;
 * ``switching``: 40 cars a level, 20 m x 4 m apart, dt 0.05 s, W 2, b 1.2,
   k 0.4, Y range 14 m, X range 10 m, jitter 0.2 m / 0.1 m/s: the X graph
-  switches on most ticks (the case issue 11 measured).
+  switches on most ticks (the case measured on main before the incremental monitor).
 
 Figures: car-steps/s, ms per tick by stage (the observers are the ``observe``
 stage), the default run's cost over ``--no-theory`` and over the floor, the

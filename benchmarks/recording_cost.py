@@ -1,4 +1,4 @@
-"""Recording size and logging cost (issue 5): ``python benchmarks/recording_cost.py [--quick]``.
+"""Recording size and logging cost: ``python benchmarks/recording_cost.py [--quick]``.
 
 Runs ``scenarios/paper_steady.yaml`` (12 cars, 1,001 frames) and ``scenarios/dense_road_1000.yaml``
 (1,000 cars, 61 frames) through ``simulate`` with the real recorder, times every ``frame`` call

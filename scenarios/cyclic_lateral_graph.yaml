@@ -40,7 +40,7 @@ graphs:
       - [3, 4, 1.0]
       - [4, 5, 1.0]
 expect:
-  # A must-collide scenario (issue 6): the lateral divergence is only seen
+  # A must-collide scenario: the lateral divergence is only seen
   # through its contacts. The full run's counts (43 car-car, 14 car-wall,
   # cars 2 and 5 pushed 0.4-0.7 m into the walls) depend on every detail of a
   # divergent motion, so they are bounded below; the first 150 s are counted

@@ -27,7 +27,7 @@ laws:
   x: {b: 1.2, k: 0.36, g_m: 4}
 formation: {levels: 40, per_level: 25, jitter_m: 0.3, jitter_mps: 0.05}
 expect:
-  # Guarded by issue 6: 1,000 cars 10 m x 4 m apart never touch (closest ~1.9 m body to body).
+  # Guarded by the expect: block: 1,000 cars 10 m x 4 m apart never touch (closest ~1.9 m body to body).
   collisions: 0
   cars_off_road: 0
   min_gap_m: 1.0

@@ -31,7 +31,7 @@ cars:
 impulses:
   rotate_y: {angle_deg: 94.5, every_s: 1.0}
 expect:
-  # Guarded by issue 6: the growth is in the spacing errors, never a contact.
+  # Guarded by the expect: block: the growth is in the spacing errors, never a contact.
   collisions: 0
   cars_off_road: 0
   min_gap_m: 20

@@ -63,7 +63,7 @@ graphs:
       - [5, 12]
       - [6, 12]
 expect:
-  # Guarded by issue 6: unequal spacing, but no car comes near another or a wall.
+  # Guarded by the expect: block: unequal spacing, but no car comes near another or a wall.
   collisions: 0
   cars_off_road: 0
   min_gap_m: 10

@@ -51,7 +51,7 @@ cars:
   - {id: 11, x_m: 7.0, y_m: 1.5, vx_mps: 0, vy_mps: 10, x_f: 2}
   - {id: 12, x_m: 11.0, y_m: 1.5, vx_mps: 0, vy_mps: 10, x_f: 3}
 expect:
-  # Guarded by issue 6: the off-equilibrium start settles without a contact (closest ~2 m).
+  # Guarded by the expect: block: the off-equilibrium start settles without a contact (closest ~2 m).
   collisions: 0
   cars_off_road: 0
   min_gap_m: 1.0

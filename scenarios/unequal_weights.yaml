@@ -45,7 +45,7 @@ graphs:
       - [5, 9, 1]
       - [6, 9, 1]
 expect:
-  # Guarded by issue 6: unequal level gaps, but no car comes near another or a wall.
+  # Guarded by the expect: block: unequal level gaps, but no car comes near another or a wall.
   collisions: 0
   cars_off_road: 0
   min_gap_m: 10

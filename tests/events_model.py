@@ -1,6 +1,6 @@
 """The paper's linear model, integrated with numpy on the graphs a run went through.
 
-An independent check of the event scenarios (issue 3). The simulator is run
+An independent check of the event scenarios. The simulator is run
 with an observer that records, tick by tick, the state of every car and the
 two influence graphs the cones gave. This module then integrates the
 switched linear system of Sections II and V from the same initial state on
@@ -148,7 +148,8 @@ def integrate(scn, tr: Trace) -> ModelRun:
         for e, tk in zip(scn.events, ev_tick):
             if tk != k:
                 continue
-            cars = np.searchsorted(ids, e.cars) if e.cars else np.arange(n)
+            named = getattr(e, "cars", ())  # only set_x_f / set_g_y / set_g_x name cars
+            cars = np.searchsorted(ids, named) if named else np.arange(n)
             if e.action == "set_x_f":
                 xf[cars] = e.values
                 dirty[cars] = True

@@ -3,8 +3,8 @@
 Every file in scenarios/ is checked (the directory is globbed at collection
 time, so scenarios added later are guarded too) with ``--quick``: a scenario
 whose ``expect:`` has a ``quick:`` part runs only ``quick.duration_s``, the
-others run in full. The full-length expectations are run by hand (see the
-issue 6 note) since paper_steady alone takes ~15 s.
+others run in full. The full-length expectations are run by hand
+(`laneless check scenarios/*.yaml`) since paper_steady alone takes ~15 s.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Traffic events (issue 3), piece by piece: the ``events:``/``obstacles:``/road
+"""Traffic events, piece by piece: the ``events:``/``obstacles:``/road
 keys of scenario files, the event runner, road geometry, the switch log and
 obstacle nodes in the graphs. The scenario runs are in test_events_scenarios.py."""
 

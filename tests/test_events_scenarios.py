@@ -1,4 +1,4 @@
-"""The event scenarios of issue 3, run and checked against the paper and its model.
+"""The event scenarios, run and checked against the paper and its model.
 
 Each test runs a scenario file (shortened, and with stiffer gains where the
 point survives, to stay fast; the full runs are in the issue's note) and checks:

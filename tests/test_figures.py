@@ -1,4 +1,4 @@
-"""``laneless figures`` (issue 5): non-empty PNGs whose pixels follow the data."""
+"""``laneless figures``: non-empty PNGs whose pixels follow the data."""
 
 from __future__ import annotations
 

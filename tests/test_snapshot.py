@@ -1,4 +1,4 @@
-"""``laneless snapshot`` (issue 5): a picture from the real rerun viewer, headless.
+"""``laneless snapshot``: a picture from the real rerun viewer, headless.
 
 Needs a Vulkan driver (Debian: mesa-vulkan-drivers libvulkan1, which .ci/run installs); the tests
 skip, saying so, only when none is installed.

@@ -22,7 +22,7 @@ from pathlib import Path
 from sandbox.cli.common import EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
 from sandbox.io.scenario import load_scenario
 from sandbox.spec.scenario import ScenarioError
-from sandbox.sweep.runner import is_sweep_file
+from sandbox.sweep import is_sweep_file
 
 __all__ = ["add_parser", "check_one", "run"]
 

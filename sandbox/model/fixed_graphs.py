@@ -16,7 +16,7 @@ from sandbox.model.analysis.assumptions import graph_levels
 from sandbox.model.analysis.impulses import rotation_targets
 from sandbox.model.graphs import Graph, NodeLayout, make_graph
 from sandbox.model.sensing import Sensed
-from sandbox.spec.scenario import FixedGraphSpec, ImpulseSpec, Scenario
+from sandbox.spec.scenario import FixedGraphSpec, GraphsSpec, ImpulseSpec
 
 __all__ = ["FixedGraphs", "RotatingImpulse", "node_index", "resolve"]
 
@@ -52,19 +52,19 @@ def resolve(spec: FixedGraphSpec, ids: np.ndarray, layout: NodeLayout, W: float)
 class FixedGraphs:
     """Applies ``graphs:`` to what the cones sensed, every tick (no allocation beyond the level pass)."""
 
-    def __init__(self, scn: Scenario, ids: np.ndarray, layout: NodeLayout):
-        gs = scn.graphs
+    def __init__(self, graphs: GraphsSpec, W: float, ids: np.ndarray, layout: NodeLayout):
         self.layout = layout
-        self.y = resolve(gs.y, ids, layout, scn.laws.W) if gs is not None and gs.y is not None else None
-        self.x = resolve(gs.x, ids, layout, scn.laws.W) if gs is not None and gs.x is not None else None
+        self.y = resolve(graphs.y, ids, layout, W) if graphs.y is not None else None
+        self.x = resolve(graphs.x, ids, layout, W) if graphs.x is not None else None
         self._levels = None
         if self.y is not None:
             lv = graph_levels(self.y, layout.n_cars, layout.leader)
             self._levels = np.maximum(lv, 1)
 
     @staticmethod
-    def needed(scn: Scenario) -> bool:
-        return scn.graphs is not None and (scn.graphs.y is not None or scn.graphs.x is not None)
+    def needed(graphs: GraphsSpec | None) -> bool:
+        """Whether a scenario's ``graphs:`` replaces the cone rule on any axis."""
+        return graphs is not None and (graphs.y is not None or graphs.x is not None)
 
     def apply(self, sensed: Sensed, x: np.ndarray) -> Sensed:
         y_graph = self.y if self.y is not None else sensed.y

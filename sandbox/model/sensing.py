@@ -30,9 +30,9 @@ import time
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from sandbox.model.graphs import Graph, NodeLayout, levels_by_hops, levels_from_edges, make_graph, split_weights
+from sandbox.model.verlet import VerletPairs, candidate_pairs, deviation2
 
 __all__ = ["SensingCache", "SensingParams", "Sensed", "candidate_pairs", "sense"]
 
@@ -64,32 +64,6 @@ class Sensed(NamedTuple):
     rightmost: np.ndarray
 
 
-def candidate_pairs(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Unordered pairs (a, b), a < b, of cars closer than ``radius``.
-
-    One k-d tree over all cars, one pair query: O(N log N + pairs).
-    """
-    if x.shape[0] < 2:
-        z = np.zeros(0, dtype=np.int64)
-        return z, z
-    tree = cKDTree(np.column_stack((x, y)), balanced_tree=False, compact_nodes=False)
-    pairs = tree.query_pairs(radius, output_type="ndarray")
-    if pairs.size == 0:
-        z = np.zeros(0, dtype=np.int64)
-        return z, z
-    return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
-
-
-def _deviation2(ddx: np.ndarray, ddy: np.ndarray) -> np.ndarray:
-    """Squared displacements less the common mean motion (translation-free)."""
-    n = ddx.shape[0]
-    cx = ddx.sum() / n if n else 0.0
-    cy = ddy.sum() / n if n else 0.0
-    ex = ddx - cx
-    ey = ddy - cy
-    return ex * ex + ey * ey
-
-
 class SensingCache:
     """What one tick's sensing may reuse from earlier ticks.
 
@@ -103,16 +77,13 @@ class SensingCache:
     * The last levels, as a warm start for the next tick's (see :func:`_levels`).
     """
 
-    __slots__ = ("levels", "skin_m", "_a", "_b", "_x0", "_y0", "_radius", "queries", "reuses", "graph_s",
-                 "_sensed", "_mx0", "_my0", "_margin", "_walls", "_backoff", "_skip")
+    __slots__ = ("levels", "verlet", "reuses", "graph_s", "_sensed", "_mx0", "_my0", "_margin", "_walls",
+                 "_backoff", "_skip")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
-        self.skin_m = skin_m
-        self._a = self._b = self._x0 = self._y0 = None
-        self._radius = -1.0
-        self.queries = 0
-        """How many k-d tree queries were made (for benchmarks)."""
+        self.verlet = VerletPairs(skin_m)
+        """The candidate pairs (:mod:`sandbox.model.verlet`)."""
         self.reuses = 0
         """How many ticks reused the previous graphs unchanged (for benchmarks)."""
         self.graph_s = 0.0
@@ -122,9 +93,10 @@ class SensingCache:
         self._backoff = 0
         self._skip = 0
 
-    def _pairs_valid(self, x: np.ndarray, y: np.ndarray, skin: float) -> bool:
-        dev2 = _deviation2(x - self._x0, y - self._y0)
-        return float(np.max(dev2, initial=0.0)) <= (0.5 * skin) ** 2
+    @property
+    def queries(self) -> int:
+        """How many k-d tree queries were made (for benchmarks)."""
+        return self.verlet.queries
 
     def reuse(self, x: np.ndarray, y: np.ndarray, left_x: np.ndarray, right_x: np.ndarray) -> Sensed | None:
         """Last tick's sensing, when no cone decision can have changed since.
@@ -143,7 +115,7 @@ class SensingCache:
             return None
         ddx = x - self._mx0
         ok = bool(np.all(np.abs(ddx) < self._walls[0]))
-        ok = ok and bool(np.all(_deviation2(ddx, y - self._my0) < self._margin))
+        ok = ok and bool(np.all(deviation2(ddx, y - self._my0) < self._margin))
         ok = ok and np.array_equal(left_x, self._walls[1]) and np.array_equal(right_x, self._walls[2])
         if not ok:
             self._margin = None
@@ -162,8 +134,8 @@ class SensingCache:
             self._skip -= 1
             self._margin = None
             return
-        skin = self.skin_m if self.skin_m is not None else max(0.5, 0.1 * self._radius)
-        verlet_left = 0.5 * skin - np.sqrt(_deviation2(x - self._x0, y - self._y0))
+        v = self.verlet
+        verlet_left = 0.5 * v.skin(v.radius) - np.sqrt(v.moved2(x, y))
         self._margin = np.minimum(0.5 * margin_fn(), verlet_left) - 1e-9
         np.maximum(self._margin, 0.0, out=self._margin)
         self._margin *= self._margin  # compared with squared deviations
@@ -171,15 +143,7 @@ class SensingCache:
         self._walls = (wall_fn() - 1e-9, left_x.copy(), right_x.copy())
 
     def pairs(self, x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        skin = self.skin_m if self.skin_m is not None else max(0.5, 0.1 * radius)
-        if self._a is not None and self._radius == radius and self._x0.shape == x.shape:
-            if self._pairs_valid(x, y, skin):
-                return self._a, self._b
-        self._a, self._b = candidate_pairs(x, y, radius + skin)
-        self._x0, self._y0 = x.copy(), y.copy()
-        self._radius = radius
-        self.queries += 1
-        return self._a, self._b
+        return self.verlet.pairs(x, y, radius)
 
 
 def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cache: SensingCache | None,

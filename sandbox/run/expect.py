@@ -2,7 +2,7 @@
 
 Pure: it reads the plain summary dict of :meth:`sandbox.run.tick.RunOutcome.summary`
 (with the ``contacts`` section of :class:`sandbox.run.guards.ContactGuard`) and the
-scenario's :class:`sandbox.io.scenario.ExpectSpec`; it runs nothing and prints
+scenario's :class:`sandbox.spec.scenario.ExpectSpec`; it runs nothing and prints
 nothing (``laneless check`` does both).
 
 What each key measures (the bound's side is in ``scenario.EXPECT_BOUNDS``):

@@ -46,6 +46,7 @@ from scipy.spatial import cKDTree
 
 from sandbox.engine.arbiters import ArbiterReader
 from sandbox.model.road import road_geometry
+from sandbox.model.verlet import VerletPairs, deviation2
 from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
 
@@ -96,26 +97,28 @@ def min_box_gap(x: np.ndarray, y: np.ndarray, width_m: float, length_m: float) -
 class GapTracker:
     """The smallest car-to-car gap every tick, exact, from a Verlet list of close pairs.
 
-    The pairs whose centres are within ``R = diagonal + skin_m`` are listed
-    from one k-d tree; the list is reused while the cars' displacements since
-    it was built, net of their common translation (which changes no distance),
-    stay small. With ``u`` the largest such displacement, every pair whose gap
-    is at most ``skin_m - 2u`` is in the list, so when the list's smallest gap
-    is within that bound it is the exact minimum; otherwise (cars far apart,
-    or moved too much) the tracker falls back on :func:`min_box_gap` and
-    rebuilds the list. Cost per tick: O(N + listed pairs), no tree.
+    The pairs whose centres are within ``diagonal + skin_m`` are listed by a
+    :class:`sandbox.model.verlet.VerletPairs` (the same list sensing uses),
+    reused while the cars' displacements since it was built, net of their
+    common translation (which changes no distance), stay below half the skin.
+    With ``u`` the largest such displacement, every pair whose gap is at most
+    ``skin_m - 2u`` is in the list, so when the list's smallest gap is within
+    that bound it is the exact minimum; otherwise (cars far apart) the tracker
+    falls back on :func:`min_box_gap`. Cost per tick: O(N + listed pairs).
     """
 
     def __init__(self, width_m: float, length_m: float, skin_m: float = 3.0):
         self.width_m = width_m
         self.length_m = length_m
         self.skin_m = skin_m
-        self.radius_m = math.hypot(width_m, length_m) + skin_m
-        self._x0: np.ndarray | None = None
-        self._y0: np.ndarray | None = None
-        self._a = self._b = np.zeros(0, dtype=np.int64)
-        self.rebuilds = 0
+        self.diagonal_m = math.hypot(width_m, length_m)
+        self._pairs = VerletPairs(skin_m)
         self._exact: tuple[float, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def rebuilds(self) -> int:
+        """How many times the pair list was queried afresh."""
+        return self._pairs.queries
 
     def lower_bound(self, x: np.ndarray, y: np.ndarray) -> float:
         """A lower bound on the smallest gap now, from the last exact value.
@@ -127,25 +130,7 @@ class GapTracker:
         if self._exact is None or self._exact[1].shape != x.shape:
             return -math.inf
         m0, x0, y0 = self._exact
-        dx, dy = x - x0, y - y0
-        dx -= dx.sum() / dx.shape[0]
-        dy -= dy.sum() / dy.shape[0]
-        return m0 - 2.0 * math.sqrt(float(np.max(dx * dx + dy * dy)))
-
-    def _rebuild(self, x: np.ndarray, y: np.ndarray) -> None:
-        self.rebuilds += 1
-        self._x0, self._y0 = x.copy(), y.copy()
-        if x.shape[0] < 2:
-            self._a = self._b = np.zeros(0, dtype=np.int64)
-            return
-        tree = cKDTree(np.column_stack((x, y)), balanced_tree=False, compact_nodes=False)
-        pairs = tree.query_pairs(self.radius_m, output_type="ndarray")
-        self._a = pairs[:, 0].astype(np.int64)
-        self._b = pairs[:, 1].astype(np.int64)
-
-    def _moved(self, x: np.ndarray, y: np.ndarray) -> float:
-        dx, dy = x - self._x0, y - self._y0
-        return float(np.sqrt(np.max((dx - dx.mean()) ** 2 + (dy - dy.mean()) ** 2)))
+        return m0 - 2.0 * math.sqrt(float(np.max(deviation2(x - x0, y - y0))))
 
     def __call__(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
         """(smallest gap [m], car index a, car index b); (inf, -1, -1) for fewer than two cars."""
@@ -156,15 +141,13 @@ class GapTracker:
         return out
 
     def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
-        if self._x0 is None or self._x0.shape != x.shape or 2 * self._moved(x, y) > self.skin_m / 2:
-            self._rebuild(x, y)
-        bound = self.skin_m - 2 * self._moved(x, y)
-        if self._a.size:
-            g = box_gaps(x[self._a] - x[self._b], y[self._a] - y[self._b], self.width_m, self.length_m)
+        a, b = self._pairs.pairs(x, y, self.diagonal_m)
+        bound = self.skin_m - 2 * math.sqrt(float(np.max(self._pairs.moved2(x, y), initial=0.0)))
+        if a.size:
+            g = box_gaps(x[a] - x[b], y[a] - y[b], self.width_m, self.length_m)
             k = int(np.argmin(g))
             if g[k] <= bound:
-                return float(g[k]), int(self._a[k]), int(self._b[k])
-        self._rebuild(x, y)
+                return float(g[k]), int(a[k]), int(b[k])
         return min_box_gap(x, y, self.width_m, self.length_m)
 
 

@@ -22,18 +22,19 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from sandbox.engine.world import World
+from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import NodeLayout, empty_graph
 from sandbox.model.laws import right_boundary_xf, x_acceleration, y_acceleration
 from sandbox.model.metrics import theory_errors
-from sandbox.model.sensing import Sensed, SensingCache, SensingParams, sense
+from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.run.initial import initial_state
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.traffic import Traffic
 from sandbox.spec.scenario import Scenario
 
-__all__ = ["STAGES", "Run", "sensing_params", "simulate"]
+__all__ = ["STAGES", "Run", "simulate"]
 
 #: The stages of a tick, in order; ``RunOutcome.stage_s`` has one entry each (graph building inside
 #: the cone queries is reported under ``graphs``).
@@ -41,12 +42,6 @@ STAGES = ("snapshot", "sense", "graphs", "observe", "record", "decide", "act")
 
 #: Margin of road built behind the last car and ahead of the leader's whole travel [m].
 ROAD_MARGIN_M = 200.0
-
-
-def sensing_params(scn: Scenario) -> SensingParams:
-    s = scn.sensing
-    return SensingParams(s.y.cone_deg, s.y.range_m, s.x.cone_deg, s.x.range_m, s.level_tol_m,
-                         scn.laws.W, scn.laws.split, scn.road.boundary)
 
 
 def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) -> None:
@@ -125,7 +120,7 @@ class Run:
         self.traffic = Traffic(scn, init.ids, layout, self.world, self.nodes, self.recorder, y_lo, y_hi)
         self.params = sensing_params(scn)
         self.cache = SensingCache()
-        self.fixed = FixedGraphs(scn, init.ids, layout) if FixedGraphs.needed(scn) else None
+        self.fixed = FixedGraphs(scn.graphs, scn.laws.W, init.ids, layout) if FixedGraphs.needed(scn.graphs) else None
         self.impulse = RotatingImpulse(scn.impulses, self.dt, layout) if scn.impulses is not None else None
         # Cars that ignore the law (scenario cars[].ignores_law) get no control force.
         self.ignores_law = (np.array([c.ignores_law for c in sorted(scn.cars, key=lambda c: c.id)], dtype=bool)

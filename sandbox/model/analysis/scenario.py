@@ -54,7 +54,7 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
     n = init.ids.shape[0]
     layout = NodeLayout(n)
     params = sensing_params(scn)
-    fixed = FixedGraphs(scn, init.ids, layout) if FixedGraphs.needed(scn) else None
+    fixed = FixedGraphs(scn.graphs, scn.laws.W, init.ids, layout) if FixedGraphs.needed(scn.graphs) else None
     lw = scn.laws
     xf_nodes = node_xf(layout, init.x_f, scn.road.width_m, lw.x.g_m)
     node_x = np.zeros(layout.size)
