@@ -129,13 +129,11 @@ _DENSE: dict[L.Entity, dict[str, tuple]] = {
 }
 
 
-_OBSTACLE_FIELDS = ("name", "x_m", "y_m", "width_m", "length_m", "shape")
 
 
 def _field(obstacle, name: str):
-    """A field of one of ``Frame.obstacles``: by attribute (a spec obstacle or a record with these names),
-    else by position in the (name, x_m, y_m, width_m, length_m, shape) tuple that run.traffic gives today."""
-    return getattr(obstacle, name) if hasattr(obstacle, name) else obstacle[_OBSTACLE_FIELDS.index(name)]
+    """A field of one of ``Frame.obstacles`` (spec obstacle records: name, x_m, y_m, width_m, length_m, shape)."""
+    return getattr(obstacle, name)
 
 
 _GHOST_HALF_SIZES = "ghosts#half_sizes"

@@ -13,6 +13,7 @@ import numpy as np
 
 from sandbox.model.graphs import Graph
 from sandbox.model.metrics import TheoryErrors
+from sandbox.spec.scenario import ObstacleSpec
 
 __all__ = ["Frame", "WorldState"]
 
@@ -52,5 +53,5 @@ class Frame(NamedTuple):
     """Lateral spacing constant(s) the errors were computed with [m]."""
     left_x: np.ndarray | None = None
     """Left wall x at each car (the boundary car's x) the errors were computed with [m]."""
-    obstacles: tuple = ()
-    """Obstacles on the road: (name, x_m, y_m, width_m, length_m, shape) each."""
+    obstacles: tuple[ObstacleSpec, ...] = ()
+    """Obstacles on the road (their spec records: name, x_m, y_m, width_m, length_m, shape)."""

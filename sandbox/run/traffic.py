@@ -36,7 +36,7 @@ from sandbox.model.obstacle_sense import ObstacleNodes, add_obstacle_edges, obst
 from sandbox.model.road import road_geometry
 from sandbox.model.switches import SwitchLog
 from sandbox.run.events import EventRunner, target_errors
-from sandbox.spec.scenario import LeaderSpec, Scenario
+from sandbox.spec.scenario import LeaderSpec, ObstacleSpec, Scenario
 
 __all__ = ["Traffic"]
 
@@ -126,11 +126,10 @@ class Traffic:
         r = self.runner
         return ObstacleNodes(r.obstacle_x, r.obstacle_y, r.obstacle_active)
 
-    def active_obstacles(self) -> tuple:
-        """(name, x, y, width, length, shape) of the obstacles on the road, for recorders."""
+    def active_obstacles(self) -> tuple[ObstacleSpec, ...]:
+        """The obstacles on the road now (their spec records: name, position, size, shape), for recorders."""
         r = self.runner
-        return tuple((o.name, o.x_m, o.y_m, o.width_m, o.length_m, o.shape)
-                     for o, on in zip(r.obstacle_specs, r.obstacle_active) if on)
+        return tuple(o for o, on in zip(r.obstacle_specs, r.obstacle_active) if on)
 
     # -- 1. before sensing -----------------------------------------------------
 
