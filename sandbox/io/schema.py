@@ -203,8 +203,12 @@ EVENTS = ListOf(EVENT)
 
 # graphs and impulses --------------------------------------------------------
 
+#: Largest weight of a fixed graph's edge: bounds every Laplacian entry, so its sums and
+#: eigenvalues stay finite (the per-tick map refuses far smaller weights at any usual dt).
+MAX_EDGE_WEIGHT = 1e9
+
 EDGE = Tuple((AnyOf((Num(ge=0, integer=True), Text(pattern=NODE_PATTERN))), Num(ge=1, integer=True),
-              Num(gt=0)), 2, doc="[source, target car, weight (default 1)].")
+              Num(gt=0, le=MAX_EDGE_WEIGHT)), 2, doc="[source, target car, weight (default 1)].")
 FIXED_GRAPH = Keys({
     "edges": ListOf(EDGE, min_items=1),
     "normalize": Flag(False, doc="Rescale each car's in-weights to sum to laws.W."),

@@ -1,9 +1,9 @@
 """Road geometry: the wall lines of ``road.left`` / ``road.right``, and the cross-field checks of a
-whole scenario (cars on the road, no overlaps at the start, room between levels, a stable integration)."""
+whole scenario (cars on the road, no overlaps at the start, room between levels); the stability of the integration is
+:mod:`.stability`."""
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from sandbox.io.checker import Checker, fmt_number, is_finite_number, show_value
@@ -67,7 +67,7 @@ def road_walls(r: dict, width_m: float | None, car_w: float | None, chk: Checker
 
 
 def check_geometry(scn: Scenario, chk: Checker) -> None:
-    """Cross-field checks: cars on the road, no overlaps, stable integration."""
+    """Cross-field checks: cars on the road, no overlaps, room between levels."""
     half_w = scn.car.width_m / 2
     # The walls are built along the whole stretch of road the run covers (MAX_ROAD_M).
     gap_m = scn.laws.y.g_m / scn.laws.W
@@ -122,19 +122,3 @@ def check_geometry(scn: Scenario, chk: Checker) -> None:
                 chk.fail("formation.x_f", f"level {lvl + 1}: cars closer than a car width ({fmt_number(scn.car.width_m)} m) "
                          "once jitter is applied")
                 break
-    # Explicit Euler-like stability of the discrete law: each car's pole pair
-    # must stay well inside the unit circle (limits documented in README).
-    dt = scn.time.dt_s
-    for axis in ("y", "x"):
-        law = getattr(scn.laws, axis)
-        W = scn.laws.W
-        if law.b * W * dt > 1.0:
-            chk.fail(f"laws.{axis}.b", f"b*W*dt = {law.b * W * dt:.3g} must be <= 1 for a stable "
-                     f"integration at dt_s={fmt_number(dt)}: use b <= {1.0 / (W * dt):.4g} or time.dt_s <= "
-                     f"{1.0 / (law.b * W):.4g} (got b={show_value(law.b)})")
-        if law.k * W * dt * dt > 0.5:
-            chk.fail(f"laws.{axis}.k", f"k*W*dt^2 = {law.k * W * dt * dt:.3g} must be <= 0.5 for a "
-                     f"stable integration at dt_s={fmt_number(dt)}: use k <= {0.5 / (W * dt * dt):.4g} or time.dt_s <= "
-                     f"{math.sqrt(0.5 / (law.k * W)):.4g} (got k={show_value(law.k)})")
-
-

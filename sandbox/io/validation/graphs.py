@@ -7,12 +7,13 @@ import re
 from typing import Any
 
 from sandbox.io.checker import Checker, is_finite_number, show_value
-from sandbox.io.schema import FIXED_GRAPH, GRAPHS, IMPULSES, NODE_PATTERN, ROTATE_Y
+from sandbox.io.schema import FIXED_GRAPH, GRAPHS, IMPULSES, MAX_EDGE_WEIGHT, NODE_PATTERN, ROTATE_Y
 from sandbox.spec.scenario import FixedGraphSpec, GraphsSpec, ImpulseSpec
 
 __all__ = ["graphs", "impulses"]
 
 _NODE_ID = re.compile(NODE_PATTERN)
+_MAX_WEIGHT_TEXT = f"{MAX_EDGE_WEIGHT:.0e}".replace("e+0", "e")  # 1e9
 
 
 def graphs(raw: Any, chk: Checker, ids: set[int], boundary: str | None, n_obstacles: int) -> GraphsSpec | None:
@@ -62,8 +63,8 @@ def graphs(raw: Any, chk: Checker, ids: set[int], boundary: str | None, n_obstac
             if src == tgt:
                 chk.fail(ep, f"self-loop on car {tgt} (a car cannot influence itself)")
                 ok = False
-            if not is_finite_number(w) or w <= 0:
-                chk.fail(ep, f"weight must be a number > 0 (got {show_value(w)})")
+            if not is_finite_number(w) or not 0 < w <= MAX_EDGE_WEIGHT:
+                chk.fail(ep, f"weight must be a number > 0 and at most {_MAX_WEIGHT_TEXT} (got {show_value(w)})")
                 ok = False
             if (src, tgt) in seen:
                 chk.fail(ep, f"duplicate edge {src} -> {tgt}")

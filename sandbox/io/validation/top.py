@@ -13,6 +13,7 @@ from sandbox.io.validation.events import events, obstacles
 from sandbox.io.validation.expect import expect
 from sandbox.io.validation.geometry import check_geometry, road_walls
 from sandbox.io.validation.graphs import graphs, impulses
+from sandbox.io.validation.stability import check_stability
 from sandbox.spec.scenario import (
     MAX_ROAD_M,
     AxisLaw,
@@ -136,4 +137,6 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         impulses=imp,
     )
     check_geometry(scn, chk)
+    if not chk.problems:
+        check_stability(scn, chk)
     return None if chk.problems else scn
