@@ -200,3 +200,19 @@ def test_events_and_obstacles_load_as_one_class_per_action_and_shape():
     (rock,) = scn.obstacles
     assert isinstance(rock, CircleObstacle) and (rock.shape, rock.width_m, rock.length_m) == ("circle", 3, 3)
     assert tuple(EVENT_CLASSES) == EVENT_ACTIONS
+
+
+def test_level_rule_is_read_validated_and_passed_to_sensing():
+    from sandbox.model.analysis import sensing_params
+    from sandbox.model.sensing import SensingParams
+
+    default = parse_scenario(BASE, "bad.yaml")
+    assert default.sensing.level_rule == "longest"
+    assert sensing_params(default).level_rule == "longest" == SensingParams._field_defaults["level_rule"]
+    hops = parse_scenario(BASE + "sensing: {level_rule: hops}\n", "bad.yaml")
+    assert hops.sensing.level_rule == "hops" and sensing_params(hops).level_rule == "hops"
+    assert parse_scenario(BASE, "bad.yaml", ["sensing.level_rule=hops"]).sensing.level_rule == "hops"
+    assert problems(BASE + "sensing: {level_rule: shortest}\n") == [
+        "bad.yaml:10: sensing.level_rule: must be one of longest, hops (got 'shortest')"]
+    assert problems(BASE, ["sensing.level_rule=3"]) == [
+        "--set sensing.level_rule=3: sensing.level_rule: must be one of longest, hops (got 3)"]

@@ -19,6 +19,7 @@ from sandbox.spec.scenario import (
     EVENT_ACTIONS,
     EXPECT_BOUNDS,
     EXPECT_STATUSES,
+    LEVEL_RULES,
     MAX_CARS,
     OBSTACLE_SHAPES,
     SPLIT_MODES,
@@ -77,6 +78,9 @@ SENSING = Keys({
     "x": _cone(180.0, 45.0),
     "level_tol_m": Num(default=1.0, ge=0, le=100, doc="|dy| under which two cars are level [m]."),
     "obstacle_weight": AnyOf((Choice(("equal",), "equal"), OBSTACLE_WEIGHT)),
+    "level_rule": Choice(LEVEL_RULES, "longest",
+                         doc="How levels (A4) are counted: the longest chain of cars ahead from the leader, "
+                             "or hops from the leader (shortest chain, as the paper's A4)."),
 })
 
 AXIS_LAW = Keys({

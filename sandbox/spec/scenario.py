@@ -17,6 +17,8 @@ MAX_CARS = 20_000
 MAX_ROAD_M = 1e6
 BOUNDARY_MODES = ("left", "both", "none")
 SPLIT_MODES = ("equal", "inverse_distance")
+#: How levels (A4) are counted: the longest chain of cars ahead, or hops from the leader (the paper's A4).
+LEVEL_RULES = ("longest", "hops")
 
 
 class ScenarioError(ValueError):
@@ -90,6 +92,8 @@ class SensingSpec:
     """|dy| under which two cars count as level with each other [m]."""
     obstacle_weight: float | None = None
     """Share of W a car puts on the obstacles it senses (None: 'equal', one neighbour each)."""
+    level_rule: str = "longest"
+    """How levels (A4) are counted: 'longest' chain of cars ahead, or 'hops' from the leader."""
 
 
 @dataclass(frozen=True)

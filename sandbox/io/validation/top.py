@@ -80,6 +80,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         sub = chk.keys(s.get(axis), f"sensing.{axis}", cone)
         cones[axis] = tuple(chk.value(sub, cone, key, f"sensing.{axis}") for key in ("cone_deg", "range_m"))
     level_tol = chk.value(s, SENSING, "level_tol_m", "sensing")
+    level_rule = chk.value(s, SENSING, "level_rule", "sensing")
     obstacle_weight = None
     if s.get("obstacle_weight", "equal") != "equal":
         obstacle_weight = chk.number(s, "obstacle_weight", "sensing", **OBSTACLE_WEIGHT.bounds)
@@ -123,7 +124,8 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         road=RoadSpec(width_m, boundary, *walls),
         car=CarSpec(car_len, car_w, mass),
         leader=LeaderSpec(v0, leader_y),
-        sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol, obstacle_weight),
+        sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol, obstacle_weight,
+                            level_rule),
         laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split, c_policy or "recompute"),
         formation=form,
         cars=tuple(cars),
