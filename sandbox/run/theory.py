@@ -5,20 +5,27 @@ that the run's recorder implements, follows the ``Observer`` protocol
 (``on_tick(view)``, ``summary()``) and never changes the simulation.
 
 :class:`TheoryMonitor`, at tick 0, at every graph switch (``view.y_changed`` /
-``view.x_changed``) and at every impulse (a change of ``view.g_y``,
+``view.x_changed``, every one at any size) and at every impulse (a change of ``view.g_y``,
 ``view.g_x`` or, without a switch, ``view.C``):
 
-* analyses the new graphs (:func:`sandbox.model.analysis.analyse_pair`) and streams
-  ``metrics/stability/{y,x}_margin`` and ``.../{y,x}_in_weight_spread``;
-* logs an event when an assumption starts or stops failing;
+* analyses the new graphs incrementally (:class:`sandbox.model.analysis.incremental.IncrementalAnalysis`:
+  only the targets whose in-edges changed, closed forms in the cone rule's normal case, the full
+  :func:`sandbox.model.analysis.analyse_pair` otherwise and at tick 0) and streams
+  ``metrics/stability/{y,x}_margin``, ``.../{y,x}_spectral_radius`` (the per-tick map the
+  simulator integrates, :mod:`sandbox.model.discrete`, with the run's dt and substeps) and
+  ``.../{y,x}_in_weight_spread``;
+* logs an event when an assumption starts or stops failing (a discrete instability of the
+  per-tick map is one: ``{y,x}.discrete_stability``);
 * at an impulse, checks Theorem 6.1 (:func:`sandbox.model.analysis.check_impulse`):
   ``||y~(t+)|| <= ||y~(t)||`` and the corrected ``V_P(z(t+)) <= V_P(z(t))``
   (P: the certificate of the graph in force);
 * every recorded frame, draws the predicted equilibrium as ghost boxes
   (``world/ghosts``, via the sink's ``ghosts``) and tracks the error against it, for the measured
   settling time;
-* in ``summary()``: margins, assumptions, predicted vs measured equilibrium
-  and settling time, and the common Lyapunov certificate over every graph seen.
+* in ``summary()``: margins, the per-tick map of the worst graph seen (spectral radius, slowest
+  discrete rate, largest stable control period), assumptions, predicted vs measured equilibrium
+  and settling time, the distinct graphs visited and analysed (equal: every switch is analysed),
+  and the common Lyapunov certificate extended over every graph seen, or the first it cannot cover.
 """
 
 from __future__ import annotations
@@ -34,15 +41,16 @@ from sandbox.model.analysis import (
     Certificate,
     ImpulseCheck,
     PairAnalysis,
-    analyse_pair,
     check_impulse,
     common_lyapunov,
-    equilibrium,
     level_gaps,
     paper_form_check,
     position_errors,
     reduced_laplacian,
 )
+from sandbox.model.analysis.axis import discrete_dict
+from sandbox.model.analysis.incremental import IncrementalAnalysis, graph_key
+from sandbox.model.discrete import DiscreteStability
 from sandbox.model.graphs import Graph
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
@@ -50,10 +58,6 @@ from sandbox.spec.scenario import LawSpec, TimeSpec
 
 __all__ = ["ErrorTrace", "FinalFrame", "TheoryMonitor"]
 
-#: Most distinct graphs per axis kept for the switching certificate.
-MAX_GRAPHS = 64
-#: Above this many cars, switches are analysed at most once per recorded frame.
-THROTTLE_CARS = 1000
 #: Cars up to which each switch's analysis also runs the dense eigenvalue cross-check.
 CROSS_CHECK_CARS = 64
 #: Impulse records kept in full for the summary, and impulse times kept for the settling time.
@@ -129,10 +133,6 @@ class _ImpulseTally:
                 "norm_first": self.norm_first, "norm_last": self.norm_last}
 
 
-def _graph_key(g: Graph) -> tuple:
-    return (g.src.tobytes(), g.tgt.tobytes(), np.round(g.w, 12).tobytes())
-
-
 def _peak(errs: list) -> float | None:
     e = np.asarray(errs, dtype=float)
     return float(np.nanmax(e)) if e.size and np.isfinite(e).any() else None
@@ -165,7 +165,8 @@ def _settle_time(ts: list, errs: list) -> float | None:
 class TheoryMonitor:
     """Analyses every graph switch and impulse of a run (see the module docstring).
 
-    ``laws`` gives the gains and W, ``time`` the recording period and the last tick.
+    ``laws`` gives the gains and W, ``time`` the control period, substeps, the recording
+    period and the last tick.
     """
 
     def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None):
@@ -173,11 +174,16 @@ class TheoryMonitor:
         self.ky, self.by, self.kx, self.bx, self.W = laws.y.k, laws.y.b, laws.x.k, laws.x.b, laws.W
         self.every = time.record_every
         self.last_tick = time.ticks
+        self.dt_s, self.substeps = time.dt_s, time.substeps
+        self.inc: IncrementalAnalysis | None = None
         self.pair: PairAnalysis | None = None
         self.initial: PairAnalysis | None = None
         self.errors = ErrorTrace([], [], [])
         self._targets: _Targets | None = None  # the targets the analysis in force was made for
-        self._graphs: dict[str, dict[tuple, Graph]] = {"y": {}, "x": {}}
+        self._visited: dict[str, set] = {"y": set(), "x": set()}
+        self._analysed: dict[str, set] = {"y": set(), "x": set()}
+        self._worst_discrete: dict[str, DiscreteStability] = {}
+        self._last_graphs: tuple[Graph | None, Graph | None] = (None, None)
         self._failing: dict[str, str] = {}
         self._failures: dict[str, _Failure] = {}
         self._margins: dict[str, list[float]] = {"y": [], "x": []}
@@ -198,41 +204,62 @@ class TheoryMonitor:
     # -- analysis at switches and impulses ---------------------------------------------------
 
     def _analyse(self, view: TickView) -> PairAnalysis:
-        n = view.layout.n_cars
+        n, lay = view.layout.n_cars, view.layout
         self._analyses += 1
-        return analyse_pair(view.sensed.y, view.sensed.x, view.layout, view.ids, ky=self.ky, by=self.by,
-                            kx=self.kx, bx=self.bx, W=self.W, g_y=view.g_y, g_x=view.g_x, C=view.C,
-                            node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[view.layout.cars],
-                            levels=view.sensed.levels, cross_check=n <= CROSS_CHECK_CARS)
+        if self.inc is None:
+            self.inc = IncrementalAnalysis(lay, ky=self.ky, by=self.by, kx=self.kx, bx=self.bx, W=self.W,
+                                           dt_s=self.dt_s, substeps=self.substeps)
+        gy, gx = view.sensed.y, view.sensed.x
+        new = []
+        for axis, g in (("y", gy), ("x", gx)):
+            key = graph_key(g, lay.size)
+            new.append(key not in self._analysed[axis])
+            self._analysed[axis].add(key)
+        # Tick 0 gets the full analysis (the reference, with the dense cross-check for small
+        # formations); every later switch the incremental one.
+        return self.inc.analyse(gy, gx, view.ids, levels=view.sensed.levels, g_y=view.g_y, g_x=view.g_x,
+                                C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
+                                full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
+                                label=f"tick {view.tick} (t = {view.t_s:g} s)", new=tuple(new))
 
     def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
-        eq = equilibrium(view.sensed.y, view.sensed.x, view.layout, g_y=view.g_y, g_x=view.g_x, W=self.W,
-                         C=view.C, node_x=view.node_x, v0=view.leader_vy, levels=pair.eq.levels,
-                         x_f=view.node_xf[view.layout.cars])
+        eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=view.g_y, g_x=view.g_x, C=view.C,
+                                  node_x=view.node_x, v0=view.leader_vy, levels=pair.eq.levels,
+                                  x_f=view.node_xf[view.layout.cars])
         return PairAnalysis(pair.y, pair.x, eq)
 
     def _cert(self, axis: str, g: Graph) -> Certificate | None:
-        key = (axis, _graph_key(g))
+        key = (axis, graph_key(g, 3 * self._n + 1))
         if key not in self._certs:
-            if len(self._certs) > 4 * MAX_GRAPHS:
-                return None
             k, b = (self.ky, self.by) if axis == "y" else (self.kx, self.bx)
             self._certs[key] = common_lyapunov([g], self._n, k=k, b=b)
         return self._certs[key]
 
-    def _remember(self, view: TickView) -> None:
-        for axis, g in (("y", view.sensed.y), ("x", view.sensed.x)):
-            seen = self._graphs[axis]
-            if len(seen) < MAX_GRAPHS:
-                seen.setdefault(_graph_key(g), g)
+    def _visit(self, view: TickView) -> None:
+        """Count the distinct graphs the run goes through (every switch, and tick 0)."""
+        gy, gx = view.sensed.y, view.sensed.x
+        last_y, last_x = self._last_graphs
+        size = view.layout.size
+        if last_y is None or view.y_changed:
+            self._visited["y"].add(graph_key(gy, size))
+        if last_x is None or view.x_changed:
+            self._visited["x"].add(graph_key(gx, size))
+        self._last_graphs = (gy, gx)
 
     def _stream(self, view: TickView, pair: PairAnalysis) -> None:
         self._margins["y"].append(pair.y.margin)
         self._margins["x"].append(pair.x.margin)
-        self.sink.scalars(view.tick, view.t_s, {
-            "stability/y_margin": pair.y.margin, "stability/x_margin": pair.x.margin,
-            "stability/y_in_weight_spread": pair.y.in_weight_spread,
-            "stability/x_in_weight_spread": pair.x.in_weight_spread})
+        values = {"stability/y_margin": pair.y.margin, "stability/x_margin": pair.x.margin,
+                  "stability/y_in_weight_spread": pair.y.in_weight_spread,
+                  "stability/x_in_weight_spread": pair.x.in_weight_spread}
+        for axis, a in (("y", pair.y), ("x", pair.x)):
+            d = a.discrete
+            if d is not None:
+                values[f"stability/{axis}_spectral_radius"] = d.spectral_radius
+                worst = self._worst_discrete.get(axis)
+                if worst is None or d.spectral_radius > worst.spectral_radius:
+                    self._worst_discrete[axis] = d
+        self.sink.scalars(view.tick, view.t_s, values)
         now = {k: v.detail for k, v in pair.failing().items()}
         for name, detail in now.items():
             if name not in self._failing:
@@ -269,12 +296,11 @@ class TheoryMonitor:
             # C moves every tick: that is the input moving, not a jump of the targets.
             impulse = (was.g_y != now.g_y or was.g_x != now.g_x
                        or (not view.x_changed and not ext and xw == self._xw and was.C != now.C))
+        self._visit(view)
         self._pending |= self.pair is None or view.y_changed or view.x_changed
-        # Large formations switch often: analyse them at most once per recorded frame.
         frame = view.tick % self.every == 0 or view.tick >= self.last_tick
-        switched = self._pending and (n <= THROTTLE_CARS or frame or self.pair is None)
-        if switched:
-            self._pending = False
+        switched = self._pending  # every switch, at any size
+        self._pending = False
         if switched or impulse:
             before = self.pair
             # Stability depends on the graphs only: an impulse alone re-solves the equilibrium.
@@ -285,7 +311,6 @@ class TheoryMonitor:
             self._gy = view.sensed.y
             if self.initial is None:
                 self.initial = pair
-            self._remember(view)
             self._stream(view, pair)
             self._targets = now
         if self._targets is not None and (view.x_changed or ext or xw != self._xw):
@@ -378,10 +403,15 @@ class TheoryMonitor:
         lyap = {}
         n = self._n
         for axis in ("y", "x"):
-            graphs = list(self._graphs[axis].values())
-            k, b = (self.ky, self.by) if axis == "y" else (self.kx, self.bx)
-            lyap[axis] = common_lyapunov(graphs, n, k=k, b=b).as_dict()
-            lyap[axis]["graphs_capped"] = len(graphs) >= MAX_GRAPHS
+            tracker = self.inc.certs[axis]
+            lyap[axis] = tracker.certificate().as_dict()
+            lyap[axis]["covers_all"] = tracker.failed is None and lyap[axis]["found"]
+            lyap[axis]["first_uncovered"] = tracker.first_uncovered
+        discrete = {}
+        for axis in ("y", "x"):
+            d = self._worst_discrete.get(axis)
+            if d is not None:
+                discrete[axis] = {**discrete_dict(d), "dt_s": self.dt_s, "substeps": self.substeps}
         if n <= 400:
             lyap["paper_form"] = paper_form_check(reduced_laplacian(self._gy, n).toarray(), self.ky,
                                                   self.by).as_dict()
@@ -389,7 +419,10 @@ class TheoryMonitor:
                "first": self._impulses}
         return {"analysis": {
             "analyses": self._analyses,
-            "graphs_seen": {a: len(self._graphs[a]) for a in ("y", "x")},
+            "incremental": {a: {"fast": self.inc.fast[a], "full": self.inc.full[a]} for a in ("y", "x")},
+            "graphs_seen": {a: len(self._visited[a]) for a in ("y", "x")},
+            "graphs_analysed": {a: len(self._analysed[a]) for a in ("y", "x")},
+            "discrete": discrete,
             "stable_throughout": all(m["worst"] < 0 for m in margins.values()),
             "margins": margins,
             "initial": init.as_dict(self._ids),

@@ -24,6 +24,7 @@ from sandbox.model.analysis.spectrum import (
     ren_atkins,
     settling_time_s,
 )
+from sandbox.model.discrete import DiscreteStability, describe_instability, discrete_stability
 from sandbox.model.graphs import Graph, NodeLayout, in_weight
 
 __all__ = ["AxisAnalysis", "PairAnalysis", "analyse_axis", "analyse_pair"]
@@ -53,6 +54,8 @@ class AxisAnalysis:
     """max - min of the cars' in-weights."""
     assumptions: dict
     levels: np.ndarray = field(repr=False)
+    discrete: DiscreteStability | None = None
+    """Stability of the per-tick map the simulator integrates (None: no control period given)."""
 
     @property
     def stable(self) -> bool:
@@ -81,7 +84,28 @@ class AxisAnalysis:
             "in_weight_spread": float(self.in_weight_spread),
             "settling_time_s": self.settling_time_s,
             "assumptions": {k: v.as_dict() for k, v in self.assumptions.items()},
+            **({"discrete": discrete_dict(self.discrete)} if self.discrete is not None else {}),
         }
+
+
+def discrete_dict(d: DiscreteStability) -> dict:
+    """The per-tick map's figures in summary form."""
+    return {"spectral_radius": float(d.spectral_radius), "rate_per_s": float(d.rate_per_s),
+            "largest_stable_dt_s": float(d.largest_stable_dt_s), "stable": bool(d.stable),
+            "continuous_rate_per_s": float(d.continuous_rate_per_s)}
+
+
+def discrete_check(mu, k: float, b: float, dt_s: float, substeps: int) -> tuple[DiscreteStability, Check]:
+    """The per-tick map's stability over the modes ``mu`` (:mod:`sandbox.model.discrete`) and its assumption.
+
+    A discrete instability is an assumption failure like the others (``discrete_stability``)."""
+    d = discrete_stability(mu, b, k, dt_s, substeps)
+    if d.stable:
+        detail = (f"the per-tick map is stable (spectral radius {d.spectral_radius:.6g}, "
+                  f"largest stable dt {d.largest_stable_dt_s:.4g} s)")
+    else:
+        detail = describe_instability(mu, b, k, dt_s, substeps) or ""
+    return d, Check(bool(d.stable), detail)
 
 
 def _complex_list(z) -> list:
@@ -92,12 +116,16 @@ def _complex_list(z) -> list:
 
 
 def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: float, W: float,
-                 levels: np.ndarray | None = None, cross_check: bool | None = None) -> AxisAnalysis:
+                 levels: np.ndarray | None = None, cross_check: bool | None = None,
+                 dt_s: float | None = None, substeps: int = 1) -> AxisAnalysis:
     """Analyse one axis ('y' or 'x') of one graph.
 
     ``levels`` are the cars' levels (hops from the leader over the Y graph);
     for 'y' they are computed from ``g`` when not given. ``cross_check`` runs
     the dense eigenvalue computation of Gamma (default: when n <= 400).
+    ``dt_s`` (the control period) and ``substeps`` add the stability of the
+    per-tick map the simulator integrates (``discrete``, and the assumption
+    ``discrete_stability``) over the same eigenvalues of L~.
     """
     n = layout.n_cars
     if levels is None:
@@ -120,9 +148,13 @@ def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: f
         norm = max(np.linalg.norm(G, 2), 1e-300)
         uniq = np.unique(np.round(lam, 12))
         residual = max(float(sla.svdvals(G - z * np.eye(2 * n))[-1]) for z in uniq[:64]) / norm
+    checks = check_assumptions(axis, g, layout, ids, W, levels, wi)
+    disc = None
+    if dt_s is not None and n:
+        disc, checks["discrete_stability"] = discrete_check(mu, k, b, dt_s, substeps)
     return AxisAnalysis(axis, k, b, W, mu, lam, margin, margin_direct, residual, acyclic,
                         ren_atkins(mu, k, b), wi, float(wi.max() - wi.min()) if n else 0.0,
-                        check_assumptions(axis, g, layout, ids, W, levels, wi), levels)
+                        checks, levels, disc)
 
 
 @dataclass(frozen=True)
@@ -156,13 +188,17 @@ class PairAnalysis:
 def analyse_pair(gy: Graph, gx: Graph, layout: NodeLayout, ids, *, ky: float, by: float, kx: float, bx: float,
                  W: float, g_y, g_x, C: np.ndarray, node_x: np.ndarray, v0: float, x_f: np.ndarray,
                  levels: np.ndarray | None = None, x_boundary: np.ndarray | None = None,
-                 cross_check: bool | None = None) -> PairAnalysis:
-    """Analyse the Y and X graphs of one instant (levels from the Y graph when not given)."""
+                 cross_check: bool | None = None, dt_s: float | None = None, substeps: int = 1) -> PairAnalysis:
+    """Analyse the Y and X graphs of one instant (levels from the Y graph when not given).
+
+    With ``dt_s`` (and ``substeps``) each axis also reports its per-tick map (:attr:`AxisAnalysis.discrete`)."""
     n = layout.n_cars
     if levels is None:
         levels = np.maximum(graph_levels(gy, n, layout.leader), 1)
-    ay = analyse_axis("y", gy, layout, ids, k=ky, b=by, W=W, levels=levels, cross_check=cross_check)
-    ax = analyse_axis("x", gx, layout, ids, k=kx, b=bx, W=W, levels=levels, cross_check=cross_check)
+    ay = analyse_axis("y", gy, layout, ids, k=ky, b=by, W=W, levels=levels, cross_check=cross_check,
+                      dt_s=dt_s, substeps=substeps)
+    ax = analyse_axis("x", gx, layout, ids, k=kx, b=bx, W=W, levels=levels, cross_check=cross_check,
+                      dt_s=dt_s, substeps=substeps)
     eq = equilibrium(gy, gx, layout, g_y=g_y, g_x=g_x, W=W, C=C, node_x=node_x, v0=v0, levels=levels,
                      x_boundary=x_boundary, x_f=x_f)
     return PairAnalysis(ay, ax, eq)

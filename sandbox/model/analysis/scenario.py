@@ -72,7 +72,7 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
         C = formation_offsets(sensed.x, xf_nodes, n)
         return analyse_pair(sensed.y, sensed.x, layout, init.ids, ky=lw.y.k, by=lw.y.b, kx=lw.x.k, bx=lw.x.b,
                             W=lw.W, g_y=lw.y.g_m, g_x=lw.x.g_m, C=C, node_x=node_x, v0=scn.leader.speed_mps,
-                            x_f=init.x_f, levels=sensed.levels)
+                            x_f=init.x_f, levels=sensed.levels, dt_s=scn.time.dt_s, substeps=scn.time.substeps)
 
     s0 = graphs_at(init.x, init.y)
     a0 = analyse(s0)

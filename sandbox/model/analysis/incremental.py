@@ -1,0 +1,437 @@
+"""Every switch of a run analysed at a cost proportional to the change (the live monitor's analysis).
+
+Pure numpy/scipy. :class:`IncrementalAnalysis` keeps, per axis and per car, what the full
+analysis (:func:`sandbox.model.analysis.analyse_pair`, the reference) derives from a graph:
+the in-weights, whether the car's in-edges disqualify the *normal case* (a source the axis
+does not allow, or an edge reaching beyond one level, A5), and a topological rank of the
+car-to-car edges. On a switch only the targets whose in-edges changed are updated (found from
+the per-target hash sums :attr:`sandbox.model.graphs.Graph.tsum` that every graph carries from
+its construction, as :func:`sandbox.model.switches.edge_diff` does), and everything else follows
+without a matrix:
+
+* **the normal case** of the cone rule: every in-weight is W, the sources are the leader and
+  cars of the level directly above (Y) or boundary nodes and cars of the own level or the one
+  above (X), and the car graph is acyclic. Then ``L~`` is triangular in the rank order with W on
+  its diagonal, so every eigenvalue is ``mu = W`` (no eigen-solve), the spanning tree holds (a
+  car's in-edges, followed backwards in an acyclic graph, end at the leader or a boundary node),
+  and so do A5 and the obstacle Corollary (no obstacle sources);
+* **the equilibrium in closed form**: Y (Theorem 3.1) a car of level l sits ``l g_y / W``
+  behind the leader (uniform g_y; on the one-level graph each level's in-edges come from the
+  level above, which sits ``(l-1) g_y / W`` behind, by induction); X (Theorem 4.1) ``x = x_left
+  + g_x x_f`` (the left boundary node of the car's level), verified by one Laplacian product
+  ``L~ x = g_x C + S x_src`` (residual as :func:`sandbox.model.analysis.solve_reduced` checks
+  it) and solved by ``solve_reduced`` when it does not hold (held C, curved walls, per-car g_x);
+* **the switching certificate** (:class:`CertificateTracker`): Theorem 5.1's common Lyapunov
+  function ``P = blockdiag(eps^rank P0)`` exists for a set of graphs whose union is acyclic
+  and in which every car keeps its in-weight (:func:`sandbox.model.analysis.common_lyapunov`);
+  a new graph extends it when its new edges respect the running union's topological rank and
+  its changed targets keep their in-weights; eps comes from a Gershgorin bound that holds for
+  every graph covered (see :class:`CertificateTracker`).
+
+Graphs outside the normal case (fixed graphs, cycles, unequal weights, obstacles) fall back to
+the full analysis per axis (:func:`sandbox.model.analysis.analyse_axis`) and to
+``solve_reduced``; the per-car state is still updated, so the next normal switch is fast again.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sandbox.model.analysis.assumptions import Check, car_depths, fmt_list
+from sandbox.model.analysis.axis import AxisAnalysis, PairAnalysis, analyse_axis, discrete_check
+from sandbox.model.analysis.equilibrium import Equilibrium, level_gaps, solve_reduced
+from sandbox.model.analysis.spectrum import gamma_roots, reduced_laplacian, ren_atkins
+from sandbox.model.analysis.switching import Certificate, _local_P0
+from sandbox.model.graphs import Graph, NodeLayout, edge_fingerprint, laplacian_apply, levels_from_edges
+
+__all__ = ["EPS_GRID", "AxisTracker", "CertificateTracker", "IncrementalAnalysis", "graph_key"]
+
+#: The eps values tried for the certificate, as :func:`sandbox.model.analysis.common_lyapunov` tries them.
+EPS_GRID = (0.5, 0.1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12)
+_W_TOL = 1e-9
+
+
+def graph_key(g: Graph, size: int) -> tuple:
+    """The identity of a graph's edge set: its fingerprint (count, sum, xor of mixed edge keys).
+
+    Weights are not part of it: the cone rule's weights follow from the edges (W split over a
+    car's in-neighbours), and a weight-only change is not a switch."""
+    return g.fp if g.fp is not None else edge_fingerprint(g.src, g.tgt, size)
+
+
+def _changed_targets(before: Graph | None, after: Graph, size: int) -> np.ndarray | None:
+    """Boolean mask of the nodes whose in-edges differ, or None when it cannot be told cheaply."""
+    if before is None or before.tsum is None or after.tsum is None:
+        return None
+    if before.tsum.shape[0] != size or after.tsum.shape[0] != size:
+        return None
+    return before.tsum != after.tsum
+
+
+class AxisTracker:
+    """One axis's per-car state over the graphs a run goes through (see the module docstring)."""
+
+    def __init__(self, axis: str, layout: NodeLayout, W: float):
+        n = layout.n_cars
+        self.axis, self.layout, self.n, self.W = axis, layout, n, W
+        self.g: Graph | None = None
+        self.levels: np.ndarray | None = None
+        self.wi = np.zeros(n)
+        self.off = np.zeros(n, dtype=bool)
+        """In-weight differs from W."""
+        self.bad = np.zeros(n, dtype=bool)
+        """An in-edge disqualifies the normal case (source not allowed, or beyond one level)."""
+        self.rank = np.ones(n, dtype=np.int64)
+        """A topological rank of the car edges (rank[src] < rank[tgt] on every one), when acyclic."""
+        self.acyclic = True
+        self.n_off = self.n_bad = 0
+        self.changed: np.ndarray | None = None
+        """Targets whose in-edges changed at the last update (None: every target was recomputed)."""
+        self.updates = self.full_updates = 0
+
+    @property
+    def normal(self) -> bool:
+        return self.n > 0 and self.n_off == 0 and self.n_bad == 0 and self.acyclic
+
+    def _violations(self, s: np.ndarray, t: np.ndarray, levels: np.ndarray) -> np.ndarray:
+        lay, n = self.layout, self.n
+        car = s < n
+        ls = levels[np.minimum(s, n - 1)]
+        lt = levels[t]
+        if self.axis == "y":
+            ok = np.where(car, (ls == lt - 1) & (ls > 0) & (lt > 0), (s == lay.leader) & (lt == 1))
+        else:
+            bnd = (s >= lay.boundaries.start) & (s < lay.boundaries.stop)
+            blv = np.where(s < lay.rights.start, s - lay.boundary_left(0), s - lay.boundary_right(0))
+            gap = np.where(car, lt - ls, lt - blv)
+            ok = (car | bnd) & ((gap == 0) | (gap == 1))
+        return ~ok
+
+    def update(self, g: Graph, levels: np.ndarray) -> None:
+        """Take the next graph: recompute only the targets whose in-edges changed (all when the
+        levels changed, or when the graph carries no per-target sums)."""
+        n, size = self.n, self.layout.size
+        self.updates += 1
+        changed = _changed_targets(self.g, g, size)
+        if changed is not None and self.levels is not None and not np.array_equal(levels, self.levels):
+            changed = None  # A5 depends on the levels of every edge's ends
+        self.g, self.levels = g, levels
+        if changed is None:
+            self.full_updates += 1
+            self.changed = None
+            self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
+            self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
+            viol = self._violations(g.src, g.tgt, levels)
+            self.bad = np.bincount(g.tgt[viol], minlength=n)[:n] > 0
+            self.n_off, self.n_bad = int(self.off.sum()), int(self.bad.sum())
+            self._rerank(g)
+            return
+        ct = changed[:n]
+        self.changed = ct
+        T = np.flatnonzero(ct)
+        if T.size == 0:
+            return
+        m = changed[g.tgt]
+        s, t, w = g.src[m], g.tgt[m], g.w[m]
+        wi_new = np.zeros(n)
+        np.add.at(wi_new, t, w)
+        self.wi[T] = wi_new[T]
+        off_new = np.abs(self.wi[T] - self.W) > _W_TOL * max(self.W, 1.0)
+        self.n_off += int(off_new.sum()) - int(self.off[T].sum())
+        self.off[T] = off_new
+        viol = self._violations(s, t, levels)
+        bad_new = np.zeros(n, dtype=bool)
+        bad_new[t[viol]] = True
+        self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
+        self.bad[T] = bad_new[T]
+        car = s < n
+        if not self.acyclic or np.any(self.rank[s[car]] >= self.rank[t[car]]):
+            self._rerank(g)
+
+    def _rerank(self, g: Graph) -> None:
+        n = self.n
+        car = g.src < n
+        rank = levels_from_edges(g.src[car], g.tgt[car], np.zeros(0, dtype=np.int64), n)
+        self.acyclic = bool(n == 0 or rank.min() > 0)
+        if self.acyclic:
+            self.rank = rank
+
+
+class CertificateTracker:
+    """A common Lyapunov function over every graph added so far, extended graph by graph.
+
+    ``P = blockdiag_i(eps^rank_i P0_i)`` as in :func:`sandbox.model.analysis.common_lyapunov`,
+    with ``P0_i`` from car i's in-weight (the same in every graph) and ``rank`` a topological
+    order of the union of the graphs' car-to-car edges (``rank_t - rank_s >= 1`` on each). With
+    P0 solving each car's 2x2 Lyapunov equation exactly, the scaled ``Gamma^T P + P Gamma`` of a
+    graph is ``-I + E``, E holding the edge couplings scaled by ``eps^((rank_t - rank_s)/2) <=
+    sqrt(eps)``; Gershgorin gives ``lambda_max <= -1 + sqrt(eps) R(g)`` with R(g) the largest
+    row sum of the unscaled |couplings|. So the certificate holds for every graph covered once
+    ``sqrt(eps) max_g R(g) < 1``: the tracker keeps the largest R (updated per changed target),
+    the union's edges and its rank, and names the first graph it cannot cover (a changed
+    in-weight, a car without in-neighbour, or a cycle in the union).
+    """
+
+    def __init__(self, n_cars: int, k: float, b: float, eps_grid=EPS_GRID):
+        self.n, self.k, self.b, self.eps_grid = n_cars, k, b, tuple(eps_grid)
+        self.Wc: np.ndarray | None = None
+        self.P0: np.ndarray | None = None
+        self.union: set[int] = set()
+        self.rank = np.ones(n_cars, dtype=np.int64)
+        self.R_max = 0.0
+        self._rq = np.zeros(n_cars)
+        self._rp = np.zeros(n_cars)
+        self._g: Graph | None = None
+        self.graphs = 0
+        """Distinct graphs covered."""
+        self.failed: str | None = None
+        """Why the first graph not covered is not (None: every graph added is covered)."""
+        self.first_uncovered: str | None = None
+
+    def _couplings(self, s, t, w, sign: float) -> None:
+        """Add (sign = 1) or remove (-1) the row sums of edges s -> t (car edges only)."""
+        P0, k, b = self.P0, self.k, self.b
+        p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
+        aw = np.abs(w)
+        bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
+        np.add.at(self._rq, t, sign * (bqq + bqp))
+        np.add.at(self._rq, s, sign * (bqq + bpq))
+        np.add.at(self._rp, t, sign * (bpq + bpp))
+        np.add.at(self._rp, s, sign * (bqp + bpp))
+
+    def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool) -> None:
+        """Extend over ``g`` (``wi`` its in-weights, ``changed`` the targets whose in-edges changed since
+        the last graph added, None: all; ``new``: not seen before, counted in :attr:`graphs`)."""
+        n = self.n
+        if self.failed is not None:
+            return
+        first = self.Wc is None
+        if first:
+            self.Wc = wi.copy()
+            if n and np.any(self.Wc <= 0):
+                cars = np.flatnonzero(self.Wc <= 0)
+                self._fail(label, f"car indices {fmt_list(cars.tolist())} have no in-neighbour")
+                return
+            self.P0 = _local_P0(self.k * self.Wc, self.b * self.Wc) if n else np.zeros((0, 2, 2))
+        if changed is None or first:
+            T = np.arange(n)
+            m = g.tgt < n
+        else:
+            T = np.flatnonzero(changed[:n])
+            m = changed[g.tgt]
+        if T.size:
+            spread = np.abs(wi[T] - self.Wc[T])
+            bad = spread > _W_TOL * np.maximum(self.Wc[T], 1.0)
+            if bad.any():
+                self._fail(label, f"in-weights change between graphs at car indices "
+                                  f"{fmt_list(T[bad].tolist())}: no block-diagonal common P of this form")
+                return
+        s, t, w = g.src[m], g.tgt[m], g.w[m]
+        car = s < n
+        s, t, w = s[car], t[car], w[car]
+        keys = (s * n + t).tolist()
+        fresh = [i for i, key in enumerate(keys) if key not in self.union]
+        if fresh:
+            fi = np.array(fresh, dtype=np.int64)
+            self.union.update(keys[i] for i in fresh)
+            if np.any(self.rank[s[fi]] >= self.rank[t[fi]]):
+                if not self._rerank():
+                    self._fail(label, self._cycle_text())
+                    return
+        # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
+        if changed is None or first or self._g is None:
+            self._rq[:] = 0.0
+            self._rp[:] = 0.0
+            self._couplings(s, t, w, 1.0)
+        elif T.size:
+            o = self._g
+            mo = changed[o.tgt] & (o.src < n)
+            self._couplings(o.src[mo], o.tgt[mo], o.w[mo], -1.0)
+            self._couplings(s, t, w, 1.0)
+        self._g = g
+        if n:
+            self.R_max = max(self.R_max, float(self._rq.max()), float(self._rp.max()))
+        self.graphs += bool(new)
+
+    def _fail(self, label: str, why: str) -> None:
+        self.failed, self.first_uncovered = why, label
+
+    def _union_edges(self) -> tuple[np.ndarray, np.ndarray]:
+        keys = np.fromiter(self.union, dtype=np.int64, count=len(self.union))
+        return keys // max(self.n, 1), keys % max(self.n, 1)
+
+    def _rerank(self) -> bool:
+        s, t = self._union_edges()
+        rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
+        if self.n and rank.min() <= 0:
+            return False
+        self.rank = rank
+        return True
+
+    def _cycle_text(self) -> str:
+        s, t = self._union_edges()
+        _, cycle = car_depths([Graph(s, t, np.ones(s.shape[0]))], self.n)
+        return (f"the union of the graphs has a directed cycle through car indices {fmt_list(cycle)}: "
+                "no shared topological order")
+
+    def eps(self) -> tuple[float | None, float | None]:
+        """The largest eps of the grid the bound certifies, and the bound there (-1 + sqrt(eps) R)."""
+        for eps in self.eps_grid:
+            bound = -1.0 + math.sqrt(eps) * self.R_max
+            if bound < 0:
+                return float(eps), bound
+        return None, -1.0 + math.sqrt(self.eps_grid[-1]) * self.R_max
+
+    def certificate(self) -> Certificate:
+        """The certificate over every graph covered (or why the first one not covered is not)."""
+        if self.graphs == 0 and self.failed is None:
+            return Certificate(False, None, 0, None, "no graphs")
+        if self.failed is not None:
+            return Certificate(False, None, self.graphs, None,
+                               f"covers the first {self.graphs} graph(s); {self.first_uncovered}: {self.failed}")
+        eps, bound = self.eps()
+        if eps is None:
+            return Certificate(False, None, self.graphs, bound,
+                               f"no eps in {list(self.eps_grid)} makes the Gershgorin bound negative "
+                               f"(largest coupling row sum {self.R_max:.4g})")
+        return Certificate(True, eps, self.graphs, bound,
+                           f"P = blockdiag(eps^rank P0), eps = {eps:g}, max rank {int(self.rank.max(initial=0))}: "
+                           f"Gamma^T P + P Gamma < 0 on all {self.graphs} graph(s) (Gershgorin bound {bound:.3g})",
+                           self.rank.copy(), self.P0)
+
+
+@dataclass
+class _AxisConst:
+    """What the normal case gives for an axis, computed once."""
+
+    margin: float
+    gamma: np.ndarray
+    ren: object
+    checks: dict
+    discrete: object
+
+
+class IncrementalAnalysis:
+    """The analysis of every switch of a run (see the module docstring); :meth:`analyse` returns
+    the same :class:`PairAnalysis` as :func:`sandbox.model.analysis.analyse_pair`, to round-off."""
+
+    def __init__(self, layout: NodeLayout, *, ky: float, by: float, kx: float, bx: float, W: float,
+                 dt_s: float | None = None, substeps: int = 1, eps_grid=EPS_GRID):
+        n = layout.n_cars
+        self.layout, self.n, self.W = layout, n, W
+        self.gains = {"y": (ky, by), "x": (kx, bx)}
+        self.dt_s, self.substeps = dt_s, substeps
+        self.axes = {a: AxisTracker(a, layout, W) for a in ("y", "x")}
+        self.certs = {a: CertificateTracker(n, *self.gains[a], eps_grid=eps_grid) for a in ("y", "x")}
+        self._const: dict[str, _AxisConst] = {}
+        self.fast = {"y": 0, "x": 0}
+        self.full = {"y": 0, "x": 0}
+
+    # -- the normal case's constants ---------------------------------------------------
+
+    def _normal_const(self, axis: str) -> _AxisConst:
+        c = self._const.get(axis)
+        if c is None:
+            k, b = self.gains[axis]
+            W = self.W
+            lam = gamma_roots(np.array([W]), k, b)
+            root = "the leader (node 0)" if axis == "y" else "a boundary node"
+            rule = "from the level directly above" if axis == "y" else "from the car's own level or the one above"
+            checks = {"spanning_tree": Check(True, f"every car has a directed path from {root}"),
+                      "equal_in_weight": Check(True, f"every car's in-weight is W = {W:g}"),
+                      "one_level": Check(True, f"every influence comes {rule}"),
+                      "obstacle_corollary": Check(True, "no car sees an obstacle")}
+            disc = None
+            if self.dt_s is not None:
+                disc, checks["discrete_stability"] = discrete_check(np.array([W]), k, b, self.dt_s, self.substeps)
+            c = _AxisConst(float(lam.real.max()), lam, ren_atkins(np.array([W]), k, b), checks, disc)
+            self._const[axis] = c
+        return c
+
+    def _normal_axis(self, axis: str, levels: np.ndarray) -> AxisAnalysis:
+        n, W = self.n, self.W
+        k, b = self.gains[axis]
+        c = self._normal_const(axis)
+        wi = self.axes[axis].wi.copy()
+        mu = np.full(n, W, dtype=complex)
+        return AxisAnalysis(axis, k, b, W, mu, np.repeat(c.gamma, n), c.margin, None, None, True, c.ren, wi,
+                            float(wi.max() - wi.min()), dict(c.checks), levels, c.discrete)
+
+    # -- one switch ---------------------------------------------------------------------
+
+    def analyse(self, gy: Graph, gx: Graph, ids, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
+                node_x: np.ndarray, v0: float, x_f: np.ndarray, full: bool = False,
+                cross_check: bool | None = None, label: str = "", new: tuple[bool, bool] = (True, True)
+                ) -> PairAnalysis:
+        """Analyse the graphs in force after a switch; ``full`` forces the reference analysis on both axes.
+
+        ``label`` names the graphs in the certificate's message; ``new`` says, per axis, whether the
+        graph was not seen before (the certificate counts distinct graphs)."""
+        levels = np.asarray(levels, dtype=np.int64)
+        out = {}
+        for (axis, g), is_new in zip((("y", gy), ("x", gx)), new):
+            tr = self.axes[axis]
+            tr.update(g, levels)
+            self.certs[axis].add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new)
+            if tr.normal and not full:
+                self.fast[axis] += 1
+                out[axis] = self._normal_axis(axis, levels)
+            else:
+                self.full[axis] += 1
+                k, b = self.gains[axis]
+                out[axis] = analyse_axis(axis, g, self.layout, ids, k=k, b=b, W=self.W, levels=levels,
+                                         cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
+        eq = self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f)
+        return PairAnalysis(out["y"], out["x"], eq)
+
+    def _current(self, axis: str, g: Graph) -> bool:
+        """The axis is in the normal case on ``g`` (the graph last analysed, or one with its edges)."""
+        tr = self.axes[axis]
+        if not tr.normal or tr.g is None:
+            return False
+        return tr.g is g or (g.fp is not None and tr.g.fp == g.fp and np.array_equal(tr.g.w, g.w))
+
+    def equilibrium(self, gy: Graph, gx: Graph, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
+                    node_x: np.ndarray, v0: float, x_f: np.ndarray) -> Equilibrium:
+        """:func:`sandbox.model.analysis.equilibrium` on the graphs last given to :meth:`analyse`:
+        closed form in the normal case, ``solve_reduced`` otherwise."""
+        n, W, lay = self.n, self.W, self.layout
+        g_yv = np.broadcast_to(np.asarray(g_y, dtype=float), (n,))
+        g_xv = np.broadcast_to(np.asarray(g_x, dtype=float), (n,))
+        detail = []
+        d = None
+        uniform = n == 0 or float(g_yv.min()) == float(g_yv.max())
+        if self._current("y", gy) and uniform:
+            d = levels * (float(g_yv[0]) / W) if n else np.zeros(0)
+        elif ((gy.src >= n) & (gy.src != lay.leader)).any():
+            detail.append("the Y graph has sources other than the leader and cars (obstacles): no equilibrium "
+                          "moving with the leader")
+        else:
+            d = solve_reduced(reduced_laplacian(gy, n), g_yv.copy())
+            if d is None:
+                detail.append("L~^y is singular: no unique Y equilibrium")
+        gap = float(np.mean(g_yv)) / W if n else math.nan
+        paper_off = levels * gap
+        gaps = level_gaps(d, levels) if d is not None else []
+        x = None
+        src_x = gx.src >= n
+        rhs = g_xv * np.asarray(C, dtype=float) + np.bincount(gx.tgt[src_x], weights=gx.w[src_x] * node_x[gx.src[src_x]],
+                                                              minlength=n)
+        if self._current("x", gx):
+            # Theorem 4.1: x = x_left + g_x x_f, checked by one Laplacian product (as solve_reduced checks).
+            cand = node_x[lay.boundary_left(np.maximum(levels, 1))] + g_xv * x_f
+            vals = np.array(node_x, dtype=float)
+            vals[lay.cars] = cand
+            res = laplacian_apply(gx, vals, n) - g_xv * np.asarray(C, dtype=float)
+            scale = max(float(np.abs(rhs).max(initial=0.0)), 1.0)
+            if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, float(np.abs(cand).max(initial=0.0))):
+                x = cand
+        if x is None:
+            x = solve_reduced(reduced_laplacian(gx, n), rhs)
+        if x is None:
+            detail.append("L~^x is singular: no unique X equilibrium")
+        paper_x = g_xv * x_f
+        return Equilibrium(d, paper_off, gaps, gap, x, paper_x, float(v0), levels, "; ".join(detail))
