@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -86,6 +87,17 @@ class NodeValues:
         self.vy[lay.boundary_right(lv)] = st.vy[sensed.rightmost]
 
 
+class LevelCount(NamedTuple):
+    """How many levels (A4) the formation had over a run."""
+
+    start: int
+    end: int
+    changes: int
+    """Ticks on which the number of levels changed."""
+    fewest: int
+    most: int
+
+
 class Run:
     """One run of a scenario, assembled once and stepped tick by tick.
 
@@ -143,6 +155,7 @@ class Run:
                                     scn.laws.W)
         self.recorded_tick = -1
         self.stage_s = dict.fromkeys(STAGES, 0.0)
+        self.levels = LevelCount(0, 0, 0, 0, 0)
 
     # -- the tick -----------------------------------------------------------
 
@@ -201,11 +214,23 @@ class Run:
             traffic.switched(tick, t_s, "x", self.prev_x, sensed.x)
         self.prev_y, self.prev_x = sensed.y, sensed.x
         self.sensed = sensed
+        if sensed.n_levels != self.levels.end:
+            self._levels_changed(tick, t_s, sensed.n_levels)
         self.nodes.fill(st, sensed, self.leader_y, self.v0)
         if self.impulse is not None:  # scenario impulses: g_y jumps computed from this state
             self.impulse.apply(tick, sensed.y, self.nodes.y, traffic.g_y)
         traffic.fill_boundary(sensed)
         self.C = traffic.formation_term(tick, sensed.x)
+
+    def _levels_changed(self, tick: int, t_s: float, n_levels: int) -> None:
+        """The number of levels (A4) changed: an event, and the run's level record follows."""
+        lv = self.levels
+        if lv.end == 0:
+            self.levels = LevelCount(n_levels, n_levels, 0, n_levels, n_levels)
+            return
+        self.recorder.event(tick, t_s, f"levels: {lv.end} -> {n_levels} ({self.params.level_rule} rule)", "INFO")
+        self.levels = LevelCount(lv.start, n_levels, lv.changes + 1, min(lv.fewest, n_levels),
+                                 max(lv.most, n_levels))
 
     def view(self) -> TickView:
         nodes, traffic = self.nodes, self.traffic
@@ -300,7 +325,7 @@ class Run:
         stage["sense"] -= self.cache.graph_s
         tick = self.tick_index
         levels = self.sensed.levels if self.sensed is not None else np.ones(self.n, dtype=np.int64)
-        extras: dict = self.traffic.summary()
+        extras: dict = {"levels": self.levels._asdict() | {"rule": self.params.level_rule}, **self.traffic.summary()}
         for ob in self.observers:
             extras.update(ob.summary())
         return RunOutcome(
