@@ -7,6 +7,7 @@ what the wheel ships.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -17,12 +18,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_wheel_ships_every_module_and_each_one_imports(tmp_path):
+    # Build from a copy of the tracked sources: setuptools' build/ cache in the work tree could hold stale modules.
+    src = tmp_path / "src"
+    src.mkdir()
+    for rel in ("pyproject.toml", "README.md", "sandbox", "scenarios"):
+        (shutil.copytree if (ROOT / rel).is_dir() else shutil.copy2)(ROOT / rel, src / rel)
+    for junk in src.rglob("__pycache__"):
+        shutil.rmtree(junk)
     dist = tmp_path / "dist"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
-                    str(dist), str(ROOT)], check=True, capture_output=True, timeout=300)
+                    str(dist), str(src)], check=True, capture_output=True, timeout=300)
     wheel = next(dist.glob("laneless_sandbox-*.whl"))
     shipped = sorted(n for n in zipfile.ZipFile(wheel).namelist() if n.startswith("sandbox/") and n.endswith(".py"))
-    in_tree = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "sandbox").rglob("*.py"))
+    in_tree = sorted(str(p.relative_to(src)) for p in (src / "sandbox").rglob("*.py"))
     assert shipped == in_tree, set(in_tree) ^ set(shipped)
 
     venv = tmp_path / "venv"
