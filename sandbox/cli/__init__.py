@@ -23,7 +23,7 @@ from sandbox.spec.scenario import ScenarioError
 __all__ = ["COMMANDS", "main"]
 
 #: Command modules of this package, in the order ``--help`` lists them.
-COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze", "inspect", "validate", "schema", "list", "figures", "snapshot"]
+COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze", "inspect", "validate", "schema", "list", "show", "figures", "snapshot"]
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict]:

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
+from sandbox.io.catalog import locate
 from sandbox.io.scenario import load_scenario
 from sandbox.spec.scenario import Scenario
 
@@ -18,7 +19,7 @@ __all__ = ["StopOnSignal", "add_parser", "load_from_args", "open_recorder", "run
 
 def add_parser(sub) -> None:
     r = sub.add_parser("run", help="run a scenario to a rerun recording")
-    r.add_argument("scenario", help="scenario YAML file")
+    r.add_argument("scenario", help="scenario YAML file, or the name of a shipped one (see laneless list)")
     r.add_argument("--out", help="recording path (default recordings/<name>.rrd)")
     r.add_argument("--summary", help="write the run summary as JSON to this path")
     r.add_argument("--duration", type=float, help="override time.duration_s [s]")
@@ -38,7 +39,7 @@ def load_from_args(args) -> Scenario:
         overrides.append(f"time.duration_s={args.duration!r}")
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
-    return load_scenario(args.scenario, overrides)
+    return load_scenario(locate(args.scenario), overrides)
 
 
 class _Progress:
