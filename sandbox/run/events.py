@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -105,6 +106,39 @@ class _Lane(NamedTuple):
     end_tick: int
 
 
+@dataclass
+class FiredEvent:
+    """One event that fired: what it did, and the Theorem 6.1 norms at its instant (impulses only)."""
+
+    at_s: float
+    tick: int
+    action: str
+    details: dict
+    """The action's own fields as the summary shows them (cars, x_f, g_m, speed_mps, ...)."""
+    theorem_6_1: dict | None = None
+
+    def as_dict(self) -> dict:
+        out = {"at_s": self.at_s, "tick": self.tick, "action": self.action, **self.details}
+        if self.theorem_6_1 is not None:
+            out["theorem_6_1"] = self.theorem_6_1
+        return out
+
+
+@dataclass
+class _Window:
+    """Errors measured from an event until the next one (or the end)."""
+
+    at_s: float
+    peak_level_gap_error_m: float = 0.0
+    peak_lateral_error_m: float = 0.0
+    peak_speed_error_mps: float = 0.0
+    last_out_s: float = 0.0
+    """Last time the errors were outside 1 % of g_y/W and g_x [s]."""
+    final: TargetErrors | None = None
+    final_t_s: float = 0.0
+    closed: bool = False
+
+
 class EventRunner:
     """Applies a scenario's events to the run's parameter arrays, tick by tick.
 
@@ -147,8 +181,8 @@ class EventRunner:
         omega = min(1.0, 0.2 / dt_s)
         self.kp, self.kd = omega * omega, 2.0 * omega
         """Lane-change tracking gains [1/s^2, 1/s] (critically damped, stable at dt_s)."""
-        self.fired: list[dict] = []
-        self._win: list[dict] = []
+        self.fired: list[FiredEvent] = []
+        self._win: list[_Window] = []
 
     # -- schedule ------------------------------------------------------------
 
@@ -233,7 +267,7 @@ class EventRunner:
             nb, na = math.hypot(*before), math.hypot(*after)
             holds = bool(na <= nb + 1e-9)
             for k in group:
-                self.fired[k]["theorem_6_1"] = {"norm_before_m": nb, "norm_after_m": na, "holds": holds}
+                self.fired[k].theorem_6_1 = {"norm_before_m": nb, "norm_after_m": na, "holds": holds}
             msgs.append((f"impulse at t = {t_s:g} s: Theorem 6.1 condition ||e(t+)|| <= ||e(t-)|| "
                          f"{'holds' if holds else 'does not hold'} ({na:.3g} m after vs {nb:.3g} m before; e is "
                          "the distance to the equilibrium of the targets in force)", "INFO"))
@@ -249,20 +283,20 @@ class EventRunner:
         return float(np.linalg.norm(gap)), float(np.linalg.norm(lat))
 
     def _fire(self, ev, tick, t_s, x, y, vx, vy, leader_y, left_x, y_graph, node_y) -> tuple[str, str]:
-        rec = {"at_s": ev.at_s, "tick": tick, "action": ev.action}
+        rec = FiredEvent(ev.at_s, tick, ev.action, {})
         a = ev.action
         if a == "set_x_f":
             idx = self._cars(ev)
             self.xf[idx] = np.asarray(ev.values)
             self.c_dirty[idx] = True
-            rec.update(cars=list(ev.cars), x_f=list(ev.values))
+            rec.details.update(cars=list(ev.cars), x_f=list(ev.values))
             text = f"set_x_f: cars {list(ev.cars)} -> x_f {list(ev.values)}"
         elif a in ("set_g_y", "set_g_x"):
             idx = self._cars(ev)
             (self.g_y if a == "set_g_y" else self.g_x)[idx] = ev.g_m
             self._targets_changed = self._targets_changed or a == "set_g_x"
             who = "all cars" if not ev.cars else f"cars {list(ev.cars)}"
-            rec.update(cars=list(ev.cars) or "all", g_m=ev.g_m)
+            rec.details.update(cars=list(ev.cars) or "all", g_m=ev.g_m)
             text = f"{a}: {who} -> {ev.g_m:g} m"
         elif a == "set_leader_speed":
             if ev.ramp_s > 0:
@@ -271,7 +305,7 @@ class EventRunner:
             else:
                 text = f"set_leader_speed: v0 {self.v0:g} -> {ev.speed_mps:g} m/s"
                 self.v0 = ev.speed_mps
-            rec.update(speed_mps=ev.speed_mps, ramp_s=ev.ramp_s)
+            rec.details.update(speed_mps=ev.speed_mps, ramp_s=ev.ramp_s)
         elif a == "lane_change":
             i = self.car_index(ev.car)
             gap = float(np.mean(self.g_y)) / self.W
@@ -281,7 +315,7 @@ class EventRunner:
                        tick + max(1, int(round(ev.duration_s / self.dt))))
             self._lanes.append(ln)
             self.external[i] = True
-            rec.update(car=ev.car, to_x_m=ev.to_x_m, to_level=ev.to_level, duration_s=ev.duration_s)
+            rec.details.update(car=ev.car, to_x_m=ev.to_x_m, to_level=ev.to_level, duration_s=ev.duration_s)
             lvl = f", level {ev.to_level}" if ev.to_level is not None else ""
             text = (f"lane_change: car {ev.car} leaves the law at x = {x[i]:.1f} m for x = {ev.to_x_m:g} m{lvl} "
                     f"over {ev.duration_s:g} s (external input)")
@@ -290,13 +324,13 @@ class EventRunner:
             self.obstacle_active[k] = True
             self._obstacles_changed = True
             o = ev.obstacle
-            rec.update(name=o.name, x_m=o.x_m, y_m=o.y_m, node=f"O{k}")
+            rec.details.update(name=o.name, x_m=o.x_m, y_m=o.y_m, node=f"O{k}")
             text = f"add_obstacle {o.name} (node O{k}) at x = {o.x_m:g} m, y = {o.y_m:g} m"
         else:  # remove_obstacle
             k = self.obstacle_index[ev.name]
             self.obstacle_active[k] = False
             self._obstacles_changed = True
-            rec.update(name=ev.name, node=f"O{k}")
+            rec.details.update(name=ev.name, node=f"O{k}")
             text = f"remove_obstacle {ev.name} (node O{k})"
         self.fired.append(rec)
         return text, "INFO"
@@ -336,27 +370,25 @@ class EventRunner:
             return
         if len(self._win) < len(self.fired):
             # A newer event closes the windows of the older ones (same-time events share one).
-            new_at = self.fired[-1]["at_s"]
+            new_at = self.fired[-1].at_s
             for rec, w in zip(self.fired, self._win):
-                if rec["at_s"] < new_at:
-                    w["closed"] = True
+                if rec.at_s < new_at:
+                    w.closed = True
             for rec in self.fired[len(self._win):]:
-                self._win.append({"peak_level_gap_error_m": 0.0, "peak_lateral_error_m": 0.0,
-                                  "peak_speed_error_mps": 0.0, "last_out_s": rec["at_s"], "final": None,
-                                  "closed": False})
+                self._win.append(_Window(rec.at_s, last_out_s=rec.at_s))
         tol_gap = 0.01 * float(np.mean(self.g_y)) / self.W
         tol_lat = 0.01 * float(np.min(self.g_x)) if self.g_x.size else 0.0
         out = err.level_gap_m > tol_gap or err.lateral_m > tol_lat
         for w in self._win:
-            if w["closed"]:
+            if w.closed:
                 continue
-            w["peak_level_gap_error_m"] = max(w["peak_level_gap_error_m"], err.level_gap_m)
-            w["peak_lateral_error_m"] = max(w["peak_lateral_error_m"], err.lateral_m)
-            w["peak_speed_error_mps"] = max(w["peak_speed_error_mps"], err.speed_mps)
-            w["final"] = err
-            w["final_t_s"] = t_s
+            w.peak_level_gap_error_m = max(w.peak_level_gap_error_m, err.level_gap_m)
+            w.peak_lateral_error_m = max(w.peak_lateral_error_m, err.lateral_m)
+            w.peak_speed_error_mps = max(w.peak_speed_error_mps, err.speed_mps)
+            w.final = err
+            w.final_t_s = t_s
             if out:
-                w["last_out_s"] = t_s
+                w.last_out_s = t_s
 
     def summary(self) -> list[dict]:
         """One record per fired event: what it did, its peak and final errors, and
@@ -364,15 +396,15 @@ class EventRunner:
         g_y/W and g_x up to the next event or the end; None when they did not)."""
         out = []
         for k, rec in enumerate(self.fired):
-            r = dict(rec)
+            r = rec.as_dict()
             w = self._win[k] if k < len(self._win) else None
-            if w is not None and w["final"] is not None:
-                f = w["final"]
-                r.update({key: w[key] for key in ("peak_level_gap_error_m", "peak_lateral_error_m",
-                                                  "peak_speed_error_mps")})
+            if w is not None and w.final is not None:
+                f = w.final
+                r.update(peak_level_gap_error_m=w.peak_level_gap_error_m, peak_lateral_error_m=w.peak_lateral_error_m,
+                         peak_speed_error_mps=w.peak_speed_error_mps)
                 r.update(final_level_gap_error_m=f.level_gap_m, final_lateral_error_m=f.lateral_m,
-                         final_speed_error_mps=f.speed_mps, window_end_s=w["final_t_s"])
-                settled = w["last_out_s"] < w["final_t_s"]
-                r["settle_s"] = (w["last_out_s"] - rec["at_s"]) if settled else None
+                         final_speed_error_mps=f.speed_mps, window_end_s=w.final_t_s)
+                settled = w.last_out_s < w.final_t_s
+                r["settle_s"] = (w.last_out_s - rec.at_s) if settled else None
             out.append(r)
         return out
