@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from sandbox.io.checker import Checker
+from sandbox.io.checker import Checker, is_finite_number
 from sandbox.io.scenario import load_sweep
 from sandbox.spec.scenario import ScenarioError
 
@@ -334,7 +334,7 @@ def _grid_values(spec: Any, path: str, chk: Checker) -> tuple | None:
 def _pair(raw: Any, path: str, chk: Checker, positive: bool = False, integer: bool = False) -> tuple | None:
     kind = "whole numbers" if integer else "numbers"
     if (not isinstance(raw, list) or len(raw) != 2
-            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in raw)
+            or not all(is_finite_number(v) for v in raw)
             or (integer and any(not float(v).is_integer() for v in raw))):
         chk.fail(path, f"must be [low, high], two finite {kind} (got {raw!r})")
         return None
