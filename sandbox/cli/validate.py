@@ -1,4 +1,8 @@
-"""``laneless validate SCENARIO...``: check scenario files without running them."""
+"""``laneless validate SCENARIO...``: check scenario files without running them.
+
+Problems go to stderr and make the exit code 2; warnings (``file:line: warning: key: message``,
+a valid file that probably does not do what it says) go to stderr too, and leave it 0.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from sandbox.io.scenario import load_scenario
+    from sandbox.io.scenario import load_scenario_checked
     from sandbox.spec.scenario import ScenarioError
     from sandbox.sweep.runner import is_sweep_file, plan, validate_sweep
 
@@ -37,15 +41,18 @@ def run(args) -> int:
                 print(f"{path}: ok (sweep {sweep.name}: {len(plan(sweep))} variants of {sweep.scenario})")
             continue
         try:
-            scn = load_scenario(path, args.set)
+            scn, warnings = load_scenario_checked(path, args.set)
         except ScenarioError as exc:
             bad += 1
             for line in exc.problems:
                 print(line, file=sys.stderr)
             continue
+        for line in warnings:
+            print(line, file=sys.stderr)
         if not args.quiet:
             n = scn.formation.levels * scn.formation.per_level if scn.formation else len(scn.cars)
-            print(f"{path}: ok ({scn.name}: {n} cars, {scn.time.duration_s:g} s, seed {scn.seed})")
+            note = f", {len(warnings)} warning{'s' * (len(warnings) != 1)}" if warnings else ""
+            print(f"{path}: ok ({scn.name}: {n} cars, {scn.time.duration_s:g} s, seed {scn.seed}{note})")
     if bad:
         print(f"laneless: {bad} of {len(args.scenarios)} scenario files have problems", file=sys.stderr)
         return EXIT_INPUT

@@ -236,17 +236,26 @@ class Checker:
         self.marks = marks
         self.set_keys = set_keys
         self.problems: list[str] = []
+        self.warnings: list[str] = []
+
+    def _where(self, path: str) -> str:
+        """``file:line`` of ``path`` (``file`` when it has no line), or ``--set path=value``."""
+        if path in self.set_keys:
+            return f"--set {path}={self.set_keys[path]}"
+        line = self.marks.line(path)
+        return f"{self.where}:{line}" if line is not None else self.where
 
     def fail(self, path: str, msg: str) -> None:
-        if path in self.set_keys:
-            problem = f"--set {path}={self.set_keys[path]}: {path}: {msg}"
-        else:
-            line = self.marks.line(path)
-            loc = f"{self.where}:{line}" if line is not None else self.where
-            problem = f"{loc}: {path}: {msg}"
+        problem = f"{self._where(path)}: {path}: {msg}"
         # A required key is reported by mapping() and again by number()/text(): once is enough.
         if problem not in self.problems:
             self.problems.append(problem)
+
+    def warn(self, path: str, msg: str) -> None:
+        """A located warning (``file:line: warning: key.path: message``): the file still runs."""
+        text = f"{self._where(path)}: warning: {path}: {msg}"
+        if text not in self.warnings:
+            self.warnings.append(text)
 
     def mapping(self, data: Any, path: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
         if data is None:

@@ -7,14 +7,17 @@ form::
 
     scenarios/x.yaml:12: laws.y.k: must be > 0 (got -1)
 
-Nothing runs until a scenario has validated completely.
+Nothing runs until a scenario has validated completely. A valid scenario may come with
+warnings (:func:`load_scenario_checked`), one line each::
+
+    scenarios/x.yaml:14: warning: formation.jitter_m: two cars of one level can start ...
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from sandbox.io.checker import Checker
 from sandbox.io.overrides import apply_overrides
@@ -22,27 +25,45 @@ from sandbox.io.validation import validate
 from sandbox.io.yaml_strict import load_yaml, read_text
 from sandbox.spec.scenario import Scenario, ScenarioError
 
-__all__ = ["load_scenario", "load_sweep", "parse_scenario"]
+__all__ = ["Loaded", "load_scenario", "load_scenario_checked", "load_sweep", "parse_scenario",
+           "parse_scenario_checked"]
 
 
-def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | tuple = ()) -> Scenario:
-    """Parse and validate scenario text; raise :class:`ScenarioError` listing every problem."""
+class Loaded(NamedTuple):
+    """A valid scenario and the warnings about it (``file:line: warning: key.path: message``)."""
+
+    scenario: Scenario
+    warnings: tuple[str, ...]
+
+
+def parse_scenario_checked(text: str, source: str = "<string>", overrides: list[str] | tuple = ()) -> Loaded:
+    """Parse and validate scenario text, with its warnings; raise :class:`ScenarioError` listing every problem."""
     data, marks = load_yaml(text, source)
     set_keys, pairs = apply_overrides(data, overrides, source)
     chk = Checker(source, marks, set_keys)
     scn = validate(data, chk, source, text, pairs)
     if scn is None:
         raise ScenarioError(chk.problems)
-    return scn
+    return Loaded(scn, tuple(chk.warnings))
 
 
-def load_scenario(path: str | Path, overrides: list[str] | tuple = ()) -> Scenario:
-    """Read a scenario file; errors name the file, the line, the key and the value."""
+def parse_scenario(text: str, source: str = "<string>", overrides: list[str] | tuple = ()) -> Scenario:
+    """Parse and validate scenario text; raise :class:`ScenarioError` listing every problem."""
+    return parse_scenario_checked(text, source, overrides).scenario
+
+
+def load_scenario_checked(path: str | Path, overrides: list[str] | tuple = ()) -> Loaded:
+    """Read a scenario file, with its warnings; errors name the file, the line, the key and the value."""
     p = Path(path)
     if str(path).endswith(".sweep.yaml"):  # sandbox.sweep.runner.is_sweep_file
         raise ScenarioError([f"{path}: this is a sweep file, not a scenario: run it with `laneless sweep {path}`"])
     text = read_text(p)
-    return parse_scenario(text, str(path), overrides)
+    return parse_scenario_checked(text, str(path), overrides)
+
+
+def load_scenario(path: str | Path, overrides: list[str] | tuple = ()) -> Scenario:
+    """Read a scenario file; errors name the file, the line, the key and the value."""
+    return load_scenario_checked(path, overrides).scenario
 
 
 def load_sweep(path: str | Path, validate: Callable[[Any, Checker, str, str], Any]) -> Any:

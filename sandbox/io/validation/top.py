@@ -14,6 +14,7 @@ from sandbox.io.validation.expect import expect
 from sandbox.io.validation.geometry import check_geometry, road_walls
 from sandbox.io.validation.graphs import graphs, impulses
 from sandbox.io.validation.stability import check_stability
+from sandbox.io.validation.warnings import scenario_warnings
 from sandbox.spec.scenario import (
     MAX_ROAD_M,
     AxisLaw,
@@ -36,7 +37,8 @@ TOP_KEYS = SCENARIO.names
 
 
 def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) -> Scenario | None:
-    """The Scenario the plain data describe, or None with every problem in ``chk.problems``."""
+    """The Scenario the plain data describe, or None with every problem in ``chk.problems``; the warnings
+    about a valid one go to ``chk.warnings``."""
     if data is None:
         chk.fail("(top level)", "the file holds no scenario (expected a mapping of scenario keys)")
         return None
@@ -141,4 +143,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     check_geometry(scn, chk)
     if not chk.problems:
         check_stability(scn, chk)
-    return None if chk.problems else scn
+    if chk.problems:
+        return None
+    scenario_warnings(scn, chk)
+    return scn
