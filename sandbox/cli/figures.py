@@ -15,7 +15,8 @@ def add_parser(sub) -> None:
     p.add_argument("recording", help=".rrd file")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--at-s", type=float, action="append", metavar="T",
-                   help="time of a formation snapshot [s] (repeatable; default: start, 40%%, end)")
+                   help="time of a formation snapshot [s], within the recording (repeatable; default: before, during "
+                        "and after the scenario's first event, else start, 40%%, end)")
     p.add_argument("--cars", help="comma-separated car ids for the x and v_y plots (default: all, thinned to 24)")
     p.add_argument("--reference", metavar="RECORDING",
                    help="a second recording (e.g. without the obstacle) drawn dashed in the v_y plot")

@@ -1,10 +1,14 @@
 """The paper's kinds of figure as PNGs, from a recording read back (matplotlib, optional extra ``figures``).
 
 * :func:`formation_snapshots`: X-Y snapshots of the formation at given times
-  (the paper's Changing formations figures), cars drawn to scale, coloured by level;
+  (the paper's Changing formations figures; by default before, during and after
+  the scenario's first event, :func:`default_times`), cars drawn to scale,
+  coloured by level, the walls as recorded and the obstacles on the road;
 * :func:`x_against_time`: x-coordinates against time (the Obstacle figure);
 * :func:`vy_against_time`: y-velocities against time, with the same cars of a
   reference run (for example the same scenario without the obstacle) dashed;
+
+The time plots mark the scenario's scheduled events and each obstacle's time on the road.
 * :func:`errors_against_time`: the theory's spacing errors against time (log scale),
   recomputed from the recorded state.
 
@@ -14,6 +18,7 @@ Each function takes a :class:`sandbox.io.readback.Recording` and writes one PNG.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Protocol
 
@@ -21,7 +26,8 @@ import numpy as np
 
 from sandbox.io.readback import Recording, errors_over_time
 
-__all__ = ["FIGURES", "HeatMap", "HeatMapTheory", "errors_against_time", "formation_snapshots", "pick_cars",
+__all__ = ["FIGURES", "HeatMap", "HeatMapTheory", "default_times", "errors_against_time", "formation_snapshots",
+           "pick_cars",
            "stability_map", "vy_against_time", "write_all", "x_against_time"]
 
 FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
@@ -61,45 +67,137 @@ def _title(rec: Recording) -> str:
     return f"{p.get('scenario', '?')} (seed {p.get('seed', '?')}){inc}"
 
 
+def default_times(rec: Recording) -> list[float]:
+    """Snapshot times when none are given: before, during and after the scenario's first scheduled event
+    (during = the recorded frame, between it and the next event at another time, where some car is
+    furthest from where it was before, in the leader's frame); without events the start, 40 % of the
+    way and the end."""
+    t = rec.t_s
+    if not rec.scripted:
+        return [float(t[0]), float(t[int(0.4 * (rec.n_frames - 1))]), float(t[-1])]
+    first = rec.scripted[0].at_s
+    later = [e.at_s for e in rec.scripted if e.at_s > first]
+    stop = later[0] if later else float(t[-1]) + 1.0
+    before = t[t < first]
+    b = float(before[-1]) if before.size else float(t[0])
+    window = np.flatnonzero((t >= first) & (t < stop))
+    if window.size:
+        k0 = max(before.size - 1, 0)
+        rel0 = rec.y_m[k0] - rec.leader_y_m[k0]
+        rel = rec.y_m[window] - rec.leader_y_m[window, None]
+        dist = np.nanmax(np.hypot(rec.x_m[window] - rec.x_m[k0], rel - rel0), axis=1)
+        d = float(t[window[int(np.nanargmax(dist))]])
+    else:
+        d = float(first)
+    return sorted({b, d, float(t[-1])})
+
+
+def _obstacle_patch(o, on: bool):
+    from matplotlib.patches import Circle, Rectangle
+
+    style = dict(facecolor="0.15" if on else "none", edgecolor="0.15", lw=1.2, hatch=None if on else "//",
+                 ls="-" if on else "--", zorder=3)
+    if o.shape == "box":
+        return Rectangle((o.x_m - o.width_m / 2, o.y_m - o.length_m / 2), o.width_m, o.length_m, **style)
+    return Circle((o.x_m, o.y_m), o.width_m / 2, **style)
+
+
+def _span_text(o) -> str:
+    until = f"{o.until_s:g} s" if o.until_s is not None else "the end"
+    return f"on the road {o.from_s:g} s to {until}"
+
+
+def _wall_x_range(rec: Recording, lo: float, hi: float, width: float) -> tuple[float, float]:
+    """The walls' lateral extent over the y-window [lo, hi] (the road's width when no walls were recorded)."""
+    xs = []
+    for w in rec.walls:
+        if w.shape[0] == 0:
+            continue
+        ys = np.linspace(lo, hi, 64)
+        order = np.argsort(w[:, 1])
+        xs.append(np.interp(ys, w[order, 1], w[order, 0]))
+    if xs:
+        allx = np.concatenate(xs)
+        return float(allx.min()), float(allx.max())
+    return (0.0, width) if np.isfinite(width) else (np.nan, np.nan)
+
+
 def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: int = 64) -> Path:
-    """One panel per time: walls, cars to scale coloured by level, ids, the leader; travel up."""
+    """One panel per time: the walls as recorded (polylines), the obstacles on the road then (shape and
+    name; dashed when not on the road at that time), cars to scale coloured by level with their ids, the
+    leader (a triangle pointing in the direction of travel); travel up. Times must lie in the recording."""
     plt = _plt()
-    from matplotlib.patches import Rectangle
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch, Rectangle
 
     if times_s is None or len(times_s) == 0:
-        times_s = [rec.t_s[0], rec.t_s[int(0.4 * (rec.n_frames - 1))], rec.t_s[-1]]
+        times_s = default_times(rec)
+    for t in times_s:
+        rec.require_time(t)
     frames = [rec.frame_at(t) for t in times_s]
     props = rec.properties
     width = float(props.get("road_width_m", "nan"))
     car_w = float(props.get("car_width_m", "1.8"))
     car_l = float(props.get("car_length_m", "4.5"))
     gap = float(props.get("level_gap_m", "50"))
-    fig, axes = plt.subplots(1, len(frames), figsize=(4.2 * len(frames), 6.0), squeeze=False)
+    fig, axes = plt.subplots(1, len(frames), figsize=(4.4 * len(frames), 6.6), squeeze=False)
+    drawn_levels: set[int] = set()
+    any_obstacle = any_gone = False
     for ax, k in zip(axes[0], frames):
+        t = float(rec.t_s[k])
         x, y, lv = rec.x_m[k], rec.y_m[k], rec.levels[k]
         ly = float(rec.leader_y_m[k])
+        lo, hi = float(min(y.min(), ly)) - 0.4 * gap, float(max(y.max(), ly)) + 0.3 * gap
         for xi, yi, li in zip(x, y, lv):
-            ax.add_patch(Rectangle((xi - car_w / 2, yi - car_l / 2), car_w, car_l, color=_colour(li), lw=0))
+            ax.add_patch(Rectangle((xi - car_w / 2, yi - car_l / 2), car_w, car_l, color=_colour(li), lw=0, zorder=4))
+        drawn_levels.update(int(v) for v in lv)
         if rec.n_cars <= label_limit:
             for xi, yi, cid in zip(x, y, rec.ids):
-                ax.annotate(str(int(cid)), (xi, yi), xytext=(4, -3), textcoords="offset points", fontsize=7)
-        ax.plot([float(np.mean(x))], [ly], marker="v", color="k", ms=7, ls="none", label="leader")
-        lo, hi = float(min(y.min(), ly)) - 0.4 * gap, float(max(y.max(), ly)) + 0.3 * gap
-        if np.isfinite(width):
+                ax.annotate(str(int(cid)), (xi, yi), xytext=(5, -3), textcoords="offset points", fontsize=7, zorder=5)
+        lx = float(np.mean(x))
+        ax.plot([lx], [ly], marker="^", color="k", ms=8, ls="none", zorder=5)
+        ax.annotate("leader", (lx, ly), xytext=(7, -3), textcoords="offset points", fontsize=8, zorder=5)
+        for o in rec.obstacles:
+            if not lo - gap <= o.y_m <= hi + gap:
+                continue
+            on = o.on_at(t)
+            any_obstacle = True
+            any_gone |= not on
+            ax.add_patch(_obstacle_patch(o, on))
+            state = "" if on else (" (not yet)" if t < o.from_s else " (removed)")
+            inward = o.x_m > float(np.mean(x))  # label towards the middle of the road, away from the wall
+            ax.annotate(f"{o.name}{state}\n{_span_text(o)}", (o.x_m, o.y_m), xytext=(-8 if inward else 8, 6),
+                        textcoords="offset points", ha="right" if inward else "left", fontsize=7, color="0.1", zorder=6,
+                        bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85))
+            lo, hi = min(lo, o.y_m - 0.2 * gap), max(hi, o.y_m + 0.2 * gap)
+        for w in rec.walls:
+            ax.plot(w[:, 0], w[:, 1], color="0.4", lw=2, zorder=2)
+        if not rec.walls and np.isfinite(width):
             ax.plot([0, 0], [lo, hi], color="0.4", lw=2)
             ax.plot([width, width], [lo, hi], color="0.4", lw=2)
-            ax.set_xlim(-0.05 * width, 1.05 * width)
+        x0, x1 = _wall_x_range(rec, lo, hi, width)
+        if np.isfinite(x0) and np.isfinite(x1) and x1 > x0:
+            pad = 0.05 * (x1 - x0)
+            ax.set_xlim(min(x0, float(x.min())) - pad, max(x1, float(x.max())) + pad)
         ax.set_ylim(lo, hi)
         ax.set_aspect("equal", adjustable="box")
-        ax.set_title(f"t = {rec.t_s[k]:g} s")
+        ax.set_title(f"t = {t:g} s")
         ax.set_xlabel("x (lateral) [m]")
         ax.set_ylabel("y (along the road) [m]")
         ax.grid(alpha=0.3)
-    levels = sorted(set(int(v) for v in rec.levels[frames[-1]]))
-    handles = [Rectangle((0, 0), 1, 1, color=_colour(v)) for v in levels]
-    fig.legend(handles, [f"level {v}" for v in levels], loc="lower center", ncol=min(len(levels), 8), fontsize=8)
+    levels = sorted(drawn_levels)
+    handles = [Patch(color=_colour(v), label=f"level {v}" if v >= 1 else "no path to the leader") for v in levels]
+    handles.append(Line2D([], [], marker="^", color="k", ls="none", label="leader (travel up)"))
+    handles.append(Line2D([], [], color="0.4", lw=2, label="walls"))
+    if any_obstacle:
+        handles.append(Patch(facecolor="0.15", edgecolor="0.15", label="obstacle on the road"))
+    if any_gone:
+        handles.append(Patch(facecolor="none", edgecolor="0.15", hatch="//", ls="--",
+                             label="obstacle not on the road at this time"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 6), fontsize=8, frameon=False)
     fig.suptitle(f"{_title(rec)}: formation")
-    fig.tight_layout(rect=(0, 0.05, 1, 0.96))
+    rows = (len(handles) + 5) // 6
+    fig.tight_layout(rect=(0, 0.03 + 0.035 * rows, 1, 0.96))
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
@@ -119,10 +217,29 @@ def _lines(ax, rec: Recording, values: np.ndarray, cols: np.ndarray, label: bool
                 label=f"car {int(rec.ids[c])} (level {lv})" if label else None)
 
 
+def _event_marks(ax, rec: Recording) -> None:
+    """The scenario's scheduled events as dotted vertical lines labelled at the top (a span when the event
+    lasts, such as a lane change), and each obstacle's time on the road as a light band."""
+    import matplotlib.transforms as mtransforms
+
+    trans = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
+    for o in rec.obstacles:
+        ax.axvspan(o.from_s, o.until_s if o.until_s is not None else rec.duration_s, color="0.5", alpha=0.1, lw=0,
+                   zorder=0, label=f"{o.name} on the road")
+    for i, e in enumerate(rec.scripted):
+        ax.axvline(e.at_s, color="0.25", lw=0.9, ls=(0, (2, 2)), zorder=1)
+        if e.end_s > e.at_s:
+            ax.axvspan(e.at_s, e.end_s, color="#ff7f0e", alpha=0.12, lw=0, zorder=0)
+        ax.text(e.at_s, 0.99 - 0.06 * (i % 3), f" {e.label} ({e.at_s:g} s)", transform=trans, fontsize=7,
+                va="top", ha="left", color="0.15", zorder=7,
+                bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.7))
+
+
 def _finish(plt, fig, ax, out: Path, n_lines: int) -> Path:
-    """Grid, legend, layout, save and close: the end of every per-car plot."""
+    """Grid, legend outside the plot (it covers no curve), layout, save and close: the end of every per-car plot."""
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2 if n_lines > 8 else 1, loc="best")
+    ax.legend(fontsize=7, ncol=2 if n_lines > 14 else 1, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              borderaxespad=0.0, frameon=False)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
@@ -132,7 +249,8 @@ def _finish(plt, fig, ax, out: Path, n_lines: int) -> Path:
 def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
     plt = _plt()
     cols = pick_cars(rec, cars)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    _event_marks(ax, rec)
     _lines(ax, rec, rec.x_m, cols)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("x (lateral) [m]")
@@ -140,18 +258,37 @@ def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
     return _finish(plt, fig, ax, out, len(cols))
 
 
+def _reference_label(ref: Recording, rec: Recording) -> str:
+    """What the reference run is: its scenario, and what it changed (``--set``) or its seed, and its file."""
+    p = ref.properties
+    try:
+        sets = json.loads(p.get("overrides") or "{}")
+    except ValueError:
+        sets = {}
+    what = ", ".join(f"{k}={v}" for k, v in sets.items())
+    if not what and p.get("seed") != rec.properties.get("seed"):
+        what = f"seed {p.get('seed', '?')}"
+    return f"reference run: {p.get('scenario', '?')}" + (f" with {what}" if what else "") + f"\n({ref.path.name})"
+
+
 def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording | None = None) -> Path:
+    """v_y of the chosen cars (solid, coloured by level), the leader's v0 (thin grey) and, with ``reference``,
+    the same cars of the reference run (black dashed, drawn on top so it is never hidden)."""
     plt = _plt()
     cols = pick_cars(rec, cars)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    _event_marks(ax, rec)
+    ax.plot(rec.t_s, rec.leader_vy_mps, color="0.55", lw=2.4, alpha=0.6, zorder=1, label="leader v0 (this run)")
     _lines(ax, rec, rec.vy_mps, cols)
-    ax.plot(rec.t_s, rec.leader_vy_mps, color="k", lw=0.8, ls=":", label="leader v0")
     if reference is not None:
+        drawn = 0
         for c in cols:
             hit = np.flatnonzero(reference.ids == rec.ids[c])
             if hit.size:
-                ax.plot(reference.t_s, reference.vy_mps[:, hit[0]], "--", color="0.55", lw=0.9)
-        ax.plot([], [], "--", color="0.55", label=f"reference: {reference.properties.get('scenario', '?')}")
+                ax.plot(reference.t_s, reference.vy_mps[:, hit[0]], color="k", lw=1.1, ls=(0, (5, 3)), zorder=6)
+                drawn += 1
+        ax.plot([], [], color="k", lw=1.1, ls=(0, (5, 3)),
+                label=f"{_reference_label(reference, rec)}: the same {drawn} cars")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("v_y [m/s]")
     ax.set_title(f"{_title(rec)}: y-velocities")
@@ -161,7 +298,8 @@ def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording |
 def errors_against_time(rec: Recording, out: Path) -> Path:
     plt = _plt()
     err = errors_over_time(rec)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    _event_marks(ax, rec)
     for field, label in (("max_level_gap_error_m", "level gap |gap - g_y/W| [m]"),
                          ("max_lateral_error_m", "lateral |x - g_x x_f| [m]"),
                          ("max_speed_error_mps", "speed |v - v0| [m/s]"),
@@ -171,7 +309,7 @@ def errors_against_time(rec: Recording, out: Path) -> Path:
     ax.set_ylabel("largest error")
     ax.set_title(f"{_title(rec)}: spacing errors (Theorems 3.1, 4.1)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
@@ -181,9 +319,11 @@ def errors_against_time(rec: Recording, out: Path) -> Path:
 def write_all(rec: Recording, out_dir: Path, *, times_s=None, cars=None, reference: Recording | None = None,
               prefix: str = "") -> list[Path]:
     """Every figure into ``out_dir`` as ``<prefix><figure>.png``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
     if rec.n_frames == 0:
         raise ValueError(f"{rec.path}: the recording holds no frames")
+    for t in times_s or ():
+        rec.require_time(t)
+    out_dir.mkdir(parents=True, exist_ok=True)
     return [
         formation_snapshots(rec, out_dir / f"{prefix}formation.png", times_s),
         x_against_time(rec, out_dir / f"{prefix}x_vs_time.png", cars),

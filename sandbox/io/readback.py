@@ -31,8 +31,8 @@ import numpy as np
 from sandbox.io import layout as L
 from sandbox.model.metrics import TheoryErrors, theory_errors
 
-__all__ = ["Event", "Recording", "RecordingError", "blueprint_views", "errors_over_time", "final_errors",
-           "read_recording", "salvage_length"]
+__all__ = ["Event", "ObstacleSpan", "Recording", "RecordingError", "ScriptedEvent", "blueprint_views",
+           "errors_over_time", "final_errors", "read_recording", "salvage_length"]
 
 _MAGIC = b"RRF2"
 _FILE_HEADER = 12
@@ -42,6 +42,40 @@ _KIND_END = 0
 
 class RecordingError(ValueError):
     """The file is not a readable rerun recording of a laneless run."""
+
+
+@dataclass(frozen=True)
+class ObstacleSpan:
+    """One obstacle as the recording drew it (``world/obstacles``), with when it was on the road."""
+
+    name: str
+    shape: str
+    """``circle`` or ``box`` (from the recorded scenario; ``circle`` when it cannot be read)."""
+    x_m: float
+    y_m: float
+    width_m: float
+    """Size across the road [m] (a circle's diameter)."""
+    length_m: float
+    """Size along the road [m] (a circle's diameter)."""
+    from_s: float
+    """First recorded time it was on the road [s]."""
+    until_s: float | None
+    """First recorded time it was gone again [s]; None: still on the road when the recording ends."""
+
+    def on_at(self, t_s: float) -> bool:
+        return self.from_s <= t_s and (self.until_s is None or t_s < self.until_s)
+
+
+@dataclass(frozen=True)
+class ScriptedEvent:
+    """A scheduled event of the scenario (``events:``) that falls inside the recording."""
+
+    action: str
+    at_s: float
+    end_s: float
+    """When its effect is fully applied [s] (a lane change's end; ``at_s`` for an instant)."""
+    label: str
+    """A short label for plots: ``add_obstacle rock``, ``set_g_x 20 m``, ``lane_change car 12``."""
 
 
 @dataclass(frozen=True)
@@ -91,6 +125,12 @@ class Recording:
     """The recorder's closing record (``run/closed``), absent when the run was cut short."""
     bytes_total: int = 0
     bytes_read: int = 0
+    walls: tuple[np.ndarray, ...] = ()
+    """The wall lines of ``world/road`` as (k, 2) arrays of (x, y) in road coordinates [m] (static)."""
+    obstacles: tuple[ObstacleSpan, ...] = ()
+    """Every obstacle drawn on ``world/obstacles``, in order of appearance."""
+    scripted: tuple[ScriptedEvent, ...] = ()
+    """The scenario's scheduled events inside the recording, in time order."""
 
     @property
     def n_frames(self) -> int:
@@ -107,6 +147,20 @@ class Recording:
     @property
     def duration_s(self) -> float:
         return float(self.t_s[-1]) if self.t_s.size else 0.0
+
+    @property
+    def start_s(self) -> float:
+        return float(self.t_s[0]) if self.t_s.size else 0.0
+
+    def require_time(self, t_s: float, option: str = "--at-s") -> float:
+        """``t_s`` if it lies within the recorded times (to one recording interval), else a RecordingError
+        naming ``option``, the value and the range."""
+        step = float(np.median(np.diff(self.t_s))) if self.t_s.size > 1 else 0.0
+        t = float(t_s)
+        if not self.t_s.size or not np.isfinite(t) or t < self.start_s - step or t > self.duration_s + step:
+            held = f"t = {self.start_s:g} .. {self.duration_s:g} s" if self.t_s.size else "no frames"
+            raise RecordingError(f"{option} {t:g}: outside the recording {self.path.name}, which holds {held}")
+        return t
 
     def frame_at(self, t_s: float) -> int:
         """Index of the recorded frame nearest to ``t_s``."""
@@ -323,6 +377,13 @@ def read_recording(path: str | Path) -> Recording:
             last = int(valid[-1])
             edges[axis] = tuple(np.asarray(tb.column(entity.column(k))[last].as_py()) for k in L.EDGE_FIELDS)
 
+    strips = _first(table(None, [L.ROAD.query]), L.ROAD.column("strips", "LineStrips2D"))
+    walls = tuple(np.asarray(w, dtype=float).reshape(-1, 2) for w in (strips or ()))
+    spec = _scenario_spec(scenario_text, props)
+    obstacles = _obstacle_spans(table(L.TICK, L.OBSTACLES.query), spec)
+    end_s = float(t_s[-1]) if t_s.size else 0.0
+    scripted = _scripted(spec, events, end_s)
+
     app_id, rec_id = entry.application_id, entry.recording_id
     if rows.size == 0:
         problems.append("the recording holds no frames")
@@ -335,7 +396,95 @@ def read_recording(path: str | Path) -> Recording:
         **{k: mat(L.CARS.column(k)) for k in L.CAR_TARGETS},
         logged_errors=logged, events=tuple(events), graph_changes=changes, edges=edges,
         summary=summary, closed=closed, bytes_total=len(data), bytes_read=usable,
+        walls=walls, obstacles=obstacles, scripted=scripted,
     )
+
+
+def _scenario_spec(text: str, props: dict):
+    """The recorded scenario parsed again with its recorded ``--set`` overrides (None when it no longer parses)."""
+    if not text:
+        return None
+    from sandbox.io.scenario import parse_scenario
+
+    try:
+        overrides = [f"{k}={v}" for k, v in json.loads(props.get("overrides") or "{}").items()]
+        return parse_scenario(text, props.get("source") or "<recording>", overrides)
+    except Exception:  # noqa: BLE001 - a recording of an older schema: figures fall back to what it drew
+        return None
+
+
+def _obstacle_spans(tb, spec) -> tuple[ObstacleSpan, ...]:
+    """When each obstacle of ``world/obstacles`` was on the road, its size and (from the scenario) its shape."""
+    pos_col, rad_col = L.OBSTACLES.column("positions", "Points2D"), L.OBSTACLES.column("radii", "Points2D")
+    lab_col = L.OBSTACLES.column("labels", "Points2D")
+    if not tb.num_rows or _col(tb, pos_col) is None:
+        return ()
+    shapes = {}
+    for ev in (spec.events if spec is not None else ()):
+        if ev.action == "add_obstacle":
+            shapes[ev.obstacle.name] = ev.obstacle
+    ts = np.asarray(tb.column(L.SIM_TIME).cast("int64").to_numpy(), dtype=np.float64) / 1e9
+    positions, radii = tb.column(pos_col).to_pylist(), (tb.column(rad_col).to_pylist() if _col(tb, rad_col) else None)
+    labels = tb.column(lab_col).to_pylist() if _col(tb, lab_col) else None
+    open_: dict[str, dict] = {}
+    done: list[ObstacleSpan] = []
+
+    def close(name: str, until):
+        o = open_.pop(name)
+        spec_o = shapes.get(name)
+        shape = spec_o.shape if spec_o is not None else "circle"
+        w = float(spec_o.width_m) if spec_o is not None else 2 * o["r"]
+        ln = float(spec_o.length_m) if spec_o is not None else 2 * o["r"]
+        done.append(ObstacleSpan(name, shape, o["x"], o["y"], w, ln, o["from"], until))
+
+    for i in np.argsort(ts, kind="stable"):
+        if positions[i] is None:
+            continue
+        names = [str(v) for v in (labels[i] or [])] if labels else []
+        now = {}
+        for j, xy in enumerate(positions[i]):
+            name = names[j] if j < len(names) else f"O{j}"
+            r = radii[i][j] if radii and radii[i] and j < len(radii[i]) else (radii[i][0] if radii and radii[i] else 1.0)
+            now[name] = {"x": float(xy[0]), "y": float(xy[1]), "r": float(r), "from": float(ts[i])}
+        for name in [n for n in open_ if n not in now or (open_[n]["x"], open_[n]["y"]) != (now[n]["x"], now[n]["y"])]:
+            close(name, float(ts[i]))
+        for name, o in now.items():
+            open_.setdefault(name, o)
+    for name in list(open_):
+        close(name, None)
+    return tuple(sorted(done, key=lambda o: (o.from_s, o.name)))
+
+
+def _event_label(ev) -> str:
+    a = ev.action
+    if a == "add_obstacle":
+        return f"{ev.obstacle.name} appears"
+    if a == "remove_obstacle":
+        return f"{ev.name} removed"
+    if a == "lane_change":
+        return f"car {ev.car} changes lane"
+    if a in ("set_g_x", "set_g_y"):
+        return f"{a.split('_', 1)[1]} = {ev.g_m:g} m"
+    if a == "set_leader_speed":
+        return f"v0 = {ev.speed_mps:g} m/s"
+    if a == "set_x_f":
+        return f"x_f of cars {', '.join(str(c) for c in ev.cars)}"
+    return a
+
+
+def _scripted(spec, events, end_s: float) -> tuple[ScriptedEvent, ...]:
+    """The scheduled events that fall inside the recording: from the recorded scenario, else from the event log."""
+    if spec is not None:
+        return tuple(ScriptedEvent(ev.action, float(ev.at_s), float(min(ev.end_s, end_s)), _event_label(ev))
+                     for ev in spec.events if ev.at_s <= end_s)
+    from sandbox.spec.scenario import EVENT_ACTIONS
+
+    out = []
+    for e in events:
+        head = e.text.split(" ", 1)[0].rstrip(":")
+        if head in EVENT_ACTIONS:
+            out.append(ScriptedEvent(head, e.t_s, e.t_s, e.text.split(" (", 1)[0][:40]))
+    return tuple(out)
 
 
 def _errors_at(rec: Recording, k: int) -> TheoryErrors:
