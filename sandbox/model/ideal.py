@@ -13,10 +13,16 @@ every source moves at constant speed, so one tick of
 and ``f1 = k S p_src``, ``z(dt) = Phi z + Psi1 f0 + Psi2 f1`` where Phi, Psi1,
 Psi2 are blocks of ``expm([[Gamma, E, 0], [0, 0, I], [0, 0, 0]] dt)`` (Van
 Loan), recomputed only when the graph (edges or weights) changes and folded
-with the source weights into one matrix, so a tick is one matrix-vector product. Above
-``exact_limit`` cars the twin steps the same ODE with the integrator pymunk
-uses (position with the old velocity, then velocity; same substeps), which
-is cheap and sparse.
+with the source weights into one matrix, so a tick is one matrix-vector product.
+
+Above ``exact_limit`` cars the twin is instead **the per-tick map the simulator
+integrates** (:mod:`sandbox.model.discrete`): the command ``a = -k L~ q - b L~ p +
+(sources) + k h`` is computed once from the tick's state and held over the
+``m = substeps`` physics steps, each moving with the old velocity and then updating
+it, which sums to ``q += dt p + c a``, ``v += dt a`` with ``c = dt^2 (m-1)/(2m)``. It
+matches the simulator's integration exactly (without contacts and walls) and costs
+two sparse products a tick; it is *not* the continuous system (see
+:attr:`IdealTwin.method`).
 """
 
 from __future__ import annotations
@@ -94,17 +100,14 @@ class AxisTwin:
             self.prepare(g)
             self.z = self._T @ np.concatenate(self.inputs(q_nodes, p_nodes, h))
             return
-        qn = np.array(q_nodes, dtype=float)
-        pn = np.array(p_nodes, dtype=float)
-        h_s = self.dt / self.substeps
-        q, p = self.z[:n].copy(), self.z[n:].copy()
-        for _ in range(self.substeps):
-            qn[:n], pn[:n] = q, p
-            a = -k * laplacian_apply(g, qn, n) - b * laplacian_apply(g, pn, n) + k * h
-            q = q + p * h_s
-            p = p + a * h_s
-            qn[n:] += pn[n:] * h_s
-        self.z = np.concatenate((q, p))
+        # The held-command map (module docstring): one command per tick, m explicit substeps summed.
+        dt, m = self.dt, self.substeps
+        c = dt * dt * (m - 1) / (2 * m)
+        q, p = self.z[:n], self.z[n:]
+        u = k * np.asarray(q_nodes, dtype=float) + b * np.asarray(p_nodes, dtype=float)
+        u[:n] = k * q + b * p
+        a = -laplacian_apply(g, u, n) + k * h
+        self.z = np.concatenate((q + dt * p + c * a, p + dt * a))
 
 
 class IdealTwin:
@@ -118,7 +121,8 @@ class IdealTwin:
 
     @property
     def method(self) -> str:
-        return "exact (expm per graph)" if self.y.exact else "explicit per tick, as the physics steps"
+        return ("exact (expm per graph)" if self.y.exact
+                else "the simulator's per-tick map (command held over the substeps)")
 
     def step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> None:
         """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""

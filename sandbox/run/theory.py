@@ -181,7 +181,6 @@ class TheoryMonitor:
         self.errors = ErrorTrace([], [], [])
         self._targets: _Targets | None = None  # the targets the analysis in force was made for
         self._visited: dict[str, set] = {"y": set(), "x": set()}
-        self._analysed: dict[str, set] = {"y": set(), "x": set()}
         self._worst_discrete: dict[str, DiscreteStability] = {}
         self._last_graphs: tuple[Graph | None, Graph | None] = (None, None)
         self._failing: dict[str, str] = {}
@@ -210,17 +209,12 @@ class TheoryMonitor:
             self.inc = IncrementalAnalysis(lay, ky=self.ky, by=self.by, kx=self.kx, bx=self.bx, W=self.W,
                                            dt_s=self.dt_s, substeps=self.substeps)
         gy, gx = view.sensed.y, view.sensed.x
-        new = []
-        for axis, g in (("y", gy), ("x", gx)):
-            key = graph_key(g, lay.size)
-            new.append(key not in self._analysed[axis])
-            self._analysed[axis].add(key)
         # Tick 0 gets the full analysis (the reference, with the dense cross-check for small
         # formations); every later switch the incremental one.
         return self.inc.analyse(gy, gx, view.ids, levels=view.sensed.levels, g_y=view.g_y, g_x=view.g_x,
                                 C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
-                                label=f"tick {view.tick} (t = {view.t_s:g} s)", new=tuple(new))
+                                label=f"tick {view.tick} (t = {view.t_s:g} s)")
 
     def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
         eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=view.g_y, g_x=view.g_x, C=view.C,
@@ -421,7 +415,7 @@ class TheoryMonitor:
             "analyses": self._analyses,
             "incremental": {a: {"fast": self.inc.fast[a], "full": self.inc.full[a]} for a in ("y", "x")},
             "graphs_seen": {a: len(self._visited[a]) for a in ("y", "x")},
-            "graphs_analysed": {a: len(self._analysed[a]) for a in ("y", "x")},
+            "graphs_analysed": {a: len(self.inc.analysed[a]) for a in ("y", "x")},
             "discrete": discrete,
             "stable_throughout": all(m["worst"] < 0 for m in margins.values()),
             "margins": margins,

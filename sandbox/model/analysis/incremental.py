@@ -52,6 +52,8 @@ __all__ = ["EPS_GRID", "AxisTracker", "CertificateTracker", "IncrementalAnalysis
 #: The eps values tried for the certificate, as :func:`sandbox.model.analysis.common_lyapunov` tries them.
 EPS_GRID = (0.5, 0.1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12)
 _W_TOL = 1e-9
+_SPACING = 1 << 20
+"""Gap between consecutive ranks after a recount of the union's order."""
 
 
 def graph_key(g: Graph, size: int) -> tuple:
@@ -87,6 +89,8 @@ class AxisTracker:
         self.rank = np.ones(n, dtype=np.int64)
         """A topological rank of the car edges (rank[src] < rank[tgt] on every one), when acyclic."""
         self.acyclic = True
+        self._rank_valid = False
+        self._sig = np.zeros(n)
         self.n_off = self.n_bad = 0
         self.changed: np.ndarray | None = None
         """Targets whose in-edges changed at the last update (None: every target was recomputed)."""
@@ -112,43 +116,59 @@ class AxisTracker:
 
     def update(self, g: Graph, levels: np.ndarray) -> None:
         """Take the next graph: recompute only the targets whose in-edges changed (all when the
-        levels changed, or when the graph carries no per-target sums)."""
+        levels changed, or when the graph carries no per-target sums).
+
+        A target has changed when its edge set's hash sum differs (:attr:`Graph.tsum`) or when
+        the weights on its in-edges do (a per-target weighted signature, one ``bincount``; the
+        in-weights are that same ``bincount`` and kept whole)."""
         n, size = self.n, self.layout.size
         self.updates += 1
         changed = _changed_targets(self.g, g, size)
         if changed is not None and self.levels is not None and not np.array_equal(levels, self.levels):
             changed = None  # A5 depends on the levels of every edge's ends
+        self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
+        sig = np.bincount(g.tgt, weights=g.w * (1.0 + (g.src % 997) / 997.0), minlength=n)[:n]
+        if changed is not None:
+            changed = changed.copy()
+            changed[:n] |= sig != self._sig
+        self._sig = sig
         self.g, self.levels = g, levels
+        self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
+        self.n_off = int(np.count_nonzero(self.off))
         if changed is None:
             self.full_updates += 1
             self.changed = None
-            self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
-            self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             viol = self._violations(g.src, g.tgt, levels)
             self.bad = np.bincount(g.tgt[viol], minlength=n)[:n] > 0
-            self.n_off, self.n_bad = int(self.off.sum()), int(self.bad.sum())
-            self._rerank(g)
+            self.n_bad = int(self.bad.sum())
             return
         ct = changed[:n]
-        self.changed = ct
+        self.changed = changed
         T = np.flatnonzero(ct)
         if T.size == 0:
             return
         m = changed[g.tgt]
-        s, t, w = g.src[m], g.tgt[m], g.w[m]
-        wi_new = np.zeros(n)
-        np.add.at(wi_new, t, w)
-        self.wi[T] = wi_new[T]
-        off_new = np.abs(self.wi[T] - self.W) > _W_TOL * max(self.W, 1.0)
-        self.n_off += int(off_new.sum()) - int(self.off[T].sum())
-        self.off[T] = off_new
+        s, t = g.src[m], g.tgt[m]
         viol = self._violations(s, t, levels)
         bad_new = np.zeros(n, dtype=bool)
         bad_new[t[viol]] = True
         self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
         self.bad[T] = bad_new[T]
-        car = s < n
-        if not self.acyclic or np.any(self.rank[s[car]] >= self.rank[t[car]]):
+
+    def check_acyclic(self, known: bool) -> None:
+        """Settle :attr:`acyclic` after :meth:`update`: ``known`` says that the graph lies in an acyclic
+        union (the certificate's); otherwise the changed in-edges are checked against this axis's own
+        rank, recomputed (Kahn) when one goes against it."""
+        if known:
+            self.acyclic = True
+            self._rank_valid = False
+            return
+        g, n = self.g, self.n
+        if self.changed is None or not self._rank_valid:
+            self._rerank(g)
+            return
+        m = self.changed[g.tgt] & (g.src < n)
+        if not self.acyclic or np.any(self.rank[g.src[m]] >= self.rank[g.tgt[m]]):
             self._rerank(g)
 
     def _rerank(self, g: Graph) -> None:
@@ -156,6 +176,7 @@ class AxisTracker:
         car = g.src < n
         rank = levels_from_edges(g.src[car], g.tgt[car], np.zeros(0, dtype=np.int64), n)
         self.acyclic = bool(n == 0 or rank.min() > 0)
+        self._rank_valid = self.acyclic
         if self.acyclic:
             self.rank = rank
 
@@ -179,8 +200,10 @@ class CertificateTracker:
         self.n, self.k, self.b, self.eps_grid = n_cars, k, b, tuple(eps_grid)
         self.Wc: np.ndarray | None = None
         self.P0: np.ndarray | None = None
-        self.union: set[int] = set()
-        self.rank = np.ones(n_cars, dtype=np.int64)
+        self.union = np.zeros(0, dtype=np.int64)
+        """Sorted keys ``src * n + tgt`` of the union's car-to-car edges."""
+        self._out: dict[int, list[int]] = {}
+        self.rank = np.full(n_cars, _SPACING, dtype=np.int64)
         self.R_max = 0.0
         self._rq = np.zeros(n_cars)
         self._rp = np.zeros(n_cars)
@@ -193,14 +216,12 @@ class CertificateTracker:
 
     def _couplings(self, s, t, w, sign: float) -> None:
         """Add (sign = 1) or remove (-1) the row sums of edges s -> t (car edges only)."""
-        P0, k, b = self.P0, self.k, self.b
+        P0, k, b, n = self.P0, self.k, self.b, self.n
         p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
-        aw = np.abs(w)
+        aw = sign * np.abs(w)
         bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
-        np.add.at(self._rq, t, sign * (bqq + bqp))
-        np.add.at(self._rq, s, sign * (bqq + bpq))
-        np.add.at(self._rp, t, sign * (bpq + bpp))
-        np.add.at(self._rp, s, sign * (bqp + bpp))
+        self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
+        self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
     def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool) -> None:
         """Extend over ``g`` (``wi`` its in-weights, ``changed`` the targets whose in-edges changed since
@@ -232,15 +253,25 @@ class CertificateTracker:
         s, t, w = g.src[m], g.tgt[m], g.w[m]
         car = s < n
         s, t, w = s[car], t[car], w[car]
-        keys = (s * n + t).tolist()
-        fresh = [i for i, key in enumerate(keys) if key not in self.union]
-        if fresh:
-            fi = np.array(fresh, dtype=np.int64)
-            self.union.update(keys[i] for i in fresh)
-            if np.any(self.rank[s[fi]] >= self.rank[t[fi]]):
-                if not self._rerank():
-                    self._fail(label, self._cycle_text())
-                    return
+        keys = s * n + t
+        u = self.union
+        pos = np.searchsorted(u, keys)
+        fresh = np.flatnonzero((pos >= u.shape[0]) | (u[np.minimum(pos, max(u.shape[0] - 1, 0))] != keys)) \
+            if u.shape[0] else np.arange(keys.shape[0])
+        if fresh.size:
+            fs, ft = s[fresh], t[fresh]
+            self.union = np.union1d(u, keys[fresh])
+            out = self._out
+            for a, c in zip(fs.tolist(), ft.tolist()):
+                out.setdefault(a, []).append(c)
+            against = np.flatnonzero(self.rank[fs] >= self.rank[ft])
+            if first or against.size > max(self.n // 8, 64):
+                ok = self._recount()
+            else:
+                ok = not against.size or self._repair(fs[against].tolist(), ft[against].tolist())
+            if not ok:
+                self._fail(label, self._cycle_text())
+                return
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
         if changed is None or first or self._g is None:
             self._rq[:] = 0.0
@@ -260,15 +291,40 @@ class CertificateTracker:
         self.failed, self.first_uncovered = why, label
 
     def _union_edges(self) -> tuple[np.ndarray, np.ndarray]:
-        keys = np.fromiter(self.union, dtype=np.int64, count=len(self.union))
-        return keys // max(self.n, 1), keys % max(self.n, 1)
+        return self.union // max(self.n, 1), self.union % max(self.n, 1)
 
-    def _rerank(self) -> bool:
+    def _repair(self, srcs: list[int], tgts: list[int]) -> bool:
+        """Restore ``rank[s] < rank[t]`` on every union edge after edges s -> t went against it; False: a cycle.
+
+        Ranks are spaced (``_SPACING`` apart after a recount), so raising a target just above
+        its new source rarely reaches its successors: the repair visits only the cars whose rank
+        must rise (a path back to the edge's source is a cycle). Past ``n`` visits it recounts
+        the ranks from the union (Kahn), which also decides acyclicity."""
+        rank, out, limit = self.rank, self._out, max(self.n, 64)
+        visits = 0
+        for s0, t0 in zip(srcs, tgts):
+            stack = [(t0, int(rank[s0]) + 1)]
+            while stack:
+                v, r = stack.pop()
+                if rank[v] >= r:
+                    continue
+                if v == s0:
+                    return self._recount()
+                rank[v] = r
+                visits += 1
+                if visits > limit:
+                    return self._recount()
+                for c in out.get(v, ()):
+                    if rank[c] <= r:
+                        stack.append((c, r + 1))
+        return True
+
+    def _recount(self) -> bool:
         s, t = self._union_edges()
         rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
         if self.n and rank.min() <= 0:
             return False
-        self.rank = rank
+        self.rank = rank.astype(np.int64) * _SPACING
         return True
 
     def _cycle_text(self) -> str:
@@ -293,14 +349,16 @@ class CertificateTracker:
             return Certificate(False, None, self.graphs, None,
                                f"covers the first {self.graphs} graph(s); {self.first_uncovered}: {self.failed}")
         eps, bound = self.eps()
+        # The spaced ranks, compacted to 0, 1, 2, ... in the same order (still rank_t > rank_s on every edge).
+        depth = np.unique(self.rank, return_inverse=True)[1].astype(np.int64).reshape(-1)
         if eps is None:
             return Certificate(False, None, self.graphs, bound,
                                f"no eps in {list(self.eps_grid)} makes the Gershgorin bound negative "
                                f"(largest coupling row sum {self.R_max:.4g})")
         return Certificate(True, eps, self.graphs, bound,
-                           f"P = blockdiag(eps^rank P0), eps = {eps:g}, max rank {int(self.rank.max(initial=0))}: "
+                           f"P = blockdiag(eps^rank P0), eps = {eps:g}, max rank {int(depth.max(initial=0))}: "
                            f"Gamma^T P + P Gamma < 0 on all {self.graphs} graph(s) (Gershgorin bound {bound:.3g})",
-                           self.rank.copy(), self.P0)
+                           depth, self.P0)
 
 
 @dataclass
@@ -327,6 +385,8 @@ class IncrementalAnalysis:
         self.axes = {a: AxisTracker(a, layout, W) for a in ("y", "x")}
         self.certs = {a: CertificateTracker(n, *self.gains[a], eps_grid=eps_grid) for a in ("y", "x")}
         self._const: dict[str, _AxisConst] = {}
+        self.analysed: dict[str, set] = {"y": set(), "x": set()}
+        """The distinct graphs (edge sets) analysed per axis."""
         self.fast = {"y": 0, "x": 0}
         self.full = {"y": 0, "x": 0}
 
@@ -364,18 +424,22 @@ class IncrementalAnalysis:
 
     def analyse(self, gy: Graph, gx: Graph, ids, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
                 node_x: np.ndarray, v0: float, x_f: np.ndarray, full: bool = False,
-                cross_check: bool | None = None, label: str = "", new: tuple[bool, bool] = (True, True)
-                ) -> PairAnalysis:
+                cross_check: bool | None = None, label: str = "") -> PairAnalysis:
         """Analyse the graphs in force after a switch; ``full`` forces the reference analysis on both axes.
 
-        ``label`` names the graphs in the certificate's message; ``new`` says, per axis, whether the
-        graph was not seen before (the certificate counts distinct graphs)."""
+        ``label`` names the graphs in the certificate's message; :attr:`analysed` keeps the distinct
+        edge sets (:func:`graph_key`) per axis."""
         levels = np.asarray(levels, dtype=np.int64)
         out = {}
-        for (axis, g), is_new in zip((("y", gy), ("x", gx)), new):
+        for axis, g in (("y", gy), ("x", gx)):
+            key = graph_key(g, self.layout.size)
+            is_new = key not in self.analysed[axis]
+            self.analysed[axis].add(key)
             tr = self.axes[axis]
             tr.update(g, levels)
-            self.certs[axis].add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new)
+            cert = self.certs[axis]
+            cert.add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new)
+            tr.check_acyclic(known=cert.failed is None)
             if tr.normal and not full:
                 self.fast[axis] += 1
                 out[axis] = self._normal_axis(axis, levels)
