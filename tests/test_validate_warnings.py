@@ -162,3 +162,87 @@ def test_initial_state_is_the_one_the_warning_models():
         s = initial_state(scn, np.random.default_rng(seed))
         assert isinstance(s, InitialState)
         assert np.all(np.abs(s.x - calm.x) <= 1.5) and np.all(np.abs(s.y - calm.y) <= 1.5)
+
+
+# -- the warnings reach the user after the run: analyze names cars by id, inspect lists the failures --------
+
+B4_SEED = 4  # a start of JITTERY that fails B4 (checked below against the model's own analysis)
+
+
+@pytest.fixture(scope="module")
+def b4_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("b4")
+    path = d / "jittery.yaml"
+    path.write_text(JITTERY.replace("seed: 3", f"seed: {B4_SEED}").replace("duration_s: 5", "duration_s: 2"))
+    proc = run_cli("run", str(path), "--out", str(d / "r.rrd"), "--summary", str(d / "s.json"), timeout_s=120)
+    assert proc.returncode == 0, proc.stderr
+    import json
+
+    return path, d / "r.rrd", json.loads((d / "s.json").read_text())
+
+
+def test_the_run_starts_without_a_lateral_spanning_tree(b4_run):
+    path, _, summary = b4_run
+    scn = parse_scenario(path.read_text(), str(path))
+    expected = b4_failures(scn, initial_state(scn, np.random.default_rng(B4_SEED)))
+    assert expected
+    failed = summary["analysis"]["assumptions_failed"]
+    st = failed["x.spanning_tree"]
+    assert st["first_t_s"] == 0.0 and st["episodes"] == 1  # its detail is the one of t = 0
+    assert {int(c) for c in st["detail"].split("cars ", 1)[1].split(" have", 1)[0].split(", ")} == expected
+    assert expected <= {3, 4, 7, 8, 11, 12}  # and validate warned about these cars
+
+
+def test_analyze_names_cars_by_id(b4_run):
+    path, _, _ = b4_run
+    proc = run_cli("analyze", str(path), timeout_s=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "car indices" not in proc.stdout and "indices" not in proc.stdout
+    scn = parse_scenario(path.read_text(), str(path))
+    init = initial_state(scn, np.random.default_rng(B4_SEED))
+    out = analyze_scenario(scn, init)
+    detail = out["lyapunov"]["x"]["detail"]
+    if "car indices" in detail:  # the model's message: row numbers of the car arrays
+        rows = [int(i) for i in detail.split("car indices ", 1)[1].split(" have", 1)[0].split(", ")]
+        ids = ", ".join(str(int(init.ids[i])) for i in rows)
+        assert f"cars {ids} have no in-neighbour" in proc.stdout
+
+
+def test_inspect_prints_every_failed_assumption(b4_run):
+    import json
+
+    _, rrd, summary = b4_run
+    failed = summary["analysis"]["assumptions_failed"]
+    proc = run_cli("inspect", str(rrd), timeout_s=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    head = lines.index(f"assumptions failed during the run: {len(failed)}")
+    shown = lines[head + 1: head + 1 + len(failed)]
+    for (name, f), line in zip(failed.items(), shown):
+        assert line.startswith(f"  {name}: from t = {f['first_t_s']:g} s, {f['episodes']} episode")
+        assert line.endswith(f": {f['detail']}")
+    # --events: the monitor's assumption events are listed among the events, at most N.
+    starts = [f"theory: {name} starts failing: " for name in failed]
+    listed = [ln for ln in lines if "): theory: " in ln and "starts failing" in ln]
+    assert [s for s in starts if any(s in ln for ln in listed)] == starts
+    one = run_cli("inspect", str(rrd), "--events", "1", timeout_s=120).stdout.splitlines()
+    assert sum("): theory: " in ln for ln in one) == 1 and any("more assumption events" in ln for ln in one)
+    js = json.loads(run_cli("inspect", str(rrd), "--json", timeout_s=120).stdout)
+    assert js["assumptions_failed"] == failed
+    assert js["events"]["assumptions"]["count"] >= len(failed)
+
+
+def test_inspect_prints_the_fields_a_summary_gains():
+    from sandbox.cli.inspect import assumption_lines
+
+    lines = assumption_lines({
+        "x.spanning_tree": {"first_t_s": 0.0, "episodes": 2, "ticks": 41, "cars": [3, 4, 7],
+                            "spans": [{"from_s": 0.0, "to_s": 1.5}, {"from_s": 2.0, "to_s": 2.5}],
+                            "detail": "cars 3, 4, 7 have no directed path from a boundary node"},
+        "y.one_level": {"detail": "edges 2->6 skip a level"},
+    })
+    assert lines == [
+        "  x.spanning_tree: from t = 0 s, spans 0 s..1.5 s, 2 s..2.5 s, 2 episodes, 41 ticks, cars 3, 4, 7: "
+        "cars 3, 4, 7 have no directed path from a boundary node",
+        "  y.one_level: failed: edges 2->6 skip a level",
+    ]

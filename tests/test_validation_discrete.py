@@ -223,3 +223,36 @@ def test_huge_fixed_graph_weights_are_refused_cleanly(tmp_path, w, expect):
 def test_every_shipped_scenario_validates():
     proc = run_cli("validate", "-q", *sorted(str(p) for p in SCENARIOS.glob("*.yaml")), timeout_s=120)
     assert proc.returncode == 0, proc.stderr
+
+
+# -- laneless analyze prints the per-tick map beside the continuous margin --------------------------------
+
+_MAP_LINE = re.compile(r"per-tick map \(dt ([0-9.]+) s, (\d+) substeps?\): (stable|UNSTABLE), spectral radius "
+                       r"([0-9.e+-]+), slowest discrete rate ([0-9.e+-]+) 1/s, largest stable dt ([0-9.e+-]+|inf) s")
+
+
+@pytest.mark.parametrize("path, overrides, modes", [
+    (SCENARIOS / "paper_steady.yaml", [], {"y": [1.0], "x": [1.0]}),
+    (CYCLIC, ["laws.x.b=0.4"], {"y": [1.0], "x": list(cyclic_modes())}),
+])
+def test_analyze_prints_the_per_tick_map_per_axis(path, overrides, modes):
+    scn = load_scenario(path, overrides)
+    args = [a for o in overrides for a in ("--set", o)]
+    proc = run_cli("analyze", str(path), *args, timeout_s=120)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    for axis in ("y", "x"):
+        law = getattr(scn.laws, axis)
+        head = next(i for i, ln in enumerate(lines) if ln.startswith(f"  {axis.upper()}: "))
+        assert "margin" in lines[head]
+        m = _MAP_LINE.search(lines[head + 1])
+        assert m, lines[head + 1]
+        dt, sub = float(m.group(1)), int(m.group(2))
+        assert (dt, sub) == (scn.time.dt_s, scn.time.substeps)
+        rho = radius(modes[axis], law.b, law.k, dt, sub)
+        assert m.group(3) == ("stable" if rho < 1 else "UNSTABLE")
+        assert float(m.group(4)) == pytest.approx(rho, rel=1e-5)
+        assert float(m.group(5)) == pytest.approx(np.log(rho) / dt, rel=1e-3)
+        dt_max = float(m.group(6))
+        assert radius(modes[axis], law.b, law.k, dt_max * 0.999, sub) < 1 < radius(modes[axis], law.b, law.k,
+                                                                                  dt_max * 1.001, sub)

@@ -7,6 +7,7 @@ scenario's seeded initial state; this module parses the arguments and prints it.
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 
@@ -24,7 +25,44 @@ def add_parser(sub) -> None:
                    help="override one scenario key by its dotted path (repeatable)")
 
 
-def _axis_lines(name: str, d: dict) -> list[str]:
+#: "car indices 6, 10" in a model message (row numbers of the car arrays, ascending id order).
+_INDICES = re.compile(r"car indices ((?:\d+)(?:, \d+)*)")
+
+
+def _name_cars(text: str, ids) -> str:
+    """A model message with car indices replaced by the car ids the rest of the output uses."""
+    return _INDICES.sub(lambda m: "cars " + ", ".join(str(int(ids[int(i)])) for i in m.group(1).split(", ")), text)
+
+
+def _modes(d: dict) -> np.ndarray:
+    """The L~ eigenvalues of an axis as the analysis wrote them (a number, or [re, im] when complex)."""
+    return np.array([complex(*m) if isinstance(m, list) else m for m in d["laplacian_eigenvalues"]])
+
+
+def _discrete(d: dict, b: float, k: float, dt_s: float, substeps: int) -> dict:
+    """The per-tick map's figures of an axis: the analysis's own, or computed on its eigenvalues."""
+    if d.get("discrete") is not None:
+        return d["discrete"]
+    from sandbox.model.discrete import discrete_stability
+
+    st = discrete_stability(_modes(d), b, k, dt_s, substeps) if d["laplacian_eigenvalues"] else None
+    if st is None:
+        return {}
+    return {"spectral_radius": st.spectral_radius, "rate_per_s": st.rate_per_s,
+            "largest_stable_dt_s": st.largest_stable_dt_s, "stable": st.stable,
+            "continuous_rate_per_s": st.continuous_rate_per_s}
+
+
+def _discrete_line(dd: dict, dt_s: float, substeps: int) -> str:
+    if not dd:
+        return "     per-tick map: no modes"
+    state = "stable" if dd["stable"] else "UNSTABLE"
+    return (f"     per-tick map (dt {dt_s:g} s, {substeps} substep{'s' * (substeps != 1)}): {state}, spectral radius "
+            f"{dd['spectral_radius']:.6g}, slowest discrete rate {dd['rate_per_s']:.6g} 1/s, "
+            f"largest stable dt {dd['largest_stable_dt_s']:.4g} s")
+
+
+def _axis_lines(name: str, d: dict, dt_s: float, substeps: int) -> list[str]:
     mu = d["laplacian_eigenvalues"]
     real = [m for m in mu if not isinstance(m, list)]
     cplx = [m for m in mu if isinstance(m, list)]
@@ -35,6 +73,7 @@ def _axis_lines(name: str, d: dict) -> list[str]:
         check = f" (dense eigvals: {d['margin_direct']:.6g})"
     lines = [f"  {name}: {'STABLE' if d['stable'] else 'NOT STABLE'}, margin {d['margin']:.6g} 1/s{check}; "
              f"L~ eigenvalues: {spec}; settling {d['settling_time_s']:.4g} s",
+             _discrete_line(d["discrete"], dt_s, substeps),
              f"     Ren-Atkins: {d['ren_atkins']['detail']}"]
     for k, v in d["assumptions"].items():
         if not v["holds"]:
@@ -49,7 +88,15 @@ def run(args) -> int:
 
     overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
     scn = load_scenario(args.scenario, overrides)
-    out = analyze_scenario(scn, initial_state(scn, np.random.default_rng(scn.seed)))
+    init = initial_state(scn, np.random.default_rng(scn.seed))
+    out = analyze_scenario(scn, init)
+    dt_s, m = scn.time.dt_s, scn.time.substeps
+    for part in (out, out["equilibrium_graphs"]):
+        for axis in ("y", "x"):
+            law = getattr(scn.laws, axis)
+            part[axis]["discrete"] = _discrete(part[axis], law.b, law.k, dt_s, m)
+    for axis in ("y", "x"):
+        out["lyapunov"][axis]["detail"] = _name_cars(out["lyapunov"][axis]["detail"], init.ids)
     if args.json:
         print(json.dumps(json_safe(out), indent=2))
         return 0
@@ -57,7 +104,7 @@ def run(args) -> int:
     print(f"{scn.name}: {out['cars']} cars")
     print(" initial graphs:")
     for axis in ("y", "x"):
-        for line in _axis_lines(axis.upper(), out[axis]):
+        for line in _axis_lines(axis.upper(), out[axis], dt_s, m):
             print(line)
     gaps = ", ".join(f"{g:.4g}" for g in eq["level_gaps_m"])
     print(f"  equilibrium: level gaps [{gaps}] m (paper: g_y/W = {eq['paper_level_gap_m']:.4g} m), "
@@ -69,7 +116,7 @@ def run(args) -> int:
     e2 = out["equilibrium_graphs"]
     print(f" equilibrium graphs ({'self-consistent' if e2['self_consistent'] else 'NOT self-consistent'}):")
     for axis in ("y", "x"):
-        for line in _axis_lines(axis.upper(), e2[axis]):
+        for line in _axis_lines(axis.upper(), e2[axis], dt_s, m):
             print(line)
     gaps = ", ".join(f"{g:.4g}" for g in e2["equilibrium"]["level_gaps_m"])
     print(f"  equilibrium: level gaps [{gaps}] m")

@@ -8,17 +8,20 @@ from collections import Counter
 
 from sandbox.cli.common import EXIT_OK, InputError, json_safe
 
-__all__ = ["add_parser", "report", "run"]
+__all__ = ["add_parser", "assumption_lines", "report", "run"]
 
 _CONTACT = re.compile(r"^contact (car_car|car_wall|car_obstacle):")
 _SWITCH = re.compile(r"^switch ([XY]) graph:")
+#: The live monitor's assumption events: "theory: x.spanning_tree starts failing: ..." / "... holds again".
+_ASSUMPTION = re.compile(r"^theory: ([a-z]\.[a-z_]+) (starts failing|holds again)")
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("inspect", help="describe a recording: scenario, frames, collisions, switches, final errors")
     p.add_argument("recording", help=".rrd file written by laneless run")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    p.add_argument("--events", type=int, default=10, metavar="N", help="list at most N contact events (default 10)")
+    p.add_argument("--events", type=int, default=10, metavar="N",
+                   help="list at most N contact events and N assumption events (default 10)")
 
 
 def report(rec, max_events: int = 10) -> dict:
@@ -30,7 +33,9 @@ def report(rec, max_events: int = 10) -> dict:
     kinds = Counter(_CONTACT.match(e.text).group(1) for e in contacts)
     switch_events = Counter(_SWITCH.match(e.text).group(1).lower() for e in rec.events if _SWITCH.match(e.text))
     levels = Counter(e.level for e in rec.events)
+    assumption_events = [e for e in rec.events if _ASSUMPTION.match(e.text)]
     summary = rec.summary or {}
+    analysis = summary.get("analysis") if isinstance(summary.get("analysis"), dict) else None
     out = {
         "recording": str(rec.path),
         "bytes": rec.bytes_total,
@@ -57,7 +62,13 @@ def report(rec, max_events: int = 10) -> dict:
             "by_kind": {k: kinds.get(k, 0) for k in ("car_car", "car_wall", "car_obstacle")},
             "events": [{"tick": e.tick, "t_s": e.t_s, "text": e.text} for e in contacts[:max_events]],
         },
-        "events": {"count": len(rec.events), "by_level": dict(levels)},
+        "events": {"count": len(rec.events), "by_level": dict(levels),
+                   "assumptions": {"count": len(assumption_events),
+                                   "events": [{"tick": e.tick, "t_s": e.t_s, "text": e.text}
+                                              for e in assumption_events[:max_events]]}},
+        # name -> {first_t_s, episodes, detail, and (when the run gives them) ticks, cars, spans};
+        # None when the summary holds no theory analysis (--no-theory, or no summary).
+        "assumptions_failed": None if analysis is None else dict(analysis.get("assumptions_failed") or {}),
         "graph_switches": {
             "recorded_changes": {a: len(v) for a, v in rec.graph_changes.items()},
             "recorded_change_ticks": {a: v[:20] for a, v in rec.graph_changes.items()},
@@ -71,6 +82,35 @@ def report(rec, max_events: int = 10) -> dict:
         if summary.get("theory"):
             out["theory_summary"] = summary["theory"]
     return out
+
+
+def _fmt_s(t) -> str:
+    return f"{t:g} s" if isinstance(t, (int, float)) else "?"
+
+
+def assumption_lines(failed: dict) -> list[str]:
+    """One line per failed assumption of a run summary's ``analysis.assumptions_failed``: which, from when
+    (and the spans), how many episodes and ticks, which cars, and the last detail; whichever fields are present."""
+    lines = []
+    for name, f in failed.items():
+        f = f if isinstance(f, dict) else {"detail": str(f)}
+        parts = []
+        if f.get("first_t_s") is not None:
+            parts.append(f"from t = {_fmt_s(f['first_t_s'])}")
+        spans = f.get("spans")
+        if spans:
+            shown = ", ".join(f"{_fmt_s(sp.get('from_s'))}..{_fmt_s(sp.get('to_s'))}" for sp in spans[:5])
+            parts.append(f"spans {shown}" + (f" and {len(spans) - 5} more" if len(spans) > 5 else ""))
+        if f.get("episodes") is not None:
+            parts.append(f"{f['episodes']} episode{'s' * (f['episodes'] != 1)}")
+        if f.get("ticks") is not None:
+            parts.append(f"{f['ticks']} tick{'s' * (f['ticks'] != 1)}")
+        cars = f.get("cars")
+        if cars:
+            parts.append("cars " + ", ".join(map(str, cars[:10])) + (f" and {len(cars) - 10} more" if len(cars) > 10 else ""))
+        detail = f.get("detail")
+        lines.append(f"  {name}: {', '.join(parts) or 'failed'}" + (f": {detail}" if detail else ""))
+    return lines
 
 
 def _fmt_errors(d: dict) -> str:
@@ -114,6 +154,18 @@ def run(args) -> int:
     ev = r["events"]
     print(f"events: {ev['count']} logged" + (f" ({', '.join(f'{k} {v}' for k, v in sorted(ev['by_level'].items()))})"
                                             if ev["by_level"] else ""))
+    ae = ev["assumptions"]
+    for e in ae["events"]:
+        print(f"  t = {e['t_s']:g} s (tick {e['tick']}): {e['text']}")
+    if ae["count"] > len(ae["events"]):
+        print(f"  ... {ae['count'] - len(ae['events'])} more assumption events")
+    failed = r["assumptions_failed"]
+    if failed is None:
+        print("assumptions failed: unknown (the run summary holds no theory analysis)")
+    else:
+        print(f"assumptions failed during the run: {len(failed) or 'none'}")
+        for line in assumption_lines(failed):
+            print(line)
     g = r["graph_switches"]
     line = (f"graph switches: edge-set changes between recorded frames Y {g['recorded_changes'].get('y', 0)}, "
             f"X {g['recorded_changes'].get('x', 0)}; switch events Y {g['switch_events']['y']}, "
