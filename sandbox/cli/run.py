@@ -142,11 +142,19 @@ def run(args) -> int:
     an = summary.get("analysis")
     if an and "margins" in an:
         st_ = an["settling_time_s"]
+        disc = an.get("discrete", {})
+        per_tick = "; ".join(
+            f"{a.upper()} per-tick radius {d['spectral_radius']:.6g} ({d['rate_per_s']:.4g} 1/s, largest stable "
+            f"dt {d['largest_stable_dt_s']:.4g} s)" for a, d in disc.items())
+        ana = an.get("graphs_analysed", an["graphs_seen"])
+        lyap = {a: ("found" if an["lyapunov"][a]["found"] else
+                    f"none (first uncovered: {an['lyapunov'][a].get('first_uncovered') or 'n/a'})") for a in ("y", "x")}
         print(f"  theory: margins Y {an['margins']['y']['final']:.4g}, X {an['margins']['x']['final']:.4g} 1/s "
-              f"({an['graphs_seen']['y']} Y / {an['graphs_seen']['x']} X graphs seen); settling predicted "
+              + (f"({per_tick}, worst graph) " if per_tick else "")
+              + f"({an['graphs_seen']['y']} Y / {an['graphs_seen']['x']} X graphs seen, {ana['y']} / {ana['x']} "
+              f"analysed); settling predicted "
               f"{st_['y']['predicted_s']:.4g} s, measured {st_['y']['measured_s']} s (Y); ideal twin gap "
-              f"{summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate Y "
-              f"{'found' if an['lyapunov']['y']['found'] else 'none'}, X {'found' if an['lyapunov']['x']['found'] else 'none'}")
+              f"{summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate Y {lyap['y']}, X {lyap['x']}")
     print(f"  contacts: car-car {col['car_car']}, car-wall {col['car_wall']}, car-obstacle {col['car_obstacle']}")
     sw, fired = summary.get("switches", {}), summary.get("events", [])
     if sw or fired:
