@@ -59,3 +59,62 @@ def test_snapshot_of_the_whole_viewer(recording, tmp_path):
     px = _pixels(out)
     assert max(px.shape[:2]) == 1280
     assert np.unique(px.reshape(-1, 3), axis=0).shape[0] > 50
+
+
+def _listening(pid: int) -> set[tuple[str, int]]:
+    """(address, port) of every TCP socket in LISTEN state held by ``pid`` or its descendants."""
+    import psutil
+
+    found = set()
+    try:
+        procs = [psutil.Process(pid), *psutil.Process(pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return found
+    for p in procs:
+        try:
+            conns = p.net_connections(kind="tcp") if hasattr(p, "net_connections") else p.connections(kind="tcp")
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            continue
+        found |= {(c.laddr.ip, c.laddr.port) for c in conns if c.status == psutil.CONN_LISTEN}
+    return found
+
+
+def test_snapshot_is_quiet_and_listens_on_loopback_only(recording, tmp_path):
+    """While `laneless snapshot` runs, every listening socket of it and its viewer is on 127.0.0.1;
+    stderr stays empty (no rerun logs, colours or XDG_RUNTIME_DIR complaints)."""
+    import subprocess
+    import sys
+    import time
+
+    from conftest import ROOT
+
+    out = tmp_path / "quiet.png"
+    proc = subprocess.Popen([sys.executable, "-m", "sandbox", "snapshot", str(recording), "--png", str(out),
+                             "--max-size", "960"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen: set[tuple[str, int]] = set()
+    while proc.poll() is None:
+        seen |= _listening(proc.pid)
+        time.sleep(0.2)
+    stdout, stderr = proc.communicate()
+    assert proc.returncode == 0, stderr[-2000:]
+    assert seen, "no listening socket was seen while the viewer ran"
+    assert {ip for ip, _ in seen} == {"127.0.0.1"}, seen
+    assert stderr == "", stderr[-2000:]
+    # The top panel (where the viewer puts its "Software rasterizer" / "Docker" notices) is hidden:
+    # no orange notice text in the top strip.
+    px = _pixels(out)
+    top = px[: px.shape[0] // 30]
+    orange = (top[..., 0] > 180) & (top[..., 1] > 80) & (top[..., 1] < 190) & (top[..., 2] < 90)
+    assert orange.sum() < 5, int(orange.sum())
+
+
+def test_snapshot_of_a_file_that_is_not_a_recording_fails_at_once(tmp_path):
+    import time
+
+    bad = tmp_path / "notes.rrd"
+    bad.write_text("not a recording\n")
+    t0 = time.monotonic()
+    proc = run_cli("snapshot", str(bad), "--png", str(tmp_path / "x.png"), timeout_s=60)
+    assert proc.returncode == 2 and time.monotonic() - t0 < 15
+    assert "notes.rrd" in proc.stderr and "not a rerun recording" in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

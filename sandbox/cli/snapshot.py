@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from sandbox.cli.common import EXIT_FAULT, EXIT_OK, InputError, writable
@@ -12,28 +13,34 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> None:
     p = sub.add_parser("snapshot", help="screenshot a recording in a headless rerun viewer (needs Vulkan)")
     p.add_argument("recording", help=".rrd file")
-    p.add_argument("--at-s", type=float, help="simulated time to show [s] (default: the end)")
+    p.add_argument("--at-s", type=float, help="simulated time to show [s], within the recording (default: the end)")
     p.add_argument("--png", required=True, help="output PNG file")
     p.add_argument("--view", help="capture only this view, e.g. 'Road' (default: the whole viewer)")
     p.add_argument("--max-size", type=int, help="scale the image so its longest side is at most this [px]")
+    p.add_argument("--verbose", action="store_true", help="show the viewer's own warnings on stderr")
 
 
 def run(args) -> int:
-    import sys
-
+    from sandbox.io.readback import RecordingError, read_recording
     from sandbox.io.viewer import SnapshotError, snapshot
 
-    rec = Path(args.recording)
-    if not rec.is_file():
-        raise InputError(f"{rec}: no such recording")
+    path = Path(args.recording)
+    if args.max_size is not None and args.max_size < 16:
+        raise InputError(f"--max-size {args.max_size}: expected a size of at least 16 px")
+    try:
+        rec = read_recording(path)
+        if args.at_s is not None:
+            rec.require_time(args.at_s)
+    except RecordingError as exc:
+        raise InputError(str(exc)) from None
     out = Path(args.png)
     writable(out, "--png")
     try:
-        png = snapshot(rec, args.at_s, view=args.view, max_size=args.max_size)
+        png = snapshot(path, args.at_s, view=args.view, max_size=args.max_size, verbose=args.verbose, recording=rec)
     except SnapshotError as exc:
         print(f"laneless: snapshot failed: {exc}", file=sys.stderr)
         return EXIT_FAULT
     out.write_bytes(png)
     at = "the end" if args.at_s is None else f"t = {args.at_s:g} s"
-    print(f"{out}: {len(png):,} bytes, {rec} at {at}")
+    print(f"{out}: {len(png):,} bytes, {path} at {at}")
     return EXIT_OK
