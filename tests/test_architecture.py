@@ -34,7 +34,7 @@ THIRD_PARTY = {
     "io": {"numpy", "yaml", "rerun", "pyarrow", "matplotlib"},
     "run": {"numpy", "scipy"},
     "sweep": {"numpy", "dask", "distributed", "pyarrow"},
-    "cli": {"numpy"},
+    "cli": {"numpy", "tqdm"},
 }
 #: Packages that only these modules may import, whatever their layer allows.
 ONLY_IN = {

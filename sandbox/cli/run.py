@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 import json
-import math
+import shutil
 import signal
+import socket
+import subprocess
 import sys
 import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
-from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, json_safe, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, Progress, json_safe, writable
 from sandbox.io.catalog import locate
 from sandbox.io.scenario import load_scenario
 from sandbox.spec.scenario import Scenario
 
-__all__ = ["StopOnSignal", "add_parser", "load_from_args", "open_recorder", "run"]
+__all__ = ["StopOnSignal", "add_parser", "live_url", "load_from_args", "open_recorder", "run"]
 
 
 def add_parser(sub) -> None:
@@ -31,6 +34,12 @@ def add_parser(sub) -> None:
                    help="run without the live theory monitors and the ideal twin")
     r.add_argument("--cone-car", type=int, metavar="ID",
                    help="car whose viewing cones the recording draws (default: the one nearest the centre)")
+    live = r.add_mutually_exclusive_group()
+    live.add_argument("--spawn", action="store_true",
+                      help="start a rerun viewer (on 127.0.0.1) and stream the run to it live, still writing --out")
+    live.add_argument("--connect", metavar="URL",
+                      help="stream the run live to a running viewer or gRPC server, still writing --out "
+                           "(rerun+http://HOST:PORT/proxy, or a port on 127.0.0.1)")
 
 
 def load_from_args(args) -> Scenario:
@@ -42,37 +51,81 @@ def load_from_args(args) -> Scenario:
     return load_scenario(locate(args.scenario), overrides)
 
 
-class _Progress:
-    """A one-line progress display on a terminal, for runs longer than a few seconds."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self.start = time.perf_counter()
-        self.shown = False
-
-    def __call__(self, tick: int, ticks: int) -> None:
-        if not self.enabled:
-            return
-        elapsed = time.perf_counter() - self.start
-        if elapsed < 2.0 or ticks <= 0:
-            return
-        frac = tick / ticks
-        eta = elapsed / frac - elapsed if frac > 0 else math.inf
-        sys.stderr.write(f"\r  tick {tick}/{ticks} ({100 * frac:5.1f}%), {eta:6.1f} s left ")
-        sys.stderr.flush()
-        self.shown = True
-
-    def done(self) -> None:
-        if self.shown:
-            sys.stderr.write("\r" + " " * 60 + "\r")
-            sys.stderr.flush()
-
-
-def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None):
-    """The run's rerun recorder writing to ``out`` (the path was checked writable)."""
+def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None, live: str | None = None):
+    """The run's rerun recorder writing to ``out`` (the path was checked writable), and streaming to ``live``."""
     from sandbox.run.assembly import recorder_for
 
-    return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id)
+    if live is None:
+        return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id)
+    # recorder_for has no live sink yet (sandbox/run/assembly.py): the same call it makes, with one.
+    import uuid
+
+    from sandbox.io.recording import RerunRecorder
+
+    return RerunRecorder.for_scenario(out, scn, recording_id=str(uuid.uuid4()), command=list(sys.argv),
+                                      cone_car_id=cone_car_id, live_url=live)
+
+
+#: How a rerun gRPC URL may start (rerun's own ``--connect`` takes these).
+_SCHEMES = ("rerun", "rerun+http", "rerun+https")
+#: How long ``--spawn`` waits for the new viewer to listen [s].
+_SPAWN_WAIT_S = 20.0
+
+
+def _listening(host: str, port: int, timeout_s: float = 1.0) -> bool:
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+def _connect_url(arg: str) -> str:
+    """``--connect``'s URL, checked: a rerun gRPC URL whose server answers (a bare port means 127.0.0.1)."""
+    url = f"rerun+http://127.0.0.1:{arg}/proxy" if arg.isdigit() else arg
+    parts = urlsplit(url)
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if parts.scheme not in _SCHEMES or not parts.hostname or port is None or parts.path != "/proxy":
+        raise InputError(f"--connect {arg}: expected a rerun gRPC URL such as rerun+http://127.0.0.1:9876/proxy "
+                         "(scheme rerun, rerun+http or rerun+https, a host, a port, the path /proxy) or a port")
+    if not _listening(parts.hostname, port):
+        raise InputError(f"--connect {arg}: nothing listens on {parts.hostname}:{port} "
+                         "(start a viewer first with `rerun`, or use --spawn)")
+    return url
+
+
+def _spawn_viewer() -> str:
+    """Start a rerun viewer bound to 127.0.0.1 on a free port, detached; return its gRPC URL."""
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    if not Path(exe).exists():
+        raise InputError("--spawn: the rerun viewer was not found (the `rerun` command of rerun-sdk, "
+                         "expected on PATH or beside this Python)")
+    with socket.socket() as s:  # a free port: the viewer binds it a moment later
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--expect-data-soon"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)  # the viewer outlives the run
+    deadline = time.monotonic() + _SPAWN_WAIT_S
+    while not _listening("127.0.0.1", port, 0.2):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise InputError(f"--spawn: the rerun viewer did not start listening on 127.0.0.1:{port} "
+                             f"({'it exited with ' + str(proc.returncode) if proc.poll() is not None else 'timed out'}"
+                             "; a viewer needs a display: use --connect to a viewer running elsewhere)")
+    return f"rerun+http://127.0.0.1:{port}/proxy"
+
+
+def live_url(args) -> str | None:
+    """Where ``--spawn`` / ``--connect`` stream the run (``None``: the file only)."""
+    if not (args.spawn or args.connect):
+        return None
+    flag = "--spawn" if args.spawn else "--connect"
+    if args.no_record:
+        raise InputError(f"{flag} streams the recording beside its file: drop --no-record")
+    return _spawn_viewer() if args.spawn else _connect_url(args.connect)
 
 
 class StopOnSignal:
@@ -115,12 +168,14 @@ def run(args) -> int:
         writable(out, "--out")
     if summary_path is not None:
         writable(summary_path, "--summary")
-    recorder = NullRecorder() if args.no_record else open_recorder(scn, out, args.cone_car)
-    progress = _Progress(sys.stderr.isatty())
+    live = live_url(args)
+    recorder = NullRecorder() if args.no_record else open_recorder(scn, out, args.cone_car, live)
+    cars = scn.formation.levels * scn.formation.per_level if scn.formation else len(scn.cars)
+    progress = Progress(scn.time.ticks, unit="tick", desc=scn.name, cars=cars)
     stop = StopOnSignal()
     try:
         with stop:
-            outcome = simulate(scn, recorder, progress=progress,
+            outcome = simulate(scn, recorder, progress=lambda tick, ticks: progress.update_to(tick),
                                observers=observers_for(scn, recorder, theory=not args.no_theory, stop=stop.guard))
         if not args.no_record:
             recorder.run_summary(json_safe(outcome.summary()))
@@ -128,7 +183,7 @@ def run(args) -> int:
         try:
             recorder.close()
         finally:
-            progress.done()
+            progress.close()
     summary = outcome.summary()
     if summary_path is not None:
         summary_path.write_text(json.dumps(json_safe(summary), indent=2) + "\n")
@@ -168,7 +223,7 @@ def run(args) -> int:
               f"penetration {cs['max_penetration_m']:.3g} m, largest impulse {cs['max_impulse_Ns']:.3g} N s, "
               f"cars off road {len(cs['cars_off_road'])}")
     if not args.no_record:
-        print(f"  recording: {out}  (open with: rerun {out})")
+        print(f"  recording: {out}  (open with: rerun {out})" + (f"; streamed live to {live}" if live else ""))
     if summary_path is not None:
         print(f"  summary: {summary_path}")
     if outcome.status == "fault":

@@ -3,7 +3,7 @@
 modules that import rerun).
 
 One explicit :class:`rerun.RecordingStream` per run, saved to a file as the
-run goes (no viewer is spawned), with the default blueprint of
+run goes (and, given ``live_url``, streamed to a viewer at the same time), with the default blueprint of
 :mod:`sandbox.io.blueprint`. Every entity path and component name comes from
 :mod:`sandbox.io.layout`, whose docstring documents the layout (a contract that
 tests, ``laneless inspect`` / ``figures`` / ``snapshot`` and users rely on).
@@ -164,7 +164,8 @@ class RerunRecorder:
                  name: str = "", view_y_range_m: tuple[float, float] | None = None,
                  cones: ConeShape | None = None, cone_car_id: int | None = None,
                  buffer_frames: int = 64, flush_s: float = 1.0, arrow_tolerance_m: float = 0.25,
-                 per_car_series_max: int = 32, walls: tuple | None = None):
+                 per_car_series_max: int = 32, walls: tuple | None = None, live_url: str | None = None):
+        """``live_url``: also stream to the viewer or gRPC server at this URL (``rerun+http://host:port/proxy``)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         props = {k: str(v) for k, v in (properties or {}).items()}
@@ -174,8 +175,11 @@ class RerunRecorder:
         self.properties = props
         rec = rr.RecordingStream(app_id, recording_id=recording_id, send_properties=False)
         rec.set_log_time_enabled(False)
-        rec.save(str(self.path), default_blueprint=blueprint(
-            road_width_m=road_width_m, view_y_range_m=view_y_range_m, name=""))
+        bp = blueprint(road_width_m=road_width_m, view_y_range_m=view_y_range_m, name="")
+        if live_url is None:
+            rec.save(str(self.path), default_blueprint=bp)
+        else:  # both sinks at once: the file as always, and a viewer's gRPC server (laneless run --spawn/--connect)
+            rec.set_sinks(rr.FileSink(str(self.path)), rr.GrpcSink(live_url), default_blueprint=bp)
         self.rec = rec
         self.recording_id = recording_id
         self._half = np.array([car_size_m[0] / 2, car_size_m[1] / 2], dtype=np.float32)
