@@ -44,19 +44,21 @@ class Progress:
     """The one progress display of ``run`` and ``sweep``: a tqdm bar on stderr, only on a terminal.
 
     It counts ``unit`` (ticks for a run, variants for a sweep) and shows, beside tqdm's own rate,
-    the rate in ticks/s and car-steps/s: ``ticks_per_unit`` ticks of ``cars`` cars make one unit.
+    the rate in ticks/s and car-steps/s: ``ticks_per_unit`` ticks of ``cars`` cars make one unit
+    (``approximate``: marked ``~``, for a sweep whose variants differ in length or size).
     Quiet (draws nothing, costs nothing) when stderr is not a terminal; it appears after
     ``delay_s`` so short runs do not flash a bar.
     """
 
     def __init__(self, total: int, *, unit: str, desc: str, cars: int, ticks_per_unit: float = 1.0,
-                 enabled: bool | None = None, delay_s: float = 1.0):
+                 approximate: bool = False, enabled: bool | None = None, delay_s: float = 1.0):
         from tqdm import tqdm
 
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
         self.cars = cars
         self.unit = unit
         self.ticks_per_unit = ticks_per_unit
+        self.approx = "~" if approximate else ""
         self.note = ""
         self.bar = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, disable=not self.enabled, leave=False,
                         dynamic_ncols=True, mininterval=0.5, delay=delay_s, smoothing=0.2)
@@ -64,7 +66,7 @@ class Progress:
     def rates(self) -> tuple[float, float] | None:
         """(ticks/s, car-steps/s) at tqdm's smoothed rate, or ``None`` before there is one."""
         rate = self.bar.format_dict.get("rate") if self.enabled else None
-        if not rate:
+        if not rate or self.ticks_per_unit <= 0:
             return None
         ticks = rate * self.ticks_per_unit
         return ticks, ticks * self.cars
@@ -75,8 +77,9 @@ class Progress:
             return
         self.note = note or self.note
         r = self.rates()
+        a = self.approx
         postfix = [] if r is None else [f"{r[1]:,.0f} car-steps/s"] if self.unit == "tick" else [
-            f"{r[0]:,.0f} ticks/s", f"{r[1]:,.0f} car-steps/s"]  # a run's tqdm rate is already in ticks/s
+            f"{a}{r[0]:,.0f} ticks/s", f"{a}{r[1]:,.0f} car-steps/s"]  # a run's tqdm rate is already in ticks/s
         postfix += [self.note] if self.note else []
         self.bar.set_postfix_str(", ".join(postfix), refresh=False)
         self.bar.update(done - self.bar.n)

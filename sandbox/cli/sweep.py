@@ -5,10 +5,9 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import time
 from pathlib import Path
 
-from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, Progress, writable
 
 __all__ = ["add_parser", "run"]
 
@@ -36,39 +35,19 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-class _Bar:
-    """A progress bar on a terminal (stderr); silent otherwise."""
+def _work(sweep) -> tuple[float, int, bool]:
+    """(ticks, cars) of one variant, from the base scenario with the fixed overrides, and whether the
+    sweep varies them (then the rates are approximate); (0, 0, False) if the base alone does not validate."""
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.spec.scenario import ScenarioError
 
-    def __init__(self, enabled: bool, total: int):
-        self.enabled = enabled and total > 0
-        self.total = total
-        self.start = time.perf_counter()
-        self.failed = 0
-        self.shown = False
-
-    def __call__(self, row: dict, done: int, total: int) -> None:
-        if row.get("status") not in ("completed", "fault"):
-            self.failed += 1
-        self.tick(done, total)
-
-    def tick(self, done: int, total: int) -> None:
-        if not self.enabled or total <= 0:
-            return
-        elapsed = time.perf_counter() - self.start
-        frac = done / total
-        left = f"{elapsed / frac - elapsed:5.0f} s left" if frac > 0 else "first results pending"
-        width = 30
-        fill = int(round(width * frac))
-        bad = f", {self.failed} failed" if self.failed else ""
-        sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {done}/{total}{bad}, "
-                         f"{elapsed:4.0f} s, {left} ")
-        sys.stderr.flush()
-        self.shown = True
-
-    def done(self) -> None:
-        if self.shown:
-            sys.stderr.write("\r" + " " * 90 + "\r")
-            sys.stderr.flush()
+    try:
+        scn = parse_scenario(sweep.scenario_text, str(sweep.scenario), list(sweep.fixed_overrides))
+    except ScenarioError:
+        return 0.0, 0, False
+    cars = scn.formation.levels * scn.formation.per_level if scn.formation else len(scn.cars)
+    varied = any(p.startswith(("time.", "formation.", "cars")) for p in sweep.params)
+    return float(scn.time.ticks), cars, varied
 
 
 def run(args) -> int:
@@ -105,7 +84,15 @@ def run(args) -> int:
     record = sweep.record if args.record is None else args.record
     print(f"{sweep.name}: {len(variants)} variants of {sweep.scenario} on {executor.describe()}"
           f"{', recording each' if record else ''}")
-    bar = _Bar(sys.stderr.isatty(), len(variants))
+    ticks, cars, varied = _work(sweep)
+    bar = Progress(len(variants), unit="variant", desc=sweep.name, cars=cars, ticks_per_unit=ticks,
+                   approximate=varied)
+    failed = 0
+
+    def on_row(row: dict, done: int, to_run: int) -> None:
+        nonlocal failed
+        failed += row.get("status") not in ("completed", "fault")
+        bar.update_to(done, f"{failed} failed" if failed else "")
     previous = signal.getsignal(signal.SIGTERM)
 
     def _on_term(signum, frame):
@@ -113,11 +100,11 @@ def run(args) -> int:
 
     signal.signal(signal.SIGTERM, _on_term)
     try:
-        result = run_sweep(sweep, executor, out, record=record, retry_failed=args.retry_failed, on_row=bar,
-                           on_wait=bar.tick)
+        result = run_sweep(sweep, executor, out, record=record, retry_failed=args.retry_failed, on_row=on_row,
+                           on_wait=lambda done, to_run: bar.update_to(done))
     finally:
         signal.signal(signal.SIGTERM, previous)
-        bar.done()
+        bar.close()
     counts = ", ".join(f"{n} {s}" for s, n in sorted(result.counts.items())) or "no rows"
     print(f"  ran {result.ran} of {result.total} variants ({result.skipped} already in the table) "
           f"in {result.wall_s:.1f} s wall; table: {counts}")
