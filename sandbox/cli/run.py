@@ -55,15 +55,7 @@ def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None, live
     """The run's rerun recorder writing to ``out`` (the path was checked writable), and streaming to ``live``."""
     from sandbox.run.assembly import recorder_for
 
-    if live is None:
-        return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id)
-    # recorder_for has no live sink yet (sandbox/run/assembly.py): the same call it makes, with one.
-    import uuid
-
-    from sandbox.io.recording import RerunRecorder
-
-    return RerunRecorder.for_scenario(out, scn, recording_id=str(uuid.uuid4()), command=list(sys.argv),
-                                      cone_car_id=cone_car_id, live_url=live)
+    return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id, live_url=live)
 
 
 #: How a rerun gRPC URL may start (rerun's own ``--connect`` takes these).

@@ -23,8 +23,9 @@ __all__ = ["observers_for", "recorder_for"]
 
 def recorder_for(scn: Scenario, out: str | Path | None, *, recording_id: str | None = None,
                  command: Sequence[str] | None = None, cone_car_id: int | None = None,
-                 properties: dict | None = None) -> Recorder:
-    """The recorder of a run of ``scn`` writing to ``out`` (``None``: a recorder that keeps nothing).
+                 properties: dict | None = None, live_url: str | None = None) -> Recorder:
+    """The recorder of a run of ``scn`` writing to ``out`` (``None``: a recorder that keeps nothing),
+    and streaming to the viewer at ``live_url`` as well when one is given (``laneless run --spawn/--connect``).
 
     A fresh recording id is drawn unless one is given: runs with other seeds
     or overrides never merge in the viewer.
@@ -35,7 +36,7 @@ def recorder_for(scn: Scenario, out: str | Path | None, *, recording_id: str | N
 
     return RerunRecorder.for_scenario(out, scn, recording_id=recording_id or str(uuid.uuid4()),
                                       command=list(command or ()),
-                                      cone_car_id=cone_car_id, properties=properties)
+                                      cone_car_id=cone_car_id, properties=properties, live_url=live_url)
 
 
 def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bool = True,
