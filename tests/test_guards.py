@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -150,32 +151,50 @@ def test_injected_faults_stop_the_run(monkeypatch, paper_steady_scenario, value,
 BASE = TUNNEL.read_text().split("expect:")[0]
 
 
-@pytest.mark.parametrize("override, message", [
-    ("laws.y.b=20", "x.yaml:16: laws.y.b: b*W*dt = 2 must be <= 1 for a stable integration at dt_s=0.1: "
-                    "use b <= 10 or time.dt_s <= 0.05 (got b=20)"),
-    ("laws.x.k=60", "x.yaml:17: laws.x.k: k*W*dt^2 = 0.6 must be <= 0.5 for a stable integration at dt_s=0.1: "
-                    "use k <= 50 or time.dt_s <= 0.09129 (got k=60)"),
-])
-def test_unstable_gains_refused_with_the_limit(override, message):
-    key, value = override.split("=")
-    axis, gain = key.split(".")[1:]
-    text = BASE.replace(f"  {axis}: {{b: 0.8, k: 0.05, g_m:", f"  {axis}: {{b: {value if gain == 'b' else 0.8}, "
-                        f"k: {value if gain == 'k' else 0.05}, g_m:")
+def _tick_map_radius(b: float, k: float, dt: float) -> float:
+    """Spectral radius of one tick for one mode (mu = W = 1, one substep), written out here: the command
+    a = -k e - b v is held while pymunk moves the body with its old velocity (e += dt v), then v += dt a."""
+    return float(max(abs(np.linalg.eigvals(np.array([[1.0, dt], [-k * dt, 1.0 - b * dt]])))))
+
+
+def _largest_stable_dt(b: float, k: float) -> float:
+    lo, hi = 1e-6, 10.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _tick_map_radius(b, k, mid) < 1.0 else (lo, mid)
+    return lo
+
+
+def _with_gains(axis: str, b: float, k: float) -> str:
+    return BASE.replace(f"  {axis}: {{b: 0.8, k: 0.05, g_m:", f"  {axis}: {{b: {b}, k: {k}, g_m:")
+
+
+@pytest.mark.parametrize("axis, b, k", [("y", 25.0, 0.05), ("x", 0.8, 450.0)])
+def test_unstable_gains_refused_with_the_limit(axis, b, k):
+    """Gains whose per-tick map diverges are refused at load time, at time.dt_s, with the radius and the limit."""
     with pytest.raises(ScenarioError) as err:
-        parse_scenario(text, "x.yaml")
-    assert err.value.problems == [message]
+        parse_scenario(_with_gains(axis, b, k), "x.yaml")
+    (msg,) = err.value.problems
+    assert msg.startswith("x.yaml:12: time.dt_s: the per-tick map is unstable for ") and f"(laws.{axis};" in msg
+    m = re.search(r"spectral radius ([0-9.]+)\); largest stable dt is ([0-9.e-]+) s", msg)
+    assert m, msg
+    assert float(m.group(1)) == pytest.approx(_tick_map_radius(b, k, 0.1), rel=1e-3)
+    assert float(m.group(2)) == pytest.approx(_largest_stable_dt(b, k), rel=1e-3)
 
 
 def test_stability_limit_is_the_real_one():
-    """Just inside the b*W*dt limit the run is stable; well past it the guard stops a diverging run."""
-    ok = parse_scenario(BASE.replace("b: 0.8, k: 0.05, g_m: 15", "b: 9.9, k: 0.05, g_m: 15"), "x.yaml")
-    assert ok.laws.y.b == 9.9
+    """Just inside the per-tick limit the run is accepted and stable; past it the guard stops a diverging run."""
+    b_max = 2.0 / 0.1 + 0.05 * 0.1 / 2  # where the real eigenvalue reaches -1: 4 - 2 b dt + k dt^2 = 0
+    assert _tick_map_radius(0.99 * b_max, 0.05, 0.1) < 1.0 < _tick_map_radius(1.01 * b_max, 0.05, 0.1)
+    ok = parse_scenario(_with_gains("y", round(0.99 * b_max, 3), 0.05), "x.yaml")
+    with pytest.raises(ScenarioError):
+        parse_scenario(_with_gains("y", round(1.01 * b_max, 3), 0.05), "x.yaml")
     from dataclasses import replace
 
     from sandbox.spec.scenario import AxisLaw
 
-    # Bypass validation to show what the refusal prevents: b*W*dt = 2.5 diverges.
-    bad = replace(ok, laws=replace(ok.laws, y=AxisLaw(25.0, 0.05, 15.0)), cars=ok.cars[:1])
+    # Bypass validation to show what the refusal prevents: b = 1.25 b_max diverges.
+    bad = replace(ok, laws=replace(ok.laws, y=AxisLaw(1.25 * b_max, 0.05, 15.0)), cars=ok.cars[:1])
     out = simulate(bad, observers=[ContactGuard.for_scenario(bad)])
     assert out.status == "fault" and ("exceed" in out.message or "non-finite" in out.message)
 

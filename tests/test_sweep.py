@@ -139,9 +139,9 @@ def test_sweep_files_are_told_apart_from_scenarios(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert f"{path}: ok (sweep small: 1 variants of {BASE})" in proc.stdout
     assert "paper_gains.sweep.yaml: ok (sweep paper_gains: 49 variants" in proc.stdout
-    bad = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0]}\n", "bad.sweep.yaml")
+    bad = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 25.0]}\n", "bad.sweep.yaml")
     proc = run_cli("validate", str(bad))
-    assert proc.returncode == 2 and "variant 1 (1 of 2): laws.y.b: b*W*dt = 2" in proc.stderr
+    assert proc.returncode == 2 and "variant 1 (1 of 2): " in proc.stderr and "time.dt_s: the per-tick map is unstable for b = 25" in proc.stderr
     proc = run_cli("analyze", str(path))
     assert proc.returncode == 2 and "run it with `laneless sweep" in proc.stderr
     plain = tmp_path / "plain.yaml"
@@ -239,7 +239,7 @@ def test_cli_sweep_exit_code_failed_variant_and_checks(tmp_path):
     against its (overridden) ``expect:`` bounds as ``laneless check`` does."""
     path = write_sweep(tmp_path, """
 grid:
-  laws.y.b: [0.4, 20.0]
+  laws.y.b: [0.4, 25.0]
   expect.max_level_gap_error_m: [0.01, 1000]
 measure: [max_level_gap_error_m]
 check: true
@@ -257,7 +257,7 @@ check: true
     assert tight["check"] == f"fail: max_level_gap_error_m <= 0.01 (measured {measured})"
     assert loose["check"] == "pass"
     assert bad["status"] == "invalid" and bad["max_level_gap_error_m"] == "" and bad["check"] == ""
-    assert "laws.y.b" in bad["message"] and "b*W*dt" in bad["message"]
+    assert "time.dt_s" in bad["message"] and "per-tick map is unstable" in bad["message"]
     # A sweep none of whose variants is a valid scenario is refused before anything runs.
     nothing = write_sweep(tmp_path, "grid: {laws.y.bogus: [1, 2]}\n", "nothing.sweep.yaml")
     proc = run_cli("sweep", str(nothing), "--out", str(tmp_path / "n"))
@@ -372,10 +372,11 @@ def test_sweep_plot_draws_the_map_and_the_theory(gains_sweep, tmp_path):
 
 
 def test_validate_sweep_reports_variant_problems_once(tmp_path):
-    path = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 20.0, 30.0]}\n")
+    path = write_sweep(tmp_path, "grid: {laws.y.b: [0.4, 25.0, 30.0]}\n")
     sweep, lines = validate_sweep(path)
     assert len(plan(sweep)) == 3 and len(lines) == 2
-    assert lines[0].startswith(f"{path}: variant 1 (1 of 3): laws.y.b: b*W*dt = 2")
+    assert lines[0].startswith(f"{path}: variant 1 (1 of 3): ")
+    assert "time.dt_s: the per-tick map is unstable for b = 25" in lines[0]
     assert validate_sweep(SCENARIOS / "paper_gains.sweep.yaml")[1] == []
 
 
