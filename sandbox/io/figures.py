@@ -69,9 +69,9 @@ def _title(rec: Recording) -> str:
 
 def default_times(rec: Recording) -> list[float]:
     """Snapshot times when none are given: before, during and after the scenario's first scheduled event
-    (during = the recorded frame, between it and the next event at another time, where some car is
-    furthest from where it was before, in the leader's frame); without events the start, 40 % of the
-    way and the end."""
+    (during = the recorded frame, between it and the next event at another time, that is furthest, in
+    the leader's frame, both from the formation before it and from the formation at the end of that
+    interval); without events the start, 40 % of the way and the end."""
     t = rec.t_s
     if not rec.scripted:
         return [float(t[0]), float(t[int(0.4 * (rec.n_frames - 1))]), float(t[-1])]
@@ -82,10 +82,14 @@ def default_times(rec: Recording) -> list[float]:
     b = float(before[-1]) if before.size else float(t[0])
     window = np.flatnonzero((t >= first) & (t < stop))
     if window.size:
-        k0 = max(before.size - 1, 0)
-        rel0 = rec.y_m[k0] - rec.leader_y_m[k0]
         rel = rec.y_m[window] - rec.leader_y_m[window, None]
-        dist = np.nanmax(np.hypot(rec.x_m[window] - rec.x_m[k0], rel - rel0), axis=1)
+
+        def away(k: int) -> np.ndarray:
+            return np.nanmax(np.hypot(rec.x_m[window] - rec.x_m[k], rel - (rec.y_m[k] - rec.leader_y_m[k])), axis=1)
+
+        # Furthest from both where the formation was before and where it is at the end of the window:
+        # the middle of a lasting change, the peak of a passing one.
+        dist = np.minimum(away(max(before.size - 1, 0)), away(int(window[-1])))
         d = float(t[window[int(np.nanargmax(dist))]])
     else:
         d = float(first)

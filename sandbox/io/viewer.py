@@ -54,12 +54,12 @@ def vulkan_available() -> tuple[bool, str]:
 def _native_binary() -> str | None:
     """The native viewer binary of this rerun-sdk (``rerun_cli/rerun``), started directly so that its
     arguments (``--bind``) and environment are ours; else the ``rerun`` launcher."""
-    try:
-        import rerun_cli
-    except ImportError:
-        return rerun_executable()
-    native = Path(rerun_cli.__file__).parent / "rerun"
-    return str(native) if native.is_file() else rerun_executable()
+    import importlib.util
+
+    spec = importlib.util.find_spec("rerun_cli")  # the wheel's package holding the binary (located, not imported)
+    dirs = list(spec.submodule_search_locations or ()) if spec is not None else []
+    native = Path(dirs[0]) / "rerun" if dirs else None
+    return str(native) if native is not None and native.is_file() else rerun_executable()
 
 
 #: The only address the viewer's servers listen on.
