@@ -219,7 +219,9 @@ def test_inspect_prints_every_failed_assumption(b4_run):
     head = lines.index(f"assumptions failed during the run: {len(failed)}")
     shown = lines[head + 1: head + 1 + len(failed)]
     for (name, f), line in zip(failed.items(), shown):
-        assert line.startswith(f"  {name}: from t = {f['first_t_s']:g} s, {f['episodes']} episode")
+        assert line.startswith(f"  {name}: from t = {f['first_t_s']:g} s, ")
+        assert f", {f['episodes']} episode" in line and f", {f['ticks']} ticks" in line
+        assert not f["cars"] or f"cars {', '.join(str(c) for c in f['cars'])}" in line
         assert line.endswith(f": {f['detail']}")
     # --events: the monitor's assumption events are listed among the events, at most N.
     starts = [f"theory: {name} starts failing: " for name in failed]

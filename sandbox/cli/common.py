@@ -87,3 +87,34 @@ class Progress:
     def close(self) -> None:
         """Clear the bar (a finished command prints its own summary)."""
         self.bar.close()
+
+
+def fmt_time_s(t) -> str:
+    """A time in seconds as the reports print it (? when unknown)."""
+    return f"{t:g} s" if isinstance(t, (int, float)) else "?"
+
+
+def assumption_lines(failed: dict) -> list[str]:
+    """One line per failed assumption of a run summary's ``analysis.assumptions_failed``: which, from when
+    (and the spans), how many episodes and ticks, which cars, and the last detail; whichever fields are present."""
+    lines = []
+    for name, f in failed.items():
+        f = f if isinstance(f, dict) else {"detail": str(f)}
+        parts = []
+        if f.get("first_t_s") is not None:
+            parts.append(f"from t = {fmt_time_s(f['first_t_s'])}")
+        spans = f.get("spans")
+        if spans:
+            shown = ", ".join(f"{fmt_time_s(sp.get('from_s'))}.."
+                              + (fmt_time_s(sp["to_s"]) if sp.get("to_s") is not None else "the end") for sp in spans[:5])
+            parts.append(f"spans {shown}" + (f" and {len(spans) - 5} more" if len(spans) > 5 else ""))
+        if f.get("episodes") is not None:
+            parts.append(f"{f['episodes']} episode{'s' * (f['episodes'] != 1)}")
+        if f.get("ticks") is not None:
+            parts.append(f"{f['ticks']} tick{'s' * (f['ticks'] != 1)}")
+        cars = f.get("cars")
+        if cars:
+            parts.append("cars " + ", ".join(map(str, cars[:10])) + (f" and {len(cars) - 10} more" if len(cars) > 10 else ""))
+        detail = f.get("detail")
+        lines.append(f"  {name}: {', '.join(parts) or 'failed'}" + (f": {detail}" if detail else ""))
+    return lines

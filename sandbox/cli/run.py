@@ -12,7 +12,16 @@ import time
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, Progress, json_safe, writable
+from sandbox.cli.common import (
+    EXIT_FAULT,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    InputError,
+    Progress,
+    assumption_lines,
+    json_safe,
+    writable,
+)
 from sandbox.io.catalog import locate
 from sandbox.io.scenario import load_scenario
 from sandbox.spec.scenario import Scenario
@@ -196,12 +205,24 @@ def run(args) -> int:
         ana = an.get("graphs_analysed", an["graphs_seen"])
         lyap = {a: ("found" if an["lyapunov"][a]["found"] else
                     f"none (first uncovered: {an['lyapunov'][a].get('first_uncovered') or 'n/a'})") for a in ("y", "x")}
-        print(f"  theory: margins Y {an['margins']['y']['final']:.4g}, X {an['margins']['x']['final']:.4g} 1/s "
-              + (f"({per_tick}, worst graph) " if per_tick else "")
-              + f"({an['graphs_seen']['y']} Y / {an['graphs_seen']['x']} X graphs seen, {ana['y']} / {ana['x']} "
-              f"analysed); settling predicted "
-              f"{st_['y']['predicted_s']:.4g} s, measured {st_['y']['measured_s']} s (Y); ideal twin gap "
-              f"{summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate Y {lyap['y']}, X {lyap['x']}")
+        measured = st_["y"]["measured_s"]
+        print(f"  theory: margins Y {an['margins']['y']['final']:.4g}, X {an['margins']['x']['final']:.4g} 1/s"
+              + (f"; {per_tick} (worst graph)" if per_tick else "")
+              + f"; graphs seen Y {an['graphs_seen']['y']}, X {an['graphs_seen']['x']}, analysed Y {ana['y']}, "
+              f"X {ana['x']}")
+        print(f"  settling (Y): predicted {st_['y']['predicted_s']:.4g} s, measured "
+              + (f"{measured:.4g} s" if isinstance(measured, (int, float)) else "not settled by the end")
+              + f"; ideal twin gap {summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate "
+              f"Y {lyap['y']}, X {lyap['x']}")
+    lv = summary.get("levels")
+    if lv:
+        print(f"  levels ({lv['rule']} rule): {lv['start']} at the start, {lv['end']} at the end"
+              + (f" ({lv['changes']} changes, between {lv['fewest']} and {lv['most']})" if lv["changes"] else ""))
+    failed = an.get("assumptions_failed") if an else None
+    if failed:
+        print(f"  assumptions failed during the run: {len(failed)}")
+        for line in assumption_lines(failed):
+            print("  " + line)
     print(f"  contacts: car-car {col['car_car']}, car-wall {col['car_wall']}, car-obstacle {col['car_obstacle']}")
     sw, fired = summary.get("switches", {}), summary.get("events", [])
     if sw or fired:

@@ -92,16 +92,46 @@ class _Targets(NamedTuple):
     C: bytes
 
 
+#: Failure spans kept per assumption in the summary (the count of episodes is always exact).
+SPANS_KEPT = 50
+
+
 @dataclass
 class _Failure:
-    """One assumption's failures over the run."""
+    """One assumption's failures over the run: when, for how long, which cars."""
 
     first_t_s: float
     detail: str
     episodes: int = 0
+    ticks: int = 0
+    """Ticks it failed on, over every closed episode."""
+    cars: set[int] = field(default_factory=set)
+    spans: list[dict] = field(default_factory=list)
+    """{from_s, to_s} of each episode (to_s None while it still fails), the first SPANS_KEPT."""
+    since_tick: int | None = None
 
-    def as_dict(self) -> dict:
-        return {"first_t_s": self.first_t_s, "episodes": self.episodes, "detail": self.detail}
+    def start(self, tick: int, t_s: float, detail: str, cars: tuple[int, ...]) -> None:
+        self.episodes += 1
+        self.detail = detail
+        self.cars.update(cars)
+        self.since_tick = tick
+        if len(self.spans) < SPANS_KEPT:
+            self.spans.append({"from_s": t_s, "to_s": None})
+
+    def update(self, cars: tuple[int, ...]) -> None:
+        """Still failing at a later analysis: the cars it names join (the detail stays the episode's first)."""
+        self.cars.update(cars)
+
+    def stop(self, tick: int, t_s: float) -> None:
+        self.ticks += tick - self.since_tick
+        self.since_tick = None
+        if self.spans and self.spans[-1]["to_s"] is None:
+            self.spans[-1]["to_s"] = t_s
+
+    def as_dict(self, last_tick: int) -> dict:
+        ongoing = last_tick - self.since_tick + 1 if self.since_tick is not None else 0
+        return {"first_t_s": self.first_t_s, "episodes": self.episodes, "ticks": self.ticks + ongoing,
+                "cars": sorted(self.cars), "spans": [dict(sp) for sp in self.spans], "detail": self.detail}
 
 
 @dataclass
@@ -184,6 +214,7 @@ class TheoryMonitor:
         self._worst_discrete: dict[str, DiscreteStability] = {}
         self._last_graphs: tuple[Graph | None, Graph | None] = (None, None)
         self._failing: dict[str, str] = {}
+        self._tick = 0
         self._failures: dict[str, _Failure] = {}
         self._margins: dict[str, list[float]] = {"y": [], "x": []}
         self._certs: dict[tuple, Certificate] = {}
@@ -254,23 +285,27 @@ class TheoryMonitor:
                 if worst is None or d.spectral_radius > worst.spectral_radius:
                     self._worst_discrete[axis] = d
         self.sink.scalars(view.tick, view.t_s, values)
-        now = {k: v.detail for k, v in pair.failing().items()}
-        for name, detail in now.items():
+        now = pair.failing()
+        for name, check in now.items():
+            log = self._failures.get(name)
             if name not in self._failing:
-                self.sink.event(view.tick, view.t_s, f"theory: {name} starts failing: {detail}", "WARN")
-                log = self._failures.setdefault(name, _Failure(view.t_s, detail))
-                log.episodes += 1
-                log.detail = detail
+                self.sink.event(view.tick, view.t_s, f"theory: {name} starts failing: {check.detail}", "WARN")
+                log = self._failures.setdefault(name, _Failure(view.t_s, check.detail))
+                log.start(view.tick, view.t_s, check.detail, check.cars)
+            else:
+                log.update(check.cars)
         for name in self._failing:
             if name not in now:
                 self.sink.event(view.tick, view.t_s, f"theory: {name} holds again", "INFO")
-        self._failing = now
+                self._failures[name].stop(view.tick, view.t_s)
+        self._failing = {k: v.detail for k, v in now.items()}
         for axis, a in (("y", pair.y), ("x", pair.x)):
             if not a.stable:
                 self.sink.event(view.tick, view.t_s, f"theory: {axis.upper()} graph not stable "
                                 f"(margin {a.margin:.4g}; {a.ren_atkins.detail})", "WARN")
 
     def on_tick(self, view: TickView) -> None:
+        self._tick = view.tick
         n = view.layout.n_cars
         if self._ids is None:
             self._ids, self._n = view.ids, n
@@ -350,6 +385,8 @@ class TheoryMonitor:
         eq = pair.eq
         if eq.y_offset_m is not None and eq.x_m is not None:
             self.sink.ghosts(view.tick, view.t_s, eq.x_m, view.leader_y - eq.y_offset_m, view.sensed.levels)
+        else:  # no current prediction: the ghosts go (the recorder logs why)
+            self.sink.ghosts(view.tick, view.t_s, None, None)
         self._final = FinalFrame(view.t_s, np.array(view.state.x), np.array(view.state.y), view.leader_y,
                                  np.array(view.sensed.levels))
 
@@ -421,7 +458,7 @@ class TheoryMonitor:
             "margins": margins,
             "initial": init.as_dict(self._ids),
             "final": pair.as_dict(self._ids),
-            "assumptions_failed": {name: f.as_dict() for name, f in self._failures.items()},
+            "assumptions_failed": {name: f.as_dict(self._tick) for name, f in self._failures.items()},
             "equilibrium": {"predicted": pair.eq.as_dict(self._ids), "measured": self._measured()},
             "settling_time_s": {axis: self._settling(axis) for axis in ("y", "x")},
             "lyapunov": lyap,

@@ -26,6 +26,8 @@ class Check:
 
     holds: bool
     detail: str
+    cars: tuple[int, ...] = ()
+    """Ids of the cars that break it (empty when it holds, or when no car is to blame)."""
 
     def as_dict(self) -> dict:
         return {"holds": bool(self.holds), "detail": self.detail}
@@ -158,13 +160,15 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
     out["spanning_tree"] = Check(
         missing.size == 0,
         f"every car has a directed path from {root_name}" if missing.size == 0 else
-        f"cars {fmt_list(int(ids[i]) for i in missing)} have no directed path from {root_name}")
+        f"cars {fmt_list(int(ids[i]) for i in missing)} have no directed path from {root_name}",
+        tuple(int(ids[i]) for i in missing))
     # Equal in-weight W (Theorems 3.1, 5.1).
     off = np.flatnonzero(np.abs(wi - W) > 1e-9 * max(W, 1.0))
     out["equal_in_weight"] = Check(
         off.size == 0,
         f"every car's in-weight is W = {W:g}" if off.size == 0 else
-        f"in-weight differs from W = {W:g} at cars {fmt_list(f'{int(ids[i])} ({wi[i]:.4g})' for i in off)}")
+        f"in-weight differs from W = {W:g} at cars {fmt_list(f'{int(ids[i])} ({wi[i]:.4g})' for i in off)}",
+        tuple(int(ids[i]) for i in off))
     # A5: influence within one level.
     car = car_edges(g, n)
     s, t = g.src[car], g.tgt[car]
@@ -185,10 +189,12 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
         rule = "from the car's own level or the one above"
     bad_edges = [f"{lab(a)}->{lab(b)} (levels {levels[a]}->{levels[b]})" for a, b in zip(s[bad], t[bad])]
     bad_edges += [f"{lab(g.src[e])}->{lab(g.tgt[e])}" for e in bad_lead]
+    bad_cars = np.unique(np.concatenate((t[bad], g.tgt[bad_lead]))).astype(np.int64)
     out["one_level"] = Check(
         not bad_edges,
         f"every influence comes {rule}" if not bad_edges else
-        f"edges reaching beyond one level: {fmt_list(bad_edges)}")
+        f"edges reaching beyond one level: {fmt_list(bad_edges)}",
+        tuple(int(ids[i]) for i in bad_cars if i < n))
     # Corollary (Section V, Obstacles).
     obs_t = np.unique(g.tgt[obstacle])
     other = np.zeros(n, dtype=bool)
@@ -199,6 +205,7 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
         ("no car sees an obstacle" if obs_t.size == 0 else
          f"every car that sees an obstacle also sees another node (cars {fmt_list(int(ids[i]) for i in obs_t)})")
         if lonely.size == 0 else
-        f"cars {fmt_list(int(ids[i]) for i in lonely)} see only an obstacle")
+        f"cars {fmt_list(int(ids[i]) for i in lonely)} see only an obstacle",
+        tuple(int(ids[i]) for i in lonely))
     return out
 
