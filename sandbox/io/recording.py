@@ -110,6 +110,7 @@ class _Rows:
 
 
 _SCALARS = {"scalars": (rr.Scalars, "scalars")}
+_CENTERS = {"centers": (rr.Boxes2D, "centers")}
 #: Entities logged every frame (buffered, sent as columns): field -> (archetype or None for AnyValues, component).
 _DENSE: dict[L.Entity, dict[str, tuple]] = {
     L.WORLD: {"translation": (rr.Transform3D, "translation"), "scale": (rr.Transform3D, "scale")},
@@ -193,6 +194,7 @@ class RerunRecorder:
         self._arrow_tol = float(arrow_tolerance_m)
         self._per_car_max = int(per_car_series_max)
         self._rows = {entity: _Rows(entity, fields) for entity, fields in _DENSE.items()}
+        self._events: list[tuple[int, float, int, str, str]] = []  # (tick, t_s, index, text, level), sent with the rows
         self._last_flush = time.perf_counter()
         self._n_frames = 0
         self._n_events = 0
@@ -470,28 +472,42 @@ class RerunRecorder:
     def _send(self) -> None:
         for r in self._rows.values():
             r.send(self.rec)
+        if self._events:
+            tick, t_s, index, text, level = zip(*self._events)
+            self._events = []
+            self.rec.send_columns(L.EVENTS.path, indexes=[rr.TimeColumn(L.TICK, sequence=tick),
+                                                          rr.TimeColumn(L.SIM_TIME, duration=t_s),
+                                                          rr.TimeColumn(L.EVENT, sequence=index)],
+                                  columns=rr.TextLog.columns(text=text, level=level))
         self._last_flush = time.perf_counter()
 
     # ------------------------------------------------------------------ other entities
 
     def event(self, tick: int, t_s: float, text: str, level: str = "INFO") -> None:
         """One line of the event log. Each event also gets its own index on the
-        ``event`` timeline, so that several events of one tick all read back."""
-        self._time(tick, t_s)
-        self.rec.set_time(L.EVENT, sequence=self._n_events)
+        ``event`` timeline, so that several events of one tick all read back.
+        Buffered like the frames and sent as one chunk (a run that switches every tick
+        would otherwise pay one ``log`` call per switch)."""
+        self._events.append((int(tick), float(t_s), self._n_events, str(text), str(level)))
         self._n_events += 1
-        self.rec.log(L.EVENTS.path, rr.TextLog(text, level=level))
-        self.rec.disable_timeline(L.EVENT)
 
     def scalars(self, tick: int, t_s: float, values: dict[str, float]) -> None:
         """Log named values as time series ``metrics/<name>`` (a series is declared on first use)."""
-        self._time(tick, t_s)
         declared = self.__dict__.setdefault("_declared_series", set(METRICS))
         for name, value in values.items():
+            entity = L.metric(name)
             if name not in declared:
-                self.rec.log(L.metric(name).path, rr.SeriesLines(names=name), static=True)
+                self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
                 declared.add(name)
-            self.rec.log(L.metric(name).path, rr.Scalars(float(value)))
+            self._buffered(entity, _SCALARS).add(tick, t_s, scalars=[float(value)])
+
+    def _buffered(self, entity: L.Entity, fields: dict[str, tuple]) -> _Rows:
+        """The rows of ``entity`` sent with the frames' (created on first use): one chunk per flush, not a
+        ``log`` call each (a call costs ~50 us, far more when the machine is busy)."""
+        rows = self._rows.get(entity)
+        if rows is None:
+            rows = self._rows[entity] = _Rows(entity, fields)
+        return rows
 
     def ghosts(self, tick: int, t_s: float, x_m, y_m, levels=None, why: str | None = None) -> None:
         """Draw predicted equilibrium positions as ghost boxes (``world/ghosts``), in road coordinates.
@@ -513,7 +529,7 @@ class RerunRecorder:
         if self._ghosts_why:  # drawn again: the reason they were gone no longer holds
             self._ghosts_why = False
             self.rec.log(L.GHOSTS_WHY.path, rr.Clear(recursive=False))
-        self.rec.log(L.GHOSTS.path, rr.Boxes2D.from_fields(centers=xy))
+        self._buffered(L.GHOSTS, _CENTERS).add(tick, t_s, centers=xy)
         self._ghosts_shown = True
         if levels is not None:
             self._on_change(L.GHOSTS, _GHOST_LEVELS, tick, t_s, np.asarray(levels, dtype=np.uint16),
@@ -548,8 +564,7 @@ class RerunRecorder:
         if color is not None:
             self._on_change(path, f"{path}#colour", tick, t_s, np.asarray(color, dtype=np.uint8),
                             lambda v: rr.Boxes2D.from_fields(colors=[tuple(int(k) for k in v)]))
-        self._time(tick, t_s)
-        self.rec.log(path, rr.Boxes2D.from_fields(centers=c))
+        self._buffered(L.Entity(str(path)), _CENTERS).add(tick, t_s, centers=c)
         if labels is not None and path not in self._box_labels:
             self._box_labels.add(path)
             self.rec.log(path, rr.AnyValues(labels=pa.array([str(v) for v in labels])), static=True)
