@@ -82,7 +82,8 @@ def run(args) -> int:
     try:
         drawn = stability_map(m, png, theory=theory, threshold=args.threshold, log_color=args.log, title=title)
     except ImportError:
-        raise InputError("sweep-plot needs matplotlib: pip install 'laneless-sandbox[figures]'") from None
+        raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
+                         "pip install '.[figures]' (or pip install matplotlib)") from None
     failed = int(m.failed.sum())
     print(f"{png}: {m.xs.size} x {m.ys.size} cells of {args.metric} over {args.x} x {args.y}"
           f"{f', {failed} with failed runs' if failed else ''}")
@@ -96,15 +97,23 @@ def run(args) -> int:
         print("  predicted settling-time = run-length curve " + ("drawn" if drawn["settled_curve"] else
               "outside the map"))
         if args.threshold is not None:
-            _agreement(m, theory, args.threshold)
+            _agreement(m, theory, args.threshold, axis)
     elif note:
         print(f"  {note}")
     return EXIT_OK
 
 
-def _agreement(m, theory, threshold: float) -> None:
-    from sandbox.sweep.plot import agreement
+def _agreement(m, theory, threshold: float, axis: str) -> None:
+    from sandbox.sweep.plot import FINAL_ERRORS, agreement, final_error_axis
 
     for a in agreement(m, theory, threshold):
-        print(f"  agreement: {a.agree} of {a.cells} cells ({a.what} <=> measured {m.metric} <= {threshold:g}, run "
-              f"completed); predicted {a.predicted}, measured {a.measured}")
+        print(f"  agreement on {'stability' if a.name == 'stable' else 'settling'}: {a.agree} of {a.cells} cells "
+              f"(predicted {a.name}: {a.predicted_what}; measured {a.name}: {a.measured_what}); "
+              f"predicted {a.name} {a.predicted}, measured {a.name} {a.measured}")
+    measures = final_error_axis(m.metric)
+    if measures is None:
+        print(f"  no agreement on settling: {m.metric} is not an error of the final state "
+              f"({', '.join(FINAL_ERRORS)})")
+    elif "both" not in (axis, measures) and measures != axis:
+        print(f"  note: {m.metric} measures the {measures} axis, the theory drawn is the {axis} axis's "
+              f"(--axis {measures} or --axis both to compare like with like)")

@@ -17,10 +17,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sandbox.model.analysis import gamma_roots, settling_time_s
+from sandbox.model.analysis import SETTLING_FRACTION, gamma_roots, settling_time_s
 
-__all__ = ["AGGREGATES", "Agreement", "MapData", "Prediction", "TheoryOverlay", "agreement", "build_map",
-           "cell_edges", "predicted", "theory_overlay", "use_log"]
+__all__ = ["AGGREGATES", "FINAL_ERRORS", "Agreement", "MapData", "Prediction", "TheoryOverlay", "agreement",
+           "build_map", "cell_edges", "final_error_axis", "predicted", "theory_overlay", "use_log"]
 
 AGGREGATES = ("max", "mean", "median", "min")
 _OK = ("completed",)
@@ -125,13 +125,21 @@ class Prediction(NamedTuple):
 
 
 class Agreement(NamedTuple):
-    what: str
-    """The predicted property, for example ``predicted stable (margin < 0)``."""
+    """One property predicted and measured cell by cell (stability, or settling within the run)."""
+
+    name: str
+    """The property: ``stable`` or ``settled``."""
+    predicted_what: str
+    """What makes a cell predicted to have it, for example ``margin < 0``."""
+    measured_what: str
+    """What makes a cell measured to have it, for example ``the run completed``."""
     agree: int
     """Cells where prediction and measurement agree."""
     cells: int
     predicted: int
+    """Cells predicted to have the property."""
     measured: int
+    """Cells measured to have it."""
 
 
 def _num(text: str) -> float:
@@ -236,11 +244,28 @@ def theory_overlay(m: MapData, predict: Callable[[dict], Prediction], axis: str,
     return TheoryOverlay(m.x_centres, m.y_centres, margin, settle, duration, label)
 
 
+#: Figures of the run summary that are errors of the final state against the theory (Theorems 3.1
+#: and 4.1), with the axis whose settling they show (``both``: either axis's motion enters it).
+FINAL_ERRORS = {"max_level_gap_error_m": "y", "max_same_level_spread_m": "y", "max_lateral_error_m": "x",
+                "max_speed_error_mps": "both"}
+
+
+def final_error_axis(metric: str) -> str | None:
+    """The axis a final-state error figure measures (``y``, ``x``, ``both``), None for other figures
+    (contacts, gaps over the run, ...); a column may carry the figure's summary path."""
+    return FINAL_ERRORS.get(metric.rsplit(".", 1)[-1])
+
+
 def agreement(m: MapData, theory: TheoryOverlay, threshold: float) -> list[Agreement]:
-    """How often theory and measurement agree, cell by cell: stability (margin < 0 vs the run
-    completed with metric <= threshold) and settling (predicted settling time <= the run's
-    duration vs the same). Cells whose variants did not run (invalid, error) are left out;
-    a fault (the run diverged until a guard stopped it) counts as not settled."""
+    """How often theory and measurement agree, cell by cell, on two properties.
+
+    Stability: predicted margin < 0 against the run completing (a diverging run
+    is stopped by a guard, status fault). Settling: the slowest mode predicted to
+    decay to SETTLING_FRACTION within the run's duration against the measured
+    metric <= threshold at the run's end, run completed; only when the metric is a
+    final-state error (:data:`FINAL_ERRORS`), since a count or a gap over the run
+    says nothing about settling. Cells whose variants did not run (invalid,
+    error) are left out."""
     if theory.margin.shape != m.values.shape:  # fine grid: sample it at the cell centres
         lx, ly = m.log_x, m.log_y
         gx = np.log(theory.gx) if lx else theory.gx
@@ -252,10 +277,11 @@ def agreement(m: MapData, theory: TheoryOverlay, threshold: float) -> list[Agree
     else:
         margin, settle = theory.margin, theory.settling_s
     cells = (m.runs > 0) & ~m.unmeasured
-    measured = np.isfinite(m.values) & (m.values <= threshold) & ~m.failed
-    out = []
-    for what, pred in (("predicted stable (margin < 0)", margin < 0),
-                       (f"predicted settled within {theory.duration_s:g} s", settle <= theory.duration_s)):
-        out.append(Agreement(what, int((pred == measured)[cells].sum()), int(cells.sum()),
-                             int(pred[cells].sum()), int(measured[cells].sum())))
-    return out
+    pairs = [("stable", "margin < 0", "the run completed, no guard stopped it", margin < 0, ~m.failed)]
+    if final_error_axis(m.metric) is not None:
+        pairs.append(("settled",
+                      f"the slowest mode decays to {SETTLING_FRACTION:.0%} within the run's {theory.duration_s:g} s",
+                      f"{m.metric} <= {threshold:g} at the run's end, run completed",
+                      settle <= theory.duration_s, np.isfinite(m.values) & (m.values <= threshold) & ~m.failed))
+    return [Agreement(name, pw, mw, int((pred == meas)[cells].sum()), int(cells.sum()), int(pred[cells].sum()),
+                      int(meas[cells].sum())) for name, pw, mw, pred, meas in pairs]

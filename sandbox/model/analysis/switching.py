@@ -48,9 +48,10 @@ def paper_form_check(L: np.ndarray, k: float, b: float, seed: int = 0) -> Check:
         asym = float(np.abs(Rstar - Rstar.T).max() / max(np.abs(Rstar).max(), 1e-300))
     except np.linalg.LinAlgError:
         asym = math.nan
-    return Check(False, f"top-left block of Gamma^T P + P Gamma is {worst_tl:g} for every R (q = {q:.4g}), so it "
-                        f"is never negative definite (largest eigenvalue {max_eig:.3g} > 0 for R = I and a random "
-                        f"R); the R that makes it semidefinite, L~^-T/(kq), has relative asymmetry {asym:.3g}")
+    return Check(False, f"Gamma^T P + P Gamma has a top-left block of {worst_tl:g} for every R, so it is never "
+                        f"negative definite: with q = {q:.4g} its largest eigenvalue over R = I and a random R is "
+                        f"{max_eig:.3g}; the only R that makes it semidefinite, L~^-T/(kq), has relative asymmetry "
+                        f"{asym:.3g}, so it is not symmetric unless L~ is")
 
 
 @dataclass(frozen=True)
