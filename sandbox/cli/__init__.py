@@ -3,31 +3,66 @@
 Each command lives in its own module of this package and exposes
 ``add_parser(subparsers)`` and ``run(args) -> int``; :data:`COMMANDS` lists them.
 
-Exit codes: 0 done, 1 the run stopped on a numerical fault (or, for
-``check``, an expectation failed), 2 bad input (a clear message, no
-traceback), 130 interrupted (Ctrl-C or SIGTERM; the recording and summary
-still hold everything up to then).
+Exit codes (every command; also in ``laneless --help``):
+
+- 0 done;
+- 1 the run stopped on a numerical fault (for ``check``: an expectation failed; for ``sweep``:
+  a variant did not run);
+- 2 bad input: a clear message, no traceback, and nothing ran. This includes an output path that
+  is a folder, a FIFO or a socket, or that equals an input or another output (character devices
+  such as ``/dev/null`` and ``/dev/stdout`` are allowed);
+- 3 an I/O failure (disk full, read-only file system, device error) while reading or writing:
+  one line naming the file; the run summary still goes wherever it can be written and says
+  when the recording is incomplete;
+- 130 interrupted (Ctrl-C or SIGTERM, at any moment; the recording and summary still hold
+  everything up to then, a second signal stops the simulation at once but the summary is still
+  written).
 """
 
 from __future__ import annotations
 
-import argparse
-import importlib
+import errno
 import os
+import signal
 import sys
 
 from sandbox._version import __version__
-from sandbox.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError
-from sandbox.spec.scenario import ScenarioError
+from sandbox.cli.common import (
+    EXIT_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_IO,
+    EXIT_OK,
+    InputError,
+    OutputFailure,
+    os_message,
+)
 
-__all__ = ["COMMANDS", "main"]
+__all__ = ["COMMANDS", "EPILOG", "main"]
 
 #: Command modules of this package, in the order ``--help`` lists them.
 COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze", "inspect", "validate", "schema", "list", "show", "figures", "snapshot"]
 
+#: The exit codes, as ``laneless --help`` ends.
+EPILOG = ("exit codes: 0 done; 1 a numerical fault (check: an expectation failed; sweep: a variant did not run); "
+          "2 bad input, nothing ran (also an output that is a folder, FIFO or socket, or equals an input or another "
+          "output); 3 an I/O failure (disk full, read-only, device error), the summary still written where it can "
+          "be; 130 interrupted (Ctrl-C, SIGTERM)")
 
-def _parser() -> tuple[argparse.ArgumentParser, dict]:
-    p = argparse.ArgumentParser(prog="laneless", description="Laneless traffic sandbox (Chavan et al.).")
+#: rerun's own log lines for a failed file write are off (the command prints one line of its own instead;
+#: a RUST_LOG of the user's wins).
+_RERUN_LOG = "warn,re_log_encoding::rrd=off,re_sdk::recording_stream=off,re_sdk::log_sink=error"
+
+
+#: errno values of a failed write.
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno.EROFS}
+
+
+def _parser():
+    import argparse
+    import importlib
+
+    p = argparse.ArgumentParser(prog="laneless", description="Laneless traffic sandbox (Chavan et al.).",
+                                epilog=EPILOG)
     p.add_argument("--version", action="version", version=f"laneless {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     runners = {}
@@ -38,21 +73,65 @@ def _parser() -> tuple[argparse.ArgumentParser, dict]:
     return p, runners
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser, runners = _parser()
-    args = parser.parse_args(argv)
+def _on_term(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _stdout_broken() -> bool:
+    """Whether standard output fails to take its buffered text; if so it is pointed at /dev/null, so that
+    Python's own flush at exit does not fail again with a traceback."""
     try:
-        return runners[args.command](args)
-    except ScenarioError as exc:
-        for line in exc.problems:
-            print(line, file=sys.stderr)
-        return EXIT_INPUT
-    except InputError as exc:
-        print(f"laneless: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("laneless: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        sys.stdout.flush()
+        return False
+    except OSError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    # SIGTERM is an interrupt from the first moment (a command that runs installs its own handlers).
+    previous_term = signal.signal(signal.SIGTERM, _on_term) if argv is None else None
+    os.environ.setdefault("RUST_LOG", _RERUN_LOG)
+    try:
+        parser, runners = _parser()
+        args = parser.parse_args(argv)
+        code = runners[args.command](args)
+        try:
+            sys.stdout.flush()
+        except OSError as exc:
+            if isinstance(exc, BrokenPipeError):
+                raise
+            _stdout_broken()
+            print(f"laneless: I/O error: standard output: {exc.strerror or exc}", file=sys.stderr)
+            return EXIT_IO
+        return code
     except BrokenPipeError:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except KeyboardInterrupt:
+        print("laneless: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except InputError as exc:
+        print(f"laneless: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except OutputFailure as exc:
+        print(f"laneless: {exc}", file=sys.stderr)
+        return EXIT_IO
+    except OSError as exc:  # disk full, read-only, device error: one line, no traceback
+        # Every file this program writes names itself in its error (sandbox.io.atomic); a nameless
+        # write error is standard output's (print to a full or broken device).
+        where = "standard output: " if not exc.filename and exc.errno in _WRITE_ERRNOS else ""
+        _stdout_broken()
+        print(f"laneless: I/O error: {where}{os_message(exc)}", file=sys.stderr)
+        return EXIT_IO
+    except Exception as exc:
+        from sandbox.spec.scenario import ScenarioError
+
+        if not isinstance(exc, ScenarioError):
+            raise
+        for line in exc.problems:
+            print(line, file=sys.stderr)
+        return EXIT_INPUT
+    finally:
+        if previous_term is not None:
+            signal.signal(signal.SIGTERM, previous_term)

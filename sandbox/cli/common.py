@@ -1,23 +1,93 @@
-"""Helpers shared by the command modules."""
+"""Helpers shared by the command modules: exit codes, output checks, JSON, progress."""
 
 from __future__ import annotations
 
 import math
+import os
+import stat
 import sys
 from pathlib import Path
 
-__all__ = ["EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_OK", "InputError", "Progress", "json_safe",
-           "writable"]
+from sandbox.io.atomic import write_atomic
 
-EXIT_OK, EXIT_FAULT, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+__all__ = ["EXIT_FAULT", "EXIT_INPUT", "EXIT_INTERRUPTED", "EXIT_IO", "EXIT_OK", "InputError", "OutputFailure",
+           "Progress", "check_outputs", "json_safe", "os_message", "write_atomic", "writable"]
+
+#: Exit codes of every command (documented in :mod:`sandbox.cli` and ``laneless --help``).
+EXIT_OK, EXIT_FAULT, EXIT_INPUT, EXIT_IO, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 class InputError(Exception):
     """Bad command-line input: printed as one line, exit code 2."""
 
 
-def writable(path: Path, what: str) -> None:
-    """Fail before a run when an output cannot be written."""
+class OutputFailure(Exception):
+    """An input or output failed at the system level (disk full, read-only, device error): one line, exit code 3."""
+
+
+def os_message(exc: OSError, path=None) -> str:
+    """An ``OSError`` as ``file: reason`` (the reason as the system words it; ``path`` when it names none)."""
+    name = getattr(exc, "filename", None) or path
+    return f"{name}: {exc.strerror or exc}" if name else str(exc.strerror or exc)
+
+
+def _stdio_files() -> set[tuple[int, int]]:
+    """(device, inode) of this process's standard streams: ``--summary /dev/stdout`` piped is not a FIFO to refuse."""
+    out = set()
+    for fd in (0, 1, 2):
+        try:
+            st = os.fstat(fd)
+        except OSError:
+            continue
+        out.add((st.st_dev, st.st_ino))
+    return out
+
+
+def _identity(path: Path) -> tuple:
+    """What makes two paths one file: (device, inode) of an existing file, else its resolved path."""
+    try:
+        st = os.stat(path)
+        return ("file", st.st_dev, st.st_ino)
+    except OSError:
+        return ("path", os.path.realpath(path))
+
+
+def _label(path: Path, what: str, default_of: str | None) -> str:
+    return f"{path} (the default of {default_of})" if default_of else f"{what} {path}"
+
+
+def writable(path: Path, what: str, *, inputs=(), default_of: str | None = None) -> None:
+    """Fail (:class:`InputError`, exit 2) before a run when an output cannot be written or must not be.
+
+    Refused: a folder, a FIFO or a socket (a FIFO would block until a reader comes; this process's own
+    piped stdout is allowed), and a path that is one of ``inputs`` (it would be overwritten). A
+    character device (``/dev/null``, ``/dev/stdout``) is allowed: its write errors are I/O failures
+    (exit 3). ``what`` names the option; ``default_of`` says the path is that option's default (the
+    user gave none), so that the message blames the right thing.
+    """
+    path = Path(path)
+    label = _label(path, what, default_of)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise InputError(f"{label}: cannot be written ({exc.strerror or exc})") from None
+    if st is not None:
+        mode = st.st_mode
+        if stat.S_ISCHR(mode):
+            return
+        if stat.S_ISDIR(mode):
+            raise InputError(f"{label}: is a folder (give a file name)")
+        if stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode):
+            if (st.st_dev, st.st_ino) in _stdio_files():
+                return
+            kind = "a FIFO (named pipe)" if stat.S_ISFIFO(mode) else "a socket"
+            raise InputError(f"{label}: is {kind}; refused (writing to it would wait for a reader): "
+                             "give a regular file, or a device such as /dev/null")
+        for inp in inputs:
+            if _identity(Path(inp)) == _identity(path):
+                raise InputError(f"{label}: is the input {inp}; refused (it would be overwritten)")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         existed = path.exists()
@@ -26,17 +96,56 @@ def writable(path: Path, what: str) -> None:
         if not existed:
             path.unlink()
     except OSError as exc:
-        raise InputError(f"{what} {path}: cannot be written ({exc.strerror or exc})") from None
+        raise InputError(f"{label}: cannot be written ({exc.strerror or exc})") from None
 
 
-def json_safe(obj):
-    """Replace non-finite floats by None so the JSON stays standard."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
+def check_outputs(outputs, inputs=()) -> None:
+    """Every output writable (:func:`writable`) and no two of them one file, before anything runs.
+
+    ``outputs``: ``(path, what)`` or ``(path, what, default_of)`` tuples; character devices may repeat.
+    """
+    seen: dict[tuple, str] = {}
+    for out in outputs:
+        path, what, default_of = (*out, None)[:3]
+        path = Path(path)
+        writable(path, what, inputs=inputs, default_of=default_of)
+        try:
+            if stat.S_ISCHR(os.stat(path).st_mode):
+                continue
+        except OSError:
+            pass
+        key = _identity(path)
+        label = _label(path, what, default_of)
+        if key in seen:
+            raise InputError(f"{label}: is also {seen[key]}; refused (one would overwrite the other)")
+        seen[key] = label
+
+
+#: Significant digits of a float that is a short decimal plus rounding noise (``30.200000000000003``).
+_DIGITS = 12
+#: How close (in units in the last place) such a float lies to its short decimal.
+_NOISE_ULPS = 16
+
+
+def _meant(x: float) -> float:
+    """``x`` as the decimal it means when it lies within float noise of a 12-digit decimal, else ``x`` exactly."""
+    r = float(f"{x:.{_DIGITS}g}")
+    return r if abs(r - x) <= _NOISE_ULPS * math.ulp(x) else x
+
+
+def json_safe(obj, exact: tuple[str, ...] = ("final",), _exact: bool = False):
+    """Plain data for standard JSON: non-finite floats become None, and a float that is a short decimal
+    plus accumulated rounding noise (a time ``tick * dt``: ``30.200000000000003``) is written as that
+    decimal (``30.2``). Other floats, and every float under a key in ``exact`` (the final state, which
+    tests compare bit for bit), are kept exactly."""
+    if isinstance(obj, float):
+        if not math.isfinite(obj):
+            return None
+        return obj if _exact else _meant(obj)
     if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
+        return {k: json_safe(v, exact, _exact or k in exact) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
+        return [json_safe(v, exact, _exact) for v in obj]
     return obj
 
 

@@ -15,18 +15,22 @@ from urllib.parse import urlsplit
 from sandbox.cli.common import (
     EXIT_FAULT,
     EXIT_INTERRUPTED,
+    EXIT_IO,
     EXIT_OK,
     InputError,
+    OutputFailure,
     Progress,
     assumption_lines,
+    check_outputs,
     json_safe,
-    writable,
+    os_message,
+    write_atomic,
 )
 from sandbox.io.catalog import locate
 from sandbox.io.scenario import load_scenario
 from sandbox.spec.scenario import Scenario
 
-__all__ = ["StopOnSignal", "add_parser", "live_url", "load_from_args", "open_recorder", "run"]
+__all__ = ["StopOnSignal", "add_parser", "car_ids", "live_url", "load_from_args", "open_recorder", "run"]
 
 
 def add_parser(sub) -> None:
@@ -61,10 +65,35 @@ def load_from_args(args) -> Scenario:
 
 
 def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None, live: str | None = None):
-    """The run's rerun recorder writing to ``out`` (the path was checked writable), and streaming to ``live``."""
+    """The run's rerun recorder writing to ``out`` (the path was checked writable), and streaming to ``live``.
+
+    A file that cannot take even the recording's start (``/dev/full``) is an :class:`OutputFailure` (exit 3)."""
+    from sandbox.io.recording import RecordingWriteError
     from sandbox.run.assembly import recorder_for
 
-    return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id, live_url=live)
+    try:
+        return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id, live_url=live)
+    except RecordingWriteError as exc:
+        raise OutputFailure(f"--out {os_message(exc)}") from None
+
+
+def car_ids(scn: Scenario) -> list[int]:
+    """The scenario's car ids, ascending (a formation's are the paper's node numbers)."""
+    from sandbox.spec.scenario import formation_car_ids
+
+    if scn.formation is not None:
+        return sorted(i for level in formation_car_ids(scn.formation.levels, scn.formation.per_level) for i in level)
+    return sorted(int(c.id) for c in scn.cars)
+
+
+def check_cone_car(scn: Scenario, cone_car: int | None) -> None:
+    """``--cone-car ID`` names a car of the scenario."""
+    if cone_car is None:
+        return
+    ids = car_ids(scn)
+    if cone_car not in ids:
+        shown = ", ".join(map(str, ids[:20])) + (f" and {len(ids) - 20} more" if len(ids) > 20 else "")
+        raise InputError(f"--cone-car {cone_car}: no such car in {scn.name} (its car ids: {shown})")
 
 
 #: How a rerun gRPC URL may start (rerun's own ``--connect`` takes these).
@@ -130,9 +159,11 @@ def live_url(args) -> str | None:
 
 
 class StopOnSignal:
-    """SIGINT and SIGTERM ask the run to stop at the next tick (a second one stops at once).
+    """SIGINT and SIGTERM ask the run to stop at the next tick (a second one stops the simulation at once).
 
-    Use as a context manager around ``simulate``; the previous handlers come back on exit.
+    Use as a context manager around the simulation *and* the writing of its outputs; once
+    :meth:`finishing` was called, further signals are ignored, so that the recording's end and the
+    summary are always written. The previous handlers come back on exit.
     """
 
     def __init__(self):
@@ -140,11 +171,18 @@ class StopOnSignal:
 
         self.guard = InterruptGuard()
         self._previous: dict = {}
+        self._finishing = False
 
     def _handler(self, signum, frame):
+        if self._finishing:
+            return
         if self.guard.requested is not None:
             raise KeyboardInterrupt
         self.guard.request(signal.Signals(signum).name)
+
+    def finishing(self) -> None:
+        """The simulation has ended: from now on a signal changes nothing (the outputs are being written)."""
+        self._finishing = True
 
     def __enter__(self) -> StopOnSignal:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -158,36 +196,71 @@ class StopOnSignal:
 
 
 def run(args) -> int:
+    from sandbox.io.recording import RecordingWriteError
     from sandbox.run.assembly import observers_for
     from sandbox.run.records import NullRecorder
     from sandbox.run.tick import simulate
 
+    source = locate(args.scenario)
     scn = load_from_args(args)
     out = Path(args.out) if args.out else Path("recordings") / f"{scn.name}.rrd"
     summary_path = Path(args.summary) if args.summary else None
-    if not args.no_record:
-        writable(out, "--out")
+    outputs = [] if args.no_record else [(out, "--out", None if args.out else "--out")]
     if summary_path is not None:
-        writable(summary_path, "--summary")
+        outputs.append((summary_path, "--summary"))
+    check_outputs(outputs, inputs=[source])
+    check_cone_car(scn, args.cone_car)
     live = live_url(args)
-    recorder = NullRecorder() if args.no_record else open_recorder(scn, out, args.cone_car, live)
     cars = scn.formation.levels * scn.formation.per_level if scn.formation else len(scn.cars)
-    progress = Progress(scn.time.ticks, unit="tick", desc=scn.name, cars=cars)
     stop = StopOnSignal()
-    try:
-        with stop:
-            outcome = simulate(scn, recorder, progress=lambda tick, ticks: progress.update_to(tick),
-                               observers=observers_for(scn, recorder, theory=not args.no_theory, stop=stop.guard))
-        if not args.no_record:
-            recorder.run_summary(json_safe(outcome.summary()))
-    finally:
+    recording_error = summary_error = None
+    with stop:  # from here on a signal ends the run cleanly: the summary is written whatever happens
+        recorder = NullRecorder() if args.no_record else open_recorder(scn, out, args.cone_car, live)
+        progress = Progress(scn.time.ticks, unit="tick", desc=scn.name, cars=cars)
         try:
-            recorder.close()
+            try:
+                outcome = simulate(scn, recorder, progress=lambda tick, ticks: progress.update_to(tick),
+                                   observers=observers_for(scn, recorder, theory=not args.no_theory, stop=stop.guard))
+            finally:
+                stop.finishing()
+            if not args.no_record:
+                recorder.run_summary(json_safe(outcome.summary()))
         finally:
-            progress.close()
-    summary = outcome.summary()
-    if summary_path is not None:
-        summary_path.write_text(json.dumps(json_safe(summary), indent=2) + "\n")
+            try:
+                recorder.close()
+            except RecordingWriteError as exc:
+                recording_error = os_message(exc)
+            finally:
+                progress.close()
+        summary = outcome.summary()
+        if recording_error is not None:  # the summary says what the recording lacks
+            summary["recording"] = {"path": str(out), "complete": False, "error": recording_error}
+        if summary_path is not None:
+            try:
+                write_atomic(summary_path, json.dumps(json_safe(summary), indent=2) + "\n")
+            except OSError as exc:
+                summary_error = os_message(exc, summary_path)
+    _report(args, scn, outcome, summary, out, live, summary_path if summary_error is None else None)
+    if recording_error is not None:
+        print(f"laneless: --out {recording_error}; the file holds what was written before"
+              + ("" if summary_path is None or summary_error else f" (the summary {summary_path} says so)"),
+              file=sys.stderr)
+    if summary_error is not None:
+        print(f"laneless: --summary {summary_error}; the summary was not written"
+              + (f" (the recording {out} holds it)" if not args.no_record and recording_error is None else ""),
+              file=sys.stderr)
+    if outcome.status == "fault":
+        print(f"laneless: error: {outcome.message}", file=sys.stderr)
+    if outcome.status == "interrupted":
+        print(f"laneless: {outcome.message}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if recording_error is not None or summary_error is not None:
+        return EXIT_IO
+    return EXIT_FAULT if outcome.status == "fault" else EXIT_OK
+
+
+def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summary_path: Path | None) -> None:
+    """The run's report on stdout."""
     th = summary["theory"]
     col = summary["collisions"]
     print(f"{scn.name}: {outcome.status} after {outcome.sim_time_s:g} s ({outcome.ticks} ticks, "
@@ -239,10 +312,3 @@ def run(args) -> int:
         print(f"  recording: {out}  (open with: rerun {out})" + (f"; streamed live to {live}" if live else ""))
     if summary_path is not None:
         print(f"  summary: {summary_path}")
-    if outcome.status == "fault":
-        print(f"laneless: error: {outcome.message}", file=sys.stderr)
-        return EXIT_FAULT
-    if outcome.status == "interrupted":
-        print(f"laneless: {outcome.message}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    return EXIT_OK

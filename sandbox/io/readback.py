@@ -237,8 +237,9 @@ def read_recording(path: str | Path) -> Recording:
         data = p.read_bytes()
     except FileNotFoundError:
         raise RecordingError(f"{p}: no such file") from None
-    except OSError as exc:
+    except (IsADirectoryError, PermissionError, NotADirectoryError) as exc:
         raise RecordingError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    # Any other OSError (a device error) propagates: an I/O failure, not a bad argument.
     try:
         usable, ended = salvage_length(data)
     except RecordingError as exc:
@@ -266,8 +267,9 @@ def read_recording(path: str | Path) -> Recording:
                 raise RecordingError(f"{p}: the file holds no recording{cut}")
             entry = recs[0]
             store = reader.stream(store=entry).collect()
-    except RuntimeError as exc:
-        raise RecordingError(f"{p}: rerun cannot read it ({exc})") from None
+    except RuntimeError as exc:  # rerun names the file it read: the salvaged copy, not the user's file
+        text = str(exc).replace(str(source), str(p)) if source != p else str(exc)
+        raise RecordingError(f"{p}: rerun cannot read it ({text})") from None
     finally:
         if tmp is not None:
             Path(tmp.name).unlink(missing_ok=True)

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
+import re
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -34,7 +36,8 @@ from sandbox.model.state import Frame
 if TYPE_CHECKING:
     from sandbox.spec.scenario import Scenario
 
-__all__ = ["LAYOUT_VERSION", "METRICS", "ConeShape", "RerunRecorder", "blueprint", "level_colour"]
+__all__ = ["LAYOUT_VERSION", "METRICS", "ConeShape", "RecordingWriteError", "RerunRecorder", "blueprint",
+           "level_colour"]
 
 _LEVEL_COLOURS = [
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
@@ -52,6 +55,38 @@ _GHOST_COLOUR = (200, 200, 200, 140)
 def level_colour(level: int) -> tuple[int, int, int]:
     """The colour of a level (1-based) in the viewer and in ``laneless figures``."""
     return _NO_LEVEL_COLOUR if level < 1 else _LEVEL_COLOURS[(level - 1) % len(_LEVEL_COLOURS)]
+
+
+class RecordingWriteError(OSError):
+    """The ``.rrd`` file could not be written (disk full, read-only, device error): what reached it is
+    readable (:mod:`sandbox.io.readback`), the rest is lost. ``str()`` is one line naming the file."""
+
+
+#: How rerun words a failed write: "Failed to write: No space left on device (os error 28)".
+_OS_ERROR = re.compile(r"\(os error (\d+)\)")
+#: Free space below which a failed write is put down to a full disk [bytes].
+_FULL_BYTES = 1 << 20
+
+
+def _write_failure(path: Path, exc: Exception, when: str) -> RecordingWriteError:
+    """rerun's exception from a file sink as one line: the system's reason when it can be known."""
+    text = str(exc)
+    m = _OS_ERROR.search(text)
+    errno = int(m.group(1)) if m else None
+    if errno is None:  # "File-writer thread shut down prematurely": rerun logs the cause, the exception drops it
+        try:
+            st = os.statvfs(path if path.is_char_device() else path.parent)
+            if st.f_bavail * st.f_frsize < _FULL_BYTES:
+                errno = 28
+        except OSError:
+            pass
+    reason = os.strerror(errno) if errno is not None else f"rerun: {text}"
+    err = RecordingWriteError(errno, f"the recording could not be written {when} ({reason})", str(path))
+    return err
+
+
+#: The longest wait for the recording's self-description to reach the file before the first tick [s].
+_START_FLUSH_S = 30.0
 
 
 class ConeShape(NamedTuple):
@@ -177,10 +212,13 @@ class RerunRecorder:
         rec = rr.RecordingStream(app_id, recording_id=recording_id, send_properties=False)
         rec.set_log_time_enabled(False)
         bp = blueprint(road_width_m=road_width_m, view_y_range_m=view_y_range_m, name="")
-        if live_url is None:
-            rec.save(str(self.path), default_blueprint=bp)
-        else:  # both sinks at once: the file as always, and a viewer's gRPC server (laneless run --spawn/--connect)
-            rec.set_sinks(rr.FileSink(str(self.path)), rr.GrpcSink(live_url), default_blueprint=bp)
+        try:
+            if live_url is None:
+                rec.save(str(self.path), default_blueprint=bp)
+            else:  # both sinks at once: the file as always, and a viewer's gRPC server (laneless run --spawn/--connect)
+                rec.set_sinks(rr.FileSink(str(self.path)), rr.GrpcSink(live_url), default_blueprint=bp)
+        except RuntimeError as exc:
+            raise _write_failure(self.path, exc, "from its start") from None
         self.rec = rec
         self.recording_id = recording_id
         self._half = np.array([car_size_m[0] / 2, car_size_m[1] / 2], dtype=np.float32)
@@ -241,6 +279,12 @@ class RerunRecorder:
             rec.log(L.log10_metric(m).path, rr.SeriesLines(names=f"log10 {m}"), static=True)
         rec.log(L.SPEED_LEADER.path, rr.SeriesLines(names="leader v0", colors=[_LEADER_COLOUR]), static=True)
         rec.log(L.SPEED_MAX_ABS_VX.path, rr.SeriesLines(names="max |vx|"), static=True)
+        # On disk before the first tick: a recording cut at any point after this names its scenario and run.
+        try:
+            rec.flush(timeout_sec=_START_FLUSH_S)
+        except RuntimeError as exc:
+            rec.disconnect()
+            raise _write_failure(self.path, exc, "from its start") from None
 
     @classmethod
     def for_scenario(cls, path: str | Path, scn: Scenario, *, recording_id: str, command: list[str] | None = None,
@@ -577,17 +621,26 @@ class RerunRecorder:
         self.rec.log(L.SUMMARY.path, rr.AnyValues(**{L.SUMMARY_JSON: text}), static=True)
 
     def close(self) -> None:
-        """Send buffered frames, mark the recording closed and write the file's footer (safe to call twice)."""
+        """Send buffered frames, mark the recording closed and write the file's footer (safe to call twice).
+
+        Raises :class:`RecordingWriteError` when the file could not take everything (a full disk): the
+        stream is closed all the same, and the file holds what reached it."""
         if self._closed:
             return
         self._closed = True
+        failed = None
         try:
             self._send()
             self.rec.log(L.CLOSED.path, rr.AnyValues(**dict(zip(L.CLOSED_FIELDS, (
                 [self._n_frames], [self._last_tick], [self._last_t_s])))), static=True)
-            self.rec.flush(timeout_sec=60.0)
+            try:
+                self.rec.flush(timeout_sec=60.0)
+            except RuntimeError as exc:
+                failed = _write_failure(self.path, exc, "to its end")
         finally:
             self.rec.disconnect()
+        if failed is not None:
+            raise failed
 
 
 def _cone_outline(cone_deg: float, range_m: float, steps: int = 24) -> np.ndarray:
