@@ -260,7 +260,9 @@ class CertificateTracker:
             if u.shape[0] else np.arange(keys.shape[0])
         if fresh.size:
             fs, ft = s[fresh], t[fresh]
-            self.union = np.union1d(u, keys[fresh])
+            # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
+            add = np.unique(keys[fresh])
+            self.union = np.insert(u, np.searchsorted(u, add), add)
             out = self._out
             for a, c in zip(fs.tolist(), ft.tolist()):
                 out.setdefault(a, []).append(c)
