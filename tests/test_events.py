@@ -130,13 +130,13 @@ def test_runner_fires_between_ticks_and_ramps_the_leader():
     z = np.zeros(6)
     assert r.next_tick == 11  # first tick at or after 1.05 s
     for tick in range(11):
-        r.advance(tick, tick * 0.1, z, z, z, z, 0.0, z, None, np.zeros(20))
+        r.advance(tick, tick * 0.1, z, z, 0.0, z)
     assert xf[4] == 2.0 and not r.c_dirty.any()
-    r.advance(11, 1.1, z, z, z, z, 0.0, z, None, np.zeros(20))
+    r.advance(11, 1.1, z, z, 0.0, z)
     assert xf[4] == 2.5 and r.c_dirty.tolist() == [False, False, False, False, True, False]
     v = []
     for tick in range(12, 70):
-        r.advance(tick, tick * 0.1, z, z, z, z, 0.0, z, None, np.zeros(20))
+        r.advance(tick, tick * 0.1, z, z, 0.0, z)
         v.append(r.v0)
     # Independent ramp: 1 m/s at t = 2 s down to 0 at t = 6 s, linearly.
     t = np.arange(12, 70) * 0.1

@@ -22,15 +22,16 @@ import pytest
 from events_model import Trace, integrate, variant, y_equilibrium
 
 from sandbox.model.switches import edge_diff
+from sandbox.run.monitor import monitors
 from sandbox.run.tick import simulate
 
 STIFF = {"laws.x.k": 0.01, "laws.y.k": 0.01}
 
 
-def run(name, edits=None, events=None):
+def run(name, edits=None, events=None, theory=False):
     scn = variant(name, edits, events)
     tr = Trace()
-    out = simulate(scn, observers=[tr])
+    out = simulate(scn, observers=[tr, *(monitors(scn) if theory else ())])
     assert out.status == "completed", out.message
     return scn, tr, out
 
@@ -88,7 +89,7 @@ PAPER_LEVELS = [[2, 3, 4], [6, 7, 8], [10, 11, 12], [14, 15, 16]]
 def test_paper_formation_change():
     events = [{"at_s": 50, "action": "set_x_f", "level": lvl, "x_f": xf}
               for lvl, xf in ((2, [0.5, 1, 1.5]), (3, [1, 2, 3]), (4, [0.5, 1, 1.5]))]
-    scn, tr, out = run("paper_formation_change.yaml", {**STIFF, "time.duration_s": 700}, events)
+    scn, tr, out = run("paper_formation_change.yaml", {**STIFF, "time.duration_s": 700}, events, theory=True)
     check_common(scn, tr, out)
     X = np.array(tr.x)
     c = tr.col
@@ -180,7 +181,7 @@ def test_paper_lane_change_hold_drifts():
 
 
 def test_rogue_driver():
-    scn, tr, out = run("rogue_driver.yaml", {**STIFF, "time.duration_s": 700})
+    scn, tr, out = run("rogue_driver.yaml", {**STIFF, "time.duration_s": 700}, theory=True)
     check_common(scn, tr, out)
     c = tr.col
     st = out.state

@@ -29,10 +29,11 @@ What each action changes (all in the arrays the tick loop reads):
   its new x_f.
 * ``add_obstacle`` / ``remove_obstacle`` -- an obstacle node appears or goes.
 
-The runner also measures each event's effect for the summary: the Theorem
-6.1 condition ``||e(t+)|| <= ||e(t-)||`` at an impulse (``e`` the distance to
-the equilibrium of the targets in force), and the peak and final errors and
-the settling time until the next event (:meth:`EventRunner.track`).
+The runner also measures each event's effect for the summary: the peak and
+final errors and the settling time until the next event
+(:meth:`EventRunner.track`). Theorem 6.1's condition at an impulse is the
+theory monitor's (one check, :func:`sandbox.model.analysis.check_impulse`);
+the run summary copies its verdict into the event's record.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ import numpy as np
 from sandbox.model.graphs import Graph, laplacian_apply
 from sandbox.spec.scenario import EventSpec, ObstacleSpec
 
-__all__ = ["EventRunner", "TargetErrors", "min_jerk", "target_errors"]
+__all__ = ["IMPULSE_ACTIONS", "EventRunner", "TargetErrors", "min_jerk", "target_errors"]
 
 #: A tick that never comes.
 NEVER = 2**62
@@ -106,22 +107,22 @@ class _Lane(NamedTuple):
     end_tick: int
 
 
+#: The actions that jump the targets (impulse effects, Section VI).
+IMPULSE_ACTIONS = ("set_x_f", "set_g_y", "set_g_x")
+
+
 @dataclass
 class FiredEvent:
-    """One event that fired: what it did, and the Theorem 6.1 norms at its instant (impulses only)."""
+    """One event that fired: what it did."""
 
     at_s: float
     tick: int
     action: str
     details: dict
     """The action's own fields as the summary shows them (cars, x_f, g_m, speed_mps, ...)."""
-    theorem_6_1: dict | None = None
 
     def as_dict(self) -> dict:
-        out = {"at_s": self.at_s, "tick": self.tick, "action": self.action, **self.details}
-        if self.theorem_6_1 is not None:
-            out["theorem_6_1"] = self.theorem_6_1
-        return out
+        return {"at_s": self.at_s, "tick": self.tick, "action": self.action, **self.details}
 
 
 @dataclass
@@ -222,12 +223,14 @@ class EventRunner:
 
     # -- per tick ------------------------------------------------------------
 
-    def advance(self, tick: int, t_s: float, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
-                leader_y: float, left_x: np.ndarray, y_graph: Graph | None, node_y: np.ndarray) -> list[tuple[str, str]]:
+    def advance(self, tick: int, t_s: float, x: np.ndarray, y: np.ndarray, leader_y: float,
+                left_x: np.ndarray) -> list[tuple[str, str]]:
         """Run ramps and lane changes and fire the events due at ``tick``; returns
         ``(text, level)`` messages for the recording's event log.
 
-        ``y_graph``/``node_y`` are the previous tick's (for the Theorem 6.1 norms).
+        Theorem 6.1 at an impulse is checked once, by the theory monitor
+        (:func:`sandbox.model.analysis.check_impulse`), which sees the graphs
+        and targets of the whole instant.
         """
         msgs: list[tuple[str, str]] = []
         self.c_dirty[:] = False
@@ -250,39 +253,14 @@ class EventRunner:
             if ext.size:
                 # An external car's formation coordinate is where it is (module docstring).
                 self.xf[ext] = (x[ext] - left_x[ext]) / np.where(self.g_x[ext] > 0, self.g_x[ext], 1.0)
-        group = []
-        before = None
         while tick >= self.next_tick:
             ev = self.events[self._next]
             self._next += 1
             self.next_tick = self._ticks[self._next] if self._next < len(self._ticks) else NEVER
-            if ev.action in ("set_x_f", "set_g_y", "set_g_x"):
-                if before is None:
-                    before = self._norms(y_graph, node_y, x, vx, vy, left_x)
-                group.append(len(self.fired))
-            msgs.append(self._fire(ev, tick, t_s, x, y, vx, vy, leader_y, left_x, y_graph, node_y))
-        if group:
-            # Theorem 6.1: ||e(t+)|| <= ||e(t-)|| over all the impulses of this instant together.
-            after = self._norms(y_graph, node_y, x, vx, vy, left_x)
-            nb, na = math.hypot(*before), math.hypot(*after)
-            holds = bool(na <= nb + 1e-9)
-            for k in group:
-                self.fired[k].theorem_6_1 = {"norm_before_m": nb, "norm_after_m": na, "holds": holds}
-            msgs.append((f"impulse at t = {t_s:g} s: Theorem 6.1 condition ||e(t+)|| <= ||e(t-)|| "
-                         f"{'holds' if holds else 'does not hold'} ({na:.3g} m after vs {nb:.3g} m before; e is "
-                         "the distance to the equilibrium of the targets in force)", "INFO"))
+            msgs.append(self._fire(ev, tick, t_s, x, y, leader_y))
         return msgs
 
-    def _norms(self, y_graph, node_y, x, vx, vy, left_x) -> tuple[float, float]:
-        inc = ~self.external
-        if y_graph is None:
-            lat = (x - left_x - self.g_x * self.xf[: self.n])[inc]
-            return 0.0, float(np.linalg.norm(lat))
-        _, gap, lat = target_errors(y_graph, node_y, x, vx, vy, self.xf[: self.n], self.g_y, self.g_x, left_x,
-                                    self.v0, self.W, inc)
-        return float(np.linalg.norm(gap)), float(np.linalg.norm(lat))
-
-    def _fire(self, ev, tick, t_s, x, y, vx, vy, leader_y, left_x, y_graph, node_y) -> tuple[str, str]:
+    def _fire(self, ev, tick, t_s, x, y, leader_y) -> tuple[str, str]:
         rec = FiredEvent(ev.at_s, tick, ev.action, {})
         a = ev.action
         if a == "set_x_f":

@@ -358,7 +358,8 @@ class TheoryMonitor:
         graphs = {"y": view.sensed.y, "x": view.sensed.x}
         report = check_impulse(before.eq, after.eq, view.state, view.leader_y, view.leader_vy,
                                lambda axis: self._cert(axis, graphs[axis]))
-        rec = {"t_s": view.t_s}
+        rec = {"t_s": view.t_s, "tick": view.tick, "norm_before_m": report.norm_before,
+               "norm_after_m": report.norm_after, "holds": report.holds}
         for axis, chk in report.axes().items():
             rec[axis] = chk.as_dict()
             lyap = chk.lyapunov_holds

@@ -30,6 +30,7 @@ from sandbox.model.laws import right_boundary_xf, x_acceleration, y_acceleration
 from sandbox.model.metrics import theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
+from sandbox.run.events import IMPULSE_ACTIONS
 from sandbox.run.initial import initial_state
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.traffic import Traffic
@@ -328,6 +329,7 @@ class Run:
         extras: dict = {"levels": self.levels._asdict() | {"rule": self.params.level_rule}, **self.traffic.summary()}
         for ob in self.observers:
             extras.update(ob.summary())
+        _join_theorem_6_1(extras)
         return RunOutcome(
             extras=extras, scenario=self.scn, seed=self.scn.seed, status=status, message=message, ticks=tick,
             sim_time_s=tick * self.dt, ids=self.ids, state=self.state, x_f=self.traffic.x_f.copy(), levels=levels,
@@ -336,6 +338,17 @@ class Run:
             switches=self.traffic.switch_log.summary(), wall_s=wall_s, stage_s=stage,
             switch_log=self.traffic.switch_log,
         )
+
+
+def _join_theorem_6_1(extras: dict) -> None:
+    """Each impulse event's record gets the theory monitor's Theorem 6.1 verdict at its tick (one check)."""
+    checks = {rec["tick"]: rec for rec in extras.get("analysis", {}).get("impulses", {}).get("first", ())
+              if "tick" in rec}
+    for ev in extras.get("events", ()):
+        rec = checks.get(ev["tick"]) if ev["action"] in IMPULSE_ACTIONS else None
+        if rec is not None:
+            ev["theorem_6_1"] = {"norm_before_m": rec["norm_before_m"], "norm_after_m": rec["norm_after_m"],
+                                 "holds": rec["holds"], "source": "analysis.impulses"}
 
 
 def simulate(scn: Scenario, recorder: Recorder | None = None, *, progress: Callable[[int, int], None] | None = None,

@@ -144,8 +144,7 @@ class Traffic:
         r = self.runner
         if not (tick >= r.next_tick or r.busy):
             return
-        for text, level in r.advance(tick, t_s, st.x, st.y, st.vx, st.vy, leader_y, self.left_x,
-                                     prev_y if prev_y.n_edges else None, self.nodes.y):
+        for text, level in r.advance(tick, t_s, st.x, st.y, leader_y, self.left_x):
             self.recorder.event(tick, t_s, text, level)
         if r.take_obstacle_change():
             self._sync_obstacles()
