@@ -99,7 +99,7 @@ class DaskExecutor:
         try:
             from dask.distributed import Client
         except ImportError:
-            raise ScenarioError(["--scheduler needs dask.distributed: pip install 'laneless-sandbox[dask]'"]) from None
+            raise ScenarioError(["--scheduler needs dask.distributed: from the repository, pip install '.[dask]' (or pip install 'dask[distributed]')"]) from None
         try:
             self.client = Client(address, timeout="10s", set_as_default=False)
         except (OSError, TimeoutError) as exc:
