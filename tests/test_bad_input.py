@@ -271,14 +271,17 @@ def test_alias_bomb_is_refused_quickly():
     with pytest.raises(ScenarioError) as err:
         parse_scenario("\n".join(lines) + "\n", "lol.yaml")
     assert time.perf_counter() - t0 < 2.0
-    assert err.value.problems[0].startswith("lol.yaml:1: a0: unknown key")
+    assert err.value.problems == ["lol.yaml:7: a6[0]: more than 2,000,000 values (aliases counted as what they "
+                                  "stand for); a file holds at most that many"]
 
 
 @pytest.mark.parametrize("text, problem", [
     ("&a [*a]", "gen.yaml:1: [0]: a YAML alias inside its own anchor"),
     ("cars: &c [*c]\n", "gen.yaml:1: cars[0]: a YAML alias inside its own anchor"),
     ("---\n", "gen.yaml: (top level): the file holds no scenario"),
-    ("[" * 5000 + "]" * 5000, "gen.yaml: nested too deeply to be a scenario"),
+    ("[" * 5000 + "]" * 5000, "gen.yaml:1: (top level): nested more than 32 lists or mappings deep"),
+    ("[" * 40 + "]" * 40, "gen.yaml:1: [0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0][0]"
+                          "[0][0][0][0][0][0]: nested more than 32 lists or mappings deep"),
 ])
 def test_found_by_hypothesis(text, problem):
     """Inputs the generated tests found crashing the loader (RecursionError, an empty error, ...)."""

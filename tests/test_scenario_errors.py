@@ -124,7 +124,7 @@ def test_formation_off_the_road():
 
 
 def test_not_yaml_and_empty_and_missing_file(tmp_path):
-    assert problems("name: [1\n") == ["bad.yaml:2: not valid YAML: expected ',' or ']', but got '<stream end>'"]
+    assert problems("name: [1\n") == ["bad.yaml:2: not valid YAML: did not find expected ',' or ']'"]
     assert problems("") == ["bad.yaml: the file is empty (expected a mapping of scenario keys)"]
     missing = tmp_path / "nope.yaml"
     with pytest.raises(ScenarioError) as exc:
