@@ -18,7 +18,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub) -> None:
     a = sub.add_parser("analyze", help="stability and equilibrium of a scenario's graphs, before running it")
-    a.add_argument("scenario", help="scenario YAML file")
+    a.add_argument("scenario", help="scenario YAML file, or the name of a shipped one (see laneless list)")
     a.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     a.add_argument("--seed", type=int, help="override the scenario's seed (the initial jitter)")
     a.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -82,12 +82,13 @@ def _axis_lines(name: str, d: dict, dt_s: float, substeps: int) -> list[str]:
 
 
 def run(args) -> int:
+    from sandbox.io.catalog import locate
     from sandbox.io.scenario import load_scenario
     from sandbox.model.analysis import analyze_scenario
     from sandbox.run.initial import initial_state
 
     overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
-    scn = load_scenario(args.scenario, overrides)
+    scn = load_scenario(locate(args.scenario), overrides)
     init = initial_state(scn, np.random.default_rng(scn.seed))
     out = analyze_scenario(scn, init)
     dt_s, m = scn.time.dt_s, scn.time.substeps

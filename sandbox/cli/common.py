@@ -53,7 +53,7 @@ def _identity(path: Path) -> tuple:
 
 
 def _label(path: Path, what: str, default_of: str | None) -> str:
-    return f"{path} (the default of {default_of})" if default_of else f"{what} {path}"
+    return f"{path} ({default_of})" if default_of else f"{what} {path}"
 
 
 def writable(path: Path, what: str, *, inputs=(), default_of: str | None = None) -> None:
@@ -62,8 +62,8 @@ def writable(path: Path, what: str, *, inputs=(), default_of: str | None = None)
     Refused: a folder, a FIFO or a socket (a FIFO would block until a reader comes; this process's own
     piped stdout is allowed), and a path that is one of ``inputs`` (it would be overwritten). A
     character device (``/dev/null``, ``/dev/stdout``) is allowed: its write errors are I/O failures
-    (exit 3). ``what`` names the option; ``default_of`` says the path is that option's default (the
-    user gave none), so that the message blames the right thing.
+    (exit 3). ``what`` names the option; ``default_of`` says where the path came from when the user
+    gave none (``"the default of --out"``), so that the message blames the right thing.
     """
     path = Path(path)
     label = _label(path, what, default_of)

@@ -5,9 +5,12 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
-from sandbox.cli.common import EXIT_OK, InputError
+from sandbox.cli.common import EXIT_OK, InputError, OutputFailure, check_outputs, os_message
 
-__all__ = ["add_parser", "run"]
+__all__ = ["FIGURES", "add_parser", "run"]
+
+#: The PNGs ``figures`` writes, as ``<prefix><name>.png`` (sandbox.io.figures.write_all).
+FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
 
 
 def add_parser(sub) -> None:
@@ -42,12 +45,18 @@ def run(args) -> int:
         except ValueError:
             raise InputError(f"--cars {args.cars}: expected comma-separated car ids") from None
     out = Path(args.out)
+    names = [out / f"{args.prefix}{kind}.png" for kind in FIGURES]
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is not a folder (figures writes {len(names)} PNGs into a folder)")
+    inputs = [Path(args.recording)] + ([Path(args.reference)] if args.reference else [])
+    check_outputs([(p, "--out") for p in names], inputs=inputs)
     try:
         paths = write_all(rec, out, times_s=args.at_s, cars=cars, reference=ref, prefix=args.prefix)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot write ({exc.strerror or exc})") from None
+    except OSError as exc:  # disk full, device error: each PNG is whole or absent
+        raise OutputFailure(f"--out {os_message(exc)}; the figures written before it are whole, the others absent") \
+            from None
     if not rec.complete:
         print(f"note: {rec.path} is incomplete ({'; '.join(rec.problems)}); the figures show what it holds")
     for p in paths:

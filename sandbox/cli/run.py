@@ -158,23 +158,39 @@ def live_url(args) -> str | None:
     return _spawn_viewer() if args.spawn else _connect_url(args.connect)
 
 
-class StopOnSignal:
-    """SIGINT and SIGTERM ask the run to stop at the next tick (a second one stops the simulation at once).
+def _interrupt_guard():
+    """The run's :class:`~sandbox.run.guards.InterruptGuard`, which also notes when the run has seen the request."""
+    from sandbox.run.guards import InterruptGuard
 
-    Use as a context manager around the simulation *and* the writing of its outputs; once
-    :meth:`finishing` was called, further signals are ignored, so that the recording's end and the
-    summary are always written. The previous handlers come back on exit.
+    class Guard(InterruptGuard):
+        seen = False
+        """The tick loop has taken the stop request: the run is ending by itself."""
+
+        def on_tick(self, view) -> None:
+            if self.requested is not None:
+                self.seen = True
+            super().on_tick(view)
+
+    return Guard()
+
+
+class StopOnSignal:
+    """SIGINT and SIGTERM ask the run to stop at the next tick; a second one, while a tick has not yet
+    taken the first, stops the simulation at once (a tick that hangs).
+
+    Use as a context manager around the simulation *and* the writing of its outputs: once the run is
+    ending (the tick loop took the request, or :meth:`finishing` was called) further signals are
+    ignored, so that the recording's end and the summary are always written. The previous handlers
+    come back on exit.
     """
 
     def __init__(self):
-        from sandbox.run.guards import InterruptGuard
-
-        self.guard = InterruptGuard()
+        self.guard = _interrupt_guard()
         self._previous: dict = {}
         self._finishing = False
 
     def _handler(self, signum, frame):
-        if self._finishing:
+        if self._finishing or self.guard.seen:
             return
         if self.guard.requested is not None:
             raise KeyboardInterrupt
@@ -205,7 +221,7 @@ def run(args) -> int:
     scn = load_from_args(args)
     out = Path(args.out) if args.out else Path("recordings") / f"{scn.name}.rrd"
     summary_path = Path(args.summary) if args.summary else None
-    outputs = [] if args.no_record else [(out, "--out", None if args.out else "--out")]
+    outputs = [] if args.no_record else [(out, "--out", None if args.out else "the default of --out")]
     if summary_path is not None:
         outputs.append((summary_path, "--summary"))
     check_outputs(outputs, inputs=[source])

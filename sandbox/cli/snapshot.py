@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from sandbox.cli.common import EXIT_FAULT, EXIT_OK, InputError, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_OK, InputError, writable, write_atomic
 
 __all__ = ["add_parser", "run"]
 
@@ -34,13 +34,13 @@ def run(args) -> int:
     except RecordingError as exc:
         raise InputError(str(exc)) from None
     out = Path(args.png)
-    writable(out, "--png")
+    writable(out, "--png", inputs=[path])
     try:
         png = snapshot(path, args.at_s, view=args.view, max_size=args.max_size, verbose=args.verbose, recording=rec)
     except SnapshotError as exc:
         print(f"laneless: snapshot failed: {exc}", file=sys.stderr)
         return EXIT_FAULT
-    out.write_bytes(png)
+    write_atomic(out, png)  # an OSError (disk full) is exit 3, and leaves no half a PNG
     at = "the end" if args.at_s is None else f"t = {args.at_s:g} s"
     print(f"{out}: {len(png):,} bytes, {path} at {at}")
     return EXIT_OK

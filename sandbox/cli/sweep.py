@@ -7,14 +7,15 @@ import signal
 import sys
 from pathlib import Path
 
-from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, Progress, writable
+from sandbox.cli.common import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, InputError, Progress, check_outputs
+from sandbox.io.catalog import locate
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("sweep", help="run a parameter sweep (SWEEP.sweep.yaml) to a results table")
-    p.add_argument("sweep", help="sweep file (*.sweep.yaml)")
+    p.add_argument("sweep", help="sweep file (*.sweep.yaml), or the name of a shipped one (see laneless list)")
     p.add_argument("--workers", type=int, help="variants run at once on this machine (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask distributed cluster (for example tcp://10.0.0.5:8786)")
@@ -57,9 +58,10 @@ def run(args) -> int:
     from sandbox.sweep.runner import check_measure, probe_figures, run_sweep
     from sandbox.sweep.spec import load_sweep_file
 
-    sweep = load_sweep_file(args.sweep)
+    sweep = load_sweep_file(locate(args.sweep, sweep=True))
     out = Path(args.out) if args.out else Path(sweep.results_dir)
-    writable(out / "results.csv", "--out")
+    check_outputs([(out / "results.csv", "--out", None if args.out else f"results.dir of {sweep.source}")],
+                  inputs=[Path(sweep.source), Path(sweep.scenario)])
     variants = plan(sweep)
     if args.dry_run:
         bad = variant_problems(sweep, variants)
@@ -112,7 +114,9 @@ def run(args) -> int:
         print(f"  {result.broken_rows} row(s) cut short by an earlier kill were dropped and run again")
     if result.foreign_rows:
         print(f"  {result.foreign_rows} row(s) of the table are not in this sweep's plan (kept)")
-    print(f"  results: {result.table}")
+    parquet = result.table.with_suffix(".parquet") if sweep.format == "parquet" and not result.interrupted else None
+    print(f"  results: {parquet} (and {result.table}, the table a resumed sweep reads)" if parquet
+          else f"  results: {result.table}")
     if result.interrupted:
         print(f"laneless: sweep interrupted; run the same command again to resume "
               f"({result.total - sum(result.counts.values())} variants left)", file=sys.stderr)

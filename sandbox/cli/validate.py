@@ -15,19 +15,28 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub) -> None:
     p = sub.add_parser("validate", help="check scenario files: every problem of every file (exit 2 if any)")
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario YAML files")
+    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
+                   help="scenario or sweep YAML files, or names of shipped ones (see laneless list)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="validate with this override applied to every file (repeatable)")
     p.add_argument("-q", "--quiet", action="store_true", help="print only the problems")
 
 
 def run(args) -> int:
+    from sandbox.io.catalog import locate
     from sandbox.io.scenario import load_scenario_checked
     from sandbox.spec.scenario import ScenarioError
     from sandbox.sweep.runner import is_sweep_file, plan, validate_sweep
 
     bad = 0
-    for path in args.scenarios:
+    for arg in args.scenarios:
+        try:
+            path = str(locate(arg))  # a shipped name means its file
+        except ScenarioError as exc:
+            bad += 1
+            for line in exc.problems:
+                print(line, file=sys.stderr)
+            continue
         if is_sweep_file(path):  # checked as a sweep: the file, then every variant's scenario
             try:
                 sweep, problems = validate_sweep(path)

@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
+from sandbox.io.atomic import write_atomic
 from sandbox.io.readback import Recording, errors_over_time
 
 __all__ = ["FIGURES", "HeatMap", "HeatMapTheory", "default_times", "errors_against_time", "formation_snapshots",
@@ -31,6 +32,15 @@ __all__ = ["FIGURES", "HeatMap", "HeatMapTheory", "default_times", "errors_again
            "stability_map", "vy_against_time", "write_all", "x_against_time"]
 
 FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
+
+
+def _save(fig, path: Path, **kwargs) -> None:
+    """The figure as a PNG, written atomically (a failed write leaves no half a picture under ``path``)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".").lower() or "png", **kwargs)
+    write_atomic(path, buf.getvalue())
 
 
 def _plt():
@@ -202,7 +212,7 @@ def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: in
     fig.suptitle(f"{_title(rec)}: formation")
     rows = (len(handles) + 5) // 6
     fig.tight_layout(rect=(0, 0.03 + 0.035 * rows, 1, 0.96))
-    fig.savefig(out, dpi=110)
+    _save(fig, out, dpi=110)
     plt.close(fig)
     return out
 
@@ -245,7 +255,7 @@ def _finish(plt, fig, ax, out: Path, n_lines: int) -> Path:
     ax.legend(fontsize=7, ncol=2 if n_lines > 14 else 1, loc="upper left", bbox_to_anchor=(1.01, 1.0),
               borderaxespad=0.0, frameon=False)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    _save(fig, out, dpi=110)
     plt.close(fig)
     return out
 
@@ -315,7 +325,7 @@ def errors_against_time(rec: Recording, out: Path) -> Path:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    _save(fig, out, dpi=110)
     plt.close(fig)
     return out
 
@@ -465,6 +475,6 @@ def stability_map(m: HeatMap, png: str | Path, *, theory: HeatMapTheory | None =
     if handles:
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.11), fontsize=7.5, frameon=False)
     fig.tight_layout()
-    fig.savefig(png)
+    _save(fig, png)
     plt.close(fig)
     return drawn

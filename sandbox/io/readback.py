@@ -275,7 +275,14 @@ def read_recording(path: str | Path) -> Recording:
             Path(tmp.name).unlink(missing_ok=True)
 
     def table(index, contents, fill=False):
-        return store.reader(index=index, contents=contents, fill_latest_at=fill).to_arrow_table()
+        try:
+            return store.reader(index=index, contents=contents, fill_latest_at=fill).to_arrow_table()
+        except ValueError as exc:  # a prefix cut before the first frame has no `tick` timeline yet
+            if index is None or "does not exist" not in str(exc):
+                raise
+            import pyarrow as pa
+
+            return pa.table({})
 
     static = table(None, [L.SCENARIO.subtree, L.RUN.subtree, L.CARS.query, L.CONES.query])
     props = {}

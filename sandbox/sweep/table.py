@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 from pathlib import Path
 from typing import Any
 
+from sandbox.io.atomic import write_atomic
 from sandbox.spec.scenario import ScenarioError
 from sandbox.sweep.spec import Sweep
 
@@ -59,14 +59,13 @@ def read_table(path: Path) -> tuple[list[str], list[dict[str, str]], int]:
 
 
 def write_table(path: Path, header: list[str], rows: list[dict]) -> None:
-    """The whole table, replaced atomically."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header)
-        for r in rows:
-            w.writerow([format_cell(r.get(c)) for c in header])
-    os.replace(tmp, path)
+    """The whole table, replaced atomically (a temporary file beside it, renamed: a full disk leaves the old one)."""
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([format_cell(r.get(c)) for c in header])
+    write_atomic(path, buf.getvalue())
 
 
 class TableWriter:
@@ -92,11 +91,13 @@ class TableWriter:
 
 
 def write_parquet(csv_path: Path, out: Path) -> None:
-    """A parquet copy of the CSV table (needs pyarrow)."""
+    """A parquet copy of the CSV table (needs pyarrow), written atomically."""
     try:
         import pyarrow.csv as pacsv
         import pyarrow.parquet as pq
     except ImportError:
         raise ScenarioError([f"results.format: parquet needs pyarrow (pip install pyarrow); {csv_path} was "
                              "written as CSV"]) from None
-    pq.write_table(pacsv.read_csv(csv_path), out)
+    buf = io.BytesIO()
+    pq.write_table(pacsv.read_csv(csv_path), buf)
+    write_atomic(out, buf.getvalue())
