@@ -91,6 +91,8 @@ class AxisTracker:
         self.acyclic = True
         self._rank_valid = False
         self._sig = np.zeros(n)
+        self._node_w = 1.0 + (np.arange(layout.size) % 997) / 997.0
+        """Per source node, the factor of its edges in the weighted signature (as ``1 + (src % 997) / 997``)."""
         self.n_off = self.n_bad = 0
         self.changed: np.ndarray | None = None
         """Targets whose in-edges changed at the last update (None: every target was recomputed)."""
@@ -127,7 +129,7 @@ class AxisTracker:
         if changed is not None and self.levels is not None and not np.array_equal(levels, self.levels):
             changed = None  # A5 depends on the levels of every edge's ends
         self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
-        sig = np.bincount(g.tgt, weights=g.w * (1.0 + (g.src % 997) / 997.0), minlength=n)[:n]
+        sig = np.bincount(g.tgt, weights=g.w * self._node_w[g.src], minlength=n)[:n]
         if changed is not None:
             changed = changed.copy()
             changed[:n] |= sig != self._sig
@@ -202,7 +204,6 @@ class CertificateTracker:
         self.P0: np.ndarray | None = None
         self.union = np.zeros(0, dtype=np.int64)
         """Sorted keys ``src * n + tgt`` of the union's car-to-car edges."""
-        self._out: dict[int, list[int]] = {}
         self.rank = np.full(n_cars, _SPACING, dtype=np.int64)
         self.R_max = 0.0
         self._rq = np.zeros(n_cars)
@@ -263,9 +264,6 @@ class CertificateTracker:
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
             add = np.unique(keys[fresh])
             self.union = np.insert(u, np.searchsorted(u, add), add)
-            out = self._out
-            for a, c in zip(fs.tolist(), ft.tolist()):
-                out.setdefault(a, []).append(c)
             against = np.flatnonzero(self.rank[fs] >= self.rank[ft])
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
@@ -302,7 +300,7 @@ class CertificateTracker:
         its new source rarely reaches its successors: the repair visits only the cars whose rank
         must rise (a path back to the edge's source is a cycle). Past ``n`` visits it recounts
         the ranks from the union (Kahn), which also decides acyclicity."""
-        rank, out, limit = self.rank, self._out, max(self.n, 64)
+        rank, limit, n, u = self.rank, max(self.n, 64), self.n, self.union
         visits = 0
         for s0, t0 in zip(srcs, tgts):
             stack = [(t0, int(rank[s0]) + 1)]
@@ -316,7 +314,8 @@ class CertificateTracker:
                 visits += 1
                 if visits > limit:
                     return self._recount()
-                for c in out.get(v, ()):
+                lo, hi = np.searchsorted(u, (v * n, (v + 1) * n)).tolist()  # v's out-edges in the union
+                for c in (u[lo:hi] - v * n).tolist():
                     if rank[c] <= r:
                         stack.append((c, r + 1))
         return True
