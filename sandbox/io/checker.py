@@ -7,6 +7,7 @@ the schema cannot drift apart: key names, types, bounds, enums and defaults are 
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,7 +16,7 @@ from sandbox.io.yaml_strict import Marks
 
 __all__ = [
     "Absent", "AnyOf", "Checker", "Choice", "Const", "Flag", "Keys", "ListOf", "Num", "Tagged", "Text",
-    "Tuple", "fmt_number", "is_finite_number", "show_value",
+    "Tuple", "describe_value", "did_you_mean", "fmt_number", "is_finite_number", "show_value",
 ]
 
 
@@ -261,12 +262,14 @@ class Checker:
         if data is None:
             return Absent()
         if not isinstance(data, dict):
-            self.fail(path or "(top level)", f"must be a mapping (got {show_value(data)})")
+            # The top level of a file that is not a mapping may be any file at all: never echo it.
+            got = show_value(data) if path else describe_value(data)
+            self.fail(path or "(top level)", f"must be a mapping (got {got})")
             return {}
         for key in data:
             if key not in allowed:
                 sub = f"{path}.{key}" if path else str(key)
-                self.fail(sub, f"unknown key (allowed: {', '.join(allowed)})")
+                self.fail(sub, f"unknown key (allowed: {', '.join(allowed)}){did_you_mean(key, allowed)}")
         for key in required:
             if key not in data:
                 sub = f"{path}.{key}" if path else key
@@ -355,9 +358,27 @@ def fmt_number(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else repr(float(v))
 
 
+def did_you_mean(key: Any, allowed: tuple[str, ...]) -> str:
+    """``; did you mean formation?`` for a misspelt key (the closest allowed name), else ''."""
+    if not isinstance(key, str):
+        return ""
+    close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
+def describe_value(value: Any) -> str:
+    """What a value is, without its contents (for the top level of a file that may be anything)."""
+    if isinstance(value, str):
+        return f"a text of {len(value)} characters"
+    if isinstance(value, list):
+        return f"a list of {len(value)} items"
+    return show_value(value)
+
+
 def show_value(value: Any) -> str:
     if isinstance(value, str):
-        return repr(value)
+        text = repr(value)
+        return text if len(text) <= 60 else text[:56] + "...'"
     if value is None:
         return "nothing"
     if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:

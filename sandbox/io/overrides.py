@@ -11,11 +11,17 @@ from sandbox.spec.scenario import ScenarioError
 __all__ = ["apply_overrides"]
 
 
-def _apply_override(data: dict, path: str, raw: str, where: str) -> None:
-    value = parse_value(raw)
-    keys = path.split(".")
-    if not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", k) for k in keys):
+def _check_key(path: str, raw: str) -> None:
+    if not path:
+        raise ScenarioError([f"--set {path}={raw}: no key before '=' (expected KEY.PATH=VALUE, for example "
+                             "laws.y.b=0.8)"])
+    if not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", k) for k in path.split(".")):
         raise ScenarioError([f"--set {path}={raw}: expected KEY.PATH=VALUE with a dotted key path"])
+
+
+def _apply_override(data: dict, path: str, raw: str, where: str) -> None:
+    value = parse_value(raw, f"--set {path}={raw}")
+    keys = path.split(".")
     node = data
     for key in keys[:-1]:
         nxt = node.get(key) if isinstance(node, dict) else None
@@ -41,6 +47,7 @@ def apply_overrides(data: Any, overrides: list[str] | tuple, where: str) -> tupl
             raise ScenarioError([f"--set {item}: expected KEY=VALUE (for example laws.y.b=0.8)"])
         key, raw = item.split("=", 1)
         key = key.strip()
+        _check_key(key, raw)
         if isinstance(data, dict):
             _apply_override(data, key, raw, where)
         set_keys[key] = raw

@@ -348,8 +348,9 @@ def parse_value(raw: str, where: str = "--set") -> Any:
     try:
         data, _ = load_yaml(raw, where)
     except ScenarioError as exc:
-        # "--set k=[1:1: not valid YAML" reads badly: the value has one line.
-        raise ScenarioError([p.replace(f"{where}:1: ", f"{where}: ", 1) for p in exc.problems]) from None
+        # "--set k=[1:2: not valid YAML" reads badly: the value has one line.
+        one_line = re.compile(re.escape(where) + r":\d+: ")
+        raise ScenarioError([one_line.sub(f"{where}: ", p, count=1) for p in exc.problems]) from None
     return data
 
 

@@ -327,6 +327,9 @@ class Run:
         tick = self.tick_index
         levels = self.sensed.levels if self.sensed is not None else np.ones(self.n, dtype=np.int64)
         extras: dict = {"levels": self.levels._asdict() | {"rule": self.params.level_rule}, **self.traffic.summary()}
+        if self.scn.dropped_events:  # left out by --duration / --set time.duration_s
+            extras["dropped_events"] = [{"action": e.action, "at_s": e.at_s, "end_s": e.end_s, "line": e.line}
+                                        for e in self.scn.dropped_events]
         for ob in self.observers:
             extras.update(ob.summary())
         _join_theorem_6_1(extras)

@@ -12,6 +12,8 @@ from typing import ClassVar
 
 #: Largest number of cars a scenario may declare (validation enforces it).
 MAX_CARS = 20_000
+#: Most points of one wall line (``road.left`` / ``road.right``).
+MAX_WALL_POINTS = 200_000
 #: Longest road a run may need [m]: the walls are built along the leader's whole
 #: travel (v0 x duration), about 5 s of set-up per 10^6 m.
 MAX_ROAD_M = 1e6
@@ -167,6 +169,8 @@ class Scenario:
     """Fixed influence graphs replacing the cone rule on an axis (``graphs:``)."""
     impulses: ImpulseSpec | None = None
     """Periodic state-dependent spacing jumps (``impulses:``)."""
+    dropped_events: tuple[EventSpec, ...] = ()
+    """Events of the file left out because ``--set time.duration_s`` / ``--duration`` ends the run first."""
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)

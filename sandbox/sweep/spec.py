@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -38,12 +40,14 @@ import numpy as np
 
 from sandbox.io.checker import Checker, is_finite_number
 from sandbox.io.scenario import load_sweep
+from sandbox.io.yaml_strict import read_text
 from sandbox.spec.scenario import ScenarioError
 
 __all__ = [
     "DEFAULT_MEASURE",
     "Distribution",
     "FORMATS",
+    "MAX_VARIANTS",
     "GridAxis",
     "SWEEP_SUFFIX",
     "Sweep",
@@ -55,6 +59,8 @@ __all__ = [
 ]
 
 SWEEP_SUFFIX = ".sweep.yaml"
+#: Most variants a sweep may plan unless the caller raises it (``laneless sweep --max-variants``).
+MAX_VARIANTS = 100_000
 #: Figures measured when a sweep does not say (names resolve against the run summary).
 DEFAULT_MEASURE = (
     "max_level_gap_error_m",
@@ -152,11 +158,17 @@ def round12(v: float) -> float:
     return float(f"{v:.12g}")
 
 
-def load_sweep_file(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; raise :class:`ScenarioError` listing every problem."""
+def load_sweep_file(path: str | Path, *, max_variants: int = MAX_VARIANTS, allow_outside: bool = False) -> Sweep:
+    """Read and validate a sweep file; raise :class:`ScenarioError` listing every problem.
+
+    ``max_variants``: the most variants the sweep may plan (counted from the axes' lengths and
+    ``random.samples``, before anything is drawn or built). Paths the file gives are confined
+    unless ``allow_outside``: ``scenario:`` (relative to the sweep file's folder) must lie inside
+    that folder, and ``results.dir`` (relative to the current folder) inside the current folder.
+    """
     if not is_sweep_file(path):
         raise ScenarioError([f"{path}: a sweep file's name must end in {SWEEP_SUFFIX}"])
-    return load_sweep(path, _validate)
+    return load_sweep(path, partial(_validate, max_variants=max_variants, allow_outside=allow_outside))
 
 
 # --------------------------------------------------------------------------
@@ -164,7 +176,8 @@ def load_sweep_file(path: str | Path) -> Sweep:
 # --------------------------------------------------------------------------
 
 
-def _validate(data: Any, chk: Checker, source: str, text: str) -> Sweep | None:
+def _validate(data: Any, chk: Checker, source: str, text: str, *, max_variants: int = MAX_VARIANTS,
+              allow_outside: bool = False) -> Sweep | None:
     top = chk.mapping(data, "", _TOP, required=("scenario",))
     if not isinstance(data, dict):
         return None
@@ -176,7 +189,7 @@ def _validate(data: Any, chk: Checker, source: str, text: str) -> Sweep | None:
     if not isinstance(description, str):
         chk.fail("description", "must be a string")
         description = ""
-    scenario, scenario_text = _base_scenario(chk.text(top, "scenario", ""), source, chk)
+    scenario, scenario_text = _base_scenario(chk.text(top, "scenario", ""), source, chk, allow_outside)
 
     fixed = []
     s = chk.mapping(top.get("set"), "set", tuple(top.get("set") or ()) if isinstance(top.get("set"), dict) else ())
@@ -230,11 +243,18 @@ def _validate(data: Any, chk: Checker, source: str, text: str) -> Sweep | None:
 
     res = chk.mapping(top.get("results"), "results", ("dir", "format", "record", "timeout_s"))
     results_dir = chk.text(res, "dir", "results", default=f"recordings/sweeps/{name}")
+    if results_dir is not None and not allow_outside and _escapes(Path(results_dir)):
+        chk.fail("results.dir", f"must be a folder inside the current folder, given relative to it "
+                 f"(pass --allow-outside-paths to write elsewhere, or --out DIR) (got {results_dir!r})")
     fmt = chk.choice(res, "format", "results", FORMATS, "csv")
     record = res.get("record", False)
     if not isinstance(record, bool):
         chk.fail("results.record", f"must be true or false (got {record!r})")
     timeout_s = chk.number(res, "timeout_s", "results", default=None, gt=0, le=1e7)
+    total = math.prod(len(a.values) for a in grid) * max(samples, 1)
+    if total > max_variants:
+        chk.fail("grid" if grid else "random.samples",
+                 f"plans {total:,} variants; at most {max_variants:,} unless --max-variants raises it")
     for c in sorted(set(measure) & (set(TABLE_COLUMNS) | set(seen))):
         chk.fail("measure", f"figure {c!r} clashes with a column of the table; measure it by its full path")
     if chk.problems:
@@ -243,22 +263,35 @@ def _validate(data: Any, chk: Checker, source: str, text: str) -> Sweep | None:
                  sample_seed, tuple(random), measure, check, results_dir, fmt, record, timeout_s)
 
 
-def _base_scenario(rel: str | None, source: str, chk: Checker) -> tuple[str | None, str]:
+def _escapes(p: Path, folder: Path | None = None) -> bool:
+    """True when ``p`` (relative to ``folder``, default the current folder) leads outside that folder."""
+    if folder is None:
+        return p.is_absolute() or os.path.normpath(p).split(os.sep)[0] == ".."
+    base = folder.resolve()
+    target = (folder / p).resolve()
+    return target != base and base not in target.parents
+
+
+def _base_scenario(rel: str | None, source: str, chk: Checker, allow_outside: bool) -> tuple[str | None, str]:
     """The base scenario's path (against the sweep file's folder) and text."""
     if rel is None:
         return None, ""
     p = Path(rel)
+    folder = Path(source).parent
+    if not allow_outside and _escapes(p, folder):
+        chk.fail("scenario", f"must be a file inside the sweep file's folder {folder.resolve()}, given relative to it "
+                 f"(pass --allow-outside-paths to read elsewhere) (got {rel!r})")
+        return None, ""
     if not p.is_absolute():
-        p = Path(source).parent / p
+        p = folder / p
     if is_sweep_file(p):
         chk.fail("scenario", f"must be a scenario, not a sweep file (got {rel!r})")
         return None, ""
     try:
-        return str(p), p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        chk.fail("scenario", f"no such file: {p}")
-    except (OSError, UnicodeDecodeError) as exc:
-        chk.fail("scenario", f"cannot read {p} ({exc})")
+        return str(p), read_text(p)
+    except ScenarioError as exc:
+        # read_text's messages name the file and the fault, never its contents.
+        chk.fail("scenario", exc.problems[0].replace(f"{p}: ", "", 1) + f" ({p})")
     return None, ""
 
 

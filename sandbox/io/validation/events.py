@@ -184,21 +184,39 @@ def _event(i: int, item: dict, chk: Checker, duration_s: float | None, ids: set[
 
 
 def events(raw: Any, chk: Checker, duration_s: float | None, ids: set[int],
-           level_ids: list[list[int]] | None, obstacles: list[ObstacleSpec]) -> list[EventSpec]:
+           level_ids: list[list[int]] | None, obstacles: list[ObstacleSpec]) -> tuple[list[EventSpec], list[EventSpec]]:
+    """The events in time order, and those dropped because ``--set time.duration_s`` (``--duration``)
+    ends the run before they happen (a lane change: before it ends), each with a warning; in the file
+    itself an event after the end is an error."""
     if not isinstance(raw, list):
         chk.fail("events", f"must be a list of events (got {show_value(raw)})")
-        return []
+        return [], []
+    cut = duration_s if "time.duration_s" in chk.set_keys else None
     out: list[tuple[float, int, EventSpec]] = []
     for i, item in enumerate(raw):
         if not isinstance(item, dict):
             chk.fail(f"events[{i}]", f"must be a mapping with at_s, action and the action's keys (got {show_value(item)})")
             continue
-        ev = _event(i, item, chk, duration_s, ids, level_ids)
+        ev = _event(i, item, chk, None if cut is not None else duration_s, ids, level_ids)
         if ev is not None:
             out.append((ev.at_s, i, ev))
     out.sort(key=lambda t: (t[0], t[1]))
+    dropped = []
+    if cut is not None:
+        kept = []
+        for t in out:
+            ev = t[2]
+            if (ev.end_s if ev.action == "lane_change" else ev.at_s) > cut:
+                when = (f"ends at {fmt_number(ev.end_s)} s" if ev.action == "lane_change" and ev.at_s <= cut
+                        else f"is at {fmt_number(ev.at_s)} s")
+                chk.warn(f"events[{t[1]}]", f"{ev.action} {when}, after the end of the run (time.duration_s = "
+                         f"{fmt_number(cut)} from --set or --duration): dropped")
+                dropped.append(ev)
+            else:
+                kept.append(t)
+        out = kept
     _check_sequence(out, chk, obstacles)
-    return [e for _, _, e in out]
+    return [e for _, _, e in out], dropped
 
 
 def _check_sequence(out: list[tuple[float, int, EventSpec]], chk: Checker, obstacles: list[ObstacleSpec]) -> None:

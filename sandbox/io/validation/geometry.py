@@ -6,8 +6,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from sandbox.io.checker import Checker, fmt_number, is_finite_number, show_value
-from sandbox.spec.scenario import MAX_ROAD_M, Scenario
+from sandbox.model.road import road_geometry
+from sandbox.spec.scenario import MAX_ROAD_M, MAX_WALL_POINTS, Scenario
 
 __all__ = ["check_geometry", "road_walls"]
 
@@ -16,6 +19,9 @@ def _polyline(raw: Any, path: str, chk: Checker, lo: float, hi: float) -> tuple[
     """A wall line as ``[[y_m, x_m], ...]`` with strictly increasing y, x inside [lo, hi]."""
     if not isinstance(raw, list) or not raw:
         chk.fail(path, f"must be a list of [y_m, x_m] points (got {show_value(raw)})")
+        return None
+    if len(raw) > MAX_WALL_POINTS:
+        chk.fail(path, f"lists {len(raw)} points; a wall line has at most {MAX_WALL_POINTS:,}")
         return None
     pts = []
     for i, p in enumerate(raw):
@@ -33,21 +39,6 @@ def _polyline(raw: Any, path: str, chk: Checker, lo: float, hi: float) -> tuple[
     return tuple(pts)
 
 
-def _wall_x(pts: tuple, y: float, default: float) -> float:
-    if not pts:
-        return default
-    ys = [p[0] for p in pts]
-    xs = [p[1] for p in pts]
-    if y <= ys[0]:
-        return xs[0]
-    if y >= ys[-1]:
-        return xs[-1]
-    for (y0, x0), (y1, x1) in zip(pts, pts[1:]):
-        if y0 <= y <= y1:
-            return x0 + (x1 - x0) * (y - y0) / (y1 - y0)
-    return xs[-1]
-
-
 def road_walls(r: dict, width_m: float | None, car_w: float | None, chk: Checker) -> tuple[tuple, tuple]:
     if width_m is None:
         return (), ()
@@ -56,13 +47,16 @@ def road_walls(r: dict, width_m: float | None, car_w: float | None, chk: Checker
     if left is None or right is None:
         return (), ()
     if car_w is not None and (left or right):
-        for y in sorted({p[0] for p in left} | {p[0] for p in right}):
-            lx, rx = _wall_x(left, y, 0.0), _wall_x(right, y, width_m)
-            if rx - lx <= car_w:
-                chk.fail("road.right" if right else "road.left",
-                         f"at y = {fmt_number(y)} m the road is {rx - lx:.3g} m wide, narrower than a car "
-                         f"({fmt_number(car_w)} m)")
-                break
+        # The free width is piecewise linear between the break points of both lines: its least value
+        # is at one of them (linear time: one interpolation per point, not a search per point).
+        road = road_geometry(width_m, left, right)
+        ys = np.union1d(road.left_y_m if left else [], road.right_y_m if right else [])
+        narrow = np.flatnonzero(road.width_at(ys) <= car_w)
+        if narrow.size:
+            y = float(ys[narrow[0]])
+            chk.fail("road.right" if right else "road.left",
+                     f"at y = {fmt_number(y)} m the road is {float(road.width_at(y)):.3g} m wide, narrower than a car "
+                     f"({fmt_number(car_w)} m)")
     return left, right
 
 
@@ -86,13 +80,8 @@ def check_geometry(scn: Scenario, chk: Checker) -> None:
         return
     if scn.car.width_m >= scn.road.width_m:
         chk.fail("car.width_m", f"must be narrower than road.width_m={fmt_number(scn.road.width_m)} (got {show_value(scn.car.width_m)})")
-    for i, car in enumerate(scn.cars):
-        if not (half_w <= car.x_m <= scn.road.width_m - half_w):
-            chk.fail(f"cars[{i}].x_m", f"car {car.id} is off the road: must be in "
-                     f"[{fmt_number(half_w)}, {fmt_number(scn.road.width_m - half_w)}] (got {show_value(car.x_m)})")
+    # Cars against the walls at their y: validation.places.
     if scn.cars:
-        import numpy as np
-
         xy = np.array([(c.x_m, c.y_m) for c in scn.cars])
         order = np.lexsort((xy[:, 0], xy[:, 1]))
         # Overlap check on sorted y: only neighbours within one car length can touch.

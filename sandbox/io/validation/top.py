@@ -13,6 +13,7 @@ from sandbox.io.validation.events import events, obstacles
 from sandbox.io.validation.expect import expect
 from sandbox.io.validation.geometry import check_geometry, road_walls
 from sandbox.io.validation.graphs import graphs, impulses
+from sandbox.io.validation.places import check_places
 from sandbox.io.validation.stability import check_stability
 from sandbox.io.validation.warnings import scenario_warnings
 from sandbox.spec.scenario import (
@@ -110,7 +111,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     obst = obstacles(top["obstacles"], chk) if "obstacles" in top else []
     level_ids = formation_car_ids(form.levels, form.per_level) if form is not None else None
     ids = {i for row in level_ids for i in row} if level_ids is not None else {c.id for c in cars}
-    evs = events(top["events"], chk, duration_s, ids, level_ids, obst) if "events" in top else []
+    evs, dropped = events(top["events"], chk, duration_s, ids, level_ids, obst) if "events" in top else ([], [])
     n_obst = len(obst) + sum(1 for e in (top.get("events") or []) if isinstance(e, dict)
                              and e.get("action") == "add_obstacle")
     fixed = graphs(top["graphs"], chk, ids, boundary, n_obst) if "graphs" in top else None
@@ -136,11 +137,14 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         overrides=overrides,
         expect=exp,
         events=tuple(evs),
+        dropped_events=tuple(dropped),
         obstacles=tuple(obst),
         graphs=fixed,
         impulses=imp,
     )
     check_geometry(scn, chk)
+    if not chk.problems:
+        check_places(scn, chk)
     if not chk.problems:
         check_stability(scn, chk)
     if chk.problems:
