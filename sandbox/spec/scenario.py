@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 #: Largest number of cars a scenario may declare (validation enforces it).
-MAX_CARS = 20_000
+MAX_CARS = 100_000
 #: Most points of one wall line (``road.left`` / ``road.right``).
 MAX_WALL_POINTS = 200_000
 #: Longest road a run may need [m]: the walls are built along the leader's whole
