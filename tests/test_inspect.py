@@ -156,3 +156,36 @@ def test_every_event_of_a_tick_reads_back(tmp_path):
     assert len(switch_events) == sw["y"] + sw["x"] > 2
     ticks = [e.tick for e in switch_events]
     assert len(set(ticks)) < len(ticks)  # some tick carries more than one event
+
+
+def test_a_corrupt_recording_is_named_as_the_user_gave_it(short_run, tmp_path):
+    """A cut, damaged copy: rerun reads a salvaged prefix from a temporary file, the message names this one."""
+    data = bytearray(short_run.rrd_path.read_bytes()[: short_run.rrd_path.stat().st_size // 2])
+    data[60_000:60_400] = b"\xab" * 400
+    bad = tmp_path / "damaged.rrd"
+    bad.write_bytes(bytes(data))
+    proc = run_cli("inspect", str(bad))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.startswith(f"laneless: {bad}: rerun cannot read it") and proc.stderr.count(str(bad)) == 2
+    assert "/tmp" not in proc.stderr.replace(str(bad), "")
+
+
+def test_a_prefix_cut_before_the_first_frame_still_names_its_run(tmp_path):
+    """The recorder's self-description is on disk when it is constructed, before any frame."""
+    from sandbox.io.readback import read_recording
+    from sandbox.io.scenario import load_scenario
+    from sandbox.run.assembly import recorder_for
+
+    scn = load_scenario(SCENARIOS / "quick_convoy.yaml")
+    live = tmp_path / "live.rrd"
+    recorder = recorder_for(scn, live, command=["test"])
+    try:
+        cut = tmp_path / "cut.rrd"
+        cut.write_bytes(live.read_bytes())
+    finally:
+        recorder.close()
+    rec = read_recording(cut)
+    assert rec.name == "quick_convoy" and rec.properties["seed"] == str(scn.seed) and rec.n_frames == 0
+    assert "the recording holds no frames" in rec.problems
+    proc = run_cli("inspect", str(cut))
+    assert proc.returncode == 0 and "scenario: quick_convoy" in proc.stdout and "recorded: no frames" in proc.stdout

@@ -98,3 +98,66 @@ def test_unwritable_out_fails_before_the_run(tmp_path):
         assert proc.returncode == 2
         assert proc.stderr.startswith(f"laneless: --out {bad}: cannot be written"), proc.stderr
         assert proc.stdout == ""  # nothing ran
+
+
+def _wait_for_numpy(proc: subprocess.Popen) -> None:
+    """Until the process has numpy mapped: the command line is being parsed (the command modules import)."""
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if "_multiarray_umath" in Path(f"/proc/{proc.pid}/maps").read_text():
+                return
+        except OSError:
+            pass
+        time.sleep(0.003)
+    pytest.fail("the command did not start within 30 s")
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc")
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_command_starts_is_a_clean_interrupt(tmp_path, sig):
+    """Before the run is under way (imports, argument parsing, loading): 130 and one line, no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "sandbox", "run", str(STEADY), "--out", str(tmp_path / "r.rrd")],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_numpy(proc)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "Traceback" not in err and "interrupted" in err, err
+
+
+def test_repeated_ctrl_c_still_writes_the_summary(tmp_path):
+    """A burst of Ctrl-C: the first stops the run, the others (the run already ending) change nothing."""
+    proc, rrd, summ = _start(tmp_path)
+    for _ in range(12):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.02)
+    out, err = proc.communicate(timeout=60)
+    # 130, or killed by a SIGINT that came after the program had finished (the shell shows 130 for both)
+    assert proc.returncode in (130, -signal.SIGINT), err
+    assert "Traceback" not in err
+    summary = json.loads(summ.read_text())
+    assert summary["status"] == "interrupted"
+    from sandbox.io.readback import read_recording
+
+    rec = read_recording(rrd)
+    assert rec.complete and rec.summary["ticks"] == summary["ticks"]
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
+def test_kill_9_right_after_the_start_leaves_a_recording_that_names_its_run(tmp_path):
+    """The scenario and run properties reach the file before the first tick."""
+    rrd = tmp_path / "early.rrd"
+    proc = subprocess.Popen([sys.executable, "-m", "sandbox", "run", str(STEADY), "--out", str(rrd)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (rrd.exists() and rrd.stat().st_size > 0):
+        time.sleep(0.005)
+    time.sleep(0.15)
+    proc.kill()
+    proc.communicate(timeout=30)
+    inspect = subprocess.run([sys.executable, "-m", "sandbox", "inspect", str(rrd), "--json"], cwd=ROOT,
+                             capture_output=True, text=True, timeout=60)
+    assert inspect.returncode == 0, inspect.stderr
+    r = json.loads(inspect.stdout)
+    assert r["scenario"] == "paper_steady" and r["seed"] == 7 and not r["complete"]

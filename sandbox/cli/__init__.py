@@ -134,4 +134,6 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INPUT
     finally:
         if previous_term is not None:
-            signal.signal(signal.SIGTERM, previous_term)
+            # Everything is written: a signal from now on (rerun's shutdown at exit) ends the process quietly.
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -188,11 +188,13 @@ class StopOnSignal:
         self.guard = _interrupt_guard()
         self._previous: dict = {}
         self._finishing = False
+        self._raised = False
 
     def _handler(self, signum, frame):
-        if self._finishing or self.guard.seen:
+        if self._finishing or self.guard.seen or self._raised:
             return
         if self.guard.requested is not None:
+            self._raised = True  # once: a third signal must not break the interrupted ending
             raise KeyboardInterrupt
         self.guard.request(signal.Signals(signum).name)
 

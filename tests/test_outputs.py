@@ -1,0 +1,207 @@
+"""Outputs never overwrite what they must not, and I/O failures are exit 3 with one line (issue 15).
+
+- an output that is a folder, a FIFO, a socket, an input or another output is refused (exit 2)
+  before anything runs; character devices (/dev/null, /dev/stdout) are allowed;
+- a full disk (a small tmpfs when this process may mount one, else /dev/full) gives exit 3, one
+  line naming the file, and the summary still written where it can be, saying the recording is
+  incomplete; whole-file outputs (summary, tables, PNGs) are written to a temporary file and renamed;
+- floats in the summary JSON are the decimals they mean; messages blame what the user gave.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, SCENARIOS, run_cli
+
+QUICK = ("--duration", "20", "--no-theory")
+
+
+def _run(*args: str, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
+    return run_cli("run", "quick_convoy", *QUICK, *args, timeout_s=timeout_s)
+
+
+def _one_line(stderr: str) -> str:
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert "Traceback" not in stderr and len(lines) == 1, stderr
+    return lines[0]
+
+
+# ------------------------------------------------------------------ refused up front (exit 2)
+
+
+def test_an_output_equal_to_an_input_or_another_output_is_refused(tmp_path):
+    from sandbox.cli.common import InputError, check_outputs
+
+    scn = tmp_path / "s.yaml"
+    shutil.copy(SCENARIOS / "quick_convoy.yaml", scn)
+    before = scn.read_bytes()
+    proc = run_cli("run", str(scn), *QUICK, "--out", str(scn))
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert _one_line(proc.stderr) == f"laneless: --out {scn}: is the input {scn}; refused (it would be overwritten)"
+    assert scn.read_bytes() == before
+    rrd = tmp_path / "x.rrd"
+    proc = run_cli("run", str(scn), *QUICK, "--out", str(rrd), "--summary", str(tmp_path / "." / "x.rrd"))
+    assert proc.returncode == 2 and proc.stdout == "" and not rrd.exists()
+    assert "is also --out" in _one_line(proc.stderr)
+    # In process: a hard link is the same file; character devices may repeat.
+    os.link(scn, tmp_path / "link.yaml")
+    with pytest.raises(InputError, match="is the input"):
+        check_outputs([(tmp_path / "link.yaml", "--summary")], inputs=[scn])
+    check_outputs([(Path("/dev/null"), "--out"), (Path("/dev/null"), "--summary")], inputs=[scn])
+
+
+def test_a_folder_a_fifo_or_a_socket_is_refused_at_once(tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    sock_path = tmp_path / "sock"
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(sock_path))
+    try:
+        for flag, path, says in (("--out", fifo, "is a FIFO"), ("--summary", sock_path, "is a socket"),
+                                 ("--summary", tmp_path, "is a folder")):
+            proc = _run(flag, str(path), timeout_s=30)  # a FIFO used to block here forever
+            assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+            assert _one_line(proc.stderr).startswith(f"laneless: {flag} {path}: {says}")
+    finally:
+        sock.close()
+
+
+def test_character_devices_stay_allowed_and_stdout_may_be_a_pipe():
+    proc = _run("--out", "/dev/null", "--summary", "/dev/stdout")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout[: proc.stdout.index("\n}\n") + 3])
+    assert summary["status"] == "completed"
+
+
+def test_messages_blame_what_the_user_gave(tmp_path):
+    blocker = tmp_path / "recordings"
+    blocker.write_text("a file where the default folder would go")
+    proc = run_cli("run", "quick_convoy", *QUICK, cwd=tmp_path)
+    assert proc.returncode == 2
+    line = _one_line(proc.stderr)
+    assert line.startswith("laneless: recordings/quick_convoy.rrd (the default of --out): cannot be written"), line
+    proc = _run("--no-record", "--cone-car", "999")
+    assert proc.returncode == 2
+    assert _one_line(proc.stderr) == ("laneless: --cone-car 999: no such car in quick_convoy "
+                                      "(its car ids: 2, 3, 4, 6, 7, 8, 10, 11, 12)")
+
+
+# ------------------------------------------------------------------ I/O failures (exit 3)
+
+
+def test_dev_full_is_exit_3_with_one_line(tmp_path):
+    summ = tmp_path / "s.json"
+    proc = _run("--out", "/dev/full", "--summary", str(summ))
+    assert proc.returncode == 3
+    assert _one_line(proc.stderr) == ("laneless: --out /dev/full: the recording could not be written from its start "
+                                      "(No space left on device)")
+    rrd = tmp_path / "r.rrd"
+    proc = _run("--out", str(rrd), "--summary", "/dev/full")
+    assert proc.returncode == 3
+    assert _one_line(proc.stderr) == (f"laneless: --summary /dev/full: No space left on device; the summary was not "
+                                      f"written (the recording {rrd} holds it)")
+    from sandbox.io.readback import read_recording
+
+    rec = read_recording(rrd)
+    assert rec.complete and rec.summary["status"] == "completed"
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-m", "sandbox", "list"], cwd=ROOT, stdout=full,
+                              stderr=subprocess.PIPE, text=True, timeout=60)
+    assert proc.returncode == 3
+    assert _one_line(proc.stderr) == "laneless: I/O error: standard output: No space left on device"
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 400 KB tmpfs (needs root and mount); skipped where it cannot be mounted."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if not shutil.which("mount") or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400k", "tmpfs", str(disk)],
+                                                   capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (test_dev_full_is_exit_3_with_one_line covers /dev/full)")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True)
+
+
+def test_a_full_disk_mid_run_writes_the_summary_and_a_readable_recording(tmp_path, small_disk):
+    old = small_disk / "old.json"  # a summary already on that disk, to be replaced below
+    assert run_cli("run", "quick_convoy", *QUICK, "--no-record", "--summary", str(old)).returncode == 0
+    text = old.read_text()
+    rrd, summ = small_disk / "run.rrd", tmp_path / "run.json"
+    proc = run_cli("run", "quick_convoy", "--no-theory", "--out", str(rrd), "--summary", str(summ))
+    assert proc.returncode == 3
+    assert _one_line(proc.stderr) == (f"laneless: --out {rrd}: the recording could not be written to its end (No "
+                                      f"space left on device); the file holds what was written before (the summary "
+                                      f"{summ} says so)")
+    summary = json.loads(summ.read_text())
+    assert summary["status"] == "completed"
+    assert summary["recording"]["complete"] is False and "No space left" in summary["recording"]["error"]
+    inspect = run_cli("inspect", str(rrd))
+    assert inspect.returncode == 0, inspect.stderr
+    assert "INCOMPLETE" in inspect.stdout and "scenario: quick_convoy" in inspect.stdout
+    # The summary on the full disk: the old one stays whole, no temporary file is left beside it.
+    proc = run_cli("run", "quick_convoy", *QUICK, "--no-record", "--summary", str(old))
+    assert proc.returncode == 3 and _one_line(proc.stderr).startswith(f"laneless: --summary {old}: No space left")
+    assert old.read_text() == text
+    assert sorted(p.name for p in small_disk.iterdir()) == ["old.json", "run.rrd"]
+
+
+def test_a_failed_whole_file_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch):
+    import sandbox.io.atomic as atomic
+    from sandbox.sweep.table import write_table
+
+    table = tmp_path / "results.csv"
+    write_table(table, ["a", "b"], [{"a": 1, "b": 2.5}])
+    before = table.read_text()
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(atomic.os, "fsync", full)
+    with pytest.raises(OSError) as err:
+        write_table(table, ["a", "b"], [{"a": 3, "b": 4.5}] * 100)
+    assert err.value.filename == str(table)
+    assert table.read_text() == before and [p.name for p in tmp_path.iterdir()] == ["results.csv"]
+
+
+# ------------------------------------------------------------------ JSON floats
+
+
+def test_summary_floats_are_the_decimals_they_mean(tmp_path):
+    from sandbox.cli.common import json_safe
+
+    assert json_safe({"t_s": 30.200000000000003, "x": [0.1 + 0.2, 1 / 3], "final": {"x_m": 30.200000000000003},
+                      "bad": float("nan")}) == {"t_s": 30.2, "x": [0.3, 1 / 3], "final": {"x_m": 30.200000000000003},
+                                                "bad": None}
+    summ = tmp_path / "s.json"
+    proc = run_cli("run", "paper_steady", "--duration", "40", "--no-record", "--summary", str(summ))
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(summ.read_text())
+
+    def floats(obj, path=""):
+        if isinstance(obj, float):
+            yield path, obj
+        elif isinstance(obj, dict):
+            for k, v in obj.items():
+                if k != "final":  # the final state is exact, bit for bit (tests/test_determinism.py)
+                    yield from floats(v, f"{path}.{k}")
+        elif isinstance(obj, list):
+            for i, v in enumerate(obj):
+                yield from floats(v, f"{path}[{i}]")
+
+    noisy = [(k, v) for k, v in floats(summary)
+             if float(f"{v:.12g}") != v and abs(float(f"{v:.12g}") - v) <= 16 * math.ulp(v)]
+    assert noisy == []
+    assert summary["switches"]["log"][0]["t_s"] == 30.2
