@@ -10,6 +10,7 @@ as ``scenarios/scenario.schema.json`` for editors (``# yaml-language-server: $sc
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 
 from sandbox.io.checker import AnyOf, Choice, Const, Flag, Keys, ListOf, Num, Tagged, Text, Tuple
 from sandbox.spec.scenario import (
@@ -83,10 +84,26 @@ SENSING = Keys({
                              "or hops from the leader (shortest chain, as the paper's A4)."),
 })
 
+@dataclass(frozen=True)
+class NumberMap:
+    """A mapping of free names to finite numbers (a law's parameters); read by its own validator."""
+
+    doc: str = ""
+
+    def json(self) -> dict:
+        s = {"type": "object", "patternProperties": {r"^[A-Za-z_][A-Za-z0-9_]*$": {"type": "number"}},
+             "additionalProperties": False}
+        return {"description": self.doc, **s} if self.doc else s
+
+
 AXIS_LAW = Keys({
     "b": Num(gt=0, le=1e4),
     "k": Num(gt=0, le=1e4),
     "g_m": Num(ge=0, le=1e5),
+    "model": Text(default="consensus", doc="The law: consensus (the paper's eq. (2)/(4)), idm (laws.y only), "
+                  "package.module:function, or a name an installed package registers in the entry-point group "
+                  "laneless.laws."),
+    "params": NumberMap(doc="Parameters of a non-consensus law (idm: v0, T, s0, a, b, delta)."),
 }, required=("b", "k", "g_m"))
 
 LAWS = Keys({

@@ -26,12 +26,14 @@ from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import NodeLayout, empty_graph
-from sandbox.model.laws import right_boundary_xf, x_acceleration, y_acceleration
+from sandbox.model.law_interface import LawInput
+from sandbox.model.laws import right_boundary_xf
 from sandbox.model.metrics import theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.run.events import IMPULSE_ACTIONS
 from sandbox.run.initial import initial_state
+from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.traffic import Traffic
 from sandbox.spec.scenario import Scenario
@@ -111,8 +113,11 @@ class Run:
     """
 
     def __init__(self, scn: Scenario, recorder: Recorder | None = None, *, observers: Sequence[Observer] = (),
-                 max_ticks: int | None = None, progress: Callable[[int, int], None] | None = None):
+                 max_ticks: int | None = None, progress: Callable[[int, int], None] | None = None,
+                 law_y: ResolvedLaw | Callable | str | None = None, law_x: ResolvedLaw | Callable | str | None = None):
         self.scn = scn
+        # The law of each axis (sandbox.run.laws): the scenario's laws.<axis>.model unless given here.
+        self.law_y, self.law_x = as_law(law_y, scn.laws.y, "y"), as_law(law_x, scn.laws.x, "x")
         self.recorder = recorder or NullRecorder()
         self.observers = list(observers)
         self.progress = progress
@@ -266,10 +271,14 @@ class Run:
         self.recorded_tick = tick
 
     def decide(self) -> None:
-        """Both laws for the whole formation from this one snapshot (eq. (2) and eq. (4))."""
-        ly, lx, nodes, traffic, n = self.scn.laws.y, self.scn.laws.x, self.nodes, self.traffic, self.n
-        ay = y_acceleration(self.sensed.y, nodes.y, nodes.vy, n, ly.k, ly.b, traffic.g_y)
-        ax = x_acceleration(self.sensed.x, nodes.x, nodes.vx, n, lx.k, lx.b, traffic.g_x, self.C)
+        """Both laws for the whole formation from this one snapshot (by default eq. (2) and eq. (4))."""
+        nodes, traffic, st, sensed, car = self.nodes, self.traffic, self.state, self.sensed, self.scn.car
+        ly, lx = self.law_y, self.law_x
+        snap = (self.tick_index * self.dt, self.dt, self.ids, st.x, st.y, st.vx, st.vy, self.leader_y, self.v0)
+        rest = (self.layout, nodes.x, nodes.y, nodes.vx, nodes.vy, sensed.levels, traffic.x_f, traffic.g_y,
+                traffic.g_x, self.C, self.scn.laws.W, car.length_m, car.width_m)
+        ay = _command(ly, ly.accel(LawInput("y", *snap, sensed.y, *rest), ly.params), self.n, self.tick_index)
+        ax = _command(lx, lx.accel(LawInput("x", *snap, sensed.x, *rest), lx.params), self.n, self.tick_index)
         if self.ignores_law.any():
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         traffic.drive(self.tick_index * self.dt, self.state, self.leader_y, ax, ay)
@@ -341,6 +350,16 @@ class Run:
             switches=self.traffic.switch_log.summary(), wall_s=wall_s, stage_s=stage,
             switch_log=self.traffic.switch_log,
         )
+
+
+def _command(law: ResolvedLaw, a, n: int, tick: int) -> np.ndarray:
+    """A law's output as one acceleration per car; any other shape is a fault naming the law."""
+    if type(a) is np.ndarray and a.shape == (n,):
+        return a
+    a = np.asarray(a, dtype=float)
+    if a.shape != (n,):
+        raise SimulationFault(tick, f"law {law.name} returned shape {a.shape}; expected ({n},), one per car")
+    return a
 
 
 def _join_theorem_6_1(extras: dict) -> None:

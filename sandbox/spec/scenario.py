@@ -103,6 +103,11 @@ class AxisLaw:
     b: float
     k: float
     g_m: float
+    model: str = "consensus"
+    """The law on this axis: consensus (the paper's), idm (y only), package.module:function or an
+    entry point of the group laneless.laws (resolved by sandbox.run.laws)."""
+    params: tuple[tuple[str, float], ...] = ()
+    """laws.<axis>.params as (name, value) pairs in file order: what a non-consensus law receives."""
 
 
 @dataclass(frozen=True)

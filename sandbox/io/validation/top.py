@@ -13,6 +13,7 @@ from sandbox.io.validation.events import events, obstacles
 from sandbox.io.validation.expect import expect
 from sandbox.io.validation.geometry import check_geometry, road_walls
 from sandbox.io.validation.graphs import graphs, impulses
+from sandbox.io.validation.laws_model import law_model
 from sandbox.io.validation.places import check_places
 from sandbox.io.validation.stability import check_stability
 from sandbox.io.validation.warnings import scenario_warnings
@@ -94,7 +95,8 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     for axis in ("y", "x"):
         law = LAWS[axis]
         sub = chk.keys(lw.get(axis), f"laws.{axis}", law)
-        axes[axis] = tuple(chk.value(sub, law, key, f"laws.{axis}") for key in ("b", "k", "g_m"))
+        axes[axis] = (*(chk.value(sub, law, key, f"laws.{axis}") for key in ("b", "k", "g_m")),
+                      *(law_model(sub, chk, axis) or ("consensus", ())))
     split = chk.value(lw, LAWS, "split", "laws")
     c_policy = chk.value(lw, LAWS, "c_policy", "laws")
 

@@ -1,0 +1,62 @@
+"""Loading a user's law: ``package.module:function`` by import, or a name from the entry points ``laneless.laws``.
+
+The only place that imports a user's code (the io edge): validation calls it when a scenario loads, so
+a missing module is refused then, with its name; :mod:`sandbox.run.laws` calls it again to build the run
+(the module is already in ``sys.modules`` by then).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Callable
+from importlib.metadata import entry_points
+
+__all__ = ["ENTRY_POINT_GROUP", "IMPORT_PATH", "LawError", "installed_laws", "load_entry_point", "load_import_path"]
+
+#: The entry-point group installed packages register named laws in.
+ENTRY_POINT_GROUP = "laneless.laws"
+#: ``package.module:function`` (dotted module, one attribute name).
+IMPORT_PATH = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class LawError(ValueError):
+    """A law that cannot be loaded: the message says which and why."""
+
+
+def installed_laws() -> dict[str, str]:
+    """Entry-point name -> ``module:function`` of every law installed packages register."""
+    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def load_import_path(path: str) -> Callable:
+    """Import ``package.module:function`` and return the function (:class:`LawError` when it cannot)."""
+    if not IMPORT_PATH.match(path):
+        raise LawError(f"{path!r} is not of the form package.module:function")
+    module_name, attr = path.split(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        raise LawError(f"cannot import module {module_name!r} ({exc}); it must be installed or on PYTHONPATH") \
+            from None
+    except Exception as exc:  # noqa: BLE001 - a user's module failing at import: say so, with what it raised
+        raise LawError(f"importing module {module_name!r} raised {type(exc).__name__}: {exc}") from None
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise LawError(f"module {module_name!r} has no function {attr!r}")
+    return fn
+
+
+def load_entry_point(name: str) -> Callable | None:
+    """The law an installed package registers as ``name`` in :data:`ENTRY_POINT_GROUP`, or None."""
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            try:
+                fn = ep.load()
+            except Exception as exc:  # noqa: BLE001
+                raise LawError(f"the {ENTRY_POINT_GROUP} entry point {name!r} ({ep.value}) failed to load: "
+                               f"{type(exc).__name__}: {exc}") from None
+            if not callable(fn):
+                raise LawError(f"the {ENTRY_POINT_GROUP} entry point {name!r} ({ep.value}) is not callable")
+            return fn
+    return None

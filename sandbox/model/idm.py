@@ -1,0 +1,166 @@
+"""The Intelligent Driver Model (Treiber, Hennecke and Helbing 2000) as a law, and its linear stability.
+
+The law (:func:`idm_y`) follows the nearest node ahead among a car's in-neighbours
+in the sensed Y graph: the cars of the level ahead inside the Y cone, the
+fictitious leader for level 1 (or an obstacle when the scenario adds one). With
+``s`` the gap to it, ``v`` the car's speed and ``dv_closing = v - v_ahead``::
+
+    dv/dt = a [1 - (v/v0)^delta - (s*/s)^2],   s* = s0 + max(0, v T + v dv_closing / (2 sqrt(a b)))
+
+A car with no in-neighbour ahead drives on the free-road term alone. The gap is
+bumper to bumper: the centre distance minus ``car.length_m`` (the fictitious
+leader and obstacles count as a car length too).
+
+The analysis (:func:`idm_linear_stability`) is Wilson and Ward (2011),
+"Car-following models: fifty years of linear stability analysis": write the
+model as ``dv/dt = f(s, Dv, v)`` with ``Dv = v_ahead - v`` (so ``f_Dv > 0``),
+linearise at the equilibrium ``(s_e, 0, v_e)``. A car's position perturbation
+follows its predecessor's through ``G(l) = (f_s + f_Dv l) / (l^2 + (f_Dv - f_v) l + f_s)``;
+``|G(i w)| <= 1`` for every ``w`` is ``w^2 + f_v^2 - 2 f_Dv f_v - 2 f_s >= 0``, so the
+platoon is string stable (a disturbance does not grow along the convoy, in the
+L2 norm) if and only if ``f_v^2 - 2 f_Dv f_v - 2 f_s >= 0``. One car behind a
+steady leader is stable when ``f_s > 0`` and ``f_Dv - f_v > 0``.
+
+Pure numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from sandbox.model.law_interface import LawInput
+
+__all__ = ["IDM_DEFAULTS", "IDMStability", "equilibrium_gap_m", "idm_accel", "idm_linear_stability",
+           "idm_params", "idm_partials", "idm_y", "nearest_ahead"]
+
+#: Treiber, Hennecke and Helbing (2000), Table 1: desired speed v0 [m/s] (120 km/h), time headway T [s],
+#: jam distance s0 [m], maximum acceleration a [m/s^2], comfortable deceleration b [m/s^2], exponent delta.
+IDM_DEFAULTS: dict[str, float] = {"v0": 33.3, "T": 1.6, "s0": 2.0, "a": 0.73, "b": 1.67, "delta": 4.0}
+
+#: Smallest gap the law divides by [m] (bodies in contact or overlapping brake at the limit).
+MIN_GAP_M = 1e-3
+
+
+def idm_params(params: Mapping[str, float]) -> dict[str, float]:
+    """The defaults with ``params`` over them (validation has checked the names and bounds)."""
+    return {**IDM_DEFAULTS, **params}
+
+
+def idm_accel(s_m, v_mps, dv_closing_mps, p: Mapping[str, float]):
+    """IDM acceleration [m/s^2] for gap ``s_m``, speed ``v_mps`` and closing speed ``v - v_ahead``."""
+    v = np.maximum(v_mps, 0.0)
+    a, b = p["a"], p["b"]
+    s_star = p["s0"] + np.maximum(0.0, v * p["T"] + v * dv_closing_mps / (2.0 * math.sqrt(a * b)))
+    return a * (1.0 - (v / p["v0"]) ** p["delta"] - (s_star / np.maximum(s_m, MIN_GAP_M)) ** 2)
+
+
+def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: int) -> np.ndarray:
+    """Per car, the in-neighbour node with the smallest positive ``node_y[src] - node_y[car]``; -1 when none."""
+    dy = node_y[src] - node_y[tgt]
+    ahead = dy > 0
+    src, tgt, dy = src[ahead], tgt[ahead], dy[ahead]
+    out = np.full(n_cars, -1, dtype=np.int64)
+    if src.size:
+        order = np.lexsort((dy, tgt))
+        t_sorted = tgt[order]
+        first = np.ones(t_sorted.shape[0], dtype=bool)
+        first[1:] = t_sorted[1:] != t_sorted[:-1]
+        out[t_sorted[first]] = src[order][first]
+    return out
+
+
+def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
+    """IDM on the nearest node ahead in the sensed Y graph (see the module docstring).
+
+    Stages: (1) the nearest in-neighbour ahead of each car; (2) its gap and
+    closing speed; (3) the IDM acceleration, the free-road term where there is
+    nobody ahead.
+    """
+    p = idm_params(params)
+    n = inp.n_cars
+    g = inp.graph
+    lead = nearest_ahead(g.src, g.tgt, inp.node_y_m, n)
+    has = lead >= 0
+    v = inp.vy_mps
+    out = p["a"] * (1.0 - (np.maximum(v, 0.0) / p["v0"]) ** p["delta"])
+    if has.any():
+        j = lead[has]
+        s = inp.node_y_m[j] - inp.y_m[has] - inp.car_length_m
+        out[has] = idm_accel(s, v[has], v[has] - inp.node_vy_mps[j], p)
+    return out
+
+
+def equilibrium_gap_m(v_mps: float, p: Mapping[str, float]) -> float:
+    """The bumper-to-bumper gap at which IDM holds speed ``v_mps`` behind a car at the same speed [m]."""
+    free = 1.0 - (v_mps / p["v0"]) ** p["delta"]
+    if free <= 0:
+        return math.inf
+    return (p["s0"] + v_mps * p["T"]) / math.sqrt(free)
+
+
+def idm_partials(s_m: float, v_mps: float, p: Mapping[str, float]) -> tuple[float, float, float]:
+    """Closed-form ``(f_s, f_Dv, f_v)`` at gap ``s_m``, speed ``v_mps`` and ``Dv = v_ahead - v = 0``."""
+    a, b, d = p["a"], p["b"], p["delta"]
+    s_star = p["s0"] + v_mps * p["T"]
+    f_s = 2.0 * a * s_star ** 2 / s_m ** 3
+    f_dv = a * s_star * v_mps / (s_m ** 2 * math.sqrt(a * b))
+    f_v = -a * d * v_mps ** (d - 1.0) / p["v0"] ** d - 2.0 * a * p["T"] * s_star / s_m ** 2
+    return f_s, f_dv, f_v
+
+
+class IDMStability(NamedTuple):
+    """IDM linearised at its equilibrium behind a leader at ``v_e_mps`` (Wilson and Ward 2011)."""
+
+    v_e_mps: float
+    s_e_m: float
+    """Equilibrium gap, bumper to bumper [m]."""
+    spacing_m: float
+    """Equilibrium centre spacing: ``s_e + car length`` [m]."""
+    f_s: float
+    """df/ds [1/s^2]."""
+    f_dv: float
+    """df/dDv with Dv = v_ahead - v [1/s]."""
+    f_v: float
+    """df/dv [1/s]."""
+    string_condition: float
+    """``f_v^2 - 2 f_Dv f_v - 2 f_s`` [1/s^2]: >= 0 is string stable."""
+    string_stable: bool
+    platoon_stable: bool
+    """One car behind a steady leader: ``f_s > 0`` and ``f_Dv - f_v > 0``."""
+    critical_omega_rps: float
+    """Disturbances slower than this angular frequency grow along the convoy (0 when string stable) [rad/s]."""
+    max_gain: float
+    """Largest ``|G(i w)|`` over w: the per-car amplification of the worst disturbance."""
+
+    def as_dict(self) -> dict:
+        return {k: (bool(v) if isinstance(v, (bool, np.bool_)) else float(v)) for k, v in self._asdict().items()}
+
+    def verdict(self) -> str:
+        if not self.platoon_stable:
+            return "platoon unstable: a car does not settle behind a steady leader"
+        if self.string_stable:
+            return "string stable: disturbances are damped along the convoy"
+        return (f"string unstable: disturbances slower than {self.critical_omega_rps:.3g} rad/s grow along the "
+                f"convoy (up to x{self.max_gain:.4g} per car)")
+
+
+def idm_linear_stability(v_e_mps: float, params: Mapping[str, float], car_length_m: float = 0.0) -> IDMStability:
+    """IDM's linear and string stability at the equilibrium of speed ``v_e_mps`` (module docstring)."""
+    p = idm_params(params)
+    s_e = equilibrium_gap_m(v_e_mps, p)
+    if not math.isfinite(s_e):
+        raise ValueError(f"IDM has no equilibrium at v = {v_e_mps:g} m/s: the desired speed v0 = {p['v0']:g} m/s "
+                         "is not above it")
+    f_s, f_dv, f_v = idm_partials(s_e, v_e_mps, p)
+    cond = f_v * f_v - 2.0 * f_dv * f_v - 2.0 * f_s
+    omega_c = math.sqrt(-cond) if cond < 0 else 0.0
+    # |G|^2 = (f_s^2 + f_dv^2 w^2) / ((f_s - w^2)^2 + (f_dv - f_v)^2 w^2): its largest value over w >= 0.
+    w = np.concatenate(([0.0], np.geomspace(1e-6, 1e3, 4000)))
+    gain = np.sqrt((f_s ** 2 + (f_dv * w) ** 2) / ((f_s - w * w) ** 2 + ((f_dv - f_v) * w) ** 2))
+    return IDMStability(v_e_mps, s_e, s_e + car_length_m, f_s, f_dv, f_v, cond, cond >= 0,
+                        f_s > 0 and f_dv - f_v > 0, omega_c, float(gain.max()))

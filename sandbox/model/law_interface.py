@@ -1,0 +1,155 @@
+"""The law interface: one pure, vectorised function of one snapshot per axis.
+
+A longitudinal (``y``) or lateral (``x``) law is any callable::
+
+    def accel(inp: LawInput, params: Mapping[str, float]) -> np.ndarray: ...
+
+returning one commanded acceleration per car [m/s^2], in the order of
+``inp.ids`` (ascending car id). It sees one consistent instant (the tick's
+snapshot, after sensing and before anyone acts) and never another car's
+command from the same tick. ``params`` are the numbers of ``laws.<axis>``:
+``b`` and ``k`` for the paper's consensus law, ``laws.y.params`` for IDM and
+for a user's law.
+
+The paper's laws, eq. (2) and eq. (4), are re-expressed here as
+:func:`consensus_y` and :func:`consensus_x`: the same calls with the same
+arrays as before the interface, so their trajectories are byte-identical.
+:data:`BUILTIN` names the built-ins per axis (:mod:`sandbox.model.idm` adds
+``idm``); resolving ``package.module:function`` and the ``laneless.laws``
+entry points is :mod:`sandbox.run.laws` (this layer imports nothing dynamic).
+
+Pure numpy: no engine, no I/O.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from sandbox.model.graphs import Graph, NodeLayout
+from sandbox.model.idm import idm_y
+from sandbox.model.laws import x_acceleration, y_acceleration
+
+__all__ = ["AXES", "BUILTIN", "Law", "LawInput", "builtin_law", "consensus_x", "consensus_y"]
+
+AXES = ("y", "x")
+
+
+@dataclass(frozen=True, slots=True)
+class LawInput:
+    """One snapshot of the whole formation, as a law of axis ``axis`` sees it.
+
+    Per-car arrays are in ascending id order (``ids``); node arrays are over
+    the run's node space (:class:`~sandbox.model.graphs.NodeLayout`: cars,
+    leader, boundary cars, obstacles). The arrays are the run's own buffers:
+    a law reads them and never writes them.
+    """
+
+    axis: str
+    """``"y"`` (longitudinal, along the road) or ``"x"`` (lateral)."""
+    t_s: float
+    """Simulated time of the snapshot [s]."""
+    dt_s: float
+    """Control period: the command is held for this long [s]."""
+    ids: np.ndarray
+    """Car ids, ascending (the row order of every per-car array)."""
+    x_m: np.ndarray
+    """Lateral position of each car's centre, world frame [m]."""
+    y_m: np.ndarray
+    """Longitudinal position of each car's centre, world frame [m]."""
+    vx_mps: np.ndarray
+    vy_mps: np.ndarray
+    leader_y_m: float
+    """The fictitious leader's position (node ``layout.leader``) [m]."""
+    leader_vy_mps: float
+    """The fictitious leader's speed, v0 [m/s]."""
+    graph: Graph
+    """The sensed influence graph of this axis: edges ``sources -> targets`` with ``weights``."""
+    layout: NodeLayout
+    node_x_m: np.ndarray
+    """x of every node (boundary cars on their wall line) [m]."""
+    node_y_m: np.ndarray
+    """y of every node (B2: a boundary car has its level's end car's y) [m]."""
+    node_vx_mps: np.ndarray
+    node_vy_mps: np.ndarray
+    levels: np.ndarray
+    """Each car's level (hops from the leader, 1-based, A4)."""
+    x_f: np.ndarray
+    """Each car's lateral formation vector entry (Remark on x_f)."""
+    g_y_m: np.ndarray
+    """Per-car longitudinal spacing constant in force [m]."""
+    g_x_m: np.ndarray
+    """Per-car lateral spacing constant in force [m]."""
+    C: np.ndarray
+    """The formation term of eq. (4) in force (``C = L^x x_f`` under ``recompute``)."""
+    W: float
+    """Total in-weight of every car (Theorems 3.1 and 5.1)."""
+    car_length_m: float
+    car_width_m: float
+
+    @property
+    def n_cars(self) -> int:
+        return int(self.ids.shape[0])
+
+    @property
+    def sources(self) -> np.ndarray:
+        """Source node of each edge (the influencing node j of ``w_ij``)."""
+        return self.graph.src
+
+    @property
+    def targets(self) -> np.ndarray:
+        """Target car of each edge (the influenced car i)."""
+        return self.graph.tgt
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self.graph.w
+
+    @property
+    def boundary_nodes(self) -> np.ndarray:
+        """Node indices of the fictitious boundary cars (left of levels 1..n, then right)."""
+        s = self.layout.boundaries
+        return np.arange(s.start, s.stop)
+
+    @property
+    def obstacle_nodes(self) -> np.ndarray:
+        s = self.layout.obstacles
+        return np.arange(s.start, s.stop)
+
+
+#: A law: ``accel(inp, params) -> one acceleration per car [m/s^2]``.
+Law = Callable[[LawInput, Mapping[str, float]], np.ndarray]
+
+
+def consensus_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
+    """The paper's longitudinal law, eq. (2): ``dv_y/dt = -k L^y y - b L^y v_y - k g_y 1``.
+
+    Stages: (1) read ``k`` and ``b``; (2) :func:`sandbox.model.laws.y_acceleration`
+    over the sensed Y graph and the node values (the leader among the sources).
+    """
+    return y_acceleration(inp.graph, inp.node_y_m, inp.node_vy_mps, inp.n_cars, params["k"], params["b"],
+                          inp.g_y_m)
+
+
+def consensus_x(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
+    """The paper's lateral law, eq. (4): ``dv_x/dt = -k_x L^x x - b_x L^x v_x + k_x g_x C``.
+
+    Stages: (1) read ``k`` and ``b``; (2) :func:`sandbox.model.laws.x_acceleration`
+    over the sensed X graph, the node values (boundary cars among the sources) and C.
+    """
+    return x_acceleration(inp.graph, inp.node_x_m, inp.node_vx_mps, inp.n_cars, params["k"], params["b"],
+                          inp.g_x_m, inp.C)
+
+
+#: Built-in laws by name and axis (``consensus`` on both; ``idm`` is longitudinal only).
+BUILTIN: dict[str, dict[str, Law]] = {
+    "consensus": {"y": consensus_y, "x": consensus_x},
+    "idm": {"y": idm_y},
+}
+
+
+def builtin_law(name: str, axis: str) -> Law | None:
+    """The built-in law ``name`` on ``axis``, or None when there is none."""
+    return BUILTIN.get(name, {}).get(axis)
