@@ -7,14 +7,18 @@ builds both from a scenario for :mod:`sandbox.run.assembly`.
 from __future__ import annotations
 
 from sandbox.run.ideal_twin import IdealTwinObserver
+from sandbox.run.law_monitor import LawMonitor, uses_consensus
 from sandbox.run.sink import NullSink, Sink, as_sink
 from sandbox.run.theory import TheoryMonitor
 from sandbox.spec.scenario import Scenario
 
-__all__ = ["IdealTwinObserver", "NullSink", "Sink", "TheoryMonitor", "as_sink", "monitors"]
+__all__ = ["IdealTwinObserver", "LawMonitor", "NullSink", "Sink", "TheoryMonitor", "as_sink", "monitors"]
 
 
 def monitors(scn: Scenario, recorder=None) -> list:
-    """The theory observers of a run of ``scn``: the monitor and the ideal twin, writing to ``recorder``."""
+    """The theory observers of a run of ``scn``: the monitor and the ideal twin, writing to ``recorder``;
+    with a law other than the paper's on either axis, the :class:`LawMonitor` instead (the theorems do not apply)."""
     sink = as_sink(recorder)
+    if not uses_consensus(scn.laws):
+        return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink)]
     return [TheoryMonitor(scn.laws, scn.time, sink), IdealTwinObserver(scn.laws, scn.time, scn.car, sink)]

@@ -1,0 +1,81 @@
+"""The observer a run gets instead of the theory monitor when a law is not the paper's.
+
+The paper's theorems (3.1, 4.1, 5.1 and 6.1) are proved for the consensus laws eq. (2) and eq. (4);
+with any other law on either axis :class:`LawMonitor` says once that they do not apply (an event,
+and ``analysis.applies = false`` in the summary) and keeps the metrics that do not depend on the
+law: the level spacing against the law's own equilibrium spacing (IDM's ``s_e + car length`` at the
+leader's speed; ``g_y/W`` for a law it knows nothing about) and the speed error against the leader.
+Contacts and the closest gap stay with the contact guard, which every run has.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sandbox.model.idm import idm_linear_stability
+from sandbox.model.metrics import theory_errors
+from sandbox.run.records import TickView
+from sandbox.run.sink import NullSink, Sink
+from sandbox.spec.scenario import CarSpec, LawSpec
+
+__all__ = ["LawMonitor", "uses_consensus"]
+
+
+def uses_consensus(laws: LawSpec) -> bool:
+    """True when both axes run the paper's consensus laws (the theorems apply)."""
+    return laws.y.model == "consensus" and laws.x.model == "consensus"
+
+
+class LawMonitor:
+    """Metrics of a run whose laws are not both the paper's (module docstring)."""
+
+    def __init__(self, laws: LawSpec, car: CarSpec, leader_speed_mps: float, sink: Sink | None = None):
+        self.laws, self.sink = laws, sink or NullSink()
+        self.models = {"y": laws.y.model, "x": laws.x.model}
+        self.idm = None
+        self.spacing_m = laws.y.g_m / laws.W
+        self.spacing_source = "g_y/W"
+        if laws.y.model == "idm":
+            try:
+                self.idm = idm_linear_stability(leader_speed_mps, dict(laws.y.params), car.length_m)
+                self.spacing_m, self.spacing_source = self.idm.spacing_m, "idm equilibrium s_e + car length"
+            except ValueError as exc:
+                self.idm_error = str(exc)
+        self._announced = False
+        self.peak_spacing = 0.0
+        self.peak_speed = 0.0
+        self.final: tuple[float, float, float] | None = None
+
+    def detail(self) -> str:
+        other = ", ".join(f"laws.{a}.model = {m}" for a, m in self.models.items() if m != "consensus")
+        return (f"the paper's theorems (3.1, 4.1, 5.1, 6.1) do not apply: {other}; contact, spacing and speed "
+                "metrics are kept")
+
+    def on_tick(self, view: TickView) -> None:
+        if not self._announced:
+            self._announced = True
+            self.sink.event(view.tick, view.t_s, f"theory: {self.detail()}", "WARN")
+        st = view.state
+        # The spacing error against this law's equilibrium spacing (theory_errors' gap is mean(g_y) / W).
+        e = theory_errors(st.x, st.y, st.vx, st.vy, view.sensed.levels, view.leader_y, view.leader_vy,
+                          np.zeros_like(st.x), st.x, np.full(1, self.spacing_m * self.laws.W), 0.0, self.laws.W)
+        self.peak_spacing = max(self.peak_spacing, e.max_level_gap_error_m)
+        self.peak_speed = max(self.peak_speed, e.max_speed_error_mps)
+        self.final = (view.t_s, e.max_level_gap_error_m, e.max_speed_error_mps)
+        self.sink.scalars(view.tick, view.t_s, {"law/spacing_error_m": e.max_level_gap_error_m,
+                                                "law/speed_error_mps": e.max_speed_error_mps})
+
+    def summary(self) -> dict:
+        law: dict = {"y": self.models["y"], "x": self.models["x"], "target_spacing_m": self.spacing_m,
+                     "target_spacing_source": self.spacing_source, "peak_spacing_error_m": self.peak_spacing,
+                     "peak_speed_error_mps": self.peak_speed}
+        if self.final is not None:
+            law.update(final_t_s=self.final[0], spacing_error_m=self.final[1], speed_error_mps=self.final[2])
+        if self.idm is not None:
+            law["idm"] = {**self.idm.as_dict(), "verdict": self.idm.verdict()}
+        elif getattr(self, "idm_error", None):
+            law["idm"] = {"error": self.idm_error}
+        finite = {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in law.items()}
+        return {"analysis": {"applies": False, "detail": self.detail(), "laws": dict(self.models)}, "law": finite}
