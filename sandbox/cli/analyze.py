@@ -128,4 +128,16 @@ def run(args) -> int:
         print(f"  {axis.upper()} common Lyapunov function over {c['graphs']} graph(s): "
               f"{'FOUND' if c['found'] else 'none'}: {c['detail']}")
     print(f" predicted settling time (slowest mode to 2%): {out['settling_time_s']:.4g} s")
+    law = out.get("law", {})
+    if not law.get("theorems_apply", True):
+        print(f" laws: Y {law['models']['y']}, X {law['models']['x']}: the paper's theorems do not apply (the "
+              "analysis above is of the consensus laws with laws.<axis>.b and k)")
+    idm = law.get("idm")
+    if idm and "error" in idm:
+        print(f" IDM: {idm['error']}")
+    elif idm:
+        print(f" IDM at v_e = {idm['v_e_mps']:.4g} m/s: gap s_e = {idm['s_e_m']:.4g} m (spacing {idm['spacing_m']:.4g} m); "
+              f"f_s = {idm['f_s']:.4g} 1/s^2, f_dv = {idm['f_dv']:.4g} 1/s, f_v = {idm['f_v']:.4g} 1/s")
+        print(f"  string stability (Wilson and Ward 2011, dv = v_ahead - v): f_v^2 - 2 f_dv f_v - 2 f_s = "
+              f"{idm['string_condition']:.4g} 1/s^2: {idm['verdict']}")
     return 0

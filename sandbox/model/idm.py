@@ -35,7 +35,7 @@ import numpy as np
 if TYPE_CHECKING:
     from sandbox.model.law_interface import LawInput
 
-__all__ = ["IDM_DEFAULTS", "IDMStability", "equilibrium_gap_m", "idm_accel", "idm_linear_stability",
+__all__ = ["IDM_DEFAULTS", "IDMStability", "equilibrium_gap_m", "idm_accel", "idm_linear_stability", "law_analysis",
            "idm_params", "idm_partials", "idm_y", "nearest_ahead"]
 
 #: Treiber, Hennecke and Helbing (2000), Table 1: desired speed v0 [m/s] (120 km/h), time headway T [s],
@@ -164,3 +164,18 @@ def idm_linear_stability(v_e_mps: float, params: Mapping[str, float], car_length
     gain = np.sqrt((f_s ** 2 + (f_dv * w) ** 2) / ((f_s - w * w) ** 2 + ((f_dv - f_v) * w) ** 2))
     return IDMStability(v_e_mps, s_e, s_e + car_length_m, f_s, f_dv, f_v, cond, cond >= 0,
                         f_s > 0 and f_dv - f_v > 0, omega_c, float(gain.max()))
+
+
+def law_analysis(laws, leader_speed_mps: float, car_length_m: float) -> dict:
+    """What ``analyze`` says about the laws of a scenario (``laws``: its :class:`~sandbox.spec.scenario.LawSpec`):
+    which model each axis runs, whether the paper's theorems apply, and for IDM its linear and string
+    stability at the equilibrium behind the leader (Wilson and Ward 2011)."""
+    models = {"y": laws.y.model, "x": laws.x.model}
+    out: dict = {"models": models, "theorems_apply": models == {"y": "consensus", "x": "consensus"}}
+    if laws.y.model == "idm":
+        try:
+            s = idm_linear_stability(leader_speed_mps, dict(laws.y.params), car_length_m)
+            out["idm"] = {**s.as_dict(), "params": idm_params(dict(laws.y.params)), "verdict": s.verdict()}
+        except ValueError as exc:
+            out["idm"] = {"error": str(exc)}
+    return out

@@ -19,6 +19,7 @@ from sandbox.model.analysis.equilibrium import node_xf
 from sandbox.model.analysis.spectrum import reduced_laplacian
 from sandbox.model.analysis.switching import common_lyapunov, paper_form_check
 from sandbox.model.graphs import NodeLayout
+from sandbox.model.idm import law_analysis
 from sandbox.model.laws import formation_offsets
 from sandbox.model.sensing import Sensed, SensingParams, sense
 from sandbox.spec.scenario import Scenario
@@ -105,4 +106,6 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
         "paper_form": paper_form_check(reduced_laplacian(s0.y, n).toarray(), lw.y.k, lw.y.b).as_dict()
         if n <= 400 else {"holds": False, "detail": "top-left block of Gamma^T P + P Gamma is zero for every R"},
         "y": cert_y.as_dict(), "x": cert_x.as_dict()}
+    # Which law each axis runs; for IDM its linear and string stability (model/idm.py).
+    out["law"] = law_analysis(lw, scn.leader.speed_mps, scn.car.length_m)
     return out
