@@ -27,7 +27,10 @@ from sandbox._version import __version__
 _EXPORTS = {
     "Scenario": "sandbox.spec.scenario",
     "ScenarioError": "sandbox.spec.scenario",
-    "load_scenario": "sandbox.io.scenario",
+    "load_scenario": "sandbox.run.api",
+    "Run": "sandbox.run.api",
+    "RunState": "sandbox.run.api",
+    "LawInput": "sandbox.model.law_interface",
     "parse_scenario": "sandbox.io.scenario",
     "RunOutcome": "sandbox.run.tick",
     "SimulationFault": "sandbox.run.tick",
@@ -36,10 +39,12 @@ _EXPORTS = {
     "recorder_for": "sandbox.run.assembly",
 }
 
-__all__ = ["__version__", *sorted(_EXPORTS)]
+__all__ = ["__version__", "run", *sorted(_EXPORTS)]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "run":  # the subpackage sandbox.run, callable as sandbox.run(scenario) (sandbox.run.api.run)
+        return importlib.import_module("sandbox.run")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'sandbox' has no attribute {name!r}")
