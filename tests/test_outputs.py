@@ -205,3 +205,22 @@ def test_summary_floats_are_the_decimals_they_mean(tmp_path):
              if float(f"{v:.12g}") != v and abs(float(f"{v:.12g}") - v) <= 16 * math.ulp(v)]
     assert noisy == []
     assert summary["switches"]["log"][0]["t_s"] == 30.2
+
+
+# ------------------------------------------------------------------ issue 13: names and messages
+
+
+def test_commands_take_shipped_names_and_parquet_results_are_named(tmp_path):
+    for cmd in (("validate", "paper_steady"), ("analyze", "quick_convoy", "--json")):
+        proc = run_cli(*cmd, cwd=tmp_path)
+        assert proc.returncode == 0, (cmd, proc.stderr)
+    proc = run_cli("check", "quick_convoy", "--quick", cwd=tmp_path)
+    assert proc.returncode == 0 and "quick_convoy (quick_convoy;" in proc.stdout, proc.stdout + proc.stderr
+    sweep = tmp_path / "pq.sweep.yaml"
+    shutil.copy(SCENARIOS / "quick_convoy.yaml", tmp_path / "base.yaml")
+    sweep.write_text("scenario: base.yaml\nset: {time.duration_s: 5}\ngrid: {seed: [1]}\n"
+                     "results: {format: parquet, dir: out}\n")
+    proc = run_cli("sweep", str(sweep), "--workers", "1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "  results: out/results.parquet (and out/results.csv, the table a resumed sweep reads)" in proc.stdout
+    assert (tmp_path / "out" / "results.parquet").stat().st_size > 0

@@ -27,6 +27,10 @@ def add_parser(sub) -> None:
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the variants whose rows say invalid or error")
     p.add_argument("--dry-run", action="store_true", help="list the variants and exit")
+    p.add_argument("--max-variants", type=int, metavar="N",
+                   help="refuse a sweep that plans more than N variants (default 100,000)")
+    p.add_argument("--allow-outside-paths", action="store_true",
+                   help="let scenario: and results.dir name places outside the sweep file's folder")
 
 
 def _cores() -> int:
@@ -58,7 +62,12 @@ def run(args) -> int:
     from sandbox.sweep.runner import check_measure, probe_figures, run_sweep
     from sandbox.sweep.spec import load_sweep_file
 
-    sweep = load_sweep_file(locate(args.sweep, sweep=True))
+    limits = {"allow_outside": args.allow_outside_paths}
+    if args.max_variants is not None:
+        if args.max_variants < 1:
+            raise InputError(f"--max-variants must be at least 1 (got {args.max_variants})")
+        limits["max_variants"] = args.max_variants
+    sweep = load_sweep_file(locate(args.sweep, sweep=True), **limits)
     out = Path(args.out) if args.out else Path(sweep.results_dir)
     check_outputs([(out / "results.csv", "--out", None if args.out else f"results.dir of {sweep.source}")],
                   inputs=[Path(sweep.source), Path(sweep.scenario)])
