@@ -311,8 +311,10 @@ def levels_from_edges(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_car
         if total == 0:
             break
         idx = np.repeat(starts[frontier] - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(total)
-        dec = np.bincount(t_sorted[idx], minlength=n_cars)
-        indeg -= dec
-        frontier = np.flatnonzero((dec > 0) & (indeg == 0))
+        # Only the frontier's successors are touched (a full-length bincount per round made a
+        # formation of L levels cost L x N).
+        hit, dec = np.unique(t_sorted[idx], return_counts=True)
+        indeg[hit] -= dec
+        frontier = hit[indeg[hit] == 0]
         depth += 1
     return level
