@@ -1,0 +1,99 @@
+"""IDM (model/idm.py): the closed-form partial derivatives against finite differences, and the
+string-stability verdict (Wilson and Ward 2011) against a measured disturbance run along a convoy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sandbox.model.idm import IDM_DEFAULTS, equilibrium_gap_m, idm_accel, idm_linear_stability, idm_partials
+
+
+def _f(s, dv, v, p):
+    """IDM as f(s, Dv, v) with Dv = v_ahead - v (the closing speed is -Dv)."""
+    return float(idm_accel(np.array([s]), np.array([v]), np.array([-dv]), p)[0])
+
+
+@pytest.mark.parametrize("v, a", [(1.0, 0.73), (10.0, 0.73), (10.0, 3.0), (25.0, 1.5)])
+def test_partials_match_central_differences(v, a):
+    p = {**IDM_DEFAULTS, "a": a}
+    s = equilibrium_gap_m(v, p)
+    assert abs(_f(s, 0.0, v, p)) < 1e-12  # the equilibrium: no acceleration
+    h = 1e-5
+    fd = ((_f(s + h, 0, v, p) - _f(s - h, 0, v, p)) / (2 * h),
+          (_f(s, h, v, p) - _f(s, -h, v, p)) / (2 * h),
+          (_f(s, 0, v + h, p) - _f(s, 0, v - h, p)) / (2 * h))
+    closed = idm_partials(s, v, p)
+    np.testing.assert_allclose(closed, fd, rtol=1e-6, atol=1e-10)
+    f_s, f_dv, f_v = closed
+    assert f_s > 0 and f_dv > 0 and f_v < 0  # rational driving (Wilson and Ward's sign conventions)
+
+
+def _convoy(n: int, v: float, params: dict, kick_mps: float, duration_s: float) -> str:
+    """A single-file convoy of n cars at IDM's equilibrium spacing; the first car starts kick_mps slow."""
+    p = {**IDM_DEFAULTS, **params}
+    spacing = equilibrium_gap_m(v, p) + 4.5
+    cars = "\n".join(f"  - {{id: {i + 2}, x_m: 2.0, y_m: {(n - 1 - i) * spacing:.6f}, vx_mps: 0, "
+                     f"vy_mps: {v - (kick_mps if i == 0 else 0.0)}, x_f: 1}}" for i in range(n))
+    prm = ", ".join(f"{k}: {val}" for k, val in params.items())
+    return f"""
+name: convoy
+time: {{dt_s: 0.05, duration_s: {duration_s}, record_every: 100}}
+road: {{width_m: 4, boundary: left}}
+leader: {{speed_mps: {v}, y_m: {(n - 1) * spacing + spacing:.6f}}}
+sensing:
+  y: {{cone_deg: 60, range_m: {1.5 * spacing:.3f}}}
+  x: {{cone_deg: 180, range_m: 3}}
+  level_tol_m: 1.0
+laws:
+  W: 1.0
+  y: {{b: 1.2, k: 0.36, g_m: {spacing:.6f}, model: idm, params: {{{prm}}}}}
+  x: {{b: 1.2, k: 0.36, g_m: 2}}
+cars:
+{cars}
+"""
+
+
+def _energies(text: str) -> np.ndarray:
+    """Per car (front to back), the L2 norm of its speed deviation from the leader's over the run."""
+    import sandbox
+
+    run = sandbox.Run(sandbox.load_scenario(text), theory=False)
+    acc = np.zeros(run.state.ids.shape[0])
+    v0 = run.state.leader_vy_mps
+    while run.step():
+        acc += (run.state.vy_mps - v0) ** 2
+    assert run.summary()["collisions"]["car_car"] == 0
+    return np.sqrt(acc)[np.argsort(run.state.ids)]
+
+
+@pytest.mark.parametrize("a, stable", [(0.73, False), (3.0, True)])
+def test_string_stability_verdict_agrees_with_a_disturbance_run_along_a_convoy(a, stable):
+    """Treiber's a = 0.73 at 10 m/s: the condition f_v^2 - 2 f_dv f_v - 2 f_s < 0 (unstable); a = 3: >= 0.
+    Measured: the speed disturbance of the first car, as an L2 norm per car, grows along the convoy
+    (unstable) or shrinks (stable); |G(iw)| <= 1 for all w is exactly 'the L2 norm never grows'."""
+    s = idm_linear_stability(10.0, {"a": a}, 4.5)
+    assert s.string_stable is stable and s.platoon_stable
+    e = _energies(_convoy(12, 10.0, {"a": a}, 1.0, 400.0))
+    followers = e[1:]  # car 1 carries the initial kick itself; the others are driven by the car ahead
+    growth = followers[1:] / followers[:-1]
+    if stable:  # damped from car to car, all the way back
+        assert np.all(growth <= 1 + 1e-9), followers
+    else:  # the fast part is filtered out first; what is left (slower than critical_omega) grows car to car
+        assert np.all(growth[-4:] > 1), followers
+        assert growth.max() <= s.max_gain * (1 + 1e-3)
+
+
+def test_idm_runs_the_shipped_convoy_without_contacts():
+    import sandbox
+
+    out = sandbox.run("quick_convoy", law_y="idm", theory=True)
+    summ = out.summary()
+    assert out.status == "completed" and sum(summ["collisions"].values()) == 0
+    assert summ["analysis"]["applies"] is False
+    law = summ["law"]
+    assert law["y"] == "idm" and math.isclose(law["target_spacing_m"], equilibrium_gap_m(10.0, IDM_DEFAULTS) + 4.5)
+    assert law["spacing_error_m"] < 1e-3 and law["speed_error_mps"] < 1e-3
+    assert law["idm"]["string_stable"] is False
