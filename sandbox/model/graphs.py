@@ -278,6 +278,16 @@ def levels_by_hops(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_cars: 
     return level
 
 
+def _unique_counts(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(a, return_counts=True)`` by a sort (numpy's hashed unique costs ~30 us even on 100 values)."""
+    s = np.sort(a)
+    first = np.empty(s.shape[0], dtype=bool)
+    first[:1] = True
+    np.not_equal(s[1:], s[:-1], out=first[1:])
+    at = np.flatnonzero(first)
+    return s[at], np.diff(np.append(at, s.shape[0]))
+
+
 def levels_from_edges(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_cars: int) -> np.ndarray:
     """Levels (A4): hops from the leader counted along the longest chain of cars ahead.
 
@@ -313,7 +323,7 @@ def levels_from_edges(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_car
         idx = np.repeat(starts[frontier] - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(total)
         # Only the frontier's successors are touched (a full-length bincount per round made a
         # formation of L levels cost L x N).
-        hit, dec = np.unique(t_sorted[idx], return_counts=True)
+        hit, dec = _unique_counts(t_sorted[idx])
         indeg[hit] -= dec
         frontier = hit[indeg[hit] == 0]
         depth += 1
