@@ -161,6 +161,8 @@ class Run:
                                     scn.laws.W)
         self.recorded_tick = -1
         self.stage_s = dict.fromkeys(STAGES, 0.0)
+        self.observer_s = [0.0] * len(self.observers)
+        """Seconds inside each observer's ``on_tick`` (part of ``observe``), reported as ``observe/<class>``."""
         self.levels = LevelCount(0, 0, 0, 0, 0)
 
     # -- the tick -----------------------------------------------------------
@@ -248,8 +250,12 @@ class Run:
     def observe(self) -> None:
         """Observers (guards, theory) see the tick; they never change it."""
         view = self.view()
-        for ob in self.observers:
+        spent = self.observer_s
+        clock = time.perf_counter
+        for i, ob in enumerate(self.observers):
+            t0 = clock()
             ob.on_tick(view)
+            spent[i] += clock() - t0
 
     def _frame(self, changed: bool) -> Frame:
         st, sensed, traffic = self.state, self.sensed, self.traffic
@@ -333,6 +339,10 @@ class Run:
         # Graph building happens inside the cone queries: report it with the other graph work.
         stage["graphs"] += self.cache.graph_s
         stage["sense"] -= self.cache.graph_s
+        # Each observer's share of ``observe`` (not a stage: the stages alone sum to the tick).
+        for ob, s in zip(self.observers, self.observer_s):
+            key = f"observe/{type(ob).__name__}"
+            stage[key] = stage.get(key, 0.0) + s
         tick = self.tick_index
         levels = self.sensed.levels if self.sensed is not None else np.ones(self.n, dtype=np.int64)
         extras: dict = {"levels": self.levels._asdict() | {"rule": self.params.level_rule}, **self.traffic.summary()}
