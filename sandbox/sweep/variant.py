@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from sandbox.io.jsonsafe import json_safe
 from sandbox.io.scenario import parse_scenario
 from sandbox.spec.scenario import ScenarioError
 from sandbox.sweep.plan import Variant
@@ -182,7 +183,8 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
                                 properties={"sweep": task.sweep, "variant": task.index})
         try:
             outcome = simulate(scn, recorder, max_ticks=task.max_ticks, observers=observers_for(scn, recorder))
-            summary = outcome.summary()
+            # As laneless run writes it (summary.json and the recording's copy): one summary, one rounding.
+            summary = json_safe(outcome.summary())
             if task.recording:
                 recorder.run_summary(summary)
         finally:
