@@ -325,7 +325,10 @@ class TheoryMonitor:
             # C moves every tick: that is the input moving, not a jump of the targets.
             impulse = (was.g_y != now.g_y or was.g_x != now.g_x
                        or (not view.x_changed and not ext and xw == self._xw and was.C != now.C))
-        self._visit(view)
+        if self._last_graphs[0] is None or view.y_changed or view.x_changed:
+            self._visit(view)
+        else:  # no switch: nothing new to count (the common tick costs no call)
+            self._last_graphs = (view.sensed.y, view.sensed.x)
         self._pending |= self.pair is None or view.y_changed or view.x_changed
         frame = view.tick % self.every == 0 or view.tick >= self.last_tick
         switched = self._pending  # every switch, at any size
