@@ -71,8 +71,8 @@ def test_unknown_keys():
     out = problems(BASE.replace("road: {width_m: 20}", "road: {width_m: 20, lanes: 3}"))
     assert out == ["bad.yaml:4: road.lanes: unknown key (allowed: width_m, boundary, left, right)"]
     out = problems(BASE.replace("y: {b: 0.4, k: 0.001, g_m: 50}", "y: {b: 0.4, k: 0.001, g: 50}"))
-    assert out == ["bad.yaml:7: laws.y.g: unknown key (allowed: b, k, g_m)",
-                   "bad.yaml:7: laws.y.g_m: missing (required)"]
+    assert len(out) == 2 and out[0].startswith("bad.yaml:7: laws.y.g: unknown key (allowed: b, k, g_m")
+    assert out[1] == "bad.yaml:7: laws.y.g_m: missing (required)"
     top = problems(BASE + "colour: red\n")
     assert len(top) == 1 and top[0].startswith("bad.yaml:10: colour: unknown key (allowed: name, description, seed,")
 
@@ -102,7 +102,9 @@ def test_missing_required_keys():
 def test_set_overrides_are_validated_and_named():
     assert problems(BASE, ["laws.y.b=-1"]) == ["--set laws.y.b=-1: laws.y.b: must be > 0 (got -1)"]
     assert problems(BASE, ["laws.y.b=no"]) == ["--set laws.y.b=no: laws.y.b: must be a number (got 'no')"]
-    assert problems(BASE, ["laws.y.bb=1"]) == ["--set laws.y.bb=1: laws.y.bb: unknown key (allowed: b, k, g_m)"]
+    (bb,) = problems(BASE, ["laws.y.bb=1"])
+    assert bb.startswith("--set laws.y.bb=1: laws.y.bb: unknown key (allowed: b, k, g_m") and bb.endswith(
+        "; did you mean b?")
     assert problems(BASE, ["laws.y.b"]) == ["--set laws.y.b: expected KEY=VALUE (for example laws.y.b=0.8)"]
     scn = parse_scenario(BASE, "bad.yaml", ["laws.y.b=0.8", "time.duration_s=2e1"])
     assert scn.laws.y.b == 0.8 and scn.time.duration_s == 20.0

@@ -22,6 +22,7 @@ from sandbox.spec.scenario import (
     EXPECT_STATUSES,
     LEVEL_RULES,
     MAX_CARS,
+    MAX_WALL_POINTS,
     OBSTACLE_SHAPES,
     SPLIT_MODES,
 )
@@ -43,7 +44,7 @@ TIME = Keys({
 }, required=("dt_s", "duration_s"))
 
 #: A wall line: [[y_m, x_m], ...], y strictly increasing.
-WALL = ListOf(Tuple((_ANY_NUMBER, _ANY_NUMBER), 2), min_items=1,
+WALL = ListOf(Tuple((_ANY_NUMBER, _ANY_NUMBER), 2), min_items=1, max_items=MAX_WALL_POINTS,
               doc="Wall line as [y_m, x_m] points, y increasing, x in [0, road.width_m].")
 
 ROAD = Keys({

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from sandbox.io.catalog import shipped_dir
 from sandbox.io.checker import Checker, is_finite_number
 from sandbox.io.scenario import load_sweep
 from sandbox.io.yaml_strict import read_text
@@ -164,7 +165,8 @@ def load_sweep_file(path: str | Path, *, max_variants: int = MAX_VARIANTS, allow
     ``max_variants``: the most variants the sweep may plan (counted from the axes' lengths and
     ``random.samples``, before anything is drawn or built). Paths the file gives are confined
     unless ``allow_outside``: ``scenario:`` (relative to the sweep file's folder) must lie inside
-    that folder, and ``results.dir`` (relative to the current folder) inside the current folder.
+    that folder or be a shipped scenario, and ``results.dir`` (relative to the current folder)
+    inside the current folder.
     """
     if not is_sweep_file(path):
         raise ScenarioError([f"{path}: a sweep file's name must end in {SWEEP_SUFFIX}"])
@@ -278,9 +280,10 @@ def _base_scenario(rel: str | None, source: str, chk: Checker, allow_outside: bo
         return None, ""
     p = Path(rel)
     folder = Path(source).parent
-    if not allow_outside and _escapes(p, folder):
-        chk.fail("scenario", f"must be a file inside the sweep file's folder {folder.resolve()}, given relative to it "
-                 f"(pass --allow-outside-paths to read elsewhere) (got {rel!r})")
+    shipped = shipped_dir()  # the shipped scenarios are not foreign files
+    if not allow_outside and _escapes(p, folder) and (shipped is None or _escapes(p, shipped)):
+        chk.fail("scenario", f"must be a file inside the sweep file's folder {folder.resolve()}, given relative to it, "
+                 f"or a shipped scenario (pass --allow-outside-paths to read elsewhere) (got {rel!r})")
         return None, ""
     if not p.is_absolute():
         p = folder / p

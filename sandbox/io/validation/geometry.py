@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from sandbox.io.checker import Checker, fmt_number, is_finite_number, show_value
+from sandbox.io.validation.places import check_cars_on_road
 from sandbox.model.road import road_geometry
 from sandbox.spec.scenario import MAX_ROAD_M, MAX_WALL_POINTS, Scenario
 
@@ -80,7 +81,7 @@ def check_geometry(scn: Scenario, chk: Checker) -> None:
         return
     if scn.car.width_m >= scn.road.width_m:
         chk.fail("car.width_m", f"must be narrower than road.width_m={fmt_number(scn.road.width_m)} (got {show_value(scn.car.width_m)})")
-    # Cars against the walls at their y: validation.places.
+    check_cars_on_road(scn, chk)
     if scn.cars:
         xy = np.array([(c.x_m, c.y_m) for c in scn.cars])
         order = np.lexsort((xy[:, 0], xy[:, 1]))

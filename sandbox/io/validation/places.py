@@ -29,7 +29,7 @@ from sandbox.io.checker import Checker, fmt_number, show_value
 from sandbox.model.road import RoadGeometry, road_geometry
 from sandbox.spec.scenario import Scenario, formation_car_ids
 
-__all__ = ["check_places"]
+__all__ = ["check_cars_on_road", "check_places"]
 
 
 class _Car(NamedTuple):
@@ -114,11 +114,10 @@ def _walls_text(road: RoadGeometry, lo: float, hi: float, y_lo: float, y_hi: flo
 
 
 def check_places(scn: Scenario, chk: Checker) -> None:
-    """Every check of the module's description, into ``chk.problems``."""
+    """The checks of the module's description other than :func:`check_cars_on_road`, into ``chk.problems``."""
     road = road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
     half_w, half_l = scn.car.width_m / 2, scn.car.length_m / 2
     cars = _cars(scn)
-    _cars_on_road(scn, chk, road, cars, half_w, half_l)
     index = {chk.marks.line(f"events[{i}]"): i for i in range(len(scn.events))}
     obstacles = [(f"obstacles[{i}]", o, 0.0) for i, o in enumerate(scn.obstacles)]
     obstacles += [(f"events[{index[e.line]}]" if e.line in index else "events", e.obstacle, e.at_s)
@@ -144,8 +143,12 @@ def check_places(scn: Scenario, chk: Checker) -> None:
     _events(scn, chk, road, cars, index, half_w)
 
 
-def _cars_on_road(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], half_w: float,
-                  half_l: float) -> None:
+def check_cars_on_road(scn: Scenario, chk: Checker) -> None:
+    """Every car's start between the walls at its y (called with the other checks of the cars'
+    start, by :func:`sandbox.io.validation.geometry.check_geometry`)."""
+    road = road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
+    half_w, half_l = scn.car.width_m / 2, scn.car.length_m / 2
+    cars = _cars(scn)
     if scn.formation is not None and road.straight:
         return  # geometry.check_geometry's formation.x_f check says it per level
     for car in cars:
@@ -223,5 +226,5 @@ def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], i
                     chk.fail(f"{path}.x_f", f"car {cid}'s new x_f = {fmt_number(xf)} puts it at x = left wall + "
                              f"g_x x_f = {x:.4g} m at t = {fmt_number(ev.at_s)} s, off the road: x must be in "
                              f"[{lo + half_w:.4g}, {hi - half_w:.4g}]{_walls_text(road, lo, hi, y, y)} "
-                             f"(got {show_value(list(ev.values))})")
+                             f"(got [{', '.join(fmt_number(v) for v in ev.values)}])")
                     break
