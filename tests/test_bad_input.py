@@ -97,7 +97,8 @@ def mutated(draw):
     """(file text, the key path a failure must name or None, whether it must fail)."""
     data = copy.deepcopy(draw(st.sampled_from([BASE_CARS, BASE_FORMATION])))
     kinds = ["delete", "unknown", "wrong", "number", "duplicate", "overlap", "off_road", "zero_cars",
-             "too_many", "garbage", "huge_list"] + (["event_time", "event_car"] if HAS_EVENTS else [])
+             "too_many", "garbage", "huge_list"] + (["event_time", "event_car", "lane_off_road", "obstacle_on_car"]
+                                                    if HAS_EVENTS else [])
     kind = draw(st.sampled_from(kinds))
     paths = [p for p in _paths(data)]
     if kind == "delete":
@@ -156,6 +157,15 @@ def mutated(draw):
     if kind == "event_car" and "events" in data:
         data["events"][0]["cars"] = [draw(st.sampled_from([0, 4, 99, 10**9, -3]))]
         return _text(data), "events[0].cars", True
+    if kind == "lane_off_road" and "cars" in data:  # issue 15 item 8: refused at load, not mid-run
+        data["events"].append({"at_s": 2, "action": "lane_change", "car": 1, "duration_s": 5,
+                               "to": {"x_m": draw(st.sampled_from([-5, 0.5, 29.5, 31, 1e6]))}})
+        return _text(data), "events[2].to.x_m", True
+    if kind == "obstacle_on_car" and "cars" in data:  # issue 15 item 8: an obstacle on a car at the start
+        car = data["cars"][draw(st.integers(0, len(data["cars"]) - 1))]
+        data["obstacles"] = [{"name": "rock", "x_m": car["x_m"] + draw(st.floats(-1.5, 1.5)),
+                              "y_m": car["y_m"] + draw(st.floats(-3, 3)), "radius_m": 1}]
+        return _text(data), "obstacles[0]", True
     # garbage (or a kind that does not apply to this base): arbitrary text
     text = draw(st.one_of(st.text(max_size=200), st.binary(max_size=100).map(lambda b: b.decode("latin-1")),
                           st.sampled_from(["", "---", "[1, 2]", "name: [", "a: !!python/object:os.system x",
