@@ -82,6 +82,8 @@ class RunState(NamedTuple):
     ay_mps2: np.ndarray
     """The last commanded longitudinal accelerations (zeros before the first tick)."""
     ax_mps2: np.ndarray
+    levels: np.ndarray | None
+    """Each car's level (A4) as sensed on the last tick (None before the first)."""
 
 
 def _labelled(scn: Scenario, laws: dict[str, ResolvedLaw]) -> Scenario:
@@ -139,10 +141,15 @@ class Run:
 
     @property
     def state(self) -> RunState:
+        """The world now (after the last step's physics), the leader with it, the commands that led here and
+        the levels sensed on the last tick."""
         r = self._run
-        st = r.state
-        return RunState(r.state_tick, r.state_tick * r.dt, r.ids, st.x, st.y, st.vx, st.vy, float(r.leader_y),
-                        float(r.v0), r.ay, r.ax)
+        if self._done or r.sensed is None:  # the last tick only observed (or nothing ran yet): its snapshot
+            st, tick = r.state, r.state_tick
+        else:
+            st, tick = r.world.read(), r.tick_index
+        return RunState(tick, tick * r.dt, r.ids, st.x, st.y, st.vx, st.vy, float(r.leader_y), float(r.v0), r.ay,
+                        r.ax, r.sensed.levels if r.sensed is not None else None)
 
     def finish(self) -> RunOutcome:
         """Run to the end (faults and interrupts end it with that status), close the recorder, return the outcome."""
