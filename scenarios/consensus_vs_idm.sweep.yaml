@@ -4,7 +4,8 @@ description: |
   (Treiber, Hennecke and Helbing 2000, its Table 1 parameters) on the
   longitudinal axis of the dense convoy scenarios/quick_convoy.yaml (3 x 3
   cars, 20 m apart at 10 m/s, started off equilibrium); the lateral law
-  stays the paper's eq. (4). Two variants. Measured per law: the level
+  stays the paper's eq. (4). Four variants: each law with the leader at
+  the cars' 10 m/s and at 14 m/s. Measured per law: the level
   gap error at the end against the paper's g_y/W = 20 m (IDM settles on
   its own equilibrium spacing s_e + car length = 22.6 m, so it ends
   2.57 m off; its error against that is law.spacing_error_m in the run
@@ -17,6 +18,7 @@ description: |
 scenario: quick_convoy.yaml
 grid:
   laws.y.model: [consensus, idm]
+  leader.speed_mps: [10, 14]   # the cars start at 10 m/s: at 14 the leader pulls away and both laws catch up
 measure:
   - max_level_gap_error_m
   - max_speed_error_mps
