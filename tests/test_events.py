@@ -74,7 +74,7 @@ events:
      "ev.yaml:9: events[0].x_f: must be a list of 3 finite numbers, one per car in ascending id order of "
      "[2, 3, 4] (got [1, 2])"),
     ("{at_s: 10, action: set_leader_speed, speed_mps: 0, ramp: 3}",
-     "ev.yaml:9: events[0].ramp: unknown key (allowed: at_s, action, speed_mps, ramp_s)"),
+     "ev.yaml:9: events[0].ramp: unknown key (allowed: at_s, action, speed_mps, ramp_s); did you mean ramp_s?"),
     ("{at_s: 10, action: remove_obstacle, name: rock}",
      "ev.yaml:9: events[0].name: no obstacle named 'rock' is on the road at t = 10 s (present: none)"),
 ])

@@ -92,7 +92,7 @@ def test_a_huge_plan_is_not_built_to_be_used(tmp_path):
     """A 1,000 x 1,000 x 1,000 grid: its last variant and its size come without the product being made."""
     sw = load_sweep_file(write_sweep(tmp_path, "grid:\n  laws.y.b: {linear: [0.1, 1], num: 1000}\n"
                                                "  laws.y.k: {log: [0.0001, 0.01], num: 1000}\n"
-                                               "  laws.W: {linear: [0.5, 1.5], num: 1000}\n"))
+                                               "  laws.W: {linear: [0.5, 1.5], num: 1000}\n"), max_variants=10**9)
     variants = plan(sw)
     assert len(variants) == 10**9
     last = variants[-1]

@@ -27,7 +27,7 @@ from sandbox.cli.common import (
     write_atomic,
 )
 from sandbox.io.catalog import locate
-from sandbox.io.scenario import load_scenario
+from sandbox.io.scenario import load_scenario_checked
 from sandbox.spec.scenario import Scenario
 
 __all__ = ["StopOnSignal", "add_parser", "car_ids", "live_url", "load_from_args", "open_recorder", "run"]
@@ -61,7 +61,10 @@ def load_from_args(args) -> Scenario:
         overrides.append(f"time.duration_s={args.duration!r}")
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
-    return load_scenario(locate(args.scenario), overrides)
+    loaded = load_scenario_checked(locate(args.scenario), overrides)
+    for line in loaded.warnings:  # e.g. events after a shortened --duration, dropped
+        print(line, file=sys.stderr)
+    return loaded.scenario
 
 
 def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None, live: str | None = None):

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 
 from sandbox.model.analysis.spectrum import car_edges
-from sandbox.model.graphs import Graph, NodeLayout
+from sandbox.model.graphs import Graph, NodeLayout, levels_from_edges
 
 __all__ = ["Check", "car_depths", "check_assumptions", "fmt_list", "graph_levels"]
 
@@ -109,30 +109,15 @@ def car_depths(graphs: list[Graph], n_cars: int) -> tuple[np.ndarray | None, lis
     tgt = np.concatenate([g.tgt[car_edges(g, n)] for g in graphs]) if graphs else np.zeros(0, np.int64)
     if src.size == 0:
         return np.zeros(n, dtype=np.int64), []
-    A = sp.csr_matrix((np.ones(src.size), (src, tgt)), shape=(n, n))
-    A.sum_duplicates()
-    indeg = np.diff(A.tocsc().indptr)
-    depth = np.zeros(n, dtype=np.int64)
-    frontier = np.flatnonzero(indeg == 0)
-    remaining = indeg.copy()
-    done = 0
-    while frontier.size:
-        done += frontier.size
-        rows = A[frontier]
-        tg = rows.indices
-        if tg.size == 0:
-            break
-        src_rep = np.repeat(frontier, np.diff(rows.indptr))
-        np.maximum.at(depth, tg, depth[src_rep] + 1)
-        np.subtract.at(remaining, tg, 1)
-        cand = np.unique(tg)
-        frontier = cand[remaining[cand] == 0]
-    if done < n:
+    # Kahn's algorithm over the union (one vectorised round per depth, touching only the frontier's successors).
+    level = levels_from_edges(src, tgt, np.zeros(0, dtype=np.int64), n)
+    if not level.all():  # a car never released: the union has a directed cycle
+        A = sp.csr_matrix((np.ones(src.size), (src, tgt)), shape=(n, n))
         n_comp, label = csg.connected_components(A, directed=True, connection="strong")
         sizes = np.bincount(label)
         c = int(np.argmax(sizes))
         return None, np.flatnonzero(label == c).tolist()
-    return depth, []
+    return level - 1, []
 
 
 def fmt_list(items, limit: int = 8) -> str:
