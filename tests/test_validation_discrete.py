@@ -256,3 +256,14 @@ def test_analyze_prints_the_per_tick_map_per_axis(path, overrides, modes):
         dt_max = float(m.group(6))
         assert radius(modes[axis], law.b, law.k, dt_max * 0.999, sub) < 1 < radius(modes[axis], law.b, law.k,
                                                                                   dt_max * 1.001, sub)
+
+
+def test_another_law_is_not_judged_by_the_consensus_map():
+    """b = 25 at dt = 0.1 makes eq. (2)'s per-tick map diverge (refused); under IDM b and k are not its
+    parameters, so the same file validates."""
+
+    path = SCENARIOS / "quick_convoy.yaml"
+    with pytest.raises(ScenarioError, match="per-tick map is unstable"):
+        load_scenario(path, ["laws.y.b=25", "time.dt_s=0.1"])
+    scn = load_scenario(path, ["laws.y.b=25", "time.dt_s=0.1", "laws.y.model=idm"])
+    assert scn.laws.y.model == "idm" and scn.laws.y.b == 25

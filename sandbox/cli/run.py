@@ -308,6 +308,14 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
               + (f"{measured:.4g} s" if isinstance(measured, (int, float)) else "not settled by the end")
               + f"; ideal twin gap {summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate "
               f"Y {lyap['y']}, X {lyap['x']}")
+    if an and an.get("applies") is False:
+        print(f"  theory: {an['detail']}")
+    law = summary.get("law")
+    if law and "spacing_error_m" in law:
+        print(f"  law: spacing {law['target_spacing_m']:.4g} m ({law['target_spacing_source']}); errors at the end: "
+              f"spacing {law['spacing_error_m']:.3g} m, speed {law['speed_error_mps']:.3g} m/s (peaks "
+              f"{law['peak_spacing_error_m']:.3g} m, {law['peak_speed_error_mps']:.3g} m/s)"
+              + (f"; IDM {law['idm']['verdict']}" if "idm" in law else ""))
     lv = summary.get("levels")
     if lv:
         print(f"  levels ({lv['rule']} rule): {lv['start']} at the start, {lv['end']} at the end"

@@ -67,10 +67,13 @@ def axis_modes(scn: Scenario, axis: str) -> tuple[np.ndarray, str]:
 
 
 def check_stability(scn: Scenario, chk: Checker) -> None:
-    """Refuse an axis whose continuous law is stable and whose per-tick map is not."""
+    """Refuse an axis whose continuous law is stable and whose per-tick map is not (the paper's consensus
+    law only: another law's gains b and k are not its parameters)."""
     dt, m = scn.time.dt_s, scn.time.substeps
     for axis in ("y", "x"):
         law = getattr(scn.laws, axis)
+        if law.model != "consensus":
+            continue
         mu, source = axis_modes(scn, axis)
         where = f"laws.{axis}" + ("" if source.startswith("every") else f", {source}")
         if not np.all(np.isfinite(mu)):
