@@ -41,25 +41,34 @@ def _cores() -> int:
 
 
 def _work(sweep) -> tuple[float, int, bool]:
-    """(ticks, cars) of one variant, from the base scenario with the fixed overrides, and whether the
-    sweep varies them (then the rates are approximate); (0, 0, False) if the base alone does not validate."""
+    """(ticks, cars) of one variant, from the base scenario(s) with the fixed overrides (the mean ticks
+    and the most cars over listed bases), and whether they vary (then the rates are approximate);
+    (0, 0, False) if a base alone does not validate."""
     from sandbox.io.scenario import parse_scenario
     from sandbox.spec.scenario import ScenarioError
 
-    try:
-        scn = parse_scenario(sweep.scenario_text, str(sweep.scenario), list(sweep.fixed_overrides))
-    except ScenarioError:
-        return 0.0, 0, False
-    cars = scn.formation.levels * scn.formation.per_level if scn.formation else len(scn.cars)
-    varied = any(p.startswith(("time.", "formation.", "cars")) for p in sweep.params)
-    return float(scn.time.ticks), cars, varied
+    work = []
+    for base in sweep.bases or (sweep.base(),):
+        try:
+            scn = parse_scenario(base.text, str(base.path), list(sweep.fixed_overrides))
+        except ScenarioError:
+            return 0.0, 0, False
+        work.append((float(scn.time.ticks),
+                     scn.formation.levels * scn.formation.per_level if scn.formation else len(scn.cars)))
+    varied = any(p.startswith(("time.", "formation.", "cars")) for p in sweep.keys) or len(set(work)) > 1
+    return sum(t for t, _ in work) / len(work), max(c for _, c in work), varied
+
+
+def _of(sweep) -> str:
+    """What the sweep varies, for its first line: the base scenario, or the listed ones."""
+    return ", ".join(sweep.base_names) if sweep.listed else str(sweep.scenario)
 
 
 def run(args) -> int:
     from sandbox.spec.scenario import ScenarioError
     from sandbox.sweep.executors import DaskExecutor, LocalExecutor
     from sandbox.sweep.plan import plan, validate_sweep, variant_problems
-    from sandbox.sweep.runner import check_measure, probe_figures, run_sweep
+    from sandbox.sweep.runner import check_measures, run_sweep
     from sandbox.sweep.spec import load_sweep_file
 
     limits = {"allow_outside": args.allow_outside_paths}
@@ -70,14 +79,14 @@ def run(args) -> int:
     sweep = load_sweep_file(locate(args.sweep, sweep=True), **limits)
     out = Path(args.out) if args.out else Path(sweep.results_dir)
     check_outputs([(out / "results.csv", "--out", None if args.out else f"results.dir of {sweep.source}")],
-                  inputs=[Path(sweep.source), Path(sweep.scenario)])
+                  inputs=[Path(sweep.source), *(Path(b.path) for b in sweep.bases or (sweep.base(),))])
     variants = plan(sweep)
     if args.dry_run:
         bad = variant_problems(sweep, variants)
-        print(f"{sweep.name}: {len(variants)} variants of {sweep.scenario}"
+        print(f"{sweep.name}: {len(variants)} variants of {_of(sweep)}"
               f"{f', {len(bad)} of them invalid' if bad else ''}")
         for v in variants:
-            print(f"  {v.index:4d}  " + "  ".join(f"{k}={c}" for (k, _), c in zip(v.values, v.cells))
+            print(f"  {v.index:4d}  " + "  ".join(f"{k}={c}" for k, c in v.named_cells)
                   + (f"  INVALID: {' | '.join(bad[v.index])}" if v.index in bad else ""))
         return EXIT_OK
     if args.workers is not None and args.workers < 1:
@@ -90,10 +99,10 @@ def run(args) -> int:
     else:
         raise ScenarioError([f"{sweep.source}: no variant of this sweep is a valid scenario:"]
                             + validate_sweep(sweep.source)[1])
-    check_measure(sweep, probe_figures(sweep))
+    check_measures(sweep)  # per base when the sweep lists them
     executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers or _cores())
     record = sweep.record if args.record is None else args.record
-    print(f"{sweep.name}: {len(variants)} variants of {sweep.scenario} on {executor.describe()}"
+    print(f"{sweep.name}: {len(variants)} variants of {_of(sweep)} on {executor.describe()}"
           f"{', recording each' if record else ''}")
     ticks, cars, varied = _work(sweep)
     bar = Progress(len(variants), unit="variant", desc=sweep.name, cars=cars, ticks_per_unit=ticks,

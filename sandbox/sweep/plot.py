@@ -198,8 +198,10 @@ def predicted(meta: dict, row: dict, axis: str) -> Prediction:
     from sandbox.model.analysis import analyze_scenario
     from sandbox.run.tick import initial_state
 
-    overrides = list(meta["set"]) + [f"{p}={row[p]}" for p in meta["params"]]
-    scn = parse_scenario(meta["scenario_text"], meta["scenario"], overrides)
+    bases = {b["name"]: b for b in meta.get("scenarios", ())}  # a sweep that lists its bases
+    overrides = list(meta["set"]) + [f"{p}={row[p]}" for p in meta["params"] if not (bases and p == "scenario")]
+    base = bases[row["scenario"]] if bases else {"text": meta["scenario_text"], "path": meta["scenario"]}
+    scn = parse_scenario(base["text"], base["path"], overrides)
     eqg = analyze_scenario(scn, initial_state(scn, np.random.default_rng(scn.seed)))["equilibrium_graphs"]
     margin, settle = _margin(eqg, axis)
     mus = None if axis == "both" else tuple(

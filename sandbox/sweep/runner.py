@@ -3,7 +3,7 @@
 Rows go to one CSV table as variants finish, so a sweep that is stopped
 (Ctrl-C, SIGTERM, a kill) resumes where it left off: a row whose varied
 values are those of a planned variant is done and is not run again, unless
-the base scenario, the fixed overrides, the figures or ``check:`` changed
+the base scenario(s), the fixed overrides, the figures or ``check:`` changed
 (kept in ``sweep.json`` beside the table), which is refused. This module never
 prints; the CLI (``sandbox/cli/sweep.py``) reports.
 """
@@ -38,12 +38,12 @@ from sandbox.sweep.variant import (
     tasks_for,
 )
 
-__all__ = ["SweepRun", "check_measure", "probe_figures", "run_sweep"]
+__all__ = ["SweepRun", "check_measure", "check_measures", "probe_figures", "run_sweep"]
 
 #: How often the wait loop wakes to report progress [s].
 _POLL_S = 0.5
 #: What makes two rows with the same varied values the same run (kept in sweep.json).
-_SAME_RUN = ("scenario_text", "set", "measure", "check")
+_SAME_RUN = ("scenario_text", "scenarios", "set", "measure", "check")
 
 
 @dataclass(frozen=True)
@@ -186,9 +186,10 @@ def _check_same_runs(sweep: Sweep, out_dir: Path) -> None:
     except ValueError:
         return
     new = _meta(sweep, 0)
-    changed = [k for k in _SAME_RUN if k in old and old[k] != new[k]]
+    changed = [k for k in _SAME_RUN if k in old and old[k] != new.get(k)]
     if changed:
-        what = {"scenario_text": "the base scenario's text", "set": "the set: overrides",
+        what = {"scenario_text": "the base scenario's text", "scenarios": "the base scenarios",
+                "set": "the set: overrides",
                 "measure": "the measured figures", "check": "check:"}
         raise ScenarioError([f"{out_dir / 'results.csv'}: was made with other runs than {sweep.source} gives "
                              f"({', '.join(what[k] for k in changed)} changed), so its rows cannot be reused: "
@@ -198,12 +199,15 @@ def _check_same_runs(sweep: Sweep, out_dir: Path) -> None:
 def _meta(sweep: Sweep, n: int) -> dict:
     from sandbox._version import __version__
 
-    return {
+    meta = {
         "sweep": sweep.name, "source": sweep.source, "description": sweep.description,
         "scenario": sweep.scenario, "scenario_text": sweep.scenario_text,
         "set": list(sweep.fixed_overrides), "params": list(sweep.params),
         "measure": list(sweep.measure), "check": sweep.check, "variants": n, "laneless_version": __version__,
     }
+    if sweep.listed:  # every base, by the name the table's scenario column gives it
+        meta["scenarios"] = [{"name": b.name, "path": b.path, "text": b.text} for b in sweep.bases]
+    return meta
 
 
 def _write_meta(sweep: Sweep, out_dir: Path, n: int) -> None:
@@ -218,23 +222,43 @@ def _write_meta(sweep: Sweep, out_dir: Path, n: int) -> None:
 # --------------------------------------------------------------------------
 
 
-def probe_figures(sweep: Sweep) -> list[str]:
-    """The summary figures a run of the base scenario has (one tick, in a worker process)."""
-    task = probe_task(next(iter(tasks_for(sweep, [Variant(0, ())], Path("."), False))))
+def probe_figures(sweep: Sweep, base: str | None = None) -> list[str]:
+    """The summary figures a run of a base scenario has (one tick, in a worker process); ``base``:
+    which of the listed bases (None: the first, the only one of a single-base sweep)."""
+    label = base if base is not None else (sweep.bases[0].name if sweep.listed else None)
+    task = probe_task(next(iter(tasks_for(sweep, [Variant(0, (), label)], Path("."), False))))
     row = run_isolated(task)
     if row.get("status") not in ("completed", "fault"):
-        raise ScenarioError([f"{sweep.source}: the base scenario does not run: {row.get('message')}"])
+        which = f"the base scenario {label} ({task.scenario_source})" if label is not None else "the base scenario"
+        raise ScenarioError([f"{sweep.source}: {which} does not run: {row.get('message')}"])
     return sorted(flatten_summary(row["_summary"]))
 
 
-def check_measure(sweep: Sweep, figures: list[str]) -> None:
-    """Raise :class:`ScenarioError` for measure names the summary does not have."""
+def check_measure(sweep: Sweep, figures: list[str], base: str | None = None) -> None:
+    """Raise :class:`ScenarioError` for measure names the summary does not have (``base``: the base
+    scenario the figures are from, named in the message)."""
     avail = dict.fromkeys(figures, 0.0)
     problems = []
+    where = "" if base is None else f" (in a run of the base scenario {base}, {sweep.base(base).path})"
     for name in sweep.measure:
         try:
             resolve_figure(avail, name)
         except KeyError as exc:
-            problems.append(f"{sweep.source}: measure: {exc.args[0]}")
+            problems.append(f"{sweep.source}: measure: {exc.args[0]}{where}")
+    if problems:
+        raise ScenarioError(problems)
+
+
+def check_measures(sweep: Sweep) -> None:
+    """Every measure name resolves in a run of every base (each base probed; every problem raised together)."""
+    if not sweep.listed:
+        check_measure(sweep, probe_figures(sweep))
+        return
+    problems: list[str] = []
+    for b in sweep.bases:
+        try:
+            check_measure(sweep, probe_figures(sweep, b.name), b.name)
+        except ScenarioError as exc:
+            problems.extend(exc.problems)
     if problems:
         raise ScenarioError(problems)

@@ -87,9 +87,10 @@ def tasks_for(sweep: Sweep, variants: Iterable[Variant], out_dir: Path, record: 
     fixed = sweep.fixed_overrides
     for v in variants:
         rec = str((out_dir / "recordings" / f"{sweep.name}-{v.index:04d}.rrd").resolve()) if record else ""
+        base = sweep.base(v.base)  # the variant's own base when the sweep lists them
         yield VariantTask(
             sweep=sweep.name, index=v.index, params=tuple(zip(sweep.params, v.cells)),
-            scenario_text=sweep.scenario_text, scenario_source=sweep.scenario,
+            scenario_text=base.text, scenario_source=base.path,
             overrides=fixed + v.overrides, measure=sweep.measure,
             check=sweep.check, recording=rec, recording_id=recording_id(sweep, v) if record else "",
             timeout_s=sweep.timeout_s,
