@@ -4,7 +4,8 @@
 call :func:`recorder_for` and :func:`observers_for`, so a swept recording
 draws the same walls, cones and name as a run's, and every entry point
 measures the same figures (contacts once, by the contact guard; the theory
-monitor and the ideal twin unless ``theory=False``).
+monitor and the ideal twin unless ``theory=False``, and the ``law.*`` figures
+of :class:`~sandbox.run.law_monitor.LawMonitor` whichever law runs).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sandbox.run.guards import ContactGuard, InterruptGuard
+from sandbox.run.law_monitor import LawMonitor, uses_consensus
 from sandbox.run.monitor import monitors
 from sandbox.run.records import NullRecorder, Observer, Recorder
 from sandbox.spec.scenario import Scenario
@@ -45,10 +47,14 @@ def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bo
 
     The order is fixed: the interrupt guard first (a stop ends the tick before
     anything is measured), the contact guard next (it may stop a run that
-    tunnels), the theory monitor and the ideal twin last.
+    tunnels), the theory monitor and the ideal twin last (with a law other than the paper's, the law
+    monitor instead); a consensus run's ``law.*`` figures after them, so every law reports the same
+    spacing and speed errors against its own equilibrium.
     """
     out: list[Observer] = [stop] if stop is not None else []
     out.append(ContactGuard.for_scenario(scn, recorder))
     if theory:
         out.extend(monitors(scn, recorder))
+        if uses_consensus(scn.laws):
+            out.append(LawMonitor.for_consensus(scn.laws, scn.car, scn.leader.speed_mps))
     return out

@@ -6,6 +6,12 @@ and ``analysis.applies = false`` in the summary) and keeps the metrics that do n
 law: the level spacing against the law's own equilibrium spacing (IDM's ``s_e + car length`` at the
 leader's speed; ``g_y/W`` for a law it knows nothing about) and the speed error against the leader.
 Contacts and the closest gap stay with the contact guard, which every run has.
+
+A run of the paper's laws gets the same ``law.*`` figures from :meth:`LawMonitor.for_consensus`
+beside the theory monitor, so one figure means "spacing error against the law's own equilibrium"
+whichever law runs: for consensus that equilibrium is Theorem 3.1's gap ``g_y/W`` (the ``g_y`` in
+force each tick), and ``law.spacing_error_m`` at the end equals ``theory.max_level_gap_error_m``.
+It says nothing about the theorems (the theory monitor does) and logs nothing to the recording.
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ class LawMonitor:
     def __init__(self, laws: LawSpec, car: CarSpec, leader_speed_mps: float, sink: Sink | None = None):
         self.laws, self.sink = laws, sink or NullSink()
         self.models = {"y": laws.y.model, "x": laws.x.model}
+        self.consensus = False
+        """Only the ``law.*`` figures of a consensus run (:meth:`for_consensus`)."""
         self.idm = None
         self.spacing_m = laws.y.g_m / laws.W
         self.spacing_source = "g_y/W"
@@ -48,6 +56,15 @@ class LawMonitor:
         self.peak_speed = 0.0
         self.final: tuple[float, float, float] | None = None
 
+    @classmethod
+    def for_consensus(cls, laws: LawSpec, car: CarSpec, leader_speed_mps: float) -> LawMonitor:
+        """The ``law.*`` figures of a run of the paper's laws (module docstring): no event, no
+        ``analysis`` section, no scalars; the spacing against the ``g_y/W`` in force each tick."""
+        mon = cls(laws, car, leader_speed_mps)
+        mon.consensus, mon._announced = True, True
+        mon.spacing_source = "g_y/W (Theorem 3.1's equilibrium gap, the g_y in force)"
+        return mon
+
     def detail(self) -> str:
         other = ", ".join(f"laws.{a}.model = {m}" for a, m in self.models.items() if m != "consensus")
         return (f"the paper's theorems (3.1, 4.1, 5.1, 6.1) do not apply: {other}; contact, spacing and speed "
@@ -59,11 +76,15 @@ class LawMonitor:
             self.sink.event(view.tick, view.t_s, f"theory: {self.detail()}", "WARN")
         st = view.state
         # The spacing error against this law's equilibrium spacing (theory_errors' gap is mean(g_y) / W).
+        g_y = view.g_y if self.consensus else np.full(1, self.spacing_m * self.laws.W)
         e = theory_errors(st.x, st.y, st.vx, st.vy, view.sensed.levels, view.leader_y, view.leader_vy,
-                          np.zeros_like(st.x), st.x, np.full(1, self.spacing_m * self.laws.W), 0.0, self.laws.W)
+                          np.zeros_like(st.x), st.x, g_y, 0.0, self.laws.W)
         self.peak_spacing = max(self.peak_spacing, e.max_level_gap_error_m)
         self.peak_speed = max(self.peak_speed, e.max_speed_error_mps)
         self.final = (view.t_s, e.max_level_gap_error_m, e.max_speed_error_mps)
+        if self.consensus:
+            self.spacing_m = e.level_gap_m
+            return  # the recording has the theory's errors already
         self.sink.scalars(view.tick, view.t_s, {"law/spacing_error_m": e.max_level_gap_error_m,
                                                 "law/speed_error_mps": e.max_speed_error_mps})
 
@@ -78,4 +99,6 @@ class LawMonitor:
         elif getattr(self, "idm_error", None):
             law["idm"] = {"error": self.idm_error}
         finite = {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in law.items()}
+        if self.consensus:
+            return {"law": finite}
         return {"analysis": {"applies": False, "detail": self.detail(), "laws": dict(self.models)}, "law": finite}
