@@ -6,6 +6,11 @@ for every cell, from the analysis of the cell's equilibrium graphs (what
 ``laneless analyze`` reports: Gamma's margin and the slowest mode's settling
 time, eq. (6) and (11)): the predicted stability boundary (margin = 0) and the
 curve where the predicted settling time equals the run's duration.
+
+``laneless sweep-plot RESULTS --compare KEY`` draws the table side by side
+instead: one panel per measured figure, bars per base scenario (the
+``scenario`` column of a sweep listing its bases) and per value of KEY (for
+example ``laws.y.model``), and prints the same numbers as a table.
 """
 
 from __future__ import annotations
@@ -23,10 +28,15 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> None:
     p = sub.add_parser("sweep-plot", help="draw a sweep's results as a heat map with the predicted boundary")
     p.add_argument("results", help="results folder of a sweep, or its results.csv")
-    p.add_argument("--x", required=True, metavar="KEY", help="varied key on the horizontal axis (laws.y.b)")
-    p.add_argument("--y", required=True, metavar="KEY", help="varied key on the vertical axis (laws.y.k)")
-    p.add_argument("--metric", required=True, help="figure column to colour by (max_level_gap_error_m)")
-    p.add_argument("--png", help="output PNG (default: RESULTS/<metric>.png)")
+    p.add_argument("--x", metavar="KEY", help="varied key on the horizontal axis (laws.y.b)")
+    p.add_argument("--y", metavar="KEY", help="varied key on the vertical axis (laws.y.k)")
+    p.add_argument("--metric", help="figure column to colour by (max_level_gap_error_m)")
+    p.add_argument("--compare", metavar="KEY",
+                   help="instead of a map: every measured figure per base scenario and per value of KEY "
+                        "(laws.y.model), as bars and a printed table")
+    p.add_argument("--figure", action="append", metavar="FIGURE",
+                   help="with --compare: a figure column to show (repeatable; default every measured one)")
+    p.add_argument("--png", help="output PNG (default: RESULTS/<metric>.png, or RESULTS/compare_<KEY>.png)")
     p.add_argument("--agg", choices=("max", "mean", "median", "min"), default="max",
                    help="how rows sharing a cell combine (default max: the worst case)")
     p.add_argument("--axis", choices=("y", "x", "both"),
@@ -55,6 +65,13 @@ def run(args) -> int:
     if not table.exists():
         raise InputError(f"{table}: no such results table (run `laneless sweep` first)")
     header, rows, broken = read_table(table)
+    if args.compare is not None:
+        return _compare(args, table, header, rows, broken)
+    if args.figure:
+        raise InputError("--figure is for --compare (a map shows one --metric)")
+    missing = [w for w, v in (("--x", args.x), ("--y", args.y), ("--metric", args.metric)) if v is None]
+    if missing:
+        raise InputError(f"a stability map needs {', '.join(missing)} (or give --compare KEY for bars side by side)")
     for key, what in ((args.x, "--x"), (args.y, "--y"), (args.metric, "--metric")):
         if key not in header:
             raise InputError(f"{what} {key}: not a column of {table} (columns: {', '.join(header)})")
@@ -117,3 +134,72 @@ def _agreement(m, theory, threshold: float, axis: str) -> None:
     elif "both" not in (axis, measures) and measures != axis:
         print(f"  note: {m.metric} measures the {measures} axis, the theory drawn is the {axis} axis's "
               f"(--axis {measures} or --axis both to compare like with like)")
+
+
+def _compare(args, table: Path, header: list[str], rows: list[dict], broken: int) -> int:
+    """``--compare KEY``: bars per base scenario and per value of KEY, and the same numbers printed."""
+    from sandbox.io.figures import compare_bars
+    from sandbox.sweep.plot import build_compare
+    from sandbox.sweep.spec import SCENARIO_COLUMN
+
+    for what, v in (("--x", args.x), ("--y", args.y), ("--metric", args.metric), ("--threshold", args.threshold)):
+        if v is not None:
+            raise InputError(f"{what} is for a stability map; --compare draws every figure side by side")
+    key = args.compare
+    # The figures: the columns between the run's message and its check (table.columns' order).
+    measured = header[header.index("message") + 1: header.index("check")] if {"message", "check"} <= set(header) \
+        else []
+    if key not in header or key in measured or key in ("variant", "status", "message", "check", "recording",
+                                                        "wall_s"):
+        varied = header[1: header.index("status")] if "status" in header else []
+        raise InputError(f"--compare {key}: not a varied column of {table} (varied: {', '.join(varied) or 'none'})")
+    figures = args.figure or measured
+    for f in figures:
+        if f not in measured:
+            raise InputError(f"--figure {f}: not a measured column of {table} (measured: {', '.join(measured)})")
+    if not figures:
+        raise InputError(f"{table}: measures no figure to compare")
+    if not rows:
+        raise InputError(f"{table}: the table has no rows yet")
+    meta_path = table.parent / "sweep.json"
+    meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.exists() else None
+    name = meta["sweep"] if meta else table.parent.name
+    one_base = Path(meta["scenario"]).name.removesuffix(".yaml") if meta else ""
+    c = build_compare(rows, key, figures, args.agg, SCENARIO_COLUMN, default_group=one_base)
+    png = Path(args.png) if args.png else table.parent / f"compare_{key}.png"
+    writable(png, "--png")
+    several = bool((c.runs > 1).any())
+    title = (f"{name}: per base scenario and {key}"
+             + (f" ({args.agg} over the rows of each cell)" if several else ""))
+    try:
+        bars = compare_bars(c, png, title=title)
+    except ImportError:
+        raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
+                         "pip install '.[figures]' (or pip install matplotlib)") from None
+    print(f"{png}: {len(c.figures)} figures per base scenario and {key} ({len(bars)} bars, "
+          f"{int(c.runs.sum())} runs{f', {args.agg} per cell' if several else ''})")
+    head = ["scenario", key, "runs", *c.figures]
+    lines = []
+    for g, group in enumerate(c.groups):
+        for v, value in enumerate(c.values):
+            if c.runs[g, v] == 0:
+                continue
+            nums = [_number(x) for x in c.table[g, v]]
+            lines.append([group or "-", value, str(int(c.runs[g, v])) + ("*" if c.failed[g, v] else ""), *nums])
+    widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
+    for r in [head, *lines]:
+        print("  " + "  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip())
+    if c.failed.any():
+        print("  * some runs of that cell did not complete (their figures are left out)")
+    if broken:
+        print(f"  {broken} broken row(s) of {table} skipped")
+    return EXIT_OK
+
+
+def _number(x: float) -> str:
+    """A table figure as printed: whole numbers as such, others in full precision (as the CSV has them)."""
+    if not np.isfinite(x):
+        return "n/a" if np.isnan(x) else repr(float(x))
+    if float(x).is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return repr(float(x))

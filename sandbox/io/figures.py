@@ -13,22 +13,24 @@ The time plots mark the scenario's scheduled events and each obstacle's time on 
   recomputed from the recorded state.
 
 Each function takes a :class:`sandbox.io.readback.Recording` and writes one PNG.
-:func:`stability_map` draws a sweep's stability map (``laneless sweep-plot``).
+:func:`stability_map` draws a sweep's stability map (``laneless sweep-plot``);
+:func:`compare_bars` its figures side by side, per base scenario and per law
+(``laneless sweep-plot --compare``).
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from sandbox.io.atomic import write_atomic
 from sandbox.io.readback import Recording, errors_over_time
 
-__all__ = ["FIGURES", "HeatMap", "HeatMapTheory", "default_times", "errors_against_time", "formation_snapshots",
-           "pick_cars",
+__all__ = ["FIGURES", "Bar", "Comparison", "HeatMap", "HeatMapTheory", "compare_bars", "default_times",
+           "errors_against_time", "formation_snapshots", "pick_cars",
            "stability_map", "vy_against_time", "write_all", "x_against_time"]
 
 FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
@@ -478,3 +480,102 @@ def stability_map(m: HeatMap, png: str | Path, *, theory: HeatMapTheory | None =
     _save(fig, png)
     plt.close(fig)
     return drawn
+
+
+# --------------------------------------------------------------------------
+# Side by side (``laneless sweep-plot --compare``): each figure per base scenario and per law
+# --------------------------------------------------------------------------
+
+
+class Comparison(Protocol):
+    """Figures per group and per compared value (``sandbox.sweep.plot.CompareData`` is one)."""
+
+    key: str
+    figures: tuple[str, ...]
+    groups: tuple[str, ...]
+    values: tuple[str, ...]
+    table: np.ndarray
+    """Shape (groups, values, figures); NaN where nothing was measured."""
+    failed: np.ndarray
+
+
+class Bar(NamedTuple):
+    """One bar as drawn: what it shows and where it is in the PNG."""
+
+    figure: str
+    group: str
+    value: str
+    """The compared key's value (the law)."""
+    height: float
+    box_px: tuple[int, int, int, int]
+    """(left, top, right, bottom) in the PNG's pixels, origin at the top left."""
+
+
+def compare_bars(c: Comparison, png: str | Path, *, title: str = "") -> list[Bar]:
+    """One panel per figure, bars grouped by base scenario, one colour per compared value, each
+    bar labelled with its number (a log scale when a panel's positive values span 100 x or more;
+    a zero or a missing value is written at the foot of its place, a cell with failed runs hatched).
+    Returns the bars drawn, with their pixel boxes."""
+    plt = _plt()
+    from matplotlib.patches import Patch
+
+    n_fig, n_grp, n_val = len(c.figures), len(c.groups), len(c.values)
+    ncols = min(n_fig, 3)
+    nrows = -(-n_fig // ncols)
+    dpi = 100
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 3.5 * nrows + 0.8), dpi=dpi, squeeze=False)
+    colours = [plt.get_cmap("tab10")(i % 10) for i in range(n_val)]
+    width = 0.8 / max(n_val, 1)
+    drawn: list[tuple[str, str, str, float, object]] = []
+    for f, name in enumerate(c.figures):
+        ax = axes[f // ncols][f % ncols]
+        vals = c.table[:, :, f]
+        finite = vals[np.isfinite(vals)]
+        log = bool(finite.size and (finite > 0).all() and finite.max() / finite.min() >= 100)
+        if log:
+            ax.set_yscale("log")
+            ax.set_ylim(finite.min() / 10, finite.max() * 10)
+        elif finite.size:
+            top = max(float(finite.max()), 0.0)
+            ax.set_ylim(min(float(finite.min()), 0.0) * 1.15, top * 1.2 if top > 0 else 1.0)
+        else:
+            ax.set_ylim(0, 1)
+        foot = ax.get_ylim()[0]
+        for g in range(n_grp):
+            for v in range(n_val):
+                x = g + (v - (n_val - 1) / 2) * width
+                h = vals[g, v]
+                hatch = "xx" if c.failed[g, v] else None
+                if np.isfinite(h) and h != 0:
+                    bottom = foot if log else 0.0
+                    (rect,) = ax.bar(x, h - bottom, width * 0.92, bottom=bottom, color=colours[v], hatch=hatch,
+                                     edgecolor="black", linewidth=0.6)
+                    drawn.append((name, c.groups[g], c.values[v], float(h), rect))
+                    ax.text(x, h, f"{h:.3g}", ha="center", va="bottom", fontsize=7)
+                else:
+                    ax.text(x, foot, "0" if np.isfinite(h) else "n/a", ha="center", va="bottom", fontsize=8,
+                            color=colours[v], fontweight="bold")
+        ax.set_xticks(range(n_grp))
+        ax.set_xticklabels([g or "(base)" for g in c.groups], fontsize=8)
+        ax.set_xlim(-0.6, n_grp - 0.4)
+        ax.set_title(name + (" (log scale)" if log else ""), fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    for f in range(n_fig, nrows * ncols):
+        axes[f // ncols][f % ncols].axis("off")
+    handles = [Patch(facecolor=colours[v], edgecolor="black", label=f"{c.key} = {c.values[v]}") for v in range(n_val)]
+    if c.failed.any():
+        handles.append(Patch(facecolor="white", edgecolor="black", hatch="xx", label="some runs did not complete"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.canvas.draw()
+    height_px = int(round(fig.get_size_inches()[1] * dpi))
+    bars = []
+    for name, group, value, h, rect in drawn:
+        bb = rect.get_window_extent()
+        bars.append(Bar(name, group, value, h, (int(np.floor(bb.x0)), int(np.floor(height_px - bb.y1)),
+                                               int(np.ceil(bb.x1)), int(np.ceil(height_px - bb.y0)))))
+    _save(fig, Path(png), dpi=dpi)
+    plt.close(fig)
+    return bars

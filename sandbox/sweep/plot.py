@@ -6,7 +6,9 @@ varied keys (aggregating rows that share a cell); :func:`theory_overlay` puts
 the predicted margin and settling time on the map, from one prediction per
 row (:func:`predicted`: ``laneless analyze``'s analysis of the row's equilibrium
 graphs); :func:`agreement` counts the cells where prediction and measurement
-agree. This module runs nothing and prints nothing.
+agree. :func:`build_compare` puts the rows side by side instead: per base scenario and per
+value of one varied key (a law), each measured figure (``laneless sweep-plot --compare``, drawn
+by :func:`sandbox.io.figures.compare_bars`). This module runs nothing and prints nothing.
 """
 
 from __future__ import annotations
@@ -19,8 +21,9 @@ import numpy as np
 
 from sandbox.model.analysis import SETTLING_FRACTION, gamma_roots, settling_time_s
 
-__all__ = ["AGGREGATES", "FINAL_ERRORS", "Agreement", "MapData", "Prediction", "TheoryOverlay", "agreement",
-           "build_map", "cell_edges", "final_error_axis", "predicted", "theory_overlay", "use_log"]
+__all__ = ["AGGREGATES", "FINAL_ERRORS", "Agreement", "CompareData", "MapData", "Prediction", "TheoryOverlay",
+           "agreement", "build_compare", "build_map", "cell_edges", "final_error_axis", "predicted",
+           "theory_overlay", "use_log"]
 
 AGGREGATES = ("max", "mean", "median", "min")
 _OK = ("completed",)
@@ -287,3 +290,57 @@ def agreement(m: MapData, theory: TheoryOverlay, threshold: float) -> list[Agree
                       settle <= theory.duration_s, np.isfinite(m.values) & (m.values <= threshold) & ~m.failed))
     return [Agreement(name, pw, mw, int((pred == meas)[cells].sum()), int(cells.sum()), int(pred[cells].sum()),
                       int(meas[cells].sum())) for name, pw, mw, pred, meas in pairs]
+
+
+# --------------------------------------------------------------------------
+# Side by side: per base scenario and per value of one key (``sweep-plot --compare``)
+# --------------------------------------------------------------------------
+
+
+class CompareData(NamedTuple):
+    """Measured figures per base scenario (group) and per value of the compared key."""
+
+    key: str
+    """The compared column (``laws.y.model``)."""
+    figures: tuple[str, ...]
+    """The figure columns, one panel each."""
+    groups: tuple[str, ...]
+    """The base scenarios, in table order (the sweep's one base when there is no ``scenario`` column)."""
+    values: tuple[str, ...]
+    """The compared key's values as the table writes them, in table order."""
+    table: np.ndarray
+    """Shape (groups, values, figures): the figure over the completed rows of that cell (``agg``);
+    NaN where no completed row measured it."""
+    runs: np.ndarray
+    """Rows per (group, value)."""
+    failed: np.ndarray
+    """(group, value) cells where some row did not complete."""
+    agg: str
+    """How rows sharing a cell combine (several rows when other keys vary too)."""
+
+
+def build_compare(rows: list[dict], key: str, figures, agg: str = "max", group: str = "scenario",
+                  default_group: str = "") -> CompareData:
+    """The rows side by side: ``group`` (a column; ``default_group`` names the one group of a table
+    without it) by the values of ``key``, each of ``figures`` combined over a cell's completed rows."""
+    if agg not in AGGREGATES:
+        raise ValueError(f"agg must be one of {AGGREGATES} (got {agg!r})")
+    figures = tuple(figures)
+    groups = tuple(dict.fromkeys(r.get(group, default_group) for r in rows))
+    values = tuple(dict.fromkeys(r[key] for r in rows))
+    shape = (len(groups), len(values))
+    table = np.full(shape + (len(figures),), np.nan)
+    runs = np.zeros(shape, dtype=int)
+    failed = np.zeros(shape, dtype=bool)
+    fn = {"max": np.max, "mean": np.mean, "median": np.median, "min": np.min}[agg]
+    cells: dict[tuple[int, int], list[dict]] = {}
+    for r in rows:
+        cells.setdefault((groups.index(r.get(group, default_group)), values.index(r[key])), []).append(r)
+    for (g, v), rs in cells.items():
+        runs[g, v] = len(rs)
+        failed[g, v] = any(r["status"] not in _OK for r in rs)
+        for f, name in enumerate(figures):
+            vals = [x for x in (_num(r[name]) for r in rs if r["status"] in _OK) if not math.isnan(x)]
+            if vals:
+                table[g, v, f] = float(fn(vals))
+    return CompareData(key, figures, groups, values, table, runs, failed, agg)
