@@ -177,7 +177,8 @@ def _overlaps(ob, car: _Car, half_w: float, half_l: float) -> bool:
     return math.hypot(ex, ey) < ob.radius_m
 
 
-def _g_x_at(scn: Scenario, car: int, t_s: float) -> float:
+def g_x_at(scn: Scenario, car: int, t_s: float) -> float:
+    """The car's g_x at ``t_s``: laws.x.g_m, then every set_g_x up to ``t_s`` in time order."""
     g = scn.laws.x.g_m
     for ev in scn.events:
         if ev.action == "set_g_x" and ev.at_s <= t_s and (not ev.cars or car in ev.cars):
@@ -221,7 +222,7 @@ def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], i
                 car = by_id[cid]
                 y = car.y_m + _leader_travel(scn, ev.at_s)
                 lo, hi = _span(road, y - scn.car.length_m / 2, y + scn.car.length_m / 2)
-                x = float(np.interp(y, road.left_y_m, road.left_x_m)) + _g_x_at(scn, cid, ev.at_s) * xf
+                x = float(np.interp(y, road.left_y_m, road.left_x_m)) + g_x_at(scn, cid, ev.at_s) * xf
                 if not lo + half_w <= x <= hi - half_w:
                     chk.fail(f"{path}.x_f", f"car {cid}'s new x_f = {fmt_number(xf)} puts it at x = left wall + "
                              f"g_x x_f = {x:.4g} m at t = {fmt_number(ev.at_s)} s, off the road: x must be in "

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 from sandbox.io.checker import Checker, fmt_number
+from sandbox.io.validation.places import g_x_at
 from sandbox.spec.scenario import Scenario, formation_car_ids
 
 __all__ = ["scenario_warnings"]
@@ -109,22 +110,13 @@ def _b4_lost(scn: Scenario, rows: list[list[float]]) -> list[tuple[int, int]]:
     return out
 
 
-def _g_x_at(scn: Scenario, car: int, t_s: float) -> float:
-    """The car's g_x at ``t_s``: laws.x.g_m, then every set_g_x up to ``t_s`` in time order."""
-    g = scn.laws.x.g_m
-    for ev in scn.events:
-        if ev.action == "set_g_x" and ev.at_s <= t_s and (not ev.cars or car in ev.cars):
-            g = ev.g_m
-    return g
-
-
 def _lane_changes(scn: Scenario, chk: Checker) -> None:
     lo, hi = _wall_range(scn.road.left, 0.0)
     index = {chk.marks.line(f"events[{i}]"): i for i in range(len(scn.events))}
     for ev in scn.events:
         if ev.action != "lane_change" or ev.to_x_f is None:
             continue
-        g_x = _g_x_at(scn, ev.car, ev.end_s)
+        g_x = g_x_at(scn, ev.car, ev.end_s)
         wall = ev.to_x_m - g_x * ev.to_x_f  # the left wall's x at which x_m and x_f agree
         tol = 1e-9 * max(1.0, abs(ev.to_x_m), abs(g_x * ev.to_x_f))
         if lo - tol <= wall <= hi + tol:
