@@ -26,8 +26,11 @@ DT, SUBSTEPS = 0.05, 2
 class Formation:
     """Random one-level graphs over ``levels x per`` cars, and random edits of their in-edges."""
 
-    def __init__(self, rng, levels: int, per: int):
+    def __init__(self, rng, levels: int, per: int, declare_equal: bool = False):
         self.rng, self.per = rng, per
+        self.declare_equal = declare_equal
+        """Graphs with W / in-degree on every target say so (Graph.equal_split, as sensing's), so the
+        trackers sum only the changed targets' in-edges."""
         n = self.n = levels * per
         self.lay = NodeLayout(n)
         self.levels = np.repeat(np.arange(1, levels + 1), per)
@@ -71,7 +74,8 @@ class Formation:
         w = W / deg[tgt]
         for t in unequal:
             w[tgt == t] *= 1.5
-        return make_graph(src, tgt, w, self.lay.size, canonical=False)
+        return make_graph(src, tgt, w, self.lay.size, canonical=False,
+                          equal_split=self.declare_equal and not unequal)
 
     def nodes(self, gx):
         lay = self.lay
@@ -115,10 +119,11 @@ def _compare(inc: IncrementalAnalysis, f: Formation, gy, gx, seen_y, seen_x, tic
     return fast
 
 
+@pytest.mark.parametrize("declare_equal", [False, True])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_random_one_level_switching_equals_the_full_analysis(seed):
+def test_random_one_level_switching_equals_the_full_analysis(seed, declare_equal):
     rng = np.random.default_rng(seed)
-    f = Formation(rng, levels=4, per=4)
+    f = Formation(rng, levels=4, per=4, declare_equal=declare_equal)
     inc = IncrementalAnalysis(f.lay, ky=K, by=B, kx=K, bx=B, W=W, dt_s=DT, substeps=SUBSTEPS)
     seen_y, seen_x = {}, {}
     for tick in range(25):
@@ -129,9 +134,10 @@ def test_random_one_level_switching_equals_the_full_analysis(seed):
     assert inc.certs["y"].certificate().found
 
 
-def test_edits_that_leave_the_normal_case_fall_back_and_still_agree():
+@pytest.mark.parametrize("declare_equal", [False, True])
+def test_edits_that_leave_the_normal_case_fall_back_and_still_agree(declare_equal):
     rng = np.random.default_rng(5)
-    f = Formation(rng, levels=3, per=4)
+    f = Formation(rng, levels=3, per=4, declare_equal=declare_equal)
     inc = IncrementalAnalysis(f.lay, ky=K, by=B, kx=K, bx=B, W=W, dt_s=DT, substeps=SUBSTEPS)
     seen_y, seen_x = {}, {}
     n = f.n

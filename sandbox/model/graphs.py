@@ -154,6 +154,9 @@ class Graph(NamedTuple):
     fp: tuple | None = None
     tsum: np.ndarray | None = None
     """Per-target hash sums of the in-edges (:func:`target_hash_sums`), when known."""
+    equal_split: bool = False
+    """Every target's in-edges carry W / in-degree (sensing's ``equal`` split): a target's weights
+    follow from its in-edge set, so a target whose :attr:`tsum` is unchanged kept its weights."""
 
     @property
     def n_edges(self) -> int:
@@ -162,7 +165,7 @@ class Graph(NamedTuple):
     def canonical(self) -> Graph:
         """The same graph with edges sorted by (target, source)."""
         order = np.lexsort((self.src, self.tgt))
-        return Graph(self.src[order], self.tgt[order], self.w[order], self.fp, self.tsum)
+        return Graph(self.src[order], self.tgt[order], self.w[order], self.fp, self.tsum, self.equal_split)
 
     def same_edges(self, other: Graph) -> bool:
         """True when both graphs have the same edge set (weights ignored)."""
@@ -188,10 +191,11 @@ def empty_graph() -> Graph:
 
 
 def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, n_nodes: int | None = None,
-               canonical: bool = True) -> Graph:
+               canonical: bool = True, equal_split: bool = False) -> Graph:
     """Build a graph with its fingerprint; sorted by (target, source) when ``canonical``.
 
-    ``n_nodes`` bounds the node indices (the layout's size).
+    ``n_nodes`` bounds the node indices (the layout's size); ``equal_split`` declares that ``w``
+    is W / in-degree on every target (:attr:`Graph.equal_split`).
     """
     src = np.asarray(src, dtype=np.int64)
     tgt = np.asarray(tgt, dtype=np.int64)
@@ -204,7 +208,7 @@ def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, n_nodes: int | N
     if canonical:
         order = np.argsort(tgt * n_nodes + src)
         src, tgt, w = src[order], tgt[order], w[order]
-    return Graph(src, tgt, w, fp, tsum)
+    return Graph(src, tgt, w, fp, tsum, equal_split)
 
 
 def laplacian_apply(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:

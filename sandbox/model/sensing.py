@@ -258,7 +258,7 @@ def sense(
     if p.split != "equal":
         y_dist = np.concatenate((np.sqrt(d2[iy][keep]), np.ones(roots.shape[0])))
     y_graph = make_graph(y_src, y_tgt, split_weights(y_tgt, p.W, n, y_dist, p.split), layout.size,
-                         canonical=False)
+                         canonical=False, equal_split=p.split == "equal")
 
     # 4. Boundary cars (B2): one per level on each walled side, at the y of
     #    the level's left-most (right-most) car.
@@ -314,7 +314,7 @@ def sense(
     x_tgt = np.concatenate(tgt_parts).astype(np.int64)
     x_dist = np.concatenate(dist_parts) if dist_parts else None
     x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
-                         canonical=False)
+                         canonical=False, equal_split=p.split == "equal")
     sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph

@@ -80,6 +80,8 @@ class AxisTracker:
         n = layout.n_cars
         self.axis, self.layout, self.n, self.W = axis, layout, n, W
         self.g: Graph | None = None
+        self.prev_g: Graph | None = None
+        """The graph before :attr:`g` (what :attr:`changed` is relative to)."""
         self.levels: np.ndarray | None = None
         self.wi = np.zeros(n)
         self.off = np.zeros(n, dtype=bool)
@@ -96,6 +98,10 @@ class AxisTracker:
         self.n_off = self.n_bad = 0
         self.changed: np.ndarray | None = None
         """Targets whose in-edges changed at the last update (None: every target was recomputed)."""
+        self.T: np.ndarray | None = None
+        """The changed targets' indices (with :attr:`changed`)."""
+        self.at: np.ndarray | None = None
+        """Positions in :attr:`g` of the changed targets' in-edges (with :attr:`changed`)."""
         self.updates = self.full_updates = 0
 
     @property
@@ -121,41 +127,85 @@ class AxisTracker:
         levels changed, or when the graph carries no per-target sums).
 
         A target has changed when its edge set's hash sum differs (:attr:`Graph.tsum`) or when
-        the weights on its in-edges do (a per-target weighted signature, one ``bincount``; the
-        in-weights are that same ``bincount`` and kept whole)."""
+        the weights on its in-edges do. Under the equal split (:attr:`Graph.equal_split`, both
+        graphs) a target's weights follow from its edge set, so the hash sums say it all and only
+        the changed targets' in-edges are summed; otherwise a per-target weighted signature (one
+        ``bincount`` over every edge) finds the weight-only changes and the in-weights are summed whole.
+        Per target, the sums run over the same edges in the same order either way (bit-identical)."""
         n, size = self.n, self.layout.size
         self.updates += 1
         changed = _changed_targets(self.g, g, size)
         if changed is not None and self.levels is not None and not np.array_equal(levels, self.levels):
             changed = None  # A5 depends on the levels of every edge's ends
-        self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
-        sig = np.bincount(g.tgt, weights=g.w * self._node_w[g.src], minlength=n)[:n]
-        if changed is not None:
-            changed = changed.copy()
-            changed[:n] |= sig != self._sig
-        self._sig = sig
+        equal = changed is not None and g.equal_split and self.g.equal_split
+        if changed is None or not equal:
+            self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
+            sig = np.bincount(g.tgt, weights=g.w * self._node_w[g.src], minlength=n)[:n]
+            if changed is not None:
+                if self._sig is None:
+                    changed = None  # no signature of the last graph (it came under the equal split)
+                else:
+                    changed = changed.copy()
+                    changed[:n] |= sig != self._sig
+            self._sig = sig
+        else:
+            self._sig = None
+        self.prev_g = self.g
         self.g, self.levels = g, levels
-        self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
-        self.n_off = int(np.count_nonzero(self.off))
         if changed is None:
             self.full_updates += 1
-            self.changed = None
+            self.changed = self.T = self.at = None
+            self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
+            self.n_off = int(np.count_nonzero(self.off))
             viol = self._violations(g.src, g.tgt, levels)
             self.bad = np.bincount(g.tgt[viol], minlength=n)[:n] > 0
             self.n_bad = int(self.bad.sum())
             return
         ct = changed[:n]
         self.changed = changed
-        T = np.flatnonzero(ct)
+        self.T = T = np.flatnonzero(ct)
+        self.at = None
         if T.size == 0:
+            self.at = np.zeros(0, dtype=np.int64)
+            if not equal:
+                self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
+                self.n_off = int(np.count_nonzero(self.off))
             return
-        m = changed[g.tgt]
-        s, t = g.src[m], g.tgt[m]
+        self.at = at = np.flatnonzero(changed[g.tgt])
+        s, t = g.src[at], g.tgt[at]
+        if equal:
+            self.wi = self.wi.copy()  # earlier analyses may hold the last array
+            self.wi[T] = np.bincount(t, weights=g.w[at], minlength=n)[T]
+        off_T = np.abs(self.wi[T] - self.W) > _W_TOL * max(self.W, 1.0)
+        if equal:
+            self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
+            self.off[T] = off_T
+        else:
+            self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
+            self.n_off = int(np.count_nonzero(self.off))
         viol = self._violations(s, t, levels)
         bad_new = np.zeros(n, dtype=bool)
         bad_new[t[viol]] = True
         self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
         self.bad[T] = bad_new[T]
+
+    def same(self, g: Graph, levels: np.ndarray) -> bool:
+        """``g`` has the last graph's edges in the same order with the same weights, on the same levels."""
+        h = self.g
+        if h is None or self.levels is None:
+            return False
+        if h is not g and (h.fp is None or h.fp != g.fp or h.equal_split != g.equal_split
+                           or not (np.array_equal(h.tgt, g.tgt) and np.array_equal(h.src, g.src)
+                                   and np.array_equal(h.w, g.w))):
+            return False
+        return levels is self.levels or np.array_equal(levels, self.levels)
+
+    def keep(self, g: Graph) -> None:
+        """Take ``g``, the last graph again (:meth:`same`): no target changed."""
+        self.updates += 1
+        self.prev_g, self.g = self.g, g
+        self.changed = np.zeros(self.layout.size, dtype=bool)
+        self.T = self.at = np.zeros(0, dtype=np.int64)
 
     def check_acyclic(self, known: bool) -> None:
         """Settle :attr:`acyclic` after :meth:`update`: ``known`` says that the graph lies in an acyclic
@@ -224,9 +274,31 @@ class CertificateTracker:
         self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
         self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
-    def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool) -> None:
+    def _couplings_delta(self, old: tuple, new: tuple) -> np.ndarray:
+        """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only
+        their ends (returned). Per row, the same sums as two :meth:`_couplings` calls (bit-identical)."""
+        nodes, inv = np.unique(np.concatenate((old[0], old[1], new[0], new[1])), return_inverse=True)
+        k = nodes.shape[0]
+        rq, rp = self._rq[nodes], self._rp[nodes]
+        at = 0
+        for (s, t, w), sign in ((old, -1.0), (new, 1.0)):
+            m = s.shape[0]
+            si, ti = inv[at:at + m], inv[at + m:at + 2 * m]
+            at += 2 * m
+            P0 = self.P0
+            p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
+            aw = sign * np.abs(w)
+            bqq, bqp, bpq, bpp = p01 * self.k * aw, p01 * self.b * aw, p11 * self.k * aw, p11 * self.b * aw
+            rq += np.bincount(ti, bqq + bqp, k) + np.bincount(si, bqq + bpq, k)
+            rp += np.bincount(ti, bpq + bpp, k) + np.bincount(si, bqp + bpp, k)
+        self._rq[nodes], self._rp[nodes] = rq, rp
+        return nodes
+
+    def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool,
+            at: np.ndarray | None = None) -> None:
         """Extend over ``g`` (``wi`` its in-weights, ``changed`` the targets whose in-edges changed since
-        the last graph added, None: all; ``new``: not seen before, counted in :attr:`graphs`)."""
+        the last graph added, None: all; ``new``: not seen before, counted in :attr:`graphs`; ``at``:
+        the positions in ``g`` of the changed targets' in-edges, when known)."""
         n = self.n
         if self.failed is not None:
             return
@@ -238,12 +310,13 @@ class CertificateTracker:
                 self._fail(label, f"car indices {fmt_list(cars.tolist())} have no in-neighbour")
                 return
             self.P0 = _local_P0(self.k * self.Wc, self.b * self.Wc) if n else np.zeros((0, 2, 2))
-        if changed is None or first:
+        whole = changed is None or first
+        if whole:
             T = np.arange(n)
-            m = g.tgt < n
+            m = np.flatnonzero(g.tgt < n)
         else:
             T = np.flatnonzero(changed[:n])
-            m = changed[g.tgt]
+            m = at if at is not None else np.flatnonzero(changed[g.tgt])
         if T.size:
             spread = np.abs(wi[T] - self.Wc[T])
             bad = spread > _W_TOL * np.maximum(self.Wc[T], 1.0)
@@ -273,18 +346,24 @@ class CertificateTracker:
                 self._fail(label, self._cycle_text())
                 return
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
-        if changed is None or first or self._g is None:
+        touched = None
+        if whole or self._g is None:
             self._rq[:] = 0.0
             self._rp[:] = 0.0
             self._couplings(s, t, w, 1.0)
         elif T.size:
             o = self._g
-            mo = changed[o.tgt] & (o.src < n)
-            self._couplings(o.src[mo], o.tgt[mo], o.w[mo], -1.0)
-            self._couplings(s, t, w, 1.0)
+            mo = np.flatnonzero(changed[o.tgt])
+            mo = mo[o.src[mo] < n]
+            touched = self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
+        else:
+            touched = np.zeros(0, dtype=np.int64)
         self._g = g
         if n:
-            self.R_max = max(self.R_max, float(self._rq.max()), float(self._rp.max()))
+            if touched is None:
+                self.R_max = max(self.R_max, float(self._rq.max()), float(self._rp.max()))
+            elif touched.size:  # the rows not touched are already in the running maximum
+                self.R_max = max(self.R_max, float(self._rq[touched].max()), float(self._rp[touched].max()))
         self.graphs += bool(new)
 
     def _fail(self, label: str, why: str) -> None:
@@ -371,6 +450,21 @@ class _AxisConst:
     ren: object
     checks: dict
     discrete: object
+    gammas: np.ndarray | None = None
+    """The roots repeated for every car (read-only, shared by every normal analysis)."""
+
+
+@dataclass
+class _XResidual:
+    """The X closed form's check on one graph (:meth:`IncrementalAnalysis.equilibrium`), with its inputs."""
+
+    g: Graph
+    inputs: tuple
+    """Byte images of the inputs besides the graph and C (boundary node x, g_x, x_f, levels)."""
+    src_sum: np.ndarray
+    """``S x_src`` per car."""
+    lap: np.ndarray
+    """``(L v)`` per car, v the node x with the cars at the closed form."""
 
 
 class IncrementalAnalysis:
@@ -390,6 +484,11 @@ class IncrementalAnalysis:
         """The distinct graphs (edge sets) analysed per axis."""
         self.fast = {"y": 0, "x": 0}
         self.full = {"y": 0, "x": 0}
+        self._last: dict[str, tuple[str, AxisAnalysis]] = {}
+        """Per axis, the last analysis and its path ('fast', 'full', or 'forced': full on a normal graph)."""
+        self._mu: np.ndarray | None = None
+        self._xeq: _XResidual | None = None
+        self._ygaps: tuple | None = None
 
     # -- the normal case's constants ---------------------------------------------------
 
@@ -417,8 +516,13 @@ class IncrementalAnalysis:
         k, b = self.gains[axis]
         c = self._normal_const(axis)
         wi = self.axes[axis].wi.copy()
-        mu = np.full(n, W, dtype=complex)
-        return AxisAnalysis(axis, k, b, W, mu, np.repeat(c.gamma, n), c.margin, None, None, True, c.ren, wi,
+        if self._mu is None:
+            self._mu = np.full(n, W, dtype=complex)
+            self._mu.flags.writeable = False
+        if c.gammas is None:
+            c.gammas = np.repeat(c.gamma, n)
+            c.gammas.flags.writeable = False
+        return AxisAnalysis(axis, k, b, W, self._mu, c.gammas, c.margin, None, None, True, c.ren, wi,
                             float(wi.max() - wi.min()), dict(c.checks), levels, c.discrete)
 
     # -- one switch ---------------------------------------------------------------------
@@ -437,18 +541,28 @@ class IncrementalAnalysis:
             is_new = key not in self.analysed[axis]
             self.analysed[axis].add(key)
             tr = self.axes[axis]
+            last = self._last.get(axis)
+            if last is not None and not full and tr.same(g, levels) and last[0] == ("fast" if tr.normal else "full"):
+                # The axis did not switch (the other one did): the same graph gives the same analysis,
+                # and the trackers' state is already this graph's.
+                tr.keep(g)
+                getattr(self, last[0])[axis] += 1
+                out[axis] = last[1]
+                continue
             tr.update(g, levels)
             cert = self.certs[axis]
-            cert.add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new)
+            cert.add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new, at=tr.at)
             tr.check_acyclic(known=cert.failed is None)
             if tr.normal and not full:
                 self.fast[axis] += 1
                 out[axis] = self._normal_axis(axis, levels)
+                self._last[axis] = ("fast", out[axis])
             else:
                 self.full[axis] += 1
                 k, b = self.gains[axis]
                 out[axis] = analyse_axis(axis, g, self.layout, ids, k=k, b=b, W=self.W, levels=levels,
                                          cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
+                self._last[axis] = ("forced" if tr.normal else "full", out[axis])
         eq = self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f)
         return PairAnalysis(out["y"], out["x"], eq)
 
@@ -480,23 +594,74 @@ class IncrementalAnalysis:
                 detail.append("L~^y is singular: no unique Y equilibrium")
         gap = float(np.mean(g_yv)) / W if n else math.nan
         paper_off = levels * gap
-        gaps = level_gaps(d, levels) if d is not None else []
+        gaps = self._level_gaps(d, levels)
         x = None
-        src_x = gx.src >= n
-        rhs = g_xv * np.asarray(C, dtype=float) + np.bincount(gx.tgt[src_x], weights=gx.w[src_x] * node_x[gx.src[src_x]],
-                                                              minlength=n)
+        Cv = np.asarray(C, dtype=float)
         if self._current("x", gx):
             # Theorem 4.1: x = x_left + g_x x_f, checked by one Laplacian product (as solve_reduced checks).
             cand = node_x[lay.boundary_left(np.maximum(levels, 1))] + g_xv * x_f
-            vals = np.array(node_x, dtype=float)
-            vals[lay.cars] = cand
-            res = laplacian_apply(gx, vals, n) - g_xv * np.asarray(C, dtype=float)
+            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels)
             scale = max(float(np.abs(rhs).max(initial=0.0)), 1.0)
             if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, float(np.abs(cand).max(initial=0.0))):
                 x = cand
+        else:
+            rhs = g_xv * Cv + self._x_inputs(gx, node_x)
         if x is None:
             x = solve_reduced(reduced_laplacian(gx, n), rhs)
         if x is None:
             detail.append("L~^x is singular: no unique X equilibrium")
         paper_x = g_xv * x_f
         return Equilibrium(d, paper_off, gaps, gap, x, paper_x, float(v0), levels, "; ".join(detail))
+
+    def _level_gaps(self, d: np.ndarray | None, levels: np.ndarray) -> list[float]:
+        """:func:`level_gaps` of ``d``, kept while ``d`` and the levels are (the closed form's between level changes)."""
+        if d is None:
+            return []
+        c = self._ygaps
+        if c is not None and c[1].shape == d.shape and np.array_equal(c[0], levels) and np.array_equal(c[1], d):
+            return list(c[2])
+        gaps = level_gaps(d, levels)
+        self._ygaps = (levels.copy(), d.copy(), tuple(gaps))
+        return gaps
+
+    def _x_inputs(self, gx: Graph, node_x: np.ndarray, m=None) -> np.ndarray:
+        """``S x_src`` (the boundary and obstacle inputs of eq. (13)) per car; over the edges ``m`` only when given."""
+        src_x = gx.src >= self.n
+        if m is not None:
+            src_x &= m
+        return np.bincount(gx.tgt[src_x], weights=gx.w[src_x] * node_x[gx.src[src_x]], minlength=self.n)
+
+    def _x_residual(self, gx: Graph, cand: np.ndarray, node_x: np.ndarray, g_xv: np.ndarray, C: np.ndarray,
+                    x_f: np.ndarray, levels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The right-hand side ``g_x C + S x_src`` and the residual ``L~ cand - g_x C`` of the X closed form on ``gx``.
+
+        The two per-car sums over the edges (``S x_src`` and ``L cand``) are kept with the inputs they
+        were made from; when those inputs (boundary node x, g_x, x_f, levels: not C, which moves with
+        every switch) are the last check's and the X tracker knows which targets changed since that
+        check's graph, only the changed targets' rows are summed again: each row sums the same edges
+        in the same order as the whole product (bit-identical)."""
+        n, tr = self.n, self.axes["x"]
+        inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
+        c = self._xeq
+        src_sum = lap = None
+        if c is not None and c.inputs == inputs:
+            if c.g is gx:
+                src_sum, lap = c.src_sum, c.lap
+            elif tr.g is gx and tr.at is not None and c.g is tr.prev_g:
+                T, at = tr.T, tr.at
+                src_sum, lap = c.src_sum, c.lap
+                if T.size:
+                    s, t, w = gx.src[at], gx.tgt[at], gx.w[at]
+                    src_sum, lap = src_sum.copy(), lap.copy()
+                    b = s >= n
+                    src_sum[T] = np.bincount(t[b], weights=w[b] * node_x[s[b]], minlength=n)[T]
+                    vs = np.where(s < n, cand[np.minimum(s, n - 1)], node_x[s])
+                    lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
+        if lap is None:
+            src_sum = self._x_inputs(gx, node_x)
+            vals = np.array(node_x, dtype=float)
+            vals[self.layout.cars] = cand
+            lap = laplacian_apply(gx, vals, n)
+        self._xeq = _XResidual(gx, inputs, src_sum, lap)
+        gC = g_xv * C
+        return gC + src_sum, lap - gC
