@@ -24,7 +24,7 @@ from sandbox.model.idm import idm_linear_stability
 from sandbox.model.metrics import theory_errors
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
-from sandbox.spec.scenario import CarSpec, LawSpec
+from sandbox.spec.scenario import CarSpec, LawSpec, TimeSpec
 
 __all__ = ["LawMonitor", "uses_consensus"]
 
@@ -37,8 +37,11 @@ def uses_consensus(laws: LawSpec) -> bool:
 class LawMonitor:
     """Metrics of a run whose laws are not both the paper's (module docstring)."""
 
-    def __init__(self, laws: LawSpec, car: CarSpec, leader_speed_mps: float, sink: Sink | None = None):
+    def __init__(self, laws: LawSpec, car: CarSpec, leader_speed_mps: float, sink: Sink | None = None,
+                 time: TimeSpec | None = None):
         self.laws, self.sink = laws, sink or NullSink()
+        # Measured on the recorded frames and the last tick (peaks are over those, like the recording's).
+        self.every = time.record_every if time is not None else 1
         self.models = {"y": laws.y.model, "x": laws.x.model}
         self.consensus = False
         """Only the ``law.*`` figures of a consensus run (:meth:`for_consensus`)."""
@@ -57,10 +60,11 @@ class LawMonitor:
         self.final: tuple[float, float, float] | None = None
 
     @classmethod
-    def for_consensus(cls, laws: LawSpec, car: CarSpec, leader_speed_mps: float) -> LawMonitor:
+    def for_consensus(cls, laws: LawSpec, car: CarSpec, leader_speed_mps: float,
+                      time: TimeSpec | None = None) -> LawMonitor:
         """The ``law.*`` figures of a run of the paper's laws (module docstring): no event, no
         ``analysis`` section, no scalars; the spacing against the ``g_y/W`` in force each tick."""
-        mon = cls(laws, car, leader_speed_mps)
+        mon = cls(laws, car, leader_speed_mps, time=time)
         mon.consensus, mon._announced = True, True
         mon.spacing_source = "g_y/W (Theorem 3.1's equilibrium gap, the g_y in force)"
         return mon
@@ -74,6 +78,8 @@ class LawMonitor:
         if not self._announced:
             self._announced = True
             self.sink.event(view.tick, view.t_s, f"theory: {self.detail()}", "WARN")
+        if view.tick % self.every and not view.last:
+            return
         st = view.state
         # The spacing error against this law's equilibrium spacing (theory_errors' gap is mean(g_y) / W).
         g_y = view.g_y if self.consensus else np.full(1, self.spacing_m * self.laws.W)

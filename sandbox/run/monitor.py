@@ -20,5 +20,5 @@ def monitors(scn: Scenario, recorder=None) -> list:
     with a law other than the paper's on either axis, the :class:`LawMonitor` instead (the theorems do not apply)."""
     sink = as_sink(recorder)
     if not uses_consensus(scn.laws):
-        return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink)]
+        return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink, time=scn.time)]
     return [TheoryMonitor(scn.laws, scn.time, sink), IdealTwinObserver(scn.laws, scn.time, scn.car, sink)]

@@ -62,6 +62,8 @@ class TickView(NamedTuple):
     """Contacts (world.Contact) that began in the physics step that led to this tick."""
     contacts_begun: Mapping[str, int] = {}
     """Contacts begun so far, per kind (the run's one count)."""
+    last: bool = False
+    """This is the run's last tick (its duration or ``max_ticks``): observers take their final measures."""
 
 
 class Observer(Protocol):

@@ -245,7 +245,7 @@ class Run:
         return TickView(self.tick_index, self.tick_index * self.dt, self.ids, self.state, self.sensed, nodes.x,
                         nodes.y, nodes.vx, nodes.vy, nodes.xf, self.leader_y, self.v0, self.layout, self.changed_y,
                         self.changed_x, traffic.g_y, traffic.g_x, self.C, traffic.external, self.world,
-                        self.new_contacts, self.contacts_begun)
+                        self.new_contacts, self.contacts_begun, self.tick_index >= self.ticks)
 
     def observe(self) -> None:
         """Observers (guards, theory) see the tick; they never change it."""
