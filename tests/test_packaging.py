@@ -33,6 +33,13 @@ def test_the_wheel_ships_every_module_and_each_one_imports(tmp_path):
     in_tree = sorted(str(p.relative_to(src)) for p in (src / "sandbox").rglob("*.py"))
     assert shipped == in_tree, set(in_tree) ^ set(shipped)
 
+    # Reading recordings back (inspect, figures) needs rerun's table reader: a dependency, not an extra.
+    meta = zipfile.ZipFile(wheel).read(next(n for n in zipfile.ZipFile(wheel).namelist()
+                                            if n.endswith(".dist-info/METADATA"))).decode()
+    required = [line.split(":", 1)[1].strip() for line in meta.splitlines()
+                if line.startswith("Requires-Dist:") and "extra ==" not in line]
+    assert any(r.replace(" ", "").startswith("rerun-sdk[catalog]") for r in required), required
+
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
     py = venv / "bin" / "python"
