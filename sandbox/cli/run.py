@@ -311,7 +311,7 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
     if an and an.get("applies") is False:
         print(f"  theory: {an['detail']}")
     law = summary.get("law")
-    if law and "spacing_error_m" in law:
+    if law and "spacing_error_m" in law and an and an.get("applies") is False:  # consensus: the theory line says it
         print(f"  law: spacing {law['target_spacing_m']:.4g} m ({law['target_spacing_source']}); errors at the end: "
               f"spacing {law['spacing_error_m']:.3g} m, speed {law['speed_error_mps']:.3g} m/s (peaks "
               f"{law['peak_spacing_error_m']:.3g} m, {law['peak_speed_error_mps']:.3g} m/s)"
