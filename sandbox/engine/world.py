@@ -47,18 +47,28 @@ class Contact(NamedTuple):
 class World:
     """Bodies and contacts of one run; the only writer of physical state."""
 
-    def __init__(self, x0, y0, vx0, vy0, *, car_length_m: float, car_width_m: float, mass_kg: float,
-                 road_width_m: float, y_min_m: float, y_max_m: float, wall_thickness_m: float = 2.0,
-                 hash_cell_m: float | None = None):
+    def __init__(self, x0, y0, vx0, vy0, *, car_length_m: float | np.ndarray, car_width_m: float | np.ndarray,
+                 mass_kg: float | np.ndarray, road_width_m: float, y_min_m: float, y_max_m: float,
+                 wall_thickness_m: float = 2.0, hash_cell_m: float | None = None):
+        """``car_length_m``, ``car_width_m`` and ``mass_kg`` are one number for every car or one per
+        car (in car-index order: vehicle classes)."""
         n = len(x0)
         self.n = n
-        self.mass_kg = mass_kg
+        per_car = any(np.ndim(v) for v in (car_length_m, car_width_m, mass_kg))
+        lengths = np.broadcast_to(np.asarray(car_length_m, dtype=float), (n,))
+        widths = np.broadcast_to(np.asarray(car_width_m, dtype=float), (n,))
+        masses = np.broadcast_to(np.asarray(mass_kg, dtype=float), (n,))
+        self.mass_kg = masses.copy() if per_car else mass_kg
+        #: Body sizes per car when they differ by car (None: every car ``car_width_m`` x ``car_length_m``).
+        self.car_widths_m = widths.copy() if per_car else None
+        self.car_lengths_m = lengths.copy() if per_car else None
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.damping = 1.0
         space.solver_mode = pymunk.space.SolverMode.BASELINE
         space.threads = 1
-        cell = hash_cell_m or max(car_length_m, car_width_m) * 2.0
+        cell = hash_cell_m or (max(float(lengths.max(initial=0.0)), float(widths.max(initial=0.0))) * 2.0
+                               if per_car else max(car_length_m, car_width_m) * 2.0)
         space.use_spatial_hash(cell, max(1000, 10 * n))
         self.space = space
         self._contacts: list[Contact] = []
@@ -67,10 +77,15 @@ class World:
         self.bodies: list[pymunk.Body] = []
         car_filter_mask = pymunk.ShapeFilter.ALL_MASKS()
         for i in range(n):
-            body = pymunk.Body(mass_kg, math.inf)
+            if per_car:
+                body = pymunk.Body(float(masses[i]), math.inf)
+                size = (float(widths[i]), float(lengths[i]))
+            else:
+                body = pymunk.Body(mass_kg, math.inf)
+                size = (car_width_m, car_length_m)
             body.position = (float(x0[i]), float(y0[i]))
             body.velocity = (float(vx0[i]), float(vy0[i]))
-            shape = pymunk.Poly.create_box(body, (car_width_m, car_length_m))
+            shape = pymunk.Poly.create_box(body, size)
             shape.collision_type = CAR
             shape.friction = 0.0
             shape.elasticity = 0.0
@@ -163,7 +178,7 @@ class World:
         return self._rows
 
     def step(self, ax: np.ndarray, ay: np.ndarray, dt_s: float, substeps: int) -> None:
-        """Apply force = mass x acceleration and advance one control period.
+        """Apply force = mass x acceleration (each car's own mass) and advance one control period.
 
         pymunk clears ``Body.force`` after every step, so the same control
         force is written again before each of the ``substeps`` physics steps.

@@ -32,6 +32,7 @@ from sandbox.io import layout as L
 from sandbox.io.blueprint import blueprint
 from sandbox.io.layout import LAYOUT_VERSION, METRICS
 from sandbox.model.state import Frame
+from sandbox.model.vehicles import fleet_for
 
 if TYPE_CHECKING:
     from sandbox.spec.scenario import Scenario
@@ -200,8 +201,11 @@ class RerunRecorder:
                  name: str = "", view_y_range_m: tuple[float, float] | None = None,
                  cones: ConeShape | None = None, cone_car_id: int | None = None,
                  buffer_frames: int = 64, flush_s: float = 1.0, arrow_tolerance_m: float = 0.25,
-                 per_car_series_max: int = 32, walls: tuple | None = None, live_url: str | None = None):
-        """``live_url``: also stream to the viewer or gRPC server at this URL (``rerun+http://host:port/proxy``)."""
+                 per_car_series_max: int = 32, walls: tuple | None = None, live_url: str | None = None,
+                 car_half_sizes_m: np.ndarray | None = None):
+        """``live_url``: also stream to the viewer or gRPC server at this URL (``rerun+http://host:port/proxy``).
+        ``car_half_sizes_m``: (n, 2) half width and half length per car in ascending id order (vehicle
+        classes; None: every car ``car_size_m``)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         props = {k: str(v) for k, v in (properties or {}).items()}
@@ -223,6 +227,7 @@ class RerunRecorder:
         self.recording_id = recording_id
         self._half = np.array([car_size_m[0] / 2, car_size_m[1] / 2], dtype=np.float32)
         self._car_length_m = float(car_size_m[1])
+        self._car_halves = None if car_half_sizes_m is None else np.asarray(car_half_sizes_m, dtype=np.float32)
         self._closed = False
         self._cones = cones
         self._cone_car_id = cone_car_id
@@ -343,6 +348,11 @@ class RerunRecorder:
 
             y_lo_m, y_hi_m = args["y_range_m"]
             args["walls"] = road_geometry(scn.road.width_m, left, right).wall_lines(y_lo_m, y_hi_m)
+        fleet = fleet_for(scn)
+        if fleet is not None:  # vehicle classes: each car's box its class's size
+            args["car_half_sizes_m"] = np.column_stack((fleet.width_m, fleet.length_m)) / 2
+            args["properties"]["vehicle_classes"] = json.dumps(
+                {c.name: [c.length_m, c.width_m, c.mass_kg] for c in scn.vehicle_classes if c.name in fleet.names})
         args.update(kwargs)
         return cls(path, **args)
 
@@ -360,7 +370,9 @@ class RerunRecorder:
         self._ids = ids
         # The boxes keep their id labels (hover, read-back) but do not draw them: rerun 0.41 misplaces
         # Boxes2D labels under the flip, so world/cars/ids draws them.
-        rec.log(L.CARS.path, rr.Boxes2D.from_fields(half_sizes=np.broadcast_to(self._half, (n, 2)),
+        halves = (self._car_halves if self._car_halves is not None and self._car_halves.shape == (n, 2)
+                  else np.broadcast_to(self._half, (n, 2)))
+        rec.log(L.CARS.path, rr.Boxes2D.from_fields(half_sizes=halves,
                                                      labels=[str(int(i)) for i in ids], show_labels=False),
                 static=True)
         self._id_labels = n <= 64

@@ -54,11 +54,51 @@ ROAD = Keys({
     "right": WALL,
 }, required=("width_m",))
 
+#: ``class:`` of a car, a formation or ``car:`` (the default): a shipped class or one of ``vehicle_classes``.
+CLASS_NAME = Text(default=None, pattern=NAME_PATTERN,
+                  doc="A vehicle class: two_wheeler, car, auto_rickshaw, bus (shipped) or one of vehicle_classes.")
+
 CAR = Keys({
     "length_m": Num(default=4.5, gt=0, le=100),
     "width_m": Num(default=1.8, gt=0, le=100),
     "mass_kg": Num(default=1200.0, gt=0, le=1e7),
+    "class": CLASS_NAME,
 })
+
+
+@dataclass(frozen=True)
+class NamedMap:
+    """A mapping of free names (``NAME_PATTERN``) to one kind of value; read by its own validator."""
+
+    value: object
+    min_keys: int = 0
+    doc: str = ""
+
+    def json(self) -> dict:
+        s: dict = {"type": "object", "patternProperties": {NAME_PATTERN: self.value.json()},
+                   "additionalProperties": False}
+        if self.min_keys:
+            s["minProperties"] = self.min_keys
+        return {"description": self.doc, **s} if self.doc else s
+
+
+_LIMIT = "absent: no limit"
+VEHICLE_CLASS = Keys({
+    "length_m": Num(gt=0, le=100, doc="Body size along the road [m]."),
+    "width_m": Num(gt=0, le=100, doc="Body size across the road [m]."),
+    "mass_kg": Num(gt=0, le=1e7, doc="Body mass [kg]."),
+    "max_accel_mps2": Num(default=None, gt=0, le=1e3, doc=f"Largest command along +y [m/s^2] ({_LIMIT})."),
+    "max_brake_mps2": Num(default=None, gt=0, le=1e3, doc=f"Largest deceleration along -y [m/s^2] ({_LIMIT})."),
+    "max_lateral_accel_mps2": Num(default=None, gt=0, le=1e3,
+                                  doc=f"Largest |command| across the road [m/s^2] ({_LIMIT})."),
+}, required=("length_m", "width_m", "mass_kg"))
+VEHICLE_CLASSES = NamedMap(VEHICLE_CLASS, min_keys=1,
+                           doc="Vehicle classes by name (added to, or replacing, the shipped two_wheeler, car, "
+                               "auto_rickshaw and bus).")
+#: ``formation.mix``: class name -> share (shares are normalised to sum to 1).
+MIX = NamedMap(Num(gt=0, le=1e6), min_keys=1,
+               doc="Classes dealt to the formation's cars in these shares (normalised), placed by a generator "
+                   "derived from the seed.")
 
 LEADER = Keys({
     "speed_mps": Num(default=1.0, ge=0, le=100, doc="v0, the fictitious leader's speed [m/s]."),
@@ -123,7 +163,9 @@ FORMATION = Keys({
                  doc="Lateral formation vector: per_level numbers, or one such row per level."),
     "jitter_m": Num(default=0.0, ge=0, le=1e3),
     "jitter_mps": Num(default=0.0, ge=0, le=1e3),
-}, required=("levels", "per_level"))
+    "class": CLASS_NAME,
+    "mix": MIX,
+}, required=("levels", "per_level"), extra={"not": {"required": ["class", "mix"]}})
 
 CAR_INIT = Keys({
     "id": Num(ge=1, lt=10**9, integer=True),
@@ -133,6 +175,7 @@ CAR_INIT = Keys({
     "vy_mps": Num(default=0.0, ge=-1e3, le=1e3),
     "x_f": Num(default=0.0, ge=-1e5, le=1e5),
     "ignores_law": Flag(False, doc="The car applies no control force."),
+    "class": CLASS_NAME,
 }, required=("id", "x_m", "y_m"))
 CARS = ListOf(CAR_INIT, min_items=1, max_items=MAX_CARS)
 
@@ -254,6 +297,7 @@ SCENARIO = Keys({
     "time": TIME,
     "road": ROAD,
     "car": CAR,
+    "vehicle_classes": VEHICLE_CLASSES,
     "leader": LEADER,
     "sensing": SENSING,
     "laws": LAWS,

@@ -70,8 +70,20 @@ def box_gaps(dx: np.ndarray, dy: np.ndarray, width_m: float, length_m: float) ->
     return np.where((ox > 0) | (oy > 0), apart, np.maximum(ox, oy))
 
 
-def min_box_gap(x: np.ndarray, y: np.ndarray, width_m: float, length_m: float) -> tuple[float, int, int]:
+def _pair(size, a, b):
+    """The size box_gaps takes for pairs (a, b): the common size, or the mean of each pair's per-car sizes."""
+    return size if np.ndim(size) == 0 else (size[a] + size[b]) / 2
+
+
+def _diagonal(width_m, length_m) -> float:
+    """The largest body's diagonal [m] (vehicle classes: per-car sizes)."""
+    return math.hypot(float(np.max(width_m)), float(np.max(length_m)))
+
+
+def min_box_gap(x: np.ndarray, y: np.ndarray, width_m, length_m) -> tuple[float, int, int]:
     """Smallest gap between any two cars and the car indices of that pair (inf, -1, -1 for < 2 cars).
+
+    ``width_m``/``length_m`` are one size for all cars or one per car (vehicle classes).
 
     One k-d tree, one nearest-neighbour query and one radius query: O(N log N + close pairs).
     """
@@ -83,13 +95,15 @@ def min_box_gap(x: np.ndarray, y: np.ndarray, width_m: float, length_m: float) -
     _, nn = tree.query(pts, k=2)
     j = nn[:, 1]
     j = np.where(j == np.arange(n), nn[:, 0], j)
-    upper = float(box_gaps(x - x[j], y - y[j], width_m, length_m).min())
-    radius = max(upper, 0.0) + math.hypot(width_m, length_m) + 1e-9
+    rows = np.arange(n)
+    upper = float(box_gaps(x - x[j], y - y[j], _pair(width_m, rows, j), _pair(length_m, rows, j)).min())
+    radius = max(upper, 0.0) + _diagonal(width_m, length_m) + 1e-9
     pairs = tree.query_pairs(radius, output_type="ndarray")
     if pairs.size == 0:  # only possible through rounding: fall back on the bound's pair
-        i = int(np.argmin(box_gaps(x - x[j], y - y[j], width_m, length_m)))
+        i = int(np.argmin(box_gaps(x - x[j], y - y[j], _pair(width_m, rows, j), _pair(length_m, rows, j))))
         return upper, i, int(j[i])
-    g = box_gaps(x[pairs[:, 0]] - x[pairs[:, 1]], y[pairs[:, 0]] - y[pairs[:, 1]], width_m, length_m)
+    a, b = pairs[:, 0], pairs[:, 1]
+    g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(width_m, a, b), _pair(length_m, a, b))
     k = int(np.argmin(g))
     return float(g[k]), int(pairs[k, 0]), int(pairs[k, 1])
 
@@ -111,7 +125,7 @@ class GapTracker:
         self.width_m = width_m
         self.length_m = length_m
         self.skin_m = skin_m
-        self.diagonal_m = math.hypot(width_m, length_m)
+        self.diagonal_m = _diagonal(width_m, length_m)
         self._pairs = VerletPairs(skin_m)
         self._exact: tuple[float, np.ndarray, np.ndarray] | None = None
 
@@ -144,7 +158,7 @@ class GapTracker:
         a, b = self._pairs.pairs(x, y, self.diagonal_m)
         bound = self.skin_m - 2 * math.sqrt(float(np.max(self._pairs.moved2(x, y), initial=0.0)))
         if a.size:
-            g = box_gaps(x[a] - x[b], y[a] - y[b], self.width_m, self.length_m)
+            g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
             k = int(np.argmin(g))
             if g[k] <= bound:
                 return float(g[k]), int(a[k]), int(b[k])
@@ -203,6 +217,10 @@ class ContactGuard:
     def _attach(self, view: TickView) -> None:
         self._ids = np.asarray(view.ids)
         world = view.world
+        if world is not None and getattr(world, "car_widths_m", None) is not None:
+            # Vehicle classes: each body its own size (gaps per pair, wall gaps per car).
+            self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m
+            self._gaps = GapTracker(self.width_m, self.length_m)
         if world is not None:
             self._arbiters = ArbiterReader(world)
             ys = [v for seg in getattr(world, "walls", ()) for v in (seg.a.y, seg.b.y)]

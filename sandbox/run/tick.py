@@ -31,10 +31,12 @@ from sandbox.model.laws import right_boundary_xf
 from sandbox.model.metrics import theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
+from sandbox.model.vehicles import class_errors, fleet_for
 from sandbox.run.events import IMPULSE_ACTIONS
 from sandbox.run.initial import initial_state
 from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
+from sandbox.run.saturation import SaturationLog
 from sandbox.run.traffic import Traffic
 from sandbox.spec.scenario import Scenario
 
@@ -130,9 +132,14 @@ class Run:
         self.max_speed = max(50.0, 20.0 * (top_speed + 1.0))
         y_lo = float(init.y.min()) - ROAD_MARGIN_M
         y_hi = max(float(init.y.max()), init.leader_y) + top_speed * scn.time.duration_s + ROAD_MARGIN_M
-        self.world = World(init.x, init.y, init.vx, init.vy, car_length_m=scn.car.length_m,
-                           car_width_m=scn.car.width_m, mass_kg=scn.car.mass_kg, road_width_m=scn.road.width_m,
-                           y_min_m=y_lo, y_max_m=y_hi)
+        # Vehicle classes (None: every body car:'s size and mass, no limits, exactly as before classes).
+        self.fleet = fleet = fleet_for(scn)
+        sizes = ((scn.car.length_m, scn.car.width_m, scn.car.mass_kg) if fleet is None
+                 else (fleet.length_m, fleet.width_m, fleet.mass_kg))
+        self.world = World(init.x, init.y, init.vx, init.vy, car_length_m=sizes[0], car_width_m=sizes[1],
+                           mass_kg=sizes[2], road_width_m=scn.road.width_m, y_min_m=y_lo, y_max_m=y_hi)
+        self.saturation = (SaturationLog(fleet, init.ids, self.recorder)
+                           if fleet is not None and fleet.limited else None)
         self.layout = layout = NodeLayout(n, Traffic.obstacle_count(scn.obstacles, scn.events))
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
         self.traffic = Traffic(scn, init.ids, layout, self.world, self.nodes, self.recorder, y_lo, y_hi)
@@ -288,6 +295,8 @@ class Run:
         if self.ignores_law.any():
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         traffic.drive(self.tick_index * self.dt, self.state, self.leader_y, ax, ay)
+        if self.saturation is not None:  # the class limits, per axis (sandbox.run.saturation)
+            ax, ay = self.saturation.apply(self.tick_index, self.tick_index * self.dt, ax, ay)
         self.ay, self.ax = ay, ax
 
     def act(self) -> None:
@@ -334,6 +343,22 @@ class Run:
             self.recorder.event(self.state_tick, self.state_tick * self.dt,
                                 f"could not record the final state: {exc}", "ERROR")
 
+    def _vehicles_summary(self) -> dict:
+        """The ``vehicles`` section: each car's class, and per class its figures and spacing errors at the end."""
+        fleet, st, traffic = self.fleet, self.state, self.traffic
+        out: dict = {"class_per_car": {str(int(c)): fleet.class_of(i) for i, c in enumerate(self.ids)},
+                     "classes": {c.name: {"length_m": c.length_m, "width_m": c.width_m, "mass_kg": c.mass_kg,
+                                          "max_accel_mps2": c.max_accel_mps2, "max_brake_mps2": c.max_brake_mps2,
+                                          "max_lateral_accel_mps2": c.max_lateral_accel_mps2}
+                                 for c in self.scn.vehicle_classes if c.name in fleet.names}}
+        if self.sensed is not None:
+            out["errors_per_class"] = class_errors(fleet, st.x, st.y, st.vx, st.vy, self.sensed.levels,
+                                                   self.leader_y, self.v0, traffic.x_f, traffic.left_x,
+                                                   traffic.g_y, traffic.g_x, self.scn.laws.W)
+        if self.saturation is not None:
+            out["saturation"] = self.saturation.summary()
+        return out
+
     def outcome(self, status: str, message: str, wall_s: float) -> RunOutcome:
         stage = dict(self.stage_s)
         # Graph building happens inside the cone queries: report it with the other graph work.
@@ -351,6 +376,8 @@ class Run:
                                         for e in self.scn.dropped_events]
         for ob in self.observers:
             extras.update(ob.summary())
+        if self.fleet is not None:
+            extras["vehicles"] = self._vehicles_summary()
         _join_theorem_6_1(extras)
         return RunOutcome(
             extras=extras, scenario=self.scn, seed=self.scn.seed, status=status, message=message, ticks=tick,

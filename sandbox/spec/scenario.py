@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
+from sandbox.spec.vehicles import VehicleClass
+
 #: Largest number of cars a scenario may declare (validation enforces it).
 MAX_CARS = 100_000
 #: Most points of one wall line (``road.left`` / ``road.right``).
@@ -69,6 +71,8 @@ class CarSpec:
     length_m: float
     width_m: float
     mass_kg: float
+    vehicle_class: str | None = None
+    """``car.class``: the class of every car that names none (None: this size and mass, no limits)."""
 
 
 @dataclass(frozen=True)
@@ -130,6 +134,11 @@ class FormationSpec:
     """Lateral formation vector per level (Remark on x_f)."""
     jitter_m: float
     jitter_mps: float
+    vehicle_class: str | None = None
+    """``formation.class``: the class of every car of the formation (None: ``car.class``)."""
+    mix: tuple[tuple[str, float], ...] = ()
+    """``formation.mix`` as (class, share) pairs in file order: the classes are dealt to the cars
+    by a generator derived from the seed (:func:`sandbox.model.vehicles.fleet_for`)."""
 
 
 @dataclass(frozen=True)
@@ -143,6 +152,8 @@ class CarInit:
     ignores_law: bool = False
     """The car applies no control force: it keeps its initial velocity until
     something hits it (a driver who ignores the law; must-collide scenarios)."""
+    vehicle_class: str | None = None
+    """``cars[].class`` (None: ``car.class``)."""
 
 
 @dataclass(frozen=True)
@@ -176,6 +187,9 @@ class Scenario:
     """Periodic state-dependent spacing jumps (``impulses:``)."""
     dropped_events: tuple[EventSpec, ...] = ()
     """Events of the file left out because ``--set time.duration_s`` / ``--duration`` ends the run first."""
+    vehicle_classes: tuple[VehicleClass, ...] = ()
+    """Every class a car may name: the shipped ones and the file's ``vehicle_classes`` (which
+    replace a shipped class of the same name); empty when the scenario uses no class."""
 
     def with_seed(self, seed: int) -> Scenario:
         return replace(self, seed=seed)

@@ -6,6 +6,7 @@ from typing import Any
 
 from sandbox.io.checker import Checker, is_finite_number, show_value
 from sandbox.io.schema import CAR_INIT, FORMATION
+from sandbox.io.validation.vehicles import read_class, read_mix
 from sandbox.spec.scenario import MAX_CARS, CarInit, FormationSpec
 
 __all__ = ["explicit_cars", "formation"]
@@ -23,8 +24,9 @@ def formation(raw: Any, chk: Checker) -> FormationSpec | None:
             chk.fail("formation", f"declares {levels * per_level} cars; at most {MAX_CARS} are allowed")
         else:
             x_f = _formation_x_f(f.get("x_f"), levels, per_level, chk)
+    vehicle_class, mix = read_class(f, "formation", chk), read_mix(f, chk)
     if None not in (levels, per_level, jitter_m, jitter_mps) and x_f is not None:
-        return FormationSpec(levels, per_level, x_f, jitter_m, jitter_mps)
+        return FormationSpec(levels, per_level, x_f, jitter_m, jitter_mps, vehicle_class, mix)
     return None
 
 
@@ -71,5 +73,5 @@ def explicit_cars(raw: Any, chk: Checker) -> list[CarInit]:
             chk.fail(f"{path}.ignores_law", f"must be true or false (got {show_value(ignores)})")
             ignores = False
         if cid is not None and None not in vals:
-            cars.append(CarInit(cid, *vals, ignores_law=ignores))
+            cars.append(CarInit(cid, *vals, ignores_law=ignores, vehicle_class=read_class(d, path, chk)))
     return cars

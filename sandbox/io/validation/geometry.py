@@ -11,7 +11,8 @@ import numpy as np
 from sandbox.io.checker import Checker, fmt_number, is_finite_number, show_value
 from sandbox.io.validation.places import check_cars_on_road
 from sandbox.model.road import road_geometry
-from sandbox.spec.scenario import MAX_ROAD_M, MAX_WALL_POINTS, Scenario
+from sandbox.model.vehicles import fleet_car_ids, fleet_for
+from sandbox.spec.scenario import MAX_ROAD_M, MAX_WALL_POINTS, Scenario, formation_car_ids
 
 __all__ = ["check_geometry", "road_walls"]
 
@@ -62,8 +63,18 @@ def road_walls(r: dict, width_m: float | None, car_w: float | None, chk: Checker
 
 
 def check_geometry(scn: Scenario, chk: Checker) -> None:
-    """Cross-field checks: cars on the road, no overlaps, room between levels."""
-    half_w = scn.car.width_m / 2
+    """Cross-field checks: cars on the road, no overlaps, room between levels (each body its vehicle
+    class's size when the cars name classes)."""
+    fleet = fleet_for(scn)
+    ids = fleet_car_ids(scn)
+    if fleet is None:
+        widths = np.full(ids.shape, scn.car.width_m)
+        lengths = np.full(ids.shape, scn.car.length_m)
+    else:
+        widths, lengths = fleet.width_m, fleet.length_m
+    size_of = {int(i): (float(w), float(le)) for i, w, le in zip(ids, widths, lengths)}
+    widest = float(widths.max(initial=scn.car.width_m))
+    longest = float(lengths.max(initial=scn.car.length_m))
     # The walls are built along the whole stretch of road the run covers (MAX_ROAD_M).
     gap_m = scn.laws.y.g_m / scn.laws.W
     if scn.formation is not None:
@@ -79,19 +90,22 @@ def check_geometry(scn: Scenario, chk: Checker) -> None:
         chk.fail(key, f"the formation and its leader span {span_m:.3g} m of road (level gap g_y/W = "
                  f"{gap_m:.3g} m); at most {MAX_ROAD_M:.0e} m is supported")
         return
-    if scn.car.width_m >= scn.road.width_m:
-        chk.fail("car.width_m", f"must be narrower than road.width_m={fmt_number(scn.road.width_m)} (got {show_value(scn.car.width_m)})")
+    if widest >= scn.road.width_m:
+        key = "car.width_m" if fleet is None else "vehicle_classes"
+        chk.fail(key, f"must be narrower than road.width_m={fmt_number(scn.road.width_m)} (got {show_value(widest)})")
     check_cars_on_road(scn, chk)
     if scn.cars:
         xy = np.array([(c.x_m, c.y_m) for c in scn.cars])
+        wl = np.array([size_of[c.id] for c in scn.cars])
         order = np.lexsort((xy[:, 0], xy[:, 1]))
-        # Overlap check on sorted y: only neighbours within one car length can touch.
+        # Overlap check on sorted y: only neighbours within the longest car's length can touch.
         ys = xy[order, 1]
         for a in range(len(order)):
             b = a + 1
-            while b < len(order) and ys[b] - ys[a] < scn.car.length_m:
+            while b < len(order) and ys[b] - ys[a] < longest:
                 i, j = order[a], order[b]
-                if abs(xy[i, 0] - xy[j, 0]) < scn.car.width_m:
+                if (abs(xy[i, 0] - xy[j, 0]) < (wl[i, 0] + wl[j, 0]) / 2
+                        and abs(xy[i, 1] - xy[j, 1]) < (wl[i, 1] + wl[j, 1]) / 2):
                     chk.fail(f"cars[{j}]", f"car {scn.cars[j].id} overlaps car {scn.cars[i].id} at the start")
                 b += 1
             if len(chk.problems) > 20:
@@ -99,16 +113,19 @@ def check_geometry(scn: Scenario, chk: Checker) -> None:
     if scn.formation is not None:
         f = scn.formation
         gap = scn.laws.y.g_m / scn.laws.W
-        if scn.formation.levels > 1 and gap - 2 * f.jitter_m < scn.car.length_m:
+        if scn.formation.levels > 1 and gap - 2 * f.jitter_m < longest:
             chk.fail("laws.y.g_m", f"level gap g_y/W = {gap:.3g} m leaves no room for cars of length "
-                     f"{fmt_number(scn.car.length_m)} m with jitter {fmt_number(f.jitter_m)} m")
-        for lvl, row in enumerate(f.x_f):
+                     f"{fmt_number(longest)} m with jitter {fmt_number(f.jitter_m)} m")
+        for lvl, (row, level_ids) in enumerate(zip(f.x_f, formation_car_ids(f.levels, f.per_level))):
             xs = sorted(scn.laws.x.g_m * v for v in row)
-            if xs[0] - f.jitter_m < half_w or xs[-1] + f.jitter_m > scn.road.width_m - half_w:
+            # Slot r of the level (x ascending) holds its r-th car id (sandbox.run.initial).
+            ws = [size_of[i][0] for i in level_ids]
+            if xs[0] - f.jitter_m < ws[0] / 2 or xs[-1] + f.jitter_m > scn.road.width_m - ws[-1] / 2:
                 chk.fail("formation.x_f", f"level {lvl + 1} puts cars at x = {xs[0]:.3g}..{xs[-1]:.3g} m "
                          f"(±{fmt_number(f.jitter_m)} jitter), off a road of width {fmt_number(scn.road.width_m)} m")
                 break
-            if any(b - a - 2 * f.jitter_m < scn.car.width_m for a, b in zip(xs, xs[1:])):
-                chk.fail("formation.x_f", f"level {lvl + 1}: cars closer than a car width ({fmt_number(scn.car.width_m)} m) "
-                         "once jitter is applied")
+            if any(b - a - 2 * f.jitter_m < (wa + wb) / 2 for a, b, wa, wb in zip(xs, xs[1:], ws, ws[1:])):
+                what = (f"a car width ({fmt_number(scn.car.width_m)} m)" if fleet is None
+                        else "half the sum of two neighbours' class widths")
+                chk.fail("formation.x_f", f"level {lvl + 1}: cars closer than {what} once jitter is applied")
                 break

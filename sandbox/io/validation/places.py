@@ -27,6 +27,7 @@ import numpy as np
 
 from sandbox.io.checker import Checker, fmt_number, show_value
 from sandbox.model.road import RoadGeometry, road_geometry
+from sandbox.model.vehicles import fleet_car_ids, fleet_for
 from sandbox.spec.scenario import Scenario, formation_car_ids
 
 __all__ = ["check_cars_on_road", "check_places"]
@@ -38,19 +39,32 @@ class _Car(NamedTuple):
     y_m: float
     jitter_m: float
     path: str
+    half_w: float
+    """Half the body's width [m] (its vehicle class's, or car.width_m's)."""
+    half_l: float
+
+
+def _half_sizes(scn: Scenario) -> dict[int, tuple[float, float]]:
+    """Car id -> (half width, half length) of its body [m]."""
+    fleet = fleet_for(scn)
+    ids = fleet_car_ids(scn).tolist()
+    if fleet is None:
+        return dict.fromkeys(ids, (scn.car.width_m / 2, scn.car.length_m / 2))
+    return {i: (float(w) / 2, float(le) / 2) for i, w, le in zip(ids, fleet.width_m, fleet.length_m)}
 
 
 def _cars(scn: Scenario) -> list[_Car]:
     """Every car's start (a formation slot as :mod:`sandbox.run.initial` places it, before jitter)."""
+    half = _half_sizes(scn)
     if scn.formation is None:
-        return [_Car(c.id, c.x_m, c.y_m, 0.0, f"cars[{i}]") for i, c in enumerate(scn.cars)]
+        return [_Car(c.id, c.x_m, c.y_m, 0.0, f"cars[{i}]", *half[c.id]) for i, c in enumerate(scn.cars)]
     f = scn.formation
     gap = scn.laws.y.g_m / scn.laws.W
     out = []
     for lvl, ids in enumerate(formation_car_ids(f.levels, f.per_level), start=1):
         for cid, xf in zip(ids, sorted(f.x_f[lvl - 1])):
             out.append(_Car(cid, scn.laws.x.g_m * xf, (f.levels - lvl) * gap + scn.car.length_m, f.jitter_m,
-                            "formation.x_f"))
+                            "formation.x_f", *half[cid]))
     return out
 
 
@@ -116,7 +130,6 @@ def _walls_text(road: RoadGeometry, lo: float, hi: float, y_lo: float, y_hi: flo
 def check_places(scn: Scenario, chk: Checker) -> None:
     """The checks of the module's description other than :func:`check_cars_on_road`, into ``chk.problems``."""
     road = road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
-    half_w, half_l = scn.car.width_m / 2, scn.car.length_m / 2
     cars = _cars(scn)
     index = {chk.marks.line(f"events[{i}]"): i for i in range(len(scn.events))}
     obstacles = [(f"obstacles[{i}]", o, 0.0) for i, o in enumerate(scn.obstacles)]
@@ -135,24 +148,23 @@ def check_places(scn: Scenario, chk: Checker) -> None:
             continue
         if at_s == 0.0:
             for car in cars:
-                if _overlaps(ob, car, half_w, half_l):
+                if _overlaps(ob, car, car.half_w, car.half_l):
                     what = "car" if scn.formation is None else "the slot of car"
                     jit = f" (with jitter {fmt_number(car.jitter_m)} m)" if car.jitter_m else ""
                     chk.fail(f"{path}", f"obstacle {ob.name} overlaps {what} {car.id}{jit} at the start")
                     break
-    _events(scn, chk, road, cars, index, half_w)
+    _events(scn, chk, road, cars, index)
 
 
 def check_cars_on_road(scn: Scenario, chk: Checker) -> None:
     """Every car's start between the walls at its y (called with the other checks of the cars'
     start, by :func:`sandbox.io.validation.geometry.check_geometry`)."""
     road = road_geometry(scn.road.width_m, scn.road.left, scn.road.right)
-    half_w, half_l = scn.car.width_m / 2, scn.car.length_m / 2
     cars = _cars(scn)
     if scn.formation is not None and road.straight:
         return  # geometry.check_geometry's formation.x_f check says it per level
     for car in cars:
-        j = car.jitter_m
+        j, half_w, half_l = car.jitter_m, car.half_w, car.half_l
         lo, hi = _span(road, car.y_m - j - half_l, car.y_m + j + half_l)
         if lo + half_w <= car.x_m - j and car.x_m + j <= hi - half_w:
             continue
@@ -186,7 +198,7 @@ def g_x_at(scn: Scenario, car: int, t_s: float) -> float:
     return g
 
 
-def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], index: dict, half_w: float) -> None:
+def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], index: dict) -> None:
     by_id = {c.id: c for c in cars}
     leader0 = _leader_y0(scn, cars)
     gap = scn.laws.y.g_m / scn.laws.W
@@ -196,6 +208,7 @@ def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], i
         path = f"events[{index[ev.line]}]" if ev.line in index else "events"
         if ev.action == "lane_change":
             car = by_id[ev.car]
+            half_w = car.half_w
             r0 = car.y_m - leader0
             if ev.to_level is not None and scn.formation is not None and ev.to_level > scn.formation.levels + 1:
                 chk.fail(f"{path}.to.level", f"must be <= {scn.formation.levels + 1} (the formation's "
@@ -212,7 +225,7 @@ def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], i
                          f"speed guard ({max_speed:g} m/s) allows; give a longer duration_s (got "
                          f"{show_value(ev.to_level if key == 'to.level' else ev.to_x_m)})")
                 continue
-            lo, hi = _span(road, y_end - scn.car.length_m / 2, y_end + scn.car.length_m / 2)
+            lo, hi = _span(road, y_end - car.half_l, y_end + car.half_l)
             if not lo + half_w <= ev.to_x_m <= hi - half_w:
                 chk.fail(f"{path}.to.x_m", f"car {ev.car}'s lane change ends off the road: x_m must be in "
                          f"[{lo + half_w:.4g}, {hi - half_w:.4g}]{_walls_text(road, lo, hi, y_end, y_end)} "
@@ -220,8 +233,9 @@ def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], i
         elif ev.action == "set_x_f" and scn.road.boundary != "none":
             for cid, xf in zip(ev.cars, ev.values):
                 car = by_id[cid]
+                half_w = car.half_w
                 y = car.y_m + _leader_travel(scn, ev.at_s)
-                lo, hi = _span(road, y - scn.car.length_m / 2, y + scn.car.length_m / 2)
+                lo, hi = _span(road, y - car.half_l, y + car.half_l)
                 x = float(np.interp(y, road.left_y_m, road.left_x_m)) + g_x_at(scn, cid, ev.at_s) * xf
                 if not lo + half_w <= x <= hi - half_w:
                     chk.fail(f"{path}.x_f", f"car {cid}'s new x_f = {fmt_number(xf)} puts it at x = left wall + "

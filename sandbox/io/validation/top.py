@@ -16,6 +16,7 @@ from sandbox.io.validation.graphs import graphs, impulses
 from sandbox.io.validation.laws_model import law_model
 from sandbox.io.validation.places import check_places
 from sandbox.io.validation.stability import check_stability
+from sandbox.io.validation.vehicles import check_class_names, class_table, read_class
 from sandbox.io.validation.warnings import scenario_warnings
 from sandbox.spec.scenario import (
     MAX_ROAD_M,
@@ -68,7 +69,9 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     boundary = chk.value(r, ROAD, "boundary", "road")
 
     c = chk.keys(top.get("car"), "car", CAR)
-    car_len, car_w, mass = (chk.value(c, CAR, key, "car") for key in CAR.names)
+    car_len, car_w, mass = (chk.value(c, CAR, key, "car") for key in ("length_m", "width_m", "mass_kg"))
+    car_class = read_class(c, "car", chk)
+    classes = class_table(top.get("vehicle_classes"), chk)
 
     ld = chk.keys(top.get("leader"), "leader", LEADER)
     v0 = chk.value(ld, LEADER, "speed_mps", "leader")
@@ -108,8 +111,19 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         form = formation(top["formation"], chk)
     else:
         cars = explicit_cars(top["cars"], chk)
+    named = [("car.class", car_class)] if car_class else []
+    if form is not None:
+        named += [("formation.class", form.vehicle_class)] if form.vehicle_class else []
+        named += [(f"formation.mix.{name}", name) for name, _ in form.mix]
+    named += [(f"cars[{i}].class", c.vehicle_class) for i, c in enumerate(cars) if c.vehicle_class]
+    check_class_names(named, classes, chk)
     exp = expect(top.get("expect"), chk, duration_s) if "expect" in top else None
-    walls = road_walls(r, width_m, car_w, chk)
+    # The widest body on the road: the named classes' and, for a car that names none, car.width_m.
+    widths = [classes[n].width_m for _, n in named if n in classes]
+    classless = not car_class and (not (form.vehicle_class or form.mix) if form is not None
+                                   else any(not c.vehicle_class for c in cars))
+    widest = max(widths + ([car_w] if classless and car_w is not None else []), default=car_w)
+    walls = road_walls(r, width_m, widest, chk)
     obst = obstacles(top["obstacles"], chk) if "obstacles" in top else []
     level_ids = formation_car_ids(form.levels, form.per_level) if form is not None else None
     ids = {i for row in level_ids for i in row} if level_ids is not None else {c.id for c in cars}
@@ -127,7 +141,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         seed=seed,
         time=TimeSpec(dt_s, substeps, duration_s, record_every),
         road=RoadSpec(width_m, boundary, *walls),
-        car=CarSpec(car_len, car_w, mass),
+        car=CarSpec(car_len, car_w, mass, car_class),
         leader=LeaderSpec(v0, leader_y),
         sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol, obstacle_weight,
                             level_rule),
@@ -143,6 +157,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         obstacles=tuple(obst),
         graphs=fixed,
         impulses=imp,
+        vehicle_classes=tuple(classes.values()) if named or "vehicle_classes" in top else (),
     )
     check_geometry(scn, chk)
     if not chk.problems:

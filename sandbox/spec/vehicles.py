@@ -1,0 +1,96 @@
+"""Vehicle classes: each car's size, mass and actuation limits (issue 14 item 1), and the shipped classes.
+
+A class gives a body its box (``width_m`` across the road, ``length_m`` along it) and its mass;
+the laws still command accelerations (force = mass x command), so the paper's theory holds
+unchanged until a command reaches a limit. The limits bound the command per axis
+(:mod:`sandbox.model.vehicles`): ``max_accel_mps2`` and ``max_brake_mps2`` along the road (+y and
+-y), ``max_lateral_accel_mps2`` across it (either side).
+
+Shipped classes, with where each figure comes from. They describe Indian urban mixed traffic, the
+setting laneless traffic is about. ESTIMATE marks a figure chosen by judgement from the ranges
+the sources give (or from general vehicle-dynamics figures), not read from one table: treat them
+as plausible round numbers, not measurements.
+
+==============  ======  =====  =======  =====  =====  =====
+class           length  width  mass     accel  brake  lat.
+==============  ======  =====  =======  =====  =====  =====
+two_wheeler     1.8     0.6    180      2.0    5.0    3.0
+car             4.0     1.6    1100     2.5    6.0    4.0
+auto_rickshaw   2.6     1.4    550      1.2    4.0    2.0
+bus             10.3    2.5    12000    1.0    3.5    1.5
+==============  ======  =====  =======  =====  =====  =====
+
+(m, m, kg, m/s^2, m/s^2, m/s^2.)
+
+* **Length and width**: the design-vehicle dimensions used for Indian heterogeneous-traffic
+  simulation by V. T. Arasan and R. Z. Koshy, "Methodology for modeling highly heterogeneous
+  traffic flow", J. Transp. Eng. 131(7), 2005 (Table 1: bus 10.3 x 2.5, car 4.0 x 1.6, motorised
+  three-wheeler 2.6 x 1.4, motorised two-wheeler 1.8 x 0.6 m). Figures as recalled from that
+  table; the Indo-HCM (CSIR-CRRI, 2017) lists dimensions of the same order. Check the table before
+  quoting them elsewhere.
+* **Mass** (ESTIMATE, kerb weight from manufacturers' data sheets plus a typical load):
+  two-wheeler: a 100-125 cc commuter motorcycle (Hero Splendor class, ~110 kg kerb) with its rider;
+  car: a hatchback (Maruti Swift class, ~900 kg kerb) with two occupants; auto-rickshaw: a Bajaj RE
+  class three-wheeler (~350-400 kg kerb) with driver and two passengers; bus: a 12 m city bus
+  (GVW ~16 t, kerb ~10 t) part loaded.
+* **max_accel_mps2** (ESTIMATE): the mean acceleration from standstill of each class, of the order
+  measured in Indian mixed traffic (Arasan and Koshy 2005 give speed-banded acceleration rates,
+  highest for two-wheelers and cars, lowest for buses; G. Mahapatra and A. K. Maurya, "Dynamic
+  parameters of vehicles under heterogeneous traffic stream with non-lane discipline", J. Traffic
+  Transp. Eng. (Engl. Ed.), 2018, doi:10.1016/j.jtte.2018.01.003, give the distributions); bus
+  1.0 is also close to SUMO's default for vClass bus (accel 1.2 m/s^2, sumo.dlr.de "Vehicle Type
+  Parameter Defaults").
+* **max_brake_mps2** (ESTIMATE): the hardest deceleration the class realistically achieves on dry
+  asphalt with an average driver: cars ~0.6 g; two-wheelers less than cars (single-channel
+  brakes, rider stability); auto-rickshaws ~0.4 g (drum brakes, three wheels); buses ~0.35 g (what
+  standing passengers tolerate; SUMO's bus default decel is 4.0 m/s^2).
+* **max_lateral_accel_mps2** (ESTIMATE): comfortable/safe lateral acceleration for a lateral
+  manoeuvre: ~0.4 g for a car, less for the top-heavy three-wheeler (rollover) and the bus
+  (standing passengers); the two-wheeler leans and is limited mostly by rider comfort.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["SHIPPED_CLASSES", "VEHICLE_CLASS_FIELDS", "VehicleClass"]
+
+
+@dataclass(frozen=True)
+class VehicleClass:
+    """One class of vehicle (``vehicle_classes.<name>``)."""
+
+    name: str
+    length_m: float
+    """Body size along the road [m]."""
+    width_m: float
+    """Body size across the road [m]."""
+    mass_kg: float
+    """Body mass [kg]; the force applied is mass x the commanded acceleration."""
+    max_accel_mps2: float = math.inf
+    """Largest command along +y [m/s^2] (inf: no limit)."""
+    max_brake_mps2: float = math.inf
+    """Largest command along -y, as a positive number [m/s^2] (inf: no limit)."""
+    max_lateral_accel_mps2: float = math.inf
+    """Largest |command| across the road [m/s^2] (inf: no limit)."""
+
+    @property
+    def limited(self) -> bool:
+        """Whether any command of this class can saturate."""
+        return not all(math.isinf(v) for v in (self.max_accel_mps2, self.max_brake_mps2,
+                                                 self.max_lateral_accel_mps2))
+
+
+#: The keys of ``vehicle_classes.<name>``, in file order.
+VEHICLE_CLASS_FIELDS = ("length_m", "width_m", "mass_kg", "max_accel_mps2", "max_brake_mps2",
+                        "max_lateral_accel_mps2")
+
+#: The shipped classes (see the module docstring for the sources); a scenario's ``vehicle_classes``
+#: may add classes or replace one of these by name.
+SHIPPED_CLASSES: dict[str, VehicleClass] = {c.name: c for c in (
+    VehicleClass("two_wheeler", 1.8, 0.6, 180.0, 2.0, 5.0, 3.0),
+    VehicleClass("car", 4.0, 1.6, 1100.0, 2.5, 6.0, 4.0),
+    VehicleClass("auto_rickshaw", 2.6, 1.4, 550.0, 1.2, 4.0, 2.0),
+    VehicleClass("bus", 10.3, 2.5, 12000.0, 1.0, 3.5, 1.5),
+)}
