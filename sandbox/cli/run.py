@@ -316,6 +316,16 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
               f"spacing {law['spacing_error_m']:.3g} m, speed {law['speed_error_mps']:.3g} m/s (peaks "
               f"{law['peak_spacing_error_m']:.3g} m, {law['peak_speed_error_mps']:.3g} m/s)"
               + (f"; IDM {law['idm']['verdict']}" if "idm" in law else ""))
+    veh = summary.get("vehicles")
+    if veh:
+        sat = veh.get("saturation") or {}
+        per = ", ".join(f"{c} {d['cars_saturated']}/{d['cars']} (max share {d['max_share']:.0%})"
+                        for c, d in sat.get("per_class", {}).items())
+        first = sat.get("first")
+        print(f"  vehicles: {len(veh.get('class_per_car', {}))} cars of {len(veh.get('classes', {}))} classes; "
+              f"saturated {per or 'never'}"
+              + (f"; first car {first['car']} at tick {first['tick']}, linear theory out for {sat['nonlinear_ticks']}"
+                 f" ticks" if first else ""))
     lv = summary.get("levels")
     if lv:
         print(f"  levels ({lv['rule']} rule): {lv['start']} at the start, {lv['end']} at the end"
