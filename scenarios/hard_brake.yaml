@@ -1,7 +1,7 @@
 # yaml-language-server: $schema=scenario.schema.json
 name: hard_brake
 description: |
-  A leader braking harder than a bus can (issue 14). Three levels of three
+  A leader braking harder than a bus can. Three levels of three
   behind a leader at 15 m/s on a 16 m road: cars (level 1, cars 2-4), buses
   (level 2, cars 6-8) and two-wheelers (level 3, cars 10-12), each body its
   class's size and mass (sandbox/spec/vehicles.py), fast gains (b = 1.2,

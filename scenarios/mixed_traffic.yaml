@@ -1,7 +1,7 @@
 # yaml-language-server: $schema=scenario.schema.json
 name: mixed_traffic
 description: |
-  Mixed traffic on the paper's road (issue 14): the Section VII example (4
+  Mixed traffic on the paper's road: the Section VII example (4
   levels of 3 beside the left boundary, b = 0.4, k = 0.001, g_y = 50,
   g_x = 30, a 120 m road, cones of 120 and 180 degrees, the same start
   jitter as paper_steady) with the cars dealt a seeded mix of vehicle classes:

@@ -157,11 +157,11 @@ def mutated(draw):
     if kind == "event_car" and "events" in data:
         data["events"][0]["cars"] = [draw(st.sampled_from([0, 4, 99, 10**9, -3]))]
         return _text(data), "events[0].cars", True
-    if kind == "lane_off_road" and "cars" in data:  # issue 15 item 8: refused at load, not mid-run
+    if kind == "lane_off_road" and "cars" in data:  # refused at load, not mid-run
         data["events"].append({"at_s": 2, "action": "lane_change", "car": 1, "duration_s": 5,
                                "to": {"x_m": draw(st.sampled_from([-5, 0.5, 29.5, 31, 1e6]))}})
         return _text(data), "events[2].to.x_m", True
-    if kind == "obstacle_on_car" and "cars" in data:  # issue 15 item 8: an obstacle on a car at the start
+    if kind == "obstacle_on_car" and "cars" in data:  # an obstacle on a car at the start
         car = data["cars"][draw(st.integers(0, len(data["cars"]) - 1))]
         data["obstacles"] = [{"name": "rock", "x_m": car["x_m"] + draw(st.floats(-1.5, 1.5)),
                               "y_m": car["y_m"] + draw(st.floats(-3, 3)), "radius_m": 1}]

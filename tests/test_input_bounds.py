@@ -1,6 +1,6 @@
 """Issue 15, the input half: every input bounded before work begins, YAML 1.2's core schema exactly,
 what can be known at load time refused at load time, sweep paths confined, messages that say what
-is wrong (and never echo a foreign file); issue 13: 'did you mean', --duration dropping events."""
+is wrong (and never echo a foreign file); 'did you mean', --duration dropping events."""
 
 from __future__ import annotations
 
@@ -161,7 +161,7 @@ def test_validate_never_echoes_a_file_that_is_not_a_scenario():
     assert proc.returncode == 2 and "root:" not in proc.stderr and "Traceback" not in proc.stderr
 
 
-# ---------------------------------------------------------------- item 12 and issue 13 item 5: messages
+# ---------------------------------------------------------------- item 12 and messages
 
 
 def test_set_messages_say_what_is_missing():
@@ -235,7 +235,7 @@ def test_huge_fixed_graph_weights_are_refused_at_load_time():
     assert "time.dt_s" in problems(text.replace("1e300", "1e6"))[0]
 
 
-# ---------------------------------------------------------------- issue 13 item 7: --duration
+# ---------------------------------------------------------------- --duration
 
 
 def test_duration_shorter_than_an_event_drops_it_with_a_warning_and_the_summary_says_so():

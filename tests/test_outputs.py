@@ -1,4 +1,4 @@
-"""Outputs never overwrite what they must not, and I/O failures are exit 3 with one line (issue 15).
+"""Outputs never overwrite what they must not, and I/O failures are exit 3 with one line.
 
 - an output that is a folder, a FIFO, a socket, an input or another output is refused (exit 2)
   before anything runs; character devices (/dev/null, /dev/stdout) are allowed;
@@ -207,7 +207,7 @@ def test_summary_floats_are_the_decimals_they_mean(tmp_path):
     assert summary["switches"]["log"][0]["t_s"] == 30.2
 
 
-# ------------------------------------------------------------------ issue 13: names and messages
+# ------------------------------------------------------------------ names and messages
 
 
 def test_commands_take_shipped_names_and_parquet_results_are_named(tmp_path):

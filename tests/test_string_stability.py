@@ -1,6 +1,6 @@
 """String stability, noise and saturation (sandbox/model/string_stability.py) against numerics.
 
-The closed-form peak (S2) against a dense frequency sweep and the figures issue 14 quotes; the
+The closed-form peak (S2) against a dense frequency sweep and the figures quoted for the paper's and a faster gain set; the
 sampled transfer (S3) against a dense sweep and a direct simulation of one level driven by a
 sinusoid; the Lyapunov noise spread against a long seeded Monte Carlo of the substepped map; the
 saturation scale against a dense evaluation of the continuous solution and a direct iteration.

@@ -1,4 +1,4 @@
-"""Load-time validation by the exact per-tick map (issue 11 item 1, issue 15 item 3).
+"""Load-time validation by the exact per-tick map.
 
 The expectations are computed here, independently of ``sandbox.model.discrete``: the per-tick
 map of one mode is built by iterating the simulator's substep rule (command held over the tick;

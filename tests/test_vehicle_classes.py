@@ -1,4 +1,4 @@
-"""Vehicle classes and actuation limits (issue 14 items 1-2): bodies, the seeded mix, saturation,
+"""Vehicle classes and actuation limits: bodies, the seeded mix, saturation,
 per-car gaps, load-time checks, and the mixed_traffic and hard_brake scenarios (short runs)."""
 
 from __future__ import annotations

@@ -47,7 +47,7 @@ the largest ``d`` with every root of (D4), over every mode, inside the unit circ
 Neighbour-only delay (only the neighbours' measured positions and speeds are ``tau`` old, the own
 state is current). Split ``L~ = D - N`` (``D`` = in-weights on the diagonal, ``N`` = the car-car
 weights): ``a(t) = -(D sigma(t) - N sigma(t - tau))`` per axis with ``sigma = k e + b e_v`` (the
-leader's part only shifts the equilibrium by ``v0 tau``, issue 14 item 3). The characteristic
+leader's part only shifts the equilibrium by ``v0 tau``). The characteristic
 function is ``det(s^2 I + (b s + k)(D - N e^{-s tau}))``; sampled, with the delay in ticks,
 
     det( z^d (z - 1)^2 I + q(z) (z^d D - N) ) = 0                               (D5)

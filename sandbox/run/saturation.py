@@ -1,4 +1,4 @@
-"""Actuation limits in the tick (issue 14 item 2): the commands clipped at each car's class limits,
+"""Actuation limits in the tick: the commands clipped at each car's class limits,
 the ticks each car spends saturated, and an event when a car starts and stops saturating.
 
 The clipping itself is :func:`sandbox.model.vehicles.saturate` (per axis; its docstring says why).

@@ -1,4 +1,4 @@
-"""Vehicle classes: each car's size, mass and actuation limits (issue 14 item 1), and the shipped classes.
+"""Vehicle classes: each car's size, mass and actuation limits, and the shipped classes.
 
 A class gives a body its box (``width_m`` across the road, ``length_m`` along it) and its mass;
 the laws still command accelerations (force = mass x command), so the paper's theory holds
