@@ -7,6 +7,7 @@ scenario's seeded initial state; this module parses the arguments and prints it.
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import numpy as np
@@ -81,6 +82,62 @@ def _axis_lines(name: str, d: dict, dt_s: float, substeps: int) -> list[str]:
     return lines
 
 
+def _g(v, fmt: str = ".4g") -> str:
+    """A figure, or 'unbounded' / 'n/a' for inf / None."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, float) and math.isinf(v):
+        return "unbounded"
+    return format(v, fmt)
+
+
+def _theory_lines(name: str, d: dict) -> list[str]:
+    """Issue 14 item 5 for one axis: delay margins, string stability, saturation (analysis's dict)."""
+    lines = []
+    rd = d.get("reaction_delay")
+    if rd:
+        ticks = rd["sampled_max_ticks"]
+        sampled = ("unstable even without delay" if ticks < 0 else
+                   f"{ticks} tick(s) = {rd['sampled_max_s']:.4g} s")
+    if rd and rd["tau_max_s"] == 0:
+        lines.append(f"  {name} reaction delay: continuous: the undelayed modes are not stable, no delay margin; "
+                     f"sampled (dt {rd['dt_s']:g} s): {sampled}")
+    elif rd:
+        lines.append(f"  {name} reaction delay: continuous tau_max {rd['tau_max_s']:.4g} s (crossover "
+                     f"{rd['crossover_rad_s']:.4g} rad/s, phase margin {rd['phase_margin_rad']:.4g} rad = "
+                     f"{math.degrees(rd['phase_margin_rad']):.3g} deg); sampled (dt {rd['dt_s']:g} s, "
+                     f"{rd['substeps']} substep{'s' * (rd['substeps'] != 1)}): {sampled}")
+    nd = d.get("neighbour_delay")
+    if nd:
+        if nd["acyclic"]:
+            head = "no margin needed"
+        elif not nd["computed"]:
+            head = "margin not computed"
+        elif nd["margin_ticks"] < 0:
+            head = "UNSTABLE without delay"
+        else:
+            head = f"margin {nd['margin_ticks']} tick(s) = {nd['margin_s']:.4g} s"
+        lines.append(f"  {name} neighbour-only delay: {head}: {nd['reason']}")
+    st = d.get("string_stability")
+    if st:
+        sampled = (f"sampled {st['sampled_peak_gain']:.6g} at {st['sampled_peak_rad_s']:.4g} rad/s"
+                   if st.get("sampled_peak_gain") is not None else f"sampled: {st.get('sampled_detail', 'n/a')}")
+        after = (f"; after {st['levels']} level(s): x{st['amplification']:.6g}"
+                 + (f" (sampled x{st['sampled_amplification']:.6g})" if st.get("sampled_amplification") is not None
+                    else "")) if st["levels"] else f"; {st.get('detail', 'no levels')}"
+        lines.append(f"  {name} string stability (W = {st['W']:g}): peak gain per level {st['peak_gain']:.6g} at "
+                     f"{st['peak_rad_s']:.4g} rad/s, {sampled}{after}")
+    sat = d.get("saturation")
+    if sat:
+        what = ("initial gap error", "leader speed step") if name == "Y" else ("initial lateral error",
+                                                                             "lateral speed step")
+        lines.append(f"  {name} saturation ({sat['class']} {sat['limit']} = {sat['a_max_mps2']:g} m/s^2, the "
+                     f"smallest limit present): no car saturates for an {what[0]} up to "
+                     f"{_g(sat['max_initial_error_m'])} m or a {what[1]} up to {_g(sat['max_speed_step_mps'])} m/s "
+                     "(linear solution, one level)")
+    return lines
+
+
 def run(args) -> int:
     from sandbox.io.catalog import locate
     from sandbox.io.scenario import load_scenario
@@ -140,4 +197,17 @@ def run(args) -> int:
               f"f_s = {idm['f_s']:.4g} 1/s^2, f_dv = {idm['f_dv']:.4g} 1/s, f_v = {idm['f_v']:.4g} 1/s")
         print(f"  string stability (Wilson and Ward 2011, dv = v_ahead - v): f_v^2 - 2 f_dv f_v - 2 f_s = "
               f"{idm['string_condition']:.4g} 1/s^2: {idm['verdict']}")
+    print(" delays, string stability, saturation (issue 14; initial graphs' modes, W for the cone rule's normal case):")
+    for axis in ("y", "x"):
+        for line in _theory_lines(axis.upper(), out[axis]):
+            print(line)
+    keys = ("reaction_delay", "neighbour_delay", "string_stability")
+    changed = [line for axis in ("y", "x")
+               for line, before in zip(_theory_lines(axis.upper(), {key: e2[axis].get(key) for key in keys}),
+                                       _theory_lines(axis.upper(), {key: out[axis].get(key) for key in keys}))
+               if line != before]
+    if changed:
+        print(" on the equilibrium graphs, where different:")
+        for line in changed:
+            print(line)
     return 0

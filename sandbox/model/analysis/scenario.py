@@ -10,6 +10,7 @@ time of the slowest mode, and the switching certificate over the two.
 
 from __future__ import annotations
 
+import math
 from typing import Protocol
 
 import numpy as np
@@ -108,4 +109,146 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
         "y": cert_y.as_dict(), "x": cert_x.as_dict()}
     # Which law each axis runs; for IDM its linear and string stability (model/idm.py).
     out["law"] = law_analysis(lw, scn.leader.speed_mps, scn.car.length_m)
+    # Issue 14 item 5: reaction and neighbour delay margins, string stability, saturation, per axis.
+    for part, sn, an in ((out, s0, a0), (eqd, sensed, a)):
+        for axis, extra in delay_string_saturation(scn, sn, an, n).items():
+            part[axis].update(extra)
+    return out
+
+
+#: Above this many cars the neighbour-only delay margin of a cyclic graph is not computed (dense
+#: eigenvalues of a map of dimension n (d + 2) for every d scanned).
+NEIGHBOUR_DELAY_MAX_CARS = 50
+#: Ticks the neighbour-only delay of a cyclic graph is scanned to (neighbour_delay_margin_ticks).
+NEIGHBOUR_DELAY_MAX_TICKS = 200
+
+
+def _unique_modes(mu: np.ndarray) -> np.ndarray:
+    """The distinct modes of ``mu`` (equal to 1e-9): the delay margins loop over them."""
+    mu = np.asarray(mu)
+    if mu.size == 0:
+        return mu
+    key = np.round(mu.real, 9) + 1j * np.round(np.imag(mu), 9)
+    _, idx = np.unique(key, return_index=True)
+    return mu[np.sort(idx)]
+
+
+def _class_limit(fleet, axis: str) -> dict | None:
+    """The smallest finite limit of the classes present on one axis: ``{class, limit, a_max_mps2}``
+    (along the road the smaller of max_accel and max_brake, across it max_lateral); None if none."""
+    if fleet is None or not fleet.limited:
+        return None
+    keys = ("max_accel_mps2", "max_brake_mps2") if axis == "y" else ("max_lateral_accel_mps2",)
+    best = None
+    for c, name in enumerate(fleet.names):
+        m = fleet.class_index == c
+        if not m.any():
+            continue
+        for key in keys:
+            v = float(getattr(fleet, key)[m].min())
+            if math.isfinite(v) and (best is None or v < best["a_max_mps2"]):
+                best = {"class": name, "limit": key, "a_max_mps2": v}
+    return best
+
+
+def delay_string_saturation(scn: Scenario, sensed: Sensed, pair: PairAnalysis, n: int) -> dict:
+    """Per axis, on the modes ``pair`` analysed (mu of L~; W for the cone rule's normal case, every
+    car's in-weight W): the reaction-delay margin (continuous and sampled), the neighbour-only
+    delay verdict, the string-stability gain per level and after the formation's levels, and (when
+    vehicle classes set limits) the largest initial error and speed step with no car saturating."""
+    from sandbox.model.analysis.assumptions import car_depths
+    from sandbox.model.delay import (
+        delay_margin,
+        neighbour_delay_margin_ticks,
+        neighbour_delay_verdict,
+        sampled_delay_margin,
+    )
+    from sandbox.model.string_stability import sampled_peak_gain, saturation_scale, string_gain
+    from sandbox.model.vehicles import fleet_for
+
+    dt_s, m, W = scn.time.dt_s, scn.time.substeps, scn.laws.W
+    fleet = fleet_for(scn)
+    out: dict = {}
+    for axis in ("y", "x"):
+        an = getattr(pair, axis)
+        law = getattr(scn.laws, axis)
+        b, k = law.b, law.k
+        g = getattr(sensed, axis)
+        d: dict = {}
+        modes = _unique_modes(an.laplacian_eigenvalues)
+        # (1) reaction delay
+        if modes.size and b > 0 and k > 0:
+            cm = delay_margin(modes, b, k)
+            sm = sampled_delay_margin(modes, b, k, dt_s, m)
+            d["reaction_delay"] = {
+                "tau_max_s": cm.tau_max_s, "crossover_rad_s": cm.crossover_rad_s,
+                "phase_margin_rad": cm.phase_margin_rad,
+                "worst_mu": cm.worst_mu.real if cm.worst_mu.imag == 0 else [cm.worst_mu.real, cm.worst_mu.imag],
+                "sampled_max_ticks": sm.max_stable_ticks, "sampled_max_s": sm.max_stable_s,
+                "sampled_radius_at_max": sm.radius_at_max, "sampled_radius_past_max": sm.radius_past_max,
+                "dt_s": dt_s, "substeps": m}
+        else:
+            d["reaction_delay"] = None
+        # (2) neighbour-only delay
+        if n and b > 0 and k > 0:
+            L = reduced_laplacian(g, n)
+            ticks = max(int(d["reaction_delay"]["sampled_max_ticks"]) if d["reaction_delay"] else 1, 1)
+            if an.acyclic:
+                v = neighbour_delay_verdict(L, b, k, dt_s, m, ticks)
+                reason = v.reason.replace(f"a neighbour-only delay of {ticks} tick(s)", "a neighbour-only delay of any length")
+                d["neighbour_delay"] = {"acyclic": True, "stable": bool(v.stable), "margin_ticks": math.inf,
+                                        "margin_s": math.inf, "computed": True, "reason": reason}
+            elif n <= NEIGHBOUR_DELAY_MAX_CARS:
+                mt = neighbour_delay_margin_ticks(L, b, k, dt_s, m, max_ticks=NEIGHBOUR_DELAY_MAX_TICKS)
+                capped = mt == NEIGHBOUR_DELAY_MAX_TICKS
+                reason = ("cyclic car graph: stability does change with a neighbour-only delay; scanned the "
+                          "eigenvalues of the delayed per-tick map d = 0, 1, ...: "
+                          + ("unstable without delay" if mt < 0 else
+                             f"stable for every delay up to {int(mt)} tick(s)"
+                             + (f" (the scan's cap, {NEIGHBOUR_DELAY_MAX_TICKS})" if capped else
+                                f", unstable at {int(mt) + 1}")))
+                d["neighbour_delay"] = {"acyclic": False, "stable": mt >= 0, "margin_ticks": int(mt),
+                                        "margin_s": int(mt) * dt_s if mt >= 0 else math.nan, "computed": True,
+                                        "capped": bool(capped), "reason": reason}
+            else:
+                d["neighbour_delay"] = {
+                    "acyclic": False, "stable": None, "margin_ticks": None, "margin_s": None, "computed": False,
+                    "reason": f"cyclic car graph: stability changes with a neighbour-only delay, but the margin "
+                              f"is not computed above {NEIGHBOUR_DELAY_MAX_CARS} cars ({n} here: dense "
+                              f"eigenvalues of dimension n (d + 2) per delay d)"}
+        else:
+            d["neighbour_delay"] = None
+        # (3) string stability over the formation's levels (Y: levels from the leader; X: the longest
+        # car-to-car chain outwards from the wall)
+        if axis == "y":
+            levels = int(np.max(sensed.levels, initial=0)) if n else 0
+        else:
+            depth, _ = car_depths([g], n)
+            levels = int(depth.max(initial=-1)) + 1 if depth is not None and n else 0
+        if b > 0 and k > 0 and W > 0:
+            sg = string_gain(b, k, W, max(levels, 1))
+            st = {"W": W, "levels": levels, "peak_gain": sg.peak, "peak_rad_s": sg.peak_rad_s,
+                  "amplification": sg.peak ** levels}
+            try:
+                ss = sampled_peak_gain(b, k, W, dt_s, m, max(levels, 1))
+                st.update(sampled_peak_gain=ss.peak, sampled_peak_rad_s=ss.peak_rad_s,
+                          sampled_amplification=ss.peak ** levels)
+            except ValueError as e:
+                st.update(sampled_peak_gain=None, sampled_peak_rad_s=None, sampled_amplification=None,
+                          sampled_detail=str(e))
+            if axis == "x" and levels == 0 and n:
+                st["detail"] = "cyclic car graph: no chain of levels outwards from the wall"
+            d["string_stability"] = st
+        else:
+            d["string_stability"] = None
+        # (4) saturation, from the smallest limit of the classes present
+        lim = _class_limit(fleet, axis)
+        if lim is not None and b > 0 and k > 0 and W > 0:
+            a_max = lim["a_max_mps2"]
+            d["saturation"] = {**lim, "W": W,
+                               "max_initial_error_m": saturation_scale(b, k, W, a_max, 1.0, 0.0),
+                               "max_speed_step_mps": saturation_scale(b, k, W, a_max, 0.0, -1.0)}
+        else:
+            d["saturation"] = None
+        out[axis] = d
     return out
