@@ -179,7 +179,7 @@ def run(args) -> int:
     gaps = ", ".join(f"{g:.4g}" for g in e2["equilibrium"]["level_gaps_m"])
     print(f"  equilibrium: level gaps [{gaps}] m")
     ly = out["lyapunov"]
-    print(f" switching (Theorem 5.1): paper's P = diag(I/q, R): fails ({ly['paper_form']['detail'][:60]}...)")
+    print(f" switching (Theorem 5.1): the paper's P = diag(I/q, R) fails: {ly['paper_form']['detail']}")
     for axis in ("y", "x"):
         c = ly[axis]
         print(f"  {axis.upper()} common Lyapunov function over {c['graphs']} graph(s): "
@@ -197,7 +197,7 @@ def run(args) -> int:
               f"f_s = {idm['f_s']:.4g} 1/s^2, f_dv = {idm['f_dv']:.4g} 1/s, f_v = {idm['f_v']:.4g} 1/s")
         print(f"  string stability (Wilson and Ward 2011, dv = v_ahead - v): f_v^2 - 2 f_dv f_v - 2 f_s = "
               f"{idm['string_condition']:.4g} 1/s^2: {idm['verdict']}")
-    print(" delays, string stability, saturation (issue 14; initial graphs' modes, W for the cone rule's normal case):")
+    print(" delays, string stability, saturation (the initial graphs' modes; W for the cone rule's normal case):")
     for axis in ("y", "x"):
         for line in _theory_lines(axis.upper(), out[axis]):
             print(line)
