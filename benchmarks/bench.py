@@ -128,6 +128,10 @@ def _run(scn, path: Path | None, theory: bool):
 def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "steady") -> dict:
     scn = parse_scenario(scenario_text(n, ticks, record_every, workload), f"<bench {workload} {n}>")
     path = tmp / f"bench_{workload}_{n}.rrd"
+    # Warm-up: a few ticks of the same workload, so the process's one-time costs (lazy imports of the
+    # analysis and the recorder) are not charged to whichever run comes first. Each run's own set-up
+    # (building the world, the first full analysis) stays in its figures.
+    _run(parse_scenario(scenario_text(n, 3, record_every, workload), "<warm-up>"), tmp / "warm-up.rrd", theory=True)
     out = _run(scn, path, theory=True)
     bare = _run(scn, tmp / f"bench_{workload}_{n}_bare.rrd", theory=False)
     floor_s = floor(scn, out.ticks)
