@@ -65,3 +65,44 @@ def paper_steady_scenario():
     from sandbox.io.scenario import load_scenario
 
     return load_scenario(SCENARIOS / "paper_steady.yaml")
+
+
+class BuiltWheel(NamedTuple):
+    wheel: Path
+    src: Path
+    """The copy of the sources it was built from."""
+
+
+@pytest.fixture(scope="session")
+def built_wheel(tmp_path_factory) -> BuiltWheel:
+    """The project's wheel, built once per session from a copy of the sources (setuptools' build/ cache in
+    the work tree could hold stale modules), without network (no build isolation)."""
+    import shutil
+
+    tmp = tmp_path_factory.mktemp("wheel")
+    src = tmp / "src"
+    src.mkdir()
+    for rel in ("pyproject.toml", "README.md", "sandbox", "scenarios"):
+        (shutil.copytree if (ROOT / rel).is_dir() else shutil.copy2)(ROOT / rel, src / rel)
+    for junk in src.rglob("__pycache__"):
+        shutil.rmtree(junk)
+    dist = tmp / "dist"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                    str(dist), str(src)], check=True, capture_output=True, timeout=300)
+    return BuiltWheel(next(dist.glob("laneless_sandbox-*.whl")), src)
+
+
+def venv_with_wheel(wheel: Path, where: Path) -> tuple[Path, Path]:
+    """A fresh venv at ``where`` with only ``wheel`` installed; the dependencies come from this environment's
+    site-packages through a .pth file (no network, and not this checkout's editable install).
+    Returns (venv, its site-packages)."""
+    import sysconfig
+
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(where)], check=True, timeout=120)
+    py = where / "bin" / "python"
+    site = Path(subprocess.check_output([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                        text=True).strip())
+    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "--no-index", "-q",
+                    str(wheel)], check=True, capture_output=True, timeout=300)
+    return where, site

@@ -10,12 +10,11 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import venv_with_wheel
 
 from sandbox.cli import main
 from sandbox.cli.list import first_sentence
@@ -92,23 +91,13 @@ def test_list_dir_that_is_missing_is_one_line_exit_2(tmp_path, capsys):
     assert len(err) == 1 and "no such folder" in err[0]
 
 
-def test_the_wheel_ships_the_scenarios_and_runs_them_by_name_from_elsewhere(tmp_path):
-    dist = tmp_path / "dist"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
-                    str(dist), str(ROOT)], check=True, capture_output=True, timeout=300)
-    wheel = next(dist.glob("laneless_sandbox-*.whl"))
+def test_the_wheel_ships_the_scenarios_and_runs_them_by_name_from_elsewhere(tmp_path, built_wheel):
+    wheel = built_wheel.wheel
     names = set(zipfile.ZipFile(wheel).namelist())
     wanted = {f"sandbox/scenarios/{p.name}" for p in SCENARIOS.iterdir() if p.suffix in (".yaml", ".json")}
     assert wanted <= names, wanted - names
 
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
-    py = venv / "bin" / "python"
-    site = Path(subprocess.check_output([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                                        text=True).strip())
-    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "--no-index", "-q",
-                    str(wheel)], check=True, capture_output=True, timeout=300)
+    venv, site = venv_with_wheel(wheel, tmp_path / "venv")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}

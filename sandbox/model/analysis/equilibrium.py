@@ -114,6 +114,18 @@ def solve_reduced(L: sp.spmatrix, rhs: np.ndarray) -> np.ndarray | None:
     return sol
 
 
+def y_offsets(gy: Graph, layout: NodeLayout, g_y: np.ndarray) -> tuple[np.ndarray | None, str | None]:
+    """Eq. (9): the distance of every car behind the leader at equilibrium, ``d = L~^-1 g_y``, or None with
+    the reason (a Y source other than the leader and the cars, e.g. an obstacle, leaves no equilibrium
+    moving with the leader; a singular L~)."""
+    n = layout.n_cars
+    if ((gy.src >= n) & (gy.src != layout.leader)).any():
+        return None, ("the Y graph has sources other than the leader and cars (obstacles): no equilibrium "
+                      "moving with the leader")
+    d = solve_reduced(reduced_laplacian(gy, n), g_y.copy())
+    return (d, None) if d is not None else (None, "L~^y is singular: no unique Y equilibrium")
+
+
 def equilibrium(gy: Graph, gx: Graph, layout: NodeLayout, *, g_y, g_x, W: float, C: np.ndarray,
                 node_x: np.ndarray, v0: float, levels: np.ndarray | None = None,
                 x_boundary: np.ndarray | None = None, x_f: np.ndarray | None = None) -> Equilibrium:
@@ -131,15 +143,9 @@ def equilibrium(gy: Graph, gx: Graph, layout: NodeLayout, *, g_y, g_x, W: float,
     if levels is None:
         levels = graph_levels(gy, n, layout.leader)
     detail = []
-    foreign = (gy.src >= n) & (gy.src != layout.leader)
-    d = None
-    if foreign.any():
-        detail.append("the Y graph has sources other than the leader and cars (obstacles): no equilibrium "
-                      "moving with the leader")
-    else:
-        d = solve_reduced(reduced_laplacian(gy, n), g_y.copy())
-        if d is None:
-            detail.append("L~^y is singular: no unique Y equilibrium")
+    d, why = y_offsets(gy, layout, g_y)
+    if why:
+        detail.append(why)
     gap = float(np.mean(g_y)) / W
     paper_off = levels * gap
     gaps = level_gaps(d, levels) if d is not None else []

@@ -42,7 +42,7 @@ import numpy as np
 
 from sandbox.model.analysis.assumptions import Check, car_depths, fmt_list
 from sandbox.model.analysis.axis import AxisAnalysis, PairAnalysis, analyse_axis, discrete_check
-from sandbox.model.analysis.equilibrium import Equilibrium, level_gaps, solve_reduced
+from sandbox.model.analysis.equilibrium import Equilibrium, level_gaps, solve_reduced, y_offsets
 from sandbox.model.analysis.spectrum import gamma_roots, reduced_laplacian, ren_atkins
 from sandbox.model.analysis.switching import Certificate, _local_P0
 from sandbox.model.graphs import Graph, NodeLayout, edge_fingerprint, laplacian_apply, levels_from_edges
@@ -585,13 +585,10 @@ class IncrementalAnalysis:
         uniform = n == 0 or float(g_yv.min()) == float(g_yv.max())
         if self._current("y", gy) and uniform:
             d = levels * (float(g_yv[0]) / W) if n else np.zeros(0)
-        elif ((gy.src >= n) & (gy.src != lay.leader)).any():
-            detail.append("the Y graph has sources other than the leader and cars (obstacles): no equilibrium "
-                          "moving with the leader")
         else:
-            d = solve_reduced(reduced_laplacian(gy, n), g_yv.copy())
-            if d is None:
-                detail.append("L~^y is singular: no unique Y equilibrium")
+            d, why = y_offsets(gy, lay, g_yv)
+            if why:
+                detail.append(why)
         gap = float(np.mean(g_yv)) / W if n else math.nan
         paper_off = levels * gap
         gaps = self._level_gaps(d, levels)
