@@ -106,3 +106,13 @@ def venv_with_wheel(wheel: Path, where: Path) -> tuple[Path, Path]:
     subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "--no-index", "-q",
                     str(wheel)], check=True, capture_output=True, timeout=300)
     return where, site
+
+
+def scenario_problems(text: str, overrides=(), where: str = "bad.yaml") -> list[str]:
+    """The problems the loader reports for scenario ``text`` (it must refuse it)."""
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.spec.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError) as exc:
+        parse_scenario(text, where, list(overrides))
+    return exc.value.problems

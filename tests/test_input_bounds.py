@@ -9,7 +9,7 @@ import textwrap
 import time
 
 import pytest
-from conftest import run_cli
+from conftest import run_cli, scenario_problems
 
 from sandbox.io.scenario import load_scenario, parse_scenario, parse_scenario_checked
 from sandbox.io.yaml_strict import MAX_FILE_BYTES, load_yaml
@@ -34,9 +34,7 @@ CARS = textwrap.dedent("""\
 
 
 def problems(text: str, overrides=(), where="b.yaml") -> list[str]:
-    with pytest.raises(ScenarioError) as exc:
-        parse_scenario(text, where, list(overrides))
-    return exc.value.problems
+    return scenario_problems(text, overrides, where)
 
 
 # ---------------------------------------------------------------- item 7: YAML 1.2 core schema

@@ -6,7 +6,7 @@ from __future__ import annotations
 import textwrap
 
 import pytest
-from conftest import run_cli
+from conftest import run_cli, scenario_problems
 
 from sandbox.io.scenario import load_scenario, parse_scenario
 from sandbox.spec.scenario import ScenarioError
@@ -37,9 +37,7 @@ CARS = textwrap.dedent("""\
 
 
 def problems(text: str, overrides=(), where="bad.yaml") -> list[str]:
-    with pytest.raises(ScenarioError) as exc:
-        parse_scenario(text, where, list(overrides))
-    return exc.value.problems
+    return scenario_problems(text, overrides, where)
 
 
 def test_the_bases_are_valid():
