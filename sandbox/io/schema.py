@@ -123,6 +123,9 @@ SENSING = Keys({
     "level_rule": Choice(LEVEL_RULES, "longest",
                          doc="How levels (A4) are counted: the longest chain of cars ahead from the leader, "
                              "or hops from the leader (shortest chain, as the paper's A4)."),
+    "delay_s": Num(default=0.0, ge=0, le=1e3,
+                   doc="Neighbour-only (sensing) delay: the neighbours' measured positions and speeds are this old, "
+                       "the car's own state is current; a whole multiple of time.dt_s [s]."),
 })
 
 @dataclass(frozen=True)
@@ -153,6 +156,9 @@ LAWS = Keys({
     "x": AXIS_LAW,
     "split": Choice(SPLIT_MODES, "equal", doc="How a car spreads W over its in-neighbours."),
     "c_policy": Choice(C_POLICIES, "recompute", doc="What C does at a graph switch."),
+    "reaction_delay_s": Num(default=0.0, ge=0, le=1e3,
+                            doc="Reaction delay: a car acts on the state, its own included, as it was this long "
+                                "ago; a whole multiple of time.dt_s [s]."),
 }, required=("y", "x"))
 
 _ROW = ListOf(_ANY_NUMBER, min_items=1)

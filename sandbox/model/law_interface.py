@@ -30,9 +30,12 @@ import numpy as np
 
 from sandbox.model.graphs import Graph, NodeLayout
 from sandbox.model.idm import idm_y
-from sandbox.model.laws import x_acceleration, y_acceleration
+from sandbox.model.laws import neighbour_delayed_laplacian_apply, x_acceleration, y_acceleration
 
-__all__ = ["AXES", "BUILTIN", "Law", "LawInput", "builtin_law", "consensus_x", "consensus_y"]
+__all__ = [
+    "AXES", "BUILTIN", "Law", "LawInput", "builtin_law", "consensus_x", "consensus_x_neighbour_delayed",
+    "consensus_y", "consensus_y_neighbour_delayed",
+]
 
 AXES = ("y", "x")
 
@@ -141,6 +144,34 @@ def consensus_x(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     """
     return x_acceleration(inp.graph, inp.node_x_m, inp.node_vx_mps, inp.n_cars, params["k"], params["b"],
                           inp.g_x_m, inp.C)
+
+
+def consensus_y_neighbour_delayed(inp: LawInput, params: Mapping[str, float], old_y_m: np.ndarray,
+                                  old_vy_mps: np.ndarray) -> np.ndarray:
+    """Eq. (2) with the neighbours' values old (``sensing.delay_s``):
+    ``dv_y/dt = -(W_i s_i(t) - sum_j w_ij s_j(t - tau)) - k g_y``, ``s = k y + b v_y``.
+
+    Stages: (1) read ``k`` and ``b``; (2) :func:`sandbox.model.laws.neighbour_delayed_laplacian_apply`
+    with the car's own current node values and the sources' node values ``old_*`` (the leader among
+    them); (3) the spacing term. Used only when the delay is > 0 (otherwise :func:`consensus_y`).
+    """
+    k, b = params["k"], params["b"]
+    return (-neighbour_delayed_laplacian_apply(inp.graph, k * inp.node_y_m + b * inp.node_vy_mps,
+                                               k * old_y_m + b * old_vy_mps, inp.n_cars)
+            - k * np.asarray(inp.g_y_m))
+
+
+def consensus_x_neighbour_delayed(inp: LawInput, params: Mapping[str, float], old_x_m: np.ndarray,
+                                  old_vx_mps: np.ndarray) -> np.ndarray:
+    """Eq. (4) with the neighbours' values old (``sensing.delay_s``):
+    ``dv_x/dt = -(W_i s_i(t) - sum_j w_ij s_j(t - tau)) + k_x g_x C``, ``s = k_x x + b_x v_x``.
+
+    Stages: as :func:`consensus_y_neighbour_delayed`, with the formation term ``k_x g_x C`` (current).
+    """
+    k, b = params["k"], params["b"]
+    return (-neighbour_delayed_laplacian_apply(inp.graph, k * inp.node_x_m + b * inp.node_vx_mps,
+                                               k * old_x_m + b * old_vx_mps, inp.n_cars)
+            + k * np.asarray(inp.g_x_m) * inp.C)
 
 
 #: Built-in laws by name and axis (``consensus`` on both; ``idm`` is longitudinal only).

@@ -15,7 +15,8 @@ import numpy as np
 
 from sandbox.model.graphs import Graph, laplacian_apply
 
-__all__ = ["formation_offsets", "right_boundary_xf", "x_acceleration", "y_acceleration"]
+__all__ = ["formation_offsets", "neighbour_delayed_laplacian_apply", "right_boundary_xf", "x_acceleration",
+           "y_acceleration"]
 
 
 def y_acceleration(g: Graph, y_nodes: np.ndarray, vy_nodes: np.ndarray, n_cars: int,
@@ -30,6 +31,20 @@ def y_acceleration(g: Graph, y_nodes: np.ndarray, vy_nodes: np.ndarray, n_cars: 
     """
     # (1) + (2) as one product: k L y + b L v = L (k y + b v).
     return -laplacian_apply(g, k * y_nodes + b * vy_nodes, n_cars) - k * np.asarray(g_y)
+
+
+def neighbour_delayed_laplacian_apply(g: Graph, own_nodes: np.ndarray, old_nodes: np.ndarray,
+                                      n_cars: int) -> np.ndarray:
+    """Car rows of ``L v`` with the sources' values old and the car's own value current.
+
+    ``L v = sum_j w_ij (v_i - v_j)`` is written ``W_i v_i(t) - sum_j w_ij v_j(t - tau)`` (issue 14,
+    neighbour-only delay; ``sandbox.model.delay``, ``a = -(D sigma(t) - N sigma(t - tau))``):
+    stages (1) the in-weights ``W_i`` times ``own_nodes``; (2) minus the weighted ``old_nodes`` of the
+    sources. With ``old_nodes is own_nodes`` it equals :func:`sandbox.model.graphs.laplacian_apply`
+    up to rounding.
+    """
+    own = np.bincount(g.tgt, weights=g.w, minlength=n_cars) * own_nodes[:n_cars]
+    return own - np.bincount(g.tgt, weights=g.w * old_nodes[g.src], minlength=n_cars)
 
 
 def formation_offsets(g: Graph, xf_nodes: np.ndarray, n_cars: int) -> np.ndarray:

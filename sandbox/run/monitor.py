@@ -21,4 +21,5 @@ def monitors(scn: Scenario, recorder=None) -> list:
     sink = as_sink(recorder)
     if not uses_consensus(scn.laws):
         return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink, time=scn.time)]
-    return [TheoryMonitor(scn.laws, scn.time, sink), IdealTwinObserver(scn.laws, scn.time, scn.car, sink)]
+    return [TheoryMonitor(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s),
+            IdealTwinObserver(scn.laws, scn.time, scn.car, sink)]

@@ -199,8 +199,11 @@ class TheoryMonitor:
     period and the last tick.
     """
 
-    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None):
+    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, sensing_delay_s: float = 0.0):
         self.sink = sink or NullSink()
+        # Issue 14 delays: the analysis below is of the undelayed laws (sandbox.model.delay has the margins).
+        self.delays_ignored = laws.reaction_delay_s > 0 or sensing_delay_s > 0
+        self._delays_s = (laws.reaction_delay_s, sensing_delay_s)
         self.ky, self.by, self.kx, self.bx, self.W = laws.y.k, laws.y.b, laws.x.k, laws.x.b, laws.W
         self.every = time.record_every
         self.last_tick = time.ticks
@@ -309,6 +312,10 @@ class TheoryMonitor:
         n = view.layout.n_cars
         if self._ids is None:
             self._ids, self._n = view.ids, n
+            if self.delays_ignored:
+                self.sink.event(view.tick, view.t_s, "theory: the analysis ignores the delays (laws.reaction_delay_s "
+                                f"= {self._delays_s[0]:g} s, sensing.delay_s = {self._delays_s[1]:g} s): its margins, "
+                                "equilibrium and ideal twin are those of the undelayed laws", "WARN")
         now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
         xw = view.sensed.x.w.tobytes()
         ext_now = bool(view.external.any())
@@ -467,4 +474,5 @@ class TheoryMonitor:
             "settling_time_s": {axis: self._settling(axis) for axis in ("y", "x")},
             "lyapunov": lyap,
             "impulses": imp,
+            **({"delays_ignored": True} if self.delays_ignored else {}),
         }}

@@ -26,7 +26,7 @@ from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import NodeLayout, empty_graph
-from sandbox.model.law_interface import LawInput
+from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
 from sandbox.model.laws import right_boundary_xf
 from sandbox.model.metrics import theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
@@ -90,6 +90,37 @@ class NodeValues:
         self.vy[lay.boundary_left(lv)] = st.vy[sensed.leftmost]
         self.y[lay.boundary_right(lv)] = st.y[sensed.rightmost]
         self.vy[lay.boundary_right(lv)] = st.vy[sensed.rightmost]
+
+
+class NodeHistory:
+    """A ring buffer of the node arrays (x, y, vx, vy) over the last ``depth`` ticks, for the delays.
+
+    :meth:`push` stores this tick's values (the first push fills every slot with them: the initial
+    state stands for every t < tau); :meth:`ago` is the ``(4, size)`` block of ``d`` ticks ago,
+    ``d <= depth`` (a view: read, never write). One array copy per tick, no Python per car.
+    """
+
+    def __init__(self, size: int, depth: int):
+        assert depth >= 1, depth
+        self.buf = np.empty((depth + 1, 4, size))
+        self.count = 0
+
+    def push(self, nodes: NodeValues) -> None:
+        slot = self.buf[self.count % self.buf.shape[0]] if self.count else self.buf
+        slot[..., 0, :], slot[..., 1, :], slot[..., 2, :], slot[..., 3, :] = nodes.x, nodes.y, nodes.vx, nodes.vy
+        self.count += 1
+
+    def ago(self, d: int) -> np.ndarray:
+        assert 0 <= d < self.buf.shape[0] and self.count > 0, (d, self.count)
+        return self.buf[(self.count - 1 - d) % self.buf.shape[0]]
+
+
+def delay_ticks(delay_s: float, dt_s: float, key: str) -> int:
+    """A delay in whole ticks (the validator has rounded it to a multiple of dt within 1e-9)."""
+    d = round(delay_s / dt_s)
+    if d < 0 or abs(delay_s - d * dt_s) > 1e-9:
+        raise ValueError(f"{key}: must be a whole multiple of time.dt_s={dt_s:g} (got {delay_s!r})")
+    return int(d)
 
 
 class LevelCount(NamedTuple):
@@ -171,6 +202,14 @@ class Run:
         self.observer_s = [0.0] * len(self.observers)
         """Seconds inside each observer's ``on_tick`` (part of ``observe``), reported as ``observe/<class>``."""
         self.levels = LevelCount(0, 0, 0, 0, 0)
+        # Delays (issue 14): reaction (own state included) and neighbour-only, in ticks; None: no buffer,
+        # the decide stage is exactly the undelayed one.
+        self.reaction_ticks = delay_ticks(scn.laws.reaction_delay_s, self.dt, "laws.reaction_delay_s")
+        self.sensing_ticks = delay_ticks(scn.sensing.delay_s, self.dt, "sensing.delay_s")
+        if self.sensing_ticks and not (self.law_y.is_consensus and self.law_x.is_consensus):
+            raise ValueError("sensing.delay_s: a neighbour-only delay is implemented for the consensus law only")
+        depth = self.reaction_ticks + self.sensing_ticks
+        self.history = NodeHistory(layout.size, depth) if depth else None
 
     # -- the tick -----------------------------------------------------------
 
@@ -287,17 +326,45 @@ class Run:
         """Both laws for the whole formation from this one snapshot (by default eq. (2) and eq. (4))."""
         nodes, traffic, st, sensed, car = self.nodes, self.traffic, self.state, self.sensed, self.scn.car
         ly, lx = self.law_y, self.law_x
-        snap = (self.tick_index * self.dt, self.dt, self.ids, st.x, st.y, st.vx, st.vy, self.leader_y, self.v0)
-        rest = (self.layout, nodes.x, nodes.y, nodes.vx, nodes.vy, sensed.levels, traffic.x_f, traffic.g_y,
-                traffic.g_x, self.C, self.scn.laws.W, car.length_m, car.width_m)
-        ay = _command(ly, ly.accel(LawInput("y", *snap, sensed.y, *rest), ly.params), self.n, self.tick_index)
-        ax = _command(lx, lx.accel(LawInput("x", *snap, sensed.x, *rest), lx.params), self.n, self.tick_index)
+        if self.history is not None:
+            ay, ax = self._delayed_commands()
+        else:
+            snap = (self.tick_index * self.dt, self.dt, self.ids, st.x, st.y, st.vx, st.vy, self.leader_y, self.v0)
+            rest = (self.layout, nodes.x, nodes.y, nodes.vx, nodes.vy, sensed.levels, traffic.x_f, traffic.g_y,
+                    traffic.g_x, self.C, self.scn.laws.W, car.length_m, car.width_m)
+            ay = _command(ly, ly.accel(LawInput("y", *snap, sensed.y, *rest), ly.params), self.n, self.tick_index)
+            ax = _command(lx, lx.accel(LawInput("x", *snap, sensed.x, *rest), lx.params), self.n, self.tick_index)
         if self.ignores_law.any():
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         traffic.drive(self.tick_index * self.dt, self.state, self.leader_y, ax, ay)
         if self.saturation is not None:  # the class limits, per axis (sandbox.run.saturation)
             ax, ay = self.saturation.apply(self.tick_index, self.tick_index * self.dt, ax, ay)
         self.ay, self.ax = ay, ax
+
+    def _delayed_commands(self) -> tuple[np.ndarray, np.ndarray]:
+        """Both laws on the node arrays from the ring buffer (issue 14, delays).
+
+        Stages: (1) push this tick's node values; (2) the laws see the nodes of ``reaction_ticks``
+        ago, the own car's included (the graph, targets and C are this tick's); (3) with a
+        neighbour-only delay, the consensus laws' Laplacian terms take the sources' values from
+        ``sensing_ticks`` further back (``-(W_i s_i - sum_j w_ij s_j(t - tau))``).
+        """
+        hist, lay, traffic, sensed, car = self.history, self.layout, self.traffic, self.sensed, self.scn.car
+        hist.push(self.nodes)
+        own = hist.ago(self.reaction_ticks)
+        cars = lay.cars
+        snap = (self.tick_index * self.dt, self.dt, self.ids, own[0, cars], own[1, cars], own[2, cars],
+                own[3, cars], float(own[1, lay.leader]), self.v0)
+        rest = (lay, own[0], own[1], own[2], own[3], sensed.levels, traffic.x_f, traffic.g_y, traffic.g_x, self.C,
+                self.scn.laws.W, car.length_m, car.width_m)
+        iy, ix = LawInput("y", *snap, sensed.y, *rest), LawInput("x", *snap, sensed.x, *rest)
+        ly, lx = self.law_y, self.law_x
+        if not self.sensing_ticks:
+            return (_command(ly, ly.accel(iy, ly.params), self.n, self.tick_index),
+                    _command(lx, lx.accel(ix, lx.params), self.n, self.tick_index))
+        old = hist.ago(self.reaction_ticks + self.sensing_ticks)
+        return (consensus_y_neighbour_delayed(iy, ly.params, old[1], old[3]),
+                consensus_x_neighbour_delayed(ix, lx.params, old[0], old[2]))
 
     def act(self) -> None:
         """The only writer: forces over the substeps of the physics step, the leader moves, contacts drain."""

@@ -100,6 +100,9 @@ class SensingSpec:
     """Share of W a car puts on the obstacles it senses (None: 'equal', one neighbour each)."""
     level_rule: str = "longest"
     """How levels (A4) are counted: 'longest' chain of cars ahead, or 'hops' from the leader."""
+    delay_s: float = 0.0
+    """Neighbour-only (sensing) delay: the neighbours' measured positions and speeds are this old, the
+    car's own state is current; a whole number of ticks (0: none) [s]."""
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,9 @@ class LawSpec:
     """How a car spreads W over its in-neighbours (A7)."""
     c_policy: str = "recompute"
     """What C of eq. (4) does at a graph switch: recompute (C = L x_f) or hold (keep z_i)."""
+    reaction_delay_s: float = 0.0
+    """Reaction delay: a car acts on the state, its own included, as it was this long ago; a whole
+    number of ticks (0: none) [s]."""
 
 
 @dataclass(frozen=True)

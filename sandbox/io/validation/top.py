@@ -39,6 +39,24 @@ __all__ = ["TOP_KEYS", "validate"]
 TOP_KEYS = SCENARIO.names
 
 
+#: A delay within this of a whole multiple of time.dt_s is rounded to it [s].
+DELAY_TOL_S = 1e-9
+
+
+def _whole_ticks(chk: Checker, path: str, value: float | None, dt_s: float | None) -> float | None:
+    """A delay as a whole multiple of the control period: rounded to it within ``DELAY_TOL_S``,
+    anything else refused naming the nearest multiples (the delay is held in a ring buffer of ticks)."""
+    if not value or not dt_s:
+        return value
+    n = round(value / dt_s)
+    if abs(value - n * dt_s) <= DELAY_TOL_S:
+        return n * dt_s
+    lo = int(value // dt_s)
+    chk.fail(path, f"must be a whole multiple of time.dt_s={fmt_number(dt_s)} (got {show_value(value)}; "
+             f"the nearest are {lo * dt_s:.10g} and {(lo + 1) * dt_s:.10g})")
+    return None
+
+
 def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) -> Scenario | None:
     """The Scenario the plain data describe, or None with every problem in ``chk.problems``; the warnings
     about a valid one go to ``chk.warnings``."""
@@ -88,6 +106,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         cones[axis] = tuple(chk.value(sub, cone, key, f"sensing.{axis}") for key in ("cone_deg", "range_m"))
     level_tol = chk.value(s, SENSING, "level_tol_m", "sensing")
     level_rule = chk.value(s, SENSING, "level_rule", "sensing")
+    sensing_delay = _whole_ticks(chk, "sensing.delay_s", chk.value(s, SENSING, "delay_s", "sensing"), dt_s)
     obstacle_weight = None
     if s.get("obstacle_weight", "equal") != "equal":
         obstacle_weight = chk.number(s, "obstacle_weight", "sensing", **OBSTACLE_WEIGHT.bounds)
@@ -102,6 +121,13 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
                       *(law_model(sub, chk, axis) or ("consensus", ())))
     split = chk.value(lw, LAWS, "split", "laws")
     c_policy = chk.value(lw, LAWS, "c_policy", "laws")
+    reaction_delay = _whole_ticks(chk, "laws.reaction_delay_s", chk.value(lw, LAWS, "reaction_delay_s", "laws"),
+                                  dt_s)
+    if sensing_delay:
+        for axis in ("y", "x"):
+            if axes[axis][3] != "consensus":
+                chk.fail("sensing.delay_s", f"a neighbour-only delay is implemented for the consensus law only "
+                         f"(laws.{axis}.model is {axes[axis][3]!r}); use laws.reaction_delay_s or 0")
 
     form = None
     cars: list[CarInit] = []
@@ -144,8 +170,9 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         car=CarSpec(car_len, car_w, mass, car_class),
         leader=LeaderSpec(v0, leader_y),
         sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol, obstacle_weight,
-                            level_rule),
-        laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split, c_policy or "recompute"),
+                            level_rule, sensing_delay or 0.0),
+        laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split, c_policy or "recompute",
+                     reaction_delay or 0.0),
         formation=form,
         cars=tuple(cars),
         source=source,
