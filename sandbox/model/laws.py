@@ -37,8 +37,8 @@ def neighbour_delayed_laplacian_apply(g: Graph, own_nodes: np.ndarray, old_nodes
                                       n_cars: int) -> np.ndarray:
     """Car rows of ``L v`` with the sources' values old and the car's own value current.
 
-    ``L v = sum_j w_ij (v_i - v_j)`` is written ``W_i v_i(t) - sum_j w_ij v_j(t - tau)`` (issue 14,
-    neighbour-only delay; ``sandbox.model.delay``, ``a = -(D sigma(t) - N sigma(t - tau))``):
+    ``L v = sum_j w_ij (v_i - v_j)`` is written ``W_i v_i(t) - sum_j w_ij v_j(t - tau)``
+    (neighbour-only delay; ``sandbox.model.delay``, ``a = -(D sigma(t) - N sigma(t - tau))``):
     stages (1) the in-weights ``W_i`` times ``own_nodes``; (2) minus the weighted ``old_nodes`` of the
     sources. With ``old_nodes is own_nodes`` it equals :func:`sandbox.model.graphs.laplacian_apply`
     up to rounding.

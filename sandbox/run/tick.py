@@ -202,7 +202,7 @@ class Run:
         self.observer_s = [0.0] * len(self.observers)
         """Seconds inside each observer's ``on_tick`` (part of ``observe``), reported as ``observe/<class>``."""
         self.levels = LevelCount(0, 0, 0, 0, 0)
-        # Delays (issue 14): reaction (own state included) and neighbour-only, in ticks; None: no buffer,
+        # Delays: reaction (own state included) and neighbour-only, in ticks; None: no buffer,
         # the decide stage is exactly the undelayed one.
         self.reaction_ticks = delay_ticks(scn.laws.reaction_delay_s, self.dt, "laws.reaction_delay_s")
         self.sensing_ticks = delay_ticks(scn.sensing.delay_s, self.dt, "sensing.delay_s")
@@ -342,7 +342,7 @@ class Run:
         self.ay, self.ax = ay, ax
 
     def _delayed_commands(self) -> tuple[np.ndarray, np.ndarray]:
-        """Both laws on the node arrays from the ring buffer (issue 14, delays).
+        """Both laws on the node arrays from the ring buffer.
 
         Stages: (1) push this tick's node values; (2) the laws see the nodes of ``reaction_ticks``
         ago, the own car's included (the graph, targets and C are this tick's); (3) with a

@@ -1,4 +1,4 @@
-"""`laneless analyze`: the issue 14 item 5 figures (delay margins, string stability, saturation).
+"""`laneless analyze`: the reaction and neighbour delay margins, string stability and the saturation bound.
 
 Every expected value is computed here, independently of sandbox.model.delay and
 sandbox.model.string_stability: the crossover from np.roots of the quartic
