@@ -134,9 +134,50 @@ def test_neighbour_delay_moves_the_equilibrium_gap_to_g_over_W_plus_v0_tau():
     base = Run(parse_scenario(_CONVOY.replace("DELAY", "0"))).run()
     np.testing.assert_allclose([base.leader_y - base.state.y[0], base.state.y[0] - base.state.y[1]], 20.0,
                                rtol=0, atol=1e-6)
-    # The theory monitor says its analysis does not cover the delays.
-    assert out.extras["analysis"]["delays_ignored"] is True
-    assert "delays_ignored" not in base.extras.get("analysis", {})
+    # The monitor solves its equilibrium for the same shifted spacing (its ghosts and errors), and
+    # the ideal twin applies the same delay: both follow the run to rounding.
+    an = out.extras["analysis"]
+    np.testing.assert_allclose(an["equilibrium"]["predicted"]["level_gaps_m"], [predicted, predicted], atol=1e-9)
+    assert an["equilibrium"]["measured"]["max_level_gap_error_m"] < 1e-6
+    assert an["delays"]["sensing_ticks"] == 4 and an["delays"]["y"]["stable_throughout"] is True
+    assert out.extras["ideal"]["max_gap_m"] < 1e-9
+    assert "with the delays" in out.extras["ideal"]["method"]
+    # Without the delay the same monitor predicts g_y / W.
+    base_an = Run(parse_scenario(_CONVOY.replace("DELAY", "0")),
+                  observers=monitors(parse_scenario(_CONVOY.replace("DELAY", "0")))).run().extras["analysis"]
+    np.testing.assert_allclose(base_an["equilibrium"]["predicted"]["level_gaps_m"], [20.0, 20.0], atol=1e-9)
+
+
+def _twin_gap(reaction_ticks: int, sensing_ticks: int) -> tuple[float, dict]:
+    """Largest car-to-twin distance over a run of the two-car convoy started off its slots."""
+    dt = 0.05
+    text = (_CONVOY.replace("DELAY", str(sensing_ticks * dt)).replace("y_m: 22.0", "y_m: 19.0")
+            .replace("  W: 1.0", f"  W: 1.0\n  reaction_delay_s: {reaction_ticks * dt}")
+            .replace("duration_s: 50", "duration_s: 20"))
+    scn = parse_scenario(text)
+    out = Run(scn, observers=monitors(scn)).run()
+    return out.extras["ideal"]["max_gap_m"], out.extras["analysis"]
+
+
+@pytest.mark.parametrize("reaction_ticks,sensing_ticks", [(3, 0), (0, 4), (2, 3)])
+def test_the_ideal_twin_applies_the_run_s_delays(reaction_ticks, sensing_ticks):
+    gap, an = _twin_gap(reaction_ticks, sensing_ticks)
+    # The twin is the delayed per-tick map the run integrates: it follows the run to rounding,
+    # through a transient of metres (car 2 starts 3 m off its slot).
+    assert gap < 1e-8, gap
+    assert an["delays"]["reaction_ticks"] == reaction_ticks and an["delays"]["sensing_ticks"] == sensing_ticks
+
+
+def test_the_monitor_flags_a_reaction_delay_past_the_sampled_margin():
+    dt, m, b, k = 0.1, 4, 2.0, 2.0
+    margin = sampled_delay_margin([1.0], b, k, dt, m)
+    for d, stable in ((margin.max_stable_ticks, True), (margin.max_stable_ticks + 1, False)):
+        scn = parse_scenario(_one_car(dt_s=dt, substeps=m, duration_s=2.0, b=b, k=k, reaction=d * dt))
+        an = Run(scn, observers=monitors(scn)).run().extras["analysis"]
+        y = an["delays"]["y"]
+        assert y["reaction_margin_sampled_ticks"] == margin.max_stable_ticks
+        assert y["stable_throughout"] is stable, (d, y)
+        assert ("y.delayed_stability" in an["assumptions_failed"]) is (not stable)
 
 
 def test_a_delay_within_1e_9_of_a_whole_tick_is_rounded_to_it():

@@ -73,6 +73,7 @@ from sandbox.model.discrete import continuous_rate_per_s, spectral_radius
 
 __all__ = [
     "DelayMargin",
+    "DelayedStability",
     "NeighbourDelayVerdict",
     "SampledDelayMargin",
     "crossover_rad_s",
@@ -80,6 +81,7 @@ __all__ = [
     "delay_margin_s",
     "delayed_char_poly",
     "delayed_radius",
+    "delayed_stability",
     "neighbour_delay_margin_ticks",
     "neighbour_delay_verdict",
     "neighbour_delayed_map",
@@ -360,3 +362,50 @@ def neighbour_delay_margin_ticks(L_reduced, b: float, k: float, dt_s: float, sub
             return d - 1
     return int(max_ticks)
 
+
+
+# -- both delays on one graph (the live monitor) -----------------------------------------
+
+#: Above this many cars a cyclic graph's neighbour-delayed map is not computed (dense, n (d + 2)).
+NEIGHBOUR_DELAY_DENSE_CARS = 50
+
+
+@dataclass(frozen=True)
+class DelayedStability:
+    """Stability of the sampled system on one graph with the run's delays (reaction ``d_r``, neighbour ``d_s`` ticks)."""
+
+    computed: bool
+    stable: bool | None
+    """Spectral radius < 1 (None: not computed)."""
+    spectral_radius: float | None
+    detail: str
+
+
+def delayed_stability(mus, acyclic: bool, L_reduced, b: float, k: float, dt_s: float, substeps: int,
+                      reaction_ticks: int, sensing_ticks: int,
+                      dense_cars: int = NEIGHBOUR_DELAY_DENSE_CARS) -> DelayedStability:
+    """The sampled system with a reaction delay of ``reaction_ticks`` and a neighbour-only delay of
+    ``sensing_ticks`` on top (the car's own state ``d_r`` ticks old, its sources' ``d_r + d_s``).
+
+    Stages: (1) acyclic car graph (or no neighbour delay): ``N`` is strictly triangular in a
+    topological order, so the spectrum is that of the modes ``mus`` (the diagonal of L~) under the
+    reaction delay alone, the roots of (D4) with ``d = d_r``; (2) cyclic graph, reaction delay 0,
+    at most ``dense_cars`` cars: the eigenvalues of :func:`neighbour_delayed_map` with ``d = d_s``;
+    (3) otherwise not computed (the detail says why).
+    """
+    dr, ds = int(reaction_ticks), int(sensing_ticks)
+    mu = _modes(mus)
+    if acyclic or ds == 0:
+        r = delayed_radius(mu, b, k, dt_s, substeps, dr)
+        why = ("" if ds == 0 else f"; the neighbour-only delay of {ds} tick(s) does not change it "
+               "(acyclic car graph: the diagonal of L~ carries the spectrum)")
+        return DelayedStability(True, r < 1, r, f"reaction delay {dr} tick(s): spectral radius {r:.6g} over "
+                                f"{mu.size} distinct mode(s) (roots of (D4)){why}")
+    n = int(L_reduced.shape[0])
+    if dr == 0 and n <= dense_cars:
+        r = neighbour_delayed_radius(L_reduced, b, k, dt_s, substeps, ds)
+        return DelayedStability(True, r < 1, r, f"cyclic car graph, neighbour-only delay {ds} tick(s): spectral "
+                                f"radius {r:.6g} of the delayed per-tick map (dimension {n * (ds + 2)})")
+    why = (f"more than {dense_cars} cars ({n})" if n > dense_cars
+           else "a reaction delay and a neighbour-only delay together on a cyclic graph")
+    return DelayedStability(False, None, None, f"cyclic car graph: the delayed stability is not computed for {why}")

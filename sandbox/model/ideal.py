@@ -23,15 +23,26 @@ it, which sums to ``q += dt p + c a``, ``v += dt a`` with ``c = dt^2 (m-1)/(2m)`
 matches the simulator's integration exactly (without contacts and walls) and costs
 two sparse products a tick; it is *not* the continuous system (see
 :attr:`IdealTwin.method`).
+
+With delays (``laws.reaction_delay_s``, ``sensing.delay_s``, in whole ticks ``d_r`` and
+``d_s``) the twin is always that per-tick map, with the delays the run applies
+(:mod:`sandbox.model.delay`): the command of tick ``t`` is computed from the values
+``sigma = k q + b p`` of ``d_r`` ticks ago for the car itself and of ``d_r + d_s`` ticks ago for
+its sources, ``a_t = -(W_i sigma_i(t - d_r) - sum_j w_ij sigma_j(t - d_r - d_s)) + k h_t`` (graph and
+targets of tick ``t``; the values before the first tick are the initial ones). A continuous
+delayed system has no matrix-exponential step, and the sampled one is what the sandbox integrates.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 import scipy.linalg as sla
 
 from sandbox.model.analysis import gamma_matrix, reduced_laplacian
 from sandbox.model.graphs import Graph, laplacian_apply
+from sandbox.model.laws import neighbour_delayed_laplacian_apply
 
 __all__ = ["AxisTwin", "IdealTwin"]
 
@@ -40,11 +51,16 @@ class AxisTwin:
     """One axis of the twin: positions ``q`` and velocities ``p`` of the cars."""
 
     def __init__(self, q: np.ndarray, p: np.ndarray, k: float, b: float, dt_s: float, substeps: int,
-                 exact_limit: int):
+                 exact_limit: int, reaction_ticks: int = 0, sensing_ticks: int = 0):
         self.n = int(np.asarray(q).shape[0])
         self.z = np.concatenate((np.asarray(q, dtype=float), np.asarray(p, dtype=float)))
         self.k, self.b, self.dt, self.substeps = k, b, dt_s, substeps
-        self.exact = self.n <= exact_limit
+        self.reaction_ticks, self.sensing_ticks = int(reaction_ticks), int(sensing_ticks)
+        delayed = self.reaction_ticks > 0 or self.sensing_ticks > 0
+        self.exact = self.n <= exact_limit and not delayed
+        # The values sigma = k q + b p over the nodes, newest last (module docstring: delays).
+        self._sigma: deque | None = (deque(maxlen=self.reaction_ticks + self.sensing_ticks + 1)
+                                     if delayed else None)
         self._key: tuple | None = None
         self._graph: Graph | None = None
         self._T: np.ndarray | None = None
@@ -106,7 +122,16 @@ class AxisTwin:
         q, p = self.z[:n], self.z[n:]
         u = k * np.asarray(q_nodes, dtype=float) + b * np.asarray(p_nodes, dtype=float)
         u[:n] = k * q + b * p
-        a = -laplacian_apply(g, u, n) + k * h
+        hist = self._sigma
+        if hist is None:
+            a = -laplacian_apply(g, u, n) + k * h
+        else:
+            if not hist:  # the initial values stand for every t < tau
+                hist.extend([u] * hist.maxlen)
+            else:
+                hist.append(u)
+            own = hist[-1 - self.reaction_ticks]
+            a = -neighbour_delayed_laplacian_apply(g, own, hist[0], n) + k * h
         self.z = np.concatenate((q + dt * p + c * a, p + dt * a))
 
 
@@ -114,15 +139,20 @@ class IdealTwin:
     """Both axes of the twin, started from the physical cars' initial state."""
 
     def __init__(self, x, y, vx, vy, *, ky: float, by: float, kx: float, bx: float, dt_s: float,
-                 substeps: int = 1, exact_limit: int = 100):
-        self.y = AxisTwin(y, vy, ky, by, dt_s, substeps, exact_limit)
-        self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit)
+                 substeps: int = 1, exact_limit: int = 100, reaction_ticks: int = 0, sensing_ticks: int = 0):
+        delays = (reaction_ticks, sensing_ticks)
+        self.y = AxisTwin(y, vy, ky, by, dt_s, substeps, exact_limit, *delays)
+        self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit, *delays)
         self._T: np.ndarray | None = None
 
     @property
     def method(self) -> str:
-        return ("exact (expm per graph)" if self.y.exact
-                else "the simulator's per-tick map (command held over the substeps)")
+        if self.y.exact:
+            return "exact (expm per graph)"
+        if self.y._sigma is not None:
+            return (f"the simulator's per-tick map with the delays (reaction {self.y.reaction_ticks} tick(s), "
+                    f"sensing {self.y.sensing_ticks} tick(s))")
+        return "the simulator's per-tick map (command held over the substeps)"
 
     def step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> None:
         """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""

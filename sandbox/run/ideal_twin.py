@@ -1,5 +1,7 @@
 """The ideal twin as an observer: the paper's linear system integrated beside the run, and its gap.
 
+With delays the twin applies the run's delays (:mod:`sandbox.model.ideal`).
+
 :class:`IdealTwinObserver` steps :class:`sandbox.model.ideal.IdealTwin` on the
 run's graphs and targets every tick, and records it under ``world/ideal`` with
 the largest car-to-twin distance ``metrics/ideal/gap_m``. It never changes the
@@ -25,8 +27,10 @@ class IdealTwinObserver:
     """Integrates the paper's linear system on the run's graphs and targets (:class:`sandbox.model.ideal.IdealTwin`)."""
 
     def __init__(self, laws: LawSpec, time: TimeSpec, car: CarSpec, sink: Sink | None = None,
-                 exact_limit: int = 100):
+                 exact_limit: int = 100, *, sensing_delay_s: float = 0.0):
         self.laws = laws
+        # The run's delays in whole ticks (the validator made them multiples of dt): the twin applies them too.
+        self.delay_ticks = (round(laws.reaction_delay_s / time.dt_s), round(sensing_delay_s / time.dt_s))
         self.dt_s, self.substeps = time.dt_s, time.substeps
         self.every = time.record_every
         self.last_tick = time.ticks
@@ -44,7 +48,8 @@ class IdealTwinObserver:
         if self.twin is None:
             lw = self.laws
             self.twin = IdealTwin(st.x, st.y, st.vx, st.vy, ky=lw.y.k, by=lw.y.b, kx=lw.x.k, bx=lw.x.b,
-                                  dt_s=self.dt_s, substeps=self.substeps, exact_limit=self.exact_limit)
+                                  dt_s=self.dt_s, substeps=self.substeps, exact_limit=self.exact_limit,
+                                  reaction_ticks=self.delay_ticks[0], sensing_ticks=self.delay_ticks[1])
             self._labels = [str(int(i)) for i in view.ids]
         if view.external.any():
             # A car driven as an external input (lane change) is an input of the linear system too.

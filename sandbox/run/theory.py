@@ -22,10 +22,19 @@ that the run's recorder implements, follows the ``Observer`` protocol
 * every recorded frame, draws the predicted equilibrium as ghost boxes
   (``world/ghosts``, via the sink's ``ghosts``) and tracks the error against it, for the measured
   settling time;
+* with delays (``laws.reaction_delay_s``, ``sensing.delay_s``), analyses each graph's sampled
+  system with those delays (:func:`sandbox.model.delay.delayed_stability`), streams
+  ``metrics/stability/{y,x}_delayed_spectral_radius``, logs ``{y,x}.delayed_stability`` when it
+  fails, and solves the equilibrium (ghosts, errors) for the spacing a neighbour-only delay holds,
+  ``g_y/W + v0 tau`` per level;
 * in ``summary()``: margins, the per-tick map of the worst graph seen (spectral radius, slowest
   discrete rate, largest stable control period), assumptions, predicted vs measured equilibrium
   and settling time, the distinct graphs visited and analysed (equal: every switch is analysed),
-  and the common Lyapunov certificate extended over every graph seen, or the first it cannot cover.
+  and the common Lyapunov certificate extended over every graph seen, or the first it cannot cover;
+  ``delays`` (the reaction-delay margins, continuous and sampled, and the neighbour-delay verdict of
+  the first graphs, the worst delayed spectral radius seen), ``string_stability`` (gain per level and
+  after the formation's levels) and ``saturation`` (the largest initial error and speed step with no
+  car at its class limit), the figures ``laneless analyze`` prints.
 """
 
 from __future__ import annotations
@@ -39,6 +48,7 @@ import numpy as np
 from sandbox.model.analysis import (
     SETTLING_FRACTION,
     Certificate,
+    Check,
     ImpulseCheck,
     PairAnalysis,
     check_impulse,
@@ -50,8 +60,11 @@ from sandbox.model.analysis import (
 )
 from sandbox.model.analysis.axis import discrete_dict
 from sandbox.model.analysis.incremental import IncrementalAnalysis, graph_key
+from sandbox.model.analysis.scenario import delay_string_saturation
+from sandbox.model.delay import DelayedStability, delayed_stability
 from sandbox.model.discrete import DiscreteStability
 from sandbox.model.graphs import Graph
+from sandbox.model.vehicles import Fleet
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.spec.scenario import LawSpec, TimeSpec
@@ -199,11 +212,21 @@ class TheoryMonitor:
     period and the last tick.
     """
 
-    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, sensing_delay_s: float = 0.0):
+    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, sensing_delay_s: float = 0.0,
+                 fleet: Fleet | None = None):
         self.sink = sink or NullSink()
-        # Issue 14 delays: the analysis below is of the undelayed laws (sandbox.model.delay has the margins).
-        self.delays_ignored = laws.reaction_delay_s > 0 or sensing_delay_s > 0
-        self._delays_s = (laws.reaction_delay_s, sensing_delay_s)
+        self.laws, self.time, self.fleet = laws, time, fleet
+        # The delays in whole ticks (the validator made them multiples of dt): every graph's
+        # analysis also gets the delayed per-tick map's stability (sandbox.model.delay), and a
+        # neighbour-only delay moves the Y equilibrium by v0 tau per level (_spacing_targets).
+        self.reaction_ticks = round(laws.reaction_delay_s / time.dt_s)
+        self.sensing_ticks = round(sensing_delay_s / time.dt_s)
+        self.sensing_delay_s = self.sensing_ticks * time.dt_s
+        self.delayed = self.reaction_ticks > 0 or self.sensing_ticks > 0
+        self._delayed_now: dict[str, DelayedStability] = {}
+        self._delayed_worst: dict[str, DelayedStability] = {}
+        self._v0: float | None = None
+        self._figures: dict | None = None  # delay margins, string stability, saturation of the first graphs
         self.ky, self.by, self.kx, self.bx, self.W = laws.y.k, laws.y.b, laws.x.k, laws.x.b, laws.W
         self.every = time.record_every
         self.last_tick = time.ticks
@@ -245,16 +268,51 @@ class TheoryMonitor:
         gy, gx = view.sensed.y, view.sensed.x
         # Tick 0 gets the full analysis (the reference, with the dense cross-check for small
         # formations); every later switch the incremental one.
-        return self.inc.analyse(gy, gx, view.ids, levels=view.sensed.levels, g_y=view.g_y, g_x=view.g_x,
+        return self.inc.analyse(gy, gx, view.ids, levels=view.sensed.levels, g_y=self._spacing_targets(view),
+                                g_x=view.g_x,
                                 C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
                                 label=f"tick {view.tick} (t = {view.t_s:g} s)")
 
     def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
-        eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=view.g_y, g_x=view.g_x, C=view.C,
+        eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=self._spacing_targets(view), g_x=view.g_x,
+                                  C=view.C,
                                   node_x=view.node_x, v0=view.leader_vy, levels=pair.eq.levels,
                                   x_f=view.node_xf[view.layout.cars])
         return PairAnalysis(pair.y, pair.x, eq)
+
+    def _spacing_targets(self, view: TickView) -> np.ndarray:
+        """The g_y the equilibrium is solved for: the run's, plus ``W'_i v0 tau`` with a neighbour-only delay.
+
+        A car tracking its sources' positions from ``tau`` ago, all moving at ``v0``, sees each
+        ``v0 tau`` behind where it is: eq. (2) with ``y_j(t - tau) = y_j(t) - v0 tau`` is eq. (2)
+        with ``g_y + W'_i v0 tau``, ``W'_i`` the car's in-weight on moving sources (all but
+        obstacles), so every level gap is ``g_y/W + v0 tau`` (the reaction delay, own state
+        included, shifts every term alike and moves nothing).
+        """
+        if not self.sensing_ticks:
+            return view.g_y
+        lay, g = view.layout, view.sensed.y
+        n = lay.n_cars
+        moving = g.src < lay.size - lay.n_obstacles
+        w_moving = np.bincount(g.tgt[moving], weights=g.w[moving], minlength=n)[:n]
+        return np.broadcast_to(np.asarray(view.g_y, dtype=float), (n,)) + w_moving * view.leader_vy * self.sensing_delay_s
+
+    def _delayed_check(self, view: TickView, pair: PairAnalysis) -> None:
+        """The sampled system with the run's delays on the graphs in force (sandbox.model.delay.delayed_stability)."""
+        n = view.layout.n_cars
+        for axis, a in (("y", pair.y), ("x", pair.x)):
+            k, b = (self.ky, self.by) if axis == "y" else (self.kx, self.bx)
+            g = view.sensed.y if axis == "y" else view.sensed.x
+            L = reduced_laplacian(g, n) if (not a.acyclic and self.sensing_ticks) else None
+            d = delayed_stability(a.laplacian_eigenvalues, a.acyclic, L, b, k, self.dt_s, self.substeps,
+                                  self.reaction_ticks, self.sensing_ticks)
+            self._delayed_now[axis] = d
+            worst = self._delayed_worst.get(axis)
+            if d.computed and (worst is None or not worst.computed or d.spectral_radius > worst.spectral_radius):
+                self._delayed_worst[axis] = d
+            elif worst is None:
+                self._delayed_worst[axis] = d
 
     def _cert(self, axis: str, g: Graph) -> Certificate | None:
         key = (axis, graph_key(g, 3 * self._n + 1))
@@ -287,8 +345,13 @@ class TheoryMonitor:
                 worst = self._worst_discrete.get(axis)
                 if worst is None or d.spectral_radius > worst.spectral_radius:
                     self._worst_discrete[axis] = d
-        self.sink.scalars(view.tick, view.t_s, values)
         now = pair.failing()
+        for axis, d in self._delayed_now.items():
+            if d.computed:
+                values[f"stability/{axis}_delayed_spectral_radius"] = d.spectral_radius
+                if not d.stable:
+                    now[f"{axis}.delayed_stability"] = Check(False, d.detail)
+        self.sink.scalars(view.tick, view.t_s, values)
         for name, check in now.items():
             log = self._failures.get(name)
             if name not in self._failing:
@@ -312,10 +375,6 @@ class TheoryMonitor:
         n = view.layout.n_cars
         if self._ids is None:
             self._ids, self._n = view.ids, n
-            if self.delays_ignored:
-                self.sink.event(view.tick, view.t_s, "theory: the analysis ignores the delays (laws.reaction_delay_s "
-                                f"= {self._delays_s[0]:g} s, sensing.delay_s = {self._delays_s[1]:g} s): its margins, "
-                                "equilibrium and ideal twin are those of the undelayed laws", "WARN")
         now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
         xw = view.sensed.x.w.tobytes()
         ext_now = bool(view.external.any())
@@ -350,8 +409,16 @@ class TheoryMonitor:
             self._gy = view.sensed.y
             if self.initial is None:
                 self.initial = pair
+                self._figures = self._first_figures(view, pair)
+            if self.delayed and switched:
+                self._delayed_check(view, pair)
             self._stream(view, pair)
             self._targets = now
+            self._v0 = view.leader_vy
+        elif self.sensing_ticks and self.pair is not None and view.leader_vy != self._v0:
+            # A neighbour-only delay ties the spacing to v0 (_spacing_targets): a speed change moves it.
+            self.pair = self._re_equilibrate(view, self.pair)
+            self._v0 = view.leader_vy
         if self._targets is not None and (view.x_changed or ext or xw != self._xw):
             self._targets = self._targets._replace(C=now.C)
         self._xw = xw
@@ -360,6 +427,30 @@ class TheoryMonitor:
             self.pair = self._re_equilibrate(view, self.pair)
         if frame:
             self._frame(view)
+
+    def _first_figures(self, view: TickView, pair: PairAnalysis) -> dict:
+        """Per axis on the first graphs: the reaction-delay margins (continuous and sampled), the
+        neighbour-only delay verdict, the string-stability gain per level and after the formation's
+        levels, the saturation bound of the classes' limits (sandbox.model.analysis.delay_string_saturation,
+        the figures ``laneless analyze`` prints)."""
+        return delay_string_saturation(self.laws, self.time, self.fleet, view.sensed, pair, view.layout.n_cars)
+
+    def _delay_summary(self) -> dict:
+        out: dict = {"reaction_delay_s": self.reaction_ticks * self.dt_s, "reaction_ticks": self.reaction_ticks,
+                     "sensing_delay_s": self.sensing_delay_s, "sensing_ticks": self.sensing_ticks}
+        for axis in ("y", "x"):
+            fig = (self._figures or {}).get(axis, {})
+            rd, nd = fig.get("reaction_delay"), fig.get("neighbour_delay")
+            ax: dict = {"reaction_margin_s": rd["tau_max_s"] if rd else None,
+                        "reaction_margin_sampled_ticks": rd["sampled_max_ticks"] if rd else None,
+                        "neighbour_delay": nd}
+            worst = self._delayed_worst.get(axis)
+            if worst is not None:
+                ax["worst"] = {"computed": worst.computed, "stable": worst.stable,
+                               "spectral_radius": worst.spectral_radius, "detail": worst.detail}
+                ax["stable_throughout"] = bool(worst.computed and worst.stable)
+            out[axis] = ax
+        return out
 
     def _impulse(self, view: TickView, before: PairAnalysis, after: PairAnalysis) -> None:
         self._n_impulses += 1
@@ -474,5 +565,7 @@ class TheoryMonitor:
             "settling_time_s": {axis: self._settling(axis) for axis in ("y", "x")},
             "lyapunov": lyap,
             "impulses": imp,
-            **({"delays_ignored": True} if self.delays_ignored else {}),
+            "delays": self._delay_summary(),
+            "string_stability": {a: (self._figures or {}).get(a, {}).get("string_stability") for a in ("y", "x")},
+            "saturation": {a: (self._figures or {}).get(a, {}).get("saturation") for a in ("y", "x")},
         }}

@@ -23,7 +23,7 @@ from sandbox.model.graphs import NodeLayout
 from sandbox.model.idm import law_analysis
 from sandbox.model.laws import formation_offsets
 from sandbox.model.sensing import Sensed, SensingParams, sense
-from sandbox.spec.scenario import Scenario
+from sandbox.spec.scenario import LawSpec, Scenario, TimeSpec
 
 __all__ = ["StartState", "analyze_scenario", "sensing_params"]
 
@@ -53,6 +53,7 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
     """The whole analysis of ``scn`` from the initial state ``init``, as a plain dict (``analyze --json``)."""
     # Imported here: fixed_graphs imports this package (levels, rotation targets).
     from sandbox.model.fixed_graphs import FixedGraphs
+    from sandbox.model.vehicles import fleet_for
 
     n = init.ids.shape[0]
     layout = NodeLayout(n)
@@ -111,7 +112,7 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
     out["law"] = law_analysis(lw, scn.leader.speed_mps, scn.car.length_m)
     # Issue 14 item 5: reaction and neighbour delay margins, string stability, saturation, per axis.
     for part, sn, an in ((out, s0, a0), (eqd, sensed, a)):
-        for axis, extra in delay_string_saturation(scn, sn, an, n).items():
+        for axis, extra in delay_string_saturation(scn.laws, scn.time, fleet_for(scn), sn, an, n).items():
             part[axis].update(extra)
     return out
 
@@ -151,7 +152,8 @@ def _class_limit(fleet, axis: str) -> dict | None:
     return best
 
 
-def delay_string_saturation(scn: Scenario, sensed: Sensed, pair: PairAnalysis, n: int) -> dict:
+def delay_string_saturation(laws: LawSpec, time: TimeSpec, fleet, sensed: Sensed, pair: PairAnalysis,
+                            n: int) -> dict:
     """Per axis, on the modes ``pair`` analysed (mu of L~; W for the cone rule's normal case, every
     car's in-weight W): the reaction-delay margin (continuous and sampled), the neighbour-only
     delay verdict, the string-stability gain per level and after the formation's levels, and (when
@@ -164,14 +166,12 @@ def delay_string_saturation(scn: Scenario, sensed: Sensed, pair: PairAnalysis, n
         sampled_delay_margin,
     )
     from sandbox.model.string_stability import sampled_peak_gain, saturation_scale, string_gain
-    from sandbox.model.vehicles import fleet_for
 
-    dt_s, m, W = scn.time.dt_s, scn.time.substeps, scn.laws.W
-    fleet = fleet_for(scn)
+    dt_s, m, W = time.dt_s, time.substeps, laws.W
     out: dict = {}
     for axis in ("y", "x"):
         an = getattr(pair, axis)
-        law = getattr(scn.laws, axis)
+        law = getattr(laws, axis)
         b, k = law.b, law.k
         g = getattr(sensed, axis)
         d: dict = {}
