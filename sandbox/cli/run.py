@@ -326,6 +326,7 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
               f"saturated {per or 'never'}"
               + (f"; first car {first['car']} at tick {first['tick']}, linear theory out for {sat['nonlinear_ticks']}"
                  f" ticks" if first else ""))
+    _report_sensing(summary)
     lv = summary.get("levels")
     if lv:
         print(f"  levels ({lv['rule']} rule): {lv['start']} at the start, {lv['end']} at the end"
@@ -351,3 +352,24 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
         print(f"  recording: {out}  (open with: rerun {out})" + (f"; streamed live to {live}" if live else ""))
     if summary_path is not None:
         print(f"  summary: {summary_path}")
+
+
+def _report_sensing(summary: dict) -> None:
+    """The noise line (measured vs predicted steady spread) and the dropout line, when the run had them."""
+    nz = summary.get("noise")
+    if nz and nz.get("axes"):
+        parts = []
+        for a, what in (("y", "Y gap to the leader"), ("x", "X")):
+            d = nz["axes"][a]
+            pred = d.get("predicted_std_m")
+            parts.append(f"{what} std {d['measured_std_m']:.4g} m"
+                         + (f" (predicted {pred:.4g} m, ratio {d['ratio']:.3f})" if pred is not None else ""))
+        print(f"  noise: position {nz['position_m']:g} m, speed {nz['speed_mps']:g} m/s; steady spread over "
+              f"t >= {nz['settle_s']:g} s ({nz['samples']} ticks): " + "; ".join(parts)
+              + (f"; prediction assumes {', '.join(nz['assumes'])}" if nz.get("assumes") else ""))
+    dr = (summary.get("sensing") or {}).get("dropout")
+    if dr:
+        rate = dr["measured_rate"]
+        measured = f"measured {rate:.4f} of {dr['edge_ticks']:,} edge-ticks" if rate is not None else "no edge-ticks"
+        print(f"  dropout: p {dr['p']:g}, {measured}; every in-edge missed (nominal edges kept) on "
+              f"{dr['all_missed_car_ticks']} car-ticks")

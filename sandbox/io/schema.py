@@ -126,6 +126,16 @@ SENSING = Keys({
     "delay_s": Num(default=0.0, ge=0, le=1e3,
                    doc="Neighbour-only (sensing) delay: the neighbours' measured positions and speeds are this old, "
                        "the car's own state is current; a whole multiple of time.dt_s [s]."),
+    "noise": Keys({
+        "position_m": Num(default=0.0, ge=0, le=1e3, doc="Std of a measured neighbour's position [m]."),
+        "speed_mps": Num(default=0.0, ge=0, le=1e3, doc="Std of a measured neighbour's speed [m/s]."),
+    }, doc="Sensor noise: seeded Gaussian white noise on what a car measures of each in-neighbour (cars, "
+           "leader, boundary cars, obstacles), drawn every tick, independently per edge and per axis; "
+           "consensus laws only."),
+    "dropout": Num(default=0.0, ge=0, lt=1,
+                   doc="Probability that a car misses a sensed in-neighbour on a tick (seeded, per edge); its "
+                       "weight is re-split over the kept ones so the in-weight stays W; a car that misses all "
+                       "keeps them that tick; consensus laws only."),
 })
 
 @dataclass(frozen=True)

@@ -25,9 +25,10 @@ import numpy as np
 from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
-from sandbox.model.graphs import NodeLayout, empty_graph
+from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
-from sandbox.model.laws import right_boundary_xf
+from sandbox.model.laws import formation_offsets, right_boundary_xf
+from sandbox.model.measurement import DROPOUT_STREAM, NOISE_STREAM, draw_edge_noise, drop_edges, noise_term
 from sandbox.model.metrics import theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
@@ -38,7 +39,7 @@ from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.saturation import SaturationLog
 from sandbox.run.traffic import Traffic
-from sandbox.spec.scenario import Scenario
+from sandbox.spec.scenario import Scenario, SensingSpec
 
 __all__ = ["STAGES", "Run", "simulate"]
 
@@ -121,6 +122,76 @@ def delay_ticks(delay_s: float, dt_s: float, key: str) -> int:
     if d < 0 or abs(delay_s - d * dt_s) > 1e-9:
         raise ValueError(f"{key}: must be a whole multiple of time.dt_s={dt_s:g} (got {delay_s!r})")
     return int(d)
+
+
+class Measurement:
+    """What the cars measure of their in-neighbours: ``sensing.noise`` and ``sensing.dropout``
+    (:mod:`sandbox.model.measurement`), applied in the decide stage only.
+
+    The nominal graphs (switch log, theory monitor, recording) are untouched: :meth:`graphs` gives
+    this tick's measured graphs (dropouts re-split over the kept edges, in-weight W) and C
+    (under ``c_policy: recompute`` the ``L x_f`` part of C follows the kept edges, so a dropout moves
+    no car's lateral equilibrium; a held C and obstacle side terms stay as they are);
+    :meth:`noisy` adds ``sum_j w_ij (k n_p,ij + b n_v,ij)`` to each axis's consensus command (eq. (2),
+    eq. (4)). Noise and dropouts draw from their own generators, ``default_rng([seed, NOISE_STREAM])``
+    and ``default_rng([seed, DROPOUT_STREAM])``: the initial state and every run without them are
+    unchanged, and dropouts do not change the noise's stream. Counters feed the summary's ``sensing``.
+    """
+
+    def __init__(self, sensing: SensingSpec, seed: int, n_cars: int, gains: dict[str, tuple[float, float]],
+                 recompute_c: bool):
+        self.noise, self.p = sensing.noise, float(sensing.dropout)
+        self.n, self.gains, self.recompute_c = n_cars, gains, recompute_c
+        self.noise_rng = np.random.default_rng([seed, NOISE_STREAM]) if self.noise.on else None
+        self.drop_rng = np.random.default_rng([seed, DROPOUT_STREAM]) if self.p > 0 else None
+        self.edge_ticks = {"y": 0, "x": 0}
+        self.missed = {"y": 0, "x": 0}
+        self.all_missed = {"y": 0, "x": 0}
+
+    @staticmethod
+    def needed(sensing: SensingSpec) -> bool:
+        return sensing.noise.on or sensing.dropout > 0
+
+    def graphs(self, gy: Graph, gx: Graph, C: np.ndarray, xf_nodes: np.ndarray) -> tuple[Graph, Graph, np.ndarray]:
+        """This tick's measured Y and X graphs, and the C that goes with them (class docstring)."""
+        if self.drop_rng is None:
+            return gy, gx, C
+        out = []
+        for axis, g in (("y", gy), ("x", gx)):
+            d = drop_edges(g, self.p, self.drop_rng.random(g.n_edges), self.n)
+            self.edge_ticks[axis] += g.n_edges
+            self.missed[axis] += d.missed
+            self.all_missed[axis] += d.all_missed_cars
+            out.append(d.graph)
+        if self.recompute_c:
+            C = C + formation_offsets(out[1], xf_nodes, self.n) - formation_offsets(gx, xf_nodes, self.n)
+        return out[0], out[1], C
+
+    def noisy(self, ay: np.ndarray, ax: np.ndarray, gy: Graph, gx: Graph) -> tuple[np.ndarray, np.ndarray]:
+        """Both commands plus their per-edge noise terms (Y drawn first, then X, every tick)."""
+        if self.noise_rng is None:
+            return ay, ax
+        out = []
+        for axis, a, g in (("y", ay, gy), ("x", ax, gx)):
+            k, b = self.gains[axis]
+            n_p, n_v = draw_edge_noise(self.noise_rng, g.n_edges, self.noise.position_m, self.noise.speed_mps)
+            out.append(a + noise_term(g, k, b, n_p, n_v, self.n))
+        return out[0], out[1]
+
+    def summary(self) -> dict:
+        """The summary's ``sensing`` section: the noise, and the dropout rate measured beside the nominal p."""
+        out: dict = {"noise": {"position_m": self.noise.position_m, "speed_mps": self.noise.speed_mps}}
+        if self.p > 0:
+            et, miss = sum(self.edge_ticks.values()), sum(self.missed.values())
+            out["dropout"] = {
+                "p": self.p, "edge_ticks": et, "missed_edges": miss, "measured_rate": miss / et if et else None,
+                "all_missed_car_ticks": sum(self.all_missed.values()),
+                "per_axis": {a: {"edge_ticks": self.edge_ticks[a], "missed_edges": self.missed[a],
+                                 "measured_rate": self.missed[a] / self.edge_ticks[a] if self.edge_ticks[a] else None,
+                                 "all_missed_car_ticks": self.all_missed[a]} for a in ("y", "x")},
+                "note": "measurement loss on the nominal graph (not graph switches): a car that missed every "
+                        "in-edge on a tick kept its nominal edges that tick (all_missed_car_ticks)"}
+        return out
 
 
 class LevelCount(NamedTuple):
@@ -210,6 +281,15 @@ class Run:
             raise ValueError("sensing.delay_s: a neighbour-only delay is implemented for the consensus law only")
         depth = self.reaction_ticks + self.sensing_ticks
         self.history = NodeHistory(layout.size, depth) if depth else None
+        # Sensor noise and dropouts (sandbox.model.measurement): None, the decide stage is exactly as without.
+        self.measurement = None
+        if Measurement.needed(scn.sensing):
+            if not (self.law_y.is_consensus and self.law_x.is_consensus):
+                raise ValueError("sensing.noise / sensing.dropout: measurement noise and dropouts are implemented "
+                                 "for the consensus law only (both axes)")
+            self.measurement = Measurement(scn.sensing, scn.seed, n, {
+                "y": (self.law_y.params["k"], self.law_y.params["b"]),
+                "x": (self.law_x.params["k"], self.law_x.params["b"])}, scn.laws.c_policy != "hold")
 
     # -- the tick -----------------------------------------------------------
 
@@ -326,14 +406,21 @@ class Run:
         """Both laws for the whole formation from this one snapshot (by default eq. (2) and eq. (4))."""
         nodes, traffic, st, sensed, car = self.nodes, self.traffic, self.state, self.sensed, self.scn.car
         ly, lx = self.law_y, self.law_x
+        meas = self.measurement
+        # What the cars measure: the nominal graphs, or with dropouts this tick's kept edges (and C with them).
+        gy, gx, C = sensed.y, sensed.x, self.C
+        if meas is not None:
+            gy, gx, C = meas.graphs(gy, gx, C, nodes.xf)
         if self.history is not None:
-            ay, ax = self._delayed_commands()
+            ay, ax = self._delayed_commands(gy, gx, C)
         else:
             snap = (self.tick_index * self.dt, self.dt, self.ids, st.x, st.y, st.vx, st.vy, self.leader_y, self.v0)
             rest = (self.layout, nodes.x, nodes.y, nodes.vx, nodes.vy, sensed.levels, traffic.x_f, traffic.g_y,
-                    traffic.g_x, self.C, self.scn.laws.W, car.length_m, car.width_m)
-            ay = _command(ly, ly.accel(LawInput("y", *snap, sensed.y, *rest), ly.params), self.n, self.tick_index)
-            ax = _command(lx, lx.accel(LawInput("x", *snap, sensed.x, *rest), lx.params), self.n, self.tick_index)
+                    traffic.g_x, C, self.scn.laws.W, car.length_m, car.width_m)
+            ay = _command(ly, ly.accel(LawInput("y", *snap, gy, *rest), ly.params), self.n, self.tick_index)
+            ax = _command(lx, lx.accel(LawInput("x", *snap, gx, *rest), lx.params), self.n, self.tick_index)
+        if meas is not None:  # noisy measurements of every in-neighbour, whatever their age
+            ay, ax = meas.noisy(ay, ax, gy, gx)
         if self.ignores_law.any():
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         traffic.drive(self.tick_index * self.dt, self.state, self.leader_y, ax, ay)
@@ -341,23 +428,29 @@ class Run:
             ax, ay = self.saturation.apply(self.tick_index, self.tick_index * self.dt, ax, ay)
         self.ay, self.ax = ay, ax
 
-    def _delayed_commands(self) -> tuple[np.ndarray, np.ndarray]:
-        """Both laws on the node arrays from the ring buffer.
+    def _delayed_commands(self, gy: Graph | None = None, gx: Graph | None = None,
+                          C: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Both laws on the node arrays from the ring buffer, on the graphs ``gy``, ``gx`` and the ``C``
+        the cars measure this tick (default: the sensed ones and the tick's C).
 
         Stages: (1) push this tick's node values; (2) the laws see the nodes of ``reaction_ticks``
         ago, the own car's included (the graph, targets and C are this tick's); (3) with a
         neighbour-only delay, the consensus laws' Laplacian terms take the sources' values from
-        ``sensing_ticks`` further back (``-(W_i s_i - sum_j w_ij s_j(t - tau))``).
+        ``sensing_ticks`` further back (``-(W_i s_i - sum_j w_ij s_j(t - tau))``). Sensor noise
+        (:class:`Measurement`) is added by the caller, on whatever age of value was measured.
         """
         hist, lay, traffic, sensed, car = self.history, self.layout, self.traffic, self.sensed, self.scn.car
+        gy = sensed.y if gy is None else gy
+        gx = sensed.x if gx is None else gx
+        C = self.C if C is None else C
         hist.push(self.nodes)
         own = hist.ago(self.reaction_ticks)
         cars = lay.cars
         snap = (self.tick_index * self.dt, self.dt, self.ids, own[0, cars], own[1, cars], own[2, cars],
                 own[3, cars], float(own[1, lay.leader]), self.v0)
-        rest = (lay, own[0], own[1], own[2], own[3], sensed.levels, traffic.x_f, traffic.g_y, traffic.g_x, self.C,
+        rest = (lay, own[0], own[1], own[2], own[3], sensed.levels, traffic.x_f, traffic.g_y, traffic.g_x, C,
                 self.scn.laws.W, car.length_m, car.width_m)
-        iy, ix = LawInput("y", *snap, sensed.y, *rest), LawInput("x", *snap, sensed.x, *rest)
+        iy, ix = LawInput("y", *snap, gy, *rest), LawInput("x", *snap, gx, *rest)
         ly, lx = self.law_y, self.law_x
         if not self.sensing_ticks:
             return (_command(ly, ly.accel(iy, ly.params), self.n, self.tick_index),
@@ -445,6 +538,8 @@ class Run:
             extras.update(ob.summary())
         if self.fleet is not None:
             extras["vehicles"] = self._vehicles_summary()
+        if self.measurement is not None:
+            extras["sensing"] = self.measurement.summary()
         _join_theorem_6_1(extras)
         return RunOutcome(
             extras=extras, scenario=self.scn, seed=self.scn.seed, status=status, message=message, ticks=tick,

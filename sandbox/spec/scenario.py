@@ -91,6 +91,21 @@ class ConeSpec:
 
 
 @dataclass(frozen=True)
+class NoiseSpec:
+    """Sensor noise (``sensing.noise``): Gaussian white noise on what a car measures of each
+    in-neighbour, drawn every tick, independently per edge and per axis (sandbox.model.measurement)."""
+
+    position_m: float = 0.0
+    """Std of the measured position of a neighbour [m]."""
+    speed_mps: float = 0.0
+    """Std of the measured speed of a neighbour [m/s]."""
+
+    @property
+    def on(self) -> bool:
+        return self.position_m > 0 or self.speed_mps > 0
+
+
+@dataclass(frozen=True)
 class SensingSpec:
     y: ConeSpec
     x: ConeSpec
@@ -103,6 +118,11 @@ class SensingSpec:
     delay_s: float = 0.0
     """Neighbour-only (sensing) delay: the neighbours' measured positions and speeds are this old, the
     car's own state is current; a whole number of ticks (0: none) [s]."""
+    noise: NoiseSpec = NoiseSpec()
+    """Sensor noise on every measured in-neighbour (consensus laws only)."""
+    dropout: float = 0.0
+    """Probability in [0, 1) that a car misses a sensed in-neighbour on a tick (its weight re-split over
+    the kept ones, so the in-weight stays W); measurement loss, not a graph switch (consensus laws only)."""
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from sandbox.spec.scenario import (
     ConeSpec,
     LawSpec,
     LeaderSpec,
+    NoiseSpec,
     RoadSpec,
     Scenario,
     SensingSpec,
@@ -107,6 +108,10 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     level_tol = chk.value(s, SENSING, "level_tol_m", "sensing")
     level_rule = chk.value(s, SENSING, "level_rule", "sensing")
     sensing_delay = _whole_ticks(chk, "sensing.delay_s", chk.value(s, SENSING, "delay_s", "sensing"), dt_s)
+    noise_keys = SENSING["noise"]
+    ns = chk.keys(s.get("noise"), "sensing.noise", noise_keys)
+    noise = tuple(chk.value(ns, noise_keys, key, "sensing.noise") for key in ("position_m", "speed_mps"))
+    dropout = chk.value(s, SENSING, "dropout", "sensing")
     obstacle_weight = None
     if s.get("obstacle_weight", "equal") != "equal":
         obstacle_weight = chk.number(s, "obstacle_weight", "sensing", **OBSTACLE_WEIGHT.bounds)
@@ -128,6 +133,12 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
             if axes[axis][3] != "consensus":
                 chk.fail("sensing.delay_s", f"a neighbour-only delay is implemented for the consensus law only "
                          f"(laws.{axis}.model is {axes[axis][3]!r}); use laws.reaction_delay_s or 0")
+    measured = [("sensing.noise", "sensor noise", any(noise)), ("sensing.dropout", "dropout", dropout)]
+    for path, what, on in measured:
+        bad = [axis for axis in ("y", "x") if on and axes[axis][3] != "consensus"]
+        if bad:
+            chk.fail(path, f"{what} is implemented for the consensus law only (laws.{bad[0]}.model is "
+                     f"{axes[bad[0]][3]!r}); expected consensus on both axes, or 0")
 
     form = None
     cars: list[CarInit] = []
@@ -170,7 +181,8 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         car=CarSpec(car_len, car_w, mass, car_class),
         leader=LeaderSpec(v0, leader_y),
         sensing=SensingSpec(ConeSpec(*cones["y"]), ConeSpec(*cones["x"]), level_tol, obstacle_weight,
-                            level_rule, sensing_delay or 0.0),
+                            level_rule, sensing_delay or 0.0,
+                            NoiseSpec(noise[0] or 0.0, noise[1] or 0.0), dropout or 0.0),
         laws=LawSpec(W, AxisLaw(*axes["y"]), AxisLaw(*axes["x"]), split, c_policy or "recompute",
                      reaction_delay or 0.0),
         formation=form,

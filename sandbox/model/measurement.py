@@ -1,0 +1,101 @@
+"""What a car measures of its in-neighbours: sensor noise and dropouts, per edge of the influence graph.
+
+Pure numpy. ``sensing.noise: {position_m, speed_mps}`` and ``sensing.dropout`` act on the
+measurements a car takes of every in-neighbour (cars, the fictitious leader, boundary cars,
+obstacles: one sensor for everything it senses), never on the nominal graph: the switch log, the
+theory monitor and the recorded graphs see the graph the cones give; only the decide stage of a
+run sees the measured one.
+
+Dropout. Each edge ``j -> i``, each tick, is missed with probability ``p`` (one uniform draw per
+edge). The target's kept in-edges carry its weight re-split proportionally, so its in-weight stays
+what it was (``W``, Theorems 3.1 and 5.1)::
+
+    w'_ij = w_ij * W_i / sum_{kept j'} w_ij'        (W_i = sum_j w_ij, the nominal in-weight)
+
+When every in-edge of a car is missed on a tick, that car keeps its nominal edges for the tick
+(:attr:`Dropped.all_missed_cars` counts them): a car never loses its whole view at once.
+
+Noise. Car ``i``'s measurement of source ``j`` is ``y_j + n_p,ij`` and ``v_j + n_v,ij``, Gaussian
+white noise of std ``sigma_p``, ``sigma_v``, drawn every tick and independently per edge (car
+``i``'s and car ``k``'s measurements of ``j`` differ) and per axis. The consensus laws are linear
+in the measured values: in eq. (2) ``-k L^y y - b L^y v_y - k g_y 1`` and alike in eq. (4)
+``-k_x L^x x - b_x L^x v_x + k_x g_x C`` the term ``-sum_j w_ij (k (s_i - s_j) + b (u_i - u_j))``
+with noisy ``s_j``, ``u_j`` gains, per target car ``i``,
+
+    + sum_j w_ij (k n_p,ij + b n_v,ij)                                           (:func:`noise_term`)
+
+(the same ``w_ij`` the law uses, after any dropout). This is the noise model of
+:mod:`sandbox.model.string_stability` (``noise_spread``, ``formation_noise_covariance``), which
+predicts the steady spread from ``sum_j w_ij^2`` per car.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from sandbox.model.graphs import Graph, in_weight
+
+__all__ = ["DROPOUT_STREAM", "NOISE_STREAM", "Dropped", "draw_edge_noise", "drop_edges", "noise_term",
+           "squared_in_weights"]
+
+#: Second entropy word of the noise's generator: ``default_rng([seed, NOISE_STREAM])`` (ASCII "noise").
+NOISE_STREAM = 0x6E6F697365
+#: Second entropy word of the dropouts' generator: ``default_rng([seed, DROPOUT_STREAM])`` (ASCII "drop").
+DROPOUT_STREAM = 0x64726F70
+
+
+class Dropped(NamedTuple):
+    """One tick's measured graph after dropouts, and what was missed."""
+
+    graph: Graph
+    """The kept edges, re-weighted so every target keeps its nominal in-weight."""
+    missed: int
+    """Edges whose draw missed this tick (before a car that missed all of them got them back)."""
+    all_missed_cars: int
+    """Cars that missed every in-edge this tick and kept their nominal edges."""
+
+
+def drop_edges(g: Graph, p: float, u: np.ndarray, n_cars: int) -> Dropped:
+    """The graph ``g`` with each edge missed where its uniform draw ``u`` (one per edge, in [0, 1)) is below ``p``.
+
+    Stages: (1) keep = ``u >= p``; (2) a car whose every in-edge is missed keeps them all;
+    (3) ``w'_ij = w_ij W_i / sum_kept w_ij`` on the kept edges (module docstring). Vectorised over
+    the edge arrays; the result has no fingerprint (it is never compared with another tick's).
+    """
+    assert u.shape == g.w.shape, (u.shape, g.w.shape)
+    keep = u >= p
+    missed = int(g.n_edges - np.count_nonzero(keep))
+    total = in_weight(g, n_cars)
+    kept_w = np.bincount(g.tgt, weights=g.w * keep, minlength=n_cars)
+    lost_all = (kept_w <= 0) & (total > 0)
+    n_lost = int(np.count_nonzero(lost_all))
+    if n_lost:
+        keep |= lost_all[g.tgt]
+        kept_w = np.where(lost_all, total, kept_w)
+    scale = np.divide(total, kept_w, out=np.ones(n_cars), where=kept_w > 0)
+    tgt = g.tgt[keep]
+    return Dropped(Graph(g.src[keep], tgt, g.w[keep] * scale[tgt]), missed, n_lost)
+
+
+def draw_edge_noise(rng: np.random.Generator, n_edges: int, sigma_p: float, sigma_v: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-edge measurement noise ``(n_p, n_v)`` [m, m/s]: one standard normal pair per edge, scaled.
+
+    Always ``2 * n_edges`` draws (whatever the sigmas), so a run's stream depends only on its edges.
+    """
+    z = rng.standard_normal((2, n_edges))
+    return sigma_p * z[0], sigma_v * z[1]
+
+
+def noise_term(g: Graph, k: float, b: float, n_p: np.ndarray, n_v: np.ndarray, n_cars: int) -> np.ndarray:
+    """``sum_j w_ij (k n_p,ij + b n_v,ij)`` per target car [m/s^2]: what noisy measurements add to the
+    consensus command of eq. (2) / eq. (4) (module docstring), over the edge arrays of ``g``."""
+    return np.bincount(g.tgt, weights=g.w * (k * n_p + b * n_v), minlength=n_cars)
+
+
+def squared_in_weights(g: Graph, n_cars: int) -> np.ndarray:
+    """``s_i = sum_j w_ij^2`` per car: the variance factor of car ``i``'s noise term
+    (``string_stability.formation_noise_covariance``'s ``weights_squared``)."""
+    return np.bincount(g.tgt, weights=g.w * g.w, minlength=n_cars)

@@ -1,0 +1,161 @@
+"""The measured spread of a formation under sensor noise, beside the linear prediction.
+
+:class:`NoiseObserver` is active only when ``sensing.noise`` is on (:func:`noise_observers`).
+After a settle time, the second half of the run (ticks with ``t >= time.duration_s / 2``: the
+scenario should start at or settle to its equilibrium within the first half), it accumulates per
+car the variance over time of its Y gap to the leader (``leader_y - y``) and of its lateral
+position ``x``: the steady spread around where the car sits on average.
+
+The prediction is :func:`sandbox.model.string_stability.formation_noise_covariance` on the nominal
+reduced Laplacian of each axis (:func:`sandbox.model.analysis.reduced_laplacian` of the graph at the
+window's first tick) with the axis's gains and, per car, ``sum_j w_ij^2`` over its in-edges
+(:func:`sandbox.model.measurement.squared_in_weights`): the per-tick map of eq. (2) / eq. (4)
+driven by ``u_i = sum_j w_ij (k n_p,ij + b n_v,ij)``, each edge's noise independent. The prediction
+assumes a fixed graph, no dropout and no delay; the summary says when the run had any of them
+(``assumes``), and counts the graph switches inside the window. Formations of more than
+:data:`MAX_PREDICTED_CARS` cars get the measurement only (the covariance is a dense Lyapunov solve).
+
+Streams ``metrics/noise/{y,x}_std_m`` (the RMS over cars of the measured std so far) and
+``metrics/noise/{y,x}_predicted_std_m`` on the recorded frames. Summary key ``noise``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sandbox.model.analysis import reduced_laplacian
+from sandbox.model.graphs import Graph
+from sandbox.model.measurement import squared_in_weights
+from sandbox.model.string_stability import formation_noise_covariance
+from sandbox.run.records import TickView
+from sandbox.run.sink import NullSink, Sink
+from sandbox.spec.scenario import LawSpec, SensingSpec, TimeSpec
+
+__all__ = ["MAX_PREDICTED_CARS", "NoiseObserver", "noise_observers"]
+
+#: Above this many cars the prediction (a dense 2n x 2n discrete Lyapunov solve) is skipped.
+MAX_PREDICTED_CARS = 400
+
+
+def noise_observers(sensing: SensingSpec, laws: LawSpec, time: TimeSpec, sink: Sink | None = None) -> list:
+    """``[NoiseObserver(...)]`` when the scenario has sensor noise on the consensus laws, else ``[]``."""
+    if not sensing.noise.on or laws.y.model != "consensus" or laws.x.model != "consensus":
+        return []
+    return [NoiseObserver(sensing, laws, time, sink)]
+
+
+class _Spread:
+    """Per-car running variance over ticks, shifted by the first sample (no cancellation)."""
+
+    def __init__(self, first: np.ndarray):
+        self.ref = first.copy()
+        self.s = np.zeros_like(first)
+        self.ss = np.zeros_like(first)
+        self.n = 0
+
+    def add(self, v: np.ndarray) -> None:
+        d = v - self.ref
+        self.s += d
+        self.ss += d * d
+        self.n += 1
+
+    def var(self) -> np.ndarray:
+        if self.n < 2:
+            return np.full_like(self.s, np.nan)
+        mean = self.s / self.n
+        return np.maximum(self.ss / self.n - mean * mean, 0.0) * (self.n / (self.n - 1))
+
+
+def _rms(v: np.ndarray) -> float:
+    """sqrt(mean(v)) of per-car variances: the formation's pooled std."""
+    return float(math.sqrt(float(np.mean(v)))) if v.size else math.nan
+
+
+class NoiseObserver:
+    """Measured vs predicted steady spread under ``sensing.noise`` (module docstring)."""
+
+    def __init__(self, sensing: SensingSpec, laws: LawSpec, time: TimeSpec, sink: Sink | None = None):
+        self.sensing, self.laws, self.time = sensing, laws, time
+        self.sink = sink or NullSink()
+        self.settle_s = time.duration_s / 2
+        self.every = time.record_every
+        self.spread: dict[str, _Spread] = {}
+        self.predicted: dict[str, np.ndarray | None] = {}
+        self.graphs: dict[str, Graph] = {}
+        self.switches = {"y": 0, "x": 0}
+        self.start_t_s: float | None = None
+        self.end_t_s: float | None = None
+        self.ids: np.ndarray | None = None
+        self.skipped = ""
+
+    def _predict(self, axis: str, g: Graph, n: int) -> np.ndarray | None:
+        """Per-car predicted variance of the axis's position error (``formation_noise_covariance``)."""
+        if n > MAX_PREDICTED_CARS:
+            self.skipped = f"more than {MAX_PREDICTED_CARS} cars: no prediction (dense Lyapunov solve)"
+            return None
+        law = self.laws.y if axis == "y" else self.laws.x
+        noise = self.sensing.noise
+        P = formation_noise_covariance(reduced_laplacian(g, n), law.b, law.k, self.time.dt_s, self.time.substeps,
+                                       noise.position_m, noise.speed_mps, squared_in_weights(g, n))
+        return np.diag(P)[:n].copy()
+
+    def on_tick(self, view: TickView) -> None:
+        if view.t_s < self.settle_s - 1e-9 * max(1.0, self.settle_s):
+            return
+        st = view.state
+        gap, x = view.leader_y - st.y, st.x
+        if not self.spread:  # the window's first tick: the nominal graphs of the prediction
+            n = int(view.ids.shape[0])
+            self.ids, self.start_t_s = view.ids.copy(), view.t_s
+            self.spread = {"y": _Spread(gap), "x": _Spread(x)}
+            self.graphs = {"y": view.sensed.y, "x": view.sensed.x}
+            self.predicted = {a: self._predict(a, g, n) for a, g in self.graphs.items()}
+        else:
+            self.switches["y"] += bool(view.y_changed)
+            self.switches["x"] += bool(view.x_changed)
+        self.spread["y"].add(gap)
+        self.spread["x"].add(x)
+        self.end_t_s = view.t_s
+        if view.tick % self.every == 0 or view.last:
+            values = {}
+            for a in ("y", "x"):
+                if self.spread[a].n >= 2:
+                    values[f"noise/{a}_std_m"] = _rms(self.spread[a].var())
+                if self.predicted[a] is not None:
+                    values[f"noise/{a}_predicted_std_m"] = _rms(self.predicted[a])
+            if values:
+                self.sink.scalars(view.tick, view.t_s, values)
+
+    def summary(self) -> dict:
+        noise = self.sensing.noise
+        assumes = []
+        if self.sensing.dropout > 0:
+            assumes.append(f"no dropout (the run had sensing.dropout = {self.sensing.dropout:g})")
+        if self.sensing.delay_s > 0 or self.laws.reaction_delay_s > 0:
+            assumes.append("no delay (the run had sensing.delay_s or laws.reaction_delay_s)")
+        out: dict = {"position_m": noise.position_m, "speed_mps": noise.speed_mps, "settle_s": self.settle_s,
+                     "window_s": [self.start_t_s, self.end_t_s], "rule": "second half of the run (t >= duration/2)"}
+        if not self.spread:
+            return {"noise": {**out, "samples": 0}}
+        axes = {}
+        for a in ("y", "x"):
+            var = self.spread[a].var()
+            pred = self.predicted[a]
+            d: dict = {"measured_std_m": _rms(var), "graph_switches_in_window": self.switches[a],
+                       "quantity": "leader_y - y per car" if a == "y" else "x per car"}
+            per_car = {str(int(i)): {"measured_std_m": float(math.sqrt(v))} for i, v in zip(self.ids, var)}
+            if pred is not None:
+                d["predicted_std_m"] = _rms(pred)
+                d["ratio"] = d["measured_std_m"] / d["predicted_std_m"] if d["predicted_std_m"] > 0 else None
+                for (key, rec), p in zip(per_car.items(), pred):
+                    rec["predicted_std_m"] = float(math.sqrt(p))
+            d["per_car"] = per_car
+            axes[a] = d
+        out.update(samples=self.spread["y"].n, axes=axes, assumes=assumes or None,
+                   prediction="string_stability.formation_noise_covariance on the nominal reduced Laplacian at "
+                              "the window's first tick, sum_j w_ij^2 per car")
+        if self.skipped:
+            out["prediction_skipped"] = self.skipped
+        return {"noise": out}

@@ -1,0 +1,265 @@
+"""Sensor noise and dropouts: ``sensing.noise`` and ``sensing.dropout`` in the decide stage.
+
+The dropout re-weighting and the noise term are checked against direct per-edge computations; a
+noisy run's steady spread against a discrete Lyapunov solve written here from the per-tick map
+(explicit Euler, one substep) and the run's own graphs, not against the simulator's summary.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from conftest import run_cli, scenario_problems
+
+from sandbox.io.scenario import parse_scenario
+from sandbox.model.graphs import Graph, in_weight
+from sandbox.model.measurement import draw_edge_noise, drop_edges, noise_term, squared_in_weights
+from sandbox.run.noise_monitor import NoiseObserver
+from sandbox.run.tick import Run
+
+B, K, DT = 2.0, 1.0, 0.1
+SIGMA_P, SIGMA_V = 0.5, 0.25
+
+
+def _scenario(seed=1, duration_s=300, levels=5, noise="{position_m: 0.5, speed_mps: 0.25}", extra_sensing="",
+              y_model="") -> str:
+    """``levels`` levels of 4 cars at their slots, critically damped gains (b = 2, k = 1, W = 1), dt = 0.1 s."""
+    return f"""
+name: noise_test
+seed: {seed}
+time: {{dt_s: {DT}, substeps: 1, duration_s: {duration_s}}}
+road: {{width_m: 20, boundary: left}}
+leader: {{speed_mps: 10.0}}
+sensing:
+  y: {{cone_deg: 120, range_m: 30}}
+  x: {{cone_deg: 180, range_m: 6}}
+  level_tol_m: 3.0
+  noise: {noise}
+{extra_sensing}laws:
+  W: 1.0
+  y: {{b: {B}, k: {K}, g_m: 20{y_model}}}
+  x: {{b: {B}, k: {K}, g_m: 4}}
+formation: {{levels: {levels}, per_level: 4, jitter_m: 0, jitter_mps: 0}}
+"""
+
+
+def _random_graph(rng, n_cars=300, n_sources=320, W=2.0) -> Graph:
+    """Every car 1-5 in-edges from distinct sources, random positive weights summing to W."""
+    src, tgt, w = [], [], []
+    for i in range(n_cars):
+        d = int(rng.integers(1, 6))
+        s = rng.choice(np.delete(np.arange(n_sources), i), size=d, replace=False)
+        raw = rng.random(d) + 0.1
+        src += s.tolist()
+        tgt += [i] * d
+        w += (W * raw / raw.sum()).tolist()
+    return Graph(np.array(src), np.array(tgt), np.array(w))
+
+
+# -- (a) dropout ----------------------------------------------------------------------------
+
+
+def test_dropout_keeps_every_in_weight_and_drops_at_the_rate_p():
+    n, p, ticks = 300, 0.3, 200
+    g = _random_graph(np.random.default_rng(0), n)
+    deg = np.bincount(g.tgt, minlength=n)
+    rng = np.random.default_rng(42)
+    missed = all_missed = 0
+    for _ in range(ticks):
+        u = rng.random(g.n_edges)
+        d = drop_edges(g, p, u, n)
+        gd = d.graph
+        # In-weight W per car, and the kept weights proportional to the nominal ones (one scale per car).
+        np.testing.assert_allclose(in_weight(gd, n), 2.0, rtol=1e-12)
+        keep = u >= p
+        lost_all = np.bincount(g.tgt, weights=keep.astype(float), minlength=n) == 0
+        kept = keep | lost_all[g.tgt]
+        assert np.array_equal(gd.src, g.src[kept]) and np.array_equal(gd.tgt, g.tgt[kept])
+        ratio = gd.w / g.w[kept]
+        scale = np.bincount(gd.tgt, weights=ratio, minlength=n) / np.bincount(gd.tgt, minlength=n)
+        np.testing.assert_allclose(ratio, scale[gd.tgt], rtol=1e-12)
+        assert d.missed == int((~keep).sum()) and d.all_missed_cars == int(lost_all.sum())
+        missed += d.missed
+        all_missed += d.all_missed_cars
+    trials = g.n_edges * ticks
+    rate = missed / trials
+    assert abs(rate - p) < 4 * np.sqrt(p * (1 - p) / trials), rate
+    expected = ticks * float(np.sum(p ** deg))  # a car misses all its d in-edges with probability p^d
+    assert abs(all_missed - expected) < 4 * np.sqrt(expected) + 1, (all_missed, expected)
+
+
+def test_dropout_is_reproducible_and_noiseless_at_p_zero():
+    g = _random_graph(np.random.default_rng(1), 50, 60)
+    a = drop_edges(g, 0.4, np.random.default_rng([7, 1]).random(g.n_edges), 50)
+    b = drop_edges(g, 0.4, np.random.default_rng([7, 1]).random(g.n_edges), 50)
+    assert all(np.array_equal(x, y) for x, y in zip(a.graph[:3], b.graph[:3])) and a.missed == b.missed
+    z = drop_edges(g, 0.0, np.random.default_rng(3).random(g.n_edges), 50)
+    assert z.missed == 0 and np.array_equal(z.graph.w, g.w) and np.array_equal(z.graph.src, g.src)
+
+
+# -- (b) the noise term ---------------------------------------------------------------------
+
+
+def test_the_noise_term_is_the_per_edge_sum():
+    # Node 0..3 cars, 4 the leader, 5 a boundary car; car 1 senses car 0 and the leader, car 3 three nodes.
+    g = Graph(np.array([4, 0, 4, 0, 5, 1, 2, 0]), np.array([0, 1, 1, 2, 2, 3, 3, 3]),
+              np.array([1.0, 0.25, 0.75, 0.5, 0.5, 0.2, 0.3, 0.5]))
+    n_p, n_v = draw_edge_noise(np.random.default_rng(5), g.n_edges, SIGMA_P, SIGMA_V)
+    got = noise_term(g, K, B, n_p, n_v, 4)
+    want = np.zeros(4)
+    for e in range(g.n_edges):
+        want[g.tgt[e]] += g.w[e] * (K * n_p[e] + B * n_v[e])
+    np.testing.assert_allclose(got, want, rtol=1e-14)
+    # ... which is what measuring y_j + n_p and v_j + n_v does to -sum_j w_ij (k (y_i - y_j) + b (v_i - v_j)).
+    y, v = np.random.default_rng(6).normal(size=(2, 6))
+    exact = -np.bincount(g.tgt, weights=g.w * (K * (y[g.tgt] - y[g.src]) + B * (v[g.tgt] - v[g.src])), minlength=4)
+    noisy = -np.bincount(g.tgt, weights=g.w * (K * (y[g.tgt] - y[g.src] - n_p) + B * (v[g.tgt] - v[g.src] - n_v)),
+                         minlength=4)
+    np.testing.assert_allclose(noisy - exact, got, atol=1e-14)
+    np.testing.assert_allclose(squared_in_weights(g, 4), [1.0, 0.625, 0.5, 0.38])
+    # Independent per edge: two cars measuring the same source get different draws.
+    assert n_p[1] != n_p[3] and n_v[1] != n_v[3]
+
+
+# -- (c) a noisy run against the linear prediction --------------------------------------------
+
+
+def _predicted_var(g: Graph, n: int) -> np.ndarray:
+    """Per-car steady variance of the position error: ``P = A P A^T + Q`` for the explicit per-tick map
+    ``q += dt v; v += dt (-k L~ q - b L~ v + u)``, ``u_i`` of variance ``sum_j w_ij^2 (k^2 sp^2 + b^2 sv^2)``."""
+    L = np.zeros((n, n))
+    s = np.zeros(n)
+    for j, i, w in zip(g.src, g.tgt, g.w):
+        L[i, i] += w
+        s[i] += w * w
+        if j < n:
+            L[i, j] -= w
+    eye = np.eye(n)
+    A = np.block([[eye, DT * eye], [-DT * K * L, eye - DT * B * L]])
+    Bu = np.vstack([np.zeros((n, n)), DT * eye])
+    Q = Bu @ np.diag(s * (K * K * SIGMA_P ** 2 + B * B * SIGMA_V ** 2)) @ Bu.T
+    return np.diag(sla.solve_discrete_lyapunov(A, Q))[:n]
+
+
+class _States:
+    def __init__(self):
+        self.gap, self.x, self.t = [], [], []
+
+    def on_tick(self, view):
+        self.gap.append(view.leader_y - view.state.y)
+        self.x.append(view.state.x.copy())
+        self.t.append(view.t_s)
+
+    def summary(self):
+        return {}
+
+
+def test_a_noisy_run_spreads_as_the_linear_closed_loop_predicts():
+    scn = parse_scenario(_scenario(seed=1), "noise.yaml")
+    states, mon = _States(), NoiseObserver(scn.sensing, scn.laws, scn.time)
+    run = Run(scn, observers=[states, mon])
+    g0y, g0x = None, None
+    while run.tick():
+        if g0y is None:
+            g0y, g0x = run.sensed.y, run.sensed.x
+    out = run.outcome("completed", "", 0.0)
+    assert out.switches["y"] == out.switches["x"] == 0  # the prediction's fixed graph
+    n = run.n
+    t = np.array(states.t)
+    after = t >= 20.0  # five time constants of the slowest mode's envelope
+    for axis, series, g in (("y", states.gap, g0y), ("x", states.x, g0x)):
+        measured = np.array(series)[after].var(axis=0)
+        predicted = _predicted_var(g, n)
+        ratio = np.sqrt(measured.mean() / predicted.mean())
+        assert abs(ratio - 1) < 0.12, (axis, ratio)
+        # Per car within a wider band (each car's estimate has fewer independent samples).
+        per_car = np.sqrt(measured / predicted)
+        assert np.all(np.abs(per_car - 1) < 0.35), (axis, per_car)
+    # The observer's window is the second half; it agrees with the same window measured here.
+    summ = out.extras["noise"]
+    half = t >= scn.time.duration_s / 2
+    for axis, series, g in (("y", states.gap, g0y), ("x", states.x, g0x)):
+        own = np.sqrt(np.array(series)[half].var(axis=0, ddof=1).mean())
+        assert summ["axes"][axis]["measured_std_m"] == pytest.approx(own, rel=1e-9)
+        assert summ["axes"][axis]["predicted_std_m"] == pytest.approx(np.sqrt(_predicted_var(g, n).mean()),
+                                                                      rel=1e-9)
+
+
+# -- (d) seeded ------------------------------------------------------------------------------
+
+
+def _final(text: str, ticks: int = 300) -> np.ndarray:
+    run = Run(parse_scenario(text, "noise.yaml"), max_ticks=ticks)
+    while run.tick():
+        pass
+    st = run.state
+    return np.stack((st.x, st.y, st.vx, st.vy))
+
+
+def test_same_seed_same_run_other_seed_another():
+    drop = "  dropout: 0.2\n"
+    a = _final(_scenario(seed=3, extra_sensing=drop))
+    b = _final(_scenario(seed=3, extra_sensing=drop))
+    c = _final(_scenario(seed=4, extra_sensing=drop))
+    assert np.array_equal(a, b)
+    assert not np.allclose(a, c)
+    # The formation has no jitter: without noise and dropouts the seed changes nothing ...
+    quiet = _final(_scenario(seed=3, noise="{position_m: 0, speed_mps: 0}"))
+    assert np.array_equal(quiet, _final(_scenario(seed=4, noise="{position_m: 0, speed_mps: 0}")))
+    # ... and dropouts change the run (their own generator beside the noise's).
+    assert not np.array_equal(a, _final(_scenario(seed=3)))
+
+
+def test_noise_and_dropout_combine_with_the_delays():
+    delayed = "  delay_s: 0.2\n  dropout: 0.1\n"
+    a = _final(_scenario(seed=2, extra_sensing=delayed), 200)
+    assert np.array_equal(a, _final(_scenario(seed=2, extra_sensing=delayed), 200))
+    assert not np.array_equal(a, _final(_scenario(seed=2, extra_sensing="  delay_s: 0.2\n"), 200))
+    assert np.all(np.isfinite(a))
+
+
+def test_the_summary_reports_the_measured_dropout_rate():
+    run = Run(parse_scenario(_scenario(seed=5, extra_sensing="  dropout: 0.25\n"), "noise.yaml"), max_ticks=400)
+    while run.tick():
+        pass
+    d = run.outcome("completed", "", 0.0).extras["sensing"]["dropout"]
+    assert d["p"] == 0.25 and d["edge_ticks"] > 10_000
+    assert abs(d["measured_rate"] - 0.25) < 4 * np.sqrt(0.25 * 0.75 / d["edge_ticks"])
+    # X: every car has one in-edge (its left neighbour or the wall), so a missed one is always kept.
+    assert d["per_axis"]["x"]["all_missed_car_ticks"] == d["per_axis"]["x"]["missed_edges"] > 0
+    # Measurement loss, not graph switches: the nominal graphs never switched.
+    sw = run.outcome("completed", "", 0.0).switches
+    assert sw["y"] == sw["x"] == 0
+
+
+# -- (e) bad input ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("noise, sensing, model, field, message", [
+    ("{position_m: -0.1, speed_mps: 0}", "", "", "sensing.noise.position_m", "must be >= 0 (got -0.1)"),
+    ("{position_m: 0, speed_mps: -1}", "", "", "sensing.noise.speed_mps", "must be >= 0 (got -1)"),
+    ("{position_m: 0.1, speed: 1}", "", "", "sensing.noise.speed", "unknown key"),
+    ("{position_m: 0, speed_mps: 0}", "  dropout: 1\n", "", "sensing.dropout", "must be < 1 (got 1)"),
+    ("{position_m: 0, speed_mps: 0}", "  dropout: -0.1\n", "", "sensing.dropout", "must be >= 0"),
+    ("{position_m: 0.1, speed_mps: 0}", "", ", model: idm", "sensing.noise", "consensus law only"),
+    ("{position_m: 0, speed_mps: 0}", "  dropout: 0.1\n", ", model: idm", "sensing.dropout", "consensus law only"),
+])
+def test_bad_noise_and_dropout_are_refused_naming_the_field(noise, sensing, model, field, message):
+    problems = scenario_problems(_scenario(noise=noise, extra_sensing=sensing, y_model=model))
+    hit = [p for p in problems if f": {field}: " in p]
+    assert hit and message in hit[0] and hit[0].startswith("bad.yaml:"), problems
+
+
+def test_the_cli_refuses_bad_noise_with_exit_2(tmp_path):
+    bad = tmp_path / "bad_noise.yaml"
+    bad.write_text(_scenario(noise="{position_m: -1, speed_mps: 0}"))
+    proc = run_cli("run", str(bad), "--no-record")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "sensing.noise.position_m: must be >= 0 (got -1)" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_the_python_api_refuses_noise_with_another_law():
+    scn = parse_scenario(_scenario(), "noise.yaml")
+    with pytest.raises(ValueError, match="consensus law only"):
+        Run(scn, law_y="idm")
