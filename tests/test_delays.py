@@ -141,6 +141,8 @@ def test_neighbour_delay_moves_the_equilibrium_gap_to_g_over_W_plus_v0_tau():
     assert an["equilibrium"]["measured"]["max_level_gap_error_m"] < 1e-6
     assert an["delays"]["sensing_ticks"] == 4 and an["delays"]["y"]["stable_throughout"] is True
     assert out.extras["ideal"]["max_gap_m"] < 1e-9
+    # The run's own spacing errors (metrics, summary, inspect) measure against the same spacing.
+    assert out.errors.level_gap_m == pytest.approx(predicted) and out.errors.max_level_gap_error_m < 1e-6
     assert "with the delays" in out.extras["ideal"]["method"]
     # Without the delay the same monitor predicts g_y / W.
     base_an = Run(parse_scenario(_CONVOY.replace("DELAY", "0")),

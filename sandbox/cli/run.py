@@ -308,6 +308,8 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
               + (f"{measured:.4g} s" if isinstance(measured, (int, float)) else "not settled by the end")
               + f"; ideal twin gap {summary.get('ideal_gap_m', float('nan')):.3g} m; switching certificate "
               f"Y {lyap['y']}, X {lyap['x']}")
+        for line in beyond_ideal_lines(an):
+            print("  " + line)
     if an and an.get("applies") is False:
         print(f"  theory: {an['detail']}")
     law = summary.get("law")
@@ -352,6 +354,43 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
         print(f"  recording: {out}  (open with: rerun {out})" + (f"; streamed live to {live}" if live else ""))
     if summary_path is not None:
         print(f"  summary: {summary_path}")
+
+
+def beyond_ideal_lines(an: dict) -> list[str]:
+    """The monitor's delay margins, string-stability gain and saturation bound, one line each (Y first)."""
+    out = []
+    st = an.get("string_stability") or {}
+    y = st.get("y")
+    if y:
+        samp = y.get("sampled_peak_gain")
+        out.append(f"string stability (Y): peak gain {y['peak_gain']:.6g} per level"
+                   + (f" (sampled {samp:.6g})" if samp is not None else "")
+                   + f", x{y['amplification']:.4g} after {y['levels']} level(s)")
+    dl = an.get("delays") or {}
+    parts = []
+    for axis in ("y", "x"):
+        d = dl.get(axis) or {}
+        if d.get("reaction_margin_s") is not None:
+            parts.append(f"{axis.upper()} {d['reaction_margin_s']:.4g} s ({d['reaction_margin_sampled_ticks']} ticks "
+                         "sampled)")
+    if parts:
+        line = "reaction-delay margin: " + ", ".join(parts)
+        if dl.get("reaction_ticks") or dl.get("sensing_ticks"):
+            worst = [f"{a.upper()} " + ("not computed" if not (dl.get(a) or {}).get("worst", {}).get("computed") else
+                                        f"{dl[a]['worst']['spectral_radius']:.6g} "
+                                        f"({'stable' if dl[a]['worst']['stable'] else 'UNSTABLE'})")
+                     for a in ("y", "x") if (dl.get(a) or {}).get("worst")]
+            line += (f"; this run: reaction {dl['reaction_delay_s']:g} s, sensing {dl['sensing_delay_s']:g} s, "
+                     f"worst delayed per-tick radius {', '.join(worst)}")
+        out.append(line)
+    sat = an.get("saturation") or {}
+    for axis in ("y", "x"):
+        s = sat.get(axis)
+        if s:
+            out.append(f"saturation ({axis.upper()}): no car reaches {s['class']}'s {s['limit']} "
+                       f"{s['a_max_mps2']:g} m/s^2 for an initial error up to {s['max_initial_error_m']:.3g} m "
+                       f"or a speed step up to {s['max_speed_step_mps']:.3g} m/s (linear solution)")
+    return out
 
 
 def _report_sensing(summary: dict) -> None:

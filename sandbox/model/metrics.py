@@ -6,7 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TheoryErrors", "theory_errors"]
+__all__ = ["TheoryErrors", "delayed_spacing_targets", "theory_errors"]
 
 
 class TheoryErrors(NamedTuple):
@@ -59,3 +59,20 @@ def theory_errors(x, y, vx, vy, levels, leader_y: float, v0: float, x_f, left_x,
         float(speed_err.max()),
         float(spread.max()) if spread.size else 0.0,
     )
+
+
+def delayed_spacing_targets(g_y, graph, n_cars: int, n_moving_nodes: int, v0: float, tau_s: float) -> np.ndarray:
+    """The g_y whose Theorem 3.1 equilibrium a neighbour-only delay ``tau_s`` holds: ``g_y + W'_i v0 tau``.
+
+    A car tracking its sources' positions from ``tau`` ago while all move at ``v0`` sees each
+    ``v0 tau`` behind where it is: eq. (2) with ``y_j(t - tau) = y_j(t) - v0 tau`` is eq. (2) with
+    ``g_y`` replaced by ``g_y + W'_i v0 tau``, ``W'_i`` the car's in-weight on moving sources (the
+    nodes below ``n_moving_nodes``: all but the obstacles), so every level gap becomes
+    ``g_y/W + v0 tau``. A reaction delay (own state included) shifts every term alike and moves
+    nothing. ``tau_s = 0`` returns ``g_y`` itself.
+    """
+    if not tau_s:
+        return g_y
+    moving = graph.src < n_moving_nodes
+    w_moving = np.bincount(graph.tgt[moving], weights=graph.w[moving], minlength=n_cars)[:n_cars]
+    return np.broadcast_to(np.asarray(g_y, dtype=float), (n_cars,)) + w_moving * (v0 * tau_s)

@@ -48,7 +48,8 @@ class Frame(NamedTuple):
     x_f: np.ndarray | None = None
     """Per-car lateral formation vector the errors were computed with (Remark on x_f)."""
     g_y: np.ndarray | float | None = None
-    """Longitudinal spacing constant(s) the errors were computed with [m]."""
+    """Longitudinal spacing constant(s) the errors were computed with [m] (with a neighbour-only delay
+    ``tau``, the g_y in force plus ``W'_i v0 tau``: the spacing that delay holds)."""
     g_x: np.ndarray | float | None = None
     """Lateral spacing constant(s) the errors were computed with [m]."""
     left_x: np.ndarray | None = None

@@ -56,5 +56,6 @@ def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bo
     if theory:
         out.extend(monitors(scn, recorder))
         if uses_consensus(scn.laws):
-            out.append(LawMonitor.for_consensus(scn.laws, scn.car, scn.leader.speed_mps, scn.time))
+            out.append(LawMonitor.for_consensus(scn.laws, scn.car, scn.leader.speed_mps, scn.time,
+                                                sensing_delay_s=scn.sensing.delay_s))
     return out

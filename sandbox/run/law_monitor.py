@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from sandbox.model.idm import idm_linear_stability
-from sandbox.model.metrics import theory_errors
+from sandbox.model.metrics import delayed_spacing_targets, theory_errors
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.spec.scenario import CarSpec, LawSpec, TimeSpec
@@ -58,15 +58,19 @@ class LawMonitor:
         self.peak_spacing = 0.0
         self.peak_speed = 0.0
         self.final: tuple[float, float, float] | None = None
+        self.sensing_delay_s = 0.0
 
     @classmethod
     def for_consensus(cls, laws: LawSpec, car: CarSpec, leader_speed_mps: float,
-                      time: TimeSpec | None = None) -> LawMonitor:
+                      time: TimeSpec | None = None, *, sensing_delay_s: float = 0.0) -> LawMonitor:
         """The ``law.*`` figures of a run of the paper's laws (module docstring): no event, no
-        ``analysis`` section, no scalars; the spacing against the ``g_y/W`` in force each tick."""
+        ``analysis`` section, no scalars; the spacing against the ``g_y/W`` in force each tick (plus
+        ``v0 tau`` with a neighbour-only delay, :func:`sandbox.model.metrics.delayed_spacing_targets`)."""
         mon = cls(laws, car, leader_speed_mps, time=time)
         mon.consensus, mon._announced = True, True
-        mon.spacing_source = "g_y/W (Theorem 3.1's equilibrium gap, the g_y in force)"
+        mon.sensing_delay_s = sensing_delay_s
+        mon.spacing_source = ("g_y/W (Theorem 3.1's equilibrium gap, the g_y in force)" if not sensing_delay_s
+                              else "g_y/W + v0 tau (Theorem 3.1's gap with the neighbour-only delay tau)")
         return mon
 
     def detail(self) -> str:
@@ -82,7 +86,12 @@ class LawMonitor:
             return
         st = view.state
         # The spacing error against this law's equilibrium spacing (theory_errors' gap is mean(g_y) / W).
-        g_y = view.g_y if self.consensus else np.full(1, self.spacing_m * self.laws.W)
+        if self.consensus:
+            lay = view.layout
+            g_y = delayed_spacing_targets(view.g_y, view.sensed.y, lay.n_cars, lay.size - lay.n_obstacles,
+                                          view.leader_vy, self.sensing_delay_s)
+        else:
+            g_y = np.full(1, self.spacing_m * self.laws.W)
         e = theory_errors(st.x, st.y, st.vx, st.vy, view.sensed.levels, view.leader_y, view.leader_vy,
                           np.zeros_like(st.x), st.x, g_y, 0.0, self.laws.W)
         self.peak_spacing = max(self.peak_spacing, e.max_level_gap_error_m)

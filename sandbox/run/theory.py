@@ -64,6 +64,7 @@ from sandbox.model.analysis.scenario import delay_string_saturation
 from sandbox.model.delay import DelayedStability, delayed_stability
 from sandbox.model.discrete import DiscreteStability
 from sandbox.model.graphs import Graph
+from sandbox.model.metrics import delayed_spacing_targets
 from sandbox.model.vehicles import Fleet
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
@@ -282,21 +283,11 @@ class TheoryMonitor:
         return PairAnalysis(pair.y, pair.x, eq)
 
     def _spacing_targets(self, view: TickView) -> np.ndarray:
-        """The g_y the equilibrium is solved for: the run's, plus ``W'_i v0 tau`` with a neighbour-only delay.
-
-        A car tracking its sources' positions from ``tau`` ago, all moving at ``v0``, sees each
-        ``v0 tau`` behind where it is: eq. (2) with ``y_j(t - tau) = y_j(t) - v0 tau`` is eq. (2)
-        with ``g_y + W'_i v0 tau``, ``W'_i`` the car's in-weight on moving sources (all but
-        obstacles), so every level gap is ``g_y/W + v0 tau`` (the reaction delay, own state
-        included, shifts every term alike and moves nothing).
-        """
-        if not self.sensing_ticks:
-            return view.g_y
-        lay, g = view.layout, view.sensed.y
-        n = lay.n_cars
-        moving = g.src < lay.size - lay.n_obstacles
-        w_moving = np.bincount(g.tgt[moving], weights=g.w[moving], minlength=n)[:n]
-        return np.broadcast_to(np.asarray(view.g_y, dtype=float), (n,)) + w_moving * view.leader_vy * self.sensing_delay_s
+        """The g_y the equilibrium is solved for: the run's, shifted by a neighbour-only delay
+        (:func:`sandbox.model.metrics.delayed_spacing_targets`: every level gap ``g_y/W + v0 tau``)."""
+        lay = view.layout
+        return delayed_spacing_targets(view.g_y, view.sensed.y, lay.n_cars, lay.size - lay.n_obstacles,
+                                       view.leader_vy, self.sensing_delay_s)
 
     def _delayed_check(self, view: TickView, pair: PairAnalysis) -> None:
         """The sampled system with the run's delays on the graphs in force (sandbox.model.delay.delayed_stability)."""

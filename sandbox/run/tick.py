@@ -29,7 +29,7 @@ from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
 from sandbox.model.laws import formation_offsets, right_boundary_xf
 from sandbox.model.measurement import DROPOUT_STREAM, NOISE_STREAM, draw_edge_noise, drop_edges, noise_term
-from sandbox.model.metrics import theory_errors
+from sandbox.model.metrics import delayed_spacing_targets, theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import class_errors, fleet_for
@@ -383,15 +383,23 @@ class Run:
             ob.on_tick(view)
             spent[i] += clock() - t0
 
+    def _spacing_g_y(self) -> np.ndarray:
+        """The g_y the spacing errors are measured against: the one in force, plus ``W'_i v0 tau`` with a
+        neighbour-only delay (every level gap ``g_y/W + v0 tau``, :func:`sandbox.model.metrics.delayed_spacing_targets`)."""
+        lay = self.layout
+        return delayed_spacing_targets(self.traffic.g_y, self.sensed.y, lay.n_cars, lay.size - lay.n_obstacles,
+                                       self.v0, self.sensing_ticks * self.dt)
+
     def _frame(self, changed: bool) -> Frame:
         st, sensed, traffic = self.state, self.sensed, self.traffic
         laws = self.scn.laws
+        g_y = self._spacing_g_y()
         self.errors = theory_errors(st.x, st.y, st.vx, st.vy, sensed.levels, self.leader_y, self.v0, traffic.x_f,
-                                    traffic.left_x, traffic.g_y, traffic.g_x, laws.W)
+                                    traffic.left_x, g_y, traffic.g_x, laws.W)
         return Frame(self.state_tick, self.state_tick * self.dt, self.ids, st, sensed.levels, self.leader_y,
                      self.v0, self.nodes.x, self.nodes.y, sensed.y, sensed.x, changed, self.errors, sensed.n_levels,
                      # The same inputs as theory_errors above (laneless inspect recomputes).
-                     x_f=traffic.x_f.copy(), g_y=traffic.g_y.copy(), g_x=traffic.g_x.copy(),
+                     x_f=traffic.x_f.copy(), g_y=np.array(g_y, dtype=float), g_x=traffic.g_x.copy(),
                      left_x=traffic.left_x.copy(), obstacles=traffic.active_obstacles())
 
     def record(self) -> None:
@@ -514,7 +522,7 @@ class Run:
         if self.sensed is not None:
             out["errors_per_class"] = class_errors(fleet, st.x, st.y, st.vx, st.vy, self.sensed.levels,
                                                    self.leader_y, self.v0, traffic.x_f, traffic.left_x,
-                                                   traffic.g_y, traffic.g_x, self.scn.laws.W)
+                                                   self._spacing_g_y(), traffic.g_x, self.scn.laws.W)
         if self.saturation is not None:
             out["saturation"] = self.saturation.summary()
         return out
