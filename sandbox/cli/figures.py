@@ -7,14 +7,17 @@ from pathlib import Path
 
 from sandbox.cli.common import EXIT_OK, InputError, OutputFailure, check_outputs, os_message
 
-__all__ = ["FIGURES", "add_parser", "run"]
+__all__ = ["FIGURES", "STRING_FIGURE", "add_parser", "run"]
 
 #: The PNGs ``figures`` writes, as ``<prefix><name>.png`` (sandbox.io.figures.write_all).
 FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
+#: Written too when the recording has per-level string-stability data (more than 3 levels).
+STRING_FIGURE = "error_vs_level"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("figures", help="write formation snapshots, x/v_y/error plots of a recording as PNGs")
+    p = sub.add_parser("figures", help="write formation snapshots, x/v_y/error plots of a recording as PNGs "
+                                       "(and the peak error per level against the predicted string gain)")
     p.add_argument("recording", help=".rrd file")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--at-s", type=float, action="append", metavar="T",
@@ -30,7 +33,7 @@ def run(args) -> int:
     if importlib.util.find_spec("matplotlib") is None:
         raise InputError("figures needs matplotlib, the project's 'figures' extra: from the repository, "
                          "pip install '.[figures]' (or pip install matplotlib)")
-    from sandbox.io.figures import write_all
+    from sandbox.io.figures import string_levels, write_all
     from sandbox.io.readback import RecordingError, read_recording
 
     try:
@@ -45,7 +48,8 @@ def run(args) -> int:
         except ValueError:
             raise InputError(f"--cars {args.cars}: expected comma-separated car ids") from None
     out = Path(args.out)
-    names = [out / f"{args.prefix}{kind}.png" for kind in FIGURES]
+    kinds = FIGURES + ((STRING_FIGURE,) if string_levels(rec) is not None else ())
+    names = [out / f"{args.prefix}{kind}.png" for kind in kinds]
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: is not a folder (figures writes {len(names)} PNGs into a folder)")
     inputs = [Path(args.recording)] + ([Path(args.reference)] if args.reference else [])

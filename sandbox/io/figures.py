@@ -11,6 +11,10 @@
 The time plots mark the scenario's scheduled events and each obstacle's time on the road.
 * :func:`errors_against_time`: the theory's spacing errors against time (log scale),
   recomputed from the recorded state.
+* :func:`error_vs_level`: the peak gap error per level (log scale) beside the predicted amplification
+  ``e1 peak^(l-1)`` (continuous and sampled), and the measured ratio per level beside both peaks, from the
+  summary's ``string_stability`` section stored in the recording (:func:`string_levels`); written by
+  :func:`write_all` only when the recording has it for more than :data:`MIN_STRING_LEVELS` levels.
 
 Each function takes a :class:`sandbox.io.readback.Recording` and writes one PNG.
 :func:`stability_map` draws a sweep's stability map (``laneless sweep-plot``);
@@ -29,11 +33,15 @@ import numpy as np
 from sandbox.io.atomic import write_atomic
 from sandbox.io.readback import Recording, errors_over_time
 
-__all__ = ["FIGURES", "Bar", "Comparison", "HeatMap", "HeatMapTheory", "compare_bars", "default_times",
-           "errors_against_time", "formation_snapshots", "pick_cars",
-           "stability_map", "vy_against_time", "write_all", "x_against_time"]
+__all__ = ["FIGURES", "MIN_STRING_LEVELS", "STRING_FIGURE", "Bar", "Comparison", "HeatMap", "HeatMapTheory",
+           "compare_bars", "default_times", "error_vs_level", "errors_against_time", "formation_snapshots",
+           "pick_cars", "stability_map", "string_levels", "vy_against_time", "write_all", "x_against_time"]
 
 FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
+#: The figure written beside :data:`FIGURES` when the recording has per-level string-stability data.
+STRING_FIGURE = "error_vs_level"
+#: ``error_vs_level`` needs more levels than this.
+MIN_STRING_LEVELS = 3
 
 
 def _save(fig, path: Path, **kwargs) -> None:
@@ -332,20 +340,91 @@ def errors_against_time(rec: Recording, out: Path) -> Path:
     return out
 
 
+def string_levels(rec: Recording) -> dict | None:
+    """The run summary's ``string_stability`` section stored in the recording (``run/summary``, written by
+    :class:`sandbox.run.string_monitor.StringStabilityObserver`) when it has more than
+    :data:`MIN_STRING_LEVELS` levels with a positive peak error, else None."""
+    ss = (rec.summary or {}).get("string_stability")
+    if not isinstance(ss, dict):
+        return None
+    m = ss.get("measured") or {}
+    err = np.asarray(m.get("peak_gap_error_m_per_level") or [], dtype=float)
+    if err.size <= MIN_STRING_LEVELS or not (err > 0).any():
+        return None
+    return ss
+
+
+def error_vs_level(rec: Recording, out: Path) -> Path:
+    """Left: the measured peak over time of each level's gap error |gap_l - g_y/W| (log scale) and the
+    predicted ``e1 peak^(l-1)`` from the measured level 1, with the continuous (S2) and the sampled (S3)
+    peak gain. Right: the measured ratio of consecutive levels' peaks beside both peak gains."""
+    ss = string_levels(rec)
+    if ss is None:
+        raise ValueError(f"{rec.path}: the recording has no per-level string-stability data for more than "
+                         f"{MIN_STRING_LEVELS} levels (a consensus run with the theory monitors on)")
+    plt = _plt()
+    pred, meas = ss["predicted"], ss["measured"]
+    lv = np.asarray(meas["levels"], dtype=float)
+    err = np.asarray(meas["peak_gap_error_m_per_level"], dtype=float)
+    peaks = pred["peak_gain_per_level"]
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [3, 2]})
+    ok = err > 0
+    ax.semilogy(lv[ok], err[ok], "o", color="#1f77b4", ms=4, label="measured: peak over time of |gap - g_y/W|")
+    e1 = float(err[0]) if err[0] > 0 else float(err[ok][0])
+    styles = {"continuous": ("#d62728", "--"), "sampled": ("#2ca02c", ":")}
+    for name, (colour, ls) in styles.items():
+        g = peaks.get(name)
+        if g:
+            ax.semilogy(lv, e1 * g ** (lv - lv[0]), ls, color=colour, lw=1.8,
+                        label=f"predicted e1 peak^(l-1), {name} peak {g:.5f} (x{g ** (lv[-1] - lv[0]):.3g})")
+    geo = meas.get("geometric_mean_ratio")
+    amp = meas.get("amplification")
+    ax.set_xlabel("level l (1 follows the leader)")
+    ax.set_ylabel("peak gap error [m] (log scale)")
+    ax.set_title("peak gap error per level" + (f": x{amp:.3g} from level 1 to {lv[-1]:g}" if amp else ""))
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7.5, loc="upper left")
+    ratio = np.asarray([np.nan if r is None else r for r in meas.get("ratio_per_level", [])], dtype=float)
+    if ratio.size:
+        ax2.plot(lv[1:], ratio, "o-", color="#1f77b4", ms=3, lw=0.8, label="measured peak_l / peak_(l-1)")
+    for name, (colour, ls) in styles.items():
+        g = peaks.get(name)
+        if g:
+            ax2.axhline(g, color=colour, ls=ls, lw=1.8, label=f"predicted {name} peak gain {g:.5f}")
+    if geo:
+        ax2.axhline(geo, color="#1f77b4", lw=1.0, alpha=0.6, label=f"measured geometric mean {geo:.5f}")
+    ax2.set_xlabel("level l")
+    ax2.set_ylabel("ratio per level [-]")
+    ax2.set_title("growth per level")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=7.5, loc="lower right")
+    gains = pred.get("gains", {})
+    fig.suptitle(f"{_title(rec)}: string stability (b = {gains.get('b', '?')}, k = {gains.get('k', '?')}, "
+                 f"W = {gains.get('W', '?')}, dt = {gains.get('dt_s', '?')} s)")
+    fig.tight_layout()
+    _save(fig, out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def write_all(rec: Recording, out_dir: Path, *, times_s=None, cars=None, reference: Recording | None = None,
               prefix: str = "") -> list[Path]:
-    """Every figure into ``out_dir`` as ``<prefix><figure>.png``."""
+    """Every figure into ``out_dir`` as ``<prefix><figure>.png`` (``error_vs_level`` only when the recording
+    has per-level string-stability data, :func:`string_levels`)."""
     if rec.n_frames == 0:
         raise ValueError(f"{rec.path}: the recording holds no frames")
     for t in times_s or ():
         rec.require_time(t)
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [
+    paths = [
         formation_snapshots(rec, out_dir / f"{prefix}formation.png", times_s),
         x_against_time(rec, out_dir / f"{prefix}x_vs_time.png", cars),
         vy_against_time(rec, out_dir / f"{prefix}vy_vs_time.png", cars, reference),
         errors_against_time(rec, out_dir / f"{prefix}spacing_errors.png"),
     ]
+    if string_levels(rec) is not None:
+        paths.append(error_vs_level(rec, out_dir / f"{prefix}{STRING_FIGURE}.png"))
+    return paths
 
 
 # --------------------------------------------------------------------------

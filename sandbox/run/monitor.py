@@ -10,6 +10,7 @@ from sandbox.run.ideal_twin import IdealTwinObserver
 from sandbox.run.law_monitor import LawMonitor, uses_consensus
 from sandbox.run.noise_monitor import noise_observers
 from sandbox.run.sink import NullSink, Sink, as_sink
+from sandbox.run.string_monitor import StringStabilityObserver
 from sandbox.run.theory import TheoryMonitor
 from sandbox.spec.scenario import Scenario
 
@@ -24,4 +25,5 @@ def monitors(scn: Scenario, recorder=None) -> list:
         return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink, time=scn.time)]
     return [TheoryMonitor(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s),
             *noise_observers(scn.sensing, scn.laws, scn.time, sink),
+            StringStabilityObserver(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s),
             IdealTwinObserver(scn.laws, scn.time, scn.car, sink)]

@@ -1,0 +1,149 @@
+"""String stability measured level by level, beside the predicted gain per level.
+
+:class:`StringStabilityObserver` is active on runs of the paper's consensus laws (it reports nothing
+when the formation never has more than one level). Every tick it measures, per level ``l``:
+
+* the level gap ``gap_l(t) = ybar_{l-1}(t) - ybar_l(t)``, ``ybar_l`` the mean y of level ``l``'s cars
+  (``ybar_0`` the leader's y), and its error against Theorem 3.1's ``g_y / W`` (the level's mean
+  ``g_y`` in force; a level without cars is skipped and the next gap spans it);
+* the level's speed error ``vbar_l(t) - v0(t)``;
+
+and keeps the peak over time of both. Cost: three ``numpy.bincount`` over the cars (a fourth when
+``g_y`` differs between cars) and a few operations over the levels; no Python per car (about 0.1 ms a
+tick at 10,000 cars, under 1 % of the default run's tick).
+
+Prediction (:mod:`sandbox.model.string_stability`): when every car of level ``l + 1`` follows level
+``l`` with in-weight ``W``, the level-to-level transfer of positions is
+``T(s) = W (b s + k) / (s^2 + W (b s + k))`` ((S1); ``T(z)`` of (S3) on the per-tick map the run
+integrates), so the gap error of level ``l`` is ``(1 - T) T^(l-1)`` times the leader's position
+disturbance: the ratio of the gap errors of consecutive levels is ``T``. ``peak = ||T||_inf`` bounds
+the growth per level of the peak error of any disturbance (asymptotically in the level); a sinusoidal
+leader speed at the peak frequency reaches it in the steady state, a pulse or a step does not (its
+measured ratio stays below ``peak``, a bound, not a prediction). The prediction has no delays, no
+saturation and no contacts: the summary says when the run had delays (``delays_ignored``).
+
+Summary key ``string_stability``: ``predicted`` (``peak_gain_per_level`` continuous and sampled, their
+frequencies, ``amplification_after_levels`` = peak ** levels) and ``measured``
+(``peak_gap_error_m_per_level``, ``peak_speed_error_mps_per_level``, ``ratio_per_level`` = peak error
+of level l over level l - 1, ``geometric_mean_ratio`` = (last / first) ** (1 / (levels - 1)),
+``amplification`` = last / first). The recording gets ``metrics/string/first_level_gap_error_m`` and
+``metrics/string/last_level_gap_error_m`` (the current errors of the first and the last level) on the
+recorded frames only; the per-level peaks go into the summary, which the CLI stores in the recording
+(``run/summary``) for ``laneless figures``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sandbox.model.string_stability import sampled_peak_gain, string_gain
+from sandbox.run.records import TickView
+from sandbox.run.sink import NullSink, Sink
+from sandbox.spec.scenario import LawSpec, TimeSpec
+
+__all__ = ["StringStabilityObserver"]
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+class StringStabilityObserver:
+    """Peak gap and speed errors per level against the predicted string gain (module docstring)."""
+
+    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, sensing_delay_s: float = 0.0):
+        self.sink = sink or NullSink()
+        self.W = float(laws.W)
+        self.b, self.k = float(laws.y.b), float(laws.y.k)
+        self.dt_s, self.substeps = float(time.dt_s), int(time.substeps)
+        self.every = max(int(time.record_every), 1)
+        self.delays_s = {"reaction_delay_s": float(laws.reaction_delay_s), "sensing_delay_s": float(sensing_delay_s)}
+        self.continuous = string_gain(self.b, self.k, self.W)
+        try:
+            self.sampled = sampled_peak_gain(self.b, self.k, self.W, self.dt_s, self.substeps)
+        except ValueError:  # an unstable tick map (refused at load time for the cone rule)
+            self.sampled = None
+        self.peak_gap = np.zeros(0)
+        self.peak_speed = np.zeros(0)
+        self.seen = np.zeros(0, dtype=bool)
+        """Levels that had cars on some tick."""
+
+    def _grow(self, n: int) -> None:
+        if n > self.peak_gap.size:
+            pad = n - self.peak_gap.size
+            self.peak_gap = np.concatenate((self.peak_gap, np.zeros(pad)))
+            self.peak_speed = np.concatenate((self.peak_speed, np.zeros(pad)))
+            self.seen = np.concatenate((self.seen, np.zeros(pad, dtype=bool)))
+
+    def on_tick(self, view: TickView) -> None:
+        n = int(view.sensed.n_levels)
+        if n < 1:
+            return
+        lv = view.sensed.levels
+        if view.external.any():  # lane-changers are external inputs, not members of a level
+            lv = np.where(view.external, 0, lv)
+        st = view.state
+        size = n + 1
+        cnt = np.bincount(lv, minlength=size)[:size]
+        sy = np.bincount(lv, weights=st.y, minlength=size)[:size]
+        sv = np.bincount(lv, weights=st.vy, minlength=size)[:size]
+        idx = np.flatnonzero(cnt[1:]) + 1  # the levels with cars
+        if idx.size == 0:
+            return
+        c = cnt[idx]
+        ybar = sy[idx] / c
+        g = view.g_y
+        if g.size and (g == g[0]).all():  # one g_y for everyone (the usual case): no per-level mean needed
+            gbar = float(g[0])
+        else:
+            gbar = np.bincount(lv, weights=g, minlength=size)[:size][idx] / c
+        ahead_y = np.concatenate(([view.leader_y], ybar[:-1]))
+        span = np.diff(idx, prepend=0)  # levels each gap spans (1 unless a level is empty)
+        err = np.abs(ahead_y - ybar - span * gbar / self.W)
+        verr = np.abs(sv[idx] / c - view.leader_vy)
+        self._grow(n)
+        at = idx - 1
+        self.peak_gap[at] = np.maximum(self.peak_gap[at], err)
+        self.peak_speed[at] = np.maximum(self.peak_speed[at], verr)
+        self.seen[at] = True
+        if idx.size > 1 and (view.tick % self.every == 0 or view.last):
+            self.sink.scalars(view.tick, view.t_s, {"string/first_level_gap_error_m": float(err[0]),
+                                                    "string/last_level_gap_error_m": float(err[-1])})
+
+    def summary(self) -> dict:
+        levels = np.flatnonzero(self.seen) + 1
+        if levels.size < 2:
+            return {}
+        L = int(levels[-1])
+        gap = self.peak_gap[levels - 1]
+        speed = self.peak_speed[levels - 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = gap[1:] / gap[:-1]
+        first, last = float(gap[0]), float(gap[-1])
+        amp = last / first if first > 0 else math.nan
+        hops = int(levels[-1] - levels[0])
+        geo = amp ** (1.0 / hops) if first > 0 and last > 0 else math.nan
+        cont, samp = self.continuous, self.sampled
+        predicted = {
+            "axis": "y",
+            "gains": {"b": self.b, "k": self.k, "W": self.W, "dt_s": self.dt_s, "substeps": self.substeps},
+            "peak_gain_per_level": {"continuous": cont.peak, "sampled": samp.peak if samp else None},
+            "peak_rad_s": {"continuous": cont.peak_rad_s, "sampled": samp.peak_rad_s if samp else None},
+            "amplification_after_levels": {"levels": L, "continuous": cont.peak ** L,
+                                           "sampled": samp.peak ** L if samp else None},
+            "bound": "||T||_inf bounds the growth per level of any disturbance's peak error; a sinusoidal "
+                     "leader speed at the peak frequency reaches it, a pulse or a step stays below it",
+        }
+        if any(self.delays_s.values()):
+            predicted["delays_ignored"] = dict(self.delays_s)
+        measured = {
+            "levels": levels.tolist(),
+            "peak_gap_error_m_per_level": gap.tolist(),
+            "peak_speed_error_mps_per_level": speed.tolist(),
+            "ratio_per_level": [_finite(r) for r in ratio],
+            "geometric_mean_ratio": _finite(geo),
+            "amplification": _finite(amp),
+        }
+        return {"string_stability": {"predicted": predicted, "measured": measured}}
