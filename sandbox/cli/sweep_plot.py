@@ -11,6 +11,11 @@ curve where the predicted settling time equals the run's duration.
 instead: one panel per measured figure, bars per base scenario (the
 ``scenario`` column of a sweep listing its bases) and per value of KEY (for
 example ``laws.y.model``), and prints the same numbers as a table.
+
+``laneless sweep-plot RESULTS`` of a sweep over ``laws.reaction_delay_s`` alone (for example
+``scenarios/reaction_delay.sweep.yaml``) draws the measured growth rate and final/initial error
+ratio against the delay beside the predicted margins, continuous and sampled
+(:mod:`sandbox.sweep.onset`), and prints predicted against measured onset.
 """
 
 from __future__ import annotations
@@ -36,7 +41,8 @@ def add_parser(sub) -> None:
                         "(laws.y.model), as bars and a printed table")
     p.add_argument("--figure", action="append", metavar="FIGURE",
                    help="with --compare: a figure column to show (repeatable; default every measured one)")
-    p.add_argument("--png", help="output PNG (default: RESULTS/<metric>.png, or RESULTS/compare_<KEY>.png)")
+    p.add_argument("--png", help="output PNG (default: RESULTS/<metric>.png, RESULTS/compare_<KEY>.png, or for a "
+                                 "sweep over laws.reaction_delay_s alone RESULTS/delay_onset.png)")
     p.add_argument("--agg", choices=("max", "mean", "median", "min"), default="max",
                    help="how rows sharing a cell combine (default max: the worst case)")
     p.add_argument("--axis", choices=("y", "x", "both"),
@@ -69,6 +75,12 @@ def run(args) -> int:
         return _compare(args, table, header, rows, broken)
     if args.figure:
         raise InputError("--figure is for --compare (a map shows one --metric)")
+    varied = header[1: header.index("status")] if "status" in header else []
+    if args.x is None and args.y is None and args.metric is None:
+        from sandbox.sweep.onset import is_delay_sweep
+
+        if is_delay_sweep(varied):
+            return _delay(args, table, header, rows, broken)
     missing = [w for w, v in (("--x", args.x), ("--y", args.y), ("--metric", args.metric)) if v is None]
     if missing:
         raise InputError(f"a stability map needs {', '.join(missing)} (or give --compare KEY for bars side by side)")
@@ -203,3 +215,79 @@ def _number(x: float) -> str:
     if float(x).is_integer() and abs(x) < 1e15:
         return str(int(x))
     return repr(float(x))
+
+
+def _delay(args, table: Path, header: list[str], rows: list[dict], broken: int) -> int:
+    """A sweep over ``laws.reaction_delay_s``: the measured onset beside the predicted margins, drawn and printed."""
+    from sandbox.io.figures import delay_onset
+    from sandbox.sweep.onset import DELAY_KEY, build_onset, predict_delay
+    from sandbox.sweep.spec import SCENARIO_COLUMN
+
+    for what, v in (("--threshold", args.threshold), ("--axis", args.axis), ("--log", args.log)):
+        if v is not None:
+            raise InputError(f"{what} is for a stability map; a reaction-delay sweep is drawn against the delay")
+    if not rows:
+        raise InputError(f"{table}: the table has no rows yet")
+    missing = [c for c in ("growth.rate_per_s", "growth.final_over_initial", "growth.verdict") if c not in header]
+    if missing:
+        raise InputError(f"{table}: a reaction-delay sweep's plot needs the measured figures {', '.join(missing)} "
+                         "(add them to the sweep's measure: list, as scenarios/reaction_delay.sweep.yaml does)")
+    meta_path = table.parent / "sweep.json"
+    meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.exists() else None
+    groups = list(dict.fromkeys(r.get(SCENARIO_COLUMN, "") for r in rows))
+    panels = []
+    for g in groups:
+        pred = None
+        if meta is not None and not args.no_theory:
+            try:
+                pred = predict_delay(meta, g)
+            except ValueError as exc:
+                raise InputError(str(exc)) from None
+        panels.append(build_onset([r for r in rows if r.get(SCENARIO_COLUMN, "") == g], pred, g))
+    png = Path(args.png) if args.png else table.parent / "delay_onset.png"
+    writable(png, "--png")
+    name = meta["sweep"] if meta else table.parent.name
+    title = (f"{name}: reaction delay, {len(rows)} runs\nmeasured = the speed-error envelope's trend; "
+             "predicted = sandbox/model/delay.py on the base scenario's modes")
+    try:
+        delay_onset(panels, png, title=title)
+    except ImportError:
+        raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
+                         "pip install '.[figures]' (or pip install matplotlib)") from None
+    print(f"{png}: growth rate and final/initial error against {DELAY_KEY}, {len(rows)} runs")
+    for d in panels:
+        lead = f"  {d.group}: " if d.group else "  "
+        p = d.prediction
+        if p is not None:
+            print(f"{lead}predicted (axis {p.axis}, modes {', '.join(f'{a}: {list(m)}' for a, m in p.modes.items())}): "
+                  f"continuous tau_max {p.tau_max_s:.4g} s; sampled d_max {p.sampled_max_ticks} ticks = "
+                  f"{p.sampled_max_s:.4g} s (first unstable {p.sampled_max_ticks + 1} ticks = "
+                  f"{(p.sampled_max_ticks + 1) * p.dt_s:.4g} s)")
+        elif meta is None:
+            print(f"{lead}no prediction: {meta_path} is missing")
+        lo = "none" if np.isnan(d.last_stable_s) else f"{d.last_stable_s:.4g} s"
+        hi = "none (stable over the whole sweep)" if np.isnan(d.onset_s) else f"{d.onset_s:.4g} s"
+        print(f"{lead}measured: largest stable delay {lo}, smallest unstable {hi}"
+              + ("" if np.isnan(d.onset_s) else f": the onset lies in ({lo.removesuffix(' s')}, "
+                 f"{hi.removesuffix(' s')}] s"))
+        if d.out_of_order:
+            print(f"{lead}  {d.out_of_order} run(s) above the onset measured stable (stability is not one run of delays)")
+        if p is not None:
+            print(f"{lead}the sampled margin's first unstable delay is {'inside' if d.sampled_in_bracket else 'OUTSIDE'} "
+                  f"the measured bracket; verdicts as predicted (d <= d_max decays) on {d.agree} of "
+                  f"{int(d.measured.sum())} runs")
+        head = ["delay_s", "ticks", "predicted_rate", "measured_rate", "final/initial", "measured", "predicted"]
+        lines = []
+        for i, x in enumerate(d.delay_s):
+            ticks = int(round(x / p.dt_s)) if p is not None else None
+            lines.append([f"{x:g}", "-" if ticks is None else str(ticks),
+                          "-" if p is None else f"{p.rate_at(x):.5g}", f"{d.rate_per_s[i]:.5g}", f"{d.ratio[i]:.3g}",
+                          ("fault" if d.fault[i] else "grows" if d.unstable[i] else "decays") if d.measured[i]
+                          else "not run",
+                          "-" if p is None else ("grows" if d.predicted_unstable[i] else "decays")])
+        widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
+        for r in [head, *lines]:
+            print("    " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    if broken:
+        print(f"  {broken} broken row(s) of {table} skipped")
+    return EXIT_OK

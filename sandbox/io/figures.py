@@ -658,3 +658,108 @@ def compare_bars(c: Comparison, png: str | Path, *, title: str = "") -> list[Bar
     _save(fig, Path(png), dpi=dpi)
     plt.close(fig)
     return bars
+
+
+# --------------------------------------------------------------------------
+# Reaction-delay sweeps: measured onset beside the predicted margins (``laneless sweep-plot``)
+# --------------------------------------------------------------------------
+
+
+class DelayOnsetData(Protocol):
+    """One base scenario of a reaction-delay sweep (``sandbox.sweep.onset.DelayOnset`` is one)."""
+
+    group: str
+    delay_s: np.ndarray
+    rate_per_s: np.ndarray
+    ratio: np.ndarray
+    unstable: np.ndarray
+    fault: np.ndarray
+    measured: np.ndarray
+    last_stable_s: float
+    onset_s: float
+    prediction: object
+    """``tau_max_s``, ``sampled_max_s``, ``ticks``, ``dt_s``, ``rate_per_s`` (or None)."""
+
+
+class DelayOnsetDrawn(NamedTuple):
+    """What :func:`delay_onset` drew in one panel row, read back from the artists (for tests)."""
+
+    group: str
+    tau_max_s: float
+    """x of the continuous-margin line (NaN when not drawn) [s]."""
+    sampled_s: float
+    """x of the sampled-margin line d_max dt (NaN when not drawn) [s]."""
+    bracket_s: tuple[float, float]
+    """The shaded measured bracket (largest stable, onset) [s] (NaN where open)."""
+    points: int
+    """Measured rates drawn."""
+
+
+def delay_onset(panels, png: str | Path, *, title: str = "") -> list[DelayOnsetDrawn]:
+    """Per base scenario, two panels against the reaction delay: the measured growth rate of the
+    speed-error envelope (symmetric log scale; circles decay, crosses grow, triangles faulted) with
+    the predicted rate of the sampled system (a line), and the final/initial envelope ratio (log
+    scale); in both, vertical lines at the predicted continuous margin tau_max (dashed) and the
+    sampled margin d_max dt (dotted), and the measured onset bracket shaded."""
+    plt = _plt()
+
+    panels = list(panels)
+    dpi = 100
+    fig, axes = plt.subplots(len(panels), 2, figsize=(11, 3.8 * len(panels) + 0.6), dpi=dpi, squeeze=False)
+    out = []
+    for row, d in enumerate(panels):
+        p = d.prediction
+        ok = d.measured & np.isfinite(d.rate_per_s)
+        rates = d.rate_per_s[ok]
+        ax_r, ax_q = axes[row]
+        small = np.abs(rates[rates != 0]) if rates.size else np.array([])
+        lin = 10.0 ** float(np.floor(np.log10(small.min()))) if small.size else 1e-3
+        ax_r.set_yscale("symlog", linthresh=lin)
+        if p is not None:
+            xs = np.asarray(p.ticks) * p.dt_s
+            keep = xs <= max(float(d.delay_s.max()) if d.delay_s.size else 0.0, p.tau_max_s) * 1.05
+            ax_r.plot(xs[keep], np.asarray(p.rate_per_s)[keep], "-", color="0.45", lw=1.2,
+                      label="predicted rate, sampled: log(rho(d)) / dt")
+        stable = ok & ~d.unstable
+        grows = ok & d.unstable & ~d.fault
+        faulted = ok & d.fault
+        ax_r.plot(d.delay_s[stable], d.rate_per_s[stable], "o", color="tab:blue", label="measured: decays")
+        ax_r.plot(d.delay_s[grows], d.rate_per_s[grows], "x", color="tab:red", ms=8, mew=2,
+                  label="measured: grows")
+        ax_r.plot(d.delay_s[faulted], d.rate_per_s[faulted], "^", color="tab:red", label="measured: fault (unstable)")
+        ax_r.axhline(0.0, color="black", lw=0.6)
+        ax_r.set_ylabel("growth rate of the speed-error envelope [1/s]")
+        qok = d.measured & np.isfinite(d.ratio) & (d.ratio > 0)
+        ax_q.set_yscale("log")
+        for mask, style, colour in ((qok & ~d.unstable, "o", "tab:blue"), (qok & d.unstable & ~d.fault, "x", "tab:red"),
+                                    (qok & d.fault, "^", "tab:red")):
+            ax_q.plot(d.delay_s[mask], d.ratio[mask], style, color=colour, ms=7)
+        ax_q.axhline(1.0, color="black", lw=0.6)
+        ax_q.set_ylabel("final / initial envelope")
+        tau = samp = float("nan")
+        lo = d.last_stable_s if np.isfinite(d.last_stable_s) else float("nan")
+        hi = d.onset_s if np.isfinite(d.onset_s) else float("nan")
+        for ax in (ax_r, ax_q):
+            if p is not None:
+                tl = ax.axvline(p.tau_max_s, color="tab:green", ls="--", lw=1.4,
+                                label=f"predicted tau_max (continuous) {p.tau_max_s:.4g} s")
+                sl = ax.axvline(p.sampled_max_s, color="tab:purple", ls=":", lw=1.8,
+                                label=f"predicted d_max dt (sampled) {p.sampled_max_s:.4g} s")
+                tau, samp = float(tl.get_xdata()[0]), float(sl.get_xdata()[0])
+            if np.isfinite(lo) or np.isfinite(hi):
+                a = lo if np.isfinite(lo) else float(d.delay_s.min())
+                b = hi if np.isfinite(hi) else float(d.delay_s.max())
+                ax.axvspan(a, b, color="tab:orange", alpha=0.25,
+                           label=f"measured onset in ({lo:.4g}, {hi:.4g}] s")
+            ax.set_xlabel("reaction delay laws.reaction_delay_s [s]")
+            ax.grid(alpha=0.3)
+        ax_r.set_title((f"{d.group}: " if d.group else "") + "measured growth rate vs delay", fontsize=9)
+        ax_q.set_title((f"{d.group}: " if d.group else "") + "final / initial speed-error envelope", fontsize=9)
+        ax_r.legend(fontsize=7, loc="lower right")
+        out.append(DelayOnsetDrawn(d.group, tau, samp, (lo, hi), int(ok.sum())))
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    _save(fig, Path(png), dpi=dpi)
+    plt.close(fig)
+    return out

@@ -27,6 +27,7 @@ from typing import Any
 from sandbox.io.jsonsafe import json_safe
 from sandbox.io.scenario import parse_scenario
 from sandbox.spec.scenario import ScenarioError
+from sandbox.sweep.growth import GrowthObserver, wants_growth
 from sandbox.sweep.plan import Variant
 from sandbox.sweep.spec import Sweep
 
@@ -73,6 +74,9 @@ class VariantTask:
     """Stop after this many ticks (the CLI's quick probe of the figures)."""
     keep_summary: bool = False
     """Also return the whole run summary (row key ``_summary``; not a table column)."""
+    growth: bool = False
+    """Also watch the run with :class:`sandbox.sweep.growth.GrowthObserver` (the sweep measures a
+    ``growth.`` figure): the summary gains its ``growth`` section."""
 
 
 def recording_id(sweep: Sweep, variant: Variant) -> str:
@@ -93,7 +97,7 @@ def tasks_for(sweep: Sweep, variants: Iterable[Variant], out_dir: Path, record: 
             scenario_text=base.text, scenario_source=base.path,
             overrides=fixed + v.overrides, measure=sweep.measure,
             check=sweep.check, recording=rec, recording_id=recording_id(sweep, v) if record else "",
-            timeout_s=sweep.timeout_s,
+            timeout_s=sweep.timeout_s, growth=wants_growth(sweep.measure),
         )
 
 
@@ -183,7 +187,10 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
         recorder = recorder_for(scn, task.recording or None, recording_id=task.recording_id or None,
                                 properties={"sweep": task.sweep, "variant": task.index})
         try:
-            outcome = simulate(scn, recorder, max_ticks=task.max_ticks, observers=observers_for(scn, recorder))
+            observers = observers_for(scn, recorder)
+            if task.growth:  # measures only; the run itself is the one assembly's
+                observers.append(GrowthObserver())
+            outcome = simulate(scn, recorder, max_ticks=task.max_ticks, observers=observers)
             # As laneless run writes it (summary.json and the recording's copy): one summary, one rounding.
             summary = json_safe(outcome.summary())
             if task.recording:
