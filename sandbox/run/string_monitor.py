@@ -9,8 +9,8 @@ when the formation never has more than one level). Every tick it measures, per l
 * the level's speed error ``vbar_l(t) - v0(t)``;
 
 and keeps the peak over time of both. Cost: three ``numpy.bincount`` over the cars (a fourth when
-``g_y`` differs between cars) and a few operations over the levels; no Python per car (about 0.1 ms a
-tick at 10,000 cars, under 1 % of the default run's tick).
+``g_y`` differs between cars) and a few operations over the levels; no Python per car (0.14 ms alone,
+0.24-0.31 ms inside the default run, a tick at 10,000 cars, about 2 % of that run's 17 ms tick).
 
 Prediction (:mod:`sandbox.model.string_stability`): when every car of level ``l + 1`` follows level
 ``l`` with in-weight ``W``, the level-to-level transfer of positions is
