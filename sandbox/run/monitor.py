@@ -6,6 +6,7 @@ builds both from a scenario for :mod:`sandbox.run.assembly`.
 
 from __future__ import annotations
 
+from sandbox.model.vehicles import fleet_for
 from sandbox.run.ideal_twin import IdealTwinObserver
 from sandbox.run.law_monitor import LawMonitor, uses_consensus
 from sandbox.run.noise_monitor import noise_observers
@@ -23,7 +24,7 @@ def monitors(scn: Scenario, recorder=None) -> list:
     sink = as_sink(recorder)
     if not uses_consensus(scn.laws):
         return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink, time=scn.time)]
-    return [TheoryMonitor(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s),
+    return [TheoryMonitor(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s, fleet=fleet_for(scn)),
             *noise_observers(scn.sensing, scn.laws, scn.time, sink),
             StringStabilityObserver(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s),
-            IdealTwinObserver(scn.laws, scn.time, scn.car, sink)]
+            IdealTwinObserver(scn.laws, scn.time, scn.car, sink, sensing_delay_s=scn.sensing.delay_s)]
