@@ -6,6 +6,7 @@ Usage::
     python benchmarks/bench.py --json                   # one JSON object per row
     python benchmarks/bench.py --workload switching --sizes 1000 10000 --ticks 300
     python benchmarks/bench.py --sizes 100000 --ticks 50 --workload steady
+    python benchmarks/bench.py --features --workload switching --sizes 10000 --ticks 100
 
 Each row runs the pipeline users run: the one assembly of ``laneless run``
 (:mod:`sandbox.run.assembly`: contact guard, theory monitor, ideal twin, a
@@ -18,6 +19,11 @@ Two workloads:
 * ``switching``: 40 cars a level, 20 m x 4 m apart, dt 0.05 s, W 2, b 1.2,
   k 0.4, Y range 14 m, X range 10 m, jitter 0.2 m / 0.1 m/s: the X graph
   switches on most ticks (the case measured on main before the incremental monitor).
+
+``--features`` runs, for each size, the default run with the features beyond the paper's
+ideal cars switched on one at a time (:data:`FEATURES`: vehicle classes with their limits, a
+reaction and a neighbour-only delay of one tick each, sensor noise, dropouts, then all of them), between two
+runs without any, and prints each one's ms per tick and its cost over the plain run.
 
 Figures: car-steps/s, ms per tick by stage (the observers are the ``observe``
 stage), the default run's cost over ``--no-theory`` and over the floor, the
@@ -99,6 +105,51 @@ formation: {{levels: {levels}, per_level: {per_level}, jitter_m: 0.3, jitter_mps
 """
 
 
+#: The features beyond the paper's ideal cars, as YAML lines added to the benchmark scenario
+#: (section -> lines). ``all`` is every one of them at once.
+FEATURES: dict[str, dict[str, str]] = {
+    "classes": {"formation": "  mix: {two_wheeler: 0.4, car: 0.5, auto_rickshaw: 0.1}\n"},
+    "delays": {"laws": "  reaction_delay_s: DT\n", "sensing": "  delay_s: DT\n"},
+    "noise": {"sensing": "  noise: {position_m: 0.05, speed_mps: 0.02}\n"},
+    "dropout": {"sensing": "  dropout: 0.05\n"},
+}
+
+
+def with_features(text: str, names) -> str:
+    """The benchmark scenario ``text`` with the features ``names`` on (:data:`FEATURES`)."""
+    dt = text.split("dt_s: ", 1)[1].split(",", 1)[0]
+    # The formation as a block, so a mix can be added under it.
+    head, form = text.split("formation: {", 1)
+    body = form.split("}", 1)[0]
+    text = head + "formation:\n" + "".join(f"  {kv.strip().replace(': ', ': ', 1)}\n" for kv in body.split(","))
+    for name in names:
+        for section, lines in FEATURES[name].items():
+            anchor = {"formation": "formation:\n", "laws": "laws:\n", "sensing": "sensing:\n"}[section]
+            text = text.replace(anchor, anchor + lines.replace("DT", dt), 1)
+    return text
+
+
+def features(n: int, ticks: int, record_every: int, tmp: Path, workload: str) -> list[dict]:
+    """The default run with each feature on, between two runs with none (this machine drifts)."""
+    plain = scenario_text(n, ticks, record_every, workload)
+    _run(parse_scenario(with_features(scenario_text(n, 3, record_every, workload), list(FEATURES)), "<warm-up>"),
+         tmp / "warm-up.rrd", theory=True)
+    order = [("none", []), *((f, [f]) for f in FEATURES), ("all", list(FEATURES)), ("none", [])]
+    rows = []
+    for label, names in order:
+        scn = parse_scenario(with_features(plain, names), f"<bench {workload} {n} {label}>")
+        out = _run(scn, tmp / f"features_{label}.rrd", theory=True)
+        rows.append({"workload": workload, "n": n, "feature": label, "ticks": out.ticks,
+                     "tick_ms": 1000.0 * out.wall_s / out.ticks, "status": out.status,
+                     "collisions": out.collisions,
+                     "stage_ms": {k: 1000.0 * out.stage_s.get(k, 0.0) / out.ticks for k in STAGES}})
+    base = (rows[0]["tick_ms"] + rows[-1]["tick_ms"]) / 2
+    for r in rows:
+        r["ratio_to_plain"] = r["tick_ms"] / base
+        r["extra_ms_per_tick"] = r["tick_ms"] - base
+    return rows
+
+
 def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -177,7 +228,11 @@ def main(argv=None) -> int:
     ap.add_argument("--ticks", type=int, default=0, help="ticks per size (default: scaled to N)")
     ap.add_argument("--record-every", type=int, default=10)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--features", action="store_true",
+                    help="the cost of each feature beyond the ideal cars (classes, delays, noise) per tick")
     args = ap.parse_args(argv)
+    if args.features:
+        return main_features(args)
     plan = []
     for wl in (WORKLOADS if args.workload == "both" else (args.workload,)):
         sizes = args.sizes or ([16, 100, 1000, 10000] if wl == "steady" else [1000, 10000])
@@ -205,6 +260,25 @@ def main(argv=None) -> int:
                 print(f"{wl}: cost per car-step grows x{per[10000] / per[1000]:.2f} from 1,000 to 10,000 cars")
             if 10000 in per and 100000 in per:
                 print(f"{wl}: cost per car-step grows x{per[100000] / per[10000]:.2f} from 10,000 to 100,000 cars")
+    return 0
+
+
+def main_features(args) -> int:
+    wl = "switching" if args.workload == "both" else args.workload
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for n in args.sizes or [10000]:
+            rows += features(n, args.ticks or default_ticks(n, wl), args.record_every, Path(d), wl)
+    if args.json:
+        for r in rows:
+            print(json.dumps(r))
+        return 0
+    print(f"{'workload':>9} {'N':>6} {'feature':>8} {'ms/tick':>8} {'extra ms':>8} {'/plain':>6} "
+          + " ".join(f"{s:>8}" for s in STAGES) + "  contacts")
+    for r in rows:
+        print(f"{r['workload']:>9} {r['n']:>6} {r['feature']:>8} {r['tick_ms']:>8.3f} {r['extra_ms_per_tick']:>8.3f} "
+              f"{r['ratio_to_plain']:>6.3f} " + " ".join(f"{r['stage_ms'][s]:>8.3f}" for s in STAGES)
+              + f"  {sum(r['collisions'].values())}")
     return 0
 
 

@@ -14,7 +14,7 @@ from conftest import run_cli, scenario_problems
 
 from sandbox.io.scenario import parse_scenario
 from sandbox.model.graphs import Graph, in_weight
-from sandbox.model.measurement import draw_edge_noise, drop_edges, noise_term, squared_in_weights
+from sandbox.model.measurement import command_noise, draw_edge_noise, drop_edges, noise_term, squared_in_weights
 from sandbox.run.noise_monitor import NoiseObserver
 from sandbox.run.tick import Run
 
@@ -120,6 +120,18 @@ def test_the_noise_term_is_the_per_edge_sum():
     np.testing.assert_allclose(squared_in_weights(g, 4), [1.0, 0.625, 0.5, 0.38])
     # Independent per edge: two cars measuring the same source get different draws.
     assert n_p[1] != n_p[3] and n_v[1] != n_v[3]
+
+
+def test_the_run_s_one_draw_per_edge_has_the_variance_of_the_two_draw_definition():
+    # The run draws k n_p + b n_v as one Gaussian per edge (command_noise): per car its variance must
+    # be sum_j w_ij^2 (k^2 sigma_p^2 + b^2 sigma_v^2), what noise_term of two independent draws gives.
+    g = Graph(np.array([4, 0, 4, 0, 5, 1, 2, 0]), np.array([0, 1, 1, 2, 2, 3, 3, 3]),
+              np.array([1.0, 0.25, 0.75, 0.5, 0.5, 0.2, 0.3, 0.5]))
+    rng = np.random.default_rng(11)
+    samples = np.array([command_noise(rng, g, K, B, SIGMA_P, SIGMA_V, 4) for _ in range(20000)])
+    want = squared_in_weights(g, 4) * (K * K * SIGMA_P ** 2 + B * B * SIGMA_V ** 2)
+    np.testing.assert_allclose(samples.var(axis=0), want, rtol=0.05)
+    np.testing.assert_allclose(samples.mean(axis=0), 0.0, atol=4 * np.sqrt(want / 20000).max())
 
 
 # -- (c) a noisy run against the linear prediction --------------------------------------------

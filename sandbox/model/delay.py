@@ -181,7 +181,9 @@ def delay_margin_s(mu: complex, b: float, k: float) -> float:
 
 
 def _modes(mus) -> np.ndarray:
-    mu = np.unique(np.atleast_1d(np.asarray(mus)).ravel())
+    mu = np.atleast_1d(np.asarray(mus)).ravel()
+    # One mode for every car (the cone rule's normal case, in-weight W): no sort of n values.
+    mu = mu[:1] if mu.size > 1 and bool(np.all(mu == mu[0])) else np.unique(mu)
     if np.iscomplexobj(mu) and np.all(mu.imag == 0):
         mu = mu.real
     return mu

@@ -37,8 +37,8 @@ import numpy as np
 
 from sandbox.model.graphs import Graph, in_weight
 
-__all__ = ["DROPOUT_STREAM", "NOISE_STREAM", "Dropped", "draw_edge_noise", "drop_edges", "noise_term",
-           "squared_in_weights"]
+__all__ = ["DROPOUT_STREAM", "NOISE_STREAM", "Dropped", "command_noise", "draw_edge_noise", "drop_edges",
+           "noise_term", "squared_in_weights"]
 
 #: Second entropy word of the noise's generator: ``default_rng([seed, NOISE_STREAM])`` (ASCII "noise").
 NOISE_STREAM = 0x6E6F697365
@@ -93,6 +93,19 @@ def noise_term(g: Graph, k: float, b: float, n_p: np.ndarray, n_v: np.ndarray, n
     """``sum_j w_ij (k n_p,ij + b n_v,ij)`` per target car [m/s^2]: what noisy measurements add to the
     consensus command of eq. (2) / eq. (4) (module docstring), over the edge arrays of ``g``."""
     return np.bincount(g.tgt, weights=g.w * (k * n_p + b * n_v), minlength=n_cars)
+
+
+def command_noise(rng: np.random.Generator, g: Graph, k: float, b: float, sigma_p: float, sigma_v: float,
+                  n_cars: int) -> np.ndarray:
+    """:func:`noise_term` of freshly drawn per-edge noise, with one draw per edge instead of two.
+
+    Per edge only ``k n_p + b n_v`` enters the command, and a sum of independent zero-mean
+    Gaussians is one Gaussian of std ``hypot(k sigma_p, b sigma_v)``: the same distribution as
+    :func:`draw_edge_noise` then :func:`noise_term` (``tests/test_noise.py`` checks the variance),
+    at half the draws (the run's hot path at 10,000 cars).
+    """
+    sd = float(np.hypot(k * sigma_p, b * sigma_v))
+    return np.bincount(g.tgt, weights=g.w * (sd * rng.standard_normal(g.n_edges)), minlength=n_cars)
 
 
 def squared_in_weights(g: Graph, n_cars: int) -> np.ndarray:

@@ -28,7 +28,7 @@ from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
 from sandbox.model.laws import formation_offsets, right_boundary_xf
-from sandbox.model.measurement import DROPOUT_STREAM, NOISE_STREAM, draw_edge_noise, drop_edges, noise_term
+from sandbox.model.measurement import DROPOUT_STREAM, NOISE_STREAM, command_noise, drop_edges
 from sandbox.model.metrics import delayed_spacing_targets, theory_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
@@ -174,8 +174,8 @@ class Measurement:
         out = []
         for axis, a, g in (("y", ay, gy), ("x", ax, gx)):
             k, b = self.gains[axis]
-            n_p, n_v = draw_edge_noise(self.noise_rng, g.n_edges, self.noise.position_m, self.noise.speed_mps)
-            out.append(a + noise_term(g, k, b, n_p, n_v, self.n))
+            out.append(a + command_noise(self.noise_rng, g, k, b, self.noise.position_m, self.noise.speed_mps,
+                                         self.n))
         return out[0], out[1]
 
     def summary(self) -> dict:
