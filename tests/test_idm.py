@@ -97,3 +97,40 @@ def test_idm_runs_the_shipped_convoy_without_contacts():
     assert law["y"] == "idm" and math.isclose(law["target_spacing_m"], equilibrium_gap_m(10.0, IDM_DEFAULTS) + 4.5)
     assert law["spacing_error_m"] < 1e-3 and law["speed_error_mps"] < 1e-3
     assert law["idm"]["string_stable"] is False
+
+
+def test_with_vehicle_classes_the_bumper_gap_uses_both_bodies_lengths():
+    """A bus (10.3 m) behind a two-wheeler (1.8 m) behind the leader, IDM at 10 m/s: each settles at
+    IDM's equilibrium bumper gap s_e, so the centre distances are s_e + (L_self + L_ahead) / 2 (the
+    leader counts as long as its follower): 1.8 m for the two-wheeler, (10.3 + 1.8) / 2 for the bus."""
+    import sandbox
+    from sandbox.spec.vehicles import SHIPPED_CLASSES
+
+    p = {**IDM_DEFAULTS, "a": 3.0}
+    s_e = equilibrium_gap_m(10.0, p)
+    text = """
+name: idm_classes
+time: {dt_s: 0.05, duration_s: 300, record_every: 100}
+road: {width_m: 4, boundary: left}
+leader: {speed_mps: 10.0, y_m: 80}
+sensing:
+  y: {cone_deg: 60, range_m: 60}
+  x: {cone_deg: 180, range_m: 3}
+  level_tol_m: 1.0
+laws:
+  W: 1.0
+  y: {b: 1.2, k: 0.36, g_m: 30, model: idm, params: {a: 3.0}}
+  x: {b: 1.2, k: 0.36, g_m: 2}
+cars:
+  - {id: 2, x_m: 2.0, y_m: 50, vx_mps: 0, vy_mps: 10, x_f: 1, class: two_wheeler}
+  - {id: 3, x_m: 2.0, y_m: 20, vx_mps: 0, vy_mps: 10, x_f: 1, class: bus}
+"""
+    run = sandbox.Run(sandbox.load_scenario(text), theory=False)
+    while run.step():
+        pass
+    st = run.state
+    y = st.y_m[np.argsort(st.ids)]
+    two, bus = (SHIPPED_CLASSES[c].length_m for c in ("two_wheeler", "bus"))
+    np.testing.assert_allclose([st.leader_y_m - y[0], y[0] - y[1]],
+                               [s_e + two, s_e + (bus + two) / 2], atol=1e-3)
+    assert run.summary()["collisions"]["car_car"] == 0

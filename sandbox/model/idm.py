@@ -8,8 +8,10 @@ fictitious leader for level 1 (or an obstacle when the scenario adds one). With
     dv/dt = a [1 - (v/v0)^delta - (s*/s)^2],   s* = s0 + max(0, v T + v dv_closing / (2 sqrt(a b)))
 
 A car with no in-neighbour ahead drives on the free-road term alone. The gap is
-bumper to bumper: the centre distance minus ``car.length_m`` (the fictitious
-leader and obstacles count as a car length too).
+bumper to bumper: the centre distance minus half of each body's length,
+``(L_i + L_j) / 2`` (``car.length_m`` for every car without vehicle classes, each
+car's class length with them; the fictitious leader and obstacles count as a
+body as long as the follower).
 
 The analysis (:func:`idm_linear_stability`) is Wilson and Ward (2011),
 "Car-following models: fifty years of linear stability analysis": write the
@@ -74,6 +76,16 @@ def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: 
     return out
 
 
+def bumper_offset_m(inp: LawInput, cars: np.ndarray, ahead: np.ndarray) -> np.ndarray | float:
+    """Centre distance minus bumper gap from each car of ``cars`` to its node ``ahead``: ``(L_i + L_j) / 2``,
+    ``L_j = L_i`` when the node ahead is not a car (the leader, an obstacle) [m]."""
+    if inp.lengths_m is None:
+        return inp.car_length_m
+    own = inp.length_of(cars)
+    other = np.where(ahead < inp.n_cars, inp.length_of(np.minimum(ahead, inp.n_cars - 1)), own)
+    return 0.5 * (own + other)
+
+
 def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     """IDM on the nearest node ahead in the sensed Y graph (see the module docstring).
 
@@ -90,7 +102,7 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     out = p["a"] * (1.0 - (np.maximum(v, 0.0) / p["v0"]) ** p["delta"])
     if has.any():
         j = lead[has]
-        s = inp.node_y_m[j] - inp.y_m[has] - inp.car_length_m
+        s = inp.node_y_m[j] - inp.y_m[has] - bumper_offset_m(inp, np.flatnonzero(has), j)
         out[has] = idm_accel(s, v[has], v[has] - inp.node_vy_mps[j], p)
     return out
 

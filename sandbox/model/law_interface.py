@@ -90,7 +90,15 @@ class LawInput:
     W: float
     """Total in-weight of every car (Theorems 3.1 and 5.1)."""
     car_length_m: float
+    """``car.length_m``: the body length of every car without vehicle classes [m]."""
     car_width_m: float
+    lengths_m: np.ndarray | None = None
+    """Each car's body length along the road (its vehicle class's) [m]; None without classes (every
+    car ``car_length_m``). :meth:`length_of` reads either."""
+
+    def length_of(self, cars: np.ndarray) -> np.ndarray | float:
+        """Body length of the cars ``cars`` (row indices) [m]: their classes', or ``car_length_m``."""
+        return self.car_length_m if self.lengths_m is None else self.lengths_m[cars]
 
     @property
     def n_cars(self) -> int:

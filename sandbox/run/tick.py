@@ -240,6 +240,8 @@ class Run:
                  else (fleet.length_m, fleet.width_m, fleet.mass_kg))
         self.world = World(init.x, init.y, init.vx, init.vy, car_length_m=sizes[0], car_width_m=sizes[1],
                            mass_kg=sizes[2], road_width_m=scn.road.width_m, y_min_m=y_lo, y_max_m=y_hi)
+        # The laws see each car's body length (LawInput.lengths_m) with classes, car.length_m without.
+        self.lengths_m = None if fleet is None else np.asarray(fleet.length_m, dtype=float)
         self.saturation = (SaturationLog(fleet, init.ids, self.recorder)
                            if fleet is not None and fleet.limited else None)
         self.layout = layout = NodeLayout(n, Traffic.obstacle_count(scn.obstacles, scn.events))
@@ -424,7 +426,7 @@ class Run:
         else:
             snap = (self.tick_index * self.dt, self.dt, self.ids, st.x, st.y, st.vx, st.vy, self.leader_y, self.v0)
             rest = (self.layout, nodes.x, nodes.y, nodes.vx, nodes.vy, sensed.levels, traffic.x_f, traffic.g_y,
-                    traffic.g_x, C, self.scn.laws.W, car.length_m, car.width_m)
+                    traffic.g_x, C, self.scn.laws.W, car.length_m, car.width_m, self.lengths_m)
             ay = _command(ly, ly.accel(LawInput("y", *snap, gy, *rest), ly.params), self.n, self.tick_index)
             ax = _command(lx, lx.accel(LawInput("x", *snap, gx, *rest), lx.params), self.n, self.tick_index)
         if meas is not None:  # noisy measurements of every in-neighbour, whatever their age
@@ -457,7 +459,7 @@ class Run:
         snap = (self.tick_index * self.dt, self.dt, self.ids, own[0, cars], own[1, cars], own[2, cars],
                 own[3, cars], float(own[1, lay.leader]), self.v0)
         rest = (lay, own[0], own[1], own[2], own[3], sensed.levels, traffic.x_f, traffic.g_y, traffic.g_x, C,
-                self.scn.laws.W, car.length_m, car.width_m)
+                self.scn.laws.W, car.length_m, car.width_m, self.lengths_m)
         iy, ix = LawInput("y", *snap, gy, *rest), LawInput("x", *snap, gx, *rest)
         ly, lx = self.law_y, self.law_x
         if not self.sensing_ticks:
