@@ -181,10 +181,13 @@ def test_sampled_margin_direct_iteration(gains, dt, m, ticks):
 def test_sampled_margin_tends_to_continuous():
     b, k, mu = 1.2, 0.4, 2.0
     tau = delay.delay_margin_s(mu, b, k)
-    for dt in (0.01, 0.002):
-        got = delay.sampled_delay_margin([mu], b, k, dt, 50)
+    gaps = []
+    for dt in (0.02, 0.01, 0.005):
+        got = delay.sampled_delay_margin([mu], b, k, dt, 10)
         # the hold adds about dt/2 of lag
         assert tau - 2 * dt <= got.max_stable_s <= tau
+        gaps.append(tau - got.max_stable_s)
+    assert gaps[-1] < gaps[0]
 
 
 def test_sampled_margin_unstable_without_delay():
