@@ -396,7 +396,7 @@ def beyond_ideal_lines(an: dict) -> list[str]:
 def _report_sensing(summary: dict) -> None:
     """The noise line (measured vs predicted steady spread) and the dropout line, when the run had them."""
     nz = summary.get("noise")
-    if nz and nz.get("axes"):
+    if nz and nz.get("samples"):
         parts = []
         for a, what in (("y", "Y gap to the leader"), ("x", "X")):
             d = nz["axes"][a]

@@ -16,6 +16,10 @@ example ``laws.y.model``), and prints the same numbers as a table.
 ``scenarios/reaction_delay.sweep.yaml``) draws the measured growth rate and final/initial error
 ratio against the delay beside the predicted margins, continuous and sampled
 (:mod:`sandbox.sweep.onset`), and prints predicted against measured onset.
+
+``laneless sweep-plot RESULTS`` of a sweep over ``sensing.noise.position_m`` or ``speed_mps`` alone
+(``scenarios/noisy_sensing.sweep.yaml``) draws the measured steady spread of both axes against the
+noise level beside the linear prediction (:mod:`sandbox.sweep.noise_spread`) and prints both.
 """
 
 from __future__ import annotations
@@ -42,7 +46,8 @@ def add_parser(sub) -> None:
     p.add_argument("--figure", action="append", metavar="FIGURE",
                    help="with --compare: a figure column to show (repeatable; default every measured one)")
     p.add_argument("--png", help="output PNG (default: RESULTS/<metric>.png, RESULTS/compare_<KEY>.png, or for a "
-                                 "sweep over laws.reaction_delay_s alone RESULTS/delay_onset.png)")
+                                 "sweep over laws.reaction_delay_s alone RESULTS/delay_onset.png, over one "
+                                 "sensing.noise key alone RESULTS/noise_spread.png)")
     p.add_argument("--agg", choices=("max", "mean", "median", "min"), default="max",
                    help="how rows sharing a cell combine (default max: the worst case)")
     p.add_argument("--axis", choices=("y", "x", "both"),
@@ -81,6 +86,10 @@ def run(args) -> int:
 
         if is_delay_sweep(varied):
             return _delay(args, table, header, rows, broken)
+        from sandbox.sweep.noise_spread import is_noise_sweep
+
+        if is_noise_sweep(varied):
+            return _noise(args, table, header, rows, broken)
     missing = [w for w, v in (("--x", args.x), ("--y", args.y), ("--metric", args.metric)) if v is None]
     if missing:
         raise InputError(f"a stability map needs {', '.join(missing)} (or give --compare KEY for bars side by side)")
@@ -288,6 +297,84 @@ def _delay(args, table: Path, header: list[str], rows: list[dict], broken: int) 
         widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
         for r in [head, *lines]:
             print("    " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    if broken:
+        print(f"  {broken} broken row(s) of {table} skipped")
+    return EXIT_OK
+
+
+def _noise(args, table: Path, header: list[str], rows: list[dict], broken: int) -> int:
+    """A sweep over one ``sensing.noise`` key: the measured steady spread beside the linear prediction."""
+    from sandbox.io.figures import noise_spread
+    from sandbox.sweep.noise_spread import AXES, MEASURED, build_spread, predict_spread
+    from sandbox.sweep.spec import SCENARIO_COLUMN
+
+    for what, v in (("--threshold", args.threshold), ("--axis", args.axis), ("--log", args.log)):
+        if v is not None:
+            raise InputError(f"{what} is for a stability map; a noise sweep is drawn against the noise level")
+    if not rows:
+        raise InputError(f"{table}: the table has no rows yet")
+    missing = [MEASURED[a] for a in AXES if MEASURED[a] not in header]
+    if missing:
+        raise InputError(f"{table}: a noise sweep's plot needs the measured figures {', '.join(missing)} "
+                         "(add them to the sweep's measure: list, as scenarios/noisy_sensing.sweep.yaml does)")
+    meta_path = table.parent / "sweep.json"
+    meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.exists() else None
+    groups = list(dict.fromkeys(r.get(SCENARIO_COLUMN, "") for r in rows))
+    panels = []
+    for g in groups:
+        pred = None
+        if meta is not None and not args.no_theory:
+            try:
+                pred = predict_spread(meta, g)
+            except ValueError as exc:
+                raise InputError(str(exc)) from None
+        try:
+            panels.append(build_spread([r for r in rows if r.get(SCENARIO_COLUMN, "") == g], pred, g))
+        except ValueError as exc:
+            raise InputError(f"{table}: {exc}") from None
+    png = Path(args.png) if args.png else table.parent / "noise_spread.png"
+    writable(png, "--png")
+    name = meta["sweep"] if meta else table.parent.name
+    key = panels[0].key
+    title = (f"{name}: steady spread against {key}, {len(rows)} runs\nmeasured = each car's std over the second "
+             "half, RMS over cars; predicted = formation_noise_covariance on the base's initial graphs")
+    try:
+        noise_spread(panels, png, title=title)
+    except ImportError:
+        raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
+                         "pip install '.[figures]' (or pip install matplotlib)") from None
+    print(f"{png}: steady std of the Y gap to the leader and of x against {key}, {len(rows)} runs")
+    for d in panels:
+        lead = f"  {d.group}: " if d.group else "  "
+        p = d.prediction
+        if p is not None:
+            other = (f"sigma_v = {p.speed_mps:g} m/s" if key.endswith("position_m") else
+                     f"sigma_p = {p.position_m:g} m")
+            coef = "; ".join(f"{a}: a {p.coefficients(a)[0]:.5g}, b {p.coefficients(a)[1]:.5g}" for a in AXES)
+            print(f"{lead}predicted (base's initial graphs, {len(p.car_ids)} cars, {other}): RMS std = "
+                  f"sqrt(a sigma_p^2 + b sigma_v^2) with {coef}"
+                  + (f"; assumes {', '.join(p.assumes)}" if p.assumes else ""))
+            gaps = [d.monitor_gap(a) for a in AXES]
+            if all(np.isfinite(gaps)):
+                print(f"{lead}the runs' own monitor predictions agree to {max(gaps):.2g} (relative)")
+        elif meta is None:
+            print(f"{lead}no prediction: {meta_path} is missing")
+        head = ["level", "predicted_y_m", "measured_y_m", "ratio_y", "predicted_x_m", "measured_x_m", "ratio_x"]
+        lines = []
+        for i, x in enumerate(d.level):
+            cells = [f"{x:g}"]
+            for a in AXES:
+                pr, me, ra = d.predicted(a)[i], d.measured[a][i], d.ratio(a)[i]
+                cells += ["-" if np.isnan(pr) else f"{pr:.4g}", "n/a" if np.isnan(me) else f"{me:.4g}",
+                          "-" if np.isnan(ra) else f"{ra:.3f}"]
+            lines.append(cells)
+        widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
+        for r in [head, *lines]:
+            print("    " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+        switched = [a for a in AXES if np.nansum(d.switches[a]) > 0]
+        if switched:
+            print(f"{lead}graphs switched inside the window on axis {', '.join(switched)} (the prediction assumes "
+                  "fixed graphs)")
     if broken:
         print(f"  {broken} broken row(s) of {table} skipped")
     return EXIT_OK

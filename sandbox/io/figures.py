@@ -763,3 +763,98 @@ def delay_onset(panels, png: str | Path, *, title: str = "") -> list[DelayOnsetD
     _save(fig, Path(png), dpi=dpi)
     plt.close(fig)
     return out
+
+
+# --------------------------------------------------------------------------
+# Noise sweeps: measured steady spread beside the linear prediction (``laneless sweep-plot``)
+# --------------------------------------------------------------------------
+
+
+class NoiseSpreadData(Protocol):
+    """One base scenario of a noise sweep (``sandbox.sweep.noise_spread.NoiseSpread`` is one)."""
+
+    group: str
+    key: str
+    level: np.ndarray
+    measured: dict
+    monitor: dict
+    ok: np.ndarray
+    prediction: object
+    """``curve(axis, levels)`` (or None)."""
+
+    def predicted(self, axis: str) -> np.ndarray: ...
+
+    def ratio(self, axis: str) -> np.ndarray: ...
+
+
+class NoiseSpreadDrawn(NamedTuple):
+    """What :func:`noise_spread` drew in one panel row, read back from the artists (for tests)."""
+
+    group: str
+    points: dict
+    """Axis -> measured points drawn."""
+    curve: dict
+    """Axis -> (levels, predicted std) of the drawn prediction line ((), () when not drawn)."""
+
+
+def noise_spread(panels, png: str | Path, *, title: str = "") -> list[NoiseSpreadDrawn]:
+    """Per base scenario, three panels against the noise level: the measured steady std of the Y gap
+    to the leader and of x (circles, the RMS over the cars) with the linear prediction (a line) and
+    the run monitor's own prediction (plus signs, on the line when both read the same graphs), and
+    the measured/predicted ratio of both axes with 1 marked."""
+    plt = _plt()
+
+    panels = list(panels)
+    dpi = 100
+    fig, axes = plt.subplots(len(panels), 3, figsize=(14, 3.8 * len(panels) + 0.6), dpi=dpi, squeeze=False)
+    out = []
+    for row, d in enumerate(panels):
+        p = d.prediction
+        unit = "m/s" if d.key.endswith("_mps") else "m"
+        top = float(d.level.max()) if d.level.size else 1.0
+        grid = np.linspace(0.0, top * 1.05 if top > 0 else 1.0, 200)
+        points, curves = {}, {}
+        ax_q = axes[row][2]
+        for col, (axis, what, colour) in enumerate((("y", "Y gap to the leader", "tab:blue"),
+                                                    ("x", "lateral position x", "tab:orange"))):
+            ax = axes[row][col]
+            curves[axis] = ((), ())
+            if p is not None:
+                (line,) = ax.plot(grid, p.curve(axis, grid), "-", color="0.35", lw=1.3,
+                                  label="predicted: sqrt(mean_i(sigma_p^2 A_i + sigma_v^2 B_i))")
+                curves[axis] = (tuple(line.get_xdata()), tuple(line.get_ydata()))
+            ok = d.ok & np.isfinite(d.measured[axis])
+            (pts,) = ax.plot(d.level[ok], d.measured[axis][ok], "o", color=colour, ms=7,
+                             label="measured (RMS over cars of each car's std)")
+            points[axis] = len(pts.get_xdata())
+            mon = ok & np.isfinite(d.monitor[axis])
+            if mon.any():
+                ax.plot(d.level[mon], d.monitor[axis][mon], "+", color="black", ms=10, mew=1.2,
+                        label="the run's own monitor prediction")
+            ax.set_xlim(left=0.0)
+            ax.set_ylim(bottom=0.0)
+            ax.set_xlabel(f"{d.key} [{unit}]")
+            ax.set_ylabel(f"steady std of the {what} [m]")
+            ax.set_title((f"{d.group}: " if d.group else "") + f"{what}: measured vs predicted", fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper left")
+            r = d.ratio(axis)
+            keep = ok & np.isfinite(r)
+            ax_q.plot(d.level[keep], r[keep], "o" if axis == "y" else "s", color=colour, ms=7,
+                      label=f"{axis}: measured / predicted")
+        ax_q.axhline(1.0, color="black", lw=0.8)
+        shown = [v for a in ("y", "x") for v in d.ratio(a)[d.ok] if np.isfinite(v)]
+        ax_q.set_ylim(min([0.8, *[v - 0.05 for v in shown]]), max([1.2, *[v + 0.05 for v in shown]]))
+        ax_q.set_xlim(left=0.0)
+        ax_q.set_xlabel(f"{d.key} [{unit}]")
+        ax_q.set_ylabel("measured / predicted std")
+        ax_q.set_title((f"{d.group}: " if d.group else "") + "ratio (1 = the prediction)", fontsize=9)
+        ax_q.grid(alpha=0.3)
+        ax_q.legend(fontsize=7, loc="best")
+        out.append(NoiseSpreadDrawn(d.group, points, curves))
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    _save(fig, Path(png), dpi=dpi)
+    plt.close(fig)
+    return out

@@ -137,8 +137,11 @@ class NoiseObserver:
             assumes.append("no delay (the run had sensing.delay_s or laws.reaction_delay_s)")
         out: dict = {"position_m": noise.position_m, "speed_mps": noise.speed_mps, "settle_s": self.settle_s,
                      "window_s": [self.start_t_s, self.end_t_s], "rule": "second half of the run (t >= duration/2)"}
-        if not self.spread:
-            return {"noise": {**out, "samples": 0}}
+        if not self.spread:  # the same keys as a measured run (a sweep's one-tick probe lists them), no values
+            empty = {a: {"measured_std_m": None, "graph_switches_in_window": 0, "quantity": q, "per_car": {},
+                         "predicted_std_m": None, "ratio": None}
+                     for a, q in (("y", "leader_y - y per car"), ("x", "x per car"))}
+            return {"noise": {**out, "samples": 0, "axes": empty, "assumes": assumes or None}}
         axes = {}
         for a in ("y", "x"):
             var = self.spread[a].var()

@@ -1,0 +1,224 @@
+"""A noise sweep's table as the measured steady spread beside the linear prediction, per noise level.
+
+The maths of ``laneless sweep-plot`` for a sweep over ``sensing.noise.position_m`` or
+``sensing.noise.speed_mps`` alone (the drawing is :func:`sandbox.io.figures.noise_spread`). Per base
+scenario (the ``scenario`` column of a sweep listing its bases, else the one base):
+
+* measured (:func:`build_spread`): each row's noise level and, per axis, the RMS over the cars of
+  each car's std over the second half of the run (the run's ``noise.axes.{y,x}.measured_std_m``,
+  :mod:`sandbox.run.noise_monitor`), and the run monitor's own prediction beside it;
+* predicted (:func:`predict_spread`), independently of the run's monitor: the base scenario with the
+  sweep's ``set:`` overrides, its initial graphs sensed as ``laneless analyze`` senses them (the
+  ``graphs`` of :func:`sandbox.model.analysis.analyze_scenario`), per axis the reduced Laplacian
+  ``L~`` and each car's ``s_i = sum_j w_ij^2``, and
+  :func:`sandbox.model.string_stability.formation_noise_covariance` solved once per axis for unit
+  position noise (``A_i``, m^2 per m^2) and once for unit speed noise (``B_i``, m^2 per (m/s)^2).
+  The loop is linear and the two noises enter as independent inputs, so car ``i``'s variance at
+  ``(sigma_p, sigma_v)`` is ``sigma_p^2 A_i + sigma_v^2 B_i`` and the formation's predicted std
+  is ``sqrt(mean_i(sigma_p^2 A_i + sigma_v^2 B_i))``, the varied noise at the row's level and the
+  other at the base's value.
+
+The prediction holds for the graphs it was computed on (a formation at its equilibrium whose graphs
+never switch: the table's ``graph_switches_in_window`` columns say), with no dropout and no delay
+(:attr:`SpreadPrediction.assumes` says when the base has them). Every level of a sweep runs the
+same seed, and one Gaussian per edge is drawn and scaled by ``hypot(k sigma_p, b sigma_v)``
+(:func:`sandbox.model.measurement.command_noise`): in a linear loop the measured/predicted ratio is
+then the same at every level, one realisation's sampling error, not a trend with the level.
+This module runs nothing and prints nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["AXES", "MEASURED", "MONITOR", "NOISE_KEYS", "NoiseSpread", "SpreadPrediction", "build_spread",
+           "is_noise_sweep", "predict_spread"]
+
+#: The keys a noise sweep varies (one of them).
+NOISE_KEYS = ("sensing.noise.position_m", "sensing.noise.speed_mps")
+AXES = ("y", "x")
+#: Per axis, the table column of the measured spread and of the run monitor's prediction.
+MEASURED = {a: f"noise.axes.{a}.measured_std_m" for a in AXES}
+MONITOR = {a: f"noise.axes.{a}.predicted_std_m" for a in AXES}
+_SWITCHES = {a: f"noise.axes.{a}.graph_switches_in_window" for a in AXES}
+_MEASURED_STATUS = ("completed", "fault")
+
+
+class SpreadPrediction(NamedTuple):
+    """The linear prediction of one base scenario's steady spread (module docstring)."""
+
+    key: str
+    """The varied noise key (one of :data:`NOISE_KEYS`)."""
+    position_m: float
+    """The base's position noise std [m] (replaced by the level when it is the varied key)."""
+    speed_mps: float
+    """The base's speed noise std [m/s] (replaced by the level when it is the varied key)."""
+    car_ids: tuple[int, ...]
+    per_position: dict
+    """Axis -> per-car variance for unit position noise, ``A_i`` [m^2 / m^2]."""
+    per_speed: dict
+    """Axis -> per-car variance for unit speed noise, ``B_i`` [m^2 / (m/s)^2]."""
+    assumes: tuple[str, ...]
+    """What the base has that the prediction leaves out (dropout, delays); empty when none."""
+
+    def sigmas(self, level: float) -> tuple[float, float]:
+        """(sigma_p [m], sigma_v [m/s]) at a level of the varied key."""
+        if self.key == NOISE_KEYS[0]:
+            return float(level), self.speed_mps
+        return self.position_m, float(level)
+
+    def variance(self, axis: str, level: float) -> np.ndarray:
+        """Per-car predicted variance at a level: ``sigma_p^2 A_i + sigma_v^2 B_i`` [m^2]."""
+        sp, sv = self.sigmas(level)
+        return sp * sp * self.per_position[axis] + sv * sv * self.per_speed[axis]
+
+    def std_m(self, axis: str, level: float) -> float:
+        """The formation's predicted std at a level, the RMS over the cars [m]."""
+        v = self.variance(axis, level)
+        return float(math.sqrt(float(np.mean(v)))) if v.size else math.nan
+
+    def curve(self, axis: str, levels) -> np.ndarray:
+        """:meth:`std_m` at every level of ``levels`` [m]."""
+        return np.array([self.std_m(axis, x) for x in np.asarray(levels, dtype=float)])
+
+    def coefficients(self, axis: str) -> tuple[float, float]:
+        """(mean_i A_i, mean_i B_i): the RMS std is ``sqrt(a sigma_p^2 + b sigma_v^2)`` with these."""
+        return float(np.mean(self.per_position[axis])), float(np.mean(self.per_speed[axis]))
+
+
+class NoiseSpread(NamedTuple):
+    """One base scenario's rows, measured and predicted."""
+
+    group: str
+    """The base scenario's name ('' for a single-base sweep)."""
+    key: str
+    level: np.ndarray
+    """Swept noise levels, ascending [m or m/s]."""
+    measured: dict
+    """Axis -> measured RMS std per row [m] (NaN where not measured)."""
+    monitor: dict
+    """Axis -> the run monitor's own prediction per row [m] (NaN where absent)."""
+    switches: dict
+    """Axis -> graph switches inside the run's window per row (NaN where the table has no column)."""
+    ok: np.ndarray
+    """The row ran (completed or fault) and measured both axes."""
+    prediction: SpreadPrediction | None
+
+    def predicted(self, axis: str) -> np.ndarray:
+        """The independent prediction at every row's level [m] (NaN without a prediction)."""
+        if self.prediction is None:
+            return np.full(self.level.shape, math.nan)
+        return self.prediction.curve(axis, self.level)
+
+    def ratio(self, axis: str) -> np.ndarray:
+        """Measured over the independent prediction per row (NaN where either is missing or zero)."""
+        p = self.predicted(axis)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(p > 0, self.measured[axis] / p, math.nan)
+
+    def monitor_gap(self, axis: str) -> float:
+        """Largest relative difference between the run monitor's prediction and the independent one
+        over the measured rows (NaN when there is none to compare)."""
+        p, m = self.predicted(axis), self.monitor[axis]
+        keep = self.ok & np.isfinite(m) & (p > 0)
+        return float(np.max(np.abs(m[keep] / p[keep] - 1))) if keep.any() else math.nan
+
+
+def is_noise_sweep(params) -> bool:
+    """True for a sweep whose varied columns are one noise key (and perhaps the base scenario)."""
+    p = [x for x in params if x != "scenario"]
+    return len(p) == 1 and p[0] in NOISE_KEYS
+
+
+def _num(text) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _axis_matrices(triples, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``L~`` (n x n) and ``s_i = sum_j w_ij^2`` of one axis from analyze's ``[source, target, w]``
+    (car ids; the leader is 0, boundary and obstacle nodes are strings: inputs, not cars)."""
+    index = {int(c): i for i, c in enumerate(ids)}
+    n = len(index)
+    L = np.zeros((n, n))
+    s = np.zeros(n)
+    for src, tgt, w in triples:
+        i = index[int(tgt)]
+        L[i, i] += w
+        s[i] += w * w
+        if isinstance(src, int) and src in index:
+            L[i, index[src]] -= w
+    return L, s
+
+
+def predict_spread(meta: dict, group: str = "") -> SpreadPrediction:
+    """The linear prediction of the base scenario ``group`` of a noise sweep (``meta``: its
+    ``sweep.json``), from its initial graphs (module docstring). Raises ``ValueError`` saying why
+    when there is none (not a noise sweep, laws other than consensus, no car, too many cars)."""
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.model.analysis import analyze_scenario
+    from sandbox.model.string_stability import formation_noise_covariance
+    from sandbox.run.noise_monitor import MAX_PREDICTED_CARS
+    from sandbox.run.tick import initial_state
+
+    varied = [k for k in meta.get("params", ()) if k in NOISE_KEYS]
+    if len(varied) != 1:
+        raise ValueError(f"{meta.get('source', 'sweep.json')}: not a sweep over one of {', '.join(NOISE_KEYS)} "
+                         f"(varied: {', '.join(meta.get('params', ())) or 'none'})")
+    key = varied[0]
+    bases = {b["name"]: b for b in meta.get("scenarios", ())}
+    base = bases[group] if bases else {"text": meta["scenario_text"], "path": meta["scenario"]}
+    scn = parse_scenario(base["text"], base["path"], [s for s in meta["set"] if not s.startswith(key + "=")])
+    if scn.laws.y.model != "consensus" or scn.laws.x.model != "consensus":
+        raise ValueError(f"{base['path']}: the noise prediction is for the consensus laws "
+                         f"(laws.y.model {scn.laws.y.model}, laws.x.model {scn.laws.x.model})")
+    init = initial_state(scn, np.random.default_rng(scn.seed))
+    n = int(init.ids.shape[0])
+    if n == 0:
+        raise ValueError(f"{base['path']}: no car, no spread to predict")
+    if n > MAX_PREDICTED_CARS:
+        raise ValueError(f"{base['path']}: {n} cars; the prediction (a dense Lyapunov solve) is made for at "
+                         f"most {MAX_PREDICTED_CARS}")
+    an = analyze_scenario(scn, init)
+    dt, m = scn.time.dt_s, scn.time.substeps
+    per_p, per_v = {}, {}
+    for axis in AXES:
+        law = getattr(scn.laws, axis)
+        L, s = _axis_matrices(an["graphs"][axis], init.ids)
+        per_p[axis] = np.diag(formation_noise_covariance(L, law.b, law.k, dt, m, 1.0, 0.0, s))[:n].copy()
+        per_v[axis] = np.diag(formation_noise_covariance(L, law.b, law.k, dt, m, 0.0, 1.0, s))[:n].copy()
+    assumes = []
+    if scn.sensing.dropout > 0:
+        assumes.append(f"no dropout (the base has sensing.dropout = {scn.sensing.dropout:g})")
+    if scn.sensing.delay_s > 0 or scn.laws.reaction_delay_s > 0:
+        assumes.append("no delay (the base has sensing.delay_s or laws.reaction_delay_s)")
+    noise = scn.sensing.noise
+    return SpreadPrediction(key, float(noise.position_m), float(noise.speed_mps),
+                            tuple(int(c) for c in init.ids), per_p, per_v, tuple(assumes))
+
+
+def build_spread(rows: list[dict], prediction: SpreadPrediction | None = None, group: str = "",
+                 key: str | None = None) -> NoiseSpread:
+    """The measured spread of the rows of one base scenario against the level (module docstring);
+    ``key``: the varied noise key (default: the prediction's, else the one of :data:`NOISE_KEYS`
+    the rows have)."""
+    if key is None:
+        key = prediction.key if prediction is not None else next(
+            (k for k in NOISE_KEYS if rows and k in rows[0]), None)
+    if key is None:
+        raise ValueError(f"the rows have none of {', '.join(NOISE_KEYS)}")
+    rs = sorted(rows, key=lambda r: _num(r.get(key)))
+    level = np.array([_num(r.get(key)) for r in rs])
+    if np.isnan(level).any():
+        raise ValueError(f"{key} must be numeric in every row")
+    measured = {a: np.array([_num(r.get(MEASURED[a])) for r in rs]) for a in AXES}
+    monitor = {a: np.array([_num(r.get(MONITOR[a])) for r in rs]) for a in AXES}
+    switches = {a: np.array([_num(r.get(_SWITCHES[a])) for r in rs]) for a in AXES}
+    ran = np.array([r.get("status", "") in _MEASURED_STATUS for r in rs], dtype=bool)
+    ok = ran & np.isfinite(measured["y"]) & np.isfinite(measured["x"])
+    return NoiseSpread(group, key, level, measured, monitor, switches, ok, prediction)
