@@ -14,7 +14,9 @@ One concept per module, in the order a sweep uses them:
 * :mod:`~sandbox.sweep.growth`: a run's measured decay or growth (an observer a variant carries when
   the sweep measures a ``growth.`` figure);
 * :mod:`~sandbox.sweep.onset`: a reaction-delay sweep's measured onset of instability beside the
-  predicted margins (drawn by :func:`sandbox.io.figures.delay_onset`).
+  predicted margins (drawn by :func:`sandbox.io.figures.delay_onset`);
+* :mod:`~sandbox.sweep.noise_spread`: a noise sweep's measured steady spread beside the linear
+  prediction (drawn by :func:`sandbox.io.figures.noise_spread`).
 
 The names below are importable from the package; each loads its module on first use.
 """
