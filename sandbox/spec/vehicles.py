@@ -26,8 +26,9 @@ bus             10.3    2.5    12000    1.0    3.5    1.5
   simulation by V. T. Arasan and R. Z. Koshy, "Methodology for modeling highly heterogeneous
   traffic flow", J. Transp. Eng. 131(7), 2005 (Table 1: bus 10.3 x 2.5, car 4.0 x 1.6, motorised
   three-wheeler 2.6 x 1.4, motorised two-wheeler 1.8 x 0.6 m). Figures as recalled from that
-  table; the Indo-HCM (CSIR-CRRI, 2017) lists dimensions of the same order. Check the table before
-  quoting them elsewhere.
+  table, not re-read from it; the Indo-HCM (CSIR-CRRI, 2017) lists dimensions of the same order,
+  and SUMO's default bus is as wide (2.5 m; 12 m long; ``SUMOVTypeParameter.cpp``, VClassDefaultValues).
+  Check the table before quoting them elsewhere.
 * **Mass** (ESTIMATE, kerb weight from manufacturers' data sheets plus a typical load):
   two-wheeler: a 100-125 cc commuter motorcycle (Hero Splendor class, ~110 kg kerb) with its rider;
   car: a hatchback (Maruti Swift class, ~900 kg kerb) with two occupants; auto-rickshaw: a Bajaj RE
@@ -38,12 +39,15 @@ bus             10.3    2.5    12000    1.0    3.5    1.5
   highest for two-wheelers and cars, lowest for buses; G. Mahapatra and A. K. Maurya, "Dynamic
   parameters of vehicles under heterogeneous traffic stream with non-lane discipline", J. Traffic
   Transp. Eng. (Engl. Ed.), 2018, doi:10.1016/j.jtte.2018.01.003, give the distributions); bus
-  1.0 is also close to SUMO's default for vClass bus (accel 1.2 m/s^2, sumo.dlr.de "Vehicle Type
-  Parameter Defaults").
+  1.0 is also close to SUMO's default for vClass bus (accel 1.2 m/s^2: ``getDefaultAccel`` in
+  SUMO's ``src/utils/vehicle/SUMOVTypeParameter.cpp``, documented on sumo.dlr.de "Vehicle Type
+  Parameter Defaults"; checked against the source, 2026-12).
 * **max_brake_mps2** (ESTIMATE): the hardest deceleration the class realistically achieves on dry
   asphalt with an average driver: cars ~0.6 g; two-wheelers less than cars (single-channel
   brakes, rider stability); auto-rickshaws ~0.4 g (drum brakes, three wheels); buses ~0.35 g (what
-  standing passengers tolerate; SUMO's bus default decel is 4.0 m/s^2).
+  standing passengers tolerate; SUMO's bus default decel is 4.0 m/s^2, ``getDefaultDecel``, and its
+  emergency decel 7.0). SUMO's decel is a comfortable, not a maximal, figure, as its documentation
+  says; these are meant as the hardest a driver commands in normal driving.
 * **max_lateral_accel_mps2** (ESTIMATE): comfortable/safe lateral acceleration for a lateral
   manoeuvre: ~0.4 g for a car, less for the top-heavy three-wheeler (rollover) and the bus
   (standing passengers); the two-wheeler leans and is limited mostly by rider comfort.
