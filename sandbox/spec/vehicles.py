@@ -47,7 +47,8 @@ bus             10.3    2.5    12000    1.0    3.5    1.5
   brakes, rider stability); auto-rickshaws ~0.4 g (drum brakes, three wheels); buses ~0.35 g (what
   standing passengers tolerate; SUMO's bus default decel is 4.0 m/s^2, ``getDefaultDecel``, and its
   emergency decel 7.0; SUMO's documentation calls its decel a comfortable figure, not the
-  vehicle's maximum, so it is a floor for these).
+  vehicle's maximum; the bus's 3.5 here is lower still, set by the standing passengers rather
+  than by the brakes).
 * **max_lateral_accel_mps2** (ESTIMATE): comfortable/safe lateral acceleration for a lateral
   manoeuvre: ~0.4 g for a car, less for the top-heavy three-wheeler (rollover) and the bus
   (standing passengers); the two-wheeler leans and is limited mostly by rider comfort.
