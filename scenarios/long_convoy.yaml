@@ -134,4 +134,6 @@ expect:
   collisions: 0
   cars_off_road: 0
   min_gap_m: 15
+  # the measured growth per level within 0.5 % of the predicted sampled peak gain (measured 0.02 %)
+  string_gain_error: 0.005
   quick: {duration_s: 60, collisions: 0, min_gap_m: 15}

@@ -47,4 +47,7 @@ expect:
   collisions: 0
   cars_off_road: 0
   min_gap_m: 1.0
+  # the measured spread within 15 % of the linear prediction on both axes (seed 5: 5.9 % in Y, 2.8 %
+  # in X; one 300 s window's sampling error is about 3 % and 2 %, 1 sigma)
+  noise_spread_error: 0.15
   quick: {duration_s: 60, collisions: 0, cars_off_road: 0}

@@ -124,6 +124,22 @@ def test_evaluate_reads_the_summary():
     assert measure("collisions.car_wall", {"collisions": {"car_car": 1, "car_wall": 3}}) == 3
 
 
+def test_string_gain_and_noise_spread_errors_are_relative_to_the_predictions():
+    summary = {"status": "completed",
+               "string_stability": {"predicted": {"peak_gain_per_level": {"continuous": 1.05, "sampled": 1.06}},
+                                    "measured": {"geometric_mean_ratio": 1.0494}},
+               "noise": {"axes": {"y": {"measured_std_m": 0.09, "predicted_std_m": 0.1},
+                                  "x": {"measured_std_m": 0.22, "predicted_std_m": 0.2}}}}
+    assert measure("string_gain_error", summary) == pytest.approx(abs(1.0494 / 1.06 - 1))
+    assert measure("noise_spread_error", summary) == pytest.approx(0.1)  # the worse axis: x, 10 % over
+    spec = ExpectSpec("completed", (Bound("string_gain_error", None, 0.005), Bound("noise_spread_error", None, 0.15)))
+    assert [(r.key, r.passed) for r in evaluate(spec, summary)][1:] == [("string_gain_error", False),
+                                                                      ("noise_spread_error", True)]
+    # a run without the sections (no noise, one level) has nothing to measure: the check fails, saying so
+    res = evaluate(spec, {"status": "completed", "noise": {"samples": 0, "axes": {"y": {"measured_std_m": None}}}})
+    assert [(r.measured, r.passed) for r in res][1:] == [("not measured", False), ("not measured", False)]
+
+
 def test_cyclic_graph_divergence_is_seen_through_its_contacts(capsys):
     """The explicit X graph that breaks the Ren-Atkins bound must collide: zero contacts fails."""
     path = ROOT / "scenarios" / "cyclic_lateral_graph.yaml"

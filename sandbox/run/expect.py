@@ -16,6 +16,10 @@ What each key measures (the bound's side is in ``scenario.EXPECT_BOUNDS``):
 ``max_penetration_m``      deepest contact penetration over the run (upper bound)
 ``max_impulse_Ns``         largest contact impulse over the run (upper bound)
 ``max_*_error_m``, ...     theory errors at the last tick (upper bounds)
+``string_gain_error``      measured growth per level against the predicted peak
+                           gain ``||T||_inf`` (sampled), relative (upper bound)
+``noise_spread_error``     measured steady spread against the linear
+                           prediction, relative, the worse axis (upper bound)
 =========================  ====================================================
 """
 
@@ -70,7 +74,28 @@ def measure(key: str, summary: dict) -> Any:
         return None if off is None else len(off)
     if key in ("min_gap_m", "min_wall_gap_m", "max_penetration_m", "max_impulse_Ns"):
         return contacts.get(key)
+    if key == "string_gain_error":
+        return _string_gain_error(summary.get("string_stability") or {})
+    if key == "noise_spread_error":
+        return _noise_spread_error(summary.get("noise") or {})
     return (summary.get("theory") or {}).get(key)
+
+
+def _string_gain_error(section: dict) -> float | None:
+    """``|measured geometric-mean ratio per level / predicted sampled peak gain - 1|`` (None: not measured)."""
+    measured = (section.get("measured") or {}).get("geometric_mean_ratio")
+    peak = ((section.get("predicted") or {}).get("peak_gain_per_level") or {}).get("sampled")
+    if measured is None or not peak:
+        return None
+    return abs(measured / peak - 1.0)
+
+
+def _noise_spread_error(section: dict) -> float | None:
+    """The worse axis's ``|measured std / predicted std - 1|`` (None: no samples or no prediction)."""
+    errs = [abs(a["measured_std_m"] / a["predicted_std_m"] - 1.0)
+            for a in (section.get("axes") or {}).values()
+            if a.get("measured_std_m") is not None and a.get("predicted_std_m")]
+    return max(errs) if errs else None
 
 
 def implicit() -> ExpectSpec:

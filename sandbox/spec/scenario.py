@@ -234,6 +234,11 @@ EXPECT_BOUNDS = {
     "max_lateral_error_m": ("upper", "lateral error against g_x x_f at the last tick [m]"),
     "max_speed_error_mps": ("upper", "speed error against the leader at the last tick [m/s]"),
     "max_same_level_spread_m": ("upper", "largest y spread inside one level at the last tick [m]"),
+    "string_gain_error": ("upper", "|measured growth per level / predicted peak gain per level (sampled) - 1| "
+                                   "(the summary's string_stability; meaningful when the disturbance drives "
+                                   "the peak frequency, as in long_convoy) [-]"),
+    "noise_spread_error": ("upper", "largest |measured / predicted steady spread - 1| over the axes (the "
+                                    "summary's noise section; a run with sensing.noise) [-]"),
 }
 
 
