@@ -198,19 +198,20 @@ def test_sampled_margin_unstable_without_delay():
 # -- neighbour-only delay ------------------------------------------------------------------
 
 
-def iterate_neighbour_delayed(L, b, k, dt, m, d, ticks, seed=3):
-    """A formation whose cars see the neighbours' (e, e_v) from d ticks ago, their own now."""
+def iterate_neighbour_delayed(L, b, k, dt, m, d, ticks, seed=3, dr=0):
+    """A formation whose cars see the neighbours' (e, e_v) from dr + d ticks ago, their own from dr."""
     D = np.diag(np.diag(L))
     N = D - L
     rng = np.random.default_rng(seed)
     e, ev = rng.normal(size=L.shape[0]), rng.normal(size=L.shape[0])
-    ring = deque([(e.copy(), ev.copy())] * (d + 1), maxlen=d + 1)
+    ring = deque([(e.copy(), ev.copy())] * (dr + d + 1), maxlen=dr + d + 1)
     h = dt / m
     out = np.empty(ticks)
     for t in range(ticks):
         ring.append((e.copy(), ev.copy()))
         eo, evo = ring[0]
-        a = -k * (D @ e - N @ eo) - b * (D @ ev - N @ evo)
+        es, evs = ring[-1 - dr]
+        a = -k * (D @ es - N @ eo) - b * (D @ evs - N @ evo)
         for _ in range(m):
             e, ev = e + h * ev, ev + h * a
         out[t] = np.abs(np.concatenate([e, ev])).max()
@@ -254,3 +255,25 @@ def test_cyclic_neighbour_delay_is_computed_and_matches_simulation():
         rate = (amp[-w:].max() / amp[ticks // 2 - w:ticks // 2].max()) ** (1 / (ticks - ticks // 2))
         assert rate == pytest.approx(delay.neighbour_delayed_radius(CYCLE, b, k, dt, m, dd), abs=2e-5), dd
         assert (rate > 1) == (dd == d + 1)
+
+
+def test_both_delays_on_a_cyclic_graph_are_computed_and_match_simulation():
+    """A reaction delay and a neighbour-only delay together on the cyclic lateral graph: the radius
+    of the delayed map (dimension n (d_r + d_s + 2)) is the simulated envelope's growth per tick, and
+    one car with a reaction delay alone gives (D4)'s roots."""
+    b, k, dt, m = CYCLE_GAINS["b"], CYCLE_GAINS["k"], 0.1, 1
+    mu = np.linalg.eigvals(CYCLE)
+    assert np.abs(np.linalg.eigvals(delay.delayed_map([[2.0]], b, k, dt, 3, 7, 0))).max() == pytest.approx(
+        delay.delayed_radius([2.0], b, k, dt, 3, 7), rel=1e-9)
+    # at the neighbour-only margin d_s, one tick of reaction delay on top (far inside the reaction
+    # delay's own margin) tips the formation over: the sources are then d_s + 1 ticks old
+    ds = delay.neighbour_delay_margin_ticks(CYCLE, b, k, dt, m, max_ticks=80)
+    assert delay.sampled_delay_margin(mu, b, k, dt, m).max_stable_ticks >= 1
+    ticks, w = 20000, 600
+    for dr, stable in ((0, True), (1, False)):
+        got = delay.delayed_stability(mu, False, CYCLE, b, k, dt, m, dr, ds)
+        assert got.computed and got.stable is stable, got.detail
+        amp = iterate_neighbour_delayed(CYCLE, b, k, dt, m, ds, ticks, dr=dr)
+        rate = (amp[-w:].max() / amp[ticks // 2 - w:ticks // 2].max()) ** (1 / (ticks - ticks // 2))
+        assert rate == pytest.approx(got.spectral_radius, abs=2e-5), dr
+        assert bool(rate < 1) is stable

@@ -275,3 +275,70 @@ def test_the_python_api_refuses_noise_with_another_law():
     scn = parse_scenario(_scenario(), "noise.yaml")
     with pytest.raises(ValueError, match="consensus law only"):
         Run(scn, law_y="idm")
+
+
+def _predicted_var_delayed(g: Graph, n: int, dr: int, ds: int) -> np.ndarray:
+    """:func:`_predicted_var` with the delays, on a state of past positions and speeds (not the module's
+    buffer of ``sigma``): ``[q_t, v_t, q_{t-1}, v_{t-1}, ..., q_{t-D}, v_{t-D}]``, ``D = dr + ds``; the command
+    ``a = -k (D q_{t-dr} - N q_{t-dr-ds}) - b (D v_{t-dr} - N v_{t-dr-ds}) + u``, the noise fresh every tick."""
+    L = np.zeros((n, n))
+    s = np.zeros(n)
+    for j, i, w in zip(g.src, g.tgt, g.w):
+        L[i, i] += w
+        s[i] += w * w
+        if j < n:
+            L[i, j] -= w
+    Dw = np.diag(np.diag(L))
+    N = Dw - L
+    depth = dr + ds
+    size = 2 * n * (depth + 1)
+    A = np.zeros((size, size))
+
+    def block(age, which):  # the columns of q_{t-age} (which 0) or v_{t-age} (which 1)
+        start = 2 * n * age + n * which
+        return slice(start, start + n)
+
+    cmd = np.zeros((n, size))
+    cmd[:, block(dr, 0)] += -K * Dw
+    cmd[:, block(dr, 1)] += -B * Dw
+    cmd[:, block(depth, 0)] += K * N
+    cmd[:, block(depth, 1)] += B * N
+    eye = np.eye(n)
+    A[block(0, 0), block(0, 0)] = eye
+    A[block(0, 0), block(0, 1)] = DT * eye
+    A[block(0, 1), block(0, 1)] = eye
+    A[block(0, 1)] += DT * cmd
+    for age in range(1, depth + 1):  # the history shifts by one tick
+        A[block(age, 0), block(age - 1, 0)] = eye
+        A[block(age, 1), block(age - 1, 1)] = eye
+    Bu = np.zeros((size, n))
+    Bu[block(0, 1)] = DT * eye
+    Q = Bu @ np.diag(s * (K * K * SIGMA_P ** 2 + B * B * SIGMA_V ** 2)) @ Bu.T
+    return np.diag(sla.solve_discrete_lyapunov(A, Q))[:n]
+
+
+def test_with_both_delays_the_spread_is_the_delayed_loop_s():
+    """A reaction delay of 3 ticks and a neighbour-only delay of 2 on top: the measured spread follows
+    the delayed closed loop (here well above the undelayed prediction), and the run's monitor predicts it."""
+    text = _scenario(seed=2, extra_sensing="  delay_s: 0.2\n").replace("laws:\n  W: 1.0",
+                                                                      "laws:\n  W: 1.0\n  reaction_delay_s: 0.3")
+    scn = parse_scenario(text, "noise.yaml")
+    states, mon = _States(), NoiseObserver(scn.sensing, scn.laws, scn.time)
+    run = Run(scn, observers=[states, mon])
+    g0 = None
+    while run.tick():
+        if g0 is None:
+            g0 = {"y": run.sensed.y, "x": run.sensed.x}
+    out = run.outcome("completed", "", 0.0)
+    assert out.switches["y"] == out.switches["x"] == 0
+    n, t = run.n, np.array(states.t)
+    after = t >= 30.0
+    summ = out.extras["noise"]
+    assert summ["delay_ticks"] == {"reaction": 3, "sensing": 2} and summ["assumes"] is None
+    for axis, series in (("y", states.gap), ("x", states.x)):
+        measured = np.array(series)[after].var(axis=0)
+        delayed, plain = _predicted_var_delayed(g0[axis], n, 3, 2), _predicted_var(g0[axis], n)
+        assert np.sqrt(delayed.mean() / plain.mean()) > 1.3, axis  # the delays matter here
+        ratio = np.sqrt(measured.mean() / delayed.mean())
+        assert abs(ratio - 1) < 0.12, (axis, ratio)
+        assert summ["axes"][axis]["predicted_std_m"] == pytest.approx(np.sqrt(delayed.mean()), rel=1e-6)

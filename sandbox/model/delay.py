@@ -80,6 +80,7 @@ __all__ = [
     "delay_margin",
     "delay_margin_s",
     "delayed_char_poly",
+    "delayed_map",
     "delayed_radius",
     "delayed_stability",
     "neighbour_delay_margin_ticks",
@@ -273,44 +274,61 @@ def sampled_delay_margin(mus, b: float, k: float, dt_s: float, substeps: int,
 # -- neighbour-only delay -----------------------------------------------------------------
 
 
-def neighbour_delayed_map(L_reduced, b: float, k: float, dt_s: float, substeps: int, d: int) -> np.ndarray:
-    """The per-tick map of a formation with neighbour-only delay of ``d`` ticks (dense).
+def delayed_map(L_reduced, b: float, k: float, dt_s: float, substeps: int, reaction_ticks: int,
+                sensing_ticks: int) -> np.ndarray:
+    """The per-tick map of a formation with both delays (dense): the car's own state ``d_r`` ticks
+    old, its car sources' ``d_r + d_s`` (a reaction delay with a neighbour-only delay on top).
 
-    State ``[e (n), e_v (n), sigma_{t-1} (n), ..., sigma_{t-d} (n)]`` with ``sigma = k e + b e_v``;
-    the command ``a_t = -(D sigma_t - N sigma_{t-d})`` (module docstring), held over ``m``
-    substeps as in ``discrete.tick_map``. ``d = 0`` gives ``A0 - B K L~`` (no delay).
+    State ``[e (n), e_v (n), sigma_{t-1} (n), ..., sigma_{t-D} (n)]``, ``D = d_r + d_s``, with
+    ``sigma = k e + b e_v``; the command ``a_t = -(D_w sigma_{t-d_r} - N sigma_{t-d_r-d_s})``
+    (``D_w`` the in-weights, ``N = D_w - L~``; module docstring), held over ``m`` substeps as in
+    ``discrete.tick_map``. ``d_r = d_s = 0`` gives ``A0 - B K L~`` (no delay); ``d_r = 0`` is (D5);
+    one car (``L~ = [[mu]]``, ``N = 0``) with ``d_s = 0`` is (D4)'s companion form. A command
+    disturbance ``u_t`` (measurement noise) enters as ``[c I; dt I; 0]`` (the first ``2n`` rows).
     """
     _check_dt(dt_s, substeps)
     L = np.asarray(L_reduced.toarray() if sp.issparse(L_reduced) else L_reduced, dtype=float)
     n = L.shape[0]
     m = int(substeps)
     c = dt_s * dt_s * (m - 1) / (2 * m)
-    D = np.diag(np.diag(L))
-    N = D - L
-    d = int(d)
-    size = n * (d + 2)
+    Dw = np.diag(np.diag(L))
+    N = Dw - L
+    dr, ds = int(reaction_ticks), int(sensing_ticks)
+    if dr < 0 or ds < 0:
+        raise ValueError(f"delays: must be whole ticks >= 0 (got reaction {dr}, sensing {ds})")
+    depth = dr + ds
+    size = n * (depth + 2)
     M = np.zeros((size, size))
-    # the command as a row block over the state: a = -D (k e + b e_v) + N sigma_{t-d}
-    cmd = np.zeros((n, size))
-    cmd[:, :n] = -k * D
-    cmd[:, n:2 * n] = -b * D
-    if d == 0:
-        cmd[:, :n] += k * N
-        cmd[:, n:2 * n] += b * N
-    else:
-        cmd[:, (d + 1) * n:(d + 2) * n] += N
     eye = np.eye(n)
+
+    def add_sigma(cmd: np.ndarray, age: int, weight: np.ndarray) -> None:
+        """``cmd += weight @ sigma_{t-age}``: the current state for age 0, else the buffer's slot."""
+        if age == 0:
+            cmd[:, :n] += k * weight
+            cmd[:, n:2 * n] += b * weight
+        else:
+            cmd[:, (age + 1) * n:(age + 2) * n] += weight
+
+    cmd = np.zeros((n, size))  # the command as a row block over the state
+    add_sigma(cmd, dr, -Dw)
+    add_sigma(cmd, depth, N)
     M[:n, :n] = eye
     M[:n, n:2 * n] = dt_s * eye
     M[:n] += c * cmd
     M[n:2 * n, n:2 * n] = eye
     M[n:2 * n] += dt_s * cmd
-    if d > 0:
+    if depth > 0:
         M[2 * n:3 * n, :n] = k * eye  # sigma_t goes into the buffer
         M[2 * n:3 * n, n:2 * n] = b * eye
-        for j in range(1, d):
+        for j in range(1, depth):
             M[(j + 2) * n:(j + 3) * n, (j + 1) * n:(j + 2) * n] = eye
     return M
+
+
+def neighbour_delayed_map(L_reduced, b: float, k: float, dt_s: float, substeps: int, d: int) -> np.ndarray:
+    """The per-tick map of a formation with neighbour-only delay of ``d`` ticks (dense): (D5)'s,
+    :func:`delayed_map` with no reaction delay (state ``[e, e_v, sigma_{t-1}, ..., sigma_{t-d}]``)."""
+    return delayed_map(L_reduced, b, k, dt_s, substeps, 0, d)
 
 
 def neighbour_delayed_radius(L_reduced, b: float, k: float, dt_s: float, substeps: int, d: int) -> float:
@@ -392,8 +410,8 @@ def delayed_stability(mus, acyclic: bool, L_reduced, b: float, k: float, dt_s: f
     Stages: (1) acyclic car graph (or no neighbour delay): ``N`` is strictly triangular in a
     topological order, so the spectrum is that of the modes ``mus`` (the diagonal of L~) under the
     reaction delay alone, the roots of (D4) with ``d = d_r``; (2) cyclic graph, reaction delay 0,
-    at most ``dense_cars`` cars: the eigenvalues of :func:`neighbour_delayed_map` with ``d = d_s``;
-    (3) otherwise not computed (the detail says why).
+    at most ``dense_cars`` cars: the eigenvalues of :func:`delayed_map` with both delays
+    (dimension ``n (d_r + d_s + 2)``); (3) more cars: not computed (the detail says why).
     """
     dr, ds = int(reaction_ticks), int(sensing_ticks)
     mu = _modes(mus)
@@ -404,10 +422,12 @@ def delayed_stability(mus, acyclic: bool, L_reduced, b: float, k: float, dt_s: f
         return DelayedStability(True, r < 1, r, f"reaction delay {dr} tick(s): spectral radius {r:.6g} over "
                                 f"{mu.size} distinct mode(s) (roots of (D4)){why}")
     n = int(L_reduced.shape[0])
-    if dr == 0 and n <= dense_cars:
-        r = neighbour_delayed_radius(L_reduced, b, k, dt_s, substeps, ds)
-        return DelayedStability(True, r < 1, r, f"cyclic car graph, neighbour-only delay {ds} tick(s): spectral "
-                                f"radius {r:.6g} of the delayed per-tick map (dimension {n * (ds + 2)})")
-    why = (f"more than {dense_cars} cars ({n})" if n > dense_cars
-           else "a reaction delay and a neighbour-only delay together on a cyclic graph")
-    return DelayedStability(False, None, None, f"cyclic car graph: the delayed stability is not computed for {why}")
+    if n <= dense_cars:
+        M = delayed_map(L_reduced, b, k, dt_s, substeps, dr, ds)
+        r = float(np.abs(np.linalg.eigvals(M)).max()) if M.size else 0.0
+        which = (f"neighbour-only delay {ds} tick(s)" if dr == 0
+                 else f"reaction delay {dr} tick(s) and neighbour-only delay {ds} tick(s)")
+        return DelayedStability(True, r < 1, r, f"cyclic car graph, {which}: spectral radius {r:.6g} of the "
+                                f"delayed per-tick map (dimension {M.shape[0]})")
+    return DelayedStability(False, None, None, f"cyclic car graph: the delayed stability is not computed for "
+                            f"more than {dense_cars} cars ({n}; the delayed map is dense, n (d_r + d_s + 2))")

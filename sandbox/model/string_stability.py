@@ -41,6 +41,10 @@ Noise. A car measures each neighbour ``j`` (weight ``w_j``, sum ``W``) with whit
 steady covariance solves the discrete Lyapunov equation ``P = A P A^T + B B^T var(u)``
 (``scipy.linalg.solve_discrete_lyapunov``). For a whole formation: the same with ``L~`` (state
 ``[e, e_v]`` over the cars, each car's own independent measurement noise on each neighbour).
+With delays (``laws.reaction_delay_s``, ``sensing.delay_s``) the noise is drawn afresh every tick
+and added to what the car measures, however old: it still enters the command of the current tick,
+so the same ``B`` drives the delayed per-tick map (``delay.delayed_map``, state ``[e, e_v]`` plus
+the buffered ``sigma``), and the covariance of ``[e, e_v]`` is the leading ``2n x 2n`` block.
 
 Saturation. The command is linear in the initial error, so the largest scale ``s`` of an initial
 error ``(e0, ev0)`` whose linear solution keeps ``|a| <= a_max`` is ``a_max / sup_t |a_unit(t)|``.
@@ -179,25 +183,37 @@ def noise_spread(b: float, k: float, W: float, dt_s: float, substeps: int,
 
 
 def formation_noise_covariance(L_reduced, b: float, k: float, dt_s: float, substeps: int,
-                               sigma_p_m: float, sigma_v_mps: float, weights_squared=None) -> np.ndarray:
+                               sigma_p_m: float, sigma_v_mps: float, weights_squared=None,
+                               reaction_ticks: int = 0, sensing_ticks: int = 0) -> np.ndarray:
     """Steady covariance (2n x 2n, order ``[e, e_v]``) of a formation under measurement noise.
 
     ``x <- A x + [c I; dt I] u`` with ``A = [[I - c k L~, dt I - c b L~], [-dt k L~, I - dt b L~]]``
     (``discrete.tick_map`` with ``mu`` replaced by ``L~``), ``u_i = sum_j w_ij (k n_pij + b n_vij)``
     independent over cars of variance ``s_i (k^2 sigma_p^2 + b^2 sigma_v^2)``; ``s_i = sum_j w_ij^2`` over the
     neighbours car ``i`` measures (leader included), given as ``weights_squared`` (default: the
-    square of the diagonal of L~, one neighbour per car).
+    square of the diagonal of L~, one neighbour per car). With ``reaction_ticks`` or
+    ``sensing_ticks``, ``A`` is :func:`sandbox.model.delay.delayed_map` (dimension
+    ``n (d_r + d_s + 2)``, module docstring) and the result its leading ``2n x 2n`` block.
+    Raises ``ValueError`` when the map is unstable (no steady state).
     """
     L = np.asarray(L_reduced.toarray() if sp.issparse(L_reduced) else L_reduced, dtype=float)
     n = L.shape[0]
     m = int(substeps)
     c = dt_s * dt_s * (m - 1) / (2 * m)
     eye = np.eye(n)
-    A = np.block([[eye - c * k * L, dt_s * eye - c * b * L], [-dt_s * k * L, eye - dt_s * b * L]])
+    if reaction_ticks or sensing_ticks:
+        from sandbox.model.delay import delayed_map
+
+        A = delayed_map(L, b, k, dt_s, m, reaction_ticks, sensing_ticks)
+    else:
+        A = np.block([[eye - c * k * L, dt_s * eye - c * b * L], [-dt_s * k * L, eye - dt_s * b * L]])
+    if A.size and np.abs(np.linalg.eigvals(A)).max() >= 1:
+        raise ValueError("formation_noise_covariance: the per-tick map is unstable (no steady state)")
     s = np.diag(L) ** 2 if weights_squared is None else np.asarray(weights_squared, dtype=float)
-    Bm = np.vstack([c * eye, dt_s * eye])
+    Bm = np.zeros((A.shape[0], n))
+    Bm[:n], Bm[n:2 * n] = c * eye, dt_s * eye
     Q = Bm @ np.diag(s * (k * k * sigma_p_m ** 2 + b * b * sigma_v_mps ** 2)) @ Bm.T
-    return sla.solve_discrete_lyapunov(A, Q)
+    return sla.solve_discrete_lyapunov(A, Q)[:2 * n, :2 * n]
 
 
 # -- saturation ---------------------------------------------------------------------------

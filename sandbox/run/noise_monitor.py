@@ -10,10 +10,12 @@ The prediction is :func:`sandbox.model.string_stability.formation_noise_covarian
 reduced Laplacian of each axis (:func:`sandbox.model.analysis.reduced_laplacian` of the graph at the
 window's first tick) with the axis's gains and, per car, ``sum_j w_ij^2`` over its in-edges
 (:func:`sandbox.model.measurement.squared_in_weights`): the per-tick map of eq. (2) / eq. (4)
-driven by ``u_i = sum_j w_ij (k n_p,ij + b n_v,ij)``, each edge's noise independent. The prediction
-assumes a fixed graph, no dropout and no delay; the summary says when the run had any of them
-(``assumes``), and counts the graph switches inside the window. Formations of more than
-:data:`MAX_PREDICTED_CARS` cars get the measurement only (the covariance is a dense Lyapunov solve).
+driven by ``u_i = sum_j w_ij (k n_p,ij + b n_v,ij)``, each edge's noise independent, with the run's
+reaction and neighbour-only delays in whole ticks (the delayed per-tick map,
+:func:`sandbox.model.delay.delayed_map`). The prediction assumes a fixed graph and no dropout; the
+summary says when the run had dropouts (``assumes``), and counts the graph switches inside the
+window. A state of more than :data:`MAX_PREDICTED_DIM` dimensions (``2n`` without delays, ``n (d_r
++ d_s + 2)`` with them) gets the measurement only (the covariance is a dense Lyapunov solve).
 
 Streams ``metrics/noise/{y,x}_std_m`` (the RMS over cars of the measured std so far) and
 ``metrics/noise/{y,x}_predicted_std_m`` on the recorded frames. Summary key ``noise``.
@@ -33,10 +35,12 @@ from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.spec.scenario import LawSpec, SensingSpec, TimeSpec
 
-__all__ = ["MAX_PREDICTED_CARS", "NoiseObserver", "noise_observers"]
+__all__ = ["MAX_PREDICTED_CARS", "MAX_PREDICTED_DIM", "NoiseObserver", "noise_observers"]
 
 #: Above this many cars the prediction (a dense 2n x 2n discrete Lyapunov solve) is skipped.
 MAX_PREDICTED_CARS = 400
+#: Above this state dimension (``n (d_r + d_s + 2)``) the prediction is skipped.
+MAX_PREDICTED_DIM = 2 * MAX_PREDICTED_CARS
 
 
 def noise_observers(sensing: SensingSpec, laws: LawSpec, time: TimeSpec, sink: Sink | None = None) -> list:
@@ -89,16 +93,27 @@ class NoiseObserver:
         self.end_t_s: float | None = None
         self.ids: np.ndarray | None = None
         self.skipped = ""
+        self.reaction_ticks = round(laws.reaction_delay_s / time.dt_s)
+        self.sensing_ticks = round(sensing.delay_s / time.dt_s)
 
     def _predict(self, axis: str, g: Graph, n: int) -> np.ndarray | None:
         """Per-car predicted variance of the axis's position error (``formation_noise_covariance``)."""
-        if n > MAX_PREDICTED_CARS:
-            self.skipped = f"more than {MAX_PREDICTED_CARS} cars: no prediction (dense Lyapunov solve)"
+        depth = self.reaction_ticks + self.sensing_ticks
+        if n > MAX_PREDICTED_CARS or n * (depth + 2) > MAX_PREDICTED_DIM:
+            self.skipped = (f"more than {MAX_PREDICTED_CARS} cars: no prediction (dense Lyapunov solve)"
+                            if n > MAX_PREDICTED_CARS else
+                            f"{n} cars with {depth} tick(s) of delay: a state of {n * (depth + 2)} > "
+                            f"{MAX_PREDICTED_DIM} dimensions, no prediction (dense Lyapunov solve)")
             return None
         law = self.laws.y if axis == "y" else self.laws.x
         noise = self.sensing.noise
-        P = formation_noise_covariance(reduced_laplacian(g, n), law.b, law.k, self.time.dt_s, self.time.substeps,
-                                       noise.position_m, noise.speed_mps, squared_in_weights(g, n))
+        try:
+            P = formation_noise_covariance(reduced_laplacian(g, n), law.b, law.k, self.time.dt_s,
+                                           self.time.substeps, noise.position_m, noise.speed_mps,
+                                           squared_in_weights(g, n), self.reaction_ticks, self.sensing_ticks)
+        except ValueError:  # the (delayed) per-tick map is unstable: no steady spread to predict
+            self.skipped = f"the {axis} axis's per-tick map with the run's delays is unstable: no steady spread"
+            return None
         return np.diag(P)[:n].copy()
 
     def on_tick(self, view: TickView) -> None:
@@ -133,8 +148,6 @@ class NoiseObserver:
         assumes = []
         if self.sensing.dropout > 0:
             assumes.append(f"no dropout (the run had sensing.dropout = {self.sensing.dropout:g})")
-        if self.sensing.delay_s > 0 or self.laws.reaction_delay_s > 0:
-            assumes.append("no delay (the run had sensing.delay_s or laws.reaction_delay_s)")
         out: dict = {"position_m": noise.position_m, "speed_mps": noise.speed_mps, "settle_s": self.settle_s,
                      "window_s": [self.start_t_s, self.end_t_s], "rule": "second half of the run (t >= duration/2)"}
         if not self.spread:  # the same keys as a measured run (a sweep's one-tick probe lists them), no values
@@ -158,7 +171,11 @@ class NoiseObserver:
             axes[a] = d
         out.update(samples=self.spread["y"].n, axes=axes, assumes=assumes or None,
                    prediction="string_stability.formation_noise_covariance on the nominal reduced Laplacian at "
-                              "the window's first tick, sum_j w_ij^2 per car")
+                              "the window's first tick, sum_j w_ij^2 per car"
+                              + (f", reaction delay {self.reaction_ticks} and neighbour-only delay "
+                                 f"{self.sensing_ticks} tick(s)" if self.reaction_ticks or self.sensing_ticks
+                                 else ""),
+                   delay_ticks={"reaction": self.reaction_ticks, "sensing": self.sensing_ticks})
         if self.skipped:
             out["prediction_skipped"] = self.skipped
         return {"noise": out}

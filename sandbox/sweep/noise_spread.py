@@ -19,8 +19,9 @@ scenario (the ``scenario`` column of a sweep listing its bases, else the one bas
   other at the base's value.
 
 The prediction holds for the graphs it was computed on (a formation at its equilibrium whose graphs
-never switch: the table's ``graph_switches_in_window`` columns say), with no dropout and no delay
-(:attr:`SpreadPrediction.assumes` says when the base has them). Every level of a sweep runs the
+never switch: the table's ``graph_switches_in_window`` columns say) and no dropout
+(:attr:`SpreadPrediction.assumes` says when the base has them); the base's reaction and
+neighbour-only delays are in it (the delayed per-tick map). Every level of a sweep runs the
 same seed, and one Gaussian per edge is drawn and scaled by ``hypot(k sigma_p, b sigma_v)``
 (:func:`sandbox.model.measurement.command_noise`): in a linear loop the measured/predicted ratio is
 then the same at every level, one realisation's sampling error, not a trend with the level.
@@ -62,7 +63,7 @@ class SpreadPrediction(NamedTuple):
     per_speed: dict
     """Axis -> per-car variance for unit speed noise, ``B_i`` [m^2 / (m/s)^2]."""
     assumes: tuple[str, ...]
-    """What the base has that the prediction leaves out (dropout, delays); empty when none."""
+    """What the base has that the prediction leaves out (dropout); empty when none."""
 
     def sigmas(self, level: float) -> tuple[float, float]:
         """(sigma_p [m], sigma_v [m/s]) at a level of the varied key."""
@@ -163,7 +164,7 @@ def predict_spread(meta: dict, group: str = "") -> SpreadPrediction:
     from sandbox.io.scenario import parse_scenario
     from sandbox.model.analysis import analyze_scenario
     from sandbox.model.string_stability import formation_noise_covariance
-    from sandbox.run.noise_monitor import MAX_PREDICTED_CARS
+    from sandbox.run.noise_monitor import MAX_PREDICTED_CARS, MAX_PREDICTED_DIM
     from sandbox.run.tick import initial_state
 
     varied = [k for k in meta.get("params", ()) if k in NOISE_KEYS]
@@ -184,19 +185,24 @@ def predict_spread(meta: dict, group: str = "") -> SpreadPrediction:
     if n > MAX_PREDICTED_CARS:
         raise ValueError(f"{base['path']}: {n} cars; the prediction (a dense Lyapunov solve) is made for at "
                          f"most {MAX_PREDICTED_CARS}")
-    an = analyze_scenario(scn, init)
     dt, m = scn.time.dt_s, scn.time.substeps
+    dr, ds = round(scn.laws.reaction_delay_s / dt), round(scn.sensing.delay_s / dt)
+    if n * (dr + ds + 2) > MAX_PREDICTED_DIM:
+        raise ValueError(f"{base['path']}: {n} cars with {dr + ds} tick(s) of delay; the prediction (a dense "
+                         f"Lyapunov solve) is made for a state of at most {MAX_PREDICTED_DIM} dimensions")
+    an = analyze_scenario(scn, init)
     per_p, per_v = {}, {}
     for axis in AXES:
         law = getattr(scn.laws, axis)
         L, s = _axis_matrices(an["graphs"][axis], init.ids)
-        per_p[axis] = np.diag(formation_noise_covariance(L, law.b, law.k, dt, m, 1.0, 0.0, s))[:n].copy()
-        per_v[axis] = np.diag(formation_noise_covariance(L, law.b, law.k, dt, m, 0.0, 1.0, s))[:n].copy()
+        try:
+            unit = [formation_noise_covariance(L, law.b, law.k, dt, m, sp, sv, s, dr, ds) for sp, sv in ((1, 0), (0, 1))]
+        except ValueError as exc:
+            raise ValueError(f"{base['path']}: axis {axis}: {exc}") from None
+        per_p[axis], per_v[axis] = (np.diag(P)[:n].copy() for P in unit)
     assumes = []
     if scn.sensing.dropout > 0:
         assumes.append(f"no dropout (the base has sensing.dropout = {scn.sensing.dropout:g})")
-    if scn.sensing.delay_s > 0 or scn.laws.reaction_delay_s > 0:
-        assumes.append("no delay (the base has sensing.delay_s or laws.reaction_delay_s)")
     noise = scn.sensing.noise
     return SpreadPrediction(key, float(noise.position_m), float(noise.speed_mps),
                             tuple(int(c) for c in init.ids), per_p, per_v, tuple(assumes))
