@@ -277,3 +277,7 @@ def test_both_delays_on_a_cyclic_graph_are_computed_and_match_simulation():
         rate = (amp[-w:].max() / amp[ticks // 2 - w:ticks // 2].max()) ** (1 / (ticks - ticks // 2))
         assert rate == pytest.approx(got.spectral_radius, abs=2e-5), dr
         assert bool(rate < 1) is stable
+
+    # a delayed map too large for a dense eigen-solve at every switch is not computed, and says why
+    big = delay.delayed_stability(mu, False, CYCLE, b, k, dt, m, 100, 100)
+    assert not big.computed and big.stable is None and "808 > 600 dimensions" in big.detail

@@ -388,6 +388,9 @@ def neighbour_delay_margin_ticks(L_reduced, b: float, k: float, dt_s: float, sub
 
 #: Above this many cars a cyclic graph's neighbour-delayed map is not computed (dense, n (d + 2)).
 NEIGHBOUR_DELAY_DENSE_CARS = 50
+#: Above this dimension ``n (d_r + d_s + 2)`` the delayed map's eigenvalues are not computed (a dense
+#: eigen-solve at each switch of a cyclic graph: 0.2-0.4 s at 600 on this 2-core machine).
+DELAYED_MAP_DENSE_DIM = 600
 
 
 @dataclass(frozen=True)
@@ -409,9 +412,10 @@ def delayed_stability(mus, acyclic: bool, L_reduced, b: float, k: float, dt_s: f
 
     Stages: (1) acyclic car graph (or no neighbour delay): ``N`` is strictly triangular in a
     topological order, so the spectrum is that of the modes ``mus`` (the diagonal of L~) under the
-    reaction delay alone, the roots of (D4) with ``d = d_r``; (2) cyclic graph, reaction delay 0,
-    at most ``dense_cars`` cars: the eigenvalues of :func:`delayed_map` with both delays
-    (dimension ``n (d_r + d_s + 2)``); (3) more cars: not computed (the detail says why).
+    reaction delay alone, the roots of (D4) with ``d = d_r``; (2) cyclic graph of at most
+    ``dense_cars`` cars: the eigenvalues of :func:`delayed_map` with both delays
+    (dimension ``n (d_r + d_s + 2)``, at most :data:`DELAYED_MAP_DENSE_DIM`); (3) otherwise not
+    computed (the detail says why).
     """
     dr, ds = int(reaction_ticks), int(sensing_ticks)
     mu = _modes(mus)
@@ -422,12 +426,14 @@ def delayed_stability(mus, acyclic: bool, L_reduced, b: float, k: float, dt_s: f
         return DelayedStability(True, r < 1, r, f"reaction delay {dr} tick(s): spectral radius {r:.6g} over "
                                 f"{mu.size} distinct mode(s) (roots of (D4)){why}")
     n = int(L_reduced.shape[0])
-    if n <= dense_cars:
+    dim = n * (dr + ds + 2)
+    if n <= dense_cars and dim <= DELAYED_MAP_DENSE_DIM:
         M = delayed_map(L_reduced, b, k, dt_s, substeps, dr, ds)
         r = float(np.abs(np.linalg.eigvals(M)).max()) if M.size else 0.0
         which = (f"neighbour-only delay {ds} tick(s)" if dr == 0
                  else f"reaction delay {dr} tick(s) and neighbour-only delay {ds} tick(s)")
         return DelayedStability(True, r < 1, r, f"cyclic car graph, {which}: spectral radius {r:.6g} of the "
                                 f"delayed per-tick map (dimension {M.shape[0]})")
-    return DelayedStability(False, None, None, f"cyclic car graph: the delayed stability is not computed for "
-                            f"more than {dense_cars} cars ({n}; the delayed map is dense, n (d_r + d_s + 2))")
+    why = (f"more than {dense_cars} cars ({n})" if n > dense_cars
+           else f"a delayed map of {dim} > {DELAYED_MAP_DENSE_DIM} dimensions (n (d_r + d_s + 2))")
+    return DelayedStability(False, None, None, f"cyclic car graph: the delayed stability is not computed for {why}")
