@@ -125,7 +125,7 @@ cars:
   - {id: 2, x_m: 2.0, y_m: 50, vx_mps: 0, vy_mps: 10, x_f: 1, class: two_wheeler}
   - {id: 3, x_m: 2.0, y_m: 20, vx_mps: 0, vy_mps: 10, x_f: 1, class: bus}
 """
-    run = sandbox.Run(sandbox.load_scenario(text), theory=False)
+    run = sandbox.Run(sandbox.load_scenario(text))
     while run.step():
         pass
     st = run.state
@@ -133,4 +133,9 @@ cars:
     two, bus = (SHIPPED_CLASSES[c].length_m for c in ("two_wheeler", "bus"))
     np.testing.assert_allclose([st.leader_y_m - y[0], y[0] - y[1]],
                                [s_e + two, s_e + (bus + two) / 2], atol=1e-3)
-    assert run.summary()["collisions"]["car_car"] == 0
+    summary = run.summary()
+    assert summary["collisions"]["car_car"] == 0
+    # the law monitor's spacing error is against the same per-level targets, not s_e + car.length_m
+    assert summary["law"]["spacing_error_m"] < 1e-3
+    assert "per level" in summary["law"]["target_spacing_source"]
+    np.testing.assert_allclose(summary["law"]["target_spacing_m_per_level"], [s_e + two, s_e + (bus + two) / 2])

@@ -314,7 +314,9 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
         print(f"  theory: {an['detail']}")
     law = summary.get("law")
     if law and "spacing_error_m" in law and an and an.get("applies") is False:  # consensus: the theory line says it
-        print(f"  law: spacing {law['target_spacing_m']:.4g} m ({law['target_spacing_source']}); errors at the end: "
+        target = (f"{law['target_spacing_m']:.4g} m" if law.get("target_spacing_m") is not None else
+                  "per level " + ", ".join(f"{v:.4g}" for v in law.get("target_spacing_m_per_level", ())[:6]) + " m")
+        print(f"  law: spacing {target} ({law['target_spacing_source']}); errors at the end: "
               f"spacing {law['spacing_error_m']:.3g} m, speed {law['speed_error_mps']:.3g} m/s (peaks "
               f"{law['peak_spacing_error_m']:.3g} m, {law['peak_speed_error_mps']:.3g} m/s)"
               + (f"; IDM {law['idm']['verdict']}" if "idm" in law else ""))

@@ -23,7 +23,9 @@ def monitors(scn: Scenario, recorder=None) -> list:
     with a law other than the paper's on either axis, the :class:`LawMonitor` instead (the theorems do not apply)."""
     sink = as_sink(recorder)
     if not uses_consensus(scn.laws):
-        return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink, time=scn.time)]
+        fleet = fleet_for(scn)
+        return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink, time=scn.time,
+                           lengths_m=None if fleet is None else fleet.length_m)]
     return [TheoryMonitor(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s, fleet=fleet_for(scn)),
             *noise_observers(scn.sensing, scn.laws, scn.time, sink),
             StringStabilityObserver(scn.laws, scn.time, sink, sensing_delay_s=scn.sensing.delay_s),
