@@ -6,8 +6,9 @@
 # flat lines metrics/noise/y_predicted_std_m and x_predicted_std_m (the linear prediction); the
 # spacing errors under metrics/ stay a few centimetres wide instead of decaying to zero; the road
 # view's cars jitter around the ghost boxes; no graph switch and no contact in the event log.
-# Try --set sensing.dropout=0.2 (the summary's sensing.dropout gives the measured rate; the
-# prediction then ignores the dropouts and says so), or --set sensing.noise.position_m=1.
+# Try --set sensing.dropout=0.3 (the summary's sensing.dropout gives the measured rate; the
+# prediction then includes the re-split weights' moments: about 0.086 m in Y instead of 0.078), or
+# --set sensing.noise.position_m=1.
 name: noisy_sensing
 description: |
   The steady spread of a formation under sensor noise, against the linear prediction. Four levels

@@ -342,3 +342,112 @@ def test_with_both_delays_the_spread_is_the_delayed_loop_s():
         ratio = np.sqrt(measured.mean() / delayed.mean())
         assert abs(ratio - 1) < 0.12, (axis, ratio)
         assert summ["axes"][axis]["predicted_std_m"] == pytest.approx(np.sqrt(delayed.mean()), rel=1e-6)
+
+
+# -- (e) dropouts in the prediction: the re-split weights' exact moments ---------------------
+
+
+def _moments_by_enumeration(g: Graph, p: float, n: int):
+    """Per car: sources, E[w'], E[w' w'^T], by itertools over the kept sets (the rule of drop_edges)."""
+    import itertools
+
+    out = {}
+    for i in range(n):
+        idx = np.flatnonzero(g.tgt == i)
+        w = g.w[idx]
+        m1, m2 = np.zeros(idx.size), np.zeros((idx.size, idx.size))
+        for kept in itertools.product((False, True), repeat=idx.size):
+            kept = np.array(kept)
+            prob = (1 - p) ** kept.sum() * p ** (idx.size - kept.sum())
+            wk = w if not kept.any() else np.where(kept, w, 0.0) * w.sum() / w[kept].sum()
+            m1 += prob * wk
+            m2 += prob * np.outer(wk, wk)
+        out[i] = (g.src[idx], m1, m2)
+    return out
+
+
+def test_dropout_moments_are_those_of_drop_edges():
+    from sandbox.model.measurement import dropout_moments
+
+    rng = np.random.default_rng(11)
+    g = _random_graph(rng, n_cars=30, n_sources=40)
+    p = 0.3
+    mom = dropout_moments(g, p, 30)
+    ref = _moments_by_enumeration(g, p, 30)
+    assert np.allclose(in_weight(mom.mean, 30), in_weight(g, 30))
+    cov = {i: (src, C) for i, src, C in mom.cov}
+    for i, (src, m1, m2) in ref.items():
+        np.testing.assert_allclose(mom.mean.w[g.tgt == i], m1, rtol=1e-12)
+        assert mom.squared[i] == pytest.approx(np.trace(m2), rel=1e-12)
+        if src.size > 1:
+            np.testing.assert_allclose(cov[i][1], m2 - np.outer(m1, m1), atol=1e-12)
+    # and drop_edges draws them: the sample mean of a car's weights over many ticks
+    car = int(np.argmax(np.bincount(g.tgt, minlength=30)))
+    edges = np.flatnonzero(g.tgt == car)
+    draws = [drop_edges(g, p, rng.random(g.n_edges), 30).graph for _ in range(4000)]
+    sample = np.array([[d.w[(d.tgt == car) & (d.src == s)].sum() for s in g.src[edges]] for d in draws])
+    se = sample.std(axis=0) / np.sqrt(len(sample))
+    assert np.all(np.abs(sample.mean(axis=0) - ref[car][1]) < 5 * se + 1e-12)
+
+
+def _predicted_var_dropout(g: Graph, n: int, p: float) -> np.ndarray:
+    """The mean-square steady variance under dropout, solved in Kronecker form (not by repetition):
+    ``vec P = (A kron A) vec P + sum_i vec(B_i B_i^T) (q0_i + tr(G_i P))``, the per-tick map on the mean
+    graph, ``G_i = sum_jl Cov_jl f_l^T f_j`` with ``f_j`` the row giving ``sigma_i - sigma_j``."""
+    ref = _moments_by_enumeration(g, p, n)
+    L = np.zeros((n, n))
+    s = np.zeros(n)
+    for i, (src, m1, m2) in ref.items():
+        L[i, i] = m1.sum()
+        s[i] = np.trace(m2)
+        for j, w in zip(src, m1):
+            if j < n:
+                L[i, j] -= w
+    eye = np.eye(n)
+    A = np.block([[eye, DT * eye], [-DT * K * L, eye - DT * B * L]])
+    size = 2 * n
+
+    def sigma(i):
+        r = np.zeros(size)
+        r[i], r[n + i] = K, B
+        return r
+
+    M = np.kron(A, A)
+    q0 = s * (K * K * SIGMA_P ** 2 + B * B * SIGMA_V ** 2)
+    rhs = np.zeros(size * size)
+    for i, (src, m1, m2) in ref.items():
+        Bi = np.zeros(size)
+        Bi[n + i] = DT
+        BB = np.outer(Bi, Bi).ravel()
+        rhs += BB * q0[i]
+        C = m2 - np.outer(m1, m1)
+        F = np.array([sigma(i) - (sigma(j) if j < n else 0.0) for j in src])
+        G = F.T @ C @ F  # tr(C F P F^T) = sum(G * P)
+        M += np.outer(BB, G.ravel())
+    P = np.linalg.solve(np.eye(size * size) - M, rhs).reshape(size, size)
+    return np.diag(P)[:n]
+
+
+def test_a_noisy_run_with_dropouts_spreads_as_the_mean_square_moments_predict():
+    """Dropout 0.3 on four cars a level, each seeing the four of the level ahead: the measured Y spread
+    follows the mean-square prediction (well above the nominal one), and the monitor's prediction is it."""
+    scn = parse_scenario(_scenario(seed=3, levels=3, extra_sensing="  dropout: 0.3\n"), "noise.yaml")
+    states, mon = _States(), NoiseObserver(scn.sensing, scn.laws, scn.time)
+    run = Run(scn, observers=[states, mon])
+    g0 = None
+    while run.tick():
+        if g0 is None:
+            g0 = {"y": run.sensed.y, "x": run.sensed.x}
+    out = run.outcome("completed", "", 0.0)
+    assert out.switches["y"] == out.switches["x"] == 0
+    n, t = run.n, np.array(states.t)
+    summ = out.extras["noise"]
+    assert summ["assumes"] is None and "dropout 0.3" in summ["prediction"]
+    for axis, series in (("y", states.gap), ("x", states.x)):
+        predicted = _predicted_var_dropout(g0[axis], n, 0.3)
+        assert summ["axes"][axis]["predicted_std_m"] == pytest.approx(np.sqrt(predicted.mean()), rel=1e-6)
+        measured = np.array(series)[t >= 20.0].var(axis=0)
+        ratio = np.sqrt(measured.mean() / predicted.mean())
+        assert abs(ratio - 1) < 0.12, (axis, ratio)
+        if axis == "y":  # the dropouts matter in Y (four in-edges a car); in X a lone in-edge is never lost
+            assert np.sqrt(predicted.mean() / _predicted_var(g0[axis], n).mean()) > 1.08

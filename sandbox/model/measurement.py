@@ -27,6 +27,16 @@ with noisy ``s_j``, ``u_j`` gains, per target car ``i``,
 (the same ``w_ij`` the law uses, after any dropout). This is the noise model of
 :mod:`sandbox.model.string_stability` (``noise_spread``, ``formation_noise_covariance``), which
 predicts the steady spread from ``sum_j w_ij^2`` per car.
+
+Dropout's moments (:func:`dropout_moments`). The re-split weights ``w'_i`` of a car are random,
+independent over ticks and over cars. Write ``w'_ij = E[w'_ij] + delta_ij``: the law on the
+measured graph is the law on the mean graph plus ``-sum_j delta_ij (sigma_i - sigma_j)``
+(``sigma = k e + b e_v`` in error coordinates; the equilibrium is the same for any weights with the
+in-weight kept), a zero-mean term white in time whose variance ``sum_jl Cov(w'_ij, w'_il) E[(sigma_i -
+sigma_j)(sigma_i - sigma_l)]`` the closed loop's own covariance sets, and the noise term's variance
+becomes ``E[sum_j w'_ij^2] (k^2 sigma_p^2 + b^2 sigma_v^2)``. The moments are exact: an enumeration
+of the ``2^d`` kept sets of each car's ``d`` in-edges with their probabilities ``(1-p)^|S| p^(d-|S|)``
+(the empty set keeps the nominal weights).
 """
 
 from __future__ import annotations
@@ -37,8 +47,11 @@ import numpy as np
 
 from sandbox.model.graphs import Graph, in_weight
 
-__all__ = ["DROPOUT_STREAM", "NOISE_STREAM", "Dropped", "command_noise", "draw_edge_noise", "drop_edges",
-           "noise_term", "squared_in_weights"]
+__all__ = ["DROPOUT_STREAM", "MAX_ENUMERATED_IN_EDGES", "NOISE_STREAM", "DropoutMoments", "Dropped", "command_noise",
+           "draw_edge_noise", "drop_edges", "dropout_moments", "noise_term", "squared_in_weights"]
+
+#: Largest in-degree whose kept sets :func:`dropout_moments` enumerates (``2^d`` of them).
+MAX_ENUMERATED_IN_EDGES = 14
 
 #: Second entropy word of the noise's generator: ``default_rng([seed, NOISE_STREAM])`` (ASCII "noise").
 NOISE_STREAM = 0x6E6F697365
@@ -112,3 +125,56 @@ def squared_in_weights(g: Graph, n_cars: int) -> np.ndarray:
     """``s_i = sum_j w_ij^2`` per car: the variance factor of car ``i``'s noise term
     (``string_stability.formation_noise_covariance``'s ``weights_squared``)."""
     return np.bincount(g.tgt, weights=g.w * g.w, minlength=n_cars)
+
+
+class DropoutMoments(NamedTuple):
+    """The first two moments of each car's re-split in-weights under dropout (module docstring)."""
+
+    mean: Graph
+    """The nominal edges with their mean weights ``E[w'_ij]`` (every car's in-weight unchanged)."""
+    squared: np.ndarray
+    """Per car ``E[sum_j w'_ij^2]``: the noise term's variance factor."""
+    cov: tuple
+    """Per car with two or more in-edges: ``(car, sources (d,), Cov(w'_i) (d, d))``."""
+
+
+def _kept_sets(d: int) -> np.ndarray:
+    """Every subset of ``d`` edges as a boolean row (``2^d`` rows, the empty set first)."""
+    return ((np.arange(2 ** d)[:, None] >> np.arange(d)[None, :]) & 1).astype(bool)
+
+
+def dropout_moments(g: Graph, p: float, n_cars: int) -> DropoutMoments:
+    """Exact mean and covariance of the weights :func:`drop_edges` gives each car at dropout ``p``.
+
+    Raises ``ValueError`` for a car of more than :data:`MAX_ENUMERATED_IN_EDGES` in-edges.
+    """
+    order = np.argsort(g.tgt, kind="stable")
+    tgt = g.tgt[order]
+    starts = np.searchsorted(tgt, np.arange(n_cars + 1))
+    mean_w = g.w.astype(float).copy()
+    squared = np.zeros(n_cars)
+    cov = []
+    for i in range(n_cars):
+        idx = order[starts[i]:starts[i + 1]]
+        d = idx.size
+        if d == 0:
+            continue
+        w = g.w[idx].astype(float)
+        if d == 1:  # a lone in-edge is never lost (a car that misses all keeps them)
+            squared[i] = w[0] * w[0]
+            continue
+        if d > MAX_ENUMERATED_IN_EDGES:
+            raise ValueError(f"car row {i} has {d} in-edges: dropout moments are enumerated for at most "
+                             f"{MAX_ENUMERATED_IN_EDGES}")
+        kept = _kept_sets(d)
+        size = kept.sum(axis=1)
+        prob = (1.0 - p) ** size * p ** (d - size)
+        kept[0] = True  # every edge missed: the nominal weights for the tick
+        kw = np.where(kept, w, 0.0)
+        weights = kw * (w.sum() / kw.sum(axis=1))[:, None]
+        m1 = prob @ weights
+        m2 = weights.T @ (prob[:, None] * weights)
+        mean_w[idx] = m1
+        squared[i] = float(np.trace(m2))
+        cov.append((i, g.src[idx].copy(), m2 - np.outer(m1, m1)))
+    return DropoutMoments(Graph(g.src, g.tgt, mean_w), squared, tuple(cov))

@@ -184,7 +184,7 @@ def noise_spread(b: float, k: float, W: float, dt_s: float, substeps: int,
 
 def formation_noise_covariance(L_reduced, b: float, k: float, dt_s: float, substeps: int,
                                sigma_p_m: float, sigma_v_mps: float, weights_squared=None,
-                               reaction_ticks: int = 0, sensing_ticks: int = 0) -> np.ndarray:
+                               reaction_ticks: int = 0, sensing_ticks: int = 0, weight_cov=()) -> np.ndarray:
     """Steady covariance (2n x 2n, order ``[e, e_v]``) of a formation under measurement noise.
 
     ``x <- A x + [c I; dt I] u`` with ``A = [[I - c k L~, dt I - c b L~], [-dt k L~, I - dt b L~]]``
@@ -194,7 +194,16 @@ def formation_noise_covariance(L_reduced, b: float, k: float, dt_s: float, subst
     square of the diagonal of L~, one neighbour per car). With ``reaction_ticks`` or
     ``sensing_ticks``, ``A`` is :func:`sandbox.model.delay.delayed_map` (dimension
     ``n (d_r + d_s + 2)``, module docstring) and the result its leading ``2n x 2n`` block.
-    Raises ``ValueError`` when the map is unstable (no steady state).
+
+    ``weight_cov``: random weights (dropout, :func:`sandbox.model.measurement.dropout_moments`):
+    per car ``(i, sources, Cov(w'_i))``, with ``L_reduced`` and ``weights_squared`` the mean graph's
+    and ``E[sum_j w'_ij^2]``. The weights' fluctuation adds to car ``i``'s command the white term
+    ``-sum_j delta_ij (sigma_i - sigma_j)`` (own ``sigma`` ``d_r`` ticks old, a car source's ``d_r +
+    d_s``, a non-car source's 0) of variance ``sum_jl Cov_jl f_j P f_l^T``, ``f_j`` the functional
+    of the state giving ``sigma_i - sigma_j``: the covariance solves ``P = A P A^T + B diag(q0 +
+    c(P)) B^T``, by Lyapunov solves repeated until ``P`` stops changing (the mean-square moments,
+    exact for the linear loop). Raises ``ValueError`` when the map is unstable (no steady state)
+    or the repetition does not settle (not mean-square stable).
     """
     L = np.asarray(L_reduced.toarray() if sp.issparse(L_reduced) else L_reduced, dtype=float)
     n = L.shape[0]
@@ -212,8 +221,45 @@ def formation_noise_covariance(L_reduced, b: float, k: float, dt_s: float, subst
     s = np.diag(L) ** 2 if weights_squared is None else np.asarray(weights_squared, dtype=float)
     Bm = np.zeros((A.shape[0], n))
     Bm[:n], Bm[n:2 * n] = c * eye, dt_s * eye
-    Q = Bm @ np.diag(s * (k * k * sigma_p_m ** 2 + b * b * sigma_v_mps ** 2)) @ Bm.T
-    return sla.solve_discrete_lyapunov(A, Q)[:2 * n, :2 * n]
+    q0 = s * (k * k * sigma_p_m ** 2 + b * b * sigma_v_mps ** 2)
+    P = sla.solve_discrete_lyapunov(A, (Bm * q0) @ Bm.T)
+    if len(weight_cov):
+        P = _with_random_weights(A, Bm, q0, P, weight_cov, n, b, k, int(reaction_ticks), int(sensing_ticks))
+    return P[:2 * n, :2 * n]
+
+
+def _sigma_row(size: int, n: int, i: int, age: int, b: float, k: float) -> np.ndarray:
+    """The functional of the (delayed) state giving car ``i``'s ``sigma`` ``age`` ticks ago."""
+    r = np.zeros(size)
+    if age == 0:
+        r[i], r[n + i] = k, b
+    else:
+        r[(age + 1) * n + i] = 1.0
+    return r
+
+
+def _with_random_weights(A, Bm, q0, P, weight_cov, n: int, b: float, k: float, dr: int, ds: int,
+                         rtol: float = 1e-10, max_rounds: int = 200) -> np.ndarray:
+    """The fixed point of ``P = A P A^T + B diag(q0 + c(P)) B^T`` (formation_noise_covariance)."""
+    size = A.shape[0]
+    terms = []
+    for i, sources, C in weight_cov:
+        own = _sigma_row(size, n, int(i), dr, b, k)
+        F = np.array([own - (_sigma_row(size, n, int(j), dr + ds, b, k) if j < n else 0.0) for j in sources])
+        terms.append((int(i), F, np.asarray(C, dtype=float)))
+    for _ in range(max_rounds):
+        q = q0.copy()
+        for i, F, C in terms:
+            q[i] += float(np.sum(C * (F @ P @ F.T)))
+        new = sla.solve_discrete_lyapunov(A, (Bm * q) @ Bm.T)
+        scale = float(np.abs(new).max())
+        if not np.isfinite(scale):
+            break
+        if float(np.abs(new - P).max()) <= rtol * scale:
+            return new
+        P = new
+    raise ValueError("formation_noise_covariance: the covariance under random weights does not settle "
+                     "(the loop is not mean-square stable)")
 
 
 # -- saturation ---------------------------------------------------------------------------

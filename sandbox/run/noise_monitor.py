@@ -12,9 +12,11 @@ window's first tick) with the axis's gains and, per car, ``sum_j w_ij^2`` over i
 (:func:`sandbox.model.measurement.squared_in_weights`): the per-tick map of eq. (2) / eq. (4)
 driven by ``u_i = sum_j w_ij (k n_p,ij + b n_v,ij)``, each edge's noise independent, with the run's
 reaction and neighbour-only delays in whole ticks (the delayed per-tick map,
-:func:`sandbox.model.delay.delayed_map`). The prediction assumes a fixed graph and no dropout; the
-summary says when the run had dropouts (``assumes``), and counts the graph switches inside the
-window. A state of more than :data:`MAX_PREDICTED_DIM` dimensions (``2n`` without delays, ``n (d_r
+:func:`sandbox.model.delay.delayed_map`), and with ``sensing.dropout`` the re-split weights' exact
+moments (:func:`sandbox.model.measurement.dropout_moments`: the mean graph, ``E[sum_j w'_ij^2]``, and
+the weights' fluctuation as a state-dependent white term, ``formation_noise_covariance``'s
+``weight_cov``). The prediction assumes a fixed nominal graph; the summary counts the graph
+switches inside the window. A state of more than :data:`MAX_PREDICTED_DIM` dimensions (``2n`` without delays, ``n (d_r
 + d_s + 2)`` with them) gets the measurement only (the covariance is a dense Lyapunov solve).
 
 Streams ``metrics/noise/{y,x}_std_m`` (the RMS over cars of the measured std so far) and
@@ -29,13 +31,13 @@ import numpy as np
 
 from sandbox.model.analysis import reduced_laplacian
 from sandbox.model.graphs import Graph
-from sandbox.model.measurement import squared_in_weights
+from sandbox.model.measurement import dropout_moments, squared_in_weights
 from sandbox.model.string_stability import formation_noise_covariance
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.spec.scenario import LawSpec, SensingSpec, TimeSpec
 
-__all__ = ["MAX_PREDICTED_CARS", "MAX_PREDICTED_DIM", "NoiseObserver", "noise_observers"]
+__all__ = ["MAX_PREDICTED_CARS", "MAX_PREDICTED_DIM", "NoiseObserver", "noise_observers", "predicted_variance"]
 
 #: Above this many cars the prediction (a dense 2n x 2n discrete Lyapunov solve) is skipped.
 MAX_PREDICTED_CARS = 400
@@ -48,6 +50,22 @@ def noise_observers(sensing: SensingSpec, laws: LawSpec, time: TimeSpec, sink: S
     if not sensing.noise.on or laws.y.model != "consensus" or laws.x.model != "consensus":
         return []
     return [NoiseObserver(sensing, laws, time, sink)]
+
+
+def predicted_variance(g: Graph, n: int, b: float, k: float, dt_s: float, substeps: int, sigma_p_m: float,
+                       sigma_v_mps: float, dropout: float = 0.0, reaction_ticks: int = 0,
+                       sensing_ticks: int = 0) -> np.ndarray:
+    """Per-car steady variance of the position error on the nominal graph ``g`` (module docstring):
+    :func:`formation_noise_covariance` with the delays and, at ``dropout > 0``, the re-split weights'
+    moments. Raises ``ValueError`` when there is no steady state or the moments are not enumerated."""
+    if dropout > 0:
+        mom = dropout_moments(g, dropout, n)
+        g, squared, cov = mom.mean, mom.squared, mom.cov
+    else:
+        squared, cov = squared_in_weights(g, n), ()
+    P = formation_noise_covariance(reduced_laplacian(g, n), b, k, dt_s, substeps, sigma_p_m, sigma_v_mps,
+                                   squared, reaction_ticks, sensing_ticks, cov)
+    return np.diag(P)[:n].copy()
 
 
 class _Spread:
@@ -108,13 +126,11 @@ class NoiseObserver:
         law = self.laws.y if axis == "y" else self.laws.x
         noise = self.sensing.noise
         try:
-            P = formation_noise_covariance(reduced_laplacian(g, n), law.b, law.k, self.time.dt_s,
-                                           self.time.substeps, noise.position_m, noise.speed_mps,
-                                           squared_in_weights(g, n), self.reaction_ticks, self.sensing_ticks)
-        except ValueError:  # the (delayed) per-tick map is unstable: no steady spread to predict
-            self.skipped = f"the {axis} axis's per-tick map with the run's delays is unstable: no steady spread"
+            return predicted_variance(g, n, law.b, law.k, self.time.dt_s, self.time.substeps, noise.position_m,
+                                      noise.speed_mps, self.sensing.dropout, self.reaction_ticks, self.sensing_ticks)
+        except ValueError as exc:  # unstable, not mean-square stable, or too many in-edges to enumerate
+            self.skipped = f"the {axis} axis: {exc}: no steady spread predicted"
             return None
-        return np.diag(P)[:n].copy()
 
     def on_tick(self, view: TickView) -> None:
         if view.t_s < self.settle_s - 1e-9 * max(1.0, self.settle_s):
@@ -145,16 +161,13 @@ class NoiseObserver:
 
     def summary(self) -> dict:
         noise = self.sensing.noise
-        assumes = []
-        if self.sensing.dropout > 0:
-            assumes.append(f"no dropout (the run had sensing.dropout = {self.sensing.dropout:g})")
         out: dict = {"position_m": noise.position_m, "speed_mps": noise.speed_mps, "settle_s": self.settle_s,
                      "window_s": [self.start_t_s, self.end_t_s], "rule": "second half of the run (t >= duration/2)"}
         if not self.spread:  # the same keys as a measured run (a sweep's one-tick probe lists them), no values
             empty = {a: {"measured_std_m": None, "graph_switches_in_window": 0, "quantity": q, "per_car": {},
                          "predicted_std_m": None, "ratio": None}
                      for a, q in (("y", "leader_y - y per car"), ("x", "x per car"))}
-            return {"noise": {**out, "samples": 0, "axes": empty, "assumes": assumes or None}}
+            return {"noise": {**out, "samples": 0, "axes": empty, "assumes": None}}
         axes = {}
         for a in ("y", "x"):
             var = self.spread[a].var()
@@ -169,12 +182,15 @@ class NoiseObserver:
                     rec["predicted_std_m"] = float(math.sqrt(p))
             d["per_car"] = per_car
             axes[a] = d
-        out.update(samples=self.spread["y"].n, axes=axes, assumes=assumes or None,
+        p = self.sensing.dropout
+        out.update(samples=self.spread["y"].n, axes=axes, assumes=None,
                    prediction="string_stability.formation_noise_covariance on the nominal reduced Laplacian at "
                               "the window's first tick, sum_j w_ij^2 per car"
                               + (f", reaction delay {self.reaction_ticks} and neighbour-only delay "
                                  f"{self.sensing_ticks} tick(s)" if self.reaction_ticks or self.sensing_ticks
-                                 else ""),
+                                 else "")
+                              + (f", dropout {p:g} (the re-split weights' exact moments: mean graph, "
+                                 "E[sum_j w'_ij^2] and their fluctuation)" if p > 0 else ""),
                    delay_ticks={"reaction": self.reaction_ticks, "sensing": self.sensing_ticks})
         if self.skipped:
             out["prediction_skipped"] = self.skipped

@@ -19,9 +19,10 @@ scenario (the ``scenario`` column of a sweep listing its bases, else the one bas
   other at the base's value.
 
 The prediction holds for the graphs it was computed on (a formation at its equilibrium whose graphs
-never switch: the table's ``graph_switches_in_window`` columns say) and no dropout
-(:attr:`SpreadPrediction.assumes` says when the base has them); the base's reaction and
-neighbour-only delays are in it (the delayed per-tick map). Every level of a sweep runs the
+never switch: the table's ``graph_switches_in_window`` columns say); the base's reaction and
+neighbour-only delays (the delayed per-tick map) and its dropout (the re-split weights' exact
+moments; the variance stays linear in ``sigma_p^2`` and ``sigma_v^2``) are in it, as in the run's
+own monitor (:func:`sandbox.run.noise_monitor.predicted_variance`). Every level of a sweep runs the
 same seed, and one Gaussian per edge is drawn and scaled by ``hypot(k sigma_p, b sigma_v)``
 (:func:`sandbox.model.measurement.command_noise`): in a linear loop the measured/predicted ratio is
 then the same at every level, one realisation's sampling error, not a trend with the level.
@@ -63,7 +64,7 @@ class SpreadPrediction(NamedTuple):
     per_speed: dict
     """Axis -> per-car variance for unit speed noise, ``B_i`` [m^2 / (m/s)^2]."""
     assumes: tuple[str, ...]
-    """What the base has that the prediction leaves out (dropout); empty when none."""
+    """What the base has that the prediction leaves out; empty (delays and dropout are modelled)."""
 
     def sigmas(self, level: float) -> tuple[float, float]:
         """(sigma_p [m], sigma_v [m/s]) at a level of the varied key."""
@@ -141,20 +142,22 @@ def _num(text) -> float:
         return math.nan
 
 
-def _axis_matrices(triples, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``L~`` (n x n) and ``s_i = sum_j w_ij^2`` of one axis from analyze's ``[source, target, w]``
-    (car ids; the leader is 0, boundary and obstacle nodes are strings: inputs, not cars)."""
+def _axis_graph(triples, ids: np.ndarray):
+    """One axis's graph over car rows from analyze's ``[source, target, w]`` (car ids; the leader is
+    0, boundary and obstacle nodes are strings): cars are rows ``0..n-1``, every other source a node
+    of its own after them (an input, not a car)."""
+    from sandbox.model.graphs import Graph
+
     index = {int(c): i for i, c in enumerate(ids)}
     n = len(index)
-    L = np.zeros((n, n))
-    s = np.zeros(n)
-    for src, tgt, w in triples:
-        i = index[int(tgt)]
-        L[i, i] += w
-        s[i] += w * w
-        if isinstance(src, int) and src in index:
-            L[i, index[src]] -= w
-    return L, s
+    others: dict = {}
+    src, tgt, w = [], [], []
+    for s_, t_, w_ in triples:
+        car = isinstance(s_, int) and s_ in index
+        src.append(index[s_] if car else others.setdefault(s_, n + len(others)))
+        tgt.append(index[int(t_)])
+        w.append(float(w_))
+    return Graph(np.array(src, dtype=np.int64), np.array(tgt, dtype=np.int64), np.array(w)), n
 
 
 def predict_spread(meta: dict, group: str = "") -> SpreadPrediction:
@@ -163,8 +166,7 @@ def predict_spread(meta: dict, group: str = "") -> SpreadPrediction:
     when there is none (not a noise sweep, laws other than consensus, no car, too many cars)."""
     from sandbox.io.scenario import parse_scenario
     from sandbox.model.analysis import analyze_scenario
-    from sandbox.model.string_stability import formation_noise_covariance
-    from sandbox.run.noise_monitor import MAX_PREDICTED_CARS, MAX_PREDICTED_DIM
+    from sandbox.run.noise_monitor import MAX_PREDICTED_CARS, MAX_PREDICTED_DIM, predicted_variance
     from sandbox.run.tick import initial_state
 
     varied = [k for k in meta.get("params", ()) if k in NOISE_KEYS]
@@ -194,15 +196,13 @@ def predict_spread(meta: dict, group: str = "") -> SpreadPrediction:
     per_p, per_v = {}, {}
     for axis in AXES:
         law = getattr(scn.laws, axis)
-        L, s = _axis_matrices(an["graphs"][axis], init.ids)
+        g, _ = _axis_graph(an["graphs"][axis], init.ids)
         try:
-            unit = [formation_noise_covariance(L, law.b, law.k, dt, m, sp, sv, s, dr, ds) for sp, sv in ((1, 0), (0, 1))]
+            per_p[axis], per_v[axis] = (predicted_variance(g, n, law.b, law.k, dt, m, sp, sv, scn.sensing.dropout,
+                                                           dr, ds) for sp, sv in ((1.0, 0.0), (0.0, 1.0)))
         except ValueError as exc:
             raise ValueError(f"{base['path']}: axis {axis}: {exc}") from None
-        per_p[axis], per_v[axis] = (np.diag(P)[:n].copy() for P in unit)
-    assumes = []
-    if scn.sensing.dropout > 0:
-        assumes.append(f"no dropout (the base has sensing.dropout = {scn.sensing.dropout:g})")
+    assumes: list[str] = []
     noise = scn.sensing.noise
     return SpreadPrediction(key, float(noise.position_m), float(noise.speed_mps),
                             tuple(int(c) for c in init.ids), per_p, per_v, tuple(assumes))
