@@ -1,4 +1,4 @@
-"""Issue 14 item 3, delays: ``laws.reaction_delay_s`` and ``sensing.delay_s`` in the decide stage.
+"""Delays: ``laws.reaction_delay_s`` and ``sensing.delay_s`` in the decide stage.
 
 Each run is measured against a prediction made independently of the run: a direct iteration of
 the delayed per-tick map, the sampled delay margin of :mod:`sandbox.model.delay`, and the shifted

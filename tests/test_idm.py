@@ -139,3 +139,10 @@ cars:
     assert summary["law"]["spacing_error_m"] < 1e-3
     assert "per level" in summary["law"]["target_spacing_source"]
     np.testing.assert_allclose(summary["law"]["target_spacing_m_per_level"], [s_e + two, s_e + (bus + two) / 2])
+    # and analyze gives the range of s_e + (L_i + L_j) / 2 over the classes present
+    from sandbox.model.analysis import analyze_scenario
+    from sandbox.run.tick import initial_state
+
+    scn = sandbox.load_scenario(text)
+    cls = analyze_scenario(scn, initial_state(scn, np.random.default_rng(0)))["law"]["idm"]["spacing_with_classes_m"]
+    assert (cls["min"], cls["max"]) == pytest.approx((s_e + two, s_e + bus))

@@ -1,4 +1,4 @@
-"""Issue 15, the input half: every input bounded before work begins, YAML 1.2's core schema exactly,
+"""The input half of hardening: every input bounded before work begins, YAML 1.2's core schema exactly,
 what can be known at load time refused at load time, sweep paths confined, messages that say what
 is wrong (and never echo a foreign file); 'did you mean', --duration dropping events."""
 

@@ -1,4 +1,4 @@
-"""Issue 16 item 5, side by side: a sweep over several base scenarios and the bars per base and law.
+"""Side by side: a sweep over several base scenarios and the bars per base and law.
 
 Two bases (the paper's formation and the dense convoy, by their shipped names) under both laws, cut
 to 20 s of simulated time: four variants, a few seconds on two workers.

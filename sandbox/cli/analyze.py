@@ -92,7 +92,7 @@ def _g(v, fmt: str = ".4g") -> str:
 
 
 def _theory_lines(name: str, d: dict) -> list[str]:
-    """Issue 14 item 5 for one axis: delay margins, string stability, saturation (analysis's dict)."""
+    """Beyond the ideal cars, for one axis: delay margins, string stability, saturation (analysis's dict)."""
     lines = []
     rd = d.get("reaction_delay")
     if rd:
@@ -193,7 +193,10 @@ def run(args) -> int:
     if idm and "error" in idm:
         print(f" IDM: {idm['error']}")
     elif idm:
-        print(f" IDM at v_e = {idm['v_e_mps']:.4g} m/s: gap s_e = {idm['s_e_m']:.4g} m (spacing {idm['spacing_m']:.4g} m); "
+        cls = idm.get("spacing_with_classes_m")
+        spacing = (f"spacing {idm['spacing_m']:.4g} m" if cls is None else
+                   f"spacing s_e + (L_i + L_j)/2 = {cls['min']:.4g}..{cls['max']:.4g} m over the classes")
+        print(f" IDM at v_e = {idm['v_e_mps']:.4g} m/s: gap s_e = {idm['s_e_m']:.4g} m ({spacing}); "
               f"f_s = {idm['f_s']:.4g} 1/s^2, f_dv = {idm['f_dv']:.4g} 1/s, f_v = {idm['f_v']:.4g} 1/s")
         print(f"  string stability (Wilson and Ward 2011, dv = v_ahead - v): f_v^2 - 2 f_dv f_v - 2 f_s = "
               f"{idm['string_condition']:.4g} 1/s^2: {idm['verdict']}")

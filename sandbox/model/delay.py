@@ -1,6 +1,6 @@
 """Delay margins of the consensus laws: reaction delay and neighbour-only (sensing) delay.
 
-Pure numpy/scipy. Issue 14, item 5 ("Theory for each", delay margins).
+Pure numpy/scipy: the delay margins of the cars beyond the paper's ideal ones.
 
 Reaction delay (a car acts on the whole state, its own included, as it was ``tau`` ago). The
 paper's eq. (2) ``dv/dt = -k L y - b L v - k g_y 1`` (eq. (4) for x, with ``k_x, b_x``) becomes,

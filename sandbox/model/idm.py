@@ -178,16 +178,22 @@ def idm_linear_stability(v_e_mps: float, params: Mapping[str, float], car_length
                         f_s > 0 and f_dv - f_v > 0, omega_c, float(gain.max()))
 
 
-def law_analysis(laws, leader_speed_mps: float, car_length_m: float) -> dict:
+def law_analysis(laws, leader_speed_mps: float, car_length_m: float, lengths_m=None) -> dict:
     """What ``analyze`` says about the laws of a scenario (``laws``: its :class:`~sandbox.spec.scenario.LawSpec`):
     which model each axis runs, whether the paper's theorems apply, and for IDM its linear and string
-    stability at the equilibrium behind the leader (Wilson and Ward 2011)."""
+    stability at the equilibrium behind the leader (Wilson and Ward 2011). The stability is that of
+    the bumper gap, whatever the bodies' lengths; with vehicle classes (``lengths_m``, one per car)
+    the centre spacing of a pair is ``s_e + (L_i + L_j) / 2``, given as its range over the classes."""
     models = {"y": laws.y.model, "x": laws.x.model}
     out: dict = {"models": models, "theorems_apply": models == {"y": "consensus", "x": "consensus"}}
     if laws.y.model == "idm":
         try:
             s = idm_linear_stability(leader_speed_mps, dict(laws.y.params), car_length_m)
             out["idm"] = {**s.as_dict(), "params": idm_params(dict(laws.y.params)), "verdict": s.verdict()}
+            if lengths_m is not None and len(lengths_m):
+                lo, hi = float(np.min(lengths_m)), float(np.max(lengths_m))
+                out["idm"]["spacing_with_classes_m"] = {"rule": "s_e + (L_i + L_j) / 2", "min": s.s_e_m + lo,
+                                                        "max": s.s_e_m + hi}
         except ValueError as exc:
             out["idm"] = {"error": str(exc)}
     return out

@@ -1,6 +1,6 @@
 """String stability, noise propagation and the saturation bound of the consensus laws.
 
-Pure numpy/scipy. Issue 14, item 5 ("Theory for each": string stability, noise, saturation).
+Pure numpy/scipy: the theory of the cars beyond the paper's ideal ones (string stability, noise, saturation).
 
 String stability. In the paper's eq. (2) ``dv/dt = -k L y - b L v - k g_y 1`` a car of level
 ``l + 1`` follows the cars of level ``l`` with total in-weight ``W``; when the level moves as one

@@ -109,10 +109,11 @@ def analyze_scenario(scn: Scenario, init: StartState) -> dict:
         if n <= 400 else {"holds": False, "detail": "top-left block of Gamma^T P + P Gamma is zero for every R"},
         "y": cert_y.as_dict(), "x": cert_x.as_dict()}
     # Which law each axis runs; for IDM its linear and string stability (model/idm.py).
-    out["law"] = law_analysis(lw, scn.leader.speed_mps, scn.car.length_m)
-    # Issue 14 item 5: reaction and neighbour delay margins, string stability, saturation, per axis.
+    fleet = fleet_for(scn)
+    out["law"] = law_analysis(lw, scn.leader.speed_mps, scn.car.length_m, None if fleet is None else fleet.length_m)
+    # Beyond the ideal cars: reaction and neighbour delay margins, string stability, saturation, per axis.
     for part, sn, an in ((out, s0, a0), (eqd, sensed, a)):
-        for axis, extra in delay_string_saturation(scn.laws, scn.time, fleet_for(scn), sn, an, n).items():
+        for axis, extra in delay_string_saturation(scn.laws, scn.time, fleet, sn, an, n).items():
             part[axis].update(extra)
     return out
 
