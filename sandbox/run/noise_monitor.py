@@ -16,8 +16,9 @@ reaction and neighbour-only delays in whole ticks (the delayed per-tick map,
 moments (:func:`sandbox.model.measurement.dropout_moments`: the mean graph, ``E[sum_j w'_ij^2]``, and
 the weights' fluctuation as a state-dependent white term, ``formation_noise_covariance``'s
 ``weight_cov``). The prediction assumes a fixed nominal graph; the summary counts the graph
-switches inside the window. A state of more than :data:`MAX_PREDICTED_DIM` dimensions (``2n`` without delays, ``n (d_r
-+ d_s + 2)`` with them) gets the measurement only (the covariance is a dense Lyapunov solve).
+switches inside the window. A state of more than :data:`MAX_PREDICTED_DIM` dimensions (``2n``
+without delays, ``n (d_r + d_s + 2)`` with them) gets the measurement only (the covariance is a
+dense Lyapunov solve).
 
 Streams ``metrics/noise/{y,x}_std_m`` (the RMS over cars of the measured std so far) and
 ``metrics/noise/{y,x}_predicted_std_m`` on the recorded frames. Summary key ``noise``.
