@@ -149,7 +149,9 @@ def test_every_event_of_a_tick_reads_back(tmp_path):
     so inspect's count equals the run summary's (rows on `tick` alone kept one per tick)."""
     from sandbox.io.readback import read_recording
 
-    run = run_scenario(SCENARIOS / "paper_obstacle.yaml", tmp_path, "--no-theory")
+    # 300 s: past the rock that appears at t = 100 s (the tick whose both graphs switch at once) and the
+    # switches of the cars steering round it
+    run = run_scenario(SCENARIOS / "paper_obstacle.yaml", tmp_path, "--no-theory", "--duration", "300")
     rec = read_recording(run.rrd_path)
     switch_events = [e for e in rec.events if e.text.startswith("switch ")]
     sw = run.summary["switches"]
