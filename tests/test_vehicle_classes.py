@@ -29,9 +29,20 @@ QUICK = ROOT / "scenarios" / "quick_convoy.yaml"
 class Events(NullRecorder):
     def __init__(self) -> None:
         self.events: list[tuple[int, str, str]] = []
+        self.series: dict[str, list[tuple[int, float]]] = {}
 
     def event(self, tick, t_s, text, level="INFO"):
         self.events.append((tick, text, level))
+
+    def scalars(self, tick, t_s, values):
+        for name, v in values.items():
+            self.series.setdefault(name, []).append((tick, v))
+
+    def boxes(self, *args, **kwargs):
+        pass
+
+    def ghosts(self, *args, **kwargs):
+        pass
 
 
 def _run(scn, recorder=None):
@@ -127,6 +138,14 @@ def test_hard_brake_saturates_and_the_buses_hit_the_cars_ahead():
     texts = [t for _, t, _ in rec.events]
     assert any(t.startswith("the linear theory stops applying") for t in texts)
     assert any("car 6 (bus) saturates" in t for t in texts)
+    # The recording's time series (every tick recorded here): none saturated before tick 121, all six
+    # cars and buses at once during the braking, the two-wheelers' share 0, the buses' mean share at the
+    # last recorded tick that of the summary (to one tick of the 200).
+    cars = dict(rec.series["saturation/cars"])
+    assert max(v for t, v in cars.items() if t < 121) == 0 and max(cars.values()) == 6
+    assert all(v == 0 for _, v in rec.series["saturation/share/two_wheeler"])
+    assert rec.series["saturation/share/bus"][-1][1] == pytest.approx(sat["per_class"]["bus"]["mean_share"],
+                                                                       abs=1 / 200)
     pairs = sorted((c["a"], c["b"]) for c in out.contacts)
     assert pairs == [(6, 2), (7, 3), (8, 4)] and out.collisions["car_car"] == 3
     assert out.extras["contacts"]["min_gap_m"] < 0  # the guard measured the overlap, per-car sizes

@@ -2,6 +2,9 @@
 the ticks each car spends saturated, and an event when a car starts and stops saturating.
 
 The clipping itself is :func:`sandbox.model.vehicles.saturate` (per axis; its docstring says why).
+On every recorded tick it streams ``metrics/saturation/cars`` (the cars saturated on that tick),
+``metrics/saturation/max_share`` (the largest share of ticks any car has spent saturated so far) and
+``metrics/saturation/share/<class>`` (the class's mean share so far).
 While any car saturates, the closed loop is no longer the linear system the paper's theorems (and
 the theory monitor's predictions) are about: the events say so from the tick that decides the
 commands, so they are exact to the tick, and say when the linear theory applies again.
@@ -13,6 +16,7 @@ import numpy as np
 
 from sandbox.model.vehicles import Fleet, saturate
 from sandbox.run.records import Recorder
+from sandbox.run.sink import as_sink
 
 __all__ = ["SaturationLog"]
 
@@ -23,10 +27,12 @@ MAX_CAR_EVENTS = 200
 class SaturationLog:
     """Clips the commands of one run and keeps its saturation record."""
 
-    def __init__(self, fleet: Fleet, ids: np.ndarray, recorder: Recorder):
+    def __init__(self, fleet: Fleet, ids: np.ndarray, recorder: Recorder, record_every: int = 1):
         self.fleet = fleet
         self.ids = ids
         self.recorder = recorder
+        self.sink = as_sink(recorder)
+        self.every = max(int(record_every), 1)
         n = ids.shape[0]
         self.ticks_x = np.zeros(n, dtype=np.int64)
         self.ticks_y = np.zeros(n, dtype=np.int64)
@@ -57,7 +63,19 @@ class SaturationLog:
         if now.any():
             self.nonlinear_ticks += 1
         self._prev = now
+        if tick % self.every == 0:
+            self._stream(tick, t_s, now)
         return ax_c, ay_c
+
+    def _stream(self, tick: int, t_s: float, now: np.ndarray) -> None:
+        share = self.ticks_any / self.ticks
+        f = self.fleet
+        per_class = np.bincount(f.class_index, weights=share, minlength=len(f.names))
+        counts = np.bincount(f.class_index, minlength=len(f.names))
+        values = {"saturation/cars": float(np.count_nonzero(now)), "saturation/max_share": float(share.max())}
+        values.update({f"saturation/share/{name}": float(per_class[k] / counts[k])
+                       for k, name in enumerate(f.names) if counts[k]})
+        self.sink.scalars(tick, t_s, values)
 
     def _changes(self, tick, t_s, rows, now, ax, ay, sx, sy) -> None:
         f, rec = self.fleet, self.recorder

@@ -242,7 +242,7 @@ class Run:
                            mass_kg=sizes[2], road_width_m=scn.road.width_m, y_min_m=y_lo, y_max_m=y_hi)
         # The laws see each car's body length (LawInput.lengths_m) with classes, car.length_m without.
         self.lengths_m = None if fleet is None else np.asarray(fleet.length_m, dtype=float)
-        self.saturation = (SaturationLog(fleet, init.ids, self.recorder)
+        self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
                            if fleet is not None and fleet.limited else None)
         self.layout = layout = NodeLayout(n, Traffic.obstacle_count(scn.obstacles, scn.events))
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
