@@ -226,6 +226,8 @@ class TheoryMonitor:
         self.delayed = self.reaction_ticks > 0 or self.sensing_ticks > 0
         self._delayed_now: dict[str, DelayedStability] = {}
         self._delayed_worst: dict[str, DelayedStability] = {}
+        self._delayed_cyclic: dict[tuple, DelayedStability] = {}
+        """A cyclic graph's delayed stability (a dense eigen-solve) by axis and graph, computed once."""
         self._v0: float | None = None
         self._figures: dict | None = None  # delay margins, string stability, saturation of the first graphs
         self.ky, self.by, self.kx, self.bx, self.W = laws.y.k, laws.y.b, laws.x.k, laws.x.b, laws.W
@@ -295,9 +297,16 @@ class TheoryMonitor:
         for axis, a in (("y", pair.y), ("x", pair.x)):
             k, b = (self.ky, self.by) if axis == "y" else (self.kx, self.bx)
             g = view.sensed.y if axis == "y" else view.sensed.x
-            L = reduced_laplacian(g, n) if (not a.acyclic and self.sensing_ticks) else None
-            d = delayed_stability(a.laplacian_eigenvalues, a.acyclic, L, b, k, self.dt_s, self.substeps,
-                                  self.reaction_ticks, self.sensing_ticks)
+            if a.acyclic or not self.sensing_ticks:  # from the modes (roots of (D4)): cheap
+                d = delayed_stability(a.laplacian_eigenvalues, a.acyclic, None, b, k, self.dt_s, self.substeps,
+                                      self.reaction_ticks, self.sensing_ticks)
+            else:
+                key = (axis, graph_key(g, view.layout.size))
+                d = self._delayed_cyclic.get(key)
+                if d is None:
+                    d = self._delayed_cyclic[key] = delayed_stability(
+                        a.laplacian_eigenvalues, False, reduced_laplacian(g, n), b, k, self.dt_s, self.substeps,
+                        self.reaction_ticks, self.sensing_ticks)
             self._delayed_now[axis] = d
             worst = self._delayed_worst.get(axis)
             if d.computed and (worst is None or not worst.computed or d.spectral_radius > worst.spectral_radius):
