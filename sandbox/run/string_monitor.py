@@ -8,9 +8,11 @@ when the formation never has more than one level). Every tick it measures, per l
   ``g_y`` in force; a level without cars is skipped and the next gap spans it);
 * the level's speed error ``vbar_l(t) - v0(t)``;
 
-and keeps the peak over time of both. Cost: three ``numpy.bincount`` over the cars (a fourth when
-``g_y`` differs between cars) and a few operations over the levels; no Python per car (0.14 ms alone,
-0.24-0.31 ms inside the default run, a tick at 10,000 cars, about 2 % of that run's 17 ms tick).
+and keeps the peak over time of both. Cost: two ``numpy.bincount`` over the cars (a third when
+``g_y`` differs between cars, one more on the ticks whose levels changed: the level structure is
+kept while sensing reuses its graphs) and a few operations over the levels; no Python per car
+(measured before that cache: 0.14 ms alone, 0.24-0.31 ms inside the default run, a tick at 10,000
+cars, about 2 % of that run's 17 ms tick; about 30 us a tick on the paper's 12 cars now).
 
 Prediction (:mod:`sandbox.model.string_stability`): when every car of level ``l + 1`` follows level
 ``l`` with in-weight ``W``, the level-to-level transfer of positions is
@@ -69,6 +71,10 @@ class StringStabilityObserver:
         self.peak_speed = np.zeros(0)
         self.seen = np.zeros(0, dtype=bool)
         """Levels that had cars on some tick."""
+        self._levels_of = None
+        """The levels array the cached level structure below was built from (the same object while
+        sensing reuses its graphs, see ``SensingCache.reuse``)."""
+        self._structure: tuple | None = None
 
     def _grow(self, n: int) -> None:
         if n > self.peak_gap.size:
@@ -77,37 +83,46 @@ class StringStabilityObserver:
             self.peak_speed = np.concatenate((self.peak_speed, np.zeros(pad)))
             self.seen = np.concatenate((self.seen, np.zeros(pad, dtype=bool)))
 
+    def _level_structure(self, view: TickView, n: int) -> tuple:
+        """``(lv, size, idx, c, span, at)`` of this tick's levels, rebuilt only when they change."""
+        src = view.sensed.levels
+        external = view.external.any()
+        if not external and src is self._levels_of and self._structure is not None:
+            return self._structure
+        lv = np.where(view.external, 0, src) if external else src  # lane-changers are inputs, not members
+        size = n + 1
+        cnt = np.bincount(lv, minlength=size)[:size]
+        idx = np.flatnonzero(cnt[1:]) + 1  # the levels with cars
+        span = np.diff(idx, prepend=0)  # levels each gap spans (1 unless a level is empty)
+        structure = (lv, size, idx, cnt[idx], span, idx - 1)
+        self._levels_of, self._structure = (None, None) if external else (src, structure)
+        if idx.size:
+            self._grow(n)
+            self.seen[idx - 1] = True
+        return structure
+
     def on_tick(self, view: TickView) -> None:
         n = int(view.sensed.n_levels)
         if n < 1:
             return
-        lv = view.sensed.levels
-        if view.external.any():  # lane-changers are external inputs, not members of a level
-            lv = np.where(view.external, 0, lv)
-        st = view.state
-        size = n + 1
-        cnt = np.bincount(lv, minlength=size)[:size]
-        sy = np.bincount(lv, weights=st.y, minlength=size)[:size]
-        sv = np.bincount(lv, weights=st.vy, minlength=size)[:size]
-        idx = np.flatnonzero(cnt[1:]) + 1  # the levels with cars
+        lv, size, idx, c, span, at = self._level_structure(view, n)
         if idx.size == 0:
             return
-        c = cnt[idx]
-        ybar = sy[idx] / c
+        st = view.state
+        ybar = np.bincount(lv, weights=st.y, minlength=size)[idx] / c
+        vbar = np.bincount(lv, weights=st.vy, minlength=size)[idx] / c
         g = view.g_y
         if g.size and (g == g[0]).all():  # one g_y for everyone (the usual case): no per-level mean needed
             gbar = float(g[0])
         else:
-            gbar = np.bincount(lv, weights=g, minlength=size)[:size][idx] / c
-        ahead_y = np.concatenate(([view.leader_y], ybar[:-1]))
-        span = np.diff(idx, prepend=0)  # levels each gap spans (1 unless a level is empty)
+            gbar = np.bincount(lv, weights=g, minlength=size)[idx] / c
+        ahead_y = np.empty_like(ybar)
+        ahead_y[0] = view.leader_y
+        ahead_y[1:] = ybar[:-1]
         err = np.abs(ahead_y - ybar - span * gbar / self.W)
-        verr = np.abs(sv[idx] / c - view.leader_vy)
-        self._grow(n)
-        at = idx - 1
+        verr = np.abs(vbar - view.leader_vy)
         self.peak_gap[at] = np.maximum(self.peak_gap[at], err)
         self.peak_speed[at] = np.maximum(self.peak_speed[at], verr)
-        self.seen[at] = True
         if idx.size > 1 and (view.tick % self.every == 0 or view.last):
             self.sink.scalars(view.tick, view.t_s, {"string/first_level_gap_error_m": float(err[0]),
                                                     "string/last_level_gap_error_m": float(err[-1])})
