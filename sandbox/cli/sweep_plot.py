@@ -226,33 +226,48 @@ def _number(x: float) -> str:
     return repr(float(x))
 
 
-def _delay(args, table: Path, header: list[str], rows: list[dict], broken: int) -> int:
-    """A sweep over ``laws.reaction_delay_s``: the measured onset beside the predicted margins, drawn and printed."""
-    from sandbox.io.figures import delay_onset
-    from sandbox.sweep.onset import DELAY_KEY, build_onset, predict_delay
+def _panels(args, table: Path, header: list[str], rows: list[dict], kind: str, against: str,
+            needed: list[str], example: str, predict, build) -> tuple[dict | None, Path, list]:
+    """The checks and per-base panels a one-key sweep's plot (delay or noise) shares: the options
+    that only a map takes refused, the measured columns required, and per base scenario (the
+    ``scenario`` column, else the one base) ``build(rows, predict(meta, base), base)``."""
     from sandbox.sweep.spec import SCENARIO_COLUMN
 
     for what, v in (("--threshold", args.threshold), ("--axis", args.axis), ("--log", args.log)):
         if v is not None:
-            raise InputError(f"{what} is for a stability map; a reaction-delay sweep is drawn against the delay")
+            raise InputError(f"{what} is for a stability map; a {kind} sweep is drawn against {against}")
     if not rows:
         raise InputError(f"{table}: the table has no rows yet")
-    missing = [c for c in ("growth.rate_per_s", "growth.final_over_initial", "growth.verdict") if c not in header]
+    missing = [c for c in needed if c not in header]
     if missing:
-        raise InputError(f"{table}: a reaction-delay sweep's plot needs the measured figures {', '.join(missing)} "
-                         "(add them to the sweep's measure: list, as scenarios/reaction_delay.sweep.yaml does)")
+        raise InputError(f"{table}: a {kind} sweep's plot needs the measured figures {', '.join(missing)} "
+                         f"(add them to the sweep's measure: list, as {example} does)")
     meta_path = table.parent / "sweep.json"
     meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.exists() else None
-    groups = list(dict.fromkeys(r.get(SCENARIO_COLUMN, "") for r in rows))
     panels = []
-    for g in groups:
+    for g in dict.fromkeys(r.get(SCENARIO_COLUMN, "") for r in rows):
         pred = None
         if meta is not None and not args.no_theory:
             try:
-                pred = predict_delay(meta, g)
+                pred = predict(meta, g)
             except ValueError as exc:
                 raise InputError(str(exc)) from None
-        panels.append(build_onset([r for r in rows if r.get(SCENARIO_COLUMN, "") == g], pred, g))
+        try:
+            panels.append(build([r for r in rows if r.get(SCENARIO_COLUMN, "") == g], pred, g))
+        except ValueError as exc:
+            raise InputError(f"{table}: {exc}") from None
+    return meta, meta_path, panels
+
+
+def _delay(args, table: Path, header: list[str], rows: list[dict], broken: int) -> int:
+    """A sweep over ``laws.reaction_delay_s``: the measured onset beside the predicted margins, drawn and printed."""
+    from sandbox.io.figures import delay_onset
+    from sandbox.sweep.onset import DELAY_KEY, build_onset, predict_delay
+
+    meta, meta_path, panels = _panels(
+        args, table, header, rows, "reaction-delay", "the delay",
+        ["growth.rate_per_s", "growth.final_over_initial", "growth.verdict"],
+        "scenarios/reaction_delay.sweep.yaml", predict_delay, build_onset)
     png = Path(args.png) if args.png else table.parent / "delay_onset.png"
     writable(png, "--png")
     name = meta["sweep"] if meta else table.parent.name
@@ -306,32 +321,10 @@ def _noise(args, table: Path, header: list[str], rows: list[dict], broken: int) 
     """A sweep over one ``sensing.noise`` key: the measured steady spread beside the linear prediction."""
     from sandbox.io.figures import noise_spread
     from sandbox.sweep.noise_spread import AXES, MEASURED, build_spread, predict_spread
-    from sandbox.sweep.spec import SCENARIO_COLUMN
 
-    for what, v in (("--threshold", args.threshold), ("--axis", args.axis), ("--log", args.log)):
-        if v is not None:
-            raise InputError(f"{what} is for a stability map; a noise sweep is drawn against the noise level")
-    if not rows:
-        raise InputError(f"{table}: the table has no rows yet")
-    missing = [MEASURED[a] for a in AXES if MEASURED[a] not in header]
-    if missing:
-        raise InputError(f"{table}: a noise sweep's plot needs the measured figures {', '.join(missing)} "
-                         "(add them to the sweep's measure: list, as scenarios/noisy_sensing.sweep.yaml does)")
-    meta_path = table.parent / "sweep.json"
-    meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.exists() else None
-    groups = list(dict.fromkeys(r.get(SCENARIO_COLUMN, "") for r in rows))
-    panels = []
-    for g in groups:
-        pred = None
-        if meta is not None and not args.no_theory:
-            try:
-                pred = predict_spread(meta, g)
-            except ValueError as exc:
-                raise InputError(str(exc)) from None
-        try:
-            panels.append(build_spread([r for r in rows if r.get(SCENARIO_COLUMN, "") == g], pred, g))
-        except ValueError as exc:
-            raise InputError(f"{table}: {exc}") from None
+    meta, meta_path, panels = _panels(
+        args, table, header, rows, "noise", "the noise level", [MEASURED[a] for a in AXES],
+        "scenarios/noisy_sensing.sweep.yaml", predict_spread, build_spread)
     png = Path(args.png) if args.png else table.parent / "noise_spread.png"
     writable(png, "--png")
     name = meta["sweep"] if meta else table.parent.name
