@@ -317,12 +317,9 @@ def _predicted_var_delayed(g: Graph, n: int, dr: int, ds: int) -> np.ndarray:
     return np.diag(sla.solve_discrete_lyapunov(A, Q))[:n]
 
 
-def test_with_both_delays_the_spread_is_the_delayed_loop_s():
-    """A reaction delay of 3 ticks and a neighbour-only delay of 2 on top: the measured spread follows
-    the delayed closed loop (here well above the undelayed prediction), and the run's monitor predicts it."""
-    text = _scenario(seed=2, extra_sensing="  delay_s: 0.2\n").replace("laws:\n  W: 1.0",
-                                                                      "laws:\n  W: 1.0\n  reaction_delay_s: 0.3")
-    scn = parse_scenario(text, "noise.yaml")
+def _noisy_run(scn):
+    """Run ``scn`` with the noise observer: (run, outcome, the recorded states, the first tick's graphs);
+    the prediction's fixed graph is checked (no switch)."""
     states, mon = _States(), NoiseObserver(scn.sensing, scn.laws, scn.time)
     run = Run(scn, observers=[states, mon])
     g0 = None
@@ -331,6 +328,16 @@ def test_with_both_delays_the_spread_is_the_delayed_loop_s():
             g0 = {"y": run.sensed.y, "x": run.sensed.x}
     out = run.outcome("completed", "", 0.0)
     assert out.switches["y"] == out.switches["x"] == 0
+    return run, out, states, g0
+
+
+def test_with_both_delays_the_spread_is_the_delayed_loop_s():
+    """A reaction delay of 3 ticks and a neighbour-only delay of 2 on top: the measured spread follows
+    the delayed closed loop (here well above the undelayed prediction), and the run's monitor predicts it."""
+    text = _scenario(seed=2, extra_sensing="  delay_s: 0.2\n").replace("laws:\n  W: 1.0",
+                                                                      "laws:\n  W: 1.0\n  reaction_delay_s: 0.3")
+    scn = parse_scenario(text, "noise.yaml")
+    run, out, states, g0 = _noisy_run(scn)
     n, t = run.n, np.array(states.t)
     after = t >= 30.0
     summ = out.extras["noise"]
@@ -432,14 +439,7 @@ def test_a_noisy_run_with_dropouts_spreads_as_the_mean_square_moments_predict():
     """Dropout 0.3 on four cars a level, each seeing the four of the level ahead: the measured Y spread
     follows the mean-square prediction (well above the nominal one), and the monitor's prediction is it."""
     scn = parse_scenario(_scenario(seed=3, levels=3, extra_sensing="  dropout: 0.3\n"), "noise.yaml")
-    states, mon = _States(), NoiseObserver(scn.sensing, scn.laws, scn.time)
-    run = Run(scn, observers=[states, mon])
-    g0 = None
-    while run.tick():
-        if g0 is None:
-            g0 = {"y": run.sensed.y, "x": run.sensed.x}
-    out = run.outcome("completed", "", 0.0)
-    assert out.switches["y"] == out.switches["x"] == 0
+    run, out, states, g0 = _noisy_run(scn)
     n, t = run.n, np.array(states.t)
     summ = out.extras["noise"]
     assert summ["assumes"] is None and "dropout 0.3" in summ["prediction"]
