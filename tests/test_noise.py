@@ -137,9 +137,8 @@ def test_the_run_s_one_draw_per_edge_has_the_variance_of_the_two_draw_definition
 # -- (c) a noisy run against the linear prediction --------------------------------------------
 
 
-def _predicted_var(g: Graph, n: int) -> np.ndarray:
-    """Per-car steady variance of the position error: ``P = A P A^T + Q`` for the explicit per-tick map
-    ``q += dt v; v += dt (-k L~ q - b L~ v + u)``, ``u_i`` of variance ``sum_j w_ij^2 (k^2 sp^2 + b^2 sv^2)``."""
+def _laplacian_and_squares(g: Graph, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The reduced Laplacian L~ (car rows and columns) and ``s_i = sum_j w_ij^2``, written out edge by edge."""
     L = np.zeros((n, n))
     s = np.zeros(n)
     for j, i, w in zip(g.src, g.tgt, g.w):
@@ -147,6 +146,13 @@ def _predicted_var(g: Graph, n: int) -> np.ndarray:
         s[i] += w * w
         if j < n:
             L[i, j] -= w
+    return L, s
+
+
+def _predicted_var(g: Graph, n: int) -> np.ndarray:
+    """Per-car steady variance of the position error: ``P = A P A^T + Q`` for the explicit per-tick map
+    ``q += dt v; v += dt (-k L~ q - b L~ v + u)``, ``u_i`` of variance ``sum_j w_ij^2 (k^2 sp^2 + b^2 sv^2)``."""
+    L, s = _laplacian_and_squares(g, n)
     eye = np.eye(n)
     A = np.block([[eye, DT * eye], [-DT * K * L, eye - DT * B * L]])
     Bu = np.vstack([np.zeros((n, n)), DT * eye])
@@ -281,13 +287,7 @@ def _predicted_var_delayed(g: Graph, n: int, dr: int, ds: int) -> np.ndarray:
     """:func:`_predicted_var` with the delays, on a state of past positions and speeds (not the module's
     buffer of ``sigma``): ``[q_t, v_t, q_{t-1}, v_{t-1}, ..., q_{t-D}, v_{t-D}]``, ``D = dr + ds``; the command
     ``a = -k (D q_{t-dr} - N q_{t-dr-ds}) - b (D v_{t-dr} - N v_{t-dr-ds}) + u``, the noise fresh every tick."""
-    L = np.zeros((n, n))
-    s = np.zeros(n)
-    for j, i, w in zip(g.src, g.tgt, g.w):
-        L[i, i] += w
-        s[i] += w * w
-        if j < n:
-            L[i, j] -= w
+    L, s = _laplacian_and_squares(g, n)
     Dw = np.diag(np.diag(L))
     N = Dw - L
     depth = dr + ds

@@ -226,6 +226,15 @@ def _number(x: float) -> str:
     return repr(float(x))
 
 
+def _draw(draw, panels, png: Path, title: str) -> None:
+    """``draw(panels, png, title=title)``, or exit 2 saying how to get matplotlib."""
+    try:
+        draw(panels, png, title=title)
+    except ImportError:
+        raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
+                         "pip install '.[figures]' (or pip install matplotlib)") from None
+
+
 def _panels(args, table: Path, header: list[str], rows: list[dict], kind: str, against: str,
             needed: list[str], example: str, predict, build) -> tuple[dict | None, Path, list]:
     """The checks and per-base panels a one-key sweep's plot (delay or noise) shares: the options
@@ -273,11 +282,7 @@ def _delay(args, table: Path, header: list[str], rows: list[dict], broken: int) 
     name = meta["sweep"] if meta else table.parent.name
     title = (f"{name}: reaction delay, {len(rows)} runs\nmeasured = the speed-error envelope's trend; "
              "predicted = sandbox/model/delay.py on the base scenario's modes")
-    try:
-        delay_onset(panels, png, title=title)
-    except ImportError:
-        raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
-                         "pip install '.[figures]' (or pip install matplotlib)") from None
+    _draw(delay_onset, panels, png, title)
     print(f"{png}: growth rate and final/initial error against {DELAY_KEY}, {len(rows)} runs")
     for d in panels:
         lead = f"  {d.group}: " if d.group else "  "
@@ -331,11 +336,7 @@ def _noise(args, table: Path, header: list[str], rows: list[dict], broken: int) 
     key = panels[0].key
     title = (f"{name}: steady spread against {key}, {len(rows)} runs\nmeasured = each car's std over the second "
              "half, RMS over cars; predicted = formation_noise_covariance on the base's initial graphs")
-    try:
-        noise_spread(panels, png, title=title)
-    except ImportError:
-        raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
-                         "pip install '.[figures]' (or pip install matplotlib)") from None
+    _draw(noise_spread, panels, png, title)
     print(f"{png}: steady std of the Y gap to the leader and of x against {key}, {len(rows)} runs")
     for d in panels:
         lead = f"  {d.group}: " if d.group else "  "
