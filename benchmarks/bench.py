@@ -60,6 +60,51 @@ from sandbox.run.tick import STAGES, simulate
 LATERAL_M = 4.0  # g_x: lateral spacing inside a level
 GAP_M = 10.0  # g_y / W: level gap
 WORKLOADS = ("steady", "switching")
+#: Open-road workload: the formation's speed [m/s] (heads follow virtual leaders at it) and its levels per size.
+OPEN_SPEED_MPS = 5.0
+
+
+def _open_levels(n: int) -> tuple[int, int]:
+    """``(levels, per_level)`` of the open workload's formation of ``n`` cars."""
+    per = {1000: 25, 10000: 100}.get(n) or max(1, int(round(math.sqrt(n))))
+    assert n % per == 0, (n, per)
+    return n // per, per
+
+
+def open_scenario_text(n: int, ticks: int, record_every: int, *, closed: bool = False, dt_s: float = 0.1) -> str:
+    """The open-road workload: the steady workload's laws and spacing (10 m x 4 m) on a road that starts
+    filled with ``n`` cars (a formation from y = 3 m to the exit) and takes in, at y = 0, what leaves past
+    the exit: demand at the formation's own flow (``per_level`` cars per level gap at the formation's speed,
+    fixed headways, one lateral slot per formation column), so inflow = outflow from the first tick and
+    about ``n`` cars stay on the road. ``closed``: the same formation without exit and demand (the closed
+    platoon of the same size)."""
+    levels, per = _open_levels(n)
+    v = OPEN_SPEED_MPS
+    width = LATERAL_M * (per + 1)
+    length = levels * GAP_M + 3.0  # the formation's last level is at y = 3 m (car length), its first at the exit
+    rate = per * v / GAP_M * 3600.0
+    slots = ", ".join(f"{LATERAL_M * (k + 1):g}" for k in range(per))
+    road = (f"{{width_m: {width}, boundary: left}}" if closed
+            else f"{{width_m: {width}, boundary: left, length_m: {length:g}}}")
+    demand = ("" if closed else
+              f"demand:\n  - {{rate_veh_per_h: {rate:g}, headway: fixed, speed_mps: {v}, x_m: [{slots}]}}\n")
+    return f"""
+name: bench_{'closed' if closed else 'open'}_{n}
+seed: 1
+time: {{dt_s: {dt_s}, substeps: 1, duration_s: {ticks * dt_s:.6f}, record_every: {record_every}}}
+road: {road}
+car: {{length_m: 3.0, width_m: 1.5, mass_kg: 1000}}
+leader: {{speed_mps: {v}}}
+sensing:
+  y: {{cone_deg: 120, range_m: {1.5 * GAP_M}}}
+  x: {{cone_deg: 180, range_m: {1.5 * LATERAL_M}}}
+  level_tol_m: 1.0
+laws:
+  W: 1.0
+  y: {{b: 0.4, k: 0.001, g_m: {GAP_M}}}
+  x: {{b: 0.4, k: 0.001, g_m: {LATERAL_M}}}
+formation: {{levels: {levels}, per_level: {per}, jitter_m: 0.3, jitter_mps: 0.05}}
+{demand}"""
 
 
 def _per_level(n: int, workload: str) -> int:

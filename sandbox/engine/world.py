@@ -191,24 +191,22 @@ class World:
 
     @property
     def capacity(self) -> int:
-        """Slots built so far (active or free)."""
+        """Slots so far (active or free; a slot's body is built when a car first takes it)."""
         return len(self._slot_body)
 
     def _grow(self) -> None:
-        """Double the slots (at least one): bodies and boxes built now, outside the space."""
+        """Double the slots (at least one). A new slot's body and box are built when a car first takes it
+        (:meth:`enter`), so a doubling costs no body at once: O(1) per entry, not a spike of n bodies."""
         old = self.capacity
         new = max(1, 2 * old)
         w, ln, m = self._default
-        for s in range(old, new):
-            body = pymunk.Body(m, math.inf)
-            self._slot_body.append(body)
-            self._slot_shape.append(self._box(body, (w, ln), 0))
+        self._slot_body.extend([None] * (new - old))
+        self._slot_shape.extend([None] * (new - old))
         self._slot_w = np.concatenate((self._slot_w, np.full(new - old, w)))
         self._slot_l = np.concatenate((self._slot_l, np.full(new - old, ln)))
         self._slot_m = np.concatenate((self._slot_m, np.full(new - old, m)))
         self._slot_car = np.concatenate((self._slot_car, np.full(new - old, -1, dtype=np.int64)))
-        self._slot_bid = np.concatenate((self._slot_bid, np.array([b.id for b in self._slot_body[old:]],
-                                                                   dtype=np.uintp)))
+        self._slot_bid = np.concatenate((self._slot_bid, np.zeros(new - old, dtype=np.uintp)))
         self._free.extend(range(new - 1, old - 1, -1))  # lowest slot first
         if 10 * new > self._hash_count:
             # The hash's cell count follows the slots (O(n) once per doubling: amortised O(1)).
@@ -237,7 +235,12 @@ class World:
         car_id = self._next_id
         self._next_id += 1
         body = self._slot_body[slot]
-        if w != self._slot_w[slot] or ln != self._slot_l[slot]:
+        if body is None:  # a slot's first car: its body and box now
+            body = self._slot_body[slot] = pymunk.Body(m, math.inf)
+            self._slot_shape[slot] = shape = self._box(body, (w, ln), car_id)
+            self._slot_w[slot], self._slot_l[slot] = w, ln
+            self._slot_bid[slot] = body.id
+        elif w != self._slot_w[slot] or ln != self._slot_l[slot]:
             shape = self._box(body, (w, ln), car_id)
             self._slot_shape[slot] = shape
             self._slot_w[slot], self._slot_l[slot] = w, ln
@@ -290,6 +293,11 @@ class World:
     def counts(self) -> FleetCounts:
         """Cars entered, left and active (``entered == left + active``)."""
         return FleetCounts(self._entered, self._left, self._entered - self._left)
+
+    def sync(self) -> None:
+        """Compact the rows now (after entries and exits): ``car_widths_m``, ``car_lengths_m`` and ``mass_kg``
+        are then the active rows'. Reads and steps do this themselves."""
+        self._sync()
 
     def _sync(self) -> None:
         """Compact the rows after entries and exits (once per tick with a change)."""

@@ -47,7 +47,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ["BLOCK", "DEMAND_STREAM", "HEADWAYS", "Demand", "DemandCounts", "DemandSource", "DemandSpec",
-           "Insertion", "NearCars", "Spacing", "fits", "mean_headway_s"]
+           "Insertion", "NearCars", "Spacing", "fits", "fits_each", "mean_headway_s"]
 
 #: Second entropy word of every source's generators: ``default_rng([seed, DEMAND_STREAM, i, k])`` (ASCII "dem").
 DEMAND_STREAM = 0x64656D
@@ -154,6 +154,22 @@ class NearCars(NamedTuple):
                         np.append(self.width_m, width_m))
 
 
+def fits_each(xs_m: np.ndarray, y_m: float, length_m: float, width_m: float, speed_mps: float, near: NearCars,
+              spacing: Spacing) -> np.ndarray:
+    """:func:`fits` for candidates at each of ``xs_m`` (one line across the road) at once: a bool per candidate
+    (one vectorised test over candidates x cars near the entry, not one call per lateral slot)."""
+    xs = np.asarray(xs_m, dtype=float)
+    if near.x_m.size == 0:
+        return np.ones(xs.shape[0], dtype=bool)
+    adx = np.abs(near.x_m[None, :] - xs[:, None])
+    lateral = adx < 0.5 * (width_m + near.width_m)
+    ady = np.abs(near.y_m - y_m)
+    along = ady < spacing.required_m(speed_mps, length_m, near.length_m)
+    if spacing.cone_tan > 0:
+        lateral |= (ady > spacing.level_tol_m) & (adx <= ady * spacing.cone_tan)
+    return ~np.any(lateral & along, axis=1)
+
+
 def fits(x_m: float, y_m: float, length_m: float, width_m: float, speed_mps: float, near: NearCars,
          spacing: Spacing) -> bool:
     """Whether a candidate at ``(x_m, y_m)`` conflicts with no car of ``near`` (vectorised over ``near``)."""
@@ -239,6 +255,7 @@ class DemandSource:
         self._next_s = self._draw_after(spec.from_s)
         self._queue: deque[tuple[float, int, float]] = deque()
         self._slot = 0
+        self._slots_x = np.zeros(0) if spec.x_m is None else np.asarray(spec.x_m, dtype=float)
         self.demanded = 0
         self.inserted = 0
         self._max_wait_s = 0.0
@@ -285,12 +302,11 @@ class DemandSource:
                 chosen = x if fits(x, y, length, width, spec.speed_mps, near, spacing) else None
             else:
                 chosen = None
-                n = len(spec.x_m)
-                for j in range(n):
-                    slot = (self._slot + j) % n
-                    if fits(spec.x_m[slot], y, length, width, spec.speed_mps, near, spacing):
-                        chosen, self._slot = spec.x_m[slot], (slot + 1) % n
-                        break
+                n = self._slots_x.shape[0]
+                ok = fits_each(self._slots_x, y, length, width, spec.speed_mps, near, spacing)
+                if ok.any():  # the first slot that fits, counting round from the one after the last used
+                    slot = (self._slot + int(np.argmax(np.roll(ok, -self._slot)))) % n
+                    chosen, self._slot = spec.x_m[slot], (slot + 1) % n
             if chosen is None:
                 break
             self._queue.popleft()

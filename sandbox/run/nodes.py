@@ -25,6 +25,7 @@ class NodeValues:
     def __init__(self, layout: NodeLayout, x_f: np.ndarray, road_width_m: float, g_x_m: float):
         size = layout.size
         self.layout = layout
+        self.road_width_m, self.g_x_m = road_width_m, g_x_m
         self.x = np.zeros(size)
         self.y = np.zeros(size)
         self.vx = np.zeros(size)
@@ -34,6 +35,33 @@ class NodeValues:
         # Boundary cars: the left wall is x_f = 0, the right one the road width in units of g_x.
         self.xf[layout.rights] = right_boundary_xf(road_width_m, g_x_m)
         self.x[layout.rights] = road_width_m
+        self._bufs: np.ndarray | None = None
+        """(5, capacity) buffers behind x, y, vx, vy, xf once the fleet has changed (:meth:`follow`)."""
+        self.follows = 0
+        """Fleet changes followed in place (the arrays are never rebuilt for one)."""
+
+    def follow(self, layout: NodeLayout, x_f: np.ndarray) -> None:
+        """The node arrays of a new fleet's ``layout`` (an open road, after cars entered or left), in place: the
+        arrays become views of buffers with room to spare (doubled when outgrown, so O(1) amortised
+        allocation per entry) and hold what a fresh :class:`NodeValues` of ``layout`` holds where it is read:
+        the cars' x_f, the boundary cars' x (walls) and x_f, zero x speed of every node that is no car
+        (the X law reads the boundary cars' vx). The cars' and the leaders' values are the graphs stage's,
+        every tick. No obstacles (an open road has none)."""
+        assert layout.n_obstacles == 0, "an open road has no obstacles"
+        size = layout.size
+        if self._bufs is None or self._bufs.shape[1] < size:
+            self._bufs = np.zeros((5, max(size, 2 * (self._bufs.shape[1] if self._bufs is not None else size))))
+        b = self._bufs
+        self.layout = layout
+        self.x, self.y, self.vx, self.vy, self.xf = b[0, :size], b[1, :size], b[2, :size], b[3, :size], b[4, :size]
+        n = layout.n_cars
+        self.x[n:] = 0.0
+        self.x[layout.rights] = self.road_width_m
+        self.vx[n:] = 0.0
+        self.xf[:n] = x_f
+        self.xf[n:] = 0.0
+        self.xf[layout.rights] = right_boundary_xf(self.road_width_m, self.g_x_m)
+        self.follows += 1
 
     def fill(self, st: WorldState, sensed: Sensed, leader_y: float, v0: float) -> None:
         lay = self.layout

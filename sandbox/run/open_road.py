@@ -26,7 +26,10 @@ from sandbox.model.demand import Demand, DemandSpec, NearCars, Spacing
 from sandbox.model.graphs import NodeLayout, make_graph
 from sandbox.model.idm import IDM_DEFAULTS
 from sandbox.model.sensing import Sensed
+from sandbox.model.state import WorldState
+from sandbox.model.vehicles import DEFAULT_CLASS, Fleet, saturate
 from sandbox.spec.scenario import Scenario
+from sandbox.spec.vehicles import VehicleClass
 
 __all__ = ["NOT_COMPUTED", "OpenRoad", "fill_virtual_leaders", "open_layout", "with_virtual_leaders"]
 
@@ -46,41 +49,107 @@ def _spacing(scn: Scenario) -> Spacing:
 
 
 class OpenRoad:
-    """The demand, the exit and the fleet's record of one open-road run."""
+    """The demand, the exit and the fleet's record of one open-road run.
+
+    Per-car values are arrays over the current car rows (ascending ids: the cars still on the road in their
+    order, then the cars that entered this tick, whose ids are the highest): each car's class, x_f and entry
+    time. A change compacts them once per tick with a change (a vectorised gather), nothing per car in
+    Python but the exits' and entries' own records; :attr:`kept_rows` and :attr:`new_ids` say how the rows
+    moved (:meth:`sandbox.run.tick.Pipeline._follow_fleet`).
+    """
 
     CLASS = "car"
-    """The one class name of an open road's cars (vehicle classes on open roads: not yet)."""
+    """The class name of an open road's cars when no car and no source names a class (``car:``'s body)."""
 
-    def __init__(self, scn: Scenario, first_ids: np.ndarray, first_xf: np.ndarray, recorder):
+    def __init__(self, scn: Scenario, first_ids: np.ndarray, first_xf: np.ndarray, recorder,
+                 fleet: Fleet | None = None):
         self.length_m = float(scn.road.length_m)
         self.v_free = scn.leader.speed_mps
         self.recorder = recorder
         self.spacing = _spacing(scn)
         self.car_length_m, self.car_width_m = scn.car.length_m, scn.car.width_m
-        specs = [DemandSpec(rate_veh_per_h=d.rate_veh_per_h, speed_mps=self.v_free if d.speed_mps is None else d.speed_mps,
-                            headway=d.headway, from_s=d.from_s, until_s=math.inf if d.until_s is None else d.until_s,
-                            x_m=d.x_m, vehicle_class=self.CLASS) for d in scn.demand]
-        self.demand = Demand(specs, scn.seed, {self.CLASS: (self.car_length_m, self.car_width_m)}, 0.0,
-                             scn.road.width_m)
+        # Vehicle classes: the initial fleet's (sandbox.model.vehicles.fleet_for), then each source's class or
+        # mix; a source that names none takes car.class, else car:'s own body.
+        table = {c.name: c for c in scn.vehicle_classes}
+        named = any(d.vehicle_class or d.mix for d in scn.demand) or fleet is not None or scn.car.vehicle_class
+        plain = VehicleClass(name=DEFAULT_CLASS if named else self.CLASS, length_m=scn.car.length_m,
+                             width_m=scn.car.width_m, mass_kg=scn.car.mass_kg)
+        if scn.car.vehicle_class:
+            plain = table[scn.car.vehicle_class]
+        self.classes: list[VehicleClass] = []
+        self._index: dict[str, int] = {}
+
+        def use(c: VehicleClass) -> int:
+            if c.name not in self._index:
+                self._index[c.name] = len(self.classes)
+                self.classes.append(c)
+            return self._index[c.name]
+
+        if fleet is not None:
+            for name in fleet.names:
+                use(table.get(name, plain) if name != DEFAULT_CLASS else plain)
+            first_class = np.array([self._index[fleet.names[k]] for k in fleet.class_index], dtype=np.int64)
+        else:
+            first_class = np.full(first_ids.shape[0], use(plain), dtype=np.int64)
+        specs = []
+        for d in scn.demand:
+            if d.mix:
+                for name, _ in d.mix:
+                    use(table[name])
+                one = None
+            else:
+                one = use(table[d.vehicle_class] if d.vehicle_class else plain)
+            specs.append(DemandSpec(rate_veh_per_h=d.rate_veh_per_h,
+                                    speed_mps=self.v_free if d.speed_mps is None else d.speed_mps,
+                                    headway=d.headway, from_s=d.from_s,
+                                    until_s=math.inf if d.until_s is None else d.until_s, x_m=d.x_m,
+                                    vehicle_class=None if one is None else self.classes[one].name, mix=d.mix))
+        cl = self.classes
+        self.names = tuple(c.name for c in cl)
+        self._col = {key: np.array([getattr(c, key) for c in cl], dtype=float)
+                     for key in ("length_m", "width_m", "mass_kg", "max_accel_mps2", "max_brake_mps2",
+                                 "max_lateral_accel_mps2")}
+        self.limited = bool(fleet is not None and fleet.limited) or not all(
+            math.isinf(getattr(c, k)) for c in cl for k in ("max_accel_mps2", "max_brake_mps2",
+                                                            "max_lateral_accel_mps2"))
+        self.demand = Demand(specs, scn.seed, {c.name: (c.length_m, c.width_m) for c in cl}, 0.0, scn.road.width_m)
         self.n0 = int(first_ids.shape[0])
         self.first_ids = np.asarray(first_ids, dtype=np.int64)
         # Entered cars are numbered above every id of the scenario (ids start at 1, as the paper's).
         self.offset = max(int(self.first_ids.max(initial=0)) + 1, 1)
-        self.reach_m = float(np.max(self.spacing.required_m(max((d.speed_mps for d in specs), default=0.0),
-                                                            self.car_length_m, np.array([self.car_length_m])))
-                             + self.car_length_m)
-        self.entered = self.n0
-        self.left = 0
-        self.entered_at: dict[int, float] = {int(i): 0.0 for i in self.first_ids}
-        self.travel_s: list[float] = []
-        self.g_x = scn.laws.x.g_m
-        self.xf: dict[int, float] = {int(i): float(v) for i, v in zip(self.first_ids, first_xf)}
+        top = max((d.speed_mps for d in specs), default=0.0)
+        longest = float(self._col["length_m"].max())
+        self.reach_m = float(np.max(self.spacing.required_m(top, longest, np.array([longest])))) + longest
+        k = len(cl)
+        self.entered_k = np.bincount(first_class, minlength=k).astype(np.int64)
+        self.left_k = np.zeros(k, dtype=np.int64)
+        self.travel_k: list[list[np.ndarray]] = [[] for _ in range(k)]
+        # Per row (the cars on the road now, in row order): class, x_f, entry time.
+        self.row_class = first_class
+        self.row_xf = np.asarray(first_xf, dtype=float).copy()
         """Each car's x_f: an entering car's is where it entered (x / g_x), so it keeps its place across."""
+        self.row_t_in = np.zeros(self.n0)
+        self.g_x = scn.laws.x.g_m
         self.half_s = scn.time.duration_s / 2
         self.at_half: list | None = None
         """Each source's counts at half the run's duration (the backlog test of a capacity)."""
         self.changes = 0
         """Ticks on which the fleet changed (each a graph switch of the whole layout)."""
+        self.kept_rows = np.arange(self.n0)
+        """Rows (before the last change) of the cars still on the road after it, in order."""
+        self.new_ids = np.zeros(0, dtype=np.int64)
+        """Car ids of the cars the last change let in (rows after the kept ones)."""
+        self.state_after: WorldState | None = None
+        """The cars' state after the last change (what the next snapshot reads: nothing moves in between)."""
+        self.saturated_car_ticks = np.zeros(k, dtype=np.int64)
+
+    @property
+    def entered(self) -> int:
+        return int(self.entered_k.sum())
+
+    @property
+    def left(self) -> int:
+        return int(self.left_k.sum())
 
     def car_ids(self, world_ids: np.ndarray) -> np.ndarray:
         """The run's car ids of world ids (ascending stays ascending)."""
@@ -95,48 +164,86 @@ class OpenRoad:
         wids = world.ids
         gone = np.flatnonzero(st.y > self.length_m)
         for r in gone:
-            cid = int(self.car_ids(wids[r: r + 1])[0])
             world.leave(int(wids[r]))
-            self.travel_s.append(t_s - self.entered_at.pop(cid, 0.0))
-            self.xf.pop(cid, None)
-        self.left += int(gone.size)
+        if gone.size:
+            k_gone = self.row_class[gone]
+            tt = t_s - self.row_t_in[gone]
+            self.left_k += np.bincount(k_gone, minlength=len(self.classes))
+            for k in np.unique(k_gone):
+                self.travel_k[k].append(tt[k_gone == k])
         keep = np.ones(st.y.shape[0], dtype=bool)
         keep[gone] = False
         near_rows = np.flatnonzero(keep & (st.y < self.reach_m))
-        lengths = (np.full(near_rows.shape[0], self.car_length_m) if world.car_lengths_m is None
-                   else np.asarray(world.car_lengths_m)[near_rows])
-        widths = (np.full(near_rows.shape[0], self.car_width_m) if world.car_widths_m is None
-                  else np.asarray(world.car_widths_m)[near_rows])
-        near = NearCars(st.x[near_rows], st.y[near_rows], lengths, widths)
+        kc = self.row_class[near_rows]
+        near = NearCars(st.x[near_rows], st.y[near_rows], self._col["length_m"][kc], self._col["width_m"][kc])
         placed = self.demand.step(t_s, near, self.spacing)
         if self.at_half is None and t_s >= self.half_s:
             self.at_half = self.demand.counts(t_s)
-        for ins in placed:
-            wid = world.enter(ins.x_m, ins.y_m, 0.0, ins.speed_mps, width_m=ins.width_m, length_m=ins.length_m)
-            cid = int(self.car_ids(np.array([wid]))[0])
-            self.entered_at[cid] = t_s
-            self.xf[cid] = ins.x_m / self.g_x if self.g_x > 0 else 0.0
-        self.entered += len(placed)
-        changed = bool(gone.size or placed)
-        self.changes += changed
-        return changed
+        if not (gone.size or placed):
+            self.state_after = st
+            return False
+        m = len(placed)
+        new_class = np.array([self._index[ins.class_name] for ins in placed], dtype=np.int64)
+        wnew = np.array([world.enter(ins.x_m, ins.y_m, 0.0, ins.speed_mps, width_m=ins.width_m,
+                                     length_m=ins.length_m, mass_kg=float(self._col["mass_kg"][k]))
+                         for ins, k in zip(placed, new_class)], dtype=np.int64)
+        self.entered_k += np.bincount(new_class, minlength=len(self.classes))
+        kept = np.flatnonzero(keep) if gone.size else np.arange(st.y.shape[0])
+        self.kept_rows, self.new_ids = kept, self.car_ids(wnew)
+        nx = np.array([ins.x_m for ins in placed], dtype=float)
+        ny = np.array([ins.y_m for ins in placed], dtype=float)
+        nv = np.array([ins.speed_mps for ins in placed], dtype=float)
+        self.row_class = np.concatenate((self.row_class[kept], new_class))
+        self.row_xf = np.concatenate((self.row_xf[kept], nx / self.g_x if self.g_x > 0 else np.zeros(m)))
+        self.row_t_in = np.concatenate((self.row_t_in[kept], np.full(m, t_s)))
+        # The bodies hold exactly the doubles they were given: the next snapshot would read just this.
+        self.state_after = WorldState(np.concatenate((st.x[kept], nx)), np.concatenate((st.y[kept], ny)),
+                                      np.concatenate((st.vx[kept], np.zeros(m))), np.concatenate((st.vy[kept], nv)))
+        world.sync()  # the world's per-row sizes and masses are the new rows' (the contact guard reads them)
+        self.changes += 1
+        return True
 
-    def x_f(self, ids: np.ndarray) -> np.ndarray:
-        return np.array([self.xf[int(i)] for i in ids], dtype=float)
+    def fleet_rows(self) -> Fleet:
+        """The current cars' classes as a :class:`~sandbox.model.vehicles.Fleet` (row order): sizes, masses, limits."""
+        k, c = self.row_class, self._col
+        return Fleet(self.names, k, c["length_m"][k], c["width_m"][k], c["mass_kg"][k], c["max_accel_mps2"][k],
+                     c["max_brake_mps2"][k], c["max_lateral_accel_mps2"][k])
+
+    def saturate(self, ax: np.ndarray, ay: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The commands clipped at each car's class limits (:func:`sandbox.model.vehicles.saturate`), counted
+        per class as saturated car-ticks."""
+        ax_c, ay_c, sx, sy = saturate(ax, ay, self.fleet_rows())
+        hit = sx | sy
+        if hit.any():
+            self.saturated_car_ticks += np.bincount(self.row_class[hit], minlength=len(self.classes))
+        return ax_c, ay_c
 
     def counts(self) -> dict:
-        """``entered``, ``left`` and ``on_road`` now (entered = left + on road)."""
-        return {"entered": self.entered, "left": self.left, "on_road": self.entered - self.left}
+        """``entered``, ``left`` and ``on_road`` now (entered = left + on road), and the same per class."""
+        on = np.bincount(self.row_class, minlength=len(self.classes))
+        return {"entered": self.entered, "left": self.left, "on_road": self.entered - self.left,
+                "per_class": {name: {"entered": int(self.entered_k[k]), "left": int(self.left_k[k]),
+                                     "on_road": int(on[k])} for k, name in enumerate(self.names)}}
 
     def summary(self, t_s: float, on_road: int) -> dict:
         """The summary's ``fleet`` and ``demand`` sections."""
-        tt = np.asarray(self.travel_s)
-        per_class = {self.CLASS: {"entered": self.entered, "left": self.left, "on_road_at_end": on_road,
-                                  "travel_time_s": ({"mean": float(tt.mean()), "min": float(tt.min()),
-                                                     "max": float(tt.max())} if tt.size else None)}}
+        on = np.bincount(self.row_class, minlength=len(self.classes))
+        per_class = {}
+        for k, c in enumerate(self.classes):
+            tt = np.concatenate(self.travel_k[k]) if self.travel_k[k] else np.zeros(0)
+            per_class[c.name] = {
+                "entered": int(self.entered_k[k]), "left": int(self.left_k[k]), "on_road_at_end": int(on[k]),
+                "length_m": c.length_m, "width_m": c.width_m, "mass_kg": c.mass_kg,
+                "travel_time_s": ({"mean": float(tt.mean()), "min": float(tt.min()), "max": float(tt.max()),
+                                   **{f"p{q}": float(v) for q, v in zip((5, 50, 95),
+                                                                         np.percentile(tt, (5, 50, 95)))}}
+                                  if tt.size else None)}
+            if self.limited:
+                per_class[c.name]["saturated_car_ticks"] = int(self.saturated_car_ticks[k])
         fleet = {"entered": self.entered, "left": self.left, "on_road_at_end": on_road, "per_class": per_class,
                  "exit_y_m": self.length_m, "fleet_change_ticks": self.changes,
-                 "note": "entered includes the cars on the road at the start; ids are never reused"}
+                 "note": "entered includes the cars on the road at the start; ids are never reused; travel times "
+                         "of the cars that left, from entry (0 for the cars on the road at the start) to the exit"}
         counts = self.demand.counts(t_s)
         demand = [{"source": i, **c._asdict(), "waiting_at_half_time": None if self.at_half is None
                    else self.at_half[i].waiting} for i, c in enumerate(counts)]

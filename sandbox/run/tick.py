@@ -120,10 +120,11 @@ class Pipeline:
         # The laws see each car's body length (LawInput.lengths_m) with classes, car.length_m without.
         self.lengths_m = None if fleet is None else np.asarray(fleet.length_m, dtype=float)
         self.no_reverse = ReverseLog(self.recorder)
-        self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
-                           if fleet is not None and fleet.limited else None)
         # An open road (road.length_m): demand, the exit, head cars with virtual leaders (sandbox.run.open_road).
-        self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder) if scn.road.length_m is not None else None
+        self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder, fleet) if scn.road.length_m is not None else None
+        # (an open road clips at the class limits itself, per row of its changing fleet: OpenRoad.saturate)
+        self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
+                           if fleet is not None and fleet.limited and self.open is None else None)
         n_obst = Traffic.obstacle_count(scn.obstacles, scn.events)
         self.layout = layout = NodeLayout(n, n_obst) if self.open is None else open_layout(n, n_obst)
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
@@ -198,7 +199,8 @@ class Pipeline:
 
     def snapshot(self) -> None:
         """Read every body in one batched call; a non-finite or impossible state is a fault."""
-        cur = self.world.read()
+        # (an open road's fleet change has just read the bodies, and nothing moved since: OpenRoad.state_after)
+        cur = self.world.read() if self.open is None or self.open.state_after is None else self.open.state_after
         _check_finite(self.tick_index, self.ids, cur, self.max_speed)
         self.state, self.state_tick = cur, self.tick_index
 
@@ -331,6 +333,8 @@ class Pipeline:
         self.traffic.drive(self.t_s, self.state, self.leader_y, ax, ay)
         if self.saturation is not None:  # the class limits, per axis (sandbox.run.saturation)
             ax, ay = self.saturation.apply(self.tick_index, self.t_s, ax, ay)
+        elif self.open is not None and self.open.limited:
+            ax, ay = self.open.saturate(ax, ay)
         self.ay, self.ax = ay, ax
 
     def _law_inputs(self, gy: Graph, gx: Graph, C: np.ndarray, cars: tuple, leader_y: float,
@@ -409,17 +413,20 @@ class Pipeline:
             self._follow_fleet()
 
     def _follow_fleet(self) -> None:
-        """Every per-car structure sized for the new fleet: ids, layout, node values, traffic, C, commands."""
-        scn, op = self.scn, self.open
-        ids = op.car_ids(self.world.ids)
+        """Every per-car structure follows the new fleet in place (nothing is rebuilt): the ids (the kept rows,
+        then the entered cars, whose ids are the highest), the layout (a tuple of four numbers), the node
+        values and the traffic's per-car arrays (views of buffers with room to spare), the classes; C and
+        the commands are this tick's, recomputed before they are used."""
+        op = self.open
+        ids = np.concatenate((self.ids[op.kept_rows], op.new_ids))
         n = self.n = ids.shape[0]
         self.ids = ids
         self.layout = layout = open_layout(n, self.layout.n_obstacles)
-        self.nodes = NodeValues(layout, op.x_f(ids), scn.road.width_m, scn.laws.x.g_m)
-        log = self.traffic.switch_log
-        self.traffic = Traffic(scn, ids, layout, self.world, self.nodes, self.recorder, self.y_lo, self.y_hi)
-        log.layout, log.car_ids = layout, ids
-        self.traffic.switch_log = log
+        self.nodes.follow(layout, op.row_xf)
+        self.traffic.follow(ids, layout)
+        if self.fleet is not None or len(op.classes) > 1 or op.limited:
+            self.fleet = op.fleet_rows()
+            self.lengths_m = self.fleet.length_m
         self.C = np.zeros(n)
         self.ay = self.ax = np.zeros(n)
         self.ignores_law = np.zeros(n, dtype=bool)
@@ -475,7 +482,7 @@ class Pipeline:
         tick = self.tick_index
         levels = self.sensed.levels if self.sensed is not None else np.ones(self.n, dtype=np.int64)
         extras = run_extras(self.scn, self.levels, self.params.level_rule, self.traffic.summary(), self.observers,
-                            self._vehicles() if self.fleet is not None else None,
+                            self._vehicles() if self.fleet is not None and self.open is None else None,
                             self.measurement.summary() if self.measurement is not None else None)
         extras["no_reverse"] = self.no_reverse.summary()
         if self.open is not None:

@@ -86,6 +86,33 @@ class Traffic:
             nodes.x[layout.lefts] = self.road.left_x_m[0]
             nodes.x[layout.rights] = self.road.right_x_m[0]
         self._boundary_xf()
+        self._per_car: tuple[np.ndarray, ...] | None = None
+        """Capacity buffers of the per-car arrays once an open road's fleet has changed (:meth:`follow`)."""
+        self.follows = 0
+        """Fleet changes followed in place."""
+
+    def follow(self, ids: np.ndarray, layout: NodeLayout) -> None:
+        """An open road's new fleet (cars entered or left), in place: ids, layout and the per-car arrays
+        (walls at each car, g_y, g_x, external, the C held) become views of buffers filled with their
+        one value, doubled when outgrown (O(1) amortised per entry; nothing is rebuilt). Valid because an
+        open road has no events, obstacles, curved walls or held C (refused at load): those per-car
+        values are the same for every car. The node arrays must have followed first (``nodes.follow``)."""
+        r = self.runner
+        assert not (r.events or self.n_obstacles or self.curved or self.hold), "an open road's traffic is plain"
+        n = ids.shape[0]
+        if self._per_car is None or self._per_car[0].shape[0] < n:
+            cap = max(n, 2 * (self._per_car[0].shape[0] if self._per_car is not None else n))
+            self._per_car = (np.full(cap, float(self.road.left_x_m[0])), np.full(cap, float(self.road.right_x_m[0])),
+                             np.zeros(cap), np.full(cap, self.laws.y.g_m), np.full(cap, self.laws.x.g_m),
+                             np.zeros(cap, dtype=bool), np.ones(cap, dtype=bool))
+        left, right, hold, g_y, g_x, external, dirty = self._per_car
+        self.ids, self.n, self.layout = ids, n, layout
+        self.left_x, self.right_x, self._c_hold = left[:n], right[:n], hold[:n]
+        r.ids, r.n, r.g_y, r.g_x, r.external, r.c_dirty, r.xf = ids, n, g_y[:n], g_x[:n], external[:n], dirty[:n], \
+            self.nodes.xf
+        self.switch_log.layout, self.switch_log.car_ids = layout, ids
+        self._boundary_xf()
+        self.follows += 1
 
     @staticmethod
     def top_speed_mps(leader: LeaderSpec, events) -> float:
