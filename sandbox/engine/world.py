@@ -241,6 +241,7 @@ class World:
             self._slot_w[slot], self._slot_l[slot] = w, ln
             self._slot_bid[slot] = body.id
         elif w != self._slot_w[slot] or ln != self._slot_l[slot]:
+            self._slot_shape[slot].body = None  # the slot's last box leaves its body (else body.shapes keeps it)
             shape = self._box(body, (w, ln), car_id)
             self._slot_shape[slot] = shape
             self._slot_w[slot], self._slot_l[slot] = w, ln

@@ -295,6 +295,9 @@ class DemandSource:
         """Insert from the queue's head while the head fits; returns the insertions and ``near`` with them."""
         out: list[Insertion] = []
         spec, y = self.spec, self.entry_y_m
+        free: dict[int, np.ndarray] = {}
+        """Per class of queue head: which lateral slots fit, against ``near`` as it grows this call (each
+        insertion narrows them by its own car only: O(slots) per insertion, not O(slots x near))."""
         while self._queue:
             arrival, k, x = self._queue[0]
             length, width = self._sizes[k]
@@ -303,7 +306,9 @@ class DemandSource:
             else:
                 chosen = None
                 n = self._slots_x.shape[0]
-                ok = fits_each(self._slots_x, y, length, width, spec.speed_mps, near, spacing)
+                ok = free.get(k)
+                if ok is None:
+                    ok = free[k] = fits_each(self._slots_x, y, length, width, spec.speed_mps, near, spacing)
                 if ok.any():  # the first slot that fits, counting round from the one after the last used
                     slot = (self._slot + int(np.argmax(np.roll(ok, -self._slot)))) % n
                     chosen, self._slot = spec.x_m[slot], (slot + 1) % n
@@ -315,6 +320,11 @@ class DemandSource:
             out.append(Insertion(self.index, self._names[k], float(chosen), y, spec.speed_mps, length, width,
                                  arrival, t_s))
             near = near.plus(chosen, y, length, width)
+            if free:  # the new car is the only change to near
+                one = NearCars(np.array([chosen]), np.array([y]), np.array([length]), np.array([width]))
+                for kk, okk in free.items():
+                    lk, wk = self._sizes[kk]
+                    okk &= fits_each(self._slots_x, y, lk, wk, spec.speed_mps, one, spacing)
         return out, near
 
     def counts(self, t_s: float) -> DemandCounts:

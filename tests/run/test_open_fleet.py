@@ -1,0 +1,110 @@
+"""Issue 22, items 1 (O(1) fleet changes), 2 (vehicle classes on open roads) and 4 (per-class exits) in the run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sandbox.io.scenario import parse_scenario
+from sandbox.run.assembly import observers_for
+from sandbox.run.nodes import NodeValues
+from sandbox.run.records import NullRecorder
+from sandbox.run.tick import Pipeline
+from sandbox.run.traffic import Traffic
+
+#: A 3-slot open road with two sources: a seeded two-wheeler/car mix and buses in the middle slot.
+MIXED = """\
+name: open_fleet_test
+seed: 5
+time: {dt_s: 0.05, substeps: 1, duration_s: 75, record_every: 10}
+road: {width_m: 16, length_m: 400}
+leader: {speed_mps: 15.0}
+sensing:
+  y: {cone_deg: 120, range_m: 30}
+  x: {cone_deg: 180, range_m: 6}
+  level_tol_m: 3.0
+laws:
+  W: 1.0
+  y: {b: 1.2, k: 0.36, g_m: 20}
+  x: {b: 1.2, k: 0.36, g_m: 4}
+demand:
+  - {rate_veh_per_h: 5400, headway: poisson, speed_mps: 15, x_m: [4, 8, 12], mix: {two_wheeler: 0.3, car: 0.7}}
+  - {rate_veh_per_h: 240, headway: fixed, speed_mps: 15, x_m: [8], class: bus}
+"""
+
+SHIPPED = {"two_wheeler": (1.8, 0.6, 180.0), "car": (4.0, 1.6, 1100.0), "bus": (10.3, 2.5, 12000.0)}
+
+
+def _ticked(scn, every):
+    rec = NullRecorder()
+    run = Pipeline(scn, rec, observers=observers_for(scn, rec))
+    nodes, traffic = run.nodes, run.traffic
+    while run.tick():
+        every(run)
+    return run, run.outcome("completed", "", 0.0), (nodes, traffic)
+
+
+def test_classes_enter_with_their_bodies_and_are_conserved_per_class_at_every_tick():
+    scn = parse_scenario(MIXED, "<mixed>")
+    sizes_checked = [0]
+
+    def check(run):
+        op = run.open
+        c = op.counts()
+        assert c["entered"] == c["left"] + run.n == c["left"] + run.world.counts().active
+        for name, pc in c["per_class"].items():  # conservation per class
+            assert pc["entered"] == pc["left"] + pc["on_road"], (run.tick_index, name, pc)
+        assert np.array_equal(run.ids, op.car_ids(run.world.ids))  # the followed rows are the world's
+        if run.tick_index % 100 == 0 and run.n:  # every body's box and mass are its class's (pymunk's own shape)
+            for r, body in enumerate(run.world.bodies):
+                (shape,) = body.shapes
+                bb = shape.bb
+                want_l, want_w, want_m = SHIPPED[op.names[op.row_class[r]]]
+                assert math.isclose(bb.right - bb.left, want_w) and math.isclose(bb.top - bb.bottom, want_l)
+                assert body.mass == want_m
+                sizes_checked[0] += 1
+
+    run, out, _ = _ticked(scn, check)
+    fl = out.extras["fleet"]
+    per = fl["per_class"]
+    assert sizes_checked[0] > 100 and {"two_wheeler", "car", "bus"} <= set(per)
+    assert sum(p["entered"] for p in per.values()) == fl["entered"] and per["bus"]["entered"] >= 4
+    for name in ("two_wheeler", "car", "bus"):
+        p, tt = per[name], per[name]["travel_time_s"]
+        assert p["entered"] == p["left"] + p["on_road_at_end"] and p["left"] > 0
+        # 400 m at about 15 m/s, entered at 15 m/s
+        assert 24 < tt["min"] <= tt["p5"] <= tt["p50"] <= tt["p95"] <= tt["max"] < 32, (name, tt)
+    # The mix's shares among the first source's cars are binomial: two-wheelers within two sigma of 0.3 N.
+    n_mix = per["two_wheeler"]["entered"] + per["car"]["entered"]
+    band = 2 * math.sqrt(n_mix * 0.3 * 0.7)
+    assert n_mix > 80 and abs(per["two_wheeler"]["entered"] - 0.3 * n_mix) <= band, (per, band)
+    assert out.collisions["car_car"] == 0
+
+
+def test_a_fleet_change_follows_in_place_and_matches_fresh_arrays():
+    """No per-change rebuild: the node values and the traffic are the objects built at the start, each followed in
+    place once per tick with a change; after every change they hold what fresh ones built for the new fleet hold
+    (the cars' x_f, the walls' nodes, zero x speed of every node that is no car, the per-car parameters)."""
+    scn = parse_scenario(MIXED.replace("duration_s: 75", "duration_s: 40"), "<mixed>")
+    compared = [0]
+
+    def check(run):
+        if not run.fleet_changed:
+            return
+        lay, nodes, tr = run.layout, run.nodes, run.traffic
+        fresh = NodeValues(lay, run.open.row_xf, scn.road.width_m, scn.laws.x.g_m)
+        n = lay.n_cars
+        assert nodes.x.shape == fresh.x.shape and np.array_equal(nodes.xf, fresh.xf)
+        assert np.array_equal(nodes.x[n:], fresh.x[n:]) and not nodes.vx[n:].any()
+        ft = Traffic(scn, run.ids, lay, run.world, fresh, NullRecorder(), run.y_lo, run.y_hi)
+        for a, b in ((tr.x_f, ft.x_f), (tr.g_y, ft.g_y), (tr.g_x, ft.g_x), (tr.left_x, ft.left_x),
+                     (tr.right_x, ft.right_x), (tr.external, ft.external)):
+            assert np.array_equal(a, b)
+        compared[0] += 1
+
+    run, out, (nodes0, traffic0) = _ticked(scn, check)
+    changes = run.open.changes
+    assert compared[0] == changes > 30
+    assert run.nodes is nodes0 and run.traffic is traffic0  # never rebuilt
+    assert run.nodes.follows == run.traffic.follows == changes
