@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/fleet_engine.py                 # N = 1,000, 4,000, 16,000; 2,000 cycles each
     python benchmarks/fleet_engine.py --sizes 1000 10000 --cycles 5000 --json
+    python benchmarks/fleet_engine.py --pipeline --sizes 1000 10000   # the change in the run's tick, per car
 
 For each N a platoon of N cars (a lattice 4 cars wide) is built, one batched
 read and one step are made, and then ``cycles`` times: one car leaves (a
@@ -108,12 +109,81 @@ def measure(n: int, cycles: int, seed: int = 0) -> dict:
     return out
 
 
+def pipeline(n: int, ticks: int) -> dict:
+    """The fleet change in the run's tick: CPU time in ``OpenRoad.change`` (the read after the step that finds
+    the exits, which is also the next tick's snapshot; the exits; the demand; the entries) and in
+    ``Pipeline._follow_fleet`` (every per-car structure following the new fleet), per car that entered or
+    left, on the open-road workload of ``benchmarks/bench.py`` (``n`` cars at steady state). The world's
+    batched reads are timed apart (``reads_ms_per_tick``, all of them, the snapshot's included) and left out
+    of ``change_us_per_car``: a tick reads the bodies anyway."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench import open_scenario_text
+
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.run.assembly import observers_for
+    from sandbox.run.records import NullRecorder
+    from sandbox.run.tick import Pipeline
+
+    scn = parse_scenario(open_scenario_text(n, ticks, 10), f"<open {n}>")
+    rec = NullRecorder()
+    run = Pipeline(scn, rec, observers=observers_for(scn, rec))
+    spent = {"change": 0.0, "follow": 0.0}
+    change, follow = run.open.change, run._follow_fleet
+
+    def timed_change(t_s, world):
+        t0 = time.thread_time()
+        out = change(t_s, world)
+        spent["change"] += time.thread_time() - t0
+        return out
+
+    def timed_follow():
+        t0 = time.thread_time()
+        follow()
+        spent["follow"] += time.thread_time() - t0
+
+    read = run.world.read
+
+    def timed_read():
+        t0 = time.thread_time()
+        out = read()
+        spent["read"] = spent.get("read", 0.0) + time.thread_time() - t0
+        return out
+
+    run.open.change, run._follow_fleet, run.world.read = timed_change, timed_follow, timed_read
+    while run.tick():
+        pass
+    moved = (run.open.entered - run.open.n0) + run.open.left
+    reads = spent.get("read", 0.0)  # the world's batched reads (in the change, and any snapshot's)
+    return dict(n=n, ticks=run.tick_index, entered=run.open.entered - run.open.n0, left=run.open.left,
+                change_ticks=run.open.changes, reads_ms_per_tick=1e3 * reads / run.tick_index,
+                change_us_per_car=1e6 * (spent["change"] - min(reads, spent["change"])) / moved,
+                follow_us_per_car=1e6 * spent["follow"] / moved,
+                follow_ms_per_change_tick=1e3 * spent["follow"] / max(run.open.changes, 1))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000, 16000])
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--pipeline", action="store_true",
+                    help="the fleet change in the run's tick on bench.py's open workload, per car in or out")
+    ap.add_argument("--ticks", type=int, default=400, help="ticks of the --pipeline run")
     a = ap.parse_args(argv)
+    if a.pipeline:
+        rows = [pipeline(n, a.ticks) for n in a.sizes]
+        if a.json:
+            print(json.dumps(rows, indent=1))
+            return 0
+        cols = ["n", "ticks", "entered", "left", "change_ticks", "change_us_per_car", "follow_us_per_car",
+                "follow_ms_per_change_tick", "reads_ms_per_tick"]
+        print(" | ".join(cols))
+        for r in rows:
+            print(" | ".join(f"{r[c]:.2f}" if isinstance(r[c], float) else str(r[c]) for c in cols))
+        return 0
     rows = [measure(n, a.cycles) for n in a.sizes]
     if a.json:
         print(json.dumps(rows, indent=1))
