@@ -88,6 +88,9 @@ class NodeHistory:
         assert depth >= 1, depth
         self.buf = np.empty((depth + 1, 4, size))
         self.count = 0
+        self._fresh: np.ndarray | None = None
+        """Nodes with no past since a fleet change (entered cars, their virtual leaders, new levels' boundary
+        cars): the next push gives them its values at every age, as the first push does every node."""
 
     @classmethod
     def for_delays(cls, delays: Delays, size: int, consensus: bool) -> NodeHistory | None:
@@ -101,7 +104,38 @@ class NodeHistory:
     def push(self, nodes: NodeValues) -> None:
         slot = self.buf[self.count % self.buf.shape[0]] if self.count else self.buf
         slot[..., 0, :], slot[..., 1, :], slot[..., 2, :], slot[..., 3, :] = nodes.x, nodes.y, nodes.vx, nodes.vy
+        if self._fresh is not None:
+            f = self._fresh
+            self.buf[:, :, f] = np.stack((nodes.x[f], nodes.y[f], nodes.vx[f], nodes.vy[f]))
+            self._fresh = None
         self.count += 1
+
+    def follow(self, old: NodeLayout, new: NodeLayout, kept_rows: np.ndarray) -> None:
+        """An open road's fleet changed from layout ``old`` to ``new``: every stored age moves to the new node
+        indices (the kept cars' rows ``kept_rows`` in order, then the entered cars; the leader; the boundary
+        cars level by level; each kept car's virtual leader with its car). What has no past (entered cars
+        and their virtual leaders, boundary cars of levels beyond the old count) takes the next push's
+        values at every age. One vectorised gather per change (O(depth x nodes)). No obstacles."""
+        assert old.n_obstacles == new.n_obstacles == 0, "an open road has no obstacles"
+        n0, n1 = old.n_cars, new.n_cars
+        k, m = kept_rows.shape[0], min(n0, n1)
+        src = np.full(new.size, -1, dtype=np.int64)
+        src[:k] = kept_rows
+        src[new.leader] = old.leader
+        src[n1 + 1: n1 + 1 + m] = np.arange(n0 + 1, n0 + 1 + m)  # left boundary cars, levels 1..m
+        src[2 * n1 + 1: 2 * n1 + 1 + m] = np.arange(2 * n0 + 1, 2 * n0 + 1 + m)  # right ones
+        if new.n_virtual and old.n_virtual:
+            src[new.virtual_leader(0): new.virtual_leader(0) + k] = old.virtual_leader(0) + kept_rows
+        have = src >= 0
+        buf = np.empty((self.buf.shape[0], 4, new.size))
+        buf[:, :, have] = self.buf[:, :, src[have]]
+        self.buf = buf
+        fresh = np.flatnonzero(~have)
+        if self._fresh is not None:  # (two changes before a push: still fresh, at their new indices)
+            moved = np.full(old.size, False)
+            moved[self._fresh] = True
+            fresh = np.union1d(fresh, np.flatnonzero(have)[moved[src[have]]])
+        self._fresh = fresh if fresh.size else None
 
     def ago(self, d: int) -> np.ndarray:
         assert 0 <= d < self.buf.shape[0] and self.count > 0, (d, self.count)

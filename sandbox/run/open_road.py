@@ -90,7 +90,8 @@ class OpenRoad:
                 use(table.get(name, plain) if name != DEFAULT_CLASS else plain)
             first_class = np.array([self._index[fleet.names[k]] for k in fleet.class_index], dtype=np.int64)
         else:
-            first_class = np.full(first_ids.shape[0], use(plain), dtype=np.int64)
+            first_class = (np.full(first_ids.shape[0], use(plain), dtype=np.int64) if first_ids.shape[0]
+                           else np.zeros(0, dtype=np.int64))
         specs = []
         for d in scn.demand:
             if d.mix:

@@ -421,8 +421,12 @@ class Pipeline:
         ids = np.concatenate((self.ids[op.kept_rows], op.new_ids))
         n = self.n = ids.shape[0]
         self.ids = ids
-        self.layout = layout = open_layout(n, self.layout.n_obstacles)
+        old, self.layout = self.layout, (layout := open_layout(n, self.layout.n_obstacles))
         self.nodes.follow(layout, op.row_xf)
+        if self.history is not None:  # the delays' ring buffer: every age at the new node indices
+            self.history.follow(old, layout, op.kept_rows)
+        if self.measurement is not None:  # noise and dropouts: per edge, drawn each tick; only n follows
+            self.measurement.n = n
         self.traffic.follow(ids, layout)
         if self.fleet is not None or len(op.classes) > 1 or op.limited:
             self.fleet = op.fleet_rows()

@@ -108,3 +108,51 @@ def test_a_fleet_change_follows_in_place_and_matches_fresh_arrays():
     assert compared[0] == changes > 30
     assert run.nodes is nodes0 and run.traffic is traffic0  # never rebuilt
     assert run.nodes.follows == run.traffic.follows == changes
+
+
+def test_the_delays_ring_buffer_follows_a_fleet_change():
+    """NodeHistory.follow: every stored age moves with its node (kept cars, the leader, boundary cars by level,
+    each kept car's virtual leader); an entered car and its virtual leader take their first values at every age."""
+    from types import SimpleNamespace
+
+    from sandbox.run.nodes import NodeHistory
+    from sandbox.run.open_road import open_layout
+
+    old, new = open_layout(3, 0), open_layout(3, 0)  # car 1 (row 1) leaves, a car enters as row 2
+    hist = NodeHistory(old.size, depth=2)
+    pushes = []
+    for t in range(3):
+        v = 100.0 * t + np.arange(old.size, dtype=float)
+        pushes.append(v)
+        hist.push(SimpleNamespace(x=v, y=v + 0.5, vx=-v, vy=2 * v))
+    kept = np.array([0, 2])
+    hist.follow(old, new, kept)
+    now = 1000.0 + np.arange(new.size, dtype=float)
+    hist.push(SimpleNamespace(x=now, y=now + 0.5, vx=-now, vy=2 * now))
+    src = {0: 0, 1: 2, new.leader: old.leader, new.boundary_left(1): old.boundary_left(1),
+           new.boundary_right(3): old.boundary_right(3), new.virtual_leader(1): old.virtual_leader(2)}
+    for d in (1, 2):  # one and two ticks ago: the values pushed then, at the node's old index
+        past = hist.ago(d)
+        for j, i in src.items():
+            assert past[0, j] == pushes[3 - d][i] and past[3, j] == 2 * pushes[3 - d][i]
+        for j in (2, new.virtual_leader(2)):  # no past: this tick's values
+            assert past[1, j] == now[j] + 0.5
+    assert np.array_equal(hist.ago(0)[0], now)
+
+
+def test_open_roads_take_classes_reaction_delays_noise_and_dropouts_but_refuse_a_sensing_delay(tmp_path, capsys):
+    from sandbox.cli import main
+
+    ok = MIXED.replace("duration_s: 75", "duration_s: 8").replace(
+        "laws:\n", "laws:\n  reaction_delay_s: 0.1\n").replace(
+        "  level_tol_m: 3.0\n", "  level_tol_m: 3.0\n  noise: {position_m: 0.05, speed_mps: 0.02}\n  dropout: 0.05\n")
+    p = tmp_path / "ok.yaml"
+    p.write_text(ok)
+    assert main(["run", str(p), "--no-record", "--summary", str(tmp_path / "s.json")]) == 0
+    capsys.readouterr()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(ok.replace("  level_tol_m: 3.0\n", "  level_tol_m: 3.0\n  delay_s: 0.05\n"))
+    assert main(["validate", str(bad)]) == 2
+    cap = capsys.readouterr()
+    lines = [ln for ln in (cap.out + cap.err).splitlines() if "bad.yaml:" in ln]
+    assert len(lines) == 1 and "road.length_m: an open road does not support sensing.delay_s yet" in lines[0]

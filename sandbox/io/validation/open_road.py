@@ -152,9 +152,10 @@ def check_open_road(scn: Scenario, chk: Checker) -> None:
     if scn.road.length_m is None:
         return
     parts = [("events", bool(scn.events)), ("obstacles", bool(scn.obstacles)), ("graphs", scn.graphs is not None),
-             ("impulses", scn.impulses is not None), ("laws.reaction_delay_s", scn.laws.reaction_delay_s > 0),
-             ("sensing.delay_s", scn.sensing.delay_s > 0), ("sensing.noise", scn.sensing.noise.on),
-             ("sensing.dropout", scn.sensing.dropout > 0), ("road.left/right", bool(scn.road.left or scn.road.right)),
+             ("impulses", scn.impulses is not None), ("road.left/right", bool(scn.road.left or scn.road.right)),
+             # (a head's virtual leader is placed from the head each tick, so its delayed value would be the
+             # head's own past, not a leader's: the head would settle below the free speed)
+             ("sensing.delay_s", scn.sensing.delay_s > 0),
              ("laws.c_policy: hold", scn.laws.c_policy == "hold"),
              ("cars[].ignores_law", any(c.ignores_law for c in scn.cars))]
     bad = [k for k, on in parts if on]
