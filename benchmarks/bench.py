@@ -8,6 +8,7 @@ Usage::
     python benchmarks/bench.py --sizes 100000 --ticks 50 --workload steady
     python benchmarks/bench.py --features --workload switching --sizes 10000 --ticks 100
     python benchmarks/bench.py --ttc --workload steady --sizes 10000 --ticks 100
+    python benchmarks/bench.py --workload open          # open road at steady state vs closed vs floor, 10,000 cars
 
 Each row runs the pipeline users run: the one assembly of ``laneless run``
 (:mod:`sandbox.run.assembly`: contact guard, theory monitor, ideal twin, a
@@ -304,6 +305,66 @@ def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "ste
     }
 
 
+def bench_open(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
+    """The open-road workload (:func:`open_scenario_text`) beside the closed platoon of the same formation and
+    the pymunk floor, each with the default ``laneless run`` observers and a real recording: cost per car-step
+    (the open road's car count averaged over its ticks)."""
+    scn_open = parse_scenario(open_scenario_text(n, ticks, record_every), f"<bench open {n}>")
+    scn_closed = parse_scenario(open_scenario_text(n, ticks, record_every, closed=True), f"<bench closed {n}>")
+    _run(parse_scenario(open_scenario_text(n, 3, record_every), "<warm-up>"), tmp / "warm-up.rrd", theory=True)
+    cars = []
+
+    class _Count:  # an observer that only counts the cars on the road each tick
+        def on_tick(self, view):
+            cars.append(view.ids.shape[0])
+
+        def summary(self):
+            return {}
+
+    rec = recorder_for(scn_open, tmp / "open.rrd", recording_id=str(uuid.uuid4()), command=["bench"])
+    try:
+        opened = simulate(scn_open, rec, observers=observers_for(scn_open, rec) + [_Count()])
+    finally:
+        rec.close()
+    closed = _run(scn_closed, tmp / "closed.rrd", theory=True)
+    floor_s = floor(scn_closed, ticks)
+    mean_n = float(np.mean(cars))
+    fl = opened.extras["fleet"]
+    open_us = 1e6 * opened.wall_s / opened.ticks / mean_n
+    closed_us = 1e6 * closed.wall_s / closed.ticks / n
+    return {"workload": "open", "n": n, "ticks": ticks, "mean_cars_on_road": mean_n,
+            "min_cars": int(min(cars)), "max_cars": int(max(cars)),
+            "entered": fl["entered"] - n, "left": fl["left"], "fleet_change_ticks": fl["fleet_change_ticks"],
+            "open_us_per_car_step": open_us, "closed_us_per_car_step": closed_us,
+            "floor_us_per_car_step": 1e6 * floor_s / ticks / n, "open_over_closed": open_us / closed_us,
+            "open_stage_ms": {k: 1000.0 * v / opened.ticks for k, v in opened.stage_s.items()},
+            "closed_stage_ms": {k: 1000.0 * v / closed.ticks for k, v in closed.stage_s.items()},
+            "collisions": opened.collisions, "waiting_at_end": opened.extras["backlog"]["waiting_at_end"],
+            "peak_rss_mib": peak_rss_mib()}
+
+
+def main_open(args) -> int:
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for n in args.sizes or [10000]:
+            rows.append(bench_open(n, args.ticks or (600 if n >= 10000 else 2000), args.record_every, Path(d)))
+    if args.json:
+        for r in rows:
+            print(json.dumps(r))
+        return 0
+    print(f"{'N':>6} {'ticks':>5} {'cars':>13} {'in':>5} {'out':>5} {'chg ticks':>9} {'open us':>8} {'closed us':>9} "
+          f"{'floor us':>8} {'open/closed':>11}   (us per car-step)")
+    for r in rows:
+        print(f"{r['n']:>6} {r['ticks']:>5} {r['min_cars']:>6}-{r['max_cars']:<6} {r['entered']:>5} {r['left']:>5} "
+              f"{r['fleet_change_ticks']:>9} {r['open_us_per_car_step']:>8.3f} {r['closed_us_per_car_step']:>9.3f} "
+              f"{r['floor_us_per_car_step']:>8.3f} {r['open_over_closed']:>11.2f}")
+        for which in ("open", "closed"):
+            st = r[f"{which}_stage_ms"]
+            print(f"  {which:>6} ms/tick: " + " ".join(f"{k}={st.get(k, 0.0):.2f}" for k in STAGES)
+                  + " | " + " ".join(f"{k.split('/')[1]}={v:.2f}" for k, v in st.items() if k.startswith("observe/")))
+    return 0
+
+
 def default_ticks(n: int, workload: str) -> int:
     if workload == "switching":
         return 500 if n <= 1000 else 100 if n <= 10000 else 20
@@ -314,7 +375,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=None,
                     help="car counts (default: 16 100 1000 10000 steady, 1000 10000 switching)")
-    ap.add_argument("--workload", choices=(*WORKLOADS, "both"), default="both")
+    ap.add_argument("--workload", choices=(*WORKLOADS, "both", "open"), default="both",
+                    help="open: an open road at steady state (inflow = outflow) beside the closed platoon of the "
+                         "same formation and the pymunk floor, cost per car-step (default 10,000 cars, 600 ticks)")
     ap.add_argument("--ticks", type=int, default=0, help="ticks per size (default: scaled to N)")
     ap.add_argument("--record-every", type=int, default=10)
     ap.add_argument("--json", action="store_true")
@@ -327,6 +390,8 @@ def main(argv=None) -> int:
         return main_ttc(args)
     if args.features:
         return main_features(args)
+    if args.workload == "open":
+        return main_open(args)
     plan = []
     for wl in (WORKLOADS if args.workload == "both" else (args.workload,)):
         sizes = args.sizes or ([16, 100, 1000, 10000] if wl == "steady" else [1000, 10000])
