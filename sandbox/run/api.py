@@ -111,19 +111,22 @@ class Run:
     ``recorder``: any recorder (``None``: the one assembly's, writing ``out`` when given, else
     nothing); ``theory``: attach the live theory observers (as ``laneless run`` without
     ``--no-theory``); ``max_ticks``: stop early; ``trust_code``: import the laws the scenario names by
-    ``package.module:function`` (runs that code; :class:`sandbox.ScenarioError` without it).
+    ``package.module:function`` (runs that code; :class:`sandbox.ScenarioError` without it);
+    ``observers``: instead of the one assembly's (:func:`sandbox.run.assembly.observers_for`).
     """
 
     def __init__(self, scenario: Scenario | str | Path, recorder: Recorder | None = None, *, law_y=None,
                  law_x=None, out: str | Path | None = None, theory: bool = True, max_ticks: int | None = None,
-                 trust_code: bool = False):
+                 trust_code: bool = False, observers: Sequence | None = None):
         scn = load_scenario(scenario)
         require_trusted(scn, trust_code, tuple(a for a, given in (("y", law_y), ("x", law_x)) if given is None))
         laws = {"y": as_law(law_y, scn.laws.y, "y", trust_code=trust_code),
                 "x": as_law(law_x, scn.laws.x, "x", trust_code=trust_code)}
         self.scenario = scn = _labelled(scn, laws)
         self.recorder = recorder if recorder is not None else recorder_for(scn, out)
-        self._pipeline = Pipeline(scn, self.recorder, observers=observers_for(scn, self.recorder, theory=theory),
+        if observers is None:
+            observers = observers_for(scn, self.recorder, theory=theory)
+        self._pipeline = Pipeline(scn, self.recorder, observers=observers,
                                   max_ticks=max_ticks, law_y=laws["y"], law_x=laws["x"])
         self._done = False
         self._wall_s = 0.0
@@ -144,6 +147,20 @@ class Run:
         if not going:
             self._close(self._pipeline.outcome("completed", "", self._wall_s))
         return going
+
+    @property
+    def pipeline(self) -> Pipeline:
+        """The tick itself, for tools that step it in halves (:mod:`sandbox.gym`: ``perceive``, ``propose``,
+        ``commit``, ``advance``); :meth:`step` is the whole tick."""
+        return self._pipeline
+
+    def end(self, status: str, message: str = "") -> RunOutcome:
+        """End the run now with ``status`` (an environment's episode that terminated early): the last state
+        recorded, the summary written, the recorder closed, as a fault or an interrupt ends a run."""
+        if self._outcome is None:
+            self._pipeline.record_last_state()
+            self._close(self._pipeline.outcome(status, message, self._wall_s))
+        return self._outcome
 
     def _close(self, outcome: RunOutcome) -> None:
         self._done, self._outcome = True, outcome

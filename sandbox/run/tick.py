@@ -178,6 +178,15 @@ class Pipeline:
 
     def tick(self) -> bool:
         """One tick as its stages; False once the last tick was recorded (the run is over)."""
+        if not self.perceive():
+            return False
+        self._timed("decide", self.decide)
+        self.advance()
+        return True
+
+    def perceive(self) -> bool:
+        """The first half of a tick, up to what the laws see: snapshot, sense, graphs, observe, record;
+        False on the last tick (it is recorded and nothing is decided)."""
         timed = self._timed
         timed("snapshot", self.snapshot)
         timed("sense", self.sense)
@@ -189,12 +198,12 @@ class Pipeline:
             timed("record", self.record)
         if self.progress is not None and self.tick_index % 500 == 0:
             self.progress(self.tick_index, self.ticks)
-        if last:
-            return False
-        timed("decide", self.decide)
-        timed("act", self.act)
+        return not last
+
+    def advance(self) -> None:
+        """The second half of a tick once its commands are decided: act, and the next tick."""
+        self._timed("act", self.act)
         self.tick_index += 1
-        return True
 
     def snapshot(self) -> None:
         """Read every body in one batched call; a non-finite or impossible state is a fault."""
@@ -310,7 +319,13 @@ class Pipeline:
         self.recorded_tick = tick
 
     def decide(self) -> None:
-        """Both laws for the whole formation from this one snapshot (by default eq. (2) and eq. (4))."""
+        """Both laws for the whole formation from this one snapshot (by default eq. (2) and eq. (4)), then
+        the class limits (:meth:`propose`, :meth:`commit`)."""
+        self.commit(*self.propose())
+
+    def propose(self) -> tuple[np.ndarray, np.ndarray]:
+        """What the laws command this tick, ``(ay, ax)`` per car, before the class limits (cars that ignore the
+        law and lane changers' scripted commands included)."""
         nodes, st, sensed = self.nodes, self.state, self.sensed
         ly, lx = self.law_y, self.law_x
         meas = self.measurement
@@ -329,7 +344,12 @@ class Pipeline:
         if self.ignores_law.any():
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         self.traffic.drive(self.t_s, self.state, self.leader_y, ax, ay)
-        if self.saturation is not None:  # the class limits, per axis (sandbox.run.saturation)
+        return ay, ax
+
+    def commit(self, ay: np.ndarray, ax: np.ndarray) -> None:
+        """The commands of this tick, clipped at the class limits (:mod:`sandbox.run.saturation`): the same
+        clip for a law's command and for one given from outside (:mod:`sandbox.gym`'s agent)."""
+        if self.saturation is not None:
             ax, ay = self.saturation.apply(self.tick_index, self.t_s, ax, ay)
         self.ay, self.ax = ay, ax
 
@@ -446,10 +466,10 @@ class Pipeline:
             status, message = "interrupted", f"interrupted at tick {self.tick_index}"
             self.recorder.event(self.tick_index, self.t_s, f"run interrupted at tick {self.tick_index}", "WARN")
         if status != "completed":
-            self._record_last_good_state()
+            self.record_last_state()
         return self.outcome(status, message, time.perf_counter() - start)
 
-    def _record_last_good_state(self) -> None:
+    def record_last_state(self) -> None:
         """The recording ends on the last good state, not on the last recorded frame before it."""
         if self.sensed is None or self.state_tick <= self.recorded_tick:
             return

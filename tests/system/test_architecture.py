@@ -11,7 +11,7 @@ Layers, lowest first (a layer imports only layers of a lower rank; ``engine``
 and ``io`` share a rank and do not import each other: they are the two edges,
 physics and files, that ``run`` joins):
 
-  spec (0) -> model (1) -> engine, io (2) -> run (3) -> sweep (4) -> cli (5)
+  spec (0) -> model (1) -> engine, io (2) -> run (3) -> sweep, gym (4) -> cli (5)
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ pytestmark = pytest.mark.system
 
 PACKAGE = Path(__file__).resolve().parents[2] / "sandbox"
 
-RANK = {"spec": 0, "model": 1, "engine": 2, "io": 2, "run": 3, "sweep": 4, "cli": 5}
+RANK = {"spec": 0, "model": 1, "engine": 2, "io": 2, "run": 3, "sweep": 4, "gym": 4, "cli": 5}
 #: Modules at the package's top: the lazy public API and the entry point (they may import any layer).
 TOP = {"__init__", "__main__", "_version"}
 #: Third-party packages each layer may import (standard library always allowed).
@@ -38,6 +38,7 @@ THIRD_PARTY = {
     "io": {"numpy", "yaml", "rerun", "pyarrow", "matplotlib"},
     "run": {"numpy", "scipy"},
     "sweep": {"numpy", "dask", "distributed", "pyarrow"},
+    "gym": {"numpy", "gymnasium"},
     "cli": {"numpy", "tqdm"},
 }
 #: Packages that only these modules may import, whatever their layer allows.
@@ -45,7 +46,8 @@ ONLY_IN = {
     "yaml": {"io.yaml_strict"},
     "rerun": {"io.recording", "io.rrd", "io.viewer", "io.layout", "io.blueprint"},
     "pyarrow": {"io.recording", "io.rrd", "io.export", "sweep.table"},
-    "matplotlib": {"io.plotting", "io.figures", "io.sweep_figures"},
+    "matplotlib": {"io.plotting", "io.figures", "io.sweep_figures", "io.frame_image"},
+    "gymnasium": {"gym", "gym.env"},
     "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters"},
 }
 
