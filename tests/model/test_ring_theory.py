@@ -228,3 +228,21 @@ def test_analyze_reports_a_ring(monkeypatch, capsys):
     i = json.loads(capsys.readouterr().out)["ring"]["idm"]
     assert i["continuous"]["stable"] is False and i["per_tick"]["stable"] is False
     assert i["gap_m"] == pytest.approx(230 / 22 - 4.5)
+
+
+def test_the_axis_analysis_takes_out_the_consensus_mode_of_a_ring():
+    """analyse_axis (what analyze and the live monitor's fallback call) on a sensed ring graph."""
+    from sandbox.model.analysis import analyse_axis
+    from sandbox.model.graphs import NodeLayout
+
+    n, (b, k) = 8, FAST
+    g = Graph(src=(np.arange(n) + 1) % n, tgt=np.arange(n), w=np.ones(n))
+    kw = dict(k=k, b=b, W=1.0, levels=np.ones(n, dtype=np.int64), dt_s=0.1, substeps=1)
+    before = analyse_axis("y", g, NodeLayout(n), np.arange(1, n + 1), **kw)
+    assert not before.stable and not before.discrete.stable  # mu = 0 counted as a mode
+    ring = analyse_axis("y", g, NodeLayout(n), np.arange(1, n + 1), leaderless=True, **kw)
+    assert ring.stable and ring.discrete.stable and ring.laplacian_eigenvalues.size == n - 1
+    assert ring.discrete.rate_per_s == pytest.approx(R.ring_consensus_modes(n, b, k, 1.0, 0.1, 1).tick_rate_per_s.max())
+    g9 = Graph(src=(np.arange(9) + 1) % 9, tgt=np.arange(9), w=np.ones(9))
+    kw["levels"] = np.ones(9, dtype=np.int64)
+    assert not analyse_axis("y", g9, NodeLayout(9), np.arange(1, 10), leaderless=True, **kw).discrete.stable

@@ -117,7 +117,7 @@ def _complex_list(z) -> list:
 
 def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: float, W: float,
                  levels: np.ndarray | None = None, cross_check: bool | None = None,
-                 dt_s: float | None = None, substeps: int = 1) -> AxisAnalysis:
+                 dt_s: float | None = None, substeps: int = 1, leaderless: bool = False) -> AxisAnalysis:
     """Analyse one axis ('y' or 'x') of one graph.
 
     ``levels`` are the cars' levels (hops from the leader over the Y graph);
@@ -125,7 +125,10 @@ def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: f
     the dense eigenvalue computation of Gamma (default: when n <= 400).
     ``dt_s`` (the control period) and ``substeps`` add the stability of the
     per-tick map the simulator integrates (``discrete``, and the assumption
-    ``discrete_stability``) over the same eigenvalues of L~.
+    ``discrete_stability``) over the same eigenvalues of L~. ``leaderless`` (a ring: no leader, ``L~`` is the
+    cars' whole Laplacian) takes out the consensus mode, one eigenvalue 0, the common motion
+    (:func:`sandbox.model.ring.leaderless_spectrum`): the other modes are judged, and the dense
+    cross-check is not run (its zero eigenvalue is that mode).
     """
     n = layout.n_cars
     if levels is None:
@@ -133,6 +136,10 @@ def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: f
     levels = np.asarray(levels, dtype=np.int64)
     L = reduced_laplacian(g, n)
     mu, acyclic = laplacian_spectrum(L)
+    if leaderless and n:
+        from sandbox.model.ring import leaderless_spectrum
+
+        mu, cross_check = leaderless_spectrum(L).modes, False
     lam = gamma_roots(mu, k, b)
     margin = float(lam.real.max()) if lam.size else -math.inf
     if np.any(np.abs(mu) < 1e-12):
