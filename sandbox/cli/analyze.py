@@ -251,56 +251,71 @@ def _ring_cars(scn) -> int:
     return 0 if f is None else f.levels * f.per_level
 
 
+def _verdict(ok) -> str:
+    return "stable" if ok else "UNSTABLE"
+
+
+def _ring_modes(ms: list[dict]) -> str:
+    return "; ".join(f"j {m['j']}: {m['continuous_rate_per_s']:.4g}"
+                     + (f" / {m['tick_rate_per_s']:.4g}" if "tick_rate_per_s" in m else "") for m in ms)
+
+
+def _consensus_lines(c: dict, head: str) -> list[str]:
+    """The consensus law on the ring (:func:`sandbox.model.ring.ring_consensus_report`) as text."""
+    if "error" in c:
+        return [f"  {head}consensus law: {c['error']}"]
+    ct, pt = c["continuous"], c["per_tick"]
+    exact = "" if not math.isfinite(ct["critical_cars_exact"]) else f" (N* = {ct['critical_cars_exact']:.5g})"
+    lines = [
+        f"  {head}consensus law (b {c['b']:g}, k {c['k']:g}, W {c['W']:g}) on {c['cars']} cars, {c['graph']}:",
+        f"    continuous {_verdict(ct['stable'])} (slowest relative mode {ct['rate_per_s']:.6g} 1/s; Ren-Atkins "
+        f"{ct['ren_atkins']['detail']}); per tick (dt {c['dt_s']:g} s, {c['substeps']} substep(s)) "
+        f"{_verdict(pt['stable'])} ({pt['rate_per_s']:.6g} 1/s)",
+        f"    critical car count: continuous {ct['largest_stable_cars']} stable / {ct['largest_stable_cars'] + 1} "
+        f"unstable{exact}; per tick {pt['largest_stable_cars']} stable / "
+        + (f"{pt['first_unstable_cars']} unstable" if pt["first_unstable_cars"] is not None else
+           f"none unstable up to {pt['scanned_to_cars']}")
+        + (f"; longest stable ring at g_y/W = {c['law_spacing_m']:.4g} m: {ct['largest_stable_length_m']:.5g} m "
+           f"continuous, {pt['largest_stable_length_m']:.5g} m per tick" if "law_spacing_m" in c else ""),
+        f"    least stable modes (rate 1/s continuous / per tick): {_ring_modes(c['least_stable_modes'])}"]
+    sr = c.get("speed_reference")
+    if sr and not head:
+        lines.append(f"  speed reference: {sr['detail']}")
+    return lines
+
+
+def _idm_ring_lines(i: dict) -> list[str]:
+    """IDM on the ring (:func:`sandbox.model.ring.idm_ring_report`) as text."""
+    if "error" in i:
+        return [f"  IDM: {i['error']}"]
+    ct, pt = i["continuous"], i["per_tick"]
+
+    def band(b: list) -> str:
+        return ", ".join(f"{lo:.5g}..{hi:.5g} m" for lo, hi in b) or "none"
+
+    return [
+        f"  IDM at the ring's equilibrium: gap {i['gap_m']:.4g} m, v_e {i['v_e_mps']:.4g} m/s; f_s {i['f_s']:.4g} "
+        f"1/s^2, f_dv {i['f_dv']:.4g} 1/s, f_v {i['f_v']:.4g} 1/s; long-wave string condition "
+        f"{i['string_condition']:.4g} 1/s^2 ({'holds' if i['string_stable'] else 'fails'})",
+        f"  IDM on the ring's wave numbers 2 pi j/N: continuous {_verdict(ct['stable'])} ({ct['rate_per_s']:.6g} "
+        f"1/s), per tick {_verdict(pt['stable'])} ({pt['rate_per_s']:.6g} 1/s)",
+        f"  IDM critical car count at this spacing (the first unstable): continuous "
+        f"{ct['critical_cars_at_spacing'] or 'none up to 2000'}, per tick "
+        f"{pt['critical_cars_at_spacing'] or 'none up to 2000'}; unstable ring lengths (scanned from the jam "
+        f"spacing N (car + s0) up), for {i['cars']} cars: continuous {band(ct['unstable_lengths_m'])}, per tick "
+        f"{band(pt['unstable_lengths_m'])}",
+        f"  least stable modes (rate 1/s continuous / per tick): {_ring_modes(i['least_stable_modes'])}"]
+
+
 def _ring_lines(r: dict) -> list[str]:
     """The ring's analysis (:func:`sandbox.model.ring.ring_report`) as text."""
-    def verdict(ok) -> str:
-        return "stable" if ok else "UNSTABLE"
-
-    def modes(ms: list[dict]) -> str:
-        return "; ".join(f"j {m['j']}: {m['continuous_rate_per_s']:.4g}"
-                         + (f" / {m['tick_rate_per_s']:.4g}" if "tick_rate_per_s" in m else "") for m in ms)
-
-    lines = [f"  Laplacian (single file, W on the car ahead): {r['laplacian']['form']}; "
-             f"{r['laplacian']['consensus_mode']}"]
-    c = r.get("consensus")
-    if c:
-        ct, pt = c["continuous"], c["per_tick"]
-        lines += [
-            f"  consensus law (b {c['b']:g}, k {c['k']:g}, W {c['W']:g}) on {c['cars']} cars: continuous "
-            f"{verdict(ct['stable'])} (slowest relative mode {ct['rate_per_s']:.6g} 1/s; Ren-Atkins "
-            f"{ct['ren_atkins']['detail']}); per tick (dt {c['dt_s']:g} s, {c['substeps']} substep(s)) "
-            f"{verdict(pt['stable'])} ({pt['rate_per_s']:.6g} 1/s)",
-            f"  critical car count: continuous {ct['largest_stable_cars']} stable / {ct['largest_stable_cars'] + 1} "
-            f"unstable (N* = {ct['critical_cars_exact']:.5g}); per tick {pt['largest_stable_cars']} stable / "
-            + (f"{pt['first_unstable_cars']} unstable" if pt["first_unstable_cars"] is not None else
-               f"none unstable up to {pt['scanned_to_cars']}")
-            + (f"; longest stable ring at g_y/W = {c['law_spacing_m']:.4g} m: {ct['largest_stable_length_m']:.5g} m "
-               f"continuous, {pt['largest_stable_length_m']:.5g} m per tick" if "law_spacing_m" in c else ""),
-            f"  least stable modes (rate 1/s continuous / per tick): {modes(c['least_stable_modes'])}"]
-        sr = c.get("speed_reference")
-        if sr:
-            lines.append(f"  speed reference: {sr['detail']}")
-    i = r.get("idm")
-    if i and "error" in i:
-        lines.append(f"  IDM: {i['error']}")
-    elif i:
-        ct, pt = i["continuous"], i["per_tick"]
-
-        def band(b: list) -> str:
-            return ", ".join(f"{lo:.5g}..{hi:.5g} m" for lo, hi in b) or "none"
-
-        lines += [
-            f"  IDM at the ring's equilibrium: gap {i['gap_m']:.4g} m, v_e {i['v_e_mps']:.4g} m/s; f_s {i['f_s']:.4g} "
-            f"1/s^2, f_dv {i['f_dv']:.4g} 1/s, f_v {i['f_v']:.4g} 1/s; long-wave string condition "
-            f"{i['string_condition']:.4g} 1/s^2 ({'holds' if i['string_stable'] else 'fails'})",
-            f"  IDM on the ring's wave numbers 2 pi j/N: continuous {verdict(ct['stable'])} ({ct['rate_per_s']:.6g} "
-            f"1/s), per tick {verdict(pt['stable'])} ({pt['rate_per_s']:.6g} 1/s)",
-            f"  IDM critical car count at this spacing (the first unstable): continuous "
-            f"{ct['critical_cars_at_spacing'] or 'none up to 2000'}, per tick "
-            f"{pt['critical_cars_at_spacing'] or 'none up to 2000'}; unstable ring lengths (scanned from the jam "
-            f"spacing N (car + s0) up), for "
-            f"{i['cars']} cars: continuous {band(ct['unstable_lengths_m'])}, per tick {band(pt['unstable_lengths_m'])}",
-            f"  least stable modes (rate 1/s continuous / per tick): {modes(i['least_stable_modes'])}"]
+    lines = [f"  Laplacian of the single file: {r['laplacian']['form']}; {r['laplacian']['consensus_mode']}"]
+    for c, head in ((r.get("consensus"), ""), (r.get("consensus_all_in_range"), "if every car in the Y range "
+                                                                               "counts: ")):
+        if c:
+            lines += _consensus_lines(c, head)
+    if r.get("idm"):
+        lines += _idm_ring_lines(r["idm"])
     return lines
 
 
@@ -309,7 +324,8 @@ def _run_ring(scn, args) -> int:
     from sandbox.model.ring import ring_report
 
     n = _ring_cars(scn)
-    r = ring_report(n, float(scn.road.length_m), scn.car.length_m, scn.laws, scn.time.dt_s, scn.time.substeps)
+    r = ring_report(n, float(scn.road.length_m), scn.car.length_m, scn.laws, scn.time.dt_s, scn.time.substeps,
+                    y_range_m=scn.sensing.y.range_m)
     if args.json:
         print(json.dumps(json_safe({"scenario": scn.name, "source": scn.source, "cars": n, "ring": r}), indent=2))
         return 0

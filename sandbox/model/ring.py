@@ -93,23 +93,48 @@ LEAST_STABLE = 4
 # -- the graph ----------------------------------------------------------------------------------------
 
 
-def ring_laplacian(n: int, W: float = 1.0) -> np.ndarray:
-    """Dense Laplacian of the single-file ring: ``L_ii = W``, ``L_{i, i+1 mod n} = -W`` (car i follows i+1)."""
+def _weights(n: int, W: float, weights) -> np.ndarray:
+    """The in-weights on the cars 1, 2, ... ahead (sum W; capped at the n - 1 other cars)."""
+    w = np.array([W], float) if weights is None else np.asarray(weights, float)
+    w = w[: max(int(n) - 1, 0)]
+    return w * (W / w.sum()) if w.size and w.sum() > 0 else w
+
+
+def ahead_weights(range_m: float, spacing_m: float, n: int, W: float = 1.0, split: str = "equal") -> np.ndarray:
+    """The in-weights a car gives the cars ``1, 2, ...`` ahead when the ring's cars are equally spaced at
+    ``spacing_m`` and it senses every car within ``range_m`` along the road (sum W; empty: it sees none).
+    ``split`` as ``laws.split``: ``equal`` (W / m each) or ``inverse_distance`` (proportional to 1 / (r s))."""
+    m = min(int(math.floor(range_m / spacing_m * (1 + 1e-12))), int(n) - 1)
+    if m < 1:
+        return np.zeros(0)
+    r = np.arange(1, m + 1, dtype=float)
+    raw = np.ones(m) if split == "equal" else 1.0 / r
+    return raw * (W / raw.sum())
+
+
+def ring_laplacian(n: int, W: float = 1.0, weights=None) -> np.ndarray:
+    """Dense Laplacian of the ring: ``L_ii = W``, ``L_{i, i+r mod n} = -w_r`` (car i follows the cars ahead with
+    the in-weights ``weights`` on the cars 1, 2, ... ahead, sum W; default the single file: ``W`` on car i+1)."""
     if int(n) != n or n < 1:
         raise ValueError(f"n: a ring needs at least one car (got {n!r})")
     n = int(n)
-    L = W * np.eye(n)
+    w = _weights(n, W, weights)
+    L = np.zeros((n, n))
     if n > 1:
-        L[np.arange(n), (np.arange(n) + 1) % n] -= W
-    else:
-        L[0, 0] = 0.0  # one car following itself: no relative motion
-    return L
+        L += w.sum() * np.eye(n)
+        for r, wr in enumerate(w, start=1):
+            L[np.arange(n), (np.arange(n) + r) % n] -= wr
+    return L  # one car: it follows itself, no relative motion
 
 
-def ring_eigenvalues(n: int, W: float = 1.0) -> np.ndarray:
-    """``mu_j = W (1 - exp(-2 pi i j / n))`` for ``j = 0..n-1`` (``mu_0 = 0``, the consensus mode)."""
+def ring_eigenvalues(n: int, W: float = 1.0, weights=None) -> np.ndarray:
+    """``mu_j = W (1 - exp(-2 pi i j / n))`` for ``j = 0..n-1`` (``mu_0 = 0``, the consensus mode); with
+    ``weights`` on the cars ``r = 1, 2, ...`` ahead, ``mu_j = sum_r w_r (1 - exp(-2 pi i j r / n))``."""
     j = np.arange(int(n))
-    mu = W * (1.0 - np.exp(-2j * np.pi * j / n))
+    w = _weights(n, W, weights)
+    mu = np.zeros(int(n), dtype=complex)
+    for r, wr in enumerate(w, start=1):
+        mu += wr * (1.0 - np.exp(-2j * np.pi * j * r / n))
     mu[0] = 0.0
     return mu
 
@@ -263,9 +288,10 @@ class RingModes:
 
 
 def ring_consensus_modes(n: int, b: float, k: float, W: float = 1.0, dt_s: float | None = None,
-                         substeps: int = 1) -> RingModes:
-    """The single-file ring's relative modes ``j = 1..n-1`` under the consensus law (continuous, per tick)."""
-    mu = ring_eigenvalues(n, W)[1:]
+                         substeps: int = 1, weights=None) -> RingModes:
+    """The ring's relative modes ``j = 1..n-1`` under the consensus law (continuous, per tick); single file
+    unless ``weights`` (on the cars 1, 2, ... ahead) say otherwise."""
+    mu = ring_eigenvalues(n, W, weights)[1:]
     j = np.arange(1, int(n))
     tick = None if dt_s is None else _tick_rates(mu * b, mu * k, dt_s, substeps)
     return RingModes(j, mu, _continuous_rates(mu * b, mu * k), tick)
@@ -286,9 +312,10 @@ def critical_cars_continuous(b: float, k: float, W: float = 1.0) -> tuple[int, f
     return max(largest, 2), n_star
 
 
-def critical_cars_per_tick(b: float, k: float, W: float, dt_s: float, substeps: int,
-                           n_max: int | None = None) -> dict:
-    """The per-tick map's critical car count, by a scan over ``N = 2, 3, ...`` of the relative modes.
+def critical_cars_per_tick(b: float, k: float, W: float, dt_s: float | None, substeps: int,
+                           n_max: int | None = None, weights=None) -> dict:
+    """The per-tick map's critical car count, by a scan over ``N = 2, 3, ...`` of the relative modes
+    (``dt_s`` None: the continuous modes; ``weights``: on the cars 1, 2, ... ahead, else single file).
 
     Returns ``{"largest_stable": N or 0 (not even 2 cars), "first_unstable": N or None (none up to the
     scan's end), "stable_again_above": [N, ...] (stable counts above the first unstable one, if any),
@@ -297,9 +324,12 @@ def critical_cars_per_tick(b: float, k: float, W: float, dt_s: float, substeps: 
     _, n_star = critical_cars_continuous(b, k, W)
     top = n_max if n_max is not None else min(SCAN_MAX_CARS, int(2 * n_star) + 16)
     largest, first, again = 0, None, []
+    if weights is not None and len(weights) > 1:
+        top = max(top, 4 * top)  # seeing further moves the boundary out
     for n in range(2, top + 1):
-        mu = ring_eigenvalues(n, W)[1:]
-        ok = bool(np.all(_tick_rates(mu * b, mu * k, dt_s, substeps) < 0))
+        mu = ring_eigenvalues(n, W, weights)[1:]
+        rates = _continuous_rates(mu * b, mu * k) if dt_s is None else _tick_rates(mu * b, mu * k, dt_s, substeps)
+        ok = bool(np.all(rates < 0))
         if ok and first is None:
             largest = n
         elif ok:
@@ -311,22 +341,33 @@ def critical_cars_per_tick(b: float, k: float, W: float, dt_s: float, substeps: 
 
 
 def ring_consensus_report(n: int, b: float, k: float, W: float, dt_s: float, substeps: int,
-                          length_m: float | None = None, g_y_m: float | None = None) -> dict:
-    """The consensus law on a single-file ring of ``n`` cars: modes, both verdicts, both critical counts."""
-    modes = ring_consensus_modes(n, b, k, W, dt_s, substeps)
+                          length_m: float | None = None, g_y_m: float | None = None, weights=None) -> dict:
+    """The consensus law on a ring of ``n`` cars: modes, both verdicts, both critical counts (single file, or
+    ``weights`` on the cars 1, 2, ... ahead: then the critical counts are scans at those weights)."""
+    w = _weights(n, W, weights)
+    single = w.size <= 1
+    modes = ring_consensus_modes(n, b, k, W, dt_s, substeps, None if single else w)
     cont_n, n_star = critical_cars_continuous(b, k, W)
-    tick = critical_cars_per_tick(b, k, W, dt_s, substeps)
-    ratio, bound = b * b / k, ren_atkins_bound(n, W)
+    if not single:
+        cont_n, n_star = critical_cars_per_tick(b, k, W, None, substeps, weights=w)["largest_stable"], math.nan
+    tick = critical_cars_per_tick(b, k, W, dt_s, substeps, weights=None if single else w)
+    ratio = b * b / k
+    mu = modes.mu
+    bound = ren_atkins_bound(n, W) if single else float((mu.imag ** 2 / (mu.real * np.abs(mu) ** 2)).max())
+    graph = ("single file: each car follows the car ahead with weight W, the last the first across the seam"
+             if single else f"each car follows the {w.size} cars ahead with weights "
+                            f"{', '.join(f'{x:.4g}' for x in w)} (the sensing range at the ring's spacing)")
     out = {
-        "graph": "single file: each car follows the car ahead with weight W, the last the first across the seam",
+        "graph": graph, "ahead_weights": [float(x) for x in w],
         "cars": int(n), "b": b, "k": k, "W": W, "dt_s": dt_s, "substeps": int(substeps),
         "consensus_mode": "mu_0 = 0 (translation and common speed; per tick the double eigenvalue 1): excluded",
         "least_stable_modes": modes.least_stable(),
         "continuous": {"stable": modes.continuous_stable,
                        "rate_per_s": float(modes.continuous_rate_per_s.max(initial=-math.inf)),
                        "ren_atkins": {"gain_ratio": ratio, "bound": bound, "holds": ratio > bound,
-                                      "detail": f"cot(pi/N) = {_cot(n):.6g} vs b sqrt(2W/k) = "
-                                                f"{b * math.sqrt(2 * W / k):.6g}"},
+                                      "detail": (f"cot(pi/N) = {_cot(n):.6g} vs b sqrt(2W/k) = "
+                                                 f"{b * math.sqrt(2 * W / k):.6g}") if single else
+                                      f"b^2/k = {ratio:.6g} vs max Im(mu)^2/(Re(mu)|mu|^2) = {bound:.6g}"},
                        "largest_stable_cars": cont_n, "critical_cars_exact": n_star},
         "per_tick": {"stable": modes.tick_stable,
                      "rate_per_s": float(modes.tick_rate_per_s.max(initial=-math.inf)),
@@ -532,10 +573,18 @@ def idm_ring_report(n: int, length_m: float, car_length_m: float, params: Mappin
     return out
 
 
-def ring_report(n: int, length_m: float, car_length_m: float, laws, dt_s: float, substeps: int) -> dict:
-    """What ``laneless analyze`` gives for a single-file ring of ``n`` cars on ``length_m`` (``laws``: a
-    :class:`~sandbox.spec.scenario.LawSpec` or anything with ``W`` and ``y.{model, b, k, g_m, params}``)."""
+def ring_report(n: int, length_m: float, car_length_m: float, laws, dt_s: float, substeps: int,
+                y_range_m: float | None = None) -> dict:
+    """What ``laneless analyze`` gives for a ring of ``n`` cars on ``length_m`` (``laws``: a
+    :class:`~sandbox.spec.scenario.LawSpec` or anything with ``W``, ``split`` and ``y.{model, b, k, g_m,
+    params}``). The consensus law is analysed on the single file (each car follows the car ahead, as the
+    one-level rule A5 leaves a single-file line); when ``y_range_m`` reaches further than the next car at the
+    ring's equal spacing, ``consensus_all_in_range`` adds the verdicts on the graph of every car within
+    the range (:func:`ahead_weights`), for a sensing that keeps them all. IDM follows the nearest car ahead."""
     W, y = laws.W, laws.y
+    weights = None
+    if y_range_m is not None and n > 1:
+        weights = ahead_weights(y_range_m, length_m / n, n, W, getattr(laws, "split", "equal"))
     mu = ring_eigenvalues(n, W)
     out: dict = {"cars": int(n), "length_m": float(length_m), "spacing_m": float(length_m) / n,
                  "y_model": y.model,
@@ -543,8 +592,14 @@ def ring_report(n: int, length_m: float, car_length_m: float, laws, dt_s: float,
                                "consensus_mode": "mu_0 = 0: the common motion, excluded",
                                "smallest_nonzero_abs": float(np.abs(mu[1:]).min()) if n > 1 else None,
                                "largest_abs": float(np.abs(mu).max())}}
-    if y.model == "consensus" and n > 1:
+    if y.model == "consensus" and n > 1 and weights is not None and weights.size == 0:
+        out["consensus"] = {"error": f"no car sees the car ahead: the Y range {y_range_m:g} m is shorter than the "
+                                     f"ring's spacing {length_m / n:.4g} m (each car drives on alone)"}
+    elif y.model == "consensus" and n > 1:
         out["consensus"] = ring_consensus_report(n, y.b, y.k, W, dt_s, substeps, length_m, y.g_m)
+        if weights is not None and weights.size > 1:
+            out["consensus_all_in_range"] = ring_consensus_report(n, y.b, y.k, W, dt_s, substeps, length_m, y.g_m,
+                                                                  weights)
     elif y.model == "idm" and n > 1:
         try:
             out["idm"] = idm_ring_report(n, length_m, car_length_m, dict(y.params), dt_s, substeps)

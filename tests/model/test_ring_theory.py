@@ -246,3 +246,31 @@ def test_the_axis_analysis_takes_out_the_consensus_mode_of_a_ring():
     g9 = Graph(src=(np.arange(9) + 1) % 9, tgt=np.arange(9), w=np.ones(9))
     kw["levels"] = np.ones(9, dtype=np.int64)
     assert not analyse_axis("y", g9, NodeLayout(9), np.arange(1, 10), leaderless=True, **kw).discrete.stable
+
+
+def test_a_ring_whose_cars_see_two_ahead():
+    """When the Y range reaches two cars ahead, the graph is another circulant: its own boundary (12 / 13 per tick
+    at 1.2, 0.4), checked against the per-tick map of the Laplacian built here."""
+    b, k = FAST
+
+    def two_ahead(n):
+        L = np.eye(n)
+        for i in range(n):
+            L[i, (i + 1) % n] -= 0.5
+            L[i, (i + 2) % n] -= 0.5
+        return L
+
+    for n, stable in ((12, True), (13, False)):
+        L = two_ahead(n)
+        M = tick_matrix(n, lambda y, v, L=L: -k * L @ y - b * L @ v, 0.1, 1)
+        B = relative_basis(n)
+        assert bool(np.abs(np.linalg.eigvals(B.T @ M @ B)).max() < 1) == stable
+        assert np.allclose(R.ring_laplacian(n, 1.0, [0.5, 0.5]), L)
+    laws = SimpleNamespace(W=1.0, split="equal", y=SimpleNamespace(model="consensus", b=b, k=k, g_m=50.0, params=()))
+    r = R.ring_report(12, 600.0, 4.5, laws, 0.1, 1, y_range_m=120.0)
+    assert r["consensus"]["per_tick"]["largest_stable_cars"] == 8  # the single file
+    two = r["consensus_all_in_range"]
+    assert two["ahead_weights"] == [0.5, 0.5] and two["per_tick"]["stable"]
+    assert (two["per_tick"]["largest_stable_cars"], two["per_tick"]["first_unstable_cars"]) == (12, 13)
+    assert R.ahead_weights(120.0, 50.0, 12, 1.0, "inverse_distance") == pytest.approx([2 / 3, 1 / 3])
+    assert R.ahead_weights(40.0, 50.0, 12).size == 0
