@@ -324,7 +324,8 @@ def _run_ring(scn, args) -> int:
     from sandbox.model.ring import ring_report
 
     n = _ring_cars(scn)
-    r = ring_report(n, float(scn.road.length_m), scn.car.length_m, scn.laws, scn.time.dt_s, scn.time.substeps,
+    length = getattr(scn.road, "ring_length_m", None) or scn.road.length_m  # i23-ring keeps it in ring_length_m
+    r = ring_report(n, float(length), scn.car.length_m, scn.laws, scn.time.dt_s, scn.time.substeps,
                     y_range_m=scn.sensing.y.range_m)
     if args.json:
         print(json.dumps(json_safe({"scenario": scn.name, "source": scn.source, "cars": n, "ring": r}), indent=2))
