@@ -260,14 +260,14 @@ def _ring_modes(ms: list[dict]) -> str:
                      + (f" / {m['tick_rate_per_s']:.4g}" if "tick_rate_per_s" in m else "") for m in ms)
 
 
-def _consensus_lines(c: dict, head: str) -> list[str]:
+def _consensus_lines(c: dict) -> list[str]:
     """The consensus law on the ring (:func:`sandbox.model.ring.ring_consensus_report`) as text."""
     if "error" in c:
-        return [f"  {head}consensus law: {c['error']}"]
+        return [f"  consensus law: {c['error']}"]
     ct, pt = c["continuous"], c["per_tick"]
     exact = "" if not math.isfinite(ct["critical_cars_exact"]) else f" (N* = {ct['critical_cars_exact']:.5g})"
     lines = [
-        f"  {head}consensus law (b {c['b']:g}, k {c['k']:g}, W {c['W']:g}) on {c['cars']} cars, {c['graph']}:",
+        f"  consensus law (b {c['b']:g}, k {c['k']:g}, W {c['W']:g}) on {c['cars']} cars, {c['graph']}:",
         f"    continuous {_verdict(ct['stable'])} (slowest relative mode {ct['rate_per_s']:.6g} 1/s; Ren-Atkins "
         f"{ct['ren_atkins']['detail']}); per tick (dt {c['dt_s']:g} s, {c['substeps']} substep(s)) "
         f"{_verdict(pt['stable'])} ({pt['rate_per_s']:.6g} 1/s)",
@@ -279,7 +279,7 @@ def _consensus_lines(c: dict, head: str) -> list[str]:
            f"continuous, {pt['largest_stable_length_m']:.5g} m per tick" if "law_spacing_m" in c else ""),
         f"    least stable modes (rate 1/s continuous / per tick): {_ring_modes(c['least_stable_modes'])}"]
     sr = c.get("speed_reference")
-    if sr and not head:
+    if sr:
         lines.append(f"  speed reference: {sr['detail']}")
     return lines
 
@@ -309,11 +309,9 @@ def _idm_ring_lines(i: dict) -> list[str]:
 
 def _ring_lines(r: dict) -> list[str]:
     """The ring's analysis (:func:`sandbox.model.ring.ring_report`) as text."""
-    lines = [f"  Laplacian of the single file: {r['laplacian']['form']}; {r['laplacian']['consensus_mode']}"]
-    for c, head in ((r.get("consensus"), ""), (r.get("consensus_all_in_range"), "if every car in the Y range "
-                                                                               "counts: ")):
-        if c:
-            lines += _consensus_lines(c, head)
+    lines = [f"  Laplacian: {r['laplacian']['form']}; {r['laplacian']['consensus_mode']}"]
+    if r.get("consensus"):
+        lines += _consensus_lines(r["consensus"])
     if r.get("idm"):
         lines += _idm_ring_lines(r["idm"])
     return lines

@@ -69,6 +69,8 @@ __all__ = [
     "LeaderlessSpectrum",
     "RingGraphStability",
     "RingModes",
+    "ahead_weights",
+    "car_sources",
     "critical_cars_continuous",
     "critical_cars_per_tick",
     "idm_ring_critical_cars",
@@ -80,6 +82,7 @@ __all__ = [
     "ring_consensus_report",
     "ring_eigenvalues",
     "ring_graph_stability",
+    "ren_atkins_bound",
     "ring_laplacian",
     "ring_report",
 ]
@@ -172,6 +175,10 @@ def leaderless_spectrum(L) -> LeaderlessSpectrum:
     n = A.shape[0]
     if n == 0:
         return LeaderlessSpectrum(np.zeros(0, complex), 0, True, "no cars")
+    rows = np.abs(np.asarray(A.sum(axis=1))).ravel()
+    if rows.max() > 1e-9 * max(1.0, float(np.abs(A.diagonal()).max())):
+        raise ValueError("not a leaderless Laplacian: its rows do not sum to 0 (in-weight from nodes that are not "
+                         "cars: a leader, or a ring's ghost nodes not mapped to their cars, see car_sources)")
     off = A.copy()
     off.setdiag(0)
     off.eliminate_zeros()
@@ -205,6 +212,25 @@ def leaderless_spectrum(L) -> LeaderlessSpectrum:
                   f"eigenvalue 0 has multiplicity {roots.size}; one is the consensus mode, the other "
                   f"{roots.size - 1} are groups that never settle relative to each other")
     return LeaderlessSpectrum(modes, int(roots.size), sc, detail)
+
+
+def car_sources(g, n_cars: int, layout=None):
+    """The graph with every source that stands for a car mapped to that car: a ring's ghost nodes (copies
+    of a car one length ahead or behind, ``layout.ghosts``: the first ``n`` ghosts the cars ahead, the next
+    ``n`` behind) become edges from the car itself, so the Laplacian is the cars' own and rows sum to 0.
+    Edges from other nodes (leader, boundary cars, obstacles) are dropped. Without a layout that has
+    ``ghosts``, only the car-to-car edges are kept."""
+    from sandbox.model.graphs import Graph
+
+    src, tgt, w = (np.asarray(a) for a in (g.src, g.tgt, g.w))
+    car_of = src.copy()
+    car_of[src >= n_cars] = -1
+    ghosts = getattr(layout, "ghosts", None)
+    if ghosts is not None:
+        in_ghost = (src >= ghosts.start) & (src < ghosts.stop)
+        car_of[in_ghost] = (src[in_ghost] - ghosts.start) % n_cars
+    keep = (car_of >= 0) & (tgt < n_cars)
+    return Graph(src=car_of[keep], tgt=tgt[keep], w=w[keep])
 
 
 def _graph_laplacian(g, n: int) -> np.ndarray:
@@ -424,15 +450,16 @@ class RingGraphStability:
 
 
 def ring_graph_stability(graph_or_laplacian, n_cars: int, b: float, k: float, dt_s: float | None = None,
-                         substeps: int = 1) -> RingGraphStability:
+                         substeps: int = 1, layout=None) -> RingGraphStability:
     """Stability of the consensus law on a sensed ring graph (no leader): what the live monitor calls.
 
-    ``graph_or_laplacian`` is a :class:`sandbox.model.graphs.Graph` (its car-to-car edges) or a square
+    ``graph_or_laplacian`` is a :class:`sandbox.model.graphs.Graph` (its car-to-car edges, and with the
+    run's ``layout`` its ghost nodes' edges as edges from their cars: :func:`car_sources`) or a square
     car Laplacian. The consensus mode is excluded (:func:`leaderless_spectrum`); the other modes are
     judged continuously and, with ``dt_s``, on the per-tick map.
     """
     if hasattr(graph_or_laplacian, "src"):
-        L = _graph_laplacian(graph_or_laplacian, int(n_cars))
+        L = _graph_laplacian(car_sources(graph_or_laplacian, int(n_cars), layout), int(n_cars))
     else:
         L = graph_or_laplacian
     spec = leaderless_spectrum(L)
@@ -577,18 +604,21 @@ def ring_report(n: int, length_m: float, car_length_m: float, laws, dt_s: float,
                 y_range_m: float | None = None) -> dict:
     """What ``laneless analyze`` gives for a ring of ``n`` cars on ``length_m`` (``laws``: a
     :class:`~sandbox.spec.scenario.LawSpec` or anything with ``W``, ``split`` and ``y.{model, b, k, g_m,
-    params}``). The consensus law is analysed on the single file (each car follows the car ahead, as the
-    one-level rule A5 leaves a single-file line); when ``y_range_m`` reaches further than the next car at the
-    ring's equal spacing, ``consensus_all_in_range`` adds the verdicts on the graph of every car within
-    the range (:func:`ahead_weights`), for a sensing that keeps them all. IDM follows the nearest car ahead."""
+    params}``). The consensus law's graph at the ring's equal spacing: with ``y_range_m``, every car within
+    the Y range ahead (:func:`ahead_weights`: a ring has no levels, so A5 prunes nothing and a single-file
+    car's cone holds every car straight ahead in range); without it, the single file. IDM follows the
+    nearest car ahead: always the single file."""
     W, y = laws.W, laws.y
     weights = None
     if y_range_m is not None and n > 1:
         weights = ahead_weights(y_range_m, length_m / n, n, W, getattr(laws, "split", "equal"))
-    mu = ring_eigenvalues(n, W)
+    several = y.model == "consensus" and weights is not None and weights.size > 1
+    mu = ring_eigenvalues(n, W, weights if several else None)
     out: dict = {"cars": int(n), "length_m": float(length_m), "spacing_m": float(length_m) / n,
                  "y_model": y.model,
-                 "laplacian": {"form": "mu_j = W (1 - exp(-2 pi i j / N)), j = 0..N-1",
+                 "laplacian": {"form": (f"mu_j = sum_r w_r (1 - exp(-2 pi i j r / N)) over the {weights.size} cars "
+                                        "ahead in the Y range" if several else
+                                        "mu_j = W (1 - exp(-2 pi i j / N)), the single file"),
                                "consensus_mode": "mu_0 = 0: the common motion, excluded",
                                "smallest_nonzero_abs": float(np.abs(mu[1:]).min()) if n > 1 else None,
                                "largest_abs": float(np.abs(mu).max())}}
@@ -596,10 +626,8 @@ def ring_report(n: int, length_m: float, car_length_m: float, laws, dt_s: float,
         out["consensus"] = {"error": f"no car sees the car ahead: the Y range {y_range_m:g} m is shorter than the "
                                      f"ring's spacing {length_m / n:.4g} m (each car drives on alone)"}
     elif y.model == "consensus" and n > 1:
-        out["consensus"] = ring_consensus_report(n, y.b, y.k, W, dt_s, substeps, length_m, y.g_m)
-        if weights is not None and weights.size > 1:
-            out["consensus_all_in_range"] = ring_consensus_report(n, y.b, y.k, W, dt_s, substeps, length_m, y.g_m,
-                                                                  weights)
+        out["consensus"] = ring_consensus_report(n, y.b, y.k, W, dt_s, substeps, length_m, y.g_m,
+                                                 None if weights is None or weights.size <= 1 else weights)
     elif y.model == "idm" and n > 1:
         try:
             out["idm"] = idm_ring_report(n, length_m, car_length_m, dict(y.params), dt_s, substeps)

@@ -267,10 +267,24 @@ def test_a_ring_whose_cars_see_two_ahead():
         assert bool(np.abs(np.linalg.eigvals(B.T @ M @ B)).max() < 1) == stable
         assert np.allclose(R.ring_laplacian(n, 1.0, [0.5, 0.5]), L)
     laws = SimpleNamespace(W=1.0, split="equal", y=SimpleNamespace(model="consensus", b=b, k=k, g_m=50.0, params=()))
-    r = R.ring_report(12, 600.0, 4.5, laws, 0.1, 1, y_range_m=120.0)
-    assert r["consensus"]["per_tick"]["largest_stable_cars"] == 8  # the single file
-    two = r["consensus_all_in_range"]
+    assert R.ring_report(12, 600.0, 4.5, laws, 0.1, 1, y_range_m=90.0)["consensus"]["per_tick"][
+        "largest_stable_cars"] == 8  # the range holds one car: the single file
+    two = R.ring_report(12, 600.0, 4.5, laws, 0.1, 1, y_range_m=120.0)["consensus"]
     assert two["ahead_weights"] == [0.5, 0.5] and two["per_tick"]["stable"]
     assert (two["per_tick"]["largest_stable_cars"], two["per_tick"]["first_unstable_cars"]) == (12, 13)
     assert R.ahead_weights(120.0, 50.0, 12, 1.0, "inverse_distance") == pytest.approx([2 / 3, 1 / 3])
     assert R.ahead_weights(40.0, 50.0, 12).size == 0
+
+
+def test_ghost_nodes_are_their_cars():
+    """A sensed ring graph whose edges across the seam come from ghost nodes (copies of a car one length
+    ahead, as the ring road's sensing builds them) is the cars' own ring once the ghosts are mapped."""
+    n, (b, k) = 8, FAST
+    layout = SimpleNamespace(ghosts=range(20, 20 + 2 * n))  # ghosts ahead 20..27, behind 28..35
+    src = np.arange(1, n + 1)
+    src[-1] = 20 + 0  # car 7 follows car 0's ghost one length ahead
+    g = Graph(src=src, tgt=np.arange(n), w=np.ones(n))
+    st = R.ring_graph_stability(g, n, b, k, 0.1, 1, layout=layout)
+    assert st.spectrum.strongly_connected and st.stable and st.tick_stable
+    with pytest.raises(ValueError, match="rows do not sum to 0"):
+        R.leaderless_spectrum(laplacian(n, 1.0) + np.diag([1.0] + [0.0] * (n - 1)))  # in-weight from a leader

@@ -128,7 +128,8 @@ def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: f
     ``discrete_stability``) over the same eigenvalues of L~. ``leaderless`` (a ring: no leader, ``L~`` is the
     cars' whole Laplacian) takes out the consensus mode, one eigenvalue 0, the common motion
     (:func:`sandbox.model.ring.leaderless_spectrum`): the other modes are judged, and the dense
-    cross-check is not run (its zero eigenvalue is that mode).
+    cross-check is not run (its zero eigenvalue is that mode). Its sources must be cars: map a ring's
+    ghost nodes first (:func:`sandbox.model.ring.car_sources`).
     """
     n = layout.n_cars
     if levels is None:
