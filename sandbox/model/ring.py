@@ -628,6 +628,9 @@ def ring_report(n: int, length_m: float, car_length_m: float, laws, dt_s: float,
     elif y.model == "consensus" and n > 1:
         out["consensus"] = ring_consensus_report(n, y.b, y.k, W, dt_s, substeps, length_m, y.g_m,
                                                  None if weights is None or weights.size <= 1 else weights)
+    elif y.model == "idm" and n > 1 and weights is not None and weights.size == 0:
+        out["idm"] = {"error": f"no car sees the car ahead: the Y range {y_range_m:g} m is shorter than the ring's "
+                               f"spacing {length_m / n:.4g} m (each car drives on IDM's free-road term alone)"}
     elif y.model == "idm" and n > 1:
         try:
             out["idm"] = idm_ring_report(n, length_m, car_length_m, dict(y.params), dt_s, substeps)

@@ -274,6 +274,8 @@ def test_a_ring_whose_cars_see_two_ahead():
     assert (two["per_tick"]["largest_stable_cars"], two["per_tick"]["first_unstable_cars"]) == (12, 13)
     assert R.ahead_weights(120.0, 50.0, 12, 1.0, "inverse_distance") == pytest.approx([2 / 3, 1 / 3])
     assert R.ahead_weights(40.0, 50.0, 12).size == 0
+    assert "no car sees the car ahead" in R.ring_report(12, 600.0, 4.5, laws, 0.1, 1, y_range_m=40.0)["consensus"][
+        "error"]
 
 
 def test_ghost_nodes_are_their_cars():
