@@ -56,7 +56,7 @@ from sandbox.engine.world import World
 from sandbox.io.scenario import parse_scenario
 from sandbox.run.assembly import observers_for, recorder_for
 from sandbox.run.initial import initial_state
-from sandbox.run.tick import STAGES, simulate
+from sandbox.run.tick import STAGES, Pipeline, simulate
 
 LATERAL_M = 4.0  # g_x: lateral spacing inside a level
 GAP_M = 10.0  # g_y / W: level gap
@@ -77,8 +77,9 @@ def open_scenario_text(n: int, ticks: int, record_every: int, *, closed: bool = 
     filled with ``n`` cars (a formation from y = 3 m to the exit) and takes in, at y = 0, what leaves past
     the exit: demand at the formation's own flow (``per_level`` cars per level gap at the formation's speed,
     fixed headways, one lateral slot per formation column), so inflow = outflow from the first tick and
-    about ``n`` cars stay on the road. ``closed``: the same formation without exit and demand (the closed
-    platoon of the same size)."""
+    about ``n`` cars stay on the road; a loop at mid-road and a section over its middle half (every observer of
+    an open road on). ``closed``: the same formation without exit, demand and detectors (the closed platoon of
+    the same size)."""
     levels, per = _open_levels(n)
     v = OPEN_SPEED_MPS
     width = LATERAL_M * (per + 1)
@@ -88,7 +89,10 @@ def open_scenario_text(n: int, ticks: int, record_every: int, *, closed: bool = 
     road = (f"{{width_m: {width}, boundary: left}}" if closed
             else f"{{width_m: {width}, boundary: left, length_m: {length:g}}}")
     demand = ("" if closed else
-              f"demand:\n  - {{rate_veh_per_h: {rate:g}, headway: fixed, speed_mps: {v}, x_m: [{slots}]}}\n")
+              f"demand:\n  - {{rate_veh_per_h: {rate:g}, headway: fixed, speed_mps: {v}, x_m: [{slots}]}}\n"
+              f"detectors:\n  - {{name: loop, kind: loop, y_m: {length / 2:g}, interval_s: 10}}\n"
+              f"  - {{name: section, kind: section, from_y_m: {length / 4:g}, to_y_m: {3 * length / 4:g}, "
+              f"interval_s: 10}}\n")
     return f"""
 name: bench_{'closed' if closed else 'open'}_{n}
 seed: 1
@@ -308,7 +312,9 @@ def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "ste
 def bench_open(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
     """The open-road workload (:func:`open_scenario_text`) beside the closed platoon of the same formation and
     the pymunk floor, each with the default ``laneless run`` observers and a real recording: cost per car-step
-    (the open road's car count averaged over its ticks)."""
+    (the open road's car count averaged over its ticks). The closed platoon runs twice: with its default
+    observers (the live theory included) and with an open road's (``theory=False``: contact guard and
+    near-miss monitor), the like-for-like comparison while open roads run without the live theory."""
     scn_open = parse_scenario(open_scenario_text(n, ticks, record_every), f"<bench open {n}>")
     scn_closed = parse_scenario(open_scenario_text(n, ticks, record_every, closed=True), f"<bench closed {n}>")
     _run(parse_scenario(open_scenario_text(n, 3, record_every), "<warm-up>"), tmp / "warm-up.rrd", theory=True)
@@ -321,22 +327,40 @@ def bench_open(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
         def summary(self):
             return {}
 
-    rec = recorder_for(scn_open, tmp / "open.rrd", recording_id=str(uuid.uuid4()), command=["bench"])
-    try:
-        opened = simulate(scn_open, rec, observers=observers_for(scn_open, rec) + [_Count()])
-    finally:
-        rec.close()
-    closed = _run(scn_closed, tmp / "closed.rrd", theory=True)
-    floor_s = floor(scn_closed, ticks)
+    cpu = {}
+
+    def ticked(key, scn, path, theory, extra=()):
+        """The run's tick loop timed in process CPU time (rerun's writer thread included; set-up excluded, as
+        ``wall_s``): steadier than wall time on a machine shared with other jobs."""
+        rec = recorder_for(scn, path, recording_id=str(uuid.uuid4()), command=["bench"])
+        try:
+            run = Pipeline(scn, rec, observers=observers_for(scn, rec, theory=theory) + list(extra))
+            t0 = time.process_time()
+            out = run.tick_to_end()
+            cpu[key] = time.process_time() - t0
+            return out
+        finally:
+            rec.close()
+
+    opened = ticked("open", scn_open, tmp / "open.rrd", True, [_Count()])
+    closed = ticked("closed", scn_closed, tmp / "closed.rrd", True)
+    # The closed platoon with an open road's observers (no live theory: main's open roads run without it).
+    alike = ticked("alike", scn_closed, tmp / "closed_alike.rrd", False)
+    t0 = time.process_time()
+    floor(scn_closed, ticks)
+    cpu["floor"] = time.process_time() - t0
     mean_n = float(np.mean(cars))
     fl = opened.extras["fleet"]
-    open_us = 1e6 * opened.wall_s / opened.ticks / mean_n
-    closed_us = 1e6 * closed.wall_s / closed.ticks / n
+    open_us = 1e6 * cpu["open"] / opened.ticks / mean_n
+    closed_us = 1e6 * cpu["closed"] / closed.ticks / n
+    alike_us = 1e6 * cpu["alike"] / alike.ticks / n
     return {"workload": "open", "n": n, "ticks": ticks, "mean_cars_on_road": mean_n,
             "min_cars": int(min(cars)), "max_cars": int(max(cars)),
             "entered": fl["entered"] - n, "left": fl["left"], "fleet_change_ticks": fl["fleet_change_ticks"],
             "open_us_per_car_step": open_us, "closed_us_per_car_step": closed_us,
-            "floor_us_per_car_step": 1e6 * floor_s / ticks / n, "open_over_closed": open_us / closed_us,
+            "floor_us_per_car_step": 1e6 * cpu["floor"] / ticks / n, "open_over_closed": open_us / closed_us,
+            "closed_no_theory_us_per_car_step": alike_us, "open_over_closed_no_theory": open_us / alike_us,
+            "clock": "process CPU time of the tick loop, per tick and car on the road",
             "open_stage_ms": {k: 1000.0 * v / opened.ticks for k, v in opened.stage_s.items()},
             "closed_stage_ms": {k: 1000.0 * v / closed.ticks for k, v in closed.stage_s.items()},
             "collisions": opened.collisions, "waiting_at_end": opened.extras["backlog"]["waiting_at_end"],
@@ -353,11 +377,12 @@ def main_open(args) -> int:
             print(json.dumps(r))
         return 0
     print(f"{'N':>6} {'ticks':>5} {'cars':>13} {'in':>5} {'out':>5} {'chg ticks':>9} {'open us':>8} {'closed us':>9} "
-          f"{'floor us':>8} {'open/closed':>11}   (us per car-step)")
+          f"{'no-theory':>9} {'floor us':>8} {'open/closed':>11} {'/no-theory':>10}   (us per car-step)")
     for r in rows:
         print(f"{r['n']:>6} {r['ticks']:>5} {r['min_cars']:>6}-{r['max_cars']:<6} {r['entered']:>5} {r['left']:>5} "
               f"{r['fleet_change_ticks']:>9} {r['open_us_per_car_step']:>8.3f} {r['closed_us_per_car_step']:>9.3f} "
-              f"{r['floor_us_per_car_step']:>8.3f} {r['open_over_closed']:>11.2f}")
+              f"{r['closed_no_theory_us_per_car_step']:>9.3f} {r['floor_us_per_car_step']:>8.3f} "
+              f"{r['open_over_closed']:>11.2f} {r['open_over_closed_no_theory']:>10.2f}")
         for which in ("open", "closed"):
             st = r[f"{which}_stage_ms"]
             print(f"  {which:>6} ms/tick: " + " ".join(f"{k}={st.get(k, 0.0):.2f}" for k in STAGES)

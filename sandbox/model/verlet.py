@@ -13,8 +13,11 @@ Cars moving in lockstep (what the paper's laws produce) rarely force a query.
 A fleet that changes (docs/fleet-engine.md): :meth:`VerletPairs.follow` is
 given the car ids of each tick's rows. Exits only: the list is renumbered
 (pairs of departed cars dropped, O(pairs)), and it stays valid, because the
-argument above holds for any common motion. An entry: the next call queries
-afresh (one k-d tree, O(n log n), only on a tick with an entry).
+argument above holds for any common motion. An entry keeps the list too: at the
+next look the entered cars get reference positions that move with the common
+motion and their pairs within ``radius + skin`` of those (the last query's tree,
+the cars entered since, each other), so the same argument holds for them
+(O(entries log n), :meth:`VerletPairs._extend`); no query on a tick with an entry.
 """
 
 from __future__ import annotations
@@ -41,6 +44,18 @@ def candidate_pairs(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.nda
         z = np.zeros(0, dtype=np.int64)
         return z, z
     return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+
+
+def _pairs_and_tree(x: np.ndarray, y: np.ndarray, radius: float):
+    """:func:`candidate_pairs` and the k-d tree it queried (None for fewer than two cars)."""
+    z = np.zeros(0, dtype=np.int64)
+    if x.shape[0] < 2:
+        return z, z, (cKDTree(np.column_stack((x, y))) if x.shape[0] else None)
+    tree = cKDTree(np.column_stack((x, y)), balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    if pairs.size == 0:
+        return z, z, tree
+    return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64), tree
 
 
 def deviation2(ddx: np.ndarray, ddy: np.ndarray) -> np.ndarray:
@@ -87,7 +102,8 @@ class VerletPairs:
     ``skin_m`` None: a skin of ``max(0.5, 0.1 radius)``.
     """
 
-    __slots__ = ("skin_m", "a", "b", "x0", "y0", "radius", "queries", "ids", "renumbered")
+    __slots__ = ("skin_m", "a", "b", "x0", "y0", "radius", "queries", "ids", "renumbered", "_tree", "_tree_rows",
+                 "_extra", "_pending", "extended")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.skin_m = skin_m
@@ -98,11 +114,17 @@ class VerletPairs:
         self.ids: np.ndarray | None = None
         """Car ids of the rows the list is numbered in (only when :meth:`follow` is used)."""
         self.renumbered = 0
-        """How many exits-only fleet changes kept the list (renumbered, no query)."""
+        """How many fleet changes kept the list (renumbered, no query; entries then extend it)."""
+        self.extended = 0
+        """How many entry changes extended the list with the entered cars' pairs (no full query)."""
+        self._tree: cKDTree | None = None
+        """The last query's k-d tree over the reference positions ``(x0, y0)`` of its rows."""
+        self._tree_rows = self._extra = self._pending = None
 
     def invalidate(self) -> None:
         """Forget the list: the next :meth:`pairs` queries afresh."""
         self.a = None
+        self._tree = self._pending = None
 
     def follow(self, ids: np.ndarray, change: FleetChange | None = None) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending): renumber or drop the list when they changed.
@@ -116,7 +138,7 @@ class VerletPairs:
         ch = change if change is not None else fleet_change(prev, ids)
         if self.a is None:
             return ch
-        if ch.entered:
+        if self._pending is not None or self._tree is None:  # (two changes without a look in between)
             self.invalidate()
             return ch
         new_of_old = np.full(prev.shape[0], -1, dtype=np.int64)
@@ -124,9 +146,61 @@ class VerletPairs:
         a, b = new_of_old[self.a], new_of_old[self.b]
         keep = (a >= 0) & (b >= 0)
         self.a, self.b = a[keep], b[keep]
-        self.x0, self.y0 = self.x0[ch.old_rows], self.y0[ch.old_rows]
+        x0, y0 = np.full(ch.n_new, np.nan), np.full(ch.n_new, np.nan)
+        x0[ch.new_rows], y0[ch.new_rows] = self.x0[ch.old_rows], self.y0[ch.old_rows]
+        self.x0, self.y0 = x0, y0
+        tr = self._tree_rows
+        self._tree_rows = np.where(tr >= 0, new_of_old[np.maximum(tr, 0)], -1)
+        ex = new_of_old[self._extra]
+        self._extra = ex[ex >= 0]
+        if ch.entered:
+            # Entered cars: their pairs are added at the next look (their positions are not known here).
+            fresh = np.ones(ch.n_new, dtype=bool)
+            fresh[ch.new_rows] = False
+            self._pending = np.flatnonzero(fresh)
         self.renumbered += 1
         return ch
+
+    def _extend(self, x: np.ndarray, y: np.ndarray) -> None:
+        """The entered cars' pairs, so the list stays valid without a query (exact, as the module's argument).
+
+        Each entered car gets the reference position ``x - c`` (``c`` the cars' common displacement since
+        the query, which its own displacement then equals, so ``c`` is unchanged); its pairs are the cars
+        whose reference positions are within ``radius + skin`` of its own: the query's tree (the cars on the
+        road at the query), the cars entered since (few) and each other. Then every pair now within
+        ``radius`` is in the list while no car has moved more than ``skin / 2`` from its reference net of
+        ``c``, exactly as for the cars of the query. O(entries log n + their pairs)."""
+        p = self._pending
+        self._pending = None
+        old = np.ones(x.shape[0], dtype=bool)
+        old[p] = False
+        m = int(old.sum())
+        cx = float((x[old] - self.x0[old]).sum() / m) if m else 0.0
+        cy = float((y[old] - self.y0[old]).sum() / m) if m else 0.0
+        self.x0[p], self.y0[p] = x[p] - cx, y[p] - cy
+        r = self.radius + self.skin(self.radius)
+        ref = np.column_stack((self.x0[p], self.y0[p]))
+        hits = self._tree.query_ball_point(ref, r, return_sorted=False)
+        cnt = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+        pa = [np.repeat(p, cnt)]
+        pb = [self._tree_rows[np.fromiter((j for h in hits for j in h), dtype=np.int64, count=int(cnt.sum()))]
+              if cnt.sum() else np.zeros(0, dtype=np.int64)]
+        others = np.concatenate((self._extra, p))  # entered since the query (and each other): by hand
+        if others.size:
+            dx = self.x0[p][:, None] - self.x0[others][None, :]
+            dy = self.y0[p][:, None] - self.y0[others][None, :]
+            i, j = np.nonzero(dx * dx + dy * dy <= r * r)
+            pa.append(p[i])
+            pb.append(others[j])
+        a, b = np.concatenate(pa), np.concatenate(pb)
+        ok = (b >= 0) & (a != b)
+        a, b = a[ok], b[ok]
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        key = np.unique(lo * x.shape[0] + hi)  # (a pair of two entered cars is found from both sides)
+        self.a = np.concatenate((self.a, key // x.shape[0]))
+        self.b = np.concatenate((self.b, key % x.shape[0]))
+        self._extra = np.concatenate((self._extra, p))
+        self.extended += 1
 
     def skin(self, radius: float) -> float:
         return self.skin_m if self.skin_m is not None else max(0.5, 0.1 * radius)
@@ -137,13 +211,18 @@ class VerletPairs:
 
     def valid(self, x: np.ndarray, y: np.ndarray, radius: float) -> bool:
         """The list still holds every pair closer than ``radius``."""
-        if self.a is None or self.radius != radius or self.x0.shape != x.shape:
+        if self._pending is not None and self.a is not None and self.radius == radius and self.x0.shape == x.shape:
+            self._extend(x, y)
+        if self.a is None or self.radius != radius or self.x0.shape != x.shape or self._pending is not None:
             return False
         return float(np.max(self.moved2(x, y), initial=0.0)) <= (0.5 * self.skin(radius)) ** 2
 
     def query(self, x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """A fresh list (pairs within ``radius + skin``)."""
-        self.a, self.b = candidate_pairs(x, y, radius + self.skin(radius))
+        self.a, self.b, self._tree = _pairs_and_tree(x, y, radius + self.skin(radius))
+        self._tree_rows = np.arange(x.shape[0], dtype=np.int64)
+        self._extra = np.zeros(0, dtype=np.int64)
+        self._pending = None
         self.x0, self.y0 = x.copy(), y.copy()
         self.radius = radius
         self.queries += 1

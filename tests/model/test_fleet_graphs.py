@@ -174,9 +174,11 @@ def test_cached_sensing_with_entries_and_exits_equals_fresh_sensing(level_rule):
     assert min(kinds.values()) > 30
     assert cache.fleet_changes == sum(kinds.values())
     assert cache.reuses > 50  # between changes the graphs are still reused
-    # Exits alone never re-query the k-d tree; each tick with an entry may (once).
-    assert cache.verlet.renumbered == kinds["leave"]
-    assert cache.queries <= kinds["enter"] + kinds["swap"] + 5
+    # No change re-queries the k-d tree: exits renumber the list, entries extend it with the entered cars' pairs
+    # (the graphs above equal fresh sensing at every tick, so the extended list held every pair it had to).
+    assert cache.verlet.renumbered == sum(kinds.values())
+    assert cache.verlet.extended == kinds["enter"] + kinds["swap"]
+    assert cache.queries <= 5
 
 
 def test_a_swap_that_keeps_the_count_is_not_mistaken_for_the_same_cars():
@@ -214,9 +216,21 @@ def test_verlet_list_renumbered_on_exits_stays_a_superset():
     assert v.queries == 1 and v.renumbered == 1
     want = set(zip(*candidate_pairs(x, y, 10.0)))
     assert want <= set(zip(a.tolist(), b.tolist()))
-    # An entry: the list is dropped and queried afresh.
-    v.follow(np.r_[ids2, 1000])
-    v.pairs(np.r_[x, 5.0], np.r_[y, 10.0], 10.0)
+    # Entries (one, then many at once, with pairs among themselves): the list is extended, not queried afresh,
+    # and still holds every pair closer than the radius.
+    x, y, ids3 = np.r_[x, 5.0], np.r_[y, 10.0], np.r_[ids2, 1000]
+    v.follow(ids3)
+    a, b = v.pairs(x, y, 10.0)
+    assert v.queries == 1 and v.extended == 1
+    assert set(zip(*candidate_pairs(x, y, 10.0))) <= set(zip(a.tolist(), b.tolist()))
+    x, y = np.r_[x, rng.uniform(0, 30, 20)] + 0.3, np.r_[y, rng.uniform(0, 20, 20)] + 0.4
+    v.follow(np.r_[ids3, 1001 + np.arange(20)])
+    a, b = v.pairs(x, y, 10.0)
+    assert v.queries == 1 and v.extended == 2 and np.all(a < b)
+    got = set(zip(a.tolist(), b.tolist()))
+    assert set(zip(*candidate_pairs(x, y, 10.0))) <= got and len(got) == a.size  # a superset, no duplicates
+    x[-1] += 1.5  # one car moves more than half the skin: the list is queried afresh
+    v.pairs(x, y, 10.0)
     assert v.queries == 2
 
 
