@@ -122,6 +122,7 @@ class Pipeline:
         self.no_reverse = ReverseLog(self.recorder)
         # An open road (road.length_m): demand, the exit, head cars with virtual leaders (sandbox.run.open_road).
         self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder, fleet) if scn.road.length_m is not None else None
+        self._open_sensed: tuple | None = None  # (cone sensing, layout, with virtual leaders): reused while it is
         # (an open road clips at the class limits itself, per row of its changing fleet: OpenRoad.saturate)
         self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
                            if fleet is not None and fleet.limited and self.open is None else None)
@@ -229,7 +230,12 @@ class Pipeline:
         st, traffic = self.state, self.traffic
         sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache,
                        ids=self.ids)
+        last = self._open_sensed
+        if last is not None and last[0] is sensed and last[1] == self.layout:  # reused sensing: same leaders
+            self.sensed = last[2]
+            return
         self.sensed = with_virtual_leaders(sensed, self.layout, self.law_y.is_consensus)
+        self._open_sensed = (sensed, self.layout, self.sensed)
 
     def graphs(self) -> None:
         """Fixed graphs and obstacles replace or join the cone rule; switches are logged; node values and C."""
