@@ -367,10 +367,15 @@ def is_stdout(path: str | None) -> bool:
 def _report_open_road(summary: dict) -> None:
     """An open road's fleet, demand, detectors and the observers that are off."""
     fl = summary["fleet"]
-    tt = fl["per_class"].get("car", {}).get("travel_time_s")
+    per = fl["per_class"]
+    tt = next(iter(per.values())).get("travel_time_s") if len(per) == 1 else None
     print(f"  fleet: {fl['entered']} entered, {fl['left']} left past y = {fl['exit_y_m']:g} m, "
           f"{fl['on_road_at_end']} on the road at the end"
           + (f"; travel time {tt['mean']:.4g} s (min {tt['min']:.4g}, max {tt['max']:.4g})" if tt else ""))
+    for name, c in (per.items() if len(per) > 1 else ()):  # vehicle classes: one line each
+        t = c.get("travel_time_s")
+        print(f"    {name}: {c['entered']} entered, {c['left']} left, {c['on_road_at_end']} on the road"
+              + (f"; travel time {t['mean']:.4g} s (min {t['min']:.4g}, max {t['max']:.4g})" if t else ""))
     for d in summary.get("demand", ()):
         print(f"  demand[{d['source']}]: {d['demanded']} demanded, {d['inserted']} inserted, {d['waiting']} waiting, "
               f"longest wait {d['max_wait_s']:.3g} s")

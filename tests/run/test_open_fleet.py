@@ -149,7 +149,8 @@ def test_open_roads_take_classes_reaction_delays_noise_and_dropouts_but_refuse_a
     p = tmp_path / "ok.yaml"
     p.write_text(ok)
     assert main(["run", str(p), "--no-record", "--summary", str(tmp_path / "s.json")]) == 0
-    capsys.readouterr()
+    out = capsys.readouterr().out
+    assert all(f"    {c}: " in out for c in ("two_wheeler", "car", "bus")), out  # one line per class
     bad = tmp_path / "bad.yaml"
     bad.write_text(ok.replace("  level_tol_m: 3.0\n", "  level_tol_m: 3.0\n  delay_s: 0.05\n"))
     assert main(["validate", str(bad)]) == 2
