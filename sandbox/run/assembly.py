@@ -17,8 +17,9 @@ from pathlib import Path
 from sandbox.run.guards import ContactGuard, InterruptGuard
 from sandbox.run.law_monitor import LawMonitor, uses_consensus
 from sandbox.run.monitor import monitors
-from sandbox.run.open_observers import DetectorObserver, OpenRoadNotice
+from sandbox.run.open_observers import DetectorObserver, OpenRoadNotice, OpenTheoryMonitor
 from sandbox.run.records import NullRecorder, Observer, Recorder
+from sandbox.run.sink import as_sink
 from sandbox.run.ttc_monitor import NearMissMonitor
 from sandbox.spec.scenario import Scenario
 
@@ -60,8 +61,11 @@ def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bo
         out.append(NearMissMonitor.for_scenario(scn, recorder))
     if scn.detectors:
         out.append(DetectorObserver(scn, recorder))
-    if scn.road.length_m is not None:  # an open road: the live theory cannot follow a changing fleet yet
-        out.append(OpenRoadNotice())
+    if scn.road.length_m is not None:  # an open road: Theorem 3.1 per component; the other monitors are off
+        live = theory and uses_consensus(scn.laws)
+        if live:
+            out.append(OpenTheoryMonitor(scn.laws, scn.time, as_sink(recorder)))
+        out.append(OpenRoadNotice(theory=live))
     elif theory:
         out.extend(monitors(scn, recorder))
         if uses_consensus(scn.laws):

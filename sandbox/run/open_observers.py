@@ -4,9 +4,13 @@
 tick with the cars on the road, pairing each car with its own previous sample by id, so entries and exits
 are handled; each closed interval's figures are streamed as time series under the detector's own entity
 (``metrics/detectors/<name>/...``) and the summary's ``detectors.<name>`` gives the whole run and every
-interval. :class:`OpenRoadNotice` stands in for the observers that cannot follow a changing fleet yet
-(the theory monitor, the ideal twin, the string-stability and noise monitors, the law monitor): the
-summary and ``laneless run`` say they are off and why, never a silently wrong figure.
+interval. :class:`OpenTheoryMonitor` is the live theory of an open road: Theorem 3.1 judged per
+component of the Y graph rooted at its head cars, incrementally (an entry or an exit is a graph switch;
+only the components whose graph changed are analysed, :mod:`sandbox.model.analysis.components`).
+:class:`OpenRoadNotice` stands in for the observers that cannot follow a changing fleet yet (the ideal
+twin, the string-stability and noise monitors, the law monitor; the theory monitor too with a law
+other than the paper's): the summary and ``laneless run`` say they are off and why, never a silently
+wrong figure.
 """
 
 from __future__ import annotations
@@ -15,15 +19,21 @@ import math
 
 import numpy as np
 
+from sandbox.model.analysis.components import ComponentAnalysis, predicted_positions
 from sandbox.model.detectors import Detectors, LoopSpec, SectionSpec
 from sandbox.run.open_road import NOT_COMPUTED
-from sandbox.run.sink import as_sink
-from sandbox.spec.scenario import Scenario
+from sandbox.run.sink import NullSink, Sink, as_sink
+from sandbox.run.theory import _Failure
+from sandbox.spec.scenario import LawSpec, Scenario, TimeSpec
 
-__all__ = ["DetectorObserver", "OpenRoadNotice"]
+__all__ = ["ENTRY_CHECK", "DetectorObserver", "OpenRoadNotice", "OpenTheoryMonitor"]
 
 #: The observers an open road switches off, as the summary names them.
 OFF = ("theory monitor", "ideal twin", "string-stability monitor", "noise monitor", "law monitor")
+#: The assumption an entering car fails when, on its first tick on the road, no virtual leader reaches it.
+ENTRY_CHECK = "entry.path_to_head"
+#: Components listed in full in the summary (the rest are counted).
+COMPONENTS_KEPT = 20
 
 
 def _num(v: float) -> float | None:
@@ -92,12 +102,162 @@ class DetectorObserver:
 
 
 class OpenRoadNotice:
-    """The observers an open road switches off, and why (summary ``not_computed`` and ``analysis``)."""
+    """The observers an open road switches off, and why (summary ``not_computed``, and ``analysis`` when
+    the theory monitor is off too: ``theory=False``, a law other than the paper's)."""
+
+    def __init__(self, theory: bool = False):
+        self.theory = theory
 
     def on_tick(self, view) -> None:
         pass
 
     def summary(self) -> dict:
-        return {"analysis": {"applies": False, "detail": f"{NOT_COMPUTED}: the live theory monitor, the ideal twin, "
-                             "the string-stability, noise and law monitors are off"},
-                "not_computed": [{"observer": name, "why": NOT_COMPUTED} for name in OFF]}
+        off = OFF[1:] if self.theory else OFF
+        out = {"not_computed": [{"observer": name, "why": NOT_COMPUTED} for name in off]}
+        if not self.theory:
+            out["analysis"] = {"applies": False, "detail": f"{NOT_COMPUTED}: the live theory monitor, the ideal "
+                               "twin, the string-stability, noise and law monitors are off"}
+        return out
+
+
+class OpenTheoryMonitor:
+    """Theorem 3.1 per component of an open road, live (see the module docstring and docs/open-roads.md).
+
+    At tick 0, at every Y switch of the sensing and at every fleet change (an entry or an exit: the
+    cars' ids differ from the last tick's), the components of the Y graph are found and each one not
+    seen unchanged at the last analysis is judged (:class:`ComponentAnalysis`); ``summary()`` gives
+    the counts (``fleet_switches``, ``sensing_switches``, analyses against reused components), the
+    worst margin, the assumptions failed (the components' and :data:`ENTRY_CHECK`), and the predicted
+    equilibrium of the fleet at the last tick against the measured positions.
+    """
+
+    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None):
+        self.sink = sink or NullSink()
+        self.W = laws.W
+        self.g_over_W = laws.y.g_m / laws.W
+        self.comp = ComponentAnalysis(k=laws.y.k, b=laws.y.b, W=laws.W, dt_s=time.dt_s, substeps=time.substeps)
+        self.fleet_switches = self.sensing_switches = 0
+        self._ids: np.ndarray | None = None
+        self._max_id = -1
+        self._first_tick: dict[int, int] = {}
+        self._entered = 0
+        self._entry_failed: list[int] = []
+        self._failing: dict[str, str] = {}
+        self._failures: dict[str, _Failure] = {}
+        self._tick = 0
+        self._worst = -math.inf
+        self._best = math.inf
+        self._now = None
+        self._last_view = None
+        self._largest = 0
+        self._most = 0
+
+    def on_tick(self, view) -> None:
+        self._tick = view.tick
+        ids = view.ids
+        first = self._ids is None
+        # The fleet changed when the cars' ids differ from the last tick's (an entry or an exit).
+        fleet = not first and not (ids.shape == self._ids.shape and np.array_equal(ids, self._ids))
+        if first or fleet or view.y_changed:
+            self.fleet_switches += fleet
+            self.sensing_switches += bool(view.y_changed and not fleet and not first)
+            self._analyse(view, first=first)
+            if first or fleet:
+                self._ids = np.array(ids, copy=True)
+        self._last_view = view
+
+    def _analyse(self, view, first: bool) -> None:
+        lay, ids = view.layout, view.ids
+        comps = self.comp.update(view.sensed.y, lay, ids, view.sensed.levels, view.g_y)
+        self._now = comps
+        if comps.margin.size:
+            m = comps.margin[np.isfinite(comps.margin)]
+            if m.size:
+                self._worst, self._best = max(self._worst, float(m.max())), min(self._best, float(m.min()))
+        self._largest = max(self._largest, int(np.bincount(comps.labels).max(initial=0)) if comps.labels.size else 0)
+        self._most = max(self._most, int(comps.keys.shape[0]))
+        now: dict[str, tuple[str, tuple]] = {}
+        if comps.mask.any():
+            for v in comps.failing_verdicts():
+                for name in v.failing:
+                    c = v.checks[name]
+                    detail, cars = now.get(name, (c.detail, ()))
+                    now[name] = (detail, cars + c.cars)
+        # Entering cars: ids above every id seen so far (ids are never reused and ascend with the rows).
+        entering = ids[ids > self._max_id] if not first else ids[:0]
+        if ids.size:
+            self._max_id = max(self._max_id, int(ids[-1]))
+        if entering.size:
+            self._entered += int(entering.size)
+            lost = set(now.get("y.path_to_head", ("", ()))[1])
+            bad = [int(c) for c in entering.tolist() if c in lost]
+            if bad:
+                self._entry_failed.extend(bad)
+                now[ENTRY_CHECK] = (f"cars {', '.join(map(str, bad[:8]))} entered with no path to a head (no "
+                                    "virtual leader reaches them in the Y graph of their first tick)", tuple(bad))
+        self._track(view, now)
+        values = {"stability/y_components": float(comps.keys.shape[0])}
+        if comps.margin.size and np.isfinite(comps.margin).any():
+            values["stability/y_margin"] = float(np.nanmax(comps.margin))
+        self.sink.scalars(view.tick, view.t_s, values)
+
+    def _track(self, view, now: dict) -> None:
+        for name, (detail, cars) in now.items():
+            log = self._failures.get(name)
+            if name not in self._failing:
+                self.sink.event(view.tick, view.t_s, f"theory: {name} starts failing: {detail}", "WARN")
+                log = self._failures.setdefault(name, _Failure(view.t_s, detail))
+                log.start(view.tick, view.t_s, detail, cars)
+            else:
+                log.update(cars)
+        for name in self._failing:
+            if name not in now:
+                self.sink.event(view.tick, view.t_s, f"theory: {name} holds again", "INFO")
+                self._failures[name].stop(view.tick, view.t_s)
+        self._failing = {k: v[0] for k, v in now.items()}
+
+    def _equilibrium(self) -> dict:
+        """The predicted equilibrium of the last tick's fleet against the measured positions."""
+        view = self._last_view
+        out: dict = {"predicted_level_spacing_m": self.g_over_W,
+                     "rule": "each level g_y/W behind the one above, from the component's own head(s); "
+                             "predicted for the fleet of the last tick with its heads where they are"}
+        if view is None or view.layout.n_cars == 0:
+            return out
+        y_star = predicted_positions(view.sensed.y, view.layout, view.node_y, view.g_y)
+        err = np.abs(np.asarray(view.state.y) - y_star)
+        out.update(t_s=view.t_s, cars=int(err.size), max_error_m=float(err.max()),
+                   median_error_m=float(np.median(err)))
+        return out
+
+    def summary(self) -> dict:
+        comps = self._now
+        if comps is None:
+            return {"analysis": {"applies": True, "detail": "no tick observed"}}
+        ca = self.comp
+        at_end = comps.verdicts
+        sizes = np.bincount(comps.labels) if comps.labels.size else np.zeros(0, dtype=np.int64)
+        listed = [at_end[int(lab)].as_dict() for lab in np.argsort(-sizes, kind="stable")[:COMPONENTS_KEPT]]
+        stable_now = bool(np.all(comps.margin[np.isfinite(comps.margin)] < 0)) if comps.margin.size else True
+        failed = {name: f.as_dict(self._tick) for name, f in self._failures.items()}
+        return {"analysis": {
+            "applies": True,
+            "scope": "per component: each weakly connected component of the Y graph, rooted at its head cars' "
+                     "virtual leaders, is the paper's system (Theorem 3.1 per component)",
+            "fleet_switches": self.fleet_switches,
+            "sensing_switches": self.sensing_switches,
+            "components": {"analyses": ca.analyses, "reused": ca.reused, "cache_hits": ca.cache_hits,
+                           "updates": ca.updates, "at_end": int(comps.keys.shape[0]),
+                           "heads_at_end": int(comps.head.sum()),
+                           "largest_cars": self._largest, "most": self._most, "largest_at_end": listed},
+            "stable_throughout": bool(self._worst < 0) and "y.stability" not in failed
+            and "y.discrete_stability" not in failed,
+            "stable_at_end": stable_now,
+            "y_margin": {"worst": _num(self._worst), "best": _num(self._best)},
+            "entry": {"cars_entered": self._entered, "without_path_to_head": len(self._entry_failed),
+                      "first_cars": self._entry_failed[:20],
+                      "rule": "an entering car fails when, on its first tick on the road, no head's virtual leader "
+                              "reaches it in the Y graph"},
+            "assumptions_failed": failed,
+            "equilibrium": self._equilibrium(),
+        }}

@@ -1,0 +1,444 @@
+"""Theorem 3.1 per component of an open road's Y graph, analysed incrementally as the fleet changes.
+
+Pure numpy/scipy (issue 22, item 8). On an open road every car that senses nobody ahead is a *head*
+whose only in-neighbour is its own virtual leader ``g_y / W`` ahead at the free speed
+(:mod:`sandbox.model.heads`). The reduced Laplacian ``L~`` of the cars is then block diagonal over the
+weakly connected components of the car-to-car Y graph: each component, with the virtual leaders of its
+heads as its leaders, is the paper's system, and Theorem 3.1 is judged per component:
+
+* **stability**: the eigenvalues ``mu`` of the component's ``L~`` give the roots of
+  ``lambda^2 + b mu lambda + k mu = 0`` (margin: the largest real part), and the per-tick map the
+  simulator integrates (:mod:`sandbox.model.discrete`). Sensing's Y edges point strictly backwards,
+  so ``L~`` is triangular in a topological order and ``mu`` are its diagonal, the in-weights (no
+  eigen-solve); a cyclic component (never from sensing) gets a dense eigen-solve up to
+  :data:`DENSE_CARS` cars;
+* **the assumptions** per component: a directed path from a virtual leader to every car (A3 with the
+  heads' virtual leaders as roots: *a path to a head*), every in-weight W, influence from the level
+  directly above only (A5), no other sources (obstacles, the scenario's leader);
+* **the predicted spacing**: each level ``g_y / W`` behind the one above, measured from the
+  component's own head (Theorem 3.1 with the head's virtual leader as node 0);
+  :func:`predicted_positions` solves the equilibrium of the current fleet (every car's place given
+  where its heads are now; with several heads, a car settles at the weighted mean of the level ahead
+  minus ``g_y / W``).
+
+:class:`ComponentAnalysis` keeps a cache of verdicts keyed by a component's canonical hash (its cars'
+ids and levels, its edges as id pairs with their weights, its spacing targets): ids are never reused,
+so a component the fleet change did not touch has the same key under the new node indices and is not
+analysed again. One update costs O(cars + edges) of numpy (the labels and the hashes) plus an analysis
+of each component not seen before.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.sparse import coo_matrix, csc_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.sparse.linalg import spsolve
+
+from sandbox.model.analysis.assumptions import Check, fmt_list
+from sandbox.model.analysis.axis import discrete_check
+from sandbox.model.analysis.spectrum import gamma_roots
+from sandbox.model.graphs import Graph, NodeLayout, levels_from_edges
+
+__all__ = ["DENSE_CARS", "ComponentAnalysis", "ComponentVerdict", "Components", "predicted_positions"]
+
+#: Largest cyclic component whose eigenvalues are computed densely (a cycle never comes from sensing).
+DENSE_CARS = 400
+_W_TOL = 1e-9
+_M1 = np.uint64(0x9E3779B97F4A7C15)
+_M2 = np.uint64(0xBF58476D1CE4E5B9)
+_M3 = np.uint64(0x94D049BB133111EB)
+#: The check names a component's verdict can fail (the summary's ``assumptions_failed`` keys).
+CHECKS = ("y.path_to_head", "y.equal_in_weight", "y.one_level", "y.other_sources", "y.stability",
+          "y.discrete_stability")
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    """splitmix64 of each element (uint64, wrapping)."""
+    x = x + _M1
+    x = (x ^ (x >> np.uint64(30))) * _M2
+    x = (x ^ (x >> np.uint64(27))) * _M3
+    return x ^ (x >> np.uint64(31))
+
+
+def _u64(a) -> np.ndarray:
+    return np.asarray(a).astype(np.int64).view(np.uint64)
+
+
+def _group_sums(labels: np.ndarray, h: np.ndarray, count: int) -> np.ndarray:
+    """Per label, the sum of the uint64 hashes ``h`` modulo 2^64."""
+    out = np.zeros(count, dtype=np.uint64)
+    np.add.at(out, labels, h)
+    return out
+
+
+class ComponentVerdict(NamedTuple):
+    """Theorem 3.1 judged on one component (see the module docstring)."""
+
+    n_cars: int
+    first_car: int
+    """The lowest car id in it (names the component in the summary)."""
+    n_heads: int
+    """Its head cars (those following a virtual leader)."""
+    n_levels: int
+    acyclic: bool
+    mu: tuple[complex, ...]
+    """The distinct eigenvalues of its reduced Laplacian (empty: not computed)."""
+    margin: float
+    """Largest real part of the roots of ``lambda^2 + b mu lambda + k mu`` [1/s] (NaN: not computed)."""
+    stable: bool
+    spectral_radius: float | None
+    """Of the per-tick map (None: no control period given)."""
+    spacing_m: float
+    """The predicted level spacing ``g_y / W`` behind its own head [m]."""
+    checks: dict
+    """Name -> :class:`Check` (the names of :data:`CHECKS`)."""
+    no_path: tuple[int, ...]
+    """Ids of its cars with no directed path from a virtual leader (no path to a head)."""
+
+    @property
+    def failing(self) -> tuple[str, ...]:
+        return tuple(k for k, c in self.checks.items() if not c.holds)
+
+    def as_dict(self) -> dict:
+        return {"cars": self.n_cars, "first_car": self.first_car, "heads": self.n_heads, "levels": self.n_levels,
+                "acyclic": self.acyclic, "laplacian_eigenvalues": [_cnum(z) for z in self.mu],
+                "margin": _num(self.margin), "stable": self.stable, "spectral_radius": self.spectral_radius,
+                "predicted_level_spacing_m": self.spacing_m,
+                "assumptions_failed": {k: c.detail for k, c in self.checks.items() if not c.holds}}
+
+
+def _num(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def _cnum(z: complex):
+    z = complex(z)
+    return z.real if z.imag == 0 else [z.real, z.imag]
+
+
+class Components(NamedTuple):
+    """The components of one graph: labels per car row, their keys, and their verdicts."""
+
+    labels: np.ndarray
+    """Component of each car row."""
+    keys: np.ndarray
+    """Canonical hash of each component (uint64, index = label)."""
+    verdicts: list
+    """:class:`ComponentVerdict` of each component (index = label)."""
+    new: np.ndarray
+    """Labels of the components not in the previous update (by key)."""
+    margin: np.ndarray
+    """Each component's margin, in key order (NaN: not computed)."""
+    mask: np.ndarray
+    """Each component's failing checks as bits of :data:`CHECKS`, in key order."""
+    head: np.ndarray
+    """Per car row: a head (its in-edge comes from its virtual leader)."""
+
+    def failing_verdicts(self) -> list:
+        """The verdicts of the components failing any check."""
+        labs = np.argsort(self.keys, kind="stable")[self.mask != 0]
+        return [self.verdicts[lab] for lab in labs.tolist()]
+
+
+class _Flags(NamedTuple):
+    """Per car row, what its in-edges say (one bincount each over the edges)."""
+
+    wi: np.ndarray
+    off: np.ndarray
+    bad: np.ndarray
+    other: np.ndarray
+    none: np.ndarray
+    head: np.ndarray
+
+
+class ComponentAnalysis:
+    """Verdicts per component, cached by each component's canonical hash (see the module docstring).
+
+    ``analyses`` counts the components analysed (cache misses; ``full`` of them by the general path,
+    the rest in the cone rule's normal case, where every car's in-weight is W and every influence comes
+    from the level directly above or from the own virtual leader: then ``L~`` is triangular with W on
+    its diagonal and the verdict is the same constant for every component), ``reused`` the components
+    an update found unchanged since the update before (same key), ``cache_hits`` the changed
+    components whose key had been analysed before (a graph the run had visited)."""
+
+    def __init__(self, *, k: float, b: float, W: float, dt_s: float | None = None, substeps: int = 1,
+                 cache_size: int = 100_000):
+        self.k, self.b, self.W, self.dt_s, self.substeps = k, b, W, dt_s, substeps
+        self.cache: dict[int, ComponentVerdict] = {}
+        self.cache_size = cache_size
+        self._discrete: dict[tuple, tuple] = {}
+        self.analyses = self.full = self.reused = self.cache_hits = self.updates = 0
+        self._prev_keys = np.zeros(0, dtype=np.uint64)
+        self._prev_margin, self._prev_mask = np.zeros(0), np.zeros(0, dtype=np.int64)
+        self._normal: tuple | None = None
+
+    def _normal_const(self) -> tuple:
+        """(margin, spectral radius, checks) of a component in the normal case (mu = W only), computed once."""
+        if self._normal is None:
+            W = self.W
+            mu = np.array([W], dtype=complex)
+            margin = float(gamma_roots(mu, self.k, self.b).real.max())
+            checks = {"y.path_to_head": Check(True, "every car has a directed path from a head's virtual leader"),
+                      "y.equal_in_weight": Check(True, f"every in-weight is W = {W:g}"),
+                      "y.one_level": Check(True, "every influence comes from the level directly above (a head's "
+                                           "from its virtual leader)"),
+                      "y.other_sources": Check(True, "no source but cars and virtual leaders"),
+                      "y.stability": Check(margin < 0, f"margin {margin:.4g} 1/s (mu = W = {W:g} only)")}
+            radius = None
+            if self.dt_s is not None:
+                d, checks["y.discrete_stability"] = self._discrete_of(mu, ())
+                radius = float(d.spectral_radius)
+            self._normal = (margin, radius, checks)
+        return self._normal
+
+    def _discrete_of(self, mu: np.ndarray, cars: tuple) -> tuple:
+        key = tuple(np.round(mu, 12).tolist())
+        d = self._discrete.get(key)
+        if d is None:
+            d = self._discrete[key] = discrete_check(mu, self.k, self.b, self.dt_s, self.substeps)
+        return d if d[1].holds else (d[0], Check(False, d[1].detail, cars))
+
+    # -- one update ---------------------------------------------------------------
+
+    def update(self, gy: Graph, layout: NodeLayout, ids: np.ndarray, levels: np.ndarray, g_y) -> Components:
+        """The components of ``gy`` (node indices of ``layout``; ``ids`` the car id of each row) and their verdicts."""
+        self.updates += 1
+        if len(self.cache) > self.cache_size:  # forget everything (the next update analyses every component)
+            self.cache.clear()
+            self._prev_keys = np.zeros(0, dtype=np.uint64)
+        n = layout.n_cars
+        ids = np.asarray(ids, dtype=np.int64)
+        levels = np.asarray(levels, dtype=np.int64)
+        g_yv = np.broadcast_to(np.asarray(g_y, dtype=float), (n,))
+        src, tgt, w = gy.src, gy.tgt, gy.w
+        if n == 0:
+            self._prev_keys = np.zeros(0, dtype=np.uint64)
+            self._prev_margin, self._prev_mask = np.zeros(0), np.zeros(0, dtype=np.int64)
+            z = np.zeros(0, dtype=np.int64)
+            return Components(z, self._prev_keys, [], z, self._prev_margin, self._prev_mask, z.astype(bool))
+        car_e = src < n
+        vl_e = (src >= layout.virtual_leaders.start) & (src < layout.size)
+        cs, ct = src[car_e], tgt[car_e]
+        count, labels = connected_components(coo_matrix((np.ones(cs.shape[0]), (cs, ct)), shape=(n, n)),
+                                             directed=True, connection="weak")
+        labels = labels.astype(np.int64)
+        keys = self._keys(labels, count, ids, levels, g_yv, src, tgt, w, n, layout)
+        order = np.argsort(keys, kind="stable")
+        sk = keys[order]
+        prev = self._prev_keys
+        pos = np.minimum(np.searchsorted(prev, sk), max(prev.shape[0] - 1, 0))
+        kept = prev[pos] == sk if prev.size else np.zeros(count, dtype=bool)
+        self.reused += int(kept.sum())
+        new = np.sort(order[~kept])
+        keylist = keys.tolist()
+        verdicts: list = [None] * count
+        missing = []
+        cache = self.cache
+        for lab in new.tolist():
+            v = cache.get(keylist[lab])
+            if v is None:
+                missing.append(lab)
+            else:
+                self.cache_hits += 1
+                verdicts[lab] = v
+        flags = self._flags(src, tgt, w, car_e, vl_e, levels, n)
+        if missing:
+            for lab, v in zip(missing, self._analyse_many(missing, labels, count, flags, ids, levels, g_yv, gy,
+                                                          layout)):
+                verdicts[lab] = v
+                cache[keylist[lab]] = v
+        # Per component (in key order): its margin and its failing checks as bits of CHECKS, the kept
+        # components' from the last update's arrays, the new ones' from their verdicts.
+        margin = np.empty(count)
+        mask = np.empty(count, dtype=np.int64)
+        if prev.size:
+            margin[kept] = self._prev_margin[pos[kept]]
+            mask[kept] = self._prev_mask[pos[kept]]
+        fresh = np.flatnonzero(~kept)
+        for i, lab in zip(fresh.tolist(), order[fresh].tolist()):
+            v = verdicts[lab]
+            margin[i] = v.margin
+            mask[i] = sum(1 << CHECKS.index(name) for name in v.failing)
+        self._prev_keys, self._prev_margin, self._prev_mask = sk, margin, mask
+        return Components(labels, keys, _Lazy(verdicts, keylist, cache), new, margin, mask, flags.head)
+
+    def _flags(self, src, tgt, w, car_e, vl_e, levels, n) -> _Flags:
+        W = self.W
+        other_e = ~car_e & ~vl_e
+        lt = levels[tgt]
+        viol = np.where(car_e, levels[np.minimum(src, n - 1)] != lt - 1, np.where(vl_e, lt != 1, True))
+        wi = np.bincount(tgt, weights=w, minlength=n)[:n]
+        return _Flags(wi, np.abs(wi - W) > _W_TOL * max(W, 1.0), np.bincount(tgt[viol], minlength=n)[:n] > 0,
+                      np.bincount(tgt[other_e], minlength=n)[:n] > 0, np.bincount(tgt, minlength=n)[:n] == 0,
+                      np.bincount(tgt[vl_e], minlength=n)[:n] > 0)
+
+    def _keys(self, labels, count, ids, levels, g_yv, src, tgt, w, n, layout) -> np.ndarray:
+        """Each component's canonical hash: its cars (id, level, g_y) and its edges (ids, weight)."""
+        hc = _mix(_mix(_u64(ids)) ^ _u64(levels)) ^ _mix(g_yv.view(np.uint64))
+        vl0 = layout.virtual_leaders.start
+        car_e = src < n
+        s_id = np.where(car_e, ids[np.minimum(src, n - 1)], -1 - (src - n))  # a source that is no car: its kind
+        s_id = np.where(src >= vl0, -(1 << 40), s_id)  # every virtual leader is its head's own: one tag
+        he = _mix(_mix(_mix(_u64(s_id)) + _u64(ids[tgt])) ^ np.asarray(w, dtype=float).view(np.uint64))
+        lab = np.concatenate([labels, labels[tgt]])
+        sums = _group_sums(lab, np.concatenate([hc, he]), count)
+        sizes = np.bincount(labels, minlength=count).astype(np.uint64)
+        edges = np.bincount(labels[tgt], minlength=count).astype(np.uint64)
+        return _mix(sums ^ _mix(sizes * np.uint64(1 << 32) + edges))
+
+    def _analyse_many(self, labs, labels, count, flags: _Flags, ids, levels, g_yv, gy, layout) -> list:
+        """The verdicts of components ``labs``: the normal case from per-component sums of the cars' flags
+        (no matrix, no loop over cars), the others by :meth:`analyse_one`."""
+        n = layout.n_cars
+        labs_a = np.asarray(labs, dtype=np.int64)
+        abnormal = flags.off | flags.bad | flags.other | flags.none
+        per = lambda x: np.bincount(labels, weights=x, minlength=count)  # noqa: E731
+        size = np.bincount(labels, minlength=count)
+        n_abn, n_head = per(abnormal)[labs_a], per(flags.head)[labs_a]
+        top = np.zeros(count, dtype=np.int64)
+        np.maximum.at(top, labels, levels)
+        first = np.full(count, np.iinfo(np.int64).max)
+        np.minimum.at(first, labels, ids)
+        gsum = per(g_yv)[labs_a]
+        margin, radius, checks = self._normal_const()
+        out = []
+        slow = []
+        for j, lab in enumerate(labs):
+            self.analyses += 1
+            if n_abn[j] == 0:
+                out.append(ComponentVerdict(int(size[lab]), int(first[lab]), int(n_head[j]), int(top[lab]), True,
+                                            (complex(self.W),), margin, bool(margin < 0 and (radius is None
+                                                                                              or radius < 1.0)),
+                                            radius, float(gsum[j] / size[lab]) / self.W, checks, ()))
+            else:
+                out.append(None)
+                slow.append(j)
+        for j in slow:
+            self.full += 1
+            lab = labs[j]
+            rows = np.flatnonzero(labels == lab)
+            edges = np.flatnonzero(labels[gy.tgt] == lab)
+            out[j] = self.analyse_one(rows, gy.src[edges], gy.tgt[edges], gy.w[edges], ids, levels, g_yv, n, layout)
+        return out
+
+    def analyse_one(self, rows: np.ndarray, src: np.ndarray, tgt: np.ndarray, w: np.ndarray, ids: np.ndarray,
+                    levels: np.ndarray, g_yv: np.ndarray, n: int, layout: NodeLayout) -> ComponentVerdict:
+        """Theorem 3.1 on the component of car ``rows`` (ascending) whose in-edges are ``src -> tgt``
+        (weights ``w``), by the general path: reachability, in-weights, levels, the spectrum."""
+        W, k, b = self.W, self.k, self.b
+        m = rows.shape[0]
+        lt = np.searchsorted(rows, tgt)
+        car = src < n
+        vl = (src >= layout.virtual_leaders.start) & (src < layout.size)
+        other = ~car & ~vl
+        ls = np.searchsorted(rows, src[car])
+        cid = ids[rows]
+        wi = np.bincount(lt, weights=w, minlength=m)
+        heads = np.unique(lt[vl])
+        lv = levels[rows]
+        checks: dict[str, Check] = {}
+        # A path to a head: reachable from a root standing for every virtual leader of the component.
+        root = m
+        gs = np.concatenate([ls, np.full(heads.shape[0], root)])
+        gt = np.concatenate([lt[car], heads])
+        adj = coo_matrix((np.ones(gs.shape[0]), (gs, gt)), shape=(m + 1, m + 1)).tocsr()
+        reach = np.zeros(m + 1, dtype=bool)
+        reach[breadth_first_order(adj, root, directed=True, return_predecessors=False)] = True
+        lost = cid[~reach[:m]]
+        checks["y.path_to_head"] = Check(lost.size == 0, "every car has a directed path from a head's virtual "
+                                         "leader" if lost.size == 0 else f"cars {fmt_list(lost.tolist())} have no "
+                                         "path to a head (no virtual leader reaches them)", tuple(lost.tolist()))
+        off = np.abs(wi - W) > _W_TOL * max(W, 1.0)
+        checks["y.equal_in_weight"] = Check(not off.any(), f"every in-weight is W = {W:g}" if not off.any() else
+                                            f"cars {fmt_list(cid[off].tolist())} have in-weights "
+                                            f"{fmt_list([round(float(v), 6) for v in wi[off]])}, not W = {W:g}",
+                                            tuple(cid[off].tolist()))
+        bad = np.zeros(m, dtype=bool)
+        bad[lt[car][lv[ls] != lv[lt[car]] - 1]] = True
+        bad[lt[vl][lv[lt[vl]] != 1]] = True
+        checks["y.one_level"] = Check(not bad.any(), "every influence comes from the level directly above (a head's "
+                                      "from its virtual leader)" if not bad.any() else
+                                      f"cars {fmt_list(cid[bad].tolist())} are influenced beyond one level",
+                                      tuple(cid[bad].tolist()))
+        ob = np.unique(lt[other])
+        checks["y.other_sources"] = Check(ob.size == 0, "no source but cars and virtual leaders" if ob.size == 0
+                                          else f"cars {fmt_list(cid[ob].tolist())} follow a node that is no car "
+                                          "and no virtual leader (an obstacle or the scenario's leader)",
+                                          tuple(cid[ob].tolist()))
+        # The spectrum of L~: triangular in a topological order when acyclic (mu = the in-weights).
+        rank = levels_from_edges(ls, lt[car], np.zeros(0, dtype=np.int64), m)
+        acyclic = bool(m == 0 or rank.min() > 0)
+        if acyclic:
+            mu = np.unique(np.round(wi, 12)).astype(complex)
+        elif m <= DENSE_CARS:
+            L = np.zeros((m, m))
+            np.add.at(L, (lt, lt), w)
+            np.add.at(L, (lt[car], ls), -w[car])
+            mu = np.unique(np.round(np.linalg.eigvals(L), 9))
+        else:
+            mu = np.zeros(0, dtype=complex)
+        radius = None
+        if mu.size:
+            margin = float(gamma_roots(mu, k, b).real.max())
+            checks["y.stability"] = Check(margin < 0, f"margin {margin:.4g} 1/s (largest real part of the roots of "
+                                          f"lambda^2 + b mu lambda + k mu over mu of L~)",
+                                          () if margin < 0 else tuple(cid.tolist()[:20]))
+            if self.dt_s is not None:
+                d, checks["y.discrete_stability"] = self._discrete_of(mu, tuple(cid.tolist()[:20]))
+                radius = float(d.spectral_radius)
+        else:
+            margin = math.nan
+            checks["y.stability"] = Check(True, f"not computed: a cyclic component of {m} cars (> {DENSE_CARS})")
+        stable = bool(mu.size and margin < 0 and (radius is None or radius < 1.0))
+        spacing = float(np.mean(g_yv[rows])) / W if m else math.nan
+        return ComponentVerdict(m, int(cid[0]) if m else -1, int(heads.shape[0]), int(np.unique(lv).shape[0]),
+                                acyclic, tuple(complex(z) for z in mu), margin, stable, radius, spacing, checks,
+                                tuple(lost.tolist()))
+
+
+class _Lazy(list):
+    """The verdicts of an update, the unchanged components' fetched from the cache when first read."""
+
+    def __init__(self, verdicts: list, keys: list, cache: dict):
+        super().__init__(verdicts)
+        self._keys, self._cache = keys, cache
+
+    def __getitem__(self, i):
+        v = super().__getitem__(i)
+        if v is None:
+            v = self._cache.get(self._keys[i])
+            super().__setitem__(i, v)
+        return v
+
+    def __iter__(self):
+        for i in range(len(self)):
+            yield self[i]
+
+
+def predicted_positions(gy: Graph, layout: NodeLayout, node_y: np.ndarray, g_y) -> np.ndarray:
+    """The equilibrium of the current fleet: every car's y given where its heads' virtual leaders are now.
+
+    Solves ``L~ y = S y_src - g_y`` (eq. (2) at rest, every speed equal): a head (whose virtual leader
+    is ``g_y / W`` ahead of it) stays where it is, a car of one head's component sits ``(l - 1) g_y / W``
+    behind it. A car with no in-edge keeps its place (NaN would hide the others)."""
+    n = layout.n_cars
+    if n == 0:
+        return np.zeros(0)
+    src, tgt, w = gy.src, gy.tgt, gy.w
+    car = src < n
+    wi = np.bincount(tgt, weights=w, minlength=n)[:n]
+    rhs = np.bincount(tgt[~car], weights=w[~car] * node_y[src[~car]], minlength=n)[:n] - np.broadcast_to(
+        np.asarray(g_y, dtype=float), (n,))
+    none = wi == 0
+    diag = np.where(none, 1.0, wi)
+    rhs = np.where(none, node_y[:n], rhs)
+    rows = np.concatenate([np.arange(n), tgt[car]])
+    cols = np.concatenate([np.arange(n), src[car]])
+    vals = np.concatenate([diag, -w[car]])
+    keep = ~np.concatenate([np.zeros(n, dtype=bool), none[tgt[car]]])
+    A = csc_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
+    return np.asarray(spsolve(A, rhs), dtype=float).reshape(n)
