@@ -31,6 +31,7 @@ expect:
   status: completed
   collisions: 0
   cars_off_road: 0
+  cars_without_head: 0    # every entering car has a path to a head (the live theory per component)
   detectors:
     # 2,700 veh/h demanded; the whole run's figures include the first 27 s before anyone reaches the loop.
     loop_400: {min_flow_veh_per_h: 1900, max_flow_veh_per_h: 2700, min_mean_speed_mps: 14.5}

@@ -145,6 +145,35 @@ def _theory_lines(name: str, d: dict) -> list[str]:
     return lines
 
 
+def _open_road(args, scn, init) -> int:
+    """An open road's analysis: its initial fleet, per component (:func:`sandbox.model.analysis.components.analyze_open_road`)."""
+    from sandbox.model.analysis.components import analyze_open_road
+
+    out = analyze_open_road(scn, init)
+    if args.json:
+        print(json.dumps(json_safe(out), indent=2))
+        return 0
+    comps = out["components"]
+    print(f"{scn.name}: an open road ({len(scn.demand)} demand source(s), exit at y = {scn.road.length_m:g} m); "
+          f"the initial fleet: {out['cars']} cars in {len(comps)} component(s) behind {out.get('heads', 0)} head(s)")
+    print(f"  each component rooted at its heads' virtual leaders is the paper's system: Theorem 3.1 per component, "
+          f"predicted level spacing g_y/W = {out['predicted_level_spacing_m']:.4g} m behind its own head")
+    for c in comps[:10]:
+        mu = ", ".join(f"{z:.4g}" if isinstance(z, float) else f"{z[0]:.4g}{z[1]:+.4g}i"
+                       for z in c["laplacian_eigenvalues"][:6])
+        print(f"  component of car {c['first_car']}: {c['cars']} cars, {c['heads']} head(s), {c['levels']} level(s); "
+              f"{'stable' if c['stable'] else 'NOT stable'}, margin "
+              + (f"{c['margin']:.4g} 1/s" if c["margin"] is not None else "not computed")
+              + f", mu of L~ {{{mu}}}"
+              + (f", per-tick radius {c['spectral_radius']:.6g}" if c["spectral_radius"] is not None else ""))
+        for name, detail in c["assumptions_failed"].items():
+            print(f"    {name} fails: {detail}")
+    if len(comps) > 10:
+        print(f"  ... {len(comps) - 10} more component(s) (--json lists them all)")
+    print(f"  {out['note']}")
+    return 0
+
+
 def run(args) -> int:
     from sandbox.io.catalog import locate
     from sandbox.io.scenario import load_scenario
@@ -154,14 +183,8 @@ def run(args) -> int:
 
     overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
     scn = load_scenario(locate(args.scenario), overrides)
-    if scn.road.length_m is not None:  # the graphs the analysis reads are those of a fleet that changes
-        why = "not computed: the fleet changes (open road); each component behind its head car is the paper's system"
-        if args.json:
-            print(json.dumps({"scenario": scn.name, "open_road": True, "not_computed": why}, indent=2))
-        else:
-            print(f"{scn.name}: an open road ({len(scn.demand)} demand source(s), exit at y = {scn.road.length_m:g} m)")
-            print(f"  load-time analysis {why}")
-        return 0
+    if scn.road.length_m is not None:  # an open road: Theorem 3.1 per component of the initial fleet
+        return _open_road(args, scn, initial_state(scn, np.random.default_rng(scn.seed)))
     init = initial_state(scn, np.random.default_rng(scn.seed))
     out = analyze_scenario(scn, init)
     # The user's laws (an import path, an entry point) are data here: named, never imported.

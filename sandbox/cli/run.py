@@ -389,6 +389,16 @@ def _report_open_road(summary: dict) -> None:
         print(f"  detector {name} ({d['kind']}): " + ", ".join(parts) + f" over {len(d['intervals'])} interval(s)")
     for what in summary.get("not_computed", ()):
         print(f"  {what['observer']}: {what['why']}")
+    an = summary.get("analysis") or {}
+    if "fleet_switches" in an:  # the live theory per component (sandbox.run.open_observers.OpenTheoryMonitor)
+        c, m, eq = an["components"], an["y_margin"], an["equilibrium"]
+        print(f"  theory per component (Theorem 3.1): {'stable' if an['stable_throughout'] else 'NOT stable'} "
+              f"throughout, worst Y margin " + (f"{m['worst']:.4g} 1/s" if m["worst"] is not None else "n/a")
+              + f"; {an['fleet_switches']} fleet switches, {an['sensing_switches']} sensing switches; "
+              f"{c['analyses']} component analyses, {c['reused']} reused; {c['at_end']} component(s) at the end")
+        if eq.get("max_error_m") is not None:
+            print(f"  equilibrium of the last fleet (each level g_y/W = {eq['predicted_level_spacing_m']:.4g} m behind "
+                  f"its head): median error {eq['median_error_m']:.3g} m, largest {eq['max_error_m']:.3g} m")
 
 
 def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summary_path: Path | None,

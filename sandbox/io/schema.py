@@ -240,6 +240,11 @@ COUNT = AnyOf((Num(ge=0, lt=2**63, integer=True), COUNT_RANGE),
               doc="A whole number (exactly that many) or {min, max} (inclusive, either optional).")
 COLLISIONS = AnyOf((COUNT, Keys({kind: COUNT for kind in CONTACT_KINDS}, min_keys=1)),
                    doc="Contacts begun: a count of all of them, or one per kind.")
+#: ``expect.cars_without_head``: the open road's entry assumption (summary ``analysis.entry.without_path_to_head``).
+CARS_WITHOUT_HEAD = AnyOf((Num(ge=0, lt=2**63, integer=True), COUNT_RANGE),
+                          doc="Cars that entered an open road with no path to a head (no head's virtual leader "
+                              "reaches them in the Y graph of their first tick; the summary's "
+                              "analysis.entry.without_path_to_head): a whole number or {min, max}.")
 #: Numeric expectations, by key.
 EXPECT_NUMBERS = {key: Num(ge=-1e9 if side == "lower" else 0, le=1e9, default=None, doc=what)
                   for key, (side, what) in EXPECT_BOUNDS.items()}
@@ -261,6 +266,7 @@ def _expect(quick: bool) -> Keys:
         "status": Choice(EXPECT_STATUSES, "completed"),
         "collisions": COLLISIONS,
         "cars_off_road": COUNT,
+        "cars_without_head": CARS_WITHOUT_HEAD,
         **EXPECT_NUMBERS,
         "detectors": EXPECT_DETECTORS,
         **last,

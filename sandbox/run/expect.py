@@ -11,6 +11,8 @@ What each key measures (the bound's side is in ``scenario.EXPECT_BOUNDS``):
 ``status``                 how the run ended: completed, or fault
 ``collisions``             contacts that began (all kinds, or per kind)
 ``cars_off_road``          distinct cars that left the road
+``cars_without_head``      cars that entered an open road with no path to a head
+                           (the summary's ``analysis.entry``)
 ``min_gap_m``              smallest car-to-car body gap over the run (lower bound)
 ``min_wall_gap_m``         smallest car-to-wall-face gap over the run (lower bound)
 ``min_ttc_s``              smallest 2D time-to-collision over the run (lower
@@ -74,6 +76,9 @@ def measure(key: str, summary: dict) -> Any:
     if key == "cars_off_road":
         off = contacts.get("cars_off_road")
         return None if off is None else len(off)
+    if key == "cars_without_head":  # the open road's live theory (sandbox.run.open_observers.OpenTheoryMonitor)
+        entry = (summary.get("analysis") or {}).get("entry") or {}
+        return entry.get("without_path_to_head")
     if key in ("min_gap_m", "min_wall_gap_m", "max_penetration_m", "max_impulse_Ns"):
         return contacts.get(key)
     if key.startswith("detectors."):  # detectors.<name>.<figure> (the summary's whole-run figure)

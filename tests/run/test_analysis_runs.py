@@ -238,8 +238,9 @@ def test_analyze_answers_for_every_scenario(path):
     proc = run_cli("analyze", str(path), "--json", timeout_s=120)
     assert proc.returncode == 0, proc.stderr
     rep = json.loads(proc.stdout)
-    if rep.get("open_road"):  # an open road: the fleet changes, no load-time graphs to analyse (issue 22)
-        assert rep["not_computed"].startswith("not computed: the fleet changes (open road)")
+    if rep.get("open_road"):  # an open road: its initial fleet, per component (issue 22)
+        assert rep["fleet"] == "initial" and rep["cars"] == len(rep["components"]) == 0  # open_road starts empty
+        assert rep["predicted_level_spacing_m"] == 20.0 and rep["stable"] is True
         return
     for axis in ("y", "x"):
         d = rep[axis]

@@ -300,6 +300,6 @@ def test_sweep_plot_draws_a_demand_sweep_as_each_laws_fundamental_diagram(tmp_pa
     assert (tmp_path / "fundamental_diagram.png").stat().st_size > 10_000
 
 
-def test_analyze_says_an_open_roads_load_time_analysis_is_not_computed(capsys):
+def test_analyze_of_an_open_road_analyses_its_initial_fleet(capsys):
     assert main(["analyze", str(ROOT / "scenarios" / "open_road.yaml")]) == 0
-    assert "not computed: the fleet changes (open road)" in capsys.readouterr().out
+    assert "the initial fleet: 0 cars in 0 component(s)" in capsys.readouterr().out

@@ -81,6 +81,9 @@ def expect(raw: Any, chk: Checker, duration_s: float | None, path: str = "expect
     if "cars_off_road" in e:
         b = _count_bound(e["cars_off_road"], "cars_off_road", f"{path}.cars_off_road", chk)
         bounds.append(b) if b else None
+    if "cars_without_head" in e:
+        b = _count_bound(e["cars_without_head"], "cars_without_head", f"{path}.cars_without_head", chk)
+        bounds.append(b) if b else None
     for key, (side, _what) in EXPECT_BOUNDS.items():
         if key not in e:
             continue

@@ -43,7 +43,8 @@ from sandbox.model.analysis.axis import discrete_check
 from sandbox.model.analysis.spectrum import gamma_roots
 from sandbox.model.graphs import Graph, NodeLayout, levels_from_edges
 
-__all__ = ["DENSE_CARS", "ComponentAnalysis", "ComponentVerdict", "Components", "predicted_positions"]
+__all__ = ["CHECKS", "DENSE_CARS", "ComponentAnalysis", "ComponentVerdict", "Components", "analyze_open_road",
+           "predicted_positions"]
 
 #: Largest cyclic component whose eigenvalues are computed densely (a cycle never comes from sensing).
 DENSE_CARS = 400
@@ -442,3 +443,45 @@ def predicted_positions(gy: Graph, layout: NodeLayout, node_y: np.ndarray, g_y) 
     keep = ~np.concatenate([np.zeros(n, dtype=bool), none[tgt[car]]])
     A = csc_matrix((vals[keep], (rows[keep], cols[keep])), shape=(n, n))
     return np.asarray(spsolve(A, rhs), dtype=float).reshape(n)
+
+
+def analyze_open_road(scn, init) -> dict:
+    """``laneless analyze`` of an open road: Theorem 3.1 per component of the scenario's *initial* fleet.
+
+    The cone rule on the initial state (``init``: ids, x, y, as :class:`sandbox.model.analysis.StartState`),
+    each head's edge from the scenario's leader replaced by one from its own virtual leader (as the run
+    does, :func:`sandbox.run.open_road.with_virtual_leaders`); every component judged as the live monitor
+    judges it. The fleet changes once the run starts: the run's summary (``analysis``) judges every fleet after."""
+    from sandbox.model.analysis.scenario import sensing_params
+    from sandbox.model.graphs import make_graph
+    from sandbox.model.sensing import sense
+
+    n = int(init.ids.shape[0])
+    layout = NodeLayout(n, 0, n)
+    lw = scn.laws
+    out: dict = {"scenario": scn.name, "open_road": True, "fleet": "initial", "cars": n,
+                 "predicted_level_spacing_m": lw.y.g_m / lw.W,
+                 "note": "the scenario's initial fleet; cars enter and leave once the run starts, and the run's "
+                         "monitor judges every fleet after (summary analysis, laneless run)"}
+    ca = ComponentAnalysis(k=lw.y.k, b=lw.y.b, W=lw.W, dt_s=scn.time.dt_s, substeps=scn.time.substeps)
+    if n == 0:
+        out.update(components=[], stable=True, assumptions_failed={})
+        return out
+    w_road = scn.road.width_m
+    sensed = sense(np.asarray(init.x, dtype=float), np.asarray(init.y, dtype=float), np.zeros(n), np.full(n, w_road),
+                   layout, sensing_params(scn))
+    g = sensed.y
+    src = g.src.copy()
+    lead = src == layout.leader
+    src[lead] = layout.virtual_leader(0) + g.tgt[lead]
+    gy = make_graph(src, g.tgt, g.w, layout.size, canonical=False, equal_split=g.equal_split)
+    comps = ca.update(gy, layout, init.ids, sensed.levels, lw.y.g_m)
+    sizes = np.bincount(comps.labels)
+    verdicts = [comps.verdicts[int(lab)] for lab in np.argsort(-sizes, kind="stable")]
+    failed: dict = {}
+    for v in verdicts:
+        for name in v.failing:
+            failed.setdefault(name, v.checks[name].detail)
+    out.update(components=[v.as_dict() for v in verdicts], stable=all(v.stable for v in verdicts),
+               heads=int(comps.head.sum()), assumptions_failed=failed)
+    return out
