@@ -74,10 +74,10 @@ PAIRS = [
          elsewhere={"shape": "the class's ClassVar shape", "radius_m": "CircleObstacle"},
          represented={"name": ("str", None)}),
     Pair("expect", S.EXPECT, spec.ExpectSpec,
-         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "detectors", *spec.EXPECT_BOUNDS)},
+         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "cars_without_head", "detectors", *spec.EXPECT_BOUNDS)},
          not_keys={"bounds": "collisions, cars_off_road and the numeric keys", "duration_s": "expect.quick only"}),
     Pair("expect.quick", S.EXPECT_QUICK, spec.ExpectSpec,
-         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "detectors", *spec.EXPECT_BOUNDS)},
+         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "cars_without_head", "detectors", *spec.EXPECT_BOUNDS)},
          not_keys={"bounds": "collisions, cars_off_road and the numeric keys", "quick": "expect only"},
          represented={"duration_s": ("float | None", None)}),  # None: not a quick run
     Pair("events[] set_x_f", S.EVENT.variants["set_x_f"], spec.SetXF,
