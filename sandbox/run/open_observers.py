@@ -31,7 +31,7 @@ __all__ = ["ENTRY_CHECK", "DetectorObserver", "OpenRoadNotice", "OpenTheoryMonit
 #: The observers an open road switches off, as the summary names them.
 OFF = ("theory monitor", "ideal twin", "string-stability monitor", "noise monitor", "law monitor")
 #: The assumption an entering car fails when, on its first tick on the road, no virtual leader reaches it.
-ENTRY_CHECK = "entry.path_to_head"
+ENTRY_CHECK = "y.entry_path_to_head"
 #: Components listed in full in the summary (the rest are counted).
 COMPONENTS_KEPT = 20
 
@@ -183,10 +183,10 @@ class OpenTheoryMonitor:
                     c = v.checks[name]
                     detail, cars = now.get(name, (c.detail, ()))
                     now[name] = (detail, cars + c.cars)
-        # Entering cars: ids above every id seen so far (ids are never reused and ascend with the rows).
+        # Entering cars: ids above every id seen so far (ids are never reused and grow with each entry).
         entering = ids[ids > self._max_id] if not first else ids[:0]
         if ids.size:
-            self._max_id = max(self._max_id, int(ids[-1]))
+            self._max_id = max(self._max_id, int(ids.max()))
         if entering.size:
             self._entered += int(entering.size)
             lost = set(now.get("y.path_to_head", ("", ()))[1])

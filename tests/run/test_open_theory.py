@@ -184,9 +184,33 @@ class _CutOff:
         return self.inner.summary()
 
 
+class _Events:
+    """A sink that keeps the events' texts."""
+
+    def __init__(self):
+        self.texts = []
+
+    def event(self, tick, t_s, text, level):
+        self.texts.append(text)
+
+    def scalars(self, tick, t_s, values):
+        pass
+
+
 def test_an_entering_car_without_a_path_to_a_head_is_an_assumption_failure():
+    from sandbox.cli.inspect import _ASSUMPTION
+
     victim = 5  # the fifth car to enter the empty road (at about 2.4 s)
-    _scn, out, _mon, _view = _run(12.0, lambda mon: _CutOff(mon, victim))
+    events = _Events()
+
+    def wrap(mon):
+        mon.sink = events
+        return _CutOff(mon, victim)
+
+    _scn, out, _mon, _view = _run(12.0, wrap)
+    # the recording's event, as laneless inspect finds it
+    assert any(_ASSUMPTION.match(t) and t.startswith(f"theory: {ENTRY_CHECK} starts failing: cars 5 entered")
+               for t in events.texts)
     an = out.extras["analysis"]
     # The victim has no path; car 6 enters behind it, senses only it, and has none either.
     assert an["entry"]["first_cars"] == [victim, 6] and an["entry"]["without_path_to_head"] == 2
