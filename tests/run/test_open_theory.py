@@ -262,3 +262,33 @@ def test_only_the_components_that_changed_are_analysed():
     bad = [v for v in c.verdicts if v.failing]
     assert len(bad) == 1 and bad[0].no_path == (31,) and set(bad[0].failing) >= {"y.path_to_head", "y.stability"}
     assert bad[0].margin == pytest.approx(0.0) and not bad[0].stable and ca.full == 1
+
+
+def test_laneless_run_prints_the_theory_per_component(capsys):
+    from sandbox.cli import main
+
+    assert main(["run", str(OPEN_ROAD), "--no-record", "--duration", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "theory per component (Theorem 3.1): stable throughout, worst Y margin -0.6 1/s;" in out
+    assert "theory monitor: not computed" not in out and "ideal twin: not computed" in out
+
+
+def test_analyze_judges_an_open_roads_initial_fleet_per_component(tmp_path, capsys):
+    import json
+
+    from sandbox.cli import main
+
+    p = tmp_path / "filled.yaml"
+    text = OPEN_ROAD.read_text().replace("name: open_road", "name: filled")
+    text = text.replace("demand:\n", "formation: {levels: 10, per_level: 3, x_f: [1, 2, 3], jitter_m: 0, jitter_mps: 0}\n"
+                        "demand:\n")
+    p.write_text(text)  # 10 levels of 3 cars, 20 m apart: one component behind 3 heads
+    assert main(["analyze", str(p), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["fleet"] == "initial" and rep["cars"] == 30 and len(rep["components"]) == 1
+    c = rep["components"][0]
+    margin = max(np.roots([1.0, 1.2, 0.36]).real)  # mu = W = 1: lambda^2 + b lambda + k
+    assert (c["cars"], c["heads"], c["levels"], c["laplacian_eigenvalues"]) == (30, 3, 10, [1.0])
+    assert c["margin"] == pytest.approx(margin, abs=1e-6) and c["stable"] and rep["assumptions_failed"] == {}
+    assert main(["analyze", str(p)]) == 0
+    assert "the initial fleet: 30 cars in 1 component(s) behind 3 head(s)" in capsys.readouterr().out
