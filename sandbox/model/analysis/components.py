@@ -279,12 +279,12 @@ class ComponentAnalysis:
 
     def _keys(self, labels, count, ids, levels, g_yv, src, tgt, w, n, layout) -> np.ndarray:
         """Each component's canonical hash: its cars (id, level, g_y) and its edges (ids, weight)."""
-        hc = _mix(_mix(_u64(ids)) ^ _u64(levels)) ^ _mix(g_yv.view(np.uint64))
+        hc = _mix(_u64(ids) * _M2 + _u64(levels) * _M3 + (g_yv.view(np.uint64) ^ _M1))
         vl0 = layout.virtual_leaders.start
         car_e = src < n
         s_id = np.where(car_e, ids[np.minimum(src, n - 1)], -1 - (src - n))  # a source that is no car: its kind
         s_id = np.where(src >= vl0, -(1 << 40), s_id)  # every virtual leader is its head's own: one tag
-        he = _mix(_mix(_mix(_u64(s_id)) + _u64(ids[tgt])) ^ np.asarray(w, dtype=float).view(np.uint64))
+        he = _mix(_mix(_u64(s_id) * _M3 + _u64(ids[tgt])) ^ np.asarray(w, dtype=float).view(np.uint64))
         lab = np.concatenate([labels, labels[tgt]])
         sums = _group_sums(lab, np.concatenate([hc, he]), count)
         sizes = np.bincount(labels, minlength=count).astype(np.uint64)
