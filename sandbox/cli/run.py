@@ -397,8 +397,11 @@ def _report_open_road(summary: dict) -> None:
               + f"; {an['fleet_switches']} fleet switches, {an['sensing_switches']} sensing switches; "
               f"{c['analyses']} component analyses, {c['reused']} reused; {c['at_end']} component(s) at the end")
         if eq.get("max_error_m") is not None:
+            st = eq.get("settled") or {}
             print(f"  equilibrium of the last fleet (each level g_y/W = {eq['predicted_level_spacing_m']:.4g} m behind "
-                  f"its head): median error {eq['median_error_m']:.3g} m, largest {eq['max_error_m']:.3g} m")
+                  f"its head): median error {eq['median_error_m']:.3g} m, largest {eq['max_error_m']:.3g} m"
+                  + (f" ({st['max_error_m']:.3g} m over the {st['cars']} cars on the road longer than the settling "
+                     f"time {st['settling_time_s']:.3g} s)" if st.get("max_error_m") is not None else ""))
 
 
 def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summary_path: Path | None,

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from sandbox.model.analysis import settling_time_s
 from sandbox.model.analysis.components import ComponentAnalysis, predicted_positions
 from sandbox.model.detectors import Detectors, LoopSpec, SectionSpec
 from sandbox.run.open_road import NOT_COMPUTED
@@ -139,7 +140,8 @@ class OpenTheoryMonitor:
         self.fleet_switches = self.sensing_switches = 0
         self._ids: np.ndarray | None = None
         self._max_id = -1
-        self._first_tick: dict[int, int] = {}
+        self._entered_s: dict[int, float] = {}
+        """Each car's first time on the road (the initial fleet's: the first tick's)."""
         self._entered = 0
         self._entry_failed: list[int] = []
         self._failing: dict[str, str] = {}
@@ -184,7 +186,9 @@ class OpenTheoryMonitor:
                     detail, cars = now.get(name, (c.detail, ()))
                     now[name] = (detail, cars + c.cars)
         # Entering cars: ids above every id seen so far (ids are never reused and grow with each entry).
-        entering = ids[ids > self._max_id] if not first else ids[:0]
+        newer = ids[ids > self._max_id]
+        entering = newer if not first else ids[:0]
+        self._entered_s.update(dict.fromkeys(newer.tolist(), view.t_s))
         if ids.size:
             self._max_id = max(self._max_id, int(ids.max()))
         if entering.size:
@@ -228,6 +232,12 @@ class OpenTheoryMonitor:
         err = np.abs(np.asarray(view.state.y) - y_star)
         out.update(t_s=view.t_s, cars=int(err.size), max_error_m=float(err.max()),
                    median_error_m=float(np.median(err)))
+        # The cars on the road for longer than the slowest mode's settling time (to 2 %) should be there.
+        settle = settling_time_s(self._worst) if math.isfinite(self._worst) else math.inf
+        age = view.t_s - np.array([self._entered_s.get(int(i), view.t_s) for i in view.ids.tolist()])
+        old = age > settle
+        out["settled"] = {"settling_time_s": _num(settle), "cars": int(old.sum()),
+                          "max_error_m": float(err[old].max()) if old.any() else None}
         return out
 
     def summary(self) -> dict:
