@@ -36,6 +36,7 @@ from sandbox.run.law_call import call_law
 from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.no_reverse import ReverseLog
 from sandbox.run.nodes import NodeHistory, NodeValues
+from sandbox.run.lane_drop import LaneDrop
 from sandbox.run.open_road import OpenRoad, fill_virtual_leaders, open_layout, with_virtual_leaders
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.saturation import SaturationLog
@@ -124,6 +125,7 @@ class Pipeline:
                            if fleet is not None and fleet.limited else None)
         # An open road (road.length_m): demand, the exit, head cars with virtual leaders (sandbox.run.open_road).
         self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder) if scn.road.length_m is not None else None
+        self.lane_drop = LaneDrop(scn) if LaneDrop.needed(scn) else None  # a narrowing ends a slot
         n_obst = Traffic.obstacle_count(scn.obstacles, scn.events)
         self.layout = layout = NodeLayout(n, n_obst) if self.open is None else open_layout(n, n_obst)
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
@@ -219,6 +221,9 @@ class Pipeline:
         sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache,
                        ids=self.ids)
         self.sensed = with_virtual_leaders(sensed, self.layout, self.law_y.is_consensus)
+        if self.lane_drop is not None:
+            self.sensed = self.lane_drop.graph(self.sensed, self.layout, self.ids, st, self.nodes.xf, traffic.left_x,
+                                               traffic.g_y, self.open)
 
     def graphs(self) -> None:
         """Fixed graphs and obstacles replace or join the cone rule; switches are logged; node values and C."""
@@ -244,6 +249,8 @@ class Pipeline:
         if self.open is not None:
             fill_virtual_leaders(self.nodes.x, self.nodes.y, self.nodes.vy, self.layout, st.x, st.y, traffic.g_y,
                                  self.scn.laws.W, self.v0)
+            if self.lane_drop is not None:
+                self.lane_drop.fill(self.nodes, self.layout)
         if self.impulse is not None:  # scenario impulses: g_y jumps computed from this state
             self.impulse.apply(tick, sensed.y, self.nodes.y, traffic.g_y)
         traffic.fill_boundary(sensed)
@@ -480,6 +487,8 @@ class Pipeline:
         extras["no_reverse"] = self.no_reverse.summary()
         if self.open is not None:
             extras.update(self.open.summary(tick * self.dt, self.n))
+            if self.lane_drop is not None:
+                extras["lane_drop"] = self.lane_drop.summary()
         return RunOutcome(
             extras=extras, scenario=self.scn, seed=self.scn.seed, status=status, message=message, ticks=tick,
             sim_time_s=tick * self.dt, ids=self.ids, state=self.state, x_f=self.traffic.x_f.copy(), levels=levels,

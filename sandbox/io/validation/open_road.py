@@ -154,7 +154,7 @@ def check_open_road(scn: Scenario, chk: Checker) -> None:
     parts = [("events", bool(scn.events)), ("obstacles", bool(scn.obstacles)), ("graphs", scn.graphs is not None),
              ("impulses", scn.impulses is not None), ("laws.reaction_delay_s", scn.laws.reaction_delay_s > 0),
              ("sensing.delay_s", scn.sensing.delay_s > 0), ("sensing.noise", scn.sensing.noise.on),
-             ("sensing.dropout", scn.sensing.dropout > 0), ("road.left/right", bool(scn.road.left or scn.road.right)),
+             ("sensing.dropout", scn.sensing.dropout > 0),
              ("vehicle classes", bool(scn.vehicle_classes)), ("laws.c_policy: hold", scn.laws.c_policy == "hold"),
              ("cars[].ignores_law", any(c.ignores_law for c in scn.cars))]
     bad = [k for k, on in parts if on]
