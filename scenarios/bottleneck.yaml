@@ -36,3 +36,16 @@ detectors:
   - {name: down_loop, kind: loop, y_m: 800, interval_s: 30}
   - {name: upstream, kind: section, from_y_m: 300, to_y_m: 500, interval_s: 30}
   - {name: downstream, kind: section, from_y_m: 600, to_y_m: 850, interval_s: 30}
+expect:
+  status: completed
+  cars_off_road: 0
+  # The paper's law spaces each car from the weighted mean of every car in its Y cone, which in a merging
+  # queue leaves some cars closer than a body length: measured 82 car-car contacts (docs/open-roads.md).
+  collisions: {car_car: 150, car_wall: 5}
+  detectors:
+    # 7,000 veh/h demanded; the drop lets through about 1,500 veh/h (the whole run, the first 40 s empty).
+    drop_loop: {min_flow_veh_per_h: 800, max_flow_veh_per_h: 2500}
+    down_loop: {min_flow_veh_per_h: 800, max_flow_veh_per_h: 2500, min_mean_speed_mps: 13.5}
+    downstream: {min_mean_speed_mps: 13.5}
+  quick:
+    duration_s: 60

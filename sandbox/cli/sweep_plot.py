@@ -55,6 +55,10 @@ def add_parser(sub) -> None:
                    help="which axis's theory to draw (default: from the keys, laws.y.* or laws.x.*; else both)")
     p.add_argument("--threshold", type=float, help="also draw the measured contour metric = THRESHOLD")
     p.add_argument("--no-theory", action="store_true", help="draw the measured map only")
+    p.add_argument("--congested", action="append", metavar="SUMMARY",
+                   help="a demand sweep's fundamental diagram: also draw the congested branch from a bottleneck "
+                        "run's summary.json (its first section's intervals after the first 60 s, as crosses in "
+                        "the colour of the run's law; repeatable, one run per law)")
     scale = p.add_mutually_exclusive_group()
     scale.add_argument("--log", dest="log", action="store_true", default=None, help="log colour scale")
     scale.add_argument("--linear", dest="log", action="store_false", help="linear colour scale")
@@ -398,10 +402,11 @@ def _fundamental(args, table: Path, header: list[str], rows: list[dict], varied:
     png = Path(args.png) if args.png else table.parent / "fundamental_diagram.png"
     writable(png, "--png")
     theory = {} if args.no_theory else _fundamental_theory(table.parent / "sweep.json", [s.law for s in series])
+    congested = _congested(args.congested or [])
     try:
         fundamental_diagram(series, png, title=f"{table.parent.name}: fundamental diagram from {section} "
                             f"(filled: the entry queue does not grow; dashed: the homogeneous equilibrium)",
-                            theory=theory)
+                            theory=theory, congested=congested)
     except ImportError:
         raise InputError("sweep-plot needs matplotlib, the project's 'figures' extra: from the repository, "
                          "pip install -e '.[figures]' (or pip install matplotlib)") from None
@@ -413,7 +418,33 @@ def _fundamental(args, table: Path, header: list[str], rows: list[dict], varied:
               f"(the largest demand whose queue does not grow); largest flow measured "
               f"{np.nanmax(s.flow_veh_per_h):,.0f} veh/h"
               + (f"; homogeneous equilibrium capacity {th.capacity_veh_per_h:,.0f} veh/h" if th is not None else ""))
+    for law, (k, q, u) in congested.items():
+        pts = ", ".join(f"({a:.0f} veh/km, {b:,.0f} veh/h, {c:.1f} m/s)" for a, b, c in zip(k, q, u))
+        print(f"  {law}: congested branch, {k.size} interval(s): {pts}")
     return EXIT_OK
+
+
+#: The congested branch skips a bottleneck run's first seconds (the queue has not formed yet).
+CONGESTED_FROM_S = 60.0
+
+
+def _congested(paths: list[str]) -> dict:
+    """law -> (density, flow, speed) of each bottleneck summary's first section's intervals after
+    :data:`CONGESTED_FROM_S`; the law is the summary's ``lane_drop.law`` (bad input: one line naming the file)."""
+    out: dict = {}
+    for p in paths:
+        try:
+            summ = json.loads(read_input_text(Path(p)))
+            law = summ["lane_drop"]["law"]
+            sec = next(d for d in summ["detectors"].values() if d.get("kind") == "section")
+            ivs = [iv for iv in sec["intervals"] if iv["start_s"] >= CONGESTED_FROM_S
+                   and iv.get("density_veh_per_km") is not None]
+        except (OSError, ValueError, KeyError, TypeError, StopIteration):
+            raise InputError(f"--congested {p}: expected a bottleneck run's summary.json (lane_drop.law and a "
+                             "section detector's intervals)") from None
+        out[law] = tuple(np.array([iv[k] or np.nan for iv in ivs], dtype=float)
+                         for k in ("density_veh_per_km", "flow_veh_per_h", "mean_speed_mps"))
+    return out
 
 
 def _fundamental_theory(meta_path: Path, laws: list[str]) -> dict:

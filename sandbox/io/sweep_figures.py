@@ -447,11 +447,13 @@ def _noise_axis(ax, d: NoiseSpread, axis: str, what: str, colour: str, grid: np.
 
 
 def fundamental_diagram(series: Iterable[FundamentalSeries], png: str | Path, *, title: str = "",
-                        theory: dict | None = None) -> list[int]:
+                        theory: dict | None = None, congested: dict | None = None) -> list[int]:
     """Flow against density and speed against density, one series per law (filled: the queue does not grow;
     open: it grows), each law's measured capacity as a horizontal line on the flow panel, and with
     ``theory`` (law -> :class:`sandbox.model.fundamental.FundamentalDiagram`) each law's homogeneous
-    equilibrium curve (dashed) and its capacity. Returns the points drawn per law."""
+    equilibrium curve (dashed) and its capacity; with ``congested`` (law -> ``(density, flow, speed)`` arrays,
+    e.g. the intervals of a bottleneck's upstream section) the congested branch as crosses. Returns the points
+    drawn per law (free branch)."""
     plt = pyplot()
     series = list(series)
     dpi = 100
@@ -476,6 +478,12 @@ def fundamental_diagram(series: Iterable[FundamentalSeries], png: str | Path, *,
         if cap is not None:
             aq.axhline(cap, color=c, ls=":", lw=1, label=f"{s.law} capacity {cap:,.0f} veh/h (demand)")
         drawn.append(int(ok.sum()))
+    known = [s.law for s in series]
+    for law, (k, q, u) in (congested or {}).items():
+        i = known.index(law) if law in known else len(known) + list(congested).index(law)
+        c = colours[i % len(colours)]
+        aq.plot(k, q, "x", color=c, label=f"{law}: congested (bottleneck upstream)")
+        au.plot(k, u, "x", color=c)
     aq.set_xlabel("density [veh/km]")
     aq.set_ylabel("flow [veh/h]")
     au.set_xlabel("density [veh/km]")

@@ -45,6 +45,7 @@ class LaneDrop:
         self.W = scn.laws.W
         law = scn.laws.y
         self.consensus = law.model == "consensus"
+        self.model = law.model
         if self.consensus:
             self.gap_m = max(self.L + 2.0, 0.5 * law.g_m / self.W)
         else:
@@ -194,7 +195,7 @@ class LaneDrop:
         nodes.vx[v] = 0.0
 
     def summary(self) -> dict:
-        return {"merges": self.merges, "most_waiting_to_merge": self.most_waiting,
+        return {"law": self.model, "merges": self.merges, "most_waiting_to_merge": self.most_waiting,
                 "first_slot_end_y_m": self.first_end_m, "zone_m": self.ZONE_M, "merge_gap_m": self.gap_m,
                 "rule": "a car within zone_m of its slot's end moves one slot inward when no car is within "
                         "merge_gap_m of it there; until then it brakes for a stop line before the end"}

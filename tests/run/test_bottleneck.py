@@ -1,0 +1,91 @@
+"""Issue 22: a narrowing on an open road is a lane drop (scenarios/bottleneck.yaml), and what an open road still
+refuses at load."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sandbox.cli import main
+from sandbox.io.scenario import load_scenario
+from sandbox.model.lane_drop import merge_clear, slot_ends
+from sandbox.model.road import road_geometry
+from sandbox.run.records import NullRecorder
+from sandbox.run.tick import simulate
+
+ROOT = Path(__file__).resolve().parents[2]
+BOTTLENECK = ROOT / "scenarios" / "bottleneck.yaml"
+
+
+def test_slot_ends_where_the_taper_leaves_no_room():
+    """Right wall 16 -> 10 m over y = 500..560: slot 3 (x = 12 m, 1.8 m wide, 0.5 m margin) needs the wall at
+    x >= 13.4 m, which the taper reaches at y = 500 + 60 * 2.6 / 6 = 526 m; slots 1 and 2 fit to the exit."""
+    road = road_geometry(16.0, (), ((500, 16), (560, 10)))
+    t = slot_ends(road, 4.0, 1.8, 900.0, 3, margin_m=0.5, step_m=0.5)
+    assert t.ends[3, 0] == pytest.approx(526.5, abs=0.5) and np.isinf(t.ends[1, 0]) and np.isinf(t.ends[2, 0])
+    assert t.end_ahead(np.array([3, 3, 2]), np.array([0.0, 520.0, 0.0])).tolist()[:2] == [t.ends[3, 0]] * 2
+    assert bool(t.fits(np.array([3]), np.array([100.0]))[0]) and not bool(t.fits(np.array([3]), np.array([530.0]))[0])
+    # a car beside the target slot within the gap blocks the merge; one beyond it does not
+    x, y, w = np.array([12.0, 8.0]), np.array([500.0, 505.0]), np.full(2, 1.8)
+    assert not merge_clear(x, y, w, 0, 8.0, 10.0) and merge_clear(x, y, w, 0, 8.0, 4.0)
+
+
+def test_the_bottleneck_queues_upstream_and_lets_less_through():
+    """7,000 veh/h against the lane drop: past the first minute the downstream loop carries well below the demand,
+    the section upstream of the drop is denser and slower than the free-flowing one downstream, cars merge, and
+    the entry's queue grows."""
+    from sandbox.run.assembly import observers_for
+
+    scn, rec = load_scenario(BOTTLENECK, ["time.duration_s=150"]), NullRecorder()
+    out = simulate(scn, rec, observers=observers_for(scn, rec))
+    assert out.status == "completed"
+    det = out.extras["detectors"]
+
+    def later(name, key):
+        ivs = [iv for iv in det[name]["intervals"] if iv["start_s"] >= 60.0]
+        return np.array([iv[key] for iv in ivs], dtype=float)
+
+    down_q = later("down_loop", "flow_veh_per_h")
+    assert down_q.size >= 2 and down_q.mean() < 0.5 * 7000
+    k_up, k_down = later("upstream", "density_veh_per_km"), later("downstream", "density_veh_per_km")
+    u_up, u_down = later("upstream", "mean_speed_mps"), later("downstream", "mean_speed_mps")
+    assert k_up.mean() > 2 * k_down.mean() and u_up.mean() < 0.5 * u_down.mean() and u_down.mean() > 13.0
+    assert out.extras["lane_drop"]["merges"] > 5 and out.extras["backlog"]["grows"] is True
+    assert out.collisions["car_wall"] <= 5
+
+
+OPEN = """\
+name: open_refusals
+time: {dt_s: 0.05, duration_s: 10}
+road: {width_m: 16, length_m: 600}
+leader: {speed_mps: 15.0}
+laws: {y: {b: 1.2, k: 0.36, g_m: 20}, x: {b: 1.2, k: 0.36, g_m: 4}}
+demand:
+  - {rate_veh_per_h: 2700, speed_mps: 15, x_m: [4, 8, 12]}
+"""
+
+
+@pytest.mark.parametrize("extra, names", [
+    ("events:\n  - {at_s: 5, action: set_leader_speed, speed_mps: 10}\n", "events"),
+    ("obstacles:\n  - {name: cone, x_m: 8, y_m: 300, radius_m: 1}\n", "obstacles"),
+    ("road: {width_m: 16, length_m: 600, right: [[300, 16], [360, 10]]}\nevents:\n"
+     "  - {at_s: 5, action: set_leader_speed, speed_mps: 10}\n", "events"),
+])
+def test_what_an_open_road_still_refuses_is_one_line(tmp_path, capsys, extra, names):
+    text = OPEN.replace("road: {width_m: 16, length_m: 600}\n", "") if extra.startswith("road") else OPEN
+    p = tmp_path / "bad.yaml"
+    p.write_text(text + extra)
+    code = main(["validate", str(p)])
+    cap = capsys.readouterr()
+    lines = [ln for ln in (cap.out + cap.err).splitlines() if "bad.yaml" in ln]
+    assert code == 2 and len(lines) == 1, cap
+    assert f"road.length_m: an open road does not support {names} yet" in lines[0] and "Traceback" not in cap.err
+
+
+def test_a_narrowing_on_an_open_road_is_accepted(tmp_path, capsys):
+    p = tmp_path / "ok.yaml"
+    p.write_text(OPEN.replace("road: {width_m: 16, length_m: 600}", "road: {width_m: 16, length_m: 600, "
+                              "right: [[300, 16], [360, 10]]}"))
+    assert main(["validate", str(p)]) == 0
