@@ -488,7 +488,7 @@ def fundamental_diagram(series: Iterable[FundamentalSeries], png: str | Path, *,
     aq.set_ylabel("flow [veh/h]")
     au.set_xlabel("density [veh/km]")
     au.set_ylabel("space-mean speed [m/s]")
-    aq.legend(fontsize=8, loc="lower right")
+    aq.legend(fontsize=7, loc="upper right")
     for ax in (aq, au):
         ax.grid(alpha=0.3)
     if title:
