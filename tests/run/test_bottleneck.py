@@ -89,3 +89,26 @@ def test_a_narrowing_on_an_open_road_is_accepted(tmp_path, capsys):
     p.write_text(OPEN.replace("road: {width_m: 16, length_m: 600}", "road: {width_m: 16, length_m: 600, "
                               "right: [[300, 16], [360, 10]]}"))
     assert main(["validate", str(p)]) == 0
+
+
+def test_above_capacity_the_flow_levels_off_at_the_roads_capacity():
+    """open_road at 12,000 veh/h (fixed headways), above the paper's law's capacity m W v_free / g_y = 3 * 1 * 15 m/s
+    / 20 m = 8,100 veh/h: the queue at the entry grows by more than two Poisson sigmas of the second half's
+    arrivals, and once the road has filled every 30 s interval of the loop reads the capacity within 10 %
+    (measured 7,560-7,920 veh/h), steady from interval to interval (within 5 cars)."""
+    from sandbox.run.assembly import observers_for
+
+    scn = load_scenario(ROOT / "scenarios" / "open_road.yaml",
+                        ["demand.0.rate_veh_per_h=12000", "demand.0.headway=fixed", "time.duration_s=150",
+                         "detectors.0.interval_s=30"])
+    rec = NullRecorder()
+    out = simulate(scn, rec, observers=observers_for(scn, rec))
+    capacity = 3 * 1.0 * 15.0 * 3600 / 20.0
+    ivs = [iv for iv in out.extras["detectors"]["loop_400"]["intervals"] if iv["start_s"] >= 30.0]
+    flows = np.array([iv["flow_veh_per_h"] for iv in ivs])
+    counts = np.array([iv["count"] for iv in ivs])
+    assert flows.size >= 3 and np.all(np.abs(flows - capacity) <= 0.1 * capacity), flows
+    assert counts.max() - counts.min() <= 5
+    bl = out.extras["backlog"]
+    assert bl["waiting_at_end"] > bl["waiting_at_half_time"] + 2 * np.sqrt(12000 * 75 / 3600) and bl["grows"]
+    assert out.collisions["car_car"] == 0
