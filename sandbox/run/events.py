@@ -184,6 +184,8 @@ class EventRunner:
         self.v0 = float(v0_mps)
         self.c_dirty = np.ones(n, dtype=bool)
         """Cars that must (re)compute their z_i this tick under the ``hold`` policy."""
+        self.g_new = (float(g_y_m), float(g_x_m))
+        """The g_y, g_x a car that enters gets (an open road): the scenario's, or the last set for all cars."""
         self.events = list(events)
         specs = list(obstacles) + [e.obstacle for e in self.events if isinstance(e, AddObstacle)]
         self.obstacle_specs = specs
@@ -242,6 +244,39 @@ class EventRunner:
             return np.arange(self.n)
         return np.searchsorted(self.ids, np.asarray(ev.cars))
 
+    def absent(self, ev) -> list[int]:
+        """The cars an event names that are not on the road now (an open road: not entered yet, or left)."""
+        named = list(getattr(ev, "cars", ()) or ()) + ([ev.car] if isinstance(ev, LaneChange) else [])
+        if not named:
+            return []
+        i = np.minimum(np.searchsorted(self.ids, named), max(self.n - 1, 0))
+        here = (self.ids[i] == np.asarray(named)) if self.n else np.zeros(len(named), dtype=bool)
+        return [int(c) for c, h in zip(named, here) if not h]
+
+    def follow(self, ids: np.ndarray, xf_nodes: np.ndarray) -> list[tuple[str, str]]:
+        """The fleet changed (an open road): the per-car arrays follow the cars by id (a car that entered gets
+        :attr:`g_new`); a lane change whose car left ends. Returns event-log messages."""
+        old, n = self.ids, ids.shape[0]
+        pos = np.minimum(np.searchsorted(old, ids), max(old.shape[0] - 1, 0))
+        same = (old[pos] == ids) if old.shape[0] else np.zeros(n, dtype=bool)
+        g_y, g_x = np.full(n, self.g_new[0]), np.full(n, self.g_new[1])
+        g_y[same], g_x[same] = self.g_y[pos[same]], self.g_x[pos[same]]
+        ext = np.zeros(n, dtype=bool)
+        ext[same] = self.external[pos[same]]
+        dirty = np.ones(n, dtype=bool)
+        dirty[same] = self.c_dirty[pos[same]]
+        msgs, lanes = [], []
+        for ln in self._lanes:
+            cid = int(old[ln.car])
+            k = int(np.searchsorted(ids, cid))
+            if k < n and ids[k] == cid:
+                lanes.append(ln._replace(car=k))
+            else:
+                msgs.append((f"lane_change: car {cid} left the road before its lane change ended", "WARN"))
+        self.ids, self.n, self.xf = ids, n, xf_nodes
+        self.g_y, self.g_x, self.external, self.c_dirty, self._lanes = g_y, g_x, ext, dirty, lanes
+        return msgs
+
     # -- per tick ------------------------------------------------------------
 
     def advance(self, tick: int, t_s: float, x: np.ndarray, y: np.ndarray, leader_y: float,
@@ -283,6 +318,12 @@ class EventRunner:
 
     def _fire(self, ev, tick, t_s, x, y, leader_y) -> tuple[str, str]:
         """Apply one event through its class's effect (:data:`EFFECTS`) and keep its record."""
+        gone = self.absent(ev)
+        if gone:  # an open road: the car has not entered yet or has left
+            text = (f"{ev.action} at {ev.at_s:g} s: car(s) {gone} not on the road (not entered yet, or left): "
+                    "the event is skipped")
+            self.fired.append(FiredEvent(ev.at_s, tick, ev.action, {"skipped": text}))
+            return text, "WARN"
         text, details = EFFECTS[type(ev)].apply(self, ev, _Instant(tick, t_s, x, y, leader_y))
         self.fired.append(FiredEvent(ev.at_s, tick, ev.action, details))
         return text, "INFO"
@@ -299,6 +340,8 @@ class EventRunner:
     def _set_g(self, ev: SetGY | SetGX, now: _Instant) -> tuple[str, dict]:
         idx = self._cars(ev)
         (self.g_y if isinstance(ev, SetGY) else self.g_x)[idx] = ev.g_m
+        if not ev.cars:  # every car: those that enter later too
+            self.g_new = (ev.g_m, self.g_new[1]) if isinstance(ev, SetGY) else (self.g_new[0], ev.g_m)
         self._targets_changed = self._targets_changed or isinstance(ev, SetGX)
         who = "all cars" if not ev.cars else f"cars {list(ev.cars)}"
         return f"{ev.action}: {who} -> {ev.g_m:g} m", dict(cars=list(ev.cars) or "all", g_m=ev.g_m)

@@ -423,10 +423,9 @@ class Pipeline:
         self.ids = ids
         self.layout = layout = open_layout(n, self.layout.n_obstacles)
         self.nodes = NodeValues(layout, op.x_f(ids), scn.road.width_m, scn.laws.x.g_m)
-        log = self.traffic.switch_log
-        self.traffic = Traffic(scn, ids, layout, self.world, self.nodes, self.recorder, self.y_lo, self.y_hi)
-        log.layout, log.car_ids = layout, ids
-        self.traffic.switch_log = log
+        t_s = self.tick_index * self.dt  # (called in act: the fleet of the next tick)
+        for text, level in self.traffic.follow(ids, layout, self.nodes):  # events, obstacles and walls stay
+            self.recorder.event(self.tick_index + 1, t_s + self.dt, text, level)
         self.C = np.zeros(n)
         self.ay = self.ax = np.zeros(n)
         self.ignores_law = np.zeros(n, dtype=bool)

@@ -87,6 +87,35 @@ class Traffic:
             nodes.x[layout.rights] = self.road.right_x_m[0]
         self._boundary_xf()
 
+    def follow(self, ids: np.ndarray, layout: NodeLayout, nodes) -> list[tuple[str, str]]:
+        """The fleet changed (an open road, :meth:`sandbox.run.tick.Pipeline._follow_fleet`): the per-car arrays
+        follow the cars by id, each staying car keeps its x_f (an event may have set it), the obstacle nodes and
+        boundary cars are placed in the new node arrays; the events' schedule, the obstacle bodies and the walls
+        stay as they are. Returns event-log messages (a lane change whose car left)."""
+        old_ids, old_xf = self.ids, self.nodes.xf[: self.n]
+        n = ids.shape[0]
+        pos = np.minimum(np.searchsorted(old_ids, ids), max(old_ids.shape[0] - 1, 0))
+        same = (old_ids[pos] == ids) if old_ids.shape[0] else np.zeros(n, dtype=bool)
+        nodes.xf[: n][same] = old_xf[pos[same]]
+        self.ids, self.n, self.layout, self.nodes = ids, n, layout, nodes
+        self.left_x = np.zeros(n) + float(self.road.left_x_m[0]) if not self.curved else np.zeros(n)
+        self.right_x = np.full(n, float(self.road.right_x_m[0]))
+        self._c_hold = np.zeros(n)
+        self._only = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        msgs = self.runner.follow(ids, nodes.xf)
+        self.switch_log.layout, self.switch_log.car_ids = layout, ids
+        if self.n_obstacles:
+            k = layout.obstacles
+            nodes.x[k] = self.runner.obstacle_x
+            nodes.y[k] = self.runner.obstacle_y
+            nodes.vx[k] = 0.0
+            nodes.vy[k] = 0.0
+        if not self.curved and (self.road.left_x_m[0] != 0.0 or self.road.right_x_m[0] != self.road.width_m):
+            nodes.x[layout.lefts] = self.road.left_x_m[0]
+            nodes.x[layout.rights] = self.road.right_x_m[0]
+        self._boundary_xf()
+        return msgs
+
     @staticmethod
     def top_speed_mps(leader: LeaderSpec, events) -> float:
         """The fastest leader speed a run asks for (its v0 and every set_leader_speed) [m/s]."""

@@ -67,21 +67,66 @@ demand:
 """
 
 
-@pytest.mark.parametrize("extra, names", [
-    ("events:\n  - {at_s: 5, action: set_leader_speed, speed_mps: 10}\n", "events"),
-    ("obstacles:\n  - {name: cone, x_m: 8, y_m: 300, radius_m: 1}\n", "obstacles"),
-    ("road: {width_m: 16, length_m: 600, right: [[300, 16], [360, 10]]}\nevents:\n"
-     "  - {at_s: 5, action: set_leader_speed, speed_mps: 10}\n", "events"),
+@pytest.mark.parametrize("old, new, names", [
+    ("laws: {y:", "laws: {reaction_delay_s: 0.5, y:", "laws.reaction_delay_s"),
+    ("demand:", "sensing: {noise: {position_m: 0.1}}\ndemand:", "sensing.noise"),
+    ("demand:", "sensing: {dropout: 0.1}\ndemand:", "sensing.dropout"),
 ])
-def test_what_an_open_road_still_refuses_is_one_line(tmp_path, capsys, extra, names):
-    text = OPEN.replace("road: {width_m: 16, length_m: 600}\n", "") if extra.startswith("road") else OPEN
+def test_what_an_open_road_still_refuses_is_one_line(tmp_path, capsys, old, new, names):
+    assert old in OPEN
     p = tmp_path / "bad.yaml"
-    p.write_text(text + extra)
+    p.write_text(OPEN.replace(old, new, 1))
     code = main(["validate", str(p)])
     cap = capsys.readouterr()
     lines = [ln for ln in (cap.out + cap.err).splitlines() if "bad.yaml" in ln]
     assert code == 2 and len(lines) == 1, cap
     assert f"road.length_m: an open road does not support {names} yet" in lines[0] and "Traceback" not in cap.err
+
+
+EVENTS = """events:
+  - {at_s: 5, action: set_leader_speed, speed_mps: 12}
+  - {at_s: 8, action: set_g_y, g_m: 25}
+  - {at_s: 10, action: set_x_f, cars: [9000], x_f: [2]}
+  - {at_s: 12, action: add_obstacle, name: cone, x_m: 12, y_m: 450, radius_m: 1}
+  - {at_s: 30, action: remove_obstacle, name: cone}
+"""
+
+
+def test_events_and_obstacles_follow_a_changing_fleet(tmp_path):
+    """Before, an open road refused events and obstacles, and the run rebuilt its traffic at every entry or exit
+    (an event would have fired again, an obstacle's body been added again). Now each event fires once, with the
+    fleet changing under it; a car that entered after the set_g_y keeps the new g_y; an event naming a car that is
+    not on the road is skipped with a warning in the log; the obstacle has one body while it is on the road."""
+    from sandbox.run.assembly import observers_for
+    from sandbox.run.tick import Pipeline
+
+    p = tmp_path / "ev.yaml"
+    p.write_text(OPEN.replace("duration_s: 10", "duration_s: 40") + EVENTS)
+    scn = load_scenario(p)
+
+    class Log(NullRecorder):
+        def __init__(self):
+            self.lines = []
+
+        def event(self, tick, t_s, text, level="INFO"):
+            self.lines.append((level, text))
+
+    rec = Log()
+    run = Pipeline(scn, rec, observers=observers_for(scn, rec))
+    shapes = []
+    while run.tick():
+        if run.tick_index in (int(20 / 0.05), int(35 / 0.05)):
+            shapes.append(len(run.world.space.shapes) - run.world.counts().active)
+    out = run.outcome("completed", "", 0.0)
+    assert out.extras["fleet"]["entered"] > 10 and run.open.changes > 10
+    fired = out.extras["events"]
+    assert [e["action"] for e in fired] == ["set_leader_speed", "set_g_y", "set_x_f", "add_obstacle",
+                                           "remove_obstacle"]
+    assert "not on the road" in fired[2]["skipped"]
+    assert any(lv == "WARN" and "car(s) [9000] not on the road" in t for lv, t in rec.lines)
+    assert np.all(run.traffic.g_y == 25.0) and run.v0 == 12.0
+    assert shapes[0] == shapes[1] + 1  # one obstacle body while it is on the road, none after
+    assert out.extras["obstacles"][0]["on_road_at_end"] is False
 
 
 def test_a_narrowing_on_an_open_road_is_accepted(tmp_path, capsys):

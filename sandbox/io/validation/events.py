@@ -28,7 +28,7 @@ from sandbox.spec.scenario import (
     SetXF,
 )
 
-__all__ = ["CHECKS", "Check", "events", "obstacles"]
+__all__ = ["CHECKS", "Check", "OpenRoadIds", "events", "obstacles"]
 
 
 def _obstacle(d: dict, path: str, chk: Checker, default_name: str, spec=OBSTACLE) -> ObstacleSpec | None:
@@ -71,6 +71,16 @@ def obstacles(raw: Any, chk: Checker) -> list[ObstacleSpec]:
             if ob is not None:
                 out.append(ob)
     return out
+
+
+class OpenRoadIds(frozenset):
+    """The car ids an event on an open road may name: the cars on the road at the start and every id above them
+    (the cars that enter are numbered from the largest scenario id + 1; whether such a car is on the road when
+    the event fires is known only then: the run says so in its event log)."""
+
+    def __contains__(self, car) -> bool:
+        top = max(self, default=0)
+        return frozenset.__contains__(self, car) or (isinstance(car, int) and car > top)
 
 
 def _event_cars(d: dict, path: str, chk: Checker, ids: set[int], level_ids: list[list[int]] | None,

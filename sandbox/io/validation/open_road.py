@@ -151,7 +151,7 @@ def check_open_road(scn: Scenario, chk: Checker) -> None:
     """What an open road (``road.length_m``) does not support yet: one line naming the keys."""
     if scn.road.length_m is None:
         return
-    parts = [("events", bool(scn.events)), ("obstacles", bool(scn.obstacles)), ("graphs", scn.graphs is not None),
+    parts = [("graphs", scn.graphs is not None),
              ("impulses", scn.impulses is not None), ("laws.reaction_delay_s", scn.laws.reaction_delay_s > 0),
              ("sensing.delay_s", scn.sensing.delay_s > 0), ("sensing.noise", scn.sensing.noise.on),
              ("sensing.dropout", scn.sensing.dropout > 0),

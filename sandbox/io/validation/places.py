@@ -207,6 +207,8 @@ def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], i
     for ev in scn.events:
         path = f"events[{index[ev.line]}]" if ev.line in index else "events"
         if ev.action == "lane_change":
+            if ev.car not in by_id:  # an open road: a car that enters later (the run checks it when it fires)
+                continue
             car = by_id[ev.car]
             half_w = car.half_w
             r0 = car.y_m - leader0
@@ -232,6 +234,8 @@ def _events(scn: Scenario, chk: Checker, road: RoadGeometry, cars: list[_Car], i
                          f"(got {show_value(ev.to_x_m)})")
         elif ev.action == "set_x_f" and scn.road.boundary != "none":
             for cid, xf in zip(ev.cars, ev.values):
+                if cid not in by_id:  # an open road: a car that enters later
+                    continue
                 car = by_id[cid]
                 half_w = car.half_w
                 y = car.y_m + _leader_travel(scn, ev.at_s)

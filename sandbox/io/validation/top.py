@@ -9,7 +9,7 @@ from typing import Any
 from sandbox.io.checker import Checker, fmt_number, show_value
 from sandbox.io.schema import CAR, LAWS, LEADER, OBSTACLE_WEIGHT, ROAD, SCENARIO, SENSING, TIME
 from sandbox.io.validation.cars import explicit_cars, formation
-from sandbox.io.validation.events import events, obstacles
+from sandbox.io.validation.events import OpenRoadIds, events, obstacles
 from sandbox.io.validation.expect import expect
 from sandbox.io.validation.geometry import check_geometry, road_walls
 from sandbox.io.validation.graphs import graphs, impulses
@@ -173,6 +173,8 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     obst = obstacles(top["obstacles"], chk) if "obstacles" in top else []
     level_ids = formation_car_ids(form.levels, form.per_level) if form is not None else None
     ids = {i for row in level_ids for i in row} if level_ids is not None else {c.id for c in cars}
+    if road["length_m"] is not None:  # an open road: events may name the cars that will enter
+        ids = OpenRoadIds(ids)
     evs, dropped = events(top["events"], chk, duration_s, ids, level_ids, obst) if "events" in top else ([], [])
     n_obst = len(obst) + sum(1 for e in (top.get("events") or []) if isinstance(e, dict)
                              and e.get("action") == "add_obstacle")
