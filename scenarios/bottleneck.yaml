@@ -40,8 +40,10 @@ expect:
   status: completed
   cars_off_road: 0
   # The paper's law spaces each car from the weighted mean of every car in its Y cone, which in a merging
-  # queue leaves some cars closer than a body length: measured 82 car-car contacts (docs/open-roads.md).
-  collisions: {car_car: 150, car_wall: 5}
+  # queue leaves some cars closer than a body length: measured 81 car-car contacts (docs/open-roads.md), the
+  # deepest 0.67 m; no car within 0.22 m of a wall.
+  max_penetration_m: 1.0
+  min_wall_gap_m: 0.1
   detectors:
     # 7,000 veh/h demanded; the drop lets through about 1,500 veh/h (the whole run, the first 40 s empty).
     drop_loop: {min_flow_veh_per_h: 800, max_flow_veh_per_h: 2500}
