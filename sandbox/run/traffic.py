@@ -230,7 +230,7 @@ class Traffic:
         bl, br = lay.boundary_left(lv), lay.boundary_right(lv)
         nodes.x[bl] = self.road.left_x(nodes.y[bl])
         nodes.x[br] = self.road.right_x(nodes.y[br])
-        g = float(np.mean(self.g_x))
+        g = float(np.mean(self.g_x)) if self.g_x.size else self.laws.x.g_m  # an open road may be empty
         if g > 0:  # (g = 0 keeps the last x_f: no formation to scale)
             nodes.xf[br] = right_boundary_xf(nodes.x[br] - nodes.x[bl], g)
 

@@ -157,3 +157,29 @@ def test_above_capacity_the_flow_levels_off_at_the_roads_capacity():
     bl = out.extras["backlog"]
     assert bl["waiting_at_end"] > bl["waiting_at_half_time"] + 2 * np.sqrt(12000 * 75 / 3600) and bl["grows"]
     assert out.collisions["car_car"] == 0
+
+
+def test_sweep_plot_draws_the_congested_branch_from_bottleneck_summaries(tmp_path, capsys):
+    """``--congested SUMMARY`` adds a bottleneck run's upstream-section intervals (from 60 s on) as the law's
+    congested branch, printed point by point; a file that is not such a summary is one located line, exit 2."""
+    import json
+
+    head = ("variant,laws.y.model,demand.0.rate_veh_per_h,status,message,detectors.mid.flow_veh_per_h,"
+            "detectors.mid.density_veh_per_km,detectors.mid.mean_speed_mps,backlog.grows,check,recording,wall_s")
+    rows = [(0, "consensus", 1000, 990, 18.3, 15.0, "false"), (1, "consensus", 9000, 7900, 146.0, 15.0, "true"),
+            (2, "idm", 1000, 995, 11.0, 25.1, "false"), (3, "idm", 9000, 5100, 57.0, 25.0, "true")]
+    (tmp_path / "results.csv").write_text(head + "\n" + "\n".join(
+        f"{v},{law},{d},completed,,{q},{k},{u},{g},,,1.0" for v, law, d, q, k, u, g in rows) + "\n")
+    ivs = [{"start_s": 30.0 * i, "end_s": 30.0 * (i + 1), "flow_veh_per_h": 1000.0 + i,
+            "density_veh_per_km": 200.0 + i, "mean_speed_mps": 1.5} for i in range(5)]
+    summ = tmp_path / "bn.json"
+    summ.write_text(json.dumps({"lane_drop": {"law": "idm"}, "detectors": {
+        "up": {"kind": "loop", "intervals": []}, "upstream": {"kind": "section", "intervals": ivs}}}))
+    assert main(["sweep-plot", str(tmp_path), "--congested", str(summ)]) == 0
+    out = capsys.readouterr().out
+    assert "idm: congested branch, 3 interval(s): (202 veh/km, 1,002 veh/h, 1.5 m/s)" in out
+    bad = tmp_path / "other.json"
+    bad.write_text("{}")
+    assert main(["sweep-plot", str(tmp_path), "--congested", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"--congested {bad}: expected a bottleneck run's summary.json" in err and "Traceback" not in err
