@@ -32,6 +32,7 @@ def test_slot_ends_where_the_taper_leaves_no_room():
     assert not merge_clear(x, y, w, 0, 8.0, 10.0) and merge_clear(x, y, w, 0, 8.0, 4.0)
 
 
+@pytest.mark.slow
 def test_the_bottleneck_queues_upstream_and_lets_less_through():
     """7,000 veh/h against the lane drop: past the first minute the downstream loop carries well below the demand,
     the section upstream of the drop is denser and slower than the free-flowing one downstream, cars merge, and
@@ -136,6 +137,7 @@ def test_a_narrowing_on_an_open_road_is_accepted(tmp_path, capsys):
     assert main(["validate", str(p)]) == 0
 
 
+@pytest.mark.slow
 def test_above_capacity_the_flow_levels_off_at_the_roads_capacity():
     """open_road at 12,000 veh/h (fixed headways), above the paper's law's capacity m W v_free / g_y = 3 * 1 * 15 m/s
     / 20 m = 8,100 veh/h: the queue at the entry grows by more than two Poisson sigmas of the second half's
