@@ -65,8 +65,10 @@ class LaneDrop:
 
     @staticmethod
     def needed(scn: Scenario) -> bool:
-        """An open road with wall lines that end a slot somewhere before the exit."""
-        if scn.road.length_m is None or not (scn.road.left or scn.road.right) or scn.laws.x.g_m <= 0:
+        """An open road with wall lines that end a slot somewhere before the exit (slots counted from the left
+        wall: ``road.boundary: left``, the default; with another boundary the walls are only walls)."""
+        if (scn.road.length_m is None or not (scn.road.left or scn.road.right) or scn.laws.x.g_m <= 0
+                or scn.road.boundary != "left"):
             return False
         return bool(np.isfinite(LaneDrop(scn).first_end_m))
 
