@@ -26,6 +26,7 @@ from sandbox.spec.scenario import (
     MAX_CARS,
     MAX_WALL_POINTS,
     OBSTACLE_SHAPES,
+    ROAD_SHAPES,
     SPLIT_MODES,
 )
 
@@ -53,7 +54,11 @@ ROAD = Keys({
     "width_m": Num(gt=0, le=1e5, doc="Walls at x = 0 and x = width_m; the road runs along +y [m]."),
     "length_m": Num(default=None, gt=0, le=1e7,
                     doc="An open road: cars enter at y = 0 (demand) and leave past the exit at y = length_m [m]; "
-                        "absent: a closed platoon with no exit."),
+                        "absent: a closed platoon with no exit. On a ring (shape: ring): the ring's length, "
+                        "y_m being the arc length in [0, length_m) [m]."),
+    "shape": Choice(ROAD_SHAPES, "straight",
+                    doc="straight: one corridor along +y; ring: a closed road of length_m, periodic in y, whose "
+                        "seam contacts and sensing do not see (docs/rings.md)."),
     "boundary": Choice(BOUNDARY_MODES, "left", doc="Where the fictitious boundary cars are."),
     "left": WALL,
     "right": WALL,

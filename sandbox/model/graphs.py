@@ -50,6 +50,9 @@ class NodeLayout(NamedTuple):
     n_obstacles: int = 0
     n_virtual: int = 0
     """Virtual leaders of head cars (0: the paper's one leader, node ``leader``)."""
+    n_ghosts: int = 0
+    """A ring's ghost copies of its cars (docs/rings.md): ``2 n_cars`` on a ring, car ``i``'s copy one
+    length ahead (:meth:`ghost`, ``i``) and one behind (``n_cars + i``); 0 on a straight road."""
 
     @property
     def leader(self) -> int:
@@ -69,9 +72,13 @@ class NodeLayout(NamedTuple):
         """Node index of the virtual leader of head ``index`` (0-based)."""
         return 3 * self.n_cars + 1 + self.n_obstacles + index
 
+    def ghost(self, index):
+        """Node index of ghost ``index`` (a ring's car ``index`` one length ahead; ``n_cars + index``: behind)."""
+        return 3 * self.n_cars + 1 + self.n_obstacles + self.n_virtual + index
+
     @property
     def size(self) -> int:
-        return 3 * self.n_cars + 1 + self.n_obstacles + self.n_virtual
+        return 3 * self.n_cars + 1 + self.n_obstacles + self.n_virtual + self.n_ghosts
 
     # Slices of the node arrays (every caller uses these, never the index arithmetic).
 
@@ -103,7 +110,12 @@ class NodeLayout(NamedTuple):
     @property
     def virtual_leaders(self) -> slice:
         """The virtual leaders of head cars."""
-        return slice(3 * self.n_cars + 1 + self.n_obstacles, self.size)
+        return slice(3 * self.n_cars + 1 + self.n_obstacles, 3 * self.n_cars + 1 + self.n_obstacles + self.n_virtual)
+
+    @property
+    def ghosts(self) -> slice:
+        """A ring's ghost copies of its cars (ahead, then behind)."""
+        return slice(self.size - self.n_ghosts, self.size)
 
     def label(self, node: int, car_ids) -> int | str:
         """The id a node has in summaries: car id, 0 for the leader, B<l>, BR<l>, O<i>."""
@@ -118,6 +130,8 @@ class NodeLayout(NamedTuple):
             return f"BR{node - 2 * n}"
         if node < 3 * n + 1 + self.n_obstacles:
             return f"O{node - 3 * n - 1}"
+        if node >= self.size - self.n_ghosts:  # a ring's ghost is its car, one length away
+            return int(car_ids[(node - (self.size - self.n_ghosts)) % n])
         return f"V{node - 3 * n - 1 - self.n_obstacles}"
 
 

@@ -279,10 +279,11 @@ def sense(
 
     # 2. Levels (A4): cars that see no car follow the leader and form level 1.
     roots_mask = np.bincount(yt, minlength=n) == 0
-    levels = _levels(ys, yt, roots_mask, n, cache, p.level_rule)
+    flat = p.level_rule == "none"  # a ring (sandbox.model.ring_sensing): no leader to count levels from
+    levels = np.ones(n, dtype=np.int64) if flat else _levels(ys, yt, roots_mask, n, cache, p.level_rule)
 
-    # 3. A5: keep only Y edges from the level directly above.
-    keep = levels[ys] == levels[yt] - 1
+    # 3. A5: keep only Y edges from the level directly above (every edge when there are no levels).
+    keep = np.ones(ys.shape[0], dtype=bool) if flat else levels[ys] == levels[yt] - 1
     roots = np.flatnonzero(roots_mask)
     y_src = np.concatenate((ys[keep], np.full(roots.shape[0], layout.leader, dtype=np.int64)))
     y_tgt = np.concatenate((yt[keep], roots))

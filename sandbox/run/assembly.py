@@ -19,6 +19,7 @@ from sandbox.run.law_monitor import LawMonitor, uses_consensus
 from sandbox.run.monitor import monitors
 from sandbox.run.open_observers import DetectorObserver, OpenRoadNotice
 from sandbox.run.records import NullRecorder, Observer, Recorder
+from sandbox.run.ring_observer import RingObserver
 from sandbox.run.ttc_monitor import NearMissMonitor
 from sandbox.spec.scenario import Scenario
 
@@ -60,7 +61,9 @@ def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bo
         out.append(NearMissMonitor.for_scenario(scn, recorder))
     if scn.detectors:
         out.append(DetectorObserver(scn, recorder))
-    if scn.road.length_m is not None:  # an open road: the live theory cannot follow a changing fleet yet
+    if scn.road.is_ring:  # a ring: no leader, no levels; its own figures (docs/rings.md)
+        out.append(RingObserver(scn))
+    elif scn.road.length_m is not None:  # an open road: the live theory cannot follow a changing fleet yet
         out.append(OpenRoadNotice())
     elif theory:
         out.extend(monitors(scn, recorder))

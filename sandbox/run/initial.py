@@ -34,6 +34,9 @@ def initial_state(scn: Scenario, rng: np.random.Generator) -> InitialState:
     away from the left wall.
     """
     gap = scn.laws.y.g_m / scn.laws.W
+    ring = scn.road.ring_length_m
+    if ring is not None and scn.formation is not None:  # a ring's levels are spread evenly round it (docs/rings.md)
+        gap = ring / scn.formation.levels
     v0 = scn.leader.speed_mps
     if scn.formation is not None:
         f = scn.formation
@@ -50,6 +53,8 @@ def initial_state(scn: Scenario, rng: np.random.Generator) -> InitialState:
         n = len(ids)
         x = np.array(xs) + rng.uniform(-f.jitter_m, f.jitter_m, n)
         y = np.array(ys) + rng.uniform(-f.jitter_m, f.jitter_m, n)
+        if ring is not None:
+            y = np.mod(y, ring)
         vx = rng.uniform(-f.jitter_mps, f.jitter_mps, n)
         vy = v0 + rng.uniform(-f.jitter_mps, f.jitter_mps, n)
         order = np.argsort(ids)

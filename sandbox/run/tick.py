@@ -21,12 +21,15 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from sandbox.engine.ring import RingWorld
 from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
 from sandbox.model.metrics import delayed_spacing_targets, theory_errors
+from sandbox.model.ring_sensing import fill_ghosts, ring_layout, sense_ring
+from sandbox.model.ring_wave import ring_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
@@ -76,6 +79,10 @@ def _world(scn: Scenario, init: InitialState, fleet: Fleet | None, top_speed_mps
             + top_speed_mps * scn.time.duration_s + ROAD_MARGIN_M)
     sizes = ((scn.car.length_m, scn.car.width_m, scn.car.mass_kg) if fleet is None
              else (fleet.length_m, fleet.width_m, fleet.mass_kg))
+    if scn.road.is_ring:  # a periodic road: y in [0, L), contacts across the seam (docs/rings.md)
+        world = RingWorld(init.x, init.y, init.vx, init.vy, ring_length_m=scn.road.ring_length_m,
+                          car_length_m=sizes[0], car_width_m=sizes[1], mass_kg=sizes[2], road_width_m=scn.road.width_m)
+        return world, 0.0, scn.road.ring_length_m
     world = World(init.x, init.y, init.vx, init.vy, car_length_m=sizes[0], car_width_m=sizes[1], mass_kg=sizes[2],
                   road_width_m=scn.road.width_m, y_min_m=y_lo, y_max_m=y_hi)
     return world, y_lo, y_hi
@@ -126,6 +133,9 @@ class Pipeline:
         self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder) if scn.road.length_m is not None else None
         n_obst = Traffic.obstacle_count(scn.obstacles, scn.events)
         self.layout = layout = NodeLayout(n, n_obst) if self.open is None else open_layout(n, n_obst)
+        self.ring_m = scn.road.ring_length_m  # a ring's length (None: a straight road)
+        if self.ring_m is not None:
+            self.layout = layout = ring_layout(n, n_obst)
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
         self.traffic = Traffic(scn, init.ids, layout, self.world, self.nodes, self.recorder, y_lo, y_hi)
         self.params = sensing_params(scn)
@@ -208,7 +218,10 @@ class Pipeline:
         if traffic.due(tick):
             traffic.before_sense(tick, self.t_s, st, self.leader_y, self.prev_y)
             self.v0 = traffic.v0
-        if self.open is None:
+        if self.ring_m is not None:
+            self.sensed = sense_ring(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params,
+                                     self.ring_m)
+        elif self.open is None:
             self.sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache)
         else:
             self._sense_open()
@@ -241,6 +254,9 @@ class Pipeline:
         if sensed.n_levels != self.levels.end:
             self._levels_changed(tick, t_s, sensed.n_levels)
         self.nodes.fill(st, sensed, self.leader_y, self.v0)
+        if self.ring_m is not None:
+            nodes = self.nodes
+            fill_ghosts(nodes.x, nodes.y, nodes.vx, nodes.vy, self.layout, st.x, st.y, st.vx, st.vy, self.ring_m)
         if self.open is not None:
             fill_virtual_leaders(self.nodes.x, self.nodes.y, self.nodes.vy, self.layout, st.x, st.y, traffic.g_y,
                                  self.scn.laws.W, self.v0)
@@ -293,6 +309,9 @@ class Pipeline:
                                     traffic.left_x, g_y, traffic.g_x, laws.W)
         if self.open is not None:  # one leader's level gaps mean nothing on an open road (heads per component)
             self.errors = self.errors._replace(max_level_gap_error_m=math.nan, max_same_level_spread_m=math.nan)
+        if self.ring_m is not None:  # no leader, no levels: gaps against L/N, speeds against the mean
+            self.errors = ring_errors(st.x, st.y, st.vx, st.vy, traffic.x_f, traffic.left_x, traffic.g_x,
+                                      self.ring_m)
         return Frame(tick=self.state_tick, t_s=self.state_tick * self.dt, ids=self.ids, state=st, levels=sensed.levels,
                      leader_y=self.leader_y, leader_vy=self.v0, node_x=self.nodes.x, node_y=self.nodes.y,
                      y_graph=sensed.y, x_graph=sensed.x, graphs_changed=changed, errors=self.errors,

@@ -28,6 +28,8 @@ MAX_WALL_POINTS = 200_000
 #: travel (v0 x duration), about 5 s of set-up per 10^6 m.
 MAX_ROAD_M = 1e6
 BOUNDARY_MODES = ("left", "both", "none")
+#: ``road.shape``: one straight corridor, or a closed ring (docs/rings.md).
+ROAD_SHAPES = ("straight", "ring")
 SPLIT_MODES = ("equal", "inverse_distance")
 #: How levels (A4) are counted: the longest chain of cars ahead, or hops from the leader (the paper's A4).
 LEVEL_RULES = ("longest", "hops")
@@ -71,6 +73,15 @@ class RoadSpec:
     """Left wall line as (y_m, x_m) points, constant beyond its ends (empty: x = 0)."""
     right: tuple[tuple[float, float], ...] = ()
     """Right wall line as (y_m, x_m) points (empty: x = width_m)."""
+    shape: str = "straight"
+    """``straight`` or ``ring`` (docs/rings.md)."""
+    ring_length_m: float | None = None
+    """A ring's length (its ``road.length_m``) [m]; None on a straight road. ``length_m`` (an open road's
+    exit) is None on a ring, so nothing that reads it takes a ring for an open road."""
+
+    @property
+    def is_ring(self) -> bool:
+        return self.ring_length_m is not None
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -17,6 +17,7 @@ from sandbox.io.validation.keyed import fields, read_keys
 from sandbox.io.validation.laws_model import law_model
 from sandbox.io.validation.open_road import check_entry_slots, check_open_road, demand, detectors
 from sandbox.io.validation.places import check_places
+from sandbox.io.validation.ring import check_ring, ring_road
 from sandbox.io.validation.stability import check_stability
 from sandbox.io.validation.vehicles import check_class_names, class_table, read_class
 from sandbox.io.validation.warnings import scenario_warnings
@@ -86,7 +87,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         chk.fail("time.duration_s", f"must be at least one control period dt_s={fmt_number(dt_s)} (got {show_value(duration_s)})")
 
     r = chk.keys(top.get("road"), "road", ROAD)
-    road = read_keys(chk, r, ROAD, "road")
+    road = ring_road(read_keys(chk, r, ROAD, "road"), chk)
     width_m, boundary = road["width_m"], road["boundary"]
 
     car = fields(read_keys(chk, chk.keys(top.get("car"), "car", CAR), CAR, "car",
@@ -208,6 +209,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         vehicle_classes=tuple(classes.values()) if named or "vehicle_classes" in top else (),
     )
     check_open_road(scn, chk)
+    check_ring(scn, chk)
     check_geometry(scn, chk)
     if not chk.problems:
         check_places(scn, chk)

@@ -1,0 +1,95 @@
+"""The ring's observer (docs/rings.md): Sugiyama's figures and the growth of a perturbation, in ``summary.ring``.
+
+Stands in, on a ring, for the observers that need a leader and levels (the theory monitor, the ideal
+twin, the string-stability and noise monitors, the law monitor): a ring has neither. It samples the fleet
+every ``sample_s`` of simulated time and reports:
+
+* ``jam_time_s``: the first time any car's speed falls below a third of the initial cruising speed (the
+  fleet's mean speed at t = 0); None when no car ever does (free flow);
+* ``wave_speed_kmh``: the jam's speed against the ground (:func:`sandbox.model.ring_wave.wave_speed_mps`,
+  negative: backwards), fitted over the *fit window*: the second half of the time from the jam's onset
+  to the end of the run (the wave has formed); None without a jam;
+* ``mean_speed_mps`` and ``speed_spread_mps``: the mean and the standard deviation of every car's speed
+  over the fit window (without a jam: the run's second half);
+* ``min_speed_mps``: the lowest speed any car had;
+* ``spacing_rate_per_s``: the least-squares slope of ``log`` of the RMS arc-gap error (against ``L/N``)
+  over the run's second half: the perturbation's decay (< 0) or growth (> 0) rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sandbox.model.ring_wave import arc_gaps, wave_speed_mps
+from sandbox.spec.scenario import Scenario
+
+__all__ = ["RING_FIGURES", "RingObserver"]
+
+#: The figures of ``summary.ring`` that ``expect.ring`` may bound.
+RING_FIGURES = ("jam_time_s", "wave_speed_kmh", "mean_speed_mps", "speed_spread_mps", "min_speed_mps",
+                "spacing_rate_per_s")
+
+
+def _num(v) -> float | None:
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
+class RingObserver:
+    """Samples a ring's cars and fits the jam's wave (see the module docstring)."""
+
+    def __init__(self, scn: Scenario, sample_s: float = 0.5):
+        self.length_m = float(scn.road.ring_length_m)
+        self.every = max(1, round(sample_s / scn.time.dt_s))
+        self.t: list[float] = []
+        self.y_slow: list[float] = []
+        self.speeds: list[np.ndarray] = []
+        self.gap_rms: list[float] = []
+        self.v_init: float | None = None
+        self.jam_time_s: float | None = None
+        self.min_speed = math.inf
+
+    def on_tick(self, view) -> None:
+        vy = view.state.vy
+        if vy.shape[0] == 0:
+            return
+        if self.v_init is None:
+            self.v_init = float(vy.mean())
+        slow = int(np.argmin(vy))
+        self.min_speed = min(self.min_speed, float(vy[slow]))
+        if self.jam_time_s is None and vy[slow] < self.v_init / 3.0:
+            self.jam_time_s = view.t_s
+        if view.tick % self.every and not view.last:
+            return
+        y = view.state.y
+        self.t.append(view.t_s)
+        self.y_slow.append(float(y[slow]))
+        self.speeds.append(vy.copy())
+        err = arc_gaps(y, self.length_m) - self.length_m / y.shape[0]
+        self.gap_rms.append(float(np.sqrt(np.mean(err * err))))
+
+    def summary(self) -> dict:
+        t = np.array(self.t)
+        out: dict = {"length_m": self.length_m, "initial_speed_mps": self.v_init,
+                     "jam_threshold_mps": None if self.v_init is None else self.v_init / 3.0,
+                     "jam_time_s": self.jam_time_s, "min_speed_mps": _num(self.min_speed)}
+        if t.shape[0] == 0:
+            return {"ring": out}
+        end = float(t[-1])
+        start = self.jam_time_s + 0.5 * (end - self.jam_time_s) if self.jam_time_s is not None else 0.5 * end
+        win = t >= start
+        wave = wave_speed_mps(t[win], np.array(self.y_slow)[win], self.length_m) if self.jam_time_s is not None \
+            else math.nan
+        v = np.concatenate([self.speeds[i] for i in np.flatnonzero(win)]) if win.any() else np.zeros(0)
+        half = t >= 0.5 * end
+        rms = np.array(self.gap_rms)[half]
+        rate = math.nan
+        if rms.shape[0] >= 2 and np.all(rms > 0):
+            rate = float(np.polyfit(t[half] - t[half].mean(), np.log(rms), 1)[0])
+        out.update({"fit_window_s": [start, end], "samples": int(win.sum()),
+                    "wave_speed_mps": _num(wave), "wave_speed_kmh": _num(wave * 3.6),
+                    "mean_speed_mps": _num(float(v.mean())) if v.size else None,
+                    "speed_spread_mps": _num(float(v.std())) if v.size else None,
+                    "spacing_error_rms_m": _num(self.gap_rms[-1]), "spacing_rate_per_s": _num(rate)})
+        return {"ring": out}
