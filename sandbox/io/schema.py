@@ -26,6 +26,7 @@ from sandbox.spec.scenario import (
     MAX_CARS,
     MAX_WALL_POINTS,
     OBSTACLE_SHAPES,
+    RING_FIGURES,
     ROAD_SHAPES,
     SPLIT_MODES,
 )
@@ -259,6 +260,14 @@ EXPECT_DETECTOR = Keys({
 EXPECT_DETECTORS = NamedMap(EXPECT_DETECTOR, min_keys=1, doc="Bounds on the detectors' figures, by detector name.")
 
 
+#: ``expect.ring``: bounds on a ring's figures (the summary's ``ring``), each ``{min, max}`` (either optional).
+EXPECT_RING = Keys({fig: Keys({"min": Num(default=None, ge=-1e9, le=1e9, doc="Lower bound."),
+                               "max": Num(default=None, ge=-1e9, le=1e9, doc="Upper bound.")},
+                              min_keys=1, doc=what)
+                    for fig, what in RING_FIGURES.items()}, min_keys=1,
+                   doc="Bounds on a ring's figures (road.shape: ring; docs/rings.md).")
+
+
 def _expect(quick: bool) -> Keys:
     last = ({"duration_s": Num(gt=0, le=1e7, doc="The quick run's duration [s].")} if quick
             else {"quick": EXPECT_QUICK})
@@ -268,6 +277,7 @@ def _expect(quick: bool) -> Keys:
         "cars_off_road": COUNT,
         **EXPECT_NUMBERS,
         "detectors": EXPECT_DETECTORS,
+        "ring": EXPECT_RING,
         **last,
     })
 

@@ -79,6 +79,8 @@ def measure(key: str, summary: dict) -> Any:
     if key.startswith("detectors."):  # detectors.<name>.<figure> (the summary's whole-run figure)
         _, name, figure = key.split(".", 2)
         return ((summary.get("detectors") or {}).get(name) or {}).get(figure)
+    if key.startswith("ring."):  # ring.<figure> (a ring's summary section, sandbox.run.ring_observer)
+        return (summary.get("ring") or {}).get(key.split(".", 1)[1])
     if key == "min_ttc_s":
         section = summary.get("near_misses")
         if section is None:

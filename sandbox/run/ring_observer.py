@@ -23,13 +23,9 @@ import math
 import numpy as np
 
 from sandbox.model.ring_wave import arc_gaps, wave_speed_mps
-from sandbox.spec.scenario import Scenario
+from sandbox.spec.scenario import RING_FIGURES, Scenario
 
 __all__ = ["RING_FIGURES", "RingObserver"]
-
-#: The figures of ``summary.ring`` that ``expect.ring`` may bound.
-RING_FIGURES = ("jam_time_s", "wave_speed_kmh", "mean_speed_mps", "speed_spread_mps", "min_speed_mps",
-                "spacing_rate_per_s")
 
 
 def _num(v) -> float | None:

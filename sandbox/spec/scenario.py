@@ -344,6 +344,19 @@ EXPECT_BOUNDS = {
 }
 
 
+#: ``expect.ring.<figure>``: the ring's figures (the summary's ``ring`` section, sandbox.run.ring_observer), each
+#: bounded by ``{min, max}``.
+RING_FIGURES = {
+    "jam_time_s": "first time any car fell below a third of the initial cruising speed [s] (no jam: not measured)",
+    "wave_speed_kmh": "the jam's speed against the ground, fitted from where the slowest car is (negative: "
+                      "backwards) [km/h] (no jam: not measured)",
+    "mean_speed_mps": "mean speed of every car over the fit window [m/s]",
+    "speed_spread_mps": "standard deviation of every car's speed over the fit window [m/s]",
+    "min_speed_mps": "lowest speed any car had over the run [m/s]",
+    "spacing_rate_per_s": "decay (< 0) or growth (> 0) rate of the RMS arc-gap error against L/N over the run's "
+                          "second half [1/s]",
+}
+
 EXPECT_STATUSES = ("completed", "fault")
 
 

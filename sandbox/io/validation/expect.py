@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from sandbox.io.checker import Checker, is_finite_number, show_value
-from sandbox.io.schema import COUNT_RANGE, EXPECT, EXPECT_DETECTOR, EXPECT_NUMBERS, EXPECT_QUICK
+from sandbox.io.schema import COUNT_RANGE, EXPECT, EXPECT_DETECTOR, EXPECT_NUMBERS, EXPECT_QUICK, EXPECT_RING
 from sandbox.spec.scenario import CONTACT_KINDS, EXPECT_BOUNDS, Bound, ExpectSpec
 
 __all__ = ["expect"]
@@ -56,6 +56,28 @@ def _detector_bounds(raw: Any, path: str, chk: Checker) -> list[Bound]:
     return out
 
 
+def _ring_bounds(raw: Any, path: str, chk: Checker) -> list[Bound]:
+    """``expect.ring``: per figure of a ring's summary, ``{min, max}`` (``ring.<figure>``)."""
+    r = chk.keys(raw, path, EXPECT_RING)
+    if not isinstance(raw, dict):
+        return []
+    out = []
+    for fig, spec in EXPECT_RING.fields.items():
+        if fig not in r:
+            continue
+        sub = chk.keys(r[fig], f"{path}.{fig}", spec)
+        if not isinstance(r[fig], dict):
+            continue
+        lo = chk.value(sub, spec, "min", f"{path}.{fig}")
+        hi = chk.value(sub, spec, "max", f"{path}.{fig}")
+        if lo is not None and hi is not None and lo > hi:
+            chk.fail(f"{path}.{fig}.min", f"must be <= {path}.{fig}.max={hi} (got {lo})")
+            continue
+        if lo is not None or hi is not None:
+            out.append(Bound(key=f"ring.{fig}", lo=lo, hi=hi))
+    return out
+
+
 def expect(raw: Any, chk: Checker, duration_s: float | None, path: str = "expect") -> ExpectSpec | None:
     quick = path == "expect.quick"
     spec = EXPECT_QUICK if quick else EXPECT
@@ -89,6 +111,8 @@ def expect(raw: Any, chk: Checker, duration_s: float | None, path: str = "expect
             bounds.append(Bound(key=key, lo=v, hi=None) if side == "lower" else Bound(key=key, lo=None, hi=v))
     if "detectors" in e:
         bounds += _detector_bounds(e["detectors"], f"{path}.detectors", chk)
+    if "ring" in e:
+        bounds += _ring_bounds(e["ring"], f"{path}.ring", chk)
     dur = None
     if quick:
         # Longer than time.duration_s (say after --duration) just runs the whole scenario.
