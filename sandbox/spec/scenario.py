@@ -74,7 +74,6 @@ class RoadSpec:
     right: tuple[tuple[float, float], ...] = ()
     """Right wall line as (y_m, x_m) points (empty: x = width_m)."""
     shape: str = "straight"
-    """``straight`` or ``ring`` (docs/rings.md)."""
     ring_length_m: float | None = None
     """A ring's length (its ``road.length_m``) [m]; None on a straight road. ``length_m`` (an open road's
     exit) is None on a ring, so nothing that reads it takes a ring for an open road."""

@@ -48,7 +48,7 @@ _EVENT = {"action": "the class's ClassVar action"}
 
 PAIRS = [
     Pair("time", S.TIME, spec.TimeSpec),
-    Pair("road", S.ROAD, spec.RoadSpec),
+    Pair("road", S.ROAD, spec.RoadSpec, not_keys={"ring_length_m": "road.length_m on a ring"}),
     Pair("car", S.CAR, spec.CarSpec),
     Pair("leader", S.LEADER, spec.LeaderSpec),
     Pair("sensing.y", S.SENSING["y"], spec.ConeSpec),
@@ -74,10 +74,12 @@ PAIRS = [
          elsewhere={"shape": "the class's ClassVar shape", "radius_m": "CircleObstacle"},
          represented={"name": ("str", None)}),
     Pair("expect", S.EXPECT, spec.ExpectSpec,
-         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "detectors", *spec.EXPECT_BOUNDS)},
+         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "detectors", "ring",
+                                                    *spec.EXPECT_BOUNDS)},
          not_keys={"bounds": "collisions, cars_off_road and the numeric keys", "duration_s": "expect.quick only"}),
     Pair("expect.quick", S.EXPECT_QUICK, spec.ExpectSpec,
-         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "detectors", *spec.EXPECT_BOUNDS)},
+         elsewhere={k: "ExpectSpec.bounds" for k in ("collisions", "cars_off_road", "detectors", "ring",
+                                                    *spec.EXPECT_BOUNDS)},
          not_keys={"bounds": "collisions, cars_off_road and the numeric keys", "quick": "expect only"},
          represented={"duration_s": ("float | None", None)}),  # None: not a quick run
     Pair("events[] set_x_f", S.EVENT.variants["set_x_f"], spec.SetXF,
@@ -215,7 +217,8 @@ def _described_mappings(node, path: str):
 
 #: Described mappings read into no record of their own (their values go elsewhere).
 READ_ELSEWHERE = [(S.COUNT_RANGE, "Bound.lo/hi"), (S.LANE_TARGET, "LaneChange.to_*"),
-                 (S.EXPECT_DETECTOR, "Bound (detectors.<name>.<figure>)")]
+                 (S.EXPECT_DETECTOR, "Bound (detectors.<name>.<figure>)"), (S.EXPECT_RING, "Bound (ring.<figure>)"),
+                  *((k, "Bound.lo/hi (ring.<figure>)") for k in S.EXPECT_RING.fields.values())]
 
 
 def test_every_described_mapping_has_its_record():
