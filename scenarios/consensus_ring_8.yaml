@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 name: consensus_ring_8
 description: |
   The paper's consensus law (eq. (2), as written: no added term) on a ring of 8

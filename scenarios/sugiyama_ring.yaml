@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 # Sugiyama et al., "Traffic jams without bottlenecks - experimental evidence for the physical mechanism of the
 # formation of a jam", New J. Phys. 10, 033001 (2008): 22 cars on a 230 m circuit, a stop-and-go wave with no
 # bottleneck, running backwards at about 20 km/h.

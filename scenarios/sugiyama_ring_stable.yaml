@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=scenario.schema.json
 # The stable variant of scenarios/sugiyama_ring.yaml: the same ring, cars and perturbation, IDM's maximum
 # acceleration a doubled (2 m/s^2 instead of Flow's 1 m/s^2; the other parameters Flow's, as cited there).
 # The equilibrium speed is unchanged (a does not enter it); the ring's linearisation at its discrete wave
