@@ -153,6 +153,10 @@ def run(args) -> int:
             for r in results:
                 shown = f"{r.measured:.4g}" if isinstance(r.measured, float) else str(r.measured)
                 print(f"  {'ok  ' if r.passed else 'FAIL'} {r.bound:<{width}}  measured {shown}")
+            if summary.get("ring"):  # a ring's figures (docs/rings.md), whatever expect: bounds
+                from sandbox.run.ring_observer import describe_ring
+
+                print("  " + describe_ring(summary["ring"]))
             report.append({"scenario": path, "name": scn.name, "mode": mode, "verdict": "pass" if ok else "fail",
                            "results": [r._asdict() for r in results], "contacts": summary.get("contacts"),
                            "status": summary["status"], "message": summary["message"]})

@@ -449,6 +449,10 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
               + (f"; first car {first['car']} at tick {first['tick']}, linear theory out for {sat['nonlinear_ticks']}"
                  f" ticks" if first else ""))
     _report_sensing(summary)
+    if summary.get("ring"):  # a ring's figures (docs/rings.md)
+        from sandbox.run.ring_observer import describe_ring
+
+        print("  " + describe_ring(summary["ring"]))
     nr = summary.get("no_reverse")
     if nr:
         print("  never reverse: " + (f"{nr['cars_stopped']} car(s) braked to a stop instead of reversing "

@@ -25,7 +25,7 @@ import numpy as np
 from sandbox.model.ring_wave import arc_gaps, wave_speed_mps
 from sandbox.spec.scenario import RING_FIGURES, Scenario
 
-__all__ = ["RING_FIGURES", "RingObserver"]
+__all__ = ["RING_FIGURES", "RingObserver", "describe_ring"]
 
 
 def _num(v) -> float | None:
@@ -89,3 +89,17 @@ class RingObserver:
                     "speed_spread_mps": _num(float(v.std())) if v.size else None,
                     "spacing_error_rms_m": _num(self.gap_rms[-1]), "spacing_rate_per_s": _num(rate)})
         return {"ring": out}
+
+
+def describe_ring(section: dict) -> str:
+    """One line of a ring's figures, as ``laneless run`` and ``laneless check`` print them."""
+    def f(key: str, fmt: str, unit: str) -> str:
+        v = section.get(key)
+        return "none" if v is None else f"{v:{fmt}} {unit}"
+
+    jam = section.get("jam_time_s")
+    return (f"ring ({section['length_m']:g} m): "
+            + (f"jam at {jam:g} s (a car below {section['jam_threshold_mps']:.3g} m/s), wave "
+               f"{f('wave_speed_kmh', '.3g', 'km/h')}" if jam is not None else "no jam (free flow)")
+            + f"; mean speed {f('mean_speed_mps', '.3g', 'm/s')}, spread {f('speed_spread_mps', '.3g', 'm/s')}, "
+              f"lowest {f('min_speed_mps', '.3g', 'm/s')}; spacing error rate {f('spacing_rate_per_s', '.3g', '1/s')}")
