@@ -115,11 +115,15 @@ def main(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     print("consensus law on a ring, b 1.2, k 0.4, W 1, dt 0.05 s (cot(pi/N) < b sqrt(2W/k) at N <= 8):")
     for n in (8, 9):
-        # The shipped rings start from a seeded jitter (every mode): the slowest mode dominates the second half.
-        # (Started from the j = 1 eigenvector instead, 9 cars measure +2.46e-2 over 50-100 s: not yet understood.)
+        # From the slowest mode, 5 cm: at 9 cars a 0.3 m start grows to gaps 7 m short by 100 s, where a car sees
+        # two cars ahead within 15 m and the graph (hence the law) changes. The shipped rings start from a seeded
+        # jitter (every mode, 0.1 m): the slowest mode dominates the second half.
         tick, cont = consensus_prediction(n, 1.2, 0.4, 0.05)
+        r = measured_rate(text=consensus_ring_yaml(n, 1.2, 0.4, 0.05, 100.0, amplitude_m=0.05))
+        _row(f"  N = {n} (per tick; continuous {cont:+.4f})", tick, r["spacing_rate_per_s"],
+             f"  contacts {r['contacts']}")
         shipped = measured_rate(path=ROOT / "scenarios" / f"consensus_ring_{n}.yaml")
-        _row(f"  consensus_ring_{n} (per tick; continuous {cont:+.4f})", tick, shipped["spacing_rate_per_s"],
+        _row(f"  scenarios/consensus_ring_{n}.yaml", tick, shipped["spacing_rate_per_s"],
              f"  contacts {shipped['contacts']}")
     if not args.quick:
         print("consensus law on a ring, the paper's gains b 0.4, k 0.001, W 1, dt 0.1 s (3000 s runs):")
