@@ -186,3 +186,27 @@ def test_a_consensus_ring_whose_spacing_does_not_fit_is_refused_with_the_conditi
     assert proc.returncode == 2
     assert "laws.y.g_m" in proc.stderr and "road.length_m / cars = 80 / 8 = 10" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_cars_level_with_each_other_across_the_seam_see_each_other_once_in_x():
+    # Side by side on a 6 m wide ring, one just before the seam and one just past it (0.2 m apart along it).
+    x = np.array([1.5, 4.5])
+    y = np.array([L - 0.1, 0.1])
+    lay = ring_layout(2)
+    s = sense_ring(x, y, np.zeros(2), np.full(2, 6.0), lay, _params(), L)
+    car_edges = [(int(a), int(b)) for a, b in zip(s.x.src, s.x.tgt) if a < 2 or a >= lay.ghosts.start]
+    # The left car (0) influences the right one (1), through car 0's ghost one length behind (node ghost(n + 0),
+    # at y = -0.1); not the other way, and only once.
+    assert car_edges == [(lay.ghost(2 + 0), 1)]
+    assert s.y.src.size == 0  # level with each other: neither is ahead of the other
+
+
+def test_a_ring_refuses_what_it_does_not_support_in_one_line(tmp_path):
+    from conftest import run_cli
+
+    text = (SCN / "consensus_ring_8.yaml").read_text().replace(
+        "expect:", "obstacles:\n  - {x_m: 1.5, y_m: 40}\nexpect:", 1)
+    bad = tmp_path / "ring_obstacle.yaml"
+    bad.write_text(text)
+    proc = run_cli("validate", str(bad))
+    assert proc.returncode == 2 and "road.shape: a ring does not support obstacles yet" in proc.stderr
