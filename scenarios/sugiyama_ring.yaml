@@ -20,7 +20,7 @@ description: |
   forms (first car below a third of the initial speed, ring.jam_time_s), the
   wave's speed against the ground (ring.wave_speed_kmh, negative: backwards;
   experiment about -20 km/h), the mean speed and its spread over the fit
-  window. Measured: jam at 183 s, wave -15.5 km/h, mean 2.24 m/s, spread
+  window. Measured: jam at 183 s, wave -14.8 km/h, mean 2.24 m/s, spread
   2.43 m/s.
 seed: 1
 time: {dt_s: 0.1, substeps: 1, duration_s: 300, record_every: 5}
@@ -44,4 +44,5 @@ expect:
     jam_time_s: {min: 60, max: 290}
     wave_speed_kmh: {min: -30, max: -8}
     min_speed_mps: {max: 0.5}
+    min_arc_gap_m: {min: 0.5}
   quick: {duration_s: 20, collisions: 0, ring: {min_speed_mps: {min: 2.5}}}

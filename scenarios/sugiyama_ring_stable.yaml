@@ -29,5 +29,6 @@ expect:
   collisions: 0
   ring:
     min_speed_mps: {min: 1.2}
+    min_arc_gap_m: {min: 2.0}
     spacing_rate_per_s: {max: 0}
   quick: {duration_s: 20, collisions: 0, ring: {min_speed_mps: {min: 2.5}}}

@@ -12,6 +12,9 @@ every ``sample_s`` of simulated time and reports:
 * ``mean_speed_mps`` and ``speed_spread_mps``: the mean and the standard deviation of every car's speed
   over the fit window (without a jam: the run's second half);
 * ``min_speed_mps``: the lowest speed any car had;
+* ``min_arc_gap_m``: the smallest bumper-to-bumper gap along the ring over the run, the seam included
+  (single file: the arc distance to the next car ahead less the car length; the contact guard's
+  ``contacts.min_gap_m`` does not see pairs across the seam, pymunk's contacts do);
 * ``spacing_rate_per_s``: the least-squares slope of ``log`` of the RMS arc-gap error (against ``L/N``)
   over the run's second half: the perturbation's decay (< 0) or growth (> 0) rate.
 """
@@ -37,6 +40,8 @@ class RingObserver:
 
     def __init__(self, scn: Scenario, sample_s: float = 0.5):
         self.length_m = float(scn.road.ring_length_m)
+        self.car_length_m = float(scn.car.length_m)
+        self.min_gap = math.inf
         self.every = max(1, round(sample_s / scn.time.dt_s))
         self.t: list[float] = []
         self.y_slow: list[float] = []
@@ -56,20 +61,23 @@ class RingObserver:
         self.min_speed = min(self.min_speed, float(vy[slow]))
         if self.jam_time_s is None and vy[slow] < self.v_init / 3.0:
             self.jam_time_s = view.t_s
+        y = view.state.y
+        gaps = arc_gaps(y, self.length_m)
+        self.min_gap = min(self.min_gap, float(gaps.min()) - self.car_length_m)
         if view.tick % self.every and not view.last:
             return
-        y = view.state.y
         self.t.append(view.t_s)
         self.y_slow.append(float(y[slow]))
         self.speeds.append(vy.copy())
-        err = arc_gaps(y, self.length_m) - self.length_m / y.shape[0]
+        err = gaps - self.length_m / y.shape[0]
         self.gap_rms.append(float(np.sqrt(np.mean(err * err))))
 
     def summary(self) -> dict:
         t = np.array(self.t)
         out: dict = {"length_m": self.length_m, "initial_speed_mps": self.v_init,
                      "jam_threshold_mps": None if self.v_init is None else self.v_init / 3.0,
-                     "jam_time_s": self.jam_time_s, "min_speed_mps": _num(self.min_speed)}
+                     "jam_time_s": self.jam_time_s, "min_speed_mps": _num(self.min_speed),
+                     "min_arc_gap_m": _num(self.min_gap)}
         if t.shape[0] == 0:
             return {"ring": out}
         end = float(t[-1])
@@ -102,4 +110,4 @@ def describe_ring(section: dict) -> str:
             + (f"jam at {jam:g} s (a car below {section['jam_threshold_mps']:.3g} m/s), wave "
                f"{f('wave_speed_kmh', '.3g', 'km/h')}" if jam is not None else "no jam (free flow)")
             + f"; mean speed {f('mean_speed_mps', '.3g', 'm/s')}, spread {f('speed_spread_mps', '.3g', 'm/s')}, "
-              f"lowest {f('min_speed_mps', '.3g', 'm/s')}; spacing error rate {f('spacing_rate_per_s', '.3g', '1/s')}")
+              f"lowest {f('min_speed_mps', '.3g', 'm/s')}; closest {f('min_arc_gap_m', '.3g', 'm')}; spacing error rate {f('spacing_rate_per_s', '.3g', '1/s')}")

@@ -352,6 +352,7 @@ RING_FIGURES = {
     "mean_speed_mps": "mean speed of every car over the fit window [m/s]",
     "speed_spread_mps": "standard deviation of every car's speed over the fit window [m/s]",
     "min_speed_mps": "lowest speed any car had over the run [m/s]",
+    "min_arc_gap_m": "smallest bumper-to-bumper gap along the ring over the run, the seam included (single file) [m]",
     "spacing_rate_per_s": "decay (< 0) or growth (> 0) rate of the RMS arc-gap error against L/N over the run's "
                           "second half [1/s]",
 }
