@@ -350,6 +350,10 @@ class RerunRecorder:
             "level_gap_m": repr(gap),
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
+        ring = scn.road.ring_length_m
+        if ring is not None:  # a ring (docs/rings.md): y is the arc length in [0, L); the road is L long
+            props["ring_length_m"] = repr(ring)
+            y_lo, y_hi, travel, depth = 0.0, ring, 0.0, ring
         props.update(properties or {})
         s = scn.sensing
         args = dict(
