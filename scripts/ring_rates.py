@@ -25,6 +25,7 @@ import math
 import sys
 import tempfile
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -88,8 +89,21 @@ def measured_rate(text: str | None = None, path: Path | None = None, overrides: 
     return ring
 
 
-def idm_ring_rate(params: dict, n: int, length_m: float, car_length_m: float) -> tuple[float, float]:
-    """(equilibrium speed [m/s], largest Re(lambda) over j != 0 [1/s]) of IDM on the ring."""
+class IDMRing(NamedTuple):
+    v_e_mps: float
+    """The ring's equilibrium speed."""
+    continuous_per_s: float
+    """Largest Re(lambda) over j != 0."""
+    tick_per_s: float
+    """Largest log|z| / dt of the per-tick map (command held over dt, one explicit step)."""
+    j: int
+    e_y: complex
+    e_v: complex
+    """The per-tick map's eigenvector of that mode (position, speed)."""
+
+
+def idm_ring(params: dict, n: int, length_m: float, car_length_m: float, dt_s: float) -> IDMRing:
+    """IDM's linearisation on the ring at every discrete wave number, continuous and per tick."""
     p = idm_params(params)
     s = length_m / n - car_length_m
     lo, hi = 0.0, p["v0"] * (1 - 1e-12)
@@ -97,11 +111,32 @@ def idm_ring_rate(params: dict, n: int, length_m: float, car_length_m: float) ->
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if equilibrium_gap_m(mid, p) < s else (lo, mid)
     fs, fdv, fv = idm_partials(s, lo, p)
-    worst = -math.inf
+    cont, best = -math.inf, (-math.inf, 0, 1.0, 0.0)
     for j in range(1, n):
         e = np.exp(2j * np.pi * j / n) - 1
-        worst = max(worst, float(np.roots([1, -(fdv * e + fv), -fs * e]).real.max()))
-    return lo, worst
+        cont = max(cont, float(np.roots([1, -(fdv * e + fv), -fs * e]).real.max()))
+        w, vec = np.linalg.eig(np.array([[1, dt_s], [dt_s * fs * e, 1 + dt_s * (fdv * e + fv)]]))
+        i = int(np.argmax(np.abs(w)))
+        rate = math.log(abs(w[i])) / dt_s
+        if rate > best[0]:
+            best = (rate, j, vec[0, i], vec[1, i])
+    return IDMRing(lo, cont, *best)
+
+
+def idm_mode_yaml(path: Path, ring: IDMRing, n: int, length_m: float, duration_s: float,
+                  amplitude_m: float = 0.01) -> str:
+    """The scenario of ``path`` with its formation replaced by cars on the slowest mode's eigenvector."""
+    theta = 2 * math.pi * ring.j / n
+    cars = ["cars:"]
+    for i in range(n):
+        z = amplitude_m * np.exp(1j * theta * i) / ring.e_y
+        y = i * length_m / n + 2.5 + (z * ring.e_y).real
+        v = ring.v_e_mps + (z * ring.e_v).real
+        cars.append(f"  - {{id: {i + 1}, x_m: 1.5, y_m: {y:.12g}, vx_mps: 0, vy_mps: {v:.12g}, x_f: 1}}")
+    lines = [ln for ln in path.read_text().splitlines() if not ln.startswith(("formation:", "expect:", "  "))
+             or ln.startswith(("  y:", "  x:", "  W:", "  level_tol_m", "      params", "  # b, k"))]
+    lines = [ln.replace("duration_s: 300", f"duration_s: {duration_s:g}") for ln in lines]
+    return "\n".join(lines + cars + [""])
 
 
 def _row(name: str, predicted: float, measured: float, extra: str = "") -> None:
@@ -132,15 +167,14 @@ def main(argv: list[str]) -> int:
             r = measured_rate(text=consensus_ring_yaml(n, 0.4, 0.001, 0.1, 3000.0))
             _row(f"  N = {n} (per tick; continuous {cont:+.3e})", tick, r["spacing_rate_per_s"],
                  f"  contacts {r['contacts']}")
-    print("IDM on Sugiyama's ring (22 cars of 5 m, 230 m), linear regime (jitter 0.01 m, 200 s):")
+    print("IDM on Sugiyama's ring (22 cars of 5 m, 230 m, dt 0.1 s), from the slowest mode (1 cm, 200 s):")
     for name in ("sugiyama_ring", "sugiyama_ring_stable"):
         path = ROOT / "scenarios" / f"{name}.yaml"
         scn = load_scenario(path)
-        v, pred = idm_ring_rate(dict(scn.laws.y.params), 22, 230.0, scn.car.length_m)
-        r = measured_rate(path=path, overrides=("formation.jitter_m=0.01", "formation.jitter_mps=0",
-                                                "time.duration_s=200"))
-        _row(f"  {name} (v_e {v:.3f} m/s)", pred, r["spacing_rate_per_s"],
-             f"  {'un' if pred > 0 else ''}stable")
+        ring = idm_ring(dict(scn.laws.y.params), 22, 230.0, scn.car.length_m, scn.time.dt_s)
+        r = measured_rate(text=idm_mode_yaml(path, ring, 22, 230.0, 200.0))
+        _row(f"  {name} (per tick; continuous {ring.continuous_per_s:+.4f}, v_e {ring.v_e_mps:.3f} m/s)",
+             ring.tick_per_s, r["spacing_rate_per_s"], f"  {'un' if ring.tick_per_s > 0 else ''}stable, j = {ring.j}")
     return 0
 
 
