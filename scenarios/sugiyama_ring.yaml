@@ -14,7 +14,8 @@ description: |
   parameters, cited in the file's header). They start evenly spaced at the
   ring's equilibrium speed (3.45 m/s for a 5.45 m gap) with a small seeded
   perturbation (formation jitter 0.5 m, 0.1 m/s). The ring's linearisation is
-  unstable for these parameters (growth +0.023 1/s at the longest wave,
+  unstable for these parameters (growth +0.026 1/s per tick at the longest
+  wave, +0.023 continuous;
   scripts/ring_rates.py), so the perturbation grows into a stop-and-go wave
   with no bottleneck. `laneless check` reports (summary ring): when the jam
   forms (first car below a third of the initial speed, ring.jam_time_s), the

@@ -2,7 +2,8 @@
 # The stable variant of scenarios/sugiyama_ring.yaml: the same ring, cars and perturbation, IDM's maximum
 # acceleration a doubled (2 m/s^2 instead of Flow's 1 m/s^2; the other parameters Flow's, as cited there).
 # The equilibrium speed is unchanged (a does not enter it); the ring's linearisation at its discrete wave
-# numbers is stable (slowest rate -0.013 1/s, scripts/ring_rates.py), so the perturbation dies out.
+# numbers is stable (slowest rate -0.0097 1/s per tick at dt 0.1 s, -0.013 continuous, scripts/ring_rates.py),
+# so the perturbation dies out.
 name: sugiyama_ring_stable
 description: |
   Sugiyama's ring (scenarios/sugiyama_ring.yaml) with IDM parameters the
