@@ -110,4 +110,5 @@ def describe_ring(section: dict) -> str:
             + (f"jam at {jam:g} s (a car below {section['jam_threshold_mps']:.3g} m/s), wave "
                f"{f('wave_speed_kmh', '.3g', 'km/h')}" if jam is not None else "no jam (free flow)")
             + f"; mean speed {f('mean_speed_mps', '.3g', 'm/s')}, spread {f('speed_spread_mps', '.3g', 'm/s')}, "
-              f"lowest {f('min_speed_mps', '.3g', 'm/s')}; closest {f('min_arc_gap_m', '.3g', 'm')}; spacing error rate {f('spacing_rate_per_s', '.3g', '1/s')}")
+              f"lowest {f('min_speed_mps', '.3g', 'm/s')}; closest {f('min_arc_gap_m', '.3g', 'm')}; "
+              f"spacing error rate {f('spacing_rate_per_s', '.3g', '1/s')}")
