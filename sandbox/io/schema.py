@@ -26,6 +26,8 @@ from sandbox.spec.scenario import (
     MAX_CARS,
     MAX_WALL_POINTS,
     OBSTACLE_SHAPES,
+    RING_FIGURES,
+    ROAD_SHAPES,
     SPLIT_MODES,
 )
 
@@ -53,7 +55,11 @@ ROAD = Keys({
     "width_m": Num(gt=0, le=1e5, doc="Walls at x = 0 and x = width_m; the road runs along +y [m]."),
     "length_m": Num(default=None, gt=0, le=1e7,
                     doc="An open road: cars enter at y = 0 (demand) and leave past the exit at y = length_m [m]; "
-                        "absent: a closed platoon with no exit."),
+                        "absent: a closed platoon with no exit. On a ring (shape: ring): the ring's length, "
+                        "y_m being the arc length in [0, length_m) [m]."),
+    "shape": Choice(ROAD_SHAPES, "straight",
+                    doc="straight: one corridor along +y; ring: a closed road of length_m, periodic in y, whose "
+                        "seam contacts and sensing do not see (docs/rings.md)."),
     "boundary": Choice(BOUNDARY_MODES, "left", doc="Where the fictitious boundary cars are."),
     "left": WALL,
     "right": WALL,
@@ -259,6 +265,14 @@ EXPECT_DETECTOR = Keys({
 EXPECT_DETECTORS = NamedMap(EXPECT_DETECTOR, min_keys=1, doc="Bounds on the detectors' figures, by detector name.")
 
 
+#: ``expect.ring``: bounds on a ring's figures (the summary's ``ring``), each ``{min, max}`` (either optional).
+EXPECT_RING = Keys({fig: Keys({"min": Num(default=None, ge=-1e9, le=1e9, doc="Lower bound."),
+                               "max": Num(default=None, ge=-1e9, le=1e9, doc="Upper bound.")},
+                              min_keys=1, doc=what)
+                    for fig, what in RING_FIGURES.items()}, min_keys=1,
+                   doc="Bounds on a ring's figures (road.shape: ring; docs/rings.md).")
+
+
 def _expect(quick: bool) -> Keys:
     last = ({"duration_s": Num(gt=0, le=1e7, doc="The quick run's duration [s].")} if quick
             else {"quick": EXPECT_QUICK})
@@ -269,6 +283,7 @@ def _expect(quick: bool) -> Keys:
         "cars_without_head": CARS_WITHOUT_HEAD,
         **EXPECT_NUMBERS,
         "detectors": EXPECT_DETECTORS,
+        "ring": EXPECT_RING,
         **last,
     })
 

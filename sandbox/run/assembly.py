@@ -20,6 +20,7 @@ from sandbox.run.monitor import monitors
 from sandbox.run.open_observers import DetectorObserver, OpenRoadNotice, OpenTheoryMonitor
 from sandbox.run.records import NullRecorder, Observer, Recorder
 from sandbox.run.sink import as_sink
+from sandbox.run.ring_observer import RingObserver
 from sandbox.run.ttc_monitor import NearMissMonitor
 from sandbox.spec.scenario import Scenario
 
@@ -61,7 +62,9 @@ def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bo
         out.append(NearMissMonitor.for_scenario(scn, recorder))
     if scn.detectors:
         out.append(DetectorObserver(scn, recorder))
-    if scn.road.length_m is not None:  # an open road: Theorem 3.1 per component; the other monitors are off
+    if scn.road.is_ring:  # a ring: no leader, no levels; its own figures (docs/rings.md)
+        out.append(RingObserver(scn))
+    elif scn.road.length_m is not None:  # an open road: Theorem 3.1 per component; the other monitors are off
         live = theory and uses_consensus(scn.laws)
         if live:
             out.append(OpenTheoryMonitor(scn.laws, scn.time, as_sink(recorder)))

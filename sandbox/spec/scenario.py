@@ -28,6 +28,8 @@ MAX_WALL_POINTS = 200_000
 #: travel (v0 x duration), about 5 s of set-up per 10^6 m.
 MAX_ROAD_M = 1e6
 BOUNDARY_MODES = ("left", "both", "none")
+#: ``road.shape``: one straight corridor, or a closed ring (docs/rings.md).
+ROAD_SHAPES = ("straight", "ring")
 SPLIT_MODES = ("equal", "inverse_distance")
 #: How levels (A4) are counted: the longest chain of cars ahead, or hops from the leader (the paper's A4).
 LEVEL_RULES = ("longest", "hops")
@@ -71,6 +73,14 @@ class RoadSpec:
     """Left wall line as (y_m, x_m) points, constant beyond its ends (empty: x = 0)."""
     right: tuple[tuple[float, float], ...] = ()
     """Right wall line as (y_m, x_m) points (empty: x = width_m)."""
+    shape: str = "straight"
+    ring_length_m: float | None = None
+    """A ring's length (its ``road.length_m``) [m]; None on a straight road. ``length_m`` (an open road's
+    exit) is None on a ring, so nothing that reads it takes a ring for an open road."""
+
+    @property
+    def is_ring(self) -> bool:
+        return self.ring_length_m is not None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -332,6 +342,20 @@ EXPECT_BOUNDS = {
                                     "summary's noise section; a run with sensing.noise) [-]"),
 }
 
+
+#: ``expect.ring.<figure>``: the ring's figures (the summary's ``ring`` section, sandbox.run.ring_observer), each
+#: bounded by ``{min, max}``.
+RING_FIGURES = {
+    "jam_time_s": "first time any car fell below a third of the initial cruising speed [s] (no jam: not measured)",
+    "wave_speed_kmh": "the jam's speed against the ground, fitted from where the slowest car is (negative: "
+                      "backwards) [km/h] (no jam: not measured)",
+    "mean_speed_mps": "mean speed of every car over the fit window [m/s]",
+    "speed_spread_mps": "standard deviation of every car's speed over the fit window [m/s]",
+    "min_speed_mps": "lowest speed any car had over the run [m/s]",
+    "min_arc_gap_m": "smallest bumper-to-bumper gap along the ring over the run, the seam included (single file) [m]",
+    "spacing_rate_per_s": "decay (< 0) or growth (> 0) rate of the RMS arc-gap error against L/N over the run's "
+                          "second half [1/s]",
+}
 
 EXPECT_STATUSES = ("completed", "fault")
 

@@ -48,7 +48,7 @@ ONLY_IN = {
     "pyarrow": {"io.recording", "io.rrd", "io.export", "sweep.table"},
     "matplotlib": {"io.plotting", "io.figures", "io.sweep_figures", "io.frame_image"},
     "gymnasium": {"gym", "gym.env"},
-    "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters"},
+    "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters", "engine.ring"},
 }
 
 
