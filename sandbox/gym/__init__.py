@@ -30,6 +30,7 @@ ENVIRONMENTS = {
                                          "the paper's formation change: the graphs switch"),
     "laneless/QuickConvoy-v0": ("quick_convoy", None, "a short convoy: the quickest episode"),
     "laneless/DenseRoad-v0": ("dense_road_1000", None, "1,000 cars on a dense road"),
+    "laneless/SugiyamaRing-v0": ("sugiyama_ring", None, "Sugiyama's 22 cars on a 230 m ring, IDM: a jam forms"),
 }
 
 

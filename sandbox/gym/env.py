@@ -22,9 +22,9 @@ without finite limits ``max_accel_mps2`` of the config), and clipped at the car'
 the code that clips a law's command.
 
 Reward (:class:`Reward`, every weight configurable; the default in brackets): ``- speed
-((vy - v_leader)/v_leader)^2`` [1.0] ``- spacing (e_y^2 + e_x^2)/g^2`` [0.1], the paper's errors of the
-car's level (e_y: the level ahead's mean y, or the leader's, minus its y minus g_y/W; e_x: x - left wall -
-g_x x_f; g = g_y/W) ``- comfort (ay^2 + ax^2)`` [0.01] ``- contact`` [100] on a contact of the agent's car
+((vy - v_ref)/v_ref)^2`` [1.0] (v_ref the leader's speed; on a ring the fleet's mean) ``- spacing (e_y^2 + e_x^2)/g^2`` [0.1], the paper's errors of the
+car's level (e_y: the level ahead's mean y, or the leader's, minus its y minus g_y/W, on a ring the arc
+gap to the car ahead minus L/N; e_x: x - left wall - g_x x_f; g = g_y/W, on a ring L/N) ``- comfort (ay^2 + ax^2)`` [0.01] ``- contact`` [100] on a contact of the agent's car
 ``- off_road`` [100] when it leaves the road. Terminated on a contact involving the agent's car or on its
 leaving the road (outside the walls, or past an open road's exit); truncated at the scenario's duration.
 
@@ -213,7 +213,8 @@ class LanelessEnv(gym.Env):
                     "x_mask": np.zeros(k, dtype=np.int8)}
         st, s, p = pipe.state, self._scenario.sensing, pipe.params
         yv, xv = cone_view(row, st.x, st.y, st.vx, st.vy, k=k, y_cone_deg=s.y.cone_deg, y_range_m=s.y.range_m,
-                           x_cone_deg=s.x.cone_deg, x_range_m=s.x.range_m, level_tol_m=p.level_tol_m)
+                           x_cone_deg=s.x.cone_deg, x_range_m=s.x.range_m, level_tol_m=p.level_tol_m,
+                           period_m=self._scenario.road.ring_length_m)
         level = float(pipe.sensed.levels[row]) if pipe.sensed is not None else 1.0
         own = np.array([st.x[row], st.vx[row], st.vy[row], level])
         return {"own": own, "y_cone": yv.relative, "y_mask": yv.mask, "x_cone": xv.relative, "x_mask": xv.mask}
@@ -224,9 +225,16 @@ class LanelessEnv(gym.Env):
         return not (float(tr.left_x[row]) <= x <= float(tr.right_x[row]))
 
     def _errors(self, pipe, row: int) -> tuple[float, float, float]:
-        """The paper's spacing errors of the agent's car for its level (e_y, e_x) and the level gap g_y/W."""
+        """The paper's spacing errors of the agent's car for its level (e_y, e_x) and the level gap g_y/W;
+        on a ring (no leader, no levels: docs/rings.md) e_y is the arc gap to the car ahead minus L/N."""
         st, tr, scn = pipe.state, pipe.traffic, self._scenario
         W = scn.laws.W
+        if scn.road.is_ring:
+            L, n = float(scn.road.ring_length_m), st.y.shape[0]
+            ahead = (st.y - st.y[row]) % L
+            ahead[row] = L
+            e_x = float(st.x[row]) - float(tr.left_x[row]) - float(scn.laws.x.g_m) * float(tr.x_f[row])
+            return float(ahead.min()) - L / n, e_x, L / n
         gap = float(np.asarray(tr.g_y, dtype=float)[row]) / W if np.ndim(tr.g_y) else float(tr.g_y) / W
         levels = pipe.sensed.levels if pipe.sensed is not None else np.ones(st.y.shape[0], dtype=np.int64)
         lv = int(levels[row])
@@ -241,8 +249,9 @@ class LanelessEnv(gym.Env):
         r = -(w.contact * contact + w.off_road * off)
         if row is None:
             return float(r)
-        v0 = float(pipe.v0) or 1.0
-        r -= w.speed * ((float(pipe.state.vy[row]) - float(pipe.v0)) / v0) ** 2
+        # The speed to track: the leader's (on a ring, which has none, the fleet's mean speed).
+        vref = float(pipe.state.vy.mean()) if self._scenario.road.is_ring else float(pipe.v0)
+        r -= w.speed * ((float(pipe.state.vy[row]) - vref) / (abs(vref) or 1.0)) ** 2
         e_y, e_x, gap = self._errors(pipe, row)
         r -= w.spacing * (e_y * e_y + e_x * e_x) / max(gap * gap, 1e-9)
         r -= w.comfort * (applied[0] ** 2 + applied[1] ** 2)

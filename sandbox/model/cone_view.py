@@ -28,12 +28,12 @@ class ConeView(NamedTuple):
     rows: np.ndarray
 
 
-def _nearest(idx: np.ndarray, d2: np.ndarray, i: int, x, y, vx, vy, k: int) -> ConeView:
+def _nearest(idx: np.ndarray, d2: np.ndarray, i: int, x, dy_all, vx, vy, k: int) -> ConeView:
     order = idx[np.argsort(d2[idx], kind="stable")[:k]]
     out = np.zeros((k, 4))
     m = order.size
     out[:m, 0] = x[order] - x[i]
-    out[:m, 1] = y[order] - y[i]
+    out[:m, 1] = dy_all[order]
     out[:m, 2] = vx[order] - vx[i]
     out[:m, 3] = vy[order] - vy[i]
     mask = np.zeros(k, dtype=np.int8)
@@ -45,12 +45,18 @@ def _nearest(idx: np.ndarray, d2: np.ndarray, i: int, x, y, vx, vy, k: int) -> C
 
 def cone_view(i: int, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, *, k: int,
               y_cone_deg: float, y_range_m: float, x_cone_deg: float, x_range_m: float,
-              level_tol_m: float) -> tuple[ConeView, ConeView]:
-    """The Y cone's and the X cone's K nearest cars of car row ``i`` (every other row is a car)."""
+              level_tol_m: float, period_m: float | None = None) -> tuple[ConeView, ConeView]:
+    """The Y cone's and the X cone's K nearest cars of car row ``i`` (every other row is a car).
+
+    ``period_m``: a ring's length (y is arc length in [0, period)): along-road offsets are taken the short
+    way round, so a car sees the cars ahead across the seam."""
     reach = max(y_range_m, x_range_m)
-    cand = np.flatnonzero(np.abs(y - y[i]) <= reach)  # one pass over every car; the cone tests on the few near
+    dy_all = y - y[i]
+    if period_m is not None:
+        dy_all = (dy_all + period_m / 2) % period_m - period_m / 2
+    cand = np.flatnonzero(np.abs(dy_all) <= reach)  # one pass over every car; the cone tests on the few near
     cand = cand[cand != i]
-    dx, dy = x[cand] - x[i], y[cand] - y[i]
+    dx, dy = x[cand] - x[i], dy_all[cand]
     d2 = dx * dx + dy * dy
     cos_y = math.cos(math.radians(y_cone_deg) / 2)
     in_y = (dy > 0) & (dy * dy >= d2 * (cos_y * cos_y) * (1 - 1e-12)) & (d2 <= y_range_m ** 2)
@@ -61,4 +67,5 @@ def cone_view(i: int, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarr
         in_x |= near & (np.abs(dy) <= level_tol_m) & (dx != 0)
     full_d2 = np.empty(x.shape[0])
     full_d2[cand] = d2
-    return (_nearest(cand[in_y], full_d2, i, x, y, vx, vy, k), _nearest(cand[in_x], full_d2, i, x, y, vx, vy, k))
+    return (_nearest(cand[in_y], full_d2, i, x, dy_all, vx, vy, k),
+            _nearest(cand[in_x], full_d2, i, x, dy_all, vx, vy, k))

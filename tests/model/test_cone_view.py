@@ -40,3 +40,15 @@ def test_the_nearest_cars_of_each_cone_match_a_loop_over_pairs():
             assert (view.rows[view.mask == 0] == -1).all() and not view.relative[view.mask == 0].any()
             for row, j in zip(view.relative, ref):
                 assert np.allclose(row, [x[j] - x[i], y[j] - y[i], vx[j] - vx[i], vy[j] - vy[i]])
+
+
+def test_on_a_ring_a_car_sees_the_cars_ahead_across_the_seam():
+    L = 100.0
+    x = np.array([2.0, 2.0, 2.0])
+    y = np.array([97.0, 3.0, 50.0])  # car 1 is 6 m ahead of car 0 across the seam
+    v = np.zeros(3)
+    cones = dict(k=2, y_cone_deg=120.0, y_range_m=15.0, x_cone_deg=180.0, x_range_m=8.0, level_tol_m=1.0)
+    yv, _ = cone_view(0, x, y, v, v, period_m=L, **cones)
+    assert yv.rows.tolist() == [1, -1] and yv.relative[0, 1] == 6.0
+    straight, _ = cone_view(0, x, y, v, v, **cones)
+    assert straight.mask.sum() == 0  # without the period nobody is ahead within range
