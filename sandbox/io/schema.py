@@ -26,6 +26,8 @@ from sandbox.spec.scenario import (
     MAX_CARS,
     MAX_WALL_POINTS,
     OBSTACLE_SHAPES,
+    RING_FIGURES,
+    ROAD_SHAPES,
     SPLIT_MODES,
 )
 
@@ -53,7 +55,11 @@ ROAD = Keys({
     "width_m": Num(gt=0, le=1e5, doc="Walls at x = 0 and x = width_m; the road runs along +y [m]."),
     "length_m": Num(default=None, gt=0, le=1e7,
                     doc="An open road: cars enter at y = 0 (demand) and leave past the exit at y = length_m [m]; "
-                        "absent: a closed platoon with no exit."),
+                        "absent: a closed platoon with no exit. On a ring (shape: ring): the ring's length, "
+                        "y_m being the arc length in [0, length_m) [m]."),
+    "shape": Choice(ROAD_SHAPES, "straight",
+                    doc="straight: one corridor along +y; ring: a closed road of length_m, periodic in y, whose "
+                        "seam contacts and sensing do not see (docs/rings.md)."),
     "boundary": Choice(BOUNDARY_MODES, "left", doc="Where the fictitious boundary cars are."),
     "left": WALL,
     "right": WALL,
@@ -240,6 +246,11 @@ COUNT = AnyOf((Num(ge=0, lt=2**63, integer=True), COUNT_RANGE),
               doc="A whole number (exactly that many) or {min, max} (inclusive, either optional).")
 COLLISIONS = AnyOf((COUNT, Keys({kind: COUNT for kind in CONTACT_KINDS}, min_keys=1)),
                    doc="Contacts begun: a count of all of them, or one per kind.")
+#: ``expect.cars_without_head``: the open road's entry assumption (summary ``analysis.entry.without_path_to_head``).
+CARS_WITHOUT_HEAD = AnyOf((Num(ge=0, lt=2**63, integer=True), COUNT_RANGE),
+                          doc="Cars that entered an open road with no path to a head (no head's virtual leader "
+                              "reaches them in the Y graph of their first tick; the summary's "
+                              "analysis.entry.without_path_to_head): a whole number or {min, max}.")
 #: Numeric expectations, by key.
 EXPECT_NUMBERS = {key: Num(ge=-1e9 if side == "lower" else 0, le=1e9, default=None, doc=what)
                   for key, (side, what) in EXPECT_BOUNDS.items()}
@@ -254,6 +265,14 @@ EXPECT_DETECTOR = Keys({
 EXPECT_DETECTORS = NamedMap(EXPECT_DETECTOR, min_keys=1, doc="Bounds on the detectors' figures, by detector name.")
 
 
+#: ``expect.ring``: bounds on a ring's figures (the summary's ``ring``), each ``{min, max}`` (either optional).
+EXPECT_RING = Keys({fig: Keys({"min": Num(default=None, ge=-1e9, le=1e9, doc="Lower bound."),
+                               "max": Num(default=None, ge=-1e9, le=1e9, doc="Upper bound.")},
+                              min_keys=1, doc=what)
+                    for fig, what in RING_FIGURES.items()}, min_keys=1,
+                   doc="Bounds on a ring's figures (road.shape: ring; docs/rings.md).")
+
+
 def _expect(quick: bool) -> Keys:
     last = ({"duration_s": Num(gt=0, le=1e7, doc="The quick run's duration [s].")} if quick
             else {"quick": EXPECT_QUICK})
@@ -261,8 +280,10 @@ def _expect(quick: bool) -> Keys:
         "status": Choice(EXPECT_STATUSES, "completed"),
         "collisions": COLLISIONS,
         "cars_off_road": COUNT,
+        "cars_without_head": CARS_WITHOUT_HEAD,
         **EXPECT_NUMBERS,
         "detectors": EXPECT_DETECTORS,
+        "ring": EXPECT_RING,
         **last,
     })
 

@@ -46,8 +46,7 @@ class NodeValues:
         allocation per entry) and hold what a fresh :class:`NodeValues` of ``layout`` holds where it is read:
         the cars' x_f, the boundary cars' x (walls) and x_f, zero x speed of every node that is no car
         (the X law reads the boundary cars' vx). The cars' and the leaders' values are the graphs stage's,
-        every tick. No obstacles (an open road has none)."""
-        assert layout.n_obstacles == 0, "an open road has no obstacles"
+        every tick; the obstacle nodes and the walls' are :meth:`sandbox.run.traffic.Traffic.follow`'s."""
         size = layout.size
         if self._bufs is None or self._bufs.shape[1] < size:
             self._bufs = np.zeros((5, max(size, 2 * (self._bufs.shape[1] if self._bufs is not None else size))))
@@ -115,8 +114,7 @@ class NodeHistory:
         indices (the kept cars' rows ``kept_rows`` in order, then the entered cars; the leader; the boundary
         cars level by level; each kept car's virtual leader with its car). What has no past (entered cars
         and their virtual leaders, boundary cars of levels beyond the old count) takes the next push's
-        values at every age. One vectorised gather per change (O(depth x nodes)). No obstacles."""
-        assert old.n_obstacles == new.n_obstacles == 0, "an open road has no obstacles"
+        values at every age. One vectorised gather per change (O(depth x nodes)). Obstacle nodes keep their ages."""
         n0, n1 = old.n_cars, new.n_cars
         k, m = kept_rows.shape[0], min(n0, n1)
         src = np.full(new.size, -1, dtype=np.int64)
@@ -124,6 +122,8 @@ class NodeHistory:
         src[new.leader] = old.leader
         src[n1 + 1: n1 + 1 + m] = np.arange(n0 + 1, n0 + 1 + m)  # left boundary cars, levels 1..m
         src[2 * n1 + 1: 2 * n1 + 1 + m] = np.arange(2 * n0 + 1, 2 * n0 + 1 + m)  # right ones
+        if new.n_obstacles:
+            src[new.obstacles] = np.arange(old.obstacle(0), old.obstacle(0) + old.n_obstacles)
         if new.n_virtual and old.n_virtual:
             src[new.virtual_leader(0): new.virtual_leader(0) + k] = old.virtual_leader(0) + kept_rows
         have = src >= 0

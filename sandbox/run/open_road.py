@@ -130,6 +130,9 @@ class OpenRoad:
         self.row_xf = np.asarray(first_xf, dtype=float).copy()
         """Each car's x_f: an entering car's is where it entered (x / g_x), so it keeps its place across."""
         self.row_t_in = np.zeros(self.n0)
+        self.xf: dict[int, float] = {}
+        """x_f set by others by car id (a lane drop's merges); the node values hold every car's x_f and a
+        change keeps the staying cars' from them (:meth:`sandbox.run.tick.Pipeline._follow_fleet`)."""
         self.g_x = scn.laws.x.g_m
         self.half_s = scn.time.duration_s / 2
         self.at_half: list | None = None

@@ -21,12 +21,15 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from sandbox.engine.ring import RingWorld
 from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
 from sandbox.model.metrics import delayed_spacing_targets, theory_errors
+from sandbox.model.ring_sensing import fill_ghosts, ring_layout, sense_ring
+from sandbox.model.ring_wave import ring_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
@@ -36,6 +39,7 @@ from sandbox.run.law_call import call_law
 from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.no_reverse import ReverseLog
 from sandbox.run.nodes import NodeHistory, NodeValues
+from sandbox.run.lane_drop import LaneDrop
 from sandbox.run.open_road import OpenRoad, fill_virtual_leaders, open_layout, with_virtual_leaders
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.saturation import SaturationLog
@@ -76,6 +80,10 @@ def _world(scn: Scenario, init: InitialState, fleet: Fleet | None, top_speed_mps
             + top_speed_mps * scn.time.duration_s + ROAD_MARGIN_M)
     sizes = ((scn.car.length_m, scn.car.width_m, scn.car.mass_kg) if fleet is None
              else (fleet.length_m, fleet.width_m, fleet.mass_kg))
+    if scn.road.is_ring:  # a periodic road: y in [0, L), contacts across the seam (docs/rings.md)
+        world = RingWorld(init.x, init.y, init.vx, init.vy, ring_length_m=scn.road.ring_length_m,
+                          car_length_m=sizes[0], car_width_m=sizes[1], mass_kg=sizes[2], road_width_m=scn.road.width_m)
+        return world, 0.0, scn.road.ring_length_m
     world = World(init.x, init.y, init.vx, init.vy, car_length_m=sizes[0], car_width_m=sizes[1], mass_kg=sizes[2],
                   road_width_m=scn.road.width_m, y_min_m=y_lo, y_max_m=y_hi)
     return world, y_lo, y_hi
@@ -126,8 +134,12 @@ class Pipeline:
         # (an open road clips at the class limits itself, per row of its changing fleet: OpenRoad.saturate)
         self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
                            if fleet is not None and fleet.limited and self.open is None else None)
+        self.lane_drop = LaneDrop(scn) if LaneDrop.needed(scn) else None  # a narrowing ends a slot
         n_obst = Traffic.obstacle_count(scn.obstacles, scn.events)
         self.layout = layout = NodeLayout(n, n_obst) if self.open is None else open_layout(n, n_obst)
+        self.ring_m = scn.road.ring_length_m  # a ring's length (None: a straight road)
+        if self.ring_m is not None:
+            self.layout = layout = ring_layout(n, n_obst)
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
         self.traffic = Traffic(scn, init.ids, layout, self.world, self.nodes, self.recorder, y_lo, y_hi)
         self.params = sensing_params(scn)
@@ -220,7 +232,10 @@ class Pipeline:
         if traffic.due(tick):
             traffic.before_sense(tick, self.t_s, st, self.leader_y, self.prev_y)
             self.v0 = traffic.v0
-        if self.open is None:
+        if self.ring_m is not None:
+            self.sensed = sense_ring(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params,
+                                     self.ring_m)
+        elif self.open is None:
             self.sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache)
         else:
             self._sense_open()
@@ -233,9 +248,12 @@ class Pipeline:
         last = self._open_sensed
         if last is not None and last[0] is sensed and last[1] == self.layout:  # reused sensing: same leaders
             self.sensed = last[2]
-            return
-        self.sensed = with_virtual_leaders(sensed, self.layout, self.law_y.is_consensus)
-        self._open_sensed = (sensed, self.layout, self.sensed)
+        else:
+            self.sensed = with_virtual_leaders(sensed, self.layout, self.law_y.is_consensus)
+            self._open_sensed = (sensed, self.layout, self.sensed)
+        if self.lane_drop is not None:
+            self.sensed = self.lane_drop.graph(self.sensed, self.layout, self.ids, st, self.nodes.xf, traffic.left_x,
+                                               traffic.g_y, self.open)
 
     def graphs(self) -> None:
         """Fixed graphs and obstacles replace or join the cone rule; switches are logged; node values and C."""
@@ -258,9 +276,14 @@ class Pipeline:
         if sensed.n_levels != self.levels.end:
             self._levels_changed(tick, t_s, sensed.n_levels)
         self.nodes.fill(st, sensed, self.leader_y, self.v0)
+        if self.ring_m is not None:
+            nodes = self.nodes
+            fill_ghosts(nodes.x, nodes.y, nodes.vx, nodes.vy, self.layout, st.x, st.y, st.vx, st.vy, self.ring_m)
         if self.open is not None:
             fill_virtual_leaders(self.nodes.x, self.nodes.y, self.nodes.vy, self.layout, st.x, st.y, traffic.g_y,
                                  self.scn.laws.W, self.v0)
+            if self.lane_drop is not None:
+                self.lane_drop.fill(self.nodes, self.layout)
         if self.impulse is not None:  # scenario impulses: g_y jumps computed from this state
             self.impulse.apply(tick, sensed.y, self.nodes.y, traffic.g_y)
         traffic.fill_boundary(sensed)
@@ -310,6 +333,9 @@ class Pipeline:
                                     traffic.left_x, g_y, traffic.g_x, laws.W)
         if self.open is not None:  # one leader's level gaps mean nothing on an open road (heads per component)
             self.errors = self.errors._replace(max_level_gap_error_m=math.nan, max_same_level_spread_m=math.nan)
+        if self.ring_m is not None:  # no leader, no levels: gaps against L/N, speeds against the mean
+            self.errors = ring_errors(st.x, st.y, st.vx, st.vy, traffic.x_f, traffic.left_x, traffic.g_x,
+                                      self.ring_m)
         return Frame(tick=self.state_tick, t_s=self.state_tick * self.dt, ids=self.ids, state=st, levels=sensed.levels,
                      leader_y=self.leader_y, leader_vy=self.v0, node_x=self.nodes.x, node_y=self.nodes.y,
                      y_graph=sensed.y, x_graph=sensed.x, graphs_changed=changed, errors=self.errors,
@@ -448,12 +474,15 @@ class Pipeline:
         n = self.n = ids.shape[0]
         self.ids = ids
         old, self.layout = self.layout, (layout := open_layout(n, self.layout.n_obstacles))
-        self.nodes.follow(layout, op.row_xf)
+        k = op.kept_rows.shape[0]  # each staying car keeps its x_f (an event or a merge may have set it)
+        self.nodes.follow(layout, np.concatenate((self.nodes.xf[: old.n_cars][op.kept_rows], op.row_xf[k:])))
         if self.history is not None:  # the delays' ring buffer: every age at the new node indices
             self.history.follow(old, layout, op.kept_rows)
         if self.measurement is not None:  # noise and dropouts: per edge, drawn each tick; only n follows
             self.measurement.n = n
-        self.traffic.follow(ids, layout)
+        t_s = self.tick_index * self.dt  # (called in act: the fleet of the next tick)
+        for text, level in self.traffic.follow(ids, layout, self.nodes):  # events, obstacles and walls stay
+            self.recorder.event(self.tick_index + 1, t_s + self.dt, text, level)
         if self.fleet is not None or len(op.classes) > 1 or op.limited:
             self.fleet = op.fleet_rows()
             self.lengths_m = self.fleet.length_m
@@ -517,6 +546,8 @@ class Pipeline:
         extras["no_reverse"] = self.no_reverse.summary()
         if self.open is not None:
             extras.update(self.open.summary(tick * self.dt, self.n))
+            if self.lane_drop is not None:
+                extras["lane_drop"] = self.lane_drop.summary()
         return RunOutcome(
             extras=extras, scenario=self.scn, seed=self.scn.seed, status=status, message=message, ticks=tick,
             sim_time_s=tick * self.dt, ids=self.ids, state=self.state, x_f=self.traffic.x_f.copy(), levels=levels,

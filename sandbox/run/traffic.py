@@ -91,28 +91,51 @@ class Traffic:
         self.follows = 0
         """Fleet changes followed in place."""
 
-    def follow(self, ids: np.ndarray, layout: NodeLayout) -> None:
-        """An open road's new fleet (cars entered or left), in place: ids, layout and the per-car arrays
-        (walls at each car, g_y, g_x, external, the C held) become views of buffers filled with their
-        one value, doubled when outgrown (O(1) amortised per entry; nothing is rebuilt). Valid because an
-        open road has no events, obstacles, curved walls or held C (refused at load): those per-car
-        values are the same for every car. The node arrays must have followed first (``nodes.follow``)."""
+    def follow(self, ids: np.ndarray, layout: NodeLayout, nodes) -> list[tuple[str, str]]:
+        """The fleet changed (an open road, :meth:`sandbox.run.tick.Pipeline._follow_fleet`), in place: ``nodes``
+        has followed already (each staying car keeps its x_f: an event or a merge may have set it); the per-car
+        arrays follow the cars, the obstacle nodes and boundary cars are placed in the node arrays; the events'
+        schedule, the obstacle bodies and the walls stay as they are. Returns event-log messages (a lane change
+        whose car left).
+
+        Plain traffic (no events, obstacles, curved walls or held C: every per-car value is the same for every
+        car) makes the per-car arrays views of buffers filled with their one value, doubled when outgrown
+        (O(1) amortised per entry). Otherwise the event runner's arrays follow the cars by id (O(n log n)
+        vectorised, :meth:`sandbox.run.events.EventRunner.follow`)."""
         r = self.runner
-        assert not (r.events or self.n_obstacles or self.curved or self.hold), "an open road's traffic is plain"
         n = ids.shape[0]
-        if self._per_car is None or self._per_car[0].shape[0] < n:
-            cap = max(n, 2 * (self._per_car[0].shape[0] if self._per_car is not None else n))
-            self._per_car = (np.full(cap, float(self.road.left_x_m[0])), np.full(cap, float(self.road.right_x_m[0])),
-                             np.zeros(cap), np.full(cap, self.laws.y.g_m), np.full(cap, self.laws.x.g_m),
-                             np.zeros(cap, dtype=bool), np.ones(cap, dtype=bool))
-        left, right, hold, g_y, g_x, external, dirty = self._per_car
-        self.ids, self.n, self.layout = ids, n, layout
-        self.left_x, self.right_x, self._c_hold = left[:n], right[:n], hold[:n]
-        r.ids, r.n, r.g_y, r.g_x, r.external, r.c_dirty, r.xf = ids, n, g_y[:n], g_x[:n], external[:n], dirty[:n], \
-            self.nodes.xf
+        self.ids, self.n, self.layout, self.nodes = ids, n, layout, nodes
+        msgs: list[tuple[str, str]] = []
+        if not (r.events or self.n_obstacles or self.curved or self.hold):
+            if self._per_car is None or self._per_car[0].shape[0] < n:
+                cap = max(n, 2 * (self._per_car[0].shape[0] if self._per_car is not None else n))
+                self._per_car = (np.full(cap, float(self.road.left_x_m[0])),
+                                 np.full(cap, float(self.road.right_x_m[0])), np.zeros(cap),
+                                 np.full(cap, self.laws.y.g_m), np.full(cap, self.laws.x.g_m),
+                                 np.zeros(cap, dtype=bool), np.ones(cap, dtype=bool))
+            left, right, hold, g_y, g_x, external, dirty = self._per_car
+            self.left_x, self.right_x, self._c_hold = left[:n], right[:n], hold[:n]
+            r.ids, r.n, r.xf = ids, n, nodes.xf
+            r.g_y, r.g_x, r.external, r.c_dirty = g_y[:n], g_x[:n], external[:n], dirty[:n]
+        else:
+            self.left_x = np.zeros(n) + float(self.road.left_x_m[0]) if not self.curved else np.zeros(n)
+            self.right_x = np.full(n, float(self.road.right_x_m[0]))
+            self._c_hold = np.zeros(n)
+            self._only = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+            msgs = r.follow(ids, nodes.xf)
         self.switch_log.layout, self.switch_log.car_ids = layout, ids
+        if self.n_obstacles:
+            k = layout.obstacles
+            nodes.x[k] = r.obstacle_x
+            nodes.y[k] = r.obstacle_y
+            nodes.vx[k] = 0.0
+            nodes.vy[k] = 0.0
+        if not self.curved and (self.road.left_x_m[0] != 0.0 or self.road.right_x_m[0] != self.road.width_m):
+            nodes.x[layout.lefts] = self.road.left_x_m[0]
+            nodes.x[layout.rights] = self.road.right_x_m[0]
         self._boundary_xf()
         self.follows += 1
+        return msgs
 
     @staticmethod
     def top_speed_mps(leader: LeaderSpec, events) -> float:
@@ -228,7 +251,7 @@ class Traffic:
         bl, br = lay.boundary_left(lv), lay.boundary_right(lv)
         nodes.x[bl] = self.road.left_x(nodes.y[bl])
         nodes.x[br] = self.road.right_x(nodes.y[br])
-        g = float(np.mean(self.g_x))
+        g = float(np.mean(self.g_x)) if self.g_x.size else self.laws.x.g_m  # an open road may be empty
         if g > 0:  # (g = 0 keeps the last x_f: no formation to scale)
             nodes.xf[br] = right_boundary_xf(nodes.x[br] - nodes.x[bl], g)
 

@@ -151,8 +151,7 @@ def check_open_road(scn: Scenario, chk: Checker) -> None:
     """What an open road (``road.length_m``) does not support yet: one line naming the keys."""
     if scn.road.length_m is None:
         return
-    parts = [("events", bool(scn.events)), ("obstacles", bool(scn.obstacles)), ("graphs", scn.graphs is not None),
-             ("impulses", scn.impulses is not None), ("road.left/right", bool(scn.road.left or scn.road.right)),
+    parts = [("graphs", scn.graphs is not None), ("impulses", scn.impulses is not None),
              # (a head's virtual leader is placed from the head each tick, so its delayed value would be the
              # head's own past, not a leader's: the head would settle below the free speed)
              ("sensing.delay_s", scn.sensing.delay_s > 0),
