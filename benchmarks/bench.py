@@ -312,9 +312,9 @@ def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "ste
 def bench_open(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
     """The open-road workload (:func:`open_scenario_text`) beside the closed platoon of the same formation and
     the pymunk floor, each with the default ``laneless run`` observers and a real recording: cost per car-step
-    (the open road's car count averaged over its ticks). The closed platoon runs twice: with its default
-    observers (the live theory included) and with an open road's (``theory=False``: contact guard and
-    near-miss monitor), the like-for-like comparison while open roads run without the live theory."""
+    (the open road's car count averaged over its ticks). Both also run without the live theory
+    (``theory=False``: contact guard, near-miss monitor and, on the open road, the detectors): the fleet
+    machinery's own cost beside the closed platoon's."""
     scn_open = parse_scenario(open_scenario_text(n, ticks, record_every), f"<bench open {n}>")
     scn_closed = parse_scenario(open_scenario_text(n, ticks, record_every, closed=True), f"<bench closed {n}>")
     _run(parse_scenario(open_scenario_text(n, 3, record_every), "<warm-up>"), tmp / "warm-up.rrd", theory=True)
@@ -343,6 +343,10 @@ def bench_open(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
             rec.close()
 
     opened = ticked("open", scn_open, tmp / "open.rrd", True, [_Count()])
+    n_cars = list(cars)
+    # The open road without the live theory (contact guard, near-miss monitor, detectors): the fleet machinery.
+    bare_open = ticked("open_alike", scn_open, tmp / "open_alike.rrd", False)
+    cars[:] = n_cars
     closed = ticked("closed", scn_closed, tmp / "closed.rrd", True)
     # The closed platoon with an open road's observers (no live theory: main's open roads run without it).
     alike = ticked("alike", scn_closed, tmp / "closed_alike.rrd", False)
@@ -359,7 +363,9 @@ def bench_open(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
             "entered": fl["entered"] - n, "left": fl["left"], "fleet_change_ticks": fl["fleet_change_ticks"],
             "open_us_per_car_step": open_us, "closed_us_per_car_step": closed_us,
             "floor_us_per_car_step": 1e6 * cpu["floor"] / ticks / n, "open_over_closed": open_us / closed_us,
-            "closed_no_theory_us_per_car_step": alike_us, "open_over_closed_no_theory": open_us / alike_us,
+            "closed_no_theory_us_per_car_step": alike_us,
+            "open_no_theory_us_per_car_step": 1e6 * cpu["open_alike"] / bare_open.ticks / mean_n,
+            "no_theory_open_over_closed": 1e6 * cpu["open_alike"] / bare_open.ticks / mean_n / alike_us,
             "clock": "process CPU time of the tick loop, per tick and car on the road",
             "open_stage_ms": {k: 1000.0 * v / opened.ticks for k, v in opened.stage_s.items()},
             "closed_stage_ms": {k: 1000.0 * v / closed.ticks for k, v in closed.stage_s.items()},
@@ -376,13 +382,14 @@ def main_open(args) -> int:
         for r in rows:
             print(json.dumps(r))
         return 0
-    print(f"{'N':>6} {'ticks':>5} {'cars':>13} {'in':>5} {'out':>5} {'chg ticks':>9} {'open us':>8} {'closed us':>9} "
-          f"{'no-theory':>9} {'floor us':>8} {'open/closed':>11} {'/no-theory':>10}   (us per car-step)")
+    print(f"{'N':>6} {'ticks':>5} {'cars':>13} {'in':>5} {'out':>5} {'chg':>4} {'open':>6} {'closed':>6} "
+          f"{'floor':>6} {'open/closed':>11} | no theory: {'open':>6} {'closed':>6} {'ratio':>6}   (us per car-step)")
     for r in rows:
         print(f"{r['n']:>6} {r['ticks']:>5} {r['min_cars']:>6}-{r['max_cars']:<6} {r['entered']:>5} {r['left']:>5} "
-              f"{r['fleet_change_ticks']:>9} {r['open_us_per_car_step']:>8.3f} {r['closed_us_per_car_step']:>9.3f} "
-              f"{r['closed_no_theory_us_per_car_step']:>9.3f} {r['floor_us_per_car_step']:>8.3f} "
-              f"{r['open_over_closed']:>11.2f} {r['open_over_closed_no_theory']:>10.2f}")
+              f"{r['fleet_change_ticks']:>4} {r['open_us_per_car_step']:>6.3f} {r['closed_us_per_car_step']:>6.3f} "
+              f"{r['floor_us_per_car_step']:>6.3f} {r['open_over_closed']:>11.2f} |            "
+              f"{r['open_no_theory_us_per_car_step']:>6.3f} {r['closed_no_theory_us_per_car_step']:>6.3f} "
+              f"{r['no_theory_open_over_closed']:>6.2f}")
         for which in ("open", "closed"):
             st = r[f"{which}_stage_ms"]
             print(f"  {which:>6} ms/tick: " + " ".join(f"{k}={st.get(k, 0.0):.2f}" for k in STAGES)
