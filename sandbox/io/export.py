@@ -5,7 +5,9 @@ for every logged edge set, the ``world/graph/<axis>`` entity of :mod:`sandbox.io
 named tables as columns (name -> list or numpy array), in :data:`TABLES` order:
 
 * ``cars``: one row per car per recorded tick (frame-major, ids ascending): time, id, vehicle class,
-  position, velocity, box size, level and the per-car theory targets;
+  position, velocity, box size, level and the per-car theory targets; from the long read
+  (:attr:`sandbox.io.readback.Recording.car_frames`), so an open road's table has a row only for the cars on
+  the road at each frame, in memory proportional to the car-frames recorded;
 * ``frames``: one row per recorded tick: the leader and the spacing errors the run logged
   (``metrics/<name>``, formation-wide maxima);
 * ``events``: the event log, one row per event;
@@ -37,7 +39,7 @@ from sandbox.io.readback import Recording, read_recording
 from sandbox.io.rrd import RrdStore, arrow_column
 from sandbox.model.graphs import NodeLayout
 
-__all__ = ["FORMATS", "OPTIONAL_TABLES", "TABLES", "encode_cars", "export_tables", "fcd_text", "sibling", "write_fcd",
+__all__ = ["FORMATS", "OPTIONAL_TABLES", "TABLES", "car_rows", "encode_cars", "export_tables", "fcd_text", "sibling", "write_fcd",
            "write_tables"]
 
 #: ``--format`` -> file suffix.
@@ -92,6 +94,32 @@ def _classes(rec: Recording) -> tuple[list[str], np.ndarray, np.ndarray]:
     return names, length, width
 
 
+def car_rows(rec: Recording) -> dict:
+    """The ``cars`` table from the recording's long read (:attr:`Recording.car_frames`): one row per recorded
+    car-frame, so an open road's table holds the cars on the road at each frame and never frames x every id
+    (memory and time proportional to the car-frames). Class and box size per car from :func:`_classes` (the
+    exact class sizes), or the class the recording logged per car."""
+    cf = rec.car_frames
+    names, length, width = _classes(rec)
+    order = np.argsort(rec.ids, kind="stable")
+    col = order[np.clip(np.searchsorted(rec.ids, cf.id, sorter=order), 0, max(rec.n_cars - 1, 0))] \
+        if rec.n_cars else np.zeros(0, dtype=np.int64)
+    c = cf.columns()
+    if cf.vehicle_class is not None:  # logged per car (an open road with classes): its sizes are the boxes'
+        cls = [str(v) if v is not None else "(car)" for v in cf.vehicle_class]
+        car_len, car_wid = cf.length_m, cf.width_m
+    else:
+        names_arr = np.asarray(names, dtype=object)
+        cls = names_arr[col].tolist() if len(cf) else []
+        car_len, car_wid = np.asarray(length, dtype=float)[col], np.asarray(width, dtype=float)[col]
+    cars = {"t_s": cf.t_s, "tick": cf.tick, "id": cf.id, "class": cls, "x_m": cf.x_m, "y_m": cf.y_m,
+            "vx_mps": cf.vx_mps, "vy_mps": cf.vy_mps, "length_m": car_len, "width_m": car_wid,
+            "level": cf.level.astype(np.int64)}
+    for k in L.CAR_TARGETS:
+        cars[k] = c[k]
+    return cars
+
+
 def _graph_rows(rec: Recording) -> dict:
     """Every logged edge set of ``world/graph/y`` and ``world/graph/x``, one row per edge."""
     cols: dict[str, list] = {k: [] for k in ("tick", "t_s", "axis", "switch", "src_node", "src", "tgt_id", "w")}
@@ -129,24 +157,8 @@ def _graph_rows(rec: Recording) -> dict:
 def export_tables(recording: str | Path | Recording) -> dict[str, dict]:
     """The recording's tables (:data:`TABLES`), each as column name -> values."""
     rec = recording if isinstance(recording, Recording) else read_recording(recording)
-    f, n = rec.n_frames, rec.n_cars
-    names, length, width = _classes(rec)
-    cars = {
-        "t_s": np.repeat(rec.t_s, n),
-        "tick": np.repeat(rec.tick, n),
-        "id": np.tile(rec.ids, f),
-        "class": [c for _ in range(f) for c in names],
-        "x_m": rec.x_m.reshape(-1),
-        "y_m": rec.y_m.reshape(-1),
-        "vx_mps": rec.vx_mps.reshape(-1),
-        "vy_mps": rec.vy_mps.reshape(-1),
-        "length_m": np.tile(length, f),
-        "width_m": np.tile(width, f),
-        "level": rec.levels.reshape(-1).astype(np.int64),
-    }
-    for k in L.CAR_TARGETS:
-        v = getattr(rec, k)
-        cars[k] = v.reshape(-1) if v is not None and v.shape == (f, n) else np.full(f * n, np.nan)
+    f = rec.n_frames
+    cars = car_rows(rec)
     frames = {"t_s": rec.t_s, "tick": rec.tick, "leader_y_m": rec.leader_y_m, "leader_vy_mps": rec.leader_vy_mps}
     for k in L.METRICS:
         frames[k] = rec.logged_errors.get(k, np.full(f, np.nan))

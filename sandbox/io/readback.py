@@ -9,6 +9,13 @@ whole message, and a file without its end-of-stream footer (``kill -9``) or
 without the recorder's closing record is read as it is; either way
 :attr:`Recording.complete` is False and :attr:`Recording.problems` says why.
 
+:func:`read_car_frames` reads the cars alone in long format (:class:`CarFrames`: one row per recorded
+car-frame, numpy columns, ``to_pandas()``), in memory and time proportional to the car-frames the file
+holds; :attr:`Recording.car_frames` is the same table. On an open road (a fleet that changes) the wide
+per-frame matrices of :class:`Recording` (frames x every id that was ever recorded, NaN outside a car's
+life) are built from it only when first asked for: ``inspect``, ``export`` and the space-time figure never
+ask, so a long open run reads back in proportion to what was recorded.
+
 :func:`final_errors` recomputes the theory errors of the last frame from the
 recorded positions and velocities with :func:`sandbox.model.metrics.theory_errors`
 (the same function and inputs the run used for its summary).
@@ -34,17 +41,21 @@ from sandbox.io.rrd import (
     RecordingError,
     RrdStore,
     arrow_column,
+    arrow_flat,
+    arrow_lengths,
     arrow_matrix,
+    arrow_valid,
     arrow_vector,
     blueprint_views,
+    columns_to_pandas,
     first_value,
     salvage_length,
 )
 from sandbox.model.metrics import TheoryErrors, theory_errors
 from sandbox.spec.scenario import EVENT_CLASSES, AddObstacle
 
-__all__ = ["Event", "ObstacleSpan", "Recording", "RecordingError", "ScriptedEvent", "blueprint_views",
-           "NearMisses", "errors_over_time", "final_errors", "read_near_misses", "read_recording", "salvage_length"]
+__all__ = ["CarFrames", "Event", "ObstacleSpan", "Recording", "RecordingError", "ScriptedEvent", "blueprint_views",
+           "NearMisses", "errors_over_time", "final_errors", "read_car_frames", "read_near_misses", "read_recording", "salvage_length"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +100,176 @@ class Event:
     text: str
 
 
+#: The long table's columns, in order (``class`` only when the recording logged one per car).
+CAR_FRAME_COLUMNS = ("t_s", "tick", "id", "class", "x_m", "y_m", "vx_mps", "vy_mps", "length_m", "width_m", "level",
+                     *L.CAR_TARGETS)
+
+
+@dataclass(frozen=True, eq=False)
+class CarFrames:
+    """A recording's cars in long format: one row per recorded car-frame, as numpy columns.
+
+    Rows are frame-major (tick order) and, within a frame, in ascending car id, the order of
+    ``laneless export``'s ``cars`` table. Every row is a car on the road at that frame: no NaN rows
+    (a car's values are finite where the run's were), so the table's size is the car-frames recorded,
+    whatever the number of ids that passed. Per frame: :attr:`frame_tick`, :attr:`frame_t_s`, and the
+    rows of frame ``k`` are ``offsets[k]:offsets[k + 1]``."""
+
+    frame: np.ndarray
+    """Index of the row's frame (into :attr:`frame_tick`)."""
+    tick: np.ndarray
+    t_s: np.ndarray
+    id: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    vx_mps: np.ndarray
+    vy_mps: np.ndarray
+    level: np.ndarray
+    """Hops from the leader (int64; 0: no path to a leader, or never logged)."""
+    length_m: np.ndarray
+    """The box along the road as recorded (float32 in the file; NaN where no size was logged)."""
+    width_m: np.ndarray
+    targets: dict
+    """``CAR_TARGETS`` field -> (rows,) float array (NaN where not logged), or None when never logged."""
+    vehicle_class: np.ndarray | None
+    """The class name of each row when the recording logged one per car (``world/cars:class``), else None."""
+    frame_tick: np.ndarray
+    frame_t_s: np.ndarray
+    offsets: np.ndarray
+    """(frames + 1,) row offsets of the frames."""
+
+    def __len__(self) -> int:
+        return int(self.id.shape[0])
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.frame_tick.shape[0])
+
+    @property
+    def ids(self) -> np.ndarray:
+        """Every id recorded, ascending (each car once)."""
+        return self._by_car()[0]
+
+    @property
+    def nbytes(self) -> int:
+        arrays = [self.frame, self.tick, self.t_s, self.id, self.x_m, self.y_m, self.vx_mps, self.vy_mps,
+                  self.level, self.length_m, self.width_m, self.frame_tick, self.frame_t_s, self.offsets,
+                  *(v for v in (self.targets or {}).values())]
+        return int(sum(a.nbytes for a in arrays)) + (8 * len(self) if self.vehicle_class is not None else 0)
+
+    def rows_of_frame(self, k: int) -> slice:
+        return slice(int(self.offsets[k]), int(self.offsets[k + 1]))
+
+    def _by_car(self):
+        """(unique ids, row order grouping each car's rows in time order, each car's start in that order)."""
+        cached = self.__dict__.get("_car_index")
+        if cached is None:
+            order = np.lexsort((self.frame, self.id))
+            sid = self.id[order]
+            starts = np.flatnonzero(np.r_[True, sid[1:] != sid[:-1]]) if sid.size else np.zeros(0, np.int64)
+            cached = (sid[starts], order, np.r_[starts, sid.size].astype(np.int64))
+            object.__setattr__(self, "_car_index", cached)
+        return cached
+
+    def car_rows(self, car_id: int) -> np.ndarray:
+        """The rows of one car, in time order (empty when the id was never recorded)."""
+        ids, order, bounds = self._by_car()
+        k = int(np.searchsorted(ids, car_id))
+        if k >= ids.size or ids[k] != car_id:
+            return np.zeros(0, dtype=np.int64)
+        return order[bounds[k]:bounds[k + 1]]
+
+    def cars(self):
+        """``(id, rows)`` of every car in ascending id, each car's rows in time order."""
+        ids, order, bounds = self._by_car()
+        for k, cid in enumerate(ids.tolist()):
+            yield cid, order[bounds[k]:bounds[k + 1]]
+
+    def columns(self) -> dict:
+        """Name -> numpy column, in :data:`CAR_FRAME_COLUMNS` order (``class`` only when recorded; the
+        targets always, NaN when never logged)."""
+        out = {"t_s": self.t_s, "tick": self.tick, "id": self.id}
+        if self.vehicle_class is not None:
+            out["class"] = self.vehicle_class
+        out.update(x_m=self.x_m, y_m=self.y_m, vx_mps=self.vx_mps, vy_mps=self.vy_mps, length_m=self.length_m,
+                   width_m=self.width_m, level=self.level)
+        for k in L.CAR_TARGETS:
+            v = (self.targets or {}).get(k)
+            out[k] = v if v is not None else np.full(len(self), np.nan)
+        return out
+
+    def to_pandas(self):
+        """The table as a pandas DataFrame, one row per car-frame (needs pandas)."""
+        return columns_to_pandas(self.columns())
+
+    def wide(self, field: str, ids: np.ndarray | None = None) -> np.ndarray:
+        """One column as a (frames, ids) matrix, NaN (level: 0) where a car was not on the road: the wide
+        read, frames x every id, for the short runs where it is natural."""
+        ids = self.ids if ids is None else np.asarray(ids)
+        values = self.level if field == "levels" else (self.targets or {}).get(field) if field in L.CAR_TARGETS \
+            else getattr(self, field)
+        integer = field == "levels"
+        out = np.full((self.n_frames, ids.size), 0 if integer else np.nan, dtype=np.int64 if integer else np.float64)
+        if values is not None and len(self):
+            out[self.frame, np.searchsorted(ids, self.id)] = values
+        return out
+
+    @classmethod
+    def empty(cls) -> CarFrames:
+        z, zi = np.zeros(0), np.zeros(0, dtype=np.int64)
+        return cls(zi, zi, z, zi, z, z, z, z, zi, z, z, None, None, zi, z, np.zeros(1, dtype=np.int64))
+
+    @classmethod
+    def from_wide(cls, rec: Recording) -> CarFrames:
+        """The long table of a recording read wide (a closed platoon): the finite cells, frame-major."""
+        f, n = rec.n_frames, rec.n_cars
+        if f == 0 or n == 0:
+            out = cls.empty()
+            return cls(**{**out.__dict__, "frame_tick": rec.tick, "frame_t_s": rec.t_s,
+                          "offsets": np.zeros(f + 1, dtype=np.int64)})
+        keep = np.isfinite(rec.x_m).reshape(-1)
+        frame = np.repeat(np.arange(f), n)[keep]
+        width, length = _static_sizes(rec)
+        targets = {k: getattr(rec, k).reshape(-1)[keep] for k in L.CAR_TARGETS
+                   if getattr(rec, k) is not None and getattr(rec, k).shape == (f, n)} or None
+        return cls(frame=frame, tick=rec.tick[frame], t_s=rec.t_s[frame], id=np.tile(rec.ids, f)[keep],
+                   x_m=rec.x_m.reshape(-1)[keep], y_m=rec.y_m.reshape(-1)[keep], vx_mps=rec.vx_mps.reshape(-1)[keep],
+                   vy_mps=rec.vy_mps.reshape(-1)[keep], level=rec.levels.reshape(-1)[keep].astype(np.int64),
+                   length_m=np.tile(length, f)[keep], width_m=np.tile(width, f)[keep], targets=targets,
+                   vehicle_class=None, frame_tick=rec.tick, frame_t_s=rec.t_s,
+                   offsets=np.r_[0, np.cumsum(np.bincount(frame, minlength=f))].astype(np.int64))
+
+
+_LAZY = object()
+
+
+class _Lazy:
+    """A field of :class:`Recording` given at construction or, when given as ``_LAZY``, built on first use
+    (``Recording._build(name)``) and kept: an open road's wide matrices come from its long table, a closed
+    run's long table from its wide matrices. ``default``: the value when not given (``_LAZY`` for the long
+    table); none for the wide matrices."""
+
+    def __init__(self, default=None, required: bool = True):
+        self.default, self.required = default, required
+
+    def __set_name__(self, owner, name):
+        self.name, self.slot = name, f"_{name}_value"
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            if self.required:
+                raise AttributeError(self.name)  # no default: the dataclass field is required
+            return self.default
+        v = obj.__dict__[self.slot]
+        if v is _LAZY:
+            v = obj._build(self.name)
+            obj.__dict__[self.slot] = v
+        return v
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.slot] = value
+
+
 @dataclass(frozen=True)
 class Recording:
     """A laneless recording read back: per-frame arrays are (frames, cars)."""
@@ -104,17 +285,17 @@ class Recording:
     ids: np.ndarray
     tick: np.ndarray
     t_s: np.ndarray
-    x_m: np.ndarray
-    y_m: np.ndarray
-    vx_mps: np.ndarray
-    vy_mps: np.ndarray
-    levels: np.ndarray
+    x_m: np.ndarray = _Lazy()
+    y_m: np.ndarray = _Lazy()
+    vx_mps: np.ndarray = _Lazy()
+    vy_mps: np.ndarray = _Lazy()
+    levels: np.ndarray = _Lazy()
     leader_y_m: np.ndarray
     leader_vy_mps: np.ndarray
-    x_f: np.ndarray | None
-    g_y_m: np.ndarray | None
-    g_x_m: np.ndarray | None
-    left_x_m: np.ndarray | None
+    x_f: np.ndarray | None = _Lazy()
+    g_y_m: np.ndarray | None = _Lazy()
+    g_x_m: np.ndarray | None = _Lazy()
+    left_x_m: np.ndarray | None = _Lazy()
     logged_errors: dict
     """Metric name (``sandbox.io.layout.METRICS``) -> values logged per frame."""
     events: tuple[Event, ...]
@@ -134,6 +315,25 @@ class Recording:
     """Every obstacle drawn on ``world/obstacles``, in order of appearance."""
     scripted: tuple[ScriptedEvent, ...] = ()
     """The scenario's scheduled events inside the recording, in time order."""
+    half_sizes_m: np.ndarray | None = None
+    """(cars, 2) half width and half length of each car's box as recorded (static; None on an open road,
+    whose boxes are logged with its fleet)."""
+    car_frames: CarFrames = _Lazy(_LAZY, required=False)
+    """The cars in long format (:class:`CarFrames`, one row per recorded car-frame). Given by the reader on an
+    open road (whose wide matrices are then built from it on first use); else made from the wide ones."""
+
+    @property
+    def fleet_changes(self) -> bool:
+        """The fleet changed during the run (an open road: ids on the timeline, not static)."""
+        return self.__dict__.get("_x_m_value") is _LAZY
+
+    def _build(self, name: str):
+        if name == "car_frames":
+            return CarFrames.from_wide(self)
+        cf = self.car_frames
+        if name in L.CAR_TARGETS and (cf.targets is None or name not in cf.targets):
+            return None
+        return cf.wide(name, self.ids)
 
     @property
     def n_frames(self) -> int:
@@ -223,15 +423,14 @@ def _closed(static, problems: list[str]) -> dict | None:
 
 
 def _cars(src: RrdStore, static) -> _Cars:
-    """``world/cars``: the ids (static), and per frame the state, the levels and the theory targets."""
+    """``world/cars`` of a closed platoon: the ids (static), and per frame the state, the levels and the theory
+    targets, as (frames, cars) matrices."""
     id_col = L.CARS.column(L.CAR_ID)
     ids_v = first_value(static, id_col)
     ids = np.asarray(static.column(id_col)[0].as_py() if ids_v is not None else [], dtype=np.int64)
     n = ids.shape[0]
     cars = src.table(L.TICK, L.CARS.query, fill=True)
     xm = arrow_column(cars, L.CARS.column(L.CAR_STATE[0]))
-    if ids_v is None and xm is not None and arrow_column(cars, id_col) is not None:
-        return _changing_cars(cars, xm, id_col)
     if xm is None or n == 0:
         rows = np.zeros(0, dtype=np.int64)
     else:
@@ -256,34 +455,115 @@ def _cars(src: RrdStore, static) -> _Cars:
     return _Cars(ids, tick, t_s, state, levels, targets)
 
 
-def _changing_cars(cars, xm, id_col: str) -> _Cars:
-    """``world/cars`` of a fleet that changes (an open road): the ids are on the timeline, logged at each
-    change; each frame's batch holds the cars on the road then. Read back as frames x every id that was
-    recorded, NaN outside a car's life (levels 0). Proportional to frames x ids: long open runs want a
-    long-format read (issue 22, item 1; not built yet)."""
-    rows = np.flatnonzero(np.asarray(xm.is_valid().to_numpy(zero_copy_only=False)))
-    tick = np.asarray(cars.column(L.TICK).to_numpy(), dtype=np.int64)[rows]
-    t_s = np.asarray(cars.column(L.SIM_TIME).cast("int64").to_numpy(), dtype=np.float64)[rows] / 1e9
-    per_row = cars.column(id_col).take(rows).to_pylist()
-    ids = np.array(sorted({int(i) for r in per_row if r for i in r}), dtype=np.int64)
-    col_of = {int(i): k for k, i in enumerate(ids)}
-    cols = [np.array([col_of[int(i)] for i in (r or ())], dtype=np.int64) for r in per_row]
+def _static_sizes(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
+    """Each car's (width, length) [m] in ``rec.ids`` order: the recorded boxes, else the scenario's car."""
+    n = rec.n_cars
+    h = rec.half_sizes_m
+    if h is not None and np.shape(h) == (n, 2):
+        return 2 * np.asarray(h[:, 0], dtype=np.float64), 2 * np.asarray(h[:, 1], dtype=np.float64)
+    w, ln = (float(rec.properties.get(k) or "nan") for k in ("car_width_m", "car_length_m"))
+    return np.full(n, w), np.full(n, ln)
 
-    def mat(column, dtype=np.float64):
-        c = arrow_column(cars, column)
+
+def _latest_rows(column, rows: np.ndarray) -> np.ndarray:
+    """For each of ``rows``, the last row at or before it where ``column`` holds a value (-1: none yet): a
+    component logged only when it changes (ids, levels, targets, sizes), read at every frame."""
+    if column is None:
+        return np.full(rows.shape, -1, dtype=np.int64)
+    valid = arrow_valid(column)
+    last = np.maximum.accumulate(np.where(valid, np.arange(valid.size), -1))
+    return last[rows]
+
+
+def _long_cars(src: RrdStore, static) -> CarFrames:
+    """``world/cars`` in long format, straight from the file's rows: the per-frame state flattened, and each
+    component logged on change (ids on an open road, levels, targets, sizes, classes) taken from its latest
+    logging at or before the frame, where its length matches the frame's cars. Memory and time in proportion
+    to the car-frames (and the changes) the file holds, not to frames x ids."""
+    tb = src.table(L.TICK, L.CARS.query)
+    xm = arrow_column(tb, L.CARS.column(L.CAR_STATE[0])) if tb.num_rows else None
+    if xm is None:
+        return CarFrames.empty()
+    rows = np.flatnonzero(arrow_valid(xm))
+    n_rows = arrow_lengths(xm, rows)
+    offsets = np.r_[0, np.cumsum(n_rows)].astype(np.int64)
+    total = int(offsets[-1])
+    frame = np.repeat(np.arange(rows.size, dtype=np.int64), n_rows)
+    pos = np.arange(total, dtype=np.int64) - offsets[frame]  # a row's place in its frame's batch
+    frame_tick = np.asarray(tb.column(L.TICK).to_numpy(), dtype=np.int64)[rows]
+    frame_t_s = np.asarray(tb.column(L.SIM_TIME).cast("int64").to_numpy(), dtype=np.float64)[rows] / 1e9
+
+    def every(name: str) -> np.ndarray:
+        c = arrow_column(tb, L.CARS.column(name))
+        return arrow_flat(c, rows) if c is not None else np.full(total, np.nan)
+
+    def on_change(column_name: str, dtype, fill, static_values=None, width: int = 1):
+        """Per car-frame values of a component logged when it changes (or static): ``fill`` where the latest
+        logging does not match the frame's cars in number."""
+        out = np.full((total, width) if width > 1 else total, fill, dtype=dtype)
+        if static_values is not None:
+            sv = np.asarray(static_values)
+            ok = n_rows[frame] == sv.shape[0]
+            out[ok] = sv[pos[ok]]
+            return out, bool(ok.any())
+        c = arrow_column(tb, column_name)
         if c is None:
-            return None
-        out = np.full((rows.size, ids.size), np.nan if np.issubdtype(dtype, np.floating) else 0, dtype=dtype)
-        for k, v in enumerate(c.take(rows).to_pylist()):
-            if v is not None and len(v) == cols[k].size:
-                out[k, cols[k]] = v
-        return out
+            return out, False
+        src_rows = _latest_rows(c, rows)
+        have = src_rows >= 0
+        lens = np.zeros(rows.size, dtype=np.int64)
+        lens[have] = arrow_lengths(c, src_rows[have])
+        match = have & (lens == n_rows)
+        vals = arrow_flat(c, src_rows[match], dtype)
+        if vals.dtype != object:
+            vals = vals.reshape(-1, width) if width > 1 else vals
+        out[np.repeat(match, n_rows)] = vals
+        return out, bool(match.any())
 
-    state = {k: mat(L.CARS.column(k)) for k in L.CAR_STATE}
-    lv = mat(L.CARS.column("class_ids", "Boxes2D"), np.int64)
-    levels = lv if lv is not None else np.zeros((rows.size, ids.size), dtype=np.int64)
-    targets = {k: mat(L.CARS.column(k)) for k in L.CAR_TARGETS}
-    return _Cars(ids, tick, t_s, state, levels, targets)
+    static_ids_v = first_value(static, L.CARS.column(L.CAR_ID))
+    static_ids = (np.asarray(static.column(L.CARS.column(L.CAR_ID))[0].as_py(), dtype=np.int64)
+                  if static_ids_v is not None else None)
+    ids, _ = on_change(L.CARS.column(L.CAR_ID), np.int64, -1, static_ids)
+    levels, _ = on_change(L.CARS.column("class_ids", "Boxes2D"), np.int64, 0)
+    halves_static = first_value(static, L.CARS.column("half_sizes", "Boxes2D"))
+    if halves_static is not None:
+        halves_static = np.asarray(static.column(L.CARS.column("half_sizes", "Boxes2D"))[0].as_py(), dtype=float)
+    halves, _ = on_change(L.CARS.column("half_sizes", "Boxes2D"), np.float64, np.nan, halves_static, width=2)
+    targets = {}
+    for k in L.CAR_TARGETS:
+        v, seen = on_change(L.CARS.column(k), np.float64, np.nan)
+        if seen:
+            targets[k] = v
+    cls_col = L.CARS.column(L.CAR_CLASS if hasattr(L, "CAR_CLASS") else "class")
+    classes, seen_cls = on_change(cls_col, object, None)
+    cols = dict(frame=frame, tick=frame_tick[frame], t_s=frame_t_s[frame], id=ids, x_m=every("x_m"),
+                y_m=every("y_m"), vx_mps=every("vx_mps"), vy_mps=every("vy_mps"), level=levels,
+                length_m=2 * halves[:, 1], width_m=2 * halves[:, 0])
+    keep = ids >= 0  # car-frames whose ids were not logged (a file cut between a change and its ids): dropped
+    order = None
+    if not keep.all():
+        order = np.flatnonzero(keep)
+    sid, sfr = (ids, frame) if order is None else (ids[order], frame[order])
+    if sid.size > 1 and not np.all((np.diff(sid) > 0) | (np.diff(sfr) > 0)):  # ids ascending within a frame
+        sub = np.lexsort((sid, sfr))
+        order = sub if order is None else order[sub]
+    if order is not None:
+        cols = {k: v[order] for k, v in cols.items()}
+        targets = {k: v[order] for k, v in targets.items()}
+        classes = classes[order]
+    counts = np.bincount(cols["frame"], minlength=rows.size)
+    return CarFrames(**cols, targets=targets or None, vehicle_class=classes if seen_cls else None,
+                     frame_tick=frame_tick, frame_t_s=frame_t_s, offsets=np.r_[0, np.cumsum(counts)].astype(np.int64))
+
+
+def read_car_frames(path: str | Path) -> CarFrames:
+    """The cars of a laneless ``.rrd`` in long format (:class:`CarFrames`: one row per recorded car-frame), and
+    nothing else of the file: memory and time proportional to the car-frames recorded. ``.to_pandas()`` gives
+    a DataFrame (with pandas installed)."""
+    src = RrdStore(Path(path))
+    static = src.table(None, [L.SCENARIO.subtree, L.CARS.query])
+    _properties(static, src)  # a RecordingError when it is not a laneless recording
+    return _long_cars(src, static)
 
 
 def _leader(src: RrdStore, tick: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -370,7 +650,20 @@ def read_recording(path: str | Path) -> Recording:
     props = _properties(static, src)
     scenario_text = _scenario_text(static)
     closed = _closed(static, problems)
-    cars = _cars(src, static)
+    halves = None
+    if first_value(static, L.CARS.column(L.CAR_ID)) is None:  # ids on the timeline: a fleet that changes
+        long_ = _long_cars(src, static)
+        wide = {k: _LAZY for k in ("x_m", "y_m", "vx_mps", "vy_mps", "levels", *L.CAR_TARGETS)}
+        cars = _Cars(long_.ids, long_.frame_tick, long_.frame_t_s, {}, None, {})
+    else:
+        long_ = _LAZY
+        cars = _cars(src, static)
+        wide = {"x_m": cars.state["x_m"], "y_m": cars.state["y_m"], "vx_mps": cars.state["vx_mps"],
+                "vy_mps": cars.state["vy_mps"], "levels": cars.levels, **cars.targets}
+        hv = first_value(static, L.CARS.column("half_sizes", "Boxes2D"))
+        if hv is not None:
+            halves = np.asarray(static.column(L.CARS.column("half_sizes", "Boxes2D"))[0].as_py(), dtype=np.float64)
+            halves = halves if halves.shape == (cars.ids.shape[0], 2) else None
     leader_y, leader_vy = _leader(src, cars.tick)
     events = _events(src)
     changes, edges = _graphs(src)
@@ -382,12 +675,10 @@ def read_recording(path: str | Path) -> Recording:
         path=p, complete=not problems, problems=tuple(problems), properties=props, scenario_text=scenario_text,
         description=first_value(static, L.DESCRIPTION.column("text", "TextDocument")) or "",
         recording_id=src.entry.recording_id, app_id=src.entry.application_id, ids=cars.ids, tick=cars.tick,
-        t_s=cars.t_s, x_m=cars.state["x_m"], y_m=cars.state["y_m"], vx_mps=cars.state["vx_mps"],
-        vy_mps=cars.state["vy_mps"], levels=cars.levels, leader_y_m=leader_y, leader_vy_mps=leader_vy,
-        **cars.targets, logged_errors=_metrics(src, cars.tick), events=tuple(events), graph_changes=changes,
+        t_s=cars.t_s, **wide, leader_y_m=leader_y, leader_vy_mps=leader_vy, logged_errors=_metrics(src, cars.tick), events=tuple(events), graph_changes=changes,
         edges=edges, summary=_summary(static), closed=closed, bytes_total=src.bytes_total, bytes_read=src.bytes_read,
         walls=_walls(src), obstacles=_obstacle_spans(src.table(L.TICK, L.OBSTACLES.query), spec),
-        scripted=_scripted(spec, events, end_s),
+        scripted=_scripted(spec, events, end_s), half_sizes_m=halves, car_frames=long_,
     )
 
 

@@ -19,8 +19,8 @@ import numpy as np
 
 from sandbox.io.files import InputKindError, open_input
 
-__all__ = ["RecordingError", "RrdStore", "arrow_column", "arrow_matrix", "arrow_vector", "blueprint_views",
-           "first_value", "salvage_length"]
+__all__ = ["RecordingError", "RrdStore", "arrow_column", "arrow_flat", "arrow_lengths", "arrow_matrix", "arrow_valid",
+           "arrow_vector", "blueprint_views", "columns_to_pandas", "first_value", "salvage_length"]
 
 _MAGIC = b"RRF2"
 _FILE_HEADER = 12
@@ -146,6 +146,54 @@ def arrow_matrix(column, rows: np.ndarray, width: int, dtype=np.float64) -> np.n
         elif vals.shape[0] == 1:
             out[i] = vals[0]
     return out
+
+
+def _combined(column):
+    import pyarrow as pa
+
+    return column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+
+
+def arrow_valid(column) -> np.ndarray:
+    """Which rows of a column hold a value (a bool array; a list column's empty list is a value)."""
+    return np.asarray(_combined(column).is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+
+
+def arrow_lengths(column, rows: np.ndarray) -> np.ndarray:
+    """The list length of each of ``rows`` of a list column (0 where the row holds no value)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    arr = _combined(column).take(pa.array(np.asarray(rows, dtype=np.int64), type=pa.int64()))
+    return np.asarray(pc.fill_null(pc.list_value_length(arr), 0).to_numpy(zero_copy_only=False), dtype=np.int64)
+
+
+def arrow_flat(column, rows: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """The values of ``rows`` of a list column, one after the other (a row without a value gives none); a
+    list of fixed-size lists (rerun's ``centers``, ``half_sizes``) is flattened to its scalars. Strings
+    come back as a numpy array of ``str`` objects. One pass in arrow, memory proportional to the values."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    arr = pc.list_flatten(_combined(column).take(pa.array(np.asarray(rows, dtype=np.int64), type=pa.int64())))
+    while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
+        arr = pc.list_flatten(arr)
+    if pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type):
+        return np.array(arr.to_pylist(), dtype=object)
+    return np.asarray(arr.to_numpy(zero_copy_only=False), dtype=dtype)
+
+
+def columns_to_pandas(columns: dict):
+    """Named numpy columns as a pandas DataFrame (through pyarrow; pandas must be installed)."""
+    import importlib.util
+
+    import pyarrow as pa
+
+    if importlib.util.find_spec("pandas") is None:  # pyarrow's to_pandas needs it: say so plainly
+        raise ImportError("a DataFrame needs pandas (pip install pandas; it is in laneless's 'test' extra); "
+                          "the numpy columns need nothing")
+    arrays = {k: pa.array(v if isinstance(v, np.ndarray) and v.dtype != object else list(v)) for k, v in columns.items()}
+    return pa.table(arrays).to_pandas()
 
 
 def arrow_vector(column, rows: np.ndarray) -> np.ndarray:
