@@ -10,7 +10,7 @@ from sandbox.cli.common import EXIT_OK, InputError, OutputFailure, check_outputs
 __all__ = ["FIGURES", "STRING_FIGURE", "add_parser", "run"]
 
 #: The PNGs ``figures`` writes, as ``<prefix><name>.png`` (sandbox.io.figures.write_all).
-FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
+FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors", "space_time")
 #: Written too where it measures something (sandbox.io.figures.string_figure_reason: more than 3 levels of
 #: string-stability data and a driven leader or a level-1 disturbance above the numerical floor); else
 #: ``figures`` prints why it is not drawn.
@@ -18,7 +18,7 @@ STRING_FIGURE = "error_vs_level"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("figures", help="write formation snapshots, x/v_y/error plots of a recording as PNGs "
+    p = sub.add_parser("figures", help="write formation snapshots, x/v_y/error plots and the space-time diagram of a recording as PNGs "
                                        "(and, where it measures something, the peak error per level against the "
                                        "predicted string gain)")
     p.add_argument("recording", help=".rrd file")

@@ -6,9 +6,14 @@ import json
 import re
 from collections import Counter
 
+import numpy as np
+
 from sandbox.cli.common import EXIT_OK, InputError, assumption_lines, json_safe
 
-__all__ = ["add_parser", "assumption_lines", "report", "run"]
+__all__ = ["add_parser", "assumption_lines", "detector_lines", "fleet_from_recording", "report", "run"]
+
+#: A detector's whole-run measures, as reported (the summary's names; docs/open-roads.md).
+_DETECTOR_MEASURES = ("count", "flow_veh_per_h", "mean_speed_mps", "density_veh_per_km", "occupancy")
 
 _CONTACT = re.compile(r"^contact (car_car|car_wall|car_obstacle):")
 _SWITCH = re.compile(r"^switch ([XY]) graph:")
@@ -22,6 +27,81 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--events", type=int, default=10, metavar="N",
                    help="list at most N contact events and N assumption events (default 10)")
+
+
+def fleet_from_recording(rec) -> dict:
+    """What the recorded frames say of a changing fleet (the long read, no frames x ids matrix): the ids
+    recorded, the cars on the road at the first and last frames, and those recorded that are gone by the last.
+    A car that entered and left between two recorded frames is not in the recording: the summary's counts
+    (``fleet``) are the run's own."""
+    cf = rec.car_frames
+    last = cf.id[cf.rows_of_frame(cf.n_frames - 1)] if cf.n_frames else cf.id[:0]
+    first = cf.id[cf.rows_of_frame(0)] if cf.n_frames else cf.id[:0]
+    return {"ids": int(cf.ids.size), "car_frames": len(cf), "on_road_at_first_frame": int(first.size),
+            "on_road_at_last_frame": int(last.size), "gone_by_last_frame": int(cf.ids.size - np.unique(last).size)}
+
+
+def _detectors_from_recording(path) -> dict:
+    """Each detector's closed intervals as recorded (``metrics/detectors/<name>/<measure>``), when the recording
+    holds no summary (a run cut short): per measure the mean over the recorded intervals."""
+    from sandbox.io import layout as L
+    from sandbox.io.rrd import RrdStore, arrow_column
+
+    try:
+        tb = RrdStore(path).table(L.TICK, L.metric("detectors").subtree)
+    except Exception:  # noqa: BLE001 - no such series (an older or cut recording)
+        return {}
+    out: dict = {}
+    prefix = L.metric("detectors").query + "/"
+    for name in tb.column_names:
+        if not (name.startswith(prefix) and name.endswith(":Scalars:scalars")):
+            continue
+        det, measure = name[len(prefix):].split(":", 1)[0].rsplit("/", 1)
+        vals = [v[0] for v in (arrow_column(tb, name).to_pylist()) if v]
+        d = out.setdefault(det, {"source": "recorded intervals (no run summary)"})
+        d[measure] = float(np.mean(vals)) if vals else None
+        d["intervals"] = max(d.get("intervals", 0), len(vals))
+    return out
+
+
+def _detectors(rec) -> dict:
+    """Each detector's whole-run figures: the run summary's (stored in the recording), else the recorded
+    interval series'."""
+    dets = (rec.summary or {}).get("detectors")
+    if isinstance(dets, dict):
+        out = {}
+        for name, d in dets.items():
+            row = {"kind": d.get("kind"), **{k: d[k] for k in _DETECTOR_MEASURES if k in d}}
+            row.update({k: d[k] for k in ("y_m", "from_y_m", "to_y_m", "interval_s") if k in d})
+            row["intervals"] = len(d.get("intervals") or ())
+            row["source"] = "run summary"
+            out[name] = row
+        return out
+    return _detectors_from_recording(rec.path) if rec.path.is_file() else {}
+
+
+def detector_lines(detectors: dict) -> list[str]:
+    """One line per detector: count (loops), flow, mean speed, density (sections), over how many intervals."""
+    lines = []
+    for name, d in detectors.items():
+        if d.get("flow_veh_per_h") is None:
+            lines.append(f"  {name} ({d.get('kind') or 'detector'}): no samples")
+            continue
+        parts = [f"flow {d['flow_veh_per_h']:.0f} veh/h"]
+        if d.get("count") is not None:
+            parts.insert(0, f"{d['count']:.0f} cars")
+        if d.get("mean_speed_mps") is not None:
+            parts.append(f"mean speed {d['mean_speed_mps']:.3g} m/s")
+        if d.get("density_veh_per_km") is not None:
+            parts.append(f"density {d['density_veh_per_km']:.3g} veh/km")
+        if d.get("occupancy") is not None:
+            parts.append(f"occupancy {d['occupancy']:.3g}")
+        where = (f" at y = {d['y_m']:g} m" if d.get("y_m") is not None else
+                 f" y = {d['from_y_m']:g}..{d['to_y_m']:g} m" if d.get("from_y_m") is not None else "")
+        lines.append(f"  {name} ({d.get('kind') or 'detector'}{where}): " + ", ".join(parts)
+                     + f" over {d.get('intervals', 0)} interval(s)"
+                     + ("" if d.get("source") == "run summary" else f" [{d.get('source')}]"))
+    return lines
 
 
 def report(rec, max_events: int = 10) -> dict:
@@ -56,7 +136,7 @@ def report(rec, max_events: int = 10) -> dict:
         "first_tick": int(rec.tick[0]) if rec.n_frames else None,
         "last_tick": int(rec.tick[-1]) if rec.n_frames else None,
         "cars": rec.n_cars,
-        "levels_final": int(rec.levels[-1].max()) if rec.n_frames and rec.n_cars else 0,
+        "levels_final": _levels_final(rec),
         "collisions": {
             "count": len(contacts),
             "by_kind": {k: kinds.get(k, 0) for k in ("car_car", "car_wall", "car_obstacle")},
@@ -76,15 +156,42 @@ def report(rec, max_events: int = 10) -> dict:
             "per_tick_from_summary": summary.get("switches"),
         },
     }
-    if rec.n_frames and (rec.summary or {}).get("fleet"):  # an open road: no one platoon to measure against
-        out["theory_final"] = {"t_s": rec.duration_s, "not_computed": "the fleet changes (open road)"}
-        out["fleet"] = rec.summary["fleet"]
+    dets = _detectors(rec)
+    if dets:
+        out["detectors"] = dets
+    if summary.get("demand"):
+        out["demand"] = summary["demand"]
+    if rec.fleet_changes or summary.get("fleet"):  # an open road: no one platoon to measure against
+        recorded = fleet_from_recording(rec)
+        fleet = dict(summary.get("fleet") or {})
+        if fleet:
+            fleet["source"] = "run summary"
+        else:  # a run cut short: what its frames show (cars between two frames missed)
+            fleet = {"entered": recorded["ids"], "left": recorded["gone_by_last_frame"],
+                     "on_road_at_end": recorded["on_road_at_last_frame"],
+                     "source": "recorded frames (no run summary: a car that entered and left between two "
+                               "recorded frames is missed)"}
+        fleet["recorded"] = recorded
+        out["fleet"] = fleet
+        if rec.n_frames:
+            out["theory_final"] = {"t_s": rec.duration_s, "not_computed": "the fleet changes (open road)"}
     elif rec.n_frames:
         th = final_errors(rec)
         out["theory_final"] = {"t_s": rec.duration_s, **th.as_dict()}
         if summary.get("theory"):
             out["theory_summary"] = summary["theory"]
     return out
+
+
+def _levels_final(rec) -> int:
+    """The largest level at the last frame (from the long read on an open road: no wide matrix built)."""
+    if not rec.n_frames or not rec.n_cars:
+        return 0
+    if rec.fleet_changes:
+        cf = rec.car_frames
+        last = cf.level[cf.rows_of_frame(cf.n_frames - 1)]
+        return int(last.max()) if last.size else 0
+    return int(rec.levels[-1].max())
 
 
 def _fmt_errors(d: dict) -> str:
@@ -117,10 +224,21 @@ def run(args) -> int:
           f"at {r['created_utc']}; recording id {r['recording_id']}")
     print(f"  command: {r['command']}")
     print(f"run: {r['status']}")
-    fleet = (rec.summary or {}).get("fleet")
+    fleet = r.get("fleet")
     if fleet:  # an open road: the fleet changed during the run
+        exit_ = f", exit at y = {fleet['exit_y_m']:g} m" if fleet.get("exit_y_m") is not None else ""
+        rc = fleet["recorded"]
         print(f"fleet: {fleet['entered']} entered, {fleet['left']} left, {fleet['on_road_at_end']} on the road at "
-              f"the end (open road, exit at y = {fleet['exit_y_m']:g} m)")
+              f"the end (open road{exit_}; {fleet['source']})")
+        print(f"  recorded: {rc['ids']} car ids, {rc['car_frames']} car-frames, {rc['on_road_at_last_frame']} on "
+              "the road at the last frame")
+        for d in r.get("demand", ()):
+            print(f"  demand[{d['source']}]: {d['demanded']} demanded, {d['inserted']} inserted, "
+                  f"{d['waiting']} waiting, longest wait {d['max_wait_s']:.3g} s")
+    if r.get("detectors"):
+        print(f"detectors: {len(r['detectors'])}")
+        for line in detector_lines(r["detectors"]):
+            print(line)
     if r["frames"]:
         print(f"recorded: {r['duration_s']:g} s simulated, {r['frames']} frames (ticks {r['first_tick']}.."
               f"{r['last_tick']}), {r['cars']} cars, {r['levels_final']} levels at the end")

@@ -12,6 +12,11 @@
 The time plots mark the scenario's scheduled events and each obstacle's time on the road.
 * :func:`errors_against_time`: the theory's spacing errors against time (log scale),
   recomputed from the recorded state.
+* :func:`space_time`: the space-time diagram, position along the road against time, one line per car
+  coloured by its speed along the road (a colour bar), so a jam reads as a band running backwards; on a
+  ring, position modulo the ring's length with each line broken at the wrap. From the long read
+  (:attr:`sandbox.io.readback.Recording.car_frames`), so an open road's thousands of cars cost their
+  car-frames; the segments are :func:`space_time_segments`'.
 * :func:`error_vs_level`: the peak gap error per level (log scale) beside the predicted amplification
   ``e1 peak^(l-1)`` (continuous and sampled), and the measured ratio per level beside both peaks, from the
   summary's ``string_stability`` section stored in the recording (:func:`string_levels`); written by
@@ -45,10 +50,10 @@ from sandbox.io.readback import Recording, errors_over_time, final_errors
 
 __all__ = ["DRIVEN_LEADER_MPS", "FIGURES", "MIN_STRING_LEVELS", "NUMERICAL_FLOOR_M", "STRING_FIGURE",
            "car_rectangles", "car_sizes", "default_times", "error_vs_level", "errors_against_time",
-           "formation_snapshots", "leader_driven", "pick_cars", "string_figure_reason", "string_levels",
-           "vy_against_time", "write_all", "x_against_time"]
+           "formation_snapshots", "leader_driven", "pick_cars", "ring_length", "space_time", "space_time_segments",
+           "string_figure_reason", "string_levels", "vy_against_time", "write_all", "x_against_time"]
 
-FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
+FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors", "space_time")
 #: The figure written beside :data:`FIGURES` when the recording has per-level string-stability data.
 STRING_FIGURE = "error_vs_level"
 #: ``error_vs_level`` needs more levels than this.
@@ -594,6 +599,117 @@ def errors_against_time(rec: Recording, out: Path) -> Path:
     return out
 
 
+def ring_length(rec: Recording) -> float | None:
+    """The ring's length [m] when the recorded scenario's road is a ring (``road.shape: ring``), else None:
+    from the scenario the recording holds (parsed again), or its ``road_shape`` / ``road_length_m`` properties."""
+    from sandbox.io.readback import recorded_scenario
+
+    spec = recorded_scenario(rec)
+    road = getattr(spec, "road", None)
+    shape = getattr(road, "shape", None) if road is not None else rec.properties.get("road_shape")
+    if (shape or "straight") != "ring":
+        return None
+    length = getattr(road, "length_m", None) if road is not None else rec.properties.get("road_length_m")
+    return float(length) if length is not None and float(length) > 0 else None
+
+
+class SpaceTimeSegments(NamedTuple):
+    """The space-time diagram's line pieces: one polyline per car, split into segments between consecutive
+    recorded frames (so each segment has its own colour)."""
+
+    segments: np.ndarray
+    """(segments, 2, 2): ((t0, s0), (t1, s1)) [s, m], car by car in ascending id, each car's in time order."""
+    speed_mps: np.ndarray
+    """(segments,) the mean of the two ends' speeds along the road [m/s] (the segment's colour)."""
+    car_id: np.ndarray
+    """(segments,) the car each segment belongs to."""
+
+
+def space_time_segments(rec: Recording, ring_length_m: float | None = None) -> SpaceTimeSegments:
+    """Each car's recorded (t, position along the road) joined frame to frame, from the long read. A car's
+    line is broken where it was not recorded at the next frame (it left, or the recording skipped it) and,
+    on a ring of ``ring_length_m``, where its position modulo the length wraps (drops by more than half the
+    ring): the diagram never draws a line across the plot."""
+    cf = rec.car_frames
+    if len(cf) == 0:
+        return SpaceTimeSegments(np.zeros((0, 2, 2)), np.zeros(0), np.zeros(0, dtype=np.int64))
+    _, order, _ = cf._by_car()
+    cid, fr = cf.id[order], cf.frame[order]
+    t, v = cf.t_s[order], cf.vy_mps[order]
+    pos = cf.y_m[order]
+    if ring_length_m:
+        pos = np.mod(pos, ring_length_m)
+    same = (cid[1:] == cid[:-1]) & (fr[1:] == fr[:-1] + 1)
+    if ring_length_m:
+        same &= np.abs(pos[1:] - pos[:-1]) < 0.5 * ring_length_m
+    k = np.flatnonzero(same)
+    seg = np.stack((np.column_stack((t[k], pos[k])), np.column_stack((t[k + 1], pos[k + 1]))), axis=1)
+    return SpaceTimeSegments(seg, 0.5 * (v[k] + v[k + 1]), cid[k])
+
+
+def space_time(rec: Recording, out: Path) -> Path:
+    """Position along the road against time, one line per car coloured by its speed along the road (a colour
+    bar, red slow to green fast), so a jam shows as a band running backwards; the scheduled events marked as in
+    the other time plots, an open road's exit as a dashed line. On a ring the position is modulo its length,
+    each line broken at the wrap. Every car is drawn (one collection of segments)."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
+
+    plt = pyplot()
+    ring = ring_length(rec)
+    st = space_time_segments(rec, ring)
+    cf = rec.car_frames
+    fig, ax = plt.subplots(figsize=(11, 5.6), layout="constrained")
+    _event_marks(ax, rec)
+    v = cf.vy_mps[np.isfinite(cf.vy_mps)]
+    hi = float(v.max()) if v.size and float(v.max()) > 0 else 1.0
+    norm = Normalize(vmin=min(0.0, float(v.min()) if v.size else 0.0), vmax=hi)
+    cmap = "RdYlGn"
+    lines = LineCollection(st.segments, array=st.speed_mps, cmap=cmap, norm=norm, linewidths=0.9, gid="cars",
+                           zorder=3, rasterized=len(st.segments) > 20_000)
+    ax.add_collection(lines)
+    lone = np.setdiff1d(cf.ids, st.car_id)  # cars recorded at a single frame: a dot each
+    if lone.size:
+        rows = np.concatenate([cf.car_rows(int(c)) for c in lone])
+        pos = np.mod(cf.y_m[rows], ring) if ring else cf.y_m[rows]
+        ax.scatter(cf.t_s[rows], pos, c=cf.vy_mps[rows], cmap=cmap, norm=norm, s=4, zorder=3, linewidths=0)
+    bar = fig.colorbar(lines, ax=ax, pad=0.01, aspect=40)
+    bar.set_label("speed along the road v_y [m/s]")
+    exit_m = _exit_y(rec)
+    if ring:
+        ax.set_ylim(0, ring)
+        ax.set_ylabel(f"position along the ring, modulo {ring:g} m [m]")
+    else:
+        ax.set_ylabel("y, position along the road [m]")
+        if exit_m is not None:
+            ax.axhline(exit_m, color="0.3", lw=0.8, ls="--", zorder=2)
+            ax.annotate(f"exit y = {exit_m:g} m", (0.005, exit_m), xycoords=("axes fraction", "data"),
+                        xytext=(0, -9), textcoords="offset points", fontsize=7, color="0.3")
+    if len(cf):
+        t0, t1 = float(cf.frame_t_s[0]), float(cf.frame_t_s[-1])
+        ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
+        if not ring:
+            y = cf.y_m[np.isfinite(cf.y_m)]
+            lo, top = float(y.min()), float(y.max())
+            if exit_m is not None:
+                top = max(top, exit_m)
+            pad = 0.02 * max(top - lo, 1.0)
+            ax.set_ylim(lo - pad, top + pad)
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{_title(rec)}: space-time diagram, {cf.ids.size:,} cars" + (" on a ring" if ring else ""))
+    save_figure(fig, out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _exit_y(rec: Recording) -> float | None:
+    """An open road's exit line (``fleet.exit_y_m`` of the stored summary), else None."""
+    fleet = (rec.summary or {}).get("fleet")
+    v = fleet.get("exit_y_m") if isinstance(fleet, dict) else None
+    return float(v) if v is not None else None
+
+
 def string_levels(rec: Recording) -> dict | None:
     """The run summary's ``string_stability`` section stored in the recording (``run/summary``, written by
     :class:`sandbox.run.string_monitor.StringStabilityObserver`) when it has more than
@@ -727,6 +843,7 @@ def write_all(rec: Recording, out_dir: Path, *, times_s=None, cars=None, referen
         x_against_time(rec, out_dir / f"{prefix}x_vs_time.png", cars),
         vy_against_time(rec, out_dir / f"{prefix}vy_vs_time.png", cars, reference),
         errors_against_time(rec, out_dir / f"{prefix}spacing_errors.png"),
+        space_time(rec, out_dir / f"{prefix}space_time.png"),
     ]
     if string_figure_reason(rec) is None:
         paths.append(error_vs_level(rec, out_dir / f"{prefix}{STRING_FIGURE}.png"))

@@ -55,7 +55,7 @@ from sandbox.model.metrics import TheoryErrors, theory_errors
 from sandbox.spec.scenario import EVENT_CLASSES, AddObstacle
 
 __all__ = ["CarFrames", "Event", "ObstacleSpan", "Recording", "RecordingError", "ScriptedEvent", "blueprint_views",
-           "NearMisses", "errors_over_time", "final_errors", "read_car_frames", "read_near_misses", "read_recording", "salvage_length"]
+           "NearMisses", "errors_over_time", "final_errors", "read_car_frames", "read_near_misses", "read_recording", "recorded_scenario", "salvage_length"]
 
 
 @dataclass(frozen=True)
@@ -680,6 +680,12 @@ def read_recording(path: str | Path) -> Recording:
         walls=_walls(src), obstacles=_obstacle_spans(src.table(L.TICK, L.OBSTACLES.query), spec),
         scripted=_scripted(spec, events, end_s), half_sizes_m=halves, car_frames=long_,
     )
+
+
+def recorded_scenario(rec: Recording):
+    """The scenario a recording holds, parsed again with its recorded overrides (None when it no longer
+    parses, or the recording holds none)."""
+    return _scenario_spec(rec.scenario_text, rec.properties)
 
 
 def _scenario_spec(text: str, props: dict):
