@@ -672,7 +672,8 @@ def space_time(rec: Recording, out: Path) -> Path:
     if lone.size:
         rows = np.concatenate([cf.car_rows(int(c)) for c in lone])
         pos = np.mod(cf.y_m[rows], ring) if ring else cf.y_m[rows]
-        ax.scatter(cf.t_s[rows], pos, c=cf.vy_mps[rows], cmap=cmap, norm=norm, s=4, zorder=3, linewidths=0)
+        ax.scatter(cf.t_s[rows], pos, c=cf.vy_mps[rows], cmap=cmap, norm=norm, s=4, zorder=3, linewidths=0,
+                   gid="lone cars")
     bar = fig.colorbar(lines, ax=ax, pad=0.01, aspect=40)
     bar.set_label("speed along the road v_y [m/s]")
     exit_m = _exit_y(rec)

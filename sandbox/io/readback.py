@@ -322,10 +322,15 @@ class Recording:
     """The cars in long format (:class:`CarFrames`, one row per recorded car-frame). Given by the reader on an
     open road (whose wide matrices are then built from it on first use); else made from the wide ones."""
 
+    fleet_changes: bool = False
+    """The fleet changed during the run (an open road: the ids on the timeline, not static): the wide
+    matrices are built from :attr:`car_frames` on first use."""
+
     @property
-    def fleet_changes(self) -> bool:
-        """The fleet changed during the run (an open road: ids on the timeline, not static)."""
-        return self.__dict__.get("_x_m_value") is _LAZY
+    def wide_built(self) -> bool:
+        """Whether any (frames, ids) matrix is in memory (always for a closed platoon; on an open road only
+        once something asked for one)."""
+        return any(self.__dict__.get(f"_{k}_value") is not _LAZY for k in ("x_m", "y_m", "vx_mps", "vy_mps", "levels"))
 
     def _build(self, name: str):
         if name == "car_frames":
@@ -679,6 +684,7 @@ def read_recording(path: str | Path) -> Recording:
         edges=edges, summary=_summary(static), closed=closed, bytes_total=src.bytes_total, bytes_read=src.bytes_read,
         walls=_walls(src), obstacles=_obstacle_spans(src.table(L.TICK, L.OBSTACLES.query), spec),
         scripted=_scripted(spec, events, end_s), half_sizes_m=halves, car_frames=long_,
+        fleet_changes=long_ is not _LAZY,
     )
 
 
