@@ -13,8 +13,8 @@ named tables as columns (name -> list or numpy array), in :data:`TABLES` order:
 * ``events``: the event log, one row per event;
 * ``graph``: one row per influence edge of every logged edge set (a set is logged at the first frame
   and whenever it changes: each change is a graph switch);
-* ``detectors``: one row per detector per recorded tick, when the recording holds detectors (none do
-  yet: the slot is reserved so that they join as one more table without changing the others).
+* ``detectors``: one row per detector per aggregation interval, as recorded when the interval closed
+  (:func:`detector_rows`), written when the recording holds detectors (an open road's ``detectors:``).
 
 :func:`write_tables` writes them: the first table to ``out``, every other to a sibling
 ``<stem>-<table><suffix>`` (``run.parquet``, ``run-frames.parquet``, ...). Parquet files carry the
@@ -39,7 +39,7 @@ from sandbox.io.readback import Recording, read_recording
 from sandbox.io.rrd import RrdStore, arrow_column
 from sandbox.model.graphs import NodeLayout
 
-__all__ = ["FORMATS", "OPTIONAL_TABLES", "TABLES", "car_rows", "encode_cars", "export_tables", "fcd_text", "sibling", "write_fcd",
+__all__ = ["FORMATS", "OPTIONAL_TABLES", "TABLES", "DETECTOR_MEASURES", "car_rows", "detector_rows", "encode_cars", "export_tables", "fcd_text", "sibling", "write_fcd",
            "write_tables"]
 
 #: ``--format`` -> file suffix.
@@ -120,6 +120,46 @@ def car_rows(rec: Recording) -> dict:
     return cars
 
 
+#: A detector's recorded series (``metrics/detectors/<name>/<measure>``), the ``detectors`` table's columns.
+DETECTOR_MEASURES = ("flow_veh_per_h", "mean_speed_mps", "density_veh_per_km")
+
+
+def detector_rows(rec: Recording) -> dict:
+    """The ``detectors`` table: one row per detector per aggregation interval, as the run recorded it when the
+    interval closed (``metrics/detectors/<name>/<measure>``, :mod:`sandbox.run.open_observers`): the tick and
+    time of that record, the detector, its flow, mean speed and (sections) density; NaN for a measure the
+    kind has not. Empty for a recording without detectors."""
+    cols: dict[str, list] = {"t_s": [], "tick": [], "detector": [], **{k: [] for k in DETECTOR_MEASURES}}
+    root = L.metric("detectors")
+    try:
+        tb = RrdStore(rec.path).table(L.TICK, root.subtree)
+    except Exception:  # noqa: BLE001 - no such entity (a closed platoon, an older recording)
+        return cols
+    if not tb.num_rows:
+        return cols
+    ticks = np.asarray(tb.column(L.TICK).to_numpy(), dtype=np.int64)
+    times = np.asarray(tb.column(L.SIM_TIME).cast("int64").to_numpy(), dtype=np.float64) / 1e9
+    series: dict[str, dict[str, list]] = {}
+    prefix = root.query + "/"
+    for name in tb.column_names:
+        if name.startswith(prefix) and name.endswith(":Scalars:scalars"):
+            det, measure = name[len(prefix):].split(":", 1)[0].rsplit("/", 1)
+            if measure in DETECTOR_MEASURES:
+                series.setdefault(det, {})[measure] = tb.column(name).to_pylist()
+    for i in np.argsort(ticks, kind="stable"):
+        for det in sorted(series):
+            vals = {m: series[det][m][i] for m in series[det]}
+            if not any(v for v in vals.values()):
+                continue
+            cols["t_s"].append(float(times[i]))
+            cols["tick"].append(int(ticks[i]))
+            cols["detector"].append(det)
+            for m in DETECTOR_MEASURES:
+                v = vals.get(m)
+                cols[m].append(float(v[0]) if v else math.nan)
+    return cols
+
+
 def _graph_rows(rec: Recording) -> dict:
     """Every logged edge set of ``world/graph/y`` and ``world/graph/x``, one row per edge."""
     cols: dict[str, list] = {k: [] for k in ("tick", "t_s", "axis", "switch", "src_node", "src", "tgt_id", "w")}
@@ -164,8 +204,8 @@ def export_tables(recording: str | Path | Recording) -> dict[str, dict]:
         frames[k] = rec.logged_errors.get(k, np.full(f, np.nan))
     events = {"tick": [e.tick for e in rec.events], "t_s": [e.t_s for e in rec.events],
               "severity": [e.level for e in rec.events], "text": [e.text for e in rec.events]}
-    detectors: dict[str, list] = {"t_s": [], "tick": [], "detector": []}  # no recording holds detectors yet
-    return {"cars": cars, "frames": frames, "events": events, "graph": _graph_rows(rec), "detectors": detectors}
+    return {"cars": cars, "frames": frames, "events": events, "graph": _graph_rows(rec),
+            "detectors": detector_rows(rec)}
 
 
 _TYPES = {"tick": "int64", "id": "int64", "level": "int64", "switch": "int64", "src_node": "int64",

@@ -86,7 +86,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 __all__ = [
-    "BOUNDARY", "CARS", "CAR_ID", "CAR_IDS", "CAR_STATE", "CAR_TARGETS", "CLOSED", "CLOSED_FIELDS", "CONES",
+    "BOUNDARY", "CARS", "CAR_CLASS", "CAR_ID", "CAR_IDS", "CAR_STATE", "CAR_TARGETS", "CLOSED", "CLOSED_FIELDS", "CONES",
     "CONE_CAR_ID", "DESCRIPTION", "EDGE_FIELDS", "EVENT", "EVENTS", "GHOSTS", "GHOSTS_WHY", "GRAPH", "LAYOUT_VERSION",
     "LEADER", "LEADER_STATE", "METRICS", "METRICS_ROOT", "LOG10_ROOT", "OBSTACLES", "PROPERTIES", "PROPERTY_NAME",
     "ROAD", "RUN", "SCENARIO", "SCENARIO_FILE", "SIM_TIME", "SPEEDS", "SPEED_LEADER", "SPEED_MAX_ABS_VX", "SPEED_VY",
@@ -170,6 +170,9 @@ CLOSED = RUN.child("closed")
 #: ``AnyValues`` fields of ``world/cars``: the state every frame, the id (static), the theory targets.
 CAR_STATE = ("x_m", "y_m", "vx_mps", "vy_mps")
 CAR_ID = "id"
+#: ``AnyValues`` field of ``world/cars`` on an open road: each car's vehicle class name, logged with the ids
+#: when the frame carries them (``Frame.classes``), read back per car-frame by ``sandbox.io.readback``.
+CAR_CLASS = "class"
 CAR_TARGETS = ("x_f", "g_y_m", "g_x_m", "left_x_m")
 #: ``AnyValues`` fields of ``metrics/ttc``: per car, the smallest TTC [s] and the largest DRAC [m/s^2] of its pairs.
 TTC_FIELDS = ("ttc_s", "drac_mps2")

@@ -539,7 +539,7 @@ def _long_cars(src: RrdStore, static) -> CarFrames:
         v, seen = on_change(L.CARS.column(k), np.float64, np.nan)
         if seen:
             targets[k] = v
-    cls_col = L.CARS.column(L.CAR_CLASS if hasattr(L, "CAR_CLASS") else "class")
+    cls_col = L.CARS.column(L.CAR_CLASS)
     classes, seen_cls = on_change(cls_col, object, None)
     cols = dict(frame=frame, tick=frame_tick[frame], t_s=frame_t_s[frame], id=ids, x_m=every("x_m"),
                 y_m=every("y_m"), vx_mps=every("vx_mps"), vy_mps=every("vy_mps"), level=levels,

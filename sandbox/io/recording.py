@@ -394,6 +394,9 @@ class RerunRecorder:
                                                           labels=labels, show_labels=False))
         if ids.size:  # (an empty road logs no ids: read-back pairs each frame's batch with ids of its length)
             self.rec.log(L.CARS.path, rr.AnyValues(**{L.CAR_ID: ids.astype(np.int64)}))
+            classes = getattr(f, "classes", None)  # per-car class names, when the run's frame carries them
+            if classes is not None and len(classes) == ids.size:
+                self.rec.log(L.CARS.path, rr.AnyValues(**{L.CAR_CLASS: pa.array([str(c) for c in classes])}))
         self._last.pop("levels", None)  # the boxes' class ids are re-logged for the new fleet
 
     def _start_changing(self, f: Frame) -> None:

@@ -45,9 +45,19 @@ class _Run:
         """frames: (tick, t_s, ids, y_m, vy_mps) as handed to the recorder, in order."""
 
 
-def _recorded_run(tmp: Path, args: list[str]) -> _Run:
-    """``laneless run`` in this process, with the recorder's input counted frame by frame."""
+def _class_of(car_id) -> str:
+    """The class the open-road fixture hands the recorder for each car (a stand-in for a run's class mix)."""
+    return "bus" if int(car_id) % 3 == 0 else "car"
+
+
+def _recorded_run(tmp: Path, args: list[str], classes: bool = False) -> _Run:
+    """``laneless run`` in this process, with the recorder's input counted frame by frame (``classes``: each
+    frame also carries per-car class names, as ``Frame.classes``)."""
     from sandbox.io.recording import RerunRecorder
+    from sandbox.model.state import Frame
+
+    class WithClasses(Frame):
+        pass
 
     seen: list = []
     original = RerunRecorder.frame
@@ -55,6 +65,9 @@ def _recorded_run(tmp: Path, args: list[str]) -> _Run:
     def counting(self, f):
         seen.append((int(f.tick), float(f.t_s), np.array(f.ids, dtype=np.int64), np.array(f.state.y, dtype=float),
                      np.array(f.state.vy, dtype=float)))
+        if classes:
+            f = WithClasses(*f)
+            f.classes = [_class_of(i) for i in f.ids]
         return original(self, f)
 
     rrd, summ = tmp / "run.rrd", tmp / "summary.json"
@@ -68,7 +81,7 @@ def _recorded_run(tmp: Path, args: list[str]) -> _Run:
 def open_run(tmp_path_factory) -> _Run:
     d = tmp_path_factory.mktemp("open_long")
     (d / "open.yaml").write_text(OPEN_ROAD)
-    return _recorded_run(d, [str(d / "open.yaml")])
+    return _recorded_run(d, [str(d / "open.yaml")], classes=True)
 
 
 @pytest.fixture(scope="module")
@@ -135,12 +148,24 @@ def test_the_long_read_matches_the_wide_read(open_run, closed_run):
     assert np.array_equal(rec.y_m, want, equal_nan=True)
 
 
-def test_export_writes_one_row_per_car_frame(open_run):
+def test_export_writes_one_row_per_car_frame_and_the_detectors(open_run):
+    """The cars table is the long read (the classes the recorder logged per car included); the detectors table
+    has each detector's closed intervals, equal to the summary's."""
     from sandbox.io.export import export_tables
+    from sandbox.io.readback import read_car_frames
 
-    cars = export_tables(open_run.rrd)["cars"]
+    tables = export_tables(open_run.rrd)
+    cars = tables["cars"]
     n = sum(f[2].size for f in open_run.frames)
-    assert len(cars["id"]) == n and np.isfinite(cars["y_m"]).all() and len(cars["class"]) == n
+    assert len(cars["id"]) == n and np.isfinite(cars["y_m"]).all()
+    assert cars["class"] == [_class_of(i) for i in cars["id"]]
+    assert read_car_frames(open_run.rrd).vehicle_class.tolist() == cars["class"]
+    det = tables["detectors"]
+    for name, d in open_run.summary["detectors"].items():
+        rows = [i for i, v in enumerate(det["detector"]) if v == name]
+        assert [det["flow_veh_per_h"][i] for i in rows] == [iv["flow_veh_per_h"] for iv in d["intervals"]], name
+    mid = [det["density_veh_per_km"][i] for i, v in enumerate(det["detector"]) if v == "mid"]
+    assert mid == [iv["density_veh_per_km"] for iv in open_run.summary["detectors"]["mid"]["intervals"]]
 
 
 def test_inspect_reports_the_fleet_and_the_detectors(open_run, capsys):
