@@ -111,10 +111,16 @@ def default_times(rec: Recording) -> list[float]:
     """Snapshot times when none are given: before, during and after the scenario's first scheduled event
     (during = the recorded frame, between it and the next event at another time, that is furthest, in
     the leader's frame, both from the formation before it and from the formation at the end of that
-    interval); without events the start, 40 % of the way and the end."""
+    interval); without events the start, 40 % of the way and the end. On an open road, each of these moves
+    to the next frame with a car on the road (an empty road has no formation to draw)."""
     t = rec.t_s
     if not rec.scripted:
-        return [float(t[0]), float(t[int(0.4 * (rec.n_frames - 1))]), float(t[-1])]
+        picks = [0, int(0.4 * (rec.n_frames - 1)), rec.n_frames - 1]
+        if rec.fleet_changes:
+            occupied = np.flatnonzero(np.diff(rec.car_frames.offsets) > 0)
+            if occupied.size:
+                picks = sorted({int(occupied[min(np.searchsorted(occupied, k), occupied.size - 1)]) for k in picks})
+        return [float(t[k]) for k in picks]
     first = rec.scripted[0].at_s
     later = [e.at_s for e in rec.scripted if e.at_s > first]
     stop = later[0] if later else float(t[-1]) + 1.0
@@ -286,13 +292,19 @@ def _window(rec: Recording, k: int) -> _Window:
     """Frame ``k``'s window: the cars and the leader with a margin, the obstacles near them, the walls' width."""
     width = float(rec.properties.get("road_width_m", "nan"))
     gap = float(rec.properties.get("level_gap_m", "50"))
-    y = rec.y_m[k]
-    ly = float(rec.leader_y_m[k])
-    lo, hi = float(min(y.min(), ly)) - 0.4 * gap, float(max(y.max(), ly)) + 0.3 * gap
+    on = np.isfinite(rec.y_m[k])  # an open road: the cars on the road at that frame
+    y = rec.y_m[k][on]
+    ly = np.nan if rec.fleet_changes else float(rec.leader_y_m[k])  # an open road's heads have virtual leaders
+    ends = np.concatenate([y, [ly] if np.isfinite(ly) else []])
+    if not ends.size:  # an empty road: its first stretch
+        ends = np.array([0.0, gap])
+    lo, hi = float(ends.min()) - 0.4 * gap, float(ends.max()) + 0.3 * gap
     near = tuple(o for o in rec.obstacles if lo - gap <= o.y_m <= hi + gap)
     for o in near:
         lo, hi = min(lo, o.y_m - 0.2 * gap), max(hi, o.y_m + 0.2 * gap)
-    x = rec.x_m[k]
+    x = rec.x_m[k][on]
+    if not x.size:
+        x = np.array([0.0, width if np.isfinite(width) else 1.0])
     x0, x1 = _wall_x_range(rec, lo, hi, width)
     if np.isfinite(x0) and np.isfinite(x1) and x1 > x0:
         pad = 0.05 * (x1 - x0)
@@ -314,8 +326,11 @@ def _formation_panel(ax, rec: Recording, k: int, label_limit: int, sizes, win: _
 
     width = float(rec.properties.get("road_width_m", "nan"))
     t = float(rec.t_s[k])
-    x, y, lv = rec.x_m[k], rec.y_m[k], rec.levels[k]
-    ly = float(rec.leader_y_m[k])
+    on = np.flatnonzero(np.isfinite(rec.y_m[k]))  # an open road: only the cars on the road at that frame
+    x, y, lv = rec.x_m[k][on], rec.y_m[k][on], rec.levels[k][on]
+    ids = rec.ids[on]
+    sizes = tuple(np.asarray(a)[on] for a in sizes)
+    ly = np.nan if rec.fleet_changes else float(rec.leader_y_m[k])
     lo, hi = win.y_lo, win.y_hi
     boxes = [Rectangle((r[0], r[1]), r[2], r[3]) for r in car_rectangles(x, y, *sizes)]
     ax.add_collection(PatchCollection(boxes, facecolors=_level_colours(lv, scale), edgecolors="none", zorder=4,
@@ -323,11 +338,12 @@ def _formation_panel(ax, rec: Recording, k: int, label_limit: int, sizes, win: _
     seen = np.flatnonzero((y >= lo) & (y <= hi))
     step = max(1, -(-seen.size // max(label_limit, 1)))
     for i in seen[::step]:
-        ax.annotate(str(int(rec.ids[i])), (x[i], y[i]), xytext=(5, -3), textcoords="offset points", fontsize=7,
+        ax.annotate(str(int(ids[i])), (x[i], y[i]), xytext=(5, -3), textcoords="offset points", fontsize=7,
                     zorder=5, annotation_clip=True)
-    lx = float(np.mean(x))
-    ax.plot([lx], [ly], marker="^", color="k", ms=8, ls="none", zorder=5)
-    ax.annotate("leader", (lx, ly), xytext=(7, -3), textcoords="offset points", fontsize=8, zorder=5)
+    lx = float(np.mean(x)) if x.size else 0.0
+    if np.isfinite(ly):  # (an open road's heads follow virtual leaders: none is recorded)
+        ax.plot([lx], [ly], marker="^", color="k", ms=8, ls="none", zorder=5)
+        ax.annotate("leader", (lx, ly), xytext=(7, -3), textcoords="offset points", fontsize=8, zorder=5)
     any_obstacle = any_gone = False
     for o in win.obstacles:
         on = o.on_at(t)
