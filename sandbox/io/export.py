@@ -39,7 +39,8 @@ from sandbox.io.readback import Recording, read_recording
 from sandbox.io.rrd import RrdStore, arrow_column
 from sandbox.model.graphs import NodeLayout
 
-__all__ = ["FORMATS", "OPTIONAL_TABLES", "TABLES", "DETECTOR_MEASURES", "car_rows", "detector_rows", "encode_cars", "export_tables", "fcd_text", "sibling", "write_fcd",
+__all__ = ["DETECTOR_MEASURES", "FORMATS", "OPTIONAL_TABLES", "TABLES", "car_rows", "detector_rows", "encode_cars",
+           "export_tables", "fcd_text", "sibling", "write_fcd",
            "write_tables"]
 
 #: ``--format`` -> file suffix.

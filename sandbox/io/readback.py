@@ -55,7 +55,8 @@ from sandbox.model.metrics import TheoryErrors, theory_errors
 from sandbox.spec.scenario import EVENT_CLASSES, AddObstacle
 
 __all__ = ["CarFrames", "Event", "ObstacleSpan", "Recording", "RecordingError", "ScriptedEvent", "blueprint_views",
-           "NearMisses", "errors_over_time", "final_errors", "read_car_frames", "read_near_misses", "read_recording", "recorded_scenario", "salvage_length"]
+           "NearMisses", "errors_over_time", "final_errors", "read_car_frames", "read_near_misses", "read_recording",
+           "recorded_scenario", "salvage_length"]
 
 
 @dataclass(frozen=True)
@@ -680,7 +681,8 @@ def read_recording(path: str | Path) -> Recording:
         path=p, complete=not problems, problems=tuple(problems), properties=props, scenario_text=scenario_text,
         description=first_value(static, L.DESCRIPTION.column("text", "TextDocument")) or "",
         recording_id=src.entry.recording_id, app_id=src.entry.application_id, ids=cars.ids, tick=cars.tick,
-        t_s=cars.t_s, **wide, leader_y_m=leader_y, leader_vy_mps=leader_vy, logged_errors=_metrics(src, cars.tick), events=tuple(events), graph_changes=changes,
+        t_s=cars.t_s, **wide, leader_y_m=leader_y, leader_vy_mps=leader_vy, logged_errors=_metrics(src, cars.tick),
+        events=tuple(events), graph_changes=changes,
         edges=edges, summary=_summary(static), closed=closed, bytes_total=src.bytes_total, bytes_read=src.bytes_read,
         walls=_walls(src), obstacles=_obstacle_spans(src.table(L.TICK, L.OBSTACLES.query), spec),
         scripted=_scripted(spec, events, end_s), half_sizes_m=halves, car_frames=long_,

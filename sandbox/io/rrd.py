@@ -192,7 +192,8 @@ def columns_to_pandas(columns: dict):
     if importlib.util.find_spec("pandas") is None:  # pyarrow's to_pandas needs it: say so plainly
         raise ImportError("a DataFrame needs pandas (pip install pandas; it is in laneless's 'test' extra); "
                           "the numpy columns need nothing")
-    arrays = {k: pa.array(v if isinstance(v, np.ndarray) and v.dtype != object else list(v)) for k, v in columns.items()}
+    arrays = {k: pa.array(v if isinstance(v, np.ndarray) and v.dtype != object else list(v))
+              for k, v in columns.items()}
     return pa.table(arrays).to_pandas()
 
 
