@@ -236,7 +236,7 @@ def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: in
     ratio = max(min((w.y_hi - w.y_lo) / (w.x_hi - w.x_lo), MAX_ASPECT) for w in windows)  # panel height / width
     size = (3.4 * len(frames) + 1.2, 11.5) if long_ else (4.4 * len(frames), min(6.6, 3.5 * ratio + 1.8))
     fig, axes = plt.subplots(2 if long_ else 1, len(frames), figsize=size, squeeze=False, layout="constrained")
-    shown = sorted({int(v) for k in frames for v in rec.levels[k]})
+    shown = sorted({int(v) for k in frames for v in rec.frame_cars(k)[3]})
     scale = _level_scale(shown) if len(shown) > LEGEND_LEVELS else None
     drawn = _Drawn(set(), False, False)
     for j, (k, w) in enumerate(zip(frames, windows)):
@@ -292,8 +292,7 @@ def _window(rec: Recording, k: int) -> _Window:
     """Frame ``k``'s window: the cars and the leader with a margin, the obstacles near them, the walls' width."""
     width = float(rec.properties.get("road_width_m", "nan"))
     gap = float(rec.properties.get("level_gap_m", "50"))
-    on = np.isfinite(rec.y_m[k])  # an open road: the cars on the road at that frame
-    y = rec.y_m[k][on]
+    _, x, y, _ = rec.frame_cars(k)  # an open road: the cars on the road at that frame
     ly = np.nan if rec.fleet_changes else float(rec.leader_y_m[k])  # an open road's heads have virtual leaders
     ends = np.concatenate([y, [ly] if np.isfinite(ly) else []])
     if not ends.size:  # an empty road: its first stretch
@@ -302,7 +301,6 @@ def _window(rec: Recording, k: int) -> _Window:
     near = tuple(o for o in rec.obstacles if lo - gap <= o.y_m <= hi + gap)
     for o in near:
         lo, hi = min(lo, o.y_m - 0.2 * gap), max(hi, o.y_m + 0.2 * gap)
-    x = rec.x_m[k][on]
     if not x.size:
         x = np.array([0.0, width if np.isfinite(width) else 1.0])
     x0, x1 = _wall_x_range(rec, lo, hi, width)
@@ -326,8 +324,7 @@ def _formation_panel(ax, rec: Recording, k: int, label_limit: int, sizes, win: _
 
     width = float(rec.properties.get("road_width_m", "nan"))
     t = float(rec.t_s[k])
-    on = np.flatnonzero(np.isfinite(rec.y_m[k]))  # an open road: only the cars on the road at that frame
-    x, y, lv = rec.x_m[k][on], rec.y_m[k][on], rec.levels[k][on]
+    on, x, y, lv = rec.frame_cars(k)  # an open road: only the cars on the road at that frame
     ids = rec.ids[on]
     sizes = tuple(np.asarray(a)[on] for a in sizes)
     ly = np.nan if rec.fleet_changes else float(rec.leader_y_m[k])
@@ -445,19 +442,23 @@ _STYLES = ("-", "--", ":", "-.")
 
 
 def _lines(ax, rec: Recording, values: np.ndarray, cols: np.ndarray, label: bool = True):
-    """One line per car: colour = its level at the end, line style = its rank within that level; past
-    :data:`LEGEND_CARS` cars, solid lines coloured on a level scale (returned, for a colour bar) and no
-    legend entries."""
+    """One line per car: colour = its level at the end (of its time on the road), line style = its rank
+    within that level; past :data:`LEGEND_CARS` cars, solid lines coloured on a level scale (returned, for a
+    colour bar) and no legend entries. ``values`` are the chosen cars' columns, (frames, len(cols)), in
+    ``cols`` order (:meth:`sandbox.io.readback.Recording.car_series`)."""
     seen: dict[int, int] = {}
-    end = [int(rec.levels[-1][c]) if rec.n_frames else 1 for c in cols]
+    levels = rec.car_series("levels", cols)
+    present = np.isfinite(values)
+    last = [int(np.flatnonzero(present[:, j])[-1]) if present[:, j].any() else -1 for j in range(len(cols))]
+    end = [int(levels[k, j]) if rec.n_frames else 1 for j, k in enumerate(last)]
     scale = _level_scale(end) if len(cols) > LEGEND_CARS else None
-    for c, lv in zip(cols, end):
+    for j, (c, lv) in enumerate(zip(cols, end)):
         rank = seen.get(lv, 0)
         seen[lv] = rank + 1
         if scale is not None:
-            ax.plot(rec.t_s, values[:, c], "-", color=_level_colours([lv], scale)[0], lw=1.0)
+            ax.plot(rec.t_s, values[:, j], "-", color=_level_colours([lv], scale)[0], lw=1.0)
             continue
-        ax.plot(rec.t_s, values[:, c], _STYLES[rank % len(_STYLES)], color=_colour(lv), lw=1.3,
+        ax.plot(rec.t_s, values[:, j], _STYLES[rank % len(_STYLES)], color=_colour(lv), lw=1.3,
                 label=f"car {int(rec.ids[c])} (level {lv})" if label else None)
     return scale
 
@@ -530,8 +531,9 @@ def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
     cols = pick_cars(rec, cars)
     fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
     _event_marks(ax, rec)
-    scale = _lines(ax, rec, rec.x_m, cols)
-    _floor_axis(ax, rec.x_m[:, cols])
+    x = rec.car_series("x_m", cols)
+    scale = _lines(ax, rec, x, cols)
+    _floor_axis(ax, x)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("x (lateral) [m]")
     ax.set_title(f"{_title(rec)}: x-coordinates" + _thinned(rec, cols))
@@ -578,14 +580,16 @@ def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording |
     fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
     _event_marks(ax, rec)
     ax.plot(rec.t_s, rec.leader_vy_mps, color="0.55", lw=2.4, alpha=0.6, zorder=1, label="leader v0 (this run)")
-    scale = _lines(ax, rec, rec.vy_mps, cols)
-    _floor_axis(ax, np.concatenate([rec.vy_mps[:, cols].ravel(), np.asarray(rec.leader_vy_mps, dtype=float)]))
+    vy = rec.car_series("vy_mps", cols)
+    scale = _lines(ax, rec, vy, cols)
+    _floor_axis(ax, np.concatenate([vy.ravel(), np.asarray(rec.leader_vy_mps, dtype=float)]))
     if reference is not None:
         drawn = 0
         for c in cols:
             hit = np.flatnonzero(reference.ids == rec.ids[c])
             if hit.size:
-                ax.plot(reference.t_s, reference.vy_mps[:, hit[0]], color="k", lw=1.1, ls=(0, (5, 3)), zorder=6)
+                ax.plot(reference.t_s, reference.car_series("vy_mps", hit[:1])[:, 0], color="k", lw=1.1,
+                        ls=(0, (5, 3)), zorder=6)
                 drawn += 1
         ax.plot([], [], color="k", lw=1.1, ls=(0, (5, 3)),
                 label=f"{_reference_label(reference, rec)}: the same {drawn} cars")
@@ -596,7 +600,20 @@ def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording |
 
 
 def errors_against_time(rec: Recording, out: Path) -> Path:
+    """The theory's largest errors per frame, recomputed from the recorded state (log scale). On an open road
+    there is no one platoon behind one leader to measure them against: the plot says so (as ``laneless run``
+    and ``inspect`` do) instead of computing them, and builds no frames x ids matrix."""
     plt = pyplot()
+    if rec.fleet_changes:
+        fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
+        ax.text(0.5, 0.5, "spacing errors: not computed: the fleet changes (open road)\n"
+                "(each component behind its head is the paper's system; see the space-time diagram)",
+                transform=ax.transAxes, ha="center", va="center", fontsize=11, color="0.25")
+        ax.set_axis_off()
+        ax.set_title(f"{_title(rec)}: spacing errors (Theorems 3.1, 4.1)")
+        save_figure(fig, out, dpi=110)
+        plt.close(fig)
+        return out
     err = errors_over_time(rec)
     fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
     _event_marks(ax, rec)

@@ -327,6 +327,37 @@ class Recording:
     """The fleet changed during the run (an open road: the ids on the timeline, not static): the wide
     matrices are built from :attr:`car_frames` on first use."""
 
+    def frame_cars(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The cars on the road at frame ``k``: their columns in :attr:`ids`, x, y and levels (every car of a
+        closed platoon; on an open road, from the long table's rows of that frame, no wide matrix built)."""
+        if not self.fleet_changes or self.wide_built:
+            on = np.flatnonzero(np.isfinite(self.y_m[k]))
+            return on, self.x_m[k][on], self.y_m[k][on], self.levels[k][on]
+        cf = self.car_frames
+        rows = cf.rows_of_frame(k)
+        return np.searchsorted(self.ids, cf.id[rows]), cf.x_m[rows], cf.y_m[rows], cf.level[rows]
+
+    def car_series(self, field: str, cols) -> np.ndarray:
+        """The (frames, len(cols)) matrix of ``field`` (``x_m``, ``y_m``, ``vx_mps``, ``vy_mps``, ``levels`` or a
+        target) for the cars at columns ``cols`` of :attr:`ids`: the wide matrix's columns, but on an open road
+        whose matrices are not built, made from those cars' rows of the long table alone (NaN, levels 0, while
+        a car is not on the road), so that a plot of 24 cars does not build frames x every id."""
+        cols = np.asarray(cols, dtype=np.int64)
+        if not self.fleet_changes or self.__dict__.get(f"_{field}_value") is not _LAZY:
+            full = getattr(self, field)
+            return full[:, cols] if full is not None else np.full((self.n_frames, cols.size), np.nan)
+        cf = self.car_frames
+        values = cf.level if field == "levels" else (cf.targets or {}).get(field) if field in L.CAR_TARGETS \
+            else getattr(cf, field)
+        integer = field == "levels"
+        out = np.full((self.n_frames, cols.size), 0 if integer else np.nan, dtype=np.int64 if integer else float)
+        if values is None:
+            return out
+        for j, c in enumerate(cols.tolist()):
+            rows = cf.car_rows(int(self.ids[c]))
+            out[cf.frame[rows], j] = values[rows]
+        return out
+
     @property
     def wide_built(self) -> bool:
         """Whether any (frames, ids) matrix is in memory (always for a closed platoon; on an open road only

@@ -290,3 +290,19 @@ def test_on_a_ring_the_position_is_modulo_the_length_and_lines_break_at_the_wrap
         assert (st.car_id == cid).sum() == t.size - 1 - wraps
     straight = space_time_segments(rec)  # read as a straight road: one unbroken line each
     assert len(straight.segments) == 2 * (t.size - 1)
+
+
+def test_every_figure_of_an_open_road_reads_the_long_table(open_run, tmp_path, drawn):
+    """``laneless figures`` of an open road draws every PNG without building a frames x every-id matrix (the
+    formation from each frame's rows, the time plots from the chosen cars' rows), and its formation panels
+    show frames with cars on the road."""
+    pytest.importorskip("matplotlib")
+    from sandbox.io.figures import FIGURES, default_times, write_all
+    from sandbox.io.readback import read_recording
+
+    rec = read_recording(open_run.rrd)
+    paths = write_all(rec, tmp_path)
+    assert [p.stem for p in paths] == list(FIGURES) and not rec.wide_built
+    cf = rec.car_frames
+    assert all(cf.rows_of_frame(rec.frame_at(t)).stop > cf.rows_of_frame(rec.frame_at(t)).start
+               for t in default_times(rec))
