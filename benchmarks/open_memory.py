@@ -14,9 +14,10 @@ monitors (an open road has none). About 20,000 cars pass through; each spends ab
 Measured, each read in a fresh child process (so that one read's memory does not hide in the other's):
 
 * the recording's size on disk;
+* opening the file alone (rerun's own store of the recording, which any read needs): wall time, peak RSS;
 * ``read_car_frames`` (the long format: one row per recorded car-frame): wall time, peak RSS of the
-  child, its RSS after the imports and after opening the file (rerun's own store of the recording, which
-  any read needs), and the long table's bytes;
+  child and the long table's bytes; in another child, the peak of the Python/numpy allocations
+  (tracemalloc, which slows the read, so that child is not timed; arrow's and rerun's memory is not in it);
 * ``read_recording`` (what ``inspect``, ``export`` and ``figures`` read; on an open road it holds the long
   table, and builds the wide matrices only when asked): wall time and peak RSS;
 * the wide read's size, computed, not run: frames x ids x 8 bytes x 9 float columns (x, y, vx, vy, level
@@ -78,12 +79,13 @@ t0 = time.perf_counter()
 if what == "open":
     RrdStore(path)
     out = {}
-elif what == "long":
-    tracemalloc.start()
+elif what in ("long", "long_traced"):
+    if what == "long_traced":  # the Python/numpy allocations' peak (tracemalloc slows the read: not timed)
+        tracemalloc.start()
     cf = readback.read_car_frames(path)
-    _, peak = tracemalloc.get_traced_memory()
-    out = {"rows": len(cf), "ids": int(cf.ids.size), "frames": int(cf.frame_tick.size), "nbytes": cf.nbytes,
-           "numpy_peak_mb": peak / 2**20}
+    out = {"rows": len(cf), "ids": int(cf.ids.size), "frames": int(cf.frame_tick.size), "nbytes": cf.nbytes}
+    if what == "long_traced":
+        out["numpy_peak_mb"] = tracemalloc.get_traced_memory()[1] / 2**20
 else:
     rec = readback.read_recording(path)
     out = {"rows": len(rec.car_frames), "ids": rec.n_cars, "frames": rec.n_frames}
@@ -133,7 +135,8 @@ def main(argv=None) -> int:
     if args.rerun or not args.recording.exists():
         args.recording.parent.mkdir(parents=True, exist_ok=True)
         run = make_recording(args.recording, args.duration)
-    opened, long_, full = (child(w, args.recording) for w in ("open", "long", "recording"))
+    opened, long_, traced, full = (child(w, args.recording) for w in ("open", "long", "long_traced", "recording"))
+    long_["numpy_peak_mb"] = traced["numpy_peak_mb"]
     frames, ids = long_["frames"], long_["ids"]
     wide_bytes = frames * ids * 8 * WIDE_COLUMNS
     out = {"recording": str(args.recording), "file_mb": args.recording.stat().st_size / 2**20,
