@@ -38,7 +38,8 @@ def fleet_from_recording(rec) -> dict:
     last = cf.id[cf.rows_of_frame(cf.n_frames - 1)] if cf.n_frames else cf.id[:0]
     first = cf.id[cf.rows_of_frame(0)] if cf.n_frames else cf.id[:0]
     return {"ids": int(cf.ids.size), "car_frames": len(cf), "on_road_at_first_frame": int(first.size),
-            "on_road_at_last_frame": int(last.size), "gone_by_last_frame": int(cf.ids.size - np.unique(last).size)}
+            "on_road_at_last_frame": int(last.size), "gone_by_last_frame": int(cf.ids.size - np.unique(last).size),
+            "unnamed_car_frames": cf.unnamed}
 
 
 def _detectors_from_recording(path) -> dict:
@@ -231,7 +232,9 @@ def run(args) -> int:
         print(f"fleet: {fleet['entered']} entered, {fleet['left']} left, {fleet['on_road_at_end']} on the road at "
               f"the end (open road{exit_}; {fleet['source']})")
         print(f"  recorded: {rc['ids']} car ids, {rc['car_frames']} car-frames, {rc['on_road_at_last_frame']} on "
-              "the road at the last frame")
+              "the road at the last frame" + (f"; {rc['unnamed_car_frames']} car-frames without their ids (the "
+                                              "file was cut before they reached it)" if rc["unnamed_car_frames"]
+                                              else ""))
         for d in r.get("demand", ()):
             print(f"  demand[{d['source']}]: {d['demanded']} demanded, {d['inserted']} inserted, "
                   f"{d['waiting']} waiting, longest wait {d['max_wait_s']:.3g} s")

@@ -138,6 +138,9 @@ class CarFrames:
     frame_t_s: np.ndarray
     offsets: np.ndarray
     """(frames + 1,) row offsets of the frames."""
+    unnamed: int = 0
+    """Car-frames the file holds without the ids they belong to, left out: a file cut short after a frame's
+    state reached it but before the fleet change's ids did (the recorder logs them in separate messages)."""
 
     def __len__(self) -> int:
         return int(self.id.shape[0])
@@ -271,9 +274,13 @@ class _Lazy:
         obj.__dict__[self.slot] = value
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Recording:
     """A laneless recording read back: per-frame arrays are (frames, cars)."""
+
+    def __repr__(self) -> str:  # short, and it builds no wide matrix (the dataclass's would, on an open road)
+        return (f"Recording({str(self.path)!r}, {self.n_frames} frames, {self.n_cars} cars, "
+                f"{'complete' if self.complete else 'incomplete'}, fleet_changes={self.fleet_changes})")
 
     path: Path
     complete: bool
@@ -590,7 +597,8 @@ def _long_cars(src: RrdStore, static) -> CarFrames:
         classes = classes[order]
     counts = np.bincount(cols["frame"], minlength=rows.size)
     return CarFrames(**cols, targets=targets or None, vehicle_class=classes if seen_cls else None,
-                     frame_tick=frame_tick, frame_t_s=frame_t_s, offsets=np.r_[0, np.cumsum(counts)].astype(np.int64))
+                     frame_tick=frame_tick, frame_t_s=frame_t_s, offsets=np.r_[0, np.cumsum(counts)].astype(np.int64),
+                     unnamed=int((~keep).sum()))
 
 
 def read_car_frames(path: str | Path) -> CarFrames:

@@ -306,3 +306,27 @@ def test_every_figure_of_an_open_road_reads_the_long_table(open_run, tmp_path, d
     cf = rec.car_frames
     assert all(cf.rows_of_frame(rec.frame_at(t)).stop > cf.rows_of_frame(rec.frame_at(t)).start
                for t in default_times(rec))
+
+
+def test_inspect_of_an_open_road_cut_short_counts_the_recorded_frames(open_run, tmp_path, capsys):
+    """Without the run summary (a file cut short), inspect reports the fleet from the frames it holds: every
+    car-frame the recorder was given up to the last readable frame is read or counted as unnamed (its state
+    reached the file before its fleet change's ids), the ids read are the recorder's, and the counts are theirs."""
+    from sandbox.io.readback import read_car_frames
+
+    data = open_run.rrd.read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(data[: len(data) // 2])
+    capsys.readouterr()
+    assert main(["inspect", str(cut), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    fleet = r["fleet"]
+    assert not r["complete"] and fleet["source"].startswith("recorded frames")
+    held = [f for f in open_run.frames if f[0] <= r["last_tick"]]
+    seen = set(np.concatenate([f[2] for f in held]).tolist())
+    cf = read_car_frames(cut)
+    assert len(cf) + cf.unnamed == sum(f[2].size for f in held) and cf.n_frames == len(held)
+    assert set(cf.ids.tolist()) <= seen and 0 < fleet["entered"] == cf.ids.size < open_run.summary["fleet"]["entered"]
+    last = cf.id[cf.rows_of_frame(cf.n_frames - 1)]
+    assert fleet["on_road_at_end"] == last.size and fleet["left"] == cf.ids.size - last.size
+    assert fleet["recorded"]["unnamed_car_frames"] == cf.unnamed
