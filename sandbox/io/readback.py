@@ -537,10 +537,6 @@ def _long_cars(src: RrdStore, static) -> CarFrames:
     frame_tick = np.asarray(tb.column(L.TICK).to_numpy(), dtype=np.int64)[rows]
     frame_t_s = np.asarray(tb.column(L.SIM_TIME).cast("int64").to_numpy(), dtype=np.float64)[rows] / 1e9
 
-    def every(name: str) -> np.ndarray:
-        c = arrow_column(tb, L.CARS.column(name))
-        return arrow_flat(c, rows) if c is not None else np.full(total, np.nan)
-
     def on_change(column_name: str, dtype, fill, static_values=None, width: int = 1):
         """Per car-frame values of a component logged when it changes (or static): ``fill`` where the latest
         logging does not match the frame's cars in number."""
@@ -563,6 +559,16 @@ def _long_cars(src: RrdStore, static) -> CarFrames:
             vals = vals.reshape(-1, width) if width > 1 else vals
         out[np.repeat(match, n_rows)] = vals
         return out, bool(match.any())
+
+    def every(name: str) -> np.ndarray:
+        """A component logged with the positions every frame (the state): flattened as it is, or, when some
+        frame's batch does not match the positions' (a file cut inside a chunk), frame by frame."""
+        c = arrow_column(tb, L.CARS.column(name))
+        if c is None:
+            return np.full(total, np.nan)
+        if np.array_equal(arrow_lengths(c, rows), n_rows):
+            return arrow_flat(c, rows)
+        return on_change(L.CARS.column(name), np.float64, np.nan)[0]
 
     static_ids_v = first_value(static, L.CARS.column(L.CAR_ID))
     static_ids = (np.asarray(static.column(L.CARS.column(L.CAR_ID))[0].as_py(), dtype=np.int64)
