@@ -9,7 +9,7 @@ from typing import Any
 from sandbox.io.checker import Checker, fmt_number, show_value
 from sandbox.io.schema import CAR, LAWS, LEADER, OBSTACLE_WEIGHT, ROAD, SCENARIO, SENSING, TIME
 from sandbox.io.validation.cars import explicit_cars, formation
-from sandbox.io.validation.events import events, obstacles
+from sandbox.io.validation.events import OpenRoadIds, events, obstacles
 from sandbox.io.validation.expect import expect
 from sandbox.io.validation.geometry import check_geometry, road_walls
 from sandbox.io.validation.graphs import graphs, impulses
@@ -17,6 +17,7 @@ from sandbox.io.validation.keyed import fields, read_keys
 from sandbox.io.validation.laws_model import law_model
 from sandbox.io.validation.open_road import check_entry_slots, check_open_road, demand, detectors
 from sandbox.io.validation.places import check_places
+from sandbox.io.validation.ring import check_ring, ring_road
 from sandbox.io.validation.stability import check_stability
 from sandbox.io.validation.vehicles import check_class_names, class_table, read_class
 from sandbox.io.validation.warnings import scenario_warnings
@@ -86,7 +87,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         chk.fail("time.duration_s", f"must be at least one control period dt_s={fmt_number(dt_s)} (got {show_value(duration_s)})")
 
     r = chk.keys(top.get("road"), "road", ROAD)
-    road = read_keys(chk, r, ROAD, "road")
+    road = ring_road(read_keys(chk, r, ROAD, "road"), chk)
     width_m, boundary = road["width_m"], road["boundary"]
 
     car = fields(read_keys(chk, chk.keys(top.get("car"), "car", CAR), CAR, "car",
@@ -173,6 +174,8 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     obst = obstacles(top["obstacles"], chk) if "obstacles" in top else []
     level_ids = formation_car_ids(form.levels, form.per_level) if form is not None else None
     ids = {i for row in level_ids for i in row} if level_ids is not None else {c.id for c in cars}
+    if road["length_m"] is not None:  # an open road: events may name the cars that will enter
+        ids = OpenRoadIds(ids)
     evs, dropped = events(top["events"], chk, duration_s, ids, level_ids, obst) if "events" in top else ([], [])
     n_obst = len(obst) + sum(1 for e in (top.get("events") or []) if isinstance(e, dict)
                              and e.get("action") == "add_obstacle")
@@ -208,6 +211,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         vehicle_classes=tuple(classes.values()) if named or "vehicle_classes" in top else (),
     )
     check_open_road(scn, chk)
+    check_ring(scn, chk)
     check_geometry(scn, chk)
     if not chk.problems:
         check_places(scn, chk)
