@@ -633,16 +633,18 @@ def errors_against_time(rec: Recording, out: Path) -> Path:
 
 
 def ring_length(rec: Recording) -> float | None:
-    """The ring's length [m] when the recorded scenario's road is a ring (``road.shape: ring``), else None:
-    from the scenario the recording holds (parsed again), or its ``road_shape`` / ``road_length_m`` properties."""
+    """The ring's length [m] when the recorded road is a ring (``road.shape: ring``, docs/rings.md), else None:
+    the recording's ``ring_length_m`` property (the recorder writes it on a ring), else the scenario the
+    recording holds, parsed again (``road.shape``, ``road.ring_length_m`` or ``road.length_m``)."""
+    prop = rec.properties.get("ring_length_m")
+    if prop:
+        return float(prop) if float(prop) > 0 else None
     from sandbox.io.readback import recorded_scenario
 
-    spec = recorded_scenario(rec)
-    road = getattr(spec, "road", None)
-    shape = getattr(road, "shape", None) if road is not None else rec.properties.get("road_shape")
-    if (shape or "straight") != "ring":
+    road = getattr(recorded_scenario(rec), "road", None)
+    if road is None or getattr(road, "shape", "straight") != "ring":
         return None
-    length = getattr(road, "length_m", None) if road is not None else rec.properties.get("road_length_m")
+    length = getattr(road, "ring_length_m", None) or getattr(road, "length_m", None)
     return float(length) if length is not None and float(length) > 0 else None
 
 

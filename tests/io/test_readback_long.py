@@ -263,24 +263,29 @@ def test_the_space_time_diagram_draws_each_car_through_its_recorded_points(open_
     assert np.array_equal(mine[:, 0], pts[:-1]) and np.array_equal(mine[:, 1], pts[1:])
 
 
-def test_on_a_ring_the_position_is_modulo_the_length_and_lines_break_at_the_wrap():
-    """A synthetic ring of 100 m: two cars at 10 m/s; every vertex lies in [0, 100), no segment jumps across
-    the plot, and each car's line breaks once per lap."""
-    from sandbox.io.figures import space_time_segments
+def _ring_recording(y: np.ndarray, t: np.ndarray):
+    """A synthetic ring recording of 100 m (``ring_length_m``, as the recorder writes on a ring), y given."""
     from sandbox.io.readback import Recording
 
-    t = np.arange(0.0, 25.0, 1.0)
-    y = np.column_stack((10.0 * t, 10.0 * t + 50.0))  # arc length, never wrapped by the recorder
     z = np.zeros_like(y)
-    rec = Recording(path=Path("/nonexistent/ring.rrd"), complete=True, problems=(),
-                    properties={"scenario": "ring", "seed": "1", "road_shape": "ring", "road_length_m": "100"},
-                    scenario_text="", description="", recording_id="r", app_id="a", ids=np.array([1, 2]),
-                    tick=np.arange(t.size), t_s=t, x_m=z + 2.0, y_m=y, vx_mps=z, vy_mps=z + 10.0,
-                    levels=np.ones(y.shape, dtype=np.int64), leader_y_m=np.full(t.size, np.nan),
-                    leader_vy_mps=np.full(t.size, np.nan), x_f=None, g_y_m=None, g_x_m=None, left_x_m=None,
-                    logged_errors={}, events=(), graph_changes={})
-    from sandbox.io.figures import ring_length
+    return Recording(path=Path("/nonexistent/ring.rrd"), complete=True, problems=(),
+                     properties={"scenario": "ring", "seed": "1", "ring_length_m": "100.0"},
+                     scenario_text="", description="", recording_id="r", app_id="a", ids=np.array([1, 2]),
+                     tick=np.arange(t.size), t_s=t, x_m=z + 2.0, y_m=y, vx_mps=z, vy_mps=z + 10.0,
+                     levels=np.ones(y.shape, dtype=np.int64), leader_y_m=np.full(t.size, np.nan),
+                     leader_vy_mps=np.full(t.size, np.nan), x_f=None, g_y_m=None, g_x_m=None, left_x_m=None,
+                     logged_errors={}, events=(), graph_changes={})
 
+
+def test_on_a_ring_the_position_is_modulo_the_length_and_lines_break_at_the_wrap():
+    """A synthetic ring of 100 m: two cars at 10 m/s; every vertex lies in [0, 100), no segment jumps across
+    the plot, and each car's line breaks once per lap, whether y is recorded wrapped (as the ring's recorder
+    writes it, in [0, L)) or as the arc length travelled."""
+    from sandbox.io.figures import ring_length, space_time_segments
+
+    t = np.arange(0.0, 25.0, 1.0)
+    travelled = np.column_stack((10.0 * t, 10.0 * t + 50.0))
+    rec = _ring_recording(travelled, t)
     assert ring_length(rec) == 100.0
     st = space_time_segments(rec, 100.0)
     assert st.segments[..., 1].min() >= 0 and st.segments[..., 1].max() < 100
@@ -288,6 +293,9 @@ def test_on_a_ring_the_position_is_modulo_the_length_and_lines_break_at_the_wrap
     laps = {1: 2, 2: 2}  # car 1 wraps at t = 10, 20; car 2 at t = 5, 15
     for cid, wraps in laps.items():
         assert (st.car_id == cid).sum() == t.size - 1 - wraps
+    wrapped = _ring_recording(np.mod(travelled, 100.0), t)
+    assert wrapped.car_frames.y_m.max() < 100
+    assert np.array_equal(space_time_segments(wrapped, ring_length(wrapped)).segments, st.segments)
     straight = space_time_segments(rec)  # read as a straight road: one unbroken line each
     assert len(straight.segments) == 2 * (t.size - 1)
 
