@@ -244,7 +244,7 @@ def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: in
         if long_:
             _formation_panel(axes[1][j], rec, k, label_limit, sizes, w.zoom(float(rec.properties.get(
                 "level_gap_m", "50"))), scale)
-    handles = _formation_legend(drawn, levels=scale is None)
+    handles = _formation_legend(drawn, levels=scale is None, leader=not rec.fleet_changes)
     if scale is not None:
         _level_colour_bar(fig, axes.ravel().tolist(), scale)
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6), fontsize=8, frameon=False)
@@ -422,13 +422,14 @@ def _draw_obstacle(ax, o, t: float, on: bool, inward: bool) -> None:
                 bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85))
 
 
-def _formation_legend(drawn: _Drawn, levels: bool = True) -> list:
+def _formation_legend(drawn: _Drawn, levels: bool = True, leader: bool = True) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     handles = [Patch(color=_colour(v), label=f"level {v}" if v >= 1 else "no path to the leader")
                for v in sorted(drawn.levels)] if levels else []
-    handles.append(Line2D([], [], marker="^", color="k", ls="none", label="leader (travel up)"))
+    if leader:  # (an open road's heads follow virtual leaders, which are not drawn)
+        handles.append(Line2D([], [], marker="^", color="k", ls="none", label="leader (travel up)"))
     handles.append(Line2D([], [], color="0.4", lw=2, label="walls"))
     if drawn.obstacle:
         handles.append(Patch(facecolor="0.15", edgecolor="0.15", label="obstacle on the road"))
