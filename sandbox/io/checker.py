@@ -295,9 +295,9 @@ class Checker:
                 shown = f"{path}.{cut_key(key)}" if path else cut_key(key)
                 self.fail(sub, f"unknown key (allowed: {', '.join(allowed)}){did_you_mean(key, allowed)}", shown=shown)
         for key in required:
-            if key not in data:
+            if data.get(key) is None:  # a required key given as null (``laws: ~``) is as missing
                 sub = f"{path}.{key}" if path else key
-                self.fail(sub, "missing (required)")
+                self.fail(sub, "missing (required)" if key not in data else "missing (required; got null)")
         return data
 
     def keys(self, data: Any, path: str, spec: Keys) -> dict:

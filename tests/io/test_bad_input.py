@@ -24,6 +24,7 @@ import json
 import math
 import os
 import signal
+from pathlib import Path
 
 import pytest
 
@@ -304,3 +305,14 @@ def test_more_road_than_supported_is_refused(change, problem):
     with pytest.raises(ScenarioError) as err:
         parse_scenario(_text(data), "gen.yaml")
     assert err.value.problems[0].startswith(problem), err.value.problems
+
+
+@pytest.mark.parametrize("section", ["laws", "road", "time"])
+def test_a_required_section_given_as_null_is_missing(section):
+    """Found by scripts/fuzz.py --seed 2 (case 1031): ``--set laws=~`` passed the required-key check and the
+    geometry check divided by a None g_m (a traceback)."""
+    from sandbox.io.scenario import load_scenario as load
+
+    with pytest.raises(ScenarioError) as err:
+        load(Path("scenarios/quick_convoy.yaml"), [f"{section}=~"])
+    assert f"{section}: missing (required; got null)" in "\n".join(err.value.problems)
