@@ -73,7 +73,7 @@ BASE = COLLIDE.read_text().split("expect:")[0]
     ("{quick: {collisions: 0}}", "expect.quick.duration_s: missing (required)"),
     ("{quick: {duration_s: 0}}", "expect.quick.duration_s: must be > 0 (got 0)"),
     ("{quick: {duration_s: 1, quick: {}}}", "expect.quick.quick: unknown key"),
-    ("{min_gap: 1}", "expect.min_gap: unknown key (allowed: status, collisions, cars_off_road, min_gap_m,"),
+    ("{min_gap: 1}", "expect.min_gap: unknown key (allowed: status, collisions, cars_off_road, cars_without_head, min_gap_m,"),
     ("[1, 2]", "expect: must be a mapping of expectations (got [1, 2])"),
 ])
 def test_expect_key_is_strict(expect, problem):
