@@ -242,6 +242,14 @@ def test_analyze_answers_for_every_scenario(path):
         assert rep["fleet"] == "initial" and rep["cars"] == len(rep["components"]) == 0  # open_road starts empty
         assert rep["predicted_level_spacing_m"] == 20.0 and rep["stable"] is True
         return
+    if "ring" in rep:  # a ring: no leader, no levels; the ring's own verdict (docs/theory.md#the-ring)
+        ring = rep["ring"]
+        law = ring.get("consensus") or ring["idm"]
+        assert {"stable", "rate_per_s"} <= set(law["continuous"]) and {"stable", "rate_per_s"} <= set(law["per_tick"])
+        if "consensus" in ring and law["ahead_weights"] == [law["W"]]:  # single file: cot(pi/N) < b sqrt(2W/k)
+            n, b, k, W = law["cars"], law["b"], law["k"], law["W"]
+            assert law["continuous"]["stable"] == (1 / math.tan(math.pi / n) < b * math.sqrt(2 * W / k))
+        return
     for axis in ("y", "x"):
         d = rep[axis]
         assert set(d) >= {"stable", "margin", "laplacian_eigenvalues", "assumptions"}
