@@ -9,6 +9,12 @@ The wave (:func:`wave_speed_mps`): at every sample, where along the ring the slo
 round the loop and fitted with a straight line in time (least squares), its slope is the jam's speed
 against the ground: negative when the wave runs backwards, as on every real road (Sugiyama et al. 2008:
 about -20 km/h).
+
+The live ring theory's helpers (:mod:`sandbox.run.ring_monitor`): :func:`circulant_weights` recognises a
+sensed car graph that is a circulant (every car follows the same cars ahead, in the ring's order, with the
+same weights), whose modes have the closed form of :func:`sandbox.model.ring.ring_eigenvalues` (no dense
+eigenvalue solve); :func:`idm_first_unstable_cars` is
+:func:`sandbox.model.ring.idm_ring_critical_cars` for given partials, vectorised over the car counts.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import numpy as np
 
 from sandbox.model.metrics import TheoryErrors
 
-__all__ = ["arc_gaps", "ring_errors", "wave_speed_mps"]
+__all__ = ["arc_gaps", "circulant_weights", "idm_first_unstable_cars", "ring_errors", "wave_speed_mps"]
 
 
 def arc_gaps(y: np.ndarray, length_m: float) -> np.ndarray:
@@ -60,3 +66,60 @@ def wave_speed_mps(t_s: np.ndarray, y_slowest_m: np.ndarray, length_m: float) ->
     y = np.unwrap(np.asarray(y_slowest_m, dtype=float), period=length_m)
     slope, _ = np.polyfit(t - t.mean(), y, 1)
     return float(slope)
+
+
+def circulant_weights(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, y: np.ndarray, n: int,
+                      rtol: float = 1e-12) -> np.ndarray | None:
+    """The in-weights ``w_r`` on the cars ``r = 1..m`` ahead when the car graph (``src -> tgt`` car indices, the
+    ghosts already mapped to their cars) is a circulant in the ring's order (by ``y``): every car has exactly
+    the in-edges from the ``m`` cars ahead of it, with the same weight on the r-th ahead for every car. None
+    when it is not (a car sees fewer or more, or other weights), or with no edges."""
+    src, tgt, w = (np.asarray(a) for a in (src, tgt, w))
+    if n < 2 or src.shape[0] == 0 or src.shape[0] % n:
+        return None
+    m = src.shape[0] // n
+    if m >= n:
+        return None
+    pos = np.empty(n, dtype=np.int64)
+    pos[np.argsort(y, kind="stable")] = np.arange(n)
+    r = (pos[src] - pos[tgt]) % n
+    if np.any(r == 0) or np.any(np.bincount(tgt, minlength=n) != m):
+        return None
+    order = np.lexsort((r, tgt))
+    r, w = r[order].reshape(n, m), w[order].reshape(n, m)
+    if not np.all(r == np.arange(1, m + 1)):
+        return None
+    if not np.allclose(w, w[0], rtol=rtol, atol=0.0):
+        return None
+    return w[0].astype(float)
+
+
+def idm_first_unstable_cars(f_s: float, f_dv: float, f_v: float, dt_s: float | None = None, substeps: int = 1,
+                            n_max: int = 2000) -> int | None:
+    """The smallest ring (car count ``2..n_max``) on which IDM with these partials is unstable, as
+    :func:`sandbox.model.ring.idm_ring_critical_cars` (per tick with ``dt_s``, else continuous), None when none
+    is. A mode and its conjugate have the same rate, so only ``j <= n/2`` are evaluated, in blocks of car
+    counts (an unstable ring is found in the first blocks)."""
+    from sandbox.model.ring import _continuous_rates, _tick_rates  # the ring theory's own per-mode rates
+
+    if dt_s is None:
+        common = f_v
+    else:
+        common = math.log(abs(1 + f_v * dt_s)) / dt_s if 1 + f_v * dt_s != 0 else -math.inf
+    if not common < 0:
+        return 2
+    lo = 2
+    while lo <= n_max:
+        hi = min(n_max, max(2 * lo, 64))
+        ns = np.arange(lo, hi + 1)
+        per = ns // 2
+        n_of = np.repeat(ns, per)
+        j = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per) + 1
+        mu = 1.0 - np.exp(-2j * np.pi * j / n_of)
+        pp, qq = f_dv * mu - f_v, f_s * mu
+        rates = _continuous_rates(pp, qq) if dt_s is None else _tick_rates(pp, qq, dt_s, substeps)
+        bad = np.flatnonzero(~(rates < 0))
+        if bad.size:
+            return int(n_of[bad[0]])
+        lo = hi + 1
+    return None

@@ -63,7 +63,7 @@ def observers_for(scn: Scenario, recorder: Recorder | None = None, *, theory: bo
     if scn.detectors:
         out.append(DetectorObserver(scn, recorder))
     if scn.road.is_ring:  # a ring: no leader, no levels; its own figures (docs/rings.md)
-        out.append(RingObserver(scn))
+        out.append(RingObserver(scn, recorder, theory=theory))
     elif scn.road.length_m is not None:  # an open road: Theorem 3.1 per component; the other monitors are off
         live = theory and uses_consensus(scn.laws)
         if live:
