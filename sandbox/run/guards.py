@@ -17,7 +17,9 @@ the simulation, a guard only measures it or stops it.
   listed pair is close enough to be sure, the nearest centre of every car
   gives an upper bound ``u`` on the smallest gap, and any pair with gap <= u
   has centres closer than u + the car's diagonal, so one radius query over
-  that bound finds the exact minimum (:func:`min_box_gap`);
+  that bound finds the exact minimum (:func:`min_box_gap`); on a ring road the pairs across the seam
+  are measured at their arc distance too (:class:`RingGapTracker`), so ``min_gap_m`` is the ring's
+  smallest box gap anywhere on the loop;
 * the deepest penetration, from the contact distances of every arbiter in the
   space (``pymunk.batch.get_space_arbiters``, one call);
 * the cars that left the road: more than ``off_road_tol_m`` of the body past
@@ -50,7 +52,8 @@ from sandbox.model.verlet import VerletPairs, deviation2
 from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
 
-__all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "box_gaps", "min_box_gap"]
+__all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "RingGapTracker", "box_gaps",
+           "min_box_gap"]
 
 #: How far a car body may be past a wall face before it counts as off the road [m].
 #: pymunk's contact solver keeps a pressed car within its collision slop (0.1 m).
@@ -165,6 +168,37 @@ class GapTracker:
         return min_box_gap(x, y, self.width_m, self.length_m)
 
 
+class RingGapTracker(GapTracker):
+    """:class:`GapTracker` on a ring of length ``ring_length_m`` (y in ``[0, L)``, docs/rings.md): the pairs across
+    the seam count at their arc distance.
+
+    The straight gaps (the tracker's) are never below the arc gaps, and a pair across the seam whose gap
+    ``g`` beats the straight minimum ``u`` has both centres within ``g + length < u + diagonal`` of the
+    seam; so the cars that close to either end, one end's shifted by ``L``, are paired and measured, and the
+    smaller of both minima is exact. The lower bound between exact measures holds for arc distances too (a
+    car that wraps round moves by ``L``, so the bound drops and the next tick measures)."""
+
+    def __init__(self, width_m: float, length_m: float, ring_length_m: float, skin_m: float = 3.0):
+        super().__init__(width_m, length_m, skin_m)
+        self.ring_length_m = float(ring_length_m)
+
+    def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
+        best = super()._exact_min(x, y)
+        L = self.ring_length_m
+        reach = min(0.5 * L, max(best[0], 0.0) + self.diagonal_m + 1e-9)
+        lo, hi = np.flatnonzero(y < reach), np.flatnonzero(y >= L - reach)
+        if lo.size == 0 or hi.size == 0:
+            return best
+        a, b = np.repeat(hi, lo.size), np.tile(lo, hi.size)  # a few cars at each end
+        keep = a != b
+        a, b = a[keep], b[keep]
+        g = box_gaps(x[b] - x[a], y[b] + L - y[a], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
+        if g.size == 0:
+            return best
+        k = int(np.argmin(g))
+        return (float(g[k]), int(a[k]), int(b[k])) if g[k] < best[0] else best
+
+
 class Extreme(NamedTuple):
     """The most extreme value of one figure in a run, when and between whom."""
 
@@ -193,7 +227,9 @@ class ContactGuard:
         self._road = road_geometry(road.width_m, road.left, road.right) if road.left or road.right else None
         self.record_every = time.record_every
         self.off_road_tol_m = off_road_tol_m
-        self._gaps = GapTracker(car.width_m, car.length_m)
+        self.ring_length_m = getattr(road, "ring_length_m", None)
+        """A ring's length: gaps across the seam are arc gaps (None: a straight road)."""
+        self._gaps = self._tracker(car.width_m, car.length_m)
         self._scalars = getattr(recorder, "scalars", None)
         self._ids: np.ndarray | None = None
         self._changing = False
@@ -218,13 +254,18 @@ class ContactGuard:
         """The guard of a run of ``scn`` (its car, road and time parts)."""
         return cls(scn.car, scn.road, scn.time, recorder, **kwargs)
 
+    def _tracker(self, width_m, length_m) -> GapTracker:
+        if self.ring_length_m is not None:
+            return RingGapTracker(width_m, length_m, self.ring_length_m)
+        return GapTracker(width_m, length_m)
+
     def _attach(self, view: TickView) -> None:
         self._ids = np.asarray(view.ids)
         world = view.world
         if world is not None and getattr(world, "car_widths_m", None) is not None:
             # Vehicle classes: each body its own size (gaps per pair, wall gaps per car).
             self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m
-            self._gaps = GapTracker(self.width_m, self.length_m)
+            self._gaps = self._tracker(self.width_m, self.length_m)
         if world is not None:
             self._arbiters = ArbiterReader(world)
             ys = [v for seg in getattr(world, "walls", ()) for v in (seg.a.y, seg.b.y)]
@@ -251,7 +292,7 @@ class ContactGuard:
             self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m
         else:  # an empty road (or one size for all): the car spec's body
             self.width_m, self.length_m = self._car_size
-        self._gaps = GapTracker(self.width_m, self.length_m)  # no lower bound carried across the change
+        self._gaps = self._tracker(self.width_m, self.length_m)  # no lower bound carried across the change
         self._ids = ids
         self._world = world
         self._changing = True

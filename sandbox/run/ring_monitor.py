@@ -225,7 +225,8 @@ class RingTheoryMonitor:
             m = r["modes"]
             return {"law": "idm", "graph": "single file", "stable": m.continuous_stable,
                     "rate_per_s": float(m.continuous_rate_per_s.max()), "tick_stable": m.tick_stable,
-                    "tick_rate_per_s": float(m.tick_rate_per_s.max()), "spacing_m": self.length_m / n, "gap_m": r["gap_m"], "v_e_mps": r["v_e_mps"],
+                    "tick_rate_per_s": float(m.tick_rate_per_s.max()), "spacing_m": self.length_m / n,
+                    "gap_m": r["gap_m"], "v_e_mps": r["v_e_mps"],
                     "string_condition": r["string_condition"],
                     "critical_cars": {"continuous_first_unstable": idm_first_unstable_cars(
                                           r["f_s"], r["f_dv"], r["f_v"]),

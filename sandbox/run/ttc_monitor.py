@@ -14,6 +14,10 @@ deviations of a car's velocity from the mean velocity), capped at the range. In 
 body diagonal, so the cost stays a few per cent of the tick at 10,000 cars (docs/near-misses.md), and the
 result is the exact minimum over every pair within range. Read-only: nothing here changes the run.
 
+On a ring road (docs/rings.md) the pairs across the seam are looked at too, at their arc distance: the
+cars within the radius of either end are paired with the other end's, shifted by the ring's length (the
+range is below half the ring, so no pair is looked at both ways round).
+
 Recorded (on the recorded ticks and the last one): ``metrics/ttc`` holds one ``ttc_s`` and one
 ``drac_mps2`` per car (ascending id, as ``world/cars``): the car's smallest TTC and largest DRAC over its
 pairs (inf / 0 without a conflict); ``metrics/ttc/min_s`` and ``metrics/ttc/max_drac_mps2`` the tick's
@@ -69,12 +73,14 @@ class NearMissMonitor:
     """Observer: per-pair 2D TTC and DRAC every tick, per-car series on recorded ticks, the run's extremes."""
 
     def __init__(self, radius_m: float, width_m, length_m, record_every: int = 1, recorder: Any = None, *,
-                 horizon_s: float = HORIZON_S):
+                 horizon_s: float = HORIZON_S, ring_length_m: float | None = None):
         self.width_m = width_m
         self.length_m = length_m
         self.radius_m = float(radius_m)
         """The range: pairs whose centres are farther apart are not looked at [m]."""
         self.horizon_s = float(horizon_s)
+        self.ring_length_m = ring_length_m
+        """A ring's length: pairs across the seam at their arc distance (None: a straight road)."""
         self.diagonal_m = 0.0
         self.every = max(int(record_every), 1)
         self._pairs = VerletPairs()
@@ -88,7 +94,8 @@ class NearMissMonitor:
     def for_scenario(cls, scn: Scenario, recorder: Any = None) -> NearMissMonitor:
         """The monitor of a run of ``scn`` (its sensing ranges, car size and record period)."""
         radius = max(scn.sensing.y.range_m, scn.sensing.x.range_m)
-        return cls(radius, scn.car.width_m, scn.car.length_m, scn.time.record_every, recorder)
+        return cls(radius, scn.car.width_m, scn.car.length_m, scn.time.record_every, recorder,
+                   ring_length_m=scn.road.ring_length_m)
 
     def _attach(self, view: TickView) -> None:
         self._ids = np.asarray(view.ids)
@@ -143,7 +150,12 @@ class NearMissMonitor:
             a, b = a[near], b[near]
         else:
             a = b = np.zeros(0, dtype=np.int64)
+        rows = None
+        if self.ring_length_m is not None and n >= 2:
+            x, y, vx, vy, a, b, rows = self._seam(x, y, vx, vy, a, b, need)
         res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b)
+        if rows is not None:  # back from the ghost copies to the cars
+            a, b = rows[a], rows[b]
         if a.size:
             late = res.ttc_s > self.horizon_s
             if late.any():
@@ -169,10 +181,33 @@ class NearMissMonitor:
                     values["ttc/min_s"] = lowest
                 self._scalars(tick, t_s, values)
 
+    def _seam(self, x, y, vx, vy, a, b, need: float):
+        """The ring's pairs across the seam added: the cars within ``need`` of the start get ghost copies one
+        length ahead (rows ``n ..``), paired with the cars within ``need`` of the end. Returns the arrays with
+        the copies, the pairs over them and the car row of every entry (``rows``)."""
+        n, L = x.shape[0], float(self.ring_length_m)
+        lo, hi = np.flatnonzero(y < need), np.flatnonzero(y >= L - need)
+        rows = np.concatenate((np.arange(n), lo))
+        if lo.size == 0 or hi.size == 0:
+            return x, y, vx, vy, a, b, rows
+        sa, sb = np.repeat(hi, lo.size), n + np.tile(np.arange(lo.size), hi.size)
+        keep = hi.repeat(lo.size) != np.tile(lo, hi.size)
+        sa, sb = sa[keep], sb[keep]
+        xg, yg = np.concatenate((x, x[lo])), np.concatenate((y, y[lo] + L))
+        dx, dy = xg[sb] - xg[sa], yg[sb] - yg[sa]
+        near = dx * dx + dy * dy <= need * need
+        return (xg, yg, np.concatenate((vx, vx[lo])), np.concatenate((vy, vy[lo])),
+                np.concatenate((a, sa[near])), np.concatenate((b, sb[near])), rows)
+
     def _worst(self, value, tick, t_s, st, i, j) -> _Worst:
+        """The pair ``(i, j)`` (car rows) at this tick (on a ring a pair across the seam: its midpoint the short
+        way round)."""
         i, j = int(i), int(j)
         closing = math.hypot(float(st.vx[j] - st.vx[i]), float(st.vy[j] - st.vy[i]))
-        return _Worst(float(value), tick, float(t_s), 0.5 * float(st.x[i] + st.x[j]), 0.5 * float(st.y[i] + st.y[j]),
+        y_mid = 0.5 * float(st.y[i] + st.y[j])
+        if self.ring_length_m is not None and abs(float(st.y[j] - st.y[i])) > 0.5 * self.ring_length_m:
+            y_mid = (y_mid + 0.5 * self.ring_length_m) % self.ring_length_m  # the short way round
+        return _Worst(float(value), tick, float(t_s), 0.5 * float(st.x[i] + st.x[j]), y_mid,
                       int(self._ids[i]), int(self._ids[j]), closing)
 
     @staticmethod

@@ -355,6 +355,10 @@ RING_FIGURES = {
     "min_arc_gap_m": "smallest bumper-to-bumper gap along the ring over the run, the seam included (single file) [m]",
     "spacing_rate_per_s": "decay (< 0) or growth (> 0) rate of the RMS arc-gap error against L/N over the run's "
                           "second half [1/s]",
+    "predicted_tick_rate_per_s": "the live ring theory's rate of the slowest relative mode on the per-tick map, for "
+                                 "the Y graph in force at the end (sandbox.run.ring_monitor) [1/s]",
+    "predicted_rate_per_s": "the live ring theory's continuous rate of the slowest relative mode (s^2 + b mu s + k mu "
+                            "= 0; IDM: the ring's linearisation), for the Y graph in force at the end [1/s]",
 }
 
 EXPECT_STATUSES = ("completed", "fault")
