@@ -17,7 +17,9 @@ every ``sample_s`` of simulated time and reports:
   (single file: the arc distance to the next car ahead less the car length; on a ring the contact
   guard's ``contacts.min_gap_m`` measures box gaps across the seam too);
 * ``spacing_rate_per_s``: the least-squares slope of ``log`` of the RMS arc-gap error (against ``L/N``)
-  over the run's second half: the perturbation's decay (< 0) or growth (> 0) rate.
+  over the run's second half: the perturbation's decay (< 0) or growth (> 0) rate;
+* ``pre_jam_rate_per_s``: the same slope from half the jam time to the jam (None without a jam): the
+  perturbation's growth while it is still small.
 
 With the live theory on (``theory=True``, every run's default) it holds a
 :class:`sandbox.run.ring_monitor.RingTheoryMonitor` and adds its verdicts (``predicted``, ``switches``,
@@ -108,27 +110,44 @@ class RingObserver:
         v = np.concatenate([self.speeds[i] for i in np.flatnonzero(win)]) if win.any() else np.zeros(0)
         half = t >= 0.5 * end
         rms = np.array(self.gap_rms)[half]
-        rate = math.nan
-        if rms.shape[0] >= 2 and np.all(rms > 0):
-            rate = float(np.polyfit(t[half] - t[half].mean(), np.log(rms), 1)[0])
+        rate = _log_slope(t[half], rms)
+        pre_jam = math.nan
+        if self.jam_time_s is not None:  # the growth before the jam: the linear phase
+            early = (t >= 0.5 * self.jam_time_s) & (t <= self.jam_time_s)
+            pre_jam = _log_slope(t[early], np.array(self.gap_rms)[early])
         out.update({"fit_window_s": [start, end], "samples": int(win.sum()),
                     "wave_speed_mps": _num(wave), "wave_speed_kmh": _num(wave * 3.6),
                     "mean_speed_mps": _num(float(v.mean())) if v.size else None,
                     "speed_spread_mps": _num(float(v.std())) if v.size else None,
-                    "spacing_error_rms_m": _num(self.gap_rms[-1]), "spacing_rate_per_s": _num(rate)})
+                    "spacing_error_rms_m": _num(self.gap_rms[-1]), "spacing_rate_per_s": _num(rate),
+                    "pre_jam_rate_per_s": _num(pre_jam)})
         if self.theory is not None:
             out["theory_check"] = _theory_check(out, self.jam_time_s)
         return {"ring": out}
 
 
+def _log_slope(t: np.ndarray, rms: np.ndarray) -> float:
+    """Least-squares slope of ``log rms`` over ``t`` [1/s] (NaN with fewer than two samples or a zero)."""
+    if rms.shape[0] < 2 or not np.all(rms > 0):
+        return math.nan
+    return float(np.polyfit(t - t.mean(), np.log(rms), 1)[0])
+
+
 def _theory_check(out: dict, jam_time_s: float | None) -> dict:
-    """The measured spacing rate beside the predicted per-tick rate of the slowest relative mode."""
-    measured, predicted = out.get("spacing_rate_per_s"), out.get("predicted_tick_rate_per_s")
-    check: dict = {"measured_rate_per_s": measured, "predicted_tick_rate_per_s": predicted,
+    """The measured spacing rate beside the predicted per-tick rate of the slowest relative mode: without a jam
+    ``spacing_rate_per_s`` (the run's second half), with one ``pre_jam_rate_per_s`` (from half the jam time to
+    the jam: the growth while it is still linear)."""
+    linear = jam_time_s is None
+    measured = out.get("spacing_rate_per_s") if linear else out.get("pre_jam_rate_per_s")
+    predicted = out.get("predicted_tick_rate_per_s")
+    check: dict = {"measured_rate_per_s": measured,
+                   "measured_over": "the run's second half" if linear else "from half the jam time to the jam",
+                   "predicted_tick_rate_per_s": predicted,
                    "predicted_rate_per_s": out.get("predicted_rate_per_s"), "ratio": None, "same_sign": None,
-                   "linear": jam_time_s is None,
-                   "note": "the linear theory predicts a small perturbation's rate; after a jam (a car below a third "
-                           "of the initial speed) the waves are nonlinear and the measured rate is not its"}
+                   "linear": linear,
+                   "note": "the linear theory predicts a small perturbation's rate, that of the slowest mode once the "
+                           "others have died out; after a jam (a car below a third of the initial speed) the waves "
+                           "are nonlinear, so a jammed run is measured before its jam"}
     if measured is not None and predicted is not None:
         check["same_sign"] = (measured > 0) == (predicted > 0)
         check["ratio"] = _num(measured / predicted) if predicted != 0 else None
@@ -157,7 +176,7 @@ def _predicted(section: dict) -> str:
     chk = section.get("theory_check") or {}
     measured = chk.get("measured_rate_per_s")
     holds = ("" if measured is None or chk.get("same_sign") is None else
-             f"; measured {measured:.4g} 1/s{'' if chk['linear'] else ' (after the jam: nonlinear)'}, "
+             f"; measured {measured:.4g} 1/s{'' if chk['linear'] else ' before the jam'}, "
              f"{'same sign' if chk['same_sign'] else 'OTHER SIGN'}")
     return (f"; predicted per tick {words[live['tick_stable']]} {live['tick_rate_per_s']:.4g} 1/s (continuous "
             f"{words[live['stable']]} {live['rate_per_s']:.4g}){crit_text}, {section.get('switches', 0)} switch(es)"
