@@ -16,6 +16,7 @@ from sandbox.model.state import WorldState
 from sandbox.run.api import load_scenario, run_scenario
 from sandbox.run.guards import ContactGuard, GapTracker, RingGapTracker
 from sandbox.run.ring_observer import RingObserver, describe_ring
+from sandbox.run.tick import simulate
 from sandbox.run.ttc_monitor import NearMissMonitor
 
 SCN = Path(__file__).resolve().parents[2] / "scenarios"
@@ -62,20 +63,49 @@ def test_the_live_verdict_on_the_consensus_rings_is_the_closed_form_and_the_meas
         assert "critical N 8/9" in line
 
 
-def test_a_switch_of_the_ring_graph_is_judged_again_and_the_last_verdict_is_the_last_graph_s():
-    # A Y range just above the ring's spacing: cars lose and regain the car ahead as the jitter plays.
-    scn = load_scenario(SCN / "consensus_ring_9.yaml", ["sensing.y.range_m=10.05", "time.duration_s=40"])
-    out = run_scenario(scn)
-    ring = out.summary()["ring"]
+class _Sink:
+    """Keeps what the live theory records."""
+
+    def __init__(self):
+        self.values, self.events = [], []
+
+    def scalars(self, tick, t_s, values):
+        self.values.append((tick, dict(values)))
+
+    def event(self, tick, t_s, text, level="INFO"):
+        self.events.append((tick, text, level))
+
+    def boxes(self, *args, **kw):
+        pass
+
+    def ghosts(self, *args, **kw):
+        pass
+
+
+def test_a_switch_of_the_ring_graph_is_judged_again_recorded_and_the_last_verdict_is_the_last_graph_s():
+    # 9 cars, unstable in single file; a Y range just below two spacings: as the wave grows, cars come to see
+    # two cars ahead, the graph switches and seeing further makes the ring stable (analyze: 13 / 14 then).
+    scn = load_scenario(SCN / "consensus_ring_9.yaml", ["sensing.y.range_m=19.8"])
+    sink = _Sink()
+    ob = RingObserver(scn, sink)
+    out = simulate(scn, observers=[ob])
+    ring = ob.summary()["ring"]
     pred = ring["predicted"]
-    assert ring["switches"] >= 2
+    assert out.status == "completed" and sum(out.collisions.values()) == 0
+    assert ring["switches"] >= 2 and pred["initial"]["tick_stable"] is False and pred["live"]["tick_stable"] is True
     assert pred["graphs_judged"] + pred["cache_hits"] == ring["switches"] + 1
+    assert pred["verdict_changes"] >= 1
     y = scn.laws.y
     last = ring_graph_stability(out.y_graph, out.layout.n_cars, y.b, y.k, scn.time.dt_s, scn.time.substeps,
                                 layout=out.layout)
     assert pred["live"]["tick_stable"] is last.tick_stable and pred["live"]["stable"] is last.stable
     assert math.isclose(pred["live"]["tick_rate_per_s"], float(last.modes.tick_rate_per_s.max()), rel_tol=1e-9)
-    assert pred["live"]["root_components"] == last.spectrum.root_components
+    # Recorded: the verdict at tick 0 and at every switch, an event at tick 0 and at every change of verdict.
+    judged = [v for _, v in sink.values if "ring/predicted_tick_rate_per_s" in v]
+    assert len(judged) == ring["switches"] + 1 and judged[0]["ring/predicted_stable"] == 0.0
+    assert judged[-1]["ring/predicted_stable"] == 1.0
+    texts = [t for _, t, _ in sink.events if t.startswith("ring theory:")]
+    assert len(texts) == pred["verdict_changes"] + 1 and "UNSTABLE per tick" in texts[0]
 
 
 def test_idm_rings_are_judged_by_their_linearisation_and_check_prints_it(capsys):
@@ -90,6 +120,10 @@ def test_idm_rings_are_judged_by_their_linearisation_and_check_prints_it(capsys)
         assert ring["predicted_tick_rate_per_s"] == float(modes.tick_rate_per_s.max())
     assert main(["check", "--quick", str(SCN / "sugiyama_ring.yaml")]) == 0
     assert "predicted per tick UNSTABLE 0.02643 1/s" in capsys.readouterr().out
+    # expect.ring bounds the predicted rate: a ring predicted to grow fails a bound that wants decay.
+    assert main(["check", "--quick", "--set", "expect.quick.ring.predicted_tick_rate_per_s={max: 0}",
+                 str(SCN / "sugiyama_ring.yaml")]) == 1
+    assert "FAIL ring.predicted_tick_rate_per_s <= 0" in capsys.readouterr().out
 
 
 def _view(y, vy, L=100.0, tick=0, last=True):
