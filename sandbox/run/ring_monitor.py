@@ -10,7 +10,9 @@ stands in for it. At tick 0 and at every switch of the Y graph it judges the law
   A graph that is a circulant in the ring's order (every car follows the same cars ahead with the same
   weights: the single file, or every car seeing two ahead) gets the closed form
   ``mu_j = sum_r w_r (1 - exp(-2 pi i j r / N))`` (:func:`sandbox.model.ring.ring_consensus_modes`), any
-  other the dense leaderless spectrum (:func:`sandbox.model.ring.ring_graph_stability`);
+  other the dense leaderless spectrum (:func:`sandbox.model.ring.ring_graph_stability`); and the
+  consensus mode's drive on the graph at equal spacing (``speed_reference``: eq. (2) summed over the ring;
+  zero only when the spring terms add up to ``g_y`` per car, as in the single file with ``g_y/W = L/N``);
 * **IDM**: the ring's linearisation (R2) at its mean spacing ``L / N`` (constant: the fleet does not
   change on a ring) on the ring's wave numbers (:func:`sandbox.model.ring.idm_ring_modes`). IDM follows the
   nearest car ahead, so the sensed graph changes nothing while every car sees somebody ahead; a graph in
@@ -50,6 +52,12 @@ MODES_KEPT = 2
 
 def _num(v) -> float | None:
     return float(v) if v is not None and math.isfinite(v) else None
+
+
+def _state(v: dict) -> tuple:
+    """What a change of verdict is: the two stabilities and whether the fleet keeps its common speed."""
+    ref = v.get("speed_reference")
+    return v.get("stable"), v.get("tick_stable"), None if ref is None else ref["holds"]
 
 
 def _word(stable) -> str:
@@ -106,7 +114,7 @@ class RingTheoryMonitor:
         self._key = key
         verdict = self.cache.get(key)
         if verdict is None:
-            verdict = self._judge(car_graph, np.asarray(view.state.y))
+            verdict = self._judge(car_graph, np.asarray(view.state.y), float(np.mean(view.g_y)))
             if len(self.cache) >= CACHE_SIZE:
                 self.cache.clear()
             self.cache[key] = verdict
@@ -129,8 +137,7 @@ class RingTheoryMonitor:
             values["ring/predicted_stable"] = float(verdict["tick_stable"])
         if values:
             self.sink.scalars(view.tick, view.t_s, values)
-        same = previous is not None and (previous.get("stable"), previous.get("tick_stable")) == \
-            (verdict.get("stable"), verdict.get("tick_stable"))
+        same = previous is not None and _state(previous) == _state(verdict)
         if first or not same:
             self.verdict_changes += not first
             level = "WARN" if verdict.get("tick_stable") is False else "INFO"
@@ -140,15 +147,17 @@ class RingTheoryMonitor:
     def _text(v: dict) -> str:
         if v.get("stable") is None:
             return v["detail"]
+        ref = v.get("speed_reference")
         return (f"{v['graph']}: {_word(v['stable'])} continuous ({v['rate_per_s']:.4g} 1/s), "
-                f"{_word(v['tick_stable'])} per tick ({v['tick_rate_per_s']:.4g} 1/s)")
+                f"{_word(v['tick_stable'])} per tick ({v['tick_rate_per_s']:.4g} 1/s)"
+                + ("" if ref is None or ref["holds"] else f"; {ref['detail']}"))
 
     # -- the verdicts -----------------------------------------------------------------------------------
 
-    def _judge(self, g, y: np.ndarray) -> dict:
+    def _judge(self, g, y: np.ndarray, g_y: float) -> dict:
         n = self.n
         if self.model == "consensus":
-            return self._consensus(g, y, n)
+            return {**self._consensus(g, y, n), "speed_reference": self._drift(g, y, n, g_y)}
         if self.model == "idm":
             return self._idm_verdict(g, n)
         return {"stable": None, "tick_stable": None, "rate_per_s": None, "tick_rate_per_s": None,
@@ -174,6 +183,21 @@ class RingTheoryMonitor:
                 "rate_per_s": float(modes.continuous_rate_per_s.max(initial=-math.inf)),
                 "tick_rate_per_s": float(modes.tick_rate_per_s.max(initial=-math.inf)),
                 **extra, "least_stable_modes": modes.least_stable(MODES_KEPT)}
+
+    def _drift(self, g, y: np.ndarray, n: int, g_y: float) -> dict:
+        """The consensus mode's drive on this graph with the cars equally spaced: eq. (2) summed over the ring,
+        ``k (sum over edges of w r L/N) / N - k g_y`` (an edge from the r-th car ahead spans r spacings). Zero
+        for the single file with ``g_y/W = L/N``; a car that sees two ahead (or none) breaks it and the whole
+        fleet keeps accelerating or braking, whatever the relative modes do."""
+        pos = np.empty(n, dtype=np.int64)
+        pos[np.argsort(y, kind="stable")] = np.arange(n)
+        r = (pos[np.asarray(g.src)] - pos[np.asarray(g.tgt)]) % n
+        drift = self.k * (float(np.sum(np.asarray(g.w) * r)) * self.length_m / n / n - g_y)
+        holds = abs(drift) <= 1e-9 * max(1.0, self.k * abs(g_y))
+        return {"mean_accel_mps2": drift, "holds": holds,
+                "detail": "the spring term vanishes at equal spacing: the fleet keeps its common speed" if holds else
+                          f"at equal spacing the whole fleet keeps {'accelerating' if drift > 0 else 'braking'} at "
+                          f"{drift:.4g} m/s^2 (the consensus mode is driven: no speed reference on this graph)"}
 
     def _idm_modes(self, n: int) -> dict:
         if self._idm is None:
@@ -247,7 +271,9 @@ class RingTheoryMonitor:
                      "graphs_judged": self.analyses, "cache_hits": self.cache_hits,
                      "verdict_changes": self.verdict_changes,
                      "worst_tick_rate_per_s": _num(self.worst_tick_rate)}
+        ref = cur.get("speed_reference")
         return {"predicted": predicted, "switches": self.switches, "sensing_switches": self.sensing_switches,
+                "predicted_mean_accel_mps2": None if ref is None else ref["mean_accel_mps2"],
                 "predicted_stable": cur.get("stable"), "predicted_tick_stable": cur.get("tick_stable"),
                 "predicted_rate_per_s": _num(cur.get("rate_per_s")),
                 "predicted_tick_rate_per_s": _num(cur.get("tick_rate_per_s"))}

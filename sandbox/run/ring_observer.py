@@ -178,9 +178,11 @@ def _predicted(section: dict) -> str:
     holds = ("" if measured is None or chk.get("same_sign") is None else
              f"; measured {measured:.4g} 1/s{'' if chk['linear'] else ' before the jam'}, "
              f"{'same sign' if chk['same_sign'] else 'OTHER SIGN'}")
+    ref = live.get("speed_reference")
+    drive = "" if ref is None or ref["holds"] else f", fleet driven at {ref['mean_accel_mps2']:.3g} m/s^2"
     return (f"; predicted per tick {words[live['tick_stable']]} {live['tick_rate_per_s']:.4g} 1/s (continuous "
-            f"{words[live['stable']]} {live['rate_per_s']:.4g}){crit_text}, {section.get('switches', 0)} switch(es)"
-            + holds)
+            f"{words[live['stable']]} {live['rate_per_s']:.4g}){crit_text}{drive}, "
+            f"{section.get('switches', 0)} switch(es)" + holds)
 
 
 def describe_ring(section: dict) -> str:

@@ -84,7 +84,7 @@ class _Sink:
 
 def test_a_switch_of_the_ring_graph_is_judged_again_recorded_and_the_last_verdict_is_the_last_graph_s():
     # 9 cars, unstable in single file; a Y range just below two spacings: as the wave grows, cars come to see
-    # two cars ahead, the graph switches and seeing further makes the ring stable (analyze: 13 / 14 then).
+    # two cars ahead, the graph switches and seeing further makes the relative modes stable.
     scn = load_scenario(SCN / "consensus_ring_9.yaml", ["sensing.y.range_m=19.8"])
     sink = _Sink()
     ob = RingObserver(scn, sink)
@@ -95,6 +95,9 @@ def test_a_switch_of_the_ring_graph_is_judged_again_recorded_and_the_last_verdic
     assert ring["switches"] >= 2 and pred["initial"]["tick_stable"] is False and pred["live"]["tick_stable"] is True
     assert pred["graphs_judged"] + pred["cache_hits"] == ring["switches"] + 1
     assert pred["verdict_changes"] >= 1
+    # ... but a car that follows two cars ahead pulls on both with g_y: at equal spacing the fleet is driven.
+    assert pred["initial"]["speed_reference"]["holds"] is True and pred["live"]["speed_reference"]["holds"] is False
+    assert ring["predicted_mean_accel_mps2"] > 0
     y = scn.laws.y
     last = ring_graph_stability(out.y_graph, out.layout.n_cars, y.b, y.k, scn.time.dt_s, scn.time.substeps,
                                 layout=out.layout)
