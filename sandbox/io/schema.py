@@ -26,6 +26,8 @@ from sandbox.spec.scenario import (
     MAX_CARS,
     MAX_WALL_POINTS,
     OBSTACLE_SHAPES,
+    RAMP_KINDS,
+    RAMP_SIDES,
     SPLIT_MODES,
 )
 
@@ -49,6 +51,29 @@ TIME = Keys({
 WALL = ListOf(Tuple((_ANY_NUMBER, _ANY_NUMBER), 2), min_items=1, max_items=MAX_WALL_POINTS,
               doc="Wall line as [y_m, x_m] points, y increasing, x in [0, road.width_m].")
 
+#: One on- or off-ramp beside the road (docs/ramps.md).
+RAMP = Keys({
+    "name": Text(pattern=NAME_PATTERN, doc="The ramp's name (demand[].entry, demand[].exit, summary ramps.<name>)."),
+    "kind": Choice(RAMP_KINDS, doc="on: a lane beside the road whose cars merge where its separating wall ends; "
+                                   "off: an opening in the road's wall through which the cars given it leave."),
+    "side": Choice(RAMP_SIDES, "right", doc="The side of the road the ramp is on."),
+    "width_m": Num(default=4.0, gt=0, le=100, doc="The ramp lane's width [m]."),
+    "taper_m": Num(default=100.0, gt=0, le=1e5,
+                   doc="on: length over which the lane's outer wall closes in to the road's wall line after the "
+                       "merge point; off: the opening's length, over which the ramp's outer wall diverges [m]."),
+    "from_y_m": Num(default=None, ge=0, le=1e7, doc="on: where the ramp lane starts and its cars enter [m]."),
+    "merge_y_m": Num(default=None, ge=0, le=1e7,
+                     doc="on: where the separating wall ends and the ramp's cars merge [m]."),
+    "diverge_y_m": Num(default=None, ge=0, le=1e7, doc="off: where the opening in the road's wall starts [m]."),
+    "announce_m": Num(default=200.0, ge=0, le=1e5,
+                      doc="off: distance before diverge_y_m at which a car given this exit gets its lateral target "
+                          "target_x_m (as a set_x_f event would set it) [m]."),
+    "target_x_m": Num(default=None, ge=0, le=1e5,
+                      doc="The lateral target inside the road on the ramp's side: on: of a merging car after the "
+                          "merge point; off: of an exiting car from announce_m before the diverge [m] (absent: the "
+                          "ramp lane's centre mirrored across the wall line)."),
+}, required=("name", "kind"))
+
 ROAD = Keys({
     "width_m": Num(gt=0, le=1e5, doc="Walls at x = 0 and x = width_m; the road runs along +y [m]."),
     "length_m": Num(default=None, gt=0, le=1e7,
@@ -57,6 +82,7 @@ ROAD = Keys({
     "boundary": Choice(BOUNDARY_MODES, "left", doc="Where the fictitious boundary cars are."),
     "left": WALL,
     "right": WALL,
+    "ramps": ListOf(RAMP, doc="On- and off-ramps beside an open road (needs road.length_m; docs/ramps.md)."),
 }, required=("width_m",))
 
 #: ``class:`` of a car, a formation or ``car:`` (the default): a shipped class or one of ``vehicle_classes``.
@@ -214,6 +240,12 @@ DEMAND_SOURCE = Keys({
                   doc="Lateral slots (car centres) tried in turn [m]; absent: uniform over the road's width."),
     "class": CLASS_NAME,
     "mix": MIX,
+    "entry": Text(default=None, pattern=NAME_PATTERN,
+                  doc="The on-ramp (road.ramps[].name) its cars enter on, at its from_y_m (absent: the road's start)."),
+    "exit": Text(default=None, pattern=NAME_PATTERN,
+                 doc="The off-ramp (road.ramps[].name) a share of its cars leave by (absent: the road's end)."),
+    "exit_share": Num(default=0.0, ge=0, le=1, doc="The share of its cars given exit, drawn per car from the "
+                                                   "source's own seeded stream."),
 }, required=("rate_veh_per_h",), extra={"not": {"required": ["class", "mix"]}})
 DEMAND = ListOf(DEMAND_SOURCE, doc="Sources of traffic entering at the road's start (y = 0); needs road.length_m.")
 

@@ -242,6 +242,7 @@ def sense(
     p: SensingParams,
     cache: SensingCache | None = None,
     ids: np.ndarray | None = None,
+    occluders: np.ndarray | None = None,
 ) -> Sensed:
     """Influence graphs of all cars at one instant.
 
@@ -251,17 +252,25 @@ def sense(
     from the car ahead to the car behind (or, for cars level with each other,
     from the boundary side outwards). ``ids``: the car id of each row (ascending), for a
     fleet that changes between ticks (:meth:`SensingCache.follow`); None: the same cars every tick.
+    ``occluders``: (k, 4) wall segments x1, y1, x2, y2 no cone sees through (a ramp's separating wall,
+    :func:`sandbox.model.ramps.blocked`): a pair whose connecting segment crosses one is no candidate; the
+    previous tick's graphs are then never reused (a pair's visibility changes with no cone decision).
     """
     n = x.shape[0]
     if ids is not None and cache is not None:
         cache.follow(ids)
-    reusable = cache is not None and p.split == "equal"
+    reusable = cache is not None and p.split == "equal" and occluders is None
     if reusable:
         hit = cache.reuse(x, y, left_x, right_x)
         if hit is not None:
             return hit
     radius = max(p.y_range_m, p.x_range_m)
     a, b = cache.pairs(x, y, radius) if cache is not None else candidate_pairs(x, y, radius)
+    if occluders is not None and occluders.shape[0] and a.shape[0]:
+        from sandbox.model.ramps import blocked
+
+        seen = ~blocked(x[a], y[a], x[b], y[b], occluders)
+        a, b = a[seen], b[seen]
     dy = y[b] - y[a]
     dx = x[b] - x[a]
     ady = np.abs(dy)

@@ -46,6 +46,7 @@ from scipy.spatial import cKDTree
 
 from sandbox.engine.arbiters import ArbiterReader
 from sandbox.model.road import road_geometry
+from sandbox.model.ramps import geometry, outer_lines
 from sandbox.model.verlet import VerletPairs, deviation2
 from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
@@ -191,6 +192,9 @@ class ContactGuard:
         self.road_width_m = road.width_m
         # Wall lines that narrow or widen (road.left / road.right); None: x = 0 and x = width_m.
         self._road = road_geometry(road.width_m, road.left, road.right) if road.left or road.right else None
+        # Ramps (issue 23) widen the road on their side: their lanes' outer walls are the wall lines there.
+        self._ramps = (tuple(geometry(r, road.width_m, 2.0) for r in road.ramps)
+                       if getattr(road, "ramps", ()) else None)
         self.record_every = time.record_every
         self.off_road_tol_m = off_road_tol_m
         self._gaps = GapTracker(car.width_m, car.length_m)
@@ -269,6 +273,8 @@ class ContactGuard:
         # Tunnelling: a centre past a wall face.
         lo = self._road.left_x(y) if self._road is not None else 0.0
         hi = self._road.right_x(y) if self._road is not None else self.road_width_m
+        if self._ramps is not None:
+            lo, hi = outer_lines(self._ramps, y, self.road_width_m)
         left = x < lo
         right = x > hi
         if left.any() or right.any():

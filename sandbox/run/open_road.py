@@ -51,7 +51,7 @@ class OpenRoad:
     CLASS = "car"
     """The one class name of an open road's cars (vehicle classes on open roads: not yet)."""
 
-    def __init__(self, scn: Scenario, first_ids: np.ndarray, first_xf: np.ndarray, recorder):
+    def __init__(self, scn: Scenario, first_ids: np.ndarray, first_xf: np.ndarray, recorder, world=None):
         self.length_m = float(scn.road.length_m)
         self.v_free = scn.leader.speed_mps
         self.recorder = recorder
@@ -81,6 +81,12 @@ class OpenRoad:
         """Each source's counts at half the run's duration (the backlog test of a capacity)."""
         self.changes = 0
         """Ticks on which the fleet changed (each a graph switch of the whole layout)."""
+        self.ramps = None
+        """On- and off-ramps (``road.ramps``, :mod:`sandbox.run.ramps`); None without."""
+        if scn.road.ramps and world is not None:
+            from sandbox.run.ramps import Ramps
+
+            self.ramps = Ramps(scn, self.demand, world, self.g_x, self.reach_m)
 
     def car_ids(self, world_ids: np.ndarray) -> np.ndarray:
         """The run's car ids of world ids (ascending stays ascending)."""
@@ -94,21 +100,36 @@ class OpenRoad:
         st = world.read()
         wids = world.ids
         gone = np.flatnonzero(st.y > self.length_m)
+        ramps, by_ramp = self.ramps, {}
+        if ramps is not None:  # cars given an exit that are out through its opening (sandbox.run.ramps)
+            all_l = (np.full(st.y.shape[0], self.car_length_m) if world.car_lengths_m is None
+                     else np.asarray(world.car_lengths_m, dtype=float))
+            all_w = (np.full(st.y.shape[0], self.car_width_m) if world.car_widths_m is None
+                     else np.asarray(world.car_widths_m, dtype=float))
+            by_ramp = ramps.exits(st, self.car_ids(wids), 0.5 * all_w)
+            gone = np.union1d(gone, np.fromiter(by_ramp, dtype=np.int64, count=len(by_ramp))).astype(np.int64)
         for r in gone:
             cid = int(self.car_ids(wids[r: r + 1])[0])
             world.leave(int(wids[r]))
-            self.travel_s.append(t_s - self.entered_at.pop(cid, 0.0))
+            travel = t_s - self.entered_at.pop(cid, 0.0)
+            if int(r) in by_ramp:
+                ramps.gone(cid, by_ramp[int(r)], travel)
+            else:
+                self.travel_s.append(travel)
             self.xf.pop(cid, None)
         self.left += int(gone.size)
         keep = np.ones(st.y.shape[0], dtype=bool)
         keep[gone] = False
-        near_rows = np.flatnonzero(keep & (st.y < self.reach_m))
-        lengths = (np.full(near_rows.shape[0], self.car_length_m) if world.car_lengths_m is None
-                   else np.asarray(world.car_lengths_m)[near_rows])
-        widths = (np.full(near_rows.shape[0], self.car_width_m) if world.car_widths_m is None
-                  else np.asarray(world.car_widths_m)[near_rows])
-        near = NearCars(st.x[near_rows], st.y[near_rows], lengths, widths)
-        placed = self.demand.step(t_s, near, self.spacing)
+        if ramps is None:
+            near_rows = np.flatnonzero(keep & (st.y < self.reach_m))
+            lengths = (np.full(near_rows.shape[0], self.car_length_m) if world.car_lengths_m is None
+                       else np.asarray(world.car_lengths_m)[near_rows])
+            widths = (np.full(near_rows.shape[0], self.car_width_m) if world.car_widths_m is None
+                      else np.asarray(world.car_widths_m)[near_rows])
+            near = NearCars(st.x[near_rows], st.y[near_rows], lengths, widths)
+            placed = self.demand.step(t_s, near, self.spacing)
+        else:  # each source against the cars near its own entry
+            placed = ramps.insert(t_s, self.demand, st, keep, all_l, all_w, self.spacing)
         if self.at_half is None and t_s >= self.half_s:
             self.at_half = self.demand.counts(t_s)
         for ins in placed:
@@ -116,6 +137,11 @@ class OpenRoad:
             cid = int(self.car_ids(np.array([wid]))[0])
             self.entered_at[cid] = t_s
             self.xf[cid] = ins.x_m / self.g_x if self.g_x > 0 else 0.0
+            if ramps is not None:
+                ramps.admitted(cid, ins.source)
+        if ramps is not None:
+            ramps.retarget(st, np.where(keep, self.car_ids(wids), -1), self.xf)
+            ramps.turn(world)
         self.entered += len(placed)
         changed = bool(gone.size or placed)
         self.changes += changed
@@ -140,7 +166,13 @@ class OpenRoad:
         counts = self.demand.counts(t_s)
         demand = [{"source": i, **c._asdict(), "waiting_at_half_time": None if self.at_half is None
                    else self.at_half[i].waiting} for i, c in enumerate(counts)]
-        return {"fleet": fleet, "demand": demand, "backlog": self._backlog(counts, t_s)}
+        out = {"fleet": fleet, "demand": demand, "backlog": self._backlog(counts, t_s)}
+        if self.ramps is not None:
+            out["ramps"] = self.ramps.summary()
+            fleet["left_by_exit"] = {"road_end": len(self.travel_s), **{n: r.get("left", 0)
+                                                                      for n, r in out["ramps"].items()
+                                                                      if r["kind"] == "off"}}
+        return out
 
     def _backlog(self, counts, t_s: float) -> dict:
         """Whether the queues grow: waiting at the end against waiting at half time, with a margin of two

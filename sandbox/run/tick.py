@@ -123,7 +123,8 @@ class Pipeline:
         self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
                            if fleet is not None and fleet.limited else None)
         # An open road (road.length_m): demand, the exit, head cars with virtual leaders (sandbox.run.open_road).
-        self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder) if scn.road.length_m is not None else None
+        self.open = (OpenRoad(scn, init.ids, init.x_f, self.recorder, self.world) if scn.road.length_m is not None
+                     else None)
         n_obst = Traffic.obstacle_count(scn.obstacles, scn.events)
         self.layout = layout = NodeLayout(n, n_obst) if self.open is None else open_layout(n, n_obst)
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
@@ -216,8 +217,9 @@ class Pipeline:
     def _sense_open(self) -> None:
         """Sensing on an open road: the cache follows the ids; each head follows its own virtual leader."""
         st, traffic = self.state, self.traffic
+        ramps = self.open.ramps
         sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache,
-                       ids=self.ids)
+                       ids=self.ids, occluders=None if ramps is None else ramps.occluders)
         self.sensed = with_virtual_leaders(sensed, self.layout, self.law_y.is_consensus)
 
     def graphs(self) -> None:
@@ -407,6 +409,11 @@ class Pipeline:
         structures follow the new fleet when it changed."""
         if self.open.change(tick * self.dt, self.world):
             self._follow_fleet()
+        elif self.open.ramps is not None and self.open.ramps.retargeted:  # ramps' lateral targets (set_x_f-like)
+            cids, xf = zip(*self.open.ramps.retargeted)
+            rows = np.searchsorted(self.ids, np.asarray(cids, dtype=np.int64))
+            self.traffic.x_f[rows] = xf
+            self.traffic.runner.c_dirty[rows] = True
 
     def _follow_fleet(self) -> None:
         """Every per-car structure sized for the new fleet: ids, layout, node values, traffic, C, commands."""

@@ -71,6 +71,34 @@ class RoadSpec:
     """Left wall line as (y_m, x_m) points, constant beyond its ends (empty: x = 0)."""
     right: tuple[tuple[float, float], ...] = ()
     """Right wall line as (y_m, x_m) points (empty: x = width_m)."""
+    ramps: tuple[RampSpec, ...] = ()
+    """On- and off-ramps beside the road (``road.ramps``, docs/ramps.md)."""
+
+
+#: ``road.ramps[].kind`` and ``.side``.
+RAMP_KINDS = ("on", "off")
+RAMP_SIDES = ("left", "right")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RampSpec:
+    """One ``road.ramps`` entry (:data:`sandbox.io.schema.RAMP`): a side road beside the main road.
+
+    ``on``: a lane from ``from_y_m`` beside the road behind a separating wall that ends at ``merge_y_m``,
+    where the lane's outer wall closes in over ``taper_m``. ``off``: an opening in the road's wall from
+    ``diverge_y_m`` over ``taper_m``; cars given this exit steer to ``target_x_m`` from
+    ``announce_m`` before it and leave through the opening."""
+
+    name: str
+    kind: str
+    side: str
+    width_m: float
+    taper_m: float
+    from_y_m: float | None = None
+    merge_y_m: float | None = None
+    diverge_y_m: float | None = None
+    announce_m: float | None = None
+    target_x_m: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -206,6 +234,12 @@ class DemandSourceSpec:
     vehicle_class: str | None = None
     mix: tuple[tuple[str, float], ...] | None = None
     """``(class, share)`` pairs; None: one class."""
+    entry: str | None = None
+    """The on-ramp (``road.ramps[].name``) its cars enter on; None: the road's start."""
+    exit: str | None = None
+    """The off-ramp a share of its cars take; None: every car leaves at the road's end."""
+    exit_share: float = 0.0
+    """The share of its cars given ``exit`` (each car drawn from the source's own seeded stream)."""
 
 
 @dataclass(frozen=True, kw_only=True)
