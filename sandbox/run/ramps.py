@@ -58,6 +58,7 @@ class Ramps:
         self.exit_of: list[tuple[RampGeometry, float, np.random.Generator] | None] = []
         length = float(scn.car.length_m)
         self.car_length_m, self.car_width_m = length, float(scn.car.width_m)
+        self.car_length_m, self.car_width_m = length, float(scn.car.width_m)
         for i, d in enumerate(scn.demand):
             g = self.geoms[d.entry] if d.entry is not None else None
             self.entry_of.append(g)
@@ -91,7 +92,7 @@ class Ramps:
         rows = np.flatnonzero(np.isin(cids, np.fromiter(self.role, dtype=np.int64, count=len(self.role))))
         for r in rows.tolist():
             kind, g = self.role[int(cids[r])]
-            if kind in ("exit", "diverge") and g.wall_end_y_m <= st.y[r] and g.outside(st.x[r], half_widths[r]):
+            if kind in ("exit", "diverge") and g.wall_end_y_m <= st.y[r] and g.outside(st.x[r], 0.0):
                 out[r] = g.name
         return out
 
@@ -161,12 +162,15 @@ class Ramps:
                 self.merged[g.name] += 1
                 # (a car of a ramp source with an exit of its own: not supported, validation keeps them apart)
             elif kind == "exit" and y >= g.start_y_m:
-                if y >= g.wall_end_y_m:
+                x_now = xf.get(cid, st.x[r] / g_x) * g_x
+                ready = abs(x_now - g.target_x_m) < 1e-9 and abs(st.x[r] - g.target_x_m) < 0.5
+                if y >= g.wall_end_y_m and ready:  # level with the opening, at its side: out through it
                     target, self.role[cid] = g.centre_x_m, ("diverge", g)
-                else:
-                    target, self.role[cid] = g.target_x_m, ("exit", g)
-                    if math.isclose(xf.get(cid, math.nan), target / g_x):
-                        target = None
+                elif y < g.taper_end_y_m - self.car_length_m:
+                    target = self._step_towards(st, r, x_now, g.target_x_m)
+                else:  # never reached the exit's side in time: stays on the road to its end
+                    del self.role[cid]
+                    self.missed[g.name] += 1
             elif kind == "diverge" and y > g.taper_end_y_m:
                 target = g.target_x_m
                 del self.role[cid]
@@ -176,6 +180,18 @@ class Ramps:
                 if xf.get(cid) != v:
                     xf[cid] = v
                     self.retargeted.append((cid, v))
+
+    def _step_towards(self, st, r: int, x_now: float, x_target: float) -> float | None:
+        """The next lateral place of a car changing place towards ``x_target``: one ``g_x`` at a time, once
+        it has reached its current place (within 0.5 m) and the next place is free beside it (no body across
+        it within a car length plus 2 m along the road); None: stay."""
+        if abs(x_now - x_target) < 1e-9 or abs(st.x[r] - x_now) > 0.5:
+            return None
+        step = self.g_x if self.g_x > 0 else abs(x_target - x_now)
+        nxt = x_now + math.copysign(min(step, abs(x_target - x_now)), x_target - x_now)
+        near = (np.abs(st.y - st.y[r]) < self.car_length_m + 2.0) & (np.abs(st.x - nxt) < self.car_width_m + 0.5)
+        near[r] = False
+        return None if near.any() else nxt
 
     # -- 4. turning ---------------------------------------------------------------
 
