@@ -71,7 +71,7 @@ RAMP = Keys({
     "target_x_m": Num(default=None, ge=0, le=1e5,
                       doc="The lateral target inside the road on the ramp's side: on: of a merging car after the "
                           "merge point; off: of an exiting car from announce_m before the diverge [m] (absent: the "
-                          "ramp lane's centre mirrored across the wall line)."),
+                          "point half the ramp's width inside the road's wall line)."),
 }, required=("name", "kind"))
 
 ROAD = Keys({

@@ -91,13 +91,13 @@ class RampSpec:
 
     name: str
     kind: str
-    side: str
-    width_m: float
-    taper_m: float
+    side: str = "right"
+    width_m: float = 4.0
+    taper_m: float = 100.0
     from_y_m: float | None = None
     merge_y_m: float | None = None
     diverge_y_m: float | None = None
-    announce_m: float | None = None
+    announce_m: float = 200.0
     target_x_m: float | None = None
 
 
@@ -235,11 +235,8 @@ class DemandSourceSpec:
     mix: tuple[tuple[str, float], ...] | None = None
     """``(class, share)`` pairs; None: one class."""
     entry: str | None = None
-    """The on-ramp (``road.ramps[].name``) its cars enter on; None: the road's start."""
     exit: str | None = None
-    """The off-ramp a share of its cars take; None: every car leaves at the road's end."""
     exit_share: float = 0.0
-    """The share of its cars given ``exit`` (each car drawn from the source's own seeded stream)."""
 
 
 @dataclass(frozen=True, kw_only=True)

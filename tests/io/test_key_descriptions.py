@@ -99,6 +99,7 @@ PAIRS = [
     Pair("demand[]", S.DEMAND_SOURCE, spec.DemandSourceSpec,
          represented={"mix": ("tuple[tuple[str, float], ...] | None", None)}),  # None: one class
     Pair("detectors[]", S.DETECTOR, spec.DetectorSpec),
+    Pair("road.ramps[]", S.RAMP, spec.RampSpec),
     Pair("(top level)", S.SCENARIO, spec.Scenario,
          not_keys={"source": "the file's path", "text": "the file's text", "overrides": "--set",
                    "dropped_events": "events past --duration"},

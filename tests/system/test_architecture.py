@@ -46,7 +46,7 @@ ONLY_IN = {
     "rerun": {"io.recording", "io.rrd", "io.viewer", "io.layout", "io.blueprint"},
     "pyarrow": {"io.recording", "io.rrd", "io.export", "sweep.table"},
     "matplotlib": {"io.plotting", "io.figures", "io.sweep_figures"},
-    "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters"},
+    "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters", "engine.ramps"},
 }
 
 

@@ -72,10 +72,11 @@ def ramps(raw: Any, chk: Checker, road: dict) -> tuple[RampSpec, ...]:
     return tuple(out)
 
 
-def check_ramp_demand(sources: list[DemandSourceSpec], specs: tuple[RampSpec, ...], chk: Checker) -> None:
-    """Each source's ``entry`` names an on-ramp, its ``exit`` an off-ramp; a share needs an exit; a ramp
-    entry takes no lateral slots (its cars enter on the lane's centre line)."""
-    kinds = {r.name: r.kind for r in specs}
+def check_ramp_demand(sources: list[DemandSourceSpec], raw: Any, chk: Checker) -> None:
+    """Each source's ``entry`` names an on-ramp, its ``exit`` an off-ramp (of ``road.ramps`` as written: a
+    ramp with a problem of its own is reported once, there); a share needs an exit; a ramp entry takes no
+    lateral slots (its cars enter on the lane's centre line)."""
+    kinds = {r.get("name"): r.get("kind") for r in (raw if isinstance(raw, list) else []) if isinstance(r, dict)}
     for i, src in enumerate(sources):
         path = f"demand[{i}]"
         for key, kind in (("entry", "on"), ("exit", "off")):
@@ -84,7 +85,7 @@ def check_ramp_demand(sources: list[DemandSourceSpec], specs: tuple[RampSpec, ..
                 have = sorted(n for n, k in kinds.items() if k == kind)
                 chk.fail(f"{path}.{key}", f"names no {kind}-ramp of road.ramps (got {name!r}; {kind}-ramps: "
                          + (", ".join(have) or "none") + ")")
-        if src.exit_share > 0 and src.exit is None:
+        if (src.exit_share or 0) > 0 and src.exit is None:
             chk.fail(f"{path}.exit_share", "needs exit: the off-ramp (road.ramps[].name) its share of cars takes")
         if src.entry is not None and src.x_m is not None:
             chk.fail(f"{path}.x_m", "a ramp entry takes no lateral slots: its cars enter on the ramp lane's centre line")

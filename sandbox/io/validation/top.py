@@ -154,7 +154,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
         named += [(f"demand[{i}].mix.{n}", n) for n, _ in src.mix or ()]
     dets = detectors(top["detectors"], chk, road["length_m"]) if "detectors" in top else []
     ramp_specs = ramps(r.get("ramps"), chk, road) if isinstance(r, dict) else ()
-    check_ramp_demand(sources, ramp_specs, chk)
+    check_ramp_demand(sources, r.get("ramps") if isinstance(r, dict) else None, chk)
     check_class_names(named, classes, chk, top.get("vehicle_classes"))
     exp = expect(top.get("expect"), chk, duration_s) if "expect" in top else None
     # The widest body on the road: the named classes' and, for a car that names none, car.width_m.
