@@ -76,6 +76,12 @@ class RampGeometry(NamedTuple):
     def separators(self) -> tuple[WallPiece, ...]:
         return tuple(p for p in self.pieces if p.role == "separator")
 
+    def taper_x(self, y_m: float) -> float:
+        """An on-ramp's outer wall face at ``y_m``: the lane's outer edge up to the merge point, closing in
+        linearly to the road's wall line at the taper's end."""
+        frac = min(max((y_m - self.wall_end_y_m) / max(self.taper_end_y_m - self.wall_end_y_m, 1e-9), 0.0), 1.0)
+        return self.lane_out_m + frac * (self.wall_x_m - self.lane_out_m)
+
     def outside(self, x: np.ndarray, half_width_m: np.ndarray | float) -> np.ndarray:
         """Whether a body of that half width lies wholly beyond the road's wall line on this side."""
         return self.sign * (np.asarray(x, dtype=float) - self.wall_x_m) > half_width_m

@@ -37,6 +37,8 @@ __all__ = ["RAMP_STREAM", "Ramps"]
 
 #: Second entropy word of each source's exit draws (ASCII "rmp").
 RAMP_STREAM = 0x726D70
+#: The braking of a merging car that yields (no gap beside it past the merge point) [m/s^2].
+YIELD_MPS2 = 1.5
 #: Thickness (radius) of the ramps' outer walls [m], as the road's.
 WALL_RADIUS_M = 2.0
 
@@ -81,6 +83,10 @@ class Ramps:
         self.travel: dict[str, list[float]] = {n: [] for n in self.geoms}
         self.retargeted: list[tuple[int, float]] = []
         """(car id, new x_f) set at the last change (the run writes them into its node values)."""
+        self.yielding: set[int] = set()
+        """Ramp cars past the merge point with no gap beside them yet: they brake (:meth:`yield_to`)."""
+        self.yield_ticks = 0
+        """Car-ticks of yielding (summary)."""
 
     # -- 1. exits by an off-ramp ------------------------------------------------
 
@@ -98,6 +104,7 @@ class Ramps:
 
     def gone(self, cid: int, name: str, travel_s: float) -> None:
         self.role.pop(cid, None)
+        self.yielding.discard(cid)
         self.left[name] += 1
         self.travel[name].append(travel_s)
 
@@ -157,10 +164,18 @@ class Ramps:
             y = float(st.y[r])
             target = None
             if kind == "merge" and y >= g.wall_end_y_m:
-                target = g.target_x_m
-                del self.role[cid]
-                self.merged[g.name] += 1
-                # (a car of a ramp source with an exit of its own: not supported, validation keeps them apart)
+                if y >= g.taper_end_y_m - self.car_length_m or self._free_beside(st, r, g.target_x_m):
+                    self.yielding.discard(cid)
+                    target = g.target_x_m
+                    del self.role[cid]
+                    self.merged[g.name] += 1
+                else:  # no gap beside it yet: it yields (brakes, :meth:`yield_to`) and edges in beside the car
+                    # there, a body width plus 0.3 m off the target, never nearer the taper than 0.3 m
+                    self.yielding.add(cid)
+                    edge = g.target_x_m + g.sign * (self.car_width_m + 0.3)
+                    face = g.taper_x(y + self.car_length_m) - g.sign * (0.5 * self.car_width_m + 0.3)
+                    target = min(g.centre_x_m, edge, face) if g.sign > 0 else max(g.centre_x_m, edge, face)
+                    target = round(target / 0.25) * 0.25  # (in steps of 0.25 m: not a new x_f every tick)
             elif kind == "exit" and y >= g.start_y_m:
                 x_now = xf.get(cid, st.x[r] / g_x) * g_x
                 ready = abs(x_now - g.target_x_m) < 1e-9 and abs(st.x[r] - g.target_x_m) < 0.5
@@ -189,9 +204,29 @@ class Ramps:
             return None
         step = self.g_x if self.g_x > 0 else abs(x_target - x_now)
         nxt = x_now + math.copysign(min(step, abs(x_target - x_now)), x_target - x_now)
-        near = (np.abs(st.y - st.y[r]) < self.car_length_m + 2.0) & (np.abs(st.x - nxt) < self.car_width_m + 0.5)
+        return nxt if self._free_beside(st, r, nxt) else None
+
+    def _free_beside(self, st, r: int, x_m: float) -> bool:
+        """Whether no other body is across lateral place ``x_m`` (within a car width plus 0.5 m) within a car
+        length plus 2 m along the road of car ``r``: the gap a car changing place (or merging) waits for."""
+        near = (np.abs(st.y - st.y[r]) < self.car_length_m + 2.0) & (np.abs(st.x - x_m) < self.car_width_m + 0.5)
         near[r] = False
-        return None if near.any() else nxt
+        return not bool(near.any())
+
+    def yield_to(self, ids: np.ndarray, ay: np.ndarray) -> np.ndarray:
+        """The Y commands with every yielding ramp car braking at least :data:`YIELD_MPS2` (a car level with
+        another is no predecessor of it, so no law makes the gap: the merging car falls behind)."""
+        if not self.yielding:
+            return ay
+        rows = np.searchsorted(ids, np.fromiter(self.yielding, dtype=np.int64, count=len(self.yielding)))
+        rows = rows[(rows < ids.shape[0])]
+        rows = rows[np.isin(ids[rows], list(self.yielding))]
+        if not rows.shape[0]:
+            return ay
+        ay = np.array(ay, dtype=float, copy=True)
+        ay[rows] = np.minimum(ay[rows], -YIELD_MPS2)
+        self.yield_ticks += int(rows.shape[0])
+        return ay
 
     # -- 4. turning ---------------------------------------------------------------
 
@@ -210,6 +245,7 @@ class Ramps:
             tt = np.asarray(self.travel[n])
             if g.kind == "on":
                 out[n] = {"kind": "on", "entered": self.entered[n], "merged": self.merged[n],
+                          "yield_car_ticks": self.yield_ticks,
                           "merge_y_m": g.wall_end_y_m, "target_x_m": g.target_x_m}
             else:
                 out[n] = {"kind": "off", "offered": self.offered[n], "assigned": self.assigned[n],
