@@ -37,3 +37,9 @@ detectors:
 expect:
   status: completed
   collisions: 0
+  cars_off_road: 0
+  detectors:
+    # 1,500 veh/h in, 30 % of it leaving by ramp_out between the diverge and downstream loops.
+    upstream: {min_flow_veh_per_h: 1000, max_flow_veh_per_h: 1900, min_mean_speed_mps: 14}
+    diverge: {min_flow_veh_per_h: 800, max_flow_veh_per_h: 1900, min_mean_speed_mps: 14}
+    downstream: {min_flow_veh_per_h: 500, max_flow_veh_per_h: 1300, min_mean_speed_mps: 14}

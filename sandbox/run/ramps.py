@@ -83,8 +83,9 @@ class Ramps:
         self.travel: dict[str, list[float]] = {n: [] for n in self.geoms}
         self.retargeted: list[tuple[int, float]] = []
         """(car id, new x_f) set at the last change (the run writes them into its node values)."""
-        self.yielding: set[int] = set()
-        """Ramp cars past the merge point with no gap beside them yet: they brake (:meth:`yield_to`)."""
+        self.yielding: dict[int, float] = {}
+        """Ramp cars past the merge point with no gap beside them yet -> where their front must stop (the
+        taper would squeeze them beyond it): they brake (:meth:`yield_to`)."""
         self.yield_ticks = 0
         """Car-ticks of yielding (summary)."""
 
@@ -104,7 +105,7 @@ class Ramps:
 
     def gone(self, cid: int, name: str, travel_s: float) -> None:
         self.role.pop(cid, None)
-        self.yielding.discard(cid)
+        self.yielding.pop(cid, None)
         self.left[name] += 1
         self.travel[name].append(travel_s)
 
@@ -164,14 +165,14 @@ class Ramps:
             y = float(st.y[r])
             target = None
             if kind == "merge" and y >= g.wall_end_y_m:
-                if y >= g.taper_end_y_m - self.car_length_m or self._free_beside(st, r, g.target_x_m):
-                    self.yielding.discard(cid)
+                if self._free_beside(st, r, g.target_x_m):
+                    self.yielding.pop(cid, None)
                     target = g.target_x_m
                     del self.role[cid]
                     self.merged[g.name] += 1
                 else:  # no gap beside it yet: it yields (brakes, :meth:`yield_to`) and edges in beside the car
                     # there, a body width plus 0.3 m off the target, never nearer the taper than 0.3 m
-                    self.yielding.add(cid)
+                    self.yielding[cid] = self._stop_y(g)
                     edge = g.target_x_m + g.sign * (self.car_width_m + 0.3)
                     face = g.taper_x(y + self.car_length_m) - g.sign * (0.5 * self.car_width_m + 0.3)
                     target = min(g.centre_x_m, edge, face) if g.sign > 0 else max(g.centre_x_m, edge, face)
@@ -213,18 +214,31 @@ class Ramps:
         near[r] = False
         return not bool(near.any())
 
-    def yield_to(self, ids: np.ndarray, ay: np.ndarray) -> np.ndarray:
-        """The Y commands with every yielding ramp car braking at least :data:`YIELD_MPS2` (a car level with
-        another is no predecessor of it, so no law makes the gap: the merging car falls behind)."""
+    def _stop_y(self, g: RampGeometry) -> float:
+        """Where a yielding car's front must stop: where the taper's face comes within 0.3 m of the body of a
+        car waiting beside the target place (a body width plus 0.3 m off it, :meth:`retarget`)."""
+        outer = g.target_x_m + g.sign * (1.5 * self.car_width_m + 0.6)
+        frac = min(max((g.lane_out_m - outer) / (g.lane_out_m - g.wall_x_m), 0.0), 1.0)
+        return g.wall_end_y_m + frac * (g.taper_end_y_m - g.wall_end_y_m)
+
+    def yield_to(self, ids: np.ndarray, ay: np.ndarray, st) -> np.ndarray:
+        """The Y commands with every yielding ramp car braking at least :data:`YIELD_MPS2`, harder when needed to
+        stop its front before its stop point (a car level with another is no predecessor of it, so no law
+        makes the gap: the merging car falls behind, or waits at the taper's end, as at a real ramp)."""
         if not self.yielding:
             return ay
-        rows = np.searchsorted(ids, np.fromiter(self.yielding, dtype=np.int64, count=len(self.yielding)))
-        rows = rows[(rows < ids.shape[0])]
-        rows = rows[np.isin(ids[rows], list(self.yielding))]
+        cids = np.fromiter(self.yielding, dtype=np.int64, count=len(self.yielding))
+        rows = np.searchsorted(ids, cids)
+        ok = rows < ids.shape[0]
+        ok[ok] = ids[rows[ok]] == cids[ok]
+        rows, cids = rows[ok], cids[ok]
         if not rows.shape[0]:
             return ay
+        stop = np.array([self.yielding[int(c)] for c in cids])
+        room = np.maximum(stop - (st.y[rows] + 0.5 * self.car_length_m), 0.1)
+        need = np.maximum(YIELD_MPS2, np.maximum(st.vy[rows], 0.0) ** 2 / (2.0 * room))
         ay = np.array(ay, dtype=float, copy=True)
-        ay[rows] = np.minimum(ay[rows], -YIELD_MPS2)
+        ay[rows] = np.minimum(ay[rows], -need)
         self.yield_ticks += int(rows.shape[0])
         return ay
 

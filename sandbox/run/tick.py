@@ -332,7 +332,7 @@ class Pipeline:
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         self.traffic.drive(self.t_s, self.state, self.leader_y, ax, ay)
         if self.open is not None and self.open.ramps is not None:  # a merging car with no gap yields
-            ay = self.open.ramps.yield_to(self.ids, ay)
+            ay = self.open.ramps.yield_to(self.ids, ay, self.state)
         if self.saturation is not None:  # the class limits, per axis (sandbox.run.saturation)
             ax, ay = self.saturation.apply(self.tick_index, self.t_s, ax, ay)
         self.ay, self.ax = ay, ax
