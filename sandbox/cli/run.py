@@ -368,9 +368,20 @@ def _report_open_road(summary: dict) -> None:
     """An open road's fleet, demand, detectors and the observers that are off."""
     fl = summary["fleet"]
     tt = fl["per_class"].get("car", {}).get("travel_time_s")
-    print(f"  fleet: {fl['entered']} entered, {fl['left']} left past y = {fl['exit_y_m']:g} m, "
+    by = fl.get("left_by_exit")
+    left = (f"{fl['left']} left ({by['road_end']} past y = {fl['exit_y_m']:g} m, "
+            + ", ".join(f"{v} by {k}" for k, v in by.items() if k != "road_end") + ")" if by and len(by) > 1
+            else f"{fl['left']} left past y = {fl['exit_y_m']:g} m")
+    print(f"  fleet: {fl['entered']} entered, {left}, "
           f"{fl['on_road_at_end']} on the road at the end"
           + (f"; travel time {tt['mean']:.4g} s (min {tt['min']:.4g}, max {tt['max']:.4g})" if tt else ""))
+    for name, r in summary.get("ramps", {}).items():  # issue 23 (sandbox.run.ramps)
+        if r["kind"] == "on":
+            print(f"  on-ramp {name}: {r['entered']} entered, {r['merged']} merged past y = {r['merge_y_m']:g} m, "
+                  f"{r['yield_car_ticks']} car-ticks yielding")
+        else:
+            print(f"  off-ramp {name}: {r['left']} left by it of {r['assigned']} given it ({r['offered']} offered), "
+                  f"{r['missed']} missed it")
     for d in summary.get("demand", ()):
         print(f"  demand[{d['source']}]: {d['demanded']} demanded, {d['inserted']} inserted, {d['waiting']} waiting, "
               f"longest wait {d['max_wait_s']:.3g} s")
