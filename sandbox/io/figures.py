@@ -170,7 +170,8 @@ def _recorded_halves(path: Path, n: int):
 
 def car_rectangles(x: np.ndarray, y: np.ndarray, width: np.ndarray, length: np.ndarray) -> np.ndarray:
     """The cars' boxes as (n, 4) rows of (left, bottom, width, length) [m]: centred on (x, y), ``width``
-    across the road, ``length`` along it (bodies do not turn yet: no heading)."""
+    across the road, ``length`` along it (axis-aligned; on a road with ramps the formation panels draw the
+    bodies turned, :func:`sandbox.model.ramps.outlines`)."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     width, length = np.broadcast_to(width, x.shape).astype(float), np.broadcast_to(length, x.shape).astype(float)
     return np.column_stack((x - width / 2, y - length / 2, width, length))
@@ -312,7 +313,15 @@ def _formation_panel(ax, rec: Recording, k: int, label_limit: int, sizes, win: _
     x, y, lv = rec.x_m[k], rec.y_m[k], rec.levels[k]
     ly = float(rec.leader_y_m[k])
     lo, hi = win.y_lo, win.y_hi
-    boxes = [Rectangle((r[0], r[1]), r[2], r[3]) for r in car_rectangles(x, y, *sizes)]
+    if rec.properties.get("turned_bodies") == "true":  # a road with ramps: bodies turned to their heading
+        from matplotlib.patches import Polygon
+
+        from sandbox.model.ramps import headings, outlines
+
+        turned = outlines(x, y, sizes[0], sizes[1], headings(rec.vx_mps[k], rec.vy_mps[k]))
+        boxes = [Polygon(p[:4], closed=True) for p in turned]
+    else:
+        boxes = [Rectangle((r[0], r[1]), r[2], r[3]) for r in car_rectangles(x, y, *sizes)]
     ax.add_collection(PatchCollection(boxes, facecolors=_level_colours(lv, scale), edgecolors="none", zorder=4,
                                       gid="cars"))
     seen = np.flatnonzero((y >= lo) & (y <= hi))

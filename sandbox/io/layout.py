@@ -90,7 +90,7 @@ __all__ = [
     "CONE_CAR_ID", "DESCRIPTION", "EDGE_FIELDS", "EVENT", "EVENTS", "GHOSTS", "GHOSTS_WHY", "GRAPH", "LAYOUT_VERSION",
     "LEADER", "LEADER_STATE", "METRICS", "METRICS_ROOT", "LOG10_ROOT", "OBSTACLES", "PROPERTIES", "PROPERTY_NAME",
     "ROAD", "RUN", "SCENARIO", "SCENARIO_FILE", "SIM_TIME", "SPEEDS", "SPEED_LEADER", "SPEED_MAX_ABS_VX", "SPEED_VY",
-    "STABILITY", "SUMMARY", "SUMMARY_JSON", "TICK", "TTC", "TTC_FIELDS", "WORLD", "Entity", "cone", "graph",
+    "STABILITY", "SUMMARY", "SUMMARY_JSON", "TICK", "TTC", "TTC_FIELDS", "TURNED", "WORLD", "Entity", "cone", "graph",
     "log10_metric", "metric",
 ]
 
@@ -143,6 +143,9 @@ WORLD = Entity("world")
 ROAD = WORLD.child("road")
 CARS = WORLD.child("cars")
 CAR_IDS = CARS.child("ids")
+#: Cars turned to their heading (roads with ramps, docs/ramps.md): each car's outline as a closed line strip
+#: (rerun 0.41's Boxes2D cannot rotate; the boxes stay axis-aligned beneath).
+TURNED = WORLD.child("turned")
 LEADER = WORLD.child("leader")
 BOUNDARY = WORLD.child("boundary")
 GRAPH = WORLD.child("graph")

@@ -162,6 +162,7 @@ _DENSE: dict[L.Entity, dict[str, tuple]] = {
     L.cone("y"): {"strips": (rr.LineStrips2D, "strips")},
     L.cone("x"): {"strips": (rr.LineStrips2D, "strips")},
     L.CARS: {"centers": (rr.Boxes2D, "centers"), **{k: (None, k) for k in L.CAR_STATE}},
+    L.TURNED: {"strips": (rr.LineStrips2D, "strips")},
     L.LEADER: {"positions": (rr.Points2D, "positions"), **{k: (None, k) for k in L.LEADER_STATE}},
     L.BOUNDARY: {"positions": (rr.Points2D, "positions"), "class_ids": (rr.Points2D, "class_ids"),
                  "labels": (rr.Points2D, "labels")},
@@ -209,7 +210,7 @@ class RerunRecorder:
                  cones: ConeShape | None = None, cone_car_id: int | None = None,
                  buffer_frames: int = 64, flush_s: float = 1.0, arrow_tolerance_m: float = 0.25,
                  per_car_series_max: int = 32, walls: tuple | None = None, live_url: str | None = None,
-                 car_half_sizes_m: np.ndarray | None = None, fleet_changes: bool = False):
+                 car_half_sizes_m: np.ndarray | None = None, fleet_changes: bool = False, turned: bool = False):
         """``live_url``: also stream to the viewer or gRPC server at this URL (``rerun+http://host:port/proxy``).
         ``car_half_sizes_m``: (n, 2) half width and half length per car in ascending id order (vehicle
         classes; None: every car ``car_size_m``)."""
@@ -240,6 +241,8 @@ class RerunRecorder:
         self._half = np.array([car_size_m[0] / 2, car_size_m[1] / 2], dtype=np.float32)
         self._car_length_m = float(car_size_m[1])
         self._car_halves = None if car_half_sizes_m is None else np.asarray(car_half_sizes_m, dtype=np.float32)
+        self._turned = turned
+        """Cars turned to their heading (a road with ramps): their outlines drawn turned under world/turned."""
         # An open road (issue 22): cars enter and leave, so the per-car components that a closed platoon logs
         # once as static (ids, labels, sizes) are logged on the timeline whenever the fleet changes, and a
         # car that left is absent from every later frame's batch (cleared: nothing of it is drawn).
@@ -276,7 +279,10 @@ class RerunRecorder:
         strips = ([np.asarray(w, dtype=float) for w in walls] if walls is not None
                   else [[(0.0, y0), (0.0, y1)], [(road_width_m, y0), (road_width_m, y1)]])
         rec.log(L.ROAD.path, rr.LineStrips2D(strips, colors=[_WALL_COLOUR], radii=0.5,
-                                             labels=["left wall", "right wall"], show_labels=False), static=True)
+                                             labels=["left wall", "right wall"] if len(strips) == 2 else None,
+                                             show_labels=False), static=True)
+        if turned:
+            rec.log(L.TURNED.path, rr.LineStrips2D.from_fields(colors=[_WALL_COLOUR], radii=[0.08]), static=True)
         rec.log(L.LEADER.path, rr.Points2D.from_fields(radii=[1.5], colors=[_LEADER_COLOUR], labels=["leader"]),
                 static=True)
         rec.log(L.BOUNDARY.path, rr.Points2D.from_fields(radii=[1.0]), static=True)
@@ -362,7 +368,15 @@ class RerunRecorder:
             cone_car_id=cone_car_id,
         )
         left, right = getattr(scn.road, "left", ()), getattr(scn.road, "right", ())
-        if left or right:
+        if getattr(scn.road, "ramps", ()):  # issue 23: the road's walls broken by the ramps, and theirs
+            from sandbox.model.ramps import geometry, wall_lines
+
+            y_lo_m, y_hi_m = args["y_range_m"]
+            geoms = tuple(geometry(r, scn.road.width_m, 2.0) for r in scn.road.ramps)
+            args["walls"] = tuple(wall_lines(geoms, scn.road.width_m, y_lo_m, y_hi_m))
+            args["turned"] = True
+            args["properties"]["turned_bodies"] = "true"  # figures draw the cars turned (sandbox.io.figures)
+        elif left or right:
             from sandbox.model.road import road_geometry
 
             y_lo_m, y_hi_m = args["y_range_m"]
@@ -470,6 +484,12 @@ class RerunRecorder:
             rows[L.cone("x")].add(tick, t_s, strips=[self._cone_x + at])
         centres = np.column_stack((x, y))
         rows[L.CARS].add(tick, t_s, centers=centres, **dict(zip(L.CAR_STATE, (x, y, vx, vy))))
+        if self._turned:  # the bodies' rule (sandbox.model.ramps.headings), drawn as turned outlines
+            from sandbox.model.ramps import headings, outlines
+
+            halves = (self._car_halves if self._car_halves is not None and self._car_halves.shape == (n, 2)
+                      else np.broadcast_to(self._half, (n, 2)))
+            rows[L.TURNED].add(tick, t_s, strips=outlines(x, y, 2 * halves[:, 0], 2 * halves[:, 1], headings(vx, vy)))
         if self._id_labels:
             rows[L.CAR_IDS].add(tick, t_s, positions=centres)
         rows[L.LEADER].add(tick, t_s, positions=[[mean_x, ly]],

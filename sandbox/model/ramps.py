@@ -174,3 +174,32 @@ def outer_lines(ramps: tuple[RampGeometry, ...], y: np.ndarray, road_width_m: fl
         else:
             lo = np.minimum(lo, edge)
     return lo, hi
+
+
+def wall_lines(ramps: tuple[RampGeometry, ...], road_width_m: float, y0: float, y1: float) -> list[np.ndarray]:
+    """The walls' faces as (k, 2) polylines of (x, y) for drawing: the road's two wall lines from ``y0`` to
+    ``y1`` broken where a ramp opens them, then every ramp wall's face."""
+    out = []
+    for sign, x in ((-1, 0.0), (1, float(road_width_m))):
+        cuts = sorted((g.open_from_y_m, g.open_to_y_m) for g in ramps if g.sign == sign)
+        start = y0
+        for a, b in cuts:
+            if a > start:
+                out.append(np.array([(x, start), (x, a)]))
+            start = max(start, b)
+        if y1 > start:
+            out.append(np.array([(x, start), (x, y1)]))
+    out += [np.array(p.face, dtype=float) for g in ramps for p in g.pieces]
+    return out
+
+
+def outlines(x: np.ndarray, y: np.ndarray, width_m, length_m, angle: np.ndarray) -> np.ndarray:
+    """Closed outlines (n, 5, 2) of boxes centred at (x, y), ``width_m`` across and ``length_m`` along their
+    long axis, turned by ``angle`` (:func:`headings`)."""
+    n = np.shape(x)[0]
+    hw = np.broadcast_to(np.asarray(width_m, dtype=float), (n,)) / 2
+    hl = np.broadcast_to(np.asarray(length_m, dtype=float), (n,)) / 2
+    lx = np.stack((-hw, hw, hw, -hw, -hw), axis=1)
+    ly = np.stack((-hl, -hl, hl, hl, -hl), axis=1)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return np.stack((x[:, None] + c * lx - s * ly, y[:, None] + s * lx + c * ly), axis=2)
