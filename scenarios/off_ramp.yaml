@@ -43,3 +43,6 @@ expect:
     upstream: {min_flow_veh_per_h: 1000, max_flow_veh_per_h: 1900, min_mean_speed_mps: 14}
     diverge: {min_flow_veh_per_h: 800, max_flow_veh_per_h: 1900, min_mean_speed_mps: 14}
     downstream: {min_flow_veh_per_h: 500, max_flow_veh_per_h: 1300, min_mean_speed_mps: 14}
+  quick:
+    duration_s: 60
+    collisions: 0

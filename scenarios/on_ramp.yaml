@@ -45,3 +45,6 @@ expect:
     upstream: {min_flow_veh_per_h: 1000, max_flow_veh_per_h: 1800, min_mean_speed_mps: 14}
     merge: {min_flow_veh_per_h: 1300, max_flow_veh_per_h: 2400, min_mean_speed_mps: 13}
     downstream: {min_flow_veh_per_h: 1200, max_flow_veh_per_h: 2400, min_mean_speed_mps: 14}
+  quick:
+    duration_s: 60
+    collisions: 0
