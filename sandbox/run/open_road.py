@@ -106,15 +106,15 @@ class OpenRoad:
                      else np.asarray(world.car_lengths_m, dtype=float))
             all_w = (np.full(st.y.shape[0], self.car_width_m) if world.car_widths_m is None
                      else np.asarray(world.car_widths_m, dtype=float))
-            by_ramp = ramps.exits(st, self.car_ids(wids), 0.5 * all_w)
+            by_ramp = ramps.exits(st, self.car_ids(wids))
             gone = np.union1d(gone, np.fromiter(by_ramp, dtype=np.int64, count=len(by_ramp))).astype(np.int64)
         for r in gone:
             cid = int(self.car_ids(wids[r: r + 1])[0])
             world.leave(int(wids[r]))
             travel = t_s - self.entered_at.pop(cid, 0.0)
-            if int(r) in by_ramp:
-                ramps.gone(cid, by_ramp[int(r)], travel)
-            else:
+            if ramps is not None:
+                ramps.gone(cid, by_ramp.get(int(r)), travel)
+            if int(r) not in by_ramp:
                 self.travel_s.append(travel)
             self.xf.pop(cid, None)
         self.left += int(gone.size)

@@ -60,7 +60,6 @@ class Ramps:
         self.exit_of: list[tuple[RampGeometry, float, np.random.Generator] | None] = []
         length = float(scn.car.length_m)
         self.car_length_m, self.car_width_m = length, float(scn.car.width_m)
-        self.car_length_m, self.car_width_m = length, float(scn.car.width_m)
         for i, d in enumerate(scn.demand):
             g = self.geoms[d.entry] if d.entry is not None else None
             self.entry_of.append(g)
@@ -91,8 +90,9 @@ class Ramps:
 
     # -- 1. exits by an off-ramp ------------------------------------------------
 
-    def exits(self, st, cids: np.ndarray, half_widths: np.ndarray) -> dict[int, str]:
-        """Rows of the cars that leave by an off-ramp now -> the ramp's name."""
+    def exits(self, st, cids: np.ndarray) -> dict[int, str]:
+        """Rows of the cars that leave by an off-ramp now (given its exit, level with or past its opening,
+        centre past the road's wall line) -> the ramp's name."""
         out: dict[int, str] = {}
         if not self.role:
             return out
@@ -103,11 +103,13 @@ class Ramps:
                 out[r] = g.name
         return out
 
-    def gone(self, cid: int, name: str, travel_s: float) -> None:
+    def gone(self, cid: int, name: str | None, travel_s: float) -> None:
+        """Car ``cid`` left: by the off-ramp ``name``, or (None) at the road's end."""
         self.role.pop(cid, None)
         self.yielding.pop(cid, None)
-        self.left[name] += 1
-        self.travel[name].append(travel_s)
+        if name is not None:
+            self.left[name] += 1
+            self.travel[name].append(travel_s)
 
     # -- 2. entries -------------------------------------------------------------
 

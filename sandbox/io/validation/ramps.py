@@ -14,7 +14,7 @@ from sandbox.io.schema import RAMP
 from sandbox.io.validation.keyed import read_keys
 from sandbox.spec.scenario import DemandSourceSpec, RampSpec
 
-__all__ = ["check_ramp_demand", "ramps"]
+__all__ = ["check_ramp_demand", "check_ramp_laws", "ramps"]
 
 _OWN = {"on": ("from_y_m", "merge_y_m"), "off": ("diverge_y_m",)}
 _OTHER = {"on": ("diverge_y_m",), "off": ("from_y_m", "merge_y_m")}
@@ -89,3 +89,15 @@ def check_ramp_demand(sources: list[DemandSourceSpec], raw: Any, chk: Checker) -
             chk.fail(f"{path}.exit_share", "needs exit: the off-ramp (road.ramps[].name) its share of cars takes")
         if src.entry is not None and src.x_m is not None:
             chk.fail(f"{path}.x_m", "a ramp entry takes no lateral slots: its cars enter on the ramp lane's centre line")
+
+
+def check_ramp_laws(specs: tuple[RampSpec, ...], x_model: str | None, g_x: float | None, chk: Checker) -> None:
+    """Ramps steer cars by their x_f (as set_x_f does), which the consensus X law follows: the X law must be
+    the consensus law, with a lateral gap g_m > 0 (x = g_x x_f)."""
+    if not specs:
+        return
+    if x_model is not None and x_model != "consensus":
+        chk.fail("laws.x.model", f"ramps steer cars through x_f, which only the consensus X law follows (got "
+                 f"{x_model!r}); expected consensus, or no road.ramps")
+    elif g_x is not None and not g_x > 0:
+        chk.fail("laws.x.g_m", f"ramps steer cars to x = g_x x_f: needs g_m > 0 (got {show_value(g_x)})")

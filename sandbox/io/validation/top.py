@@ -16,7 +16,7 @@ from sandbox.io.validation.graphs import graphs, impulses
 from sandbox.io.validation.keyed import fields, read_keys
 from sandbox.io.validation.laws_model import law_model
 from sandbox.io.validation.open_road import check_entry_slots, check_open_road, demand, detectors
-from sandbox.io.validation.ramps import check_ramp_demand, ramps
+from sandbox.io.validation.ramps import check_ramp_demand, check_ramp_laws, ramps
 from sandbox.io.validation.places import check_places
 from sandbox.io.validation.stability import check_stability
 from sandbox.io.validation.vehicles import check_class_names, class_table, read_class
@@ -155,6 +155,7 @@ def validate(data: Any, chk: Checker, source: str, text: str, overrides: tuple) 
     dets = detectors(top["detectors"], chk, road["length_m"]) if "detectors" in top else []
     ramp_specs = ramps(r.get("ramps"), chk, road) if isinstance(r, dict) else ()
     check_ramp_demand(sources, r.get("ramps") if isinstance(r, dict) else None, chk)
+    check_ramp_laws(ramp_specs, models["x"], laws["x"].get("g_m") if isinstance(laws.get("x"), dict) else None, chk)
     check_class_names(named, classes, chk, top.get("vehicle_classes"))
     exp = expect(top.get("expect"), chk, duration_s) if "expect" in top else None
     # The widest body on the road: the named classes' and, for a car that names none, car.width_m.
