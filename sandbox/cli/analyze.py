@@ -145,6 +145,35 @@ def _theory_lines(name: str, d: dict) -> list[str]:
     return lines
 
 
+def _open_road(args, scn, init) -> int:
+    """An open road's analysis: its initial fleet, per component (:func:`sandbox.model.analysis.components.analyze_open_road`)."""
+    from sandbox.model.analysis.components import analyze_open_road
+
+    out = analyze_open_road(scn, init)
+    if args.json:
+        print(json.dumps(json_safe(out), indent=2))
+        return 0
+    comps = out["components"]
+    print(f"{scn.name}: an open road ({len(scn.demand)} demand source(s), exit at y = {scn.road.length_m:g} m); "
+          f"the initial fleet: {out['cars']} cars in {len(comps)} component(s) behind {out.get('heads', 0)} head(s)")
+    print(f"  each component rooted at its heads' virtual leaders is the paper's system: Theorem 3.1 per component, "
+          f"predicted level spacing g_y/W = {out['predicted_level_spacing_m']:.4g} m behind its own head")
+    for c in comps[:10]:
+        mu = ", ".join(f"{z:.4g}" if isinstance(z, float) else f"{z[0]:.4g}{z[1]:+.4g}i"
+                       for z in c["laplacian_eigenvalues"][:6])
+        print(f"  component of car {c['first_car']}: {c['cars']} cars, {c['heads']} head(s), {c['levels']} level(s); "
+              f"{'stable' if c['stable'] else 'NOT stable'}, margin "
+              + (f"{c['margin']:.4g} 1/s" if c["margin"] is not None else "not computed")
+              + f", mu of L~ {{{mu}}}"
+              + (f", per-tick radius {c['spectral_radius']:.6g}" if c["spectral_radius"] is not None else ""))
+        for name, detail in c["assumptions_failed"].items():
+            print(f"    {name} fails: {detail}")
+    if len(comps) > 10:
+        print(f"  ... {len(comps) - 10} more component(s) (--json lists them all)")
+    print(f"  {out['note']}")
+    return 0
+
+
 def run(args) -> int:
     from sandbox.io.catalog import locate
     from sandbox.io.scenario import load_scenario
@@ -154,14 +183,10 @@ def run(args) -> int:
 
     overrides = list(args.set) + ([f"seed={args.seed}"] if args.seed is not None else [])
     scn = load_scenario(locate(args.scenario), overrides)
-    if scn.road.length_m is not None:  # the graphs the analysis reads are those of a fleet that changes
-        why = "not computed: the fleet changes (open road); each component behind its head car is the paper's system"
-        if args.json:
-            print(json.dumps({"scenario": scn.name, "open_road": True, "not_computed": why}, indent=2))
-        else:
-            print(f"{scn.name}: an open road ({len(scn.demand)} demand source(s), exit at y = {scn.road.length_m:g} m)")
-            print(f"  load-time analysis {why}")
-        return 0
+    if getattr(scn.road, "shape", "straight") == "ring":  # before the open road's branch: a ring has a length too
+        return _run_ring(scn, args)
+    if scn.road.length_m is not None:  # an open road: Theorem 3.1 per component of the initial fleet
+        return _open_road(args, scn, initial_state(scn, np.random.default_rng(scn.seed)))
     init = initial_state(scn, np.random.default_rng(scn.seed))
     out = analyze_scenario(scn, init)
     # The user's laws (an import path, an entry point) are data here: named, never imported.
@@ -235,4 +260,99 @@ def run(args) -> int:
         print(" on the equilibrium graphs, where different:")
         for line in changed:
             print(line)
+    return 0
+
+
+# -- the ring road (sandbox.model.ring) ---------------------------------------------------------------------
+
+
+def _ring_cars(scn) -> int:
+    """The ring's car count: the scenario's ``cars:``, else its formation's."""
+    if scn.cars:
+        return len(scn.cars)
+    f = scn.formation
+    return 0 if f is None else f.levels * f.per_level
+
+
+def _verdict(ok) -> str:
+    return "stable" if ok else "UNSTABLE"
+
+
+def _ring_modes(ms: list[dict]) -> str:
+    return "; ".join(f"j {m['j']}: {m['continuous_rate_per_s']:.4g}"
+                     + (f" / {m['tick_rate_per_s']:.4g}" if "tick_rate_per_s" in m else "") for m in ms)
+
+
+def _consensus_lines(c: dict) -> list[str]:
+    """The consensus law on the ring (:func:`sandbox.model.ring.ring_consensus_report`) as text."""
+    if "error" in c:
+        return [f"  consensus law: {c['error']}"]
+    ct, pt = c["continuous"], c["per_tick"]
+    exact = "" if not math.isfinite(ct["critical_cars_exact"]) else f" (N* = {ct['critical_cars_exact']:.5g})"
+    lines = [
+        f"  consensus law (b {c['b']:g}, k {c['k']:g}, W {c['W']:g}) on {c['cars']} cars, {c['graph']}:",
+        f"    continuous {_verdict(ct['stable'])} (slowest relative mode {ct['rate_per_s']:.6g} 1/s; Ren-Atkins "
+        f"{ct['ren_atkins']['detail']}); per tick (dt {c['dt_s']:g} s, {c['substeps']} substep(s)) "
+        f"{_verdict(pt['stable'])} ({pt['rate_per_s']:.6g} 1/s)",
+        f"    critical car count: continuous {ct['largest_stable_cars']} stable / {ct['largest_stable_cars'] + 1} "
+        f"unstable{exact}; per tick {pt['largest_stable_cars']} stable / "
+        + (f"{pt['first_unstable_cars']} unstable" if pt["first_unstable_cars"] is not None else
+           f"none unstable up to {pt['scanned_to_cars']}")
+        + (f"; longest stable ring at g_y/W = {c['law_spacing_m']:.4g} m: {ct['largest_stable_length_m']:.5g} m "
+           f"continuous, {pt['largest_stable_length_m']:.5g} m per tick" if "law_spacing_m" in c else ""),
+        f"    least stable modes (rate 1/s continuous / per tick): {_ring_modes(c['least_stable_modes'])}"]
+    sr = c.get("speed_reference")
+    if sr:
+        lines.append(f"  speed reference: {sr['detail']}")
+    return lines
+
+
+def _idm_ring_lines(i: dict) -> list[str]:
+    """IDM on the ring (:func:`sandbox.model.ring.idm_ring_report`) as text."""
+    if "error" in i:
+        return [f"  IDM: {i['error']}"]
+    ct, pt = i["continuous"], i["per_tick"]
+
+    def band(b: list) -> str:
+        return ", ".join(f"{lo:.5g}..{hi:.5g} m" for lo, hi in b) or "none"
+
+    return [
+        f"  IDM at the ring's equilibrium: gap {i['gap_m']:.4g} m, v_e {i['v_e_mps']:.4g} m/s; f_s {i['f_s']:.4g} "
+        f"1/s^2, f_dv {i['f_dv']:.4g} 1/s, f_v {i['f_v']:.4g} 1/s; long-wave string condition "
+        f"{i['string_condition']:.4g} 1/s^2 ({'holds' if i['string_stable'] else 'fails'})",
+        f"  IDM on the ring's wave numbers 2 pi j/N: continuous {_verdict(ct['stable'])} ({ct['rate_per_s']:.6g} "
+        f"1/s), per tick {_verdict(pt['stable'])} ({pt['rate_per_s']:.6g} 1/s)",
+        f"  IDM critical car count at this spacing (the first unstable): continuous "
+        f"{ct['critical_cars_at_spacing'] or 'none up to 2000'}, per tick "
+        f"{pt['critical_cars_at_spacing'] or 'none up to 2000'}; unstable ring lengths (scanned from the jam "
+        f"spacing N (car + s0) up), for {i['cars']} cars: continuous {band(ct['unstable_lengths_m'])}, per tick "
+        f"{band(pt['unstable_lengths_m'])}",
+        f"  least stable modes (rate 1/s continuous / per tick): {_ring_modes(i['least_stable_modes'])}"]
+
+
+def _ring_lines(r: dict) -> list[str]:
+    """The ring's analysis (:func:`sandbox.model.ring.ring_report`) as text."""
+    lines = [f"  Laplacian: {r['laplacian']['form']}; {r['laplacian']['consensus_mode']}"]
+    if r.get("consensus"):
+        lines += _consensus_lines(r["consensus"])
+    if r.get("idm"):
+        lines += _idm_ring_lines(r["idm"])
+    return lines
+
+
+def _run_ring(scn, args) -> int:
+    """``analyze`` of a ring road: the ring's modes and the laws' stability on it (no leader, no levels)."""
+    from sandbox.model.ring import ring_report
+
+    n = _ring_cars(scn)
+    length = getattr(scn.road, "ring_length_m", None) or scn.road.length_m  # i23-ring keeps it in ring_length_m
+    r = ring_report(n, float(length), scn.car.length_m, scn.laws, scn.time.dt_s, scn.time.substeps,
+                    y_range_m=scn.sensing.y.range_m)
+    if args.json:
+        print(json.dumps(json_safe({"scenario": scn.name, "source": scn.source, "cars": n, "ring": r}), indent=2))
+        return 0
+    print(f"{scn.name}: {n} cars on a ring of {r['length_m']:g} m (spacing {r['spacing_m']:.4g} m), "
+          f"Y law {r['y_model']}")
+    for line in _ring_lines(r):
+        print(line)
     return 0

@@ -21,12 +21,15 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from sandbox.engine.ring import RingWorld
 from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
 from sandbox.model.metrics import delayed_spacing_targets, theory_errors
+from sandbox.model.ring_sensing import fill_ghosts, ring_layout, sense_ring
+from sandbox.model.ring_wave import ring_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
@@ -36,6 +39,7 @@ from sandbox.run.law_call import call_law
 from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.no_reverse import ReverseLog
 from sandbox.run.nodes import NodeHistory, NodeValues
+from sandbox.run.lane_drop import LaneDrop
 from sandbox.run.open_road import OpenRoad, fill_virtual_leaders, open_layout, with_virtual_leaders
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.saturation import SaturationLog
@@ -76,6 +80,10 @@ def _world(scn: Scenario, init: InitialState, fleet: Fleet | None, top_speed_mps
             + top_speed_mps * scn.time.duration_s + ROAD_MARGIN_M)
     sizes = ((scn.car.length_m, scn.car.width_m, scn.car.mass_kg) if fleet is None
              else (fleet.length_m, fleet.width_m, fleet.mass_kg))
+    if scn.road.is_ring:  # a periodic road: y in [0, L), contacts across the seam (docs/rings.md)
+        world = RingWorld(init.x, init.y, init.vx, init.vy, ring_length_m=scn.road.ring_length_m,
+                          car_length_m=sizes[0], car_width_m=sizes[1], mass_kg=sizes[2], road_width_m=scn.road.width_m)
+        return world, 0.0, scn.road.ring_length_m
     world = World(init.x, init.y, init.vx, init.vy, car_length_m=sizes[0], car_width_m=sizes[1], mass_kg=sizes[2],
                   road_width_m=scn.road.width_m, y_min_m=y_lo, y_max_m=y_hi)
     return world, y_lo, y_hi
@@ -125,8 +133,12 @@ class Pipeline:
         # An open road (road.length_m): demand, the exit, head cars with virtual leaders (sandbox.run.open_road).
         self.open = (OpenRoad(scn, init.ids, init.x_f, self.recorder, self.world) if scn.road.length_m is not None
                      else None)
+        self.lane_drop = LaneDrop(scn) if LaneDrop.needed(scn) else None  # a narrowing ends a slot
         n_obst = Traffic.obstacle_count(scn.obstacles, scn.events)
         self.layout = layout = NodeLayout(n, n_obst) if self.open is None else open_layout(n, n_obst)
+        self.ring_m = scn.road.ring_length_m  # a ring's length (None: a straight road)
+        if self.ring_m is not None:
+            self.layout = layout = ring_layout(n, n_obst)
         self.nodes = NodeValues(layout, init.x_f, scn.road.width_m, scn.laws.x.g_m)
         self.traffic = Traffic(scn, init.ids, layout, self.world, self.nodes, self.recorder, y_lo, y_hi)
         self.params = sensing_params(scn)
@@ -179,6 +191,15 @@ class Pipeline:
 
     def tick(self) -> bool:
         """One tick as its stages; False once the last tick was recorded (the run is over)."""
+        if not self.perceive():
+            return False
+        self._timed("decide", self.decide)
+        self.advance()
+        return True
+
+    def perceive(self) -> bool:
+        """The first half of a tick, up to what the laws see: snapshot, sense, graphs, observe, record;
+        False on the last tick (it is recorded and nothing is decided)."""
         timed = self._timed
         timed("snapshot", self.snapshot)
         timed("sense", self.sense)
@@ -190,12 +211,12 @@ class Pipeline:
             timed("record", self.record)
         if self.progress is not None and self.tick_index % 500 == 0:
             self.progress(self.tick_index, self.ticks)
-        if last:
-            return False
-        timed("decide", self.decide)
-        timed("act", self.act)
+        return not last
+
+    def advance(self) -> None:
+        """The second half of a tick once its commands are decided: act, and the next tick."""
+        self._timed("act", self.act)
         self.tick_index += 1
-        return True
 
     def snapshot(self) -> None:
         """Read every body in one batched call; a non-finite or impossible state is a fault."""
@@ -209,7 +230,10 @@ class Pipeline:
         if traffic.due(tick):
             traffic.before_sense(tick, self.t_s, st, self.leader_y, self.prev_y)
             self.v0 = traffic.v0
-        if self.open is None:
+        if self.ring_m is not None:
+            self.sensed = sense_ring(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params,
+                                     self.ring_m)
+        elif self.open is None:
             self.sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache)
         else:
             self._sense_open()
@@ -221,6 +245,9 @@ class Pipeline:
         sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache,
                        ids=self.ids, occluders=None if ramps is None else ramps.occluders)
         self.sensed = with_virtual_leaders(sensed, self.layout, self.law_y.is_consensus)
+        if self.lane_drop is not None:
+            self.sensed = self.lane_drop.graph(self.sensed, self.layout, self.ids, st, self.nodes.xf, traffic.left_x,
+                                               traffic.g_y, self.open)
 
     def graphs(self) -> None:
         """Fixed graphs and obstacles replace or join the cone rule; switches are logged; node values and C."""
@@ -243,9 +270,14 @@ class Pipeline:
         if sensed.n_levels != self.levels.end:
             self._levels_changed(tick, t_s, sensed.n_levels)
         self.nodes.fill(st, sensed, self.leader_y, self.v0)
+        if self.ring_m is not None:
+            nodes = self.nodes
+            fill_ghosts(nodes.x, nodes.y, nodes.vx, nodes.vy, self.layout, st.x, st.y, st.vx, st.vy, self.ring_m)
         if self.open is not None:
             fill_virtual_leaders(self.nodes.x, self.nodes.y, self.nodes.vy, self.layout, st.x, st.y, traffic.g_y,
                                  self.scn.laws.W, self.v0)
+            if self.lane_drop is not None:
+                self.lane_drop.fill(self.nodes, self.layout)
         if self.impulse is not None:  # scenario impulses: g_y jumps computed from this state
             self.impulse.apply(tick, sensed.y, self.nodes.y, traffic.g_y)
         traffic.fill_boundary(sensed)
@@ -295,6 +327,9 @@ class Pipeline:
                                     traffic.left_x, g_y, traffic.g_x, laws.W)
         if self.open is not None:  # one leader's level gaps mean nothing on an open road (heads per component)
             self.errors = self.errors._replace(max_level_gap_error_m=math.nan, max_same_level_spread_m=math.nan)
+        if self.ring_m is not None:  # no leader, no levels: gaps against L/N, speeds against the mean
+            self.errors = ring_errors(st.x, st.y, st.vx, st.vy, traffic.x_f, traffic.left_x, traffic.g_x,
+                                      self.ring_m)
         return Frame(tick=self.state_tick, t_s=self.state_tick * self.dt, ids=self.ids, state=st, levels=sensed.levels,
                      leader_y=self.leader_y, leader_vy=self.v0, node_x=self.nodes.x, node_y=self.nodes.y,
                      y_graph=sensed.y, x_graph=sensed.x, graphs_changed=changed, errors=self.errors,
@@ -312,7 +347,13 @@ class Pipeline:
         self.recorded_tick = tick
 
     def decide(self) -> None:
-        """Both laws for the whole formation from this one snapshot (by default eq. (2) and eq. (4))."""
+        """Both laws for the whole formation from this one snapshot (by default eq. (2) and eq. (4)), then
+        the class limits (:meth:`propose`, :meth:`commit`)."""
+        self.commit(*self.propose())
+
+    def propose(self) -> tuple[np.ndarray, np.ndarray]:
+        """What the laws command this tick, ``(ay, ax)`` per car, before the class limits (cars that ignore the
+        law and lane changers' scripted commands included)."""
         nodes, st, sensed = self.nodes, self.state, self.sensed
         ly, lx = self.law_y, self.law_x
         meas = self.measurement
@@ -333,7 +374,12 @@ class Pipeline:
         self.traffic.drive(self.t_s, self.state, self.leader_y, ax, ay)
         if self.open is not None and self.open.ramps is not None:  # a merging car with no gap yields
             ay = self.open.ramps.yield_to(self.ids, ay, self.state)
-        if self.saturation is not None:  # the class limits, per axis (sandbox.run.saturation)
+        return ay, ax
+
+    def commit(self, ay: np.ndarray, ax: np.ndarray) -> None:
+        """The commands of this tick, clipped at the class limits (:mod:`sandbox.run.saturation`): the same
+        clip for a law's command and for one given from outside (:mod:`sandbox.gym`'s agent)."""
+        if self.saturation is not None:
             ax, ay = self.saturation.apply(self.tick_index, self.t_s, ax, ay)
         self.ay, self.ax = ay, ax
 
@@ -411,7 +457,7 @@ class Pipeline:
         structures follow the new fleet when it changed."""
         if self.open.change(tick * self.dt, self.world):
             self._follow_fleet()
-        elif self.open.ramps is not None and self.open.ramps.retargeted:  # ramps' lateral targets (set_x_f-like)
+        if self.open.ramps is not None and self.open.ramps.retargeted:  # ramps' lateral targets (set_x_f-like)
             cids, xf = zip(*self.open.ramps.retargeted)
             rows = np.searchsorted(self.ids, np.asarray(cids, dtype=np.int64))
             self.traffic.x_f[rows] = xf
@@ -425,10 +471,9 @@ class Pipeline:
         self.ids = ids
         self.layout = layout = open_layout(n, self.layout.n_obstacles)
         self.nodes = NodeValues(layout, op.x_f(ids), scn.road.width_m, scn.laws.x.g_m)
-        log = self.traffic.switch_log
-        self.traffic = Traffic(scn, ids, layout, self.world, self.nodes, self.recorder, self.y_lo, self.y_hi)
-        log.layout, log.car_ids = layout, ids
-        self.traffic.switch_log = log
+        t_s = self.tick_index * self.dt  # (called in act: the fleet of the next tick)
+        for text, level in self.traffic.follow(ids, layout, self.nodes):  # events, obstacles and walls stay
+            self.recorder.event(self.tick_index + 1, t_s + self.dt, text, level)
         self.C = np.zeros(n)
         self.ay = self.ax = np.zeros(n)
         self.ignores_law = np.zeros(n, dtype=bool)
@@ -455,10 +500,10 @@ class Pipeline:
             status, message = "interrupted", f"interrupted at tick {self.tick_index}"
             self.recorder.event(self.tick_index, self.t_s, f"run interrupted at tick {self.tick_index}", "WARN")
         if status != "completed":
-            self._record_last_good_state()
+            self.record_last_state()
         return self.outcome(status, message, time.perf_counter() - start)
 
-    def _record_last_good_state(self) -> None:
+    def record_last_state(self) -> None:
         """The recording ends on the last good state, not on the last recorded frame before it."""
         if self.sensed is None or self.state_tick <= self.recorded_tick:
             return
@@ -489,6 +534,8 @@ class Pipeline:
         extras["no_reverse"] = self.no_reverse.summary()
         if self.open is not None:
             extras.update(self.open.summary(tick * self.dt, self.n))
+            if self.lane_drop is not None:
+                extras["lane_drop"] = self.lane_drop.summary()
         return RunOutcome(
             extras=extras, scenario=self.scn, seed=self.scn.seed, status=status, message=message, ticks=tick,
             sim_time_s=tick * self.dt, ids=self.ids, state=self.state, x_f=self.traffic.x_f.copy(), levels=levels,

@@ -28,6 +28,9 @@ def ramps(raw: Any, chk: Checker, road: dict) -> tuple[RampSpec, ...]:
         chk.fail("road.ramps", f"must be a list of ramps (got {show_value(raw)})")
         return ()
     length, width = road.get("length_m"), road.get("width_m")
+    if raw and road.get("ring_length_m") is not None:
+        chk.fail("road.ramps", "ramps are for a straight open road, not a ring (road.shape: ring)")
+        return ()
     if raw and length is None:
         chk.fail("road.ramps", "ramps need an open road: give road.length_m (cars leave past y = length_m)")
         return ()
