@@ -378,7 +378,7 @@ def _report_open_road(summary: dict) -> None:
     for name, r in summary.get("ramps", {}).items():  # issue 23 (sandbox.run.ramps)
         if r["kind"] == "on":
             print(f"  on-ramp {name}: {r['entered']} entered, {r['merged']} merged past y = {r['merge_y_m']:g} m, "
-                  f"{r['yield_car_ticks']} car-ticks yielding")
+                  f"{r['yield_car_ticks']} car-ticks yielding, {r['squeeze_car_ticks']} braking in the taper")
         else:
             print(f"  off-ramp {name}: {r['left']} left by it of {r['assigned']} given it ({r['offered']} offered), "
                   f"{r['missed']} missed it")

@@ -39,6 +39,8 @@ __all__ = ["RAMP_STREAM", "Ramps"]
 RAMP_STREAM = 0x726D70
 #: The braking of a merging car that yields (no gap beside it past the merge point) [m/s^2].
 YIELD_MPS2 = 1.5
+#: A merged car steering in through the taper brakes once stopping before the taper's face needs more [m/s^2].
+SQUEEZE_MPS2 = 2.0
 #: Thickness (radius) of the ramps' outer walls [m], as the road's.
 WALL_RADIUS_M = 2.0
 
@@ -87,6 +89,10 @@ class Ramps:
         taper would squeeze them beyond it): they brake (:meth:`yield_to`)."""
         self.yield_ticks = 0
         """Car-ticks of yielding (summary)."""
+        self.squeezed: dict[int, float] = {}
+        """Merged cars still steering in through the taper -> where the taper's face meets their outer edge
+        now: they brake when stopping before it needs more than :data:`SQUEEZE_MPS2` (:meth:`yield_to`)."""
+        self.squeeze_ticks = 0
 
     # -- 1. exits by an off-ramp ------------------------------------------------
 
@@ -107,6 +113,7 @@ class Ramps:
         """Car ``cid`` left: by the off-ramp ``name``, or (None) at the road's end."""
         self.role.pop(cid, None)
         self.yielding.pop(cid, None)
+        self.squeezed.pop(cid, None)
         if name is not None:
             self.left[name] += 1
             self.travel[name].append(travel_s)
@@ -170,7 +177,7 @@ class Ramps:
                 if self._free_beside(st, r, g.target_x_m):
                     self.yielding.pop(cid, None)
                     target = g.target_x_m
-                    del self.role[cid]
+                    self.role[cid] = ("merging", g)
                     self.merged[g.name] += 1
                 else:  # no gap beside it yet: it yields (brakes, :meth:`yield_to`) and edges in beside the car
                     # there, a body width plus 0.3 m off the target, never nearer the taper than 0.3 m
@@ -179,6 +186,14 @@ class Ramps:
                     face = g.taper_x(y + self.car_length_m) - g.sign * (0.5 * self.car_width_m + 0.3)
                     target = min(g.centre_x_m, edge, face) if g.sign > 0 else max(g.centre_x_m, edge, face)
                     target = round(target / 0.25) * 0.25  # (in steps of 0.25 m: not a new x_f every tick)
+            elif kind == "merging":  # steering in: it must not outrun its lateral move through the taper
+                outer = float(st.x[r]) + g.sign * (0.5 * self.car_width_m + 0.3)
+                if y > g.taper_end_y_m or g.sign * (float(st.x[r]) - g.target_x_m) < 0.5:
+                    del self.role[cid]
+                    self.squeezed.pop(cid, None)
+                else:
+                    frac = min(max((g.lane_out_m - outer) / (g.lane_out_m - g.wall_x_m), 0.0), 1.0)
+                    self.squeezed[cid] = g.wall_end_y_m + frac * (g.taper_end_y_m - g.wall_end_y_m)
             elif kind == "exit" and y >= g.start_y_m:
                 x_now = xf.get(cid, st.x[r] / g_x) * g_x
                 ready = abs(x_now - g.target_x_m) < 1e-9 and abs(st.x[r] - g.target_x_m) < 0.5
@@ -226,22 +241,33 @@ class Ramps:
     def yield_to(self, ids: np.ndarray, ay: np.ndarray, st) -> np.ndarray:
         """The Y commands with every yielding ramp car braking at least :data:`YIELD_MPS2`, harder when needed to
         stop its front before its stop point (a car level with another is no predecessor of it, so no law
-        makes the gap: the merging car falls behind, or waits at the taper's end, as at a real ramp)."""
-        if not self.yielding:
+        makes the gap: the merging car falls behind, or waits at the taper's end, as at a real ramp); and a
+        merged car still in the taper braking once stopping before the taper's face would need more than
+        :data:`SQUEEZE_MPS2` (it drives faster than it steers in)."""
+        if not self.yielding and not self.squeezed:
             return ay
-        cids = np.fromiter(self.yielding, dtype=np.int64, count=len(self.yielding))
-        rows = np.searchsorted(ids, cids)
-        ok = rows < ids.shape[0]
-        ok[ok] = ids[rows[ok]] == cids[ok]
-        rows, cids = rows[ok], cids[ok]
-        if not rows.shape[0]:
-            return ay
-        stop = np.array([self.yielding[int(c)] for c in cids])
-        room = np.maximum(stop - (st.y[rows] + 0.5 * self.car_length_m), 0.1)
-        need = np.maximum(YIELD_MPS2, np.maximum(st.vy[rows], 0.0) ** 2 / (2.0 * room))
         ay = np.array(ay, dtype=float, copy=True)
-        ay[rows] = np.minimum(ay[rows], -need)
-        self.yield_ticks += int(rows.shape[0])
+        for table, floor in ((self.yielding, YIELD_MPS2), (self.squeezed, None)):
+            if not table:
+                continue
+            cids = np.fromiter(table, dtype=np.int64, count=len(table))
+            rows = np.searchsorted(ids, cids)
+            ok = rows < ids.shape[0]
+            ok[ok] = ids[rows[ok]] == cids[ok]
+            rows, cids = rows[ok], cids[ok]
+            if not rows.shape[0]:
+                continue
+            stop = np.array([table[int(c)] for c in cids])
+            room = np.maximum(stop - (st.y[rows] + 0.5 * self.car_length_m), 0.1)
+            need = np.maximum(st.vy[rows], 0.0) ** 2 / (2.0 * room)
+            if floor is not None:
+                need = np.maximum(need, floor)
+                self.yield_ticks += int(rows.shape[0])
+            else:
+                keep = need > SQUEEZE_MPS2
+                rows, need = rows[keep], need[keep]
+                self.squeeze_ticks += int(rows.shape[0])
+            ay[rows] = np.minimum(ay[rows], -need)
         return ay
 
     # -- 4. turning ---------------------------------------------------------------
@@ -261,7 +287,7 @@ class Ramps:
             tt = np.asarray(self.travel[n])
             if g.kind == "on":
                 out[n] = {"kind": "on", "entered": self.entered[n], "merged": self.merged[n],
-                          "yield_car_ticks": self.yield_ticks,
+                          "yield_car_ticks": self.yield_ticks, "squeeze_car_ticks": self.squeeze_ticks,
                           "merge_y_m": g.wall_end_y_m, "target_x_m": g.target_x_m}
             else:
                 out[n] = {"kind": "off", "offered": self.offered[n], "assigned": self.assigned[n],

@@ -163,3 +163,17 @@ def test_bad_ramps_are_one_located_line_each(tmp_path, capsys):
         cap = capsys.readouterr()
         lines = [ln for ln in (cap.out + cap.err).splitlines() if "bad.yaml:" in ln]
         assert code == 2 and len(lines) == 1 and msg in lines[0] and "Traceback" not in cap.err, (new, cap)
+
+
+def test_above_the_merges_capacity_the_ramp_queue_grows_and_the_road_keeps_its_flow():
+    # 3,000 veh/h on the ramp: the merge gives way to the road (ramp cars yield), so the ramp's queue grows past
+    # its two-sigma margin while the road's own source inserts every car and its upstream loop keeps its flow
+    _, low = _run(ON_RAMP)
+    _, high = _run(ON_RAMP, overrides=("demand.1.rate_veh_per_h=3000",))
+    main, ramp = high.extras["demand"]
+    assert main["waiting"] == 0 and ramp["waiting"] > ramp["waiting_at_half_time"] + high.extras["backlog"]["margin"]
+    assert high.extras["backlog"]["grows"] and not low.extras["backlog"]["grows"]
+    up = [r.extras["detectors"]["upstream"]["flow_veh_per_h"] for r in (low, high)]
+    assert up[0] == up[1]  # the road's traffic upstream of the ramp is untouched
+    assert high.extras["detectors"]["downstream"]["flow_veh_per_h"] < 3000 < 1200 + 3000  # levels off (~2,800)
+    assert sum(high.collisions.values()) == 0
