@@ -67,7 +67,7 @@ def test_duplicate_keys():
 
 def test_unknown_keys():
     out = problems(BASE.replace("road: {width_m: 20}", "road: {width_m: 20, lanes: 3}"))
-    assert out == ["bad.yaml:4: road.lanes: unknown key (allowed: width_m, length_m, boundary, left, right)"]
+    assert out == ["bad.yaml:4: road.lanes: unknown key (allowed: width_m, length_m, shape, boundary, left, right, ramps)"]
     out = problems(BASE.replace("y: {b: 0.4, k: 0.001, g_m: 50}", "y: {b: 0.4, k: 0.001, g: 50}"))
     assert len(out) == 2 and out[0].startswith("bad.yaml:7: laws.y.g: unknown key (allowed: b, k, g_m")
     assert out[1] == "bad.yaml:7: laws.y.g_m: missing (required)"
