@@ -282,13 +282,15 @@ def _window(rec: Recording, k: int) -> _Window:
     """Frame ``k``'s window: the cars and the leader with a margin, the obstacles near them, the walls' width."""
     width = float(rec.properties.get("road_width_m", "nan"))
     gap = float(rec.properties.get("level_gap_m", "50"))
-    y = rec.y_m[k]
     ly = float(rec.leader_y_m[k])
+    y = rec.y_m[k]
+    y = y[np.isfinite(y)] if np.isfinite(y).any() else np.array([ly])  # an open road: NaN outside a car's life
     lo, hi = float(min(y.min(), ly)) - 0.4 * gap, float(max(y.max(), ly)) + 0.3 * gap
     near = tuple(o for o in rec.obstacles if lo - gap <= o.y_m <= hi + gap)
     for o in near:
         lo, hi = min(lo, o.y_m - 0.2 * gap), max(hi, o.y_m + 0.2 * gap)
     x = rec.x_m[k]
+    x = x[np.isfinite(x)] if np.isfinite(x).any() else np.array([0.5 * width if np.isfinite(width) else 0.0])
     x0, x1 = _wall_x_range(rec, lo, hi, width)
     if np.isfinite(x0) and np.isfinite(x1) and x1 > x0:
         pad = 0.05 * (x1 - x0)
@@ -329,7 +331,7 @@ def _formation_panel(ax, rec: Recording, k: int, label_limit: int, sizes, win: _
     for i in seen[::step]:
         ax.annotate(str(int(rec.ids[i])), (x[i], y[i]), xytext=(5, -3), textcoords="offset points", fontsize=7,
                     zorder=5, annotation_clip=True)
-    lx = float(np.mean(x))
+    lx = float(np.nanmean(x)) if np.isfinite(x).any() else 0.5 * (win.x_lo + win.x_hi)
     ax.plot([lx], [ly], marker="^", color="k", ms=8, ls="none", zorder=5)
     ax.annotate("leader", (lx, ly), xytext=(7, -3), textcoords="offset points", fontsize=8, zorder=5)
     any_obstacle = any_gone = False
