@@ -181,7 +181,8 @@ def _recorded_halves(path: Path, n: int):
 
 def car_rectangles(x: np.ndarray, y: np.ndarray, width: np.ndarray, length: np.ndarray) -> np.ndarray:
     """The cars' boxes as (n, 4) rows of (left, bottom, width, length) [m]: centred on (x, y), ``width``
-    across the road, ``length`` along it (bodies do not turn yet: no heading)."""
+    across the road, ``length`` along it (axis-aligned; on a road with ramps the formation panels draw the
+    bodies turned, :func:`sandbox.model.ramps.outlines`)."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     width, length = np.broadcast_to(width, x.shape).astype(float), np.broadcast_to(length, x.shape).astype(float)
     return np.column_stack((x - width / 2, y - length / 2, width, length))
@@ -329,7 +330,20 @@ def _formation_panel(ax, rec: Recording, k: int, label_limit: int, sizes, win: _
     sizes = tuple(np.asarray(a)[on] for a in sizes)
     ly = np.nan if rec.fleet_changes else float(rec.leader_y_m[k])
     lo, hi = win.y_lo, win.y_hi
-    boxes = [Rectangle((r[0], r[1]), r[2], r[3]) for r in car_rectangles(x, y, *sizes)]
+    if rec.properties.get("turned_bodies") == "true":  # a road with ramps: bodies turned to their heading
+        from matplotlib.patches import Polygon
+
+        from sandbox.model.ramps import headings, outlines
+
+        if not rec.fleet_changes or rec.wide_built:
+            vx, vy = rec.vx_mps[k][on], rec.vy_mps[k][on]
+        else:  # the same rows of the long table as frame_cars'
+            rows = rec.car_frames.rows_of_frame(k)
+            vx, vy = rec.car_frames.vx_mps[rows], rec.car_frames.vy_mps[rows]
+        turned = outlines(x, y, sizes[0], sizes[1], headings(vx, vy))
+        boxes = [Polygon(p[:4], closed=True) for p in turned]
+    else:
+        boxes = [Rectangle((r[0], r[1]), r[2], r[3]) for r in car_rectangles(x, y, *sizes)]
     ax.add_collection(PatchCollection(boxes, facecolors=_level_colours(lv, scale), edgecolors="none", zorder=4,
                                       gid="cars"))
     seen = np.flatnonzero((y >= lo) & (y <= hi))

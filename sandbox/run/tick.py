@@ -131,7 +131,8 @@ class Pipeline:
         self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
                            if fleet is not None and fleet.limited else None)
         # An open road (road.length_m): demand, the exit, head cars with virtual leaders (sandbox.run.open_road).
-        self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder) if scn.road.length_m is not None else None
+        self.open = (OpenRoad(scn, init.ids, init.x_f, self.recorder, self.world) if scn.road.length_m is not None
+                     else None)
         self.lane_drop = LaneDrop(scn) if LaneDrop.needed(scn) else None  # a narrowing ends a slot
         n_obst = Traffic.obstacle_count(scn.obstacles, scn.events)
         self.layout = layout = NodeLayout(n, n_obst) if self.open is None else open_layout(n, n_obst)
@@ -240,8 +241,9 @@ class Pipeline:
     def _sense_open(self) -> None:
         """Sensing on an open road: the cache follows the ids; each head follows its own virtual leader."""
         st, traffic = self.state, self.traffic
+        ramps = self.open.ramps
         sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache,
-                       ids=self.ids)
+                       ids=self.ids, occluders=None if ramps is None else ramps.occluders)
         self.sensed = with_virtual_leaders(sensed, self.layout, self.law_y.is_consensus)
         if self.lane_drop is not None:
             self.sensed = self.lane_drop.graph(self.sensed, self.layout, self.ids, st, self.nodes.xf, traffic.left_x,
@@ -370,6 +372,8 @@ class Pipeline:
         if self.ignores_law.any():
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         self.traffic.drive(self.t_s, self.state, self.leader_y, ax, ay)
+        if self.open is not None and self.open.ramps is not None:  # a merging car with no gap yields
+            ay = self.open.ramps.yield_to(self.ids, ay, self.state)
         return ay, ax
 
     def commit(self, ay: np.ndarray, ax: np.ndarray) -> None:
@@ -453,6 +457,11 @@ class Pipeline:
         structures follow the new fleet when it changed."""
         if self.open.change(tick * self.dt, self.world):
             self._follow_fleet()
+        if self.open.ramps is not None and self.open.ramps.retargeted:  # ramps' lateral targets (set_x_f-like)
+            cids, xf = zip(*self.open.ramps.retargeted)
+            rows = np.searchsorted(self.ids, np.asarray(cids, dtype=np.int64))
+            self.traffic.x_f[rows] = xf
+            self.traffic.runner.c_dirty[rows] = True
 
     def _follow_fleet(self) -> None:
         """Every per-car structure sized for the new fleet: ids, layout, node values, traffic, C, commands."""
