@@ -1,4 +1,4 @@
-"""Benchmark the default ``laneless run`` at N = 16 ... 10,000 cars beside ``--no-theory`` and the pymunk floor.
+"""Benchmark the default ``laneless run`` at N = 16 ... 100,000 cars beside ``--no-theory``, the World step and the bare step.
 
 Usage::
 
@@ -12,7 +12,11 @@ Usage::
 Each row runs the pipeline users run: the one assembly of ``laneless run``
 (:mod:`sandbox.run.assembly`: contact guard, theory monitor, ideal twin, a
 real rerun recording every 10th tick), then the same run with ``--no-theory``,
-then the pymunk step alone on the same bodies (the floor), all in one process.
+then the project's ``World`` step alone on the same bodies (walls, contact handlers,
+the batched force write: ``World``), then the bare pymunk step on the same boxes (a
+space with a spatial hash, the boxes, no walls, no collision handlers: ``bare``),
+all in one process; ``--repeat K`` interleaves K rounds of the four and prints
+the medians.
 Two workloads:
 
 * ``steady``: the paper's laws (b = 0.4, k = 0.001, W = 1) on a formation
@@ -198,16 +202,51 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def floor(scn, ticks: int) -> float:
-    """Seconds for ``ticks`` pymunk steps of the same bodies, nothing else."""
+def _world_for(scn):
     init = initial_state(scn, np.random.default_rng(scn.seed))
     w = World(init.x, init.y, init.vx, init.vy, car_length_m=scn.car.length_m, car_width_m=scn.car.width_m,
               mass_kg=scn.car.mass_kg, road_width_m=scn.road.width_m, y_min_m=float(init.y.min()) - 200,
               y_max_m=float(init.y.max()) + 400)
-    space = w.space
-    dt = scn.time.dt_s
+    return init, w
+
+
+def floor(scn, ticks: int) -> float:
+    """Seconds for ``ticks`` of the project's ``World`` step on the same bodies (walls, contact handlers, the
+    batched force write and ``space.step``), nothing else: the ``World step`` column."""
+    init, w = _world_for(scn)
+    zero = np.zeros(init.x.shape[0])
+    dt, sub = scn.time.dt_s, scn.time.substeps
+    w.step(zero, zero, dt, sub)  # the row map is built on the first step
     t0 = time.perf_counter()
     for _ in range(ticks):
+        w.step(zero, zero, dt, sub)
+    return time.perf_counter() - t0
+
+
+def bare_step(scn, ticks: int) -> float:
+    """Seconds for ``ticks`` bare pymunk steps of the same boxes: a space with a spatial hash (the cell and
+    count the ``World`` uses), the boxes on bodies of infinite moment, no walls, no collision handlers, no
+    force writes (the floor every pipeline is measured against: the ``bare`` column)."""
+    import pymunk
+
+    init = initial_state(scn, np.random.default_rng(scn.seed))
+    space = pymunk.Space()
+    space.gravity = (0.0, 0.0)
+    space.damping = 1.0
+    space.solver_mode = pymunk.space.SolverMode.BASELINE
+    space.threads = 1
+    n = init.x.shape[0]
+    space.use_spatial_hash(max(scn.car.length_m, scn.car.width_m) * 2.0, max(1000, 10 * n))
+    for i in range(n):
+        body = pymunk.Body(scn.car.mass_kg, math.inf)
+        body.position = (float(init.x[i]), float(init.y[i]))
+        body.velocity = (float(init.vx[i]), float(init.vy[i]))
+        space.add(body, pymunk.Poly.create_box(body, (scn.car.width_m, scn.car.length_m)))
+    dt = scn.time.dt_s / scn.time.substeps
+    steps = ticks * scn.time.substeps
+    space.step(dt)
+    t0 = time.perf_counter()
+    for _ in range(steps):
         space.step(dt)
     return time.perf_counter() - t0
 
@@ -221,34 +260,47 @@ def _run(scn, path: Path | None, theory: bool, near_misses: bool = True):
         recorder.close()
 
 
-def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "steady") -> dict:
+def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "steady", repeat: int = 1) -> dict:
+    """One row: the default run, ``--no-theory``, the ``World`` step and the bare pymunk step, ``repeat`` times
+    interleaved (default, no-theory, World, bare, default, ...); each figure is the median of its repeats."""
     scn = parse_scenario(scenario_text(n, ticks, record_every, workload), f"<bench {workload} {n}>")
     path = tmp / f"bench_{workload}_{n}.rrd"
     # Warm-up: a few ticks of the same workload, so the process's one-time costs (lazy imports of the
     # analysis and the recorder) are not charged to whichever run comes first. Each run's own set-up
     # (building the world, the first full analysis) stays in its figures.
     _run(parse_scenario(scenario_text(n, 3, record_every, workload), "<warm-up>"), tmp / "warm-up.rrd", theory=True)
-    out = _run(scn, path, theory=True)
-    bare = _run(scn, tmp / f"bench_{workload}_{n}_bare.rrd", theory=False)
-    floor_s = floor(scn, out.ticks)
-    stage = {k: 1000.0 * out.stage_s.get(k, 0.0) / out.ticks for k in STAGES}
-    tick_ms = 1000.0 * out.wall_s / out.ticks
-    bare_ms = 1000.0 * bare.wall_s / bare.ticks
-    floor_ms = 1000.0 * floor_s / out.ticks
+    runs: dict[str, list[float]] = {"default": [], "no_theory": [], "world": [], "bare": []}
+    stage_runs: list[dict] = []
+    for _ in range(max(1, repeat)):
+        out = _run(scn, path, theory=True)
+        runs["default"].append(1000.0 * out.wall_s / out.ticks)
+        stage_runs.append({k: 1000.0 * out.stage_s.get(k, 0.0) / out.ticks for k in STAGES})
+        bare = _run(scn, tmp / f"bench_{workload}_{n}_bare.rrd", theory=False)
+        runs["no_theory"].append(1000.0 * bare.wall_s / bare.ticks)
+        runs["world"].append(1000.0 * floor(scn, out.ticks) / out.ticks)
+        runs["bare"].append(1000.0 * bare_step(scn, out.ticks) / out.ticks)
+    med = {k: float(np.median(v)) for k, v in runs.items()}
+    stage = {k: float(np.median([r[k] for r in stage_runs])) for k in STAGES}
+    tick_ms, no_theory_ms, world_ms, bare_ms = med["default"], med["no_theory"], med["world"], med["bare"]
     sw = out.switches
     analysis = out.extras.get("analysis", {})
     return {
         "workload": workload,
         "n": n,
         "ticks": out.ticks,
-        "car_steps_per_s": out.car_steps_per_s,
+        "repeat": max(1, repeat),
+        "car_steps_per_s": 1000.0 * n / tick_ms,
         "tick_ms": tick_ms,
-        "no_theory_ms": bare_ms,
-        "floor_ms": floor_ms,
-        "floor_car_steps_per_s": n * out.ticks / floor_s,
-        "ratio_to_no_theory": tick_ms / bare_ms,
-        "ratio_to_floor": tick_ms / floor_ms,
-        "no_theory_ratio_to_floor": bare_ms / floor_ms,
+        "no_theory_ms": no_theory_ms,
+        "world_ms": world_ms,
+        "bare_ms": bare_ms,
+        "floor_ms": world_ms,  # (the name before the bare step was measured: the World step)
+        "runs_ms": runs,
+        "ratio_to_no_theory": tick_ms / no_theory_ms,
+        "ratio_to_bare": tick_ms / bare_ms,
+        "no_theory_ratio_to_bare": no_theory_ms / bare_ms,
+        "world_ratio_to_bare": world_ms / bare_ms,
+        "ratio_to_floor": tick_ms / world_ms,
         "stage_ms": stage,
         "switched_ticks": {"y": sw.get("y", 0), "x": sw.get("x", 0)},
         "graphs_analysed": analysis.get("graphs_seen"),
@@ -273,6 +325,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ticks", type=int, default=0, help="ticks per size (default: scaled to N)")
     ap.add_argument("--record-every", type=int, default=10)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="interleaved repeats of each row's four runs; the figures are their medians")
     ap.add_argument("--features", action="store_true",
                     help="the cost of each feature beyond the ideal cars (classes, delays, noise) per tick")
     ap.add_argument("--ttc", action="store_true",
@@ -289,19 +343,21 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for wl, n in plan:
-            row = bench(n, args.ticks or default_ticks(n, wl), args.record_every, Path(d), wl)
+            row = bench(n, args.ticks or default_ticks(n, wl), args.record_every, Path(d), wl, args.repeat)
             rows.append(row)
             if args.json:
                 print(json.dumps(row))
             sys.stdout.flush()
     if not args.json:
-        head = (f"{'workload':>9} {'N':>6} {'car-steps/s':>12} {'ms/tick':>8} {'bare ms':>8} {'floor ms':>8} "
-                f"{'/bare':>6} {'/floor':>6} " + " ".join(f"{s:>8}" for s in STAGES) + f" {'X sw':>5} {'peak MiB':>8}")
+        head = (f"{'workload':>9} {'N':>6} {'car-steps/s':>12} {'ms/tick':>8} {'no-thy':>8} {'World':>8} "
+                f"{'bare':>8} {'/nothy':>6} {'/bare':>6} {'W/bare':>6} "
+                + " ".join(f"{s:>8}" for s in STAGES) + f" {'X sw':>5} {'peak MiB':>8}")
         print(head)
         for r in rows:
             print(f"{r['workload']:>9} {r['n']:>6} {r['car_steps_per_s']:>12,.0f} {r['tick_ms']:>8.3f} "
-                  f"{r['no_theory_ms']:>8.3f} {r['floor_ms']:>8.3f} {r['ratio_to_no_theory']:>6.2f} "
-                  f"{r['ratio_to_floor']:>6.1f} " + " ".join(f"{r['stage_ms'][s]:>8.3f}" for s in STAGES)
+                  f"{r['no_theory_ms']:>8.3f} {r['world_ms']:>8.3f} {r['bare_ms']:>8.3f} "
+                  f"{r['ratio_to_no_theory']:>6.2f} {r['ratio_to_bare']:>6.1f} {r['world_ratio_to_bare']:>6.2f} "
+                  + " ".join(f"{r['stage_ms'][s]:>8.3f}" for s in STAGES)
                   + f" {r['switched_ticks']['x']:>5} {r['peak_rss_mib']:>8.0f}")
         for wl in WORKLOADS:
             per = {r["n"]: r["tick_ms"] / r["n"] for r in rows if r["workload"] == wl}
