@@ -118,7 +118,11 @@ class GapTracker:
     With ``u`` the largest such displacement, every pair whose gap is at most
     ``skin_m - 2u`` is in the list, so when the list's smallest gap is within
     that bound it is the exact minimum; otherwise (cars far apart) the tracker
-    falls back on :func:`min_box_gap`. Cost per tick: O(N + listed pairs).
+    falls back on :func:`min_box_gap`, and the list then reaches that far
+    (``diagonal + extra + skin_m``, ``extra`` the last exact minimum, resized
+    when the list is rebuilt anyway): the bound becomes ``extra + skin_m - 2u``,
+    so cars that keep their distances (a platoon) cost O(N + listed pairs)
+    every tick, not a k-d tree. Cost per tick: O(N + listed pairs).
     """
 
     def __init__(self, width_m: float, length_m: float, skin_m: float = 3.0):
@@ -128,6 +132,8 @@ class GapTracker:
         self.diagonal_m = _diagonal(width_m, length_m)
         self._pairs = VerletPairs(skin_m)
         self._exact: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._extra = 0.0
+        """How far beyond the diagonal the pair list reaches [m]."""
 
     @property
     def rebuilds(self) -> int:
@@ -155,14 +161,22 @@ class GapTracker:
         return out
 
     def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
-        a, b = self._pairs.pairs(x, y, self.diagonal_m)
-        bound = self.skin_m - 2 * math.sqrt(float(np.max(self._pairs.moved2(x, y), initial=0.0)))
+        # The list reaches ``extra`` beyond the diagonal: sized, whenever it is rebuilt anyway, to the last exact
+        # minimum, so cars that keep their distances (a platoon, a formation far apart) are certified from the
+        # list instead of a fresh k-d tree every tick.
+        if self._exact is not None and not self._pairs.valid(x, y, self.diagonal_m + self._extra):
+            self._extra = max(0.0, self._exact[0])
+        a, b = self._pairs.pairs(x, y, self.diagonal_m + self._extra)
+        bound = self._extra + self.skin_m - 2 * math.sqrt(float(np.max(self._pairs.moved2(x, y), initial=0.0)))
         if a.size:
             g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
             k = int(np.argmin(g))
             if g[k] <= bound:
                 return float(g[k]), int(a[k]), int(b[k])
-        return min_box_gap(x, y, self.width_m, self.length_m)
+        out = min_box_gap(x, y, self.width_m, self.length_m)
+        if out[0] > self._extra and math.isfinite(out[0]):
+            self._extra = out[0]  # the next tick's list holds this pair (a new radius: queried afresh)
+        return out
 
 
 class Extreme(NamedTuple):

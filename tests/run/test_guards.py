@@ -265,3 +265,25 @@ def test_rogue_driver_hits_its_neighbour_after_the_event():
     # Before the event the pair is 10 m apart laterally: the run up to 5 s has no contact.
     early = simulate(scn, max_ticks=50, observers=[ContactGuard.for_scenario(scn)])
     assert early.collisions["car_car"] == 0
+
+
+def test_gap_tracker_stays_exact_and_cheap_for_cars_far_apart(monkeypatch):
+    """A platoon 17.9 m apart (no pair within the diagonal + skin): the list reaches the last exact minimum, so
+    the all-pairs fallback runs on a few ticks only, and every tick's gap is still the all-pairs minimum."""
+    import sandbox.run.guards as guards
+
+    calls = []
+    real = guards.min_box_gap
+    monkeypatch.setattr(guards, "min_box_gap", lambda *a: calls.append(1) or real(*a))
+    rng = np.random.default_rng(3)
+    n = 60
+    x = np.full(n, 2.0) + rng.normal(0, 0.05, n)
+    y = -17.9 * np.arange(n, dtype=float)
+    vy = 10.0 + rng.normal(0, 0.02, n)
+    track = guards.GapTracker(1.8, 4.5)
+    for _ in range(300):
+        y = y + 0.1 * vy
+        gap, a, b = track(x, y)
+        ref, _, _ = _brute_min_gap(x, y, 1.8, 4.5)
+        assert gap == pytest.approx(ref, abs=1e-12)
+    assert len(calls) <= 3, len(calls)
