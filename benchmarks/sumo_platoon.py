@@ -147,7 +147,7 @@ def run_sumo(sumo: str, net: Path, routes: Path, tmp: Path, fcd: bool = False) -
            "--end", f"{DURATION_S:g}", "--no-step-log", "--no-warnings", "--duration-log.statistics",
            "--seed", "1"]
     if fcd:
-        cmd += ["--fcd-output", str(tmp / "fcd.xml"), "--device.fcd.period", f"{DURATION_S:g}"]
+        cmd += ["--fcd-output", str(tmp / "fcd.xml"), "--device.fcd.period", f"{DURATION_S:g}", "--precision", "6"]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0

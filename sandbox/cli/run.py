@@ -87,7 +87,7 @@ def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None, live
     """The run's rerun recorder writing to ``out`` (the path was checked writable), and streaming to ``live``.
 
     A file that cannot take even the recording's start (``/dev/full``) is an :class:`OutputFailure` (exit 3)."""
-    from sandbox.io.recording import RecordingWriteError
+    from sandbox.io.recording_errors import RecordingWriteError
     from sandbox.run.assembly import recorder_for
 
     try:
@@ -273,7 +273,7 @@ class StopOnSignal:
 
 
 def run(args) -> int:
-    from sandbox.io.recording import RecordingWriteError
+    from sandbox.io.recording_errors import RecordingWriteError
     from sandbox.run.assembly import observers_for
     from sandbox.run.laws import require_trusted
     from sandbox.run.records import NullRecorder

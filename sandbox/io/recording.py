@@ -32,6 +32,7 @@ from sandbox.io import layout as L
 from sandbox.io.blueprint import blueprint
 from sandbox.io.files import claim
 from sandbox.io.layout import LAYOUT_VERSION, METRICS
+from sandbox.io.recording_errors import RecordingWriteError
 from sandbox.model.state import Frame
 from sandbox.model.vehicles import fleet_for
 
@@ -57,11 +58,6 @@ _GHOST_COLOUR = (200, 200, 200, 140)
 def level_colour(level: int) -> tuple[int, int, int]:
     """The colour of a level (1-based) in the viewer and in ``laneless figures``."""
     return _NO_LEVEL_COLOUR if level < 1 else _LEVEL_COLOURS[(level - 1) % len(_LEVEL_COLOURS)]
-
-
-class RecordingWriteError(OSError):
-    """The ``.rrd`` file could not be written (disk full, read-only, device error): what reached it is
-    readable (:mod:`sandbox.io.readback`), the rest is lost. ``str()`` is one line naming the file."""
 
 
 #: How rerun words a failed write: "Failed to write: No space left on device (os error 28)".

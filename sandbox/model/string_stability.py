@@ -62,7 +62,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.optimize as so
 import scipy.sparse as sp
 
 from sandbox.model.discrete import spectral_radius, tick_map
@@ -151,10 +150,82 @@ def sampled_peak_gain(b: float, k: float, W: float, dt_s: float, substeps: int, 
     g = np.abs(sampled_transfer(th, b, k, W, dt_s, substeps))
     j = int(np.argmax(g))
     lo, hi = th[max(j - 1, 0)], th[min(j + 1, th.size - 1)]
-    res = so.minimize_scalar(lambda t: -abs(sampled_transfer(t, b, k, W, dt_s, substeps)),
-                             bounds=(lo, hi), method="bounded", options={"xatol": 1e-14 * hi})
-    best_t, best = (res.x, -res.fun) if -res.fun > g[j] else (th[j], g[j])
+    res_x, res_fun = _minimize_bounded(lambda t: -abs(sampled_transfer(t, b, k, W, dt_s, substeps)), lo, hi,
+                                       xatol=1e-14 * hi)
+    best_t, best = (res_x, -res_fun) if -res_fun > g[j] else (th[j], g[j])
     return StringGain(float(best), float(best_t / dt_s), int(levels), float(best) ** int(levels))
+
+
+def _minimize_bounded(func, x1: float, x2: float, xatol: float = 1e-5, maxiter: int = 500) -> tuple[float, float]:
+    """Brent's bounded scalar minimisation, ``(x, f(x))``: step for step what
+    ``scipy.optimize.minimize_scalar(func, bounds=(x1, x2), method="bounded")`` does (scipy's
+    ``_minimize_scalar_bounded``, BSD-licensed, without its messages), so the figures are the same to the
+    last bit, without importing scipy.optimize (about a tenth of a second of every run's start-up)."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = x1, x2
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    x = xf
+    fx = func(x)
+    num = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * np.abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while np.abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = 1
+        if np.abs(e) > tol1:  # a parabolic fit
+            golden = 0
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = np.abs(q)
+            r = e
+            e = rat
+            if (np.abs(p) < np.abs(0.5 * q * r)) and (p > q * (a - xf)) and (p < q * (b - xf)):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if ((x - a) < tol2) or ((b - x) < tol2):
+                    si = np.sign(xm - xf) + ((xm - xf) == 0)
+                    rat = tol1 * si
+            else:
+                golden = 1
+        if golden:  # a golden-section step
+            e = a - xf if xf >= xm else b - xf
+            rat = golden_mean * e
+        si = np.sign(rat) + (rat == 0)
+        x = xf + si * np.maximum(np.abs(rat), tol1)
+        fu = func(x)
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if (fu <= fnfc) or (nfc == xf):
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif (fu <= ffulc) or (fulc == xf) or (fulc == nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * np.abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxiter:
+            break
+    return xf, fx
 
 
 # -- noise -------------------------------------------------------------------------------

@@ -193,3 +193,20 @@ def test_saturation_paper_gains_bounds():
     assert ss.saturation_scale(**PAPER, a_max_mps2=3.0, e0_m=0.0, ev0_mps=-1.0) == pytest.approx(7.5)
     assert ss.saturation_scale_sampled(**PAPER, dt_s=0.1, substeps=1, a_max_mps2=3.0,
                                        e0_m=0.0, ev0_mps=-1.0, levels=3) == pytest.approx(7.5)
+
+
+def test_bounded_minimiser_is_scipys_to_the_last_bit():
+    """The string gain's own bounded Brent search (no scipy.optimize at start-up) gives exactly what
+    scipy.optimize.minimize_scalar(method="bounded") gives, on the sampled transfer and on a wavy function."""
+    import scipy.optimize as so
+
+    from sandbox.model.string_stability import _minimize_bounded, sampled_transfer
+
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        b, k, W = rng.uniform(0.2, 2.0), rng.uniform(0.01, 0.5), rng.uniform(0.5, 2.0)
+        lo, hi = sorted(rng.uniform(1e-6, 1.0, 2))
+        for f, tol in ((lambda t: -abs(sampled_transfer(t, b, k, W, 0.05, 1)), 1e-14 * hi),
+                       (lambda t: (t - 0.3) ** 2 + np.sin(5 * t), 1e-5)):
+            ref = so.minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": tol})
+            assert _minimize_bounded(f, lo, hi, xatol=tol) == (ref.x, ref.fun)

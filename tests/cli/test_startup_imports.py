@@ -1,0 +1,23 @@
+"""Start-up (issue 26): a run without a recording loads neither the recorder (rerun, pyarrow) nor the plotting and
+table libraries nor scipy.optimize. Structural, not timed: which modules a fresh interpreter has imported."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from conftest import ROOT
+
+HEAVY = ("rerun", "pyarrow", "matplotlib", "pandas", "scipy.optimize", "dask", "datafusion")
+
+
+def test_a_run_without_a_recording_imports_no_recorder_and_no_plotting():
+    code = ("import json, sys\nfrom sandbox.cli import main\n"
+            "code = main(['run', 'quick_convoy', '--duration', '1', '--no-record'])\n"
+            f"print(json.dumps([code, sorted(m for m in {HEAVY!r} if m in sys.modules)]))\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    code, loaded = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert code == 0
+    assert loaded == [], f"a --no-record run imported {loaded}"
