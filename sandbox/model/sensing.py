@@ -359,10 +359,12 @@ def sense(
 def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels: np.ndarray, n_levels: int,
                   p: SensingParams) -> np.ndarray:
     """Per car, the absolute lateral motion that could change a decision made
-    against the walls (wall within X range, which half of the road) or which
+    against the walls (wall within X range, which half of the road: with both
+    boundaries only, the one case that asks) or which
     car is the left-most / right-most of its level (the boundary cars' y)."""
     m = np.minimum(np.abs(x - left_x - p.x_range_m), np.abs(right_x - x - p.x_range_m))
-    np.minimum(m, np.abs(x - 0.5 * (left_x + right_x)), out=m)
+    if p.boundary == "both":  # which half of the road a car is in decides a direction only with both boundaries
+        np.minimum(m, np.abs(x - 0.5 * (left_x + right_x)), out=m)
     order = np.lexsort((x, levels))
     xs, lv = x[order], levels[order]
     # Each car moving less than half the gap to its x-neighbours in its level
