@@ -202,8 +202,16 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _world_for(scn):
+def _lockstep(scn):
+    """The run's initial bodies, every one at the leader's velocity: the step measurements move them in
+    lockstep, as the laws keep them (the runs have no contact), where the jittered start, left without forces,
+    would drift into contacts within the measurement and time pymunk's contact solver instead."""
     init = initial_state(scn, np.random.default_rng(scn.seed))
+    return init._replace(vx=np.zeros_like(init.vx), vy=np.full_like(init.vy, scn.leader.speed_mps))
+
+
+def _world_for(scn):
+    init = _lockstep(scn)
     w = World(init.x, init.y, init.vx, init.vy, car_length_m=scn.car.length_m, car_width_m=scn.car.width_m,
               mass_kg=scn.car.mass_kg, road_width_m=scn.road.width_m, y_min_m=float(init.y.min()) - 200,
               y_max_m=float(init.y.max()) + 400)
@@ -229,7 +237,7 @@ def bare_step(scn, ticks: int) -> float:
     force writes (the floor every pipeline is measured against: the ``bare`` column)."""
     import pymunk
 
-    init = initial_state(scn, np.random.default_rng(scn.seed))
+    init = _lockstep(scn)
     space = pymunk.Space()
     space.gravity = (0.0, 0.0)
     space.damping = 1.0
