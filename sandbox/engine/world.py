@@ -3,8 +3,12 @@
 * Every car is a dynamic body with a box shape (``width_m`` across the road,
   ``length_m`` along it) and infinite moment, so it never rotates: the
   paper's model moves cars in X and Y independently.
-* The road walls are thick static segments just outside x = 0 and x = width
-  (their inner faces are the wall lines), in chunks along the road.
+* The road walls are thick segments just outside x = 0 and x = width
+  (their inner faces are the wall lines), in chunks along the road, on one
+  kinematic body that never moves (infinite mass, like a static body to the
+  solver): in the space's one dynamic index, so a step with no static shape
+  skips pymunk's second broad-phase pass, in which every car queried the
+  static index for the walls (about a quarter of the step at 10,000 cars).
 * Gravity 0, no damping, the baseline solver pinned for determinism, and the
   spatial hash as the space's index.
 * Contacts that begin are counted by collision handlers; the callbacks only
@@ -155,6 +159,7 @@ class World:
         self._fields = pb.BodyFields.BODY_ID | pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
         self._ids = self._slot_bid.copy()
         self._rows: np.ndarray | None = None
+        self._rows_span: tuple[int, int] | None = None  # (lo, hi) when the cars are batch rows lo..hi-1 in order
         self._guess: np.ndarray | None = None
         self._row_ids: np.ndarray | None = None
         self._force_buf = pb.Buffer()
@@ -172,10 +177,12 @@ class World:
         return shape
 
     def _add_walls(self, width: float, y0: float, y1: float, r: float, cell: float) -> None:
-        """Static wall segments of radius ``r`` whose inner faces are x = 0 and x = width."""
+        """Wall segments of radius ``r`` whose inner faces are x = 0 and x = width (on a kinematic body at rest)."""
         chunk = max(50.0, 40 * cell)
         ys = np.arange(y0, y1 + chunk, chunk)
-        body = self.space.static_body
+        # A kinematic body at rest, not the static body: see the module's docstring (the walls' cost).
+        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.space.add(body)
         self.walls: list[pymunk.Segment] = []
         for x in (-r, width + r):
             for a, b in zip(ys[:-1], ys[1:]):
@@ -409,6 +416,11 @@ class World:
                 self._forces = np.zeros(ids.shape[0] * 2)
                 self._force_buf = pb.Buffer()
                 self._force_buf.set_float_buf(self._forces)
+            else:
+                self._forces[:] = 0.0  # rows of no car stay zero until the next change (World.step)
+            k = rows.shape[0]
+            self._rows_span = ((int(rows[0]), int(rows[0]) + k)
+                               if k and np.array_equal(rows, np.arange(rows[0], rows[0] + k)) else None)
         return self._rows
 
     def _match(self, ids: np.ndarray) -> np.ndarray:
@@ -449,9 +461,15 @@ class World:
             self._row_map(self._current_ids())
         rows = self._rows
         f = self._forces.reshape(-1, 2)
-        f[:] = 0.0
-        f[rows, 0] = self.mass_kg * ax
-        f[rows, 1] = self.mass_kg * ay
+        if self._rows_span is not None:  # the cars are one run of batch rows (the usual case): views, no gathers
+            lo, hi = self._rows_span
+            np.multiply(ax, self.mass_kg, out=f[lo:hi, 0])
+            np.multiply(ay, self.mass_kg, out=f[lo:hi, 1])
+        else:
+            # Rows of no car (the static body, obstacles, parked slots) keep the zero written when the row
+            # map was made.
+            f[rows, 0] = self.mass_kg * ax
+            f[rows, 1] = self.mass_kg * ay
         h = dt_s / substeps
         for _ in range(substeps):
             pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self._force_buf)

@@ -10,6 +10,7 @@ the one of every shipped scenario (tests/test_determinism.py).
 from __future__ import annotations
 
 import numpy as np
+import pymunk
 import pytest
 
 from sandbox.engine.arbiters import ArbiterReader
@@ -66,7 +67,8 @@ def test_conservation_and_ids_never_reused_over_random_entries_and_exits():
         s = w.read()
         assert s.x.shape == (c.active,) == w.ids.shape
         assert np.all(np.diff(w.ids) > 0)  # rows are ascending ids
-        assert len(w.space.bodies) == c.active  # departed cars are out of the space
+        cars_in_space = [b for b in w.space.bodies if b.body_type == pymunk.Body.DYNAMIC]  # walls: kinematic
+        assert len(cars_in_space) == c.active  # departed cars are out of the space
         max_active = max(max_active, c.active)
     # Slots are reused: the bodies built are bounded by twice the most cars at once, not by the entries.
     assert w.capacity <= 2 * max_active < w.counts().entered
