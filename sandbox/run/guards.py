@@ -164,10 +164,19 @@ class GapTracker:
         # The list reaches ``extra`` beyond the diagonal: sized, whenever it is rebuilt anyway, to the last exact
         # minimum, so cars that keep their distances (a platoon, a formation far apart) are certified from the
         # list instead of a fresh k-d tree every tick.
-        if self._exact is not None and not self._pairs.valid(x, y, self.diagonal_m + self._extra):
-            self._extra = max(0.0, self._exact[0])
-        a, b = self._pairs.pairs(x, y, self.diagonal_m + self._extra)
-        bound = self._extra + self.skin_m - 2 * math.sqrt(float(np.max(self._pairs.moved2(x, y), initial=0.0)))
+        v = self._pairs
+        radius = self.diagonal_m + self._extra
+        # VerletPairs.valid, with the displacements kept for the bound (one pass over the cars, not two).
+        moved = (float(np.max(v.moved2(x, y), initial=0.0))
+                 if v.a is not None and v.radius == radius and v.x0.shape == x.shape else math.inf)
+        if moved <= (0.5 * v.skin(radius)) ** 2:
+            a, b = v.a, v.b
+        else:
+            if self._exact is not None:
+                self._extra = max(0.0, self._exact[0])
+            a, b = v.query(x, y, self.diagonal_m + self._extra)
+            moved = 0.0
+        bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
             g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
             k = int(np.argmin(g))
@@ -283,9 +292,17 @@ class ContactGuard:
         # Tunnelling: a centre past a wall face.
         lo = self._road.left_x(y) if self._road is not None else 0.0
         hi = self._road.right_x(y) if self._road is not None else self.road_width_m
-        left = x < lo
-        right = x > hi
-        if left.any() or right.any():
+        # One size for every car between straight walls: the extremes of x and y decide every per-car test
+        # below exactly (each figure is monotonic in x), so the common case costs four reductions.
+        plain = self._road is None and np.ndim(hw) == 0 and x.shape[0] > 0
+        if plain:
+            x_lo, x_hi = float(x.min()), float(x.max())
+        tunnelled = False
+        if not plain or x_lo < lo or x_hi > hi:
+            left = x < lo
+            right = x > hi
+            tunnelled = bool(left.any() or right.any())
+        if tunnelled:
             parts = []
             if left.any():
                 where = "x < 0 m" if self._road is None else "x < the wall line at their y"
@@ -320,17 +337,24 @@ class ContactGuard:
                 self.min_gap = Extreme(gap, tick, int(ids[a]), int(ids[b]))
         else:
             gap = math.nan
-        wall = np.minimum(x - hw - lo, hi - x - hw)
-        w = int(np.argmin(wall)) if wall.size else -1
-        wall_gap = float(wall[w]) if wall.size else math.inf
+        out = False
+        if plain:
+            wall_gap = min(x_lo - hw - lo, hi - x_hi - hw)
+            out = (wall_gap < -self.off_road_tol_m or (self._y_range is not None and (
+                float(y.min()) < self._y_range[0] or float(y.max()) > self._y_range[1])))
+        if not plain or wall_gap < self.min_wall_gap.value or out:
+            wall = np.minimum(x - hw - lo, hi - x - hw)
+            w = int(np.argmin(wall)) if wall.size else -1
+            wall_gap = float(wall[w]) if wall.size else math.inf
         if wall_gap < self.min_wall_gap.value:
             self.min_wall_gap = Extreme(wall_gap, tick, int(ids[w]))
 
         # Cars off the road: body past a wall face, or outside the walled stretch.
-        off = wall < -self.off_road_tol_m
-        if self._y_range is not None:
-            off |= (y < self._y_range[0]) | (y > self._y_range[1])
-        if off.any():
+        if not plain or out:
+            off = wall < -self.off_road_tol_m
+            if self._y_range is not None:
+                off |= (y < self._y_range[0]) | (y > self._y_range[1])
+        if (not plain or out) and off.any():
             for i in np.flatnonzero(off):
                 self.off_road.setdefault(int(ids[i]), tick)
 
