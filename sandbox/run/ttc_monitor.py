@@ -32,7 +32,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from sandbox.model.ttc import pair_ttc, per_car_max, per_car_min
+from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min
 from sandbox.model.verlet import VerletPairs
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
@@ -63,6 +63,7 @@ class _Worst(NamedTuple):
 
 
 _NONE = _Worst(math.inf, -1, math.nan, math.nan, math.nan, -1, -1, math.nan)
+_NO_PAIRS = PairTTC(np.zeros(0), np.zeros(0))
 
 
 class NearMissMonitor:
@@ -143,7 +144,8 @@ class NearMissMonitor:
             a, b = a[near], b[near]
         else:
             a = b = np.zeros(0, dtype=np.int64)
-        res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b)
+        # No pair near enough (cars in lockstep, a platoon): the empty result without the ~20 array operations.
+        res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b) if a.size else _NO_PAIRS
         if a.size:
             late = res.ttc_s > self.horizon_s
             if late.any():
