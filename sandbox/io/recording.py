@@ -257,6 +257,7 @@ class RerunRecorder:
         self._last_t_s = 0.0
         self._started = False
         self._last: dict[str, object] = {}
+        self._boundary_labels: tuple | None = None  # (n, boundary nodes, class ids, labels) of the last frame
         self._arrows: dict[str, _Arrows] = {}
         self._ghost_style = False
         self._ghosts_shown = False
@@ -517,12 +518,18 @@ class RerunRecorder:
             src = np.asarray(g.src)
             present[src[(src > n) & (src <= 3 * n)]] = True
         nodes = np.flatnonzero(present)
-        left = nodes <= 2 * n
-        level = np.where(left, nodes - n, nodes - 2 * n)
-        labels = [f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())]
+        last = self._boundary_labels
+        if last is not None and last[0] == n and np.array_equal(last[1], nodes):
+            class_ids, labels = last[2], last[3]  # the same boundary nodes as last frame: their labels too
+        else:
+            left = nodes <= 2 * n
+            level = np.where(left, nodes - n, nodes - 2 * n)
+            class_ids = level.astype(np.uint16)
+            labels = np.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
+                              dtype=str)
+            self._boundary_labels = (n, nodes, class_ids, labels)
         pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
-        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=level.astype(np.uint16),
-                                   labels=np.array(labels, dtype=str))
+        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
 
     def _obstacles(self, f: Frame, n: int, tick: int, t_s: float) -> None:
         """The obstacles on the road (``Frame.obstacles``), drawn at their size, logged when they change."""
