@@ -66,7 +66,9 @@ def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: 
     ahead = dy > 0
     src, tgt, dy = src[ahead], tgt[ahead], dy[ahead]
     out = np.full(n_cars, -1, dtype=np.int64)
-    if src.size:
+    if src.size and np.bincount(tgt, minlength=n_cars).max() <= 1:
+        out[tgt] = src  # one in-neighbour ahead per car (single file): it is the nearest, no sort needed
+    elif src.size:
         order = np.lexsort((dy, tgt))
         t_sorted = tgt[order]
         first = np.ones(t_sorted.shape[0], dtype=bool)

@@ -147,3 +147,24 @@ cars:
     scn = sandbox.load_scenario(text)
     cls = analyze_scenario(scn, initial_state(scn, np.random.default_rng(0)))["law"]["idm"]["spacing_with_classes_m"]
     assert (cls["min"], cls["max"]) == pytest.approx((s_e + two, s_e + bus))
+
+
+def test_nearest_ahead_matches_a_brute_force_search_single_file_or_not():
+    """The nearest in-neighbour ahead, against a loop over each car's in-edges, on graphs with several
+    in-neighbours per car and on single-file ones (one in-edge each: the path without a sort)."""
+    from sandbox.model.idm import nearest_ahead
+
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        n = int(rng.integers(1, 30))
+        node_y = rng.normal(0, 10, n + 3)
+        if trial % 2:  # single file: car i follows node i + 1 (some pointing backwards: not ahead)
+            tgt = np.arange(n)
+            src = np.minimum(np.arange(n) + 1, n + 2)
+        else:
+            m = int(rng.integers(0, 4 * n))
+            src, tgt = rng.integers(0, n + 3, m), rng.integers(0, n, m)
+        got = nearest_ahead(src, tgt, node_y, n)
+        for i in range(n):
+            ahead = [(node_y[s] - node_y[i], s) for s, t in zip(src, tgt) if t == i and node_y[s] > node_y[i]]
+            assert got[i] == (min(ahead)[1] if ahead else -1)
