@@ -599,13 +599,19 @@ class RerunRecorder:
 
     def scalars(self, tick: int, t_s: float, values: dict[str, float]) -> None:
         """Log named values as time series ``metrics/<name>`` (a series is declared on first use)."""
-        declared = self.__dict__.setdefault("_declared_series", set(METRICS))
+        series = self.__dict__.setdefault("_series_rows", {})  # name -> its rows: one lookup a value
         for name, value in values.items():
-            entity = L.metric(name)
-            if name not in declared:
-                self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
-                declared.add(name)
-            self._buffered(entity, _SCALARS).add(tick, t_s, scalars=[float(value)])
+            rows = series.get(name)
+            if rows is None:
+                declared = self.__dict__.setdefault("_declared_series", set(METRICS))
+                entity = L.metric(name)
+                if name not in declared:
+                    self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
+                    declared.add(name)
+                rows = series[name] = self._buffered(entity, _SCALARS)
+            rows.ticks.append(tick)
+            rows.times.append(t_s)
+            rows.values["scalars"].append(np.array([float(value)]))
 
     def near_misses(self, tick: int, t_s: float, ttc_s: np.ndarray, drac_mps2: np.ndarray) -> None:
         """Per car (ascending id), its smallest time-to-collision [s] and largest deceleration-to-avoid [m/s^2]
