@@ -395,7 +395,9 @@ class World:
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         vals = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
         rows = self._row_map(ids)
-        v = vals[rows].T.copy()  # one gather and one copy; rows x, y, vx, vy are contiguous
+        span = self._rows_span
+        # One gather (a slice when the cars are one run of batch rows) and one copy; rows x, y, vx, vy contiguous.
+        v = (vals[span[0]:span[1]] if span is not None else vals[rows]).T.copy()
         return WorldState(v[0], v[1], v[2], v[3])
 
     def _row_map(self, ids: np.ndarray) -> np.ndarray:
