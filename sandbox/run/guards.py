@@ -233,6 +233,8 @@ class ContactGuard:
         self.off_road: dict[int, int] = {}
         """Car id -> first tick it was off the road."""
         self.ticks = 0
+        self._bound_misses = 0
+        """Ticks in a row on which the gap's lower bound could not rule the tick out."""
 
     # -- per tick -------------------------------------------------------
 
@@ -331,12 +333,18 @@ class ContactGuard:
         # exact: the pairs are measured whenever the gap is recorded or a
         # cheap lower bound says this tick could beat the smallest so far.
         record_now = self._scalars is not None and (tick % self.record_every == 0 or bool(new))
-        if record_now or self._gaps.lower_bound(x, y) <= self.min_gap.value:
+        # The bound only saves work when it can rule a tick out: after 8 ticks in a row where it could not (cars
+        # in lockstep at their closest), it is tried every 8th tick only (the exact minimum is measured anyway).
+        skip_bound = self._bound_misses >= 8 and tick % 8 != 0
+        if record_now or skip_bound or self._gaps.lower_bound(x, y) <= self.min_gap.value:
+            if not (record_now or skip_bound):
+                self._bound_misses += 1
             gap, a, b = self._gaps(x, y)
             if gap < self.min_gap.value:  # named by car id at once (the rows change on an open road)
                 self.min_gap = Extreme(gap, tick, int(ids[a]), int(ids[b]))
         else:
             gap = math.nan
+            self._bound_misses = 0
         out = False
         if plain:
             wall_gap = min(x_lo - hw - lo, hi - x_hi - hw)
