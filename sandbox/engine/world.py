@@ -4,11 +4,14 @@
   ``length_m`` along it) and infinite moment, so it never rotates: the
   paper's model moves cars in X and Y independently.
 * The road walls are thick segments just outside x = 0 and x = width
-  (their inner faces are the wall lines), in chunks along the road, on one
-  kinematic body that never moves (infinite mass, like a static body to the
-  solver): in the space's one dynamic index, so a step with no static shape
-  skips pymunk's second broad-phase pass, in which every car queried the
-  static index for the walls (about a quarter of the step at 10,000 cars).
+  (their inner faces are the wall lines), in chunks along the road. When the
+  road has fewer hash cells of wall than cars they are on one kinematic body
+  that never moves (infinite mass, like a static body to the solver): in the
+  space's one dynamic index, rehashed each step, so a step with no static
+  shape skips pymunk's second broad-phase pass, in which every car queries the
+  static index (about a quarter of the step at 10,000 cars). A long road with
+  few cars (a platoon of 1,000 over 18 km) keeps them static, where that pass
+  is the cheaper of the two.
 * Gravity 0, no damping, the baseline solver pinned for determinism, and the
   spatial hash as the space's index.
 * Contacts that begin are counted by collision handlers; the callbacks only
@@ -177,12 +180,19 @@ class World:
         return shape
 
     def _add_walls(self, width: float, y0: float, y1: float, r: float, cell: float) -> None:
-        """Wall segments of radius ``r`` whose inner faces are x = 0 and x = width (on a kinematic body at rest)."""
+        """Wall segments of radius ``r`` whose inner faces are x = 0 and x = width (static, or on a kinematic body
+        at rest when the road has fewer hash cells of wall than cars)."""
         chunk = max(50.0, 40 * cell)
         ys = np.arange(y0, y1 + chunk, chunk)
-        # A kinematic body at rest, not the static body: see the module's docstring (the walls' cost).
-        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self.space.add(body)
+        # Where the walls cost less (the module's docstring): static shapes make every car query the static
+        # index each step (~ one hash lookup a car); shapes of a kinematic body at rest are rehashed each step
+        # instead (~ one a wall cell). The trajectories are the same either way (tests/run/test_determinism.py).
+        wall_cells = 2.0 * (y1 - y0) / cell
+        if wall_cells <= len(self._slot_body):
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            self.space.add(body)
+        else:  # a long road with few cars (a platoon): the static index
+            body = self.space.static_body
         self.walls: list[pymunk.Segment] = []
         for x in (-r, width + r):
             for a, b in zip(ys[:-1], ys[1:]):
