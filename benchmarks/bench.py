@@ -1,4 +1,4 @@
-"""Benchmark the default ``laneless run`` at N = 16 ... 100,000 cars beside ``--no-theory``, the World step and the bare step.
+"""Benchmark the default ``laneless run`` (16 ... 100,000 cars) beside ``--no-theory``, the World and the bare step.
 
 Usage::
 

@@ -120,7 +120,8 @@ def sumo_files(tmp: Path, netconvert: str, n: int = N_FOLLOWERS) -> tuple[Path, 
     spacing = equilibrium_gap_m() + LENGTH_M
     front = n * spacing + 100.0
     length = front + V_LEADER * DURATION_S + 500.0
-    (tmp / "road.nod.xml").write_text(f'<nodes><node id="a" x="0" y="0"/><node id="b" x="{length:.1f}" y="0"/></nodes>\n')
+    (tmp / "road.nod.xml").write_text(
+        f'<nodes><node id="a" x="0" y="0"/><node id="b" x="{length:.1f}" y="0"/></nodes>\n')
     (tmp / "road.edg.xml").write_text('<edges><edge id="road" from="a" to="b" numLanes="1" speed="50"/></edges>\n')
     net = tmp / "road.net.xml"
     subprocess.run([netconvert, "-n", str(tmp / "road.nod.xml"), "-e", str(tmp / "road.edg.xml"), "-o", str(net),
