@@ -32,6 +32,7 @@ from sandbox.io import layout as L
 from sandbox.io.blueprint import blueprint
 from sandbox.io.files import claim
 from sandbox.io.layout import LAYOUT_VERSION, METRICS
+from sandbox.io.recording_errors import RecordingWriteError
 from sandbox.model.state import Frame
 from sandbox.model.vehicles import fleet_for
 
@@ -57,11 +58,6 @@ _GHOST_COLOUR = (200, 200, 200, 140)
 def level_colour(level: int) -> tuple[int, int, int]:
     """The colour of a level (1-based) in the viewer and in ``laneless figures``."""
     return _NO_LEVEL_COLOUR if level < 1 else _LEVEL_COLOURS[(level - 1) % len(_LEVEL_COLOURS)]
-
-
-class RecordingWriteError(OSError):
-    """The ``.rrd`` file could not be written (disk full, read-only, device error): what reached it is
-    readable (:mod:`sandbox.io.readback`), the rest is lost. ``str()`` is one line naming the file."""
 
 
 #: How rerun words a failed write: "Failed to write: No space left on device (os error 28)".
@@ -264,6 +260,7 @@ class RerunRecorder:
         self._last_t_s = 0.0
         self._started = False
         self._last: dict[str, object] = {}
+        self._boundary_labels: tuple | None = None  # (n, boundary nodes, class ids, labels) of the last frame
         self._arrows: dict[str, _Arrows] = {}
         self._ghost_style = False
         self._ghosts_shown = False
@@ -548,12 +545,18 @@ class RerunRecorder:
             src = np.asarray(g.src)
             present[src[(src > n) & (src <= 3 * n)]] = True
         nodes = np.flatnonzero(present)
-        left = nodes <= 2 * n
-        level = np.where(left, nodes - n, nodes - 2 * n)
-        labels = [f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())]
+        last = self._boundary_labels
+        if last is not None and last[0] == n and np.array_equal(last[1], nodes):
+            class_ids, labels = last[2], last[3]  # the same boundary nodes as last frame: their labels too
+        else:
+            left = nodes <= 2 * n
+            level = np.where(left, nodes - n, nodes - 2 * n)
+            class_ids = level.astype(np.uint16)
+            labels = np.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
+                              dtype=str)
+            self._boundary_labels = (n, nodes, class_ids, labels)
         pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
-        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=level.astype(np.uint16),
-                                   labels=np.array(labels, dtype=str))
+        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
 
     def _obstacles(self, f: Frame, n: int, tick: int, t_s: float) -> None:
         """The obstacles on the road (``Frame.obstacles``), drawn at their size, logged when they change."""
@@ -623,13 +626,19 @@ class RerunRecorder:
 
     def scalars(self, tick: int, t_s: float, values: dict[str, float]) -> None:
         """Log named values as time series ``metrics/<name>`` (a series is declared on first use)."""
-        declared = self.__dict__.setdefault("_declared_series", set(METRICS))
+        series = self.__dict__.setdefault("_series_rows", {})  # name -> its rows: one lookup a value
         for name, value in values.items():
-            entity = L.metric(name)
-            if name not in declared:
-                self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
-                declared.add(name)
-            self._buffered(entity, _SCALARS).add(tick, t_s, scalars=[float(value)])
+            rows = series.get(name)
+            if rows is None:
+                declared = self.__dict__.setdefault("_declared_series", set(METRICS))
+                entity = L.metric(name)
+                if name not in declared:
+                    self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
+                    declared.add(name)
+                rows = series[name] = self._buffered(entity, _SCALARS)
+            rows.ticks.append(tick)
+            rows.times.append(t_s)
+            rows.values["scalars"].append(np.array([float(value)]))
 
     def near_misses(self, tick: int, t_s: float, ttc_s: np.ndarray, drac_mps2: np.ndarray) -> None:
         """Per car (ascending id), its smallest time-to-collision [s] and largest deceleration-to-avoid [m/s^2]

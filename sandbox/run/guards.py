@@ -122,7 +122,11 @@ class GapTracker:
     With ``u`` the largest such displacement, every pair whose gap is at most
     ``skin_m - 2u`` is in the list, so when the list's smallest gap is within
     that bound it is the exact minimum; otherwise (cars far apart) the tracker
-    falls back on :func:`min_box_gap`. Cost per tick: O(N + listed pairs).
+    falls back on :func:`min_box_gap`, and the list then reaches that far
+    (``diagonal + extra + skin_m``, ``extra`` the last exact minimum, resized
+    when the list is rebuilt anyway): the bound becomes ``extra + skin_m - 2u``,
+    so cars that keep their distances (a platoon) cost O(N + listed pairs)
+    every tick, not a k-d tree. Cost per tick: O(N + listed pairs).
     """
 
     def __init__(self, width_m: float, length_m: float, skin_m: float = 3.0):
@@ -132,6 +136,8 @@ class GapTracker:
         self.diagonal_m = _diagonal(width_m, length_m)
         self._pairs = VerletPairs(skin_m)
         self._exact: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._extra = 0.0
+        """How far beyond the diagonal the pair list reaches [m]."""
 
     @property
     def rebuilds(self) -> int:
@@ -159,14 +165,31 @@ class GapTracker:
         return out
 
     def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
-        a, b = self._pairs.pairs(x, y, self.diagonal_m)
-        bound = self.skin_m - 2 * math.sqrt(float(np.max(self._pairs.moved2(x, y), initial=0.0)))
+        # The list reaches ``extra`` beyond the diagonal: sized, whenever it is rebuilt anyway, to the last exact
+        # minimum, so cars that keep their distances (a platoon, a formation far apart) are certified from the
+        # list instead of a fresh k-d tree every tick.
+        v = self._pairs
+        radius = self.diagonal_m + self._extra
+        # VerletPairs.valid, with the displacements kept for the bound (one pass over the cars, not two).
+        moved = (float(np.max(v.moved2(x, y), initial=0.0))
+                 if v.a is not None and v.radius == radius and v.x0.shape == x.shape else math.inf)
+        if moved <= (0.5 * v.skin(radius)) ** 2:
+            a, b = v.a, v.b
+        else:
+            if self._exact is not None:
+                self._extra = max(0.0, self._exact[0])
+            a, b = v.query(x, y, self.diagonal_m + self._extra)
+            moved = 0.0
+        bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
             g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
             k = int(np.argmin(g))
             if g[k] <= bound:
                 return float(g[k]), int(a[k]), int(b[k])
-        return min_box_gap(x, y, self.width_m, self.length_m)
+        out = min_box_gap(x, y, self.width_m, self.length_m)
+        if out[0] > self._extra and math.isfinite(out[0]):
+            self._extra = out[0]  # the next tick's list holds this pair (a new radius: queried afresh)
+        return out
 
 
 class RingGapTracker(GapTracker):
@@ -250,6 +273,8 @@ class ContactGuard:
         self.off_road: dict[int, int] = {}
         """Car id -> first tick it was off the road."""
         self.ticks = 0
+        self._bound_misses = 0
+        """Ticks in a row on which the gap's lower bound could not rule the tick out."""
 
     # -- per tick -------------------------------------------------------
 
@@ -316,9 +341,17 @@ class ContactGuard:
         hi = self._road.right_x(y) if self._road is not None else self.road_width_m
         if self._ramps is not None:
             lo, hi = outer_lines(self._ramps, y, self.road_width_m)
-        left = x < lo
-        right = x > hi
-        if left.any() or right.any():
+        # One size for every car between straight walls: the extremes of x and y decide every per-car test
+        # below exactly (each figure is monotonic in x), so the common case costs four reductions.
+        plain = self._road is None and self._ramps is None and np.ndim(hw) == 0 and x.shape[0] > 0
+        if plain:
+            x_lo, x_hi = float(x.min()), float(x.max())
+        tunnelled = False
+        if not plain or x_lo < lo or x_hi > hi:
+            left = x < lo
+            right = x > hi
+            tunnelled = bool(left.any() or right.any())
+        if tunnelled:
             parts = []
             if left.any():
                 where = "x < 0 m" if self._road is None else "x < the wall line at their y"
@@ -347,23 +380,36 @@ class ContactGuard:
         # exact: the pairs are measured whenever the gap is recorded or a
         # cheap lower bound says this tick could beat the smallest so far.
         record_now = self._scalars is not None and (tick % self.record_every == 0 or bool(new))
-        if record_now or self._gaps.lower_bound(x, y) <= self.min_gap.value:
+        # The bound only saves work when it can rule a tick out: after 8 ticks in a row where it could not (cars
+        # in lockstep at their closest), it is tried every 8th tick only (the exact minimum is measured anyway).
+        skip_bound = self._bound_misses >= 8 and tick % 8 != 0
+        if record_now or skip_bound or self._gaps.lower_bound(x, y) <= self.min_gap.value:
+            if not (record_now or skip_bound):
+                self._bound_misses += 1
             gap, a, b = self._gaps(x, y)
             if gap < self.min_gap.value:  # named by car id at once (the rows change on an open road)
                 self.min_gap = Extreme(gap, tick, int(ids[a]), int(ids[b]))
         else:
             gap = math.nan
-        wall = np.minimum(x - hw - lo, hi - x - hw)
-        w = int(np.argmin(wall)) if wall.size else -1
-        wall_gap = float(wall[w]) if wall.size else math.inf
+            self._bound_misses = 0
+        out = False
+        if plain:
+            wall_gap = min(x_lo - hw - lo, hi - x_hi - hw)
+            out = (wall_gap < -self.off_road_tol_m or (self._y_range is not None and (
+                float(y.min()) < self._y_range[0] or float(y.max()) > self._y_range[1])))
+        if not plain or wall_gap < self.min_wall_gap.value or out:
+            wall = np.minimum(x - hw - lo, hi - x - hw)
+            w = int(np.argmin(wall)) if wall.size else -1
+            wall_gap = float(wall[w]) if wall.size else math.inf
         if wall_gap < self.min_wall_gap.value:
             self.min_wall_gap = Extreme(wall_gap, tick, int(ids[w]))
 
         # Cars off the road: body past a wall face, or outside the walled stretch.
-        off = wall < -self.off_road_tol_m
-        if self._y_range is not None:
-            off |= (y < self._y_range[0]) | (y > self._y_range[1])
-        if off.any():
+        if not plain or out:
+            off = wall < -self.off_road_tol_m
+            if self._y_range is not None:
+                off |= (y < self._y_range[0]) | (y > self._y_range[1])
+        if (not plain or out) and off.any():
             for i in np.flatnonzero(off):
                 self.off_road.setdefault(int(ids[i]), tick)
 

@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from sandbox.model.ttc import pair_ttc, per_car_max, per_car_min
+from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min
 from sandbox.model.verlet import VerletPairs
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
@@ -67,6 +67,7 @@ class _Worst(NamedTuple):
 
 
 _NONE = _Worst(math.inf, -1, math.nan, math.nan, math.nan, -1, -1, math.nan)
+_NO_PAIRS = PairTTC(np.zeros(0), np.zeros(0))
 
 
 class NearMissMonitor:
@@ -153,7 +154,8 @@ class NearMissMonitor:
         rows = None
         if self.ring_length_m is not None and n >= 2:
             x, y, vx, vy, a, b, rows = self._seam(x, y, vx, vy, a, b, need)
-        res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b)
+        # No pair near enough (cars in lockstep, a platoon): the empty result without the ~20 array operations.
+        res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b) if a.size else _NO_PAIRS
         if rows is not None:  # back from the ghost copies to the cars
             a, b = rows[a], rows[b]
         if a.size:
