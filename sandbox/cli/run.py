@@ -87,7 +87,7 @@ def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None, live
     """The run's rerun recorder writing to ``out`` (the path was checked writable), and streaming to ``live``.
 
     A file that cannot take even the recording's start (``/dev/full``) is an :class:`OutputFailure` (exit 3)."""
-    from sandbox.io.recording import RecordingWriteError
+    from sandbox.io.recording_errors import RecordingWriteError
     from sandbox.run.assembly import recorder_for
 
     try:
@@ -273,7 +273,7 @@ class StopOnSignal:
 
 
 def run(args) -> int:
-    from sandbox.io.recording import RecordingWriteError
+    from sandbox.io.recording_errors import RecordingWriteError
     from sandbox.run.assembly import observers_for
     from sandbox.run.laws import require_trusted
     from sandbox.run.records import NullRecorder
@@ -369,13 +369,24 @@ def _report_open_road(summary: dict) -> None:
     fl = summary["fleet"]
     per = fl["per_class"]
     tt = next(iter(per.values())).get("travel_time_s") if len(per) == 1 else None
-    print(f"  fleet: {fl['entered']} entered, {fl['left']} left past y = {fl['exit_y_m']:g} m, "
+    by = fl.get("left_by_exit")
+    left = (f"{fl['left']} left ({by['road_end']} past y = {fl['exit_y_m']:g} m, "
+            + ", ".join(f"{v} by {k}" for k, v in by.items() if k != "road_end") + ")" if by and len(by) > 1
+            else f"{fl['left']} left past y = {fl['exit_y_m']:g} m")
+    print(f"  fleet: {fl['entered']} entered, {left}, "
           f"{fl['on_road_at_end']} on the road at the end"
           + (f"; travel time {tt['mean']:.4g} s (min {tt['min']:.4g}, max {tt['max']:.4g})" if tt else ""))
     for name, c in (per.items() if len(per) > 1 else ()):  # vehicle classes: one line each
         t = c.get("travel_time_s")
         print(f"    {name}: {c['entered']} entered, {c['left']} left, {c['on_road_at_end']} on the road"
               + (f"; travel time {t['mean']:.4g} s (min {t['min']:.4g}, max {t['max']:.4g})" if t else ""))
+    for name, r in summary.get("ramps", {}).items():  # issue 23 (sandbox.run.ramps)
+        if r["kind"] == "on":
+            print(f"  on-ramp {name}: {r['entered']} entered, {r['merged']} merged past y = {r['merge_y_m']:g} m, "
+                  f"{r['yield_car_ticks']} car-ticks yielding, {r['squeeze_car_ticks']} braking in the taper")
+        else:
+            print(f"  off-ramp {name}: {r['left']} left by it of {r['assigned']} given it ({r['offered']} offered), "
+                  f"{r['missed']} missed it")
     for d in summary.get("demand", ()):
         print(f"  demand[{d['source']}]: {d['demanded']} demanded, {d['inserted']} inserted, {d['waiting']} waiting, "
               f"longest wait {d['max_wait_s']:.3g} s")

@@ -12,6 +12,11 @@
 The time plots mark the scenario's scheduled events and each obstacle's time on the road.
 * :func:`errors_against_time`: the theory's spacing errors against time (log scale),
   recomputed from the recorded state.
+* :func:`space_time`: the space-time diagram, position along the road against time, one line per car
+  coloured by its speed along the road (a colour bar), so a jam reads as a band running backwards; on a
+  ring, position modulo the ring's length with each line broken at the wrap. From the long read
+  (:attr:`sandbox.io.readback.Recording.car_frames`), so an open road's thousands of cars cost their
+  car-frames; the segments are :func:`space_time_segments`'.
 * :func:`error_vs_level`: the peak gap error per level (log scale) beside the predicted amplification
   ``e1 peak^(l-1)`` (continuous and sampled), and the measured ratio per level beside both peaks, from the
   summary's ``string_stability`` section stored in the recording (:func:`string_levels`); written by
@@ -45,10 +50,10 @@ from sandbox.io.readback import Recording, errors_over_time, final_errors
 
 __all__ = ["DRIVEN_LEADER_MPS", "FIGURES", "MIN_STRING_LEVELS", "NUMERICAL_FLOOR_M", "STRING_FIGURE",
            "car_rectangles", "car_sizes", "default_times", "error_vs_level", "errors_against_time",
-           "formation_snapshots", "leader_driven", "pick_cars", "string_figure_reason", "string_levels",
-           "vy_against_time", "write_all", "x_against_time"]
+           "formation_snapshots", "leader_driven", "pick_cars", "ring_length", "space_time", "space_time_segments",
+           "string_figure_reason", "string_levels", "vy_against_time", "write_all", "x_against_time"]
 
-FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors")
+FIGURES = ("formation", "x_vs_time", "vy_vs_time", "spacing_errors", "space_time")
 #: The figure written beside :data:`FIGURES` when the recording has per-level string-stability data.
 STRING_FIGURE = "error_vs_level"
 #: ``error_vs_level`` needs more levels than this.
@@ -106,10 +111,16 @@ def default_times(rec: Recording) -> list[float]:
     """Snapshot times when none are given: before, during and after the scenario's first scheduled event
     (during = the recorded frame, between it and the next event at another time, that is furthest, in
     the leader's frame, both from the formation before it and from the formation at the end of that
-    interval); without events the start, 40 % of the way and the end."""
+    interval); without events the start, 40 % of the way and the end. On an open road, each of these moves
+    to the next frame with a car on the road (an empty road has no formation to draw)."""
     t = rec.t_s
     if not rec.scripted:
-        return [float(t[0]), float(t[int(0.4 * (rec.n_frames - 1))]), float(t[-1])]
+        picks = [0, int(0.4 * (rec.n_frames - 1)), rec.n_frames - 1]
+        if rec.fleet_changes:
+            occupied = np.flatnonzero(np.diff(rec.car_frames.offsets) > 0)
+            if occupied.size:
+                picks = sorted({int(occupied[min(np.searchsorted(occupied, k), occupied.size - 1)]) for k in picks})
+        return [float(t[k]) for k in picks]
     first = rec.scripted[0].at_s
     later = [e.at_s for e in rec.scripted if e.at_s > first]
     stop = later[0] if later else float(t[-1]) + 1.0
@@ -170,7 +181,8 @@ def _recorded_halves(path: Path, n: int):
 
 def car_rectangles(x: np.ndarray, y: np.ndarray, width: np.ndarray, length: np.ndarray) -> np.ndarray:
     """The cars' boxes as (n, 4) rows of (left, bottom, width, length) [m]: centred on (x, y), ``width``
-    across the road, ``length`` along it (bodies do not turn yet: no heading)."""
+    across the road, ``length`` along it (axis-aligned; on a road with ramps the formation panels draw the
+    bodies turned, :func:`sandbox.model.ramps.outlines`)."""
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     width, length = np.broadcast_to(width, x.shape).astype(float), np.broadcast_to(length, x.shape).astype(float)
     return np.column_stack((x - width / 2, y - length / 2, width, length))
@@ -225,7 +237,7 @@ def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: in
     ratio = max(min((w.y_hi - w.y_lo) / (w.x_hi - w.x_lo), MAX_ASPECT) for w in windows)  # panel height / width
     size = (3.4 * len(frames) + 1.2, 11.5) if long_ else (4.4 * len(frames), min(6.6, 3.5 * ratio + 1.8))
     fig, axes = plt.subplots(2 if long_ else 1, len(frames), figsize=size, squeeze=False, layout="constrained")
-    shown = sorted({int(v) for k in frames for v in rec.levels[k]})
+    shown = sorted({int(v) for k in frames for v in rec.frame_cars(k)[3]})
     scale = _level_scale(shown) if len(shown) > LEGEND_LEVELS else None
     drawn = _Drawn(set(), False, False)
     for j, (k, w) in enumerate(zip(frames, windows)):
@@ -233,7 +245,7 @@ def formation_snapshots(rec: Recording, out: Path, times_s=None, label_limit: in
         if long_:
             _formation_panel(axes[1][j], rec, k, label_limit, sizes, w.zoom(float(rec.properties.get(
                 "level_gap_m", "50"))), scale)
-    handles = _formation_legend(drawn, levels=scale is None)
+    handles = _formation_legend(drawn, levels=scale is None, leader=not rec.fleet_changes)
     if scale is not None:
         _level_colour_bar(fig, axes.ravel().tolist(), scale)
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6), fontsize=8, frameon=False)
@@ -281,13 +293,17 @@ def _window(rec: Recording, k: int) -> _Window:
     """Frame ``k``'s window: the cars and the leader with a margin, the obstacles near them, the walls' width."""
     width = float(rec.properties.get("road_width_m", "nan"))
     gap = float(rec.properties.get("level_gap_m", "50"))
-    y = rec.y_m[k]
-    ly = float(rec.leader_y_m[k])
-    lo, hi = float(min(y.min(), ly)) - 0.4 * gap, float(max(y.max(), ly)) + 0.3 * gap
+    _, x, y, _ = rec.frame_cars(k)  # an open road: the cars on the road at that frame
+    ly = np.nan if rec.fleet_changes else float(rec.leader_y_m[k])  # an open road's heads have virtual leaders
+    ends = np.concatenate([y, [ly] if np.isfinite(ly) else []])
+    if not ends.size:  # an empty road: its first stretch
+        ends = np.array([0.0, gap])
+    lo, hi = float(ends.min()) - 0.4 * gap, float(ends.max()) + 0.3 * gap
     near = tuple(o for o in rec.obstacles if lo - gap <= o.y_m <= hi + gap)
     for o in near:
         lo, hi = min(lo, o.y_m - 0.2 * gap), max(hi, o.y_m + 0.2 * gap)
-    x = rec.x_m[k]
+    if not x.size:
+        x = np.array([0.0, width if np.isfinite(width) else 1.0])
     x0, x1 = _wall_x_range(rec, lo, hi, width)
     if np.isfinite(x0) and np.isfinite(x1) and x1 > x0:
         pad = 0.05 * (x1 - x0)
@@ -309,20 +325,36 @@ def _formation_panel(ax, rec: Recording, k: int, label_limit: int, sizes, win: _
 
     width = float(rec.properties.get("road_width_m", "nan"))
     t = float(rec.t_s[k])
-    x, y, lv = rec.x_m[k], rec.y_m[k], rec.levels[k]
-    ly = float(rec.leader_y_m[k])
+    on, x, y, lv = rec.frame_cars(k)  # an open road: only the cars on the road at that frame
+    ids = rec.ids[on]
+    sizes = tuple(np.asarray(a)[on] for a in sizes)
+    ly = np.nan if rec.fleet_changes else float(rec.leader_y_m[k])
     lo, hi = win.y_lo, win.y_hi
-    boxes = [Rectangle((r[0], r[1]), r[2], r[3]) for r in car_rectangles(x, y, *sizes)]
+    if rec.properties.get("turned_bodies") == "true":  # a road with ramps: bodies turned to their heading
+        from matplotlib.patches import Polygon
+
+        from sandbox.model.ramps import headings, outlines
+
+        if not rec.fleet_changes or rec.wide_built:
+            vx, vy = rec.vx_mps[k][on], rec.vy_mps[k][on]
+        else:  # the same rows of the long table as frame_cars'
+            rows = rec.car_frames.rows_of_frame(k)
+            vx, vy = rec.car_frames.vx_mps[rows], rec.car_frames.vy_mps[rows]
+        turned = outlines(x, y, sizes[0], sizes[1], headings(vx, vy))
+        boxes = [Polygon(p[:4], closed=True) for p in turned]
+    else:
+        boxes = [Rectangle((r[0], r[1]), r[2], r[3]) for r in car_rectangles(x, y, *sizes)]
     ax.add_collection(PatchCollection(boxes, facecolors=_level_colours(lv, scale), edgecolors="none", zorder=4,
                                       gid="cars"))
     seen = np.flatnonzero((y >= lo) & (y <= hi))
     step = max(1, -(-seen.size // max(label_limit, 1)))
     for i in seen[::step]:
-        ax.annotate(str(int(rec.ids[i])), (x[i], y[i]), xytext=(5, -3), textcoords="offset points", fontsize=7,
+        ax.annotate(str(int(ids[i])), (x[i], y[i]), xytext=(5, -3), textcoords="offset points", fontsize=7,
                     zorder=5, annotation_clip=True)
-    lx = float(np.mean(x))
-    ax.plot([lx], [ly], marker="^", color="k", ms=8, ls="none", zorder=5)
-    ax.annotate("leader", (lx, ly), xytext=(7, -3), textcoords="offset points", fontsize=8, zorder=5)
+    lx = float(np.mean(x)) if x.size else 0.0
+    if np.isfinite(ly):  # (an open road's heads follow virtual leaders: none is recorded)
+        ax.plot([lx], [ly], marker="^", color="k", ms=8, ls="none", zorder=5)
+        ax.annotate("leader", (lx, ly), xytext=(7, -3), textcoords="offset points", fontsize=8, zorder=5)
     any_obstacle = any_gone = False
     for o in win.obstacles:
         on = o.on_at(t)
@@ -404,13 +436,14 @@ def _draw_obstacle(ax, o, t: float, on: bool, inward: bool) -> None:
                 bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.6", alpha=0.85))
 
 
-def _formation_legend(drawn: _Drawn, levels: bool = True) -> list:
+def _formation_legend(drawn: _Drawn, levels: bool = True, leader: bool = True) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     handles = [Patch(color=_colour(v), label=f"level {v}" if v >= 1 else "no path to the leader")
                for v in sorted(drawn.levels)] if levels else []
-    handles.append(Line2D([], [], marker="^", color="k", ls="none", label="leader (travel up)"))
+    if leader:  # (an open road's heads follow virtual leaders, which are not drawn)
+        handles.append(Line2D([], [], marker="^", color="k", ls="none", label="leader (travel up)"))
     handles.append(Line2D([], [], color="0.4", lw=2, label="walls"))
     if drawn.obstacle:
         handles.append(Patch(facecolor="0.15", edgecolor="0.15", label="obstacle on the road"))
@@ -424,19 +457,23 @@ _STYLES = ("-", "--", ":", "-.")
 
 
 def _lines(ax, rec: Recording, values: np.ndarray, cols: np.ndarray, label: bool = True):
-    """One line per car: colour = its level at the end, line style = its rank within that level; past
-    :data:`LEGEND_CARS` cars, solid lines coloured on a level scale (returned, for a colour bar) and no
-    legend entries."""
+    """One line per car: colour = its level at the end (of its time on the road), line style = its rank
+    within that level; past :data:`LEGEND_CARS` cars, solid lines coloured on a level scale (returned, for a
+    colour bar) and no legend entries. ``values`` are the chosen cars' columns, (frames, len(cols)), in
+    ``cols`` order (:meth:`sandbox.io.readback.Recording.car_series`)."""
     seen: dict[int, int] = {}
-    end = [int(rec.levels[-1][c]) if rec.n_frames else 1 for c in cols]
+    levels = rec.car_series("levels", cols)
+    present = np.isfinite(values)
+    last = [int(np.flatnonzero(present[:, j])[-1]) if present[:, j].any() else -1 for j in range(len(cols))]
+    end = [int(levels[k, j]) if rec.n_frames else 1 for j, k in enumerate(last)]
     scale = _level_scale(end) if len(cols) > LEGEND_CARS else None
-    for c, lv in zip(cols, end):
+    for j, (c, lv) in enumerate(zip(cols, end)):
         rank = seen.get(lv, 0)
         seen[lv] = rank + 1
         if scale is not None:
-            ax.plot(rec.t_s, values[:, c], "-", color=_level_colours([lv], scale)[0], lw=1.0)
+            ax.plot(rec.t_s, values[:, j], "-", color=_level_colours([lv], scale)[0], lw=1.0)
             continue
-        ax.plot(rec.t_s, values[:, c], _STYLES[rank % len(_STYLES)], color=_colour(lv), lw=1.3,
+        ax.plot(rec.t_s, values[:, j], _STYLES[rank % len(_STYLES)], color=_colour(lv), lw=1.3,
                 label=f"car {int(rec.ids[c])} (level {lv})" if label else None)
     return scale
 
@@ -509,8 +546,9 @@ def x_against_time(rec: Recording, out: Path, cars=None) -> Path:
     cols = pick_cars(rec, cars)
     fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
     _event_marks(ax, rec)
-    scale = _lines(ax, rec, rec.x_m, cols)
-    _floor_axis(ax, rec.x_m[:, cols])
+    x = rec.car_series("x_m", cols)
+    scale = _lines(ax, rec, x, cols)
+    _floor_axis(ax, x)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("x (lateral) [m]")
     ax.set_title(f"{_title(rec)}: x-coordinates" + _thinned(rec, cols))
@@ -557,14 +595,16 @@ def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording |
     fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
     _event_marks(ax, rec)
     ax.plot(rec.t_s, rec.leader_vy_mps, color="0.55", lw=2.4, alpha=0.6, zorder=1, label="leader v0 (this run)")
-    scale = _lines(ax, rec, rec.vy_mps, cols)
-    _floor_axis(ax, np.concatenate([rec.vy_mps[:, cols].ravel(), np.asarray(rec.leader_vy_mps, dtype=float)]))
+    vy = rec.car_series("vy_mps", cols)
+    scale = _lines(ax, rec, vy, cols)
+    _floor_axis(ax, np.concatenate([vy.ravel(), np.asarray(rec.leader_vy_mps, dtype=float)]))
     if reference is not None:
         drawn = 0
         for c in cols:
             hit = np.flatnonzero(reference.ids == rec.ids[c])
             if hit.size:
-                ax.plot(reference.t_s, reference.vy_mps[:, hit[0]], color="k", lw=1.1, ls=(0, (5, 3)), zorder=6)
+                ax.plot(reference.t_s, reference.car_series("vy_mps", hit[:1])[:, 0], color="k", lw=1.1,
+                        ls=(0, (5, 3)), zorder=6)
                 drawn += 1
         ax.plot([], [], color="k", lw=1.1, ls=(0, (5, 3)),
                 label=f"{_reference_label(reference, rec)}: the same {drawn} cars")
@@ -575,7 +615,20 @@ def vy_against_time(rec: Recording, out: Path, cars=None, reference: Recording |
 
 
 def errors_against_time(rec: Recording, out: Path) -> Path:
+    """The theory's largest errors per frame, recomputed from the recorded state (log scale). On an open road
+    there is no one platoon behind one leader to measure them against: the plot says so (as ``laneless run``
+    and ``inspect`` do) instead of computing them, and builds no frames x ids matrix."""
     plt = pyplot()
+    if rec.fleet_changes:
+        fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
+        ax.text(0.5, 0.5, "spacing errors: not computed: the fleet changes (open road)\n"
+                "(each component behind its head is the paper's system; see the space-time diagram)",
+                transform=ax.transAxes, ha="center", va="center", fontsize=11, color="0.25")
+        ax.set_axis_off()
+        ax.set_title(f"{_title(rec)}: spacing errors (Theorems 3.1, 4.1)")
+        save_figure(fig, out, dpi=110)
+        plt.close(fig)
+        return out
     err = errors_over_time(rec)
     fig, ax = plt.subplots(figsize=(11, 4.8), layout="constrained")
     _event_marks(ax, rec)
@@ -592,6 +645,120 @@ def errors_against_time(rec: Recording, out: Path) -> Path:
     save_figure(fig, out, dpi=110)
     plt.close(fig)
     return out
+
+
+def ring_length(rec: Recording) -> float | None:
+    """The ring's length [m] when the recorded road is a ring (``road.shape: ring``, docs/rings.md), else None:
+    the recording's ``ring_length_m`` property (the recorder writes it on a ring), else the scenario the
+    recording holds, parsed again (``road.shape``, ``road.ring_length_m`` or ``road.length_m``)."""
+    prop = rec.properties.get("ring_length_m")
+    if prop:
+        return float(prop) if float(prop) > 0 else None
+    from sandbox.io.readback import recorded_scenario
+
+    road = getattr(recorded_scenario(rec), "road", None)
+    if road is None or getattr(road, "shape", "straight") != "ring":
+        return None
+    length = getattr(road, "ring_length_m", None) or getattr(road, "length_m", None)
+    return float(length) if length is not None and float(length) > 0 else None
+
+
+class SpaceTimeSegments(NamedTuple):
+    """The space-time diagram's line pieces: one polyline per car, split into segments between consecutive
+    recorded frames (so each segment has its own colour)."""
+
+    segments: np.ndarray
+    """(segments, 2, 2): ((t0, s0), (t1, s1)) [s, m], car by car in ascending id, each car's in time order."""
+    speed_mps: np.ndarray
+    """(segments,) the mean of the two ends' speeds along the road [m/s] (the segment's colour)."""
+    car_id: np.ndarray
+    """(segments,) the car each segment belongs to."""
+
+
+def space_time_segments(rec: Recording, ring_length_m: float | None = None) -> SpaceTimeSegments:
+    """Each car's recorded (t, position along the road) joined frame to frame, from the long read. A car's
+    line is broken where it was not recorded at the next frame (it left, or the recording skipped it) and,
+    on a ring of ``ring_length_m``, where its position modulo the length wraps (drops by more than half the
+    ring): the diagram never draws a line across the plot."""
+    cf = rec.car_frames
+    if len(cf) == 0:
+        return SpaceTimeSegments(np.zeros((0, 2, 2)), np.zeros(0), np.zeros(0, dtype=np.int64))
+    _, order, _ = cf._by_car()
+    cid, fr = cf.id[order], cf.frame[order]
+    t, v = cf.t_s[order], cf.vy_mps[order]
+    pos = cf.y_m[order]
+    if ring_length_m:
+        pos = np.mod(pos, ring_length_m)
+    same = (cid[1:] == cid[:-1]) & (fr[1:] == fr[:-1] + 1)
+    if ring_length_m:
+        same &= np.abs(pos[1:] - pos[:-1]) < 0.5 * ring_length_m
+    k = np.flatnonzero(same)
+    seg = np.stack((np.column_stack((t[k], pos[k])), np.column_stack((t[k + 1], pos[k + 1]))), axis=1)
+    return SpaceTimeSegments(seg, 0.5 * (v[k] + v[k + 1]), cid[k])
+
+
+def space_time(rec: Recording, out: Path) -> Path:
+    """Position along the road against time, one line per car coloured by its speed along the road (a colour
+    bar, red slow to green fast), so a jam shows as a band running backwards; the scheduled events marked as in
+    the other time plots, an open road's exit as a dashed line. On a ring the position is modulo its length,
+    each line broken at the wrap. Every car is drawn (one collection of segments)."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
+
+    plt = pyplot()
+    ring = ring_length(rec)
+    st = space_time_segments(rec, ring)
+    cf = rec.car_frames
+    fig, ax = plt.subplots(figsize=(11, 5.6), layout="constrained")
+    _event_marks(ax, rec)
+    v = cf.vy_mps[np.isfinite(cf.vy_mps)]
+    hi = float(v.max()) if v.size and float(v.max()) > 0 else 1.0
+    norm = Normalize(vmin=min(0.0, float(v.min()) if v.size else 0.0), vmax=hi)
+    cmap = "RdYlGn"
+    lines = LineCollection(st.segments, array=st.speed_mps, cmap=cmap, norm=norm, linewidths=0.9, gid="cars",
+                           zorder=3, rasterized=len(st.segments) > 20_000)
+    ax.add_collection(lines)
+    lone = np.setdiff1d(cf.ids, st.car_id)  # cars recorded at a single frame: a dot each
+    if lone.size:
+        rows = np.concatenate([cf.car_rows(int(c)) for c in lone])
+        pos = np.mod(cf.y_m[rows], ring) if ring else cf.y_m[rows]
+        ax.scatter(cf.t_s[rows], pos, c=cf.vy_mps[rows], cmap=cmap, norm=norm, s=4, zorder=3, linewidths=0,
+                   gid="lone cars")
+    bar = fig.colorbar(lines, ax=ax, pad=0.01, aspect=40)
+    bar.set_label("speed along the road v_y [m/s]")
+    exit_m = _exit_y(rec)
+    if ring:
+        ax.set_ylim(0, ring)
+        ax.set_ylabel(f"position along the ring, modulo {ring:g} m [m]")
+    else:
+        ax.set_ylabel("y, position along the road [m]")
+        if exit_m is not None:
+            ax.axhline(exit_m, color="0.3", lw=0.8, ls="--", zorder=2)
+            ax.annotate(f"exit y = {exit_m:g} m", (0.005, exit_m), xycoords=("axes fraction", "data"),
+                        xytext=(0, -9), textcoords="offset points", fontsize=7, color="0.3")
+    if len(cf):
+        t0, t1 = float(cf.frame_t_s[0]), float(cf.frame_t_s[-1])
+        ax.set_xlim(t0, t1 if t1 > t0 else t0 + 1.0)
+        if not ring:
+            y = cf.y_m[np.isfinite(cf.y_m)]
+            lo, top = float(y.min()), float(y.max())
+            if exit_m is not None:
+                top = max(top, exit_m)
+            pad = 0.02 * max(top - lo, 1.0)
+            ax.set_ylim(lo - pad, top + pad)
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{_title(rec)}: space-time diagram, {cf.ids.size:,} cars" + (" on a ring" if ring else ""))
+    save_figure(fig, out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _exit_y(rec: Recording) -> float | None:
+    """An open road's exit line (``fleet.exit_y_m`` of the stored summary), else None."""
+    fleet = (rec.summary or {}).get("fleet")
+    v = fleet.get("exit_y_m") if isinstance(fleet, dict) else None
+    return float(v) if v is not None else None
 
 
 def string_levels(rec: Recording) -> dict | None:
@@ -727,6 +894,7 @@ def write_all(rec: Recording, out_dir: Path, *, times_s=None, cars=None, referen
         x_against_time(rec, out_dir / f"{prefix}x_vs_time.png", cars),
         vy_against_time(rec, out_dir / f"{prefix}vy_vs_time.png", cars, reference),
         errors_against_time(rec, out_dir / f"{prefix}spacing_errors.png"),
+        space_time(rec, out_dir / f"{prefix}space_time.png"),
     ]
     if string_figure_reason(rec) is None:
         paths.append(error_vs_level(rec, out_dir / f"{prefix}{STRING_FIGURE}.png"))

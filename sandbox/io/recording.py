@@ -32,6 +32,7 @@ from sandbox.io import layout as L
 from sandbox.io.blueprint import blueprint
 from sandbox.io.files import claim
 from sandbox.io.layout import LAYOUT_VERSION, METRICS
+from sandbox.io.recording_errors import RecordingWriteError
 from sandbox.model.state import Frame
 from sandbox.model.vehicles import fleet_for
 
@@ -57,11 +58,6 @@ _GHOST_COLOUR = (200, 200, 200, 140)
 def level_colour(level: int) -> tuple[int, int, int]:
     """The colour of a level (1-based) in the viewer and in ``laneless figures``."""
     return _NO_LEVEL_COLOUR if level < 1 else _LEVEL_COLOURS[(level - 1) % len(_LEVEL_COLOURS)]
-
-
-class RecordingWriteError(OSError):
-    """The ``.rrd`` file could not be written (disk full, read-only, device error): what reached it is
-    readable (:mod:`sandbox.io.readback`), the rest is lost. ``str()`` is one line naming the file."""
 
 
 #: How rerun words a failed write: "Failed to write: No space left on device (os error 28)".
@@ -162,6 +158,7 @@ _DENSE: dict[L.Entity, dict[str, tuple]] = {
     L.cone("y"): {"strips": (rr.LineStrips2D, "strips")},
     L.cone("x"): {"strips": (rr.LineStrips2D, "strips")},
     L.CARS: {"centers": (rr.Boxes2D, "centers"), **{k: (None, k) for k in L.CAR_STATE}},
+    L.TURNED: {"strips": (rr.LineStrips2D, "strips")},
     L.LEADER: {"positions": (rr.Points2D, "positions"), **{k: (None, k) for k in L.LEADER_STATE}},
     L.BOUNDARY: {"positions": (rr.Points2D, "positions"), "class_ids": (rr.Points2D, "class_ids"),
                  "labels": (rr.Points2D, "labels")},
@@ -209,7 +206,7 @@ class RerunRecorder:
                  cones: ConeShape | None = None, cone_car_id: int | None = None,
                  buffer_frames: int = 64, flush_s: float = 1.0, arrow_tolerance_m: float = 0.25,
                  per_car_series_max: int = 32, walls: tuple | None = None, live_url: str | None = None,
-                 car_half_sizes_m: np.ndarray | None = None, fleet_changes: bool = False):
+                 car_half_sizes_m: np.ndarray | None = None, fleet_changes: bool = False, turned: bool = False):
         """``live_url``: also stream to the viewer or gRPC server at this URL (``rerun+http://host:port/proxy``).
         ``car_half_sizes_m``: (n, 2) half width and half length per car in ascending id order (vehicle
         classes; None: every car ``car_size_m``)."""
@@ -240,6 +237,8 @@ class RerunRecorder:
         self._half = np.array([car_size_m[0] / 2, car_size_m[1] / 2], dtype=np.float32)
         self._car_length_m = float(car_size_m[1])
         self._car_halves = None if car_half_sizes_m is None else np.asarray(car_half_sizes_m, dtype=np.float32)
+        self._turned = turned
+        """Cars turned to their heading (a road with ramps): their outlines drawn turned under world/turned."""
         # An open road (issue 22): cars enter and leave, so the per-car components that a closed platoon logs
         # once as static (ids, labels, sizes) are logged on the timeline whenever the fleet changes, and a
         # car that left is absent from every later frame's batch (cleared: nothing of it is drawn).
@@ -261,6 +260,7 @@ class RerunRecorder:
         self._last_t_s = 0.0
         self._started = False
         self._last: dict[str, object] = {}
+        self._boundary_labels: tuple | None = None  # (n, boundary nodes, class ids, labels) of the last frame
         self._arrows: dict[str, _Arrows] = {}
         self._ghost_style = False
         self._ghosts_shown = False
@@ -276,7 +276,10 @@ class RerunRecorder:
         strips = ([np.asarray(w, dtype=float) for w in walls] if walls is not None
                   else [[(0.0, y0), (0.0, y1)], [(road_width_m, y0), (road_width_m, y1)]])
         rec.log(L.ROAD.path, rr.LineStrips2D(strips, colors=[_WALL_COLOUR], radii=0.5,
-                                             labels=["left wall", "right wall"], show_labels=False), static=True)
+                                             labels=["left wall", "right wall"] if len(strips) == 2 else None,
+                                             show_labels=False), static=True)
+        if turned:
+            rec.log(L.TURNED.path, rr.LineStrips2D.from_fields(colors=[_WALL_COLOUR], radii=[0.08]), static=True)
         rec.log(L.LEADER.path, rr.Points2D.from_fields(radii=[1.5], colors=[_LEADER_COLOUR], labels=["leader"]),
                 static=True)
         rec.log(L.BOUNDARY.path, rr.Points2D.from_fields(radii=[1.0]), static=True)
@@ -366,7 +369,15 @@ class RerunRecorder:
             cone_car_id=cone_car_id,
         )
         left, right = getattr(scn.road, "left", ()), getattr(scn.road, "right", ())
-        if left or right:
+        if getattr(scn.road, "ramps", ()):  # issue 23: the road's walls broken by the ramps, and theirs
+            from sandbox.model.ramps import geometry, wall_lines
+
+            y_lo_m, y_hi_m = args["y_range_m"]
+            geoms = tuple(geometry(r, scn.road.width_m, 2.0) for r in scn.road.ramps)
+            args["walls"] = tuple(wall_lines(geoms, scn.road.width_m, y_lo_m, y_hi_m))
+            args["turned"] = True
+            args["properties"]["turned_bodies"] = "true"  # figures draw the cars turned (sandbox.io.figures)
+        elif left or right:
             from sandbox.model.road import road_geometry
 
             y_lo_m, y_hi_m = args["y_range_m"]
@@ -398,6 +409,9 @@ class RerunRecorder:
                                                           labels=labels, show_labels=False))
         if ids.size:  # (an empty road logs no ids: read-back pairs each frame's batch with ids of its length)
             self.rec.log(L.CARS.path, rr.AnyValues(**{L.CAR_ID: ids.astype(np.int64)}))
+            classes = getattr(f, "classes", None)  # per-car class names, when the run's frame carries them
+            if classes is not None and len(classes) == ids.size:
+                self.rec.log(L.CARS.path, rr.AnyValues(**{L.CAR_CLASS: pa.array([str(c) for c in classes])}))
         self._last.pop("levels", None)  # the boxes' class ids are re-logged for the new fleet
 
     def _start_changing(self, f: Frame) -> None:
@@ -474,6 +488,12 @@ class RerunRecorder:
             rows[L.cone("x")].add(tick, t_s, strips=[self._cone_x + at])
         centres = np.column_stack((x, y))
         rows[L.CARS].add(tick, t_s, centers=centres, **dict(zip(L.CAR_STATE, (x, y, vx, vy))))
+        if self._turned:  # the bodies' rule (sandbox.model.ramps.headings), drawn as turned outlines
+            from sandbox.model.ramps import headings, outlines
+
+            halves = (self._car_halves if self._car_halves is not None and self._car_halves.shape == (n, 2)
+                      else np.broadcast_to(self._half, (n, 2)))
+            rows[L.TURNED].add(tick, t_s, strips=outlines(x, y, 2 * halves[:, 0], 2 * halves[:, 1], headings(vx, vy)))
         if self._id_labels:
             rows[L.CAR_IDS].add(tick, t_s, positions=centres)
         rows[L.LEADER].add(tick, t_s, positions=[[mean_x, ly]],
@@ -525,12 +545,18 @@ class RerunRecorder:
             src = np.asarray(g.src)
             present[src[(src > n) & (src <= 3 * n)]] = True
         nodes = np.flatnonzero(present)
-        left = nodes <= 2 * n
-        level = np.where(left, nodes - n, nodes - 2 * n)
-        labels = [f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())]
+        last = self._boundary_labels
+        if last is not None and last[0] == n and np.array_equal(last[1], nodes):
+            class_ids, labels = last[2], last[3]  # the same boundary nodes as last frame: their labels too
+        else:
+            left = nodes <= 2 * n
+            level = np.where(left, nodes - n, nodes - 2 * n)
+            class_ids = level.astype(np.uint16)
+            labels = np.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
+                              dtype=str)
+            self._boundary_labels = (n, nodes, class_ids, labels)
         pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
-        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=level.astype(np.uint16),
-                                   labels=np.array(labels, dtype=str))
+        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
 
     def _obstacles(self, f: Frame, n: int, tick: int, t_s: float) -> None:
         """The obstacles on the road (``Frame.obstacles``), drawn at their size, logged when they change."""
@@ -600,13 +626,19 @@ class RerunRecorder:
 
     def scalars(self, tick: int, t_s: float, values: dict[str, float]) -> None:
         """Log named values as time series ``metrics/<name>`` (a series is declared on first use)."""
-        declared = self.__dict__.setdefault("_declared_series", set(METRICS))
+        series = self.__dict__.setdefault("_series_rows", {})  # name -> its rows: one lookup a value
         for name, value in values.items():
-            entity = L.metric(name)
-            if name not in declared:
-                self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
-                declared.add(name)
-            self._buffered(entity, _SCALARS).add(tick, t_s, scalars=[float(value)])
+            rows = series.get(name)
+            if rows is None:
+                declared = self.__dict__.setdefault("_declared_series", set(METRICS))
+                entity = L.metric(name)
+                if name not in declared:
+                    self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
+                    declared.add(name)
+                rows = series[name] = self._buffered(entity, _SCALARS)
+            rows.ticks.append(tick)
+            rows.times.append(t_s)
+            rows.values["scalars"].append(np.array([float(value)]))
 
     def near_misses(self, tick: int, t_s: float, ttc_s: np.ndarray, drac_mps2: np.ndarray) -> None:
         """Per car (ascending id), its smallest time-to-collision [s] and largest deceleration-to-avoid [m/s^2]

@@ -242,6 +242,7 @@ def sense(
     p: SensingParams,
     cache: SensingCache | None = None,
     ids: np.ndarray | None = None,
+    occluders: np.ndarray | None = None,
 ) -> Sensed:
     """Influence graphs of all cars at one instant.
 
@@ -251,17 +252,25 @@ def sense(
     from the car ahead to the car behind (or, for cars level with each other,
     from the boundary side outwards). ``ids``: the car id of each row (ascending), for a
     fleet that changes between ticks (:meth:`SensingCache.follow`); None: the same cars every tick.
+    ``occluders``: (k, 4) wall segments x1, y1, x2, y2 no cone sees through (a ramp's separating wall,
+    :func:`sandbox.model.ramps.blocked`): a pair whose connecting segment crosses one is no candidate; the
+    previous tick's graphs are then never reused (a pair's visibility changes with no cone decision).
     """
     n = x.shape[0]
     if ids is not None and cache is not None:
         cache.follow(ids)
-    reusable = cache is not None and p.split == "equal"
+    reusable = cache is not None and p.split == "equal" and occluders is None
     if reusable:
         hit = cache.reuse(x, y, left_x, right_x)
         if hit is not None:
             return hit
     radius = max(p.y_range_m, p.x_range_m)
     a, b = cache.pairs(x, y, radius) if cache is not None else candidate_pairs(x, y, radius)
+    if occluders is not None and occluders.shape[0] and a.shape[0]:
+        from sandbox.model.ramps import blocked
+
+        seen = ~blocked(x[a], y[a], x[b], y[b], occluders)
+        a, b = a[seen], b[seen]
     dy = y[b] - y[a]
     dx = x[b] - x[a]
     ady = np.abs(dy)
@@ -360,10 +369,12 @@ def sense(
 def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels: np.ndarray, n_levels: int,
                   p: SensingParams) -> np.ndarray:
     """Per car, the absolute lateral motion that could change a decision made
-    against the walls (wall within X range, which half of the road) or which
+    against the walls (wall within X range, which half of the road: with both
+    boundaries only, the one case that asks) or which
     car is the left-most / right-most of its level (the boundary cars' y)."""
     m = np.minimum(np.abs(x - left_x - p.x_range_m), np.abs(right_x - x - p.x_range_m))
-    np.minimum(m, np.abs(x - 0.5 * (left_x + right_x)), out=m)
+    if p.boundary == "both":  # which half of the road a car is in decides a direction only with both boundaries
+        np.minimum(m, np.abs(x - 0.5 * (left_x + right_x)), out=m)
     order = np.lexsort((x, levels))
     xs, lv = x[order], levels[order]
     # Each car moving less than half the gap to its x-neighbours in its level

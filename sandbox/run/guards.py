@@ -17,7 +17,9 @@ the simulation, a guard only measures it or stops it.
   listed pair is close enough to be sure, the nearest centre of every car
   gives an upper bound ``u`` on the smallest gap, and any pair with gap <= u
   has centres closer than u + the car's diagonal, so one radius query over
-  that bound finds the exact minimum (:func:`min_box_gap`);
+  that bound finds the exact minimum (:func:`min_box_gap`); on a ring road the pairs across the seam
+  are measured at their arc distance too (:class:`RingGapTracker`), so ``min_gap_m`` is the ring's
+  smallest box gap anywhere on the loop;
 * the deepest penetration, from the contact distances of every arbiter in the
   space (``pymunk.batch.get_space_arbiters``, one call);
 * the cars that left the road: more than ``off_road_tol_m`` of the body past
@@ -46,11 +48,13 @@ from scipy.spatial import cKDTree
 
 from sandbox.engine.arbiters import ArbiterReader
 from sandbox.model.road import road_geometry
+from sandbox.model.ramps import geometry, outer_lines
 from sandbox.model.verlet import VerletPairs, deviation2
 from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
 
-__all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "box_gaps", "min_box_gap"]
+__all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "RingGapTracker", "box_gaps",
+           "min_box_gap"]
 
 #: How far a car body may be past a wall face before it counts as off the road [m].
 #: pymunk's contact solver keeps a pressed car within its collision slop (0.1 m).
@@ -118,7 +122,11 @@ class GapTracker:
     With ``u`` the largest such displacement, every pair whose gap is at most
     ``skin_m - 2u`` is in the list, so when the list's smallest gap is within
     that bound it is the exact minimum; otherwise (cars far apart) the tracker
-    falls back on :func:`min_box_gap`. Cost per tick: O(N + listed pairs).
+    falls back on :func:`min_box_gap`, and the list then reaches that far
+    (``diagonal + extra + skin_m``, ``extra`` the last exact minimum, resized
+    when the list is rebuilt anyway): the bound becomes ``extra + skin_m - 2u``,
+    so cars that keep their distances (a platoon) cost O(N + listed pairs)
+    every tick, not a k-d tree. Cost per tick: O(N + listed pairs).
     """
 
     def __init__(self, width_m: float, length_m: float, skin_m: float = 3.0):
@@ -128,6 +136,8 @@ class GapTracker:
         self.diagonal_m = _diagonal(width_m, length_m)
         self._pairs = VerletPairs(skin_m)
         self._exact: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._extra = 0.0
+        """How far beyond the diagonal the pair list reaches [m]."""
 
     @property
     def rebuilds(self) -> int:
@@ -155,14 +165,62 @@ class GapTracker:
         return out
 
     def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
-        a, b = self._pairs.pairs(x, y, self.diagonal_m)
-        bound = self.skin_m - 2 * math.sqrt(float(np.max(self._pairs.moved2(x, y), initial=0.0)))
+        # The list reaches ``extra`` beyond the diagonal: sized, whenever it is rebuilt anyway, to the last exact
+        # minimum, so cars that keep their distances (a platoon, a formation far apart) are certified from the
+        # list instead of a fresh k-d tree every tick.
+        v = self._pairs
+        radius = self.diagonal_m + self._extra
+        # VerletPairs.valid, with the displacements kept for the bound (one pass over the cars, not two).
+        moved = (float(np.max(v.moved2(x, y), initial=0.0))
+                 if v.a is not None and v.radius == radius and v.x0.shape == x.shape else math.inf)
+        if moved <= (0.5 * v.skin(radius)) ** 2:
+            a, b = v.a, v.b
+        else:
+            if self._exact is not None:
+                self._extra = max(0.0, self._exact[0])
+            a, b = v.query(x, y, self.diagonal_m + self._extra)
+            moved = 0.0
+        bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
             g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
             k = int(np.argmin(g))
             if g[k] <= bound:
                 return float(g[k]), int(a[k]), int(b[k])
-        return min_box_gap(x, y, self.width_m, self.length_m)
+        out = min_box_gap(x, y, self.width_m, self.length_m)
+        if out[0] > self._extra and math.isfinite(out[0]):
+            self._extra = out[0]  # the next tick's list holds this pair (a new radius: queried afresh)
+        return out
+
+
+class RingGapTracker(GapTracker):
+    """:class:`GapTracker` on a ring of length ``ring_length_m`` (y in ``[0, L)``, docs/rings.md): the pairs across
+    the seam count at their arc distance.
+
+    The straight gaps (the tracker's) are never below the arc gaps, and a pair across the seam whose gap
+    ``g`` beats the straight minimum ``u`` has both centres within ``g + length < u + diagonal`` of the
+    seam; so the cars that close to either end, one end's shifted by ``L``, are paired and measured, and the
+    smaller of both minima is exact. The lower bound between exact measures holds for arc distances too (a
+    car that wraps round moves by ``L``, so the bound drops and the next tick measures)."""
+
+    def __init__(self, width_m: float, length_m: float, ring_length_m: float, skin_m: float = 3.0):
+        super().__init__(width_m, length_m, skin_m)
+        self.ring_length_m = float(ring_length_m)
+
+    def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
+        best = super()._exact_min(x, y)
+        L = self.ring_length_m
+        reach = min(0.5 * L, max(best[0], 0.0) + self.diagonal_m + 1e-9)
+        lo, hi = np.flatnonzero(y < reach), np.flatnonzero(y >= L - reach)
+        if lo.size == 0 or hi.size == 0:
+            return best
+        a, b = np.repeat(hi, lo.size), np.tile(lo, hi.size)  # a few cars at each end
+        keep = a != b
+        a, b = a[keep], b[keep]
+        g = box_gaps(x[b] - x[a], y[b] + L - y[a], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
+        if g.size == 0:
+            return best
+        k = int(np.argmin(g))
+        return (float(g[k]), int(a[k]), int(b[k])) if g[k] < best[0] else best
 
 
 class Extreme(NamedTuple):
@@ -191,9 +249,14 @@ class ContactGuard:
         self.road_width_m = road.width_m
         # Wall lines that narrow or widen (road.left / road.right); None: x = 0 and x = width_m.
         self._road = road_geometry(road.width_m, road.left, road.right) if road.left or road.right else None
+        # Ramps (issue 23) widen the road on their side: their lanes' outer walls are the wall lines there.
+        self._ramps = (tuple(geometry(r, road.width_m, 2.0) for r in road.ramps)
+                       if getattr(road, "ramps", ()) else None)
         self.record_every = time.record_every
         self.off_road_tol_m = off_road_tol_m
-        self._gaps = GapTracker(car.width_m, car.length_m)
+        self.ring_length_m = getattr(road, "ring_length_m", None)
+        """A ring's length: gaps across the seam are arc gaps (None: a straight road)."""
+        self._gaps = self._tracker(car.width_m, car.length_m)
         self._scalars = getattr(recorder, "scalars", None)
         self._ids: np.ndarray | None = None
         self._changing = False
@@ -210,6 +273,8 @@ class ContactGuard:
         self.off_road: dict[int, int] = {}
         """Car id -> first tick it was off the road."""
         self.ticks = 0
+        self._bound_misses = 0
+        """Ticks in a row on which the gap's lower bound could not rule the tick out."""
 
     # -- per tick -------------------------------------------------------
 
@@ -218,13 +283,18 @@ class ContactGuard:
         """The guard of a run of ``scn`` (its car, road and time parts)."""
         return cls(scn.car, scn.road, scn.time, recorder, **kwargs)
 
+    def _tracker(self, width_m, length_m) -> GapTracker:
+        if self.ring_length_m is not None:
+            return RingGapTracker(width_m, length_m, self.ring_length_m)
+        return GapTracker(width_m, length_m)
+
     def _attach(self, view: TickView) -> None:
         self._ids = np.asarray(view.ids)
         world = view.world
         if world is not None and getattr(world, "car_widths_m", None) is not None:
             # Vehicle classes: each body its own size (gaps per pair, wall gaps per car).
             self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m
-            self._gaps = GapTracker(self.width_m, self.length_m)
+            self._gaps = self._tracker(self.width_m, self.length_m)
         if world is not None:
             self._arbiters = ArbiterReader(world)
             ys = [v for seg in getattr(world, "walls", ()) for v in (seg.a.y, seg.b.y)]
@@ -251,7 +321,7 @@ class ContactGuard:
             self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m
         else:  # an empty road (or one size for all): the car spec's body
             self.width_m, self.length_m = self._car_size
-        self._gaps = GapTracker(self.width_m, self.length_m)  # no lower bound carried across the change
+        self._gaps = self._tracker(self.width_m, self.length_m)  # no lower bound carried across the change
         self._ids = ids
         self._world = world
         self._changing = True
@@ -269,9 +339,19 @@ class ContactGuard:
         # Tunnelling: a centre past a wall face.
         lo = self._road.left_x(y) if self._road is not None else 0.0
         hi = self._road.right_x(y) if self._road is not None else self.road_width_m
-        left = x < lo
-        right = x > hi
-        if left.any() or right.any():
+        if self._ramps is not None:
+            lo, hi = outer_lines(self._ramps, y, self.road_width_m)
+        # One size for every car between straight walls: the extremes of x and y decide every per-car test
+        # below exactly (each figure is monotonic in x), so the common case costs four reductions.
+        plain = self._road is None and self._ramps is None and np.ndim(hw) == 0 and x.shape[0] > 0
+        if plain:
+            x_lo, x_hi = float(x.min()), float(x.max())
+        tunnelled = False
+        if not plain or x_lo < lo or x_hi > hi:
+            left = x < lo
+            right = x > hi
+            tunnelled = bool(left.any() or right.any())
+        if tunnelled:
             parts = []
             if left.any():
                 where = "x < 0 m" if self._road is None else "x < the wall line at their y"
@@ -300,23 +380,36 @@ class ContactGuard:
         # exact: the pairs are measured whenever the gap is recorded or a
         # cheap lower bound says this tick could beat the smallest so far.
         record_now = self._scalars is not None and (tick % self.record_every == 0 or bool(new))
-        if record_now or self._gaps.lower_bound(x, y) <= self.min_gap.value:
+        # The bound only saves work when it can rule a tick out: after 8 ticks in a row where it could not (cars
+        # in lockstep at their closest), it is tried every 8th tick only (the exact minimum is measured anyway).
+        skip_bound = self._bound_misses >= 8 and tick % 8 != 0
+        if record_now or skip_bound or self._gaps.lower_bound(x, y) <= self.min_gap.value:
+            if not (record_now or skip_bound):
+                self._bound_misses += 1
             gap, a, b = self._gaps(x, y)
             if gap < self.min_gap.value:  # named by car id at once (the rows change on an open road)
                 self.min_gap = Extreme(gap, tick, int(ids[a]), int(ids[b]))
         else:
             gap = math.nan
-        wall = np.minimum(x - hw - lo, hi - x - hw)
-        w = int(np.argmin(wall)) if wall.size else -1
-        wall_gap = float(wall[w]) if wall.size else math.inf
+            self._bound_misses = 0
+        out = False
+        if plain:
+            wall_gap = min(x_lo - hw - lo, hi - x_hi - hw)
+            out = (wall_gap < -self.off_road_tol_m or (self._y_range is not None and (
+                float(y.min()) < self._y_range[0] or float(y.max()) > self._y_range[1])))
+        if not plain or wall_gap < self.min_wall_gap.value or out:
+            wall = np.minimum(x - hw - lo, hi - x - hw)
+            w = int(np.argmin(wall)) if wall.size else -1
+            wall_gap = float(wall[w]) if wall.size else math.inf
         if wall_gap < self.min_wall_gap.value:
             self.min_wall_gap = Extreme(wall_gap, tick, int(ids[w]))
 
         # Cars off the road: body past a wall face, or outside the walled stretch.
-        off = wall < -self.off_road_tol_m
-        if self._y_range is not None:
-            off |= (y < self._y_range[0]) | (y > self._y_range[1])
-        if off.any():
+        if not plain or out:
+            off = wall < -self.off_road_tol_m
+            if self._y_range is not None:
+                off |= (y < self._y_range[0]) | (y > self._y_range[1])
+        if (not plain or out) and off.any():
             for i in np.flatnonzero(off):
                 self.off_road.setdefault(int(ids[i]), tick)
 

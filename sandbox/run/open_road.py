@@ -62,7 +62,7 @@ class OpenRoad:
     """The class name of an open road's cars when no car and no source names a class (``car:``'s body)."""
 
     def __init__(self, scn: Scenario, first_ids: np.ndarray, first_xf: np.ndarray, recorder,
-                 fleet: Fleet | None = None):
+                 fleet: Fleet | None = None, world=None):
         self.length_m = float(scn.road.length_m)
         self.v_free = scn.leader.speed_mps
         self.recorder = recorder
@@ -146,6 +146,12 @@ class OpenRoad:
         self.state_after: WorldState | None = None
         """The cars' state after the last change (what the next snapshot reads: nothing moves in between)."""
         self.saturated_car_ticks = np.zeros(k, dtype=np.int64)
+        self.ramps = None
+        """On- and off-ramps (``road.ramps``, :mod:`sandbox.run.ramps`); None without."""
+        if scn.road.ramps and world is not None:
+            from sandbox.run.ramps import Ramps
+
+            self.ramps = Ramps(scn, self.demand, world, self.g_x, self.reach_m)
 
     @property
     def entered(self) -> int:
@@ -154,6 +160,12 @@ class OpenRoad:
     @property
     def left(self) -> int:
         return int(self.left_k.sum())
+
+    @property
+    def travel_s(self) -> list[float]:
+        """Travel times of the cars that left past the road's end, every class (an off-ramp keeps its own)."""
+        parts = [a for k in self.travel_k for a in k]
+        return np.concatenate(parts).tolist() if parts else []
 
     def car_ids(self, world_ids: np.ndarray) -> np.ndarray:
         """The run's car ids of world ids (ascending stays ascending)."""
@@ -167,23 +179,42 @@ class OpenRoad:
         st = world.read()
         wids = world.ids
         gone = np.flatnonzero(st.y > self.length_m)
+        ramps, by_ramp = self.ramps, {}
+        if ramps is not None:  # cars given an exit that are out through its opening (sandbox.run.ramps)
+            all_l = (np.full(st.y.shape[0], self.car_length_m) if world.car_lengths_m is None
+                     else np.asarray(world.car_lengths_m, dtype=float))
+            all_w = (np.full(st.y.shape[0], self.car_width_m) if world.car_widths_m is None
+                     else np.asarray(world.car_widths_m, dtype=float))
+            by_ramp = ramps.exits(st, self.car_ids(wids))
+            gone = np.union1d(gone, np.fromiter(by_ramp, dtype=np.int64, count=len(by_ramp))).astype(np.int64)
         for r in gone:
             world.leave(int(wids[r]))
         if gone.size:
             k_gone = self.row_class[gone]
             tt = t_s - self.row_t_in[gone]
             self.left_k += np.bincount(k_gone, minlength=len(self.classes))
-            for k in np.unique(k_gone):
-                self.travel_k[k].append(tt[k_gone == k])
+            at_end = np.ones(gone.size, dtype=bool)  # (the road's end; an off-ramp keeps its own travel times)
+            if ramps is not None:
+                for i, r in enumerate(gone.tolist()):
+                    ramps.gone(int(self.car_ids(wids[r: r + 1])[0]), by_ramp.get(r), float(tt[i]))
+                    at_end[i] = r not in by_ramp
+            for k in np.unique(k_gone[at_end]):
+                self.travel_k[k].append(tt[at_end & (k_gone == k)])
         keep = np.ones(st.y.shape[0], dtype=bool)
         keep[gone] = False
-        near_rows = np.flatnonzero(keep & (st.y < self.reach_m))
-        kc = self.row_class[near_rows]
-        near = NearCars(st.x[near_rows], st.y[near_rows], self._col["length_m"][kc], self._col["width_m"][kc])
-        placed = self.demand.step(t_s, near, self.spacing)
+        if ramps is None:
+            near_rows = np.flatnonzero(keep & (st.y < self.reach_m))
+            kc = self.row_class[near_rows]
+            near = NearCars(st.x[near_rows], st.y[near_rows], self._col["length_m"][kc], self._col["width_m"][kc])
+            placed = self.demand.step(t_s, near, self.spacing)
+        else:  # each source against the cars near its own entry
+            placed = ramps.insert(t_s, self.demand, st, keep, all_l, all_w, self.spacing)
         if self.at_half is None and t_s >= self.half_s:
             self.at_half = self.demand.counts(t_s)
         if not (gone.size or placed):
+            if ramps is not None:
+                ramps.retarget(st, self.car_ids(wids), self.xf)
+                ramps.turn(world)  # (bodies turned to their heading: positions and velocities as read)
             self.state_after = st
             return False
         m = len(placed)
@@ -194,6 +225,11 @@ class OpenRoad:
         self.entered_k += np.bincount(new_class, minlength=len(self.classes))
         kept = np.flatnonzero(keep) if gone.size else np.arange(st.y.shape[0])
         self.kept_rows, self.new_ids = kept, self.car_ids(wnew)
+        if ramps is not None:
+            for ins, cid in zip(placed, self.new_ids.tolist()):
+                ramps.admitted(cid, ins.source)
+            ramps.retarget(st, np.where(keep, self.car_ids(wids), -1), self.xf)
+            ramps.turn(world)
         nx = np.array([ins.x_m for ins in placed], dtype=float)
         ny = np.array([ins.y_m for ins in placed], dtype=float)
         nv = np.array([ins.speed_mps for ins in placed], dtype=float)
@@ -251,7 +287,13 @@ class OpenRoad:
         counts = self.demand.counts(t_s)
         demand = [{"source": i, **c._asdict(), "waiting_at_half_time": None if self.at_half is None
                    else self.at_half[i].waiting} for i, c in enumerate(counts)]
-        return {"fleet": fleet, "demand": demand, "backlog": self._backlog(counts, t_s)}
+        out = {"fleet": fleet, "demand": demand, "backlog": self._backlog(counts, t_s)}
+        if self.ramps is not None:
+            out["ramps"] = self.ramps.summary()
+            at_end = sum(a.size for k in self.travel_k for a in k)
+            fleet["left_by_exit"] = {"road_end": at_end, **{n: r.get("left", 0) for n, r in out["ramps"].items()
+                                                            if r["kind"] == "off"}}
+        return out
 
     def _backlog(self, counts, t_s: float) -> dict:
         """Whether the queues grow: waiting at the end against waiting at half time, with a margin of two

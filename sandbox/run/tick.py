@@ -129,7 +129,8 @@ class Pipeline:
         self.lengths_m = None if fleet is None else np.asarray(fleet.length_m, dtype=float)
         self.no_reverse = ReverseLog(self.recorder)
         # An open road (road.length_m): demand, the exit, head cars with virtual leaders (sandbox.run.open_road).
-        self.open = OpenRoad(scn, init.ids, init.x_f, self.recorder, fleet) if scn.road.length_m is not None else None
+        self.open = (OpenRoad(scn, init.ids, init.x_f, self.recorder, fleet, self.world)
+                     if scn.road.length_m is not None else None)
         self._open_sensed: tuple | None = None  # (cone sensing, layout, with virtual leaders): reused while it is
         # (an open road clips at the class limits itself, per row of its changing fleet: OpenRoad.saturate)
         self.saturation = (SaturationLog(fleet, init.ids, self.recorder, scn.time.record_every)
@@ -243,8 +244,9 @@ class Pipeline:
     def _sense_open(self) -> None:
         """Sensing on an open road: the cache follows the ids; each head follows its own virtual leader."""
         st, traffic = self.state, self.traffic
+        ramps = self.open.ramps
         sensed = sense(st.x, st.y, traffic.left_x, traffic.right_x, self.layout, self.params, self.cache,
-                       ids=self.ids)
+                       ids=self.ids, occluders=None if ramps is None else ramps.occluders)
         last = self._open_sensed
         if last is not None and last[0] is sensed and last[1] == self.layout:  # reused sensing: same leaders
             self.sensed = last[2]
@@ -378,6 +380,8 @@ class Pipeline:
         if self.ignores_law.any():
             ay, ax = np.where(self.ignores_law, 0.0, ay), np.where(self.ignores_law, 0.0, ax)
         self.traffic.drive(self.t_s, self.state, self.leader_y, ax, ay)
+        if self.open is not None and self.open.ramps is not None:  # a merging car with no gap yields
+            ay = self.open.ramps.yield_to(self.ids, ay, self.state)
         return ay, ax
 
     def commit(self, ay: np.ndarray, ax: np.ndarray) -> None:
@@ -463,6 +467,11 @@ class Pipeline:
         structures follow the new fleet when it changed."""
         if self.open.change(tick * self.dt, self.world):
             self._follow_fleet()
+        if self.open.ramps is not None and self.open.ramps.retargeted:  # ramps' lateral targets (set_x_f-like)
+            cids, xf = zip(*self.open.ramps.retargeted)
+            rows = np.searchsorted(self.ids, np.asarray(cids, dtype=np.int64))
+            self.traffic.x_f[rows] = xf
+            self.traffic.runner.c_dirty[rows] = True
 
     def _follow_fleet(self) -> None:
         """Every per-car structure follows the new fleet in place (nothing is rebuilt): the ids (the kept rows,

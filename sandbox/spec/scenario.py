@@ -77,10 +77,38 @@ class RoadSpec:
     ring_length_m: float | None = None
     """A ring's length (its ``road.length_m``) [m]; None on a straight road. ``length_m`` (an open road's
     exit) is None on a ring, so nothing that reads it takes a ring for an open road."""
+    ramps: tuple[RampSpec, ...] = ()
+    """On- and off-ramps beside the road (``road.ramps``, docs/ramps.md)."""
 
     @property
     def is_ring(self) -> bool:
         return self.ring_length_m is not None
+
+
+#: ``road.ramps[].kind`` and ``.side``.
+RAMP_KINDS = ("on", "off")
+RAMP_SIDES = ("left", "right")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RampSpec:
+    """One ``road.ramps`` entry (:data:`sandbox.io.schema.RAMP`): a side road beside the main road.
+
+    ``on``: a lane from ``from_y_m`` beside the road behind a separating wall that ends at ``merge_y_m``,
+    where the lane's outer wall closes in over ``taper_m``. ``off``: an opening in the road's wall from
+    ``diverge_y_m`` over ``taper_m``; cars given this exit steer to ``target_x_m`` from
+    ``announce_m`` before it and leave through the opening."""
+
+    name: str
+    kind: str
+    side: str = "right"
+    width_m: float = 4.0
+    taper_m: float = 100.0
+    from_y_m: float | None = None
+    merge_y_m: float | None = None
+    diverge_y_m: float | None = None
+    announce_m: float = 200.0
+    target_x_m: float | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -216,6 +244,9 @@ class DemandSourceSpec:
     vehicle_class: str | None = None
     mix: tuple[tuple[str, float], ...] | None = None
     """``(class, share)`` pairs; None: one class."""
+    entry: str | None = None
+    exit: str | None = None
+    exit_share: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -355,6 +386,10 @@ RING_FIGURES = {
     "min_arc_gap_m": "smallest bumper-to-bumper gap along the ring over the run, the seam included (single file) [m]",
     "spacing_rate_per_s": "decay (< 0) or growth (> 0) rate of the RMS arc-gap error against L/N over the run's "
                           "second half [1/s]",
+    "predicted_tick_rate_per_s": "the live ring theory's rate of the slowest relative mode on the per-tick map, for "
+                                 "the Y graph in force at the end (sandbox.run.ring_monitor) [1/s]",
+    "predicted_rate_per_s": "the live ring theory's continuous rate of the slowest relative mode (s^2 + b mu s + k mu "
+                            "= 0; IDM: the ring's linearisation), for the Y graph in force at the end [1/s]",
 }
 
 EXPECT_STATUSES = ("completed", "fault")
