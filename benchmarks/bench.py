@@ -411,7 +411,7 @@ def bench_open(n: int, ticks: int, record_every: int, tmp: Path) -> dict:
     # The closed platoon with an open road's observers (no live theory: main's open roads run without it).
     alike = ticked("alike", scn_closed, tmp / "closed_alike.rrd", False)
     t0 = time.process_time()
-    floor(scn_closed, ticks)
+    bare_step(scn_closed, ticks)  # the physical floor: a space with a spatial hash and the boxes only
     cpu["floor"] = time.process_time() - t0
     mean_n = float(np.mean(cars))
     fl = opened.extras["fleet"]
