@@ -209,6 +209,12 @@ class VerletPairs:
         """Each car's squared displacement since the last query, net of the common motion."""
         return deviation2(x - self.x0, y - self.y0)
 
+    def settle(self, x: np.ndarray, y: np.ndarray) -> None:
+        """Add the pairs of the cars that entered since the last look (:meth:`_extend`), now that their positions
+        ``x``, ``y`` are known; :meth:`valid` does this itself (for callers that test the list their own way)."""
+        if self._pending is not None and self.a is not None and self.x0.shape == x.shape:
+            self._extend(x, y)
+
     def valid(self, x: np.ndarray, y: np.ndarray, radius: float) -> bool:
         """The list still holds every pair closer than ``radius``."""
         if self._pending is not None and self.a is not None and self.radius == radius and self.x0.shape == x.shape:

@@ -144,6 +144,17 @@ class GapTracker:
         """How many times the pair list was queried afresh."""
         return self._pairs.queries
 
+    def follow(self, ids: np.ndarray, width_m, length_m) -> None:
+        """A fleet that changed (an open road): the pair list follows the rows' ids (renumbered, extended with
+        the entered cars' pairs at the next tick: :meth:`sandbox.model.verlet.VerletPairs.follow`) instead of
+        a fresh k-d tree; no lower bound is carried across the change."""
+        if self._pairs.ids is None:  # never told the rows' ids: the list cannot be renumbered
+            self._pairs.invalidate()
+        self._pairs.follow(ids)
+        self.width_m, self.length_m = width_m, length_m
+        self.diagonal_m = _diagonal(width_m, length_m)
+        self._exact = None
+
     def lower_bound(self, x: np.ndarray, y: np.ndarray) -> float:
         """A lower bound on the smallest gap now, from the last exact value.
 
@@ -170,6 +181,8 @@ class GapTracker:
         # list instead of a fresh k-d tree every tick.
         v = self._pairs
         radius = self.diagonal_m + self._extra
+        if v.radius == radius:
+            v.settle(x, y)  # (cars that entered: their pairs join the list, no k-d tree)
         # VerletPairs.valid, with the displacements kept for the bound (one pass over the cars, not two).
         moved = (float(np.max(v.moved2(x, y), initial=0.0))
                  if v.a is not None and v.radius == radius and v.x0.shape == x.shape else math.inf)
@@ -321,7 +334,10 @@ class ContactGuard:
             self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m
         else:  # an empty road (or one size for all): the car spec's body
             self.width_m, self.length_m = self._car_size
-        self._gaps = self._tracker(self.width_m, self.length_m)  # no lower bound carried across the change
+        if type(self._gaps) is GapTracker:  # the pair list follows the ids (no lower bound carried across)
+            self._gaps.follow(ids, self.width_m, self.length_m)
+        else:
+            self._gaps = self._tracker(self.width_m, self.length_m)  # no lower bound carried across the change
         self._ids = ids
         self._world = world
         self._changing = True

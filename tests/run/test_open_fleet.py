@@ -157,3 +157,28 @@ def test_open_roads_take_classes_reaction_delays_noise_and_dropouts_but_refuse_a
     cap = capsys.readouterr()
     lines = [ln for ln in (cap.out + cap.err).splitlines() if "bad.yaml:" in ln]
     assert len(lines) == 1 and "road.length_m: an open road does not support sensing.delay_s yet" in lines[0]
+
+
+def test_the_contact_guards_gap_tracker_follows_entries_and_exits_exactly():
+    """GapTracker.follow keeps its pair list across a change (renumbered, extended with the entered cars' pairs):
+    the smallest gap it reports equals the exact all-pairs minimum on every tick, and no change re-queries."""
+    from sandbox.run.guards import GapTracker, min_box_gap
+
+    rng = np.random.default_rng(4)
+    col, row = np.arange(60) % 4, np.arange(60) // 4
+    x, y, ids = 2.0 + 3.0 * col + rng.uniform(-0.3, 0.3, 60), -9.0 * row, np.arange(60)
+    g = GapTracker(1.8, 4.5)
+    g.follow(ids, 1.8, 4.5)
+    next_id = 60
+    for tick in range(120):
+        x, y = x + rng.normal(0, 0.01, x.size), y + 1.0 + rng.normal(0, 0.01, x.size)
+        if tick % 3 == 1:  # the front car leaves, one or two enter behind the last row
+            keep = y < y.max()
+            x, y, ids = x[keep], y[keep], ids[keep]
+            for _ in range(1 + tick % 2):
+                x, y = np.r_[x, 2.0 + 3.0 * rng.integers(4)], np.r_[y, y.min() - 6.0 - rng.uniform(0, 3)]
+                ids, next_id = np.r_[ids, next_id], next_id + 1
+            g.follow(ids, 1.8, 4.5)
+        got, want = g(x, y), min_box_gap(x, y, 1.8, 4.5)
+        assert got[0] == want[0], (tick, got, want)
+    assert g.rebuilds <= 3 and g._pairs.extended >= 30
