@@ -23,7 +23,8 @@ from sandbox.gym.env import EnvConfig, LanelessEnv, Reward
 
 __all__ = ["ENVIRONMENTS", "EnvConfig", "LanelessEnv", "Reward", "register"]
 
-#: Registered id -> (shipped scenario, agent car or None for the last car, what it is).
+#: Registered id -> (shipped scenario, agent car (None: the last car) or ("source", i): the first car demand
+#: source i inserts, what it is).
 ENVIRONMENTS = {
     "laneless/PaperSteady-v0": ("paper_steady", None, "the paper's steady formation (Fig. 2)"),
     "laneless/PaperFormationChange-v0": ("paper_formation_change", None,
@@ -31,11 +32,17 @@ ENVIRONMENTS = {
     "laneless/QuickConvoy-v0": ("quick_convoy", None, "a short convoy: the quickest episode"),
     "laneless/DenseRoad-v0": ("dense_road_1000", None, "1,000 cars on a dense road"),
     "laneless/SugiyamaRing-v0": ("sugiyama_ring", None, "Sugiyama's 22 cars on a 230 m ring, IDM: a jam forms"),
+    "laneless/OnRamp-v0": ("on_ramp", ("source", 1), "an on-ramp: the agent is the ramp's first car, merging"),
 }
 
 
-def _make(scenario: str, agent_car: int | None, render_mode: str | None = None, **kwargs) -> LanelessEnv:
+def _make(scenario: str, agent, render_mode: str | None = None, **kwargs) -> LanelessEnv:
+    source = agent[1] if isinstance(agent, tuple) else None
+    agent_car = None if isinstance(agent, tuple) else agent
+    if "agent_car" in kwargs:  # the caller's choice replaces the registered one
+        source = None
     cfg = EnvConfig(scenario=scenario, agent_car=kwargs.pop("agent_car", agent_car),
+                    agent_source=kwargs.pop("agent_source", source),
                     **{k: tuple(v) if k == "overrides" else v for k, v in kwargs.items()
                        if k in EnvConfig.__dataclass_fields__})
     rest = {k: v for k, v in kwargs.items() if k not in EnvConfig.__dataclass_fields__}

@@ -25,8 +25,9 @@ Reward (:class:`Reward`, every weight configurable; the default in brackets): ``
 ((vy - v_ref)/v_ref)^2`` [1.0] (v_ref the leader's speed; on a ring the fleet's mean) ``- spacing (e_y^2 + e_x^2)/g^2`` [0.1], the paper's errors of the
 car's level (e_y: the level ahead's mean y, or the leader's, minus its y minus g_y/W, on a ring the arc
 gap to the car ahead minus L/N; e_x: x - left wall - g_x x_f; g = g_y/W, on a ring L/N) ``- comfort (ay^2 + ax^2)`` [0.01] ``- contact`` [100] on a contact of the agent's car
-``- off_road`` [100] when it leaves the road. Terminated on a contact involving the agent's car or on its
-leaving the road (outside the walls, or past an open road's exit); truncated at the scenario's duration.
+``- off_road`` [100] when it leaves the road (as the contact guard judges it: past a wall by its tolerance).
+Terminated on a contact involving the agent's car, on its leaving the road, or on its leaving an open road
+through an exit (its trip done, no penalty); truncated at the scenario's duration.
 
 Observers: every one of ``laneless run`` (contacts, near misses, detectors, the live theory), but the
 ideal twin, which predicts every car under the law (the agent's car is not).
@@ -35,7 +36,8 @@ ideal twin, which predicts every car under the law (the agent's car is not).
 tick), ``contacts`` (this step's contacts of the agent's car), ``theory`` (the live monitor's verdict for
 the law-driven cars: which checks fail now, with the agent's car an outside input, as a driven leader or a
 lane-changing car is: its motion moves the others' equilibrium, it is not part of the law's system), and
-at the end ``summary`` (the run summary, as ``laneless run --summary`` writes it).
+at the end ``summary`` (the run summary, as ``laneless run --summary`` writes it, without its wall-clock
+``performance`` section, so that one seed gives one ``info``).
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from gymnasium import spaces
 from sandbox.model.cone_view import cone_view
 from sandbox.run.api import Run, load_scenario
 from sandbox.run.assembly import observers_for, recorder_for
+from sandbox.run.guards import ContactGuard
 from sandbox.run.ideal_twin import IdealTwinObserver
 from sandbox.run.theory import TheoryMonitor
 
@@ -77,6 +80,9 @@ class EnvConfig:
     scenario: str = "paper_steady"
     overrides: tuple[str, ...] = ()
     agent_car: int | None = None
+    agent_source: int | None = None
+    """On an open road: the agent drives the first car that demand source ``agent_source`` inserts (the
+    environment steps the law-driven traffic until it enters); ``agent_car`` then must be None."""
     k: int = 6
     reward: Reward = field(default_factory=Reward)
     max_accel_mps2: float = 5.0
@@ -104,7 +110,13 @@ class LanelessEnv(gym.Env):
         self._scenario = scn
         probe = Run(scn, theory=False)
         pipe = probe.pipeline
-        if self._agent is None:
+        if cfg.agent_source is not None:
+            if cfg.agent_car is not None or pipe.open is None or not 0 <= cfg.agent_source < len(scn.demand):
+                raise ValueError(f"agent_source {cfg.agent_source} needs an open road with that demand source "
+                                 f"({len(scn.demand)} sources) and no agent_car")
+        elif self._agent is None:
+            if pipe.ids.size == 0:
+                raise ValueError(f"{cfg.scenario} starts with no car: give agent_source (a demand source's first car)")
             self._agent = int(pipe.ids.max())
         elif int(self._agent) not in set(pipe.ids.tolist()):
             raise ValueError(f"agent_car {self._agent} is not a car of {cfg.scenario} (ids {pipe.ids.min()}.."
@@ -157,7 +169,17 @@ class LanelessEnv(gym.Env):
         self._run = Run(scn, rec, observers=obs)
         self._pipe = pipe = self._run.pipeline
         self._theory = next((o for o in pipe.observers if isinstance(o, TheoryMonitor)), None)
+        self._guard = next((o for o in pipe.observers if isinstance(o, ContactGuard)), None)
         self._going = pipe.perceive()
+        if self.config.agent_source is not None:  # the law-driven traffic until the source's first car enters
+            self._agent = None
+            while self._going and self._agent is None:
+                pipe.commit(*pipe.propose())
+                pipe.advance()
+                self._going = pipe.perceive()
+                self._agent = pipe.open.first_of_source.get(self.config.agent_source)
+            if self._agent is None:
+                raise RuntimeError(f"demand source {self.config.agent_source} inserted no car before the end")
         self._proposed = pipe.propose() if self._going else (pipe.ay, pipe.ax)
         self._done = False
         return self._observation(), self._info([])
@@ -184,8 +206,9 @@ class LanelessEnv(gym.Env):
             raise
         mine = [c for c in pipe.contacts[seen:] if self._agent in (c["a"], c["b"])]
         row = self._row(pipe)
-        off = row is None or self._off_road(pipe, row)
-        terminated = bool(mine) or off
+        exited = row is None  # it left through an exit of an open road: its trip is done, no penalty
+        off = not exited and self._off_road(pipe, row)
+        terminated = bool(mine) or off or exited
         truncated = not self._going and not terminated
         reward = self._reward(pipe, row, applied, bool(mine), off)
         if self._going and not terminated:
@@ -193,8 +216,11 @@ class LanelessEnv(gym.Env):
         info = self._info(mine)
         if terminated or truncated:
             self._done = True
-            status = "completed" if truncated else ("terminated: contact" if mine else "terminated: off road")
-            info["summary"] = self._run.end(status).summary()
+            status = ("completed" if truncated else "terminated: contact" if mine
+                      else "terminated: off road" if off else "terminated: left by an exit")
+            summary = self._run.end(status).summary()
+            summary.pop("performance", None)  # wall-clock timings: one seed, one info (the recording keeps them)
+            info["summary"] = summary
         return self._observation(), reward, terminated, truncated, info
 
     def close(self):
@@ -220,6 +246,9 @@ class LanelessEnv(gym.Env):
         return {"own": own, "y_cone": yv.relative, "y_mask": yv.mask, "x_cone": xv.relative, "x_mask": xv.mask}
 
     def _off_road(self, pipe, row: int) -> bool:
+        """Off the road as the contact guard judges it (past the walls by its tolerance; ramps included)."""
+        if self._guard is not None:
+            return self._agent in self._guard.off_road
         st, tr = pipe.state, pipe.traffic
         x = float(st.x[row])
         return not (float(tr.left_x[row]) <= x <= float(tr.right_x[row]))

@@ -139,6 +139,8 @@ class OpenRoad:
         """Each source's counts at half the run's duration (the backlog test of a capacity)."""
         self.changes = 0
         """Ticks on which the fleet changed (each a graph switch of the whole layout)."""
+        self.first_of_source: dict[int, int] = {}
+        """Each demand source's first car (its id): the car a Gymnasium agent may drive (``sandbox.gym``)."""
         self.kept_rows = np.arange(self.n0)
         """Rows (before the last change) of the cars still on the road after it, in order."""
         self.new_ids = np.zeros(0, dtype=np.int64)
@@ -225,6 +227,8 @@ class OpenRoad:
         self.entered_k += np.bincount(new_class, minlength=len(self.classes))
         kept = np.flatnonzero(keep) if gone.size else np.arange(st.y.shape[0])
         self.kept_rows, self.new_ids = kept, self.car_ids(wnew)
+        for ins, cid in zip(placed, self.new_ids.tolist()):
+            self.first_of_source.setdefault(ins.source, cid)
         if ramps is not None:
             for ins, cid in zip(placed, self.new_ids.tolist()):
                 ramps.admitted(cid, ins.source)

@@ -18,7 +18,8 @@ SHORT = ("time.duration_s=3",)
 
 @pytest.mark.parametrize("env_id", sorted(sgym.ENVIRONMENTS))
 def test_every_registered_environment_passes_the_checker(env_id, recwarn):
-    overrides = SHORT if "Dense" not in env_id else (*SHORT, "formation.levels=4")
+    overrides = {"laneless/DenseRoad-v0": (*SHORT, "formation.levels=4"),
+                 "laneless/OnRamp-v0": ("time.duration_s=20",)}.get(env_id, SHORT)  # (the ramp's first car)
     env = gym.make(env_id, overrides=overrides)
     check_env(env.unwrapped, skip_render_check=True)
     obs, _ = env.reset(seed=0)
@@ -112,3 +113,18 @@ def test_rgb_array_draws_the_cars():
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
     assert (img == 0).all(axis=2).any()  # the agent's car, in black
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 3  # walls, road and cars of other colours
+
+
+def test_on_an_open_road_the_agent_is_a_sources_first_car_and_its_trip_ends_at_the_exit():
+    env = sgym.LanelessEnv(sgym.EnvConfig(scenario="on_ramp", agent_source=1, overrides=("time.duration_s=80",)))
+    obs, info = env.reset(seed=0)
+    pipe = env._pipe
+    assert env._agent == pipe.open.first_of_source[1] and info["t_s"] > 0  # the traffic ran until it entered
+    assert obs["own"][0] > pipe.scn.road.width_m  # it starts on the ramp, beside the road
+    while True:
+        obs, r, term, trunc, info = env.step(np.array(info["law_command"]))
+        if term or trunc:
+            break
+    assert term and info["summary"]["status"] == "terminated: left by an exit" and not info["contacts"]
+    assert r == 0.0  # the step it leaves by: no penalty, and no car left to score
+    assert "performance" not in info["summary"]  # wall-clock timings are not part of an episode's info
