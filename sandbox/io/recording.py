@@ -405,8 +405,10 @@ class RerunRecorder:
         self._ids = ids.copy()
         self._time(int(f.tick), float(f.t_s))
         labels = [str(int(i)) for i in ids]
-        self.rec.log(L.CARS.path, rr.Boxes2D.from_fields(half_sizes=np.broadcast_to(self._half, (ids.shape[0], 2)),
-                                                          labels=labels, show_labels=False))
+        own = getattr(f, "half_sizes", None)  # an open road's classes: each box its class's size
+        halves = (np.asarray(own, dtype=np.float32) if own is not None and len(own) == ids.shape[0]
+                  else np.broadcast_to(self._half, (ids.shape[0], 2)))
+        self.rec.log(L.CARS.path, rr.Boxes2D.from_fields(half_sizes=halves, labels=labels, show_labels=False))
         if ids.size:  # (an empty road logs no ids: read-back pairs each frame's batch with ids of its length)
             self.rec.log(L.CARS.path, rr.AnyValues(**{L.CAR_ID: ids.astype(np.int64)}))
             classes = getattr(f, "classes", None)  # per-car class names, when the run's frame carries them

@@ -56,3 +56,7 @@ class Frame(NamedTuple):
     """Left wall x at each car (the boundary car's x) the errors were computed with [m]."""
     obstacles: tuple[ObstacleSpec, ...] = ()
     """Obstacles on the road (their spec records: name, x_m, y_m, width_m, length_m, shape)."""
+    classes: tuple[str, ...] | None = None
+    """An open road's per-car class names (None: the run's fixed fleet, known at its start)."""
+    half_sizes: np.ndarray | None = None
+    """An open road's per-car half sizes ``(width / 2, length / 2)`` [m] (None: the fleet's at the start)."""

@@ -51,7 +51,10 @@ class DetectorObserver:
         loops = [LoopSpec(d.name, d.y_m, d.interval_s) for d in scn.detectors if d.kind == "loop"]
         sections = [SectionSpec(d.name, d.from_y_m, d.to_y_m, d.interval_s) for d in scn.detectors
                     if d.kind == "section"]
+        self._loops, self._sections = loops, sections
         self.det = Detectors(loops, sections, [self.CLASS], [scn.car.length_m])
+        """One class (``car:``'s body) until the first tick says the open road's classes."""
+        self._classes = False
         self.sink = as_sink(recorder)
         self._streamed = dict.fromkeys(self.specs, 0)
         """Intervals of each detector already streamed."""
@@ -59,7 +62,13 @@ class DetectorObserver:
     def on_tick(self, view) -> None:
         n = view.ids.shape[0]
         st = view.state
-        self.det.update(view.t_s, view.ids, st.y, st.vy, np.zeros(n, dtype=np.int64), np.ones(n, dtype=bool))
+        cls = getattr(view, "vehicle_class", None)
+        if cls is not None and not self._classes:  # the open road's classes: counted per class from the start
+            if self.det._prev is None:
+                self.det = Detectors(self._loops, self._sections, view.class_names, view.class_lengths_m)
+            self._classes = True
+        k = np.asarray(cls, dtype=np.int64) if cls is not None else np.zeros(n, dtype=np.int64)
+        self.det.update(view.t_s, view.ids, st.y, st.vy, k, np.ones(n, dtype=bool))
         first = self.det.first_s
         for name, d in self.specs.items():
             closed = int((view.t_s - first) // d.interval_s + 1e-9) if view.t_s > first else 0
@@ -84,6 +93,11 @@ class DetectorObserver:
             out.update(count=int(f.count), occupancy=_num(f.occupancy))
         else:
             out["density_veh_per_km"] = _num(f.density_veh_per_km)
+        if len(self.det.names) > 1:  # several vehicle classes: each one's figures, in the same units
+            keys = (("count", "flow_veh_per_h", "mean_speed_mps", "occupancy") if kind == "loop"
+                    else ("flow_veh_per_h", "density_veh_per_km", "mean_speed_mps"))
+            out["per_class"] = {name: {k: (int(v) if k == "count" else _num(float(v))) for k, v in zip(keys, vals)}
+                                for name, vals in f.per_class.items()}
         return out
 
     def summary(self) -> dict:

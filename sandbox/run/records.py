@@ -74,6 +74,11 @@ class TickView(NamedTuple):
     """Contacts begun so far, per kind (the run's one count)."""
     last: bool = False
     """This is the run's last tick (its duration or ``max_ticks``): observers take their final measures."""
+    vehicle_class: np.ndarray | None = None
+    """An open road's per-car class index into ``class_names`` (None: one class, ``car:``'s body)."""
+    class_names: tuple = ()
+    class_lengths_m: np.ndarray | None = None
+    """Each class's body length [m] (by class index)."""
 
 
 class Observer(Protocol):

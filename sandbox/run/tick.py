@@ -308,7 +308,15 @@ class Pipeline:
                         leader_y=self.leader_y, leader_vy=self.v0, layout=self.layout, y_changed=self.changed_y,
                         x_changed=self.changed_x, g_y=traffic.g_y, g_x=traffic.g_x, C=self.C,
                         external=traffic.external, world=self.world, new_contacts=self.new_contacts,
-                        contacts_begun=self.contacts_begun, last=self.tick_index >= self.ticks)
+                        contacts_begun=self.contacts_begun, last=self.tick_index >= self.ticks,
+                        **self._open_classes())
+
+    def _open_classes(self) -> dict:
+        """An open road's per-car classes for the observers (its detectors count per class)."""
+        op = self.open
+        if op is None:
+            return {}
+        return {"vehicle_class": op.row_class, "class_names": op.names, "class_lengths_m": op._col["length_m"]}
 
     def observe(self) -> None:
         """Observers (guards, theory) see the tick; they never change it."""
@@ -344,7 +352,16 @@ class Pipeline:
                      n_levels=sensed.n_levels,
                      # The same inputs as theory_errors above (laneless inspect recomputes).
                      x_f=traffic.x_f.copy(), g_y=np.array(g_y, dtype=float), g_x=traffic.g_x.copy(),
-                     left_x=traffic.left_x.copy(), obstacles=traffic.active_obstacles())
+                     left_x=traffic.left_x.copy(), obstacles=traffic.active_obstacles(), **self._open_bodies())
+
+    def _open_bodies(self) -> dict:
+        """An open road's per-car class names and half sizes for the recorder (several classes only)."""
+        op = self.open
+        if op is None or len(op.names) < 2:
+            return {}
+        k = op.row_class
+        return {"classes": tuple(op.names[i] for i in k.tolist()),
+                "half_sizes": np.column_stack((op._col["width_m"][k], op._col["length_m"][k])) / 2}
 
     def record(self) -> None:
         """Errors against the targets in force, per-event tracking, and the recorder's frame."""

@@ -54,10 +54,6 @@ def _recorded_run(tmp: Path, args: list[str], classes: bool = False) -> _Run:
     """``laneless run`` in this process, with the recorder's input counted frame by frame (``classes``: each
     frame also carries per-car class names, as ``Frame.classes``)."""
     from sandbox.io.recording import RerunRecorder
-    from sandbox.model.state import Frame
-
-    class WithClasses(Frame):
-        pass
 
     seen: list = []
     original = RerunRecorder.frame
@@ -66,8 +62,7 @@ def _recorded_run(tmp: Path, args: list[str], classes: bool = False) -> _Run:
         seen.append((int(f.tick), float(f.t_s), np.array(f.ids, dtype=np.int64), np.array(f.state.y, dtype=float),
                      np.array(f.state.vy, dtype=float)))
         if classes:
-            f = WithClasses(*f)
-            f.classes = [_class_of(i) for i in f.ids]
+            f = f._replace(classes=tuple(_class_of(i) for i in f.ids))
         return original(self, f)
 
     rrd, summ = tmp / "run.rrd", tmp / "summary.json"

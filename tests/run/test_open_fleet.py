@@ -182,3 +182,40 @@ def test_the_contact_guards_gap_tracker_follows_entries_and_exits_exactly():
         got, want = g(x, y), min_box_gap(x, y, 1.8, 4.5)
         assert got[0] == want[0], (tick, got, want)
     assert g.rebuilds <= 3 and g._pairs.extended >= 30
+
+
+def test_a_loop_counts_each_class_and_the_recording_draws_each_car_its_class_size(tmp_path):
+    """Item 5 per class: a loop's per-class counts equal the cars of that class whose centre crossed it
+    (counted here from the states, tick by tick), and an open road's recording has each car's class and
+    box (issue 22, the long read)."""
+    from sandbox.io.readback import read_car_frames
+    from sandbox.run.assembly import recorder_for
+
+    text = MIXED.replace("duration_s: 75", "duration_s: 40") + (
+        "detectors:\n  - {name: loop_200, kind: loop, y_m: 200, interval_s: 20}\n")
+    scn = parse_scenario(text, "<mixed>")
+    out_path = tmp_path / "mixed.rrd"
+    rec = recorder_for(scn, out_path)
+    run = Pipeline(scn, rec, observers=observers_for(scn, rec))
+    crossed: dict[str, set] = {}
+    prev: dict[int, float] = {}
+    while run.perceive():
+        op = run.open
+        for cid, y, k in zip(run.ids.tolist(), run.state.y.tolist(), op.row_class.tolist()):
+            if cid in prev and prev[cid] < 200.0 <= y:
+                crossed.setdefault(op.names[k], set()).add(cid)
+            prev[cid] = y
+        run.decide()
+        run.advance()
+    outcome = run.outcome("completed", "", 0.0)
+    rec.run_summary(outcome.summary())
+    rec.close()
+    loop = outcome.extras["detectors"]["loop_200"]
+    per = loop["per_class"]
+    assert {name: p["count"] for name, p in per.items() if p["count"]} == {k: len(v) for k, v in crossed.items()}
+    assert sum(p["count"] for p in per.values()) == loop["count"] and len(crossed) == 3
+    cars = read_car_frames(out_path)
+    assert cars.vehicle_class is not None
+    for name, (length, width, _) in SHIPPED.items():
+        rows = cars.vehicle_class == name
+        assert rows.any() and np.allclose(cars.length_m[rows], length) and np.allclose(cars.width_m[rows], width)
