@@ -150,7 +150,9 @@ class VerletPairs:
         x0[ch.new_rows], y0[ch.new_rows] = self.x0[ch.old_rows], self.y0[ch.old_rows]
         self.x0, self.y0 = x0, y0
         tr = self._tree_rows
-        self._tree_rows = np.where(tr >= 0, new_of_old[np.maximum(tr, 0)], -1)
+        # (an empty road before the change: no row to map, every tree row is gone)
+        self._tree_rows = (np.where(tr >= 0, new_of_old[np.maximum(tr, 0)], -1) if new_of_old.size
+                           else np.full_like(tr, -1))
         ex = new_of_old[self._extra]
         self._extra = ex[ex >= 0]
         if ch.entered:

@@ -257,3 +257,25 @@ def test_passing_unchanged_ids_changes_nothing():
         assert _same(a.y, b.y) and _same(a.x, b.x) and np.array_equal(a.levels, b.levels)
     assert with_ids.fleet_changes == 0
     assert (with_ids.reuses, with_ids.queries) == (without.reuses, without.queries) and without.reuses > 20
+
+
+def test_a_road_that_empties_and_fills_again_is_sensed_as_fresh():
+    """Found by the fundamental-diagram sweep (IDM at 800 veh/h): every car left, then one entered, and the
+    cache's pair list mapped its tree rows through an empty renumbering (IndexError)."""
+    rng = np.random.default_rng(3)
+    x, y, width = _platoon(rng)
+    ids = np.arange(x.size)
+    cache = SensingCache()
+
+    def both(x, y, ids):
+        n = x.size
+        left, right = np.zeros(n), np.full(n, width)
+        got = sense(x, y, left, right, NodeLayout(n), P, cache, ids=ids)
+        want = sense(x, y, left, right, NodeLayout(n), P)
+        assert _same(got.y, want.y) and np.array_equal(got.levels, want.levels)
+
+    both(x, y, ids)
+    both(x + 0.001, y + 1.0, ids)
+    both(np.zeros(0), np.zeros(0), ids[:0])  # everybody left
+    both(np.array([8.0]), np.array([0.0]), np.array([ids.size]))  # a car enters an empty road
+    both(np.array([8.0, 4.0]), np.array([1.0, -20.0]), np.array([ids.size, ids.size + 1]))
