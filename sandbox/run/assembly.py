@@ -19,8 +19,8 @@ from sandbox.run.law_monitor import LawMonitor, uses_consensus
 from sandbox.run.monitor import monitors
 from sandbox.run.open_observers import DetectorObserver, OpenRoadNotice, OpenTheoryMonitor
 from sandbox.run.records import NullRecorder, Observer, Recorder
-from sandbox.run.sink import as_sink
 from sandbox.run.ring_observer import RingObserver
+from sandbox.run.sink import as_sink
 from sandbox.run.ttc_monitor import NearMissMonitor
 from sandbox.spec.scenario import Scenario
 

@@ -47,8 +47,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sandbox.engine.arbiters import ArbiterReader
-from sandbox.model.road import road_geometry
 from sandbox.model.ramps import geometry, outer_lines
+from sandbox.model.road import road_geometry
 from sandbox.model.verlet import VerletPairs, deviation2
 from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec

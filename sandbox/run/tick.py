@@ -35,11 +35,11 @@ from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.initial import InitialState, initial_state
+from sandbox.run.lane_drop import LaneDrop
 from sandbox.run.law_call import call_law
 from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.no_reverse import ReverseLog
 from sandbox.run.nodes import NodeHistory, NodeValues
-from sandbox.run.lane_drop import LaneDrop
 from sandbox.run.open_road import OpenRoad, fill_virtual_leaders, open_layout, with_virtual_leaders
 from sandbox.run.records import NullRecorder, Observer, Recorder, RunOutcome, SimulationFault, TickView
 from sandbox.run.saturation import SaturationLog

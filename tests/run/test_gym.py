@@ -9,9 +9,10 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
 import sandbox  # noqa: E402
 import sandbox.gym as sgym  # noqa: E402
-from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 SHORT = ("time.duration_s=3",)
 

@@ -67,7 +67,7 @@ def test_sensing_does_not_see_through_the_separating_wall_but_does_past_its_end(
         edges = sense(x, y, np.zeros(2), np.full(2, 12.0), lay, p, occluders=occ).y
         ramp_follows_road = bool(np.any((edges.src == 1) & (edges.tgt == 0)))
         assert ramp_follows_road == seen
-        assert bool(np.any((sense(x, y, np.zeros(2), np.full(2, 12.0), lay, p).y.src == 1)))  # without walls: seen
+        assert bool(np.any(sense(x, y, np.zeros(2), np.full(2, 12.0), lay, p).y.src == 1))  # without walls: seen
 
 
 def _run(path: Path, every=None, overrides=()):

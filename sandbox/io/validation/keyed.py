@@ -10,12 +10,12 @@ description is read and passed on with no change here or in the section's valida
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from sandbox.io.checker import Checker, Choice, Keys, Num, Text
 
-__all__ = ["FIELD_OF_KEY", "fields", "read_keys"]
+__all__ = ["FIELD_OF_KEY", "fields", "named_entries", "read_keys"]
 
 #: A key whose spec field has another name (``class`` is a Python keyword); every other key is its field's name.
 FIELD_OF_KEY = {"class": "vehicle_class"}
@@ -55,3 +55,24 @@ def read_keys(chk: Checker, data: dict, keys: Keys, path: str, *,
 def fields(values: dict[str, Any]) -> dict[str, Any]:
     """``values`` (by key) renamed to the spec record's field names (:data:`FIELD_OF_KEY`)."""
     return {FIELD_OF_KEY.get(key, key): value for key, value in values.items()}
+
+
+def named_entries(chk: Checker, raw: list, section: str, keys: Keys, required: tuple[str, ...],
+                  what: str) -> Iterator[tuple[str, dict, dict[str, Any]]]:
+    """``(path, entry, values)`` of each entry of the list ``raw`` (``section[i]``) read through ``keys``: entries
+    that are not mappings, miss one of ``required`` or repeat another's ``name`` are reported (the name as
+    ``another <what> is named ...``) and skipped."""
+    seen: set = set()
+    for i, item in enumerate(raw):
+        path = f"{section}[{i}]"
+        d = chk.keys(item, path, keys)
+        if not isinstance(item, dict):
+            continue
+        v = read_keys(chk, d, keys, path)
+        if any(v[k] is None for k in required):
+            continue
+        if v["name"] in seen:
+            chk.fail(f"{path}.name", f"another {what} is named {v['name']!r}; names must be unique")
+            continue
+        seen.add(v["name"])
+        yield path, item, v

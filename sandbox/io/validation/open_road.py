@@ -13,7 +13,7 @@ from typing import Any
 
 from sandbox.io.checker import Checker, is_finite_number, show_value
 from sandbox.io.schema import DEMAND_SOURCE, DETECTOR
-from sandbox.io.validation.keyed import fields, read_keys
+from sandbox.io.validation.keyed import fields, named_entries, read_keys
 from sandbox.io.validation.vehicles import read_class
 from sandbox.spec.scenario import DemandSourceSpec, DetectorSpec, Scenario
 
@@ -83,20 +83,9 @@ def detectors(raw: Any, chk: Checker, length_m: float | None) -> list[DetectorSp
     if not isinstance(raw, list):
         chk.fail("detectors", f"must be a list of detectors (got {show_value(raw)})")
         return []
-    out, seen = [], set()
+    out = []
     top = length_m if length_m is not None else math.inf
-    for i, item in enumerate(raw):
-        path = f"detectors[{i}]"
-        d = chk.keys(item, path, DETECTOR)
-        if not isinstance(item, dict):
-            continue
-        v = read_keys(chk, d, DETECTOR, path)
-        if any(v[k] is None for k in ("name", "kind", "interval_s")):
-            continue
-        if v["name"] in seen:
-            chk.fail(f"{path}.name", f"another detector is named {v['name']!r}; names must be unique")
-            continue
-        seen.add(v["name"])
+    for path, item, v in named_entries(chk, raw, "detectors", DETECTOR, ("name", "kind", "interval_s"), "detector"):
         need = ("y_m",) if v["kind"] == "loop" else ("from_y_m", "to_y_m")
         other = ("from_y_m", "to_y_m") if v["kind"] == "loop" else ("y_m",)
         missing = [k for k in need if v[k] is None]

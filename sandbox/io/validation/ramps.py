@@ -11,7 +11,7 @@ from typing import Any
 
 from sandbox.io.checker import Checker, show_value
 from sandbox.io.schema import RAMP
-from sandbox.io.validation.keyed import read_keys
+from sandbox.io.validation.keyed import named_entries
 from sandbox.spec.scenario import DemandSourceSpec, RampSpec
 
 __all__ = ["check_ramp_demand", "check_ramp_laws", "ramps"]
@@ -34,19 +34,9 @@ def ramps(raw: Any, chk: Checker, road: dict) -> tuple[RampSpec, ...]:
     if raw and length is None:
         chk.fail("road.ramps", "ramps need an open road: give road.length_m (cars leave past y = length_m)")
         return ()
-    out, seen = [], set()
-    for i, item in enumerate(raw):
-        path = f"road.ramps[{i}]"
-        d = chk.keys(item, path, RAMP)
-        if not isinstance(item, dict):
-            continue
-        v = read_keys(chk, d, RAMP, path)
-        if any(v[k] is None for k in ("name", "kind", "side", "width_m", "taper_m")):
-            continue
-        if v["name"] in seen:
-            chk.fail(f"{path}.name", f"another ramp is named {v['name']!r}; names must be unique")
-            continue
-        seen.add(v["name"])
+    out = []
+    for path, item, v in named_entries(chk, raw, "road.ramps", RAMP, ("name", "kind", "side", "width_m", "taper_m"),
+                                 "ramp"):
         kind = v["kind"]
         missing = [k for k in _OWN[kind] if v[k] is None]
         if missing:

@@ -16,8 +16,8 @@ from sandbox.io.validation.graphs import graphs, impulses
 from sandbox.io.validation.keyed import fields, read_keys
 from sandbox.io.validation.laws_model import law_model
 from sandbox.io.validation.open_road import check_entry_slots, check_open_road, demand, detectors
-from sandbox.io.validation.ramps import check_ramp_demand, check_ramp_laws, ramps
 from sandbox.io.validation.places import check_places
+from sandbox.io.validation.ramps import check_ramp_demand, check_ramp_laws, ramps
 from sandbox.io.validation.ring import check_ring, ring_road
 from sandbox.io.validation.stability import check_stability
 from sandbox.io.validation.vehicles import check_class_names, class_table, read_class
