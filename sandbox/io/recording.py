@@ -119,7 +119,8 @@ class _Rows:
         self.ticks.append(tick)
         self.times.append(t_s)
         for k in self.fields:
-            self.values[k].append(np.array(values[k], copy=True))
+            v = values[k]  # an arrow array is immutable: kept as it is (labels, built once per distinct value)
+            self.values[k].append(v if isinstance(v, pa.Array) else np.array(v, copy=True))
 
     def __len__(self) -> int:
         return len(self.ticks)
@@ -130,8 +131,12 @@ class _Rows:
         columns = []
         for k, (arch, comp) in self.fields.items():
             parts = self.values[k]
-            data = np.concatenate(parts, axis=0)
-            lengths = [p.shape[0] for p in parts]
+            if isinstance(parts[0], pa.Array):  # strings: rerun converts a numpy str array element by element
+                data = pa.concat_arrays(parts)
+                lengths = [len(p) for p in parts]
+            else:
+                data = np.concatenate(parts, axis=0)
+                lengths = [p.shape[0] for p in parts]
             if arch is None:
                 # A pyarrow array skips rerun's per-element Python conversion of plain sequences.
                 col = rr.AnyValues.columns(**{comp: pa.array(data)})
@@ -552,8 +557,8 @@ class RerunRecorder:
             left = nodes <= 2 * n
             level = np.where(left, nodes - n, nodes - 2 * n)
             class_ids = level.astype(np.uint16)
-            labels = np.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
-                              dtype=str)
+            labels = pa.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
+                              type=pa.utf8())
             self._boundary_labels = (n, nodes, class_ids, labels)
         pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
         self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
