@@ -70,6 +70,10 @@ def box_gaps(dx: np.ndarray, dy: np.ndarray, width_m: float, length_m: float) ->
     """
     ox = np.abs(dx) - width_m
     oy = np.abs(dy) - length_m
+    if ox.size and float(ox.max()) <= 0.0:
+        # No pair apart sideways (single file): where oy > 0 the gap is hypot(0, oy) = oy = max(ox, oy), else
+        # max(ox, oy) as below; the same values without the five passes (a NaN makes the test false).
+        return np.maximum(ox, oy)
     apart = np.hypot(np.maximum(ox, 0.0), np.maximum(oy, 0.0))
     return np.where((ox > 0) | (oy > 0), apart, np.maximum(ox, oy))
 
