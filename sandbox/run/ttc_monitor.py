@@ -113,11 +113,19 @@ class NearMissMonitor:
         speed ``|u|`` of any pair is at most the sum of the two largest deviations of a car's velocity from
         the mean velocity; the radius is that, capped at the range. In lockstep it is about a body diagonal."""
         n = x.shape[0]
-        ex, ey = vx - vx.mean(), vy - vy.mean()
-        dev = np.sqrt(ex * ex + ey * ey)
+        ex, ey = vx - vx.sum() / n, vy - vy.sum() / n  # (vx.mean(), bit for bit, without its Python layers)
+        dev2 = ex * ex + ey * ey
+        v = self._pairs
+        if v.a is not None and v.a.size == 0 and self.ring_length_m is None:
+            # No pair listed (cars in lockstep, a platoon): ``need`` then only decides whether to query afresh,
+            # and twice the largest deviation bounds the two largest' sum (sqrt and rounding are monotonic), so
+            # the list stands, unchanged, when it is valid and that bound is within its radius.
+            bound = min(self.radius_m, self.diagonal_m + 2.0 * math.sqrt(float(dev2.max())) * self.horizon_s)
+            if bound <= v.radius and v.valid(x, y, v.radius):
+                return v.a, v.b, bound
+        dev = np.sqrt(dev2)
         top2 = float(np.partition(dev, n - 2)[n - 2:].sum()) if n >= 2 else 0.0
         need = min(self.radius_m, self.diagonal_m + top2 * self.horizon_s)
-        v = self._pairs
         if v.a is None or need > v.radius or not v.valid(x, y, v.radius):
             v.query(x, y, min(self.radius_m, 1.25 * need + 1.0))
         return v.a, v.b, need
@@ -146,9 +154,10 @@ class NearMissMonitor:
         n = x.shape[0]
         if n >= 2:
             a, b, need = self._candidates(x, y, vx, vy)
-            dx, dy = x[b] - x[a], y[b] - y[a]
-            near = np.flatnonzero(dx * dx + dy * dy <= need * need)
-            a, b = a[near], b[near]
+            if a.size:
+                dx, dy = x[b] - x[a], y[b] - y[a]
+                near = np.flatnonzero(dx * dx + dy * dy <= need * need)
+                a, b = a[near], b[near]
         else:
             a = b = np.zeros(0, dtype=np.int64)
         rows = None
