@@ -64,7 +64,8 @@ def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: 
     """Per car, the in-neighbour node with the smallest positive ``node_y[src] - node_y[car]``; -1 when none."""
     dy = node_y[src] - node_y[tgt]
     ahead = dy > 0
-    src, tgt, dy = src[ahead], tgt[ahead], dy[ahead]
+    if not ahead.all():  # (every in-neighbour ahead, the usual case: the arrays as they are)
+        src, tgt, dy = src[ahead], tgt[ahead], dy[ahead]
     out = np.full(n_cars, -1, dtype=np.int64)
     if src.size and np.bincount(tgt, minlength=n_cars).max() <= 1:
         out[tgt] = src  # one in-neighbour ahead per car (single file): it is the nearest, no sort needed
@@ -100,6 +101,9 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     lead = nearest_ahead(g.src, g.tgt, inp.node_y_m, n)
     has = lead >= 0
     v = inp.vy_mps
+    if has.all():  # a node ahead of every car (a platoon): no free-road term to fill in, no masked copies
+        s = inp.node_y_m[lead] - inp.y_m - bumper_offset_m(inp, np.arange(n), lead)
+        return idm_accel(s, v, v - inp.node_vy_mps[lead], p)
     out = p["a"] * (1.0 - (np.maximum(v, 0.0) / p["v0"]) ** p["delta"])
     if has.any():
         j = lead[has]
