@@ -40,12 +40,13 @@ class NodeValues:
         cars = lay.cars
         self.x[cars], self.y[cars], self.vx[cars], self.vy[cars] = st.x, st.y, st.vx, st.vy
         self.y[lay.leader], self.vy[lay.leader] = leader_y, v0
-        lv = np.arange(1, sensed.n_levels + 1)
-        # B2 (ii): a boundary car has the y and y-speed of its level's left-most car.
-        self.y[lay.boundary_left(lv)] = st.y[sensed.leftmost]
-        self.vy[lay.boundary_left(lv)] = st.vy[sensed.leftmost]
-        self.y[lay.boundary_right(lv)] = st.y[sensed.rightmost]
-        self.vy[lay.boundary_right(lv)] = st.vy[sensed.rightmost]
+        # B2 (ii): a boundary car has the y and y-speed of its level's left-most car. The boundary cars of levels
+        # 1..n_levels are one run of nodes on each side (boundary_left(level) = n_cars + level): slices.
+        left, right, k = lay.boundary_left(1), lay.boundary_right(1), sensed.n_levels
+        self.y[left:left + k] = st.y[sensed.leftmost]
+        self.vy[left:left + k] = st.vy[sensed.leftmost]
+        self.y[right:right + k] = st.y[sensed.rightmost]
+        self.vy[right:right + k] = st.vy[sensed.rightmost]
 
 
 class NodeHistory:
