@@ -60,9 +60,10 @@ ROAD_MARGIN_M = 200.0
 
 def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) -> None:
     speed2 = st.vx * st.vx + st.vy * st.vy
-    total = float(st.x.sum() + st.y.sum() + speed2.sum())
+    # (speed2's max is NaN or inf, failing the test, whenever its sum is not finite: no sum of it needed)
+    total = float(st.x.sum() + st.y.sum())
     if math.isfinite(total) and float(speed2.max(initial=0.0)) <= max_speed * max_speed:
-        return  # the common case costs four reductions
+        return  # the common case costs three reductions
     bad = ~(np.isfinite(st.x) & np.isfinite(st.y) & np.isfinite(st.vx) & np.isfinite(st.vy))
     if bad.any():
         raise SimulationFault(tick, f"non-finite state of cars {ids[bad][:10].tolist()}")
