@@ -101,6 +101,13 @@ class ConeShape(NamedTuple):
     x_range_m: float
 
 
+def _nanos(times_s: list[float]) -> np.ndarray:
+    """Durations in seconds as rerun's ``TimeColumn(duration=...)`` turns a list of floats into nanoseconds
+    (``round(1e9 * t)``, half to even, as ``np.rint``), but in one pass: rerun converts a list element by
+    element (~0.4 ms a column of 64 frames)."""
+    return np.rint(np.asarray(times_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
 class _Rows:
     """Buffered rows of one entity with a fixed set of fields, sent as one chunk.
 
@@ -145,7 +152,7 @@ class _Rows:
             columns.extend(col.partition(lengths))
         rec.send_columns(
             self.entity.path,
-            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks), rr.TimeColumn(L.SIM_TIME, duration=self.times)],
+            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks), rr.TimeColumn(L.SIM_TIME, duration=_nanos(self.times))],
             columns=columns,
         )
         self.ticks, self.times = [], []
