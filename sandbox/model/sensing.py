@@ -66,6 +66,11 @@ class Sensed(NamedTuple):
     rightmost: np.ndarray
 
 
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.array_equal(a, b)`` of two arrays (NaN unequal), without its wrapper."""
+    return a.shape == b.shape and bool((a == b).all())
+
+
 class SensingCache:
     """What one tick's sensing may reuse from earlier ticks.
 
@@ -142,9 +147,10 @@ class SensingCache:
         if prev is None or self._margin is None or self._mx0.shape != x.shape:
             return None
         ddx = x - self._mx0
-        ok = bool(np.all(np.abs(ddx) < self._walls[0]))
-        ok = ok and bool(np.all(deviation2(ddx, y - self._my0) < self._margin))
-        ok = ok and np.array_equal(left_x, self._walls[1]) and np.array_equal(right_x, self._walls[2])
+        # (the array methods and == for np.all and np.array_equal: the same answers, without their wrappers)
+        ok = bool((np.abs(ddx) < self._walls[0]).all())
+        ok = ok and bool((deviation2(ddx, y - self._my0) < self._margin).all())
+        ok = ok and _same(left_x, self._walls[1]) and _same(right_x, self._walls[2])
         if not ok:
             self._margin = None
             self._backoff = min(64, 2 * self._backoff + 1)
