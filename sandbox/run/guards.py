@@ -175,7 +175,7 @@ class GapTracker:
         v = self._pairs
         radius = self.diagonal_m + self._extra
         # VerletPairs.valid, with the displacements kept for the bound (one pass over the cars, not two).
-        moved = (float(np.max(v.moved2(x, y), initial=0.0))
+        moved = (float(v.moved2(x, y).max(initial=0.0))
                  if v.a is not None and v.radius == radius and v.x0.shape == x.shape else math.inf)
         if moved <= (0.5 * v.skin(radius)) ** 2:
             a, b = v.a, v.b
@@ -187,7 +187,7 @@ class GapTracker:
         bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
             g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
-            k = int(np.argmin(g))
+            k = int(g.argmin())  # (the method: np.argmin's wrapper costs more than the pass)
             if g[k] <= bound:
                 return float(g[k]), int(a[k]), int(b[k])
         out = min_box_gap(x, y, self.width_m, self.length_m)
