@@ -595,8 +595,9 @@ class RerunRecorder:
         ox[lead] = mean_x
         oy[lead] = ly
         ends = np.column_stack((ox, oy - ly, x[tgt], y[tgt] - ly))
-        same_edges = last is not None and last.src.shape == src.shape and np.array_equal(last.src, src) \
-            and np.array_equal(last.tgt, tgt)  # canonical order: the same test as Graph.same_edges
+        same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
+            last.src.shape == src.shape and np.array_equal(last.src, src)
+            and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
         if not same_edges:
             self._time(tick, t_s)
             self.rec.log(L.graph(axis).path, rr.AnyValues(**dict(zip(L.EDGE_FIELDS, (
