@@ -129,6 +129,12 @@ class _Rows:
             v = values[k]  # an arrow array is immutable: kept as it is (labels, built once per distinct value)
             self.values[k].append(v if isinstance(v, pa.Array) else np.array(v, copy=True))
 
+    def add_scalar(self, tick: int, t_s: float, value: float) -> None:
+        """One point of a time series (``fields`` is ``_SCALARS``): kept as a float, made an array at the send."""
+        self.ticks.append(tick)
+        self.times.append(t_s)
+        self.values["scalars"].append(value)
+
     def __len__(self) -> int:
         return len(self.ticks)
 
@@ -141,7 +147,11 @@ class _Rows:
             if isinstance(parts[0], pa.Array):  # strings: rerun converts a numpy str array element by element
                 data = pa.concat_arrays(parts)
                 lengths = [len(p) for p in parts]
+            elif all(type(p) is float for p in parts):  # time series points (add_scalar): one value a row
+                data = np.array(parts, dtype=np.float64)
+                lengths = [1] * len(parts)
             else:
+                parts = [np.array([p]) if type(p) is float else p for p in parts]
                 data = np.concatenate(parts, axis=0)
                 lengths = [p.shape[0] for p in parts]
             if arch is None:
@@ -527,14 +537,14 @@ class RerunRecorder:
             self._graph(axis, g, f, x, y, n, mean_x, ly, tick, t_s)
         for m, attr in METRICS.items():
             v = float(getattr(f.errors, attr))
-            rows[L.metric(m)].add(tick, t_s, scalars=[v])
-            rows[L.log10_metric(m)].add(tick, t_s, scalars=[math.log10(v) if v > 1e-15 else -15.0])
-        rows[L.SPEED_LEADER].add(tick, t_s, scalars=[float(f.leader_vy)])
+            rows[L.metric(m)].add_scalar(tick, t_s, v)
+            rows[L.log10_metric(m)].add_scalar(tick, t_s, math.log10(v) if v > 1e-15 else -15.0)
+        rows[L.SPEED_LEADER].add_scalar(tick, t_s, float(f.leader_vy))
         if self._per_car:
             rows[L.SPEED_VY].add(tick, t_s, scalars=vy)
         else:
             rows[L.SPEED_VY].add(tick, t_s, scalars=[vy.min(), vy.mean(), vy.max()] if n else [math.nan] * 3)
-        rows[L.SPEED_MAX_ABS_VX].add(tick, t_s, scalars=[float(np.abs(vx).max()) if n else 0.0])
+        rows[L.SPEED_MAX_ABS_VX].add_scalar(tick, t_s, float(np.abs(vx).max()) if n else 0.0)
         self._n_frames += 1
         self._last_tick, self._last_t_s = tick, t_s
         if (len(rows[L.WORLD]) >= self._buffer_frames
@@ -649,9 +659,7 @@ class RerunRecorder:
                     self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
                     declared.add(name)
                 rows = series[name] = self._buffered(entity, _SCALARS)
-            rows.ticks.append(tick)
-            rows.times.append(t_s)
-            rows.values["scalars"].append(np.array([float(value)]))
+            rows.add_scalar(tick, t_s, float(value))
 
     def near_misses(self, tick: int, t_s: float, ttc_s: np.ndarray, drac_mps2: np.ndarray) -> None:
         """Per car (ascending id), its smallest time-to-collision [s] and largest deceleration-to-avoid [m/s^2]
