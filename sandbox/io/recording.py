@@ -162,7 +162,8 @@ class _Rows:
             columns.extend(col.partition(lengths))
         rec.send_columns(
             self.entity.path,
-            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks), rr.TimeColumn(L.SIM_TIME, duration=_nanos(self.times))],
+            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks),
+                     rr.TimeColumn(L.SIM_TIME, duration=_nanos(self.times))],
             columns=columns,
         )
         self.ticks, self.times = [], []
