@@ -66,8 +66,14 @@ def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: 
     ahead = dy > 0
     if not ahead.all():  # (every in-neighbour ahead, the usual case: the arrays as they are)
         src, tgt, dy = src[ahead], tgt[ahead], dy[ahead]
+    counts = np.bincount(tgt, minlength=n_cars) if src.size else None
+    single = counts is not None and counts.max() <= 1
+    if single and src.size == n_cars == counts.shape[0]:  # one in-neighbour ahead of every car: tgt covers each once
+        out = np.empty(n_cars, dtype=np.int64)
+        out[tgt] = src
+        return out
     out = np.full(n_cars, -1, dtype=np.int64)
-    if src.size and np.bincount(tgt, minlength=n_cars).max() <= 1:
+    if single:
         out[tgt] = src  # one in-neighbour ahead per car (single file): it is the nearest, no sort needed
     elif src.size:
         order = np.lexsort((dy, tgt))
@@ -102,7 +108,8 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     has = lead >= 0
     v = inp.vy_mps
     if has.all():  # a node ahead of every car (a platoon): no free-road term to fill in, no masked copies
-        s = inp.node_y_m[lead] - inp.y_m - bumper_offset_m(inp, np.arange(n), lead)
+        cars = None if inp.lengths_m is None else np.arange(n)  # (only vehicle classes' lengths need them)
+        s = inp.node_y_m[lead] - inp.y_m - bumper_offset_m(inp, cars, lead)
         return idm_accel(s, v, v - inp.node_vy_mps[lead], p)
     out = p["a"] * (1.0 - (np.maximum(v, 0.0) / p["v0"]) ** p["delta"])
     if has.any():
