@@ -418,7 +418,7 @@ class World:
         exist (FACTS.md), in pymunk's order, which a removal permutes; rows are matched by
         ``BODY_ID`` with one sorted search (vectorised, O(n log n) in C, on a change only)."""
         if (self._rows is None or self._row_ids is None or self._row_ids.shape != ids.shape
-                or not np.array_equal(self._row_ids, ids)):
+                or not bool((self._row_ids == ids).all())):  # (np.array_equal, without its wrapper)
             rows = self._match(ids)
             assert rows.shape[0] == self._ids.shape[0] and np.array_equal(ids[rows], self._ids), \
                 "a car body is missing from the space"
