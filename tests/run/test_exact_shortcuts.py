@@ -1,0 +1,74 @@
+"""The platoon's shortcuts (issue 26) give the very values of the general code they skip.
+
+Each shortcut is checked against the general formula it replaces, written out here, on random
+inputs that take both the shortcut and the general path: the gap of single-file boxes, the nearest
+in-neighbour ahead with one in-neighbour a car, and the recording's sim_time in nanoseconds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rerun.time import to_nanos
+
+from sandbox.io.recording import _nanos
+from sandbox.model.idm import nearest_ahead
+from sandbox.run.guards import box_gaps
+
+
+def _box_gaps_general(dx, dy, w, length):
+    ox = np.abs(dx) - w
+    oy = np.abs(dy) - length
+    apart = np.hypot(np.maximum(ox, 0.0), np.maximum(oy, 0.0))
+    return np.where((ox > 0) | (oy > 0), apart, np.maximum(ox, oy))
+
+
+def _nearest_ahead_general(src, tgt, node_y, n):
+    dy = node_y[src] - node_y[tgt]
+    out = np.full(n, -1, dtype=np.int64)
+    for s, t, d in zip(src.tolist(), tgt.tolist(), dy.tolist()):
+        if d > 0 and (out[t] < 0 or d < node_y[out[t]] - node_y[t]):
+            out[t] = s
+    return out
+
+
+def test_box_gaps_in_single_file_equal_the_general_formula():
+    rng = np.random.default_rng(0)
+    single = 0
+    for trial in range(400):
+        n = int(rng.integers(1, 40))
+        dx = rng.choice([0.0, -0.0, 1.8, -1.8, 1e-17], n)
+        if trial % 3 == 0:  # some pairs apart sideways: the general path
+            dx = dx + rng.normal(0.0, 1.0, n) * (rng.random(n) < 0.5)
+        dy = rng.normal(0.0, 10.0, n) * rng.choice([0.0, 1.0], n)
+        dy[rng.random(n) < 0.2] = 4.5  # touching end to end
+        w = 1.8 if trial % 2 else rng.uniform(1.0, 2.0, n)
+        single += bool((np.abs(dx) - w).max() <= 0)
+        got, want = box_gaps(dx, dy, w, 4.5), _box_gaps_general(dx, dy, w, 4.5)
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    assert 50 < single < 400  # both paths were taken
+
+
+def test_nearest_ahead_equals_the_nearest_positive_gap():
+    rng = np.random.default_rng(1)
+    for trial in range(300):
+        n = int(rng.integers(1, 25))
+        if trial % 2:  # one in-neighbour a car (a platoon), the leader node n ahead of the first
+            tgt = rng.permutation(n)
+            src = np.where(tgt == 0, n, tgt - 1) if trial % 4 == 1 else rng.integers(0, n + 1, n)
+        else:
+            m = int(rng.integers(0, 3 * n))
+            tgt, src = rng.integers(0, n, m), rng.integers(0, n + 1, m)
+        node_y = rng.normal(0.0, 10.0, n + 1)
+        if trial % 4 == 1:
+            node_y[:n] = -np.arange(n, dtype=float)  # car 0 is the front one, each behind the one before
+            node_y[n] = 1.0
+        assert np.array_equal(nearest_ahead(src, tgt, node_y, n), _nearest_ahead_general(src, tgt, node_y, n))
+
+
+def test_sim_time_nanoseconds_equal_rerun_conversion():
+    rng = np.random.default_rng(2)
+    times = [k * dt for dt in (0.1, 0.05, 1 / 60, 0.3) for k in range(0, 20001, 13)]
+    times += list(rng.uniform(0.0, 1e5, 2000)) + [0.5e-9, 1.5e-9, 2.5e-9]
+    got = _nanos(times)
+    assert got.dtype == np.dtype("timedelta64[ns]")
+    assert np.array_equal(got.astype(np.int64), np.array([to_nanos(t) for t in times], dtype=np.int64))
