@@ -284,6 +284,7 @@ class RerunRecorder:
         self._started = False
         self._last: dict[str, object] = {}
         self._boundary_labels: tuple | None = None  # (n, boundary nodes, class ids, labels) of the last frame
+        self._boundary_graphs: tuple | None = None  # the (x, y) graph objects those boundary nodes came from
         self._arrows: dict[str, _Arrows] = {}
         self._ghost_style = False
         self._ghosts_shown = False
@@ -562,13 +563,20 @@ class RerunRecorder:
         self.rec.log(str(entity), make(value))
 
     def _boundary(self, f: Frame, n: int, tick: int, t_s: float) -> None:
+        last = self._boundary_labels
+        seen = self._boundary_graphs
+        if last is not None and last[0] == n and seen is not None and seen[0] is f.x_graph and seen[1] is f.y_graph:
+            nodes, class_ids, labels = last[1], last[2], last[3]  # the very graphs of the last frame: its nodes
+            pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
+            self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
+            return
         # Boundary nodes that influence some car: one boolean pass, no sort.
         present = np.zeros(3 * n + 1, dtype=bool)
         for g in (f.x_graph, f.y_graph):
             src = np.asarray(g.src)
             present[src[(src > n) & (src <= 3 * n)]] = True
         nodes = np.flatnonzero(present)
-        last = self._boundary_labels
+        self._boundary_graphs = (f.x_graph, f.y_graph)
         if last is not None and last[0] == n and np.array_equal(last[1], nodes):
             class_ids, labels = last[2], last[3]  # the same boundary nodes as last frame: their labels too
         else:
