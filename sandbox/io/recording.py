@@ -608,8 +608,8 @@ class RerunRecorder:
             raw_src, raw_tgt = np.asarray(g.src, dtype=np.int64), np.asarray(g.tgt, dtype=np.int64)
             order = np.argsort(raw_tgt * (int(f.node_x.shape[0]) + 1) + raw_src)
             src, tgt, w = raw_src[order], raw_tgt[order], np.asarray(g.w, dtype=np.float64)[order]
-        ox = f.node_x[src].astype(np.float64)
-        oy = f.node_y[src].astype(np.float64)
+        ox = np.asarray(f.node_x[src], dtype=np.float64)  # (a gather is a fresh array: no second copy)
+        oy = np.asarray(f.node_y[src], dtype=np.float64)
         lead = src == n
         ox[lead] = mean_x
         oy[lead] = ly
