@@ -61,6 +61,7 @@ class Traffic:
         self.left_x = np.zeros(n) + float(self.road.left_x_m[0]) if not self.curved else np.zeros(n)
         self.right_x = np.full(n, float(self.road.right_x_m[0]))
         self._c_hold = np.zeros(n)
+        self._c_last: tuple | None = None  # (x graph, n, x_f, C): the last C = L^x x_f and what it came from
         self._only = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         self.only_obstacle_events = 0
         self.layout = layout
@@ -98,6 +99,7 @@ class Traffic:
         same = (old_ids[pos] == ids) if old_ids.shape[0] else np.zeros(n, dtype=bool)
         nodes.xf[: n][same] = old_xf[pos[same]]
         self.ids, self.n, self.layout, self.nodes = ids, n, layout, nodes
+        self._c_last = None  # node indices mean other nodes now
         self.left_x = np.zeros(n) + float(self.road.left_x_m[0]) if not self.curved else np.zeros(n)
         self.right_x = np.full(n, float(self.road.right_x_m[0]))
         self._c_hold = np.zeros(n)
@@ -236,10 +238,22 @@ class Traffic:
 
     # -- 5. C ------------------------------------------------------------------
 
+    def _offsets(self, x_graph: Graph) -> np.ndarray:
+        """``formation_offsets(x_graph, x_f, n)``; while the graph is the very object and x_f the values the last
+        one came from (a platoon whose X graph is reused tick after tick), that one again, as a copy."""
+        xf, n = self.nodes.xf, self.n
+        last = self._c_last
+        if (last is not None and last[0] is x_graph and last[1] == n and last[2].shape == xf.shape
+                and bool((last[2] == xf).all())):
+            return last[3].copy()
+        C = formation_offsets(x_graph, xf, n)
+        self._c_last = (x_graph, n, xf.copy(), C.copy())
+        return C
+
     def formation_term(self, tick: int, x_graph: Graph) -> np.ndarray:
         """``C`` of eq. (4) under the run's C policy, with the obstacle edges' term."""
         nodes, n = self.nodes, self.n
-        C = formation_offsets(x_graph, nodes.xf, n)
+        C = self._offsets(x_graph)
         side = None
         if self.n_obstacles and x_graph.n_edges and x_graph.src.max() >= self.layout.obstacle(0):
             slot = self.left_x + self.g_x * nodes.xf[:n]
