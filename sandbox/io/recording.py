@@ -101,6 +101,13 @@ class ConeShape(NamedTuple):
     x_range_m: float
 
 
+def _nanos(times_s: list[float]) -> np.ndarray:
+    """Durations in seconds as rerun's ``TimeColumn(duration=...)`` turns a list of floats into nanoseconds
+    (``round(1e9 * t)``, half to even, as ``np.rint``), but in one pass: rerun converts a list element by
+    element (~0.4 ms a column of 64 frames)."""
+    return np.rint(np.asarray(times_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
 class _Rows:
     """Buffered rows of one entity with a fixed set of fields, sent as one chunk.
 
@@ -119,7 +126,14 @@ class _Rows:
         self.ticks.append(tick)
         self.times.append(t_s)
         for k in self.fields:
-            self.values[k].append(np.array(values[k], copy=True))
+            v = values[k]  # an arrow array is immutable: kept as it is (labels, built once per distinct value)
+            self.values[k].append(v if isinstance(v, pa.Array) else np.array(v, copy=True))
+
+    def add_scalar(self, tick: int, t_s: float, value: float) -> None:
+        """One point of a time series (``fields`` is ``_SCALARS``): kept as a float, made an array at the send."""
+        self.ticks.append(tick)
+        self.times.append(t_s)
+        self.values["scalars"].append(value)
 
     def __len__(self) -> int:
         return len(self.ticks)
@@ -130,8 +144,16 @@ class _Rows:
         columns = []
         for k, (arch, comp) in self.fields.items():
             parts = self.values[k]
-            data = np.concatenate(parts, axis=0)
-            lengths = [p.shape[0] for p in parts]
+            if isinstance(parts[0], pa.Array):  # strings: rerun converts a numpy str array element by element
+                data = pa.concat_arrays(parts)
+                lengths = [len(p) for p in parts]
+            elif all(type(p) is float for p in parts):  # time series points (add_scalar): one value a row
+                data = np.array(parts, dtype=np.float64)
+                lengths = [1] * len(parts)
+            else:
+                parts = [np.array([p]) if type(p) is float else p for p in parts]
+                data = np.concatenate(parts, axis=0)
+                lengths = [p.shape[0] for p in parts]
             if arch is None:
                 # A pyarrow array skips rerun's per-element Python conversion of plain sequences.
                 col = rr.AnyValues.columns(**{comp: pa.array(data)})
@@ -140,7 +162,8 @@ class _Rows:
             columns.extend(col.partition(lengths))
         rec.send_columns(
             self.entity.path,
-            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks), rr.TimeColumn(L.SIM_TIME, duration=self.times)],
+            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks),
+                     rr.TimeColumn(L.SIM_TIME, duration=_nanos(self.times))],
             columns=columns,
         )
         self.ticks, self.times = [], []
@@ -261,6 +284,7 @@ class RerunRecorder:
         self._started = False
         self._last: dict[str, object] = {}
         self._boundary_labels: tuple | None = None  # (n, boundary nodes, class ids, labels) of the last frame
+        self._boundary_graphs: tuple | None = None  # the (x, y) graph objects those boundary nodes came from
         self._arrows: dict[str, _Arrows] = {}
         self._ghost_style = False
         self._ghosts_shown = False
@@ -517,14 +541,14 @@ class RerunRecorder:
             self._graph(axis, g, f, x, y, n, mean_x, ly, tick, t_s)
         for m, attr in METRICS.items():
             v = float(getattr(f.errors, attr))
-            rows[L.metric(m)].add(tick, t_s, scalars=[v])
-            rows[L.log10_metric(m)].add(tick, t_s, scalars=[math.log10(v) if v > 1e-15 else -15.0])
-        rows[L.SPEED_LEADER].add(tick, t_s, scalars=[float(f.leader_vy)])
+            rows[L.metric(m)].add_scalar(tick, t_s, v)
+            rows[L.log10_metric(m)].add_scalar(tick, t_s, math.log10(v) if v > 1e-15 else -15.0)
+        rows[L.SPEED_LEADER].add_scalar(tick, t_s, float(f.leader_vy))
         if self._per_car:
             rows[L.SPEED_VY].add(tick, t_s, scalars=vy)
         else:
             rows[L.SPEED_VY].add(tick, t_s, scalars=[vy.min(), vy.mean(), vy.max()] if n else [math.nan] * 3)
-        rows[L.SPEED_MAX_ABS_VX].add(tick, t_s, scalars=[float(np.abs(vx).max()) if n else 0.0])
+        rows[L.SPEED_MAX_ABS_VX].add_scalar(tick, t_s, float(np.abs(vx).max()) if n else 0.0)
         self._n_frames += 1
         self._last_tick, self._last_t_s = tick, t_s
         if (len(rows[L.WORLD]) >= self._buffer_frames
@@ -541,21 +565,28 @@ class RerunRecorder:
         self.rec.log(str(entity), make(value))
 
     def _boundary(self, f: Frame, n: int, tick: int, t_s: float) -> None:
+        last = self._boundary_labels
+        seen = self._boundary_graphs
+        if last is not None and last[0] == n and seen is not None and seen[0] is f.x_graph and seen[1] is f.y_graph:
+            nodes, class_ids, labels = last[1], last[2], last[3]  # the very graphs of the last frame: its nodes
+            pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
+            self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
+            return
         # Boundary nodes that influence some car: one boolean pass, no sort.
         present = np.zeros(3 * n + 1, dtype=bool)
         for g in (f.x_graph, f.y_graph):
             src = np.asarray(g.src)
             present[src[(src > n) & (src <= 3 * n)]] = True
         nodes = np.flatnonzero(present)
-        last = self._boundary_labels
+        self._boundary_graphs = (f.x_graph, f.y_graph)
         if last is not None and last[0] == n and np.array_equal(last[1], nodes):
             class_ids, labels = last[2], last[3]  # the same boundary nodes as last frame: their labels too
         else:
             left = nodes <= 2 * n
             level = np.where(left, nodes - n, nodes - 2 * n)
             class_ids = level.astype(np.uint16)
-            labels = np.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
-                              dtype=str)
+            labels = pa.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
+                              type=pa.utf8())
             self._boundary_labels = (n, nodes, class_ids, labels)
         pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
         self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
@@ -579,14 +610,15 @@ class RerunRecorder:
             raw_src, raw_tgt = np.asarray(g.src, dtype=np.int64), np.asarray(g.tgt, dtype=np.int64)
             order = np.argsort(raw_tgt * (int(f.node_x.shape[0]) + 1) + raw_src)
             src, tgt, w = raw_src[order], raw_tgt[order], np.asarray(g.w, dtype=np.float64)[order]
-        ox = f.node_x[src].astype(np.float64)
-        oy = f.node_y[src].astype(np.float64)
+        ox = np.asarray(f.node_x[src], dtype=np.float64)  # (a gather is a fresh array: no second copy)
+        oy = np.asarray(f.node_y[src], dtype=np.float64)
         lead = src == n
         ox[lead] = mean_x
         oy[lead] = ly
         ends = np.column_stack((ox, oy - ly, x[tgt], y[tgt] - ly))
-        same_edges = last is not None and last.src.shape == src.shape and np.array_equal(last.src, src) \
-            and np.array_equal(last.tgt, tgt)  # canonical order: the same test as Graph.same_edges
+        same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
+            last.src.shape == src.shape and np.array_equal(last.src, src)
+            and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
         if not same_edges:
             self._time(tick, t_s)
             self.rec.log(L.graph(axis).path, rr.AnyValues(**dict(zip(L.EDGE_FIELDS, (
@@ -638,9 +670,7 @@ class RerunRecorder:
                     self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
                     declared.add(name)
                 rows = series[name] = self._buffered(entity, _SCALARS)
-            rows.ticks.append(tick)
-            rows.times.append(t_s)
-            rows.values["scalars"].append(np.array([float(value)]))
+            rows.add_scalar(tick, t_s, float(value))
 
     def near_misses(self, tick: int, t_s: float, ttc_s: np.ndarray, drac_mps2: np.ndarray) -> None:
         """Per car (ascending id), its smallest time-to-collision [s] and largest deceleration-to-avoid [m/s^2]

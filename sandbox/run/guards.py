@@ -70,6 +70,10 @@ def box_gaps(dx: np.ndarray, dy: np.ndarray, width_m: float, length_m: float) ->
     """
     ox = np.abs(dx) - width_m
     oy = np.abs(dy) - length_m
+    if ox.size and float(ox.max()) <= 0.0:
+        # No pair apart sideways (single file): where oy > 0 the gap is hypot(0, oy) = oy = max(ox, oy), else
+        # max(ox, oy) as below; the same values without the five passes (a NaN makes the test false).
+        return np.maximum(ox, oy)
     apart = np.hypot(np.maximum(ox, 0.0), np.maximum(oy, 0.0))
     return np.where((ox > 0) | (oy > 0), apart, np.maximum(ox, oy))
 
@@ -184,7 +188,7 @@ class GapTracker:
         if v.radius == radius:
             v.settle(x, y)  # (cars that entered: their pairs join the list, no k-d tree)
         # VerletPairs.valid, with the displacements kept for the bound (one pass over the cars, not two).
-        moved = (float(np.max(v.moved2(x, y), initial=0.0))
+        moved = (float(v.moved2(x, y).max(initial=0.0))
                  if v.a is not None and v.radius == radius and v.x0.shape == x.shape else math.inf)
         if moved <= (0.5 * v.skin(radius)) ** 2:
             a, b = v.a, v.b
@@ -196,7 +200,7 @@ class GapTracker:
         bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
             g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
-            k = int(np.argmin(g))
+            k = int(g.argmin())  # (the method: np.argmin's wrapper costs more than the pass)
             if g[k] <= bound:
                 return float(g[k]), int(a[k]), int(b[k])
         out = min_box_gap(x, y, self.width_m, self.length_m)
