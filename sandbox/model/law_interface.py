@@ -24,7 +24,7 @@ Pure numpy: no engine, no I/O.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -128,6 +128,28 @@ class LawInput:
     def obstacle_nodes(self) -> np.ndarray:
         s = self.layout.obstacles
         return np.arange(s.start, s.stop)
+
+
+_SEEN = tuple(f.name for f in fields(LawInput) if f.name not in ("axis", "graph"))
+_SET = {f.name: LawInput.__dict__[f.name].__set__ for f in fields(LawInput)}  # the slots' own setters
+_SEEN_SET = tuple(_SET[name] for name in _SEEN)
+
+
+def law_input_pair(graph_y: Graph, graph_x: Graph, seen: Mapping[str, object]) -> tuple[LawInput, LawInput]:
+    """``(LawInput(axis="y", graph=graph_y, **seen), LawInput(axis="x", graph=graph_x, **seen))``, every field
+    of both set to the very same objects, without the generated ``__init__``'s keyword parsing and its
+    per-field ``object.__setattr__`` (about 2.5 us an instance, two a tick). ``seen`` names every field but
+    ``axis`` and ``graph`` (a missing one is a KeyError, as a missing keyword is a TypeError)."""
+    values = [seen[name] for name in _SEEN]
+    out = []
+    for axis, graph in (("y", graph_y), ("x", graph_x)):
+        inp = object.__new__(LawInput)
+        _SET["axis"](inp, axis)
+        _SET["graph"](inp, graph)
+        for put, value in zip(_SEEN_SET, values):
+            put(inp, value)
+        out.append(inp)
+    return out[0], out[1]
 
 
 #: A law: ``accel(inp, params) -> one acceleration per car [m/s^2]``.

@@ -26,7 +26,8 @@ from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
-from sandbox.model.law_interface import LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed
+from sandbox.model.law_interface import (LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed,
+                                         law_input_pair)
 from sandbox.model.metrics import delayed_spacing_targets, theory_errors
 from sandbox.model.ring_sensing import fill_ghosts, ring_layout, sense_ring
 from sandbox.model.ring_wave import ring_errors
@@ -423,7 +424,7 @@ class Pipeline:
                     node_vx_mps=node_vx, node_vy_mps=node_vy, levels=self.sensed.levels, x_f=traffic.x_f,
                     g_y_m=traffic.g_y, g_x_m=traffic.g_x, C=C, W=self.scn.laws.W, car_length_m=car.length_m,
                     car_width_m=car.width_m, lengths_m=self.lengths_m)
-        return LawInput(axis="y", graph=gy, **seen), LawInput(axis="x", graph=gx, **seen)
+        return law_input_pair(gy, gx, seen)  # (the same two LawInputs, without the dataclass __init__)
 
     def _delayed_commands(self, gy: Graph | None = None, gx: Graph | None = None,
                           C: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

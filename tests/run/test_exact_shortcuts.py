@@ -72,3 +72,27 @@ def test_sim_time_nanoseconds_equal_rerun_conversion():
     got = _nanos(times)
     assert got.dtype == np.dtype("timedelta64[ns]")
     assert np.array_equal(got.astype(np.int64), np.array([to_nanos(t) for t in times], dtype=np.int64))
+
+
+def test_law_input_pair_equals_the_dataclass_constructor():
+    import dataclasses
+
+    import pytest
+
+    from sandbox.model.graphs import empty_graph
+    from sandbox.model.law_interface import LawInput, law_input_pair
+
+    names = [f.name for f in dataclasses.fields(LawInput) if f.name not in ("axis", "graph")]
+    seen = {name: object() for name in names}  # distinct objects: each field must get its own, by identity
+    gy, gx = empty_graph(), empty_graph()
+    fast = law_input_pair(gy, gx, seen)
+    slow = (LawInput(axis="y", graph=gy, **seen), LawInput(axis="x", graph=gx, **seen))
+    for f, s in zip(fast, slow):
+        assert type(f) is LawInput
+        for field in dataclasses.fields(LawInput):
+            assert getattr(f, field.name) is getattr(s, field.name)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            f.t_s = 1.0
+    del seen["lengths_m"]
+    with pytest.raises(KeyError):
+        law_input_pair(gy, gx, seen)
