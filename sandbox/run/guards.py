@@ -140,6 +140,7 @@ class GapTracker:
         self.diagonal_m = _diagonal(width_m, length_m)
         self._pairs = VerletPairs(skin_m)
         self._exact: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._run_of: tuple | None = None  # (a, b, their slices or themselves): _runs
         self._extra = 0.0
         """How far beyond the diagonal the pair list reaches [m]."""
 
@@ -199,13 +200,36 @@ class GapTracker:
             moved = 0.0
         bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
-            g = box_gaps(x[a] - x[b], y[a] - y[b], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
+            ia, ib = self._runs(a, b)
+            g = box_gaps(x[ia] - x[ib], y[ia] - y[ib], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
             k = int(g.argmin())  # (the method: np.argmin's wrapper costs more than the pass)
             if g[k] <= bound:
                 return float(g[k]), int(a[k]), int(b[k])
         out = min_box_gap(x, y, self.width_m, self.length_m)
         if out[0] > self._extra and math.isfinite(out[0]):
             self._extra = out[0]  # the next tick's list holds this pair (a new radius: queried afresh)
+        return out
+
+
+    def _runs(self, a: np.ndarray, b: np.ndarray) -> tuple:
+        """``(a, b)`` as slices when the pairs are consecutive cars in order (a platoon's list: ``b = a + 1``,
+        ``a`` a run of step +1 or -1), else as they are: ``x[a]`` and ``x[slice]`` are the same values in the
+        same order, without the four gathers. Worked out once per list (its arrays are replaced, never
+        written, when it changes)."""
+        last = self._run_of
+        if last is not None and last[0] is a and last[1] is b:
+            return last[2]
+        out = (a, b)
+        m = a.shape[0]
+        if m >= 2 and b.shape[0] == m:
+            a0, step = int(a[0]), int(a[1]) - int(a[0])
+            if step in (1, -1) and bool((a == a0 + step * np.arange(m)).all()) and bool((b == a + 1).all()):
+                def run(start: int) -> slice:
+                    stop = start + step * m
+                    return slice(start, stop if stop >= 0 else None, step)
+
+                out = (run(a0), run(a0 + 1))
+        self._run_of = (a, b, out)
         return out
 
 

@@ -96,3 +96,35 @@ def test_law_input_pair_equals_the_dataclass_constructor():
     del seen["lengths_m"]
     with pytest.raises(KeyError):
         law_input_pair(gy, gx, seen)
+
+
+def test_gap_tracker_runs_index_the_very_pairs_of_the_list():
+    from sandbox.run.guards import GapTracker
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=12)
+    tracker = GapTracker(1.8, 4.5)
+    cases = [(np.arange(0, 11), np.arange(1, 12)), (np.arange(10, -1, -1), np.arange(11, 0, -1)),
+             (np.arange(3, 6), np.arange(4, 7)), (np.arange(2, -1, -1), np.arange(3, 0, -1)),
+             (np.array([0, 2, 4]), np.array([1, 3, 5])), (np.array([0, 1, 2]), np.array([2, 3, 4])),
+             (np.array([5]), np.array([6]))]
+    sliced = 0
+    for a, b in cases:
+        ia, ib = tracker._runs(a, b)
+        sliced += isinstance(ia, slice)
+        assert np.array_equal(x[ia], x[a]) and np.array_equal(x[ib], x[b])
+        assert tracker._runs(a, b)[0] is ia  # worked out once per list
+    assert sliced == 4
+
+
+def test_gap_tracker_in_a_platoon_equals_the_k_d_tree_minimum():
+    from sandbox.run.guards import GapTracker, min_box_gap
+
+    rng = np.random.default_rng(5)
+    y = -17.9 * np.arange(50.0)
+    x = np.zeros(50)
+    tracker = GapTracker(1.8, 4.5)
+    for _ in range(30):
+        y = y + 1.0 + rng.normal(scale=0.05, size=50)
+        assert tracker(x, y) == min_box_gap(x, y, 1.8, 4.5)
+    assert isinstance(tracker._run_of[2][0], slice)
