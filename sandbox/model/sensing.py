@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sandbox.model.graphs import Graph, NodeLayout, levels_by_hops, levels_from_edges, make_graph, split_weights
-from sandbox.model.verlet import FleetChange, VerletPairs, candidate_pairs, deviation2
+from sandbox.model.verlet import FleetChange, VerletPairs, candidate_pairs, displacement, reference_copy
 
 __all__ = ["SensingCache", "SensingParams", "Sensed", "candidate_pairs", "sense"]
 
@@ -146,10 +146,10 @@ class SensingCache:
         prev = self._sensed
         if prev is None or self._margin is None or self._mx0.shape != x.shape:
             return None
-        ddx = x - self._mx0
+        ddx, moved2 = displacement(x, y, self._mx0, self._my0)  # (shared with a list of the same reference)
         # (the array methods and == for np.all and np.array_equal: the same answers, without their wrappers)
         ok = bool((np.abs(ddx) < self._walls[0]).all())
-        ok = ok and bool((deviation2(ddx, y - self._my0) < self._margin).all())
+        ok = ok and bool((moved2 < self._margin).all())
         ok = ok and _same(left_x, self._walls[1]) and _same(right_x, self._walls[2])
         if not ok:
             self._margin = None
@@ -173,7 +173,7 @@ class SensingCache:
         self._margin = np.minimum(0.5 * margin_fn(), verlet_left) - 1e-9
         np.maximum(self._margin, 0.0, out=self._margin)
         self._margin *= self._margin  # compared with squared deviations
-        self._mx0, self._my0 = x.copy(), y.copy()
+        self._mx0, self._my0 = reference_copy(x), reference_copy(y)
         self._walls = (wall_fn() - 1e-9, left_x.copy(), right_x.copy())
 
     def pairs(self, x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:

@@ -27,7 +27,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["FleetChange", "VerletPairs", "candidate_pairs", "deviation2", "fleet_change"]
+__all__ = ["FleetChange", "TickMemo", "VerletPairs", "candidate_pairs", "deviation2", "displacement", "fleet_change",
+           "reference_copy", "tick_memo"]
 
 
 def candidate_pairs(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -66,6 +67,65 @@ def deviation2(ddx: np.ndarray, ddy: np.ndarray) -> np.ndarray:
     ex = ddx - cx
     ey = ddy - cy
     return ex * ex + ey * ey
+
+
+class TickMemo:
+    """One tick's displacement tests shared (sensing's reuse test, the contact guard's and the near-miss
+    monitor's Verlet lists: each compares the cars with its own reference snapshot, and in a platoon two
+    of them took theirs at the same tick).
+
+    Only for the positions registered with :meth:`begin` (the run's snapshot of this tick, which nothing
+    writes: :meth:`sandbox.run.tick.Pipeline.snapshot`): a reference copy of them is made once and shared
+    (:func:`reference_copy`, read-only), and the displacement from one reference is computed once
+    (:func:`displacement`). Any other array, or the same ones after the next :meth:`begin`, is computed
+    afresh, exactly as without the memo: the values are the very same floating-point operations."""
+
+    __slots__ = ("x", "y", "copies", "moved")
+
+    def __init__(self) -> None:
+        self.x = self.y = None
+        self.copies: dict[int, tuple] = {}
+        self.moved: dict[int, tuple] = {}
+
+    def begin(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
+        """This tick's positions (None: none registered); everything shared for the last tick is forgotten."""
+        self.x, self.y = x, y
+        self.copies, self.moved = {}, {}
+
+
+#: The memo of the tick being run (:class:`TickMemo`).
+tick_memo = TickMemo()
+
+
+def reference_copy(a: np.ndarray) -> np.ndarray:
+    """``a.copy()``, read-only; the same copy for every caller this tick when ``a`` is this tick's x or y."""
+    m = tick_memo
+    if a is not m.x and a is not m.y:
+        return a.copy()
+    hit = m.copies.get(id(a))
+    if hit is not None and hit[0] is a:
+        return hit[1]
+    c = a.copy()
+    c.flags.writeable = False
+    m.copies[id(a)] = (a, c)
+    return c
+
+
+def displacement(x: np.ndarray, y: np.ndarray, x0: np.ndarray, y0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(x - x0, deviation2(x - x0, y - y0))``: the displacement in x and the squared displacements net of
+    the common motion; computed once a tick per reference when ``x``, ``y`` are this tick's (callers read
+    the arrays, never write them)."""
+    m = tick_memo
+    mine = x is m.x and y is m.y and x is not None
+    if mine:
+        hit = m.moved.get(id(x0))
+        if hit is not None and hit[0] is x0 and hit[1] is y0:
+            return hit[2], hit[3]
+    ddx = x - x0
+    d2 = deviation2(ddx, y - y0)
+    if mine:
+        m.moved[id(x0)] = (x0, y0, ddx, d2)
+    return ddx, d2
 
 
 class FleetChange(NamedTuple):
@@ -209,7 +269,7 @@ class VerletPairs:
 
     def moved2(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Each car's squared displacement since the last query, net of the common motion."""
-        return deviation2(x - self.x0, y - self.y0)
+        return displacement(x, y, self.x0, self.y0)[1]
 
     def settle(self, x: np.ndarray, y: np.ndarray) -> None:
         """Add the pairs of the cars that entered since the last look (:meth:`_extend`), now that their positions
@@ -231,7 +291,7 @@ class VerletPairs:
         self._tree_rows = np.arange(x.shape[0], dtype=np.int64)
         self._extra = np.zeros(0, dtype=np.int64)
         self._pending = None
-        self.x0, self.y0 = x.copy(), y.copy()
+        self.x0, self.y0 = reference_copy(x), reference_copy(y)  # (read-only: follow() replaces them)
         self.radius = radius
         self.queries += 1
         return self.a, self.b

@@ -34,6 +34,7 @@ from sandbox.model.ring_wave import ring_errors
 from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
+from sandbox.model.verlet import tick_memo
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.initial import InitialState, initial_state
 from sandbox.run.lane_drop import LaneDrop
@@ -228,6 +229,7 @@ class Pipeline:
         cur = self.world.read() if self.open is None or self.open.state_after is None else self.open.state_after
         _check_finite(self.tick_index, self.ids, cur, self.max_speed)
         self.state, self.state_tick = cur, self.tick_index
+        tick_memo.begin(cur.x, cur.y)  # (sensing and the observers share their displacement tests: nothing writes cur)
 
     def sense(self) -> None:
         """Fire the events due (before anyone senses), then the cone queries of every car."""

@@ -128,3 +128,33 @@ def test_gap_tracker_in_a_platoon_equals_the_k_d_tree_minimum():
         y = y + 1.0 + rng.normal(scale=0.05, size=50)
         assert tracker(x, y) == min_box_gap(x, y, 1.8, 4.5)
     assert isinstance(tracker._run_of[2][0], slice)
+
+
+def test_tick_memo_shares_only_this_ticks_registered_positions():
+    import pytest
+
+    from sandbox.model.verlet import deviation2, displacement, reference_copy, tick_memo
+
+    rng = np.random.default_rng(7)
+    x, y = rng.normal(size=20), rng.normal(size=20)
+    try:
+        tick_memo.begin(x, y)
+        x0, y0 = reference_copy(x), reference_copy(y)
+        assert reference_copy(x) is x0 and np.array_equal(x0, x) and x0 is not x
+        with pytest.raises(ValueError):
+            x0[0] = 1.0  # a shared reference is read-only
+        x1, y1 = x + rng.normal(size=20), y + rng.normal(size=20)  # the next tick
+        tick_memo.begin(x1, y1)
+        ddx, d2 = displacement(x1, y1, x0, y0)
+        assert np.array_equal(ddx, x1 - x0) and np.array_equal(d2, deviation2(x1 - x0, y1 - y0))
+        assert displacement(x1, y1, x0, y0)[1] is d2  # computed once a tick per reference
+        assert displacement(x1, y1, x0.copy(), y0)[1] is not d2  # another reference: its own
+        other = x1.copy()  # not this tick's array: never shared, so writing it in place is seen
+        assert displacement(other, y1, x0, y0)[1] is not d2
+        other += 1.0
+        assert np.array_equal(displacement(other, y1, x0, y0)[0], other - x0)
+        assert reference_copy(other) is not reference_copy(other)
+        tick_memo.begin(x1.copy(), y1)
+        assert displacement(x1, y1, x0, y0)[1] is not d2  # forgotten at the next tick
+    finally:
+        tick_memo.begin(None, None)
