@@ -62,6 +62,12 @@ def idm_accel(s_m, v_mps, dv_closing_mps, p: Mapping[str, float]):
 
 def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: int) -> np.ndarray:
     """Per car, the in-neighbour node with the smallest positive ``node_y[src] - node_y[car]``; -1 when none."""
+    return _nearest_ahead(src, tgt, node_y, n_cars)[0]
+
+
+def _nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: int) -> tuple[np.ndarray, bool]:
+    """:func:`nearest_ahead` and whether it is known to name a node for every car (True only from the
+    single-file case, where every entry is a source node; False says nothing)."""
     dy = node_y[src] - node_y[tgt]
     ahead = dy > 0
     if not ahead.all():  # (every in-neighbour ahead, the usual case: the arrays as they are)
@@ -71,7 +77,7 @@ def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: 
     if single and src.size == n_cars == counts.shape[0]:  # one in-neighbour ahead of every car: tgt covers each once
         out = np.empty(n_cars, dtype=np.int64)
         out[tgt] = src
-        return out
+        return out, True
     out = np.full(n_cars, -1, dtype=np.int64)
     if single:
         out[tgt] = src  # one in-neighbour ahead per car (single file): it is the nearest, no sort needed
@@ -81,7 +87,7 @@ def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: 
         first = np.ones(t_sorted.shape[0], dtype=bool)
         first[1:] = t_sorted[1:] != t_sorted[:-1]
         out[t_sorted[first]] = src[order][first]
-    return out
+    return out, False
 
 
 def bumper_offset_m(inp: LawInput, cars: np.ndarray, ahead: np.ndarray) -> np.ndarray | float:
@@ -104,10 +110,10 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     p = idm_params(params)
     n = inp.n_cars
     g = inp.graph
-    lead = nearest_ahead(g.src, g.tgt, inp.node_y_m, n)
-    has = lead >= 0
+    lead, every = _nearest_ahead(g.src, g.tgt, inp.node_y_m, n)
+    has = None if every else lead >= 0  # (single file: every entry a source node, no test needed)
     v = inp.vy_mps
-    if has.all():  # a node ahead of every car (a platoon): no free-road term to fill in, no masked copies
+    if every or has.all():  # a node ahead of every car (a platoon): no free-road term to fill in, no masked copies
         cars = None if inp.lengths_m is None else np.arange(n)  # (only vehicle classes' lengths need them)
         s = inp.node_y_m[lead] - inp.y_m - bumper_offset_m(inp, cars, lead)
         return idm_accel(s, v, v - inp.node_vy_mps[lead], p)

@@ -158,3 +158,24 @@ def test_tick_memo_shares_only_this_ticks_registered_positions():
         assert displacement(x1, y1, x0, y0)[1] is not d2  # forgotten at the next tick
     finally:
         tick_memo.begin(None, None)
+
+
+def test_nearest_ahead_says_complete_only_when_every_car_has_a_node_ahead():
+    from sandbox.model.idm import _nearest_ahead
+
+    rng = np.random.default_rng(11)
+    complete = 0
+    for trial in range(200):
+        n = int(rng.integers(1, 12))
+        node_y = rng.normal(size=n + 3)
+        if trial % 2:  # single file: car i follows node i + 1 (the last one the leader)
+            src, tgt = np.arange(1, n + 1), np.arange(n)
+        else:
+            m = int(rng.integers(0, 2 * n))
+            src, tgt = rng.integers(0, n + 3, m), rng.integers(0, n, m)
+        lead, every = _nearest_ahead(src, tgt, node_y, n)
+        assert np.array_equal(lead, _nearest_ahead_general(src, tgt, node_y, n))
+        if every:
+            complete += 1
+            assert bool((lead >= 0).all())
+    assert complete > 0
