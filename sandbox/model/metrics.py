@@ -47,11 +47,16 @@ def theory_errors(x, y, vx, vy, levels, leader_y: float, v0: float, x_f, left_x,
     gap_err = np.abs(fronts - mean_y - gap)[present]
     lat_err = np.abs(x - np.asarray(left_x) - g_x * np.asarray(x_f))
     speed_err = np.maximum(np.abs(vy - v0), np.abs(vx))
-    ymax = np.full(n_lv + 1, -np.inf)
-    ymin = np.full(n_lv + 1, np.inf)
-    np.maximum.at(ymax, levels, y)
-    np.minimum.at(ymin, levels, y)
-    spread = (ymax - ymin)[1:][present]
+    if int(count.max()) <= 1:
+        # At most one car a level (single file): each present level's max and min are its car's y, so the
+        # spreads are y - y (0, or NaN for a non-finite y, whatever the order): no ufunc.at passes.
+        spread = y - y
+    else:
+        ymax = np.full(n_lv + 1, -np.inf)
+        ymin = np.full(n_lv + 1, np.inf)
+        np.maximum.at(ymax, levels, y)
+        np.minimum.at(ymin, levels, y)
+        spread = (ymax - ymin)[1:][present]
     return TheoryErrors(
         gap,
         float(gap_err.max()) if gap_err.size else 0.0,

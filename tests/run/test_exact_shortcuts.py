@@ -179,3 +179,28 @@ def test_nearest_ahead_says_complete_only_when_every_car_has_a_node_ahead():
             complete += 1
             assert bool((lead >= 0).all())
     assert complete > 0
+
+
+def _spread_general(y, levels):
+    n_lv = int(levels.max())
+    count = np.bincount(levels, minlength=n_lv + 1)[1:]
+    ymax, ymin = np.full(n_lv + 1, -np.inf), np.full(n_lv + 1, np.inf)
+    np.maximum.at(ymax, levels, y)
+    np.minimum.at(ymin, levels, y)
+    spread = (ymax - ymin)[1:][count > 0]
+    return float(spread.max()) if spread.size else 0.0
+
+
+def test_theory_errors_single_file_spread_equals_the_general_one():
+    from sandbox.model.metrics import theory_errors
+
+    rng = np.random.default_rng(13)
+    for trial in range(200):
+        n = int(rng.integers(1, 15))
+        y = rng.normal(size=n)
+        if trial % 5 == 1:
+            y[rng.integers(0, n)] = rng.choice([np.nan, np.inf, -np.inf])
+        levels = (rng.permutation(n + 2)[:n] + 1 if trial % 2 else rng.integers(1, n + 1, n)).astype(np.int64)
+        e = theory_errors(np.zeros(n), y, np.zeros(n), np.zeros(n), levels, 1.0, 1.0, np.zeros(n), np.zeros(n),
+                          2.0, 1.0, 1.0)
+        np.testing.assert_equal(e.max_same_level_spread_m, _spread_general(y, levels))
