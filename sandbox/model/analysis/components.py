@@ -52,6 +52,9 @@ _W_TOL = 1e-9
 _M1 = np.uint64(0x9E3779B97F4A7C15)
 _M2 = np.uint64(0xBF58476D1CE4E5B9)
 _M3 = np.uint64(0x94D049BB133111EB)
+_LO32 = np.uint64(0xFFFFFFFF)
+#: Changed rows above which an update on an unchanged fleet takes the full path.
+INCREMENTAL_ROWS = 512
 #: The check names a component's verdict can fail (the summary's ``assumptions_failed`` keys).
 CHECKS = ("y.path_to_head", "y.equal_in_weight", "y.one_level", "y.other_sources", "y.stability",
           "y.discrete_stability")
@@ -70,10 +73,15 @@ def _u64(a) -> np.ndarray:
 
 
 def _group_sums(labels: np.ndarray, h: np.ndarray, count: int) -> np.ndarray:
-    """Per label, the sum of the uint64 hashes ``h`` modulo 2^64."""
-    out = np.zeros(count, dtype=np.uint64)
-    np.add.at(out, labels, h)
-    return out
+    """Per label, the sum of the uint64 hashes ``h`` modulo 2^64: two float bincounts of the 32-bit halves
+    (each half sum is exact in float64 for up to 2^21 terms per label), combined modulo 2^64."""
+    if h.shape[0] >= 1 << 21:
+        out = np.zeros(count, dtype=np.uint64)
+        np.add.at(out, labels, h)
+        return out
+    lo = np.bincount(labels, weights=(h & _LO32).astype(np.float64), minlength=count)
+    hi = np.bincount(labels, weights=(h >> np.uint64(32)).astype(np.float64), minlength=count)
+    return lo.astype(np.uint64) + (hi.astype(np.uint64) << np.uint64(32))
 
 
 class ComponentVerdict(NamedTuple):
@@ -145,15 +153,27 @@ class Components(NamedTuple):
         return [self.verdicts[lab] for lab in labs.tolist()]
 
 
-class _Flags(NamedTuple):
-    """Per car row, what its in-edges say (one bincount each over the edges)."""
+class _Rows(NamedTuple):
+    """Per car row, what the keys and the normal-case verdict need (kept from one update to the next)."""
 
-    wi: np.ndarray
-    off: np.ndarray
-    bad: np.ndarray
-    other: np.ndarray
-    none: np.ndarray
+    c: np.ndarray
+    """Its part of its component's key: its own hash plus its in-edges' (uint64, summed modulo 2^64)."""
+    deg: np.ndarray
+    """Its in-degree."""
+    abnormal: np.ndarray
+    """An in-weight not W, an influence from other than the level directly above, another source or no in-edge."""
     head: np.ndarray
+    """Its in-edge comes from its virtual leader."""
+
+
+def _label(src: np.ndarray, tgt: np.ndarray, n: int) -> tuple[np.ndarray, int]:
+    """``(labels, count)``: the weakly connected components of the car-to-car edges (scipy's numbering: in
+    the order of each component's lowest row). The matrix's duplicates are not summed (connectivity only)."""
+    car_e = src < n
+    m = coo_matrix((np.ones(int(np.count_nonzero(car_e))), (src[car_e], tgt[car_e])), shape=(n, n))
+    m.has_canonical_format = True
+    count, labels = connected_components(m.tocsr(), directed=True, connection="weak")
+    return labels.astype(np.int64), int(count)
 
 
 class ComponentAnalysis:
@@ -176,6 +196,7 @@ class ComponentAnalysis:
         self._prev_keys = np.zeros(0, dtype=np.uint64)
         self._prev_margin, self._prev_mask = np.zeros(0), np.zeros(0, dtype=np.int64)
         self._normal: tuple | None = None
+        self._state: tuple | None = None
 
     def _normal_const(self) -> tuple:
         """(margin, spectral radius, checks) of a component in the normal case (mu = W only), computed once."""
@@ -206,7 +227,12 @@ class ComponentAnalysis:
     # -- one update ---------------------------------------------------------------
 
     def update(self, gy: Graph, layout: NodeLayout, ids: np.ndarray, levels: np.ndarray, g_y) -> Components:
-        """The components of ``gy`` (node indices of ``layout``; ``ids`` the car id of each row) and their verdicts."""
+        """The components of ``gy`` (node indices of ``layout``; ``ids`` the car id of each row) and their verdicts.
+
+        On an unchanged fleet (same ids, levels and targets as the last update, ``gy`` with its per-target
+        hash sums :attr:`Graph.tsum` and the equal split) only the rows whose in-edges changed are
+        recomputed, and the components are found again only when a car-to-car edge was removed or joins
+        two components (:meth:`_incremental`); the figures are those of the full pass."""
         self.updates += 1
         if len(self.cache) > self.cache_size:  # forget everything (the next update analyses every component)
             self.cache.clear()
@@ -215,19 +241,24 @@ class ComponentAnalysis:
         ids = np.asarray(ids, dtype=np.int64)
         levels = np.asarray(levels, dtype=np.int64)
         g_yv = np.broadcast_to(np.asarray(g_y, dtype=float), (n,))
-        src, tgt, w = gy.src, gy.tgt, gy.w
+        src, tgt = gy.src, gy.tgt
         if n == 0:
+            self._state = None
             self._prev_keys = np.zeros(0, dtype=np.uint64)
             self._prev_margin, self._prev_mask = np.zeros(0), np.zeros(0, dtype=np.int64)
             z = np.zeros(0, dtype=np.int64)
             return Components(z, self._prev_keys, [], z, self._prev_margin, self._prev_mask, z.astype(bool))
-        car_e = src < n
-        vl_e = (src >= layout.virtual_leaders.start) & (src < layout.size)
-        cs, ct = src[car_e], tgt[car_e]
-        count, labels = connected_components(coo_matrix((np.ones(cs.shape[0]), (cs, ct)), shape=(n, n)),
-                                             directed=True, connection="weak")
-        labels = labels.astype(np.int64)
-        keys = self._keys(labels, count, ids, levels, g_yv, src, tgt, w, n, layout)
+        inc = self._incremental(gy, layout, ids, levels, g_yv)
+        if inc is None:
+            rows = self._row_terms(src, tgt, gy.w, ids, levels, g_yv, n, layout)
+            labels, count = _label(src, tgt, n)
+        else:
+            rows, labels, count = inc
+        self._state = (src.copy(), tgt.copy(), gy.equal_split, layout, ids.copy(), levels.copy(), g_yv.copy(),
+                       None if gy.tsum is None else gy.tsum[:n].copy(), rows, labels, count)
+        keys = _mix(_group_sums(labels, rows.c, count) ^ _mix(
+            np.bincount(labels, minlength=count).astype(np.uint64) * np.uint64(1 << 32)
+            + np.bincount(labels, weights=rows.deg, minlength=count).astype(np.uint64)))
         order = np.argsort(keys, kind="stable")
         sk = keys[order]
         prev = self._prev_keys
@@ -246,9 +277,8 @@ class ComponentAnalysis:
             else:
                 self.cache_hits += 1
                 verdicts[lab] = v
-        flags = self._flags(src, tgt, w, car_e, vl_e, levels, n)
         if missing:
-            for lab, v in zip(missing, self._analyse_many(missing, labels, count, flags, ids, levels, g_yv, gy,
+            for lab, v in zip(missing, self._analyse_many(missing, labels, count, rows, ids, levels, g_yv, gy,
                                                           layout)):
                 verdicts[lab] = v
                 cache[keylist[lab]] = v
@@ -265,45 +295,89 @@ class ComponentAnalysis:
             margin[i] = v.margin
             mask[i] = sum(1 << CHECKS.index(name) for name in v.failing)
         self._prev_keys, self._prev_margin, self._prev_mask = sk, margin, mask
-        return Components(labels, keys, _Lazy(verdicts, keylist, cache), new, margin, mask, flags.head)
+        return Components(labels, keys, _Lazy(verdicts, keylist, cache), new, margin, mask, rows.head)
 
-    def _flags(self, src, tgt, w, car_e, vl_e, levels, n) -> _Flags:
+    def _incremental(self, gy: Graph, layout: NodeLayout, ids, levels, g_yv):
+        """``(rows, labels, count)`` of ``gy`` from the last update's when only some cars' in-edges changed
+        on an unchanged fleet (None: take the full pass). A target whose hash sum :attr:`Graph.tsum` is
+        unchanged kept its in-edges (a 2^-40 coincidence aside, as for the switch log) and, with the equal
+        split, its weights; its levels and its sources' levels are unchanged too, so its row terms are. The
+        partition changes only if a car-to-car edge into a changed row was removed or joins two components."""
+        last = self._state
+        if last is None:
+            return None
+        psrc, ptgt, p_equal, play, pids, plev, pg_y, ptsum, prows, plabels, pcount = last
+        n = layout.n_cars
+        if (play != layout or gy.tsum is None or ptsum is None or not (gy.equal_split and p_equal)
+                or gy.tsum.shape[0] < n or not np.array_equal(ids, pids) or not np.array_equal(levels, plev)
+                or not np.array_equal(g_yv, pg_y)):
+            return None
+        changed = np.flatnonzero(gy.tsum[:n] != ptsum)
+        if changed.size == 0:
+            return prows, plabels, pcount
+        if changed.size > INCREMENTAL_ROWS:
+            return None
+        mark = np.zeros(n, dtype=bool)
+        mark[changed] = True
+        e = np.flatnonzero(mark[gy.tgt])
+        s_new, t_new = gy.src[e], gy.tgt[e]
+        terms = self._row_terms(s_new, t_new, gy.w[e], ids, levels, g_yv, n, layout, changed)
+        rows = _Rows(*(a.copy() for a in prows))
+        for a, b in zip(rows, terms):
+            a[changed] = b
+        pe = np.flatnonzero(mark[ptgt])
+        ps, pt = psrc[pe], ptgt[pe]
+        pc, nc = ps < n, s_new < n
+        old = set(zip(ps[pc].tolist(), pt[pc].tolist()))
+        new = set(zip(s_new[nc].tolist(), t_new[nc].tolist()))
+        if old - new or any(plabels[s] != plabels[t] for s, t in new - old):
+            labels, count = _label(gy.src, gy.tgt, n)
+        else:
+            labels, count = plabels, pcount
+        return rows, labels, count
+
+    def _row_terms(self, src, tgt, w, ids, levels, g_yv, n, layout, rows=None) -> _Rows:
+        """Per car row (of ``rows``, default every row), from its in-edges among ``src -> tgt``: its part of
+        its component's key (its id, level and g_y and its in-edges as id pairs with their weights, summed
+        modulo 2^64), its in-degree, and what the normal-case verdict needs (abnormal: an in-weight not W,
+        an influence from other than the level directly above, another source or no in-edge; head)."""
         W = self.W
-        other_e = ~car_e & ~vl_e
-        lt = levels[tgt]
-        viol = np.where(car_e, levels[np.minimum(src, n - 1)] != lt - 1, np.where(vl_e, lt != 1, True))
-        wi = np.bincount(tgt, weights=w, minlength=n)[:n]
-        return _Flags(wi, np.abs(wi - W) > _W_TOL * max(W, 1.0), np.bincount(tgt[viol], minlength=n)[:n] > 0,
-                      np.bincount(tgt[other_e], minlength=n)[:n] > 0, np.bincount(tgt, minlength=n)[:n] == 0,
-                      np.bincount(tgt[vl_e], minlength=n)[:n] > 0)
-
-    def _keys(self, labels, count, ids, levels, g_yv, src, tgt, w, n, layout) -> np.ndarray:
-        """Each component's canonical hash: its cars (id, level, g_y) and its edges (ids, weight)."""
-        hc = _mix(_u64(ids) * _M2 + _u64(levels) * _M3 + (g_yv.view(np.uint64) ^ _M1))
+        sel = slice(None) if rows is None else rows
+        hc = _mix(_u64(ids[sel]) * _M2 + _u64(levels[sel]) * _M3
+                  + (np.ascontiguousarray(g_yv[sel]).view(np.uint64) ^ _M1))
         vl0 = layout.virtual_leaders.start
         car_e = src < n
-        s_id = np.where(car_e, ids[np.minimum(src, n - 1)], -1 - (src - n))  # a source that is no car: its kind
+        vl_e = (src >= vl0) & (src < layout.size)
+        other_e = ~car_e & ~vl_e
+        sc = np.minimum(src, n - 1)
+        s_id = np.where(car_e, ids[sc], -1 - (src - n))  # a source that is no car: its kind
         s_id = np.where(src >= vl0, -(1 << 40), s_id)  # every virtual leader is its head's own: one tag
         he = _mix(_mix(_u64(s_id) * _M3 + _u64(ids[tgt])) ^ np.asarray(w, dtype=float).view(np.uint64))
-        lab = np.concatenate([labels, labels[tgt]])
-        sums = _group_sums(lab, np.concatenate([hc, he]), count)
-        sizes = np.bincount(labels, minlength=count).astype(np.uint64)
-        edges = np.bincount(labels[tgt], minlength=count).astype(np.uint64)
-        return _mix(sums ^ _mix(sizes * np.uint64(1 << 32) + edges))
+        c = hc + _group_sums(tgt, he, n)[:n][sel]
+        deg = np.bincount(tgt, minlength=n)[:n]
+        wi = np.bincount(tgt, weights=w, minlength=n)[:n]
+        lt = levels[tgt]
+        viol = np.where(car_e, levels[sc] != lt - 1, np.where(vl_e, lt != 1, True))
+        abnormal = ((np.abs(wi - W) > _W_TOL * max(W, 1.0)) | (np.bincount(tgt[viol], minlength=n)[:n] > 0)
+                    | (np.bincount(tgt[other_e], minlength=n)[:n] > 0) | (deg == 0))
+        head = np.bincount(tgt[vl_e], minlength=n)[:n] > 0
+        return _Rows(c, deg[sel], abnormal[sel], head[sel])
 
-    def _analyse_many(self, labs, labels, count, flags: _Flags, ids, levels, g_yv, gy, layout) -> list:
+    def _analyse_many(self, labs, labels, count, terms: _Rows, ids, levels, g_yv, gy, layout) -> list:
         """The verdicts of components ``labs``: the normal case from per-component sums of the cars' flags
         (no matrix, no loop over cars), the others by :meth:`analyse_one`."""
         n = layout.n_cars
         labs_a = np.asarray(labs, dtype=np.int64)
-        abnormal = flags.off | flags.bad | flags.other | flags.none
         per = lambda x: np.bincount(labels, weights=x, minlength=count)  # noqa: E731
         size = np.bincount(labels, minlength=count)
-        n_abn, n_head = per(abnormal)[labs_a], per(flags.head)[labs_a]
-        top = np.zeros(count, dtype=np.int64)
-        np.maximum.at(top, labels, levels)
-        first = np.full(count, np.iinfo(np.int64).max)
-        np.minimum.at(first, labels, ids)
+        n_abn, n_head = per(terms.abnormal)[labs_a], per(terms.head)[labs_a]
+        if count == 1:
+            top, first = np.array([levels.max()]), np.array([ids.min()])
+        else:
+            top = np.zeros(count, dtype=np.int64)
+            np.maximum.at(top, labels, levels)
+            first = np.full(count, np.iinfo(np.int64).max)
+            np.minimum.at(first, labels, ids)
         gsum = per(g_yv)[labs_a]
         margin, radius, checks = self._normal_const()
         out = []
