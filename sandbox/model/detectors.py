@@ -247,6 +247,9 @@ class Detectors:
     ``class_names`` and ``class_length_m`` give each class index its name and body length [m].
     """
 
+    _pair_by_slot = True
+    """An unchanged fleet pairs each car with its own slot (no :func:`match_previous`, no gather)."""
+
     def __init__(self, loops: Sequence[LoopSpec], sections: Sequence[SectionSpec], class_names: Sequence[str],
                  class_length_m: Sequence[float]):
         for d in (*loops, *sections):
@@ -259,6 +262,8 @@ class Detectors:
         self.class_length_m = np.asarray(class_length_m, dtype=float)
         self.loops = {s.name: _Loop(s, len(self.names)) for s in loops}
         self.sections = {s.name: _Section(s, len(self.names)) for s in sections}
+        self._ranges = [(s.y_m, s.y_m) for s in loops] + [(s.from_y_m, s.to_y_m) for s in sections]
+        self._half_max = 0.5 * float(self.class_length_m.max(initial=0.0))
         self._prev = None
         self.first_s = math.nan
         self.last_s = math.nan
@@ -276,14 +281,34 @@ class Detectors:
             t0, p_ids, p_y, p_vy, p_act = self._prev
             if not t_s > t0:
                 raise ValueError(f"detector samples must move forward in time (got {t_s!r} after {t0!r})")
-            now, prev = match_previous(p_ids, p_act, ids, act)
-            if now.size:
-                c = cls[now]
-                args = (self.first_s, t0, t_s, p_y[prev], y[now], p_vy[prev], vy[now], c, self.class_length_m[c])
+            if (self._pair_by_slot and p_ids.shape == ids.shape and act.all() and p_act.all()
+                    and np.array_equal(ids, p_ids)):
+                y0, y1, v0, v1, c = p_y, y, p_vy, vy, cls  # every car in its own slot: no pairing, no gather
+            else:
+                now, prev = match_previous(p_ids, p_act, ids, act)
+                y0, y1, v0, v1, c = p_y[prev], y[now], p_vy[prev], vy[now], cls[now]
+            # Only the cars near a detector during the tick can add to it (the others add exact zeros, in the
+            # same order): keep those, with the longest class's half length as the margin.
+            near = self._near(y0, y1)
+            if near is not None:
+                y0, y1, v0, v1, c = y0[near], y1[near], v0[near], v1[near], c[near]
+            if c.size:
+                args = (self.first_s, t0, t_s, y0, y1, v0, v1, c, self.class_length_m[c])
                 for d in (*self.loops.values(), *self.sections.values()):
                     d.accumulate(*args)
         self._prev = (t_s, ids.copy(), y.copy(), vy.copy(), act.copy())
         self.last_s = t_s
+
+    def _near(self, y0: np.ndarray, y1: np.ndarray) -> np.ndarray | None:
+        """Indices of the cars whose span over the tick comes within the longest half length of a detector's
+        range (a superset of every car any loop or section counts); None: no detector."""
+        if not self._ranges:
+            return None
+        lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+        keep = np.zeros(y0.shape[0], dtype=bool)
+        for a, b in self._ranges:
+            keep |= (hi + self._half_max >= a) & (lo - self._half_max <= b)
+        return np.flatnonzero(keep)
 
     def _intervals(self, d) -> list:
         out = []

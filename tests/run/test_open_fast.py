@@ -15,6 +15,7 @@ import pytest
 from sandbox.io.scenario import parse_scenario
 from sandbox.model.analysis import components as comp_mod
 from sandbox.model.analysis.components import ComponentAnalysis
+from sandbox.model.detectors import Detectors, LoopSpec, SectionSpec
 from sandbox.run.assembly import observers_for
 from sandbox.run.tick import Pipeline
 
@@ -43,7 +44,7 @@ demand:
 
 @pytest.fixture(scope="module")
 def updates():
-    """The arguments of every component update of a dense stream's 60 s, and the cars' samples."""
+    """The arguments of every component update of a dense stream's 60 s, and the detectors' samples."""
     calls, samples = [], []
     real = ComponentAnalysis.update
 
@@ -106,3 +107,25 @@ def test_the_incremental_component_update_gives_the_full_passes_figures(updates,
         assert [v.as_dict() for v in a.verdicts] == [v.as_dict() for v in b.verdicts]
     counts = lambda c: (c.analyses, c.full, c.reused, c.cache_hits, c.updates)  # noqa: E731
     assert counts(full_ca) == counts(inc_ca) and inc_ca.cache_hits > 0 and inc_ca.reused > 0
+
+
+def test_the_detectors_fast_paths_give_the_plain_figures(updates, monkeypatch):
+    _, samples = updates
+    specs = ([LoopSpec("a", 60.0, 5.0), LoopSpec("b", 190.0, 7.0)],
+             [SectionSpec("s", 100.0, 140.0, 5.0), SectionSpec("t", 0.0, 203.0, 11.0)])
+    fast = Detectors(*specs, ["car", "bus"], [4.5, 12.0])
+    plain = Detectors(*specs, ["car", "bus"], [4.5, 12.0])
+    plain._near = lambda y0, y1: None  # every car,
+    plain._pair_by_slot = False  # paired through match_previous
+    for t, ids, y, vy in samples:
+        on = np.ones(ids.shape[0], dtype=bool)
+        fast.update(t, ids, y, vy, ids % 2, on)
+        plain.update(t, ids, y, vy, ids % 2, on)
+    for name in ("a", "b"):  # equal to the last bit (NaN as NaN)
+        assert fast.loop_total(name).count > 100
+        np.testing.assert_equal(fast.loop_total(name), plain.loop_total(name))
+        np.testing.assert_equal(fast.loop_intervals(name), plain.loop_intervals(name))
+    for name in ("s", "t"):
+        assert fast.section_total(name).density_veh_per_km > 0
+        np.testing.assert_equal(fast.section_total(name), plain.section_total(name))
+        np.testing.assert_equal(fast.section_intervals(name), plain.section_intervals(name))
