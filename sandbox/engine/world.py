@@ -225,9 +225,16 @@ class World:
         self._slot_car = np.concatenate((self._slot_car, np.full(new - old, -1, dtype=np.int64)))
         self._slot_bid = np.concatenate((self._slot_bid, np.zeros(new - old, dtype=np.uintp)))
         self._free.extend(range(new - 1, old - 1, -1))  # lowest slot first
-        if 10 * new > self._hash_count:
-            # The hash's cell count follows the slots (O(n) once per doubling: amortised O(1)).
-            self._hash_count = 10 * new
+        self._follow_hash()
+
+    def _follow_hash(self) -> None:
+        """The hash's cell count follows the cars on the road, about 10 cells a car as at construction
+        (rebuilt at a slot doubling, and when the cars reach twice the count's: O(n) once per doubling,
+        amortised O(1)). A count that followed the slots (twice the cars after a doubling) made pymunk's
+        step about 25 % slower at 10,000 cars."""
+        cars = self._entered - self._left + 1
+        if 10 * cars > self._hash_count:
+            self._hash_count = 10 * cars
             self.space.use_spatial_hash(self._cell, self._hash_count)
 
     def enter(self, x_m: float, y_m: float, vx_mps: float, vy_mps: float, *, width_m: float | None = None,
@@ -277,6 +284,8 @@ class World:
         self._append_row(slot, car_id)
         self._entered += 1
         self._stale = True
+        if 5 * (self._entered - self._left) > self._hash_count:
+            self._follow_hash()
         return car_id
 
     def _append_row(self, slot: int, car_id: int) -> None:
