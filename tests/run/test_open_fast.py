@@ -16,6 +16,7 @@ from sandbox.io.scenario import parse_scenario
 from sandbox.model.analysis import components as comp_mod
 from sandbox.model.analysis.components import ComponentAnalysis
 from sandbox.model.detectors import Detectors, LoopSpec, SectionSpec
+from sandbox.model.graphs import NodeLayout, make_graph
 from sandbox.run.assembly import observers_for
 from sandbox.run.tick import Pipeline
 
@@ -72,15 +73,16 @@ def _replay(calls, incremental: bool):
     ca = ComponentAnalysis(k=0.36, b=1.2, W=1.0, dt_s=0.05)
     taken = [0]
     if not incremental:
-        ca._incremental = lambda *a: None
+        ca._incremental = ca._refleet = lambda *a: None
     else:
-        inner = ca._incremental
+        for name in ("_incremental", "_refleet"):
+            inner = getattr(ca, name)
 
-        def counted(*a):
-            r = inner(*a)
-            taken[0] += r is not None
-            return r
-        ca._incremental = counted
+            def counted(*a, inner=inner):
+                r = inner(*a)
+                taken[0] += r is not None
+                return r
+            setattr(ca, name, counted)
     out = [ca.update(*c) for c in calls]
     return ca, out, taken[0]
 
@@ -99,7 +101,8 @@ def test_the_incremental_component_update_gives_the_full_passes_figures(updates,
         return real_label(*a)
     monkeypatch.setattr(comp_mod, "_label", label)
     inc_ca, inc, taken = _replay(calls, incremental=True)
-    assert taken > 20 and labelled[0] <= len(calls) - 20  # the fast path ran, and often kept the labels
+    # the fast paths ran (an unchanged fleet's, and the fleet change's) and mostly kept the partition
+    assert taken > 100 and labelled[0] <= len(calls) // 3
     for a, b in zip(full, inc):
         assert np.array_equal(a.labels, b.labels) and np.array_equal(a.keys, b.keys)
         assert np.array_equal(a.new, b.new) and np.array_equal(a.head, b.head) and np.array_equal(a.mask, b.mask)
@@ -107,6 +110,38 @@ def test_the_incremental_component_update_gives_the_full_passes_figures(updates,
         assert [v.as_dict() for v in a.verdicts] == [v.as_dict() for v in b.verdicts]
     counts = lambda c: (c.analyses, c.full, c.reused, c.cache_hits, c.updates)  # noqa: E731
     assert counts(full_ca) == counts(inc_ca) and inc_ca.cache_hits > 0 and inc_ca.reused > 0
+
+
+def _eq_graph(edges, layout):
+    """Edges (source row or 'v' for the target's virtual leader, target row), weights W / in-degree."""
+    src = np.array([layout.virtual_leader(t) if s == "v" else s for s, t in edges])
+    tgt = np.array([t for _, t in edges])
+    w = 1.0 / np.bincount(tgt)[tgt]
+    return make_graph(src, tgt, w, layout.size, canonical=False, equal_split=True)
+
+
+def test_splits_merges_and_entries_follow_the_partition_or_fall_back():
+    """Constructed switches: a bridge removed (a split: no path left, the components are found again), an
+    edge removed with a detour left (the partition kept), two platoons joined, cars entering behind one
+    platoon and alone; each update against a fresh full pass."""
+    lay5, lay7 = NodeLayout(5, 0, 5), NodeLayout(7, 0, 7)
+    ids5, ids7 = np.arange(10, 15), np.arange(10, 17)
+    steps = [  # (layout, ids, levels, edges)
+        (lay5, ids5, [1, 1, 2, 2, 3], [("v", 0), ("v", 1), (0, 2), (1, 2), (0, 3), (1, 3), (2, 4), (3, 4)]),
+        (lay5, ids5, [1, 1, 2, 2, 3], [("v", 0), ("v", 1), (0, 2), (1, 2), (0, 3), (2, 4), (3, 4)]),  # detour
+        (lay5, ids5, [1, 1, 2, 2, 3], [("v", 0), ("v", 1), (0, 2), (0, 3), (2, 4), (3, 4)]),  # split: 1 alone
+        (lay5, ids5, [1, 1, 2, 2, 3], [("v", 0), ("v", 1), (0, 2), (1, 3), (0, 3), (2, 4), (3, 4)]),  # merge
+        (lay7, ids7, [1, 1, 2, 2, 3, 4, 1], [("v", 0), ("v", 1), (0, 2), (1, 3), (0, 3), (2, 4), (3, 4), (4, 5),
+                                             ("v", 6)]),  # car 15 behind car 14, car 16 alone
+    ]
+    inc = ComponentAnalysis(k=0.36, b=1.2, W=1.0, dt_s=0.05)
+    for lay, ids, lv, edges in steps:
+        g = _eq_graph(edges, lay)
+        a = inc.update(g, lay, ids, np.array(lv), 20.0)
+        b = ComponentAnalysis(k=0.36, b=1.2, W=1.0, dt_s=0.05).update(g, lay, ids, np.array(lv), 20.0)
+        assert np.array_equal(a.labels, b.labels) and np.array_equal(a.keys, b.keys)
+        assert [v.as_dict() for v in a.verdicts] == [v.as_dict() for v in b.verdicts]
+    assert a.labels.tolist() == [0, 0, 0, 0, 0, 0, 1] and inc.updates == 5
 
 
 def test_the_detectors_fast_paths_give_the_plain_figures(updates, monkeypatch):

@@ -158,12 +158,106 @@ class _Rows(NamedTuple):
 
     c: np.ndarray
     """Its part of its component's key: its own hash plus its in-edges' (uint64, summed modulo 2^64)."""
+    hes: np.ndarray
+    """Its in-edges' part of ``c`` (their hashes as id pairs with their weights, summed modulo 2^64)."""
+    sig: np.ndarray
+    """A 40-bit hash sum of its in-edges' sources by id (a virtual leader and another source by kind), exact in
+    float64: equal from one update to the next when its in-edges are (a 2^-40 coincidence aside)."""
     deg: np.ndarray
     """Its in-degree."""
     abnormal: np.ndarray
     """An in-weight not W, an influence from other than the level directly above, another source or no in-edge."""
     head: np.ndarray
     """Its in-edge comes from its virtual leader."""
+
+
+def _sig_of(src, tgt, ids, n, vl0) -> np.ndarray:
+    """Per target row, the sum of 40-bit hashes of its in-edges' sources (a car by its id, every virtual
+    leader by one tag, another source by its kind), exact in float64 for up to 8,192 in-edges
+    (:attr:`_Rows.sig`)."""
+    val = (_mix(_u64(ids) ^ _M3) >> np.uint64(24)).astype(np.float64)[np.minimum(src, n - 1)]
+    other = np.flatnonzero(src >= n)
+    if other.size:
+        so = src[other]
+        tag = np.where(so >= vl0, -(1 << 40), -1 - (so - n))
+        val[other] = (_mix(_u64(tag) ^ _M3) >> np.uint64(24)).astype(np.float64)
+    return np.bincount(tgt, weights=val, minlength=n)[:n]
+
+
+def _follow_partition(src, tgt, n: int, plabels: np.ndarray, pcount: int, removed: set, added: set,
+                      depth: int = 2):
+    """``(labels, count)`` of the graph ``src -> tgt`` from the last partition ``plabels`` (-1: a row that
+    entered since, after every old row) when its car-to-car edges differ by ``removed`` and ``added``
+    (row pairs); None when that cannot be shown cheaply (then the caller finds the components).
+
+    An added edge joins its ends' components (two old ones: None); a removed edge leaves the partition
+    as it was when its ends are still connected: a path of at most ``2 depth`` edges of ``src -> tgt``
+    between them, found by a search from both ends, ``depth`` steps each, one pass over the edges a
+    step for all removed edges at once. The numbering is scipy's: in the order of each component's lowest
+    row: the old components keep theirs, a component of new rows only follows by its lowest row, and
+    :meth:`ComponentAnalysis._moved_partition` numbers them again after an exit)."""
+    parent: dict = {}
+
+    def find(k):
+        while parent.get(k, k) != k:
+            k = parent[k]
+        return k
+
+    def key(r):
+        lab = int(plabels[r])
+        return ("L", lab) if lab >= 0 else ("N", r)
+
+    for s_, t_ in added:
+        a, b = find(key(s_)), find(key(t_))
+        if a != b:
+            if a[0] == "L" and b[0] == "L":
+                return None  # two old components merge
+            if a[0] == "L":
+                a, b = b, a
+            parent[a] = b  # a new row's set joins the other (an old component's label wins)
+    if removed:
+        pairs = [(s_, t_) for s_, t_ in removed]
+        sides = [[{t_}, {s_}] for s_, t_ in pairs]
+        front = [[{t_}, {s_}] for s_, t_ in pairs]
+        for _ in range(depth):
+            nodes = set().union(*(f for fs in front for f in fs))
+            q = np.zeros(n, dtype=bool)
+            q[list(nodes)] = True
+            e_in = np.flatnonzero(q[tgt] & (src < n))
+            e_out = np.flatnonzero(q[np.minimum(src, n - 1)] & (src < n))
+            nb: dict = {}
+            for a, b in zip(src[e_in].tolist(), tgt[e_in].tolist()):
+                nb.setdefault(b, []).append(a)
+            for a, b in zip(src[e_out].tolist(), tgt[e_out].tolist()):
+                nb.setdefault(a, []).append(b)
+            for k, fs in enumerate(front):
+                if sides[k] is None:
+                    continue
+                for side in (0, 1):
+                    grown = {v for u in fs[side] for v in nb.get(u, ())} - sides[k][side]
+                    sides[k][side] |= grown
+                    fs[side] = grown
+                if sides[k][0] & sides[k][1]:
+                    sides[k] = None  # its ends are still connected
+            if all(sd is None for sd in sides):
+                break
+        if any(sd is not None for sd in sides):
+            return None
+    labels = plabels.copy()
+    fresh = np.flatnonzero(labels < 0)
+    count = pcount
+    if fresh.size:
+        named: dict = {}
+        for r in fresh.tolist():  # ascending: a new component's label in the order of its lowest row
+            root = find(("N", r))
+            if root[0] == "L":
+                labels[r] = root[1]
+            else:
+                if root not in named:
+                    named[root] = count
+                    count += 1
+                labels[r] = named[root]
+    return labels, count
 
 
 def _label(src: np.ndarray, tgt: np.ndarray, n: int) -> tuple[np.ndarray, int]:
@@ -250,12 +344,15 @@ class ComponentAnalysis:
             return Components(z, self._prev_keys, [], z, self._prev_margin, self._prev_mask, z.astype(bool))
         inc = self._incremental(gy, layout, ids, levels, g_yv)
         if inc is None:
+            inc = self._refleet(gy, layout, ids, levels, g_yv)
+        if inc is None:
             rows = self._row_terms(src, tgt, gy.w, ids, levels, g_yv, n, layout)
             labels, count = _label(src, tgt, n)
         else:
             rows, labels, count = inc
-        self._state = (src.copy(), tgt.copy(), gy.equal_split, layout, ids.copy(), levels.copy(), g_yv.copy(),
-                       None if gy.tsum is None else gy.tsum[:n].copy(), rows, labels, count)
+        # (a graph's arrays are never written after it is made: kept, not copied)
+        self._state = (src, tgt, gy.equal_split, layout, ids.copy(), levels.copy(), g_yv.copy(),
+                       None if gy.tsum is None else gy.tsum[:n], rows, labels, count)
         keys = _mix(_group_sums(labels, rows.c, count) ^ _mix(
             np.bincount(labels, minlength=count).astype(np.uint64) * np.uint64(1 << 32)
             + np.bincount(labels, weights=rows.deg, minlength=count).astype(np.uint64)))
@@ -330,38 +427,138 @@ class ComponentAnalysis:
         pc, nc = ps < n, s_new < n
         old = set(zip(ps[pc].tolist(), pt[pc].tolist()))
         new = set(zip(s_new[nc].tolist(), t_new[nc].tolist()))
-        if old - new or any(plabels[s] != plabels[t] for s, t in new - old):
-            labels, count = _label(gy.src, gy.tgt, n)
-        else:
-            labels, count = plabels, pcount
-        return rows, labels, count
+        got = _follow_partition(gy.src, gy.tgt, n, plabels, pcount, old - new, new - old)
+        return rows, *(got if got is not None else _label(gy.src, gy.tgt, n))
 
     def _row_terms(self, src, tgt, w, ids, levels, g_yv, n, layout, rows=None) -> _Rows:
         """Per car row (of ``rows``, default every row), from its in-edges among ``src -> tgt``: its part of
         its component's key (its id, level and g_y and its in-edges as id pairs with their weights, summed
-        modulo 2^64), its in-degree, and what the normal-case verdict needs (abnormal: an in-weight not W,
-        an influence from other than the level directly above, another source or no in-edge; head)."""
-        W = self.W
+        modulo 2^64), its in-edges' signature, its in-degree, and what the normal-case verdict needs
+        (:meth:`_flags_of`)."""
         sel = slice(None) if rows is None else rows
-        hc = _mix(_u64(ids[sel]) * _M2 + _u64(levels[sel]) * _M3
-                  + (np.ascontiguousarray(g_yv[sel]).view(np.uint64) ^ _M1))
         vl0 = layout.virtual_leaders.start
         car_e = src < n
-        vl_e = (src >= vl0) & (src < layout.size)
-        other_e = ~car_e & ~vl_e
         sc = np.minimum(src, n - 1)
         s_id = np.where(car_e, ids[sc], -1 - (src - n))  # a source that is no car: its kind
         s_id = np.where(src >= vl0, -(1 << 40), s_id)  # every virtual leader is its head's own: one tag
         he = _mix(_mix(_u64(s_id) * _M3 + _u64(ids[tgt])) ^ np.asarray(w, dtype=float).view(np.uint64))
-        c = hc + _group_sums(tgt, he, n)[:n][sel]
+        hes = _group_sums(tgt, he, n)[:n][sel]
+        deg, abnormal, head = self._flags_of(src, tgt, w, levels, n, layout)
+        return _Rows(self._own(ids[sel], levels[sel], g_yv[sel]) + hes, hes,
+                     _sig_of(src, tgt, ids, n, vl0)[sel], deg[sel], abnormal[sel], head[sel])
+
+    @staticmethod
+    def _own(ids, levels, g_yv) -> np.ndarray:
+        """Each car's own hash: its id, level and g_y."""
+        return _mix(_u64(ids) * _M2 + _u64(levels) * _M3 + (np.ascontiguousarray(g_yv).view(np.uint64) ^ _M1))
+
+    def _flags_of(self, src, tgt, w, levels, n, layout) -> tuple:
+        """Per car row ``(in-degree, abnormal, head)``: abnormal when an in-weight is not W, an influence
+        comes from other than the level directly above (a head's from other than its virtual leader), from
+        another source, or there is no in-edge."""
+        W = self.W
+        vl0 = layout.virtual_leaders.start
+        car_e = src < n
+        vl_e = (src >= vl0) & (src < layout.size)
+        other_e = ~car_e & ~vl_e
         deg = np.bincount(tgt, minlength=n)[:n]
         wi = np.bincount(tgt, weights=w, minlength=n)[:n]
         lt = levels[tgt]
-        viol = np.where(car_e, levels[sc] != lt - 1, np.where(vl_e, lt != 1, True))
+        viol = np.where(car_e, levels[np.minimum(src, n - 1)] != lt - 1, np.where(vl_e, lt != 1, True))
         abnormal = ((np.abs(wi - W) > _W_TOL * max(W, 1.0)) | (np.bincount(tgt[viol], minlength=n)[:n] > 0)
                     | (np.bincount(tgt[other_e], minlength=n)[:n] > 0) | (deg == 0))
-        head = np.bincount(tgt[vl_e], minlength=n)[:n] > 0
-        return _Rows(c, deg[sel], abnormal[sel], head[sel])
+        return deg, abnormal, np.bincount(tgt[vl_e], minlength=n)[:n] > 0
+
+    def _refleet(self, gy: Graph, layout: NodeLayout, ids, levels, g_yv):
+        """``(rows, labels, count)`` after a fleet change (an entry or an exit: the rows moved), from the last
+        update's rows paired by id (ascending on both sides; None: take the full pass). A car whose in-edges'
+        signature (:attr:`_Rows.sig`) is unchanged keeps its in-edges' hashes, in-degree and flags (its
+        sources are the same cars: with their levels unchanged, so are its flags; otherwise the flags of
+        every row are recomputed); its own hash is recomputed (its level may have changed). The components
+        are found again."""
+        last = self._state
+        if last is None:
+            return None
+        _, _, p_equal, play, pids, plev, _, _, prows, _, _ = last
+        n = layout.n_cars
+        if not (gy.equal_split and p_equal) or pids.shape[0] == 0 or n < 2 or pids.shape[0] < 2:
+            return None
+        if not (bool(np.all(ids[1:] > ids[:-1])) and bool(np.all(pids[1:] > pids[:-1]))):
+            return None
+        src, tgt, w = gy.src, gy.tgt, gy.w
+        pos = np.minimum(np.searchsorted(pids, ids), pids.shape[0] - 1)
+        matched = pids[pos] == ids
+        sig = _sig_of(src, tgt, ids, n, layout.virtual_leaders.start)
+        changed = np.flatnonzero(~(matched & (sig == prows.sig[pos])))
+        if changed.size > INCREMENTAL_ROWS:
+            return None
+        hes, deg = prows.hes[pos], prows.deg[pos]
+        abnormal, head = prows.abnormal[pos], prows.head[pos]
+        if changed.size:
+            mark = np.zeros(n, dtype=bool)
+            mark[changed] = True
+            e = np.flatnonzero(mark[tgt])
+            terms = self._row_terms(src[e], tgt[e], w[e], ids, levels, g_yv, n, layout, changed)
+            hes[changed], deg[changed] = terms.hes, terms.deg
+            abnormal[changed], head[changed] = terms.abnormal, terms.head
+        if not np.array_equal(levels[matched], plev[pos[matched]]):  # levels moved: every row's flags again
+            deg, abnormal, head = self._flags_of(src, tgt, w, levels, n, layout)
+        got = self._moved_partition(gy, n, last, pos, matched, changed)
+        labels, count = got if got is not None else _label(src, tgt, n)
+        return _Rows(self._own(ids, levels, g_yv) + hes, hes, sig, deg, abnormal, head), labels, count
+
+    @staticmethod
+    def _moved_partition(gy: Graph, n: int, last: tuple, pos: np.ndarray, matched: np.ndarray,
+                         changed: np.ndarray):
+        """The partition after a fleet change from the last one's (None: find the components): the car-to-car
+        edges into the changed rows, old against new, paired by id; every car that left counts as removed
+        with its edges, so its remaining neighbours in its old component must still be connected
+        (:func:`_follow_partition`); then scipy's numbering again (by each component's lowest row)."""
+        psrc, ptgt, *_, plabels, pcount = last
+        pm = plabels.shape[0]
+        row_of = np.full(pm, -1, dtype=np.int64)  # last update's row -> this one's (-1: the car left)
+        row_of[pos[matched]] = np.flatnonzero(matched)
+        lab = np.full(n, -1, dtype=np.int64)
+        lab[matched] = plabels[pos[matched]]
+        src, tgt = gy.src, gy.tgt
+        mark = np.zeros(n, dtype=bool)
+        mark[changed] = True
+        e = np.flatnonzero(mark[tgt])
+        s_new, t_new = src[e], tgt[e]
+        nc = s_new < n
+        new = set(zip(s_new[nc].tolist(), t_new[nc].tolist()))
+        kept = changed[matched[changed]]
+        markp = np.zeros(pm, dtype=bool)
+        markp[pos[kept]] = True
+        pe = np.flatnonzero(markp[ptgt] & (psrc < pm))
+        ps, pt = row_of[psrc[pe]], row_of[ptgt[pe]]
+        ok = ps >= 0  # (an edge from a car that left: its neighbours below)
+        old = set(zip(ps[ok].tolist(), pt[ok].tolist()))
+        removed = old - new
+        gone = row_of < 0
+        if gone.any():
+            car_pe = psrc < pm
+            ee = np.flatnonzero(car_pe & (gone[np.minimum(psrc, pm - 1)] | gone[ptgt]))
+            ends = np.concatenate((row_of[psrc[ee]], row_of[ptgt[ee]]))
+            ends = np.unique(ends[ends >= 0])
+            prev: dict = {}
+            for r, la in zip(ends.tolist(), lab[ends].tolist()):
+                if la in prev:  # must still be connected to the one before it in its component (rows ascending:
+                    removed.add((prev[la], r))  # mostly a neighbour across the road, a short path away)
+                prev[la] = r
+        got = _follow_partition(src, tgt, n, lab, pcount, removed, new - old)
+        if got is None:
+            return None
+        labels, count = got
+        if count == 1:
+            return labels, 1
+        low = np.full(count, n, dtype=np.int64)
+        low[labels[::-1]] = np.arange(n - 1, -1, -1)  # (the last write wins: each label's lowest row)
+        present = np.flatnonzero(low < n)
+        order = present[np.argsort(low[present], kind="stable")]
+        remap = np.empty(count, dtype=np.int64)
+        remap[order] = np.arange(order.shape[0])
+        return remap[labels], int(order.shape[0])
 
     def _analyse_many(self, labs, labels, count, terms: _Rows, ids, levels, g_yv, gy, layout) -> list:
         """The verdicts of components ``labs``: the normal case from per-component sums of the cars' flags
@@ -370,7 +567,10 @@ class ComponentAnalysis:
         labs_a = np.asarray(labs, dtype=np.int64)
         per = lambda x: np.bincount(labels, weights=x, minlength=count)  # noqa: E731
         size = np.bincount(labels, minlength=count)
-        n_abn, n_head = per(terms.abnormal)[labs_a], per(terms.head)[labs_a]
+        if count == 1:
+            n_abn, n_head = np.array([terms.abnormal.sum()]), np.array([terms.head.sum()])
+        else:
+            n_abn, n_head = per(terms.abnormal)[labs_a], per(terms.head)[labs_a]
         if count == 1:
             top, first = np.array([levels.max()]), np.array([ids.min()])
         else:
