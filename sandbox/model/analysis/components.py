@@ -175,7 +175,11 @@ def _sig_of(src, tgt, ids, n, vl0) -> np.ndarray:
     """Per target row, the sum of 40-bit hashes of its in-edges' sources (a car by its id, every virtual
     leader by one tag, another source by its kind), exact in float64 for up to 8,192 in-edges
     (:attr:`_Rows.sig`)."""
-    val = (_mix(_u64(ids) ^ _M3) >> np.uint64(24)).astype(np.float64)[np.minimum(src, n - 1)]
+    sc = np.minimum(src, n - 1)
+    if src.shape[0] < n:  # a few rows' in-edges: hash their sources only
+        val = (_mix(_u64(ids[sc]) ^ _M3) >> np.uint64(24)).astype(np.float64)
+    else:
+        val = (_mix(_u64(ids) ^ _M3) >> np.uint64(24)).astype(np.float64)[sc]
     other = np.flatnonzero(src >= n)
     if other.size:
         so = src[other]
@@ -353,9 +357,13 @@ class ComponentAnalysis:
         # (a graph's arrays are never written after it is made: kept, not copied)
         self._state = (src, tgt, gy.equal_split, layout, ids.copy(), levels.copy(), g_yv.copy(),
                        None if gy.tsum is None else gy.tsum[:n], rows, labels, count)
-        keys = _mix(_group_sums(labels, rows.c, count) ^ _mix(
-            np.bincount(labels, minlength=count).astype(np.uint64) * np.uint64(1 << 32)
-            + np.bincount(labels, weights=rows.deg, minlength=count).astype(np.uint64)))
+        if count == 1:  # (sums modulo 2^64, as the grouped ones)
+            sums, sizes, edges = rows.c.sum(keepdims=True), np.array([n]), rows.deg.sum(keepdims=True)
+        else:
+            sums = _group_sums(labels, rows.c, count)
+            sizes = np.bincount(labels, minlength=count)
+            edges = np.bincount(labels, weights=rows.deg, minlength=count)
+        keys = _mix(sums ^ _mix(sizes.astype(np.uint64) * np.uint64(1 << 32) + edges.astype(np.uint64)))
         order = np.argsort(keys, kind="stable")
         sk = keys[order]
         prev = self._prev_keys
