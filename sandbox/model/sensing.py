@@ -115,6 +115,10 @@ class SensingCache:
         self._sensed = None
         self._margin = None
         self._mx0 = self._my0 = self._walls = None
+        # A change is a failed reuse for the back-off too: else, on a run of ticks with a change, the margins
+        # (the costliest part of a full computation) were computed on every one of them and never used.
+        self._backoff = min(64, 2 * self._backoff + 1)
+        self._skip = self._backoff
         if self.levels is not None and self.levels.shape[0] == ch.old_rows.shape[0] + ch.left:
             self.levels = ch.remap(self.levels, 0)
         else:
