@@ -171,10 +171,10 @@ class _Rows(NamedTuple):
     """Its in-edge comes from its virtual leader."""
 
 
-def _sig_of(src, tgt, ids, n, vl0) -> np.ndarray:
+def _sig_of(src, tgt, ids, n, vl0, m=None) -> np.ndarray:
     """Per target row, the sum of 40-bit hashes of its in-edges' sources (a car by its id, every virtual
     leader by one tag, another source by its kind), exact in float64 for up to 8,192 in-edges
-    (:attr:`_Rows.sig`)."""
+    (:attr:`_Rows.sig`); ``tgt`` may be any bins, ``m`` of them (default ``n``)."""
     sc = np.minimum(src, n - 1)
     if src.shape[0] < n:  # a few rows' in-edges: hash their sources only
         val = (_mix(_u64(ids[sc]) ^ _M3) >> np.uint64(24)).astype(np.float64)
@@ -185,7 +185,8 @@ def _sig_of(src, tgt, ids, n, vl0) -> np.ndarray:
         so = src[other]
         tag = np.where(so >= vl0, -(1 << 40), -1 - (so - n))
         val[other] = (_mix(_u64(tag) ^ _M3) >> np.uint64(24)).astype(np.float64)
-    return np.bincount(tgt, weights=val, minlength=n)[:n]
+    m = n if m is None else m
+    return np.bincount(tgt, weights=val, minlength=m)[:m]
 
 
 def _follow_partition(src, tgt, n: int, plabels: np.ndarray, pcount: int, removed: set, added: set,
@@ -450,32 +451,39 @@ class ComponentAnalysis:
         s_id = np.where(car_e, ids[sc], -1 - (src - n))  # a source that is no car: its kind
         s_id = np.where(src >= vl0, -(1 << 40), s_id)  # every virtual leader is its head's own: one tag
         he = _mix(_mix(_u64(s_id) * _M3 + _u64(ids[tgt])) ^ np.asarray(w, dtype=float).view(np.uint64))
-        hes = _group_sums(tgt, he, n)[:n][sel]
-        deg, abnormal, head = self._flags_of(src, tgt, w, levels, n, layout)
-        return _Rows(self._own(ids[sel], levels[sel], g_yv[sel]) + hes, hes,
-                     _sig_of(src, tgt, ids, n, vl0)[sel], deg[sel], abnormal[sel], head[sel])
+        if rows is None:
+            loc, m = tgt, n
+        else:  # the rows' own positions (``rows`` ascending, every edge into one of them): bins of len(rows)
+            loc, m = np.searchsorted(rows, tgt), rows.shape[0]
+        hes = _group_sums(loc, he, m)[:m]
+        deg, abnormal, head = self._flags_of(src, tgt, w, levels, n, layout, loc, m)
+        return _Rows(self._own(ids[sel], levels[sel], g_yv[sel]) + hes, hes, _sig_of(src, loc, ids, n, vl0, m),
+                     deg, abnormal, head)
 
     @staticmethod
     def _own(ids, levels, g_yv) -> np.ndarray:
         """Each car's own hash: its id, level and g_y."""
         return _mix(_u64(ids) * _M2 + _u64(levels) * _M3 + (np.ascontiguousarray(g_yv).view(np.uint64) ^ _M1))
 
-    def _flags_of(self, src, tgt, w, levels, n, layout) -> tuple:
+    def _flags_of(self, src, tgt, w, levels, n, layout, loc=None, m=None) -> tuple:
         """Per car row ``(in-degree, abnormal, head)``: abnormal when an in-weight is not W, an influence
         comes from other than the level directly above (a head's from other than its virtual leader), from
-        another source, or there is no in-edge."""
+        another source, or there is no in-edge. ``loc``/``m``: each edge's bin and the bins (default: the
+        target rows, ``n``)."""
+        if loc is None:
+            loc, m = tgt, n
         W = self.W
         vl0 = layout.virtual_leaders.start
         car_e = src < n
         vl_e = (src >= vl0) & (src < layout.size)
         other_e = ~car_e & ~vl_e
-        deg = np.bincount(tgt, minlength=n)[:n]
-        wi = np.bincount(tgt, weights=w, minlength=n)[:n]
+        deg = np.bincount(loc, minlength=m)[:m]
+        wi = np.bincount(loc, weights=w, minlength=m)[:m]
         lt = levels[tgt]
         viol = np.where(car_e, levels[np.minimum(src, n - 1)] != lt - 1, np.where(vl_e, lt != 1, True))
-        abnormal = ((np.abs(wi - W) > _W_TOL * max(W, 1.0)) | (np.bincount(tgt[viol], minlength=n)[:n] > 0)
-                    | (np.bincount(tgt[other_e], minlength=n)[:n] > 0) | (deg == 0))
-        return deg, abnormal, np.bincount(tgt[vl_e], minlength=n)[:n] > 0
+        abnormal = ((np.abs(wi - W) > _W_TOL * max(W, 1.0)) | (np.bincount(loc[viol], minlength=m)[:m] > 0)
+                    | (np.bincount(loc[other_e], minlength=m)[:m] > 0) | (deg == 0))
+        return deg, abnormal, np.bincount(loc[vl_e], minlength=m)[:m] > 0
 
     def _refleet(self, gy: Graph, layout: NodeLayout, ids, levels, g_yv):
         """``(rows, labels, count)`` after a fleet change (an entry or an exit: the rows moved), from the last
