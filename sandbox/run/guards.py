@@ -54,7 +54,7 @@ from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
 
 __all__ = ["ContactGuard", "GapTracker", "InterruptGuard", "OFF_ROAD_TOL_M", "RingGapTracker", "box_gaps",
-           "min_box_gap"]
+           "common_size", "min_box_gap"]
 
 #: How far a car body may be past a wall face before it counts as off the road [m].
 #: pymunk's contact solver keeps a pressed car within its collision slop (0.1 m).
@@ -79,7 +79,7 @@ def _pair(size, a, b):
     return size if np.ndim(size) == 0 else (size[a] + size[b]) / 2
 
 
-def _one_size(widths: np.ndarray, lengths: np.ndarray):
+def common_size(widths: np.ndarray, lengths: np.ndarray):
     """Per-car sizes, or one size when every car has the same (the same figures: a pair's mean of two equal
     sizes is that size; the cheaper common-size tests then apply)."""
     w, ln = np.asarray(widths, dtype=float), np.asarray(lengths, dtype=float)
@@ -315,7 +315,7 @@ class ContactGuard:
         world = view.world
         if world is not None and getattr(world, "car_widths_m", None) is not None:
             # Vehicle classes: each body its own size (gaps per pair, wall gaps per car).
-            self.width_m, self.length_m = _one_size(world.car_widths_m, world.car_lengths_m)
+            self.width_m, self.length_m = common_size(world.car_widths_m, world.car_lengths_m)
             self._gaps = self._tracker(self.width_m, self.length_m)
         if world is not None:
             self._arbiters = ArbiterReader(world)
@@ -340,7 +340,7 @@ class ContactGuard:
         world = view.world
         widths = getattr(world, "car_widths_m", None) if world is not None else None
         if widths is not None and len(widths):
-            self.width_m, self.length_m = _one_size(world.car_widths_m, world.car_lengths_m)
+            self.width_m, self.length_m = common_size(world.car_widths_m, world.car_lengths_m)
         else:  # an empty road (or one size for all): the car spec's body
             self.width_m, self.length_m = self._car_size
         if type(self._gaps) is GapTracker:  # the pair list follows the ids (no lower bound carried across)

@@ -38,6 +38,7 @@ import numpy as np
 
 from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min
 from sandbox.model.verlet import VerletPairs
+from sandbox.run.guards import common_size
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
 
@@ -102,7 +103,7 @@ class NearMissMonitor:
         self._ids = np.asarray(view.ids)
         world = view.world
         if world is not None and getattr(world, "car_widths_m", None) is not None:
-            self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m  # vehicle classes
+            self.width_m, self.length_m = common_size(world.car_widths_m, world.car_lengths_m)  # vehicle classes
         self.diagonal_m = math.hypot(float(np.max(self.width_m)), float(np.max(self.length_m)))
         self.radius_m = max(self.radius_m, self.diagonal_m)
 
@@ -129,7 +130,7 @@ class NearMissMonitor:
         world = view.world
         widths = getattr(world, "car_widths_m", None) if world is not None else None
         if widths is not None and len(widths):
-            self.width_m, self.length_m = world.car_widths_m, world.car_lengths_m
+            self.width_m, self.length_m = common_size(world.car_widths_m, world.car_lengths_m)
         elif widths is not None:  # an empty road: a size for no car (keep the largest, a scalar)
             self.width_m, self.length_m = float(np.max(self.width_m)), float(np.max(self.length_m))
         if self._pairs.ids is None:  # never told the rows' ids: the list cannot be renumbered
