@@ -52,6 +52,9 @@ _W_TOL = 1e-9
 _M1 = np.uint64(0x9E3779B97F4A7C15)
 _M2 = np.uint64(0xBF58476D1CE4E5B9)
 _M3 = np.uint64(0x94D049BB133111EB)
+_LO32 = np.uint64(0xFFFFFFFF)
+#: Changed rows above which an update on an unchanged fleet takes the full path.
+INCREMENTAL_ROWS = 512
 #: The check names a component's verdict can fail (the summary's ``assumptions_failed`` keys).
 CHECKS = ("y.path_to_head", "y.equal_in_weight", "y.one_level", "y.other_sources", "y.stability",
           "y.discrete_stability")
@@ -70,10 +73,15 @@ def _u64(a) -> np.ndarray:
 
 
 def _group_sums(labels: np.ndarray, h: np.ndarray, count: int) -> np.ndarray:
-    """Per label, the sum of the uint64 hashes ``h`` modulo 2^64."""
-    out = np.zeros(count, dtype=np.uint64)
-    np.add.at(out, labels, h)
-    return out
+    """Per label, the sum of the uint64 hashes ``h`` modulo 2^64: two float bincounts of the 32-bit halves
+    (each half sum is exact in float64 for up to 2^21 terms per label), combined modulo 2^64."""
+    if h.shape[0] >= 1 << 21:
+        out = np.zeros(count, dtype=np.uint64)
+        np.add.at(out, labels, h)
+        return out
+    lo = np.bincount(labels, weights=(h & _LO32).astype(np.float64), minlength=count)
+    hi = np.bincount(labels, weights=(h >> np.uint64(32)).astype(np.float64), minlength=count)
+    return lo.astype(np.uint64) + (hi.astype(np.uint64) << np.uint64(32))
 
 
 class ComponentVerdict(NamedTuple):
@@ -145,15 +153,126 @@ class Components(NamedTuple):
         return [self.verdicts[lab] for lab in labs.tolist()]
 
 
-class _Flags(NamedTuple):
-    """Per car row, what its in-edges say (one bincount each over the edges)."""
+class _Rows(NamedTuple):
+    """Per car row, what the keys and the normal-case verdict need (kept from one update to the next)."""
 
-    wi: np.ndarray
-    off: np.ndarray
-    bad: np.ndarray
-    other: np.ndarray
-    none: np.ndarray
+    c: np.ndarray
+    """Its part of its component's key: its own hash plus its in-edges' (uint64, summed modulo 2^64)."""
+    hes: np.ndarray
+    """Its in-edges' part of ``c`` (their hashes as id pairs with their weights, summed modulo 2^64)."""
+    sig: np.ndarray
+    """A 40-bit hash sum of its in-edges' sources by id (a virtual leader and another source by kind), exact in
+    float64: equal from one update to the next when its in-edges are (a 2^-40 coincidence aside)."""
+    deg: np.ndarray
+    """Its in-degree."""
+    abnormal: np.ndarray
+    """An in-weight not W, an influence from other than the level directly above, another source or no in-edge."""
     head: np.ndarray
+    """Its in-edge comes from its virtual leader."""
+
+
+def _sig_of(src, tgt, ids, n, vl0, m=None) -> np.ndarray:
+    """Per target row, the sum of 40-bit hashes of its in-edges' sources (a car by its id, every virtual
+    leader by one tag, another source by its kind), exact in float64 for up to 8,192 in-edges
+    (:attr:`_Rows.sig`); ``tgt`` may be any bins, ``m`` of them (default ``n``)."""
+    sc = np.minimum(src, n - 1)
+    if src.shape[0] < n:  # a few rows' in-edges: hash their sources only
+        val = (_mix(_u64(ids[sc]) ^ _M3) >> np.uint64(24)).astype(np.float64)
+    else:
+        val = (_mix(_u64(ids) ^ _M3) >> np.uint64(24)).astype(np.float64)[sc]
+    other = np.flatnonzero(src >= n)
+    if other.size:
+        so = src[other]
+        tag = np.where(so >= vl0, -(1 << 40), -1 - (so - n))
+        val[other] = (_mix(_u64(tag) ^ _M3) >> np.uint64(24)).astype(np.float64)
+    m = n if m is None else m
+    return np.bincount(tgt, weights=val, minlength=m)[:m]
+
+
+def _follow_partition(src, tgt, n: int, plabels: np.ndarray, pcount: int, removed: set, added: set,
+                      depth: int = 2):
+    """``(labels, count)`` of the graph ``src -> tgt`` from the last partition ``plabels`` (-1: a row that
+    entered since, after every old row) when its car-to-car edges differ by ``removed`` and ``added``
+    (row pairs); None when that cannot be shown cheaply (then the caller finds the components).
+
+    An added edge joins its ends' components (two old ones: None); a removed edge leaves the partition
+    as it was when its ends are still connected: a path of at most ``2 depth`` edges of ``src -> tgt``
+    between them, found by a search from both ends, ``depth`` steps each, one pass over the edges a
+    step for all removed edges at once. The numbering is scipy's: in the order of each component's lowest
+    row: the old components keep theirs, a component of new rows only follows by its lowest row, and
+    :meth:`ComponentAnalysis._moved_partition` numbers them again after an exit)."""
+    parent: dict = {}
+
+    def find(k):
+        while parent.get(k, k) != k:
+            k = parent[k]
+        return k
+
+    def key(r):
+        lab = int(plabels[r])
+        return ("L", lab) if lab >= 0 else ("N", r)
+
+    for s_, t_ in added:
+        a, b = find(key(s_)), find(key(t_))
+        if a != b:
+            if a[0] == "L" and b[0] == "L":
+                return None  # two old components merge
+            if a[0] == "L":
+                a, b = b, a
+            parent[a] = b  # a new row's set joins the other (an old component's label wins)
+    if removed:
+        pairs = [(s_, t_) for s_, t_ in removed]
+        sides = [[{t_}, {s_}] for s_, t_ in pairs]
+        front = [[{t_}, {s_}] for s_, t_ in pairs]
+        for _ in range(depth):
+            nodes = set().union(*(f for fs in front for f in fs))
+            q = np.zeros(n, dtype=bool)
+            q[list(nodes)] = True
+            e_in = np.flatnonzero(q[tgt] & (src < n))
+            e_out = np.flatnonzero(q[np.minimum(src, n - 1)] & (src < n))
+            nb: dict = {}
+            for a, b in zip(src[e_in].tolist(), tgt[e_in].tolist()):
+                nb.setdefault(b, []).append(a)
+            for a, b in zip(src[e_out].tolist(), tgt[e_out].tolist()):
+                nb.setdefault(a, []).append(b)
+            for k, fs in enumerate(front):
+                if sides[k] is None:
+                    continue
+                for side in (0, 1):
+                    grown = {v for u in fs[side] for v in nb.get(u, ())} - sides[k][side]
+                    sides[k][side] |= grown
+                    fs[side] = grown
+                if sides[k][0] & sides[k][1]:
+                    sides[k] = None  # its ends are still connected
+            if all(sd is None for sd in sides):
+                break
+        if any(sd is not None for sd in sides):
+            return None
+    labels = plabels.copy()
+    fresh = np.flatnonzero(labels < 0)
+    count = pcount
+    if fresh.size:
+        named: dict = {}
+        for r in fresh.tolist():  # ascending: a new component's label in the order of its lowest row
+            root = find(("N", r))
+            if root[0] == "L":
+                labels[r] = root[1]
+            else:
+                if root not in named:
+                    named[root] = count
+                    count += 1
+                labels[r] = named[root]
+    return labels, count
+
+
+def _label(src: np.ndarray, tgt: np.ndarray, n: int) -> tuple[np.ndarray, int]:
+    """``(labels, count)``: the weakly connected components of the car-to-car edges (scipy's numbering: in
+    the order of each component's lowest row). The matrix's duplicates are not summed (connectivity only)."""
+    car_e = src < n
+    m = coo_matrix((np.ones(int(np.count_nonzero(car_e))), (src[car_e], tgt[car_e])), shape=(n, n))
+    m.has_canonical_format = True
+    count, labels = connected_components(m.tocsr(), directed=True, connection="weak")
+    return labels.astype(np.int64), int(count)
 
 
 class ComponentAnalysis:
@@ -176,6 +295,7 @@ class ComponentAnalysis:
         self._prev_keys = np.zeros(0, dtype=np.uint64)
         self._prev_margin, self._prev_mask = np.zeros(0), np.zeros(0, dtype=np.int64)
         self._normal: tuple | None = None
+        self._state: tuple | None = None
 
     def _normal_const(self) -> tuple:
         """(margin, spectral radius, checks) of a component in the normal case (mu = W only), computed once."""
@@ -206,7 +326,12 @@ class ComponentAnalysis:
     # -- one update ---------------------------------------------------------------
 
     def update(self, gy: Graph, layout: NodeLayout, ids: np.ndarray, levels: np.ndarray, g_y) -> Components:
-        """The components of ``gy`` (node indices of ``layout``; ``ids`` the car id of each row) and their verdicts."""
+        """The components of ``gy`` (node indices of ``layout``; ``ids`` the car id of each row) and their verdicts.
+
+        On an unchanged fleet (same ids, levels and targets as the last update, ``gy`` with its per-target
+        hash sums :attr:`Graph.tsum` and the equal split) only the rows whose in-edges changed are
+        recomputed, and the components are found again only when a car-to-car edge was removed or joins
+        two components (:meth:`_incremental`); the figures are those of the full pass."""
         self.updates += 1
         if len(self.cache) > self.cache_size:  # forget everything (the next update analyses every component)
             self.cache.clear()
@@ -215,19 +340,31 @@ class ComponentAnalysis:
         ids = np.asarray(ids, dtype=np.int64)
         levels = np.asarray(levels, dtype=np.int64)
         g_yv = np.broadcast_to(np.asarray(g_y, dtype=float), (n,))
-        src, tgt, w = gy.src, gy.tgt, gy.w
+        src, tgt = gy.src, gy.tgt
         if n == 0:
+            self._state = None
             self._prev_keys = np.zeros(0, dtype=np.uint64)
             self._prev_margin, self._prev_mask = np.zeros(0), np.zeros(0, dtype=np.int64)
             z = np.zeros(0, dtype=np.int64)
             return Components(z, self._prev_keys, [], z, self._prev_margin, self._prev_mask, z.astype(bool))
-        car_e = src < n
-        vl_e = (src >= layout.virtual_leaders.start) & (src < layout.size)
-        cs, ct = src[car_e], tgt[car_e]
-        count, labels = connected_components(coo_matrix((np.ones(cs.shape[0]), (cs, ct)), shape=(n, n)),
-                                             directed=True, connection="weak")
-        labels = labels.astype(np.int64)
-        keys = self._keys(labels, count, ids, levels, g_yv, src, tgt, w, n, layout)
+        inc = self._incremental(gy, layout, ids, levels, g_yv)
+        if inc is None:
+            inc = self._refleet(gy, layout, ids, levels, g_yv)
+        if inc is None:
+            rows = self._row_terms(src, tgt, gy.w, ids, levels, g_yv, n, layout)
+            labels, count = _label(src, tgt, n)
+        else:
+            rows, labels, count = inc
+        # (a graph's arrays are never written after it is made: kept, not copied)
+        self._state = (src, tgt, gy.equal_split, layout, ids.copy(), levels.copy(), g_yv.copy(),
+                       None if gy.tsum is None else gy.tsum[:n], rows, labels, count)
+        if count == 1:  # (sums modulo 2^64, as the grouped ones)
+            sums, sizes, edges = rows.c.sum(keepdims=True), np.array([n]), rows.deg.sum(keepdims=True)
+        else:
+            sums = _group_sums(labels, rows.c, count)
+            sizes = np.bincount(labels, minlength=count)
+            edges = np.bincount(labels, weights=rows.deg, minlength=count)
+        keys = _mix(sums ^ _mix(sizes.astype(np.uint64) * np.uint64(1 << 32) + edges.astype(np.uint64)))
         order = np.argsort(keys, kind="stable")
         sk = keys[order]
         prev = self._prev_keys
@@ -246,9 +383,8 @@ class ComponentAnalysis:
             else:
                 self.cache_hits += 1
                 verdicts[lab] = v
-        flags = self._flags(src, tgt, w, car_e, vl_e, levels, n)
         if missing:
-            for lab, v in zip(missing, self._analyse_many(missing, labels, count, flags, ids, levels, g_yv, gy,
+            for lab, v in zip(missing, self._analyse_many(missing, labels, count, rows, ids, levels, g_yv, gy,
                                                           layout)):
                 verdicts[lab] = v
                 cache[keylist[lab]] = v
@@ -265,45 +401,199 @@ class ComponentAnalysis:
             margin[i] = v.margin
             mask[i] = sum(1 << CHECKS.index(name) for name in v.failing)
         self._prev_keys, self._prev_margin, self._prev_mask = sk, margin, mask
-        return Components(labels, keys, _Lazy(verdicts, keylist, cache), new, margin, mask, flags.head)
+        return Components(labels, keys, _Lazy(verdicts, keylist, cache), new, margin, mask, rows.head)
 
-    def _flags(self, src, tgt, w, car_e, vl_e, levels, n) -> _Flags:
-        W = self.W
-        other_e = ~car_e & ~vl_e
-        lt = levels[tgt]
-        viol = np.where(car_e, levels[np.minimum(src, n - 1)] != lt - 1, np.where(vl_e, lt != 1, True))
-        wi = np.bincount(tgt, weights=w, minlength=n)[:n]
-        return _Flags(wi, np.abs(wi - W) > _W_TOL * max(W, 1.0), np.bincount(tgt[viol], minlength=n)[:n] > 0,
-                      np.bincount(tgt[other_e], minlength=n)[:n] > 0, np.bincount(tgt, minlength=n)[:n] == 0,
-                      np.bincount(tgt[vl_e], minlength=n)[:n] > 0)
+    def _incremental(self, gy: Graph, layout: NodeLayout, ids, levels, g_yv):
+        """``(rows, labels, count)`` of ``gy`` from the last update's when only some cars' in-edges changed
+        on an unchanged fleet (None: take the full pass). A target whose hash sum :attr:`Graph.tsum` is
+        unchanged kept its in-edges (a 2^-40 coincidence aside, as for the switch log) and, with the equal
+        split, its weights; its levels and its sources' levels are unchanged too, so its row terms are. The
+        partition changes only if a car-to-car edge into a changed row was removed or joins two components."""
+        last = self._state
+        if last is None:
+            return None
+        psrc, ptgt, p_equal, play, pids, plev, pg_y, ptsum, prows, plabels, pcount = last
+        n = layout.n_cars
+        if (play != layout or gy.tsum is None or ptsum is None or not (gy.equal_split and p_equal)
+                or gy.tsum.shape[0] < n or not np.array_equal(ids, pids) or not np.array_equal(levels, plev)
+                or not np.array_equal(g_yv, pg_y)):
+            return None
+        changed = np.flatnonzero(gy.tsum[:n] != ptsum)
+        if changed.size == 0:
+            return prows, plabels, pcount
+        if changed.size > INCREMENTAL_ROWS:
+            return None
+        mark = np.zeros(n, dtype=bool)
+        mark[changed] = True
+        e = np.flatnonzero(mark[gy.tgt])
+        s_new, t_new = gy.src[e], gy.tgt[e]
+        terms = self._row_terms(s_new, t_new, gy.w[e], ids, levels, g_yv, n, layout, changed)
+        rows = _Rows(*(a.copy() for a in prows))
+        for a, b in zip(rows, terms):
+            a[changed] = b
+        pe = np.flatnonzero(mark[ptgt])
+        ps, pt = psrc[pe], ptgt[pe]
+        pc, nc = ps < n, s_new < n
+        old = set(zip(ps[pc].tolist(), pt[pc].tolist()))
+        new = set(zip(s_new[nc].tolist(), t_new[nc].tolist()))
+        got = _follow_partition(gy.src, gy.tgt, n, plabels, pcount, old - new, new - old)
+        return rows, *(got if got is not None else _label(gy.src, gy.tgt, n))
 
-    def _keys(self, labels, count, ids, levels, g_yv, src, tgt, w, n, layout) -> np.ndarray:
-        """Each component's canonical hash: its cars (id, level, g_y) and its edges (ids, weight)."""
-        hc = _mix(_u64(ids) * _M2 + _u64(levels) * _M3 + (g_yv.view(np.uint64) ^ _M1))
+    def _row_terms(self, src, tgt, w, ids, levels, g_yv, n, layout, rows=None) -> _Rows:
+        """Per car row (of ``rows``, default every row), from its in-edges among ``src -> tgt``: its part of
+        its component's key (its id, level and g_y and its in-edges as id pairs with their weights, summed
+        modulo 2^64), its in-edges' signature, its in-degree, and what the normal-case verdict needs
+        (:meth:`_flags_of`)."""
+        sel = slice(None) if rows is None else rows
         vl0 = layout.virtual_leaders.start
         car_e = src < n
-        s_id = np.where(car_e, ids[np.minimum(src, n - 1)], -1 - (src - n))  # a source that is no car: its kind
+        sc = np.minimum(src, n - 1)
+        s_id = np.where(car_e, ids[sc], -1 - (src - n))  # a source that is no car: its kind
         s_id = np.where(src >= vl0, -(1 << 40), s_id)  # every virtual leader is its head's own: one tag
         he = _mix(_mix(_u64(s_id) * _M3 + _u64(ids[tgt])) ^ np.asarray(w, dtype=float).view(np.uint64))
-        lab = np.concatenate([labels, labels[tgt]])
-        sums = _group_sums(lab, np.concatenate([hc, he]), count)
-        sizes = np.bincount(labels, minlength=count).astype(np.uint64)
-        edges = np.bincount(labels[tgt], minlength=count).astype(np.uint64)
-        return _mix(sums ^ _mix(sizes * np.uint64(1 << 32) + edges))
+        if rows is None:
+            loc, m = tgt, n
+        else:  # the rows' own positions (``rows`` ascending, every edge into one of them): bins of len(rows)
+            loc, m = np.searchsorted(rows, tgt), rows.shape[0]
+        hes = _group_sums(loc, he, m)[:m]
+        deg, abnormal, head = self._flags_of(src, tgt, w, levels, n, layout, loc, m)
+        return _Rows(self._own(ids[sel], levels[sel], g_yv[sel]) + hes, hes, _sig_of(src, loc, ids, n, vl0, m),
+                     deg, abnormal, head)
 
-    def _analyse_many(self, labs, labels, count, flags: _Flags, ids, levels, g_yv, gy, layout) -> list:
+    @staticmethod
+    def _own(ids, levels, g_yv) -> np.ndarray:
+        """Each car's own hash: its id, level and g_y."""
+        return _mix(_u64(ids) * _M2 + _u64(levels) * _M3 + (np.ascontiguousarray(g_yv).view(np.uint64) ^ _M1))
+
+    def _flags_of(self, src, tgt, w, levels, n, layout, loc=None, m=None) -> tuple:
+        """Per car row ``(in-degree, abnormal, head)``: abnormal when an in-weight is not W, an influence
+        comes from other than the level directly above (a head's from other than its virtual leader), from
+        another source, or there is no in-edge. ``loc``/``m``: each edge's bin and the bins (default: the
+        target rows, ``n``)."""
+        if loc is None:
+            loc, m = tgt, n
+        W = self.W
+        vl0 = layout.virtual_leaders.start
+        car_e = src < n
+        vl_e = (src >= vl0) & (src < layout.size)
+        other_e = ~car_e & ~vl_e
+        deg = np.bincount(loc, minlength=m)[:m]
+        wi = np.bincount(loc, weights=w, minlength=m)[:m]
+        lt = levels[tgt]
+        viol = np.where(car_e, levels[np.minimum(src, n - 1)] != lt - 1, np.where(vl_e, lt != 1, True))
+        abnormal = ((np.abs(wi - W) > _W_TOL * max(W, 1.0)) | (np.bincount(loc[viol], minlength=m)[:m] > 0)
+                    | (np.bincount(loc[other_e], minlength=m)[:m] > 0) | (deg == 0))
+        return deg, abnormal, np.bincount(loc[vl_e], minlength=m)[:m] > 0
+
+    def _refleet(self, gy: Graph, layout: NodeLayout, ids, levels, g_yv):
+        """``(rows, labels, count)`` after a fleet change (an entry or an exit: the rows moved), from the last
+        update's rows paired by id (ascending on both sides; None: take the full pass). A car whose in-edges'
+        signature (:attr:`_Rows.sig`) is unchanged keeps its in-edges' hashes, in-degree and flags (its
+        sources are the same cars: with their levels unchanged, so are its flags; otherwise the flags of
+        every row are recomputed); its own hash is recomputed (its level may have changed). The components
+        are found again."""
+        last = self._state
+        if last is None:
+            return None
+        _, _, p_equal, play, pids, plev, _, _, prows, _, _ = last
+        n = layout.n_cars
+        if not (gy.equal_split and p_equal) or pids.shape[0] == 0 or n < 2 or pids.shape[0] < 2:
+            return None
+        if not (bool(np.all(ids[1:] > ids[:-1])) and bool(np.all(pids[1:] > pids[:-1]))):
+            return None
+        src, tgt, w = gy.src, gy.tgt, gy.w
+        pos = np.minimum(np.searchsorted(pids, ids), pids.shape[0] - 1)
+        matched = pids[pos] == ids
+        sig = _sig_of(src, tgt, ids, n, layout.virtual_leaders.start)
+        changed = np.flatnonzero(~(matched & (sig == prows.sig[pos])))
+        if changed.size > INCREMENTAL_ROWS:
+            return None
+        hes, deg = prows.hes[pos], prows.deg[pos]
+        abnormal, head = prows.abnormal[pos], prows.head[pos]
+        if changed.size:
+            mark = np.zeros(n, dtype=bool)
+            mark[changed] = True
+            e = np.flatnonzero(mark[tgt])
+            terms = self._row_terms(src[e], tgt[e], w[e], ids, levels, g_yv, n, layout, changed)
+            hes[changed], deg[changed] = terms.hes, terms.deg
+            abnormal[changed], head[changed] = terms.abnormal, terms.head
+        if not np.array_equal(levels[matched], plev[pos[matched]]):  # levels moved: every row's flags again
+            deg, abnormal, head = self._flags_of(src, tgt, w, levels, n, layout)
+        got = self._moved_partition(gy, n, last, pos, matched, changed)
+        labels, count = got if got is not None else _label(src, tgt, n)
+        return _Rows(self._own(ids, levels, g_yv) + hes, hes, sig, deg, abnormal, head), labels, count
+
+    @staticmethod
+    def _moved_partition(gy: Graph, n: int, last: tuple, pos: np.ndarray, matched: np.ndarray,
+                         changed: np.ndarray):
+        """The partition after a fleet change from the last one's (None: find the components): the car-to-car
+        edges into the changed rows, old against new, paired by id; every car that left counts as removed
+        with its edges, so its remaining neighbours in its old component must still be connected
+        (:func:`_follow_partition`); then scipy's numbering again (by each component's lowest row)."""
+        psrc, ptgt, *_, plabels, pcount = last
+        pm = plabels.shape[0]
+        row_of = np.full(pm, -1, dtype=np.int64)  # last update's row -> this one's (-1: the car left)
+        row_of[pos[matched]] = np.flatnonzero(matched)
+        lab = np.full(n, -1, dtype=np.int64)
+        lab[matched] = plabels[pos[matched]]
+        src, tgt = gy.src, gy.tgt
+        mark = np.zeros(n, dtype=bool)
+        mark[changed] = True
+        e = np.flatnonzero(mark[tgt])
+        s_new, t_new = src[e], tgt[e]
+        nc = s_new < n
+        new = set(zip(s_new[nc].tolist(), t_new[nc].tolist()))
+        kept = changed[matched[changed]]
+        markp = np.zeros(pm, dtype=bool)
+        markp[pos[kept]] = True
+        pe = np.flatnonzero(markp[ptgt] & (psrc < pm))
+        ps, pt = row_of[psrc[pe]], row_of[ptgt[pe]]
+        ok = ps >= 0  # (an edge from a car that left: its neighbours below)
+        old = set(zip(ps[ok].tolist(), pt[ok].tolist()))
+        removed = old - new
+        gone = row_of < 0
+        if gone.any():
+            car_pe = psrc < pm
+            ee = np.flatnonzero(car_pe & (gone[np.minimum(psrc, pm - 1)] | gone[ptgt]))
+            ends = np.concatenate((row_of[psrc[ee]], row_of[ptgt[ee]]))
+            ends = np.unique(ends[ends >= 0])
+            prev: dict = {}
+            for r, la in zip(ends.tolist(), lab[ends].tolist()):
+                if la in prev:  # must still be connected to the one before it in its component (rows ascending:
+                    removed.add((prev[la], r))  # mostly a neighbour across the road, a short path away)
+                prev[la] = r
+        got = _follow_partition(src, tgt, n, lab, pcount, removed, new - old)
+        if got is None:
+            return None
+        labels, count = got
+        if count == 1:
+            return labels, 1
+        low = np.full(count, n, dtype=np.int64)
+        low[labels[::-1]] = np.arange(n - 1, -1, -1)  # (the last write wins: each label's lowest row)
+        present = np.flatnonzero(low < n)
+        order = present[np.argsort(low[present], kind="stable")]
+        remap = np.empty(count, dtype=np.int64)
+        remap[order] = np.arange(order.shape[0])
+        return remap[labels], int(order.shape[0])
+
+    def _analyse_many(self, labs, labels, count, terms: _Rows, ids, levels, g_yv, gy, layout) -> list:
         """The verdicts of components ``labs``: the normal case from per-component sums of the cars' flags
         (no matrix, no loop over cars), the others by :meth:`analyse_one`."""
         n = layout.n_cars
         labs_a = np.asarray(labs, dtype=np.int64)
-        abnormal = flags.off | flags.bad | flags.other | flags.none
         per = lambda x: np.bincount(labels, weights=x, minlength=count)  # noqa: E731
         size = np.bincount(labels, minlength=count)
-        n_abn, n_head = per(abnormal)[labs_a], per(flags.head)[labs_a]
-        top = np.zeros(count, dtype=np.int64)
-        np.maximum.at(top, labels, levels)
-        first = np.full(count, np.iinfo(np.int64).max)
-        np.minimum.at(first, labels, ids)
+        if count == 1:
+            n_abn, n_head = np.array([terms.abnormal.sum()]), np.array([terms.head.sum()])
+        else:
+            n_abn, n_head = per(terms.abnormal)[labs_a], per(terms.head)[labs_a]
+        if count == 1:
+            top, first = np.array([levels.max()]), np.array([ids.min()])
+        else:
+            top = np.zeros(count, dtype=np.int64)
+            np.maximum.at(top, labels, levels)
+            first = np.full(count, np.iinfo(np.int64).max)
+            np.minimum.at(first, labels, ids)
         gsum = per(g_yv)[labs_a]
         margin, radius, checks = self._normal_const()
         out = []
