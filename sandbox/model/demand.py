@@ -340,6 +340,13 @@ class Demand:
                  x_min_m: float, x_max_m: float, entry_y_m: float = 0.0):
         self.sources = [DemandSource(s, i, seed, classes, x_min_m, x_max_m, entry_y_m) for i, s in enumerate(specs)]
 
+    def waiting(self, t_s: float) -> bool:
+        """Make every source's arrivals up to ``t_s``; whether any car waits (else :meth:`step` at ``t_s``
+        inserts nothing, and the caller need not gather the cars near the entry)."""
+        for src in self.sources:
+            src.arrive(t_s)
+        return any(src._queue for src in self.sources)
+
     def step(self, t_s: float, near: NearCars, spacing: Spacing) -> list[Insertion]:
         """Arrivals up to ``t_s``, then insertions from each source against ``near`` and each other."""
         out: list[Insertion] = []

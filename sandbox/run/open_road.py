@@ -205,10 +205,13 @@ class OpenRoad:
         keep = np.ones(st.y.shape[0], dtype=bool)
         keep[gone] = False
         if ramps is None:
-            near_rows = np.flatnonzero(keep & (st.y < self.reach_m))
-            kc = self.row_class[near_rows]
-            near = NearCars(st.x[near_rows], st.y[near_rows], self._col["length_m"][kc], self._col["width_m"][kc])
-            placed = self.demand.step(t_s, near, self.spacing)
+            placed = []
+            if self.demand.waiting(t_s):  # (no car waiting: nothing to fit, no gather of the cars near the entry)
+                near_rows = np.flatnonzero(keep & (st.y < self.reach_m))
+                kc = self.row_class[near_rows]
+                near = NearCars(st.x[near_rows], st.y[near_rows], self._col["length_m"][kc],
+                                self._col["width_m"][kc])
+                placed = self.demand.step(t_s, near, self.spacing)
         else:  # each source against the cars near its own entry
             placed = ramps.insert(t_s, self.demand, st, keep, all_l, all_w, self.spacing)
         if self.at_half is None and t_s >= self.half_s:
