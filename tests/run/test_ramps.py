@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pymunk
+import pytest
 
 from sandbox.cli import main
 from sandbox.engine.ramps import build_ramps
@@ -177,3 +178,13 @@ def test_above_the_merges_capacity_the_ramp_queue_grows_and_the_road_keeps_its_f
     assert up[0] == up[1]  # the road's traffic upstream of the ramp is untouched
     assert high.extras["detectors"]["downstream"]["flow_veh_per_h"] < 3000 < 1200 + 3000  # levels off (~2,800)
     assert sum(high.collisions.values()) == 0
+
+
+def test_a_ramp_named_by_a_number_is_reported_not_a_traceback():
+    """Found by scripts/fuzz.py --seed 3 (cases 681, 2519): a ramp whose name is a number made the message
+    listing the ramps join a float."""
+    from sandbox.spec.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(Path("scenarios/on_ramp.yaml"), ["road.ramps.0.name=7"])
+    assert any("road.ramps[0].name" in p for p in err.value.problems), err.value.problems

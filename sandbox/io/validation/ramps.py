@@ -75,7 +75,7 @@ def check_ramp_demand(sources: list[DemandSourceSpec], raw: Any, chk: Checker) -
         for key, kind in (("entry", "on"), ("exit", "off")):
             name = getattr(src, key)
             if name is not None and kinds.get(name) != kind:
-                have = sorted(n for n, k in kinds.items() if k == kind)
+                have = sorted(str(n) for n, k in kinds.items() if k == kind)  # (a raw name may be any YAML value)
                 chk.fail(f"{path}.{key}", f"names no {kind}-ramp of road.ramps (got {name!r}; {kind}-ramps: "
                          + (", ".join(have) or "none") + ")")
         if (src.exit_share or 0) > 0 and src.exit is None:
