@@ -316,3 +316,13 @@ def test_a_required_section_given_as_null_is_missing(section):
     with pytest.raises(ScenarioError) as err:
         load(Path("scenarios/quick_convoy.yaml"), [f"{section}=~"])
     assert f"{section}: missing (required; got null)" in "\n".join(err.value.problems)
+
+
+def test_a_delay_over_a_vanishing_dt_is_refused_by_the_tick_bound_not_a_traceback():
+    """Found by scripts/fuzz.py --seed 1 (case 6865): dt_s = 1e-320 made the delay's tick count infinite and
+    round() raised OverflowError before the tick bound could say what is wrong."""
+    from sandbox.io.scenario import load_scenario as load
+
+    with pytest.raises(ScenarioError) as err:
+        load(Path("scenarios/quick_convoy.yaml"), ["time.dt_s=1e-320", "laws.reaction_delay_s=1"])
+    assert any("time.duration_s: gives inf ticks" in p for p in err.value.problems), err.value.problems

@@ -3,6 +3,7 @@ sensing, laws), and the assembly of the frozen :class:`~sandbox.spec.scenario.Sc
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any
 
@@ -53,7 +54,10 @@ def _whole_ticks(chk: Checker, path: str, value: float | None, dt_s: float | Non
     anything else refused naming the nearest multiples (the delay is held in a ring buffer of ticks)."""
     if not value or not dt_s:
         return value
-    n = round(value / dt_s)
+    ratio = value / dt_s
+    if not math.isfinite(ratio) or ratio > 2.0 ** 52:  # (a dt_s so small the tick count is refused on its own)
+        return value
+    n = round(ratio)
     if abs(value - n * dt_s) <= DELAY_TOL_S:
         return n * dt_s
     lo = int(value // dt_s)
