@@ -185,6 +185,7 @@ def test_a_ramp_named_by_a_number_is_reported_not_a_traceback():
     listing the ramps join a float."""
     from sandbox.spec.scenario import ScenarioError
 
-    with pytest.raises(ScenarioError) as err:
-        load_scenario(Path("scenarios/on_ramp.yaml"), ["road.ramps.0.name=7"])
-    assert any("road.ramps[0].name" in p for p in err.value.problems), err.value.problems
+    for name in ("7", "{a: 1}", "[1, 2]"):  # (fuzz --seed 6, case 810: a mapping as a name was unhashable)
+        with pytest.raises(ScenarioError) as err:
+            load_scenario(Path("scenarios/on_ramp.yaml"), [f"road.ramps.0.name={name}"])
+        assert any("road.ramps[0].name" in p for p in err.value.problems), err.value.problems

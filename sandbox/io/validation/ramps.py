@@ -69,7 +69,9 @@ def check_ramp_demand(sources: list[DemandSourceSpec], raw: Any, chk: Checker) -
     """Each source's ``entry`` names an on-ramp, its ``exit`` an off-ramp (of ``road.ramps`` as written: a
     ramp with a problem of its own is reported once, there); a share needs an exit; a ramp entry takes no
     lateral slots (its cars enter on the lane's centre line)."""
-    kinds = {r.get("name"): r.get("kind") for r in (raw if isinstance(raw, list) else []) if isinstance(r, dict)}
+    # (a raw entry's name may be any YAML value: only a text names a ramp; the others are reported as names)
+    kinds = {r["name"]: r.get("kind") for r in (raw if isinstance(raw, list) else [])
+             if isinstance(r, dict) and isinstance(r.get("name"), str)}
     for i, src in enumerate(sources):
         path = f"demand[{i}]"
         for key, kind in (("entry", "on"), ("exit", "off")):
