@@ -500,7 +500,11 @@ def _report(args, scn, outcome, summary: dict, out: Path, live: str | None, summ
     sw, fired = summary.get("switches", {}), summary.get("events", [])
     if sw or fired:
         settled = [e for e in fired if e.get("settle_s") is not None]
-        print(f"  graph switches: Y {sw.get('y', 0)}, X {sw.get('x', 0)}; events fired {len(fired)}"
+        ring = (summary.get("ring") or {}).get("switches")
+        # (on a ring the switch log also sees the seam: a car crossing it is sensed through its ghost node)
+        y_sw = (f"Y {ring} (the cars' graph; {sw.get('y', 0)} with seam crossings)" if ring is not None
+                else f"Y {sw.get('y', 0)}")
+        print(f"  graph switches: {y_sw}, X {sw.get('x', 0)}; events fired {len(fired)}"
               + (f"; longest settling {max(e['settle_s'] for e in settled):.0f} s (per event: summary 'events')"
                  if settled else ""))
     cs = summary.get("contacts")

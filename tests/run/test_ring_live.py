@@ -157,3 +157,13 @@ def test_a_stopped_car_reads_zero_not_the_never_reverse_rounding():
         ob = RingObserver(scn, theory=False)
         ob.on_tick(_view([10.0, 100.0], vy, scn.road.ring_length_m))
         assert ob.summary()["ring"]["min_speed_mps"] == lowest
+
+
+def test_laneless_run_counts_the_cars_graph_switches_on_a_ring_not_the_seam_crossings(capsys):
+    from sandbox.cli import main
+
+    assert main(["run", str(SCN / "consensus_ring_8.yaml"), "--no-record", "--duration", "30"]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if "graph switches:" in ln)
+    crossings = int(line.split("; ")[1].split(" with seam")[0])
+    assert line.strip().startswith("graph switches: Y 0 (the cars' graph;") and crossings > 0
