@@ -69,6 +69,29 @@ WORKLOADS = ("steady", "switching")
 OPEN_SPEED_MPS = 5.0
 
 
+def _paper_text(name: str, dt_s: float, ticks: int, record_every: int, road: str, speed_mps: float, levels: int,
+                per_level: int, extra: str = "") -> str:
+    """The steady workload's scenario (the paper's laws, levels GAP_M and cars LATERAL_M apart, each car seeing
+    about five others) on ``road`` at ``speed_mps``; ``extra``: more top-level YAML (an open road's demand)."""
+    return f"""
+name: {name}
+seed: 1
+time: {{dt_s: {dt_s}, substeps: 1, duration_s: {ticks * dt_s:.6f}, record_every: {record_every}}}
+road: {road}
+car: {{length_m: 3.0, width_m: 1.5, mass_kg: 1000}}
+leader: {{speed_mps: {speed_mps}}}
+sensing:
+  y: {{cone_deg: 120, range_m: {1.5 * GAP_M}}}
+  x: {{cone_deg: 180, range_m: {1.5 * LATERAL_M}}}
+  level_tol_m: 1.0
+laws:
+  W: 1.0
+  y: {{b: 0.4, k: 0.001, g_m: {GAP_M}}}
+  x: {{b: 0.4, k: 0.001, g_m: {LATERAL_M}}}
+formation: {{levels: {levels}, per_level: {per_level}, jitter_m: 0.3, jitter_mps: 0.05}}
+{extra}"""
+
+
 def _open_levels(n: int) -> tuple[int, int]:
     """``(levels, per_level)`` of the open workload's formation of ``n`` cars."""
     per = {1000: 25, 10000: 100}.get(n) or max(1, int(round(math.sqrt(n))))
@@ -97,23 +120,8 @@ def open_scenario_text(n: int, ticks: int, record_every: int, *, closed: bool = 
               f"detectors:\n  - {{name: loop, kind: loop, y_m: {length / 2:g}, interval_s: 10}}\n"
               f"  - {{name: section, kind: section, from_y_m: {length / 4:g}, to_y_m: {3 * length / 4:g}, "
               f"interval_s: 10}}\n")
-    return f"""
-name: bench_{'closed' if closed else 'open'}_{n}
-seed: 1
-time: {{dt_s: {dt_s}, substeps: 1, duration_s: {ticks * dt_s:.6f}, record_every: {record_every}}}
-road: {road}
-car: {{length_m: 3.0, width_m: 1.5, mass_kg: 1000}}
-leader: {{speed_mps: {v}}}
-sensing:
-  y: {{cone_deg: 120, range_m: {1.5 * GAP_M}}}
-  x: {{cone_deg: 180, range_m: {1.5 * LATERAL_M}}}
-  level_tol_m: 1.0
-laws:
-  W: 1.0
-  y: {{b: 0.4, k: 0.001, g_m: {GAP_M}}}
-  x: {{b: 0.4, k: 0.001, g_m: {LATERAL_M}}}
-formation: {{levels: {levels}, per_level: {per}, jitter_m: 0.3, jitter_mps: 0.05}}
-{demand}"""
+    return _paper_text(f"bench_{'closed' if closed else 'open'}_{n}", dt_s, ticks, record_every, road, v, levels, per,
+                       demand)
 
 
 def _per_level(n: int, workload: str) -> int:
@@ -146,23 +154,8 @@ laws:
   x: {{b: 1.2, k: 0.4, g_m: {LATERAL_M}}}
 formation: {{levels: {levels}, per_level: {per_level}, jitter_m: 0.2, jitter_mps: 0.1}}
 """
-    return f"""
-name: bench_{n}
-seed: 1
-time: {{dt_s: 0.1, substeps: 1, duration_s: {ticks * 0.1:.6f}, record_every: {record_every}}}
-road: {{width_m: {width}, boundary: left}}
-car: {{length_m: 3.0, width_m: 1.5, mass_kg: 1000}}
-leader: {{speed_mps: 1.0}}
-sensing:
-  y: {{cone_deg: 120, range_m: {1.5 * GAP_M}}}
-  x: {{cone_deg: 180, range_m: {1.5 * LATERAL_M}}}
-  level_tol_m: 1.0
-laws:
-  W: 1.0
-  y: {{b: 0.4, k: 0.001, g_m: {GAP_M}}}
-  x: {{b: 0.4, k: 0.001, g_m: {LATERAL_M}}}
-formation: {{levels: {levels}, per_level: {per_level}, jitter_m: 0.3, jitter_mps: 0.05}}
-"""
+    return _paper_text(f"bench_{n}", 0.1, ticks, record_every, f"{{width_m: {width}, boundary: left}}", 1.0, levels,
+                       per_level)
 
 
 #: The features beyond the paper's ideal cars, as YAML lines added to the benchmark scenario
