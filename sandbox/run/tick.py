@@ -26,8 +26,12 @@ from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
-from sandbox.model.law_interface import (LawInput, consensus_x_neighbour_delayed, consensus_y_neighbour_delayed,
-                                         law_input_pair)
+from sandbox.model.law_interface import (
+    LawInput,
+    consensus_x_neighbour_delayed,
+    consensus_y_neighbour_delayed,
+    law_input_pair,
+)
 from sandbox.model.metrics import delayed_spacing_targets, theory_errors
 from sandbox.model.ring_sensing import fill_ghosts, ring_layout, sense_ring
 from sandbox.model.ring_wave import ring_errors
