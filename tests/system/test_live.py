@@ -13,13 +13,13 @@ import dataclasses
 import fcntl
 import os
 import pty
+import select
 import signal
 import socket
 import struct
 import subprocess
 import sys
 import termios
-import threading
 import time
 from pathlib import Path
 
@@ -202,27 +202,27 @@ def test_bad_live_input_is_one_line_exit_2(tmp_path, argv, expected):
 
 
 def _stderr_on_a_terminal(argv: list[str], cwd: Path) -> tuple[int, str]:
+    """The command with its standard error on a pseudo-terminal: its exit code and what it wrote there.
+
+    The parent keeps its end of the slave open until everything is read: a child that exits at once (a
+    fast run) would otherwise hang the terminal up before the reader got to it, and Linux may then drop
+    what was still buffered (seen as an empty capture on a busy machine)."""
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))  # a 120-column terminal
     proc = subprocess.Popen([LANELESS, *argv], stdout=subprocess.DEVNULL, stderr=slave, cwd=cwd)
-    os.close(slave)
     chunks: list[bytes] = []
-
-    def read() -> None:
-        while True:
-            try:
-                data = os.read(master, 4096)
-            except OSError:
-                return
-            if not data:
-                return
-            chunks.append(data)
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-    rc = proc.wait(300)
-    reader.join(10)
-    os.close(master)
+    give_up = time.monotonic() + 300  # a hang guard only
+    try:
+        while time.monotonic() < give_up:
+            ready, _, _ = select.select([master], [], [], 0.1)
+            if ready:
+                chunks.append(os.read(master, 65536))
+            elif proc.poll() is not None:  # exited and nothing left to read
+                break
+        rc = proc.wait(10)
+    finally:
+        os.close(slave)
+        os.close(master)
     return rc, b"".join(chunks).decode(errors="replace")
 
 
