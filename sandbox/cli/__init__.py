@@ -45,6 +45,21 @@ EPILOG = Exit.rule()
 _RERUN_LOG = "warn,re_log_encoding::rrd=off,re_sdk::recording_stream=off,re_sdk::log_sink=error"
 
 
+#: The BLAS thread pool's size variables, any of which a user may set (OpenBLAS reads them in this order).
+_BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def _one_blas_thread() -> None:
+    """One BLAS thread unless the user chose a number: numpy's OpenBLAS otherwise starts a thread per core at
+    import, and those threads spin after each call, about 0.3 s of CPU time in a short run (``laneless run
+    quick_convoy --duration 1``: 0.70 s of CPU with the pool, 0.42 s without; ``laneless run long_convoy``
+    1.6-1.7 s against 1.3 s, the wall time the same or shorter), and on a machine shared by several runs that CPU
+    is taken from them. Too late,
+    and left alone, once numpy is imported (``main`` called in-process). A sweep's worker processes inherit it."""
+    if "numpy" not in sys.modules and not any(v in os.environ for v in _BLAS_THREAD_VARS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 #: errno values of a failed write.
 _WRITE_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno.EROFS}
 
@@ -84,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     # SIGTERM is an interrupt from the first moment (a command that runs installs its own handlers).
     previous_term = signal.signal(signal.SIGTERM, _on_term) if argv is None else None
     os.environ.setdefault("RUST_LOG", _RERUN_LOG)
+    _one_blas_thread()
     try:
         parser, runners = _parser()
         args = parser.parse_args(argv)

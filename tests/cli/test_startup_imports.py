@@ -4,6 +4,7 @@ table libraries nor scipy.optimize. Structural, not timed: which modules a fresh
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -13,11 +14,16 @@ HEAVY = ("rerun", "pyarrow", "matplotlib", "pandas", "scipy.optimize", "dask", "
 
 
 def test_a_run_without_a_recording_imports_no_recorder_and_no_plotting():
-    code = ("import json, sys\nfrom sandbox.cli import main\n"
+    code = ("import json, os, sys\nfrom sandbox.cli import main\n"
             "code = main(['run', 'quick_convoy', '--duration', '1', '--no-record'])\n"
-            f"print(json.dumps([code, sorted(m for m in {HEAVY!r} if m in sys.modules)]))\n")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+            f"print(json.dumps([code, sorted(m for m in {HEAVY!r} if m in sys.modules),"
+            " os.environ.get('OPENBLAS_NUM_THREADS')]))\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS",
+                                                             "OMP_NUM_THREADS")}
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300,
+                          env=env)
     assert proc.returncode == 0, proc.stderr
-    code, loaded = json.loads(proc.stdout.strip().splitlines()[-1])
+    code, loaded, blas_threads = json.loads(proc.stdout.strip().splitlines()[-1])
     assert code == 0
     assert loaded == [], f"a --no-record run imported {loaded}"
+    assert blas_threads == "1"  # numpy's BLAS pool is one thread (sandbox.cli._one_blas_thread)
