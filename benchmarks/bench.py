@@ -54,13 +54,17 @@ import time
 import uuid
 from pathlib import Path
 
-import numpy as np
+import sandbox.cli
 
-from sandbox.engine.world import World
-from sandbox.io.scenario import parse_scenario
-from sandbox.run.assembly import observers_for, recorder_for
-from sandbox.run.initial import initial_state
-from sandbox.run.tick import STAGES, Pipeline, simulate
+sandbox.cli.one_blas_thread()  # as `laneless run` (numpy's BLAS on one thread unless the user chose): before numpy
+
+import numpy as np  # noqa: E402
+
+from sandbox.engine.world import World  # noqa: E402
+from sandbox.io.scenario import parse_scenario  # noqa: E402
+from sandbox.run.assembly import observers_for, recorder_for  # noqa: E402
+from sandbox.run.initial import initial_state  # noqa: E402
+from sandbox.run.tick import STAGES, Pipeline, simulate  # noqa: E402
 
 LATERAL_M = 4.0  # g_x: lateral spacing inside a level
 GAP_M = 10.0  # g_y / W: level gap

@@ -31,7 +31,7 @@ from sandbox.cli.common import (
 )
 from sandbox.io.files import InputKindError
 
-__all__ = ["COMMANDS", "EPILOG", "main"]
+__all__ = ["COMMANDS", "EPILOG", "main", "one_blas_thread"]
 
 #: Command modules of this package, in the order ``--help`` lists them.
 COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze", "inspect", "validate", "schema", "list", "show", "figures", "snapshot",
@@ -49,7 +49,7 @@ _RERUN_LOG = "warn,re_log_encoding::rrd=off,re_sdk::recording_stream=off,re_sdk:
 _BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 
 
-def _one_blas_thread() -> None:
+def one_blas_thread() -> None:
     """One BLAS thread unless the user chose a number: numpy's OpenBLAS otherwise starts a thread per core at
     import, and those threads spin after each call, about 0.3 s of CPU time in a short run (``laneless run
     quick_convoy --duration 1``: 0.70 s of CPU with the pool, 0.42 s without; ``laneless run long_convoy``
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     # SIGTERM is an interrupt from the first moment (a command that runs installs its own handlers).
     previous_term = signal.signal(signal.SIGTERM, _on_term) if argv is None else None
     os.environ.setdefault("RUST_LOG", _RERUN_LOG)
-    _one_blas_thread()
+    one_blas_thread()
     try:
         parser, runners = _parser()
         args = parser.parse_args(argv)

@@ -19,7 +19,7 @@ def clean_env(monkeypatch):
 
 def test_one_thread_when_numpy_is_not_yet_imported(clean_env):
     clean_env.delitem(sys.modules, "numpy", raising=False)
-    cli._one_blas_thread()
+    cli.one_blas_thread()
     assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
 
 
@@ -27,7 +27,7 @@ def test_one_thread_when_numpy_is_not_yet_imported(clean_env):
 def test_a_number_the_user_chose_wins(clean_env, var):
     clean_env.delitem(sys.modules, "numpy", raising=False)
     clean_env.setenv(var, "2")
-    cli._one_blas_thread()
+    cli.one_blas_thread()
     assert os.environ[var] == "2"
     assert var == "OPENBLAS_NUM_THREADS" or "OPENBLAS_NUM_THREADS" not in os.environ
 
@@ -35,5 +35,5 @@ def test_a_number_the_user_chose_wins(clean_env, var):
 def test_left_alone_once_numpy_is_imported(clean_env):
     import numpy  # noqa: F401  (the point is that it is imported)
 
-    cli._one_blas_thread()
+    cli.one_blas_thread()
     assert "OPENBLAS_NUM_THREADS" not in os.environ

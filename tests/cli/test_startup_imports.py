@@ -26,4 +26,4 @@ def test_a_run_without_a_recording_imports_no_recorder_and_no_plotting():
     code, loaded, blas_threads = json.loads(proc.stdout.strip().splitlines()[-1])
     assert code == 0
     assert loaded == [], f"a --no-record run imported {loaded}"
-    assert blas_threads == "1"  # numpy's BLAS pool is one thread (sandbox.cli._one_blas_thread)
+    assert blas_threads == "1"  # numpy's BLAS pool is one thread (sandbox.cli.one_blas_thread)
