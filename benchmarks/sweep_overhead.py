@@ -5,9 +5,10 @@ Usage::
     python benchmarks/sweep_overhead.py              # K = 8
     python benchmarks/sweep_overhead.py --variants 16 --json
 
-Each variant of ``laneless sweep`` runs in a fresh interpreter (``python -m sandbox.sweep.worker``: pymunk and
-rerun are not safe to share across forks), so every variant pays the start-up: imports, validation, building
-the world, the first analysis. The sweep here has K variants (``seed: 1..K``) of
+Each variant of ``laneless sweep`` runs in a process of its own, forked from a server that has imported numpy,
+scipy, pymunk and the package once (:mod:`sandbox.sweep.forked`; before 2026-12-24 a fresh interpreter each,
+``python -m sandbox.sweep.worker``, which every variant with ``--trust-code`` still is), so a variant pays its
+validation, building the world and the first analysis, and the fork, but not the imports. The sweep here has K variants (``seed: 1..K``) of
 ``quick_convoy`` cut to 1 s (20 ticks) without recordings, run with ``--workers 1``; the figure is the wall
 time per variant, beside ``laneless run quick_convoy --duration 1 --no-record`` as a process of its own
 (median of three) and the run's own loop time from its summary, so what a variant costs beyond its ticks is

@@ -6,6 +6,8 @@ One concept per module, in the order a sweep uses them:
 * :mod:`~sandbox.sweep.plan`: the variants, computed on demand, and their validation;
 * :mod:`~sandbox.sweep.variant`: one variant's task and its run (in this process, or isolated
   in a fresh one started as ``python -m sandbox.sweep.worker``, :mod:`~sandbox.sweep.worker`);
+* :mod:`~sandbox.sweep.forked`: a variant in a process forked from a warm server (the local cores' way:
+  its own process, without its own imports);
 * :mod:`~sandbox.sweep.table`: the results table (CSV, and a parquet copy);
 * :mod:`~sandbox.sweep.executors`: local cores or a Dask cluster, both as ``concurrent.futures``;
 * :mod:`~sandbox.sweep.runner`: :func:`run_sweep`, resumable;

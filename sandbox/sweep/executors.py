@@ -3,8 +3,10 @@
 Both executors hand out :class:`concurrent.futures.Future` objects (Dask's
 through ``client.get_executor()``), so :func:`sandbox.sweep.runner.run_sweep`
 waits on either with the same loop. Either way each variant runs in its own
-process: :func:`sandbox.sweep.variant.run_isolated` is what a local thread or
-a Dask task calls.
+process: on this machine one forked from a warm server
+(:func:`sandbox.sweep.forked.run_forked`: no imports a variant), on a Dask
+task, or for a variant that imports the user's laws, a fresh interpreter
+(:func:`sandbox.sweep.variant.run_isolated`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Protocol
 
 from sandbox.spec.scenario import ScenarioError
+from sandbox.sweep import forked
 from sandbox.sweep.variant import VariantTask, error_row, run_isolated
 
 __all__ = ["DaskExecutor", "Executor", "LocalExecutor"]
@@ -39,12 +42,15 @@ class Executor(Protocol):
 
 
 class LocalExecutor:
-    """``workers`` variants at a time on this machine, each in its own process."""
+    """``workers`` variants at a time on this machine, each in its own process: forked from a warm server where
+    the platform has one (``fork_server``), else, and for a variant that imports the user's own laws, a fresh
+    interpreter."""
 
     failure = "sweep thread failed"
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, *, fork_server: bool = True):
         self.workers = workers
+        self.fork_server = fork_server and forked.available()
         self.slots = 2 * workers
         self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep")
         self._procs: set[subprocess.Popen] = set()
@@ -67,6 +73,8 @@ class LocalExecutor:
                     proc.terminate()
 
         try:
+            if self.fork_server and not task.trust_code:
+                return forked.run_forked(task, started)
             return run_isolated(task, started)
         finally:
             with self._lock:

@@ -1,9 +1,11 @@
 """One variant: its task, its run in this process, and its run in a fresh interpreter.
 
-Every variant runs through :func:`run_variant`, in a fresh interpreter started
-by :func:`run_isolated` (a spawned ``python -m sandbox.sweep.worker``; pymunk
-and rerun are not safe to share across threads or forks, and a crash of one
-variant cannot take others with it). The run is assembled exactly as
+Every variant runs through :func:`run_variant`, in a process of its own: a
+fresh interpreter started by :func:`run_isolated` (a spawned ``python -m
+sandbox.sweep.worker``; pymunk and rerun are not safe to share across threads
+or forks, and a crash of one variant cannot take others with it), or on local
+cores a process forked from a warm server that has run nothing
+(:func:`sandbox.sweep.forked.run_forked`). The run is assembled exactly as
 ``laneless run`` assembles it (:mod:`sandbox.run.assembly`): the same
 recorder (walls, cones, name and self-description from the scenario) and the
 same observers (the contact guard, the theory monitor and the ideal twin).

@@ -1,0 +1,81 @@
+"""Variants forked from the warm server (sandbox/sweep/forked.py): the same rows as a fresh interpreter's, each
+variant still its own process (a timeout, a kill or a stop ends that variant only, with the rows
+run_isolated gives)."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+from conftest import SCENARIOS
+
+from sandbox.sweep import forked
+from sandbox.sweep.executors import LocalExecutor
+from sandbox.sweep.variant import VariantTask, run_isolated
+
+pytestmark = pytest.mark.skipif(not forked.available(), reason="no fork server on this platform")
+
+MEASURE = ("sim_time_s", "max_level_gap_error_m", "contacts.min_gap_m")
+
+
+def task(seconds: float = 1.0, **kw) -> VariantTask:
+    text = (SCENARIOS / "quick_convoy.yaml").read_text()
+    fields = dict(sweep="forked", index=3, params=(("seed", "7"),), scenario_text=text,
+                  scenario_source="quick_convoy.yaml", overrides=(f"time.duration_s={seconds}", "seed=7"),
+                  measure=MEASURE, check=True, recording="", recording_id="")
+    return VariantTask(**{**fields, **kw})
+
+
+def without_wall(row: dict) -> dict:
+    return {k: v for k, v in row.items() if k != "wall_s"}
+
+
+def test_a_forked_variant_gives_the_fresh_interpreters_row():
+    fresh, warm = run_isolated(task()), forked.run_forked(task())
+    assert fresh["status"] == "completed" and fresh["check"] == "pass"
+    assert without_wall(warm) == without_wall(fresh)
+    # and a second one from the same server: nothing of the first run is left in it
+    assert without_wall(forked.run_forked(task())) == without_wall(fresh)
+
+
+def test_the_local_executor_forks_unless_the_variant_imports_the_users_laws():
+    ex = LocalExecutor(1)
+    try:
+        assert ex.fork_server
+        seen = []
+        original = forked.run_forked
+
+        def spy(t, started=None):
+            seen.append(t.trust_code)
+            return original(t, started)
+
+        forked.run_forked = spy
+        try:
+            assert ex.submit(task(0.2)).result()["status"] == "completed"
+            ex.submit(task(0.2, trust_code=True)).result()  # a fresh interpreter: not through run_forked
+        finally:
+            forked.run_forked = original
+        assert seen == [False]
+        assert not LocalExecutor(1, fork_server=False).fork_server
+    finally:
+        ex.close()
+
+
+def test_past_its_time_limit_is_an_error_row():
+    row = forked.run_forked(task(60.0, timeout_s=0.3))
+    assert row["status"] == "error" and "timed out after 0.3 s" in row["message"]
+    assert row["variant"] == 3 and row["seed"] == "7" and row["sim_time_s"] is None
+
+
+def test_a_killed_variant_is_an_error_row_naming_the_signal():
+    row = forked.run_forked(task(60.0), started=lambda p: p.kill())
+    assert row["status"] == "error"
+    assert row["message"].startswith("worker process died (killed by signal 9)")
+
+
+def test_a_stopped_variant_is_interrupted():
+    def stop_soon(p):
+        threading.Timer(1.0, p.terminate).start()
+
+    row = forked.run_forked(task(600.0), started=stop_soon)
+    assert row["status"] == "interrupted" and row["message"].startswith("interrupted at tick ")
