@@ -26,6 +26,7 @@ import os
 import signal
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -40,6 +41,9 @@ PRELOAD = ["numpy", "scipy.linalg", "scipy.sparse", "scipy.spatial", "pymunk", "
            "sandbox.run.assembly", "sandbox.run.tick", "sandbox.sweep.variant", "sandbox.sweep.forked"]
 
 _CONTEXT: multiprocessing.context.BaseContext | None = None
+_LOCK = threading.Lock()
+#: The BLAS thread pool's size variables (as sandbox/cli reads them: a number the user chose wins).
+_BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 
 
 def available() -> bool:
@@ -48,11 +52,25 @@ def available() -> bool:
 
 
 def _context() -> multiprocessing.context.BaseContext:
+    """The fork server's context, the server started: its numpy on one BLAS thread unless the user chose a
+    number (a server forks, and a pool of BLAS threads would be one more thing a fork does not carry), whatever
+    the calling process's numpy was started with."""
     global _CONTEXT
-    if _CONTEXT is None:
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(PRELOAD)
-        _CONTEXT = ctx
+    with _LOCK:
+        if _CONTEXT is None:
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(PRELOAD)
+            chosen = any(v in os.environ for v in _BLAS_THREAD_VARS)
+            if not chosen:
+                os.environ["OPENBLAS_NUM_THREADS"] = "1"
+            try:
+                from multiprocessing import forkserver
+
+                forkserver.ensure_running()
+            finally:
+                if not chosen:
+                    os.environ.pop("OPENBLAS_NUM_THREADS", None)
+            _CONTEXT = ctx
     return _CONTEXT
 
 
