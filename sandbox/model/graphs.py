@@ -140,11 +140,17 @@ _MIX2 = np.uint64(0xBF58476D1CE4E5B9)
 
 
 def _edge_hashes(src: np.ndarray, tgt: np.ndarray, n_nodes: int) -> np.ndarray:
-    key = tgt.astype(np.uint64) * np.uint64(n_nodes) + src.astype(np.uint64)
-    h = key * _MIX1
-    h ^= h >> np.uint64(31)
+    """Mixed 64-bit keys ``tgt * n_nodes + src`` of the edges (uint64 arithmetic, modulo 2^64)."""
+    # (in place, through one scratch array; an int64 array's uint64 view is its astype(np.uint64): the same bits)
+    h = tgt.astype(np.uint64)
+    h *= np.uint64(n_nodes)
+    h += src.view(np.uint64) if src.dtype == np.int64 else src.astype(np.uint64)
+    h *= _MIX1
+    t = np.right_shift(h, np.uint64(31))
+    h ^= t
     h *= _MIX2
-    h ^= h >> np.uint64(29)
+    np.right_shift(h, np.uint64(29), out=t)
+    h ^= t
     return h
 
 
@@ -169,7 +175,8 @@ def target_hash_sums(src: np.ndarray, tgt: np.ndarray, n_nodes: int, h: np.ndarr
     """
     if h is None:
         h = _edge_hashes(src, tgt, n_nodes)
-    return np.bincount(tgt, weights=(h >> np.uint64(24)).astype(np.float64), minlength=n_nodes)
+    return np.bincount(tgt, weights=np.right_shift(h, np.uint64(24)).astype(np.float64, copy=False),
+                       minlength=n_nodes)
 
 
 class Graph(NamedTuple):
@@ -246,7 +253,10 @@ def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, n_nodes: int | N
 
 def laplacian_apply(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
     """Car rows of ``L v`` for node values ``v``: ``sum_j w_ij (v_i - v_j)``."""
-    return np.bincount(g.tgt, weights=g.w * (values[g.tgt] - values[g.src]), minlength=n_cars)
+    d = values.take(g.tgt)  # (take and in place: the values of w * (values[tgt] - values[src]))
+    d -= values.take(g.src)
+    d *= g.w
+    return np.bincount(g.tgt, weights=d, minlength=n_cars)
 
 
 def in_weight(g: Graph, n_cars: int) -> np.ndarray:
@@ -274,7 +284,8 @@ def split_weights(tgt: np.ndarray, total_w: float, n_cars: int, dist: np.ndarray
     if mode == "inverse_distance" and dist is not None:
         raw = 1.0 / np.maximum(dist, 1e-9)
     else:
-        raw = np.ones(tgt.shape[0])
+        # (raw = 1: total_w * raw / norm[tgt] is total_w / indegree, the in-degree a count, exact in float64)
+        return total_w / np.bincount(tgt, minlength=n_cars).take(tgt)
     norm = np.bincount(tgt, weights=raw, minlength=n_cars)
     return total_w * raw / norm[tgt]
 

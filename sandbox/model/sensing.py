@@ -94,7 +94,7 @@ class SensingCache:
     """
 
     __slots__ = ("levels", "verlet", "reuses", "graph_s", "fleet_changes", "_sensed", "_mx0", "_my0", "_margin",
-                 "_walls", "_backoff", "_skip")
+                 "_walls", "_backoff", "_skip", "_y", "y_reuses")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -110,6 +110,10 @@ class SensingCache:
         self._mx0 = self._my0 = self._margin = self._walls = None
         self._backoff = 0
         self._skip = 0
+        self._y: tuple | None = None
+        """The last Y graph and what it was built from (:func:`_same_y_edges`)."""
+        self.y_reuses = 0
+        """Ticks whose raw Y edges were the last tick's, so the Y graph and levels were kept (for benchmarks)."""
 
     def follow(self, ids: np.ndarray) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending); returns the change, None when the same cars."""
@@ -118,6 +122,7 @@ class SensingCache:
             return None
         self.fleet_changes += 1
         self._sensed = None
+        self._y = None
         self._margin = None
         self._mx0 = self._my0 = self._walls = None
         # A change is a failed reuse for the back-off too: else, on a run of ticks with a change, the margins
@@ -200,7 +205,9 @@ def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cach
     hops = rule == "hops"
     full = levels_by_hops if hops else levels_from_edges
     prev = cache.levels if cache is not None else None
-    if prev is not None and prev.shape[0] == n and ys.size:
+    if prev is not None and prev.shape[0] == n and ys.size and not hops and _confirms(prev, ys, yt, roots_mask):
+        level = prev  # (the loop's first relaxation would give prev: its break, without the ufunc.at)
+    elif prev is not None and prev.shape[0] == n and ys.size:
         level = prev
         for _ in range(3):
             if hops:
@@ -223,6 +230,36 @@ def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cach
     return level
 
 
+def _same_y_edges(last: tuple, a: np.ndarray, b: np.ndarray, iy: np.ndarray, flip_y: np.ndarray, layout: NodeLayout,
+                  p: SensingParams) -> bool:
+    """Whether this tick's raw Y edges are the last tick's (``last``: :attr:`SensingCache._y`): the same
+    candidate pair arrays (the Verlet list, kept as the very arrays between its queries), the same pairs in the
+    Y cone and the same car ahead in each, under the same layout and parameters."""
+    return (last[0] is a and last[1] is b and last[4] == layout and last[5] == p and _same(last[2], iy)
+            and _same(last[3], flip_y))
+
+
+def _confirms(level: np.ndarray, ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray) -> bool:
+    """Whether one relaxation of the longest rule leaves ``level`` as it is (``cand == level`` in
+    :func:`_levels`), from comparisons instead of ``np.maximum.at``: the relaxation gives a root 1 and
+    any other car the largest ``level[j] + 1`` of its in-edges ``j -> i`` (0 without one), so it keeps
+    ``level`` exactly when every root is at 1, no in-edge of another car exceeds its level and each such
+    car has an in-edge that attains it (or, with none, is at 0)."""
+    if not bool((level[roots_mask] == 1).all()):
+        return False
+    v = level.take(ys)
+    v += 1
+    lt = level.take(yt)
+    other = ~roots_mask.take(yt)  # (an in-edge of a root decides nothing: the relaxation sets it to 1)
+    if bool(((v > lt) & other).any()):
+        return False
+    fed = np.zeros(level.shape[0], dtype=bool)
+    fed[yt] = True
+    has = roots_mask | (~fed & (level == 0))
+    has[yt.compress((v == lt) & other)] = True
+    return bool(has.all())
+
+
 def _ahead_behind(a: np.ndarray, b: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(car ahead, car behind) of each pair, ``dy = y_b - y_a``."""
     flip = dy < 0
@@ -241,6 +278,35 @@ def _extreme_per_level(x: np.ndarray, levels: np.ndarray, n_levels: int, ufunc) 
     out = np.zeros(n_levels + 1, dtype=np.int64)
     out[levels[hit]] = hit
     return out[1:]
+
+
+def _boundary_cars(x: np.ndarray, levels: np.ndarray, n_levels: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(_extreme_per_level(..., np.minimum), _extreme_per_level(..., np.maximum))``, the very same indices:
+    each level's extreme x by ``ufunc.reduceat`` over the cars in level order (a stable sort, none when the
+    rows are already in level order, as a formation's ids are) instead of ``ufunc.at`` (slow: ~37 ns a car);
+    a min or a max is the same whatever the order it is taken in (NaN included)."""
+    n = x.shape[0]
+    if n == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z.copy()
+    if bool((levels[1:] >= levels[:-1]).all()):
+        lv, xs = levels, x
+    else:
+        order = levels.argsort(kind="stable")
+        lv, xs = levels.take(order), x.take(order)
+    starts = (lv[1:] != lv[:-1]).nonzero()[0]
+    starts += 1
+    starts = np.concatenate((np.zeros(1, dtype=starts.dtype), starts))
+    present = lv.take(starts)
+    out = []
+    for ufunc, fill in ((np.minimum, np.inf), (np.maximum, -np.inf)):
+        best = np.full(n_levels + 1, fill)
+        best[present] = ufunc.reduceat(xs, starts)
+        hit = (x == best.take(levels)).nonzero()[0]
+        o = np.zeros(n_levels + 1, dtype=np.int64)
+        o[levels.take(hit)] = hit
+        out.append(o[1:])
+    return out[0], out[1]
 
 
 def sense(
@@ -281,92 +347,113 @@ def sense(
 
         seen = ~blocked(x[a], y[a], x[b], y[b], occluders)
         a, b = a[seen], b[seen]
-    dy = y[b] - y[a]
-    dx = x[b] - x[a]
+    # (take and compress for [] with indices and masks, and in-place arithmetic: the same values)
+    dy = y.take(b)
+    dy -= y.take(a)
+    dx = x.take(b)
+    dx -= x.take(a)
     ady = np.abs(dy)
     d2 = dx * dx
     d2 += dy * dy
+    equal = p.split == "equal"
 
     # 1. Y cone (A1): the car ahead is inside the behind car's cone and range.
     cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
     in_y = ady * ady >= d2 * ((cos_y * cos_y) * (1 - 1e-12))
     in_y &= d2 <= p.y_range_m ** 2
     in_y &= ady > 0
-    iy = np.flatnonzero(in_y)
-    ys, yt = _ahead_behind(a[iy], b[iy], dy[iy])
+    iy = in_y.nonzero()[0]
+    flip_y = dy.take(iy) < 0  # (the pair's car ahead is a: _ahead_behind)
     t_graph = time.perf_counter()
-
-    # 2. Levels (A4): cars that see no car follow the leader and form level 1.
-    roots_mask = np.bincount(yt, minlength=n) == 0
     flat = p.level_rule == "none"  # a ring (sandbox.model.ring_sensing): no leader to count levels from
-    levels = np.ones(n, dtype=np.int64) if flat else _levels(ys, yt, roots_mask, n, cache, p.level_rule)
+    last_y = cache._y if cache is not None and equal else None
+    if last_y is not None and _same_y_edges(last_y, a, b, iy, flip_y, layout, p):
+        # The very raw Y edges of the last tick (same pairs, same cone hits, same car ahead in each): its levels
+        # and Y graph are what steps 2 and 3 would compute again (the levels' fixed point is unique).
+        y_graph, levels = last_y[6], last_y[7]
+        cache.y_reuses += 1
+    else:
+        ia, ib = a.take(iy), b.take(iy)
+        ys, yt = np.where(flip_y, ia, ib), np.where(flip_y, ib, ia)
 
-    # 3. A5: keep only Y edges from the level directly above (every edge when there are no levels).
-    keep = np.ones(ys.shape[0], dtype=bool) if flat else levels[ys] == levels[yt] - 1
-    roots = np.flatnonzero(roots_mask)
-    y_src = np.concatenate((ys[keep], np.full(roots.shape[0], layout.leader, dtype=np.int64)))
-    y_tgt = np.concatenate((yt[keep], roots))
-    y_dist = None
-    if p.split != "equal":
-        y_dist = np.concatenate((np.sqrt(d2[iy][keep]), np.ones(roots.shape[0])))
-    y_graph = make_graph(y_src, y_tgt, split_weights(y_tgt, p.W, n, y_dist, p.split), layout.size,
-                         canonical=False, equal_split=p.split == "equal")
+        # 2. Levels (A4): cars that see no car follow the leader and form level 1.
+        roots_mask = np.bincount(yt, minlength=n) == 0
+        levels = np.ones(n, dtype=np.int64) if flat else _levels(ys, yt, roots_mask, n, cache, p.level_rule)
+
+        # 3. A5: keep only Y edges from the level directly above (every edge when there are no levels).
+        keep = np.ones(ys.shape[0], dtype=bool) if flat else levels[ys] == levels[yt] - 1
+        roots = np.flatnonzero(roots_mask)
+        y_src = np.concatenate((ys[keep], np.full(roots.shape[0], layout.leader, dtype=np.int64)))
+        y_tgt = np.concatenate((yt[keep], roots))
+        y_dist = None
+        if not equal:
+            y_dist = np.concatenate((np.sqrt(d2[iy][keep]), np.ones(roots.shape[0])))
+        y_graph = make_graph(y_src, y_tgt, split_weights(y_tgt, p.W, n, y_dist, p.split), layout.size,
+                             canonical=False, equal_split=equal)
+        if cache is not None and equal:
+            cache._y = (a, b, iy, flip_y, layout, p, y_graph, levels)
 
     # 4. Boundary cars (B2): one per level on each walled side, at the y of
     #    the level's left-most (right-most) car.
     n_levels = int(levels.max()) if n else 0
-    leftmost = _extreme_per_level(x, levels, n_levels, np.minimum)
-    rightmost = _extreme_per_level(x, levels, n_levels, np.maximum)
+    leftmost, rightmost = _boundary_cars(x, levels, n_levels)
 
     # 5. X view (B1): the car ahead is in the behind car's forward half-plane
     #    (cone); cars level with each other influence one way, from the
     #    boundary side outwards; own level or the one above only (A5).
     #    Only the pairs within the (shorter) X range are looked at.
     cos_x = math.cos(math.radians(p.x_cone_deg) / 2)
-    near = np.flatnonzero(d2 <= p.x_range_m ** 2)
-    n_hi, n_lo = _ahead_behind(a[near], b[near], dy[near])
-    n_ady, n_d2 = ady[near], d2[near]
+    near = (d2 <= p.x_range_m ** 2).nonzero()[0]
+    n_ady, n_d2 = ady.take(near), d2.take(near)
     ahead = (n_ady > p.level_tol_m) & (n_ady * n_ady >= n_d2 * (cos_x * cos_x) * (1 - 1e-12))
-    src, tgt = n_hi[ahead], n_lo[ahead]
-    dist = n_d2[ahead]
+    sel = near.compress(ahead)
+    flip = dy.take(sel) < 0
+    sa, sb = a.take(sel), b.take(sel)
+    src, tgt = np.where(flip, sa, sb), np.where(flip, sb, sa)  # (_ahead_behind)
+    dist = None if equal else n_d2.compress(ahead)  # (distances only weigh an unequal split)
     if p.x_cone_deg >= 180.0:
-        beside = near[(n_ady <= p.level_tol_m)]
-        pa, pb, pdx = a[beside], b[beside], dx[beside]
-        beside_d2 = d2[beside]
+        beside = near.compress(n_ady <= p.level_tol_m)
+        pdx = dx.take(beside)
         nz = pdx != 0
-        pa, pb, pdx, beside_d2 = pa[nz], pb[nz], pdx[nz], beside_d2[nz]
-        left_car = np.where(pdx > 0, pa, pb)  # the car with the smaller x
-        right_car = np.where(pdx > 0, pb, pa)
+        beside, pdx = beside.compress(nz), pdx.compress(nz)
+        pa, pb = a.take(beside), b.take(beside)
+        rightward = pdx > 0
+        left_car = np.where(rightward, pa, pb)  # the car with the smaller x
+        right_car = np.where(rightward, pb, pa)
+        beside_d2 = None if equal else d2.take(beside)
         if p.boundary == "both":
             mid = 0.5 * (left_x + right_x)
             to_right = x[right_car] <= mid[right_car]
             to_left = x[left_car] > mid[left_car]
             src = np.concatenate((src, left_car[to_right], right_car[to_left]))
             tgt = np.concatenate((tgt, right_car[to_right], left_car[to_left]))
-            dist = np.concatenate((dist, beside_d2[to_right], beside_d2[to_left]))
+            if not equal:
+                dist = np.concatenate((dist, beside_d2[to_right], beside_d2[to_left]))
         else:
             src = np.concatenate((src, left_car))
             tgt = np.concatenate((tgt, right_car))
-            dist = np.concatenate((dist, beside_d2))
-    lv_gap = levels[tgt] - levels[src]
-    ok = (lv_gap == 0) | (lv_gap == 1)
-    xs, xt = src[ok], tgt[ok]
+            if not equal:
+                dist = np.concatenate((dist, beside_d2))
+    lv_gap = levels.take(tgt)
+    lv_gap -= levels.take(src)
+    ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
+    xs, xt = src.compress(ok), tgt.compress(ok)
     src_parts, tgt_parts = [xs], [xt]
-    dist_parts = [np.sqrt(dist[ok])] if p.split != "equal" else []
-    cars = np.arange(n)
-    for side, gap in (("left", x - left_x), ("right", right_x - x)):
+    dist_parts = [] if equal else [np.sqrt(dist[ok])]
+    for side in ("left", "right"):
         if p.boundary == "both" or (p.boundary == "left" and side == "left"):
+            gap = x - left_x if side == "left" else right_x - x
             sees = gap <= p.x_range_m
             node = layout.boundary_left if side == "left" else layout.boundary_right
-            src_parts.append(node(levels[sees]))
-            tgt_parts.append(cars[sees])
+            src_parts.append(node(levels.compress(sees)))
+            tgt_parts.append(sees.nonzero()[0])  # (np.arange(n)[sees])
             if dist_parts:
                 dist_parts.append(np.maximum(gap[sees], 1e-9))
-    x_src = np.concatenate(src_parts).astype(np.int64)
-    x_tgt = np.concatenate(tgt_parts).astype(np.int64)
+    x_src = np.concatenate(src_parts).astype(np.int64, copy=False)
+    x_tgt = np.concatenate(tgt_parts).astype(np.int64, copy=False)
     x_dist = np.concatenate(dist_parts) if dist_parts else None
     x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
-                         canonical=False, equal_split=p.split == "equal")
+                         canonical=False, equal_split=equal)
     sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph
