@@ -163,6 +163,7 @@ class World:
         self._ids = self._slot_bid.copy()
         self._rows: np.ndarray | None = None
         self._rows_span: tuple[int, int] | None = None  # (lo, hi) when the cars are batch rows lo..hi-1 in order
+        self._fxy: tuple[np.ndarray, np.ndarray] | None = None  # the force views of rows lo..hi-1 (x, y)
         self._guess: np.ndarray | None = None
         self._row_ids: np.ndarray | None = None
         self._force_buf = pb.Buffer()
@@ -451,6 +452,8 @@ class World:
             k = rows.shape[0]
             self._rows_span = ((int(rows[0]), int(rows[0]) + k)
                                if k and np.array_equal(rows, np.arange(rows[0], rows[0] + k)) else None)
+            f, span = self._forces.reshape(-1, 2), self._rows_span  # (the cars' force columns as views, made once)
+            self._fxy = None if span is None else (f[span[0]:span[1], 0], f[span[0]:span[1], 1])
         return self._rows
 
     def _match(self, ids: np.ndarray) -> np.ndarray:
@@ -489,21 +492,25 @@ class World:
         if self._stale or self._rows is None:
             self._sync()
             self._row_map(self._current_ids())
-        rows = self._rows
-        f = self._forces.reshape(-1, 2)
-        if self._rows_span is not None:  # the cars are one run of batch rows (the usual case): views, no gathers
-            lo, hi = self._rows_span
-            np.multiply(ax, self.mass_kg, out=f[lo:hi, 0])
-            np.multiply(ay, self.mass_kg, out=f[lo:hi, 1])
+        fxy = self._fxy
+        if fxy is not None:  # the cars are one run of batch rows (the usual case): views, no gathers
+            np.multiply(ax, self.mass_kg, out=fxy[0])
+            np.multiply(ay, self.mass_kg, out=fxy[1])
         else:
             # Rows of no car (the static body, obstacles, parked slots) keep the zero written when the row
             # map was made.
+            rows, f = self._rows, self._forces.reshape(-1, 2)
             f[rows, 0] = self.mass_kg * ax
             f[rows, 1] = self.mass_kg * ay
+        space, buf = self.space, self._force_buf
+        if substeps == 1:
+            pb.set_space_bodies(space, pb.BodyFields.FORCE, buf)
+            space.step(dt_s)
+            return
         h = dt_s / substeps
         for _ in range(substeps):
-            pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self._force_buf)
-            self.space.step(h)
+            pb.set_space_bodies(space, pb.BodyFields.FORCE, buf)
+            space.step(h)
 
     def _current_ids(self) -> np.ndarray:
         buf = pb.Buffer()

@@ -403,9 +403,18 @@ def sense(
     #    boundary side outwards; own level or the one above only (A5).
     #    Only the pairs within the (shorter) X range are looked at.
     cos_x = math.cos(math.radians(p.x_cone_deg) / 2)
-    near = (d2 <= p.x_range_m ** 2).nonzero()[0]
-    n_ady, n_d2 = ady.take(near), d2.take(near)
-    ahead = (n_ady > p.level_tol_m) & (n_ady * n_ady >= n_d2 * (cos_x * cos_x) * (1 - 1e-12))
+    x_r2 = p.x_range_m ** 2
+    near = (d2 <= x_r2).nonzero()[0]
+    n_ady = ady.take(near)
+    n_d2 = None if equal else d2.take(near)
+    ahead = n_ady > p.level_tol_m
+    tol = p.level_tol_m
+    if not (tol > 0 and tol * tol > 4.0 * (x_r2 * (cos_x * cos_x))):  # (else the cone test is implied: below)
+        n_d2 = d2.take(near) if n_d2 is None else n_d2
+        ahead &= n_ady * n_ady >= n_d2 * (cos_x * cos_x) * (1 - 1e-12)
+    # A near pair has n_d2 <= x_r2, and rounding is monotone: n_ady > tol > 0 gives fl(n_ady^2) >= fl(tol^2) >
+    # 4 fl(x_r2 cos^2) >= fl(fl(n_d2 cos^2) (1 - 1e-12)), so a wide cone (180 degrees: cos^2 ~ 4e-33) asks nothing
+    # more of a pair than to be ahead by more than level_tol_m.
     sel = near.compress(ahead)
     flip = dy.take(sel) < 0
     sa, sb = a.take(sel), b.take(sel)

@@ -66,7 +66,10 @@ def deviation2(ddx: np.ndarray, ddy: np.ndarray) -> np.ndarray:
     cy = ddy.sum() / n if n else 0.0
     ex = ddx - cx
     ey = ddy - cy
-    return ex * ex + ey * ey
+    ex *= ex  # (in place: the values of ex * ex + ey * ey)
+    ey *= ey
+    ex += ey
+    return ex
 
 
 class TickMemo:
@@ -283,7 +286,8 @@ class VerletPairs:
             self._extend(x, y)
         if self.a is None or self.radius != radius or self.x0.shape != x.shape or self._pending is not None:
             return False
-        return float(np.max(self.moved2(x, y), initial=0.0)) <= (0.5 * self.skin(radius)) ** 2
+        moved2 = self.moved2(x, y)  # (its max without np.max's wrapper; none moved: valid, as initial=0 gave)
+        return not moved2.size or float(moved2.max()) <= (0.5 * self.skin(radius)) ** 2
 
     def query(self, x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """A fresh list (pairs within ``radius + skin``)."""
