@@ -230,13 +230,14 @@ def _levels(ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray, n: int, cach
     return level
 
 
-def _same_y_edges(last: tuple, a: np.ndarray, b: np.ndarray, iy: np.ndarray, flip_y: np.ndarray, layout: NodeLayout,
+def _same_y_edges(last: tuple, a: np.ndarray, b: np.ndarray, in_y: np.ndarray, neg: np.ndarray, layout: NodeLayout,
                   p: SensingParams) -> bool:
     """Whether this tick's raw Y edges are the last tick's (``last``: :attr:`SensingCache._y`): the same
     candidate pair arrays (the Verlet list, kept as the very arrays between its queries), the same pairs in the
-    Y cone and the same car ahead in each, under the same layout and parameters."""
-    return (last[0] is a and last[1] is b and last[4] == layout and last[5] == p and _same(last[2], iy)
-            and _same(last[3], flip_y))
+    Y cone (``in_y``) and the same car ahead in each (``neg``: dy < 0, read where ``in_y``), under the same
+    layout and parameters."""
+    return (last[0] is a and last[1] is b and last[4] == layout and last[5] == p and _same(last[2], in_y)
+            and not bool(((neg ^ last[3]) & in_y).any()))
 
 
 def _confirms(level: np.ndarray, ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray) -> bool:
@@ -362,17 +363,18 @@ def sense(
     in_y = ady * ady >= d2 * ((cos_y * cos_y) * (1 - 1e-12))
     in_y &= d2 <= p.y_range_m ** 2
     in_y &= ady > 0
-    iy = in_y.nonzero()[0]
-    flip_y = dy.take(iy) < 0  # (the pair's car ahead is a: _ahead_behind)
+    neg = dy < 0  # (where in_y: the pair's car ahead is a, _ahead_behind)
     t_graph = time.perf_counter()
     flat = p.level_rule == "none"  # a ring (sandbox.model.ring_sensing): no leader to count levels from
     last_y = cache._y if cache is not None and equal else None
-    if last_y is not None and _same_y_edges(last_y, a, b, iy, flip_y, layout, p):
+    if last_y is not None and _same_y_edges(last_y, a, b, in_y, neg, layout, p):
         # The very raw Y edges of the last tick (same pairs, same cone hits, same car ahead in each): its levels
         # and Y graph are what steps 2 and 3 would compute again (the levels' fixed point is unique).
         y_graph, levels = last_y[6], last_y[7]
         cache.y_reuses += 1
     else:
+        iy = in_y.nonzero()[0]
+        flip_y = neg.take(iy)
         ia, ib = a.take(iy), b.take(iy)
         ys, yt = np.where(flip_y, ia, ib), np.where(flip_y, ib, ia)
 
@@ -391,7 +393,7 @@ def sense(
         y_graph = make_graph(y_src, y_tgt, split_weights(y_tgt, p.W, n, y_dist, p.split), layout.size,
                              canonical=False, equal_split=equal)
         if cache is not None and equal:
-            cache._y = (a, b, iy, flip_y, layout, p, y_graph, levels)
+            cache._y = (a, b, in_y, neg, layout, p, y_graph, levels)
 
     # 4. Boundary cars (B2): one per level on each walled side, at the y of
     #    the level's left-most (right-most) car.
