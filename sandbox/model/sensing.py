@@ -94,7 +94,7 @@ class SensingCache:
     """
 
     __slots__ = ("levels", "verlet", "reuses", "graph_s", "fleet_changes", "_sensed", "_mx0", "_my0", "_margin",
-                 "_walls", "_backoff", "_skip", "_y", "y_reuses")
+                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -114,6 +114,8 @@ class SensingCache:
         """The last Y graph and what it was built from (:func:`_same_y_edges`)."""
         self.y_reuses = 0
         """Ticks whose raw Y edges were the last tick's, so the Y graph and levels were kept (for benchmarks)."""
+        self._lv: tuple | None = None
+        """The last levels array, its level count and :func:`_level_runs` (the same while it is kept)."""
 
     def follow(self, ids: np.ndarray) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending); returns the change, None when the same cars."""
@@ -281,24 +283,33 @@ def _extreme_per_level(x: np.ndarray, levels: np.ndarray, n_levels: int, ufunc) 
     return out[1:]
 
 
-def _boundary_cars(x: np.ndarray, levels: np.ndarray, n_levels: int) -> tuple[np.ndarray, np.ndarray]:
+def _level_runs(levels: np.ndarray) -> tuple:
+    """What :func:`_boundary_cars` needs of ``levels`` alone: the stable order of the cars by level (None when
+    the rows are in level order already, as a formation's ids are), the first position of each level's run in
+    that order and that level; one computation serves every tick that keeps the very ``levels`` array."""
+    if bool((levels[1:] >= levels[:-1]).all()):
+        order, lv = None, levels
+    else:
+        order = levels.argsort(kind="stable")
+        lv = levels.take(order)
+    starts = (lv[1:] != lv[:-1]).nonzero()[0]
+    starts += 1
+    starts = np.concatenate((np.zeros(1, dtype=starts.dtype), starts))
+    return order, starts, lv.take(starts)
+
+
+def _boundary_cars(x: np.ndarray, levels: np.ndarray, n_levels: int, runs: tuple | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """``(_extreme_per_level(..., np.minimum), _extreme_per_level(..., np.maximum))``, the very same indices:
-    each level's extreme x by ``ufunc.reduceat`` over the cars in level order (a stable sort, none when the
-    rows are already in level order, as a formation's ids are) instead of ``ufunc.at`` (slow: ~37 ns a car);
-    a min or a max is the same whatever the order it is taken in (NaN included)."""
+    each level's extreme x by ``ufunc.reduceat`` over the cars in level order (:func:`_level_runs`, ``runs``
+    when known) instead of ``ufunc.at`` (slow: ~37 ns a car); a min or a max is the same whatever the order
+    it is taken in (NaN included)."""
     n = x.shape[0]
     if n == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z.copy()
-    if bool((levels[1:] >= levels[:-1]).all()):
-        lv, xs = levels, x
-    else:
-        order = levels.argsort(kind="stable")
-        lv, xs = levels.take(order), x.take(order)
-    starts = (lv[1:] != lv[:-1]).nonzero()[0]
-    starts += 1
-    starts = np.concatenate((np.zeros(1, dtype=starts.dtype), starts))
-    present = lv.take(starts)
+    order, starts, present = _level_runs(levels) if runs is None else runs
+    xs = x if order is None else x.take(order)
     out = []
     for ufunc, fill in ((np.minimum, np.inf), (np.maximum, -np.inf)):
         best = np.full(n_levels + 1, fill)
@@ -397,8 +408,15 @@ def sense(
 
     # 4. Boundary cars (B2): one per level on each walled side, at the y of
     #    the level's left-most (right-most) car.
-    n_levels = int(levels.max()) if n else 0
-    leftmost, rightmost = _boundary_cars(x, levels, n_levels)
+    memo = cache._lv if cache is not None else None
+    if memo is not None and memo[0] is levels:  # (the levels of the last tick, kept with its Y graph)
+        n_levels, runs = memo[1], memo[2]
+    else:
+        n_levels = int(levels.max()) if n else 0
+        runs = _level_runs(levels) if n else None
+        if cache is not None:
+            cache._lv = (levels, n_levels, runs)
+    leftmost, rightmost = _boundary_cars(x, levels, n_levels, runs)
 
     # 5. X view (B1): the car ahead is in the behind car's forward half-plane
     #    (cone); cars level with each other influence one way, from the
