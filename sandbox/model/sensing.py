@@ -444,7 +444,8 @@ def sense(
         beside = near.compress(n_ady <= p.level_tol_m)
         pdx = dx.take(beside)
         nz = pdx != 0
-        beside, pdx = beside.compress(nz), pdx.compress(nz)
+        if not nz.all():  # (cars exactly level in x too: rare)
+            beside, pdx = beside.compress(nz), pdx.compress(nz)
         pa, pb = a.take(beside), b.take(beside)
         rightward = pdx > 0
         left_car = np.where(rightward, pa, pb)  # the car with the smaller x
@@ -466,9 +467,10 @@ def sense(
     lv_gap = levels.take(tgt)
     lv_gap -= levels.take(src)
     ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
-    xs, xt = src.compress(ok), tgt.compress(ok)
+    every = bool(ok.all())  # (the usual case: no pair two levels apart within the X range)
+    xs, xt = (src, tgt) if every else (src.compress(ok), tgt.compress(ok))
     src_parts, tgt_parts = [xs], [xt]
-    dist_parts = [] if equal else [np.sqrt(dist[ok])]
+    dist_parts = [] if equal else [np.sqrt(dist if every else dist[ok])]
     for side in ("left", "right"):
         if p.boundary == "both" or (p.boundary == "left" and side == "left"):
             gap = x - left_x if side == "left" else right_x - x
