@@ -253,6 +253,8 @@ def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, n_nodes: int | N
 
 def laplacian_apply(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
     """Car rows of ``L v`` for node values ``v``: ``sum_j w_ij (v_i - v_j)``."""
+    if getattr(values, "dtype", None) != np.float64:  # (other dtypes: numpy's own promotions, as written)
+        return np.bincount(g.tgt, weights=g.w * (values[g.tgt] - values[g.src]), minlength=n_cars)
     d = values.take(g.tgt)  # (take and in place: the values of w * (values[tgt] - values[src]))
     d -= values.take(g.src)
     d *= g.w

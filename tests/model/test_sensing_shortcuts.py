@@ -271,6 +271,6 @@ def test_graph_arithmetic_equals_the_general_formulas():
             assert _identical(w, _weights_general(tgt, 2.0 if trial % 2 else 0.7, n, dist, mode))
         g = make_graph(src, tgt, split_weights(tgt, 1.3, n), size, canonical=False, equal_split=True)
         _assert_graph(g, _graph_general(src, tgt, split_weights(tgt, 1.3, n), size))
-        values = rng.normal(0, 10, size)
-        want = np.bincount(g.tgt, weights=g.w * (values[g.tgt] - values[g.src]), minlength=n)
-        assert _identical(laplacian_apply(g, values, n), want)
+        for values in (rng.normal(0, 10, size), rng.normal(0, 10, size).astype(np.float32), rng.integers(-9, 9, size)):
+            want = np.bincount(g.tgt, weights=g.w * (values[g.tgt] - values[g.src]), minlength=n)
+            assert _identical(laplacian_apply(g, values, n), want)
