@@ -419,7 +419,7 @@ class TheoryMonitor:
             self.pair = self._re_equilibrate(view, self.pair)
             self._v0 = view.leader_vy
         if self._targets is not None and (view.x_changed or ext or xw != self._xw):
-            self._targets = self._targets._replace(C=now.C)
+            self._targets = _Targets(self._targets.g_y, self._targets.g_x, now.C)  # (a NamedTuple's _replace: ~5 us)
         self._xw = xw
         if frame and ext_now and not (switched or impulse) and self.pair is not None:
             # The external car moves the equilibrium of the others: keep the ghosts current.

@@ -52,6 +52,8 @@ __all__ = ["EPS_GRID", "AxisTracker", "CertificateTracker", "IncrementalAnalysis
 #: The eps values tried for the certificate, as :func:`sandbox.model.analysis.common_lyapunov` tries them.
 EPS_GRID = (0.5, 0.1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12)
 _W_TOL = 1e-9
+_FAR = -(1 << 40)
+"""A level no node has: an edge from a node with this table entry never counts as one level (AxisTracker)."""
 _SPACING = 1 << 20
 """Gap between consecutive ranks after a recount of the union's order."""
 
@@ -62,6 +64,35 @@ def graph_key(g: Graph, size: int) -> tuple:
     Weights are not part of it: the cone rule's weights follow from the edges (W split over a
     car's in-neighbours), and a weight-only change is not a switch."""
     return g.fp if g.fp is not None else edge_fingerprint(g.src, g.tgt, size)
+
+
+def _per_car(g, n: int) -> np.ndarray:
+    """``np.broadcast_to(np.asarray(g, dtype=float), (n,))``: the array itself when it already is one value per car."""
+    if isinstance(g, np.ndarray) and g.dtype == np.float64 and g.shape == (n,):
+        return g
+    return np.broadcast_to(np.asarray(g, dtype=float), (n,))
+
+
+def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
+    """``np.insert(u, np.searchsorted(u, add), add)`` for sorted ``u`` and sorted ``add`` (numpy's insert
+    costs ~10 us in its argument handling): the merged sorted keys."""
+    k = add.shape[0]
+    out = np.empty(u.shape[0] + k, dtype=u.dtype)
+    at = u.searchsorted(add) + np.arange(k)
+    keep = np.ones(out.shape[0], dtype=bool)
+    keep[at] = False
+    out[at] = add
+    out[keep] = u
+    return out
+
+
+def _same_values(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.array_equal(a, b)``: integer arrays of one dtype by their bytes (one memcmp), others by ``==``."""
+    if a.shape != b.shape:
+        return False
+    if a.dtype == b.dtype and a.dtype.kind in "iub":
+        return a.tobytes() == b.tobytes()
+    return bool((a == b).all())
 
 
 def _changed_targets(before: Graph | None, after: Graph, size: int) -> np.ndarray | None:
@@ -103,24 +134,45 @@ class AxisTracker:
         self.at: np.ndarray | None = None
         """Positions in :attr:`g` of the changed targets' in-edges (with :attr:`changed`)."""
         self.updates = self.full_updates = 0
+        self._table: tuple[np.ndarray, np.ndarray] | None = None
+        """(levels, per-node level table) of :meth:`_violations`, kept while the levels array is the same object."""
+        self._none = np.zeros(layout.size, dtype=bool)
+        self._none.flags.writeable = False
+        self._no_edges = np.zeros(0, dtype=np.int64)
+        self._no_edges.flags.writeable = False
 
     @property
     def normal(self) -> bool:
         return self.n > 0 and self.n_off == 0 and self.n_bad == 0 and self.acyclic
 
-    def _violations(self, s: np.ndarray, t: np.ndarray, levels: np.ndarray) -> np.ndarray:
+    def _level_table(self, levels: np.ndarray) -> np.ndarray:
+        """Per node, the level an in-edge from it counts from (:meth:`_violations`): a far-off value where
+        no edge from that node is allowed. Y: a car of level > 0 its level, the leader 0; X: a car its
+        level, a boundary node its level's."""
+        c = self._table
+        if c is not None and c[0] is levels:
+            return c[1]
         lay, n = self.layout, self.n
-        car = s < n
-        ls = levels[np.minimum(s, n - 1)]
-        lt = levels[t]
+        tab = np.full(lay.size, _FAR, dtype=np.int64)
         if self.axis == "y":
-            ok = np.where(car, (ls == lt - 1) & (ls > 0) & (lt > 0), (s == lay.leader) & (lt == 1))
+            tab[:n] = np.where(levels > 0, levels, _FAR)
+            tab[lay.leader] = 0
         else:
-            bnd = (s >= lay.boundaries.start) & (s < lay.boundaries.stop)
-            blv = np.where(s < lay.rights.start, s - lay.boundary_left(0), s - lay.boundary_right(0))
-            gap = np.where(car, lt - ls, lt - blv)
-            ok = (car | bnd) & ((gap == 0) | (gap == 1))
-        return ~ok
+            tab[:n] = levels
+            tab[lay.lefts] = np.arange(1, n + 1)
+            tab[lay.rights] = np.arange(1, n + 1)
+        self._table = (levels, tab)
+        return tab
+
+    def _violations(self, s: np.ndarray, t: np.ndarray, levels: np.ndarray) -> np.ndarray:
+        """The edges s -> t that disqualify the normal case: Y a source other than a car of the level directly
+        above (level > 0) or the leader for level 1; X a source other than a car or boundary node of the
+        target's level or the one above. One lookup per edge end (the level table) and one compare: the
+        level difference ``lt - table[s]`` must be 1 (Y) or 0 or 1 (X, as an unsigned compare)."""
+        d = levels[t] - self._level_table(levels)[s]
+        if self.axis == "y":
+            return d != 1
+        return d.view(np.uint64) > 1
 
     def update(self, g: Graph, levels: np.ndarray) -> None:
         """Take the next graph: recompute only the targets whose in-edges changed (all when the
@@ -135,7 +187,8 @@ class AxisTracker:
         n, size = self.n, self.layout.size
         self.updates += 1
         changed = _changed_targets(self.g, g, size)
-        if changed is not None and self.levels is not None and not np.array_equal(levels, self.levels):
+        if (changed is not None and self.levels is not None and levels is not self.levels
+                and not np.array_equal(levels, self.levels)):
             changed = None  # A5 depends on the levels of every edge's ends
         equal = changed is not None and g.equal_split and self.g.equal_split
         if changed is None or not equal:
@@ -163,31 +216,34 @@ class AxisTracker:
             return
         ct = changed[:n]
         self.changed = changed
-        self.T = T = np.flatnonzero(ct)
+        self.T = T = ct.nonzero()[0]
         self.at = None
         if T.size == 0:
-            self.at = np.zeros(0, dtype=np.int64)
+            self.at = self._no_edges
             if not equal:
                 self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
                 self.n_off = int(np.count_nonzero(self.off))
             return
-        self.at = at = np.flatnonzero(changed[g.tgt])
+        self.at = at = changed[g.tgt].nonzero()[0]
         s, t = g.src[at], g.tgt[at]
         if equal:
+            wi_T = np.bincount(t, weights=g.w[at], minlength=n)[T]
             self.wi = self.wi.copy()  # earlier analyses may hold the last array
-            self.wi[T] = np.bincount(t, weights=g.w[at], minlength=n)[T]
-        off_T = np.abs(self.wi[T] - self.W) > _W_TOL * max(self.W, 1.0)
-        if equal:
-            self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
-            self.off[T] = off_T
+            self.wi[T] = wi_T
+            self.wi.flags.writeable = False  # the analyses share it (IncrementalAnalysis._normal_axis)
+            off_T = np.abs(wi_T - self.W) > _W_TOL * max(self.W, 1.0)
+            if self.n_off or off_T.any():  # (none off before nor now: nothing to count)
+                self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
+                self.off[T] = off_T
         else:
             self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             self.n_off = int(np.count_nonzero(self.off))
         viol = self._violations(s, t, levels)
-        bad_new = np.zeros(n, dtype=bool)
-        bad_new[t[viol]] = True
-        self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
-        self.bad[T] = bad_new[T]
+        if self.n_bad or viol.any():  # (no target bad before nor now: nothing to count)
+            bad_new = np.zeros(n, dtype=bool)
+            bad_new[t[viol]] = True
+            self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
+            self.bad[T] = bad_new[T]
 
     def same(self, g: Graph, levels: np.ndarray) -> bool:
         """``g`` has the last graph's edges in the same order with the same weights, on the same levels."""
@@ -195,8 +251,8 @@ class AxisTracker:
         if h is None or self.levels is None:
             return False
         if h is not g and (h.fp is None or h.fp != g.fp or h.equal_split != g.equal_split
-                           or not (np.array_equal(h.tgt, g.tgt) and np.array_equal(h.src, g.src)
-                                   and np.array_equal(h.w, g.w))):
+                           or not (_same_values(h.tgt, g.tgt) and _same_values(h.src, g.src)
+                                   and _same_values(h.w, g.w))):
             return False
         return levels is self.levels or np.array_equal(levels, self.levels)
 
@@ -204,8 +260,8 @@ class AxisTracker:
         """Take ``g``, the last graph again (:meth:`same`): no target changed."""
         self.updates += 1
         self.prev_g, self.g = self.g, g
-        self.changed = np.zeros(self.layout.size, dtype=bool)
-        self.T = self.at = np.zeros(0, dtype=np.int64)
+        self.changed = self._none  # (read-only: no one writes the masks, update copies before it changes one)
+        self.T = self.at = self._no_edges
 
     def check_acyclic(self, known: bool) -> None:
         """Settle :attr:`acyclic` after :meth:`update`: ``known`` says that the graph lies in an acyclic
@@ -254,6 +310,10 @@ class CertificateTracker:
         self.P0: np.ndarray | None = None
         self.union = np.zeros(0, dtype=np.int64)
         """Sorted keys ``src * n + tgt`` of the union's car-to-car edges."""
+        self._ends = np.full(1, n_cars * n_cars, dtype=np.int64)
+        """:attr:`union` with one key above every edge's appended (a search never runs off its end)."""
+        self._pk: tuple | None = None
+        """``|P0[:, 0, 1]| k``, ``|P0[:, 0, 1]| b``, ``|P0[:, 1, 1]| k``, ``|P0[:, 1, 1]| b`` per car (P0 is fixed)."""
         self.rank = np.full(n_cars, _SPACING, dtype=np.int64)
         self.R_max = 0.0
         self._rq = np.zeros(n_cars)
@@ -274,31 +334,30 @@ class CertificateTracker:
         self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
         self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
-    def _couplings_delta(self, old: tuple, new: tuple) -> np.ndarray:
-        """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only
-        their ends (returned). Per row, the same sums as two :meth:`_couplings` calls (bit-identical)."""
-        nodes, inv = np.unique(np.concatenate((old[0], old[1], new[0], new[1])), return_inverse=True)
-        k = nodes.shape[0]
-        rq, rp = self._rq[nodes], self._rp[nodes]
-        at = 0
+    def _couplings_delta(self, old: tuple, new: tuple) -> None:
+        """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones: two :meth:`_couplings`
+        calls, the same operations on every row (bit-identical), with the per-car factors of P0 computed once.
+
+        A row no edge ends at gets ``+ (0.0 + 0.0)``, which leaves every sum as it is (a sum is never -0.0:
+        each starts at +0.0), so every row ends as in a delta over the touched rows only; the running
+        maximum may then be taken over every row (the rows not touched are already in it)."""
+        if self._pk is None:
+            P0, k, b = self.P0, self.k, self.b
+            p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
+            self._pk = (p01 * k, p01 * b, p11 * k, p11 * b)
+        p01k, p01b, p11k, p11b = self._pk
+        n = self.n
         for (s, t, w), sign in ((old, -1.0), (new, 1.0)):
-            m = s.shape[0]
-            si, ti = inv[at:at + m], inv[at + m:at + 2 * m]
-            at += 2 * m
-            P0 = self.P0
-            p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
             aw = sign * np.abs(w)
-            bqq, bqp, bpq, bpp = p01 * self.k * aw, p01 * self.b * aw, p11 * self.k * aw, p11 * self.b * aw
-            rq += np.bincount(ti, bqq + bqp, k) + np.bincount(si, bqq + bpq, k)
-            rp += np.bincount(ti, bpq + bpp, k) + np.bincount(si, bqp + bpp, k)
-        self._rq[nodes], self._rp[nodes] = rq, rp
-        return nodes
+            bqq, bqp, bpq, bpp = p01k[t] * aw, p01b[t] * aw, p11k[t] * aw, p11b[t] * aw
+            self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
+            self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
     def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool,
-            at: np.ndarray | None = None) -> None:
+            at: np.ndarray | None = None, T: np.ndarray | None = None) -> None:
         """Extend over ``g`` (``wi`` its in-weights, ``changed`` the targets whose in-edges changed since
         the last graph added, None: all; ``new``: not seen before, counted in :attr:`graphs`; ``at``:
-        the positions in ``g`` of the changed targets' in-edges, when known)."""
+        the positions in ``g`` of the changed targets' in-edges, and ``T`` the changed cars, when known)."""
         n = self.n
         if self.failed is not None:
             return
@@ -315,7 +374,8 @@ class CertificateTracker:
             T = np.arange(n)
             m = np.flatnonzero(g.tgt < n)
         else:
-            T = np.flatnonzero(changed[:n])
+            if T is None:
+                T = np.flatnonzero(changed[:n])
             m = at if at is not None else np.flatnonzero(changed[g.tgt])
         if T.size:
             spread = np.abs(wi[T] - self.Wc[T])
@@ -328,15 +388,15 @@ class CertificateTracker:
         car = s < n
         s, t, w = s[car], t[car], w[car]
         keys = s * n + t
-        u = self.union
-        pos = np.searchsorted(u, keys)
-        fresh = np.flatnonzero((pos >= u.shape[0]) | (u[np.minimum(pos, max(u.shape[0] - 1, 0))] != keys)) \
-            if u.shape[0] else np.arange(keys.shape[0])
+        u, ends = self.union, self._ends
+        # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
+        fresh = (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
         if fresh.size:
             fs, ft = s[fresh], t[fresh]
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
             add = np.unique(keys[fresh])
-            self.union = np.insert(u, np.searchsorted(u, add), add)
+            self.union = _sorted_insert(u, add)
+            self._ends = np.append(self.union, ends[-1])
             against = np.flatnonzero(self.rank[fs] >= self.rank[ft])
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
@@ -346,24 +406,23 @@ class CertificateTracker:
                 self._fail(label, self._cycle_text())
                 return
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
-        touched = None
+        moved = True
         if whole or self._g is None:
             self._rq[:] = 0.0
             self._rp[:] = 0.0
             self._couplings(s, t, w, 1.0)
         elif T.size:
             o = self._g
-            mo = np.flatnonzero(changed[o.tgt])
+            mo = changed[o.tgt].nonzero()[0]
             mo = mo[o.src[mo] < n]
-            touched = self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
+            moved = bool(mo.size or s.size)  # (no car edge in or out: no row moves)
+            if moved:
+                self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
         else:
-            touched = np.zeros(0, dtype=np.int64)
+            moved = False
         self._g = g
-        if n:
-            if touched is None:
-                self.R_max = max(self.R_max, float(self._rq.max()), float(self._rp.max()))
-            elif touched.size:  # the rows not touched are already in the running maximum
-                self.R_max = max(self.R_max, float(self._rq[touched].max()), float(self._rp[touched].max()))
+        if n and moved:  # (every row is in the running maximum or at most it: _couplings_delta)
+            self.R_max = max(self.R_max, float(self._rq.max()), float(self._rp.max()))
         self.graphs += bool(new)
 
     def _fail(self, label: str, why: str) -> None:
@@ -489,6 +548,12 @@ class IncrementalAnalysis:
         self._mu: np.ndarray | None = None
         self._xeq: _XResidual | None = None
         self._ygaps: tuple | None = None
+        self._ytargets: tuple | None = None
+        """(g_y bytes, uniform, g_y[0] / W, mean g_y / W) of the last equilibrium's g_y."""
+        self._yclosed: tuple | None = None
+        """(levels, the targets of :meth:`_y_targets`, -, d, paper offsets) of the last Y closed form (read-only arrays)."""
+        self._xclosed: tuple | None = None
+        """(inputs, cand, max |cand|, paper x) of the last X closed form: functions of its inputs only."""
 
     # -- the normal case's constants ---------------------------------------------------
 
@@ -515,7 +580,9 @@ class IncrementalAnalysis:
         n, W = self.n, self.W
         k, b = self.gains[axis]
         c = self._normal_const(axis)
-        wi = self.axes[axis].wi.copy()
+        wi = self.axes[axis].wi
+        if wi.flags.writeable:  # (the tracker's read-only in-weights are never written: shared, not copied)
+            wi = wi.copy()
         if self._mu is None:
             self._mu = np.full(n, W, dtype=complex)
             self._mu.flags.writeable = False
@@ -551,7 +618,8 @@ class IncrementalAnalysis:
                 continue
             tr.update(g, levels)
             cert = self.certs[axis]
-            cert.add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new, at=tr.at)
+            cert.add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new, at=tr.at,
+                     T=tr.T if tr.at is not None else None)
             tr.check_acyclic(known=cert.failed is None)
             if tr.normal and not full:
                 self.fast[axis] += 1
@@ -578,28 +646,37 @@ class IncrementalAnalysis:
         """:func:`sandbox.model.analysis.equilibrium` on the graphs last given to :meth:`analyse`:
         closed form in the normal case, ``solve_reduced`` otherwise."""
         n, W, lay = self.n, self.W, self.layout
-        g_yv = np.broadcast_to(np.asarray(g_y, dtype=float), (n,))
-        g_xv = np.broadcast_to(np.asarray(g_x, dtype=float), (n,))
+        g_yv, g_xv = _per_car(g_y, n), _per_car(g_x, n)
         detail = []
         d = None
-        uniform = n == 0 or float(g_yv.min()) == float(g_yv.max())
+        targets = self._y_targets(g_yv)
+        _, uniform, y0, gap = targets
+        closed = None
         if self._current("y", gy) and uniform:
-            d = levels * (float(g_yv[0]) / W) if n else np.zeros(0)
+            closed = self._y_closed(levels, targets)
+            d = closed[3]
         else:
             d, why = y_offsets(gy, lay, g_yv)
             if why:
                 detail.append(why)
-        gap = float(np.mean(g_yv)) / W if n else math.nan
-        paper_off = levels * gap
+        paper_off = closed[4] if closed is not None else levels * gap
         gaps = self._level_gaps(d, levels)
         x = None
         Cv = np.asarray(C, dtype=float)
+        inputs = xc = None
         if self._current("x", gx):
             # Theorem 4.1: x = x_left + g_x x_f, checked by one Laplacian product (as solve_reduced checks).
-            cand = node_x[lay.boundary_left(np.maximum(levels, 1))] + g_xv * x_f
-            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels)
+            inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
+            xc = self._xclosed
+            if xc is None or xc[0] != inputs:  # the closed form and the paper's x depend on these inputs only
+                cand = node_x[lay.boundary_left(np.maximum(levels, 1))] + g_xv * x_f
+                paper_x = g_xv * x_f
+                cand.flags.writeable = paper_x.flags.writeable = False
+                xc = self._xclosed = (inputs, cand, float(np.abs(cand).max(initial=0.0)), paper_x)
+            cand = xc[1]
+            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels, inputs)
             scale = max(float(np.abs(rhs).max(initial=0.0)), 1.0)
-            if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, float(np.abs(cand).max(initial=0.0))):
+            if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, xc[2]):
                 x = cand
         else:
             rhs = g_xv * Cv + self._x_inputs(gx, node_x)
@@ -607,18 +684,46 @@ class IncrementalAnalysis:
             x = solve_reduced(reduced_laplacian(gx, n), rhs)
         if x is None:
             detail.append("L~^x is singular: no unique X equilibrium")
-        paper_x = g_xv * x_f
+        paper_x = xc[3] if xc is not None else g_xv * x_f
         return Equilibrium(d, paper_off, gaps, gap, x, paper_x, float(v0), levels, "; ".join(detail))
+
+    def _y_targets(self, g_yv: np.ndarray) -> tuple:
+        """(g_y's bytes, whether every car has the same g_y, g_y[0] / W, the mean g_y / W; NaN without cars),
+        the same tuple while g_y's bytes are the same."""
+        key = g_yv.tobytes()
+        c = self._ytargets
+        if c is None or c[0] != key:
+            n, W = self.n, self.W
+            uniform = n == 0 or float(g_yv.min()) == float(g_yv.max())
+            y0 = float(g_yv[0]) / W if n else math.nan
+            gap = float(np.mean(g_yv)) / W if n else math.nan
+            c = self._ytargets = (key, uniform, y0, gap)
+        return c
+
+    def _y_closed(self, levels: np.ndarray, targets: tuple) -> tuple:
+        """The Y closed form ``d = levels g_y[0] / W`` and the paper's offsets ``levels * gap``, kept (read-only)
+        while the levels array is the same object (never written) and the targets the same (:meth:`_y_targets`)."""
+        c = self._yclosed
+        if c is not None and c[0] is levels and c[1] is targets:
+            return c
+        d = levels * targets[2] if self.n else np.zeros(0)
+        paper = levels * targets[3]
+        d.flags.writeable = paper.flags.writeable = False
+        self._yclosed = c = (levels, targets, None, d, paper)
+        return c
 
     def _level_gaps(self, d: np.ndarray | None, levels: np.ndarray) -> list[float]:
         """:func:`level_gaps` of ``d``, kept while ``d`` and the levels are (the closed form's between level changes)."""
         if d is None:
             return []
         c = self._ygaps
+        if c is not None and d is c[3] and levels is c[4]:  # the very arrays (d read-only, the levels never written)
+            return list(c[2])
         if c is not None and c[1].shape == d.shape and np.array_equal(c[0], levels) and np.array_equal(c[1], d):
+            self._ygaps = (*c[:3], d if not d.flags.writeable else None, levels)
             return list(c[2])
         gaps = level_gaps(d, levels)
-        self._ygaps = (levels.copy(), d.copy(), tuple(gaps))
+        self._ygaps = (levels.copy(), d.copy(), tuple(gaps), d if not d.flags.writeable else None, levels)
         return gaps
 
     def _x_inputs(self, gx: Graph, node_x: np.ndarray, m=None) -> np.ndarray:
@@ -629,7 +734,7 @@ class IncrementalAnalysis:
         return np.bincount(gx.tgt[src_x], weights=gx.w[src_x] * node_x[gx.src[src_x]], minlength=self.n)
 
     def _x_residual(self, gx: Graph, cand: np.ndarray, node_x: np.ndarray, g_xv: np.ndarray, C: np.ndarray,
-                    x_f: np.ndarray, levels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                    x_f: np.ndarray, levels: np.ndarray, inputs: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The right-hand side ``g_x C + S x_src`` and the residual ``L~ cand - g_x C`` of the X closed form on ``gx``.
 
         The two per-car sums over the edges (``S x_src`` and ``L cand``) are kept with the inputs they
@@ -638,7 +743,8 @@ class IncrementalAnalysis:
         check's graph, only the changed targets' rows are summed again: each row sums the same edges
         in the same order as the whole product (bit-identical)."""
         n, tr = self.n, self.axes["x"]
-        inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
+        if inputs is None:
+            inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
         c = self._xeq
         src_sum = lap = None
         if c is not None and c.inputs == inputs:
