@@ -258,6 +258,8 @@ class TheoryMonitor:
         self._ids = None
         self._gy: Graph | None = None
         self._n = 0
+        self._failing_of: tuple | None = None
+        """(Y analysis, X analysis, their failing checks) of the last stream."""
 
     # -- analysis at switches and impulses ---------------------------------------------------
 
@@ -344,7 +346,12 @@ class TheoryMonitor:
                 worst = self._worst_discrete.get(axis)
                 if worst is None or d.spectral_radius > worst.spectral_radius:
                     self._worst_discrete[axis] = d
-        now = pair.failing()
+        last = self._failing_of
+        if last is not None and last[0] is pair.y and last[1] is pair.x:  # the very analyses (frozen): the same checks
+            now = dict(last[2])
+        else:
+            now = pair.failing()
+            self._failing_of = (pair.y, pair.x, dict(now))
         for axis, d in self._delayed_now.items():
             if d.computed:
                 values[f"stability/{axis}_delayed_spectral_radius"] = d.spectral_radius

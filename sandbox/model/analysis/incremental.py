@@ -86,6 +86,17 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     return out
 
 
+def _unique_ints(a: np.ndarray) -> np.ndarray:
+    """``np.unique(a)`` of a few integers by one sort (numpy's unique costs ~5 us of argument handling)."""
+    a = np.sort(a)
+    if a.shape[0] > 1:
+        keep = np.empty(a.shape[0], dtype=bool)
+        keep[0] = True
+        np.not_equal(a[1:], a[:-1], out=keep[1:])
+        a = a[keep]
+    return a
+
+
 def _same_values(a: np.ndarray, b: np.ndarray) -> bool:
     """``np.array_equal(a, b)``: integer arrays of one dtype by their bytes (one memcmp), others by ``==``."""
     if a.shape != b.shape:
@@ -115,6 +126,7 @@ class AxisTracker:
         """The graph before :attr:`g` (what :attr:`changed` is relative to)."""
         self.levels: np.ndarray | None = None
         self.wi = np.zeros(n)
+        self.wi.flags.writeable = False
         self.off = np.zeros(n, dtype=bool)
         """In-weight differs from W."""
         self.bad = np.zeros(n, dtype=bool)
@@ -193,6 +205,7 @@ class AxisTracker:
         equal = changed is not None and g.equal_split and self.g.equal_split
         if changed is None or not equal:
             self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
+            self.wi.flags.writeable = False  # (never written: a change makes a new array; the analyses share it)
             sig = np.bincount(g.tgt, weights=g.w * self._node_w[g.src], minlength=n)[:n]
             if changed is not None:
                 if self._sig is None:
@@ -228,13 +241,14 @@ class AxisTracker:
         s, t = g.src[at], g.tgt[at]
         if equal:
             wi_T = np.bincount(t, weights=g.w[at], minlength=n)[T]
-            self.wi = self.wi.copy()  # earlier analyses may hold the last array
-            self.wi[T] = wi_T
-            self.wi.flags.writeable = False  # the analyses share it (IncrementalAnalysis._normal_axis)
-            off_T = np.abs(wi_T - self.W) > _W_TOL * max(self.W, 1.0)
-            if self.n_off or off_T.any():  # (none off before nor now: nothing to count)
-                self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
-                self.off[T] = off_T
+            if not (wi_T == self.wi[T]).all():  # (the same in-weights: the same array, and off as it is)
+                self.wi = self.wi.copy()  # earlier analyses may hold the last array
+                self.wi[T] = wi_T
+                self.wi.flags.writeable = False  # the analyses share it (IncrementalAnalysis._normal_axis)
+                off_T = np.abs(wi_T - self.W) > _W_TOL * max(self.W, 1.0)
+                if self.n_off or off_T.any():  # (none off before nor now: nothing to count)
+                    self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
+                    self.off[T] = off_T
         else:
             self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             self.n_off = int(np.count_nonzero(self.off))
@@ -344,14 +358,21 @@ class CertificateTracker:
         if self._pk is None:
             P0, k, b = self.P0, self.k, self.b
             p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
-            self._pk = (p01 * k, p01 * b, p11 * k, p11 * b)
-        p01k, p01b, p11k, p11b = self._pk
-        n = self.n
-        for (s, t, w), sign in ((old, -1.0), (new, 1.0)):
-            aw = sign * np.abs(w)
-            bqq, bqp, bpq, bpp = p01k[t] * aw, p01b[t] * aw, p11k[t] * aw, p11b[t] * aw
-            self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
-            self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
+            self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
+        n, m = self.n, old[0].shape[0]
+        # Every edge's four terms in one set of passes over the old and the new edges together (each term is
+        # the one elementwise product of _couplings: |P0 entry| k or b, times sign |w|, -1.0 * x being -x) ...
+        t = np.concatenate((old[1], new[1]))
+        aw = np.abs(np.concatenate((old[2], new[2])))
+        aw[:m] *= -1.0
+        bq = self._pk[:, t]
+        bq *= aw
+        bqq, bqp, bpq, bpp = bq
+        sums = (bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp)
+        # ... and the row sums as two _couplings calls: the old edges' first, then the new ones'.
+        for (s_, t_), part in ((old[:2], slice(0, m)), (new[:2], slice(m, None))):
+            self._rq += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
+            self._rp += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
 
     def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool,
             at: np.ndarray | None = None, T: np.ndarray | None = None) -> None:
@@ -394,9 +415,9 @@ class CertificateTracker:
         if fresh.size:
             fs, ft = s[fresh], t[fresh]
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
-            add = np.unique(keys[fresh])
+            add = _unique_ints(keys[fresh])
             self.union = _sorted_insert(u, add)
-            self._ends = np.append(self.union, ends[-1])
+            self._ends = np.concatenate((self.union, ends[-1:]))
             against = np.flatnonzero(self.rank[fs] >= self.rank[ft])
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
@@ -553,6 +574,8 @@ class IncrementalAnalysis:
         self._yclosed: tuple | None = None
         """(levels, the targets of :meth:`_y_targets`, -, d, paper offsets) of the last Y closed form (read-only arrays)."""
         self._xclosed: tuple | None = None
+        self._normal_last: dict[str, tuple] = {}
+        """Per axis, (in-weights, levels, analysis) of the last normal-case analysis on read-only in-weights."""
         """(inputs, cand, max |cand|, paper x) of the last X closed form: functions of its inputs only."""
 
     # -- the normal case's constants ---------------------------------------------------
@@ -581,8 +604,20 @@ class IncrementalAnalysis:
         k, b = self.gains[axis]
         c = self._normal_const(axis)
         wi = self.axes[axis].wi
+        last = self._normal_last.get(axis)
+        if last is not None and last[0] is wi and last[1] is levels:
+            return last[2]  # (read-only in-weights, levels never written: every field would be the same)
         if wi.flags.writeable:  # (the tracker's read-only in-weights are never written: shared, not copied)
             wi = wi.copy()
+        else:
+            self._normal_last[axis] = (wi, levels, self._normal_new(axis, wi, levels))
+            return self._normal_last[axis][2]
+        return self._normal_new(axis, wi, levels)
+
+    def _normal_new(self, axis: str, wi: np.ndarray, levels: np.ndarray) -> AxisAnalysis:
+        n, W = self.n, self.W
+        k, b = self.gains[axis]
+        c = self._normal_const(axis)
         if self._mu is None:
             self._mu = np.full(n, W, dtype=complex)
             self._mu.flags.writeable = False
@@ -672,9 +707,13 @@ class IncrementalAnalysis:
                 cand = node_x[lay.boundary_left(np.maximum(levels, 1))] + g_xv * x_f
                 paper_x = g_xv * x_f
                 cand.flags.writeable = paper_x.flags.writeable = False
-                xc = self._xclosed = (inputs, cand, float(np.abs(cand).max(initial=0.0)), paper_x)
+                vals = np.array(node_x, dtype=float)
+                vals[lay.cars] = cand  # every node's x with the cars at the closed form
+                ext = np.array(node_x, dtype=float)
+                ext[lay.cars] = 0.0  # the inputs' x: a car source adds a zero term (+0.0 leaves any sum as it is)
+                xc = self._xclosed = (inputs, cand, float(np.abs(cand).max(initial=0.0)), paper_x, vals, ext)
             cand = xc[1]
-            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels, inputs)
+            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels, inputs, xc)
             scale = max(float(np.abs(rhs).max(initial=0.0)), 1.0)
             if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, xc[2]):
                 x = cand
@@ -734,7 +773,8 @@ class IncrementalAnalysis:
         return np.bincount(gx.tgt[src_x], weights=gx.w[src_x] * node_x[gx.src[src_x]], minlength=self.n)
 
     def _x_residual(self, gx: Graph, cand: np.ndarray, node_x: np.ndarray, g_xv: np.ndarray, C: np.ndarray,
-                    x_f: np.ndarray, levels: np.ndarray, inputs: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+                    x_f: np.ndarray, levels: np.ndarray, inputs: tuple | None = None,
+                    closed: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The right-hand side ``g_x C + S x_src`` and the residual ``L~ cand - g_x C`` of the X closed form on ``gx``.
 
         The two per-car sums over the edges (``S x_src`` and ``L cand``) are kept with the inputs they
@@ -755,11 +795,16 @@ class IncrementalAnalysis:
                 src_sum, lap = c.src_sum, c.lap
                 if T.size:
                     s, t, w = gx.src[at], gx.tgt[at], gx.w[at]
-                    src_sum, lap = src_sum.copy(), lap.copy()
-                    b = s >= n
-                    src_sum[T] = np.bincount(t[b], weights=w[b] * node_x[s[b]], minlength=n)[T]
-                    vs = np.where(s < n, cand[np.minimum(s, n - 1)], node_x[s])
-                    lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
+                    # (the cached sums are this cache's own: written in place)
+                    if closed is not None and closed[1] is cand:  # node tables of the closed form (its inputs)
+                        vals, ext = closed[4], closed[5]
+                        src_sum[T] = np.bincount(t, weights=w * ext[s], minlength=n)[T]
+                        lap[T] = np.bincount(t, weights=w * (vals[t] - vals[s]), minlength=n)[T]
+                    else:
+                        b = s >= n
+                        src_sum[T] = np.bincount(t[b], weights=w[b] * node_x[s[b]], minlength=n)[T]
+                        vs = np.where(s < n, cand[np.minimum(s, n - 1)], node_x[s])
+                        lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
         if lap is None:
             src_sum = self._x_inputs(gx, node_x)
             vals = np.array(node_x, dtype=float)
