@@ -572,7 +572,8 @@ class IncrementalAnalysis:
         self._ytargets: tuple | None = None
         """(g_y bytes, uniform, g_y[0] / W, mean g_y / W) of the last equilibrium's g_y."""
         self._yclosed: tuple | None = None
-        """(levels, the targets of :meth:`_y_targets`, -, d, paper offsets) of the last Y closed form (read-only arrays)."""
+        """(levels, the targets of :meth:`_y_targets`, -, d, paper offsets) of the last Y closed form
+        (read-only arrays)."""
         self._xclosed: tuple | None = None
         self._normal_last: dict[str, tuple] = {}
         """Per axis, (in-weights, levels, analysis) of the last normal-case analysis on read-only in-weights."""
