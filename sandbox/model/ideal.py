@@ -47,6 +47,11 @@ from sandbox.model.laws import neighbour_delayed_laplacian_apply
 __all__ = ["AxisTwin", "IdealTwin"]
 
 
+def _laplacian(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
+    """:func:`sandbox.model.graphs.laplacian_apply` with ``take`` for the gathers (the same values, ~1 us less each)."""
+    return np.bincount(g.tgt, weights=g.w * (values.take(g.tgt) - values.take(g.src)), minlength=n_cars)
+
+
 class AxisTwin:
     """One axis of the twin: positions ``q`` and velocities ``p`` of the cars."""
 
@@ -124,7 +129,7 @@ class AxisTwin:
         u[:n] = k * q + b * p
         hist = self._sigma
         if hist is None:
-            a = -laplacian_apply(g, u, n) + k * h
+            a = k * h - _laplacian(g, u, n)  # (= -L u + k h: IEEE's x - y is x + (-y), and + commutes)
         else:
             if not hist:  # the initial values stand for every t < tau
                 hist.extend([u] * hist.maxlen)
@@ -132,7 +137,15 @@ class AxisTwin:
                 hist.append(u)
             own = hist[-1 - self.reaction_ticks]
             a = -neighbour_delayed_laplacian_apply(g, own, hist[0], n) + k * h
-        self.z = np.concatenate((q + dt * p + c * a, p + dt * a))
+        # z = (q + dt p + c a, p + dt a), each in that order, written into one new array (no concatenate).
+        z = np.empty(2 * n)
+        zq, zp = z[:n], z[n:]
+        np.multiply(p, dt, out=zq)
+        np.add(q, zq, out=zq)
+        zq += c * a
+        np.multiply(a, dt, out=zp)
+        np.add(p, zp, out=zp)
+        self.z = z
 
 
 class IdealTwin:

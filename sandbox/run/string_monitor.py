@@ -75,6 +75,8 @@ class StringStabilityObserver:
         """The levels array the cached level structure below was built from (the same object while
         sensing reuses its graphs, see ``SensingCache.reuse``)."""
         self._structure: tuple | None = None
+        self._offset: tuple | None = None
+        """(span, gbar, span * gbar / W) of the last tick with one g_y for everyone (the gaps' targets)."""
 
     def _grow(self, n: int) -> None:
         if n > self.peak_gap.size:
@@ -84,7 +86,8 @@ class StringStabilityObserver:
             self.seen = np.concatenate((self.seen, np.zeros(pad, dtype=bool)))
 
     def _level_structure(self, view: TickView, n: int) -> tuple:
-        """``(lv, size, idx, c, span, at)`` of this tick's levels, rebuilt only when they change."""
+        """``(lv, size, idx, c, span, at, run)`` of this tick's levels, rebuilt only when they change
+        (``run``: ``at`` as a slice when the levels with cars are consecutive, else None)."""
         src = view.sensed.levels
         external = view.external.any()
         if not external and src is self._levels_of and self._structure is not None:
@@ -94,7 +97,9 @@ class StringStabilityObserver:
         cnt = np.bincount(lv, minlength=size)[:size]
         idx = np.flatnonzero(cnt[1:]) + 1  # the levels with cars
         span = np.diff(idx, prepend=0)  # levels each gap spans (1 unless a level is empty)
-        structure = (lv, size, idx, cnt[idx], span, idx - 1)
+        at = idx - 1
+        run = slice(int(at[0]), int(at[-1]) + 1) if idx.size and int(at[-1] - at[0]) + 1 == idx.size else None
+        structure = (lv, size, idx, cnt[idx], span, at, run)
         self._levels_of, self._structure = (None, None) if external else (src, structure)
         if idx.size:
             self._grow(n)
@@ -105,7 +110,7 @@ class StringStabilityObserver:
         n = int(view.sensed.n_levels)
         if n < 1:
             return
-        lv, size, idx, c, span, at = self._level_structure(view, n)
+        lv, size, idx, c, span, at, run = self._level_structure(view, n)
         if idx.size == 0:
             return
         st = view.state
@@ -119,10 +124,23 @@ class StringStabilityObserver:
         ahead_y = np.empty_like(ybar)
         ahead_y[0] = view.leader_y
         ahead_y[1:] = ybar[:-1]
-        err = np.abs(ahead_y - ybar - span * gbar / self.W)
+        if isinstance(gbar, float):  # (the targets' term, kept while the levels and g_y are)
+            o = self._offset
+            if o is None or o[0] is not span or o[1] != gbar:
+                o = self._offset = (span, gbar, span * gbar / self.W)
+            target = o[2]
+        else:
+            target = span * gbar / self.W
+        err = np.abs(ahead_y - ybar - target)
         verr = np.abs(vbar - view.leader_vy)
-        self.peak_gap[at] = np.maximum(self.peak_gap[at], err)
-        self.peak_speed[at] = np.maximum(self.peak_speed[at], verr)
+        if run is not None:  # consecutive levels: the peaks in place, through a view (the same values)
+            peak = self.peak_gap[run]
+            np.maximum(peak, err, out=peak)
+            peak = self.peak_speed[run]
+            np.maximum(peak, verr, out=peak)
+        else:
+            self.peak_gap[at] = np.maximum(self.peak_gap[at], err)
+            self.peak_speed[at] = np.maximum(self.peak_speed[at], verr)
         if idx.size > 1 and (view.tick % self.every == 0 or view.last):
             self.sink.scalars(view.tick, view.t_s, {"string/first_level_gap_error_m": float(err[0]),
                                                     "string/last_level_gap_error_m": float(err[-1])})

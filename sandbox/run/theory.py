@@ -276,7 +276,7 @@ class TheoryMonitor:
                                 g_x=view.g_x,
                                 C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
-                                label=f"tick {view.tick} (t = {view.t_s:g} s)")
+                                label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)")
 
     def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
         eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=self._spacing_targets(view), g_x=view.g_x,

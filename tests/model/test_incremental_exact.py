@@ -147,7 +147,7 @@ class _RefCertificate(CertificateTracker):
         self._rq[nodes], self._rp[nodes] = rq, rp
         return nodes
 
-    def add(self, g, wi, changed, label, new, at=None, T=None):
+    def add(self, g, wi, changed, label, new, at=None, T=None, edges=None):
         n = self.n
         if self.failed is not None:
             return
@@ -550,3 +550,55 @@ def test_the_union_helpers_equal_numpy():
         assert _same(add, np.unique(keys))
         add = add[~np.isin(add, u)]
         assert _same(_sorted_insert(u, add), np.insert(u, np.searchsorted(u, add), add))
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_the_twins_held_command_map_gives_the_bits_of_the_general_formula(substeps):
+    from sandbox.model.ideal import AxisTwin
+
+    f = _Formation(np.random.default_rng(7), levels=3, per=4, equal=True)
+    n, lay, rng = f.n, f.lay, np.random.default_rng(8)
+    twin = AxisTwin(rng.normal(size=n), rng.normal(size=n), K, B, 0.05, substeps, exact_limit=0)
+    q, p = twin.q.copy(), twin.p.copy()
+    dt, m = 0.05, substeps
+    c = dt * dt * (m - 1) / (2 * m)
+    for tick in range(30):
+        g = f.graph(f.y_in if tick % 2 else f.x_in)
+        q_nodes, p_nodes = rng.normal(size=lay.size), rng.normal(size=lay.size)
+        h = np.where(rng.random(n) < 0.2, -0.0, -G_Y * rng.random(n))
+        twin.step(g, q_nodes, p_nodes, h)
+        u = K * q_nodes + B * p_nodes  # the general formula, as the twin had it
+        u[:n] = K * q + B * p
+        a = -laplacian_apply(g, u, n) + K * h
+        q, p = q + dt * p + c * a, p + dt * a
+        assert _same(twin.q, q) and _same(twin.p, p), tick
+        f.edit(2)
+
+
+def test_reach_by_one_search_equals_the_frontier_search():
+    import scipy.sparse as sp
+
+    from sandbox.model.analysis.assumptions import _reach
+    from sandbox.model.graphs import Graph
+
+    def frontier(g, n_nodes, roots):  # the general code: one sparse-row slice per hop
+        seen = np.zeros(n_nodes, dtype=bool)
+        seen[roots] = True
+        if g.n_edges == 0:
+            return seen
+        A = sp.csr_matrix((np.ones(g.n_edges), (g.src, g.tgt)), shape=(n_nodes, n_nodes))
+        front = np.asarray(roots, dtype=np.int64)
+        while front.size:
+            nxt = np.unique(A[front].indices)
+            nxt = nxt[~seen[nxt]]
+            seen[nxt] = True
+            front = nxt
+        return seen
+
+    rng = np.random.default_rng(11)
+    for trial in range(150):
+        n_nodes = int(rng.integers(1, 40))
+        m = int(rng.integers(0, 3 * n_nodes))
+        g = Graph(rng.integers(0, n_nodes, m), rng.integers(0, n_nodes, m), np.ones(m))
+        roots = rng.integers(0, n_nodes, int(rng.integers(0, 4)))
+        assert np.array_equal(_reach(g, n_nodes, roots), frontier(g, n_nodes, roots))

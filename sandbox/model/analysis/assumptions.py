@@ -35,20 +35,21 @@ class Check:
 
 
 def _reach(g: Graph, n_nodes: int, roots: np.ndarray) -> np.ndarray:
-    """Nodes reachable from ``roots`` along the directed edges."""
-    if g.n_edges == 0:
-        seen = np.zeros(n_nodes, dtype=bool)
-        seen[roots] = True
-        return seen
-    A = sp.csr_matrix((np.ones(g.n_edges), (g.src, g.tgt)), shape=(n_nodes, n_nodes))
+    """Nodes reachable from ``roots`` along the directed edges.
+
+    One breadth-first search in compiled code (``scipy.sparse.csgraph``) from an extra node with an edge to
+    every root: the nodes it reaches are the roots' (a frontier of sparse-row slices per hop cost ~50 us a
+    hop, ~20 ms on a 10,000-car formation's 250 levels)."""
     seen = np.zeros(n_nodes, dtype=bool)
     seen[roots] = True
-    frontier = np.asarray(roots, dtype=np.int64)
-    while frontier.size:
-        nxt = np.unique(A[frontier].indices)
-        nxt = nxt[~seen[nxt]]
-        seen[nxt] = True
-        frontier = nxt
+    if g.n_edges == 0:
+        return seen
+    roots = np.asarray(roots, dtype=np.int64).reshape(-1)
+    src = np.concatenate((np.asarray(g.src, dtype=np.int64), np.full(roots.shape[0], n_nodes, dtype=np.int64)))
+    tgt = np.concatenate((np.asarray(g.tgt, dtype=np.int64), roots))
+    A = sp.csr_matrix((np.ones(src.shape[0]), (src, tgt)), shape=(n_nodes + 1, n_nodes + 1))
+    order = csg.breadth_first_order(A, n_nodes, directed=True, return_predecessors=False)
+    seen[order[order < n_nodes]] = True
     return seen
 
 

@@ -66,6 +66,24 @@ def graph_key(g: Graph, size: int) -> tuple:
     return g.fp if g.fp is not None else edge_fingerprint(g.src, g.tgt, size)
 
 
+class _Label:
+    """The certificate's name of one axis's graph, ``"<label> Y graph"``, made only when it is asked for."""
+
+    __slots__ = ("label", "axis")
+
+    def __init__(self, label, axis: str):
+        self.label, self.axis = label, axis
+
+    def __call__(self) -> str:
+        label = self.label() if callable(self.label) else self.label
+        return f"{label} {self.axis.upper()} graph".strip()
+
+
+def _same_float(a: float, b: float) -> bool:
+    """``a`` and ``b`` are the same float to the bit (the sign of zero too; NaN never)."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
 def _per_car(g, n: int) -> np.ndarray:
     """``np.broadcast_to(np.asarray(g, dtype=float), (n,))``: the array itself when it already is one value per car."""
     if isinstance(g, np.ndarray) and g.dtype == np.float64 and g.shape == (n,):
@@ -145,6 +163,8 @@ class AxisTracker:
         """The changed targets' indices (with :attr:`changed`)."""
         self.at: np.ndarray | None = None
         """Positions in :attr:`g` of the changed targets' in-edges (with :attr:`changed`)."""
+        self.edges: tuple | None = None
+        """``(src, tgt, w)`` of :attr:`g` at :attr:`at`, when there are changed targets (None otherwise)."""
         self.updates = self.full_updates = 0
         self._table: tuple[np.ndarray, np.ndarray] | None = None
         """(levels, per-node level table) of :meth:`_violations`, kept while the levels array is the same object."""
@@ -220,7 +240,7 @@ class AxisTracker:
         self.g, self.levels = g, levels
         if changed is None:
             self.full_updates += 1
-            self.changed = self.T = self.at = None
+            self.changed = self.T = self.at = self.edges = None
             self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             self.n_off = int(np.count_nonzero(self.off))
             viol = self._violations(g.src, g.tgt, levels)
@@ -231,6 +251,7 @@ class AxisTracker:
         self.changed = changed
         self.T = T = ct.nonzero()[0]
         self.at = None
+        self.edges = None
         if T.size == 0:
             self.at = self._no_edges
             if not equal:
@@ -239,8 +260,9 @@ class AxisTracker:
             return
         self.at = at = changed[g.tgt].nonzero()[0]
         s, t = g.src[at], g.tgt[at]
+        self.edges = (s, t, g.w[at])
         if equal:
-            wi_T = np.bincount(t, weights=g.w[at], minlength=n)[T]
+            wi_T = np.bincount(t, weights=self.edges[2], minlength=n)[T]
             if not (wi_T == self.wi[T]).all():  # (the same in-weights: the same array, and off as it is)
                 self.wi = self.wi.copy()  # earlier analyses may hold the last array
                 self.wi[T] = wi_T
@@ -276,6 +298,7 @@ class AxisTracker:
         self.prev_g, self.g = self.g, g
         self.changed = self._none  # (read-only: no one writes the masks, update copies before it changes one)
         self.T = self.at = self._no_edges
+        self.edges = None
 
     def check_acyclic(self, known: bool) -> None:
         """Settle :attr:`acyclic` after :meth:`update`: ``known`` says that the graph lies in an acyclic
@@ -326,8 +349,10 @@ class CertificateTracker:
         """Sorted keys ``src * n + tgt`` of the union's car-to-car edges."""
         self._ends = np.full(1, n_cars * n_cars, dtype=np.int64)
         """:attr:`union` with one key above every edge's appended (a search never runs off its end)."""
-        self._pk: tuple | None = None
+        self._pk: np.ndarray | None = None
         """``|P0[:, 0, 1]| k``, ``|P0[:, 0, 1]| b``, ``|P0[:, 1, 1]| k``, ``|P0[:, 1, 1]| b`` per car (P0 is fixed)."""
+        self._slot = np.zeros(n_cars, dtype=np.intp)
+        """Scratch of :meth:`_couplings_delta` (what it holds between calls does not matter)."""
         self.rank = np.full(n_cars, _SPACING, dtype=np.int64)
         self.R_max = 0.0
         self._rq = np.zeros(n_cars)
@@ -348,20 +373,31 @@ class CertificateTracker:
         self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
         self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
-    def _couplings_delta(self, old: tuple, new: tuple) -> None:
-        """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones: two :meth:`_couplings`
-        calls, the same operations on every row (bit-identical), with the per-car factors of P0 computed once.
+    def _couplings_delta(self, old: tuple, new: tuple) -> tuple[float, float] | None:
+        """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only their
+        ends; returns the largest touched row sums (q, p), None when no edge ends anywhere. Per row, the same
+        sums as two :meth:`_couplings` calls (bit-identical): each touched row starts from its sum, adds the
+        old edges' terms summed in their order, then the new ones'.
 
-        A row no edge ends at gets ``+ (0.0 + 0.0)``, which leaves every sum as it is (a sum is never -0.0:
-        each starts at +0.0), so every row ends as in a delta over the touched rows only; the running
-        maximum may then be taken over every row (the rows not touched are already in it)."""
+        The touched rows are found without a sort: every end writes its position into a scratch slot per
+        car, so all ends of one car read back the same position (one of theirs), which is that car's row
+        in the compact sums; the elementwise terms of the old and the new edges are computed together."""
         if self._pk is None:
             P0, k, b = self.P0, self.k, self.b
             p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
             self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
-        n, m = self.n, old[0].shape[0]
-        # Every edge's four terms in one set of passes over the old and the new edges together (each term is
-        # the one elementwise product of _couplings: |P0 entry| k or b, times sign |w|, -1.0 * x being -x) ...
+        m, mn = old[0].shape[0], new[0].shape[0]
+        ends = np.concatenate((old[0], old[1], new[0], new[1]))
+        size = ends.shape[0]
+        if size == 0:
+            return None
+        at = np.arange(size)
+        slot = self._slot
+        slot[ends] = at
+        row = slot[ends]  # every end's compact row: the position one end of its car wrote
+        first = row == at  # that end (one per car)
+        # Each edge's four terms (each the one elementwise product of _couplings: |P0 entry| k or b, times
+        # sign |w|, -1.0 * x being -x), the old and the new edges in one set of passes ...
         t = np.concatenate((old[1], new[1]))
         aw = np.abs(np.concatenate((old[2], new[2])))
         aw[:m] *= -1.0
@@ -370,15 +406,22 @@ class CertificateTracker:
         bqq, bqp, bpq, bpp = bq
         sums = (bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp)
         # ... and the row sums as two _couplings calls: the old edges' first, then the new ones'.
-        for (s_, t_), part in ((old[:2], slice(0, m)), (new[:2], slice(m, None))):
-            self._rq += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
-            self._rp += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
+        rq, rp = self._rq[ends], self._rp[ends]
+        for rs, rt, part in ((row[:m], row[m:2 * m], slice(0, m)),
+                             (row[2 * m:2 * m + mn], row[2 * m + mn:], slice(m, None))):
+            rq += np.bincount(rt, sums[0][part], size) + np.bincount(rs, sums[2][part], size)
+            rp += np.bincount(rt, sums[1][part], size) + np.bincount(rs, sums[3][part], size)
+        cars, rq, rp = ends[first], rq[first], rp[first]
+        self._rq[cars], self._rp[cars] = rq, rp
+        return float(rq.max()), float(rp.max())
 
-    def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool,
-            at: np.ndarray | None = None, T: np.ndarray | None = None) -> None:
-        """Extend over ``g`` (``wi`` its in-weights, ``changed`` the targets whose in-edges changed since
+    def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label, new: bool,
+            at: np.ndarray | None = None, T: np.ndarray | None = None, edges: tuple | None = None) -> None:
+        """Extend over ``g`` (``label`` names it, a text or a callable giving it; ``wi`` its in-weights,
+        ``changed`` the targets whose in-edges changed since
         the last graph added, None: all; ``new``: not seen before, counted in :attr:`graphs`; ``at``:
-        the positions in ``g`` of the changed targets' in-edges, and ``T`` the changed cars, when known)."""
+        the positions in ``g`` of the changed targets' in-edges, ``T`` the changed cars and ``edges`` ``g``'s
+        (src, tgt, w) at ``at``, when known)."""
         n = self.n
         if self.failed is not None:
             return
@@ -405,7 +448,7 @@ class CertificateTracker:
                 self._fail(label, f"in-weights change between graphs at car indices "
                                   f"{fmt_list(T[bad].tolist())}: no block-diagonal common P of this form")
                 return
-        s, t, w = g.src[m], g.tgt[m], g.w[m]
+        s, t, w = edges if edges is not None and not whole and m is at else (g.src[m], g.tgt[m], g.w[m])
         car = s < n
         s, t, w = s[car], t[car], w[car]
         keys = s * n + t
@@ -427,27 +470,25 @@ class CertificateTracker:
                 self._fail(label, self._cycle_text())
                 return
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
-        moved = True
+        top = None
         if whole or self._g is None:
             self._rq[:] = 0.0
             self._rp[:] = 0.0
             self._couplings(s, t, w, 1.0)
+            if n:
+                top = float(self._rq.max()), float(self._rp.max())
         elif T.size:
             o = self._g
             mo = changed[o.tgt].nonzero()[0]
             mo = mo[o.src[mo] < n]
-            moved = bool(mo.size or s.size)  # (no car edge in or out: no row moves)
-            if moved:
-                self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
-        else:
-            moved = False
+            top = self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
         self._g = g
-        if n and moved:  # (every row is in the running maximum or at most it: _couplings_delta)
-            self.R_max = max(self.R_max, float(self._rq.max()), float(self._rp.max()))
+        if top is not None:  # the rows not touched are already in the running maximum
+            self.R_max = max(self.R_max, *top)
         self.graphs += bool(new)
 
-    def _fail(self, label: str, why: str) -> None:
-        self.failed, self.first_uncovered = why, label
+    def _fail(self, label, why: str) -> None:
+        self.failed, self.first_uncovered = why, label() if callable(label) else label
 
     def _union_edges(self) -> tuple[np.ndarray, np.ndarray]:
         return self.union // max(self.n, 1), self.union % max(self.n, 1)
@@ -575,6 +616,9 @@ class IncrementalAnalysis:
         """(levels, the targets of :meth:`_y_targets`, -, d, paper offsets) of the last Y closed form
         (read-only arrays)."""
         self._xclosed: tuple | None = None
+        self._eq_last: tuple | None = None
+        """(its fields' objects, v0, detail, the Equilibrium) of the last equilibrium."""
+        self._pair_last: PairAnalysis | None = None
         self._normal_last: dict[str, tuple] = {}
         """Per axis, (in-weights, levels, analysis) of the last normal-case analysis on read-only in-weights."""
         """(inputs, cand, max |cand|, paper x) of the last X closed form: functions of its inputs only."""
@@ -632,10 +676,11 @@ class IncrementalAnalysis:
 
     def analyse(self, gy: Graph, gx: Graph, ids, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
                 node_x: np.ndarray, v0: float, x_f: np.ndarray, full: bool = False,
-                cross_check: bool | None = None, label: str = "") -> PairAnalysis:
+                cross_check: bool | None = None, label="") -> PairAnalysis:
         """Analyse the graphs in force after a switch; ``full`` forces the reference analysis on both axes.
 
-        ``label`` names the graphs in the certificate's message; :attr:`analysed` keeps the distinct
+        ``label`` names the graphs in the certificate's message (a text, or a callable giving it: made only
+        when the certificate needs it); :attr:`analysed` keeps the distinct
         edge sets (:func:`graph_key`) per axis."""
         levels = np.asarray(levels, dtype=np.int64)
         out = {}
@@ -654,8 +699,8 @@ class IncrementalAnalysis:
                 continue
             tr.update(g, levels)
             cert = self.certs[axis]
-            cert.add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new, at=tr.at,
-                     T=tr.T if tr.at is not None else None)
+            cert.add(g, tr.wi, tr.changed, _Label(label, axis), is_new, at=tr.at,
+                     T=tr.T if tr.at is not None else None, edges=tr.edges)
             tr.check_acyclic(known=cert.failed is None)
             if tr.normal and not full:
                 self.fast[axis] += 1
@@ -668,7 +713,11 @@ class IncrementalAnalysis:
                                          cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
                 self._last[axis] = ("forced" if tr.normal else "full", out[axis])
         eq = self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f)
-        return PairAnalysis(out["y"], out["x"], eq)
+        last = self._pair_last
+        if last is not None and last.y is out["y"] and last.x is out["x"] and last.eq is eq:
+            return last  # (frozen, its three parts the very same objects)
+        self._pair_last = PairAnalysis(out["y"], out["x"], eq)
+        return self._pair_last
 
     def _current(self, axis: str, g: Graph) -> bool:
         """The axis is in the normal case on ``g`` (the graph last analysed, or one with its edges)."""
@@ -714,7 +763,8 @@ class IncrementalAnalysis:
                 ext[lay.cars] = 0.0  # the inputs' x: a car source adds a zero term (+0.0 leaves any sum as it is)
                 xc = self._xclosed = (inputs, cand, float(np.abs(cand).max(initial=0.0)), paper_x, vals, ext)
             cand = xc[1]
-            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels, inputs, xc)
+            # (the closed form's own inputs tuple: the residual's cache, made from it, compares by identity)
+            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels, xc[0], xc)
             scale = max(float(np.abs(rhs).max(initial=0.0)), 1.0)
             if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, xc[2]):
                 x = cand
@@ -725,7 +775,17 @@ class IncrementalAnalysis:
         if x is None:
             detail.append("L~^x is singular: no unique X equilibrium")
         paper_x = xc[3] if xc is not None else g_xv * x_f
-        return Equilibrium(d, paper_off, gaps, gap, x, paper_x, float(v0), levels, "; ".join(detail))
+        v, text = float(v0), "; ".join(detail)
+        # The last equilibrium again when every field is the very same object or value (read-only arrays,
+        # the same cached level gaps, v0 to the bit): a frozen dataclass costs ~2 us to build.
+        parts = (d, paper_off, None if d is None else self._ygaps[2], targets, x, paper_x, levels)
+        last = self._eq_last
+        if (last is not None and text == last[2] and _same_float(v, last[1])
+                and all(a is b for a, b in zip(parts, last[0]))):
+            return last[3]
+        eq = Equilibrium(d, paper_off, gaps, gap, x, paper_x, v, levels, text)
+        self._eq_last = (parts, v, text, eq)
+        return eq
 
     def _y_targets(self, g_yv: np.ndarray) -> tuple:
         """(g_y's bytes, whether every car has the same g_y, g_y[0] / W, the mean g_y / W; NaN without cars),
@@ -788,14 +848,14 @@ class IncrementalAnalysis:
             inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
         c = self._xeq
         src_sum = lap = None
-        if c is not None and c.inputs == inputs:
+        if c is not None and (c.inputs is inputs or c.inputs == inputs):
             if c.g is gx:
                 src_sum, lap = c.src_sum, c.lap
             elif tr.g is gx and tr.at is not None and c.g is tr.prev_g:
                 T, at = tr.T, tr.at
                 src_sum, lap = c.src_sum, c.lap
                 if T.size:
-                    s, t, w = gx.src[at], gx.tgt[at], gx.w[at]
+                    s, t, w = tr.edges if tr.edges is not None else (gx.src[at], gx.tgt[at], gx.w[at])
                     # (the cached sums are this cache's own: written in place)
                     if closed is not None and closed[1] is cand:  # node tables of the closed form (its inputs)
                         vals, ext = closed[4], closed[5]
