@@ -461,7 +461,7 @@ class CertificateTracker:
             add = _unique_ints(keys[fresh])
             self.union = _sorted_insert(u, add)
             self._ends = np.concatenate((self.union, ends[-1:]))
-            against = np.flatnonzero(self.rank[fs] >= self.rank[ft])
+            against = (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
             else:
@@ -514,7 +514,7 @@ class CertificateTracker:
                 visits += 1
                 if visits > limit:
                     return self._recount()
-                lo, hi = np.searchsorted(u, (v * n, (v + 1) * n)).tolist()  # v's out-edges in the union
+                lo, hi = u.searchsorted((v * n, (v + 1) * n)).tolist()  # v's out-edges in the union
                 for c in (u[lo:hi] - v * n).tolist():
                     if rank[c] <= r:
                         stack.append((c, r + 1))
