@@ -406,8 +406,11 @@ class _Formation:
 
 
 @pytest.mark.parametrize("equal", [True, False])
-@pytest.mark.parametrize("seed", [0, 1])
-def test_switching_sequences_give_the_bits_of_the_general_code(seed, equal):
+@pytest.mark.parametrize("seed, rows", [(0, 4096), (1, 0)])
+def test_switching_sequences_give_the_bits_of_the_general_code(seed, rows, equal, monkeypatch):
+    from sandbox.model.analysis import incremental
+
+    monkeypatch.setattr(incremental, "_WHOLE_ROWS", rows)  # the coupling delta over every row, or the touched
     rng = np.random.default_rng(seed)
     f = _Formation(rng, levels=4, per=5, equal=equal)
     kw = dict(ky=K, by=B, kx=K, bx=B, W=W, dt_s=0.05, substeps=2)
@@ -518,7 +521,11 @@ def test_the_level_table_equals_the_per_edge_formula():
             assert np.array_equal(got._violations(s, t, levels2), ref._violations(s, t, levels2))
 
 
-def test_the_coupling_delta_equals_two_couplings_calls():
+@pytest.mark.parametrize("rows", [4096, 0])
+def test_the_coupling_delta_equals_two_couplings_calls(rows, monkeypatch):
+    from sandbox.model.analysis import incremental
+
+    monkeypatch.setattr(incremental, "_WHOLE_ROWS", rows)  # every row, or only the touched ones
     rng = np.random.default_rng(4)
     for trial in range(40):
         n = int(rng.integers(2, 30))

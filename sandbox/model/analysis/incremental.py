@@ -52,6 +52,9 @@ __all__ = ["EPS_GRID", "AxisTracker", "CertificateTracker", "IncrementalAnalysis
 #: The eps values tried for the certificate, as :func:`sandbox.model.analysis.common_lyapunov` tries them.
 EPS_GRID = (0.5, 0.1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12)
 _W_TOL = 1e-9
+_WHOLE_ROWS = 4096
+"""Cars up to which the certificate's coupling delta adds its sums into every row (n-length passes cost
+less than finding the touched rows there); above it, only the touched rows."""
 _FAR = -(1 << 40)
 """A level no node has: an edge from a node with this table entry never counts as one level (AxisTracker)."""
 _SPACING = 1 << 20
@@ -387,10 +390,12 @@ class CertificateTracker:
             p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
             self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
         m, mn = old[0].shape[0], new[0].shape[0]
+        if m + mn == 0:
+            return None
+        if self.n <= _WHOLE_ROWS:
+            return self._couplings_rows(old, new)
         ends = np.concatenate((old[0], old[1], new[0], new[1]))
         size = ends.shape[0]
-        if size == 0:
-            return None
         at = np.arange(size)
         slot = self._slot
         slot[ends] = at
@@ -414,6 +419,24 @@ class CertificateTracker:
         cars, rq, rp = ends[first], rq[first], rp[first]
         self._rq[cars], self._rp[cars] = rq, rp
         return float(rq.max()), float(rp.max())
+
+    def _couplings_rows(self, old: tuple, new: tuple) -> tuple[float, float]:
+        """:meth:`_couplings_delta` on every row (up to :data:`_WHOLE_ROWS` cars fewer passes than the compact
+        rows): a row no edge ends at gets ``+ (0.0 + 0.0)``, which leaves its sum as it is (a sum is never -0.0,
+        each starts at +0.0); the largest row sums over every row, the rows not touched being already in the
+        running maximum or below it."""
+        n, m = self.n, old[0].shape[0]
+        t = np.concatenate((old[1], new[1]))
+        aw = np.abs(np.concatenate((old[2], new[2])))
+        aw[:m] *= -1.0
+        bq = self._pk[:, t]
+        bq *= aw
+        bqq, bqp, bpq, bpp = bq
+        sums = (bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp)
+        for (s_, t_), part in ((old[:2], slice(0, m)), (new[:2], slice(m, None))):
+            self._rq += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
+            self._rp += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
+        return float(self._rq.max()), float(self._rp.max())
 
     def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label, new: bool,
             at: np.ndarray | None = None, T: np.ndarray | None = None, edges: tuple | None = None) -> None:
