@@ -259,6 +259,8 @@ class TheoryMonitor:
         self._gy: Graph | None = None
         self._n = 0
         self._failing_of: tuple | None = None
+        self._streamed: tuple | None = None
+        """(pair, values, "not stable" events) of the last stream."""
         """(Y analysis, X analysis, their failing checks) of the last stream."""
 
     # -- analysis at switches and impulses ---------------------------------------------------
@@ -336,6 +338,15 @@ class TheoryMonitor:
     def _stream(self, view: TickView, pair: PairAnalysis) -> None:
         self._margins["y"].append(pair.y.margin)
         self._margins["x"].append(pair.x.margin)
+        again = self._streamed
+        if again is not None and again[0] is pair and not self._delayed_now:
+            # The very pair streamed last (frozen, reused by the analysis while nothing changed) and no delayed
+            # checks: the same values and failing checks (their failures' cars already counted, the worst
+            # per-tick maps already these), and the same "not stable" events again.
+            self.sink.scalars(view.tick, view.t_s, dict(again[1]))
+            for text in again[2]:
+                self.sink.event(view.tick, view.t_s, text, "WARN")
+            return
         values = {"stability/y_margin": pair.y.margin, "stability/x_margin": pair.x.margin,
                   "stability/y_in_weight_spread": pair.y.in_weight_spread,
                   "stability/x_in_weight_spread": pair.x.in_weight_spread}
@@ -371,10 +382,13 @@ class TheoryMonitor:
                 self.sink.event(view.tick, view.t_s, f"theory: {name} holds again", "INFO")
                 self._failures[name].stop(view.tick, view.t_s)
         self._failing = {k: v.detail for k, v in now.items()}
+        unstable = []
         for axis, a in (("y", pair.y), ("x", pair.x)):
             if not a.stable:
-                self.sink.event(view.tick, view.t_s, f"theory: {axis.upper()} graph not stable "
-                                f"(margin {a.margin:.4g}; {a.ren_atkins.detail})", "WARN")
+                unstable.append(f"theory: {axis.upper()} graph not stable "
+                                f"(margin {a.margin:.4g}; {a.ren_atkins.detail})")
+                self.sink.event(view.tick, view.t_s, unstable[-1], "WARN")
+        self._streamed = (pair, dict(values), tuple(unstable))
 
     def on_tick(self, view: TickView) -> None:
         self._tick = view.tick
