@@ -258,6 +258,10 @@ class TheoryMonitor:
         self._ids = None
         self._gy: Graph | None = None
         self._n = 0
+        self._failing_of: tuple | None = None
+        self._streamed: tuple | None = None
+        """(pair, values, "not stable" events) of the last stream."""
+        """(Y analysis, X analysis, their failing checks) of the last stream."""
 
     # -- analysis at switches and impulses ---------------------------------------------------
 
@@ -274,7 +278,7 @@ class TheoryMonitor:
                                 g_x=view.g_x,
                                 C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
-                                label=f"tick {view.tick} (t = {view.t_s:g} s)")
+                                label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)")
 
     def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
         eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=self._spacing_targets(view), g_x=view.g_x,
@@ -334,6 +338,15 @@ class TheoryMonitor:
     def _stream(self, view: TickView, pair: PairAnalysis) -> None:
         self._margins["y"].append(pair.y.margin)
         self._margins["x"].append(pair.x.margin)
+        again = self._streamed
+        if again is not None and again[0] is pair and not self._delayed_now:
+            # The very pair streamed last (frozen, reused by the analysis while nothing changed) and no delayed
+            # checks: the same values and failing checks (their failures' cars already counted, the worst
+            # per-tick maps already these), and the same "not stable" events again.
+            self.sink.scalars(view.tick, view.t_s, dict(again[1]))
+            for text in again[2]:
+                self.sink.event(view.tick, view.t_s, text, "WARN")
+            return
         values = {"stability/y_margin": pair.y.margin, "stability/x_margin": pair.x.margin,
                   "stability/y_in_weight_spread": pair.y.in_weight_spread,
                   "stability/x_in_weight_spread": pair.x.in_weight_spread}
@@ -344,7 +357,12 @@ class TheoryMonitor:
                 worst = self._worst_discrete.get(axis)
                 if worst is None or d.spectral_radius > worst.spectral_radius:
                     self._worst_discrete[axis] = d
-        now = pair.failing()
+        last = self._failing_of
+        if last is not None and last[0] is pair.y and last[1] is pair.x:  # the very analyses (frozen): the same checks
+            now = dict(last[2])
+        else:
+            now = pair.failing()
+            self._failing_of = (pair.y, pair.x, dict(now))
         for axis, d in self._delayed_now.items():
             if d.computed:
                 values[f"stability/{axis}_delayed_spectral_radius"] = d.spectral_radius
@@ -364,10 +382,13 @@ class TheoryMonitor:
                 self.sink.event(view.tick, view.t_s, f"theory: {name} holds again", "INFO")
                 self._failures[name].stop(view.tick, view.t_s)
         self._failing = {k: v.detail for k, v in now.items()}
+        unstable = []
         for axis, a in (("y", pair.y), ("x", pair.x)):
             if not a.stable:
-                self.sink.event(view.tick, view.t_s, f"theory: {axis.upper()} graph not stable "
-                                f"(margin {a.margin:.4g}; {a.ren_atkins.detail})", "WARN")
+                unstable.append(f"theory: {axis.upper()} graph not stable "
+                                f"(margin {a.margin:.4g}; {a.ren_atkins.detail})")
+                self.sink.event(view.tick, view.t_s, unstable[-1], "WARN")
+        self._streamed = (pair, dict(values), tuple(unstable))
 
     def on_tick(self, view: TickView) -> None:
         self._tick = view.tick
@@ -419,7 +440,7 @@ class TheoryMonitor:
             self.pair = self._re_equilibrate(view, self.pair)
             self._v0 = view.leader_vy
         if self._targets is not None and (view.x_changed or ext or xw != self._xw):
-            self._targets = self._targets._replace(C=now.C)
+            self._targets = _Targets(self._targets.g_y, self._targets.g_x, now.C)  # (a NamedTuple's _replace: ~5 us)
         self._xw = xw
         if frame and ext_now and not (switched or impulse) and self.pair is not None:
             # The external car moves the equilibrium of the others: keep the ghosts current.

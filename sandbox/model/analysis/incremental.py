@@ -52,6 +52,11 @@ __all__ = ["EPS_GRID", "AxisTracker", "CertificateTracker", "IncrementalAnalysis
 #: The eps values tried for the certificate, as :func:`sandbox.model.analysis.common_lyapunov` tries them.
 EPS_GRID = (0.5, 0.1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-10, 1e-12)
 _W_TOL = 1e-9
+_WHOLE_ROWS = 4096
+"""Cars up to which the certificate's coupling delta adds its sums into every row (n-length passes cost
+less than finding the touched rows there); above it, only the touched rows."""
+_FAR = -(1 << 40)
+"""A level no node has: an edge from a node with this table entry never counts as one level (AxisTracker)."""
 _SPACING = 1 << 20
 """Gap between consecutive ranks after a recount of the union's order."""
 
@@ -62,6 +67,64 @@ def graph_key(g: Graph, size: int) -> tuple:
     Weights are not part of it: the cone rule's weights follow from the edges (W split over a
     car's in-neighbours), and a weight-only change is not a switch."""
     return g.fp if g.fp is not None else edge_fingerprint(g.src, g.tgt, size)
+
+
+class _Label:
+    """The certificate's name of one axis's graph, ``"<label> Y graph"``, made only when it is asked for."""
+
+    __slots__ = ("label", "axis")
+
+    def __init__(self, label, axis: str):
+        self.label, self.axis = label, axis
+
+    def __call__(self) -> str:
+        label = self.label() if callable(self.label) else self.label
+        return f"{label} {self.axis.upper()} graph".strip()
+
+
+def _same_float(a: float, b: float) -> bool:
+    """``a`` and ``b`` are the same float to the bit (the sign of zero too; NaN never)."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+def _per_car(g, n: int) -> np.ndarray:
+    """``np.broadcast_to(np.asarray(g, dtype=float), (n,))``: the array itself when it already is one value per car."""
+    if isinstance(g, np.ndarray) and g.dtype == np.float64 and g.shape == (n,):
+        return g
+    return np.broadcast_to(np.asarray(g, dtype=float), (n,))
+
+
+def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
+    """``np.insert(u, np.searchsorted(u, add), add)`` for sorted ``u`` and sorted ``add`` (numpy's insert
+    costs ~10 us in its argument handling): the merged sorted keys."""
+    k = add.shape[0]
+    out = np.empty(u.shape[0] + k, dtype=u.dtype)
+    at = u.searchsorted(add) + np.arange(k)
+    keep = np.ones(out.shape[0], dtype=bool)
+    keep[at] = False
+    out[at] = add
+    out[keep] = u
+    return out
+
+
+def _unique_ints(a: np.ndarray) -> np.ndarray:
+    """``np.unique(a)`` of a few integers by one sort (numpy's unique costs ~5 us of argument handling)."""
+    a = np.sort(a)
+    if a.shape[0] > 1:
+        keep = np.empty(a.shape[0], dtype=bool)
+        keep[0] = True
+        np.not_equal(a[1:], a[:-1], out=keep[1:])
+        a = a[keep]
+    return a
+
+
+def _same_values(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.array_equal(a, b)``: integer arrays of one dtype by their bytes (one memcmp), others by ``==``."""
+    if a.shape != b.shape:
+        return False
+    if a.dtype == b.dtype and a.dtype.kind in "iub":
+        return a.tobytes() == b.tobytes()
+    return bool((a == b).all())
 
 
 def _changed_targets(before: Graph | None, after: Graph, size: int) -> np.ndarray | None:
@@ -84,6 +147,7 @@ class AxisTracker:
         """The graph before :attr:`g` (what :attr:`changed` is relative to)."""
         self.levels: np.ndarray | None = None
         self.wi = np.zeros(n)
+        self.wi.flags.writeable = False
         self.off = np.zeros(n, dtype=bool)
         """In-weight differs from W."""
         self.bad = np.zeros(n, dtype=bool)
@@ -102,25 +166,48 @@ class AxisTracker:
         """The changed targets' indices (with :attr:`changed`)."""
         self.at: np.ndarray | None = None
         """Positions in :attr:`g` of the changed targets' in-edges (with :attr:`changed`)."""
+        self.edges: tuple | None = None
+        """``(src, tgt, w)`` of :attr:`g` at :attr:`at`, when there are changed targets (None otherwise)."""
         self.updates = self.full_updates = 0
+        self._table: tuple[np.ndarray, np.ndarray] | None = None
+        """(levels, per-node level table) of :meth:`_violations`, kept while the levels array is the same object."""
+        self._none = np.zeros(layout.size, dtype=bool)
+        self._none.flags.writeable = False
+        self._no_edges = np.zeros(0, dtype=np.int64)
+        self._no_edges.flags.writeable = False
 
     @property
     def normal(self) -> bool:
         return self.n > 0 and self.n_off == 0 and self.n_bad == 0 and self.acyclic
 
-    def _violations(self, s: np.ndarray, t: np.ndarray, levels: np.ndarray) -> np.ndarray:
+    def _level_table(self, levels: np.ndarray) -> np.ndarray:
+        """Per node, the level an in-edge from it counts from (:meth:`_violations`): a far-off value where
+        no edge from that node is allowed. Y: a car of level > 0 its level, the leader 0; X: a car its
+        level, a boundary node its level's."""
+        c = self._table
+        if c is not None and c[0] is levels:
+            return c[1]
         lay, n = self.layout, self.n
-        car = s < n
-        ls = levels[np.minimum(s, n - 1)]
-        lt = levels[t]
+        tab = np.full(lay.size, _FAR, dtype=np.int64)
         if self.axis == "y":
-            ok = np.where(car, (ls == lt - 1) & (ls > 0) & (lt > 0), (s == lay.leader) & (lt == 1))
+            tab[:n] = np.where(levels > 0, levels, _FAR)
+            tab[lay.leader] = 0
         else:
-            bnd = (s >= lay.boundaries.start) & (s < lay.boundaries.stop)
-            blv = np.where(s < lay.rights.start, s - lay.boundary_left(0), s - lay.boundary_right(0))
-            gap = np.where(car, lt - ls, lt - blv)
-            ok = (car | bnd) & ((gap == 0) | (gap == 1))
-        return ~ok
+            tab[:n] = levels
+            tab[lay.lefts] = np.arange(1, n + 1)
+            tab[lay.rights] = np.arange(1, n + 1)
+        self._table = (levels, tab)
+        return tab
+
+    def _violations(self, s: np.ndarray, t: np.ndarray, levels: np.ndarray) -> np.ndarray:
+        """The edges s -> t that disqualify the normal case: Y a source other than a car of the level directly
+        above (level > 0) or the leader for level 1; X a source other than a car or boundary node of the
+        target's level or the one above. One lookup per edge end (the level table) and one compare: the
+        level difference ``lt - table[s]`` must be 1 (Y) or 0 or 1 (X, as an unsigned compare)."""
+        d = levels[t] - self._level_table(levels)[s]
+        if self.axis == "y":
+            return d != 1
+        return d.view(np.uint64) > 1
 
     def update(self, g: Graph, levels: np.ndarray) -> None:
         """Take the next graph: recompute only the targets whose in-edges changed (all when the
@@ -135,11 +222,13 @@ class AxisTracker:
         n, size = self.n, self.layout.size
         self.updates += 1
         changed = _changed_targets(self.g, g, size)
-        if changed is not None and self.levels is not None and not np.array_equal(levels, self.levels):
+        if (changed is not None and self.levels is not None and levels is not self.levels
+                and not np.array_equal(levels, self.levels)):
             changed = None  # A5 depends on the levels of every edge's ends
         equal = changed is not None and g.equal_split and self.g.equal_split
         if changed is None or not equal:
             self.wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n]
+            self.wi.flags.writeable = False  # (never written: a change makes a new array; the analyses share it)
             sig = np.bincount(g.tgt, weights=g.w * self._node_w[g.src], minlength=n)[:n]
             if changed is not None:
                 if self._sig is None:
@@ -154,7 +243,7 @@ class AxisTracker:
         self.g, self.levels = g, levels
         if changed is None:
             self.full_updates += 1
-            self.changed = self.T = self.at = None
+            self.changed = self.T = self.at = self.edges = None
             self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             self.n_off = int(np.count_nonzero(self.off))
             viol = self._violations(g.src, g.tgt, levels)
@@ -163,31 +252,37 @@ class AxisTracker:
             return
         ct = changed[:n]
         self.changed = changed
-        self.T = T = np.flatnonzero(ct)
+        self.T = T = ct.nonzero()[0]
         self.at = None
+        self.edges = None
         if T.size == 0:
-            self.at = np.zeros(0, dtype=np.int64)
+            self.at = self._no_edges
             if not equal:
                 self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
                 self.n_off = int(np.count_nonzero(self.off))
             return
-        self.at = at = np.flatnonzero(changed[g.tgt])
+        self.at = at = changed[g.tgt].nonzero()[0]
         s, t = g.src[at], g.tgt[at]
+        self.edges = (s, t, g.w[at])
         if equal:
-            self.wi = self.wi.copy()  # earlier analyses may hold the last array
-            self.wi[T] = np.bincount(t, weights=g.w[at], minlength=n)[T]
-        off_T = np.abs(self.wi[T] - self.W) > _W_TOL * max(self.W, 1.0)
-        if equal:
-            self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
-            self.off[T] = off_T
+            wi_T = np.bincount(t, weights=self.edges[2], minlength=n)[T]
+            if not (wi_T == self.wi[T]).all():  # (the same in-weights: the same array, and off as it is)
+                self.wi = self.wi.copy()  # earlier analyses may hold the last array
+                self.wi[T] = wi_T
+                self.wi.flags.writeable = False  # the analyses share it (IncrementalAnalysis._normal_axis)
+                off_T = np.abs(wi_T - self.W) > _W_TOL * max(self.W, 1.0)
+                if self.n_off or off_T.any():  # (none off before nor now: nothing to count)
+                    self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
+                    self.off[T] = off_T
         else:
             self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             self.n_off = int(np.count_nonzero(self.off))
         viol = self._violations(s, t, levels)
-        bad_new = np.zeros(n, dtype=bool)
-        bad_new[t[viol]] = True
-        self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
-        self.bad[T] = bad_new[T]
+        if self.n_bad or viol.any():  # (no target bad before nor now: nothing to count)
+            bad_new = np.zeros(n, dtype=bool)
+            bad_new[t[viol]] = True
+            self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
+            self.bad[T] = bad_new[T]
 
     def same(self, g: Graph, levels: np.ndarray) -> bool:
         """``g`` has the last graph's edges in the same order with the same weights, on the same levels."""
@@ -195,8 +290,8 @@ class AxisTracker:
         if h is None or self.levels is None:
             return False
         if h is not g and (h.fp is None or h.fp != g.fp or h.equal_split != g.equal_split
-                           or not (np.array_equal(h.tgt, g.tgt) and np.array_equal(h.src, g.src)
-                                   and np.array_equal(h.w, g.w))):
+                           or not (_same_values(h.tgt, g.tgt) and _same_values(h.src, g.src)
+                                   and _same_values(h.w, g.w))):
             return False
         return levels is self.levels or np.array_equal(levels, self.levels)
 
@@ -204,8 +299,9 @@ class AxisTracker:
         """Take ``g``, the last graph again (:meth:`same`): no target changed."""
         self.updates += 1
         self.prev_g, self.g = self.g, g
-        self.changed = np.zeros(self.layout.size, dtype=bool)
-        self.T = self.at = np.zeros(0, dtype=np.int64)
+        self.changed = self._none  # (read-only: no one writes the masks, update copies before it changes one)
+        self.T = self.at = self._no_edges
+        self.edges = None
 
     def check_acyclic(self, known: bool) -> None:
         """Settle :attr:`acyclic` after :meth:`update`: ``known`` says that the graph lies in an acyclic
@@ -254,6 +350,12 @@ class CertificateTracker:
         self.P0: np.ndarray | None = None
         self.union = np.zeros(0, dtype=np.int64)
         """Sorted keys ``src * n + tgt`` of the union's car-to-car edges."""
+        self._ends = np.full(1, n_cars * n_cars, dtype=np.int64)
+        """:attr:`union` with one key above every edge's appended (a search never runs off its end)."""
+        self._pk: np.ndarray | None = None
+        """``|P0[:, 0, 1]| k``, ``|P0[:, 0, 1]| b``, ``|P0[:, 1, 1]| k``, ``|P0[:, 1, 1]| b`` per car (P0 is fixed)."""
+        self._slot = np.zeros(n_cars, dtype=np.intp)
+        """Scratch of :meth:`_couplings_delta` (what it holds between calls does not matter)."""
         self.rank = np.full(n_cars, _SPACING, dtype=np.int64)
         self.R_max = 0.0
         self._rq = np.zeros(n_cars)
@@ -274,31 +376,75 @@ class CertificateTracker:
         self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
         self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
-    def _couplings_delta(self, old: tuple, new: tuple) -> np.ndarray:
-        """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only
-        their ends (returned). Per row, the same sums as two :meth:`_couplings` calls (bit-identical)."""
-        nodes, inv = np.unique(np.concatenate((old[0], old[1], new[0], new[1])), return_inverse=True)
-        k = nodes.shape[0]
-        rq, rp = self._rq[nodes], self._rp[nodes]
-        at = 0
-        for (s, t, w), sign in ((old, -1.0), (new, 1.0)):
-            m = s.shape[0]
-            si, ti = inv[at:at + m], inv[at + m:at + 2 * m]
-            at += 2 * m
-            P0 = self.P0
-            p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
-            aw = sign * np.abs(w)
-            bqq, bqp, bpq, bpp = p01 * self.k * aw, p01 * self.b * aw, p11 * self.k * aw, p11 * self.b * aw
-            rq += np.bincount(ti, bqq + bqp, k) + np.bincount(si, bqq + bpq, k)
-            rp += np.bincount(ti, bpq + bpp, k) + np.bincount(si, bqp + bpp, k)
-        self._rq[nodes], self._rp[nodes] = rq, rp
-        return nodes
+    def _couplings_delta(self, old: tuple, new: tuple) -> tuple[float, float] | None:
+        """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only their
+        ends; returns the largest touched row sums (q, p), None when no edge ends anywhere. Per row, the same
+        sums as two :meth:`_couplings` calls (bit-identical): each touched row starts from its sum, adds the
+        old edges' terms summed in their order, then the new ones'.
 
-    def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label: str, new: bool,
-            at: np.ndarray | None = None) -> None:
-        """Extend over ``g`` (``wi`` its in-weights, ``changed`` the targets whose in-edges changed since
+        The touched rows are found without a sort: every end writes its position into a scratch slot per
+        car, so all ends of one car read back the same position (one of theirs), which is that car's row
+        in the compact sums; the elementwise terms of the old and the new edges are computed together."""
+        if self._pk is None:
+            P0, k, b = self.P0, self.k, self.b
+            p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
+            self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
+        m, mn = old[0].shape[0], new[0].shape[0]
+        if m + mn == 0:
+            return None
+        if self.n <= _WHOLE_ROWS:
+            return self._couplings_rows(old, new)
+        ends = np.concatenate((old[0], old[1], new[0], new[1]))
+        size = ends.shape[0]
+        at = np.arange(size)
+        slot = self._slot
+        slot[ends] = at
+        row = slot[ends]  # every end's compact row: the position one end of its car wrote
+        first = row == at  # that end (one per car)
+        # Each edge's four terms (each the one elementwise product of _couplings: |P0 entry| k or b, times
+        # sign |w|, -1.0 * x being -x), the old and the new edges in one set of passes ...
+        t = np.concatenate((old[1], new[1]))
+        aw = np.abs(np.concatenate((old[2], new[2])))
+        aw[:m] *= -1.0
+        bq = self._pk[:, t]
+        bq *= aw
+        bqq, bqp, bpq, bpp = bq
+        sums = (bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp)
+        # ... and the row sums as two _couplings calls: the old edges' first, then the new ones'.
+        rq, rp = self._rq[ends], self._rp[ends]
+        for rs, rt, part in ((row[:m], row[m:2 * m], slice(0, m)),
+                             (row[2 * m:2 * m + mn], row[2 * m + mn:], slice(m, None))):
+            rq += np.bincount(rt, sums[0][part], size) + np.bincount(rs, sums[2][part], size)
+            rp += np.bincount(rt, sums[1][part], size) + np.bincount(rs, sums[3][part], size)
+        cars, rq, rp = ends[first], rq[first], rp[first]
+        self._rq[cars], self._rp[cars] = rq, rp
+        return float(rq.max()), float(rp.max())
+
+    def _couplings_rows(self, old: tuple, new: tuple) -> tuple[float, float]:
+        """:meth:`_couplings_delta` on every row (up to :data:`_WHOLE_ROWS` cars fewer passes than the compact
+        rows): a row no edge ends at gets ``+ (0.0 + 0.0)``, which leaves its sum as it is (a sum is never -0.0,
+        each starts at +0.0); the largest row sums over every row, the rows not touched being already in the
+        running maximum or below it."""
+        n, m = self.n, old[0].shape[0]
+        t = np.concatenate((old[1], new[1]))
+        aw = np.abs(np.concatenate((old[2], new[2])))
+        aw[:m] *= -1.0
+        bq = self._pk[:, t]
+        bq *= aw
+        bqq, bqp, bpq, bpp = bq
+        sums = (bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp)
+        for (s_, t_), part in ((old[:2], slice(0, m)), (new[:2], slice(m, None))):
+            self._rq += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
+            self._rp += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
+        return float(self._rq.max()), float(self._rp.max())
+
+    def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label, new: bool,
+            at: np.ndarray | None = None, T: np.ndarray | None = None, edges: tuple | None = None) -> None:
+        """Extend over ``g`` (``label`` names it, a text or a callable giving it; ``wi`` its in-weights,
+        ``changed`` the targets whose in-edges changed since
         the last graph added, None: all; ``new``: not seen before, counted in :attr:`graphs`; ``at``:
-        the positions in ``g`` of the changed targets' in-edges, when known)."""
+        the positions in ``g`` of the changed targets' in-edges, ``T`` the changed cars and ``edges`` ``g``'s
+        (src, tgt, w) at ``at``, when known)."""
         n = self.n
         if self.failed is not None:
             return
@@ -315,7 +461,8 @@ class CertificateTracker:
             T = np.arange(n)
             m = np.flatnonzero(g.tgt < n)
         else:
-            T = np.flatnonzero(changed[:n])
+            if T is None:
+                T = np.flatnonzero(changed[:n])
             m = at if at is not None else np.flatnonzero(changed[g.tgt])
         if T.size:
             spread = np.abs(wi[T] - self.Wc[T])
@@ -324,20 +471,20 @@ class CertificateTracker:
                 self._fail(label, f"in-weights change between graphs at car indices "
                                   f"{fmt_list(T[bad].tolist())}: no block-diagonal common P of this form")
                 return
-        s, t, w = g.src[m], g.tgt[m], g.w[m]
+        s, t, w = edges if edges is not None and not whole and m is at else (g.src[m], g.tgt[m], g.w[m])
         car = s < n
         s, t, w = s[car], t[car], w[car]
         keys = s * n + t
-        u = self.union
-        pos = np.searchsorted(u, keys)
-        fresh = np.flatnonzero((pos >= u.shape[0]) | (u[np.minimum(pos, max(u.shape[0] - 1, 0))] != keys)) \
-            if u.shape[0] else np.arange(keys.shape[0])
+        u, ends = self.union, self._ends
+        # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
+        fresh = (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
         if fresh.size:
             fs, ft = s[fresh], t[fresh]
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
-            add = np.unique(keys[fresh])
-            self.union = np.insert(u, np.searchsorted(u, add), add)
-            against = np.flatnonzero(self.rank[fs] >= self.rank[ft])
+            add = _unique_ints(keys[fresh])
+            self.union = _sorted_insert(u, add)
+            self._ends = np.concatenate((self.union, ends[-1:]))
+            against = (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
             else:
@@ -346,28 +493,25 @@ class CertificateTracker:
                 self._fail(label, self._cycle_text())
                 return
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
-        touched = None
+        top = None
         if whole or self._g is None:
             self._rq[:] = 0.0
             self._rp[:] = 0.0
             self._couplings(s, t, w, 1.0)
+            if n:
+                top = float(self._rq.max()), float(self._rp.max())
         elif T.size:
             o = self._g
-            mo = np.flatnonzero(changed[o.tgt])
+            mo = changed[o.tgt].nonzero()[0]
             mo = mo[o.src[mo] < n]
-            touched = self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
-        else:
-            touched = np.zeros(0, dtype=np.int64)
+            top = self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
         self._g = g
-        if n:
-            if touched is None:
-                self.R_max = max(self.R_max, float(self._rq.max()), float(self._rp.max()))
-            elif touched.size:  # the rows not touched are already in the running maximum
-                self.R_max = max(self.R_max, float(self._rq[touched].max()), float(self._rp[touched].max()))
+        if top is not None:  # the rows not touched are already in the running maximum
+            self.R_max = max(self.R_max, *top)
         self.graphs += bool(new)
 
-    def _fail(self, label: str, why: str) -> None:
-        self.failed, self.first_uncovered = why, label
+    def _fail(self, label, why: str) -> None:
+        self.failed, self.first_uncovered = why, label() if callable(label) else label
 
     def _union_edges(self) -> tuple[np.ndarray, np.ndarray]:
         return self.union // max(self.n, 1), self.union % max(self.n, 1)
@@ -393,7 +537,7 @@ class CertificateTracker:
                 visits += 1
                 if visits > limit:
                     return self._recount()
-                lo, hi = np.searchsorted(u, (v * n, (v + 1) * n)).tolist()  # v's out-edges in the union
+                lo, hi = u.searchsorted((v * n, (v + 1) * n)).tolist()  # v's out-edges in the union
                 for c in (u[lo:hi] - v * n).tolist():
                     if rank[c] <= r:
                         stack.append((c, r + 1))
@@ -489,6 +633,18 @@ class IncrementalAnalysis:
         self._mu: np.ndarray | None = None
         self._xeq: _XResidual | None = None
         self._ygaps: tuple | None = None
+        self._ytargets: tuple | None = None
+        """(g_y bytes, uniform, g_y[0] / W, mean g_y / W) of the last equilibrium's g_y."""
+        self._yclosed: tuple | None = None
+        """(levels, the targets of :meth:`_y_targets`, -, d, paper offsets) of the last Y closed form
+        (read-only arrays)."""
+        self._xclosed: tuple | None = None
+        self._eq_last: tuple | None = None
+        """(its fields' objects, v0, detail, the Equilibrium) of the last equilibrium."""
+        self._pair_last: PairAnalysis | None = None
+        self._normal_last: dict[str, tuple] = {}
+        """Per axis, (in-weights, levels, analysis) of the last normal-case analysis on read-only in-weights."""
+        """(inputs, cand, max |cand|, paper x) of the last X closed form: functions of its inputs only."""
 
     # -- the normal case's constants ---------------------------------------------------
 
@@ -515,7 +671,21 @@ class IncrementalAnalysis:
         n, W = self.n, self.W
         k, b = self.gains[axis]
         c = self._normal_const(axis)
-        wi = self.axes[axis].wi.copy()
+        wi = self.axes[axis].wi
+        last = self._normal_last.get(axis)
+        if last is not None and last[0] is wi and last[1] is levels:
+            return last[2]  # (read-only in-weights, levels never written: every field would be the same)
+        if wi.flags.writeable:  # (the tracker's read-only in-weights are never written: shared, not copied)
+            wi = wi.copy()
+        else:
+            self._normal_last[axis] = (wi, levels, self._normal_new(axis, wi, levels))
+            return self._normal_last[axis][2]
+        return self._normal_new(axis, wi, levels)
+
+    def _normal_new(self, axis: str, wi: np.ndarray, levels: np.ndarray) -> AxisAnalysis:
+        n, W = self.n, self.W
+        k, b = self.gains[axis]
+        c = self._normal_const(axis)
         if self._mu is None:
             self._mu = np.full(n, W, dtype=complex)
             self._mu.flags.writeable = False
@@ -529,10 +699,11 @@ class IncrementalAnalysis:
 
     def analyse(self, gy: Graph, gx: Graph, ids, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
                 node_x: np.ndarray, v0: float, x_f: np.ndarray, full: bool = False,
-                cross_check: bool | None = None, label: str = "") -> PairAnalysis:
+                cross_check: bool | None = None, label="") -> PairAnalysis:
         """Analyse the graphs in force after a switch; ``full`` forces the reference analysis on both axes.
 
-        ``label`` names the graphs in the certificate's message; :attr:`analysed` keeps the distinct
+        ``label`` names the graphs in the certificate's message (a text, or a callable giving it: made only
+        when the certificate needs it); :attr:`analysed` keeps the distinct
         edge sets (:func:`graph_key`) per axis."""
         levels = np.asarray(levels, dtype=np.int64)
         out = {}
@@ -551,7 +722,8 @@ class IncrementalAnalysis:
                 continue
             tr.update(g, levels)
             cert = self.certs[axis]
-            cert.add(g, tr.wi, tr.changed, f"{label} {axis.upper()} graph".strip(), is_new, at=tr.at)
+            cert.add(g, tr.wi, tr.changed, _Label(label, axis), is_new, at=tr.at,
+                     T=tr.T if tr.at is not None else None, edges=tr.edges)
             tr.check_acyclic(known=cert.failed is None)
             if tr.normal and not full:
                 self.fast[axis] += 1
@@ -564,7 +736,11 @@ class IncrementalAnalysis:
                                          cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
                 self._last[axis] = ("forced" if tr.normal else "full", out[axis])
         eq = self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f)
-        return PairAnalysis(out["y"], out["x"], eq)
+        last = self._pair_last
+        if last is not None and last.y is out["y"] and last.x is out["x"] and last.eq is eq:
+            return last  # (frozen, its three parts the very same objects)
+        self._pair_last = PairAnalysis(out["y"], out["x"], eq)
+        return self._pair_last
 
     def _current(self, axis: str, g: Graph) -> bool:
         """The axis is in the normal case on ``g`` (the graph last analysed, or one with its edges)."""
@@ -578,28 +754,42 @@ class IncrementalAnalysis:
         """:func:`sandbox.model.analysis.equilibrium` on the graphs last given to :meth:`analyse`:
         closed form in the normal case, ``solve_reduced`` otherwise."""
         n, W, lay = self.n, self.W, self.layout
-        g_yv = np.broadcast_to(np.asarray(g_y, dtype=float), (n,))
-        g_xv = np.broadcast_to(np.asarray(g_x, dtype=float), (n,))
+        g_yv, g_xv = _per_car(g_y, n), _per_car(g_x, n)
         detail = []
         d = None
-        uniform = n == 0 or float(g_yv.min()) == float(g_yv.max())
+        targets = self._y_targets(g_yv)
+        _, uniform, y0, gap = targets
+        closed = None
         if self._current("y", gy) and uniform:
-            d = levels * (float(g_yv[0]) / W) if n else np.zeros(0)
+            closed = self._y_closed(levels, targets)
+            d = closed[3]
         else:
             d, why = y_offsets(gy, lay, g_yv)
             if why:
                 detail.append(why)
-        gap = float(np.mean(g_yv)) / W if n else math.nan
-        paper_off = levels * gap
+        paper_off = closed[4] if closed is not None else levels * gap
         gaps = self._level_gaps(d, levels)
         x = None
         Cv = np.asarray(C, dtype=float)
+        inputs = xc = None
         if self._current("x", gx):
             # Theorem 4.1: x = x_left + g_x x_f, checked by one Laplacian product (as solve_reduced checks).
-            cand = node_x[lay.boundary_left(np.maximum(levels, 1))] + g_xv * x_f
-            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels)
+            inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
+            xc = self._xclosed
+            if xc is None or xc[0] != inputs:  # the closed form and the paper's x depend on these inputs only
+                cand = node_x[lay.boundary_left(np.maximum(levels, 1))] + g_xv * x_f
+                paper_x = g_xv * x_f
+                cand.flags.writeable = paper_x.flags.writeable = False
+                vals = np.array(node_x, dtype=float)
+                vals[lay.cars] = cand  # every node's x with the cars at the closed form
+                ext = np.array(node_x, dtype=float)
+                ext[lay.cars] = 0.0  # the inputs' x: a car source adds a zero term (+0.0 leaves any sum as it is)
+                xc = self._xclosed = (inputs, cand, float(np.abs(cand).max(initial=0.0)), paper_x, vals, ext)
+            cand = xc[1]
+            # (the closed form's own inputs tuple: the residual's cache, made from it, compares by identity)
+            rhs, res = self._x_residual(gx, cand, node_x, g_xv, Cv, x_f, levels, xc[0], xc)
             scale = max(float(np.abs(rhs).max(initial=0.0)), 1.0)
-            if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, float(np.abs(cand).max(initial=0.0))):
+            if float(np.abs(res).max(initial=0.0)) <= 1e-8 * scale * max(1.0, xc[2]):
                 x = cand
         else:
             rhs = g_xv * Cv + self._x_inputs(gx, node_x)
@@ -607,18 +797,56 @@ class IncrementalAnalysis:
             x = solve_reduced(reduced_laplacian(gx, n), rhs)
         if x is None:
             detail.append("L~^x is singular: no unique X equilibrium")
-        paper_x = g_xv * x_f
-        return Equilibrium(d, paper_off, gaps, gap, x, paper_x, float(v0), levels, "; ".join(detail))
+        paper_x = xc[3] if xc is not None else g_xv * x_f
+        v, text = float(v0), "; ".join(detail)
+        # The last equilibrium again when every field is the very same object or value (read-only arrays,
+        # the same cached level gaps, v0 to the bit): a frozen dataclass costs ~2 us to build.
+        parts = (d, paper_off, None if d is None else self._ygaps[2], targets, x, paper_x, levels)
+        last = self._eq_last
+        if (last is not None and text == last[2] and _same_float(v, last[1])
+                and all(a is b for a, b in zip(parts, last[0]))):
+            return last[3]
+        eq = Equilibrium(d, paper_off, gaps, gap, x, paper_x, v, levels, text)
+        self._eq_last = (parts, v, text, eq)
+        return eq
+
+    def _y_targets(self, g_yv: np.ndarray) -> tuple:
+        """(g_y's bytes, whether every car has the same g_y, g_y[0] / W, the mean g_y / W; NaN without cars),
+        the same tuple while g_y's bytes are the same."""
+        key = g_yv.tobytes()
+        c = self._ytargets
+        if c is None or c[0] != key:
+            n, W = self.n, self.W
+            uniform = n == 0 or float(g_yv.min()) == float(g_yv.max())
+            y0 = float(g_yv[0]) / W if n else math.nan
+            gap = float(np.mean(g_yv)) / W if n else math.nan
+            c = self._ytargets = (key, uniform, y0, gap)
+        return c
+
+    def _y_closed(self, levels: np.ndarray, targets: tuple) -> tuple:
+        """The Y closed form ``d = levels g_y[0] / W`` and the paper's offsets ``levels * gap``, kept (read-only)
+        while the levels array is the same object (never written) and the targets the same (:meth:`_y_targets`)."""
+        c = self._yclosed
+        if c is not None and c[0] is levels and c[1] is targets:
+            return c
+        d = levels * targets[2] if self.n else np.zeros(0)
+        paper = levels * targets[3]
+        d.flags.writeable = paper.flags.writeable = False
+        self._yclosed = c = (levels, targets, None, d, paper)
+        return c
 
     def _level_gaps(self, d: np.ndarray | None, levels: np.ndarray) -> list[float]:
         """:func:`level_gaps` of ``d``, kept while ``d`` and the levels are (the closed form's between level changes)."""
         if d is None:
             return []
         c = self._ygaps
+        if c is not None and d is c[3] and levels is c[4]:  # the very arrays (d read-only, the levels never written)
+            return list(c[2])
         if c is not None and c[1].shape == d.shape and np.array_equal(c[0], levels) and np.array_equal(c[1], d):
+            self._ygaps = (*c[:3], d if not d.flags.writeable else None, levels)
             return list(c[2])
         gaps = level_gaps(d, levels)
-        self._ygaps = (levels.copy(), d.copy(), tuple(gaps))
+        self._ygaps = (levels.copy(), d.copy(), tuple(gaps), d if not d.flags.writeable else None, levels)
         return gaps
 
     def _x_inputs(self, gx: Graph, node_x: np.ndarray, m=None) -> np.ndarray:
@@ -629,7 +857,8 @@ class IncrementalAnalysis:
         return np.bincount(gx.tgt[src_x], weights=gx.w[src_x] * node_x[gx.src[src_x]], minlength=self.n)
 
     def _x_residual(self, gx: Graph, cand: np.ndarray, node_x: np.ndarray, g_xv: np.ndarray, C: np.ndarray,
-                    x_f: np.ndarray, levels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                    x_f: np.ndarray, levels: np.ndarray, inputs: tuple | None = None,
+                    closed: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The right-hand side ``g_x C + S x_src`` and the residual ``L~ cand - g_x C`` of the X closed form on ``gx``.
 
         The two per-car sums over the edges (``S x_src`` and ``L cand``) are kept with the inputs they
@@ -638,22 +867,28 @@ class IncrementalAnalysis:
         check's graph, only the changed targets' rows are summed again: each row sums the same edges
         in the same order as the whole product (bit-identical)."""
         n, tr = self.n, self.axes["x"]
-        inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
+        if inputs is None:
+            inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
         c = self._xeq
         src_sum = lap = None
-        if c is not None and c.inputs == inputs:
+        if c is not None and (c.inputs is inputs or c.inputs == inputs):
             if c.g is gx:
                 src_sum, lap = c.src_sum, c.lap
             elif tr.g is gx and tr.at is not None and c.g is tr.prev_g:
                 T, at = tr.T, tr.at
                 src_sum, lap = c.src_sum, c.lap
                 if T.size:
-                    s, t, w = gx.src[at], gx.tgt[at], gx.w[at]
-                    src_sum, lap = src_sum.copy(), lap.copy()
-                    b = s >= n
-                    src_sum[T] = np.bincount(t[b], weights=w[b] * node_x[s[b]], minlength=n)[T]
-                    vs = np.where(s < n, cand[np.minimum(s, n - 1)], node_x[s])
-                    lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
+                    s, t, w = tr.edges if tr.edges is not None else (gx.src[at], gx.tgt[at], gx.w[at])
+                    # (the cached sums are this cache's own: written in place)
+                    if closed is not None and closed[1] is cand:  # node tables of the closed form (its inputs)
+                        vals, ext = closed[4], closed[5]
+                        src_sum[T] = np.bincount(t, weights=w * ext[s], minlength=n)[T]
+                        lap[T] = np.bincount(t, weights=w * (vals[t] - vals[s]), minlength=n)[T]
+                    else:
+                        b = s >= n
+                        src_sum[T] = np.bincount(t[b], weights=w[b] * node_x[s[b]], minlength=n)[T]
+                        vs = np.where(s < n, cand[np.minimum(s, n - 1)], node_x[s])
+                        lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
         if lap is None:
             src_sum = self._x_inputs(gx, node_x)
             vals = np.array(node_x, dtype=float)
