@@ -47,12 +47,24 @@ class ArbiterReader:
         ints = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         if ints.size == 0:
             return NO_PENETRATION
-        ints = ints.reshape(-1, 3)
-        dist = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        return self.deepest_of(ints.reshape(-1, 3), np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2))
+
+    def deepest_of(self, ints: np.ndarray, dist: np.ndarray) -> Penetration:
+        """The deepest contact of arbiters given as rows (body a id, body b id, contact count) and their two
+        contact distances (negative: overlapping)."""
         count = ints[:, 2].astype(np.int64)
         d = np.where(np.arange(2)[None, :] < count[:, None], dist, np.inf).min(axis=1)
-        k = int(np.argmin(d))
-        return Penetration(max(0.0, -float(d[k])), self._row(int(ints[k, 0])), self._row(int(ints[k, 1])))
+        # The deepest pair, the same in every run: pymunk's arbiter order is not (it differs between two
+        # processes), so of equally deep pairs the one with the lowest rows wins, and a pair is named car
+        # rows ascending, a wall or an obstacle (-1) last.
+        ties = np.flatnonzero(d == d.min())
+        best = min(self._pair(int(ints[k, 0]), int(ints[k, 1])) for k in ties.tolist())
+        return Penetration(max(0.0, -float(d[ties[0]])), *best)
+
+    def _pair(self, body_a: int, body_b: int) -> tuple[int, int]:
+        """The two rows of an arbiter's bodies in the order a penetration names them (see :meth:`deepest`)."""
+        a, b = self._row(body_a), self._row(body_b)
+        return (a, b) if (a < 0) < (b < 0) or ((a < 0) == (b < 0) and a <= b) else (b, a)
 
     def _row(self, body_id: int) -> int:
         """Current car row of a body (asked of the world, so cars that entered or left are named right)."""
