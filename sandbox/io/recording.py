@@ -9,8 +9,12 @@ run goes (and, given ``live_url``, streamed to a viewer at the same time), with 
 tests, ``laneless inspect`` / ``figures`` / ``snapshot`` and users rely on).
 
 Cost: per-frame values are buffered and sent with ``send_columns``, one chunk
-per entity for up to ``buffer_frames`` frames or ``flush_s`` seconds of wall
-time (a ``kill -9`` loses at most that much on top of rerun's own 200 ms).
+per entity for up to ``buffer_frames`` frames, about ``buffer_bytes`` of buffered
+values or ``flush_s`` seconds of wall time, whichever comes first (a ``kill -9``
+loses at most that much on top of rerun's own 200 ms). A send costs about 2 ms
+whatever its size (some 30 entities): few large ones (a 1,000-car platoon sends
+every 256 frames) cost less than many small ones, and the byte bound keeps the
+buffer small at 100,000 cars.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import rerun as rr
 
 from sandbox.io import layout as L
 from sandbox.io.blueprint import blueprint
+from sandbox.io.columns import XY, Column
 from sandbox.io.files import claim
 from sandbox.io.layout import LAYOUT_VERSION, METRICS
 from sandbox.io.recording_errors import RecordingWriteError
@@ -113,64 +118,67 @@ class _Rows:
 
     ``fields`` maps a field name to ``(archetype, component)``; archetype
     ``None`` means an ``AnyValues`` component of that name. Each row gives one
-    array per field (its instances)."""
+    array per field (its instances), kept in that field's :class:`~sandbox.io.columns.Column`."""
 
-    def __init__(self, entity: L.Entity, fields: dict[str, tuple]):
+    def __init__(self, entity: L.Entity, fields: dict[str, tuple], rows_hint: int = 64):
         self.entity = entity
         self.fields = fields
         self.ticks: list[int] = []
         self.times: list[float] = []
-        self.values: dict[str, list[np.ndarray]] = {k: [] for k in fields}
+        self.columns = [Column(arch, comp, rows_hint) for arch, comp in fields.values()]
+        self._by_name = dict(zip(fields, self.columns))
 
     def add(self, tick: int, t_s: float, **values) -> None:
         self.ticks.append(tick)
         self.times.append(t_s)
-        for k in self.fields:
-            v = values[k]  # an arrow array is immutable: kept as it is (labels, built once per distinct value)
-            self.values[k].append(v if isinstance(v, pa.Array) else np.array(v, copy=True))
+        for k, col in self._by_name.items():
+            col.append(values[k])  # an arrow array is immutable: kept as it is (labels, built once per value)
 
-    def add_scalar(self, tick: int, t_s: float, value: float) -> None:
-        """One point of a time series (``fields`` is ``_SCALARS``): kept as a float, made an array at the send."""
+    def add_row(self, tick: int, t_s: float, *values) -> None:
+        """:meth:`add` with one value per field, in the order of ``fields``."""
         self.ticks.append(tick)
         self.times.append(t_s)
-        self.values["scalars"].append(value)
+        for col, v in zip(self.columns, values):
+            col.append(v)
+
+    def add_scalar(self, tick: int, t_s: float, value: float) -> None:
+        """One point of a time series (``fields`` is ``_SCALARS``)."""
+        self.ticks.append(tick)
+        self.times.append(t_s)
+        self.columns[0].append(value)
 
     def __len__(self) -> int:
         return len(self.ticks)
 
-    def send(self, rec: rr.RecordingStream) -> None:
+    def expect(self, rows: int) -> None:
+        """Rows expected in a send: the size of the buffers first allocated (not yet allocated ones)."""
+        for col in self.columns:
+            col.expect(rows)
+
+    def send(self, rec: rr.RecordingStream, indexes: dict | None = None) -> None:
+        """One chunk of the rows so far; ``indexes`` caches the time columns of equal rows' times across the
+        entities of one send (most entities have a row every frame)."""
         if not self.ticks:
             return
-        columns = []
-        for k, (arch, comp) in self.fields.items():
-            parts = self.values[k]
-            if isinstance(parts[0], pa.Array):  # strings: rerun converts a numpy str array element by element
-                data = pa.concat_arrays(parts)
-                lengths = [len(p) for p in parts]
-            elif all(type(p) is float for p in parts):  # time series points (add_scalar): one value a row
-                data = np.array(parts, dtype=np.float64)
-                lengths = [1] * len(parts)
-            else:
-                parts = [np.array([p]) if type(p) is float else p for p in parts]
-                data = np.concatenate(parts, axis=0)
-                lengths = [p.shape[0] for p in parts]
-            if arch is None:
-                # A pyarrow array skips rerun's per-element Python conversion of plain sequences.
-                col = rr.AnyValues.columns(**{comp: pa.array(data)})
-            else:
-                col = arch.columns(**{comp: data})
-            columns.extend(col.partition(lengths))
-        rec.send_columns(
-            self.entity.path,
-            indexes=[rr.TimeColumn(L.TICK, sequence=self.ticks),
-                     rr.TimeColumn(L.SIM_TIME, duration=_nanos(self.times))],
-            columns=columns,
-        )
+        key = (tuple(self.ticks), tuple(self.times))
+        index = None if indexes is None else indexes.get(key)
+        if index is None:
+            index = [rr.TimeColumn(L.TICK, sequence=self.ticks), rr.TimeColumn(L.SIM_TIME, duration=_nanos(self.times))]
+            if indexes is not None:
+                indexes[key] = index
+        columns = [c for col in self.columns for c in col.take()]
+        rec.send_columns(self.entity.path, indexes=index, columns=columns)
         self.ticks, self.times = [], []
-        self.values = {k: [] for k in self.fields}
 
+
+#: About what one car of a frame holds in the buffers: its box centre (float32 x 2), its state (float64 x 4),
+#: its near-miss figures (float64 x 2) [bytes]; and one boundary node: its position, class id and label.
+_BYTES_PER_CAR = 64
+_BYTES_PER_NODE = 16
 
 _SCALARS = {"scalars": (rr.Scalars, "scalars")}
+_FLIP = np.array([[1.0, -1.0, 1.0]])
+"""The world's scale every frame: y pointing up in the viewer (copied into the buffer, never written)."""
 _CENTERS = {"centers": (rr.Boxes2D, "centers")}
 _TTC = {k: (None, k) for k in L.TTC_FIELDS}
 #: Entities logged every frame (buffered, sent as columns): field -> (archetype or None for AnyValues, component).
@@ -227,7 +235,8 @@ class RerunRecorder:
                  scenario_text: str = "", properties: dict | None = None, n_levels_hint: int = 10,
                  name: str = "", view_y_range_m: tuple[float, float] | None = None,
                  cones: ConeShape | None = None, cone_car_id: int | None = None,
-                 buffer_frames: int = 64, flush_s: float = 1.0, arrow_tolerance_m: float = 0.25,
+                 buffer_frames: int = 256, buffer_bytes: int = 16 << 20, flush_s: float = 1.0,
+                 arrow_tolerance_m: float = 0.25,
                  per_car_series_max: int = 32, walls: tuple | None = None, live_url: str | None = None,
                  car_half_sizes_m: np.ndarray | None = None, fleet_changes: bool = False, turned: bool = False):
         """``live_url``: also stream to the viewer or gRPC server at this URL (``rerun+http://host:port/proxy``).
@@ -272,9 +281,14 @@ class RerunRecorder:
         self._cone_index: int | None = None
         self._buffer_frames = max(1, int(buffer_frames))
         self._flush_s = float(flush_s)
+        self._buffer_bytes = max(1, int(buffer_bytes))
+        self._bytes = 0  # an estimate of the values buffered since the last send (_BYTES_PER_CAR)
         self._arrow_tol = float(arrow_tolerance_m)
         self._per_car_max = int(per_car_series_max)
-        self._rows = {entity: _Rows(entity, fields) for entity, fields in _DENSE.items()}
+        self._rows_hint = self._buffer_frames  # (frames a send holds: known at the first frame, _start)
+        self._rows = {entity: _Rows(entity, fields, self._rows_hint) for entity, fields in _DENSE.items()}
+        self._metric_rows = [(attr, self._rows[L.metric(m)], self._rows[L.log10_metric(m)])
+                             for m, attr in METRICS.items()]
         self._events: list[tuple[int, float, int, str, str]] = []  # (tick, t_s, index, text, level), sent with the rows
         self._last_flush = time.perf_counter()
         self._n_frames = 0
@@ -284,6 +298,7 @@ class RerunRecorder:
         self._started = False
         self._last: dict[str, object] = {}
         self._boundary_labels: tuple | None = None  # (n, boundary nodes, class ids, labels) of the last frame
+        self._boundary_count = 0  # boundary nodes drawn in the last frame
         self._boundary_graphs: tuple | None = None  # the (x, y) graph objects those boundary nodes came from
         self._arrows: dict[str, _Arrows] = {}
         self._ghost_style = False
@@ -450,6 +465,11 @@ class RerunRecorder:
 
     def _start(self, f: Frame) -> None:
         """Static per-car things, known at the first frame."""
+        # The buffers hold the frames of one send from the start: as many as the byte bound leaves room for.
+        frames = min(self._buffer_frames, max(1, self._buffer_bytes // (_BYTES_PER_CAR * max(1, len(f.ids)))))
+        for r in self._rows.values():
+            r.expect(frames)
+        self._rows_hint = frames
         if self._fleet_changes:
             self._start_changing(f)
             return
@@ -505,15 +525,14 @@ class RerunRecorder:
         ly = float(f.leader_y)
         mean_x = float(x.mean()) if n else 0.0
         follow = np.array([[0.0, ly, 0.0]])
-        rows[L.WORLD].add(tick, t_s, translation=follow, scale=[[1.0, -1.0, 1.0]])
-        rows[L.GRAPH].add(tick, t_s, translation=follow)
+        rows[L.WORLD].add_row(tick, t_s, follow, _FLIP)
+        rows[L.GRAPH].add_row(tick, t_s, follow)
         if self._cone_index is not None and self._cones is not None:
             c = self._cone_index
             at = np.array([x[c], y[c]])
-            rows[L.cone("y")].add(tick, t_s, strips=[self._cone_y + at])
-            rows[L.cone("x")].add(tick, t_s, strips=[self._cone_x + at])
-        centres = np.column_stack((x, y))
-        rows[L.CARS].add(tick, t_s, centers=centres, **dict(zip(L.CAR_STATE, (x, y, vx, vy))))
+            rows[L.cone("y")].add_row(tick, t_s, [self._cone_y + at])
+            rows[L.cone("x")].add_row(tick, t_s, [self._cone_x + at])
+        rows[L.CARS].add_row(tick, t_s, XY(x, y), x, y, vx, vy)  # (centers, then L.CAR_STATE)
         if self._turned:  # the bodies' rule (sandbox.model.ramps.headings), drawn as turned outlines
             from sandbox.model.ramps import headings, outlines
 
@@ -521,9 +540,8 @@ class RerunRecorder:
                       else np.broadcast_to(self._half, (n, 2)))
             rows[L.TURNED].add(tick, t_s, strips=outlines(x, y, 2 * halves[:, 0], 2 * halves[:, 1], headings(vx, vy)))
         if self._id_labels:
-            rows[L.CAR_IDS].add(tick, t_s, positions=centres)
-        rows[L.LEADER].add(tick, t_s, positions=[[mean_x, ly]],
-                           **dict(zip(L.LEADER_STATE, ([ly], [float(f.leader_vy)]))))
+            rows[L.CAR_IDS].add_row(tick, t_s, XY(x, y))
+        rows[L.LEADER].add_row(tick, t_s, [[mean_x, ly]], [ly], [float(f.leader_vy)])  # (positions, L.LEADER_STATE)
         levels = np.asarray(f.levels, dtype=np.uint16)
         self._on_change(L.CARS, "levels", tick, t_s, levels, lambda v: rr.Boxes2D.from_fields(class_ids=v))
         if self._id_labels:
@@ -539,10 +557,11 @@ class RerunRecorder:
         self._obstacles(f, n, tick, t_s)
         for axis, g in (("y", f.y_graph), ("x", f.x_graph)):
             self._graph(axis, g, f, x, y, n, mean_x, ly, tick, t_s)
-        for m, attr in METRICS.items():
-            v = float(getattr(f.errors, attr))
-            rows[L.metric(m)].add_scalar(tick, t_s, v)
-            rows[L.log10_metric(m)].add_scalar(tick, t_s, math.log10(v) if v > 1e-15 else -15.0)
+        errors = f.errors
+        for attr, series, log10_series in self._metric_rows:
+            v = float(getattr(errors, attr))
+            series.add_scalar(tick, t_s, v)
+            log10_series.add_scalar(tick, t_s, math.log10(v) if v > 1e-15 else -15.0)
         rows[L.SPEED_LEADER].add_scalar(tick, t_s, float(f.leader_vy))
         if self._per_car:
             rows[L.SPEED_VY].add(tick, t_s, scalars=vy)
@@ -551,7 +570,8 @@ class RerunRecorder:
         rows[L.SPEED_MAX_ABS_VX].add_scalar(tick, t_s, float(np.abs(vx).max()) if n else 0.0)
         self._n_frames += 1
         self._last_tick, self._last_t_s = tick, t_s
-        if (len(rows[L.WORLD]) >= self._buffer_frames
+        self._bytes += _BYTES_PER_CAR * n + _BYTES_PER_NODE * self._boundary_count
+        if (len(rows[L.WORLD]) >= self._buffer_frames or self._bytes >= self._buffer_bytes
                 or time.perf_counter() - self._last_flush >= self._flush_s):
             self._send()
 
@@ -569,8 +589,7 @@ class RerunRecorder:
         seen = self._boundary_graphs
         if last is not None and last[0] == n and seen is not None and seen[0] is f.x_graph and seen[1] is f.y_graph:
             nodes, class_ids, labels = last[1], last[2], last[3]  # the very graphs of the last frame: its nodes
-            pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
-            self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
+            self._rows[L.BOUNDARY].add_row(tick, t_s, XY(f.node_x[nodes], f.node_y[nodes]), class_ids, labels)
             return
         # Boundary nodes that influence some car: one boolean pass, no sort.
         present = np.zeros(3 * n + 1, dtype=bool)
@@ -588,8 +607,8 @@ class RerunRecorder:
             labels = pa.array([f"B{lv}" if lf else f"BR{lv}" for lv, lf in zip(level.tolist(), left.tolist())],
                               type=pa.utf8())
             self._boundary_labels = (n, nodes, class_ids, labels)
-        pos = np.column_stack((f.node_x[nodes], f.node_y[nodes])) if nodes.size else np.zeros((0, 2))
-        self._rows[L.BOUNDARY].add(tick, t_s, positions=pos, class_ids=class_ids, labels=labels)
+        self._boundary_count = int(nodes.shape[0])
+        self._rows[L.BOUNDARY].add_row(tick, t_s, XY(f.node_x[nodes], f.node_y[nodes]), class_ids, labels)
 
     def _obstacles(self, f: Frame, n: int, tick: int, t_s: float) -> None:
         """The obstacles on the road (``Frame.obstacles``), drawn at their size, logged when they change."""
@@ -637,8 +656,9 @@ class RerunRecorder:
         self.rec.log(L.graph(axis).path, rr.Arrows2D.from_fields(origins=origins, vectors=vec * scale[:, None]))
 
     def _send(self) -> None:
+        indexes: dict = {}  # the time columns of equal rows' times, built once a send
         for r in self._rows.values():
-            r.send(self.rec)
+            r.send(self.rec, indexes)
         if self._events:
             tick, t_s, index, text, level = zip(*self._events)
             self._events = []
@@ -647,6 +667,7 @@ class RerunRecorder:
                                                           rr.TimeColumn(L.EVENT, sequence=index)],
                                   columns=rr.TextLog.columns(text=text, level=level))
         self._last_flush = time.perf_counter()
+        self._bytes = 0
 
     # ------------------------------------------------------------------ other entities
 
@@ -682,7 +703,7 @@ class RerunRecorder:
         ``log`` call each (a call costs ~50 us, far more when the machine is busy)."""
         rows = self._rows.get(entity)
         if rows is None:
-            rows = self._rows[entity] = _Rows(entity, fields)
+            rows = self._rows[entity] = _Rows(entity, fields, self._rows_hint)
         return rows
 
     def ghosts(self, tick: int, t_s: float, x_m, y_m, levels=None, why: str | None = None) -> None:
