@@ -15,7 +15,6 @@ from __future__ import annotations
 import sys
 from typing import NamedTuple
 
-import attrs
 import numpy as np
 import pyarrow as pa
 import rerun as rr
@@ -63,7 +62,7 @@ def _kind(arch, comp: str) -> tuple:
     buffered flat (the first one is the buffer's; empty: never buffered) and the shape of an instance."""
     if arch is None:
         return None, None, (_F64,), ()  # AnyValues of float64 arrays
-    field = {f.name: f for f in attrs.fields(arch)}.get(comp)
+    field = {f.name: f for f in getattr(arch, "__attrs_attrs__", ())}.get(comp)  # (an archetype is an attrs class)
     batch = getattr(getattr(field, "converter", None), "__self__", None)
     describe = getattr(arch, f"descriptor_{comp}", None)
     if batch is None or describe is None:

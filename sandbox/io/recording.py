@@ -1,6 +1,6 @@
 """Recording to rerun ``.rrd`` files: the recording side of the sandbox (with
-:mod:`sandbox.io.readback`, :mod:`sandbox.io.blueprint` and :mod:`sandbox.io.viewer`, the only
-modules that import rerun).
+:mod:`sandbox.io.readback`, :mod:`sandbox.io.blueprint`, :mod:`sandbox.io.viewer` and its buffered columns,
+:mod:`sandbox.io.columns`, the only modules that import rerun).
 
 One explicit :class:`rerun.RecordingStream` per run, saved to a file as the
 run goes (and, given ``live_url``, streamed to a viewer at the same time), with the default blueprint of

@@ -65,13 +65,31 @@ def nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: 
     return _nearest_ahead(src, tgt, node_y, n_cars)[0]
 
 
-def _nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: int) -> tuple[np.ndarray, bool]:
+#: The last single-file answer of :func:`_nearest_ahead` with ``memo``: ``(src, tgt, n_cars, out)``. With every
+#: in-neighbour ahead, the answer depends on the edge arrays alone, and a run's graph keeps its arrays (never
+#: written) from tick to tick while its edges do not change.
+_SINGLE_FILE: list = [None, None, -1, None]
+
+
+def _nearest_ahead(src: np.ndarray, tgt: np.ndarray, node_y: np.ndarray, n_cars: int,
+                   memo: bool = False) -> tuple[np.ndarray, bool]:
     """:func:`nearest_ahead` and whether it is known to name a node for every car (True only from the
-    single-file case, where every entry is a source node; False says nothing)."""
+    single-file case, where every entry is a source node; False says nothing). ``memo``: the caller never
+    writes ``src``, ``tgt`` or the answer (read-only), so the single-file answer of the same arrays is
+    the last one's."""
     dy = node_y[src] - node_y[tgt]
     ahead = dy > 0
     if not ahead.all():  # (every in-neighbour ahead, the usual case: the arrays as they are)
         src, tgt, dy = src[ahead], tgt[ahead], dy[ahead]
+    elif memo:
+        last = _SINGLE_FILE
+        if last[0] is src and last[1] is tgt and last[2] == n_cars:
+            return last[3], True
+        out, every = _nearest_ahead(src, tgt, node_y, n_cars)
+        if every:
+            out.flags.writeable = False
+            _SINGLE_FILE[:] = [src, tgt, n_cars, out]
+        return out, every
     counts = np.bincount(tgt, minlength=n_cars) if src.size else None
     single = counts is not None and counts.max() <= 1
     if single and src.size == n_cars == counts.shape[0]:  # one in-neighbour ahead of every car: tgt covers each once
@@ -110,7 +128,7 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     p = idm_params(params)
     n = inp.n_cars
     g = inp.graph
-    lead, every = _nearest_ahead(g.src, g.tgt, inp.node_y_m, n)
+    lead, every = _nearest_ahead(g.src, g.tgt, inp.node_y_m, n, memo=True)  # (lead is only read)
     has = None if every else lead >= 0  # (single file: every entry a source node, no test needed)
     v = inp.vy_mps
     if every or has.all():  # a node ahead of every car (a platoon): no free-road term to fill in, no masked copies

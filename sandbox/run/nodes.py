@@ -39,6 +39,7 @@ class NodeValues:
         """(5, capacity) buffers behind x, y, vx, vy, xf once the fleet has changed (:meth:`follow`)."""
         self.follows = 0
         """Fleet changes followed in place (the arrays are never rebuilt for one)."""
+        self._extremes_of: tuple | None = None
 
     def follow(self, layout: NodeLayout, x_f: np.ndarray) -> None:
         """The node arrays of a new fleet's ``layout`` (an open road, after cars entered or left), in place: the
@@ -70,10 +71,33 @@ class NodeValues:
         # B2 (ii): a boundary car has the y and y-speed of its level's left-most car. The boundary cars of levels
         # 1..n_levels are one run of nodes on each side (boundary_left(level) = n_cars + level): slices.
         left, right, k = lay.boundary_left(1), lay.boundary_right(1), sensed.n_levels
-        self.y[left:left + k] = st.y[sensed.leftmost]
-        self.vy[left:left + k] = st.vy[sensed.leftmost]
-        self.y[right:right + k] = st.y[sensed.rightmost]
-        self.vy[right:right + k] = st.vy[sensed.rightmost]
+        lm, rm = self._extremes(sensed.leftmost, sensed.rightmost)
+        self.y[left:left + k] = st.y[lm]
+        self.vy[left:left + k] = st.vy[lm]
+        if rm is None:  # one car a level (a platoon): its left-most car is its right-most, the same values
+            self.y[right:right + k] = self.y[left:left + k]
+            self.vy[right:right + k] = self.vy[left:left + k]
+        else:
+            self.y[right:right + k] = st.y[rm]
+            self.vy[right:right + k] = st.vy[rm]
+
+    def _extremes(self, leftmost: np.ndarray, rightmost: np.ndarray) -> tuple:
+        """``(leftmost, rightmost)`` as :meth:`fill` reads them: ``leftmost`` as a slice when it is ``0, 1, ...``
+        (the same rows in the same order), ``rightmost`` as None when it equals ``leftmost``. Worked out once
+        for the arrays of a sensing seen a second time (a reused sensing keeps its arrays, never written);
+        the arrays as they are the first time (a sensing of every tick costs nothing more)."""
+        last = self._extremes_of
+        if last is None or last[0] is not leftmost or last[1] is not rightmost:
+            self._extremes_of = (leftmost, rightmost, None)
+            return leftmost, rightmost
+        if last[2] is not None:
+            return last[2]
+        k = leftmost.shape[0]
+        lm = slice(0, k) if k and leftmost[0] == 0 and leftmost[-1] == k - 1 and bool(
+            (leftmost == np.arange(k)).all()) else leftmost
+        out = (lm, None if np.array_equal(leftmost, rightmost) else rightmost)
+        self._extremes_of = (leftmost, rightmost, out)
+        return out
 
 
 class NodeHistory:

@@ -42,7 +42,7 @@ from sandbox.run.guards import common_size
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
 
-__all__ = ["NearMissMonitor"]
+__all__ = ["NearMissMonitor", "largest_deviation_bound"]
 
 #: Conflicts further ahead in time than this are not conflicts: their TTC counts as infinite [s]
 #: (SUMO's SSM device records a conflict only below its TTC threshold, 3 s by default).
@@ -54,6 +54,15 @@ DEFINITION = {
     "horizon": "a TTC above horizon_s counts as infinite (no conflict); pairs beyond range_m are not looked at",
     "drac": "|v_rel| / (2 TTC) = closing speed^2 / (2 gap along the relative velocity) (SUMO SSM's DRAC in 1D)",
 }
+
+
+def largest_deviation_bound(vx: np.ndarray, vy: np.ndarray, mx: float, my: float) -> float:
+    """An upper bound on ``sqrt(max((vx - mx)**2 + (vy - my)**2))`` as numpy rounds it, from four reductions:
+    each rounded step is monotonic, so every ``fl(vx_i - mx)`` lies between ``fl(min - mx)`` and
+    ``fl(max - mx)``, and so on up to the square root."""
+    ex = max(float(vx.max() - mx), float(mx - vx.min()))
+    ey = max(float(vy.max() - my), float(my - vy.min()))
+    return math.sqrt(ex * ex + ey * ey)
 
 
 class _Worst(NamedTuple):
@@ -114,16 +123,20 @@ class NearMissMonitor:
         speed ``|u|`` of any pair is at most the sum of the two largest deviations of a car's velocity from
         the mean velocity; the radius is that, capped at the range. In lockstep it is about a body diagonal."""
         n = x.shape[0]
-        ex, ey = vx - vx.sum() / n, vy - vy.sum() / n  # (vx.mean(), bit for bit, without its Python layers)
-        dev2 = ex * ex + ey * ey
+        mx, my = vx.sum() / n, vy.sum() / n  # (vx.mean(), bit for bit, without its Python layers)
         v = self._pairs
         if v.a is not None and v.a.size == 0 and self.ring_length_m is None:
             # No pair listed (cars in lockstep, a platoon): ``need`` then only decides whether to query afresh,
             # and twice the largest deviation bounds the two largest' sum (sqrt and rounding are monotonic), so
-            # the list stands, unchanged, when it is valid and that bound is within its radius.
-            bound = min(self.radius_m, self.diagonal_m + 2.0 * math.sqrt(float(dev2.max())) * self.horizon_s)
+            # the list stands, unchanged, when it is valid and that bound is within its radius. The largest
+            # deviation is bounded by the extremes' (every rounded step is monotonic: fl(vx_i - mx) lies between
+            # fl(min - mx) and fl(max - mx), and so on up to the squared sum), four reductions instead of the
+            # deviations' seven passes; a looser bound only sends the tick down the general path below.
+            bound = min(self.radius_m, self.diagonal_m + 2.0 * largest_deviation_bound(vx, vy, mx, my) * self.horizon_s)
             if bound <= v.radius and v.valid(x, y, v.radius):
                 return v.a, v.b, bound
+        ex, ey = vx - mx, vy - my
+        dev2 = ex * ex + ey * ey
         dev = np.sqrt(dev2)
         top2 = float(np.partition(dev, n - 2)[n - 2:].sum()) if n >= 2 else 0.0
         need = min(self.radius_m, self.diagonal_m + top2 * self.horizon_s)

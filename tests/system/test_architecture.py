@@ -44,8 +44,8 @@ THIRD_PARTY = {
 #: Packages that only these modules may import, whatever their layer allows.
 ONLY_IN = {
     "yaml": {"io.yaml_strict"},
-    "rerun": {"io.recording", "io.rrd", "io.viewer", "io.layout", "io.blueprint"},
-    "pyarrow": {"io.recording", "io.rrd", "io.export", "sweep.table"},
+    "rerun": {"io.recording", "io.columns", "io.rrd", "io.viewer", "io.layout", "io.blueprint"},
+    "pyarrow": {"io.recording", "io.columns", "io.rrd", "io.export", "sweep.table"},
     "matplotlib": {"io.plotting", "io.figures", "io.sweep_figures", "io.frame_image"},
     "gymnasium": {"gym", "gym.env"},
     "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters", "engine.ring", "engine.ramps"},

@@ -1,0 +1,78 @@
+"""The platoon's shortcuts of issue 26 (second part) give the very answers of the general code.
+
+The single-file nearest in-neighbour ahead is remembered for the same edge arrays; the near-miss monitor
+decides that its empty pair list stands from the velocity extremes instead of every car's deviation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sandbox.model.idm import _nearest_ahead
+from sandbox.run.ttc_monitor import largest_deviation_bound
+
+
+def test_the_remembered_single_file_answer_is_the_fresh_one():
+    rng = np.random.default_rng(26)
+    n = 30
+    tgt = rng.permutation(n)
+    src = np.where(tgt == 0, n, tgt - 1)  # a platoon: each car follows the one ahead, car 0 the leader
+    remembered = 0
+    for trial in range(60):
+        node_y = np.concatenate((np.arange(n)[::-1] * 17.9 + rng.normal(0, 1e-9, n), [n * 17.9 + 5]))
+        if trial % 5 == 4:  # a car behind its in-neighbour's node: not every in-neighbour ahead
+            node_y[tgt[3]] = node_y[src[3]] + 1.0
+        if trial % 7 == 6:  # other arrays with the same edges
+            src, tgt = src.copy(), tgt.copy()
+        got, every = _nearest_ahead(src, tgt, node_y, n, memo=True)
+        want, want_every = _nearest_ahead(src, tgt, node_y, n)
+        assert np.array_equal(got, want) and every == want_every
+        remembered += bool(every) and not got.flags.writeable
+    assert remembered > 30
+
+
+def test_the_extremes_bound_the_largest_velocity_deviation():
+    """The near-miss monitor's fast test never passes where the deviations' own test failed: the extremes' bound
+    is never below the largest deviation as numpy computes it (the pass it replaces)."""
+    rng = np.random.default_rng(3)
+    for trial in range(3000):
+        n = int(rng.integers(2, 400))
+        base = rng.choice([0.0, 10.0, 1e-300, 33.3, 1e8])
+        spread = rng.choice([0.0, 1e-15, 1e-9, 1e-3, 1.0])
+        vx = base * rng.choice([0.0, 1.0]) + spread * rng.normal(size=n)
+        vy = base + spread * rng.normal(size=n) * (rng.random(n) < rng.random())
+        if trial % 4 == 0:  # identical values: the rounded mean may fall just outside them
+            vy = np.full(n, rng.uniform(0, 40))
+        mx, my = vx.sum() / n, vy.sum() / n
+        ex, ey = vx - mx, vy - my
+        largest = math.sqrt(float((ex * ex + ey * ey).max()))
+        assert largest_deviation_bound(vx, vy, mx, my) >= largest, trial
+
+
+def test_boundary_node_values_of_a_reused_sensing_are_the_gathered_ones():
+    """NodeValues.fill reads a reused sensing's left-most cars as a slice and its right-most as the same ones
+    when they are (one car a level): every node value is the gather's, tick after tick."""
+    from sandbox.model.graphs import NodeLayout, empty_graph
+    from sandbox.model.sensing import Sensed
+    from sandbox.model.state import WorldState
+    from sandbox.run.nodes import NodeValues
+
+    rng = np.random.default_rng(5)
+    n = 12
+    lay = NodeLayout(n, 0)
+    g = empty_graph()
+    cases = [(np.arange(n), np.arange(n)), (np.arange(n), np.arange(n)[::-1].copy()),
+             (np.array([0, 2, 4]), np.array([1, 3, 5])), (np.array([3, 4, 5]), np.array([3, 4, 5]))]
+    for leftmost, rightmost in cases:
+        sensed = Sensed(g, g, np.ones(n, dtype=np.int64), leftmost.shape[0], leftmost, rightmost)
+        nodes, fresh = NodeValues(lay, np.zeros(n), 4.0, 2.0), NodeValues(lay, np.zeros(n), 4.0, 2.0)
+        for tick in range(4):  # the first sighting, the second (worked out), later ones (remembered)
+            st = WorldState(*(rng.normal(size=n) for _ in range(4)))
+            nodes.fill(st, sensed, 5.0, 10.0)
+            fresh._extremes_of = None  # never remembered: the gathers
+            fresh.fill(st, sensed, 5.0, 10.0)
+            for a in ("x", "y", "vx", "vy"):
+                assert np.array_equal(getattr(nodes, a), getattr(fresh, a)), (leftmost, rightmost, tick, a)
+        assert nodes._extremes_of[2] is not None
