@@ -181,15 +181,16 @@ class GapTracker:
         m0, x0, y0 = self._exact
         return m0 - 2.0 * math.sqrt(float(np.max(deviation2(x - x0, y - y0))))
 
-    def __call__(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
-        """(smallest gap [m], car index a, car index b); (inf, -1, -1) for fewer than two cars."""
+    def __call__(self, x: np.ndarray, y: np.ndarray, same_x: bool = False) -> tuple[float, int, int]:
+        """(smallest gap [m], car index a, car index b); (inf, -1, -1) for fewer than two cars. ``same_x``: every
+        car's x is the same value (single file on one line), known to the caller."""
         if x.shape[0] < 2:
             return math.inf, -1, -1
-        out = self._exact_min(x, y)
+        out = self._exact_min(x, y, same_x)
         self._exact = (out[0], x.copy(), y.copy())
         return out
 
-    def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
+    def _exact_min(self, x: np.ndarray, y: np.ndarray, same_x: bool = False) -> tuple[float, int, int]:
         # The list reaches ``extra`` beyond the diagonal: sized, whenever it is rebuilt anyway, to the last exact
         # minimum, so cars that keep their distances (a platoon, a formation far apart) are certified from the
         # list instead of a fresh k-d tree every tick.
@@ -210,10 +211,20 @@ class GapTracker:
         bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
             ia, ib = self._runs(a, b)
-            g = box_gaps(x[ia] - x[ib], y[ia] - y[ib], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
-            k = int(g.argmin())  # (the method: np.argmin's wrapper costs more than the pass)
-            if g[k] <= bound:
-                return float(g[k]), int(a[k]), int(b[k])
+            if same_x and np.ndim(self.width_m) == 0 and np.ndim(self.length_m) == 0:
+                # Every dx is 0: box_gaps' ox is -width for every pair and its gaps are np.maximum(-width, oy),
+                # which is oy itself when every oy is above -width (no two bodies overlapping lengthwise).
+                oy = np.abs(y[ia] - y[ib]) - self.length_m
+                k = int(oy.argmin())
+                if oy[k] > -self.width_m:
+                    if oy[k] <= bound:
+                        return float(oy[k]), int(a[k]), int(b[k])
+                    ia = None  # (the list cannot certify it: the fall-back below, as box_gaps' would)
+            if ia is not None:
+                g = box_gaps(x[ia] - x[ib], y[ia] - y[ib], _pair(self.width_m, a, b), _pair(self.length_m, a, b))
+                k = int(g.argmin())  # (the method: np.argmin's wrapper costs more than the pass)
+                if g[k] <= bound:
+                    return float(g[k]), int(a[k]), int(b[k])
         out = min_box_gap(x, y, self.width_m, self.length_m)
         if out[0] > self._extra and math.isfinite(out[0]):
             self._extra = out[0]  # the next tick's list holds this pair (a new radius: queried afresh)
@@ -256,8 +267,8 @@ class RingGapTracker(GapTracker):
         super().__init__(width_m, length_m, skin_m)
         self.ring_length_m = float(ring_length_m)
 
-    def _exact_min(self, x: np.ndarray, y: np.ndarray) -> tuple[float, int, int]:
-        best = super()._exact_min(x, y)
+    def _exact_min(self, x: np.ndarray, y: np.ndarray, same_x: bool = False) -> tuple[float, int, int]:
+        best = super()._exact_min(x, y, same_x)
         L = self.ring_length_m
         reach = min(0.5 * L, max(best[0], 0.0) + self.diagonal_m + 1e-9)
         lo, hi = np.flatnonzero(y < reach), np.flatnonzero(y >= L - reach)
@@ -439,7 +450,7 @@ class ContactGuard:
         if record_now or skip_bound or self._gaps.lower_bound(x, y) <= self.min_gap.value:
             if not (record_now or skip_bound):
                 self._bound_misses += 1
-            gap, a, b = self._gaps(x, y)
+            gap, a, b = self._gaps(x, y, plain and x_lo == x_hi)
             if gap < self.min_gap.value:  # named by car id at once (the rows change on an open road)
                 self.min_gap = Extreme(gap, tick, int(ids[a]), int(ids[b]))
         else:

@@ -39,8 +39,13 @@ class ReverseLog:
         """``ay`` with every command that would take a car below zero speed raised to stop it instead."""
         if ay.shape[0] == 0:
             return ay
+        # The common case, no car near zero speed: the extremes decide it (every rounded step is monotonic, so
+        # fl(vy_i + fl(ay_i dt)) >= fl(min vy + fl(min ay dt)) for dt > 0), two reductions and no temporaries;
+        # else the test of every car (the same answer whenever the extremes' says yes).
+        if dt_s > 0 and float(vy.min() + ay.min() * dt_s) > 0.0:
+            return ay
         if float((vy + ay * dt_s).min()) > 0.0:
-            return ay  # the common case: one reduction
+            return ay
         out = never_reverse(ay, vy, dt_s)
         if not out.n_clipped:
             return ay

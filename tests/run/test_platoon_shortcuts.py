@@ -76,3 +76,40 @@ def test_boundary_node_values_of_a_reused_sensing_are_the_gathered_ones():
             for a in ("x", "y", "vx", "vy"):
                 assert np.array_equal(getattr(nodes, a), getattr(fresh, a)), (leftmost, rightmost, tick, a)
         assert nodes._extremes_of[2] is not None
+
+
+def test_the_no_reverse_extremes_test_never_passes_where_the_full_one_fails():
+    """ReverseLog.apply's first test (the extremes) implies its second (every car): min(vy + ay dt) > 0."""
+    rng = np.random.default_rng(11)
+    passed = 0
+    for trial in range(4000):
+        n = int(rng.integers(1, 300))
+        vy = rng.choice([0.0, 1e-12, 5.0, 10.0]) + rng.choice([0.0, 1e-9, 0.5]) * rng.normal(size=n)
+        ay = rng.choice([0.0, 1e-13, 1.0, 50.0]) * rng.normal(size=n)
+        dt = float(rng.choice([0.1, 1 / 60, 1e-3]))
+        if float(vy.min() + ay.min() * dt) > 0.0:
+            passed += 1
+            assert float((vy + ay * dt).min()) > 0.0, trial
+    assert passed > 500
+
+
+def test_single_file_gaps_without_the_lateral_pass_are_the_box_gaps():
+    """GapTracker(..., same_x=True) (every car on one line: the contact guard knows it from its extremes) gives
+    the very gaps, pairs and later state as the general tracker, overlapping bodies and far-apart cars included."""
+    from sandbox.run.guards import GapTracker, RingGapTracker
+
+    rng = np.random.default_rng(8)
+    for trial in range(150):
+        n = int(rng.integers(2, 40))
+        spacing = float(rng.choice([3.0, 4.5, 6.0, 17.9, 40.0]))
+        y = np.arange(n)[::-1] * spacing + rng.normal(0, float(rng.choice([0.0, 1e-9, 0.5])), n)
+        x = np.full(n, float(rng.uniform(0.5, 3.5)))
+        ring = trial % 5 == 0
+        fast = RingGapTracker(1.8, 4.5, n * spacing + 3.0) if ring else GapTracker(1.8, 4.5)
+        slow = RingGapTracker(1.8, 4.5, n * spacing + 3.0) if ring else GapTracker(1.8, 4.5)
+        for tick in range(6):
+            y = y + 1.0 + rng.normal(0, float(rng.choice([0.0, 1e-12, 0.3])), n) * (tick % 2)
+            if ring:
+                y = np.mod(y, n * spacing + 3.0)
+            assert fast(x, y, same_x=True) == slow(x, y), (trial, tick)
+            assert fast._extra == slow._extra and fast.rebuilds == slow.rebuilds
