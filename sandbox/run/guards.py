@@ -50,6 +50,7 @@ from sandbox.engine.arbiters import ArbiterReader
 from sandbox.model.ramps import geometry, outer_lines
 from sandbox.model.road import road_geometry
 from sandbox.model.verlet import VerletPairs, deviation2
+from sandbox.run.extremes import extremes
 from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
 
@@ -409,7 +410,7 @@ class ContactGuard:
         # below exactly (each figure is monotonic in x), so the common case costs four reductions.
         plain = self._road is None and self._ramps is None and np.ndim(hw) == 0 and x.shape[0] > 0
         if plain:
-            x_lo, x_hi = float(x.min()), float(x.max())
+            x_lo, x_hi = extremes(x)  # (the snapshot's, remembered: sandbox.run.extremes)
         tunnelled = False
         if not plain or x_lo < lo or x_hi > hi:
             left = x < lo
@@ -460,7 +461,7 @@ class ContactGuard:
         if plain:
             wall_gap = min(x_lo - hw - lo, hi - x_hi - hw)
             out = (wall_gap < -self.off_road_tol_m or (self._y_range is not None and (
-                float(y.min()) < self._y_range[0] or float(y.max()) > self._y_range[1])))
+                extremes(y)[0] < self._y_range[0] or extremes(y)[1] > self._y_range[1])))
         if not plain or wall_gap < self.min_wall_gap.value or out:
             wall = np.minimum(x - hw - lo, hi - x - hw)
             w = int(np.argmin(wall)) if wall.size else -1

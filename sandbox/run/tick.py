@@ -39,6 +39,7 @@ from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
 from sandbox.model.verlet import tick_memo
+from sandbox.run.extremes import remember
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.initial import InitialState, initial_state
 from sandbox.run.lane_drop import LaneDrop
@@ -65,11 +66,17 @@ ROAD_MARGIN_M = 200.0
 
 
 def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) -> None:
+    # The common case from the extremes (remembered for the observers: sandbox.run.extremes): all finite, and
+    # no speed above the bound max|vx|^2 + max|vy|^2 of every vx^2 + vy^2 (rounding is monotonic); a NaN
+    # makes its extremes NaN and the test false. Otherwise the per-car tests below.
+    (x0, x1), (y0, y1), (u0, u1), (w0, w1) = remember(st.x, st.y, st.vx, st.vy)
+    u, w = max(-u0, u1), max(-w0, w1)
+    if math.isfinite(x0 + x1 + y0 + y1) and u * u + w * w <= max_speed * max_speed:
+        return
     speed2 = st.vx * st.vx + st.vy * st.vy
-    # (speed2's max is NaN or inf, failing the test, whenever its sum is not finite: no sum of it needed)
     total = float(st.x.sum() + st.y.sum())
     if math.isfinite(total) and float(speed2.max(initial=0.0)) <= max_speed * max_speed:
-        return  # the common case costs three reductions
+        return
     bad = ~(np.isfinite(st.x) & np.isfinite(st.y) & np.isfinite(st.vx) & np.isfinite(st.vy))
     if bad.any():
         raise SimulationFault(tick, f"non-finite state of cars {ids[bad][:10].tolist()}")

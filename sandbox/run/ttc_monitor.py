@@ -38,6 +38,7 @@ import numpy as np
 
 from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min
 from sandbox.model.verlet import VerletPairs
+from sandbox.run.extremes import extremes
 from sandbox.run.guards import common_size
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
@@ -60,8 +61,9 @@ def largest_deviation_bound(vx: np.ndarray, vy: np.ndarray, mx: float, my: float
     """An upper bound on ``sqrt(max((vx - mx)**2 + (vy - my)**2))`` as numpy rounds it, from four reductions:
     each rounded step is monotonic, so every ``fl(vx_i - mx)`` lies between ``fl(min - mx)`` and
     ``fl(max - mx)``, and so on up to the square root."""
-    ex = max(float(vx.max() - mx), float(mx - vx.min()))
-    ey = max(float(vy.max() - my), float(my - vy.min()))
+    (x0, x1), (y0, y1) = extremes(vx), extremes(vy)  # (the snapshot's, remembered: sandbox.run.extremes)
+    ex = max(float(x1 - mx), float(mx - x0))
+    ey = max(float(y1 - my), float(my - y0))
     return math.sqrt(ex * ex + ey * ey)
 
 

@@ -113,3 +113,53 @@ def test_single_file_gaps_without_the_lateral_pass_are_the_box_gaps():
                 y = np.mod(y, n * spacing + 3.0)
             assert fast(x, y, same_x=True) == slow(x, y), (trial, tick)
             assert fast._extra == slow._extra and fast.rebuilds == slow.rebuilds
+
+
+def _check_finite_general(tick, ids, st, max_speed):
+    """The snapshot's fault test as it was: the sums, then every car's speed."""
+    from sandbox.run.records import SimulationFault
+
+    speed2 = st.vx * st.vx + st.vy * st.vy
+    if math.isfinite(float(st.x.sum() + st.y.sum())) and float(speed2.max(initial=0.0)) <= max_speed * max_speed:
+        return
+    bad = ~(np.isfinite(st.x) & np.isfinite(st.y) & np.isfinite(st.vx) & np.isfinite(st.vy))
+    if bad.any():
+        raise SimulationFault(tick, f"non-finite state of cars {ids[bad][:10].tolist()}")
+    fast = np.hypot(st.vx, st.vy) > max_speed
+    if fast.any():
+        raise SimulationFault(tick, f"cars {ids[fast][:10].tolist()} exceed {max_speed:g} m/s")
+
+
+def test_the_snapshot_test_from_the_extremes_faults_exactly_when_the_general_one_does():
+    """sandbox.run.tick._check_finite from the remembered extremes: the same faults (and messages) as the
+    sums-and-speeds test, on states with NaN, inf, fast cars and speeds at the bound; the extremes it
+    remembers are the arrays' own."""
+    from sandbox.model.state import WorldState
+    from sandbox.run.extremes import extremes
+    from sandbox.run.records import SimulationFault
+    from sandbox.run.tick import _check_finite
+
+    rng = np.random.default_rng(12)
+    faults = 0
+    for trial in range(2000):
+        n = int(rng.integers(0, 30))
+        st = WorldState(*(rng.normal(0, float(rng.choice([1.0, 30.0, 1e3])), n) for _ in range(4)))
+        if n and trial % 5 == 0:
+            getattr(st, ("x", "y", "vx", "vy")[trial % 4])[int(rng.integers(0, n))] = rng.choice(
+                [np.nan, np.inf, -np.inf])
+        if n and trial % 7 == 0:  # a speed exactly at the bound
+            st.vx[0], st.vy[0] = 30.0, 40.0
+        ids = np.arange(n) + 1
+        outcomes = []
+        for check in (_check_finite, _check_finite_general):
+            try:
+                check(trial, ids, st, 50.0)
+                outcomes.append(None)
+            except SimulationFault as exc:
+                outcomes.append(str(exc))
+        assert outcomes[0] == outcomes[1], (trial, outcomes)
+        faults += outcomes[0] is not None
+        for a in st:
+            if a.size:
+                assert extremes(a) == (float(a.min()), float(a.max())) or np.isnan(a).any()
+    assert faults > 100

@@ -1,0 +1,33 @@
+"""The extremes of this tick's snapshot, computed once and shared (issue 26).
+
+The snapshot's fault test (:func:`sandbox.run.tick._check_finite`) takes the smallest and largest of the
+cars' x, y, vx and vy; the contact guard (tunnelling, the walled stretch) and the near-miss monitor (the
+velocity deviations' bound) ask for the same ones. :func:`remember` keeps them for the snapshot's arrays
+(which nothing writes) until the next snapshot; :func:`extremes` gives ``(min, max)`` of a remembered
+array, or computes them afresh for any other array: the very values either way (a reduction's result
+does not depend on who asks).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["extremes", "remember"]
+
+_MEMO: list = []
+"""``[(array, lo, hi), ...]`` of this tick's snapshot."""
+
+
+def remember(*arrays: np.ndarray) -> list[tuple[float, float]]:
+    """``(min, max)`` of each array (as floats), remembered for :func:`extremes` until the next call."""
+    out = [(float(a.min()), float(a.max())) if a.size else (np.inf, -np.inf) for a in arrays]
+    _MEMO[:] = [(a, lo, hi) for a, (lo, hi) in zip(arrays, out)]
+    return out
+
+
+def extremes(a: np.ndarray) -> tuple[float, float]:
+    """``(float(a.min()), float(a.max()))``, remembered when ``a`` is one of this tick's snapshot arrays."""
+    for b, lo, hi in _MEMO:
+        if b is a:
+            return lo, hi
+    return float(a.min()), float(a.max())
