@@ -18,9 +18,12 @@ _MEMO: list = []
 """``[(array, lo, hi), ...]`` of this tick's snapshot."""
 
 
+_MIN, _MAX = np.minimum.reduce, np.maximum.reduce  # (a.min() and a.max() of a 1-D array, without their wrappers)
+
+
 def remember(*arrays: np.ndarray) -> list[tuple[float, float]]:
-    """``(min, max)`` of each array (as floats), remembered for :func:`extremes` until the next call."""
-    out = [(float(a.min()), float(a.max())) if a.size else (np.inf, -np.inf) for a in arrays]
+    """``(min, max)`` of each 1-D array (as floats), remembered for :func:`extremes` until the next call."""
+    out = [(float(_MIN(a)), float(_MAX(a))) if a.size else (np.inf, -np.inf) for a in arrays]
     _MEMO[:] = [(a, lo, hi) for a, (lo, hi) in zip(arrays, out)]
     return out
 
