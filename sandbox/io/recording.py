@@ -38,6 +38,7 @@ from sandbox.io.columns import XY, Column
 from sandbox.io.files import claim
 from sandbox.io.layout import LAYOUT_VERSION, METRICS
 from sandbox.io.recording_errors import RecordingWriteError
+from sandbox.model.extremes import extremes
 from sandbox.model.state import Frame
 from sandbox.model.vehicles import fleet_for
 
@@ -301,6 +302,7 @@ class RerunRecorder:
         self._boundary_count = 0  # boundary nodes drawn in the last frame
         self._boundary_graphs: tuple | None = None  # the (x, y) graph objects those boundary nodes came from
         self._arrows: dict[str, _Arrows] = {}
+        self._reads: dict[str, tuple] = {}  # per axis: the edge arrays' leader edges and target rows (_edge_reads)
         self._ghost_style = False
         self._ghosts_shown = False
         self._ghosts_why = False
@@ -563,11 +565,13 @@ class RerunRecorder:
             series.add_scalar(tick, t_s, v)
             log10_series.add_scalar(tick, t_s, math.log10(v) if v > 1e-15 else -15.0)
         rows[L.SPEED_LEADER].add_scalar(tick, t_s, float(f.leader_vy))
+        # (the snapshot's extremes, remembered by the run: sandbox.model.extremes; |vx|'s largest from vx's)
+        (v0, v1), (u0, u1) = (extremes(vy), extremes(vx)) if n else ((math.nan, math.nan), (0.0, 0.0))
         if self._per_car:
             rows[L.SPEED_VY].add(tick, t_s, scalars=vy)
         else:
-            rows[L.SPEED_VY].add(tick, t_s, scalars=[vy.min(), vy.mean(), vy.max()] if n else [math.nan] * 3)
-        rows[L.SPEED_MAX_ABS_VX].add_scalar(tick, t_s, float(np.abs(vx).max()) if n else 0.0)
+            rows[L.SPEED_VY].add(tick, t_s, scalars=[v0, vy.mean(), v1] if n else [math.nan] * 3)
+        rows[L.SPEED_MAX_ABS_VX].add_scalar(tick, t_s, abs(max(-u0, u1)) if n else 0.0)
         self._n_frames += 1
         self._last_tick, self._last_t_s = tick, t_s
         self._bytes += _BYTES_PER_CAR * n + _BYTES_PER_NODE * self._boundary_count
@@ -631,10 +635,10 @@ class RerunRecorder:
             src, tgt, w = raw_src[order], raw_tgt[order], np.asarray(g.w, dtype=np.float64)[order]
         ox = np.asarray(f.node_x[src], dtype=np.float64)  # (a gather is a fresh array: no second copy)
         oy = np.asarray(f.node_y[src], dtype=np.float64)
-        lead = src == n
+        lead, tr = self._edge_reads(axis, src, tgt, n)
         ox[lead] = mean_x
         oy[lead] = ly
-        ends = np.column_stack((ox, oy - ly, x[tgt], y[tgt] - ly))
+        ends = np.column_stack((ox, oy - ly, x[tr], y[tr] - ly))
         same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
             last.src.shape == src.shape and np.array_equal(last.src, src)
             and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
@@ -654,6 +658,20 @@ class RerunRecorder:
         scale = np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)
         self._time(tick, t_s)
         self.rec.log(L.graph(axis).path, rr.Arrows2D.from_fields(origins=origins, vectors=vec * scale[:, None]))
+
+    def _edge_reads(self, axis: str, src: np.ndarray, tgt: np.ndarray, n: int) -> tuple:
+        """``(leader edges, target rows)`` for :meth:`_graph`: ``src == n`` and ``tgt``, or, for sorted edge arrays
+        seen a second time (the very graph again), the leader's edges as indices and ``tgt`` as a slice when it
+        is ``0, 1, ...``: the same rows, without the mask and the two gathers."""
+        last = self._reads.get(axis)
+        if last is None or last[0] is not src or last[1] is not tgt or last[2] != n:
+            self._reads[axis] = (src, tgt, n, None)
+            return src == n, tgt
+        if last[3] is None:
+            k = tgt.shape[0]
+            arange = k > 0 and int(tgt[0]) == 0 and int(tgt[-1]) == k - 1 and bool((tgt == np.arange(k)).all())
+            self._reads[axis] = last = (src, tgt, n, (np.flatnonzero(src == n), slice(0, k) if arange else tgt))
+        return last[3]
 
     def _send(self) -> None:
         indexes: dict = {}  # the time columns of equal rows' times, built once a send

@@ -47,10 +47,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from sandbox.engine.arbiters import ArbiterReader
+from sandbox.model.extremes import extremes
 from sandbox.model.ramps import geometry, outer_lines
 from sandbox.model.road import road_geometry
 from sandbox.model.verlet import VerletPairs, deviation2
-from sandbox.run.extremes import extremes
 from sandbox.run.records import SimulationFault, TickView
 from sandbox.spec.scenario import CarSpec, RoadSpec, Scenario, TimeSpec
 
@@ -410,7 +410,7 @@ class ContactGuard:
         # below exactly (each figure is monotonic in x), so the common case costs four reductions.
         plain = self._road is None and self._ramps is None and np.ndim(hw) == 0 and x.shape[0] > 0
         if plain:
-            x_lo, x_hi = extremes(x)  # (the snapshot's, remembered: sandbox.run.extremes)
+            x_lo, x_hi = extremes(x)  # (the snapshot's, remembered: sandbox.model.extremes)
         tunnelled = False
         if not plain or x_lo < lo or x_hi > hi:
             left = x < lo

@@ -24,6 +24,7 @@ import numpy as np
 from sandbox.engine.ring import RingWorld
 from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
+from sandbox.model.extremes import remember
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import (
@@ -39,7 +40,6 @@ from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
 from sandbox.model.verlet import tick_memo
-from sandbox.run.extremes import remember
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.initial import InitialState, initial_state
 from sandbox.run.lane_drop import LaneDrop
@@ -66,7 +66,7 @@ ROAD_MARGIN_M = 200.0
 
 
 def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) -> None:
-    # The common case from the extremes (remembered for the observers: sandbox.run.extremes): all finite, and
+    # The common case from the extremes (remembered for the observers: sandbox.model.extremes): all finite, and
     # no speed above the bound max|vx|^2 + max|vy|^2 of every vx^2 + vy^2 (rounding is monotonic); a NaN
     # makes its extremes NaN and the test false. Otherwise the per-car tests below.
     (x0, x1), (y0, y1), (u0, u1), (w0, w1) = remember(st.x, st.y, st.vx, st.vy)

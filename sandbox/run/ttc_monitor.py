@@ -36,9 +36,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from sandbox.model.extremes import extremes
 from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min
 from sandbox.model.verlet import VerletPairs
-from sandbox.run.extremes import extremes
 from sandbox.run.guards import common_size
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
@@ -61,7 +61,7 @@ def largest_deviation_bound(vx: np.ndarray, vy: np.ndarray, mx: float, my: float
     """An upper bound on ``sqrt(max((vx - mx)**2 + (vy - my)**2))`` as numpy rounds it, from four reductions:
     each rounded step is monotonic, so every ``fl(vx_i - mx)`` lies between ``fl(min - mx)`` and
     ``fl(max - mx)``, and so on up to the square root."""
-    (x0, x1), (y0, y1) = extremes(vx), extremes(vy)  # (the snapshot's, remembered: sandbox.run.extremes)
+    (x0, x1), (y0, y1) = extremes(vx), extremes(vy)  # (the snapshot's, remembered: sandbox.model.extremes)
     ex = max(float(x1 - mx), float(mx - x0))
     ey = max(float(y1 - my), float(my - y0))
     return math.sqrt(ex * ex + ey * ey)

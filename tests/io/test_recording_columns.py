@@ -97,3 +97,28 @@ def test_a_buffer_rerun_still_views_is_not_written_again():
     del first, held  # let go: the next rows may reuse it, and still send their own values
     col.append(np.full(3, 3.0))
     assert col.take()[0].as_arrow_array().flatten().to_pylist() == [3.0] * 3
+
+
+def test_the_arrows_edge_reads_are_the_mask_and_the_gather():
+    """RerunRecorder._edge_reads: for edge arrays seen again, the leader's edges as indices and the targets as a
+    slice when they are 0, 1, ...: the very values of ``src == n`` and ``x[tgt]``."""
+    from types import SimpleNamespace
+
+    from sandbox.io.recording import RerunRecorder
+
+    rng = np.random.default_rng(4)
+    me = SimpleNamespace(_reads={})
+    for trial in range(200):
+        n = int(rng.integers(1, 20))
+        k = n if trial % 2 else int(rng.integers(0, 2 * n))
+        tgt = np.arange(k) if trial % 2 else np.sort(rng.integers(0, n, k))
+        src = rng.integers(0, 3 * n + 1, k)
+        src[rng.random(k) < 0.2] = n  # the leader
+        x = rng.normal(size=3 * n + 1)
+        for sighting in range(3):
+            lead, tr = RerunRecorder._edge_reads(me, "y", src, tgt, n)
+            ox = x[src]
+            ox[lead] = 99.0
+            want = x[src]
+            want[src == n] = 99.0
+            assert np.array_equal(ox, want) and np.array_equal(x[tr], x[tgt]), (trial, sighting)

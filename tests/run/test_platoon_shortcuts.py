@@ -134,8 +134,8 @@ def test_the_snapshot_test_from_the_extremes_faults_exactly_when_the_general_one
     """sandbox.run.tick._check_finite from the remembered extremes: the same faults (and messages) as the
     sums-and-speeds test, on states with NaN, inf, fast cars and speeds at the bound; the extremes it
     remembers are the arrays' own."""
+    from sandbox.model.extremes import extremes
     from sandbox.model.state import WorldState
-    from sandbox.run.extremes import extremes
     from sandbox.run.records import SimulationFault
     from sandbox.run.tick import _check_finite
 

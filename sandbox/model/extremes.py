@@ -1,8 +1,9 @@
 """The extremes of this tick's snapshot, computed once and shared (issue 26).
 
 The snapshot's fault test (:func:`sandbox.run.tick._check_finite`) takes the smallest and largest of the
-cars' x, y, vx and vy; the contact guard (tunnelling, the walled stretch) and the near-miss monitor (the
-velocity deviations' bound) ask for the same ones. :func:`remember` keeps them for the snapshot's arrays
+cars' x, y, vx and vy; the contact guard (tunnelling, the walled stretch), the near-miss monitor (the
+velocity deviations' bound) and the recorder (the speed series) ask for the same ones. Pure numpy (a
+per-tick memo, as :data:`sandbox.model.verlet.tick_memo`). :func:`remember` keeps them for the snapshot's arrays
 (which nothing writes) until the next snapshot; :func:`extremes` gives ``(min, max)`` of a remembered
 array, or computes them afresh for any other array: the very values either way (a reduction's result
 does not depend on who asks).
