@@ -3,7 +3,7 @@
 Runs ``scenarios/paper_steady.yaml`` (12 cars, 1,001 frames) and ``scenarios/dense_road_1000.yaml``
 (1,000 cars, 61 frames) through ``simulate`` with the real recorder, times every ``frame`` call
 (and ``close``), and prints the file size and the cost per recorded frame, with the default
-buffering (``send_columns`` every 64 frames or 1 s) and without it (``buffer_frames=1``).
+buffering (``send_columns`` every 256 frames, about 16 MiB or 1 s) and without it (``buffer_frames=1``).
 Not a test: numbers depend on the machine and its load.
 """
 
