@@ -160,6 +160,14 @@ def test_the_snapshot_test_from_the_extremes_faults_exactly_when_the_general_one
         assert outcomes[0] == outcomes[1], (trial, outcomes)
         faults += outcomes[0] is not None
         for a in st:
-            if a.size:
-                assert extremes(a) == (float(a.min()), float(a.max())) or np.isnan(a).any()
+            if a.size:  # the very values, signed zeros included
+                got, want = np.array(extremes(a)), np.array([a.min(), a.max()])
+                assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
+    # signed zeros: the remembered extremes and the recorder's |vx| largest, abs(max(-min, max)), bit for bit
+    from sandbox.model.extremes import remember
+    for trial in range(500):
+        a = rng.choice([0.0, -0.0, 1.0, -1.0], int(rng.integers(1, 50)))
+        (lo, hi), = remember(a)
+        for got, want in ((lo, a.min()), (hi, a.max()), (abs(max(-lo, hi)), np.abs(a).max())):
+            assert got == want and np.signbit(got) == np.signbit(want), (trial, a)
     assert faults > 100
