@@ -51,12 +51,10 @@ def theory_errors(x, y, vx, vy, levels, leader_y: float, v0: float, x_f, left_x,
         # At most one car a level (single file): each present level's max and min are its car's y, so the
         # spreads are y - y (0, or NaN for a non-finite y, whatever the order): no ufunc.at passes.
         spread = y - y
-    else:
-        ymax = np.full(n_lv + 1, -np.inf)
-        ymin = np.full(n_lv + 1, np.inf)
-        np.maximum.at(ymax, levels, y)
-        np.minimum.at(ymin, levels, y)
-        spread = (ymax - ymin)[1:][present]
+    elif not (y == 0).any():
+        spread = _level_spreads(y, levels, n_lv)[1:][present]
+    else:  # (a y of exactly 0: which zero a max or min of 0.0 and -0.0 is depends on the order taken)
+        spread = _level_spreads_at(y, levels, n_lv)[1:][present]
     return TheoryErrors(
         gap,
         float(gap_err.max()) if gap_err.size else 0.0,
@@ -64,6 +62,34 @@ def theory_errors(x, y, vx, vy, levels, leader_y: float, v0: float, x_f, left_x,
         float(speed_err.max()),
         float(spread.max()) if spread.size else 0.0,
     )
+
+
+def _level_spreads_at(y: np.ndarray, levels: np.ndarray, n_lv: int) -> np.ndarray:
+    """Per level 0..n_lv, the largest minus the smallest y of its cars (-inf for a level with no car)."""
+    ymax = np.full(n_lv + 1, -np.inf)
+    ymin = np.full(n_lv + 1, np.inf)
+    np.maximum.at(ymax, levels, y)
+    np.minimum.at(ymin, levels, y)
+    return ymax - ymin
+
+
+def _level_spreads(y: np.ndarray, levels: np.ndarray, n_lv: int) -> np.ndarray:
+    """:func:`_level_spreads_at` by ``ufunc.reduceat`` over the cars in level order (the rows themselves when
+    they are in level order, as a formation's are; else a stable sort) instead of ``ufunc.at`` (~20-40 ns a
+    car): a max or a min of the same values, NaN included (the caller keeps ``ufunc.at`` when a y is 0, so no
+    0.0 ties with -0.0)."""
+    if bool((levels[1:] >= levels[:-1]).all()):
+        ys, lv = y, levels
+    else:
+        key = levels.astype(np.uint16) if n_lv < 1 << 16 else levels  # (levels >= 0: bincount took them)
+        order = key.argsort(kind="stable")
+        ys, lv = y.take(order), levels.take(order)
+    starts = (lv[1:] != lv[:-1]).nonzero()[0]
+    starts += 1
+    starts = np.concatenate((np.zeros(1, dtype=starts.dtype), starts))
+    out = np.full(n_lv + 1, -np.inf)
+    out[lv.take(starts)] = np.maximum.reduceat(ys, starts) - np.minimum.reduceat(ys, starts)
+    return out
 
 
 def delayed_spacing_targets(g_y, graph, n_cars: int, n_moving_nodes: int, v0: float, tau_s: float) -> np.ndarray:

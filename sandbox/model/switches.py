@@ -18,7 +18,7 @@ import numpy as np
 
 from sandbox.model.graphs import Graph, NodeLayout, target_hash_sums
 
-__all__ = ["Switch", "SwitchLog", "edge_diff"]
+__all__ = ["Switch", "SwitchLog", "edge_diff", "target_counts"]
 
 
 class Switch(NamedTuple):
@@ -57,20 +57,43 @@ def _sums(g: Graph, size: int) -> np.ndarray:
     return target_hash_sums(g.src, g.tgt, size)
 
 
-def edge_diff(before: Graph, after: Graph, size: int) -> tuple[np.ndarray, np.ndarray]:
+def target_counts(g: Graph, size: int) -> np.ndarray:
+    """In-degree of every node of ``g`` (length ``size``): what :func:`edge_diff` compares besides the sums."""
+    return np.bincount(g.tgt, minlength=size)
+
+
+_SMALL = 512
+"""Up to this many keys on the changed targets, the set difference is taken with Python sets (np.isin's
+sort and its wrappers cost more than the few hundred hashes)."""
+
+
+def edge_diff(before: Graph, after: Graph, size: int, before_counts: np.ndarray | None = None,
+              after_counts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Edges of ``after`` not in ``before`` and of ``before`` not in ``after``, as ``(k, 2)`` arrays.
 
     Only the targets whose in-edges changed are diffed (found by per-target
-    hash sums in one pass), so a switch that moves a few edges of a large
-    graph costs O(edges), not a sort of every edge.
+    hash sums and in-degrees in one pass), so a switch that moves a few edges of a large
+    graph costs O(edges), not a sort of every edge. Each graph's edges are a set (no edge twice);
+    the new edges come in ``after``'s order, the gone ones in ``before``'s. ``before_counts`` /
+    ``after_counts``: :func:`target_counts` of the graphs when known (the switch log keeps the last one).
     """
     changed = _sums(before, size) != _sums(after, size)
-    changed |= np.bincount(before.tgt, minlength=size) != np.bincount(after.tgt, minlength=size)
-    mb, ma = changed[before.tgt], changed[after.tgt]
-    kb = before.src[mb].astype(np.int64) * size + before.tgt[mb]
-    ka = after.src[ma].astype(np.int64) * size + after.tgt[ma]
-    new = np.setdiff1d(ka, kb, assume_unique=True)
-    gone = np.setdiff1d(kb, ka, assume_unique=True)
+    cb = target_counts(before, size) if before_counts is None else before_counts
+    ca = target_counts(after, size) if after_counts is None else after_counts
+    changed |= cb != ca
+    # (take and flatnonzero for the masks' [], on the changed targets' edges only: the same keys, in order)
+    ib = changed.take(before.tgt).nonzero()[0]
+    ia = changed.take(after.tgt).nonzero()[0]
+    kb = before.src.take(ib).astype(np.int64) * size + before.tgt.take(ib)
+    ka = after.src.take(ia).astype(np.int64) * size + after.tgt.take(ia)
+    if ka.shape[0] + kb.shape[0] <= _SMALL:  # (np.setdiff1d(.., assume_unique=True) keeps its first array's order)
+        la, lb = ka.tolist(), kb.tolist()
+        sa, sb = set(la), set(lb)
+        new = np.array([k for k in la if k not in sb], dtype=np.int64)
+        gone = np.array([k for k in lb if k not in sa], dtype=np.int64)
+    else:
+        new = np.setdiff1d(ka, kb, assume_unique=True)
+        gone = np.setdiff1d(kb, ka, assume_unique=True)
     return np.column_stack((new // size, new % size)), np.column_stack((gone // size, gone % size))
 
 
@@ -84,10 +107,18 @@ class SwitchLog:
         """At most this many switches are kept (all are counted)."""
         self.switches: list[Switch] = []
         self.counts = {"y": 0, "x": 0}
+        self._last: dict[str, tuple] = {}
+        """Per axis, the last ``after`` graph's target array and :func:`target_counts` (the next switch's
+        ``before`` is that very graph when the graphs changed on consecutive ticks, or kept since)."""
 
     def record(self, tick: int, t_s: float, axis: str, before: Graph, after: Graph) -> Switch:
         """Diff two consecutive graphs of ``axis`` (call only when they differ)."""
-        new, gone = edge_diff(before, after, self.layout.size)
+        size = self.layout.size
+        last = self._last.get(axis)
+        cb = last[1] if last is not None and last[0] is before.tgt else None
+        ca = target_counts(after, size)
+        new, gone = edge_diff(before, after, size, cb, ca)
+        self._last[axis] = (after.tgt, ca)
         sw = Switch(tick, t_s, axis, new, gone)
         self.counts[axis] += 1
         if len(self.switches) < self.keep:
