@@ -94,7 +94,7 @@ class SensingCache:
     """
 
     __slots__ = ("levels", "verlet", "reuses", "graph_s", "fleet_changes", "_sensed", "_mx0", "_my0", "_margin",
-                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "_ends")
+                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -116,8 +116,6 @@ class SensingCache:
         """Ticks whose raw Y edges were the last tick's, so the Y graph and levels were kept (for benchmarks)."""
         self._lv: tuple | None = None
         """The last levels array, its level count and :func:`_level_runs` (the same while it is kept)."""
-        self._ends: tuple | None = None
-        """The pair list's ends grouped by car (:func:`_pair_ends`), with the very arrays they are of."""
 
     def follow(self, ids: np.ndarray) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending); returns the change, None when the same cars."""
@@ -491,7 +489,7 @@ def sense(
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph
     if reusable:
-        cache.remember(sensed, x, y, left_x, right_x, lambda: _pair_margins(a, b, dx, dy, d2, n, p, cache),
+        cache.remember(sensed, x, y, left_x, right_x, lambda: _pair_margins(a, b, dx, dy, d2, n, p),
                        lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))
     return sensed
 
@@ -523,43 +521,7 @@ def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels
     return np.minimum(m, bound)
 
 
-def _pair_ends(a: np.ndarray, b: np.ndarray, n: int, cache: SensingCache | None) -> tuple:
-    """The ends of the pairs ``a``, ``b`` grouped by car: the stable order of ``concatenate((a, b))``, the
-    first position of each car's run in it, and those cars. Kept in ``cache`` while the pair list is the very
-    same arrays (a Verlet list is reused for many ticks)."""
-    memo = cache._ends if cache is not None else None
-    if memo is not None and memo[0] is a and memo[1] is b and memo[2] == n:
-        return memo[3]
-    ends = np.concatenate((a, b))
-    # (car rows < 2^16: the same stable order by a radix sort of 16-bit keys)
-    key = ends.astype(np.uint16) if n <= 1 << 16 else ends
-    order = key.argsort(kind="stable")
-    s = ends.take(order)
-    starts = (s[1:] != s[:-1]).nonzero()[0]
-    starts += 1
-    starts = np.concatenate((np.zeros(1, dtype=starts.dtype), starts))
-    out = (order, starts, s.take(starts))
-    if cache is not None:
-        cache._ends = (a, b, n, out)
-    return out
-
-
-def per_car_min(a: np.ndarray, b: np.ndarray, m: np.ndarray, n: int, cache: SensingCache | None = None
-                ) -> np.ndarray:
-    """``per_car = inf; np.minimum.at(per_car, a, m); np.minimum.at(per_car, b, m)``, the very same values:
-    each car's values are taken in the same sequence (its pairs as ``a`` in order, then as ``b``) by
-    ``np.minimum.reduceat`` over the ends grouped by car (:func:`_pair_ends`), instead of ``ufunc.at``
-    (whose speed varied 30-fold with the values: up to ~60 ns an end). A minimum is the same whatever the
-    order it is taken in, NaN included (the margins are absolute values: no -0.0 to tie with 0.0)."""
-    per_car = np.full(n, np.inf)
-    if a.shape[0] == 0:
-        return per_car
-    order, starts, cars = _pair_ends(a, b, n, cache)
-    per_car[cars] = np.minimum.reduceat(np.concatenate((m, m)).take(order), starts)
-    return per_car
-
-
-def _pair_margins(a, b, dx, dy, d2, n: int, p: SensingParams, cache: SensingCache | None = None) -> np.ndarray:
+def _pair_margins(a, b, dx, dy, d2, n: int, p: SensingParams) -> np.ndarray:
     """Per car, the smallest distance of any of its pairs' relative positions to a
     boundary where a sensing decision flips (see :meth:`SensingCache.reuse`).
 
@@ -586,4 +548,7 @@ def _pair_margins(a, b, dx, dy, d2, n: int, p: SensingParams, cache: SensingCach
             continue  # the half-plane's edge is dy = 0: covered above
         h = math.radians(cone) / 2
         np.minimum(m, np.abs(adx * math.cos(h) - ady * math.sin(h)), out=m)
-    return per_car_min(a, b, m, n, cache)
+    per_car = np.full(n, np.inf)
+    np.minimum.at(per_car, a, m)
+    np.minimum.at(per_car, b, m)
+    return per_car

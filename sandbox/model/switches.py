@@ -43,7 +43,8 @@ class Switch(NamedTuple):
         """One line for the recording's event log."""
 
         def fmt(edges: np.ndarray) -> str:
-            parts = [f"{layout.label(int(s), car_ids)}->{layout.label(int(t), car_ids)}" for s, t in edges[:limit]]
+            # (tolist: the nodes as Python ints, what int() of each numpy row's entries gives)
+            parts = [f"{layout.label(s, car_ids)}->{layout.label(t, car_ids)}" for s, t in edges[:limit].tolist()]
             more = f" (+{edges.shape[0] - limit} more)" if edges.shape[0] > limit else ""
             return (", ".join(parts) + more) if parts else "none"
 

@@ -1,23 +1,21 @@
 """Issue 26's per-tick pass cuts give the very values of the general code they replace.
 
 The references are the code before the cuts, written out here: the switch log's edge diff (per-target sums and
-in-degrees recounted, ``np.setdiff1d``), sensing's per-car margins (``np.minimum.at``) and wall margins (a
-``lexsort`` every time), the metrics' per-level spread (``np.maximum.at`` / ``np.minimum.at``). Each is compared
+in-degrees recounted, ``np.setdiff1d``) and its one-line text, sensing's wall margins (a ``lexsort`` every
+time), the metrics' per-level spread (``np.maximum.at`` / ``np.minimum.at``). Each is compared
 bit for bit, with empty inputs, ties, NaN and the cases that take each branch (small and large diffs, rows in and
 out of level order, a y of 0).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from sandbox.model.graphs import Graph, NodeLayout, make_graph, split_weights, target_hash_sums
 from sandbox.model.metrics import _level_spreads, _level_spreads_at, theory_errors
-from sandbox.model.sensing import SensingCache, SensingParams, _pair_margins, _wall_margins, per_car_min
-from sandbox.model.switches import SwitchLog, edge_diff, target_counts
+from sandbox.model.sensing import SensingParams, _wall_margins
+from sandbox.model.switches import Switch, SwitchLog, edge_diff, target_counts
 
 # -- references: the code before the cuts -------------------------------------------------------------------
 
@@ -34,13 +32,6 @@ def ref_edge_diff(before: Graph, after: Graph, size: int):
     new = np.setdiff1d(ka, kb, assume_unique=True)
     gone = np.setdiff1d(kb, ka, assume_unique=True)
     return np.column_stack((new // size, new % size)), np.column_stack((gone // size, gone % size))
-
-
-def ref_per_car_min(a, b, m, n):
-    per_car = np.full(n, np.inf)
-    np.minimum.at(per_car, a, m)
-    np.minimum.at(per_car, b, m)
-    return per_car
 
 
 def ref_wall_margins(x, left_x, right_x, levels, n_levels, p):
@@ -153,65 +144,25 @@ def test_switch_log_keeps_the_last_counts_only_for_the_very_graph():
     assert log.counts == {"y": 0, "x": 12}
 
 
-# -- sensing's margins ----------------------------------------------------------------------------------------
+def test_switch_text_is_the_labels_of_every_kind_of_node():
+    layout = NodeLayout(5, 2, 1)
+    ids = np.array([3, 8, 9, 12, 40])
+    nodes = np.arange(layout.size)
+    edges = np.column_stack((nodes, nodes[::-1]))  # cars, leader, B<l>, BR<l>, O<i>, V<i>
+
+    def ref(e: np.ndarray, limit: int) -> str:
+        parts = [f"{layout.label(int(s), ids)}->{layout.label(int(t), ids)}" for s, t in e[:limit]]
+        more = f" (+{e.shape[0] - limit} more)" if e.shape[0] > limit else ""
+        return (", ".join(parts) + more) if parts else "none"
+
+    for limit in (3, 12, 40):
+        for new, gone in ((edges, edges[:2]), (edges[:0], edges), (edges[:0], edges[:0])):
+            want = (f"switch X graph: +{new.shape[0]} edges [{ref(new, limit)}], "
+                    f"-{gone.shape[0]} edges [{ref(gone, limit)}]")
+            assert Switch(4, 0.4, "x", new, gone).text(layout, ids, limit) == want
 
 
-def _pairs(rng, n: int, k: int):
-    a = rng.integers(0, n, k)
-    b = rng.integers(0, n, k)
-    return a.astype(np.int64), b.astype(np.int64)
-
-
-@pytest.mark.parametrize("n", [1, 7, 500, 70_000])  # (70,000 rows: the sort of 64-bit keys)
-def test_per_car_min_is_minimum_at_on_both_ends(n):
-    rng = np.random.default_rng(n)
-    a, b = _pairs(rng, n, 3 * n if n < 1000 else 5000)
-    values = [
-        rng.random(a.shape[0]),
-        np.round(rng.random(a.shape[0]), 1),  # ties
-        np.where(rng.random(a.shape[0]) < 0.3, np.inf, rng.random(a.shape[0])),
-        np.where(rng.random(a.shape[0]) < 0.01, np.nan, rng.random(a.shape[0])),  # NaN propagates
-        np.zeros(a.shape[0]),
-    ]
-    cache = SensingCache()
-    for m in values:
-        want = ref_per_car_min(a, b, m, n)
-        assert same(per_car_min(a, b, m, n), want)
-        assert same(per_car_min(a, b, m, n, cache), want)  # (grouping kept for the same arrays)
-    assert cache._ends[0] is a
-    # New pair arrays (the same length, other cars): the grouping is recomputed.
-    a2, b2 = _pairs(rng, n, a.shape[0])
-    assert same(per_car_min(a2, b2, values[0], n, cache), ref_per_car_min(a2, b2, values[0], n))
-    z = np.zeros(0, dtype=np.int64)
-    assert same(per_car_min(z, z, np.zeros(0), n, cache), np.full(n, np.inf))
-    assert per_car_min(z, z, np.zeros(0), 0).shape == (0,)
-
-
-def test_pair_margins_with_a_cache_are_the_reference():
-    rng = np.random.default_rng(3)
-    n = 200
-    a, b = _pairs(rng, n, 1500)
-    x, y = rng.uniform(0, 12, n), rng.uniform(0, 400, n)
-    dx, dy = x[b] - x[a], y[b] - y[a]
-    d2 = dx * dx + dy * dy
-    cache = SensingCache()
-    for p in (SensingParams(120.0, 14.0, 180.0, 10.0, 1.0, 2.0), SensingParams(90.0, 14.0, 120.0, 10.0, 0.0, 2.0)):
-        want = _pair_margins(a, b, dx, dy, d2, n, p)  # (no cache: the grouping computed afresh)
-        got = _pair_margins(a, b, dx, dy, d2, n, p, cache)
-        assert same(got, want)
-        m = np.full(a.shape[0], np.inf)
-        # The reference: the per-pair margins of the function itself, folded with minimum.at.
-        d = np.sqrt(d2)
-        m = np.minimum(np.abs(d - p.y_range_m), np.abs(d - p.x_range_m))
-        np.minimum(m, np.abs(np.abs(dy) - p.level_tol_m), out=m)
-        if p.level_tol_m <= 0 or p.y_cone_deg >= 180.0:
-            np.minimum(m, np.abs(dy), out=m)
-        np.minimum(m, np.where(np.abs(dy) <= p.level_tol_m, np.abs(dx), np.inf), out=m)
-        for cone in {p.y_cone_deg, p.x_cone_deg}:
-            if cone < 180.0:
-                h = math.radians(cone) / 2
-                np.minimum(m, np.abs(np.abs(dx) * math.cos(h) - np.abs(dy) * math.sin(h)), out=m)
-        assert same(got, ref_per_car_min(a, b, m, n))
+# -- sensing's wall margins ----------------------------------------------------------------------------------------
 
 
 def _wall_case(rng, n: int, ordered: bool, ties: bool = False, nan: bool = False):
