@@ -90,11 +90,12 @@ def edge_diff(before: Graph, after: Graph, size: int, before_counts: np.ndarray 
     if ka.shape[0] + kb.shape[0] <= _SMALL:  # (np.setdiff1d(.., assume_unique=True) keeps its first array's order)
         la, lb = ka.tolist(), kb.tolist()
         sa, sb = set(la), set(lb)
-        new = np.array([k for k in la if k not in sb], dtype=np.int64)
-        gone = np.array([k for k in lb if k not in sa], dtype=np.int64)
-    else:
-        new = np.setdiff1d(ka, kb, assume_unique=True)
-        gone = np.setdiff1d(kb, ka, assume_unique=True)
+        # (divmod of the non-negative keys: the rows of column_stack((keys // size, keys % size)))
+        new = [divmod(k, size) for k in la if k not in sb]
+        gone = [divmod(k, size) for k in lb if k not in sa]
+        return np.array(new, dtype=np.int64).reshape(-1, 2), np.array(gone, dtype=np.int64).reshape(-1, 2)
+    new = np.setdiff1d(ka, kb, assume_unique=True)
+    gone = np.setdiff1d(kb, ka, assume_unique=True)
     return np.column_stack((new // size, new % size)), np.column_stack((gone // size, gone % size))
 
 
