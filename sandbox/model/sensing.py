@@ -503,13 +503,21 @@ def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels
     m = np.minimum(np.abs(x - left_x - p.x_range_m), np.abs(right_x - x - p.x_range_m))
     if p.boundary == "both":  # which half of the road a car is in decides a direction only with both boundaries
         np.minimum(m, np.abs(x - 0.5 * (left_x + right_x)), out=m)
-    order = np.lexsort((x, levels))
-    xs, lv = x[order], levels[order]
+    # (rows already in (level, x) order, as a formation's ids are: lexsort's order is the identity, so the
+    # same gaps without the sort and the gathers; x NaN anywhere fails the test and takes the sort)
+    if bool(((levels[1:] > levels[:-1]) | ((levels[1:] == levels[:-1]) & (x[1:] >= x[:-1]))).all()):
+        order, xs, lv = None, x, levels
+    else:
+        order = np.lexsort((x, levels))
+        xs, lv = x[order], levels[order]
     # Each car moving less than half the gap to its x-neighbours in its level
     # keeps the order of x within the level, hence its left-most car.
     gap = np.where(lv[1:] == lv[:-1], 0.5 * np.diff(xs), np.inf)
+    per = np.minimum(np.concatenate(([np.inf], gap)), np.concatenate((gap, [np.inf])))
+    if order is None:
+        return np.minimum(m, per)
     bound = np.empty(x.shape[0])
-    bound[order] = np.minimum(np.concatenate(([np.inf], gap)), np.concatenate((gap, [np.inf])))
+    bound[order] = per
     return np.minimum(m, bound)
 
 
