@@ -189,12 +189,13 @@ def test_wall_margins_are_the_lexsort_reference(ordered, ties, nan):
     for n in (0, 1, 2, 9, 300):
         case = _wall_case(rng, n, ordered, ties, nan)
         for boundary in ("left", "both"):
-            p = SensingParams(120.0, 14.0, 180.0, 10.0, 1.0, 2.0, boundary=boundary)
+            p = SensingParams(y_cone_deg=120.0, y_range_m=14.0, x_cone_deg=180.0, x_range_m=10.0, level_tol_m=1.0, W=2.0,
+                              boundary=boundary)
             assert same(_wall_margins(*case, p), ref_wall_margins(*case, p))
 
 
 def test_wall_margins_equal_x_in_a_level_keep_the_fast_path_exact():
-    p = SensingParams(120.0, 14.0, 180.0, 10.0, 1.0, 2.0)
+    p = SensingParams(y_cone_deg=120.0, y_range_m=14.0, x_cone_deg=180.0, x_range_m=10.0, level_tol_m=1.0, W=2.0)
     x = np.array([1.0, 1.0, 1.0, 4.0, 2.0, 2.0])
     levels = np.array([1, 1, 1, 1, 2, 2])
     args = (x, np.zeros(6), np.full(6, 12.0), levels, 2)
