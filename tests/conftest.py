@@ -246,6 +246,28 @@ def scenario_problems(text: str, overrides=(), where: str = "bad.yaml") -> list[
 
 
 #: A valid formation whose jitter warns twice on line 17 (tests/io/test_validate_warnings.py, tests/cli/test_json_output.py).
+
+def switching_text(name: str, *, duration_s: float, road_width_m: float, levels: int, per_level: int) -> str:
+    """The switching workload of benchmarks/bench.py, small: 20 m levels of cars 4 m apart under W 2, b 1.2,
+    k 0.4, dt 0.05 s, jittered, so the X graph switches on most ticks."""
+    return f"""
+name: {name}
+seed: 1
+time: {{dt_s: 0.05, substeps: 1, duration_s: {duration_s}, record_every: 10}}
+road: {{width_m: {road_width_m}, boundary: left}}
+car: {{length_m: 3.0, width_m: 1.5, mass_kg: 1000}}
+leader: {{speed_mps: 1.0}}
+sensing:
+  y: {{cone_deg: 120, range_m: 14}}
+  x: {{cone_deg: 180, range_m: 10}}
+  level_tol_m: 1.0
+laws:
+  W: 2.0
+  y: {{b: 1.2, k: 0.4, g_m: 20}}
+  x: {{b: 1.2, k: 0.4, g_m: 4}}
+formation: {{levels: {levels}, per_level: {per_level}, jitter_m: 0.2, jitter_mps: 0.1}}
+"""
+
 JITTERY = textwrap.dedent("""\
     name: jittery
     seed: 3

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import switching_text
 
 from sandbox.model.analysis import analyse_pair, common_lyapunov, equilibrium
 from sandbox.model.analysis.incremental import IncrementalAnalysis
@@ -247,23 +248,7 @@ def test_equilibrium_closed_form_matches_the_reference_solver_with_a_wall_offset
     np.testing.assert_allclose(a.eq.x_m, 3.0 + G_X * f.xf, atol=1e-9)
 
 
-SWITCHING = """
-name: switching_small
-seed: 1
-time: {dt_s: 0.05, substeps: 1, duration_s: 4.0, record_every: 10}
-road: {width_m: 44, boundary: left}
-car: {length_m: 3.0, width_m: 1.5, mass_kg: 1000}
-leader: {speed_mps: 1.0}
-sensing:
-  y: {cone_deg: 120, range_m: 14}
-  x: {cone_deg: 180, range_m: 10}
-  level_tol_m: 1.0
-laws:
-  W: 2.0
-  y: {b: 1.2, k: 0.4, g_m: 20}
-  x: {b: 1.2, k: 0.4, g_m: 4}
-formation: {levels: 6, per_level: 10, jitter_m: 0.2, jitter_mps: 0.1}
-"""
+SWITCHING = switching_text("switching_small", duration_s=4.0, road_width_m=44, levels=6, per_level=10)
 
 
 class _Graphs:

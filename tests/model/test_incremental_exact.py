@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import switching_text
 
 from sandbox.model.analysis.axis import AxisAnalysis
 from sandbox.model.analysis.equilibrium import Equilibrium, level_gaps, solve_reduced, y_offsets
@@ -458,23 +459,7 @@ def test_a_switching_runs_graphs_give_the_bits_of_the_general_code():
     from sandbox.run.tick import simulate
 
     # The switching workload of benchmarks/bench.py, small: the X graph switches on most ticks.
-    text = """
-name: switching_exact
-seed: 1
-time: {dt_s: 0.05, substeps: 1, duration_s: 2.0, record_every: 10}
-road: {width_m: 48, boundary: left}
-car: {length_m: 3.0, width_m: 1.5, mass_kg: 1000}
-leader: {speed_mps: 1.0}
-sensing:
-  y: {cone_deg: 120, range_m: 14}
-  x: {cone_deg: 180, range_m: 10}
-  level_tol_m: 1.0
-laws:
-  W: 2.0
-  y: {b: 1.2, k: 0.4, g_m: 20}
-  x: {b: 1.2, k: 0.4, g_m: 4}
-formation: {levels: 11, per_level: 11, jitter_m: 0.2, jitter_mps: 0.1}
-"""
+    text = switching_text("switching_exact", duration_s=2.0, road_width_m=48, levels=11, per_level=11)
     scn = parse_scenario(text, "<switching_exact>")
 
     class Both:

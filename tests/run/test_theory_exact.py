@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import switching_text
 
 from sandbox.io.scenario import load_scenario, parse_scenario
 from sandbox.run.theory import TheoryMonitor
@@ -21,23 +22,7 @@ from sandbox.run.tick import simulate
 
 ROOT = Path(__file__).resolve().parents[2]
 
-SWITCHING = """
-name: switching_stream
-seed: 1
-time: {dt_s: 0.05, substeps: 1, duration_s: 1.5, record_every: 10}
-road: {width_m: 84, boundary: left}
-car: {length_m: 3.0, width_m: 1.5, mass_kg: 1000}
-leader: {speed_mps: 1.0}
-sensing:
-  y: {cone_deg: 120, range_m: 14}
-  x: {cone_deg: 180, range_m: 10}
-  level_tol_m: 1.0
-laws:
-  W: 2.0
-  y: {b: 1.2, k: 0.4, g_m: 20}
-  x: {b: 1.2, k: 0.4, g_m: 4}
-formation: {levels: 20, per_level: 20, jitter_m: 0.2, jitter_mps: 0.1}
-"""
+SWITCHING = switching_text("switching_stream", duration_s=1.5, road_width_m=84, levels=20, per_level=20)
 
 
 class _Capture:
