@@ -48,8 +48,18 @@ __all__ = ["AxisTwin", "IdealTwin"]
 
 
 def _laplacian(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
-    """:func:`sandbox.model.graphs.laplacian_apply` with ``take`` for the gathers (the same values, ~1 us less each)."""
-    return np.bincount(g.tgt, weights=g.w * (values.take(g.tgt) - values.take(g.src)), minlength=n_cars)
+    """:func:`sandbox.model.graphs.laplacian_apply` with ``take`` for the gathers (the same values, ~1 us less each),
+    the difference and the product in place (the same operations, no temporaries)."""
+    d = values.take(g.tgt)
+    d -= values.take(g.src)
+    d *= g.w  # (w * d: * commutes)
+    return np.bincount(g.tgt, weights=d, minlength=n_cars)
+
+
+def _sigma_into(out: np.ndarray, q: np.ndarray, p: np.ndarray, k: float, b: float) -> None:
+    """``out[:] = k * q + b * p`` (the same two products and one sum, into ``out``)."""
+    np.multiply(q, k, out=out)
+    out += np.multiply(p, b)
 
 
 class AxisTwin:
@@ -125,11 +135,15 @@ class AxisTwin:
         dt, m = self.dt, self.substeps
         c = dt * dt * (m - 1) / (2 * m)
         q, p = self.z[:n], self.z[n:]
-        u = k * np.asarray(q_nodes, dtype=float) + b * np.asarray(p_nodes, dtype=float)
-        u[:n] = k * q + b * p
         hist = self._sigma
+        # sigma = k q + b p over the nodes: the sources' from q_nodes/p_nodes, the cars' from the twin
+        # (written into one array slice by slice: the same products and sums, no node-long temporaries).
+        u = np.empty(np.shape(q_nodes)[0])
+        _sigma_into(u[n:], np.asarray(q_nodes, dtype=float)[n:], np.asarray(p_nodes, dtype=float)[n:], k, b)
+        _sigma_into(u[:n], q, p, k, b)
         if hist is None:
-            a = k * h - _laplacian(g, u, n)  # (= -L u + k h: IEEE's x - y is x + (-y), and + commutes)
+            a = np.multiply(h, k)  # (= -L u + k h: IEEE's x - y is x + (-y), and + commutes)
+            a -= _laplacian(g, u, n)
         else:
             if not hist:  # the initial values stand for every t < tau
                 hist.extend([u] * hist.maxlen)
@@ -199,4 +213,7 @@ class IdealTwin:
         zx, zy = self.x.z, self.y.z
         dx = x - zx[:n]
         dy = y - zy[:n]
-        return float(np.sqrt((dx * dx + dy * dy).max()))
+        dx *= dx  # (dx * dx + dy * dy, the squares and the sum in place: the same operations)
+        dy *= dy
+        dx += dy
+        return float(np.sqrt(dx.max()))

@@ -6,7 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["TheoryErrors", "delayed_spacing_targets", "theory_errors"]
+__all__ = ["TheoryErrors", "delayed_spacing_targets", "spacing_speed_errors", "theory_errors"]
 
 
 class TheoryErrors(NamedTuple):
@@ -62,6 +62,24 @@ def theory_errors(x, y, vx, vy, levels, leader_y: float, v0: float, x_f, left_x,
         float(speed_err.max()),
         float(spread.max()) if spread.size else 0.0,
     )
+
+
+def spacing_speed_errors(y, vx, vy, levels, leader_y: float, v0: float, g_y, W: float) -> tuple[float, float, float]:
+    """``(level_gap_m, max_level_gap_error_m, max_speed_error_mps)`` of :func:`theory_errors` (the same
+    expressions, in the same order), without its lateral errors and same-level spreads (the ``law.*``
+    figures of a consensus run need only these three)."""
+    y, vx, vy = (np.asarray(a, dtype=float) for a in (y, vx, vy))
+    levels = np.asarray(levels, dtype=np.int64)
+    gap = float(np.mean(g_y)) / W if np.size(g_y) else float(np.asarray(g_y, dtype=float).sum()) / W
+    if y.size == 0:
+        return gap, 0.0, 0.0
+    n_lv = int(levels.max())
+    count = np.bincount(levels, minlength=n_lv + 1)[1:]
+    mean_y = np.bincount(levels, weights=y, minlength=n_lv + 1)[1:] / np.maximum(count, 1)
+    fronts = np.concatenate(([leader_y], mean_y[:-1]))
+    gap_err = np.abs(fronts - mean_y - gap)[count > 0]
+    speed_err = np.maximum(np.abs(vy - v0), np.abs(vx))
+    return gap, float(gap_err.max()) if gap_err.size else 0.0, float(speed_err.max())
 
 
 def _level_spreads_at(y: np.ndarray, levels: np.ndarray, n_lv: int) -> np.ndarray:

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from sandbox.model.idm import idm_linear_stability
-from sandbox.model.metrics import delayed_spacing_targets, theory_errors
+from sandbox.model.metrics import delayed_spacing_targets, spacing_speed_errors, theory_errors
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.spec.scenario import CarSpec, Delays, LawSpec, TimeSpec
@@ -97,8 +97,15 @@ class LawMonitor:
             lay = view.layout
             g_y = delayed_spacing_targets(view.g_y, view.sensed.y, lay.n_cars, lay.size - lay.n_obstacles,
                                           view.leader_vy, self.sensing_delay_s)
-        else:
-            g_y = np.full(1, self.spacing_m * self.laws.W)
+            # Only the spacing and speed errors (theory_errors' same expressions, no lateral errors or spreads).
+            gap, spacing, speed = spacing_speed_errors(st.y, st.vx, st.vy, view.sensed.levels, view.leader_y,
+                                                       view.leader_vy, g_y, self.laws.W)
+            self.peak_spacing = max(self.peak_spacing, spacing)
+            self.peak_speed = max(self.peak_speed, speed)
+            self.final = (view.t_s, spacing, speed)
+            self.spacing_m = gap
+            return  # the recording has the theory's errors already
+        g_y = np.full(1, self.spacing_m * self.laws.W)
         e = theory_errors(st.x, st.y, st.vx, st.vy, view.sensed.levels, view.leader_y, view.leader_vy,
                           np.zeros_like(st.x), st.x, g_y, 0.0, self.laws.W)
         if self.idm is not None and self.lengths_m is not None:
@@ -106,9 +113,6 @@ class LawMonitor:
         self.peak_spacing = max(self.peak_spacing, e.max_level_gap_error_m)
         self.peak_speed = max(self.peak_speed, e.max_speed_error_mps)
         self.final = (view.t_s, e.max_level_gap_error_m, e.max_speed_error_mps)
-        if self.consensus:
-            self.spacing_m = e.level_gap_m
-            return  # the recording has the theory's errors already
         self.sink.scalars(view.tick, view.t_s, {"law/spacing_error_m": e.max_level_gap_error_m,
                                                 "law/speed_error_mps": e.max_speed_error_mps})
 
