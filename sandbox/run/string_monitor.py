@@ -75,8 +75,6 @@ class StringStabilityObserver:
         """The levels array the cached level structure below was built from (the same object while
         sensing reuses its graphs, see ``SensingCache.reuse``)."""
         self._structure: tuple | None = None
-        self._uniform: tuple | None = None
-        """((dtype, shape, bytes) of the last g_y, whether every car had the same g_y)."""
         self._offset: tuple | None = None
         """(span, gbar, span * gbar / W) of the last tick with one g_y for everyone (the gaps' targets)."""
 
@@ -108,16 +106,6 @@ class StringStabilityObserver:
             self.seen[idx - 1] = True
         return structure
 
-    def _uniform_g(self, g: np.ndarray) -> bool:
-        """``g.size and (g == g[0]).all()``, kept while g's dtype, shape and bytes are the last tick's."""
-        key = (g.dtype.str, g.shape, g.tobytes())
-        last = self._uniform
-        if last is not None and last[0] == key:
-            return last[1]
-        out = bool(g.size and (g == g[0]).all())
-        self._uniform = (key, out)
-        return out
-
     def on_tick(self, view: TickView) -> None:
         n = int(view.sensed.n_levels)
         if n < 1:
@@ -126,12 +114,10 @@ class StringStabilityObserver:
         if idx.size == 0:
             return
         st = view.state
-        # (every level 1..n has cars, the usual case: the levels' sums as a slice, the same values as [idx])
-        sel = slice(1, size) if idx.size == n else idx
-        ybar = np.bincount(lv, weights=st.y, minlength=size)[sel] / c
-        vbar = np.bincount(lv, weights=st.vy, minlength=size)[sel] / c
+        ybar = np.bincount(lv, weights=st.y, minlength=size)[idx] / c
+        vbar = np.bincount(lv, weights=st.vy, minlength=size)[idx] / c
         g = view.g_y
-        if self._uniform_g(g):  # one g_y for everyone (the usual case): no per-level mean needed
+        if g.size and (g == g[0]).all():  # one g_y for everyone (the usual case): no per-level mean needed
             gbar = float(g[0])
         else:
             gbar = np.bincount(lv, weights=g, minlength=size)[idx] / c

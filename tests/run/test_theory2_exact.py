@@ -4,13 +4,10 @@ Each shortcut is checked bit for bit against the general code it replaces, writt
 inputs that take the shortcut and the general path: the ideal twin's per-tick map (its sigma written
 slice by slice, its Laplacian product in place) with and without delays, the twin's largest gap, the
 ``law.*`` figures of a consensus run (:func:`sandbox.model.metrics.spacing_speed_errors` against
-:func:`sandbox.model.metrics.theory_errors`), and the string monitor's level means and uniform-g_y test.
+:func:`sandbox.model.metrics.theory_errors`).
 """
 
 from __future__ import annotations
-
-from collections import deque
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -18,7 +15,6 @@ from sandbox.model.graphs import Graph
 from sandbox.model.ideal import AxisTwin, IdealTwin
 from sandbox.model.laws import neighbour_delayed_laplacian_apply
 from sandbox.model.metrics import spacing_speed_errors, theory_errors
-from sandbox.run.string_monitor import StringStabilityObserver
 
 
 def _step_general(ax: AxisTwin, g: Graph, q_nodes, p_nodes, h) -> np.ndarray:
@@ -115,48 +111,3 @@ def test_spacing_speed_errors_equal_theory_errors():
         got = spacing_speed_errors(y, vx, vy, levels, ly, v0, g_y, W)
         want = (e.level_gap_m, e.max_level_gap_error_m, e.max_speed_error_mps)
         assert np.array(got).tobytes() == np.array(want).tobytes()
-
-
-def _string_general(mon: StringStabilityObserver, view) -> tuple:
-    """The level means and the gap target as written before the shortcuts ([idx], (g == g[0]).all())."""
-    lv, size, idx, c, span, at, run = mon._level_structure(view, int(view.sensed.n_levels))
-    ybar = np.bincount(lv, weights=view.state.y, minlength=size)[idx] / c
-    vbar = np.bincount(lv, weights=view.state.vy, minlength=size)[idx] / c
-    g = view.g_y
-    gbar = float(g[0]) if g.size and (g == g[0]).all() else np.bincount(lv, weights=g, minlength=size)[idx] / c
-    ahead = np.concatenate(([view.leader_y], ybar[:-1]))
-    return np.abs(ahead - ybar - span * gbar / mon.W), np.abs(vbar - view.leader_vy)
-
-
-def test_string_monitor_peaks_equal_the_general_code():
-    rng = np.random.default_rng(11)
-    laws = SimpleNamespace(W=1.0, y=SimpleNamespace(b=1.5, k=1.0))
-    time = SimpleNamespace(dt_s=0.1, substeps=10, record_every=10)
-    delays = SimpleNamespace(reaction_s=0.0, sensing_s=0.0)
-    for trial in range(60):
-        mon = StringStabilityObserver(laws, time, delays=delays)
-        n_lv = int(rng.integers(2, 8))
-        n = int(rng.integers(n_lv, 30))
-        levels = np.sort(rng.integers(1, n_lv + 1, n)) if trial % 2 else np.sort(
-            np.concatenate((np.arange(1, n_lv + 1), rng.integers(1, n_lv + 1, n - n_lv))))
-        sensed = SimpleNamespace(levels=levels, n_levels=n_lv)
-        peak_gap = np.zeros(n_lv)
-        peak_speed = np.zeros(n_lv)
-        g_uniform = np.full(n, 8.0)
-        for tick in range(6):
-            g = g_uniform if tick % 3 else rng.uniform(6, 9, n)
-            if tick == 4:
-                g = g_uniform.copy()
-                g[0] = np.nan
-            state = SimpleNamespace(y=rng.normal(-40, 20, n), vy=rng.normal(10, 1, n))
-            view = SimpleNamespace(sensed=sensed, external=np.zeros(n, dtype=bool), state=state, g_y=g,
-                                   leader_y=float(rng.normal(0, 2)), leader_vy=10.0, tick=tick, t_s=tick * 0.1,
-                                   last=False)
-            err, verr = _string_general(mon, view)
-            at = mon._level_structure(view, n_lv)[5]
-            mon.on_tick(view)
-            peak_gap[at] = np.maximum(peak_gap[at], err)
-            peak_speed[at] = np.maximum(peak_speed[at], verr)
-            assert mon.peak_gap[:n_lv].tobytes() == peak_gap.tobytes()
-            assert mon.peak_speed[:n_lv].tobytes() == peak_speed.tobytes()
-        assert mon._uniform_g(np.zeros(0)) is False
