@@ -41,7 +41,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from sandbox.model.analysis import gamma_matrix, reduced_laplacian
-from sandbox.model.graphs import Graph, laplacian_apply
+from sandbox.model.graphs import Graph
 from sandbox.model.laws import neighbour_delayed_laplacian_apply
 
 __all__ = ["AxisTwin", "IdealTwin"]

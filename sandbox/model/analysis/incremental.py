@@ -401,15 +401,8 @@ class CertificateTracker:
         slot[ends] = at
         row = slot[ends]  # every end's compact row: the position one end of its car wrote
         first = row == at  # that end (one per car)
-        # Each edge's four terms (each the one elementwise product of _couplings: |P0 entry| k or b, times
-        # sign |w|, -1.0 * x being -x), the old and the new edges in one set of passes ...
-        t = np.concatenate((old[1], new[1]))
-        aw = np.abs(np.concatenate((old[2], new[2])))
-        aw[:m] *= -1.0
-        bq = self._pk[:, t]
-        bq *= aw
-        bqq, bqp, bpq, bpp = bq
-        sums = (bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp)
+        # Each edge's four terms, the old and the new edges in one set of passes ...
+        sums = self._edge_terms(old, new, m)
         # ... and the row sums as two _couplings calls: the old edges' first, then the new ones'.
         rq, rp = self._rq[ends], self._rp[ends]
         for rs, rt, part in ((row[:m], row[m:2 * m], slice(0, m)),
@@ -420,19 +413,25 @@ class CertificateTracker:
         self._rq[cars], self._rp[cars] = rq, rp
         return float(rq.max()), float(rp.max())
 
-    def _couplings_rows(self, old: tuple, new: tuple) -> tuple[float, float]:
-        """:meth:`_couplings_delta` on every row (up to :data:`_WHOLE_ROWS` cars fewer passes than the compact
-        rows): a row no edge ends at gets ``+ (0.0 + 0.0)``, which leaves its sum as it is (a sum is never -0.0,
-        each starts at +0.0); the largest row sums over every row, the rows not touched being already in the
-        running maximum or below it."""
-        n, m = self.n, old[0].shape[0]
+    def _edge_terms(self, old: tuple, new: tuple, m: int) -> tuple:
+        """The row-sum terms of the ``m`` old edges (negated) then the new ones: each the one elementwise
+        product of :meth:`_couplings` (|P0 entry| k or b, times sign |w|, -1.0 * x being -x), as the four sums
+        (q at the target, p at the target, q at the source, p at the source)."""
         t = np.concatenate((old[1], new[1]))
         aw = np.abs(np.concatenate((old[2], new[2])))
         aw[:m] *= -1.0
         bq = self._pk[:, t]
         bq *= aw
         bqq, bqp, bpq, bpp = bq
-        sums = (bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp)
+        return bqq + bqp, bpq + bpp, bqq + bpq, bqp + bpp
+
+    def _couplings_rows(self, old: tuple, new: tuple) -> tuple[float, float]:
+        """:meth:`_couplings_delta` on every row (up to :data:`_WHOLE_ROWS` cars fewer passes than the compact
+        rows): a row no edge ends at gets ``+ (0.0 + 0.0)``, which leaves its sum as it is (a sum is never -0.0,
+        each starts at +0.0); the largest row sums over every row, the rows not touched being already in the
+        running maximum or below it."""
+        n, m = self.n, old[0].shape[0]
+        sums = self._edge_terms(old, new, m)
         for (s_, t_), part in ((old[:2], slice(0, m)), (new[:2], slice(m, None))):
             self._rq += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
             self._rp += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
@@ -668,9 +667,6 @@ class IncrementalAnalysis:
         return c
 
     def _normal_axis(self, axis: str, levels: np.ndarray) -> AxisAnalysis:
-        n, W = self.n, self.W
-        k, b = self.gains[axis]
-        c = self._normal_const(axis)
         wi = self.axes[axis].wi
         last = self._normal_last.get(axis)
         if last is not None and last[0] is wi and last[1] is levels:
@@ -753,7 +749,7 @@ class IncrementalAnalysis:
                     node_x: np.ndarray, v0: float, x_f: np.ndarray) -> Equilibrium:
         """:func:`sandbox.model.analysis.equilibrium` on the graphs last given to :meth:`analyse`:
         closed form in the normal case, ``solve_reduced`` otherwise."""
-        n, W, lay = self.n, self.W, self.layout
+        n, lay = self.n, self.layout
         g_yv, g_xv = _per_car(g_y, n), _per_car(g_x, n)
         detail = []
         d = None
