@@ -106,7 +106,7 @@ def run(args) -> int:
         raise ScenarioError([f"{sweep.source}: no variant of this sweep is a valid scenario:"]
                             + validate_sweep(sweep.source)[1])
     check_measures(sweep, trust_code=args.trust_code)  # per base when the sweep lists them
-    executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers or _cores())
+    executor = DaskExecutor(args.scheduler) if args.scheduler else LocalExecutor(args.workers or _cores(), fork_server=True)
     record = sweep.record if args.record is None else args.record
     print(f"{sweep.name}: {len(variants)} variants of {_of(sweep)} on {executor.describe()}"
           f"{', recording each' if record else ''}")

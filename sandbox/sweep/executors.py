@@ -42,13 +42,17 @@ class Executor(Protocol):
 
 
 class LocalExecutor:
-    """``workers`` variants at a time on this machine, each in its own process: forked from a warm server where
-    the platform has one (``fork_server``), else, and for a variant that imports the user's own laws, a fresh
-    interpreter."""
+    """``workers`` variants at a time on this machine, each in its own process: a fresh interpreter, or with
+    ``fork_server`` (what ``laneless sweep`` asks for) a process forked from a warm server where the platform
+    has one (:mod:`sandbox.sweep.forked`), except a variant that imports the user's own laws.
+
+    The fork server is the command's choice, not the default: like every multiprocessing child it imports the
+    calling program's main module (the ``laneless`` script, which does nothing on import), and a user's script
+    that starts a sweep without an ``if __name__ == "__main__":`` guard would run again in every variant."""
 
     failure = "sweep thread failed"
 
-    def __init__(self, workers: int, *, fork_server: bool = True):
+    def __init__(self, workers: int, *, fork_server: bool = False):
         self.workers = workers
         self.fork_server = fork_server and forked.available()
         self.slots = 2 * workers

@@ -15,7 +15,10 @@ only), starts from the same state as a fresh interpreter's after those
 imports, and gets the sweep's working directory and environment at its
 submission. Variants that import the user's own laws (``--trust-code``) keep
 the fresh interpreter, whose module search path is the one a user's
-``laneless run`` would have.
+``laneless run`` would have. ``laneless sweep`` uses it
+(:class:`sandbox.sweep.executors.LocalExecutor` with ``fork_server=True``);
+like every multiprocessing child, the server and each variant first import
+the calling program's main module, which for ``laneless`` does nothing.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
+from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +46,11 @@ PRELOAD = ["numpy", "scipy.linalg", "scipy.sparse", "scipy.spatial", "pymunk", "
 
 _CONTEXT: multiprocessing.context.BaseContext | None = None
 _LOCK = threading.Lock()
+#: Held while a process starts and while a variant's exit status is read. A child's status is one read from
+#: its sentinel, and ``Process.start`` polls every earlier child (multiprocessing's ``_cleanup``): two threads
+#: reading the same sentinel at once leave one of them EOF, which multiprocessing reports as exit code 255
+#: ("the forkserver ... got killed") for a variant that ran to its end (seen with two local workers).
+_STATUS = threading.Lock()
 #: The BLAS thread pool's size variables (as sandbox/cli reads them: a number the user chose wins).
 _BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 
@@ -109,13 +118,20 @@ class ForkedProcess:
         return self._proc.pid
 
     def poll(self) -> int | None:
-        return self._proc.exitcode
+        with _STATUS:
+            return self._proc.exitcode
 
     def terminate(self) -> None:
         self._proc.terminate()
 
     def kill(self) -> None:
         self._proc.kill()
+
+
+def _exit_code(proc: multiprocessing.process.BaseProcess) -> int:
+    """The exit code of a process whose sentinel is ready (it has ended), read under :data:`_STATUS`."""
+    with _STATUS:
+        return proc.exitcode
 
 
 def run_forked(task: VariantTask, started: Callable[[ForkedProcess], None] | None = None) -> dict[str, Any]:
@@ -128,15 +144,16 @@ def run_forked(task: VariantTask, started: Callable[[ForkedProcess], None] | Non
         Path(log).touch()
         proc = _context().Process(target=_child, args=(task, os.getcwd(), dict(os.environ), log, result),
                                   name=f"variant-{task.index}")
-        proc.start()
+        with _STATUS:
+            proc.start()
         if started is not None:
             started(ForkedProcess(proc))
-        proc.join(task.timeout_s)
-        if proc.exitcode is None:
+        if not wait([proc.sentinel], task.timeout_s):  # (a wait on the sentinel reads nothing from it)
             proc.kill()
-            proc.join()
+            wait([proc.sentinel])
+            _exit_code(proc)
             return error_row(task, f"timed out after {task.timeout_s:g} s", start)
-        rc = proc.exitcode
+        rc = _exit_code(proc)
         if rc == 0:
             try:
                 return json.loads(Path(result).read_text(encoding="utf-8"))

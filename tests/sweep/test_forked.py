@@ -39,7 +39,8 @@ def test_a_forked_variant_gives_the_fresh_interpreters_row():
 
 
 def test_the_local_executor_forks_unless_the_variant_imports_the_users_laws():
-    ex = LocalExecutor(1)
+    assert not LocalExecutor(1).fork_server  # the command's choice (laneless sweep), not a library default
+    ex = LocalExecutor(1, fork_server=True)
     try:
         assert ex.fork_server
         seen = []
@@ -56,19 +57,18 @@ def test_the_local_executor_forks_unless_the_variant_imports_the_users_laws():
         finally:
             forked.run_forked = original
         assert seen == [False]
-        assert not LocalExecutor(1, fork_server=False).fork_server
     finally:
         ex.close()
 
 
 def test_past_its_time_limit_is_an_error_row():
-    row = forked.run_forked(task(60.0, timeout_s=0.3))
+    row = forked.run_forked(task(3600.0, timeout_s=0.3))  # 72,000 ticks: seconds, however fast the machine
     assert row["status"] == "error" and "timed out after 0.3 s" in row["message"]
     assert row["variant"] == 3 and row["seed"] == "7" and row["sim_time_s"] is None
 
 
 def test_a_killed_variant_is_an_error_row_naming_the_signal():
-    row = forked.run_forked(task(60.0), started=lambda p: p.kill())
+    row = forked.run_forked(task(3600.0), started=lambda p: p.kill())
     assert row["status"] == "error"
     assert row["message"].startswith("worker process died (killed by signal 9)")
 
@@ -79,3 +79,14 @@ def test_a_stopped_variant_is_interrupted():
 
     row = forked.run_forked(task(600.0), started=stop_soon)
     assert row["status"] == "interrupted" and row["message"].startswith("interrupted at tick ")
+
+
+def test_two_workers_read_every_variants_exit_status():
+    """Process.start polls the earlier children: two threads reading one child's status at once left one of
+    them EOF, reported as exit code 255 for a variant that had completed (2 to 7 in 300 before the lock)."""
+    ex = LocalExecutor(2, fork_server=True)
+    try:
+        rows = [f.result() for f in [ex.submit(task(0.05 * (i % 5 + 1))) for i in range(80)]]
+    finally:
+        ex.close()
+    assert [r["status"] for r in rows] == ["completed"] * 80, {r["message"] for r in rows}
