@@ -121,7 +121,10 @@ def string_gain(b: float, k: float, W: float, levels: int = 1) -> StringGain:
     """Peak of ``|T(i w)|`` in closed form ((S2)) and its ``levels``-th power."""
     _check_gains(b, k, W)
     p, q = W * b, W * k
-    x = q * q * (math.sqrt(1 + 2 * p * p / q) - 1) / (p * p)
+    if p * p > 0.0:
+        x = q * q * (math.sqrt(1 + 2 * p * p / q) - 1) / (p * p)
+    else:  # b W so small that its square underflows: the same root in the form that has no 0 / 0 (x -> q)
+        x = 2.0 * q / (1.0 + math.sqrt(1.0 + 2.0 * p * p / q))
     w = math.sqrt(x)
     peak = float(abs(transfer(w, b, k, W)))
     return StringGain(peak, w, int(levels), peak ** int(levels))

@@ -97,9 +97,10 @@ def _local_P0(kw: np.ndarray, bw: np.ndarray) -> np.ndarray:
     # P0 = [[(a^2 + a + c^2) / (2ac), 1/(2a)], [1/(2a), (1 + a) / (2ac)]].
     a, c = kw, bw
     P0 = np.empty((kw.shape[0], 2, 2))
-    P0[:, 0, 0] = (a * a + a + c * c) / (2 * a * c)
-    P0[:, 0, 1] = P0[:, 1, 0] = 1.0 / (2 * a)
-    P0[:, 1, 1] = (1.0 + a) / (2 * a * c)
+    with np.errstate(divide="ignore", over="ignore"):  # a subnormal gain gives inf: the caller refuses it
+        P0[:, 0, 0] = (a * a + a + c * c) / (2 * a * c)
+        P0[:, 0, 1] = P0[:, 1, 0] = 1.0 / (2 * a)
+        P0[:, 1, 1] = (1.0 + a) / (2 * a * c)
     return P0
 
 
@@ -139,6 +140,10 @@ def common_lyapunov(graphs: list[Graph], n_cars: int, *, k: float, b: float,
                            f"the union of the graphs has a directed cycle through car indices {fmt_list(cycle)}: "
                            "no shared topological order")
     P0 = _local_P0(k * W[0], b * W[0])
+    if not np.all(np.isfinite(P0)):  # k W or b W so small (a subnormal gain) that P0 overflows
+        return Certificate(False, None, len(graphs), None,
+                           f"the local Lyapunov solution P0 is not finite for k = {k:g}, b = {b:g} (gains too "
+                           "small for a block-diagonal P of this form)")
     dense = n <= dense_limit
     if dense:
         Gs = [gamma_matrix(reduced_laplacian(g, n).toarray(), k, b) for g in graphs]
@@ -161,7 +166,10 @@ def common_lyapunov(graphs: list[Graph], n_cars: int, *, k: float, b: float,
                 nz = PG != 0
                 F = np.zeros_like(PG)
                 F[nz] = PG[nz] * np.power(eps, gap[nz] / 2.0)
-                worst = max(worst, float(np.linalg.eigvalsh(F + F.T).max()))
+                try:
+                    worst = max(worst, float(np.linalg.eigvalsh(F + F.T).max()))
+                except np.linalg.LinAlgError:  # LAPACK did not converge (entries of extreme range): no proof
+                    worst = math.inf
             else:
                 worst = max(worst, _gershgorin_bound(g, n, P0, depth, eps, k, b))
             if worst >= 0:
