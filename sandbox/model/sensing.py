@@ -298,6 +298,26 @@ def _level_runs(levels: np.ndarray) -> tuple:
     return order, starts, lv.take(starts)
 
 
+def _level_ends(levels: np.ndarray, n_levels: int, runs: tuple) -> tuple:
+    """``runs`` (:func:`_level_runs` of ``levels``) with what :func:`_boundary_cars` needs for rows in level order
+    whose x increases strictly along each level (a formation's ids, left to right in each row): where the level
+    changes between consecutive rows, and its answer then, the first and the last row of each level's run.
+    With x strictly increasing within a run, the run's first car is its level's one smallest x and its last the
+    one largest (no tie for the highest index to win), which is what the general code finds; the two arrays
+    are made once for the levels array and read-only (every tick that keeps ``levels`` returns the same)."""
+    order, starts, present = runs
+    if order is not None:
+        return runs
+    split = levels[1:] != levels[:-1]
+    last = np.concatenate((starts[1:] - 1, np.full(1, levels.shape[0] - 1, dtype=starts.dtype)))
+    lm, rm = np.zeros(n_levels + 1, dtype=np.int64), np.zeros(n_levels + 1, dtype=np.int64)
+    lm[present], rm[present] = starts, last
+    lm, rm = lm[1:], rm[1:]
+    lm.flags.writeable = False
+    rm.flags.writeable = False
+    return order, starts, present, split, (lm, rm)
+
+
 def _boundary_cars(x: np.ndarray, levels: np.ndarray, n_levels: int, runs: tuple | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:
     """``(_extreme_per_level(..., np.minimum), _extreme_per_level(..., np.maximum))``, the very same indices:
@@ -308,7 +328,11 @@ def _boundary_cars(x: np.ndarray, levels: np.ndarray, n_levels: int, runs: tuple
     if n == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z.copy()
-    order, starts, present = _level_runs(levels) if runs is None else runs
+    order, starts, present = _level_runs(levels) if runs is None else runs[:3]
+    if order is None and len(runs or ()) > 3:  # (rows in level order: :func:`_level_ends`)
+        split, ends = runs[3], runs[4]
+        if bool(((x[1:] > x[:-1]) | split).all()) and not math.isnan(x.sum()):  # (a NaN alone in its level: no)
+            return ends
     xs = x if order is None else x.take(order)
     out = []
     for ufunc, fill in ((np.minimum, np.inf), (np.maximum, -np.inf)):
@@ -413,7 +437,7 @@ def sense(
         n_levels, runs = memo[1], memo[2]
     else:
         n_levels = int(levels.max()) if n else 0
-        runs = _level_runs(levels) if n else None
+        runs = _level_ends(levels, n_levels, _level_runs(levels)) if n else None
         if cache is not None:
             cache._lv = (levels, n_levels, runs)
     leftmost, rightmost = _boundary_cars(x, levels, n_levels, runs)
