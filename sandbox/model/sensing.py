@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sandbox.model.graphs import Graph, NodeLayout, levels_by_hops, levels_from_edges, make_graph, split_weights
+from sandbox.model.pair_delta import PairDelta
 from sandbox.model.verlet import FleetChange, VerletPairs, candidate_pairs, displacement, reference_copy
 
 __all__ = ["SensingCache", "SensingParams", "Sensed", "candidate_pairs", "sense"]
@@ -94,7 +95,7 @@ class SensingCache:
     """
 
     __slots__ = ("levels", "verlet", "reuses", "graph_s", "fleet_changes", "_sensed", "_mx0", "_my0", "_margin",
-                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv")
+                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "delta")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -116,6 +117,8 @@ class SensingCache:
         """Ticks whose raw Y edges were the last tick's, so the Y graph and levels were kept (for benchmarks)."""
         self._lv: tuple | None = None
         """The last levels array, its level count and :func:`_level_runs` (the same while it is kept)."""
+        self.delta = PairDelta()
+        """The pair decisions carried between ticks (:mod:`sandbox.model.pair_delta`)."""
 
     def follow(self, ids: np.ndarray) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending); returns the change, None when the same cars."""
@@ -125,6 +128,7 @@ class SensingCache:
         self.fleet_changes += 1
         self._sensed = None
         self._y = None
+        self.delta.reset()
         self._margin = None
         self._mx0 = self._my0 = self._walls = None
         # A change is a failed reuse for the back-off too: else, on a run of ticks with a change, the margins
@@ -238,8 +242,11 @@ def _same_y_edges(last: tuple, a: np.ndarray, b: np.ndarray, in_y: np.ndarray, n
     candidate pair arrays (the Verlet list, kept as the very arrays between its queries), the same pairs in the
     Y cone (``in_y``) and the same car ahead in each (``neg``: dy < 0, read where ``in_y``), under the same
     layout and parameters."""
-    return (last[0] is a and last[1] is b and last[4] == layout and last[5] == p and _same(last[2], in_y)
-            and not bool(((neg ^ last[3]) & in_y).any()))
+    if last[0] is not a or last[1] is not b or last[4] != layout or last[5] != p:
+        return False
+    if last[2] is in_y and last[3] is neg:  # (the very arrays: sandbox.model.pair_delta carried them)
+        return True
+    return _same(last[2], in_y) and not bool(((neg ^ last[3]) & in_y).any())
 
 
 def _confirms(level: np.ndarray, ys: np.ndarray, yt: np.ndarray, roots_mask: np.ndarray) -> bool:
@@ -383,26 +390,35 @@ def sense(
 
         seen = ~blocked(x[a], y[a], x[b], y[b], occluders)
         a, b = a[seen], b[seen]
-    # (take and compress for [] with indices and masks, and in-place arithmetic: the same values)
-    dy = y.take(b)
-    dy -= y.take(a)
-    dx = x.take(b)
-    dx -= x.take(a)
-    ady = np.abs(dy)
-    d2 = dx * dx
-    d2 += dy * dy
     equal = p.split == "equal"
+    # The last ticks' pair decisions, the pairs near a boundary redone (sandbox.model.pair_delta), or None.
+    delta = cache.delta if cache is not None and equal and occluders is None and p.boundary != "both" else None
+    carried = delta.step(x, y, a, b, layout, p) if delta is not None else None
+    if carried is not None:
+        in_y, neg = carried
+        dx = dy = ady = d2 = None
+    else:
+        # (take and compress for [] with indices and masks, and in-place arithmetic: the same values)
+        dy = y.take(b)
+        dy -= y.take(a)
+        dx = x.take(b)
+        dx -= x.take(a)
+        ady = np.abs(dy)
+        d2 = dx * dx
+        d2 += dy * dy
 
-    # 1. Y cone (A1): the car ahead is inside the behind car's cone and range.
-    cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
-    in_y = ady * ady >= d2 * ((cos_y * cos_y) * (1 - 1e-12))
-    in_y &= d2 <= p.y_range_m ** 2
-    in_y &= ady > 0
-    neg = dy < 0  # (where in_y: the pair's car ahead is a, _ahead_behind)
+        # 1. Y cone (A1): the car ahead is inside the behind car's cone and range.
+        cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
+        in_y = ady * ady >= d2 * ((cos_y * cos_y) * (1 - 1e-12))
+        in_y &= d2 <= p.y_range_m ** 2
+        in_y &= ady > 0
+        neg = dy < 0  # (where in_y: the pair's car ahead is a, _ahead_behind)
     t_graph = time.perf_counter()
     flat = p.level_rule == "none"  # a ring (sandbox.model.ring_sensing): no leader to count levels from
     last_y = cache._y if cache is not None and equal else None
     if last_y is not None and _same_y_edges(last_y, a, b, in_y, neg, layout, p):
+        if last_y[2] is not in_y:  # (the very arrays next time: PairDelta keeps them while no decision flips)
+            cache._y = (a, b, in_y, neg, *last_y[4:])
         # The very raw Y edges of the last tick (same pairs, same cone hits, same car ahead in each): its levels
         # and Y graph are what steps 2 and 3 would compute again (the levels' fixed point is unique).
         y_graph, levels = last_y[6], last_y[7]
@@ -442,6 +458,47 @@ def sense(
             cache._lv = (levels, n_levels, runs)
     leftmost, rightmost = _boundary_cars(x, levels, n_levels, runs)
 
+    if carried is None:
+        src, tgt, dist = _x_view(a, b, dx, dy, ady, d2, x, left_x, right_x, p, equal)
+        if delta is not None:
+            delta.build(x, y, a, b, dx, dy, ady, d2, in_y, neg, layout, p, cache.verlet.skin(radius))
+    else:
+        src, tgt = delta.x_pairs()
+        dist = None
+    lv_gap = levels.take(tgt)
+    lv_gap -= levels.take(src)
+    ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
+    every = bool(ok.all())  # (the usual case: no pair two levels apart within the X range)
+    xs, xt = (src, tgt) if every else (src.compress(ok), tgt.compress(ok))
+    src_parts, tgt_parts = [xs], [xt]
+    dist_parts = [] if equal else [np.sqrt(dist if every else dist[ok])]
+    for side in ("left", "right"):
+        if p.boundary == "both" or (p.boundary == "left" and side == "left"):
+            gap = x - left_x if side == "left" else right_x - x
+            sees = gap <= p.x_range_m
+            node = layout.boundary_left if side == "left" else layout.boundary_right
+            src_parts.append(node(levels.compress(sees)))
+            tgt_parts.append(sees.nonzero()[0])  # (np.arange(n)[sees])
+            if dist_parts:
+                dist_parts.append(np.maximum(gap[sees], 1e-9))
+    x_src = np.concatenate(src_parts).astype(np.int64, copy=False)
+    x_tgt = np.concatenate(tgt_parts).astype(np.int64, copy=False)
+    x_dist = np.concatenate(dist_parts) if dist_parts else None
+    x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
+                         canonical=False, equal_split=equal)
+    sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
+    if cache is not None:
+        cache.graph_s += time.perf_counter() - t_graph
+    if reusable:
+        cache.remember(sensed, x, y, left_x, right_x, lambda: _pair_margins(a, b, *_deltas(x, y, a, b, dx, dy, d2), n, p),
+                       lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))
+    return sensed
+
+
+def _x_view(a: np.ndarray, b: np.ndarray, dx: np.ndarray, dy: np.ndarray, ady: np.ndarray, d2: np.ndarray,
+            x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, p: SensingParams, equal: bool) -> tuple:
+    """The X view's car-pair edges ``(src, tgt, dist)`` before the level filter (step 5 of :func:`sense`;
+    ``dist`` the squared distances of an unequal split, else None)."""
     # 5. X view (B1): the car ahead is in the behind car's forward half-plane
     #    (cone); cars level with each other influence one way, from the
     #    boundary side outwards; own level or the one above only (A5).
@@ -488,34 +545,7 @@ def sense(
             tgt = np.concatenate((tgt, right_car))
             if not equal:
                 dist = np.concatenate((dist, beside_d2))
-    lv_gap = levels.take(tgt)
-    lv_gap -= levels.take(src)
-    ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
-    every = bool(ok.all())  # (the usual case: no pair two levels apart within the X range)
-    xs, xt = (src, tgt) if every else (src.compress(ok), tgt.compress(ok))
-    src_parts, tgt_parts = [xs], [xt]
-    dist_parts = [] if equal else [np.sqrt(dist if every else dist[ok])]
-    for side in ("left", "right"):
-        if p.boundary == "both" or (p.boundary == "left" and side == "left"):
-            gap = x - left_x if side == "left" else right_x - x
-            sees = gap <= p.x_range_m
-            node = layout.boundary_left if side == "left" else layout.boundary_right
-            src_parts.append(node(levels.compress(sees)))
-            tgt_parts.append(sees.nonzero()[0])  # (np.arange(n)[sees])
-            if dist_parts:
-                dist_parts.append(np.maximum(gap[sees], 1e-9))
-    x_src = np.concatenate(src_parts).astype(np.int64, copy=False)
-    x_tgt = np.concatenate(tgt_parts).astype(np.int64, copy=False)
-    x_dist = np.concatenate(dist_parts) if dist_parts else None
-    x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
-                         canonical=False, equal_split=equal)
-    sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
-    if cache is not None:
-        cache.graph_s += time.perf_counter() - t_graph
-    if reusable:
-        cache.remember(sensed, x, y, left_x, right_x, lambda: _pair_margins(a, b, dx, dy, d2, n, p),
-                       lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))
-    return sensed
+    return src, tgt, dist
 
 
 def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels: np.ndarray, n_levels: int,
@@ -543,6 +573,18 @@ def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels
     bound = np.empty(x.shape[0])
     bound[order] = per
     return np.minimum(m, bound)
+
+
+def _deltas(x, y, a, b, dx, dy, d2) -> tuple:
+    """``(dx, dy, d2)`` of the pairs as :func:`sense` computes them (given, or computed now)."""
+    if dx is None:
+        dy = y.take(b)
+        dy -= y.take(a)
+        dx = x.take(b)
+        dx -= x.take(a)
+        d2 = dx * dx
+        d2 += dy * dy
+    return dx, dy, d2
 
 
 def _pair_margins(a, b, dx, dy, d2, n: int, p: SensingParams) -> np.ndarray:

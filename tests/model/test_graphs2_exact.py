@@ -7,12 +7,19 @@ and out of level order, no pairs at all.
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
+import numpy as np
+import pytest
+
+from sandbox.model.graphs import NodeLayout, levels_by_hops, levels_from_edges
 from sandbox.model.sensing import (
+    SensingCache,
+    SensingParams,
     _boundary_cars,
     _level_ends,
     _level_runs,
+    sense,
 )
 
 
@@ -69,3 +76,113 @@ def test_boundary_cars_out_of_level_order_keep_the_general_path():
         lm, rm = _boundary_cars(x, levels, n_levels, runs)
         assert _identical(lm, _extreme_general(x, levels, n_levels, np.minimum))
         assert _identical(rm, _extreme_general(x, levels, n_levels, np.maximum))
+
+
+_MIX1 = np.uint64(0x9E3779B97F4A7C15)
+_MIX2 = np.uint64(0xBF58476D1CE4E5B9)
+
+
+def _graph_general(src, tgt, total_w, n, n_nodes):
+    """A graph's arrays as the code before the shortcuts built them (equal split)."""
+    src, tgt = np.asarray(src, dtype=np.int64), np.asarray(tgt, dtype=np.int64)
+    key = tgt.astype(np.uint64) * np.uint64(n_nodes) + src.astype(np.uint64)
+    h = key * _MIX1
+    h ^= h >> np.uint64(31)
+    h *= _MIX2
+    h ^= h >> np.uint64(29)
+    fp = (int(h.shape[0]), int(h.sum(dtype=np.uint64)), int(np.bitwise_xor.reduce(h)) if h.size else 0)
+    tsum = np.bincount(tgt, weights=(h >> np.uint64(24)).astype(np.float64), minlength=n_nodes)
+    w = np.zeros(0) if tgt.size == 0 else total_w / np.bincount(tgt, minlength=n)[tgt].astype(np.float64)
+    return src, tgt, w, fp, tsum
+
+
+def _sense_general(x, y, left_x, right_x, layout, p, a, b):
+    """``sense`` before the shortcuts (equal split, one boundary side), on the candidate pairs ``a``, ``b``."""
+    n = x.size
+    dy, dx = y[b] - y[a], x[b] - x[a]
+    ady = np.abs(dy)
+    d2 = dx * dx + dy * dy
+    cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
+    in_y = (ady * ady >= d2 * ((cos_y * cos_y) * (1 - 1e-12))) & (d2 <= p.y_range_m ** 2) & (ady > 0)
+    iy = np.flatnonzero(in_y)
+    flip = dy[iy] < 0
+    ys, yt = np.where(flip, a[iy], b[iy]), np.where(flip, b[iy], a[iy])
+    roots_mask = np.bincount(yt, minlength=n) == 0
+    full = levels_by_hops if p.level_rule == "hops" else levels_from_edges
+    levels = full(ys, yt, np.flatnonzero(roots_mask), n)
+    keep = levels[ys] == levels[yt] - 1
+    roots = np.flatnonzero(roots_mask)
+    gy = _graph_general(np.concatenate((ys[keep], np.full(roots.size, layout.leader))),
+                        np.concatenate((yt[keep], roots)), p.W, n, layout.size)
+    n_levels = int(levels.max())
+    cos_x = math.cos(math.radians(p.x_cone_deg) / 2)
+    near = np.flatnonzero(d2 <= p.x_range_m ** 2)
+    f = dy[near] < 0
+    n_hi, n_lo = np.where(f, a[near], b[near]), np.where(f, b[near], a[near])
+    n_ady, n_d2 = ady[near], d2[near]
+    ahead = (n_ady > p.level_tol_m) & (n_ady * n_ady >= n_d2 * (cos_x * cos_x) * (1 - 1e-12))
+    src, tgt = n_hi[ahead], n_lo[ahead]
+    if p.x_cone_deg >= 180.0:
+        beside = near[n_ady <= p.level_tol_m]
+        pa, pb, pdx = a[beside], b[beside], dx[beside]
+        nz = pdx != 0
+        pa, pb, pdx = pa[nz], pb[nz], pdx[nz]
+        src = np.concatenate((src, np.where(pdx > 0, pa, pb)))
+        tgt = np.concatenate((tgt, np.where(pdx > 0, pb, pa)))
+    lv_gap = levels[tgt] - levels[src]
+    ok = (lv_gap == 0) | (lv_gap == 1)
+    sees = x - left_x <= p.x_range_m
+    gx = _graph_general(np.concatenate((src[ok], layout.boundary_left(levels[sees]))),
+                        np.concatenate((tgt[ok], np.flatnonzero(sees))), p.W, n, layout.size)
+    return gy, gx, levels, n_levels
+
+
+def _assert_graph(g, want):
+    src, tgt, w, fp, tsum = want
+    assert _identical(g.src, src) and _identical(g.tgt, tgt) and _identical(g.w, w)
+    assert g.fp == fp and _identical(g.tsum, tsum)
+
+
+@pytest.mark.parametrize("case, carried", [
+    (dict(), True),
+    (dict(x_cone_deg=150.0, level_rule="hops"), True),
+    (dict(level_tol_m=0.0, y_cone_deg=180.0), False),  # every pair level with another is near dy = 0: refused
+])
+def test_carried_pair_decisions_equal_the_general_code(case, carried):
+    """A formation whose rows sit at the X range (every car right behind another is a switch waiting to happen),
+    with a few pairs near the level tolerance and a cone, moving a little each tick (the decisions are carried:
+    sandbox.model.pair_delta) and now and then by a jump (they are rebuilt)."""
+    rng = np.random.default_rng(19)
+    p = SensingParams(**{**dict(y_cone_deg=120.0, y_range_m=14.5, x_cone_deg=180.0, x_range_m=9.0,
+                                level_tol_m=1.0, W=2.0), **case})
+    levels_n, per = 8, 9
+    lv = np.repeat(np.arange(levels_n), per)
+    col = np.tile(np.arange(1, per + 1), levels_n)
+    x = 4.0 * col + rng.uniform(-0.05, 0.05, lv.size)
+    y = 9.0 * (levels_n - lv) + rng.uniform(-0.05, 0.05, lv.size)  # rows 9 m apart: the X range
+    odd = (col == 4) & ((lv == 2) | (lv == 5))
+    y[odd] -= 0.9  # 0.9 m behind its neighbours: near the level tolerance
+    x[(col == 7) & (lv == 3)] += 1.2  # near a 150-degree cone's edge from the car ahead-left
+    n = x.size
+    layout = NodeLayout(n)
+    left, right = np.zeros(n), np.full(n, 4.0 * (per + 1))
+    cache = SensingCache()
+    switches, last_fp, g_seen = 0, None, 0
+    for tick in range(220):
+        x = x + rng.normal(0, 0.004, n)
+        y = y + 0.3 + rng.normal(0, 0.004, n)
+        if tick % 70 == 69:  # a jump: the decisions are rebuilt
+            x[int(rng.integers(0, n))] += 0.8
+        got = sense(x, y, left, right, layout, p, cache)
+        gy, gx, levels, n_levels = _sense_general(x, y, left, right, layout, p, cache.verlet.a, cache.verlet.b)
+        _assert_graph(got.y, gy)
+        _assert_graph(got.x, gx)
+        assert _identical(got.levels, levels) and got.n_levels == n_levels
+        switches += last_fp is not None and got.x.fp != last_fp
+        last_fp = got.x.fp
+        g_seen += cache.delta.key is not None and cache.delta.g.shape[0] > 0
+    assert switches > 20
+    if carried:  # carried most ticks, rebuilt after each jump; pairs near the other boundaries redone
+        assert cache.delta.steps > 120 and cache.delta.builds >= 3 and g_seen > 100
+    else:
+        assert cache.delta.steps == 0

@@ -1,0 +1,201 @@
+"""Sensing's pair decisions carried from tick to tick, redoing only the pairs near a decision's boundary.
+
+Every cone decision of a candidate pair (:func:`sandbox.model.sensing.sense`: in the Y cone and range, which
+car is ahead, within the X range, ahead of or level with each other, left or right) flips only when the pair's
+relative position crosses a line or a circle; :func:`sandbox.model.sensing._pair_margins` lists them. At a
+tick where the general code has run (:meth:`PairDelta.build`), each pair's distance to those boundaries is
+split in two: ``m_x`` to the X range circle, ``m_o`` to every other boundary. With ``tau`` a quarter of the
+Verlet skin:
+
+* a pair with both at least ``tau`` is *stable*: while every car has moved less than ``tau / 2`` since that
+  tick, net of the cars' common motion, no pair's relative position moved by ``tau`` (it moves by at most
+  the sum of its two cars' deviations), so none of its decisions changed;
+* a pair with only ``m_x`` below ``tau`` (a car right behind another at the X range: most of a formation's
+  switches) has every decision but "within the X range" fixed: only its squared distance is redone, by the
+  very operations of the general code, and compared with the range;
+* a pair with ``m_o`` below ``tau`` has every decision redone by the general code's formulas.
+
+The decisions are kept as whole arrays over the candidate pairs (the Y cone hits, the sign of ``dy``, each
+pair's X edge kind and its directed edge), replaced (never written) when one changes, so the Y graph's reuse
+test and the X edge list see the very arrays of the last tick when nothing flipped. The X edges are then the
+general code's: the pairs ahead in pair order, then the pairs level with each other in pair order. The slack
+of 1e-9 m on the bound is the one :class:`sandbox.model.sensing.SensingCache` uses for its own reuse.
+Pure numpy; only for an equal split without occluders and with one boundary side (else the general code).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sandbox.model.verlet import displacement, reference_copy
+
+__all__ = ["PairDelta"]
+
+
+def _decide(a, b, dx, dy, ady, d2, p, in_y=None, neg=None) -> tuple:
+    """The general code's decisions of the pairs ``a``, ``b`` (:func:`sandbox.model.sensing.sense`, equal
+    split): ``(in_y, neg, kind_if_near, near, src, tgt)``: the Y cone hits, ``dy < 0``, the X edge each pair
+    gives when within the X range (0 none, 1 ahead, 2 level with each other), whether it is within the X
+    range, and that edge's source and target (meaningful where the kind is not 0). ``in_y`` and ``neg``
+    when already computed (the same expressions)."""
+    if in_y is None:
+        cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
+        in_y = ady * ady >= d2 * ((cos_y * cos_y) * (1 - 1e-12))
+        in_y &= d2 <= p.y_range_m ** 2
+        in_y &= ady > 0
+        neg = dy < 0
+    cos_x = math.cos(math.radians(p.x_cone_deg) / 2)
+    x_r2 = p.x_range_m ** 2
+    tol = p.level_tol_m
+    near = d2 <= x_r2
+    ahead = ady > tol
+    if not (tol > 0 and tol * tol > 4.0 * (x_r2 * (cos_x * cos_x))):  # (sense's test, on every pair)
+        ahead &= ady * ady >= d2 * (cos_x * cos_x) * (1 - 1e-12)
+    kind = ahead.astype(np.uint8)
+    right = dx > 0
+    if p.x_cone_deg >= 180.0:
+        beside = ady <= tol
+        beside &= dx != 0
+        kind[beside] = 2
+    fwd = np.where(ahead, neg, right)  # the edge runs a -> b (else b -> a)
+    return in_y, neg, kind, near, np.where(fwd, a, b), np.where(fwd, b, a)
+
+
+def _margins(dx, ady, d2, p) -> tuple[np.ndarray, np.ndarray]:
+    """``(m_x, m_o)`` of every pair: the distance to the X range circle, and to every other boundary of
+    :func:`sandbox.model.sensing._pair_margins` (the same terms)."""
+    d = np.sqrt(d2)
+    adx = np.abs(dx)
+    m_x = np.abs(d - p.x_range_m)
+    m_o = np.abs(d - p.y_range_m)
+    np.minimum(m_o, np.abs(ady - p.level_tol_m), out=m_o)
+    if p.level_tol_m <= 0 or p.y_cone_deg >= 180.0:
+        np.minimum(m_o, ady, out=m_o)
+    np.minimum(m_o, np.where(ady <= p.level_tol_m, adx, np.inf), out=m_o)
+    for cone in {p.y_cone_deg, p.x_cone_deg}:
+        if cone >= 180.0:
+            continue
+        h = math.radians(cone) / 2
+        np.minimum(m_o, np.abs(adx * math.cos(h) - ady * math.sin(h)), out=m_o)
+    return m_x, m_o
+
+
+class PairDelta:
+    """The pair decisions of the last tick, valid while the cars stay within ``tau / 2`` of the build tick's
+    positions net of the common motion (module docstring). :meth:`step` gives this tick's ``(in_y, neg)``
+    and :meth:`x_pairs` the X edges of the car pairs, or :meth:`step` says None (build again)."""
+
+    __slots__ = ("key", "x0", "y0", "lim2", "in_y", "neg", "kind", "src", "tgt", "r", "ra", "rb", "r_near",
+                 "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age")
+
+    def __init__(self) -> None:
+        self.key: tuple | None = None
+        self.builds = 0
+        """Ticks whose decisions were computed in full and kept (for benchmarks)."""
+        self.steps = 0
+        """Ticks whose decisions were carried (for benchmarks)."""
+        self._wait = self._backoff = self._age = 0
+
+    def reset(self) -> None:
+        """Forget the decisions (a fleet change: the rows are other cars)."""
+        self.key = None
+
+    def step(self, x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray, layout, p) -> tuple | None:
+        """This tick's ``(in_y, neg)`` over the candidate pairs ``a``, ``b`` (the kept arrays when no decision
+        changed), or None when the decisions must be computed in full."""
+        key = self.key
+        if key is None or key[0] is not a or key[1] is not b or key[2] != layout or key[3] != p:
+            return self._invalid()
+        moved2 = displacement(x, y, self.x0, self.y0)[1]
+        if moved2.size and not float(moved2.max()) < self.lim2:
+            return self._invalid()
+        if self.r.shape[0]:  # the X range alone: the squared distance as the general code computes it
+            dy = y.take(self.rb)
+            dy -= y.take(self.ra)
+            dx = x.take(self.rb)
+            dx -= x.take(self.ra)
+            d2 = dx * dx
+            d2 += dy * dy
+            near = d2 <= p.x_range_m ** 2
+            if bool((near ^ self.r_near).any()):
+                self.r_near = near
+                kind = self.kind.copy()
+                kind[self.r] = np.where(near, self.r_kind, np.uint8(0))
+                self.kind, self.edges = kind, None
+        if self.g.shape[0]:  # every decision of the pairs near another boundary
+            ga, gb = self.ga, self.gb
+            dy = y.take(gb)
+            dy -= y.take(ga)
+            dx = x.take(gb)
+            dx -= x.take(ga)
+            ady = np.abs(dy)
+            d2 = dx * dx
+            d2 += dy * dy
+            in_y, neg, kind, near, src, tgt = _decide(ga, gb, dx, dy, ady, d2, p)
+            kind = np.where(near, kind, np.uint8(0))
+            g = self.g
+            if bool((in_y != self.in_y.take(g)).any()) or bool(((neg != self.neg.take(g)) & in_y).any()):
+                self.in_y, self.neg = self.in_y.copy(), self.neg.copy()
+                self.in_y[g], self.neg[g] = in_y, neg
+            on = kind != 0
+            if (bool((kind != self.kind.take(g)).any()) or bool(((src != self.src.take(g)) & on).any())
+                    or bool(((tgt != self.tgt.take(g)) & on).any())):
+                self.kind, self.src, self.tgt = self.kind.copy(), self.src.copy(), self.tgt.copy()
+                self.kind[g], self.src[g], self.tgt[g] = kind, src, tgt
+                self.edges = None
+        self.steps += 1
+        self._age += 1
+        return self.in_y, self.neg
+
+    def _invalid(self) -> None:
+        if self.key is not None:  # (a set of decisions that served few ticks: wait longer before the next)
+            self._backoff = 0 if self._age >= 8 else min(64, 2 * self._backoff + 1)
+            self._wait = self._backoff
+        self.key = None
+        return None
+
+    def x_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The car pairs' X edges ``(src, tgt)`` in the general code's order (before its level filter):
+        the same arrays while no decision changed."""
+        if self.edges is None:
+            kind = self.kind
+            order = np.concatenate(((kind == 1).nonzero()[0], (kind == 2).nonzero()[0]))
+            self.edges = (self.src.take(order), self.tgt.take(order))
+        return self.edges
+
+    def build(self, x, y, a, b, dx, dy, ady, d2, in_y, neg, layout, p, skin_m: float) -> None:
+        """Keep this tick's decisions (``dx`` ... ``neg``: the general code's arrays over the pairs ``a``, ``b``),
+        unless backing off or too many pairs are near a boundary for the shortcut to pay."""
+        self.key = None
+        if self._wait > 0:
+            self._wait -= 1
+            return
+        tau = 0.25 * skin_m
+        m = a.shape[0]
+        _, _, kind, near, src, tgt = _decide(a, b, dx, dy, ady, d2, p, in_y, neg)
+        m_x, m_o = _margins(dx, ady, d2, p)
+        g_mask = m_o < tau
+        r_mask = m_x < tau
+        r_mask &= ~g_mask
+        g = g_mask.nonzero()[0]
+        r = r_mask.nonzero()[0]
+        if 16 * g.shape[0] > m or 2 * (r.shape[0] + g.shape[0]) > m:
+            self._backoff = min(64, 2 * self._backoff + 1)
+            self._wait = self._backoff
+            return
+        self.x0, self.y0 = reference_copy(x), reference_copy(y)
+        half = 0.5 * tau - 1e-9
+        self.lim2 = half * half if half > 0 else 0.0
+        self.in_y, self.neg = in_y, neg
+        self.r_kind = kind.take(r)
+        self.r_near = near.take(r)
+        self.kind = np.where(near, kind, np.uint8(0))
+        self.src, self.tgt = src, tgt
+        self.r, self.ra, self.rb = r, a.take(r), b.take(r)
+        self.g, self.ga, self.gb = g, a.take(g), b.take(g)
+        self.edges = None
+        self.key = (a, b, layout, p)
+        self.builds += 1
+        self._age = 0
