@@ -95,7 +95,7 @@ class SensingCache:
     """
 
     __slots__ = ("levels", "verlet", "reuses", "graph_s", "fleet_changes", "_sensed", "_mx0", "_my0", "_margin",
-                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "delta")
+                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "delta", "_xg")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -119,6 +119,8 @@ class SensingCache:
         """The last levels array, its level count and :func:`_level_runs` (the same while it is kept)."""
         self.delta = PairDelta()
         """The pair decisions carried between ticks (:mod:`sandbox.model.pair_delta`)."""
+        self._xg: tuple | None = None
+        """The last carried tick's car-pair X edges, levels, layout, walls seen and the X graph built from them."""
 
     def follow(self, ids: np.ndarray) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending); returns the change, None when the same cars."""
@@ -129,6 +131,7 @@ class SensingCache:
         self._sensed = None
         self._y = None
         self.delta.reset()
+        self._xg = None
         self._margin = None
         self._mx0 = self._my0 = self._walls = None
         # A change is a failed reuse for the back-off too: else, on a run of ticks with a change, the margins
@@ -465,27 +468,37 @@ def sense(
     else:
         src, tgt = delta.x_pairs()
         dist = None
-    lv_gap = levels.take(tgt)
-    lv_gap -= levels.take(src)
-    ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
-    every = bool(ok.all())  # (the usual case: no pair two levels apart within the X range)
-    xs, xt = (src, tgt) if every else (src.compress(ok), tgt.compress(ok))
-    src_parts, tgt_parts = [xs], [xt]
-    dist_parts = [] if equal else [np.sqrt(dist if every else dist[ok])]
+    walls = []  # (side, gap to the wall, within the X range) of each walled side
     for side in ("left", "right"):
         if p.boundary == "both" or (p.boundary == "left" and side == "left"):
             gap = x - left_x if side == "left" else right_x - x
-            sees = gap <= p.x_range_m
+            walls.append((side, gap, gap <= p.x_range_m))
+    last_x = cache._xg if carried is not None else None
+    if (last_x is not None and last_x[0] is src and last_x[1] is tgt and last_x[2] is levels and last_x[3] == layout
+            and all(_same(w[2], seen) for w, seen in zip(walls, last_x[4]))):
+        # The very car-pair edges (no decision flipped), levels and walls seen of the last tick: its X graph.
+        x_graph = last_x[5]
+    else:
+        lv_gap = levels.take(tgt)
+        lv_gap -= levels.take(src)
+        ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
+        every = bool(ok.all())  # (the usual case: no pair two levels apart within the X range)
+        xs, xt = (src, tgt) if every else (src.compress(ok), tgt.compress(ok))
+        src_parts, tgt_parts = [xs], [xt]
+        dist_parts = [] if equal else [np.sqrt(dist if every else dist[ok])]
+        for side, gap, sees in walls:
             node = layout.boundary_left if side == "left" else layout.boundary_right
             src_parts.append(node(levels.compress(sees)))
             tgt_parts.append(sees.nonzero()[0])  # (np.arange(n)[sees])
             if dist_parts:
                 dist_parts.append(np.maximum(gap[sees], 1e-9))
-    x_src = np.concatenate(src_parts).astype(np.int64, copy=False)
-    x_tgt = np.concatenate(tgt_parts).astype(np.int64, copy=False)
-    x_dist = np.concatenate(dist_parts) if dist_parts else None
-    x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
-                         canonical=False, equal_split=equal)
+        x_src = np.concatenate(src_parts).astype(np.int64, copy=False)
+        x_tgt = np.concatenate(tgt_parts).astype(np.int64, copy=False)
+        x_dist = np.concatenate(dist_parts) if dist_parts else None
+        x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
+                             canonical=False, equal_split=equal)
+        if carried is not None:
+            cache._xg = (src, tgt, levels, layout, [w[2] for w in walls], x_graph)
     sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph

@@ -167,7 +167,7 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried):
     layout = NodeLayout(n)
     left, right = np.zeros(n), np.full(n, 4.0 * (per + 1))
     cache = SensingCache()
-    switches, last_fp, g_seen = 0, None, 0
+    switches, last_fp, g_seen, kept, last_x = 0, None, 0, 0, None
     for tick in range(220):
         x = x + rng.normal(0, 0.004, n)
         y = y + 0.3 + rng.normal(0, 0.004, n)
@@ -179,10 +179,11 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried):
         _assert_graph(got.x, gx)
         assert _identical(got.levels, levels) and got.n_levels == n_levels
         switches += last_fp is not None and got.x.fp != last_fp
-        last_fp = got.x.fp
+        kept += got.x is last_x  # (no decision flipped, the same walls seen: the last X graph)
+        last_fp, last_x = got.x.fp, got.x
         g_seen += cache.delta.key is not None and cache.delta.g.shape[0] > 0
     assert switches > 20
     if carried:  # carried most ticks, rebuilt after each jump; pairs near the other boundaries redone
-        assert cache.delta.steps > 120 and cache.delta.builds >= 3 and g_seen > 100
+        assert cache.delta.steps > 120 and cache.delta.builds >= 3 and g_seen > 100 and kept > 20
     else:
         assert cache.delta.steps == 0
