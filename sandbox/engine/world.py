@@ -160,6 +160,7 @@ class World:
             space.on_collision(CAR, other, begin=self._on_begin, post_solve=self._on_post_solve)
         self._buf = pb.Buffer()
         self._fields = pb.BodyFields.BODY_ID | pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+        self._fields_pv = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY  # (read: the bodies known, :meth:`read`)
         self._ids = self._slot_bid.copy()
         self._rows: np.ndarray | None = None
         self._rows_span: tuple[int, int] | None = None  # (lo, hi) when the cars are batch rows lo..hi-1 in order
@@ -420,6 +421,18 @@ class World:
         self._sync()
         buf = self._buf
         buf.clear()
+        if self._rows is not None:
+            # Since the row map the bodies changed only if their count did: cars enter and leave through this
+            # class (the map is then dropped: _sync), and other code adds static shapes only (obstacles, ramp
+            # walls), which can only make space.static_body appear in the output or leave it. So with the
+            # same count the same bodies come in the same order: positions and velocities only, no BODY_ID.
+            pb.get_space_bodies(self.space, self._fields_pv, buf)
+            vals = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
+            if vals.shape[0] == self._row_ids.shape[0]:
+                span = self._rows_span
+                v = (vals[span[0]:span[1]] if span is not None else vals[self._rows]).T.copy()
+                return WorldState(v[0], v[1], v[2], v[3])
+            buf.clear()
         pb.get_space_bodies(self.space, self._fields, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         vals = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)

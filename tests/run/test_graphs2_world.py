@@ -1,0 +1,52 @@
+"""Issue 26, fifth round: the World's batched read without body ids (the bodies known from the last row map)
+gives every car's position and velocity as the bodies hold them, through entries, exits and static shapes
+appearing and leaving (space.static_body then joins or leaves the batch output)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+import pytest
+
+import sandbox.engine.world as world_mod
+from sandbox.engine.world import World
+
+
+def _by_body(w: World) -> np.ndarray:
+    """``(4, n)`` x, y, vx, vy of the active cars in row order, read body by body (the general way)."""
+    return np.array([[b.position.x, b.position.y, b.velocity.x, b.velocity.y] for b in w.bodies]).T.reshape(4, -1)
+
+
+@pytest.mark.parametrize("road_m", [250.0, 4000.0])  # walls on a kinematic body; static (a long road, few cars)
+def test_read_without_ids_equals_the_bodies(monkeypatch, road_m):
+    lean = []
+    real = world_mod.pb.get_space_bodies
+
+    def spy(space, fields, buf):
+        lean.append(not (fields & world_mod.pb.BodyFields.BODY_ID))
+        return real(space, fields, buf)
+
+    monkeypatch.setattr(world_mod.pb, "get_space_bodies", spy)
+    rng = np.random.default_rng(23)
+    n = 12
+    x, y = 3.0 * np.arange(n) % 12.0 + 1.5, 8.0 * (np.arange(n) // 4)
+    w = World(x, y, rng.normal(0, 0.2, n), np.full(n, 2.0), car_length_m=3.0, car_width_m=1.5, mass_kg=1000.0,
+              road_width_m=14.0, y_min_m=-50.0, y_max_m=road_m - 50.0)
+    static = []
+    for tick in range(40):
+        st = w.read()
+        got = np.vstack((st.x, st.y, st.vx, st.vy))
+        assert got.tobytes() == _by_body(w).tobytes()
+        if tick == 5:  # an obstacle on the static body: it joins the batch output
+            shape = pymunk.Circle(w.space.static_body, 1.0, offset=(7.0, 150.0))
+            w.space.add(shape)
+            static.append(shape)
+        if tick == 12:
+            w.enter(12.0, 40.0, 0.0, 2.0)
+        if tick == 18:
+            w.leave(int(w.ids[3]))
+        if tick == 25:
+            w.space.remove(static.pop())
+        k = w.n
+        w.step(rng.normal(0, 0.3, k), rng.normal(0, 0.3, k), 0.05, 1)
+    assert sum(lean) > 25  # the lean read served most ticks (and the full one after each change)
