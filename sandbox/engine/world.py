@@ -63,6 +63,40 @@ class Contact(NamedTuple):
 
 
 
+class _ForceWriter:
+    """``pymunk.batch.set_space_bodies(space, BodyFields.FORCE, buf)``, the very C call with the very arguments,
+    its cffi struct made once: pymunk 7.4's function allocates one and sets its fields on every call (about
+    1 us of the 7 a write of 1,000 bodies costs). Falls back to the function itself if pymunk's internals
+    differ."""
+
+    __slots__ = ("space", "buf", "_call")
+
+    def __init__(self, space: pymunk.Space, buf: pb.Buffer):
+        self.space, self.buf = space, buf
+        try:
+            from pymunk._chipmunk import ffi, lib
+
+            data = ffi.new("pmBatchedData *")
+            data.fields = pb.BodyFields.FORCE.value
+            data.floatArray = buf._float_arr
+            data.intArray = buf._int_arr
+            self._call = (lib.cpSpaceEachBody, space._space,
+                          ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched"), data, buf._float_arr)
+        except (ImportError, AttributeError, TypeError):  # (another pymunk: its own function)
+            self._call = None
+
+    def __call__(self) -> None:
+        call = self._call
+        if call is None:
+            pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self.buf)
+            return
+        each, space, fn, data, arr = call
+        num = arr.num  # (as set_space_bodies: the records are read from the start, the count restored)
+        arr.num = 0
+        each(space, fn, data)
+        arr.num = num
+
+
 class FleetCounts(NamedTuple):
     """How many cars the world has seen: ``entered == left + active`` at every instant."""
 
@@ -168,6 +202,7 @@ class World:
         self._guess: np.ndarray | None = None
         self._row_ids: np.ndarray | None = None
         self._force_buf = pb.Buffer()
+        self._force_writer: _ForceWriter | None = None
         self._forces = np.zeros(0)
         self._impulse: dict[tuple[str, int, int], float] = {}
 
@@ -515,15 +550,22 @@ class World:
             rows, f = self._rows, self._forces.reshape(-1, 2)
             f[rows, 0] = self.mass_kg * ax
             f[rows, 1] = self.mass_kg * ay
-        space, buf = self.space, self._force_buf
+        space, write = self.space, self._writer()
         if substeps == 1:
-            pb.set_space_bodies(space, pb.BodyFields.FORCE, buf)
+            write()
             space.step(dt_s)
             return
         h = dt_s / substeps
         for _ in range(substeps):
-            pb.set_space_bodies(space, pb.BodyFields.FORCE, buf)
+            write()
             space.step(h)
+
+    def _writer(self) -> _ForceWriter:
+        """The force write of the current force buffer (made again when the row map makes a new buffer)."""
+        w = self._force_writer
+        if w is None or w.buf is not self._force_buf or w.space is not self.space:
+            w = self._force_writer = _ForceWriter(self.space, self._force_buf)
+        return w
 
     def _current_ids(self) -> np.ndarray:
         buf = pb.Buffer()

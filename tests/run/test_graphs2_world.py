@@ -50,3 +50,27 @@ def test_read_without_ids_equals_the_bodies(monkeypatch, road_m):
         k = w.n
         w.step(rng.normal(0, 0.3, k), rng.normal(0, 0.3, k), 0.05, 1)
     assert sum(lean) > 25  # the lean read served most ticks (and the full one after each change)
+
+
+def test_force_write_with_its_struct_made_once_equals_pymunks_function():
+    """World.step's force write (the C call of pymunk.batch.set_space_bodies with a struct made once) against
+    pymunk's own function: the same bodies after every step, through substeps and a fleet change."""
+    rng = np.random.default_rng(29)
+    n = 10
+    args = (3.0 * np.arange(n) % 12.0 + 1.5, 8.0 * (np.arange(n) // 4), np.zeros(n), np.full(n, 2.0))
+    kw = dict(car_length_m=3.0, car_width_m=1.5, mass_kg=900.0, road_width_m=14.0, y_min_m=-50.0, y_max_m=300.0)
+    fast, plain = World(*args, **kw), World(*args, **kw)
+    # (plain writes through pymunk's own function, whatever buffer its row map makes)
+    plain._writer = lambda: lambda: world_mod.pb.set_space_bodies(plain.space, world_mod.pb.BodyFields.FORCE,
+                                                                   plain._force_buf)
+    for tick in range(30):
+        if tick == 10:
+            for w in (fast, plain):
+                w.enter(12.0, 60.0, 0.0, 2.0)
+        k = fast.n
+        ax, ay = rng.normal(0, 0.5, k), rng.normal(0, 0.5, k)
+        fast.step(ax, ay, 0.05, 1 + tick % 2)
+        plain.step(ax, ay, 0.05, 1 + tick % 2)
+        assert fast._force_writer._call is not None
+        assert _by_body(fast).tobytes() == _by_body(plain).tobytes()
+    assert float(np.abs(_by_body(fast)[2]).max()) > 0.0  # the forces moved the cars
