@@ -63,34 +63,37 @@ class Contact(NamedTuple):
 
 
 
-class _ForceWriter:
-    """``pymunk.batch.set_space_bodies(space, BodyFields.FORCE, buf)``, the very C call with the very arguments,
-    its cffi struct made once: pymunk 7.4's function allocates one and sets its fields on every call (about
-    1 us of the 7 a write of 1,000 bodies costs). Falls back to the function itself if pymunk's internals
-    differ."""
+class _BatchCall:
+    """``pymunk.batch.set_space_bodies(space, fields, buf)`` (``put``) or ``get_space_bodies`` (else), the very C
+    call with the very arguments, its cffi struct made once: pymunk 7.4's functions allocate one and set its
+    fields on every call (about 1 us of the 7 a write of 1,000 bodies costs). Falls back to the functions
+    themselves if pymunk's internals differ."""
 
-    __slots__ = ("space", "buf", "_call")
+    __slots__ = ("space", "buf", "fields", "put", "_call")
 
-    def __init__(self, space: pymunk.Space, buf: pb.Buffer):
-        self.space, self.buf = space, buf
+    def __init__(self, space: pymunk.Space, buf: pb.Buffer, fields: pb.BodyFields, put: bool):
+        self.space, self.buf, self.fields, self.put = space, buf, fields, put
         try:
             from pymunk._chipmunk import ffi, lib
 
             data = ffi.new("pmBatchedData *")
-            data.fields = pb.BodyFields.FORCE.value
+            data.fields = fields.value
             data.floatArray = buf._float_arr
             data.intArray = buf._int_arr
-            self._call = (lib.cpSpaceEachBody, space._space,
-                          ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched"), data, buf._float_arr)
-        except (ImportError, AttributeError, TypeError):  # (another pymunk: its own function)
+            fn = "pmSpaceBodySetIteratorFuncBatched" if put else "pmSpaceBodyGetIteratorFuncBatched"
+            self._call = (lib.cpSpaceEachBody, space._space, ffi.addressof(lib, fn), data, buf._float_arr)
+        except (ImportError, AttributeError, TypeError):  # (another pymunk: its own functions)
             self._call = None
 
     def __call__(self) -> None:
         call = self._call
         if call is None:
-            pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self.buf)
+            (pb.set_space_bodies if self.put else pb.get_space_bodies)(self.space, self.fields, self.buf)
             return
         each, space, fn, data, arr = call
+        if not self.put:
+            each(space, fn, data)  # (appends to the buffer, as get_space_bodies)
+            return
         num = arr.num  # (as set_space_bodies: the records are read from the start, the count restored)
         arr.num = 0
         each(space, fn, data)
@@ -202,7 +205,10 @@ class World:
         self._guess: np.ndarray | None = None
         self._row_ids: np.ndarray | None = None
         self._force_buf = pb.Buffer()
-        self._force_writer: _ForceWriter | None = None
+        self._force_writer: _BatchCall | None = None
+        self._lean_read: _BatchCall | None = None
+        self.lean_reads = 0
+        """Reads that took positions and velocities only (:meth:`read`; for tests)."""
         self._forces = np.zeros(0)
         self._impulse: dict[tuple[str, int, int], float] = {}
 
@@ -461,9 +467,13 @@ class World:
             # class (the map is then dropped: _sync), and other code adds static shapes only (obstacles, ramp
             # walls), which can only make space.static_body appear in the output or leave it. So with the
             # same count the same bodies come in the same order: positions and velocities only, no BODY_ID.
-            pb.get_space_bodies(self.space, self._fields_pv, buf)
+            lean = self._lean_read
+            if lean is None or lean.space is not self.space:
+                lean = self._lean_read = _BatchCall(self.space, buf, self._fields_pv, False)
+            lean()
             vals = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
             if vals.shape[0] == self._row_ids.shape[0]:
+                self.lean_reads += 1
                 span = self._rows_span
                 v = (vals[span[0]:span[1]] if span is not None else vals[self._rows]).T.copy()
                 return WorldState(v[0], v[1], v[2], v[3])
@@ -560,11 +570,11 @@ class World:
             write()
             space.step(h)
 
-    def _writer(self) -> _ForceWriter:
+    def _writer(self) -> _BatchCall:
         """The force write of the current force buffer (made again when the row map makes a new buffer)."""
         w = self._force_writer
         if w is None or w.buf is not self._force_buf or w.space is not self.space:
-            w = self._force_writer = _ForceWriter(self.space, self._force_buf)
+            w = self._force_writer = _BatchCall(self.space, self._force_buf, pb.BodyFields.FORCE, True)
         return w
 
     def _current_ids(self) -> np.ndarray:

@@ -17,21 +17,17 @@ def _by_body(w: World) -> np.ndarray:
     return np.array([[b.position.x, b.position.y, b.velocity.x, b.velocity.y] for b in w.bodies]).T.reshape(4, -1)
 
 
-@pytest.mark.parametrize("road_m", [250.0, 4000.0])  # walls on a kinematic body; static (a long road, few cars)
-def test_read_without_ids_equals_the_bodies(monkeypatch, road_m):
-    lean = []
-    real = world_mod.pb.get_space_bodies
-
-    def spy(space, fields, buf):
-        lean.append(not (fields & world_mod.pb.BodyFields.BODY_ID))
-        return real(space, fields, buf)
-
-    monkeypatch.setattr(world_mod.pb, "get_space_bodies", spy)
+@pytest.mark.parametrize("road_m, fallback", [(250.0, False), (4000.0, False), (250.0, True)])
+def test_read_without_ids_equals_the_bodies(road_m, fallback):
+    """Walls on a kinematic body, or static (a long road, few cars); pymunk's own function (fallback)."""
     rng = np.random.default_rng(23)
     n = 12
     x, y = 3.0 * np.arange(n) % 12.0 + 1.5, 8.0 * (np.arange(n) // 4)
     w = World(x, y, rng.normal(0, 0.2, n), np.full(n, 2.0), car_length_m=3.0, car_width_m=1.5, mass_kg=1000.0,
               road_width_m=14.0, y_min_m=-50.0, y_max_m=road_m - 50.0)
+    if fallback:
+        w._lean_read = world_mod._BatchCall(w.space, w._buf, w._fields_pv, False)
+        w._lean_read._call = None
     static = []
     for tick in range(40):
         st = w.read()
@@ -49,7 +45,7 @@ def test_read_without_ids_equals_the_bodies(monkeypatch, road_m):
             w.space.remove(static.pop())
         k = w.n
         w.step(rng.normal(0, 0.3, k), rng.normal(0, 0.3, k), 0.05, 1)
-    assert sum(lean) > 25  # the lean read served most ticks (and the full one after each change)
+    assert w.lean_reads > 25  # the lean read served most ticks (and the full one after each change)
 
 
 def test_force_write_with_its_struct_made_once_equals_pymunks_function():
@@ -71,6 +67,6 @@ def test_force_write_with_its_struct_made_once_equals_pymunks_function():
         ax, ay = rng.normal(0, 0.5, k), rng.normal(0, 0.5, k)
         fast.step(ax, ay, 0.05, 1 + tick % 2)
         plain.step(ax, ay, 0.05, 1 + tick % 2)
-        assert fast._force_writer._call is not None
+        assert fast._force_writer._call is not None and fast._lean_read is None  # (no read: none made)
         assert _by_body(fast).tobytes() == _by_body(plain).tobytes()
     assert float(np.abs(_by_body(fast)[2]).max()) > 0.0  # the forces moved the cars
