@@ -88,10 +88,11 @@ class PairDelta:
     and :meth:`x_pairs` the X edges of the car pairs, or :meth:`step` says None (build again)."""
 
     __slots__ = ("key", "x0", "y0", "lim2", "in_y", "neg", "kind", "src", "tgt", "r", "ra", "rb", "r_near",
-                 "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age")
+                 "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age", "_lv")
 
     def __init__(self) -> None:
         self.key: tuple | None = None
+        self._lv: tuple | None = None
         self.builds = 0
         """Ticks whose decisions were computed in full and kept (for benchmarks)."""
         self.steps = 0
@@ -144,7 +145,7 @@ class PairDelta:
                     or bool(((tgt != self.tgt.take(g)) & on).any())):
                 self.kind, self.src, self.tgt = self.kind.copy(), self.src.copy(), self.tgt.copy()
                 self.kind[g], self.src[g], self.tgt[g] = kind, src, tgt
-                self.edges = None
+                self.edges = self._lv = None
         self.steps += 1
         self._age += 1
         return self.in_y, self.neg
@@ -156,11 +157,18 @@ class PairDelta:
         self.key = None
         return None
 
-    def x_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """The car pairs' X edges ``(src, tgt)`` in the general code's order (before its level filter):
-        the same arrays while no decision changed."""
+    def x_pairs(self, levels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The car pairs' X edges ``(src, tgt)`` in the general code's order after its level filter (A5: an edge
+        within a level or from the level above, ``levels[tgt] - levels[src]`` 0 or 1, the general code's test
+        on each pair's edge, worked out once per levels array): the same arrays while no decision changed."""
+        lv = self._lv
+        if lv is None or lv[0] is not levels:
+            gap = levels.take(self.tgt)
+            gap -= levels.take(self.src)
+            lv = self._lv = (levels, gap.view(np.uint64) <= 1)
+            self.edges = None
         if self.edges is None:
-            kind = self.kind
+            kind = self.kind * lv[1]
             order = np.concatenate(((kind == 1).nonzero()[0], (kind == 2).nonzero()[0]))
             self.edges = (self.src.take(order), self.tgt.take(order))
         return self.edges
@@ -195,7 +203,7 @@ class PairDelta:
         self.src, self.tgt = src, tgt
         self.r, self.ra, self.rb = r, a.take(r), b.take(r)
         self.g, self.ga, self.gb = g, a.take(g), b.take(g)
-        self.edges = None
+        self.edges = self._lv = None
         self.key = (a, b, layout, p)
         self.builds += 1
         self._age = 0

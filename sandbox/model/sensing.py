@@ -466,7 +466,7 @@ def sense(
         if delta is not None:
             delta.build(x, y, a, b, dx, dy, ady, d2, in_y, neg, layout, p, cache.verlet.skin(radius))
     else:
-        src, tgt = delta.x_pairs()
+        src, tgt = delta.x_pairs(levels)  # (the level filter applied)
         dist = None
     walls = []  # (side, gap to the wall, within the X range) of each walled side
     for side in ("left", "right"):
@@ -479,10 +479,13 @@ def sense(
         # The very car-pair edges (no decision flipped), levels and walls seen of the last tick: its X graph.
         x_graph = last_x[5]
     else:
-        lv_gap = levels.take(tgt)
-        lv_gap -= levels.take(src)
-        ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
-        every = bool(ok.all())  # (the usual case: no pair two levels apart within the X range)
+        if carried is None:
+            lv_gap = levels.take(tgt)
+            lv_gap -= levels.take(src)
+            ok = lv_gap.view(np.uint64) <= 1  # (lv_gap == 0) | (lv_gap == 1), in one pass
+            every = bool(ok.all())  # (the usual case: no pair two levels apart within the X range)
+        else:
+            every = True  # (PairDelta.x_pairs applied the same filter)
         xs, xt = (src, tgt) if every else (src.compress(ok), tgt.compress(ok))
         src_parts, tgt_parts = [xs], [xt]
         dist_parts = [] if equal else [np.sqrt(dist if every else dist[ok])]

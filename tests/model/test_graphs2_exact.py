@@ -134,7 +134,7 @@ def _sense_general(x, y, left_x, right_x, layout, p, a, b):
     sees = x - left_x <= p.x_range_m
     gx = _graph_general(np.concatenate((src[ok], layout.boundary_left(levels[sees]))),
                         np.concatenate((tgt[ok], np.flatnonzero(sees))), p.W, n, layout.size)
-    return gy, gx, levels, n_levels
+    return gy, gx, levels, n_levels, int((~ok).sum())
 
 
 def _assert_graph(g, want):
@@ -163,18 +163,20 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried):
     odd = (col == 4) & ((lv == 2) | (lv == 5))
     y[odd] -= 0.9  # 0.9 m behind its neighbours: near the level tolerance
     x[(col == 7) & (lv == 3)] += 1.2  # near a 150-degree cone's edge from the car ahead-left
+    y[(col == 5) & (lv == 4)] += 2.5  # ahead of its row, in its neighbours' Y cone: they drop a level (A5 prunes)
     n = x.size
     layout = NodeLayout(n)
     left, right = np.zeros(n), np.full(n, 4.0 * (per + 1))
     cache = SensingCache()
-    switches, last_fp, g_seen, kept, last_x = 0, None, 0, 0, None
+    switches, last_fp, g_seen, kept, last_x, pruned = 0, None, 0, 0, None, 0
     for tick in range(220):
         x = x + rng.normal(0, 0.004, n)
         y = y + 0.3 + rng.normal(0, 0.004, n)
         if tick % 70 == 69:  # a jump: the decisions are rebuilt
             x[int(rng.integers(0, n))] += 0.8
         got = sense(x, y, left, right, layout, p, cache)
-        gy, gx, levels, n_levels = _sense_general(x, y, left, right, layout, p, cache.verlet.a, cache.verlet.b)
+        gy, gx, levels, n_levels, cut = _sense_general(x, y, left, right, layout, p, cache.verlet.a, cache.verlet.b)
+        pruned += cut
         _assert_graph(got.y, gy)
         _assert_graph(got.x, gx)
         assert _identical(got.levels, levels) and got.n_levels == n_levels
@@ -183,6 +185,7 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried):
         last_fp, last_x = got.x.fp, got.x
         g_seen += cache.delta.key is not None and cache.delta.g.shape[0] > 0
     assert switches > 20
+    assert pruned > 100 or p.level_rule == "hops"  # (X edges across two levels within range: the filter cut them)
     if carried:  # carried most ticks, rebuilt after each jump; pairs near the other boundaries redone
         assert cache.delta.steps > 120 and cache.delta.builds >= 3 and g_seen > 100 and kept > 20
     else:
