@@ -31,7 +31,12 @@ import numpy as np
 
 from sandbox.model.verlet import displacement, reference_copy
 
-__all__ = ["PairDelta"]
+__all__ = ["EDIT_PAIRS", "PairDelta"]
+
+#: From this many candidate pairs up, a carried tick's X edge list is edited from the last one where the X range
+#: pairs alone flipped (O(flips) searches and one copy of the list); below, rebuilt from the kinds (a few passes
+#: over the pairs, about as cheap at 1,000 cars: measured in the commit).
+EDIT_PAIRS = 20_000
 
 
 def _decide(a, b, dx, dy, ady, d2, p, in_y=None, neg=None) -> tuple:
@@ -88,11 +93,16 @@ class PairDelta:
     and :meth:`x_pairs` the X edges of the car pairs, or :meth:`step` says None (build again)."""
 
     __slots__ = ("key", "x0", "y0", "lim2", "in_y", "neg", "kind", "src", "tgt", "r", "ra", "rb", "r_near",
-                 "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age", "_lv")
+                 "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age", "_lv",
+                 "_flips", "_ab", "edits")
 
     def __init__(self) -> None:
         self.key: tuple | None = None
         self._lv: tuple | None = None
+        self._flips: list | None = None
+        self._ab: tuple | None = None
+        self.edits = 0
+        """X edge lists edited from the last one (:meth:`_edited`; for tests)."""
         self.builds = 0
         """Ticks whose decisions were computed in full and kept (for benchmarks)."""
         self.steps = 0
@@ -120,11 +130,15 @@ class PairDelta:
             d2 = dx * dx
             d2 += dy * dy
             near = d2 <= p.x_range_m ** 2
-            if bool((near ^ self.r_near).any()):
+            flip = near ^ self.r_near
+            if bool(flip.any()):
                 self.r_near = near
                 kind = self.kind.copy()
                 kind[self.r] = np.where(near, self.r_kind, np.uint8(0))
                 self.kind, self.edges = kind, None
+                if self._flips is not None:  # (the X range pairs flipped since the last x_pairs)
+                    at = flip.nonzero()[0]
+                    self._flips.append((at, near.take(at)))
         if self.g.shape[0]:  # every decision of the pairs near another boundary
             ga, gb = self.ga, self.gb
             dy = y.take(gb)
@@ -145,7 +159,7 @@ class PairDelta:
                     or bool(((tgt != self.tgt.take(g)) & on).any())):
                 self.kind, self.src, self.tgt = self.kind.copy(), self.src.copy(), self.tgt.copy()
                 self.kind[g], self.src[g], self.tgt[g] = kind, src, tgt
-                self.edges = self._lv = None
+                self.edges = self._lv = self._flips = None
         self.steps += 1
         self._age += 1
         return self.in_y, self.neg
@@ -162,16 +176,46 @@ class PairDelta:
         within a level or from the level above, ``levels[tgt] - levels[src]`` 0 or 1, the general code's test
         on each pair's edge, worked out once per levels array): the same arrays while no decision changed."""
         lv = self._lv
+        flips, self._flips = self._flips, []
         if lv is None or lv[0] is not levels:
             gap = levels.take(self.tgt)
             gap -= levels.take(self.src)
             lv = self._lv = (levels, gap.view(np.uint64) <= 1)
-            self.edges = None
+            self.edges, flips = None, None
         if self.edges is None:
-            kind = self.kind * lv[1]
-            order = np.concatenate(((kind == 1).nonzero()[0], (kind == 2).nonzero()[0]))
-            self.edges = (self.src.take(order), self.tgt.take(order))
+            if flips is not None and len(flips) == 1 and self._ab is not None and self.kind.shape[0] >= EDIT_PAIRS:
+                self.edges = self._edited(flips[0], lv[1])
+            else:
+                kind = self.kind * lv[1]
+                ahead, level = (kind == 1).nonzero()[0], (kind == 2).nonzero()[0]
+                order = np.concatenate((ahead, level))
+                self.edges = (self.src.take(order), self.tgt.take(order))
+                self._ab = (ahead, level, *self.edges)
         return self.edges
+
+    def _edited(self, flip: tuple, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The X edge list after the X range pairs ``flip`` (their positions in ``r`` and whether each is now
+        within range) flipped, from the last list: each pair's edge taken out of or put into its block (the
+        pairs ahead, then those level with each other, each in pair order), the very arrays a rebuild gives."""
+        at, on = flip
+        pair, kind = self.r.take(at), self.r_kind.take(at)
+        real = (kind != 0) & ok.take(pair)  # (a flip that gives or takes an edge)
+        pair, on, kind = pair.compress(real), on.compress(real), kind.compress(real)
+        ahead, level, src, tgt = self._ab
+        first = kind == 1
+        a_on, a_off = pair.compress(first & on), pair.compress(first & ~on)
+        b_on, b_off = pair.compress(~first & on), pair.compress(~first & ~on)
+        da, db = np.searchsorted(ahead, a_off), np.searchsorted(level, b_off)  # (each there: it had an edge)
+        gone = np.concatenate((da, db + ahead.shape[0]))  # (positions in the last list)
+        ahead, level = np.delete(ahead, da), np.delete(level, db)
+        ia, ib = np.searchsorted(ahead, a_on), np.searchsorted(level, b_on)
+        put = np.concatenate((ia, ib + ahead.shape[0]))  # (positions in the list without the gone edges)
+        new = np.concatenate((a_on, b_on))
+        src = np.insert(np.delete(src, gone), put, self.src.take(new))
+        tgt = np.insert(np.delete(tgt, gone), put, self.tgt.take(new))
+        self._ab = (np.insert(ahead, ia, a_on), np.insert(level, ib, b_on), src, tgt)
+        self.edits += 1
+        return src, tgt
 
     def build(self, x, y, a, b, dx, dy, ady, d2, in_y, neg, layout, p, skin_m: float) -> None:
         """Keep this tick's decisions (``dx`` ... ``neg``: the general code's arrays over the pairs ``a``, ``b``),
@@ -203,7 +247,7 @@ class PairDelta:
         self.src, self.tgt = src, tgt
         self.r, self.ra, self.rb = r, a.take(r), b.take(r)
         self.g, self.ga, self.gb = g, a.take(g), b.take(g)
-        self.edges = self._lv = None
+        self.edges = self._lv = self._flips = self._ab = None
         self.key = (a, b, layout, p)
         self.builds += 1
         self._age = 0

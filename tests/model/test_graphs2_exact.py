@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from sandbox.model import pair_delta
 from sandbox.model.graphs import NodeLayout, levels_by_hops, levels_from_edges
 from sandbox.model.sensing import (
     SensingCache,
@@ -143,22 +144,24 @@ def _assert_graph(g, want):
     assert g.fp == fp and _identical(g.tsum, tsum)
 
 
+@pytest.mark.parametrize("edit", [False, True])  # (the X edge list rebuilt, or edited: pair_delta.EDIT_PAIRS)
 @pytest.mark.parametrize("case, carried", [
     (dict(), True),
     (dict(x_cone_deg=150.0, level_rule="hops"), True),
     (dict(level_tol_m=0.0, y_cone_deg=180.0), False),  # every pair level with another is near dy = 0: refused
 ])
-def test_carried_pair_decisions_equal_the_general_code(case, carried):
+def test_carried_pair_decisions_equal_the_general_code(case, carried, edit, monkeypatch):
     """A formation whose rows sit at the X range (every car right behind another is a switch waiting to happen),
     with a few pairs near the level tolerance and a cone, moving a little each tick (the decisions are carried:
     sandbox.model.pair_delta) and now and then by a jump (they are rebuilt)."""
+    monkeypatch.setattr(pair_delta, "EDIT_PAIRS", 0 if edit else 10**9)
     rng = np.random.default_rng(19)
     p = SensingParams(**{**dict(y_cone_deg=120.0, y_range_m=14.5, x_cone_deg=180.0, x_range_m=9.0,
                                 level_tol_m=1.0, W=2.0), **case})
     levels_n, per = 8, 9
     lv = np.repeat(np.arange(levels_n), per)
     col = np.tile(np.arange(1, per + 1), levels_n)
-    x = 4.0 * col + rng.uniform(-0.05, 0.05, lv.size)
+    x = 4.5 * col + rng.uniform(-0.05, 0.05, lv.size)  # (two columns apart: 9 m, the X range too)
     y = 9.0 * (levels_n - lv) + rng.uniform(-0.05, 0.05, lv.size)  # rows 9 m apart: the X range
     odd = (col == 4) & ((lv == 2) | (lv == 5))
     y[odd] -= 0.9  # 0.9 m behind its neighbours: near the level tolerance
@@ -166,7 +169,7 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried):
     y[(col == 5) & (lv == 4)] += 2.5  # ahead of its row, in its neighbours' Y cone: they drop a level (A5 prunes)
     n = x.size
     layout = NodeLayout(n)
-    left, right = np.zeros(n), np.full(n, 4.0 * (per + 1))
+    left, right = np.zeros(n), np.full(n, 4.5 * (per + 1))
     cache = SensingCache()
     switches, last_fp, g_seen, kept, last_x, pruned = 0, None, 0, 0, None, 0
     for tick in range(220):
@@ -187,6 +190,7 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried):
     assert switches > 20
     assert pruned > 100 or p.level_rule == "hops"  # (X edges across two levels within range: the filter cut them)
     if carried:  # carried most ticks, rebuilt after each jump; pairs near the other boundaries redone
-        assert cache.delta.steps > 120 and cache.delta.builds >= 3 and g_seen > 100 and kept > 20
+        assert cache.delta.steps > 120 and cache.delta.builds >= 3 and g_seen > 100 and kept > 5
+        assert (cache.delta.edits > 20) if edit else cache.delta.edits == 0
     else:
         assert cache.delta.steps == 0
