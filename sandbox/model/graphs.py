@@ -21,6 +21,7 @@ __all__ = [
     "Graph",
     "NodeLayout",
     "edge_fingerprint",
+    "edited_graph",
     "empty_graph",
     "in_weight",
     "laplacian_apply",
@@ -249,6 +250,34 @@ def make_graph(src: np.ndarray, tgt: np.ndarray, w: np.ndarray, n_nodes: int | N
         order = np.argsort(tgt * n_nodes + src)
         src, tgt, w = src[order], tgt[order], w[order]
     return Graph(src, tgt, w, fp, tsum, equal_split)
+
+
+def edited_graph(g: Graph, in_degree: np.ndarray, src: np.ndarray, tgt: np.ndarray, added: tuple, removed: tuple,
+                 total_w: float) -> tuple[Graph, np.ndarray]:
+    """``make_graph(src, tgt, split_weights(tgt, total_w, n), size, canonical=False, equal_split=True)`` (``n``
+    the cars, ``size`` the nodes of ``g``) and the in-degrees of ``tgt``, for the edges ``src -> tgt`` of the
+    equal-split graph ``g`` (``in_degree``: its in-degree per car) with the edges ``added`` put in and
+    ``removed`` taken out, each ``(src, tgt)``: the very arrays, from ``g``'s. The fingerprint's sum and xor are
+    updated modulo 2^64 (as ``h.sum(dtype=uint64)`` wraps); the per-target hash sums are exact integers in
+    float64 (up to 8,192 in-edges a target, :func:`target_hash_sums`), so adding the new edges' and taking
+    away the gone ones' gives the new edges' sums; each target's weight is W / its in-degree."""
+    size = g.tsum.shape[0] if g.tsum is not None else 0
+    if src.shape[0] == 0 or g.tsum is None or g.tsum.dtype != np.float64:  # (an empty graph's sums are integers)
+        n = in_degree.shape[0]
+        return (make_graph(src, tgt, split_weights(tgt, total_w, n), size or None, canonical=False,
+                           equal_split=True), np.bincount(tgt, minlength=n))
+    (a_src, a_tgt), (r_src, r_tgt) = added, removed
+    a_h, r_h = _edge_hashes(a_src, a_tgt, size), _edge_hashes(r_src, r_tgt, size)
+    count, total, xor = g.fp
+    total = (total - int(r_h.sum(dtype=np.uint64)) + int(a_h.sum(dtype=np.uint64))) % (1 << 64)
+    xor ^= int(np.bitwise_xor.reduce(r_h)) ^ int(np.bitwise_xor.reduce(a_h))
+    tsum = g.tsum.copy()
+    np.subtract.at(tsum, r_tgt, np.right_shift(r_h, np.uint64(24)).astype(np.float64))
+    np.add.at(tsum, a_tgt, np.right_shift(a_h, np.uint64(24)).astype(np.float64))
+    deg = in_degree.copy()
+    np.subtract.at(deg, r_tgt, 1)
+    np.add.at(deg, a_tgt, 1)
+    return Graph(src, tgt, total_w / deg.take(tgt), (int(src.shape[0]), total, xor), tsum, True), deg
 
 
 def laplacian_apply(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:

@@ -94,7 +94,7 @@ class PairDelta:
 
     __slots__ = ("key", "x0", "y0", "lim2", "in_y", "neg", "kind", "src", "tgt", "r", "ra", "rb", "r_near",
                  "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age", "_lv",
-                 "_flips", "_ab", "edits")
+                 "_flips", "_ab", "edits", "change")
 
     def __init__(self) -> None:
         self.key: tuple | None = None
@@ -103,6 +103,9 @@ class PairDelta:
         self._ab: tuple | None = None
         self.edits = 0
         """X edge lists edited from the last one (:meth:`_edited`; for tests)."""
+        self.change: tuple | None = None
+        """After :meth:`x_pairs`: ``(last src, (src, tgt) put in, (src, tgt) taken out)`` when it edited the list,
+        else None."""
         self.builds = 0
         """Ticks whose decisions were computed in full and kept (for benchmarks)."""
         self.steps = 0
@@ -177,6 +180,7 @@ class PairDelta:
         on each pair's edge, worked out once per levels array): the same arrays while no decision changed."""
         lv = self._lv
         flips, self._flips = self._flips, []
+        self.change = None
         if lv is None or lv[0] is not levels:
             gap = levels.take(self.tgt)
             gap -= levels.take(self.src)
@@ -211,8 +215,10 @@ class PairDelta:
         ia, ib = np.searchsorted(ahead, a_on), np.searchsorted(level, b_on)
         put = np.concatenate((ia, ib + ahead.shape[0]))  # (positions in the list without the gone edges)
         new = np.concatenate((a_on, b_on))
-        src = np.insert(np.delete(src, gone), put, self.src.take(new))
-        tgt = np.insert(np.delete(tgt, gone), put, self.tgt.take(new))
+        old = np.concatenate((a_off, b_off))
+        self.change = (src, (self.src.take(new), self.tgt.take(new)), (self.src.take(old), self.tgt.take(old)))
+        src = np.insert(np.delete(src, gone), put, self.change[1][0])
+        tgt = np.insert(np.delete(tgt, gone), put, self.change[1][1])
         self._ab = (np.insert(ahead, ia, a_on), np.insert(level, ib, b_on), src, tgt)
         self.edits += 1
         return src, tgt

@@ -31,7 +31,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sandbox.model.graphs import Graph, NodeLayout, levels_by_hops, levels_from_edges, make_graph, split_weights
+from sandbox.model.graphs import (
+    Graph,
+    NodeLayout,
+    edited_graph,
+    levels_by_hops,
+    levels_from_edges,
+    make_graph,
+    split_weights,
+)
 from sandbox.model.pair_delta import PairDelta
 from sandbox.model.verlet import FleetChange, VerletPairs, candidate_pairs, displacement, reference_copy
 
@@ -474,10 +482,21 @@ def sense(
             gap = x - left_x if side == "left" else right_x - x
             walls.append((side, gap, gap <= p.x_range_m))
     last_x = cache._xg if carried is not None else None
-    if (last_x is not None and last_x[0] is src and last_x[1] is tgt and last_x[2] is levels and last_x[3] == layout
-            and all(_same(w[2], seen) for w, seen in zip(walls, last_x[4]))):
+    if last_x is not None and not (last_x[2] is levels and last_x[3] == layout
+                                   and all(_same(w[2], seen) for w, seen in zip(walls, last_x[4]))):
+        last_x = None  # (other levels, layout or walls seen: the X graph in full)
+    change = delta.change if last_x is not None else None
+    if last_x is not None and last_x[0] is src and last_x[1] is tgt:
         # The very car-pair edges (no decision flipped), levels and walls seen of the last tick: its X graph.
         x_graph = last_x[5]
+    elif change is not None and last_x[0] is change[0]:
+        # The edge list edited from the last tick's (PairDelta._edited): that graph's fingerprint, hash sums and
+        # in-degrees edited by the edges put in and taken out (graphs.edited_graph: the very arrays).
+        tail_src, tail_tgt = last_x[7]
+        x_src, x_tgt = np.concatenate((src, *tail_src)), np.concatenate((tgt, *tail_tgt))
+        deg = last_x[6] if last_x[6] is not None else np.bincount(last_x[5].tgt, minlength=n)
+        x_graph, deg = edited_graph(last_x[5], deg, x_src, x_tgt, change[1], change[2], p.W)
+        cache._xg = (src, tgt, levels, layout, last_x[4], x_graph, deg, last_x[7])
     else:
         if carried is None:
             lv_gap = levels.take(tgt)
@@ -500,8 +519,9 @@ def sense(
         x_dist = np.concatenate(dist_parts) if dist_parts else None
         x_graph = make_graph(x_src, x_tgt, split_weights(x_tgt, p.W, n, x_dist, p.split), layout.size,
                              canonical=False, equal_split=equal)
-        if carried is not None:
-            cache._xg = (src, tgt, levels, layout, [w[2] for w in walls], x_graph)
+        if carried is not None:  # (and what an edit of the next tick needs: the wall edges; the in-degrees then)
+            cache._xg = (src, tgt, levels, layout, [w[2] for w in walls], x_graph, None,
+                         (src_parts[1:], tgt_parts[1:]))
     sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph

@@ -12,8 +12,16 @@ import math
 import numpy as np
 import pytest
 
+import sandbox.model.sensing as sensing_mod
 from sandbox.model import pair_delta
-from sandbox.model.graphs import NodeLayout, levels_by_hops, levels_from_edges
+from sandbox.model.graphs import (
+    NodeLayout,
+    edited_graph,
+    levels_by_hops,
+    levels_from_edges,
+    make_graph,
+    split_weights,
+)
 from sandbox.model.sensing import (
     SensingCache,
     SensingParams,
@@ -155,6 +163,9 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried, edit, monk
     with a few pairs near the level tolerance and a cone, moving a little each tick (the decisions are carried:
     sandbox.model.pair_delta) and now and then by a jump (they are rebuilt)."""
     monkeypatch.setattr(pair_delta, "EDIT_PAIRS", 0 if edit else 10**9)
+    edited = []
+    real_edit = sensing_mod.edited_graph
+    monkeypatch.setattr(sensing_mod, "edited_graph", lambda *a: edited.append(1) or real_edit(*a))
     rng = np.random.default_rng(19)
     p = SensingParams(**{**dict(y_cone_deg=120.0, y_range_m=14.5, x_cone_deg=180.0, x_range_m=9.0,
                                 level_tol_m=1.0, W=2.0), **case})
@@ -191,6 +202,34 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried, edit, monk
     assert pruned > 100 or p.level_rule == "hops"  # (X edges across two levels within range: the filter cut them)
     if carried:  # carried most ticks, rebuilt after each jump; pairs near the other boundaries redone
         assert cache.delta.steps > 120 and cache.delta.builds >= 3 and g_seen > 100 and kept > 5
-        assert (cache.delta.edits > 20) if edit else cache.delta.edits == 0
+        assert (cache.delta.edits > 20 and len(edited) > 20) if edit else cache.delta.edits == len(edited) == 0
     else:
         assert cache.delta.steps == 0
+
+
+def test_edited_graph_equals_a_full_build():
+    """graphs.edited_graph against make_graph of the edited edge list: every array and the fingerprint."""
+    rng = np.random.default_rng(31)
+    edits = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 40))
+        size = 3 * n + 1
+        m = int(rng.integers(0, 4 * n))
+        keys = np.unique(rng.integers(0, size, m) * n + rng.integers(0, n, m))  # (a set of edges)
+        rng.shuffle(keys)
+        src, tgt = keys // n, keys % n
+        g = make_graph(src, tgt, split_weights(tgt, 2.0, n), size, canonical=False, equal_split=True)
+        gone = rng.random(src.size) < 0.2
+        k = int(rng.integers(0, 6))
+        new = np.setdiff1d(np.unique(rng.integers(0, size, k) * n + rng.integers(0, n, k)), keys)
+        ns, nt = new // n, new % n
+        keep_s, keep_t = src[~gone], tgt[~gone]
+        at = np.sort(rng.integers(0, keep_s.size + 1, ns.size))  # (the new edges anywhere in the list)
+        s2, t2 = np.insert(keep_s, at, ns), np.insert(keep_t, at, nt)
+        got, deg = edited_graph(g, np.bincount(tgt, minlength=n), s2, t2, (ns, nt), (src[gone], tgt[gone]), 2.0)
+        want = make_graph(s2, t2, split_weights(t2, 2.0, n), size, canonical=False, equal_split=True)
+        assert got.fp == want.fp and _identical(got.tsum, want.tsum) and _identical(got.w, want.w)
+        assert _identical(got.src, want.src) and _identical(got.tgt, want.tgt) and got.equal_split
+        assert _identical(deg, np.bincount(t2, minlength=n))
+        edits += bool(gone.any() or ns.size)
+    assert edits > 200
