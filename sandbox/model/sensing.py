@@ -526,7 +526,8 @@ def sense(
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph
     if reusable:
-        cache.remember(sensed, x, y, left_x, right_x, lambda: _pair_margins(a, b, *_deltas(x, y, a, b, dx, dy, d2), n, p),
+        cache.remember(sensed, x, y, left_x, right_x,
+                       lambda: _pair_margins(a, b, *_deltas(x, y, a, b, dx, dy, d2), n, p),
                        lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))
     return sensed
 
