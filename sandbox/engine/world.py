@@ -63,6 +63,43 @@ class Contact(NamedTuple):
 
 
 
+class _BatchCall:
+    """``pymunk.batch.set_space_bodies(space, fields, buf)`` (``put``) or ``get_space_bodies`` (else), the very C
+    call with the very arguments, its cffi struct made once: pymunk 7.4's functions allocate one and set its
+    fields on every call (about 1 us of the 7 a write of 1,000 bodies costs). Falls back to the functions
+    themselves if pymunk's internals differ."""
+
+    __slots__ = ("space", "buf", "fields", "put", "_call")
+
+    def __init__(self, space: pymunk.Space, buf: pb.Buffer, fields: pb.BodyFields, put: bool):
+        self.space, self.buf, self.fields, self.put = space, buf, fields, put
+        try:
+            from pymunk._chipmunk import ffi, lib
+
+            data = ffi.new("pmBatchedData *")
+            data.fields = fields.value
+            data.floatArray = buf._float_arr
+            data.intArray = buf._int_arr
+            fn = "pmSpaceBodySetIteratorFuncBatched" if put else "pmSpaceBodyGetIteratorFuncBatched"
+            self._call = (lib.cpSpaceEachBody, space._space, ffi.addressof(lib, fn), data, buf._float_arr)
+        except (ImportError, AttributeError, TypeError):  # (another pymunk: its own functions)
+            self._call = None
+
+    def __call__(self) -> None:
+        call = self._call
+        if call is None:
+            (pb.set_space_bodies if self.put else pb.get_space_bodies)(self.space, self.fields, self.buf)
+            return
+        each, space, fn, data, arr = call
+        if not self.put:
+            each(space, fn, data)  # (appends to the buffer, as get_space_bodies)
+            return
+        num = arr.num  # (as set_space_bodies: the records are read from the start, the count restored)
+        arr.num = 0
+        each(space, fn, data)
+        arr.num = num
+
+
 class FleetCounts(NamedTuple):
     """How many cars the world has seen: ``entered == left + active`` at every instant."""
 
@@ -160,6 +197,7 @@ class World:
             space.on_collision(CAR, other, begin=self._on_begin, post_solve=self._on_post_solve)
         self._buf = pb.Buffer()
         self._fields = pb.BodyFields.BODY_ID | pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+        self._fields_pv = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY  # (read: the bodies known, :meth:`read`)
         self._ids = self._slot_bid.copy()
         self._rows: np.ndarray | None = None
         self._rows_span: tuple[int, int] | None = None  # (lo, hi) when the cars are batch rows lo..hi-1 in order
@@ -167,6 +205,10 @@ class World:
         self._guess: np.ndarray | None = None
         self._row_ids: np.ndarray | None = None
         self._force_buf = pb.Buffer()
+        self._force_writer: _BatchCall | None = None
+        self._lean_read: _BatchCall | None = None
+        self.lean_reads = 0
+        """Reads that took positions and velocities only (:meth:`read`; for tests)."""
         self._forces = np.zeros(0)
         self._impulse: dict[tuple[str, int, int], float] = {}
 
@@ -420,6 +462,22 @@ class World:
         self._sync()
         buf = self._buf
         buf.clear()
+        if self._rows is not None:
+            # Since the row map the bodies changed only if their count did: cars enter and leave through this
+            # class (the map is then dropped: _sync), and other code adds static shapes only (obstacles, ramp
+            # walls), which can only make space.static_body appear in the output or leave it. So with the
+            # same count the same bodies come in the same order: positions and velocities only, no BODY_ID.
+            lean = self._lean_read
+            if lean is None or lean.space is not self.space:
+                lean = self._lean_read = _BatchCall(self.space, buf, self._fields_pv, False)
+            lean()
+            vals = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
+            if vals.shape[0] == self._row_ids.shape[0]:
+                self.lean_reads += 1
+                span = self._rows_span
+                v = (vals[span[0]:span[1]] if span is not None else vals[self._rows]).T.copy()
+                return WorldState(v[0], v[1], v[2], v[3])
+            buf.clear()
         pb.get_space_bodies(self.space, self._fields, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         vals = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 4)
@@ -502,15 +560,22 @@ class World:
             rows, f = self._rows, self._forces.reshape(-1, 2)
             f[rows, 0] = self.mass_kg * ax
             f[rows, 1] = self.mass_kg * ay
-        space, buf = self.space, self._force_buf
+        space, write = self.space, self._writer()
         if substeps == 1:
-            pb.set_space_bodies(space, pb.BodyFields.FORCE, buf)
+            write()
             space.step(dt_s)
             return
         h = dt_s / substeps
         for _ in range(substeps):
-            pb.set_space_bodies(space, pb.BodyFields.FORCE, buf)
+            write()
             space.step(h)
+
+    def _writer(self) -> _BatchCall:
+        """The force write of the current force buffer (made again when the row map makes a new buffer)."""
+        w = self._force_writer
+        if w is None or w.buf is not self._force_buf or w.space is not self.space:
+            w = self._force_writer = _BatchCall(self.space, self._force_buf, pb.BodyFields.FORCE, True)
+        return w
 
     def _current_ids(self) -> np.ndarray:
         buf = pb.Buffer()
