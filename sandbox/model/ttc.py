@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["PairTTC", "box_ttc", "drac", "pair_ttc", "per_car_max", "per_car_min"]
+__all__ = ["PairTTC", "box_ttc", "drac", "pair_ttc", "per_car_max", "per_car_min", "within_horizon"]
 
 
 class PairTTC(NamedTuple):
@@ -93,6 +93,63 @@ def pair_ttc(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, width
     sy = length_m if np.ndim(length_m) == 0 else 0.5 * (length_m[a] + length_m[b])
     t = box_ttc(x[b] - x[a], y[b] - y[a], dvx, dvy, sx, sy)
     return PairTTC(t, drac(t, dvx, dvy))
+
+
+def within_horizon(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, width_m, length_m,
+                   a: np.ndarray, b: np.ndarray, horizon_s: float, dx: np.ndarray | None = None,
+                   dy: np.ndarray | None = None) -> np.ndarray:
+    """The indices (ascending) into the pairs ``(a, b)`` of those whose :func:`pair_ttc` TTC may be at most
+    ``horizon_s``: every pair left out has a TTC above ``horizon_s`` or infinite, so after the horizon cut its
+    TTC is inf and its DRAC 0, as if it were not there. ``dx``/``dy``: ``x[b] - x[a]`` and ``y[b] - y[a]``
+    when the caller has them. ``horizon_s``: a positive normal float (``horizon_s * (1 + 2**-30)`` finite).
+
+    Proof, per axis: ``d``, ``u``, ``s`` the very values :func:`pair_ttc` hands ``_axis``, ``D = fl(|d| - s)``,
+    ``K = fl(H (1 + 2^-30))``, ``M = fl(K |u|)``; a pair stays when ``D <= M`` on both axes. ``_axis``'s
+    ``e = -d sign(u)`` is exactly ``|d|`` or ``-|d|`` (a product by 1, -1 or a signed 0).
+
+    * ``|u| = 0``: ``M = 0``, and ``D > 0`` means ``|d| > s`` (a rounded difference has the exact sign), where
+      ``_axis`` gives the empty interval ``[inf, -inf]``: the boxes never overlap on this axis, TTC inf.
+    * ``|u| > 0``: ``D > M`` implies ``D > K |u| (1 - 2^-53)`` in the reals: where ``K |u|`` is normal,
+      ``M >= K |u| (1 - 2^-53)``; where it is subnormal, ``M >= K |u| - 2^-1075`` and the float ``D > M`` is
+      at least ``M + 2^-1074`` (no two floats are closer), so ``D > K |u|``; where ``M`` overflows, ``D > M``
+      is false. Hence ``D / |u| > K (1 - 2^-53) >= H (1 + 2^-30) (1 - 2^-53)^2 > H (1 + 2^-31)``, and the
+      rounded quotient ``q = fl(D / |u|) >= fl(H (1 + 2^-31)) > H`` (rounding is monotonic and ``H 2^-31`` is
+      thousands of ulps of ``H``).
+      - Closing on this axis (``e = |d|``): ``_axis``'s ``e - s`` rounds to ``D``, its entry time is ``q > H``,
+        so TTC = ``max(lo_x, lo_y, 0)`` is above ``H`` or inf.
+      - Opening (``e = -|d|``): ``_axis``'s exit time is ``fl(fl(s - |d|) / |u|) = -q < 0`` (rounding to
+        nearest is symmetric), so the exit ``min(hi_x, hi_y) < 0 <=`` the entry: TTC inf.
+    * A NaN anywhere in a pair's figures fails ``D <= M`` and the pair is left out, as it should: :func:`box_ttc`
+      gives it inf (``np.maximum`` carries the NaN into the entry time, and ``NaN <= leave`` is false).
+
+    The x axis is tested first and the y axis only on the pairs it keeps (cars abreast are ruled out by x
+    alone): about nine passes over the pairs instead of :func:`pair_ttc`'s thirty-odd and the horizon cut's."""
+    if dx is None:
+        dx = x.take(b) - x.take(a)
+    k = float(horizon_s) * (1.0 + 2.0 ** -30)
+    sx = width_m if np.ndim(width_m) == 0 else 0.5 * (width_m[a] + width_m[b])  # (pair_ttc's sizes, the same values)
+    keep = np.flatnonzero(_reach(dx, vx.take(b) - vx.take(a), sx, k))
+    if keep.size == 0:
+        return keep
+    every = keep.size == a.shape[0]
+    if not every:
+        a, b = a.take(keep), b.take(keep)
+        dy = None if dy is None else dy.take(keep)
+    if dy is None:
+        dy = y.take(b) - y.take(a)
+    sy = length_m if np.ndim(length_m) == 0 else 0.5 * (length_m[a] + length_m[b])
+    on_y = np.flatnonzero(_reach(dy, vy.take(b) - vy.take(a), sy, k))
+    return on_y if every else keep.take(on_y)
+
+
+def _reach(d: np.ndarray, u: np.ndarray, s, k: float) -> np.ndarray:
+    """``fl(|d| - s) <= fl(k |u|)`` per pair (:func:`within_horizon`'s test on one axis)."""
+    u = np.asarray(u, dtype=np.float64)  # (pair_ttc's dvx / dvy, as box_ttc converts them: a new array)
+    np.abs(u, out=u)
+    u *= k
+    gap = np.abs(np.asarray(d, dtype=np.float64))
+    gap -= np.asarray(s, dtype=np.float64)
+    return gap <= u
 
 
 def per_car_min(n: int, a: np.ndarray, b: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -37,13 +37,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from sandbox.model.extremes import extremes
-from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min
+from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min, within_horizon
 from sandbox.model.verlet import VerletPairs
 from sandbox.run.guards import common_size
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
 
-__all__ = ["NearMissMonitor", "largest_deviation_bound"]
+__all__ = ["NearMissMonitor", "largest_deviation_bound", "top_two_deviations"]
 
 #: Conflicts further ahead in time than this are not conflicts: their TTC counts as infinite [s]
 #: (SUMO's SSM device records a conflict only below its TTC threshold, 3 s by default).
@@ -65,6 +65,27 @@ def largest_deviation_bound(vx: np.ndarray, vy: np.ndarray, mx: float, my: float
     ex = max(float(x1 - mx), float(mx - x0))
     ey = max(float(y1 - my), float(my - y0))
     return math.sqrt(ex * ex + ey * ey)
+
+
+def top_two_deviations(vx: np.ndarray, vy: np.ndarray, mx: float, my: float) -> float:
+    """The sum of the two largest ``sqrt((vx - mx)**2 + (vy - my)**2)`` (0 for fewer than two cars), the very value
+    of ``float(np.partition(dev, n - 2)[n - 2:].sum())``: the squares in place (``ex * ex + ey * ey``, the same
+    roundings), the two largest of them by two ``argmax`` (the square root is monotonic, so the roots of the two
+    largest squares are the two largest roots, ties included), and a two-term sum is one rounded addition
+    whichever the order (numpy's starts from +0, which changes no non-negative term)."""
+    n = vx.shape[0]
+    if n < 2:
+        return 0.0
+    ex = vx - mx
+    ey = vy - my
+    ex *= ex
+    ey *= ey
+    ex += ey
+    k = int(ex.argmax())
+    first = float(ex[k])
+    ex[k] = -np.inf
+    second = float(ex[int(ex.argmax())])
+    return math.sqrt(first) + math.sqrt(second)
 
 
 class _Worst(NamedTuple):
@@ -137,10 +158,7 @@ class NearMissMonitor:
             bound = min(self.radius_m, self.diagonal_m + 2.0 * largest_deviation_bound(vx, vy, mx, my) * self.horizon_s)
             if bound <= v.radius and v.valid(x, y, v.radius):
                 return v.a, v.b, bound
-        ex, ey = vx - mx, vy - my
-        dev2 = ex * ex + ey * ey
-        dev = np.sqrt(dev2)
-        top2 = float(np.partition(dev, n - 2)[n - 2:].sum()) if n >= 2 else 0.0
+        top2 = top_two_deviations(vx, vy, mx, my)
         need = min(self.radius_m, self.diagonal_m + top2 * self.horizon_s)
         if v.a is None or need > v.radius or not v.valid(x, y, v.radius):
             v.query(x, y, min(self.radius_m, 1.25 * need + 1.0))
@@ -168,17 +186,27 @@ class NearMissMonitor:
         st = view.state
         x, y, vx, vy = st.x, st.y, st.vx, st.vy
         n = x.shape[0]
+        dx = None
         if n >= 2:
             a, b, need = self._candidates(x, y, vx, vy)
             if a.size:
                 dx, dy = x[b] - x[a], y[b] - y[a]
                 near = np.flatnonzero(dx * dx + dy * dy <= need * need)
-                a, b = a[near], b[near]
+                if near.size:
+                    dx = dx.take(near)  # (within_horizon's x test; its y test recomputes dy for the pairs it keeps)
+                a, b = a.take(near), b.take(near)
         else:
             a = b = np.zeros(0, dtype=np.int64)
         rows = None
         if self.ring_length_m is not None and n >= 2:
             x, y, vx, vy, a, b, rows = self._seam(x, y, vx, vy, a, b, need)
+            dx = None
+        if a.size:
+            # Only the pairs that may touch within the horizon: the rest would come out inf / 0 after the cut
+            # below, which no extreme, no per-car series and no scalar takes (sandbox.model.ttc.within_horizon).
+            keep = within_horizon(x, y, vx, vy, self.width_m, self.length_m, a, b, self.horizon_s, dx)
+            if keep.size < a.size:
+                a, b = a[keep], b[keep]
         # No pair near enough (cars in lockstep, a platoon): the empty result without the ~20 array operations.
         res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b) if a.size else _NO_PAIRS
         if rows is not None:  # back from the ghost copies to the cars
