@@ -28,7 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["PairTTC", "box_ttc", "drac", "pair_ttc", "per_car_max", "per_car_min", "within_horizon"]
+__all__ = ["PairTTC", "box_ttc", "drac", "pair_ttc", "horizon_reach", "pair_sizes",
+           "per_car_max", "per_car_min", "within_horizon"]
 
 
 class PairTTC(NamedTuple):
@@ -89,23 +90,22 @@ def pair_ttc(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, width
     [m/s] and sizes ``width_m`` (across, x) / ``length_m`` (along, y) [m], one for all cars or one per car."""
     dvx = vx[b] - vx[a]
     dvy = vy[b] - vy[a]
-    sx = width_m if np.ndim(width_m) == 0 else 0.5 * (width_m[a] + width_m[b])
-    sy = length_m if np.ndim(length_m) == 0 else 0.5 * (length_m[a] + length_m[b])
+    sx = pair_sizes(width_m, a, b)
+    sy = pair_sizes(length_m, a, b)
     t = box_ttc(x[b] - x[a], y[b] - y[a], dvx, dvy, sx, sy)
     return PairTTC(t, drac(t, dvx, dvy))
 
 
-def within_horizon(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, width_m, length_m,
-                   a: np.ndarray, b: np.ndarray, horizon_s: float, dx: np.ndarray | None = None,
-                   dy: np.ndarray | None = None) -> np.ndarray:
-    """The indices (ascending) into the pairs ``(a, b)`` of those whose :func:`pair_ttc` TTC may be at most
-    ``horizon_s``: every pair left out has a TTC above ``horizon_s`` or infinite, so after the horizon cut its
-    TTC is inf and its DRAC 0, as if it were not there. ``dx``/``dy``: ``x[b] - x[a]`` and ``y[b] - y[a]``
-    when the caller has them. ``horizon_s``: a positive normal float (``horizon_s * (1 + 2**-30)`` finite).
+def horizon_reach(d: np.ndarray, u: np.ndarray, s, horizon_s: float) -> np.ndarray:
+    """Per pair, on one axis: False only where :func:`pair_ttc` gives a TTC above ``horizon_s`` or infinite, so
+    that after the horizon cut its TTC is inf and its DRAC 0, as if the pair were not there. ``d``, ``u``:
+    the pairs' centre offsets and relative velocities on the axis (``x[b] - x[a]``, ``vx[b] - vx[a]``, as
+    :func:`pair_ttc` computes them; ``u`` is overwritten), ``s`` their sums of half-sizes on it (pair_ttc's
+    ``sx`` / ``sy``). ``horizon_s``: a positive normal float (``horizon_s * (1 + 2**-30)`` finite).
 
-    Proof, per axis: ``d``, ``u``, ``s`` the very values :func:`pair_ttc` hands ``_axis``, ``D = fl(|d| - s)``,
-    ``K = fl(H (1 + 2^-30))``, ``M = fl(K |u|)``; a pair stays when ``D <= M`` on both axes. ``_axis``'s
-    ``e = -d sign(u)`` is exactly ``|d|`` or ``-|d|`` (a product by 1, -1 or a signed 0).
+    The test is ``D <= M`` with ``D = fl(|d| - s)``, ``K = fl(H (1 + 2^-30))``, ``M = fl(K |u|)``. Proof that
+    ``D > M`` (or a NaN) means a TTC above ``H``: ``_axis``'s ``e = -d sign(u)`` is exactly ``|d|`` or ``-|d|``
+    (a product by 1, -1 or a signed 0).
 
     * ``|u| = 0``: ``M = 0``, and ``D > 0`` means ``|d| > s`` (a rounded difference has the exact sign), where
       ``_axis`` gives the empty interval ``[inf, -inf]``: the boxes never overlap on this axis, TTC inf.
@@ -119,37 +119,41 @@ def within_horizon(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray,
         so TTC = ``max(lo_x, lo_y, 0)`` is above ``H`` or inf.
       - Opening (``e = -|d|``): ``_axis``'s exit time is ``fl(fl(s - |d|) / |u|) = -q < 0`` (rounding to
         nearest is symmetric), so the exit ``min(hi_x, hi_y) < 0 <=`` the entry: TTC inf.
-    * A NaN anywhere in a pair's figures fails ``D <= M`` and the pair is left out, as it should: :func:`box_ttc`
-      gives it inf (``np.maximum`` carries the NaN into the entry time, and ``NaN <= leave`` is false).
+    * A NaN in a pair's figures fails ``D <= M``, as it should: :func:`box_ttc` gives the pair inf
+      (``np.maximum`` carries the NaN into the entry time, and ``NaN <= leave`` is false).
 
-    The x axis is tested first and the y axis only on the pairs it keeps (cars abreast are ruled out by x
-    alone): about nine passes over the pairs instead of :func:`pair_ttc`'s thirty-odd and the horizon cut's."""
+    Six passes over the pairs (an axis of :func:`pair_ttc` is about fifteen, with the horizon cut)."""
+    u = np.asarray(u, dtype=np.float64)  # (as box_ttc converts it)
+    np.abs(u, out=u)
+    u *= float(horizon_s) * (1.0 + 2.0 ** -30)
+    gap = np.abs(np.asarray(d, dtype=np.float64))
+    gap -= np.asarray(s, dtype=np.float64)
+    return gap <= u
+
+
+def pair_sizes(size, a: np.ndarray, b: np.ndarray):
+    """:func:`pair_ttc`'s sum of half-sizes of the pairs ``(a, b)`` on one axis: one size for all cars as it is,
+    per-car sizes as each pair's mean (the very values)."""
+    return size if np.ndim(size) == 0 else 0.5 * (size[a] + size[b])
+
+
+def within_horizon(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, width_m, length_m,
+                   a: np.ndarray, b: np.ndarray, horizon_s: float, dx: np.ndarray | None = None) -> np.ndarray:
+    """The indices (ascending) into the pairs ``(a, b)`` of those whose :func:`pair_ttc` TTC may be at most
+    ``horizon_s`` (:func:`horizon_reach` on x, then on y for the pairs x keeps; cars abreast are ruled out by
+    x alone): every pair left out has a TTC above ``horizon_s`` or infinite. ``dx``: ``x[b] - x[a]`` when the
+    caller has it."""
     if dx is None:
         dx = x.take(b) - x.take(a)
-    k = float(horizon_s) * (1.0 + 2.0 ** -30)
-    sx = width_m if np.ndim(width_m) == 0 else 0.5 * (width_m[a] + width_m[b])  # (pair_ttc's sizes, the same values)
-    keep = np.flatnonzero(_reach(dx, vx.take(b) - vx.take(a), sx, k))
+    keep = np.flatnonzero(horizon_reach(dx, vx.take(b) - vx.take(a), pair_sizes(width_m, a, b), horizon_s))
     if keep.size == 0:
         return keep
     every = keep.size == a.shape[0]
     if not every:
         a, b = a.take(keep), b.take(keep)
-        dy = None if dy is None else dy.take(keep)
-    if dy is None:
-        dy = y.take(b) - y.take(a)
-    sy = length_m if np.ndim(length_m) == 0 else 0.5 * (length_m[a] + length_m[b])
-    on_y = np.flatnonzero(_reach(dy, vy.take(b) - vy.take(a), sy, k))
+    on_y = np.flatnonzero(horizon_reach(y.take(b) - y.take(a), vy.take(b) - vy.take(a), pair_sizes(length_m, a, b),
+                                        horizon_s))
     return on_y if every else keep.take(on_y)
-
-
-def _reach(d: np.ndarray, u: np.ndarray, s, k: float) -> np.ndarray:
-    """``fl(|d| - s) <= fl(k |u|)`` per pair (:func:`within_horizon`'s test on one axis)."""
-    u = np.asarray(u, dtype=np.float64)  # (pair_ttc's dvx / dvy, as box_ttc converts them: a new array)
-    np.abs(u, out=u)
-    u *= k
-    gap = np.abs(np.asarray(d, dtype=np.float64))
-    gap -= np.asarray(s, dtype=np.float64)
-    return gap <= u
 
 
 def per_car_min(n: int, a: np.ndarray, b: np.ndarray, values: np.ndarray) -> np.ndarray:

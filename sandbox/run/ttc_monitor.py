@@ -37,7 +37,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from sandbox.model.extremes import extremes
-from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min, within_horizon
+from sandbox.model.ttc import PairTTC, horizon_reach, pair_sizes, pair_ttc, per_car_max, per_car_min, within_horizon
 from sandbox.model.verlet import VerletPairs
 from sandbox.run.guards import common_size
 from sandbox.run.records import TickView
@@ -164,6 +164,40 @@ class NearMissMonitor:
             v.query(x, y, min(self.radius_m, 1.25 * need + 1.0))
         return v.a, v.b, need
 
+    def _near(self, x, y, vx, vy, a: np.ndarray, b: np.ndarray, need: float) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate pairs whose centres are within ``need`` and that may touch within the horizon.
+
+        The pairs beyond ``need`` are not looked at; of the others, those :func:`sandbox.model.ttc.horizon_reach`
+        rules out on x or on y would have a TTC above the horizon or inf, which the horizon cut in
+        :meth:`on_tick` makes inf with a DRAC of 0: no extreme, no per-car series and no scalar takes them, so
+        leaving them out changes nothing (and the pairs kept are in the same order). The three tests are
+        elementwise, so their order is free: x first (cars abreast fail it), then the distance and y on the
+        pairs it keeps."""
+        dx = x.take(b)
+        dx -= x.take(a)  # (x[b] - x[a])
+        u = vx.take(b)
+        u -= vx.take(a)
+        keep = np.flatnonzero(horizon_reach(dx, u, pair_sizes(self.width_m, a, b), self.horizon_s))
+        if keep.size < a.shape[0]:
+            a, b, dx = a.take(keep), b.take(keep), dx.take(keep)
+            if not a.size:
+                return a, b
+        dy = y.take(b)
+        dy -= y.take(a)
+        d2 = dx * dx
+        d2 += dy * dy  # (dx * dx + dy * dy)
+        keep = np.flatnonzero(d2 <= need * need)
+        if keep.size < a.shape[0]:
+            a, b, dy = a.take(keep), b.take(keep), dy.take(keep)
+            if not a.size:
+                return a, b
+        u = vy.take(b)
+        u -= vy.take(a)
+        keep = np.flatnonzero(horizon_reach(dy, u, pair_sizes(self.length_m, a, b), self.horizon_s))
+        if keep.size < a.shape[0]:
+            a, b = a.take(keep), b.take(keep)
+        return a, b
+
     def _follow(self, view: TickView) -> None:
         """A fleet that changed (an open road, issue 22): this tick's ids and body sizes, the pair list renumbered
         (the extremes so far name car ids already)."""
@@ -186,27 +220,19 @@ class NearMissMonitor:
         st = view.state
         x, y, vx, vy = st.x, st.y, st.vx, st.vy
         n = x.shape[0]
-        dx = None
         if n >= 2:
             a, b, need = self._candidates(x, y, vx, vy)
             if a.size:
-                dx, dy = x[b] - x[a], y[b] - y[a]
-                near = np.flatnonzero(dx * dx + dy * dy <= need * need)
-                if near.size:
-                    dx = dx.take(near)  # (within_horizon's x test; its y test recomputes dy for the pairs it keeps)
-                a, b = a.take(near), b.take(near)
+                a, b = self._near(x, y, vx, vy, a, b, need)
         else:
             a = b = np.zeros(0, dtype=np.int64)
         rows = None
         if self.ring_length_m is not None and n >= 2:
             x, y, vx, vy, a, b, rows = self._seam(x, y, vx, vy, a, b, need)
-            dx = None
-        if a.size:
-            # Only the pairs that may touch within the horizon: the rest would come out inf / 0 after the cut
-            # below, which no extreme, no per-car series and no scalar takes (sandbox.model.ttc.within_horizon).
-            keep = within_horizon(x, y, vx, vy, self.width_m, self.length_m, a, b, self.horizon_s, dx)
-            if keep.size < a.size:
-                a, b = a[keep], b[keep]
+            if a.size:  # (the pairs across the seam: the same test; the others pass it again)
+                keep = within_horizon(x, y, vx, vy, self.width_m, self.length_m, a, b, self.horizon_s)
+                if keep.size < a.size:
+                    a, b = a.take(keep), b.take(keep)
         # No pair near enough (cars in lockstep, a platoon): the empty result without the ~20 array operations.
         res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b) if a.size else _NO_PAIRS
         if rows is not None:  # back from the ghost copies to the cars

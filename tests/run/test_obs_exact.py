@@ -254,7 +254,8 @@ def _states(rng, n, ticks, kind):
 
 @pytest.mark.parametrize("kind, ring, sized", [("grid", False, False), ("lockstep", False, False),
                                                 ("strewn", False, False), ("grid", True, False),
-                                                ("strewn", False, True), ("lockstep", True, True)])
+                                                ("strewn", False, True), ("lockstep", True, False),
+                                                ("grid", False, True)])  # (a ring has one car size: issue 23)
 def test_the_monitor_logs_and_summarises_as_it_did(kind, ring, sized):
     rng = np.random.default_rng(hash((kind, ring, sized)) % 2**32)
     n = 150
