@@ -182,6 +182,8 @@ _FLIP = np.array([[1.0, -1.0, 1.0]])
 """The world's scale every frame: y pointing up in the viewer (copied into the buffer, never written)."""
 _CENTERS = {"centers": (rr.Boxes2D, "centers")}
 _TTC = {k: (None, k) for k in L.TTC_FIELDS}
+_EDGES = {k: (None, k) for k in L.EDGE_FIELDS}
+_ARROWS = {"origins": (rr.Arrows2D, "origins"), "vectors": (rr.Arrows2D, "vectors")}
 #: Entities logged every frame (buffered, sent as columns): field -> (archetype or None for AnyValues, component).
 _DENSE: dict[L.Entity, dict[str, tuple]] = {
     L.WORLD: {"translation": (rr.Transform3D, "translation"), "scale": (rr.Transform3D, "scale")},
@@ -643,9 +645,7 @@ class RerunRecorder:
             last.src.shape == src.shape and np.array_equal(last.src, src)
             and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
         if not same_edges:
-            self._time(tick, t_s)
-            self.rec.log(L.graph(axis).path, rr.AnyValues(**dict(zip(L.EDGE_FIELDS, (
-                pa.array(src.astype(np.int64)), pa.array(np.asarray(f.ids)[tgt].astype(np.int64)), pa.array(w))))))
+            self._log_edges(axis, tick, t_s, src, np.asarray(f.ids)[tgt].astype(np.int64), w)
         elif float(np.abs(ends - last.ends).max(initial=0.0)) <= self._arrow_tol:
             self._arrows[axis] = last._replace(graph=g)
             return
@@ -656,8 +656,26 @@ class RerunRecorder:
         # Stop the arrow head at the target car's edge, not at its centre.
         shrink = np.minimum(0.5 * self._car_length_m, 0.3 * length)
         scale = np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)
-        self._time(tick, t_s)
-        self.rec.log(L.graph(axis).path, rr.Arrows2D.from_fields(origins=origins, vectors=vec * scale[:, None]))
+        self._log_arrows(axis, tick, t_s, origins, vec * scale[:, None])
+
+    def _log_edges(self, axis: str, tick: int, t_s: float, src: np.ndarray, tgt_ids: np.ndarray, w: np.ndarray) -> None:
+        """``world/graph/<axis>``'s edge set at this tick (the EDGE_FIELDS), buffered and sent with the frames:
+        the rows ``rec.log(path, rr.AnyValues(...))`` of the three arrays would write, as columns
+        (tests/io/test_obs_recording.py reads both back)."""
+        self._graph_rows(axis, "edges", _EDGES).add_row(tick, t_s, src, tgt_ids, w)
+        self._bytes += 24 * src.shape[0]
+
+    def _log_arrows(self, axis: str, tick: int, t_s: float, origins: np.ndarray, vectors: np.ndarray) -> None:
+        """``world/graph/<axis>``'s arrows at this tick, buffered (float32, as ``rr.Arrows2D`` converts them)."""
+        self._graph_rows(axis, "arrows", _ARROWS).add_row(tick, t_s, origins, vectors)
+        self._bytes += 16 * origins.shape[0]
+
+    def _graph_rows(self, axis: str, kind: str, fields: dict) -> _Rows:
+        key = f"{L.graph(axis).path}#{kind}"  # (two row sets of one entity: edges on a change, arrows more often)
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = self._rows[key] = _Rows(L.graph(axis), fields, self._rows_hint)
+        return rows
 
     def _edge_reads(self, axis: str, src: np.ndarray, tgt: np.ndarray, n: int) -> tuple:
         """``(leader edges, target rows)`` for :meth:`_graph`: ``src == n`` and ``tgt``, or, for sorted edge arrays

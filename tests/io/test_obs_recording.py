@@ -1,0 +1,152 @@
+"""The graphs' edges and arrows are buffered with the frames (issue 26, fifth round): the recording reads back as
+when each was a ``rec.log`` call at its tick (the recorder as it was: its two calls, copied below).
+
+Both recorders record the same runs (a switching formation, whose x graph changes at every frame, and a
+single file, whose x graph is empty); the graph entities' tables, and everything ``read_recording`` and
+``export_tables`` make of the files, are equal.
+"""
+
+from __future__ import annotations
+
+import sys
+import types
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+
+from sandbox.io import layout as L
+from sandbox.io.export import export_tables
+from sandbox.io.readback import read_recording
+from sandbox.io.scenario import load_scenario, parse_scenario
+from sandbox.io.recording import RerunRecorder
+from sandbox.run.assembly import observers_for
+from sandbox.run.tick import simulate
+
+rerun_chunk = pytest.importorskip("rerun.chunk")
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+
+def _old_edges(self, axis, tick, t_s, src, tgt_ids, w):
+    self._time(tick, t_s)
+    self.rec.log(L.graph(axis).path, rr.AnyValues(**dict(zip(L.EDGE_FIELDS, (
+        pa.array(src.astype(np.int64)), pa.array(tgt_ids), pa.array(w))))))
+
+
+def _old_arrows(self, axis, tick, t_s, origins, vectors):
+    self._time(tick, t_s)
+    self.rec.log(L.graph(axis).path, rr.Arrows2D.from_fields(origins=origins, vectors=vectors))
+
+
+def _same(u, v) -> bool:
+    """Equal values, bit for bit (NaN equal to NaN), in tables of lists, arrays and dicts."""
+    if isinstance(u, dict):
+        return isinstance(v, dict) and u.keys() == v.keys() and all(_same(u[k], v[k]) for k in u)
+    if isinstance(u, np.ndarray) or isinstance(v, np.ndarray):
+        u, v = np.asarray(u), np.asarray(v)
+        if u.dtype == object or v.dtype == object:
+            return u.shape == v.shape and all(_same(a, b) for a, b in zip(u.tolist(), v.tolist()))
+        return u.dtype == v.dtype and u.shape == v.shape and u.tobytes() == v.tobytes()
+    if isinstance(u, (list, tuple)):
+        return isinstance(v, (list, tuple)) and len(u) == len(v) and all(_same(a, b) for a, b in zip(u, v))
+    if isinstance(u, float) and isinstance(v, float) and u != u:
+        return v != v
+    return u == v
+
+
+def _record(scn, path: Path, old: bool, **kwargs):
+    rec = RerunRecorder.for_scenario(path, scn, recording_id="obs-recording", command=["test"], **kwargs)
+    if old:
+        rec._log_edges = types.MethodType(_old_edges, rec)
+        rec._log_arrows = types.MethodType(_old_arrows, rec)
+    try:
+        simulate(scn, rec, observers=observers_for(scn, rec, theory=False))
+    finally:
+        rec.close()
+
+
+def _scenarios():
+    import bench
+
+    switching = parse_scenario(bench.scenario_text(196, 200, 2, "switching"), "<switching 196>")
+    single = load_scenario(ROOT / "scenarios" / "quick_convoy.yaml", ["time.duration_s=6", "time.record_every=2"])
+    return {"switching": switching, "single_file": single}
+
+
+@pytest.mark.parametrize("name", ["switching", "single_file"])
+def test_buffered_graphs_read_back_as_logged_ones(tmp_path, name):
+    scn = _scenarios()[name]
+    paths = [tmp_path / "old.rrd", tmp_path / "new.rrd"]
+    for p, old in zip(paths, (True, False)):
+        _record(scn, p, old, buffer_frames=16)  # (several sends)
+    stores = [rerun_chunk.RrdReader(str(p)).stream().collect() for p in paths]
+    rows = 0
+    for axis in ("y", "x"):
+        old, new = (s.reader(index=L.TICK, contents=f"/world/graph/{axis}").to_arrow_table() for s in stores)
+        assert old.column_names == new.column_names
+        assert old.equals(new), axis
+        rows += old.num_rows
+    assert rows > 20
+    a, b = read_recording(paths[0]), read_recording(paths[1])
+    assert a.graph_changes == b.graph_changes and a.edges.keys() == b.edges.keys()
+    if name == "switching":
+        assert len(a.graph_changes["x"]) > 10
+    for k in a.edges:
+        assert all(np.array_equal(u, v) for u, v in zip(a.edges[k], b.edges[k]))
+    ta, tb = export_tables(a), export_tables(b)
+    assert ta.keys() == tb.keys()
+    for k in ta:
+        assert _same(ta[k], tb[k]), k
+
+
+def test_empty_and_odd_edge_sets_read_back_as_logged_ones(tmp_path):
+    """Edge sets and arrows of every size, empty ones included, at ticks of their own, through both paths."""
+    scn = _scenarios()["single_file"]
+    rng = np.random.default_rng(26)
+    rows = []
+    for tick in range(0, 60, 3):
+        m = int(rng.choice([0, 0, 1, 5, 40]))
+        src = rng.integers(0, 300, m).astype(np.int64)
+        ends = rng.normal(0, 50, (m, 4))
+        rows.append((tick, 0.1 * tick, m, src, src + 7, rng.random(m), ends[:, 0:2], ends[:, 2:4] - ends[:, 0:2]))
+    paths = [tmp_path / "old.rrd", tmp_path / "new.rrd"]
+    for p, old in zip(paths, (True, False)):
+        rec = RerunRecorder.for_scenario(p, scn, recording_id="obs-recording", command=["test"], buffer_frames=4)
+        if old:
+            rec._log_edges = types.MethodType(_old_edges, rec)
+            rec._log_arrows = types.MethodType(_old_arrows, rec)
+        for tick, t_s, m, src, tgt, w, origins, vectors in rows:
+            axis = "x" if tick % 2 else "y"
+            if m != 5:
+                rec._log_edges(axis, tick, t_s, src, tgt, w)
+            rec._log_arrows(axis, tick, t_s, origins, vectors)
+            if tick % 9 == 0:
+                rec._send()
+        rec.close()
+    stores = [rerun_chunk.RrdReader(str(p)).stream().collect() for p in paths]
+    for axis in ("y", "x"):
+        old, new = (s.reader(index=L.TICK, contents=f"/world/graph/{axis}").to_arrow_table() for s in stores)
+        assert old.column_names == new.column_names and old.num_rows >= 8
+        assert old.equals(new), axis
+        assert any(v == [] for v in new.column(f"/world/graph/{axis}:edge_src_node").to_pylist())
+
+
+def test_the_buffered_graph_rows_count_towards_the_byte_bound(tmp_path):
+    """A send when the buffered edges and arrows reach the byte bound, not only the cars' rows."""
+    import bench
+
+    scn = parse_scenario(bench.scenario_text(49, 40, 1, "switching"), "<switching 49>")
+    rec = RerunRecorder.for_scenario(tmp_path / "b.rrd", scn, recording_id=str(uuid.uuid4()), command=["test"],
+                                     buffer_bytes=64 * 49 * 3)
+    sent = []
+    orig = rec._send
+    rec._send = lambda: (sent.append(rec._n_frames), orig())[1]
+    try:
+        simulate(scn, rec, observers=observers_for(scn, rec, theory=False))
+    finally:
+        rec.close()
+    assert sent and sent[0] < 3  # (the cars alone would fill the bound at the third frame)
