@@ -180,7 +180,7 @@ class GapTracker:
         if self._exact is None or self._exact[1].shape != x.shape:
             return -math.inf
         m0, x0, y0 = self._exact
-        return m0 - 2.0 * math.sqrt(float(np.max(deviation2(x - x0, y - y0))))
+        return m0 - 2.0 * math.sqrt(float(deviation2(x - x0, y - y0).max()))  # (the method: np.max's wrapper costs)
 
     def __call__(self, x: np.ndarray, y: np.ndarray, same_x: bool = False) -> tuple[float, int, int]:
         """(smallest gap [m], car index a, car index b); (inf, -1, -1) for fewer than two cars. ``same_x``: every
@@ -408,7 +408,8 @@ class ContactGuard:
             lo, hi = outer_lines(self._ramps, y, self.road_width_m)
         # One size for every car between straight walls: the extremes of x and y decide every per-car test
         # below exactly (each figure is monotonic in x), so the common case costs four reductions.
-        plain = self._road is None and self._ramps is None and np.ndim(hw) == 0 and x.shape[0] > 0
+        plain = (self._road is None and self._ramps is None and (type(hw) is float or np.ndim(hw) == 0)
+                 and x.shape[0] > 0)
         if plain:
             x_lo, x_hi = extremes(x)  # (the snapshot's, remembered: sandbox.model.extremes)
         tunnelled = False

@@ -99,6 +99,7 @@ class _Worst(NamedTuple):
     closing_mps: float
 
 
+_SUM = np.add.reduce  # (a 1-D array's sum(), the same pass, without the method's Python layers)
 _NONE = _Worst(math.inf, -1, math.nan, math.nan, math.nan, -1, -1, math.nan)
 _NO_PAIRS = PairTTC(np.zeros(0), np.zeros(0))
 
@@ -146,7 +147,7 @@ class NearMissMonitor:
         speed ``|u|`` of any pair is at most the sum of the two largest deviations of a car's velocity from
         the mean velocity; the radius is that, capped at the range. In lockstep it is about a body diagonal."""
         n = x.shape[0]
-        mx, my = vx.sum() / n, vy.sum() / n  # (vx.mean(), bit for bit, without its Python layers)
+        mx, my = _SUM(vx) / n, _SUM(vy) / n  # (vx.mean(), bit for bit, without its Python layers)
         v = self._pairs
         if v.a is not None and v.a.size == 0 and self.ring_length_m is None:
             # No pair listed (cars in lockstep, a platoon): ``need`` then only decides whether to query afresh,
