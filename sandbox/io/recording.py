@@ -222,8 +222,8 @@ class _Arrows(NamedTuple):
     """Source node per edge, edges sorted by (target, source)."""
     tgt: np.ndarray
     """Target car index per edge."""
-    ends: np.ndarray
-    """(edges, 4) arrow ends (x0, y0, x1, y1) in the leader's frame [m]."""
+    ends: tuple
+    """The arrows' tails (x0, y0) and heads (x1, y1), two (edges, 2) arrays in the leader's frame [m]."""
     graph: object
     """The graph object they were drawn from (the same object next tick means the same sorted edges)."""
     w: np.ndarray
@@ -640,18 +640,22 @@ class RerunRecorder:
         lead, tr = self._edge_reads(axis, src, tgt, n)
         ox[lead] = mean_x
         oy[lead] = ly
-        ends = np.column_stack((ox, oy - ly, x[tr], y[tr] - ly))
+        # The arrows' tails and heads as two contiguous (edges, 2) arrays (the columns (x0, y0) and (x1, y1) of
+        # the ends; a strided view would cost its cast to float32 several times over in the buffer).
+        ends = (np.column_stack((ox, oy - ly)), np.column_stack((x[tr], y[tr] - ly)))
         same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
             last.src.shape == src.shape and np.array_equal(last.src, src)
             and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
         if not same_edges:
             self._log_edges(axis, tick, t_s, src, np.asarray(f.ids)[tgt].astype(np.int64), w)
-        elif float(np.abs(ends - last.ends).max(initial=0.0)) <= self._arrow_tol:
+        elif (float(np.abs(ends[0] - last.ends[0]).max(initial=0.0)) <= self._arrow_tol
+              and float(np.abs(ends[1] - last.ends[1]).max(initial=0.0)) <= self._arrow_tol):
+            # (the largest move of any end within the tolerance, as over the four columns at once; a NaN fails)
             self._arrows[axis] = last._replace(graph=g)
             return
         self._arrows[axis] = _Arrows(src, tgt, ends, g, w)
-        origins = ends[:, 0:2]
-        vec = ends[:, 2:4] - origins
+        origins = ends[0]
+        vec = ends[1] - origins
         length = np.hypot(vec[:, 0], vec[:, 1])
         # Stop the arrow head at the target car's edge, not at its centre.
         shrink = np.minimum(0.5 * self._car_length_m, 0.3 * length)
