@@ -228,6 +228,9 @@ class _Arrows(NamedTuple):
     """The graph object they were drawn from (the same object next tick means the same sorted edges)."""
     w: np.ndarray
     """Weight per edge."""
+    nodes: tuple | None = None
+    """``(hi, tails x, tails y, heads x, heads y)``: the ends' values per node when they were drawn, for the nodes
+    ``0..hi`` (``hi`` the largest source) and every car (:meth:`RerunRecorder._nodes_within`); None: not kept."""
 
 
 class RerunRecorder:
@@ -305,6 +308,7 @@ class RerunRecorder:
         self._boundary_graphs: tuple | None = None  # the (x, y) graph objects those boundary nodes came from
         self._arrows: dict[str, _Arrows] = {}
         self._reads: dict[str, tuple] = {}  # per axis: the edge arrays' leader edges and target rows (_edge_reads)
+        self._churn: dict[str, bool] = {}  # per axis: the edges changed at its last drawn frame
         self._ghost_style = False
         self._ghosts_shown = False
         self._ghosts_why = False
@@ -635,6 +639,12 @@ class RerunRecorder:
             raw_src, raw_tgt = np.asarray(g.src, dtype=np.int64), np.asarray(g.tgt, dtype=np.int64)
             order = np.argsort(raw_tgt * (int(f.node_x.shape[0]) + 1) + raw_src)
             src, tgt, w = raw_src[order], raw_tgt[order], np.asarray(g.w, dtype=np.float64)[order]
+        same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
+            last.src.shape == src.shape and np.array_equal(last.src, src)
+            and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
+        if same_edges and last.nodes is not None and self._nodes_within(last.nodes, f, x, y, n, mean_x, ly):
+            self._arrows[axis] = last._replace(graph=g)  # (what the test over the edges below decides)
+            return
         ox = np.asarray(f.node_x[src], dtype=np.float64)  # (a gather is a fresh array: no second copy)
         oy = np.asarray(f.node_y[src], dtype=np.float64)
         lead, tr = self._edge_reads(axis, src, tgt, n)
@@ -643,9 +653,6 @@ class RerunRecorder:
         # The arrows' tails and heads as two contiguous (edges, 2) arrays (the columns (x0, y0) and (x1, y1) of
         # the ends; a strided view would cost its cast to float32 several times over in the buffer).
         ends = (np.column_stack((ox, oy - ly)), np.column_stack((x[tr], y[tr] - ly)))
-        same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
-            last.src.shape == src.shape and np.array_equal(last.src, src)
-            and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
         if not same_edges:
             self._log_edges(axis, tick, t_s, src, np.asarray(f.ids)[tgt].astype(np.int64), w)
         elif (float(np.abs(ends[0] - last.ends[0]).max(initial=0.0)) <= self._arrow_tol
@@ -653,7 +660,11 @@ class RerunRecorder:
             # (the largest move of any end within the tolerance, as over the four columns at once; a NaN fails)
             self._arrows[axis] = last._replace(graph=g)
             return
-        self._arrows[axis] = _Arrows(src, tgt, ends, g, w)
+        # The next frames' skip test can go by nodes, unless the edges change at every frame (the x graph of a
+        # formation that switches: kept for nothing).
+        churn, self._churn[axis] = self._churn.get(axis, False), not same_edges
+        self._arrows[axis] = _Arrows(src, tgt, ends, g, w, None if churn and not same_edges
+                                     else self._node_ends(src, f, x, y, n, mean_x, ly))
         origins = ends[0]
         vec = ends[1] - origins
         length = np.hypot(vec[:, 0], vec[:, 1])
@@ -661,6 +672,48 @@ class RerunRecorder:
         shrink = np.minimum(0.5 * self._car_length_m, 0.3 * length)
         scale = np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)
         self._log_arrows(axis, tick, t_s, origins, vec * scale[:, None])
+
+    @staticmethod
+    def _node_ends(src: np.ndarray, f: Frame, x, y, n: int, mean_x: float, ly: float) -> tuple | None:
+        """The values :meth:`_graph`'s ends take per node: tails ``node_x`` (the leader's: ``mean_x``) and
+        ``node_y - ly`` (the leader's: ``ly - ly``) for the nodes ``0..hi``, heads ``x`` and ``y - ly`` for every
+        car; each end of an edge is one of them (a gather of the same values)."""
+        if src.shape[0] == 0:
+            return None
+        hi = int(src.max())
+        tx = np.array(f.node_x[:hi + 1], dtype=np.float64)
+        ty = np.asarray(f.node_y[:hi + 1], dtype=np.float64) - ly
+        if hi >= n:
+            tx[n] = mean_x
+            ty[n] = ly - ly
+        return hi, tx, ty, np.array(x, dtype=np.float64), y - ly
+
+    def _nodes_within(self, nodes: tuple, f: Frame, x, y, n: int, mean_x: float, ly: float) -> bool:
+        """True only if every arrow end of the same edges moved by at most the tolerance since ``nodes`` were
+        kept: each end's move is ``fl(now - then)`` of one node's (or car's) value (the very roundings of the
+        ends' difference), so the largest over all nodes and cars bounds the largest over the edges; a NaN
+        fails. False: the test over the edges decides."""
+        hi, tx, ty, hx, hy = nodes
+        tol = self._arrow_tol
+        if f.node_x.shape[0] <= hi or x.shape[0] != hx.shape[0]:
+            return False
+        d = np.asarray(f.node_x[:hi + 1], dtype=np.float64) - tx
+        if hi >= n:
+            d[n] = mean_x - tx[n]
+        if not float(np.abs(d, out=d).max()) <= tol:
+            return False
+        d = np.asarray(f.node_y[:hi + 1], dtype=np.float64) - ly
+        if hi >= n:
+            d[n] = ly - ly
+        d -= ty
+        if not float(np.abs(d, out=d).max()) <= tol:
+            return False
+        d = x - hx
+        if not float(np.abs(d, out=d).max(initial=0.0)) <= tol:
+            return False
+        d = y - ly
+        d -= hy
+        return float(np.abs(d, out=d).max(initial=0.0)) <= tol
 
     def _log_edges(self, axis: str, tick: int, t_s: float, src: np.ndarray, tgt_ids: np.ndarray, w: np.ndarray) -> None:
         """``world/graph/<axis>``'s edge set at this tick (the EDGE_FIELDS), buffered and sent with the frames:

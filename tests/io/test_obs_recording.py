@@ -150,3 +150,29 @@ def test_the_buffered_graph_rows_count_towards_the_byte_bound(tmp_path):
     finally:
         rec.close()
     assert sent and sent[0] < 3  # (the cars alone would fill the bound at the third frame)
+
+
+@pytest.mark.parametrize("name", ["switching", "single_file", "steady"])
+def test_the_skip_test_by_nodes_decides_as_the_test_by_edges(tmp_path, name):
+    """Arrows of unchanged edges are redrawn only when some end moved beyond the tolerance: the test over the
+    nodes (a bound) never skips a frame the test over the edges would draw, so the recordings are the same."""
+    scn = _scenarios()[name] if name != "steady" else load_scenario(
+        ROOT / "scenarios" / "paper_steady.yaml", ["time.duration_s=60", "time.record_every=3"])
+    paths = [tmp_path / "edges.rrd", tmp_path / "nodes.rrd"]
+    taken = []
+    for p, by_nodes in zip(paths, (False, True)):
+        rec = RerunRecorder.for_scenario(p, scn, recording_id="obs-recording", command=["test"])
+        within = rec._nodes_within
+        rec._nodes_within = ((lambda *a: taken.append(within(*a)) or taken[-1]) if by_nodes
+                             else (lambda *a: False))
+        try:
+            simulate(scn, rec, observers=observers_for(scn, rec, theory=False))
+        finally:
+            rec.close()
+    stores = [rerun_chunk.RrdReader(str(p)).stream().collect() for p in paths]
+    for axis in ("y", "x"):
+        a, b = (s.reader(index=L.TICK, contents=f"/world/graph/{axis}").to_arrow_table() for s in stores)
+        assert a.equals(b), axis
+    assert sum(taken) >= 3  # skipped by nodes
+    if name != "switching":
+        assert len(taken) > sum(taken)  # and left to the edges' test (moved beyond the tolerance)
