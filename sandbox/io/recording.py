@@ -233,6 +233,21 @@ class _Arrows(NamedTuple):
     ``0..hi`` (``hi`` the largest source) and every car (:meth:`RerunRecorder._nodes_within`); None: not kept."""
 
 
+def _arrow_vectors(tails: np.ndarray, heads: np.ndarray, car_length_m: float) -> np.ndarray:
+    """The graph arrows from ``tails`` towards ``heads`` ((edges, 2) each), each stopped at the target car's edge
+    instead of its centre: ``vec * where(length > 0, (length - min(L / 2, 0.3 length)) / max(length, 1e-12), 0)``
+    with ``vec = heads - tails``, computed in place (the very roundings; tests/io/test_obs_recording.py)."""
+    vec = heads - tails
+    length = np.hypot(vec[:, 0], vec[:, 1])
+    scale = 0.3 * length
+    np.minimum(scale, 0.5 * car_length_m, out=scale)
+    np.subtract(length, scale, out=scale)
+    scale /= np.maximum(length, 1e-12)
+    scale[~(length > 0)] = 0.0
+    vec *= scale[:, None]
+    return vec
+
+
 class RerunRecorder:
     """Writes frames of a run to an ``.rrd`` file (see the module docstring for the layout)."""
 
@@ -665,13 +680,7 @@ class RerunRecorder:
         churn, self._churn[axis] = self._churn.get(axis, False), not same_edges
         self._arrows[axis] = _Arrows(src, tgt, ends, g, w, None if churn and not same_edges
                                      else self._node_ends(src, f, x, y, n, mean_x, ly))
-        origins = ends[0]
-        vec = ends[1] - origins
-        length = np.hypot(vec[:, 0], vec[:, 1])
-        # Stop the arrow head at the target car's edge, not at its centre.
-        shrink = np.minimum(0.5 * self._car_length_m, 0.3 * length)
-        scale = np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)
-        self._log_arrows(axis, tick, t_s, origins, vec * scale[:, None])
+        self._log_arrows(axis, tick, t_s, ends[0], _arrow_vectors(ends[0], ends[1], self._car_length_m))
 
     @staticmethod
     def _node_ends(src: np.ndarray, f: Frame, x, y, n: int, mean_x: float, ly: float) -> tuple | None:

@@ -134,7 +134,7 @@ def horizon_reach(d: np.ndarray, u: np.ndarray, s, horizon_s: float) -> np.ndarr
 def pair_sizes(size, a: np.ndarray, b: np.ndarray):
     """:func:`pair_ttc`'s sum of half-sizes of the pairs ``(a, b)`` on one axis: one size for all cars as it is,
     per-car sizes as each pair's mean (the very values)."""
-    return size if np.ndim(size) == 0 else 0.5 * (size[a] + size[b])
+    return size if type(size) is float or np.ndim(size) == 0 else 0.5 * (size[a] + size[b])
 
 
 def within_horizon(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, width_m, length_m,

@@ -178,7 +178,7 @@ class NearMissMonitor:
         dx -= x.take(a)  # (x[b] - x[a])
         u = vx.take(b)
         u -= vx.take(a)
-        keep = np.flatnonzero(horizon_reach(dx, u, pair_sizes(self.width_m, a, b), self.horizon_s))
+        keep = horizon_reach(dx, u, pair_sizes(self.width_m, a, b), self.horizon_s).nonzero()[0]  # (flatnonzero)
         if keep.size < a.shape[0]:
             a, b, dx = a.take(keep), b.take(keep), dx.take(keep)
             if not a.size:
@@ -187,14 +187,14 @@ class NearMissMonitor:
         dy -= y.take(a)
         d2 = dx * dx
         d2 += dy * dy  # (dx * dx + dy * dy)
-        keep = np.flatnonzero(d2 <= need * need)
+        keep = (d2 <= need * need).nonzero()[0]
         if keep.size < a.shape[0]:
             a, b, dy = a.take(keep), b.take(keep), dy.take(keep)
             if not a.size:
                 return a, b
         u = vy.take(b)
         u -= vy.take(a)
-        keep = np.flatnonzero(horizon_reach(dy, u, pair_sizes(self.length_m, a, b), self.horizon_s))
+        keep = horizon_reach(dy, u, pair_sizes(self.length_m, a, b), self.horizon_s).nonzero()[0]
         if keep.size < a.shape[0]:
             a, b = a.take(keep), b.take(keep)
         return a, b

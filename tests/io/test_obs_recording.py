@@ -176,3 +176,23 @@ def test_the_skip_test_by_nodes_decides_as_the_test_by_edges(tmp_path, name):
     assert sum(taken) >= 3  # skipped by nodes
     if name != "switching":
         assert len(taken) > sum(taken)  # and left to the edges' test (moved beyond the tolerance)
+
+
+def test_the_arrow_vectors_in_place_are_the_formula():
+    from sandbox.io.recording import _arrow_vectors
+
+    rng = np.random.default_rng(5)
+    for trial in range(1500):
+        m = int(rng.integers(0, 40))
+        tails = rng.normal(0, 30, (m, 2))
+        heads = tails + rng.normal(0, 10, (m, 2)) * (rng.random((m, 1)) < 0.8)  # some of length 0
+        if m and trial % 5 == 0:
+            heads[0, 0] = np.nan
+        if m > 1 and trial % 7 == 0:
+            heads[1] = tails[1] + [1e-310, 0.0]
+        car = float(rng.choice([3.0, 4.5, 12.0]))
+        vec = heads - tails
+        length = np.hypot(vec[:, 0], vec[:, 1])
+        shrink = np.minimum(0.5 * car, 0.3 * length)
+        want = vec * np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)[:, None]
+        assert _arrow_vectors(tails, heads, car).tobytes() == want.tobytes(), trial
