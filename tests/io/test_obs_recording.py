@@ -8,6 +8,7 @@ single file, whose x graph is empty); the graph entities' tables, and everything
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 import types
 import uuid
@@ -21,14 +22,24 @@ import rerun as rr
 from sandbox.io import layout as L
 from sandbox.io.export import export_tables
 from sandbox.io.readback import read_recording
-from sandbox.io.scenario import load_scenario, parse_scenario
 from sandbox.io.recording import RerunRecorder
+from sandbox.io.scenario import load_scenario, parse_scenario
 from sandbox.run.assembly import observers_for
 from sandbox.run.tick import simulate
 
 rerun_chunk = pytest.importorskip("rerun.chunk")
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+
+
+def _bench():
+    """benchmarks/bench.py (its switching formation), loaded from its file: the benchmarks are no package."""
+    spec = importlib.util.spec_from_file_location("_obs_bench", ROOT / "benchmarks" / "bench.py")
+    mod = sys.modules.get(spec.name)
+    if mod is None:
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod
+        spec.loader.exec_module(mod)
+    return mod
 
 
 def _old_edges(self, axis, tick, t_s, src, tgt_ids, w):
@@ -70,7 +81,7 @@ def _record(scn, path: Path, old: bool, **kwargs):
 
 
 def _scenarios():
-    import bench
+    bench = _bench()
 
     switching = parse_scenario(bench.scenario_text(196, 200, 2, "switching"), "<switching 196>")
     single = load_scenario(ROOT / "scenarios" / "quick_convoy.yaml", ["time.duration_s=6", "time.record_every=2"])
@@ -137,7 +148,7 @@ def test_empty_and_odd_edge_sets_read_back_as_logged_ones(tmp_path):
 
 def test_the_buffered_graph_rows_count_towards_the_byte_bound(tmp_path):
     """A send when the buffered edges and arrows reach the byte bound, not only the cars' rows."""
-    import bench
+    bench = _bench()
 
     scn = parse_scenario(bench.scenario_text(49, 40, 1, "switching"), "<switching 49>")
     rec = RerunRecorder.for_scenario(tmp_path / "b.rrd", scn, recording_id=str(uuid.uuid4()), command=["test"],
