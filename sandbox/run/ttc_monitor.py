@@ -12,7 +12,10 @@ to the formation) within a radius that any pair touching within the horizon must
 body diagonal plus the horizon times the largest possible relative speed (the sum of the two largest
 deviations of a car's velocity from the mean velocity), capped at the range. In lockstep that is about a
 body diagonal, so the cost stays a few per cent of the tick at 10,000 cars (docs/near-misses.md), and the
-result is the exact minimum over every pair within range. Read-only: nothing here changes the run.
+result is the exact minimum over every pair within range. Of those pairs only the ones that may touch within
+the horizon on both axes reach ``pair_ttc`` (:func:`sandbox.model.ttc.horizon_reach`, a proven superset: the
+others would come out inf / 0 after the horizon cut, which no figure takes), so cars abreast cost a few passes.
+Read-only: nothing here changes the run.
 
 On a ring road (docs/rings.md) the pairs across the seam are looked at too, at their arc distance: the
 cars within the radius of either end are paired with the other end's, shifted by the ring's length (the
