@@ -182,6 +182,8 @@ _FLIP = np.array([[1.0, -1.0, 1.0]])
 """The world's scale every frame: y pointing up in the viewer (copied into the buffer, never written)."""
 _CENTERS = {"centers": (rr.Boxes2D, "centers")}
 _TTC = {k: (None, k) for k in L.TTC_FIELDS}
+_EDGES = {k: (None, k) for k in L.EDGE_FIELDS}
+_ARROWS = {"origins": (rr.Arrows2D, "origins"), "vectors": (rr.Arrows2D, "vectors")}
 #: Entities logged every frame (buffered, sent as columns): field -> (archetype or None for AnyValues, component).
 _DENSE: dict[L.Entity, dict[str, tuple]] = {
     L.WORLD: {"translation": (rr.Transform3D, "translation"), "scale": (rr.Transform3D, "scale")},
@@ -220,12 +222,30 @@ class _Arrows(NamedTuple):
     """Source node per edge, edges sorted by (target, source)."""
     tgt: np.ndarray
     """Target car index per edge."""
-    ends: np.ndarray
-    """(edges, 4) arrow ends (x0, y0, x1, y1) in the leader's frame [m]."""
+    ends: tuple
+    """The arrows' tails (x0, y0) and heads (x1, y1), two (edges, 2) arrays in the leader's frame [m]."""
     graph: object
     """The graph object they were drawn from (the same object next tick means the same sorted edges)."""
     w: np.ndarray
     """Weight per edge."""
+    nodes: tuple | None = None
+    """``(hi, tails x, tails y, heads x, heads y)``: the ends' values per node when they were drawn, for the nodes
+    ``0..hi`` (``hi`` the largest source) and every car (:meth:`RerunRecorder._nodes_within`); None: not kept."""
+
+
+def _arrow_vectors(tails: np.ndarray, heads: np.ndarray, car_length_m: float) -> np.ndarray:
+    """The graph arrows from ``tails`` towards ``heads`` ((edges, 2) each), each stopped at the target car's edge
+    instead of its centre: ``vec * where(length > 0, (length - min(L / 2, 0.3 length)) / max(length, 1e-12), 0)``
+    with ``vec = heads - tails``, computed in place (the very roundings; tests/io/test_obs_recording.py)."""
+    vec = heads - tails
+    length = np.hypot(vec[:, 0], vec[:, 1])
+    scale = 0.3 * length
+    np.minimum(scale, 0.5 * car_length_m, out=scale)
+    np.subtract(length, scale, out=scale)
+    scale /= np.maximum(length, 1e-12)
+    scale[~(length > 0)] = 0.0
+    vec *= scale[:, None]
+    return vec
 
 
 class RerunRecorder:
@@ -303,6 +323,7 @@ class RerunRecorder:
         self._boundary_graphs: tuple | None = None  # the (x, y) graph objects those boundary nodes came from
         self._arrows: dict[str, _Arrows] = {}
         self._reads: dict[str, tuple] = {}  # per axis: the edge arrays' leader edges and target rows (_edge_reads)
+        self._churn: dict[str, bool] = {}  # per axis: the edges changed at its last drawn frame
         self._ghost_style = False
         self._ghosts_shown = False
         self._ghosts_why = False
@@ -633,31 +654,94 @@ class RerunRecorder:
             raw_src, raw_tgt = np.asarray(g.src, dtype=np.int64), np.asarray(g.tgt, dtype=np.int64)
             order = np.argsort(raw_tgt * (int(f.node_x.shape[0]) + 1) + raw_src)
             src, tgt, w = raw_src[order], raw_tgt[order], np.asarray(g.w, dtype=np.float64)[order]
+        same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
+            last.src.shape == src.shape and np.array_equal(last.src, src)
+            and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
+        if same_edges and last.nodes is not None and self._nodes_within(last.nodes, f, x, y, n, mean_x, ly):
+            self._arrows[axis] = last._replace(graph=g)  # (what the test over the edges below decides)
+            return
         ox = np.asarray(f.node_x[src], dtype=np.float64)  # (a gather is a fresh array: no second copy)
         oy = np.asarray(f.node_y[src], dtype=np.float64)
         lead, tr = self._edge_reads(axis, src, tgt, n)
         ox[lead] = mean_x
         oy[lead] = ly
-        ends = np.column_stack((ox, oy - ly, x[tr], y[tr] - ly))
-        same_edges = last is not None and (g is last.graph or (  # the very graph: last's own arrays
-            last.src.shape == src.shape and np.array_equal(last.src, src)
-            and np.array_equal(last.tgt, tgt)))  # canonical order: the same test as Graph.same_edges
+        # The arrows' tails and heads as two contiguous (edges, 2) arrays (the columns (x0, y0) and (x1, y1) of
+        # the ends; a strided view would cost its cast to float32 several times over in the buffer).
+        ends = (np.column_stack((ox, oy - ly)), np.column_stack((x[tr], y[tr] - ly)))
         if not same_edges:
-            self._time(tick, t_s)
-            self.rec.log(L.graph(axis).path, rr.AnyValues(**dict(zip(L.EDGE_FIELDS, (
-                pa.array(src.astype(np.int64)), pa.array(np.asarray(f.ids)[tgt].astype(np.int64)), pa.array(w))))))
-        elif float(np.abs(ends - last.ends).max(initial=0.0)) <= self._arrow_tol:
+            self._log_edges(axis, tick, t_s, src, np.asarray(f.ids)[tgt].astype(np.int64), w)
+        elif (float(np.abs(ends[0] - last.ends[0]).max(initial=0.0)) <= self._arrow_tol
+              and float(np.abs(ends[1] - last.ends[1]).max(initial=0.0)) <= self._arrow_tol):
+            # (the largest move of any end within the tolerance, as over the four columns at once; a NaN fails)
             self._arrows[axis] = last._replace(graph=g)
             return
-        self._arrows[axis] = _Arrows(src, tgt, ends, g, w)
-        origins = ends[:, 0:2]
-        vec = ends[:, 2:4] - origins
-        length = np.hypot(vec[:, 0], vec[:, 1])
-        # Stop the arrow head at the target car's edge, not at its centre.
-        shrink = np.minimum(0.5 * self._car_length_m, 0.3 * length)
-        scale = np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)
-        self._time(tick, t_s)
-        self.rec.log(L.graph(axis).path, rr.Arrows2D.from_fields(origins=origins, vectors=vec * scale[:, None]))
+        # The next frames' skip test can go by nodes, unless the edges change at every frame (the x graph of a
+        # formation that switches: kept for nothing).
+        churn, self._churn[axis] = self._churn.get(axis, False), not same_edges
+        self._arrows[axis] = _Arrows(src, tgt, ends, g, w, None if churn and not same_edges
+                                     else self._node_ends(src, f, x, y, n, mean_x, ly))
+        self._log_arrows(axis, tick, t_s, ends[0], _arrow_vectors(ends[0], ends[1], self._car_length_m))
+
+    @staticmethod
+    def _node_ends(src: np.ndarray, f: Frame, x, y, n: int, mean_x: float, ly: float) -> tuple | None:
+        """The values :meth:`_graph`'s ends take per node: tails ``node_x`` (the leader's: ``mean_x``) and
+        ``node_y - ly`` (the leader's: ``ly - ly``) for the nodes ``0..hi``, heads ``x`` and ``y - ly`` for every
+        car; each end of an edge is one of them (a gather of the same values)."""
+        if src.shape[0] == 0:
+            return None
+        hi = int(src.max())
+        tx = np.array(f.node_x[:hi + 1], dtype=np.float64)
+        ty = np.asarray(f.node_y[:hi + 1], dtype=np.float64) - ly
+        if hi >= n:
+            tx[n] = mean_x
+            ty[n] = ly - ly
+        return hi, tx, ty, np.array(x, dtype=np.float64), y - ly
+
+    def _nodes_within(self, nodes: tuple, f: Frame, x, y, n: int, mean_x: float, ly: float) -> bool:
+        """True only if every arrow end of the same edges moved by at most the tolerance since ``nodes`` were
+        kept: each end's move is ``fl(now - then)`` of one node's (or car's) value (the very roundings of the
+        ends' difference), so the largest over all nodes and cars bounds the largest over the edges; a NaN
+        fails. False: the test over the edges decides."""
+        hi, tx, ty, hx, hy = nodes
+        tol = self._arrow_tol
+        if f.node_x.shape[0] <= hi or x.shape[0] != hx.shape[0]:
+            return False
+        d = np.asarray(f.node_x[:hi + 1], dtype=np.float64) - tx
+        if hi >= n:
+            d[n] = mean_x - tx[n]
+        if not float(np.abs(d, out=d).max()) <= tol:
+            return False
+        d = np.asarray(f.node_y[:hi + 1], dtype=np.float64) - ly
+        if hi >= n:
+            d[n] = ly - ly
+        d -= ty
+        if not float(np.abs(d, out=d).max()) <= tol:
+            return False
+        d = x - hx
+        if not float(np.abs(d, out=d).max(initial=0.0)) <= tol:
+            return False
+        d = y - ly
+        d -= hy
+        return float(np.abs(d, out=d).max(initial=0.0)) <= tol
+
+    def _log_edges(self, axis: str, tick: int, t_s: float, src: np.ndarray, tgt_ids: np.ndarray, w: np.ndarray) -> None:
+        """``world/graph/<axis>``'s edge set at this tick (the EDGE_FIELDS), buffered and sent with the frames:
+        the rows ``rec.log(path, rr.AnyValues(...))`` of the three arrays would write, as columns
+        (tests/io/test_obs_recording.py reads both back)."""
+        self._graph_rows(axis, "edges", _EDGES).add_row(tick, t_s, src, tgt_ids, w)
+        self._bytes += 24 * src.shape[0]
+
+    def _log_arrows(self, axis: str, tick: int, t_s: float, origins: np.ndarray, vectors: np.ndarray) -> None:
+        """``world/graph/<axis>``'s arrows at this tick, buffered (float32, as ``rr.Arrows2D`` converts them)."""
+        self._graph_rows(axis, "arrows", _ARROWS).add_row(tick, t_s, origins, vectors)
+        self._bytes += 16 * origins.shape[0]
+
+    def _graph_rows(self, axis: str, kind: str, fields: dict) -> _Rows:
+        key = f"{L.graph(axis).path}#{kind}"  # (two row sets of one entity: edges on a change, arrows more often)
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = self._rows[key] = _Rows(L.graph(axis), fields, self._rows_hint)
+        return rows
 
     def _edge_reads(self, axis: str, src: np.ndarray, tgt: np.ndarray, n: int) -> tuple:
         """``(leader edges, target rows)`` for :meth:`_graph`: ``src == n`` and ``tgt``, or, for sorted edge arrays

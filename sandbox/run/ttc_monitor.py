@@ -12,7 +12,10 @@ to the formation) within a radius that any pair touching within the horizon must
 body diagonal plus the horizon times the largest possible relative speed (the sum of the two largest
 deviations of a car's velocity from the mean velocity), capped at the range. In lockstep that is about a
 body diagonal, so the cost stays a few per cent of the tick at 10,000 cars (docs/near-misses.md), and the
-result is the exact minimum over every pair within range. Read-only: nothing here changes the run.
+result is the exact minimum over every pair within range. Of those pairs only the ones that may touch within
+the horizon on both axes reach ``pair_ttc`` (:func:`sandbox.model.ttc.horizon_reach`, a proven superset: the
+others would come out inf / 0 after the horizon cut, which no figure takes), so cars abreast cost a few passes.
+Read-only: nothing here changes the run.
 
 On a ring road (docs/rings.md) the pairs across the seam are looked at too, at their arc distance: the
 cars within the radius of either end are paired with the other end's, shifted by the ring's length (the
@@ -37,13 +40,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from sandbox.model.extremes import extremes
-from sandbox.model.ttc import PairTTC, pair_ttc, per_car_max, per_car_min
+from sandbox.model.ttc import PairTTC, horizon_reach, pair_sizes, pair_ttc, per_car_max, per_car_min, within_horizon
 from sandbox.model.verlet import VerletPairs
 from sandbox.run.guards import common_size
 from sandbox.run.records import TickView
 from sandbox.spec.scenario import Scenario
 
-__all__ = ["NearMissMonitor", "largest_deviation_bound"]
+__all__ = ["NearMissMonitor", "largest_deviation_bound", "top_two_deviations"]
 
 #: Conflicts further ahead in time than this are not conflicts: their TTC counts as infinite [s]
 #: (SUMO's SSM device records a conflict only below its TTC threshold, 3 s by default).
@@ -67,6 +70,27 @@ def largest_deviation_bound(vx: np.ndarray, vy: np.ndarray, mx: float, my: float
     return math.sqrt(ex * ex + ey * ey)
 
 
+def top_two_deviations(vx: np.ndarray, vy: np.ndarray, mx: float, my: float) -> float:
+    """The sum of the two largest ``sqrt((vx - mx)**2 + (vy - my)**2)`` (0 for fewer than two cars), the very value
+    of ``float(np.partition(dev, n - 2)[n - 2:].sum())``: the squares in place (``ex * ex + ey * ey``, the same
+    roundings), the two largest of them by two ``argmax`` (the square root is monotonic, so the roots of the two
+    largest squares are the two largest roots, ties included), and a two-term sum is one rounded addition
+    whichever the order (numpy's starts from +0, which changes no non-negative term)."""
+    n = vx.shape[0]
+    if n < 2:
+        return 0.0
+    ex = vx - mx
+    ey = vy - my
+    ex *= ex
+    ey *= ey
+    ex += ey
+    k = int(ex.argmax())
+    first = float(ex[k])
+    ex[k] = -np.inf
+    second = float(ex[int(ex.argmax())])
+    return math.sqrt(first) + math.sqrt(second)
+
+
 class _Worst(NamedTuple):
     value: float
     tick: int
@@ -78,6 +102,7 @@ class _Worst(NamedTuple):
     closing_mps: float
 
 
+_SUM = np.add.reduce  # (a 1-D array's sum(), the same pass, without the method's Python layers)
 _NONE = _Worst(math.inf, -1, math.nan, math.nan, math.nan, -1, -1, math.nan)
 _NO_PAIRS = PairTTC(np.zeros(0), np.zeros(0))
 
@@ -125,7 +150,7 @@ class NearMissMonitor:
         speed ``|u|`` of any pair is at most the sum of the two largest deviations of a car's velocity from
         the mean velocity; the radius is that, capped at the range. In lockstep it is about a body diagonal."""
         n = x.shape[0]
-        mx, my = vx.sum() / n, vy.sum() / n  # (vx.mean(), bit for bit, without its Python layers)
+        mx, my = _SUM(vx) / n, _SUM(vy) / n  # (vx.mean(), bit for bit, without its Python layers)
         v = self._pairs
         if v.a is not None and v.a.size == 0 and self.ring_length_m is None:
             # No pair listed (cars in lockstep, a platoon): ``need`` then only decides whether to query afresh,
@@ -137,14 +162,45 @@ class NearMissMonitor:
             bound = min(self.radius_m, self.diagonal_m + 2.0 * largest_deviation_bound(vx, vy, mx, my) * self.horizon_s)
             if bound <= v.radius and v.valid(x, y, v.radius):
                 return v.a, v.b, bound
-        ex, ey = vx - mx, vy - my
-        dev2 = ex * ex + ey * ey
-        dev = np.sqrt(dev2)
-        top2 = float(np.partition(dev, n - 2)[n - 2:].sum()) if n >= 2 else 0.0
+        top2 = top_two_deviations(vx, vy, mx, my)
         need = min(self.radius_m, self.diagonal_m + top2 * self.horizon_s)
         if v.a is None or need > v.radius or not v.valid(x, y, v.radius):
             v.query(x, y, min(self.radius_m, 1.25 * need + 1.0))
         return v.a, v.b, need
+
+    def _near(self, x, y, vx, vy, a: np.ndarray, b: np.ndarray, need: float) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate pairs whose centres are within ``need`` and that may touch within the horizon.
+
+        The pairs beyond ``need`` are not looked at; of the others, those :func:`sandbox.model.ttc.horizon_reach`
+        rules out on x or on y would have a TTC above the horizon or inf, which the horizon cut in
+        :meth:`on_tick` makes inf with a DRAC of 0: no extreme, no per-car series and no scalar takes them, so
+        leaving them out changes nothing (and the pairs kept are in the same order). The three tests are
+        elementwise, so their order is free: x first (cars abreast fail it), then the distance and y on the
+        pairs it keeps."""
+        dx = x.take(b)
+        dx -= x.take(a)  # (x[b] - x[a])
+        u = vx.take(b)
+        u -= vx.take(a)
+        keep = horizon_reach(dx, u, pair_sizes(self.width_m, a, b), self.horizon_s).nonzero()[0]  # (flatnonzero)
+        if keep.size < a.shape[0]:
+            a, b, dx = a.take(keep), b.take(keep), dx.take(keep)
+            if not a.size:
+                return a, b
+        dy = y.take(b)
+        dy -= y.take(a)
+        d2 = dx * dx
+        d2 += dy * dy  # (dx * dx + dy * dy)
+        keep = (d2 <= need * need).nonzero()[0]
+        if keep.size < a.shape[0]:
+            a, b, dy = a.take(keep), b.take(keep), dy.take(keep)
+            if not a.size:
+                return a, b
+        u = vy.take(b)
+        u -= vy.take(a)
+        keep = horizon_reach(dy, u, pair_sizes(self.length_m, a, b), self.horizon_s).nonzero()[0]
+        if keep.size < a.shape[0]:
+            a, b = a.take(keep), b.take(keep)
+        return a, b
 
     def _follow(self, view: TickView) -> None:
         """A fleet that changed (an open road, issue 22): this tick's ids and body sizes, the pair list renumbered
@@ -171,14 +227,16 @@ class NearMissMonitor:
         if n >= 2:
             a, b, need = self._candidates(x, y, vx, vy)
             if a.size:
-                dx, dy = x[b] - x[a], y[b] - y[a]
-                near = np.flatnonzero(dx * dx + dy * dy <= need * need)
-                a, b = a[near], b[near]
+                a, b = self._near(x, y, vx, vy, a, b, need)
         else:
             a = b = np.zeros(0, dtype=np.int64)
         rows = None
         if self.ring_length_m is not None and n >= 2:
             x, y, vx, vy, a, b, rows = self._seam(x, y, vx, vy, a, b, need)
+            if a.size:  # (the pairs across the seam: the same test; the others pass it again)
+                keep = within_horizon(x, y, vx, vy, self.width_m, self.length_m, a, b, self.horizon_s)
+                if keep.size < a.size:
+                    a, b = a.take(keep), b.take(keep)
         # No pair near enough (cars in lockstep, a platoon): the empty result without the ~20 array operations.
         res = pair_ttc(x, y, vx, vy, self.width_m, self.length_m, a, b) if a.size else _NO_PAIRS
         if rows is not None:  # back from the ghost copies to the cars
