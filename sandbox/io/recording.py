@@ -301,6 +301,7 @@ class RerunRecorder:
         self._cone_car_id = cone_car_id
         self._cone_index: int | None = None
         self._buffer_frames = max(1, int(buffer_frames))
+        self._logged = False  # rows logged on the timeline since the last send (:meth:`_send`)
         self._flush_s = float(flush_s)
         self._buffer_bytes = max(1, int(buffer_bytes))
         self._bytes = 0  # an estimate of the values buffered since the last send (_BYTES_PER_CAR)
@@ -466,6 +467,7 @@ class RerunRecorder:
             return
         self._ids = ids.copy()
         self._time(int(f.tick), float(f.t_s))
+        self._logged = True
         labels = [str(int(i)) for i in ids]
         own = getattr(f, "half_sizes", None)  # an open road's classes: each box its class's size
         halves = (np.asarray(own, dtype=np.float32) if own is not None and len(own) == ids.shape[0]
@@ -607,6 +609,7 @@ class RerunRecorder:
             return
         self._last[key] = value.copy()
         self._time(tick, t_s)
+        self._logged = True
         self.rec.log(str(entity), make(value))
 
     def _boundary(self, f: Frame, n: int, tick: int, t_s: float) -> None:
@@ -758,6 +761,15 @@ class RerunRecorder:
         return last[3]
 
     def _send(self) -> None:
+        if self._logged:
+            # Rows logged on the timeline (a fleet change's ids and boxes, a change of the levels) wait in rerun's
+            # batcher for up to 200 ms, while columns go to the file at once: flushed first, a change reaches the
+            # file before the frames that need it, so a file cut short (a killed run) names its cars.
+            self._logged = False
+            try:
+                self.rec.flush(timeout_sec=_START_FLUSH_S)
+            except RuntimeError:
+                pass  # (a write failure: close() reports it, with what reached the file)
         indexes: dict = {}  # the time columns of equal rows' times, built once a send
         for r in self._rows.values():
             r.send(self.rec, indexes)

@@ -52,11 +52,18 @@ def _class_of(car_id) -> str:
 
 def _recorded_run(tmp: Path, args: list[str], classes: bool = False) -> _Run:
     """``laneless run`` in this process, with the recorder's input counted frame by frame (``classes``: each
-    frame also carries per-car class names, as ``Frame.classes``)."""
+    frame also carries per-car class names, as ``Frame.classes``), sent every 16 frames: a long run's many sends
+    in a run that takes well under the recorder's one second between sends (a file cut short then ends
+    mid-run, as a killed long run's does)."""
     from sandbox.io.recording import RerunRecorder
 
     seen: list = []
     original = RerunRecorder.frame
+    original_init = RerunRecorder.__init__
+
+    def sending_often(self, *a, **k):
+        k.setdefault("buffer_frames", 16)
+        original_init(self, *a, **k)
 
     def counting(self, f):
         seen.append((int(f.tick), float(f.t_s), np.array(f.ids, dtype=np.int64), np.array(f.state.y, dtype=float),
@@ -68,6 +75,7 @@ def _recorded_run(tmp: Path, args: list[str], classes: bool = False) -> _Run:
     rrd, summ = tmp / "run.rrd", tmp / "summary.json"
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(RerunRecorder, "frame", counting)
+        mp.setattr(RerunRecorder, "__init__", sending_often)
         assert main(["run", *args, "--out", str(rrd), "--summary", str(summ), "--no-theory"]) == 0
     return _Run(rrd, json.loads(summ.read_text()), seen)
 
