@@ -907,6 +907,10 @@ class RerunRecorder:
         finally:
             self.rec.disconnect()
             self._claim.release()
+            # The stream dropped now, while the run's signal handler ignores a late Ctrl-C: left to the caller's
+            # frame, rerun's finaliser could run once Python's own handler is back, and a KeyboardInterrupt
+            # there prints an "Exception ignored" traceback (a burst of Ctrl-C at the end of a run).
+            self.rec = None
         if failed is not None:
             raise failed
 
