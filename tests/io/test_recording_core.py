@@ -92,3 +92,20 @@ def test_leader_point_on_the_final_tick(paper_steady_run, store):
     pos = np.stack(df.iloc[-1]["/world/leader:Points2D:positions"])
     assert pos.shape == (1, 2)
     assert pos[0, 1] == np.float32(paper_steady_run.summary["final"]["leader"]["y_m"])
+
+
+def test_close_releases_the_rerun_stream(tmp_path, paper_steady_scenario):
+    """After close() the recorder holds no rerun stream: its finaliser has run inside close (where the run's
+    signal handler ignores a late Ctrl-C), not later in the caller's frame (a KeyboardInterrupt there prints
+    an "Exception ignored" traceback)."""
+    import uuid
+    import weakref
+
+    from sandbox.run.assembly import recorder_for
+
+    rec = recorder_for(paper_steady_scenario, tmp_path / "r.rrd", recording_id=str(uuid.uuid4()), command=["t"])
+    stream = weakref.ref(rec.rec)
+    rec.close()
+    assert stream() is None
+    rec.close()  # (twice: a no-op)
+    assert (tmp_path / "r.rrd").stat().st_size > 0
