@@ -59,6 +59,10 @@ _FAR = -(1 << 40)
 """A level no node has: an edge from a node with this table entry never counts as one level (AxisTracker)."""
 _SPACING = 1 << 20
 """Gap between consecutive ranks after a recount of the union's order."""
+_QUEUE_SWITCHES, _QUEUE_EDGES = 256, 1 << 16
+"""The certificate's queued coupling deltas are applied after this many switches or edges (or when read)."""
+_FLUSH_CELLS = 1 << 21
+"""Largest matrix (touched rows x parts per row) one application of the queue builds (more: it halves the queue)."""
 
 
 def graph_key(g: Graph, size: int) -> tuple:
@@ -357,9 +361,17 @@ class CertificateTracker:
         self._slot = np.zeros(n_cars, dtype=np.intp)
         """Scratch of :meth:`_couplings_delta` (what it holds between calls does not matter)."""
         self.rank = np.full(n_cars, _SPACING, dtype=np.int64)
-        self.R_max = 0.0
-        self._rq = np.zeros(n_cars)
-        self._rp = np.zeros(n_cars)
+        self._R = 0.0
+        self._rq_v = np.zeros(n_cars)
+        self._rp_v = np.zeros(n_cars)
+        self._queue: list[tuple] = []
+        """The coupling deltas ``(old, new)`` not yet applied to the row sums (:meth:`_flush`), in switch order."""
+        self._queued = 0
+        """Edges in :attr:`_queue`."""
+        self._wi_ok: np.ndarray | None = None
+        """A read-only in-weight array every car of which is within the tolerance of :attr:`Wc` (checked whole)."""
+        self._tol: np.ndarray | None = None
+        self._lazy = False
         self._g: Graph | None = None
         self.graphs = 0
         """Distinct graphs covered."""
@@ -367,14 +379,138 @@ class CertificateTracker:
         """Why the first graph not covered is not (None: every graph added is covered)."""
         self.first_uncovered: str | None = None
 
+    # The row sums and their running maximum are read through these: the deltas queued since the last read
+    # are applied first (:meth:`_flush`).
+    @property
+    def R_max(self) -> float:
+        """The largest coupling row sum over every graph covered (R of the class docstring)."""
+        if self._queue:
+            self._flush()
+        return self._R
+
+    @R_max.setter
+    def R_max(self, value: float) -> None:
+        if self._queue:
+            self._flush()
+        self._R = value
+
+    @property
+    def _rq(self) -> np.ndarray:
+        if self._queue:
+            self._flush()
+        return self._rq_v
+
+    @_rq.setter
+    def _rq(self, value: np.ndarray) -> None:
+        if self._queue:
+            self._flush()
+        self._rq_v = value
+
+    @property
+    def _rp(self) -> np.ndarray:
+        if self._queue:
+            self._flush()
+        return self._rp_v
+
+    @_rp.setter
+    def _rp(self, value: np.ndarray) -> None:
+        if self._queue:
+            self._flush()
+        self._rp_v = value
+
+    def _defer(self, old: tuple, new: tuple) -> None:
+        """Queue one switch's coupling delta (applied by :meth:`_flush`, in order, before anyone reads the sums)."""
+        self._queue.append((old, new))
+        self._queued += old[0].shape[0] + new[0].shape[0]
+        if len(self._queue) >= _QUEUE_SWITCHES or self._queued >= _QUEUE_EDGES:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Apply the queued coupling deltas: the row sums and the running maximum :meth:`_couplings_delta` and
+        :meth:`add` would have left after the same switches, bit for bit, in a few passes over all of them.
+
+        Per switch and part (old edges, then new), each row's two bincount sums (over the edges with the row as
+        target, as source; in edge order from +0.0) are one compact bincount over all the queued edges (a bin is a
+        (part, row) pair, so it receives the very edges in the very order). Each row then adds its parts' sums in
+        switch order: a sequential ``add.accumulate`` along the row of a matrix that starts with the row's sum and
+        is padded with +0.0 (x + 0.0 is x: no sum is -0.0). The running maximum takes each row's value after each
+        switch that touched it (not the one between a switch's two parts, which the per-switch code never saw):
+        the rows a switch does not touch keep values already in the maximum, and a maximum of finite values does
+        not depend on the order. Any non-finite value: the queued switches are replayed one by one instead."""
+        q = self._queue
+        self._queue, self._queued = [], 0
+        if not q or self.n == 0:
+            return
+        n = self.n
+        parts = [e for old, new in q for e in (old, new)]
+        lens = np.array([e[0].shape[0] for e in parts], dtype=np.int64)
+        M = int(lens.sum())
+        if M == 0:
+            return
+        s = np.concatenate([e[0] for e in parts])
+        t = np.concatenate([e[1] for e in parts])
+        w = np.concatenate([e[2] for e in parts])
+        j = np.repeat(np.arange(lens.shape[0], dtype=np.int64), lens)  # the part of each edge (even: old)
+        aw = np.abs(w)
+        old = (j & 1) == 0
+        aw[old] *= -1.0
+        bq = self._pk[:, t]
+        bq *= aw
+        bqq, bqp, bpq, bpp = bq
+        keys = np.concatenate((j * n + t, j * n + s))
+        bins, inv = np.unique(keys, return_inverse=True)
+        inv = inv.reshape(-1)
+        B = bins.shape[0]
+        xq = np.bincount(inv[:M], bqq + bqp, B) + np.bincount(inv[M:], bqq + bpq, B)
+        xp = np.bincount(inv[:M], bpq + bpp, B) + np.bincount(inv[M:], bqp + bpp, B)
+        row, part = bins % n, bins // n
+        order = np.argsort(row * lens.shape[0] + part)
+        row, part, xq, xp = row[order], part[order], xq[order], xp[order]
+        start = np.ones(B, dtype=bool)
+        start[1:] = row[1:] != row[:-1]
+        first = start.nonzero()[0]
+        rows = row[first]
+        grp = np.cumsum(start) - 1
+        pos = np.arange(B) - first[grp]
+        # A value between a switch's two parts (old, then new on the same row) is not a switch's result.
+        between = np.zeros(B, dtype=bool)
+        between[:-1] = ((part[:-1] & 1) == 0) & ~start[1:] & (part[1:] == part[:-1] + 1)
+        width = int(pos.max()) + 2
+        if rows.shape[0] * width > _FLUSH_CELLS and len(q) > 1:  # too wide a matrix: half the switches at a time
+            half = len(q) // 2
+            self._queue = q[:half]
+            self._flush()
+            self._queue = q[half:]
+            self._flush()
+            return
+        out = []
+        for sums, x in ((self._rq_v, xq), (self._rp_v, xp)):
+            mat = np.zeros((rows.shape[0], width))
+            mat[:, 0] = sums[rows]
+            mat[grp, pos + 1] = x
+            np.add.accumulate(mat, axis=1, out=mat)
+            out.append(mat)
+        if not (np.isfinite(out[0]).all() and np.isfinite(out[1]).all()):
+            for old_, new_ in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
+                top = self._couplings_delta(old_, new_)
+                if top is not None:
+                    self._R = max(self._R, *top)
+            return
+        keep = ~between
+        tops = []
+        for sums, mat in zip((self._rq_v, self._rp_v), out):
+            sums[rows] = mat[:, -1]
+            tops.append(float(mat[grp[keep], pos[keep] + 1].max()))
+        self._R = max(self._R, *tops)
+
     def _couplings(self, s, t, w, sign: float) -> None:
         """Add (sign = 1) or remove (-1) the row sums of edges s -> t (car edges only)."""
         P0, k, b, n = self.P0, self.k, self.b, self.n
         p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
         aw = sign * np.abs(w)
         bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
-        self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
-        self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
+        self._rq_v += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
+        self._rp_v += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
     def _couplings_delta(self, old: tuple, new: tuple) -> tuple[float, float] | None:
         """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only their
@@ -386,9 +522,7 @@ class CertificateTracker:
         car, so all ends of one car read back the same position (one of theirs), which is that car's row
         in the compact sums; the elementwise terms of the old and the new edges are computed together."""
         if self._pk is None:
-            P0, k, b = self.P0, self.k, self.b
-            p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
-            self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
+            self._terms()
         m, mn = old[0].shape[0], new[0].shape[0]
         if m + mn == 0:
             return None
@@ -404,14 +538,22 @@ class CertificateTracker:
         # Each edge's four terms, the old and the new edges in one set of passes ...
         sums = self._edge_terms(old, new, m)
         # ... and the row sums as two _couplings calls: the old edges' first, then the new ones'.
-        rq, rp = self._rq[ends], self._rp[ends]
+        rq, rp = self._rq_v[ends], self._rp_v[ends]
         for rs, rt, part in ((row[:m], row[m:2 * m], slice(0, m)),
                              (row[2 * m:2 * m + mn], row[2 * m + mn:], slice(m, None))):
             rq += np.bincount(rt, sums[0][part], size) + np.bincount(rs, sums[2][part], size)
             rp += np.bincount(rt, sums[1][part], size) + np.bincount(rs, sums[3][part], size)
         cars, rq, rp = ends[first], rq[first], rp[first]
-        self._rq[cars], self._rp[cars] = rq, rp
+        self._rq_v[cars], self._rp_v[cars] = rq, rp
         return float(rq.max()), float(rp.max())
+
+    def _terms(self) -> None:
+        """:attr:`_pk` from P0 (fixed after the first graph); the deltas are queued (:attr:`_lazy`) when every factor
+        is finite (with an infinite one the per-switch code's NaN would steer its maximum: it runs as it was)."""
+        P0, k, b = self.P0, self.k, self.b
+        p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
+        self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
+        self._lazy = bool(np.isfinite(self._pk).all())
 
     def _edge_terms(self, old: tuple, new: tuple, m: int) -> tuple:
         """The row-sum terms of the ``m`` old edges (negated) then the new ones: each the one elementwise
@@ -433,9 +575,9 @@ class CertificateTracker:
         n, m = self.n, old[0].shape[0]
         sums = self._edge_terms(old, new, m)
         for (s_, t_), part in ((old[:2], slice(0, m)), (new[:2], slice(m, None))):
-            self._rq += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
-            self._rp += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
-        return float(self._rq.max()), float(self._rp.max())
+            self._rq_v += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
+            self._rp_v += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
+        return float(self._rq_v.max()), float(self._rp_v.max())
 
     def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label, new: bool,
             at: np.ndarray | None = None, T: np.ndarray | None = None, edges: tuple | None = None) -> None:
@@ -455,6 +597,9 @@ class CertificateTracker:
                 self._fail(label, f"car indices {fmt_list(cars.tolist())} have no in-neighbour")
                 return
             self.P0 = _local_P0(self.k * self.Wc, self.b * self.Wc) if n else np.zeros((0, 2, 2))
+            self._pk = None
+            self._terms()
+            self._tol = _W_TOL * np.maximum(self.Wc, 1.0)
         whole = changed is None or first
         if whole:
             T = np.arange(n)
@@ -463,7 +608,7 @@ class CertificateTracker:
             if T is None:
                 T = np.flatnonzero(changed[:n])
             m = at if at is not None else np.flatnonzero(changed[g.tgt])
-        if T.size:
+        if T.size and not self._weights_ok(wi):
             spread = np.abs(wi[T] - self.Wc[T])
             bad = spread > _W_TOL * np.maximum(self.Wc[T], 1.0)
             if bad.any():
@@ -494,20 +639,39 @@ class CertificateTracker:
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
         top = None
         if whole or self._g is None:
-            self._rq[:] = 0.0
-            self._rp[:] = 0.0
+            if self._queue:
+                self._flush()
+            self._rq_v[:] = 0.0
+            self._rp_v[:] = 0.0
             self._couplings(s, t, w, 1.0)
             if n:
-                top = float(self._rq.max()), float(self._rp.max())
+                top = float(self._rq_v.max()), float(self._rp_v.max())
         elif T.size:
             o = self._g
             mo = changed[o.tgt].nonzero()[0]
             mo = mo[o.src[mo] < n]
-            top = self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
+            old = (o.src[mo], o.tgt[mo], o.w[mo])
+            if self._lazy:  # (applied when the sums are read, or every few hundred switches: _flush)
+                self._defer(old, (s, t, w))
+            else:
+                top = self._couplings_delta(old, (s, t, w))
         self._g = g
         if top is not None:  # the rows not touched are already in the running maximum
             self.R_max = max(self.R_max, *top)
         self.graphs += bool(new)
+
+    def _weights_ok(self, wi: np.ndarray) -> bool:
+        """Every car's in-weight in ``wi`` is within the tolerance of :attr:`Wc` (then so are the changed targets'
+        that :meth:`add` checks): known for the read-only array last found so, else checked over every car (the
+        same per-car expressions); False: check the changed targets as before."""
+        if wi is self._wi_ok:
+            return True
+        if wi.flags.writeable or self._tol is None or wi.shape != self._tol.shape:
+            return False
+        if (np.abs(wi - self.Wc) > self._tol).any():
+            return False
+        self._wi_ok = wi
+        return True
 
     def _fail(self, label, why: str) -> None:
         self.failed, self.first_uncovered = why, label() if callable(label) else label
