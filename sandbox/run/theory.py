@@ -278,7 +278,8 @@ class TheoryMonitor:
                                 g_x=view.g_x,
                                 C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
-                                label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)")
+                                label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)",
+                                lazy_eq=True)  # (solved when a frame, an impulse or the summary reads it)
 
     def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
         eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=self._spacing_targets(view), g_x=view.g_x,
@@ -339,10 +340,11 @@ class TheoryMonitor:
         self._margins["y"].append(pair.y.margin)
         self._margins["x"].append(pair.x.margin)
         again = self._streamed
-        if again is not None and again[0] is pair and not self._delayed_now:
-            # The very pair streamed last (frozen, reused by the analysis while nothing changed) and no delayed
-            # checks: the same values and failing checks (their failures' cars already counted, the worst
-            # per-tick maps already these), and the same "not stable" events again.
+        if again is not None and again[0].y is pair.y and again[0].x is pair.x and not self._delayed_now:
+            # The very analyses streamed last (frozen, reused by the analysis while nothing changed; what is
+            # streamed depends on them only, not on the equilibrium) and no delayed checks: the same values and
+            # failing checks (their failures' cars already counted, the worst per-tick maps already these), and
+            # the same "not stable" events again.
             self.sink.scalars(view.tick, view.t_s, dict(again[1]))
             for text in again[2]:
                 self.sink.event(view.tick, view.t_s, text, "WARN")

@@ -142,3 +142,80 @@ def test_the_whole_in_weight_check_decides_as_the_changed_targets_check():
             assert c._weights_ok(wi) and (c._wi_ok is wi)
         else:
             assert wi.flags.writeable or (np.abs(wi - Wc) > incremental._W_TOL * np.maximum(Wc, 1.0)).any()
+
+
+# -- the equilibrium solved when first read ------------------------------------------------------------------
+
+def _same(a, b) -> bool:
+    if a is None or b is None:
+        return a is None and b is None
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes()
+
+
+def _same_eq(e, r) -> bool:
+    return (all(_same(getattr(e, f), getattr(r, f)) for f in ("y_offset_m", "paper_offset_m", "x_m", "paper_x_m",
+                                                              "levels"))
+            and _bits(e.level_gaps_m) == _bits(r.level_gaps_m) and _bits(e.paper_gap_m) == _bits(r.paper_gap_m)
+            and _bits(e.v_mps) == _bits(r.v_mps) and e.detail == r.detail)
+
+
+@pytest.mark.parametrize("which", ["switching", "multi_level_influence", "paper_obstacle", "unequal_weights",
+                                   "paper_lane_change"])
+def test_the_lazy_equilibrium_is_the_eager_one_read_later(which):
+    """Every tick's graphs analysed twice (as the theory monitor does at a switch): the lazy pair's equilibrium,
+    read 0-3 ticks later in a random order (the run refilling its node arrays in between, the trackers moving
+    on), bit for bit the equilibrium analysed at once."""
+    from pathlib import Path
+
+    from conftest import switching_text
+
+    from sandbox.io.scenario import load_scenario, parse_scenario
+    from sandbox.model.analysis.incremental import IncrementalAnalysis, _LazyPair
+    from sandbox.run.tick import simulate
+
+    if which == "switching":
+        scn = parse_scenario(switching_text("lazy_eq", duration_s=2.0, road_width_m=48, levels=11, per_level=11))
+    else:
+        root = Path(__file__).resolve().parents[2]
+        scn = load_scenario(root / "scenarios" / f"{which}.yaml", ["time.duration_s=6"])
+    rng = np.random.default_rng(11)
+
+    class Both:
+        def __init__(self):
+            self.lazy = self.eager = None
+            self.pending: list = []
+            self.checked = self.ticks = 0
+
+        def on_tick(self, v):
+            lay = v.layout
+            if self.lazy is None:
+                lw = scn.laws
+                kw = dict(ky=lw.y.k, by=lw.y.b, kx=lw.x.k, bx=lw.x.b, W=lw.W, dt_s=scn.time.dt_s,
+                          substeps=scn.time.substeps)
+                self.lazy, self.eager = IncrementalAnalysis(lay, **kw), IncrementalAnalysis(lay, **kw)
+            inputs = dict(levels=v.sensed.levels, g_y=v.g_y, g_x=v.g_x, C=v.C, node_x=v.node_x, v0=v.leader_vy,
+                          x_f=v.node_xf[lay.cars])
+            full = self.ticks == 0
+            mine = {k: np.array(a, dtype=float) for k, a in inputs.items() if k in ("g_y", "g_x", "C", "node_x", "x_f")}
+            pl = self.lazy.analyse(v.sensed.y, v.sensed.x, v.ids, full=full, lazy_eq=True, **{**inputs, **mine})
+            for a in mine.values():  # (what the run refills in place: the lazy pair must have copied it)
+                a.fill(np.nan)
+            pe = self.eager.analyse(v.sensed.y, v.sensed.x, v.ids, full=full, **inputs)
+            assert pl.y is not None and isinstance(pl, _LazyPair) != full
+            self.pending.append((self.ticks + int(rng.integers(0, 4)), pl, pe.eq))
+            due = [p for p in self.pending if p[0] <= self.ticks]
+            self.pending = [p for p in self.pending if p[0] > self.ticks]
+            for _, pl_, eq in sorted(due, key=lambda p: rng.random()):
+                assert _same_eq(pl_.eq, eq) and pl_.eq is pl_.eq
+                self.checked += 1
+            self.ticks += 1
+
+        def summary(self):
+            return {}
+
+    both = Both()
+    simulate(scn, observers=[both])
+    for _, pl, eq in both.pending:
+        assert _same_eq(pl.eq, eq)
+    assert both.checked >= 20

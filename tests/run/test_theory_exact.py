@@ -1,7 +1,7 @@
 """The theory monitor's reuse of its last stream (issue 26) writes what the general path writes.
 
-While the analysis hands back the very pair it streamed last (nothing changed: the same frozen
-analyses and equilibrium), :meth:`TheoryMonitor._stream` resends the same values and "not stable"
+While the analysis hands back the very analyses it streamed last (nothing changed: the same frozen
+analyses; the equilibrium is not streamed), :meth:`TheoryMonitor._stream` resends the same values and "not stable"
 events without rebuilding them, and the failing checks come from the last analyses'. A monitor whose
 caches are emptied before every stream takes the general path every time; both monitors see the
 same run and every sink call (scalars, events, ghosts) and the summary must be equal, bit for bit.
@@ -67,7 +67,8 @@ class _Counting(TheoryMonitor):
     reused = 0
 
     def _stream(self, view, pair):
-        self.reused += self._streamed is not None and self._streamed[0] is pair
+        last = self._streamed
+        self.reused += last is not None and last[0].y is pair.y and last[0].x is pair.x  # (the very analyses)
         super()._stream(view, pair)
 
 
@@ -97,5 +98,5 @@ def test_the_reused_stream_writes_what_the_general_path_writes(which):
     assert len(fast.calls) >= 10 and fast.calls == general.calls
     assert json.dumps(_canon(monitors[0].summary())) == json.dumps(_canon(monitors[1].summary()))
     assert monitors[0]._analyses == monitors[1]._analyses >= 5
-    if which == "switching":  # the reuse was taken (the same pair streamed again)
+    if which == "switching":  # the reuse was taken (the same analyses streamed again)
         assert monitors[0].reused >= 5

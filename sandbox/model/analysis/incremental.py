@@ -748,6 +748,23 @@ class CertificateTracker:
                            depth, self.P0)
 
 
+class _LazyPair(PairAnalysis):
+    """A :class:`PairAnalysis` whose equilibrium is solved when :attr:`eq` is first read (then kept)."""
+
+    def __init__(self, y: AxisAnalysis, x: AxisAnalysis, solve):
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "_solve", solve)
+        object.__setattr__(self, "_eq", None)
+
+    @property
+    def eq(self) -> Equilibrium:
+        if self._eq is None:
+            object.__setattr__(self, "_eq", self._solve())
+            object.__setattr__(self, "_solve", None)
+        return self._eq
+
+
 @dataclass
 class _AxisConst:
     """What the normal case gives for an axis, computed once."""
@@ -859,12 +876,14 @@ class IncrementalAnalysis:
 
     def analyse(self, gy: Graph, gx: Graph, ids, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
                 node_x: np.ndarray, v0: float, x_f: np.ndarray, full: bool = False,
-                cross_check: bool | None = None, label="") -> PairAnalysis:
+                cross_check: bool | None = None, label="", lazy_eq: bool = False) -> PairAnalysis:
         """Analyse the graphs in force after a switch; ``full`` forces the reference analysis on both axes.
 
         ``label`` names the graphs in the certificate's message (a text, or a callable giving it: made only
         when the certificate needs it); :attr:`analysed` keeps the distinct
-        edge sets (:func:`graph_key`) per axis."""
+        edge sets (:func:`graph_key`) per axis. ``lazy_eq`` (not with ``full``): the pair's equilibrium is
+        solved when it is first read (:class:`_LazyPair`: the very Equilibrium values of this switch, its inputs
+        copied now), so a switch whose equilibrium no one reads before the next one costs no solve."""
         levels = np.asarray(levels, dtype=np.int64)
         out = {}
         for axis, g in (("y", gy), ("x", gx)):
@@ -895,12 +914,31 @@ class IncrementalAnalysis:
                 out[axis] = analyse_axis(axis, g, self.layout, ids, k=k, b=b, W=self.W, levels=levels,
                                          cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
                 self._last[axis] = ("forced" if tr.normal else "full", out[axis])
+        if lazy_eq and not full:
+            return _LazyPair(out["y"], out["x"], self._deferred(gy, gx, levels, g_y, g_x, C, node_x, v0, x_f))
         eq = self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f)
         last = self._pair_last
         if last is not None and last.y is out["y"] and last.x is out["x"] and last.eq is eq:
             return last  # (frozen, its three parts the very same objects)
         self._pair_last = PairAnalysis(out["y"], out["x"], eq)
         return self._pair_last
+
+    def _deferred(self, gy: Graph, gx: Graph, levels: np.ndarray, g_y, g_x, C, node_x, v0, x_f):
+        """:meth:`equilibrium` of these inputs as a call for later: what it reads of the trackers (whether each axis
+        is in the normal case on its graph) decided now, the arrays the run refills in place copied (the levels
+        are never written, the graphs never change); the X residual's cached sums are keyed by their graph and
+        inputs, so solving later gives the same values (its rows summed whole when the trackers moved on)."""
+        current = (self._current("y", gy), self._current("x", gx))
+        n = self.n
+        g_y, g_x = np.array(_per_car(g_y, n)), np.array(_per_car(g_x, n))
+        C, node_x, x_f = np.array(C, dtype=float), np.array(node_x, dtype=float), np.array(x_f)
+        v0 = float(v0)
+
+        def solve() -> Equilibrium:
+            return self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f,
+                                    current=current)
+
+        return solve
 
     def _current(self, axis: str, g: Graph) -> bool:
         """The axis is in the normal case on ``g`` (the graph last analysed, or one with its edges)."""
@@ -910,17 +948,19 @@ class IncrementalAnalysis:
         return tr.g is g or (g.fp is not None and tr.g.fp == g.fp and np.array_equal(tr.g.w, g.w))
 
     def equilibrium(self, gy: Graph, gx: Graph, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
-                    node_x: np.ndarray, v0: float, x_f: np.ndarray) -> Equilibrium:
+                    node_x: np.ndarray, v0: float, x_f: np.ndarray, current: tuple | None = None) -> Equilibrium:
         """:func:`sandbox.model.analysis.equilibrium` on the graphs last given to :meth:`analyse`:
-        closed form in the normal case, ``solve_reduced`` otherwise."""
+        closed form in the normal case, ``solve_reduced`` otherwise (``current``: whether Y and X are in the normal
+        case on their graphs, as :meth:`_current` said when they were analysed; None: ask it now)."""
         n, lay = self.n, self.layout
+        cur_y, cur_x = (self._current("y", gy), self._current("x", gx)) if current is None else current
         g_yv, g_xv = _per_car(g_y, n), _per_car(g_x, n)
         detail = []
         d = None
         targets = self._y_targets(g_yv)
         _, uniform, y0, gap = targets
         closed = None
-        if self._current("y", gy) and uniform:
+        if cur_y and uniform:
             closed = self._y_closed(levels, targets)
             d = closed[3]
         else:
@@ -932,7 +972,7 @@ class IncrementalAnalysis:
         x = None
         Cv = np.asarray(C, dtype=float)
         inputs = xc = None
-        if self._current("x", gx):
+        if cur_x:
             # Theorem 4.1: x = x_left + g_x x_f, checked by one Laplacian product (as solve_reduced checks).
             inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
             xc = self._xclosed
