@@ -62,7 +62,9 @@ _SPACING = 1 << 20
 _QUEUE_SWITCHES, _QUEUE_EDGES = 256, 1 << 16
 """The certificate's queued coupling deltas are applied after this many switches or edges (or when read)."""
 _FLUSH_CELLS = 1 << 21
-"""Largest matrix (touched rows x parts per row) one application of the queue builds (more: it halves the queue)."""
+"""Largest matrices (touched rows x parts per row) one application of the queue builds (more: it halves the queue)."""
+_FLUSH_GROUPS = np.array([4, 32, 256])
+"""Bounds of the groups of rows by the parts that touched them (one matrix each) when the queue is applied."""
 
 
 def graph_key(g: Graph, size: int) -> tuple:
@@ -96,6 +98,13 @@ def _per_car(g, n: int) -> np.ndarray:
     if isinstance(g, np.ndarray) and g.dtype == np.float64 and g.shape == (n,):
         return g
     return np.broadcast_to(np.asarray(g, dtype=float), (n,))
+
+
+def _kept(a):
+    """``a`` as it is now: an array copied (the run refills some in place), a number as it is (immutable)."""
+    if isinstance(a, np.ndarray):
+        return a.copy()
+    return a if isinstance(a, (int, float)) else np.array(a)
 
 
 def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
@@ -475,32 +484,46 @@ class CertificateTracker:
         # A value between a switch's two parts (old, then new on the same row) is not a switch's result.
         between = np.zeros(B, dtype=bool)
         between[:-1] = ((part[:-1] & 1) == 0) & ~start[1:] & (part[1:] == part[:-1] + 1)
-        width = int(pos.max()) + 2
-        if rows.shape[0] * width > _FLUSH_CELLS and len(q) > 1:  # too wide a matrix: half the switches at a time
+        # Per touched row a column: its sum, then its parts' sums in switch order, padded with +0.0, accumulated down
+        # the columns (each sequentially, all in one pass). Rows are grouped by how many parts touched them (a few
+        # rows touched by most switches would pad every other column): one matrix per group.
+        R = rows.shape[0]
+        cnt = np.diff(first, append=B)
+        cls = np.searchsorted(_FLUSH_GROUPS, cnt)  # (a row of cnt parts: the first group whose bound is >= cnt)
+        groups = []
+        for c in np.unique(cls).tolist():
+            G = (cls == c).nonzero()[0]
+            groups.append((G, int(cnt[G].max()) + 1))
+        if sum(G.shape[0] * width for G, width in groups) > _FLUSH_CELLS and len(q) > 1:  # half the switches
             half = len(q) // 2
             self._queue = q[:half]
             self._flush()
             self._queue = q[half:]
             self._flush()
             return
-        out = []
-        for sums, x in ((self._rq_v, xq), (self._rp_v, xp)):
-            mat = np.zeros((rows.shape[0], width))
-            mat[:, 0] = sums[rows]
-            mat[grp, pos + 1] = x
-            np.add.accumulate(mat, axis=1, out=mat)
-            out.append(mat)
-        if not (np.isfinite(out[0]).all() and np.isfinite(out[1]).all()):
-            for old_, new_ in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
-                top = self._couplings_delta(old_, new_)
-                if top is not None:
-                    self._R = max(self._R, *top)
-            return
-        keep = ~between
-        tops = []
-        for sums, mat in zip((self._rq_v, self._rp_v), out):
-            sums[rows] = mat[:, -1]
-            tops.append(float(mat[grp[keep], pos[keep] + 1].max()))
+        new = (np.empty(R), np.empty(R))
+        tops = [-math.inf, -math.inf]
+        ecls = cls[grp]
+        col = np.empty(R, dtype=np.int64)
+        for G, width in groups:
+            ent = (ecls == cls[G[0]]).nonzero()[0]
+            col[G] = np.arange(G.shape[0])
+            cell = (pos[ent] + 1) * G.shape[0] + col[grp[ent]]
+            done = cell[~between[ent]]  # (a row's last part is never between two: at least one per column)
+            for k, (sums, x) in enumerate(((self._rq_v, xq), (self._rp_v, xp))):
+                mat = np.zeros((width, G.shape[0]))
+                mat[0] = sums[rows[G]]
+                mat.reshape(-1)[cell] = x[ent]
+                np.add.accumulate(mat, axis=0, out=mat)
+                if not np.isfinite(mat).all():
+                    for old_, new_ in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
+                        top = self._couplings_delta(old_, new_)
+                        if top is not None:
+                            self._R = max(self._R, *top)
+                    return
+                new[k][G] = mat[-1]
+                tops[k] = max(tops[k], float(mat.reshape(-1)[done].max()))
+        self._rq_v[rows], self._rp_v[rows] = new
         self._R = max(self._R, *tops)
 
     def _couplings(self, s, t, w, sign: float) -> None:
@@ -929,9 +952,7 @@ class IncrementalAnalysis:
         are never written, the graphs never change); the X residual's cached sums are keyed by their graph and
         inputs, so solving later gives the same values (its rows summed whole when the trackers moved on)."""
         current = (self._current("y", gy), self._current("x", gx))
-        n = self.n
-        g_y, g_x = np.array(_per_car(g_y, n)), np.array(_per_car(g_x, n))
-        C, node_x, x_f = np.array(C, dtype=float), np.array(node_x, dtype=float), np.array(x_f)
+        g_y, g_x, C, node_x, x_f = (_kept(a) for a in (g_y, g_x, C, node_x, x_f))
         v0 = float(v0)
 
         def solve() -> Equilibrium:
