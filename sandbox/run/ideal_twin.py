@@ -15,6 +15,7 @@ import numpy as np
 from sandbox.model.ideal import IdealTwin
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
+from sandbox.run.view_memo import ExternalAny
 from sandbox.spec.scenario import CarSpec, Delays, LawSpec, TimeSpec
 
 __all__ = ["IdealTwinObserver"]
@@ -27,8 +28,9 @@ class IdealTwinObserver:
     """Integrates the paper's linear system on the run's graphs and targets (:class:`sandbox.model.ideal.IdealTwin`)."""
 
     def __init__(self, laws: LawSpec, time: TimeSpec, car: CarSpec, sink: Sink | None = None,
-                 exact_limit: int = 100, *, delays: Delays):
+                 exact_limit: int = 100, *, delays: Delays, external_any: ExternalAny | None = None):
         self.laws = laws
+        self._external_any = external_any or ExternalAny()
         # The run's delays in whole ticks (scn.delays): the twin applies them too.
         self.delay_ticks = (delays.reaction_ticks, delays.sensing_ticks)
         self.dt_s, self.substeps = time.dt_s, time.substeps
@@ -51,7 +53,7 @@ class IdealTwinObserver:
                                   dt_s=self.dt_s, substeps=self.substeps, exact_limit=self.exact_limit,
                                   reaction_ticks=self.delay_ticks[0], sensing_ticks=self.delay_ticks[1])
             self._labels = [str(int(i)) for i in view.ids]
-        if view.external.any():
+        if self._external_any(view):
             # A car driven as an external input (lane change) is an input of the linear system too.
             e = np.flatnonzero(view.external)
             n = self.twin.y.n

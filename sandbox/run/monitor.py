@@ -13,6 +13,7 @@ from sandbox.run.noise_monitor import noise_observers
 from sandbox.run.sink import NullSink, Sink, as_sink
 from sandbox.run.string_monitor import StringStabilityObserver
 from sandbox.run.theory import TheoryMonitor
+from sandbox.run.view_memo import ExternalAny
 from sandbox.spec.scenario import Scenario
 
 __all__ = ["IdealTwinObserver", "LawMonitor", "NullSink", "Sink", "TheoryMonitor", "as_sink", "monitors"]
@@ -27,7 +28,8 @@ def monitors(scn: Scenario, recorder=None) -> list:
         return [LawMonitor(scn.laws, scn.car, scn.leader.speed_mps, sink, time=scn.time,
                            lengths_m=None if fleet is None else fleet.length_m)]
     delays = scn.delays
-    return [TheoryMonitor(scn.laws, scn.time, sink, delays=delays, fleet=fleet_for(scn)),
+    ext = ExternalAny()  # (one per run: asked once a tick for the three)
+    return [TheoryMonitor(scn.laws, scn.time, sink, delays=delays, fleet=fleet_for(scn), external_any=ext),
             *noise_observers(scn.sensing, scn.laws, scn.time, sink, delays=delays),
-            StringStabilityObserver(scn.laws, scn.time, sink, delays=delays),
-            IdealTwinObserver(scn.laws, scn.time, scn.car, sink, delays=delays)]
+            StringStabilityObserver(scn.laws, scn.time, sink, delays=delays, external_any=ext),
+            IdealTwinObserver(scn.laws, scn.time, scn.car, sink, delays=delays, external_any=ext)]

@@ -43,6 +43,7 @@ import numpy as np
 from sandbox.model.string_stability import sampled_peak_gain, string_gain
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
+from sandbox.run.view_memo import ExternalAny
 from sandbox.spec.scenario import Delays, LawSpec, TimeSpec
 
 __all__ = ["StringStabilityObserver"]
@@ -55,8 +56,10 @@ def _finite(v: float) -> float | None:
 class StringStabilityObserver:
     """Peak gap and speed errors per level against the predicted string gain (module docstring)."""
 
-    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, delays: Delays):
+    def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, delays: Delays,
+                 external_any: ExternalAny | None = None):
         self.sink = sink or NullSink()
+        self._external_any = external_any or ExternalAny()
         self.W = float(laws.W)
         self.b, self.k = float(laws.y.b), float(laws.y.k)
         self.dt_s, self.substeps = float(time.dt_s), int(time.substeps)
@@ -89,7 +92,7 @@ class StringStabilityObserver:
         """``(lv, size, idx, c, span, at, run)`` of this tick's levels, rebuilt only when they change
         (``run``: ``at`` as a slice when the levels with cars are consecutive, else None)."""
         src = view.sensed.levels
-        external = view.external.any()
+        external = self._external_any(view)
         if not external and src is self._levels_of and self._structure is not None:
             return self._structure
         lv = np.where(view.external, 0, src) if external else src  # lane-changers are inputs, not members

@@ -68,6 +68,7 @@ from sandbox.model.metrics import delayed_spacing_targets
 from sandbox.model.vehicles import Fleet
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
+from sandbox.run.view_memo import ExternalAny
 from sandbox.spec.scenario import Delays, LawSpec, TimeSpec
 
 __all__ = ["ErrorTrace", "FinalFrame", "TheoryMonitor"]
@@ -214,8 +215,10 @@ class TheoryMonitor:
     """
 
     def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, delays: Delays,
-                 fleet: Fleet | None = None):
+                 fleet: Fleet | None = None, external_any: ExternalAny | None = None):
         self.sink = sink or NullSink()
+        self._external_any = external_any or ExternalAny()
+        """Whether a car is an external input this tick (shared with the other theory observers of the run)."""
         self.laws, self.time, self.fleet = laws, time, fleet
         # The delays in whole ticks (the scenario's, scn.delays): every graph's analysis also gets the
         # delayed per-tick map's stability (sandbox.model.delay), and a neighbour-only delay moves the
@@ -399,7 +402,7 @@ class TheoryMonitor:
             self._ids, self._n = view.ids, n
         now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
         xw = view.sensed.x.w.tobytes()
-        ext_now = bool(view.external.any())
+        ext_now = self._external_any(view)
         ext = ext_now or self._ext_prev
         if self._ext_prev and not ext_now:
             self._pending = True  # the lane changer rejoined with its new x_f: analyse afresh

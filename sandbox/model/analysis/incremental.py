@@ -466,15 +466,14 @@ class CertificateTracker:
         bq = self._pk[:, t]
         bq *= aw
         bqq, bqp, bpq, bpp = bq
-        keys = np.concatenate((j * n + t, j * n + s))
+        P = lens.shape[0]
+        keys = np.concatenate((t * P + j, s * P + j))  # (row, part): the bins come sorted by row, then part
         bins, inv = np.unique(keys, return_inverse=True)
         inv = inv.reshape(-1)
         B = bins.shape[0]
         xq = np.bincount(inv[:M], bqq + bqp, B) + np.bincount(inv[M:], bqq + bpq, B)
         xp = np.bincount(inv[:M], bpq + bpp, B) + np.bincount(inv[M:], bqp + bpp, B)
-        row, part = bins % n, bins // n
-        order = np.argsort(row * lens.shape[0] + part)
-        row, part, xq, xp = row[order], part[order], xq[order], xp[order]
+        row, part = bins // P, bins % P
         start = np.ones(B, dtype=bool)
         start[1:] = row[1:] != row[:-1]
         first = start.nonzero()[0]
