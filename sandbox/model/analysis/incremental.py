@@ -26,7 +26,11 @@ without a matrix:
   and in which every car keeps its in-weight (:func:`sandbox.model.analysis.common_lyapunov`);
   a new graph extends it when its new edges respect the running union's topological rank and
   its changed targets keep their in-weights; eps comes from a Gershgorin bound that holds for
-  every graph covered (see :class:`CertificateTracker`).
+  every graph covered (see :class:`CertificateTracker`; its row sums follow the switches in batches, the
+  very sums and maximum of one switch at a time, :meth:`CertificateTracker._flush`).
+
+:meth:`IncrementalAnalysis.analyse` with ``lazy_eq`` (the live monitor) leaves a switch's equilibrium to be
+solved when it is first read (a recorded frame, an impulse, the summary): most switches' never is.
 
 Graphs outside the normal case (fixed graphs, cycles, unequal weights, obstacles) fall back to
 the full analysis per axis (:func:`sandbox.model.analysis.analyse_axis`) and to
@@ -441,8 +445,8 @@ class CertificateTracker:
         Per switch and part (old edges, then new), each row's two bincount sums (over the edges with the row as
         target, as source; in edge order from +0.0) are one compact bincount over all the queued edges (a bin is a
         (part, row) pair, so it receives the very edges in the very order). Each row then adds its parts' sums in
-        switch order: a sequential ``add.accumulate`` along the row of a matrix that starts with the row's sum and
-        is padded with +0.0 (x + 0.0 is x: no sum is -0.0). The running maximum takes each row's value after each
+        switch order: a sequential ``add.accumulate`` down a matrix column that starts with the row's sum and is
+        padded with +0.0 (x + 0.0 is x: no sum is -0.0). The running maximum takes each row's value after each
         switch that touched it (not the one between a switch's two parts, which the per-switch code never saw):
         the rows a switch does not touch keep values already in the maximum, and a maximum of finite values does
         not depend on the order. Any non-finite value: the queued switches are replayed one by one instead."""
