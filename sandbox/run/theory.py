@@ -458,7 +458,10 @@ class TheoryMonitor:
         neighbour-only delay verdict, the string-stability gain per level and after the formation's
         levels, the saturation bound of the classes' limits (sandbox.model.analysis.delay_string_saturation,
         the figures ``laneless analyze`` prints)."""
-        return delay_string_saturation(self.laws, self.time, self.fleet, view.sensed, pair, view.layout.n_cars)
+        first = self.inc.certs["x"].first_levels if self.inc is not None else None
+        x_levels = first[1] if first is not None and first[0] is view.sensed.x else None  # (the X graph analysed now)
+        return delay_string_saturation(self.laws, self.time, self.fleet, view.sensed, pair, view.layout.n_cars,
+                                       x_levels=x_levels)
 
     def _delay_summary(self) -> dict:
         out: dict = {"reaction_delay_s": self.reaction_ticks * self.dt_s, "reaction_ticks": self.reaction_ticks,

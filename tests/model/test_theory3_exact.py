@@ -219,3 +219,64 @@ def test_the_lazy_equilibrium_is_the_eager_one_read_later(which):
     for _, pl, eq in both.pending:
         assert _same_eq(pl.eq, eq)
     assert both.checked >= 20
+
+
+# -- the first X graph's levels, shared by the certificate and the string figures -----------------------------
+
+def test_the_certificates_first_levels_give_car_depths_result():
+    """:func:`car_depths` of a graph from the levels the certificate's first recount made of its car edges (the
+    string figures' chain outwards from the wall), on random graphs with and without cycles and boundary sources."""
+    from sandbox.model.analysis.assumptions import car_depths
+
+    rng = np.random.default_rng(8)
+    seen = {"cyclic": 0, "acyclic": 0}
+    for trial in range(150):
+        n = int(rng.integers(1, 25))
+        m = int(rng.integers(1, 4 * n))
+        tgt = rng.integers(0, n, m)
+        if trial % 3:  # a DAG over the cars (sources with a lower index) and non-car sources
+            src = np.where(rng.random(m) < 0.7, (rng.random(m) * tgt).astype(np.int64), n + rng.integers(0, 3, m))
+        else:
+            src = rng.integers(0, n + 3, m)
+        keys = np.unique(src * (n + 3) + tgt)  # (a graph's edges are a set)
+        src, tgt = keys // (n + 3), keys % (n + 3)
+        order = rng.permutation(keys.shape[0])
+        g = Graph(src[order].astype(np.int64), tgt[order].astype(np.int64), rng.uniform(0.1, 1, keys.shape[0]))
+        c = CertificateTracker(n, 0.4, 1.2)
+        wi = np.bincount(g.tgt, weights=g.w, minlength=n)[:n] + 1.0
+        c.add(g, wi, None, "g", True)
+        depth, _ = car_depths([g], n)
+        if c.first_levels is None:  # (no car-to-car edge: car_depths' zeros)
+            assert depth is not None and not depth.any()
+            continue
+        assert c.first_levels[0] is g
+        lv = c.first_levels[1]
+        mine = lv - 1 if lv.all() else None
+        assert (mine is None) == (depth is None)
+        seen["cyclic" if depth is None else "acyclic"] += 1
+        if depth is not None:
+            assert mine.dtype == depth.dtype and mine.tobytes() == depth.tobytes()
+    assert min(seen.values()) >= 10
+
+
+def test_the_live_monitors_first_figures_with_the_shared_levels_equal_the_general_ones():
+    from conftest import switching_text
+
+    from sandbox.io.scenario import parse_scenario
+    from sandbox.model.analysis.scenario import delay_string_saturation
+    from sandbox.run.theory import TheoryMonitor
+    from sandbox.run.tick import simulate
+
+    scn = parse_scenario(switching_text("figures3", duration_s=0.2, road_width_m=48, levels=11, per_level=11))
+    seen = {}
+
+    class Monitor(TheoryMonitor):
+        def _first_figures(self, view, pair):
+            got = super()._first_figures(view, pair)
+            ref = delay_string_saturation(self.laws, self.time, self.fleet, view.sensed, pair, view.layout.n_cars)
+            seen["shared"] = self.inc.certs["x"].first_levels is not None
+            seen["same"] = repr(got) == repr(ref)
+            return got
+
+    simulate(scn, observers=[Monitor(scn.laws, scn.time, delays=scn.delays)])
+    assert seen == {"shared": True, "same": True}

@@ -385,6 +385,10 @@ class CertificateTracker:
         """A read-only in-weight array every car of which is within the tolerance of :attr:`Wc` (checked whole)."""
         self._tol: np.ndarray | None = None
         self._lazy = False
+        self.levels: np.ndarray | None = None
+        """:func:`levels_from_edges` of the union's car edges at the last recount."""
+        self.first_levels: tuple | None = None
+        """(the first graph, the levels of its car edges: the first recount's) when the first graph had car edges."""
         self._g: Graph | None = None
         self.graphs = 0
         """Distinct graphs covered."""
@@ -657,6 +661,8 @@ class CertificateTracker:
             against = (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
+                if first:  # (the first graph's car edges are the union: their longest-path levels, kept)
+                    self.first_levels = (g, self.levels)
             else:
                 ok = not against.size or self._repair(fs[against].tolist(), ft[against].tolist())
             if not ok:
@@ -735,6 +741,7 @@ class CertificateTracker:
     def _recount(self) -> bool:
         s, t = self._union_edges()
         rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
+        self.levels = rank
         if self.n and rank.min() <= 0:
             return False
         self.rank = rank.astype(np.int64) * _SPACING

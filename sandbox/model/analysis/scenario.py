@@ -163,11 +163,14 @@ def _class_limit(fleet, axis: str) -> dict | None:
 
 
 def delay_string_saturation(laws: LawSpec, time: TimeSpec, fleet, sensed: Sensed, pair: PairAnalysis,
-                            n: int) -> dict:
+                            n: int, x_levels: np.ndarray | None = None) -> dict:
     """Per axis, on the modes ``pair`` analysed (mu of L~; W for the cone rule's normal case, every
     car's in-weight W): the reaction-delay margin (continuous and sampled), the neighbour-only
     delay verdict, the string-stability gain per level and after the formation's levels, and (when
-    vehicle classes set limits) the largest initial error and speed step with no car saturating."""
+    vehicle classes set limits) the largest initial error and speed step with no car saturating.
+
+    ``x_levels``: :func:`sandbox.model.graphs.levels_from_edges` of the X graph's car-to-car edges when the
+    caller has it (the live monitor's certificate made it): what :func:`car_depths` computes from them."""
     from sandbox.model.analysis.assumptions import car_depths
     from sandbox.model.delay import (
         DELAYED_MAP_DENSE_DIM,
@@ -247,7 +250,10 @@ def delay_string_saturation(laws: LawSpec, time: TimeSpec, fleet, sensed: Sensed
         if axis == "y":
             levels = int(np.max(sensed.levels, initial=0)) if n else 0
         else:
-            depth, _ = car_depths([g], n)
+            if x_levels is not None:  # (car_depths' own result from the same levels: level - 1, None on a cycle)
+                depth = x_levels - 1 if x_levels.all() else None
+            else:
+                depth, _ = car_depths([g], n)
             levels = int(depth.max(initial=-1)) + 1 if depth is not None and n else 0
         if b > 0 and k > 0 and W > 0:
             sg = string_gain(b, k, W, max(levels, 1))
