@@ -68,6 +68,7 @@ from sandbox.model.metrics import delayed_spacing_targets
 from sandbox.model.vehicles import Fleet
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
+from sandbox.run.view_memo import ExternalAny
 from sandbox.spec.scenario import Delays, LawSpec, TimeSpec
 
 __all__ = ["ErrorTrace", "FinalFrame", "TheoryMonitor"]
@@ -214,8 +215,10 @@ class TheoryMonitor:
     """
 
     def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, delays: Delays,
-                 fleet: Fleet | None = None):
+                 fleet: Fleet | None = None, external_any: ExternalAny | None = None):
         self.sink = sink or NullSink()
+        self._external_any = external_any or ExternalAny()
+        """Whether a car is an external input this tick (shared with the other theory observers of the run)."""
         self.laws, self.time, self.fleet = laws, time, fleet
         # The delays in whole ticks (the scenario's, scn.delays): every graph's analysis also gets the
         # delayed per-tick map's stability (sandbox.model.delay), and a neighbour-only delay moves the
@@ -278,7 +281,8 @@ class TheoryMonitor:
                                 g_x=view.g_x,
                                 C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
-                                label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)")
+                                label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)",
+                                lazy_eq=True)  # (solved when a frame, an impulse or the summary reads it)
 
     def _re_equilibrate(self, view: TickView, pair: PairAnalysis) -> PairAnalysis:
         eq = self.inc.equilibrium(view.sensed.y, view.sensed.x, g_y=self._spacing_targets(view), g_x=view.g_x,
@@ -339,10 +343,11 @@ class TheoryMonitor:
         self._margins["y"].append(pair.y.margin)
         self._margins["x"].append(pair.x.margin)
         again = self._streamed
-        if again is not None and again[0] is pair and not self._delayed_now:
-            # The very pair streamed last (frozen, reused by the analysis while nothing changed) and no delayed
-            # checks: the same values and failing checks (their failures' cars already counted, the worst
-            # per-tick maps already these), and the same "not stable" events again.
+        if again is not None and again[0].y is pair.y and again[0].x is pair.x and not self._delayed_now:
+            # The very analyses streamed last (frozen, reused by the analysis while nothing changed; what is
+            # streamed depends on them only, not on the equilibrium) and no delayed checks: the same values and
+            # failing checks (their failures' cars already counted, the worst per-tick maps already these), and
+            # the same "not stable" events again.
             self.sink.scalars(view.tick, view.t_s, dict(again[1]))
             for text in again[2]:
                 self.sink.event(view.tick, view.t_s, text, "WARN")
@@ -397,7 +402,7 @@ class TheoryMonitor:
             self._ids, self._n = view.ids, n
         now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
         xw = view.sensed.x.w.tobytes()
-        ext_now = bool(view.external.any())
+        ext_now = self._external_any(view)
         ext = ext_now or self._ext_prev
         if self._ext_prev and not ext_now:
             self._pending = True  # the lane changer rejoined with its new x_f: analyse afresh
@@ -453,7 +458,10 @@ class TheoryMonitor:
         neighbour-only delay verdict, the string-stability gain per level and after the formation's
         levels, the saturation bound of the classes' limits (sandbox.model.analysis.delay_string_saturation,
         the figures ``laneless analyze`` prints)."""
-        return delay_string_saturation(self.laws, self.time, self.fleet, view.sensed, pair, view.layout.n_cars)
+        first = self.inc.certs["x"].first_levels if self.inc is not None else None
+        x_levels = first[1] if first is not None and first[0] is view.sensed.x else None  # (the X graph analysed now)
+        return delay_string_saturation(self.laws, self.time, self.fleet, view.sensed, pair, view.layout.n_cars,
+                                       x_levels=x_levels)
 
     def _delay_summary(self) -> dict:
         out: dict = {"reaction_delay_s": self.reaction_ticks * self.dt_s, "reaction_ticks": self.reaction_ticks,

@@ -26,7 +26,11 @@ without a matrix:
   and in which every car keeps its in-weight (:func:`sandbox.model.analysis.common_lyapunov`);
   a new graph extends it when its new edges respect the running union's topological rank and
   its changed targets keep their in-weights; eps comes from a Gershgorin bound that holds for
-  every graph covered (see :class:`CertificateTracker`).
+  every graph covered (see :class:`CertificateTracker`; its row sums follow the switches in batches, the
+  very sums and maximum of one switch at a time, :meth:`CertificateTracker._flush`).
+
+:meth:`IncrementalAnalysis.analyse` with ``lazy_eq`` (the live monitor) leaves a switch's equilibrium to be
+solved when it is first read (a recorded frame, an impulse, the summary): most switches' never is.
 
 Graphs outside the normal case (fixed graphs, cycles, unequal weights, obstacles) fall back to
 the full analysis per axis (:func:`sandbox.model.analysis.analyse_axis`) and to
@@ -59,6 +63,12 @@ _FAR = -(1 << 40)
 """A level no node has: an edge from a node with this table entry never counts as one level (AxisTracker)."""
 _SPACING = 1 << 20
 """Gap between consecutive ranks after a recount of the union's order."""
+_QUEUE_SWITCHES, _QUEUE_EDGES = 256, 1 << 16
+"""The certificate's queued coupling deltas are applied after this many switches or edges (or when read)."""
+_FLUSH_CELLS = 1 << 21
+"""Largest matrices (touched rows x parts per row) one application of the queue builds (more: it halves the queue)."""
+_FLUSH_GROUPS = np.array([4, 32, 256])
+"""Bounds of the groups of rows by the parts that touched them (one matrix each) when the queue is applied."""
 
 
 def graph_key(g: Graph, size: int) -> tuple:
@@ -92,6 +102,13 @@ def _per_car(g, n: int) -> np.ndarray:
     if isinstance(g, np.ndarray) and g.dtype == np.float64 and g.shape == (n,):
         return g
     return np.broadcast_to(np.asarray(g, dtype=float), (n,))
+
+
+def _kept(a):
+    """``a`` as it is now: an array copied (the run refills some in place), a number as it is (immutable)."""
+    if isinstance(a, np.ndarray):
+        return a.copy()
+    return a if isinstance(a, (int, float)) else np.array(a)
 
 
 def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
@@ -357,9 +374,21 @@ class CertificateTracker:
         self._slot = np.zeros(n_cars, dtype=np.intp)
         """Scratch of :meth:`_couplings_delta` (what it holds between calls does not matter)."""
         self.rank = np.full(n_cars, _SPACING, dtype=np.int64)
-        self.R_max = 0.0
-        self._rq = np.zeros(n_cars)
-        self._rp = np.zeros(n_cars)
+        self._R = 0.0
+        self._rq_v = np.zeros(n_cars)
+        self._rp_v = np.zeros(n_cars)
+        self._queue: list[tuple] = []
+        """The coupling deltas ``(old, new)`` not yet applied to the row sums (:meth:`_flush`), in switch order."""
+        self._queued = 0
+        """Edges in :attr:`_queue`."""
+        self._wi_ok: np.ndarray | None = None
+        """A read-only in-weight array every car of which is within the tolerance of :attr:`Wc` (checked whole)."""
+        self._tol: np.ndarray | None = None
+        self._lazy = False
+        self.levels: np.ndarray | None = None
+        """:func:`levels_from_edges` of the union's car edges at the last recount."""
+        self.first_levels: tuple | None = None
+        """(the first graph, the levels of its car edges: the first recount's) when the first graph had car edges."""
         self._g: Graph | None = None
         self.graphs = 0
         """Distinct graphs covered."""
@@ -367,14 +396,151 @@ class CertificateTracker:
         """Why the first graph not covered is not (None: every graph added is covered)."""
         self.first_uncovered: str | None = None
 
+    # The row sums and their running maximum are read through these: the deltas queued since the last read
+    # are applied first (:meth:`_flush`).
+    @property
+    def R_max(self) -> float:
+        """The largest coupling row sum over every graph covered (R of the class docstring)."""
+        if self._queue:
+            self._flush()
+        return self._R
+
+    @R_max.setter
+    def R_max(self, value: float) -> None:
+        if self._queue:
+            self._flush()
+        self._R = value
+
+    @property
+    def _rq(self) -> np.ndarray:
+        if self._queue:
+            self._flush()
+        return self._rq_v
+
+    @_rq.setter
+    def _rq(self, value: np.ndarray) -> None:
+        if self._queue:
+            self._flush()
+        self._rq_v = value
+
+    @property
+    def _rp(self) -> np.ndarray:
+        if self._queue:
+            self._flush()
+        return self._rp_v
+
+    @_rp.setter
+    def _rp(self, value: np.ndarray) -> None:
+        if self._queue:
+            self._flush()
+        self._rp_v = value
+
+    def _defer(self, old: tuple, new: tuple) -> None:
+        """Queue one switch's coupling delta (applied by :meth:`_flush`, in order, before anyone reads the sums)."""
+        self._queue.append((old, new))
+        self._queued += old[0].shape[0] + new[0].shape[0]
+        if len(self._queue) >= _QUEUE_SWITCHES or self._queued >= _QUEUE_EDGES:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Apply the queued coupling deltas: the row sums and the running maximum :meth:`_couplings_delta` and
+        :meth:`add` would have left after the same switches, bit for bit, in a few passes over all of them.
+
+        Per switch and part (old edges, then new), each row's two bincount sums (over the edges with the row as
+        target, as source; in edge order from +0.0) are one compact bincount over all the queued edges (a bin is a
+        (part, row) pair, so it receives the very edges in the very order). Each row then adds its parts' sums in
+        switch order: a sequential ``add.accumulate`` down a matrix column that starts with the row's sum and is
+        padded with +0.0 (x + 0.0 is x: no sum is -0.0). The running maximum takes each row's value after each
+        switch that touched it (not the one between a switch's two parts, which the per-switch code never saw):
+        the rows a switch does not touch keep values already in the maximum, and a maximum of finite values does
+        not depend on the order. Any non-finite value: the queued switches are replayed one by one instead."""
+        q = self._queue
+        self._queue, self._queued = [], 0
+        if not q or self.n == 0:
+            return
+        n = self.n
+        parts = [e for old, new in q for e in (old, new)]
+        lens = np.array([e[0].shape[0] for e in parts], dtype=np.int64)
+        M = int(lens.sum())
+        if M == 0:
+            return
+        s = np.concatenate([e[0] for e in parts])
+        t = np.concatenate([e[1] for e in parts])
+        w = np.concatenate([e[2] for e in parts])
+        j = np.repeat(np.arange(lens.shape[0], dtype=np.int64), lens)  # the part of each edge (even: old)
+        aw = np.abs(w)
+        old = (j & 1) == 0
+        aw[old] *= -1.0
+        bq = self._pk[:, t]
+        bq *= aw
+        bqq, bqp, bpq, bpp = bq
+        P = lens.shape[0]
+        keys = np.concatenate((t * P + j, s * P + j))  # (row, part): the bins come sorted by row, then part
+        bins, inv = np.unique(keys, return_inverse=True)
+        inv = inv.reshape(-1)
+        B = bins.shape[0]
+        xq = np.bincount(inv[:M], bqq + bqp, B) + np.bincount(inv[M:], bqq + bpq, B)
+        xp = np.bincount(inv[:M], bpq + bpp, B) + np.bincount(inv[M:], bqp + bpp, B)
+        row, part = bins // P, bins % P
+        start = np.ones(B, dtype=bool)
+        start[1:] = row[1:] != row[:-1]
+        first = start.nonzero()[0]
+        rows = row[first]
+        grp = np.cumsum(start) - 1
+        pos = np.arange(B) - first[grp]
+        # A value between a switch's two parts (old, then new on the same row) is not a switch's result.
+        between = np.zeros(B, dtype=bool)
+        between[:-1] = ((part[:-1] & 1) == 0) & ~start[1:] & (part[1:] == part[:-1] + 1)
+        # Per touched row a column: its sum, then its parts' sums in switch order, padded with +0.0, accumulated down
+        # the columns (each sequentially, all in one pass). Rows are grouped by how many parts touched them (a few
+        # rows touched by most switches would pad every other column): one matrix per group.
+        R = rows.shape[0]
+        cnt = np.diff(first, append=B)
+        cls = np.searchsorted(_FLUSH_GROUPS, cnt)  # (a row of cnt parts: the first group whose bound is >= cnt)
+        groups = []
+        for c in np.unique(cls).tolist():
+            G = (cls == c).nonzero()[0]
+            groups.append((G, int(cnt[G].max()) + 1))
+        if sum(G.shape[0] * width for G, width in groups) > _FLUSH_CELLS and len(q) > 1:  # half the switches
+            half = len(q) // 2
+            self._queue = q[:half]
+            self._flush()
+            self._queue = q[half:]
+            self._flush()
+            return
+        new = (np.empty(R), np.empty(R))
+        tops = [-math.inf, -math.inf]
+        ecls = cls[grp]
+        col = np.empty(R, dtype=np.int64)
+        for G, width in groups:
+            ent = (ecls == cls[G[0]]).nonzero()[0]
+            col[G] = np.arange(G.shape[0])
+            cell = (pos[ent] + 1) * G.shape[0] + col[grp[ent]]
+            done = cell[~between[ent]]  # (a row's last part is never between two: at least one per column)
+            for k, (sums, x) in enumerate(((self._rq_v, xq), (self._rp_v, xp))):
+                mat = np.zeros((width, G.shape[0]))
+                mat[0] = sums[rows[G]]
+                mat.reshape(-1)[cell] = x[ent]
+                np.add.accumulate(mat, axis=0, out=mat)
+                if not np.isfinite(mat).all():
+                    for old_, new_ in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
+                        top = self._couplings_delta(old_, new_)
+                        if top is not None:
+                            self._R = max(self._R, *top)
+                    return
+                new[k][G] = mat[-1]
+                tops[k] = max(tops[k], float(mat.reshape(-1)[done].max()))
+        self._rq_v[rows], self._rp_v[rows] = new
+        self._R = max(self._R, *tops)
+
     def _couplings(self, s, t, w, sign: float) -> None:
         """Add (sign = 1) or remove (-1) the row sums of edges s -> t (car edges only)."""
         P0, k, b, n = self.P0, self.k, self.b, self.n
         p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
         aw = sign * np.abs(w)
         bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
-        self._rq += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
-        self._rp += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
+        self._rq_v += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
+        self._rp_v += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
     def _couplings_delta(self, old: tuple, new: tuple) -> tuple[float, float] | None:
         """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only their
@@ -386,9 +552,7 @@ class CertificateTracker:
         car, so all ends of one car read back the same position (one of theirs), which is that car's row
         in the compact sums; the elementwise terms of the old and the new edges are computed together."""
         if self._pk is None:
-            P0, k, b = self.P0, self.k, self.b
-            p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
-            self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
+            self._terms()
         m, mn = old[0].shape[0], new[0].shape[0]
         if m + mn == 0:
             return None
@@ -404,14 +568,22 @@ class CertificateTracker:
         # Each edge's four terms, the old and the new edges in one set of passes ...
         sums = self._edge_terms(old, new, m)
         # ... and the row sums as two _couplings calls: the old edges' first, then the new ones'.
-        rq, rp = self._rq[ends], self._rp[ends]
+        rq, rp = self._rq_v[ends], self._rp_v[ends]
         for rs, rt, part in ((row[:m], row[m:2 * m], slice(0, m)),
                              (row[2 * m:2 * m + mn], row[2 * m + mn:], slice(m, None))):
             rq += np.bincount(rt, sums[0][part], size) + np.bincount(rs, sums[2][part], size)
             rp += np.bincount(rt, sums[1][part], size) + np.bincount(rs, sums[3][part], size)
         cars, rq, rp = ends[first], rq[first], rp[first]
-        self._rq[cars], self._rp[cars] = rq, rp
+        self._rq_v[cars], self._rp_v[cars] = rq, rp
         return float(rq.max()), float(rp.max())
+
+    def _terms(self) -> None:
+        """:attr:`_pk` from P0 (fixed after the first graph); the deltas are queued (:attr:`_lazy`) when every factor
+        is finite (with an infinite one the per-switch code's NaN would steer its maximum: it runs as it was)."""
+        P0, k, b = self.P0, self.k, self.b
+        p01, p11 = np.abs(P0[:, 0, 1]), np.abs(P0[:, 1, 1])
+        self._pk = np.stack((p01 * k, p01 * b, p11 * k, p11 * b))
+        self._lazy = bool(np.isfinite(self._pk).all())
 
     def _edge_terms(self, old: tuple, new: tuple, m: int) -> tuple:
         """The row-sum terms of the ``m`` old edges (negated) then the new ones: each the one elementwise
@@ -433,9 +605,9 @@ class CertificateTracker:
         n, m = self.n, old[0].shape[0]
         sums = self._edge_terms(old, new, m)
         for (s_, t_), part in ((old[:2], slice(0, m)), (new[:2], slice(m, None))):
-            self._rq += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
-            self._rp += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
-        return float(self._rq.max()), float(self._rp.max())
+            self._rq_v += np.bincount(t_, sums[0][part], n) + np.bincount(s_, sums[2][part], n)
+            self._rp_v += np.bincount(t_, sums[1][part], n) + np.bincount(s_, sums[3][part], n)
+        return float(self._rq_v.max()), float(self._rp_v.max())
 
     def add(self, g: Graph, wi: np.ndarray, changed: np.ndarray | None, label, new: bool,
             at: np.ndarray | None = None, T: np.ndarray | None = None, edges: tuple | None = None) -> None:
@@ -455,6 +627,9 @@ class CertificateTracker:
                 self._fail(label, f"car indices {fmt_list(cars.tolist())} have no in-neighbour")
                 return
             self.P0 = _local_P0(self.k * self.Wc, self.b * self.Wc) if n else np.zeros((0, 2, 2))
+            self._pk = None
+            self._terms()
+            self._tol = _W_TOL * np.maximum(self.Wc, 1.0)
         whole = changed is None or first
         if whole:
             T = np.arange(n)
@@ -463,7 +638,7 @@ class CertificateTracker:
             if T is None:
                 T = np.flatnonzero(changed[:n])
             m = at if at is not None else np.flatnonzero(changed[g.tgt])
-        if T.size:
+        if T.size and not self._weights_ok(wi):
             spread = np.abs(wi[T] - self.Wc[T])
             bad = spread > _W_TOL * np.maximum(self.Wc[T], 1.0)
             if bad.any():
@@ -486,6 +661,8 @@ class CertificateTracker:
             against = (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
+                if first:  # (the first graph's car edges are the union: their longest-path levels, kept)
+                    self.first_levels = (g, self.levels)
             else:
                 ok = not against.size or self._repair(fs[against].tolist(), ft[against].tolist())
             if not ok:
@@ -494,20 +671,39 @@ class CertificateTracker:
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
         top = None
         if whole or self._g is None:
-            self._rq[:] = 0.0
-            self._rp[:] = 0.0
+            if self._queue:
+                self._flush()
+            self._rq_v[:] = 0.0
+            self._rp_v[:] = 0.0
             self._couplings(s, t, w, 1.0)
             if n:
-                top = float(self._rq.max()), float(self._rp.max())
+                top = float(self._rq_v.max()), float(self._rp_v.max())
         elif T.size:
             o = self._g
             mo = changed[o.tgt].nonzero()[0]
             mo = mo[o.src[mo] < n]
-            top = self._couplings_delta((o.src[mo], o.tgt[mo], o.w[mo]), (s, t, w))
+            old = (o.src[mo], o.tgt[mo], o.w[mo])
+            if self._lazy:  # (applied when the sums are read, or every few hundred switches: _flush)
+                self._defer(old, (s, t, w))
+            else:
+                top = self._couplings_delta(old, (s, t, w))
         self._g = g
         if top is not None:  # the rows not touched are already in the running maximum
             self.R_max = max(self.R_max, *top)
         self.graphs += bool(new)
+
+    def _weights_ok(self, wi: np.ndarray) -> bool:
+        """Every car's in-weight in ``wi`` is within the tolerance of :attr:`Wc` (then so are the changed targets'
+        that :meth:`add` checks): known for the read-only array last found so, else checked over every car (the
+        same per-car expressions); False: check the changed targets as before."""
+        if wi is self._wi_ok:
+            return True
+        if wi.flags.writeable or self._tol is None or wi.shape != self._tol.shape:
+            return False
+        if (np.abs(wi - self.Wc) > self._tol).any():
+            return False
+        self._wi_ok = wi
+        return True
 
     def _fail(self, label, why: str) -> None:
         self.failed, self.first_uncovered = why, label() if callable(label) else label
@@ -545,6 +741,7 @@ class CertificateTracker:
     def _recount(self) -> bool:
         s, t = self._union_edges()
         rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
+        self.levels = rank
         if self.n and rank.min() <= 0:
             return False
         self.rank = rank.astype(np.int64) * _SPACING
@@ -582,6 +779,23 @@ class CertificateTracker:
                            f"P = blockdiag(eps^rank P0), eps = {eps:g}, max rank {int(depth.max(initial=0))}: "
                            f"Gamma^T P + P Gamma < 0 on all {self.graphs} graph(s) (Gershgorin bound {bound:.3g})",
                            depth, self.P0)
+
+
+class _LazyPair(PairAnalysis):
+    """A :class:`PairAnalysis` whose equilibrium is solved when :attr:`eq` is first read (then kept)."""
+
+    def __init__(self, y: AxisAnalysis, x: AxisAnalysis, solve):
+        object.__setattr__(self, "y", y)
+        object.__setattr__(self, "x", x)
+        object.__setattr__(self, "_solve", solve)
+        object.__setattr__(self, "_eq", None)
+
+    @property
+    def eq(self) -> Equilibrium:
+        if self._eq is None:
+            object.__setattr__(self, "_eq", self._solve())
+            object.__setattr__(self, "_solve", None)
+        return self._eq
 
 
 @dataclass
@@ -695,12 +909,14 @@ class IncrementalAnalysis:
 
     def analyse(self, gy: Graph, gx: Graph, ids, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
                 node_x: np.ndarray, v0: float, x_f: np.ndarray, full: bool = False,
-                cross_check: bool | None = None, label="") -> PairAnalysis:
+                cross_check: bool | None = None, label="", lazy_eq: bool = False) -> PairAnalysis:
         """Analyse the graphs in force after a switch; ``full`` forces the reference analysis on both axes.
 
         ``label`` names the graphs in the certificate's message (a text, or a callable giving it: made only
         when the certificate needs it); :attr:`analysed` keeps the distinct
-        edge sets (:func:`graph_key`) per axis."""
+        edge sets (:func:`graph_key`) per axis. ``lazy_eq`` (not with ``full``): the pair's equilibrium is
+        solved when it is first read (:class:`_LazyPair`: the very Equilibrium values of this switch, its inputs
+        copied now), so a switch whose equilibrium no one reads before the next one costs no solve."""
         levels = np.asarray(levels, dtype=np.int64)
         out = {}
         for axis, g in (("y", gy), ("x", gx)):
@@ -731,12 +947,29 @@ class IncrementalAnalysis:
                 out[axis] = analyse_axis(axis, g, self.layout, ids, k=k, b=b, W=self.W, levels=levels,
                                          cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
                 self._last[axis] = ("forced" if tr.normal else "full", out[axis])
+        if lazy_eq and not full:
+            return _LazyPair(out["y"], out["x"], self._deferred(gy, gx, levels, g_y, g_x, C, node_x, v0, x_f))
         eq = self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f)
         last = self._pair_last
         if last is not None and last.y is out["y"] and last.x is out["x"] and last.eq is eq:
             return last  # (frozen, its three parts the very same objects)
         self._pair_last = PairAnalysis(out["y"], out["x"], eq)
         return self._pair_last
+
+    def _deferred(self, gy: Graph, gx: Graph, levels: np.ndarray, g_y, g_x, C, node_x, v0, x_f):
+        """:meth:`equilibrium` of these inputs as a call for later: what it reads of the trackers (whether each axis
+        is in the normal case on its graph) decided now, the arrays the run refills in place copied (the levels
+        are never written, the graphs never change); the X residual's cached sums are keyed by their graph and
+        inputs, so solving later gives the same values (its rows summed whole when the trackers moved on)."""
+        current = (self._current("y", gy), self._current("x", gx))
+        g_y, g_x, C, node_x, x_f = (_kept(a) for a in (g_y, g_x, C, node_x, x_f))
+        v0 = float(v0)
+
+        def solve() -> Equilibrium:
+            return self.equilibrium(gy, gx, levels=levels, g_y=g_y, g_x=g_x, C=C, node_x=node_x, v0=v0, x_f=x_f,
+                                    current=current)
+
+        return solve
 
     def _current(self, axis: str, g: Graph) -> bool:
         """The axis is in the normal case on ``g`` (the graph last analysed, or one with its edges)."""
@@ -746,17 +979,19 @@ class IncrementalAnalysis:
         return tr.g is g or (g.fp is not None and tr.g.fp == g.fp and np.array_equal(tr.g.w, g.w))
 
     def equilibrium(self, gy: Graph, gx: Graph, *, levels: np.ndarray, g_y, g_x, C: np.ndarray,
-                    node_x: np.ndarray, v0: float, x_f: np.ndarray) -> Equilibrium:
+                    node_x: np.ndarray, v0: float, x_f: np.ndarray, current: tuple | None = None) -> Equilibrium:
         """:func:`sandbox.model.analysis.equilibrium` on the graphs last given to :meth:`analyse`:
-        closed form in the normal case, ``solve_reduced`` otherwise."""
+        closed form in the normal case, ``solve_reduced`` otherwise (``current``: whether Y and X are in the normal
+        case on their graphs, as :meth:`_current` said when they were analysed; None: ask it now)."""
         n, lay = self.n, self.layout
+        cur_y, cur_x = (self._current("y", gy), self._current("x", gx)) if current is None else current
         g_yv, g_xv = _per_car(g_y, n), _per_car(g_x, n)
         detail = []
         d = None
         targets = self._y_targets(g_yv)
         _, uniform, y0, gap = targets
         closed = None
-        if self._current("y", gy) and uniform:
+        if cur_y and uniform:
             closed = self._y_closed(levels, targets)
             d = closed[3]
         else:
@@ -768,7 +1003,7 @@ class IncrementalAnalysis:
         x = None
         Cv = np.asarray(C, dtype=float)
         inputs = xc = None
-        if self._current("x", gx):
+        if cur_x:
             # Theorem 4.1: x = x_left + g_x x_f, checked by one Laplacian product (as solve_reduced checks).
             inputs = (node_x[n:].tobytes(), g_xv.tobytes(), x_f.tobytes(), levels.tobytes())
             xc = self._xclosed
