@@ -15,9 +15,11 @@ this module never imports rerun.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -544,8 +546,9 @@ class Pipeline:
         status, message = "completed", ""
         start = time.perf_counter()
         try:
-            while self.tick():
-                pass
+            with setup_frozen():
+                while self.tick():
+                    pass
         except SimulationFault as exc:
             status, message = "fault", str(exc)
             self.recorder.event(self.tick_index, self.t_s, f"run stopped: {exc}", "ERROR")
@@ -598,6 +601,23 @@ class Pipeline:
             stage_s=stage_seconds(self.stage_s, self.cache.graph_s, self.observers, self.observer_s),
             switch_log=self.traffic.switch_log,
         )
+
+
+@contextlib.contextmanager
+def setup_frozen() -> Iterator[None]:
+    """The objects that exist before the tick loop (the world, the analyses, every imported module) kept out of
+    Python's cyclic garbage collector while it runs, and handed back to it after (``gc.freeze``/``gc.unfreeze``):
+    a full collection walks them all, 60-90 ms at 1,000 cars, once every run or two, landing inside the run's
+    ticks. Reference counting still frees them; only cyclic garbage among them waits for the end of the loop.
+    Left alone when the caller has frozen objects itself (its unfreeze is its own) or switched the collector off."""
+    if gc.get_freeze_count() or not gc.isenabled():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def simulate(scn: Scenario, recorder: Recorder | None = None, *, progress: Callable[[int, int], None] | None = None,
