@@ -207,6 +207,7 @@ class World:
         self._force_buf = pb.Buffer()
         self._force_writer: _BatchCall | None = None
         self._lean_read: _BatchCall | None = None
+        self._last_read: tuple | None = None  # (the WorldState the last read returned, its (4, n) array)
         self.lean_reads = 0
         """Reads that took positions and velocities only (:meth:`read`; for tests)."""
         self._forces = np.zeros(0)
@@ -476,7 +477,9 @@ class World:
                 self.lean_reads += 1
                 span = self._rows_span
                 v = (vals[span[0]:span[1]] if span is not None else vals[self._rows]).T.copy()
-                return WorldState(v[0], v[1], v[2], v[3])
+                st = WorldState(v[0], v[1], v[2], v[3])
+                self._last_read = (st, v)
+                return st
             buf.clear()
         pb.get_space_bodies(self.space, self._fields, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
@@ -485,7 +488,15 @@ class World:
         span = self._rows_span
         # One gather (a slice when the cars are one run of batch rows) and one copy; rows x, y, vx, vy contiguous.
         v = (vals[span[0]:span[1]] if span is not None else vals[rows]).T.copy()
-        return WorldState(v[0], v[1], v[2], v[3])
+        st = WorldState(v[0], v[1], v[2], v[3])
+        self._last_read = (st, v)
+        return st
+
+    def block_of(self, state: WorldState) -> np.ndarray | None:
+        """The ``(4, n)`` array whose rows are ``state``'s x, y, vx, vy when ``state`` is the very object the last
+        :meth:`read` returned (its four arrays are that array's rows), else None."""
+        last = self._last_read
+        return last[1] if last is not None and last[0] is state else None
 
     def _row_map(self, ids: np.ndarray) -> np.ndarray:
         """Rows of the batch output holding the active cars in row order (recomputed only when the

@@ -22,9 +22,15 @@ _MEMO: list = []
 _MIN, _MAX = np.minimum.reduce, np.maximum.reduce  # (a.min() and a.max() of a 1-D array, without their wrappers)
 
 
-def remember(*arrays: np.ndarray) -> list[tuple[float, float]]:
-    """``(min, max)`` of each 1-D array (as floats), remembered for :func:`extremes` until the next call."""
-    out = [(float(_MIN(a)), float(_MAX(a))) if a.size else (np.inf, -np.inf) for a in arrays]
+def remember(*arrays: np.ndarray, block: np.ndarray | None = None) -> list[tuple[float, float]]:
+    """``(min, max)`` of each 1-D array (as floats), remembered for :func:`extremes` until the next call.
+    ``block``: the C-contiguous 2-D array whose rows are ``arrays`` in order (the batch read's
+    :meth:`sandbox.engine.world.World.block_of`), reduced along its rows in two calls: each row's min and max
+    by the same reduction of the same values as the row alone (NaN and signed zeros included: tested)."""
+    if block is not None and block.shape[1] and block.shape[0] == len(arrays):
+        out = list(zip(_MIN(block, axis=1).tolist(), _MAX(block, axis=1).tolist()))
+    else:
+        out = [(float(_MIN(a)), float(_MAX(a))) if a.size else (np.inf, -np.inf) for a in arrays]
     _MEMO[:] = [(a, lo, hi) for a, (lo, hi) in zip(arrays, out)]
     return out
 

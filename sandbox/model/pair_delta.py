@@ -87,6 +87,14 @@ def _margins(dx, ady, d2, p) -> tuple[np.ndarray, np.ndarray]:
     return m_x, m_o
 
 
+def _rows(src: np.ndarray, tgt: np.ndarray) -> np.ndarray:
+    """``(k, 2)`` int64 rows (src, tgt): what :func:`sandbox.model.switches.edge_diff` gives for these edges."""
+    out = np.empty((src.shape[0], 2), dtype=np.int64)
+    out[:, 0] = src
+    out[:, 1] = tgt
+    return out
+
+
 class PairDelta:
     """The pair decisions of the last tick, valid while the cars stay within ``tau / 2`` of the build tick's
     positions net of the common motion (module docstring). :meth:`step` gives this tick's ``(in_y, neg)``
@@ -94,7 +102,7 @@ class PairDelta:
 
     __slots__ = ("key", "x0", "y0", "lim2", "in_y", "neg", "kind", "src", "tgt", "r", "ra", "rb", "r_near",
                  "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age", "_lv",
-                 "_flips", "_ab", "edits", "change")
+                 "_flips", "_ab", "edits", "change", "known")
 
     def __init__(self) -> None:
         self.key: tuple | None = None
@@ -106,6 +114,11 @@ class PairDelta:
         self.change: tuple | None = None
         """After :meth:`x_pairs`: ``(last src, (src, tgt) put in, (src, tgt) taken out)`` when it edited the list,
         else None."""
+        self.known: tuple | None = None
+        """After :meth:`x_pairs`: ``(last src, edges put in, edges taken out)``, each ``(k, 2)`` int64 rows (src, tgt),
+        the put in ones in the new list's order and the taken out ones in the last list's, whenever the X range
+        pairs alone flipped since the last list (edited or rebuilt), else None: the switch of the car-pair edges
+        (:meth:`sandbox.model.switches.SwitchLog.record`)."""
         self.builds = 0
         """Ticks whose decisions were computed in full and kept (for benchmarks)."""
         self.steps = 0
@@ -180,22 +193,43 @@ class PairDelta:
         on each pair's edge, worked out once per levels array): the same arrays while no decision changed."""
         lv = self._lv
         flips, self._flips = self._flips, []
-        self.change = None
+        self.change = self.known = None
         if lv is None or lv[0] is not levels:
             gap = levels.take(self.tgt)
             gap -= levels.take(self.src)
             lv = self._lv = (levels, gap.view(np.uint64) <= 1)
             self.edges, flips = None, None
         if self.edges is None:
-            if flips is not None and len(flips) == 1 and self._ab is not None and self.kind.shape[0] >= EDIT_PAIRS:
+            last = self._ab
+            if flips is not None and len(flips) == 1 and last is not None and self.kind.shape[0] >= EDIT_PAIRS:
                 self.edges = self._edited(flips[0], lv[1])
+                (ns, nt), (gs, gt) = self.change[1], self.change[2]
+                self.known = (last[2], _rows(ns, nt), _rows(gs, gt))
             else:
                 kind = self.kind * lv[1]
                 ahead, level = (kind == 1).nonzero()[0], (kind == 2).nonzero()[0]
                 order = np.concatenate((ahead, level))
                 self.edges = (self.src.take(order), self.tgt.take(order))
                 self._ab = (ahead, level, *self.edges)
+                if flips is not None and len(flips) == 1 and last is not None:
+                    self.known = (last[2], *self._flipped(flips[0], lv[1]))
         return self.edges
+
+    def _flipped(self, flip: tuple, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The car-pair edges put in and taken out by the X range pairs ``flip`` (as :meth:`_edited` finds them),
+        each ``(k, 2)``: the pairs ahead in pair order, then those level with each other in pair order (the
+        lists' order: the kinds and edges of every other pair, and the level filter, are the last list's)."""
+        at, on = flip
+        pair = self.r.take(at)
+        kind = self.r_kind.take(at)
+        put: tuple = ([], [])  # (ahead, level) pairs, in pair order (at rises, so do r and the pairs)
+        out: tuple = ([], [])
+        for p, k, o, good in zip(pair.tolist(), kind.tolist(), on.tolist(), ok.take(pair).tolist()):
+            if k and good:  # (a flip that gives or takes an edge)
+                (put if o else out)[k - 1].append(p)
+        new, old = put[0] + put[1], out[0] + out[1]
+        src, tgt = self.src, self.tgt
+        return _rows(src.take(new), tgt.take(new)), _rows(src.take(old), tgt.take(old))
 
     def _edited(self, flip: tuple, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The X edge list after the X range pairs ``flip`` (their positions in ``r`` and whether each is now

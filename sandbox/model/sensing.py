@@ -103,7 +103,7 @@ class SensingCache:
     """
 
     __slots__ = ("levels", "verlet", "reuses", "graph_s", "fleet_changes", "_sensed", "_mx0", "_my0", "_margin",
-                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "delta", "_xg")
+                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "delta", "_xg", "x_switch")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -129,6 +129,11 @@ class SensingCache:
         """The pair decisions carried between ticks (:mod:`sandbox.model.pair_delta`)."""
         self._xg: tuple | None = None
         """The last carried tick's car-pair X edges, levels, layout, walls seen and the X graph built from them."""
+        self.x_switch: tuple | None = None
+        """After :func:`sense`: ``(last X graph, this X graph, edges that appeared, edges that disappeared)`` when this
+        tick's X graph is the last carried tick's with only X range pairs flipped (the same levels, layout and walls
+        seen: the wall edges are the last graph's), each ``(k, 2)`` in :func:`sandbox.model.switches.edge_diff`'s
+        order (:attr:`sandbox.model.pair_delta.PairDelta.known`), else None."""
 
     def follow(self, ids: np.ndarray) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending); returns the change, None when the same cars."""
@@ -387,6 +392,8 @@ def sense(
     previous tick's graphs are then never reused (a pair's visibility changes with no cone decision).
     """
     n = x.shape[0]
+    if cache is not None:
+        cache.x_switch = None
     if ids is not None and cache is not None:
         cache.follow(ids)
     reusable = cache is not None and p.split == "equal" and occluders is None
@@ -522,6 +529,8 @@ def sense(
         if carried is not None:  # (and what an edit of the next tick needs: the wall edges; the in-degrees then)
             cache._xg = (src, tgt, levels, layout, [w[2] for w in walls], x_graph, None,
                          (src_parts[1:], tgt_parts[1:]))
+    if last_x is not None and delta.known is not None and last_x[0] is delta.known[0] and x_graph is not last_x[5]:
+        cache.x_switch = (last_x[5], x_graph, delta.known[1], delta.known[2])
     sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph

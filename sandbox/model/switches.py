@@ -113,15 +113,23 @@ class SwitchLog:
         """Per axis, the last ``after`` graph's target array and :func:`target_counts` (the next switch's
         ``before`` is that very graph when the graphs changed on consecutive ticks, or kept since)."""
 
-    def record(self, tick: int, t_s: float, axis: str, before: Graph, after: Graph) -> Switch:
-        """Diff two consecutive graphs of ``axis`` (call only when they differ)."""
-        size = self.layout.size
-        last = self._last.get(axis)
-        cb = last[1] if last is not None and last[0] is before.tgt else None
-        ca = target_counts(after, size)
-        new, gone = edge_diff(before, after, size, cb, ca)
-        self._last[axis] = (after.tgt, ca)
-        sw = Switch(tick, t_s, axis, new, gone)
+    def record(self, tick: int, t_s: float, axis: str, before: Graph, after: Graph, known: tuple | None = None
+               ) -> Switch:
+        """Diff two consecutive graphs of ``axis`` (call only when they differ). ``known``: ``(before, after,
+        appeared, disappeared)`` when the edges that came and went are known (sensing's
+        :attr:`sandbox.model.sensing.SensingCache.x_switch`), used when ``before`` and ``after`` are those very
+        graphs: the rows :func:`edge_diff` gives, in its order (tests/model/test_graphs3_exact.py)."""
+        if known is not None and known[0] is before and known[1] is after:
+            self._last.pop(axis, None)  # (no in-degrees of ``after``: the next diff counts them)
+            sw = Switch(tick, t_s, axis, known[2], known[3])
+        else:
+            size = self.layout.size
+            last = self._last.get(axis)
+            cb = last[1] if last is not None and last[0] is before.tgt else None
+            ca = target_counts(after, size)
+            new, gone = edge_diff(before, after, size, cb, ca)
+            self._last[axis] = (after.tgt, ca)
+            sw = Switch(tick, t_s, axis, new, gone)
         self.counts[axis] += 1
         if len(self.switches) < self.keep:
             self.switches.append(sw)

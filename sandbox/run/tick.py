@@ -65,11 +65,12 @@ STAGES = ("snapshot", "sense", "graphs", "observe", "record", "decide", "act")
 ROAD_MARGIN_M = 200.0
 
 
-def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) -> None:
+def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float, block=None) -> None:
     # The common case from the extremes (remembered for the observers: sandbox.model.extremes): all finite, and
     # no speed above the bound max|vx|^2 + max|vy|^2 of every vx^2 + vy^2 (rounding is monotonic); a NaN
     # makes its extremes NaN and the test false. Otherwise the per-car tests below.
-    (x0, x1), (y0, y1), (u0, u1), (w0, w1) = remember(st.x, st.y, st.vx, st.vy)
+    # (block: the batch read's (4, n) array of st's rows, reduced in two calls: World.block_of)
+    (x0, x1), (y0, y1), (u0, u1), (w0, w1) = remember(st.x, st.y, st.vx, st.vy, block=block)
     u, w = max(-u0, u1), max(-w0, w1)
     if math.isfinite(x0 + x1 + y0 + y1) and u * u + w * w <= max_speed * max_speed:
         return
@@ -238,7 +239,7 @@ class Pipeline:
         """Read every body in one batched call; a non-finite or impossible state is a fault."""
         # (an open road's fleet change has just read the bodies, and nothing moved since: OpenRoad.state_after)
         cur = self.world.read() if self.open is None or self.open.state_after is None else self.open.state_after
-        _check_finite(self.tick_index, self.ids, cur, self.max_speed)
+        _check_finite(self.tick_index, self.ids, cur, self.max_speed, self.world.block_of(cur))
         self.state, self.state_tick = cur, self.tick_index
         tick_memo.begin(cur.x, cur.y)  # (sensing and the observers share their displacement tests: nothing writes cur)
 
@@ -286,7 +287,7 @@ class Pipeline:
         if logged and self.changed_y:
             traffic.switched(tick, t_s, "y", self.prev_y, sensed.y)
         if logged and self.changed_x:
-            traffic.switched(tick, t_s, "x", self.prev_x, sensed.x)
+            traffic.switched(tick, t_s, "x", self.prev_x, sensed.x, self.cache.x_switch)
         self.fleet_changed = False
         self.prev_y, self.prev_x = sensed.y, sensed.x
         self.sensed = sensed
@@ -304,7 +305,7 @@ class Pipeline:
         if self.impulse is not None:  # scenario impulses: g_y jumps computed from this state
             self.impulse.apply(tick, sensed.y, self.nodes.y, traffic.g_y)
         traffic.fill_boundary(sensed)
-        self.C = traffic.formation_term(tick, sensed.x)
+        self.C = traffic.formation_term(tick, sensed.x, self.cache.x_switch)
 
     def _levels_changed(self, tick: int, t_s: float, n_levels: int) -> None:
         """The number of levels (A4) changed: an event, and the run's level record follows."""

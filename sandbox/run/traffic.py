@@ -38,7 +38,28 @@ from sandbox.model.switches import SwitchLog
 from sandbox.run.events import EventRunner, target_errors
 from sandbox.spec.scenario import LeaderSpec, ObstacleSpec, Scenario
 
-__all__ = ["Traffic"]
+__all__ = ["Traffic", "patched_offsets"]
+
+
+def patched_offsets(C_last: np.ndarray, g: Graph, xf: np.ndarray, n: int, appeared: np.ndarray,
+                    disappeared: np.ndarray) -> np.ndarray:
+    """``formation_offsets(g, xf, n)`` (float64 ``xf``) from ``C_last``, the same of the last equal-split graph, when
+    ``g`` is that graph with the edges ``appeared`` put in and ``disappeared`` taken out (``(k, 2)`` rows) and every
+    other edge in the same relative order (sensing's carried X graphs: tests/model/test_graphs3_exact.py). A car
+    whose in-edges did not change kept its edges, weights (W / in-degree) and their order, hence its sum (a
+    bincount adds each target's terms in edge order); the cars that are a target of a changed edge are summed
+    again over their edges in ``g``'s order, by the very operations of :func:`sandbox.model.graphs.laplacian_apply`."""
+    hit = np.concatenate((appeared[:, 1], disappeared[:, 1]))
+    mask = np.zeros(n, dtype=bool)
+    mask[hit] = True
+    at = mask.take(g.tgt).nonzero()[0]
+    tgt = g.tgt.take(at)
+    d = xf.take(tgt)
+    d -= xf.take(g.src.take(at))
+    d *= g.w.take(at)
+    C = C_last.copy()
+    C[hit] = np.bincount(tgt, weights=d, minlength=n).take(hit)
+    return C
 
 
 class Traffic:
@@ -238,8 +259,9 @@ class Traffic:
         self._only = (only_y, only_x)
         return sensed._replace(y=gy, x=gx)
 
-    def switched(self, tick: int, t_s: float, axis: str, before: Graph, after: Graph) -> None:
-        sw = self.switch_log.record(tick, t_s, axis, before, after)
+    def switched(self, tick: int, t_s: float, axis: str, before: Graph, after: Graph,
+                 known: tuple | None = None) -> None:
+        sw = self.switch_log.record(tick, t_s, axis, before, after, known)
         self.recorder.event(tick, t_s, sw.text(self.layout, self.ids), "INFO")
 
     # -- 4. node values --------------------------------------------------------
@@ -259,22 +281,28 @@ class Traffic:
 
     # -- 5. C ------------------------------------------------------------------
 
-    def _offsets(self, x_graph: Graph) -> np.ndarray:
+    def _offsets(self, x_graph: Graph, known: tuple | None = None) -> np.ndarray:
         """``formation_offsets(x_graph, x_f, n)``; while the graph is the very object and x_f the values the last
-        one came from (a platoon whose X graph is reused tick after tick), that one again, as a copy."""
+        one came from (a platoon whose X graph is reused tick after tick), that one again, as a copy. ``known``:
+        the switch from the last one's graph to ``x_graph`` (:attr:`sandbox.model.sensing.SensingCache.x_switch`):
+        then only the targets of the edges that came or went are summed again (:func:`patched_offsets`)."""
         xf, n = self.nodes.xf, self.n
         last = self._c_last
-        if (last is not None and last[0] is x_graph and last[1] == n and last[2].shape == xf.shape
-                and bool((last[2] == xf).all())):
-            return last[3].copy()
+        if last is not None and last[1] == n and last[2].shape == xf.shape and bool((last[2] == xf).all()):
+            if last[0] is x_graph:
+                return last[3].copy()
+            if known is not None and known[0] is last[0] and known[1] is x_graph and xf.dtype == np.float64:
+                C = patched_offsets(last[3], x_graph, xf, n, known[2], known[3])
+                self._c_last = (x_graph, n, last[2], C.copy())
+                return C
         C = formation_offsets(x_graph, xf, n)
         self._c_last = (x_graph, n, xf.copy(), C.copy())
         return C
 
-    def formation_term(self, tick: int, x_graph: Graph) -> np.ndarray:
-        """``C`` of eq. (4) under the run's C policy, with the obstacle edges' term."""
+    def formation_term(self, tick: int, x_graph: Graph, known: tuple | None = None) -> np.ndarray:
+        """``C`` of eq. (4) under the run's C policy, with the obstacle edges' term (``known``: :meth:`_offsets`)."""
         nodes, n = self.nodes, self.n
-        C = self._offsets(x_graph)
+        C = self._offsets(x_graph, known)
         side = None
         if self.n_obstacles and x_graph.n_edges and x_graph.src.max() >= self.layout.obstacle(0):
             slot = self.left_x + self.g_x * nodes.xf[:n]
