@@ -38,6 +38,10 @@ __all__ = ["EDIT_PAIRS", "PairDelta"]
 #: over the pairs, about as cheap at 1,000 cars: measured in the commit).
 EDIT_PAIRS = 20_000
 
+#: Up to this many flipped pairs, :meth:`PairDelta._flipped` sorts them with Python lists (less than a dozen array
+#: calls cost); more, with arrays.
+FEW_FLIPS = 64
+
 
 def _decide(a, b, dx, dy, ady, d2, p, in_y=None, neg=None) -> tuple:
     """The general code's decisions of the pairs ``a``, ``b`` (:func:`sandbox.model.sensing.sense`, equal
@@ -220,15 +224,21 @@ class PairDelta:
         each ``(k, 2)``: the pairs ahead in pair order, then those level with each other in pair order (the
         lists' order: the kinds and edges of every other pair, and the level filter, are the last list's)."""
         at, on = flip
-        pair = self.r.take(at)
-        kind = self.r_kind.take(at)
-        put: tuple = ([], [])  # (ahead, level) pairs, in pair order (at rises, so do r and the pairs)
-        out: tuple = ([], [])
-        for p, k, o, good in zip(pair.tolist(), kind.tolist(), on.tolist(), ok.take(pair).tolist()):
-            if k and good:  # (a flip that gives or takes an edge)
-                (put if o else out)[k - 1].append(p)
-        new, old = put[0] + put[1], out[0] + out[1]
-        src, tgt = self.src, self.tgt
+        pair = self.r.take(at)  # (at rises, so do r and the pairs)
+        kind, good = self.r_kind.take(at), ok.take(pair)
+        src, tgt = self.src.take(pair), self.tgt.take(pair)
+        if pair.shape[0] <= FEW_FLIPS:
+            put: tuple = ([], [])  # (ahead, level) edges, in pair order
+            out: tuple = ([], [])
+            for k, o, g, s, t in zip(kind.tolist(), on.tolist(), good.tolist(), src.tolist(), tgt.tolist()):
+                if k and g:  # (a flip that gives or takes an edge)
+                    (put if o else out)[k - 1].append((s, t))
+            return (np.array(put[0] + put[1], dtype=np.int64).reshape(-1, 2),
+                    np.array(out[0] + out[1], dtype=np.int64).reshape(-1, 2))
+        real = (kind != 0) & good
+        ahead = kind == 1
+        new = np.concatenate(((real & on & ahead).nonzero()[0], (real & on & ~ahead).nonzero()[0]))
+        old = np.concatenate(((real & ~on & ahead).nonzero()[0], (real & ~on & ~ahead).nonzero()[0]))
         return _rows(src.take(new), tgt.take(new)), _rows(src.take(old), tgt.take(old))
 
     def _edited(self, flip: tuple, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ import numpy as np
 from sandbox.engine.ring import RingWorld
 from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
-from sandbox.model.extremes import remember
+from sandbox.model.extremes import extremes, remember
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import (
@@ -60,6 +60,8 @@ __all__ = ["STAGES", "Pipeline", "simulate"]
 #: The stages of a tick, in order; ``RunOutcome.stage_s`` has one entry each (graph building inside
 #: the cone queries is reported under ``graphs``).
 STAGES = ("snapshot", "sense", "graphs", "observe", "record", "decide", "act")
+
+_MIN = np.minimum.reduce  # (a.min() of a 1-D array, without its wrapper)
 
 #: Margin of road built behind the last car and ahead of the leader's whole travel [m].
 ROAD_MARGIN_M = 200.0
@@ -535,8 +537,12 @@ class Pipeline:
 
     def _never_reverse(self) -> None:
         """No car's speed along the road goes below zero over the control period (:mod:`sandbox.run.no_reverse`)."""
-        self.ay = self.no_reverse.apply(self.tick_index, self.t_s, self.ids, self.ay, self.state.vy,
-                                        self.dt)
+        ay, dt = self.ay, self.dt
+        # ReverseLog.apply's first test (no car near zero speed: it returns ay as it is), with the snapshot's
+        # smallest vy remembered (sandbox.model.extremes): the same float sum, one reduction fewer, no call.
+        if dt > 0 and ay.shape[0] and extremes(self.state.vy)[0] + float(_MIN(ay)) * dt > 0.0:
+            return
+        self.ay = self.no_reverse.apply(self.tick_index, self.t_s, self.ids, ay, self.state.vy, dt)
 
     # -- the whole run --------------------------------------------------------
 

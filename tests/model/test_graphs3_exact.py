@@ -45,12 +45,14 @@ def _formation(rng, levels_n=8, per=9):
     return x, y, 4.5 * (per + 1)
 
 
+@pytest.mark.parametrize("few", [64, 0])  # (the flips sorted as Python lists, or as arrays: pair_delta.FEW_FLIPS)
 @pytest.mark.parametrize("edit", [False, True])  # (the X edge list rebuilt, or edited: pair_delta.EDIT_PAIRS)
 @pytest.mark.parametrize("case", [dict(), dict(x_cone_deg=150.0, level_rule="hops")])
-def test_sensed_x_switch_is_the_general_diff_and_patches_c(case, edit, monkeypatch):
+def test_sensed_x_switch_is_the_general_diff_and_patches_c(case, edit, few, monkeypatch):
     """Every tick whose X graph comes with its switch (SensingCache.x_switch): the edges are edge_diff's, in its
     order and dtype, and the formation term patched at their targets is formation_offsets' bit for bit."""
     monkeypatch.setattr(pair_delta, "EDIT_PAIRS", 0 if edit else 10**9)
+    monkeypatch.setattr(pair_delta, "FEW_FLIPS", few)
     rng = np.random.default_rng(23)
     p = SensingParams(**{**dict(y_cone_deg=120.0, y_range_m=14.5, x_cone_deg=180.0, x_range_m=9.0,
                                 level_tol_m=1.0, W=2.0), **case})
@@ -171,3 +173,30 @@ def test_world_block_of_the_last_read_only():
     w.step(np.zeros(n), np.zeros(n), 0.1, 1)
     st2 = w.read()
     assert w.block_of(st) is None and w.block_of(st2) is not None
+
+
+def test_act_skips_the_reverse_clip_only_where_it_returns_the_commands(monkeypatch):
+    """Pipeline._never_reverse's early return (the snapshot's remembered smallest vy) against ReverseLog.apply on
+    every tick of a run whose cars brake to a stop: the very commands, and the clip's record as before."""
+    from sandbox.run.no_reverse import ReverseLog
+
+    calls, ticks = [0], [0]
+    apply, never_reverse = ReverseLog.apply, Pipeline._never_reverse
+
+    def counted(log, *a):
+        calls[0] += 1
+        return apply(log, *a)
+
+    def checked(pipe):
+        want = apply(ReverseLog(NullRecorder()), pipe.tick_index, pipe.t_s, pipe.ids, pipe.ay.copy(), pipe.state.vy,
+                     pipe.dt)
+        never_reverse(pipe)
+        assert _identical(pipe.ay, want), pipe.tick_index
+        ticks[0] += 1
+
+    monkeypatch.setattr(ReverseLog, "apply", counted)
+    monkeypatch.setattr(Pipeline, "_never_reverse", checked)
+    out = Pipeline(load_scenario(ROOT / "scenarios" / "hard_brake.yaml"), NullRecorder()).tick_to_end()
+    nr = out.extras["no_reverse"]
+    assert nr["cars_stopped"] == 9 and nr["car_ticks"] > 0 and nr["first"]["tick"] > 100
+    assert 0 < calls[0] < ticks[0]  # (the run's own calls: skipped on the ticks far from a stop, not on the others)
