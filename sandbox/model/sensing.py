@@ -496,6 +496,15 @@ def sense(
     if last_x is not None and last_x[0] is src and last_x[1] is tgt:
         # The very car-pair edges (no decision flipped), levels and walls seen of the last tick: its X graph.
         x_graph = last_x[5]
+    elif (change is None and last_x is not None and delta.known is not None and last_x[0] is delta.known[0]
+          and _few_edit(last_x[5], src, delta.known)):
+        # The list rebuilt with only X range pairs flipped (PairDelta.known): the last graph edited by those few
+        # edges with Python integers (_edited_few: the very arrays of graphs.edited_graph and make_graph).
+        tail_src, tail_tgt = last_x[7]
+        x_src, x_tgt = np.concatenate((src, *tail_src)), np.concatenate((tgt, *tail_tgt))
+        deg = last_x[6] if last_x[6] is not None else np.bincount(last_x[5].tgt, minlength=n)
+        x_graph, deg = _edited_few(last_x[5], deg, x_src, x_tgt, delta.known[1], delta.known[2], p.W)
+        cache._xg = (src, tgt, levels, layout, last_x[4], x_graph, deg, last_x[7])
     elif change is not None and last_x[0] is change[0]:
         # The edge list edited from the last tick's (PairDelta._edited): that graph's fingerprint, hash sums and
         # in-degrees edited by the edges put in and taken out (graphs.edited_graph: the very arrays).
@@ -539,6 +548,50 @@ def sense(
                        lambda: _pair_margins(a, b, *_deltas(x, y, a, b, dx, dy, d2), n, p),
                        lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))
     return sensed
+
+
+#: Up to this many edges put in and taken out, :func:`_edited_few` edits the last X graph (with more, or none, the
+#: graph is built in full).
+FEW_EDGES = 32
+
+_M64 = (1 << 64) - 1
+_MIX1, _MIX2 = 0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9  # (sandbox.model.graphs._edge_hashes' constants)
+
+
+def _few_edit(g: Graph, src: np.ndarray, known: tuple) -> bool:
+    """Whether :func:`_edited_few` applies: a few edges changed, on an equal-split graph whose fingerprint and
+    float64 hash sums are known (graphs.edited_graph's own conditions), with edges left."""
+    k = known[1].shape[0] + known[2].shape[0]
+    return (0 < k <= FEW_EDGES and src.shape[0] > 0 and g.fp is not None and g.tsum is not None
+            and g.tsum.dtype == np.float64 and g.equal_split)
+
+
+def _edited_few(g: Graph, in_degree: np.ndarray, src: np.ndarray, tgt: np.ndarray, appeared: np.ndarray,
+                disappeared: np.ndarray, total_w: float) -> tuple[Graph, np.ndarray]:
+    """:func:`sandbox.model.graphs.edited_graph` of ``g`` with the ``(k, 2)`` rows ``appeared`` put in and
+    ``disappeared`` taken out, for a few edges: each edge's 64-bit hash by Python integers modulo 2^64 (the
+    very operations of ``_edge_hashes`` on uint64), the fingerprint's sum and xor and each target's hash sum
+    (exact integers in float64) and in-degree edited one edge at a time; the weights W / in-degree of every
+    edge of the new list. The very arrays (tests/model/test_graphs3_exact.py)."""
+    size = g.tsum.shape[0]
+    count, total, xor = g.fp
+    tsum = g.tsum.copy()
+    deg = in_degree.copy()
+    for rows, sign in ((disappeared, -1), (appeared, 1)):
+        for s, t in rows.tolist():
+            h = ((t * size + s) * _MIX1) & _M64
+            h ^= h >> 31
+            h = (h * _MIX2) & _M64
+            h ^= h >> 29
+            total += sign * h
+            xor ^= h
+            if sign < 0:
+                tsum[t] -= float(h >> 24)
+                deg[t] -= 1
+            else:
+                tsum[t] += float(h >> 24)
+                deg[t] += 1
+    return Graph(src, tgt, total_w / deg.take(tgt), (int(src.shape[0]), total & _M64, xor), tsum, True), deg
 
 
 def _x_view(a: np.ndarray, b: np.ndarray, dx: np.ndarray, dy: np.ndarray, ady: np.ndarray, d2: np.ndarray,

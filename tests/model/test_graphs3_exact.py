@@ -12,13 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import sandbox.model.sensing as sensing_mod
 import sandbox.model.switches as switches_mod
 import sandbox.run.traffic as traffic_mod
 from sandbox.engine.world import World
 from sandbox.io.scenario import load_scenario, parse_scenario
 from sandbox.model import pair_delta
 from sandbox.model.extremes import extremes, remember
-from sandbox.model.graphs import NodeLayout
+from sandbox.model.graphs import NodeLayout, make_graph, split_weights
 from sandbox.model.laws import formation_offsets
 from sandbox.model.sensing import SensingCache, SensingParams, sense
 from sandbox.model.switches import edge_diff
@@ -53,6 +54,10 @@ def test_sensed_x_switch_is_the_general_diff_and_patches_c(case, edit, few, monk
     order and dtype, and the formation term patched at their targets is formation_offsets' bit for bit."""
     monkeypatch.setattr(pair_delta, "EDIT_PAIRS", 0 if edit else 10**9)
     monkeypatch.setattr(pair_delta, "FEW_FLIPS", few)
+    monkeypatch.setattr(sensing_mod, "FEW_EDGES", 32 if few else 0)
+    few_edits = []
+    real_few = sensing_mod._edited_few
+    monkeypatch.setattr(sensing_mod, "_edited_few", lambda *a: few_edits.append(1) or real_few(*a))
     rng = np.random.default_rng(23)
     p = SensingParams(**{**dict(y_cone_deg=120.0, y_range_m=14.5, x_cone_deg=180.0, x_range_m=9.0,
                                 level_tol_m=1.0, W=2.0), **case})
@@ -69,6 +74,10 @@ def test_sensed_x_switch_is_the_general_diff_and_patches_c(case, edit, few, monk
         if tick % 70 == 69:
             x[int(rng.integers(0, n))] += 0.8
         got = sense(x, y, left, right, layout, p, cache)
+        g = got.x  # (whichever way it was made: the arrays make_graph gives for its edge list)
+        want = make_graph(g.src, g.tgt, split_weights(g.tgt, p.W, n), layout.size, canonical=False, equal_split=True)
+        assert g.fp == want.fp and _identical(g.tsum, want.tsum) and _identical(g.w, want.w) and g.equal_split
+        assert _identical(g.src, want.src) and _identical(g.tgt, want.tgt)
         sw = cache.x_switch
         if last is not None and not got.x.same_edges(last):
             switched += 1
@@ -82,6 +91,7 @@ def test_sensed_x_switch_is_the_general_diff_and_patches_c(case, edit, few, monk
             known_ticks += 1
         last = got.x
     assert switched > 20 and known_ticks > 15  # (most switches came with their edges)
+    assert (len(few_edits) > 10) if few and not edit else not few_edits  # (the rebuilt list: its graph edited)
 
 
 class _Checked:
@@ -200,3 +210,31 @@ def test_act_skips_the_reverse_clip_only_where_it_returns_the_commands(monkeypat
     nr = out.extras["no_reverse"]
     assert nr["cars_stopped"] == 9 and nr["car_ticks"] > 0 and nr["first"]["tick"] > 100
     assert 0 < calls[0] < ticks[0]  # (the run's own calls: skipped on the ticks far from a stop, not on the others)
+
+
+def test_edited_few_equals_a_full_build():
+    """sensing._edited_few (Python integers modulo 2^64) against make_graph of the edited list, large node indices
+    included (the keys' products wrap)."""
+    rng = np.random.default_rng(37)
+    for trial in range(300):
+        n = int(rng.integers(1, 40)) if trial % 10 else int(rng.integers(100_000, 400_000))
+        size = 3 * n + 1
+        m = int(rng.integers(1, 120))
+        keys = np.unique(rng.integers(0, size, m) * n + rng.integers(0, n, m))
+        rng.shuffle(keys)
+        src, tgt = keys // n, keys % n
+        g = make_graph(src, tgt, split_weights(tgt, 2.0, n), size, canonical=False, equal_split=True)
+        gone = rng.random(src.size) < 0.1
+        k = int(rng.integers(0, 5))
+        new = np.setdiff1d(np.unique(rng.integers(0, size, k) * n + rng.integers(0, n, k)), keys)
+        ns, nt = new // n, new % n
+        keep_s, keep_t = src[~gone], tgt[~gone]
+        at = np.sort(rng.integers(0, keep_s.size + 1, ns.size))
+        s2, t2 = np.insert(keep_s, at, ns), np.insert(keep_t, at, nt)
+        if s2.size == 0:
+            continue
+        got, deg = sensing_mod._edited_few(g, np.bincount(tgt, minlength=n), s2, t2, np.column_stack((ns, nt)),
+                                           np.column_stack((src[gone], tgt[gone])), 2.0)
+        want = make_graph(s2, t2, split_weights(t2, 2.0, n), size, canonical=False, equal_split=True)
+        assert got.fp == want.fp and _identical(got.tsum, want.tsum) and _identical(got.w, want.w)
+        assert _identical(deg, np.bincount(t2, minlength=n)) and got.equal_split
