@@ -38,6 +38,10 @@ __all__ = ["EDIT_PAIRS", "PairDelta"]
 #: over the pairs, about as cheap at 1,000 cars: measured in the commit).
 EDIT_PAIRS = 20_000
 
+#: Up to this many flipped pairs, :meth:`PairDelta._flipped` sorts them with Python lists (less than a dozen array
+#: calls cost); more, with arrays.
+FEW_FLIPS = 64
+
 
 def _decide(a, b, dx, dy, ady, d2, p, in_y=None, neg=None) -> tuple:
     """The general code's decisions of the pairs ``a``, ``b`` (:func:`sandbox.model.sensing.sense`, equal
@@ -87,6 +91,14 @@ def _margins(dx, ady, d2, p) -> tuple[np.ndarray, np.ndarray]:
     return m_x, m_o
 
 
+def _rows(src: np.ndarray, tgt: np.ndarray) -> np.ndarray:
+    """``(k, 2)`` int64 rows (src, tgt): what :func:`sandbox.model.switches.edge_diff` gives for these edges."""
+    out = np.empty((src.shape[0], 2), dtype=np.int64)
+    out[:, 0] = src
+    out[:, 1] = tgt
+    return out
+
+
 class PairDelta:
     """The pair decisions of the last tick, valid while the cars stay within ``tau / 2`` of the build tick's
     positions net of the common motion (module docstring). :meth:`step` gives this tick's ``(in_y, neg)``
@@ -94,7 +106,7 @@ class PairDelta:
 
     __slots__ = ("key", "x0", "y0", "lim2", "in_y", "neg", "kind", "src", "tgt", "r", "ra", "rb", "r_near",
                  "r_kind", "g", "ga", "gb", "edges", "builds", "steps", "_wait", "_backoff", "_age", "_lv",
-                 "_flips", "_ab", "edits", "change")
+                 "_flips", "_ab", "edits", "change", "known")
 
     def __init__(self) -> None:
         self.key: tuple | None = None
@@ -106,6 +118,11 @@ class PairDelta:
         self.change: tuple | None = None
         """After :meth:`x_pairs`: ``(last src, (src, tgt) put in, (src, tgt) taken out)`` when it edited the list,
         else None."""
+        self.known: tuple | None = None
+        """After :meth:`x_pairs`: ``(last src, edges put in, edges taken out)``, each ``(k, 2)`` int64 rows (src, tgt),
+        the put in ones in the new list's order and the taken out ones in the last list's, whenever the X range
+        pairs alone flipped since the last list (edited or rebuilt), else None: the switch of the car-pair edges
+        (:meth:`sandbox.model.switches.SwitchLog.record`)."""
         self.builds = 0
         """Ticks whose decisions were computed in full and kept (for benchmarks)."""
         self.steps = 0
@@ -180,22 +197,49 @@ class PairDelta:
         on each pair's edge, worked out once per levels array): the same arrays while no decision changed."""
         lv = self._lv
         flips, self._flips = self._flips, []
-        self.change = None
+        self.change = self.known = None
         if lv is None or lv[0] is not levels:
             gap = levels.take(self.tgt)
             gap -= levels.take(self.src)
             lv = self._lv = (levels, gap.view(np.uint64) <= 1)
             self.edges, flips = None, None
         if self.edges is None:
-            if flips is not None and len(flips) == 1 and self._ab is not None and self.kind.shape[0] >= EDIT_PAIRS:
+            last = self._ab
+            if flips is not None and len(flips) == 1 and last is not None and self.kind.shape[0] >= EDIT_PAIRS:
                 self.edges = self._edited(flips[0], lv[1])
+                (ns, nt), (gs, gt) = self.change[1], self.change[2]
+                self.known = (last[2], _rows(ns, nt), _rows(gs, gt))
             else:
                 kind = self.kind * lv[1]
                 ahead, level = (kind == 1).nonzero()[0], (kind == 2).nonzero()[0]
                 order = np.concatenate((ahead, level))
                 self.edges = (self.src.take(order), self.tgt.take(order))
                 self._ab = (ahead, level, *self.edges)
+                if flips is not None and len(flips) == 1 and last is not None:
+                    self.known = (last[2], *self._flipped(flips[0], lv[1]))
         return self.edges
+
+    def _flipped(self, flip: tuple, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The car-pair edges put in and taken out by the X range pairs ``flip`` (as :meth:`_edited` finds them),
+        each ``(k, 2)``: the pairs ahead in pair order, then those level with each other in pair order (the
+        lists' order: the kinds and edges of every other pair, and the level filter, are the last list's)."""
+        at, on = flip
+        pair = self.r.take(at)  # (at rises, so do r and the pairs)
+        kind, good = self.r_kind.take(at), ok.take(pair)
+        src, tgt = self.src.take(pair), self.tgt.take(pair)
+        if pair.shape[0] <= FEW_FLIPS:
+            put: tuple = ([], [])  # (ahead, level) edges, in pair order
+            out: tuple = ([], [])
+            for k, o, g, s, t in zip(kind.tolist(), on.tolist(), good.tolist(), src.tolist(), tgt.tolist()):
+                if k and g:  # (a flip that gives or takes an edge)
+                    (put if o else out)[k - 1].append((s, t))
+            return (np.array(put[0] + put[1], dtype=np.int64).reshape(-1, 2),
+                    np.array(out[0] + out[1], dtype=np.int64).reshape(-1, 2))
+        real = (kind != 0) & good
+        ahead = kind == 1
+        new = np.concatenate(((real & on & ahead).nonzero()[0], (real & on & ~ahead).nonzero()[0]))
+        old = np.concatenate(((real & ~on & ahead).nonzero()[0], (real & ~on & ~ahead).nonzero()[0]))
+        return _rows(src.take(new), tgt.take(new)), _rows(src.take(old), tgt.take(old))
 
     def _edited(self, flip: tuple, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The X edge list after the X range pairs ``flip`` (their positions in ``r`` and whether each is now

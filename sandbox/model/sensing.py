@@ -103,7 +103,7 @@ class SensingCache:
     """
 
     __slots__ = ("levels", "verlet", "reuses", "graph_s", "fleet_changes", "_sensed", "_mx0", "_my0", "_margin",
-                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "delta", "_xg")
+                 "_walls", "_backoff", "_skip", "_y", "y_reuses", "_lv", "delta", "_xg", "x_switch")
 
     def __init__(self, skin_m: float | None = None) -> None:
         self.levels: np.ndarray | None = None
@@ -129,6 +129,11 @@ class SensingCache:
         """The pair decisions carried between ticks (:mod:`sandbox.model.pair_delta`)."""
         self._xg: tuple | None = None
         """The last carried tick's car-pair X edges, levels, layout, walls seen and the X graph built from them."""
+        self.x_switch: tuple | None = None
+        """After :func:`sense`: ``(last X graph, this X graph, edges that appeared, edges that disappeared)`` when this
+        tick's X graph is the last carried tick's with only X range pairs flipped (the same levels, layout and walls
+        seen: the wall edges are the last graph's), each ``(k, 2)`` in :func:`sandbox.model.switches.edge_diff`'s
+        order (:attr:`sandbox.model.pair_delta.PairDelta.known`), else None."""
 
     def follow(self, ids: np.ndarray) -> FleetChange | None:
         """This tick's rows are cars ``ids`` (ascending); returns the change, None when the same cars."""
@@ -387,6 +392,8 @@ def sense(
     previous tick's graphs are then never reused (a pair's visibility changes with no cone decision).
     """
     n = x.shape[0]
+    if cache is not None:
+        cache.x_switch = None
     if ids is not None and cache is not None:
         cache.follow(ids)
     reusable = cache is not None and p.split == "equal" and occluders is None
@@ -489,6 +496,15 @@ def sense(
     if last_x is not None and last_x[0] is src and last_x[1] is tgt:
         # The very car-pair edges (no decision flipped), levels and walls seen of the last tick: its X graph.
         x_graph = last_x[5]
+    elif (change is None and last_x is not None and delta.known is not None and last_x[0] is delta.known[0]
+          and _few_edit(last_x[5], src, delta.known)):
+        # The list rebuilt with only X range pairs flipped (PairDelta.known): the last graph edited by those few
+        # edges with Python integers (_edited_few: the very arrays of graphs.edited_graph and make_graph).
+        tail_src, tail_tgt = last_x[7]
+        x_src, x_tgt = np.concatenate((src, *tail_src)), np.concatenate((tgt, *tail_tgt))
+        deg = last_x[6] if last_x[6] is not None else np.bincount(last_x[5].tgt, minlength=n)
+        x_graph, deg = _edited_few(last_x[5], deg, x_src, x_tgt, delta.known[1], delta.known[2], p.W)
+        cache._xg = (src, tgt, levels, layout, last_x[4], x_graph, deg, last_x[7])
     elif change is not None and last_x[0] is change[0]:
         # The edge list edited from the last tick's (PairDelta._edited): that graph's fingerprint, hash sums and
         # in-degrees edited by the edges put in and taken out (graphs.edited_graph: the very arrays).
@@ -522,6 +538,8 @@ def sense(
         if carried is not None:  # (and what an edit of the next tick needs: the wall edges; the in-degrees then)
             cache._xg = (src, tgt, levels, layout, [w[2] for w in walls], x_graph, None,
                          (src_parts[1:], tgt_parts[1:]))
+    if last_x is not None and delta.known is not None and last_x[0] is delta.known[0] and x_graph is not last_x[5]:
+        cache.x_switch = (last_x[5], x_graph, delta.known[1], delta.known[2])
     sensed = Sensed(y_graph, x_graph, levels, n_levels, leftmost, rightmost)
     if cache is not None:
         cache.graph_s += time.perf_counter() - t_graph
@@ -530,6 +548,50 @@ def sense(
                        lambda: _pair_margins(a, b, *_deltas(x, y, a, b, dx, dy, d2), n, p),
                        lambda: _wall_margins(x, left_x, right_x, levels, n_levels, p))
     return sensed
+
+
+#: Up to this many edges put in and taken out, :func:`_edited_few` edits the last X graph (with more, or none, the
+#: graph is built in full).
+FEW_EDGES = 32
+
+_M64 = (1 << 64) - 1
+_MIX1, _MIX2 = 0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9  # (sandbox.model.graphs._edge_hashes' constants)
+
+
+def _few_edit(g: Graph, src: np.ndarray, known: tuple) -> bool:
+    """Whether :func:`_edited_few` applies: a few edges changed, on an equal-split graph whose fingerprint and
+    float64 hash sums are known (graphs.edited_graph's own conditions), with edges left."""
+    k = known[1].shape[0] + known[2].shape[0]
+    return (0 < k <= FEW_EDGES and src.shape[0] > 0 and g.fp is not None and g.tsum is not None
+            and g.tsum.dtype == np.float64 and g.equal_split)
+
+
+def _edited_few(g: Graph, in_degree: np.ndarray, src: np.ndarray, tgt: np.ndarray, appeared: np.ndarray,
+                disappeared: np.ndarray, total_w: float) -> tuple[Graph, np.ndarray]:
+    """:func:`sandbox.model.graphs.edited_graph` of ``g`` with the ``(k, 2)`` rows ``appeared`` put in and
+    ``disappeared`` taken out, for a few edges: each edge's 64-bit hash by Python integers modulo 2^64 (the
+    very operations of ``_edge_hashes`` on uint64), the fingerprint's sum and xor and each target's hash sum
+    (exact integers in float64) and in-degree edited one edge at a time; the weights W / in-degree of every
+    edge of the new list. The very arrays (tests/model/test_graphs3_exact.py)."""
+    size = g.tsum.shape[0]
+    count, total, xor = g.fp
+    tsum = g.tsum.copy()
+    deg = in_degree.copy()
+    for rows, sign in ((disappeared, -1), (appeared, 1)):
+        for s, t in rows.tolist():
+            h = ((t * size + s) * _MIX1) & _M64
+            h ^= h >> 31
+            h = (h * _MIX2) & _M64
+            h ^= h >> 29
+            total += sign * h
+            xor ^= h
+            if sign < 0:
+                tsum[t] -= float(h >> 24)
+                deg[t] -= 1
+            else:
+                tsum[t] += float(h >> 24)
+                deg[t] += 1
+    return Graph(src, tgt, total_w / deg.take(tgt), (int(src.shape[0]), total & _M64, xor), tsum, True), deg
 
 
 def _x_view(a: np.ndarray, b: np.ndarray, dx: np.ndarray, dy: np.ndarray, ady: np.ndarray, d2: np.ndarray,

@@ -26,7 +26,7 @@ import numpy as np
 from sandbox.engine.ring import RingWorld
 from sandbox.engine.world import World
 from sandbox.model.analysis import sensing_params
-from sandbox.model.extremes import remember
+from sandbox.model.extremes import extremes, remember
 from sandbox.model.fixed_graphs import FixedGraphs, RotatingImpulse
 from sandbox.model.graphs import Graph, NodeLayout, empty_graph
 from sandbox.model.law_interface import (
@@ -63,15 +63,18 @@ __all__ = ["STAGES", "Pipeline", "simulate"]
 #: the cone queries is reported under ``graphs``).
 STAGES = ("snapshot", "sense", "graphs", "observe", "record", "decide", "act")
 
+_MIN = np.minimum.reduce  # (a.min() of a 1-D array, without its wrapper)
+
 #: Margin of road built behind the last car and ahead of the leader's whole travel [m].
 ROAD_MARGIN_M = 200.0
 
 
-def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float) -> None:
+def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float, block=None) -> None:
     # The common case from the extremes (remembered for the observers: sandbox.model.extremes): all finite, and
     # no speed above the bound max|vx|^2 + max|vy|^2 of every vx^2 + vy^2 (rounding is monotonic); a NaN
     # makes its extremes NaN and the test false. Otherwise the per-car tests below.
-    (x0, x1), (y0, y1), (u0, u1), (w0, w1) = remember(st.x, st.y, st.vx, st.vy)
+    # (block: the batch read's (4, n) array of st's rows, reduced in two calls: World.block_of)
+    (x0, x1), (y0, y1), (u0, u1), (w0, w1) = remember(st.x, st.y, st.vx, st.vy, block=block)
     u, w = max(-u0, u1), max(-w0, w1)
     if math.isfinite(x0 + x1 + y0 + y1) and u * u + w * w <= max_speed * max_speed:
         return
@@ -240,7 +243,7 @@ class Pipeline:
         """Read every body in one batched call; a non-finite or impossible state is a fault."""
         # (an open road's fleet change has just read the bodies, and nothing moved since: OpenRoad.state_after)
         cur = self.world.read() if self.open is None or self.open.state_after is None else self.open.state_after
-        _check_finite(self.tick_index, self.ids, cur, self.max_speed)
+        _check_finite(self.tick_index, self.ids, cur, self.max_speed, self.world.block_of(cur))
         self.state, self.state_tick = cur, self.tick_index
         tick_memo.begin(cur.x, cur.y)  # (sensing and the observers share their displacement tests: nothing writes cur)
 
@@ -288,7 +291,7 @@ class Pipeline:
         if logged and self.changed_y:
             traffic.switched(tick, t_s, "y", self.prev_y, sensed.y)
         if logged and self.changed_x:
-            traffic.switched(tick, t_s, "x", self.prev_x, sensed.x)
+            traffic.switched(tick, t_s, "x", self.prev_x, sensed.x, self.cache.x_switch)
         self.fleet_changed = False
         self.prev_y, self.prev_x = sensed.y, sensed.x
         self.sensed = sensed
@@ -306,7 +309,7 @@ class Pipeline:
         if self.impulse is not None:  # scenario impulses: g_y jumps computed from this state
             self.impulse.apply(tick, sensed.y, self.nodes.y, traffic.g_y)
         traffic.fill_boundary(sensed)
-        self.C = traffic.formation_term(tick, sensed.x)
+        self.C = traffic.formation_term(tick, sensed.x, self.cache.x_switch)
 
     def _levels_changed(self, tick: int, t_s: float, n_levels: int) -> None:
         """The number of levels (A4) changed: an event, and the run's level record follows."""
@@ -536,8 +539,12 @@ class Pipeline:
 
     def _never_reverse(self) -> None:
         """No car's speed along the road goes below zero over the control period (:mod:`sandbox.run.no_reverse`)."""
-        self.ay = self.no_reverse.apply(self.tick_index, self.t_s, self.ids, self.ay, self.state.vy,
-                                        self.dt)
+        ay, dt = self.ay, self.dt
+        # ReverseLog.apply's first test (no car near zero speed: it returns ay as it is), with the snapshot's
+        # smallest vy remembered (sandbox.model.extremes): the same float sum, one reduction fewer, no call.
+        if dt > 0 and ay.shape[0] and extremes(self.state.vy)[0] + float(_MIN(ay)) * dt > 0.0:
+            return
+        self.ay = self.no_reverse.apply(self.tick_index, self.t_s, self.ids, ay, self.state.vy, dt)
 
     # -- the whole run --------------------------------------------------------
 
