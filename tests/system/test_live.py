@@ -231,6 +231,8 @@ def test_progress_on_a_terminal_only_with_ticks_and_car_steps_per_second(tmp_pat
     argv = ["run", "quick_convoy", "--duration", "300", "--no-record", "--no-theory"]
     piped = run_main(*argv, cwd=tmp_path)  # standard error not a terminal (in this process)
     assert piped.returncode == 0 and piped.stderr == "", piped.stderr
-    rc, seen = _stderr_on_a_terminal(argv, tmp_path)
+    # On a terminal, a run long enough to outlast the bar's one-second delay on a fast machine (about 6 s here:
+    # 300 s of simulated time, 0.7 s of wall time, once ended before the bar appeared)
+    rc, seen = _stderr_on_a_terminal([*argv[:3], "2400", *argv[4:]], tmp_path)
     assert rc == 0, seen
-    assert "tick/s" in seen and "car-steps/s" in seen and "/6000" in seen, seen
+    assert "tick/s" in seen and "car-steps/s" in seen and "/48000" in seen, seen
