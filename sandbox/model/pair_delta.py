@@ -31,7 +31,20 @@ import numpy as np
 
 from sandbox.model.verlet import displacement, reference_copy
 
-__all__ = ["EDIT_PAIRS", "PairDelta"]
+__all__ = ["EDIT_PAIRS", "PairDelta", "pair_offsets"]
+
+def pair_offsets(x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple:
+    """``(dx, dy, d2)`` of the pairs ``a``, ``b``: ``x[b] - x[a]``, ``y[b] - y[a]`` and ``dx * dx + dy * dy``, by the
+    operations :func:`sandbox.model.sensing.sense` uses (take, and the arithmetic in place: the same values), so
+    that a decision redone here is the general code's."""
+    dy = y.take(b)
+    dy -= y.take(a)
+    dx = x.take(b)
+    dx -= x.take(a)
+    d2 = dx * dx
+    d2 += dy * dy
+    return dx, dy, d2
+
 
 #: From this many candidate pairs up, a carried tick's X edge list is edited from the last one where the X range
 #: pairs alone flipped (O(flips) searches and one copy of the list); below, rebuilt from the kinds (a few passes
@@ -143,12 +156,7 @@ class PairDelta:
         if moved2.size and not float(moved2.max()) < self.lim2:
             return self._invalid()
         if self.r.shape[0]:  # the X range alone: the squared distance as the general code computes it
-            dy = y.take(self.rb)
-            dy -= y.take(self.ra)
-            dx = x.take(self.rb)
-            dx -= x.take(self.ra)
-            d2 = dx * dx
-            d2 += dy * dy
+            d2 = pair_offsets(x, y, self.ra, self.rb)[2]
             near = d2 <= p.x_range_m ** 2
             flip = near ^ self.r_near
             if bool(flip.any()):
@@ -161,13 +169,8 @@ class PairDelta:
                     self._flips.append((at, near.take(at)))
         if self.g.shape[0]:  # every decision of the pairs near another boundary
             ga, gb = self.ga, self.gb
-            dy = y.take(gb)
-            dy -= y.take(ga)
-            dx = x.take(gb)
-            dx -= x.take(ga)
+            dx, dy, d2 = pair_offsets(x, y, ga, gb)
             ady = np.abs(dy)
-            d2 = dx * dx
-            d2 += dy * dy
             in_y, neg, kind, near, src, tgt = _decide(ga, gb, dx, dy, ady, d2, p)
             kind = np.where(near, kind, np.uint8(0))
             g = self.g

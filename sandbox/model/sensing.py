@@ -40,7 +40,7 @@ from sandbox.model.graphs import (
     make_graph,
     split_weights,
 )
-from sandbox.model.pair_delta import PairDelta
+from sandbox.model.pair_delta import PairDelta, pair_offsets
 from sandbox.model.verlet import FleetChange, VerletPairs, candidate_pairs, displacement, reference_copy
 
 __all__ = ["SensingCache", "SensingParams", "Sensed", "candidate_pairs", "sense"]
@@ -417,13 +417,8 @@ def sense(
         dx = dy = ady = d2 = None
     else:
         # (take and compress for [] with indices and masks, and in-place arithmetic: the same values)
-        dy = y.take(b)
-        dy -= y.take(a)
-        dx = x.take(b)
-        dx -= x.take(a)
+        dx, dy, d2 = pair_offsets(x, y, a, b)
         ady = np.abs(dy)
-        d2 = dx * dx
-        d2 += dy * dy
 
         # 1. Y cone (A1): the car ahead is inside the behind car's cone and range.
         cos_y = math.cos(math.radians(p.y_cone_deg) / 2)
@@ -677,12 +672,7 @@ def _wall_margins(x: np.ndarray, left_x: np.ndarray, right_x: np.ndarray, levels
 def _deltas(x, y, a, b, dx, dy, d2) -> tuple:
     """``(dx, dy, d2)`` of the pairs as :func:`sense` computes them (given, or computed now)."""
     if dx is None:
-        dy = y.take(b)
-        dy -= y.take(a)
-        dx = x.take(b)
-        dx -= x.take(a)
-        d2 = dx * dx
-        d2 += dy * dy
+        dx, dy, d2 = pair_offsets(x, y, a, b)
     return dx, dy, d2
 
 
