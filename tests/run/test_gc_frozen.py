@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import gc
 
+from conftest import SCENARIOS
+
 from sandbox.io.scenario import parse_scenario
 from sandbox.run.tick import simulate
-from conftest import SCENARIOS
 
 QUICK = (SCENARIOS / "quick_convoy.yaml").read_text()
 

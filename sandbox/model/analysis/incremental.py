@@ -458,7 +458,6 @@ class CertificateTracker:
         self._queue, self._queued = [], 0
         if not q or self.n == 0:
             return
-        n = self.n
         parts = [e for old, new in q for e in (old, new)]
         lens = np.array([e[0].shape[0] for e in parts], dtype=np.int64)
         M = int(lens.sum())
