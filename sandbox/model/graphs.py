@@ -357,16 +357,6 @@ def levels_by_hops(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_cars: 
     return level
 
 
-def _unique_counts(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``np.unique(a, return_counts=True)`` by a sort (numpy's hashed unique costs ~30 us even on 100 values)."""
-    s = np.sort(a)
-    first = np.empty(s.shape[0], dtype=bool)
-    first[:1] = True
-    np.not_equal(s[1:], s[:-1], out=first[1:])
-    at = np.flatnonzero(first)
-    return s[at], np.diff(np.append(at, s.shape[0]))
-
-
 def levels_from_edges(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_cars: int) -> np.ndarray:
     """Levels (A4): hops from the leader counted along the longest chain of cars ahead.
 
@@ -389,21 +379,42 @@ def levels_from_edges(src: np.ndarray, tgt: np.ndarray, roots: np.ndarray, n_car
         level[frontier] = 1
         return level
     order = np.argsort(src, kind="stable")
-    t_sorted = tgt[order]
-    bounds = np.searchsorted(src[order], np.arange(n_cars + 1), side="left")
+    t_sorted = tgt.take(order)
+    bounds = np.searchsorted(src.take(order), np.arange(n_cars + 1), side="left")
     starts, ends = bounds[:-1], bounds[1:]
     depth = 1
+    # One round a level: the frontier's out-edges gathered (only the frontier's successors are touched: a
+    # full-length bincount per round made a formation of L levels cost L x N), their targets' in-degrees
+    # lowered by the edges from the frontier, the targets reaching zero the next frontier. Method calls and
+    # in-place ufuncs only: a formation of 100,000 cars has 2,500 rounds, and numpy's Python-level helpers
+    # (np.r_, np.diff, np.append) cost more than the work of a round.
     while frontier.size:
         level[frontier] = depth
-        counts = ends[frontier] - starts[frontier]
+        first = starts.take(frontier)
+        counts = ends.take(frontier)
+        counts -= first
         total = int(counts.sum())
         if total == 0:
             break
-        idx = np.repeat(starts[frontier] - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(total)
-        # Only the frontier's successors are touched (a full-length bincount per round made a
-        # formation of L levels cost L x N).
-        hit, dec = _unique_counts(t_sorted[idx])
-        indeg[hit] -= dec
-        frontier = hit[indeg[hit] == 0]
+        # (the edge positions: each frontier car's run starts..ends, concatenated in frontier order)
+        base = counts.cumsum()
+        np.subtract(first, base, out=base)
+        base += counts
+        idx = base.repeat(counts)
+        idx += np.arange(total)
+        hit = t_sorted.take(idx)
+        hit.sort()
+        new = np.empty(total, dtype=bool)  # the first of each run of equal targets
+        new[0] = True
+        np.not_equal(hit[1:], hit[:-1], out=new[1:])
+        at = new.nonzero()[0]
+        dec = np.empty(at.shape[0], dtype=np.int64)  # each target's edges from the frontier
+        np.subtract(at[1:], at[:-1], out=dec[:-1])
+        dec[-1] = total - at[-1]
+        hit = hit.take(at)
+        left = indeg.take(hit)
+        left -= dec
+        indeg[hit] = left
+        frontier = hit.compress(left == 0)
         depth += 1
     return level
