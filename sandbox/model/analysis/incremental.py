@@ -718,9 +718,11 @@ class CertificateTracker:
         must rise (a path back to the edge's source is a cycle). Past ``n`` visits it recounts
         the ranks from the union (Kahn), which also decides acyclicity."""
         rank, limit, n, u = self.rank, max(self.n, 64), self.n, self.union
+        search = u.searchsorted
         visits = 0
         for s0, t0 in zip(srcs, tgts):
             stack = [(t0, int(rank[s0]) + 1)]
+            push = stack.append
             while stack:
                 v, r = stack.pop()
                 if rank[v] >= r:
@@ -731,10 +733,16 @@ class CertificateTracker:
                 visits += 1
                 if visits > limit:
                     return self._recount()
-                lo, hi = u.searchsorted((v * n, (v + 1) * n)).tolist()  # v's out-edges in the union
-                for c in (u[lo:hi] - v * n).tolist():
+                base = v * n
+                lo, hi = search((base, base + n)).tolist()  # v's out-edges in the union
+                if lo == hi:
+                    continue
+                up = r + 1
+                # (the children as Python ints minus v * n: the same integers as (u[lo:hi] - v * n).tolist())
+                for c in u[lo:hi].tolist():
+                    c -= base
                     if rank[c] <= r:
-                        stack.append((c, r + 1))
+                        push((c, up))
         return True
 
     def _recount(self) -> bool:
