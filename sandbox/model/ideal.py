@@ -56,56 +56,6 @@ def _laplacian(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
     return np.bincount(g.tgt, weights=d, minlength=n_cars)
 
 
-#: Ticks one graph (the same object) must stay in force before an axis builds its :class:`_SlotPlan` (the build costs
-#: about as much as 16 ticks' saving: ~0.8 ms against ~50 us a tick at 10,000 cars on a 48,000-edge Y graph).
-_PLAN_AFTER = 16
-
-
-class _SlotPlan:
-    """:func:`_laplacian` on one graph, the same operations in the same order, by in-edge slot instead of a bincount.
-
-    The cars in order of in-degree (most first, ties by index); slot ``r`` holds, for the ``c_r`` cars with more
-    than ``r`` in-edges (a prefix of that order), the source and weight of each one's ``r``-th in-edge in edge
-    order. Per car the sum starts at +0.0 and adds ``(u_t - u_s) * w`` of its in-edges in edge order, as
-    ``np.bincount`` adds them; a car without in-edge gets +0.0. Only for graphs whose targets are cars
-    (:meth:`fits`): then :func:`_laplacian`'s bincount has exactly ``n_cars`` bins."""
-
-    def __init__(self, g: Graph, n_cars: int):
-        tgt = g.tgt
-        deg = np.bincount(tgt, minlength=n_cars)
-        self.n = n_cars
-        self.perm = np.argsort(-deg, kind="stable")
-        order = np.argsort(tgt, kind="stable")  # the edges grouped by target, each group in edge order
-        starts = np.zeros(n_cars + 1, dtype=np.intp)
-        np.cumsum(deg, out=starts[1:])
-        ranked = deg.take(self.perm)
-        self.slots = []
-        for r in range(int(deg.max(initial=0))):
-            c = int(np.count_nonzero(ranked > r))
-            e = order.take(starts.take(self.perm[:c]) + r)
-            self.slots.append((c, g.src.take(e), g.w.take(e)))
-
-    @staticmethod
-    def fits(g: Graph, n_cars: int) -> bool:
-        """Every target a car, integer indices, float64 weights (else the general code, as it is)."""
-        t = g.tgt
-        return (n_cars > 0 and t.ndim == 1 and t.shape[0] > 0 and t.dtype.kind in "iu" and g.src.dtype.kind in "iu"
-                and getattr(g.w, "dtype", None) == np.float64 and g.w.shape == t.shape == g.src.shape
-                and int(t.min()) >= 0 and int(t.max()) < n_cars)
-
-    def apply(self, values: np.ndarray) -> np.ndarray:
-        """``_laplacian(g, values, n_cars)`` bit for bit (``values`` float64 over the nodes)."""
-        ut = values.take(self.perm)
-        acc = np.zeros(self.n)
-        for c, s, w in self.slots:
-            d = ut[:c] - values.take(s)
-            d *= w
-            acc[:c] += d
-        out = np.empty(self.n)
-        out[self.perm] = acc
-        return out
-
-
 def _sigma_into(out: np.ndarray, q: np.ndarray, p: np.ndarray, k: float, b: float) -> None:
     """``out[:] = k * q + b * p`` (the same two products and one sum, into ``out``)."""
     np.multiply(q, k, out=out)
@@ -130,10 +80,6 @@ class AxisTwin:
         self._graph: Graph | None = None
         self._T: np.ndarray | None = None
         self._ext: np.ndarray | None = None
-        # The graph of the last ticks, how many ticks in a row, and its slot plan (None: not yet; False: never).
-        self._plan_g: Graph | None = None
-        self._plan_ticks = 0
-        self._plan: _SlotPlan | bool | None = None
 
     @property
     def q(self) -> np.ndarray:
@@ -178,19 +124,6 @@ class AxisTwin:
         ext = self._ext
         return self.z, q_nodes[ext], p_nodes[ext], h
 
-    def _lap(self, g: Graph, u: np.ndarray) -> np.ndarray:
-        """``_laplacian(g, u, n)``: by the graph's :class:`_SlotPlan` once ``g`` has been in force
-        :data:`_PLAN_AFTER` ticks in a row (a Y graph that stays while X switches), else as it is."""
-        if g is not self._plan_g:
-            self._plan_g, self._plan_ticks, self._plan = g, 0, None
-        self._plan_ticks += 1
-        plan = self._plan
-        if plan is None and self._plan_ticks >= _PLAN_AFTER:
-            plan = self._plan = _SlotPlan(g, self.n) if _SlotPlan.fits(g, self.n) else False
-        if plan and u.dtype == np.float64:
-            return plan.apply(u)
-        return _laplacian(g, u, self.n)
-
     def step(self, g: Graph, q_nodes: np.ndarray, p_nodes: np.ndarray, h: np.ndarray) -> None:
         """Advance one tick on graph ``g``; ``q_nodes``/``p_nodes`` hold the non-car sources' values."""
         n, k, b = self.n, self.k, self.b
@@ -210,7 +143,7 @@ class AxisTwin:
         _sigma_into(u[:n], q, p, k, b)
         if hist is None:
             a = np.multiply(h, k)  # (= -L u + k h: IEEE's x - y is x + (-y), and + commutes)
-            a -= self._lap(g, u)
+            a -= _laplacian(g, u, n)
         else:
             if not hist:  # the initial values stand for every t < tau
                 hist.extend([u] * hist.maxlen)
