@@ -127,8 +127,33 @@ def fmt_list(items, limit: int = 8) -> str:
     return text + (f", ... ({len(items)} in all)" if len(items) > limit else "")
 
 
+def reached_along_chain(g: Graph, n_cars: int, size: int, roots: np.ndarray, chain) -> bool:
+    """True only when every car is reachable from ``roots`` along ``g``'s edges (what :func:`_reach` would say of
+    cars 0..n-1), shown by ``chain`` (per car an integer >= 1, e.g. its level): set a root's value to 0 and any
+    other node's to -1; when every car that is not a root has an in-edge from a node whose value is its own
+    minus 1, induction on the value reaches it: a car of value v >= 1 has an in-neighbour of value v - 1 >= 0,
+    a root (reached) or a car of value v - 1 (reached). False: not shown (search)."""
+    if chain is None or n_cars == 0:
+        return False
+    c = np.asarray(chain)
+    if c.shape != (n_cars,) or c.dtype.kind not in "iu" or int(c.min()) < 1:
+        return False
+    pot = np.full(size, -1, dtype=np.int64)
+    pot[:n_cars] = c
+    pot[roots] = 0
+    to_car = g.tgt < n_cars
+    t = g.tgt[to_car]
+    step = pot[g.src[to_car]] == pot[t] - 1
+    hit = np.zeros(n_cars, dtype=bool)
+    hit[t[step]] = True
+    hit[roots[roots < n_cars]] = True
+    return bool(hit.all())
+
+
 def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, levels: np.ndarray,
-                 wi: np.ndarray) -> dict[str, Check]:
+                 wi: np.ndarray, chain: np.ndarray | None = None) -> dict[str, Check]:
+    """The assumptions of one axis on one graph (module docstring). ``chain``: per car, integers along which the
+    spanning tree may be shown without a search (:func:`reached_along_chain`; the levels for Y)."""
     n = layout.n_cars
     lab = lambda node: layout.label(int(node), ids)  # noqa: E731
     out: dict[str, Check] = {}
@@ -141,7 +166,10 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
         root_name = "a boundary node"
     obstacle = g.src >= layout.obstacles.start
     tree_g = Graph(g.src[~obstacle], g.tgt[~obstacle], g.w[~obstacle])
-    seen = _reach(tree_g, layout.size, roots)[:n]
+    if reached_along_chain(tree_g, n, layout.size, roots, chain):
+        seen = np.ones(n, dtype=bool)  # (every car reached: what the search would find)
+    else:
+        seen = _reach(tree_g, layout.size, roots)[:n]
     missing = np.flatnonzero(~seen)
     out["spanning_tree"] = Check(
         missing.size == 0,

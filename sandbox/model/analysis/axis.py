@@ -17,6 +17,7 @@ from sandbox.model.analysis.equilibrium import Equilibrium, equilibrium
 from sandbox.model.analysis.spectrum import (
     DENSE_LIMIT,
     RenAtkins,
+    acyclic_by_chain,
     gamma_matrix,
     gamma_roots,
     laplacian_spectrum,
@@ -24,7 +25,7 @@ from sandbox.model.analysis.spectrum import (
     ren_atkins,
     settling_time_s,
 )
-from sandbox.model.discrete import DiscreteStability, describe_instability, discrete_stability
+from sandbox.model.discrete import DiscreteStability, _modes, describe_instability, discrete_stability
 from sandbox.model.graphs import Graph, NodeLayout, in_weight
 
 __all__ = ["AxisAnalysis", "PairAnalysis", "analyse_axis", "analyse_pair"]
@@ -99,13 +100,32 @@ def discrete_check(mu, k: float, b: float, dt_s: float, substeps: int) -> tuple[
     """The per-tick map's stability over the modes ``mu`` (:mod:`sandbox.model.discrete`) and its assumption.
 
     A discrete instability is an assumption failure like the others (``discrete_stability``)."""
-    d = discrete_stability(mu, b, k, dt_s, substeps)
+    modes = distinct_modes(mu)  # (what each of discrete's functions reduces mu to first: once here)
+    d = discrete_stability(modes, b, k, dt_s, substeps)
     if d.stable:
         detail = (f"the per-tick map is stable (spectral radius {d.spectral_radius:.6g}, "
                   f"largest stable dt {d.largest_stable_dt_s:.4g} s)")
     else:
-        detail = describe_instability(mu, b, k, dt_s, substeps) or ""
+        detail = describe_instability(modes, b, k, dt_s, substeps) or ""
     return d, Check(bool(d.stable), detail)
+
+
+def distinct_modes(mu) -> np.ndarray:
+    """``sandbox.model.discrete._modes(mu)``, the very array, and what that reduction gives again (it is
+    idempotent: the distinct values of distinct sorted values are themselves, a real result stays real), so
+    :func:`discrete_stability` and :func:`describe_instability` give the same on it as on ``mu``.
+
+    Shortcut: a complex ``mu`` with every imaginary part zero and every real part finite and nonzero (the
+    spectrum of an acyclic car graph: its in-weights) is ``np.unique(mu.real)``: the complex sort orders by the
+    real part when the imaginary parts are all equal, equal finite nonzero floats are the same bits (no
+    signed zero or NaN for either unique to choose between), so both keep the same values in the same order
+    (``_modes`` then takes the real parts of its unique complex values and uniques those, already distinct)."""
+    a = np.asarray(mu)
+    if a.ndim == 1 and a.dtype == np.complex128 and a.size:
+        re = a.real
+        if not a.imag.any() and np.isfinite(re).all() and re.all():
+            return np.unique(re)
+    return _modes(mu)
 
 
 def _complex_list(z) -> list:
@@ -117,7 +137,8 @@ def _complex_list(z) -> list:
 
 def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: float, W: float,
                  levels: np.ndarray | None = None, cross_check: bool | None = None,
-                 dt_s: float | None = None, substeps: int = 1, leaderless: bool = False) -> AxisAnalysis:
+                 dt_s: float | None = None, substeps: int = 1, leaderless: bool = False,
+                 chain: np.ndarray | None = None) -> AxisAnalysis:
     """Analyse one axis ('y' or 'x') of one graph.
 
     ``levels`` are the cars' levels (hops from the leader over the Y graph);
@@ -130,13 +151,28 @@ def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: f
     (:func:`sandbox.model.ring.leaderless_spectrum`): the other modes are judged, and the dense
     cross-check is not run (its zero eigenvalue is that mode). Its sources must be cars: map a ring's
     ghost nodes first (:func:`sandbox.model.ring.car_sources`).
+
+    ``chain``: per car, integers that may rise along every car edge (the X graph's own levels); the Y axis
+    tries ``levels``. Where they do (:func:`acyclic_by_chain`: an acyclic car graph, no self-loop), the
+    spectrum is the in-weights as :func:`laplacian_spectrum` returns it, without building ``L~`` (unless the
+    cross-check or a ring needs it), and the spanning tree is checked along the chain first
+    (:func:`check_assumptions`).
     """
     n = layout.n_cars
     if levels is None:
         levels = graph_levels(g, n, layout.leader) if axis == "y" else np.ones(n, dtype=np.int64)
     levels = np.asarray(levels, dtype=np.int64)
-    L = reduced_laplacian(g, n)
-    mu, acyclic = laplacian_spectrum(L)
+    if chain is None and axis == "y":
+        chain = levels
+    if cross_check is None:
+        cross_check = n <= DENSE_LIMIT
+    wi = None
+    if n and not leaderless and not cross_check and acyclic_by_chain(g, n, chain):
+        wi = in_weight(g, n)  # (L~'s diagonal: laplacian_spectrum's mu, its every block a single car)
+        L, mu, acyclic = None, wi.astype(complex), True
+    else:
+        L = reduced_laplacian(g, n)
+        mu, acyclic = laplacian_spectrum(L)
     if leaderless and n:
         from sandbox.model.ring import leaderless_spectrum
 
@@ -145,10 +181,9 @@ def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: f
     margin = float(lam.real.max()) if lam.size else -math.inf
     if np.any(np.abs(mu) < 1e-12):
         margin = max(margin, 0.0)
-    wi = in_weight(g, n)
+    if wi is None:
+        wi = in_weight(g, n)
     margin_direct = residual = None
-    if cross_check is None:
-        cross_check = n <= DENSE_LIMIT
     if cross_check and n:
         G = gamma_matrix(L.toarray(), k, b)
         direct = np.linalg.eigvals(G)
@@ -156,7 +191,7 @@ def analyse_axis(axis: str, g: Graph, layout: NodeLayout, ids, *, k: float, b: f
         norm = max(np.linalg.norm(G, 2), 1e-300)
         uniq = np.unique(np.round(lam, 12))
         residual = max(float(sla.svdvals(G - z * np.eye(2 * n))[-1]) for z in uniq[:64]) / norm
-    checks = check_assumptions(axis, g, layout, ids, W, levels, wi)
+    checks = check_assumptions(axis, g, layout, ids, W, levels, wi, chain=chain)
     disc = None
     if dt_s is not None and n:
         disc, checks["discrete_stability"] = discrete_check(mu, k, b, dt_s, substeps)

@@ -115,6 +115,8 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     """``np.insert(u, np.searchsorted(u, add), add)`` for sorted ``u`` and sorted ``add`` (numpy's insert
     costs ~10 us in its argument handling): the merged sorted keys."""
     k = add.shape[0]
+    if u.shape[0] == 0 and add.dtype == u.dtype:  # (the first keys: the merge is ``add`` itself, a copy)
+        return add.copy()
     out = np.empty(u.shape[0] + k, dtype=u.dtype)
     at = u.searchsorted(add) + np.arange(k)
     keep = np.ones(out.shape[0], dtype=bool)
@@ -151,6 +153,33 @@ def _changed_targets(before: Graph | None, after: Graph, size: int) -> np.ndarra
     if before.tsum.shape[0] != size or after.tsum.shape[0] != size:
         return None
     return before.tsum != after.tsum
+
+
+def confirmed_levels(cand: np.ndarray, s: np.ndarray, t: np.ndarray, n: int) -> np.ndarray | None:
+    """A copy of ``cand`` when it is ``levels_from_edges(s, t, [], n)`` (car edges ``s -> t``), else None.
+
+    The first graph's recount counts the longest-chain levels of its car edges; for the Y graph the
+    sensing stage counted the very same levels in the same tick (the raw Y edges' levels, and the Y graph
+    keeps only the edges from the level directly above, which include every car's longest-chain edge).
+    Rather than rely on that, this proves it in O(edges): with (i) every ``cand >= 1``, (ii)
+    ``cand[t] == cand[s] + 1`` on every edge and (iii) ``cand == 1`` at every car without an in-edge,
+    ``cand`` rises along every edge, so the graph is acyclic and Kahn's algorithm releases every car;
+    its level is 1 at a car without in-edges and ``1 + max`` of its in-neighbours' otherwise. By
+    induction in topological order ``cand`` equals it: (iii) at the sources, and at any other car every
+    in-neighbour has ``cand = cand_t - 1`` (ii), so ``1 + max = cand_t``. Any of (i)-(iii) failing: None
+    (count in full)."""
+    cand = np.asarray(cand)
+    if n == 0 or cand.shape != (n,) or cand.dtype != np.int64 or s.shape != t.shape:
+        return None
+    if int(cand.min()) < 1:
+        return None
+    if s.size and not np.array_equal(cand.take(t), cand.take(s) + 1):
+        return None
+    has_in = np.zeros(n, dtype=bool)
+    has_in[t] = True
+    if (cand[~has_in] != 1).any():
+        return None
+    return cand.copy()
 
 
 class AxisTracker:
@@ -389,6 +418,9 @@ class CertificateTracker:
         """:func:`levels_from_edges` of the union's car edges at the last recount."""
         self.first_levels: tuple | None = None
         """(the first graph, the levels of its car edges: the first recount's) when the first graph had car edges."""
+        self.level_hint: np.ndarray | None = None
+        """Candidate levels for the next recount (:func:`confirmed_levels`: used only when it proves them;
+        then cleared)."""
         self._g: Graph | None = None
         self.graphs = 0
         """Distinct graphs covered."""
@@ -747,7 +779,10 @@ class CertificateTracker:
 
     def _recount(self) -> bool:
         s, t = self._union_edges()
-        rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
+        hint, self.level_hint = self.level_hint, None
+        rank = confirmed_levels(hint, s, t, self.n) if hint is not None else None
+        if rank is None:
+            rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
         self.levels = rank
         if self.n and rank.min() <= 0:
             return False
@@ -941,6 +976,8 @@ class IncrementalAnalysis:
                 continue
             tr.update(g, levels)
             cert = self.certs[axis]
+            if axis == "y" and cert.Wc is None:  # (the first Y graph: sensing's levels, proved or not used)
+                cert.level_hint = levels
             cert.add(g, tr.wi, tr.changed, _Label(label, axis), is_new, at=tr.at,
                      T=tr.T if tr.at is not None else None, edges=tr.edges)
             tr.check_acyclic(known=cert.failed is None)
@@ -951,8 +988,11 @@ class IncrementalAnalysis:
             else:
                 self.full[axis] += 1
                 k, b = self.gains[axis]
+                first = cert.first_levels  # (the X graph's own levels when it is the first graph: a chain to try)
                 out[axis] = analyse_axis(axis, g, self.layout, ids, k=k, b=b, W=self.W, levels=levels,
-                                         cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
+                                         cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps,
+                                         chain=first[1] if axis == "x" and first is not None and first[0] is g
+                                         else None)
                 self._last[axis] = ("forced" if tr.normal else "full", out[axis])
         if lazy_eq and not full:
             return _LazyPair(out["y"], out["x"], self._deferred(gy, gx, levels, g_y, g_x, C, node_x, v0, x_f))

@@ -18,7 +18,7 @@ import numpy as np
 
 from sandbox.model.analysis.axis import PairAnalysis, analyse_pair
 from sandbox.model.analysis.equilibrium import node_xf
-from sandbox.model.analysis.spectrum import reduced_laplacian
+from sandbox.model.analysis.spectrum import acyclic_by_chain, diagonal_laplacian, reduced_laplacian
 from sandbox.model.analysis.switching import common_lyapunov, paper_form_check
 from sandbox.model.graphs import NodeLayout
 from sandbox.model.idm import law_analysis
@@ -139,8 +139,16 @@ def _unique_modes(mu: np.ndarray) -> np.ndarray:
     mu = np.asarray(mu)
     if mu.size == 0:
         return mu
-    key = np.round(mu.real, 9) + 1j * np.round(np.imag(mu), 9)
-    _, idx = np.unique(key, return_index=True)
+    real_key = np.round(mu.real, 9) if mu.ndim == 1 and mu.dtype == np.complex128 and not mu.imag.any() else None
+    if real_key is not None and np.isfinite(real_key).all():
+        # Every imaginary part zero (an acyclic car graph's modes): the complex key below orders and groups by its
+        # real part alone (its imaginary parts are all zero; its real part is this key plus a zero), and unique's
+        # return_index sorts stably (the first of each group), so the real key keeps the same positions; no NaN
+        # for the two to group differently.
+        _, idx = np.unique(real_key, return_index=True)
+    else:
+        key = np.round(mu.real, 9) + 1j * np.round(np.imag(mu), 9)
+        _, idx = np.unique(key, return_index=True)
     return mu[np.sort(idx)]
 
 
@@ -206,7 +214,12 @@ def delay_string_saturation(laws: LawSpec, time: TimeSpec, fleet, sensed: Sensed
             d["reaction_delay"] = None
         # (2) neighbour-only delay
         if n and b > 0 and k > 0:
-            L = reduced_laplacian(g, n)
+            chain = sensed.levels if axis == "y" else x_levels
+            if an.acyclic and acyclic_by_chain(g, n, chain):
+                # (acyclic, no self-loop: all the verdict reads of L~ is its acyclicity and its diagonal)
+                L = diagonal_laplacian(g, n)
+            else:
+                L = reduced_laplacian(g, n)
             ticks = max(int(d["reaction_delay"]["sampled_max_ticks"]) if d["reaction_delay"] else 1, 1)
             if an.acyclic:
                 v = neighbour_delay_verdict(L, b, k, dt_s, m, ticks)

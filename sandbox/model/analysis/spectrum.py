@@ -40,8 +40,10 @@ __all__ = [
     "DENSE_LIMIT",
     "SETTLING_FRACTION",
     "RenAtkins",
+    "acyclic_by_chain",
     "car_edges",
     "complex_quadratic_stable",
+    "diagonal_laplacian",
     "gamma_matrix",
     "gamma_roots",
     "laplacian_spectrum",
@@ -86,6 +88,31 @@ def reduced_laplacian(g: Graph, n_cars: int) -> sp.csr_matrix:
     cols = np.concatenate((np.arange(n), g.src[car]))
     vals = np.concatenate((in_weight(g, n), -g.w[car]))
     return sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+
+
+def acyclic_by_chain(g: Graph, n_cars: int, chain) -> bool:
+    """True only when ``chain`` (one integer per car, e.g. the levels) rises strictly along every car-to-car
+    edge of ``g``: then the car graph has no self-loop and no directed cycle (a cycle would have to rise back
+    to where it started), so every strongly connected component of ``L~``'s off-diagonal part is one car
+    (:func:`laplacian_spectrum` says acyclic and returns the diagonal) and ``L~``'s diagonal is the in-weights
+    alone (no self-loop adds to it). False: not shown (the general code decides)."""
+    if chain is None:
+        return False
+    c = np.asarray(chain)
+    if c.shape != (n_cars,) or c.dtype.kind not in "iu":
+        return False
+    car = car_edges(g, n_cars)
+    return bool((c[g.tgt[car]] > c[g.src[car]]).all())
+
+
+def diagonal_laplacian(g: Graph, n_cars: int) -> sp.csr_matrix:
+    """The reduced Laplacian of an acyclic car graph without its off-diagonal part: the in-weights on the
+    diagonal, in :func:`reduced_laplacian`'s dtype (what :func:`laplacian_spectrum` and a diagonal read of
+    ``L~`` see of an acyclic one without self-loops, :func:`acyclic_by_chain`)."""
+    wi = in_weight(g, n_cars)
+    wi = wi.astype(np.result_type(wi.dtype, g.w.dtype), copy=False)  # (reduced_laplacian's concatenation's)
+    at = np.arange(n_cars)
+    return sp.csr_matrix((wi, at, np.arange(n_cars + 1)), shape=(n_cars, n_cars))
 
 
 def laplacian_spectrum(L: sp.spmatrix) -> tuple[np.ndarray, bool]:
