@@ -57,6 +57,7 @@ a Lyapunov bound on every later command.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -145,6 +146,15 @@ def sampled_peak_gain(b: float, k: float, W: float, dt_s: float, substeps: int, 
     Stages: (1) a log-spaced sweep of theta from 1e-9 pi to pi; (2) a bounded scalar search
     between the sweep's neighbours of the best point. Requires a stable tick map.
     """
+    best, best_t = _sampled_peak(b, k, W, dt_s, substeps)
+    return StringGain(best, float(best_t / dt_s), int(levels), best ** int(levels))
+
+
+@functools.lru_cache(maxsize=64, typed=True)
+def _sampled_peak(b: float, k: float, W: float, dt_s: float, substeps: int) -> tuple[float, float]:
+    """The peak of :func:`sampled_peak_gain` and its theta, kept per (b, k, W, dt, substeps): a pure function of
+    them (the run's monitors and its first figures ask it for the same gains; ``typed``: an int is not its float,
+    equal keys are the same numbers but -0.0, which the gains check refuses before anything is kept)."""
     _check_gains(b, k, W)
     if spectral_radius([W], b, k, dt_s, substeps) >= 1:
         raise ValueError(f"sampled_peak_gain: the per-tick map is unstable for b = {b:g}, k = {k:g}, "
@@ -156,7 +166,7 @@ def sampled_peak_gain(b: float, k: float, W: float, dt_s: float, substeps: int, 
     res_x, res_fun = _minimize_bounded(lambda t: -abs(sampled_transfer(t, b, k, W, dt_s, substeps)), lo, hi,
                                        xatol=1e-14 * hi)
     best_t, best = (res_x, -res_fun) if -res_fun > g[j] else (th[j], g[j])
-    return StringGain(float(best), float(best_t / dt_s), int(levels), float(best) ** int(levels))
+    return float(best), best_t
 
 
 def _minimize_bounded(func, x1: float, x2: float, xatol: float = 1e-5, maxiter: int = 500) -> tuple[float, float]:

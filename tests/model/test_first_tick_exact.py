@@ -301,3 +301,46 @@ def test_first_tick_of_the_theory_is_the_general_code(monkeypatch):
     fast = run()
     _general(monkeypatch)
     assert run() == fast
+
+
+def test_first_graph_into_the_empty_union_is_what_the_search_gives():
+    cert = _tracker_state(lambda lv: lv)
+    n = cert.n
+    g = cert.first_levels[0]
+    car = (g.src < n) & (g.tgt < n)
+    keys = g.src[car] * n + g.tgt[car]
+    ends0 = np.full(1, n * n, dtype=np.int64)
+    assert (ends0[ends0.searchsorted(keys)] != keys).all()  # (the general code: every position fresh)
+    assert _same(cert.union, np.unique(keys)) and _same(cert._ends, np.concatenate((np.unique(keys), ends0)))
+    s, t = cert.union // n, cert.union % n
+    assert _same(cert.levels, levels_from_edges(s, t, NONE, n))
+
+
+def test_sampled_peak_kept_is_the_computation():
+    from sandbox.model.string_stability import _sampled_peak, sampled_peak_gain
+    for args in ((1.2, 0.4, 2.0, 0.05, 1), (1.0, 1.0, 1.0, 0.1, 3), (1, 1, 1, 0.1, 3)):
+        ref = _sampled_peak.__wrapped__(*args)
+        for _ in range(2):
+            got = sampled_peak_gain(*args, levels=7)
+            assert (got.peak, got.peak_rad_s, got.levels) == (ref[0], float(ref[1] / args[3]), 7)
+            assert got.amplification == ref[0] ** 7
+    for _ in range(2):
+        with pytest.raises(ValueError, match="unstable"):
+            sampled_peak_gain(0.01, 0.5, 1.0, 0.5, 1)
+
+
+def test_first_figures_share_the_margins_only_when_they_are_the_same(first_view):
+    """The X axis's reaction-delay margins with Y's gains (kept from Y) and with other Y gains (computed)."""
+    import dataclasses
+
+    from sandbox.model.analysis.scenario import delay_string_saturation
+    scn, v = first_view
+    n = v.layout.n_cars
+    pair = incremental_mod.IncrementalAnalysis(v.layout, ky=0.4, by=1.2, kx=0.4, bx=1.2, W=2.0, dt_s=0.05).analyse(
+        v.sensed.y, v.sensed.x, v.ids, levels=v.sensed.levels, g_y=20.0, g_x=4.0, C=v.C, node_x=v.node_x, v0=1.0,
+        x_f=v.node_xf[v.layout.cars], full=True, cross_check=False)
+    other = dataclasses.replace(scn.laws, y=dataclasses.replace(scn.laws.y, b=scn.laws.y.b + 0.1))
+    a = delay_string_saturation(scn.laws, scn.time, None, v.sensed, pair, n)
+    b = delay_string_saturation(other, scn.time, None, v.sensed, pair, n)
+    assert a["x"]["reaction_delay"] is not None and _key(a["x"]) == _key(b["x"])
+    assert _key(a["y"]) != _key(b["y"])

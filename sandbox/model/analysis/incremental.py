@@ -682,14 +682,17 @@ class CertificateTracker:
         keys = s * n + t
         u, ends = self.union, self._ends
         # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
-        fresh = (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
-        if fresh.size:
-            fs, ft = s[fresh], t[fresh]
+        # (the first graph into the empty union: every key is new, the search would find every position; its
+        # ranks come from the recount below, which needs no edge against them)
+        every = bool(first and keys.shape[0] and not u.shape[0])
+        fresh = None if every else (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
+        if every or fresh.size:
+            fs, ft = (s, t) if every else (s[fresh], t[fresh])
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
-            add = _unique_ints(keys[fresh])
+            add = _unique_ints(keys if every else keys[fresh])
             self.union = _sorted_insert(u, add)
             self._ends = np.concatenate((self.union, ends[-1:]))
-            against = (self.rank[fs] >= self.rank[ft]).nonzero()[0]
+            against = None if first else (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
                 if first:  # (the first graph's car edges are the union: their longest-path levels, kept)

@@ -192,6 +192,9 @@ def delay_string_saturation(laws: LawSpec, time: TimeSpec, fleet, sensed: Sensed
 
     dt_s, m, W = time.dt_s, time.substeps, laws.W
     out: dict = {}
+    margins: dict = {}
+    """(the modes' dtype, shape and bytes, b and k with their types) -> the two reaction-delay margins: pure
+    functions of those, so an axis on the other's modes and gains (the same laws on both) gets the same ones."""
     for axis in ("y", "x"):
         an = getattr(pair, axis)
         law = getattr(laws, axis)
@@ -201,8 +204,10 @@ def delay_string_saturation(laws: LawSpec, time: TimeSpec, fleet, sensed: Sensed
         modes = _unique_modes(an.laplacian_eigenvalues)
         # (1) reaction delay
         if modes.size and b > 0 and k > 0:
-            cm = delay_margin(modes, b, k)
-            sm = sampled_delay_margin(modes, b, k, dt_s, m)
+            key = (modes.dtype.str, modes.shape, modes.tobytes(), type(b), b, type(k), k)  # (b, k > 0: no signed 0)
+            if key not in margins:
+                margins[key] = (delay_margin(modes, b, k), sampled_delay_margin(modes, b, k, dt_s, m))
+            cm, sm = margins[key]
             d["reaction_delay"] = {
                 "tau_max_s": cm.tau_max_s, "crossover_rad_s": cm.crossover_rad_s,
                 "phase_margin_rad": cm.phase_margin_rad,
