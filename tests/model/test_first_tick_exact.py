@@ -344,3 +344,30 @@ def test_first_figures_share_the_margins_only_when_they_are_the_same(first_view)
     b = delay_string_saturation(other, scn.time, None, v.sensed, pair, n)
     assert a["x"]["reaction_delay"] is not None and _key(a["x"]) == _key(b["x"])
     assert _key(a["y"]) != _key(b["y"])
+
+
+def test_acyclic_by_chain_is_the_car_edge_compare():
+    rng = np.random.default_rng(3)
+    for trial in range(60):
+        n = int(rng.integers(0, 30))
+        m = int(rng.integers(0, 80))
+        g = Graph(rng.integers(0, n + 5, m), rng.integers(0, n + 5, m), np.ones(m))
+        for chain in (rng.integers(0, 6, n), np.arange(n), levels_from_edges(
+                g.src[(g.src < n) & (g.tgt < n)], g.tgt[(g.src < n) & (g.tgt < n)], NONE, n) if n else NONE):
+            car = (g.src < n) & (g.tgt < n)
+            ref = bool((chain[g.tgt[car]] > chain[g.src[car]]).all())
+            assert acyclic_by_chain(g, n, chain) == ref
+
+
+def test_whole_row_sums_from_the_kept_products_are_the_general_ones():
+    cert = _tracker_state(lambda lv: lv)
+    n, g = cert.n, cert.first_levels[0]
+    car = g.src < n
+    s, t, w = g.src[car], g.tgt[car], g.w[car]
+    P0, k, b = cert.P0, cert.k, cert.b
+    p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
+    aw = 1.0 * np.abs(w)
+    bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
+    rq = np.zeros(n) + (np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n))
+    rp = np.zeros(n) + (np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n))
+    assert _same(cert._rq_v, rq) and _same(cert._rp_v, rp)

@@ -165,7 +165,9 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
         roots = np.arange(layout.boundaries.start, layout.boundaries.stop)
         root_name = "a boundary node"
     obstacle = g.src >= layout.obstacles.start
-    tree_g = Graph(g.src[~obstacle], g.tgt[~obstacle], g.w[~obstacle])
+    any_obstacle = bool(obstacle.any())
+    # (no obstacle source: the graph itself, the very edges the copies would hold)
+    tree_g = Graph(g.src[~obstacle], g.tgt[~obstacle], g.w[~obstacle]) if any_obstacle else g
     if reached_along_chain(tree_g, n, layout.size, roots, chain):
         seen = np.ones(n, dtype=bool)  # (every car reached: what the search would find)
     else:
@@ -212,7 +214,7 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
     # Corollary (Section V, Obstacles).
     obs_t = np.unique(g.tgt[obstacle])
     other = np.zeros(n, dtype=bool)
-    other[g.tgt[~obstacle]] = True
+    other[g.tgt[~obstacle] if any_obstacle else g.tgt] = True
     lonely = obs_t[~other[obs_t]]
     out["obstacle_corollary"] = Check(
         lonely.size == 0,

@@ -567,9 +567,13 @@ class CertificateTracker:
     def _couplings(self, s, t, w, sign: float) -> None:
         """Add (sign = 1) or remove (-1) the row sums of edges s -> t (car edges only)."""
         P0, k, b, n = self.P0, self.k, self.b, self.n
-        p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
         aw = sign * np.abs(w)
-        bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
+        if self._pk is not None and self._pk.shape[1] == n:  # (|P0 entry| k or b per car, gathered: the same products)
+            pk = self._pk
+            bqq, bqp, bpq, bpp = pk[0].take(t) * aw, pk[1].take(t) * aw, pk[2].take(t) * aw, pk[3].take(t) * aw
+        else:
+            p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
+            bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
         self._rq_v += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
         self._rp_v += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 

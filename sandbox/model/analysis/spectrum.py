@@ -101,8 +101,19 @@ def acyclic_by_chain(g: Graph, n_cars: int, chain) -> bool:
     c = np.asarray(chain)
     if c.shape != (n_cars,) or c.dtype.kind not in "iu":
         return False
-    car = car_edges(g, n_cars)
-    return bool((c[g.tgt[car]] > c[g.src[car]]).all())
+    if not g.n_edges:
+        return True
+    low, high = np.iinfo(np.int64).min, np.iinfo(np.int64).max
+    if (n_cars and not low < int(c.min()) <= int(c.max()) < high) or min(int(g.src.min()), int(g.tgt.min())) < 0:
+        return False
+    # (per node, the value an edge end reads: a car its chain value; any other node the lowest value as a source
+    # and the highest as a target, so an edge with an end off the cars passes, as car_edges leaves it out)
+    size = max(int(g.src.max()), int(g.tgt.max()), n_cars - 1) + 1
+    at_src = np.full(size, low, dtype=np.int64)
+    at_src[:n_cars] = c
+    at_tgt = at_src.copy()
+    at_tgt[n_cars:] = high
+    return bool((at_tgt.take(g.tgt) > at_src.take(g.src)).all())
 
 
 def diagonal_laplacian(g: Graph, n_cars: int) -> sp.csr_matrix:
