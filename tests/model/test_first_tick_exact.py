@@ -371,3 +371,30 @@ def test_whole_row_sums_from_the_kept_products_are_the_general_ones():
     rq = np.zeros(n) + (np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n))
     rp = np.zeros(n) + (np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n))
     assert _same(cert._rq_v, rq) and _same(cert._rp_v, rp)
+
+
+def _as_dict_before(eq, ids) -> dict:
+    return {
+        "x_m": {str(int(i)): (None if eq.x_m is None else float(v)) for i, v in
+                zip(ids, eq.x_m if eq.x_m is not None else [None] * len(ids))},
+        "paper_x_m": {str(int(i)): float(v) for i, v in zip(ids, eq.paper_x_m)},
+        "offset_behind_leader_m": {str(int(i)): (None if eq.y_offset_m is None else float(v)) for i, v in
+                                   zip(ids, eq.y_offset_m if eq.y_offset_m is not None else [None] * len(ids))},
+    }
+
+
+def test_equilibrium_dicts_are_the_comprehensions():
+    import dataclasses
+
+    from sandbox.model.analysis.equilibrium import Equilibrium
+    rng = np.random.default_rng(2)
+    base = Equilibrium(rng.random(5) - 0.5, rng.random(5), [1.0, 2.0], 1.0, np.array([-0.0, 1.5, np.nan, 2, 3]),
+                       rng.random(5), 1.0, np.ones(5, dtype=np.int64))
+    for ids in (np.array([4, 2, 9, 2, 7]), np.arange(5, dtype=np.uint16), [1, 2, 3, 4, 5], np.array([1.0, 2, 3, 4, 5]),
+                np.array([3, 1])):
+        for eq in (base, dataclasses.replace(base, x_m=None), dataclasses.replace(base, y_offset_m=None),
+                   dataclasses.replace(base, paper_x_m=base.paper_x_m.astype(np.float32))):
+            got, ref = eq.as_dict(ids), _as_dict_before(eq, ids)
+            for k, d in ref.items():
+                assert list(got[k].keys()) == list(d.keys())
+                assert [repr(v) for v in got[k].values()] == [repr(v) for v in d.values()]

@@ -71,16 +71,14 @@ class Equilibrium:
     detail: str = ""
 
     def as_dict(self, ids) -> dict:
+        keys = _id_keys(ids)
         d = {
             "paper_level_gap_m": self.paper_gap_m,
             "level_gaps_m": [float(v) for v in self.level_gaps_m],
             "v_mps": self.v_mps,
-            "x_m": {str(int(i)): (None if self.x_m is None else float(v)) for i, v in
-                    zip(ids, self.x_m if self.x_m is not None else [None] * len(ids))},
-            "paper_x_m": {str(int(i)): float(v) for i, v in zip(ids, self.paper_x_m)},
-            "offset_behind_leader_m": {str(int(i)): (None if self.y_offset_m is None else float(v)) for i, v in
-                                       zip(ids, self.y_offset_m if self.y_offset_m is not None else
-                                           [None] * len(ids))},
+            "x_m": _by_id(ids, keys, self.x_m),
+            "paper_x_m": _by_id(ids, keys, self.paper_x_m, none=False),
+            "offset_behind_leader_m": _by_id(ids, keys, self.y_offset_m),
         }
         if self.y_offset_m is not None and len(self.level_gaps_m):
             d["max_gap_deviation_from_paper_m"] = float(np.max(np.abs(np.asarray(self.level_gaps_m)
@@ -91,6 +89,27 @@ class Equilibrium:
         if self.detail:
             d["detail"] = self.detail
         return d
+
+
+def _id_keys(ids) -> list[str] | None:
+    """``[str(int(i)) for i in ids]`` for an integer id array (``tolist`` gives those very ints), else None."""
+    if isinstance(ids, np.ndarray) and ids.ndim == 1 and ids.dtype.kind in "iu":
+        return list(map(str, ids.tolist()))
+    return None
+
+
+def _by_id(ids, keys: list[str] | None, values, none: bool = True) -> dict:
+    """``{str(int(i)): float(v) for i, v in zip(ids, values)}`` (``none``: None for every car when ``values`` is
+    None); ``keys``: :func:`_id_keys` of ``ids``. With the keys and a float array, from ``tolist``: the very
+    floats ``float(v)`` gives, zipped in the same order (the shorter ends it, a repeated id keeps its last)."""
+    if none and values is None:
+        values = [None] * len(ids)
+        if keys is not None:
+            return dict(zip(keys, values))
+        return {str(int(i)): v for i, v in zip(ids, values)}
+    if keys is not None and isinstance(values, np.ndarray) and values.ndim == 1 and values.dtype.kind == "f":
+        return dict(zip(keys, values.tolist()))
+    return {str(int(i)): float(v) for i, v in zip(ids, values)}
 
 
 def solve_reduced(L: sp.spmatrix, rhs: np.ndarray) -> np.ndarray | None:
