@@ -189,8 +189,9 @@ def check_assumptions(axis: str, g: Graph, layout: NodeLayout, ids, W: float, le
     car = car_edges(g, n)
     s, t = g.src[car], g.tgt[car]
     if axis == "y":
-        bad = levels[s] != levels[t] - 1
-        bad |= (levels[s] == 0) | (levels[t] == 0)
+        ls, lt = levels[s], levels[t]  # (each gathered once: the same values as levels[s], levels[t] each time)
+        bad = ls != lt - 1
+        bad |= (ls == 0) | (lt == 0)
         lead = g.src == layout.leader
         bad_lead = np.flatnonzero(lead & (levels[np.minimum(g.tgt, n - 1)] != 1))
         rule = "from the level directly above"
