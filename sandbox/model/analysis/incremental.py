@@ -115,6 +115,8 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     """``np.insert(u, np.searchsorted(u, add), add)`` for sorted ``u`` and sorted ``add`` (numpy's insert
     costs ~10 us in its argument handling): the merged sorted keys."""
     k = add.shape[0]
+    if u.shape[0] == 0 and add.dtype == u.dtype:  # (the first keys: the merge is ``add`` itself, a copy)
+        return add.copy()
     out = np.empty(u.shape[0] + k, dtype=u.dtype)
     at = u.searchsorted(add) + np.arange(k)
     keep = np.ones(out.shape[0], dtype=bool)
@@ -151,6 +153,33 @@ def _changed_targets(before: Graph | None, after: Graph, size: int) -> np.ndarra
     if before.tsum.shape[0] != size or after.tsum.shape[0] != size:
         return None
     return before.tsum != after.tsum
+
+
+def confirmed_levels(cand: np.ndarray, s: np.ndarray, t: np.ndarray, n: int) -> np.ndarray | None:
+    """A copy of ``cand`` when it is ``levels_from_edges(s, t, [], n)`` (car edges ``s -> t``), else None.
+
+    The first graph's recount counts the longest-chain levels of its car edges; for the Y graph the
+    sensing stage counted the very same levels in the same tick (the raw Y edges' levels, and the Y graph
+    keeps only the edges from the level directly above, which include every car's longest-chain edge).
+    Rather than rely on that, this proves it in O(edges): with (i) every ``cand >= 1``, (ii)
+    ``cand[t] == cand[s] + 1`` on every edge and (iii) ``cand == 1`` at every car without an in-edge,
+    ``cand`` rises along every edge, so the graph is acyclic and Kahn's algorithm releases every car;
+    its level is 1 at a car without in-edges and ``1 + max`` of its in-neighbours' otherwise. By
+    induction in topological order ``cand`` equals it: (iii) at the sources, and at any other car every
+    in-neighbour has ``cand = cand_t - 1`` (ii), so ``1 + max = cand_t``. Any of (i)-(iii) failing: None
+    (count in full)."""
+    cand = np.asarray(cand)
+    if n == 0 or cand.shape != (n,) or cand.dtype != np.int64 or s.shape != t.shape:
+        return None
+    if int(cand.min()) < 1:
+        return None
+    if s.size and not np.array_equal(cand.take(t), cand.take(s) + 1):
+        return None
+    has_in = np.zeros(n, dtype=bool)
+    has_in[t] = True
+    if (cand[~has_in] != 1).any():
+        return None
+    return cand.copy()
 
 
 class AxisTracker:
@@ -389,6 +418,9 @@ class CertificateTracker:
         """:func:`levels_from_edges` of the union's car edges at the last recount."""
         self.first_levels: tuple | None = None
         """(the first graph, the levels of its car edges: the first recount's) when the first graph had car edges."""
+        self.level_hint: np.ndarray | None = None
+        """Candidate levels for the next recount (:func:`confirmed_levels`: used only when it proves them;
+        then cleared)."""
         self._g: Graph | None = None
         self.graphs = 0
         """Distinct graphs covered."""
@@ -535,9 +567,13 @@ class CertificateTracker:
     def _couplings(self, s, t, w, sign: float) -> None:
         """Add (sign = 1) or remove (-1) the row sums of edges s -> t (car edges only)."""
         P0, k, b, n = self.P0, self.k, self.b, self.n
-        p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
         aw = sign * np.abs(w)
-        bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
+        if self._pk is not None and self._pk.shape[1] == n:  # (|P0 entry| k or b per car, gathered: the same products)
+            pk = self._pk
+            bqq, bqp, bpq, bpp = pk[0].take(t) * aw, pk[1].take(t) * aw, pk[2].take(t) * aw, pk[3].take(t) * aw
+        else:
+            p01, p11 = np.abs(P0[t, 0, 1]), np.abs(P0[t, 1, 1])
+            bqq, bqp, bpq, bpp = p01 * k * aw, p01 * b * aw, p11 * k * aw, p11 * b * aw
         self._rq_v += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
         self._rp_v += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
@@ -650,14 +686,17 @@ class CertificateTracker:
         keys = s * n + t
         u, ends = self.union, self._ends
         # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
-        fresh = (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
-        if fresh.size:
-            fs, ft = s[fresh], t[fresh]
+        # (the first graph into the empty union: every key is new, the search would find every position; its
+        # ranks come from the recount below, which needs no edge against them)
+        every = bool(first and keys.shape[0] and not u.shape[0])
+        fresh = None if every else (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
+        if every or fresh.size:
+            fs, ft = (s, t) if every else (s[fresh], t[fresh])
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
-            add = _unique_ints(keys[fresh])
+            add = _unique_ints(keys if every else keys[fresh])
             self.union = _sorted_insert(u, add)
             self._ends = np.concatenate((self.union, ends[-1:]))
-            against = (self.rank[fs] >= self.rank[ft]).nonzero()[0]
+            against = None if first else (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
                 if first:  # (the first graph's car edges are the union: their longest-path levels, kept)
@@ -747,7 +786,10 @@ class CertificateTracker:
 
     def _recount(self) -> bool:
         s, t = self._union_edges()
-        rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
+        hint, self.level_hint = self.level_hint, None
+        rank = confirmed_levels(hint, s, t, self.n) if hint is not None else None
+        if rank is None:
+            rank = levels_from_edges(s, t, np.zeros(0, dtype=np.int64), self.n)
         self.levels = rank
         if self.n and rank.min() <= 0:
             return False
@@ -941,6 +983,8 @@ class IncrementalAnalysis:
                 continue
             tr.update(g, levels)
             cert = self.certs[axis]
+            if axis == "y" and cert.Wc is None:  # (the first Y graph: sensing's levels, proved or not used)
+                cert.level_hint = levels
             cert.add(g, tr.wi, tr.changed, _Label(label, axis), is_new, at=tr.at,
                      T=tr.T if tr.at is not None else None, edges=tr.edges)
             tr.check_acyclic(known=cert.failed is None)
@@ -951,8 +995,11 @@ class IncrementalAnalysis:
             else:
                 self.full[axis] += 1
                 k, b = self.gains[axis]
+                first = cert.first_levels  # (the X graph's own levels when it is the first graph: a chain to try)
                 out[axis] = analyse_axis(axis, g, self.layout, ids, k=k, b=b, W=self.W, levels=levels,
-                                         cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps)
+                                         cross_check=cross_check, dt_s=self.dt_s, substeps=self.substeps,
+                                         chain=first[1] if axis == "x" and first is not None and first[0] is g
+                                         else None)
                 self._last[axis] = ("forced" if tr.normal else "full", out[axis])
         if lazy_eq and not full:
             return _LazyPair(out["y"], out["x"], self._deferred(gy, gx, levels, g_y, g_x, C, node_x, v0, x_f))
