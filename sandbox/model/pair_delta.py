@@ -31,7 +31,7 @@ import numpy as np
 
 from sandbox.model.verlet import displacement, reference_copy
 
-__all__ = ["EDIT_PAIRS", "PairDelta", "pair_offsets"]
+__all__ = ["EDIT_PAIRS", "FEW_SPLICE", "PairDelta", "pair_offsets"]
 
 def pair_offsets(x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple:
     """``(dx, dy, d2)`` of the pairs ``a``, ``b``: ``x[b] - x[a]``, ``y[b] - y[a]`` and ``dx * dx + dy * dy``, by the
@@ -112,6 +112,35 @@ def _rows(src: np.ndarray, tgt: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Up to this many positions taken out and put in, :func:`_splice` copies slices; more, numpy's delete and insert.
+FEW_SPLICE = 64
+
+
+def _splice(arr: np.ndarray, gone: np.ndarray, put: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``np.insert(np.delete(arr, gone), put, values)``, the very array, for ``gone`` strictly increasing positions
+    in ``arr`` and ``put`` non-decreasing positions in ``arr`` without them (``values[i]`` goes before the
+    ``put[i]``-th element left, equal positions in the order given): with few positions, one concatenate of
+    ``arr``'s slices between them and the values (numpy's two functions cost ~30 us each in their Python layers
+    and boolean masks over the whole array at 10,000 cars)."""
+    if gone.shape[0] + put.shape[0] > FEW_SPLICE or arr.ndim != 1:
+        return np.insert(np.delete(arr, gone), put, values)
+    values = np.asarray(values, dtype=arr.dtype)
+    g, q_all = gone.tolist(), put.tolist()
+    pieces, c, j, k = [], 0, 0, len(g)
+    for i, q in enumerate(q_all):
+        while j < k and g[j] <= q + j:  # (the gone positions before the q-th element left)
+            pieces.append(arr[c:g[j]])
+            c, j = g[j] + 1, j + 1
+        pieces.append(arr[c:q + j])  # (q + j: that element's position in arr)
+        pieces.append(values[i:i + 1])
+        c = q + j
+    for at in g[j:]:
+        pieces.append(arr[c:at])
+        c = at + 1
+    pieces.append(arr[c:])
+    return np.concatenate(pieces)
+
+
 class PairDelta:
     """The pair decisions of the last tick, valid while the cars stay within ``tau / 2`` of the build tick's
     positions net of the common motion (module docstring). :meth:`step` gives this tick's ``(in_y, neg)``
@@ -162,11 +191,15 @@ class PairDelta:
             if bool(flip.any()):
                 self.r_near = near
                 kind = self.kind.copy()
-                kind[self.r] = np.where(near, self.r_kind, np.uint8(0))
+                # (kind[r] = where(near, r_kind, 0), written where it changes: elsewhere on r it is already, as the
+                # kinds at r are where(r_near, r_kind, 0) since the build and the pairs near another boundary, g,
+                # are none of r's)
+                at = flip.nonzero()[0]
+                on = near.take(at)
+                kind[self.r.take(at)] = np.where(on, self.r_kind.take(at), np.uint8(0))
                 self.kind, self.edges = kind, None
                 if self._flips is not None:  # (the X range pairs flipped since the last x_pairs)
-                    at = flip.nonzero()[0]
-                    self._flips.append((at, near.take(at)))
+                    self._flips.append((at, on))
         if self.g.shape[0]:  # every decision of the pairs near another boundary
             ga, gb = self.ga, self.gb
             dx, dy, d2 = pair_offsets(x, y, ga, gb)
@@ -258,15 +291,20 @@ class PairDelta:
         b_on, b_off = pair.compress(~first & on), pair.compress(~first & ~on)
         da, db = np.searchsorted(ahead, a_off), np.searchsorted(level, b_off)  # (each there: it had an edge)
         gone = np.concatenate((da, db + ahead.shape[0]))  # (positions in the last list)
-        ahead, level = np.delete(ahead, da), np.delete(level, db)
-        ia, ib = np.searchsorted(ahead, a_on), np.searchsorted(level, b_on)
-        put = np.concatenate((ia, ib + ahead.shape[0]))  # (positions in the list without the gone edges)
+        # (positions in the blocks without the gone pairs: a_off, b_off are sorted and each in its block, so the
+        # pairs of a block without them below a value are those of the block below it less those of *_off)
+        ia = np.searchsorted(ahead, a_on)
+        ia -= np.searchsorted(a_off, a_on)
+        ib = np.searchsorted(level, b_on)
+        ib -= np.searchsorted(b_off, b_on)
+        put = np.concatenate((ia, ib + (ahead.shape[0] - a_off.shape[0])))  # (in the list without the gone edges)
         new = np.concatenate((a_on, b_on))
         old = np.concatenate((a_off, b_off))
         self.change = (src, (self.src.take(new), self.tgt.take(new)), (self.src.take(old), self.tgt.take(old)))
-        src = np.insert(np.delete(src, gone), put, self.change[1][0])
-        tgt = np.insert(np.delete(tgt, gone), put, self.change[1][1])
-        self._ab = (np.insert(ahead, ia, a_on), np.insert(level, ib, b_on), src, tgt)
+        # (np.insert(np.delete(arr, gone), put, values) each, as one copy of slices: _splice)
+        src = _splice(src, gone, put, self.change[1][0])
+        tgt = _splice(tgt, gone, put, self.change[1][1])
+        self._ab = (_splice(ahead, da, ia, a_on), _splice(level, db, ib, b_on), src, tgt)
         self.edits += 1
         return src, tgt
 

@@ -491,10 +491,11 @@ def sense(
     if last_x is not None and last_x[0] is src and last_x[1] is tgt:
         # The very car-pair edges (no decision flipped), levels and walls seen of the last tick: its X graph.
         x_graph = last_x[5]
-    elif (change is None and last_x is not None and delta.known is not None and last_x[0] is delta.known[0]
+    elif (last_x is not None and delta.known is not None and last_x[0] is delta.known[0]
           and _few_edit(last_x[5], src, delta.known)):
-        # The list rebuilt with only X range pairs flipped (PairDelta.known): the last graph edited by those few
-        # edges with Python integers (_edited_few: the very arrays of graphs.edited_graph and make_graph).
+        # The list rebuilt, or edited (PairDelta._edited: then known holds change's very edges as rows), with only X
+        # range pairs flipped (PairDelta.known): the last graph edited by those few edges with Python integers
+        # (_edited_few: the very arrays of graphs.edited_graph and make_graph).
         tail_src, tail_tgt = last_x[7]
         x_src, x_tgt = np.concatenate((src, *tail_src)), np.concatenate((tgt, *tail_tgt))
         deg = last_x[6] if last_x[6] is not None else np.bincount(last_x[5].tgt, minlength=n)

@@ -163,6 +163,7 @@ def test_carried_pair_decisions_equal_the_general_code(case, carried, edit, monk
     with a few pairs near the level tolerance and a cone, moving a little each tick (the decisions are carried:
     sandbox.model.pair_delta) and now and then by a jump (they are rebuilt)."""
     monkeypatch.setattr(pair_delta, "EDIT_PAIRS", 0 if edit else 10**9)
+    monkeypatch.setattr(sensing_mod, "FEW_EDGES", 0)  # (the edited list's graph by edited_graph, not _edited_few)
     edited = []
     real_edit = sensing_mod.edited_graph
     monkeypatch.setattr(sensing_mod, "edited_graph", lambda *a: edited.append(1) or real_edit(*a))

@@ -91,7 +91,7 @@ def test_sensed_x_switch_is_the_general_diff_and_patches_c(case, edit, few, monk
             known_ticks += 1
         last = got.x
     assert switched > 20 and known_ticks > 15  # (most switches came with their edges)
-    assert (len(few_edits) > 10) if few and not edit else not few_edits  # (the rebuilt list: its graph edited)
+    assert (len(few_edits) > 10) if few else not few_edits  # (the rebuilt or edited list: its graph edited)
 
 
 class _Checked:
