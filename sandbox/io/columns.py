@@ -76,6 +76,27 @@ def _kind(arch, comp: str) -> tuple:
 
 _KINDS: dict[tuple, tuple] = {}
 
+try:  # (numpy's switch for madvise(MADV_HUGEPAGE) on its allocations of 4 MiB and more; private, hence the guard)
+    from numpy._core.multiarray import _get_madvise_hugepage, _set_madvise_hugepage
+except ImportError:  # pragma: no cover - another numpy: its allocations as they are
+    _get_madvise_hugepage = _set_madvise_hugepage = None
+
+
+def _empty_small_pages(shape: tuple, dtype: np.dtype) -> np.ndarray:
+    """``np.empty(shape, dtype)`` in ordinary 4 KiB pages: numpy asks for transparent huge pages on allocations of
+    4 MiB and more, and a column buffer (a send's rows: 5 MiB for an X graph's arrows at 10,000 cars, 20 MiB for the
+    near misses) is fresh memory written a row at a time, so every 2 MiB of rows took a huge page fault, the
+    kernel zeroing (and, with defrag, compacting for) 2 MiB at once: 3-6 ms inside one append, about 0.3 ms a tick
+    at 10,000 cars, and the caches flushed for the next physics step. The flag is numpy's, global: set off for
+    this one allocation and put back (a thread allocating meanwhile only gets small pages)."""
+    if _set_madvise_hugepage is None or not _get_madvise_hugepage():
+        return np.empty(shape, dtype=dtype)
+    _set_madvise_hugepage(False)
+    try:
+        return np.empty(shape, dtype=dtype)
+    finally:
+        _set_madvise_hugepage(True)
+
 
 class Column:
     """One field's values over the buffered rows of an entity (``arch`` None: an ``AnyValues`` component)."""
@@ -150,7 +171,7 @@ class Column:
                   2 * self.buf.shape[0] if self.buf is not None else 0)
         grown = self._reused(cap) if self.buf is None else None
         if grown is None:
-            grown = np.empty((cap, *self.shape), dtype=self.dtypes[0])
+            grown = _empty_small_pages((cap, *self.shape), self.dtypes[0])
         if self.used:
             grown[:self.used] = self.buf[:self.used]
         self.buf, self.hint = grown, cap

@@ -133,3 +133,20 @@ def test_edited_list_step_kinds_and_edited_few_equal_the_code_before(monkeypatch
             x[int(rng.integers(0, n))] += 0.8
         sense(x, y, left, right, layout, p, cache)
     assert counts["edited"] > 20 and counts["spliced"] > 20 and counts["step"] > 20 and counts["few"] > 10, counts
+
+
+def test_column_buffers_in_small_pages_leave_numpy_s_flag_as_it_was():
+    """sandbox.io.columns allocates its buffers without numpy's huge page advice, and puts the flag back."""
+    from sandbox.io import columns
+
+    if columns._set_madvise_hugepage is None:
+        pytest.skip("this numpy has no huge page switch")
+    before = columns._get_madvise_hugepage()
+    try:
+        for flag in (True, False):
+            columns._set_madvise_hugepage(flag)
+            a = columns._empty_small_pages((700_000, 2), np.dtype(np.float32))  # (5.6 MB: above numpy's 4 MiB)
+            assert a.shape == (700_000, 2) and a.dtype == np.float32 and a.flags.c_contiguous
+            assert columns._get_madvise_hugepage() is flag
+    finally:
+        columns._set_madvise_hugepage(before)
