@@ -76,6 +76,9 @@ def _kind(arch, comp: str) -> tuple:
 
 _KINDS: dict[tuple, tuple] = {}
 
+#: Buffers of past sends a column keeps for reuse (:attr:`Column.spare`).
+SPARES = 2
+
 try:  # (numpy's switch for madvise(MADV_HUGEPAGE) on its allocations of 4 MiB and more; private, hence the guard)
     from numpy._core.multiarray import _get_madvise_hugepage, _set_madvise_hugepage
 except ImportError:  # pragma: no cover - another numpy: its allocations as they are
@@ -116,8 +119,8 @@ class Column:
         self.parts: list | None = None if self.dtypes else []
         self.hint = -max(1, int(rows_hint))  # buffer rows; negative: rows expected (a row's size is not known yet)
         self.spare: list[np.ndarray] = []
-        """The buffer of the last send, taken again once rerun has let go of it (fresh memory costs a page fault
-        every 4 KiB written: more than the copy itself)."""
+        """The buffers of the last :data:`SPARES` sends, newest first, one taken again once rerun has let go of it
+        (fresh memory costs a page fault every 4 KiB written: more than the copy itself)."""
 
     def __len__(self) -> int:
         return len(self.ends) if self.parts is None else len(self.parts)
@@ -177,11 +180,13 @@ class Column:
         self.buf, self.hint = grown, cap
 
     def _reused(self, cap: int) -> np.ndarray | None:
-        """The spare buffer if it holds ``cap`` rows and nothing but this column refers to it (rerun's arrow
-        arrays of a sent chunk hold a reference to the numpy buffer they view until they are dropped)."""
-        if not self.spare or self.spare[0].shape[0] < cap or sys.getrefcount(self.spare[0]) > 2:
-            return None  # (2: the list's reference and getrefcount's argument)
-        return self.spare.pop()
+        """A spare buffer (the newest first) that holds ``cap`` rows and that nothing but this column refers to (rerun's
+        arrow arrays of a sent chunk hold a reference to the numpy buffer they view until they are dropped)."""
+        spare = self.spare
+        for i in range(len(spare)):
+            if spare[i].shape[0] >= cap and sys.getrefcount(spare[i]) <= 2:  # (the list's and getrefcount's argument)
+                return spare.pop(i)
+        return None
 
     def _to_parts(self) -> None:
         """From here on, the rows are kept as parts: the buffered rows become parts of the same values."""
@@ -206,7 +211,9 @@ class Column:
         data = self.buf[:self.used]
         offsets = np.zeros(len(self.ends) + 1, dtype=np.int32)
         offsets[1:] = self.ends
-        self.spare = [self.buf]  # rerun views it until the chunk is written: reused only after that
+        # Rerun views it until the chunk is written: reused only after that, which at 10,000 cars is mostly later than
+        # the next send's first row (a send every ~10 frames), so the last SPARES sends' buffers are kept.
+        self.spare = [self.buf, *self.spare[:SPARES - 1]]
         self.buf, self.used, self.ends = None, 0, []
         if self.batch is None:
             return [ComponentColumn(c.descriptor, c.component_batch, offsets=offsets)

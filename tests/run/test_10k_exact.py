@@ -85,8 +85,8 @@ def test_edited_list_step_kinds_and_edited_few_equal_the_code_before(monkeypatch
         got = real_edited(self, flip, ok)
         assert all(_identical(g, w) for g, w in zip(got, want_edges))
         assert self.change[0] is want_change[0]
-        assert all(_identical(g, w) for g, w in zip((*self.change[1], *self.change[2]), (*want_change[1],
-                                                                                          *want_change[2])))
+        got_change = (*self.change[1], *self.change[2])
+        assert all(_identical(g, w) for g, w in zip(got_change, (*want_change[1], *want_change[2])))
         assert all(_identical(g, w) for g, w in zip(self._ab, want_ab))
         counts["edited"] += 1
         counts["spliced"] += want_change[1][0].shape[0] + want_change[2][0].shape[0] > 0
@@ -96,7 +96,7 @@ def test_edited_list_step_kinds_and_edited_few_equal_the_code_before(monkeypatch
         kind = self.kind if self.key is not None else None
         r_near = self.r_near if kind is not None else None
         out = real_step(self, x, y, a, b, layout, p)
-        if out is not None and kind is not None and self.r.shape[0] and self.kind is not kind:  # (the code before: every pair of r)
+        if out is not None and kind is not None and self.r.shape[0] and self.kind is not kind:  # (the code before)
             before = kind.copy()
             d2 = pair_offsets(x, y, self.ra, self.rb)[2]
             before[self.r] = np.where(d2 <= p.x_range_m ** 2, self.r_kind, np.uint8(0))
@@ -150,3 +150,25 @@ def test_column_buffers_in_small_pages_leave_numpy_s_flag_as_it_was():
             assert columns._get_madvise_hugepage() is flag
     finally:
         columns._set_madvise_hugepage(before)
+
+
+def test_a_column_reuses_the_older_spare_once_rerun_let_go_of_it():
+    """Column.spare keeps the last two sends' buffers: the newest still viewed by a sent chunk, the older one free
+    is written again (no fresh pages), with the rows as the general column has them."""
+    from sandbox.io.columns import Column, general_column
+
+    col = Column(None, "x_m", rows_hint=4)
+    rows = [np.arange(5.0) + k for k in range(3)]
+    col.append(rows[0])
+    first = col.buf.ctypes.data
+    held_first = col.take()  # (a chunk not yet written: rerun views the buffer)
+    col.append(rows[1])
+    second = col.buf.ctypes.data
+    assert second != first  # (the spare is still viewed)
+    held_second = col.take()
+    del held_first  # (the first chunk written)
+    col.append(rows[2])
+    assert col.buf.ctypes.data == first and len(col.spare) == 1  # (the older spare, the newest still viewed)
+    got, want = col.take()[0], general_column(None, "x_m", [rows[2]])[0]
+    assert got.as_arrow_array().to_pylist() == want.as_arrow_array().to_pylist()
+    del held_second
