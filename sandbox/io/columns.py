@@ -76,6 +76,30 @@ def _kind(arch, comp: str) -> tuple:
 
 _KINDS: dict[tuple, tuple] = {}
 
+#: Buffers of past sends a column keeps for reuse (:attr:`Column.spare`).
+SPARES = 2
+
+try:  # (numpy's switch for madvise(MADV_HUGEPAGE) on its allocations of 4 MiB and more; private, hence the guard)
+    from numpy._core.multiarray import _get_madvise_hugepage, _set_madvise_hugepage
+except ImportError:  # pragma: no cover - another numpy: its allocations as they are
+    _get_madvise_hugepage = _set_madvise_hugepage = None
+
+
+def _empty_small_pages(shape: tuple, dtype: np.dtype) -> np.ndarray:
+    """``np.empty(shape, dtype)`` in ordinary 4 KiB pages: numpy asks for transparent huge pages on allocations of
+    4 MiB and more, and a column buffer (a send's rows: 5 MiB for an X graph's arrows at 10,000 cars, 20 MiB for the
+    near misses) is fresh memory written a row at a time, so every 2 MiB of rows took a huge page fault, the
+    kernel zeroing (and, with defrag, compacting for) 2 MiB at once: 3-6 ms inside one append, about 0.3 ms a tick
+    at 10,000 cars, and the caches flushed for the next physics step. The flag is numpy's, global: set off for
+    this one allocation and put back (a thread allocating meanwhile only gets small pages)."""
+    if _set_madvise_hugepage is None or not _get_madvise_hugepage():
+        return np.empty(shape, dtype=dtype)
+    _set_madvise_hugepage(False)
+    try:
+        return np.empty(shape, dtype=dtype)
+    finally:
+        _set_madvise_hugepage(True)
+
 
 class Column:
     """One field's values over the buffered rows of an entity (``arch`` None: an ``AnyValues`` component)."""
@@ -95,8 +119,8 @@ class Column:
         self.parts: list | None = None if self.dtypes else []
         self.hint = -max(1, int(rows_hint))  # buffer rows; negative: rows expected (a row's size is not known yet)
         self.spare: list[np.ndarray] = []
-        """The buffer of the last send, taken again once rerun has let go of it (fresh memory costs a page fault
-        every 4 KiB written: more than the copy itself)."""
+        """The buffers of the last :data:`SPARES` sends, newest first, one taken again once rerun has let go of it
+        (fresh memory costs a page fault every 4 KiB written: more than the copy itself)."""
 
     def __len__(self) -> int:
         return len(self.ends) if self.parts is None else len(self.parts)
@@ -150,17 +174,19 @@ class Column:
                   2 * self.buf.shape[0] if self.buf is not None else 0)
         grown = self._reused(cap) if self.buf is None else None
         if grown is None:
-            grown = np.empty((cap, *self.shape), dtype=self.dtypes[0])
+            grown = _empty_small_pages((cap, *self.shape), self.dtypes[0])
         if self.used:
             grown[:self.used] = self.buf[:self.used]
         self.buf, self.hint = grown, cap
 
     def _reused(self, cap: int) -> np.ndarray | None:
-        """The spare buffer if it holds ``cap`` rows and nothing but this column refers to it (rerun's arrow
-        arrays of a sent chunk hold a reference to the numpy buffer they view until they are dropped)."""
-        if not self.spare or self.spare[0].shape[0] < cap or sys.getrefcount(self.spare[0]) > 2:
-            return None  # (2: the list's reference and getrefcount's argument)
-        return self.spare.pop()
+        """A spare buffer (the newest first) that holds ``cap`` rows and that nothing but this column refers to (rerun's
+        arrow arrays of a sent chunk hold a reference to the numpy buffer they view until they are dropped)."""
+        spare = self.spare
+        for i in range(len(spare)):
+            if spare[i].shape[0] >= cap and sys.getrefcount(spare[i]) <= 2:  # (the list's and getrefcount's argument)
+                return spare.pop(i)
+        return None
 
     def _to_parts(self) -> None:
         """From here on, the rows are kept as parts: the buffered rows become parts of the same values."""
@@ -185,7 +211,9 @@ class Column:
         data = self.buf[:self.used]
         offsets = np.zeros(len(self.ends) + 1, dtype=np.int32)
         offsets[1:] = self.ends
-        self.spare = [self.buf]  # rerun views it until the chunk is written: reused only after that
+        # Rerun views it until the chunk is written: reused only after that, which at 10,000 cars is mostly later than
+        # the next send's first row (a send every ~10 frames), so the last SPARES sends' buffers are kept.
+        self.spare = [self.buf, *self.spare[:SPARES - 1]]
         self.buf, self.used, self.ends = None, 0, []
         if self.batch is None:
             return [ComponentColumn(c.descriptor, c.component_batch, offsets=offsets)
