@@ -488,10 +488,14 @@ class RerunRecorder:
         self.rec.log(L.SPEED_VY.path, rr.SeriesLines(names=["min vy", "mean vy", "max vy"]), static=True)
         self._started = True
 
+    def _frames_per_send(self, n_cars: int) -> int:
+        """Frames one send holds: ``buffer_frames``, or fewer when the byte bound leaves room for fewer."""
+        return min(self._buffer_frames, max(1, self._buffer_bytes // (_BYTES_PER_CAR * max(1, n_cars))))
+
     def _start(self, f: Frame) -> None:
         """Static per-car things, known at the first frame."""
         # The buffers hold the frames of one send from the start: as many as the byte bound leaves room for.
-        frames = min(self._buffer_frames, max(1, self._buffer_bytes // (_BYTES_PER_CAR * max(1, len(f.ids)))))
+        frames = self._frames_per_send(len(f.ids))
         for r in self._rows.values():
             r.expect(frames)
         self._rows_hint = frames
@@ -810,14 +814,18 @@ class RerunRecorder:
     def near_misses(self, tick: int, t_s: float, ttc_s: np.ndarray, drac_mps2: np.ndarray) -> None:
         """Per car (ascending id), its smallest time-to-collision [s] and largest deceleration-to-avoid [m/s^2]
         this tick, as ``metrics/ttc`` (:data:`sandbox.io.layout.TTC_FIELDS`; :mod:`sandbox.run.ttc_monitor`)."""
-        self._buffered(L.TTC, _TTC).add(tick, t_s, **dict(zip(L.TTC_FIELDS, (ttc_s, drac_mps2))))
+        self._buffered(L.TTC, _TTC, len(ttc_s)).add(tick, t_s, **dict(zip(L.TTC_FIELDS, (ttc_s, drac_mps2))))
 
-    def _buffered(self, entity: L.Entity, fields: dict[str, tuple]) -> _Rows:
+    def _buffered(self, entity: L.Entity, fields: dict[str, tuple], cars: int = 0) -> _Rows:
         """The rows of ``entity`` sent with the frames' (created on first use): one chunk per flush, not a
-        ``log`` call each (a call costs ~50 us, far more when the machine is busy)."""
+        ``log`` call each (a call costs ~50 us, far more when the machine is busy). ``cars``: a row's instances
+        when it holds one per car: rows made before the first frame (an observer's at tick 0) get the frames a
+        send holds for that many cars, as the first frame sets them for every other row (not ``buffer_frames``:
+        20 MiB a field at 10,000 cars where 2 do)."""
         rows = self._rows.get(entity)
         if rows is None:
-            rows = self._rows[entity] = _Rows(entity, fields, self._rows_hint)
+            hint = self._frames_per_send(cars) if cars and not self._started else self._rows_hint
+            rows = self._rows[entity] = _Rows(entity, fields, hint)
         return rows
 
     def ghosts(self, tick: int, t_s: float, x_m, y_m, levels=None, why: str | None = None) -> None:
@@ -840,7 +848,7 @@ class RerunRecorder:
         if self._ghosts_why:  # drawn again: the reason they were gone no longer holds
             self._ghosts_why = False
             self.rec.log(L.GHOSTS_WHY.path, rr.Clear(recursive=False))
-        self._buffered(L.GHOSTS, _CENTERS).add(tick, t_s, centers=xy)
+        self._buffered(L.GHOSTS, _CENTERS, len(xy)).add(tick, t_s, centers=xy)
         self._ghosts_shown = True
         if levels is not None:
             self._on_change(L.GHOSTS, _GHOST_LEVELS, tick, t_s, np.asarray(levels, dtype=np.uint16),
@@ -875,7 +883,7 @@ class RerunRecorder:
         if color is not None:
             self._on_change(path, f"{path}#colour", tick, t_s, np.asarray(color, dtype=np.uint8),
                             lambda v: rr.Boxes2D.from_fields(colors=[tuple(int(k) for k in v)]))
-        self._buffered(L.Entity(str(path)), _CENTERS).add(tick, t_s, centers=c)
+        self._buffered(L.Entity(str(path)), _CENTERS, len(c)).add(tick, t_s, centers=c)
         if labels is not None and path not in self._box_labels:
             self._box_labels.add(path)
             self.rec.log(path, rr.AnyValues(labels=pa.array([str(v) for v in labels])), static=True)

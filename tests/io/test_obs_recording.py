@@ -207,3 +207,23 @@ def test_the_arrow_vectors_in_place_are_the_formula():
         shrink = np.minimum(0.5 * car, 0.3 * length)
         want = vec * np.where(length > 0, (length - shrink) / np.maximum(length, 1e-12), 0.0)[:, None]
         assert _arrow_vectors(tails, heads, car).tobytes() == want.tobytes(), trial
+
+
+def test_rows_an_observer_makes_before_the_first_frame_hold_one_send(tmp_path):
+    """The near misses, ghosts and twin boxes of tick 0 come before the first frame: their buffers hold the frames
+    one send holds for that many cars (the byte bound's), as every other row's, not ``buffer_frames``."""
+    bench = _bench()
+    scn = parse_scenario(bench.scenario_text(400, 4, 1, "switching"), "<switching 400>")
+    rec = RerunRecorder.for_scenario(tmp_path / "h.rrd", scn, recording_id=str(uuid.uuid4()), command=["test"],
+                                     buffer_bytes=64 * 400 * 3)
+    try:
+        per_send = 3  # (the byte bound over 64 bytes a car)
+        assert per_send < rec._buffer_frames
+        simulate(scn, rec, observers=observers_for(scn, rec, theory=True))
+        made = {e: r for e, r in rec._rows.items() if str(e) in (str(L.TTC), str(L.GHOSTS), "world/ideal/cars")}
+        assert len(made) == 3
+        for rows in made.values():
+            for col in rows.columns:
+                assert abs(col.hint) <= per_send * 400, (rows.entity, col.hint)
+    finally:
+        rec.close()
