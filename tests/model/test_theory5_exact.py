@@ -1,0 +1,76 @@
+"""The per-tick shortcuts of the theory observers (issue 26, i26-tick) give the very values of the general code.
+
+Each is checked against the code it replaces, written out here: the twin's per-target sums (``np.add.at``
+for ``bincount``) and its node values computed only up to the graph's highest source.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sandbox.model.graphs import Graph
+from sandbox.model.ideal import AxisTwin, _edge_sums
+
+
+def _same(a, b) -> bool:
+    """The same float64 values to the bit (NaN payloads and the sign of zero too)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _specials(rng, m):
+    d = rng.normal(0.0, 1.0, m) * 10.0 ** rng.integers(-300, 300, m)
+    pick = rng.random(m)
+    d[pick < 0.05] = -0.0
+    d[(pick >= 0.05) & (pick < 0.1)] = 0.0
+    d[(pick >= 0.1) & (pick < 0.12)] = np.inf
+    d[(pick >= 0.12) & (pick < 0.14)] = -np.inf
+    d[(pick >= 0.14) & (pick < 0.15)] = np.nan
+    return d
+
+
+def test_edge_sums_are_bincounts_sums():
+    rng = np.random.default_rng(0)
+    for trial in range(300):
+        n = int(rng.integers(1, 30))
+        m = int(rng.integers(0, 5 * n))
+        tgt = rng.integers(0, n, m)
+        d = _specials(rng, m) if trial % 2 else rng.normal(0.0, 1.0, m)
+        assert _same(_edge_sums(tgt, d, n), np.bincount(tgt, weights=d, minlength=n))
+
+
+def _held_step_general(z, g, q_nodes, p_nodes, h, k, b, dt, m, n):
+    """AxisTwin.step's held-command map as it was (every node's value k q + b p, bincount's sums)."""
+    c = dt * dt * (m - 1) / (2 * m)
+    q, p = z[:n], z[n:]
+    u = k * np.asarray(q_nodes, dtype=float) + b * np.asarray(p_nodes, dtype=float)
+    u[:n] = k * q + b * p
+    d = u[g.tgt] - u[g.src]
+    a = k * h - np.bincount(g.tgt, weights=g.w * d, minlength=n)
+    return np.concatenate((q + dt * p + c * a, p + dt * a))
+
+
+def test_twin_step_reads_only_the_graphs_nodes():
+    rng = np.random.default_rng(1)
+    for trial in range(200):
+        n = int(rng.integers(1, 12))
+        size = 3 * n + 1 + int(rng.integers(0, 3))
+        m = int(rng.integers(0, 4 * n))
+        hi = int(rng.integers(0, size)) + 1  # the graph's sources below hi (some graphs only cars and the leader)
+        src, tgt = rng.integers(0, hi, m), rng.integers(0, n, m)
+        g = Graph(src, tgt, rng.uniform(0.1, 1.0, m))
+        q, p = rng.normal(0.0, 5.0, n), rng.normal(0.0, 1.0, n)
+        if trial % 3 == 0:
+            q[rng.random(n) < 0.3] = -0.0
+        k, b, dt, sub = 1.0 + rng.random(), 1.0 + rng.random(), 0.1, int(rng.integers(1, 4))
+        tw = AxisTwin(q, p, k, b, dt, sub, exact_limit=0)
+        z = tw.z.copy()
+        for step in range(3):  # the same graph again (its source end kept), then a new one
+            qn, pn, h = rng.normal(0.0, 5.0, size), rng.normal(0.0, 1.0, size), rng.normal(0.0, 1.0, n)
+            qn[hi:] = np.nan  # nodes the graph never reads: their values must not matter
+            want = _held_step_general(z, g, qn, pn, h, k, b, dt, sub, n)
+            tw.step(g, qn, pn, h)
+            assert _same(tw.z, want), (trial, step)
+            z = want
+            if step == 1:
+                g = Graph(g.src.copy(), g.tgt.copy(), g.w.copy())
