@@ -74,3 +74,18 @@ def test_twin_step_reads_only_the_graphs_nodes():
             z = want
             if step == 1:
                 g = Graph(g.src.copy(), g.tgt.copy(), g.w.copy())
+
+
+def test_sorted_insert_few_is_the_masked_insert():
+    from sandbox.model.analysis.incremental import _sorted_insert, _sorted_insert_few
+
+    rng = np.random.default_rng(2)
+    for trial in range(400):
+        size = int(rng.integers(0, 40_000 if trial % 20 == 0 else 60))
+        u = np.unique(rng.integers(0, 10**6, size))
+        add = np.setdiff1d(np.unique(rng.integers(0, 10**6, int(rng.integers(1, 40)))), u)
+        if trial % 7 == 0:
+            add = add[:1]
+        assert np.array_equal(_sorted_insert_few(u, add), _sorted_insert(u, add))
+        with_end = np.concatenate((u, [10**6]))  # (the tracker's ends: one key above every edge's)
+        assert np.array_equal(_sorted_insert_few(with_end, add)[:-1], _sorted_insert(u, add))

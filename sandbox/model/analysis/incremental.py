@@ -124,6 +124,29 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     return out
 
 
+_FEW_INSERTS = (4, 1500, 32)
+""":func:`_sorted_insert_few` copies the runs between the new keys (slices, ~0.6 us each) for up to
+``max(4, min(32, len(u) // 1500))`` keys, else masks (measured: about even at 8 keys into 2,600, at 16 into 25,000 wins
+by half)."""
+
+
+def _sorted_insert_few(u: np.ndarray, add: np.ndarray) -> np.ndarray:
+    """:func:`_sorted_insert` (the very merged keys): for a few keys, the runs of ``u`` between their places copied
+    as slices (one memcpy each) rather than through a mask over the whole merged array."""
+    k = add.shape[0]
+    few, per, most = _FEW_INSERTS
+    if k > max(few, min(most, u.shape[0] // per)):
+        return _sorted_insert(u, add)
+    out = np.empty(u.shape[0] + k, dtype=u.dtype)
+    lo = 0
+    for i, (at, key) in enumerate(zip(u.searchsorted(add).tolist(), add.tolist())):
+        out[lo + i:at + i] = u[lo:at]
+        out[at + i] = key
+        lo = at
+    out[lo + k:] = u[lo:]
+    return out
+
+
 def _unique_ints(a: np.ndarray) -> np.ndarray:
     """``np.unique(a)`` of a few integers by one sort (numpy's unique costs ~5 us of argument handling)."""
     a = np.sort(a)
@@ -655,8 +678,10 @@ class CertificateTracker:
             fs, ft = s[fresh], t[fresh]
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
             add = _unique_ints(keys[fresh])
-            self.union = _sorted_insert(u, add)
-            self._ends = np.concatenate((self.union, ends[-1:]))
+            # (into the ends: every key is below the one past them, so each goes where it goes in the union, which
+            # is the ends but the last, a view)
+            self._ends = _sorted_insert_few(ends, add)
+            self.union = self._ends[:-1]
             against = (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
