@@ -80,6 +80,8 @@ class StringStabilityObserver:
         self._structure: tuple | None = None
         self._offset: tuple | None = None
         """(span, gbar, span * gbar / W) of the last tick with one g_y for everyone (the gaps' targets)."""
+        self._uniform_of: tuple | None = None
+        """((dtype, shape, bytes) of g_y, whether every car has the same g_y) of :meth:`_uniform`'s last answer."""
 
     def _grow(self, n: int) -> None:
         if n > self.peak_gap.size:
@@ -109,6 +111,15 @@ class StringStabilityObserver:
             self.seen[idx - 1] = True
         return structure
 
+    def _uniform(self, g: np.ndarray) -> bool:
+        """``g.size and (g == g[0]).all()``, kept while g's bytes are the last answer's (the run refills it in place:
+        the same bytes are the same values, so the same answer; a compare of bytes costs ~0.3 us, the test ~2 us)."""
+        key = (g.dtype, g.shape, g.tobytes())
+        c = self._uniform_of
+        if c is None or c[0] != key:
+            c = self._uniform_of = (key, bool(g.size and (g == g[0]).all()))
+        return c[1]
+
     def on_tick(self, view: TickView) -> None:
         n = int(view.sensed.n_levels)
         if n < 1:
@@ -120,7 +131,7 @@ class StringStabilityObserver:
         ybar = np.bincount(lv, weights=st.y, minlength=size)[idx] / c
         vbar = np.bincount(lv, weights=st.vy, minlength=size)[idx] / c
         g = view.g_y
-        if g.size and (g == g[0]).all():  # one g_y for everyone (the usual case): no per-level mean needed
+        if self._uniform(g):  # one g_y for everyone (the usual case): no per-level mean needed
             gbar = float(g[0])
         else:
             gbar = np.bincount(lv, weights=g, minlength=size)[idx] / c

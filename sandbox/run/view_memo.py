@@ -9,6 +9,8 @@ observer writes the mask).
 
 from __future__ import annotations
 
+import numpy as np
+
 __all__ = ["ExternalAny"]
 
 
@@ -24,6 +26,6 @@ class ExternalAny:
         ext = view.external
         if self.tick == view.tick and self.mask is ext:
             return self.value
-        value = bool(ext.any())
+        value = bool(np.count_nonzero(ext))  # (bool(ext.any()): ~0.6 us less)
         self.tick, self.mask, self.value = view.tick, ext, value
         return value

@@ -89,3 +89,32 @@ def test_sorted_insert_few_is_the_masked_insert():
         assert np.array_equal(_sorted_insert_few(u, add), _sorted_insert(u, add))
         with_end = np.concatenate((u, [10**6]))  # (the tracker's ends: one key above every edge's)
         assert np.array_equal(_sorted_insert_few(with_end, add)[:-1], _sorted_insert(u, add))
+
+
+def test_string_monitors_uniform_check_follows_g_y():
+    from sandbox.run.string_monitor import StringStabilityObserver
+
+    ob = StringStabilityObserver.__new__(StringStabilityObserver)
+    ob._uniform_of = None
+    g = np.full(5, 8.0)
+    rng = np.random.default_rng(3)
+    for trial in range(200):  # one array refilled in place, as the run does
+        pick = rng.random()
+        if pick < 0.3:
+            g[int(rng.integers(0, 5))] = rng.choice([8.0, 9.0, -0.0, 0.0, np.nan])
+        elif pick < 0.4:
+            g[:] = rng.choice([8.0, 0.0, -0.0])
+        assert ob._uniform(g) == bool(g.size and (g == g[0]).all()), trial
+    assert ob._uniform(np.zeros(0)) is False
+
+
+def test_external_any_is_any():
+    from types import SimpleNamespace
+
+    from sandbox.run.view_memo import ExternalAny
+
+    memo = ExternalAny()
+    rng = np.random.default_rng(4)
+    for tick in range(100):
+        mask = rng.random(int(rng.integers(0, 6))) < 0.2
+        assert memo(SimpleNamespace(tick=tick, external=mask)) is bool(mask.any())

@@ -301,12 +301,13 @@ class AxisTracker:
                 self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
                 self.n_off = int(np.count_nonzero(self.off))
             return
-        self.at = at = changed[g.tgt].nonzero()[0]
+        self.at = at = changed.take(g.tgt).nonzero()[0]  # (take: changed[g.tgt], ~20 % less on thousands of edges)
         s, t = g.src[at], g.tgt[at]
         self.edges = (s, t, g.w[at])
         if equal:
             wi_T = np.bincount(t, weights=self.edges[2], minlength=n)[T]
-            if not (wi_T == self.wi[T]).all():  # (the same in-weights: the same array, and off as it is)
+            # (the same in-weights: the same array, and off as it is; count_nonzero(!=) is not (==).all(), ~0.6 us less)
+            if np.count_nonzero(wi_T != self.wi[T]):
                 self.wi = self.wi.copy()  # earlier analyses may hold the last array
                 self.wi[T] = wi_T
                 self.wi.flags.writeable = False  # the analyses share it (IncrementalAnalysis._normal_axis)
@@ -318,7 +319,7 @@ class AxisTracker:
             self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             self.n_off = int(np.count_nonzero(self.off))
         viol = self._violations(s, t, levels)
-        if self.n_bad or viol.any():  # (no target bad before nor now: nothing to count)
+        if self.n_bad or np.count_nonzero(viol):  # (no target bad before nor now: nothing to count; viol.any())
             bad_new = np.zeros(n, dtype=bool)
             bad_new[t[viol]] = True
             self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
@@ -704,7 +705,7 @@ class CertificateTracker:
                 top = float(self._rq_v.max()), float(self._rp_v.max())
         elif T.size:
             o = self._g
-            mo = changed[o.tgt].nonzero()[0]
+            mo = changed.take(o.tgt).nonzero()[0]  # (changed[o.tgt])
             mo = mo[o.src[mo] < n]
             old = (o.src[mo], o.tgt[mo], o.w[mo])
             if self._lazy:  # (applied when the sums are read, or every few hundred switches: _flush)
@@ -759,7 +760,8 @@ class CertificateTracker:
                 if visits > limit:
                     return self._recount()
                 base = v * n
-                lo, hi = search((base, base + n)).tolist()  # v's out-edges in the union
+                lo = search(base)  # v's out-edges in the union (two scalar searches: ~0.6 us less than one of a pair)
+                hi = search(base + n)
                 if lo == hi:
                     continue
                 up = r + 1
