@@ -97,6 +97,8 @@ class AxisTwin:
         self._ext: np.ndarray | None = None
         self._ends: tuple | None = None
         """(graph, :func:`_source_end` of it) of the last graph stepped on without delays."""
+        self._hk: tuple | None = None
+        """(h, k h) of the last step without delays (:meth:`_scaled_h`)."""
 
     @property
     def q(self) -> np.ndarray:
@@ -137,6 +139,16 @@ class AxisTwin:
         self._key = key
         return True
 
+    def _scaled_h(self, h: np.ndarray) -> np.ndarray:
+        """``np.multiply(h, k)``, kept while ``h`` is the very same read-only array that owns its data (the twin's
+        own -g_y, :meth:`IdealTwin._neg_g_y`, never written); any other ``h`` is multiplied afresh."""
+        c = self._hk
+        if c is not None and c[0] is h:
+            return c[1]
+        hk = np.multiply(h, self.k)
+        self._hk = (h, hk) if isinstance(h, np.ndarray) and not h.flags.writeable and h.base is None else None
+        return hk
+
     def _source_end(self, g: Graph) -> int:
         """:func:`_source_end` of ``g``, kept while the graph is the same object (a graph's arrays are never written)."""
         c = self._ends
@@ -170,8 +182,9 @@ class AxisTwin:
         _sigma_into(u[n:hi], np.asarray(q_nodes, dtype=float)[n:hi], np.asarray(p_nodes, dtype=float)[n:hi], k, b)
         _sigma_into(u[:n], q, p, k, b)
         if hist is None:
-            a = np.multiply(h, k)  # (= -L u + k h: IEEE's x - y is x + (-y), and + commutes)
-            a -= _laplacian(g, u, n)
+            # a = k h - L u (IEEE's x - y is x + (-y), and + commutes), k h kept for the very same h (_scaled_h)
+            a = _laplacian(g, u, n)
+            np.subtract(self._scaled_h(h), a, out=a)
         else:
             if not hist:  # the initial values stand for every t < tau
                 hist.extend([u] * hist.maxlen)
@@ -199,6 +212,19 @@ class IdealTwin:
         self.y = AxisTwin(y, vy, ky, by, dt_s, substeps, exact_limit, *delays)
         self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit, *delays)
         self._T: np.ndarray | None = None
+        self._hy: tuple | None = None
+        """((dtype, bytes) of g_y, -g_y read-only) of :meth:`_neg_g_y`."""
+
+    def _neg_g_y(self, g_y: np.ndarray) -> np.ndarray:
+        """``-g_y`` (one g_y per car), the same read-only array while g_y's bytes are the same (the run refills
+        g_y in place: the same bytes are the same values, so the same negation)."""
+        key = (g_y.dtype, g_y.tobytes())
+        c = self._hy
+        if c is None or c[0] != key:
+            hy = -g_y
+            hy.flags.writeable = False
+            c = self._hy = (key, hy)
+        return c[1]
 
     @property
     def method(self) -> str:
@@ -213,7 +239,8 @@ class IdealTwin:
         """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""
         n = self.y.n
         # (np.broadcast_to costs ~4 us: only used when a target is given as a scalar.)
-        hy = -g_y if isinstance(g_y, np.ndarray) and g_y.shape == (n,) else np.full(n, -float(np.mean(g_y)))
+        hy = (self._neg_g_y(g_y) if isinstance(g_y, np.ndarray) and g_y.shape == (n,)
+              else np.full(n, -float(np.mean(g_y))))
         hx = g_x * C
         if hx.shape != (n,):
             hx = np.broadcast_to(hx, (n,))

@@ -118,3 +118,30 @@ def test_external_any_is_any():
     for tick in range(100):
         mask = rng.random(int(rng.integers(0, 6))) < 0.2
         assert memo(SimpleNamespace(tick=tick, external=mask)) is bool(mask.any())
+
+
+def test_twin_step_with_kept_targets_is_the_general_step():
+    from sandbox.model.ideal import IdealTwin
+
+    rng = np.random.default_rng(5)
+    n, size = 6, 19
+    g_y = np.full(n, 8.0)
+    g_x = np.full(n, 1.8)
+    for trial in range(40):
+        m = int(rng.integers(1, 4 * n))
+        gy = Graph(rng.integers(0, n + 1, m), rng.integers(0, n, m), rng.uniform(0.1, 1.0, m))
+        gx = Graph(rng.integers(0, size, m), rng.integers(0, n, m), rng.uniform(0.1, 1.0, m))
+        x, y, vx, vy = (rng.normal(0.0, 3.0, n) for _ in range(4))
+        tw = IdealTwin(x, y, vx, vy, ky=1.2, by=1.7, kx=0.9, bx=1.4, dt_s=0.1, substeps=int(rng.integers(1, 3)),
+                       exact_limit=0)
+        zy, zx = tw.y.z.copy(), tw.x.z.copy()
+        for step in range(4):
+            if rng.random() < 0.4:  # the run refills g_y (and C) in place
+                g_y[int(rng.integers(0, n))] = rng.choice([8.0, 9.5, -0.0])
+            C = rng.normal(0.0, 1.0, n)
+            qn, pn = rng.normal(0.0, 5.0, size), rng.normal(0.0, 1.0, size)
+            want_y = _held_step_general(zy, gy, qn, pn, -g_y, 1.2, 1.7, 0.1, tw.y.substeps, n)
+            want_x = _held_step_general(zx, gx, qn, pn, g_x * C, 0.9, 1.4, 0.1, tw.x.substeps, n)
+            tw.step(gy, gx, qn, pn, qn, pn, g_y, g_x, C)
+            assert _same(tw.y.z, want_y) and _same(tw.x.z, want_x), (trial, step)
+            zy, zx = want_y, want_x

@@ -954,11 +954,19 @@ class IncrementalAnalysis:
         levels = np.asarray(levels, dtype=np.int64)
         out = {}
         for axis, g in (("y", gy), ("x", gx)):
+            tr = self.axes[axis]
+            last = self._last.get(axis)
+            if (tr.g is g and levels is tr.levels and last is not None and not full
+                    and last[0] == ("fast" if tr.normal else "full")):
+                # The very graph and levels the tracker holds (the axis did not switch): what the branch below
+                # finds by tr.same, its key already counted (analysed when the tracker took it).
+                tr.keep(g)
+                getattr(self, last[0])[axis] += 1
+                out[axis] = last[1]
+                continue
             key = graph_key(g, self.layout.size)
             is_new = key not in self.analysed[axis]
             self.analysed[axis].add(key)
-            tr = self.axes[axis]
-            last = self._last.get(axis)
             if last is not None and not full and tr.same(g, levels) and last[0] == ("fast" if tr.normal else "full"):
                 # The axis did not switch (the other one did): the same graph gives the same analysis,
                 # and the trackers' state is already this graph's.
@@ -996,7 +1004,7 @@ class IncrementalAnalysis:
         are never written, the graphs never change); the X residual's cached sums are keyed by their graph and
         inputs, so solving later gives the same values (its rows summed whole when the trackers moved on)."""
         current = (self._current("y", gy), self._current("x", gx))
-        g_y, g_x, C, node_x, x_f = (_kept(a) for a in (g_y, g_x, C, node_x, x_f))
+        g_y, g_x, C, node_x, x_f = _kept(g_y), _kept(g_x), _kept(C), _kept(node_x), _kept(x_f)
         v0 = float(v0)
 
         def solve() -> Equilibrium:
