@@ -150,7 +150,7 @@ class AxisTwin:
         return hk
 
     def _source_end(self, g: Graph) -> int:
-        """:func:`_source_end` of ``g``, kept while the graph is the same object (a graph's arrays are never written)."""
+        """:func:`_source_end` of ``g``, kept while the graph is the same object (its arrays are never written)."""
         c = self._ends
         if c is None or c[0] is not g:
             c = self._ends = (g, _source_end(g, self.n))
