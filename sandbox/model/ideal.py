@@ -66,6 +66,13 @@ def _edge_sums(tgt: np.ndarray, d: np.ndarray, n_cars: int) -> np.ndarray:
     return out
 
 
+_SCAN_CARS = 4096
+"""Cars from which the twin computes the node values only up to the graph's highest source (:func:`_source_end`, one
+scan of each new graph) and keeps -g_y and k (-g_y) (:meth:`IdealTwin._neg_g_y`); below, as before (measured inside
+the default run, thread CPU time of the twin's observer: 10,000 cars -10 %, 1,000 cars within the noise or up to
++3 %)."""
+
+
 def _source_end(g: Graph, n_cars: int) -> int:
     """One past the highest node ``g`` reads (its sources; its targets are cars): at least ``n_cars``."""
     return max(int(g.src.max()) + 1, n_cars) if g.src.shape[0] else n_cars
@@ -97,8 +104,6 @@ class AxisTwin:
         self._ext: np.ndarray | None = None
         self._ends: tuple | None = None
         """(graph, :func:`_source_end` of it) of the last graph stepped on without delays."""
-        self._hk: tuple | None = None
-        """(h, k h) of the last step without delays (:meth:`_scaled_h`)."""
 
     @property
     def q(self) -> np.ndarray:
@@ -139,16 +144,6 @@ class AxisTwin:
         self._key = key
         return True
 
-    def _scaled_h(self, h: np.ndarray) -> np.ndarray:
-        """``np.multiply(h, k)``, kept while ``h`` is the very same read-only array that owns its data (the twin's
-        own -g_y, :meth:`IdealTwin._neg_g_y`, never written); any other ``h`` is multiplied afresh."""
-        c = self._hk
-        if c is not None and c[0] is h:
-            return c[1]
-        hk = np.multiply(h, self.k)
-        self._hk = (h, hk) if isinstance(h, np.ndarray) and not h.flags.writeable and h.base is None else None
-        return hk
-
     def _source_end(self, g: Graph) -> int:
         """:func:`_source_end` of ``g``, kept while the graph is the same object (its arrays are never written)."""
         c = self._ends
@@ -160,8 +155,10 @@ class AxisTwin:
         ext = self._ext
         return self.z, q_nodes[ext], p_nodes[ext], h
 
-    def step(self, g: Graph, q_nodes: np.ndarray, p_nodes: np.ndarray, h: np.ndarray) -> None:
-        """Advance one tick on graph ``g``; ``q_nodes``/``p_nodes`` hold the non-car sources' values."""
+    def step(self, g: Graph, q_nodes: np.ndarray, p_nodes: np.ndarray, h: np.ndarray,
+             kh: np.ndarray | None = None) -> None:
+        """Advance one tick on graph ``g``; ``q_nodes``/``p_nodes`` hold the non-car sources' values (``kh``:
+        ``np.multiply(h, k)`` when the caller keeps it, read-only)."""
         n, k, b = self.n, self.k, self.b
         if self.exact:
             self.prepare(g)
@@ -178,13 +175,13 @@ class AxisTwin:
         # Without delays only the nodes the graph reads (cars and sources, all below its source end) are needed:
         # the others' values are never read (each node's value is its own two products and sum, so the ones
         # read are the same). With delays, older ticks' values are read on later graphs: every node.
-        hi = self._source_end(g) if hist is None else u.shape[0]
+        hi = self._source_end(g) if hist is None and n >= _SCAN_CARS else u.shape[0]
         _sigma_into(u[n:hi], np.asarray(q_nodes, dtype=float)[n:hi], np.asarray(p_nodes, dtype=float)[n:hi], k, b)
         _sigma_into(u[:n], q, p, k, b)
         if hist is None:
-            # a = k h - L u (IEEE's x - y is x + (-y), and + commutes), k h kept for the very same h (_scaled_h)
+            # a = k h - L u (IEEE's x - y is x + (-y), and + commutes)
             a = _laplacian(g, u, n)
-            np.subtract(self._scaled_h(h), a, out=a)
+            np.subtract(np.multiply(h, k) if kh is None else kh, a, out=a)
         else:
             if not hist:  # the initial values stand for every t < tau
                 hist.extend([u] * hist.maxlen)
@@ -213,18 +210,19 @@ class IdealTwin:
         self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit, *delays)
         self._T: np.ndarray | None = None
         self._hy: tuple | None = None
-        """((dtype, bytes) of g_y, -g_y read-only) of :meth:`_neg_g_y`."""
+        """((dtype, bytes) of g_y, -g_y, k_y (-g_y)), both read-only, of :meth:`_neg_g_y`."""
 
-    def _neg_g_y(self, g_y: np.ndarray) -> np.ndarray:
-        """``-g_y`` (one g_y per car), the same read-only array while g_y's bytes are the same (the run refills
-        g_y in place: the same bytes are the same values, so the same negation)."""
+    def _neg_g_y(self, g_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``-g_y`` (one g_y per car) and ``np.multiply(-g_y, k_y)``, the same read-only arrays while g_y's bytes are
+        the same (the run refills g_y in place: the same bytes are the same values, so the same products)."""
         key = (g_y.dtype, g_y.tobytes())
         c = self._hy
         if c is None or c[0] != key:
             hy = -g_y
-            hy.flags.writeable = False
-            c = self._hy = (key, hy)
-        return c[1]
+            khy = np.multiply(hy, self.y.k)
+            hy.flags.writeable = khy.flags.writeable = False
+            c = self._hy = (key, hy, khy)
+        return c[1], c[2]
 
     @property
     def method(self) -> str:
@@ -239,13 +237,15 @@ class IdealTwin:
         """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""
         n = self.y.n
         # (np.broadcast_to costs ~4 us: only used when a target is given as a scalar.)
-        hy = (self._neg_g_y(g_y) if isinstance(g_y, np.ndarray) and g_y.shape == (n,)
-              else np.full(n, -float(np.mean(g_y))))
+        if not isinstance(g_y, np.ndarray) or g_y.shape != (n,):
+            hy, khy = np.full(n, -float(np.mean(g_y))), None
+        else:
+            hy, khy = self._neg_g_y(g_y) if n >= _SCAN_CARS else (-g_y, None)
         hx = g_x * C
         if hx.shape != (n,):
             hx = np.broadcast_to(hx, (n,))
         if not self.y.exact:
-            self.y.step(gy, node_y, node_vy, hy)
+            self.y.step(gy, node_y, node_vy, hy, khy)
             self.x.step(gx, node_x, node_vx, hx)
             return
         # Both axes in one matrix-vector product with the block-diagonal transition.

@@ -7,6 +7,7 @@ for ``bincount``) and its node values computed only up to the graph's highest so
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from sandbox.model.graphs import Graph
 from sandbox.model.ideal import AxisTwin, _edge_sums
@@ -50,7 +51,11 @@ def _held_step_general(z, g, q_nodes, p_nodes, h, k, b, dt, m, n):
     return np.concatenate((q + dt * p + c * a, p + dt * a))
 
 
-def test_twin_step_reads_only_the_graphs_nodes():
+@pytest.mark.parametrize("scan_cars", [0, 1 << 30])  # (the shortcuts on, or the small formations' plain step)
+def test_twin_step_reads_only_the_graphs_nodes(scan_cars, monkeypatch):
+    import sandbox.model.ideal as ideal
+
+    monkeypatch.setattr(ideal, "_SCAN_CARS", scan_cars)
     rng = np.random.default_rng(1)
     for trial in range(200):
         n = int(rng.integers(1, 12))
@@ -120,9 +125,12 @@ def test_external_any_is_any():
         assert memo(SimpleNamespace(tick=tick, external=mask)) is bool(mask.any())
 
 
-def test_twin_step_with_kept_targets_is_the_general_step():
+@pytest.mark.parametrize("scan_cars", [0, 1 << 30])
+def test_twin_step_with_kept_targets_is_the_general_step(scan_cars, monkeypatch):
+    import sandbox.model.ideal as ideal
     from sandbox.model.ideal import IdealTwin
 
+    monkeypatch.setattr(ideal, "_SCAN_CARS", scan_cars)
     rng = np.random.default_rng(5)
     n, size = 6, 19
     g_y = np.full(n, 8.0)
