@@ -178,6 +178,14 @@ class _ImpulseTally:
                 "norm_first": self.norm_first, "norm_last": self.norm_last}
 
 
+def _snapshot(image: bytes, a: np.ndarray) -> np.ndarray:
+    """``a`` as it was when ``image = a.tobytes()`` was taken: a read-only array over those bytes (no copy; the
+    incremental analysis keeps it as it is), or ``a`` itself when it is not a flat float array."""
+    if not isinstance(a, np.ndarray) or a.ndim != 1 or a.dtype != np.float64 or len(image) != a.nbytes:
+        return a
+    return np.frombuffer(image, dtype=np.float64)
+
+
 def _peak(errs: list) -> float | None:
     e = np.asarray(errs, dtype=float)
     return float(np.nanmax(e)) if e.size and np.isfinite(e).any() else None
@@ -241,6 +249,7 @@ class TheoryMonitor:
         self.initial: PairAnalysis | None = None
         self.errors = ErrorTrace([], [], [])
         self._targets: _Targets | None = None  # the targets the analysis in force was made for
+        self._now: _Targets | None = None  # this tick's
         self._visited: dict[str, set] = {"y": set(), "x": set()}
         self._worst_discrete: dict[str, DiscreteStability] = {}
         self._last_graphs: tuple[Graph | None, Graph | None] = (None, None)
@@ -275,11 +284,16 @@ class TheoryMonitor:
             self.inc = IncrementalAnalysis(lay, ky=self.ky, by=self.by, kx=self.kx, bx=self.bx, W=self.W,
                                            dt_s=self.dt_s, substeps=self.substeps)
         gy, gx = view.sensed.y, view.sensed.x
+        g_y, g_x, C = self._spacing_targets(view), view.g_x, view.C
+        now = self._now
+        if self.pair is not None and now is not None:  # (the switch's targets as this tick's byte images: no copies)
+            g_y = _snapshot(now.g_y, g_y) if g_y is view.g_y else g_y
+            g_x, C = _snapshot(now.g_x, g_x), _snapshot(now.C, C)
         # Tick 0 gets the full analysis (the reference, with the dense cross-check for small
         # formations); every later switch the incremental one.
-        return self.inc.analyse(gy, gx, view.ids, levels=view.sensed.levels, g_y=self._spacing_targets(view),
-                                g_x=view.g_x,
-                                C=view.C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
+        return self.inc.analyse(gy, gx, view.ids, levels=view.sensed.levels, g_y=g_y,
+                                g_x=g_x,
+                                C=C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
                                 label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)",
                                 lazy_eq=True)  # (solved when a frame, an impulse or the summary reads it)
@@ -400,7 +414,7 @@ class TheoryMonitor:
         n = view.layout.n_cars
         if self._ids is None:
             self._ids, self._n = view.ids, n
-        now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
+        now = self._now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
         xw = view.sensed.x.w.tobytes()
         ext_now = self._external_any(view)
         ext = ext_now or self._ext_prev

@@ -153,3 +153,20 @@ def test_twin_step_with_kept_targets_is_the_general_step(scan_cars, monkeypatch)
             tw.step(gy, gx, qn, pn, qn, pn, g_y, g_x, C)
             assert _same(tw.y.z, want_y) and _same(tw.x.z, want_x), (trial, step)
             zy, zx = want_y, want_x
+
+
+def test_the_switchs_targets_kept_as_byte_images_are_the_copies():
+    from sandbox.model.analysis.incremental import _kept
+    from sandbox.run.theory import _snapshot
+
+    rng = np.random.default_rng(6)
+    for trial in range(50):
+        a = _specials(rng, int(rng.integers(0, 9)))
+        image = a.tobytes()
+        snap, copy = _kept(_snapshot(image, a)), _kept(a)
+        assert _same(snap, copy) and snap.dtype == copy.dtype and snap.shape == copy.shape
+        assert _kept(snap) is snap and not snap.flags.writeable  # (kept as it is: its bytes never change)
+        a[:] = 1.0  # the run refills the array in place: the kept values stay the switch's
+        assert _same(snap, copy)
+    grid = np.zeros((2, 3))
+    assert _snapshot(grid.tobytes(), grid) is grid  # (not a flat float array: copied by _kept as before)

@@ -105,9 +105,10 @@ def _per_car(g, n: int) -> np.ndarray:
 
 
 def _kept(a):
-    """``a`` as it is now: an array copied (the run refills some in place), a number as it is (immutable)."""
+    """``a`` as it is now: an array copied (the run refills some in place), a number as it is (immutable); an array
+    over an immutable bytes object (a read-only snapshot, :func:`np.frombuffer`) as it is."""
     if isinstance(a, np.ndarray):
-        return a.copy()
+        return a if type(a.base) is bytes and not a.flags.writeable else a.copy()
     return a if isinstance(a, (int, float)) else np.array(a)
 
 
