@@ -49,18 +49,21 @@ __all__ = ["AxisTwin", "IdealTwin"]
 
 def _laplacian(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
     """:func:`sandbox.model.graphs.laplacian_apply` with ``take`` for the gathers (the same values, ~1 us less each),
-    the difference and the product in place (the same operations, no temporaries), and the per-target sums by
-    :func:`_edge_sums` (bincount's very sums)."""
+    the difference and the product in place (the same operations, no temporaries); from :data:`_SCAN_CARS` cars the
+    per-target sums by :func:`_edge_sums` (bincount's very sums)."""
     d = values.take(g.tgt)
     d -= values.take(g.src)
     d *= g.w  # (w * d: * commutes)
-    return _edge_sums(g.tgt, d, n_cars)
+    if n_cars >= _SCAN_CARS:
+        return _edge_sums(g.tgt, d, n_cars)
+    return np.bincount(g.tgt, weights=d, minlength=n_cars)
 
 
 def _edge_sums(tgt: np.ndarray, d: np.ndarray, n_cars: int) -> np.ndarray:
     """``np.bincount(tgt, weights=d, minlength=n_cars)`` for targets in ``[0, n_cars)``: ``np.add.at`` into zeros adds
     each edge's term to its target in edge order from +0.0, as bincount does (the same sums, bit for bit; ~25 %
-    less time on a few thousand edges and more)."""
+    less time alone on a few thousand edges and more; inside the default run, with the node range below, the twin
+    -9 % at 10,000 cars, against -1 % with the node range alone; nothing measurable at 1,000)."""
     out = np.zeros(n_cars)
     np.add.at(out, tgt, d)
     return out
@@ -68,9 +71,9 @@ def _edge_sums(tgt: np.ndarray, d: np.ndarray, n_cars: int) -> np.ndarray:
 
 _SCAN_CARS = 4096
 """Cars from which the twin computes the node values only up to the graph's highest source (:func:`_source_end`, one
-scan of each new graph) and keeps -g_y and k (-g_y) (:meth:`IdealTwin._neg_g_y`); below, as before (measured inside
-the default run, thread CPU time of the twin's observer: 10,000 cars -10 %, 1,000 cars within the noise or up to
-+3 %)."""
+scan of each new graph), sums per target by ``np.add.at`` (:func:`_edge_sums`) and keeps -g_y and k (-g_y)
+(:meth:`IdealTwin._neg_g_y`); below, as before (measured inside the default run, thread CPU time of the twin's
+observer: 10,000 cars -9 %, 1,000 cars within the noise or up to +3 %)."""
 
 
 def _source_end(g: Graph, n_cars: int) -> int:
@@ -179,9 +182,11 @@ class AxisTwin:
         _sigma_into(u[n:hi], np.asarray(q_nodes, dtype=float)[n:hi], np.asarray(p_nodes, dtype=float)[n:hi], k, b)
         _sigma_into(u[:n], q, p, k, b)
         if hist is None:
-            # a = k h - L u (IEEE's x - y is x + (-y), and + commutes)
-            a = _laplacian(g, u, n)
-            np.subtract(np.multiply(h, k) if kh is None else kh, a, out=a)
+            if kh is None:
+                a = np.multiply(h, k)  # (= -L u + k h: IEEE's x - y is x + (-y), and + commutes)
+                a -= _laplacian(g, u, n)
+            else:  # (the same k h, kept by the caller; a new array: bincount of no edges is an integer zero)
+                a = np.subtract(kh, _laplacian(g, u, n))
         else:
             if not hist:  # the initial values stand for every t < tau
                 hist.extend([u] * hist.maxlen)

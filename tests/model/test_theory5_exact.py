@@ -1,7 +1,8 @@
 """The per-tick shortcuts of the theory observers (issue 26, i26-tick) give the very values of the general code.
 
-Each is checked against the code it replaces, written out here: the twin's per-target sums (``np.add.at``
-for ``bincount``) and its node values computed only up to the graph's highest source.
+Each is checked against the code it replaces, written out here (the twin's node values computed only up to the
+graph's highest source, its kept -g_y, the certificate's insert of a few keys, the string monitor's uniform-g_y
+test, the shared external-input answer, the switch's targets kept as byte images).
 """
 
 from __future__ import annotations
