@@ -105,9 +105,10 @@ def _per_car(g, n: int) -> np.ndarray:
 
 
 def _kept(a):
-    """``a`` as it is now: an array copied (the run refills some in place), a number as it is (immutable)."""
+    """``a`` as it is now: an array copied (the run refills some in place), a number as it is (immutable); an array
+    over an immutable bytes object (a read-only snapshot, :func:`np.frombuffer`) as it is."""
     if isinstance(a, np.ndarray):
-        return a.copy()
+        return a if type(a.base) is bytes and not a.flags.writeable else a.copy()
     return a if isinstance(a, (int, float)) else np.array(a)
 
 
@@ -123,6 +124,29 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     keep[at] = False
     out[at] = add
     out[keep] = u
+    return out
+
+
+_FEW_INSERTS = (4, 1500, 32)
+""":func:`_sorted_insert_few` copies the runs between the new keys (slices, ~0.6 us each) for up to
+``max(4, min(32, len(u) // 1500))`` keys, else masks (measured: about even at 8 keys into 2,600, at 16 into 25,000 wins
+by half)."""
+
+
+def _sorted_insert_few(u: np.ndarray, add: np.ndarray) -> np.ndarray:
+    """:func:`_sorted_insert` (the very merged keys): for a few keys, the runs of ``u`` between their places copied
+    as slices (one memcpy each) rather than through a mask over the whole merged array."""
+    k = add.shape[0]
+    few, per, most = _FEW_INSERTS
+    if k > max(few, min(most, u.shape[0] // per)):
+        return _sorted_insert(u, add)
+    out = np.empty(u.shape[0] + k, dtype=u.dtype)
+    lo = 0
+    for i, (at, key) in enumerate(zip(u.searchsorted(add).tolist(), add.tolist())):
+        out[lo + i:at + i] = u[lo:at]
+        out[at + i] = key
+        lo = at
+    out[lo + k:] = u[lo:]
     return out
 
 
@@ -307,12 +331,13 @@ class AxisTracker:
                 self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
                 self.n_off = int(np.count_nonzero(self.off))
             return
-        self.at = at = changed[g.tgt].nonzero()[0]
+        self.at = at = changed.take(g.tgt).nonzero()[0]  # (take: changed[g.tgt], ~20 % less on thousands of edges)
         s, t = g.src[at], g.tgt[at]
         self.edges = (s, t, g.w[at])
         if equal:
             wi_T = np.bincount(t, weights=self.edges[2], minlength=n)[T]
-            if not (wi_T == self.wi[T]).all():  # (the same in-weights: the same array, and off as it is)
+            # (the same in-weights: the same array, and off as it is; count_nonzero(!=) is not (==).all(), ~0.6 us less)
+            if np.count_nonzero(wi_T != self.wi[T]):
                 self.wi = self.wi.copy()  # earlier analyses may hold the last array
                 self.wi[T] = wi_T
                 self.wi.flags.writeable = False  # the analyses share it (IncrementalAnalysis._normal_axis)
@@ -324,7 +349,7 @@ class AxisTracker:
             self.off = np.abs(self.wi - self.W) > _W_TOL * max(self.W, 1.0)
             self.n_off = int(np.count_nonzero(self.off))
         viol = self._violations(s, t, levels)
-        if self.n_bad or viol.any():  # (no target bad before nor now: nothing to count)
+        if self.n_bad or np.count_nonzero(viol):  # (no target bad before nor now: nothing to count; viol.any())
             bad_new = np.zeros(n, dtype=bool)
             bad_new[t[viol]] = True
             self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
@@ -694,8 +719,10 @@ class CertificateTracker:
             fs, ft = (s, t) if every else (s[fresh], t[fresh])
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
             add = _unique_ints(keys if every else keys[fresh])
-            self.union = _sorted_insert(u, add)
-            self._ends = np.concatenate((self.union, ends[-1:]))
+            # (into the ends: every key is below the one past them, so each goes where it goes in the union, which
+            # is the ends but the last, a view; the first keys into the empty union are the union)
+            self._ends = np.concatenate((add, ends[-1:])) if every else _sorted_insert_few(ends, add)
+            self.union = self._ends[:-1]
             against = None if first else (self.rank[fs] >= self.rank[ft]).nonzero()[0]
             if first or against.size > max(self.n // 8, 64):
                 ok = self._recount()
@@ -718,7 +745,7 @@ class CertificateTracker:
                 top = float(self._rq_v.max()), float(self._rp_v.max())
         elif T.size:
             o = self._g
-            mo = changed[o.tgt].nonzero()[0]
+            mo = changed.take(o.tgt).nonzero()[0]  # (changed[o.tgt])
             mo = mo[o.src[mo] < n]
             old = (o.src[mo], o.tgt[mo], o.w[mo])
             if self._lazy:  # (applied when the sums are read, or every few hundred switches: _flush)
@@ -773,7 +800,8 @@ class CertificateTracker:
                 if visits > limit:
                     return self._recount()
                 base = v * n
-                lo, hi = search((base, base + n)).tolist()  # v's out-edges in the union
+                lo = search(base)  # v's out-edges in the union (two scalar searches: ~0.6 us less than one of a pair)
+                hi = search(base + n)
                 if lo == hi:
                     continue
                 up = r + 1
@@ -969,11 +997,19 @@ class IncrementalAnalysis:
         levels = np.asarray(levels, dtype=np.int64)
         out = {}
         for axis, g in (("y", gy), ("x", gx)):
+            tr = self.axes[axis]
+            last = self._last.get(axis)
+            if (tr.g is g and levels is tr.levels and last is not None and not full
+                    and last[0] == ("fast" if tr.normal else "full")):
+                # The very graph and levels the tracker holds (the axis did not switch): what the branch below
+                # finds by tr.same, its key already counted (analysed when the tracker took it).
+                tr.keep(g)
+                getattr(self, last[0])[axis] += 1
+                out[axis] = last[1]
+                continue
             key = graph_key(g, self.layout.size)
             is_new = key not in self.analysed[axis]
             self.analysed[axis].add(key)
-            tr = self.axes[axis]
-            last = self._last.get(axis)
             if last is not None and not full and tr.same(g, levels) and last[0] == ("fast" if tr.normal else "full"):
                 # The axis did not switch (the other one did): the same graph gives the same analysis,
                 # and the trackers' state is already this graph's.
@@ -1016,7 +1052,7 @@ class IncrementalAnalysis:
         are never written, the graphs never change); the X residual's cached sums are keyed by their graph and
         inputs, so solving later gives the same values (its rows summed whole when the trackers moved on)."""
         current = (self._current("y", gy), self._current("x", gx))
-        g_y, g_x, C, node_x, x_f = (_kept(a) for a in (g_y, g_x, C, node_x, x_f))
+        g_y, g_x, C, node_x, x_f = _kept(g_y), _kept(g_x), _kept(C), _kept(node_x), _kept(x_f)
         v0 = float(v0)
 
         def solve() -> Equilibrium:
