@@ -65,7 +65,8 @@ def _edge_sums(tgt: np.ndarray, d: np.ndarray, n_cars: int) -> np.ndarray:
     less time alone on a few thousand edges and more; inside the default run, with the node range below, the twin
     -9 % at 10,000 cars, against -1 % with the node range alone; nothing measurable at 1,000)."""
     out = np.zeros(n_cars)
-    np.add.at(out, tgt, d)
+    with np.errstate(invalid="ignore", over="ignore"):  # (bincount's sums warn of nothing: inf + -inf is NaN there too)
+        np.add.at(out, tgt, d)
     return out
 
 
