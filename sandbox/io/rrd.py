@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sandbox.io.files import InputKindError, open_input
+from sandbox.io.rrd_check import damaged_payloads
 
 __all__ = ["RecordingError", "RrdStore", "arrow_column", "arrow_flat", "arrow_lengths", "arrow_matrix", "arrow_valid",
            "arrow_vector", "blueprint_views", "columns_to_pandas", "first_value", "salvage_length"]
@@ -75,6 +76,14 @@ class RrdStore:
             usable, ended = salvage_length(data)
         except RecordingError as exc:
             raise RecordingError(f"{p}: {exc}") from None
+        # A file with an arrow payload pyarrow cannot read is refused before rerun's reader sees it: that
+        # reader aborts the whole process on some damaged schemas (sandbox.io.rrd_check).
+        damaged = damaged_payloads(data, usable)
+        if damaged:
+            index, pos, _, why = damaged[0]
+            more = f" (and {len(damaged) - 1} more)" if len(damaged) > 1 else ""
+            raise RecordingError(f"{p}: the file is damaged: message {index} (byte {pos:,}){more} holds an arrow "
+                                 f"payload that cannot be read ({why})")
         source = p
         tmp = None
         if usable < len(data) and not ended:

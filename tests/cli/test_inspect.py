@@ -122,14 +122,15 @@ def test_every_event_of_a_tick_reads_back(tmp_path):
 
 
 def test_a_corrupt_recording_is_named_as_the_user_gave_it(short_run, tmp_path):
-    """A cut, damaged copy: rerun reads a salvaged prefix from a temporary file, the message names this one."""
+    """A cut, damaged copy: the message names this file, not the salvaged prefix's temporary copy (the damaged
+    payload is found before rerun's reader is given that copy: sandbox.io.rrd_check)."""
     data = bytearray(short_run.rrd_path.read_bytes()[: short_run.rrd_path.stat().st_size // 2])
     data[60_000:60_400] = b"\xab" * 400
     bad = tmp_path / "damaged.rrd"
     bad.write_bytes(bytes(data))
     proc = run_cli("inspect", str(bad))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert proc.stderr.startswith(f"laneless: {bad}: rerun cannot read it") and proc.stderr.count(str(bad)) == 2
+    assert proc.stderr.startswith(f"laneless: {bad}: the file is damaged: message ")
     assert "/tmp" not in proc.stderr.replace(str(bad), "")
 
 

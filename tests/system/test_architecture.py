@@ -45,7 +45,7 @@ THIRD_PARTY = {
 ONLY_IN = {
     "yaml": {"io.yaml_strict"},
     "rerun": {"io.recording", "io.columns", "io.rrd", "io.viewer", "io.layout", "io.blueprint"},
-    "pyarrow": {"io.recording", "io.columns", "io.rrd", "io.export", "sweep.table"},
+    "pyarrow": {"io.recording", "io.columns", "io.rrd", "io.rrd_check", "io.export", "sweep.table"},
     "matplotlib": {"io.plotting", "io.figures", "io.sweep_figures", "io.frame_image"},
     "gymnasium": {"gym", "gym.env"},
     "pymunk": {"engine.world", "engine.obstacles", "engine.arbiters", "engine.ring", "engine.ramps"},
