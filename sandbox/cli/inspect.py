@@ -107,7 +107,7 @@ def detector_lines(detectors: dict) -> list[str]:
 
 def report(rec, max_events: int = 10) -> dict:
     """The inspect report of a :class:`sandbox.io.readback.Recording` as plain data."""
-    from sandbox.io.readback import final_errors
+    from sandbox.io.readback import final_errors, recorded_overrides
 
     props = rec.properties
     contacts = [e for e in rec.events if _CONTACT.match(e.text)]
@@ -126,7 +126,7 @@ def report(rec, max_events: int = 10) -> dict:
         "scenario": props.get("scenario"),
         "source": props.get("source"),
         "seed": int(props["seed"]) if props.get("seed", "").lstrip("-").isdigit() else props.get("seed"),
-        "overrides": json.loads(props.get("overrides") or "{}"),
+        "overrides": recorded_overrides(props),
         "laneless_version": props.get("laneless_version"),
         "rerun_sdk_version": props.get("rerun_sdk_version"),
         "command": props.get("command"),

@@ -35,7 +35,7 @@ import numpy as np
 
 from sandbox.io import layout as L
 from sandbox.io.atomic import write_atomic
-from sandbox.io.readback import Recording, read_recording
+from sandbox.io.readback import Recording, read_recording, recorded_overrides
 from sandbox.io.rrd import RrdStore, arrow_column
 from sandbox.model.graphs import NodeLayout
 
@@ -71,7 +71,7 @@ def _classes(rec: Recording) -> tuple[list[str], np.ndarray, np.ndarray]:
         from sandbox.io.scenario import parse_scenario
 
         try:
-            overrides = [f"{k}={v}" for k, v in json.loads(rec.properties.get("overrides") or "{}").items()]
+            overrides = [f"{k}={v}" for k, v in recorded_overrides(rec.properties).items()]
             spec = parse_scenario(rec.scenario_text, rec.properties.get("source") or "<recording>", overrides,
                                   check_installed=False)
         except Exception:  # noqa: BLE001 - a recording of an older schema: fall back to the summary

@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sandbox.io.plotting import pyplot, save_figure
-from sandbox.io.readback import Recording, errors_over_time, final_errors
+from sandbox.io.readback import Recording, errors_over_time, final_errors, recorded_overrides
 
 __all__ = ["DRIVEN_LEADER_MPS", "FIGURES", "MIN_STRING_LEVELS", "NUMERICAL_FLOOR_M", "STRING_FIGURE",
            "car_rectangles", "car_sizes", "default_times", "error_vs_level", "errors_against_time",
@@ -577,10 +577,7 @@ def _thinned(rec: Recording, cols) -> str:
 def _reference_label(ref: Recording, rec: Recording) -> str:
     """What the reference run is: its scenario, and what it changed (``--set``) or its seed, and its file."""
     p = ref.properties
-    try:
-        sets = json.loads(p.get("overrides") or "{}")
-    except ValueError:
-        sets = {}
+    sets = recorded_overrides(p)
     what = ", ".join(f"{k}={v}" for k, v in sets.items())
     if not what and p.get("seed") != rec.properties.get("seed"):
         what = f"seed {p.get('seed', '?')}"

@@ -56,7 +56,7 @@ from sandbox.spec.scenario import EVENT_CLASSES, AddObstacle
 
 __all__ = ["CarFrames", "Event", "ObstacleSpan", "Recording", "RecordingError", "ScriptedEvent", "blueprint_views",
            "NearMisses", "errors_over_time", "final_errors", "read_car_frames", "read_near_misses", "read_recording",
-           "recorded_scenario", "salvage_length"]
+           "recorded_overrides", "recorded_scenario", "salvage_length"]
 
 
 @dataclass(frozen=True)
@@ -441,7 +441,19 @@ def _properties(static, src: RrdStore) -> dict:
         if src.problems:  # the properties had not reached the file yet
             raise RecordingError(f"{src.path}: no scenario/properties before the end of the file ({src.cut})")
         raise RecordingError(f"{src.path}: not a laneless recording (no scenario/properties)")
+    for key in _NUMERIC_PROPERTIES.intersection(props):
+        try:
+            float(props[key])
+        except ValueError:  # a damaged file whose arrow payloads still read: the readers' defaults stand in
+            src.problems.append(f"{L.PROPERTIES}: {key} = {props[key]!r} is damaged (not a number): ignored")
+            del props[key]
     return props
+
+
+#: The properties :class:`sandbox.io.recording.RerunRecorder.for_scenario` writes as numbers (their readers
+#: ``float`` them).
+_NUMERIC_PROPERTIES = frozenset({"W", "v0_mps", "dt_s", "record_every", "duration_s", "road_width_m", "car_length_m",
+                                 "car_width_m", "level_gap_m", "ring_length_m"})
 
 
 def _scenario_text(static) -> str:
@@ -451,10 +463,30 @@ def _scenario_text(static) -> str:
     return m.group(1) if m else text
 
 
-def _summary(static) -> dict | None:
-    """``run/summary``: the run summary stored by the CLI, if the run got that far."""
+def _summary(static, problems: list[str]) -> dict | None:
+    """``run/summary``: the run summary stored by the CLI, if the run got that far (None, and a problem said,
+    when its text is no JSON object: a damaged file whose arrow payloads still read)."""
     summary_json = first_value(static, L.SUMMARY.column(L.SUMMARY_JSON))
-    return json.loads(summary_json) if summary_json else None
+    if not summary_json:
+        return None
+    try:
+        summary = json.loads(summary_json)
+    except (ValueError, RecursionError) as exc:
+        problems.append(f"the stored run summary ({L.SUMMARY}) is damaged: not JSON ({exc})")
+        return None
+    if not isinstance(summary, dict):
+        problems.append(f"the stored run summary ({L.SUMMARY}) is damaged: JSON but not an object")
+        return None
+    return summary
+
+
+def recorded_overrides(props: dict) -> dict:
+    """The ``--set`` overrides stored in ``scenario/properties`` (``{}`` when none, or when their text is damaged)."""
+    try:
+        out = json.loads(props.get("overrides") or "{}")
+    except (ValueError, RecursionError):
+        return {}
+    return out if isinstance(out, dict) else {}
 
 
 def _closed(static, problems: list[str]) -> dict | None:
@@ -722,13 +754,14 @@ def read_recording(path: str | Path) -> Recording:
     end_s = float(cars.t_s[-1]) if cars.t_s.size else 0.0
     if cars.tick.size == 0:
         problems.append("the recording holds no frames")
+    summary = _summary(static, problems)
     return Recording(
         path=p, complete=not problems, problems=tuple(problems), properties=props, scenario_text=scenario_text,
         description=first_value(static, L.DESCRIPTION.column("text", "TextDocument")) or "",
         recording_id=src.entry.recording_id, app_id=src.entry.application_id, ids=cars.ids, tick=cars.tick,
         t_s=cars.t_s, **wide, leader_y_m=leader_y, leader_vy_mps=leader_vy, logged_errors=_metrics(src, cars.tick),
         events=tuple(events), graph_changes=changes,
-        edges=edges, summary=_summary(static), closed=closed, bytes_total=src.bytes_total, bytes_read=src.bytes_read,
+        edges=edges, summary=summary, closed=closed, bytes_total=src.bytes_total, bytes_read=src.bytes_read,
         walls=_walls(src), obstacles=_obstacle_spans(src.table(L.TICK, L.OBSTACLES.query), spec),
         scripted=_scripted(spec, events, end_s), half_sizes_m=halves, car_frames=long_,
         fleet_changes=long_ is not _LAZY,
@@ -748,7 +781,7 @@ def _scenario_spec(text: str, props: dict):
     from sandbox.io.scenario import parse_scenario
 
     try:
-        overrides = [f"{k}={v}" for k, v in json.loads(props.get("overrides") or "{}").items()]
+        overrides = [f"{k}={v}" for k, v in recorded_overrides(props).items()]
         # Data only: its laws are not imported, nor need they be installed on this machine.
         return parse_scenario(text, props.get("source") or "<recording>", overrides, check_installed=False)
     except Exception:  # noqa: BLE001 - a recording of an older schema: figures fall back to what it drew

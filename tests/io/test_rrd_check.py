@@ -50,3 +50,37 @@ def test_a_payload_pyarrow_cannot_read_is_refused_with_exit_2(tmp_path, quick_co
     assert main(["inspect", str(broken)]) == 2
     err = capsys.readouterr().err
     assert str(broken) in err and "damaged" in err and "Traceback" not in err
+
+
+def test_damaged_texts_inside_readable_payloads_are_problems_not_tracebacks(tmp_path, capsys):
+    """A flipped bit in an LZ4 literal changes a character and leaves the payload readable: a stored summary
+    that is no JSON, ``--set`` overrides that are none, a number that is none (scripts/fuzz.py --seed 1,
+    cases 4747 and 6158: JSONDecodeError tracebacks out of ``inspect``). They are read as problems."""
+    import uuid
+
+    import rerun as rr
+
+    from sandbox.io import layout as L
+    from sandbox.io.readback import read_recording
+    from sandbox.io.recording import RerunRecorder
+    from sandbox.io.scenario import load_scenario
+    from sandbox.run.assembly import observers_for
+    from sandbox.run.tick import simulate
+
+    scn = load_scenario("scenarios/quick_convoy.yaml", ["time.duration_s=1"])
+    path = tmp_path / "texts.rrd"
+    rec = RerunRecorder.for_scenario(path, scn, recording_id=str(uuid.uuid4()), command=["test"],
+                                     properties={"overrides": "{\"a\": 1", "car_width_m": "1.8\x01"})
+    try:
+        simulate(scn, rec, observers=observers_for(scn, rec, theory=False))
+        rec.rec.log(L.SUMMARY.path, rr.AnyValues(**{L.SUMMARY_JSON: "{\n  \"status\": \"done\",\n  x\n}"}),
+                    static=True)
+    finally:
+        rec.close()
+    got = read_recording(path)
+    assert got.summary is None and not got.complete
+    assert any("run summary" in p and "damaged" in p for p in got.problems)
+    assert any("car_width_m" in p for p in got.problems) and "car_width_m" not in got.properties
+    assert main(["inspect", str(path), "--json"]) in (0, 1)
+    out = capsys.readouterr()
+    assert "Traceback" not in out.err and '"overrides": {}' in out.out
