@@ -267,6 +267,9 @@ def sampled_delay_margin(mus, b: float, k: float, dt_s: float, substeps: int,
             first = min(first, d)
     if not math.isfinite(first) or first > cap:  # stable up to the cap (or for every delay)
         return SampledDelayMargin(cap, cap * dt_s, delayed_radius(mu, b, k, dt_s, substeps, cap), math.nan)
+    if first <= 0:  # the crossings find d = 0 unstable where its roots gave r0 just under 1 (a tick map this close
+        # to the unit circle, e.g. a subnormal-sized gain): no delay is kept, as for r0 >= 1
+        return SampledDelayMargin(-1, math.nan, math.nan, r0)
     lo = int(first) - 1
     return SampledDelayMargin(lo, lo * dt_s, delayed_radius(mu, b, k, dt_s, substeps, lo),
                               delayed_radius(mu, b, k, dt_s, substeps, lo + 1))

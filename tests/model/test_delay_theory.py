@@ -281,3 +281,19 @@ def test_both_delays_on_a_cyclic_graph_are_computed_and_match_simulation():
     # a delayed map too large for a dense eigen-solve at every switch is not computed, and says why
     big = delay.delayed_stability(mu, False, CYCLE, b, k, dt, m, 100, 100)
     assert not big.computed and big.stable is None and "808 > 600 dimensions" in big.detail
+
+
+def test_a_tick_map_at_the_unit_circle_keeps_no_delay_and_does_not_raise():
+    """k = 1e-300 (scripts/fuzz.py --seed 12, case 4667: `laneless analyze` raised ValueError): the undelayed
+    tick map's roots are 1 - 1e-15 inside the circle while the crossing count finds d = 0 already unstable;
+    the margin is then -1 (no delay kept), as when the roots are outside, not a radius at d = -1."""
+    import numpy as np
+
+    from sandbox.model.delay import sampled_delay_margin
+
+    for mus in ([1.0], [0.5, 1.0]):
+        m = sampled_delay_margin(mus, 0.4, 1e-300, 0.1, 1)
+        # (the undelayed map's double root at z = 1, computed independently: z^2 - 2z + 1 + O(k))
+        r0 = max(abs(np.roots([1.0, -2.0 + mu * 0.4 * 0.1, 1.0 - mu * 0.4 * 0.1])).max() for mu in mus)
+        assert r0 == pytest.approx(1.0, abs=1e-12)
+        assert m.max_stable_ticks == -1 and np.isnan(m.max_stable_s) and m.radius_past_max == pytest.approx(r0)
