@@ -116,8 +116,6 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     """``np.insert(u, np.searchsorted(u, add), add)`` for sorted ``u`` and sorted ``add`` (numpy's insert
     costs ~10 us in its argument handling): the merged sorted keys."""
     k = add.shape[0]
-    if u.shape[0] == 0 and add.dtype == u.dtype:  # (the first keys: the merge is ``add`` itself, a copy)
-        return add.copy()
     out = np.empty(u.shape[0] + k, dtype=u.dtype)
     at = u.searchsorted(add) + np.arange(k)
     keep = np.ones(out.shape[0], dtype=bool)
