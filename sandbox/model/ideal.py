@@ -35,6 +35,7 @@ delayed system has no matrix-exponential step, and the sampled one is what the s
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -206,6 +207,78 @@ class AxisTwin:
         self.z = z
 
 
+class _HeldPair:
+    """Both axes of the held-command map without delays in one ``(2, 2n)`` state (row 0 the Y axis' ``z``, row 1 the
+    X axis'; :attr:`AxisTwin.z` of each axis is its row, updated in place): the cars' sigma, the targets' term and
+    the ``z`` update as one operation over both rows instead of one per axis, into arrays kept from tick to tick.
+    Each value is the same operations on the same operands as :meth:`AxisTwin.step` (an array of the gains per row
+    multiplies as the scalar gain does), so the same bits; the Laplacians stay one per axis (:func:`_laplacian`)."""
+
+    def __init__(self, y: AxisTwin, x: AxisTwin):
+        n = y.n
+        self.Z = np.stack((y.z, x.z))
+        y.z, x.z = self.Z[0], self.Z[1]
+        self.rows = (y.z, x.z)
+        """The rows handed to the axes: an axis whose ``z`` is no longer its row was given a new state."""
+        self.Q, self.P = self.Z[:, :n], self.Z[:, n:]
+        self.K = np.array([[y.k], [x.k]], dtype=float)
+        self.B = np.array([[y.b], [x.b]], dtype=float)
+        # (Rows of longer rows, so that no operation runs as one loop over 2n values: numpy's SIMD blocks and tail would
+        # fall elsewhere than in each axis' loop over n, and which NaN a NaN + NaN keeps depends on that place.)
+        self.A, self.T, self.G = (np.empty((2, n + 1))[:, :n] for _ in range(3))
+        self.U: np.ndarray | None = None
+        self.Uc: np.ndarray | None = None
+        dt, m = y.dt, y.substeps
+        self.dt, self.c = dt, dt * dt * (m - 1) / (2 * m)
+
+    def current(self, y: AxisTwin, x: AxisTwin) -> bool:
+        r = self.rows
+        return y.z is r[0] and x.z is r[1]
+
+    def step(self, y: AxisTwin, x: AxisTwin, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx,
+             hy: np.ndarray, khy: np.ndarray | None, hx: np.ndarray) -> None:
+        """:meth:`AxisTwin.step` of both axes (held-command map, no delays; ``node_y``, ``node_x`` as long)."""
+        n = y.n
+        size = node_y.shape[0]
+        U = self.U
+        if U is None or U.shape[1] != size:
+            U = self.U = np.empty((2, size + 1))[:, :size]
+            self.Uc = U[:, :n]
+        Q, P, A, T = self.Q, self.P, self.A, self.T
+        # sigma = k q + b p of the cars, both rows (AxisTwin.step: q k, then + p b), then the other nodes read.
+        Uc = self.Uc
+        np.multiply(Q, self.K, out=Uc)
+        np.multiply(P, self.B, out=T)
+        Uc += T
+        uy, ux = U[0], U[1]
+        scan = n >= _SCAN_CARS  # (below, every node as AxisTwin.step: a loop over fewer values can end in NaNs
+        # of another sign where two meet, numpy's SIMD tail falling elsewhere)
+        hi = y._source_end(gy) if scan else size
+        _sigma_into(uy[n:hi], np.asarray(node_y, dtype=float)[n:hi], np.asarray(node_vy, dtype=float)[n:hi],
+                    y.k, y.b)
+        hi = x._source_end(gx) if scan else size
+        _sigma_into(ux[n:hi], np.asarray(node_x, dtype=float)[n:hi], np.asarray(node_vx, dtype=float)[n:hi],
+                    x.k, x.b)
+        # a = k h - L sigma per row (AxisTwin.step's two forms of it).
+        ay = A[0]
+        if khy is None:
+            np.multiply(hy, y.k, out=ay)
+            ay -= _laplacian(gy, uy, n)
+        else:
+            np.subtract(khy, _laplacian(gy, uy, n), out=ay)
+        ax = A[1]
+        np.multiply(hx, x.k, out=ax)
+        ax -= _laplacian(gx, ux, n)
+        # z = (q + dt p + c a, p + dt a), in place, in that order (p read before it is updated).
+        dt = self.dt
+        np.multiply(P, dt, out=T)
+        Q += T
+        np.multiply(A, self.c, out=T)
+        Q += T
+        np.multiply(A, dt, out=T)
+        P += T
+
+
 class IdealTwin:
     """Both axes of the twin, started from the physical cars' initial state."""
 
@@ -215,6 +288,7 @@ class IdealTwin:
         self.y = AxisTwin(y, vy, ky, by, dt_s, substeps, exact_limit, *delays)
         self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit, *delays)
         self._T: np.ndarray | None = None
+        self._pair: _HeldPair | None = None
         self._hy: tuple | None = None
         """((dtype, bytes) of g_y, -g_y, k_y (-g_y)), both read-only, of :meth:`_neg_g_y`."""
 
@@ -251,8 +325,17 @@ class IdealTwin:
         if hx.shape != (n,):
             hx = np.broadcast_to(hx, (n,))
         if not self.y.exact:
-            self.y.step(gy, node_y, node_vy, hy, khy)
-            self.x.step(gx, node_x, node_vx, hx)
+            y, x = self.y, self.x
+            if (y._sigma is None and n > 1 and isinstance(node_y, np.ndarray) and isinstance(node_x, np.ndarray)
+                    and node_y.shape == node_x.shape):  # (both axes in one state: _HeldPair; one car: a (2, 1) array
+                # is one loop over 2 values, the NaN a NaN + NaN gives can differ from the 1-value loop's)
+                pair = self._pair
+                if pair is None or not pair.current(y, x):
+                    pair = self._pair = _HeldPair(y, x)
+                pair.step(y, x, gy, gx, node_y, node_vy, node_x, node_vx, hy, khy, hx)
+                return
+            y.step(gy, node_y, node_vy, hy, khy)
+            x.step(gx, node_x, node_vx, hx)
             return
         # Both axes in one matrix-vector product with the block-diagonal transition.
         if self.y.prepare(gy) | self.x.prepare(gx) or self._T is None:
@@ -271,6 +354,15 @@ class IdealTwin:
         n = self.y.n
         if n == 0:
             return 0.0
+        pair = self._pair
+        if pair is not None and pair.current(self.y, self.x):  # (the same operations, into the pair's rows)
+            G = pair.G
+            np.subtract(y, pair.Q[0], out=G[0])
+            np.subtract(x, pair.Q[1], out=G[1])
+            np.multiply(G, G, out=G)
+            dx = G[1]
+            np.add(dx, G[0], out=dx)
+            return math.sqrt(dx.max())  # (np.sqrt's very root: both IEEE's correctly rounded one)
         zx, zy = self.x.z, self.y.z
         dx = x - zx[:n]
         dy = y - zy[:n]

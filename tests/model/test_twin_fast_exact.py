@@ -1,0 +1,114 @@
+"""The ideal twin's shortcuts (issue 26, eighth round) give the very bits of the general code they skip.
+
+The held-command map of both axes in one state (:class:`sandbox.model.ideal._HeldPair`) is checked against
+each axis stepped alone by :meth:`sandbox.model.ideal.AxisTwin.step` (the general code), tick after tick, on
+random graphs that exercise it: no edges, sources beyond the cars (leader, boundary cars), a graph kept for
+several ticks and then replaced, -0.0 in the state, inf and NaN in the node values and the targets, one
+substep (c = 0, so 0 * inf), a scalar g_y, a twin whose state is written from outside (lane changers) or
+replaced, and formations on both sides of :data:`sandbox.model.ideal._SCAN_CARS`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sandbox.model.ideal as ideal
+from sandbox.model.graphs import Graph
+from sandbox.model.ideal import AxisTwin, IdealTwin
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _max_gap_general(x, y, ref_x: AxisTwin, ref_y: AxisTwin, n: int) -> float:
+    """:meth:`IdealTwin.max_gap_m` as written before the joint state."""
+    dx, dy = x - ref_x.z[:n], y - ref_y.z[:n]
+    return float(np.sqrt((dx * dx + dy * dy).max()))
+
+
+def _graph(rng, n: int, size: int, hi: int) -> Graph:
+    m = 0 if rng.random() < 0.1 else int(rng.integers(1, 5 * n + 2))
+    src = rng.integers(0, hi, m)
+    tgt = rng.integers(0, n, m)
+    w = rng.uniform(0.05, 2.0, m) * rng.choice([1.0, 1.0, -1.0], m)
+    return Graph(src, tgt, w)
+
+
+_NEG_NAN = np.copysign(np.nan, -1.0)  # (the NaN x86 makes of inf - inf; np.nan has the sign bit clear)
+
+
+def _values(rng, size: int, scale: float, odd: bool) -> np.ndarray:
+    v = rng.normal(0.0, scale, size)
+    if odd:  # NaN + NaN of both signs too: which one a sum keeps depends on where numpy's loop puts the value
+        pick = rng.random(size)
+        v[pick < 0.1] = -0.0
+        bad = pick > 0.75
+        v[bad] = rng.choice([np.inf, -np.inf, np.nan, _NEG_NAN], int(bad.sum()))
+    return v
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("scan_cars", [0, 1 << 30])  # (the large formations' shortcuts on, or off)
+def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, monkeypatch):
+    monkeypatch.setattr(ideal, "_SCAN_CARS", scan_cars)
+    rng = np.random.default_rng(2608)
+    for trial in range(150):
+        n = int(rng.integers(1, 30))
+        size = 3 * n + 1 + int(rng.integers(0, 4))
+        hi = int(rng.integers(n, size)) + 1  # the sources below hi: some graphs read only the cars and the leader
+        odd = trial % 4 == 0
+        x, y, vx, vy = (_values(rng, n, 5.0, odd) for _ in range(4))
+        gains = dict(ky=float(rng.uniform(0.1, 3)), by=float(rng.uniform(0.1, 3)), kx=float(rng.uniform(0.1, 3)),
+                     bx=float(rng.uniform(0.1, 3)))
+        dt, sub = 0.05, int(rng.integers(1, 4))
+        tw = IdealTwin(x, y, vx, vy, dt_s=dt, substeps=sub, exact_limit=0, **gains)
+        ref_y = AxisTwin(y, vy, gains["ky"], gains["by"], dt, sub, 0)
+        ref_x = AxisTwin(x, vx, gains["kx"], gains["bx"], dt, sub, 0)
+        g_y = np.full(n, 8.0)
+        gy, gx = _graph(rng, n, size, hi), _graph(rng, n, size, hi)
+        for step in range(6):
+            if rng.random() < 0.4:
+                gx = _graph(rng, n, size, hi)
+            if rng.random() < 0.15:
+                gy = _graph(rng, n, size, hi)
+            node_y, node_vy, node_x, node_vx = (_values(rng, size, s, odd) for s in (50.0, 3.0, 5.0, 0.5))
+            for v in (node_y, node_vy, node_x, node_vx):
+                v[hi:] = np.nan  # nodes no graph reads: their values must not matter
+            if rng.random() < 0.3:
+                g_y[int(rng.integers(0, n))] = rng.choice([8.0, 9.5, -0.0, np.inf])
+            scalar = trial % 5 == 1
+            gy_in = 8.0 if scalar else g_y
+            g_x = float(rng.choice([1.8, 0.0])) if trial % 3 else rng.uniform(1.0, 2.0, n)
+            C = _values(rng, n, 1.0, odd)
+            hy = np.full(n, -8.0) if scalar else -g_y
+            ref_y.step(gy, node_y, node_vy, hy)
+            ref_x.step(gx, node_x, node_vx, np.broadcast_to(g_x * C, (n,)))
+            tw.step(gy, gx, node_y, node_vy, node_x, node_vx, gy_in, g_x, C)
+            assert _same(tw.y.z, ref_y.z) and _same(tw.x.z, ref_x.z), (trial, step)
+            px, py = _values(rng, n, 5.0, odd), _values(rng, n, 5.0, odd)  # the physical cars
+            assert _same(np.float64(tw.max_gap_m(px, py)), np.float64(_max_gap_general(px, py, ref_x, ref_y, n)))
+            if step == 2 and trial % 3 == 0:  # a lane changer's state written into the twin, as the observer does
+                e = int(rng.integers(0, n))
+                for ax, ref in ((tw.y, ref_y), (tw.x, ref_x)):
+                    val = rng.normal(0.0, 3.0, 2)
+                    ax.z[e], ax.z[n + e] = val
+                    ref.z[e], ref.z[n + e] = val
+            if step == 3 and trial % 7 == 0:  # a new state given to an axis: the joint state follows it
+                tw.y.z = ref_y.z.copy()
+        assert (tw._pair is not None) == (n > 1)  # (one car: each axis alone)
+
+
+def test_the_joint_state_is_each_axis_row():
+    rng = np.random.default_rng(1)
+    n, size = 5, 16
+    tw = IdealTwin(*(rng.normal(0, 1, n) for _ in range(4)), ky=1.0, by=1.0, kx=1.0, bx=1.0, dt_s=0.1,
+                   exact_limit=0)
+    g = Graph(np.array([n, 0]), np.array([1, 2]), np.array([1.0, 0.5]))
+    nodes = [rng.normal(0, 1, size) for _ in range(4)]
+    tw.step(g, g, *nodes, np.full(n, 8.0), 1.8, np.zeros(n))
+    pair = tw._pair
+    assert np.shares_memory(tw.y.z, pair.Z) and np.shares_memory(tw.x.z, pair.Z)
+    assert tw.y.q.shape == tw.x.p.shape == (n,)
+    assert tw.max_gap_m(np.zeros(n), np.zeros(n)) == float(np.sqrt((tw.x.q ** 2 + tw.y.q ** 2).max()))
