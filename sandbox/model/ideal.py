@@ -42,6 +42,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from sandbox.model.analysis import gamma_matrix, reduced_laplacian
+from sandbox.model.binsums import BinSums
+from sandbox.model.binsums import supported as binsums_supported
 from sandbox.model.graphs import Graph
 from sandbox.model.laws import neighbour_delayed_laplacian_apply
 
@@ -58,6 +60,34 @@ def _laplacian(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
     if n_cars >= _SCAN_CARS:
         return _edge_sums(g.tgt, d, n_cars)
     return np.bincount(g.tgt, weights=d, minlength=n_cars)
+
+
+_PLAN_TICKS = 4
+"""Ticks in a row on one graph object after which the twin sums its edges per target by a
+:class:`sandbox.model.binsums.BinSums` (bincount's very sums without its scans; its stable sort paid once), below
+:data:`_SCAN_CARS` cars only (measured at 10,000 cars inside the default switching run: no gain, the sort of the
+48,000 targets not paid back in the benchmark's 100 ticks; np.add.at stands there already)."""
+
+
+def _planned_laplacian(plan: list, g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
+    """:func:`_laplacian` with the per-target sums by the graph's :class:`BinSums` once it has one (``plan``:
+    [graph, ticks seen, BinSums or None], kept by the caller): the same products, the same sums."""
+    if plan[0] is not g:
+        plan[0], plan[1], plan[2] = g, 0, None
+    plan[1] += 1
+    sums = plan[2]
+    if sums is None:
+        if plan[1] != _PLAN_TICKS or n_cars >= _SCAN_CARS or not g.tgt.shape[0] or not binsums_supported():
+            return _laplacian(g, values, n_cars)
+        try:
+            sums = plan[2] = BinSums(g.tgt, n_cars)
+        except ValueError:  # (targets beyond the cars: the general code, as it is)
+            plan[1] = _PLAN_TICKS + 1
+            return _laplacian(g, values, n_cars)
+    d = values.take(g.tgt)
+    d -= values.take(g.src)
+    d *= g.w
+    return sums(d)
 
 
 def _edge_sums(tgt: np.ndarray, d: np.ndarray, n_cars: int) -> np.ndarray:
@@ -230,6 +260,8 @@ class _HeldPair:
         self.Uc: np.ndarray | None = None
         dt, m = y.dt, y.substeps
         self.dt, self.c = dt, dt * dt * (m - 1) / (2 * m)
+        self.plans = ([None, 0, None], [None, 0, None])
+        """Per axis [graph, ticks in a row, BinSums or None] (:func:`_planned_laplacian`)."""
 
     def current(self, y: AxisTwin, x: AxisTwin) -> bool:
         r = self.rows
@@ -261,14 +293,15 @@ class _HeldPair:
                     x.k, x.b)
         # a = k h - L sigma per row (AxisTwin.step's two forms of it).
         ay = A[0]
+        plans = self.plans
         if khy is None:
             np.multiply(hy, y.k, out=ay)
-            ay -= _laplacian(gy, uy, n)
+            ay -= _planned_laplacian(plans[0], gy, uy, n)
         else:
-            np.subtract(khy, _laplacian(gy, uy, n), out=ay)
+            np.subtract(khy, _planned_laplacian(plans[0], gy, uy, n), out=ay)
         ax = A[1]
         np.multiply(hx, x.k, out=ax)
-        ax -= _laplacian(gx, ux, n)
+        ax -= _planned_laplacian(plans[1], gx, ux, n)
         # z = (q + dt p + c a, p + dt a), in place, in that order (p read before it is updated).
         dt = self.dt
         np.multiply(P, dt, out=T)

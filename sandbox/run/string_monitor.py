@@ -40,6 +40,8 @@ import math
 
 import numpy as np
 
+from sandbox.model.binsums import BinSums
+from sandbox.model.binsums import supported as binsums_supported
 from sandbox.model.string_stability import sampled_peak_gain, string_gain
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
@@ -80,6 +82,9 @@ class StringStabilityObserver:
         self._structure: tuple | None = None
         self._offset: tuple | None = None
         """(span, gbar, span * gbar / W) of the last tick with one g_y for everyone (the gaps' targets)."""
+        self._sums: list | None = None
+        """[structure, ticks seen, BinSums or None] of the kept level structure: its level sums by
+        :class:`sandbox.model.binsums.BinSums` (bincount's very sums) from its second tick."""
         self._uniform_of: tuple | None = None
         """((dtype, shape, bytes) of g_y, whether every car has the same g_y) of :meth:`_uniform`'s last answer."""
 
@@ -111,6 +116,25 @@ class StringStabilityObserver:
             self.seen[idx - 1] = True
         return structure
 
+    def _level_sums(self, lv: np.ndarray, size: int, idx: np.ndarray) -> BinSums | None:
+        """``np.bincount(lv, weights=v, minlength=size)[idx]`` as a :class:`BinSums`, from the second tick of a kept
+        level structure on (None: bincount; a structure of one tick is not worth the sort)."""
+        structure = self._structure
+        if structure is None or structure[0] is not lv:  # (not kept: lane changers this tick)
+            return None
+        s = self._sums
+        if s is None or s[0] is not structure:
+            self._sums = [structure, 1, None]
+            return None
+        if s[1] == 1:
+            s[1] = 2
+            if binsums_supported():
+                try:
+                    s[2] = BinSums(lv, size, idx)
+                except ValueError:  # (levels beyond the structure's: bincount, as it is)
+                    pass
+        return s[2]
+
     def _uniform(self, g: np.ndarray) -> bool:
         """``g.size and (g == g[0]).all()``, kept while g's bytes are the last answer's (the run refills it in place:
         the same bytes are the same values, so the same answer; a compare of bytes costs ~0.3 us, the test ~2 us)."""
@@ -128,8 +152,13 @@ class StringStabilityObserver:
         if idx.size == 0:
             return
         st = view.state
-        ybar = np.bincount(lv, weights=st.y, minlength=size)[idx] / c
-        vbar = np.bincount(lv, weights=st.vy, minlength=size)[idx] / c
+        sums = self._level_sums(lv, size, idx)
+        if sums is not None:
+            ybar = sums(st.y) / c
+            vbar = sums(st.vy) / c
+        else:
+            ybar = np.bincount(lv, weights=st.y, minlength=size)[idx] / c
+            vbar = np.bincount(lv, weights=st.vy, minlength=size)[idx] / c
         g = view.g_y
         if self._uniform(g):  # one g_y for everyone (the usual case): no per-level mean needed
             gbar = float(g[0])

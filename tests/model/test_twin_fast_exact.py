@@ -112,3 +112,107 @@ def test_the_joint_state_is_each_axis_row():
     assert np.shares_memory(tw.y.z, pair.Z) and np.shares_memory(tw.x.z, pair.Z)
     assert tw.y.q.shape == tw.x.p.shape == (n,)
     assert tw.max_gap_m(np.zeros(n), np.zeros(n)) == float(np.sqrt((tw.x.q ** 2 + tw.y.q ** 2).max()))
+
+
+def test_bin_sums_are_bincounts_bit_for_bit():
+    from sandbox.model.binsums import BinSums, supported
+
+    assert supported()  # (this build's CSR kernel adds as bincount does: else the users keep bincount)
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        m = 0 if trial % 25 == 0 else int(rng.integers(1, 80))
+        length = int(rng.integers(1, 20))
+        bins = rng.integers(0, length, m)
+        if trial % 3 == 0:
+            bins = np.sort(bins)  # (levels in car order)
+        rows = None
+        if trial % 2:
+            rows = np.flatnonzero(rng.random(length) < 0.6)
+        sums = BinSums(bins, length, rows)
+        for _ in range(3):
+            v = _values(rng, m, 10.0, True)
+            if trial % 5 == 0:
+                v[:] = rng.choice([1e16, 1.0, -1e16, 0.1, -0.0], m)  # (sums that tell the order of the additions)
+            want = np.bincount(bins, weights=v, minlength=length).astype(float)
+            if rows is not None:
+                want = want[rows]
+            got = sums(v)
+            assert _same(got, want), trial
+        assert _same(sums(v.astype(np.float32)), np.bincount(bins, weights=v.astype(np.float32),
+                                                            minlength=length)[rows if rows is not None else ...])
+    with pytest.raises(ValueError):
+        BinSums(np.array([0, 5]), 5)
+    with pytest.raises(ValueError):
+        BinSums(np.array([0, -1]), 5)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_kept_graphs_planned_sums_step_as_the_general_map():
+    rng = np.random.default_rng(11)
+    planned = 0
+    for trial in range(40):
+        n = int(rng.integers(2, 40))
+        size = 3 * n + 1
+        odd = trial % 2 == 0
+        x, y, vx, vy = (_values(rng, n, 5.0, odd) for _ in range(4))
+        tw = IdealTwin(x, y, vx, vy, ky=1.3, by=0.7, kx=0.4, bx=1.9, dt_s=0.05, substeps=2, exact_limit=0)
+        ref_y, ref_x = AxisTwin(y, vy, 1.3, 0.7, 0.05, 2, 0), AxisTwin(x, vx, 0.4, 1.9, 0.05, 2, 0)
+        gy, gx = _graph(rng, n, size, n + 1), _graph(rng, n, size, size)
+        for step in range(ideal._PLAN_TICKS + 4):
+            if step == ideal._PLAN_TICKS + 2:
+                gx = _graph(rng, n, size, size)  # a new graph: the general sums again
+            nodes = [_values(rng, size, 9.0, odd) for _ in range(4)]
+            g_y, C = np.full(n, 8.0), _values(rng, n, 1.0, odd)
+            ref_y.step(gy, nodes[0], nodes[1], -g_y)
+            ref_x.step(gx, nodes[2], nodes[3], 1.8 * C)
+            tw.step(gy, gx, *nodes, g_y, 1.8, C)
+            assert _same(tw.y.z, ref_y.z) and _same(tw.x.z, ref_x.z), (trial, step)
+        planned += tw._pair.plans[0][2] is not None
+    assert planned > 30
+
+
+def test_string_monitors_level_sums_are_its_bincounts():
+    from types import SimpleNamespace as NS
+
+    import sandbox.run.string_monitor as sm
+    from sandbox.spec.scenario import Delays
+
+    class Sink:
+        def __init__(self):
+            self.calls = []
+
+        def scalars(self, tick, t_s, values):
+            self.calls.append((tick, t_s, np.array(list(values.values())).tobytes()))
+
+    laws = NS(W=2.0, y=NS(b=1.2, k=0.4))
+    time = NS(dt_s=0.05, substeps=2, record_every=3)
+    rng = np.random.default_rng(5)
+    for trial in range(30):
+        n = int(rng.integers(1, 60))
+        n_levels = int(rng.integers(1, 8))
+        levels = np.sort(rng.integers(1, n_levels + 1, n)) if trial % 2 else rng.integers(0, n_levels + 1, n)
+        sinks, obs = [], []
+        for fast in (True, False):
+            sinks.append(Sink())
+            obs.append(sm.StringStabilityObserver(laws, time, sinks[-1], delays=Delays()))
+        g_y = np.full(n, 8.0) if trial % 3 else rng.uniform(6.0, 9.0, n)
+        sensed = NS(levels=levels, n_levels=n_levels)
+        for tick in range(8):
+            external = np.zeros(n, dtype=bool)
+            if trial % 5 == 0 and tick == 4:
+                external[int(rng.integers(0, n))] = True  # a lane changer: the structure rebuilt
+            st = NS(y=_values(rng, n, 30.0, trial % 4 == 0), vy=_values(rng, n, 2.0, trial % 4 == 0))
+            view = NS(tick=tick, t_s=0.05 * tick, state=st, sensed=sensed, g_y=g_y, leader_y=1.0, leader_vy=10.0,
+                      external=external, last=tick == 7)
+            obs[0].on_tick(view)
+            real = sm.binsums_supported
+            sm.binsums_supported = lambda: False  # (the general code: bincount)
+            try:
+                obs[1].on_tick(view)
+            finally:
+                sm.binsums_supported = real
+        fast, ref = obs
+        assert _same(fast.peak_gap, ref.peak_gap) and _same(fast.peak_speed, ref.peak_speed), trial
+        assert sinks[0].calls == sinks[1].calls
+        assert repr(fast.summary()) == repr(ref.summary())
+        assert (fast._sums is not None and fast._sums[2] is not None) or trial % 5 == 0 or n_levels < 1
