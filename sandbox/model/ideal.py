@@ -256,12 +256,38 @@ class _HeldPair:
         # (Rows of longer rows, so that no operation runs as one loop over 2n values: numpy's SIMD blocks and tail would
         # fall elsewhere than in each axis' loop over n, and which NaN a NaN + NaN keeps depends on that place.)
         self.A, self.T, self.G = (np.empty((2, n + 1))[:, :n] for _ in range(3))
+        # (Rows as views once: an operation on two (2, n) arrays goes through numpy's general iterator and costs
+        # more than one per row; by a scalar or a column it costs less than two.)
+        self.q, self.p, self.a, self.t, self.g = (tuple(v) for v in (self.Q, self.P, self.A, self.T, self.G))
         self.U: np.ndarray | None = None
         self.Uc: np.ndarray | None = None
+        self.uc: tuple = ()
+        self.n, self.ky, self.by, self.kx, self.bx = n, y.k, y.b, x.k, x.b
+        self._nodes: tuple | None = None
+        """:meth:`_node_views` of the last node arrays."""
         dt, m = y.dt, y.substeps
         self.dt, self.c = dt, dt * dt * (m - 1) / (2 * m)
         self.plans = ([None, 0, None], [None, 0, None])
         """Per axis [graph, ticks in a row, BinSums or None] (:func:`_planned_laplacian`)."""
+
+    def _node_views(self, node_y, node_vy, node_x, node_vx, hi_y: int, hi_x: int) -> tuple:
+        """(the node arrays, the source ends, per axis (sigma's slice, q's, p's, a scratch row, k, b), or None when a
+        node array is no float64 one): the views stay valid while the run refills the same arrays in place."""
+        n, U = self.n, self.U
+        views = None
+        if all(isinstance(v, np.ndarray) and v.dtype == np.float64 for v in (node_y, node_vy, node_x, node_vx)):
+            views = tuple((U[r, n:hi], q[n:hi], p[n:hi], np.empty(U[r, n:hi].shape[0]), k, b)
+                          for r, q, p, hi, k, b in ((0, node_y, node_vy, hi_y, self.ky, self.by),
+                                                    (1, node_x, node_vx, hi_x, self.kx, self.bx)))
+        return node_y, node_vy, node_x, node_vx, hi_y, hi_x, views
+
+    @staticmethod
+    def fits(y: AxisTwin, x: AxisTwin) -> bool:
+        """Both states float64 arrays of ``2n`` values, one ``dt`` and one substep count (as the twin builds them;
+        anything else steps each axis alone)."""
+        z, w = y.z, x.z
+        return (isinstance(z, np.ndarray) and isinstance(w, np.ndarray) and z.dtype == w.dtype == np.float64
+                and z.shape == w.shape == (2 * y.n,) and y.n == x.n and y.dt == x.dt and y.substeps == x.substeps)
 
     def current(self, y: AxisTwin, x: AxisTwin) -> bool:
         r = self.rows
@@ -276,40 +302,56 @@ class _HeldPair:
         if U is None or U.shape[1] != size:
             U = self.U = np.empty((2, size + 1))[:, :size]
             self.Uc = U[:, :n]
-        Q, P, A, T = self.Q, self.P, self.A, self.T
+            self.uc = tuple(self.Uc)
+            self._nodes = None
+        A, T = self.A, self.T
+        t0, t1 = self.t
         # sigma = k q + b p of the cars, both rows (AxisTwin.step: q k, then + p b), then the other nodes read.
-        Uc = self.Uc
-        np.multiply(Q, self.K, out=Uc)
-        np.multiply(P, self.B, out=T)
-        Uc += T
+        np.multiply(self.Q, self.K, out=self.Uc)
+        np.multiply(self.P, self.B, out=T)
+        u0, u1 = self.uc
+        np.add(u0, t0, out=u0)
+        np.add(u1, t1, out=u1)
         uy, ux = U[0], U[1]
         scan = n >= _SCAN_CARS  # (below, every node as AxisTwin.step: a loop over fewer values can end in NaNs
         # of another sign where two meet, numpy's SIMD tail falling elsewhere)
-        hi = y._source_end(gy) if scan else size
-        _sigma_into(uy[n:hi], np.asarray(node_y, dtype=float)[n:hi], np.asarray(node_vy, dtype=float)[n:hi],
-                    y.k, y.b)
-        hi = x._source_end(gx) if scan else size
-        _sigma_into(ux[n:hi], np.asarray(node_x, dtype=float)[n:hi], np.asarray(node_vx, dtype=float)[n:hi],
-                    x.k, x.b)
+        hy_, hx_ = (y._source_end(gy), x._source_end(gx)) if scan else (size, size)
+        c = self._nodes
+        if (c is None or c[0] is not node_y or c[1] is not node_vy or c[2] is not node_x or c[3] is not node_vx
+                or c[4] != hy_ or c[5] != hx_):
+            c = self._nodes = self._node_views(node_y, node_vy, node_x, node_vx, hy_, hx_)
+        if c[6] is None:  # (nodes not float64: AxisTwin.step's conversions, every tick)
+            _sigma_into(uy[n:hy_], np.asarray(node_y, dtype=float)[n:hy_], np.asarray(node_vy, dtype=float)[n:hy_],
+                        y.k, y.b)
+            _sigma_into(ux[n:hx_], np.asarray(node_x, dtype=float)[n:hx_], np.asarray(node_vx, dtype=float)[n:hx_],
+                        x.k, x.b)
+        else:  # (_sigma_into's two products and sum, into kept views)
+            for out, q, p, tmp, k, b in c[6]:
+                np.multiply(q, k, out=out)
+                np.multiply(p, b, out=tmp)
+                np.add(out, tmp, out=out)
         # a = k h - L sigma per row (AxisTwin.step's two forms of it).
-        ay = A[0]
+        ay, ax = self.a
         plans = self.plans
         if khy is None:
             np.multiply(hy, y.k, out=ay)
             ay -= _planned_laplacian(plans[0], gy, uy, n)
         else:
             np.subtract(khy, _planned_laplacian(plans[0], gy, uy, n), out=ay)
-        ax = A[1]
         np.multiply(hx, x.k, out=ax)
         ax -= _planned_laplacian(plans[1], gx, ux, n)
         # z = (q + dt p + c a, p + dt a), in place, in that order (p read before it is updated).
         dt = self.dt
-        np.multiply(P, dt, out=T)
-        Q += T
+        (q0, q1), (p0, p1) = self.q, self.p
+        np.multiply(self.P, dt, out=T)
+        np.add(q0, t0, out=q0)
+        np.add(q1, t1, out=q1)
         np.multiply(A, self.c, out=T)
-        Q += T
+        np.add(q0, t0, out=q0)
+        np.add(q1, t1, out=q1)
         np.multiply(A, dt, out=T)
-        P += T
+        np.add(p0, t0, out=p0)
+        np.add(p1, t1, out=p1)
 
 
 class IdealTwin:
@@ -364,9 +406,10 @@ class IdealTwin:
                 # is one loop over 2 values, the NaN a NaN + NaN gives can differ from the 1-value loop's)
                 pair = self._pair
                 if pair is None or not pair.current(y, x):
-                    pair = self._pair = _HeldPair(y, x)
-                pair.step(y, x, gy, gx, node_y, node_vy, node_x, node_vx, hy, khy, hx)
-                return
+                    pair = self._pair = _HeldPair(y, x) if _HeldPair.fits(y, x) else None
+                if pair is not None:
+                    pair.step(y, x, gy, gx, node_y, node_vy, node_x, node_vx, hy, khy, hx)
+                    return
             y.step(gy, node_y, node_vy, hy, khy)
             x.step(gx, node_x, node_vx, hx)
             return
@@ -389,13 +432,14 @@ class IdealTwin:
             return 0.0
         pair = self._pair
         if pair is not None and pair.current(self.y, self.x):  # (the same operations, into the pair's rows)
-            G = pair.G
-            np.subtract(y, pair.Q[0], out=G[0])
-            np.subtract(x, pair.Q[1], out=G[1])
-            np.multiply(G, G, out=G)
-            dx = G[1]
-            np.add(dx, G[0], out=dx)
-            return math.sqrt(dx.max())  # (np.sqrt's very root: both IEEE's correctly rounded one)
+            dy, dx = pair.g
+            np.subtract(y, pair.q[0], out=dy)
+            np.subtract(x, pair.q[1], out=dx)
+            dx *= dx
+            dy *= dy
+            dx += dy
+            return math.sqrt(np.maximum.reduce(dx))  # (dx.max() without its wrapper; np.sqrt's very root: both
+            # IEEE's correctly rounded one)
         zx, zy = self.x.z, self.y.z
         dx = x - zx[:n]
         dy = y - zy[:n]

@@ -97,7 +97,10 @@ def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, monkeypatch):
                     ref.z[e], ref.z[n + e] = val
             if step == 3 and trial % 7 == 0:  # a new state given to an axis: the joint state follows it
                 tw.y.z = ref_y.z.copy()
-        assert (tw._pair is not None) == (n > 1)  # (one car: each axis alone)
+            if step == 4 and trial % 11 == 0:  # a float32 state: each axis alone (the general code, as it is)
+                ref_x.z = ref_x.z.astype(np.float32)
+                tw.x.z = ref_x.z.copy()
+        assert (tw._pair is not None) == (n > 1 and trial % 11 != 0)  # (one car, a float32 state: each axis alone)
 
 
 def test_the_joint_state_is_each_axis_row():
