@@ -237,6 +237,14 @@ class AxisTwin:
         self.z = z
 
 
+_PAIR_CARS = _SCAN_CARS
+"""Cars from which each axis steps alone again (:meth:`AxisTwin.step`): measured inside the default switching run at
+10,000 cars, the joint state gained nothing (thread CPU time of the twin's observer, base7's and this one side by
+side 0.98, run by run 0.99) and its kept arrays (1.4 MB at 10,000 cars, where the per-axis step reuses the
+allocator's hot blocks) may cost more than that in another process (the stage split, separate processes: +5-10 %);
+at 1,000 cars it gains 5-10 %."""
+
+
 class _HeldPair:
     """Both axes of the held-command map without delays in one ``(2, 2n)`` state (row 0 the Y axis' ``z``, row 1 the
     X axis'; :attr:`AxisTwin.z` of each axis is its row, updated in place): the cars' sigma, the targets' term and
@@ -401,9 +409,10 @@ class IdealTwin:
             hx = np.broadcast_to(hx, (n,))
         if not self.y.exact:
             y, x = self.y, self.x
-            if (y._sigma is None and n > 1 and isinstance(node_y, np.ndarray) and isinstance(node_x, np.ndarray)
-                    and node_y.shape == node_x.shape):  # (both axes in one state: _HeldPair; one car: a (2, 1) array
-                # is one loop over 2 values, the NaN a NaN + NaN gives can differ from the 1-value loop's)
+            if (y._sigma is None and 1 < n < _PAIR_CARS and isinstance(node_y, np.ndarray)
+                    and isinstance(node_x, np.ndarray) and node_y.shape == node_x.shape):  # (both axes in one state:
+                # _HeldPair; one car: a (2, 1) array is one loop over 2 values, the NaN a NaN + NaN gives can differ
+                # from the 1-value loop's)
                 pair = self._pair
                 if pair is None or not pair.current(y, x):
                     pair = self._pair = _HeldPair(y, x) if _HeldPair.fits(y, x) else None
