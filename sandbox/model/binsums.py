@@ -74,6 +74,13 @@ class BinSums:
         self.bins, self.minlength, self.rows = bins, int(minlength), rows
         self._kernel = _matvec()
 
+    def of_float64(self, v: np.ndarray) -> np.ndarray:
+        """``self(v)`` for a ``v`` the caller knows to be float64 and as long as the bins (no checks: the kernel reads
+        ``n_values`` values)."""
+        out = np.zeros(self.n_rows)
+        self._kernel(self.n_rows, self.n_values, self.indptr, self.cols, self.ones, v, out)
+        return out
+
     def __call__(self, v: np.ndarray) -> np.ndarray:
         if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and v.shape == (self.n_values,)):
             out = np.bincount(self.bins, weights=v, minlength=self.minlength)  # (anything else: bincount, as it is)

@@ -62,11 +62,18 @@ def _laplacian(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
     return np.bincount(g.tgt, weights=d, minlength=n_cars)
 
 
-_PLAN_TICKS = 4
+_PLAN_TICKS = 32
 """Ticks in a row on one graph object after which the twin sums its edges per target by a
-:class:`sandbox.model.binsums.BinSums` (bincount's very sums without its scans; its stable sort paid once), below
-:data:`_SCAN_CARS` cars only (measured at 10,000 cars inside the default switching run: no gain, the sort of the
-48,000 targets not paid back in the benchmark's 100 ticks; np.add.at stands there already)."""
+:class:`sandbox.model.binsums.BinSums` (bincount's very sums without its scans), for graphs of
+:data:`_PLAN_EDGES` edges or more, below :data:`_SCAN_CARS` cars. Measured at 1,000 cars: the sums of 4,700
+edges 3.3 us against bincount's 7.0, the plan's stable sort ~50 us, paid back after ~14 ticks; on the steady
+workload, whose graphs last ~6 ticks, a plan after 4 ticks made the twin 13 % slower, after 32 it costs at most
+about 1.5 us a tick of a graph that lives just that long. At 10,000 cars no gain (the sort of 48,000 targets not
+paid back in the benchmark's 100 ticks; np.add.at stands there already)."""
+
+_PLAN_EDGES = 2048
+"""Edges from which the kernel's fixed cost (~1.5 us a call) is below what it saves on bincount (1,000 edges:
+2.1 us against 1.9)."""
 
 
 def _planned_laplacian(plan: list, g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
@@ -77,7 +84,8 @@ def _planned_laplacian(plan: list, g: Graph, values: np.ndarray, n_cars: int) ->
     plan[1] += 1
     sums = plan[2]
     if sums is None:
-        if plan[1] != _PLAN_TICKS or n_cars >= _SCAN_CARS or not g.tgt.shape[0] or not binsums_supported():
+        if (plan[1] != _PLAN_TICKS or n_cars >= _SCAN_CARS or g.tgt.shape[0] < _PLAN_EDGES
+                or not binsums_supported()):
             return _laplacian(g, values, n_cars)
         try:
             sums = plan[2] = BinSums(g.tgt, n_cars)
@@ -87,7 +95,7 @@ def _planned_laplacian(plan: list, g: Graph, values: np.ndarray, n_cars: int) ->
     d = values.take(g.tgt)
     d -= values.take(g.src)
     d *= g.w
-    return sums(d)
+    return sums.of_float64(d)  # (d: float64, one value an edge, as the in-place products keep it)
 
 
 def _edge_sums(tgt: np.ndarray, d: np.ndarray, n_cars: int) -> np.ndarray:

@@ -51,6 +51,11 @@ from sandbox.spec.scenario import Delays, LawSpec, TimeSpec
 __all__ = ["StringStabilityObserver"]
 
 
+_SUMS_TICKS = 8
+"""Ticks of one kept level structure from which its level sums are a :class:`BinSums` (at 1,000 cars its sort
+costs ~20 us, each tick's two sums ~3.6 us less than bincount's: paid back after ~6 ticks)."""
+
+
 def _finite(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
 
@@ -84,7 +89,7 @@ class StringStabilityObserver:
         """(span, gbar, span * gbar / W) of the last tick with one g_y for everyone (the gaps' targets)."""
         self._sums: list | None = None
         """[structure, ticks seen, BinSums or None] of the kept level structure: its level sums by
-        :class:`sandbox.model.binsums.BinSums` (bincount's very sums) from its second tick."""
+        :class:`sandbox.model.binsums.BinSums` (bincount's very sums) from its :data:`_SUMS_TICKS`-th tick."""
         self._uniform_of: tuple | None = None
         """((dtype, shape, bytes) of g_y, whether every car has the same g_y) of :meth:`_uniform`'s last answer."""
 
@@ -117,8 +122,8 @@ class StringStabilityObserver:
         return structure
 
     def _level_sums(self, lv: np.ndarray, size: int, idx: np.ndarray) -> BinSums | None:
-        """``np.bincount(lv, weights=v, minlength=size)[idx]`` as a :class:`BinSums`, from the second tick of a kept
-        level structure on (None: bincount; a structure of one tick is not worth the sort)."""
+        """``np.bincount(lv, weights=v, minlength=size)[idx]`` as a :class:`BinSums`, from the :data:`_SUMS_TICKS`-th
+        tick of a kept level structure on (None: bincount)."""
         structure = self._structure
         if structure is None or structure[0] is not lv:  # (not kept: lane changers this tick)
             return None
@@ -126,9 +131,9 @@ class StringStabilityObserver:
         if s is None or s[0] is not structure:
             self._sums = [structure, 1, None]
             return None
-        if s[1] == 1:
-            s[1] = 2
-            if binsums_supported():
+        if s[1] < _SUMS_TICKS:
+            s[1] += 1
+            if s[1] == _SUMS_TICKS and binsums_supported():
                 try:
                     s[2] = BinSums(lv, size, idx)
                 except ValueError:  # (levels beyond the structure's: bincount, as it is)

@@ -150,7 +150,9 @@ def test_bin_sums_are_bincounts_bit_for_bit():
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_a_kept_graphs_planned_sums_step_as_the_general_map():
+def test_a_kept_graphs_planned_sums_step_as_the_general_map(monkeypatch):
+    monkeypatch.setattr(ideal, "_PLAN_TICKS", 4)  # (small graphs, few ticks: the plan all the same)
+    monkeypatch.setattr(ideal, "_PLAN_EDGES", 1)
     rng = np.random.default_rng(11)
     planned = 0
     for trial in range(40):
@@ -174,11 +176,13 @@ def test_a_kept_graphs_planned_sums_step_as_the_general_map():
     assert planned > 30
 
 
-def test_string_monitors_level_sums_are_its_bincounts():
+def test_string_monitors_level_sums_are_its_bincounts(monkeypatch):
     from types import SimpleNamespace as NS
 
     import sandbox.run.string_monitor as sm
     from sandbox.spec.scenario import Delays
+
+    monkeypatch.setattr(sm, "_SUMS_TICKS", 3)
 
     class Sink:
         def __init__(self):
@@ -200,13 +204,13 @@ def test_string_monitors_level_sums_are_its_bincounts():
             obs.append(sm.StringStabilityObserver(laws, time, sinks[-1], delays=Delays()))
         g_y = np.full(n, 8.0) if trial % 3 else rng.uniform(6.0, 9.0, n)
         sensed = NS(levels=levels, n_levels=n_levels)
-        for tick in range(8):
+        for tick in range(10):
             external = np.zeros(n, dtype=bool)
             if trial % 5 == 0 and tick == 4:
                 external[int(rng.integers(0, n))] = True  # a lane changer: the structure rebuilt
             st = NS(y=_values(rng, n, 30.0, trial % 4 == 0), vy=_values(rng, n, 2.0, trial % 4 == 0))
             view = NS(tick=tick, t_s=0.05 * tick, state=st, sensed=sensed, g_y=g_y, leader_y=1.0, leader_vy=10.0,
-                      external=external, last=tick == 7)
+                      external=external, last=tick == 9)
             obs[0].on_tick(view)
             real = sm.binsums_supported
             sm.binsums_supported = lambda: False  # (the general code: bincount)
