@@ -10,9 +10,12 @@ when the formation never has more than one level). Every tick it measures, per l
 
 and keeps the peak over time of both. Cost: two ``numpy.bincount`` over the cars (a third when
 ``g_y`` differs between cars, one more on the ticks whose levels changed: the level structure is
-kept while sensing reuses its graphs) and a few operations over the levels; no Python per car
-(measured before that cache: 0.14 ms alone, 0.24-0.31 ms inside the default run, a tick at 10,000
-cars, about 2 % of that run's 17 ms tick; about 30 us a tick on the paper's 12 cars now).
+kept while sensing reuses its graphs; from its 8th tick the two level sums are bincount's very sums
+by a CSR product, :class:`sandbox.model.binsums.BinSums`) and a few operations over the levels; no
+Python per car (measured before that cache: 0.14 ms alone, 0.24-0.31 ms inside the default run, a
+tick at 10,000 cars, about 2 % of that run's 17 ms tick; about 30 us a tick on the paper's 12 cars
+then; with the CSR sums, inside the default switching run: 1,000 cars 16.5 -> 14.2 us, 10,000 cars
+74.5 -> 44.3 us a tick).
 
 Prediction (:mod:`sandbox.model.string_stability`): when every car of level ``l + 1`` follows level
 ``l`` with in-weight ``W``, the level-to-level transfer of positions is
