@@ -176,6 +176,7 @@ def test_a_kept_graphs_planned_sums_step_as_the_general_map(monkeypatch):
     assert planned > 30
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_string_monitors_level_sums_are_its_bincounts(monkeypatch):
     from types import SimpleNamespace as NS
 
