@@ -35,12 +35,15 @@ delayed system has no matrix-exponential step, and the sampled one is what the s
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
 import scipy.linalg as sla
 
 from sandbox.model.analysis import gamma_matrix, reduced_laplacian
+from sandbox.model.binsums import BinSums
+from sandbox.model.binsums import supported as binsums_supported
 from sandbox.model.graphs import Graph
 from sandbox.model.laws import neighbour_delayed_laplacian_apply
 
@@ -57,6 +60,42 @@ def _laplacian(g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
     if n_cars >= _SCAN_CARS:
         return _edge_sums(g.tgt, d, n_cars)
     return np.bincount(g.tgt, weights=d, minlength=n_cars)
+
+
+_PLAN_TICKS = 32
+"""Ticks in a row on one graph object after which the twin sums its edges per target by a
+:class:`sandbox.model.binsums.BinSums` (bincount's very sums without its scans), for graphs of
+:data:`_PLAN_EDGES` edges or more, below :data:`_SCAN_CARS` cars. Measured at 1,000 cars: the sums of 4,700
+edges 3.3 us against bincount's 7.0, the plan's stable sort ~50 us, paid back after ~14 ticks; on the steady
+workload, whose graphs last ~6 ticks, a plan after 4 ticks made the twin 13 % slower, after 32 it costs at most
+about 1.5 us a tick of a graph that lives just that long. At 10,000 cars no gain (the sort of 48,000 targets not
+paid back in the benchmark's 100 ticks; np.add.at stands there already)."""
+
+_PLAN_EDGES = 2048
+"""Edges from which the kernel's fixed cost (~1.5 us a call) is below what it saves on bincount (1,000 edges:
+2.1 us against 1.9)."""
+
+
+def _planned_laplacian(plan: list, g: Graph, values: np.ndarray, n_cars: int) -> np.ndarray:
+    """:func:`_laplacian` with the per-target sums by the graph's :class:`BinSums` once it has one (``plan``:
+    [graph, ticks seen, BinSums or None], kept by the caller): the same products, the same sums."""
+    if plan[0] is not g:
+        plan[0], plan[1], plan[2] = g, 0, None
+    plan[1] += 1
+    sums = plan[2]
+    if sums is None:
+        if (plan[1] != _PLAN_TICKS or n_cars >= _SCAN_CARS or g.tgt.shape[0] < _PLAN_EDGES
+                or not binsums_supported()):
+            return _laplacian(g, values, n_cars)
+        try:
+            sums = plan[2] = BinSums(g.tgt, n_cars)
+        except ValueError:  # (targets beyond the cars: the general code, as it is)
+            plan[1] = _PLAN_TICKS + 1
+            return _laplacian(g, values, n_cars)
+    d = values.take(g.tgt)
+    d -= values.take(g.src)
+    d *= g.w
+    return sums.of_float64(d)  # (d: float64, one value an edge, as the in-place products keep it)
 
 
 def _edge_sums(tgt: np.ndarray, d: np.ndarray, n_cars: int) -> np.ndarray:
@@ -206,6 +245,131 @@ class AxisTwin:
         self.z = z
 
 
+_PAIR_CARS = _SCAN_CARS
+"""Cars from which each axis steps alone again (:meth:`AxisTwin.step`): measured inside the default switching run at
+10,000 cars, the joint state gained nothing (thread CPU time of the twin's observer, base7's and this one side by
+side 0.98, run by run 0.99) and its kept arrays (1.4 MB at 10,000 cars, where the per-axis step reuses the
+allocator's hot blocks) may cost more than that in another process (the stage split, separate processes: +5-10 %);
+at 1,000 cars it gains 5-10 %."""
+
+
+class _HeldPair:
+    """Both axes of the held-command map without delays in one ``(2, 2n)`` state (row 0 the Y axis' ``z``, row 1 the
+    X axis'; :attr:`AxisTwin.z` of each axis is its row, updated in place): the cars' sigma, the targets' term and
+    the ``z`` update as one operation over both rows instead of one per axis, into arrays kept from tick to tick.
+    Each value is the same operations on the same operands as :meth:`AxisTwin.step` (an array of the gains per row
+    multiplies as the scalar gain does), so the same bits; the Laplacians stay one per axis (:func:`_laplacian`)."""
+
+    def __init__(self, y: AxisTwin, x: AxisTwin):
+        n = y.n
+        self.Z = np.stack((y.z, x.z))
+        y.z, x.z = self.Z[0], self.Z[1]
+        self.rows = (y.z, x.z)
+        """The rows handed to the axes: an axis whose ``z`` is no longer its row was given a new state."""
+        self.Q, self.P = self.Z[:, :n], self.Z[:, n:]
+        self.K = np.array([[y.k], [x.k]], dtype=float)
+        self.B = np.array([[y.b], [x.b]], dtype=float)
+        # (Rows of longer rows, so that no operation runs as one loop over 2n values: numpy's SIMD blocks and tail would
+        # fall elsewhere than in each axis' loop over n, and which NaN a NaN + NaN keeps depends on that place.)
+        self.A, self.T, self.G = (np.empty((2, n + 1))[:, :n] for _ in range(3))
+        # (Rows as views once: an operation on two (2, n) arrays goes through numpy's general iterator and costs
+        # more than one per row; by a scalar or a column it costs less than two.)
+        self.q, self.p, self.a, self.t, self.g = (tuple(v) for v in (self.Q, self.P, self.A, self.T, self.G))
+        self.U: np.ndarray | None = None
+        self.Uc: np.ndarray | None = None
+        self.uc: tuple = ()
+        self.n, self.ky, self.by, self.kx, self.bx = n, y.k, y.b, x.k, x.b
+        self._nodes: tuple | None = None
+        """:meth:`_node_views` of the last node arrays."""
+        dt, m = y.dt, y.substeps
+        self.dt, self.c = dt, dt * dt * (m - 1) / (2 * m)
+        self.plans = ([None, 0, None], [None, 0, None])
+        """Per axis [graph, ticks in a row, BinSums or None] (:func:`_planned_laplacian`)."""
+
+    def _node_views(self, node_y, node_vy, node_x, node_vx, hi_y: int, hi_x: int) -> tuple:
+        """(the node arrays, the source ends, per axis (sigma's slice, q's, p's, a scratch row, k, b), or None when a
+        node array is no float64 one): the views stay valid while the run refills the same arrays in place."""
+        n, U = self.n, self.U
+        views = None
+        if all(isinstance(v, np.ndarray) and v.dtype == np.float64 for v in (node_y, node_vy, node_x, node_vx)):
+            views = tuple((U[r, n:hi], q[n:hi], p[n:hi], np.empty(U[r, n:hi].shape[0]), k, b)
+                          for r, q, p, hi, k, b in ((0, node_y, node_vy, hi_y, self.ky, self.by),
+                                                    (1, node_x, node_vx, hi_x, self.kx, self.bx)))
+        return node_y, node_vy, node_x, node_vx, hi_y, hi_x, views
+
+    @staticmethod
+    def fits(y: AxisTwin, x: AxisTwin) -> bool:
+        """Both states float64 arrays of ``2n`` values, one ``dt`` and one substep count (as the twin builds them;
+        anything else steps each axis alone)."""
+        z, w = y.z, x.z
+        return (isinstance(z, np.ndarray) and isinstance(w, np.ndarray) and z.dtype == w.dtype == np.float64
+                and z.shape == w.shape == (2 * y.n,) and y.n == x.n and y.dt == x.dt and y.substeps == x.substeps)
+
+    def current(self, y: AxisTwin, x: AxisTwin) -> bool:
+        r = self.rows
+        return y.z is r[0] and x.z is r[1]
+
+    def step(self, y: AxisTwin, x: AxisTwin, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx,
+             hy: np.ndarray, khy: np.ndarray | None, hx: np.ndarray) -> None:
+        """:meth:`AxisTwin.step` of both axes (held-command map, no delays; ``node_y``, ``node_x`` as long)."""
+        n = y.n
+        size = node_y.shape[0]
+        U = self.U
+        if U is None or U.shape[1] != size:
+            U = self.U = np.empty((2, size + 1))[:, :size]
+            self.Uc = U[:, :n]
+            self.uc = tuple(self.Uc)
+            self._nodes = None
+        A, T = self.A, self.T
+        t0, t1 = self.t
+        # sigma = k q + b p of the cars, both rows (AxisTwin.step: q k, then + p b), then the other nodes read.
+        np.multiply(self.Q, self.K, out=self.Uc)
+        np.multiply(self.P, self.B, out=T)
+        u0, u1 = self.uc
+        np.add(u0, t0, out=u0)
+        np.add(u1, t1, out=u1)
+        uy, ux = U[0], U[1]
+        scan = n >= _SCAN_CARS  # (below, every node as AxisTwin.step: a loop over fewer values can end in NaNs
+        # of another sign where two meet, numpy's SIMD tail falling elsewhere)
+        hy_, hx_ = (y._source_end(gy), x._source_end(gx)) if scan else (size, size)
+        c = self._nodes
+        if (c is None or c[0] is not node_y or c[1] is not node_vy or c[2] is not node_x or c[3] is not node_vx
+                or c[4] != hy_ or c[5] != hx_):
+            c = self._nodes = self._node_views(node_y, node_vy, node_x, node_vx, hy_, hx_)
+        if c[6] is None:  # (nodes not float64: AxisTwin.step's conversions, every tick)
+            _sigma_into(uy[n:hy_], np.asarray(node_y, dtype=float)[n:hy_], np.asarray(node_vy, dtype=float)[n:hy_],
+                        y.k, y.b)
+            _sigma_into(ux[n:hx_], np.asarray(node_x, dtype=float)[n:hx_], np.asarray(node_vx, dtype=float)[n:hx_],
+                        x.k, x.b)
+        else:  # (_sigma_into's two products and sum, into kept views)
+            for out, q, p, tmp, k, b in c[6]:
+                np.multiply(q, k, out=out)
+                np.multiply(p, b, out=tmp)
+                np.add(out, tmp, out=out)
+        # a = k h - L sigma per row (AxisTwin.step's two forms of it).
+        ay, ax = self.a
+        plans = self.plans
+        if khy is None:
+            np.multiply(hy, y.k, out=ay)
+            ay -= _planned_laplacian(plans[0], gy, uy, n)
+        else:
+            np.subtract(khy, _planned_laplacian(plans[0], gy, uy, n), out=ay)
+        np.multiply(hx, x.k, out=ax)
+        ax -= _planned_laplacian(plans[1], gx, ux, n)
+        # z = (q + dt p + c a, p + dt a), in place, in that order (p read before it is updated).
+        dt = self.dt
+        (q0, q1), (p0, p1) = self.q, self.p
+        np.multiply(self.P, dt, out=T)
+        np.add(q0, t0, out=q0)
+        np.add(q1, t1, out=q1)
+        np.multiply(A, self.c, out=T)
+        np.add(q0, t0, out=q0)
+        np.add(q1, t1, out=q1)
+        np.multiply(A, dt, out=T)
+        np.add(p0, t0, out=p0)
+        np.add(p1, t1, out=p1)
+
+
 class IdealTwin:
     """Both axes of the twin, started from the physical cars' initial state."""
 
@@ -215,6 +379,7 @@ class IdealTwin:
         self.y = AxisTwin(y, vy, ky, by, dt_s, substeps, exact_limit, *delays)
         self.x = AxisTwin(x, vx, kx, bx, dt_s, substeps, exact_limit, *delays)
         self._T: np.ndarray | None = None
+        self._pair: _HeldPair | None = None
         self._hy: tuple | None = None
         """((dtype, bytes) of g_y, -g_y, k_y (-g_y)), both read-only, of :meth:`_neg_g_y`."""
 
@@ -251,8 +416,19 @@ class IdealTwin:
         if hx.shape != (n,):
             hx = np.broadcast_to(hx, (n,))
         if not self.y.exact:
-            self.y.step(gy, node_y, node_vy, hy, khy)
-            self.x.step(gx, node_x, node_vx, hx)
+            y, x = self.y, self.x
+            if (y._sigma is None and 1 < n < _PAIR_CARS and isinstance(node_y, np.ndarray)
+                    and isinstance(node_x, np.ndarray) and node_y.shape == node_x.shape):  # (both axes in one state:
+                # _HeldPair; one car: a (2, 1) array is one loop over 2 values, the NaN a NaN + NaN gives can differ
+                # from the 1-value loop's)
+                pair = self._pair
+                if pair is None or not pair.current(y, x):
+                    pair = self._pair = _HeldPair(y, x) if _HeldPair.fits(y, x) else None
+                if pair is not None:
+                    pair.step(y, x, gy, gx, node_y, node_vy, node_x, node_vx, hy, khy, hx)
+                    return
+            y.step(gy, node_y, node_vy, hy, khy)
+            x.step(gx, node_x, node_vx, hx)
             return
         # Both axes in one matrix-vector product with the block-diagonal transition.
         if self.y.prepare(gy) | self.x.prepare(gx) or self._T is None:
@@ -271,6 +447,16 @@ class IdealTwin:
         n = self.y.n
         if n == 0:
             return 0.0
+        pair = self._pair
+        if pair is not None and pair.current(self.y, self.x):  # (the same operations, into the pair's rows)
+            dy, dx = pair.g
+            np.subtract(y, pair.q[0], out=dy)
+            np.subtract(x, pair.q[1], out=dx)
+            dx *= dx
+            dy *= dy
+            dx += dy
+            return math.sqrt(np.maximum.reduce(dx))  # (dx.max() without its wrapper; np.sqrt's very root: both
+            # IEEE's correctly rounded one)
         zx, zy = self.x.z, self.y.z
         dx = x - zx[:n]
         dy = y - zy[:n]

@@ -10,9 +10,12 @@ when the formation never has more than one level). Every tick it measures, per l
 
 and keeps the peak over time of both. Cost: two ``numpy.bincount`` over the cars (a third when
 ``g_y`` differs between cars, one more on the ticks whose levels changed: the level structure is
-kept while sensing reuses its graphs) and a few operations over the levels; no Python per car
-(measured before that cache: 0.14 ms alone, 0.24-0.31 ms inside the default run, a tick at 10,000
-cars, about 2 % of that run's 17 ms tick; about 30 us a tick on the paper's 12 cars now).
+kept while sensing reuses its graphs; from its 8th tick the two level sums are bincount's very sums
+by a CSR product, :class:`sandbox.model.binsums.BinSums`) and a few operations over the levels; no
+Python per car (measured before that cache: 0.14 ms alone, 0.24-0.31 ms inside the default run, a
+tick at 10,000 cars, about 2 % of that run's 17 ms tick; about 30 us a tick on the paper's 12 cars
+then; with the CSR sums, inside the default switching run: 1,000 cars 16.5 -> 14.2 us, 10,000 cars
+74.5 -> 44.3 us a tick).
 
 Prediction (:mod:`sandbox.model.string_stability`): when every car of level ``l + 1`` follows level
 ``l`` with in-weight ``W``, the level-to-level transfer of positions is
@@ -40,6 +43,8 @@ import math
 
 import numpy as np
 
+from sandbox.model.binsums import BinSums
+from sandbox.model.binsums import supported as binsums_supported
 from sandbox.model.string_stability import sampled_peak_gain, string_gain
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
@@ -47,6 +52,11 @@ from sandbox.run.view_memo import ExternalAny
 from sandbox.spec.scenario import Delays, LawSpec, TimeSpec
 
 __all__ = ["StringStabilityObserver"]
+
+
+_SUMS_TICKS = 8
+"""Ticks of one kept level structure from which its level sums are a :class:`BinSums` (at 1,000 cars its sort
+costs ~20 us, each tick's two sums ~3.6 us less than bincount's: paid back after ~6 ticks)."""
 
 
 def _finite(v: float) -> float | None:
@@ -80,6 +90,9 @@ class StringStabilityObserver:
         self._structure: tuple | None = None
         self._offset: tuple | None = None
         """(span, gbar, span * gbar / W) of the last tick with one g_y for everyone (the gaps' targets)."""
+        self._sums: list | None = None
+        """[structure, ticks seen, BinSums or None] of the kept level structure: its level sums by
+        :class:`sandbox.model.binsums.BinSums` (bincount's very sums) from its :data:`_SUMS_TICKS`-th tick."""
         self._uniform_of: tuple | None = None
         """((dtype, shape, bytes) of g_y, whether every car has the same g_y) of :meth:`_uniform`'s last answer."""
 
@@ -111,6 +124,25 @@ class StringStabilityObserver:
             self.seen[idx - 1] = True
         return structure
 
+    def _level_sums(self, lv: np.ndarray, size: int, idx: np.ndarray) -> BinSums | None:
+        """``np.bincount(lv, weights=v, minlength=size)[idx]`` as a :class:`BinSums`, from the :data:`_SUMS_TICKS`-th
+        tick of a kept level structure on (None: bincount)."""
+        structure = self._structure
+        if structure is None or structure[0] is not lv:  # (not kept: lane changers this tick)
+            return None
+        s = self._sums
+        if s is None or s[0] is not structure:
+            self._sums = [structure, 1, None]
+            return None
+        if s[1] < _SUMS_TICKS:
+            s[1] += 1
+            if s[1] == _SUMS_TICKS and binsums_supported():
+                try:
+                    s[2] = BinSums(lv, size, idx)
+                except ValueError:  # (levels beyond the structure's: bincount, as it is)
+                    pass
+        return s[2]
+
     def _uniform(self, g: np.ndarray) -> bool:
         """``g.size and (g == g[0]).all()``, kept while g's bytes are the last answer's (the run refills it in place:
         the same bytes are the same values, so the same answer; a compare of bytes costs ~0.3 us, the test ~2 us)."""
@@ -128,8 +160,13 @@ class StringStabilityObserver:
         if idx.size == 0:
             return
         st = view.state
-        ybar = np.bincount(lv, weights=st.y, minlength=size)[idx] / c
-        vbar = np.bincount(lv, weights=st.vy, minlength=size)[idx] / c
+        sums = self._level_sums(lv, size, idx)
+        if sums is not None:
+            ybar = sums(st.y) / c
+            vbar = sums(st.vy) / c
+        else:
+            ybar = np.bincount(lv, weights=st.y, minlength=size)[idx] / c
+            vbar = np.bincount(lv, weights=st.vy, minlength=size)[idx] / c
         g = view.g_y
         if self._uniform(g):  # one g_y for everyone (the usual case): no per-level mean needed
             gbar = float(g[0])
