@@ -261,7 +261,8 @@ class TheoryMonitor:
         self._impulses: list[dict] = []
         self._n_impulses = 0
         self._pending = False
-        self._xw: bytes | None = None
+        self._xw: np.ndarray | None = None
+        """The last tick's X graph weights (compared by their bytes: :meth:`_same_xw`)."""
         self._ext_prev = False
         self._tallies: dict[str, _ImpulseTally] = {}
         self._impulse_t: list[float] = []
@@ -283,17 +284,20 @@ class TheoryMonitor:
         if self.inc is None:
             self.inc = IncrementalAnalysis(lay, ky=self.ky, by=self.by, kx=self.kx, bx=self.bx, W=self.W,
                                            dt_s=self.dt_s, substeps=self.substeps)
-        gy, gx = view.sensed.y, view.sensed.x
-        g_y, g_x, C = self._spacing_targets(view), view.g_x, view.C
+        sensed = view.sensed
+        gy, gx = sensed.y, sensed.x
+        # (no neighbour-only delay: _spacing_targets gives view.g_y itself)
+        g_y = self._spacing_targets(view) if self.sensing_delay_s else view.g_y
+        g_x, C = view.g_x, view.C
         now = self._now
         if self.pair is not None and now is not None:  # (the switch's targets as this tick's byte images: no copies)
             g_y = _snapshot(now.g_y, g_y) if g_y is view.g_y else g_y
             g_x, C = _snapshot(now.g_x, g_x), _snapshot(now.C, C)
         # Tick 0 gets the full analysis (the reference, with the dense cross-check for small
         # formations); every later switch the incremental one.
-        return self.inc.analyse(gy, gx, view.ids, levels=view.sensed.levels, g_y=g_y,
+        return self.inc.analyse(gy, gx, view.ids, levels=sensed.levels, g_y=g_y,
                                 g_x=g_x,
-                                C=C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[lay.cars],
+                                C=C, node_x=view.node_x, v0=view.leader_vy, x_f=view.node_xf[:n],  # (lay.cars)
                                 full=self.pair is None, cross_check=n <= CROSS_CHECK_CARS,
                                 label=lambda tick=view.tick, t_s=view.t_s: f"tick {tick} (t = {t_s:g} s)",
                                 lazy_eq=True)  # (solved when a frame, an impulse or the summary reads it)
@@ -410,32 +414,32 @@ class TheoryMonitor:
         self._streamed = (pair, dict(values), tuple(unstable))
 
     def on_tick(self, view: TickView) -> None:
-        self._tick = view.tick
-        n = view.layout.n_cars
+        tick, sensed, y_changed, x_changed = view.tick, view.sensed, view.y_changed, view.x_changed
+        self._tick = tick
         if self._ids is None:
-            self._ids, self._n = view.ids, n
+            self._ids, self._n = view.ids, view.layout.n_cars
         now = self._now = _Targets(view.g_y.tobytes(), view.g_x.tobytes(), view.C.tobytes())
-        xw = view.sensed.x.w.tobytes()
+        xw = sensed.x.w  # (its bytes against the last tick's only when asked: _same_xw)
         ext_now = self._external_any(view)
         ext = ext_now or self._ext_prev
         if self._ext_prev and not ext_now:
             self._pending = True  # the lane changer rejoined with its new x_f: analyse afresh
         self._ext_prev = ext_now
         impulse = False
-        if self._targets is not None:
-            was = self._targets
+        was = self._targets
+        if was is not None:
             # C also moves when the X weights are re-split on unchanged edges
             # (inverse_distance): only a change of x_f (C on unchanged weights) is an impulse.
             # While a car is an external input (a lane change), its x_f follows it and
             # C moves every tick: that is the input moving, not a jump of the targets.
             impulse = (was.g_y != now.g_y or was.g_x != now.g_x
-                       or (not view.x_changed and not ext and xw == self._xw and was.C != now.C))
-        if self._last_graphs[0] is None or view.y_changed or view.x_changed:
+                       or (not x_changed and not ext and self._same_xw(xw) and was.C != now.C))
+        if self._last_graphs[0] is None or y_changed or x_changed:
             self._visit(view)
         else:  # no switch: nothing new to count (the common tick costs no call)
-            self._last_graphs = (view.sensed.y, view.sensed.x)
-        self._pending |= self.pair is None or view.y_changed or view.x_changed
-        frame = view.tick % self.every == 0 or view.tick >= self.last_tick
+            self._last_graphs = (sensed.y, sensed.x)
+        self._pending |= self.pair is None or y_changed or x_changed
+        frame = tick % self.every == 0 or tick >= self.last_tick
         switched = self._pending  # every switch, at any size
         self._pending = False
         if switched or impulse:
@@ -450,7 +454,7 @@ class TheoryMonitor:
             if self.delayed and switched:
                 self._delayed_check(view, pair)
             self.pair = pair
-            self._gy = view.sensed.y
+            self._gy = sensed.y
             self._stream(view, pair)
             self._targets = now
             self._v0 = view.leader_vy
@@ -458,14 +462,22 @@ class TheoryMonitor:
             # A neighbour-only delay ties the spacing to v0 (_spacing_targets): a speed change moves it.
             self.pair = self._re_equilibrate(view, self.pair)
             self._v0 = view.leader_vy
-        if self._targets is not None and (view.x_changed or ext or xw != self._xw):
-            self._targets = _Targets(self._targets.g_y, self._targets.g_x, now.C)  # (a NamedTuple's _replace: ~5 us)
+        was = self._targets
+        # (the targets just set are this tick's: their C already is; a NamedTuple's _replace costs ~5 us)
+        if was is not None and was is not now and (x_changed or ext or not self._same_xw(xw)):
+            self._targets = _Targets(was.g_y, was.g_x, now.C)
         self._xw = xw
         if frame and ext_now and not (switched or impulse) and self.pair is not None:
             # The external car moves the equilibrium of the others: keep the ghosts current.
             self.pair = self._re_equilibrate(view, self.pair)
         if frame:
             self._frame(view)
+
+    def _same_xw(self, w: np.ndarray) -> bool:
+        """``w.tobytes() == <the last tick's X weights>.tobytes()``: a graph's arrays are never written, so the very
+        array has the same bytes (no copy); another one is compared by its bytes."""
+        last = self._xw
+        return w is last or (last is not None and last.tobytes() == w.tobytes())
 
     def _first_figures(self, view: TickView, pair: PairAnalysis) -> dict:
         """Per axis on the first graphs: the reaction-delay margins (continuous and sampled), the

@@ -125,6 +125,10 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     return out
 
 
+_FEW = 32
+"""Up to this many edges or keys, :meth:`CertificateTracker.add` tests and sorts them as Python numbers (a ``tolist``
+and ``max``, ``sorted(set(...))``: ~1 us less than the array calls; above it, those calls as they were)."""
+
 _FEW_INSERTS = (4, 1500, 32)
 """:func:`_sorted_insert_few` copies the runs between the new keys (slices, ~0.6 us each) for up to
 ``max(4, min(32, len(u) // 1500))`` keys, else masks (measured: about even at 8 keys into 2,600, at 16 into 25,000 wins
@@ -704,8 +708,9 @@ class CertificateTracker:
                                   f"{fmt_list(T[bad].tolist())}: no block-diagonal common P of this form")
                 return
         s, t, w = edges if edges is not None and not whole and m is at else (g.src[m], g.tgt[m], g.w[m])
-        car = s < n
-        s, t, w = s[car], t[car], w[car]
+        if s.shape[0] > _FEW or (s.shape[0] and max(s.tolist()) >= n):  # (a few, all cars: s[s < n] is s itself)
+            car = s < n
+            s, t, w = s[car], t[car], w[car]
         keys = s * n + t
         u, ends = self.union, self._ends
         # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
@@ -716,7 +721,10 @@ class CertificateTracker:
         if every or fresh.size:
             fs, ft = (s, t) if every else (s[fresh], t[fresh])
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
-            add = _unique_ints(keys if every else keys[fresh])
+            if every or fresh.shape[0] > _FEW:
+                add = _unique_ints(keys if every else keys[fresh])
+            else:  # (a few keys: Python's sort of the distinct ones, ~1 us less than _unique_ints' four array calls)
+                add = np.array(sorted(set(keys[fresh].tolist())), dtype=np.int64)
             # (into the ends: every key is below the one past them, so each goes where it goes in the union, which
             # is the ends but the last, a view; the first keys into the empty union are the union)
             self._ends = np.concatenate((add, ends[-1:])) if every else _sorted_insert_few(ends, add)
@@ -744,8 +752,11 @@ class CertificateTracker:
         elif T.size:
             o = self._g
             mo = changed.take(o.tgt).nonzero()[0]  # (changed[o.tgt])
-            mo = mo[o.src[mo] < n]
-            old = (o.src[mo], o.tgt[mo], o.w[mo])
+            os_ = o.src[mo]
+            if mo.shape[0] > _FEW or (mo.shape[0] and max(os_.tolist()) >= n):  # (mo[o.src[mo] < n]: mo itself)
+                car = os_ < n
+                mo, os_ = mo[car], os_[car]
+            old = (os_, o.tgt[mo], o.w[mo])
             if self._lazy:  # (applied when the sums are read, or every few hundred switches: _flush)
                 self._defer(old, (s, t, w))
             else:
@@ -860,10 +871,8 @@ class _LazyPair(PairAnalysis):
     """A :class:`PairAnalysis` whose equilibrium is solved when :attr:`eq` is first read (then kept)."""
 
     def __init__(self, y: AxisAnalysis, x: AxisAnalysis, solve):
-        object.__setattr__(self, "y", y)
-        object.__setattr__(self, "x", x)
-        object.__setattr__(self, "_solve", solve)
-        object.__setattr__(self, "_eq", None)
+        # (what object.__setattr__ does past the frozen dataclass's __setattr__: the instance's dict, ~0.5 us less)
+        self.__dict__.update(y=y, x=x, _solve=solve, _eq=None)
 
     @property
     def eq(self) -> Equilibrium:
@@ -1210,8 +1219,11 @@ class IncrementalAnalysis:
                         lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
         if lap is None:
             src_sum = self._x_inputs(gx, node_x)
-            vals = np.array(node_x, dtype=float)
-            vals[self.layout.cars] = cand
+            if closed is not None and closed[1] is cand:  # (the closed form's node table: these very values, made once)
+                vals = closed[4]
+            else:
+                vals = np.array(node_x, dtype=float)
+                vals[self.layout.cars] = cand
             lap = laplacian_apply(gx, vals, n)
         self._xeq = _XResidual(gx, inputs, src_sum, lap)
         gC = g_xv * C
