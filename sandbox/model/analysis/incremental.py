@@ -1017,7 +1017,9 @@ class IncrementalAnalysis:
             key = graph_key(g, self.layout.size)
             is_new = key not in self.analysed[axis]
             self.analysed[axis].add(key)
-            if last is not None and not full and tr.same(g, levels) and last[0] == ("fast" if tr.normal else "full"):
+            h = tr.g  # (another edge set, the usual switch: tr.same is False on the fingerprints, no call)
+            if (last is not None and not full and (h is g or (h is not None and h.fp is not None and h.fp == g.fp))
+                    and tr.same(g, levels) and last[0] == ("fast" if tr.normal else "full")):
                 # The axis did not switch (the other one did): the same graph gives the same analysis,
                 # and the trackers' state is already this graph's.
                 tr.keep(g)
