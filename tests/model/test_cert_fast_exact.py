@@ -7,7 +7,9 @@ they replace, written out here as it was (main at 5a964cd):
 * the X residual's node table taken from the closed form (:meth:`IncrementalAnalysis._x_residual`) against the one
   made from ``node_x``;
 * the theory monitor's X weights compared by their bytes only when asked (:meth:`TheoryMonitor._same_xw`) against
-  the bytes taken every tick.
+  the bytes taken every tick;
+* the certificate's queued coupling deltas in flat buffers (:meth:`CertificateTracker._defer`, grown, the flush
+  halved) against the per-switch delta (tests/model/test_theory3_exact.py checks the queue on short sequences too).
 """
 
 from __future__ import annotations
@@ -211,3 +213,40 @@ def test_the_x_weights_compared_when_asked_are_the_bytes_taken_every_tick():
         want = last is not None and last.tobytes() == w.tobytes()
         assert mon._same_xw(w) == want, tick
         mon._xw, last = w, w
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_queue_in_flat_buffers_gives_the_per_switch_row_sums(seed, monkeypatch):
+    """The queued deltas in flat buffers (:meth:`CertificateTracker._defer`: grown past their first 4,096 edges, the
+    flush halved, reads in between) against :meth:`CertificateTracker._couplings_delta` switch by switch."""
+    from sandbox.model.analysis import incremental
+
+    rng = np.random.default_rng(40 + seed)
+    monkeypatch.setattr(incremental, "_QUEUE_SWITCHES", 1000)
+    monkeypatch.setattr(incremental, "_FLUSH_CELLS", int(rng.integers(50, 400)) if seed % 2 else 1 << 21)
+    n = int(rng.integers(20, 80))
+    wi = rng.uniform(0.5, 3.0, n)
+    P0 = _local_P0(0.4 * wi, 1.2 * wi)
+    lazy, eager = CertificateTracker(n, 0.4, 1.2), CertificateTracker(n, 0.4, 1.2)
+    for c in (lazy, eager):
+        c.P0 = P0
+        c._terms()
+        c._rq_v, c._rp_v = np.full(n, 1.0), np.full(n, 2.0)
+        c._R = 2.0
+    eager._lazy = False
+    for step in range(60):
+        parts = []
+        for _ in range(2):
+            m = int(rng.integers(0, 200))
+            parts.append((rng.integers(0, n, m), rng.integers(0, n, m), rng.uniform(-2, 2, m)))
+        old, new = parts
+        if old[0].shape[0] + new[0].shape[0]:
+            lazy._defer(old, new)
+        top = eager._couplings_delta(old, new)
+        if top is not None:
+            eager._R = max(eager._R, *top)
+        if step > 40 and rng.random() < 0.2:  # (reads after the first 40 switches: the buffers grow before)
+            assert lazy.R_max == eager._R
+    assert lazy._buf[0].shape[0] > 4096  # (the buffers grew)
+    assert np.asarray(lazy.R_max).tobytes() == np.asarray(eager._R).tobytes()
+    assert lazy._rq.tobytes() == eager._rq_v.tobytes() and lazy._rp.tobytes() == eager._rp_v.tobytes()

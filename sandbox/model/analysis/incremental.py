@@ -434,7 +434,11 @@ class CertificateTracker:
         self._rq_v = np.zeros(n_cars)
         self._rp_v = np.zeros(n_cars)
         self._queue: list[tuple] = []
-        """The coupling deltas ``(old, new)`` not yet applied to the row sums (:meth:`_flush`), in switch order."""
+        """The coupling deltas not yet applied to the row sums (:meth:`_flush`), in switch order: each switch's
+        ``(old edges, new edges)`` counts, the edges themselves in :attr:`_buf`."""
+        self._buf: tuple | None = None
+        """(src, tgt, w) buffers of the queued edges, part after part (:meth:`_defer`); :attr:`_filled` of them used."""
+        self._filled = 0
         self._queued = 0
         """Edges in :attr:`_queue`."""
         self._wi_ok: np.ndarray | None = None
@@ -495,9 +499,26 @@ class CertificateTracker:
         self._rp_v = value
 
     def _defer(self, old: tuple, new: tuple) -> None:
-        """Queue one switch's coupling delta (applied by :meth:`_flush`, in order, before anyone reads the sums)."""
-        self._queue.append((old, new))
-        self._queued += old[0].shape[0] + new[0].shape[0]
+        """Queue one switch's coupling delta (applied by :meth:`_flush`, in order, before anyone reads the sums): its
+        edges (old, then new) appended to three flat buffers, :attr:`_queue` holding each part's length (the flush
+        reads the buffers as the concatenation of the parts' arrays it was, with no array kept per part)."""
+        m0, m1 = old[0].shape[0], new[0].shape[0]
+        k = self._filled
+        end = k + m0 + m1
+        buf = self._buf
+        if buf is None or end > buf[0].shape[0]:
+            cap = max(4096, 2 * end)
+            grown = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap))
+            if buf is not None:
+                for a, b in zip(grown, buf):
+                    a[:k] = b[:k]
+            buf = self._buf = grown
+        bs, bt, bw = buf
+        bs[k:k + m0], bt[k:k + m0], bw[k:k + m0] = old
+        bs[k + m0:end], bt[k + m0:end], bw[k + m0:end] = new
+        self._filled = end
+        self._queue.append((m0, m1))
+        self._queued += m0 + m1
         if len(self._queue) >= _QUEUE_SWITCHES or self._queued >= _QUEUE_EDGES:
             self._flush()
 
@@ -514,17 +535,20 @@ class CertificateTracker:
         the rows a switch does not touch keep values already in the maximum, and a maximum of finite values does
         not depend on the order. Any non-finite value: the queued switches are replayed one by one instead."""
         q = self._queue
-        self._queue, self._queued = [], 0
+        k = self._filled
+        self._queue, self._queued, self._filled = [], 0, 0
         if not q or self.n == 0:
             return
-        parts = [e for old, new in q for e in (old, new)]
-        lens = np.array([e[0].shape[0] for e in parts], dtype=np.int64)
+        bs, bt, bw = self._buf
+        # (views of the buffers, read before the next _defer writes them: _apply defers nothing)
+        self._apply(q, np.array([m for part in q for m in part], dtype=np.int64), bs[:k], bt[:k], bw[:k])
+
+    def _apply(self, q: list, lens: np.ndarray, s: np.ndarray, t: np.ndarray, w: np.ndarray) -> None:
+        """:meth:`_flush` of the switches ``q`` (their parts' lengths ``lens``, old then new each) whose edges are
+        ``s -> t`` with weights ``w``, the parts one after the other."""
         M = int(lens.sum())
         if M == 0:
             return
-        s = np.concatenate([e[0] for e in parts])
-        t = np.concatenate([e[1] for e in parts])
-        w = np.concatenate([e[2] for e in parts])
         j = np.repeat(np.arange(lens.shape[0], dtype=np.int64), lens)  # the part of each edge (even: old)
         aw = np.abs(w)
         old = (j & 1) == 0
@@ -561,10 +585,9 @@ class CertificateTracker:
             groups.append((G, int(cnt[G].max()) + 1))
         if sum(G.shape[0] * width for G, width in groups) > _FLUSH_CELLS and len(q) > 1:  # half the switches
             half = len(q) // 2
-            self._queue = q[:half]
-            self._flush()
-            self._queue = q[half:]
-            self._flush()
+            cut = int(lens[:2 * half].sum())
+            self._apply(q[:half], lens[:2 * half], s[:cut], t[:cut], w[:cut])
+            self._apply(q[half:], lens[2 * half:], s[cut:], t[cut:], w[cut:])
             return
         new = (np.empty(R), np.empty(R))
         tops = [-math.inf, -math.inf]
@@ -581,10 +604,14 @@ class CertificateTracker:
                 mat.reshape(-1)[cell] = x[ent]
                 np.add.accumulate(mat, axis=0, out=mat)
                 if not np.isfinite(mat).all():
-                    for old_, new_ in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
-                        top = self._couplings_delta(old_, new_)
+                    at = 0
+                    for m0, m1 in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
+                        mid, end = at + m0, at + m0 + m1
+                        top = self._couplings_delta((s[at:mid], t[at:mid], w[at:mid]), (s[mid:end], t[mid:end],
+                                                                                         w[mid:end]))
                         if top is not None:
                             self._R = max(self._R, *top)
+                        at = end
                     return
                 new[k][G] = mat[-1]
                 tops[k] = max(tops[k], float(mat.reshape(-1)[done].max()))
