@@ -1087,7 +1087,10 @@ class IncrementalAnalysis:
         is in the normal case on its graph) decided now, the arrays the run refills in place copied (the levels
         are never written, the graphs never change); the X residual's cached sums are keyed by their graph and
         inputs, so solving later gives the same values (its rows summed whole when the trackers moved on)."""
-        current = (self._current("y", gy), self._current("x", gx))
+        ty, tx = self.axes["y"], self.axes["x"]
+        # (_current: analyse has just given the trackers these very graphs, tr.g is g: whether each is normal)
+        current = ((ty.normal and ty.g is gy) or self._current("y", gy),
+                   (tx.normal and tx.g is gx) or self._current("x", gx))
         g_y, g_x, C, node_x, x_f = _kept(g_y), _kept(g_x), _kept(C), _kept(node_x), _kept(x_f)
         v0 = float(v0)
 
