@@ -125,6 +125,10 @@ def _sorted_insert(u: np.ndarray, add: np.ndarray) -> np.ndarray:
     return out
 
 
+_FEW = 32
+"""Up to this many edges or keys, :meth:`CertificateTracker.add` tests and sorts them as Python numbers (a ``tolist``
+and ``max``, ``sorted(set(...))``: ~1 us less than the array calls; above it, those calls as they were)."""
+
 _FEW_INSERTS = (4, 1500, 32)
 """:func:`_sorted_insert_few` copies the runs between the new keys (slices, ~0.6 us each) for up to
 ``max(4, min(32, len(u) // 1500))`` keys, else masks (measured: about even at 8 keys into 2,600, at 16 into 25,000 wins
@@ -430,7 +434,11 @@ class CertificateTracker:
         self._rq_v = np.zeros(n_cars)
         self._rp_v = np.zeros(n_cars)
         self._queue: list[tuple] = []
-        """The coupling deltas ``(old, new)`` not yet applied to the row sums (:meth:`_flush`), in switch order."""
+        """The coupling deltas not yet applied to the row sums (:meth:`_flush`), in switch order: each switch's
+        ``(old edges, new edges)`` counts, the edges themselves in :attr:`_buf`."""
+        self._buf: tuple | None = None
+        """(src, tgt, w) buffers of the queued edges, part after part (:meth:`_defer`); :attr:`_filled` of them used."""
+        self._filled = 0
         self._queued = 0
         """Edges in :attr:`_queue`."""
         self._wi_ok: np.ndarray | None = None
@@ -491,9 +499,26 @@ class CertificateTracker:
         self._rp_v = value
 
     def _defer(self, old: tuple, new: tuple) -> None:
-        """Queue one switch's coupling delta (applied by :meth:`_flush`, in order, before anyone reads the sums)."""
-        self._queue.append((old, new))
-        self._queued += old[0].shape[0] + new[0].shape[0]
+        """Queue one switch's coupling delta (applied by :meth:`_flush`, in order, before anyone reads the sums): its
+        edges (old, then new) appended to three flat buffers, :attr:`_queue` holding each part's length (the flush
+        reads the buffers as the concatenation of the parts' arrays it was, with no array kept per part)."""
+        m0, m1 = old[0].shape[0], new[0].shape[0]
+        k = self._filled
+        end = k + m0 + m1
+        buf = self._buf
+        if buf is None or end > buf[0].shape[0]:
+            cap = max(4096, 2 * end)
+            grown = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap))
+            if buf is not None:
+                for a, b in zip(grown, buf):
+                    a[:k] = b[:k]
+            buf = self._buf = grown
+        bs, bt, bw = buf
+        bs[k:k + m0], bt[k:k + m0], bw[k:k + m0] = old
+        bs[k + m0:end], bt[k + m0:end], bw[k + m0:end] = new
+        self._filled = end
+        self._queue.append((m0, m1))
+        self._queued += m0 + m1
         if len(self._queue) >= _QUEUE_SWITCHES or self._queued >= _QUEUE_EDGES:
             self._flush()
 
@@ -510,17 +535,20 @@ class CertificateTracker:
         the rows a switch does not touch keep values already in the maximum, and a maximum of finite values does
         not depend on the order. Any non-finite value: the queued switches are replayed one by one instead."""
         q = self._queue
-        self._queue, self._queued = [], 0
+        k = self._filled
+        self._queue, self._queued, self._filled = [], 0, 0
         if not q or self.n == 0:
             return
-        parts = [e for old, new in q for e in (old, new)]
-        lens = np.array([e[0].shape[0] for e in parts], dtype=np.int64)
+        bs, bt, bw = self._buf
+        # (views of the buffers, read before the next _defer writes them: _apply defers nothing)
+        self._apply(q, np.array([m for part in q for m in part], dtype=np.int64), bs[:k], bt[:k], bw[:k])
+
+    def _apply(self, q: list, lens: np.ndarray, s: np.ndarray, t: np.ndarray, w: np.ndarray) -> None:
+        """:meth:`_flush` of the switches ``q`` (their parts' lengths ``lens``, old then new each) whose edges are
+        ``s -> t`` with weights ``w``, the parts one after the other."""
         M = int(lens.sum())
         if M == 0:
             return
-        s = np.concatenate([e[0] for e in parts])
-        t = np.concatenate([e[1] for e in parts])
-        w = np.concatenate([e[2] for e in parts])
         j = np.repeat(np.arange(lens.shape[0], dtype=np.int64), lens)  # the part of each edge (even: old)
         aw = np.abs(w)
         old = (j & 1) == 0
@@ -557,10 +585,9 @@ class CertificateTracker:
             groups.append((G, int(cnt[G].max()) + 1))
         if sum(G.shape[0] * width for G, width in groups) > _FLUSH_CELLS and len(q) > 1:  # half the switches
             half = len(q) // 2
-            self._queue = q[:half]
-            self._flush()
-            self._queue = q[half:]
-            self._flush()
+            cut = int(lens[:2 * half].sum())
+            self._apply(q[:half], lens[:2 * half], s[:cut], t[:cut], w[:cut])
+            self._apply(q[half:], lens[2 * half:], s[cut:], t[cut:], w[cut:])
             return
         new = (np.empty(R), np.empty(R))
         tops = [-math.inf, -math.inf]
@@ -577,10 +604,14 @@ class CertificateTracker:
                 mat.reshape(-1)[cell] = x[ent]
                 np.add.accumulate(mat, axis=0, out=mat)
                 if not np.isfinite(mat).all():
-                    for old_, new_ in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
-                        top = self._couplings_delta(old_, new_)
+                    at = 0
+                    for m0, m1 in q:  # (NaN and infinities: the per-switch code and its maximum, as they were)
+                        mid, end = at + m0, at + m0 + m1
+                        top = self._couplings_delta((s[at:mid], t[at:mid], w[at:mid]), (s[mid:end], t[mid:end],
+                                                                                         w[mid:end]))
                         if top is not None:
                             self._R = max(self._R, *top)
+                        at = end
                     return
                 new[k][G] = mat[-1]
                 tops[k] = max(tops[k], float(mat.reshape(-1)[done].max()))
@@ -704,8 +735,9 @@ class CertificateTracker:
                                   f"{fmt_list(T[bad].tolist())}: no block-diagonal common P of this form")
                 return
         s, t, w = edges if edges is not None and not whole and m is at else (g.src[m], g.tgt[m], g.w[m])
-        car = s < n
-        s, t, w = s[car], t[car], w[car]
+        if s.shape[0] > _FEW or (s.shape[0] and max(s.tolist()) >= n):  # (a few, all cars: s[s < n] is s itself)
+            car = s < n
+            s, t, w = s[car], t[car], w[car]
         keys = s * n + t
         u, ends = self.union, self._ends
         # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
@@ -716,7 +748,10 @@ class CertificateTracker:
         if every or fresh.size:
             fs, ft = (s, t) if every else (s[fresh], t[fresh])
             # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
-            add = _unique_ints(keys if every else keys[fresh])
+            if every or fresh.shape[0] > _FEW:
+                add = _unique_ints(keys if every else keys[fresh])
+            else:  # (a few keys: Python's sort of the distinct ones, ~1 us less than _unique_ints' four array calls)
+                add = np.array(sorted(set(keys[fresh].tolist())), dtype=np.int64)
             # (into the ends: every key is below the one past them, so each goes where it goes in the union, which
             # is the ends but the last, a view; the first keys into the empty union are the union)
             self._ends = np.concatenate((add, ends[-1:])) if every else _sorted_insert_few(ends, add)
@@ -744,8 +779,11 @@ class CertificateTracker:
         elif T.size:
             o = self._g
             mo = changed.take(o.tgt).nonzero()[0]  # (changed[o.tgt])
-            mo = mo[o.src[mo] < n]
-            old = (o.src[mo], o.tgt[mo], o.w[mo])
+            os_ = o.src[mo]
+            if mo.shape[0] > _FEW or (mo.shape[0] and max(os_.tolist()) >= n):  # (mo[o.src[mo] < n]: mo itself)
+                car = os_ < n
+                mo, os_ = mo[car], os_[car]
+            old = (os_, o.tgt[mo], o.w[mo])
             if self._lazy:  # (applied when the sums are read, or every few hundred switches: _flush)
                 self._defer(old, (s, t, w))
             else:
@@ -860,10 +898,8 @@ class _LazyPair(PairAnalysis):
     """A :class:`PairAnalysis` whose equilibrium is solved when :attr:`eq` is first read (then kept)."""
 
     def __init__(self, y: AxisAnalysis, x: AxisAnalysis, solve):
-        object.__setattr__(self, "y", y)
-        object.__setattr__(self, "x", x)
-        object.__setattr__(self, "_solve", solve)
-        object.__setattr__(self, "_eq", None)
+        # (what object.__setattr__ does past the frozen dataclass's __setattr__: the instance's dict, ~0.5 us less)
+        self.__dict__.update(y=y, x=x, _solve=solve, _eq=None)
 
     @property
     def eq(self) -> Equilibrium:
@@ -1008,7 +1044,9 @@ class IncrementalAnalysis:
             key = graph_key(g, self.layout.size)
             is_new = key not in self.analysed[axis]
             self.analysed[axis].add(key)
-            if last is not None and not full and tr.same(g, levels) and last[0] == ("fast" if tr.normal else "full"):
+            h = tr.g  # (another edge set, the usual switch: tr.same is False on the fingerprints, no call)
+            if (last is not None and not full and (h is g or (h is not None and h.fp is not None and h.fp == g.fp))
+                    and tr.same(g, levels) and last[0] == ("fast" if tr.normal else "full")):
                 # The axis did not switch (the other one did): the same graph gives the same analysis,
                 # and the trackers' state is already this graph's.
                 tr.keep(g)
@@ -1049,7 +1087,10 @@ class IncrementalAnalysis:
         is in the normal case on its graph) decided now, the arrays the run refills in place copied (the levels
         are never written, the graphs never change); the X residual's cached sums are keyed by their graph and
         inputs, so solving later gives the same values (its rows summed whole when the trackers moved on)."""
-        current = (self._current("y", gy), self._current("x", gx))
+        ty, tx = self.axes["y"], self.axes["x"]
+        # (_current: analyse has just given the trackers these very graphs, tr.g is g: whether each is normal)
+        current = ((ty.normal and ty.g is gy) or self._current("y", gy),
+                   (tx.normal and tx.g is gx) or self._current("x", gx))
         g_y, g_x, C, node_x, x_f = _kept(g_y), _kept(g_x), _kept(C), _kept(node_x), _kept(x_f)
         v0 = float(v0)
 
@@ -1210,8 +1251,11 @@ class IncrementalAnalysis:
                         lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
         if lap is None:
             src_sum = self._x_inputs(gx, node_x)
-            vals = np.array(node_x, dtype=float)
-            vals[self.layout.cars] = cand
+            if closed is not None and closed[1] is cand:  # (the closed form's node table: these very values, made once)
+                vals = closed[4]
+            else:
+                vals = np.array(node_x, dtype=float)
+                vals[self.layout.cars] = cand
             lap = laplacian_apply(gx, vals, n)
         self._xeq = _XResidual(gx, inputs, src_sum, lap)
         gC = g_xv * C
