@@ -146,7 +146,11 @@ class _Rows:
         """One point of a time series (``fields`` is ``_SCALARS``)."""
         self.ticks.append(tick)
         self.times.append(t_s)
-        self.columns[0].append(value)
+        col = self.columns[0]
+        if type(value) is float and col.parts is not None:
+            col.parts.append(value)  # (Column.append's float path: the float kept as it is)
+        else:
+            col.append(value)
 
     def __len__(self) -> int:
         return len(self.ticks)
@@ -329,6 +333,8 @@ class RerunRecorder:
         self._ghosts_shown = False
         self._ghosts_why = False
         self._box_labels: set[str] = set()
+        self._box_sizes: dict[str, tuple] = {}
+        """Per ``boxes`` path's sizes key: (the ``_last`` entry they were compared with, the centres' shape, the sizes given)."""
 
         # No class labels: they would be drawn on every box (and rerun 0.41 misplaces box labels when flipped).
         ctx = [rr.ClassDescription(info=rr.AnnotationInfo(id=i, color=level_colour(i)))
@@ -837,18 +843,23 @@ class RerunRecorder:
         if x_m is None or y_m is None:
             self.clear_ghosts(tick, t_s, why or "no current prediction")
             return
-        xy = np.column_stack((np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)))
+        x = np.asarray(x_m, dtype=np.float64)
+        y = np.asarray(y_m, dtype=np.float64)
+        shape = (x.shape[0], 2) if x.ndim == 1 and x.shape == y.shape else np.column_stack((x, y)).shape
         if not self._ghost_style:
             self._ghost_style = True
             self.rec.log(L.GHOSTS.path, rr.Boxes2D.from_fields(radii=[0.1], colors=[_GHOST_COLOUR]), static=True)
-        self._on_change(L.GHOSTS, _GHOST_HALF_SIZES, tick, t_s,
-                        np.ascontiguousarray(np.broadcast_to(self._half, xy.shape)),
-                        lambda v: rr.Boxes2D.from_fields(half_sizes=v))
-        self._time(tick, t_s)
+        last = self._last.get(_GHOST_HALF_SIZES)
+        if last is None or last.shape != shape:  # (of the same shape: the same broadcast of the one car size)
+            self._on_change(L.GHOSTS, _GHOST_HALF_SIZES, tick, t_s,
+                            np.ascontiguousarray(np.broadcast_to(self._half, shape)),
+                            lambda v: rr.Boxes2D.from_fields(half_sizes=v))
         if self._ghosts_why:  # drawn again: the reason they were gone no longer holds
             self._ghosts_why = False
+            self._time(tick, t_s)
             self.rec.log(L.GHOSTS_WHY.path, rr.Clear(recursive=False))
-        self._buffered(L.GHOSTS, _CENTERS, len(xy)).add(tick, t_s, centers=xy)
+        # (the centres' columns written into the buffer: the same values as their column_stack's)
+        self._buffered(L.GHOSTS, _CENTERS, shape[0]).add(tick, t_s, centers=XY(x, y))
         self._ghosts_shown = True
         if levels is not None:
             self._on_change(L.GHOSTS, _GHOST_LEVELS, tick, t_s, np.asarray(levels, dtype=np.uint16),
@@ -877,9 +888,16 @@ class RerunRecorder:
         ``AnyValues`` component ``labels``, not on the boxes: rerun 0.41 draws Boxes2D labels mirrored
         under the y-flip (even with show_labels off when logged over time)."""
         c = np.asarray(centers, dtype=np.float64)
-        self._on_change(path, f"{path}#half_sizes", tick, t_s,
-                        np.ascontiguousarray(np.broadcast_to(np.asarray(half_sizes, dtype=np.float64), c.shape)),
-                        lambda v: rr.Boxes2D.from_fields(half_sizes=v, radii=[0.08]))
+        hs = np.asarray(half_sizes, dtype=np.float64)
+        key = f"{path}#half_sizes"
+        kept = self._box_sizes.get(key)
+        # (the sizes given and the centres' shape of the last sizes compared, that entry not logged or dropped since:
+        # equal sizes of an equal shape broadcast to equal arrays, so the test of the broadcast below would pass)
+        if not (kept is not None and kept[0] is self._last.get(key) and kept[1] == c.shape
+                and kept[2].shape == hs.shape and np.array_equal(kept[2], hs)):
+            self._on_change(path, key, tick, t_s, np.ascontiguousarray(np.broadcast_to(hs, c.shape)),
+                            lambda v: rr.Boxes2D.from_fields(half_sizes=v, radii=[0.08]))
+            self._box_sizes[key] = (self._last.get(key), c.shape, hs.copy())
         if color is not None:
             self._on_change(path, f"{path}#colour", tick, t_s, np.asarray(color, dtype=np.uint8),
                             lambda v: rr.Boxes2D.from_fields(colors=[tuple(int(k) for k in v)]))
