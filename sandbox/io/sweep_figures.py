@@ -43,8 +43,7 @@ def stability_map(m: MapData, png: str | Path, *, theory: TheoryOverlay | None =
     norm, log_color = _map_norm(m.values, log_color)
     fig, ax = plt.subplots(figsize=(8.2, 6.4), dpi=110)
     ex, ey = m.x_edges, m.y_edges
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("#bbbbbb")
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#bbbbbb")  # (a copy: set_bad is being deprecated)
     mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(m.values), cmap=cmap, norm=norm, shading="flat")
     cb = fig.colorbar(mesh, ax=ax)
     cb.set_label(m.metric + (" (log scale)" if log_color else ""))
