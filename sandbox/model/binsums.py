@@ -85,6 +85,4 @@ class BinSums:
         if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and v.shape == (self.n_values,)):
             out = np.bincount(self.bins, weights=v, minlength=self.minlength)  # (anything else: bincount, as it is)
             return out if self.rows is None else out[self.rows]
-        out = np.zeros(self.n_rows)
-        self._kernel(self.n_rows, self.n_values, self.indptr, self.cols, self.ones, v, out)
-        return out
+        return self.of_float64(v)
