@@ -41,6 +41,7 @@ from collections import deque
 import numpy as np
 import scipy.linalg as sla
 
+from sandbox.model import kernels
 from sandbox.model.analysis import gamma_matrix, reduced_laplacian
 from sandbox.model.binsums import BinSums
 from sandbox.model.binsums import supported as binsums_supported
@@ -382,6 +383,10 @@ class IdealTwin:
         self._pair: _HeldPair | None = None
         self._hy: tuple | None = None
         """((dtype, bytes) of g_y, -g_y, k_y (-g_y)), both read-only, of :meth:`_neg_g_y`."""
+        self._work: np.ndarray | None = None
+        """The compiled step's scratch (:meth:`_compiled_step`)."""
+        m = substeps
+        self._c = dt_s * dt_s * (m - 1) / (2 * m)  # (AxisTwin.step's c, the same expression)
 
     def _neg_g_y(self, g_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``-g_y`` (one g_y per car) and ``np.multiply(-g_y, k_y)``, the same read-only arrays while g_y's bytes are
@@ -406,6 +411,9 @@ class IdealTwin:
 
     def step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> None:
         """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""
+        if (kernels.held_pair is not None and not self.y.exact and self.y._sigma is None
+                and self._compiled_step(gy, gx, node_y, node_vy, node_x, node_vx, g_y, g_x, C)):
+            return
         n = self.y.n
         # (np.broadcast_to costs ~4 us: only used when a target is given as a scalar.)
         if not isinstance(g_y, np.ndarray) or g_y.shape != (n,):
@@ -437,6 +445,26 @@ class IdealTwin:
         u = np.concatenate((*self.y.inputs(node_y, node_vy, hy), *self.x.inputs(node_x, node_vx, hx)))
         z = self._T @ u
         self.y.z, self.x.z = z[:2 * n], z[2 * n:]
+
+    def _compiled_step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> bool:
+        """The held-command map without delays on both axes by :func:`sandbox.model.kernels.held_pair`: the same
+        operations in the same order as :meth:`AxisTwin.step` and :class:`_HeldPair` (``h = -g_y`` negated inside:
+        a negation is exact), both ``z`` updated in place; False (nothing written) where the kernel declines (a
+        non-finite value, inputs of another kind), and the numpy code runs the tick."""
+        y, x = self.y, self.x
+        n = y.n
+        if isinstance(g_y, np.ndarray) and g_y.shape == (n,):
+            hy, neg = g_y, True
+        else:
+            hy, neg = np.full(n, -float(np.mean(g_y))), False
+        hx = g_x * C
+        if hx.shape != (n,):
+            hx = np.ascontiguousarray(np.broadcast_to(hx, (n,)))
+        work = self._work
+        if work is None or work.shape[0] < 8 * n:
+            work = self._work = np.empty(8 * n)
+        return kernels.held_pair(y.z, node_y, node_vy, gy.src, gy.tgt, gy.w, hy, neg, y.k, y.b,
+                                 x.z, node_x, node_vx, gx.src, gx.tgt, gx.w, hx, False, x.k, x.b, y.dt, self._c, work)
 
     def gap_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Distance of every physical car from its twin [m]."""

@@ -5,7 +5,10 @@ each axis stepped alone by :meth:`sandbox.model.ideal.AxisTwin.step` (the genera
 random graphs that exercise it: no edges, sources beyond the cars (leader, boundary cars), a graph kept for
 several ticks and then replaced, -0.0 in the state, inf and NaN in the node values and the targets, one
 substep (c = 0, so 0 * inf), a scalar g_y, a twin whose state is written from outside (lane changers) or
-replaced, and formations on both sides of :data:`sandbox.model.ideal._SCAN_CARS`.
+replaced, and formations on both sides of :data:`sandbox.model.ideal._SCAN_CARS`. The first test runs twice: with
+the numpy code alone and with the compiled step (:mod:`sandbox.model.kernels`, which declines where a NaN or an
+infinity is on its way, the numpy code then running the tick); the others check the numpy shortcuts' structure
+with the compiled step off.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import numpy as np
 import pytest
 
 import sandbox.model.ideal as ideal
+from sandbox.model import kernels
 from sandbox.model.graphs import Graph
 from sandbox.model.ideal import AxisTwin, IdealTwin
 
@@ -36,6 +40,8 @@ def _graph(rng, n: int, size: int, hi: int) -> Graph:
     return Graph(src, tgt, w)
 
 
+_KERNEL = kernels.held_pair  # (the compiled step of this install, before any test turns it off)
+
 _NEG_NAN = np.copysign(np.nan, -1.0)  # (the NaN x86 makes of inf - inf; np.nan has the sign bit clear)
 
 
@@ -49,10 +55,28 @@ def _values(rng, size: int, scale: float, odd: bool) -> np.ndarray:
     return v
 
 
+@pytest.fixture(autouse=True)
+def numpy_twin(monkeypatch):
+    """The numpy code alone (the compiled step off), unless a test turns the compiled step on."""
+    monkeypatch.setattr(kernels, "held_pair", None)
+
+
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("compiled", [False, True])
 @pytest.mark.parametrize("scan_cars", [0, 1 << 30])  # (the large formations' shortcuts on, or off)
-def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, monkeypatch):
+def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, compiled, monkeypatch):
     monkeypatch.setattr(ideal, "_SCAN_CARS", scan_cars)
+    stepped = [0, 0]  # the compiled step's ticks: done, declined
+    if compiled:
+        if _KERNEL is None:
+            pytest.skip("sandbox.model._kernels is not built here (no C compiler at install time)")
+
+        def counted(*args):
+            done = _KERNEL(*args)
+            stepped[not done] += 1
+            return done
+
+        monkeypatch.setattr(kernels, "held_pair", counted)
     rng = np.random.default_rng(2608)
     for trial in range(150):
         n = int(rng.integers(1, 30))
@@ -100,7 +124,11 @@ def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, monkeypatch):
             if step == 4 and trial % 11 == 0:  # a float32 state: each axis alone (the general code, as it is)
                 ref_x.z = ref_x.z.astype(np.float32)
                 tw.x.z = ref_x.z.copy()
-        assert (tw._pair is not None) == (n > 1 and trial % 11 != 0)  # (one car, a float32 state: each axis alone)
+        if not compiled:
+            assert (tw._pair is not None) == (n > 1 and trial % 11 != 0)  # (one car, a float32 state: each axis
+            # alone)
+    if compiled:  # both kinds of tick seen: the compiled step's, and the numpy code's where it declined
+        assert stepped[0] > 300 and stepped[1] > 100, stepped
 
 
 def test_the_joint_state_is_each_axis_row():

@@ -1,0 +1,210 @@
+/* sandbox.model._kernels: compiled loops of the theory's per-tick work, bit for bit the numpy code's.
+ *
+ * Pure math (no pymunk, no rerun, no numpy C API: the arrays come in through the buffer protocol).
+ * Every value is the same IEEE operations on the same operands, in the same order, as the numpy code it stands
+ * for (sandbox/model/ideal.py, sandbox/run/string_monitor.py): double products and sums, each rounded
+ * (built with -ffp-contract=off: no fused multiply-add), per-target sums from +0.0 in edge order as
+ * np.bincount adds them. Where a NaN or an infinity appears, numpy's result can differ from a scalar loop's in
+ * which NaN survives (numpy's SIMD body and tail keep different operands): a kernel then writes nothing and
+ * returns False, and the caller runs its numpy code for that tick. With +, - and * only, any non-finite
+ * operand makes every result it reaches non-finite, so "every result finite" means "no NaN and no infinity
+ * anywhere the result reads".
+ *
+ * The Python wrapper is sandbox/model/kernels.py; the numpy code stays the reference and the fallback
+ * (tests/model/test_kernels_exact.py compares the two).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+/* One buffer: C-contiguous, its items as doubles or as 4- or 8-byte signed integers. */
+typedef struct {
+    Py_buffer view;
+    int held;
+} Buf;
+
+static void release(Buf *b, int count) {
+    for (int i = 0; i < count; i++) {
+        if (b[i].held) {
+            PyBuffer_Release(&b[i].view);
+            b[i].held = 0;
+        }
+    }
+}
+
+/* 1 when obj exports a C-contiguous buffer (writable when asked) of the kind ('d': float64, 'i': integers of
+ * 4 or 8 bytes); 0 otherwise (no Python error left set). */
+static int take(PyObject *obj, Buf *b, char kind, int writable) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, &b->view, flags) != 0) {
+        PyErr_Clear();
+        return 0;
+    }
+    b->held = 1;
+    const char *f = b->view.format ? b->view.format : "B";
+    if (*f == '<' || *f == '=' || *f == '@') {
+        f++;
+    }
+    if (b->view.ndim > 1) {
+        return 0;
+    }
+    if (kind == 'd') {
+        return f[0] == 'd' && f[1] == '\0' && b->view.itemsize == 8;
+    }
+    return (f[0] == 'i' || f[0] == 'l' || f[0] == 'q') && f[1] == '\0'
+           && (b->view.itemsize == 4 || b->view.itemsize == 8);
+}
+
+static Py_ssize_t items(const Buf *b) { return b->view.len / b->view.itemsize; }
+
+/* s_t += (u_t - u_j) w_e over the edges, in edge order. A run of edges into one target adds into a register (loaded
+ * from s_t at the run's start, stored at its end: the same additions in the same order, without a store and a load
+ * between two of them). Sources below n read u; the others k q_j + b p_j of the node arrays. 0 when an index is out
+ * of range. IT: the index type. */
+#define EDGE_SUMS(IT)                                                                                   \
+    {                                                                                                   \
+        const IT *ts = (const IT *)tgt->view.buf, *js = (const IT *)src->view.buf;                      \
+        Py_ssize_t e = 0;                                                                               \
+        while (e < edges) {                                                                             \
+            Py_ssize_t t = (Py_ssize_t)ts[e];                                                           \
+            if (t < 0 || t >= n) {                                                                      \
+                return 0;                                                                               \
+            }                                                                                           \
+            double ut = u[t], acc = s[t];                                                               \
+            for (; e < edges && (Py_ssize_t)ts[e] == t; e++) {                                          \
+                Py_ssize_t j = (Py_ssize_t)js[e];                                                       \
+                double uj;                                                                              \
+                if (j >= 0 && j < n) {                                                                  \
+                    uj = u[j];                                                                          \
+                } else if (j >= n && j < size) {                                                        \
+                    uj = qn[j] * k + pn[j] * b;                                                         \
+                } else {                                                                                \
+                    return 0;                                                                           \
+                }                                                                                       \
+                acc += (ut - uj) * w[e];                                                                \
+            }                                                                                           \
+            s[t] = acc;                                                                                 \
+        }                                                                                               \
+    }
+
+/* One axis of the held-command map (sandbox/model/ideal.py, AxisTwin.step without delays):
+ *
+ *   u_i = q_i k + p_i b                       (the cars: the twin's state; other nodes: the node arrays)
+ *   s_t = sum over edges e into t, in edge order from +0.0, of (u_t - u_src(e)) w_e
+ *   a_i = (h_i k) - s_i                       (h_i negated first when neg: -g_y)
+ *   q_i' = (q_i + p_i dt) + a_i c,   p_i' = p_i + a_i dt
+ *
+ * into out (2n values) and scratch (2n values); 1 when every a, q', p' is finite and every index in range. */
+static int held_axis(const double *z, Py_ssize_t n, const double *qn, const double *pn, Py_ssize_t size,
+                     const Buf *src, const Buf *tgt, const double *w, Py_ssize_t edges, const double *h, int neg,
+                     double k, double b, double dt, double c, double *out, double *scratch) {
+    const double *q = z, *p = z + n;
+    double *u = scratch, *s = scratch + n;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        u[i] = q[i] * k + p[i] * b;
+        s[i] = 0.0;
+    }
+    if (tgt->view.itemsize != src->view.itemsize) {
+        return 0;
+    }
+    if (tgt->view.itemsize == 8) {
+        EDGE_SUMS(long long)
+    } else {
+        EDGE_SUMS(int)
+    }
+    int finite = 1;
+    double *qo = out, *po = out + n;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double hi = neg ? -h[i] : h[i];
+        double a = hi * k - s[i];
+        double qi = (q[i] + p[i] * dt) + a * c;
+        double pi = p[i] + a * dt;
+        qo[i] = qi;
+        po[i] = pi;
+        finite &= isfinite(a) && isfinite(qi) && isfinite(pi);
+    }
+    return finite;
+}
+
+/* The per-axis arguments of held_pair, in order. */
+enum { AX_Z, AX_QN, AX_PN, AX_SRC, AX_TGT, AX_W, AX_H, AX_BUFS };
+
+PyDoc_STRVAR(held_pair_doc,
+"held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, qx, px, srcx, tgtx, wx, hx, negx, kx, bx, dt, c, work)\n"
+"--\n\n"
+"One tick of the ideal twin's held-command map on both axes (sandbox/model/ideal.py), in place.\n\n"
+"Per axis: z (2n float64, written), the node arrays q and p (float64), the graph's src, tgt (integers) and w\n"
+"(float64), h (n float64, negated first when neg), the gains k and b; then dt, c and work (float64, at least 8n\n"
+"values, scratch). True when both axes were stepped; False, with both z untouched, when an input is not of\n"
+"these kinds and lengths, an index is out of range, or a result is not finite (the caller's numpy code then\n"
+"runs the tick).");
+
+static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 23) {
+        PyErr_SetString(PyExc_TypeError, "held_pair: 23 arguments expected");
+        return NULL;
+    }
+    Buf bufs[2 * AX_BUFS + 1];
+    memset(bufs, 0, sizeof bufs);
+    double gains[4];
+    int negs[2];
+    const int at[2] = {0, 10};
+    for (int ax = 0; ax < 2; ax++) {
+        negs[ax] = PyObject_IsTrue(args[at[ax] + 7]);
+        gains[2 * ax] = PyFloat_AsDouble(args[at[ax] + 8]);
+        gains[2 * ax + 1] = PyFloat_AsDouble(args[at[ax] + 9]);
+    }
+    double dt = PyFloat_AsDouble(args[20]), c = PyFloat_AsDouble(args[21]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    int ok = negs[0] >= 0 && negs[1] >= 0;
+    static const char kinds[AX_BUFS] = {'d', 'd', 'd', 'i', 'i', 'd', 'd'};
+    for (int ax = 0; ax < 2 && ok; ax++) {
+        for (int i = 0; i < AX_BUFS && ok; i++) {
+            ok = take(args[at[ax] + i], &bufs[ax * AX_BUFS + i], kinds[i], i == AX_Z);
+        }
+    }
+    ok = ok && take(args[22], &bufs[2 * AX_BUFS], 'd', 1);
+    Py_ssize_t n = ok ? items(&bufs[AX_Z]) / 2 : 0;
+    for (int ax = 0; ax < 2 && ok; ax++) {
+        Buf *B = &bufs[ax * AX_BUFS];
+        Py_ssize_t edges = items(&B[AX_SRC]);
+        ok = items(&B[AX_Z]) == 2 * n && items(&B[AX_QN]) == items(&B[AX_PN]) && items(&B[AX_TGT]) == edges
+             && items(&B[AX_W]) == edges && items(&B[AX_H]) == n;
+    }
+    ok = ok && n > 0 && items(&bufs[2 * AX_BUFS]) >= 8 * n;
+    if (ok) {
+        double *work = (double *)bufs[2 * AX_BUFS].view.buf;
+        for (int ax = 0; ax < 2 && ok; ax++) {
+            Buf *B = &bufs[ax * AX_BUFS];
+            ok = held_axis((const double *)B[AX_Z].view.buf, n, (const double *)B[AX_QN].view.buf,
+                           (const double *)B[AX_PN].view.buf, items(&B[AX_QN]), &B[AX_SRC], &B[AX_TGT],
+                           (const double *)B[AX_W].view.buf, items(&B[AX_SRC]), (const double *)B[AX_H].view.buf,
+                           negs[ax], gains[2 * ax], gains[2 * ax + 1], dt, c, work + 4 * n * ax + 2 * n,
+                           work + 4 * n * ax);
+        }
+        if (ok) {  /* both axes good: commit */
+            for (int ax = 0; ax < 2; ax++) {
+                memcpy(bufs[ax * AX_BUFS + AX_Z].view.buf, work + 4 * n * ax + 2 * n, (size_t)(2 * n) * sizeof(double));
+            }
+        }
+    }
+    release(bufs, 2 * AX_BUFS + 1);
+    return PyBool_FromLong(ok);
+}
+
+static PyMethodDef methods[] = {
+    {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "sandbox.model._kernels",
+    "Compiled loops of the theory's per-tick work, bit for bit the numpy code's (see sandbox/model/kernels.py).",
+    -1, methods,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }

@@ -1,0 +1,144 @@
+"""The compiled kernels (sandbox/model/_kernels.c) give the numpy code's very bits, or decline and write nothing.
+
+Each kernel is checked against the numpy code it stands for, which stays the reference (and the fallback): the
+ideal twin's held-command step (:meth:`sandbox.model.ideal.AxisTwin.step`, each axis alone) on graphs of both
+index widths, with edges in target order (runs of one target, a target met again after another) and in any
+order; and the cases where a kernel must decline (a NaN or an infinity on its way, an index out of range, inputs
+of another kind): False, and every state byte as it was. tests/model/test_twin_fast_exact.py runs the twin's
+random workloads (NaN, -0.0, lane changers, scalar targets) with the kernel on and off.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sandbox.model import kernels
+from sandbox.model.graphs import Graph
+from sandbox.model.ideal import AxisTwin, IdealTwin
+
+needs_kernels = pytest.mark.skipif(not kernels.available(), reason="sandbox.model._kernels is not built here")
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _graph(rng, n: int, size: int, dtype, ordered: bool) -> Graph:
+    m = int(rng.integers(0, 6 * n + 2))
+    src = rng.integers(0, size, m)
+    tgt = rng.integers(0, n, m)
+    if ordered:  # target order, then a few edges into targets already met (a second run of one target)
+        order = np.argsort(tgt, kind="stable")
+        src, tgt = src[order], tgt[order]
+        extra = int(rng.integers(0, 4))
+        src = np.concatenate((src, rng.integers(0, size, extra)))
+        tgt = np.concatenate((tgt, rng.integers(0, n, extra)))
+    w = rng.uniform(0.05, 2.0, src.shape[0])
+    return Graph(src.astype(dtype), tgt.astype(dtype), w)
+
+
+@needs_kernels
+@pytest.mark.parametrize("dtype", [np.int64, np.int32])
+@pytest.mark.parametrize("ordered", [False, True])
+def test_the_compiled_twin_step_is_each_axis_numpy_step(dtype, ordered):
+    rng = np.random.default_rng(26 + ordered)
+    for trial in range(40):
+        n = int(rng.integers(2, 300)) if trial % 10 else 1200
+        size = n + 1 + int(rng.integers(0, 2 * n))  # leader and boundary cars beyond the cars
+        state = [rng.normal(0.0, s, n) for s in (5.0, 40.0, 0.5, 3.0)]  # x, y, vx, vy
+        gains = dict(ky=float(rng.uniform(0.1, 3)), by=float(rng.uniform(0.1, 3)), kx=float(rng.uniform(0.1, 3)),
+                     bx=float(rng.uniform(0.1, 3)))
+        dt, sub = 0.05, int(rng.integers(1, 4))
+        tw = IdealTwin(*state, dt_s=dt, substeps=sub, exact_limit=0, **gains)
+        ref_y = AxisTwin(state[1], state[3], gains["ky"], gains["by"], dt, sub, 0)
+        ref_x = AxisTwin(state[0], state[2], gains["kx"], gains["bx"], dt, sub, 0)
+        done = 0
+        for step in range(5):
+            gy, gx = _graph(rng, n, size, dtype, ordered), _graph(rng, n, size, dtype, ordered)
+            nodes = [rng.normal(0.0, s, size) for s in (40.0, 3.0, 5.0, 0.5)]
+            g_y = np.full(n, 8.0) if step % 2 else rng.uniform(6.0, 9.0, n)
+            g_x, C = (1.8, rng.normal(0.0, 1.0, n)) if step != 3 else (rng.uniform(1.0, 2.0, n), np.ones(n))
+            before = (tw.y.z, tw.x.z)
+            tw.step(gy, gx, *nodes, g_y, g_x, C)
+            done += tw.y.z is before[0] and tw.x.z is before[1]  # (the compiled step writes in place)
+            ref_y.step(gy, nodes[0], nodes[1], -g_y)
+            ref_x.step(gx, nodes[2], nodes[3], np.broadcast_to(g_x * C, (n,)))
+            assert _same(tw.y.z, ref_y.z) and _same(tw.x.z, ref_x.z), (trial, step)
+        assert done == 5 and tw._pair is None  # (every tick compiled: the numpy pair never built)
+
+
+def _kernel_args(rng, n: int, size: int):
+    zy, zx = rng.normal(0.0, 3.0, 2 * n), rng.normal(0.0, 3.0, 2 * n)
+    g = _graph(rng, n, size, np.int64, False)
+    nodes = [rng.normal(0.0, 1.0, size) for _ in range(4)]
+    h = rng.normal(0.0, 1.0, n)
+    return [zy, nodes[0], nodes[1], g.src, g.tgt, g.w, h, True, 1.0, 2.0,
+            zx, nodes[2], nodes[3], g.src, g.tgt, g.w, h.copy(), False, 0.5, 1.5, 0.1, 0.0025, np.empty(8 * n)]
+
+
+@needs_kernels
+def test_a_declining_kernel_writes_nothing():
+    rng = np.random.default_rng(7)
+    n, size = 50, 80
+    base = _kernel_args(rng, n, size)
+    assert kernels.held_pair(*[a.copy() if isinstance(a, np.ndarray) else a for a in base])
+    cases = {
+        "NaN in a node read": (1, lambda a: a.__setitem__(int(a[3][0]), np.nan) if a[3][0] >= n else None),
+        "inf in the state": (0, lambda a: a.__setitem__(3, np.inf)),
+        "NaN in the targets' term": (16, lambda a: a.__setitem__(7, np.nan)),
+        "overflow": (10, lambda a: a.__setitem__(slice(None), 1e308)),
+        "a target beyond the cars": (14, lambda a: a.__setitem__(0, n)),
+        "a negative source": (3, lambda a: a.__setitem__(0, -1)),
+        "a source beyond the nodes": (13, lambda a: a.__setitem__(-1, size)),
+    }
+    for name, (i, spoil) in cases.items():
+        args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
+        if name == "NaN in a node read":
+            args[1][:] = np.nan  # (every node's value NaN: the cars' sources read it)
+            args[3][:] = n  # (every Y edge from the first node beyond the cars)
+        else:
+            spoil(args[i])
+        zy, zx = args[0].copy(), args[10].copy()
+        assert kernels.held_pair(*args) is False, name
+        assert _same(args[0], zy) and _same(args[10], zx), name
+    kinds = {
+        "a float32 state": (0, lambda a: a.astype(np.float32)),
+        "a strided node array": (1, lambda a: np.repeat(a, 2)[::2]),
+        "unsigned indices": (4, lambda a: a.astype(np.uint64)),
+        "src and tgt of two widths": (3, lambda a: a.astype(np.int32)),
+        "short weights": (5, lambda a: a[:-1]),
+        "a short work buffer": (22, lambda a: a[:-1]),
+        "a list": (6, lambda a: a.tolist()),
+        "a read-only state": (10, lambda a: np.frombuffer(a.tobytes())),
+    }
+    for name, (i, make) in kinds.items():
+        args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
+        args[i] = make(args[i])
+        zy = args[0].copy() if isinstance(args[0], np.ndarray) else None
+        assert kernels.held_pair(*args) is False, name
+        if zy is not None and zy.dtype == np.float64:
+            assert _same(args[0], zy), name
+    with pytest.raises(TypeError):
+        kernels.held_pair(*base[:-1])
+
+
+def test_the_environment_turns_the_kernels_off():
+    code = "from sandbox.model import kernels; print(kernels.available(), kernels.held_pair)"
+    env = dict(os.environ, LANELESS_KERNELS="0")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.split() == ["False", "None"], out.stderr
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler here")
+def test_an_install_with_a_compiler_has_the_kernels():
+    """pip builds sandbox.model._kernels where a compiler is found (setup.py): a build that silently failed
+    would leave only the slower numpy code (the results are the same, so nothing else would tell)."""
+    if os.environ.get("LANELESS_KERNELS", "1") == "0":
+        pytest.skip("LANELESS_KERNELS=0 in this environment")
+    assert kernels.available()
