@@ -196,8 +196,121 @@ static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nar
     return PyBool_FromLong(ok);
 }
 
+/* Per-level sums of the cars' values in car order from +0.0 (np.bincount(lv, weights=v, minlength=size)), one pass
+ * for two value arrays; levels at or beyond size are skipped (no row reads them). 0 when a level is negative. IT: the
+ * index type. */
+#define LEVEL_SUMS(IT)                                                                                  \
+    {                                                                                                   \
+        const IT *ls = (const IT *)lv.view.buf;                                                         \
+        for (Py_ssize_t i = 0; i < n; i++) {                                                            \
+            Py_ssize_t l = (Py_ssize_t)ls[i];                                                           \
+            if (l < 0) {                                                                                \
+                goto done;                                                                              \
+            }                                                                                           \
+            if (l < size) {                                                                             \
+                sy[l] += y[i];                                                                          \
+                sv[l] += vy[i];                                                                         \
+            }                                                                                           \
+        }                                                                                               \
+    }
+
+PyDoc_STRVAR(string_levels_doc,
+"string_levels(lv, y, vy, size, idx, counts, target, leader_y, leader_vy, peak_gap, peak_speed, work)\n"
+"--\n\n"
+"One tick of the string monitor's level errors (sandbox/run/string_monitor.py), bit for bit its numpy code:\n"
+"ybar = bincount(lv, y, minlength=size)[idx] / counts (and vbar of vy), the gap errors\n"
+"|(ahead - ybar) - target| (ahead: leader_y, then the level before) and the speed errors |vbar - leader_vy|,\n"
+"each level's peak raised to them (peak_gap[idx - 1], peak_speed[idx - 1], in place). lv, idx, counts: integers;\n"
+"y, vy, target, the peaks, work (at least 2 size values): float64. Returns (first level's gap error, last\n"
+"level's), or None, with nothing written, when an input is not of these kinds and lengths, a level or an index\n"
+"is out of range, or a value read or made is not finite (the caller's numpy code then runs).");
+
+static PyObject *string_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 12) {
+        PyErr_SetString(PyExc_TypeError, "string_levels: 12 arguments expected");
+        return NULL;
+    }
+    Py_ssize_t size = PyLong_AsSsize_t(args[3]);
+    double leader_y = PyFloat_AsDouble(args[7]), leader_vy = PyFloat_AsDouble(args[8]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[9];
+    memset(bufs, 0, sizeof bufs);
+    enum { LV, Y, VY, IDX, CNT, TGT, PG, PS, WORK };
+    static const int pos[9] = {0, 1, 2, 4, 5, 6, 9, 10, 11};
+    static const char kinds[9] = {'i', 'd', 'd', 'i', 'i', 'd', 'd', 'd', 'd'};
+    static const int writable[9] = {0, 0, 0, 0, 0, 0, 1, 1, 1};
+    PyObject *result = NULL;
+    int ok = size > 0;
+    for (int i = 0; i < 9 && ok; i++) {
+        ok = take(args[pos[i]], &bufs[i], kinds[i], writable[i]);
+    }
+    Py_ssize_t n = ok ? items(&bufs[LV]) : 0, m = ok ? items(&bufs[IDX]) : 0;
+    ok = ok && m > 0 && items(&bufs[Y]) == n && items(&bufs[VY]) == n && items(&bufs[CNT]) == m
+         && items(&bufs[TGT]) == m && items(&bufs[PG]) == items(&bufs[PS]) && items(&bufs[WORK]) >= 2 * size
+         && bufs[IDX].view.itemsize == 8 && bufs[CNT].view.itemsize == 8;
+    if (!ok) {
+        goto done;
+    }
+    {
+        Buf lv = bufs[LV];
+        const double *y = (const double *)bufs[Y].view.buf, *vy = (const double *)bufs[VY].view.buf;
+        const long long *idx = (const long long *)bufs[IDX].view.buf, *cnt = (const long long *)bufs[CNT].view.buf;
+        const double *target = (const double *)bufs[TGT].view.buf;
+        double *pg = (double *)bufs[PG].view.buf, *ps = (double *)bufs[PS].view.buf;
+        double *sy = (double *)bufs[WORK].view.buf, *sv = sy + size;
+        Py_ssize_t peaks = items(&bufs[PG]);
+        for (Py_ssize_t l = 0; l < size; l++) {
+            sy[l] = 0.0;
+            sv[l] = 0.0;
+        }
+        if (lv.view.itemsize == 8) {
+            LEVEL_SUMS(long long)
+        } else {
+            LEVEL_SUMS(int)
+        }
+        /* First pass: every error and every peak read finite, every index in range (nothing written yet). The
+         * errors go over the sums' slots of the levels read (each level is read once, idx increasing). */
+        double ahead = leader_y;
+        for (Py_ssize_t r = 0; r < m; r++) {
+            Py_ssize_t L = (Py_ssize_t)idx[r];
+            if (L < 1 || L >= size || L - 1 >= peaks || (r && L <= (Py_ssize_t)idx[r - 1])) {
+                goto done;
+            }
+            double ybar = sy[L] / (double)cnt[r], vbar = sv[L] / (double)cnt[r];
+            double err = fabs((ahead - ybar) - target[r]), verr = fabs(vbar - leader_vy);
+            if (!(isfinite(ybar) && isfinite(err) && isfinite(verr) && isfinite(pg[L - 1]) && isfinite(ps[L - 1]))) {
+                goto done;
+            }
+            ahead = ybar;
+            sy[L] = err;
+            sv[L] = verr;
+        }
+        double first = sy[idx[0]], last = sy[idx[m - 1]];
+        for (Py_ssize_t r = 0; r < m; r++) {
+            Py_ssize_t L = (Py_ssize_t)idx[r];
+            if (sy[L] > pg[L - 1]) {
+                pg[L - 1] = sy[L];
+            }
+            if (sv[L] > ps[L - 1]) {
+                ps[L - 1] = sv[L];
+            }
+        }
+        result = Py_BuildValue("(dd)", first, last);
+    }
+done:
+    release(bufs, 9);
+    if (result == NULL && !PyErr_Occurred()) {
+        Py_RETURN_NONE;
+    }
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
+    {"string_levels", (PyCFunction)(void (*)(void))string_levels, METH_FASTCALL, string_levels_doc},
     {NULL, NULL, 0, NULL},
 };
 

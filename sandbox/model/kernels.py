@@ -6,7 +6,7 @@ numpy's SIMD loops), an input of another kind. The numpy code then runs, so a ru
 them; they only make the theory's per-tick work cheaper (docs/performance.md).
 
 ``pip install`` builds them with the C compiler it finds (setup.py); without one, the install goes on and
-:data:`held_pair` is None. ``LANELESS_KERNELS=0`` in the environment turns them off (the numpy code everywhere), to
+:data:`held_pair` and :data:`string_levels` are None. ``LANELESS_KERNELS=0`` in the environment turns them off (the numpy code everywhere), to
 compare or to rule them out.
 """
 
@@ -14,11 +14,16 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "held_pair"]
+__all__ = ["available", "held_pair", "string_levels"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work) -> bool``: one tick of
 the ideal twin's held-command map on both axes, in place (:meth:`sandbox.model.ideal.IdealTwin.step`)."""
+
+string_levels = None
+"""``string_levels(lv, y, vy, size, idx, counts, target, leader_y, leader_vy, peak_gap, peak_speed, work)`` ->
+``(first level's gap error, last level's)`` or None: one tick of the string monitor's level errors and peaks
+(:meth:`sandbox.run.string_monitor.StringStabilityObserver.on_tick`)."""
 
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
@@ -26,7 +31,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
     except ImportError:  # (not built: no compiler at install time)
         _kernels = None
     if _kernels is not None:
-        held_pair = _kernels.held_pair
+        held_pair, string_levels = _kernels.held_pair, _kernels.string_levels
 
 
 def available() -> bool:

@@ -43,6 +43,7 @@ import math
 
 import numpy as np
 
+from sandbox.model import kernels
 from sandbox.model.binsums import BinSums
 from sandbox.model.binsums import supported as binsums_supported
 from sandbox.model.string_stability import sampled_peak_gain, string_gain
@@ -93,6 +94,8 @@ class StringStabilityObserver:
         self._sums: list | None = None
         """[structure, ticks seen, BinSums or None] of the kept level structure: its level sums by
         :class:`sandbox.model.binsums.BinSums` (bincount's very sums) from its :data:`_SUMS_TICKS`-th tick."""
+        self._work: np.ndarray | None = None
+        """:meth:`_compiled`'s scratch."""
         self._uniform_of: tuple | None = None
         """((dtype, shape, bytes) of g_y, whether every car has the same g_y) of :meth:`_uniform`'s last answer."""
 
@@ -152,6 +155,33 @@ class StringStabilityObserver:
             c = self._uniform_of = (key, bool(g.size and (g == g[0]).all()))
         return c[1]
 
+    def _compiled(self, view: TickView, lv: np.ndarray, size: int, idx: np.ndarray, c: np.ndarray,
+                  span: np.ndarray) -> bool:
+        """:meth:`on_tick`'s errors and peaks by :func:`sandbox.model.kernels.string_levels` (the same operations in
+        the same order, the level sums bincount's); False (nothing written) where the kernel declines (a non-finite
+        value, inputs of another kind), and the numpy code runs the tick."""
+        g = view.g_y
+        if self._uniform(g):
+            gbar = float(g[0])
+            o = self._offset
+            if o is None or o[0] is not span or o[1] != gbar:
+                o = self._offset = (span, gbar, span * gbar / self.W)
+            target = o[2]
+        else:
+            target = span * (np.bincount(lv, weights=g, minlength=size)[idx] / c) / self.W
+        work = self._work
+        if work is None or work.shape[0] < 2 * size:
+            work = self._work = np.empty(2 * size)
+        st = view.state
+        errs = kernels.string_levels(lv, st.y, st.vy, size, idx, c, target, view.leader_y, view.leader_vy,
+                                     self.peak_gap, self.peak_speed, work)
+        if errs is None:
+            return False
+        if idx.size > 1 and (view.tick % self.every == 0 or view.last):
+            self.sink.scalars(view.tick, view.t_s, {"string/first_level_gap_error_m": errs[0],
+                                                    "string/last_level_gap_error_m": errs[1]})
+        return True
+
     def on_tick(self, view: TickView) -> None:
         n = int(view.sensed.n_levels)
         if n < 1:
@@ -160,6 +190,8 @@ class StringStabilityObserver:
         if idx.size == 0:
             return
         st = view.state
+        if kernels.string_levels is not None and self._compiled(view, lv, size, idx, c, span):
+            return
         sums = self._level_sums(lv, size, idx)
         if sums is not None:
             ybar = sums(st.y) / c

@@ -41,6 +41,7 @@ def _graph(rng, n: int, size: int, hi: int) -> Graph:
 
 
 _KERNEL = kernels.held_pair  # (the compiled step of this install, before any test turns it off)
+_STRING = kernels.string_levels
 
 _NEG_NAN = np.copysign(np.nan, -1.0)  # (the NaN x86 makes of inf - inf; np.nan has the sign bit clear)
 
@@ -59,6 +60,7 @@ def _values(rng, size: int, scale: float, odd: bool) -> np.ndarray:
 def numpy_twin(monkeypatch):
     """The numpy code alone (the compiled step off), unless a test turns the compiled step on."""
     monkeypatch.setattr(kernels, "held_pair", None)
+    monkeypatch.setattr(kernels, "string_levels", None)
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -205,13 +207,23 @@ def test_a_kept_graphs_planned_sums_step_as_the_general_map(monkeypatch):
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_string_monitors_level_sums_are_its_bincounts(monkeypatch):
+@pytest.mark.parametrize("compiled", [False, True])
+def test_string_monitors_level_sums_are_its_bincounts(compiled, monkeypatch):
     from types import SimpleNamespace as NS
 
     import sandbox.run.string_monitor as sm
     from sandbox.spec.scenario import Delays
 
     monkeypatch.setattr(sm, "_SUMS_TICKS", 3)
+    stepped = [0, 0]  # the compiled ticks: done, declined
+    if compiled:
+        if _STRING is None:
+            pytest.skip("sandbox.model._kernels is not built here (no C compiler at install time)")
+
+        def counted(*args):
+            out = _STRING(*args)
+            stepped[out is None] += 1
+            return out
 
     class Sink:
         def __init__(self):
@@ -240,7 +252,11 @@ def test_string_monitors_level_sums_are_its_bincounts(monkeypatch):
             st = NS(y=_values(rng, n, 30.0, trial % 4 == 0), vy=_values(rng, n, 2.0, trial % 4 == 0))
             view = NS(tick=tick, t_s=0.05 * tick, state=st, sensed=sensed, g_y=g_y, leader_y=1.0, leader_vy=10.0,
                       external=external, last=tick == 9)
-            obs[0].on_tick(view)
+            kernels.string_levels = counted if compiled else None
+            try:
+                obs[0].on_tick(view)
+            finally:
+                kernels.string_levels = None
             real = sm.binsums_supported
             sm.binsums_supported = lambda: False  # (the general code: bincount)
             try:
@@ -251,4 +267,6 @@ def test_string_monitors_level_sums_are_its_bincounts(monkeypatch):
         assert _same(fast.peak_gap, ref.peak_gap) and _same(fast.peak_speed, ref.peak_speed), trial
         assert sinks[0].calls == sinks[1].calls
         assert repr(fast.summary()) == repr(ref.summary())
-        assert (fast._sums is not None and fast._sums[2] is not None) or trial % 5 == 0 or n_levels < 1
+        assert compiled or (fast._sums is not None and fast._sums[2] is not None) or trial % 5 == 0 or n_levels < 1
+    if compiled:
+        assert stepped[0] > 100 and stepped[1] > 30, stepped
