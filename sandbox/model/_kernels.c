@@ -131,22 +131,24 @@ static int held_axis(const double *z, Py_ssize_t n, const double *qn, const doub
 enum { AX_Z, AX_QN, AX_PN, AX_SRC, AX_TGT, AX_W, AX_H, AX_BUFS };
 
 PyDoc_STRVAR(held_pair_doc,
-"held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, qx, px, srcx, tgtx, wx, hx, negx, kx, bx, dt, c, work)\n"
+"held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, qx, px, srcx, tgtx, wx, hx, negx, kx, bx, dt, c, work,\n"
+"          x, y)\n"
 "--\n\n"
-"One tick of the ideal twin's held-command map on both axes (sandbox/model/ideal.py), in place.\n\n"
+"One tick of the ideal twin's held-command map on both axes (sandbox/model/ideal.py), in place, and the largest\n"
+"distance of the physical cars (x, y: n float64) from the twin before the step\n"
+"(sqrt(max((x - q_x)^2 + (y - q_y)^2)), IdealTwin.max_gap_m).\n\n"
 "Per axis: z (2n float64, written), the node arrays q and p (float64), the graph's src, tgt (integers) and w\n"
 "(float64), h (n float64, negated first when neg), the gains k and b; then dt, c and work (float64, at least 8n\n"
-"values, scratch). True when both axes were stepped; False, with both z untouched, when an input is not of\n"
-"these kinds and lengths, an index is out of range, or a result is not finite (the caller's numpy code then\n"
-"runs the tick).");
+"values, scratch). Returns that distance; None, with both z untouched, when an input is not of these kinds and\n"
+"lengths, an index is out of range, or a result is not finite (the caller's numpy code then runs the tick).");
 
 static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 23) {
-        PyErr_SetString(PyExc_TypeError, "held_pair: 23 arguments expected");
+    if (nargs != 25) {
+        PyErr_SetString(PyExc_TypeError, "held_pair: 25 arguments expected");
         return NULL;
     }
-    Buf bufs[2 * AX_BUFS + 1];
+    Buf bufs[2 * AX_BUFS + 3];
     memset(bufs, 0, sizeof bufs);
     double gains[4];
     int negs[2];
@@ -167,8 +169,10 @@ static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nar
             ok = take(args[at[ax] + i], &bufs[ax * AX_BUFS + i], kinds[i], i == AX_Z);
         }
     }
-    ok = ok && take(args[22], &bufs[2 * AX_BUFS], 'd', 1);
+    ok = ok && take(args[22], &bufs[2 * AX_BUFS], 'd', 1) && take(args[23], &bufs[2 * AX_BUFS + 1], 'd', 0)
+         && take(args[24], &bufs[2 * AX_BUFS + 2], 'd', 0);
     Py_ssize_t n = ok ? items(&bufs[AX_Z]) / 2 : 0;
+    ok = ok && items(&bufs[2 * AX_BUFS + 1]) == n && items(&bufs[2 * AX_BUFS + 2]) == n;
     for (int ax = 0; ax < 2 && ok; ax++) {
         Buf *B = &bufs[ax * AX_BUFS];
         Py_ssize_t edges = items(&B[AX_SRC]);
@@ -176,6 +180,20 @@ static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nar
              && items(&B[AX_W]) == edges && items(&B[AX_H]) == n;
     }
     ok = ok && n > 0 && items(&bufs[2 * AX_BUFS]) >= 8 * n;
+    double gap2 = 0.0;
+    if (ok) {  /* the distances first, from the state before the step (dx * dx + dy * dy, as max_gap_m) */
+        const double *xs = (const double *)bufs[2 * AX_BUFS + 1].view.buf;
+        const double *ys = (const double *)bufs[2 * AX_BUFS + 2].view.buf;
+        const double *qx = (const double *)bufs[AX_BUFS + AX_Z].view.buf, *qy = (const double *)bufs[AX_Z].view.buf;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double dx = xs[i] - qx[i], dy = ys[i] - qy[i];
+            double d = dx * dx + dy * dy;
+            ok &= isfinite(d);
+            if (d > gap2) {
+                gap2 = d;
+            }
+        }
+    }
     if (ok) {
         double *work = (double *)bufs[2 * AX_BUFS].view.buf;
         for (int ax = 0; ax < 2 && ok; ax++) {
@@ -192,8 +210,11 @@ static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nar
             }
         }
     }
-    release(bufs, 2 * AX_BUFS + 1);
-    return PyBool_FromLong(ok);
+    release(bufs, 2 * AX_BUFS + 3);
+    if (!ok) {
+        Py_RETURN_NONE;
+    }
+    return PyFloat_FromDouble(sqrt(gap2));
 }
 
 /* Per-level sums of the cars' values in car order from +0.0 (np.bincount(lv, weights=v, minlength=size)), one pass

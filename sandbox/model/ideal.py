@@ -411,9 +411,21 @@ class IdealTwin:
 
     def step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> None:
         """One tick: eq. (2) with ``h = -g_y`` and eq. (4) with ``h = g_x C`` (both held over the tick)."""
-        if (kernels.held_pair is not None and not self.y.exact and self.y._sigma is None
-                and self._compiled_step(gy, gx, node_y, node_vy, node_x, node_vx, g_y, g_x, C)):
-            return
+        if self._compiled_step(gy, gx, node_y, node_vy, node_x, node_vx, g_y, g_x, C, None, None) is None:
+            self._numpy_step(gy, gx, node_y, node_vy, node_x, node_vx, g_y, g_x, C)
+
+    def gap_then_step(self, x: np.ndarray, y: np.ndarray, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx,
+                      g_y, g_x, C) -> float:
+        """:meth:`max_gap_m` of the physical cars ``x``, ``y`` [m], then :meth:`step` (one compiled call where it
+        can: the same distance, the same step)."""
+        g = self._compiled_step(gy, gx, node_y, node_vy, node_x, node_vx, g_y, g_x, C, x, y)
+        if g is None:
+            g = self.max_gap_m(x, y)
+            self._numpy_step(gy, gx, node_y, node_vy, node_x, node_vx, g_y, g_x, C)
+        return g
+
+    def _numpy_step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> None:
+        """:meth:`step` in numpy (the reference; the exact method, the delays, and where the kernel declines)."""
         n = self.y.n
         # (np.broadcast_to costs ~4 us: only used when a target is given as a scalar.)
         if not isinstance(g_y, np.ndarray) or g_y.shape != (n,):
@@ -446,13 +458,16 @@ class IdealTwin:
         z = self._T @ u
         self.y.z, self.x.z = z[:2 * n], z[2 * n:]
 
-    def _compiled_step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C) -> bool:
+    def _compiled_step(self, gy: Graph, gx: Graph, node_y, node_vy, node_x, node_vx, g_y, g_x, C, x, y) -> float | None:
         """The held-command map without delays on both axes by :func:`sandbox.model.kernels.held_pair`: the same
         operations in the same order as :meth:`AxisTwin.step` and :class:`_HeldPair` (``h = -g_y`` negated inside:
-        a negation is exact), both ``z`` updated in place; False (nothing written) where the kernel declines (a
-        non-finite value, inputs of another kind), and the numpy code runs the tick."""
-        y, x = self.y, self.x
-        n = y.n
+        a negation is exact), both ``z`` updated in place; returns :meth:`max_gap_m` of ``x``, ``y`` before the step
+        (of the twin's own positions when None: 0). None (nothing written) where there is no kernel or it declines
+        (a non-finite value, inputs of another kind), and the numpy code runs the tick."""
+        ty, tx = self.y, self.x
+        if kernels.held_pair is None or ty.exact or ty._sigma is not None:
+            return None
+        n = ty.n
         if isinstance(g_y, np.ndarray) and g_y.shape == (n,):
             hy, neg = g_y, True
         else:
@@ -463,8 +478,11 @@ class IdealTwin:
         work = self._work
         if work is None or work.shape[0] < 8 * n:
             work = self._work = np.empty(8 * n)
-        return kernels.held_pair(y.z, node_y, node_vy, gy.src, gy.tgt, gy.w, hy, neg, y.k, y.b,
-                                 x.z, node_x, node_vx, gx.src, gx.tgt, gx.w, hx, False, x.k, x.b, y.dt, self._c, work)
+        if x is None:
+            x, y = tx.z[:n], ty.z[:n]
+        return kernels.held_pair(ty.z, node_y, node_vy, gy.src, gy.tgt, gy.w, hy, neg, ty.k, ty.b,
+                                 tx.z, node_x, node_vx, gx.src, gx.tgt, gx.w, hx, False, tx.k, tx.b, ty.dt, self._c,
+                                 work, x, y)
 
     def gap_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Distance of every physical car from its twin [m]."""

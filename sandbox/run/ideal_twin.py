@@ -67,19 +67,22 @@ class IdealTwinObserver:
             n = self.twin.y.n
             for ax, q, p in ((self.twin.y, st.y, st.vy), (self.twin.x, st.x, st.vx)):
                 ax.z[e], ax.z[n + e] = q[e], p[e]
-        g = self.twin.max_gap_m(st.x, st.y)
-        self.final_gap = g
-        if g > self.max_gap:
-            self.max_gap, self.max_gap_t = g, view.t_s
-        if view.tick % self.every == 0 or view.tick >= self.last_tick:
-            tw = self.twin
+        tw = self.twin
+        recorded = view.tick % self.every == 0 or view.tick >= self.last_tick
+        if recorded:  # (the twin before this tick's step)
             centers = np.column_stack((tw.x.q, tw.y.q))
             self.sink.boxes(view.tick, view.t_s, "world/ideal/cars", centers,
                             np.broadcast_to(self.half, centers.shape), self._labels, TWIN_RGBA)
+        if view.tick < self.last_tick:  # the gap before the step, then the step
+            g = tw.gap_then_step(st.x, st.y, view.sensed.y, view.sensed.x, view.node_y, view.node_vy, view.node_x,
+                                 view.node_vx, view.g_y, view.g_x, view.C)
+        else:
+            g = tw.max_gap_m(st.x, st.y)
+        self.final_gap = g
+        if g > self.max_gap:
+            self.max_gap, self.max_gap_t = g, view.t_s
+        if recorded:
             self.sink.scalars(view.tick, view.t_s, {"ideal/gap_m": g})
-        if view.tick < self.last_tick:
-            self.twin.step(view.sensed.y, view.sensed.x, view.node_y, view.node_vy, view.node_x, view.node_vx,
-                           view.g_y, view.g_x, view.C)
 
     def summary(self) -> dict:
         return {"ideal_gap_m": self.max_gap,

@@ -79,7 +79,8 @@ def _kernel_args(rng, n: int, size: int):
     nodes = [rng.normal(0.0, 1.0, size) for _ in range(4)]
     h = rng.normal(0.0, 1.0, n)
     return [zy, nodes[0], nodes[1], g.src, g.tgt, g.w, h, True, 1.0, 2.0,
-            zx, nodes[2], nodes[3], g.src, g.tgt, g.w, h.copy(), False, 0.5, 1.5, 0.1, 0.0025, np.empty(8 * n)]
+            zx, nodes[2], nodes[3], g.src, g.tgt, g.w, h.copy(), False, 0.5, 1.5, 0.1, 0.0025, np.empty(8 * n),
+            rng.normal(0.0, 3.0, n), rng.normal(0.0, 3.0, n)]
 
 
 @needs_kernels
@@ -87,7 +88,10 @@ def test_a_declining_kernel_writes_nothing():
     rng = np.random.default_rng(7)
     n, size = 50, 80
     base = _kernel_args(rng, n, size)
-    assert kernels.held_pair(*[a.copy() if isinstance(a, np.ndarray) else a for a in base])
+    args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
+    zy, zx, x, y = args[0][:n].copy(), args[10][:n].copy(), args[23], args[24]
+    gap = kernels.held_pair(*args)  # the distance of the physical cars from the twin before the step
+    assert gap == float(np.sqrt(((x - zx) ** 2 + (y - zy) ** 2).max())) and not _same(args[0][:n], zy)
     cases = {
         "NaN in a node read": (1, lambda a: a.__setitem__(int(a[3][0]), np.nan) if a[3][0] >= n else None),
         "inf in the state": (0, lambda a: a.__setitem__(3, np.inf)),
@@ -96,6 +100,7 @@ def test_a_declining_kernel_writes_nothing():
         "a target beyond the cars": (14, lambda a: a.__setitem__(0, n)),
         "a negative source": (3, lambda a: a.__setitem__(0, -1)),
         "a source beyond the nodes": (13, lambda a: a.__setitem__(-1, size)),
+        "NaN in the physical cars": (24, lambda a: a.__setitem__(5, np.nan)),
     }
     for name, (i, spoil) in cases.items():
         args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
@@ -105,7 +110,7 @@ def test_a_declining_kernel_writes_nothing():
         else:
             spoil(args[i])
         zy, zx = args[0].copy(), args[10].copy()
-        assert kernels.held_pair(*args) is False, name
+        assert kernels.held_pair(*args) is None, name
         assert _same(args[0], zy) and _same(args[10], zx), name
     kinds = {
         "a float32 state": (0, lambda a: a.astype(np.float32)),
@@ -116,12 +121,13 @@ def test_a_declining_kernel_writes_nothing():
         "a short work buffer": (22, lambda a: a[:-1]),
         "a list": (6, lambda a: a.tolist()),
         "a read-only state": (10, lambda a: np.frombuffer(a.tobytes())),
+        "short physical cars": (23, lambda a: a[:-1]),
     }
     for name, (i, make) in kinds.items():
         args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
         args[i] = make(args[i])
         zy = args[0].copy() if isinstance(args[0], np.ndarray) else None
-        assert kernels.held_pair(*args) is False, name
+        assert kernels.held_pair(*args) is None, name
         if zy is not None and zy.dtype == np.float64:
             assert _same(args[0], zy), name
     with pytest.raises(TypeError):
@@ -142,3 +148,49 @@ def test_an_install_with_a_compiler_has_the_kernels():
     if os.environ.get("LANELESS_KERNELS", "1") == "0":
         pytest.skip("LANELESS_KERNELS=0 in this environment")
     assert kernels.available()
+
+
+def _string_args(rng, n: int, levels: int):
+    lv = np.sort(rng.integers(1, levels + 1, n))
+    cnt = np.bincount(lv, minlength=levels + 1)
+    idx = np.flatnonzero(cnt[1:]) + 1
+    return [lv, rng.normal(0.0, 30.0, n), rng.normal(10.0, 1.0, n), levels + 1, idx, cnt[idx],
+            rng.uniform(3.0, 5.0, idx.shape[0]), 50.0, 10.0, rng.uniform(0.0, 1.0, levels),
+            rng.uniform(0.0, 0.1, levels), np.empty(2 * (levels + 1))]
+
+
+@needs_kernels
+def test_the_string_kernel_is_the_monitors_numpy_and_declines_without_writing():
+    rng = np.random.default_rng(9)
+    base = _string_args(rng, 40, 6)
+    args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
+    lv, y, vy, size, idx, c, target, ly, lvy, pg, ps = args[:11]
+    ybar = np.bincount(lv, weights=y, minlength=size)[idx] / c  # the monitor's numpy code (string_monitor.on_tick)
+    vbar = np.bincount(lv, weights=vy, minlength=size)[idx] / c
+    err = np.abs(np.concatenate(([ly], ybar[:-1])) - ybar - target)
+    want_g, want_s = pg.copy(), ps.copy()
+    want_g[idx - 1] = np.maximum(want_g[idx - 1], err)
+    want_s[idx - 1] = np.maximum(want_s[idx - 1], np.abs(vbar - lvy))
+    assert kernels.string_levels(*args) == (float(err[0]), float(err[-1]))
+    assert _same(args[9], want_g) and _same(args[10], want_s)
+    spoil = {
+        "NaN in a car's y": (1, lambda a: a.__setitem__(3, np.nan)),
+        "inf in a speed": (2, lambda a: a.__setitem__(0, np.inf)),
+        "a NaN peak": (9, lambda a: a.__setitem__(int(base[4][0]) - 1, np.nan)),
+        "NaN in the targets": (6, lambda a: a.__setitem__(0, np.nan)),
+        "a negative level": (0, lambda a: a.__setitem__(0, -1)),
+        "a level index of 0": (4, lambda a: a.__setitem__(0, 0)),
+        "level indices not increasing": (4, lambda a: a.__setitem__(slice(None), a[::-1].copy())),
+        "a level index beyond the peaks": (4, lambda a: a.__setitem__(-1, 99)),
+    }
+    for name, (i, make) in spoil.items():
+        args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
+        make(args[i])
+        pg, ps = args[9].copy(), args[10].copy()
+        assert kernels.string_levels(*args) is None, name
+        assert _same(args[9], pg) and _same(args[10], ps), name
+    for name, (i, value) in {"float32 speeds": (2, base[2].astype(np.float32)), "int32 counts": (5, base[5].astype(
+            np.int32)), "a short work buffer": (11, np.empty(3)), "no levels": (4, base[4][:0])}.items():
+        args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
+        args[i] = value
+        assert kernels.string_levels(*args) is None, name

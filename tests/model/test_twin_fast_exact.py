@@ -74,9 +74,9 @@ def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, compiled, mon
             pytest.skip("sandbox.model._kernels is not built here (no C compiler at install time)")
 
         def counted(*args):
-            done = _KERNEL(*args)
-            stepped[not done] += 1
-            return done
+            gap = _KERNEL(*args)
+            stepped[gap is None] += 1
+            return gap
 
         monkeypatch.setattr(kernels, "held_pair", counted)
     rng = np.random.default_rng(2608)
@@ -109,12 +109,16 @@ def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, compiled, mon
             g_x = float(rng.choice([1.8, 0.0])) if trial % 3 else rng.uniform(1.0, 2.0, n)
             C = _values(rng, n, 1.0, odd)
             hy = np.full(n, -8.0) if scalar else -g_y
+            px, py = _values(rng, n, 5.0, odd), _values(rng, n, 5.0, odd)  # the physical cars
+            if step % 2:  # (the observer's call: the gap before the step, then the step)
+                gap = tw.gap_then_step(px, py, gy, gx, node_y, node_vy, node_x, node_vx, gy_in, g_x, C)
+            else:
+                gap = tw.max_gap_m(px, py)
+                tw.step(gy, gx, node_y, node_vy, node_x, node_vx, gy_in, g_x, C)
+            assert _same(np.float64(gap), np.float64(_max_gap_general(px, py, ref_x, ref_y, n))), (trial, step)
             ref_y.step(gy, node_y, node_vy, hy)
             ref_x.step(gx, node_x, node_vx, np.broadcast_to(g_x * C, (n,)))
-            tw.step(gy, gx, node_y, node_vy, node_x, node_vx, gy_in, g_x, C)
             assert _same(tw.y.z, ref_y.z) and _same(tw.x.z, ref_x.z), (trial, step)
-            px, py = _values(rng, n, 5.0, odd), _values(rng, n, 5.0, odd)  # the physical cars
-            assert _same(np.float64(tw.max_gap_m(px, py)), np.float64(_max_gap_general(px, py, ref_x, ref_y, n)))
             if step == 2 and trial % 3 == 0:  # a lane changer's state written into the twin, as the observer does
                 e = int(rng.integers(0, n))
                 for ax, ref in ((tw.y, ref_y), (tw.x, ref_x)):
