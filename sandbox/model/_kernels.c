@@ -58,6 +58,12 @@ static int take(PyObject *obj, Buf *b, char kind, int writable) {
 
 static Py_ssize_t items(const Buf *b) { return b->view.len / b->view.itemsize; }
 
+/* Item i of an integer buffer (4 or 8 bytes). */
+static Py_ssize_t index_of(const Buf *b, Py_ssize_t i) {
+    return b->view.itemsize == 8 ? (Py_ssize_t)((const long long *)b->view.buf)[i]
+                                 : (Py_ssize_t)((const int *)b->view.buf)[i];
+}
+
 /* s_t += (u_t - u_j) w_e over the edges, in edge order. A run of edges into one target adds into a register (loaded
  * from s_t at the run's start, stored at its end: the same additions in the same order, without a store and a load
  * between two of them). Sources below n read u; the others k q_j + b p_j of the node arrays. 0 when an index is out
@@ -329,8 +335,119 @@ done:
     return result;
 }
 
+/* The first position in the sorted keys u[0..m) at or above key (numpy's searchsorted, side left). */
+static Py_ssize_t lower_bound(const long long *u, Py_ssize_t m, long long key) {
+    Py_ssize_t lo = 0, hi = m;
+    while (lo < hi) {
+        Py_ssize_t mid = lo + (hi - lo) / 2;
+        if (u[mid] < key) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    return lo;
+}
+
+PyDoc_STRVAR(rank_repair_doc,
+"rank_repair(rank, union, n, srcs, tgts, limit)\n"
+"--\n\n"
+"The certificate's rank repair (sandbox/model/analysis/incremental.py, CertificateTracker._repair), step for\n"
+"step: for each new edge s -> t against the ranks, a depth-first walk from t (a stack, the children in key order)\n"
+"raising each car it reaches to one above its parent. rank: int64 per car, written in place; union: the sorted\n"
+"int64 keys src * n + tgt; srcs, tgts: the edges (integers). Returns True when every edge is repaired, False when\n"
+"the walk came back to an edge's source (a cycle) or made more than limit visits (the caller then recounts, the\n"
+"ranks as the walk left them, as the Python code does), None (nothing written) for inputs of another kind.");
+
+static PyObject *rank_repair(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "rank_repair: 6 arguments expected");
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[2]), limit = PyLong_AsSsize_t(args[5]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[4];
+    memset(bufs, 0, sizeof bufs);
+    int ok = take(args[0], &bufs[0], 'i', 1) && take(args[1], &bufs[1], 'i', 0) && take(args[3], &bufs[2], 'i', 0)
+             && take(args[4], &bufs[3], 'i', 0);
+    ok = ok && bufs[0].view.itemsize == 8 && bufs[1].view.itemsize == 8 && items(&bufs[0]) == n
+         && items(&bufs[2]) == items(&bufs[3]) && n > 0;
+    Py_ssize_t k = ok ? items(&bufs[2]) : 0;
+    for (Py_ssize_t i = 0; i < k && ok; i++) {  /* every edge's ends are cars */
+        Py_ssize_t s0 = index_of(&bufs[2], i), t0 = index_of(&bufs[3], i);
+        ok = s0 >= 0 && s0 < n && t0 >= 0 && t0 < n;
+    }
+    if (!ok) {
+        release(bufs, 4);
+        Py_RETURN_NONE;
+    }
+    long long *rank = (long long *)bufs[0].view.buf;
+    const long long *u = (const long long *)bufs[1].view.buf;
+    Py_ssize_t m = items(&bufs[1]);
+    Py_ssize_t cap = 64, top = 0, visits = 0;
+    long long *stack = (long long *)PyMem_Malloc((size_t)cap * 2 * sizeof(long long));
+    if (stack == NULL) {
+        release(bufs, 4);
+        return PyErr_NoMemory();
+    }
+    int done = 1;
+    for (Py_ssize_t i = 0; i < k && done; i++) {
+        Py_ssize_t s0 = index_of(&bufs[2], i), t0 = index_of(&bufs[3], i);
+        top = 0;
+        stack[0] = t0;
+        stack[1] = rank[s0] + 1;
+        top = 1;
+        while (top && done) {
+            top--;
+            long long v = stack[2 * top], r = stack[2 * top + 1];
+            if (rank[v] >= r) {
+                continue;
+            }
+            if (v == s0) {
+                done = 0;
+                break;
+            }
+            rank[v] = r;
+            if (++visits > limit) {
+                done = 0;
+                break;
+            }
+            long long base = v * (long long)n;
+            Py_ssize_t lo = lower_bound(u, m, base), hi = lower_bound(u, m, base + n);
+            for (Py_ssize_t j = lo; j < hi; j++) {
+                long long c = u[j] - base;
+                if (c < 0 || c >= n) {  /* (a key of another car count: cannot come from a union of n cars) */
+                    continue;
+                }
+                if (rank[c] <= r) {
+                    if (top == cap) {
+                        long long *grown = (long long *)PyMem_Realloc(stack, (size_t)cap * 4 * sizeof(long long));
+                        if (grown == NULL) {
+                            PyMem_Free(stack);
+                            release(bufs, 4);
+                            return PyErr_NoMemory();
+                        }
+                        stack = grown;
+                        cap *= 2;
+                    }
+                    stack[2 * top] = c;
+                    stack[2 * top + 1] = r + 1;
+                    top++;
+                }
+            }
+        }
+    }
+    PyMem_Free(stack);
+    release(bufs, 4);
+    return PyBool_FromLong(done);
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
+    {"rank_repair", (PyCFunction)(void (*)(void))rank_repair, METH_FASTCALL, rank_repair_doc},
     {"string_levels", (PyCFunction)(void (*)(void))string_levels, METH_FASTCALL, string_levels_doc},
     {NULL, NULL, 0, NULL},
 };

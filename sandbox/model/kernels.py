@@ -6,7 +6,7 @@ numpy's SIMD loops), an input of another kind. The numpy code then runs, so a ru
 them; they only make the theory's per-tick work cheaper (docs/performance.md).
 
 ``pip install`` builds them with the C compiler it finds (setup.py); without one, the install goes on and
-:data:`held_pair` and :data:`string_levels` are None. ``LANELESS_KERNELS=0`` in the environment turns them off (the numpy code everywhere), to
+:data:`held_pair`, :data:`rank_repair` and :data:`string_levels` are None. ``LANELESS_KERNELS=0`` in the environment turns them off (the numpy code everywhere), to
 compare or to rule them out.
 """
 
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "held_pair", "string_levels"]
+__all__ = ["available", "held_pair", "rank_repair", "string_levels"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work) -> bool``: one tick of
@@ -25,13 +25,17 @@ string_levels = None
 ``(first level's gap error, last level's)`` or None: one tick of the string monitor's level errors and peaks
 (:meth:`sandbox.run.string_monitor.StringStabilityObserver.on_tick`)."""
 
+rank_repair = None
+"""``rank_repair(rank, union, n, srcs, tgts, limit) -> bool | None``: the certificate's rank repair, step for step
+(:meth:`sandbox.model.analysis.incremental.CertificateTracker._repair`)."""
+
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
         from sandbox.model import _kernels
     except ImportError:  # (not built: no compiler at install time)
         _kernels = None
     if _kernels is not None:
-        held_pair, string_levels = _kernels.held_pair, _kernels.string_levels
+        held_pair, rank_repair, string_levels = _kernels.held_pair, _kernels.rank_repair, _kernels.string_levels
 
 
 def available() -> bool:

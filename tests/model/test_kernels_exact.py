@@ -194,3 +194,22 @@ def test_the_string_kernel_is_the_monitors_numpy_and_declines_without_writing():
         args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
         args[i] = value
         assert kernels.string_levels(*args) is None, name
+
+
+@needs_kernels
+def test_the_rank_repair_declines_inputs_of_another_kind_without_writing():
+    rank = np.array([1, 2, 3, 4], dtype=np.int64)
+    union = np.array([0 * 4 + 1, 1 * 4 + 2, 2 * 4 + 3], dtype=np.int64)
+    e = np.array([3], dtype=np.int64), np.array([0], dtype=np.int64)
+    for args in ((rank.astype(np.int32), union, 4, *e, 64), (rank, union.astype(np.float64), 4, *e, 64),
+                 (rank, union, 4, np.array([4]), np.array([0]), 64), (rank, union, 4, *e[:1], np.array([-1]), 64),
+                 (rank, union, 3, *e, 64), (np.frombuffer(rank.tobytes(), dtype=np.int64), union, 4, *e, 64)):
+        before = rank.copy()
+        assert kernels.rank_repair(*args) is None
+        assert _same(rank, before)
+    assert kernels.rank_repair(rank, union, 4, *e, 64) is False  # 3 -> 0 closes the chain 0 -> 1 -> 2 -> 3: a cycle
+    rank = np.array([5, 1, 2, 3], dtype=np.int64)  # the edge 0 -> 1 against the ranks: 1, 2 and 3 rise
+    assert kernels.rank_repair(rank, union, 4, np.array([0]), np.array([1]), 64) is True
+    assert rank.tolist() == [5, 6, 7, 8]
+    rank = np.array([5, 1, 2, 3], dtype=np.int64)
+    assert kernels.rank_repair(rank, union, 4, np.array([0]), np.array([1]), 2) is False  # past 2 visits: recount

@@ -1,6 +1,7 @@
 """The fourth theory pass's shortcut (issue 26) gives the very ranks of the code it replaces: the certificate's rank
 repair (:meth:`sandbox.model.analysis.incremental.CertificateTracker._repair`) against a written-out copy of it as
-it was, over random unions: cycles, recounts past the visit limit, spaced, squeezed and random ranks.
+it was, over random unions: cycles, recounts past the visit limit, spaced, squeezed and random ranks; the compiled
+walk (:func:`sandbox.model.kernels.rank_repair`) and the Python one.
 
 (The pass's other shortcut, the ideal twin's Laplacian by in-edge slot, was measured slower inside a run at 1,000
 cars, 0.062 against 0.058 ms a tick, and no faster at 10,000, and was taken out.)
@@ -70,11 +71,18 @@ def _tracker(rng: np.random.Generator, n: int, chain: bool):
     return tr, fs[against].tolist(), ft[against].tolist()
 
 
+@pytest.mark.parametrize("compiled", [True, False])  # (sandbox.model.kernels.rank_repair, or the Python walk)
 @pytest.mark.parametrize("seed", range(120))
-def test_repair_is_the_repair_before(seed):
+def test_repair_is_the_repair_before(seed, compiled, monkeypatch):
     import copy
 
+    from sandbox.model import kernels
     from sandbox.model.analysis.incremental import CertificateTracker
+
+    if compiled and kernels.rank_repair is None:
+        pytest.skip("sandbox.model._kernels is not built here")
+    if not compiled:
+        monkeypatch.setattr(kernels, "rank_repair", None)
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 40)) if seed % 3 else int(rng.integers(60, 300))

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sandbox.model import kernels
 from sandbox.model.analysis.assumptions import Check, car_depths, fmt_list
 from sandbox.model.analysis.axis import AxisAnalysis, PairAnalysis, analyse_axis, discrete_check
 from sandbox.model.analysis.equilibrium import Equilibrium, level_gaps, solve_reduced, y_offsets
@@ -762,7 +763,7 @@ class CertificateTracker:
                 if first:  # (the first graph's car edges are the union: their longest-path levels, kept)
                     self.first_levels = (g, self.levels)
             else:
-                ok = not against.size or self._repair(fs[against].tolist(), ft[against].tolist())
+                ok = not against.size or self._repair(fs[against], ft[against])
             if not ok:
                 self._fail(label, self._cycle_text())
                 return
@@ -812,14 +813,23 @@ class CertificateTracker:
     def _union_edges(self) -> tuple[np.ndarray, np.ndarray]:
         return self.union // max(self.n, 1), self.union % max(self.n, 1)
 
-    def _repair(self, srcs: list[int], tgts: list[int]) -> bool:
+    def _repair(self, srcs, tgts) -> bool:
         """Restore ``rank[s] < rank[t]`` on every union edge after edges s -> t went against it; False: a cycle.
 
         Ranks are spaced (``_SPACING`` apart after a recount), so raising a target just above
         its new source rarely reaches its successors: the repair visits only the cars whose rank
         must rise (a path back to the edge's source is a cycle). Past ``n`` visits it recounts
-        the ranks from the union (Kahn), which also decides acyclicity."""
+        the ranks from the union (Kahn), which also decides acyclicity. ``srcs``, ``tgts``: the edges' ends
+        (integer arrays or lists). The walk runs compiled where it can (:func:`sandbox.model.kernels.rank_repair`:
+        the same walk, step for step, so the same ranks)."""
         rank, limit, n, u = self.rank, max(self.n, 64), self.n, self.union
+        kernel = kernels.rank_repair
+        if kernel is not None:
+            done = kernel(rank, u, n, np.asarray(srcs, dtype=np.int64), np.asarray(tgts, dtype=np.int64), limit)
+            if done is not None:
+                return True if done else self._recount()
+        if isinstance(srcs, np.ndarray):
+            srcs, tgts = srcs.tolist(), np.asarray(tgts).tolist()
         search = u.searchsorted
         visits = 0
         for s0, t0 in zip(srcs, tgts):
