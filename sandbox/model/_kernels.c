@@ -196,8 +196,166 @@ static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nar
     return PyBool_FromLong(ok);
 }
 
+/* A gain or a spacing given as a number: a float (np.float64 among them) as it is, an int when a double holds it
+ * exactly (numpy converts a Python int operand of a float64 array to float64); 0 for anything else. */
+static int number(PyObject *obj, double *v) {
+    if (PyFloat_Check(obj)) {
+        *v = PyFloat_AS_DOUBLE(obj);
+        return 1;
+    }
+    if (PyLong_CheckExact(obj)) {
+        int overflow = 0;
+        long long i = PyLong_AsLongLongAndOverflow(obj, &overflow);
+        if (overflow || (i == -1 && PyErr_Occurred()) || i > (1LL << 53) || i < -(1LL << 53)) {
+            PyErr_Clear();
+            return 0;
+        }
+        *v = (double)i;
+        return 1;
+    }
+    return 0;
+}
+
+/* A per-car operand of the law (g_y, g_x, C): a float, or float64 values (0-d, or 1-d of 1 or n items: numpy's
+ * broadcasts). *one holds it when it is one value (*many NULL), else *many the n values. 0 for anything else. */
+static int per_car(PyObject *obj, Buf *b, Py_ssize_t n, double *one, const double **many) {
+    *many = NULL;
+    if (PyFloat_Check(obj)) {
+        *one = PyFloat_AS_DOUBLE(obj);
+        return 1;
+    }
+    if (!take(obj, b, 'd', 0)) {
+        return 0;
+    }
+    const double *v = (const double *)b->view.buf;
+    if (items(b) == 1) {
+        *one = v[0];
+        return 1;
+    }
+    if (items(b) == n) {
+        *many = v;
+        return 1;
+    }
+    return 0;
+}
+
+/* s_t += (u_t - u_j) w_e over the edges, in edge order (np.bincount's loop: the sum of a target in memory, each
+ * edge's term added to it in turn; here a run of one target in a register costs more than it saves, the Y and X
+ * graphs' runs being one or two edges long); every index in [0, size), the targets in [0, n) too. 0 when an
+ * index is out of range. */
+#define LAW_SUMS(IT)                                                                                    \
+    {                                                                                                   \
+        const IT *ts = (const IT *)tgt->view.buf, *js = (const IT *)src->view.buf;                      \
+        for (Py_ssize_t e = 0; e < edges; e++) {                                                        \
+            size_t t = (size_t)(Py_ssize_t)ts[e], j = (size_t)(Py_ssize_t)js[e];                        \
+            if (t >= (size_t)n || t >= (size_t)size || j >= (size_t)size) {                             \
+                return 0;                                                                               \
+            }                                                                                           \
+            s[t] += (u[t] - u[j]) * w[e];                                                               \
+        }                                                                                               \
+    }
+
+/* The consensus law of one axis (sandbox/model/laws.py y_acceleration, x_acceleration), into s (n values):
+ *
+ *   u_j = q_j k + p_j b                       over every node (numpy's k * q + b * p), each one finite
+ *   s_t = sum over edges e into t, in edge order from +0.0, of (u_t - u_src(e)) w_e   (laplacian_apply)
+ *   Y (C absent):  a_i = (-s_i) - (k g_i)
+ *   X:             a_i = (-s_i) + ((k g_i) C_i)
+ *
+ * u: scratch of size values. 1 when every u and every a is finite and every index in range. */
+static int law_axis(const double *q, const double *p, Py_ssize_t size, const Buf *src, const Buf *tgt,
+                    const double *w, Py_ssize_t edges, double k, double b, double g1, const double *gn, int has_c,
+                    double c1, const double *cn, Py_ssize_t n, double *u, double *s) {
+    int finite = 1;
+    for (Py_ssize_t j = 0; j < size; j++) {
+        double uj = q[j] * k + p[j] * b;
+        u[j] = uj;
+        finite &= isfinite(uj) != 0;
+    }
+    if (!finite) {
+        return 0;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        s[i] = 0.0;
+    }
+    if (tgt->view.itemsize == 8) {
+        LAW_SUMS(long long)
+    } else {
+        LAW_SUMS(int)
+    }
+    if (has_c) {
+        double kg = k * g1, kgc = kg * c1;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double term = gn ? (cn ? (k * gn[i]) * cn[i] : (k * gn[i]) * c1) : (cn ? kg * cn[i] : kgc);
+            double a = (-s[i]) + term;
+            s[i] = a;
+            finite &= isfinite(a) != 0;
+        }
+    } else {
+        double kg = k * g1;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double a = (-s[i]) - (gn ? k * gn[i] : kg);
+            s[i] = a;
+            finite &= isfinite(a) != 0;
+        }
+    }
+    return finite;
+}
+
+/* The arguments of consensus_law that are buffers, in order. */
+enum { LW_OUT, LW_SRC, LW_TGT, LW_W, LW_Q, LW_P, LW_G, LW_C, LW_BUFS };
+
+PyDoc_STRVAR(consensus_law_doc,
+"consensus_law(out, src, tgt, w, q, p, k, b, g, C)\n"
+"--\n\n"
+"The paper's consensus law of one axis (sandbox/model/laws.py) into out (n float64, written).\n\n"
+"src, tgt (integers of one width) and w (float64) are the graph's edges; q and p (float64, one length) the node\n"
+"values; k and b the gains (numbers); g the spacing (a float, or float64 of one or n values); C None for the\n"
+"longitudinal law (-L(k q + b p) - k g), else the formation term (as g) of the lateral law\n"
+"(-L(k q + b p) + (k g) C). True when out holds the law's command; False (out is then scratch: keep nothing of\n"
+"it) when an input is not of these kinds and lengths, an index is out of range, a node value k q + b p or a\n"
+"result is not finite (the caller's numpy code then runs).");
+
+static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "consensus_law: 10 arguments expected");
+        return NULL;
+    }
+    Buf bufs[LW_BUFS];
+    memset(bufs, 0, sizeof bufs);
+    double k = 0.0, b = 0.0, g1 = 0.0, c1 = 0.0;
+    const double *gn = NULL, *cn = NULL;
+    int has_c = args[9] != Py_None;
+    int ok = number(args[6], &k) && number(args[7], &b);
+    static const char kinds[LW_G] = {'d', 'i', 'i', 'd', 'd', 'd'};
+    for (int i = 0; i < LW_G && ok; i++) {
+        ok = take(args[i], &bufs[i], kinds[i], i == LW_OUT);
+    }
+    Py_ssize_t n = ok ? items(&bufs[LW_OUT]) : 0, edges = ok ? items(&bufs[LW_SRC]) : 0;
+    Py_ssize_t size = ok ? items(&bufs[LW_Q]) : 0;
+    ok = ok && n > 0 && items(&bufs[LW_TGT]) == edges && items(&bufs[LW_W]) == edges
+         && bufs[LW_TGT].view.itemsize == bufs[LW_SRC].view.itemsize && items(&bufs[LW_P]) == size;
+    ok = ok && per_car(args[8], &bufs[LW_G], n, &g1, &gn) && (!has_c || per_car(args[9], &bufs[LW_C], n, &c1, &cn));
+    double *u = NULL;
+    if (ok) {
+        u = (double *)PyMem_RawMalloc((size_t)(size > 0 ? size : 1) * sizeof(double));
+        if (u == NULL) {
+            release(bufs, LW_BUFS);
+            return PyErr_NoMemory();
+        }
+        ok = law_axis((const double *)bufs[LW_Q].view.buf, (const double *)bufs[LW_P].view.buf, size,
+                      &bufs[LW_SRC], &bufs[LW_TGT], (const double *)bufs[LW_W].view.buf, edges, k, b, g1, gn, has_c,
+                      c1, cn, n, u, (double *)bufs[LW_OUT].view.buf);
+        PyMem_RawFree(u);
+    }
+    release(bufs, LW_BUFS);
+    return PyBool_FromLong(ok);
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
+    {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -6,19 +6,24 @@ numpy's SIMD loops), an input of another kind. The numpy code then runs, so a ru
 them; they only make the theory's per-tick work cheaper (docs/performance.md).
 
 ``pip install`` builds them with the C compiler it finds (setup.py); without one, the install goes on and
-:data:`held_pair` is None. ``LANELESS_KERNELS=0`` in the environment turns them off (the numpy code everywhere), to
-compare or to rule them out.
+:data:`held_pair` and :data:`consensus_law` are None. ``LANELESS_KERNELS=0`` in the environment turns them off (the
+numpy code everywhere), to compare or to rule them out.
 """
 
 from __future__ import annotations
 
 import os
 
-__all__ = ["available", "held_pair"]
+__all__ = ["available", "consensus_law", "held_pair"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work) -> bool``: one tick of
 the ideal twin's held-command map on both axes, in place (:meth:`sandbox.model.ideal.IdealTwin.step`)."""
+
+consensus_law = None
+"""``consensus_law(out, src, tgt, w, q, p, k, b, g, C) -> bool``: the paper's consensus law of one axis into ``out``
+(:func:`sandbox.model.laws.y_acceleration` with ``C`` None, :func:`sandbox.model.laws.x_acceleration` otherwise);
+False leaves ``out`` as scratch (nothing of it is kept)."""
 
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
@@ -27,6 +32,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         _kernels = None
     if _kernels is not None:
         held_pair = _kernels.held_pair
+        consensus_law = getattr(_kernels, "consensus_law", None)  # (None from a build older than it)
 
 
 def available() -> bool:

@@ -6,13 +6,19 @@ by ``w_ii`` and subtracts ``g_y`` once per neighbour), eq. (2) is what is
 implemented, and it is what the theorems are proved for.
 
 All products with the Laplacian are sparse matrix-vector products over the
-graph's edge arrays (:func:`sandbox.model.graphs.laplacian_apply`).
+graph's edge arrays (:func:`sandbox.model.graphs.laplacian_apply`). Where the
+compiled kernels are built, :func:`y_acceleration` and :func:`x_acceleration`
+run :data:`sandbox.model.kernels.consensus_law` (the numpy code's very
+operations in its order, in one pass; it declines where a node value or a
+result is not finite or an input is of another kind, and the numpy code below
+it runs): tests/model/test_law_kernel_exact.py compares the two.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from sandbox.model import kernels
 from sandbox.model.graphs import Graph, laplacian_apply
 
 __all__ = ["formation_offsets", "neighbour_delayed_laplacian_apply", "right_boundary_xf", "x_acceleration",
@@ -29,6 +35,11 @@ def y_acceleration(g: Graph, y_nodes: np.ndarray, vy_nodes: np.ndarray, n_cars: 
     At equilibrium ``sum_j w_ij (y_j - y_i) = g_y``, so with in-weight W the
     gap to the level ahead is ``g_y / W`` (Theorem 3.1, claim 3).
     """
+    law = kernels.consensus_law  # (the same bits in one compiled pass, or False and the numpy code below)
+    if law is not None:
+        out = np.empty(n_cars)
+        if law(out, g.src, g.tgt, g.w, y_nodes, vy_nodes, k, b, g_y, None):
+            return out
     # (1) + (2) as one product: k L y + b L v = L (k y + b v).
     return -laplacian_apply(g, k * y_nodes + b * vy_nodes, n_cars) - k * np.asarray(g_y)
 
@@ -64,6 +75,11 @@ def x_acceleration(g: Graph, x_nodes: np.ndarray, vx_nodes: np.ndarray, n_cars: 
     boundary car (Theorem 4.1). Note eq. (4) prints ``k g_x``; the proof and
     eq. (13) use ``k_x g_x``, which is what is implemented.
     """
+    law = kernels.consensus_law  # (as in y_acceleration)
+    if law is not None and C is not None:
+        out = np.empty(n_cars)
+        if law(out, g.src, g.tgt, g.w, x_nodes, vx_nodes, k, b, g_x, C):
+            return out
     # (1) + (2) as one product: k L x + b L v = L (k x + b v).
     return -laplacian_apply(g, k * x_nodes + b * vx_nodes, n_cars) + k * np.asarray(g_x) * C
 
