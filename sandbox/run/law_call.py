@@ -5,7 +5,8 @@ law (:mod:`sandbox.model.law_registry`) is called as it is (its exceptions are t
 shown as such); a user's law runs with stop requests taking effect at once, and anything it raises but
 an interrupt (``SystemExit`` and ``RecursionError`` included) is a :class:`~sandbox.run.records.LawFault`
 naming the tick, the law and the error. The output must be one finite real acceleration per car
-(:func:`checked_command`).
+(:func:`checked_command`). :func:`compiled_consensus` gives the built-in consensus laws' commands by the compiled
+kernel without their :class:`~sandbox.model.law_interface.LawInput`, where it can.
 """
 
 from __future__ import annotations
@@ -14,13 +15,15 @@ import math
 
 import numpy as np
 
-from sandbox.model.law_interface import LawInput
+from sandbox.model import kernels
+from sandbox.model.graphs import Graph
+from sandbox.model.law_interface import LawInput, consensus_x, consensus_y
 from sandbox.model.law_registry import BUILTIN
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.laws import ResolvedLaw
 from sandbox.run.records import LawFault
 
-__all__ = ["call_law", "checked_command", "one_line"]
+__all__ = ["call_law", "checked_command", "compiled_consensus", "one_line"]
 
 #: The built-in laws (their exceptions are the sandbox's own bugs, shown as such).
 _BUILTIN_LAWS = frozenset(fn for per_axis in BUILTIN.values() for fn in per_axis.values())
@@ -44,6 +47,28 @@ def call_law(law: ResolvedLaw, inp: LawInput, tick: int, t_s: float, interrupt: 
         if interrupt is not None:
             interrupt.immediate = False
     return checked_command(law, inp.axis, out, inp.ids, tick, t_s)
+
+
+def compiled_consensus(law_y: ResolvedLaw, law_x: ResolvedLaw, gy: Graph, gx: Graph, C, nodes: tuple, g_y, g_x,
+                       n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(ay, ax)`` of the built-in consensus laws on both axes by :data:`sandbox.model.kernels.consensus_law`: the
+    very arrays :func:`call_law` returns on their LawInputs (graphs ``gy``, ``gx``, the node arrays
+    ``nodes = (x, y, vx, vy)``, the spacings ``g_y``, ``g_x``, ``C``, ``n`` cars), without building the LawInputs
+    or checking the commands (the kernel's are one finite float64 a car, which :func:`checked_command` returns as
+    they are). None when a law is not the built-in consensus, the kernels are off or the kernel declines: then the
+    general path runs (its own numpy code where the kernel declines)."""
+    law = kernels.consensus_law
+    if law is None or law_y.accel is not consensus_y or law_x.accel is not consensus_x:
+        return None
+    node_x, node_y, node_vx, node_vy = nodes
+    py, px = law_y.params, law_x.params
+    ay = np.empty(n)
+    if not law(ay, gy.src, gy.tgt, gy.w, node_y, node_vy, py["k"], py["b"], g_y, None):
+        return None
+    ax = np.empty(n)
+    if not law(ax, gx.src, gx.tgt, gx.w, node_x, node_vx, px["k"], px["b"], g_x, C):
+        return None
+    return ay, ax
 
 
 def one_line(exc: BaseException) -> str:

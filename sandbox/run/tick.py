@@ -45,7 +45,7 @@ from sandbox.model.verlet import tick_memo
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.initial import InitialState, initial_state
 from sandbox.run.lane_drop import LaneDrop
-from sandbox.run.law_call import call_law
+from sandbox.run.law_call import call_law, compiled_consensus
 from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.no_reverse import ReverseLog
 from sandbox.run.nodes import NodeHistory, NodeValues
@@ -408,6 +408,9 @@ class Pipeline:
             gy, gx, C = meas.graphs(gy, gx, C, nodes.xf)
         if self.history is not None:
             ay, ax = self._delayed_commands(gy, gx, C)
+        elif (cmd := compiled_consensus(ly, lx, gy, gx, C, (nodes.x, nodes.y, nodes.vx, nodes.vy), self.traffic.g_y,
+                                        self.traffic.g_x, self.ids.shape[0])) is not None:
+            ay, ax = cmd  # (the built-in consensus laws by the compiled kernel: the general path's very arrays)
         else:
             iy, ix = self._law_inputs(gy, gx, C, (st.x, st.y, st.vx, st.vy), self.leader_y,
                                       (nodes.x, nodes.y, nodes.vx, nodes.vy))
