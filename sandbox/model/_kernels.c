@@ -2,8 +2,8 @@
  *
  * Pure math (no pymunk, no rerun, no numpy C API: the arrays come in through the buffer protocol).
  * Every value is the same IEEE operations on the same operands, in the same order, as the numpy code it stands
- * for (sandbox/model/ideal.py, sandbox/run/string_monitor.py): double products and sums, each rounded
- * (built with -ffp-contract=off: no fused multiply-add), per-target sums from +0.0 in edge order as
+ * for (sandbox/model/ideal.py, sandbox/model/laws.py, sandbox/run/string_monitor.py): double products and sums,
+ * each rounded (built with -ffp-contract=off: no fused multiply-add), per-target sums from +0.0 in edge order as
  * np.bincount adds them. Where a NaN or an infinity appears, numpy's result can differ from a scalar loop's in
  * which NaN survives (numpy's SIMD body and tail keep different operands): a kernel then writes nothing and
  * returns False, and the caller runs its numpy code for that tick. With +, - and * only, any non-finite
@@ -11,7 +11,7 @@
  * anywhere the result reads".
  *
  * The Python wrapper is sandbox/model/kernels.py; the numpy code stays the reference and the fallback
- * (tests/model/test_kernels_exact.py compares the two).
+ * (tests/model/test_kernels_exact.py and tests/model/test_law_kernel_exact.py compare the two).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>

@@ -5,7 +5,8 @@ With the compiled kernel built, the pipeline's ``propose`` takes both consensus 
 building the laws' LawInputs or checking the commands; the general path (LawInputs, ``call_law``, the laws' own
 kernel call or their numpy code) is the reference. Each run here is made three ways, bit for bit the same: the
 shortcut, the general path, and the numpy code alone (the kernels off); a scenario with sensor noise and dropouts
-(the measured graphs and C) and one whose events change a car's spacing and formation vector. Where the kernel declines, the shortcut gives None.
+(the measured graphs and C) and one whose events change a car's spacing and formation vector. Where the kernel
+declines, the shortcut gives None.
 """
 
 from __future__ import annotations
