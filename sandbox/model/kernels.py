@@ -1,12 +1,12 @@
 """The compiled loops (``sandbox/model/_kernels.c``), or None where they are not built or are turned off.
 
-Pure math. Each kernel gives the very bits of the numpy code it stands for, or declines (returns False and writes
-nothing) where numpy's result could differ: a NaN or an infinity on its way (which NaN survives depends on
-numpy's SIMD loops), an input of another kind. The numpy code then runs, so a run is the same with or without
-them; they only make the theory's per-tick work cheaper (docs/performance.md).
+Pure math. Each kernel gives the very bits of the numpy code it stands for, or declines (returns False or None and
+writes nothing that is kept) where numpy's result could differ: a NaN or an infinity on its way (which NaN survives
+depends on numpy's SIMD loops), an input of another kind. The numpy code then runs, so a run is the same with or
+without them; they only make the per-tick work cheaper (docs/performance.md#compiled-kernels).
 
-``pip install`` builds them with the C compiler it finds (setup.py); without one, the install goes on and
-:data:`held_pair`, :data:`rank_repair` and :data:`string_levels` are None. ``LANELESS_KERNELS=0`` in the environment turns them off (the numpy code everywhere), to
+``pip install`` builds them with the C compiler it finds (setup.py); without one, the install goes on and every
+kernel here is None. ``LANELESS_KERNELS=0`` in the environment turns them off (the numpy code everywhere), to
 compare or to rule them out.
 """
 
@@ -14,11 +14,17 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "held_pair", "rank_repair", "string_levels"]
+__all__ = ["available", "consensus_law", "held_pair", "rank_repair", "string_levels"]
 
 held_pair = None
-"""``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work) -> bool``: one tick of
-the ideal twin's held-command map on both axes, in place (:meth:`sandbox.model.ideal.IdealTwin.step`)."""
+"""``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
+the cars' largest distance from the ideal twin, then one tick of the twin's held-command map on both axes, in place
+(:meth:`sandbox.model.ideal.IdealTwin.gap_then_step`)."""
+
+consensus_law = None
+"""``consensus_law(out, src, tgt, w, q, p, k, b, g, C) -> bool``: the paper's consensus law of one axis into ``out``
+(:func:`sandbox.model.laws.y_acceleration` with ``C`` None, :func:`sandbox.model.laws.x_acceleration` otherwise);
+False leaves ``out`` as scratch (nothing of it is kept)."""
 
 string_levels = None
 """``string_levels(lv, y, vy, size, idx, counts, target, leader_y, leader_vy, peak_gap, peak_speed, work)`` ->
@@ -34,8 +40,11 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         from sandbox.model import _kernels
     except ImportError:  # (not built: no compiler at install time)
         _kernels = None
-    if _kernels is not None:
-        held_pair, rank_repair, string_levels = _kernels.held_pair, _kernels.rank_repair, _kernels.string_levels
+    if _kernels is not None:  # (getattr: a build older than a kernel lacks it, and its numpy code runs)
+        held_pair = getattr(_kernels, "held_pair", None)
+        consensus_law = getattr(_kernels, "consensus_law", None)
+        string_levels = getattr(_kernels, "string_levels", None)
+        rank_repair = getattr(_kernels, "rank_repair", None)
 
 
 def available() -> bool:
