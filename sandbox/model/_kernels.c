@@ -17,6 +17,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* One buffer: C-contiguous, its items as doubles or as 4- or 8-byte signed integers. */
@@ -603,9 +604,181 @@ static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyBool_FromLong(ok);
 }
 
+static int cmp_keys(const void *a, const void *b) {
+    long long x = *(const long long *)a, y = *(const long long *)b;
+    return (x > y) - (x < y);
+}
+
+PyDoc_STRVAR(union_add_doc,
+"union_add(ends, s, t, n, rank, out, against_s, against_t)\n"
+"--\n\n"
+"The certificate's union of car edges grown by a graph's car edges s -> t (sandbox/model/analysis/incremental.py,\n"
+"CertificateTracker.add): ends holds the union's sorted keys src * n + tgt and one key above every edge; the\n"
+"edges whose key it lacks are new; their distinct keys go into place, giving out[:length] (sorted, the key\n"
+"above them last), and the new edges against the ranks (rank[s] >= rank[t], int64 per car), in edge order,\n"
+"into against_s, against_t. out: int64, at least len(ends) + len(s) values; against_*: int64, at least len(s).\n"
+"Returns (length, new edges, edges against the ranks), length 0 when no edge is new (out unused); None when an\n"
+"input is not of these kinds and lengths or an end is not a car.");
+
+static PyObject *union_add(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "union_add: 8 arguments expected");
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[3]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[7];
+    memset(bufs, 0, sizeof bufs);
+    static const int pos[7] = {0, 1, 2, 4, 5, 6, 7};
+    static const int writable[7] = {0, 0, 0, 0, 1, 1, 1};
+    int ok = n > 0;
+    for (int i = 0; i < 7 && ok; i++) {
+        ok = take(args[pos[i]], &bufs[i], 'i', writable[i]);
+    }
+    enum { ENDS, S, T, RANK, OUT, AS, AT };
+    Py_ssize_t m = ok ? items(&bufs[ENDS]) : 0, e_n = ok ? items(&bufs[S]) : 0;
+    ok = ok && m >= 1 && items(&bufs[T]) == e_n && items(&bufs[RANK]) == n && items(&bufs[OUT]) >= m + e_n
+         && items(&bufs[AS]) >= e_n && items(&bufs[AT]) >= e_n && bufs[ENDS].view.itemsize == 8
+         && bufs[RANK].view.itemsize == 8 && bufs[OUT].view.itemsize == 8 && bufs[AS].view.itemsize == 8
+         && bufs[AT].view.itemsize == 8;
+    for (Py_ssize_t e = 0; e < e_n && ok; e++) {
+        Py_ssize_t a = index_of(&bufs[S], e), b = index_of(&bufs[T], e);
+        ok = a >= 0 && a < n && b >= 0 && b < n;
+    }
+    if (!ok) {
+        release(bufs, 7);
+        Py_RETURN_NONE;
+    }
+    const long long *ends = (const long long *)bufs[ENDS].view.buf, *rank = (const long long *)bufs[RANK].view.buf;
+    long long *out = (long long *)bufs[OUT].view.buf, *as = (long long *)bufs[AS].view.buf;
+    long long *at = (long long *)bufs[AT].view.buf;
+    /* The new edges' keys, in edge order (then sorted, made distinct and merged). */
+    long long *fresh = e_n ? (long long *)PyMem_Malloc((size_t)e_n * sizeof(long long)) : NULL;
+    if (e_n && fresh == NULL) {
+        release(bufs, 7);
+        return PyErr_NoMemory();
+    }
+    Py_ssize_t k = 0, against = 0;
+    for (Py_ssize_t e = 0; e < e_n; e++) {
+        long long a = (long long)index_of(&bufs[S], e), b = (long long)index_of(&bufs[T], e);
+        long long key = a * (long long)n + b;
+        Py_ssize_t p = lower_bound(ends, m, key);
+        if (p < m && ends[p] == key) {
+            continue;
+        }
+        fresh[k++] = key;
+        if (rank[a] >= rank[b]) {
+            as[against] = a;
+            at[against] = b;
+            against++;
+        }
+    }
+    Py_ssize_t length = 0, new_edges = k;
+    if (k) {
+        qsort(fresh, (size_t)k, sizeof(long long), cmp_keys);
+        Py_ssize_t u = 1;  /* distinct */
+        for (Py_ssize_t i = 1; i < k; i++) {
+            if (fresh[i] != fresh[u - 1]) {
+                fresh[u++] = fresh[i];
+            }
+        }
+        /* Merge: the runs of ends between the new keys' places, one copy each. */
+        Py_ssize_t lo = 0, w = 0;
+        for (Py_ssize_t i = 0; i < u; i++) {
+            Py_ssize_t p = lower_bound(ends + lo, m - lo, fresh[i]) + lo;
+            memcpy(out + w, ends + lo, (size_t)(p - lo) * sizeof(long long));
+            w += p - lo;
+            out[w++] = fresh[i];
+            lo = p;
+        }
+        memcpy(out + w, ends + lo, (size_t)(m - lo) * sizeof(long long));
+        length = w + (m - lo);
+    }
+    PyMem_Free(fresh);
+    release(bufs, 7);
+    return Py_BuildValue("(nnn)", length, new_edges, against);
+}
+
+PyDoc_STRVAR(edges_into_doc,
+"edges_into(changed, src, tgt, w, n, out_s, out_t, out_w)\n"
+"--\n\n"
+"The edges of a graph into the targets marked in changed (bool, one a node) from a car (src < n), in edge order,\n"
+"into out_s, out_t (int64) and out_w (float64), each at least len(src) long: changed[tgt].nonzero() and the\n"
+"gathers at it, the non-car sources left out (sandbox/model/analysis/incremental.py, CertificateTracker.add).\n"
+"Returns how many; None when an input is not of these kinds and lengths or a target is not a node of changed.");
+
+static PyObject *edges_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "edges_into: 8 arguments expected");
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[4]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[7];
+    memset(bufs, 0, sizeof bufs);
+    int ok = PyObject_GetBuffer(args[0], &bufs[0].view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) == 0;
+    if (!ok) {
+        PyErr_Clear();
+    } else {
+        bufs[0].held = 1;
+        const char *f = bufs[0].view.format ? bufs[0].view.format : "B";
+        ok = bufs[0].view.itemsize == 1 && f[0] == '?' && f[1] == '\0' && bufs[0].view.ndim <= 1;
+    }
+    static const int pos[6] = {1, 2, 3, 5, 6, 7};
+    static const char kinds[6] = {'i', 'i', 'd', 'i', 'i', 'd'};
+    static const int writable[6] = {0, 0, 0, 1, 1, 1};
+    for (int i = 0; i < 6 && ok; i++) {
+        ok = take(args[pos[i]], &bufs[i + 1], kinds[i], writable[i]);
+    }
+    Py_ssize_t e_n = ok ? items(&bufs[1]) : 0, size = ok ? bufs[0].view.len : 0;
+    ok = ok && items(&bufs[2]) == e_n && items(&bufs[3]) == e_n && items(&bufs[4]) >= e_n && items(&bufs[5]) >= e_n
+         && items(&bufs[6]) >= e_n && bufs[4].view.itemsize == 8 && bufs[5].view.itemsize == 8;
+    Py_ssize_t count = 0;
+    if (ok) {
+        const unsigned char *changed = (const unsigned char *)bufs[0].view.buf;
+        const double *w = (const double *)bufs[3].view.buf;
+        long long *os = (long long *)bufs[4].view.buf, *ot = (long long *)bufs[5].view.buf;
+        double *ow = (double *)bufs[6].view.buf;
+        for (Py_ssize_t e = 0; e < e_n; e++) {
+            Py_ssize_t t = index_of(&bufs[2], e);
+            if (t < 0 || t >= size) {
+                ok = 0;
+                break;
+            }
+            if (!changed[t]) {
+                continue;
+            }
+            Py_ssize_t a = index_of(&bufs[1], e);
+            if (a < n) {  /* (a car source; a negative index is numpy's from the end: not a car edge here) */
+                if (a < 0) {
+                    ok = 0;
+                    break;
+                }
+                os[count] = a;
+                ot[count] = t;
+                ow[count] = w[e];
+                count++;
+            }
+        }
+    }
+    release(bufs, 7);
+    if (!ok) {
+        Py_RETURN_NONE;
+    }
+    return PyLong_FromSsize_t(count);
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
     {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
+    {"union_add", (PyCFunction)(void (*)(void))union_add, METH_FASTCALL, union_add_doc},
+    {"edges_into", (PyCFunction)(void (*)(void))edges_into, METH_FASTCALL, edges_into_doc},
     {"rank_repair", (PyCFunction)(void (*)(void))rank_repair, METH_FASTCALL, rank_repair_doc},
     {"string_levels", (PyCFunction)(void (*)(void))string_levels, METH_FASTCALL, string_levels_doc},
     {NULL, NULL, 0, NULL},

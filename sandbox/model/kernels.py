@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "consensus_law", "held_pair", "rank_repair", "string_levels"]
+__all__ = ["available", "consensus_law", "edges_into", "held_pair", "rank_repair", "string_levels", "union_add"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -35,6 +35,14 @@ rank_repair = None
 """``rank_repair(rank, union, n, srcs, tgts, limit) -> bool | None``: the certificate's rank repair, step for step
 (:meth:`sandbox.model.analysis.incremental.CertificateTracker._repair`)."""
 
+union_add = None
+"""``union_add(ends, s, t, n, rank, out, against_s, against_t) -> (length, new, against) | None``: the certificate's
+union grown by a graph's car edges (:meth:`sandbox.model.analysis.incremental.CertificateTracker._grow_union`)."""
+
+edges_into = None
+"""``edges_into(changed, src, tgt, w, n, out_s, out_t, out_w) -> int | None``: a graph's car edges into the changed
+targets (:meth:`sandbox.model.analysis.incremental.CertificateTracker._old_edges`)."""
+
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
         from sandbox.model import _kernels
@@ -45,6 +53,8 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         consensus_law = getattr(_kernels, "consensus_law", None)
         string_levels = getattr(_kernels, "string_levels", None)
         rank_repair = getattr(_kernels, "rank_repair", None)
+        union_add = getattr(_kernels, "union_add", None)
+        edges_into = getattr(_kernels, "edges_into", None)
 
 
 def available() -> bool:

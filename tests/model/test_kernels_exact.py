@@ -213,3 +213,49 @@ def test_the_rank_repair_declines_inputs_of_another_kind_without_writing():
     assert rank.tolist() == [5, 6, 7, 8]
     rank = np.array([5, 1, 2, 3], dtype=np.int64)
     assert kernels.rank_repair(rank, union, 4, np.array([0]), np.array([1]), 2) is False  # past 2 visits: recount
+
+
+@needs_kernels
+def test_the_union_kernels_are_numpys_steps_and_decline_without_writing():
+    rng = np.random.default_rng(4)
+    for trial in range(60):
+        n = int(rng.integers(2, 50))
+        union = np.unique(rng.integers(0, n * n, int(rng.integers(0, 3 * n))))
+        ends = np.concatenate((union, [n * n])).astype(np.int64)
+        m = int(rng.integers(0, 40))
+        s, t = rng.integers(0, n, m), rng.integers(0, n, m)
+        if trial % 3 == 0 and union.size:  # (edges already in the union among them)
+            pick = union[rng.integers(0, union.size, m)] if m else union[:0]
+            s[: m // 2], t[: m // 2] = pick[: m // 2] // n, pick[: m // 2] % n
+        rank = rng.integers(1, 3 * n, n).astype(np.int64)
+        keys = s * n + t
+        fresh = (ends[ends.searchsorted(keys)] != keys).nonzero()[0]  # CertificateTracker.add's numpy steps
+        want_ends = np.union1d(ends, keys[fresh]) if fresh.size else None
+        against = (rank[s[fresh]] >= rank[t[fresh]]).nonzero()[0]
+        out, fs, ft = np.empty(ends.size + m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+        length, new, back = kernels.union_add(ends, s, t, n, rank, out, fs, ft)
+        assert new == fresh.size and back == against.size
+        if fresh.size:
+            assert _same(out[:length], want_ends.astype(np.int64))
+        assert _same(fs[:back], s[fresh][against]) and _same(ft[:back], t[fresh][against])
+        changed = rng.random(n + 3) < 0.3
+        src = rng.integers(0, n + 3, m)
+        w = rng.normal(0.0, 1.0, m)
+        mo = changed.take(t).nonzero()[0]
+        mo = mo[src[mo] < n]
+        os_, ot, ow = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m)
+        k = kernels.edges_into(changed, src, t, w, n, os_, ot, ow)
+        assert _same(os_[:k], src[mo]) and _same(ot[:k], t[mo]) and _same(ow[:k], w[mo])
+    ends = np.array([1, 5, 9], dtype=np.int64)
+    two = np.array([0, 1], dtype=np.int64)
+    bufs = (np.empty(5, dtype=np.int64), np.empty(2, dtype=np.int64), np.empty(2, dtype=np.int64))
+    for args in ((ends, two, np.array([0, 3]), 3, np.ones(3, dtype=np.int64), *bufs),  # an end not a car
+                 (ends, two, two, 3, np.ones(3, dtype=np.int32), *bufs),
+                 (ends.astype(np.float64), two, two, 3, np.ones(3, dtype=np.int64), *bufs),
+                 (ends, two, two, 3, np.ones(3, dtype=np.int64), bufs[0][:4], *bufs[1:])):
+        assert kernels.union_add(*args) is None
+    out = np.empty(2, dtype=np.int64)
+    for args in ((np.ones(3, dtype=np.uint8), two, two, np.ones(2), 3, out, out.copy(), np.empty(2)),
+                 (np.ones(1, dtype=bool), two, two, np.ones(2), 3, out, out.copy(), np.empty(2)),  # a target beyond
+                 (np.ones(3, dtype=bool), two, two, np.ones(2), 3, out[:1], out.copy(), np.empty(2))):
+        assert kernels.edges_into(*args) is None

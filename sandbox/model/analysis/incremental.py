@@ -739,34 +739,39 @@ class CertificateTracker:
         if s.shape[0] > _FEW or (s.shape[0] and max(s.tolist()) >= n):  # (a few, all cars: s[s < n] is s itself)
             car = s < n
             s, t, w = s[car], t[car], w[car]
-        keys = s * n + t
-        u, ends = self.union, self._ends
-        # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
-        # (the first graph into the empty union: every key is new, the search would find every position; its
-        # ranks come from the recount below, which needs no edge against them)
-        every = bool(first and keys.shape[0] and not u.shape[0])
-        fresh = None if every else (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
-        if every or fresh.size:
-            fs, ft = (s, t) if every else (s[fresh], t[fresh])
-            # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
-            if every or fresh.shape[0] > _FEW:
-                add = _unique_ints(keys if every else keys[fresh])
-            else:  # (a few keys: Python's sort of the distinct ones, ~1 us less than _unique_ints' four array calls)
-                add = np.array(sorted(set(keys[fresh].tolist())), dtype=np.int64)
-            # (into the ends: every key is below the one past them, so each goes where it goes in the union, which
-            # is the ends but the last, a view; the first keys into the empty union are the union)
-            self._ends = np.concatenate((add, ends[-1:])) if every else _sorted_insert_few(ends, add)
-            self.union = self._ends[:-1]
-            against = None if first else (self.rank[fs] >= self.rank[ft]).nonzero()[0]
-            if first or against.size > max(self.n // 8, 64):
-                ok = self._recount()
-                if first:  # (the first graph's car edges are the union: their longest-path levels, kept)
-                    self.first_levels = (g, self.levels)
-            else:
-                ok = not against.size or self._repair(fs[against], ft[against])
-            if not ok:
-                self._fail(label, self._cycle_text())
-                return
+        grown = None if first else self._grow_union(s, t, label)  # (compiled: the same keys, the same repair)
+        if grown is False:
+            return
+        if grown is None:
+            keys = s * n + t
+            u, ends = self.union, self._ends
+            # (the key above every edge ends the sorted keys: a search past the union finds it, never an edge)
+            # (the first graph into the empty union: every key is new, the search would find every position; its
+            # ranks come from the recount below, which needs no edge against them)
+            every = bool(first and keys.shape[0] and not u.shape[0])
+            fresh = None if every else (ends[ends.searchsorted(keys)] != keys).nonzero()[0]
+            if every or fresh.size:
+                fs, ft = (s, t) if every else (s[fresh], t[fresh])
+                # Sorted insert of the few new keys (a union1d would re-sort the whole union every switch).
+                if every or fresh.shape[0] > _FEW:
+                    add = _unique_ints(keys if every else keys[fresh])
+                else:  # (a few keys: Python's sort of the distinct ones, ~1 us less than _unique_ints' four array
+                    # calls)
+                    add = np.array(sorted(set(keys[fresh].tolist())), dtype=np.int64)
+                # (into the ends: every key is below the one past them, so each goes where it goes in the union, which
+                # is the ends but the last, a view; the first keys into the empty union are the union)
+                self._ends = np.concatenate((add, ends[-1:])) if every else _sorted_insert_few(ends, add)
+                self.union = self._ends[:-1]
+                against = None if first else (self.rank[fs] >= self.rank[ft]).nonzero()[0]
+                if first or against.size > max(self.n // 8, 64):
+                    ok = self._recount()
+                    if first:  # (the first graph's car edges are the union: their longest-path levels, kept)
+                        self.first_levels = (g, self.levels)
+                else:
+                    ok = not against.size or self._repair(fs[against], ft[against])
+                if not ok:
+                    self._fail(label, self._cycle_text())
+                    return
         # Row sums of the current graph: remove the changed targets' old in-edges, add the new ones.
         top = None
         if whole or self._g is None:
@@ -779,12 +784,14 @@ class CertificateTracker:
                 top = float(self._rq_v.max()), float(self._rp_v.max())
         elif T.size:
             o = self._g
-            mo = changed.take(o.tgt).nonzero()[0]  # (changed[o.tgt])
-            os_ = o.src[mo]
-            if mo.shape[0] > _FEW or (mo.shape[0] and max(os_.tolist()) >= n):  # (mo[o.src[mo] < n]: mo itself)
-                car = os_ < n
-                mo, os_ = mo[car], os_[car]
-            old = (os_, o.tgt[mo], o.w[mo])
+            old = self._old_edges(changed, o)
+            if old is None:
+                mo = changed.take(o.tgt).nonzero()[0]  # (changed[o.tgt])
+                os_ = o.src[mo]
+                if mo.shape[0] > _FEW or (mo.shape[0] and max(os_.tolist()) >= n):  # (mo[o.src[mo] < n]: mo itself)
+                    car = os_ < n
+                    mo, os_ = mo[car], os_[car]
+                old = (os_, o.tgt[mo], o.w[mo])
             if self._lazy:  # (applied when the sums are read, or every few hundred switches: _flush)
                 self._defer(old, (s, t, w))
             else:
@@ -793,6 +800,47 @@ class CertificateTracker:
         if top is not None:  # the rows not touched are already in the running maximum
             self.R_max = max(self.R_max, *top)
         self.graphs += bool(new)
+
+    def _grow_union(self, s: np.ndarray, t: np.ndarray, label) -> bool | None:
+        """:meth:`add`'s union step after the first graph by :func:`sandbox.model.kernels.union_add`: the car edges
+        ``s -> t`` whose keys the union lacks go into it (the same sorted keys), and those against the ranks are
+        repaired, or counted again past ``max(n // 8, 64)`` of them, as :meth:`add` does. True: done; False: done and
+        failed (a cycle); None: no kernel or it declined (nothing written), and :meth:`add` does the step."""
+        kernel = kernels.union_add
+        if kernel is None:
+            return None
+        m = s.shape[0]
+        ends = self._ends
+        out = np.empty(ends.shape[0] + m, dtype=np.int64)
+        fs, ft = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+        got = kernel(ends, s, t, self.n, self.rank, out, fs, ft)
+        if got is None:
+            return None
+        length, fresh, against = got
+        if not fresh:
+            return True
+        self._ends = out[:length]
+        self.union = self._ends[:-1]
+        if against > max(self.n // 8, 64):
+            ok = self._recount()
+        else:
+            ok = not against or self._repair(fs[:against], ft[:against])
+        if not ok:
+            self._fail(label, self._cycle_text())
+        return ok
+
+    def _old_edges(self, changed: np.ndarray, o: Graph) -> tuple | None:
+        """``o``'s edges from a car into the targets ``changed`` marks, in edge order (:meth:`add`'s old edges), by
+        :func:`sandbox.model.kernels.edges_into`; None where there is no kernel or it declines."""
+        kernel = kernels.edges_into
+        if kernel is None:
+            return None
+        m = o.tgt.shape[0]
+        s, t, w = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m)
+        k = kernel(changed, o.src, o.tgt, o.w, self.n, s, t, w)
+        if k is None:
+            return None
+        return s[:k], t[:k], w[:k]
 
     def _weights_ok(self, wi: np.ndarray) -> bool:
         """Every car's in-weight in ``wi`` is within the tolerance of :attr:`Wc` (then so are the changed targets'
