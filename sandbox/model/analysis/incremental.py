@@ -506,7 +506,14 @@ class CertificateTracker:
         m0, m1 = old[0].shape[0], new[0].shape[0]
         k = self._filled
         end = k + m0 + m1
-        buf = self._buf
+        bs, bt, bw = self._room(end)
+        bs[k:k + m0], bt[k:k + m0], bw[k:k + m0] = old
+        bs[k + m0:end], bt[k + m0:end], bw[k + m0:end] = new
+        self._queued_part(m0, m1)
+
+    def _room(self, end: int) -> tuple:
+        """The queue's (src, tgt, w) buffers with room for ``end`` edges (grown, what they hold kept)."""
+        buf, k = self._buf, self._filled
         if buf is None or end > buf[0].shape[0]:
             cap = max(4096, 2 * end)
             grown = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap))
@@ -514,10 +521,29 @@ class CertificateTracker:
                 for a, b in zip(grown, buf):
                     a[:k] = b[:k]
             buf = self._buf = grown
-        bs, bt, bw = buf
-        bs[k:k + m0], bt[k:k + m0], bw[k:k + m0] = old
+        return buf
+
+    def _defer_old_of(self, changed: np.ndarray, o: Graph, new: tuple) -> bool:
+        """:meth:`_defer` of (``o``'s car edges into the targets ``changed`` marks, ``new``), the old edges written
+        straight into the queue's buffers by :func:`sandbox.model.kernels.edges_into` (the edges :meth:`add` takes,
+        in their order); False (nothing queued) where there is no kernel or it declines."""
+        kernel = kernels.edges_into
+        if kernel is None:
+            return False
+        k, m1 = self._filled, new[0].shape[0]
+        bs, bt, bw = self._room(k + o.tgt.shape[0] + m1)
+        m0 = kernel(changed, o.src, o.tgt, o.w, self.n, bs[k:], bt[k:], bw[k:])
+        if m0 is None:
+            return False
+        end = k + m0 + m1
         bs[k + m0:end], bt[k + m0:end], bw[k + m0:end] = new
-        self._filled = end
+        self._queued_part(m0, m1)
+        return True
+
+    def _queued_part(self, m0: int, m1: int) -> None:
+        """One switch's parts (``m0`` old edges, ``m1`` new) written after the queue's: count them, and flush when
+        the queue is full."""
+        self._filled += m0 + m1
         self._queue.append((m0, m1))
         self._queued += m0 + m1
         if len(self._queue) >= _QUEUE_SWITCHES or self._queued >= _QUEUE_EDGES:
@@ -782,7 +808,7 @@ class CertificateTracker:
             self._couplings(s, t, w, 1.0)
             if n:
                 top = float(self._rq_v.max()), float(self._rp_v.max())
-        elif T.size:
+        elif T.size and not (self._lazy and self._defer_old_of(changed, self._g, (s, t, w))):
             o = self._g
             old = self._old_edges(changed, o)
             if old is None:
