@@ -301,3 +301,26 @@ def fuzz_script():
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
     return mod
+
+
+def random_edges(rng, n: int, size: int, dtype, ordered: bool, zeros: bool = False):
+    """A random :class:`sandbox.model.graphs.Graph` into ``n`` cars from any of ``size`` nodes, for the compiled
+    kernels' tests: up to ``6 n + 1`` edges with indices of ``dtype``; ``ordered``: in target order, then a few edges
+    into targets already met (a target met again after another); ``zeros``: about 5 % zero weights."""
+    import numpy as np
+
+    from sandbox.model.graphs import Graph
+
+    m = int(rng.integers(0, 6 * n + 2))
+    src = rng.integers(0, size, m)
+    tgt = rng.integers(0, n, m)
+    if ordered:
+        order = np.argsort(tgt, kind="stable")
+        src, tgt = src[order], tgt[order]
+        extra = int(rng.integers(0, 4))
+        src = np.concatenate((src, rng.integers(0, size, extra)))
+        tgt = np.concatenate((tgt, rng.integers(0, n, extra)))
+    w = rng.uniform(0.05, 2.0, src.shape[0])
+    if zeros:
+        w[rng.random(w.shape[0]) < 0.05] = 0.0  # (a zero weight: a -0.0 or +0.0 term)
+    return Graph(src.astype(dtype), tgt.astype(dtype), w)

@@ -36,7 +36,7 @@ static void release(Buf *b, int count) {
 }
 
 /* 1 when obj exports a C-contiguous buffer (writable when asked) of the kind ('d': float64, 'i': integers of
- * 4 or 8 bytes); 0 otherwise (no Python error left set). */
+ * 4 or 8 bytes, '?': bool); 0 otherwise (no Python error left set). */
 static int take(PyObject *obj, Buf *b, char kind, int writable) {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(obj, &b->view, flags) != 0) {
@@ -54,11 +54,25 @@ static int take(PyObject *obj, Buf *b, char kind, int writable) {
     if (kind == 'd') {
         return f[0] == 'd' && f[1] == '\0' && b->view.itemsize == 8;
     }
+    if (kind == '?') {
+        return f[0] == '?' && f[1] == '\0' && b->view.itemsize == 1;
+    }
     return (f[0] == 'i' || f[0] == 'l' || f[0] == 'q') && f[1] == '\0'
            && (b->view.itemsize == 4 || b->view.itemsize == 8);
 }
 
 static Py_ssize_t items(const Buf *b) { return b->view.len / b->view.itemsize; }
+
+/* take() of count arguments, args[pos[i]] of kinds[i] (writable where "w" has a 1) into bufs[i], bufs zeroed
+ * first; 1 when every one was taken (release(bufs, count) in every case). */
+static int take_many(PyObject *const *args, const int *pos, const char *kinds, const char *w, int count, Buf *bufs) {
+    memset(bufs, 0, (size_t)count * sizeof(Buf));
+    int ok = 1;
+    for (int i = 0; i < count && ok; i++) {
+        ok = take(args[pos[i]], &bufs[i], kinds[i], w[i] == '1');
+    }
+    return ok;
+}
 
 /* Item i of an integer buffer (4 or 8 bytes). */
 static Py_ssize_t index_of(const Buf *b, Py_ssize_t i) {
@@ -266,16 +280,10 @@ static PyObject *string_levels(PyObject *self, PyObject *const *args, Py_ssize_t
         return NULL;
     }
     Buf bufs[9];
-    memset(bufs, 0, sizeof bufs);
     enum { LV, Y, VY, IDX, CNT, TGT, PG, PS, WORK };
     static const int pos[9] = {0, 1, 2, 4, 5, 6, 9, 10, 11};
-    static const char kinds[9] = {'i', 'd', 'd', 'i', 'i', 'd', 'd', 'd', 'd'};
-    static const int writable[9] = {0, 0, 0, 0, 0, 0, 1, 1, 1};
     PyObject *result = NULL;
-    int ok = size > 0;
-    for (int i = 0; i < 9 && ok; i++) {
-        ok = take(args[pos[i]], &bufs[i], kinds[i], writable[i]);
-    }
+    int ok = take_many(args, pos, "iddiidddd", "000000111", 9, bufs) && size > 0;
     Py_ssize_t n = ok ? items(&bufs[LV]) : 0, m = ok ? items(&bufs[IDX]) : 0;
     ok = ok && m > 0 && items(&bufs[Y]) == n && items(&bufs[VY]) == n && items(&bufs[CNT]) == m
          && items(&bufs[TGT]) == m && items(&bufs[PG]) == items(&bufs[PS]) && items(&bufs[WORK]) >= 2 * size
@@ -631,13 +639,8 @@ static PyObject *union_add(PyObject *self, PyObject *const *args, Py_ssize_t nar
         return NULL;
     }
     Buf bufs[7];
-    memset(bufs, 0, sizeof bufs);
     static const int pos[7] = {0, 1, 2, 4, 5, 6, 7};
-    static const int writable[7] = {0, 0, 0, 0, 1, 1, 1};
-    int ok = n > 0;
-    for (int i = 0; i < 7 && ok; i++) {
-        ok = take(args[pos[i]], &bufs[i], 'i', writable[i]);
-    }
+    int ok = take_many(args, pos, "iiiiiii", "0000111", 7, bufs) && n > 0;
     enum { ENDS, S, T, RANK, OUT, AS, AT };
     Py_ssize_t m = ok ? items(&bufs[ENDS]) : 0, e_n = ok ? items(&bufs[S]) : 0;
     ok = ok && m >= 1 && items(&bufs[T]) == e_n && items(&bufs[RANK]) == n && items(&bufs[OUT]) >= m + e_n
@@ -721,21 +724,8 @@ static PyObject *edges_into(PyObject *self, PyObject *const *args, Py_ssize_t na
         return NULL;
     }
     Buf bufs[7];
-    memset(bufs, 0, sizeof bufs);
-    int ok = PyObject_GetBuffer(args[0], &bufs[0].view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) == 0;
-    if (!ok) {
-        PyErr_Clear();
-    } else {
-        bufs[0].held = 1;
-        const char *f = bufs[0].view.format ? bufs[0].view.format : "B";
-        ok = bufs[0].view.itemsize == 1 && f[0] == '?' && f[1] == '\0' && bufs[0].view.ndim <= 1;
-    }
-    static const int pos[6] = {1, 2, 3, 5, 6, 7};
-    static const char kinds[6] = {'i', 'i', 'd', 'i', 'i', 'd'};
-    static const int writable[6] = {0, 0, 0, 1, 1, 1};
-    for (int i = 0; i < 6 && ok; i++) {
-        ok = take(args[pos[i]], &bufs[i + 1], kinds[i], writable[i]);
-    }
+    static const int pos[7] = {0, 1, 2, 3, 5, 6, 7};
+    int ok = take_many(args, pos, "?iidiid", "0000111", 7, bufs);
     Py_ssize_t e_n = ok ? items(&bufs[1]) : 0, size = ok ? bufs[0].view.len : 0;
     ok = ok && items(&bufs[2]) == e_n && items(&bufs[3]) == e_n && items(&bufs[4]) >= e_n && items(&bufs[5]) >= e_n
          && items(&bufs[6]) >= e_n && bufs[4].view.itemsize == 8 && bufs[5].view.itemsize == 8;

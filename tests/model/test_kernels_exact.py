@@ -17,6 +17,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import random_edges
 
 from sandbox.model import kernels
 from sandbox.model.graphs import Graph
@@ -30,17 +31,7 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _graph(rng, n: int, size: int, dtype, ordered: bool) -> Graph:
-    m = int(rng.integers(0, 6 * n + 2))
-    src = rng.integers(0, size, m)
-    tgt = rng.integers(0, n, m)
-    if ordered:  # target order, then a few edges into targets already met (a second run of one target)
-        order = np.argsort(tgt, kind="stable")
-        src, tgt = src[order], tgt[order]
-        extra = int(rng.integers(0, 4))
-        src = np.concatenate((src, rng.integers(0, size, extra)))
-        tgt = np.concatenate((tgt, rng.integers(0, n, extra)))
-    w = rng.uniform(0.05, 2.0, src.shape[0])
-    return Graph(src.astype(dtype), tgt.astype(dtype), w)
+    return random_edges(rng, n, size, dtype, ordered)
 
 
 @needs_kernels

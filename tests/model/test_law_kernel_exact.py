@@ -15,6 +15,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import random_edges
 
 from sandbox.model import kernels
 from sandbox.model.graphs import Graph
@@ -29,18 +30,7 @@ def _bits(a) -> tuple:
 
 
 def _graph(rng, n: int, size: int, dtype, ordered: bool) -> Graph:
-    m = int(rng.integers(0, 6 * n + 2))
-    src = rng.integers(0, size, m)
-    tgt = rng.integers(0, n, m)
-    if ordered:  # target order, then a few edges into targets already met (a target met again after another)
-        order = np.argsort(tgt, kind="stable")
-        src, tgt = src[order], tgt[order]
-        extra = int(rng.integers(0, 4))
-        src = np.concatenate((src, rng.integers(0, size, extra)))
-        tgt = np.concatenate((tgt, rng.integers(0, n, extra)))
-    w = rng.uniform(0.05, 2.0, src.shape[0])
-    w[rng.random(w.shape[0]) < 0.05] = 0.0  # (a zero weight: a -0.0 or +0.0 term)
-    return Graph(src.astype(dtype), tgt.astype(dtype), w)
+    return random_edges(rng, n, size, dtype, ordered, zeros=True)
 
 
 def _spacing(rng, n: int, which: int):

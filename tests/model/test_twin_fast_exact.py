@@ -43,6 +43,19 @@ def _graph(rng, n: int, size: int, hi: int) -> Graph:
 _KERNEL = kernels.held_pair  # (the compiled step of this install, before any test turns it off)
 _STRING = kernels.string_levels
 
+def _counted(kernel, stepped: list):
+    """``kernel`` (skipping the test where it is not built), its calls counted in ``stepped``: [done, declined]."""
+    if kernel is None:
+        pytest.skip("sandbox.model._kernels is not built here (no C compiler at install time)")
+
+    def counted(*args):
+        out = kernel(*args)
+        stepped[out is None] += 1
+        return out
+
+    return counted
+
+
 _NEG_NAN = np.copysign(np.nan, -1.0)  # (the NaN x86 makes of inf - inf; np.nan has the sign bit clear)
 
 
@@ -70,15 +83,7 @@ def test_both_axes_in_one_state_step_as_each_axis_alone(scan_cars, compiled, mon
     monkeypatch.setattr(ideal, "_SCAN_CARS", scan_cars)
     stepped = [0, 0]  # the compiled step's ticks: done, declined
     if compiled:
-        if _KERNEL is None:
-            pytest.skip("sandbox.model._kernels is not built here (no C compiler at install time)")
-
-        def counted(*args):
-            gap = _KERNEL(*args)
-            stepped[gap is None] += 1
-            return gap
-
-        monkeypatch.setattr(kernels, "held_pair", counted)
+        monkeypatch.setattr(kernels, "held_pair", _counted(_KERNEL, stepped))
     rng = np.random.default_rng(2608)
     for trial in range(150):
         n = int(rng.integers(1, 30))
@@ -221,13 +226,7 @@ def test_string_monitors_level_sums_are_its_bincounts(compiled, monkeypatch):
     monkeypatch.setattr(sm, "_SUMS_TICKS", 3)
     stepped = [0, 0]  # the compiled ticks: done, declined
     if compiled:
-        if _STRING is None:
-            pytest.skip("sandbox.model._kernels is not built here (no C compiler at install time)")
-
-        def counted(*args):
-            out = _STRING(*args)
-            stepped[out is None] += 1
-            return out
+        counted = _counted(_STRING, stepped)
 
     class Sink:
         def __init__(self):
