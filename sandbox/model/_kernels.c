@@ -603,11 +603,221 @@ static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyBool_FromLong(ok);
 }
 
+/* An output array of the axis update: empty(count, dtype), its buffer taken writable (kind as take's). NULL, with
+ * nothing held, when empty fails (its error left set) or the array is not of the kind and item size wanted. */
+static PyObject *fresh(PyObject *empty, Py_ssize_t count, PyObject *dtype, Buf *b, char kind, Py_ssize_t itemsize) {
+    PyObject *k = PyLong_FromSsize_t(count);
+    if (k == NULL) {
+        return NULL;
+    }
+    PyObject *argv[2] = {k, dtype};
+    PyObject *a = PyObject_Vectorcall(empty, argv, 2, NULL);
+    Py_DECREF(k);
+    if (a == NULL) {
+        return NULL;
+    }
+    if (!take(a, b, kind, 1) || items(b) != count || b->view.itemsize != itemsize) {
+        release(b, 1);
+        Py_DECREF(a);
+        PyErr_SetString(PyExc_TypeError, "axis_update: empty() gave an array of another kind");
+        return NULL;
+    }
+    return a;
+}
+
+/* The arguments of axis_update that are buffers, in order. */
+enum { AU_TS0, AU_TS1, AU_CHANGED, AU_SRC, AU_TGT, AU_W, AU_LEVELS, AU_TABLE, AU_WI, AU_BUFS };
+
+PyDoc_STRVAR(axis_update_doc,
+"axis_update(tsum0, tsum1, changed, src, tgt, w, levels, table, wi, y, empty, intp, src_dtype, tgt_dtype, w_dtype)\n"
+"--\n\n"
+"The common path of a switch in the theory monitor's per-axis state (sandbox/model/analysis/incremental.py,\n"
+"AxisTracker.update: the targets' hash sums known, the levels unchanged, both graphs under the equal split),\n"
+"bit for bit its numpy code:\n\n"
+"  changed = tsum0 != tsum1 (into changed: size bools, written);  T = changed[:n].nonzero()[0]\n"
+"  at = changed.take(tgt).nonzero()[0];  s, t, ws = src[at], tgt[at], w[at]\n"
+"  wi_T = bincount(t, weights=ws, minlength=n)[T] (per target from +0.0 in edge order); moved = (wi_T != wi[T]).any()\n"
+"  d = levels[t] - table[s] (int64, wrapping);  viol = d != 1 (y) or d as uint64 > 1 (x);  any = viol.any()\n\n"
+"tsum0, tsum1 (size float64), src, tgt (integers), w (float64), levels (n int64), table (size int64: the per-node\n"
+"level table), wi (n float64): read only. empty makes the outputs (numpy.empty: T and at of dtype intp, s, t, ws\n"
+"of the graph's dtypes). Returns (T, at, s, t, ws, flags), flags bit 0 moved and bit 1 any (at, s, t, ws None\n"
+"when T is empty; the caller runs the numpy lines of those rare cases on these outputs), or None, with changed as\n"
+"scratch and nothing else written, when an input is not of these kinds and lengths, an index met is out of range\n"
+"(a changed target's edge: its target not a car, its source not a node; any target not a node), or a weight, a sum\n"
+"or an in-weight compared is not finite (the caller's numpy code then runs).");
+
+static PyObject *axis_update(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 15) {
+        PyErr_SetString(PyExc_TypeError, "axis_update: 15 arguments expected");
+        return NULL;
+    }
+    int y = PyObject_IsTrue(args[9]);
+    if (y < 0) {
+        return NULL;
+    }
+    PyObject *empty = args[10], *intp = args[11], *src_dtype = args[12], *tgt_dtype = args[13], *w_dtype = args[14];
+    Buf bufs[AU_BUFS], outs[5];
+    memset(bufs, 0, sizeof bufs);
+    memset(outs, 0, sizeof outs);
+    PyObject *arrays[5] = {NULL, NULL, NULL, NULL, NULL};  /* T, at, s, t, ws */
+    PyObject *result = NULL;
+    Py_ssize_t *pos = NULL;
+    double *sums = NULL;
+    int ok = 1;
+    for (int i = 0; i < AU_BUFS && ok; i++) {
+        if (i == AU_CHANGED) {  /* bools: numpy's '?' */
+            ok = PyObject_GetBuffer(args[i], &bufs[i].view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) == 0;
+            if (!ok) {
+                PyErr_Clear();
+                break;
+            }
+            bufs[i].held = 1;
+            const char *f = bufs[i].view.format ? bufs[i].view.format : "B";
+            ok = f[0] == '?' && f[1] == '\0' && bufs[i].view.itemsize == 1 && bufs[i].view.ndim <= 1;
+        } else {
+            static const char kinds[AU_BUFS] = {'d', 'd', '?', 'i', 'i', 'd', 'i', 'i', 'd'};
+            ok = take(args[i], &bufs[i], kinds[i], 0);
+        }
+    }
+    Py_ssize_t size = ok ? items(&bufs[AU_TS0]) : 0, n = ok ? items(&bufs[AU_WI]) : 0;
+    Py_ssize_t edges = ok ? items(&bufs[AU_SRC]) : 0;
+    ok = ok && items(&bufs[AU_TS1]) == size && items(&bufs[AU_CHANGED]) == size && items(&bufs[AU_TGT]) == edges
+         && items(&bufs[AU_W]) == edges && items(&bufs[AU_LEVELS]) == n && items(&bufs[AU_TABLE]) == size
+         && bufs[AU_LEVELS].view.itemsize == 8 && bufs[AU_TABLE].view.itemsize == 8 && n <= size;
+    if (!ok) {
+        goto done;
+    }
+    {
+        const double *ts0 = (const double *)bufs[AU_TS0].view.buf, *ts1 = (const double *)bufs[AU_TS1].view.buf;
+        unsigned char *changed = (unsigned char *)bufs[AU_CHANGED].view.buf;
+        Py_ssize_t count = 0;
+        for (Py_ssize_t i = 0; i < size; i++) {
+            changed[i] = ts0[i] != ts1[i];
+        }
+        for (Py_ssize_t i = 0; i < n; i++) {
+            count += changed[i];
+        }
+        /* the changed targets' in-edges, in edge order (every target a node, as changed.take(tgt) asks) */
+        pos = (Py_ssize_t *)PyMem_RawMalloc((size_t)(edges > 0 ? edges : 1) * sizeof(Py_ssize_t));
+        sums = (double *)PyMem_RawMalloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+        if (pos == NULL || sums == NULL) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        Py_ssize_t m = 0;
+        if (bufs[AU_TGT].view.itemsize == 8) {
+            const long long *tg = (const long long *)bufs[AU_TGT].view.buf;
+            for (Py_ssize_t e = 0; e < edges; e++) {
+                if ((unsigned long long)tg[e] >= (unsigned long long)size) {
+                    goto done;
+                }
+                pos[m] = e;
+                m += changed[tg[e]];
+            }
+        } else {
+            const int *tg = (const int *)bufs[AU_TGT].view.buf;
+            for (Py_ssize_t e = 0; e < edges; e++) {
+                if ((unsigned int)tg[e] >= (size_t)size) {
+                    goto done;
+                }
+                pos[m] = e;
+                m += changed[tg[e]];
+            }
+        }
+        arrays[0] = fresh(empty, count, intp, &outs[0], 'i', 8);
+        if (arrays[0] == NULL) {
+            goto done;
+        }
+        long long *T = (long long *)outs[0].view.buf;
+        for (Py_ssize_t i = 0, k = 0; k < count; i++) {
+            if (changed[i]) {
+                T[k++] = i;
+                sums[i] = 0.0;
+            }
+        }
+        long flags = 0;
+        if (count > 0) {
+            Py_ssize_t si = bufs[AU_SRC].view.itemsize, ti = bufs[AU_TGT].view.itemsize;
+            PyObject *dtypes[5] = {NULL, intp, src_dtype, tgt_dtype, w_dtype};
+            static const char okind[5] = {'i', 'i', 'i', 'i', 'd'};
+            const Py_ssize_t osize[5] = {8, 8, si, ti, 8};
+            for (int j = 1; j < 5; j++) {
+                arrays[j] = fresh(empty, m, dtypes[j], &outs[j], okind[j], osize[j]);
+                if (arrays[j] == NULL) {
+                    goto done;
+                }
+            }
+            const long long *lv = (const long long *)bufs[AU_LEVELS].view.buf;
+            const long long *tab = (const long long *)bufs[AU_TABLE].view.buf;
+            const double *w = (const double *)bufs[AU_W].view.buf, *wi = (const double *)bufs[AU_WI].view.buf;
+            long long *at = (long long *)outs[1].view.buf;
+            char *so = (char *)outs[2].view.buf, *to = (char *)outs[3].view.buf;
+            double *wo = (double *)outs[4].view.buf;
+            const char *sb = (const char *)bufs[AU_SRC].view.buf, *tb = (const char *)bufs[AU_TGT].view.buf;
+            int any = 0;
+            for (Py_ssize_t k = 0; k < m; k++) {
+                Py_ssize_t e = pos[k];
+                Py_ssize_t s = index_of(&bufs[AU_SRC], e), t = index_of(&bufs[AU_TGT], e);
+                double we = w[e];
+                if (t >= n || s < 0 || s >= size || !isfinite(we)) {  /* (t >= 0: checked above) */
+                    goto done;
+                }
+                at[k] = e;
+                memcpy(so + k * si, sb + e * si, (size_t)si);
+                memcpy(to + k * ti, tb + e * ti, (size_t)ti);
+                wo[k] = we;
+                sums[t] += we;
+                unsigned long long d = (unsigned long long)lv[t] - (unsigned long long)tab[s];
+                any |= y ? d != 1 : d > 1;
+            }
+            int moved = 0;
+            for (Py_ssize_t k = 0; k < count; k++) {
+                double a = sums[T[k]], b = wi[T[k]];
+                if (!isfinite(a) || !isfinite(b)) {
+                    goto done;
+                }
+                moved |= a != b;
+            }
+            flags = moved | (any << 1);
+        } else {
+            for (int j = 1; j < 5; j++) {
+                Py_INCREF(Py_None);
+                arrays[j] = Py_None;
+            }
+        }
+        PyObject *f = PyLong_FromLong(flags);
+        result = f != NULL ? PyTuple_New(6) : NULL;
+        if (result == NULL) {
+            Py_XDECREF(f);
+            goto done;
+        }
+        for (int j = 0; j < 5; j++) {
+            PyTuple_SET_ITEM(result, j, arrays[j]);  /* (stolen) */
+            arrays[j] = NULL;
+        }
+        PyTuple_SET_ITEM(result, 5, f);
+    }
+done:
+    release(outs, 5);
+    for (int j = 0; j < 5; j++) {
+        Py_XDECREF(arrays[j]);
+    }
+    release(bufs, AU_BUFS);
+    PyMem_RawFree(pos);
+    PyMem_RawFree(sums);
+    if (result == NULL && !PyErr_Occurred()) {
+        Py_RETURN_NONE;
+    }
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
     {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
     {"rank_repair", (PyCFunction)(void (*)(void))rank_repair, METH_FASTCALL, rank_repair_doc},
     {"string_levels", (PyCFunction)(void (*)(void))string_levels, METH_FASTCALL, string_levels_doc},
+    {"axis_update", (PyCFunction)(void (*)(void))axis_update, METH_FASTCALL, axis_update_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "consensus_law", "held_pair", "rank_repair", "string_levels"]
+__all__ = ["available", "axis_update", "consensus_law", "held_pair", "rank_repair", "string_levels"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -35,6 +35,12 @@ rank_repair = None
 """``rank_repair(rank, union, n, srcs, tgts, limit) -> bool | None``: the certificate's rank repair, step for step
 (:meth:`sandbox.model.analysis.incremental.CertificateTracker._repair`)."""
 
+axis_update = None
+"""``axis_update(tsum0, tsum1, changed, src, tgt, w, levels, table, wi, y, empty, intp, src_dtype, tgt_dtype,
+w_dtype) -> (T, at, s, t, ws, flags) | None``: the common path of a switch in one axis's tracker, its changed targets,
+their in-edges and whether an in-weight moved or an edge is a violation
+(:meth:`sandbox.model.analysis.incremental.AxisTracker._update_compiled`)."""
+
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
         from sandbox.model import _kernels
@@ -45,6 +51,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         consensus_law = getattr(_kernels, "consensus_law", None)
         string_levels = getattr(_kernels, "string_levels", None)
         rank_repair = getattr(_kernels, "rank_repair", None)
+        axis_update = getattr(_kernels, "axis_update", None)
 
 
 def available() -> bool:

@@ -292,6 +292,8 @@ class AxisTracker:
         the changed targets' in-edges are summed; otherwise a per-target weighted signature (one
         ``bincount`` over every edge) finds the weight-only changes and the in-weights are summed whole.
         Per target, the sums run over the same edges in the same order either way (bit-identical)."""
+        if kernels.axis_update is not None and self._update_compiled(g, levels):
+            return
         n, size = self.n, self.layout.size
         self.updates += 1
         changed = _changed_targets(self.g, g, size)
@@ -357,6 +359,54 @@ class AxisTracker:
             bad_new[t[viol]] = True
             self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
             self.bad[T] = bad_new[T]
+
+    def _update_compiled(self, g: Graph, levels: np.ndarray) -> bool:
+        """:meth:`update`'s common path by the compiled kernel (:data:`sandbox.model.kernels.axis_update`): the
+        targets' hash sums known, the levels those of the last graph, both graphs under the equal split. It leaves
+        the very state the numpy code leaves (its rare sub-cases, an in-weight that moved and violations to count,
+        by the numpy code's own lines on the kernel's outputs); False, with nothing written, where the switch is
+        of another kind or the kernel declines (then the numpy code runs)."""
+        h, n, size = self.g, self.n, self.layout.size
+        if (h is None or h.tsum is None or g.tsum is None or not (g.equal_split and h.equal_split)
+                or h.tsum.shape[0] != size or g.tsum.shape[0] != size
+                or type(levels) is not np.ndarray or levels.dtype != np.int64 or levels.shape != (n,)):
+            return False
+        if self.levels is not None and levels is not self.levels and not np.array_equal(levels, self.levels):
+            return False  # (the levels changed: every target is recomputed)
+        old = self._table
+        changed = np.empty(size, dtype=bool)
+        r = kernels.axis_update(h.tsum, g.tsum, changed, g.src, g.tgt, g.w, levels, self._level_table(levels),
+                                self.wi, self.axis == "y", np.empty, np.intp, g.src.dtype, g.tgt.dtype, g.w.dtype)
+        if r is None:
+            self._table = old
+            return False
+        T, at, s, t, w, flags = r
+        self.updates += 1
+        self._sig = None
+        self.prev_g = h
+        self.g, self.levels = g, levels
+        self.changed, self.T = changed, T
+        if at is None:  # (no target changed)
+            self.at, self.edges = self._no_edges, None
+            self._table = old  # (the numpy code reads no level table then)
+            return True
+        self.at, self.edges = at, (s, t, w)
+        if flags & 1:  # an in-weight moved: update's lines
+            wi_T = np.bincount(t, weights=w, minlength=n)[T]
+            self.wi = self.wi.copy()
+            self.wi[T] = wi_T
+            self.wi.flags.writeable = False
+            off_T = np.abs(wi_T - self.W) > _W_TOL * max(self.W, 1.0)
+            if self.n_off or off_T.any():
+                self.n_off += int(np.count_nonzero(off_T)) - int(np.count_nonzero(self.off[T]))
+                self.off[T] = off_T
+        if self.n_bad or flags & 2:  # a target bad before or now: update's lines
+            viol = self._violations(s, t, levels)
+            bad_new = np.zeros(n, dtype=bool)
+            bad_new[t[viol]] = True
+            self.n_bad += int(bad_new[T].sum()) - int(self.bad[T].sum())
+            self.bad[T] = bad_new[T]
+        return True
 
     def same(self, g: Graph, levels: np.ndarray) -> bool:
         """``g`` has the last graph's edges in the same order with the same weights, on the same levels."""
