@@ -603,6 +603,50 @@ static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyBool_FromLong(ok);
 }
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+/* Whether any of the 16 pairs a[j], b[j] compares unequal or unordered (a NaN): 0 means every a[j] != b[j] is false.
+ * SSE2 where the compiler has it (every x86-64), else the scalar compares. */
+static int block_differs(const double *a, const double *b) {
+#if defined(__SSE2__)
+    __m128d ne = _mm_cmpneq_pd(_mm_loadu_pd(a), _mm_loadu_pd(b));
+    for (int j = 2; j < 16; j += 2) {
+        ne = _mm_or_pd(ne, _mm_cmpneq_pd(_mm_loadu_pd(a + j), _mm_loadu_pd(b + j)));
+    }
+    return _mm_movemask_pd(ne) != 0;
+#else
+    int d = 0;
+    for (int j = 0; j < 16; j++) {
+        d |= a[j] != b[j];
+    }
+    return d;
+#endif
+}
+
+/* changed[i] = a[i] != b[i] (IEEE: true when either is a NaN, -0.0 equal to +0.0) over size values, the indices
+ * below n of the changed ones into idx in increasing order; their count. A block of 16 that block_differs clears is
+ * written as zeros; any other by the compare itself. */
+static Py_ssize_t changed_mask(const double *a, const double *b, unsigned char *changed, Py_ssize_t size,
+                               Py_ssize_t n, long long *idx) {
+    Py_ssize_t i = 0, count = 0;
+    for (; i < size; i += 16) {
+        Py_ssize_t end = i + 16 <= size ? i + 16 : size;
+        if (end == i + 16 && !block_differs(a + i, b + i)) {
+            memset(changed + i, 0, 16);
+            continue;
+        }
+        for (Py_ssize_t j = i; j < end; j++) {
+            changed[j] = a[j] != b[j];
+            if (changed[j] && j < n) {
+                idx[count++] = j;
+            }
+        }
+    }
+    return count;
+}
+
 /* An output array of the axis update: empty(count, dtype), its buffer taken writable (kind as take's). NULL, with
  * nothing held, when empty fails (its error left set) or the array is not of the kind and item size wanted. */
 static PyObject *fresh(PyObject *empty, Py_ssize_t count, PyObject *dtype, Buf *b, char kind, Py_ssize_t itemsize) {
@@ -638,13 +682,14 @@ PyDoc_STRVAR(axis_update_doc,
 "  at = changed.take(tgt).nonzero()[0];  s, t, ws = src[at], tgt[at], w[at]\n"
 "  wi_T = bincount(t, weights=ws, minlength=n)[T] (per target from +0.0 in edge order); moved = (wi_T != wi[T]).any()\n"
 "  d = levels[t] - table[s] (int64, wrapping);  viol = d != 1 (y) or d as uint64 > 1 (x);  any = viol.any()\n\n"
-"tsum0, tsum1 (size float64), src, tgt (integers), w (float64), levels (n int64), table (size int64: the per-node\n"
-"level table), wi (n float64): read only. empty makes the outputs (numpy.empty: T and at of dtype intp, s, t, ws\n"
-"of the graph's dtypes). Returns (T, at, s, t, ws, flags), flags bit 0 moved and bit 1 any (at, s, t, ws None\n"
-"when T is empty; the caller runs the numpy lines of those rare cases on these outputs), or None, with changed as\n"
-"scratch and nothing else written, when an input is not of these kinds and lengths, an index met is out of range\n"
-"(a changed target's edge: its target not a car, its source not a node; any target not a node), or a weight, a sum\n"
-"or an in-weight compared is not finite (the caller's numpy code then runs).");
+"tsum0, tsum1 (size float64: size is changed's length), src, tgt (integers), w (float64), levels (n int64), table\n"
+"(size int64: the per-node level table), wi (n float64): read only. empty makes the outputs (numpy.empty: T and\n"
+"at of dtype intp, s, t, ws of the graph's dtypes src_dtype, tgt_dtype, w_dtype). Returns (T, at, s, t, ws, flags),\n"
+"flags bit 0 moved and bit 1 any (at, s, t, ws None and flags 0 when T is empty: then the edges are not read; the\n"
+"caller runs the numpy lines of the rare cases in flags on these outputs), or None, with changed as scratch and\n"
+"nothing else written, when an input is not of these kinds and lengths, an index met is out of range (a target\n"
+"not a node, a changed target's in-edge from no node or into no car), or a weight, a sum or an in-weight compared\n"
+"is not finite (the caller's numpy code then runs).");
 
 static PyObject *axis_update(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
@@ -662,8 +707,7 @@ static PyObject *axis_update(PyObject *self, PyObject *const *args, Py_ssize_t n
     memset(outs, 0, sizeof outs);
     PyObject *arrays[5] = {NULL, NULL, NULL, NULL, NULL};  /* T, at, s, t, ws */
     PyObject *result = NULL;
-    Py_ssize_t *pos = NULL;
-    double *sums = NULL;
+    long long *idx = NULL;
     int ok = 1;
     for (int i = 0; i < AU_BUFS && ok; i++) {
         if (i == AU_CHANGED) {  /* bools: numpy's '?' */
@@ -674,79 +718,80 @@ static PyObject *axis_update(PyObject *self, PyObject *const *args, Py_ssize_t n
             }
             bufs[i].held = 1;
             const char *f = bufs[i].view.format ? bufs[i].view.format : "B";
-            ok = f[0] == '?' && f[1] == '\0' && bufs[i].view.itemsize == 1 && bufs[i].view.ndim <= 1;
+            ok = f[0] == '?' && f[1] == '\0' && bufs[i].view.itemsize == 1;
         } else {
             static const char kinds[AU_BUFS] = {'d', 'd', '?', 'i', 'i', 'd', 'i', 'i', 'd'};
             ok = take(args[i], &bufs[i], kinds[i], 0);
         }
+        ok = ok && bufs[i].view.ndim == 1;
     }
-    Py_ssize_t size = ok ? items(&bufs[AU_TS0]) : 0, n = ok ? items(&bufs[AU_WI]) : 0;
+    Py_ssize_t size = ok ? items(&bufs[AU_CHANGED]) : 0, n = ok ? items(&bufs[AU_WI]) : 0;
     Py_ssize_t edges = ok ? items(&bufs[AU_SRC]) : 0;
-    ok = ok && items(&bufs[AU_TS1]) == size && items(&bufs[AU_CHANGED]) == size && items(&bufs[AU_TGT]) == edges
+    ok = ok && items(&bufs[AU_TS0]) == size && items(&bufs[AU_TS1]) == size && items(&bufs[AU_TGT]) == edges
          && items(&bufs[AU_W]) == edges && items(&bufs[AU_LEVELS]) == n && items(&bufs[AU_TABLE]) == size
          && bufs[AU_LEVELS].view.itemsize == 8 && bufs[AU_TABLE].view.itemsize == 8 && n <= size;
     if (!ok) {
         goto done;
     }
     {
-        const double *ts0 = (const double *)bufs[AU_TS0].view.buf, *ts1 = (const double *)bufs[AU_TS1].view.buf;
         unsigned char *changed = (unsigned char *)bufs[AU_CHANGED].view.buf;
-        Py_ssize_t count = 0;
-        for (Py_ssize_t i = 0; i < size; i++) {
-            changed[i] = ts0[i] != ts1[i];
-        }
-        for (Py_ssize_t i = 0; i < n; i++) {
-            count += changed[i];
-        }
-        /* the changed targets' in-edges, in edge order (every target a node, as changed.take(tgt) asks) */
-        pos = (Py_ssize_t *)PyMem_RawMalloc((size_t)(edges > 0 ? edges : 1) * sizeof(Py_ssize_t));
-        sums = (double *)PyMem_RawMalloc((size_t)(n > 0 ? n : 1) * sizeof(double));
-        if (pos == NULL || sums == NULL) {
+        /* scratch: the changed cars (n), the positions of their in-edges (edges), per-car sums (n) */
+        idx = (long long *)PyMem_RawMalloc((size_t)(2 * n + edges + 1) * sizeof(long long));
+        if (idx == NULL) {
             PyErr_NoMemory();
             goto done;
         }
-        Py_ssize_t m = 0;
-        if (bufs[AU_TGT].view.itemsize == 8) {
-            const long long *tg = (const long long *)bufs[AU_TGT].view.buf;
-            for (Py_ssize_t e = 0; e < edges; e++) {
-                if ((unsigned long long)tg[e] >= (unsigned long long)size) {
-                    goto done;
-                }
-                pos[m] = e;
-                m += changed[tg[e]];
+        Py_ssize_t *pos = (Py_ssize_t *)(idx + n);
+        double *sums = (double *)(idx + n + edges);
+        Py_ssize_t count = changed_mask((const double *)bufs[AU_TS0].view.buf, (const double *)bufs[AU_TS1].view.buf,
+                                        changed, size, n, idx);
+        long flags = 0;
+        if (count == 0) {  /* no target changed: T empty, the edges not read (numpy's update returns there) */
+            arrays[0] = fresh(empty, 0, intp, &outs[0], 'i', 8);
+            if (arrays[0] == NULL) {
+                goto done;
+            }
+            for (int j = 1; j < 5; j++) {
+                Py_INCREF(Py_None);
+                arrays[j] = Py_None;
             }
         } else {
-            const int *tg = (const int *)bufs[AU_TGT].view.buf;
-            for (Py_ssize_t e = 0; e < edges; e++) {
-                if ((unsigned int)tg[e] >= (size_t)size) {
-                    goto done;
+            /* the changed targets' in-edges, in edge order (every target a node, as changed.take(tgt) asks) */
+            Py_ssize_t m = 0;
+            if (bufs[AU_TGT].view.itemsize == 8) {
+                const long long *tg = (const long long *)bufs[AU_TGT].view.buf;
+                for (Py_ssize_t e = 0; e < edges; e++) {
+                    if ((unsigned long long)tg[e] >= (unsigned long long)size) {
+                        goto done;
+                    }
+                    pos[m] = e;
+                    m += changed[tg[e]];
                 }
-                pos[m] = e;
-                m += changed[tg[e]];
+            } else {
+                const int *tg = (const int *)bufs[AU_TGT].view.buf;
+                for (Py_ssize_t e = 0; e < edges; e++) {
+                    if ((size_t)(unsigned int)tg[e] >= (size_t)size) {
+                        goto done;
+                    }
+                    pos[m] = e;
+                    m += changed[tg[e]];
+                }
             }
-        }
-        arrays[0] = fresh(empty, count, intp, &outs[0], 'i', 8);
-        if (arrays[0] == NULL) {
-            goto done;
-        }
-        long long *T = (long long *)outs[0].view.buf;
-        for (Py_ssize_t i = 0, k = 0; k < count; i++) {
-            if (changed[i]) {
-                T[k++] = i;
-                sums[i] = 0.0;
-            }
-        }
-        long flags = 0;
-        if (count > 0) {
             Py_ssize_t si = bufs[AU_SRC].view.itemsize, ti = bufs[AU_TGT].view.itemsize;
-            PyObject *dtypes[5] = {NULL, intp, src_dtype, tgt_dtype, w_dtype};
+            PyObject *dtypes[5] = {intp, intp, src_dtype, tgt_dtype, w_dtype};
             static const char okind[5] = {'i', 'i', 'i', 'i', 'd'};
             const Py_ssize_t osize[5] = {8, 8, si, ti, 8};
-            for (int j = 1; j < 5; j++) {
-                arrays[j] = fresh(empty, m, dtypes[j], &outs[j], okind[j], osize[j]);
+            const Py_ssize_t lengths[5] = {count, m, m, m, m};
+            for (int j = 0; j < 5; j++) {
+                arrays[j] = fresh(empty, lengths[j], dtypes[j], &outs[j], okind[j], osize[j]);
                 if (arrays[j] == NULL) {
                     goto done;
                 }
+            }
+            long long *T = (long long *)outs[0].view.buf;
+            for (Py_ssize_t k = 0; k < count; k++) {
+                T[k] = idx[k];
+                sums[idx[k]] = 0.0;
             }
             const long long *lv = (const long long *)bufs[AU_LEVELS].view.buf;
             const long long *tab = (const long long *)bufs[AU_TABLE].view.buf;
@@ -780,11 +825,6 @@ static PyObject *axis_update(PyObject *self, PyObject *const *args, Py_ssize_t n
                 moved |= a != b;
             }
             flags = moved | (any << 1);
-        } else {
-            for (int j = 1; j < 5; j++) {
-                Py_INCREF(Py_None);
-                arrays[j] = Py_None;
-            }
         }
         PyObject *f = PyLong_FromLong(flags);
         result = f != NULL ? PyTuple_New(6) : NULL;
@@ -804,8 +844,7 @@ done:
         Py_XDECREF(arrays[j]);
     }
     release(bufs, AU_BUFS);
-    PyMem_RawFree(pos);
-    PyMem_RawFree(sums);
+    PyMem_RawFree(idx);
     if (result == NULL && !PyErr_Occurred()) {
         Py_RETURN_NONE;
     }

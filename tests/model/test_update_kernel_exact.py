@@ -250,3 +250,27 @@ def test_the_kernel_declines_inputs_of_another_kind():
                dict(wi=np.full(n, np.inf)), dict(tgt=bad_tgt), dict(src=g1.src[::-1][::-1].astype(np.uint64)),
                dict(tsum1=np.tile(g1.tsum, (2, 1)))):
         assert call(**kw) is None, kw
+
+
+@needs_kernel
+@pytest.mark.parametrize("axis", ["y", "x"])
+def test_an_edge_into_another_node_changes_no_car(monkeypatch, axis):
+    """Hash sums of nodes that are not cars differ (an edge into the leader or a boundary node comes and goes, alone):
+    the mask says so, and no car changed (T empty, the edges not read)."""
+    n = 6
+    lay = NodeLayout(n)
+    lv = np.array([1, 1, 2, 2, 3, 3], dtype=np.int64)
+    src = np.array([lay.leader, lay.leader, 0, 1, 2, 3])
+    tgt = np.arange(n)
+    seq = []
+    for extra in ([], [(0, lay.leader)], [(1, lay.boundary_left(1)), (0, lay.leader)], [], [(2, 3 * n)]):
+        s = np.concatenate((src, [e[0] for e in extra])).astype(np.int64)
+        t = np.concatenate((tgt, [e[1] for e in extra])).astype(np.int64)
+        deg = np.bincount(t, minlength=lay.size)
+        seq.append((make_graph(s, t, W / deg[t], lay.size, canonical=False, equal_split=True), lv))
+    seen: dict = {}
+    kernel = kernels.axis_update
+    ref, _ = _run(axis, lay, seq, monkeypatch, None)
+    got, _ = _run(axis, lay, seq, monkeypatch, _counting(kernel, seen))
+    assert ref == got
+    assert seen == {"none changed": len(seq) - 1}, seen

@@ -366,21 +366,27 @@ class AxisTracker:
         the very state the numpy code leaves (its rare sub-cases, an in-weight that moved and violations to count,
         by the numpy code's own lines on the kernel's outputs); False, with nothing written, where the switch is
         of another kind or the kernel declines (then the numpy code runs)."""
-        h, n, size = self.g, self.n, self.layout.size
-        if (h is None or h.tsum is None or g.tsum is None or not (g.equal_split and h.equal_split)
-                or h.tsum.shape[0] != size or g.tsum.shape[0] != size
-                or type(levels) is not np.ndarray or levels.dtype != np.int64 or levels.shape != (n,)):
+        h = self.g
+        if h is None or not (g.equal_split and h.equal_split) or type(levels) is not np.ndarray:
             return False
-        if self.levels is not None and levels is not self.levels and not np.array_equal(levels, self.levels):
+        if levels is not self.levels and self.levels is not None and not np.array_equal(levels, self.levels):
             return False  # (the levels changed: every target is recomputed)
         old = self._table
-        changed = np.empty(size, dtype=bool)
-        r = kernels.axis_update(h.tsum, g.tsum, changed, g.src, g.tgt, g.w, levels, self._level_table(levels),
-                                self.wi, self.axis == "y", np.empty, np.intp, g.src.dtype, g.tgt.dtype, g.w.dtype)
+        if old is not None and old[0] is levels:
+            tab = old[1]
+        elif levels.dtype == np.int64 and levels.shape == (self.n,):
+            tab = self._level_table(levels)
+        else:
+            return False
+        # (the kernel checks the rest: both hash sums float64 of the layout's size, every kind, length and index)
+        changed = np.empty(self.layout.size, bool)
+        r = kernels.axis_update(h.tsum, g.tsum, changed, g.src, g.tgt, g.w, levels, tab, self.wi, self.axis == "y",
+                                np.empty, np.intp, g.src.dtype, g.tgt.dtype, g.w.dtype)
         if r is None:
             self._table = old
             return False
         T, at, s, t, w, flags = r
+        n = self.n
         self.updates += 1
         self._sig = None
         self.prev_g = h
