@@ -6,9 +6,9 @@ and ones that keep them, in-weights that move, edges that break the normal case 
 changing or given again as a new array, int64 and int32 indices, edge orders by target and not, a NaN or an
 infinity among the weights, graphs without hash sums), once with the kernel and once with
 ``kernels.axis_update = None``. After every switch every attribute of the two trackers must agree: the arrays in
-dtype, shape, strides (of a non-empty one), writability, bytes and the size of the memory they own, and in identity (which input array,
-earlier attribute or tracker constant each one is or may share memory with: the in-weights the same object while
-no in-weight moved, fresh arrays of exact length for the masks and the edges).
+dtype, shape, strides (of a non-empty one), writability, bytes and the size of the memory they own, and in
+identity (which input array, earlier attribute or tracker constant each one is or may share memory with: the
+in-weights the same object while no in-weight moved, fresh arrays of exact length for the masks and the edges).
 """
 
 from __future__ import annotations
@@ -135,8 +135,8 @@ def _describe(v, known: list):
         return tuple(_describe(x, known) for x in v)
     if isinstance(v, np.ndarray):
         # (the strides of an empty array are never read: numpy's nonzero gives (8,), numpy.empty (0,))
-        return ("array", v.dtype.str, v.shape, v.strides if v.size else None, v.flags.writeable, v.flags.c_contiguous, v.tobytes(),
-                _owned(v), tuple(name for name, o in known if o is v),
+        return ("array", v.dtype.str, v.shape, v.strides if v.size else None, v.flags.writeable,
+                v.flags.c_contiguous, v.tobytes(), _owned(v), tuple(name for name, o in known if o is v),
                 tuple(name for name, o in known if isinstance(o, np.ndarray) and np.may_share_memory(o, v)))
     return (type(v).__name__, repr(v))
 
