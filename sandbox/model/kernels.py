@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "consensus_law", "edges_into", "held_pair", "rank_repair", "string_levels", "union_add"]
+__all__ = ["available", "axis_update", "consensus_law", "edges_into", "held_pair", "rank_repair", "string_levels",
+           "union_add"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -42,6 +43,11 @@ union grown by a graph's car edges (:meth:`sandbox.model.analysis.incremental.Ce
 edges_into = None
 """``edges_into(changed, src, tgt, w, n, out_s, out_t, out_w) -> int | None``: a graph's car edges into the changed
 targets (:meth:`sandbox.model.analysis.incremental.CertificateTracker._old_edges`)."""
+axis_update = None
+"""``axis_update(tsum0, tsum1, changed, src, tgt, w, levels, table, wi, y, empty, intp, src_dtype, tgt_dtype,
+w_dtype) -> (T, at, s, t, ws, flags) | None``: the common path of a switch in one axis's tracker, its changed targets,
+their in-edges and whether an in-weight moved or an edge is a violation
+(:meth:`sandbox.model.analysis.incremental.AxisTracker._update_compiled`)."""
 
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
@@ -55,6 +61,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         rank_repair = getattr(_kernels, "rank_repair", None)
         union_add = getattr(_kernels, "union_add", None)
         edges_into = getattr(_kernels, "edges_into", None)
+        axis_update = getattr(_kernels, "axis_update", None)
 
 
 def available() -> bool:

@@ -139,6 +139,9 @@ def test_an_install_with_a_compiler_has_the_kernels():
     if os.environ.get("LANELESS_KERNELS", "1") == "0":
         pytest.skip("LANELESS_KERNELS=0 in this environment")
     assert kernels.available()
+    # (every kernel of this source: a module built from an older _kernels.c, its rebuild failed, lacks some)
+    missing = [name for name in kernels.__all__ if name != "available" and getattr(kernels, name) is None]
+    assert not missing, f"sandbox.model._kernels lacks {missing}: rebuild it (pip install -v -e . shows why not)"
 
 
 def _string_args(rng, n: int, levels: int):
