@@ -38,6 +38,15 @@ static void release(Buf *b, int count) {
     }
 }
 
+/* 1 when a kernel got the count of arguments it takes; else 0 with a TypeError naming it. */
+static int arity(Py_ssize_t nargs, Py_ssize_t want, const char *name) {
+    if (nargs == want) {
+        return 1;
+    }
+    PyErr_Format(PyExc_TypeError, "%s: %zd arguments expected, %zd given", name, want, nargs);
+    return 0;
+}
+
 /* 1 when obj exports a C-contiguous buffer (writable when asked) of the kind ('d': float64, 'i': integers of
  * 4 or 8 bytes, '?': bool); 0 otherwise (no Python error left set). */
 static int take(PyObject *obj, Buf *b, char kind, int writable) {
@@ -169,8 +178,7 @@ PyDoc_STRVAR(held_pair_doc,
 
 static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 25) {
-        PyErr_SetString(PyExc_TypeError, "held_pair: 25 arguments expected");
+    if (!arity(nargs, 25, "held_pair")) {
         return NULL;
     }
     Buf bufs[2 * AX_BUFS + 3];
@@ -273,8 +281,7 @@ PyDoc_STRVAR(string_levels_doc,
 
 static PyObject *string_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 12) {
-        PyErr_SetString(PyExc_TypeError, "string_levels: 12 arguments expected");
+    if (!arity(nargs, 12, "string_levels")) {
         return NULL;
     }
     Py_ssize_t size = PyLong_AsSsize_t(args[3]);
@@ -374,8 +381,7 @@ PyDoc_STRVAR(rank_repair_doc,
 
 static PyObject *rank_repair(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "rank_repair: 6 arguments expected");
+    if (!arity(nargs, 6, "rank_repair")) {
         return NULL;
     }
     Py_ssize_t n = PyLong_AsSsize_t(args[2]), limit = PyLong_AsSsize_t(args[5]);
@@ -580,8 +586,7 @@ PyDoc_STRVAR(consensus_law_doc,
 
 static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 10) {
-        PyErr_SetString(PyExc_TypeError, "consensus_law: 10 arguments expected");
+    if (!arity(nargs, 10, "consensus_law")) {
         return NULL;
     }
     Buf bufs[LW_BUFS];
@@ -633,8 +638,7 @@ PyDoc_STRVAR(union_add_doc,
 
 static PyObject *union_add(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError, "union_add: 8 arguments expected");
+    if (!arity(nargs, 8, "union_add")) {
         return NULL;
     }
     Py_ssize_t n = PyLong_AsSsize_t(args[3]);
@@ -718,8 +722,7 @@ PyDoc_STRVAR(edges_into_doc,
 
 static PyObject *edges_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError, "edges_into: 8 arguments expected");
+    if (!arity(nargs, 8, "edges_into")) {
         return NULL;
     }
     Py_ssize_t n = PyLong_AsSsize_t(args[4]);
@@ -853,8 +856,7 @@ PyDoc_STRVAR(axis_update_doc,
 
 static PyObject *axis_update(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 15) {
-        PyErr_SetString(PyExc_TypeError, "axis_update: 15 arguments expected");
+    if (!arity(nargs, 15, "axis_update")) {
         return NULL;
     }
     int y = PyObject_IsTrue(args[9]);
