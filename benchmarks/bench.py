@@ -321,8 +321,9 @@ def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "ste
     scn = parse_scenario(scenario_text(n, ticks, record_every, workload), f"<bench {workload} {n}>")
     path = tmp / f"bench_{workload}_{n}.rrd"
     # Warm-up: a few ticks of the same workload, so the process's one-time costs (lazy imports of the
-    # analysis and the recorder) are not charged to whichever run comes first. Each run's own set-up
-    # (building the world, the first full analysis) stays in its figures.
+    # analysis and the recorder) are not charged to whichever run comes first. Each run's first tick
+    # (pymunk's first step, the first full sensing, analysis and frame) stays in its figures; building the
+    # world and the pipeline does not (``wall_s`` is the tick loop's).
     _run(parse_scenario(scenario_text(n, 3, record_every, workload), "<warm-up>"), tmp / "warm-up.rrd", theory=True)
     runs: dict[str, list[float]] = {"default": [], "no_theory": [], "world": [], "bare": []}
     stage_runs: list[dict] = []

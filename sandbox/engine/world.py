@@ -100,6 +100,26 @@ class _BatchCall:
         arr.num = num
 
 
+def _checked_masses(masses: np.ndarray) -> None:
+    """Every car's mass finite and > 0 (pymunk's check of a dynamic body; chipmunk aborts the process on a body
+    made with an infinite one), as a ValueError naming the cars."""
+    good = (masses > 0.0) & (masses < math.inf)
+    if not bool(np.all(good)):
+        bad = np.flatnonzero(~good)[:8]
+        raise ValueError(f"World: car masses must be finite and > 0 (car indices {bad.tolist()}: "
+                         f"{masses[bad].tolist()})")
+
+
+def _checked_here(space: pymunk.Space, bodies: list) -> None:
+    """pymunk checks every body added since its last step on that step (a dynamic body's mass in (0, inf), its
+    moment > 0: four property reads a body, ~8 ms of the first tick at 10,000 cars, ~80 ms at 100,000). The
+    cars' bodies had that check before they were made (:func:`_checked_masses`; their moment is infinite)
+    and leave pymunk's list; anything else added stays on it."""
+    pending = getattr(space, "_bodies_to_check", None)  # (pymunk 7: the set its step checks, then clears)
+    if isinstance(pending, set):
+        pending.difference_update(bodies)
+
+
 class FleetCounts(NamedTuple):
     """How many cars the world has seen: ``entered == left + active`` at every instant."""
 
@@ -166,6 +186,7 @@ class World:
         self._slot_car = np.full(n, -1, dtype=np.int64)
         self._free: list[int] = []
         self._car_filter_mask = pymunk.ShapeFilter.ALL_MASKS()
+        _checked_masses(masses)
         for i in range(n):
             if per_car:
                 body = pymunk.Body(float(masses[i]), math.inf)
@@ -182,6 +203,7 @@ class World:
             self._slot_shape.append(shape)
             self._slot_w[i], self._slot_l[i], self._slot_m[i] = size[0], size[1], body.mass
             self._slot_car[i] = i
+        _checked_here(space, self._slot_body)
         # Rows: the active cars in ascending id order (a growable buffer; ``_dead`` marks rows that left).
         self._row_slot = np.arange(n, dtype=np.int64)
         self._row_id = np.arange(n, dtype=np.int64)

@@ -39,7 +39,7 @@ from sandbox.io.files import claim
 from sandbox.io.layout import LAYOUT_VERSION, METRICS
 from sandbox.io.recording_errors import RecordingWriteError
 from sandbox.model.extremes import extremes
-from sandbox.model.state import Frame
+from sandbox.model.state import Frame, id_texts
 from sandbox.model.vehicles import fleet_for
 
 if TYPE_CHECKING:
@@ -474,7 +474,7 @@ class RerunRecorder:
         self._ids = ids.copy()
         self._time(int(f.tick), float(f.t_s))
         self._logged = True
-        labels = [str(int(i)) for i in ids]
+        labels = id_texts(ids)
         own = getattr(f, "half_sizes", None)  # an open road's classes: each box its class's size
         halves = (np.asarray(own, dtype=np.float32) if own is not None and len(own) == ids.shape[0]
                   else np.broadcast_to(self._half, (ids.shape[0], 2)))
@@ -517,11 +517,11 @@ class RerunRecorder:
         halves = (self._car_halves if self._car_halves is not None and self._car_halves.shape == (n, 2)
                   else np.broadcast_to(self._half, (n, 2)))
         rec.log(L.CARS.path, rr.Boxes2D.from_fields(half_sizes=halves,
-                                                     labels=[str(int(i)) for i in ids], show_labels=False),
+                                                     labels=id_texts(ids), show_labels=False),
                 static=True)
         self._id_labels = n <= 64
         if self._id_labels:
-            rec.log(L.CAR_IDS.path, rr.Points2D.from_fields(radii=[0.05], labels=[str(int(i)) for i in ids],
+            rec.log(L.CAR_IDS.path, rr.Points2D.from_fields(radii=[0.05], labels=id_texts(ids),
                                                                show_labels=True), static=True)
         rec.log(L.CARS.path, rr.AnyValues(**{L.CAR_ID: ids.astype(np.int64)}), static=True)
         if self._cone_car_id is not None and int(self._cone_car_id) in set(ids.tolist()):

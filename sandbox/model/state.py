@@ -15,7 +15,7 @@ from sandbox.model.graphs import Graph
 from sandbox.model.metrics import TheoryErrors
 from sandbox.spec.scenario import ObstacleSpec
 
-__all__ = ["Frame", "WorldState"]
+__all__ = ["Frame", "WorldState", "id_texts"]
 
 
 class WorldState(NamedTuple):
@@ -60,3 +60,11 @@ class Frame(NamedTuple):
     """An open road's per-car class names (None: the run's fixed fleet, known at its start)."""
     half_sizes: np.ndarray | None = None
     """An open road's per-car half sizes ``(width / 2, length / 2)`` [m] (None: the fleet's at the start)."""
+
+
+def id_texts(ids) -> list[str]:
+    """``[str(int(i)) for i in ids]``, the cars' ids as texts (labels, summary keys): for an integer array, its
+    ``tolist``'s Python ints' texts (the very ints ``int(i)`` gives, without a numpy scalar a car)."""
+    if isinstance(ids, np.ndarray) and ids.ndim == 1 and ids.dtype.kind in "iu":
+        return list(map(str, ids.tolist()))
+    return [str(int(i)) for i in ids]

@@ -48,15 +48,31 @@ def candidate_pairs(x: np.ndarray, y: np.ndarray, radius: float) -> tuple[np.nda
 
 
 def _pairs_and_tree(x: np.ndarray, y: np.ndarray, radius: float):
-    """:func:`candidate_pairs` and the k-d tree it queried (None for fewer than two cars)."""
+    """:func:`candidate_pairs` and the k-d tree it queried (None for fewer than two cars); the tree of this
+    tick's positions is built once for every list that queries them (:func:`_tree_of`)."""
     z = np.zeros(0, dtype=np.int64)
     if x.shape[0] < 2:
         return z, z, (cKDTree(np.column_stack((x, y))) if x.shape[0] else None)
-    tree = cKDTree(np.column_stack((x, y)), balanced_tree=False, compact_nodes=False)
+    tree = _tree_of(x, y)
     pairs = tree.query_pairs(radius, output_type="ndarray")
     if pairs.size == 0:
         return z, z, tree
     return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64), tree
+
+
+def _tree_of(x: np.ndarray, y: np.ndarray) -> cKDTree:
+    """The k-d tree :func:`candidate_pairs` builds on ``x``, ``y``; when they are this tick's positions
+    (:class:`TickMemo`), the one tree of them every list queries this tick (sensing's, the contact guard's
+    and the near-miss monitor's lists take theirs at the same tick on the first tick and often after): the
+    same data and build, so the same tree and the same pairs, built once (~1.5 ms at 10,000 cars)."""
+    m = tick_memo
+    shared = x is m.x and y is m.y
+    if shared and m.tree is not None:
+        return m.tree
+    tree = cKDTree(np.column_stack((x, y)), balanced_tree=False, compact_nodes=False)
+    if shared:
+        m.tree = tree
+    return tree
 
 
 def deviation2(ddx: np.ndarray, ddy: np.ndarray) -> np.ndarray:
@@ -73,9 +89,10 @@ def deviation2(ddx: np.ndarray, ddy: np.ndarray) -> np.ndarray:
 
 
 class TickMemo:
-    """One tick's displacement tests shared (sensing's reuse test, the contact guard's and the near-miss
-    monitor's Verlet lists: each compares the cars with its own reference snapshot, and in a platoon two
-    of them took theirs at the same tick).
+    """One tick's displacement tests and k-d tree shared (sensing's reuse test, the contact guard's and the
+    near-miss monitor's Verlet lists: each compares the cars with its own reference snapshot, and in a platoon
+    two of them took theirs at the same tick; each list queried afresh queries the one tree of the tick's
+    positions, :func:`_tree_of`).
 
     Only for the positions registered with :meth:`begin` (the run's snapshot of this tick, which nothing
     writes: :meth:`sandbox.run.tick.Pipeline.snapshot`): a reference copy of them is made once and shared
@@ -83,17 +100,19 @@ class TickMemo:
     (:func:`displacement`). Any other array, or the same ones after the next :meth:`begin`, is computed
     afresh, exactly as without the memo: the values are the very same floating-point operations."""
 
-    __slots__ = ("x", "y", "copies", "moved")
+    __slots__ = ("x", "y", "copies", "moved", "tree")
 
     def __init__(self) -> None:
         self.x = self.y = None
         self.copies: dict[int, tuple] = {}
         self.moved: dict[int, tuple] = {}
+        self.tree: cKDTree | None = None
 
     def begin(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         """This tick's positions (None: none registered); everything shared for the last tick is forgotten."""
         self.x, self.y = x, y
         self.copies, self.moved = {}, {}
+        self.tree = None
 
 
 #: The memo of the tick being run (:class:`TickMemo`).

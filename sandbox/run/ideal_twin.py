@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from sandbox.model.ideal import IdealTwin
+from sandbox.model.state import id_texts
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.run.view_memo import ExternalAny
@@ -22,14 +23,6 @@ __all__ = ["IdealTwinObserver"]
 
 #: Colour of the twin's boxes (RGBA).
 TWIN_RGBA = (40, 160, 40, 110)
-
-
-def _id_labels(ids) -> list[str]:
-    """``[str(int(i)) for i in ids]``: for an integer array, its Python ints' texts (``tolist`` gives those
-    very ints)."""
-    if isinstance(ids, np.ndarray) and ids.dtype.kind in "iu":
-        return list(map(str, ids.tolist()))
-    return [str(int(i)) for i in ids]
 
 
 class IdealTwinObserver:
@@ -60,7 +53,7 @@ class IdealTwinObserver:
             self.twin = IdealTwin(st.x, st.y, st.vx, st.vy, ky=lw.y.k, by=lw.y.b, kx=lw.x.k, bx=lw.x.b,
                                   dt_s=self.dt_s, substeps=self.substeps, exact_limit=self.exact_limit,
                                   reaction_ticks=self.delay_ticks[0], sensing_ticks=self.delay_ticks[1])
-            self._labels = _id_labels(view.ids)
+            self._labels = id_texts(view.ids)
         if self._external_any(view):
             # A car driven as an external input (lane change) is an input of the linear system too.
             e = np.flatnonzero(view.external)

@@ -32,7 +32,7 @@ from sandbox.model.analysis.spectrum import acyclic_by_chain, diagonal_laplacian
 from sandbox.model.delay import neighbour_delay_verdict
 from sandbox.model.discrete import _modes, describe_instability, discrete_stability
 from sandbox.model.graphs import Graph, in_weight, levels_from_edges
-from sandbox.run.ideal_twin import _id_labels
+from sandbox.model.state import id_texts
 
 NONE = np.zeros(0, dtype=np.int64)
 
@@ -174,7 +174,7 @@ def test_unique_modes_is_the_code_before(mu):
 def test_twin_labels():
     for ids in (np.array([3, 0, 12345678901, -2], dtype=np.int64), np.arange(5, dtype=np.uint32),
                 np.array([1.0, 2.7]), [4, 5]):
-        assert _id_labels(ids) == [str(int(i)) for i in ids]
+        assert id_texts(ids) == [str(int(i)) for i in ids]
 
 
 # -- the chain shortcuts: analyse_axis, check_assumptions, the neighbour-delay verdict, a whole first tick -------

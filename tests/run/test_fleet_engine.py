@@ -175,3 +175,20 @@ def test_the_batch_rows_follow_many_changes_in_one_tick(changes):
     assert np.array_equal(w.ids, np.array(sorted(want)))
     assert np.array_equal(s.x, [want[i][0] for i in ids]) and np.array_equal(s.y, [want[i][1] for i in ids])
     assert np.array_equal(s.vy, ay)  # each car got its own row's force
+
+
+def test_the_cars_bodies_are_checked_at_construction_not_on_the_first_step():
+    """pymunk checks each body added since its last step on that step (four property reads a body); the world
+    checks its cars' masses itself when it is built and takes them off pymunk's list (sandbox/engine/world.py,
+    _checked_here), so a car that enters later is still checked by pymunk."""
+    w = make_world(5)
+    assert not set(w._slot_body) & w.space._bodies_to_check  # (pymunk 7's list)
+    coast(w, 1)
+    w.enter(6.0, 200.0, 0.0, 10.0)
+    assert len(w.space._bodies_to_check) == 1  # the entering car's body, for pymunk's own check
+    coast(w, 1)
+    assert not w.space._bodies_to_check
+    with pytest.raises(ValueError, match="car masses must be finite and > 0"):
+        World(np.full(2, 6.0), np.array([0.0, -20.0]), np.zeros(2), np.zeros(2), car_length_m=4.0,
+              car_width_m=2.0, mass_kg=np.array([1000.0, np.inf]), road_width_m=ROAD_M, y_min_m=-2000.0,
+              y_max_m=5000.0)
