@@ -1013,6 +1013,92 @@ done:
     return result;
 }
 
+PyDoc_STRVAR(longest_levels_doc,
+"longest_levels(src, tgt, n_cars, level)\n"
+"--\n\n"
+"The levels (A4) of the car edges src -> tgt (integers, car indices): a car no edge reaches is level 1, every other\n"
+"one more than the highest level of the cars it sees, a car on a cycle or behind one 0, into level (int64, n_cars\n"
+"values, written): sandbox/model/graphs.py, levels_from_edges, round for round (each round releases every car whose\n"
+"in-edges all come from released cars). Returns True; None, with level untouched, when an input is not of these\n"
+"kinds and lengths or an index is not a car.");
+
+static PyObject *longest_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (!arity(nargs, 4, "longest_levels")) {
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[2]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[3];
+    static const int pos[3] = {0, 1, 3};
+    int ok = take_many(args, pos, "iii", "001", 3, bufs);
+    Py_ssize_t m = ok ? items(&bufs[0]) : 0;
+    ok = ok && n >= 0 && items(&bufs[1]) == m && items(&bufs[2]) == n && bufs[2].view.itemsize == 8;
+    for (Py_ssize_t e = 0; e < m && ok; e++) {
+        Py_ssize_t a = index_of(&bufs[0], e), b = index_of(&bufs[1], e);
+        ok = a >= 0 && a < n && b >= 0 && b < n;
+    }
+    /* indeg (n), the out-edges' starts (n + 1) and targets (m) by source, two frontiers (n each) */
+    Py_ssize_t *mem = ok ? PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(4 * n + 1 + m + 1)) : NULL;
+    if (ok && mem == NULL) {
+        release(bufs, 3);
+        return PyErr_NoMemory();
+    }
+    if (ok) {
+        Py_ssize_t *indeg = mem, *start = mem + n, *adj = mem + 2 * n + 1, *front = adj + m, *next = front + n;
+        long long *level = (long long *)bufs[2].view.buf;
+        memset(indeg, 0, sizeof(Py_ssize_t) * (size_t)(2 * n + 1));
+        for (Py_ssize_t e = 0; e < m; e++) {
+            indeg[index_of(&bufs[1], e)]++;
+            start[index_of(&bufs[0], e) + 1]++;
+        }
+        for (Py_ssize_t i = 0; i < n; i++) {
+            start[i + 1] += start[i];
+        }
+        for (Py_ssize_t e = 0; e < m; e++) {  /* (start[a] moves to the end of a's run, then back) */
+            Py_ssize_t a = index_of(&bufs[0], e);
+            adj[start[a]++] = index_of(&bufs[1], e);
+        }
+        for (Py_ssize_t i = n; i > 0; i--) {
+            start[i] = start[i - 1];
+        }
+        start[0] = 0;
+        Py_ssize_t f = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            level[i] = 0;
+            if (indeg[i] == 0) {
+                front[f++] = i;
+            }
+        }
+        long long depth = 1;
+        while (f) {
+            Py_ssize_t g = 0;
+            for (Py_ssize_t k = 0; k < f; k++) {
+                Py_ssize_t a = front[k];
+                level[a] = depth;
+                for (Py_ssize_t e = start[a]; e < start[a + 1]; e++) {
+                    if (--indeg[adj[e]] == 0) {
+                        next[g++] = adj[e];
+                    }
+                }
+            }
+            Py_ssize_t *tmp = front;
+            front = next;
+            next = tmp;
+            f = g;
+            depth++;
+        }
+        PyMem_Free(mem);
+    }
+    release(bufs, 3);
+    if (!ok) {
+        Py_RETURN_NONE;
+    }
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
     {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
@@ -1021,6 +1107,7 @@ static PyMethodDef methods[] = {
     {"rank_repair", (PyCFunction)(void (*)(void))rank_repair, METH_FASTCALL, rank_repair_doc},
     {"string_levels", (PyCFunction)(void (*)(void))string_levels, METH_FASTCALL, string_levels_doc},
     {"axis_update", (PyCFunction)(void (*)(void))axis_update, METH_FASTCALL, axis_update_doc},
+    {"longest_levels", (PyCFunction)(void (*)(void))longest_levels, METH_FASTCALL, longest_levels_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "axis_update", "consensus_law", "edges_into", "held_pair", "rank_repair", "string_levels",
-           "union_add"]
+__all__ = ["available", "axis_update", "consensus_law", "edges_into", "held_pair", "longest_levels", "rank_repair",
+           "string_levels", "union_add"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -49,6 +49,10 @@ w_dtype) -> (T, at, s, t, ws, flags) | None``: the common path of a switch in on
 their in-edges and whether an in-weight moved or an edge is a violation
 (:meth:`sandbox.model.analysis.incremental.AxisTracker._update_compiled`)."""
 
+longest_levels = None
+"""``longest_levels(src, tgt, n_cars, level) -> True | None``: the levels (A4) of car edges into ``level``
+(:func:`sandbox.model.graphs.levels_from_edges`)."""
+
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
         from sandbox.model import _kernels
@@ -62,6 +66,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         union_add = getattr(_kernels, "union_add", None)
         edges_into = getattr(_kernels, "edges_into", None)
         axis_update = getattr(_kernels, "axis_update", None)
+        longest_levels = getattr(_kernels, "longest_levels", None)
 
 
 def available() -> bool:

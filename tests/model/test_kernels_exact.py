@@ -20,7 +20,7 @@ import pytest
 from conftest import random_edges
 
 from sandbox.model import kernels
-from sandbox.model.graphs import Graph
+from sandbox.model.graphs import Graph, levels_from_edges
 from sandbox.model.ideal import AxisTwin, IdealTwin
 
 needs_kernels = pytest.mark.skipif(not kernels.available(), reason="sandbox.model._kernels is not built here")
@@ -253,3 +253,64 @@ def test_the_union_kernels_are_numpys_steps_and_decline_without_writing():
                  (np.ones(1, dtype=bool), two, two, np.ones(2), 3, out, out.copy(), np.empty(2)),  # a target beyond
                  (np.ones(3, dtype=bool), two, two, np.ones(2), 3, out[:1], out.copy(), np.empty(2))):
         assert kernels.edges_into(*args) is None
+
+
+def _levels_numpy(src, tgt, n, monkeypatch):
+    with monkeypatch.context() as m:
+        m.setattr(kernels, "longest_levels", None)
+        return levels_from_edges(src, tgt, np.zeros(0, dtype=np.int64), n)
+
+
+def _levels_by_definition(src, tgt, n) -> np.ndarray:
+    """The levels (A4) from their definition, independently: a car no edge reaches is 1, every other one more than
+    the highest of the cars it sees, once those are known; a car never known (on a cycle, or behind one) is 0."""
+    level = np.zeros(n, dtype=np.int64)
+    preds = [[] for _ in range(n)]
+    for a, b in zip(src.tolist(), tgt.tolist()):
+        preds[b].append(a)
+    changed = True
+    while changed:
+        changed = False
+        for i in range(n):
+            if not level[i] and all(level[a] for a in preds[i]):
+                level[i] = 1 + max((int(level[a]) for a in preds[i]), default=0)
+                changed = True
+    return level
+
+
+@needs_kernels
+@pytest.mark.parametrize("dtype", [np.int64, np.int32])
+def test_the_levels_kernel_gives_the_numpy_rounds_levels(dtype, monkeypatch):
+    rng = np.random.default_rng(41)
+    for trial in range(60):
+        n = int(rng.integers(1, 120)) if trial % 10 else 3000
+        m = int(rng.integers(0, 4 * n + 1))
+        a, b = rng.integers(0, n, m), rng.integers(0, n, m)
+        if trial % 3:  # a DAG (edges to a higher index), with duplicates; else cycles and self-loops as drawn
+            a, b = np.minimum(a, b), np.maximum(a, b)
+            keep = a != b
+            a, b = a[keep], b[keep]
+        src, tgt = a.astype(dtype), b.astype(dtype)
+        got = np.full(n, -7, dtype=np.int64)
+        assert kernels.longest_levels(src, tgt, n, got) is True
+        want = _levels_numpy(src, tgt, n, monkeypatch)
+        assert _same(got, want), trial
+        assert _same(levels_from_edges(src, tgt, np.zeros(0, dtype=np.int64), n), want)
+        if n <= 120:
+            assert _same(want, _levels_by_definition(src, tgt, n)), trial
+
+
+@needs_kernels
+def test_the_levels_kernel_declines_without_writing():
+    src, tgt = np.array([0, 1, 2]), np.array([1, 2, 3])
+    for name, args in (("a target not a car", (src, tgt, 3)), ("a negative source", (np.array([0, -1, 2]), tgt, 5)),
+                       ("lengths differ", (src, tgt[:2], 5)), ("float indices", (src.astype(float), tgt, 5))):
+        level = np.full(args[2], 9, dtype=np.int64)
+        assert kernels.longest_levels(*args, level) is None, name
+        assert (level == 9).all(), name
+    for name, level in (("a short level array", np.zeros(3, dtype=np.int64)),
+                        ("int32 levels", np.zeros(4, dtype=np.int32)), ("read-only", np.zeros(4, dtype=np.int64))):
+        level.flags.writeable = name != "read-only"
+        before = level.copy()
+        assert kernels.longest_levels(src, tgt, 4, level) is None, name
+        assert _same(level, before), name
