@@ -92,31 +92,35 @@ static Py_ssize_t index_of(const Buf *b, Py_ssize_t i) {
                                  : (Py_ssize_t)((const int *)b->view.buf)[i];
 }
 
-/* s_t += (u_t - u_j) w_e over the edges, in edge order. A run of edges into one target adds into a register (loaded
- * from s_t at the run's start, stored at its end: the same additions in the same order, without a store and a load
- * between two of them). Sources below n read u; the others k q_j + b p_j of the node arrays. 0 when an index is out
- * of range. IT: the index type. */
+/* 1 when v is an infinity or a NaN (its exponent bits all set): integer operations only, so a loop over an array
+ * of them vectorises. */
+static inline unsigned long long nonfinite(double v) {
+    unsigned long long u;
+    memcpy(&u, &v, sizeof u);
+    return (u & 0x7ff0000000000000ULL) == 0x7ff0000000000000ULL;
+}
+
+/* s_t += (u_t - u_j) w_e over the edges, in edge order, u over every node (the cars' from the twin's state, the
+ * other nodes' k q_j + b p_j of the node arrays: the values the source's kind chose before). A run of edges into
+ * one target adds into a register (loaded from s_t at the run's start, stored at its end: the same additions in
+ * the same order, without a store and a load between two of them). 0 when an index is out of range. IT: the index
+ * type. */
 #define EDGE_SUMS(IT)                                                                                   \
     {                                                                                                   \
         const IT *ts = (const IT *)tgt->view.buf, *js = (const IT *)src->view.buf;                      \
         Py_ssize_t e = 0;                                                                               \
         while (e < edges) {                                                                             \
-            Py_ssize_t t = (Py_ssize_t)ts[e];                                                           \
-            if (t < 0 || t >= n) {                                                                      \
+            IT t = ts[e];                                                                               \
+            if ((size_t)(long long)t >= (size_t)n) {                                                    \
                 return 0;                                                                               \
             }                                                                                           \
             double ut = u[t], acc = s[t];                                                               \
-            for (; e < edges && (Py_ssize_t)ts[e] == t; e++) {                                          \
-                Py_ssize_t j = (Py_ssize_t)js[e];                                                       \
-                double uj;                                                                              \
-                if (j >= 0 && j < n) {                                                                  \
-                    uj = u[j];                                                                          \
-                } else if (j >= n && j < size) {                                                        \
-                    uj = qn[j] * k + pn[j] * b;                                                         \
-                } else {                                                                                \
+            for (; e < edges && ts[e] == t; e++) {                                                      \
+                IT j = js[e];                                                                           \
+                if ((size_t)(long long)j >= (size_t)size) {                                             \
                     return 0;                                                                           \
                 }                                                                                       \
-                acc += (ut - uj) * w[e];                                                                \
+                acc += (ut - u[j]) * w[e];                                                              \
             }                                                                                           \
             s[t] = acc;                                                                                 \
         }                                                                                               \
@@ -129,36 +133,84 @@ static Py_ssize_t index_of(const Buf *b, Py_ssize_t i) {
  *   a_i = (h_i k) - s_i                       (h_i negated first when neg: -g_y)
  *   q_i' = (q_i + p_i dt) + a_i c,   p_i' = p_i + a_i dt
  *
- * into out (2n values) and scratch (2n values); 1 when every a, q', p' is finite and every index in range. */
-static int held_axis(const double *z, Py_ssize_t n, const double *qn, const double *pn, Py_ssize_t size,
-                     const Buf *src, const Buf *tgt, const double *w, Py_ssize_t edges, const double *h, int neg,
-                     double k, double b, double dt, double c, double *out, double *scratch) {
-    const double *q = z, *p = z + n;
-    double *u = scratch, *s = scratch + n;
+ * in two calls: held_sums puts u and s into scratch (size + n values; 0 when an index is out of range), then
+ * held_update either only says whether every a, q', p' is finite (write 0) or writes q', p' over z in place (write
+ * 1: each i reads its own q_i, p_i before writing them). */
+typedef struct {
+    const double *qn, *pn, *w, *h;
+    const Buf *src, *tgt;
+    Py_ssize_t size, edges;
+    double k, b, sign;
+} HeldAxis;
+
+static int held_sums(const HeldAxis *A, const double *z, Py_ssize_t n, double *scratch) {
+    const double *q = z, *p = z + n, *qn = A->qn, *pn = A->pn, *w = A->w;
+    const Buf *src = A->src, *tgt = A->tgt;
+    Py_ssize_t size = A->size, edges = A->edges;
+    double k = A->k, b = A->b, *u = scratch, *s = scratch + size;
+    if (tgt->view.itemsize != src->view.itemsize || size < n) {
+        return 0;
+    }
     for (Py_ssize_t i = 0; i < n; i++) {
         u[i] = q[i] * k + p[i] * b;
         s[i] = 0.0;
     }
-    if (tgt->view.itemsize != src->view.itemsize) {
-        return 0;
+    for (Py_ssize_t i = n; i < size; i++) {
+        u[i] = qn[i] * k + pn[i] * b;
     }
     if (tgt->view.itemsize == 8) {
         EDGE_SUMS(long long)
     } else {
         EDGE_SUMS(int)
     }
-    int finite = 1;
-    double *qo = out, *po = out + n;
-    for (Py_ssize_t i = 0; i < n; i++) {
-        double hi = neg ? -h[i] : h[i];
-        double a = hi * k - s[i];
+    return 1;
+}
+
+#if defined(__SSE2__)
+/* All ones in the lanes of v that hold an infinity or a NaN (v - v is 0 for any finite value, NaN otherwise). */
+static inline __m128d nonfinite2(__m128d v) {
+    __m128d d = _mm_sub_pd(v, v);
+    return _mm_cmpunord_pd(d, d);
+}
+#endif
+
+static int held_update(const HeldAxis *A, double *z, Py_ssize_t n, const double *scratch, double dt, double c,
+                       int write) {
+    double *q = z, *p = z + n;
+    const double *s = scratch + A->size, *h = A->h;
+    const double k = A->k, sign = A->sign;  /* (h * -1 is -h exactly: a product by -1 only flips the sign) */
+    Py_ssize_t i = 0;
+    unsigned long long bad = 0;
+#if defined(__SSE2__)
+    /* two cars at a time: the same IEEE operations on each lane as the scalar loop's on each car */
+    const __m128d vs = _mm_set1_pd(sign), vk = _mm_set1_pd(k), vdt = _mm_set1_pd(dt), vc = _mm_set1_pd(c);
+    __m128d m = _mm_setzero_pd();
+    for (; i + 2 <= n; i += 2) {
+        __m128d qv = _mm_loadu_pd(q + i), pv = _mm_loadu_pd(p + i);
+        __m128d a = _mm_sub_pd(_mm_mul_pd(_mm_mul_pd(_mm_loadu_pd(h + i), vs), vk), _mm_loadu_pd(s + i));
+        __m128d qi = _mm_add_pd(_mm_add_pd(qv, _mm_mul_pd(pv, vdt)), _mm_mul_pd(a, vc));
+        __m128d pi = _mm_add_pd(pv, _mm_mul_pd(a, vdt));
+        if (write) {
+            _mm_storeu_pd(q + i, qi);
+            _mm_storeu_pd(p + i, pi);
+        } else {
+            m = _mm_or_pd(m, _mm_or_pd(nonfinite2(a), _mm_or_pd(nonfinite2(qi), nonfinite2(pi))));
+        }
+    }
+    bad = _mm_movemask_pd(m) != 0;
+#endif
+    for (; i < n; i++) {
+        double a = (h[i] * sign) * k - s[i];
         double qi = (q[i] + p[i] * dt) + a * c;
         double pi = p[i] + a * dt;
-        qo[i] = qi;
-        po[i] = pi;
-        finite &= isfinite(a) && isfinite(qi) && isfinite(pi);
+        if (write) {
+            q[i] = qi;
+            p[i] = pi;
+        } else {
+            bad |= nonfinite(a) | nonfinite(qi) | nonfinite(pi);
+        }
     }
-    return finite;
+    return !bad;
 }
 
 /* The per-axis arguments of held_pair, in order. */
@@ -172,8 +224,8 @@ PyDoc_STRVAR(held_pair_doc,
 "distance of the physical cars (x, y: n float64) from the twin before the step\n"
 "(sqrt(max((x - q_x)^2 + (y - q_y)^2)), IdealTwin.max_gap_m).\n\n"
 "Per axis: z (2n float64, written), the node arrays q and p (float64), the graph's src, tgt (integers) and w\n"
-"(float64), h (n float64, negated first when neg), the gains k and b; then dt, c and work (float64, at least 8n\n"
-"values, scratch). Returns that distance; None, with both z untouched, when an input is not of these kinds and\n"
+"(float64), h (n float64, negated first when neg), the gains k and b; then dt, c and work (float64, scratch: at least\n"
+"as many values as both node arrays and 2n more). Returns that distance; None, with both z untouched, when an input is not of these kinds and\n"
 "lengths, an index is out of range, or a result is not finite (the caller's numpy code then runs the tick).");
 
 static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -212,35 +264,59 @@ static PyObject *held_pair(PyObject *self, PyObject *const *args, Py_ssize_t nar
         ok = items(&B[AX_Z]) == 2 * n && items(&B[AX_QN]) == items(&B[AX_PN]) && items(&B[AX_TGT]) == edges
              && items(&B[AX_W]) == edges && items(&B[AX_H]) == n;
     }
-    ok = ok && n > 0 && items(&bufs[2 * AX_BUFS]) >= 8 * n;
+    HeldAxis axes[2];
+    memset(axes, 0, sizeof axes);
+    for (int ax = 0; ax < 2 && ok; ax++) {
+        Buf *B = &bufs[ax * AX_BUFS];
+        axes[ax] = (HeldAxis){(const double *)B[AX_QN].view.buf, (const double *)B[AX_PN].view.buf,
+                              (const double *)B[AX_W].view.buf, (const double *)B[AX_H].view.buf, &B[AX_SRC],
+                              &B[AX_TGT], items(&B[AX_QN]), items(&B[AX_SRC]), gains[2 * ax], gains[2 * ax + 1],
+                              negs[ax] ? -1.0 : 1.0};
+    }
+    ok = ok && n > 0 && items(&bufs[2 * AX_BUFS]) >= axes[0].size + axes[1].size + 2 * n;
     double gap2 = 0.0;
     if (ok) {  /* the distances first, from the state before the step (dx * dx + dy * dy, as max_gap_m) */
         const double *xs = (const double *)bufs[2 * AX_BUFS + 1].view.buf;
         const double *ys = (const double *)bufs[2 * AX_BUFS + 2].view.buf;
         const double *qx = (const double *)bufs[AX_BUFS + AX_Z].view.buf, *qy = (const double *)bufs[AX_Z].view.buf;
-        for (Py_ssize_t i = 0; i < n; i++) {
+        /* every d >= +0 (a sum of squares), so max(d) is the larger of two running maxima (the even cars', the odd
+         * cars'): no chain of comparisons through one; a NaN anywhere is seen by the finiteness test */
+        double m0 = 0.0, m1 = 0.0;
+        unsigned long long bad = 0;
+        Py_ssize_t i = 0;
+#if defined(__SSE2__)
+        __m128d vm = _mm_setzero_pd(), vbad = _mm_setzero_pd();
+        for (; i + 2 <= n; i += 2) {
+            __m128d dx = _mm_sub_pd(_mm_loadu_pd(xs + i), _mm_loadu_pd(qx + i));
+            __m128d dy = _mm_sub_pd(_mm_loadu_pd(ys + i), _mm_loadu_pd(qy + i));
+            __m128d d = _mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy));
+            vbad = _mm_or_pd(vbad, nonfinite2(d));
+            vm = _mm_max_pd(vm, d);
+        }
+        double lanes[2];
+        _mm_storeu_pd(lanes, vm);
+        m0 = lanes[0];
+        m1 = lanes[1];
+        bad = _mm_movemask_pd(vbad) != 0;
+#endif
+        for (; i < n; i++) {
             double dx = xs[i] - qx[i], dy = ys[i] - qy[i];
             double d = dx * dx + dy * dy;
-            ok &= isfinite(d);
-            if (d > gap2) {
-                gap2 = d;
-            }
+            bad |= nonfinite(d);
+            m0 = d > m0 ? d : m0;
         }
+        gap2 = m1 > m0 ? m1 : m0;
+        ok = !bad;
     }
-    if (ok) {
+    if (ok) {  /* both axes' sums, then whether both give finite values: only then is either state written */
         double *work = (double *)bufs[2 * AX_BUFS].view.buf;
+        double *scratch[2] = {work, work + axes[0].size + n};
+        double *zs[2] = {(double *)bufs[AX_Z].view.buf, (double *)bufs[AX_BUFS + AX_Z].view.buf};
         for (int ax = 0; ax < 2 && ok; ax++) {
-            Buf *B = &bufs[ax * AX_BUFS];
-            ok = held_axis((const double *)B[AX_Z].view.buf, n, (const double *)B[AX_QN].view.buf,
-                           (const double *)B[AX_PN].view.buf, items(&B[AX_QN]), &B[AX_SRC], &B[AX_TGT],
-                           (const double *)B[AX_W].view.buf, items(&B[AX_SRC]), (const double *)B[AX_H].view.buf,
-                           negs[ax], gains[2 * ax], gains[2 * ax + 1], dt, c, work + 4 * n * ax + 2 * n,
-                           work + 4 * n * ax);
+            ok = held_sums(&axes[ax], zs[ax], n, scratch[ax]) && held_update(&axes[ax], zs[ax], n, scratch[ax], dt, c, 0);
         }
-        if (ok) {  /* both axes good: commit */
-            for (int ax = 0; ax < 2; ax++) {
-                memcpy(bufs[ax * AX_BUFS + AX_Z].view.buf, work + 4 * n * ax + 2 * n, (size_t)(2 * n) * sizeof(double));
-            }
+        for (int ax = 0; ax < 2 && ok; ax++) {
+            held_update(&axes[ax], zs[ax], n, scratch[ax], dt, c, 1);
         }
     }
     release(bufs, 2 * AX_BUFS + 3);

@@ -476,8 +476,9 @@ class IdealTwin:
         if hx.shape != (n,):
             hx = np.ascontiguousarray(np.broadcast_to(hx, (n,)))
         work = self._work
-        if work is None or work.shape[0] < 8 * n:
-            work = self._work = np.empty(8 * n)
+        need = node_y.shape[0] + node_x.shape[0] + 2 * n  # (each axis: every node's u, the cars' sums)
+        if work is None or work.shape[0] < need:
+            work = self._work = np.empty(need)
         if x is None:
             x, y = tx.z[:n], ty.z[:n]
         return kernels.held_pair(ty.z, node_y, node_vy, gy.src, gy.tgt, gy.w, hy, neg, ty.k, ty.b,

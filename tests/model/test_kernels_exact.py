@@ -40,7 +40,7 @@ def _graph(rng, n: int, size: int, dtype, ordered: bool) -> Graph:
 def test_the_compiled_twin_step_is_each_axis_numpy_step(dtype, ordered):
     rng = np.random.default_rng(26 + ordered)
     for trial in range(40):
-        n = int(rng.integers(2, 300)) if trial % 10 else 1200
+        n = int(rng.integers(1, 300)) if trial % 10 else 1200 if trial else 1
         size = n + 1 + int(rng.integers(0, 2 * n))  # leader and boundary cars beyond the cars
         state = [rng.normal(0.0, s, n) for s in (5.0, 40.0, 0.5, 3.0)]  # x, y, vx, vy
         gains = dict(ky=float(rng.uniform(0.1, 3)), by=float(rng.uniform(0.1, 3)), kx=float(rng.uniform(0.1, 3)),
@@ -70,7 +70,7 @@ def _kernel_args(rng, n: int, size: int):
     nodes = [rng.normal(0.0, 1.0, size) for _ in range(4)]
     h = rng.normal(0.0, 1.0, n)
     return [zy, nodes[0], nodes[1], g.src, g.tgt, g.w, h, True, 1.0, 2.0,
-            zx, nodes[2], nodes[3], g.src, g.tgt, g.w, h.copy(), False, 0.5, 1.5, 0.1, 0.0025, np.empty(8 * n),
+            zx, nodes[2], nodes[3], g.src, g.tgt, g.w, h.copy(), False, 0.5, 1.5, 0.1, 0.0025, np.empty(2 * size + 2 * n),
             rng.normal(0.0, 3.0, n), rng.normal(0.0, 3.0, n)]
 
 
@@ -109,7 +109,7 @@ def test_a_declining_kernel_writes_nothing():
         "unsigned indices": (4, lambda a: a.astype(np.uint64)),
         "src and tgt of two widths": (3, lambda a: a.astype(np.int32)),
         "short weights": (5, lambda a: a[:-1]),
-        "a short work buffer": (22, lambda a: a[:-1]),
+        "a short work buffer": (22, lambda a: a[:-1]),  # (each axis: every node's u and the cars' sums)
         "a list": (6, lambda a: a.tolist()),
         "a read-only state": (10, lambda a: np.frombuffer(a.tobytes())),
         "short physical cars": (23, lambda a: a[:-1]),
