@@ -61,6 +61,14 @@ _OBSTACLE_COLOUR = (230, 60, 60)
 _GHOST_COLOUR = (200, 200, 200, 140)
 
 
+def texts(values) -> pa.Array:
+    """``pa.array([str(v) for v in values])``, the labels of cars and boxes: an integer array's decimal texts by
+    arrow's cast (the same strings, without a Python string for each; ~0.1 ms against ~0.7 at 10,000 cars)."""
+    if isinstance(values, np.ndarray) and values.ndim == 1 and values.dtype.kind in "iu":
+        return pa.array(values).cast(pa.string())
+    return pa.array([str(v) for v in values], type=pa.string())
+
+
 def level_colour(level: int) -> tuple[int, int, int]:
     """The colour of a level (1-based) in the viewer and in ``laneless figures``."""
     return _NO_LEVEL_COLOUR if level < 1 else _LEVEL_COLOURS[(level - 1) % len(_LEVEL_COLOURS)]
@@ -474,7 +482,7 @@ class RerunRecorder:
         self._ids = ids.copy()
         self._time(int(f.tick), float(f.t_s))
         self._logged = True
-        labels = id_texts(ids)
+        labels = texts(ids)
         own = getattr(f, "half_sizes", None)  # an open road's classes: each box its class's size
         halves = (np.asarray(own, dtype=np.float32) if own is not None and len(own) == ids.shape[0]
                   else np.broadcast_to(self._half, (ids.shape[0], 2)))
@@ -517,7 +525,7 @@ class RerunRecorder:
         halves = (self._car_halves if self._car_halves is not None and self._car_halves.shape == (n, 2)
                   else np.broadcast_to(self._half, (n, 2)))
         rec.log(L.CARS.path, rr.Boxes2D.from_fields(half_sizes=halves,
-                                                     labels=id_texts(ids), show_labels=False),
+                                                     labels=texts(ids), show_labels=False),
                 static=True)
         self._id_labels = n <= 64
         if self._id_labels:
@@ -904,7 +912,7 @@ class RerunRecorder:
         self._buffered(L.Entity(str(path)), _CENTERS, len(c)).add(tick, t_s, centers=c)
         if labels is not None and path not in self._box_labels:
             self._box_labels.add(path)
-            self.rec.log(path, rr.AnyValues(labels=pa.array([str(v) for v in labels])), static=True)
+            self.rec.log(path, rr.AnyValues(labels=texts(labels)), static=True)
 
     def run_summary(self, summary: dict) -> None:
         """Store the run summary (``--summary`` JSON) in the recording, static (``run/summary``)."""

@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 
 from sandbox.model.ideal import IdealTwin
-from sandbox.model.state import id_texts
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.run.view_memo import ExternalAny
@@ -53,7 +52,7 @@ class IdealTwinObserver:
             self.twin = IdealTwin(st.x, st.y, st.vx, st.vy, ky=lw.y.k, by=lw.y.b, kx=lw.x.k, bx=lw.x.b,
                                   dt_s=self.dt_s, substeps=self.substeps, exact_limit=self.exact_limit,
                                   reaction_ticks=self.delay_ticks[0], sensing_ticks=self.delay_ticks[1])
-            self._labels = id_texts(view.ids)
+            self._labels = np.array(view.ids, dtype=np.int64)  # (the boxes' labels: the car ids, as texts)
         if self._external_any(view):
             # A car driven as an external input (lane change) is an input of the linear system too.
             e = np.flatnonzero(view.external)
