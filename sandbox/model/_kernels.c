@@ -1175,6 +1175,71 @@ static PyObject *longest_levels(PyObject *self, PyObject *const *args, Py_ssize_
     Py_RETURN_TRUE;
 }
 
+PyDoc_STRVAR(x_residual_sums_doc,
+"x_residual_sums(tgt, src, w, vals, node_x, n, lap, src_sum)\n"
+"--\n\n"
+"The two per-car sums of the X closed form's check (sandbox/model/analysis/incremental.py,\n"
+"IncrementalAnalysis._x_residual), in one pass over the edges, each from +0.0 in edge order as np.bincount adds:\n"
+"lap[t] = sum of (vals[t] - vals[s]) * w (graphs.laplacian_apply) and src_sum[t] = sum of w * node_x[s] over the\n"
+"edges from a node that is not a car, s >= n (_x_inputs), into lap and src_sum (float64, n values, written).\n"
+"tgt, src: integers; w, vals, node_x: float64, vals and node_x of one length. Returns True; None, with nothing\n"
+"written, when an input is not of these kinds and lengths, a target is not a car, a source not a node, or a sum\n"
+"is not finite.");
+
+static PyObject *x_residual_sums(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (!arity(nargs, 8, "x_residual_sums")) {
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[5]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[7];
+    static const int pos[7] = {0, 1, 2, 3, 4, 6, 7};
+    int ok = take_many(args, pos, "iiddddd", "0000011", 7, bufs);
+    Py_ssize_t m = ok ? items(&bufs[0]) : 0, size = ok ? items(&bufs[3]) : 0;
+    ok = ok && n >= 0 && size >= n && items(&bufs[1]) == m && items(&bufs[2]) == m && items(&bufs[4]) == size
+         && items(&bufs[5]) == n && items(&bufs[6]) == n;
+    double *scratch = ok ? PyMem_Malloc(sizeof(double) * (size_t)(2 * n + 1)) : NULL;
+    if (ok && scratch == NULL) {
+        release(bufs, 7);
+        return PyErr_NoMemory();
+    }
+    if (ok) {
+        const double *w = (const double *)bufs[2].view.buf, *vals = (const double *)bufs[3].view.buf;
+        const double *nx = (const double *)bufs[4].view.buf;
+        double *lap = scratch, *ss = scratch + n;
+        memset(scratch, 0, sizeof(double) * (size_t)(2 * n));
+        for (Py_ssize_t e = 0; e < m && ok; e++) {
+            Py_ssize_t t = index_of(&bufs[0], e), j = index_of(&bufs[1], e);
+            if ((size_t)t >= (size_t)n || (size_t)j >= (size_t)size) {
+                ok = 0;
+                break;
+            }
+            lap[t] += (vals[t] - vals[j]) * w[e];
+            if (j >= n) {
+                ss[t] += w[e] * nx[j];
+            }
+        }
+        unsigned long long bad = 0;
+        for (Py_ssize_t i = 0; i < 2 * n && ok; i++) {
+            bad |= nonfinite(scratch[i]);
+        }
+        ok = ok && !bad;
+        if (ok) {
+            memcpy(bufs[5].view.buf, lap, sizeof(double) * (size_t)n);
+            memcpy(bufs[6].view.buf, ss, sizeof(double) * (size_t)n);
+        }
+        PyMem_Free(scratch);
+    }
+    release(bufs, 7);
+    if (!ok) {
+        Py_RETURN_NONE;
+    }
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
     {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
@@ -1184,6 +1249,7 @@ static PyMethodDef methods[] = {
     {"string_levels", (PyCFunction)(void (*)(void))string_levels, METH_FASTCALL, string_levels_doc},
     {"axis_update", (PyCFunction)(void (*)(void))axis_update, METH_FASTCALL, axis_update_doc},
     {"longest_levels", (PyCFunction)(void (*)(void))longest_levels, METH_FASTCALL, longest_levels_doc},
+    {"x_residual_sums", (PyCFunction)(void (*)(void))x_residual_sums, METH_FASTCALL, x_residual_sums_doc},
     {NULL, NULL, 0, NULL},
 };
 

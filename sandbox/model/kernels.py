@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 
 __all__ = ["available", "axis_update", "consensus_law", "edges_into", "held_pair", "longest_levels", "rank_repair",
-           "string_levels", "union_add"]
+           "string_levels", "union_add", "x_residual_sums"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -53,6 +53,10 @@ longest_levels = None
 """``longest_levels(src, tgt, n_cars, level) -> True | None``: the levels (A4) of car edges into ``level``
 (:func:`sandbox.model.graphs.levels_from_edges`)."""
 
+x_residual_sums = None
+"""``x_residual_sums(tgt, src, w, vals, node_x, n, lap, src_sum) -> True | None``: the X closed form's two per-car
+sums over the edges, ``L vals`` and the boundary inputs (:meth:`sandbox.model.analysis.incremental.IncrementalAnalysis._x_sums`)."""
+
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
         from sandbox.model import _kernels
@@ -67,6 +71,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         edges_into = getattr(_kernels, "edges_into", None)
         axis_update = getattr(_kernels, "axis_update", None)
         longest_levels = getattr(_kernels, "longest_levels", None)
+        x_residual_sums = getattr(_kernels, "x_residual_sums", None)
 
 
 def available() -> bool:

@@ -314,3 +314,50 @@ def test_the_levels_kernel_declines_without_writing():
         before = level.copy()
         assert kernels.longest_levels(src, tgt, 4, level) is None, name
         assert _same(level, before), name
+
+
+@needs_kernels
+@pytest.mark.parametrize("dtype", [np.int64, np.int32])
+def test_the_x_residual_sums_are_numpys(dtype):
+    """The X closed form's check sums (IncrementalAnalysis._x_sums): bincount's per-target sums of
+    (vals[t] - vals[s]) * w and, over the edges from a node beyond the cars, of w * node_x[s]."""
+    rng = np.random.default_rng(12)
+    for trial in range(40):
+        n = int(rng.integers(1, 200)) if trial % 10 else 2000
+        size = n + 1 + int(rng.integers(0, 2 * n))
+        g = random_edges(rng, n, size, dtype, bool(trial % 2), zeros=True)
+        vals, node_x = rng.normal(0.0, 5.0, size), rng.normal(0.0, 5.0, size)
+        if trial % 4 == 0:
+            vals[rng.integers(0, size, 3)] = -0.0
+        lap, src_sum = np.full(n, 7.0), np.full(n, 7.0)
+        assert kernels.x_residual_sums(g.tgt, g.src, g.w, vals, node_x, n, lap, src_sum) is True
+        d = (vals[g.tgt] - vals[g.src]) * g.w
+        assert _same(lap, np.bincount(g.tgt, weights=d, minlength=n)), trial
+        m = g.src >= n
+        assert _same(src_sum, np.bincount(g.tgt[m], weights=g.w[m] * node_x[g.src[m]], minlength=n)), trial
+
+
+@needs_kernels
+def test_the_x_residual_sums_decline_without_writing():
+    rng = np.random.default_rng(3)
+    n, size = 30, 70
+    g = random_edges(rng, n, size, np.int64, True)
+    base = [g.tgt, g.src, g.w, rng.normal(0.0, 1.0, size), rng.normal(0.0, 1.0, size), n]
+    spoil = {
+        "NaN in a value read": (3, lambda a: a.__setitem__(slice(None), np.nan)),
+        "inf in a boundary x": (4, lambda a: a.__setitem__(slice(n, None), np.inf)),
+        "overflow": (2, lambda a: a.__setitem__(slice(None), 1e308)),
+        "a target beyond the cars": (0, lambda a: a.__setitem__(0, n)),
+        "a negative source": (1, lambda a: a.__setitem__(0, -1)),
+    }
+    for name, (i, make) in spoil.items():
+        args = [a.copy() if isinstance(a, np.ndarray) else a for a in base]
+        make(args[i])
+        lap, src_sum = np.full(n, 7.0), np.full(n, 7.0)
+        assert kernels.x_residual_sums(*args, lap, src_sum) is None, name
+        assert (lap == 7.0).all() and (src_sum == 7.0).all(), name
+    for name, args in (("node_x shorter than vals", base[:4] + [base[4][:-1], n]),
+                       ("float32 values", base[:3] + [base[3].astype(np.float32), base[4], n])):
+        lap, src_sum = np.full(n, 7.0), np.full(n, 7.0)
+        assert kernels.x_residual_sums(*args, lap, src_sum) is None, name
+        assert (lap == 7.0).all(), name

@@ -1356,6 +1356,16 @@ class IncrementalAnalysis:
             src_x &= m
         return np.bincount(gx.tgt[src_x], weights=gx.w[src_x] * node_x[gx.src[src_x]], minlength=self.n)
 
+    def _x_sums(self, gx: Graph, node_x: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(_x_inputs(gx, node_x), laplacian_apply(gx, vals, n))``, in one compiled pass over the edges where it can
+        (:func:`sandbox.model.kernels.x_residual_sums`: the same sums in the same order)."""
+        n, kernel = self.n, kernels.x_residual_sums
+        if kernel is not None:
+            src_sum, lap = np.empty(n), np.empty(n)
+            if kernel(gx.tgt, gx.src, gx.w, vals, node_x, n, lap, src_sum):
+                return src_sum, lap
+        return self._x_inputs(gx, node_x), laplacian_apply(gx, vals, n)
+
     def _x_residual(self, gx: Graph, cand: np.ndarray, node_x: np.ndarray, g_xv: np.ndarray, C: np.ndarray,
                     x_f: np.ndarray, levels: np.ndarray, inputs: tuple | None = None,
                     closed: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -1390,13 +1400,12 @@ class IncrementalAnalysis:
                         vs = np.where(s < n, cand[np.minimum(s, n - 1)], node_x[s])
                         lap[T] = np.bincount(t, weights=w * (cand[t] - vs), minlength=n)[T]
         if lap is None:
-            src_sum = self._x_inputs(gx, node_x)
             if closed is not None and closed[1] is cand:  # (the closed form's node table: these very values, made once)
                 vals = closed[4]
             else:
                 vals = np.array(node_x, dtype=float)
                 vals[self.layout.cars] = cand
-            lap = laplacian_apply(gx, vals, n)
+            src_sum, lap = self._x_sums(gx, node_x, vals)
         self._xeq = _XResidual(gx, inputs, src_sum, lap)
         gC = g_xv * C
         return gC + src_sum, lap - gC
