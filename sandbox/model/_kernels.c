@@ -1240,6 +1240,120 @@ static PyObject *x_residual_sums(PyObject *self, PyObject *const *args, Py_ssize
     Py_RETURN_TRUE;
 }
 
+PyDoc_STRVAR(coupling_flush_doc,
+"coupling_flush(rq, rp, pk, s, t, w, lens, R)\n"
+"--\n\n"
+"The certificate's queued coupling deltas applied switch by switch, as CertificateTracker._couplings_delta applies\n"
+"one (sandbox/model/analysis/incremental.py; _flush, _apply): per switch, its old edges (lens[2i] of them, their\n"
+"weights' sign flipped) then its new ones (lens[2i + 1]), the next ones in s -> t, w. Each edge's terms are\n"
+"pk[r n + t] * a, a = +-|w| (pk: the four rows of P0's terms one after the other, 4n float64), and per part each\n"
+"row the switch touches gets\n"
+"rq += (its terms as target (pk0 + pk1) summed in edge order from +0.0 + its terms as source (pk0 + pk2))\n"
+"and rp += (pk2 + pk3 as target + pk1 + pk3 as source); after both parts the running maximum R takes those\n"
+"rows' rq and rp. rq, rp (n float64) are written in place. Returns the new R; None, with nothing written, when an\n"
+"input is not of these kinds and lengths, an end is not a car, or a value is not finite.");
+
+static PyObject *coupling_flush(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (!arity(nargs, 8, "coupling_flush")) {
+        return NULL;
+    }
+    double R = PyFloat_AsDouble(args[7]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[7];
+    static const int pos[7] = {0, 1, 2, 3, 4, 5, 6};
+    int ok = take_many(args, pos, "dddiidi", "1100000", 7, bufs);
+    Py_ssize_t n = ok ? items(&bufs[0]) : 0, parts = ok ? items(&bufs[6]) : 0, M = 0;
+    ok = ok && items(&bufs[1]) == n && items(&bufs[2]) == 4 * n && parts % 2 == 0 && isfinite(R);
+    for (Py_ssize_t i = 0; i < parts && ok; i++) {
+        Py_ssize_t c = index_of(&bufs[6], i);
+        ok = c >= 0;
+        M += c;
+    }
+    ok = ok && items(&bufs[3]) >= M && items(&bufs[4]) >= M && items(&bufs[5]) >= M;
+    /* rq and rp copied (written back only when every value stays finite), four accumulators a row, a stamp a row,
+     * the rows a switch touches */
+    double *mem = ok ? PyMem_Malloc(sizeof(double) * (size_t)(6 * n + 1)) : NULL;
+    Py_ssize_t *imem = ok ? PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)(2 * n + 1)) : NULL;
+    if (ok && (mem == NULL || imem == NULL)) {
+        PyMem_Free(mem);
+        PyMem_Free(imem);
+        release(bufs, 7);
+        return PyErr_NoMemory();
+    }
+    if (ok) {
+        double *rq = mem, *rp = mem + n, *tq = mem + 2 * n, *sq = mem + 3 * n, *tp = mem + 4 * n, *sp = mem + 5 * n;
+        Py_ssize_t *stamp = imem, *rows = imem + n;
+        const double *pk = (const double *)bufs[2].view.buf, *w = (const double *)bufs[5].view.buf;
+        const double *p0 = pk, *p1 = pk + n, *p2 = pk + 2 * n, *p3 = pk + 3 * n;
+        memcpy(rq, bufs[0].view.buf, sizeof(double) * (size_t)n);
+        memcpy(rp, bufs[1].view.buf, sizeof(double) * (size_t)n);
+        memset(tq, 0, sizeof(double) * (size_t)(4 * n));
+        for (Py_ssize_t i = 0; i < n; i++) {
+            stamp[i] = -1;
+        }
+        Py_ssize_t at = 0;
+        for (Py_ssize_t sw = 0; sw < parts / 2 && ok; sw++) {
+            Py_ssize_t m0 = index_of(&bufs[6], 2 * sw), m1 = index_of(&bufs[6], 2 * sw + 1), k = 0;
+            for (Py_ssize_t e = at; e < at + m0 + m1 && ok; e++) {  /* the switch's rows: every end, once */
+                Py_ssize_t a = index_of(&bufs[3], e), b = index_of(&bufs[4], e);
+                ok = (size_t)a < (size_t)n && (size_t)b < (size_t)n;
+                if (ok && stamp[a] != sw) {
+                    stamp[a] = sw;
+                    rows[k++] = a;
+                }
+                if (ok && stamp[b] != sw) {
+                    stamp[b] = sw;
+                    rows[k++] = b;
+                }
+            }
+            for (int part = 0; part < 2 && ok; part++) {
+                Py_ssize_t lo = part ? at + m0 : at, hi = part ? at + m0 + m1 : at + m0;
+                for (Py_ssize_t e = lo; e < hi; e++) {
+                    Py_ssize_t a = index_of(&bufs[3], e), b = index_of(&bufs[4], e);
+                    double aw = fabs(w[e]);
+                    if (!part) {
+                        aw *= -1.0;
+                    }
+                    double bqq = p0[b] * aw, bqp = p1[b] * aw, bpq = p2[b] * aw, bpp = p3[b] * aw;
+                    tq[b] += bqq + bqp;
+                    tp[b] += bpq + bpp;
+                    sq[a] += bqq + bpq;
+                    sp[a] += bqp + bpp;
+                }
+                for (Py_ssize_t r = 0; r < k; r++) {
+                    Py_ssize_t i = rows[r];
+                    rq[i] = rq[i] + (tq[i] + sq[i]);
+                    rp[i] = rp[i] + (tp[i] + sp[i]);
+                    tq[i] = sq[i] = tp[i] = sp[i] = 0.0;
+                }
+            }
+            unsigned long long bad = 0;
+            for (Py_ssize_t r = 0; r < k; r++) {
+                Py_ssize_t i = rows[r];
+                bad |= nonfinite(rq[i]) | nonfinite(rp[i]);
+                R = rq[i] > R ? rq[i] : R;
+                R = rp[i] > R ? rp[i] : R;
+            }
+            ok = ok && !bad;
+            at += m0 + m1;
+        }
+        if (ok) {
+            memcpy(bufs[0].view.buf, rq, sizeof(double) * (size_t)n);
+            memcpy(bufs[1].view.buf, rp, sizeof(double) * (size_t)n);
+        }
+    }
+    PyMem_Free(mem);
+    PyMem_Free(imem);
+    release(bufs, 7);
+    if (!ok) {
+        Py_RETURN_NONE;
+    }
+    return PyFloat_FromDouble(R);
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
     {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
@@ -1250,6 +1364,7 @@ static PyMethodDef methods[] = {
     {"axis_update", (PyCFunction)(void (*)(void))axis_update, METH_FASTCALL, axis_update_doc},
     {"longest_levels", (PyCFunction)(void (*)(void))longest_levels, METH_FASTCALL, longest_levels_doc},
     {"x_residual_sums", (PyCFunction)(void (*)(void))x_residual_sums, METH_FASTCALL, x_residual_sums_doc},
+    {"coupling_flush", (PyCFunction)(void (*)(void))coupling_flush, METH_FASTCALL, coupling_flush_doc},
     {NULL, NULL, 0, NULL},
 };
 

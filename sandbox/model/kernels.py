@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "axis_update", "consensus_law", "edges_into", "held_pair", "longest_levels", "rank_repair",
-           "string_levels", "union_add", "x_residual_sums"]
+__all__ = ["available", "axis_update", "consensus_law", "coupling_flush", "edges_into", "held_pair", "longest_levels",
+           "rank_repair", "string_levels", "union_add", "x_residual_sums"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -57,6 +57,10 @@ x_residual_sums = None
 """``x_residual_sums(tgt, src, w, vals, node_x, n, lap, src_sum) -> True | None``: the X closed form's two per-car
 sums over the edges, ``L vals`` and the boundary inputs (:meth:`sandbox.model.analysis.incremental.IncrementalAnalysis._x_sums`)."""
 
+coupling_flush = None
+"""``coupling_flush(rq, rp, pk, s, t, w, lens, R) -> float | None``: the certificate's queued coupling deltas, switch
+by switch, and the new running maximum (:meth:`sandbox.model.analysis.incremental.CertificateTracker._flush`)."""
+
 if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
     try:
         from sandbox.model import _kernels
@@ -72,6 +76,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         axis_update = getattr(_kernels, "axis_update", None)
         longest_levels = getattr(_kernels, "longest_levels", None)
         x_residual_sums = getattr(_kernels, "x_residual_sums", None)
+        coupling_flush = getattr(_kernels, "coupling_flush", None)
 
 
 def available() -> bool:

@@ -223,16 +223,23 @@ def test_the_x_weights_compared_when_asked_are_the_bytes_taken_every_tick():
         mon._xw, last = w, w
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_the_queue_in_flat_buffers_gives_the_per_switch_row_sums(seed, monkeypatch):
+@pytest.mark.parametrize("compiled", [True, False])  # (the flush by sandbox.model.kernels.coupling_flush, or numpy's)
+@pytest.mark.parametrize("seed", range(5))
+def test_the_queue_in_flat_buffers_gives_the_per_switch_row_sums(seed, compiled, monkeypatch):
     """The queued deltas in flat buffers (:meth:`CertificateTracker._defer`: grown past their first 4,096 edges, the
-    flush halved, reads in between) against :meth:`CertificateTracker._couplings_delta` switch by switch."""
+    flush halved, reads in between) against :meth:`CertificateTracker._couplings_delta` switch by switch (every row
+    summed below 4,096 cars, the touched rows only above: seed 4)."""
+    from sandbox.model import kernels
     from sandbox.model.analysis import incremental
 
+    if compiled and kernels.coupling_flush is None:
+        pytest.skip("sandbox.model._kernels is not built here")
+    if not compiled:
+        monkeypatch.setattr(kernels, "coupling_flush", None)
     rng = np.random.default_rng(40 + seed)
     monkeypatch.setattr(incremental, "_QUEUE_SWITCHES", 1000)
     monkeypatch.setattr(incremental, "_FLUSH_CELLS", int(rng.integers(50, 400)) if seed % 2 else 1 << 21)
-    n = int(rng.integers(20, 80))
+    n = int(rng.integers(20, 80)) if seed < 4 else 5000
     wi = rng.uniform(0.5, 3.0, n)
     P0 = _local_P0(0.4 * wi, 1.2 * wi)
     lazy, eager = CertificateTracker(n, 0.4, 1.2), CertificateTracker(n, 0.4, 1.2)
@@ -258,3 +265,27 @@ def test_the_queue_in_flat_buffers_gives_the_per_switch_row_sums(seed, monkeypat
     assert lazy._buf[0].shape[0] > 4096  # (the buffers grew)
     assert np.asarray(lazy.R_max).tobytes() == np.asarray(eager._R).tobytes()
     assert lazy._rq.tobytes() == eager._rq_v.tobytes() and lazy._rp.tobytes() == eager._rp_v.tobytes()
+
+
+def test_the_compiled_flush_declines_a_non_finite_value_without_writing():
+    from sandbox.model import kernels
+
+    if kernels.coupling_flush is None:
+        pytest.skip("sandbox.model._kernels is not built here")
+    rng = np.random.default_rng(5)
+    n, m = 30, 40
+    pk = rng.uniform(0.1, 1.0, (4, n)).reshape(-1)  # (the four rows one after the other)
+    s, t, w = rng.integers(0, n, 2 * m), rng.integers(0, n, 2 * m), rng.uniform(-2, 2, 2 * m)
+    lens = np.array([m, m])
+    rq, rp = np.full(n, 1.0), np.full(n, 2.0)
+    assert isinstance(kernels.coupling_flush(rq.copy(), rp.copy(), pk, s, t, w, lens, 2.0), float)
+    for name, args in (("inf weight", (pk, s, t, np.where(np.arange(2 * m) == 7, np.inf, w), lens, 2.0)),
+                       ("NaN in P0", (np.where(np.arange(4 * n) == int(t[3]), np.nan, pk), s, t, w, lens, 2.0)),
+                       ("an end beyond the cars", (pk, np.where(np.arange(2 * m) == 0, n, s), t, w, lens, 2.0)),
+                       ("lens past the edges", (pk, s, t, w, np.array([m, m + 1]), 2.0)),
+                       ("an odd count of parts", (pk, s, t, w, np.array([m]), 2.0)),
+                       ("NaN maximum", (pk, s, t, w, lens, float("nan"))),
+                       ("P0 of another length", (pk[:-1], s, t, w, lens, 2.0))):
+        a, b = rq.copy(), rp.copy()
+        assert kernels.coupling_flush(a, b, *args) is None, name
+        assert (a == 1.0).all() and (b == 2.0).all(), name

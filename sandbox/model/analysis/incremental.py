@@ -623,8 +623,15 @@ class CertificateTracker:
         if not q or self.n == 0:
             return
         bs, bt, bw = self._buf
+        lens = np.array([m for part in q for m in part], dtype=np.int64)
+        kernel = kernels.coupling_flush
+        if kernel is not None:  # (switch by switch in C: the sums and the maximum _apply gives, bit for bit)
+            R = kernel(self._rq_v, self._rp_v, self._pk.reshape(-1), bs[:k], bt[:k], bw[:k], lens, self._R)
+            if R is not None:
+                self._R = R
+                return
         # (views of the buffers, read before the next _defer writes them: _apply defers nothing)
-        self._apply(q, np.array([m for part in q for m in part], dtype=np.int64), bs[:k], bt[:k], bw[:k])
+        self._apply(q, lens, bs[:k], bt[:k], bw[:k])
 
     def _apply(self, q: list, lens: np.ndarray, s: np.ndarray, t: np.ndarray, w: np.ndarray) -> None:
         """:meth:`_flush` of the switches ``q`` (their parts' lengths ``lens``, old then new each) whose edges are
