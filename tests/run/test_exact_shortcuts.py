@@ -160,6 +160,31 @@ def test_tick_memo_shares_only_this_ticks_registered_positions():
         tick_memo.begin(None, None)
 
 
+def test_the_lists_of_one_tick_query_one_tree_with_the_pairs_of_their_own():
+    """Verlet lists queried on one tick share the k-d tree of its positions (verlet._tree_of): each list's pairs are
+    those of a tree built for it alone (candidate_pairs), at its own radius; the next tick builds its own tree."""
+    from sandbox.model.verlet import VerletPairs, candidate_pairs, tick_memo
+
+    rng = np.random.default_rng(8)
+    x, y = rng.uniform(0, 30, 400), rng.uniform(0, 300, 400)
+    try:
+        tick_memo.begin(x, y)
+        lists = [VerletPairs(), VerletPairs(), VerletPairs()]
+        got = [v.query(x, y, r) for v, r in zip(lists, (6.0, 9.0, 14.0))]
+        assert lists[0]._tree is lists[1]._tree is lists[2]._tree
+        for v, (a, b) in zip(lists, got):
+            want = candidate_pairs(x, y, v.radius + v.skin(v.radius))
+            assert np.array_equal(a, want[0]) and np.array_equal(b, want[1])
+        x1 = x + 0.1
+        tick_memo.begin(x1, y)
+        assert VerletPairs().query(x1, y, 6.0) is not None and tick_memo.tree is not lists[0]._tree
+        other = VerletPairs()
+        other.query(x1.copy(), y, 6.0)  # (not this tick's arrays: its own tree)
+        assert other._tree is not tick_memo.tree
+    finally:
+        tick_memo.begin(None, None)
+
+
 def test_nearest_ahead_says_complete_only_when_every_car_has_a_node_ahead():
     from sandbox.model.idm import _nearest_ahead
 
