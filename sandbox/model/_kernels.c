@@ -701,6 +701,37 @@ static int cmp_keys(const void *a, const void *b) {
     return (x > y) - (x < y);
 }
 
+/* keys[:k] sorted and made distinct in place; how many distinct. */
+static Py_ssize_t distinct_sorted(long long *keys, Py_ssize_t k) {
+    if (k == 0) {
+        return 0;
+    }
+    qsort(keys, (size_t)k, sizeof(long long), cmp_keys);
+    Py_ssize_t u = 1;
+    for (Py_ssize_t i = 1; i < k; i++) {
+        if (keys[i] != keys[u - 1]) {
+            keys[u++] = keys[i];
+        }
+    }
+    return u;
+}
+
+/* The sorted ends[:m] with the u sorted distinct keys (none of them in ends) merged into out (m + u values): the
+ * runs of ends between the keys' places, one copy each. Returns m + u. */
+static Py_ssize_t merge_keys(const long long *ends, Py_ssize_t m, const long long *keys, Py_ssize_t u,
+                             long long *out) {
+    Py_ssize_t lo = 0, w = 0;
+    for (Py_ssize_t i = 0; i < u; i++) {
+        Py_ssize_t p = lower_bound(ends + lo, m - lo, keys[i]) + lo;
+        memcpy(out + w, ends + lo, (size_t)(p - lo) * sizeof(long long));
+        w += p - lo;
+        out[w++] = keys[i];
+        lo = p;
+    }
+    memcpy(out + w, ends + lo, (size_t)(m - lo) * sizeof(long long));
+    return w + (m - lo);
+}
+
 PyDoc_STRVAR(union_add_doc,
 "union_add(ends, s, t, n, rank, out, against_s, against_t)\n"
 "--\n\n"
@@ -764,24 +795,7 @@ static PyObject *union_add(PyObject *self, PyObject *const *args, Py_ssize_t nar
     }
     Py_ssize_t length = 0, new_edges = k;
     if (k) {
-        qsort(fresh, (size_t)k, sizeof(long long), cmp_keys);
-        Py_ssize_t u = 1;  /* distinct */
-        for (Py_ssize_t i = 1; i < k; i++) {
-            if (fresh[i] != fresh[u - 1]) {
-                fresh[u++] = fresh[i];
-            }
-        }
-        /* Merge: the runs of ends between the new keys' places, one copy each. */
-        Py_ssize_t lo = 0, w = 0;
-        for (Py_ssize_t i = 0; i < u; i++) {
-            Py_ssize_t p = lower_bound(ends + lo, m - lo, fresh[i]) + lo;
-            memcpy(out + w, ends + lo, (size_t)(p - lo) * sizeof(long long));
-            w += p - lo;
-            out[w++] = fresh[i];
-            lo = p;
-        }
-        memcpy(out + w, ends + lo, (size_t)(m - lo) * sizeof(long long));
-        length = w + (m - lo);
+        length = merge_keys(ends, m, fresh, distinct_sorted(fresh, k), out);
     }
     PyMem_Free(fresh);
     release(bufs, 7);
@@ -886,8 +900,8 @@ static Py_ssize_t changed_mask(const double *a, const double *b, unsigned char *
     return count;
 }
 
-/* An output array of the axis update: empty(count, dtype), its buffer taken writable (kind as take's). NULL, with
- * nothing held, when empty fails (its error left set) or the array is not of the kind and item size wanted. */
+/* An output array (axis_update, cert_switch): empty(count, dtype), its buffer taken writable (kind as take's). NULL,
+ * with nothing held, when empty fails (its error left set) or the array is not of the kind and item size wanted. */
 static PyObject *fresh(PyObject *empty, Py_ssize_t count, PyObject *dtype, Buf *b, char kind, Py_ssize_t itemsize) {
     PyObject *k = PyLong_FromSsize_t(count);
     if (k == NULL) {
@@ -902,7 +916,7 @@ static PyObject *fresh(PyObject *empty, Py_ssize_t count, PyObject *dtype, Buf *
     if (!take(a, b, kind, 1) || items(b) != count || b->view.itemsize != itemsize) {
         release(b, 1);
         Py_DECREF(a);
-        PyErr_SetString(PyExc_TypeError, "axis_update: empty() gave an array of another kind");
+        PyErr_SetString(PyExc_TypeError, "empty() gave an array of another kind");
         return NULL;
     }
     return a;
@@ -1087,6 +1101,133 @@ done:
         Py_RETURN_NONE;
     }
     return result;
+}
+
+/* The arguments of cert_switch that are buffers, in order, and their places among its arguments. */
+enum { CS_ENDS, CS_S, CS_T, CS_W, CS_RANK, CS_AS, CS_AT, CS_CHANGED, CS_OSRC, CS_OTGT, CS_OW, CS_BS, CS_BT, CS_BW,
+       CS_BUFS };
+
+PyDoc_STRVAR(cert_switch_doc,
+"cert_switch(ends, s, t, w, n, rank, against_s, against_t, changed, osrc, otgt, ow, bs, bt, bw, k, empty, int64)\n"
+"--\n\n"
+"The certificate's common switch in one call (sandbox/model/analysis/incremental.py, CertificateTracker._switch):\n"
+"union_add of the car edges among s -> t (weights w: the changed targets' in-edges of the new graph, any source;\n"
+"the non-car sources, s >= n, left out as add leaves them out), then edges_into of the old graph (osrc, otgt, ow)\n"
+"for the targets changed marks, written into bs, bt, bw from k on, and the new car edges after them, in edge order.\n"
+"ends, rank, against_*: as union_add's; bs, bt (int64), bw (float64): at least k + len(otgt) + len(s) values.\n"
+"Returns (out, new edges, edges against the ranks, old edges written, new edges written): out the union's keys\n"
+"grown (a new int64 array made by empty, the key above them last), None when no edge is new. None instead of the\n"
+"tuple, with nothing written but the scratch (against_*, the buffers from k on), when an input is not of these\n"
+"kinds and lengths or an index is out of range (the caller's other code then runs the switch).");
+
+static PyObject *cert_switch(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (!arity(nargs, 18, "cert_switch")) {
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[4]), k = PyLong_AsSsize_t(args[15]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Buf bufs[CS_BUFS];
+    static const int pos[CS_BUFS] = {0, 1, 2, 3, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14};
+    int ok = take_many(args, pos, "iiidiii?iidiid", "00000110000111", CS_BUFS, bufs) && n > 0 && k >= 0;
+    Py_ssize_t m = ok ? items(&bufs[CS_ENDS]) : 0, e_n = ok ? items(&bufs[CS_S]) : 0;
+    Py_ssize_t o_n = ok ? items(&bufs[CS_OSRC]) : 0, size = ok ? bufs[CS_CHANGED].view.len : 0;
+    ok = ok && m >= 1 && items(&bufs[CS_T]) == e_n && items(&bufs[CS_W]) == e_n && items(&bufs[CS_RANK]) == n
+         && items(&bufs[CS_AS]) >= e_n && items(&bufs[CS_AT]) >= e_n && items(&bufs[CS_OTGT]) == o_n
+         && items(&bufs[CS_OW]) == o_n && items(&bufs[CS_BS]) >= k + o_n + e_n && items(&bufs[CS_BT]) >= k + o_n + e_n
+         && items(&bufs[CS_BW]) >= k + o_n + e_n;
+    static const int wide[6] = {CS_ENDS, CS_RANK, CS_AS, CS_AT, CS_BS, CS_BT};
+    for (int i = 0; i < 6 && ok; i++) {
+        ok = bufs[wide[i]].view.itemsize == 8;
+    }
+    long long *fresh_keys = NULL;
+    if (ok && e_n) {
+        fresh_keys = (long long *)PyMem_Malloc((size_t)e_n * sizeof(long long));
+        if (fresh_keys == NULL) {
+            release(bufs, CS_BUFS);
+            return PyErr_NoMemory();
+        }
+    }
+    Py_ssize_t new_edges = 0, against = 0, m0 = 0, m1 = 0;
+    if (ok) {
+        const long long *ends = (const long long *)bufs[CS_ENDS].view.buf;
+        const long long *rank = (const long long *)bufs[CS_RANK].view.buf;
+        long long *as = (long long *)bufs[CS_AS].view.buf, *at = (long long *)bufs[CS_AT].view.buf;
+        long long *bs = (long long *)bufs[CS_BS].view.buf + k, *bt = (long long *)bufs[CS_BT].view.buf + k;
+        double *bw = (double *)bufs[CS_BW].view.buf + k;
+        /* union_add over the car edges: the keys the union lacks, and those against the ranks */
+        for (Py_ssize_t e = 0; e < e_n && ok; e++) {
+            Py_ssize_t a = index_of(&bufs[CS_S], e), b = index_of(&bufs[CS_T], e);
+            if (a >= n) {
+                continue;  /* (a non-car source: add leaves it out) */
+            }
+            ok = a >= 0 && b >= 0 && b < n;
+            long long key = (long long)a * (long long)n + (long long)b;
+            Py_ssize_t p = ok ? lower_bound(ends, m, key) : 0;
+            if (!ok || (p < m && ends[p] == key)) {
+                continue;
+            }
+            fresh_keys[new_edges++] = key;
+            if (rank[a] >= rank[b]) {
+                as[against] = a;
+                at[against] = b;
+                against++;
+            }
+        }
+        /* edges_into of the old graph, then the new car edges */
+        const unsigned char *changed = (const unsigned char *)bufs[CS_CHANGED].view.buf;
+        const double *ow = (const double *)bufs[CS_OW].view.buf, *w = (const double *)bufs[CS_W].view.buf;
+        for (Py_ssize_t e = 0; e < o_n && ok; e++) {
+            Py_ssize_t t = index_of(&bufs[CS_OTGT], e);
+            ok = t >= 0 && t < size;
+            if (!ok || !changed[t]) {
+                continue;
+            }
+            Py_ssize_t a = index_of(&bufs[CS_OSRC], e);
+            if (a < n) {
+                ok = a >= 0;
+                bs[m0] = a;
+                bt[m0] = t;
+                bw[m0] = ow[e];
+                m0++;
+            }
+        }
+        for (Py_ssize_t e = 0; e < e_n && ok; e++) {
+            Py_ssize_t a = index_of(&bufs[CS_S], e);
+            if (a < n) {
+                bs[m0 + m1] = a;
+                bt[m0 + m1] = index_of(&bufs[CS_T], e);
+                bw[m0 + m1] = w[e];
+                m1++;
+            }
+        }
+    }
+    PyObject *out = NULL;
+    if (ok && new_edges) {
+        Py_ssize_t u = distinct_sorted(fresh_keys, new_edges);
+        Buf ob;
+        memset(&ob, 0, sizeof ob);
+        out = fresh(args[16], m + u, args[17], &ob, 'i', 8);
+        if (out == NULL) {
+            PyMem_Free(fresh_keys);
+            release(bufs, CS_BUFS);
+            return NULL;
+        }
+        merge_keys((const long long *)bufs[CS_ENDS].view.buf, m, fresh_keys, u, (long long *)ob.view.buf);
+        release(&ob, 1);
+    }
+    PyMem_Free(fresh_keys);
+    release(bufs, CS_BUFS);
+    if (!ok) {
+        Py_RETURN_NONE;
+    }
+    if (out == NULL) {
+        out = Py_None;
+        Py_INCREF(out);
+    }
+    return Py_BuildValue("(Nnnnn)", out, new_edges, against, m0, m1);
 }
 
 PyDoc_STRVAR(longest_levels_doc,
@@ -1365,6 +1506,7 @@ static PyMethodDef methods[] = {
     {"longest_levels", (PyCFunction)(void (*)(void))longest_levels, METH_FASTCALL, longest_levels_doc},
     {"x_residual_sums", (PyCFunction)(void (*)(void))x_residual_sums, METH_FASTCALL, x_residual_sums_doc},
     {"coupling_flush", (PyCFunction)(void (*)(void))coupling_flush, METH_FASTCALL, coupling_flush_doc},
+    {"cert_switch", (PyCFunction)(void (*)(void))cert_switch, METH_FASTCALL, cert_switch_doc},
     {NULL, NULL, 0, NULL},
 };
 

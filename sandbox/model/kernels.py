@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "axis_update", "consensus_law", "coupling_flush", "edges_into", "held_pair", "longest_levels",
-           "rank_repair", "string_levels", "union_add", "x_residual_sums"]
+__all__ = ["available", "axis_update", "cert_switch", "consensus_law", "coupling_flush", "edges_into", "held_pair",
+           "longest_levels", "rank_repair", "string_levels", "union_add", "x_residual_sums"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -43,6 +43,12 @@ union grown by a graph's car edges (:meth:`sandbox.model.analysis.incremental.Ce
 edges_into = None
 """``edges_into(changed, src, tgt, w, n, out_s, out_t, out_w) -> int | None``: a graph's car edges into the changed
 targets (:meth:`sandbox.model.analysis.incremental.CertificateTracker._old_edges`)."""
+cert_switch = None
+"""``cert_switch(ends, s, t, w, n, rank, against_s, against_t, changed, osrc, otgt, ow, bs, bt, bw, k, empty, int64)``
+``-> (out, new, against, m0, m1) | None``: :func:`union_add` of a switch's new car edges and :func:`edges_into` of the
+old graph into the queue's buffers, the new car edges after them, in one call
+(:meth:`sandbox.model.analysis.incremental.CertificateTracker._switch`)."""
+
 axis_update = None
 """``axis_update(tsum0, tsum1, changed, src, tgt, w, levels, table, wi, y, empty, intp, src_dtype, tgt_dtype,
 w_dtype) -> (T, at, s, t, ws, flags) | None``: the common path of a switch in one axis's tracker, its changed targets,
@@ -77,6 +83,7 @@ if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "
         longest_levels = getattr(_kernels, "longest_levels", None)
         x_residual_sums = getattr(_kernels, "x_residual_sums", None)
         coupling_flush = getattr(_kernels, "coupling_flush", None)
+        cert_switch = getattr(_kernels, "cert_switch", None)
 
 
 def available() -> bool:

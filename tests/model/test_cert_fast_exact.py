@@ -126,16 +126,18 @@ def _state(c: CertificateTracker) -> tuple:
             c._rq.tobytes(), c._rp.tobytes())
 
 
-@pytest.mark.parametrize("compiled", [True, False])  # (the union step by sandbox.model.kernels, or numpy's)
+@pytest.mark.parametrize("compiled", ["switch", "parts", "numpy"])  # (the switch in one kernel, in two, or numpy's)
 @pytest.mark.parametrize("seed", range(12))
 def test_add_is_the_add_before_through_switch_sequences(seed, compiled, monkeypatch):
     """Switch sequences through add: each switch re-draws the in-edges of a few targets (new keys into the union, some
     against the ranks, so repairs between inserts; now and then a back edge: a cycle, or past the visit limit)."""
     from sandbox.model import kernels
 
-    if compiled and kernels.union_add is None:
+    if compiled != "numpy" and kernels.cert_switch is None:
         pytest.skip("sandbox.model._kernels is not built here")
-    if not compiled:
+    if compiled != "switch":
+        monkeypatch.setattr(kernels, "cert_switch", None)
+    if compiled == "numpy":
         monkeypatch.setattr(kernels, "union_add", None)
         monkeypatch.setattr(kernels, "edges_into", None)
     rng = np.random.default_rng(seed)

@@ -255,6 +255,73 @@ def test_the_union_kernels_are_numpys_steps_and_decline_without_writing():
         assert kernels.edges_into(*args) is None
 
 
+@needs_kernels
+@pytest.mark.parametrize("dtype", [np.int64, np.int32])
+def test_the_switch_kernel_is_the_union_step_then_the_queued_edges(dtype):
+    """cert_switch: the new edges' car edges (non-car sources left out) through union_add, the old graph's car edges
+    into the changed targets by edges_into from k on, then the new car edges, the very values; None on bad input."""
+    rng = np.random.default_rng(11)
+    for trial in range(80):
+        n = int(rng.integers(2, 40))
+        size = 3 * n + 1
+        union = np.unique(rng.integers(0, n * n, int(rng.integers(0, 3 * n))))
+        ends = np.concatenate((union, [n * n])).astype(np.int64)
+        m = int(rng.integers(0, 30))
+        s = np.where(rng.random(m) < 0.7, rng.integers(0, n, m), rng.integers(n, size, m)).astype(dtype)
+        t = rng.integers(0, n, m).astype(dtype)
+        if trial % 3 == 0 and union.size and m:  # (edges already in the union among them)
+            pick = union[rng.integers(0, union.size, m // 2)]
+            s[: m // 2], t[: m // 2] = pick // n, pick % n
+        w = rng.normal(0.0, 1.0, m)
+        rank = rng.integers(1, 3 * n, n).astype(np.int64)
+        changed = rng.random(size) < 0.3
+        mo_n = int(rng.integers(0, 40))
+        osrc, otgt = rng.integers(0, size, mo_n).astype(dtype), rng.integers(0, size, mo_n).astype(dtype)
+        ow = rng.normal(0.0, 1.0, mo_n)
+        car = s < n  # (add's car edges of the new ones, then the two kernels it stood for)
+        cs, ct, cw = s[car].astype(np.int64), t[car].astype(np.int64), w[car]
+        out0 = np.empty(ends.size + cs.size, dtype=np.int64)
+        fs0, ft0 = np.empty(cs.size, dtype=np.int64), np.empty(cs.size, dtype=np.int64)
+        length, new0, back0 = kernels.union_add(ends, cs, ct, n, rank, out0, fs0, ft0)
+        os_, ot, ow_ = np.empty(mo_n, dtype=np.int64), np.empty(mo_n, dtype=np.int64), np.empty(mo_n)
+        m0_want = kernels.edges_into(changed, osrc, otgt, ow, n, os_, ot, ow_)
+        k = int(rng.integers(0, 5))
+        cap = k + mo_n + m + int(rng.integers(0, 3))
+        bs, bt, bw = np.full(cap, -7, dtype=np.int64), np.full(cap, -7, dtype=np.int64), np.full(cap, -7.0)
+        fs, ft = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+        got = kernels.cert_switch(ends, s, t, w, n, rank, fs, ft, changed, osrc, otgt, ow, bs, bt, bw, k, np.empty,
+                                  np.int64)
+        out, new, back, m0, m1 = got
+        assert (new, back, m0, m1) == (new0, back0, m0_want, cs.size)
+        assert (out is None) == (new == 0)
+        if new:
+            assert _same(out, out0[:length])
+        assert _same(fs[:back], fs0[:back0]) and _same(ft[:back], ft0[:back0])
+        assert _same(bs[:k], np.full(k, -7, dtype=np.int64))  # (what the queue holds is not written)
+        assert _same(bs[k:k + m0 + m1], np.concatenate((os_[:m0], cs)))
+        assert _same(bt[k:k + m0 + m1], np.concatenate((ot[:m0], ct)))
+        assert _same(bw[k:k + m0 + m1], np.concatenate((ow_[:m0], cw)))
+    ends = np.array([1, 5, 9], dtype=np.int64)
+    two, rank = np.array([0, 1], dtype=np.int64), np.ones(3, dtype=np.int64)
+    fs, ft, w2 = np.empty(2, dtype=np.int64), np.empty(2, dtype=np.int64), np.ones(2)
+    changed = np.ones(10, dtype=bool)
+
+    def call(ends=ends, s=two, t=two, rank=rank, changed=changed, otgt=two, cap=8, k=0):
+        bufs = (np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap))
+        return kernels.cert_switch(ends, s, t, w2, 3, rank, fs, ft, changed, two, otgt, w2, *bufs, k, np.empty,
+                                   np.int64)
+
+    assert call() is not None
+    for bad in (dict(t=np.array([0, 3])),  # a target not a car
+                dict(s=np.array([-1, 0])),  # a source no node
+                dict(rank=np.ones(3, dtype=np.int32)),
+                dict(ends=ends.astype(np.float64)),
+                dict(changed=np.ones(1, dtype=bool)),  # an old target beyond changed
+                dict(otgt=np.array([0, -1])),
+                dict(cap=5, k=2)):  # (no room for k + both edge sets)
+        assert call(**bad) is None, bad
+
+
 def _levels_numpy(src, tgt, n, monkeypatch):
     with monkeypatch.context() as m:
         m.setattr(kernels, "longest_levels", None)

@@ -502,6 +502,8 @@ class CertificateTracker:
         """A read-only in-weight array every car of which is within the tolerance of :attr:`Wc` (checked whole)."""
         self._tol: np.ndarray | None = None
         self._lazy = False
+        self._against = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64))
+        """:meth:`_switch`'s scratch for the new edges against the ranks (grown as a switch needs)."""
         self.levels: np.ndarray | None = None
         """:func:`levels_from_edges` of the union's car edges at the last recount."""
         self.first_levels: tuple | None = None
@@ -824,6 +826,13 @@ class CertificateTracker:
                 self._fail(label, f"in-weights change between graphs at car indices "
                                   f"{fmt_list(T[bad].tolist())}: no block-diagonal common P of this form")
                 return
+        if not whole and edges is not None and m is at and T.size and self._lazy and self._g is not None:
+            done = self._switch(changed, edges, label)  # (compiled: the union step and the deferral in one call)
+            if done is not None:
+                if done:
+                    self._g = g
+                    self.graphs += bool(new)
+                return
         s, t, w = edges if edges is not None and not whole and m is at else (g.src[m], g.tgt[m], g.w[m])
         if s.shape[0] > _FEW or (s.shape[0] and max(s.tolist()) >= n):  # (a few, all cars: s[s < n] is s itself)
             car = s < n
@@ -889,6 +898,39 @@ class CertificateTracker:
         if top is not None:  # the rows not touched are already in the running maximum
             self.R_max = max(self.R_max, *top)
         self.graphs += bool(new)
+
+    def _switch(self, changed: np.ndarray, edges: tuple, label) -> bool | None:
+        """:meth:`add`'s common switch by :func:`sandbox.model.kernels.cert_switch`: the changed targets' in-edges
+        ``edges`` (any source) give their car edges to the union (:meth:`_grow_union`'s step) and, with the old graph's
+        car edges into those targets, to the queue (:meth:`_defer_old_of`'s), in one call. True: done; False: done and
+        failed (a cycle: nothing queued, as :meth:`add` returns before it queues); None: no kernel or it declined
+        (nothing written but scratch), and :meth:`add` does the switch its own way."""
+        kernel = kernels.cert_switch
+        if kernel is None:
+            return None
+        s, t, w = edges
+        o, k, e = self._g, self._filled, s.shape[0]
+        bs, bt, bw = self._room(k + o.tgt.shape[0] + e)
+        fs, ft = self._against
+        if fs.shape[0] < e:
+            fs, ft = self._against = np.empty(2 * e, dtype=np.int64), np.empty(2 * e, dtype=np.int64)
+        got = kernel(self._ends, s, t, w, self.n, self.rank, fs, ft, changed, o.src, o.tgt, o.w, bs, bt, bw, k,
+                     np.empty, np.int64)
+        if got is None:
+            return None
+        out, fresh, against, m0, m1 = got
+        if fresh:
+            self._ends = out
+            self.union = out[:-1]
+            if against > max(self.n // 8, 64):
+                ok = self._recount()
+            else:
+                ok = not against or self._repair(fs[:against], ft[:against])
+            if not ok:
+                self._fail(label, self._cycle_text())
+                return False
+        self._queued_part(m0, m1)
+        return True
 
     def _grow_union(self, s: np.ndarray, t: np.ndarray, label) -> bool | None:
         """:meth:`add`'s union step after the first graph by :func:`sandbox.model.kernels.union_add`: the car edges
