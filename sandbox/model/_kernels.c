@@ -1176,20 +1176,39 @@ static PyObject *cert_switch(PyObject *self, PyObject *const *args, Py_ssize_t n
                 against++;
             }
         }
-        /* edges_into of the old graph, then the new car edges */
+        /* edges_into of the old graph: the positions of its edges into changed targets first, branch-free (as
+         * axis_update finds its in-edges), held in bs (the edge at a position is written, at or before it, only once
+         * the position was read); then their car sources, in edge order; then the new car edges */
         const unsigned char *changed = (const unsigned char *)bufs[CS_CHANGED].view.buf;
         const double *ow = (const double *)bufs[CS_OW].view.buf, *w = (const double *)bufs[CS_W].view.buf;
-        for (Py_ssize_t e = 0; e < o_n && ok; e++) {
-            Py_ssize_t t = index_of(&bufs[CS_OTGT], e);
-            ok = t >= 0 && t < size;
-            if (!ok || !changed[t]) {
-                continue;
+        Py_ssize_t hits = 0;
+        if (ok && bufs[CS_OTGT].view.itemsize == 8) {
+            const long long *tg = (const long long *)bufs[CS_OTGT].view.buf;
+            for (Py_ssize_t e = 0; e < o_n; e++) {
+                if ((unsigned long long)tg[e] >= (unsigned long long)size) {
+                    ok = 0;
+                    break;
+                }
+                bs[hits] = e;
+                hits += changed[tg[e]];
             }
-            Py_ssize_t a = index_of(&bufs[CS_OSRC], e);
+        } else if (ok) {
+            const int *tg = (const int *)bufs[CS_OTGT].view.buf;
+            for (Py_ssize_t e = 0; e < o_n; e++) {
+                if ((size_t)(unsigned int)tg[e] >= (size_t)size) {
+                    ok = 0;
+                    break;
+                }
+                bs[hits] = e;
+                hits += changed[tg[e]];
+            }
+        }
+        for (Py_ssize_t i = 0; i < hits && ok; i++) {
+            Py_ssize_t e = (Py_ssize_t)bs[i], a = index_of(&bufs[CS_OSRC], e);
             if (a < n) {
                 ok = a >= 0;
                 bs[m0] = a;
-                bt[m0] = t;
+                bt[m0] = index_of(&bufs[CS_OTGT], e);
                 bw[m0] = ow[e];
                 m0++;
             }
