@@ -100,11 +100,11 @@ static inline unsigned long long nonfinite(double v) {
     return (u & 0x7ff0000000000000ULL) == 0x7ff0000000000000ULL;
 }
 
-/* s_t += (u_t - u_j) w_e over the edges, in edge order, u over every node (the cars' from the twin's state, the
- * other nodes' k q_j + b p_j of the node arrays: the values the source's kind chose before). A run of edges into
- * one target adds into a register (loaded from s_t at the run's start, stored at its end: the same additions in
- * the same order, without a store and a load between two of them). 0 when an index is out of range. IT: the index
- * type. */
+/* s_t += (u_t - u_j) w_e over the edges, in edge order, u_j of every node (the cars' from the twin's state, kept in
+ * u; another node's q_j k + p_j b of the node arrays, made where an edge reads it: the very expression, so the very
+ * value, and no pass over the many boundary nodes no edge reads). A run of edges into one target adds into a register
+ * (loaded from s_t at the run's start, stored at its end: the same additions in the same order, without a store and a
+ * load between two of them). 0 when an index is out of range. IT: the index type. */
 #define EDGE_SUMS(IT)                                                                                   \
     {                                                                                                   \
         const IT *ts = (const IT *)tgt->view.buf, *js = (const IT *)src->view.buf;                      \
@@ -120,7 +120,8 @@ static inline unsigned long long nonfinite(double v) {
                 if ((size_t)(long long)j >= (size_t)size) {                                             \
                     return 0;                                                                           \
                 }                                                                                       \
-                acc += (ut - u[j]) * w[e];                                                              \
+                double uj = (size_t)(long long)j < (size_t)n ? u[j] : qn[j] * k + pn[j] * b;            \
+                acc += (ut - uj) * w[e];                                                                \
             }                                                                                           \
             s[t] = acc;                                                                                 \
         }                                                                                               \
@@ -133,7 +134,7 @@ static inline unsigned long long nonfinite(double v) {
  *   a_i = (h_i k) - s_i                       (h_i negated first when neg: -g_y)
  *   q_i' = (q_i + p_i dt) + a_i c,   p_i' = p_i + a_i dt
  *
- * in two calls: held_sums puts u and s into scratch (size + n values; 0 when an index is out of range), then
+ * in two calls: held_sums puts the cars' u and s into scratch (size + n values; 0 when an index is out of range), then
  * held_update either only says whether every a, q', p' is finite (write 0) or writes q', p' over z in place (write
  * 1: each i reads its own q_i, p_i before writing them). */
 typedef struct {
@@ -154,9 +155,6 @@ static int held_sums(const HeldAxis *A, const double *z, Py_ssize_t n, double *s
     for (Py_ssize_t i = 0; i < n; i++) {
         u[i] = q[i] * k + p[i] * b;
         s[i] = 0.0;
-    }
-    for (Py_ssize_t i = n; i < size; i++) {
-        u[i] = qn[i] * k + pn[i] * b;
     }
     if (tgt->view.itemsize == 8) {
         EDGE_SUMS(long long)
