@@ -919,18 +919,24 @@ class CertificateTracker:
         if got is None:
             return None
         out, fresh, against, m0, m1 = got
-        if fresh:
-            self._ends = out
-            self.union = out[:-1]
-            if against > max(self.n // 8, 64):
-                ok = self._recount()
-            else:
-                ok = not against or self._repair(fs[:against], ft[:against])
-            if not ok:
-                self._fail(label, self._cycle_text())
-                return False
+        if fresh and not self._grown(out, fs[:against], ft[:against], label):
+            return False
         self._queued_part(m0, m1)
         return True
+
+    def _grown(self, ends: np.ndarray, fs: np.ndarray, ft: np.ndarray, label) -> bool:
+        """The union's keys grown to ``ends`` (the key above them last), then the new edges ``fs -> ft`` that went
+        against the ranks repaired, or the ranks counted again past ``max(n // 8, 64)`` of them; False (and the
+        certificate failed): a cycle."""
+        self._ends = ends
+        self.union = ends[:-1]
+        if fs.shape[0] > max(self.n // 8, 64):
+            ok = self._recount()
+        else:
+            ok = not fs.shape[0] or self._repair(fs, ft)
+        if not ok:
+            self._fail(label, self._cycle_text())
+        return ok
 
     def _grow_union(self, s: np.ndarray, t: np.ndarray, label) -> bool | None:
         """:meth:`add`'s union step after the first graph by :func:`sandbox.model.kernels.union_add`: the car edges
@@ -948,17 +954,7 @@ class CertificateTracker:
         if got is None:
             return None
         length, fresh, against = got
-        if not fresh:
-            return True
-        self._ends = out[:length]
-        self.union = self._ends[:-1]
-        if against > max(self.n // 8, 64):
-            ok = self._recount()
-        else:
-            ok = not against or self._repair(fs[:against], ft[:against])
-        if not ok:
-            self._fail(label, self._cycle_text())
-        return ok
+        return not fresh or self._grown(out[:length], fs[:against], ft[:against], label)
 
     def _old_edges(self, changed: np.ndarray, o: Graph) -> tuple | None:
         """``o``'s edges from a car into the targets ``changed`` marks, in edge order (:meth:`add`'s old edges), by
