@@ -57,6 +57,7 @@ from pathlib import Path
 import sandbox.cli
 
 sandbox.cli.one_blas_thread()  # as `laneless run` (numpy's BLAS on one thread unless the user chose): before numpy
+sandbox.cli.keep_heap()  # as `laneless run`: freed memory kept for the next tick (glibc)
 
 import numpy as np  # noqa: E402
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import sandbox.cli
 
 sandbox.cli.one_blas_thread()  # as `laneless run`: before numpy
+sandbox.cli.keep_heap()  # as `laneless run`: freed memory kept for the next tick (glibc)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench  # noqa: E402

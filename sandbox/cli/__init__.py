@@ -31,7 +31,7 @@ from sandbox.cli.common import (
 )
 from sandbox.io.files import InputKindError
 
-__all__ = ["COMMANDS", "EPILOG", "main", "one_blas_thread"]
+__all__ = ["COMMANDS", "EPILOG", "keep_heap", "main", "one_blas_thread"]
 
 #: Command modules of this package, in the order ``--help`` lists them.
 COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze", "inspect", "validate", "schema", "list", "show", "figures", "snapshot",
@@ -58,6 +58,41 @@ def one_blas_thread() -> None:
     and left alone, once numpy is imported (``main`` called in-process). A sweep's worker processes inherit it."""
     if "numpy" not in sys.modules and not any(v in os.environ for v in _BLAS_THREAD_VARS):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
+#: glibc's malloc thresholds for a run (:func:`keep_heap`): mallopt's M_MMAP_THRESHOLD (-3) at its largest value on
+#: a 64-bit system, 32 MiB, and M_TRIM_THRESHOLD (-1).
+_HEAP_THRESHOLDS = ((-3, 32 << 20), (-1, 256 << 20))
+
+
+def keep_heap() -> bool:
+    """Keep the memory a tick frees for the next tick's arrays instead of handing it back to the system, where glibc
+    is the C library and the user has not tuned its malloc (GLIBC_TUNABLES or a MALLOC_* variable: left alone).
+
+    glibc's defaults return freed memory to the system: an array above a threshold that adapts (128 KiB at first)
+    is an mmap of its own, and a heap whose free top passes twice that threshold is trimmed. A run of 100,000 cars
+    with the theory on holds the last tick's graphs while it builds this tick's, so its heap's top keeps being
+    trimmed and regrown: about 1,700 page faults a tick, 13 ms of system time a tick against 5 ms with these
+    thresholds (``benchmarks/bench.py --sizes 100000 --ticks 20``'s workload; docs/performance.md). Every array up
+    to 32 MiB then comes from the heap, and up to 256 MiB of free heap top is kept. Returns whether both were set;
+    called by ``laneless`` run from the command line and by the benchmarks, not by the library (an application
+    that imports it keeps its own malloc settings)."""
+    if "GLIBC_TUNABLES" in os.environ or any(k.startswith("MALLOC_") for k in os.environ):
+        return False
+    try:
+        libc = os.confstr("CS_GNU_LIBC_VERSION")
+    except (AttributeError, OSError, ValueError):  # (no confstr, or no such name: not glibc)
+        return False
+    if not libc or not libc.startswith("glibc"):
+        return False
+    import ctypes  # (numpy imports it anyway)
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (AttributeError, OSError):
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    return all([mallopt(param, value) == 1 for param, value in _HEAP_THRESHOLDS])
 
 
 #: errno values of a failed write.
@@ -100,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     previous_term = signal.signal(signal.SIGTERM, _on_term) if argv is None else None
     os.environ.setdefault("RUST_LOG", _RERUN_LOG)
     one_blas_thread()
+    if argv is None:  # (the command itself, not a call from a program or a test that shares the process)
+        keep_heap()
     try:
         parser, runners = _parser()
         args = parser.parse_args(argv)
