@@ -140,7 +140,7 @@ def test_add_is_the_add_before_through_switch_sequences(seed, compiled, monkeypa
     if compiled == "numpy":
         monkeypatch.setattr(kernels, "union_add", None)
         monkeypatch.setattr(kernels, "edges_into", None)
-        monkeypatch.setattr(kernels, "coupling_flush", None)  # (the first graph's row sums, the flush)
+        monkeypatch.setattr(kernels, "coupling_flush", None)  # (the flush: numpy's)
     rng = np.random.default_rng(seed)
     n = int(rng.integers(3, 40)) if seed % 3 else int(rng.integers(70, 160))
     wi = np.full(n, 2.0)
@@ -174,44 +174,6 @@ def test_add_is_the_add_before_through_switch_sequences(seed, compiled, monkeypa
         assert _state(got) == _state(ref), step
         if got.failed is not None:
             break
-
-
-@pytest.mark.parametrize("case", ["finite", "-0.0 weights", "inf weight", "NaN in P0", "no edge"])
-def test_the_whole_graphs_row_sums_by_the_flush_are_the_two_bincounts(case, monkeypatch):
-    """:meth:`CertificateTracker._whole_sums` (the first graph's row sums by the compiled flush of one switch with no
-    old edge) against :meth:`CertificateTracker._couplings` into zeroed sums, bit for bit; where the kernel declines (a
-    value not finite) it is the numpy code itself."""
-    from sandbox.model import kernels
-
-    if kernels.coupling_flush is None:
-        pytest.skip("sandbox.model._kernels is not built here")
-    flush, answers = kernels.coupling_flush, []
-    monkeypatch.setattr(kernels, "coupling_flush", lambda *a: answers.append(flush(*a)) or answers[-1])
-    rng = np.random.default_rng(11)
-    n = 6000  # (above _WHOLE_ROWS, as a large run)
-    t = np.repeat(np.arange(20, n), 3)
-    s = t - rng.integers(1, 20, t.size)
-    w = rng.uniform(-2.0, 2.0, t.size)
-    wi = rng.uniform(0.5, 3.0, n)
-    P0 = _local_P0(0.4 * wi, 1.2 * wi)
-    if case == "-0.0 weights":
-        w[::7] = -0.0
-    elif case == "inf weight":
-        w[101] = np.inf
-    elif case == "NaN in P0":
-        P0[int(t[5]), 0, 1] = np.nan
-    elif case == "no edge":
-        s, t, w = s[:0], t[:0], w[:0]
-    got, ref = CertificateTracker(n, 0.4, 1.2), CertificateTracker(n, 0.4, 1.2)
-    for c in (got, ref):
-        c.P0 = P0
-        c._terms()
-    got._whole_sums(s, t, w)
-    ref._couplings(s, t, w, 1.0)
-    assert got._rq_v.tobytes() == ref._rq_v.tobytes() and got._rp_v.tobytes() == ref._rp_v.tobytes()
-    finite = case in ("finite", "-0.0 weights")
-    assert (np.isfinite(got._rq_v).all() and np.isfinite(got._rp_v).all()) == (finite or case == "no edge")
-    assert [a is not None for a in answers] == ([] if case == "no edge" else [finite])  # (the kernel's sums, or numpy's)
 
 
 def test_the_x_residual_with_the_closed_forms_node_table_is_the_one_from_node_x():

@@ -723,18 +723,6 @@ class CertificateTracker:
         self._rq_v += np.bincount(t, bqq + bqp, n) + np.bincount(s, bqq + bpq, n)
         self._rp_v += np.bincount(t, bpq + bpp, n) + np.bincount(s, bqp + bpp, n)
 
-    def _whole_sums(self, s, t, w) -> None:
-        """:meth:`_couplings` of the car edges s -> t into the zeroed row sums, by the compiled flush where it can: one
-        switch of no old edge and these as its new ones gives each row ``0.0 + 0.0``, then ``0.0 + (its terms as
-        target + its terms as source)``, each summed in edge order from +0.0: the very sums of the two bincounts
-        (the running maximum it returns is not used: :meth:`add` takes the rows' own)."""
-        kernel, pk = kernels.coupling_flush, self._pk
-        if kernel is not None and pk is not None and pk.shape[1] == self.n and s.shape[0]:
-            lens = np.array([0, s.shape[0]], dtype=np.int64)
-            if kernel(self._rq_v, self._rp_v, pk.reshape(-1), s, t, w, lens, 0.0) is not None:
-                return
-        self._couplings(s, t, w, 1.0)
-
     def _couplings_delta(self, old: tuple, new: tuple) -> tuple[float, float] | None:
         """Remove the row sums of the ``old`` edges (s, t, w) and add the ``new`` ones, touching only their
         ends; returns the largest touched row sums (q, p), None when no edge ends anywhere. Per row, the same
@@ -890,7 +878,7 @@ class CertificateTracker:
                 self._flush()
             self._rq_v[:] = 0.0
             self._rp_v[:] = 0.0
-            self._whole_sums(s, t, w)
+            self._couplings(s, t, w, 1.0)
             if n:
                 top = float(self._rq_v.max()), float(self._rp_v.max())
         elif T.size and not (self._lazy and self._defer_old_of(changed, self._g, (s, t, w))):
