@@ -72,9 +72,9 @@ def keep_heap() -> bool:
     glibc's defaults return freed memory to the system: an array above a threshold that adapts (128 KiB at first)
     is an mmap of its own, and a heap whose free top passes twice that threshold is trimmed. A run of 100,000 cars
     with the theory on holds the last tick's graphs while it builds this tick's, so its heap's top keeps being
-    trimmed and regrown: about 1,700 page faults a tick, 13 ms of system time a tick against 5 ms with these
-    thresholds (``benchmarks/bench.py --sizes 100000 --ticks 20``'s workload; docs/performance.md). Every array up
-    to 32 MiB then comes from the heap, and up to 256 MiB of free heap top is kept. Returns whether both were set;
+    trimmed and regrown: about 1,800 page faults and 11-13 ms of system time a tick, against 800-900 and 6 ms with
+    these thresholds (``benchmarks/heap.py``; docs/performance.md, "The heap"). Every array up to 32 MiB then comes
+    from the heap, and up to 256 MiB of free heap top is kept. Returns whether both were set;
     called by ``laneless`` run from the command line and by the benchmarks, not by the library (an application
     that imports it keeps its own malloc settings)."""
     if "GLIBC_TUNABLES" in os.environ or any(k.startswith("MALLOC_") for k in os.environ):
