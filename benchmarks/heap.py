@@ -38,12 +38,17 @@ def _runs(cars: int, ticks: int, rounds: int, keep: bool) -> dict:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import bench  # noqa: E402  (after keep_heap: bench calls it too, and the call is the same)
 
+    with tempfile.TemporaryDirectory() as d:  # (100,000 cars' recordings: tens of MB a run)
+        return _measured(Path(d), cars, ticks, rounds, kept, bench)
+
+
+def _measured(tmp: Path, cars: int, ticks: int, rounds: int, kept: bool, bench) -> dict:
+    """The runs themselves, their recordings in ``tmp``."""
     from sandbox.io.scenario import parse_scenario
     from sandbox.run.assembly import observers_for, recorder_for
     from sandbox.run.tick import Pipeline, setup_frozen
 
     scn = parse_scenario(bench.scenario_text(cars, ticks, 10, "switching"))
-    tmp = Path(tempfile.mkdtemp())
 
     def run(theory: bool) -> tuple[float, float, float, float]:
         rec = recorder_for(scn, tmp / "r.rrd", recording_id=str(uuid.uuid4()), command=["heap"])

@@ -81,7 +81,12 @@ def measured_rate(text: str | None = None, path: Path | None = None, overrides: 
         with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
             f.write(text)
         path = Path(f.name)
-    scn = load_scenario(path, list(overrides))
+        try:
+            scn = load_scenario(path, list(overrides))
+        finally:
+            path.unlink()
+    else:
+        scn = load_scenario(path, list(overrides))
     ob = RingObserver(scn)
     out = simulate(scn, observers=[ob])
     ring = ob.summary()["ring"]
