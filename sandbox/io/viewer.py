@@ -101,9 +101,10 @@ def viewer_command(exe: str, port: int, memory_limit: str = "4GiB") -> list[str]
 
 def viewer_environment(runtime_dir: str, verbose: bool) -> dict[str, str]:
     """The viewer's environment: rerun's logs off (warnings with ``verbose``), no ANSI colours, no analytics,
-    and a private XDG_RUNTIME_DIR (headless, it has no display session; an unset one is reported twice)."""
+    a private XDG_RUNTIME_DIR (headless, it has no display session; an unset one is reported twice) and TMPDIR
+    (the viewer makes a ``rerun-data-<pid>`` folder there and leaves it behind: ours is removed with it)."""
     env = dict(os.environ)
-    env.update(RUST_LOG="warn" if verbose else "off", NO_COLOR="1", RERUN_APP_ONLY="true")
+    env.update(RUST_LOG="warn" if verbose else "off", NO_COLOR="1", RERUN_APP_ONLY="true", TMPDIR=runtime_dir)
     xdg = env.get("XDG_RUNTIME_DIR")
     if not xdg or not os.path.isdir(xdg) or not os.access(xdg, os.W_OK):
         env["XDG_RUNTIME_DIR"] = runtime_dir

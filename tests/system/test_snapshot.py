@@ -54,10 +54,13 @@ def test_snapshot_is_a_real_picture_of_the_road(recording, tmp_path):
     assert np.mean(np.any(np.abs(a - b) > 40, axis=-1)) > 0.002
 
 
-def test_snapshot_of_the_whole_viewer(recording, tmp_path):
-    out = tmp_path / "all.png"
+def test_snapshot_of_the_whole_viewer(recording, tmp_path, monkeypatch):
+    out, scratch = tmp_path / "all.png", tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setenv("TMPDIR", str(scratch))  # the viewer's own folders there: none may be left behind
     proc = run_cli("snapshot", str(recording), "--png", str(out), "--max-size", "1280", timeout_s=120, process=True)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    assert not any(scratch.iterdir()), sorted(p.name for p in scratch.iterdir())
     px = _pixels(out)
     assert max(px.shape[:2]) == 1280
     assert np.unique(px.reshape(-1, 3), axis=0).shape[0] > 50
