@@ -11,7 +11,8 @@ Each tree is a checkout of this project with a virtual environment at ``TREE/.ve
 first in BEFORE and then in AFTER, ``bench.py --workload switching --sizes 1000 10000 --repeat 3`` and
 ``sumo_platoon.py --repeat 3``; then, once per tree, ``bench.py --sizes 100000 --ticks 20`` (unless
 ``--no-100k``) and ``sweep_overhead.py --variants 8``; then ``laneless run quick_convoy --duration 1 --no-record``
-``--startups`` times per tree, alternating, timed from outside (the start-up). Every benchmark runs in the
+``--startups`` times per tree, alternating, timed from outside (the start-up), after one untimed start per tree
+and without ``PYTHONDONTWRITEBYTECODE`` (benchmarks/startup.py says why). Every benchmark runs in the
 tree's own interpreter from the tree's own folder, so each side measures its own code.
 
 The table prints one figure per round (the benchmark's own medians of its interleaved repeats) for each
@@ -75,11 +76,14 @@ class Trees:
         return proc.stdout
 
     def startup(self, side: str) -> float:
-        """Wall seconds of one ``laneless run quick_convoy --duration 1 --no-record`` in the tree."""
+        """Wall seconds of one ``laneless run quick_convoy --duration 1 --no-record`` in the tree (without
+        PYTHONDONTWRITEBYTECODE, as benchmarks/startup.py: the tree's bytecode cached, as in a user's runs; the
+        caller makes one untimed start per tree first)."""
         exe = self.py[side].parent / "laneless"
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         t0 = time.perf_counter()
         subprocess.run([str(exe), "run", "quick_convoy", "--duration", "1", "--no-record"], cwd=self.trees[side],
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         return time.perf_counter() - t0
 
 
@@ -116,6 +120,9 @@ def main(argv=None) -> int:
         res = _json_rows(t.run(s, "sweep", ["benchmarks/sweep_overhead.py", "--variants", "8", "--json"]))
         sweep[s].append(res[-1]["per_variant_overhead_s"] if res else None)
     starts: dict = {s: [] for s in sides}
+    if args.startups > 0:
+        for s in sides:  # (untimed: each tree's bytecode cache written, as by a user's first run)
+            t.startup(s)
     for _ in range(max(0, args.startups)):
         for s in sides:
             starts[s].append(t.startup(s))

@@ -33,11 +33,12 @@ import re
 import shutil
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
+
+from startup import laneless, run_env
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -77,17 +78,12 @@ formation: {{levels: {n}, per_level: 1, x_f: [1], jitter_m: 0, jitter_mps: 0}}
 """
 
 
-def laneless_exe() -> list[str]:
-    exe = Path(sys.executable).with_name("laneless")
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "sandbox"]
-
-
 def run_laneless(scenario: Path, tmp: Path, *extra: str) -> dict:
     """One ``laneless run`` in its own process: loop and whole-process car-steps/s, the final gaps and speeds."""
     summ = tmp / "summary.json"
-    cmd = [*laneless_exe(), "run", str(scenario), "--out", str(tmp / "platoon.rrd"), "--summary", str(summ), *extra]
+    cmd = [*laneless(), "run", str(scenario), "--out", str(tmp / "platoon.rrd"), "--summary", str(summ), *extra]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False, env=run_env()[0])  # (bytecode cached)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"laneless run failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")

@@ -22,17 +22,13 @@ import json
 import shutil
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
+from startup import laneless, run_env
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def laneless() -> list[str]:
-    exe = Path(sys.executable).with_name("laneless")
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "sandbox"]
 
 
 def main(argv=None) -> int:
@@ -41,6 +37,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     k = max(1, args.variants)
+    env, _ = run_env()  # (without PYTHONDONTWRITEBYTECODE: the package's bytecode cached, as in a user's runs)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         shutil.copy(ROOT / "scenarios" / "quick_convoy.yaml", tmp / "quick_convoy.yaml")
@@ -54,12 +51,12 @@ def main(argv=None) -> int:
             summ = tmp / f"s{i}.json"
             t0 = time.perf_counter()
             subprocess.run([*laneless(), "run", str(tmp / "quick_convoy.yaml"), "--duration", "1", "--no-record",
-                            "--summary", str(summ)], check=True, capture_output=True, cwd=tmp)
+                            "--summary", str(summ)], check=True, capture_output=True, cwd=tmp, env=env)
             singles.append(time.perf_counter() - t0)
             loops.append(json.loads(summ.read_text())["performance"]["wall_s"])
         t0 = time.perf_counter()
         proc = subprocess.run([*laneless(), "sweep", str(tmp / "overhead.sweep.yaml"), "--workers", "1"],
-                              capture_output=True, text=True, cwd=tmp)
+                              capture_output=True, text=True, cwd=tmp, env=env)
         sweep_s = time.perf_counter() - t0
         if proc.returncode != 0:
             raise SystemExit(f"laneless sweep failed ({proc.returncode}): {proc.stderr.strip()[-400:]}")

@@ -1,0 +1,108 @@
+"""Start-up: ``laneless run quick_convoy --duration 1 --no-record`` as a process of its own, the median of K runs.
+
+Usage::
+
+    python benchmarks/startup.py                 # K = 10
+    python benchmarks/startup.py --runs 20 --json
+    python benchmarks/startup.py --keep-env      # with PYTHONDONTWRITEBYTECODE, if it is set, left in
+
+Issue 26's fourth target: at most 0.6 s of wall time, the median of repeated runs. Each run is timed from
+outside: the process's whole wall time (the interpreter, the imports, validation, building the world, the first
+analysis, 20 ticks, the summary), with its CPU time (user and system, from the children's resource usage). One
+untimed run comes first, so Python's bytecode cache of the package (``__pycache__``) is there, as a user's
+first run writes it.
+
+``PYTHONDONTWRITEBYTECODE`` in the environment keeps Python from writing that cache. Then every start compiles
+the package's modules (about 120) from source again, which took 0.3 s of each start on this machine (the
+sessions that measured 1.3 s here had it set). The runs here leave it out of their environment and say so, to
+time what every run after a user's first costs; ``--keep-env`` keeps it. This machine is shared: the CPU
+time beside the wall time tells a slow host (both grow) from waiting (only the wall time grows).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+#: What Python reads to leave the bytecode cache unwritten (a non-empty value).
+NO_BYTECODE = "PYTHONDONTWRITEBYTECODE"
+
+
+def laneless() -> list[str]:
+    """The ``laneless`` command of this interpreter's environment (``python -m sandbox`` without one)."""
+    exe = Path(sys.executable).with_name("laneless")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "sandbox"]
+
+
+def run_env(keep: bool = False) -> tuple[dict[str, str], bool]:
+    """The environment the timed runs get: this one, without ``PYTHONDONTWRITEBYTECODE`` unless ``keep``; and
+    whether it was left out."""
+    env = dict(os.environ)
+    dropped = not keep and env.pop(NO_BYTECODE, None) is not None
+    return env, dropped
+
+
+def bytecode_cached() -> bool | None:
+    """Whether the package's command-line module has its bytecode cached (None: the package is not found)."""
+    spec = importlib.util.find_spec("sandbox.cli.run")
+    if spec is None or not spec.origin:
+        return None
+    return Path(importlib.util.cache_from_source(spec.origin)).is_file()
+
+
+def time_runs(cmd: list[str], runs: int, env: dict[str, str]) -> list[tuple[float, float]]:
+    """(wall s, CPU s) of each of ``runs`` runs of ``cmd``, after one untimed run."""
+    argv = [*cmd, "run", "quick_convoy", "--duration", "1", "--no-record"]
+    out = []
+    for i in range(runs + 1):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        proc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            raise SystemExit(f"startup: {' '.join(argv)} exited with {proc.returncode}: "
+                             f"{(proc.stderr.strip().splitlines() or [''])[-1]}")
+        if i:  # (the first run untimed)
+            out.append((wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=10, help="timed runs (after one untimed run)")
+    ap.add_argument("--laneless", default=None, help="the command to time (default: this environment's laneless)")
+    ap.add_argument("--keep-env", action="store_true", help=f"leave {NO_BYTECODE} in the runs' environment")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    env, dropped = run_env(args.keep_env)
+    cmd = [args.laneless] if args.laneless else laneless()
+    times = time_runs(cmd, max(1, args.runs), env)
+    walls, cpus = [w for w, _ in times], [c for _, c in times]
+    res = {"runs": len(times), "median_s": statistics.median(walls), "min_s": min(walls), "max_s": max(walls),
+           "median_cpu_s": statistics.median(cpus), "target_s": 0.6, "dropped_no_bytecode": dropped,
+           "bytecode_cached": bytecode_cached(), "load_average": os.getloadavg()[0]}
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    if dropped:
+        print(f"({NO_BYTECODE} was set: left out of the runs' environment, so the package's bytecode is cached "
+              f"as in a user's every run after the first; --keep-env keeps it)")
+    elif os.environ.get(NO_BYTECODE):
+        print(f"({NO_BYTECODE} is set and kept: every run compiles the package from source)")
+    print(f"start-up, laneless run quick_convoy --duration 1 --no-record, {len(times)} runs: median "
+          f"{res['median_s']:.3f} s ({res['min_s']:.3f}-{res['max_s']:.3f}), CPU {res['median_cpu_s']:.3f} s "
+          f"(target: at most 0.6 s); bytecode cached: {res['bytecode_cached']}; load average {res['load_average']:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

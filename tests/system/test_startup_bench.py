@@ -1,0 +1,65 @@
+"""benchmarks/startup.py: the timed runs leave PYTHONDONTWRITEBYTECODE out of their environment (unless
+--keep-env), one untimed run comes first, and a failing command is named (a stand-in laneless that writes what
+it was given)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import stat
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("_startup_bench", ROOT / "benchmarks" / "startup.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _stand_in(tmp_path: Path, code: int = 0) -> tuple[Path, Path]:
+    """A laneless that appends its arguments and whether PYTHONDONTWRITEBYTECODE reached it, then exits ``code``."""
+    log = tmp_path / "calls.txt"
+    exe = tmp_path / "laneless"
+    exe.write_text(f"""#!{sys.executable}
+import os, sys
+with open({str(log)!r}, "a") as f:
+    f.write(" ".join(sys.argv[1:]) + " | " + ("set" if "PYTHONDONTWRITEBYTECODE" in os.environ else "unset") + "\\n")
+if {code}:
+    print("no such scenario", file=sys.stderr)
+raise SystemExit({code})
+""")
+    exe.chmod(exe.stat().st_mode | stat.S_IEXEC)
+    return exe, log
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the stand-in is an executable script")
+def test_the_runs_get_the_bytecode_cache_unless_asked(tmp_path, capsys, monkeypatch):
+    exe, log = _stand_in(tmp_path)
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    assert _module().main(["--runs", "3", "--laneless", str(exe), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["runs"] == 3 and res["dropped_no_bytecode"] is True
+    assert 0 < res["min_s"] <= res["median_s"] <= res["max_s"]
+    calls = log.read_text().splitlines()
+    assert len(calls) == 4  # one untimed, three timed
+    assert all(c == "run quick_convoy --duration 1 --no-record | unset" for c in calls)
+
+    log.unlink()
+    assert _module().main(["--runs", "1", "--laneless", str(exe), "--keep-env", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["dropped_no_bytecode"] is False
+    assert [c.split(" | ")[1] for c in log.read_text().splitlines()] == ["set", "set"]
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the stand-in is an executable script")
+def test_a_failing_run_is_named(tmp_path):
+    exe, _ = _stand_in(tmp_path, code=2)
+    with pytest.raises(SystemExit, match=r"exited with 2: no such scenario"):
+        _module().main(["--runs", "2", "--laneless", str(exe)])
