@@ -289,18 +289,23 @@ JITTERY = textwrap.dedent("""\
     """)
 
 
-def fuzz_script():
-    """scripts/fuzz.py as a module (the hostile generator; loaded once per process)."""
+def script_module(path: str, name: str):
+    """The script at ``path`` (from the project's root: benchmarks/ and scripts/ are no packages) as the module
+    ``name``, loaded once per process."""
     import importlib.util
 
-    name = "laneless_fuzz"
     if name in sys.modules:
         return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / "fuzz.py")
+    spec = importlib.util.spec_from_file_location(name, ROOT / path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
     return mod
+
+
+def fuzz_script():
+    """scripts/fuzz.py as a module (the hostile generator; loaded once per process)."""
+    return script_module("scripts/fuzz.py", "laneless_fuzz")
 
 
 def random_edges(rng, n: int, size: int, dtype, ordered: bool, zeros: bool = False):

@@ -8,8 +8,6 @@ single file, whose x graph is empty); the graph entities' tables, and everything
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import types
 import uuid
 from pathlib import Path
@@ -18,6 +16,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+from conftest import script_module
 
 from sandbox.io import layout as L
 from sandbox.io.export import export_tables
@@ -33,13 +32,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _bench():
     """benchmarks/bench.py (its switching formation), loaded from its file: the benchmarks are no package."""
-    spec = importlib.util.spec_from_file_location("_obs_bench", ROOT / "benchmarks" / "bench.py")
-    mod = sys.modules.get(spec.name)
-    if mod is None:
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = mod
-        spec.loader.exec_module(mod)
-    return mod
+    return script_module("benchmarks/bench.py", "_obs_bench")
 
 
 def _old_edges(self, axis, tick, t_s, src, tgt_ids, w):

@@ -4,22 +4,17 @@ canned rows)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import stat
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[2]
+from conftest import script_module
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("_compare_trees", ROOT / "benchmarks" / "compare_trees.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return script_module("benchmarks/compare_trees.py", "_compare_trees")
 
 
 def _tree(tmp_path: Path, name: str, scale: float) -> Path:

@@ -4,7 +4,6 @@ it was given)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import stat
@@ -12,15 +11,11 @@ import sys
 from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).resolve().parents[2]
+from conftest import script_module
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("_startup_bench", ROOT / "benchmarks" / "startup.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return script_module("benchmarks/startup.py", "_startup_bench")
 
 
 def _stand_in(tmp_path: Path, code: int = 0) -> tuple[Path, Path]:
