@@ -33,9 +33,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from sandbox.model.graphs import Graph, NodeLayout, edge_fingerprint
+from sandbox.model.kdtree import cKDTree
 
 __all__ = ["ObstacleNodes", "add_obstacle_edges", "obstacle_offsets"]
 

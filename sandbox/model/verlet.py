@@ -25,7 +25,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from sandbox.model.kdtree import cKDTree
 
 __all__ = ["FleetChange", "TickMemo", "VerletPairs", "candidate_pairs", "deviation2", "displacement", "fleet_change",
            "reference_copy", "tick_memo"]

@@ -44,10 +44,10 @@ from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from sandbox.engine.arbiters import ArbiterReader
 from sandbox.model.extremes import extremes
+from sandbox.model.kdtree import cKDTree
 from sandbox.model.ramps import geometry, outer_lines
 from sandbox.model.road import road_geometry
 from sandbox.model.verlet import VerletPairs, deviation2
