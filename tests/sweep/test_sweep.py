@@ -216,16 +216,21 @@ def test_local_sweep_rows_match_a_direct_run(gains_sweep):
 def test_dask_cluster_gives_the_same_table(gains_sweep, tmp_path):
     """The same sweep on a dask.distributed LocalCluster (2 worker processes): identical table."""
     distributed = pytest.importorskip("dask.distributed")
+    import dask
+
     from sandbox.sweep.executors import DaskExecutor
 
     sw, local = gains_sweep
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+    # (dask's scratch folder under tmp_path: by default it leaves a dask-scratch-space with its locks in /tmp)
+    with dask.config.set({"temporary-directory": str(tmp_path / "dask-tmp")}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=None) as cluster:
         ex = DaskExecutor(cluster.scheduler_address)
         assert "2 worker threads" in ex.describe()
         res = run_sweep(sw, ex, tmp_path / "dask")
     assert res.counts == {"completed": 4}
     assert without_wall(rows_of(res.table)) == without_wall(rows_of(local.table))
+    assert (tmp_path / "dask-tmp" / "dask-scratch-space").is_dir()  # (dask's scratch here, not in /tmp)
 
 
 @pytest.mark.slow
