@@ -6,8 +6,10 @@ interpolation: about 0.09 s of every ``laneless`` start on this machine, for mod
 (benchmarks/startup.py; docs/performance.md, issue 26's start-up). :func:`_load` takes the compiled module
 ``scipy.spatial._ckdtree`` by itself instead, under its own name in ``sys.modules``, so a later ``import
 scipy.spatial`` (by the user, or by anything else) finds that very module and its very class: one ``cKDTree``
-either way, the same code and so the same results. Where scipy's layout is other than that (no such module
-file, or loading it fails), the usual import runs.
+either way, the same code and so the same results (pickles included). One difference is left: a package imported
+after the module has no ``_ckdtree`` attribute (Python binds a submodule to its package only when it loads it),
+which only code reaching into scipy's private module through the package would see. Where scipy's layout is
+other than that (no such module file, or loading it fails), the usual import runs.
 """
 
 from __future__ import annotations
