@@ -303,6 +303,19 @@ def script_module(path: str, name: str):
     return mod
 
 
+@contextmanager
+def local_cluster(tmp_path: Path, **kwargs):
+    """A dask.distributed ``LocalCluster`` (no dashboard; ``kwargs`` as its own) whose scratch folder is under
+    ``tmp_path``: by default dask leaves ``dask-scratch-space`` with its lock files in the system's temporary
+    folder. Skips where dask.distributed is not installed."""
+    distributed = pytest.importorskip("dask.distributed")
+    import dask
+
+    with dask.config.set({"temporary-directory": str(tmp_path / "dask-tmp")}), \
+            distributed.LocalCluster(dashboard_address=None, **kwargs) as cluster:
+        yield cluster
+
+
 def fuzz_script():
     """scripts/fuzz.py as a module (the hostile generator; loaded once per process)."""
     return script_module("scripts/fuzz.py", "laneless_fuzz")

@@ -19,6 +19,7 @@ import uuid
 from pathlib import Path
 
 import pytest
+from conftest import local_cluster
 
 import sandbox
 from sandbox.cli import main
@@ -239,15 +240,14 @@ def test_trust_travels_with_a_sweep_to_local_workers(beside):
 
 
 @pytest.mark.slow
-def test_trust_travels_with_a_sweep_to_dask_workers(beside):
-    distributed = pytest.importorskip("dask.distributed")
+def test_trust_travels_with_a_sweep_to_dask_workers(beside, tmp_path):
     from sandbox.sweep.executors import DaskExecutor
     from sandbox.sweep.runner import run_sweep
     from sandbox.sweep.spec import load_sweep_file
 
     sw = load_sweep_file("evil.sweep.yaml")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
+    with local_cluster(tmp_path, n_workers=1, threads_per_worker=1, processes=False) as cluster:
         res = run_sweep(sw, DaskExecutor(cluster.scheduler_address), beside / "dask", trust_code=True)
     assert res.counts == {"completed": 2}
     assert (beside / "MARKER").exists()
+    assert (tmp_path / "dask-tmp" / "dask-scratch-space").is_dir()  # (dask's scratch here, not in /tmp)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCENARIOS, run_cli, sigint_default
+from conftest import ROOT, SCENARIOS, local_cluster, run_cli, sigint_default
 
 from sandbox.io.scenario import load_scenario
 from sandbox.spec.scenario import ScenarioError
@@ -215,16 +215,10 @@ def test_local_sweep_rows_match_a_direct_run(gains_sweep):
 @pytest.mark.slow
 def test_dask_cluster_gives_the_same_table(gains_sweep, tmp_path):
     """The same sweep on a dask.distributed LocalCluster (2 worker processes): identical table."""
-    distributed = pytest.importorskip("dask.distributed")
-    import dask
-
     from sandbox.sweep.executors import DaskExecutor
 
     sw, local = gains_sweep
-    # (dask's scratch folder under tmp_path: by default it leaves a dask-scratch-space with its locks in /tmp)
-    with dask.config.set({"temporary-directory": str(tmp_path / "dask-tmp")}), \
-            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                     dashboard_address=None) as cluster:
+    with local_cluster(tmp_path, n_workers=2, threads_per_worker=1, processes=True) as cluster:
         ex = DaskExecutor(cluster.scheduler_address)
         assert "2 worker threads" in ex.describe()
         res = run_sweep(sw, ex, tmp_path / "dask")
