@@ -1,5 +1,7 @@
 """Start-up (issue 26): a run without a recording loads neither the recorder (rerun, pyarrow) nor the plotting and
-table libraries nor scipy.optimize. Structural, not timed: which modules a fresh interpreter has imported."""
+table libraries nor scipy.optimize, nor scipy.spatial's package beyond its k-d tree (sandbox.model.kdtree: its
+distances, through them scipy.special, its hulls and rotations). Structural, not timed: which modules a fresh
+interpreter has imported."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import sys
 
 from conftest import ROOT
 
-HEAVY = ("rerun", "pyarrow", "matplotlib", "pandas", "scipy.optimize", "dask", "datafusion")
+HEAVY = ("rerun", "pyarrow", "matplotlib", "pandas", "scipy.optimize", "dask", "datafusion", "scipy.spatial",
+         "scipy.special")
 
 
 def test_a_run_without_a_recording_imports_no_recorder_and_no_plotting():
