@@ -40,8 +40,9 @@ from sandbox.sweep.variant import VariantTask, error_row, run_variant
 
 __all__ = ["PRELOAD", "available", "run_forked"]
 
-#: What the fork server imports once (what every variant's run imports; not rerun).
-PRELOAD = ["numpy", "scipy.linalg", "scipy.sparse", "scipy.spatial", "pymunk", "yaml", "sandbox.io.scenario",
+#: What the fork server imports once (what every variant's run imports; not rerun; scipy's k-d tree without the rest of
+#: scipy.spatial, as a run takes it: sandbox.model.kdtree).
+PRELOAD = ["numpy", "scipy.linalg", "scipy.sparse", "sandbox.model.kdtree", "pymunk", "yaml", "sandbox.io.scenario",
            "sandbox.run.assembly", "sandbox.run.tick", "sandbox.sweep.variant", "sandbox.sweep.forked"]
 
 _CONTEXT: multiprocessing.context.BaseContext | None = None
