@@ -30,6 +30,7 @@ from sandbox.cli.common import (
     os_message,
 )
 from sandbox.io.files import InputKindError
+from sandbox.run.collector import pause_until_loop, resume, spare_the_exit
 
 __all__ = ["COMMANDS", "EPILOG", "keep_heap", "main", "one_blas_thread"]
 
@@ -130,16 +131,24 @@ def _stdout_broken() -> bool:
         return True
 
 
+#: The commands whose tick loop switches the collector back on (sandbox.run.collector); the others get it back at once.
+_LOOP_COMMANDS = frozenset({"run", "check"})
+
+
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:  # (the command itself, not a call from a program or a test that shares the process)
+        pause_until_loop()  # (the cyclic collector off through the imports and the set-up: a run's loop resumes it)
     # SIGTERM is an interrupt from the first moment (a command that runs installs its own handlers).
     previous_term = signal.signal(signal.SIGTERM, _on_term) if argv is None else None
     os.environ.setdefault("RUST_LOG", _RERUN_LOG)
     one_blas_thread()
-    if argv is None:  # (the command itself, not a call from a program or a test that shares the process)
+    if argv is None:
         keep_heap()
     try:
         parser, runners = _parser()
         args = parser.parse_args(argv)
+        if args.command not in _LOOP_COMMANDS:
+            resume()
         code = runners[args.command](args)
         try:
             sys.stdout.flush()
@@ -182,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INPUT
     finally:
         if previous_term is not None:
+            spare_the_exit()  # (the process ends next: its objects need no collecting)
             # Everything is written: a signal from now on (rerun's shutdown at exit) ends the process quietly.
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
             signal.signal(signal.SIGINT, signal.SIG_DFL)

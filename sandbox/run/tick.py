@@ -15,11 +15,9 @@ this module never imports rerun.
 
 from __future__ import annotations
 
-import contextlib
-import gc
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -42,6 +40,7 @@ from sandbox.model.sensing import Sensed, SensingCache, sense
 from sandbox.model.state import Frame, WorldState
 from sandbox.model.vehicles import Fleet, class_errors, fleet_for
 from sandbox.model.verlet import tick_memo
+from sandbox.run.collector import setup_frozen
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.initial import InitialState, initial_state
 from sandbox.run.lane_drop import LaneDrop
@@ -611,23 +610,6 @@ class Pipeline:
             stage_s=stage_seconds(self.stage_s, self.cache.graph_s, self.observers, self.observer_s),
             switch_log=self.traffic.switch_log,
         )
-
-
-@contextlib.contextmanager
-def setup_frozen() -> Iterator[None]:
-    """The objects that exist before the tick loop (the world, the analyses, every imported module) kept out of
-    Python's cyclic garbage collector while it runs, and handed back to it after (``gc.freeze``/``gc.unfreeze``):
-    a full collection walks them all, 60-90 ms at 1,000 cars, once every run or two, landing inside the run's
-    ticks. Reference counting still frees them; only cyclic garbage among them waits for the end of the loop.
-    Left alone when the caller has frozen objects itself (its unfreeze is its own) or switched the collector off."""
-    if gc.get_freeze_count() or not gc.isenabled():
-        yield
-        return
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 def simulate(scn: Scenario, recorder: Recorder | None = None, *, progress: Callable[[int, int], None] | None = None,

@@ -61,6 +61,9 @@ def test_left_alone_when_the_user_tunes_malloc(monkeypatch):
 def test_the_command_keeps_the_heap_and_a_call_from_a_program_does_not(monkeypatch, capsys):
     calls = []
     monkeypatch.setattr(cli, "keep_heap", lambda: calls.append(1) or True)
+    # (and the collector's pause and exit freeze, which are the command's too: tests/run/test_gc_frozen.py)
+    monkeypatch.setattr(cli, "pause_until_loop", lambda: calls.append("pause"))
+    monkeypatch.setattr(cli, "spare_the_exit", lambda: calls.append("spare"))
     assert cli.main(["list"]) == 0  # (a program, or a test, sharing the process: its malloc left as it is)
     assert calls == []
     monkeypatch.setattr(sys, "argv", ["laneless", "list"])
@@ -70,4 +73,4 @@ def test_the_command_keeps_the_heap_and_a_call_from_a_program_does_not(monkeypat
     finally:
         signal.signal(signal.SIGTERM, handlers[0])
         signal.signal(signal.SIGINT, handlers[1])
-    assert calls == [1]
+    assert calls == ["pause", 1, "spare"]
