@@ -5,6 +5,7 @@ Usage::
     python benchmarks/startup.py                 # K = 10
     python benchmarks/startup.py --runs 20 --json
     python benchmarks/startup.py --keep-env      # with PYTHONDONTWRITEBYTECODE, if it is set, left in
+    python benchmarks/startup.py --laneless ../before/.venv/bin/laneless --against .venv/bin/laneless --runs 20
 
 Issue 26's fourth target: at most 0.6 s of wall time, the median of repeated runs. Each run is timed from
 outside: the process's whole wall time (the interpreter, the imports, validation, building the world, the first
@@ -17,6 +18,10 @@ the package's modules (about 120) from source again, which took 0.3 s of each st
 sessions that measured 1.3 s here had it set). The runs here leave it out of their environment and say so, to
 time what every run after a user's first costs; ``--keep-env`` keeps it. This machine is shared: the CPU
 time beside the wall time tells a slow host (both grow) from waiting (only the wall time grows).
+
+``--against CMD`` times a second command in pairs with the first: one start of each in turn (the order swapped
+every pair, after one untimed start of each), so both see the same minutes of a host whose speed drifts; it
+prints both medians, the median of the pairs' differences and in how many pairs the second was faster.
 """
 
 from __future__ import annotations
@@ -58,38 +63,73 @@ def bytecode_cached() -> bool | None:
     return Path(importlib.util.cache_from_source(spec.origin)).is_file()
 
 
+def time_one(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """(wall s, CPU s) of one start-up of ``cmd``; a failing run ends the benchmark, naming it."""
+    argv = [*cmd, "run", "quick_convoy", "--duration", "1", "--no-record"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise SystemExit(f"startup: {' '.join(argv)} exited with {proc.returncode}: "
+                         f"{(proc.stderr.strip().splitlines() or [''])[-1]}")
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
 def time_runs(cmd: list[str], runs: int, env: dict[str, str]) -> list[tuple[float, float]]:
     """(wall s, CPU s) of each of ``runs`` runs of ``cmd``, after one untimed run."""
-    argv = [*cmd, "run", "quick_convoy", "--duration", "1", "--no-record"]
-    out = []
-    for i in range(runs + 1):
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        proc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
-        wall = time.perf_counter() - t0
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        if proc.returncode != 0:
-            raise SystemExit(f"startup: {' '.join(argv)} exited with {proc.returncode}: "
-                             f"{(proc.stderr.strip().splitlines() or [''])[-1]}")
-        if i:  # (the first run untimed)
-            out.append((wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)))
-    return out
+    time_one(cmd, env)
+    return [time_one(cmd, env) for _ in range(runs)]
+
+
+def time_pairs(first: list[str], second: list[str], runs: int,
+               env: dict[str, str]) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """``runs`` pairs of start-ups of the two commands, the order swapped every pair, after one untimed start of
+    each: their (wall s, CPU s), pair by pair."""
+    time_one(first, env)
+    time_one(second, env)
+    a, b = [], []
+    for i in range(runs):
+        if i % 2 == 0:
+            a.append(time_one(first, env))
+            b.append(time_one(second, env))
+        else:
+            b.append(time_one(second, env))
+            a.append(time_one(first, env))
+    return a, b
+
+
+def _figures(times: list[tuple[float, float]]) -> dict:
+    walls, cpus = [w for w, _ in times], [c for _, c in times]
+    return {"runs": len(times), "median_s": statistics.median(walls), "min_s": min(walls), "max_s": max(walls),
+            "median_cpu_s": statistics.median(cpus)}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10, help="timed runs (after one untimed run)")
     ap.add_argument("--laneless", default=None, help="the command to time (default: this environment's laneless)")
+    ap.add_argument("--against", default=None, metavar="CMD",
+                    help="a second command, timed in alternating pairs with the first")
     ap.add_argument("--keep-env", action="store_true", help=f"leave {NO_BYTECODE} in the runs' environment")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     env, dropped = run_env(args.keep_env)
     cmd = [args.laneless] if args.laneless else laneless()
-    times = time_runs(cmd, max(1, args.runs), env)
-    walls, cpus = [w for w, _ in times], [c for _, c in times]
-    res = {"runs": len(times), "median_s": statistics.median(walls), "min_s": min(walls), "max_s": max(walls),
-           "median_cpu_s": statistics.median(cpus), "target_s": 0.6, "dropped_no_bytecode": dropped,
+    runs = max(1, args.runs)
+    if args.against:
+        a, b = time_pairs(cmd, [args.against], runs, env)
+        times = a
+        diffs = [y[0] - x[0] for x, y in zip(a, b)]
+        vs = {"command": args.against, **_figures(b), "median_difference_s": statistics.median(diffs),
+              "faster_pairs": sum(d < 0 for d in diffs)}
+    else:
+        times, vs = time_runs(cmd, runs, env), None
+    res = {**_figures(times), "target_s": 0.6, "dropped_no_bytecode": dropped,
            "bytecode_cached": bytecode_cached(), "load_average": os.getloadavg()[0]}
+    if vs is not None:
+        res["against"] = vs
     if args.json:
         print(json.dumps(res))
         return 0
@@ -101,6 +141,10 @@ def main(argv=None) -> int:
     print(f"start-up, laneless run quick_convoy --duration 1 --no-record, {len(times)} runs: median "
           f"{res['median_s']:.3f} s ({res['min_s']:.3f}-{res['max_s']:.3f}), CPU {res['median_cpu_s']:.3f} s "
           f"(target: at most 0.6 s); bytecode cached: {res['bytecode_cached']}; load average {res['load_average']:.2f}")
+    if vs is not None:
+        print(f"against {vs['command']}, in {len(diffs)} alternating pairs: median {vs['median_s']:.3f} s "
+              f"({vs['min_s']:.3f}-{vs['max_s']:.3f}), CPU {vs['median_cpu_s']:.3f} s; the pairs' difference "
+              f"{vs['median_difference_s']:+.3f} s (median), faster in {vs['faster_pairs']} of {len(diffs)}")
     return 0
 
 

@@ -58,3 +58,21 @@ def test_a_failing_run_is_named(tmp_path):
     exe, _ = _stand_in(tmp_path, code=2)
     with pytest.raises(SystemExit, match=r"exited with 2: no such scenario"):
         _module().main(["--runs", "2", "--laneless", str(exe)])
+
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the stand-in is an executable script")
+def test_against_times_two_commands_in_alternating_pairs(tmp_path, capsys):
+    log = tmp_path / "order.txt"
+    exes = []
+    for name in ("first", "second"):
+        exe = tmp_path / name
+        exe.write_text(f"#!{sys.executable}\nwith open({str(log)!r}, 'a') as f:\n    f.write({name!r} + '\\n')\n")
+        exe.chmod(exe.stat().st_mode | stat.S_IEXEC)
+        exes.append(str(exe))
+    assert _module().main(["--runs", "3", "--laneless", exes[0], "--against", exes[1], "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["runs"] == 3 and res["against"]["runs"] == 3 and res["against"]["command"] == exes[1]
+    assert 0 <= res["against"]["faster_pairs"] <= 3
+    # one untimed start of each, then the pairs, the order swapped every pair
+    assert log.read_text().split() == ["first", "second", "first", "second", "second", "first", "first", "second"]
