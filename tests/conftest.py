@@ -43,6 +43,16 @@ def sigint_default() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def file_size(path: Path) -> int:
+    """The size of ``path`` in bytes, 0 while there is no such file: one ``stat``, so a file that comes and goes
+    (``laneless run`` tries each output by creating and removing it before the recorder claims it) cannot
+    vanish between the ``exists()`` and the ``stat()`` of a test that waits for it to grow."""
+    try:
+        return path.stat().st_size
+    except FileNotFoundError:
+        return 0
+
+
 @contextmanager
 def cpu_bound(limit_s: float, what: str):
     """Fail if the block uses more than ``limit_s`` s of this process's CPU: a bound on the work done (a

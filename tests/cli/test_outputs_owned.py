@@ -20,7 +20,7 @@ import sys
 import time
 
 import pytest
-from conftest import ROOT, SCENARIOS, run_cli
+from conftest import ROOT, SCENARIOS, file_size, run_cli
 
 from sandbox.cli import main
 
@@ -54,7 +54,7 @@ def test_a_second_run_writing_the_same_recording_is_refused(tmp_path, capsys):
     rrd = tmp_path / "same.rrd"
     first = _start("run", "quick_convoy", "--duration", "20", "--no-theory", "--out", str(rrd))
     try:
-        _wait_for(lambda: rrd.exists() and rrd.stat().st_size > 0, first)
+        _wait_for(lambda: file_size(rrd) > 0, first)
         os.kill(first.pid, signal.SIGSTOP)  # holding the file, mid-run
         try:
             code = main(["run", "quick_convoy", "--duration", "20", "--no-theory", "--set", "laws.y.b=1.0",

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_cli, sigint_default
+from conftest import file_size, run_cli, sigint_default
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
@@ -34,7 +34,7 @@ def _start(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen, Path, Path]:
                             preexec_fn=sigint_default)
     deadline = time.monotonic() + 120  # a hang guard: ~3 s quiet, 20 s seen under load
     while time.monotonic() < deadline:
-        if rrd.exists() and rrd.stat().st_size > 200_000:  # a few hundred frames flushed
+        if file_size(rrd) > 200_000:  # a few hundred frames flushed
             return proc, rrd, summ
         if proc.poll() is not None:
             pytest.fail(f"the run ended before it could be interrupted: {proc.communicate()}")
@@ -164,7 +164,7 @@ def test_kill_9_right_after_the_start_leaves_a_recording_that_names_its_run(tmp_
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             preexec_fn=sigint_default)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (rrd.exists() and rrd.stat().st_size > 0):
+    while time.monotonic() < deadline and not file_size(rrd):
         time.sleep(0.005)
     time.sleep(0.15)
     proc.kill()
@@ -185,7 +185,7 @@ def test_inspect_on_a_killed_run_says_incomplete(tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=sigint_default)
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 300_000):
+        while time.monotonic() < deadline and file_size(out) < 300_000:
             time.sleep(0.1)
         time.sleep(0.3)
     finally:
