@@ -23,7 +23,7 @@ def pause_until_loop() -> None:
 
     A ``laneless run`` of ``quick_convoy`` (one second) makes objects by the hundred thousand before its first tick
     (the imports, the validation, the world, the analyses). The collector ran about 125 times in that, with one full
-    collection, for 85-94 ms of a 0.5-0.7 s run (docs/performance.md, "Start-up"). Called by the command (not by
+    collection, for 85-94 ms of a 0.5-0.7 s run (docs/performance.md, the fifteenth round). Called by the command (not by
     the library), which resumes it at once unless the command runs a loop (``run``, ``check``). Does nothing where
     the collector is already off (then it stays off)."""
     global _paused
@@ -49,14 +49,14 @@ def setup_frozen() -> Iterator[None]:
     A collector paused by :func:`pause_until_loop` is switched back on here, after the freeze. Left alone when the
     caller has frozen objects itself (its unfreeze is its own) or switched the collector off."""
     global _paused
-    resume, _paused = _paused, False
-    if gc.get_freeze_count() or not (resume or gc.isenabled()):
-        if resume:
+    paused, _paused = _paused, False
+    if gc.get_freeze_count() or not (paused or gc.isenabled()):
+        if paused:
             gc.enable()
         yield
         return
     gc.freeze()
-    if resume:  # (after the freeze: a collection due since the pause walks only what the loop makes)
+    if paused:  # (after the freeze: a collection due since the pause walks only what the loop makes)
         gc.enable()
     try:
         yield
@@ -70,7 +70,7 @@ def spare_the_exit() -> None:
 
     Python's exit runs a full collection before it clears the modules and another after, each walking every object
     the process still holds. At the end of ``laneless run quick_convoy --duration 1 --no-record`` that was 125-180 ms
-    of a 0.65-0.8 s process, 25-35 ms frozen (docs/performance.md, "Start-up"). Reference counting still frees
+    of a 0.65-0.8 s process, 25-35 ms frozen (docs/performance.md, the fifteenth round). Reference counting still frees
     what the exit releases; only objects in reference cycles are left for the system to reclaim with the rest of the
     process. Nothing of the command's is among them: a recording, a summary and every file it writes are closed
     explicitly before this, and standard output and error are flushed by the exit itself."""
