@@ -1,8 +1,9 @@
-"""The one compiled module, sandbox.model._kernels (everything else is in pyproject.toml).
+"""The compiled modules, sandbox.model._kernels and sandbox.engine._bodies (everything else is in pyproject.toml).
 
-It is optional: without a C compiler the build goes on without it and the same numpy code runs instead
-(sandbox/model/kernels.py), giving the same results. ``-ffp-contract=off``: no fused multiply-add, so every
-product and sum is rounded as numpy rounds it.
+Both are optional: without a C compiler the build goes on without them and the same code runs without them
+(sandbox/model/kernels.py: the numpy code, giving the same results; sandbox/engine/world.py: pymunk's batch API,
+giving the same forces and states). ``-ffp-contract=off``: no fused multiply-add, so every product and sum is
+rounded as numpy rounds it.
 """
 
 import sys
@@ -12,4 +13,6 @@ from setuptools import Extension, setup
 _FLAGS = [] if sys.platform == "win32" else ["-ffp-contract=off", "-fno-fast-math"]
 
 setup(ext_modules=[Extension("sandbox.model._kernels", ["sandbox/model/_kernels.c"], extra_compile_args=_FLAGS,
+                             optional=True),
+                   Extension("sandbox.engine._bodies", ["sandbox/engine/_bodies.c"], extra_compile_args=_FLAGS,
                              optional=True)])

@@ -16,8 +16,11 @@
   spatial hash as the space's index.
 * Contacts that begin are counted by collision handlers; the callbacks only
   append to a list (they never change the simulation).
-* All body states are read in one batched call and all forces written in one
-  (``pymunk.batch``), so the per-tick cost does not grow with Python loops.
+* All body states are read in one C loop and all forces written in one, over the
+  cars' bodies in row order: :mod:`sandbox.engine._bodies` calls Chipmunk's own
+  accessors (``cpBodySetForce``, ``cpBodyGetPosition``, ``cpBodyGetVelocity``) where
+  it is built, pymunk's batch API (``pymunk.batch``, which visits every body of the
+  space) where it is not; the two give the same bits (tests/run/test_graphs2_world.py).
 * A fleet that changes (issue 22; not yet reachable from scenarios, see
   docs/fleet-engine.md): every car is a *slot* (a body and its box), and a
   slot is activated when a car enters (:meth:`World.enter`: placed, sized,
@@ -39,6 +42,7 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
+from sandbox.model import kernels
 from sandbox.model.state import WorldState
 
 __all__ = ["CAR", "Contact", "FleetCounts", "OBSTACLE", "WALL", "World", "WorldState"]
@@ -61,6 +65,54 @@ class Contact(NamedTuple):
     impulse: float
     """Contact impulse of the first step of contact [N s] (0 when separated at once)."""
 
+
+
+class _Accessors(NamedTuple):
+    """:mod:`sandbox.engine._bodies` and the addresses of the Chipmunk functions it calls (pymunk's cffi module)."""
+
+    module: object
+    set_force: int
+    """``cpBodySetForce``."""
+    get_position: int
+    """``cpBodyGetPosition``."""
+    get_velocity: int
+    """``cpBodyGetVelocity``."""
+
+
+def _accessors() -> _Accessors | None:
+    """The compiled body accessors, or None: not built, turned off (``LANELESS_KERNELS=0``), or a pymunk whose
+    functions are not declared with the signatures the C code calls them with (a cpVect of two doubles)."""
+    if not kernels.ENABLED:
+        return None
+    try:
+        from pymunk._chipmunk import ffi, lib
+
+        from sandbox.engine import _bodies
+    except ImportError:  # (not built: no compiler at install time)
+        return None
+    want = {"cpBodySetForce": "void(*)(struct cpBody *, struct cpVect)",
+            "cpBodyGetPosition": "struct cpVect(*)(struct cpBody *)",
+            "cpBodyGetVelocity": "struct cpVect(*)(struct cpBody *)"}
+    try:
+        fns = {name: ffi.addressof(lib, name) for name in want}
+        if (ffi.sizeof("cpVect") != 16 or ffi.typeof("cpFloat") is not ffi.typeof("double")
+                or any(ffi.typeof(f).cname != want[name] for name, f in fns.items())):
+            return None
+        return _Accessors(_bodies, *(int(ffi.cast("uintptr_t", fns[name])) for name in want))
+    except (AttributeError, TypeError, ffi.error):
+        return None
+
+
+_ACCESSORS = _accessors()
+
+
+def _address(body: pymunk.Body) -> int:
+    """The address of a body's ``cpBody`` (what :mod:`sandbox.engine._bodies` takes; 0 without it)."""
+    if _ACCESSORS is None:
+        return 0
+    from pymunk._chipmunk import ffi
+
+    return int(ffi.cast("uintptr_t", body._body))
 
 
 class _BatchCall:
@@ -214,6 +266,13 @@ class World:
         self._stale = False  # rows not yet compacted / batch rows not yet remapped
         self._serial_of_body = {b.id: i for i, b in enumerate(self._slot_body)}
         self._slot_bid = np.array([b.id for b in self._slot_body], dtype=np.uintp)  # BODY_ID per slot
+        self._slot_addr = np.array([_address(b) for b in self._slot_body], dtype=np.uintp)  # cpBody * per slot
+        self._addrs = self._slot_addr.copy()  # (the active rows' bodies, for sandbox.engine._bodies)
+        self.direct = _ACCESSORS is not None
+        """Whether reads and force writes go through :mod:`sandbox.engine._bodies` (else pymunk's batch API; a
+        test may set it False to compare the two)."""
+        self.direct_reads = 0
+        """Reads that :mod:`sandbox.engine._bodies` served (:meth:`read`; for tests)."""
         self._add_walls(road_width_m, y_min_m, y_max_m, wall_thickness_m, cell)
         for other in (CAR, WALL, OBSTACLE):
             space.on_collision(CAR, other, begin=self._on_begin, post_solve=self._on_post_solve)
@@ -290,6 +349,7 @@ class World:
         self._slot_m = np.concatenate((self._slot_m, np.full(new - old, m)))
         self._slot_car = np.concatenate((self._slot_car, np.full(new - old, -1, dtype=np.int64)))
         self._slot_bid = np.concatenate((self._slot_bid, np.zeros(new - old, dtype=np.uintp)))
+        self._slot_addr = np.concatenate((self._slot_addr, np.zeros(new - old, dtype=np.uintp)))
         self._free.extend(range(new - 1, old - 1, -1))  # lowest slot first
         self._follow_hash()
 
@@ -330,6 +390,7 @@ class World:
             self._slot_shape[slot] = shape = self._box(body, (w, ln), car_id)
             self._slot_w[slot], self._slot_l[slot] = w, ln
             self._slot_bid[slot] = body.id
+            self._slot_addr[slot] = _address(body)
         elif w != self._slot_w[slot] or ln != self._slot_l[slot]:
             self._slot_shape[slot].body = None  # the slot's last box leaves its body (else body.shapes keeps it)
             shape = self._box(body, (w, ln), car_id)
@@ -405,6 +466,7 @@ class World:
         self._n_rows = m
         slots = self._row_slot[:m]
         self._ids = self._slot_bid[slots]
+        self._addrs = self._slot_addr[slots]
         self.mass_kg = self._slot_m[slots]  # fancy indexing: fresh arrays
         self.car_widths_m = self._slot_w[slots]
         self.car_lengths_m = self._slot_l[slots]
@@ -481,8 +543,17 @@ class World:
     # -- state -------------------------------------------------------------
 
     def read(self) -> WorldState:
-        """Positions and velocities of the active cars, in row (ascending id) order, in one batched read."""
+        """Positions and velocities of the active cars, in row (ascending id) order, in one C loop (or one batched
+        read)."""
         self._sync()
+        acc = _ACCESSORS
+        if self.direct and acc is not None:
+            v = np.empty((4, self._n_rows))
+            if acc.module.get_states(acc.get_position, acc.get_velocity, self._addrs, v):
+                self.direct_reads += 1
+                st = WorldState(v[0], v[1], v[2], v[3])
+                self._last_read = (st, v)
+                return st
         buf = self._buf
         buf.clear()
         if self._rows is not None:
@@ -580,6 +651,24 @@ class World:
         after every step, so the same control force is written again before each
         of the ``substeps`` physics steps.
         """
+        acc = _ACCESSORS
+        if self.direct and acc is not None:
+            if self._stale:
+                self._sync()
+            m = self.mass_kg
+            if type(m) is not float and type(m) is not np.ndarray:
+                m = float(m)
+            put, fn, bodies, space = acc.module.set_forces, acc.set_force, self._addrs, self.space
+            if put(fn, bodies, ax, ay, m):  # (False, nothing written: inputs of another kind; the batch write below)
+                if substeps == 1:
+                    space.step(dt_s)
+                    return
+                h = dt_s / substeps
+                space.step(h)
+                for _ in range(substeps - 1):
+                    put(fn, bodies, ax, ay, m)
+                    space.step(h)
+                return
         if self._stale or self._rows is None:
             self._sync()
             self._row_map(self._current_ids())

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["available", "axis_update", "cert_switch", "consensus_law", "coupling_flush", "edges_into", "held_pair",
+__all__ = ["ENABLED", "available", "axis_update", "cert_switch", "consensus_law", "coupling_flush", "edges_into", "held_pair",
            "longest_levels", "rank_repair", "string_levels", "union_add", "x_residual_sums"]
 
 held_pair = None
@@ -67,7 +67,11 @@ coupling_flush = None
 """``coupling_flush(rq, rp, pk, s, t, w, lens, R) -> float | None``: the certificate's queued coupling deltas, switch
 by switch, and the new running maximum (:meth:`sandbox.model.analysis.incremental.CertificateTracker._flush`)."""
 
-if os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no"):
+ENABLED = os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no")
+"""Whether the environment lets the compiled code run (``LANELESS_KERNELS``; :mod:`sandbox.engine.world`'s body
+accessors follow it too)."""
+
+if ENABLED:
     try:
         from sandbox.model import _kernels
     except ImportError:  # (not built: no compiler at install time)
