@@ -13,7 +13,6 @@ arrow array, the same partition.
 from __future__ import annotations
 
 import sys
-from typing import NamedTuple
 
 import numpy as np
 import pyarrow as pa
@@ -21,18 +20,13 @@ import rerun as rr
 from rerun import encodings
 from rerun._baseclasses import ComponentColumn
 
+from sandbox.model.state import XY
+
 __all__ = ["XY", "Column", "general_column"]
 
 _F32 = np.dtype(np.float32)
 _F64 = np.dtype(np.float64)
 _U16 = np.dtype(np.uint16)
-
-
-class XY(NamedTuple):
-    """A row of 2D points given as its two coordinate arrays: ``np.column_stack((x, y))`` without the copy."""
-
-    x: np.ndarray
-    y: np.ndarray
 
 
 def general_column(arch, comp: str, parts: list) -> list[ComponentColumn]:

@@ -342,6 +342,8 @@ class RerunRecorder:
         self._ghosts_why = False
         self._box_labels: set[str] = set()
         self._box_sizes: dict[str, tuple] = {}
+        self._box_colours: dict[str, tuple] = {}  # (the _last entry and the colour tuple of boxes()' last call)
+        self._box_keys: dict[str, tuple] = {}  # path -> (its sizes' key, its colour's key, its Entity)
         """Per ``boxes`` path's sizes key: (the ``_last`` entry they were compared with, the centres' shape, the sizes given)."""
 
         # No class labels: they would be drawn on every box (and rerun 0.41 misplaces box labels when flipped).
@@ -892,24 +894,40 @@ class RerunRecorder:
     def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
         """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``).
 
+        ``centers``: an ``(n, 2)`` array, or :class:`sandbox.io.columns.XY` of the x and the y column (written
+        into the buffer as they are, no stacked copy); ``half_sizes``: one pair for every box or one a box.
         Sizes and colour are logged when they change, centres every call. Labels are stored once as an
         ``AnyValues`` component ``labels``, not on the boxes: rerun 0.41 draws Boxes2D labels mirrored
         under the y-flip (even with show_labels off when logged over time)."""
-        c = np.asarray(centers, dtype=np.float64)
+        if type(centers) is XY:
+            c, shape = centers, (centers.x.shape[0], 2)
+        else:
+            c = np.asarray(centers, dtype=np.float64)
+            shape = c.shape
         hs = np.asarray(half_sizes, dtype=np.float64)
-        key = f"{path}#half_sizes"
+        keys = self._box_keys.get(path)
+        if keys is None:
+            keys = self._box_keys[path] = (f"{path}#half_sizes", f"{path}#colour", L.Entity(str(path)))
+        key = keys[0]
         kept = self._box_sizes.get(key)
         # (the sizes given and the centres' shape of the last sizes compared, that entry not logged or dropped since:
-        # equal sizes of an equal shape broadcast to equal arrays, so the test of the broadcast below would pass)
-        if not (kept is not None and kept[0] is self._last.get(key) and kept[1] == c.shape
-                and kept[2].shape == hs.shape and np.array_equal(kept[2], hs)):
-            self._on_change(path, key, tick, t_s, np.ascontiguousarray(np.broadcast_to(hs, c.shape)),
+        # equal sizes of an equal shape broadcast to equal arrays, so the test of the broadcast below would pass;
+        # (a == b).all() of equal shapes is np.array_equal's test, without its wrapper)
+        if not (kept is not None and kept[0] is self._last.get(key) and kept[1] == shape
+                and kept[2].shape == hs.shape and bool((kept[2] == hs).all())):
+            self._on_change(path, key, tick, t_s, np.ascontiguousarray(np.broadcast_to(hs, shape)),
                             lambda v: rr.Boxes2D.from_fields(half_sizes=v, radii=[0.08]))
-            self._box_sizes[key] = (self._last.get(key), c.shape, hs.copy())
+            self._box_sizes[key] = (self._last.get(key), shape, hs.copy())
         if color is not None:
-            self._on_change(path, f"{path}#colour", tick, t_s, np.asarray(color, dtype=np.uint8),
-                            lambda v: rr.Boxes2D.from_fields(colors=[tuple(int(k) for k in v)]))
-        self._buffered(L.Entity(str(path)), _CENTERS, len(c)).add(tick, t_s, centers=c)
+            ck = keys[1]
+            last = self._box_colours.get(ck)
+            # (the very colour tuple of the last call, that entry not logged or dropped since: _on_change would
+            # find the same uint8 values and log nothing)
+            if not (type(color) is tuple and last is not None and last[0] is self._last.get(ck) and last[1] == color):
+                self._on_change(path, ck, tick, t_s, np.asarray(color, dtype=np.uint8),
+                                lambda v: rr.Boxes2D.from_fields(colors=[tuple(int(k) for k in v)]))
+                self._box_colours[ck] = (self._last.get(ck), color if type(color) is tuple else None)
+        self._buffered(keys[2], _CENTERS, shape[0]).add(tick, t_s, centers=c)
         if labels is not None and path not in self._box_labels:
             self._box_labels.add(path)
             self.rec.log(path, rr.AnyValues(labels=texts(labels)), static=True)

@@ -15,7 +15,15 @@ from sandbox.model.graphs import Graph
 from sandbox.model.metrics import TheoryErrors
 from sandbox.spec.scenario import ObstacleSpec
 
-__all__ = ["Frame", "WorldState", "id_texts"]
+__all__ = ["XY", "Frame", "WorldState", "id_texts"]
+
+
+class XY(NamedTuple):
+    """A row of 2D points given as its two coordinate arrays: ``np.column_stack((x, y))`` without the copy (a
+    recorder writes the two columns into its buffer as they are: :mod:`sandbox.io.columns`)."""
+
+    x: np.ndarray
+    y: np.ndarray
 
 
 class WorldState(NamedTuple):

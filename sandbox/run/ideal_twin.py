@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from sandbox.model.ideal import IdealTwin
+from sandbox.model.state import XY
 from sandbox.run.records import TickView
 from sandbox.run.sink import NullSink, Sink
 from sandbox.run.view_memo import ExternalAny
@@ -61,10 +62,9 @@ class IdealTwinObserver:
                 ax.z[e], ax.z[n + e] = q[e], p[e]
         tw = self.twin
         recorded = view.tick % self.every == 0 or view.tick >= self.last_tick
-        if recorded:  # (the twin before this tick's step)
-            centers = np.column_stack((tw.x.q, tw.y.q))
-            self.sink.boxes(view.tick, view.t_s, "world/ideal/cars", centers,
-                            np.broadcast_to(self.half, centers.shape), self._labels, TWIN_RGBA)
+        if recorded:  # (the twin before this tick's step: its x and y columns, the one size of every box)
+            self.sink.boxes(view.tick, view.t_s, "world/ideal/cars", XY(tw.x.q, tw.y.q), self.half, self._labels,
+                            TWIN_RGBA)
         if view.tick < self.last_tick:  # the gap before the step, then the step
             g = tw.gap_then_step(st.x, st.y, view.sensed.y, view.sensed.x, view.node_y, view.node_vy, view.node_x,
                                  view.node_vx, view.g_y, view.g_x, view.C)

@@ -12,7 +12,7 @@ import rerun as rr
 
 from sandbox.io import layout as L
 from sandbox.io import recording as R
-from sandbox.io.columns import Column
+from sandbox.io.columns import XY, Column
 from sandbox.io.recording import RerunRecorder
 from sandbox.io.scenario import load_scenario
 from sandbox.run.assembly import observers_for
@@ -44,6 +44,8 @@ def _old_ghosts(self, tick, t_s, x_m, y_m, levels=None, why=None):
 
 
 def _old_boxes(self, tick, t_s, path, centers, half_sizes, labels=None, color=None):
+    if type(centers) is XY:  # (the twin gives its columns since the sixteenth round; the old code took the stack)
+        centers = np.column_stack(centers)
     c = np.asarray(centers, dtype=np.float64)
     self._on_change(path, f"{path}#half_sizes", tick, t_s,
                     np.ascontiguousarray(np.broadcast_to(np.asarray(half_sizes, dtype=np.float64), c.shape)),
@@ -135,8 +137,10 @@ def test_ghosts_and_boxes_that_change_clear_and_resize_record_the_rows_of_the_co
             if tick == 30:
                 half = np.array([np.nan, 2.0])  # NaN sizes never compare equal: logged every call
             sizes = np.tile(half, (n, 1)) if tick in (33, 34) else half  # per-box sizes
-            rec.boxes(tick, t, "world/ideal/cars", np.column_stack((x, y)), sizes,
-                      labels=[f"c{i}" for i in range(n)], color=(200, 200, 200) if tick < 35 else (10, 20, 30))
+            centers = XY(x, y) if tick % 3 else np.column_stack((x, y))  # (both kinds of centres)
+            rec.boxes(tick, t, "world/ideal/cars", centers, sizes,
+                      labels=[f"c{i}" for i in range(n)],
+                      color=np.array([200, 200, 200]) if 20 <= tick < 23 else (200, 200, 200) if tick < 35 else (10, 20, 30))
             rec.scalars(tick, t, {"a": float(x[0]), "b": np.float64(y[0]), "c": 1})  # float, numpy and int values
 
     old, new = _pair(tmp_path, scn, drive)
