@@ -142,3 +142,21 @@ def test_accessors_decline_what_they_cannot_take():
     assert acc.module.set_forces(0, bodies, ok, ok, 1.0) is False
     with pytest.raises(TypeError):
         acc.module.set_forces(acc.set_force, bodies, ok, ok)
+
+
+def test_the_environment_turns_the_accessors_off():
+    """``LANELESS_KERNELS=0`` (docs/performance.md#compiled-kernels) turns off sandbox.engine._bodies with the
+    kernels: a World made then reads and writes through pymunk's batch API."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import numpy as np\nfrom sandbox.engine import world\n"
+            "w = world.World(np.array([1.5]), np.zeros(1), np.zeros(1), np.ones(1), car_length_m=3.0, car_width_m=1.5,"
+            " mass_kg=1000.0, road_width_m=8.0, y_min_m=-20.0, y_max_m=50.0)\n"
+            "w.step(np.ones(1), np.ones(1), 0.05, 1); w.read()\n"
+            "print(world._ACCESSORS is None, w.direct, w.direct_reads, w._force_writer is not None)\n")
+    env = dict(os.environ, LANELESS_KERNELS="0")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "False", "0", "True"]
