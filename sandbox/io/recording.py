@@ -342,9 +342,9 @@ class RerunRecorder:
         self._ghosts_why = False
         self._box_labels: set[str] = set()
         self._box_sizes: dict[str, tuple] = {}
+        """Per ``boxes`` path's sizes key: (the ``_last`` entry they were compared with, the centres' shape, the sizes given)."""
         self._box_colours: dict[str, tuple] = {}  # (the _last entry and the colour tuple of boxes()' last call)
         self._box_keys: dict[str, tuple] = {}  # path -> (its sizes' key, its colour's key, its Entity)
-        """Per ``boxes`` path's sizes key: (the ``_last`` entry they were compared with, the centres' shape, the sizes given)."""
 
         # No class labels: they would be drawn on every box (and rerun 0.41 misplaces box labels when flipped).
         ctx = [rr.ClassDescription(info=rr.AnnotationInfo(id=i, color=level_colour(i)))
@@ -894,7 +894,7 @@ class RerunRecorder:
     def boxes(self, tick: int, t_s: float, path: str, centers, half_sizes, labels=None, color=None) -> None:
         """Draw boxes at ``path`` in road coordinates (the ideal twin: ``world/ideal/cars``).
 
-        ``centers``: an ``(n, 2)`` array, or :class:`sandbox.io.columns.XY` of the x and the y column (written
+        ``centers``: an ``(n, 2)`` array, or :class:`sandbox.model.state.XY` of the x and the y column (written
         into the buffer as they are, no stacked copy); ``half_sizes``: one pair for every box or one a box.
         Sizes and colour are logged when they change, centres every call. Labels are stored once as an
         ``AnyValues`` component ``labels``, not on the boxes: rerun 0.41 draws Boxes2D labels mirrored
