@@ -83,14 +83,12 @@ class RingWorld(World):
         return kind, a, b
 
     def _on_begin_ring(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
-        self.handler_calls += 1
         key = self._key(arbiter)
         if self._touching[key] == 0:
             self._contacts.append(Contact(*self._pair(arbiter), 0.0))
         self._touching[key] += 1
 
     def _on_separate_ring(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
-        self.handler_calls += 1
         key = self._key(arbiter)
         self._touching[key] -= 1
         if self._touching[key] <= 0:

@@ -21,10 +21,6 @@
   accessors (``cpBodySetForce``, ``cpBodyGetPosition``, ``cpBodyGetVelocity``) where
   it is built, pymunk's batch API (``pymunk.batch``, which visits every body of the
   space) where it is not; the two give the same bits (tests/run/test_graphs2_world.py).
-* With the module built and a second core, :meth:`World.step_start` runs the whole control period (the force
-  write before each substep, ``cpSpaceStep``) on a thread of its own while the caller goes on (the run's
-  observers and recorder: :meth:`sandbox.run.tick.Pipeline.tick`); :meth:`World.step_finish` waits for it. The
-  very calls :meth:`World.step` makes, so the same bits (tests/run/test_step_thread.py).
 * A fleet that changes (issue 22; not yet reachable from scenarios, see
   docs/fleet-engine.md): every car is a *slot* (a body and its box), and a
   slot is activated when a car enters (:meth:`World.enter`: placed, sized,
@@ -40,7 +36,6 @@
 from __future__ import annotations
 
 import math
-import os
 from typing import NamedTuple
 
 import numpy as np
@@ -82,8 +77,6 @@ class _Accessors(NamedTuple):
     """``cpBodyGetPosition``."""
     get_velocity: int
     """``cpBodyGetVelocity``."""
-    step: int
-    """``cpSpaceStep``."""
 
 
 def _accessors() -> _Accessors | None:
@@ -99,8 +92,7 @@ def _accessors() -> _Accessors | None:
         return None
     want = {"cpBodySetForce": "void(*)(struct cpBody *, struct cpVect)",
             "cpBodyGetPosition": "struct cpVect(*)(struct cpBody *)",
-            "cpBodyGetVelocity": "struct cpVect(*)(struct cpBody *)",
-            "cpSpaceStep": "void(*)(struct cpSpace *, double)"}
+            "cpBodyGetVelocity": "struct cpVect(*)(struct cpBody *)"}
     try:
         fns = {name: ffi.addressof(lib, name) for name in want}
         if (ffi.sizeof("cpVect") != 16 or ffi.typeof("cpFloat") is not ffi.typeof("double")
@@ -112,43 +104,6 @@ def _accessors() -> _Accessors | None:
 
 
 _ACCESSORS = _accessors()
-
-#: pymunk's ``Space`` attributes that :meth:`World.step_start` keeps as ``Space.step`` keeps them (pymunk 7.4).
-_SPACE_BOOKKEEPING = ("_bodies_to_check", "_add_later", "_remove_later", "_post_step_callbacks", "_removed_shapes",
-                      "_locked")
-
-
-def _second_core() -> bool:
-    """Whether this process may run on two cores or more (the physics thread's condition)."""
-    try:
-        return len(os.sched_getaffinity(0)) >= 2
-    except AttributeError:  # (no sched_getaffinity: macOS)
-        return (os.cpu_count() or 1) >= 2
-
-
-def _step_thread_default() -> bool:
-    """The physics thread is on by default with the compiled module, two cores and pymunk's bookkeeping as 7.4 has
-    it; ``LANELESS_STEP_THREAD=0`` turns it off (``LANELESS_KERNELS=0`` turns off the module itself)."""
-    if _ACCESSORS is None or os.environ.get("LANELESS_STEP_THREAD", "1").strip() == "0" or not _second_core():
-        return False
-    space = pymunk.Space()
-    return all(hasattr(space, a) for a in _SPACE_BOOKKEEPING) and hasattr(_ACCESSORS.module, "step_start")
-
-
-STEP_THREAD = _step_thread_default()
-#: Fewer active cars than this step on the calling thread: the hand-off to the physics thread and back costs
-#: about what their whole step does (benchmarks/threaded_step.py).
-STEP_THREAD_MIN_CARS = 200
-"""Whether new worlds step on the physics thread (:attr:`World.threaded`; see :func:`_step_thread_default`)."""
-
-
-def _space_address(space: pymunk.Space) -> int:
-    """The address of a space's ``cpSpace`` (what :func:`sandbox.engine._bodies.step_start` takes; 0 without it)."""
-    if _ACCESSORS is None:
-        return 0
-    from pymunk._chipmunk import ffi
-
-    return int(ffi.cast("uintptr_t", space._space))
 
 
 def _address(body: pymunk.Body) -> int:
@@ -318,18 +273,6 @@ class World:
         test may set it False to compare the two)."""
         self.direct_reads = 0
         """Reads that :mod:`sandbox.engine._bodies` served (:meth:`read`; for tests)."""
-        self.threaded = STEP_THREAD and not space.threaded
-        """Whether :meth:`step_start` may run the step on the physics thread (a test may set it False)."""
-        self.threaded_steps = 0
-        """Steps the physics thread ran (:meth:`step_start`; for tests and benchmarks)."""
-        self._in_flight = False
-        self._space_addr = _space_address(space)
-        self.handler_calls = 0
-        """Collision handler calls so far (every one of them takes the GIL: a step on the physics thread with
-        contacts would wait for the caller's Python at each)."""
-        self.contact_step = False
-        """The last step called a collision handler (cars touching): the next one runs on the calling thread."""
-        self._calls_before = 0
         self._add_walls(road_width_m, y_min_m, y_max_m, wall_thickness_m, cell)
         for other in (CAR, WALL, OBSTACLE):
             space.on_collision(CAR, other, begin=self._on_begin, post_solve=self._on_post_solve)
@@ -581,11 +524,9 @@ class World:
         return _KIND[sb.collision_type], a, b
 
     def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
-        self.handler_calls += 1
         self._contacts.append(Contact(*self._pair(arbiter), 0.0))
 
     def _on_post_solve(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
-        self.handler_calls += 1
         key = self._pair(arbiter)
         impulse = float(arbiter.total_impulse.length)
         if impulse > self._impulse.get(key, 0.0):
@@ -594,8 +535,6 @@ class World:
     def drain_contacts(self) -> list[Contact]:
         """Contacts begun since the last call, with the largest impulse seen
         on that pair since then (append-only log, emptied here). Cars are named by id."""
-        if self._in_flight:  # (the physics thread's step first: step_start's contract, kept for any caller)
-            self.step_finish()
         out = [c._replace(impulse=self._impulse.get(c[:3], 0.0)) for c in self._contacts]
         self._contacts = []
         self._impulse.clear()
@@ -606,8 +545,6 @@ class World:
     def read(self) -> WorldState:
         """Positions and velocities of the active cars, in row (ascending id) order, in one C loop (or one batched
         read)."""
-        if self._in_flight:  # (the physics thread's step first: step_start's contract, kept for any caller)
-            self.step_finish()
         self._sync()
         acc = _ACCESSORS
         if self.direct and acc is not None:
@@ -714,13 +651,6 @@ class World:
         after every step, so the same control force is written again before each
         of the ``substeps`` physics steps.
         """
-        if self._in_flight:
-            self.step_finish()
-        calls = self.handler_calls
-        self._step(ax, ay, dt_s, substeps)
-        self.contact_step = self.handler_calls != calls
-
-    def _step(self, ax: np.ndarray, ay: np.ndarray, dt_s: float, substeps: int) -> None:
         acc = _ACCESSORS
         if self.direct and acc is not None:
             if self._stale:
@@ -761,77 +691,6 @@ class World:
         for _ in range(substeps):
             write()
             space.step(h)
-
-    def step_start(self, ax: np.ndarray, ay: np.ndarray, dt_s: float, substeps: int) -> bool:
-        """:meth:`step` on the physics thread (:mod:`sandbox.engine._bodies`): the same force write before each
-        substep and the same ``cpSpaceStep`` calls, started now; True: in flight, and nothing may read or change
-        this world, its bodies or ``ax``, ``ay`` until :meth:`step_finish` has returned. False, nothing started,
-        where it cannot (no module, :attr:`threaded` off, inputs of another kind, or pymunk's ``Space.step`` has
-        work of its own queued: bodies to check, shapes to add or remove, post-step callbacks): then call
-        :meth:`step`.
-
-        What ``Space.step`` does around ``cpSpaceStep`` is kept: the space is locked while it runs (a handler's
-        add or remove waits), and its queues are run after it (:meth:`step_finish`). The collision handlers the
-        thread meets are pymunk's cffi callbacks, which take the GIL themselves; this world's only record
-        contacts (they add and remove nothing, so every substep runs as ``Space.step`` would run it)."""
-        space = self.space
-        if (not self.threaded or self._in_flight or self._n_rows < STEP_THREAD_MIN_CARS or not self.direct
-                or self.contact_step or space._bodies_to_check or space._add_later or space._remove_later or space._post_step_callbacks):
-            return False
-        if self._stale:
-            self._sync()
-        m = self.mass_kg
-        if type(m) is not float and type(m) is not np.ndarray:
-            m = float(m)
-        h = dt_s if substeps == 1 else dt_s / substeps  # (as step: one step of dt_s, or substeps of dt_s / substeps)
-        acc = _ACCESSORS
-        started = acc.module.step_start(acc.step, self._space_addr, acc.set_force, self._addrs, ax, ay, m, h,
-                                        int(substeps))
-        if started:
-            space._locked = True
-            self._in_flight = True
-            self.threaded_steps += 1
-            self._calls_before = self.handler_calls
-        return bool(started)
-
-    def step_finish(self) -> None:
-        """Wait for the step :meth:`step_start` began (nothing when none is in flight), then what pymunk's
-        ``Space.step`` does after ``cpSpaceStep``: the space unlocked, the shapes and bodies added or removed
-        meanwhile, the post-step callbacks (pymunk 7.4's order)."""
-        if not self._in_flight:
-            return
-        space = self.space
-        try:
-            _ACCESSORS.module.step_finish()
-            space._removed_shapes.clear()
-        finally:
-            space._locked = False
-            self._in_flight = False
-            self.contact_step = self.handler_calls != self._calls_before
-        if space._add_later:
-            space.add(*space._add_later)
-            space._add_later.clear()
-        removed = set()
-        while space._remove_later:
-            gone, _ = space._remove_later.popitem()
-            if gone not in removed:
-                removed.add(gone)
-                space._remove(gone)
-        for key in space._post_step_callbacks:
-            space._post_step_callbacks[key](space)
-        space._post_step_callbacks.clear()
-
-    @property
-    def steps_beside(self) -> bool:
-        """Whether :meth:`step_start` would run the step on the physics thread, as far as the world knows before the
-        step: :attr:`threaded`, the direct accessors, at least :data:`STEP_THREAD_MIN_CARS` cars, and no collision
-        handler in the last step (cars in contact: each handler call would wait for the caller's GIL)."""
-        return self.threaded and self.direct and not self.contact_step and self._n_rows >= STEP_THREAD_MIN_CARS
-
-    @property
-    def in_flight(self) -> bool:
-        """A step started by :meth:`step_start` and not yet finished."""
-        return self._in_flight
 
     def _writer(self) -> _BatchCall:
         """The force write of the current force buffer (made again when the row map makes a new buffer)."""

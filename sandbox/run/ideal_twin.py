@@ -28,8 +28,6 @@ TWIN_RGBA = (40, 160, 40, 110)
 class IdealTwinObserver:
     """Integrates the paper's linear system on the run's graphs and targets (:class:`sandbox.model.ideal.IdealTwin`)."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, laws: LawSpec, time: TimeSpec, car: CarSpec, sink: Sink | None = None,
                  exact_limit: int = 100, *, delays: Delays, external_any: ExternalAny | None = None):
         self.laws = laws

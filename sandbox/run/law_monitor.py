@@ -39,8 +39,6 @@ def uses_consensus(laws: LawSpec) -> bool:
 class LawMonitor:
     """Metrics of a run whose laws are not both the paper's (module docstring)."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, laws: LawSpec, car: CarSpec, leader_speed_mps: float, sink: Sink | None = None,
                  time: TimeSpec | None = None, lengths_m: np.ndarray | None = None):
         self.laws, self.sink = laws, sink or NullSink()

@@ -100,8 +100,6 @@ def _rms(v: np.ndarray) -> float:
 class NoiseObserver:
     """Measured vs predicted steady spread under ``sensing.noise`` (module docstring)."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, sensing: SensingSpec, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *,
                  delays: Delays):
         self.sensing, self.laws, self.time = sensing, laws, time

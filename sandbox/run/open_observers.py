@@ -44,8 +44,6 @@ def _num(v: float) -> float | None:
 class DetectorObserver:
     """The run's loops and sections (``detectors:``)."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     CLASS = "car"
 
     def __init__(self, scn: Scenario, recorder=None):
@@ -122,8 +120,6 @@ class OpenRoadNotice:
     """The observers an open road switches off, and why (summary ``not_computed``, and ``analysis`` when
     the theory monitor is off too: ``theory=False``, a law other than the paper's)."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, theory: bool = False):
         self.theory = theory
 
@@ -149,8 +145,6 @@ class OpenTheoryMonitor:
     worst margin, the assumptions failed (the components' and :data:`ENTRY_CHECK`), and the predicted
     equilibrium of the fleet at the last tick against the measured positions.
     """
-
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
 
     def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None):
         self.sink = sink or NullSink()

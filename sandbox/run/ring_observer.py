@@ -52,8 +52,6 @@ def _num(v) -> float | None:
 class RingObserver:
     """Samples a ring's cars and fits the jam's wave (see the module docstring)."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, scn: Scenario, recorder=None, *, theory: bool = True, sample_s: float = 0.5):
         self.sink = as_sink(recorder)
         self.theory = RingTheoryMonitor(scn, self.sink) if theory else None

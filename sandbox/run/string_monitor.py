@@ -67,8 +67,6 @@ def _finite(v: float) -> float | None:
 class StringStabilityObserver:
     """Peak gap and speed errors per level against the predicted string gain (module docstring)."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, delays: Delays,
                  external_any: ExternalAny | None = None):
         self.sink = sink or NullSink()

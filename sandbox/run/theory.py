@@ -222,8 +222,6 @@ class TheoryMonitor:
     period and the last tick.
     """
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, laws: LawSpec, time: TimeSpec, sink: Sink | None = None, *, delays: Delays,
                  fleet: Fleet | None = None, external_any: ExternalAny | None = None):
         self.sink = sink or NullSink()

@@ -11,15 +11,6 @@ A law never sees another car's command from the same tick. Each stage is a
 method, timed by the same wrapper into ``stage_s``. The recorder is any
 object with ``frame``, ``event`` and ``close`` (:class:`NullRecorder`);
 this module never imports rerun.
-
-With the physics thread (:meth:`sandbox.engine.world.World.step_start`: the
-compiled module and a second core) a run's tick overlaps its two halves: the
-observers that read only the tick's view (``during_step``) and the recorder
-need nothing the step changes, and the laws need nothing they compute, so the
-tick goes snapshot -> sense -> graphs -> the other observers (the guards) ->
-decide -> the physics step started -> those observers and the recorder,
-beside it -> the step finished -> contacts. Every stage sees what it sees in
-the order above, so the run is the same (tests/run/test_step_thread.py).
 """
 
 from __future__ import annotations
@@ -98,17 +89,6 @@ def _check_finite(tick: int, ids: np.ndarray, st: WorldState, max_speed: float, 
         raise SimulationFault(tick, f"cars {ids[fast][:10].tolist()} exceed {max_speed:g} m/s")
 
 
-def _overlap_from(observers: Sequence[Observer]) -> int:
-    """Where the observers that may run beside the physics step begin: the longest run of them at the end of the
-    list whose class says ``during_step`` (they read the tick's view only, never the world, and never stop the
-    run); the ones before them (the stop request, the contact guard, which reads the world's arbiters, any observer
-    that does not say) run before the laws decide, as in the serial tick. The order of all of them is kept."""
-    k = len(observers)
-    while k and getattr(observers[k - 1], "during_step", False):
-        k -= 1
-    return k
-
-
 def _world(scn: Scenario, init: InitialState, fleet: Fleet | None, top_speed_mps: float) -> tuple[World, float, float]:
     """The engine's world of a run, and the stretch of road ``(y_lo, y_hi)`` built for it: from behind the
     last car to ahead of the leader's whole travel at the top speed, with :data:`ROAD_MARGIN_M` each side."""
@@ -149,8 +129,6 @@ class Pipeline:
         self.law_x = as_law(law_x, scn.laws.x, "x", trust_code=trust_code)
         self.recorder = recorder or NullRecorder()
         self.observers = list(observers)
-        self._overlap_at = _overlap_from(self.observers)
-        """The first observer that runs beside the physics step (:func:`_overlap_from`)."""
         # A stop request interrupts a user's law at once (InterruptGuard.immediate): it may never return.
         self.interrupt = next((ob for ob in self.observers if isinstance(ob, InterruptGuard)), None)
         self.progress = progress
@@ -232,68 +210,12 @@ class Pipeline:
         self.stage_s[name] += time.perf_counter() - t0
 
     def tick(self) -> bool:
-        """One tick as its stages; False once the last tick was recorded (the run is over). With the physics thread,
-        the tick of :meth:`_overlapped_tick` (the module docstring)."""
-        if self.world.steps_beside and self.tick_index < self.ticks:
-            return self._overlapped_tick()
+        """One tick as its stages; False once the last tick was recorded (the run is over)."""
         if not self.perceive():
             return False
         self._timed("decide", self.decide)
         self.advance()
         return True
-
-    def _overlapped_tick(self) -> bool:
-        """:meth:`perceive`, decide and :meth:`advance` with the physics step beside the observers from
-        :attr:`_overlap_at` on and the recorder (not the last tick: it decides nothing). Their stages are timed as
-        the serial tick's; ``act`` is the step's start, the wait for it and the contacts. A stage that raises
-        meanwhile ends the tick there: the step is waited for (the world quiet) and nothing after it happens. Laws
-        that raise (a user's) leave the tick observed and recorded first, as the serial tick does."""
-        timed, clock, stage, world = self._timed, time.perf_counter, self.stage_s, self.world
-        timed("snapshot", self.snapshot)
-        timed("sense", self.sense)
-        timed("graphs", self.graphs)
-        k = self._overlap_at
-        view = self.view() if self.observers else None
-        if k:
-            t0 = clock()
-            self._observe(view, 0, k)
-            stage["observe"] += clock() - t0
-        try:
-            timed("decide", self.decide)
-        except BaseException:
-            self._observe_rest(view)
-            raise
-        t0 = clock()
-        self._never_reverse()
-        started = world.step_start(self.ax, self.ay, self.dt, self.scn.time.substeps)
-        act_s = clock() - t0
-        try:
-            self._observe_rest(view)
-        except BaseException:
-            world.step_finish()
-            raise
-        t0 = clock()
-        if started:
-            world.step_finish()
-        else:
-            world.step(self.ax, self.ay, self.dt, self.scn.time.substeps)
-        self._after_step()
-        stage["act"] += act_s + clock() - t0
-        self.tick_index += 1
-        return True
-
-    def _observe_rest(self, view: TickView | None) -> None:
-        """The part of :meth:`perceive` an overlapped tick runs beside the step: the observers from
-        :attr:`_overlap_at` on, the recorder's frame when one is due, the progress report."""
-        k, m = self._overlap_at, len(self.observers)
-        if k < m:
-            t0 = time.perf_counter()
-            self._observe(view, k, m)
-            self.stage_s["observe"] += time.perf_counter() - t0
-        if self.tick_index % self.scn.time.record_every == 0:
-            self._timed("record", self.record)
-        if self.progress is not None and self.tick_index % 500 == 0:
-            self.progress(self.tick_index, self.ticks)
 
     def perceive(self) -> bool:
         """The first half of a tick, up to what the laws see: snapshot, sense, graphs, observe, record;
@@ -417,15 +339,12 @@ class Pipeline:
 
     def observe(self) -> None:
         """Observers (guards, theory) see the tick; they never change it."""
-        self._observe(self.view(), 0, len(self.observers))
-
-    def _observe(self, view: TickView, lo: int, hi: int) -> None:
-        """Observers ``lo`` to ``hi - 1`` see ``view``, each timed into :attr:`observer_s`."""
-        spent, obs = self.observer_s, self.observers
+        view = self.view()
+        spent = self.observer_s
         clock = time.perf_counter
-        for i in range(lo, hi):
+        for i, ob in enumerate(self.observers):
             t0 = clock()
-            obs[i].on_tick(view)
+            ob.on_tick(view)
             spent[i] += clock() - t0
 
     def _spacing_g_y(self) -> np.ndarray:
@@ -563,11 +482,6 @@ class Pipeline:
         """The only writer: forces over the substeps of the physics step, the leader moves, contacts drain."""
         self._never_reverse()
         self.world.step(self.ax, self.ay, self.dt, self.scn.time.substeps)
-        self._after_step()
-
-    def _after_step(self) -> None:
-        """What follows the physics step: the leader moves, contacts drain (and are logged), an open road's
-        exits and entries."""
         self.leader_y += self.v0 * self.dt
         self.new_contacts = tuple(self.world.drain_contacts())
         nxt = self.tick_index + 1

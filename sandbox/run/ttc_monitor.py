@@ -110,8 +110,6 @@ _NO_PAIRS = PairTTC(np.zeros(0), np.zeros(0))
 class NearMissMonitor:
     """Observer: per-pair 2D TTC and DRAC every tick, per-car series on recorded ticks, the run's extremes."""
 
-    during_step = True  # reads the tick's view only and never stops the run (sandbox.run.tick: beside the step)
-
     def __init__(self, radius_m: float, width_m, length_m, record_every: int = 1, recorder: Any = None, *,
                  horizon_s: float = HORIZON_S, ring_length_m: float | None = None):
         self.width_m = width_m

@@ -131,7 +131,6 @@ def _inject(monkeypatch, at_call: int, car: int, value: float):
             self.bodies[car].velocity = (value, 0.0)
 
     monkeypatch.setattr(World, "step", step)
-    monkeypatch.setattr(World, "step_start", lambda self, *args: False)  # (every step through World.step: serial)
 
 
 @pytest.mark.parametrize("value, text", [(math.nan, "non-finite state of cars [3]"),
