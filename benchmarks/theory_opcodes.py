@@ -8,8 +8,9 @@ Usage::
 
 What the theory costs at 1,000 cars is mostly interpreter glue around compiled kernels (docs/performance.md,
 issue 26), and on a shared machine a wall-time median cannot tell a change of a few per cent from the host's
-noise. The count of opcodes the interpreter executes is exact and the same from run to run (same scenario,
-same seed), so a change to the glue can be judged by it: each observer's ``on_tick`` after ``--skip`` ticks runs
+noise. The count of opcodes the interpreter executes is exact and the same from one process to the next (same
+scenario, same seed, any hash seed; a second run in the same process may differ by a few, what the first filled
+once a process), so a change to the glue can be judged by it: each observer's ``on_tick`` after ``--skip`` ticks runs
 under ``sys.settrace`` with opcode events, and every opcode is charged to the function executing it (the time
 spent in C, numpy's and the kernels', is not counted: it is measured by ``bench.py`` and
 ``theory_overhead.py``). Prints the opcodes per tick in all and per observer, then the ``--top`` functions.
