@@ -12,8 +12,10 @@ first in BEFORE and then in AFTER, ``bench.py --workload switching --sizes 1000 
 ``sumo_platoon.py --repeat 3``; then, once per tree, ``bench.py --sizes 100000 --ticks 20`` (unless
 ``--no-100k``) and ``sweep_overhead.py --variants 8``; then ``laneless run quick_convoy --duration 1 --no-record``
 ``--startups`` times per tree, alternating, timed from outside (the start-up), after one untimed start per tree
-and without ``PYTHONDONTWRITEBYTECODE`` (benchmarks/startup.py says why). Every benchmark runs in the
-tree's own interpreter from the tree's own folder, so each side measures its own code.
+and without ``PYTHONDONTWRITEBYTECODE`` (benchmarks/startup.py says why); and, in a tree that has it,
+``theory_opcodes.py --json`` once: the Python opcodes the theory executes a tick at 1,000 cars, a count the
+machine's load does not move. Every benchmark runs in the tree's own interpreter from the tree's own folder, so
+each side measures its own code.
 
 The table prints one figure per round (the benchmark's own medians of its interleaved repeats) for each
 target of issue 26 (docs/performance.md): ratios measured in the same minutes on the same machine, which is
@@ -105,6 +107,7 @@ def main(argv=None) -> int:
     sw: dict = {s: {1000: [], 10000: [], 100000: []} for s in sides}
     platoon: dict = {s: [] for s in sides}
     sweep: dict = {s: [] for s in sides}
+    opcodes: dict = {s: [] for s in sides}
     for r in range(1, max(1, args.rounds) + 1):
         for s in sides:
             for row in _json_rows(t.run(s, f"switching_{r}", ["benchmarks/bench.py", "--workload", "switching",
@@ -119,6 +122,9 @@ def main(argv=None) -> int:
                 sw[s].setdefault(row["n"], []).append(row)
         res = _json_rows(t.run(s, "sweep", ["benchmarks/sweep_overhead.py", "--variants", "8", "--json"]))
         sweep[s].append(res[-1]["per_variant_overhead_s"] if res else None)
+        if (t.trees[s] / "benchmarks" / "theory_opcodes.py").is_file():  # (a tree from before it: no figure)
+            res = _json_rows(t.run(s, "theory_opcodes", ["benchmarks/theory_opcodes.py", "--json"]))
+            opcodes[s].append(res[-1]["opcodes_per_tick"] if res else None)
     starts: dict = {s: [] for s in sides}
     if args.startups > 0:
         for s in sides:  # (untimed: each tree's bytecode cache written, as by a user's first run)
@@ -139,12 +145,13 @@ def main(argv=None) -> int:
         table.append((f"World step / bare at {n:,}", {s: col(s, n, "world_ratio_to_bare") for s in sides}, "<= 1.3"))
     table.append(("peak memory at 100,000 cars [MiB]", {s: col(s, 100000, "peak_rss_mib") for s in sides}, "<= 2048"))
     table.append(("a sweep's overhead a variant [s]", sweep, "reported"))
+    table.append(("the theory's Python opcodes a tick at 1,000 cars", opcodes, "reported"))
     med = {s: [statistics.median(starts[s])] if starts[s] else [] for s in sides}
     table.append((f"start-up, median of {args.startups} [s]", med, "<= 0.6"))
     print(f"before: {t.trees['before']}\nafter:  {t.trees['after']}")
     print(f"{'figure':<58} {'before':>24} {'after':>24}  target")
     for name, vals, target in table:
-        spec = ".0f" if "MiB" in name else (".3f" if "[s]" in name else ".2f")
+        spec = ".0f" if "MiB" in name or "opcodes" in name else (".3f" if "[s]" in name else ".2f")
         print(f"{name:<58} {_fmt(vals['before'], spec):>24} {_fmt(vals['after'], spec):>24}  {target}")
     loads = [v for _, _, v in t.loads]
     if loads:

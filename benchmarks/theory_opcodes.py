@@ -5,6 +5,7 @@ Usage::
     python benchmarks/theory_opcodes.py                          # bench.py's switching formation, 1,000 cars
     python benchmarks/theory_opcodes.py --cars 10000 --ticks 40 --top 30
     python benchmarks/theory_opcodes.py --all                    # every observer, not only the theory's
+    python benchmarks/theory_opcodes.py --json                   # one JSON line (benchmarks/compare_trees.py)
 
 What the theory costs at 1,000 cars is mostly interpreter glue around compiled kernels (docs/performance.md,
 issue 26), and on a shared machine a wall-time median cannot tell a change of a few per cent from the host's
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 import sys
 import tempfile
 import uuid
@@ -87,6 +89,8 @@ def main(argv=None) -> int:
     ap.add_argument("--skip", type=int, default=50, help="ticks before the count starts (the first analyses)")
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--all", action="store_true", help="count every observer (the guards too)")
+    ap.add_argument("--json", action="store_true", help="one JSON line: the opcodes a tick in all, per observer and "
+                                                         "per function (the --top ones)")
     a = ap.parse_args(argv)
     scn = parse_scenario(bench.scenario_text(a.cars, a.ticks, 10, "switching"), f"<opcodes {a.cars}>")
     by_function: collections.Counter = collections.Counter()
@@ -102,6 +106,11 @@ def main(argv=None) -> int:
     per = [c for c in counted if isinstance(c, Counted)]
     ticks = max(1, per[0].ticks) if per else 1
     total = sum(c.opcodes for c in per)
+    if a.json:
+        print(json.dumps({"cars": a.cars, "ticks": ticks, "opcodes_per_tick": total / ticks,
+                          "by_observer": {type(c.inner).__name__: c.opcodes / ticks for c in per},
+                          "by_function": {k: v / ticks for k, v in by_function.most_common(a.top)}}))
+        return 0
     print(f"{a.cars} cars, switching formation: {total / ticks:,.0f} Python opcodes a tick in "
           f"{'every observer' if a.all else 'the theory observers'} (ticks {a.skip}..{a.ticks})")
     for c in per:

@@ -31,6 +31,7 @@ def _tree(tmp_path: Path, name: str, scale: float) -> Path:
                        "world_ratio_to_bare": scale, "peak_rss_mib": 1000.0 * scale}],
         "sumo_platoon.py": [{"default_over_sumo_loop": scale * 1.05}],
         "sweep_overhead.py": [{"per_variant_overhead_s": scale * 0.2}],
+        "theory_opcodes.py": [{"opcodes_per_tick": scale * 2400.0}],
     }
     script = f"""#!/usr/bin/env python3
 import json, os, sys
@@ -54,6 +55,8 @@ for r in rows[key]:
 @pytest.mark.skipif(os.name != "posix", reason="stand-in interpreters are shell-executable scripts")
 def test_the_table_shows_each_trees_figures_from_its_own_runs(tmp_path, capsys):
     before, after = _tree(tmp_path, "before", 1.0), _tree(tmp_path, "after", 0.5)
+    (after / "benchmarks").mkdir()
+    (after / "benchmarks" / "theory_opcodes.py").write_text("")  # (the stand-in python answers for it)
     assert _module().main([str(before), str(after), "--rounds", "2", "--startups", "1"]) == 0
     out = capsys.readouterr().out
     lines = {ln.split("  ")[0].strip(): ln for ln in out.splitlines()}
@@ -63,6 +66,8 @@ def test_the_table_shows_each_trees_figures_from_its_own_runs(tmp_path, capsys):
     assert "1.05, 1.05" in lines["platoon: default laneless run / SUMO (loop car-steps/s)"]
     assert "1.50" in lines["switching 100,000: default / bare step"]
     assert "0.100" in lines["a sweep's overhead a variant [s]"]
+    # the opcode count only where the tree has the benchmark (the one from before it has none)
+    assert lines["the theory's Python opcodes a tick at 1,000 cars"].split()[-3:] == ["-", "1200", "reported"]
     for tree in (before, after):
         ran = (tree / "ran.txt").read_text().splitlines()
         assert all(line.startswith(str(tree)) for line in ran)  # in the tree's own folder
