@@ -32,6 +32,7 @@ import bench  # noqa: E402
 
 from sandbox.io.scenario import parse_scenario  # noqa: E402
 from sandbox.run.assembly import observers_for, recorder_for  # noqa: E402
+from sandbox.run.law_monitor import LawMonitor  # noqa: E402
 from sandbox.run.monitor import monitors  # noqa: E402
 from sandbox.run.tick import simulate  # noqa: E402
 
@@ -98,7 +99,7 @@ def main(argv=None) -> int:
         rec = recorder_for(scn, Path(d) / "run.rrd", recording_id=str(uuid.uuid4()), command=["theory_opcodes"])
         try:
             obs = observers_for(scn, rec)
-            theory = {type(o) for o in monitors(scn, rec)} | {type(o) for o in obs if type(o).__name__ == "LawMonitor"}
+            theory = {type(o) for o in monitors(scn)} | {LawMonitor}  # (what theory=False leaves out)
             counted = [Counted(o, a.skip, by_function) if a.all or type(o) in theory else o for o in obs]
             simulate(scn, rec, observers=counted)
         finally:
