@@ -100,23 +100,30 @@ static inline unsigned long long nonfinite(double v) {
     return (u & 0x7ff0000000000000ULL) == 0x7ff0000000000000ULL;
 }
 
-/* s_t += (u_t - u_j) w_e over the edges, in edge order (np.bincount's loop: the sum of a target in memory, each
- * edge's term added to it in turn, as LAW_SUMS), u_j of every node (the cars' from the twin's state, kept in u;
- * another node's q_j k + p_j b of the node arrays, made where an edge reads it: the very expression, so the very
- * value, and no pass over the many boundary nodes no edge reads). A target's edges are seldom contiguous (the Y and
- * X graphs' runs of one target are 1.2 to 1.6 edges long at 1,000 cars): a run kept in a register cost a mispredicted
- * branch at its end, more than the load and the store it saved. 0 when an index is out of range. IT: the index
- * type. */
+/* s_t += (u_t - u_j) w_e over the edges, in edge order, u_j of every node (the cars' from the twin's state, kept in
+ * u; another node's q_j k + p_j b of the node arrays, made where an edge reads it: the very expression, so the very
+ * value, and no pass over the many boundary nodes no edge reads). A run of edges into one target adds into a register
+ * (loaded from s_t at the run's start, stored at its end: the same additions in the same order, without a store and a
+ * load between two of them). 0 when an index is out of range. IT: the index type. */
 #define EDGE_SUMS(IT)                                                                                   \
     {                                                                                                   \
         const IT *ts = (const IT *)tgt->view.buf, *js = (const IT *)src->view.buf;                      \
-        for (Py_ssize_t e = 0; e < edges; e++) {                                                        \
-            size_t t = (size_t)(long long)ts[e], j = (size_t)(long long)js[e];                          \
-            if (t >= (size_t)n || j >= (size_t)size) {                                                  \
+        Py_ssize_t e = 0;                                                                               \
+        while (e < edges) {                                                                             \
+            IT t = ts[e];                                                                               \
+            if ((size_t)(long long)t >= (size_t)n) {                                                    \
                 return 0;                                                                               \
             }                                                                                           \
-            double uj = j < (size_t)n ? u[j] : qn[j] * k + pn[j] * b;                                   \
-            s[t] += (u[t] - uj) * w[e];                                                                 \
+            double ut = u[t], acc = s[t];                                                               \
+            for (; e < edges && ts[e] == t; e++) {                                                      \
+                IT j = js[e];                                                                           \
+                if ((size_t)(long long)j >= (size_t)size) {                                             \
+                    return 0;                                                                           \
+                }                                                                                       \
+                double uj = (size_t)(long long)j < (size_t)n ? u[j] : qn[j] * k + pn[j] * b;            \
+                acc += (ut - uj) * w[e];                                                                \
+            }                                                                                           \
+            s[t] = acc;                                                                                 \
         }                                                                                               \
     }
 
