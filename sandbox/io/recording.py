@@ -825,7 +825,14 @@ class RerunRecorder:
                     self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
                     declared.add(name)
                 rows = series[name] = self._buffered(entity, _SCALARS)
-            rows.add_scalar(tick, t_s, float(value))
+            # (_Rows.add_scalar's lines with its float: a theory switch streams six of these, a call each saved)
+            rows.ticks.append(tick)
+            rows.times.append(t_s)
+            col = rows.columns[0]
+            if col.parts is not None:
+                col.parts.append(float(value))
+            else:
+                col.append(float(value))
 
     def near_misses(self, tick: int, t_s: float, ttc_s: np.ndarray, drac_mps2: np.ndarray) -> None:
         """Per car (ascending id), its smallest time-to-collision [s] and largest deceleration-to-avoid [m/s^2]

@@ -1,6 +1,6 @@
-"""The recorder's shortcuts for the ghosts, the twin's boxes and the time series points write the very rows the
-code before them wrote (copies of it below), read back bit for bit: on a run with the theory on and on call
-sequences that change, clear and resize what is drawn."""
+"""The recorder's shortcuts for the ghosts, the twin's boxes, the time series points and the named values
+(``scalars``) write the very rows the code before them wrote (copies of it below), read back bit for bit: on a run
+with the theory on and on call sequences that change, clear and resize what is drawn."""
 
 from __future__ import annotations
 
@@ -65,11 +65,26 @@ def _old_add_scalar(self, tick, t_s, value):
     self.columns[0].append(value)
 
 
+def _old_scalars(self, tick, t_s, values):
+    series = self.__dict__.setdefault("_series_rows", {})
+    for name, value in values.items():
+        rows = series.get(name)
+        if rows is None:
+            declared = self.__dict__.setdefault("_declared_series", set(R.METRICS))
+            entity = L.metric(name)
+            if name not in declared:
+                self.rec.log(entity.path, rr.SeriesLines(names=name), static=True)
+                declared.add(name)
+            rows = series[name] = self._buffered(entity, R._SCALARS)
+        rows.add_scalar(tick, t_s, float(value))
+
+
 def _recorder(path, scn, old: bool) -> RerunRecorder:
     rec = RerunRecorder.for_scenario(path, scn, recording_id="rows-exact", command=["test"], buffer_frames=8)
     if old:
         rec.ghosts = types.MethodType(_old_ghosts, rec)
         rec.boxes = types.MethodType(_old_boxes, rec)
+        rec.scalars = types.MethodType(_old_scalars, rec)
     return rec
 
 

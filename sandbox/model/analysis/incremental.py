@@ -215,6 +215,7 @@ class AxisTracker:
     def __init__(self, axis: str, layout: NodeLayout, W: float):
         n = layout.n_cars
         self.axis, self.layout, self.n, self.W = axis, layout, n, W
+        self.size = layout.size  # (a NamedTuple's property: computed at every read)
         self.g: Graph | None = None
         self.prev_g: Graph | None = None
         """The graph before :attr:`g` (what :attr:`changed` is relative to)."""
@@ -379,7 +380,7 @@ class AxisTracker:
         else:
             return False
         # (the kernel checks the rest: both hash sums float64 of the layout's size, every kind, length and index)
-        changed = np.empty(self.layout.size, bool)
+        changed = np.empty(self.size, bool)
         r = kernels.axis_update(h.tsum, g.tsum, changed, g.src, g.tgt, g.w, levels, tab, self.wi, self.axis == "y",
                                 np.empty, np.intp, g.src.dtype, g.tgt.dtype, g.w.dtype)
         if r is None:
@@ -1129,6 +1130,7 @@ class IncrementalAnalysis:
                  dt_s: float | None = None, substeps: int = 1, eps_grid=EPS_GRID):
         n = layout.n_cars
         self.layout, self.n, self.W = layout, n, W
+        self.size = layout.size  # (a NamedTuple's property: computed at every read)
         self.gains = {"y": (ky, by), "x": (kx, bx)}
         self.dt_s, self.substeps = dt_s, substeps
         self.axes = {a: AxisTracker(a, layout, W) for a in ("y", "x")}
@@ -1227,7 +1229,7 @@ class IncrementalAnalysis:
                 getattr(self, last[0])[axis] += 1
                 out[axis] = last[1]
                 continue
-            key = graph_key(g, self.layout.size)
+            key = graph_key(g, self.size)
             is_new = key not in self.analysed[axis]
             self.analysed[axis].add(key)
             h = tr.g  # (another edge set, the usual switch: tr.same is False on the fingerprints, no call)
