@@ -16,8 +16,10 @@ real rerun recording every 10th tick), then the same run with ``--no-theory``,
 then the project's ``World`` step alone on the same bodies (walls, contact handlers,
 the batched force write: ``World``), then the bare pymunk step on the same boxes (a
 space with a spatial hash, the boxes, no walls, no collision handlers: ``bare``),
-all in one process; ``--repeat K`` interleaves K rounds of the four and prints
-the medians.
+all in one process; ``--repeat K`` interleaves K rounds of the four (the default
+run and ``--no-theory`` swapping places every other round) and prints the
+medians, and the median of each round's own ratios (``*_paired`` in ``--json``:
+the runs of one round share the host's moment).
 Two workloads:
 
 * ``steady``: the paper's laws (b = 0.4, k = 0.001, W = 1) on a formation
@@ -328,15 +330,24 @@ def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "ste
     _run(parse_scenario(scenario_text(n, 3, record_every, workload), "<warm-up>"), tmp / "warm-up.rrd", theory=True)
     runs: dict[str, list[float]] = {"default": [], "no_theory": [], "world": [], "bare": []}
     stage_runs: list[dict] = []
-    for _ in range(max(1, repeat)):
-        out = _run(scn, path, theory=True)
-        runs["default"].append(1000.0 * out.wall_s / out.ticks)
-        stage_runs.append({k: 1000.0 * out.stage_s.get(k, 0.0) / out.ticks for k in STAGES})
-        bare = _run(scn, tmp / f"bench_{workload}_{n}_bare.rrd", theory=False)
-        runs["no_theory"].append(1000.0 * bare.wall_s / bare.ticks)
+    for i in range(max(1, repeat)):
+        # (the default run and --no-theory swap places every other round: neither is always the one after the
+        # other, whose caches and heap it inherits)
+        for theory in ((True, False) if i % 2 == 0 else (False, True)):
+            if theory:
+                out = _run(scn, path, theory=True)
+                runs["default"].append(1000.0 * out.wall_s / out.ticks)
+                stage_runs.append({k: 1000.0 * out.stage_s.get(k, 0.0) / out.ticks for k in STAGES})
+            else:
+                bare = _run(scn, tmp / f"bench_{workload}_{n}_bare.rrd", theory=False)
+                runs["no_theory"].append(1000.0 * bare.wall_s / bare.ticks)
         runs["world"].append(1000.0 * floor(scn, out.ticks) / out.ticks)
         runs["bare"].append(1000.0 * bare_step(scn, out.ticks) / out.ticks)
     med = {k: float(np.median(v)) for k, v in runs.items()}
+    # Each round's own ratios, their median: on a host whose speed drifts between rounds (docs/performance.md), the
+    # runs of one round share its moment, so these move less than the ratios of the medians above.
+    paired = {"theory": float(np.median(np.divide(runs["default"], runs["no_theory"]))),
+              "bare": float(np.median(np.divide(runs["default"], runs["bare"])))}
     stage = {k: float(np.median([r[k] for r in stage_runs])) for k in STAGES}
     tick_ms, no_theory_ms, world_ms, bare_ms = med["default"], med["no_theory"], med["world"], med["bare"]
     sw = out.switches
@@ -354,6 +365,8 @@ def bench(n: int, ticks: int, record_every: int, tmp: Path, workload: str = "ste
         "floor_ms": world_ms,  # (the name before the bare step was measured: the World step)
         "runs_ms": runs,
         "ratio_to_no_theory": tick_ms / no_theory_ms,
+        "ratio_to_no_theory_paired": paired["theory"],
+        "ratio_to_bare_paired": paired["bare"],
         "ratio_to_bare": tick_ms / bare_ms,
         "no_theory_ratio_to_bare": no_theory_ms / bare_ms,
         "world_ratio_to_bare": world_ms / bare_ms,
@@ -508,6 +521,11 @@ def main(argv=None) -> int:
                   f"{r['ratio_to_no_theory']:>6.2f} {r['ratio_to_bare']:>6.1f} {r['world_ratio_to_bare']:>6.2f} "
                   + " ".join(f"{r['stage_ms'][s]:>8.3f}" for s in STAGES)
                   + f" {r['switched_ticks']['x']:>5} {r['peak_rss_mib']:>8.0f}")
+        for r in rows:
+            if r["repeat"] > 1:
+                print(f"{r['workload']} {r['n']}: the median of the {r['repeat']} rounds' own ratios: "
+                      f"theory x{r['ratio_to_no_theory_paired']:.2f} of --no-theory, "
+                      f"default x{r['ratio_to_bare_paired']:.1f} of the bare step")
         for wl in WORKLOADS:
             per = {r["n"]: r["tick_ms"] / r["n"] for r in rows if r["workload"] == wl}
             if 1000 in per and 10000 in per:
