@@ -281,10 +281,10 @@ def floor(scn, ticks: int) -> float:
     return time.perf_counter() - t0
 
 
-def bare_step(scn, ticks: int) -> float:
-    """Seconds for ``ticks`` bare pymunk steps of the same boxes: a space with a spatial hash (the cell and
-    count the ``World`` uses), the boxes on bodies of infinite moment, no walls, no collision handlers, no
-    force writes (the floor every pipeline is measured against: the ``bare`` column)."""
+def bare_space(scn):
+    """The bare pymunk space of the same boxes (the ``bare`` column's): a space with a spatial hash (the cell and
+    count the ``World`` uses), the boxes on bodies of infinite moment, no walls, no collision handlers, no force
+    writes; stepped once (pymunk's first step, not timed)."""
     import pymunk
 
     init = _lockstep(scn)
@@ -300,9 +300,16 @@ def bare_step(scn, ticks: int) -> float:
         body.position = (float(init.x[i]), float(init.y[i]))
         body.velocity = (float(init.vx[i]), float(init.vy[i]))
         space.add(body, pymunk.Poly.create_box(body, (scn.car.width_m, scn.car.length_m)))
+    space.step(scn.time.dt_s / scn.time.substeps)
+    return space
+
+
+def bare_step(scn, ticks: int) -> float:
+    """Seconds for ``ticks`` bare pymunk steps of the same boxes (:func:`bare_space`): the floor every pipeline is
+    measured against, the ``bare`` column."""
+    space = bare_space(scn)
     dt = scn.time.dt_s / scn.time.substeps
     steps = ticks * scn.time.substeps
-    space.step(dt)
     t0 = time.perf_counter()
     for _ in range(steps):
         space.step(dt)
