@@ -15,10 +15,11 @@ ticks at a time (default: a quarter of the ticks): a *cycle* is one chunk of eac
 cycle so that no run always follows the same other, until every run has done its ticks. Every ratio then
 compares the same stretch of the host's time.
 
-The chunk is a trade: a chunk's first ticks find the caches full of another run's data, which costs the run
-with more data (the default run, with the theory's) more, so small chunks raise the theory's ratio (1,000 cars:
-about 1.26-1.29 in chunks of a quarter of the ticks or more, 1.31-1.34 in chunks of 25, in docs/performance.md's
-nineteenth round); large chunks cancel less of the host's drift.
+The chunk is a trade: a chunk's first ticks find the caches full of another run's data. That costs the run with
+more data (the default run, with the theory's) more, so small chunks raise the theory's ratio; and the bare and
+``World`` steps' chunks start cold too, which makes them slower than repeated alone and lowers every ratio over
+them. Large chunks cancel less of the host's drift. One chunk a run (``--chunk`` past the ticks) is ``bench.py``'s
+protocol: the four one after another (docs/performance.md, the nineteenth round, has the figures of both).
 
 Each run is what ``bench.py`` times: the default assembly of ``laneless run`` (every observer, a real recording
 every 10th tick) and ``--no-theory``, ticked by ``Pipeline.tick`` from the first tick to the last with Python's
