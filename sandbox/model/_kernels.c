@@ -1512,6 +1512,150 @@ static PyObject *coupling_flush(PyObject *self, PyObject *const *args, Py_ssize_
     return PyFloat_FromDouble(R);
 }
 
+/* One value of a buffer that holds n values or one (numpy's broadcast of a one-value array). */
+static inline double one_or_each(const double *a, Py_ssize_t len, Py_ssize_t i) { return len == 1 ? a[0] : a[i]; }
+
+PyDoc_STRVAR(frame_errors_doc,
+"frame_errors(levels, y, vx, vy, leader_y, v0, gap, x, left_x, x_f, g_x) -> (gap_err, lat_err, speed_err, spread)\n"
+"--\n\n"
+"The errors of sandbox.model.metrics.theory_errors past its level gap, bit for bit its numpy code: per level\n"
+"(1..max) the mean y from np.bincount's sums in car order, the largest |(ahead - mean) - gap| over the levels\n"
+"with a car (ahead: leader_y, then the level before, empty or not), the largest |(x - left_x) - g_x x_f| and\n"
+"max(|vy - v0|, |vx|) over the cars, and the largest y spread of one level (0 when no level holds two cars).\n"
+"levels: integers; the others float64, n values (left_x, x_f, g_x: n or one). x, left_x, x_f and g_x None:\n"
+"the spacing and speed errors only (spacing_speed_errors), lat_err and spread 0. None, with nothing written,\n"
+"where numpy's result could differ or numpy raises: an input of another kind or length, no car, a negative\n"
+"level, no car above level 0, a value read or made that is not finite, a y of 0 where a spread is taken.");
+
+static PyObject *frame_errors(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (!arity(nargs, 11, "frame_errors")) {
+        return NULL;
+    }
+    double leader_y = PyFloat_AsDouble(args[4]), v0 = PyFloat_AsDouble(args[5]), gap = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    int full = args[7] != Py_None;
+    Buf bufs[8];
+    memset(bufs, 0, sizeof bufs);
+    enum { LV, Y, VX, VY, X, LEFT, XF, GX };
+    static const int pos[8] = {0, 1, 2, 3, 7, 8, 9, 10};
+    long long *count = NULL;
+    double *sums = NULL;
+    PyObject *result = NULL;
+    int ok = take_many(args, pos, "iddd", "0000", 4, bufs);
+    if (ok && full) {
+        for (int i = 4; i < 8 && ok; i++) {
+            ok = take(args[pos[i]], &bufs[i], 'd', 0);
+        }
+    }
+    Py_ssize_t n = ok ? items(&bufs[LV]) : 0;
+    ok = ok && n > 0 && items(&bufs[Y]) == n && items(&bufs[VX]) == n && items(&bufs[VY]) == n
+         && isfinite(leader_y) && isfinite(v0) && isfinite(gap);
+    Py_ssize_t nl = 0, nf = 0, ng = 0;
+    if (ok && full) {
+        nl = items(&bufs[LEFT]);
+        nf = items(&bufs[XF]);
+        ng = items(&bufs[GX]);
+        ok = items(&bufs[X]) == n && (nl == n || nl == 1) && (nf == n || nf == 1) && (ng == n || ng == 1);
+    }
+    if (!ok) {
+        goto done;
+    }
+    {
+        const double *y = (const double *)bufs[Y].view.buf, *vx = (const double *)bufs[VX].view.buf;
+        const double *vy = (const double *)bufs[VY].view.buf;
+        Py_ssize_t top = -1;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            Py_ssize_t l = index_of(&bufs[LV], i);
+            if (l < 0) {
+                goto done;  /* (np.bincount raises) */
+            }
+            top = l > top ? l : top;
+        }
+        if (top < 1) {
+            goto done;  /* (no level above 0: count.max() of an empty array raises) */
+        }
+        /* per level 0..top: the count, the y sum (from +0.0 in car order), the y max and min */
+        count = PyMem_Calloc((size_t)top + 1, sizeof(long long));
+        sums = PyMem_Malloc(3 * ((size_t)top + 1) * sizeof(double));
+        if (count == NULL || sums == NULL) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        double *sy = sums, *hi = sums + top + 1, *lo = sums + 2 * (top + 1);
+        for (Py_ssize_t l = 0; l <= top; l++) {
+            sy[l] = 0.0;
+        }
+        double speed = 0.0, lat = 0.0;
+        int zero = 0;
+        unsigned long long bad = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            Py_ssize_t l = index_of(&bufs[LV], i);
+            double yi = y[i];
+            bad |= nonfinite(yi) | nonfinite(vx[i]) | nonfinite(vy[i]);
+            zero |= yi == 0.0;
+            sy[l] += yi;
+            if (count[l]++ == 0) {
+                hi[l] = lo[l] = yi;
+            } else {
+                hi[l] = yi > hi[l] ? yi : hi[l];
+                lo[l] = yi < lo[l] ? yi : lo[l];
+            }
+            double a = fabs(vy[i] - v0), b = fabs(vx[i]);
+            double e = a > b ? a : b;  /* (np.maximum of two values, checked finite below) */
+            bad |= nonfinite(e);
+            speed = e > speed ? e : speed;  /* (every e >= +0.0: the running maximum from +0.0 is np.max's) */
+        }
+        if (full) {
+            const double *x = (const double *)bufs[X].view.buf, *left = (const double *)bufs[LEFT].view.buf;
+            const double *xf = (const double *)bufs[XF].view.buf, *gx = (const double *)bufs[GX].view.buf;
+            for (Py_ssize_t i = 0; i < n; i++) {
+                double e = fabs((x[i] - one_or_each(left, nl, i)) - one_or_each(gx, ng, i) * one_or_each(xf, nf, i));
+                bad |= nonfinite(e);
+                lat = e > lat ? e : lat;
+            }
+        }
+        if (bad) {
+            goto done;
+        }
+        /* the levels 1..top: mean y = sum / max(count, 1); the gap error of each level with a car */
+        double ahead = leader_y, gap_err = 0.0, spread = 0.0;  /* (maxima of values >= +0.0, from +0.0) */
+        long long most = 0;
+        for (Py_ssize_t l = 1; l <= top; l++) {
+            long long c = count[l];
+            double mean = sy[l] / (double)(c > 1 ? c : 1);
+            if (c > 0) {
+                double e = fabs((ahead - mean) - gap);
+                if (!isfinite(e)) {
+                    goto done;
+                }
+                gap_err = e > gap_err ? e : gap_err;
+                double d = hi[l] - lo[l];  /* (>= +0.0: hi >= lo, both finite) */
+                spread = d > spread ? d : spread;
+                most = c > most ? c : most;
+            }
+            ahead = mean;
+        }
+        if (full && most > 1 && zero) {
+            goto done;  /* (which zero a max or a min of 0.0 and -0.0 is depends on the order numpy takes) */
+        }
+        if (!full || most <= 1) {
+            spread = 0.0;  /* (at most one car a level: y - y, +0.0 for every finite y) */
+        }
+        result = Py_BuildValue("(dddd)", gap_err, full ? lat : 0.0, speed, spread);
+    }
+done:
+    PyMem_Free(count);
+    PyMem_Free(sums);
+    release(bufs, 8);
+    if (result == NULL && !PyErr_Occurred()) {
+        Py_RETURN_NONE;
+    }
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
     {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
@@ -1524,6 +1668,7 @@ static PyMethodDef methods[] = {
     {"x_residual_sums", (PyCFunction)(void (*)(void))x_residual_sums, METH_FASTCALL, x_residual_sums_doc},
     {"coupling_flush", (PyCFunction)(void (*)(void))coupling_flush, METH_FASTCALL, coupling_flush_doc},
     {"cert_switch", (PyCFunction)(void (*)(void))cert_switch, METH_FASTCALL, cert_switch_doc},
+    {"frame_errors", (PyCFunction)(void (*)(void))frame_errors, METH_FASTCALL, frame_errors_doc},
     {NULL, NULL, 0, NULL},
 };
 

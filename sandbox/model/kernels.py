@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 
 __all__ = ["ENABLED", "available", "axis_update", "cert_switch", "consensus_law", "coupling_flush", "edges_into", "held_pair",
-           "longest_levels", "rank_repair", "string_levels", "union_add", "x_residual_sums"]
+           "frame_errors", "longest_levels", "rank_repair", "string_levels", "union_add", "x_residual_sums"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -67,6 +67,11 @@ coupling_flush = None
 """``coupling_flush(rq, rp, pk, s, t, w, lens, R) -> float | None``: the certificate's queued coupling deltas, switch
 by switch, and the new running maximum (:meth:`sandbox.model.analysis.incremental.CertificateTracker._flush`)."""
 
+frame_errors = None
+"""``frame_errors(levels, y, vx, vy, leader_y, v0, gap, x, left_x, x_f, g_x) -> (gap, lateral, speed, spread) | None``:
+the largest errors of :func:`sandbox.model.metrics.theory_errors` past its level gap (``x`` ... ``g_x`` None: the
+spacing and speed errors of :func:`sandbox.model.metrics.spacing_speed_errors`, the others 0)."""
+
 ENABLED = os.environ.get("LANELESS_KERNELS", "1").strip().lower() not in ("0", "off", "false", "no")
 """Whether the environment lets the compiled code run (``LANELESS_KERNELS``; :mod:`sandbox.engine.world`'s body
 accessors follow it too)."""
@@ -88,6 +93,7 @@ if ENABLED:
         x_residual_sums = getattr(_kernels, "x_residual_sums", None)
         coupling_flush = getattr(_kernels, "coupling_flush", None)
         cert_switch = getattr(_kernels, "cert_switch", None)
+        frame_errors = getattr(_kernels, "frame_errors", None)
 
 
 def available() -> bool:

@@ -1,10 +1,13 @@
-"""Spacing errors against what Theorems 3.1 and 4.1 predict. Pure numpy."""
+"""Spacing errors against what Theorems 3.1 and 4.1 predict. Pure math: numpy, and one compiled loop that gives
+its very bits (:data:`sandbox.model.kernels.frame_errors`, or the numpy code where it declines)."""
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
 import numpy as np
+
+from sandbox.model import kernels
 
 __all__ = ["TheoryErrors", "delayed_spacing_targets", "spacing_speed_errors", "theory_errors"]
 
@@ -39,6 +42,11 @@ def theory_errors(x, y, vx, vy, levels, leader_y: float, v0: float, x_f, left_x,
     gap = float(np.mean(g_y)) / W if np.size(g_y) else float(np.asarray(g_y, dtype=float).sum()) / W
     if x.size == 0:
         return TheoryErrors(gap, 0.0, 0.0, 0.0, 0.0)
+    if kernels.frame_errors is not None:  # (a recorded tick's errors in one pass, ~25 numpy calls fewer)
+        got = kernels.frame_errors(levels, y, vx, vy, float(leader_y), float(v0), gap, x, np.asarray(left_x),
+                                   np.asarray(x_f), np.asarray(g_x))
+        if got is not None:
+            return TheoryErrors(gap, *got)
     n_lv = int(levels.max())
     count = np.bincount(levels, minlength=n_lv + 1)[1:]
     mean_y = np.bincount(levels, weights=y, minlength=n_lv + 1)[1:] / np.maximum(count, 1)
@@ -73,6 +81,10 @@ def spacing_speed_errors(y, vx, vy, levels, leader_y: float, v0: float, g_y, W: 
     gap = float(np.mean(g_y)) / W if np.size(g_y) else float(np.asarray(g_y, dtype=float).sum()) / W
     if y.size == 0:
         return gap, 0.0, 0.0
+    if kernels.frame_errors is not None:
+        got = kernels.frame_errors(levels, y, vx, vy, float(leader_y), float(v0), gap, None, None, None, None)
+        if got is not None:
+            return gap, got[0], got[2]
     n_lv = int(levels.max())
     count = np.bincount(levels, minlength=n_lv + 1)[1:]
     mean_y = np.bincount(levels, weights=y, minlength=n_lv + 1)[1:] / np.maximum(count, 1)
