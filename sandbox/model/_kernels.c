@@ -2,8 +2,9 @@
  *
  * Pure math (no pymunk, no rerun, no numpy C API: the arrays come in through the buffer protocol).
  * Every value is the same IEEE operations on the same operands, in the same order, as the numpy code it stands
- * for (sandbox/model/ideal.py, sandbox/model/laws.py, sandbox/run/string_monitor.py; the certificate's rank repair
- * in sandbox/model/analysis/incremental.py, integers only, step for step): double products and sums,
+ * for (sandbox/model/ideal.py, sandbox/model/laws.py, sandbox/model/metrics.py, sandbox/run/string_monitor.py; the
+ * certificate's rank repair in sandbox/model/analysis/incremental.py, integers only, step for step): double products
+ * and sums,
  * each rounded (built with -ffp-contract=off: no fused multiply-add), per-target sums from +0.0 in edge order as
  * np.bincount adds them. Where a NaN or an infinity appears, numpy's result can differ from a scalar loop's in
  * which NaN survives (numpy's SIMD body and tail keep different operands): a kernel then writes nothing and
