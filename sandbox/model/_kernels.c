@@ -4,16 +4,15 @@
  * Every value is the same IEEE operations on the same operands, in the same order, as the numpy code it stands
  * for (sandbox/model/ideal.py, sandbox/model/laws.py, sandbox/model/metrics.py, sandbox/run/string_monitor.py; the
  * certificate's rank repair in sandbox/model/analysis/incremental.py, integers only, step for step): double products
- * and sums,
- * each rounded (built with -ffp-contract=off: no fused multiply-add), per-target sums from +0.0 in edge order as
- * np.bincount adds them. Where a NaN or an infinity appears, numpy's result can differ from a scalar loop's in
+ * and sums, each rounded (built with -ffp-contract=off: no fused multiply-add), per-target sums from +0.0 in edge
+ * order as np.bincount adds them. Where a NaN or an infinity appears, numpy's result can differ from a scalar loop's in
  * which NaN survives (numpy's SIMD body and tail keep different operands): a kernel then writes nothing and
  * returns False (or None), and the caller runs its numpy code for that tick. With +, - and * only, any non-finite
  * operand makes every result it reaches non-finite, so "every result finite" means "no NaN and no infinity
  * anywhere the result reads".
  *
  * The Python wrapper is sandbox/model/kernels.py; the numpy code stays the reference and the fallback
- * (tests/model/test_kernels_exact.py and tests/model/test_law_kernel_exact.py compare the two).
+ * (tests/model/test_kernels_exact.py, test_law_kernel_exact.py and test_frame_errors_exact.py compare the two).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
