@@ -132,9 +132,16 @@ def open_scenario_text(n: int, ticks: int, record_every: int, *, closed: bool = 
 
 
 def _per_level(n: int, workload: str) -> int:
+    """Cars a level: the workload's rule (40 from 1,000 switching cars, about sqrt(n) below; the steady sizes' own),
+    or, where it does not divide ``n``, the divisor of ``n`` nearest to it (the smaller of two as near), so that
+    every car count makes a whole formation: ``levels * per_level == n``."""
     if workload == "switching":
-        return 40 if n >= 1000 else max(1, int(round(math.sqrt(n))))
-    return {16: 4, 100: 10, 1000: 25, 10000: 100}.get(n) or max(1, int(round(math.sqrt(n))))
+        want = 40 if n >= 1000 else max(1, int(round(math.sqrt(n))))
+    else:
+        want = {16: 4, 100: 10, 1000: 25, 10000: 100}.get(n) or max(1, int(round(math.sqrt(n))))
+    if n < 1 or n % want == 0:
+        return want
+    return min((d for d in range(1, n + 1) if n % d == 0), key=lambda d: (abs(d - want), d))
 
 
 def scenario_text(n: int, ticks: int, record_every: int, workload: str = "steady") -> str:

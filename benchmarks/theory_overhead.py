@@ -62,28 +62,28 @@ def main(argv=None) -> int:
         t0 = time.process_time()
         simulate(scn)
         cpu_base = time.process_time() - t0
-        mon, twin = (Timed(o) for o in monitors(scn))  # the theory observers every run attaches
+        observers = [Timed(o) for o in monitors(scn)]  # the theory observers every run attaches
         t0 = time.process_time()
-        out = simulate(scn, observers=[mon, twin])
+        out = simulate(scn, observers=observers)
         cpu_with = time.process_time() - t0
         ticks = out.ticks + 1
+        per = {type(o.inner).__name__: o for o in observers}
         rows.append({
             "scenario": scn.name, "cars": int(out.ids.shape[0]), "ticks": ticks,
             "run_cpu_s_without": cpu_base, "run_cpu_s_with": cpu_with,
-            "monitor_cpu_s": mon.cpu_s, "twin_cpu_s": twin.cpu_s,
-            "monitor_us_per_tick": 1e6 * mon.cpu_s / ticks, "twin_us_per_tick": 1e6 * twin.cpu_s / ticks,
-            "summary_cpu_s": mon.summary_s + twin.summary_s,
+            "us_per_tick": {name: 1e6 * o.cpu_s / ticks for name, o in per.items()},
+            "summary_cpu_s": sum(o.summary_s for o in observers),
             "analyses": out.extras["analysis"].get("analyses"),
-            "overhead_fraction": (mon.cpu_s + twin.cpu_s) / max(cpu_base, 1e-9),
+            "overhead_fraction": sum(o.cpu_s for o in observers) / max(cpu_base, 1e-9),
         })
     for r in rows:
         if a.json:
             print(json.dumps(r))
         else:
+            each = ", ".join(f"{name} {us:.1f}" for name, us in r["us_per_tick"].items())
             print(f"{r['scenario']}: {r['cars']} cars, {r['ticks']} ticks; run CPU {r['run_cpu_s_without']:.2f} s "
-                  f"without / {r['run_cpu_s_with']:.2f} s with the theory; monitor {r['monitor_cpu_s']:.2f} s "
-                  f"({r['monitor_us_per_tick']:.1f} us/tick, {r['analyses']} analyses), twin {r['twin_cpu_s']:.2f} s "
-                  f"({r['twin_us_per_tick']:.1f} us/tick), end-of-run summary {r['summary_cpu_s']:.2f} s; "
+                  f"without / {r['run_cpu_s_with']:.2f} s with the theory; us/tick: {each} "
+                  f"({r['analyses']} analyses); end-of-run summary {r['summary_cpu_s']:.2f} s; "
                   f"observers = {100 * r['overhead_fraction']:.1f} % of the bare run")
     return 0
 
