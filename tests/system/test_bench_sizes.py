@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from types import SimpleNamespace
 
 import pytest
 from conftest import ROOT, script_module
@@ -41,3 +42,24 @@ def test_theory_overhead_times_each_observer_the_run_attaches(capsys):
     assert set(row["us_per_tick"]) == {type(o).__name__ for o in monitors(scn)}
     assert all(us > 0 for us in row["us_per_tick"].values())
     assert row["ticks"] == round(0.5 / scn.time.dt_s) + 1 and row["cars"] == 9
+
+
+def test_theory_stages_alternates_the_sides_and_takes_each_stages_median(tmp_path):
+    mod = script_module("benchmarks/theory_stages.py", "_theory_stages")
+    order = []
+    # per round (default, no-theory): the act stage's seconds over 10 ticks; the theory monitor on the default side only
+    acts = {"default": iter([0.002, 0.004, 0.003]), "no_theory": iter([0.001, 0.003, 0.002])}
+
+    def run(scn, path, theory):
+        side = "default" if theory else "no_theory"
+        order.append(side)
+        stages = {"act": next(acts[side]), "observe/ContactGuard": 0.0005}
+        if theory:
+            stages["observe/TheoryMonitor"] = 0.001
+        return SimpleNamespace(ticks=10, stage_s=stages)
+
+    rows = {k: (d, n) for k, d, n in mod.medians(mod.stage_split(None, 3, tmp_path, run))}
+    assert order == ["default", "no_theory", "no_theory", "default", "default", "no_theory"]
+    assert rows["act"] == pytest.approx((300.0, 200.0))  # medians of 200, 400, 300 and of 100, 300, 200 us a tick
+    assert rows["observe/TheoryMonitor"] == pytest.approx((100.0, 0.0))
+    assert rows["observe/ContactGuard"] == pytest.approx((50.0, 50.0))
