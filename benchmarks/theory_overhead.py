@@ -1,4 +1,4 @@
-"""Cost of the live theory (the theory monitor and the ideal twin) per tick, on a real scenario.
+"""Cost of the live theory per tick, observer by observer (the monitor, string stability, the ideal twin), on a real scenario.
 
 Usage::
 
