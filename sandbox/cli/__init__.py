@@ -32,7 +32,7 @@ from sandbox.cli.common import (
 from sandbox.io.files import InputKindError
 from sandbox.run.collector import pause_until_loop, resume, spare_the_exit
 
-__all__ = ["COMMANDS", "EPILOG", "keep_heap", "main", "one_blas_thread"]
+__all__ = ["COMMANDS", "EPILOG", "defer_numpy_submodules", "keep_heap", "main", "one_blas_thread"]
 
 #: Command modules of this package, in the order ``--help`` lists them.
 COMMANDS = ["run", "check", "sweep", "sweep_plot", "analyze", "inspect", "validate", "schema", "list", "show", "figures", "snapshot",
@@ -59,6 +59,42 @@ def one_blas_thread() -> None:
     and left alone, once numpy is imported (``main`` called in-process). A sweep's worker processes inherit it."""
     if "numpy" not in sys.modules and not any(v in os.environ for v in _BLAS_THREAD_VARS):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
+#: numpy's submodules that numpy itself imports only on first use, and that scipy's array-API layer
+#: (``scipy._lib.array_api_compat.numpy``, imported by scipy.sparse and scipy.linalg) imports at once by naming every
+#: name of ``numpy.__all__``: f2py, testing, ma and polynomial are about 50 ms of every start (``python -X importtime``).
+#: A run that uses one (``np.unique`` reads numpy.ma; the delay margins numpy.polynomial) loads it then.
+_DEFERRED_NUMPY = ("f2py", "testing", "ma", "polynomial")
+
+
+def defer_numpy_submodules() -> list[str]:
+    """Keep numpy's rarely used submodules unloaded until first used, where scipy would load them all at its import.
+
+    Each of :data:`_DEFERRED_NUMPY` that is not yet imported becomes a module that loads itself on its first
+    attribute access (the standard library's :class:`importlib.util.LazyLoader`, as its documentation's "implementing
+    lazy imports" does), bound where numpy's own ``__getattr__`` would bind it; ``import numpy.ma`` or any use of
+    ``numpy.ma.X`` loads it whole. Called by ``laneless`` from the command line (like :func:`one_blas_thread`), not
+    by the library. Returns the submodules it deferred."""
+    import importlib.util
+
+    import numpy
+
+    deferred = []
+    for name in _DEFERRED_NUMPY:
+        full = f"numpy.{name}"
+        if full in sys.modules:
+            continue
+        spec = importlib.util.find_spec(full)
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            continue
+        spec.loader = importlib.util.LazyLoader(spec.loader)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[full] = module
+        spec.loader.exec_module(module)  # (a lazy loader only arms the module: nothing of it runs yet)
+        setattr(numpy, name, module)
+        deferred.append(name)
+    return deferred
 
 
 #: glibc's malloc thresholds for a run (:func:`keep_heap`): mallopt's M_MMAP_THRESHOLD (-3) at its largest value on
@@ -100,7 +136,20 @@ def keep_heap() -> bool:
 _WRITE_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno.EROFS}
 
 
-def _parser():
+def _named_command(argv: list[str] | None) -> str | None:
+    """The command module ``argv`` names first (``sweep_plot`` for ``sweep-plot``), or None: no command, an
+    option first (``--help``, ``--version``), or a name that is not a command."""
+    args = sys.argv[1:] if argv is None else argv
+    if not args:
+        return None
+    name = args[0].replace("-", "_")
+    return name if name in COMMANDS and not args[0].startswith("-") else None
+
+
+def _parser(only: str | None = None):
+    """The ``laneless`` parser and each command's ``run``: every command's, or ``only`` that command's (a command
+    line that names one imports and builds no other: about 14 ms of every start; ``--help`` and a mistyped name
+    still see them all)."""
     import argparse
     import importlib
 
@@ -109,7 +158,7 @@ def _parser():
     p.add_argument("--version", action="version", version=f"laneless {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     runners = {}
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else [only]:
         mod = importlib.import_module(f".{name}", __name__)
         mod.add_parser(sub)
         runners[name.replace("_", "-")] = mod.run
@@ -144,8 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     one_blas_thread()
     if argv is None:
         keep_heap()
+        defer_numpy_submodules()
     try:
-        parser, runners = _parser()
+        parser, runners = _parser(_named_command(argv))
         args = parser.parse_args(argv)
         if args.command not in _LOOP_COMMANDS:
             resume()

@@ -170,16 +170,18 @@ class Progress:
 
     def __init__(self, total: int, *, unit: str, desc: str, cars: int, ticks_per_unit: float = 1.0,
                  approximate: bool = False, enabled: bool | None = None, delay_s: float = 1.0):
-        from tqdm import tqdm
-
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
         self.cars = cars
         self.unit = unit
         self.ticks_per_unit = ticks_per_unit
         self.approx = "~" if approximate else ""
         self.note = ""
-        self.bar = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, disable=not self.enabled, leave=False,
-                        dynamic_ncols=True, mininterval=0.5, delay=delay_s, smoothing=0.2)
+        self.bar = None  # (tqdm is imported only for a bar that is drawn: about 8 ms of every start otherwise)
+        if self.enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, leave=False, dynamic_ncols=True,
+                            mininterval=0.5, delay=delay_s, smoothing=0.2)
 
     def rates(self) -> tuple[float, float] | None:
         """(ticks/s, car-steps/s) at tqdm's smoothed rate, or ``None`` before there is one."""
@@ -209,7 +211,8 @@ class Progress:
 
     def close(self) -> None:
         """Clear the bar (a finished command prints its own summary)."""
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
 
 
 def fmt_time_s(t) -> str:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import os
 import stat
-import tempfile
 from pathlib import Path
 
 __all__ = ["write_atomic"]
@@ -48,6 +47,8 @@ def _write(path: Path, st, payload: bytes) -> None:
             fh.write(payload)
         return
     target = path.resolve() if path.is_symlink() else path  # replace the file a link points to, not the link
+    import tempfile  # (about 8 ms of imports, for a command that writes a file)
+
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
         with os.fdopen(fd, "wb") as fh:

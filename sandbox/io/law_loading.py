@@ -14,7 +14,6 @@ import importlib.util
 import re
 import sys
 from collections.abc import Callable
-from importlib.metadata import entry_points
 
 __all__ = ["ENTRY_POINT_GROUP", "IMPORT_PATH", "LawError", "installed_laws", "is_import_path", "load_entry_point",
            "load_import_path", "module_installed"]
@@ -37,6 +36,8 @@ def is_import_path(model: str) -> bool:
 def installed_laws() -> dict[str, str]:
     """Entry-point name -> ``module:function`` of every law installed packages register (read from the
     packages' metadata: nothing is imported)."""
+    from importlib.metadata import entry_points  # (about 10 ms of imports: only for a law that is not built in)
+
     return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
@@ -76,6 +77,8 @@ def load_import_path(path: str) -> Callable:
 
 def load_entry_point(name: str) -> Callable | None:
     """The law an installed package registers as ``name`` in :data:`ENTRY_POINT_GROUP`, or None."""
+    from importlib.metadata import entry_points
+
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         if ep.name == name:
             try:

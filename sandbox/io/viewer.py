@@ -15,10 +15,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
-import socket
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -88,6 +85,8 @@ BIND_ADDRESS = "127.0.0.1"
 
 
 def _free_port() -> int:
+    import socket
+
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind((BIND_ADDRESS, 0))
         return int(s.getsockname()[1])
@@ -116,6 +115,10 @@ class _Viewer:
     group (the native viewer may start helpers), its stderr kept for error messages unless ``verbose``."""
 
     def __init__(self, verbose: bool, start_timeout_s: float = 30.0):
+        import socket
+        import subprocess
+        import tempfile  # (imported here, not by the module: every command imports it for its errors)
+
         exe = _native_binary()
         if exe is None:
             raise MissingDependency("the rerun viewer binary is not installed (it comes with rerun-sdk)")
@@ -151,6 +154,8 @@ class _Viewer:
         return (": " + " | ".join(tail)) if tail else ""
 
     def stop(self) -> None:
+        import subprocess
+
         if self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, signal.SIGTERM)
