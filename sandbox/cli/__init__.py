@@ -76,6 +76,9 @@ def defer_numpy_submodules() -> list[str]:
     lazy imports" does), bound where numpy's own ``__getattr__`` would bind it; ``import numpy.ma`` or any use of
     ``numpy.ma.X`` loads it whole. Called by ``laneless`` from the command line (like :func:`one_blas_thread`), not
     by the library. Returns the submodules it deferred."""
+    # datetime before numpy: numpy's C part imports it by PyCapsule_Import, which turns an interrupt inside that
+    # import into an ImportError (a traceback, not exit code 130).
+    import datetime  # noqa: F401
     import importlib.util
 
     import numpy
@@ -193,8 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     one_blas_thread()
     if argv is None:
         keep_heap()
-        defer_numpy_submodules()
     try:
+        if argv is None:
+            defer_numpy_submodules()  # (numpy's import: an interrupt in it is an interrupt like any other)
         parser, runners = _parser(_named_command(argv))
         args = parser.parse_args(argv)
         if args.command not in _LOOP_COMMANDS:
