@@ -176,8 +176,9 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
     """Run one variant in this process and return its table row.
 
     Never raises for a bad variant: a scenario that does not validate is
-    ``invalid``, a numerical fault is ``fault`` (the run's own status), any
-    other exception is ``error``; the message says why.
+    ``invalid``, a numerical fault is ``fault`` (the run's own status), an
+    interrupt at any moment is ``interrupted``, any other exception is
+    ``error``; the message says why.
     """
     from sandbox.run.assembly import observers_for, recorder_for
     from sandbox.run.laws import require_trusted
@@ -190,6 +191,10 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
         require_trusted(scn, task.trust_code)  # a scenario's code runs only when the user trusted it
     except ScenarioError as exc:
         row.update(status="invalid", message=" | ".join(exc.problems))
+        row["wall_s"] = round(time.perf_counter() - start, 3)
+        return row
+    except KeyboardInterrupt:  # (stopped while its scenario was read: interrupted, as at any later moment)
+        row.update(status="interrupted", message="interrupted")
         row["wall_s"] = round(time.perf_counter() - start, 3)
         return row
     try:

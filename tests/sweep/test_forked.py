@@ -74,11 +74,30 @@ def test_a_killed_variant_is_an_error_row_naming_the_signal():
 
 
 def test_a_stopped_variant_is_interrupted():
-    def stop_soon(p):
-        threading.Timer(1.0, p.terminate).start()
+    """Stopped at any moment, the variant's row says interrupted; stopped in its ticks, at which tick. A slow or
+    loaded machine may not reach the ticks within the wait: it is doubled until one does."""
+    rows = []
+    for wait_s in (1.0, 2.0, 4.0, 8.0, 16.0):
+        row = forked.run_forked(task(600.0), started=lambda p, s=wait_s: threading.Timer(s, p.terminate).start())
+        rows.append(row)
+        assert row["status"] == "interrupted", rows
+        if row["message"] != "interrupted":  # (stopped before its first tick)
+            break
+    assert row["message"].startswith("interrupted at tick "), rows
 
-    row = forked.run_forked(task(600.0), started=stop_soon)
-    assert row["status"] == "interrupted" and row["message"].startswith("interrupted at tick ")
+
+def test_a_variant_stopped_while_its_scenario_is_read_is_interrupted(monkeypatch):
+    from sandbox.sweep import variant
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(variant, "parse_scenario", stopped)
+    try:
+        row = variant.run_variant(task())
+    except KeyboardInterrupt:
+        pytest.fail("the interrupt escaped run_variant (the forked variant then dies with exit code 1: an error row)")
+    assert (row["status"], row["message"]) == ("interrupted", "interrupted")
 
 
 def test_two_workers_read_every_variants_exit_status():
