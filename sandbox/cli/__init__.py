@@ -141,12 +141,10 @@ _WRITE_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno.EROFS
 
 def _named_command(argv: list[str] | None) -> str | None:
     """The command module ``argv`` names first (``sweep_plot`` for ``sweep-plot``), or None: no command, an
-    option first (``--help``, ``--version``), or a name that is not a command."""
+    option first (``--help``, ``--version``), or a name that is not a command as ``--help`` spells it."""
     args = sys.argv[1:] if argv is None else argv
-    if not args:
-        return None
-    name = args[0].replace("-", "_")
-    return name if name in COMMANDS and not args[0].startswith("-") else None
+    module = args[0].replace("-", "_") if args else ""
+    return module if module in COMMANDS and module.replace("_", "-") == args[0] else None
 
 
 def _parser(only: str | None = None):

@@ -77,7 +77,7 @@ def test_a_named_command_builds_only_its_own_parser_and_any_other_line_builds_al
 
     assert _named_command(["sweep-plot", "results"]) == "sweep_plot"
     assert _named_command(["run", "quick_convoy"]) == "run"
-    assert [_named_command(a) for a in (["--help"], ["--version"], ["runn"], ["_run"], [])] == [None] * 5
+    assert [_named_command(a) for a in (["--help"], ["--version"], ["runn"], ["_run"], ["sweep_plot"], [])] == [None] * 6
     _, runners = _parser("sweep_plot")
     assert list(runners) == ["sweep-plot"]
     _, runners = _parser()
