@@ -13,6 +13,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from sandbox.cli.common import InputError, MissingDependency
+from sandbox.io.viewer import BIND_ADDRESS, free_port
 
 __all__ = ["connect_url", "spawn_viewer", "viewer_exe"]
 
@@ -72,14 +73,12 @@ _SPAWN_ALIVE_S = 1.0
 
 def spawn_viewer(exe: str) -> str:
     """Start a rerun viewer bound to 127.0.0.1 on a free port, detached; return its gRPC URL."""
-    with socket.socket() as s:  # a free port: the viewer binds it a moment later
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    proc = subprocess.Popen([exe, "--bind", "127.0.0.1", "--port", str(port), "--expect-data-soon"],
+    port = free_port()
+    proc = subprocess.Popen([exe, "--bind", BIND_ADDRESS, "--port", str(port), "--expect-data-soon"],
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)  # the viewer outlives the run
     deadline = time.monotonic() + _SPAWN_WAIT_S
-    while not _listening("127.0.0.1", port, 0.2) or _exits_within(proc, _SPAWN_ALIVE_S):
+    while not _listening(BIND_ADDRESS, port, 0.2) or _exits_within(proc, _SPAWN_ALIVE_S):
         if proc.poll() is not None or time.monotonic() > deadline:
             raise MissingDependency(
                 f"--spawn: the rerun viewer did not stay up on 127.0.0.1:{port} "

@@ -19,7 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["BIND_ADDRESS", "MissingDependency", "NoSuchView", "SnapshotError", "display_problem", "rerun_executable", "snapshot", "tidy_blueprint", "viewer_command",
+__all__ = ["BIND_ADDRESS", "MissingDependency", "NoSuchView", "SnapshotError", "display_problem", "free_port",
+           "rerun_executable", "snapshot", "tidy_blueprint", "viewer_command",
            "viewer_environment", "vulkan_available"]
 
 
@@ -84,7 +85,8 @@ def _native_binary() -> str | None:
 BIND_ADDRESS = "127.0.0.1"
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A port on :data:`BIND_ADDRESS` that nothing listens on now (a server started a moment later binds it)."""
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
@@ -125,7 +127,7 @@ class _Viewer:
         self._tmp = tempfile.TemporaryDirectory(prefix="laneless-viewer-")
         os.chmod(self._tmp.name, 0o700)
         self._log = None if verbose else open(Path(self._tmp.name) / "viewer.log", "w+b")
-        self.port = _free_port()
+        self.port = free_port()
         self.proc = subprocess.Popen(viewer_command(exe, self.port), env=viewer_environment(self._tmp.name, verbose),
                                      stdin=subprocess.DEVNULL, stdout=self._log or subprocess.DEVNULL,
                                      stderr=self._log if self._log is not None else None, start_new_session=True)
