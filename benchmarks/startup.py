@@ -6,6 +6,7 @@ Usage::
     python benchmarks/startup.py --runs 20 --json
     python benchmarks/startup.py --keep-env      # with PYTHONDONTWRITEBYTECODE, if it is set, left in
     python benchmarks/startup.py --laneless ../before/.venv/bin/laneless --against .venv/bin/laneless --runs 20
+    python benchmarks/startup.py --record        # the main job's start: the same run writing its recording
 
 Issue 26's fourth target: at most 0.6 s of wall time, the median of repeated runs. Each run is timed from
 outside: the process's whole wall time (the interpreter, the imports, validation, building the world, the first
@@ -22,6 +23,9 @@ time beside the wall time tells a slow host (both grow) from waiting (only the w
 ``--against CMD`` times a second command in pairs with the first: one start of each in turn (the order swapped
 every pair, after one untimed start of each), so both see the same minutes of a host whose speed drifts; it
 prints both medians, the median of the pairs' differences and in how many pairs the second was faster.
+
+``--record`` times the same run writing its rerun recording (into a temporary folder), the main job's start: it
+adds rerun's import and the recording's start, which the target's ``--no-record`` run does not have.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -63,9 +68,18 @@ def bytecode_cached() -> bool | None:
     return Path(importlib.util.cache_from_source(spec.origin)).is_file()
 
 
+def run_args(out: Path | None = None) -> list[str]:
+    """The timed command's arguments: the run without a recording, or writing one to ``out``."""
+    return ["run", "quick_convoy", "--duration", "1", *(["--out", str(out)] if out is not None else ["--no-record"])]
+
+
+#: The timed command's arguments (:func:`run_args`; ``--record`` sets a recording's).
+RUN_ARGS = run_args()
+
+
 def time_one(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
     """(wall s, CPU s) of one start-up of ``cmd``; a failing run ends the benchmark, naming it."""
-    argv = [*cmd, "run", "quick_convoy", "--duration", "1", "--no-record"]
+    argv = [*cmd, *RUN_ARGS]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
@@ -113,8 +127,19 @@ def main(argv=None) -> int:
     ap.add_argument("--against", default=None, metavar="CMD",
                     help="a second command, timed in alternating pairs with the first")
     ap.add_argument("--keep-env", action="store_true", help=f"leave {NO_BYTECODE} in the runs' environment")
+    ap.add_argument("--record", action="store_true", help="time the run writing its recording (not --no-record)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    global RUN_ARGS
+    with tempfile.TemporaryDirectory() as tmp:
+        RUN_ARGS = run_args(Path(tmp) / "startup.rrd" if args.record else None)
+        try:
+            return _main(args)
+        finally:
+            RUN_ARGS = run_args()
+
+
+def _main(args) -> int:
     env, dropped = run_env(args.keep_env)
     cmd = [args.laneless] if args.laneless else laneless()
     runs = max(1, args.runs)
@@ -126,7 +151,8 @@ def main(argv=None) -> int:
               "faster_pairs": sum(d < 0 for d in diffs)}
     else:
         times, vs = time_runs(cmd, runs, env), None
-    res = {**_figures(times), "target_s": 0.6, "dropped_no_bytecode": dropped,
+    res = {**_figures(times), "command": " ".join(["laneless", *RUN_ARGS]), "target_s": None if args.record else 0.6,
+           "dropped_no_bytecode": dropped,
            "bytecode_cached": bytecode_cached(), "load_average": os.getloadavg()[0]}
     if vs is not None:
         res["against"] = vs
@@ -138,9 +164,11 @@ def main(argv=None) -> int:
               f"as in a user's every run after the first; --keep-env keeps it)")
     elif os.environ.get(NO_BYTECODE):
         print(f"({NO_BYTECODE} is set and kept: every run compiles the package from source)")
-    print(f"start-up, laneless run quick_convoy --duration 1 --no-record, {len(times)} runs: median "
-          f"{res['median_s']:.3f} s ({res['min_s']:.3f}-{res['max_s']:.3f}), CPU {res['median_cpu_s']:.3f} s "
-          f"(target: at most 0.6 s); bytecode cached: {res['bytecode_cached']}; load average {res['load_average']:.2f}")
+    shown = " ".join(["laneless", *RUN_ARGS[:4], "--out <tmp>/startup.rrd" if args.record else "--no-record"])
+    target = "" if args.record else " (target: at most 0.6 s)"
+    print(f"start-up, {shown}, {len(times)} runs: median "
+          f"{res['median_s']:.3f} s ({res['min_s']:.3f}-{res['max_s']:.3f}), CPU {res['median_cpu_s']:.3f} s"
+          f"{target}; bytecode cached: {res['bytecode_cached']}; load average {res['load_average']:.2f}")
     if vs is not None:
         print(f"against {vs['command']}, in {len(diffs)} alternating pairs: median {vs['median_s']:.3f} s "
               f"({vs['min_s']:.3f}-{vs['max_s']:.3f}), CPU {vs['median_cpu_s']:.3f} s; the pairs' difference "

@@ -81,11 +81,13 @@ def open_recorder(scn: Scenario, out: Path, cone_car_id: int | None = None, live
     """The run's rerun recorder writing to ``out`` (the path was checked writable), and streaming to ``live``.
 
     A file that cannot take even the recording's start (``/dev/full``) is an :class:`OutputFailure` (exit 3)."""
+    from sandbox.cli import pandas_hidden
     from sandbox.io.recording_errors import RecordingWriteError
     from sandbox.run.assembly import recorder_for
 
     try:
-        return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id, live_url=live)
+        with pandas_hidden():  # (rerun's first conversions would import pandas: ~0.3 s no run uses)
+            return recorder_for(scn, out, command=sys.argv, cone_car_id=cone_car_id, live_url=live)
     except RecordingWriteError as exc:
         raise OutputFailure(f"--out {os_message(exc)}") from None
 

@@ -10,6 +10,8 @@ import os
 import subprocess
 import sys
 
+import numpy as np
+import pytest
 from conftest import ROOT
 
 HEAVY = ("rerun", "pyarrow", "matplotlib", "pandas", "scipy.optimize", "dask", "datafusion", "scipy.spatial",
@@ -82,3 +84,56 @@ def test_a_named_command_builds_only_its_own_parser_and_any_other_line_builds_al
     assert list(runners) == ["sweep-plot"]
     _, runners = _parser()
     assert list(runners) == [c.replace("_", "-") for c in COMMANDS]
+
+
+def _recorded_run(out, command_line: bool) -> list:
+    """A recorded ``laneless run`` of quick_convoy in a fresh interpreter, as the command itself (``main()``, argv
+    from sys.argv) or as a program's call (``main(argv)``): its exit code, whether it left pandas imported, its
+    recording's car-frames as a DataFrame (their count), then pandas used through pyarrow (a null from a Series)."""
+    argv = ["run", "quick_convoy", "--duration", "1", "--out", str(out)]
+    call = f"sys.argv = ['laneless', *{argv!r}]\ncode = main()\n" if command_line else f"code = main({argv!r})\n"
+    code = ("import json, sys\nfrom sandbox.cli import main\n" + call +
+            "loaded = 'pandas' in sys.modules\n"
+            "from sandbox.io.readback import read_car_frames\n"
+            f"frame = read_car_frames({str(out)!r}).to_pandas()\n"
+            "import pandas as pd, pyarrow as pa\n"
+            "print(json.dumps([code, loaded, len(frame), pa.array(pd.Series([1.0, None])).null_count,"
+            " type(frame).__module__.split('.')[0]]))\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_a_recorded_run_from_the_command_line_leaves_pandas_out_and_usable(tmp_path):
+    from sandbox.io.readback import read_car_frames
+
+    code, loaded, rows, nulls, kind = _recorded_run(tmp_path / "cli.rrd", command_line=True)
+    assert code == 0
+    assert loaded is False, "the command line's recorded run imported pandas (rerun's first conversions)"
+    assert (nulls, kind) == (1, "pandas")  # pyarrow's pandas functions import it when called: it works as ever
+    # The same run called by a program (pandas not hidden): the same car-frames, value for value.
+    assert _recorded_run(tmp_path / "call.rrd", command_line=False)[:1] == [0]
+    a, b = read_car_frames(tmp_path / "cli.rrd"), read_car_frames(tmp_path / "call.rrd")
+    assert rows == len(a.id) > 0
+    for name in ("tick", "id", "x_m", "y_m", "vx_mps", "vy_mps", "level"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_pandas_is_hidden_only_in_the_command_lines_process_and_only_while_the_recording_opens(monkeypatch):
+    import sandbox.cli as cli
+
+    monkeypatch.setattr(cli, "_command_line", False)
+    with cli.pandas_hidden() as hidden:
+        assert hidden is False  # a program's or a test's call of main: its pyarrow stays as it was
+    monkeypatch.setattr(cli, "_command_line", True)
+    monkeypatch.delitem(sys.modules, "pandas", raising=False)
+    before = list(sys.meta_path)
+    with cli.pandas_hidden() as hidden:
+        assert hidden is True
+        with pytest.raises(ModuleNotFoundError, match="pandas"):
+            import pandas  # noqa: F401
+        with pytest.raises(ModuleNotFoundError, match="pandas"):
+            import pandas.core.api  # noqa: F401
+        import json as again  # anything else imports as usual
+        assert again is json
+    assert sys.meta_path == before

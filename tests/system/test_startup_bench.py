@@ -54,6 +54,19 @@ def test_the_runs_get_the_bytecode_cache_unless_asked(tmp_path, capsys, monkeypa
 
 
 @pytest.mark.skipif(os.name != "posix", reason="the stand-in is an executable script")
+def test_record_times_the_run_writing_its_recording(tmp_path, capsys):
+    exe, log = _stand_in(tmp_path)
+    assert _module().main(["--runs", "2", "--laneless", str(exe), "--record", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["target_s"] is None and "--no-record" not in res["command"]
+    calls = [c.split(" | ")[0].split() for c in log.read_text().splitlines()]
+    assert len(calls) == 3
+    assert all(c[:5] == ["run", "quick_convoy", "--duration", "1", "--out"] and len(c) == 6 for c in calls)
+    assert all(Path(c[5]).name == "startup.rrd" and not Path(c[5]).parent.exists() for c in calls)  # (removed after)
+    assert _module().RUN_ARGS[-1] == "--no-record"
+
+
+@pytest.mark.skipif(os.name != "posix", reason="the stand-in is an executable script")
 def test_a_failing_run_is_named(tmp_path):
     exe, _ = _stand_in(tmp_path, code=2)
     with pytest.raises(SystemExit, match=r"exited with 2: no such scenario"):
