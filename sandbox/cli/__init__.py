@@ -11,7 +11,6 @@ laneless process is writing); 4 a missing system dependency (display, Vulkan dri
 
 from __future__ import annotations
 
-import contextlib
 import errno
 import os
 import signal
@@ -101,42 +100,19 @@ def defer_numpy_submodules() -> list[str]:
     return deferred
 
 
-class _NoPandas:
-    """A meta-path finder that refuses ``pandas`` and its submodules (:func:`pandas_hidden`)."""
-
-    def find_spec(self, name, path=None, target=None):
-        if name == "pandas" or name.startswith("pandas."):
-            raise ModuleNotFoundError(f"No module named {name!r} (hidden while the recording opens)", name=name)
-        return None
-
-
 #: Set by :func:`main` when it is the command itself (``argv`` None): the process is the command line's own.
 _command_line = False
 
 
-@contextlib.contextmanager
 def pandas_hidden():
-    """While the command line opens a recording, pandas cannot be imported; yields whether it was hidden.
+    """While the command line opens a recording, pandas cannot be imported (:mod:`sandbox.io.pandas_hidden`: rerun's
+    first conversions through pyarrow would import it, 0.25-0.3 s of every recorded run's start, for a library no run
+    uses): a context manager that yields whether it was hidden. Only in the command line's own process (:func:`main` called as the
+    command, like :func:`keep_heap`) and only while pandas is not imported yet: a program or a test that calls
+    ``main`` keeps its pyarrow as it was."""
+    from sandbox.io.pandas_hidden import pandas_hidden as hidden
 
-    rerun's first conversions through pyarrow (its blueprint's bounds, the run's properties) import pandas where it
-    is installed: pyarrow's pandas shim and its C++ sequence conversion each try it once, to recognise pandas
-    objects. That is 0.25-0.3 s of every recorded run's start (``python -X importtime``), for a library no run
-    uses (laneless itself needs only pyarrow; pandas comes with the ``test`` extra). With pandas hidden, both find
-    it missing, as on an install without it, and do not try again on their own; pyarrow's pandas functions
-    (``to_pandas``, :meth:`sandbox.io.readback.CarFrames.to_pandas`) import it when called, and any other code,
-    a user's law included, imports it as usual (docs/performance.md, issue 26).
-
-    Only in the command line's own process (:func:`main` called as the command, like :func:`keep_heap`), and only
-    while pandas is not imported yet: a program or a test that calls ``main`` keeps its pyarrow as it was."""
-    if not _command_line or "pandas" in sys.modules:
-        yield False
-        return
-    finder = _NoPandas()
-    sys.meta_path.insert(0, finder)
-    try:
-        yield True
-    finally:
-        sys.meta_path.remove(finder)
+    return hidden(_command_line)
 
 
 #: glibc's malloc thresholds for a run (:func:`keep_heap`): mallopt's M_MMAP_THRESHOLD (-3) at its largest value on

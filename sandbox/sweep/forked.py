@@ -101,7 +101,7 @@ def _child(task: VariantTask, cwd: str, env: dict[str, str], log: str, result: s
     os.dup2(fd, 1)
     os.dup2(fd, 2)
     os.close(fd)
-    row = run_variant(task)
+    row = run_variant(task, own_process=True)
     Path(result).write_text(json.dumps(row), encoding="utf-8")
     sys.stdout.flush()
     sys.stderr.flush()

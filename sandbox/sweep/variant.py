@@ -172,14 +172,17 @@ def error_row(task: VariantTask, message: str, start: float, status: str = "erro
             "wall_s": round(time.perf_counter() - start, 3)}
 
 
-def run_variant(task: VariantTask) -> dict[str, Any]:
+def run_variant(task: VariantTask, *, own_process: bool = False) -> dict[str, Any]:
     """Run one variant in this process and return its table row.
 
     Never raises for a bad variant: a scenario that does not validate is
     ``invalid``, a numerical fault is ``fault`` (the run's own status), an
     interrupt at any moment is ``interrupted``, any other exception is
-    ``error``; the message says why.
+    ``error``; the message says why. ``own_process``: this process exists for
+    this variant (a forked variant, a worker): pandas is kept out while its
+    recording opens (:mod:`sandbox.io.pandas_hidden`).
     """
+    from sandbox.io.pandas_hidden import pandas_hidden
     from sandbox.run.assembly import observers_for, recorder_for
     from sandbox.run.laws import require_trusted
     from sandbox.run.tick import simulate
@@ -198,8 +201,9 @@ def run_variant(task: VariantTask) -> dict[str, Any]:
         row["wall_s"] = round(time.perf_counter() - start, 3)
         return row
     try:
-        recorder = recorder_for(scn, task.recording or None, recording_id=task.recording_id or None,
-                                properties={"sweep": task.sweep, "variant": task.index})
+        with pandas_hidden(own_process and bool(task.recording)):  # (rerun's first conversions would import it)
+            recorder = recorder_for(scn, task.recording or None, recording_id=task.recording_id or None,
+                                    properties={"sweep": task.sweep, "variant": task.index})
         try:
             observers = observers_for(scn, recorder)
             if task.growth:  # measures only; the run itself is the one assembly's

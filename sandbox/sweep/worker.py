@@ -27,7 +27,7 @@ def main() -> int:
     from sandbox.sweep.variant import run_variant
 
     task = pickle.load(sys.stdin.buffer)
-    row = run_variant(task)
+    row = run_variant(task, own_process=True)
     out.write(json.dumps(row))
     out.flush()
     return 0

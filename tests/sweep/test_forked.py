@@ -109,3 +109,35 @@ def test_two_workers_read_every_variants_exit_status():
     finally:
         ex.close()
     assert [r["status"] for r in rows] == ["completed"] * 80, {r["message"] for r in rows}
+
+
+def test_a_variants_own_process_opens_its_recording_without_pandas(tmp_path):
+    """A recorded variant in a process of its own keeps pandas out while its recording opens
+    (sandbox/io/pandas_hidden.py); its recording holds what the same variant's in this process (pandas imported
+    here, nothing hidden) holds."""
+    import json
+    import pickle
+    import subprocess
+    import sys
+
+    import numpy as np
+    from conftest import ROOT
+
+    from sandbox.io.readback import read_car_frames
+    from sandbox.sweep.variant import run_variant
+
+    code = ("import json, pickle, sys\nfrom sandbox.sweep.variant import run_variant\n"
+            "row = run_variant(pickle.loads(sys.stdin.buffer.read()), own_process=True)\n"
+            "print(json.dumps([row['status'], 'pandas' in sys.modules]))\n")
+    proc = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(task(recording=str(tmp_path / "own.rrd"))),
+                          capture_output=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr.decode()
+    assert json.loads(proc.stdout.decode().strip().splitlines()[-1]) == ["completed", False]
+    warm = forked.run_forked(task(recording=str(tmp_path / "forked.rrd")))
+    here = run_variant(task(recording=str(tmp_path / "here.rrd")))
+    assert warm["status"] == here["status"] == "completed"
+    assert {k: v for k, v in without_wall(warm).items() if k != "recording"} == \
+        {k: v for k, v in without_wall(here).items() if k != "recording"}
+    frames = [read_car_frames(tmp_path / f"{name}.rrd") for name in ("own", "forked", "here")]
+    for name in ("tick", "id", "x_m", "y_m", "vx_mps", "vy_mps", "level"):
+        assert all(np.array_equal(getattr(f, name), getattr(frames[2], name)) for f in frames[:2]), name
