@@ -51,6 +51,7 @@ def _format_and_out(args) -> tuple[str, Path]:
 
 
 def run(args) -> int:
+    from sandbox.cli import pandas_hidden
     from sandbox.io.export import TABLES, encode_cars, export_tables, sibling, write_fcd, write_tables
     from sandbox.io.readback import RecordingError, read_recording
 
@@ -63,7 +64,8 @@ def run(args) -> int:
         check_outputs([(sibling(out, t), "--out" if t == "cars" else f"--out ({t} table)") for t in names],
                       inputs=[src])
     try:
-        rec = read_recording(src)
+        with pandas_hidden():  # (rerun's reader would import pandas: ~0.3 s a read never uses)
+            rec = read_recording(src)
     except RecordingError as exc:
         raise InputError(str(exc)) from None
     for p in rec.problems:

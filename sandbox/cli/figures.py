@@ -36,12 +36,14 @@ def run(args) -> int:
     if importlib.util.find_spec("matplotlib") is None:
         raise InputError("figures needs matplotlib, the project's 'figures' extra: from the repository, "
                          "pip install -e '.[figures]' (or pip install matplotlib)")
+    from sandbox.cli import pandas_hidden
     from sandbox.io.figures import string_figure_reason, write_all
     from sandbox.io.readback import RecordingError, read_recording
 
     try:
-        rec = read_recording(args.recording)
-        ref = read_recording(args.reference) if args.reference else None
+        with pandas_hidden():  # (rerun's reader would import pandas: ~0.3 s a read never uses)
+            rec = read_recording(args.recording)
+            ref = read_recording(args.reference) if args.reference else None
     except RecordingError as exc:
         raise InputError(str(exc)) from None
     cars = None

@@ -205,10 +205,12 @@ def _fmt_errors(d: dict) -> str:
 
 
 def run(args) -> int:
+    from sandbox.cli import pandas_hidden
     from sandbox.io.readback import RecordingError, read_recording
 
     try:
-        rec = read_recording(args.recording)
+        with pandas_hidden():  # (rerun's reader would import pandas: ~0.3 s a read never uses)
+            rec = read_recording(args.recording)
     except RecordingError as exc:
         raise InputError(str(exc)) from None
     r = report(rec, args.events)

@@ -20,6 +20,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from sandbox.cli import pandas_hidden
     from sandbox.io.readback import RecordingError, read_recording
     from sandbox.io.viewer import MissingDependency, NoSuchView, SnapshotError, snapshot
 
@@ -27,7 +28,8 @@ def run(args) -> int:
     if args.max_size is not None and args.max_size < 16:
         raise InputError(f"--max-size {args.max_size}: expected a size of at least 16 px")
     try:
-        rec = read_recording(path)
+        with pandas_hidden():  # (rerun's reader would import pandas: ~0.3 s a read never uses)
+            rec = read_recording(path)
         if args.at_s is not None:
             rec.require_time(args.at_s)
     except RecordingError as exc:

@@ -137,3 +137,29 @@ def test_pandas_is_hidden_only_in_the_command_lines_process_and_only_while_the_r
         import json as again  # anything else imports as usual
         assert again is json
     assert sys.meta_path == before
+
+
+def _command(argv: list[str], command_line: bool) -> list:
+    """``laneless ARGV`` in a fresh interpreter, as the command itself or as a program's call: exit code, whether
+    pandas was imported, its standard output."""
+    call = f"sys.argv = ['laneless', *{argv!r}]\ncode = main()\n" if command_line else f"code = main({argv!r})\n"
+    code = ("import io, json, sys\nfrom contextlib import redirect_stdout\nfrom sandbox.cli import main\n"
+            "buf = io.StringIO()\nwith redirect_stdout(buf):\n" + "".join("    " + line + "\n" for line in
+                                                                           call.splitlines()) +
+            "print(json.dumps([code, 'pandas' in sys.modules, buf.getvalue()]))\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_reading_a_recording_from_the_command_line_leaves_pandas_out(tmp_path):
+    import pyarrow.parquet as pq
+
+    rrd = tmp_path / "run.rrd"
+    assert _recorded_run(rrd, command_line=False)[0] == 0
+    cli, call = (_command(["inspect", str(rrd), "--json"], flag) for flag in (True, False))
+    assert cli[:2] == [0, False], "laneless inspect imported pandas (rerun's reader)"
+    assert cli[2] == call[2] and json.loads(cli[2])  # the same report either way
+    assert _command(["export", str(rrd), "--out", str(tmp_path / "cli.parquet")], True)[:2] == [0, False]
+    assert _command(["export", str(rrd), "--out", str(tmp_path / "call.parquet")], False)[0] == 0
+    assert pq.read_table(tmp_path / "cli.parquet").equals(pq.read_table(tmp_path / "call.parquet"))
