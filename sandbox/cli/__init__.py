@@ -105,11 +105,11 @@ _command_line = False
 
 
 def pandas_hidden():
-    """While the command line opens a recording, pandas cannot be imported (:mod:`sandbox.io.pandas_hidden`: rerun's
-    first conversions through pyarrow would import it, 0.25-0.3 s of every recorded run's start, for a library no run
-    uses): a context manager that yields whether it was hidden. Only in the command line's own process (:func:`main` called as the
-    command, like :func:`keep_heap`) and only while pandas is not imported yet: a program or a test that calls
-    ``main`` keeps its pyarrow as it was."""
+    """While the command line opens or reads a recording, pandas cannot be imported (:mod:`sandbox.io.pandas_hidden`:
+    rerun's first conversions through pyarrow would import it, 0.25-0.3 s of every recorded run's start, for a library
+    no run uses): a context manager that yields whether it was hidden. Only in the command line's own process
+    (:func:`main` called as the command, like :func:`keep_heap`) and only while pandas is not imported yet: a program
+    or a test that calls ``main`` keeps its pyarrow as it was."""
     from sandbox.io.pandas_hidden import pandas_hidden as hidden
 
     return hidden(_command_line)
