@@ -9,7 +9,9 @@ run's start, for a library no run uses.
 :func:`pandas_hidden` refuses pandas imports (a meta-path finder) for the length of a ``with`` block. Both of
 pyarrow's tries then find it missing, as on an install without pandas, and neither tries again by itself;
 pyarrow's pandas functions import it when they are called (``to_pandas``, whose check retries), and any code after
-the block, a user's law included, imports it as usual. It is for a process that is laneless's own (the command
+the block, a user's law included, imports it as usual. Until one of those functions is called, pyarrow converts a
+pandas object handed to ``pa.array`` as any other sequence (as without pandas: a NaN stays a NaN, not a null); no
+part of laneless hands it one. It is for a process that is laneless's own (the command
 line's, a sweep's variant), around the recording's opening only: it changes what pyarrow knows for the whole
 process, which a program that merely calls laneless should not have done to it.
 """
