@@ -86,22 +86,30 @@ def test_a_named_command_builds_only_its_own_parser_and_any_other_line_builds_al
     assert list(runners) == [c.replace("_", "-") for c in COMMANDS]
 
 
-def _recorded_run(out, command_line: bool) -> list:
-    """A recorded ``laneless run`` of quick_convoy in a fresh interpreter, as the command itself (``main()``, argv
-    from sys.argv) or as a program's call (``main(argv)``): its exit code, whether it left pandas imported, its
-    recording's car-frames as a DataFrame (their count), then pandas used through pyarrow (a null from a Series)."""
-    argv = ["run", "quick_convoy", "--duration", "1", "--out", str(out)]
+def _fresh(argv: list[str], command_line: bool, after: str = "extra = []\n") -> list:
+    """``laneless ARGV`` in a fresh interpreter, as the command itself (``main()``, argv from sys.argv) or as a
+    program's call (``main(argv)``): its exit code, whether it left pandas imported, its standard output, then the
+    list ``extra`` that the code ``after`` makes once the command is done."""
     call = f"sys.argv = ['laneless', *{argv!r}]\ncode = main()\n" if command_line else f"code = main({argv!r})\n"
-    code = ("import json, sys\nfrom sandbox.cli import main\n" + call +
-            "loaded = 'pandas' in sys.modules\n"
-            "from sandbox.io.readback import read_car_frames\n"
-            f"frame = read_car_frames({str(out)!r}).to_pandas()\n"
-            "import pandas as pd, pyarrow as pa\n"
-            "print(json.dumps([code, loaded, len(frame), pa.array(pd.Series([1.0, None])).null_count,"
-            " type(frame).__module__.split('.')[0]]))\n")
+    code = ("import io, json, sys\nfrom contextlib import redirect_stdout\nfrom sandbox.cli import main\n"
+            "buf = io.StringIO()\nwith redirect_stdout(buf):\n" + "".join(f"    {line}\n" for line in call.splitlines())
+            + "loaded = 'pandas' in sys.modules\n" + after
+            + "print(json.dumps([code, loaded, buf.getvalue(), *extra]))\n")
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _recorded_run(out, command_line: bool) -> list:
+    """A recorded ``laneless run`` of quick_convoy (:func:`_fresh`): its exit code, whether it left pandas imported,
+    its recording's car-frames as a DataFrame (their count), then pandas used through pyarrow (a null from a Series)
+    and the DataFrame's package."""
+    after = ("from sandbox.io.readback import read_car_frames\n"
+             f"frame = read_car_frames({str(out)!r}).to_pandas()\n"
+             "import pandas as pd, pyarrow as pa\n"
+             "extra = [len(frame), pa.array(pd.Series([1.0, None])).null_count, type(frame).__module__.split('.')[0]]\n")
+    code, loaded, _, *extra = _fresh(["run", "quick_convoy", "--duration", "1", "--out", str(out)], command_line, after)
+    return [code, loaded, *extra]
 
 
 def test_a_recorded_run_from_the_command_line_leaves_pandas_out_and_usable(tmp_path):
@@ -139,27 +147,14 @@ def test_pandas_is_hidden_only_in_the_command_lines_process_and_only_while_the_r
     assert sys.meta_path == before
 
 
-def _command(argv: list[str], command_line: bool) -> list:
-    """``laneless ARGV`` in a fresh interpreter, as the command itself or as a program's call: exit code, whether
-    pandas was imported, its standard output."""
-    call = f"sys.argv = ['laneless', *{argv!r}]\ncode = main()\n" if command_line else f"code = main({argv!r})\n"
-    code = ("import io, json, sys\nfrom contextlib import redirect_stdout\nfrom sandbox.cli import main\n"
-            "buf = io.StringIO()\nwith redirect_stdout(buf):\n" + "".join("    " + line + "\n" for line in
-                                                                           call.splitlines()) +
-            "print(json.dumps([code, 'pandas' in sys.modules, buf.getvalue()]))\n")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    return json.loads(proc.stdout.strip().splitlines()[-1])
-
-
 def test_reading_a_recording_from_the_command_line_leaves_pandas_out(tmp_path):
     import pyarrow.parquet as pq
 
     rrd = tmp_path / "run.rrd"
     assert _recorded_run(rrd, command_line=False)[0] == 0
-    cli, call = (_command(["inspect", str(rrd), "--json"], flag) for flag in (True, False))
+    cli, call = (_fresh(["inspect", str(rrd), "--json"], flag) for flag in (True, False))
     assert cli[:2] == [0, False], "laneless inspect imported pandas (rerun's reader)"
     assert cli[2] == call[2] and json.loads(cli[2])  # the same report either way
-    assert _command(["export", str(rrd), "--out", str(tmp_path / "cli.parquet")], True)[:2] == [0, False]
-    assert _command(["export", str(rrd), "--out", str(tmp_path / "call.parquet")], False)[0] == 0
+    assert _fresh(["export", str(rrd), "--out", str(tmp_path / "cli.parquet")], True)[:2] == [0, False]
+    assert _fresh(["export", str(rrd), "--out", str(tmp_path / "call.parquet")], False)[0] == 0
     assert pq.read_table(tmp_path / "cli.parquet").equals(pq.read_table(tmp_path / "call.parquet"))
