@@ -694,6 +694,120 @@ static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyBool_FromLong(ok);
 }
 
+/* The IDM law of sandbox/model/idm.py (idm_y, every body one length) into out (n float64, written):
+ *
+ *   lead_i = the source of the in-edge of car i whose dy = node_y[src] - node_y[i] is the smallest positive one (of
+ *            equal ones the first in edge order: _nearest_ahead's stable sort), none when no source is ahead
+ *   with a lead:  s = (node_y[lead] - y_i) - offset,   v = max(vy_i, 0),   dv = vy_i - node_vy[lead]
+ *                 s* = s0 + max(0, v T + (v dv) / c),   a_i = a ((1 - pw_i) - (s* / max(s, min_gap))^2)
+ *   without:      a_i = a (1 - pw_i)
+ *
+ * pw_i = (max(vy_i, 0) / v0)^delta is given (numpy's power, SIMD on some machines: its bits are numpy's own, so it is
+ * made there, never here); c = 2 sqrt(a b) is the caller's Python float. Each max is np.maximum's (a NaN operand is
+ * the result); a zero's sign inside one cannot reach a result (s0 is added to max(0, .), v only reaches it through
+ * max(0, .), and s* / max(s, min_gap) is squared). 1 when every a_i is finite and every index in
+ * range (a NaN or an infinity on the way reaches a_i: +, -, *, / and max propagate it); lead and best: n scratch
+ * values each. IT: the index type. */
+#define IDM_LEADS(IT)                                                                                   \
+    {                                                                                                   \
+        const IT *ts = (const IT *)tgt->view.buf, *js = (const IT *)src->view.buf;                      \
+        for (Py_ssize_t e = 0; e < edges; e++) {                                                        \
+            Py_ssize_t t = (Py_ssize_t)ts[e], j = (Py_ssize_t)js[e];                                    \
+            if ((size_t)t >= (size_t)n || (size_t)j >= (size_t)size) {                                  \
+                return 0;                                                                               \
+            }                                                                                           \
+            double dy = ny[j] - ny[t];                                                                  \
+            if (dy > 0.0 && (lead[t] < 0 || dy < best[t])) {                                            \
+                lead[t] = j;                                                                            \
+                best[t] = dy;                                                                           \
+            }                                                                                           \
+        }                                                                                               \
+    }
+
+static int idm_cars(const Buf *src, const Buf *tgt, Py_ssize_t edges, const double *ny, const double *nvy,
+                    Py_ssize_t size, const double *y, const double *vy, const double *pw, Py_ssize_t n,
+                    const double *par, Py_ssize_t *lead, double *best, double *out) {
+    const double offset = par[0], s0 = par[1], T = par[2], c = par[3], a = par[4], min_gap = par[5];
+    for (Py_ssize_t i = 0; i < n; i++) {
+        lead[i] = -1;
+        best[i] = 0.0;
+    }
+    if (tgt->view.itemsize == 8) {
+        IDM_LEADS(long long)
+    } else {
+        IDM_LEADS(int)
+    }
+    unsigned long long bad = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        Py_ssize_t j = lead[i];
+        double ai;
+        if (j < 0) {
+            ai = a * (1.0 - pw[i]);
+        } else {
+            /* (each max as np.maximum: a NaN operand is the result) */
+            double s = (ny[j] - y[i]) - offset;
+            double v = (vy[i] > 0.0 || isnan(vy[i])) ? vy[i] : 0.0;
+            double dv = vy[i] - nvy[j];
+            double m = v * T + (v * dv) / c;
+            double sstar = s0 + ((0.0 >= m && !isnan(m)) ? 0.0 : m);
+            double q = sstar / ((s >= min_gap || isnan(s)) ? s : min_gap);
+            ai = a * ((1.0 - pw[i]) - q * q);
+        }
+        out[i] = ai;
+        bad |= nonfinite(ai);
+    }
+    return !bad;
+}
+
+/* The arguments of idm_law that are buffers, in order. */
+enum { ID_OUT, ID_SRC, ID_TGT, ID_NY, ID_NVY, ID_Y, ID_VY, ID_PW, ID_BUFS };
+
+PyDoc_STRVAR(idm_law_doc,
+"idm_law(out, src, tgt, node_y, node_vy, y, vy, pw, offset, s0, T, c, a, min_gap)\n"
+"--\n\n"
+"The IDM law on the nearest node ahead in the Y graph (sandbox/model/idm.py idm_y, one body length for every car)\n"
+"into out (n float64, written).\n\n"
+"src, tgt (integers of one width): the graph's edges; node_y, node_vy (float64, one length): the node values; y, vy\n"
+"and pw (n float64): the cars' positions and speeds and numpy's (max(vy, 0) / v0) ** delta; offset (the body\n"
+"length), s0, T, c = 2 sqrt(a b), a and min_gap: numbers. True when out holds the law's command; False (out is then\n"
+"scratch: keep nothing of it) when an input is not of these kinds and lengths, an index is out of range or a result\n"
+"is not finite (the caller's numpy code then runs).");
+
+static PyObject *idm_law(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (!arity(nargs, 14, "idm_law")) {
+        return NULL;
+    }
+    Buf bufs[ID_BUFS];
+    double par[6];
+    int ok = 1;
+    for (int i = 0; i < 6 && ok; i++) {
+        ok = number(args[ID_BUFS + i], &par[i]);
+    }
+    static const int pos[ID_BUFS] = {0, 1, 2, 3, 4, 5, 6, 7};
+    ok = take_many(args, pos, "diiddddd", "10000000", ID_BUFS, bufs) && ok;
+    Py_ssize_t n = ok ? items(&bufs[ID_OUT]) : 0, edges = ok ? items(&bufs[ID_SRC]) : 0;
+    Py_ssize_t size = ok ? items(&bufs[ID_NY]) : 0;
+    ok = ok && n > 0 && items(&bufs[ID_TGT]) == edges && bufs[ID_TGT].view.itemsize == bufs[ID_SRC].view.itemsize
+         && items(&bufs[ID_NVY]) == size && items(&bufs[ID_Y]) == n && items(&bufs[ID_VY]) == n
+         && items(&bufs[ID_PW]) == n;
+    if (ok) {
+        void *work = PyMem_RawMalloc((size_t)n * (sizeof(Py_ssize_t) + sizeof(double)));
+        if (work == NULL) {
+            release(bufs, ID_BUFS);
+            return PyErr_NoMemory();
+        }
+        Py_ssize_t *lead = (Py_ssize_t *)work;
+        ok = idm_cars(&bufs[ID_SRC], &bufs[ID_TGT], edges, (const double *)bufs[ID_NY].view.buf,
+                      (const double *)bufs[ID_NVY].view.buf, size, (const double *)bufs[ID_Y].view.buf,
+                      (const double *)bufs[ID_VY].view.buf, (const double *)bufs[ID_PW].view.buf, n, par, lead,
+                      (double *)(lead + n), (double *)bufs[ID_OUT].view.buf);
+        PyMem_RawFree(work);
+    }
+    release(bufs, ID_BUFS);
+    return PyBool_FromLong(ok);
+}
+
 static int cmp_keys(const void *a, const void *b) {
     long long x = *(const long long *)a, y = *(const long long *)b;
     return (x > y) - (x < y);
@@ -1659,6 +1773,7 @@ done:
 static PyMethodDef methods[] = {
     {"held_pair", (PyCFunction)(void (*)(void))held_pair, METH_FASTCALL, held_pair_doc},
     {"consensus_law", (PyCFunction)(void (*)(void))consensus_law, METH_FASTCALL, consensus_law_doc},
+    {"idm_law", (PyCFunction)(void (*)(void))idm_law, METH_FASTCALL, idm_law_doc},
     {"union_add", (PyCFunction)(void (*)(void))union_add, METH_FASTCALL, union_add_doc},
     {"edges_into", (PyCFunction)(void (*)(void))edges_into, METH_FASTCALL, edges_into_doc},
     {"rank_repair", (PyCFunction)(void (*)(void))rank_repair, METH_FASTCALL, rank_repair_doc},

@@ -23,7 +23,8 @@ platoon is string stable (a disturbance does not grow along the convoy, in the
 L2 norm) if and only if ``f_v^2 - 2 f_Dv f_v - 2 f_s >= 0``. One car behind a
 steady leader is stable when ``f_s > 0`` and ``f_Dv - f_v > 0``.
 
-Pure numpy.
+Pure numpy, with a compiled kernel for the law where it is built (:func:`idm_compiled`: the numpy code's very bits,
+or it declines and the numpy code runs).
 """
 
 from __future__ import annotations
@@ -34,10 +35,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from sandbox.model import kernels
 from sandbox.model.law_interface import LawInput
 
-__all__ = ["IDM_DEFAULTS", "IDMStability", "equilibrium_gap_m", "idm_accel", "idm_linear_stability", "law_analysis",
-           "idm_params", "idm_partials", "idm_y", "nearest_ahead"]
+__all__ = ["IDM_DEFAULTS", "IDMStability", "equilibrium_gap_m", "idm_accel", "idm_compiled", "idm_linear_stability",
+           "law_analysis", "idm_params", "idm_partials", "idm_y", "nearest_ahead"]
 
 #: Treiber, Hennecke and Helbing (2000), Table 1: desired speed v0 [m/s] (120 km/h), time headway T [s],
 #: jam distance s0 [m], maximum acceleration a [m/s^2], comfortable deceleration b [m/s^2], exponent delta.
@@ -125,6 +127,10 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     closing speed; (3) the IDM acceleration, the free-road term where there is
     nobody ahead.
     """
+    if inp.lengths_m is None:  # (one body length: the kernel, where it is built and takes the inputs)
+        out = idm_compiled(inp.graph, inp.node_y_m, inp.node_vy_mps, inp.y_m, inp.vy_mps, params, inp.car_length_m)
+        if out is not None:
+            return out
     p = idm_params(params)
     n = inp.n_cars
     g = inp.graph
@@ -141,6 +147,25 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
         s = inp.node_y_m[j] - inp.y_m[has] - bumper_offset_m(inp, np.flatnonzero(has), j)
         out[has] = idm_accel(s, v[has], v[has] - inp.node_vy_mps[j], p)
     return out
+
+
+def idm_compiled(graph, node_y: np.ndarray, node_vy: np.ndarray, y: np.ndarray, vy: np.ndarray,
+                 params: Mapping[str, float], body_length_m: float) -> np.ndarray | None:
+    """:func:`idm_y` of these inputs (every body ``body_length_m`` long) by :data:`sandbox.model.kernels.idm_law`:
+    the numpy code's very bits, its power term ``(max(v, 0) / v0) ** delta`` made by numpy as there. None where there
+    is no kernel or it declines (an input of another kind, an index out of range, a result not finite): the numpy code
+    then runs."""
+    law = kernels.idm_law
+    if law is None:
+        return None
+    p = idm_params(params)
+    a, b = p["a"], p["b"]
+    pw = (np.maximum(vy, 0.0) / p["v0"]) ** p["delta"]  # (idm_accel's and the free-road term's very expression)
+    out = np.empty(vy.shape[0] if isinstance(vy, np.ndarray) else 0)
+    if law(out, graph.src, graph.tgt, node_y, node_vy, y, vy, pw, body_length_m, p["s0"], p["T"],
+           2.0 * math.sqrt(a * b), a, MIN_GAP_M):
+        return out
+    return None
 
 
 def equilibrium_gap_m(v_mps: float, p: Mapping[str, float]) -> float:

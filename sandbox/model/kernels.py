@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 
 __all__ = ["ENABLED", "available", "axis_update", "cert_switch", "consensus_law", "coupling_flush", "edges_into", "held_pair",
-           "frame_errors", "longest_levels", "rank_repair", "string_levels", "union_add", "x_residual_sums"]
+           "frame_errors", "idm_law", "longest_levels", "rank_repair", "string_levels", "union_add", "x_residual_sums"]
 
 held_pair = None
 """``held_pair(zy, qy, py, srcy, tgty, wy, hy, negy, ky, by, zx, ..., kx, bx, dt, c, work, x, y) -> float | None``:
@@ -26,6 +26,11 @@ consensus_law = None
 """``consensus_law(out, src, tgt, w, q, p, k, b, g, C) -> bool``: the paper's consensus law of one axis into ``out``
 (:func:`sandbox.model.laws.y_acceleration` with ``C`` None, :func:`sandbox.model.laws.x_acceleration` otherwise);
 False leaves ``out`` as scratch (nothing of it is kept)."""
+
+idm_law = None
+"""``idm_law(out, src, tgt, node_y, node_vy, y, vy, pw, offset, s0, T, c, a, min_gap) -> bool``: the IDM law on the
+nearest node ahead into ``out`` (:func:`sandbox.model.idm.idm_y`, one body length for every car; ``pw`` numpy's
+``(max(vy, 0) / v0) ** delta``); False leaves ``out`` as scratch (nothing of it is kept)."""
 
 string_levels = None
 """``string_levels(lv, y, vy, size, idx, counts, target, leader_y, leader_vy, peak_gap, peak_speed, work)`` ->
@@ -84,6 +89,7 @@ if ENABLED:
     if _kernels is not None:  # (getattr: a build older than a kernel lacks it, and its numpy code runs)
         held_pair = getattr(_kernels, "held_pair", None)
         consensus_law = getattr(_kernels, "consensus_law", None)
+        idm_law = getattr(_kernels, "idm_law", None)
         string_levels = getattr(_kernels, "string_levels", None)
         rank_repair = getattr(_kernels, "rank_repair", None)
         union_add = getattr(_kernels, "union_add", None)

@@ -5,8 +5,8 @@ law (:mod:`sandbox.model.law_registry`) is called as it is (its exceptions are t
 shown as such); a user's law runs with stop requests taking effect at once, and anything it raises but
 an interrupt (``SystemExit`` and ``RecursionError`` included) is a :class:`~sandbox.run.records.LawFault`
 naming the tick, the law and the error. The output must be one finite real acceleration per car
-(:func:`checked_command`). :func:`compiled_consensus` gives the built-in consensus laws' commands by the compiled
-kernel without their :class:`~sandbox.model.law_interface.LawInput`, where it can.
+(:func:`checked_command`). :func:`compiled_commands` gives the built-in laws' commands (consensus on either axis,
+IDM on Y) by the compiled kernels without their :class:`~sandbox.model.law_interface.LawInput`, where it can.
 """
 
 from __future__ import annotations
@@ -17,13 +17,14 @@ import numpy as np
 
 from sandbox.model import kernels
 from sandbox.model.graphs import Graph
+from sandbox.model.idm import idm_compiled, idm_y
 from sandbox.model.law_interface import LawInput, consensus_x, consensus_y
 from sandbox.model.law_registry import BUILTIN
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.laws import ResolvedLaw
 from sandbox.run.records import LawFault
 
-__all__ = ["call_law", "checked_command", "compiled_consensus", "one_line"]
+__all__ = ["call_law", "checked_command", "compiled_commands", "one_line"]
 
 #: The built-in laws (their exceptions are the sandbox's own bugs, shown as such).
 _BUILTIN_LAWS = frozenset(fn for per_axis in BUILTIN.values() for fn in per_axis.values())
@@ -49,25 +50,31 @@ def call_law(law: ResolvedLaw, inp: LawInput, tick: int, t_s: float, interrupt: 
     return checked_command(law, inp.axis, out, inp.ids, tick, t_s)
 
 
-def compiled_consensus(law_y: ResolvedLaw, law_x: ResolvedLaw, gy: Graph, gx: Graph, C, nodes: tuple, g_y, g_x,
-                       n: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(ay, ax)`` of the built-in consensus laws on both axes by :data:`sandbox.model.kernels.consensus_law`: the
-    very arrays :func:`call_law` returns on their LawInputs (graphs ``gy``, ``gx``, the node arrays
-    ``nodes = (x, y, vx, vy)``, the spacings ``g_y``, ``g_x``, ``C``, ``n`` cars), without building the LawInputs
-    or checking the commands (the kernel's are one finite float64 a car, which :func:`checked_command` returns as
-    they are). None when a law is not the built-in consensus, the kernels are off or the kernel declines: then the
-    general path runs (its own numpy code where the kernel declines)."""
-    law = kernels.consensus_law
-    if law is None or law_y.accel is not consensus_y or law_x.accel is not consensus_x:
-        return None
+def compiled_commands(law_y: ResolvedLaw, law_x: ResolvedLaw, gy: Graph, gx: Graph, C, nodes: tuple, cars: tuple,
+                      g_y, g_x, n: int, body_length_m: float, lengths_m) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``(ay, ax)``, each axis's command by a compiled kernel where its law is a built-in one the kernels cover (the
+    consensus laws by :data:`sandbox.model.kernels.consensus_law`, IDM on Y by :func:`sandbox.model.idm.idm_compiled`
+    with one body length, ``lengths_m`` None), else None for that axis: the very arrays :func:`call_law` returns on
+    their LawInputs (graphs ``gy``, ``gx``, the node arrays ``nodes = (x, y, vx, vy)``, the cars' ``cars = (y, vy)``,
+    the spacings ``g_y``, ``g_x``, ``C``, ``n`` cars), without building the LawInputs or checking the commands (a
+    kernel's are one finite float64 a car, which :func:`checked_command` returns as they are). An axis is None too
+    where its kernel is off or declines: the general path then runs it (its own numpy code where the kernel declines)."""
     node_x, node_y, node_vx, node_vy = nodes
-    py, px = law_y.params, law_x.params
-    ay = np.empty(n)
-    if not law(ay, gy.src, gy.tgt, gy.w, node_y, node_vy, py["k"], py["b"], g_y, None):
-        return None
-    ax = np.empty(n)
-    if not law(ax, gx.src, gx.tgt, gx.w, node_x, node_vx, px["k"], px["b"], g_x, C):
-        return None
+    law = kernels.consensus_law
+    ay = ax = None
+    if law_y.accel is consensus_y:
+        if law is not None:
+            py = law_y.params
+            ay = np.empty(n)
+            if not law(ay, gy.src, gy.tgt, gy.w, node_y, node_vy, py["k"], py["b"], g_y, None):
+                ay = None
+    elif law_y.accel is idm_y and lengths_m is None:
+        ay = idm_compiled(gy, node_y, node_vy, cars[0], cars[1], law_y.params, body_length_m)
+    if law_x.accel is consensus_x and law is not None:
+        px = law_x.params
+        ax = np.empty(n)
+        if not law(ax, gx.src, gx.tgt, gx.w, node_x, node_vx, px["k"], px["b"], g_x, C):
+            ax = None
     return ay, ax
 
 

@@ -44,7 +44,7 @@ from sandbox.run.collector import setup_frozen
 from sandbox.run.guards import InterruptGuard
 from sandbox.run.initial import InitialState, initial_state
 from sandbox.run.lane_drop import LaneDrop
-from sandbox.run.law_call import call_law, compiled_consensus
+from sandbox.run.law_call import call_law, compiled_commands
 from sandbox.run.laws import ResolvedLaw, as_law
 from sandbox.run.no_reverse import ReverseLog
 from sandbox.run.nodes import NodeHistory, NodeValues
@@ -407,13 +407,17 @@ class Pipeline:
             gy, gx, C = meas.graphs(gy, gx, C, nodes.xf)
         if self.history is not None:
             ay, ax = self._delayed_commands(gy, gx, C)
-        elif (cmd := compiled_consensus(ly, lx, gy, gx, C, (nodes.x, nodes.y, nodes.vx, nodes.vy), self.traffic.g_y,
-                                        self.traffic.g_x, self.ids.shape[0])) is not None:
-            ay, ax = cmd  # (the built-in consensus laws by the compiled kernel: the general path's very arrays)
         else:
-            iy, ix = self._law_inputs(gy, gx, C, (st.x, st.y, st.vx, st.vy), self.leader_y,
-                                      (nodes.x, nodes.y, nodes.vx, nodes.vy))
-            ay, ax = self._call_law(ly, iy), self._call_law(lx, ix)
+            # (the built-in laws the kernels cover, straight from them: the general path's very arrays; the others,
+            # or where a kernel declines, through their LawInputs)
+            ay, ax = compiled_commands(ly, lx, gy, gx, C, (nodes.x, nodes.y, nodes.vx, nodes.vy), (st.y, st.vy),
+                                       self.traffic.g_y, self.traffic.g_x, self.ids.shape[0], self.scn.car.length_m,
+                                       self.lengths_m)
+            if ay is None or ax is None:
+                iy, ix = self._law_inputs(gy, gx, C, (st.x, st.y, st.vx, st.vy), self.leader_y,
+                                          (nodes.x, nodes.y, nodes.vx, nodes.vy))
+                ay = self._call_law(ly, iy) if ay is None else ay
+                ax = self._call_law(lx, ix) if ax is None else ax
         if meas is not None:  # noisy measurements of every in-neighbour, whatever their age
             ay, ax = meas.noisy(ay, ax, gy, gx)
         if self.ignores_law.any():
