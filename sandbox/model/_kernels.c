@@ -694,15 +694,16 @@ static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyBool_FromLong(ok);
 }
 
-/* The IDM law of sandbox/model/idm.py (idm_y, every body one length) into out (n float64, written):
+/* The IDM law of sandbox/model/idm.py (idm_y) into out (n float64, written):
  *
  *   lead_i = the source of the in-edge of car i whose dy = node_y[src] - node_y[i] is the smallest positive one (of
  *            equal ones the first in edge order: _nearest_ahead's stable sort), none when no source is ahead
- *   with a lead:  s = (node_y[lead] - y_i) - offset,   v = max(vy_i, 0),   dv = vy_i - node_vy[lead]
+ *   with a lead:  s = (node_y[lead] - y_i) - offset_i,   v = max(vy_i, 0),   dv = vy_i - node_vy[lead]
  *                 s* = s0 + max(0, v T + (v dv) / c),   a_i = a ((1 - pw_i) - (s* / max(s, min_gap))^2)
  *   without:      a_i = a (1 - pw_i)
  *
- * pw_i = (max(vy_i, 0) / v0)^delta is given (numpy's power, SIMD on some machines: its bits are numpy's own, so it is
+ * offset_i = the body length (one for every car), or with per-car lengths L (vehicle classes, bumper_offset_m)
+ * 0.5 (L_i + L_lead), L_lead = L_i when the lead is not a car. pw_i = (max(vy_i, 0) / v0)^delta is given (numpy's power, SIMD on some machines: its bits are numpy's own, so it is
  * made there, never here); c = 2 sqrt(a b) is the caller's Python float. Each max is np.maximum's (a NaN operand is
  * the result); a zero's sign inside one cannot reach a result (s0 is added to max(0, .), v only reaches it through
  * max(0, .), and s* / max(s, min_gap) is squared). 1 when every a_i is finite and every index in
@@ -725,8 +726,8 @@ static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t
     }
 
 static int idm_cars(const Buf *src, const Buf *tgt, Py_ssize_t edges, const double *ny, const double *nvy,
-                    Py_ssize_t size, const double *y, const double *vy, const double *pw, Py_ssize_t n,
-                    const double *par, Py_ssize_t *lead, double *best, double *out) {
+                    Py_ssize_t size, const double *y, const double *vy, const double *pw, const double *len,
+                    Py_ssize_t n, const double *par, Py_ssize_t *lead, double *best, double *out) {
     const double offset = par[0], s0 = par[1], T = par[2], c = par[3], a = par[4], min_gap = par[5];
     for (Py_ssize_t i = 0; i < n; i++) {
         lead[i] = -1;
@@ -745,7 +746,7 @@ static int idm_cars(const Buf *src, const Buf *tgt, Py_ssize_t edges, const doub
             ai = a * (1.0 - pw[i]);
         } else {
             /* (each max as np.maximum: a NaN operand is the result) */
-            double s = (ny[j] - y[i]) - offset;
+            double s = (ny[j] - y[i]) - (len ? 0.5 * (len[i] + (j < n ? len[j] : len[i])) : offset);
             double v = (vy[i] > 0.0 || isnan(vy[i])) ? vy[i] : 0.0;
             double dv = vy[i] - nvy[j];
             double m = v * T + (v * dv) / c;
@@ -760,25 +761,25 @@ static int idm_cars(const Buf *src, const Buf *tgt, Py_ssize_t edges, const doub
 }
 
 /* The arguments of idm_law that are buffers, in order. */
-enum { ID_OUT, ID_SRC, ID_TGT, ID_NY, ID_NVY, ID_Y, ID_VY, ID_PW, ID_BUFS };
+enum { ID_OUT, ID_SRC, ID_TGT, ID_NY, ID_NVY, ID_Y, ID_VY, ID_PW, ID_BUFS, ID_LEN = ID_BUFS };
 
 PyDoc_STRVAR(idm_law_doc,
-"idm_law(out, src, tgt, node_y, node_vy, y, vy, pw, offset, s0, T, c, a, min_gap)\n"
+"idm_law(out, src, tgt, node_y, node_vy, y, vy, pw, offset, s0, T, c, a, min_gap, lengths)\n"
 "--\n\n"
-"The IDM law on the nearest node ahead in the Y graph (sandbox/model/idm.py idm_y, one body length for every car)\n"
-"into out (n float64, written).\n\n"
+"The IDM law on the nearest node ahead in the Y graph (sandbox/model/idm.py idm_y) into out (n float64, written).\n\n"
 "src, tgt (integers of one width): the graph's edges; node_y, node_vy (float64, one length): the node values; y, vy\n"
 "and pw (n float64): the cars' positions and speeds and numpy's (max(vy, 0) / v0) ** delta; offset (the body\n"
-"length), s0, T, c = 2 sqrt(a b), a and min_gap: numbers. True when out holds the law's command; False (out is then\n"
+"length), s0, T, c = 2 sqrt(a b), a and min_gap: numbers; lengths None (every body offset long) or n float64 (each\n"
+"car's body, vehicle classes). True when out holds the law's command; False (out is then\n"
 "scratch: keep nothing of it) when an input is not of these kinds and lengths, an index is out of range or a result\n"
 "is not finite (the caller's numpy code then runs).");
 
 static PyObject *idm_law(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (!arity(nargs, 14, "idm_law")) {
+    if (!arity(nargs, 15, "idm_law")) {
         return NULL;
     }
-    Buf bufs[ID_BUFS];
+    Buf bufs[ID_BUFS + 1];
     double par[6];
     int ok = 1;
     for (int i = 0; i < 6 && ok; i++) {
@@ -786,25 +787,29 @@ static PyObject *idm_law(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     }
     static const int pos[ID_BUFS] = {0, 1, 2, 3, 4, 5, 6, 7};
     ok = take_many(args, pos, "diiddddd", "10000000", ID_BUFS, bufs) && ok;
+    int has_len = args[14] != Py_None;
+    memset(&bufs[ID_LEN], 0, sizeof(Buf));
+    ok = ok && (!has_len || take(args[14], &bufs[ID_LEN], 'd', 0));
     Py_ssize_t n = ok ? items(&bufs[ID_OUT]) : 0, edges = ok ? items(&bufs[ID_SRC]) : 0;
     Py_ssize_t size = ok ? items(&bufs[ID_NY]) : 0;
     ok = ok && n > 0 && items(&bufs[ID_TGT]) == edges && bufs[ID_TGT].view.itemsize == bufs[ID_SRC].view.itemsize
          && items(&bufs[ID_NVY]) == size && items(&bufs[ID_Y]) == n && items(&bufs[ID_VY]) == n
-         && items(&bufs[ID_PW]) == n;
+         && items(&bufs[ID_PW]) == n && (!has_len || items(&bufs[ID_LEN]) == n);
     if (ok) {
         void *work = PyMem_RawMalloc((size_t)n * (sizeof(Py_ssize_t) + sizeof(double)));
         if (work == NULL) {
-            release(bufs, ID_BUFS);
+            release(bufs, ID_BUFS + 1);
             return PyErr_NoMemory();
         }
         Py_ssize_t *lead = (Py_ssize_t *)work;
         ok = idm_cars(&bufs[ID_SRC], &bufs[ID_TGT], edges, (const double *)bufs[ID_NY].view.buf,
                       (const double *)bufs[ID_NVY].view.buf, size, (const double *)bufs[ID_Y].view.buf,
-                      (const double *)bufs[ID_VY].view.buf, (const double *)bufs[ID_PW].view.buf, n, par, lead,
+                      (const double *)bufs[ID_VY].view.buf, (const double *)bufs[ID_PW].view.buf,
+                      has_len ? (const double *)bufs[ID_LEN].view.buf : NULL, n, par, lead,
                       (double *)(lead + n), (double *)bufs[ID_OUT].view.buf);
         PyMem_RawFree(work);
     }
-    release(bufs, ID_BUFS);
+    release(bufs, ID_BUFS + 1);
     return PyBool_FromLong(ok);
 }
 

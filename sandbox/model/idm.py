@@ -127,10 +127,10 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
     closing speed; (3) the IDM acceleration, the free-road term where there is
     nobody ahead.
     """
-    if inp.lengths_m is None:  # (one body length: the kernel, where it is built and takes the inputs)
-        out = idm_compiled(inp.graph, inp.node_y_m, inp.node_vy_mps, inp.y_m, inp.vy_mps, params, inp.car_length_m)
-        if out is not None:
-            return out
+    out = idm_compiled(inp.graph, inp.node_y_m, inp.node_vy_mps, inp.y_m, inp.vy_mps, params, inp.car_length_m,
+                       inp.lengths_m)  # (the kernel, where it is built and takes the inputs)
+    if out is not None:
+        return out
     p = idm_params(params)
     n = inp.n_cars
     g = inp.graph
@@ -150,8 +150,9 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
 
 
 def idm_compiled(graph, node_y: np.ndarray, node_vy: np.ndarray, y: np.ndarray, vy: np.ndarray,
-                 params: Mapping[str, float], body_length_m: float) -> np.ndarray | None:
-    """:func:`idm_y` of these inputs (every body ``body_length_m`` long) by :data:`sandbox.model.kernels.idm_law`:
+                 params: Mapping[str, float], body_length_m: float, lengths_m=None) -> np.ndarray | None:
+    """:func:`idm_y` of these inputs (every body ``body_length_m`` long, or each car's ``lengths_m``: vehicle classes,
+    :func:`bumper_offset_m`) by :data:`sandbox.model.kernels.idm_law`:
     the numpy code's very bits, its power term ``(max(v, 0) / v0) ** delta`` made by numpy as there. None where there
     is no kernel or it declines (an input of another kind, an index out of range, a result not finite): the numpy code
     then runs."""
@@ -163,7 +164,7 @@ def idm_compiled(graph, node_y: np.ndarray, node_vy: np.ndarray, y: np.ndarray, 
     pw = (np.maximum(vy, 0.0) / p["v0"]) ** p["delta"]  # (idm_accel's and the free-road term's very expression)
     out = np.empty(vy.shape[0] if isinstance(vy, np.ndarray) else 0)
     if law(out, graph.src, graph.tgt, node_y, node_vy, y, vy, pw, body_length_m, p["s0"], p["T"],
-           2.0 * math.sqrt(a * b), a, MIN_GAP_M):
+           2.0 * math.sqrt(a * b), a, MIN_GAP_M, lengths_m):
         return out
     return None
 

@@ -28,9 +28,9 @@ consensus_law = None
 False leaves ``out`` as scratch (nothing of it is kept)."""
 
 idm_law = None
-"""``idm_law(out, src, tgt, node_y, node_vy, y, vy, pw, offset, s0, T, c, a, min_gap) -> bool``: the IDM law on the
-nearest node ahead into ``out`` (:func:`sandbox.model.idm.idm_y`, one body length for every car; ``pw`` numpy's
-``(max(vy, 0) / v0) ** delta``); False leaves ``out`` as scratch (nothing of it is kept)."""
+"""``idm_law(out, src, tgt, node_y, node_vy, y, vy, pw, offset, s0, T, c, a, min_gap, lengths) -> bool``: the IDM law
+on the nearest node ahead into ``out`` (:func:`sandbox.model.idm.idm_y`: every body ``offset`` long, or each car's
+``lengths``; ``pw`` numpy's ``(max(vy, 0) / v0) ** delta``); False leaves ``out`` as scratch (nothing of it is kept)."""
 
 string_levels = None
 """``string_levels(lv, y, vy, size, idx, counts, target, leader_y, leader_vy, peak_gap, peak_speed, work)`` ->

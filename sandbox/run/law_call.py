@@ -54,7 +54,7 @@ def compiled_commands(law_y: ResolvedLaw, law_x: ResolvedLaw, gy: Graph, gx: Gra
                       g_y, g_x, n: int, body_length_m: float, lengths_m) -> tuple[np.ndarray | None, np.ndarray | None]:
     """``(ay, ax)``, each axis's command by a compiled kernel where its law is a built-in one the kernels cover (the
     consensus laws by :data:`sandbox.model.kernels.consensus_law`, IDM on Y by :func:`sandbox.model.idm.idm_compiled`
-    with one body length, ``lengths_m`` None), else None for that axis: the very arrays :func:`call_law` returns on
+    with every body ``body_length_m`` long or each car's ``lengths_m``), else None for that axis: the very arrays :func:`call_law` returns on
     their LawInputs (graphs ``gy``, ``gx``, the node arrays ``nodes = (x, y, vx, vy)``, the cars' ``cars = (y, vy)``,
     the spacings ``g_y``, ``g_x``, ``C``, ``n`` cars), without building the LawInputs or checking the commands (a
     kernel's are one finite float64 a car, which :func:`checked_command` returns as they are). An axis is None too
@@ -68,8 +68,8 @@ def compiled_commands(law_y: ResolvedLaw, law_x: ResolvedLaw, gy: Graph, gx: Gra
             ay = np.empty(n)
             if not law(ay, gy.src, gy.tgt, gy.w, node_y, node_vy, py["k"], py["b"], g_y, None):
                 ay = None
-    elif law_y.accel is idm_y and lengths_m is None:
-        ay = idm_compiled(gy, node_y, node_vy, cars[0], cars[1], law_y.params, body_length_m)
+    elif law_y.accel is idm_y:
+        ay = idm_compiled(gy, node_y, node_vy, cars[0], cars[1], law_y.params, body_length_m, lengths_m)
     if law_x.accel is consensus_x and law is not None:
         px = law_x.params
         ax = np.empty(n)

@@ -6,7 +6,7 @@ numpy code where it declines; here each call is compared with the same call with
 node ahead of every car, numpy's every-car path), cars with no node ahead (its free-road path, the others on their
 subsets), several nodes ahead of a car, ties among them (the first edge wins, as numpy's stable sort has it), sources
 behind and level with their target, stopped and reversing cars, zeros of both signs, gaps under the smallest one the
-law divides by, integer parameters. Where the kernel must decline (a NaN or an infinity reaching a command, an index
+law divides by, integer parameters, one body length for every car and each car its own (vehicle classes). Where the kernel must decline (a NaN or an infinity reaching a command, an index
 out of range, inputs of another kind) it returns False, and the law's result (or its error) is the numpy law's; a NaN
 position is no node ahead in both (a comparison, not a sum), and an infinity that leaves every command finite (a
 node ahead pulling away infinitely fast) is IEEE's in both: there the kernel runs.
@@ -64,7 +64,7 @@ def _ran(inp: LawInput, params) -> bool:
     g = inp.graph
     return kernels.idm_law(np.empty(inp.y_m.shape[0]), g.src, g.tgt, inp.node_y_m, inp.node_vy_mps, inp.y_m,
                            inp.vy_mps, pw, inp.car_length_m, p["s0"], p["T"], 2.0 * np.sqrt(p["a"] * p["b"]), p["a"],
-                           1e-3)
+                           1e-3, inp.lengths_m)
 
 
 def _single_file(rng, n: int, dtype) -> tuple:
@@ -98,7 +98,9 @@ def test_the_compiled_law_is_the_numpy_law(monkeypatch, dtype, ordered):
             y, vy = node_y[:n].copy(), node_vy[:n].copy()
             vy[rng.random(n) < 0.1] = -0.0
             vy[rng.random(n) < 0.1] = 0.0
-        inp = _input(g, node_y, node_vy, y, vy, length=[4.5, 4, 0.0][trial % 3])
+        n = y.shape[0]
+        lengths = (None, rng.choice([2.0, 4.5, 12.0], n), rng.uniform(0.0, 15.0, n))[trial % 3]
+        inp = _input(g, node_y, node_vy, y, vy, length=[4.5, 4, 0.0][trial % 3], lengths=lengths)
         assert _ran(inp, params) is True, trial  # (the kernel ran)
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # (where the kernel runs, numpy would have warned of nothing)
@@ -154,6 +156,9 @@ def test_where_the_kernel_declines_the_law_is_the_numpy_law(monkeypatch):
         "short positions": (g, node_y, node_vy, y[:-1], vy, 4.5, None),
         "a list of speeds": (g, node_y, node_vy, y, vy.tolist(), 4.5, None),
         "a body length as text": (g, node_y, node_vy, y, vy, "4.5", None),
+        "a NaN class length": (g, node_y, node_vy, y, vy, 4.5, spoiled(np.full(n, 4.5), 7, np.nan)),
+        "class lengths of another length": (g, node_y, node_vy, y, vy, 4.5, np.full(n - 1, 4.5)),
+        "integer class lengths": (g, node_y, node_vy, y, vy, 4.5, np.full(n, 4)),
     }
     for name, (graph, ny, nvy, yy, vv, length, lengths) in cases.items():
         inp = _input(graph, ny, nvy, yy, vv, length, lengths)
@@ -171,15 +176,3 @@ def test_where_the_kernel_declines_the_law_is_the_numpy_law(monkeypatch):
                 idm_y(inp, {})
         else:
             assert _bits(got) == _bits(want), name
-
-
-@needs_kernels
-def test_vehicle_classes_keep_the_numpy_law(monkeypatch):
-    """Each body its own length: the kernel is not asked (its offset is one length), the numpy law runs."""
-    rng = np.random.default_rng(27)
-    g, node_y, node_vy, y, vy = _single_file(rng, 30, np.int64)
-    inp = _input(g, node_y, node_vy, y, vy, lengths=rng.uniform(4.0, 12.0, 30))
-    calls = []
-    monkeypatch.setattr(kernels, "idm_law", lambda *args: calls.append(args) or False)
-    out = idm_y(inp, {})
-    assert calls == [] and out.shape == (30,)

@@ -6,8 +6,8 @@ axis, IDM on Y) from its kernel without building the laws' LawInputs or checking
 (LawInputs, ``call_law``, the laws' own kernel call or their numpy code) is the reference. Each run here is made three
 ways, bit for bit the same: the shortcut, the general path, and the numpy code alone (the kernels off); a scenario
 with sensor noise and dropouts (the measured graphs and C), one whose events change a car's spacing and formation
-vector, and IDM on Y beside consensus on X (the Sugiyama ring, and the quick convoy with ``laws.y.model=idm``).
-Where a kernel declines, the shortcut gives None for that axis.
+vector, and IDM on Y beside consensus on X (the Sugiyama ring; the quick convoy and the mixed traffic's vehicle
+classes with ``laws.y.model=idm``). Where a kernel declines, the shortcut gives None for that axis.
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ def _run(monkeypatch, name: str, overrides: list[str], mode: str):
     ("rogue_driver.yaml", ["time.duration_s=130", "time.record_every=5"]),
     ("sugiyama_ring.yaml", ["time.duration_s=40", "time.record_every=5"]),
     ("quick_convoy.yaml", ["laws.y.model=idm", "time.duration_s=30", "time.record_every=2"]),
+    ("mixed_traffic.yaml", ["laws.y.model=idm", "time.duration_s=40", "time.record_every=2"]),
 ])
 def test_the_shortcut_gives_the_general_paths_commands(monkeypatch, name, overrides):
     fast, contacts, taken = _run(monkeypatch, name, overrides, "shortcut")
@@ -103,6 +104,8 @@ def test_the_shortcut_declines_what_it_cannot_give():
     spoiled[2][int(src[0])] = np.nan  # (a source's lateral speed: the X law declines, the Y law ran)
     ay, ax = shortcut(law_y, law_x, spoiled)
     assert ay is not None and ax is None
-    assert shortcut(idm, law_x, lengths=np.full(n, 4.5))[0] is None  # (vehicle classes: the numpy law's own lengths)
+    classes = rng.choice([2.0, 4.5, 12.0], n)  # (vehicle classes: each body its own length)
+    assert not np.array_equal(shortcut(idm, law_x, lengths=classes)[0], shortcut(idm, law_x)[0])
+    assert shortcut(idm, law_x, lengths=classes[:-1])[0] is None
     cars[1][0] = np.nan  # (a car's speed: its command is NaN, with a node ahead or without)
     assert shortcut(idm, law_x)[0] is None
