@@ -126,6 +126,11 @@ def min_box_gap(x: np.ndarray, y: np.ndarray, width_m, length_m) -> tuple[float,
     return float(g[k]), int(pairs[k, 0]), int(pairs[k, 1])
 
 
+def _one_value(v) -> bool:
+    """``np.ndim(v) == 0``; a float without np.ndim's call (its ``asarray`` of a float costs ~1 us)."""
+    return type(v) is float or np.ndim(v) == 0
+
+
 class GapTracker:
     """The smallest car-to-car gap every tick, exact, from a Verlet list of close pairs.
 
@@ -212,7 +217,7 @@ class GapTracker:
         bound = self._extra + self.skin_m - 2 * math.sqrt(moved)
         if a.size:
             ia, ib = self._runs(a, b)
-            if same_x and np.ndim(self.width_m) == 0 and np.ndim(self.length_m) == 0:
+            if same_x and _one_value(self.width_m) and _one_value(self.length_m):
                 # Every dx is 0: box_gaps' ox is -width for every pair and its gaps are np.maximum(-width, oy),
                 # which is oy itself when every oy is above -width (no two bodies overlapping lengthwise).
                 oy = np.abs(y[ia] - y[ib]) - self.length_m
