@@ -703,12 +703,13 @@ static PyObject *consensus_law(PyObject *self, PyObject *const *args, Py_ssize_t
  *   without:      a_i = a (1 - pw_i)
  *
  * offset_i = the body length (one for every car), or with per-car lengths L (vehicle classes, bumper_offset_m)
- * 0.5 (L_i + L_lead), L_lead = L_i when the lead is not a car. pw_i = (max(vy_i, 0) / v0)^delta is given (numpy's power, SIMD on some machines: its bits are numpy's own, so it is
- * made there, never here); c = 2 sqrt(a b) is the caller's Python float. Each max is np.maximum's (a NaN operand is
- * the result); a zero's sign inside one cannot reach a result (s0 is added to max(0, .), v only reaches it through
- * max(0, .), and s* / max(s, min_gap) is squared). 1 when every a_i is finite and every index in
- * range (a NaN or an infinity on the way reaches a_i: +, -, *, / and max propagate it); lead and best: n scratch
- * values each. IT: the index type. */
+ * 0.5 (L_i + L_lead), L_lead = L_i when the lead is not a car. pw_i = (max(vy_i, 0) / v0)^delta is given (numpy's
+ * power, SIMD on some machines: its bits are numpy's own, so it is made there, never here); c = 2 sqrt(a b) is the
+ * caller's Python float. Each max is np.maximum's (a NaN operand is the result); a zero's sign inside one cannot
+ * reach a result (s0 is added to max(0, .), v only reaches it through max(0, .), and s* / max(s, min_gap) is
+ * squared). 1 when every a_i is finite and every index in range: a NaN on the way reaches a_i (+, -, *, / and each
+ * max propagate it); an infinity may not (max(0, -inf) is 0, a quotient by an infinite gap 0), and a_i is then what
+ * IEEE arithmetic gives in numpy too. lead and best: n scratch values each. IT: the index type. */
 #define IDM_LEADS(IT)                                                                                   \
     {                                                                                                   \
         const IT *ts = (const IT *)tgt->view.buf, *js = (const IT *)src->view.buf;                      \

@@ -152,10 +152,9 @@ def idm_y(inp: LawInput, params: Mapping[str, float]) -> np.ndarray:
 def idm_compiled(graph, node_y: np.ndarray, node_vy: np.ndarray, y: np.ndarray, vy: np.ndarray,
                  params: Mapping[str, float], body_length_m: float, lengths_m=None) -> np.ndarray | None:
     """:func:`idm_y` of these inputs (every body ``body_length_m`` long, or each car's ``lengths_m``: vehicle classes,
-    :func:`bumper_offset_m`) by :data:`sandbox.model.kernels.idm_law`:
-    the numpy code's very bits, its power term ``(max(v, 0) / v0) ** delta`` made by numpy as there. None where there
-    is no kernel or it declines (an input of another kind, an index out of range, a result not finite): the numpy code
-    then runs."""
+    :func:`bumper_offset_m`) by :data:`sandbox.model.kernels.idm_law`: the numpy code's very bits, its power term
+    ``(max(v, 0) / v0) ** delta`` made by numpy as there. None where there is no kernel or it declines (an input of
+    another kind, an index out of range, a result not finite): the numpy code then runs."""
     law = kernels.idm_law
     if law is None:
         return None

@@ -53,29 +53,32 @@ def call_law(law: ResolvedLaw, inp: LawInput, tick: int, t_s: float, interrupt: 
 def compiled_commands(law_y: ResolvedLaw, law_x: ResolvedLaw, gy: Graph, gx: Graph, C, nodes: tuple, cars: tuple,
                       g_y, g_x, n: int, body_length_m: float, lengths_m) -> tuple[np.ndarray | None, np.ndarray | None]:
     """``(ay, ax)``, each axis's command by a compiled kernel where its law is a built-in one the kernels cover (the
-    consensus laws by :data:`sandbox.model.kernels.consensus_law`, IDM on Y by :func:`sandbox.model.idm.idm_compiled`
-    with every body ``body_length_m`` long or each car's ``lengths_m``), else None for that axis: the very arrays :func:`call_law` returns on
-    their LawInputs (graphs ``gy``, ``gx``, the node arrays ``nodes = (x, y, vx, vy)``, the cars' ``cars = (y, vy)``,
-    the spacings ``g_y``, ``g_x``, ``C``, ``n`` cars), without building the LawInputs or checking the commands (a
-    kernel's are one finite float64 a car, which :func:`checked_command` returns as they are). An axis is None too
-    where its kernel is off or declines: the general path then runs it (its own numpy code where the kernel declines)."""
+    consensus laws by :data:`sandbox.model.kernels.consensus_law`; IDM on Y by :func:`sandbox.model.idm.idm_compiled`,
+    every body ``body_length_m`` long or each car's ``lengths_m``), else None for that axis: the very arrays
+    :func:`call_law` returns on their LawInputs (graphs ``gy``, ``gx``, the node arrays ``nodes = (x, y, vx, vy)``, the
+    cars' ``cars = (y, vy)``, the spacings ``g_y``, ``g_x``, ``C``, ``n`` cars), without building the LawInputs or
+    checking the commands (a kernel's are one finite float64 a car, which :func:`checked_command` returns as they are).
+    An axis is None too where its kernel is off or declines: the general path then runs it (its own numpy code where
+    the kernel declines)."""
     node_x, node_y, node_vx, node_vy = nodes
-    law = kernels.consensus_law
     ay = ax = None
     if law_y.accel is consensus_y:
-        if law is not None:
-            py = law_y.params
-            ay = np.empty(n)
-            if not law(ay, gy.src, gy.tgt, gy.w, node_y, node_vy, py["k"], py["b"], g_y, None):
-                ay = None
+        ay = _consensus(law_y, gy, node_y, node_vy, g_y, None, n)
     elif law_y.accel is idm_y:
         ay = idm_compiled(gy, node_y, node_vy, cars[0], cars[1], law_y.params, body_length_m, lengths_m)
-    if law_x.accel is consensus_x and law is not None:
-        px = law_x.params
-        ax = np.empty(n)
-        if not law(ax, gx.src, gx.tgt, gx.w, node_x, node_vx, px["k"], px["b"], g_x, C):
-            ax = None
+    if law_x.accel is consensus_x:
+        ax = _consensus(law_x, gx, node_x, node_vx, g_x, C, n)
     return ay, ax
+
+
+def _consensus(law: ResolvedLaw, g: Graph, q, p, spacing, C, n: int) -> np.ndarray | None:
+    """One axis's consensus command by :data:`sandbox.model.kernels.consensus_law` (``C`` None: the longitudinal
+    law), or None where there is no kernel or it declines."""
+    kernel = kernels.consensus_law
+    if kernel is None:
+        return None
+    out = np.empty(n)
+    return out if kernel(out, g.src, g.tgt, g.w, q, p, law.params["k"], law.params["b"], spacing, C) else None
 
 
 def one_line(exc: BaseException) -> str:
