@@ -413,7 +413,7 @@ class ContactGuard:
             lo, hi = outer_lines(self._ramps, y, self.road_width_m)
         # One size for every car between straight walls: the extremes of x and y decide every per-car test
         # below exactly (each figure is monotonic in x), so the common case costs four reductions.
-        plain = (self._road is None and self._ramps is None and (type(hw) is float or np.ndim(hw) == 0)
+        plain = (self._road is None and self._ramps is None and _one_value(hw)
                  and x.shape[0] > 0)
         if plain:
             x_lo, x_hi = extremes(x)  # (the snapshot's, remembered: sandbox.model.extremes)
